@@ -1,0 +1,49 @@
+"""The plan-once baseline of paper §IV-A and SPEC §3."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from eospp.es import Budget
+from eospp.planners.base import Observation, Plan
+from eospp.planners.eospp import EOSPPPlanner
+from eospp.scenario import PlannerSettings
+
+
+class BaselinePlanner:
+    """One ES optimisation at t = 0, its controls held for the whole flight.
+
+    A UAV that comes within the arrival tolerance of its target switches to speed 0 for the
+    rest of the flight; nothing else is ever replanned.
+    """
+
+    name = "baseline"
+
+    def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
+                 arrival_tolerance: float = 0.25):
+        self._once = EOSPPPlanner(settings, budget, rng)
+        self.arrival_tolerance = arrival_tolerance
+        self._plan: Plan | None = None
+        self._stopped: np.ndarray | None = None
+
+    def plan(self, observation: Observation) -> Plan:
+        if self._plan is None:
+            self._plan = self._once.plan(observation)
+            self._stopped = np.zeros(len(self._plan.levels), dtype=bool)
+            first = True
+        else:
+            first = False
+        assert self._stopped is not None
+        gap = np.linalg.norm(observation.positions - observation.targets, axis=1)
+        self._stopped |= gap <= self.arrival_tolerance
+        held = self._plan
+        levels = np.where(self._stopped, 0, held.levels)
+        return Plan(
+            levels=levels,
+            headings=held.headings,
+            speeds=np.asarray(observation.limits.speed_levels)[levels],
+            feasible=held.feasible,
+            generations=held.generations if first else 0,
+            evaluations=held.evaluations if first else 0,
+            message=held.message if first else "held",
+        )
