@@ -46,13 +46,18 @@ class Budget:
             raise ValueError("Budget needs seconds, generations or evaluations")
 
     def reached(self, elapsed: float, generations: int, evaluations: int,
-                next_cost: int) -> str | None:
-        """The name of the limit that stops a run before its next generation, or None."""
+                next_cost: int, next_seconds: float = 0.0) -> str | None:
+        """The name of the limit that stops a run before its next generation, or None.
+
+        next_cost: evaluations the next generation needs; next_seconds: how long it is
+        expected to take. A generation that would end past the deadline is not started,
+        so a wall-clock budget is kept rather than overrun by up to one generation.
+        """
         if self.generations is not None and generations >= self.generations:
             return "generations"
         if self.evaluations is not None and evaluations + next_cost > self.evaluations:
             return "evaluations"
-        if self.seconds is not None and elapsed >= self.seconds:
+        if self.seconds is not None and elapsed + next_seconds >= self.seconds:
             return "seconds"
         return None
 
@@ -269,11 +274,14 @@ class MixedIntegerES:
             problem.size, rng)
         state = self.start(population, problem.evaluate(population.levels,
                                                           population.headings))
-        while (stop := budget.reached(time.perf_counter() - t0, state.generation,
-                                      state.evaluations, self.config.lam)) is None:
+        now = time.perf_counter()
+        last = now - t0  # the first generation is expected to cost what the start did
+        while (stop := budget.reached(now - t0, state.generation, state.evaluations,
+                                      self.config.lam, last)) is None:
             offspring = self.ask(state, rng)
             state = self.tell(state, offspring,
                               problem.evaluate(offspring.levels, offspring.headings))
+            last, now = time.perf_counter() - now, time.perf_counter()
         return ESResult(
             levels=state.best_levels,
             headings=state.best_headings,
