@@ -123,16 +123,19 @@ class ESResult:
 
 
 def deb_order(log_fitness: np.ndarray, violation: np.ndarray) -> np.ndarray:
-    """Indices best first: feasible by fitness ascending, then infeasible by violation."""
-    infeasible = violation > 0.0
-    return np.lexsort((np.where(infeasible, violation, log_fitness), infeasible))
+    """Indices best first: feasible by fitness ascending, then infeasible by violation.
+
+    Equal violations are ordered by fitness. That matters when a constraint is already
+    violated at the start of the step (wind pushed a UAV into a clearance margin): every
+    candidate then has at least that violation, and those with exactly that much are ranked
+    by fitness instead of arbitrarily, so the rest of the swarm keeps being optimised.
+    """
+    return np.lexsort((log_fitness, np.maximum(violation, 0.0)))
 
 
 def _better(f_a: float, v_a: float, f_b: float, v_b: float) -> bool:
-    """Deb's rules for two candidates: is a strictly better than b?"""
-    if (v_a <= 0.0) != (v_b <= 0.0):
-        return v_a <= 0.0
-    return f_a < f_b if v_a <= 0.0 else v_a < v_b
+    """Deb's rules, ties in violation broken by fitness (as `deb_order`): is a better?"""
+    return (max(v_a, 0.0), f_a) < (max(v_b, 0.0), f_b)
 
 
 def reflect_levels(levels: np.ndarray, n_levels: int) -> np.ndarray:
