@@ -138,6 +138,7 @@ class PlannerSettings:
     penalty_weight: float = 1.0  # w_p
     delta: float = 1.0  # m, buffer margin of the warning penalty
     budget: Budget | None = None  # None: one planning interval of wall clock
+    fallback: bool = True  # ours: try a fixed safe set when the ES ends infeasible
 
 
 @dataclass(frozen=True)
@@ -457,8 +458,18 @@ def _planner(t: _Table) -> PlannerSettings:
                                  choices=("swept", "endpoint")),
         penalty_weight=t.number("penalty_weight", d.penalty_weight, nonneg=True),
         delta=t.number("delta", d.delta, nonneg=True),
+        fallback=_boolean(t, "fallback", d.fallback),
         budget=budget,
     )
+
+
+def _boolean(t: _Table, key: str, default: bool) -> bool:
+    if not t.has(key):
+        return default
+    value = t.raw(key)
+    if not isinstance(value, bool):
+        raise ScenarioError(f"{t._field(key)}: must be true or false, got {_kind(value)}")
+    return value
 
 
 def _wind(t: _Table) -> Wind:

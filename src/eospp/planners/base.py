@@ -2,12 +2,30 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
 from eospp.scenario import Limits
+
+
+def _array(name: str, value: object, shape: tuple[int | None, ...]) -> np.ndarray:
+    """`value` as a finite float array of `shape` (None: any length), else ValueError."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: must be an array of numbers") from None
+    if a.size == 0 and len(shape) > 0 and all(w is not None for w in shape[1:]):
+        a = a.reshape((0, *shape[1:]))  # an empty list stands for "none"
+    if a.ndim != len(shape) or any(w is not None and w != d for w, d in zip(shape, a.shape,
+                                                                           strict=True)):
+        want = "(" + ", ".join("n" if w is None else str(w) for w in shape) + ")"
+        raise ValueError(f"{name}: must have shape {want}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name}: must be finite (got NaN or inf)")
+    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,6 +45,44 @@ class Observation:
     obstacle_clearance: np.ndarray  # (M,) float, m
     limits: Limits
     bounds: np.ndarray  # (2, 2) float, m
+
+    def __post_init__(self) -> None:
+        """Validate at the boundary: a bad observation raises ValueError, never a NaN plan.
+
+        Array fields are converted to float arrays; shapes, finiteness and signs are checked.
+        """
+        pos = _array("positions", self.positions, (None, 2))
+        n = len(pos)
+        if n == 0:
+            raise ValueError("positions: the swarm is empty (need at least one UAV)")
+        tgt = _array("targets", self.targets, (None, 2))
+        if len(tgt) != n:
+            raise ValueError(f"targets: {len(tgt)} targets for {n} UAVs (need one each)")
+        centers = _array("obstacle_centers", self.obstacle_centers, (None, 2))
+        m = len(centers)
+        radii = _array("obstacle_radii", self.obstacle_radii, (m,))
+        vel = _array("obstacle_velocities", self.obstacle_velocities, (m, 2))
+        clearance = self.obstacle_clearance
+        if np.ndim(clearance) == 0:
+            clearance = np.full(m, clearance, dtype=float)
+        clearance = _array("obstacle_clearance", clearance, (m,))
+        if (radii < 0.0).any() or (clearance < 0.0).any():
+            raise ValueError("obstacle_radii, obstacle_clearance: must be >= 0")
+        bounds = _array("bounds", self.bounds, (2, 2))
+        if not (bounds[:, 1] > bounds[:, 0]).all():
+            raise ValueError("bounds: must be [[xmin, xmax], [ymin, ymax]] with max > min")
+        lim = self.limits
+        levels = _array("limits.speed_levels", lim.speed_levels, (None,))
+        if len(levels) < 1 or (levels < 0.0).any():
+            raise ValueError("limits.speed_levels: need at least one speed, all >= 0")
+        for name in ("tau", "d_uav"):
+            value = getattr(lim, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"limits.{name}: must be a finite number > 0, got {value!r}")
+        for name, value in (("positions", pos), ("targets", tgt), ("obstacle_centers", centers),
+                            ("obstacle_radii", radii), ("obstacle_velocities", vel),
+                            ("obstacle_clearance", clearance), ("bounds", bounds)):
+            object.__setattr__(self, name, value)
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,9 +1,23 @@
-"""EOSPP: replan every step with the mixed-integer ES (paper §III-B)."""
+"""EOSPP: replan every step with the mixed-integer ES (paper §III-B).
+
+The command contract (ours, on top of the paper): `plan` always returns finite controls,
+levels in range and headings in [0, 2π). When the ES ends a step without a feasible
+candidate, the fixed safe set of `eospp.fallback` (hover, straight towards the target,
+straight away from the nearest threat) is tried and repaired, and the best by Deb's rules
+is returned; the step is marked infeasible only if that is infeasible too. A step the ES
+solved feasibly is returned exactly as the ES found it, so with `fallback = false` or on
+every feasible step the planner is the paper's. A wall-clock budget covers the whole call:
+building the step's problem, the ES and the fallback.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import time
+
 import numpy as np
 
+from eospp import fallback as safe
 from eospp.es import Budget, ESResult, MixedIntegerES
 from eospp.planners.base import Observation, Plan
 from eospp.problem import StepProblem
@@ -20,6 +34,7 @@ class EOSPPPlanner:
         self.budget = budget
         self.rng = rng
         self._es: MixedIntegerES | None = None
+        _warm_up()
 
     def problem(self, observation: Observation) -> StepProblem:
         """The step's constrained problem, built from what the planner observes."""
@@ -41,20 +56,67 @@ class EOSPPPlanner:
             delta=s.delta,
         )
 
-    def optimize(self, problem: StepProblem) -> ESResult:
+    def optimize(self, problem: StepProblem, budget: Budget | None = None) -> ESResult:
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
-        return self._es.minimize(problem, self.budget, self.rng)
+        return self._es.minimize(problem, budget or self.budget, self.rng)
 
     def plan(self, observation: Observation) -> Plan:
+        t0 = time.perf_counter()
         problem = self.problem(observation)
-        result = self.optimize(problem)
+        budget, deadline = self.budget, None
+        if budget.seconds is not None:
+            # The deadline counts from entry, so problem building is inside the budget.
+            deadline = t0 + budget.seconds
+            left = max(deadline - time.perf_counter(), 1e-9)
+            budget = dataclasses.replace(budget, seconds=left)
+        result = self.optimize(problem, budget)
+        levels, headings = result.levels, result.headings
+        feasible, message, evaluations = result.feasible, result.message or "", result.nfev
+        if not feasible and self.settings.fallback:
+            fb = safe.choose(problem, levels, headings, deadline)
+            levels, headings, feasible = fb.levels, fb.headings, fb.feasible
+            evaluations += fb.evaluations
+            message = f"{message}; fallback: {fb.source}"
+        levels, headings = _valid_controls(levels, headings, len(problem.speed_levels))
         return Plan(
-            levels=result.levels,
-            headings=result.headings,
-            speeds=problem.speed_levels[result.levels],
-            feasible=result.feasible,
+            levels=levels,
+            headings=headings,
+            speeds=problem.speed_levels[levels],
+            feasible=bool(feasible),
             generations=result.nit,
-            evaluations=result.nfev,
-            message=result.message,
+            evaluations=evaluations,
+            message=message,
         )
+
+
+def _valid_controls(levels: np.ndarray, headings: np.ndarray, n_levels: int
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Levels as ints in {0, …, L−1}, headings finite in [0, 2π) (hover if not finite)."""
+    levels = np.asarray(levels, dtype=np.int64)
+    headings = np.asarray(headings, dtype=float)
+    bad = ~np.isfinite(headings) | (levels < 0) | (levels >= n_levels)
+    if bad.any():  # cannot happen for a valid observation; never hand on a bad command
+        levels = np.where(bad, 0, levels)
+        headings = np.where(bad, 0.0, headings)
+    return levels, safe.wrap_heading(headings)
+
+
+_WARM = False
+
+
+def _warm_up() -> None:
+    """Run one tiny step once per process, so the first real step pays no first-call costs
+    (lazy imports, numpy and scipy code paths touched for the first time)."""
+    global _WARM
+    if _WARM:
+        return
+    _WARM = True
+    problem = StepProblem.build(
+        np.array([[1.0, 1.0], [3.0, 1.0]]), np.array([[1.0, 3.0], [3.0, 3.0]]),
+        speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, 4.0], [0.0, 4.0]]), obstacle_centers=[[2.0, 2.5]],
+        obstacle_radii=[0.1], obstacle_velocities=[[0.1, 0.0]])
+    es = MixedIntegerES(n_levels=2)
+    es.minimize(problem, Budget(generations=1), np.random.default_rng(0))
+    safe.choose(problem, np.zeros(2, dtype=np.int64), np.zeros(2), None)

@@ -1,0 +1,226 @@
+"""The safe fallback of the EOSPP planner: a fixed set of simple controls, always tried.
+
+The ES may end a step without a feasible candidate: its population is random and small,
+and a state pushed inside a margin (wind, noise, a moving obstacle) makes most candidates
+infeasible. Then the planner compares the ES best with a fixed set that needs no search:
+
+- hover (every UAV at speed level 0);
+- every UAV straight towards its target, at each speed level;
+- every UAV straight away from its nearest threat (another UAV, an obstacle or a workspace
+  wall), at each speed level (a UAV with no threat within reach flies towards its target);
+
+and improves the best of them by a few rounds of single-UAV changes among the same simple
+options (plus the two headings at right angles to "away", which slide along a wall). The
+result is ranked by Deb's rules on the configured hard constraints, ties broken by the
+violation measured the other way (end points for the swept check, and vice versa), so that a
+UAV already inside a margin moves out of it rather than anywhere the start point allows.
+
+In a static world without wind the swarm starts feasible, and hover keeps it so: the
+fallback then always finds a feasible candidate, and the closed loop never violates a
+separation or clearance (tests/test_safety.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from eospp.problem import CollisionCheck, Evaluation, StepProblem
+
+TWO_PI = 2.0 * math.pi
+REPAIR_ROUNDS = 8  # rounds of single-UAV changes, each one vectorised evaluation
+TIE = 1e-9  # m: violations closer than this rank as equal
+
+
+@dataclass(frozen=True, eq=False)
+class Fallback:
+    """The chosen controls and how they score."""
+
+    levels: np.ndarray  # (N,) int
+    headings: np.ndarray  # (N,) float, rad in [0, 2π)
+    violation: float  # m, configured hard constraints (0: feasible)
+    log_fitness: float
+    source: str  # which candidate won: "es", "hover", "towards", "away", "repair"
+    evaluations: int  # candidates evaluated by the fallback
+
+    @property
+    def feasible(self) -> bool:
+        return self.violation <= 0.0
+
+
+def wrap_heading(headings: np.ndarray) -> np.ndarray:
+    """Headings mapped into [0, 2π), guarding the float edge where mod returns 2π."""
+    h = np.mod(headings, TWO_PI)
+    return np.where((h >= TWO_PI) | ~np.isfinite(h), 0.0, h)
+
+
+def heading_to_targets(problem: StepProblem) -> np.ndarray:
+    """(N,) float, rad: straight towards each UAV's target (0 when on it)."""
+    d = problem.targets - problem.positions
+    return wrap_heading(np.arctan2(d[:, 1], d[:, 0]))
+
+
+def heading_away_from_threat(problem: StepProblem) -> np.ndarray:
+    """(N,) float, rad: straight away from each UAV's nearest threat.
+
+    A threat is another UAV (gap to d_uav), an obstacle (gap to its radius plus clearance,
+    at its position mid-step) or a workspace wall (gap to the wall); the nearest is the one
+    with the smallest gap. Away from a wall is its inward normal.
+    """
+    p = problem.positions
+    n = len(p)
+    (x0, x1), (y0, y1) = problem.bounds
+    uav = [np.tile(np.arange(n), 4)]
+    gap = [np.concatenate([p[:, 0] - x0, x1 - p[:, 0], p[:, 1] - y0, y1 - p[:, 1]])]
+    unit = [np.repeat([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]], n, axis=0)]
+    i, j = problem.pair_i, problem.pair_j
+    if len(i):
+        rel = p[i] - p[j]
+        dist = np.hypot(rel[:, 0], rel[:, 1])
+        u = rel / np.maximum(dist, 1e-12)[:, None]
+        uav += [i, j]
+        gap += [dist - problem.d_uav] * 2
+        unit += [u, -u]
+    if len(problem.near_uav):
+        k, o = problem.near_uav, problem.near_obstacle
+        centre = problem.obstacle_centers[o] + 0.5 * problem.tau * problem.obstacle_velocities[o]
+        rel = p[k] - centre
+        dist = np.hypot(rel[:, 0], rel[:, 1])
+        uav.append(k)
+        gap.append(dist - problem.obstacle_radii[o] - problem.obstacle_clearance[o])
+        unit.append(rel / np.maximum(dist, 1e-12)[:, None])
+    uav_a, gap_a, unit_a = np.concatenate(uav), np.concatenate(gap), np.vstack(unit)
+    order = np.lexsort((gap_a, uav_a))  # by UAV, nearest threat first
+    _, first = np.unique(uav_a[order], return_index=True)
+    away = unit_a[order[first]]
+    return wrap_heading(np.arctan2(away[:, 1], away[:, 0]))
+
+
+def fixed_set(problem: StepProblem, towards: np.ndarray | None = None,
+              away: np.ndarray | None = None, movable: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """The whole-swarm candidates always tried: (K, N) levels, (K, N) headings, names.
+
+    towards, away: (N,) headings, movable: UAV indices, computed here when not given.
+    """
+    n = problem.size
+    n_levels = len(problem.speed_levels)
+    towards = heading_to_targets(problem) if towards is None else towards
+    away = heading_away_from_threat(problem) if away is None else away
+    far = np.ones(n, dtype=bool)
+    far[_movable(problem) if movable is None else movable] = False
+    away = np.where(far, towards, away)  # a UAV with nothing near flies on to its target
+    levels = [np.zeros(n, dtype=np.int64)]
+    headings = [towards]
+    names = ["hover"]
+    for name, h in (("towards", towards), ("away", away)):
+        for level in range(1, n_levels):
+            levels.append(np.full(n, level, dtype=np.int64))
+            headings.append(h)
+            names.append(name)
+    return np.array(levels), np.array(headings), names
+
+
+def _options(problem: StepProblem, towards: np.ndarray, away: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-UAV simple options: (K, N) levels and headings (hover, towards, away, sideways)."""
+    n = problem.size
+    levels, headings = [np.zeros(n, dtype=np.int64)], [towards]
+    for level in range(1, len(problem.speed_levels)):
+        for h in (towards, away, away + 0.5 * math.pi, away - 0.5 * math.pi):
+            levels.append(np.full(n, level, dtype=np.int64))
+            headings.append(wrap_heading(h))
+    return np.array(levels), np.array(headings)
+
+
+def _other_check(problem: StepProblem) -> StepProblem:
+    other = (CollisionCheck.ENDPOINT if problem.collision_check is CollisionCheck.SWEPT
+             else CollisionCheck.SWEPT)
+    return dataclasses.replace(problem, collision_check=other)
+
+
+def _order(primary: Evaluation, secondary: Evaluation) -> np.ndarray:
+    """Deb's rules on the primary check; among equally infeasible ones, the secondary."""
+    v = np.where(primary.violation <= 0.0, 0.0, np.round(primary.violation / TIE) * TIE)
+    infeasible = v > 0.0
+    return np.lexsort((primary.log_fitness, secondary.violation,
+                       np.where(infeasible, v, primary.log_fitness), infeasible))
+
+
+def _movable(problem: StepProblem) -> np.ndarray:
+    """UAVs whose controls can change any violation: near another UAV, an obstacle or a wall."""
+    n = problem.size
+    near = np.zeros(n, dtype=bool)
+    near[problem.pair_i] = True
+    near[problem.pair_j] = True
+    near[problem.near_uav] = True
+    reach = float(problem.speed_levels.max()) * problem.tau
+    (x0, x1), (y0, y1) = problem.bounds
+    p = problem.positions
+    near |= ((p[:, 0] - x0 < reach) | (x1 - p[:, 0] < reach)
+             | (p[:, 1] - y0 < reach) | (y1 - p[:, 1] < reach))
+    return np.flatnonzero(near)
+
+
+def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
+           deadline: float | None = None) -> Fallback:
+    """The best of the ES answer (levels, headings: (N,)) and the fixed set, then repaired.
+
+    deadline: a `time.perf_counter` value after which no further repair round starts (the
+    fixed set itself is always evaluated: one vectorised evaluation).
+    """
+    other = _other_check(problem)
+    towards, away = heading_to_targets(problem), heading_away_from_threat(problem)
+    movable = _movable(problem)
+    fl, fh, names = fixed_set(problem, towards, away, movable)
+    cand_l = np.vstack([np.asarray(levels, dtype=np.int64)[None, :], fl])
+    cand_h = np.vstack([np.asarray(headings, dtype=float)[None, :], fh])
+    names = ["es", *names]
+    e1, e2 = problem.evaluate(cand_l, cand_h), other.evaluate(cand_l, cand_h)
+    evaluations = len(cand_l)
+    k = int(_order(e1, e2)[0])
+    best_l, best_h = cand_l[k].copy(), cand_h[k].copy()
+    best_key = (float(e1.violation[k]), float(e2.violation[k]), float(e1.log_fitness[k]))
+    source = names[k]
+
+    if best_key[0] > 0.0 and len(movable):
+        opt_l, opt_h = _options(problem, towards, away)
+        n_opt = len(opt_l)
+        for _ in range(REPAIR_ROUNDS):
+            if deadline is not None and time.perf_counter() >= deadline:
+                break
+            # Every single-UAV change among the options, in one evaluation.
+            rows = len(movable) * n_opt
+            trial_l = np.repeat(best_l[None, :], rows, axis=0)
+            trial_h = np.repeat(best_h[None, :], rows, axis=0)
+            r = np.arange(rows)
+            uav = np.repeat(movable, n_opt)
+            opt = np.tile(np.arange(n_opt), len(movable))
+            trial_l[r, uav] = opt_l[opt, uav]
+            trial_h[r, uav] = opt_h[opt, uav]
+            t1, t2 = problem.evaluate(trial_l, trial_h), other.evaluate(trial_l, trial_h)
+            evaluations += rows
+            j = int(_order(t1, t2)[0])
+            key = (float(t1.violation[j]), float(t2.violation[j]), float(t1.log_fitness[j]))
+            if not _improves(key, best_key):
+                break
+            best_l, best_h, best_key, source = trial_l[j].copy(), trial_h[j].copy(), key, "repair"
+            if key[0] <= 0.0:
+                break
+    return Fallback(levels=best_l, headings=wrap_heading(best_h), violation=best_key[0],
+                    log_fitness=best_key[2], source=source, evaluations=evaluations)
+
+
+def _improves(a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
+    """Is key a strictly better than key b (violation, secondary violation, log fitness)?"""
+    if (a[0] <= 0.0) != (b[0] <= 0.0):
+        return a[0] <= 0.0
+    if a[0] <= 0.0:
+        return a[2] < b[2]
+    if abs(a[0] - b[0]) > TIE:
+        return a[0] < b[0]
+    return a[1] < b[1] - TIE
