@@ -168,6 +168,9 @@ class Scenario:
     run: RunSettings = RunSettings()
     planner: PlannerSettings = PlannerSettings()
     faults: Faults = Faults()
+    # "hungarian": SPEC §1's assignment; "fixed": UAV i flies to target point i, as in the
+    # swap benchmarks of ORCA and CBF papers (a min-sum assignment never makes groups swap)
+    assignment: str = "hungarian"
 
     @property
     def size(self) -> int:
@@ -532,6 +535,7 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
         ws.finish()
 
     start, target = Scenario.start, Scenario.target
+    assignment = Scenario.assignment
     sw = top.table("swarm")
     if sw is not None:
         st = sw.table("start")
@@ -540,6 +544,7 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
         tt = sw.table("target")
         if tt is not None:
             target = _formation(tt)
+        assignment = sw.string("assignment", "hungarian", choices=("hungarian", "fixed"))
         sw.finish()
 
     limits = Limits()
@@ -614,7 +619,7 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
     scenario = Scenario(name=name, description=description, bounds=bounds, start=start,
                         target=target, limits=limits, obstacles=tuple(obstacles),
                         random_obstacles=random_obstacles, wind=wind, run=run,
-                        planner=planner, faults=faults)
+                        planner=planner, faults=faults, assignment=assignment)
     _check_geometry(scenario)
     return scenario
 

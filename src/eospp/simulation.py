@@ -126,7 +126,7 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
 
     pos = instance.start.copy()
     active = np.ones(n, dtype=bool)
-    assignment = assign_targets(pos, targets)
+    assignment = _assign(sc.assignment, planner, pos, targets, active)
     rec_pos = [pos.copy()]
     rec_obs = [instance.obstacles_at(0)]
     rec_assign = [assignment.copy()]
@@ -144,7 +144,7 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
                 active[dropouts[step]] = False
                 assignment = np.full(n, -1)
                 if active.any():
-                    assignment[active] = assign_targets(pos[active], targets)
+                    assignment[active] = _assign(sc.assignment, planner, pos, targets, active)
             centers = instance.obstacles_at(step)
             obs = _observe(instance, step, pos, active, assignment, centers, rng)
             t0 = time.perf_counter()
@@ -226,6 +226,16 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
         arrival_tolerance=run.arrival_tolerance,
         extra={"bounds": bounds.tolist()},
     )
+
+
+def _assign(rule: str, planner: Planner, pos: np.ndarray, targets: np.ndarray,
+            active: np.ndarray) -> np.ndarray:
+    """Target index of each active UAV: by index under the scenario's "fixed" assignment,
+    else the planner's own rule if it has one (CAPT: squared distances), else SPEC §1's."""
+    if rule == "fixed":
+        return np.flatnonzero(active)
+    assign = getattr(planner, "assign", assign_targets)
+    return assign(pos[active], targets)
 
 
 def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,

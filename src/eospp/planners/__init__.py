@@ -10,7 +10,23 @@ from eospp.planners.baseline import BaselinePlanner
 from eospp.planners.eospp import EOSPPPlanner
 from eospp.scenario import Scenario
 
-PLANNER_NAMES = ("eospp", "baseline")
+PLANNER_NAMES = ("eospp", "baseline", "orca", "orca-levels", "cbf", "capt")
+PEER_EXTRA = 'pip install "eospp[peers]"'
+
+
+class PlannerUnavailable(RuntimeError):
+    """A planner whose optional dependency is not installed (one line, CLI exit status 2)."""
+
+
+def require_extra(module: str, planner: str):
+    """Import `module` for `planner`, or raise PlannerUnavailable naming the extra."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise PlannerUnavailable(f"planner {planner!r} needs the {module!r} package: "
+                                 f"{PEER_EXTRA}") from None
 
 
 def default_budget(scenario: Scenario) -> Budget:
@@ -27,8 +43,20 @@ def make_planner(name: str, scenario: Scenario, rng: np.random.Generator,
     if name == "baseline":
         return BaselinePlanner(scenario.planner, budget, rng,
                                arrival_tolerance=scenario.run.arrival_tolerance)
+    if name in ("orca", "orca-levels"):
+        from eospp.planners.orca import ORCAPlanner
+
+        return ORCAPlanner(rng, quantize=name == "orca-levels")
+    if name == "cbf":
+        from eospp.planners.cbf import CBFPlanner
+
+        return CBFPlanner()
+    if name == "capt":
+        from eospp.planners.capt import CAPTPlanner
+
+        return CAPTPlanner()
     raise ValueError(f"unknown planner {name!r} (choose from {', '.join(PLANNER_NAMES)})")
 
 
 __all__ = ["PLANNER_NAMES", "BaselinePlanner", "EOSPPPlanner", "Observation", "Plan",
-           "Planner", "default_budget", "make_planner"]
+           "Planner", "PlannerUnavailable", "default_budget", "make_planner", "require_extra"]

@@ -1,0 +1,149 @@
+"""CBF safety filter peer: single-integrator barrier certificates (Wang, Ames, Egerstedt 2017).
+
+As the Robotarium filters its robots' velocities: a nominal velocity towards each target,
+then one QP per step over all UAVs,
+
+    min_u  Σ_i ‖u_i − u_nom,i‖²
+    s.t.   2 (p_i − p_j)·(u_i − u_j) ≥ −γ h_ij,   h_ij = ‖p_i − p_j‖² − d_uav²      (pairs)
+           2 (p_i − c_o)·(u_i − v_o) ≥ −γ h_io,   h_io = ‖p_i − c_o‖² − (r_o + d_o)²  (obstacles)
+           a_k·u_i ≤ s_max cos(π/K), k = 1..K                                      (speed)
+
+Form and gain, chosen for this scale: the Robotarium's cubic α(h) = γ h³ (gain 100 at a
+0.17 m safety radius) explodes at metre scale, so α is linear, α(h) = γ h with
+γ = 0.5 / τ = 2.5 s⁻¹. Because h is quadratic in the relative position, for a motion held
+over one step h(s) = h + 2 s r·Δu + s² ‖Δu‖² ≥ (1 − γ s) h ≥ 0 for all s ∈ [0, τ]: with
+γ τ = 0.5 < 1 a feasible solution keeps every pair and obstacle safe over the whole predicted
+step (the swept check of SPEC §1), not just at its end, and h at most halves per step.
+The speed limit ‖u_i‖ ≤ s_max is a cone, not a QP constraint: it is the regular K-gon
+(K = 16) inscribed in the speed circle, so the filter never exceeds s_max and loses at most
+2 % of it. The wind is unobserved, as for EOSPP.
+
+Infeasible QP (a pair or obstacle already inside its barrier, e.g. pushed there by wind,
+or a moving obstacle too fast to escape): the barrier constraints become soft, each with a
+slack s ≥ 0 weighted SLACK_WEIGHT ≫ 1, which is always feasible (u = 0 with large slack);
+should even that fail the UAVs hover (u = 0). Either way the plan says feasible = False.
+Solved with `qpsolvers` and the Clarabel interior-point backend.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import sparse
+
+from eospp.planners.base import Observation, Plan
+from eospp.planners.velocity import preferred_velocities, velocity_plan
+
+BARRIER_STEP = 0.5  # γ τ: h may at most halve in one step (γ = 2.5 1/s at τ = 0.2 s)
+SPEED_SIDES = 16  # K, sides of the inscribed speed polygon
+SLACK_WEIGHT = 1.0e4  # weight of the squared slack in the relaxed QP
+SOLVER = "clarabel"
+
+
+def _require_qpsolvers():
+    from eospp.planners import require_extra
+
+    module = require_extra("qpsolvers", "cbf")
+    if SOLVER not in module.available_solvers:
+        from eospp.planners import PlannerUnavailable
+
+        raise PlannerUnavailable(f"planner 'cbf' needs the {SOLVER} QP solver: "
+                                 'pip install "eospp[peers]"')
+    return module
+
+
+def barrier_rows(pos: np.ndarray, centers: np.ndarray, keep: np.ndarray,
+                 velocities: np.ndarray, d_uav: float, s_max: float, gamma: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Barrier constraints as G u ≤ h over u = (u_1x, u_1y, …): pairs first, then obstacles.
+
+    pos: (N, 2) m; centers: (M, 2) m; keep: (M,) m, r_o + clearance; velocities: (M, 2) m/s.
+    Rows that no control within the speed limit could make active are left out.
+    """
+    n = len(pos)
+    rows, rhs = [], []
+    i, j = np.triu_indices(n, k=1)
+    r = pos[i] - pos[j]
+    dist = np.linalg.norm(r, axis=1)
+    h = dist**2 - d_uav**2
+    # inactive when 2 |r| (2 s_max) ≤ γ h for every admissible u: skip those pairs
+    live = 4.0 * s_max * dist > gamma * h
+    for a, b, rr, hh in zip(i[live], j[live], r[live], h[live], strict=True):
+        g = np.zeros(2 * n)
+        g[2 * a: 2 * a + 2] = -2.0 * rr
+        g[2 * b: 2 * b + 2] = 2.0 * rr
+        rows.append(g)
+        rhs.append(gamma * hh)
+    if len(centers):
+        ro = pos[:, None, :] - centers[None, :, :]  # (N, M, 2)
+        dist_o = np.linalg.norm(ro, axis=2)
+        h_o = dist_o**2 - keep[None, :] ** 2
+        reach = s_max + np.linalg.norm(velocities, axis=1)[None, :]
+        live_o = 2.0 * dist_o * reach > gamma * h_o
+        for a, o in zip(*np.nonzero(live_o), strict=True):
+            g = np.zeros(2 * n)
+            g[2 * a: 2 * a + 2] = -2.0 * ro[a, o]
+            rows.append(g)
+            # 2 r·u ≥ −γ h + 2 r·v_o
+            rhs.append(gamma * h_o[a, o] - 2.0 * float(ro[a, o] @ velocities[o]))
+    if not rows:
+        return np.zeros((0, 2 * n)), np.zeros(0)
+    return np.array(rows), np.array(rhs)
+
+
+def speed_rows(n: int, s_max: float, sides: int = SPEED_SIDES) -> tuple[np.ndarray, np.ndarray]:
+    """a_k·u_i ≤ s_max cos(π/K): the K-gon inscribed in the circle of radius s_max."""
+    angles = 2.0 * np.pi * (np.arange(sides) + 0.5) / sides
+    faces = np.column_stack([np.cos(angles), np.sin(angles)])  # (K, 2)
+    g = np.zeros((n * sides, 2 * n))
+    for a in range(n):
+        g[a * sides:(a + 1) * sides, 2 * a: 2 * a + 2] = faces
+    return g, np.full(n * sides, s_max * math.cos(math.pi / sides))
+
+
+class CBFPlanner:
+    """Nominal go-to-target velocities filtered by one barrier-certificate QP per step."""
+
+    name = "cbf"
+
+    def __init__(self, *, gamma: float | None = None):
+        self._qp = _require_qpsolvers()
+        self.gamma = gamma
+
+    def plan(self, observation: Observation) -> Plan:
+        lim = observation.limits
+        pos = observation.positions
+        n = len(pos)
+        levels = np.asarray(lim.speed_levels, dtype=float)
+        s_max, tau = float(levels.max()), lim.tau
+        gamma = self.gamma if self.gamma is not None else BARRIER_STEP / tau
+        nominal = preferred_velocities(pos, observation.targets, s_max, tau)
+        keep = observation.obstacle_radii + observation.obstacle_clearance
+        gb, hb = barrier_rows(pos, observation.obstacle_centers, keep,
+                              observation.obstacle_velocities, lim.d_uav, s_max, gamma)
+        gs, hs = speed_rows(n, s_max)
+        u, feasible, message = self._solve(nominal.ravel(), gb, hb, gs, hs)
+        return velocity_plan(u.reshape(n, 2), levels, feasible=feasible, message=message)
+
+    def _solve(self, nominal: np.ndarray, gb: np.ndarray, hb: np.ndarray, gs: np.ndarray,
+               hs: np.ndarray) -> tuple[np.ndarray, bool, str]:
+        """The hard QP; else the slack-relaxed one; else hover."""
+        dim = len(nominal)
+        p = sparse.eye(dim, format="csc")
+        u = self._qp.solve_qp(p, -nominal, sparse.csc_matrix(np.vstack([gb, gs])),
+                              np.concatenate([hb, hs]), solver=SOLVER)
+        if u is not None and np.all(np.isfinite(u)):
+            return u, True, f"cbf: {len(hb)} barrier rows"
+        m = len(hb)
+        # variables (u, s): min ‖u − u_nom‖² + W ‖s‖², G_b u − s ≤ h_b, G_s u ≤ h_s, s ≥ 0
+        big_p = sparse.diags(np.concatenate([np.ones(dim), np.full(m, SLACK_WEIGHT)]),
+                             format="csc")
+        q = np.concatenate([-nominal, np.zeros(m)])
+        g = np.block([[gb, -np.eye(m)], [gs, np.zeros((len(hs), m))],
+                      [np.zeros((m, dim)), -np.eye(m)]])
+        h = np.concatenate([hb, hs, np.zeros(m)])
+        x = self._qp.solve_qp(big_p, q, sparse.csc_matrix(g), h, solver=SOLVER)
+        if x is not None and np.all(np.isfinite(x)):
+            return x[:dim], False, "cbf: QP infeasible, barrier constraints relaxed with slack"
+        return np.zeros(dim), False, "cbf: relaxed QP failed too, hovering"

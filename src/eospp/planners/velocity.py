@@ -1,0 +1,43 @@
+"""Helpers shared by the velocity-commanding peers (ORCA, CBF, CAPT).
+
+These planners produce continuous velocities. A `Plan` carries them as `speeds` (m/s, any
+value in [0, s_max]) and `headings`; the simulator executes `Plan.velocities`, and the
+metrics read only executed positions. `levels` then holds the nearest speed level, kept for
+the record and for anything that indexes `speed_levels` with it, never executed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from eospp.planners.base import Plan
+
+
+def preferred_velocities(positions: np.ndarray, targets: np.ndarray, s_max: float,
+                         tau: float) -> np.ndarray:
+    """(N, 2) m/s: straight at the target at s_max, slowing to land on it within one step."""
+    gap = targets - positions
+    dist = np.linalg.norm(gap, axis=1)
+    speed = np.minimum(s_max, dist / tau)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = np.where(dist[:, None] > 0.0, gap / dist[:, None], 0.0)
+    return unit * speed[:, None]
+
+
+def nearest_levels(speeds: np.ndarray, speed_levels: np.ndarray) -> np.ndarray:
+    """(N,) int: index of the speed level closest to each speed (for the record)."""
+    return np.argmin(np.abs(speeds[:, None] - speed_levels[None, :]), axis=1)
+
+
+def velocity_plan(velocities: np.ndarray, speed_levels: np.ndarray, feasible: bool = True,
+                  message: str = "") -> Plan:
+    """A plan executing `velocities` as they are: (N, 2) m/s, speeds continuous.
+
+    `levels` holds the nearest speed level only for the record; the simulator executes
+    `speeds` and `headings` (Plan.velocities), and the metrics never read `levels`.
+    """
+    speeds = np.linalg.norm(velocities, axis=1)
+    headings = np.mod(np.arctan2(velocities[:, 1], velocities[:, 0]), 2.0 * np.pi)
+    headings = np.where(headings >= 2.0 * np.pi, 0.0, headings)
+    return Plan(levels=nearest_levels(speeds, speed_levels), headings=headings, speeds=speeds,
+                feasible=feasible, message=message)
