@@ -1,5 +1,6 @@
 """eospp: evolutionary online swarm path planning for UAV formation transition."""
 
+from eospp.api import plan
 from eospp.es import Budget, ESConfig, ESResult, MixedIntegerES
 from eospp.metrics import Metrics, compute_metrics
 from eospp.planners import Observation, Plan, Planner, make_planner
@@ -20,5 +21,5 @@ __all__ = [
     "Budget", "CollisionCheck", "ESConfig", "ESResult", "Metrics", "MixedIntegerES",
     "Observation", "Plan", "Planner", "RunResult", "Scenario", "ScenarioError", "StepProblem",
     "__version__", "builtin_names", "builtin_scenario", "compute_metrics", "load_scenario",
-    "make_planner", "parse_scenario", "run", "simulate",
+    "make_planner", "parse_scenario", "plan", "run", "simulate",
 ]

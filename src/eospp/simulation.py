@@ -127,24 +127,23 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
     pos = instance.start.copy()
     active = np.ones(n, dtype=bool)
     assignment = _assign(sc.assignment, planner, pos, targets, active)
-    rec_pos = [pos.copy()]
-    rec_obs = [instance.obstacles_at(0)]
-    rec_assign = [assignment.copy()]
-    rec_active = [active.copy()]
-    rec: dict[str, list] = {k: [] for k in ("levels", "headings", "wind", "sum_distance",
-                                            "generations", "evaluations", "plan_time",
-                                            "feasible", "min_separation", "min_clearance")}
+    first = (pos.copy(), instance.obstacles_at(0), assignment.copy(), active.copy())
+    # One tuple per completed step, appended in a single call: a Ctrl-C between two steps
+    # or in the middle of one leaves a consistent record of the completed steps.
+    frames: list[tuple] = []
     outcome, collision = "timeout", ""
     separation_horizon = 2.0 * lim.d_uav
 
-    step = 0
     try:
         for step in range(run.max_steps):
             if step in dropouts:
+                active = active.copy()
                 active[dropouts[step]] = False
                 assignment = np.full(n, -1)
                 if active.any():
                     assignment[active] = _assign(sc.assignment, planner, pos, targets, active)
+            if not active.any():
+                break  # every UAV has dropped out: nothing left to fly (outcome timeout)
             centers = instance.obstacles_at(step)
             obs = _observe(instance, step, pos, active, assignment, centers, rng)
             t0 = time.perf_counter()
@@ -167,17 +166,9 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
 
             pos = new_pos
             goal = np.where(active, np.linalg.norm(pos - targets[assignment], axis=1), 0.0)
-            for key, value in (("levels", levels), ("headings", headings), ("wind", wind),
-                               ("sum_distance", float(goal.sum())),
-                               ("generations", plan.generations),
-                               ("evaluations", plan.evaluations), ("plan_time", elapsed),
-                               ("feasible", plan.feasible), ("min_separation", sep),
-                               ("min_clearance", clear)):
-                rec[key].append(value)
-            rec_pos.append(pos.copy())
-            rec_obs.append(new_centers)
-            rec_assign.append(assignment.copy())
-            rec_active.append(active.copy())
+            frames.append((levels, headings, wind, float(goal.sum()), plan.generations,
+                           plan.evaluations, elapsed, plan.feasible, sep, clear,
+                           pos.copy(), new_centers, assignment.copy(), active.copy()))
 
             if sep < run.collision_distance:
                 outcome, collision = "collision", (
@@ -187,14 +178,20 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
                 outcome, collision = "collision", (
                     f"UAV {cu} entered obstacle {co} at step {step}")
                 break
-            if active.any() and np.all(goal[active] <= run.arrival_tolerance):
+            if np.all(goal[active] <= run.arrival_tolerance):
                 outcome = "success"
                 break
     except KeyboardInterrupt:
         outcome = "interrupted"
 
-    steps = len(rec["levels"])
+    steps = len(frames)
     m = len(radii)
+    cols = list(zip(*frames, strict=True)) if frames else [()] * 14
+    rec = dict(zip(("levels", "headings", "wind", "sum_distance", "generations",
+                    "evaluations", "plan_time", "feasible", "min_separation",
+                    "min_clearance"), cols[:10], strict=True))
+    rec_pos, rec_obs, rec_assign, rec_active = (
+        [first[k], *cols[10 + k]] for k in range(4))
     return RunResult(
         scenario=sc.name,
         planner=getattr(planner, "name", type(planner).__name__),
@@ -202,12 +199,12 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
         outcome=outcome,
         steps=steps,
         tau=tau,
-        positions=np.array(rec_pos[: steps + 1]),
-        obstacle_centers=np.array(rec_obs[: steps + 1]).reshape(steps + 1, m, 2),
+        positions=np.array(rec_pos),
+        obstacle_centers=np.array(rec_obs).reshape(steps + 1, m, 2),
         obstacle_radii=radii,
         target_points=targets,
-        assignment=np.array(rec_assign[: steps + 1]),
-        active=np.array(rec_active[: steps + 1]),
+        assignment=np.array(rec_assign),
+        active=np.array(rec_active),
         levels=np.array(rec["levels"], dtype=int).reshape(steps, n),
         headings=np.array(rec["headings"], dtype=float).reshape(steps, n),
         wind=np.array(rec["wind"], dtype=float).reshape(steps, 2),

@@ -1,0 +1,64 @@
+"""One planning step from plain arrays: the entry point for a flight stack.
+
+`plan(positions, targets, ...)` builds an `Observation`, validates it (a `ValueError` names
+the bad argument; a NaN never reaches the planner) and returns the EOSPP planner's `Plan`:
+finite speed levels in range, headings in [0, 2π), and whether every hard constraint holds.
+For a planner kept across steps (its ES object and warm-up reused), build `EOSPPPlanner`
+once and call its `plan(Observation)` every step; this function is the one-shot form.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from eospp.es import Budget
+from eospp.planners.base import Observation, Plan
+from eospp.planners.eospp import EOSPPPlanner
+from eospp.scenario import Limits, Obstacle, PlannerSettings, Scenario
+
+
+def plan(positions: np.ndarray | Sequence[Sequence[float]],
+         targets: np.ndarray | Sequence[Sequence[float]], *,
+         obstacles: Sequence[Obstacle] = (),
+         limits: Limits | None = None,
+         bounds: np.ndarray | Sequence[Sequence[float]] | None = None,
+         budget: Budget | None = None,
+         settings: PlannerSettings | None = None,
+         seed: int | np.random.Generator = 0,
+         step: int = 0) -> Plan:
+    """Controls for one step of an N-UAV swarm.
+
+    positions, targets: (N, 2) float, m, the target already assigned to each UAV (see
+    `eospp.assignment.assign_targets`). obstacles: discs with optional velocity, observed
+    now. limits: τ, speed levels, d_uav, d_obs (default: the paper's). bounds:
+    [[xmin, xmax], [ymin, ymax]], m (default: the paper's [0, 60]²). budget: default one
+    planning interval τ of wall clock; pass `Budget(generations=G)` for reproducible output.
+    """
+    limits = limits or Limits()
+    settings = settings or PlannerSettings()
+    budget = budget or settings.budget or Budget(seconds=limits.tau)
+    if not isinstance(budget, Budget):
+        raise ValueError(f"budget: must be an eospp.Budget, got {type(budget).__name__}")
+    obstacles = tuple(obstacles)
+    for k, o in enumerate(obstacles):
+        if not isinstance(o, Obstacle):
+            raise ValueError(f"obstacles[{k}]: must be an eospp.scenario.Obstacle, "
+                             f"got {type(o).__name__}")
+    m = len(obstacles)
+    observation = Observation(
+        step=step,
+        positions=positions,
+        targets=targets,
+        obstacle_centers=np.array([o.center for o in obstacles], dtype=float).reshape(m, 2)
+        if m else np.zeros((0, 2)),
+        obstacle_radii=np.array([o.radius for o in obstacles], dtype=float),
+        obstacle_velocities=np.array([o.velocity for o in obstacles],
+                                     dtype=float).reshape(m, 2) if m else np.zeros((0, 2)),
+        obstacle_clearance=np.full(m, limits.d_obs),
+        limits=limits,
+        bounds=Scenario.bounds if bounds is None else bounds,
+    )
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    return EOSPPPlanner(settings, budget, rng).plan(observation)
