@@ -66,6 +66,8 @@ class ORCAPlanner:
         self.quantize = quantize
         self.name = "orca-levels" if quantize else "orca"
         self._last: np.ndarray | None = None  # (N, 2) m/s, commanded at the previous step
+        self._sim = None  # RVO2 simulator, kept while the obstacle set stays the same
+        self._key: tuple | None = None
 
     def plan(self, observation: Observation) -> Plan:
         lim = observation.limits
@@ -80,27 +82,17 @@ class ORCAPlanner:
         angle = self.rng.uniform(0.0, 2.0 * np.pi, n)
         pref = pref + PERTURBATION * np.column_stack([np.cos(angle), np.sin(angle)])
 
-        rvo = self._rvo
-        sim = rvo.RVOSimulator(tau, neighbor_distance(s_max, lim.d_uav), MAX_NEIGHBORS,
-                               TIME_HORIZON, TIME_HORIZON_OBST, lim.d_uav / 2.0, s_max)
+        sim = self._simulator(observation, n, s_max)
         for i in range(n):
-            sim.add_agent((float(pos[i, 0]), float(pos[i, 1])))
+            sim.set_agent_position(i, (float(pos[i, 0]), float(pos[i, 1])))
             sim.set_agent_velocity(i, (float(self._last[i, 0]), float(self._last[i, 1])))
             sim.set_agent_pref_velocity(i, (float(pref[i, 0]), float(pref[i, 1])))
-        inflated = (observation.obstacle_radii + observation.obstacle_clearance
-                    - lim.d_uav / 2.0)
-        for c, r, v in zip(observation.obstacle_centers, inflated,
-                           observation.obstacle_velocities, strict=True):
-            if np.any(v != 0.0):
-                k = sim.add_agent((float(c[0]), float(c[1])))
-                speed = float(np.linalg.norm(v))
-                sim.set_agent_radius(k, max(float(r), MIN_POLYGON_RADIUS))
-                sim.set_agent_max_speed(k, speed)
-                sim.set_agent_velocity(k, (float(v[0]), float(v[1])))
-                sim.set_agent_pref_velocity(k, (float(v[0]), float(v[1])))
-            else:
-                sim.add_obstacle(disc_polygon(c, float(r)))
-        sim.process_obstacles()
+        moving = np.any(observation.obstacle_velocities != 0.0, axis=1)
+        for k, (c, v) in enumerate(zip(observation.obstacle_centers[moving],
+                                       observation.obstacle_velocities[moving], strict=True)):
+            sim.set_agent_position(n + k, (float(c[0]), float(c[1])))
+            sim.set_agent_velocity(n + k, (float(v[0]), float(v[1])))
+            sim.set_agent_pref_velocity(n + k, (float(v[0]), float(v[1])))
         sim.do_step()
         vel = np.array([sim.get_agent_velocity(i).to_tuple() for i in range(n)],
                        dtype=float).reshape(n, 2)
@@ -110,6 +102,35 @@ class ORCAPlanner:
             message = f"orca-levels: {kept}/{n} quantised within ORCA's half-planes"
         self._last = vel
         return velocity_plan(vel, levels, message=message)
+
+
+    def _simulator(self, observation: Observation, n: int, s_max: float):
+        """The RVO2 simulator for this step's agents and obstacles, rebuilt only when the
+        static obstacle set or the number of agents changes (polygons are costly to add)."""
+        lim = observation.limits
+        moving = np.any(observation.obstacle_velocities != 0.0, axis=1)
+        inflated = (observation.obstacle_radii + observation.obstacle_clearance
+                    - lim.d_uav / 2.0)
+        key = (n, lim.tau, lim.d_uav, s_max, observation.obstacle_centers[~moving].tobytes(),
+               inflated.tobytes(), moving.tobytes(),
+               np.linalg.norm(observation.obstacle_velocities, axis=1).tobytes())
+        if self._sim is not None and self._key == key:
+            return self._sim
+        sim = self._rvo.RVOSimulator(lim.tau, neighbor_distance(s_max, lim.d_uav),
+                                     MAX_NEIGHBORS, TIME_HORIZON, TIME_HORIZON_OBST,
+                                     lim.d_uav / 2.0, s_max)
+        for _ in range(n):
+            sim.add_agent((0.0, 0.0))
+        for r, v in zip(inflated[moving], observation.obstacle_velocities[moving],
+                        strict=True):
+            k = sim.add_agent((0.0, 0.0))
+            sim.set_agent_radius(k, max(float(r), MIN_POLYGON_RADIUS))
+            sim.set_agent_max_speed(k, float(np.linalg.norm(v)))
+        for c, r in zip(observation.obstacle_centers[~moving], inflated[~moving], strict=True):
+            sim.add_obstacle(disc_polygon(c, float(r)))
+        sim.process_obstacles()
+        self._sim, self._key = sim, key
+        return sim
 
 
 def _quantize(sim, velocities: np.ndarray, preferred: np.ndarray, speed_levels: np.ndarray
