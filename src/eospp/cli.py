@@ -99,6 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("action", nargs="?", choices=("show",))
     sc.add_argument("name", nargs="?", metavar="NAME")
     sc.set_defaults(func=cmd_scenarios)
+
+    from eospp.experiments.reproduce import add_reproduce_parser
+
+    add_reproduce_parser(sub)
     return parser
 
 

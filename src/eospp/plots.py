@@ -79,13 +79,15 @@ def plot_trajectory(result: RunResult, title: str | None = None, snapshots: int 
 
 
 def plot_anytime(curves: Mapping[str, Sequence[np.ndarray]], title: str = "",
-                 onsets: Sequence[int] = (), band: str = "iqr") -> Figure:
+                 onsets: Sequence[int] = (), band: str = "iqr", onset_ticks: bool = False,
+                 legend_loc: str = "upper right") -> Figure:
     """Sum of distances to the assigned targets per step (paper Figs. 3-4).
 
     curves: planner name -> one (T_k,) array per run; runs end at different steps, so each
     step's statistic is over the runs still flying. One run gives a line; several give
     the median with an interquartile band (`band="iqr"`) or the mean ± std (`"std"`).
-    onsets: wind onset steps, drawn as a dashed line (one run) or a shaded range.
+    onsets: wind onset steps, drawn as a dashed line (one run) or a shaded range;
+    `onset_ticks` adds a tick on the time axis at each distinct onset.
     """
     import matplotlib as mpl
 
@@ -120,10 +122,14 @@ def plot_anytime(curves: Mapping[str, Sequence[np.ndarray]], title: str = "",
         elif onsets:
             ax.axvspan(min(onsets), max(onsets), color="0.85", zorder=0,
                        label=f"wind onsets ({min(onsets)}-{max(onsets)})")
+            if onset_ticks:
+                ticks = sorted(set(onsets))
+                ax.plot(ticks, np.zeros(len(ticks)), "|", color="0.2", ms=5, clip_on=False,
+                        zorder=5, label="onset of a run")
         ax.set_xlabel("time step")
         ax.set_ylabel("sum of distances to targets (m)")
         ax.set_ylim(bottom=0)
         if title:
             ax.set_title(title)
-        ax.legend(loc="upper right")
+        ax.legend(loc=legend_loc)
     return fig

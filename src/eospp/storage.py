@@ -72,6 +72,17 @@ def trajectory_arrays(result: RunResult) -> dict[str, np.ndarray]:
         "tau": np.array(result.tau),
         "interrupted": np.array(result.interrupted),
         "outcome": np.array(result.outcome),
+        # scalars that `load_result` needs to rebuild the RunResult (−1: None)
+        "scenario": np.array(result.scenario),
+        "planner": np.array(result.planner),
+        "seed": np.array(-1 if result.seed is None else result.seed, dtype=np.int64),
+        "wind_onset": np.array(-1 if result.wind_onset is None else result.wind_onset),
+        "collision": np.array(result.collision),
+        "d_uav": np.array(result.d_uav),
+        "d_obs": np.array(result.d_obs),
+        "s_max": np.array(result.s_max),
+        "arrival_tolerance": np.array(result.arrival_tolerance),
+        "bounds": np.asarray(result.extra.get("bounds", [[0.0, 60.0], [0.0, 60.0]]), dtype=float),
     }
 
 
@@ -85,6 +96,28 @@ def load_trajectory(path: str | Path) -> dict[str, np.ndarray]:
     """Read a trajectory NPZ written by eospp (never unpickles anything)."""
     with np.load(path, allow_pickle=False) as data:
         return {k: data[k] for k in data.files}
+
+
+def load_result(path: str | Path) -> RunResult:
+    """Rebuild the RunResult saved by `save_trajectory` (for figures of finished sweeps)."""
+    a = load_trajectory(path)
+    seed, onset = int(a["seed"]), int(a["wind_onset"])
+    return RunResult(
+        scenario=str(a["scenario"]), planner=str(a["planner"]),
+        seed=None if seed < 0 else seed, outcome=str(a["outcome"]),
+        steps=len(a["levels"]), tau=float(a["tau"]),
+        positions=a["positions"], obstacle_centers=a["obstacle_centers"],
+        obstacle_radii=a["obstacle_radii"], target_points=a["target_points"],
+        assignment=a["assignment"], active=a["active"], levels=a["levels"],
+        headings=a["headings"], wind=a["wind"], sum_distance=a["sum_distance"],
+        generations=a["generations"], evaluations=a["evaluations"],
+        plan_time=a["plan_time"], feasible=a["feasible"],
+        min_separation=a["min_separation"], min_clearance=a["min_clearance"],
+        wind_onset=None if onset < 0 else onset, collision=str(a["collision"]),
+        d_uav=float(a["d_uav"]), d_obs=float(a["d_obs"]), s_max=float(a["s_max"]),
+        arrival_tolerance=float(a["arrival_tolerance"]),
+        extra={"bounds": a["bounds"].tolist()},
+    )
 
 
 def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | None = None,
