@@ -357,9 +357,13 @@ class Progress:
         eta = elapsed / this_session * (self.total - self.done)
         what = (f"error: {record['error']}" if record.get("error") else
                 f"{record['outcome']}, {record['steps']} steps")
-        print(f"[{self.done}/{self.total}] {record['scenario']} {record['planner']} run "
-              f"{record['run']}: {what} · {self._rate()} · elapsed {_hms(elapsed)}, "
-              f"eta {_hms(eta)}", file=self.stream, flush=True)
+        line = (f"[{self.done}/{self.total}] {record['scenario']} {record['planner']} run "
+                f"{record['run']}: {what} · {self._rate()} · elapsed {_hms(elapsed)}, "
+                f"eta {_hms(eta)}")
+        try:
+            print(line, file=self.stream, flush=True)
+        except OSError:  # stderr closed (e.g. piped into `head`): the sweep goes on silently
+            self.enabled = False
 
     def close(self) -> None:
         if self._bar is not None:
