@@ -103,6 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
     from eospp.experiments.reproduce import add_reproduce_parser
 
     add_reproduce_parser(sub)
+    from eospp.experiments.compare import add_compare_parser
+
+    add_compare_parser(sub)
     return parser
 
 
@@ -200,6 +203,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from eospp.planners import PlannerUnavailable
     from eospp.scenario import ScenarioError
 
     try:
@@ -214,7 +218,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.print_help()
             return EXIT_USAGE
         return int(args.func(args))
-    except (UsageError, ScenarioError) as exc:
+    except (UsageError, ScenarioError, PlannerUnavailable) as exc:
         print(f"eospp: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -1,0 +1,307 @@
+"""`eospp compare`: EOSPP side by side with the planners people use instead.
+
+The same runner as `eospp reproduce` (`reproduce.run_experiment`): every scenario × planner
+× seed is one run spec, and run k of every planner gets the same world (seed). Outputs in
+DIR: `runs.csv` (the reproduce columns, `planner` = the peer's name), `comparison.md` and
+`comparison.csv` (one row a scenario × planner), `comparison.png`, and `manifest.json`.
+
+The budget options bound the ES planners (eospp, baseline) only; ORCA, CBF and CAPT are not
+anytime algorithms and do one fixed computation per step, whose wall time is reported.
+The constraint check of the ES is each scenario's own (swept for the built-ins).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from eospp.experiments.reproduce import (
+    FIGURE_FORMATS,
+    add_sweep_options,
+    command_line,
+    run_experiment,
+    sweep_options,
+)
+from eospp.experiments.runner import Progress, Sweep, SweepError, make_specs
+from eospp.experiments.table import summarize
+from eospp.scenario import Scenario
+
+DEFAULT_PLANNERS = ("eospp", "baseline", "orca", "orca-levels", "cbf", "capt")
+DEFAULT_SCENARIOS = ("obstacle", "obstacle-blocking", "wind", "dense-field", "narrow-gap",
+                     "crossing", "swap")
+
+
+@dataclass(frozen=True)
+class Row:
+    """One scenario × planner of the comparison. Steps and path length are over the
+    successful runs (mean ± sample std); compute time is pooled over every step of every
+    run of the cell (the per-run files hold each step's plan() wall time)."""
+
+    scenario: str
+    planner: str
+    runs: int
+    errors: int
+    success_rate: float
+    collisions: int
+    timeouts: int
+    steps_mean: float
+    steps_std: float
+    path_length_mean: float  # m
+    path_length_std: float  # m
+    min_separation: float  # m, smallest over all runs
+    min_clearance: float  # m, smallest over all runs (inf: no obstacle)
+    safety_violations: int  # steps, summed over all runs
+    runs_with_violations: int
+    plan_time_ms_median: float
+    plan_time_ms_p99: float
+
+
+def parse_list(text: str, what: str) -> list[str]:
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    if not items:
+        from eospp.cli import UsageError
+
+        raise UsageError(f"--{what}: give at least one name")
+    return list(dict.fromkeys(items))
+
+
+def load_scenarios(names: Sequence[str]) -> list[Scenario]:
+    """Built-in names or TOML files; raises ScenarioError naming the bad one."""
+    from eospp.scenario import builtin_scenario, load_scenario
+
+    return [load_scenario(n) if n.endswith(".toml") else builtin_scenario(n) for n in names]
+
+
+def check_planners(names: Sequence[str], scenario: Scenario) -> None:
+    """Every planner known and installed, before any run starts; raises UsageError."""
+    from eospp.cli import UsageError
+    from eospp.planners import PLANNER_NAMES, PlannerUnavailable, make_planner
+
+    for name in names:
+        if name not in PLANNER_NAMES:
+            raise UsageError(f"--planners: unknown planner {name!r} (choose from "
+                             f"{', '.join(PLANNER_NAMES)})")
+        try:
+            make_planner(name, scenario, np.random.default_rng(0))
+        except PlannerUnavailable as exc:
+            raise UsageError(str(exc)) from None
+
+
+def step_times(sweep: Sweep, records: Sequence[Mapping[str, Any]]
+               ) -> dict[tuple[str, str], np.ndarray]:
+    """Per-step plan() wall times in ms, pooled per (scenario, planner), from the NPZ files."""
+    from eospp.storage import load_trajectory
+
+    spec_of = {(s.scenario.name, s.planner, s.seed): s for s in sweep.specs}
+    pooled: dict[tuple[str, str], list[np.ndarray]] = {}
+    for r in records:
+        spec = spec_of.get((r["scenario"], r["planner"], int(r["seed"])))
+        if spec is None or r.get("error") not in (None, ""):
+            continue
+        path = sweep.npz_path(spec)
+        if path.exists():
+            times = load_trajectory(path)["plan_time"] * 1000.0
+            pooled.setdefault((r["scenario"], r["planner"]), []).append(times)
+    return {k: np.concatenate(v) for k, v in pooled.items()}
+
+
+def summarize_comparison(records: Sequence[Mapping[str, Any]],
+                         times: Mapping[tuple[str, str], np.ndarray]) -> list[Row]:
+    """Rows grouped by scenario, planners in the order they were asked for."""
+    rows = []
+    for c in summarize(records, reference={}):
+        t = times.get((c.scenario, c.planner), np.zeros(0))
+        ran = [r for r in records if r["scenario"] == c.scenario and r["planner"] == c.planner
+               and r.get("error") in (None, "")]
+        rows.append(Row(
+            scenario=c.scenario, planner=c.planner, runs=c.runs, errors=c.errors,
+            success_rate=c.success_rate, collisions=c.collisions, timeouts=c.timeouts,
+            steps_mean=c.steps_mean, steps_std=c.steps_std,
+            path_length_mean=c.path_length_mean, path_length_std=c.path_length_std,
+            min_separation=c.min_separation, min_clearance=c.min_clearance,
+            safety_violations=c.safety_violations,
+            runs_with_violations=sum(float(r.get("safety_violations") or 0) > 0 for r in ran),
+            plan_time_ms_median=float(np.median(t)) if len(t) else math.nan,
+            plan_time_ms_p99=float(np.percentile(t, 99)) if len(t) else math.nan,
+        ))
+    return rows
+
+
+def _pm(mean: float, std: float, digits: int = 1) -> str:
+    if math.isnan(mean):
+        return "–"
+    return f"{mean:.{digits}f}" if math.isnan(std) else f"{mean:.{digits}f} ± {std:.{digits}f}"
+
+
+def _g(value: float, digits: int = 2) -> str:
+    if math.isnan(value):
+        return "–"
+    return "∞" if math.isinf(value) else f"{value:.{digits}f}"
+
+
+def _ms(value: float) -> str:
+    if math.isnan(value):
+        return "–"
+    return f"{value:.3g}" if value < 100 else f"{value:.0f}"
+
+
+def comparison_markdown(rows: Sequence[Row], notes: Sequence[str] = ()) -> str:
+    head = ("| Scenario | Planner | Success | Collisions | Timeouts | Steps | Path length (m) | "
+            "Min separation (m) | Min clearance (m) | Safety violations (steps / runs) | "
+            "Compute ms/step median | p99 |")
+    lines = [head, "|" + "---|" * head.count(" | ") + "---|"]
+    for r in rows:
+        rate = "–" if math.isnan(r.success_rate) else f"{r.success_rate:.2f}"
+        lines.append(" | ".join([
+            f"| {r.scenario}", r.planner,
+            rate + (f" ({r.errors} errors)" if r.errors else ""),
+            str(r.collisions), str(r.timeouts), _pm(r.steps_mean, r.steps_std),
+            _pm(r.path_length_mean, r.path_length_std), _g(r.min_separation),
+            _g(r.min_clearance), f"{r.safety_violations} / {r.runs_with_violations}",
+            _ms(r.plan_time_ms_median), _ms(r.plan_time_ms_p99),
+        ]) + " |")
+    text = "\n".join(lines) + "\n"
+    if notes:
+        text += "\n" + "\n".join(f"- {n}" for n in notes) + "\n"
+    return text
+
+
+def comparison_csv(rows: Sequence[Row]) -> str:
+    buf = io.StringIO()
+    names = list(Row.__dataclass_fields__)
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(names)
+    for r in rows:
+        d = asdict(r)
+        writer.writerow(["" if isinstance(d[k], float) and math.isnan(d[k]) else d[k]
+                         for k in names])
+    return buf.getvalue()
+
+
+def comparison_figure(rows: Sequence[Row]) -> Any:
+    """Success rate (top) and per-step compute time, median with a bar to p99 (bottom)."""
+    import matplotlib as mpl
+    from matplotlib.figure import Figure
+
+    from eospp.plots import _STYLE
+
+    scenarios = list(dict.fromkeys(r.scenario for r in rows))
+    planners = list(dict.fromkeys(r.planner for r in rows))
+    cell = {(r.scenario, r.planner): r for r in rows}
+    colors = mpl.colormaps["tab10"]
+    width = 0.8 / max(len(planners), 1)
+    x = np.arange(len(scenarios))
+    with mpl.rc_context(_STYLE):
+        fig = Figure(figsize=(max(7.0, 1.1 * len(scenarios)), 5.0), dpi=200,
+                     layout="constrained")
+        top, bottom = fig.subplots(2, 1, sharex=True)
+        for k, planner in enumerate(planners):
+            got = [cell.get((s, planner)) for s in scenarios]
+            rate = [r.success_rate if r else np.nan for r in got]
+            med = np.array([r.plan_time_ms_median if r else np.nan for r in got])
+            p99 = np.array([r.plan_time_ms_p99 if r else np.nan for r in got])
+            offset = x - 0.4 + width * (k + 0.5)
+            top.bar(offset, rate, width, label=planner, color=colors(k))
+            bottom.bar(offset, med, width, color=colors(k))
+            bottom.vlines(offset, med, p99, color="black", linewidth=0.8)
+        top.set_ylabel("success rate")
+        top.set_ylim(0.0, 1.05)
+        top.legend(ncols=min(len(planners), 6), loc="lower left", bbox_to_anchor=(0, 1.0))
+        bottom.set_yscale("log")
+        bottom.set_ylabel("compute per step (ms)\nmedian, line to p99")
+        bottom.set_xticks(x, scenarios, rotation=20, ha="right")
+    return fig
+
+
+def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[str, Any]],
+                     manifest: Mapping[str, Any], fmt: str = "png") -> list[Row]:
+    """comparison.md, comparison.csv and the figure, from the sweep's files."""
+    from eospp.storage import atomic_write_text, save_figure
+
+    out = Path(out)
+    rows = summarize_comparison(records, step_times(sweep, records))
+    cfg = manifest["config"]
+    notes = [
+        f"{cfg['runs']} runs per scenario × planner, root seed {cfg['root_seed']}; run k of "
+        "every planner flies the same world. Budget of the ES planners (eospp, baseline): "
+        f"{manifest['budget_mode']}; the peers do a fixed computation per step.",
+        "Steps and path length: mean ± sample std over the successful runs. Min separation "
+        "and clearance: smallest over all runs, over the executed motion. Safety violations: "
+        "steps with separation < d_uav or clearance < d_obs, summed over runs / runs with any.",
+        "Compute: wall time of each plan() call, pooled over all steps of all runs.",
+    ]
+    atomic_write_text(out / "comparison.csv", comparison_csv(rows))
+    atomic_write_text(out / "comparison.md", "# EOSPP and its peers\n\n"
+                      + comparison_markdown(rows, notes))
+    save_figure(comparison_figure(rows), out / f"comparison.{fmt}")
+    return rows
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def add_compare_parser(sub: Any) -> argparse.ArgumentParser:
+    """Register `eospp compare` on the CLI's subparsers."""
+    p = sub.add_parser("compare", help="EOSPP beside ORCA, a CBF filter, CAPT and the baseline",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("--planners", default=",".join(DEFAULT_PLANNERS), metavar="LIST",
+                   help=f"comma-separated planners (default {','.join(DEFAULT_PLANNERS)})")
+    p.add_argument("--scenarios", default=",".join(DEFAULT_SCENARIOS), metavar="LIST",
+                   help="comma-separated built-in names or TOML files (default "
+                        f"{','.join(DEFAULT_SCENARIOS)})")
+    add_sweep_options(p, out="comparison")
+    p.set_defaults(func=cmd_compare)
+    return p
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from eospp.cli import EXIT_INTERRUPTED, EXIT_OK, UsageError
+    from eospp.experiments.executors import ExecutorError
+    from eospp.experiments.manifest import write_manifest
+
+    planners = parse_list(args.planners, "planners")
+    scenarios = load_scenarios(parse_list(args.scenarios, "scenarios"))
+    if len({s.name for s in scenarios}) != len(scenarios):
+        raise UsageError("--scenarios: two scenarios share a name")
+    check_planners(planners, scenarios[0])
+    opts = sweep_options(args)
+    out = opts.pop("out")
+    try:
+        sweep, records, manifest = run_experiment(
+            out, scenarios, planners, progress=Progress(),
+            command=command_line("compare", args), **opts)
+    except (SweepError, ExecutorError) as exc:
+        raise UsageError(str(exc)) from None
+    except KeyboardInterrupt:
+        kept = sum(r.get("error") is None for r in Sweep(out, make_specs(
+            scenarios, planners, opts["root_seed"], opts["runs"], opts["budget"])).records())
+        print(f"eospp: interrupted; {kept} finished runs kept in {out} "
+              "(continue with --resume)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    t0 = time.perf_counter()
+    rows = write_comparison(out, sweep, records, manifest, args.format)
+    manifest["outputs"] = {"tables_and_figures_s": round(time.perf_counter() - t0, 3),
+                           "files": ["runs.csv", "comparison.md", "comparison.csv",
+                                     f"comparison.{args.format}"]}
+    write_manifest(out, manifest)
+    failed = sum(r.get("error") is not None for r in records)
+    print(f"{len(records)} runs ({failed} failed with an error) in "
+          f"{manifest['wall_time_s']:.0f} s; wrote {out}/runs.csv, comparison.md, "
+          f"comparison.csv, comparison.{args.format}, manifest.json", file=sys.stderr)
+    print(comparison_markdown(rows), end="")
+    return EXIT_OK
+
+
+__all__ = ["DEFAULT_PLANNERS", "DEFAULT_SCENARIOS", "FIGURE_FORMATS", "Row",
+           "add_compare_parser", "cmd_compare", "comparison_markdown", "summarize_comparison",
+           "write_comparison"]
