@@ -130,7 +130,19 @@ def deb_order(log_fitness: np.ndarray, violation: np.ndarray) -> np.ndarray:
     candidate then has at least that violation, and those with exactly that much are ranked
     by fitness instead of arbitrarily, so the rest of the swarm keeps being optimised.
     """
+    if not (violation > 0.0).any():  # all feasible: the same order as below, found faster
+        return np.argsort(log_fitness, kind="stable")
     return np.lexsort((log_fitness, np.maximum(violation, 0.0)))
+
+
+def _wrap_angle(x: np.ndarray) -> np.ndarray:
+    """x mod 2π into [0, 2π), in place: numpy's float mod (fmod, then + 2π where negative),
+    bit-identical to `np.mod(x, 2π)` up to the sign of a zero, at a third of its cost; a
+    result that rounds up to 2π is set to 0."""
+    np.fmod(x, TWO_PI, out=x)
+    np.add(x, TWO_PI, out=x, where=x < 0.0)
+    np.copyto(x, 0.0, where=x >= TWO_PI)
+    return x
 
 
 def _better(f_a: float, v_a: float, f_b: float, v_b: float) -> bool:
@@ -143,7 +155,13 @@ def reflect_levels(levels: np.ndarray, n_levels: int) -> np.ndarray:
     top = n_levels - 1
     if top == 0:
         return np.zeros_like(levels)
-    k = np.mod(levels, 2 * top)
+    return _reflection_table(n_levels)[np.mod(levels, 2 * top)]
+
+
+def _reflection_table(n_levels: int) -> np.ndarray:
+    """Reflected level of each residue modulo 2 (n_levels − 1): 0, 1, …, top, top − 1, …, 1."""
+    top = n_levels - 1
+    k = np.arange(2 * top)
     return np.where(k > top, 2 * top - k, k)
 
 
@@ -152,12 +170,27 @@ def geometric_difference(zeta: np.ndarray, n: int, rng: np.random.Generator) -> 
 
     zeta: (...) float, step sizes >= 1; returns an int array of the same shape.
     """
+    return _geometric_difference(zeta, n, rng.random((2, *zeta.shape)))
+
+
+P_MIN = 1e-12  # floor of the geometric parameter p: keeps G finite once zeta has drifted huge
+
+
+def _geometric_difference(zeta: np.ndarray, n: int, u: np.ndarray) -> np.ndarray:
+    """G1 − G2 from two uniform draws u: (2, ...) float in [0, 1), u[0] for G1, u[1] for G2.
+
+    p = 1 − (ζ/n) / (1 + √(1 + (ζ/n)²)), G = ⌊ln(1−u) / ln(1−p)⌋ (SPEC §2). Computed as
+    ln(1−p) = log1p(a − 1) with a = (ζ/n) / (1 + √(1 + (ζ/n)²)), which is bit-identical to
+    log1p(−p); p is floored at P_MIN (only ever active for ζ/n > 10¹², where the reflected
+    step is uniform anyway), since p = 0 would make G infinite.
+    """
     s = zeta / n
-    p = 1.0 - s / (1.0 + np.sqrt(1.0 + s * s))
-    log_q = np.log1p(-p)
-    g1 = np.floor(np.log1p(-rng.random(zeta.shape)) / log_q)
-    g2 = np.floor(np.log1p(-rng.random(zeta.shape)) / log_q)
-    return (g1 - g2).astype(np.int64)
+    a = s / (1.0 + np.sqrt(1.0 + s * s))
+    log_q = np.log1p(np.minimum(a - 1.0, -P_MIN))
+    g = np.log1p(-u)
+    g /= log_q
+    np.floor(g, out=g)
+    return (g[0] - g[1]).astype(np.int64)
 
 
 class MixedIntegerES:
@@ -166,6 +199,8 @@ class MixedIntegerES:
     def __init__(self, config: ESConfig | None = None, n_levels: int = 4):
         self.config = config or ESConfig()
         self.n_levels = n_levels
+        self._reflect = (_reflection_table(n_levels) if n_levels > 1
+                         else np.zeros(1, dtype=np.int64))
 
     # -- population -------------------------------------------------------------------
 
@@ -202,39 +237,69 @@ class MixedIntegerES:
     # -- one generation -----------------------------------------------------------------
 
     def ask(self, state: ESState, rng: np.random.Generator) -> Population:
-        """Offspring: tournament selection, crossover, mutation."""
+        """Offspring: tournament selection, crossover, mutation.
+
+        The random draws are batched into four calls (integers, uniforms, normals,
+        uniforms), which consume the generator's stream in exactly the order of one call
+        per operator, so a seed gives the same offspring as the operator-by-operator code.
+        """
         c = self.config
         parents = state.parents
         mu, n = parents.levels.shape
         lam = c.lam
+        ln = lam * n
         # Parents are sorted best first, so a tournament's winner is its smallest index.
         winners = rng.integers(0, mu, size=(2, lam, c.tournament_size)).min(axis=2)
-        a, b = parents.take(winners[0]), parents.take(winners[1])
+        # Uniforms: crossover per child, level and heading masks per gene, mutation per child.
+        u = rng.random(2 * lam + 2 * ln)
+        take_a = u[lam:lam + 2 * ln].reshape(2, lam, n) < 0.5
+        levels_ab = parents.levels[winners]  # (2, lam, n): first and second parent
+        headings_ab = parents.headings[winners]
+        zeta_ab = parents.zeta[winners]
+        sigma_ab = parents.sigma[winners]
+        always_cross = c.crossover_rate >= 1.0  # u < 1 always holds
+        if always_cross:
+            w = c.arithmetic_weight
+            levels = np.where(take_a[0], levels_ab[0], levels_ab[1])
+            headings = np.where(take_a[1], headings_ab[0], headings_ab[1])
+        else:
+            cross = (u[:lam] < c.crossover_rate)[:, None]
+            w = np.where(cross, c.arithmetic_weight, 0.0)
+            levels = np.where(~cross | take_a[0], levels_ab[0], levels_ab[1])
+            headings = np.where(~cross | take_a[1], headings_ab[0], headings_ab[1])
+        zeta = (1.0 - w) * zeta_ab[0] + w * zeta_ab[1]
+        sigma = (1.0 - w) * sigma_ab[0] + w * sigma_ab[1]
 
-        cross = (rng.random(lam) < c.crossover_rate)[:, None]
-        take_a_level = ~cross | (rng.random((lam, n)) < 0.5)
-        take_a_heading = ~cross | (rng.random((lam, n)) < 0.5)
-        w = np.where(cross, c.arithmetic_weight, 0.0)
-        levels = np.where(take_a_level, a.levels, b.levels)
-        headings = np.where(take_a_heading, a.headings, b.headings)
-        zeta = (1.0 - w) * a.zeta + w * b.zeta
-        sigma = (1.0 - w) * a.sigma + w * b.sigma
-
-        mutate = (rng.random(lam) < c.mutation_rate)[:, None]
+        # Normals, in the order the operators use them: heading step size (global, local),
+        # heading, level step size (global, local).
+        z = rng.standard_normal(2 * lam + 3 * ln)
+        z_sigma_global = z[:lam, None]
+        z_sigma, z_heading = z[lam:lam + ln].reshape(lam, n), z[lam + ln:lam + 2 * ln].reshape(
+            lam, n)
+        z_zeta_global = z[lam + 2 * ln:2 * lam + 2 * ln, None]
+        z_zeta = z[2 * lam + 2 * ln:].reshape(lam, n)
         gamma = 1.0 / math.sqrt(2.0 * n)
         gamma_local = 1.0 / math.sqrt(2.0 * math.sqrt(n))
         # Real part: self-adapted Gaussian step on the heading, wrapped into [0, 2π).
-        new_sigma = np.minimum(
-            sigma * np.exp(gamma * rng.standard_normal((lam, 1))
-                           + gamma_local * rng.standard_normal((lam, n))), c.sigma_max)
-        new_headings = np.mod(headings + new_sigma * rng.standard_normal((lam, n)), TWO_PI)
-        new_headings = np.where(new_headings >= TWO_PI, 0.0, new_headings)
+        t = gamma_local * z_sigma
+        t += gamma * z_sigma_global
+        np.exp(t, out=t)
+        t *= sigma
+        new_sigma = np.minimum(t, c.sigma_max, out=t)
+        new_headings = _wrap_angle(headings + new_sigma * z_heading)
         # Integer part: self-adapted geometric difference on the speed level, reflected.
-        new_zeta = np.maximum(
-            zeta * np.exp(gamma * rng.standard_normal((lam, 1))
-                          + gamma_local * rng.standard_normal((lam, n))), 1.0)
-        new_levels = reflect_levels(levels + geometric_difference(new_zeta, n, rng),
-                                    self.n_levels)
+        t = gamma_local * z_zeta
+        t += gamma * z_zeta_global
+        np.exp(t, out=t)
+        t *= zeta
+        new_zeta = np.maximum(t, 1.0, out=t)
+        step = _geometric_difference(new_zeta, n, rng.random((2, lam, n)))
+        step += levels
+        new_levels = self._reflect[np.mod(step, len(self._reflect), out=step)]
+        if c.mutation_rate >= 1.0:
+            return Population(levels=new_levels, headings=new_headings, zeta=new_zeta,
+                              sigma=new_sigma)
+        mutate = (u[lam + 2 * ln:] < c.mutation_rate)[:, None]
         return Population(
             levels=np.where(mutate, new_levels, levels),
             headings=np.where(mutate, new_headings, headings),
@@ -247,20 +312,20 @@ class MixedIntegerES:
         order = self._survivors(offspring, scores)
         f = scores.log_fitness[order]
         v = scores.violation[order]
-        best = state
-        improved = _better(float(f[0]), float(v[0]), state.best_log_fitness,
-                           state.best_violation)
+        f0, v0 = float(f[0]), float(v[0])
+        improved = _better(f0, v0, state.best_log_fitness, state.best_violation)
+        first = order[0]
         return ESState(
             parents=offspring.take(order),
             parent_log_fitness=f,
             parent_violation=v,
-            best_levels=offspring.levels[order[0]].copy() if improved else best.best_levels,
-            best_headings=offspring.headings[order[0]].copy() if improved
-            else best.best_headings,
-            best_log_fitness=float(f[0]) if improved else best.best_log_fitness,
-            best_violation=float(v[0]) if improved else best.best_violation,
+            best_levels=offspring.levels[first].copy() if improved else state.best_levels,
+            best_headings=offspring.headings[first].copy() if improved
+            else state.best_headings,
+            best_log_fitness=f0 if improved else state.best_log_fitness,
+            best_violation=v0 if improved else state.best_violation,
             generation=state.generation + 1,
-            evaluations=state.evaluations + len(offspring),
+            evaluations=state.evaluations + len(offspring.levels),
         )
 
     def _survivors(self, offspring: Population, scores: Scores) -> np.ndarray:

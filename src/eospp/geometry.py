@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+TINY = np.finfo(float).tiny  # smallest normal float64
+
 
 def min_distance_xy(
     rx: np.ndarray, ry: np.ndarray, dx: np.ndarray, dy: np.ndarray
@@ -21,9 +23,13 @@ def min_distance_xy(
     fitness evaluation (no trailing axis of length 2 to reduce over).
     """
     dd = dx * dx + dy * dy
-    r0d = rx * dx + ry * dy
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.clip(np.where(dd > 0.0, -r0d / dd, 0.0), 0.0, 1.0)
+    s = np.asarray(rx * dx + ry * dy)  # broadcast shape of all four (0-d for scalars)
+    # s = clip(-r0·d / |d|², 0, 1). Dividing by max(|d|², TINY) instead of masking |d|² = 0
+    # gives the same s wherever |d|² >= TINY and s = 0 where d = 0 (then r0·d = 0 too).
+    s /= np.maximum(dd, TINY)
+    np.negative(s, out=s)
+    np.maximum(s, 0.0, out=s)
+    np.minimum(s, 1.0, out=s)
     cx = rx + s * dx
     cy = ry + s * dy
     return np.sqrt(cx * cx + cy * cy)

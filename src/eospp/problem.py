@@ -8,7 +8,7 @@ at once.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 from eospp.geometry import min_distance_xy
 
 DENSE_PAIRS_UP_TO = 64  # UAVs; above this, candidate pairs come from a k-d tree
+MATMUL_GATHER_UP_TO = 16_384  # N × (pairs + obstacle pairs); above, gather by fancy indexing
 
 
 class CollisionCheck(StrEnum):
@@ -67,6 +68,10 @@ class StepProblem:
     pair_j: np.ndarray  # (K,) int
     near_uav: np.ndarray  # (Ko,) int, UAV/obstacle pairs that may interact this step
     near_obstacle: np.ndarray  # (Ko,) int
+    _cache: _StepConstants = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_cache", _StepConstants.of(self))
 
     @classmethod
     def build(
@@ -143,58 +148,169 @@ class StepProblem:
     def displacements(self, levels: np.ndarray, headings: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
         """Predicted displacement over the step, eq. (1): two (P, N) float arrays, m."""
-        step = self.speed_levels[levels] * self.tau
+        step = self._cache.step_length[levels]
         return step * np.cos(headings), step * np.sin(headings)
 
     def evaluate(self, levels: np.ndarray, headings: np.ndarray) -> Evaluation:
-        """Score P candidates. levels: (P, N) int; headings: (P, N) float, rad."""
-        dx, dy = self.displacements(levels, headings)
-        px = self.positions[:, 0] + dx
-        py = self.positions[:, 1] + dy
+        """Score P candidates. levels: (P, N) int; headings: (P, N) float, rad.
+
+        Every pair term (UAV–UAV and UAV–obstacle) is computed in one set of (P, K + Ko)
+        arrays; the sums are taken per kind and added in the order of the definition, so
+        the result does not depend on how the terms were batched.
+        """
+        k = self._cache
+        p, n = levels.shape
+        step = k.step_length[levels]
+        disp = np.empty((2, p, n))
+        dx, dy = disp
+        np.cos(headings, out=dx)
+        dx *= step
+        np.sin(headings, out=dy)
+        dy *= step
+        px = k.x + dx
+        py = k.y + dy
 
         # Objective J = exp(mean_i d_i), kept as its logarithm mean_i d_i.
-        ex = self.targets[:, 0] - px
-        ey = self.targets[:, 1] - py
-        mean_d = np.sqrt(ex * ex + ey * ey).mean(axis=1)
+        ex = k.tx - px
+        ey = k.ty - py
+        ex *= ex
+        ey *= ey
+        ex += ey
+        mean_d = np.sqrt(ex, out=ex).sum(axis=1)
+        mean_d /= n
 
-        # Workspace: predicted end points inside the bounds (a convex set, so the whole
-        # straight-line motion is then inside too).
-        (x0, x1), (y0, y1) = self.bounds
-        violation = (np.maximum(x0 - px, 0.0) + np.maximum(px - x1, 0.0)
-                     + np.maximum(y0 - py, 0.0) + np.maximum(py - y1, 0.0)).sum(axis=1)
-        penalty = np.zeros(len(levels))
-        endpoint = self.collision_check is CollisionCheck.ENDPOINT
+        violation = None
+        if not k.inside:
+            # Workspace: predicted end points inside the bounds (a convex set, so the whole
+            # straight-line motion is then inside too). Skipped when every UAV is farther
+            # than one step from the boundary: then it is exactly zero.
+            (x0, x1), (y0, y1) = self.bounds
+            violation = (np.maximum(x0 - px, 0.0) + np.maximum(px - x1, 0.0)
+                         + np.maximum(y0 - py, 0.0) + np.maximum(py - y1, 0.0)).sum(axis=1)
+        penalty = None
 
-        if len(self.pair_i):
-            i, j = self.pair_i, self.pair_j
-            rx = self.positions[i, 0] - self.positions[j, 0]
-            ry = self.positions[i, 1] - self.positions[j, 1]
-            rdx = dx[:, i] - dx[:, j]
-            rdy = dy[:, i] - dy[:, j]
-            swept = min_distance_xy(rx, ry, rdx, rdy)
-            check = np.hypot(rx + rdx, ry + rdy) if endpoint else swept
-            violation = violation + np.maximum(self.d_uav - check, 0.0).sum(axis=1)
-            warn = np.maximum(self.d_uav + self.delta - swept, 0.0)
-            penalty = penalty + (warn * warn).sum(axis=1)
+        if k.terms:
+            # Relative displacement of each pair over the step (an obstacle moves linearly).
+            if k.gather is not None:
+                rel = (disp.reshape(2 * p, n) @ k.gather).reshape(2, p, -1)
+            else:
+                rel = disp[:, :, k.first] - disp[:, :, k.second] if k.n_pairs else None
+                if k.n_near:
+                    near = disp[:, :, k.near]
+                    rel = near if rel is None else np.concatenate([rel, near], axis=2)
+            if k.obstacle_shift is not None:
+                rel -= k.obstacle_shift
+            rdx, rdy = rel
+            swept = min_distance_xy(k.rx, k.ry, rdx, rdy)
+            if self.collision_check is CollisionCheck.ENDPOINT:
+                check = np.hypot(k.rx + rdx, k.ry + rdy)
+            else:
+                check = swept
+            terms = np.empty((2, p, k.terms))
+            lack, warn = terms
+            np.subtract(k.need, check, out=lack)
+            np.maximum(lack, 0.0, out=lack)
+            np.subtract(k.warn, swept, out=warn)
+            np.maximum(warn, 0.0, out=warn)
+            warn *= warn
+            for part in (slice(0, k.n_pairs), slice(k.n_pairs, k.terms)):
+                if part.stop > part.start:
+                    v, pen = terms[:, :, part].sum(axis=2)
+                    violation = v if violation is None else violation + v
+                    penalty = pen if penalty is None else penalty + pen
 
-        if len(self.near_uav):
-            u, o = self.near_uav, self.near_obstacle
-            rx = self.positions[u, 0] - self.obstacle_centers[o, 0]
-            ry = self.positions[u, 1] - self.obstacle_centers[o, 1]
-            rdx = dx[:, u] - self.obstacle_velocities[o, 0] * self.tau
-            rdy = dy[:, u] - self.obstacle_velocities[o, 1] * self.tau
-            swept = min_distance_xy(rx, ry, rdx, rdy)
-            check = np.hypot(rx + rdx, ry + rdy) if endpoint else swept
-            need = self.obstacle_radii[o] + self.obstacle_clearance[o]
-            violation = violation + np.maximum(need - check, 0.0).sum(axis=1)
-            warn = np.maximum(need + self.delta - swept, 0.0)
-            penalty = penalty + (warn * warn).sum(axis=1)
-
+        if violation is None:
+            violation = np.zeros(p)
+        if penalty is None:
+            return Evaluation(log_fitness=mean_d, violation=violation, mean_distance=mean_d)
         # log f = log(exp(mean_d) + w_p P) without overflow (SPEC §1); log 0 = -inf.
+        penalty *= self.penalty_weight
         with np.errstate(divide="ignore"):
-            log_penalty = np.log(self.penalty_weight * penalty)
+            np.log(penalty, out=penalty)
         return Evaluation(
-            log_fitness=np.logaddexp(mean_d, log_penalty),
+            log_fitness=np.logaddexp(mean_d, penalty, out=penalty),
             violation=violation,
             mean_distance=mean_d,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class _StepConstants:
+    """What `StepProblem.evaluate` needs that does not change within a step.
+
+    Pair terms are laid out as K UAV pairs followed by Ko UAV/obstacle pairs: relative start
+    position (rx, ry), the thresholds of the violation (need) and of the penalty (warn), and
+    how to get each term's relative displacement from the (2, P, N) displacements: a ±1
+    incidence matrix (`gather`, a matrix product, exact since each column has at most two
+    non-zero entries) for small problems, index arrays for large ones.
+    """
+
+    step_length: np.ndarray  # (L,) float, m, speed level times tau
+    x: np.ndarray  # (N,) float, m
+    y: np.ndarray
+    tx: np.ndarray  # (N,) float, m, targets
+    ty: np.ndarray
+    inside: bool  # every UAV is more than one step from the workspace boundary
+    n_pairs: int  # K
+    n_near: int  # Ko
+    terms: int  # K + Ko
+    rx: np.ndarray  # (K + Ko,) float, m
+    ry: np.ndarray
+    need: np.ndarray  # (K + Ko,) float, m, d_uav or r_o + clearance
+    warn: np.ndarray  # (K + Ko,) float, m, need + delta
+    gather: np.ndarray | None  # (N, K + Ko) float
+    first: np.ndarray  # (K,) int
+    second: np.ndarray  # (K,) int
+    near: np.ndarray  # (Ko,) int
+    obstacle_shift: np.ndarray | None  # (2, 1, K + Ko) float, m; None when all are static
+
+    @classmethod
+    def of(cls, pb: StepProblem) -> _StepConstants:
+        pos, tgt = pb.positions, pb.targets
+        n = len(pos)
+        i, j = np.asarray(pb.pair_i, dtype=np.intp), np.asarray(pb.pair_j, dtype=np.intp)
+        u, o = np.asarray(pb.near_uav, dtype=np.intp), np.asarray(pb.near_obstacle, np.intp)
+        kp, ko = len(i), len(u)
+        reach = float(np.max(pb.speed_levels)) * pb.tau if len(pb.speed_levels) else 0.0
+        (x0, x1), (y0, y1) = pb.bounds
+        margin = 1e-9 * (1.0 + max(abs(x0), abs(x1), abs(y0), abs(y1)))
+        inside = bool(n == 0 or (
+            np.all(pos[:, 0] - reach > x0 + margin) and np.all(pos[:, 0] + reach < x1 - margin)
+            and np.all(pos[:, 1] - reach > y0 + margin)
+            and np.all(pos[:, 1] + reach < y1 - margin)))
+        need_o = pb.obstacle_radii[o] + pb.obstacle_clearance[o]
+        vel_shift = None
+        if ko:
+            sx = pb.obstacle_velocities[o, 0] * pb.tau
+            sy = pb.obstacle_velocities[o, 1] * pb.tau
+            if np.any(sx != 0.0) or np.any(sy != 0.0):
+                vel_shift = np.zeros((2, 1, kp + ko))
+                vel_shift[0, 0, kp:] = sx
+                vel_shift[1, 0, kp:] = sy
+        gather = None
+        if kp + ko and n * (kp + ko) <= MATMUL_GATHER_UP_TO:
+            gather = np.zeros((n, kp + ko))
+            cols = np.arange(kp)
+            gather[i, cols] = 1.0
+            gather[j, cols] = -1.0
+            gather[u, kp + np.arange(ko)] = 1.0
+        return cls(
+            step_length=pb.speed_levels * pb.tau,
+            x=np.ascontiguousarray(pos[:, 0]),
+            y=np.ascontiguousarray(pos[:, 1]),
+            tx=np.ascontiguousarray(tgt[:, 0]),
+            ty=np.ascontiguousarray(tgt[:, 1]),
+            inside=inside,
+            n_pairs=kp,
+            n_near=ko,
+            terms=kp + ko,
+            rx=np.concatenate([pos[i, 0] - pos[j, 0], pos[u, 0] - pb.obstacle_centers[o, 0]]),
+            ry=np.concatenate([pos[i, 1] - pos[j, 1], pos[u, 1] - pb.obstacle_centers[o, 1]]),
+            need=np.concatenate([np.full(kp, pb.d_uav), need_o]),
+            warn=np.concatenate([np.full(kp, pb.d_uav + pb.delta), need_o + pb.delta]),
+            gather=gather,
+            first=i,
+            second=j,
+            near=u,
+            obstacle_shift=vel_shift,
         )
