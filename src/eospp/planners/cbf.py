@@ -28,6 +28,7 @@ Solved with `qpsolvers` and the Clarabel interior-point backend.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 from scipy import sparse
@@ -131,8 +132,10 @@ class CBFPlanner:
         """The hard QP; else the slack-relaxed one; else hover."""
         dim = len(nominal)
         p = sparse.eye(dim, format="csc")
-        u = self._qp.solve_qp(p, -nominal, sparse.csc_matrix(np.vstack([gb, gs])),
-                              np.concatenate([hb, hs]), solver=SOLVER)
+        with warnings.catch_warnings():  # an infeasible QP is expected here, and handled
+            warnings.simplefilter("ignore", UserWarning)
+            u = self._qp.solve_qp(p, -nominal, sparse.csc_matrix(np.vstack([gb, gs])),
+                                  np.concatenate([hb, hs]), solver=SOLVER)
         if u is not None and np.all(np.isfinite(u)):
             return u, True, f"cbf: {len(hb)} barrier rows"
         m = len(hb)
