@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -40,6 +41,12 @@ class Budget:
     seconds: float | None = None  # wall clock, time.perf_counter
     generations: int | None = None
     evaluations: int | None = None
+    cpu_time: bool = False  # measure `seconds` in this process's CPU time (benchmarks on a
+    # shared machine: the budget a dedicated core would give), time.process_time
+
+    def clock(self) -> Callable[[], float]:
+        """The clock `seconds` is measured with."""
+        return time.process_time if self.cpu_time else time.perf_counter
 
     def __post_init__(self) -> None:
         if self.seconds is None and self.generations is None and self.evaluations is None:
@@ -337,19 +344,20 @@ class MixedIntegerES:
     def minimize(self, problem: EvaluatesPopulations, budget: Budget,
                  rng: np.random.Generator, initial: Population | None = None) -> ESResult:
         """Run generations until the budget is reached; return the best-so-far candidate."""
-        t0 = time.perf_counter()
+        clock = budget.clock()
+        t0 = clock()
         population = initial if initial is not None else self.initial_population(
             problem.size, rng)
         state = self.start(population, problem.evaluate(population.levels,
                                                           population.headings))
-        now = time.perf_counter()
+        now = clock()
         last = now - t0  # the first generation is expected to cost what the start did
         while (stop := budget.reached(now - t0, state.generation, state.evaluations,
                                       self.config.lam, last)) is None:
             offspring = self.ask(state, rng)
             state = self.tell(state, offspring,
                               problem.evaluate(offspring.levels, offspring.headings))
-            last, now = time.perf_counter() - now, time.perf_counter()
+            last, now = clock() - now, clock()
         return ESResult(
             levels=state.best_levels,
             headings=state.best_headings,
@@ -357,7 +365,7 @@ class MixedIntegerES:
             violation=state.best_violation,
             nit=state.generation,
             nfev=state.evaluations,
-            wall_time=time.perf_counter() - t0,
+            wall_time=clock() - t0,
             message=stop,
             state=state,
         )

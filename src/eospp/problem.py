@@ -152,7 +152,24 @@ class StepProblem:
         return step * np.cos(headings), step * np.sin(headings)
 
     def evaluate(self, levels: np.ndarray, headings: np.ndarray) -> Evaluation:
-        """Score P candidates. levels: (P, N) int; headings: (P, N) float, rad.
+        """Score P candidates. levels: (P, N) int; headings: (P, N) float, rad."""
+        mean_d, violation, penalty = self.terms(levels, headings)
+        if penalty is None:
+            return Evaluation(log_fitness=mean_d, violation=violation, mean_distance=mean_d)
+        # log f = log(exp(mean_d) + w_p P) without overflow (SPEC §1); log 0 = -inf.
+        penalty = penalty * self.penalty_weight
+        with np.errstate(divide="ignore"):
+            np.log(penalty, out=penalty)
+        return Evaluation(
+            log_fitness=np.logaddexp(mean_d, penalty, out=penalty),
+            violation=violation,
+            mean_distance=mean_d,
+        )
+
+    def terms(self, levels: np.ndarray, headings: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The parts of the fitness of P candidates: mean distance to the targets (m),
+        total violation (m) and the penalty P (m², None when no pair can interact).
 
         Every pair term (UAV–UAV and UAV–obstacle) is computed in one set of (P, K + Ko)
         arrays; the sums are taken per kind and added in the order of the definition, so
@@ -221,17 +238,7 @@ class StepProblem:
 
         if violation is None:
             violation = np.zeros(p)
-        if penalty is None:
-            return Evaluation(log_fitness=mean_d, violation=violation, mean_distance=mean_d)
-        # log f = log(exp(mean_d) + w_p P) without overflow (SPEC §1); log 0 = -inf.
-        penalty *= self.penalty_weight
-        with np.errstate(divide="ignore"):
-            np.log(penalty, out=penalty)
-        return Evaluation(
-            log_fitness=np.logaddexp(mean_d, penalty, out=penalty),
-            violation=violation,
-            mean_distance=mean_d,
-        )
+        return mean_d, violation, penalty
 
 
 @dataclass(frozen=True, eq=False)

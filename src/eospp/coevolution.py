@@ -1,0 +1,331 @@
+"""Cooperative coevolution over UAVs: the fast optimizer behind the `fast` preset.
+
+The one-step problem (paper §III-A) is a sum over UAVs (distance to target) plus pair terms
+(separation, clearance, their warning penalties). So a candidate control for one UAV can be
+judged exactly by its own contribution, with every neighbour held at the current *context*
+(the best full control vector so far): the change of the mean distance, of the penalty and
+of the violation that this one change would cause. UAVs that share no pair term (one colour
+class of the interaction graph) are improved at the same time, each by picking the best of
+its own candidates; one sweep over all colour classes is one generation.
+
+Each UAV's candidates are its context control, a fan of headings around its goal direction
+at every speed level, and self-adapted Gaussian mutations of its context heading (MIES-style
+log-normal step size per UAV). The context starts from the previous step's controls (warm
+start) or straight at the goal at the speed that lands closest to it.
+
+Differences from the paper's ES (documented in docs/performance.md): the distance term is
+the length of the shortest path to the target around the observed obstacles' clearance
+discs (equal to the Euclidean distance when nothing is in the way), so that a UAV in front
+of an obstacle has a downhill direction around it; the hard constraints, the penalty and the
+feasibility verdict (`StepProblem.evaluate`) are the paper's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from eospp.es import Budget
+from eospp.geometry import min_distance_xy
+from eospp.problem import CollisionCheck, StepProblem
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class CoevolutionConfig:
+    """Settings of the per-UAV optimizer."""
+
+    fan: int = 16  # headings spread evenly around the goal direction, per speed level
+    samples: int = 8  # Gaussian mutations of the context heading per UAV and generation
+    sigma0: float = 0.3  # rad, initial heading step size of every UAV
+    sigma_min: float = 0.01  # rad
+    sigma_max: float = math.pi  # rad
+    detour: bool = True  # distance term = shortest path around the obstacles' clearance discs
+
+
+@dataclass(frozen=True, eq=False)
+class CoevolutionResult:
+    """Outcome of one step (field names as `eospp.es.ESResult`)."""
+
+    levels: np.ndarray  # (N,) int
+    headings: np.ndarray  # (N,) float, rad
+    fun: float  # the optimizer's own log fitness of the answer
+    violation: float  # m, total hard-constraint violation (StepProblem.evaluate), 0 if feasible
+    nit: int  # generations: sweeps over all colour classes
+    nfev: int  # candidate controls scored (one UAV each)
+    wall_time: float  # s
+    message: str
+    sigma: np.ndarray  # (N,) float, rad, per-UAV heading step sizes, for the next step
+
+    @property
+    def feasible(self) -> bool:
+        return self.violation <= 0.0
+
+
+def colour_classes(n: int, pair_i: np.ndarray, pair_j: np.ndarray) -> list[np.ndarray]:
+    """Greedy colouring of the interaction graph: lists of UAVs sharing no pair term."""
+    neighbours: list[list[int]] = [[] for _ in range(n)]
+    for a, b in zip(pair_i.tolist(), pair_j.tolist(), strict=True):
+        neighbours[a].append(b)
+        neighbours[b].append(a)
+    colour = [-1] * n
+    for v in range(n):
+        used = {colour[w] for w in neighbours[v]}
+        c = 0
+        while c in used:
+            c += 1
+        colour[v] = c
+    col = np.asarray(colour, dtype=np.intp)
+    return [np.flatnonzero(col == c) for c in range(int(col.max()) + 1)] if n else []
+
+
+def _padded(n: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Adjacency as a (n, D) int array padded with -1 (D: the largest degree)."""
+    if len(rows) == 0:
+        return np.full((n, 0), -1, dtype=np.intp)
+    order = np.argsort(rows, kind="stable")
+    rows, cols = rows[order], cols[order]
+    counts = np.bincount(rows, minlength=n)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    slot = np.arange(len(rows)) - starts[rows]
+    out = np.full((n, int(counts.max())), -1, dtype=np.intp)
+    out[rows, slot] = cols
+    return out
+
+
+def _around_disc(px, py, qx, qy, cx, cy, radius):
+    """Length of the shortest path from p to q that does not enter the open disc (c, radius).
+
+    The straight segment when it clears the disc; else tangent, arc, tangent. Broadcasts.
+    """
+    ax, ay, bx, by = px - cx, py - cy, qx - cx, qy - cy
+    da = np.maximum(np.sqrt(ax * ax + ay * ay), radius)
+    db = np.maximum(np.sqrt(bx * bx + by * by), radius)
+    cos_ab = np.clip((ax * bx + ay * by) / (da * db), -1.0, 1.0)
+    arc = np.arccos(cos_ab) - np.arccos(radius / da) - np.arccos(radius / db)
+    around = np.sqrt(da * da - radius * radius) + np.sqrt(db * db - radius * radius) + (
+        radius * arc)
+    straight = np.sqrt((qx - px) ** 2 + (qy - py) ** 2)
+    return np.where(arc > 0.0, around, straight)
+
+
+def _deb_pick(score: np.ndarray, violation: np.ndarray) -> np.ndarray:
+    """Per row, the column best by Deb's rules: least violation, then least score."""
+    least = violation.min(axis=1, keepdims=True)
+    return np.argmin(np.where(violation <= least, score, np.inf), axis=1)
+
+
+def _log_f(mean_d: float, penalty: float, weight: float) -> float:
+    """log(exp(mean_d) + w P) (SPEC §1)."""
+    wp = weight * penalty
+    return float(np.logaddexp(mean_d, math.log(wp))) if wp > 0.0 else float(mean_d)
+
+
+class CoevolutionOptimizer:
+    """Per-UAV selection with neighbours held at the context; see the module docstring."""
+
+    def __init__(self, config: CoevolutionConfig | None = None):
+        self.config = config or CoevolutionConfig()
+
+    def minimize(self, problem: StepProblem, budget: Budget, rng: np.random.Generator,
+                 warm_levels: np.ndarray | None = None,
+                 warm_headings: np.ndarray | None = None,
+                 sigma: np.ndarray | None = None) -> CoevolutionResult:
+        """Improve the context until the budget is reached; return the best context seen."""
+        clock = budget.clock()
+        t0 = clock()
+        step = _Step(problem, self.config)
+        c = self.config
+        n = step.n
+        if warm_levels is not None and warm_headings is not None and len(warm_levels) == n:
+            levels = np.asarray(warm_levels, dtype=np.int64).copy()
+            headings = np.asarray(warm_headings, dtype=float).copy()
+        else:
+            levels, headings = step.straight_level.copy(), step.goal_heading.copy()
+        sig = np.full(n, c.sigma0) if sigma is None or len(sigma) != n else sigma.copy()
+        mean_d, vio, pen = step.totals(levels, headings)
+        # The straight-at-the-goal vector competes with the warm start.
+        alt = step.totals(step.straight_level, step.goal_heading)
+        if _deb_key(*alt, problem.penalty_weight) < _deb_key(mean_d, vio, pen,
+                                                              problem.penalty_weight):
+            levels, headings = step.straight_level.copy(), step.goal_heading.copy()
+            mean_d, vio, pen = alt
+        best = (_deb_key(mean_d, vio, pen, problem.penalty_weight), levels.copy(),
+                headings.copy())
+        nit, nfev, last = 0, 2 * n, 0.0
+        per_generation = n * step.n_candidates
+        while (stop := budget.reached(clock() - t0, nit, nfev, per_generation,
+                                      last)) is None:
+            g0 = clock()
+            for rows in step.classes:
+                cand_l, cand_h, new_sig = step.candidates(rows, levels, headings, sig, rng)
+                dist, pen_i, vio_i = step.local(rows, cand_l, cand_h, levels, headings)
+                # Change of the swarm's totals if only this UAV switched to a candidate.
+                d_m = (dist - dist[:, :1]) / n
+                d_p = pen_i - pen_i[:, :1]
+                d_v = vio_i - vio_i[:, :1]
+                with np.errstate(divide="ignore"):
+                    score = np.logaddexp(mean_d + d_m, np.log(
+                        problem.penalty_weight * np.maximum(pen + d_p, 0.0)))
+                pick = _deb_pick(score, np.maximum(vio + d_v, 0.0))
+                idx = np.arange(len(rows))
+                levels[rows] = cand_l[idx, pick]
+                headings[rows] = cand_h[idx, pick]
+                sig[rows] = np.where(pick >= cand_h.shape[1] - c.samples, new_sig, sig[rows])
+                mean_d += float(d_m[idx, pick].sum())
+                pen = max(pen + float(d_p[idx, pick].sum()), 0.0)
+                vio = max(vio + float(d_v[idx, pick].sum()), 0.0)
+                nfev += cand_h.size
+            nit += 1
+            mean_d, vio, pen = step.totals(levels, headings)  # exact, no drift
+            key = _deb_key(mean_d, vio, pen, problem.penalty_weight)
+            if key < best[0]:
+                best = (key, levels.copy(), headings.copy())
+            last = clock() - g0
+        _, best_levels, best_headings = best
+        final = problem.evaluate(best_levels[None, :], best_headings[None, :])
+        return CoevolutionResult(
+            levels=best_levels,
+            headings=best_headings,
+            fun=best[0][1],
+            violation=float(final.violation[0]),
+            nit=nit,
+            nfev=nfev,
+            wall_time=clock() - t0,
+            message=stop,
+            sigma=sig,
+        )
+
+
+def _deb_key(mean_d: float, violation: float, penalty: float, weight: float
+             ) -> tuple[float, float]:
+    """Sort key of Deb's rules: (violation, log fitness)."""
+    return (max(violation, 0.0), _log_f(mean_d, penalty, weight))
+
+
+class _Step:
+    """The per-step structure the optimizer works on: neighbour lists, colour classes,
+    goal directions, and the local terms of candidate controls."""
+
+    def __init__(self, pb: StepProblem, config: CoevolutionConfig):
+        self.pb, self.config = pb, config
+        n = self.n = pb.size
+        self.step_length = pb.speed_levels * pb.tau
+        self.n_levels = len(pb.speed_levels)
+        pos, tgt = pb.positions, pb.targets
+        pi, pj = np.asarray(pb.pair_i, np.intp), np.asarray(pb.pair_j, np.intp)
+        nb = _padded(n, np.concatenate([pi, pj]), np.concatenate([pj, pi]))
+        self.nb_valid, self.nb = nb >= 0, np.where(nb >= 0, nb, 0)
+        u, o = np.asarray(pb.near_uav, np.intp), np.asarray(pb.near_obstacle, np.intp)
+        no = _padded(n, u, o)
+        self.no_valid, self.no = no >= 0, np.where(no >= 0, no, 0)
+        self.need_o = pb.obstacle_radii + pb.obstacle_clearance
+        self.detour_r = self.need_o + 0.5 * pb.delta
+        self.detour = config.detour and no.shape[1] > 0
+        self.classes = colour_classes(n, pi, pj)
+        gx, gy = tgt[:, 0] - pos[:, 0], tgt[:, 1] - pos[:, 1]
+        self.goal_heading = np.mod(np.arctan2(gy, gx), TWO_PI)
+        self.goal_heading[self.goal_heading >= TWO_PI] = 0.0
+        gap = np.sqrt(gx * gx + gy * gy)
+        self.straight_level = np.argmin(
+            np.abs(gap[:, None] - self.step_length[None, :]), axis=1).astype(np.int64)
+        fan = np.arange(config.fan) * (TWO_PI / config.fan)
+        self.fan_levels = np.repeat(np.arange(1, self.n_levels), config.fan)
+        self.fan_offsets = np.tile(fan, self.n_levels - 1)
+        self.n_candidates = 3 + len(self.fan_levels) + config.samples
+
+    def candidates(self, rows: np.ndarray, levels: np.ndarray, headings: np.ndarray,
+                   sigma: np.ndarray, rng: np.random.Generator):
+        """(r, C) levels and headings: context, straight, hover, fan x levels, mutations."""
+        c = self.config
+        r = len(rows)
+        new_sig = np.clip(sigma[rows] * np.exp(rng.standard_normal(r) / math.sqrt(2.0)),
+                          c.sigma_min, c.sigma_max)
+        h0, g0 = headings[rows][:, None], self.goal_heading[rows][:, None]
+        mut_h = h0 + new_sig[:, None] * rng.standard_normal((r, c.samples))
+        mut_l = np.clip(levels[rows][:, None] + rng.integers(-1, 2, (r, c.samples)), 0,
+                        self.n_levels - 1)
+        cand_h = np.concatenate([h0, g0, g0, g0 + self.fan_offsets[None, :], mut_h], axis=1)
+        cand_l = np.concatenate([
+            levels[rows][:, None], self.straight_level[rows][:, None],
+            np.zeros((r, 1), np.int64),
+            np.broadcast_to(self.fan_levels, (r, len(self.fan_levels))), mut_l], axis=1)
+        np.mod(cand_h, TWO_PI, out=cand_h)
+        cand_h[cand_h >= TWO_PI] = 0.0
+        return cand_l, cand_h, new_sig
+
+    def goal_distance(self, rows: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """Distance to go from end points (r, C) of UAVs `rows` (around obstacles)."""
+        pb = self.pb
+        qx, qy = pb.targets[rows, 0][:, None], pb.targets[rows, 1][:, None]
+        d = np.sqrt((qx - px) ** 2 + (qy - py) ** 2)
+        if not self.detour:
+            return d
+        centers = pb.obstacle_centers
+        for k in range(self.no.shape[1]):
+            ok = self.no_valid[rows, k]
+            if not ok.any():
+                continue
+            ob = self.no[rows, k]
+            around = _around_disc(px, py, qx, qy, centers[ob, 0][:, None],
+                                  centers[ob, 1][:, None], self.detour_r[ob][:, None])
+            d = np.where(ok[:, None], np.maximum(d, around), d)
+        return d
+
+    def local(self, rows: np.ndarray, cand_l: np.ndarray, cand_h: np.ndarray,
+              levels: np.ndarray, headings: np.ndarray):
+        """Distance to go, penalty and violation of each candidate (r, C) of UAVs `rows`,
+        counting every pair term it shares with a neighbour held at the context."""
+        pb = self.pb
+        sl = self.step_length
+        length = sl[cand_l]
+        dx, dy = length * np.cos(cand_h), length * np.sin(cand_h)
+        x, y = pb.positions[rows, 0][:, None], pb.positions[rows, 1][:, None]
+        px, py = x + dx, y + dy
+        dist = self.goal_distance(rows, px, py)
+        (x0, x1), (y0, y1) = pb.bounds
+        vio = (np.maximum(x0 - px, 0.0) + np.maximum(px - x1, 0.0)
+               + np.maximum(y0 - py, 0.0) + np.maximum(py - y1, 0.0))
+        pen = np.zeros_like(vio)
+        endpoint = pb.collision_check is CollisionCheck.ENDPOINT
+        if self.nb.shape[1]:
+            nb, ok = self.nb[rows], self.nb_valid[rows]  # (r, D)
+            nl = sl[levels[nb]]
+            ndx, ndy = nl * np.cos(headings[nb]), nl * np.sin(headings[nb])
+            rx = (pb.positions[rows, 0][:, None] - pb.positions[nb, 0])[:, None, :]
+            ry = (pb.positions[rows, 1][:, None] - pb.positions[nb, 1])[:, None, :]
+            rdx = dx[:, :, None] - ndx[:, None, :]
+            rdy = dy[:, :, None] - ndy[:, None, :]
+            self._add_terms(vio, pen, rx, ry, rdx, rdy, ok[:, None, :], pb.d_uav, endpoint)
+        if self.no.shape[1]:
+            ob, ok = self.no[rows], self.no_valid[rows]
+            centers, vel = pb.obstacle_centers[ob], pb.obstacle_velocities[ob] * pb.tau
+            rx = (pb.positions[rows, 0][:, None] - centers[..., 0])[:, None, :]
+            ry = (pb.positions[rows, 1][:, None] - centers[..., 1])[:, None, :]
+            rdx = dx[:, :, None] - vel[..., 0][:, None, :]
+            rdy = dy[:, :, None] - vel[..., 1][:, None, :]
+            self._add_terms(vio, pen, rx, ry, rdx, rdy, ok[:, None, :],
+                            self.need_o[ob][:, None, :], endpoint)
+        return dist, pen, vio
+
+    def _add_terms(self, vio, pen, rx, ry, rdx, rdy, ok, need, endpoint) -> None:
+        swept = min_distance_xy(rx, ry, rdx, rdy)
+        check = np.hypot(rx + rdx, ry + rdy) if endpoint else swept
+        vio += np.where(ok, np.maximum(need - check, 0.0), 0.0).sum(axis=2)
+        warn = np.where(ok, np.maximum(need + self.pb.delta - swept, 0.0), 0.0)
+        pen += (warn * warn).sum(axis=2)
+
+    def totals(self, levels: np.ndarray, headings: np.ndarray) -> tuple[float, float, float]:
+        """Exact (mean distance to go, violation, penalty) of one full control vector."""
+        pb = self.pb
+        _, vio, pen = pb.terms(levels[None, :], headings[None, :])
+        length = self.step_length[levels]
+        px = pb.positions[:, 0] + length * np.cos(headings)
+        py = pb.positions[:, 1] + length * np.sin(headings)
+        rows = np.arange(self.n)
+        dist = self.goal_distance(rows, px[:, None], py[:, None])
+        return (float(dist.mean()), float(vio[0]),
+                0.0 if pen is None else float(pen[0]))
