@@ -91,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_budget_options(run)
     run.add_argument("--collision-check", choices=("swept", "endpoint"),
                      help="override the scenario's constraint check")
+    run.add_argument("--preset", choices=("paper", "fast"),
+                     help="eospp optimizer: the paper's ES (default) or the fast "
+                          "per-UAV coevolution (docs/performance.md)")
     run.add_argument("--out", metavar="DIR", help="write trajectory, metrics and figures here")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     run.set_defaults(func=cmd_run)
@@ -134,6 +137,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     scenario = _scenario_from_args(args)
     if args.collision_check:
         scenario = scenario.with_planner(collision_check=args.collision_check)
+    if args.preset:
+        scenario = scenario.with_planner(preset=args.preset)
     out = _check_out_dir(args.out)
     budget = budget_from_args(args)
     result = run(scenario, args.planner, seed=args.seed, budget=budget)

@@ -22,6 +22,7 @@ from eospp.assignment import assign_targets
 from eospp.es import Budget, ESConfig
 
 BUILTIN_PACKAGE = "eospp.scenarios"
+PRESETS = ("paper", "fast")  # [planner] preset: the optimizer the eospp planner runs
 
 
 class ScenarioError(ValueError):
@@ -139,6 +140,7 @@ class PlannerSettings:
     delta: float = 1.0  # m, buffer margin of the warning penalty
     budget: Budget | None = None  # None: one planning interval of wall clock
     fallback: bool = True  # ours: try a fixed safe set when the ES ends infeasible
+    preset: str = "paper"  # "paper": the ES of SPEC §2; "fast": eospp.coevolution (ours)
 
 
 @dataclass(frozen=True)
@@ -462,6 +464,7 @@ def _planner(t: _Table) -> PlannerSettings:
         penalty_weight=t.number("penalty_weight", d.penalty_weight, nonneg=True),
         delta=t.number("delta", d.delta, nonneg=True),
         fallback=_boolean(t, "fallback", d.fallback),
+        preset=t.string("preset", d.preset, choices=PRESETS),
         budget=budget,
     )
 

@@ -39,6 +39,10 @@ def make_planner(name: str, scenario: Scenario, rng: np.random.Generator,
     """A fresh planner for one run of `scenario`."""
     budget = budget or default_budget(scenario)
     if name == "eospp":
+        if scenario.planner.preset == "fast":
+            from eospp.planners.fast import FastPlanner
+
+            return FastPlanner(scenario.planner, budget, rng)
         return EOSPPPlanner(scenario.planner, budget, rng)
     if name == "baseline":
         return BaselinePlanner(scenario.planner, budget, rng,
