@@ -345,8 +345,6 @@ def test_evaluation_budget_never_exceeds_the_cap(paper_problem, rng, cap):
     assert result.nfev == 30 + 60 * result.nit
 
 
-@pytest.mark.xfail(strict=True, reason="an evaluation cap below mu is exceeded: the initial "
-                   "population (mu candidates) is always evaluated and nothing rejects the cap")
 def test_evaluation_budget_below_the_initial_population_is_not_exceeded(paper_problem, rng):
     try:
         result = MixedIntegerES().minimize(paper_problem, Budget(evaluations=10), rng)

@@ -233,9 +233,6 @@ def test_invalid_scenarios_are_rejected_with_one_line_naming_the_field(text, fie
     assert problem in message
 
 
-@pytest.mark.xfail(strict=True, reason="a start circle without `count` is rejected by "
-                   "Formation.positions with \"formation 'circle' needs a count\", which does "
-                   "not name the field swarm.start.count")
 def test_start_circle_without_count_names_the_field():
     with pytest.raises(ScenarioError, match=r"swarm\.start(\.count)?:"):
         parse_scenario('[swarm]\nstart = { kind = "circle", radius = 5.0 }')

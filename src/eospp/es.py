@@ -348,6 +348,9 @@ class MixedIntegerES:
         t0 = clock()
         population = initial if initial is not None else self.initial_population(
             problem.size, rng)
+        if budget.evaluations is not None and budget.evaluations < len(population):
+            raise ValueError(f"Budget(evaluations={budget.evaluations}) is smaller than the "
+                             f"initial population ({len(population)} candidates)")
         state = self.start(population, problem.evaluate(population.levels,
                                                           population.headings))
         now = clock()

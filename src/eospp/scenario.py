@@ -419,7 +419,7 @@ def _formation(t: _Table) -> Formation:
         pts = tuple(_vector(p, f"{t._field('points')}[{i}]") for i, p in enumerate(raw))
         return replace(base, points=pts)
     count = t.integer("count", 0, minimum=1) if t.has("count") else None
-    if kind == "line" and count is None and t.path.endswith("start"):
+    if kind in ("line", "circle") and count is None and t.path.endswith("start"):
         raise ScenarioError(f"{t._field('count')}: missing")
     return replace(
         base,
@@ -455,7 +455,8 @@ def _planner(t: _Table) -> PlannerSettings:
         budget = Budget(
             seconds=t.number("budget_ms", positive=True) / 1000.0 if t.has("budget_ms") else None,
             generations=t.integer("generations", minimum=0) if t.has("generations") else None,
-            evaluations=t.integer("evaluations", minimum=1) if t.has("evaluations") else None,
+            evaluations=(t.integer("evaluations", minimum=es.mu) if t.has("evaluations")
+                         else None),
         )
     return PlannerSettings(
         es=es,
