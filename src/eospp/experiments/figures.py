@@ -49,7 +49,7 @@ def anytime_figure(results: Mapping[str, Sequence[RunResult]], title: str) -> An
     from eospp.plots import plot_anytime
 
     curves = {}
-    for planner, runs in results.items():
+    for planner, runs in reversed(results.items()):  # the first planner drawn on top
         length = max((len(r.sum_distance) for r in runs), default=0)
         curves[planner] = [held_curve(r, length) for r in runs]
     onsets = sorted({r.wind_onset for runs in results.values() for r in runs
