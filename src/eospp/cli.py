@@ -98,6 +98,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     run.set_defaults(func=cmd_run)
 
+    from eospp.bench import add_parser as add_bench_parser
+
+    add_bench_parser(sub)
+
     sc = sub.add_parser("scenarios", help="list the built-in scenarios, or show one as TOML")
     sc.add_argument("action", nargs="?", choices=("show",))
     sc.add_argument("name", nargs="?", metavar="NAME")

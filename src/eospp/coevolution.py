@@ -44,6 +44,8 @@ class CoevolutionConfig:
     sigma_min: float = 0.01  # rad
     sigma_max: float = math.pi  # rad
     detour: bool = True  # distance term = shortest path around the obstacles' clearance discs
+    penalty_scale: float | None = 0.1  # per UAV: minimise d_i + scale w_p P_i (sum over UAVs,
+    # separable); None: the paper's log(exp(mean d) + w_p P), which stalls large swarms
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,14 +148,16 @@ class CoevolutionOptimizer:
         else:
             levels, headings = step.straight_level.copy(), step.goal_heading.copy()
         sig = np.full(n, c.sigma0) if sigma is None or len(sigma) != n else sigma.copy()
+        def key_of(mean_d: float, vio: float, pen: float) -> tuple[float, float]:
+            return _deb_key(mean_d, vio, pen, problem.penalty_weight, c.penalty_scale, n)
+
         mean_d, vio, pen = step.totals(levels, headings)
         # The straight-at-the-goal vector competes with the warm start.
         alt = step.totals(step.straight_level, step.goal_heading)
-        if _deb_key(*alt, problem.penalty_weight) < _deb_key(mean_d, vio, pen,
-                                                              problem.penalty_weight):
+        if key_of(*alt) < key_of(mean_d, vio, pen):
             levels, headings = step.straight_level.copy(), step.goal_heading.copy()
             mean_d, vio, pen = alt
-        best = (_deb_key(mean_d, vio, pen, problem.penalty_weight), levels.copy(),
+        best = (key_of(mean_d, vio, pen), levels.copy(),
                 headings.copy())
         nit, nfev, last = 0, 2 * n, 0.0
         per_generation = n * step.n_candidates
@@ -167,9 +171,12 @@ class CoevolutionOptimizer:
                 d_m = (dist - dist[:, :1]) / n
                 d_p = pen_i - pen_i[:, :1]
                 d_v = vio_i - vio_i[:, :1]
-                with np.errstate(divide="ignore"):
-                    score = np.logaddexp(mean_d + d_m, np.log(
-                        problem.penalty_weight * np.maximum(pen + d_p, 0.0)))
+                if c.penalty_scale is not None:
+                    score = dist + (c.penalty_scale * problem.penalty_weight) * pen_i
+                else:
+                    with np.errstate(divide="ignore"):
+                        score = np.logaddexp(mean_d + d_m, np.log(
+                            problem.penalty_weight * np.maximum(pen + d_p, 0.0)))
                 pick = _deb_pick(score, np.maximum(vio + d_v, 0.0))
                 idx = np.arange(len(rows))
                 levels[rows] = cand_l[idx, pick]
@@ -181,7 +188,7 @@ class CoevolutionOptimizer:
                 nfev += cand_h.size
             nit += 1
             mean_d, vio, pen = step.totals(levels, headings)  # exact, no drift
-            key = _deb_key(mean_d, vio, pen, problem.penalty_weight)
+            key = key_of(mean_d, vio, pen)
             if key < best[0]:
                 best = (key, levels.copy(), headings.copy())
             last = clock() - g0
@@ -200,9 +207,12 @@ class CoevolutionOptimizer:
         )
 
 
-def _deb_key(mean_d: float, violation: float, penalty: float, weight: float
-             ) -> tuple[float, float]:
-    """Sort key of Deb's rules: (violation, log fitness)."""
+def _deb_key(mean_d: float, violation: float, penalty: float, weight: float,
+             scale: float | None = None, n: int = 1) -> tuple[float, float]:
+    """Sort key of Deb's rules: (violation, objective). The objective is the paper's log
+    fitness, or with `scale` the separable sum of distances plus scale·w_p·P."""
+    if scale is not None:
+        return (max(violation, 0.0), n * mean_d + scale * weight * penalty)
     return (max(violation, 0.0), _log_f(mean_d, penalty, weight))
 
 

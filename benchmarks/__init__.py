@@ -1,0 +1,1 @@
+"""Benchmarks: `python -m benchmarks [--size quick|full] [--out FILE.json]` (= `eospp bench`)."""

@@ -1,0 +1,5 @@
+import sys
+
+from eospp.bench import main
+
+sys.exit(main())

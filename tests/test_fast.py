@@ -1,0 +1,49 @@
+"""The fast preset: per-UAV coevolution keeps the paper's constraints and reaches targets."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from eospp.bench import scale_problem
+from eospp.coevolution import CoevolutionOptimizer, colour_classes
+from eospp.es import Budget
+from eospp.scenario import builtin_scenario
+from eospp.simulation import run
+
+
+def test_colour_classes_never_hold_both_uavs_of_an_interacting_pair():
+    pb = scale_problem(100)
+    classes = colour_classes(pb.size, pb.pair_i, pb.pair_j)
+    colour = np.empty(pb.size, dtype=int)
+    for c, members in enumerate(classes):
+        colour[members] = c
+    assert sorted(np.concatenate(classes).tolist()) == list(range(pb.size))
+    assert np.all(colour[pb.pair_i] != colour[pb.pair_j])
+
+
+def test_coevolution_answer_is_feasible_and_its_verdict_matches_the_problem():
+    pb = scale_problem(100)
+    r = CoevolutionOptimizer().minimize(pb, Budget(generations=2), np.random.default_rng(0))
+    ev = pb.evaluate(r.levels[None, :], r.headings[None, :])
+    assert r.feasible and ev.violation[0] <= 0.0
+    assert r.nit == 2 and np.all((r.headings >= 0.0) & (r.headings < 2 * np.pi))
+
+
+def test_fast_preset_with_counted_budget_is_reproducible_and_reaches_the_lower_bound():
+    sc = builtin_scenario("obstacle-blocking").with_planner(preset="fast")
+    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=120))
+    a = run(sc, "eospp", seed=2, budget=Budget(generations=3))
+    b = run(sc, "eospp", seed=2, budget=Budget(generations=3))
+    assert a.planner == "eospp-fast" and a.success
+    assert np.array_equal(a.positions, b.positions)
+    assert np.all(a.generations == 3)
+    assert a.min_separation.min() >= sc.limits.d_uav - 1e-9
+
+
+def test_paper_stays_the_default_preset():
+    assert builtin_scenario("calm").planner.preset == "paper"
+    assert run(dataclasses.replace(builtin_scenario("calm"), run=dataclasses.replace(
+        builtin_scenario("calm").run, max_steps=2)), "eospp", seed=0,
+        budget=Budget(generations=1)).planner == "eospp"
