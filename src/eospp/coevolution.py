@@ -161,8 +161,10 @@ class CoevolutionOptimizer:
                 headings.copy())
         nit, nfev, last = 0, 2 * n, 0.0
         per_generation = n * step.n_candidates
+        # A sweep is not started unless 1.5 times the last one still fits: a loaded machine
+        # makes sweeps uneven, and the final check and the simulator need a moment too.
         while (stop := budget.reached(clock() - t0, nit, nfev, per_generation,
-                                      last)) is None:
+                                      1.5 * last)) is None:
             g0 = clock()
             for rows in step.classes:
                 cand_l, cand_h, new_sig = step.candidates(rows, levels, headings, sig, rng)
