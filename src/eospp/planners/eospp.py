@@ -13,6 +13,7 @@ building the step's problem, the ES and the fallback.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import time
 
 import numpy as np
@@ -62,6 +63,16 @@ class EOSPPPlanner:
         return self._es.minimize(problem, budget or self.budget, self.rng)
 
     def plan(self, observation: Observation) -> Plan:
+        # No garbage-collection pause inside a deadline: collect after the step instead.
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            return self._plan(observation)
+        finally:
+            if collecting:
+                gc.enable()
+
+    def _plan(self, observation: Observation) -> Plan:
         t0 = time.perf_counter()
         problem = self.problem(observation)
         budget, deadline = self.budget, None
