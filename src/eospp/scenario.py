@@ -22,6 +22,11 @@ from eospp.assignment import assign_targets
 from eospp.es import Budget, ESConfig
 
 BUILTIN_PACKAGE = "eospp.scenarios"
+MAX_MAGNITUDE = 1e9  # any number in a file: beyond this, products and squares overflow
+MAX_COUNT = 10**9  # any integer in a file (steps, sizes, indices)
+MAX_UAVS = 100_000  # swarm size
+MAX_RANDOM_OBSTACLES = 10_000
+MAX_ES_SIZE = 100_000  # mu, lambda, tournament size: beyond this one generation exhausts memory
 PRESETS = ("paper", "fast")  # [planner] preset: the optimizer the eospp planner runs
 
 
@@ -327,6 +332,8 @@ class _Table:
             raise ScenarioError(f"{name}: must be an integer, got {_kind(value)}")
         if minimum is not None and value < minimum:
             raise ScenarioError(f"{name}: must be >= {minimum}, got {value}")
+        if value > MAX_COUNT:
+            raise ScenarioError(f"{name}: must be <= {MAX_COUNT:g}, got {value}")
         return value
 
     def string(self, key: str, default: str | None = None, *,
@@ -382,6 +389,9 @@ def _number(value: Any, name: str, *, positive: bool = False, nonneg: bool = Fal
     value = float(value)
     if not math.isfinite(value):
         raise ScenarioError(f"{name}: must be finite, got {value}")
+    if abs(value) > MAX_MAGNITUDE:
+        raise ScenarioError(f"{name}: must be at most {MAX_MAGNITUDE:g} in magnitude, "
+                            f"got {value:g}")
     if positive and value <= 0.0:
         raise ScenarioError(f"{name}: must be > 0, got {value:g}")
     if nonneg and value < 0.0:
@@ -491,8 +501,9 @@ def _wind(t: _Table) -> Wind:
         if (not isinstance(raw, list) or len(raw) != 2
                 or not all(isinstance(v, int) and not isinstance(v, bool) for v in raw)):
             raise ScenarioError(f"{name}: must be an array of two integers [first, last]")
-        if raw[0] < 0 or raw[1] < raw[0]:
-            raise ScenarioError(f"{name}: must satisfy 0 <= first <= last, got {raw}")
+        if raw[0] < 0 or raw[1] < raw[0] or raw[1] > MAX_COUNT:
+            raise ScenarioError(f"{name}: must satisfy 0 <= first <= last <= {MAX_COUNT:g}, "
+                                f"got {raw}")
         onset_range = (raw[0], raw[1])
     else:
         onset_step = t.integer("onset_step", 0, minimum=0)
@@ -569,6 +580,10 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
             d_uav=lt.number("d_uav", limits.d_uav, positive=True),
             d_obs=lt.number("d_obs", limits.d_obs, positive=True),
         )
+        if not limits.s_max * limits.tau > 1e-9:
+            raise ScenarioError("limits.speed_levels: the top speed times tau must exceed "
+                                f"1e-9 m (a UAV must be able to move), got "
+                                f"{limits.s_max * limits.tau:g}")
         lt.finish()
 
     obstacles = []
@@ -583,7 +598,7 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
     if ro is not None:
         d = RandomObstacles()
         random_obstacles = RandomObstacles(
-            count=ro.integer("count", d.count, minimum=0),
+            count=ro.integer("count", d.count, minimum=0),  # at most MAX_RANDOM_OBSTACLES
             radius=ro.number("radius", d.radius, positive=True),
             placement=ro.string("placement", d.placement, choices=("uniform", "blocking")),
         )
@@ -630,6 +645,18 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
 
 def _check_geometry(s: Scenario) -> None:
     """The cross-field checks of SPEC §7: sizes, separation, workspace, clearance."""
+    for label, formation in (("swarm.start", s.start), ("swarm.target", s.target)):
+        if (formation.size() or 0) > MAX_UAVS:
+            raise ScenarioError(f"{label}: {formation.size()} points, more than the "
+                                f"{MAX_UAVS} eospp supports")
+    if s.random_obstacles is not None and s.random_obstacles.count > MAX_RANDOM_OBSTACLES:
+        raise ScenarioError(f"random_obstacles.count: must be <= {MAX_RANDOM_OBSTACLES}, "
+                            f"got {s.random_obstacles.count}")
+    es = s.planner.es
+    for key, value in (("mu", es.mu), ("lambda", es.lam), ("tournament_size",
+                                                            es.tournament_size)):
+        if value > MAX_ES_SIZE:
+            raise ScenarioError(f"planner.{key}: must be <= {MAX_ES_SIZE}, got {value}")
     start = s.start_positions()
     n = len(start)
     if s.target.size() is not None and s.target.size() != n:
@@ -643,7 +670,16 @@ def _check_geometry(s: Scenario) -> None:
             i = int(np.argmax(outside))
             raise ScenarioError(f"{label}: point {i} ({pts[i, 0]:g}, {pts[i, 1]:g}) lies "
                                 "outside workspace.bounds")
-        if n > 1:
+        if n > 2000:  # dense pairs would need n² memory: nearest neighbours instead
+            from scipy.spatial import cKDTree
+
+            near, idx = cKDTree(pts).query(pts, k=2)
+            i = int(np.argmin(near[:, 1]))
+            if near[i, 1] < s.limits.d_uav - 1e-9:
+                raise ScenarioError(f"{label}: points {i} and {idx[i, 1]} are "
+                                    f"{near[i, 1]:.3g} m apart, closer than limits.d_uav = "
+                                    f"{s.limits.d_uav:g}")
+        elif n > 1:
             diff = pts[:, None, :] - pts[None, :, :]
             dist = np.sqrt((diff**2).sum(-1)) + np.diag(np.full(n, np.inf))
             if dist.min() < s.limits.d_uav - 1e-9:

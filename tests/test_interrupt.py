@@ -1,0 +1,87 @@
+"""Ctrl-C and data hygiene, for real: SIGINT to an `eospp run --out DIR` subprocess.
+
+The run exits 130, and every file in DIR is complete and readable: the trajectory NPZ (no
+pickle), metrics.json marked interrupted, the figures. Scenario files are data: nothing in
+them is evaluated, and nothing they name becomes a path outside --out.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eospp import cli
+from eospp.storage import load_trajectory
+
+ENV = {**os.environ, "MPLBACKEND": "Agg", "PYTHONUNBUFFERED": "1"}
+
+
+def _interrupt_run(out: Path, wait: float) -> subprocess.CompletedProcess:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "eospp", "run", "--scenario", "obstacle", "--budget-ms", "150",
+         "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    time.sleep(wait)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
+
+
+def test_ctrl_c_during_a_run_exits_130_and_leaves_complete_files(tmp_path: Path) -> None:
+    # At 150 ms a step the run takes at least 62 steps × 0.15 s ≈ 9 s; interrupt it in the
+    # middle. Should the signal land before the flight began (a very slow start), wait longer.
+    for wait in (5.0, 8.0):
+        out = tmp_path / f"out-{wait:g}"
+        done = _interrupt_run(out, wait)
+        assert done.returncode == 130, done.stderr
+        assert "Traceback" not in done.stderr
+        if (out / "trajectory.npz").exists():
+            break
+    else:
+        pytest.fail("the run never got far enough to write anything")
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["anytime.png", "metrics.json", "trajectory.npz", "trajectory.png"]
+    traj = load_trajectory(out / "trajectory.npz")
+    assert bool(traj["interrupted"]) and str(traj["outcome"]) == "interrupted"
+    steps = len(traj["levels"])
+    assert 0 < steps < 500
+    assert traj["positions"].shape == (steps + 1, 9, 2)
+    for key in ("plan_time", "feasible", "sum_distance", "generations"):
+        assert len(traj[key]) == steps
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is True and metrics["outcome"] == "interrupted"
+    assert metrics["steps"] == steps
+    for png in ("anytime.png", "trajectory.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_npz_with_pickled_objects_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "evil.npz"
+    np.savez(path, positions=np.array([object()], dtype=object))
+    with pytest.raises(ValueError, match="allow_pickle"):
+        load_trajectory(path)
+
+
+def test_scenario_text_is_never_evaluated_and_its_name_never_becomes_a_path(
+        tmp_path: Path, capsys) -> None:
+    marker = tmp_path / "pwned"
+    evil = tmp_path / "evil.toml"
+    evil.write_text(f'name = "../../../{marker.name}"\n'
+                    f'description = "__import__(\'os\').system(\'touch {marker}\')"\n'
+                    '[run]\nmax_steps = 2\n')
+    out = tmp_path / "deep" / "out"
+    rc = cli.main(["run", str(evil), "--generations", "1", "--out", str(out), "--json"])
+    assert rc == 0
+    assert not marker.exists()
+    written = {p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file()}
+    assert written == {Path("evil.toml")} | {Path("deep/out") / n for n in (
+        "anytime.png", "metrics.json", "trajectory.npz", "trajectory.png")}
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["scenario"] == f"../../../{marker.name}"  # kept as data, in the record
