@@ -152,6 +152,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     extra = {"budget": {"seconds": used.seconds, "generations": used.generations,
                         "evaluations": used.evaluations},
              "collision_check": scenario.planner.collision_check}
+    if used.seconds is not None and result.steps:
+        import numpy as np
+
+        over = result.plan_time * 1000.0 - used.seconds * 1000.0  # ms past the budget
+        extra["budget_overrun_ms"] = {"p50": float(np.percentile(over, 50)),
+                                      "p99": float(np.percentile(over, 99)),
+                                      "max": float(over.max()),
+                                      "steps_over": int((over > 0).sum())}
     if out is not None:
         summary = write_run(result, out, extra=extra)
     else:
@@ -189,6 +197,10 @@ def human_summary(s: dict, out: Path | None = None) -> str:
         limit = budget["seconds"] * 1000.0
         over = sum(t > limit for t in s["per_step"]["plan_time_ms"])
         lines.append(f"  budget {limit:.1f} ms/step: {over} steps over it")
+        if s.get("budget_overrun_ms"):
+            o = s["budget_overrun_ms"]
+            lines[-1] += (f" (plan time − budget: p50 {o['p50']:+.2f}, p99 {o['p99']:+.2f}, "
+                          f"max {o['max']:+.2f} ms)")
     if out is not None:
         lines.append(f"  wrote {out}/trajectory.npz, metrics.json, trajectory.png, anytime.png")
     if s.get("interrupted"):
