@@ -47,3 +47,31 @@ def test_paper_stays_the_default_preset():
     assert run(dataclasses.replace(builtin_scenario("calm"), run=dataclasses.replace(
         builtin_scenario("calm").run, max_steps=2)), "eospp", seed=0,
         budget=Budget(generations=1)).planner == "eospp"
+
+
+def test_a_uav_hovering_short_of_its_target_escapes_to_one_side_and_then_resumes():
+    from eospp.coevolution import CoevolutionConfig, _escapes
+
+    pb = scale_problem(100)
+    c = CoevolutionConfig()
+    hovering = np.zeros(pb.size, bool)
+    hovering[7] = True
+    rng = np.random.default_rng(0)
+    stall = escape = None
+    for _ in range(c.stall_steps):
+        stall, escape = _escapes(pb, c, hovering, stall, escape, rng)
+    assert abs(escape[7]) == c.escape_steps and stall[7] == 0
+    assert np.count_nonzero(escape) == 1
+    for _ in range(c.escape_steps):
+        stall, escape = _escapes(pb, c, None, stall, escape, rng)
+    assert not escape.any()
+
+
+def test_scale_100_fast_preset_arrives_within_1_2_lower_bounds_without_losing_separation():
+    from eospp.metrics import compute_metrics
+
+    sc = builtin_scenario("scale-100")
+    r = run(sc, "eospp", seed=0, budget=Budget(generations=3))
+    m = compute_metrics(r)
+    assert m.success and m.steps <= 1.2 * m.lower_bound_steps
+    assert m.min_separation >= sc.limits.d_uav - 1e-9

@@ -173,14 +173,20 @@ def fast_rate(problem: StepProblem, generations: int) -> dict:
 # --------------------------------------------------------------------------- quality
 
 
-def quality(scenarios, budgets_ms, seeds: int, paper_seeds: int) -> list[dict]:
-    """Budget (CPU ms per step) -> success, steps / lower bound, path / lower bound."""
+def quality(scenarios, budgets_ms, seeds: int, paper_seeds: int,
+            presets=("fast", "paper"), progress: Path | None = None) -> list[dict]:
+    """Budget (CPU ms per step) -> success, steps / lower bound, path / lower bound.
+
+    progress: a JSON file rewritten after every row, so a long curve can be watched and an
+    interrupted one keeps what it measured."""
     from eospp.metrics import compute_metrics
     from eospp.scenario import builtin_scenario
     from eospp.simulation import run
 
     rows = []
-    for preset, n_seeds in (("fast", seeds), ("paper", paper_seeds)):
+    n_of = {"fast": seeds, "paper": paper_seeds}
+    for preset in presets:
+        n_seeds = n_of[preset]
         for name in scenarios:
             sc = builtin_scenario(name).with_planner(preset=preset)
             for ms in budgets_ms:
@@ -197,7 +203,30 @@ def quality(scenarios, budgets_ms, seeds: int, paper_seeds: int) -> list[dict]:
                     "collisions": int(sum(m.outcome == "collision" for m in ms_)),
                     "mean_generations": float(np.mean([m.mean_generations for m in ms_])),
                 })
+                if progress is not None:
+                    progress.write_text(json.dumps(rows, indent=1) + "\n")
     return rows
+
+
+def run_curve(seeds: int, presets, budgets_ms, out: Path | None) -> list[dict]:
+    """Only the quality curve (`eospp bench --part curve`): CPU-time budgets, same seeds
+    0..seeds-1 for every preset, scenario and budget."""
+    t0 = time.perf_counter()
+    rows = quality(("calm", "obstacle", "obstacle-blocking", "wind"), budgets_ms, seeds,
+                   seeds, presets, out)
+    print(curve_table(rows))
+    print(f"\n({time.perf_counter() - t0:.0f} s, machine {machine()})")
+    return rows
+
+
+def curve_table(rows: list[dict]) -> str:
+    lines = ["| preset | scenario | budget ms | runs | success | collisions | steps/LB | "
+             "path/LB | gens |", "|---|---|---|---|---|---|---|---|---|"]
+    for q in rows:
+        lines.append(f"| {q['preset']} | {q['scenario']} | {q['budget_ms']} | {q['runs']} | "
+                     f"{q['success']:.2f} | {q['collisions']} | {q['steps_over_lb']:.3f} | "
+                     f"{q['path_over_lb']:.3f} | {q['mean_generations']:.1f} |")
+    return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------- scale
@@ -260,6 +289,41 @@ def scale_run(n: int) -> dict:
     m["n"] = n
     m["steps_over_lb"] = m["steps"] / m["lower_bound_steps"]
     return m
+
+
+def run_scale(runs, out: Path | None) -> dict:
+    """Only the scale part (`eospp bench --part scale`): generation time vs N, then each
+    scale run in a fresh process with its peak RSS."""
+    t0 = time.perf_counter()
+    r: dict = {"machine": machine(), "scale_timing": scale_timing(runs), "scale_runs": []}
+    for n in runs:
+        r["scale_runs"].append(scale_run(n))
+        if out is not None:
+            out.write_text(json.dumps(r, indent=1) + "\n")
+    r["seconds"] = time.perf_counter() - t0
+    print(scale_table(r))
+    if out is not None:
+        out.write_text(json.dumps(r, indent=1) + "\n")
+    return r
+
+
+def scale_table(r: dict) -> str:
+    lines = ["| N | pairs | fast sweep ms | paper generation ms | executed sep. ms |",
+             "|---|---|---|---|---|"]
+    for s in r["scale_timing"]:
+        lines.append(f"| {s['n']} | {s['pairs']} | {s['fast_sweep_ms']:.2f} | "
+                     f"{s['paper_generation_ms']:.2f} | {s['executed_separation_ms']:.2f} |")
+    if r["scale_runs"]:
+        lines += ["", "| scale run | outcome | steps / LB | min sep m | collisions | "
+                      "p50 / p99 / max ms (wall) | peak RSS MB |",
+                  "|---|---|---|---|---|---|---|"]
+        for s in r["scale_runs"]:
+            lines.append(f"| scale-{s['n']} | {s['outcome']} | {s['steps']} / "
+                         f"{s['lower_bound_steps']} = {s['steps_over_lb']:.3f} | "
+                         f"{s['min_separation']:.2f} | {int(s['outcome'] == 'collision')} | "
+                         f"{s['plan_time_ms_p50']:.0f} / {s['plan_time_ms_p99']:.0f} / "
+                         f"{s['plan_time_ms_max']:.0f} | {s['peak_rss_mb']:.0f} |")
+    return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------- report
@@ -346,11 +410,26 @@ def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="speed, quality at tiny budgets, scale (docs/performance.md)")
     p.add_argument("--size", choices=tuple(SIZES), default="quick")
     p.add_argument("--out", metavar="FILE.json", help="write the results as JSON")
+    p.add_argument("--part", choices=("all", "curve", "scale"), default="all",
+                   help="curve: only the budget curve; scale: only generation time vs N "
+                        "and the scale runs with peak RSS (each in a fresh process)")
+    p.add_argument("--seeds", type=int, default=10, help="seeds per cell of --part curve")
+    p.add_argument("--presets", default="paper,fast", help="presets of --part curve")
+    p.add_argument("--budgets", default="1,2,5,10,20,50,200",
+                   help="CPU ms per step of --part curve")
+    p.add_argument("--runs", default="100,400,1000", help="scale runs of --part scale")
     p.set_defaults(func=cmd_bench)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    run_bench(args.size, Path(args.out) if args.out else None)
+    out = Path(args.out) if args.out else None
+    if args.part == "curve":
+        run_curve(args.seeds, tuple(args.presets.split(",")),
+                  tuple(int(b) for b in args.budgets.split(",")), out)
+    elif args.part == "scale":
+        run_scale(tuple(int(n) for n in args.runs.split(",")), out)
+    else:
+        run_bench(args.size, out)
     return 0
 
 

@@ -44,6 +44,12 @@ class CoevolutionConfig:
     sigma_min: float = 0.01  # rad
     sigma_max: float = math.pi  # rad
     detour: bool = True  # distance term = shortest path around the obstacles' clearance discs
+    detour_uavs: bool = True  # ... and around the separation discs of settled neighbours
+    # (UAVs within one step of their target): a UAV behind one has a way down around it
+    stall_steps: int = 3  # a UAV that hovered this many steps short of its target escapes:
+    escape_steps: int = 10  # for this many steps it heads for a sub-goal to one side,
+    escape_angle: float = math.pi / 3  # rad off its goal direction (side drawn at random),
+    escape_reach: float = 4.0  # m ahead; a local minimum between neighbours is left that way
     penalty_scale: float | None = 0.1  # per UAV: minimise d_i + scale w_p P_i (sum over UAVs,
     # separable); None: the paper's log(exp(mean d) + w_p P), which stalls large swarms
 
@@ -61,6 +67,8 @@ class CoevolutionResult:
     wall_time: float  # s
     message: str
     sigma: np.ndarray  # (N,) float, rad, per-UAV heading step sizes, for the next step
+    stall: np.ndarray | None = None  # (N,) int, consecutive steps hovered short of the target
+    escape: np.ndarray | None = None  # (N,) int, escape steps left, signed by side
 
     @property
     def feasible(self) -> bool:
@@ -135,14 +143,21 @@ class CoevolutionOptimizer:
     def minimize(self, problem: StepProblem, budget: Budget, rng: np.random.Generator,
                  warm_levels: np.ndarray | None = None,
                  warm_headings: np.ndarray | None = None,
-                 sigma: np.ndarray | None = None) -> CoevolutionResult:
-        """Improve the context until the budget is reached; return the best context seen."""
+                 sigma: np.ndarray | None = None, stall: np.ndarray | None = None,
+                 escape: np.ndarray | None = None) -> CoevolutionResult:
+        """Improve the context until the budget is reached; return the best context seen.
+
+        stall, escape: the previous step's `CoevolutionResult.stall` and `.escape` (the
+        escape from a local minimum spans steps); None starts them at zero."""
         clock = budget.clock()
         t0 = clock()
-        step = _Step(problem, self.config)
         c = self.config
-        n = step.n
-        if warm_levels is not None and warm_headings is not None and len(warm_levels) == n:
+        n = problem.size
+        warm = warm_levels is not None and warm_headings is not None and len(warm_levels) == n
+        hovering = np.asarray(warm_levels) == 0 if warm else None
+        stall, escape = _escapes(problem, c, hovering, stall, escape, rng)
+        step = _Step(problem, c, hovering, escape)
+        if warm:
             levels = np.asarray(warm_levels, dtype=np.int64).copy()
             headings = np.asarray(warm_headings, dtype=float).copy()
         else:
@@ -206,7 +221,29 @@ class CoevolutionOptimizer:
             wall_time=clock() - t0,
             message=stop,
             sigma=sig,
+            stall=stall,
+            escape=escape,
         )
+
+
+def _escapes(pb: StepProblem, c: CoevolutionConfig, hovering: np.ndarray | None,
+             stall: np.ndarray | None, escape: np.ndarray | None,
+             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Advance the per-UAV stall counters and escape timers by one step."""
+    n = pb.size
+    stall = np.zeros(n, np.int64) if stall is None or len(stall) != n else stall.copy()
+    escape = np.zeros(n, np.int64) if escape is None or len(escape) != n else escape - np.sign(
+        escape)
+    if hovering is None:
+        return stall, escape
+    reach = float(pb.speed_levels.max()) * pb.tau
+    short = np.hypot(*(pb.targets - pb.positions).T) > reach
+    stall = np.where(hovering & short & (escape == 0), stall + 1, 0)
+    start = np.flatnonzero(stall >= c.stall_steps)
+    if len(start):
+        escape[start] = c.escape_steps * rng.choice(np.array([-1, 1]), len(start))
+        stall[start] = 0
+    return stall, escape
 
 
 def _deb_key(mean_d: float, violation: float, penalty: float, weight: float,
@@ -222,7 +259,8 @@ class _Step:
     """The per-step structure the optimizer works on: neighbour lists, colour classes,
     goal directions, and the local terms of candidate controls."""
 
-    def __init__(self, pb: StepProblem, config: CoevolutionConfig):
+    def __init__(self, pb: StepProblem, config: CoevolutionConfig,
+                 hovering: np.ndarray | None = None, escape: np.ndarray | None = None):
         self.pb, self.config = pb, config
         n = self.n = pb.size
         self.step_length = pb.speed_levels * pb.tau
@@ -237,8 +275,33 @@ class _Step:
         self.need_o = pb.obstacle_radii + pb.obstacle_clearance
         self.detour_r = self.need_o + 0.5 * pb.delta
         self.detour = config.detour and no.shape[1] > 0
+        # Settled neighbours (within one step of their target) will hover where they are:
+        # route around their separation disc, unless the disc holds one's own target.
+        self.uav_r = pb.d_uav + 0.5 * pb.delta
+        reach = float(self.step_length.max())
+        to_go = np.hypot(*(tgt - pos).T)
+        settled = to_go <= reach
+        # A neighbour that hovered last step and is nearer its target than oneself has the
+        # right of way too: in a jam exactly one UAV of each pair routes around the other.
+        right_of_way = settled[self.nb]
+        if hovering is not None:
+            right_of_way |= hovering[self.nb] & (to_go[self.nb] < to_go[:, None])
+        blocks = self.nb_valid & right_of_way & ~settled[:, None]
+        blocks &= np.hypot(tgt[:, None, 0] - pos[self.nb, 0],
+                           tgt[:, None, 1] - pos[self.nb, 1]) > self.uav_r
+        keep = np.flatnonzero(blocks.any(axis=0))
+        self.ns_valid, self.ns = blocks[:, keep], self.nb[:, keep]
+        self.detour_u = config.detour_uavs and self.ns.shape[1] > 0
         self.classes = colour_classes(n, pi, pj)
-        gx, gy = tgt[:, 0] - pos[:, 0], tgt[:, 1] - pos[:, 1]
+        self.goal = tgt
+        if escape is not None and np.any(escape):
+            e = np.flatnonzero(escape)
+            side = np.arctan2(tgt[e, 1] - pos[e, 1], tgt[e, 0] - pos[e, 0]) + np.sign(
+                escape[e]) * config.escape_angle
+            self.goal = tgt.copy()
+            self.goal[e] = pos[e] + config.escape_reach * np.stack([np.cos(side),
+                                                                    np.sin(side)], axis=1)
+        gx, gy = self.goal[:, 0] - pos[:, 0], self.goal[:, 1] - pos[:, 1]
         self.goal_heading = np.mod(np.arctan2(gy, gx), TWO_PI)
         self.goal_heading[self.goal_heading >= TWO_PI] = 0.0
         gap = np.sqrt(gx * gx + gy * gy)
@@ -272,8 +335,18 @@ class _Step:
     def goal_distance(self, rows: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """Distance to go from end points (r, C) of UAVs `rows` (around obstacles)."""
         pb = self.pb
-        qx, qy = pb.targets[rows, 0][:, None], pb.targets[rows, 1][:, None]
+        qx, qy = self.goal[rows, 0][:, None], self.goal[rows, 1][:, None]
         d = np.sqrt((qx - px) ** 2 + (qy - py) ** 2)
+        if self.detour_u:
+            pos = pb.positions
+            for k in range(self.ns.shape[1]):
+                ok = self.ns_valid[rows, k]
+                if not ok.any():
+                    continue
+                nb = self.ns[rows, k]
+                around = _around_disc(px, py, qx, qy, pos[nb, 0][:, None],
+                                      pos[nb, 1][:, None], self.uav_r)
+                d = np.where(ok[:, None], np.maximum(d, around), d)
         if not self.detour:
             return d
         centers = pb.obstacle_centers

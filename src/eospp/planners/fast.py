@@ -30,7 +30,7 @@ class FastPlanner:
         self.budget = budget
         self.rng = rng
         self.optimizer = CoevolutionOptimizer()
-        self._warm: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._warm: tuple | None = None  # levels, headings, sigma, stall, escape
 
     problem = EOSPPPlanner.problem  # the same step problem, built the same way
 
@@ -45,7 +45,7 @@ class FastPlanner:
             if budget.cpu_time:
                 deadline = None  # the fallback's deadline is wall clock
         warm = self._warm if self._warm is not None and len(self._warm[0]) == problem.size \
-            else (None, None, None)
+            else (None,) * 5
         result = self.optimizer.minimize(problem, budget, self.rng, *warm)
         levels, headings, feasible = result.levels, result.headings, result.feasible
         message, evaluations = result.message or "", result.nfev
@@ -55,7 +55,7 @@ class FastPlanner:
             evaluations += fb.evaluations
             message = f"{message}; fallback: {fb.source}"
         levels, headings = _valid_controls(levels, headings, len(problem.speed_levels))
-        self._warm = (levels, headings, result.sigma)
+        self._warm = (levels, headings, result.sigma, result.stall, result.escape)
         return Plan(
             levels=levels,
             headings=headings,
