@@ -28,6 +28,7 @@ FAULTS = {
     "position noise 0.05 m": {"faults": Faults(position_noise=0.05)},
     "position noise 0.2 m": {"faults": Faults(position_noise=0.2)},
     "sensing range 4 m": {"faults": Faults(sensing_range=4.0)},
+    "sensing range 1 m": {"faults": Faults(sensing_range=1.0)},
     "dropout: UAV 4 at step 15": {"faults": Faults(dropouts=(Dropout(uav=4, step=15),))},
     "dropout: UAVs 0, 8 at steps 10, 30": {
         "faults": Faults(dropouts=(Dropout(uav=0, step=10), Dropout(uav=8, step=30)))},
@@ -38,12 +39,13 @@ FAULTS = {
 }
 
 
-def one(job: tuple[str, int, int]) -> tuple[str, int, str, int, int, int]:
+def one(job: tuple[str, int, int]) -> tuple[str, int, str, int, int, int, float, float]:
     fault, seed, generations = job
     sc = dataclasses.replace(builtin_scenario("obstacle-blocking"), **FAULTS[fault])
     result = run(sc, seed=seed, budget=Budget(generations=generations))
     m = compute_metrics(result)
-    return fault, seed, result.outcome, result.steps, m.safety_violations, m.infeasible_steps
+    return (fault, seed, result.outcome, result.steps, m.safety_violations, m.infeasible_steps,
+            m.min_separation, m.min_clearance)
 
 
 def main() -> None:
@@ -55,10 +57,11 @@ def main() -> None:
     jobs = [(f, s, args.generations) for f in FAULTS for s in range(args.runs)]
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(one, jobs, chunksize=4))
-    print(f"obstacle-blocking, {args.runs} seeds each, {args.generations} generations/step\n")
+    print(f"obstacle-blocking, {args.runs} seeds each, {args.generations} generations/step; "
+          "violations: steps with separation < d_uav = 1.5 m or clearance < d_obs = 1 m\n")
     print("| fault | success | collisions | steps (mean ± sd) | steps with a violation "
-          "| infeasible steps |")
-    print("|---|---|---|---|---|---|")
+          "| infeasible steps | min separation (m) | min clearance (m) |")
+    print("|---|---|---|---|---|---|---|---|")
     for fault in FAULTS:
         r = [row for row in rows if row[0] == fault]
         ok = [row for row in r if row[2] == "success"]
@@ -66,7 +69,8 @@ def main() -> None:
         print(f"| {fault} | {len(ok) / len(r):.2f} | "
               f"{sum(row[2] == 'collision' for row in r)} | "
               f"{steps.mean():.1f} ± {steps.std():.1f} | {sum(row[4] for row in r)} | "
-              f"{sum(row[5] for row in r)} |")
+              f"{sum(row[5] for row in r)} | {min(row[6] for row in r):.2f} | "
+              f"{min(row[7] for row in r):.2f} |")
 
 
 if __name__ == "__main__":
