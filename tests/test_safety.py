@@ -273,3 +273,22 @@ def test_a_ten_kilometre_workspace_gives_finite_fitness() -> None:
     assert np.isfinite(e.log_fitness).all()
     assert planner.plan(obs).feasible
 
+
+
+def test_fixed_set_heads_away_from_the_nearest_threat_and_towards_targets() -> None:
+    from eospp import fallback
+
+    # UAV 0 next to the left wall, UAV 1 just right of an obstacle, UAV 2 with nothing near.
+    obs = _observation([[0.3, 30.0], [24.0, 10.0], [40.0, 40.0]],
+                       [[10.0, 30.0], [30.0, 10.0], [40.0, 50.0]],
+                       centers=[[20.0, 10.0]], radii=[2.0])
+    problem = _planner().problem(obs)
+    away = fallback.heading_away_from_threat(problem)
+    assert away[0] == pytest.approx(0.0)  # the wall's inward normal
+    assert away[1] == pytest.approx(0.0)  # straight away from the obstacle's centre
+    levels, headings, names = fallback.fixed_set(problem)
+    assert names == ["hover", *["towards"] * 3, *["away"] * 3]
+    assert (levels[0] == 0).all() and levels[1:].min() >= 1
+    assert headings[1:4, 2] == pytest.approx([math.pi / 2] * 3)  # towards its target
+    assert headings[4:, 2] == pytest.approx([math.pi / 2] * 3)  # nothing near: towards too
+    assert ((headings >= 0) & (headings < 2 * math.pi)).all()
