@@ -274,12 +274,17 @@ def scale_timing(ns) -> list[dict]:
     return out
 
 
-def scale_run(n: int) -> dict:
-    """One run of the built-in scale-n in a fresh process: metrics and peak RSS."""
+def scale_run(n: int, cpu_time: bool = False) -> dict:
+    """One run of the built-in scale-n in a fresh process: metrics and peak RSS.
+
+    The budget is the scenario's tau (0.2 s) a step, wall clock, or with cpu_time the
+    process's CPU time (what a dedicated core would give on a loaded machine)."""
+    budget = "None" if not cpu_time else "Budget(seconds=0.2, cpu_time=True)"
     code = (
         "import json, resource; from eospp.scenario import builtin_scenario;"
         "from eospp.simulation import run; from eospp.metrics import compute_metrics;"
-        f"r = run(builtin_scenario('scale-{n}'), 'eospp', seed=0);"
+        "from eospp.es import Budget;"
+        f"r = run(builtin_scenario('scale-{n}'), 'eospp', seed=0, budget={budget});"
         "m = compute_metrics(r).to_dict();"
         "m['peak_rss_mb'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024;"
         "print(json.dumps(m))")
@@ -287,6 +292,7 @@ def scale_run(n: int) -> dict:
                           check=True)
     m = json.loads(done.stdout.strip().splitlines()[-1])
     m["n"] = n
+    m["budget"] = "0.2 s CPU" if cpu_time else "0.2 s wall"
     m["steps_over_lb"] = m["steps"] / m["lower_bound_steps"]
     return m
 
@@ -297,9 +303,11 @@ def run_scale(runs, out: Path | None) -> dict:
     t0 = time.perf_counter()
     r: dict = {"machine": machine(), "scale_timing": scale_timing(runs), "scale_runs": []}
     for n in runs:
-        r["scale_runs"].append(scale_run(n))
-        if out is not None:
-            out.write_text(json.dumps(r, indent=1) + "\n")
+        for cpu_time in (False, True):
+            r["scale_runs"].append(scale_run(n, cpu_time))
+            print(scale_table(r).splitlines()[-1], flush=True)
+            if out is not None:
+                out.write_text(json.dumps(r, indent=1) + "\n")
     r["seconds"] = time.perf_counter() - t0
     print(scale_table(r))
     if out is not None:
@@ -314,11 +322,11 @@ def scale_table(r: dict) -> str:
         lines.append(f"| {s['n']} | {s['pairs']} | {s['fast_sweep_ms']:.2f} | "
                      f"{s['paper_generation_ms']:.2f} | {s['executed_separation_ms']:.2f} |")
     if r["scale_runs"]:
-        lines += ["", "| scale run | outcome | steps / LB | min sep m | collisions | "
-                      "p50 / p99 / max ms (wall) | peak RSS MB |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += ["", "| scale run | budget a step | outcome | steps / LB | min sep m | "
+                      "collisions | plan p50 / p99 / max ms (wall) | peak RSS MB |",
+                  "|---|---|---|---|---|---|---|---|"]
         for s in r["scale_runs"]:
-            lines.append(f"| scale-{s['n']} | {s['outcome']} | {s['steps']} / "
+            lines.append(f"| scale-{s['n']} | {s['budget']} | {s['outcome']} | {s['steps']} / "
                          f"{s['lower_bound_steps']} = {s['steps_over_lb']:.3f} | "
                          f"{s['min_separation']:.2f} | {int(s['outcome'] == 'collision')} | "
                          f"{s['plan_time_ms_p50']:.0f} / {s['plan_time_ms_p99']:.0f} / "

@@ -166,7 +166,11 @@ class CoevolutionOptimizer:
         def key_of(mean_d: float, vio: float, pen: float) -> tuple[float, float]:
             return _deb_key(mean_d, vio, pen, problem.penalty_weight, c.penalty_scale, n)
 
+        t_check = clock()
         mean_d, vio, pen = step.totals(levels, headings)
+        # What is left to do after the last sweep (the final check, about one `totals`) is
+        # reserved out of the budget, twice over.
+        tail = 2.0 * (clock() - t_check)
         # The straight-at-the-goal vector competes with the warm start.
         alt = step.totals(step.straight_level, step.goal_heading)
         if key_of(*alt) < key_of(mean_d, vio, pen):
@@ -179,7 +183,7 @@ class CoevolutionOptimizer:
         # A sweep is not started unless 1.5 times the last one still fits: a loaded machine
         # makes sweeps uneven, and the final check and the simulator need a moment too.
         while (stop := budget.reached(clock() - t0, nit, nfev, per_generation,
-                                      1.5 * last)) is None:
+                                      1.5 * last + tail)) is None:
             g0 = clock()
             for rows in step.classes:
                 cand_l, cand_h, new_sig = step.candidates(rows, levels, headings, sig, rng)
