@@ -82,8 +82,9 @@ class Population:
         return len(self.levels)
 
     def take(self, index: np.ndarray) -> Population:
-        return Population(self.levels[index], self.headings[index], self.zeta[index],
-                          self.sigma[index])
+        # ndarray.take is the same gather as fancy indexing, at a fraction of its call cost
+        return Population(self.levels.take(index, axis=0), self.headings.take(index, axis=0),
+                          self.zeta.take(index, axis=0), self.sigma.take(index, axis=0))
 
 
 class Scores(Protocol):
@@ -260,10 +261,10 @@ class MixedIntegerES:
         # Uniforms: crossover per child, level and heading masks per gene, mutation per child.
         u = rng.random(2 * lam + 2 * ln)
         take_a = u[lam:lam + 2 * ln].reshape(2, lam, n) < 0.5
-        levels_ab = parents.levels[winners]  # (2, lam, n): first and second parent
-        headings_ab = parents.headings[winners]
-        zeta_ab = parents.zeta[winners]
-        sigma_ab = parents.sigma[winners]
+        levels_ab = parents.levels.take(winners, axis=0)  # (2, lam, n): first, second parent
+        headings_ab = parents.headings.take(winners, axis=0)
+        zeta_ab = parents.zeta.take(winners, axis=0)
+        sigma_ab = parents.sigma.take(winners, axis=0)
         always_cross = c.crossover_rate >= 1.0  # u < 1 always holds
         if always_cross:
             w = c.arithmetic_weight
@@ -302,7 +303,7 @@ class MixedIntegerES:
         new_zeta = np.maximum(t, 1.0, out=t)
         step = _geometric_difference(new_zeta, n, rng.random((2, lam, n)))
         step += levels
-        new_levels = self._reflect[np.mod(step, len(self._reflect), out=step)]
+        new_levels = self._reflect.take(np.mod(step, len(self._reflect), out=step))
         if c.mutation_rate >= 1.0:
             return Population(levels=new_levels, headings=new_headings, zeta=new_zeta,
                               sigma=new_sigma)

@@ -148,7 +148,7 @@ class StepProblem:
     def displacements(self, levels: np.ndarray, headings: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
         """Predicted displacement over the step, eq. (1): two (P, N) float arrays, m."""
-        step = self._cache.step_length[levels]
+        step = self._cache.step_length.take(levels)
         return step * np.cos(headings), step * np.sin(headings)
 
     def evaluate(self, levels: np.ndarray, headings: np.ndarray) -> Evaluation:
@@ -177,7 +177,7 @@ class StepProblem:
         """
         k = self._cache
         p, n = levels.shape
-        step = k.step_length[levels]
+        step = k.step_length.take(levels)
         disp = np.empty((2, p, n))
         dx, dy = disp
         np.cos(headings, out=dx)
