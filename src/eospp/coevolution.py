@@ -50,6 +50,8 @@ class CoevolutionConfig:
     escape_steps: int = 10  # for this many steps it heads for a sub-goal to one side,
     escape_angle: float = math.pi / 3  # rad off its goal direction (side drawn at random),
     escape_reach: float = 4.0  # m ahead; a local minimum between neighbours is left that way
+    reserve: float = 0.05  # of a wall-clock seconds budget, left free: on a loaded machine
+    # a process is preempted for milliseconds at a time, and the step must end in budget
     penalty_scale: float | None = 0.1  # per UAV: minimise d_i + scale w_p P_i (sum over UAVs,
     # separable); None: the paper's log(exp(mean d) + w_p P), which stalls large swarms
 
@@ -171,6 +173,8 @@ class CoevolutionOptimizer:
         # What is left to do after the last sweep (the final check, about one `totals`) is
         # reserved out of the budget, twice over.
         tail = 2.0 * (clock() - t_check)
+        if budget.seconds is not None and not budget.cpu_time:
+            tail += c.reserve * budget.seconds
         # The straight-at-the-goal vector competes with the warm start.
         alt = step.totals(step.straight_level, step.goal_heading)
         if key_of(*alt) < key_of(mean_d, vio, pen):
