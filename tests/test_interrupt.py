@@ -85,3 +85,30 @@ def test_scenario_text_is_never_evaluated_and_its_name_never_becomes_a_path(
         "anytime.png", "metrics.json", "trajectory.npz", "trajectory.png")}
     summary = json.loads(capsys.readouterr().out)
     assert summary["scenario"] == f"../../../{marker.name}"  # kept as data, in the record
+
+
+def test_ctrl_c_during_reproduce_exits_130_and_every_written_file_is_readable(
+        tmp_path: Path) -> None:
+    import csv
+
+    out = tmp_path / "rep"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "eospp", "reproduce", "--runs", "2", "--budget-ms", "50",
+         "--workers", "1", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, env=ENV)
+    time.sleep(6.0)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr[-2000:]
+    assert "Traceback" not in stderr
+    files = [p for p in out.rglob("*") if p.is_file()] if out.exists() else []
+    assert not [p for p in files if p.name.endswith(".tmp")]
+    for p in files:
+        if p.suffix == ".json":
+            json.loads(p.read_text())
+        elif p.suffix == ".csv":
+            list(csv.reader(p.open()))
+        elif p.suffix == ".npz":
+            load_trajectory(p)
+        elif p.suffix == ".png":
+            assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
