@@ -350,11 +350,17 @@ def run_bench(size: str = "quick", out: Path | None = None) -> dict:
     results: dict = {"size": size, "machine": machine(),
                      "command": " ".join(["eospp bench", f"--size {size}"])}
     paper = es_rate(pb, cfg["generations"], cfg["repeats"])
-    deap = deap_rate(pb, cfg["deap_generations"])
-    paper2 = es_rate(pb, cfg["generations"], 1)  # again after DEAP: how noisy the rate is
+    # The ratio to DEAP from interleaved pairs of measurements (paper block, DEAP block), so
+    # a change of load between them moves both: the median of the pair ratios is the claim.
+    pairs = [(es_rate(pb, cfg["generations"], 1)["generations_per_s"],
+              deap_rate(pb, cfg["deap_generations"])) for _ in range(cfg["repeats"])]
+    ratios = sorted(a / b for a, b in pairs)
+    deap = float(np.median([b for _, b in pairs]))
+    paper2 = {"generations_per_s": float(np.median([a for a, _ in pairs]))}
     results["throughput"] = {
         "paper_es": paper, "paper_es_repeat_gen_per_s": paper2["generations_per_s"],
-        "deap_es_gen_per_s": deap, "speedup_vs_deap": paper["generations_per_s"] / deap,
+        "deap_es_gen_per_s": deap, "speedup_vs_deap": ratios[len(ratios) // 2],
+        "speedup_vs_deap_pairs": ratios,
         "fast": fast_rate(pb, cfg["generations"] // 3)}
     results["quality"] = quality(cfg["scenarios"], cfg["budgets"], cfg["seeds"],
                                  cfg["paper_seeds"])
@@ -379,9 +385,11 @@ def table(r: dict) -> str:
         "| throughput, N = 9, 1 obstacle, swept, mu 30 / lambda 60 | value |",
         "|---|---|",
         f"| paper ES, generations/s | {p['generations_per_s']:.0f} "
-        f"(repeat {t['paper_es_repeat_gen_per_s']:.0f}) |",
+        f"(median of the interleaved blocks {t['paper_es_repeat_gen_per_s']:.0f}) |",
         f"| DEAP ES (same operators), generations/s | {t['deap_es_gen_per_s']:.0f} |",
-        f"| speed-up over DEAP | {t['speedup_vs_deap']:.1f}x |",
+        f"| speed-up over DEAP (median of {len(t['speedup_vs_deap_pairs'])} interleaved "
+        f"pairs; range) | {t['speedup_vs_deap']:.1f}x ({t['speedup_vs_deap_pairs'][0]:.1f}"
+        f"-{t['speedup_vs_deap_pairs'][-1]:.1f}) |",
         f"| split: ask / evaluate / tell, us | {p['split']['ask_us']:.0f} / "
         f"{p['split']['evaluate_us']:.0f} / {p['split']['tell_us']:.0f} "
         f"(evaluate {100 * p['split']['evaluate_share']:.0f} %) |",
