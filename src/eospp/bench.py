@@ -28,7 +28,7 @@ from eospp.problem import StepProblem
 SIZES = {
     "quick": dict(generations=600, deap_generations=30, repeats=3, budgets=(2, 5, 20),
                   seeds=3, scenarios=("calm", "obstacle", "obstacle-blocking", "wind"),
-                  paper_seeds=1, scale_n=(100, 400), scale_runs=(), memory=False),
+                  paper_seeds=1, scale_n=(100, 400, 1000), scale_runs=(), memory=False),
     "full": dict(generations=3000, deap_generations=100, repeats=5,
                  budgets=(1, 2, 5, 10, 20, 50, 200), seeds=30,
                  scenarios=("calm", "obstacle", "obstacle-blocking", "wind"), paper_seeds=10,
