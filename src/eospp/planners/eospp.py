@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import gc
-import time
 
 import numpy as np
 
@@ -62,6 +61,9 @@ class EOSPPPlanner:
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
         return self._es.minimize(problem, budget or self.budget, self.rng)
 
+    def _commanded(self, result: ESResult, levels: np.ndarray, headings: np.ndarray) -> None:
+        """Called with the controls a step hands on; the paper planner keeps nothing."""
+
     def plan(self, observation: Observation) -> Plan:
         # No garbage-collection pause inside a deadline: collect after the step instead.
         collecting = gc.isenabled()
@@ -73,14 +75,16 @@ class EOSPPPlanner:
                 gc.enable()
 
     def _plan(self, observation: Observation) -> Plan:
-        t0 = time.perf_counter()
+        clock = self.budget.clock()
+        t0 = clock()
         problem = self.problem(observation)
         budget, deadline = self.budget, None
         if budget.seconds is not None:
             # The deadline counts from entry, so problem building is inside the budget.
             deadline = t0 + budget.seconds
-            left = max(deadline - time.perf_counter(), 1e-9)
-            budget = dataclasses.replace(budget, seconds=left)
+            budget = dataclasses.replace(budget, seconds=max(deadline - clock(), 1e-9))
+            if budget.cpu_time:
+                deadline = None  # the fallback's deadline is wall clock
         result = self.optimize(problem, budget)
         levels, headings = result.levels, result.headings
         feasible, message, evaluations = result.feasible, result.message or "", result.nfev
@@ -90,6 +94,7 @@ class EOSPPPlanner:
             evaluations += fb.evaluations
             message = f"{message}; fallback: {fb.source}"
         levels, headings = _valid_controls(levels, headings, len(problem.speed_levels))
+        self._commanded(result, levels, headings)
         return Plan(
             levels=levels,
             headings=headings,
