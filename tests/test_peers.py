@@ -132,3 +132,12 @@ def test_missing_extra_is_one_line_and_exit_status_2(monkeypatch, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2
     assert len(err.splitlines()) == 1 and 'pip install "eospp[peers]"' in err
+
+
+def test_capt_steps_into_the_obstacle_are_marked_infeasible():
+    # CAPT ignores obstacles; the feasibility of its plans is measured on the step's hard
+    # constraints, so the steps that enter the clearance disc say so.
+    result = run(builtin_scenario("obstacle-blocking"), "capt", 1)
+    assert result.outcome == "collision"
+    assert result.feasible[0] and not result.feasible[-1]
+

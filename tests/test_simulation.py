@@ -208,6 +208,26 @@ def test_baseline_collides_with_the_blocking_obstacle(seed):
     assert result.generations[0] == 100 and np.all(result.generations[1:] == 0)
 
 
+def test_baseline_marks_the_steps_whose_held_controls_break_a_constraint():
+    # The held plan is feasible at t = 0 but flies into the obstacle: the steps before the
+    # collision that come inside the clearance are not feasible and must say so.
+    result = eospp.run(builtin_scenario("obstacle-blocking"), "baseline", 1,
+                       budget=eospp.Budget(generations=60))
+    assert result.outcome == "collision"
+    assert result.feasible[0] and not result.feasible[-1]
+    assert compute_metrics(result).infeasible_steps >= 1
+
+
+def test_baseline_keeps_flying_the_others_after_a_dropout():
+    scenario = parse_scenario("[[faults.dropouts]]\nuav = 3\nstep = 5")
+    result = eospp.run(scenario, "baseline", 0, budget=eospp.Budget(generations=20))
+    assert result.steps > 5
+    assert not result.active[-1, 3] and result.active[-1].sum() == 8
+    # The dropped-out UAV hovers; the others keep their held headings.
+    assert np.all(result.positions[6:, 3] == result.positions[6, 3])
+    assert np.all(result.headings[5:, np.arange(9) != 3] == result.headings[0, np.arange(9) != 3])
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_baseline_does_not_succeed_under_wind(seed):
     result = eospp.run(builtin_scenario("wind"), "baseline", seed,

@@ -268,6 +268,7 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         obstacle_clearance=clearance,
         limits=sc.limits,
         bounds=np.asarray(sc.bounds, dtype=float),
+        uav_ids=np.flatnonzero(active),
     )
 
 

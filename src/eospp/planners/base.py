@@ -10,6 +10,8 @@ import numpy as np
 
 from eospp.scenario import Limits
 
+MAX_MAGNITUDE = 1e9  # m, m/s: as the scenario loader; squares of larger values can overflow
+
 
 def _array(name: str, value: object, shape: tuple[int | None, ...]) -> np.ndarray:
     """`value` as a finite float array of `shape` (None: any length), else ValueError."""
@@ -25,6 +27,8 @@ def _array(name: str, value: object, shape: tuple[int | None, ...]) -> np.ndarra
         raise ValueError(f"{name}: must have shape {want}, got {a.shape}")
     if not np.isfinite(a).all():
         raise ValueError(f"{name}: must be finite (got NaN or inf)")
+    if a.size and np.abs(a).max() > MAX_MAGNITUDE:
+        raise ValueError(f"{name}: values must be within ±{MAX_MAGNITUDE:g}")
     return a
 
 
@@ -45,6 +49,7 @@ class Observation:
     obstacle_clearance: np.ndarray  # (M,) float, m
     limits: Limits
     bounds: np.ndarray  # (2, 2) float, m
+    uav_ids: np.ndarray | None = None  # (N,) int, index in the start formation of each UAV
 
     def __post_init__(self) -> None:
         """Validate at the boundary: a bad observation raises ValueError, never a NaN plan.
@@ -73,8 +78,9 @@ class Observation:
             raise ValueError("bounds: must be [[xmin, xmax], [ymin, ymax]] with max > min")
         lim = self.limits
         levels = _array("limits.speed_levels", lim.speed_levels, (None,))
-        if len(levels) < 1 or (levels < 0.0).any():
-            raise ValueError("limits.speed_levels: need at least one speed, all >= 0")
+        if len(levels) < 1 or (levels < 0.0).any() or levels[0] != 0.0:
+            raise ValueError("limits.speed_levels: need at least one speed, all >= 0, "
+                             "the first 0 (hover)")
         for name in ("tau", "d_uav"):
             value = getattr(lim, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -83,6 +89,15 @@ class Observation:
                             ("obstacle_radii", radii), ("obstacle_velocities", vel),
                             ("obstacle_clearance", clearance), ("bounds", bounds)):
             object.__setattr__(self, name, value)
+        if self.uav_ids is not None:
+            ids = np.asarray(self.uav_ids, dtype=np.intp)
+            if ids.shape != (n,):
+                raise ValueError(f"uav_ids: must have shape ({n},), got {ids.shape}")
+            object.__setattr__(self, "uav_ids", ids)
+
+    def ids(self) -> np.ndarray:
+        """(N,) int: which UAV of the start formation each observed one is."""
+        return np.arange(len(self.positions)) if self.uav_ids is None else self.uav_ids
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,6 +117,31 @@ class Plan:
         """Commanded velocities: (N, 2) float, m/s."""
         return self.speeds[:, None] * np.column_stack([np.cos(self.headings),
                                                        np.sin(self.headings)])
+
+
+def commanded_violation(observation: Observation, speeds: np.ndarray, headings: np.ndarray
+                        ) -> float:
+    """Total hard-constraint violation (swept check, m) of commanded controls, eq. (1).
+
+    For planners that do not solve the step's problem themselves (the held baseline, the
+    velocity peers): their plan's `feasible` is whether this is 0. speeds: (N,) m/s, any
+    values; headings: (N,) rad.
+    """
+    from eospp.problem import StepProblem
+
+    lim = observation.limits
+    speeds = np.asarray(speeds, dtype=float)
+    problem = StepProblem.build(
+        observation.positions, observation.targets, speed_levels=speeds, tau=lim.tau,
+        d_uav=lim.d_uav, bounds=observation.bounds,
+        obstacle_centers=observation.obstacle_centers,
+        obstacle_radii=observation.obstacle_radii,
+        obstacle_velocities=observation.obstacle_velocities,
+        obstacle_clearance=observation.obstacle_clearance, collision_check="swept")
+    # Each UAV gets its own "level": its commanded speed.
+    index = np.arange(len(speeds))[None, :]
+    return float(problem.evaluate(index, np.asarray(headings, dtype=float)[None, :])
+                 .violation[0])
 
 
 class Planner(Protocol):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from eospp.es import Budget
-from eospp.planners.base import Observation, Plan
+from eospp.planners.base import Observation, Plan, commanded_violation
 from eospp.planners.eospp import EOSPPPlanner
 from eospp.scenario import PlannerSettings
 
@@ -34,15 +34,18 @@ class BaselinePlanner:
         else:
             first = False
         assert self._stopped is not None
+        ids = observation.ids()  # UAVs that dropped out are no longer observed
         gap = np.linalg.norm(observation.positions - observation.targets, axis=1)
-        self._stopped |= gap <= self.arrival_tolerance
+        self._stopped[ids] |= gap <= self.arrival_tolerance
         held = self._plan
-        levels = np.where(self._stopped, 0, held.levels)
+        levels = np.where(self._stopped, 0, held.levels)[ids]
+        headings = held.headings[ids]
+        speeds = np.asarray(observation.limits.speed_levels)[levels]
         return Plan(
             levels=levels,
-            headings=held.headings,
-            speeds=np.asarray(observation.limits.speed_levels)[levels],
-            feasible=held.feasible,
+            headings=headings,
+            speeds=speeds,
+            feasible=commanded_violation(observation, speeds, headings) <= 0.0,
             generations=held.generations if first else 0,
             evaluations=held.evaluations if first else 0,
             message=held.message if first else "held",

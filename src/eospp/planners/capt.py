@@ -50,5 +50,5 @@ class CAPTPlanner:
         over = speed > s_max
         velocity[over] *= (s_max / speed[over])[:, None]
         late = observation.step >= self._arrival_step
-        return velocity_plan(velocity, levels,
+        return velocity_plan(velocity, observation,
                              message="capt: after T, straight at target" if late else "capt")

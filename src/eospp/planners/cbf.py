@@ -125,7 +125,8 @@ class CBFPlanner:
                               observation.obstacle_velocities, lim.d_uav, s_max, gamma)
         gs, hs = speed_rows(n, s_max)
         u, feasible, message = self._solve(nominal.ravel(), gb, hb, gs, hs)
-        return velocity_plan(u.reshape(n, 2), levels, feasible=feasible, message=message)
+        return velocity_plan(u.reshape(n, 2), observation, feasible=feasible,
+                             message=message)
 
     def _solve(self, nominal: np.ndarray, gb: np.ndarray, hb: np.ndarray, gs: np.ndarray,
                hs: np.ndarray) -> tuple[np.ndarray, bool, str]:

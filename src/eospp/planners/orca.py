@@ -101,7 +101,7 @@ class ORCAPlanner:
             vel, kept = _quantize(sim, vel, pref, levels)
             message = f"orca-levels: {kept}/{n} quantised within ORCA's half-planes"
         self._last = vel
-        return velocity_plan(vel, levels, message=message)
+        return velocity_plan(vel, observation, message=message)
 
 
     def _simulator(self, observation: Observation, n: int, s_max: float):

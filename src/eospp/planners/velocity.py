@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from eospp.planners.base import Plan
+from eospp.fallback import wrap_heading
+from eospp.planners.base import Observation, Plan, commanded_violation
 
 
 def preferred_velocities(positions: np.ndarray, targets: np.ndarray, s_max: float,
@@ -29,7 +30,7 @@ def nearest_levels(speeds: np.ndarray, speed_levels: np.ndarray) -> np.ndarray:
     return np.argmin(np.abs(speeds[:, None] - speed_levels[None, :]), axis=1)
 
 
-def velocity_plan(velocities: np.ndarray, speed_levels: np.ndarray, feasible: bool = True,
+def velocity_plan(velocities: np.ndarray, observation: Observation, feasible: bool = True,
                   message: str = "") -> Plan:
     """A plan executing `velocities` as they are: (N, 2) m/s, speeds continuous.
 
@@ -37,7 +38,10 @@ def velocity_plan(velocities: np.ndarray, speed_levels: np.ndarray, feasible: bo
     `speeds` and `headings` (Plan.velocities), and the metrics never read `levels`.
     """
     speeds = np.linalg.norm(velocities, axis=1)
-    headings = np.mod(np.arctan2(velocities[:, 1], velocities[:, 0]), 2.0 * np.pi)
-    headings = np.where(headings >= 2.0 * np.pi, 0.0, headings)
+    headings = wrap_heading(np.arctan2(velocities[:, 1], velocities[:, 0]))
+    speed_levels = np.asarray(observation.limits.speed_levels, dtype=float)
+    # `feasible`: the planner's own verdict (a solved QP) and the step's hard constraints
+    # measured on the commanded velocities, as for every planner.
+    feasible = feasible and commanded_violation(observation, speeds, headings) <= 0.0
     return Plan(levels=nearest_levels(speeds, speed_levels), headings=headings, speeds=speeds,
-                feasible=feasible, message=message)
+                feasible=bool(feasible), message=message)
