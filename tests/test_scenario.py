@@ -156,6 +156,8 @@ REJECTED = {
     "negative-noise": ("[faults]\nposition_noise = -0.05", "faults.position_noise", ">= 0"),
     "negative-speed": ("[limits]\nspeed_levels = [-1.0, 0.0, 1.0]", "limits.speed_levels[0]",
                        ">= 0"),
+    "no-hover-level": ("[limits]\nspeed_levels = [0.5, 1.0, 2.0]", "limits.speed_levels",
+                       "first level must be 0"),
     "empty-workspace": ("[workspace]\nbounds = [[0.0, 0.0], [0.0, 60.0]]",
                         "workspace.bounds[0]", "max must be > min"),
     "zero-budget": ("[planner]\nbudget_ms = 0", "planner.budget_ms", "> 0"),

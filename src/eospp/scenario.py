@@ -574,6 +574,9 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
                            for i, v in enumerate(raw))
             if any(b <= a for a, b in itertools.pairwise(levels)):
                 raise ScenarioError("limits.speed_levels: must be strictly increasing")
+            if levels[0] != 0.0:
+                raise ScenarioError("limits.speed_levels: the first level must be 0 (hover), "
+                                    f"got {levels[0]:g}")
         limits = Limits(
             tau=lt.number("tau", limits.tau, positive=True),
             speed_levels=levels,
