@@ -130,6 +130,10 @@ def _check_out_dir(out: str | None) -> Path | None:
     path = Path(out)
     if path.exists() and not path.is_dir():
         raise UsageError(f"--out: {out} exists and is not a directory")
+    try:  # before the run, so a bad folder costs no flight
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out: cannot create {out} ({exc.strerror or exc})") from None
     return path
 
 
@@ -241,6 +245,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except (UsageError, ScenarioError, PlannerUnavailable) as exc:
         print(f"eospp: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:  # an output path that cannot be written, a full disk
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"eospp: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("eospp: interrupted", file=sys.stderr)
