@@ -124,7 +124,11 @@ def run_experiment(out: str | Path, scenarios: Sequence[Scenario], planners: Seq
     except KeyboardInterrupt:
         close("interrupted", sweep.records())
         raise
-    close("complete" if len(records) == len(specs) else "incomplete", records)
+    except BaseException:
+        close("failed", sweep.records())  # e.g. the executor could not start
+        raise
+    finished = sum(r.get("error") in (None, "") for r in records)
+    close("complete" if finished == len(specs) else "incomplete", records)
     return sweep, records, manifest
 
 

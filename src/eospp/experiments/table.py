@@ -37,8 +37,9 @@ PAPER_TABLE2: dict[tuple[str, str], Reference] = {
 @dataclass(frozen=True)
 class Cell:
     """One scenario × planner over its runs. Path length and steps are over the successful
-    runs (mean ± sample std, ddof = 1); runs that failed with an error are not runs of the
-    planner and count only in `errors`."""
+    runs (mean ± sample std, ddof = 1). A run that failed with an error (an exception in the
+    worker) counts in `errors`, not in `runs`, and as a failure in `success_rate`, which is
+    successes over every run attempted (runs + errors)."""
 
     scenario: str
     planner: str
@@ -93,7 +94,7 @@ def summarize(records: Sequence[Mapping[str, Any]],
             successes=len(ok),
             collisions=sum(r["outcome"] == "collision" for r in ran),
             timeouts=sum(r["outcome"] == "timeout" for r in ran),
-            success_rate=len(ok) / n if n else math.nan,
+            success_rate=len(ok) / len(rows) if rows else math.nan,
             path_length_mean=path[0], path_length_std=path[1],
             steps_mean=steps[0], steps_std=steps[1],
             lower_bound_path_length=_mean([_num(r, "lower_bound_path_length") for r in ran]),
@@ -158,7 +159,7 @@ def table_markdown(cells: Sequence[Cell], notes: Sequence[str] = ()) -> str:
     for c in cells:
         p = c.paper
         rate = ("–" if math.isnan(c.success_rate)
-                else f"{c.success_rate:.2f} ({c.successes}/{c.runs})")
+                else f"{c.success_rate:.2f} ({c.successes}/{c.runs + c.errors})")
         lines.append(" | ".join([
             f"| {c.scenario}", c.planner, rate,
             _pm(c.path_length_mean, c.path_length_std),
