@@ -7,14 +7,13 @@ import pytest
 from eospp import cli
 from eospp.experiments.runner import read_runs_csv
 
-pytest.importorskip("pyrvo")
-pytest.importorskip("qpsolvers")
-
 PLANNERS = ("eospp", "baseline", "orca", "cbf", "capt")
 SCENARIOS = ("obstacle-blocking", "wind")
 
 
 def test_compare_writes_runs_csv_for_every_planner_and_a_markdown_table(tmp_path, capsys):
+    pytest.importorskip("pyrvo")  # orca
+    pytest.importorskip("qpsolvers")  # cbf
     out = tmp_path / "D"
     code = cli.main(["compare", "--planners", ",".join(PLANNERS), "--scenarios",
                      ",".join(SCENARIOS), "--runs", "2", "--generations", "30", "--out",

@@ -346,11 +346,9 @@ def test_evaluation_budget_never_exceeds_the_cap(paper_problem, rng, cap):
 
 
 def test_evaluation_budget_below_the_initial_population_is_not_exceeded(paper_problem, rng):
-    try:
-        result = MixedIntegerES().minimize(paper_problem, Budget(evaluations=10), rng)
-    except ValueError:
-        return  # rejecting the impossible budget up front is fine too
-    assert result.nfev <= 10
+    # An evaluation budget the initial population alone would exceed is refused up front.
+    with pytest.raises(ValueError, match="initial population"):
+        MixedIntegerES().minimize(paper_problem, Budget(evaluations=10), rng)
 
 
 def test_budget_stops_for_the_first_limit_reached(paper_problem, rng):

@@ -6,6 +6,7 @@ Counted budgets throughout (a few generations a step), so rows are exact and com
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -13,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from eospp.cli import main
@@ -175,3 +177,69 @@ def test_the_representative_run_has_the_median_steps_of_the_common_outcome():
            for k, (o, s) in enumerate([("success", 70), ("collision", 5), ("success", 64),
                                        ("success", 90), ("success", 66)])]
     assert representative(rec)["run"] == 4  # successes 64, 66, 70, 90: lower median 66
+
+
+def _table_records() -> list[dict[str, str]]:
+    """runs.csv-style rows of one cell: two successes, a collision, a timeout, an error."""
+    base = {"scenario": "obstacle", "planner": "eospp", "error": "",
+            "lower_bound_path_length": "200.0", "lower_bound_steps": "62"}
+    return [
+        {**base, "seed": "1", "outcome": "success", "path_length": "230.0", "steps": "70"},
+        {**base, "seed": "2", "outcome": "success", "path_length": "240.0", "steps": "80"},
+        {**base, "seed": "3", "outcome": "collision", "path_length": "10.0", "steps": "3"},
+        {**base, "seed": "4", "outcome": "timeout", "path_length": "900.0", "steps": "500"},
+        {**base, "seed": "5", "outcome": "error", "path_length": "", "steps": "",
+         "error": "RuntimeError: boom", "lower_bound_path_length": "",
+         "lower_bound_steps": ""},
+    ]
+
+
+def test_table2_statistics_are_over_the_successful_runs_only():
+    from eospp.experiments.table import PAPER_TABLE2, summarize
+
+    (cell,) = summarize(_table_records())
+    assert (cell.scenario, cell.planner) == ("obstacle", "eospp")
+    assert cell.successes == 2 and cell.collisions == 1 and cell.timeouts == 1
+    assert cell.errors == 1
+    # mean and sample std (ddof = 1) of 230, 240 and of 70, 80: the collision, the timeout
+    # and the error row do not enter them
+    assert cell.path_length_mean == pytest.approx(235.0)
+    assert cell.path_length_std == pytest.approx(7.0710678118654755)  # 10 / sqrt(2)
+    assert cell.steps_mean == pytest.approx(75.0)
+    assert cell.steps_std == pytest.approx(7.0710678118654755)
+    assert cell.lower_bound_steps == pytest.approx(62.0)
+    assert cell.paper == PAPER_TABLE2[("obstacle", "eospp")]
+
+
+def test_a_single_success_has_a_mean_and_no_std():
+    from eospp.experiments.table import summarize
+
+    (cell,) = summarize([r for r in _table_records() if r["seed"] != "2"])
+    assert cell.successes == 1 and cell.path_length_mean == pytest.approx(230.0)
+    assert math.isnan(cell.path_length_std) and math.isnan(cell.steps_std)
+
+
+def test_table2_success_rate_counts_successes_over_all_runs_including_errors():
+    from eospp.experiments.table import summarize
+
+    (cell,) = summarize(_table_records())
+    assert cell.success_rate == pytest.approx(2 / 5)
+
+
+def test_the_comparison_summary_counts_successes_collisions_timeouts_and_errors():
+    from eospp.experiments.compare import summarize_comparison
+
+    records = _table_records()
+    (row,) = summarize_comparison(records, {("obstacle", "eospp"): np.array([1.0, 2.0, 9.0])})
+    assert (row.scenario, row.planner) == ("obstacle", "eospp")
+    assert row.collisions == 1 and row.timeouts == 1 and row.errors == 1
+    assert row.steps_mean == pytest.approx(75.0)
+    assert row.path_length_std == pytest.approx(7.0710678118654755)
+    assert row.plan_time_ms_median == pytest.approx(2.0)
+
+
+def test_the_comparison_success_rate_counts_successes_over_all_runs_including_errors():
+    from eospp.experiments.compare import summarize_comparison
+
+    (row,) = summarize_comparison(_table_records(), {})
+    assert row.success_rate == pytest.approx(2 / 5)

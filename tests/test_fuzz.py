@@ -16,6 +16,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -187,7 +188,19 @@ def _load_and_fly_one_step(text: str) -> None:
         return
     result = simulate(inst, make_planner("eospp", sc, rng, Budget(generations=1)), rng=rng)
     assert np.isfinite(result.positions).all()
-    assert result.steps == 1 or result.outcome != "timeout"
+    # max_steps = 1 is obeyed: exactly one step is flown (none only if every UAV drops out
+    # at step 0), and every per-step record has that length
+    n = len(inst.start)
+    gone_at_start = {d.uav for d in sc.faults.dropouts if d.step == 0}
+    expected = 0 if set(range(n)) <= gone_at_start else 1
+    assert result.steps == expected, (result.steps, result.outcome)
+    assert result.outcome in ("success", "collision", "timeout")
+    assert expected == 1 or result.outcome == "timeout"
+    assert result.positions.shape == (expected + 1, n, 2)
+    for key in ("levels", "headings", "wind", "sum_distance", "generations", "evaluations",
+                "plan_time", "feasible", "min_separation", "min_clearance"):
+        assert len(getattr(result, key)) == expected, key
+    assert np.isfinite(result.sum_distance).all()
 
 
 @given(structural_mutants())
@@ -310,7 +323,25 @@ def test_a_ten_kilometre_workspace_runs_with_finite_numbers(tmp_path: Path) -> N
     assert summary["steps"] == 2 and all(np.isfinite(summary["per_step"]["sum_distance"]))
 
 
-def test_fuzz_counts_are_reported(capsys) -> None:
-    """With `-s`, print the number of fuzz inputs tried in this session."""
+#: The tests that feed each family of fuzz inputs (and count them in TRIED).
+FAMILIES = {
+    "loader": ("test_structurally_mutated_scenarios_are_accepted_or_rejected_cleanly",
+               "test_byte_mutated_scenarios_are_accepted_or_rejected_cleanly"),
+    "cli": ("test_cli_run_of_mutated_files_exits_0_or_2_with_one_line",),
+    "argv": ("test_random_command_lines_exit_0_or_2_with_one_line",),
+}
+
+
+def test_fuzz_counts_are_reported(request, capsys) -> None:
+    """With `-s`, print the number of fuzz inputs tried in this session; and every fuzz
+    family that ran in this session (it runs before this test) did try inputs."""
     with capsys.disabled():
         print(f"\n[test_fuzz] inputs tried: {TRIED}")
+    assert set(TRIED) == set(FAMILIES)
+    selected = {item.originalname for item in request.session.items
+                if getattr(item, "module", None) is request.module}
+    ran = [family for family, tests in FAMILIES.items() if selected & set(tests)]
+    if not ran:
+        pytest.skip("no fuzz test was selected in this session")
+    for family in ran:
+        assert TRIED[family] > 0, (family, TRIED)

@@ -87,21 +87,40 @@ def test_scenario_text_is_never_evaluated_and_its_name_never_becomes_a_path(
     assert summary["scenario"] == f"../../../{marker.name}"  # kept as data, in the record
 
 
+REPRODUCE = ["reproduce", "--runs", "2", "--budget-ms", "50", "--workers", "1"]
+REPRODUCE_RUNS = 3 * 2 * 2  # scenarios × planners × runs
+
+
 def test_ctrl_c_during_reproduce_exits_130_and_every_written_file_is_readable(
         tmp_path: Path) -> None:
     import csv
 
+    from eospp.experiments import read_runs_csv
+
     out = tmp_path / "rep"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "eospp", "reproduce", "--runs", "2", "--budget-ms", "50",
-         "--workers", "1", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True, env=ENV)
-    time.sleep(6.0)
-    proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=120)
+        [sys.executable, "-m", "eospp", *REPRODUCE, "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    try:
+        # Interrupt once at least one run is finished (its JSON is written last), so the
+        # interrupted sweep has something to keep; a fixed sleep could land before that.
+        deadline = time.monotonic() + 120
+        while not list((out / "runs").glob("*.json")):
+            if proc.poll() is not None:
+                pytest.fail(f"reproduce ended (rc {proc.returncode}) before the first run "
+                            "finished")
+            if time.monotonic() > deadline:
+                pytest.fail("no run finished within 120 s")
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 130, stderr[-2000:]
     assert "Traceback" not in stderr
-    files = [p for p in out.rglob("*") if p.is_file()] if out.exists() else []
+    files = [p for p in out.rglob("*") if p.is_file()]
     assert not [p for p in files if p.name.endswith(".tmp")]
     for p in files:
         if p.suffix == ".json":
@@ -112,3 +131,20 @@ def test_ctrl_c_during_reproduce_exits_130_and_every_written_file_is_readable(
             load_trajectory(p)
         elif p.suffix == ".png":
             assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "interrupted"
+    assert [s["status"] for s in manifest["sessions"]] == ["interrupted"]
+    rows = read_runs_csv(out / "runs.csv")
+    assert 1 <= len(rows) < REPRODUCE_RUNS
+    assert all(r["error"] == "" for r in rows)
+
+    done = subprocess.run([sys.executable, "-m", "eospp", *REPRODUCE, "--out", str(out),
+                           "--resume"], capture_output=True, text=True, env=ENV, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = read_runs_csv(out / "runs.csv")
+    assert len(rows) == REPRODUCE_RUNS and all(r["error"] == "" for r in rows)
+    assert len({(r["scenario"], r["planner"], r["seed"]) for r in rows}) == REPRODUCE_RUNS
+    assert not list(out.rglob("*.tmp"))
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "complete"
+    assert [s["status"] for s in manifest["sessions"]] == ["interrupted", "complete"]
