@@ -1,37 +1,55 @@
 """Closed-loop safety of the EOSPP planner, property-tested over generated scenarios.
 
-Hypothesis builds scenario files (N from 2 to 30 in random formations that pass the loader's
-validation, 0 to 5 obstacles, some moving at most half as fast as the UAVs, wind up to half
-the top speed with random gusts), and each is flown with a counted budget. Over them:
+Hypothesis builds scenario files (N from 2 to 30 in jittered grids, the target formation
+11-16 m beyond the start one in a random direction; 1 to 3 static obstacles standing on
+UAVs' straight paths as `placement = "blocking"` puts them, up to 2 moving obstacles at
+0.2-0.5 × s_max aimed across a UAV's path, wind up to half the top speed with random
+gusts), and each is flown with a counted budget until it arrives or 2 × its lower bound +
+40 steps. Over them:
 
 - no run ever collides;
 - with no wind and only static obstacles, no step violates a separation or clearance
   (SPEC §5) under the swept check: the swarm starts feasible and hover keeps it so, and
-  the planner's fallback always tries hover.
+  the planner's fallback always tries hover;
+- the generator keeps meeting obstacles: at least MEET_SHARE of fixed-seed cases come
+  within d_obs + δ of one (hypothesis also reports it as an event).
 
-The default run flies a few dozen scenarios; `pytest -m slow` flies a thousand.
+Counterexamples found are kept as strict xfail regression tests below.
+The default run flies a couple of dozen scenarios; `pytest -m slow` flies a thousand.
 Deterministic: derandomized hypothesis, counted budgets, fixed seeds.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, event, given, settings
 from hypothesis import strategies as st
+from hypothesis.control import currently_in_test_context
 
+from eospp.assignment import assign_targets
 from eospp.es import Budget
 from eospp.metrics import compute_metrics
 from eospp.planners.base import Observation
 from eospp.planners.eospp import EOSPPPlanner
-from eospp.scenario import Limits, PlannerSettings, Scenario, scenario_from_dict
+from eospp.scenario import (
+    Limits,
+    PlannerSettings,
+    Scenario,
+    parse_scenario,
+    scenario_from_dict,
+)
 from eospp.simulation import RunResult, run
 
 D_UAV, D_OBS, S_MAX = 1.5, 1.0, 2.0  # m, m, m/s: the defaults every generated case keeps
-FLIGHTS = {"default": 0, "static": 0}  # scenarios flown in this session (for the report)
+DELTA, TAU, TOL = 1.0, 0.2, 0.25  # m, s, m: planner.delta, limits.tau, arrival tolerance
+NEAR = D_OBS + DELTA  # m: within this of an obstacle the planner's avoidance is engaged
+MEET_SHARE = 0.6  # of generated cases must come within NEAR of an obstacle (checked below)
+FLIGHTS = {"default": 0, "static": 0, "meeting": 0}  # scenarios flown (for the report)
 
 
 @dataclass(frozen=True)
@@ -61,45 +79,85 @@ def _jittered_grid(rng: np.random.Generator, n: int, cell: float, origin: np.nda
     return origin + base + rng.uniform(-jitter, jitter, size=(n, 2))
 
 
-@st.composite
-def cases(draw: st.DrawFn, wind: bool = True, moving: bool = True) -> Case:
-    n = draw(st.integers(2, 30), label="uavs")
-    seed = draw(st.integers(0, 2**32 - 1), label="seed")
-    cell = draw(st.floats(1.6, 4.0), label="cell")
-    n_obstacles = draw(st.integers(0, 5), label="obstacles")
-    rng = np.random.default_rng(seed)
+def _on_a_path(rng: np.random.Generator, start: np.ndarray, goal: np.ndarray
+               ) -> tuple[int, np.ndarray]:
+    """A UAV and a point at a fraction 0.3–0.7 of its straight path to its target."""
+    i = int(rng.integers(len(start)))
+    return i, start[i] + rng.uniform(0.3, 0.7) * (goal[i] - start[i])
+
+
+def _build(rng: np.random.Generator, n: int, cell: float, gap: float, n_blocking: int,
+           n_moving: int, windy: bool, generations: int, seed: int) -> Case:
+    """A scenario whose obstacles stand on, or cross, the swarm's paths.
+
+    The target formation lies `gap` metres beyond the start formation, in a random
+    direction. Static obstacles are placed like `[random_obstacles] placement = "blocking"`:
+    centred at a fraction 0.3–0.7 of a UAV's straight path to its Hungarian-assigned
+    target, resampled while within r + d_obs + δ of any start or target point. Moving
+    obstacles are aimed across a UAV's path so that they reach a point of it about when
+    the UAV would, at 0.2–0.5 × s_max: a one-step planner can always retreat from an
+    obstacle slower than itself, so faster ones would test the planner's horizon, not its
+    safety logic (SPEC §5's margins assume the swarm can keep away). max_steps is twice
+    the lower bound plus 40: every flight that is not held in a local minimum arrives
+    well within it (measured: at most 1.5 × the bound); a UAV held at the margin of an
+    obstacle square on its path (a limit of the greedy one-step planner, a matter of
+    liveness, not safety) then hovers there to the end, which tests the margin anyway.
+    """
     cols = max(2, math.ceil(math.sqrt(2 * n)))
-    size = 4.0 + (cols + 1) * cell  # m, side of the region one formation occupies
-    low = max(24.0, 2.2 * size)
-    side = float(draw(st.floats(low, low + 40.0), label="workspace"))
-    margin = 1.0 + cell
-    start = _jittered_grid(rng, n, cell, rng.uniform(margin, side - size, 2), cols)
-    target = _jittered_grid(rng, n, cell, rng.uniform(margin, side - size, 2), cols)
+    rows = math.ceil(2 * n / cols) + 1
+    width, height = (cols - 1) * cell, (rows - 1) * cell
+    start = _jittered_grid(rng, n, cell, np.zeros(2), cols)
+    shift = np.array([width + gap, rng.uniform(-0.5, 0.5) * height])
+    target = _jittered_grid(rng, n, cell, shift, cols)
+    theta = rng.uniform(0.0, 2 * math.pi)
+    rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+    start, target = start @ rot.T, target @ rot.T
     pts = np.vstack([start, target])
+    margin = rng.uniform(3.0, 8.0)
+    offset = margin - pts.min(axis=0)
+    start, target, pts = start + offset, target + offset, pts + offset
+    upper = pts.max(axis=0) + rng.uniform(3.0, 8.0, 2)
+    goal = target[assign_targets(start, target)]
+    lower_bound = math.ceil((np.linalg.norm(goal - start, axis=1).max() - TOL) / (S_MAX * TAU))
+
+    def clear_of_points(c: np.ndarray, radius: float) -> bool:
+        return bool(np.linalg.norm(pts - c, axis=1).min() >= radius + NEAR)
 
     obstacles = []
-    for _ in range(n_obstacles):
+    for _ in range(n_blocking):
         radius = float(rng.uniform(0.5, 3.0))
-        for _try in range(50):
-            c = rng.uniform(0.0, side, 2)
-            if np.linalg.norm(pts - c, axis=1).min() >= radius + D_OBS + 0.05:
+        for _try in range(200):
+            c = _on_a_path(rng, start, goal)[1]
+            if clear_of_points(c, radius):
+                obstacles.append({"center": c.tolist(), "radius": radius})
                 break
-        else:
-            continue
-        ob = {"center": c.tolist(), "radius": radius}
-        if moving and rng.random() < 0.5:  # moving, at most half the UAVs' top speed
-            speed, angle = rng.uniform(0.1, 0.5 * S_MAX), rng.uniform(0.0, 2 * math.pi)
-            ob["velocity"] = [speed * math.cos(angle), speed * math.sin(angle)]
-        obstacles.append(ob)
+    for _ in range(n_moving):
+        radius = float(rng.uniform(0.5, 2.0))
+        for _try in range(200):
+            i, p = _on_a_path(rng, start, goal)
+            along = goal[i] - start[i]
+            length = float(np.linalg.norm(along))
+            normal = np.array([-along[1], along[0]]) / max(length, 1e-9)
+            angle = rng.uniform(-math.pi / 4, math.pi / 4) + (math.pi if rng.random() < 0.5
+                                                               else 0.0)
+            rot2 = np.array([[math.cos(angle), -math.sin(angle)],
+                             [math.sin(angle), math.cos(angle)]])
+            v = rng.uniform(0.2, 0.5) * S_MAX * (rot2 @ normal)
+            eta = np.linalg.norm(p - start[i]) / S_MAX * rng.uniform(1.0, 2.0)  # s
+            c = p - v * eta
+            if clear_of_points(c, radius):
+                obstacles.append({"center": c.tolist(), "radius": radius,
+                                  "velocity": v.tolist()})
+                break
 
     data: dict = {
-        "workspace": {"bounds": [[0.0, side], [0.0, side]]},
+        "workspace": {"bounds": [[0.0, float(upper[0])], [0.0, float(upper[1])]]},
         "swarm": {"start": {"kind": "points", "points": start.tolist()},
                   "target": {"kind": "points", "points": target.tolist()}},
-        "run": {"max_steps": draw(st.integers(40, 80), label="max_steps")},
+        "run": {"max_steps": 2 * lower_bound + 40},
         "obstacles": obstacles,
     }
-    if wind and draw(st.booleans(), label="windy"):
+    if windy:
         def breeze() -> list[float]:
             speed, angle = rng.uniform(0.0, 0.5 * S_MAX), rng.uniform(0.0, 2 * math.pi)
             return [speed * math.cos(angle), speed * math.sin(angle)]
@@ -107,8 +165,26 @@ def cases(draw: st.DrawFn, wind: bool = True, moving: bool = True) -> Case:
         data["wind"] = {"velocity": breeze(), "onset_step": int(rng.integers(0, 30)),
                         "gusts": [{"step": int(rng.integers(0, 60)), "velocity": breeze()}
                                   for _ in range(int(rng.integers(0, 4)))]}
-    return Case(data=data, seed=int(rng.integers(0, 1000)),
-                generations=draw(st.integers(20, 40), label="generations"))
+    return Case(data=data, seed=seed, generations=generations)
+
+
+@st.composite
+def cases(draw: st.DrawFn, wind: bool = True, moving: bool = True) -> Case:
+    n = draw(st.integers(2, 30), label="uavs")
+    seed = draw(st.integers(0, 2**32 - 1), label="seed")
+    rng = np.random.default_rng(seed)
+    return _build(
+        rng, n, cell=draw(st.floats(1.6, 3.0), label="cell"),
+        gap=draw(st.floats(11.0, 16.0), label="gap"),  # room for a blocking r ≤ 3 obstacle
+        n_blocking=draw(st.integers(1, 3), label="blocking"),
+        n_moving=draw(st.integers(0, 2), label="moving") if moving else 0,
+        windy=wind and draw(st.booleans(), label="windy"),
+        generations=draw(st.integers(20, 30), label="generations"),
+        seed=int(rng.integers(0, 1000)))
+
+
+def _meets_an_obstacle(result: RunResult) -> bool:
+    return bool(result.steps and result.min_clearance.min() < NEAR)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -118,25 +194,39 @@ def _report_counts():
     print(f"\n[test_safety] scenarios flown: {FLIGHTS}")
 
 
-FAST = settings(max_examples=24, derandomize=True, deadline=None, database=None,
+# The default run does not shrink (a shrink of these flights takes minutes, beyond the
+# default run's 60 s); a failure prints the full case, `-m slow` shrinks.
+FAST = settings(max_examples=8, derandomize=True, deadline=None, database=None,
+                phases=[Phase.explicit, Phase.generate],
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-SLOW = settings(FAST, max_examples=1000)
+SLOW = settings(FAST, max_examples=1000, phases=list(Phase))
 
 
-def _assert_collision_free(case: Case) -> None:
+def _events(result: RunResult) -> None:
+    """Hypothesis statistics (`--hypothesis-show-statistics`): how many cases meet one."""
+    if currently_in_test_context():
+        event("meets an obstacle" if _meets_an_obstacle(result) else "never within d_obs + δ")
+        event(f"outcome: {result.outcome}")
+
+
+def _assert_collision_free(case: Case) -> RunResult:
     result = case.fly()
     FLIGHTS["default"] += 1
-    assert result.outcome != "collision", f"{result.collision}; case {case.data}"
+    _events(result)
+    assert result.outcome != "collision", f"{result.collision}; {case}"
+    return result
 
 
-def _assert_no_violation(case: Case) -> None:
+def _assert_no_violation(case: Case) -> RunResult:
     result = case.fly()
     FLIGHTS["static"] += 1
+    _events(result)
     m = compute_metrics(result)
-    assert result.outcome != "collision", result.collision
+    assert result.outcome != "collision", f"{result.collision}; {case}"
     assert m.safety_violations == 0, (
-        f"min separation {m.min_separation}, min clearance {m.min_clearance}; {case.data}")
+        f"min separation {m.min_separation}, min clearance {m.min_clearance}; {case}")
     assert result.feasible.all()
+    return result
 
 
 @given(cases())
@@ -146,9 +236,142 @@ def test_generated_scenarios_never_collide(case: Case) -> None:
 
 
 @given(cases(wind=False, moving=False))
-@settings(FAST, max_examples=16)
+@settings(FAST, max_examples=6)
 def test_static_calm_scenarios_never_violate_a_margin(case: Case) -> None:
     _assert_no_violation(case)
+
+
+def _seeded_case(seed: int, wind: bool, moving: bool) -> Case:
+    """The generator of `cases` driven by a plain seed instead of hypothesis."""
+    rng = np.random.default_rng(seed)
+    return _build(rng, int(rng.integers(2, 31)), cell=float(rng.uniform(1.6, 3.0)),
+                  gap=float(rng.uniform(11.0, 16.0)), n_blocking=int(rng.integers(1, 4)),
+                  n_moving=int(rng.integers(0, 3)) if moving else 0,
+                  windy=wind and bool(rng.random() < 0.5),
+                  generations=int(rng.integers(20, 31)), seed=int(rng.integers(1000)))
+
+
+def test_generated_cases_really_meet_obstacles() -> None:
+    """The generator must keep exercising avoidance: most flights come within d_obs + δ
+    of an obstacle (and these flights are held to the same properties)."""
+    met = 0
+    flights = [(seed, True, True) for seed in range(3)] + [(seed, False, False)
+                                                           for seed in range(3, 6)]
+    for seed, wind, moving in flights:
+        case = _seeded_case(seed, wind, moving)
+        result = (_assert_collision_free if wind or moving else _assert_no_violation)(case)
+        FLIGHTS["meeting"] += 1
+        met += _meets_an_obstacle(result)
+    assert met >= MEET_SHARE * len(flights), f"only {met} of {len(flights)} met an obstacle"
+
+
+# Found by test_generated_scenarios_never_collide with the path-aimed generator, shrunk by
+# hand (12 → 4 UAVs, 4 → 3 obstacles). Sensitive to the last digits: rounding the TOML to
+# millimetres makes the run succeed, so the numbers are kept exact.
+PINCH_TOML = """\
+[workspace]
+bounds = [[0.0, 20.560626193189165], [0.0, 39.2838398033787]]
+
+[swarm.start]
+kind = "points"
+points = [[8.32024756773202, 7.171027051333656],
+          [14.267223950715023, 9.415654820655861],
+          [16.144469125346234, 7.372075804111984],
+          [14.388280848235468, 5.437750820204717]]
+
+[swarm.target]
+kind = "points"
+points = [[9.20526921629364, 24.373465969364787],
+          [15.160506798002295, 28.22624296516956],
+          [9.2272687169115, 32.14015185877166],
+          [13.04286063016001, 32.22729096811483]]
+
+[run]
+max_steps = 164
+
+[[obstacles]]
+center = [11.696928661958623, 19.453188252556195]
+radius = 1.924141680367486
+
+[[obstacles]]
+center = [20.14034956540992, 20.539114874883904]
+radius = 1.517826941083416
+velocity = [-0.7502195837304116, -0.6205664248058931]
+
+[[obstacles]]
+center = [5.037011683402001, 15.937583999392103]
+radius = 0.9010521024531761
+velocity = [0.7631277284375944, -0.005023471759631947]
+"""
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "pinch between a static obstacle and a slow moving one: UAV 0 waits in the 0.73 m "
+    "channel between obstacle 0's boundary (y ≈ 17.53) and the top of obstacle 2 (r 0.90, "
+    "moving +x at 0.76 m/s = 0.38 s_max); from step 30 no plan is feasible (the channel "
+    "is narrower than 2 d_obs) and at step 42 the planner returns hover at (11.70, 16.76), "
+    "which obstacle 2 sweeps into (clearance -0.026 m), although moving 0.3 m north stays "
+    "0.47 m clear of both: among infeasible plans the collision-free ones are not "
+    "preferred"))
+def test_regression_pinched_between_a_static_and_a_slow_moving_obstacle() -> None:
+    scenario = parse_scenario(PINCH_TOML, default_name="pinch")
+    result = run(scenario, "eospp", seed=159, budget=Budget(generations=20))
+    assert result.outcome != "collision", result.collision
+
+
+# Found by test_generated_scenarios_never_collide (not shrunk: out of time). 28 UAVs, two
+# static obstacles on their paths, two slow moving ones, an unobserved wind of 0.74 m/s.
+WIND_DRIFT_CASE = json.loads("""
+    {"workspace": {"bounds": [[0.0, 54.62595164488491], [0.0, 35.782601543841544]]},
+    "swarm": {"start": {"kind": "points", "points": [[37.927530537945614, 21.279326258514637],
+    [33.57581899650715, 20.767657736207234], [33.21088599064075, 27.0948700534584],
+    [36.073975988321166, 18.932193638520133], [47.86860558795073, 28.54262995698164],
+    [39.45196348210306, 27.622322991008307], [41.96421291309743, 25.828317841941065],
+    [47.69508801079416, 30.370747828505547], [38.288835600327744, 16.691809428096057],
+    [46.83880623846488, 15.535103528546546], [46.29095838553482, 23.765357352361388],
+    [39.97385193717496, 23.423091539767306], [42.19584959741307, 23.54259524059915],
+    [45.66390541213601, 30.37382427471093], [38.677555239915456, 14.680928366663027],
+    [35.71236617035539, 20.824210696379346], [33.76885925307326, 18.551856226937335],
+    [41.635823868779305, 30.141755184265936], [46.22829791381141, 26.326300069672264],
+    [48.82767643092369, 17.730130930797408], [48.87955559174886, 19.706069996732566],
+    [43.86797286621288, 26.06660986790297], [40.563513671561665, 17.001853674847858],
+    [33.62336429968146, 23.00787626686613], [44.00482149952969, 23.903346220197015],
+    [43.966083358484894, 28.099477005836214], [42.924833410124336, 15.105874814641103],
+    [33.20620175627921, 29.306063183751533]]}, "target": {"kind": "points",
+    "points": [[20.83507669391757, 10.757542758245695], [12.635911572724929,
+    8.308233204515915], [5.750192003521654, 11.843773232772989], [20.180802356409,
+    21.705070739055436], [14.114589553877252, 14.582164024305113], [8.586668464647516,
+    7.856164424206085], [18.435202702201067, 14.845848491103288], [14.476595736113019,
+    12.50131075970674], [6.477328130150681, 7.407818039742615], [20.37404290902359,
+    17.270150411861906], [10.64913901335521, 8.13383737017623], [18.84741964992208,
+    13.103415079730137], [17.136177891437878, 8.523578774630057], [5.473998768903016,
+    16.125951050206044], [14.794493174238667, 10.447054570355316], [12.44879089063226,
+    10.453995173095443], [16.84525362411387, 10.814724571246842], [16.62082657839521,
+    12.615777771607572], [16.052528344944605, 16.965293685660416], [8.068090783546175,
+    12.083335789736783], [16.928941585416343, 6.324575732803378], [14.65821972387883,
+    8.167581625439912], [17.905870682591644, 21.621385939571766], [10.522204481612121,
+    5.804916150535284], [20.656664655970516, 13.087622460995085], [13.99377020467854,
+    19.107451995260725], [14.28587835183442, 16.960683626174045], [8.687956113892525,
+    5.473998768903016]]}}, "run": {"max_steps": 248},
+    "obstacles": [{"center": [27.249833322784447, 20.247767096324186],
+    "radius": 2.5525634677095885}, {"center": [24.548407560697143, 24.957637406612708],
+    "radius": 1.8559503722865056}, {"center": [22.670430831287558, 30.739348321275834],
+    "radius": 1.1274627535616975, "velocity": [0.6967575222489997, -0.47508047215495697]},
+    {"center": [30.277945899049136, 11.074730544484426], "radius": 0.5946469276512208,
+    "velocity": [-0.039393418533459526, 0.7908356440340178]}],
+    "wind": {"velocity": [-0.5979058352846156, -0.4321346505337505], "onset_step": 25,
+    "gusts": [{"step": 21, "velocity": [-0.5917900541256733, 0.001705570919678561]}]}}
+""")
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "unobserved wind (0.74 m/s = 0.37 s_max from step 25) drifts UAV 15 into static "
+    "obstacle 0 (r 2.55): every plan from step 41 on is infeasible in the crowd, the "
+    "commanded 0.75-1.5 m/s moves do not counter the drift and the gap shrinks "
+    "0.56 → -0.0 m over steps 41-49; without the wind the same case does not collide"))
+def test_regression_wind_drifts_a_crowded_uav_into_a_static_obstacle() -> None:
+    result = Case(data=WIND_DRIFT_CASE, seed=907, generations=21).fly()
+    assert result.outcome != "collision", result.collision
 
 
 @pytest.mark.slow
