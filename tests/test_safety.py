@@ -14,7 +14,7 @@ gusts), and each is flown with a counted budget until it arrives or 2 × its low
 - the generator keeps meeting obstacles: at least MEET_SHARE of fixed-seed cases come
   within d_obs + δ of one (hypothesis also reports it as an event).
 
-Counterexamples found are kept as strict xfail regression tests below.
+Counterexamples found are kept as regression tests below.
 The default run flies a couple of dozen scenarios; `pytest -m slow` flies a thousand.
 Deterministic: derandomized hypothesis, counted budgets, fixed seeds.
 """
@@ -305,14 +305,11 @@ velocity = [0.7631277284375944, -0.005023471759631947]
 """
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "pinch between a static obstacle and a slow moving one: UAV 0 waits in the 0.73 m "
-    "channel between obstacle 0's boundary (y ≈ 17.53) and the top of obstacle 2 (r 0.90, "
-    "moving +x at 0.76 m/s = 0.38 s_max); from step 30 no plan is feasible (the channel "
-    "is narrower than 2 d_obs) and at step 42 the planner returns hover at (11.70, 16.76), "
-    "which obstacle 2 sweeps into (clearance -0.026 m), although moving 0.3 m north stays "
-    "0.47 m clear of both: among infeasible plans the collision-free ones are not "
-    "preferred"))
+# Found by the generator: UAV 0 waits in a 0.73 m channel between a static obstacle and
+# a slow moving one (no plan is feasible from step 30); at step 42 the fallback used to
+# return hover, which the moving obstacle sweeps into, although moving 0.3 m north stays
+# clear of both. The fallback now ranks plans that predict no collision (margins removed)
+# first among the infeasible ones.
 def test_regression_pinched_between_a_static_and_a_slow_moving_obstacle() -> None:
     scenario = parse_scenario(PINCH_TOML, default_name="pinch")
     result = run(scenario, "eospp", seed=159, budget=Budget(generations=20))
@@ -364,11 +361,12 @@ WIND_DRIFT_CASE = json.loads("""
 """)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "unobserved wind (0.74 m/s = 0.37 s_max from step 25) drifts UAV 15 into static "
-    "obstacle 0 (r 2.55): every plan from step 41 on is infeasible in the crowd, the "
-    "commanded 0.75-1.5 m/s moves do not counter the drift and the gap shrinks "
-    "0.56 → -0.0 m over steps 41-49; without the wind the same case does not collide"))
+# Found by the generator: an unobserved wind of 0.74 m/s (0.37 s_max) from step 25 presses
+# a crowd of 28 UAVs against a static obstacle; from step 41 no plan is feasible, and the
+# fallback, ranking infeasible plans by their swept violation (which cannot shrink below
+# its value at the step's start), kept UAV 15 in the margin until the wind pushed it into
+# the obstacle at step 49. It now ranks them by the end-point violation after the
+# predicted-collision tier, so the UAV leaves the margin.
 def test_regression_wind_drifts_a_crowded_uav_into_a_static_obstacle() -> None:
     result = Case(data=WIND_DRIFT_CASE, seed=907, generations=21).fly()
     assert result.outcome != "collision", result.collision

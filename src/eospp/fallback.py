@@ -137,18 +137,29 @@ def _options(problem: StepProblem, towards: np.ndarray, away: np.ndarray
     return np.array(levels), np.array(headings)
 
 
-def _other_check(problem: StepProblem) -> StepProblem:
-    other = (CollisionCheck.ENDPOINT if problem.collision_check is CollisionCheck.SWEPT
-             else CollisionCheck.SWEPT)
-    return dataclasses.replace(problem, collision_check=other)
+def _core_check(problem: StepProblem) -> StepProblem:
+    """The same step with the margins taken away: obstacle discs themselves (clearance 0)
+    and UAVs within half of d_uav, measured over the whole motion (swept). A candidate that
+    violates this predicts a collision, not just a margin breach."""
+    return dataclasses.replace(problem, collision_check=CollisionCheck.SWEPT,
+                               d_uav=0.5 * problem.d_uav,
+                               obstacle_clearance=np.zeros_like(problem.obstacle_clearance))
 
 
-def _order(primary: Evaluation, secondary: Evaluation) -> np.ndarray:
-    """Deb's rules on the primary check; among equally infeasible ones, the secondary."""
-    v = np.where(primary.violation <= 0.0, 0.0, np.round(primary.violation / TIE) * TIE)
+def _rounded(violation: np.ndarray) -> np.ndarray:
+    return np.where(violation <= 0.0, 0.0, np.round(violation / TIE) * TIE)
+
+
+def _order(core: Evaluation, primary: Evaluation, endpoint: Evaluation) -> np.ndarray:
+    """Feasible candidates first (the primary check), by fitness. Among the infeasible:
+    those predicting no collision (core) first, then by the end-point violation, which
+    rewards leaving a margin a UAV is already inside (a swept violation cannot shrink
+    below its value at the start of the step), then the primary violation, then fitness."""
+    v = _rounded(primary.violation)
     infeasible = v > 0.0
-    return np.lexsort((primary.log_fitness, secondary.violation,
-                       np.where(infeasible, v, primary.log_fitness), infeasible))
+    return np.lexsort((primary.log_fitness, np.where(infeasible, v, primary.log_fitness),
+                       np.where(infeasible, _rounded(endpoint.violation), 0.0),
+                       np.where(infeasible, _rounded(core.violation), 0.0), infeasible))
 
 
 def _movable(problem: StepProblem) -> np.ndarray:
@@ -173,21 +184,23 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     deadline: a `time.perf_counter` value after which no further repair round starts (the
     fixed set itself is always evaluated: one vectorised evaluation).
     """
-    other = _other_check(problem)
+    core = _core_check(problem)
+    endpoint = dataclasses.replace(problem, collision_check=CollisionCheck.ENDPOINT)
     towards, away = heading_to_targets(problem), heading_away_from_threat(problem)
     movable = _movable(problem)
     fl, fh, names = fixed_set(problem, towards, away, movable)
     cand_l = np.vstack([np.asarray(levels, dtype=np.int64)[None, :], fl])
     cand_h = np.vstack([np.asarray(headings, dtype=float)[None, :], fh])
     names = ["es", *names]
-    e1, e2 = problem.evaluate(cand_l, cand_h), other.evaluate(cand_l, cand_h)
+    e0, e1, e2 = (p.evaluate(cand_l, cand_h) for p in (core, problem, endpoint))
     evaluations = len(cand_l)
-    k = int(_order(e1, e2)[0])
+    k = int(_order(e0, e1, e2)[0])
     best_l, best_h = cand_l[k].copy(), cand_h[k].copy()
-    best_key = (float(e1.violation[k]), float(e2.violation[k]), float(e1.log_fitness[k]))
+    best_key = (float(e0.violation[k]), float(e1.violation[k]), float(e2.violation[k]),
+                float(e1.log_fitness[k]))
     source = names[k]
 
-    if best_key[0] > 0.0 and len(movable):
+    if best_key[1] > 0.0 and len(movable):
         opt_l, opt_h = _options(problem, towards, away)
         n_opt = len(opt_l)
         for _ in range(REPAIR_ROUNDS):
@@ -202,25 +215,29 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
             opt = np.tile(np.arange(n_opt), len(movable))
             trial_l[r, uav] = opt_l[opt, uav]
             trial_h[r, uav] = opt_h[opt, uav]
-            t1, t2 = problem.evaluate(trial_l, trial_h), other.evaluate(trial_l, trial_h)
+            t0, t1, t2 = (p.evaluate(trial_l, trial_h) for p in (core, problem, endpoint))
             evaluations += rows
-            j = int(_order(t1, t2)[0])
-            key = (float(t1.violation[j]), float(t2.violation[j]), float(t1.log_fitness[j]))
+            j = int(_order(t0, t1, t2)[0])
+            key = (float(t0.violation[j]), float(t1.violation[j]), float(t2.violation[j]),
+                   float(t1.log_fitness[j]))
             if not _improves(key, best_key):
                 break
             best_l, best_h, best_key, source = trial_l[j].copy(), trial_h[j].copy(), key, "repair"
-            if key[0] <= 0.0:
+            if key[1] <= 0.0:
                 break
-    return Fallback(levels=best_l, headings=wrap_heading(best_h), violation=best_key[0],
-                    log_fitness=best_key[2], source=source, evaluations=evaluations)
+    return Fallback(levels=best_l, headings=wrap_heading(best_h), violation=best_key[1],
+                    log_fitness=best_key[3], source=source, evaluations=evaluations)
 
 
-def _improves(a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
-    """Is key a strictly better than key b (violation, secondary violation, log fitness)?"""
-    if (a[0] <= 0.0) != (b[0] <= 0.0):
-        return a[0] <= 0.0
-    if a[0] <= 0.0:
-        return a[2] < b[2]
-    if abs(a[0] - b[0]) > TIE:
-        return a[0] < b[0]
-    return a[1] < b[1] - TIE
+def _improves(a: tuple[float, float, float, float], b: tuple[float, float, float, float]
+              ) -> bool:
+    """Is key a strictly better than b? Keys are (core violation, violation, end-point
+    violation, log fitness), compared as `_order` ranks candidates."""
+    if (a[1] <= 0.0) != (b[1] <= 0.0):
+        return a[1] <= 0.0
+    if a[1] <= 0.0:
+        return a[3] < b[3]
+    for k in (0, 2, 1):
+        if abs(a[k] - b[k]) > TIE:
+            return a[k] < b[k]
+    return a[3] < b[3]
