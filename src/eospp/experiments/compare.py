@@ -33,7 +33,7 @@ from eospp.experiments.reproduce import (
     sweep_options,
 )
 from eospp.experiments.runner import Progress, Sweep, SweepError, make_specs
-from eospp.experiments.table import summarize
+from eospp.experiments.table import _g, _pm, summarize
 from eospp.scenario import Scenario
 
 DEFAULT_PLANNERS = ("eospp", "baseline", "orca", "orca-levels", "cbf", "capt")
@@ -137,18 +137,6 @@ def summarize_comparison(records: Sequence[Mapping[str, Any]],
     return rows
 
 
-def _pm(mean: float, std: float, digits: int = 1) -> str:
-    if math.isnan(mean):
-        return "–"
-    return f"{mean:.{digits}f}" if math.isnan(std) else f"{mean:.{digits}f} ± {std:.{digits}f}"
-
-
-def _g(value: float, digits: int = 2) -> str:
-    if math.isnan(value):
-        return "–"
-    return "∞" if math.isinf(value) else f"{value:.{digits}f}"
-
-
 def _ms(value: float) -> str:
     if math.isnan(value):
         return "–"
@@ -166,8 +154,8 @@ def comparison_markdown(rows: Sequence[Row], notes: Sequence[str] = ()) -> str:
             f"| {r.scenario}", r.planner,
             rate + (f" ({r.errors} errors)" if r.errors else ""),
             str(r.collisions), str(r.timeouts), _pm(r.steps_mean, r.steps_std),
-            _pm(r.path_length_mean, r.path_length_std), _g(r.min_separation),
-            _g(r.min_clearance), f"{r.safety_violations} / {r.runs_with_violations}",
+            _pm(r.path_length_mean, r.path_length_std), _g(r.min_separation, 2),
+            _g(r.min_clearance, 2), f"{r.safety_violations} / {r.runs_with_violations}",
             _ms(r.plan_time_ms_median), _ms(r.plan_time_ms_p99),
         ]) + " |")
     text = "\n".join(lines) + "\n"
