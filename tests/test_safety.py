@@ -513,3 +513,12 @@ def test_fixed_set_heads_away_from_the_nearest_threat_and_towards_targets() -> N
     assert headings[1:4, 2] == pytest.approx([math.pi / 2] * 3)  # towards its target
     assert headings[4:, 2] == pytest.approx([math.pi / 2] * 3)  # nothing near: towards too
     assert ((headings >= 0) & (headings < 2 * math.pi)).all()
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "open: found by the seeded generator (seed 276) after the fallback fix. 20 UAVs, 5 "
+    "obstacles (2 moving at 0.73 and 0.94 m/s), unobserved wind whose gust from step 21 is "
+    "0.90 m/s = 0.45 s_max; UAV 10 enters static obstacle 0 (r 0.92 m) at step 43. The "
+    "planner never sees the wind (0.18 m of drift a step); not yet analysed further"))
+def test_regression_strong_gust_drifts_a_uav_into_a_small_obstacle() -> None:
+    _assert_collision_free(_seeded_case(276, wind=True, moving=True))
