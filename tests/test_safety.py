@@ -522,3 +522,11 @@ def test_fixed_set_heads_away_from_the_nearest_threat_and_towards_targets() -> N
     "planner never sees the wind (0.18 m of drift a step); not yet analysed further"))
 def test_regression_strong_gust_drifts_a_uav_into_a_small_obstacle() -> None:
     _assert_collision_free(_seeded_case(276, wind=True, moving=True))
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "open: found by the seeded generator (seed 554) after the fallback fix. 20 UAVs, no "
+    "wind, 3 static obstacles and 2 moving at 0.73 and 0.72 m/s (0.36 s_max); UAV 19 "
+    "enters moving obstacle 3 (r 1.88 m) at step 64; not yet analysed further"))
+def test_regression_a_moving_obstacle_catches_a_uav_without_wind() -> None:
+    _assert_collision_free(_seeded_case(554, wind=True, moving=True))
