@@ -405,18 +405,7 @@ def table(r: dict) -> str:
         lines.append(f"| {q['preset']} | {q['scenario']} | {q['budget_ms']} | {q['runs']} | "
                      f"{q['success']:.2f} | {q['steps_over_lb']:.3f} | "
                      f"{q['path_over_lb']:.3f} | {q['mean_generations']:.1f} |")
-    lines += ["", "| N | pairs | fast sweep ms | paper generation ms | executed sep. ms |",
-              "|---|---|---|---|---|"]
-    for s in r["scale_timing"]:
-        lines.append(f"| {s['n']} | {s['pairs']} | {s['fast_sweep_ms']:.2f} | "
-                     f"{s['paper_generation_ms']:.2f} | {s['executed_separation_ms']:.2f} |")
-    if r["scale_runs"]:
-        lines += ["", "| scale run | outcome | steps/LB | min sep m | p50 / p99 ms (wall) | "
-                      "peak RSS MB |", "|---|---|---|---|---|---|"]
-        for s in r["scale_runs"]:
-            lines.append(f"| scale-{s['n']} | {s['outcome']} | {s['steps_over_lb']:.3f} | "
-                         f"{s['min_separation']:.2f} | {s['plan_time_ms_p50']:.0f} / "
-                         f"{s['plan_time_ms_p99']:.0f} | {s['peak_rss_mb']:.0f} |")
+    lines += ["", scale_table(r)]
     lines.append(f"\n({r['seconds']:.0f} s)")
     return "\n".join(lines)
 
