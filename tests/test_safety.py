@@ -515,13 +515,23 @@ def test_fixed_set_heads_away_from_the_nearest_threat_and_towards_targets() -> N
     assert ((headings >= 0) & (headings < 2 * math.pi)).all()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "open: found by the seeded generator (seed 276) after the fallback fix. 20 UAVs, 5 "
-    "obstacles (2 moving at 0.73 and 0.94 m/s), unobserved wind whose gust from step 21 is "
-    "0.90 m/s = 0.45 s_max; UAV 10 enters static obstacle 0 (r 0.92 m) at step 43. The "
-    "planner never sees the wind (0.18 m of drift a step); not yet analysed further"))
-def test_regression_strong_gust_drifts_a_uav_into_a_small_obstacle() -> None:
-    _assert_collision_free(_seeded_case(276, wind=True, moving=True))
+# Found by the seeded generator (seed 276). 20 UAVs, 5 obstacles (2 moving), an unobserved
+# wind whose gust from step 21 is 0.90 m/s = 0.45 s_max. UAV 10 was held in a pocket between
+# static obstacles 0 (r 0.92 m) and 2 and two UAVs, inside their margins, so the ES found
+# nothing feasible from step 22 on. The fallback, predicting with eq. (1), chose controls it
+# predicted to keep (or widen) the gap to obstacle 0 on every step, and the wind took
+# 0.06-0.15 m of it each step (0.85 m at step 25, 0.03 m at step 43, inside at step 43): the
+# sum of the violations it ranks by is nearly flat inside overlapping margins, so nothing
+# opposed the drift. Not unavoidable: at 2 m/s against 0.9 m/s of wind, headings 268-308°
+# kept the UAV out of every obstacle for 2 s even at step 43. The fallback now predicts with
+# the drift its disturbance observer measured over the last step (eospp.disturbance).
+# Planner seeds 278 and 279 fly the same world; without the observer they collide.
+@pytest.mark.parametrize("planner_seed", [None, 278, 279])
+def test_regression_strong_gust_drifts_a_uav_into_a_small_obstacle(planner_seed) -> None:
+    case = _seeded_case(276, wind=True, moving=True)
+    if planner_seed is not None:
+        case = Case(data=case.data, seed=planner_seed, generations=case.generations)
+    _assert_collision_free(case)
 
 
 @pytest.mark.xfail(strict=True, reason=(
@@ -530,3 +540,51 @@ def test_regression_strong_gust_drifts_a_uav_into_a_small_obstacle() -> None:
     "enters moving obstacle 3 (r 1.88 m) at step 64; not yet analysed further"))
 def test_regression_a_moving_obstacle_catches_a_uav_without_wind() -> None:
     _assert_collision_free(_seeded_case(554, wind=True, moving=True))
+
+
+def test_disturbance_observer_measures_the_drift_of_the_last_step() -> None:
+    """Observed displacement minus commanded velocity, over the UAVs seen at both steps."""
+    from eospp.disturbance import DisturbanceObserver
+
+    wind = np.array([-0.2, 0.87])  # m/s
+    pos = np.array([[10.0, 10.0], [20.0, 20.0], [30.0, 10.0]])
+    vel = np.array([[2.0, 0.0], [0.0, -0.75], [0.0, 0.0]])
+    observer = DisturbanceObserver()
+    first = _observation(pos, pos + 5.0)
+    assert observer.estimate(first) is None  # nothing seen before
+    observer.record(first, vel)
+    moved = pos + TAU * (vel + wind)
+    # UAV 1 has dropped out: the other two are matched by their ids.
+    later = Observation(**{**_observation(moved[[0, 2]], pos[[0, 2]]).__dict__, "step": 1,
+                           "uav_ids": np.array([0, 2])})
+    assert observer.estimate(later) == pytest.approx(wind, abs=1e-9)
+    calm = Observation(**{**_observation(pos + TAU * vel, pos).__dict__, "step": 1})
+    assert observer.estimate(calm) is None  # rounding only: no drift
+    late = Observation(**{**later.__dict__, "step": 2})
+    assert observer.estimate(late) is None  # not the next step
+
+
+def test_drift_problem_predicts_each_uav_moved_by_the_drift_too() -> None:
+    """`problem(observation, drift)` scores a plan exactly as p̂ = p + τ (v + drift) would:
+    the reference folds the drift into each UAV's commanded velocity instead."""
+    from eospp.problem import StepProblem
+
+    obs = _observation(np.array([[10.0, 10.0], [11.6, 10.0]]), [[10.0, 20.0], [11.6, 20.0]],
+                       centers=[[10.0, 12.8]], radii=[1.0], velocities=np.array([[0.3, 0.0]]))
+    planner = _planner()
+    drift = np.array([0.4, 4.5])  # m/s: hover drifts 0.9 m north, into the clearance
+    levels, headings = np.array([[0, 0], [2, 1], [3, 3]]), np.array([[0.0, 0.0], [1.0, 4.0],
+                                                                      [4.5, 4.7]])
+    got = planner.problem(obs, drift).evaluate(levels, headings)
+    speed = np.asarray(Limits().speed_levels)[levels]
+    vx, vy = speed * np.cos(headings) + drift[0], speed * np.sin(headings) + drift[1]
+    reference = StepProblem.build(
+        obs.positions, obs.targets, speed_levels=np.hypot(vx, vy).ravel(), tau=TAU,
+        d_uav=D_UAV, bounds=obs.bounds, obstacle_centers=obs.obstacle_centers,
+        obstacle_radii=obs.obstacle_radii, obstacle_velocities=obs.obstacle_velocities,
+        obstacle_clearance=D_OBS).evaluate(np.arange(vx.size).reshape(vx.shape),
+                                           np.arctan2(vy, vx))
+    assert got.violation == pytest.approx(reference.violation, abs=1e-9)
+    assert got.mean_distance == pytest.approx(reference.mean_distance, abs=1e-9)
+    assert got.log_fitness == pytest.approx(reference.log_fitness, abs=1e-9)
+    assert not got.feasible[0] and planner.problem(obs).evaluate(levels, headings).feasible[0]

@@ -15,6 +15,9 @@ result is ranked by Deb's rules on the configured hard constraints, ties broken 
 violation measured the other way (end points for the swept check, and vice versa), so that a
 UAV already inside a margin moves out of it rather than anywhere the start point allows.
 
+The planner may hand `choose` the step's problem posed with the drift its disturbance
+observer measured (`eospp.disturbance`), so that hover is judged by where the wind takes it.
+
 In a static world without wind the swarm starts feasible, and hover keeps it so: the
 fallback then always finds a feasible candidate, and the closed loop never violates a
 separation or clearance (tests/test_safety.py).

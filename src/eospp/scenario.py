@@ -145,6 +145,7 @@ class PlannerSettings:
     delta: float = 1.0  # m, buffer margin of the warning penalty
     budget: Budget | None = None  # None: one planning interval of wall clock
     fallback: bool = True  # ours: try a fixed safe set when the ES ends infeasible
+    disturbance_observer: bool = True  # ours: the fallback predicts the drift seen last step
     preset: str = "paper"  # "paper": the ES of SPEC §2; "fast": eospp.coevolution (ours)
 
 
@@ -475,6 +476,7 @@ def _planner(t: _Table) -> PlannerSettings:
         penalty_weight=t.number("penalty_weight", d.penalty_weight, nonneg=True),
         delta=t.number("delta", d.delta, nonneg=True),
         fallback=_boolean(t, "fallback", d.fallback),
+        disturbance_observer=_boolean(t, "disturbance_observer", d.disturbance_observer),
         preset=t.string("preset", d.preset, choices=PRESETS),
         budget=budget,
     )

@@ -4,10 +4,13 @@ The command contract (ours, on top of the paper): `plan` always returns finite c
 levels in range and headings in [0, 2π). When the ES ends a step without a feasible
 candidate, the fixed safe set of `eospp.fallback` (hover, straight towards the target,
 straight away from the nearest threat) is tried and repaired, and the best by Deb's rules
-is returned; the step is marked infeasible only if that is infeasible too. A step the ES
-solved feasibly is returned exactly as the ES found it, so with `fallback = false` or on
-every feasible step the planner is the paper's. A wall-clock budget covers the whole call:
-building the step's problem, the ES and the fallback.
+is returned; the step is marked infeasible only if that is infeasible too. The fallback
+predicts with the drift the disturbance observer measured over the last step
+(`eospp.disturbance`; `[planner] disturbance_observer`), since inside a margin it is the
+unobserved wind that pushes a UAV on. A step the ES solved feasibly is returned exactly as
+the ES found it, so with `fallback = false` or on every feasible step the planner is the
+paper's. A wall-clock budget covers the whole call: building the step's problem, the ES
+and the fallback.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import gc
 import numpy as np
 
 from eospp import fallback as safe
+from eospp.disturbance import DisturbanceObserver
 from eospp.es import Budget, ESResult, MixedIntegerES
 from eospp.planners.base import Observation, Plan
 from eospp.problem import StepProblem
@@ -34,22 +38,36 @@ class EOSPPPlanner:
         self.budget = budget
         self.rng = rng
         self._es: MixedIntegerES | None = None
+        self._observer = DisturbanceObserver()
         _warm_up()
 
-    def problem(self, observation: Observation) -> StepProblem:
-        """The step's constrained problem, built from what the planner observes."""
+    def problem(self, observation: Observation, drift: np.ndarray | None = None
+                ) -> StepProblem:
+        """The step's constrained problem, built from what the planner observes.
+
+        drift: (2,) float, m/s, a uniform drift added to every UAV's predicted motion,
+        p̂ = p + τ (v + drift). Posed in the frame that drifts with the UAVs: targets and
+        bounds shift by −τ drift, obstacles move at their velocity − drift (UAV pairs are
+        unchanged), which is exactly that prediction. None: eq. (1).
+        """
         s = self.settings
         lim = observation.limits
+        targets, bounds = observation.targets, observation.bounds
+        velocities = observation.obstacle_velocities
+        if drift is not None:
+            shift = lim.tau * np.asarray(drift, dtype=float)
+            targets, bounds = targets - shift, bounds - shift[:, None]
+            velocities = velocities - drift
         return StepProblem.build(
             observation.positions,
-            observation.targets,
+            targets,
             speed_levels=np.asarray(lim.speed_levels),
             tau=lim.tau,
             d_uav=lim.d_uav,
-            bounds=observation.bounds,
+            bounds=bounds,
             obstacle_centers=observation.obstacle_centers,
             obstacle_radii=observation.obstacle_radii,
-            obstacle_velocities=observation.obstacle_velocities,
+            obstacle_velocities=velocities,
             obstacle_clearance=observation.obstacle_clearance,
             collision_check=s.collision_check,
             penalty_weight=s.penalty_weight,
@@ -78,6 +96,8 @@ class EOSPPPlanner:
         clock = self.budget.clock()
         t0 = clock()
         problem = self.problem(observation)
+        drift = self._observer.estimate(observation) \
+            if self.settings.disturbance_observer else None
         budget, deadline = self.budget, None
         if budget.seconds is not None:
             # The deadline counts from entry, so problem building is inside the budget.
@@ -89,13 +109,14 @@ class EOSPPPlanner:
         levels, headings = result.levels, result.headings
         feasible, message, evaluations = result.feasible, result.message or "", result.nfev
         if not feasible and self.settings.fallback:
-            fb = safe.choose(problem, levels, headings, deadline)
+            judged = problem if drift is None else self.problem(observation, drift)
+            fb = safe.choose(judged, levels, headings, deadline)
             levels, headings, feasible = fb.levels, fb.headings, fb.feasible
             evaluations += fb.evaluations
             message = f"{message}; fallback: {fb.source}"
         levels, headings = _valid_controls(levels, headings, len(problem.speed_levels))
         self._commanded(result, levels, headings)
-        return Plan(
+        plan = Plan(
             levels=levels,
             headings=headings,
             speeds=problem.speed_levels[levels],
@@ -104,6 +125,8 @@ class EOSPPPlanner:
             evaluations=evaluations,
             message=message,
         )
+        self._observer.record(observation, plan.velocities)
+        return plan
 
 
 def _valid_controls(levels: np.ndarray, headings: np.ndarray, n_levels: int
