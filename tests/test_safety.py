@@ -525,7 +525,9 @@ def test_fixed_set_heads_away_from_the_nearest_threat_and_towards_targets() -> N
 # opposed the drift. Not unavoidable: at 2 m/s against 0.9 m/s of wind, headings 268-308°
 # kept the UAV out of every obstacle for 2 s even at step 43. The fallback now predicts with
 # the drift its disturbance observer measured over the last step (eospp.disturbance).
-# Planner seeds 278 and 279 fly the same world; without the observer they collide.
+# Planner seeds 278 and 279 fly the same world; without the observer they collide, even with
+# the ring of headings the repair tries (seed 554 below): 2 of 30 planner seeds did, several
+# more came within 0.25 m. With it none of the 30 came within 0.47 m.
 @pytest.mark.parametrize("planner_seed", [None, 278, 279])
 def test_regression_strong_gust_drifts_a_uav_into_a_small_obstacle(planner_seed) -> None:
     case = _seeded_case(276, wind=True, moving=True)
@@ -534,12 +536,41 @@ def test_regression_strong_gust_drifts_a_uav_into_a_small_obstacle(planner_seed)
     _assert_collision_free(case)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "open: found by the seeded generator (seed 554) after the fallback fix. 20 UAVs, no "
-    "wind, 3 static obstacles and 2 moving at 0.73 and 0.72 m/s (0.36 s_max); UAV 19 "
-    "enters moving obstacle 3 (r 1.88 m) at step 64; not yet analysed further"))
+# Found by the seeded generator (seed 554), no wind. UAV 19, held in the margin of moving
+# obstacle 4 (0.72 m/s) among the crowd, was caught between it and moving obstacle 3
+# (r 1.88 m, 0.73 m/s) closing in from the other side. At step 64 every plan of the fixed
+# set predicted a collision, and the repair's options (hover, towards, away from the
+# nearest threat, at right angles to that) could not remove it: away from obstacle 4 is
+# into obstacle 3. Headings 25-75° at 1.5-2 m/s were collision-free for that step (and kept
+# it out of both discs for 2 s). A UAV inside a margin now also tries 16 evenly spaced
+# headings at each speed level (see the test below for that step alone).
 def test_regression_a_moving_obstacle_catches_a_uav_without_wind() -> None:
     _assert_collision_free(_seeded_case(554, wind=True, moving=True))
+
+
+def test_fallback_escapes_between_two_obstacles_closing_in() -> None:
+    """Step 64 of seed 554, the UAV alone: inside the margins of obstacles closing in from
+    both sides, away from the nearest (west) is into the other (east); a heading between
+    them and the static one to the north is collision-free, and the fallback must find it."""
+    from eospp import fallback
+    from eospp.geometry import min_distance_over_step
+    from eospp.problem import StepProblem
+
+    problem = StepProblem.build(
+        [[14.0, 21.8]], [[13.2, 35.9]], speed_levels=np.array(Limits().speed_levels),
+        tau=TAU, d_uav=D_UAV, bounds=[[0.0, 32.0], [0.0, 50.0]],
+        obstacle_centers=[[15.29, 20.3], [12.27, 21.79], [13.66, 27.75]],
+        obstacle_radii=[1.88, 1.72, 2.87], obstacle_velocities=[[-0.69, -0.24],
+                                                                [0.61, -0.37], [0.0, 0.0]],
+        obstacle_clearance=D_OBS)
+    assert fallback.heading_away_from_threat(problem)[0] == pytest.approx(0.0, abs=0.05)
+    fb = fallback.choose(problem, np.zeros(1, dtype=np.int64), np.zeros(1))
+    step = problem.speed_levels[fb.levels[0]] * TAU * np.array([math.cos(fb.headings[0]),
+                                                                 math.sin(fb.headings[0])])
+    start = problem.positions[0] - problem.obstacle_centers
+    moved = step - TAU * problem.obstacle_velocities
+    clearance = min_distance_over_step(start, moved) - problem.obstacle_radii
+    assert clearance.min() > 0.0, (fb, clearance)
 
 
 def test_disturbance_observer_measures_the_drift_of_the_last_step() -> None:

@@ -10,10 +10,13 @@ infeasible. Then the planner compares the ES best with a fixed set that needs no
   wall), at each speed level (a UAV with no threat within reach flies towards its target);
 
 and improves the best of them by a few rounds of single-UAV changes among the same simple
-options (plus the two headings at right angles to "away", which slide along a wall). The
-result is ranked by Deb's rules on the configured hard constraints, ties broken by the
-violation measured the other way (end points for the swept check, and vice versa), so that a
-UAV already inside a margin moves out of it rather than anywhere the start point allows.
+options (plus the two headings at right angles to "away", which slide along a wall; a UAV
+that starts the step inside a margin also tries RING evenly spaced headings at each speed
+level, since between threats on two sides "away from the nearest" can lead into the other
+one). The result is ranked by Deb's rules on the configured hard constraints, ties broken
+by the violation measured the other way (end points for the swept check, and vice versa), so
+that a UAV already inside a margin moves out of it rather than anywhere the start point
+allows.
 
 The planner may hand `choose` the step's problem posed with the drift its disturbance
 observer measured (`eospp.disturbance`), so that hover is judged by where the wind takes it.
@@ -36,6 +39,7 @@ from eospp.problem import CollisionCheck, Evaluation, StepProblem
 
 TWO_PI = 2.0 * math.pi
 REPAIR_ROUNDS = 8  # rounds of single-UAV changes, each one vectorised evaluation
+RING = 16  # headings (every 22.5°) a UAV inside a margin also tries at each speed level
 TIE = 1e-9  # m: violations closer than this rank as equal
 
 
@@ -67,12 +71,12 @@ def heading_to_targets(problem: StepProblem) -> np.ndarray:
     return wrap_heading(np.arctan2(d[:, 1], d[:, 0]))
 
 
-def heading_away_from_threat(problem: StepProblem) -> np.ndarray:
-    """(N,) float, rad: straight away from each UAV's nearest threat.
+def _threats(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every UAV's threats: (T,) int UAV, (T,) float gap (m), (T, 2) unit vector away.
 
     A threat is another UAV (gap to d_uav), an obstacle (gap to its radius plus clearance,
-    at its position mid-step) or a workspace wall (gap to the wall); the nearest is the one
-    with the smallest gap. Away from a wall is its inward normal.
+    at its position mid-step) or a workspace wall (gap to the wall); away from a wall is its
+    inward normal. A negative gap: the UAV starts the step inside that margin.
     """
     p = problem.positions
     n = len(p)
@@ -96,11 +100,22 @@ def heading_away_from_threat(problem: StepProblem) -> np.ndarray:
         uav.append(k)
         gap.append(dist - problem.obstacle_radii[o] - problem.obstacle_clearance[o])
         unit.append(rel / np.maximum(dist, 1e-12)[:, None])
-    uav_a, gap_a, unit_a = np.concatenate(uav), np.concatenate(gap), np.vstack(unit)
-    order = np.lexsort((gap_a, uav_a))  # by UAV, nearest threat first
-    _, first = np.unique(uav_a[order], return_index=True)
-    away = unit_a[order[first]]
+    return np.concatenate(uav), np.concatenate(gap), np.vstack(unit)
+
+
+def heading_away_from_threat(problem: StepProblem) -> np.ndarray:
+    """(N,) float, rad: straight away from each UAV's nearest threat (smallest gap)."""
+    uav, gap, unit = _threats(problem)
+    order = np.lexsort((gap, uav))  # by UAV, nearest threat first
+    _, first = np.unique(uav[order], return_index=True)
+    away = unit[order[first]]
     return wrap_heading(np.arctan2(away[:, 1], away[:, 0]))
+
+
+def _inside_a_margin(problem: StepProblem) -> np.ndarray:
+    """UAVs that start the step inside a separation or clearance margin (indices)."""
+    uav, gap, _ = _threats(problem)
+    return np.unique(uav[gap < 0.0])
 
 
 def fixed_set(problem: StepProblem, towards: np.ndarray | None = None,
@@ -138,6 +153,19 @@ def _options(problem: StepProblem, towards: np.ndarray, away: np.ndarray
             levels.append(np.full(n, level, dtype=np.int64))
             headings.append(wrap_heading(h))
     return np.array(levels), np.array(headings)
+
+
+def _ring(problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
+    """RING evenly spaced headings at every speed level but hover: (K, N) levels, headings.
+
+    For a UAV inside a margin, where the escape from one threat may lead into another
+    (between two obstacles closing in, in a crowd), and "away from the nearest" is no
+    escape."""
+    n, n_levels = problem.size, len(problem.speed_levels)
+    levels = np.repeat(np.arange(1, n_levels), RING)
+    headings = np.tile(np.arange(RING) * (TWO_PI / RING), n_levels - 1)
+    return (np.repeat(levels[:, None], n, axis=1).astype(np.int64),
+            np.repeat(headings[:, None], n, axis=1))
 
 
 def _core_check(problem: StepProblem) -> StepProblem:
@@ -205,17 +233,23 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
 
     if best_key[1] > 0.0 and len(movable):
         opt_l, opt_h = _options(problem, towards, away)
-        n_opt = len(opt_l)
+        ring_l, ring_h = _ring(problem)
+        n_opt, n_ring = len(opt_l), len(ring_l)
+        opt_l, opt_h = np.vstack([opt_l, ring_l]), np.vstack([opt_h, ring_h])
+        inside = np.intersect1d(_inside_a_margin(problem), movable)
+        # (UAV, option) pairs: the simple options for every movable UAV, the ring as well
+        # for those inside a margin.
+        uav = np.concatenate([np.repeat(movable, n_opt), np.repeat(inside, n_ring)])
+        opt = np.concatenate([np.tile(np.arange(n_opt), len(movable)),
+                              np.tile(np.arange(n_opt, n_opt + n_ring), len(inside))])
+        rows = len(uav)
+        r = np.arange(rows)
         for _ in range(REPAIR_ROUNDS):
             if deadline is not None and time.perf_counter() >= deadline:
                 break
             # Every single-UAV change among the options, in one evaluation.
-            rows = len(movable) * n_opt
             trial_l = np.repeat(best_l[None, :], rows, axis=0)
             trial_h = np.repeat(best_h[None, :], rows, axis=0)
-            r = np.arange(rows)
-            uav = np.repeat(movable, n_opt)
-            opt = np.tile(np.arange(n_opt), len(movable))
             trial_l[r, uav] = opt_l[opt, uav]
             trial_h[r, uav] = opt_h[opt, uav]
             t0, t1, t2 = (p.evaluate(trial_l, trial_h) for p in (core, problem, endpoint))
