@@ -16,6 +16,8 @@ from typing import Protocol
 
 import numpy as np
 
+from eospp import kernels
+
 TWO_PI = 2.0 * math.pi
 
 
@@ -137,20 +139,12 @@ def deb_order(log_fitness: np.ndarray, violation: np.ndarray) -> np.ndarray:
     violated at the start of the step (wind pushed a UAV into a clearance margin): every
     candidate then has at least that violation, and those with exactly that much are ranked
     by fitness instead of arbitrarily, so the rest of the swarm keeps being optimised.
+    Remaining ties keep index order (a stable sort).
     """
-    if not (violation > 0.0).any():  # all feasible: the same order as below, found faster
-        return np.argsort(log_fitness, kind="stable")
-    return np.lexsort((log_fitness, np.maximum(violation, 0.0)))
-
-
-def _wrap_angle(x: np.ndarray) -> np.ndarray:
-    """x mod 2π into [0, 2π), in place: numpy's float mod (fmod, then + 2π where negative),
-    bit-identical to `np.mod(x, 2π)` up to the sign of a zero, at a third of its cost; a
-    result that rounds up to 2π is set to 0."""
-    np.fmod(x, TWO_PI, out=x)
-    np.add(x, TWO_PI, out=x, where=x < 0.0)
-    np.copyto(x, 0.0, where=x >= TWO_PI)
-    return x
+    order = np.empty(len(log_fitness), dtype=np.intp)
+    kernels.deb_order(np.ascontiguousarray(log_fitness, dtype=float),
+                      np.ascontiguousarray(violation, dtype=float), order)
+    return order
 
 
 def _better(f_a: float, v_a: float, f_b: float, v_b: float) -> bool:
@@ -160,15 +154,17 @@ def _better(f_a: float, v_a: float, f_b: float, v_b: float) -> bool:
 
 def reflect_levels(levels: np.ndarray, n_levels: int) -> np.ndarray:
     """Reflect integers into {0, …, n_levels - 1} at both ends (for 4: −1→1, 4→2, 6→0)."""
-    top = n_levels - 1
-    if top == 0:
-        return np.zeros_like(levels)
-    return _reflection_table(n_levels)[np.mod(levels, 2 * top)]
+    levels = np.asarray(levels, dtype=np.int64)
+    table = _reflection_table(n_levels)
+    return table[np.mod(levels, len(table))]
 
 
 def _reflection_table(n_levels: int) -> np.ndarray:
-    """Reflected level of each residue modulo 2 (n_levels − 1): 0, 1, …, top, top − 1, …, 1."""
+    """Reflected level of each residue modulo 2 (n_levels − 1): 0, 1, …, top, top − 1, …, 1
+    (a single level: [0])."""
     top = n_levels - 1
+    if top == 0:
+        return np.zeros(1, dtype=np.int64)
     k = np.arange(2 * top)
     return np.where(k > top, 2 * top - k, k)
 
@@ -176,29 +172,18 @@ def _reflection_table(n_levels: int) -> np.ndarray:
 def geometric_difference(zeta: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """MIES integer step G1 − G2 with mean |step| = zeta / n (Li et al. 2013).
 
-    zeta: (...) float, step sizes >= 1; returns an int array of the same shape.
+    p = 1 − (ζ/n) / (1 + √(1 + (ζ/n)²)), G = ⌊ln(1−u) / ln(1−p)⌋ (SPEC §2), with p floored
+    at 1e-12 (only ever active for ζ/n > 10¹², where the reflected step is uniform anyway),
+    since p = 0 would make G infinite. zeta: (...) float, step sizes >= 1; returns an int
+    array of the same shape. The same kernels as `MixedIntegerES.ask`.
     """
-    return _geometric_difference(zeta, n, rng.random((2, *zeta.shape)))
-
-
-P_MIN = 1e-12  # floor of the geometric parameter p: keeps G finite once zeta has drifted huge
-
-
-def _geometric_difference(zeta: np.ndarray, n: int, u: np.ndarray) -> np.ndarray:
-    """G1 − G2 from two uniform draws u: (2, ...) float in [0, 1), u[0] for G1, u[1] for G2.
-
-    p = 1 − (ζ/n) / (1 + √(1 + (ζ/n)²)), G = ⌊ln(1−u) / ln(1−p)⌋ (SPEC §2). Computed as
-    ln(1−p) = log1p(a − 1) with a = (ζ/n) / (1 + √(1 + (ζ/n)²)), which is bit-identical to
-    log1p(−p); p is floored at P_MIN (only ever active for ζ/n > 10¹², where the reflected
-    step is uniform anyway), since p = 0 would make G infinite.
-    """
-    s = zeta / n
-    a = s / (1.0 + np.sqrt(1.0 + s * s))
-    log_q = np.log1p(np.minimum(a - 1.0, -P_MIN))
-    g = np.log1p(-u)
-    g /= log_q
-    np.floor(g, out=g)
-    return (g[0] - g[1]).astype(np.int64)
+    zeta = np.ascontiguousarray(zeta, dtype=float)
+    u = rng.random((2, zeta.size))
+    logs = np.empty((3, zeta.size))
+    kernels.geometric_log_arguments(zeta.reshape(-1), n, u, logs)
+    steps = np.empty(zeta.size, dtype=np.int64)
+    kernels.geometric_steps(np.log1p(logs, out=logs), steps)
+    return steps.reshape(zeta.shape)
 
 
 class MixedIntegerES:
@@ -207,8 +192,8 @@ class MixedIntegerES:
     def __init__(self, config: ESConfig | None = None, n_levels: int = 4):
         self.config = config or ESConfig()
         self.n_levels = n_levels
-        self._reflect = (_reflection_table(n_levels) if n_levels > 1
-                         else np.zeros(1, dtype=np.int64))
+        self._reflect = _reflection_table(n_levels)
+        kernels.warm_up()
 
     # -- population -------------------------------------------------------------------
 
@@ -245,74 +230,47 @@ class MixedIntegerES:
     # -- one generation -----------------------------------------------------------------
 
     def ask(self, state: ESState, rng: np.random.Generator) -> Population:
-        """Offspring: tournament selection, crossover, mutation.
+        """Offspring: tournament selection, crossover, mutation (SPEC §2).
 
-        The random draws are batched into four calls (integers, uniforms, normals,
-        uniforms), which consume the generator's stream in exactly the order of one call
-        per operator, so a seed gives the same offspring as the operator-by-operator code.
+        Compiled kernels (`eospp.kernels`) apply the operators; numpy draws the random
+        numbers and applies exp and log1p between kernels. The draws are four batched calls
+        (integers, uniforms, normals, uniforms), which consume the generator's stream in
+        exactly the order of one call per operator, so a seed gives the same offspring as
+        the operator-by-operator code.
         """
         c = self.config
         parents = state.parents
         mu, n = parents.levels.shape
-        lam = c.lam
-        ln = lam * n
-        # Parents are sorted best first, so a tournament's winner is its smallest index.
-        winners = rng.integers(0, mu, size=(2, lam, c.tournament_size)).min(axis=2)
-        # Uniforms: crossover per child, level and heading masks per gene, mutation per child.
+        lam, ln = c.lam, c.lam * n
+        # Draws, in the order the operators use them: tournament entrants; uniforms for
+        # crossover per child, level and heading masks per gene, mutation per child;
+        # normals for the heading step size (global, local), the heading, the level step
+        # size (global, local); uniforms for the geometric difference.
+        entrants = rng.integers(0, mu, size=(2, lam, c.tournament_size))
         u = rng.random(2 * lam + 2 * ln)
-        take_a = u[lam:lam + 2 * ln].reshape(2, lam, n) < 0.5
-        levels_ab = parents.levels.take(winners, axis=0)  # (2, lam, n): first, second parent
-        headings_ab = parents.headings.take(winners, axis=0)
-        zeta_ab = parents.zeta.take(winners, axis=0)
-        sigma_ab = parents.sigma.take(winners, axis=0)
-        always_cross = c.crossover_rate >= 1.0  # u < 1 always holds
-        if always_cross:
-            w = c.arithmetic_weight
-            levels = np.where(take_a[0], levels_ab[0], levels_ab[1])
-            headings = np.where(take_a[1], headings_ab[0], headings_ab[1])
-        else:
-            cross = (u[:lam] < c.crossover_rate)[:, None]
-            w = np.where(cross, c.arithmetic_weight, 0.0)
-            levels = np.where(~cross | take_a[0], levels_ab[0], levels_ab[1])
-            headings = np.where(~cross | take_a[1], headings_ab[0], headings_ab[1])
-        zeta = (1.0 - w) * zeta_ab[0] + w * zeta_ab[1]
-        sigma = (1.0 - w) * sigma_ab[0] + w * sigma_ab[1]
-
-        # Normals, in the order the operators use them: heading step size (global, local),
-        # heading, level step size (global, local).
         z = rng.standard_normal(2 * lam + 3 * ln)
-        z_sigma_global = z[:lam, None]
-        z_sigma, z_heading = z[lam:lam + ln].reshape(lam, n), z[lam + ln:lam + 2 * ln].reshape(
-            lam, n)
-        z_zeta_global = z[lam + 2 * ln:2 * lam + 2 * ln, None]
-        z_zeta = z[2 * lam + 2 * ln:].reshape(lam, n)
-        gamma = 1.0 / math.sqrt(2.0 * n)
-        gamma_local = 1.0 / math.sqrt(2.0 * math.sqrt(n))
-        # Real part: self-adapted Gaussian step on the heading, wrapped into [0, 2π).
-        t = gamma_local * z_sigma
-        t += gamma * z_sigma_global
-        np.exp(t, out=t)
-        t *= sigma
-        new_sigma = np.minimum(t, c.sigma_max, out=t)
-        new_headings = _wrap_angle(headings + new_sigma * z_heading)
-        # Integer part: self-adapted geometric difference on the speed level, reflected.
-        t = gamma_local * z_zeta
-        t += gamma * z_zeta_global
-        np.exp(t, out=t)
-        t *= zeta
-        new_zeta = np.maximum(t, 1.0, out=t)
-        step = _geometric_difference(new_zeta, n, rng.random((2, lam, n)))
-        step += levels
-        new_levels = self._reflect.take(np.mod(step, len(self._reflect), out=step))
+        levels, work = np.empty((lam, n), dtype=np.int64), np.empty((8, lam, n))
+        rng.random(out=work[kernels.U_G1:])
+        kernels.select_and_recombine(
+            entrants, u, z, parents.levels, parents.headings, parents.zeta, parents.sigma,
+            c.arithmetic_weight, c.crossover_rate, 1.0 / math.sqrt(2.0 * n),
+            1.0 / math.sqrt(2.0 * math.sqrt(n)), levels, work)
+        factors = work[kernels.LOG_SIGMA_FACTOR:kernels.LOG_ZETA_FACTOR + 1]
+        np.exp(factors, out=factors)  # log-normal self-adaptation of both step sizes
+        new, logs = np.empty((3, lam, n)), np.empty((3, lam * n))
+        kernels.mutate_real(work, n, c.sigma_max, new, logs)
+        new_levels = np.empty((lam, n), dtype=np.int64)
+        kernels.mutate_levels(levels, np.log1p(logs, out=logs), self._reflect, new_levels)
+        new_sigma, new_headings, new_zeta = new
         if c.mutation_rate >= 1.0:
             return Population(levels=new_levels, headings=new_headings, zeta=new_zeta,
                               sigma=new_sigma)
         mutate = (u[lam + 2 * ln:] < c.mutation_rate)[:, None]
         return Population(
             levels=np.where(mutate, new_levels, levels),
-            headings=np.where(mutate, new_headings, headings),
-            zeta=np.where(mutate, new_zeta, zeta),
-            sigma=np.where(mutate, new_sigma, sigma),
+            headings=np.where(mutate, new_headings, work[kernels.HEADINGS]),
+            zeta=np.where(mutate, new_zeta, work[kernels.ZETA]),
+            sigma=np.where(mutate, new_sigma, work[kernels.SIGMA]),
         )
 
     def tell(self, state: ESState, offspring: Population, scores: Scores) -> ESState:

@@ -14,10 +14,9 @@ from enum import StrEnum
 import numpy as np
 from scipy.spatial import cKDTree
 
-from eospp.geometry import min_distance_xy
+from eospp import kernels
 
 DENSE_PAIRS_UP_TO = 64  # UAVs; above this, candidate pairs come from a k-d tree
-MATMUL_GATHER_UP_TO = 16_384  # N × (pairs + obstacle pairs); above, gather by fancy indexing
 
 
 class CollisionCheck(StrEnum):
@@ -153,11 +152,10 @@ class StepProblem:
 
     def evaluate(self, levels: np.ndarray, headings: np.ndarray) -> Evaluation:
         """Score P candidates. levels: (P, N) int; headings: (P, N) float, rad."""
-        mean_d, violation, penalty = self.terms(levels, headings)
+        mean_d, violation, penalty = self._terms(levels, headings, self.penalty_weight)
         if penalty is None:
             return Evaluation(log_fitness=mean_d, violation=violation, mean_distance=mean_d)
         # log f = log(exp(mean_d) + w_p P) without overflow (SPEC §1); log 0 = -inf.
-        penalty = penalty * self.penalty_weight
         with np.errstate(divide="ignore"):
             np.log(penalty, out=penalty)
         return Evaluation(
@@ -169,76 +167,29 @@ class StepProblem:
     def terms(self, levels: np.ndarray, headings: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The parts of the fitness of P candidates: mean distance to the targets (m),
-        total violation (m) and the penalty P (m², None when no pair can interact).
+        total violation (m) and the penalty P (m², None when no pair can interact)."""
+        return self._terms(levels, headings, 1.0)
 
-        Every pair term (UAV–UAV and UAV–obstacle) is computed in one set of (P, K + Ko)
-        arrays; the sums are taken per kind and added in the order of the definition, so
-        the result does not depend on how the terms were batched.
+    def _terms(self, levels: np.ndarray, headings: np.ndarray, weight: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """`terms` with the penalty times weight.
+
+        Per candidate (compiled, `eospp.kernels.step_terms`): displacements by eq. (1),
+        workspace excess of the predicted end points (a convex set, so the whole motion is
+        then inside too; skipped when every UAV is farther than one step from the boundary,
+        where it is exactly zero), then every UAV–UAV and UAV–obstacle pair term, summed per
+        kind and added in the order of the definition.
         """
         k = self._cache
-        p, n = levels.shape
-        step = k.step_length.take(levels)
-        disp = np.empty((2, p, n))
-        dx, dy = disp
-        np.cos(headings, out=dx)
-        dx *= step
-        np.sin(headings, out=dy)
-        dy *= step
-        px = k.x + dx
-        py = k.y + dy
-
-        # Objective J = exp(mean_i d_i), kept as its logarithm mean_i d_i.
-        ex = k.tx - px
-        ey = k.ty - py
-        ex *= ex
-        ey *= ey
-        ex += ey
-        mean_d = np.sqrt(ex, out=ex).sum(axis=1)
-        mean_d /= n
-
-        violation = None
-        if not k.inside:
-            # Workspace: predicted end points inside the bounds (a convex set, so the whole
-            # straight-line motion is then inside too). Skipped when every UAV is farther
-            # than one step from the boundary: then it is exactly zero.
-            (x0, x1), (y0, y1) = self.bounds
-            violation = (np.maximum(x0 - px, 0.0) + np.maximum(px - x1, 0.0)
-                         + np.maximum(y0 - py, 0.0) + np.maximum(py - y1, 0.0)).sum(axis=1)
-        penalty = None
-
-        if k.terms:
-            # Relative displacement of each pair over the step (an obstacle moves linearly).
-            if k.gather is not None:
-                rel = (disp.reshape(2 * p, n) @ k.gather).reshape(2, p, -1)
-            else:
-                rel = disp[:, :, k.first] - disp[:, :, k.second] if k.n_pairs else None
-                if k.n_near:
-                    near = disp[:, :, k.near]
-                    rel = near if rel is None else np.concatenate([rel, near], axis=2)
-            if k.obstacle_shift is not None:
-                rel -= k.obstacle_shift
-            rdx, rdy = rel
-            swept = min_distance_xy(k.rx, k.ry, rdx, rdy)
-            if self.collision_check is CollisionCheck.ENDPOINT:
-                check = np.hypot(k.rx + rdx, k.ry + rdy)
-            else:
-                check = swept
-            terms = np.empty((2, p, k.terms))
-            lack, warn = terms
-            np.subtract(k.need, check, out=lack)
-            np.maximum(lack, 0.0, out=lack)
-            np.subtract(k.warn, swept, out=warn)
-            np.maximum(warn, 0.0, out=warn)
-            warn *= warn
-            for part in (slice(0, k.n_pairs), slice(k.n_pairs, k.terms)):
-                if part.stop > part.start:
-                    v, pen = terms[:, :, part].sum(axis=2)
-                    violation = v if violation is None else violation + v
-                    penalty = pen if penalty is None else penalty + pen
-
-        if violation is None:
-            violation = np.zeros(p)
-        return mean_d, violation, penalty
+        out = np.empty((3, len(levels)))
+        kernels.step_terms(
+            np.ascontiguousarray(levels, dtype=np.int64),
+            np.ascontiguousarray(headings, dtype=float),
+            k.step_length, k.x, k.y, k.tx, k.ty, k.inside, self.bounds, k.rx, k.ry, k.sx,
+            k.sy, k.need, k.warn, k.first, k.second, k.near,
+            self.collision_check is CollisionCheck.ENDPOINT, weight, *out)
+        mean_d, violation, penalty = out
+        return mean_d, violation, (penalty if k.terms else None)
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,10 +197,9 @@ class _StepConstants:
     """What `StepProblem.evaluate` needs that does not change within a step.
 
     Pair terms are laid out as K UAV pairs followed by Ko UAV/obstacle pairs: relative start
-    position (rx, ry), the thresholds of the violation (need) and of the penalty (warn), and
-    how to get each term's relative displacement from the (2, P, N) displacements: a ±1
-    incidence matrix (`gather`, a matrix product, exact since each column has at most two
-    non-zero entries) for small problems, index arrays for large ones.
+    position (rx, ry), the obstacle's displacement over the step (sx, sy; zero for UAV
+    pairs and static obstacles), the thresholds of the violation (need) and of the penalty
+    (warn), and the UAVs of each term (first − second for pairs, near for obstacles).
     """
 
     step_length: np.ndarray  # (L,) float, m, speed level times tau
@@ -265,11 +215,11 @@ class _StepConstants:
     ry: np.ndarray
     need: np.ndarray  # (K + Ko,) float, m, d_uav or r_o + clearance
     warn: np.ndarray  # (K + Ko,) float, m, need + delta
-    gather: np.ndarray | None  # (N, K + Ko) float
+    sx: np.ndarray  # (K + Ko,) float, m
+    sy: np.ndarray
     first: np.ndarray  # (K,) int
     second: np.ndarray  # (K,) int
     near: np.ndarray  # (Ko,) int
-    obstacle_shift: np.ndarray | None  # (2, 1, K + Ko) float, m; None when all are static
 
     @classmethod
     def of(cls, pb: StepProblem) -> _StepConstants:
@@ -286,21 +236,6 @@ class _StepConstants:
             and np.all(pos[:, 1] - reach > y0 + margin)
             and np.all(pos[:, 1] + reach < y1 - margin)))
         need_o = pb.obstacle_radii[o] + pb.obstacle_clearance[o]
-        vel_shift = None
-        if ko:
-            sx = pb.obstacle_velocities[o, 0] * pb.tau
-            sy = pb.obstacle_velocities[o, 1] * pb.tau
-            if np.any(sx != 0.0) or np.any(sy != 0.0):
-                vel_shift = np.zeros((2, 1, kp + ko))
-                vel_shift[0, 0, kp:] = sx
-                vel_shift[1, 0, kp:] = sy
-        gather = None
-        if kp + ko and n * (kp + ko) <= MATMUL_GATHER_UP_TO:
-            gather = np.zeros((n, kp + ko))
-            cols = np.arange(kp)
-            gather[i, cols] = 1.0
-            gather[j, cols] = -1.0
-            gather[u, kp + np.arange(ko)] = 1.0
         return cls(
             step_length=pb.speed_levels * pb.tau,
             x=np.ascontiguousarray(pos[:, 0]),
@@ -315,9 +250,9 @@ class _StepConstants:
             ry=np.concatenate([pos[i, 1] - pos[j, 1], pos[u, 1] - pb.obstacle_centers[o, 1]]),
             need=np.concatenate([np.full(kp, pb.d_uav), need_o]),
             warn=np.concatenate([np.full(kp, pb.d_uav + pb.delta), need_o + pb.delta]),
-            gather=gather,
+            sx=np.concatenate([np.zeros(kp), pb.obstacle_velocities[o, 0] * pb.tau]),
+            sy=np.concatenate([np.zeros(kp), pb.obstacle_velocities[o, 1] * pb.tau]),
             first=i,
             second=j,
             near=u,
-            obstacle_shift=vel_shift,
         )

@@ -1,0 +1,344 @@
+"""Compiled inner loops of the ES generation and the step fitness (numba, nopython).
+
+At N = 9 a generation is a few thousand floating-point operations spread over some fifty
+numpy calls, so the per-call cost, not the arithmetic, set the pace (issue 4). These kernels
+do the same arithmetic in loops compiled by numba, operation for operation: the random
+draws are numpy's (the caller draws them), sums follow numpy's pairwise summation, and the
+only functions whose libm results differ from numpy's SIMD ones (exp, log, log1p) are left
+to numpy between kernels. So a seed gives the same trajectory, bit for bit, as the numpy
+formulation did (tests/test_golden.py, tests/test_kernels.py).
+
+Every kernel is compiled once per machine (`cache=True`, stored next to this file) and
+`warm_up` loads them all, so the first planning step does not pay for compilation.
+Kernels take plain arrays, write into arrays the caller allocates and return nothing:
+numba boxes a returned array, and unboxes a Generator, through Python callbacks, and a
+Ctrl-C landing in one crashes the process instead of raising KeyboardInterrupt (seen as
+exit −11 in tests/test_interrupt.py). So the random draws are numpy's own calls.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+from numba import njit
+
+TWO_PI = 2.0 * math.pi
+TINY = np.finfo(float).tiny  # smallest normal float64 (as eospp.geometry)
+P_MIN = 1e-12  # floor of the geometric parameter p (see es._geometric_difference)
+PAIRWISE_BLOCK = 128  # numpy's PW_BLOCKSIZE
+
+
+@njit(cache=True, error_model="numpy")
+def _block_sum(a: np.ndarray, start: int, n: int) -> float:
+    """a[start:start + n].sum() for n <= 128, as numpy's pairwise_sum leaf: a plain loop
+    below eight elements, else eight running sums combined in a fixed tree."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[start + i]
+        return res
+    r0, r1, r2, r3 = a[start], a[start + 1], a[start + 2], a[start + 3]
+    r4, r5, r6, r7 = a[start + 4], a[start + 5], a[start + 6], a[start + 7]
+    i = 8
+    stop = n - n % 8
+    while i < stop:
+        b = start + i
+        r0 += a[b]
+        r1 += a[b + 1]
+        r2 += a[b + 2]
+        r3 += a[b + 3]
+        r4 += a[b + 4]
+        r5 += a[b + 5]
+        r6 += a[b + 6]
+        r7 += a[b + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[start + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, error_model="numpy")
+def pairwise_sum(a: np.ndarray, start: int, n: int) -> float:
+    """a[start:start + n].sum() exactly as numpy adds a contiguous row: pairwise summation,
+    splitting rows longer than 128 into halves (the first a multiple of 8) until they fit.
+
+    Written without recursion (numba's on-disk cache does not reload recursive functions
+    safely): a post-order walk of the split tree on explicit stacks; float addition is
+    commutative, so only the tree decides the result.
+    """
+    if n <= PAIRWISE_BLOCK:
+        return _block_sum(a, start, n)
+    node_start = np.empty(256, dtype=np.int64)
+    node_size = np.empty(256, dtype=np.int64)
+    node_open = np.zeros(256, dtype=np.bool_)
+    values = np.empty(256)
+    top, n_values = 0, 0
+    node_start[0], node_size[0] = start, n
+    while top >= 0:
+        s, m = node_start[top], node_size[top]
+        if m <= PAIRWISE_BLOCK:
+            values[n_values] = _block_sum(a, s, m)
+            n_values += 1
+            top -= 1
+        elif node_open[top]:
+            n_values -= 1
+            values[n_values - 1] += values[n_values]
+            node_open[top] = False
+            top -= 1
+        else:
+            node_open[top] = True
+            half = m // 2
+            half -= half % 8
+            node_start[top + 1], node_size[top + 1] = s + half, m - half
+            node_start[top + 2], node_size[top + 2] = s, half
+            node_open[top + 1] = node_open[top + 2] = False
+            top += 2
+    return values[0]
+
+
+# -- ES generation (SPEC §2), split where numpy's exp and log1p are needed --------------
+
+
+# Rows of the (8, λ, N) work array that `select_and_recombine` returns.
+HEADINGS, ZETA, SIGMA, LOG_SIGMA_FACTOR, LOG_ZETA_FACTOR, Z_HEADING, U_G1, U_G2 = range(8)
+
+
+@njit(cache=True, error_model="numpy")
+def select_and_recombine(entrants, u, z, p_levels, p_headings, p_zeta, p_sigma, weight,
+                         crossover_rate, gamma, gamma_local, levels, work):
+    """Tournament selection and crossover from a generation's random draws.
+
+    entrants: (2, λ, t) int, tournament entrants; u: (2λ + 2λN,) uniforms for crossover
+    per child, then level and heading masks per gene (the mutation uniforms per child
+    follow; not used here); z: (2λ + 3λN,) normals for the heading step size (global,
+    local), the heading, the level step size (global, local). Parents are sorted best
+    first, so a tournament's winner is its smallest index.
+    Writes the recombined levels (λ, N) int and rows HEADINGS, ZETA, SIGMA (recombined),
+    the arguments of the two log-normal step-size factors (the caller applies exp in
+    place) and the heading normals of work (8, λ, N); the caller fills U_G1, U_G2.
+    """
+    n = p_levels.shape[1]
+    lam, tournament = entrants.shape[1], entrants.shape[2]
+    ln = lam * n
+    always = crossover_rate >= 1.0
+    for c in range(lam):
+        a = entrants[0, c, 0]
+        b = entrants[1, c, 0]
+        for k in range(1, tournament):
+            a = min(a, entrants[0, c, k])
+            b = min(b, entrants[1, c, k])
+        keep_a = not (always or u[c] < crossover_rate)  # no crossover: first parent's genes
+        w = 0.0 if keep_a else weight
+        for i in range(n):
+            g = c * n + i
+            # Both parents' genes are loaded first, so the choice compiles to a select
+            # rather than a branch that a fair coin would mispredict half the time.
+            level_a, level_b = p_levels[a, i], p_levels[b, i]
+            heading_a, heading_b = p_headings[a, i], p_headings[b, i]
+            levels[c, i] = level_a if keep_a | (u[lam + g] < 0.5) else level_b
+            work[HEADINGS, c, i] = heading_a if keep_a | (u[lam + ln + g] < 0.5) else heading_b
+            work[ZETA, c, i] = (1.0 - w) * p_zeta[a, i] + w * p_zeta[b, i]
+            work[SIGMA, c, i] = (1.0 - w) * p_sigma[a, i] + w * p_sigma[b, i]
+            work[LOG_SIGMA_FACTOR, c, i] = gamma_local * z[lam + g] + gamma * z[c]
+            work[LOG_ZETA_FACTOR, c, i] = (gamma_local * z[2 * lam + 2 * ln + g]
+                                           + gamma * z[lam + 2 * ln + c])
+            work[Z_HEADING, c, i] = z[lam + ln + g]
+
+
+@njit(cache=True, error_model="numpy")
+def wrap_angle(x: float) -> float:
+    """x mod 2π in [0, 2π) as numpy's float mod computes it (fmod, then + 2π where
+    negative); a result that rounds up to 2π is 0.
+
+    fmod is exact, and so is x ∓ 2π for 2π <= x < 4π and −4π < x < −2π (Sterbenz), so
+    within (−4π, 4π), where mutated headings almost always are, the cheap form is the same
+    number.
+    """
+    if -TWO_PI < x < TWO_PI:
+        r = x
+    elif TWO_PI <= x < 2.0 * TWO_PI:
+        r = x - TWO_PI
+    elif -2.0 * TWO_PI < x < -TWO_PI:
+        r = x + TWO_PI
+    else:
+        r = np.fmod(x, TWO_PI)
+    if r < 0.0:
+        r += TWO_PI
+    if r >= TWO_PI:
+        r = 0.0
+    return r
+
+
+@njit(cache=True, error_model="numpy")
+def geometric_log_arguments(zeta, n_genes, u, out):
+    """Arguments of the three log1p of the MIES integer step (SPEC §2) into out (3, S):
+    ln(1 − p) = log1p(a − 1), a = (ζ/n) / (1 + √(1 + (ζ/n)²)), p floored at P_MIN; and
+    log1p(−u) for G1 and G2. zeta: (S,) float; u: (2, S) float in [0, 1)."""
+    for g in range(zeta.size):
+        s = zeta[g] / n_genes
+        a = s / (1.0 + math.sqrt(1.0 + s * s))
+        out[0, g] = min(a - 1.0, -P_MIN)
+        out[1, g] = -u[0, g]
+        out[2, g] = -u[1, g]
+
+
+@njit(cache=True, error_model="numpy")
+def geometric_steps(logs, out):
+    """G1 − G2 = ⌊log1p(−u1) / ln(1−p)⌋ − ⌊log1p(−u2) / ln(1−p)⌋ from the logarithms
+    (3, S) into out (S,) int."""
+    for g in range(logs.shape[1]):
+        out[g] = np.int64(np.floor(logs[1, g] / logs[0, g])
+                          - np.floor(logs[2, g] / logs[0, g]))
+
+
+@njit(cache=True, error_model="numpy")
+def mutate_real(work, n_genes, sigma_max, new, logs):
+    """Self-adaptive mutation of the real part, and the integer part up to its log1p.
+
+    work: from `select_and_recombine`, its two factor rows exponentiated. Writes the
+    mutated sigma, headings (wrapped into [0, 2π)) and zeta into new (3, λ, N), and the
+    log1p arguments of the geometric difference into logs (3, λ·N).
+    """
+    lam, n = work.shape[1], work.shape[2]
+    for c in range(lam):
+        for i in range(n):
+            s = min(work[LOG_SIGMA_FACTOR, c, i] * work[SIGMA, c, i], sigma_max)
+            new[0, c, i] = s
+            new[1, c, i] = wrap_angle(work[HEADINGS, c, i] + s * work[Z_HEADING, c, i])
+            new[2, c, i] = max(work[LOG_ZETA_FACTOR, c, i] * work[ZETA, c, i], 1.0)
+    geometric_log_arguments(new[2].reshape(lam * n), n_genes,
+                            work[U_G1:].reshape((2, lam * n)), logs)
+
+
+@njit(cache=True, error_model="numpy")
+def mutate_levels(levels, logs, table, out):
+    """levels + G1 − G2 (from the log1p of `mutate_real`'s arguments), reflected into the
+    level range through the residue table, into out (λ, N) int."""
+    lam, n = levels.shape
+    steps = np.empty(lam * n, dtype=np.int64)
+    geometric_steps(logs, steps)
+    period = table.size
+    for c in range(lam):
+        for i in range(n):
+            out[c, i] = table[(levels[c, i] + steps[c * n + i]) % period]
+
+
+@njit(cache=True, error_model="numpy")
+def deb_order(log_fitness, violation, out):
+    """Indices best first into out: feasible by fitness, then infeasible by violation, ties
+    in violation by fitness (stable, as numpy's argsort(kind="stable") and lexsort)."""
+    by_fitness = np.argsort(log_fitness, kind="mergesort")
+    any_violation = False
+    for v in violation:
+        if v > 0.0:
+            any_violation = True
+            break
+    if any_violation:
+        v_sorted = np.maximum(violation[by_fitness], 0.0)
+        by_fitness = by_fitness[np.argsort(v_sorted, kind="mergesort")]
+    out[:] = by_fitness
+
+
+# -- the step problem (paper §III-A, SPEC §1) -------------------------------------------
+
+
+@njit(cache=True, error_model="numpy")
+def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, ry, sx, sy,
+               need, warn, first, second, near, endpoint, penalty_weight, mean_d, violation,
+               penalty):
+    """Mean distance to the targets (m), total violation (m) and weighted penalty (m²) of P
+    candidates into mean_d, violation, penalty (P,); `StepProblem.terms`, a candidate at a
+    time.
+
+    levels, headings: (P, N); pair terms are K = len(first) UAV pairs then len(near)
+    UAV/obstacle pairs: relative start (rx, ry), obstacle shift over the step (sx, sy,
+    zero for UAV pairs), thresholds need (violation) and warn (penalty). endpoint: check
+    the hard constraints at the end point instead of over the swept motion.
+    """
+    p_count, n = levels.shape
+    kp = first.size
+    k_all = rx.size
+    dx = np.empty(n)
+    dy = np.empty(n)
+    dist = np.empty(n)
+    outside = np.empty(n)
+    rdx = np.empty(k_all)
+    rdy = np.empty(k_all)
+    lack = np.empty(k_all)
+    warn_sq = np.empty(k_all)
+    x0, x1, y0, y1 = bounds[0, 0], bounds[0, 1], bounds[1, 0], bounds[1, 1]
+    for p in range(p_count):
+        for i in range(n):
+            step = step_length[levels[p, i]]
+            h = headings[p, i]
+            dx[i] = math.cos(h) * step
+            dy[i] = math.sin(h) * step
+            px = x[i] + dx[i]
+            py = y[i] + dy[i]
+            ex = tx[i] - px
+            ey = ty[i] - py
+            dist[i] = math.sqrt(ex * ex + ey * ey)
+            if not inside:
+                outside[i] = (max(x0 - px, 0.0) + max(px - x1, 0.0) + max(y0 - py, 0.0)
+                              + max(py - y1, 0.0))
+        mean_d[p] = pairwise_sum(dist, 0, n) / n
+        v = 0.0 if inside else pairwise_sum(outside, 0, n)
+        # Relative displacement of each term over the step (an obstacle moves linearly),
+        # in two branch-free loops the compiler can vectorise.
+        for k in range(kp):
+            rdx[k] = (dx[first[k]] - dx[second[k]]) - sx[k]
+            rdy[k] = (dy[first[k]] - dy[second[k]]) - sy[k]
+        for k in range(kp, k_all):
+            rdx[k] = dx[near[k - kp]] - sx[k]
+            rdy[k] = dy[near[k - kp]] - sy[k]
+        for k in range(k_all):
+            # minimum of |r + s d| over s in [0, 1] (eospp.geometry.min_distance_xy)
+            ddx, ddy = rdx[k], rdy[k]
+            s = (rx[k] * ddx + ry[k] * ddy) / max(ddx * ddx + ddy * ddy, TINY)
+            s = min(max(-s, 0.0), 1.0)
+            cx = rx[k] + s * ddx
+            cy = ry[k] + s * ddy
+            swept = math.sqrt(cx * cx + cy * cy)
+            check = math.hypot(rx[k] + ddx, ry[k] + ddy) if endpoint else swept
+            lack[k] = max(need[k] - check, 0.0)
+            w = max(warn[k] - swept, 0.0)
+            warn_sq[k] = w * w
+        pen = 0.0
+        if kp:
+            v += pairwise_sum(lack, 0, kp)
+            pen = pairwise_sum(warn_sq, 0, kp)
+        if k_all > kp:
+            v += pairwise_sum(lack, kp, k_all - kp)
+            pen += pairwise_sum(warn_sq, kp, k_all - kp)
+        violation[p] = v
+        penalty[p] = pen * penalty_weight
+
+
+@functools.cache
+def warm_up() -> None:
+    """Compile (first use on a machine) or load every kernel, with the argument types the
+    planner uses, so no planning step pays for it."""
+    rng = np.random.Generator(np.random.PCG64(0))
+    p = np.zeros((2, 2), dtype=np.int64)
+    f = np.zeros((2, 2))
+    levels, work = np.empty((2, 2), dtype=np.int64), np.empty((8, 2, 2))
+    select_and_recombine(rng.integers(0, 2, size=(2, 2, 2)), rng.random(12),
+                         rng.standard_normal(16), p, f, f + 1.0, f + 0.1, 0.2, 1.0, 0.5, 0.5,
+                         levels, work)
+    work[6:] = rng.random((2, 2, 2))
+    np.exp(work[3:5], out=work[3:5])
+    new, logs = np.empty((3, 2, 2)), np.empty((3, 4))
+    mutate_real(work, 2, 1.0, new, logs)
+    mutate_levels(levels, np.log1p(logs), np.array([0, 1], dtype=np.int64), p.copy())
+    order = np.empty(2, dtype=np.intp)
+    deb_order(np.zeros(2), np.zeros(2), order)
+    deb_order(np.zeros(2), np.ones(2), order)
+    pair = np.array([0, 1], dtype=np.intp)  # one UAV pair, (0, 1)
+    two, one = np.zeros(2), np.zeros(1)
+    step_terms(p, f, np.ones(2), two, two, two, two, False, np.zeros((2, 2)), one, one, one,
+               one, one, one, pair[:1], pair[1:], np.zeros(0, dtype=np.intp), False, 1.0,
+               two.copy(), two.copy(), two.copy())

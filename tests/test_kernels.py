@@ -1,0 +1,200 @@
+"""The compiled kernels compute exactly what the numpy formulation they replaced computed.
+
+The oracles below are that numpy formulation (the ES operators of SPEC §2 and the step
+fitness of SPEC §1 as they were written before eospp.kernels), kept here only as references.
+tests/test_golden.py pins three short closed-loop runs; these cover what those runs do not
+reach: crossover and mutation rates below 1, k-d tree pair lists, the end-point check,
+moving obstacles, UAVs at the workspace boundary, long rows in the pairwise sum.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from eospp import kernels
+from eospp.es import ESConfig, ESState, MixedIntegerES, Population, deb_order
+from eospp.problem import StepProblem
+
+TWO_PI = 2.0 * math.pi
+TINY = np.finfo(float).tiny
+
+
+# ----------------------------------------------------------------------------- oracles
+
+
+def _wrap(x: np.ndarray) -> np.ndarray:
+    x = np.fmod(x, TWO_PI)
+    x = np.where(x < 0.0, x + TWO_PI, x)
+    return np.where(x >= TWO_PI, 0.0, x)
+
+
+def reference_ask(es: MixedIntegerES, parents: Population, rng: np.random.Generator
+                  ) -> Population:
+    """SPEC §2 offspring, one numpy operation at a time."""
+    c = es.config
+    mu, n = parents.levels.shape
+    lam, ln = c.lam, c.lam * n
+    winners = rng.integers(0, mu, size=(2, lam, c.tournament_size)).min(axis=2)
+    u = rng.random(2 * lam + 2 * ln)
+    take_a = u[lam:lam + 2 * ln].reshape(2, lam, n) < 0.5
+    lv, hd = parents.levels.take(winners, axis=0), parents.headings.take(winners, axis=0)
+    ze, sg = parents.zeta.take(winners, axis=0), parents.sigma.take(winners, axis=0)
+    cross = (u[:lam] < c.crossover_rate)[:, None] | (c.crossover_rate >= 1.0)
+    w = np.where(cross, c.arithmetic_weight, 0.0)
+    levels = np.where(~cross | take_a[0], lv[0], lv[1])
+    headings = np.where(~cross | take_a[1], hd[0], hd[1])
+    zeta = (1.0 - w) * ze[0] + w * ze[1]
+    sigma = (1.0 - w) * sg[0] + w * sg[1]
+    z = rng.standard_normal(2 * lam + 3 * ln)
+    gamma, gamma_local = 1.0 / math.sqrt(2.0 * n), 1.0 / math.sqrt(2.0 * math.sqrt(n))
+    t = gamma_local * z[lam:lam + ln].reshape(lam, n)
+    t += gamma * z[:lam, None]
+    new_sigma = np.minimum(np.exp(t) * sigma, c.sigma_max)
+    new_headings = _wrap(headings + new_sigma * z[lam + ln:lam + 2 * ln].reshape(lam, n))
+    t = gamma_local * z[2 * lam + 2 * ln:].reshape(lam, n)
+    t += gamma * z[lam + 2 * ln:2 * lam + 2 * ln, None]
+    new_zeta = np.maximum(np.exp(t) * zeta, 1.0)
+    s = new_zeta / n
+    log_q = np.log1p(np.minimum(s / (1.0 + np.sqrt(1.0 + s * s)) - 1.0, -1e-12))
+    g = np.floor(np.log1p(-rng.random((2, lam, n))) / log_q)
+    step = (g[0] - g[1]).astype(np.int64) + levels
+    new_levels = es._reflect[np.mod(step, len(es._reflect))]
+    mutate = (u[lam + 2 * ln:] < c.mutation_rate)[:, None] | (c.mutation_rate >= 1.0)
+    return Population(levels=np.where(mutate, new_levels, levels),
+                      headings=np.where(mutate, new_headings, headings),
+                      zeta=np.where(mutate, new_zeta, zeta),
+                      sigma=np.where(mutate, new_sigma, sigma))
+
+
+def reference_terms(pb: StepProblem, levels: np.ndarray, headings: np.ndarray):
+    """SPEC §1 mean distance, violation and penalty over (P, K) numpy arrays: all pair
+    terms in one (2, P, K) array, summed per kind (UAV pairs, then obstacles)."""
+    p, n = levels.shape
+    step = (pb.speed_levels * pb.tau)[levels]
+    dx, dy = np.cos(headings) * step, np.sin(headings) * step
+    px, py = pb.positions[:, 0] + dx, pb.positions[:, 1] + dy
+    ex, ey = pb.targets[:, 0] - px, pb.targets[:, 1] - py
+    mean_d = np.sqrt(ex * ex + ey * ey).sum(axis=1) / n
+    (x0, x1), (y0, y1) = pb.bounds
+    violation = (np.maximum(x0 - px, 0.0) + np.maximum(px - x1, 0.0)
+                 + np.maximum(y0 - py, 0.0) + np.maximum(py - y1, 0.0)).sum(axis=1)
+    i, j, u, o = pb.pair_i, pb.pair_j, pb.near_uav, pb.near_obstacle
+    kp = len(i)
+    if kp + len(u) == 0:
+        return mean_d, violation, None
+    shift = pb.obstacle_velocities[o] * pb.tau
+    r = np.concatenate([pb.positions[i] - pb.positions[j],
+                        pb.positions[u] - pb.obstacle_centers[o]])
+    rdx = np.concatenate([dx[:, i] - dx[:, j], dx[:, u] - shift[:, 0]], axis=1)
+    rdy = np.concatenate([dy[:, i] - dy[:, j], dy[:, u] - shift[:, 1]], axis=1)
+    need = np.concatenate([np.full(kp, pb.d_uav),
+                           pb.obstacle_radii[o] + pb.obstacle_clearance[o]])
+    rx, ry = r[:, 0], r[:, 1]
+    s = np.clip(-(rx * rdx + ry * rdy) / np.maximum(rdx * rdx + rdy * rdy, TINY), 0.0, 1.0)
+    swept = np.sqrt((rx + s * rdx) ** 2 + (ry + s * rdy) ** 2)
+    check = np.hypot(rx + rdx, ry + rdy) if pb.collision_check == "endpoint" else swept
+    terms = np.ascontiguousarray(np.stack([np.maximum(need - check, 0.0),  # rows summed
+                                           np.maximum((need + pb.delta) - swept, 0.0) ** 2]))
+    penalty = np.zeros(p)
+    for part in (slice(0, kp), slice(kp, None)):
+        if terms[:, :, part].shape[2]:
+            v, pen = terms[:, :, part].sum(axis=2)
+            violation, penalty = violation + v, penalty + pen
+    return mean_d, violation, penalty
+
+
+# ------------------------------------------------------------------------------- tests
+
+
+@pytest.mark.parametrize("n", [*range(0, 40), 127, 128, 129, 255, 256, 257, 1000, 4099])
+def test_pairwise_sum_equals_numpys_row_sum_bit_for_bit(n: int) -> None:
+    rng = np.random.default_rng(n)
+    rows = rng.standard_normal((5, n)) * rng.uniform(1e-3, 1e3, size=(5, n))
+    expected = rows.sum(axis=1)
+    got = [kernels.pairwise_sum(np.ascontiguousarray(r), 0, n) for r in rows]
+    assert np.array_equal(got, expected)
+    if n > 3:  # an offset row inside a longer buffer, as the kernels use it
+        flat = rows.reshape(-1)
+        assert kernels.pairwise_sum(flat, 3, n - 3) == flat[3:n].sum()
+
+
+def test_wrap_angle_equals_numpys_float_mod_including_edges() -> None:
+    x = np.concatenate([np.random.default_rng(0).uniform(-40.0, 40.0, 20_000), np.array([
+        TWO_PI, -TWO_PI, 2 * TWO_PI, -2 * TWO_PI, np.nextafter(TWO_PI, 0.0),
+        np.nextafter(-TWO_PI, 0.0), np.nextafter(2 * TWO_PI, 0.0), -1e-17, -0.0, 0.0,
+        1e300, -1e300])])
+    got = np.array([kernels.wrap_angle(v) for v in x])
+    assert np.array_equal(got, _wrap(x))
+    assert np.array_equal(np.signbit(got), np.signbit(_wrap(x)))
+    assert np.all((got >= 0.0) & (got < TWO_PI))
+
+
+@pytest.mark.parametrize("config", [
+    ESConfig(),
+    ESConfig(mu=7, lam=13, tournament_size=3, crossover_rate=0.6, mutation_rate=0.4),
+    ESConfig(mu=5, lam=10, tournament_size=1, crossover_rate=0.0, mutation_rate=0.0),
+], ids=["paper", "partial-rates", "no-variation"])
+@pytest.mark.parametrize("n_levels", [1, 2, 4, 7])
+def test_ask_equals_the_numpy_operators_bit_for_bit(config: ESConfig, n_levels: int) -> None:
+    es = MixedIntegerES(config, n_levels=n_levels)
+    setup = np.random.default_rng(1)
+    n = 11
+    parents = Population(levels=setup.integers(0, n_levels, (config.mu, n)),
+                         headings=setup.uniform(-1.0, 7.0, (config.mu, n)),
+                         zeta=setup.uniform(1.0, 40.0, (config.mu, n)),
+                         sigma=setup.uniform(1e-4, 4.0, (config.mu, n)))
+    state = ESState(parents=parents, parent_log_fitness=np.zeros(config.mu),
+                    parent_violation=np.zeros(config.mu), best_levels=parents.levels[0],
+                    best_headings=parents.headings[0], best_log_fitness=0.0,
+                    best_violation=0.0)
+    a, b = np.random.default_rng(7), np.random.default_rng(7)
+    for _ in range(5):
+        got, want = es.ask(state, a), reference_ask(es, parents, b)
+        for field in ("levels", "headings", "zeta", "sigma"):
+            assert np.array_equal(getattr(got, field), getattr(want, field)), field
+    assert a.bit_generator.state == b.bit_generator.state
+
+
+def _problem(n: int, m: int, check: str, seed: int, moving: bool) -> StepProblem:
+    rng = np.random.default_rng(seed)
+    side = 2.2 * math.sqrt(n)
+    pos = rng.uniform(0.0, side, (n, 2))
+    return StepProblem.build(
+        pos, pos + rng.uniform(-5.0, 5.0, (n, 2)), speed_levels=np.array([0.0, 0.7, 1.4, 2.0]),
+        tau=0.2 * 5, d_uav=1.0, bounds=np.array([[0.5, side - 0.5], [0.5, side - 0.5]]),
+        obstacle_centers=rng.uniform(0.0, side, (m, 2)), obstacle_radii=rng.uniform(0.2, 1.5, m),
+        obstacle_velocities=rng.uniform(-0.8, 0.8, (m, 2)) * moving,
+        obstacle_clearance=rng.uniform(0.5, 1.5, m), collision_check=check,
+        penalty_weight=rng.uniform(0.5, 3.0), delta=1.0)
+
+
+@pytest.mark.parametrize("n, m", [(1, 0), (2, 1), (9, 1), (30, 5), (70, 4), (300, 12)])
+@pytest.mark.parametrize("check", ["swept", "endpoint"])
+@pytest.mark.parametrize("moving", [False, True])
+def test_step_terms_equal_the_numpy_formulation_bit_for_bit(n, m, check, moving) -> None:
+    pb = _problem(n, m, check, seed=n + m, moving=moving)
+    rng = np.random.default_rng(3)
+    levels = rng.integers(0, 4, (23, n))
+    headings = rng.uniform(0.0, TWO_PI, (23, n))
+    mean_d, violation, penalty = pb.terms(levels, headings)
+    r_mean, r_violation, r_penalty = reference_terms(pb, levels, headings)
+    assert np.array_equal(mean_d, r_mean)
+    assert np.array_equal(violation, r_violation)
+    if penalty is None:
+        assert len(pb.pair_i) + len(pb.near_uav) == 0
+    else:
+        assert np.array_equal(penalty, r_penalty)
+    assert violation.max() > 0.0 or n < 9  # the cases reach the constraints they test
+
+
+def test_deb_order_is_numpys_stable_lexsort() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        f = rng.integers(0, 4, 40).astype(float)  # many ties
+        v = np.where(rng.random(40) < 0.5, 0.0, rng.integers(0, 3, 40) * 0.5)
+        want = (np.argsort(f, kind="stable") if not (v > 0).any()
+                else np.lexsort((f, np.maximum(v, 0.0))))
+        assert np.array_equal(deb_order(f, v), want)
