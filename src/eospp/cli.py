@@ -228,6 +228,14 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # also during the imports below
+        print("eospp: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: Sequence[str] | None) -> int:
     from eospp.planners import PlannerUnavailable
     from eospp.scenario import ScenarioError
 
