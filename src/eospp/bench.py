@@ -79,6 +79,12 @@ def es_rate(problem: StepProblem, generations: int, repeats: int) -> dict:
         t3 = _clock()
         ask, ev, tell = ask + t1 - t0, ev + t2 - t1, tell + t3 - t2
     total = ask + ev + tell
+    # The random numbers alone: the same four calls ask makes (MixedIntegerES.draw).
+    mu, n = state.parents.levels.shape
+    t = _clock()
+    for _ in range(generations):
+        es.draw(rng, mu, n)
+    draws = (_clock() - t) / generations
     # Python/numpy-call overhead: the cost of a generation extrapolated to zero candidates
     # (lambda = mu = 2, same number of numpy calls) against the real one.
     tiny = MixedIntegerES(ESConfig(mu=2, lam=2, tournament_size=2), len(problem.speed_levels))
@@ -87,7 +93,8 @@ def es_rate(problem: StepProblem, generations: int, repeats: int) -> dict:
     overhead = (_clock() - t) / generations
     return {"generations_per_s": best,
             "split": {"ask_us": 1e6 * ask / generations, "evaluate_us": 1e6 * ev / generations,
-                      "tell_us": 1e6 * tell / generations,
+                      "tell_us": 1e6 * tell / generations, "draws_us": 1e6 * draws,
+                      "draws_share": draws / (total / generations),
                       "evaluate_share": ev / total, "bookkeeping_share": (ask + tell) / total},
             "fixed_cost_us": 1e6 * overhead,
             "fixed_share": min(overhead / (total / generations), 1.0)}
@@ -392,7 +399,9 @@ def table(r: dict) -> str:
         f"-{t['speedup_vs_deap_pairs'][-1]:.1f}) |",
         f"| split: ask / evaluate / tell, us | {p['split']['ask_us']:.0f} / "
         f"{p['split']['evaluate_us']:.0f} / {p['split']['tell_us']:.0f} "
-        f"(evaluate {100 * p['split']['evaluate_share']:.0f} %) |",
+        f"(evaluate {100 * p['split']['evaluate_share']:.0f} %; of ask, numpy's random "
+        f"draws {p['split']['draws_us']:.0f} = {100 * p['split']['draws_share']:.0f} % of a "
+        "generation) |",
         f"| fixed per-call cost (mu = lambda = 2), us | {p['fixed_cost_us']:.0f} "
         f"({100 * p['fixed_share']:.0f} % of a generation) |",
         f"| fast preset sweeps/s (9 UAVs x 59 candidates) | "

@@ -229,6 +229,25 @@ class MixedIntegerES:
 
     # -- one generation -----------------------------------------------------------------
 
+    def draw(self, rng: np.random.Generator, mu: int, n: int
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A generation's random numbers, in the order the operators use them (four calls).
+
+        Tournament entrants (2, λ, t) int; uniforms (2λ + 2λN,) for crossover per child,
+        level and heading masks per gene, mutation per child; normals (2λ + 3λN,) for the
+        heading step size (global, local), the heading, the level step size (global,
+        local); and the work array (8, λ, N) of `kernels.select_and_recombine` with the
+        geometric-difference uniforms already in rows U_G1, U_G2.
+        """
+        c = self.config
+        lam, ln = c.lam, c.lam * n
+        entrants = rng.integers(0, mu, size=(2, lam, c.tournament_size))
+        u = rng.random(2 * lam + 2 * ln)
+        z = rng.standard_normal(2 * lam + 3 * ln)
+        work = np.empty((8, lam, n))
+        rng.random(out=work[kernels.U_G1:])
+        return entrants, u, z, work
+
     def ask(self, state: ESState, rng: np.random.Generator) -> Population:
         """Offspring: tournament selection, crossover, mutation (SPEC §2).
 
@@ -242,15 +261,8 @@ class MixedIntegerES:
         parents = state.parents
         mu, n = parents.levels.shape
         lam, ln = c.lam, c.lam * n
-        # Draws, in the order the operators use them: tournament entrants; uniforms for
-        # crossover per child, level and heading masks per gene, mutation per child;
-        # normals for the heading step size (global, local), the heading, the level step
-        # size (global, local); uniforms for the geometric difference.
-        entrants = rng.integers(0, mu, size=(2, lam, c.tournament_size))
-        u = rng.random(2 * lam + 2 * ln)
-        z = rng.standard_normal(2 * lam + 3 * ln)
-        levels, work = np.empty((lam, n), dtype=np.int64), np.empty((8, lam, n))
-        rng.random(out=work[kernels.U_G1:])
+        entrants, u, z, work = self.draw(rng, mu, n)
+        levels = np.empty((lam, n), dtype=np.int64)
         kernels.select_and_recombine(
             entrants, u, z, parents.levels, parents.headings, parents.zeta, parents.sigma,
             c.arithmetic_weight, c.crossover_rate, 1.0 / math.sqrt(2.0 * n),
