@@ -295,18 +295,21 @@ def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, 
         for k in range(kp, k_all):
             rdx[k] = dx[near[k - kp]] - sx[k]
             rdy[k] = dy[near[k - kp]] - sy[k]
+        # The minimum distance of each term over the step (eospp.geometry.min_distance_xy)
+        # and its two thresholds, in a loop without branches, which the compiler vectorises.
         for k in range(k_all):
-            # minimum of |r + s d| over s in [0, 1] (eospp.geometry.min_distance_xy)
             ddx, ddy = rdx[k], rdy[k]
             s = (rx[k] * ddx + ry[k] * ddy) / max(ddx * ddx + ddy * ddy, TINY)
             s = min(max(-s, 0.0), 1.0)
             cx = rx[k] + s * ddx
             cy = ry[k] + s * ddy
             swept = math.sqrt(cx * cx + cy * cy)
-            check = math.hypot(rx[k] + ddx, ry[k] + ddy) if endpoint else swept
-            lack[k] = max(need[k] - check, 0.0)
+            lack[k] = max(need[k] - swept, 0.0)
             w = max(warn[k] - swept, 0.0)
             warn_sq[k] = w * w
+        if endpoint:  # the paper's check: the hard constraints at the end point only
+            for k in range(k_all):
+                lack[k] = max(need[k] - math.hypot(rx[k] + rdx[k], ry[k] + rdy[k]), 0.0)
         pen = 0.0
         if kp:
             v += pairwise_sum(lack, 0, kp)
