@@ -62,6 +62,27 @@ def test_ctrl_c_during_a_run_exits_130_and_leaves_complete_files(tmp_path: Path)
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.parametrize("wait", [0.8, 1.6, 2.4])
+def test_ctrl_c_in_the_first_seconds_never_crashes_the_process(tmp_path: Path,
+                                                               wait: float) -> None:
+    # Early on, the signal lands in the imports, the kernels' loading or the first planning
+    # steps, where compiled code runs most of the time. A crash there (a Python callback
+    # inside a numba call raising KeyboardInterrupt) showed as exit -11 or SystemError.
+    proc = subprocess.Popen(
+        [sys.executable, "-X", "faulthandler", "-m", "eospp", "run", "--scenario", "obstacle",
+         "--budget-ms", "20", "--out", str(tmp_path / "out")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    time.sleep(wait)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    # 130 from main(); -SIGINT, seen when the signal lands during the imports: main()
+    # prints "interrupted" and returns 130, yet CPython ends the process by SIGINT (its
+    # flag of an unhandled KeyboardInterrupt stays set); a shell shows both as 130. 0 when
+    # the run had already finished.
+    assert proc.returncode in (130, -signal.SIGINT, 0), stderr[-2000:]
+    assert "Fatal Python error" not in stderr and "SystemError" not in stderr
+
+
 def test_npz_with_pickled_objects_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "evil.npz"
     np.savez(path, positions=np.array([object()], dtype=object))
