@@ -70,6 +70,7 @@ class StepProblem:
     _cache: _StepConstants = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        kernels.warm_up()  # loads the compiled kernels once per process, not in evaluate
         object.__setattr__(self, "_cache", _StepConstants.of(self))
 
     @classmethod
@@ -225,8 +226,12 @@ class _StepConstants:
     def of(cls, pb: StepProblem) -> _StepConstants:
         pos, tgt = pb.positions, pb.targets
         n = len(pos)
-        i, j = np.asarray(pb.pair_i, dtype=np.intp), np.asarray(pb.pair_j, dtype=np.intp)
-        u, o = np.asarray(pb.near_uav, dtype=np.intp), np.asarray(pb.near_obstacle, np.intp)
+        # Contiguous index arrays (the k-d tree's pairs are column views): the kernels are
+        # compiled for contiguous arrays, and any other layout would compile anew mid-flight.
+        i = np.ascontiguousarray(pb.pair_i, dtype=np.intp)
+        j = np.ascontiguousarray(pb.pair_j, dtype=np.intp)
+        u = np.ascontiguousarray(pb.near_uav, dtype=np.intp)
+        o = np.ascontiguousarray(pb.near_obstacle, dtype=np.intp)
         kp, ko = len(i), len(u)
         reach = float(np.max(pb.speed_levels)) * pb.tau if len(pb.speed_levels) else 0.0
         (x0, x1), (y0, y1) = pb.bounds
