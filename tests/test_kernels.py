@@ -198,3 +198,25 @@ def test_deb_order_is_numpys_stable_lexsort() -> None:
         want = (np.argsort(f, kind="stable") if not (v > 0).any()
                 else np.lexsort((f, np.maximum(v, 0.0))))
         assert np.array_equal(deb_order(f, v), want)
+
+
+KERNELS = ("select_and_recombine", "mutate_real", "mutate_levels", "deb_order", "step_terms")
+
+
+def test_closed_loop_runs_use_one_compiled_specialisation_per_kernel() -> None:
+    # A second signature would mean some caller passes another dtype or layout, and the
+    # kernel would compile anew (seconds) in the middle of a flight.
+    import dataclasses
+
+    from eospp.es import Budget
+    from eospp.scenario import builtin_scenario
+    from eospp.simulation import run
+
+    for name, preset, steps in (("obstacle-blocking", "paper", 40), ("wind", "paper", 10),
+                                ("scale-100", "fast", 3), ("crossing", "paper", 10)):
+        sc = builtin_scenario(name).with_planner(preset=preset)
+        sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=steps))
+        run(sc, "eospp", seed=1, budget=Budget(generations=3))
+    for name in KERNELS:
+        assert len(getattr(kernels, name).signatures) == 1, (name, getattr(
+            kernels, name).signatures)

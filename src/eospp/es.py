@@ -212,7 +212,12 @@ class MixedIntegerES:
     def start(self, population: Population, scores: Scores) -> ESState:
         """State after evaluating the initial population."""
         order = deb_order(scores.log_fitness, scores.violation)
-        parents = population.take(order[: self.config.mu])
+        top = order[: self.config.mu]
+        # The kernels are compiled for int64 levels and float64 step sizes and headings: a
+        # population handed in with other dtypes is converted once here.
+        parents = Population(population.levels.take(top, axis=0).astype(np.int64, copy=False),
+                             *(getattr(population, k).take(top, axis=0).astype(float, copy=False)
+                               for k in ("headings", "zeta", "sigma")))
         f = scores.log_fitness[order]
         v = scores.violation[order]
         return ESState(
