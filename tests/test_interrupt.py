@@ -75,11 +75,10 @@ def test_ctrl_c_in_the_first_seconds_never_crashes_the_process(tmp_path: Path,
     time.sleep(wait)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
-    # 130 from main(); -SIGINT, seen when the signal lands during the imports: main()
-    # prints "interrupted" and returns 130, yet CPython ends the process by SIGINT (its
-    # flag of an unhandled KeyboardInterrupt stays set); a shell shows both as 130. 0 when
-    # the run had already finished.
-    assert proc.returncode in (130, -signal.SIGINT, 0), stderr[-2000:]
+    # 130, or 0 when the run had already finished. Not -SIGINT: CPython ends the process by
+    # SIGINT when a caught KeyboardInterrupt had passed through an exec'd string during the
+    # imports, unless main() clears that (cli._interrupted).
+    assert proc.returncode in (130, 0), stderr[-2000:]
     assert "Fatal Python error" not in stderr and "SystemError" not in stderr
 
 
