@@ -77,7 +77,7 @@ def test_ctrl_c_in_the_first_seconds_never_crashes_the_process(tmp_path: Path,
     _, stderr = proc.communicate(timeout=120)
     # 130, or 0 when the run had already finished. Not -SIGINT: CPython ends the process by
     # SIGINT when a caught KeyboardInterrupt had passed through an exec'd string during the
-    # imports, unless main() clears that (cli._interrupted).
+    # imports, unless main() clears that (cli.main).
     assert proc.returncode in (130, 0), stderr[-2000:]
     assert "Fatal Python error" not in stderr and "SystemError" not in stderr
 

@@ -229,22 +229,18 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     try:
-        return _main(argv)
-    except KeyboardInterrupt:  # also during the imports below
-        return _interrupted()
-
-
-def _interrupted() -> int:
-    """Report an interrupt; the process then exits with status 130.
-
-    A KeyboardInterrupt that passed through code compiled from a string (exec of a source
-    string, as dataclasses and numba do while importing) leaves CPython's "unhandled
-    KeyboardInterrupt" flag set even though it was caught here, and CPython would then end
-    the process by SIGINT instead of exit status 130. Any later exec of a string clears it.
-    """
-    print("eospp: interrupted", file=sys.stderr)
-    exec("pass")  # clears the flag (CPython resets it at the start of every such exec)
-    return EXIT_INTERRUPTED
+        code = _main(argv)
+    except KeyboardInterrupt:  # also during the imports of _main
+        print("eospp: interrupted", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    if code == EXIT_INTERRUPTED:
+        # A KeyboardInterrupt that passed through code compiled from a string (exec of a
+        # source string, as dataclasses and numba do while importing) leaves CPython's
+        # "unhandled KeyboardInterrupt" flag set though it was caught, and CPython would
+        # then end the process by SIGINT instead of exit status 130. CPython clears the
+        # flag at the start of every exec of a string.
+        exec("pass")
+    return code
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -271,7 +267,8 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"eospp: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        return _interrupted()
+        print("eospp: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
 
