@@ -573,6 +573,17 @@ def test_fallback_escapes_between_two_obstacles_closing_in() -> None:
     assert clearance.min() > 0.0, (fb, clearance)
 
 
+def test_only_the_deepest_uavs_inside_a_margin_try_the_ring() -> None:
+    """The ring's cost is bounded in a large swarm: the `limit` deepest inside get it."""
+    from eospp import fallback
+
+    obs = _observation(np.array([[10.0, 10.0], [11.0, 10.0], [12.4, 10.0], [20.0, 20.0]]),
+                       [[10.0, 20.0], [11.0, 20.0], [12.4, 20.0], [20.0, 30.0]])
+    problem = _planner().problem(obs)  # UAVs 0, 1: 0.5 m inside d_uav; 2: 0.1 m; 3: clear
+    assert fallback._inside_a_margin(problem, 10).tolist() == [0, 1, 2]
+    assert fallback._inside_a_margin(problem, 2).tolist() == [0, 1]
+
+
 def test_disturbance_observer_measures_the_drift_of_the_last_step() -> None:
     """Observed displacement minus commanded velocity, over the UAVs seen at both steps."""
     from eospp.disturbance import DisturbanceObserver

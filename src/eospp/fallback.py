@@ -40,6 +40,8 @@ from eospp.problem import CollisionCheck, Evaluation, StepProblem
 TWO_PI = 2.0 * math.pi
 REPAIR_ROUNDS = 8  # rounds of single-UAV changes, each one vectorised evaluation
 RING = 16  # headings (every 22.5°) a UAV inside a margin also tries at each speed level
+RING_UAVS = 32  # at most this many UAVs (the deepest inside a margin) try them: a round of a
+# large swarm costs (movable · 13 + RING_UAVS · 3 · RING) candidates of N UAVs each
 TIE = 1e-9  # m: violations closer than this rank as equal
 
 
@@ -112,10 +114,15 @@ def heading_away_from_threat(problem: StepProblem) -> np.ndarray:
     return wrap_heading(np.arctan2(away[:, 1], away[:, 0]))
 
 
-def _inside_a_margin(problem: StepProblem) -> np.ndarray:
-    """UAVs that start the step inside a separation or clearance margin (indices)."""
+def _inside_a_margin(problem: StepProblem, limit: int) -> np.ndarray:
+    """UAVs that start the step inside a separation or clearance margin (sorted indices):
+    the `limit` deepest inside (by their most negative gap) if there are more."""
     uav, gap, _ = _threats(problem)
-    return np.unique(uav[gap < 0.0])
+    uav, gap = uav[gap < 0.0], gap[gap < 0.0]
+    order = np.lexsort((gap, uav))  # by UAV, deepest first
+    uav, first = np.unique(uav[order], return_index=True)
+    deepest = np.argsort(gap[order][first], kind="stable")[:limit]
+    return np.sort(uav[deepest])
 
 
 def fixed_set(problem: StepProblem, towards: np.ndarray | None = None,
@@ -236,7 +243,7 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
         ring_l, ring_h = _ring(problem)
         n_opt, n_ring = len(opt_l), len(ring_l)
         opt_l, opt_h = np.vstack([opt_l, ring_l]), np.vstack([opt_h, ring_h])
-        inside = np.intersect1d(_inside_a_margin(problem), movable)
+        inside = np.intersect1d(_inside_a_margin(problem, RING_UAVS), movable)
         # (UAV, option) pairs: the simple options for every movable UAV, the ring as well
         # for those inside a margin.
         uav = np.concatenate([np.repeat(movable, n_opt), np.repeat(inside, n_ring)])
