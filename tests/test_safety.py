@@ -584,6 +584,52 @@ def test_only_the_deepest_uavs_inside_a_margin_try_the_ring() -> None:
     assert fallback._inside_a_margin(problem, 2).tolist() == [0, 1]
 
 
+def test_a_repair_round_of_a_large_swarm_stops_at_the_deadline_between_chunks(
+        monkeypatch) -> None:
+    """A round is N · 13 candidates of N UAVs (seconds at N = 1,000); it checks the
+    deadline every CHUNK_UAVS UAV-candidates. A fake clock passes the deadline after the
+    first check of the round: exactly one chunk is evaluated after the fixed set."""
+    from types import SimpleNamespace
+
+    from eospp import fallback
+
+    g = np.arange(15) * 0.9 * D_UAV  # 225 UAVs, every one inside another's d_uav
+    pos = np.column_stack([np.repeat(g, 15), np.tile(g, 15)]) + 10.0
+    problem = _planner().problem(_observation(pos, pos + 3.0))
+    n = problem.size
+    levels, headings = np.zeros(n, dtype=np.int64), np.zeros(n)
+    ticks = iter([0.0])  # the round starts in time; at the second chunk's check it is over
+    monkeypatch.setattr(fallback, "time", SimpleNamespace(
+        perf_counter=lambda: next(ticks, 2.0)))
+    fb = fallback.choose(problem, levels, headings, deadline=1.0)
+    fixed = 1 + len(fallback.fixed_set(problem, fallback.heading_to_targets(problem),
+                                       fallback.heading_away_from_threat(problem),
+                                       fallback._movable(problem))[0])
+    chunk = fallback.CHUNK_UAVS // n
+    assert chunk < 13 * n  # the round has more than one chunk
+    assert fb.evaluations == fixed + chunk
+
+
+def test_a_chunked_repair_round_chooses_what_one_evaluation_of_all_rows_chooses(
+        monkeypatch) -> None:
+    from eospp import fallback
+
+    g = np.arange(5) * 0.9 * D_UAV  # 25 UAVs inside each other's d_uav, one obstacle
+    pos = np.column_stack([np.repeat(g, 5), np.tile(g, 5)]) + 10.0
+    problem = _planner().problem(_observation(pos, pos[::-1] + 2.0, centers=[[13.0, 13.0]],
+                                              radii=[0.5]))
+    start = np.zeros(problem.size, dtype=np.int64), np.zeros(problem.size)
+    results = []
+    for chunk_uavs in (10**9, 7 * problem.size, 1):  # one chunk; 7 rows; one row each
+        monkeypatch.setattr(fallback, "CHUNK_UAVS", chunk_uavs)
+        results.append(fallback.choose(problem, *start))
+    assert results[0].source == "repair"
+    for r in results[1:]:
+        assert np.array_equal(r.levels, results[0].levels)
+        assert np.array_equal(r.headings, results[0].headings)
+        assert r.evaluations == results[0].evaluations
+
+
 def test_disturbance_observer_measures_the_drift_of_the_last_step() -> None:
     """Observed displacement minus commanded velocity, over the UAVs seen at both steps."""
     from eospp.disturbance import DisturbanceObserver

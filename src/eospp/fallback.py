@@ -43,6 +43,8 @@ RING = 16  # headings (every 22.5°) a UAV inside a margin also tries at each sp
 RING_UAVS = 32  # at most this many UAVs (the deepest inside a margin) try them: a round of a
 # large swarm costs (movable · 13 + RING_UAVS · 3 · RING) candidates of N UAVs each
 TIE = 1e-9  # m: violations closer than this rank as equal
+CHUNK_UAVS = 30_000  # UAV-candidates a repair round evaluates between deadline checks
+# (~5 ms): a round of a large swarm is ~N · 13 candidates of N UAVs, seconds at N = 1,000
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,16 +190,26 @@ def _rounded(violation: np.ndarray) -> np.ndarray:
     return np.where(violation <= 0.0, 0.0, np.round(violation / TIE) * TIE)
 
 
-def _order(core: Evaluation, primary: Evaluation, endpoint: Evaluation) -> np.ndarray:
-    """Feasible candidates first (the primary check), by fitness. Among the infeasible:
-    those predicting no collision (core) first, then by the end-point violation, which
-    rewards leaving a margin a UAV is already inside (a swept violation cannot shrink
-    below its value at the start of the step), then the primary violation, then fitness."""
-    v = _rounded(primary.violation)
+def _order(core: np.ndarray, primary: np.ndarray, endpoint: np.ndarray,
+           log_fitness: np.ndarray) -> np.ndarray:
+    """Candidates best first, from their violations under the core, primary and end-point
+    checks and their log fitness ((P,) each). Feasible candidates first (the primary
+    check), by fitness. Among the infeasible: those predicting no collision (core) first,
+    then by the end-point violation, which rewards leaving a margin a UAV is already inside
+    (a swept violation cannot shrink below its value at the start of the step), then the
+    primary violation, then fitness. Stable: ties keep index order."""
+    v = _rounded(primary)
     infeasible = v > 0.0
-    return np.lexsort((primary.log_fitness, np.where(infeasible, v, primary.log_fitness),
-                       np.where(infeasible, _rounded(endpoint.violation), 0.0),
-                       np.where(infeasible, _rounded(core.violation), 0.0), infeasible))
+    return np.lexsort((log_fitness, np.where(infeasible, v, log_fitness),
+                       np.where(infeasible, _rounded(endpoint), 0.0),
+                       np.where(infeasible, _rounded(core), 0.0), infeasible))
+
+
+def _key(core: Evaluation, primary: Evaluation, endpoint: Evaluation, k: int
+         ) -> tuple[float, float, float, float]:
+    """Candidate k's (core violation, violation, end-point violation, log fitness)."""
+    return (float(core.violation[k]), float(primary.violation[k]),
+            float(endpoint.violation[k]), float(primary.log_fitness[k]))
 
 
 def _movable(problem: StepProblem) -> np.ndarray:
@@ -232,10 +244,9 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     names = ["es", *names]
     e0, e1, e2 = (p.evaluate(cand_l, cand_h) for p in (core, problem, endpoint))
     evaluations = len(cand_l)
-    k = int(_order(e0, e1, e2)[0])
+    k = int(_order(e0.violation, e1.violation, e2.violation, e1.log_fitness)[0])
     best_l, best_h = cand_l[k].copy(), cand_h[k].copy()
-    best_key = (float(e0.violation[k]), float(e1.violation[k]), float(e2.violation[k]),
-                float(e1.log_fitness[k]))
+    best_key = _key(e0, e1, e2, k)
     source = names[k]
 
     if best_key[1] > 0.0 and len(movable):
@@ -250,24 +261,37 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
         opt = np.concatenate([np.tile(np.arange(n_opt), len(movable)),
                               np.tile(np.arange(n_opt, n_opt + n_ring), len(inside))])
         rows = len(uav)
-        r = np.arange(rows)
+        chunk = max(1, CHUNK_UAVS // problem.size)
         for _ in range(REPAIR_ROUNDS):
             if deadline is not None and time.perf_counter() >= deadline:
                 break
-            # Every single-UAV change among the options, in one evaluation.
-            trial_l = np.repeat(best_l[None, :], rows, axis=0)
-            trial_h = np.repeat(best_h[None, :], rows, axis=0)
-            trial_l[r, uav] = opt_l[opt, uav]
-            trial_h[r, uav] = opt_h[opt, uav]
-            t0, t1, t2 = (p.evaluate(trial_l, trial_h) for p in (core, problem, endpoint))
-            evaluations += rows
-            j = int(_order(t0, t1, t2)[0])
-            key = (float(t0.violation[j]), float(t1.violation[j]), float(t2.violation[j]),
-                   float(t1.log_fitness[j]))
-            if not _improves(key, best_key):
+            # Every single-UAV change among the options, a chunk of rows per evaluation,
+            # the deadline checked between chunks; the best of the rows evaluated wins, as
+            # `_order` ranks them (each chunk's first, then the first of those).
+            keys, winners = [], []
+            for start in range(0, rows, chunk):
+                if start and deadline is not None and time.perf_counter() >= deadline:
+                    break
+                sel = slice(start, min(start + chunk, rows))
+                m = sel.stop - sel.start
+                trial_l = np.repeat(best_l[None, :], m, axis=0)
+                trial_h = np.repeat(best_h[None, :], m, axis=0)
+                r, u = np.arange(m), uav[sel]
+                trial_l[r, u] = opt_l[opt[sel], u]
+                trial_h[r, u] = opt_h[opt[sel], u]
+                t0, t1, t2 = (p.evaluate(trial_l, trial_h) for p in (core, problem, endpoint))
+                evaluations += m
+                j = int(_order(t0.violation, t1.violation, t2.violation, t1.log_fitness)[0])
+                keys.append(_key(t0, t1, t2, j))
+                winners.append((trial_l[j].copy(), trial_h[j].copy()))
+            if not keys:
                 break
-            best_l, best_h, best_key, source = trial_l[j].copy(), trial_h[j].copy(), key, "repair"
-            if key[1] <= 0.0:
+            w = int(_order(*np.array(keys).T)[0])
+            if not _improves(keys[w], best_key):
+                break
+            best_key, (best_l, best_h) = keys[w], winners[w]
+            source = "repair"
+            if best_key[1] <= 0.0:
                 break
     return Fallback(levels=best_l, headings=wrap_heading(best_h), violation=best_key[1],
                     log_fitness=best_key[3], source=source, evaluations=evaluations)
