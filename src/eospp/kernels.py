@@ -13,7 +13,8 @@ Every kernel is compiled once per machine (`cache=True`, stored next to this fil
 Kernels take plain arrays, write into arrays the caller allocates and return nothing:
 numba boxes a returned array, and unboxes a Generator, through Python callbacks, and a
 Ctrl-C landing in one crashes the process instead of raising KeyboardInterrupt (seen as
-exit −11 in tests/test_interrupt.py). So the random draws are numpy's own calls.
+exit −11 when interrupting runs early; tests/test_interrupt.py guards it). So the random
+draws are numpy's own calls.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from numba import njit
 
 TWO_PI = 2.0 * math.pi
 TINY = np.finfo(float).tiny  # smallest normal float64 (as eospp.geometry)
-P_MIN = 1e-12  # floor of the geometric parameter p (see es._geometric_difference)
+P_MIN = 1e-12  # floor of the geometric parameter p (see es.geometric_difference)
 PAIRWISE_BLOCK = 128  # numpy's PW_BLOCKSIZE
 
 
@@ -103,7 +104,7 @@ def pairwise_sum(a: np.ndarray, start: int, n: int) -> float:
 # -- ES generation (SPEC §2), split where numpy's exp and log1p are needed --------------
 
 
-# Rows of the (8, λ, N) work array that `select_and_recombine` returns.
+# Rows of the (8, λ, N) work array of a generation (`MixedIntegerES.draw`, then the kernels).
 HEADINGS, ZETA, SIGMA, LOG_SIGMA_FACTOR, LOG_ZETA_FACTOR, Z_HEADING, U_G1, U_G2 = range(8)
 
 
