@@ -136,15 +136,21 @@ def test_wrap_angle_equals_numpys_float_mod_including_edges() -> None:
     ESConfig(),
     ESConfig(mu=7, lam=13, tournament_size=3, crossover_rate=0.6, mutation_rate=0.4),
     ESConfig(mu=5, lam=10, tournament_size=1, crossover_rate=0.0, mutation_rate=0.0),
-], ids=["paper", "partial-rates", "no-variation"])
+    ESConfig(mu=12, lam=5, tournament_size=20),
+], ids=["paper", "partial-rates", "no-variation", "lambda-below-mu"])
 @pytest.mark.parametrize("n_levels", [1, 2, 4, 7])
-def test_ask_equals_the_numpy_operators_bit_for_bit(config: ESConfig, n_levels: int) -> None:
+@pytest.mark.parametrize("n, wide", [(11, False), (1, True)], ids=["N11", "N1-wide"])
+def test_ask_equals_the_numpy_operators_bit_for_bit(config: ESConfig, n_levels: int, n: int,
+                                                    wide: bool) -> None:
+    # wide: headings far outside (−4π, 4π) (the fmod path of the wrap) and step sizes up to
+    # 1e160, where the geometric parameter p is floored at 1e-12.
     es = MixedIntegerES(config, n_levels=n_levels)
     setup = np.random.default_rng(1)
-    n = 11
     parents = Population(levels=setup.integers(0, n_levels, (config.mu, n)),
-                         headings=setup.uniform(-1.0, 7.0, (config.mu, n)),
-                         zeta=setup.uniform(1.0, 40.0, (config.mu, n)),
+                         headings=setup.uniform(-1.0, 7.0, (config.mu, n)) * (50.0 if wide
+                                                                             else 1.0),
+                         zeta=10.0 ** setup.uniform(0.0, 160.0 if wide else 1.6,
+                                                    (config.mu, n)),
                          sigma=setup.uniform(1e-4, 4.0, (config.mu, n)))
     state = ESState(parents=parents, parent_log_fitness=np.zeros(config.mu),
                     parent_violation=np.zeros(config.mu), best_levels=parents.levels[0],
@@ -192,9 +198,13 @@ def test_step_terms_equal_the_numpy_formulation_bit_for_bit(n, m, check, moving)
 
 def test_deb_order_is_numpys_stable_lexsort() -> None:
     rng = np.random.default_rng(5)
-    for _ in range(50):
+    specials = np.array([np.inf, -np.inf, np.nan, -0.0])
+    for trial in range(50):
         f = rng.integers(0, 4, 40).astype(float)  # many ties
         v = np.where(rng.random(40) < 0.5, 0.0, rng.integers(0, 3, 40) * 0.5)
+        if trial % 2:  # non-finite fitness and violations sort where numpy puts them
+            f[rng.integers(0, 40, 4)] = specials
+            v[rng.integers(0, 40, 2)] = specials[[0, 3]]
         want = (np.argsort(f, kind="stable") if not (v > 0).any()
                 else np.lexsort((f, np.maximum(v, 0.0))))
         assert np.array_equal(deb_order(f, v), want)
@@ -220,3 +230,22 @@ def test_closed_loop_runs_use_one_compiled_specialisation_per_kernel() -> None:
     for name in KERNELS:
         assert len(getattr(kernels, name).signatures) == 1, (name, getattr(
             kernels, name).signatures)
+
+
+def test_the_kernels_refuse_what_would_read_past_their_arrays() -> None:
+    # numba does not check bounds; where numpy's indexing raised, these must raise too.
+    pb = _problem(9, 1, "swept", seed=3, moving=False)
+    levels, headings = np.zeros((4, 9), dtype=np.int64), np.zeros((4, 9))
+    with pytest.raises(IndexError, match="speed level"):
+        pb.evaluate(np.full((4, 9), 4), headings)  # 4 levels: 0..3
+    with pytest.raises(IndexError, match="speed level"):
+        pb.evaluate(np.full((4, 9), -1), headings)
+    with pytest.raises(ValueError, match="N UAVs"):
+        pb.evaluate(levels[:, :5], headings[:, :5])
+    with pytest.raises(ValueError, match="N UAVs"):
+        pb.evaluate(levels, headings[:, :5])
+    for bad in ({"tournament_size": 0}, {"mu": 0}, {"lam": -1}, {"mu": 2.5}):
+        with pytest.raises(ValueError, match="ESConfig"):
+            ESConfig(**bad)
+    with pytest.raises(ValueError, match="n_levels"):
+        MixedIntegerES(n_levels=0)

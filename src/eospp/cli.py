@@ -233,13 +233,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:  # also during the imports of _main
         print("eospp: interrupted", file=sys.stderr)
         code = EXIT_INTERRUPTED
-    if code == EXIT_INTERRUPTED:
-        # A KeyboardInterrupt that passed through code compiled from a string (exec of a
-        # source string, as dataclasses and numba do while importing) leaves CPython's
-        # "unhandled KeyboardInterrupt" flag set though it was caught, and CPython would
-        # then end the process by SIGINT instead of exit status 130. CPython clears the
-        # flag at the start of every exec of a string.
-        exec("pass")
+    # A KeyboardInterrupt that passed through code compiled from a string (exec of a source
+    # string, as dataclasses and numba do while importing) leaves CPython's "unhandled
+    # KeyboardInterrupt" flag set though it was caught, and under `python -m eospp` CPython
+    # would then end the process by SIGINT instead of this exit status. CPython clears the
+    # flag at the start of every exec of a string (tests/test_interrupt.py guards it).
+    exec("pass")
     return code
 
 

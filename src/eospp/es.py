@@ -35,6 +35,18 @@ class ESConfig:
     zeta0: float = 1.0  # initial speed-level step size
     sigma_max: float = math.pi  # rad, cap of the heading step size
 
+    def __post_init__(self) -> None:
+        # The compiled operators index tournaments and parents without bounds checks, and
+        # are compiled for int sizes and float rates: both are settled here.
+        for name in ("mu", "lam", "tournament_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise ValueError(f"ESConfig.{name}: must be an integer >= 1, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        for name in ("crossover_rate", "mutation_rate", "arithmetic_weight", "sigma0", "zeta0",
+                     "sigma_max"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+
 
 @dataclass(frozen=True)
 class Budget:
@@ -154,7 +166,9 @@ def _better(f_a: float, v_a: float, f_b: float, v_b: float) -> bool:
 
 def reflect_levels(levels: np.ndarray, n_levels: int) -> np.ndarray:
     """Reflect integers into {0, …, n_levels - 1} at both ends (for 4: −1→1, 4→2, 6→0)."""
-    levels = np.asarray(levels, dtype=np.int64)
+    levels = np.asarray(levels)
+    if not np.issubdtype(levels.dtype, np.integer):
+        raise ValueError(f"levels: must be integers, got dtype {levels.dtype}")
     table = _reflection_table(n_levels)
     return table[np.mod(levels, len(table))]
 
@@ -162,6 +176,8 @@ def reflect_levels(levels: np.ndarray, n_levels: int) -> np.ndarray:
 def _reflection_table(n_levels: int) -> np.ndarray:
     """Reflected level of each residue modulo 2 (n_levels − 1): 0, 1, …, top, top − 1, …, 1
     (a single level: [0])."""
+    if n_levels < 1:
+        raise ValueError(f"n_levels: must be >= 1, got {n_levels}")
     top = n_levels - 1
     if top == 0:
         return np.zeros(1, dtype=np.int64)
@@ -177,13 +193,14 @@ def geometric_difference(zeta: np.ndarray, n: int, rng: np.random.Generator) -> 
     since p = 0 would make G infinite. zeta: (...) float, step sizes >= 1; returns an int
     array of the same shape. The same kernels as `MixedIntegerES.ask`.
     """
-    zeta = np.ascontiguousarray(zeta, dtype=float)
+    shape = np.shape(zeta)
+    zeta = np.ascontiguousarray(zeta, dtype=float).reshape(-1)
     u = rng.random((2, zeta.size))
     logs = np.empty((3, zeta.size))
-    kernels.geometric_log_arguments(zeta.reshape(-1), n, u, logs)
+    kernels.geometric_log_arguments(zeta, n, u, logs)
     steps = np.empty(zeta.size, dtype=np.int64)
     kernels.geometric_steps(np.log1p(logs, out=logs), steps)
-    return steps.reshape(zeta.shape)
+    return steps.reshape(shape)
 
 
 class MixedIntegerES:

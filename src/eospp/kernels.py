@@ -75,8 +75,9 @@ def _block_sum(a: np.ndarray, start: int, n: int) -> float:
 
 @_compiled
 def pairwise_sum(a: np.ndarray, start: int, n: int) -> float:
-    """a[start:start + n].sum() exactly as numpy adds a contiguous row: pairwise summation,
-    splitting rows longer than 128 into halves (the first a multiple of 8) until they fit.
+    """a[start:start + n].sum() as numpy adds a contiguous row (the same number, up to the
+    sign of a zero sum): pairwise summation, splitting rows longer than 128 into halves
+    (the first a multiple of 8) until they fit.
 
     Written without recursion (numba's on-disk cache does not reload recursive functions
     safely): a post-order walk of the split tree on explicit stacks; float addition is
@@ -133,9 +134,15 @@ def select_and_recombine(entrants, u, z, p_levels, p_headings, p_zeta, p_sigma, 
     the arguments of the two log-normal step-size factors (the caller applies exp in
     place) and the heading normals of work (8, λ, N); the caller fills U_G1, U_G2.
     """
-    n = p_levels.shape[1]
+    mu, n = p_levels.shape
     lam, tournament = entrants.shape[1], entrants.shape[2]
     ln = lam * n
+    # No bounds checks in compiled code: shapes that do not fit would read past the arrays.
+    if (tournament < 1 or p_headings.shape != p_levels.shape
+            or p_zeta.shape != p_levels.shape or p_sigma.shape != p_levels.shape
+            or levels.shape != (lam, n) or work.shape != (8, lam, n)
+            or u.size < lam + 2 * ln or z.size < 2 * lam + 3 * ln):
+        raise ValueError("select_and_recombine: array shapes do not fit together")
     always = crossover_rate >= 1.0
     for c in range(lam):
         a = entrants[0, c, 0]
@@ -143,6 +150,8 @@ def select_and_recombine(entrants, u, z, p_levels, p_headings, p_zeta, p_sigma, 
         for k in range(1, tournament):
             a = min(a, entrants[0, c, k])
             b = min(b, entrants[1, c, k])
+        if a < 0 or b < 0 or max(a, b) >= mu:
+            raise IndexError("a tournament entrant is not a parent")
         keep_a = not (always or u[c] < crossover_rate)  # no crossover: first parent's genes
         w = 0.0 if keep_a else weight
         for i in range(n):
@@ -274,6 +283,11 @@ def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, 
     p_count, n = levels.shape
     kp = first.size
     k_all = rx.size
+    # No bounds checks in compiled code: a candidate of the wrong width or an unknown speed
+    # level would read past the arrays, so both raise (as numpy's indexing did).
+    if headings.shape != levels.shape or x.size != n:
+        raise ValueError("levels and headings must both be (P, N) for this problem's N UAVs")
+    n_levels = step_length.size
     dx = np.empty(n)
     dy = np.empty(n)
     dist = np.empty(n)
@@ -285,7 +299,10 @@ def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, 
     x0, x1, y0, y1 = bounds[0, 0], bounds[0, 1], bounds[1, 0], bounds[1, 1]
     for p in range(p_count):
         for i in range(n):
-            step = step_length[levels[p, i]]
+            level = levels[p, i]
+            if level < 0 or level >= n_levels:
+                raise IndexError("a speed level is out of range")
+            step = step_length[level]
             h = headings[p, i]
             dx[i] = math.cos(h) * step
             dy[i] = math.sin(h) * step

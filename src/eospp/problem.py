@@ -186,7 +186,7 @@ class StepProblem:
         kernels.step_terms(
             np.ascontiguousarray(levels, dtype=np.int64),
             np.ascontiguousarray(headings, dtype=float),
-            k.step_length, k.x, k.y, k.tx, k.ty, k.inside, self.bounds, k.rx, k.ry, k.sx,
+            k.step_length, k.x, k.y, k.tx, k.ty, k.inside, k.bounds, k.rx, k.ry, k.sx,
             k.sy, k.need, k.warn, k.first, k.second, k.near,
             self.collision_check is CollisionCheck.ENDPOINT, weight, *out)
         mean_d, violation, penalty = out
@@ -204,6 +204,7 @@ class _StepConstants:
     """
 
     step_length: np.ndarray  # (L,) float, m, speed level times tau
+    bounds: np.ndarray  # (2, 2) float, m, C-contiguous (what the kernel is compiled for)
     x: np.ndarray  # (N,) float, m
     y: np.ndarray
     tx: np.ndarray  # (N,) float, m, targets
@@ -242,7 +243,8 @@ class _StepConstants:
             and np.all(pos[:, 1] + reach < y1 - margin)))
         need_o = pb.obstacle_radii[o] + pb.obstacle_clearance[o]
         return cls(
-            step_length=pb.speed_levels * pb.tau,
+            step_length=np.ascontiguousarray(pb.speed_levels * pb.tau, dtype=float),
+            bounds=np.ascontiguousarray(pb.bounds, dtype=float),
             x=np.ascontiguousarray(pos[:, 0]),
             y=np.ascontiguousarray(pos[:, 1]),
             tx=np.ascontiguousarray(tgt[:, 0]),
