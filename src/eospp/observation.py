@@ -83,43 +83,50 @@ class Observation:
     """
 
     step: int
-    positions: np.ndarray  # (N, 2) float, m, of the UAVs still flying
-    targets: np.ndarray  # (N, 2) float, m, the target assigned to each of them
-    obstacle_centers: np.ndarray  # (M, 2) float, m
+    positions: np.ndarray  # (N, D) float, m, of the UAVs still flying
+    targets: np.ndarray  # (N, D) float, m, the target assigned to each of them
+    obstacle_centers: np.ndarray  # (M, D) float, m: discs in 2D, spheres in 3D
     obstacle_radii: np.ndarray  # (M,) float, m
-    obstacle_velocities: np.ndarray  # (M, 2) float, m/s
+    obstacle_velocities: np.ndarray  # (M, D) float, m/s
     obstacle_clearance: np.ndarray  # (M,) float, m
     limits: Limits
-    bounds: np.ndarray  # (2, 2) float, m
+    bounds: np.ndarray  # (D, 2) float, m: D = 2 (x, y) or 3 (x, y, z) sets the dimension
     uav_ids: np.ndarray | None = None  # (N,) int, index in the start formation of each UAV
-    velocities: np.ndarray | None = None  # (N, 2) float, m/s, each UAV's velocity over the
+    velocities: np.ndarray | None = None  # (N, D) float, m/s, each UAV's velocity over the
     # last step as the plant flew it, without the wind (zeros when not given)
+    cylinder_centers: np.ndarray | None = None  # (C, 2) float, m, 3D only: the axes (x, y)
+    # of static vertical cylinders (buildings, pillars), kept clear by limits.d_obs
+    cylinder_radii: np.ndarray | None = None  # (C,) float, m
+    cylinder_z: np.ndarray | None = None  # (C, 2) float, m: [bottom, top] of each
 
     def __post_init__(self) -> None:
         """Validate at the boundary: a bad observation raises ValueError, never a NaN plan.
 
         Array fields are converted to float arrays; shapes, finiteness and signs are checked.
         """
-        pos = _array("positions", self.positions, (None, 2))
+        bounds = _array("bounds", self.bounds, (None, 2))
+        d = len(bounds)
+        if d not in (2, 3):
+            raise ValueError(f"bounds: must have 2 rows (x, y) or 3 (x, y, z), got {d}")
+        if not (bounds[:, 1] > bounds[:, 0]).all():
+            raise ValueError("bounds: must be [[xmin, xmax], [ymin, ymax]] with max > min")
+        pos = _array("positions", self.positions, (None, d))
         n = len(pos)
         if n == 0:
             raise ValueError("positions: the swarm is empty (need at least one UAV)")
-        tgt = _array("targets", self.targets, (None, 2))
+        tgt = _array("targets", self.targets, (None, d))
         if len(tgt) != n:
             raise ValueError(f"targets: {len(tgt)} targets for {n} UAVs (need one each)")
-        centers = _array("obstacle_centers", self.obstacle_centers, (None, 2))
+        centers = _array("obstacle_centers", self.obstacle_centers, (None, d))
         m = len(centers)
         radii = _array("obstacle_radii", self.obstacle_radii, (m,))
-        vel = _array("obstacle_velocities", self.obstacle_velocities, (m, 2))
+        vel = _array("obstacle_velocities", self.obstacle_velocities, (m, d))
         clearance = self.obstacle_clearance
         if np.ndim(clearance) == 0:
             clearance = np.full(m, clearance, dtype=float)
         clearance = _array("obstacle_clearance", clearance, (m,))
         if (radii < 0.0).any() or (clearance < 0.0).any():
             raise ValueError("obstacle_radii, obstacle_clearance: must be >= 0")
-        bounds = _array("bounds", self.bounds, (2, 2))
-        if not (bounds[:, 1] > bounds[:, 0]).all():
-            raise ValueError("bounds: must be [[xmin, xmax], [ymin, ymax]] with max > min")
         lim = self.limits
         levels = _array("limits.speed_levels", lim.speed_levels, (None,))
         if len(levels) < 1 or (levels < 0.0).any() or levels[0] != 0.0:
@@ -135,13 +142,43 @@ class Observation:
             object.__setattr__(self, name, value)
         if lim.dynamics is not None and not isinstance(lim.dynamics, Dynamics):
             raise ValueError("limits.dynamics: must be an eospp Dynamics or None")
-        velocities = np.zeros((n, 2)) if self.velocities is None else self.velocities
-        object.__setattr__(self, "velocities", _array("velocities", velocities, (n, 2)))
+        velocities = np.zeros((n, d)) if self.velocities is None else self.velocities
+        object.__setattr__(self, "velocities", _array("velocities", velocities, (n, d)))
+        self._set_cylinders(d)
         if self.uav_ids is not None:
             ids = np.asarray(self.uav_ids, dtype=np.intp)
             if ids.shape != (n,):
                 raise ValueError(f"uav_ids: must have shape ({n},), got {ids.shape}")
             object.__setattr__(self, "uav_ids", ids)
+
+    def _set_cylinders(self, d: int) -> None:
+        """Validate and store the cylinders (empty arrays when none; 3D only)."""
+        given = [v is not None for v in (self.cylinder_centers, self.cylinder_radii,
+                                         self.cylinder_z)]
+        if any(given) and not all(given):
+            raise ValueError("cylinder_centers, cylinder_radii, cylinder_z: give all three "
+                             "or none")
+        centers = _array("cylinder_centers", np.zeros((0, 2)) if self.cylinder_centers is None
+                         else self.cylinder_centers, (None, 2))
+        c = len(centers)
+        if c and d != 3:
+            raise ValueError("cylinder_centers: cylinders need a 3D workspace (3 rows of "
+                             "bounds)")
+        radii = _array("cylinder_radii", np.zeros(0) if self.cylinder_radii is None
+                       else self.cylinder_radii, (c,))
+        z = _array("cylinder_z", np.zeros((0, 2)) if self.cylinder_z is None
+                   else self.cylinder_z, (c, 2))
+        if (radii < 0.0).any() or not (z[:, 1] >= z[:, 0]).all():
+            raise ValueError("cylinder_radii, cylinder_z: radii must be >= 0 and z = "
+                             "[bottom, top] with top >= bottom")
+        for name, value in (("cylinder_centers", centers), ("cylinder_radii", radii),
+                            ("cylinder_z", z)):
+            object.__setattr__(self, name, value)
+
+    @property
+    def dimension(self) -> int:
+        """2 or 3: the workspace's dimension (the rows of `bounds`)."""
+        return len(self.bounds)
 
     def ids(self) -> np.ndarray:
         """(N,) int: which UAV of the start formation each observed one is."""
@@ -159,11 +196,36 @@ class Plan:
     generations: int = 0
     evaluations: int = 0
     message: str = ""
+    elevations: np.ndarray | None = None  # (N,) float, rad in [−π/2, π/2], 3D plans only
+    # (None: a 2D plan; a 3D world flies it level, φ = 0)
 
     @property
     def velocities(self) -> np.ndarray:
-        """Commanded velocities: (N, 2) float, m/s."""
-        return self.speeds[:, None] * np.column_stack([np.cos(self.headings),
-                                                       np.sin(self.headings)])
+        """Commanded velocities: (N, 2) float, m/s, or (N, 3) for a 3D plan:
+        s (cos φ cos ψ, cos φ sin ψ, sin φ)."""
+        if self.elevations is None:
+            return self.speeds[:, None] * np.column_stack([np.cos(self.headings),
+                                                           np.sin(self.headings)])
+        return velocity_3d(self.speeds, self.headings, self.elevations)
+
+    def velocities_in(self, dimension: int) -> np.ndarray:
+        """(N, dimension) float, m/s: the commanded velocities in a world of that
+        dimension (a 2D plan flies level in 3D: a zero vertical column)."""
+        v = self.velocities
+        if dimension == v.shape[1]:
+            return v
+        if dimension == 3 and v.shape[1] == 2:
+            return np.column_stack([v, np.zeros(len(v))])
+        raise ValueError(f"plan: a 3D plan (elevations) cannot be flown in a {dimension}D "
+                         "world")
+
+
+def velocity_3d(speeds: np.ndarray, headings: np.ndarray, elevations: np.ndarray
+                ) -> np.ndarray:
+    """(..., 3) float, m/s: s (cos φ cos ψ, cos φ sin ψ, sin φ) for speeds (...) m/s,
+    headings ψ and elevations φ (...) rad."""
+    horizontal = speeds * np.cos(elevations)
+    return np.stack([horizontal * np.cos(headings), horizontal * np.sin(headings),
+                     speeds * np.sin(elevations)], axis=-1)
 
 
