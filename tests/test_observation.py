@@ -65,3 +65,25 @@ def test_a_2d_plan_flies_level_in_3d_and_a_3d_plan_not_in_2d():
                 feasible=True, elevations=np.full(2, 0.5))
     with pytest.raises(ValueError, match="3D plan"):
         tall.velocities_in(2)
+
+
+def test_a_mixed_swarm_carries_radii_and_speed_tables():
+    plain = _observation(2)
+    assert not plain.mixed
+    np.testing.assert_array_equal(plain.radii(), [0.75, 0.75])
+    np.testing.assert_array_equal(plain.speed_table()[1], Limits().speed_levels)
+    mixed = _observation(2, uav_radii=[0.5, 1.0],
+                         uav_speed_levels=[[0.0, 1.0, 3.0], [0.0, 1.5, 1.5]])
+    assert mixed.mixed and mixed.speed_table().shape == (2, 3)
+    np.testing.assert_array_equal(mixed.radii(), [0.5, 1.0])
+
+
+@pytest.mark.parametrize("changes, field", [
+    (dict(uav_radii=[0.5]), "uav_radii"),
+    (dict(uav_radii=[0.5, 0.0]), "uav_radii"),
+    (dict(uav_speed_levels=[[0.0, 1.0], [0.5, 1.0]]), "uav_speed_levels"),
+    (dict(uav_speed_levels=[[0.0, 1.0], [0.0, -1.0]]), "uav_speed_levels"),
+])
+def test_bad_class_data_names_its_field(changes, field):
+    with pytest.raises(ValueError, match=field):
+        _observation(2, **changes)

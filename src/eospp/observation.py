@@ -98,6 +98,11 @@ class Observation:
     # of static vertical cylinders (buildings, pillars), kept clear by limits.d_obs
     cylinder_radii: np.ndarray | None = None  # (C,) float, m
     cylinder_z: np.ndarray | None = None  # (C, 2) float, m: [bottom, top] of each
+    uav_radii: np.ndarray | None = None  # (N,) float, m, mixed swarms: each UAV's radius; a
+    # pair keeps required_separation(r_i, r_j) (None: all limits.uav_radius, so d_uav)
+    uav_speed_levels: np.ndarray | None = None  # (N, L) float, m/s, mixed swarms: row i is
+    # UAV i's speed levels, a class with fewer levels repeating its top speed (None: every
+    # row limits.speed_levels)
 
     def __post_init__(self) -> None:
         """Validate at the boundary: a bad observation raises ValueError, never a NaN plan.
@@ -145,6 +150,7 @@ class Observation:
         velocities = np.zeros((n, d)) if self.velocities is None else self.velocities
         object.__setattr__(self, "velocities", _array("velocities", velocities, (n, d)))
         self._set_cylinders(d)
+        self._set_classes(n)
         if self.uav_ids is not None:
             ids = np.asarray(self.uav_ids, dtype=np.intp)
             if ids.shape != (n,):
@@ -174,6 +180,40 @@ class Observation:
         for name, value in (("cylinder_centers", centers), ("cylinder_radii", radii),
                             ("cylinder_z", z)):
             object.__setattr__(self, name, value)
+
+    def _set_classes(self, n: int) -> None:
+        """Validate the per-UAV radii and speed levels of a mixed swarm."""
+        if self.uav_radii is not None:
+            radii = _array("uav_radii", self.uav_radii, (n,))
+            if not (radii > 0.0).all():
+                raise ValueError("uav_radii: every radius must be > 0")
+            object.__setattr__(self, "uav_radii", radii)
+        if self.uav_speed_levels is not None:
+            table = _array("uav_speed_levels", self.uav_speed_levels, (n, None))
+            if table.shape[1] < 1 or (table[:, 0] != 0.0).any() or (
+                    np.diff(table, axis=1) < 0.0).any():
+                raise ValueError("uav_speed_levels: each row must start at 0 (hover) and "
+                                 "not decrease")
+            object.__setattr__(self, "uav_speed_levels", table)
+
+    @property
+    def mixed(self) -> bool:
+        """True when UAVs differ in radius or speed levels (a mixed swarm)."""
+        return self.uav_radii is not None or self.uav_speed_levels is not None
+
+    def radii(self) -> np.ndarray:
+        """(N,) float, m: each UAV's radius."""
+        if self.uav_radii is None:
+            return np.full(len(self.positions), self.limits.uav_radius)
+        return self.uav_radii
+
+    def speed_table(self) -> np.ndarray:
+        """(N, L) float, m/s: each UAV's speed levels (a level index ℓ means speed
+        table[i, ℓ] for UAV i)."""
+        if self.uav_speed_levels is None:
+            levels = np.asarray(self.limits.speed_levels, dtype=float)
+            return np.broadcast_to(levels, (len(self.positions), len(levels)))
+        return self.uav_speed_levels
 
     @property
     def dimension(self) -> int:
