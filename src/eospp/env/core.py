@@ -55,6 +55,20 @@ def resolve_scenario(scenario: str | os.PathLike | Scenario,
     return sc
 
 
+RENDER_MODES = ("rgb_array",)
+
+
+def open_core(scenario: str | os.PathLike | Scenario, render_mode: str | None, *,
+              neighbors: int, obstacles: int, reward: RewardWeights | None,
+              guidance: GuidanceDistance | None, max_steps: int | None) -> SwarmCore:
+    """The core both environments (Gymnasium and PettingZoo) build from their arguments;
+    ValueError for a render mode other than None or 'rgb_array'."""
+    if render_mode not in (None, *RENDER_MODES):
+        raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
+    return SwarmCore(scenario, layout=ObservationLayout(neighbors, obstacles), reward=reward,
+                     guidance=guidance, max_steps=max_steps)
+
+
 class SwarmCore:
     """One environment's state: the scenario, the current episode's World and its record.
 

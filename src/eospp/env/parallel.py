@@ -16,8 +16,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from eospp.env.core import SwarmCore, action_levels_headings
-from eospp.env.observe import ObservationLayout
+from eospp.env.core import RENDER_MODES, action_levels_headings, open_core
 from eospp.env.reward import GuidanceDistance, RewardWeights
 from eospp.env.spaces import uav_action_space, uav_observation_space
 from eospp.env.swarm import SEED_LIMIT
@@ -36,7 +35,7 @@ class SwarmParallelEnv(ParallelEnv):
     """
 
     metadata: ClassVar[dict[str, Any]] = {
-        "name": "eospp_swarm_v0", "render_modes": ["rgb_array"], "render_fps": 5,
+        "name": "eospp_swarm_v0", "render_modes": list(RENDER_MODES), "render_fps": 5,
         "is_parallelizable": True}  # render_fps: 1 / τ of the scenario, set per instance
 
     def __init__(self, scenario: str | os.PathLike | Scenario, *,
@@ -44,11 +43,10 @@ class SwarmParallelEnv(ParallelEnv):
                  obstacles: int = 4, reward: RewardWeights | None = None,
                  guidance: GuidanceDistance | None = None,
                  max_steps: int | None = None) -> None:
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
+        self.core = open_core(scenario, render_mode, neighbors=neighbors,
+                              obstacles=obstacles, reward=reward, guidance=guidance,
+                              max_steps=max_steps)
         self.render_mode = render_mode
-        self.core = SwarmCore(scenario, layout=ObservationLayout(neighbors, obstacles),
-                              reward=reward, guidance=guidance, max_steps=max_steps)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.core.scenario.limits.tau}
         n, levels = self.core.size, len(self.core.speed_levels)
         self.possible_agents = [f"uav_{i}" for i in range(n)]

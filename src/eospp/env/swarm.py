@@ -15,8 +15,7 @@ from typing import Any, ClassVar
 import gymnasium
 import numpy as np
 
-from eospp.env.core import SwarmCore, action_levels_headings
-from eospp.env.observe import ObservationLayout
+from eospp.env.core import RENDER_MODES, action_levels_headings, open_core
 from eospp.env.reward import GuidanceDistance, RewardWeights
 from eospp.env.spaces import swarm_action_space, swarm_observation_space
 from eospp.observation import Plan
@@ -35,7 +34,7 @@ class SwarmEnv(gymnasium.Env):
     (the `eospp run --seed` of the same world), the `step` and, at the end, the `outcome`.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": 5}
     # render_fps: 1 / τ of the scenario, set per instance
 
     def __init__(self, scenario: str | os.PathLike | Scenario, *,
@@ -43,11 +42,10 @@ class SwarmEnv(gymnasium.Env):
                  obstacles: int = 4, reward: RewardWeights | None = None,
                  guidance: GuidanceDistance | None = None,
                  max_steps: int | None = None) -> None:
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
+        self.core = open_core(scenario, render_mode, neighbors=neighbors,
+                              obstacles=obstacles, reward=reward, guidance=guidance,
+                              max_steps=max_steps)
         self.render_mode = render_mode
-        self.core = SwarmCore(scenario, layout=ObservationLayout(neighbors, obstacles),
-                              reward=reward, guidance=guidance, max_steps=max_steps)
         n, levels = self.core.size, len(self.core.speed_levels)
         self.action_space = swarm_action_space(n, levels)
         self.observation_space = swarm_observation_space(n, self.core.layout)
