@@ -29,12 +29,7 @@ SCENARIOS = ("obstacle-blocking", "wind")
 
 def episode(env: eospp.env.SwarmEnv, policy: eospp.env.PlannerPolicy, seed: int) -> dict:
     """One episode; its return, outcome and steps."""
-    env.reset(seed=seed)
-    total, done, info = 0.0, False, {}
-    while not done:
-        _, reward, terminated, truncated, info = env.step(policy(env))
-        total += reward
-        done = terminated or truncated
+    total, info = eospp.env.run_episode(env, policy, seed)
     return {"return": total, "outcome": info["outcome"], "steps": info["step"]}
 
 

@@ -63,17 +63,6 @@ def _quiet(fn, *args, expected: tuple[str, ...] = (), **kwargs):
         return fn(*args, **kwargs)
 
 
-def _episode(env, policy, seed: int) -> tuple[float, dict]:
-    """Fly one SwarmEnv episode; returns the return and the last info."""
-    env.reset(seed=seed)
-    total, done, info = 0.0, False, {}
-    while not done:
-        _, reward, terminated, truncated, info = env.step(policy(env))
-        total += reward
-        done = terminated or truncated
-    return total, info
-
-
 def _straight(env) -> dict:
     """Towards the assigned target at the fastest level that does not overshoot it."""
     obs = env.core.live_world().observe()
@@ -144,7 +133,7 @@ def test_eospp_policy_flies_exactly_the_run_of_eospp_run(scenario: str) -> None:
     budget = Budget(generations=GENERATIONS)
     reference = run(sc, "eospp", seed=3, budget=budget)
     env = eospp.env.SwarmEnv(sc)
-    _, info = _episode(env, eospp.env.planner_policy("eospp", budget), seed=3)
+    _, info = eospp.env.run_episode(env, eospp.env.planner_policy("eospp", budget), seed=3)
     result = env.core.result()
     assert info["outcome"] == reference.outcome
     assert result.steps == reference.steps
@@ -210,7 +199,7 @@ def test_progress_is_rewarded_hovering_costs_time_and_flying_away_is_punished() 
 
 def test_flying_straight_arrives_and_terminates_with_success() -> None:
     env = eospp.env.SwarmEnv("calm")
-    total, info = _episode(env, _straight, seed=0)
+    total, info = eospp.env.run_episode(env, _straight, seed=0)
     assert info["outcome"] == "success" and info["step"] == 62  # SPEC §5's lower bound
     assert total > 0.0
 

@@ -2,7 +2,8 @@
 
 - `SwarmEnv(scenario)`: a Gymnasium `Env`, the whole swarm as one agent;
 - `parallel_env(scenario)`: a PettingZoo `ParallelEnv`, one agent per UAV;
-- `planner_policy(name)`: eospp and its peers as policies inside either environment.
+- `planner_policy(name)`: eospp and its peers as policies inside either environment;
+- `run_episode(env, policy, seed)`: one SwarmEnv episode, its return and last info.
 
 `scenario` is a built-in name (`"wind"`), a TOML path or a `Scenario`. Obstacles (fixed,
 random, moving), wind, faults and limited sensing are those of the world model
@@ -19,7 +20,8 @@ from typing import TYPE_CHECKING, Any
 from eospp.env.core import ENV_EXTRA
 
 _EXPORTS = {
-    "SwarmEnv": "eospp.env.swarm", "SwarmParallelEnv": "eospp.env.parallel",
+    "SwarmEnv": "eospp.env.swarm", "run_episode": "eospp.env.swarm",
+    "SwarmParallelEnv": "eospp.env.parallel",
     "PlannerPolicy": "eospp.env.policy", "planner_policy": "eospp.env.policy",
     "ObservationLayout": "eospp.env.observe", "RewardWeights": "eospp.env.reward",
     "GeodesicGuidance": "eospp.env.reward", "GuidanceDistance": "eospp.env.reward",
@@ -27,7 +29,7 @@ _EXPORTS = {
 }
 __all__ = ["GeodesicGuidance", "GuidanceDistance", "ObservationLayout", "PlannerPolicy",
            "RewardWeights", "SwarmEnv", "SwarmParallelEnv", "euclidean_guidance",
-           "parallel_env", "planner_policy"]
+           "parallel_env", "planner_policy", "run_episode"]
 
 
 def _require(module: str) -> None:

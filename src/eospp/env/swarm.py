@@ -10,6 +10,7 @@ collision, or when every UAV has dropped out; it is truncated at `max_steps`.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import gymnasium
@@ -89,3 +90,16 @@ class SwarmEnv(gymnasium.Env):
 
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(id=ENV_ID, entry_point="eospp.env.swarm:SwarmEnv")
+
+
+def run_episode(env: SwarmEnv, policy: Callable[[SwarmEnv], dict[str, np.ndarray]],
+                seed: int) -> tuple[float, dict[str, Any]]:
+    """Fly one episode of `env` from `reset(seed=seed)` with `policy(env) -> action` until
+    it terminates or is truncated: its return and the last `info` (outcome, step, seed)."""
+    env.reset(seed=seed)
+    total, done, info = 0.0, False, {}
+    while not done:
+        _, reward, terminated, truncated, info = env.step(policy(env))
+        total += float(reward)
+        done = terminated or truncated
+    return total, info
