@@ -275,7 +275,8 @@ def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, 
     candidates into mean_d, violation, penalty (P,); `StepProblem.terms`, a candidate at a
     time.
 
-    levels, headings: (P, N); pair terms are K = len(first) UAV pairs then len(near)
+    levels, headings: (P, N); step_length: (N, L), m, UAV i's step at each level (a mixed
+    swarm's rows differ; otherwise every row is the same); pair terms are K = len(first) UAV pairs then len(near)
     UAV/obstacle pairs: relative start (rx, ry), obstacle shift over the step (sx, sy,
     zero for UAV pairs), thresholds need (violation) and warn (penalty). endpoint: check
     the hard constraints at the end point instead of over the swept motion.
@@ -285,9 +286,9 @@ def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, 
     k_all = rx.size
     # No bounds checks in compiled code: a candidate of the wrong width or an unknown speed
     # level would read past the arrays, so both raise (as numpy's indexing did).
-    if headings.shape != levels.shape or x.size != n:
+    if headings.shape != levels.shape or x.size != n or step_length.shape[0] != n:
         raise ValueError("levels and headings must both be (P, N) for this problem's N UAVs")
-    n_levels = step_length.size
+    n_levels = step_length.shape[1]
     dx = np.empty(n)
     dy = np.empty(n)
     dist = np.empty(n)
@@ -302,7 +303,7 @@ def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, 
             level = levels[p, i]
             if level < 0 or level >= n_levels:
                 raise IndexError("a speed level is out of range")
-            step = step_length[level]
+            step = step_length[i, level]
             h = headings[p, i]
             dx[i] = math.cos(h) * step
             dy[i] = math.sin(h) * step
@@ -426,7 +427,7 @@ def warm_up() -> None:
     deb_order(np.zeros(2), np.ones(2), order)
     pair = np.array([0, 1], dtype=np.intp)  # one UAV pair, (0, 1)
     two, one = np.zeros(2), np.zeros(1)
-    step_terms(p, f, np.ones(2), two, two, two, two, False, np.zeros((2, 2)), one, one, one,
+    step_terms(p, f, np.ones((2, 2)), two, two, two, two, False, np.zeros((2, 2)), one, one, one,
                one, one, one, pair[:1], pair[1:], np.zeros(0, dtype=np.intp), False, 1.0,
                two.copy(), two.copy(), two.copy())
     piecewise_approach(np.zeros((2, 2, 2, 2)), one, one, one, one, pair[:1], pair[1:],

@@ -94,11 +94,17 @@ class StepProblem:
     treated as an obstacle) and a velocity that is extrapolated linearly over the step.
     Only pairs that can come within their threshold plus delta during the step are kept:
     the others contribute neither violation nor penalty, so the pruning is exact.
+
+    A mixed swarm (issue 12) gives each UAV its own speed levels (`speed_table`, row i UAV
+    i's; `speed_levels` is then the column-wise maximum, which bounds every reach) and its
+    own radius (`uav_radii`): pair (i, j) must then keep r_i + r_j + separation_margin
+    (`eospp.observation.required_separation`) instead of d_uav.
     """
 
     positions: np.ndarray  # (N, 2) float, m
     targets: np.ndarray  # (N, 2) float, m, the assigned target of each UAV
-    speed_levels: np.ndarray  # (L,) float, m/s
+    speed_levels: np.ndarray  # (L,) float, m/s (a mixed swarm: the column-wise maximum of
+    # speed_table)
     tau: float  # s
     d_uav: float  # m
     bounds: np.ndarray  # (2, 2) float, m: [[xmin, xmax], [ymin, ymax]]
@@ -118,6 +124,11 @@ class StepProblem:
     dynamics: Dynamics | None = None  # None: eq. (1), the command is flown as it is
     drift: np.ndarray | None = None  # (2,) float, m/s, with dynamics: the drift (the
     # disturbance observer's wind estimate) the objective's stopping point allows for
+    speed_table: np.ndarray | None = None  # (N, L) float, m/s, mixed swarms: row i is UAV
+    # i's speed levels (None: every row speed_levels)
+    uav_radii: np.ndarray | None = None  # (N,) float, m, mixed swarms: each UAV's radius
+    # (None: every pair keeps d_uav)
+    separation_margin: float = 0.0  # m, with uav_radii: a pair keeps r_i + r_j + this
     _cache: _StepConstants = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -130,7 +141,7 @@ class StepProblem:
         positions: np.ndarray,
         targets: np.ndarray,
         *,
-        speed_levels: np.ndarray,
+        speed_levels: np.ndarray | None = None,
         tau: float,
         d_uav: float,
         bounds: np.ndarray,
@@ -145,12 +156,16 @@ class StepProblem:
         velocities: np.ndarray | None = None,
         dynamics: Dynamics | None = None,
         drift: np.ndarray | None = None,
+        speed_table: np.ndarray | None = None,
+        uav_radii: np.ndarray | None = None,
+        separation_margin: float = 0.0,
     ) -> StepProblem:
         """The step's problem; max_pairs: raise `TooManyPairs` rather than list more UAV
         pairs than this (None: no limit). velocities: (N, 2) float, m/s, each UAV's current
         velocity (zeros when None); dynamics: the acceleration limits (None: eq. 1, bit for
         bit the paper's problem); drift: (2,) float, m/s, with dynamics only, see
-        `_braking_terms`."""
+        `_braking_terms`. A mixed swarm: speed_table (N, L) float, m/s, each UAV's levels
+        (instead of speed_levels), uav_radii (N,) float, m, and separation_margin (m)."""
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
         centers = np.zeros((0, 2)) if obstacle_centers is None else np.asarray(
@@ -160,7 +175,15 @@ class StepProblem:
         vel = np.zeros((m, 2)) if obstacle_velocities is None else np.asarray(
             obstacle_velocities, dtype=float).reshape(-1, 2)
         clearance = np.broadcast_to(np.asarray(obstacle_clearance, float), (m,)).copy()
-        levels = np.asarray(speed_levels, dtype=float)
+        if speed_table is not None:
+            speed_table = np.asarray(speed_table, dtype=float).reshape(n, -1)
+            levels = speed_table.max(axis=0)
+        elif speed_levels is None:
+            raise ValueError("speed_levels: give the speed levels (or a speed_table)")
+        else:
+            levels = np.asarray(speed_levels, dtype=float)
+        if uav_radii is not None:
+            uav_radii = np.asarray(uav_radii, dtype=float).reshape(n)
         reach = float(levels.max()) * tau  # m, farthest a UAV moves in one step
         if dynamics is not None:  # and then while braking to a stop
             reach += float(stopping_distance(float(levels.max()), dynamics, tau))
@@ -169,7 +192,10 @@ class StepProblem:
         else:
             velocities = None
 
-        pair_radius = d_uav + delta + 2.0 * reach
+        # the largest separation any pair needs (d_uav: every pair's without radii)
+        widest = d_uav if uav_radii is None or n == 0 else (
+            2.0 * float(uav_radii.max()) + separation_margin)
+        pair_radius = widest + delta + 2.0 * reach
         if n <= DENSE_PAIRS_UP_TO:
             i, j = np.triu_indices(n, k=1)
             gap = np.linalg.norm(positions[i] - positions[j], axis=1)
@@ -218,11 +244,35 @@ class StepProblem:
             velocities=velocities,
             dynamics=dynamics,
             drift=None if drift is None or dynamics is None else np.asarray(drift, float),
+            speed_table=speed_table,
+            uav_radii=uav_radii,
+            separation_margin=float(separation_margin),
         )
 
     @property
     def size(self) -> int:
         return len(self.positions)
+
+    def speeds(self, levels: np.ndarray) -> np.ndarray:
+        """(..., N) float, m/s: each UAV's speed at its level; levels: (..., N) int."""
+        levels = np.asarray(levels)
+        if self.speed_table is None:
+            return self.speed_levels[levels]
+        return self.speed_table[np.arange(self.size), levels]
+
+    def pair_separation(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """(K,) float, m: the separation UAV pairs (i, j) must keep (d_uav without radii;
+        else r_i + r_j + separation_margin, as `observation.required_separation`)."""
+        if self.uav_radii is None:
+            return np.full(len(i), self.d_uav)
+        return self.uav_radii[i] + self.uav_radii[j] + self.separation_margin
+
+    @property
+    def max_separation(self) -> float:
+        """m: the largest separation any pair of this step needs."""
+        if self.uav_radii is None or self.size == 0:
+            return self.d_uav
+        return 2.0 * float(self.uav_radii.max()) + self.separation_margin
 
     @property
     def reach(self) -> float:
@@ -241,12 +291,12 @@ class StepProblem:
         if self.dynamics is not None:
             moved = self.tau * self.achieved_velocities(levels, headings)
             return moved[..., 0], moved[..., 1]
-        step = self._cache.step_length.take(levels)
+        step = self._cache.step_length[np.arange(self.size), levels]
         return step * np.cos(headings), step * np.sin(headings)
 
     def commanded_velocities(self, levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
         """(..., N, 2) float, m/s: the velocities the controls command."""
-        speed = self.speed_levels[np.asarray(levels)]
+        speed = self.speeds(levels)
         return np.stack([speed * np.cos(headings), speed * np.sin(headings)], axis=-1)
 
     def achieved_velocities(self, levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
@@ -384,7 +434,7 @@ class _StepConstants:
     (warn), and the UAVs of each term (first − second for pairs, near for obstacles).
     """
 
-    step_length: np.ndarray  # (L,) float, m, speed level times tau
+    step_length: np.ndarray  # (N, L) float, m, each UAV's speed levels times tau
     bounds: np.ndarray  # (2, 2) float, m, C-contiguous (what the kernel is compiled for)
     x: np.ndarray  # (N,) float, m
     y: np.ndarray
@@ -396,7 +446,7 @@ class _StepConstants:
     terms: int  # K + Ko
     rx: np.ndarray  # (K + Ko,) float, m
     ry: np.ndarray
-    need: np.ndarray  # (K + Ko,) float, m, d_uav or r_o + clearance
+    need: np.ndarray  # (K + Ko,) float, m, the pair's separation or r_o + clearance
     warn: np.ndarray  # (K + Ko,) float, m, need + delta
     sx: np.ndarray  # (K + Ko,) float, m
     sy: np.ndarray
@@ -423,8 +473,17 @@ class _StepConstants:
             and np.all(pos[:, 1] - reach > y0 + margin)
             and np.all(pos[:, 1] + reach < y1 - margin)))
         need_o = pb.obstacle_radii[o] + pb.obstacle_clearance[o]
+        if pb.uav_radii is None:
+            need_p, warn_p = np.full(kp, pb.d_uav), np.full(kp, pb.d_uav + pb.delta)
+        else:
+            need_p = pb.pair_separation(i, j)
+            warn_p = need_p + pb.delta
+        # writable and C-contiguous, the one layout the kernel is compiled for
+        step_length = (np.repeat((pb.speed_levels * pb.tau)[None, :], n, axis=0)
+                       if pb.speed_table is None
+                       else np.ascontiguousarray(pb.speed_table * pb.tau, dtype=float))
         return cls(
-            step_length=np.ascontiguousarray(pb.speed_levels * pb.tau, dtype=float),
+            step_length=step_length,
             bounds=np.ascontiguousarray(pb.bounds, dtype=float),
             x=np.ascontiguousarray(pos[:, 0]),
             y=np.ascontiguousarray(pos[:, 1]),
@@ -436,8 +495,8 @@ class _StepConstants:
             terms=kp + ko,
             rx=np.concatenate([pos[i, 0] - pos[j, 0], pos[u, 0] - pb.obstacle_centers[o, 0]]),
             ry=np.concatenate([pos[i, 1] - pos[j, 1], pos[u, 1] - pb.obstacle_centers[o, 1]]),
-            need=np.concatenate([np.full(kp, pb.d_uav), need_o]),
-            warn=np.concatenate([np.full(kp, pb.d_uav + pb.delta), need_o + pb.delta]),
+            need=np.concatenate([need_p, need_o]),
+            warn=np.concatenate([warn_p, need_o + pb.delta]),
             sx=np.concatenate([np.zeros(kp), pb.obstacle_velocities[o, 0] * pb.tau]),
             sy=np.concatenate([np.zeros(kp), pb.obstacle_velocities[o, 1] * pb.tau]),
             first=i,
