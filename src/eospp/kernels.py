@@ -276,10 +276,11 @@ def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, 
     time.
 
     levels, headings: (P, N); step_length: (N, L), m, UAV i's step at each level (a mixed
-    swarm's rows differ; otherwise every row is the same); pair terms are K = len(first) UAV pairs then len(near)
-    UAV/obstacle pairs: relative start (rx, ry), obstacle shift over the step (sx, sy,
-    zero for UAV pairs), thresholds need (violation) and warn (penalty). endpoint: check
-    the hard constraints at the end point instead of over the swept motion.
+    swarm's rows differ; otherwise every row is the same); pair terms are K = len(first)
+    UAV pairs then len(near) UAV/obstacle pairs: relative start (rx, ry), obstacle shift
+    over the step (sx, sy, zero for UAV pairs), thresholds need (violation) and warn
+    (penalty). endpoint: check the hard constraints at the end point instead of over the
+    swept motion.
     """
     p_count, n = levels.shape
     kp = first.size

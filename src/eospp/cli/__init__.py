@@ -117,7 +117,7 @@ def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
 def _main(argv: Sequence[str] | None) -> int:
     from eospp.experiments.executors import ExecutorError
     from eospp.experiments.runner import SweepError
-    from eospp.planners.base import PlannerUnavailable
+    from eospp.planners.base import NotApplicable, PlannerUnavailable
     from eospp.scenario import ScenarioError
 
     try:
@@ -136,7 +136,8 @@ def _main(argv: Sequence[str] | None) -> int:
             return code
         sys.stdout.flush()
         return EXIT_OK
-    except (UsageError, ScenarioError, PlannerUnavailable, SweepError, ExecutorError) as exc:
+    except (UsageError, ScenarioError, PlannerUnavailable, NotApplicable, SweepError,
+            ExecutorError) as exc:
         print(f"eospp: error: {terminal_safe(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:

@@ -9,7 +9,7 @@ from typing import Protocol
 
 import numpy as np
 
-from eospp.observation import Observation, Plan
+from eospp.observation import SEPARATION_MARGIN, Observation, Plan
 from eospp.problem.step import StepProblem
 
 PEER_EXTRA = 'pip install "eospp[peers]"'
@@ -17,6 +17,18 @@ PEER_EXTRA = 'pip install "eospp[peers]"'
 
 class PlannerUnavailable(RuntimeError):
     """A planner whose optional dependency is not installed (one line, CLI exit status 2)."""
+
+
+class NotApplicable(ValueError):
+    """A planner that cannot fly a scenario as posed (a mixed swarm for a planner without
+    per-UAV speed levels and radii): one line, CLI exit status 2; `eospp compare` reports
+    the cell as not applicable."""
+
+
+def supports_mixed_swarms(planner: object) -> bool:
+    """Whether a planner (class or instance) plans with each UAV's own speed levels and
+    radius: its class attribute `mixed_swarms` (absent: False)."""
+    return bool(getattr(planner, "mixed_swarms", False))
 
 
 def require_extra(module: str, planner: str, extra: str = PEER_EXTRA) -> ModuleType:
@@ -39,14 +51,15 @@ def commanded_violation(observation: Observation, speeds: np.ndarray, headings: 
     lim = observation.limits
     speeds = np.asarray(speeds, dtype=float)
     problem = StepProblem.build(
-        observation.positions, observation.targets, speed_levels=speeds, tau=lim.tau,
-        d_uav=lim.d_uav, bounds=observation.bounds,
+        observation.positions, observation.targets, speed_table=speeds[:, None],
+        tau=lim.tau, d_uav=lim.d_uav, bounds=observation.bounds,
         obstacle_centers=observation.obstacle_centers,
         obstacle_radii=observation.obstacle_radii,
         obstacle_velocities=observation.obstacle_velocities,
-        obstacle_clearance=observation.obstacle_clearance, collision_check="swept")
-    # Each UAV gets its own "level": its commanded speed.
-    index = np.arange(len(speeds))[None, :]
+        obstacle_clearance=observation.obstacle_clearance, collision_check="swept",
+        uav_radii=observation.uav_radii, separation_margin=SEPARATION_MARGIN)
+    # Each UAV has one "level", its commanded speed (level 0 of its own row).
+    index = np.zeros((1, len(speeds)), dtype=np.int64)
     return float(problem.evaluate(index, np.asarray(headings, dtype=float)[None, :])
                  .violation[0])
 

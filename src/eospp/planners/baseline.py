@@ -19,6 +19,7 @@ class BaselinePlanner:
     """
 
     name = "baseline"
+    mixed_swarms = True  # the held plan is the paper planner's, each UAV's own speeds
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
                  arrival_tolerance: float = 0.25):
@@ -41,7 +42,7 @@ class BaselinePlanner:
         held = self._plan
         levels = np.where(self._stopped, 0, held.levels)[ids]
         headings = held.headings[ids]
-        speeds = np.asarray(observation.limits.speed_levels)[levels]
+        speeds = observation.speed_table()[np.arange(len(levels)), levels]
         return Plan(
             levels=levels,
             headings=headings,

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from eospp.geometry.heading import wrap_heading
-from eospp.observation import Observation, Plan
+from eospp.observation import SEPARATION_MARGIN, Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.es import MixedIntegerES
 from eospp.optimizers.result import OptimizeResult
@@ -49,6 +49,7 @@ class EOSPPPlanner:
     """Solve the one-step problem of §III-A within the budget at every step."""
 
     name = "eospp"
+    mixed_swarms = True  # plans with each UAV's speed levels and each pair's separation
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator):
         self.settings = settings
@@ -97,6 +98,7 @@ class EOSPPPlanner:
             velocities=observation.velocities,
             dynamics=lim.dynamics,
             drift=aim_drift,
+            **_classes(observation),
         )
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
@@ -162,7 +164,7 @@ class EOSPPPlanner:
         plan = Plan(
             levels=levels,
             headings=headings,
-            speeds=problem.speed_levels[levels],
+            speeds=problem.speeds(levels),
             feasible=bool(feasible),
             generations=result.nit,
             evaluations=evaluations,
@@ -193,7 +195,8 @@ class EOSPPPlanner:
                 obstacle_clearance=observation.obstacle_clearance,
                 collision_check=self.settings.collision_check, delta=0.0,
                 max_pairs=_max_pairs(observation, 0.0), velocities=observation.velocities,
-                dynamics=lim.dynamics)
+                dynamics=lim.dynamics, uav_radii=observation.uav_radii,
+                separation_margin=SEPARATION_MARGIN)
             feasible = bool(still.evaluate(levels[None, :], headings[None, :]).feasible[0])
         except TooManyPairs:
             still, feasible = None, False
@@ -210,6 +213,16 @@ class EOSPPPlanner:
                    headings: np.ndarray) -> None:
         """Called with the controls a step hands on (result None: no optimiser ran); the
         paper planner keeps nothing."""
+
+
+def _classes(observation: Observation) -> dict:
+    """`StepProblem.build`'s mixed-swarm arguments: each UAV's speed levels and radius
+    (none for a single class, whose problem is then the paper's, bit for bit)."""
+    if not observation.mixed:
+        return {}
+    table = None if observation.uav_speed_levels is None else observation.speed_table()
+    return {"speed_table": table, "uav_radii": observation.uav_radii,
+            "separation_margin": SEPARATION_MARGIN}
 
 
 def _max_pairs(observation: Observation, delta: float) -> int:

@@ -78,9 +78,10 @@ def heading_to_targets(problem: StepProblem) -> np.ndarray:
 def _threats(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every UAV's threats: (T,) int UAV, (T,) float gap (m), (T, 2) unit vector away.
 
-    A threat is another UAV (gap to d_uav), an obstacle (gap to its radius plus clearance,
-    at its position mid-step) or a workspace wall (gap to the wall); away from a wall is its
-    inward normal. A negative gap: the UAV starts the step inside that margin.
+    A threat is another UAV (gap to the pair's separation), an obstacle (gap to its radius
+    plus clearance, at its position mid-step) or a workspace wall (gap to the wall); away
+    from a wall is its inward normal. A negative gap: the UAV starts the step inside that
+    margin.
     """
     p = problem.positions
     n = len(p)
@@ -94,7 +95,7 @@ def _threats(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         dist = np.hypot(rel[:, 0], rel[:, 1])
         u = rel / np.maximum(dist, 1e-12)[:, None]
         uav += [i, j]
-        gap += [dist - problem.d_uav] * 2
+        gap += [dist - problem.pair_separation(i, j)] * 2
         unit += [u, -u]
     if len(problem.near_uav):
         k, o = problem.near_uav, problem.near_obstacle
@@ -178,10 +179,13 @@ def _ring(problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
 
 def _core_check(problem: StepProblem) -> StepProblem:
     """The same step with the margins taken away: obstacle discs themselves (clearance 0)
-    and UAVs within half of d_uav, measured over the whole motion (swept). A candidate that
-    violates this predicts a collision, not just a margin breach."""
+    and UAVs within half of d_uav (a mixed swarm: half of each pair's separation), measured
+    over the whole motion (swept). A candidate that violates this predicts a collision, not
+    just a margin breach."""
+    radii = None if problem.uav_radii is None else 0.5 * problem.uav_radii
     return dataclasses.replace(problem, collision_check=CollisionCheck.SWEPT,
-                               d_uav=0.5 * problem.d_uav,
+                               d_uav=0.5 * problem.d_uav, uav_radii=radii,
+                               separation_margin=0.5 * problem.separation_margin,
                                obstacle_clearance=np.zeros_like(problem.obstacle_clearance))
 
 

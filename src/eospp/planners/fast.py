@@ -33,7 +33,10 @@ class FastPlanner(EOSPPPlanner):
         self._warm: tuple[np.ndarray, np.ndarray, CoevolutionState] | None = None
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        if problem.dynamics is not None:  # its local contributions predict eq. (1) only
+        if problem.dynamics is not None or problem.speed_table is not None \
+                or problem.uav_radii is not None:
+            # its local contributions predict eq. (1) with one speed table and d_uav only:
+            # with acceleration limits or a mixed swarm, the paper's joint ES
             return super().optimize(problem, deadline)
         if self._warm is not None and len(self._warm[0]) == problem.size:
             levels, headings, state = self._warm

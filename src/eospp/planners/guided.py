@@ -172,7 +172,9 @@ class GuidedPlanner(EOSPPPlanner):
             # two-leg show timed out), as the fast preset does.
             return super().optimize(problem, deadline)
         guide, _, heading = self.guide(problem)
-        if problem.size > ES_UP_TO:
+        # the coevolution's per-UAV contributions know one speed table and d_uav only: a
+        # mixed swarm of any size runs the joint ES with the horizon
+        if problem.size > ES_UP_TO and not _mixed(problem):
             return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
                                   deadline)
         previous = self._heading if self._heading is not None and len(
@@ -231,15 +233,22 @@ def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
     heading: (N,) rad, the guidance heading of each UAV.
     """
     n = problem.size
-    lengths = problem.speed_levels * problem.tau
-    top = len(lengths) - 1
+    every = np.broadcast_to(np.arange(len(problem.speed_levels))[:, None],
+                            (len(problem.speed_levels), n))
+    lengths = problem.speeds(every).T * problem.tau  # (N, L) m, each UAV's step per level
+    top = lengths.shape[1] - 1
     gap = np.hypot(*(guide.anchors - problem.positions).T)
-    landing = np.argmin(np.abs(gap[:, None] - lengths[None, :]), axis=1)
-    own = np.where(guide.final & (gap < lengths[top]), landing, top).astype(np.int64)
+    landing = np.argmin(np.abs(gap[:, None] - lengths), axis=1)
+    own = np.where(guide.final & (gap < lengths[:, top]), landing, top).astype(np.int64)
     levels = [np.zeros(n, dtype=np.int64), own]
     for level in range(1, top + 1):
         levels.append(np.minimum(np.full(n, level, dtype=np.int64), own))
     return np.array(levels), np.repeat(heading[None, :], len(levels), axis=0)
+
+
+def _mixed(problem: StepProblem) -> bool:
+    """The step's UAVs differ in speed levels or radius (a mixed swarm)."""
+    return problem.speed_table is not None or problem.uav_radii is not None
 
 
 _WARM = False

@@ -126,8 +126,10 @@ class HorizonProblem:
         levels = np.asarray(levels, dtype=np.int64)
         headings = np.asarray(headings, dtype=float)
         p, n = levels.shape
-        lengths = pb.speed_levels * pb.tau
-        held = lengths[levels]
+        every = np.broadcast_to(np.arange(len(pb.speed_levels))[:, None],
+                                (len(pb.speed_levels), n))
+        lengths = pb.speeds(every).T * pb.tau  # (N, L) m, each UAV's step at each level
+        held = pb.speeds(levels) * pb.tau
         xs = np.empty((self.steps + 1, p, n))
         ys = np.empty((self.steps + 1, p, n))
         wx, wy = (0.0, 0.0) if self.drift is None else tuple(pb.tau * self.drift)
@@ -146,7 +148,8 @@ class HorizonProblem:
             move = held
             short = final & (gap < held)
             if short.any():
-                nearest = lengths[np.argmin(np.abs(length[..., None] - lengths), axis=-1)]
+                nearest = pb.speeds(np.argmin(np.abs(length[..., None] - lengths), axis=-1)
+                                    ) * pb.tau
                 move = np.where(short, nearest, held)
             scale = move / np.maximum(length, 1e-12)
             xs[k] = xs[k - 1] + cx * scale + wx
@@ -167,7 +170,7 @@ class HorizonProblem:
         stage = self.guide.cost(xs[1:], ys[1:]).sum(axis=2)  # (H, P)
         objective = stage.mean(axis=0)
         if self.previous is not None and w.turn > 0.0:
-            step = pb.speed_levels[np.asarray(levels)] * pb.tau
+            step = pb.speeds(levels) * pb.tau
             objective = objective + w.turn * (step * (1.0 - np.cos(headings - self.previous))
                                               ).sum(axis=1)
         weight = w.penalty * pb.penalty_weight
@@ -193,7 +196,7 @@ class _HorizonTerms:
     near_obstacle: np.ndarray  # (Ko,) int
     velocities: np.ndarray  # (Ko, 2) float, m/s
     need_o: np.ndarray  # (Ko,) float, m, radius + clearance
-    d_uav: float
+    need_p: np.ndarray | float  # (K,) float, m, each pair's separation (d_uav for one class)
     delta: float
     tau: float
 
@@ -206,7 +209,7 @@ class _HorizonTerms:
         if hp.steps < 2:
             i = j = u = o = np.zeros(0, dtype=np.intp)
         else:
-            radius = pb.d_uav + pb.delta + 2.0 * reach
+            radius = pb.max_separation + pb.delta + 2.0 * reach
             if n <= DENSE_PAIRS_UP_TO:
                 i, j = np.triu_indices(n, k=1)
                 keep = np.hypot(*(pos[i] - pos[j]).T) < radius
@@ -225,7 +228,8 @@ class _HorizonTerms:
                 u = o = np.zeros(0, dtype=np.intp)
         return cls(pair_i=i, pair_j=j, near_uav=u, near_obstacle=o,
                    velocities=pb.obstacle_velocities[o],
-                   need_o=(pb.obstacle_radii + pb.obstacle_clearance)[o], d_uav=pb.d_uav,
+                   need_o=(pb.obstacle_radii + pb.obstacle_clearance)[o],
+                   need_p=pb.d_uav if pb.uav_radii is None else pb.pair_separation(i, j),
                    delta=pb.delta, tau=pb.tau)
 
     def conflicts(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray,
@@ -239,7 +243,7 @@ class _HorizonTerms:
         if len(i):
             rx, ry = x0[:, i] - x0[:, j], y0[:, i] - y0[:, j]
             dx, dy = (x1[:, i] - x1[:, j]) - rx, (y1[:, i] - y1[:, j]) - ry
-            self._add(pen, deficit, min_distance_xy(rx, ry, dx, dy), self.d_uav)
+            self._add(pen, deficit, min_distance_xy(rx, ry, dx, dy), self.need_p)
         u = self.near_uav
         if len(u):
             rx, ry = x0[:, u] - centers[:, 0], y0[:, u] - centers[:, 1]

@@ -196,6 +196,17 @@ class Scenario:
             return np.full(self.size, self.limits.uav_radius)
         return np.array([c.radius for c in self.classes])[self.class_index()]
 
+    def speed_table(self) -> np.ndarray:
+        """(N, L) float, m/s: each UAV's speed levels, L the most any class has; a class
+        with fewer repeats its top speed (every row limits.speed_levels without classes)."""
+        if not self.classes:
+            levels = np.asarray(self.limits.speed_levels, dtype=float)
+            return np.repeat(levels[None, :], self.size, axis=0)
+        width = max(len(c.speed_levels) for c in self.classes)
+        rows = np.array([list(c.speed_levels) + [c.speed_levels[-1]] * (width - len(
+            c.speed_levels)) for c in self.classes], dtype=float)
+        return rows[self.class_index()]
+
     def separations(self) -> np.ndarray:
         """(N, N) float, m: the separation each pair must keep (d_uav without classes)."""
         r = self.uav_radii()

@@ -8,6 +8,12 @@ ends on success, collision or after `max_steps`. A show sequence (`[[swarm.waypo
 flies its formations one after the other: on arrival at one and after its hold, the targets
 of the next are assigned afresh; the run succeeds at the end of the last.
 
+A mixed swarm (`[[swarm.classes]]`, issue 12) is judged pair by pair: pair (i, j) must keep
+`required_separation(r_i, r_j)`. Its recorded separations are then in the default class's
+metres, d_ij · d_uav / required_separation(r_i, r_j), so that "below d_uav" stays a
+violation and "below collision_distance" a collision for every pair (for one class the
+factor is 1 and nothing is scaled).
+
 `World` is that loop stepped by hand (one run's state: `observe()`, then `step(plan)`);
 `simulate` drives it with a planner, and the Gymnasium/PettingZoo environments
 (`eospp.env`) drive it with a policy's actions: one world model for both.
@@ -24,11 +30,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from eospp.geometry.distance import min_distance_over_step
-from eospp.observation import Limits, Observation, Plan
+from eospp.observation import Limits, Observation, Plan, required_separation
 from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner
 from eospp.problem.assignment import AssignmentRule, assign, assign_targets
-from eospp.scenario import Instance, Scenario, require_2d, require_single_class
+from eospp.scenario import Instance, Scenario, require_2d
 from eospp.world.plants import Plant, make_plant
 from eospp.world.record import Outcome, RunResult, StepRecord
 from eospp.world.registry import make_planner
@@ -54,13 +60,16 @@ def _pair_candidates(start: np.ndarray, within: float) -> tuple[np.ndarray, np.n
     return pairs[:, 0], pairs[:, 1]
 
 
-def executed_separations(start: np.ndarray, end: np.ndarray, horizon: float) -> np.ndarray:
+def executed_separations(start: np.ndarray, end: np.ndarray, horizon: float,
+                         radii: np.ndarray | None = None, unit: float = 1.0) -> np.ndarray:
     """Each UAV's minimum distance to any other over the executed straight-line motion.
 
     start, end: (N, 2) float, m. Returns (N,) float, m. For large swarms only pairs that
     start within `horizon` plus twice the largest displacement are examined; a UAV with no
     such pair gets inf, and a minimum above `horizon` may be larger than the true one, which
-    is all that matters for safety.
+    is all that matters for safety. radii: (N,) float, m, a mixed swarm's: each pair's
+    distance is then scaled to unit / required_separation(r_i, r_j) (unit = d_uav: the
+    default class's metres).
     """
     n = len(start)
     per_uav = np.full(n, np.inf)
@@ -72,6 +81,8 @@ def executed_separations(start: np.ndarray, end: np.ndarray, horizon: float) -> 
         return per_uav
     rel0 = start[i] - start[j]
     d = min_distance_over_step(rel0, (end[i] - end[j]) - rel0)
+    if radii is not None:
+        d = d * (unit / required_separation(radii[i], radii[j]))
     np.minimum.at(per_uav, i, d)
     np.minimum.at(per_uav, j, d)
     return per_uav
@@ -134,6 +145,9 @@ class World:
         self.instance = instance
         self.rng = rng if rng is not None else np.random.default_rng()
         self._assign_rule = assign
+        # a mixed swarm's radii (N,) m and top speeds (N,) m/s (None for one class)
+        self._radii = sc.uav_radii() if sc.classes else None
+        self._top_speed = sc.speed_table().max(axis=1) if sc.classes else None
         self.plant = plant if plant is not None else make_plant(instance)
         self.limits = self.plant.planning_limits(sc.limits)  # what the planner plans with
         n = len(instance.start)
@@ -184,6 +198,8 @@ class World:
         instance, run, step = self.instance, self.instance.scenario.run, self.step_index
         lim = instance.scenario.limits
         n, active, pos = len(self.positions), self.active, self.positions
+        if self._top_speed is not None:
+            self._check_speeds(plan)
         commanded = np.zeros((n, 2))
         commanded[active] = plan.velocities  # dropped-out UAVs hover for good
         wind = instance.wind_at(step)
@@ -192,8 +208,11 @@ class World:
         centers, new_centers = instance.obstacles_at(step), instance.obstacles_at(step + 1)
 
         radii = instance.obstacle_radii
+        horizon = 2.0 * (lim.d_uav if self._radii is None
+                         else float(required_separation(*(2 * [self._radii.max()]))))
+        classes = {"uav_radii": self._radii, "unit": lim.d_uav}
         separation, gap = _checks(pos, new_pos, motion.path, centers, new_centers, radii,
-                                  2.0 * lim.d_uav)
+                                  horizon, **classes)
         sep = float(separation.min(initial=np.inf))
         if len(radii):
             cu, co = np.unravel_index(int(np.argmin(gap)), gap.shape)
@@ -205,7 +224,8 @@ class World:
         sep_short = clear_short = 0.0
         if motion.path is not None:  # how far the flown path dips below the straight line
             straight = pos + lim.tau * np.where(active[:, None], motion.setpoints + wind, 0.0)
-            s0, g0 = _checks(pos, straight, None, centers, new_centers, radii, 2.0 * lim.d_uav)
+            s0, g0 = _checks(pos, straight, None, centers, new_centers, radii, horizon,
+                             **classes)
             sep_short = max(float(s0.min(initial=np.inf)) - sep, 0.0) if np.isfinite(sep) \
                 else 0.0
             clear_short = max(float(g0.min(initial=np.inf)) - clear, 0.0) \
@@ -229,7 +249,10 @@ class World:
 
         if sep < run.collision_distance:
             self.outcome = Outcome.COLLISION
-            self.collision = f"two UAVs came {sep:.3f} m apart at step {step}"
+            self.collision = (f"two UAVs came {sep:.3f} m apart at step {step}"
+                              if self._radii is None else
+                              f"two UAVs came within {sep / lim.d_uav:.3f} of their "
+                              f"separation at step {step}")
         elif clear < 0.0:
             self.outcome = Outcome.COLLISION
             self.collision = f"UAV {cu} entered obstacle {co} at step {step}"
@@ -241,6 +264,19 @@ class World:
             self._begin_step()
         return StepOutcome(record=record, separation=separation, clearance=clearance,
                            outcome=self.outcome, collision=self.collision)
+
+    def _check_speeds(self, plan: Plan) -> None:
+        """A mixed swarm: every commanded speed within its UAV's top speed (ValueError)."""
+        top = self._top_speed[self.active]
+        speeds = np.asarray(plan.speeds, dtype=float)
+        if speeds.shape != top.shape:
+            raise ValueError(f"plan.speeds: {speeds.shape[0]} speeds for {len(top)} UAVs")
+        over = np.flatnonzero(speeds > top * (1.0 + 1e-9))
+        if len(over):
+            k = int(over[0])
+            uav = int(np.flatnonzero(self.active)[k])
+            raise ValueError(f"plan.speeds: UAV {uav} commands {speeds[k]:g} m/s, above its "
+                             f"class's top speed {top[k]:g} m/s")
 
     def _arrive(self, arrived: bool) -> None:
         """Count the hold once the leg's formation is reached; after it, success on the last
@@ -359,20 +395,23 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
 
 
 def _checks(start: np.ndarray, end: np.ndarray, path: np.ndarray | None,
-            centers0: np.ndarray, centers1: np.ndarray, radii: np.ndarray, horizon: float
+            centers0: np.ndarray, centers1: np.ndarray, radii: np.ndarray, horizon: float,
+            *, uav_radii: np.ndarray | None = None, unit: float = 1.0
             ) -> tuple[np.ndarray, np.ndarray]:
     """Each UAV's min separation (N,) and gap to each obstacle boundary (N, M) over the
     step's motion: the straight line start → end, or segment by segment along a sampled
-    path (K + 1, N, 2), the obstacles moving linearly over the step."""
+    path (K + 1, N, 2), the obstacles moving linearly over the step. uav_radii, unit: a
+    mixed swarm's, see `executed_separations`."""
     if path is None:
-        sep = executed_separations(start, end, horizon)
+        sep = executed_separations(start, end, horizon, uav_radii, unit)
         gap = _obstacle_gaps(start, end, centers0, centers1, radii) if len(radii) else None
         return sep, gap
     k = len(path) - 1
     sep = np.full(len(start), np.inf)
     gap = np.full((len(start), len(radii)), np.inf)
     for j in range(k):
-        np.minimum(sep, executed_separations(path[j], path[j + 1], horizon), out=sep)
+        np.minimum(sep, executed_separations(path[j], path[j + 1], horizon, uav_radii, unit),
+                   out=sep)
         if len(radii):
             c0 = centers0 + (centers1 - centers0) * (j / k)
             c1 = centers0 + (centers1 - centers0) * ((j + 1) / k)
@@ -402,11 +441,17 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         centers, radii = centers[visible], radii[visible]
         velocities, clearance = velocities[visible], clearance[visible]
     hovering = pos[~active]
+    mixed = _classes(sc, active, limits)
     if len(hovering):
         centers = np.vstack([centers, hovering])
         radii = np.concatenate([radii, np.zeros(len(hovering))])
         velocities = np.vstack([velocities, np.zeros((len(hovering), 2))])
-        clearance = np.concatenate([clearance, np.full(len(hovering), limits.d_uav)])
+        if mixed:  # the separation of the widest UAV still flying from the hovering one
+            keep = required_separation(sc.uav_radii()[~active],
+                                       float(mixed["uav_radii"].max()))
+        else:
+            keep = np.full(len(hovering), limits.d_uav)
+        clearance = np.concatenate([clearance, keep])
     return Observation(
         step=step,
         positions=seen,
@@ -419,7 +464,19 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         bounds=np.asarray(sc.bounds, dtype=float),
         uav_ids=np.flatnonzero(active),
         velocities=flown[active],
+        **mixed,
     )
+
+
+def _classes(scenario: Scenario, active: np.ndarray, limits: Limits) -> dict:
+    """A mixed swarm's Observation fields for the UAVs still flying: `uav_radii` (plus
+    half the plant's separation margin each, as d_uav gets it whole) and
+    `uav_speed_levels` (N, L_max); none for a single class."""
+    if not scenario.classes:
+        return {}
+    margin = 0.5 * (limits.d_uav - scenario.limits.d_uav)
+    return {"uav_radii": scenario.uav_radii()[active] + margin,
+            "uav_speed_levels": scenario.speed_table()[active]}
 
 
 def run(scenario: Scenario, planner: str = "eospp", seed: int = 0,
@@ -427,8 +484,8 @@ def run(scenario: Scenario, planner: str = "eospp", seed: int = 0,
         ) -> RunResult:
     """One run by name: the world, the planner and the faults each get their own stream
     spawned from `seed`, so the same seed gives the same world for every planner."""
-    require_2d(scenario)  # 3D and mixed swarms load and validate; the planners are 2D so far
-    require_single_class(scenario)
+    require_2d(scenario)  # 3D scenarios load and validate; the planners are 2D so far
+    # a mixed swarm flies with planners that know classes; make_planner refuses the others
     world_ss, planner_ss, fault_ss = np.random.SeedSequence(seed).spawn(3)
     instance = scenario.instantiate(np.random.default_rng(world_ss))
     p = make_planner(planner, scenario, np.random.default_rng(planner_ss), budget)

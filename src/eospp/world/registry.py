@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from eospp.optimizers.budget import Budget
-from eospp.planners.base import Planner, PlannerUnavailable
+from eospp.planners.base import NotApplicable, Planner, PlannerUnavailable, supports_mixed_swarms
 from eospp.planners.baseline import BaselinePlanner
 from eospp.planners.presets import eospp_planner
 from eospp.scenario import Scenario
@@ -22,8 +22,18 @@ def default_budget(scenario: Scenario) -> Budget:
 
 def make_planner(name: str, scenario: Scenario, rng: np.random.Generator,
                  budget: Budget | None = None) -> Planner:
-    """A fresh planner for one run of `scenario`; raises ValueError for an unknown name and
-    PlannerUnavailable when its optional dependency is missing."""
+    """A fresh planner for one run of `scenario`; raises ValueError for an unknown name,
+    PlannerUnavailable when its optional dependency is missing and NotApplicable when it
+    cannot fly the scenario (a mixed swarm, for a planner without `mixed_swarms`)."""
+    planner = _make(name, scenario, rng, budget)
+    if scenario.classes and not supports_mixed_swarms(planner):
+        raise NotApplicable(f"planner {name!r} does not support mixed swarms (per-UAV speed "
+                            "levels)")
+    return planner
+
+
+def _make(name: str, scenario: Scenario, rng: np.random.Generator,
+          budget: Budget | None) -> Planner:
     budget = budget or default_budget(scenario)
     if name == "eospp":
         return eospp_planner(scenario.planner, budget, rng)
@@ -49,4 +59,5 @@ def make_planner(name: str, scenario: Scenario, rng: np.random.Generator,
     raise ValueError(f"unknown planner {name!r} (choose from {', '.join(PLANNER_NAMES)})")
 
 
-__all__ = ["PLANNER_NAMES", "PlannerUnavailable", "default_budget", "make_planner"]
+__all__ = ["PLANNER_NAMES", "NotApplicable", "PlannerUnavailable", "default_budget",
+           "make_planner"]
