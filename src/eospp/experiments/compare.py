@@ -12,6 +12,7 @@ The constraint check of the ES is each scenario's own (swept for the built-ins).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
@@ -58,6 +59,8 @@ class Row:
     makespan_lower_bound: float = math.nan  # steps, mean over runs (issue 11)
     mean_heading_change: float = math.nan  # rad per UAV-step, mean over runs
     mean_speed_change: float = math.nan  # m/s per UAV-step, mean over runs
+    applicable: bool = True  # False: the planner refused the scenario (`NotApplicable`, a
+    # mixed swarm for a planner without per-UAV speeds), every run of the cell
 
 
 def load_scenarios(names: Sequence[str]) -> list[Scenario]:
@@ -69,14 +72,16 @@ def load_scenarios(names: Sequence[str]) -> list[Scenario]:
 
 def check_planners(names: Sequence[str], scenario: Scenario) -> None:
     """Every planner known and installed, before any run starts; raises SweepError for an
-    unknown one and PlannerUnavailable for one whose extra is missing."""
-    from eospp.world.registry import PLANNER_NAMES, make_planner
+    unknown one and PlannerUnavailable for one whose extra is missing (a planner that
+    refuses the scenario is a cell reported not applicable, not an error)."""
+    from eospp.world.registry import PLANNER_NAMES, NotApplicable, make_planner
 
     for name in names:
         if name not in PLANNER_NAMES:
             raise SweepError(f"--planners: unknown planner {name!r} (choose from "
                              f"{', '.join(PLANNER_NAMES)})")
-        make_planner(name, scenario, np.random.default_rng(0))
+        with contextlib.suppress(NotApplicable):  # reported as a cell not applicable
+            make_planner(name, scenario, np.random.default_rng(0))
 
 
 def step_times(sweep: Sweep, records: Sequence[Mapping[str, Any]]
@@ -103,8 +108,11 @@ def summarize_comparison(records: Sequence[Mapping[str, Any]],
     rows = []
     for c in summarize(records, reference={}):
         t = times.get((c.scenario, c.planner), np.zeros(0))
-        ran = [r for r in records if r["scenario"] == c.scenario and r["planner"] == c.planner
-               and is_finished(r)]
+        cell = [r for r in records if r["scenario"] == c.scenario
+                and r["planner"] == c.planner]
+        ran = [r for r in cell if is_finished(r)]
+        refused = bool(cell) and all(str(r.get("error") or "").startswith(NOT_APPLICABLE)
+                                     for r in cell)
         rows.append(Row(
             scenario=c.scenario, planner=c.planner, runs=c.runs, errors=c.errors,
             success_rate=c.success_rate, collisions=c.collisions, timeouts=c.timeouts,
@@ -118,8 +126,12 @@ def summarize_comparison(records: Sequence[Mapping[str, Any]],
             plan_time_ms_p99=float(np.percentile(t, 99)) if len(t) else math.nan,
             makespan_lower_bound=c.makespan_lower_bound,
             mean_heading_change=c.mean_heading_change, mean_speed_change=c.mean_speed_change,
+            applicable=not refused,
         ))
     return rows
+
+
+NOT_APPLICABLE = "NotApplicable:"  # how the runner records a run the planner refused
 
 
 def _ms(value: float) -> str:
@@ -137,6 +149,10 @@ def comparison_markdown(rows: Sequence[Row], notes: Sequence[str] = ()) -> str:
     lines = [head, "|" + "---|" * head.count(" | ") + "---|"]
     for r in rows:
         rate = "–" if math.isnan(r.success_rate) else f"{r.success_rate:.2f}"
+        if not r.applicable:
+            lines.append(f"| {r.scenario} | {r.planner} | n/a (refuses this scenario) |"
+                         + " – |" * (head.count(" | ") - 2))
+            continue
         lines.append(" | ".join([
             f"| {r.scenario}", r.planner,
             rate + (f" ({r.errors} errors)" if r.errors else ""),

@@ -79,6 +79,16 @@ def assign(rule: AssignmentRule | str, positions: np.ndarray, targets: np.ndarra
     return _min_sum_matrix(cost * cost if squared else cost)
 
 
+def travel_times(positions: np.ndarray, targets: np.ndarray, top_speeds: np.ndarray
+                 ) -> np.ndarray:
+    """(N, K) float, s: each UAV's straight-line time to each target point at its own top
+    speed, the cost `assign` takes for a mixed swarm (issue 12: time, not distance).
+    positions: (N, D) m; targets: (K, D) m; top_speeds: (N,) m/s, > 0."""
+    gaps = np.linalg.norm(np.asarray(positions, dtype=float)[:, None, :]
+                          - np.asarray(targets, dtype=float)[None, :, :], axis=-1)
+    return gaps / np.asarray(top_speeds, dtype=float)[:, None]
+
+
 def assign_targets(positions: np.ndarray, targets: np.ndarray, *, squared: bool = False,
                    dense_up_to: int = DENSE_UP_TO) -> np.ndarray:
     """Index of the target point assigned to each UAV.

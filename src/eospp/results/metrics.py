@@ -6,6 +6,10 @@ Issue 11 adds two things judged on every planner alike:
   whatever assignment a planner makes (`makespan_way`, `steps_to_cover`).
 - Smoothness: mean |Δheading| (rad) and mean |Δspeed| (m/s) between consecutive steps of
   each UAV, on the executed motion (`smoothness`).
+
+A mixed swarm (issue 12: `RunResult.top_speeds`) is bounded in time, not distance: each
+UAV's steps at its own top speed, and the makespan bound over the assignment least in the
+longest time (`_mixed_makespan_lower_bound`).
 """
 
 from __future__ import annotations
@@ -68,7 +72,11 @@ def _leg_bounds(result: RunResult, start: np.ndarray, assignment: np.ndarray
                 ) -> tuple[int, float]:
     gaps = np.linalg.norm(start - result.target_points[assignment], axis=1)
     tol = result.arrival_tolerance
-    if result.max_acceleration is None:
+    if result.top_speeds is not None:  # a mixed swarm: each UAV at its own top speed
+        dyn = None if result.max_acceleration is None else Dynamics(result.max_acceleration)
+        steps = max((min_steps(float(g) - tol, float(s), dyn, result.tau)
+                     for g, s in zip(gaps, result.top_speeds, strict=True)), default=0)
+    elif result.max_acceleration is None:
         steps = math.ceil(max(float(gaps.max()) - tol, 0.0) / (result.s_max * result.tau)
                           - 1e-9)
     else:
@@ -159,19 +167,21 @@ def _static_field(result: RunResult, start: np.ndarray):
                                eager=False)
 
 
-def steps_to_cover(way: float, result: RunResult) -> int:
+def steps_to_cover(way: float, result: RunResult, speed: float | None = None) -> int:
     """Least steps in which a UAV can fly `way` m (less the arrival tolerance): a step
     moves it at most τ (s_max + |wind|), the wind as recorded step by step (the same for
-    every planner on a seed), the last recorded wind held beyond the record."""
+    every planner on a seed), the last recorded wind held beyond the record. speed: m/s,
+    the UAV's top speed instead of s_max (a mixed swarm)."""
     need = way - result.arrival_tolerance
     if need <= 0.0:
         return 0
-    reach = result.tau * (result.s_max + np.linalg.norm(result.wind, axis=1))  # (T,) m
+    top = result.s_max if speed is None else speed
+    reach = result.tau * (top + np.linalg.norm(result.wind, axis=1))  # (T,) m
     covered = np.cumsum(reach)
     done = int(np.searchsorted(covered, need * (1.0 - 1e-12)))
     if done < len(covered):
         return done + 1
-    last = float(reach[-1]) if len(reach) else result.tau * result.s_max
+    last = float(reach[-1]) if len(reach) else result.tau * top
     left = need - (float(covered[-1]) if len(covered) else 0.0)
     return len(reach) + math.ceil(left / last - 1e-9)
 
@@ -179,10 +189,48 @@ def steps_to_cover(way: float, result: RunResult) -> int:
 def makespan_lower_bound(result: RunResult) -> int:
     """Steps no run keeping the hard constraints can beat, whatever its assignment
     (`makespan_way`; a geodesic way less WAY_SLACK)."""
+    if result.top_speeds is not None:
+        return _mixed_makespan_lower_bound(result)
     way = makespan_way(result)
     if static_obstacles(result).any():
         way = max(way - WAY_SLACK, 0.0)
     return steps_to_cover(way, result)
+
+
+MIXED_GEODESIC_PAIRS = 64 ** 2  # UAV-target pairs up to which a mixed swarm's makespan
+# bound uses every pair's geodesic way (above: straight lines, weaker and still valid)
+
+
+def _mixed_makespan_lower_bound(result: RunResult) -> int:
+    """`makespan_lower_bound` for a mixed swarm: ways as `makespan_way` takes them, each
+    turned into time at its UAV's top speed, (way − tolerance) / s_i; the bottleneck
+    assignment of those times has the least longest time T any assignment can have, so some
+    UAV i must fly T s_i + tolerance m: the fewest steps over UAVs of that is the bound."""
+    from eospp.problem.assignment import assign_bottleneck
+
+    flying = result.active[-1]
+    start = result.positions[0][flying]
+    top = np.asarray(result.top_speeds, dtype=float)[flying]
+    targets = result.target_points
+    if len(start) == 0:
+        return 0
+    field = _static_field(result, start)
+    tol = result.arrival_tolerance
+    rows = np.arange(len(start))
+    if result.assignment_rule != "hungarian" and flying.all():
+        goal = result.assignment[0]
+        ways = (np.linalg.norm(start - targets[goal], axis=1) if field is None
+                else np.maximum(field.cost_to_go_one(start, goal) - WAY_SLACK, 0.0))
+        return max(steps_to_cover(float(w), result, float(s)) for w, s in zip(ways, top,
+                                                                                 strict=True))
+    ways = np.linalg.norm(start[:, None, :] - targets[None, :, :], axis=-1)
+    if field is not None and ways.size <= MIXED_GEODESIC_PAIRS:
+        i, k = np.indices(ways.shape).reshape(2, -1)
+        ways = np.maximum(field.cost_to_go_one(start[i], k).reshape(ways.shape) - WAY_SLACK,
+                          0.0)
+    time = np.maximum(ways - tol, 0.0) / top[:, None]
+    longest = float(time[rows, assign_bottleneck(cost=time)].max())
+    return min(steps_to_cover(longest * float(s) + tol, result, float(s)) for s in top)
 
 
 def smoothness(result: RunResult) -> tuple[float, float]:

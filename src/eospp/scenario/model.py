@@ -21,7 +21,7 @@ import numpy as np
 
 from eospp.observation import Limits, required_separation
 from eospp.planners.settings import PlannerSettings
-from eospp.problem.assignment import AssignmentRule, assign_targets
+from eospp.problem.assignment import AssignmentRule, assign, assign_targets, travel_times
 from eospp.scenario.errors import ScenarioError
 from eospp.scenario.formations import Formation
 
@@ -335,7 +335,11 @@ def _sample_obstacles(
     assert spec is not None
     keep_out = spec.radius + scenario.limits.d_obs + scenario.planner.delta
     points = np.vstack([start, targets])
-    if spec.placement == "blocking":
+    if spec.placement == "blocking" and scenario.classes:  # as the world assigns: by time
+        top = scenario.speed_table().max(axis=1)
+        assigned = first[assign(AssignmentRule.HUNGARIAN, start, first,
+                                cost=travel_times(start, first, top))]
+    elif spec.placement == "blocking":
         assigned = first[assign_targets(start, first)]
     centers: list[tuple[float, float]] = []
     for k in range(spec.count):

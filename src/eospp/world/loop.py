@@ -33,7 +33,7 @@ from eospp.geometry.distance import min_distance_over_step
 from eospp.observation import Limits, Observation, Plan, required_separation
 from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner
-from eospp.problem.assignment import AssignmentRule, assign, assign_targets
+from eospp.problem.assignment import AssignmentRule, assign, assign_targets, travel_times
 from eospp.scenario import Instance, Scenario, require_2d
 from eospp.world.plants import Plant, make_plant
 from eospp.world.record import Outcome, RunResult, StepRecord
@@ -324,6 +324,10 @@ class World:
         if rule == AssignmentRule.FIXED:
             return first + np.flatnonzero(active)
         targets = self.instance.leg_targets(self.leg)
+        if self._top_speed is not None:  # a mixed swarm: time at each UAV's top speed
+            time = travel_times(self.positions[active], targets, self._top_speed[active])
+            chosen = assign(rule, self.positions[active], targets, cost=time)
+            return chosen if first == 0 else first + chosen
         if rule == AssignmentRule.HUNGARIAN:
             chosen = self._assign_rule(self.positions[active], targets)
         else:
@@ -385,7 +389,9 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
         collision=world.collision if outcome == Outcome.COLLISION else "",
         d_uav=lim.d_uav,
         d_obs=lim.d_obs,
-        s_max=lim.s_max,
+        s_max=lim.s_max if not sc.classes else float(sc.speed_table().max()),
+        top_speeds=world._top_speed,
+        uav_radii=world._radii,
         arrival_tolerance=sc.run.arrival_tolerance,
         assignment_rule=str(sc.assignment),
         plant=world.plant.name,

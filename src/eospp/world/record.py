@@ -47,7 +47,10 @@ def _step(dtype: Any, optional: bool = False) -> Any:
     return field(metadata={"kind": Kind.STEP, "dtype": dtype})
 
 
-def _fixed(dtype: Any) -> Any:
+def _fixed(dtype: Any, optional: bool = False) -> Any:
+    """A fixed array; `optional`: absent (None) in records that have no use for it."""
+    if optional:
+        return field(default=None, metadata={"kind": Kind.FIXED, "dtype": dtype})
     return field(metadata={"kind": Kind.FIXED, "dtype": dtype})
 
 
@@ -123,6 +126,12 @@ class RunResult:
     # eq. (2) gives for the same set-points (0 on the kinematic plant)
     clearance_shortfall: np.ndarray | None = _step(float, optional=True)  # (T,) float, m, the
     # same for the min clearance
+    # issue 12: a mixed swarm (min_separation is then in the default class's metres,
+    # d_ij · d_uav / required separation of the pair: see eospp.world.loop)
+    top_speeds: np.ndarray | None = _fixed(float, optional=True)  # (N,) float, m/s, each
+    # UAV's top speed (None: s_max for every UAV)
+    uav_radii: np.ndarray | None = _fixed(float, optional=True)  # (N,) float, m (None: d_uav
+    # / 2 for every UAV)
 
     @property
     def steps(self) -> int:
@@ -156,7 +165,8 @@ class RunResult:
                                       dtype=f.metadata["dtype"]).reshape(
                 len(records), *shapes.get(f.name, ()))
         for f in fields_of(Kind.FIXED):
-            values[f.name] = np.asarray(values[f.name], dtype=f.metadata["dtype"])
+            if values.get(f.name) is not None or f.default is dataclasses.MISSING:
+                values[f.name] = np.asarray(values[f.name], dtype=f.metadata["dtype"])
         return cls(**values)
 
 
