@@ -196,3 +196,13 @@ def test_compare_reports_a_refusing_planner_as_not_applicable(tmp_path, capsys) 
     table = capsys.readouterr().out
     assert "| mixed | capt | n/a (refuses this scenario) |" in table
     assert "| mixed | eospp | 1.00 |" in table
+
+
+def test_a_mixed_run_record_round_trips_its_top_speeds_and_radii(mixed_run, tmp_path) -> None:
+    from eospp.results.storage import load_result, save_trajectory
+
+    _, result = mixed_run
+    save_trajectory(result, tmp_path / "t.npz")
+    back = load_result(tmp_path / "t.npz")
+    assert np.array_equal(back.top_speeds, result.top_speeds)
+    assert np.array_equal(back.uav_radii, result.uav_radii)

@@ -27,6 +27,8 @@ def test_run_write_load_gives_back_every_field(result, tmp_path) -> None:
         got, want = getattr(back, f.name), getattr(result, f.name)
         if f.metadata["kind"] == Kind.SCALAR:
             assert got == want and type(got) is type(want), f.name
+        elif want is None:  # an optional array this record does not hold
+            assert got is None, f.name
         else:
             assert got.dtype == want.dtype and np.array_equal(got, want, equal_nan=True), f.name
     assert back.steps == result.steps and back.outcome == result.outcome
