@@ -206,3 +206,17 @@ def test_a_mixed_run_record_round_trips_its_top_speeds_and_radii(mixed_run, tmp_
     back = load_result(tmp_path / "t.npz")
     assert np.array_equal(back.top_speeds, result.top_speeds)
     assert np.array_equal(back.uav_radii, result.uav_radii)
+
+
+def test_the_cbf_filter_keeps_each_pairs_radii_and_each_uavs_top_speed() -> None:
+    pytest.importorskip("qpsolvers")
+    sc = builtin_scenario("mixed")
+    result = run(sc, "cbf", seed=0)
+    assert result.success, result.collision
+    r = sc.uav_radii()
+    i, j = np.triu_indices(sc.size, k=1)
+    assert np.all(_swept_pair_minimum(result.positions)
+                  >= required_separation(r[i], r[j]) - 1e-9)
+    speed = np.linalg.norm(np.diff(result.positions, axis=0), axis=2) / result.tau
+    slow = sc.class_index() == 1
+    assert speed[:, slow].max() <= 1.5 * (1 + 1e-6) and speed[:, ~slow].max() > 2.0

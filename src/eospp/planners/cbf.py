@@ -18,6 +18,10 @@ The speed limit ‖u_i‖ ≤ s_max is a cone, not a QP constraint: it is the re
 (K = 16) inscribed in the speed circle, so the filter never exceeds s_max and loses at most
 2 % of it. The wind is unobserved, as for EOSPP.
 
+A mixed swarm (issue 12): each pair's barrier uses its own separation,
+h_ij = ‖p_i − p_j‖² − required_separation(r_i, r_j)², and each UAV's nominal velocity and
+speed polygon its own top speed.
+
 Infeasible QP (a pair or obstacle already inside its barrier, e.g. pushed there by wind,
 or a moving obstacle too fast to escape): the barrier constraints become soft, each with a
 slack s ≥ 0 weighted SLACK_WEIGHT ≫ 1, which is always feasible (u = 0 with large slack);
@@ -33,7 +37,7 @@ import warnings
 import numpy as np
 from scipy import sparse
 
-from eospp.observation import Observation, Plan
+from eospp.observation import Observation, Plan, required_separation
 from eospp.planners.velocity import preferred_velocities, velocity_plan
 
 BARRIER_STEP = 0.5  # γ τ: h may at most halve in one step (γ = 2.5 1/s at τ = 0.2 s)
@@ -55,19 +59,22 @@ def _require_qpsolvers():
 
 
 def barrier_rows(pos: np.ndarray, centers: np.ndarray, keep: np.ndarray,
-                 velocities: np.ndarray, d_uav: float, s_max: float, gamma: float
-                 ) -> tuple[np.ndarray, np.ndarray]:
+                 velocities: np.ndarray, d_uav: float, s_max: float, gamma: float,
+                 radii: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Barrier constraints as G u ≤ h over u = (u_1x, u_1y, …): pairs first, then obstacles.
 
-    pos: (N, 2) m; centers: (M, 2) m; keep: (M,) m, r_o + clearance; velocities: (M, 2) m/s.
-    Rows that no control within the speed limit could make active are left out.
+    pos: (N, 2) m; centers: (M, 2) m; keep: (M,) m, r_o + clearance; velocities: (M, 2) m/s;
+    radii: (N,) m, a mixed swarm's (pairs keep required_separation(r_i, r_j), not d_uav;
+    s_max is then the fastest UAV's). Rows that no control within the speed limit could
+    make active are left out.
     """
     n = len(pos)
     rows, rhs = [], []
     i, j = np.triu_indices(n, k=1)
     r = pos[i] - pos[j]
     dist = np.linalg.norm(r, axis=1)
-    h = dist**2 - d_uav**2
+    need = d_uav if radii is None else required_separation(radii[i], radii[j])
+    h = dist**2 - need**2
     # inactive when 2 |r| (2 s_max) ≤ γ h for every admissible u: skip those pairs
     live = 4.0 * s_max * dist > gamma * h
     for a, b, rr, hh in zip(i[live], j[live], r[live], h[live], strict=True):
@@ -93,13 +100,17 @@ def barrier_rows(pos: np.ndarray, centers: np.ndarray, keep: np.ndarray,
     return np.array(rows), np.array(rhs)
 
 
-def speed_rows(n: int, s_max: float, sides: int = SPEED_SIDES) -> tuple[np.ndarray, np.ndarray]:
-    """a_k·u_i ≤ s_max cos(π/K): the K-gon inscribed in the circle of radius s_max."""
+def speed_rows(n: int, s_max: float | np.ndarray, sides: int = SPEED_SIDES
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """a_k·u_i ≤ s_max cos(π/K): the K-gon inscribed in the circle of radius s_max (a
+    number, or (N,) m/s: each UAV's own)."""
     angles = 2.0 * np.pi * (np.arange(sides) + 0.5) / sides
     faces = np.column_stack([np.cos(angles), np.sin(angles)])  # (K, 2)
     g = np.zeros((n * sides, 2 * n))
     for a in range(n):
         g[a * sides:(a + 1) * sides, 2 * a: 2 * a + 2] = faces
+    if np.ndim(s_max):
+        return g, np.repeat(np.asarray(s_max, dtype=float) * math.cos(math.pi / sides), sides)
     return g, np.full(n * sides, s_max * math.cos(math.pi / sides))
 
 
@@ -107,6 +118,7 @@ class CBFPlanner:
     """Nominal go-to-target velocities filtered by one barrier-certificate QP per step."""
 
     name = "cbf"
+    mixed_swarms = True  # per-pair barriers and per-UAV speed polygons
 
     def __init__(self, *, gamma: float | None = None):
         self._qp = _require_qpsolvers()
@@ -119,11 +131,16 @@ class CBFPlanner:
         levels = np.asarray(lim.speed_levels, dtype=float)
         s_max, tau = float(levels.max()), lim.tau
         gamma = self.gamma if self.gamma is not None else BARRIER_STEP / tau
-        nominal = preferred_velocities(pos, observation.targets, s_max, tau)
+        top: float | np.ndarray = s_max
+        if observation.mixed:  # each UAV's own top speed
+            top = observation.speed_table().max(axis=1)
+            s_max = float(top.max())
+        nominal = preferred_velocities(pos, observation.targets, top, tau)
         keep = observation.obstacle_radii + observation.obstacle_clearance
         gb, hb = barrier_rows(pos, observation.obstacle_centers, keep,
-                              observation.obstacle_velocities, lim.d_uav, s_max, gamma)
-        gs, hs = speed_rows(n, s_max)
+                              observation.obstacle_velocities, lim.d_uav, s_max, gamma,
+                              radii=observation.uav_radii)
+        gs, hs = speed_rows(n, top)
         u, feasible, message = self._solve(nominal.ravel(), gb, hb, gs, hs)
         return velocity_plan(u.reshape(n, 2), observation, feasible=feasible,
                              message=message)

@@ -15,9 +15,10 @@ from eospp.observation import Observation, Plan
 from eospp.planners.base import commanded_violation
 
 
-def preferred_velocities(positions: np.ndarray, targets: np.ndarray, s_max: float,
-                         tau: float) -> np.ndarray:
-    """(N, 2) m/s: straight at the target at s_max, slowing to land on it within one step."""
+def preferred_velocities(positions: np.ndarray, targets: np.ndarray,
+                         s_max: float | np.ndarray, tau: float) -> np.ndarray:
+    """(N, 2) m/s: straight at the target at s_max (a number, or (N,) m/s each UAV's own),
+    slowing to land on it within one step."""
     gap = targets - positions
     dist = np.linalg.norm(gap, axis=1)
     speed = np.minimum(s_max, dist / tau)
@@ -27,8 +28,10 @@ def preferred_velocities(positions: np.ndarray, targets: np.ndarray, s_max: floa
 
 
 def nearest_levels(speeds: np.ndarray, speed_levels: np.ndarray) -> np.ndarray:
-    """(N,) int: index of the speed level closest to each speed (for the record)."""
-    return np.argmin(np.abs(speeds[:, None] - speed_levels[None, :]), axis=1)
+    """(N,) int: index of the speed level closest to each speed (for the record);
+    speed_levels: (L,), or (N, L) each UAV's own."""
+    table = speed_levels if np.ndim(speed_levels) == 2 else speed_levels[None, :]
+    return np.argmin(np.abs(speeds[:, None] - table), axis=1)
 
 
 def velocity_plan(velocities: np.ndarray, observation: Observation, feasible: bool = True,
@@ -40,7 +43,8 @@ def velocity_plan(velocities: np.ndarray, observation: Observation, feasible: bo
     """
     speeds = np.linalg.norm(velocities, axis=1)
     headings = wrap_heading(np.arctan2(velocities[:, 1], velocities[:, 0]))
-    speed_levels = np.asarray(observation.limits.speed_levels, dtype=float)
+    speed_levels = (observation.speed_table() if observation.mixed
+                    else np.asarray(observation.limits.speed_levels, dtype=float))
     # `feasible`: the planner's own verdict (a solved QP) and the step's hard constraints
     # measured on the commanded velocities, as for every planner.
     feasible = feasible and commanded_violation(observation, speeds, headings) <= 0.0

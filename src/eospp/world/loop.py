@@ -40,6 +40,8 @@ from eospp.world.record import Outcome, RunResult, StepRecord
 from eospp.world.registry import make_planner
 
 DENSE_CHECK_UP_TO = 64  # UAVs; above this the executed-motion check uses a k-d tree
+SPEED_TOLERANCE = 1e-6  # relative: a mixed swarm's commanded speed may exceed its UAV's top
+# speed by this much (a QP solver's tolerance) before the plan is refused
 
 AssignRule = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """(positions (N, 2) m, target points (K, 2) m) -> (N,) int target index of each UAV."""
@@ -271,7 +273,7 @@ class World:
         speeds = np.asarray(plan.speeds, dtype=float)
         if speeds.shape != top.shape:
             raise ValueError(f"plan.speeds: {speeds.shape[0]} speeds for {len(top)} UAVs")
-        over = np.flatnonzero(speeds > top * (1.0 + 1e-9))
+        over = np.flatnonzero(speeds > top * (1.0 + SPEED_TOLERANCE))
         if len(over):
             k = int(over[0])
             uav = int(np.flatnonzero(self.active)[k])
