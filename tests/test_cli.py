@@ -128,9 +128,12 @@ def test_an_import_error_of_its_own_is_not_hidden(monkeypatch):
         cli.main([])
 
 
-@pytest.mark.parametrize("name, field", [("3d-calm", "workspace.bounds"),
-                                         ("mixed", "swarm.classes")])
-def test_flying_a_3d_or_mixed_scenario_is_one_line_until_the_planners_can(capsys, name,
-                                                                           field):
+@pytest.mark.parametrize("name, field", [("3d-calm", "workspace.bounds")])
+def test_flying_a_3d_scenario_is_one_line_until_the_planners_can(capsys, name, field):
     assert cli.main(["run", "--scenario", name, "--generations", "1"]) == 2
     assert field in _one_line_error(capsys)
+
+
+def test_a_planner_without_classes_refuses_a_mixed_swarm_in_one_line(capsys):
+    assert cli.main(["run", "--scenario", "mixed", "--planner", "capt"]) == 2
+    assert "planner 'capt' does not support mixed swarms" in _one_line_error(capsys)
