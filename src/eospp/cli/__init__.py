@@ -1,7 +1,8 @@
 """The `eospp` command line (SPEC §7): one module per command, `options` for what they share.
 
 Nothing in the library imports this package. Library code raises its own exceptions
-(`ScenarioError`, `SweepError`, `ExecutorError`, `PlannerUnavailable`, or `UsageError` from
+(`ScenarioError`, `SweepError`, `ExecutorError`, `PlannerUnavailable`, `NotApplicable`, or
+`UsageError` from
 the options here); `main` maps each to one line on stderr and an exit status, in one place.
 
 Exit status: 0 when the command completed (whatever a run's outcome), 2 on bad input with
