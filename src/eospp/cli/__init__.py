@@ -2,7 +2,8 @@
 
 Nothing in the library imports this package. Library code raises its own exceptions
 (`ScenarioError`, `SweepError`, `ExecutorError`, `PlannerUnavailable`, `NotApplicable`, or
-`UsageError` from the options here); `main` maps each to one line on stderr and an exit status, in one place.
+`UsageError` from the options here); `main` maps each to one line on stderr and an exit
+status, in one place.
 
 Exit status: 0 when the command completed (whatever a run's outcome), 2 on bad input with
 one line on stderr naming the problem, 130 when interrupted by Ctrl-C and 143 when stopped by
