@@ -1,8 +1,9 @@
 """The `eospp` command line (SPEC §7): one module per command, `options` for what they share.
 
 Nothing in the library imports this package. Library code raises its own exceptions
-(`ScenarioError`, `SweepError`, `ExecutorError`, `PlannerUnavailable`, or `UsageError` from
-the options here); `main` maps each to one line on stderr and an exit status, in one place.
+(`ScenarioError`, `SweepError`, `ExecutorError`, `PlannerUnavailable`, `NotApplicable`, or
+`UsageError` from the options here); `main` maps each to one line on stderr and an exit
+status, in one place.
 
 Exit status: 0 when the command completed (whatever a run's outcome), 2 on bad input with
 one line on stderr naming the problem, 130 when interrupted by Ctrl-C and 143 when stopped by
@@ -117,7 +118,7 @@ def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
 def _main(argv: Sequence[str] | None) -> int:
     from eospp.experiments.executors import ExecutorError
     from eospp.experiments.runner import SweepError
-    from eospp.planners.base import PlannerUnavailable
+    from eospp.planners.base import NotApplicable, PlannerUnavailable
     from eospp.scenario import ScenarioError
 
     try:
@@ -136,7 +137,8 @@ def _main(argv: Sequence[str] | None) -> int:
             return code
         sys.stdout.flush()
         return EXIT_OK
-    except (UsageError, ScenarioError, PlannerUnavailable, SweepError, ExecutorError) as exc:
+    except (UsageError, ScenarioError, PlannerUnavailable, NotApplicable, SweepError,
+            ExecutorError) as exc:
         print(f"eospp: error: {terminal_safe(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:

@@ -21,7 +21,7 @@ import numpy as np
 
 from eospp.observation import Limits, required_separation
 from eospp.planners.settings import PlannerSettings
-from eospp.problem.assignment import AssignmentRule, assign_targets
+from eospp.problem.assignment import AssignmentRule, assign, assign_targets, travel_times
 from eospp.scenario.errors import ScenarioError
 from eospp.scenario.formations import Formation
 
@@ -196,6 +196,17 @@ class Scenario:
             return np.full(self.size, self.limits.uav_radius)
         return np.array([c.radius for c in self.classes])[self.class_index()]
 
+    def speed_table(self) -> np.ndarray:
+        """(N, L) float, m/s: each UAV's speed levels, L the most any class has; a class
+        with fewer repeats its top speed (every row limits.speed_levels without classes)."""
+        if not self.classes:
+            levels = np.asarray(self.limits.speed_levels, dtype=float)
+            return np.repeat(levels[None, :], self.size, axis=0)
+        width = max(len(c.speed_levels) for c in self.classes)
+        rows = np.array([list(c.speed_levels) + [c.speed_levels[-1]] * (width - len(
+            c.speed_levels)) for c in self.classes], dtype=float)
+        return rows[self.class_index()]
+
     def separations(self) -> np.ndarray:
         """(N, N) float, m: the separation each pair must keep (d_uav without classes)."""
         r = self.uav_radii()
@@ -324,7 +335,11 @@ def _sample_obstacles(
     assert spec is not None
     keep_out = spec.radius + scenario.limits.d_obs + scenario.planner.delta
     points = np.vstack([start, targets])
-    if spec.placement == "blocking":
+    if spec.placement == "blocking" and scenario.classes:  # as the world assigns: by time
+        top = scenario.speed_table().max(axis=1)
+        assigned = first[assign(AssignmentRule.HUNGARIAN, start, first,
+                                cost=travel_times(start, first, top))]
+    elif spec.placement == "blocking":
         assigned = first[assign_targets(start, first)]
     centers: list[tuple[float, float]] = []
     for k in range(spec.count):
