@@ -20,16 +20,63 @@ def result() -> eospp.RunResult:
     return eospp.run(sc, "eospp", seed=4, budget=eospp.Budget(generations=5))
 
 
-def test_run_write_load_gives_back_every_field(result, tmp_path) -> None:
-    write_run(result, tmp_path, figures=False)
-    back = load_result(tmp_path / "trajectory.npz")
+THREE_D_FIELDS = {"elevations", "cylinder_centers", "cylinder_radii", "cylinder_z"}
+
+
+@pytest.fixture(scope="module")
+def result_3d() -> eospp.RunResult:
+    """CAPT through 3d-city's buildings (it has no obstacle avoidance: it ends in one)."""
+    return eospp.run(eospp.builtin_scenario("3d-city"), "capt", seed=1)
+
+
+def _assert_same_record(back: eospp.RunResult, result: eospp.RunResult) -> None:
     for f in fields_of():
         got, want = getattr(back, f.name), getattr(result, f.name)
         if f.metadata["kind"] == Kind.SCALAR:
             assert got == want and type(got) is type(want), f.name
+        elif want is None:
+            assert got is None, f.name
         else:
             assert got.dtype == want.dtype and np.array_equal(got, want, equal_nan=True), f.name
     assert back.steps == result.steps and back.outcome == result.outcome
+
+
+def test_run_write_load_gives_back_every_field(result, tmp_path) -> None:
+    write_run(result, tmp_path, figures=False)
+    _assert_same_record(load_result(tmp_path / "trajectory.npz"), result)
+
+
+def test_a_2d_file_holds_no_3d_field(result, tmp_path) -> None:
+    from eospp.results.storage import load_trajectory
+
+    write_run(result, tmp_path, figures=False)
+    keys = set(load_trajectory(tmp_path / "trajectory.npz"))
+    assert not keys & THREE_D_FIELDS
+    assert load_trajectory(tmp_path / "trajectory.npz")["positions"].shape[2] == 2
+
+
+def test_a_3d_run_round_trips_with_its_cylinders_and_elevations(result_3d, tmp_path) -> None:
+    from eospp.results.storage import load_trajectory
+
+    write_run(result_3d, tmp_path, figures=False)
+    arrays = load_trajectory(tmp_path / "trajectory.npz")
+    t, n = result_3d.steps, 27
+    assert arrays["positions"].shape == (t + 1, n, 3)
+    assert arrays["wind"].shape == (t, 3) and arrays["bounds"].shape == (3, 2)
+    assert arrays["target_points"].shape == (n, 3) and arrays["elevations"].shape == (t, n)
+    assert arrays["cylinder_centers"].shape == (7, 2) and arrays["cylinder_z"].shape == (7, 2)
+    assert np.abs(arrays["elevations"]).max() > 0.0  # CAPT climbs from z = 10 to 20
+    _assert_same_record(load_result(tmp_path / "trajectory.npz"), result_3d)
+
+
+def test_a_3d_file_with_a_2d_field_is_refused(result_3d, tmp_path) -> None:
+    from eospp.results.storage import trajectory_arrays
+
+    arrays = trajectory_arrays(result_3d)
+    arrays["wind"] = arrays["wind"][:, :2]
+    np.savez(tmp_path / "flat.npz", **arrays)
+    with pytest.raises(ValueError, match="wind"):
+        load_result(tmp_path / "flat.npz")
 
 
 def test_metrics_json_holds_the_summary_of_the_same_record(result, tmp_path) -> None:

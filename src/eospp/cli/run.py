@@ -42,11 +42,11 @@ def add_parser(sub: Any) -> None:
                           "per-UAV coevolution (docs/performance.md)")
     run.add_argument("--out", metavar="DIR",
                      help="write trajectory.npz, metrics.json, the figures and replay.html "
-                          "here (created if missing; files of those names already in DIR are "
-                          "overwritten, anything else is left alone)")
+                          "(2D runs) here (created if missing; files of those names already "
+                          "in DIR are overwritten, anything else is left alone)")
     run.add_argument("--animate", action="store_true",
                      help="with --out: also write animation.gif (and animation.mp4 where "
-                          "ffmpeg is available)")
+                          "ffmpeg is available); 2D runs only")
     run.add_argument("--export", metavar="FORMATS",
                      help="with --out: write the flown trajectories for show tools "
                           "(comma-separated: csv, skyc) and the show safety report")
@@ -80,6 +80,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenario = replace(scenario, plant=replace(scenario.plant, kind=args.plant))
     if (args.animate or args.export) and args.out is None:
         raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
+    if args.animate and scenario.dimensions == 3:
+        raise UsageError(ANIMATE_3D)
     formats = _export_formats(args.export)
     out = check_out_dir(args.out)
     budget = budget_from_args(args)
@@ -116,8 +118,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, allow_nan=False))
     else:
-        print(human_summary(summary, out, written))
+        print(human_summary(summary, out, written, dimension=result.dimension))
     return EXIT_INTERRUPTED if result.interrupted else EXIT_OK
+
+
+ANIMATE_3D = ("--animate: animations and the browser replay draw 2D runs only; a 3D run's "
+              "trajectory.png shows the 3D view with top and side projections")
 
 
 class StepProgress:
@@ -177,8 +183,9 @@ def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...
     return list(dict.fromkeys(written))
 
 
-def human_summary(s: dict, out: Path | None = None, written: list[str] | None = None) -> str:
-    """A few readable lines about one run."""
+def human_summary(s: dict, out: Path | None = None, written: list[str] | None = None,
+                  dimension: int = 2) -> str:
+    """A few readable lines about one run (dimension: 2 or 3, for the files written)."""
     def m(value: float | None, unit: str = " m") -> str:
         return "none" if value is None else f"{value:.2f}{unit}"
 
@@ -209,8 +216,9 @@ def human_summary(s: dict, out: Path | None = None, written: list[str] | None = 
             lines[-1] += (f" (plan time − budget: p50 {o['p50']:+.2f}, p99 {o['p99']:+.2f}, "
                           f"max {o['max']:+.2f} ms)")
     if out is not None:
-        files = ["trajectory.npz", "metrics.json", "trajectory.png", "anytime.png",
-                 "replay.html", *(written or [])]
+        from eospp.results.storage import written_files
+
+        files = [*written_files(dimension), *(written or [])]
         lines.append(f"  wrote {terminal_safe(out)}/" + ", ".join(files))
     if s.get("interrupted"):
         lines.append("  interrupted: the record stops at the last completed step")

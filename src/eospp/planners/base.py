@@ -8,8 +8,10 @@ from types import ModuleType
 from typing import Protocol
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-from eospp.observation import Observation, Plan
+from eospp.geometry.distance import min_distance_over_step, min_distance_to_cylinder
+from eospp.observation import Observation, Plan, velocity_3d
 from eospp.problem.step import StepProblem
 
 PEER_EXTRA = 'pip install "eospp[peers]"'
@@ -28,14 +30,19 @@ def require_extra(module: str, planner: str, extra: str = PEER_EXTRA) -> ModuleT
                                  f"{extra}") from None
 
 
-def commanded_violation(observation: Observation, speeds: np.ndarray, headings: np.ndarray
-                        ) -> float:
+def commanded_violation(observation: Observation, speeds: np.ndarray, headings: np.ndarray,
+                        elevations: np.ndarray | None = None) -> float:
     """Total hard-constraint violation (swept check, m) of commanded controls, eq. (1).
 
     For planners that do not solve the step's problem themselves (the held baseline, the
     velocity peers): their plan's `feasible` is whether this is 0. speeds: (N,) m/s, any
-    values; headings: (N,) rad.
+    values; headings: (N,) rad; elevations: (N,) rad, 3D only (None: level). A 2D
+    observation is measured by the step problem; a 3D one by `_violation_3d`.
     """
+    if observation.dimension == 3:
+        e = np.zeros(len(speeds)) if elevations is None else np.asarray(elevations, float)
+        return _violation_3d(observation, velocity_3d(np.asarray(speeds, dtype=float),
+                                                      np.asarray(headings, dtype=float), e))
     lim = observation.limits
     speeds = np.asarray(speeds, dtype=float)
     problem = StepProblem.build(
@@ -49,6 +56,49 @@ def commanded_violation(observation: Observation, speeds: np.ndarray, headings: 
     index = np.arange(len(speeds))[None, :]
     return float(problem.evaluate(index, np.asarray(headings, dtype=float)[None, :])
                  .violation[0])
+
+
+def _violation_3d(observation: Observation, velocities: np.ndarray) -> float:
+    """m: the hard constraints of SPEC §1 in 3D for straight motions at `velocities` ((N, 3)
+    m/s) over one step, each summed where it fails: separation below d_uav, clearance to
+    spheres below their clearance and to cylinders below d_obs (all swept), end points
+    outside the workspace (x, y and z), vertical speed above limits.max_vertical_speed.
+
+    The world's executed checks in 3D, on the predicted motion. (A stand-in until the
+    step problem evaluates 3D candidates: without acceleration limits, which are planar.)
+    """
+    lim, tau = observation.limits, observation.limits.tau
+    pos = observation.positions
+    move = tau * velocities
+    end = pos + move
+    total = 0.0
+    n = len(pos)
+    if n > 1:
+        reach = float(np.linalg.norm(move, axis=1).max())
+        pairs = cKDTree(pos).query_pairs(lim.d_uav + 2.0 * reach, output_type="ndarray")
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            d = min_distance_over_step(pos[i] - pos[j], move[i] - move[j])
+            total += float(np.maximum(lim.d_uav - d, 0.0).sum())
+    centers = observation.obstacle_centers
+    if len(centers):
+        rel0 = pos[:, None, :] - centers[None, :, :]
+        rel_move = move[:, None, :] - tau * observation.obstacle_velocities[None, :, :]
+        gap = min_distance_over_step(rel0, rel_move) - observation.obstacle_radii
+        total += float(np.maximum(observation.obstacle_clearance - gap, 0.0).sum())
+    if len(observation.cylinder_radii):
+        axis = np.column_stack([observation.cylinder_centers,
+                                np.zeros(len(observation.cylinder_radii))])
+        z = observation.cylinder_z
+        gap = min_distance_to_cylinder(pos[:, None, :] - axis[None, :, :], move[:, None, :],
+                                       observation.cylinder_radii, z[:, 0], z[:, 1])
+        total += float(np.maximum(lim.d_obs - gap, 0.0).sum())
+    low, high = observation.bounds[:, 0], observation.bounds[:, 1]
+    total += float((np.maximum(low - end, 0.0) + np.maximum(end - high, 0.0)).sum())
+    if lim.max_vertical_speed is not None:
+        total += tau * float(np.maximum(np.abs(velocities[:, 2]) - lim.max_vertical_speed,
+                                        0.0).sum())
+    return total
 
 
 class Planner(Protocol):

@@ -15,7 +15,8 @@ class BaselinePlanner:
     """One ES optimisation at t = 0, its controls held for the whole flight.
 
     A UAV that comes within the arrival tolerance of its target switches to speed 0 for the
-    rest of the flight; nothing else is ever replanned.
+    rest of the flight; nothing else is ever replanned. It flies the dimensions of the ES
+    planner it asks once (`dimensions`), and in 3D holds that plan's elevations too.
     """
 
     name = "baseline"
@@ -23,6 +24,7 @@ class BaselinePlanner:
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
                  arrival_tolerance: float = 0.25):
         self._once = EOSPPPlanner(settings, budget, rng)
+        self.dimensions: tuple[int, ...] = getattr(self._once, "dimensions", (2,))
         self.arrival_tolerance = arrival_tolerance
         self._plan: Plan | None = None
         self._stopped: np.ndarray | None = None
@@ -41,13 +43,15 @@ class BaselinePlanner:
         held = self._plan
         levels = np.where(self._stopped, 0, held.levels)[ids]
         headings = held.headings[ids]
+        elevations = None if held.elevations is None else held.elevations[ids]
         speeds = np.asarray(observation.limits.speed_levels)[levels]
         return Plan(
             levels=levels,
             headings=headings,
             speeds=speeds,
-            feasible=commanded_violation(observation, speeds, headings) <= 0.0,
+            feasible=commanded_violation(observation, speeds, headings, elevations) <= 0.0,
             generations=held.generations if first else 0,
             evaluations=held.evaluations if first else 0,
             message=held.message if first else "held",
+            elevations=elevations,
         )

@@ -8,6 +8,11 @@ velocity is the remaining displacement over the remaining time, (q_i − p_i) / 
 capped at s_max: without wind these are CAPT's straight lines at constant speeds, all
 arriving together at T; with wind the position feedback pulls each UAV back onto its line.
 After T each UAV flies straight at its target at up to s_max, landing within one step.
+
+In 3D the same straight lines in space (CAPT is dimension-free); with
+`limits.max_vertical_speed` v_z the arrival time also covers the largest climb or descent,
+K = ⌈max_i max(d_i / s_max, |Δz_i| / v_z) / τ⌉, and a velocity over either limit is scaled
+down along its own direction (the line is kept, the UAV is late).
 """
 
 from __future__ import annotations
@@ -15,23 +20,30 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial.distance import cdist
 
 from eospp.observation import Observation, Plan
 from eospp.planners.velocity import velocity_plan
-from eospp.problem.assignment import assign_targets
+from eospp.problem.assignment import AssignmentRule, assign, assign_targets
 
 
 class CAPTPlanner:
     """Concurrent assignment (squared distances) and synchronised straight-line motion."""
 
     name = "capt"
+    dimensions = (2, 3)
 
     def __init__(self) -> None:
         self._arrival_step: int | None = None  # K: the step at whose end all arrive
 
     @staticmethod
     def assign(positions: np.ndarray, targets: np.ndarray) -> np.ndarray:
-        """CAPT's assignment: minimise the sum of squared distances."""
+        """CAPT's assignment: minimise the sum of squared distances (positions (N, D),
+        targets (K, D), m). In 3D through the cost-matrix form of `problem.assignment.assign`
+        (dense), whose point form checks (n, 2) until the assignment accepts 3D points."""
+        if positions.shape[1] == 3:
+            return assign(AssignmentRule.SQUARED, positions, targets,
+                          cost=cdist(positions, targets))
         return assign_targets(positions, targets, squared=True)
 
     def plan(self, observation: Observation) -> Plan:
@@ -40,15 +52,24 @@ class CAPTPlanner:
         s_max, tau = float(levels.max()), lim.tau
         gap = observation.targets - observation.positions
         dist = np.linalg.norm(gap, axis=1)
+        climb = None if observation.dimension == 2 else lim.max_vertical_speed  # m/s
         if self._arrival_step is None:
-            longest = float(dist.max()) if len(dist) else 0.0
-            self._arrival_step = observation.step + max(
-                1, math.ceil(longest / (s_max * tau) - 1e-9))
+            if climb is None:
+                longest = float(dist.max()) if len(dist) else 0.0
+                steps = math.ceil(longest / (s_max * tau) - 1e-9)
+            else:
+                need = np.maximum(dist / s_max, np.abs(gap[:, 2]) / climb)  # s
+                steps = math.ceil(float(need.max(initial=0.0)) / tau - 1e-9)
+            self._arrival_step = observation.step + max(1, steps)
         remaining = max(self._arrival_step - observation.step, 1) * tau  # s
         velocity = gap / remaining
         speed = np.linalg.norm(velocity, axis=1)
         over = speed > s_max
         velocity[over] *= (s_max / speed[over])[:, None]
+        if climb is not None:
+            vertical = np.abs(velocity[:, 2])
+            steep = vertical > climb
+            velocity[steep] *= (climb / vertical[steep])[:, None]
         late = observation.step >= self._arrival_step
         return velocity_plan(velocity, observation,
                              message="capt: after T, straight at target" if late else "capt")

@@ -107,6 +107,7 @@ class CBFPlanner:
     """Nominal go-to-target velocities filtered by one barrier-certificate QP per step."""
 
     name = "cbf"
+    dimensions = (2,)  # the QP is written in (vx, vy); a 3D filter is not built yet
 
     def __init__(self, *, gamma: float | None = None):
         self._qp = _require_qpsolvers()

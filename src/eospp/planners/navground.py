@@ -56,6 +56,8 @@ def _require_navground(name: str):
 class NavgroundPlanner:
     """A navground behaviour for every UAV, asked once per step for its velocity."""
 
+    dimensions = (2,)  # navground's behaviours are planar: not applicable to a 3D scenario
+
     def __init__(self, name: str):
         if name not in BEHAVIOURS:
             raise ValueError(f"unknown navground planner {name!r} (choose from "

@@ -60,6 +60,8 @@ def disc_polygon(center: np.ndarray, radius: float, sides: int = POLYGON_SIDES
 class ORCAPlanner:
     """ORCA velocities every step; `quantize=True` snaps them to the SPEC §1 speed levels."""
 
+    dimensions = (2,)  # pyrvo is RVO2, the planar library
+
     def __init__(self, rng: np.random.Generator, *, quantize: bool = False):
         self._rvo = _require_pyrvo()
         self.rng = rng

@@ -1,8 +1,8 @@
 """Helpers shared by the velocity-commanding peers (ORCA, CBF, CAPT).
 
 These planners produce continuous velocities. A `Plan` carries them as `speeds` (m/s, any
-value in [0, s_max]) and `headings`; the simulator executes `Plan.velocities`, and the
-metrics read only executed positions. `levels` then holds the nearest speed level, kept for
+value in [0, s_max]) and `headings` (and, in 3D, `elevations`); the simulator executes
+`Plan.velocities`, and the metrics read only executed positions. `levels` then holds the nearest speed level, kept for
 the record and for anything that indexes `speed_levels` with it, never executed.
 """
 
@@ -17,7 +17,8 @@ from eospp.planners.base import commanded_violation
 
 def preferred_velocities(positions: np.ndarray, targets: np.ndarray, s_max: float,
                          tau: float) -> np.ndarray:
-    """(N, 2) m/s: straight at the target at s_max, slowing to land on it within one step."""
+    """(N, D) m/s: straight at the target at s_max, slowing to land on it within one step
+    (positions, targets: (N, D) m)."""
     gap = targets - positions
     dist = np.linalg.norm(gap, axis=1)
     speed = np.minimum(s_max, dist / tau)
@@ -33,16 +34,21 @@ def nearest_levels(speeds: np.ndarray, speed_levels: np.ndarray) -> np.ndarray:
 
 def velocity_plan(velocities: np.ndarray, observation: Observation, feasible: bool = True,
                   message: str = "") -> Plan:
-    """A plan executing `velocities` as they are: (N, 2) m/s, speeds continuous.
+    """A plan executing `velocities` as they are: (N, D) m/s, speeds continuous; in 3D
+    the plan carries each velocity's elevation φ = atan2(v_z, |v_xy|).
 
     `levels` holds the nearest speed level only for the record; the simulator executes
     `speeds` and `headings` (Plan.velocities), and the metrics never read `levels`.
     """
     speeds = np.linalg.norm(velocities, axis=1)
     headings = wrap_heading(np.arctan2(velocities[:, 1], velocities[:, 0]))
+    elevations = None
+    if velocities.shape[1] == 3:
+        elevations = np.arctan2(velocities[:, 2], np.hypot(velocities[:, 0], velocities[:, 1]))
     speed_levels = np.asarray(observation.limits.speed_levels, dtype=float)
     # `feasible`: the planner's own verdict (a solved QP) and the step's hard constraints
     # measured on the commanded velocities, as for every planner.
-    feasible = feasible and commanded_violation(observation, speeds, headings) <= 0.0
+    feasible = feasible and commanded_violation(observation, speeds, headings,
+                                                elevations) <= 0.0
     return Plan(levels=nearest_levels(speeds, speed_levels), headings=headings, speeds=speeds,
-                feasible=bool(feasible), message=message)
+                feasible=bool(feasible), message=message, elevations=elevations)

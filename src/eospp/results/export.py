@@ -8,8 +8,8 @@ Files written into a run's output folder DIR:
 - ``DIR/safety.json`` and ``DIR/safety.md``: minimum distance, horizontal and vertical speed
   and acceleration against settable limits, with the time and UAVs of each extreme.
 
-Runs are 2-D today (positions (T+1, N, 2)); a 2-D run flies at the constant height
-``altitude`` (default 10 m, a hover height). 3-D runs (T+1, N, 3) are exported as they are.
+A 2-D run (positions (T+1, N, 2)) flies at the constant height ``altitude`` (default 10 m,
+a hover height); a 3-D run (T+1, N, 3) is exported with its flown z, as it is.
 Every UAV is exported over the whole run: one that dropped out hovers where it stopped, and
 its constant positions are what it flies.
 

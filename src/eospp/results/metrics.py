@@ -6,6 +6,13 @@ Issue 11 adds two things judged on every planner alike:
   whatever assignment a planner makes (`makespan_way`, `steps_to_cover`).
 - Smoothness: mean |Δheading| (rad) and mean |Δspeed| (m/s) between consecutive steps of
   each UAV, on the executed motion (`smoothness`).
+
+In 3D (issue 12) every distance is a 3D one: the lower bounds' straight lines, the makespan
+way (straight lines in 3D: the geodesic round obstacles is planar, and a straight line is
+never longer than any way round spheres or cylinders, so it stays a valid, weaker bound),
+min clearance (the record's, to spheres and cylinders alike), the workspace in z, and
+the heading change is the angle between consecutive 3D velocities, which holds the change
+of elevation as well as of heading (in 2D it is |Δheading|, computed as before).
 """
 
 from __future__ import annotations
@@ -59,7 +66,7 @@ def _jsonable(value: Any) -> Any:
 
 def lower_bounds(result: RunResult) -> tuple[int, float]:
     """Steps and path length no run can beat (SPEC §5), from the t = 0 assignment (the first
-    leg of a show sequence); with an acceleration limit the steps of the plant's fastest
+    leg of a show sequence), straight lines in 2D or 3D; with an acceleration limit the steps of the plant's fastest
     speed profile from rest (`eospp.problem.dynamics.min_steps`)."""
     return _leg_bounds(result, result.positions[0], result.assignment[0])
 
@@ -117,7 +124,7 @@ def makespan_way(result: RunResult) -> float:
     targets = result.target_points
     if len(start) == 0:
         return 0.0
-    field = _static_field(result, start)
+    field = _static_field(result, start) if result.dimension == 2 else None
     if result.assignment_rule != "hungarian" and flying.all():
         goal = result.assignment[0]
         if field is None:
@@ -180,13 +187,14 @@ def makespan_lower_bound(result: RunResult) -> int:
     """Steps no run keeping the hard constraints can beat, whatever its assignment
     (`makespan_way`; a geodesic way less WAY_SLACK)."""
     way = makespan_way(result)
-    if static_obstacles(result).any():
+    if result.dimension == 2 and static_obstacles(result).any():  # a geodesic way
         way = max(way - WAY_SLACK, 0.0)
     return steps_to_cover(way, result)
 
 
 def smoothness(result: RunResult) -> tuple[float, float]:
-    """(rad, m/s): mean |Δheading| and mean |Δspeed| between consecutive steps of each UAV.
+    """(rad, m/s): mean |Δheading| and mean |Δspeed| between consecutive steps of each UAV
+    (in 3D the angle between consecutive velocities, see the module docstring).
 
     On the executed velocities Δp / τ, wind included, so every planner is judged on what
     it flew, continuous or level speeds alike (a speed-level planner's commanded heading at
@@ -196,13 +204,17 @@ def smoothness(result: RunResult) -> tuple[float, float]:
     """
     if result.steps < 2:
         return math.nan, math.nan
-    velocity = np.diff(result.positions, axis=0) / result.tau  # (T, N, 2) m/s
+    velocity = np.diff(result.positions, axis=0) / result.tau  # (T, N, D) m/s
     speed = np.linalg.norm(velocity, axis=2)  # (T, N)
     flown = result.active[1:]  # (T, N): UAV flying during step t
     both = flown[1:] & flown[:-1]
     speed_change = np.abs(np.diff(speed, axis=0))[both]
-    heading = np.arctan2(velocity[..., 1], velocity[..., 0])
-    turn = np.abs(np.angle(np.exp(1j * np.diff(heading, axis=0))))
+    if result.dimension == 2:
+        heading = np.arctan2(velocity[..., 1], velocity[..., 0])
+        turn = np.abs(np.angle(np.exp(1j * np.diff(heading, axis=0))))
+    else:  # the angle between consecutive velocities: heading and elevation change
+        a, b = velocity[:-1], velocity[1:]
+        turn = np.arctan2(np.linalg.norm(np.cross(a, b), axis=2), np.sum(a * b, axis=2))
     moving = speed >= HEADING_SPEED_FLOOR * result.s_max
     turning = both & moving[1:] & moving[:-1]
     return _mean_or_nan(turn[turning]), _mean_or_nan(speed_change)
@@ -274,10 +286,9 @@ def workspace_violations(result: RunResult) -> int:
 
     The planner keeps its predicted motion inside (a hard constraint), but the unobserved
     wind executes another one (eq. 2): a UAV hovering by a wall is blown out of it."""
-    end = result.positions[1:]  # (T, N, 2) float, m
-    (x0, x1), (y0, y1) = np.asarray(result.bounds, dtype=float)
-    outside = ((end[..., 0] < x0) | (end[..., 0] > x1) | (end[..., 1] < y0)
-               | (end[..., 1] > y1))
+    end = result.positions[1:]  # (T, N, D) float, m
+    bounds = np.asarray(result.bounds, dtype=float)
+    outside = ((end < bounds[:, 0]) | (end > bounds[:, 1])).any(axis=2)
     return int(outside.any(axis=1).sum())
 
 

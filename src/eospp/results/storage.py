@@ -73,16 +73,28 @@ def load_result(path: str | Path) -> RunResult:
 
 
 def _check_shapes(r: RunResult) -> None:
-    """Frame arrays have one row more than step arrays, and agree on N and M."""
+    """Frame arrays have one row more than step arrays, and agree on N, M, C and the
+    dimension D (the rows of bounds: 2 or 3; the 3D fields only in 3D)."""
+    d = r.bounds.shape[0] if r.bounds.ndim == 2 else -1
+    if d not in (2, 3):
+        raise ValueError(f"bounds has shape {r.bounds.shape}, expected (2, 2) or (3, 2)")
     t, n, m = r.steps, r.positions.shape[1], len(r.obstacle_radii)
-    expect = {"positions": (t + 1, n, 2), "obstacle_centers": (t + 1, m, 2),
+    expect = {"positions": (t + 1, n, d), "obstacle_centers": (t + 1, m, d),
               "assignment": (t + 1, n), "active": (t + 1, n), "levels": (t, n),
-              "headings": (t, n), "wind": (t, 2), "bounds": (2, 2)}
+              "headings": (t, n), "wind": (t, d), "bounds": (d, 2), "elevations": (t, n)}
+    if r.cylinder_radii is not None:
+        c = len(r.cylinder_radii)
+        expect.update(cylinder_centers=(c, 2), cylinder_radii=(c,), cylinder_z=(c, 2))
+    three_d = ("elevations", "cylinder_centers", "cylinder_radii", "cylinder_z")
+    if d == 2 and any(getattr(r, name) is not None for name in three_d):
+        raise ValueError("a 2D record (bounds (2, 2)) has 3D fields")
+    if d == 3 and r.cylinder_radii is None:
+        raise ValueError("a 3D record has no cylinder_radii")
     for f in fields_of(Kind.STEP):
         expect.setdefault(f.name, (t,))
     targets = r.target_points.shape  # every leg's target points, n per leg
-    if len(targets) != 2 or targets[1] != 2 or targets[0] < n or targets[0] % max(n, 1):
-        raise ValueError(f"target_points has shape {targets}, expected (k·{n}, 2)")
+    if len(targets) != 2 or targets[1] != d or targets[0] < n or targets[0] % max(n, 1):
+        raise ValueError(f"target_points has shape {targets}, expected (k·{n}, {d})")
     for name, shape in expect.items():
         if getattr(r, name) is None:
             continue
@@ -93,8 +105,10 @@ def _check_shapes(r: RunResult) -> None:
 def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | None = None,
               figures: bool = True) -> dict[str, Any]:
     """Write trajectory.npz, metrics.json, the two figures and the browser replay
-    (replay.html) of one run into `out_dir`."""
-    from eospp.results.figures import plot_anytime, plot_trajectory
+    (replay.html) of one run into `out_dir`. A 3D run's trajectory.png is the 3D view with
+    top and side projections (`plot_trajectory_3d`), and it has no replay (the page draws
+    the plane only; `written_files` lists what a run gets)."""
+    from eospp.results.figures import plot_anytime, plot_trajectory, plot_trajectory_3d
     from eospp.results.replay import write_replay
 
     out = Path(out_dir)
@@ -105,10 +119,21 @@ def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | No
     save_trajectory(result, out / "trajectory.npz")
     atomic_write_json(out / "metrics.json", summary)
     if figures:
-        save_figure(plot_trajectory(result), out / "trajectory.png")
+        plot = plot_trajectory_3d if result.dimension == 3 else plot_trajectory
+        save_figure(plot(result), out / "trajectory.png")
         onsets = [result.wind_onset] if result.wind_onset is not None else []
         title = f"{result.scenario}: sum of distances per step"
         save_figure(plot_anytime({result.planner: [result.sum_distance]}, title=title,
                                  onsets=onsets), out / "anytime.png")
-        write_replay(result, out / "replay.html")
+        if result.dimension == 2:
+            write_replay(result, out / "replay.html")
     return summary
+
+
+def written_files(dimension: int, figures: bool = True) -> list[str]:
+    """The names `write_run` writes for a run of that dimension (2 or 3)."""
+    names = ["trajectory.npz", "metrics.json"]
+    if figures:
+        names += ["trajectory.png", "anytime.png"] + (["replay.html"] if dimension == 2
+                                                     else [])
+    return names

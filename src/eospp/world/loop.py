@@ -8,6 +8,11 @@ ends on success, collision or after `max_steps`. A show sequence (`[[swarm.waypo
 flies its formations one after the other: on arrival at one and after its hold, the targets
 of the next are assigned afresh; the run succeeds at the end of the last.
 
+In 3D (a workspace of three rows) positions, velocities, the wind and the sphere obstacles
+have three columns, a plan's elevations set the vertical component (a 2D plan flies level),
+and the static vertical cylinders (buildings) are checked over the step as the spheres are:
+the executed clearance is the distance to the nearer of the two kinds' boundaries.
+
 `World` is that loop stepped by hand (one run's state: `observe()`, then `step(plan)`);
 `simulate` drives it with a planner, and the Gymnasium/PettingZoo environments
 (`eospp.env`) drive it with a policy's actions: one world model for both.
@@ -23,12 +28,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from eospp.geometry.distance import min_distance_over_step
+from eospp.geometry.distance import (
+    cylinder_distance,
+    min_distance_over_step,
+    min_distance_to_cylinder,
+)
 from eospp.observation import Limits, Observation, Plan
 from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner
 from eospp.problem.assignment import AssignmentRule, assign, assign_targets
-from eospp.scenario import Instance, Scenario, require_2d, require_single_class
+from eospp.scenario import Instance, Scenario, require_single_class
 from eospp.world.plants import Plant, make_plant
 from eospp.world.record import Outcome, RunResult, StepRecord
 from eospp.world.registry import make_planner
@@ -36,7 +45,7 @@ from eospp.world.registry import make_planner
 DENSE_CHECK_UP_TO = 64  # UAVs; above this the executed-motion check uses a k-d tree
 
 AssignRule = Callable[[np.ndarray, np.ndarray], np.ndarray]
-"""(positions (N, 2) m, target points (K, 2) m) -> (N,) int target index of each UAV."""
+"""(positions (N, D) m, target points (K, D) m) -> (N,) int target index of each UAV."""
 
 
 @functools.cache
@@ -57,7 +66,7 @@ def _pair_candidates(start: np.ndarray, within: float) -> tuple[np.ndarray, np.n
 def executed_separations(start: np.ndarray, end: np.ndarray, horizon: float) -> np.ndarray:
     """Each UAV's minimum distance to any other over the executed straight-line motion.
 
-    start, end: (N, 2) float, m. Returns (N,) float, m. For large swarms only pairs that
+    start, end: (N, D) float, m (D = 2 or 3). Returns (N,) float, m. For large swarms only pairs that
     start within `horizon` plus twice the largest displacement are examined; a UAV with no
     such pair gets inf, and a minimum above `horizon` may be larger than the true one, which
     is all that matters for safety.
@@ -83,12 +92,45 @@ def executed_separation(start: np.ndarray, end: np.ndarray, horizon: float) -> f
     return float(executed_separations(start, end, horizon).min(initial=np.inf))
 
 
+@dataclass(frozen=True, eq=False)
+class Cylinders:
+    """The static vertical cylinders of a 3D world (C = 0 in 2D)."""
+
+    centers: np.ndarray  # (C, 2) float, m, the axes (x, y)
+    radii: np.ndarray  # (C,) float, m
+    z: np.ndarray  # (C, 2) float, m, [bottom, top]
+
+    @classmethod
+    def of(cls, instance: Instance) -> Cylinders:
+        return cls(instance.cylinder_centers, instance.cylinder_radii, instance.cylinder_z)
+
+    def __len__(self) -> int:
+        return len(self.radii)
+
+    def gaps(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """(N, C) float, m: each UAV's minimum signed distance to each cylinder (side and
+        caps) over its straight motion start -> end ((N, 3) m each); negative: inside."""
+        axis = np.column_stack([self.centers, np.zeros(len(self))])  # (C, 3)
+        rel0 = start[:, None, :] - axis[None, :, :]
+        move = (end - start)[:, None, :]
+        return min_distance_to_cylinder(rel0, move, self.radii[None, :], self.z[None, :, 0],
+                                        self.z[None, :, 1])
+
+
+NO_CYLINDERS = Cylinders(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)))
+
+
 def _obstacle_gaps(start: np.ndarray, end: np.ndarray, centers0: np.ndarray,
-                   centers1: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """(N, M) float, m: each UAV's minimum distance to each obstacle boundary over the step."""
+                   centers1: np.ndarray, radii: np.ndarray,
+                   cylinders: Cylinders = NO_CYLINDERS) -> np.ndarray:
+    """(N, M + C) float, m: each UAV's minimum distance to each obstacle boundary over the
+    step, the M discs or spheres first, then the C cylinders (3D)."""
     rel0 = start[:, None, :] - centers0[None, :, :]
     rel1 = end[:, None, :] - centers1[None, :, :]
-    return min_distance_over_step(rel0, rel1 - rel0) - radii[None, :]
+    gap = min_distance_over_step(rel0, rel1 - rel0) - radii[None, :]
+    if len(cylinders) == 0:
+        return gap
+    return np.concatenate([gap, cylinders.gaps(start, end)], axis=1)
 
 
 def executed_clearance(start: np.ndarray, end: np.ndarray, centers0: np.ndarray,
@@ -136,14 +178,16 @@ class World:
         self._assign_rule = assign
         self.plant = plant if plant is not None else make_plant(instance)
         self.limits = self.plant.planning_limits(sc.limits)  # what the planner plans with
-        n = len(instance.start)
+        n, d = instance.start.shape
+        self.dimension = d  # 2 or 3
+        self.cylinders = Cylinders.of(instance)
         self._dropouts: dict[int, list[int]] = {}
         for d in sc.faults.dropouts:
             self._dropouts.setdefault(d.step, []).append(d.uav)
         self.step_index = 0
-        self.positions = instance.start.copy()  # (N, 2) float, m, executed
-        self.velocities = np.zeros((n, 2))  # (N, 2) float, m/s, executed over the last step
-        self.flown = np.zeros((n, 2))  # (N, 2) float, m/s, the plant's velocity (without the
+        self.positions = instance.start.copy()  # (N, D) float, m, executed
+        self.velocities = np.zeros((n, d))  # (N, D) float, m/s, executed over the last step
+        self.flown = np.zeros((n, d))  # (N, D) float, m/s, the plant's velocity (without the
         # wind) after the last step: what the planner observes
         self.active = np.ones(n, dtype=bool)  # (N,) bool, still flying
         self.leg = 0  # the leg of the show sequence being flown (0 without waypoints)
@@ -162,7 +206,7 @@ class World:
         return self.outcome is not None
 
     def assigned_targets(self) -> np.ndarray:
-        """(N, 2) float, m: each UAV's assigned target (a dropped-out UAV: its own position)."""
+        """(N, D) float, m: each UAV's assigned target (a dropped-out UAV: its own position)."""
         targets = self.instance.targets[np.maximum(self.assignment, 0)]
         return np.where(self.active[:, None], targets, self.positions)
 
@@ -184,18 +228,18 @@ class World:
         instance, run, step = self.instance, self.instance.scenario.run, self.step_index
         lim = instance.scenario.limits
         n, active, pos = len(self.positions), self.active, self.positions
-        commanded = np.zeros((n, 2))
-        commanded[active] = plan.velocities  # dropped-out UAVs hover for good
+        commanded = np.zeros((n, self.dimension))
+        commanded[active] = plan.velocities_in(self.dimension)  # dropped-out UAVs hover
         wind = instance.wind_at(step)
         motion = self.plant.step(step, pos, self.flown, commanded, wind, active)  # eq. (2)
         new_pos = motion.positions
         centers, new_centers = instance.obstacles_at(step), instance.obstacles_at(step + 1)
 
-        radii = instance.obstacle_radii
+        radii, cyl = instance.obstacle_radii, self.cylinders
         separation, gap = _checks(pos, new_pos, motion.path, centers, new_centers, radii,
-                                  2.0 * lim.d_uav)
+                                  2.0 * lim.d_uav, cyl)
         sep = float(separation.min(initial=np.inf))
-        if len(radii):
+        if gap is not None:
             cu, co = np.unravel_index(int(np.argmin(gap)), gap.shape)
             clear, clearance = float(gap[cu, co]), gap.min(axis=1)
         else:
@@ -205,15 +249,20 @@ class World:
         sep_short = clear_short = 0.0
         if motion.path is not None:  # how far the flown path dips below the straight line
             straight = pos + lim.tau * np.where(active[:, None], motion.setpoints + wind, 0.0)
-            s0, g0 = _checks(pos, straight, None, centers, new_centers, radii, 2.0 * lim.d_uav)
+            s0, g0 = _checks(pos, straight, None, centers, new_centers, radii, 2.0 * lim.d_uav,
+                             cyl)
             sep_short = max(float(s0.min(initial=np.inf)) - sep, 0.0) if np.isfinite(sep) \
                 else 0.0
             clear_short = max(float(g0.min(initial=np.inf)) - clear, 0.0) \
-                if np.isfinite(clear) else 0.0
+                if g0 is not None and np.isfinite(clear) else 0.0
         levels = np.full(n, -1)
         levels[active] = plan.levels
         headings = np.full(n, np.nan)
         headings[active] = plan.headings
+        elevations = None  # a 2D world records none
+        if self.dimension == 3:
+            elevations = np.full(n, np.nan)
+            elevations[active] = 0.0 if plan.elevations is None else plan.elevations
 
         self.positions, self.velocities, self.flown = new_pos, motion.velocities, motion.flown
         goal = np.where(active, np.linalg.norm(new_pos - instance.targets[self.assignment],
@@ -225,14 +274,15 @@ class World:
             min_clearance=clear, positions=new_pos.copy(), obstacle_centers=new_centers,
             assignment=self.assignment.copy(), active=active.copy(), leg=self.leg,
             tracking_error=tracking, separation_shortfall=sep_short,
-            clearance_shortfall=clear_short)
+            clearance_shortfall=clear_short, elevations=elevations)
 
         if sep < run.collision_distance:
             self.outcome = Outcome.COLLISION
             self.collision = f"two UAVs came {sep:.3f} m apart at step {step}"
         elif clear < 0.0:
             self.outcome = Outcome.COLLISION
-            self.collision = f"UAV {cu} entered obstacle {co} at step {step}"
+            what = f"obstacle {co}" if co < len(radii) else f"cylinder {co - len(radii)}"
+            self.collision = f"UAV {cu} entered {what} at step {step}"
         else:
             self._arrive(bool(np.all(goal[active] <= run.arrival_tolerance)))
         self.step_index = step + 1
@@ -333,10 +383,19 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
     unless given, e.g. "interrupted")."""
     instance = world.instance
     sc = instance.scenario
-    lim, n = sc.limits, len(instance.start)
+    lim, (n, d) = sc.limits, instance.start.shape
     outcome = outcome or world.outcome or Outcome.INTERRUPTED
+    shapes = {"levels": (n,), "headings": (n,), "wind": (d,)}
+    cylinders: dict[str, np.ndarray | None] = dict.fromkeys(
+        ("cylinder_centers", "cylinder_radii", "cylinder_z"))  # a 2D record holds none
+    if d == 3:
+        shapes["elevations"] = (n,)
+        cylinders = {"cylinder_centers": instance.cylinder_centers,
+                     "cylinder_radii": instance.cylinder_radii,
+                     "cylinder_z": instance.cylinder_z}
     return RunResult.from_steps(
-        world.initial, records, shapes={"levels": (n,), "headings": (n,), "wind": (2,)},
+        world.initial, records, shapes=shapes, absent=() if d == 3 else ("elevations",),
+        **cylinders,
         scenario=sc.name,
         planner=planner,
         seed=seed,
@@ -359,25 +418,29 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
 
 
 def _checks(start: np.ndarray, end: np.ndarray, path: np.ndarray | None,
-            centers0: np.ndarray, centers1: np.ndarray, radii: np.ndarray, horizon: float
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """Each UAV's min separation (N,) and gap to each obstacle boundary (N, M) over the
-    step's motion: the straight line start → end, or segment by segment along a sampled
-    path (K + 1, N, 2), the obstacles moving linearly over the step."""
+            centers0: np.ndarray, centers1: np.ndarray, radii: np.ndarray, horizon: float,
+            cylinders: Cylinders = NO_CYLINDERS) -> tuple[np.ndarray, np.ndarray | None]:
+    """Each UAV's min separation (N,) and gap to each obstacle boundary (N, M + C; None
+    without obstacles) over the step's motion: the straight line start → end, or segment by
+    segment along a sampled path (K + 1, N, D), the spheres moving linearly over the step,
+    the cylinders static."""
+    count = len(radii) + len(cylinders)
     if path is None:
         sep = executed_separations(start, end, horizon)
-        gap = _obstacle_gaps(start, end, centers0, centers1, radii) if len(radii) else None
+        gap = _obstacle_gaps(start, end, centers0, centers1, radii, cylinders) if count \
+            else None
         return sep, gap
     k = len(path) - 1
     sep = np.full(len(start), np.inf)
-    gap = np.full((len(start), len(radii)), np.inf)
+    gap = np.full((len(start), count), np.inf)
     for j in range(k):
         np.minimum(sep, executed_separations(path[j], path[j + 1], horizon), out=sep)
-        if len(radii):
+        if count:
             c0 = centers0 + (centers1 - centers0) * (j / k)
             c1 = centers0 + (centers1 - centers0) * ((j + 1) / k)
-            np.minimum(gap, _obstacle_gaps(path[j], path[j + 1], c0, c1, radii), out=gap)
-    return sep, (gap if len(radii) else None)
+            np.minimum(gap, _obstacle_gaps(path[j], path[j + 1], c0, c1, radii, cylinders),
+                       out=gap)
+    return sep, (gap if count else None)
 
 
 def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
@@ -385,7 +448,8 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
              limits: Limits | None = None, flown: np.ndarray | None = None) -> Observation:
     """O(t) and the swarm state as the planner sees them (faults applied), with the limits
     the plant has the planner plan with (the scenario's when None) and each UAV's flown
-    velocity ((N, 2) m/s, zeros when None)."""
+    velocity ((N, D) m/s, zeros when None). In 3D the static cylinders ride along (kept
+    clear by limits.d_obs), hidden beyond the sensing range as the spheres are."""
     sc = instance.scenario
     faults = sc.faults
     limits = sc.limits if limits is None else limits
@@ -401,11 +465,21 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         visible = (gap <= faults.sensing_range).any(axis=0)
         centers, radii = centers[visible], radii[visible]
         velocities, clearance = velocities[visible], clearance[visible]
+    cylinders = None
+    if pos.shape[1] == 3:
+        cyl = Cylinders.of(instance)
+        if faults.sensing_range is not None and len(cyl):
+            axis = np.column_stack([cyl.centers, np.zeros(len(cyl))])
+            gap = cylinder_distance(pos[active][:, None, :] - axis[None, :, :], cyl.radii,
+                                    cyl.z[:, 0], cyl.z[:, 1])
+            seen_cyl = (gap <= faults.sensing_range).any(axis=0)
+            cyl = Cylinders(cyl.centers[seen_cyl], cyl.radii[seen_cyl], cyl.z[seen_cyl])
+        cylinders = cyl
     hovering = pos[~active]
     if len(hovering):
         centers = np.vstack([centers, hovering])
         radii = np.concatenate([radii, np.zeros(len(hovering))])
-        velocities = np.vstack([velocities, np.zeros((len(hovering), 2))])
+        velocities = np.vstack([velocities, np.zeros(hovering.shape)])
         clearance = np.concatenate([clearance, np.full(len(hovering), limits.d_uav)])
     return Observation(
         step=step,
@@ -419,6 +493,9 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         bounds=np.asarray(sc.bounds, dtype=float),
         uav_ids=np.flatnonzero(active),
         velocities=flown[active],
+        cylinder_centers=None if cylinders is None else cylinders.centers,
+        cylinder_radii=None if cylinders is None else cylinders.radii,
+        cylinder_z=None if cylinders is None else cylinders.z,
     )
 
 
@@ -426,9 +503,9 @@ def run(scenario: Scenario, planner: str = "eospp", seed: int = 0,
         budget: Budget | None = None, on_step: Callable[[StepOutcome], None] | None = None
         ) -> RunResult:
     """One run by name: the world, the planner and the faults each get their own stream
-    spawned from `seed`, so the same seed gives the same world for every planner."""
-    require_2d(scenario)  # 3D and mixed swarms load and validate; the planners are 2D so far
-    require_single_class(scenario)
+    spawned from `seed`, so the same seed gives the same world for every planner. A 3D
+    scenario needs a planner that flies 3D (`world.registry.NotApplicable` otherwise)."""
+    require_single_class(scenario)  # mixed swarms load and validate; not flown yet
     world_ss, planner_ss, fault_ss = np.random.SeedSequence(seed).spawn(3)
     instance = scenario.instantiate(np.random.default_rng(world_ss))
     p = make_planner(planner, scenario, np.random.default_rng(planner_ss), budget)

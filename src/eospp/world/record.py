@@ -7,6 +7,11 @@ one row per executed step (T), a *fixed* array does not change over the run, and
 *scalar* is one value. The simulator appends one `StepRecord` per completed step and
 `RunResult.from_steps` builds the arrays from the records by those kinds; storage writes and
 reads every field by the same list, so a new field is added in one place.
+
+D = 2 or 3 columns: a 3D run (a workspace of three rows) records positions, obstacle
+centres, wind, target points and bounds with three, each step's commanded `elevations`
+and the static cylinders (`cylinder_centers`, `cylinder_radii`, `cylinder_z`). A 2D
+record holds none of those four (None), so its trajectory.npz keys are as before.
 """
 
 from __future__ import annotations
@@ -47,7 +52,10 @@ def _step(dtype: Any, optional: bool = False) -> Any:
     return field(metadata={"kind": Kind.STEP, "dtype": dtype})
 
 
-def _fixed(dtype: Any) -> Any:
+def _fixed(dtype: Any, optional: bool = False) -> Any:
+    """A fixed array; `optional`: absent (None) where it does not apply (2D records)."""
+    if optional:
+        return field(default=None, metadata={"kind": Kind.FIXED, "dtype": dtype})
     return field(metadata={"kind": Kind.FIXED, "dtype": dtype})
 
 
@@ -74,7 +82,8 @@ class StepRecord:
 
 @dataclass(frozen=True, eq=False)
 class RunResult:
-    """Everything one run recorded. T = steps executed, N UAVs, M obstacles."""
+    """Everything one run recorded. T = steps executed, N UAVs, M obstacles (discs in 2D,
+    spheres in 3D), C cylinders (3D), D = 2 or 3 columns."""
 
     scenario: str = _scalar(str)
     planner: str = _scalar(str)
@@ -82,14 +91,14 @@ class RunResult:
     outcome: Outcome = _scalar(Outcome)
     tau: float = _scalar(float)  # s
     # frames: the start, then the state after each step
-    positions: np.ndarray = _frame(float)  # (T+1, N, 2) float, m, executed
-    obstacle_centers: np.ndarray = _frame(float)  # (T+1, M, 2) float, m
+    positions: np.ndarray = _frame(float)  # (T+1, N, D) float, m, executed
+    obstacle_centers: np.ndarray = _frame(float)  # (T+1, M, D) float, m
     assignment: np.ndarray = _frame(np.int64)  # (T+1, N) int, target index (−1: dropped out)
     active: np.ndarray = _frame(bool)  # (T+1, N) bool, still flying
     # steps
     levels: np.ndarray = _step(np.int64)  # (T, N) int, commanded speed levels (−1: inactive)
     headings: np.ndarray = _step(float)  # (T, N) float, rad (NaN: inactive)
-    wind: np.ndarray = _step(float)  # (T, 2) float, m/s, executed wind
+    wind: np.ndarray = _step(float)  # (T, D) float, m/s, executed wind
     sum_distance: np.ndarray = _step(float)  # (T,) float, m, after each step (Figs. 3-4)
     generations: np.ndarray = _step(np.int64)  # (T,) int
     evaluations: np.ndarray = _step(np.int64)  # (T,) int
@@ -100,8 +109,8 @@ class RunResult:
     # no obstacle)
     # fixed
     obstacle_radii: np.ndarray = _fixed(float)  # (M,) float, m
-    target_points: np.ndarray = _fixed(float)  # (N, 2) float, m, the target formation
-    bounds: np.ndarray = _fixed(float)  # (2, 2) float, m, the workspace
+    target_points: np.ndarray = _fixed(float)  # (K·N, D) float, m, the target formation(s)
+    bounds: np.ndarray = _fixed(float)  # (D, 2) float, m, the workspace
     # scalars with defaults
     wind_onset: int | None = _scalar(int, None, none=-1)
     collision: str = _scalar(str, "")  # what collided, when outcome is "collision"
@@ -123,10 +132,23 @@ class RunResult:
     # eq. (2) gives for the same set-points (0 on the kinematic plant)
     clearance_shortfall: np.ndarray | None = _step(float, optional=True)  # (T,) float, m, the
     # same for the min clearance
+    # issue 12: 3D records only (None in 2D)
+    elevations: np.ndarray | None = _step(float, optional=True)  # (T, N) float, rad,
+    # commanded elevation φ (0: a level command; NaN: inactive)
+    cylinder_centers: np.ndarray | None = _fixed(float, optional=True)  # (C, 2) float, m,
+    # the axes of the static vertical cylinders
+    cylinder_radii: np.ndarray | None = _fixed(float, optional=True)  # (C,) float, m
+    cylinder_z: np.ndarray | None = _fixed(float, optional=True)  # (C, 2) float, m, [bottom,
+    # top]
 
     @property
     def steps(self) -> int:
         return len(self.levels)
+
+    @property
+    def dimension(self) -> int:
+        """2 or 3: the workspace's dimension (the rows of `bounds`)."""
+        return len(self.bounds)
 
     def legs(self) -> np.ndarray:
         """(T,) int: the leg each step flew (zeros for a record without legs)."""
@@ -142,20 +164,29 @@ class RunResult:
 
     @classmethod
     def from_steps(cls, initial: dict[str, Any], records: Sequence[StepRecord],
-                   shapes: dict[str, tuple[int, ...]], **fixed: Any) -> RunResult:
+                   shapes: dict[str, tuple[int, ...]], absent: Sequence[str] = (),
+                   **fixed: Any) -> RunResult:
         """Arrays from the per-step records. initial: each frame field's value at the start;
         shapes: the trailing shape of each step field (for a run with no step); fixed: every
-        fixed and scalar field."""
+        fixed and scalar field (an optional fixed one may be left out: None); absent: the
+        optional step fields this record does not hold (None, whatever the records say:
+        `elevations` in 2D)."""
         values = dict(fixed)
         for f in fields_of(Kind.FRAME):
             rows = [initial[f.name], *(r[f.name] for r in records)]
             values[f.name] = np.array(rows, dtype=f.metadata["dtype"]).reshape(
                 len(rows), *np.shape(initial[f.name]))
         for f in fields_of(Kind.STEP):
+            if f.name in absent:
+                values[f.name] = None
+                continue
             values[f.name] = np.array([r[f.name] for r in records],
                                       dtype=f.metadata["dtype"]).reshape(
                 len(records), *shapes.get(f.name, ()))
         for f in fields_of(Kind.FIXED):
+            if values.get(f.name) is None and f.default is None:
+                values[f.name] = None
+                continue
             values[f.name] = np.asarray(values[f.name], dtype=f.metadata["dtype"])
         return cls(**values)
 

@@ -1,5 +1,9 @@
 """Build a planner by name for a run of a scenario: the registry the simulator, the
-experiments and the command line share."""
+experiments and the command line share.
+
+A planner says which workspaces it flies with a class attribute `dimensions` (`(2, 3)`:
+2D and 3D; absent means `(2,)`); `make_planner` refuses a scenario of another dimension
+with `NotApplicable`, one line naming the planner and the scenario."""
 
 from __future__ import annotations
 
@@ -15,6 +19,16 @@ PLANNER_NAMES = ("eospp", "baseline", "orca", "orca-levels", "cbf", "capt", "nav
                  "nav-hrvo", "nav-sf", "nav-orca")
 
 
+class NotApplicable(PlannerUnavailable):
+    """A planner that cannot fly the scenario's workspace (a 2D-only planner on a 3D
+    scenario): one line naming both (CLI exit status 2; `eospp compare` reports "n/a")."""
+
+
+def planner_dimensions(planner: Planner) -> tuple[int, ...]:
+    """The workspace dimensions `planner` flies: its `dimensions` attribute, else (2,)."""
+    return tuple(getattr(planner, "dimensions", (2,)))
+
+
 def default_budget(scenario: Scenario) -> Budget:
     """The scenario's `[planner]` budget, else one planning interval of wall clock."""
     return scenario.planner.budget or Budget(seconds=scenario.limits.tau)
@@ -22,9 +36,33 @@ def default_budget(scenario: Scenario) -> Budget:
 
 def make_planner(name: str, scenario: Scenario, rng: np.random.Generator,
                  budget: Budget | None = None) -> Planner:
-    """A fresh planner for one run of `scenario`; raises ValueError for an unknown name and
-    PlannerUnavailable when its optional dependency is missing."""
-    budget = budget or default_budget(scenario)
+    """A fresh planner for one run of `scenario`; raises ValueError for an unknown name,
+    PlannerUnavailable when its optional dependency is missing and NotApplicable when it
+    does not fly the scenario's dimension."""
+    planner = _build(name, scenario, rng, budget or default_budget(scenario))
+    if scenario.dimensions not in planner_dimensions(planner):
+        raise NotApplicable(f"planner {name!r} is {_only(planner_dimensions(planner))}: not "
+                            f"applicable to the {scenario.dimensions}D scenario "
+                            f"{scenario.name!r}")
+    return planner
+
+
+def applicable(name: str, scenario: Scenario) -> bool:
+    """Whether planner `name` flies `scenario`'s dimension (PlannerUnavailable for a
+    missing extra and ValueError for an unknown name, as `make_planner`)."""
+    try:
+        make_planner(name, scenario, np.random.default_rng(0))
+    except NotApplicable:
+        return False
+    return True
+
+
+def _only(dimensions: tuple[int, ...]) -> str:
+    return " and ".join(f"{d}D" for d in dimensions) + " only"
+
+
+def _build(name: str, scenario: Scenario, rng: np.random.Generator, budget: Budget
+           ) -> Planner:
     if name == "eospp":
         return eospp_planner(scenario.planner, budget, rng)
     if name == "baseline":
@@ -49,4 +87,5 @@ def make_planner(name: str, scenario: Scenario, rng: np.random.Generator,
     raise ValueError(f"unknown planner {name!r} (choose from {', '.join(PLANNER_NAMES)})")
 
 
-__all__ = ["PLANNER_NAMES", "PlannerUnavailable", "default_budget", "make_planner"]
+__all__ = ["PLANNER_NAMES", "NotApplicable", "PlannerUnavailable", "applicable",
+           "default_budget", "make_planner", "planner_dimensions"]

@@ -10,6 +10,10 @@ rate and returns the path it sampled within the step, which the world checks ins
 A plant also says which limits the planner should plan with (`planning_limits`): the
 scenario's for the kinematic plant; for a physics plant the margins that keep its flown
 paths within the scenario's d_uav and d_obs, and the acceleration its vehicles can follow.
+
+In 3D the kinematic plant flies eq. (2) with 3-vectors (the command, the wind); the
+acceleration map and the PyFlyt plant are planar so far, and refuse a 3D scenario in one
+line (`PlantUnavailable`).
 """
 
 from __future__ import annotations
@@ -30,6 +34,13 @@ def make_plant(instance: Instance) -> Plant:
     """The plant of the scenario's `[plant]` table for one run of `instance`; raises
     `PlantUnavailable` (a ValueError) when the plant's optional package is missing."""
     sc = instance.scenario
+    if sc.dimensions == 3 and sc.plant.kind == PlantKind.PYFLYT:
+        raise PlantUnavailable(f"plant.kind: the pyflyt plant flies 2D scenarios at a fixed "
+                               f"altitude; not applicable to the 3D scenario {sc.name!r}")
+    if sc.dimensions == 3 and sc.limits.dynamics is not None:
+        raise PlantUnavailable(f"dynamics: acceleration limits are planar so far "
+                               f"(problem.dynamics.achieved_velocity); not applicable to the "
+                               f"3D scenario {sc.name!r}")
     if sc.plant.kind == PlantKind.PYFLYT:
         from eospp.world.plants.pyflyt import PyFlytPlant
 

@@ -22,13 +22,13 @@ class PlantUnavailable(ScenarioError):
 class Motion:
     """One step as a plant flew it. N UAVs of the start formation."""
 
-    positions: np.ndarray  # (N, 2) float, m, at the end of the step
-    velocities: np.ndarray  # (N, 2) float, m/s, ground velocity over the step (displacement
+    positions: np.ndarray  # (N, D) float, m, at the end of the step
+    velocities: np.ndarray  # (N, D) float, m/s, ground velocity over the step (displacement
     # / τ; 0 for UAVs no longer flying)
-    flown: np.ndarray  # (N, 2) float, m/s, the velocity the planner observes next: the
+    flown: np.ndarray  # (N, D) float, m/s, the velocity the planner observes next: the
     # plant's own state (kinematic: v' without the wind; physics: the measured velocity)
-    setpoints: np.ndarray  # (N, 2) float, m/s, the velocity the plant was set to fly
-    path: np.ndarray | None = None  # (K + 1, N, 2) float, m, positions sampled within the
+    setpoints: np.ndarray  # (N, D) float, m/s, the velocity the plant was set to fly
+    path: np.ndarray | None = None  # (K + 1, N, D) float, m, positions sampled within the
     # step, from the start to the end; None: straight lines
 
 
@@ -43,8 +43,8 @@ class Plant(Protocol):
 
     def step(self, step: int, positions: np.ndarray, flown: np.ndarray,
              commanded: np.ndarray, wind: np.ndarray, active: np.ndarray) -> Motion:
-        """Fly one step. positions, flown (the last Motion's), commanded: (N, 2) float (m,
-        m/s, m/s); wind: (2,) float, m/s; active: (N,) bool (the others hover for good)."""
+        """Fly one step. positions, flown (the last Motion's), commanded: (N, D) float (m,
+        m/s, m/s); wind: (D,) float, m/s; active: (N,) bool (the others hover for good)."""
         ...
 
     def close(self) -> None:

@@ -11,7 +11,8 @@ from eospp.world.plants.base import Motion
 
 class KinematicPlant:
     """Eq. (2): p(t+1) = p(t) + τ (v' + v_g), v' the command through the acceleration limits
-    (the command itself without `[dynamics]`); a UAV no longer flying stays where it is."""
+    (the command itself without `[dynamics]`); a UAV no longer flying stays where it is.
+    Dimension-free without `[dynamics]`: (N, 2) or (N, 3) positions, commands and wind."""
 
     name = "kinematic"
 
