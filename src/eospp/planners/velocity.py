@@ -2,8 +2,9 @@
 
 These planners produce continuous velocities. A `Plan` carries them as `speeds` (m/s, any
 value in [0, s_max]) and `headings` (and, in 3D, `elevations`); the simulator executes
-`Plan.velocities`, and the metrics read only executed positions. `levels` then holds the nearest speed level, kept for
-the record and for anything that indexes `speed_levels` with it, never executed.
+`Plan.velocities`, and the metrics read only executed positions. `levels` then holds the
+nearest speed level, kept for the record and for anything that indexes `speed_levels` with
+it, never executed.
 """
 
 from __future__ import annotations

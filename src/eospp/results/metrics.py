@@ -66,8 +66,9 @@ def _jsonable(value: Any) -> Any:
 
 def lower_bounds(result: RunResult) -> tuple[int, float]:
     """Steps and path length no run can beat (SPEC §5), from the t = 0 assignment (the first
-    leg of a show sequence), straight lines in 2D or 3D; with an acceleration limit the steps of the plant's fastest
-    speed profile from rest (`eospp.problem.dynamics.min_steps`)."""
+    leg of a show sequence), straight lines in 2D or 3D; with an acceleration limit the
+    steps of the plant's fastest speed profile from rest
+    (`eospp.problem.dynamics.min_steps`)."""
     return _leg_bounds(result, result.positions[0], result.assignment[0])
 
 

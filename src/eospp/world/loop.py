@@ -66,10 +66,10 @@ def _pair_candidates(start: np.ndarray, within: float) -> tuple[np.ndarray, np.n
 def executed_separations(start: np.ndarray, end: np.ndarray, horizon: float) -> np.ndarray:
     """Each UAV's minimum distance to any other over the executed straight-line motion.
 
-    start, end: (N, D) float, m (D = 2 or 3). Returns (N,) float, m. For large swarms only pairs that
-    start within `horizon` plus twice the largest displacement are examined; a UAV with no
-    such pair gets inf, and a minimum above `horizon` may be larger than the true one, which
-    is all that matters for safety.
+    start, end: (N, D) float, m (D = 2 or 3). Returns (N,) float, m. For large swarms only
+    pairs that start within `horizon` plus twice the largest displacement are examined; a
+    UAV with no such pair gets inf, and a minimum above `horizon` may be larger than the
+    true one, which is all that matters for safety.
     """
     n = len(start)
     per_uav = np.full(n, np.inf)
