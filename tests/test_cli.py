@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+
+import numpy as np
 import pytest
 
 from eospp import cli
@@ -128,9 +131,44 @@ def test_an_import_error_of_its_own_is_not_hidden(monkeypatch):
         cli.main([])
 
 
-@pytest.mark.parametrize("name, field", [("3d-calm", "workspace.bounds"),
-                                         ("mixed", "swarm.classes")])
-def test_flying_a_3d_or_mixed_scenario_is_one_line_until_the_planners_can(capsys, name,
-                                                                           field):
-    assert cli.main(["run", "--scenario", name, "--generations", "1"]) == 2
-    assert field in _one_line_error(capsys)
+def test_flying_a_mixed_scenario_is_one_line_until_the_planners_can(capsys):
+    assert cli.main(["run", "--scenario", "mixed", "--generations", "1"]) == 2
+    assert "swarm.classes" in _one_line_error(capsys)
+
+
+def test_a_2d_only_planner_on_a_3d_scenario_is_one_line(capsys):
+    pytest.importorskip("pyrvo")
+    assert cli.main(["run", "--scenario", "3d-calm", "--planner", "orca"]) == 2
+    assert _one_line_error(capsys) == ("eospp: error: planner 'orca' is 2D only: not "
+                                       "applicable to the 3D scenario '3d-calm'\n")
+
+
+def test_run_3d_writes_the_3d_figure_trajectory_and_metrics(tmp_path, capsys):
+    from eospp.results.storage import load_trajectory
+
+    out = tmp_path / "o"
+    assert cli.main(["run", "--scenario", "3d-calm", "--planner", "capt", "--out", str(out),
+                     "--export", "csv"]) == 0
+    printed = capsys.readouterr().out
+    assert "success" in printed and "replay.html" not in printed
+    for name in ("trajectory.npz", "metrics.json", "trajectory.png", "anytime.png",
+                 "csv/drone_000.csv"):
+        assert (out / name).is_file(), name
+    assert not (out / "replay.html").exists()
+    positions = load_trajectory(out / "trajectory.npz")["positions"]
+    assert positions.shape[1:] == (27, 3)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["success"] and metrics["steps"] == len(positions) - 1
+    assert metrics["lower_bound_steps"] <= metrics["steps"]
+    # the exported z is the flown one, not the 2D hover height
+    rows = np.loadtxt(out / "csv" / "drone_000.csv", delimiter=",", skiprows=1)
+    assert np.allclose(rows[:, 3], positions[:, 0, 2], atol=1e-3)
+    assert rows[0, 3] != rows[-1, 3]
+
+
+def test_animating_a_3d_run_is_refused_in_one_line_before_it_flies(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert cli.main(["run", "--scenario", "3d-calm", "--planner", "capt", "--out", str(out),
+                     "--animate"]) == 2
+    assert "2D runs only" in _one_line_error(capsys)
+    assert not out.exists()

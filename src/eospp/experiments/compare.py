@@ -8,6 +8,9 @@ DIR: `runs.csv` (the reproduce columns, `planner` = the peer's name), `compariso
 The budget options bound the ES planners (eospp, baseline) only; ORCA, CBF and CAPT are not
 anytime algorithms and do one fixed computation per step, whose wall time is reported.
 The constraint check of the ES is each scenario's own (swept for the built-ins).
+
+A planner that does not fly a scenario's dimension (ORCA, CBF and navground on a 3D
+scenario) is not run there: its cell is "n/a" in comparison.md and comparison.csv.
 """
 
 from __future__ import annotations
@@ -58,6 +61,21 @@ class Row:
     makespan_lower_bound: float = math.nan  # steps, mean over runs (issue 11)
     mean_heading_change: float = math.nan  # rad per UAV-step, mean over runs
     mean_speed_change: float = math.nan  # m/s per UAV-step, mean over runs
+    applicable: bool = True  # False: the planner does not fly the scenario's dimension (n/a)
+
+
+NOT_APPLICABLE = "n/a"
+
+
+def not_applicable_row(scenario: str, planner: str) -> Row:
+    """The cell of a planner that does not fly the scenario (no run): n/a throughout."""
+    nan = math.nan
+    return Row(scenario=scenario, planner=planner, runs=0, errors=0, success_rate=nan,
+               collisions=0, timeouts=0, steps_mean=nan, steps_std=nan,
+               path_length_mean=nan, path_length_std=nan, min_separation=nan,
+               min_clearance=nan, safety_violations=0, runs_with_violations=0,
+               workspace_violations=0, plan_time_ms_median=nan, plan_time_ms_p99=nan,
+               applicable=False)
 
 
 def load_scenarios(names: Sequence[str]) -> list[Scenario]:
@@ -69,14 +87,15 @@ def load_scenarios(names: Sequence[str]) -> list[Scenario]:
 
 def check_planners(names: Sequence[str], scenario: Scenario) -> None:
     """Every planner known and installed, before any run starts; raises SweepError for an
-    unknown one and PlannerUnavailable for one whose extra is missing."""
-    from eospp.world.registry import PLANNER_NAMES, make_planner
+    unknown one and PlannerUnavailable for one whose extra is missing (a planner that does
+    not fly `scenario`'s dimension passes: its cells are n/a)."""
+    from eospp.world.registry import PLANNER_NAMES, applicable
 
     for name in names:
         if name not in PLANNER_NAMES:
             raise SweepError(f"--planners: unknown planner {name!r} (choose from "
                              f"{', '.join(PLANNER_NAMES)})")
-        make_planner(name, scenario, np.random.default_rng(0))
+        applicable(name, scenario)
 
 
 def step_times(sweep: Sweep, records: Sequence[Mapping[str, Any]]
@@ -98,8 +117,20 @@ def step_times(sweep: Sweep, records: Sequence[Mapping[str, Any]]
 
 
 def summarize_comparison(records: Sequence[Mapping[str, Any]],
-                         times: Mapping[tuple[str, str], np.ndarray]) -> list[Row]:
-    """Rows grouped by scenario, planners in the order they were asked for."""
+                         times: Mapping[tuple[str, str], np.ndarray],
+                         cells: Sequence[tuple[str, str]] = ()) -> list[Row]:
+    """Rows grouped by scenario, planners in the order they were asked for. cells: every
+    (scenario, planner) asked for, in order; one with no record is n/a (not run: the planner
+    does not fly the scenario). Empty: the cells of the records."""
+    rows = _summary_rows(records, times)
+    if not cells:
+        return rows
+    ran = {(r.scenario, r.planner): r for r in rows}
+    return [ran.get(c) or not_applicable_row(*c) for c in cells]
+
+
+def _summary_rows(records: Sequence[Mapping[str, Any]],
+                  times: Mapping[tuple[str, str], np.ndarray]) -> list[Row]:
     rows = []
     for c in summarize(records, reference={}):
         t = times.get((c.scenario, c.planner), np.zeros(0))
@@ -136,6 +167,10 @@ def comparison_markdown(rows: Sequence[Row], notes: Sequence[str] = ()) -> str:
             "Compute ms/step median | p99 |")
     lines = [head, "|" + "---|" * head.count(" | ") + "---|"]
     for r in rows:
+        if not r.applicable:
+            lines.append(f"| {r.scenario} | {r.planner} | "
+                         + " | ".join([NOT_APPLICABLE] * (head.count(" | ") - 1)) + " |")
+            continue
         rate = "–" if math.isnan(r.success_rate) else f"{r.success_rate:.2f}"
         lines.append(" | ".join([
             f"| {r.scenario}", r.planner,
@@ -156,11 +191,15 @@ def comparison_markdown(rows: Sequence[Row], notes: Sequence[str] = ()) -> str:
 
 def comparison_csv(rows: Sequence[Row]) -> str:
     buf = io.StringIO()
-    names = list(Row.__dataclass_fields__)
+    names = [k for k in Row.__dataclass_fields__ if k != "applicable"]  # n/a cells say it
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(names)
     for r in rows:
         d = asdict(r)
+        if not r.applicable:
+            writer.writerow([d[k] if k in ("scenario", "planner") else NOT_APPLICABLE
+                             for k in names])
+            continue
         writer.writerow(["" if isinstance(d[k], float) and math.isnan(d[k]) else d[k]
                          for k in names])
     return buf.getvalue()
@@ -207,8 +246,9 @@ def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[st
     from eospp.results.files import atomic_write_text, save_figure
 
     out = Path(out)
-    rows = summarize_comparison(records, step_times(sweep, records))
     cfg = manifest["config"]
+    cells = [(s, p) for s in cfg["scenarios"] for p in cfg["planners"]]
+    rows = summarize_comparison(records, step_times(sweep, records), cells)
     notes = [
         f"{cfg['runs']} runs per scenario × planner, root seed {cfg['root_seed']}; run k of "
         "every planner flies the same world. Budget of the ES planners (eospp, baseline): "
@@ -222,6 +262,9 @@ def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[st
         "steps of a UAV on the executed motion (mean over runs).",
         "Compute: wall time of each plan() call, pooled over all steps of all runs.",
     ]
+    if not all(r.applicable for r in rows):
+        notes.append("n/a: the planner does not fly the scenario's dimension (a 2D-only "
+                     "planner on a 3D scenario); not run.")
     atomic_write_text(out / "comparison.csv", comparison_csv(rows))
     atomic_write_text(out / "comparison.md", "# EOSPP and its peers\n\n"
                       + comparison_markdown(rows, notes))

@@ -79,10 +79,16 @@ def _safe(name: str) -> str:
 
 def make_specs(scenarios: Sequence[Scenario], planners: Sequence[str], root_seed: int,
                runs: int, budget: Budget | None = None) -> list[RunSpec]:
-    """The full factorial sweep: every scenario × planner × one of `runs` spawned seeds."""
+    """The full factorial sweep: every scenario × planner × one of `runs` spawned seeds,
+    less the pairs whose planner does not fly the scenario's dimension (a 2D-only planner
+    on a 3D scenario: `world.registry.applicable`; `eospp compare` reports them as n/a)."""
+    from eospp.world.registry import applicable
+
     seeds = spawn_seeds(root_seed, runs)
     return [RunSpec(sc, planner, seed, k, budget)
-            for sc in scenarios for planner in planners for k, seed in enumerate(seeds)]
+            for sc in scenarios for planner in planners
+            if sc.dimensions == 2 or applicable(planner, sc)
+            for k, seed in enumerate(seeds)]
 
 
 @dataclass(frozen=True, eq=False)
