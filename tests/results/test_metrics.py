@@ -112,3 +112,33 @@ def test_the_new_metrics_are_in_the_json_summary():
     assert summary["makespan_lower_bound"] == 62
     assert summary["mean_heading_change"] is None  # one step: nothing to compare
     assert summary["mean_speed_change"] is None
+
+
+@pytest.fixture(scope="module")
+def capt_3d():
+    return run(builtin_scenario("3d-calm"), "capt", seed=0)
+
+
+def test_3d_lower_bounds_cover_the_climb_at_the_vertical_speed_limit(capt_3d):
+    m = compute_metrics(capt_3d)
+    assert capt_3d.max_vertical_speed == 1.0
+    # CAPT's synchronised straight lines arrive at the bound: the top layer's climb to the
+    # sphere's top at 1 m/s sets it, not the 12 m radius at 2 m/s (30 steps)
+    assert m.success and m.lower_bound_steps == m.steps == 53
+    no_limit = dataclasses.replace(capt_3d, max_vertical_speed=None)
+    assert compute_metrics(no_limit).lower_bound_steps == 30
+    assert m.makespan_lower_bound <= m.steps  # straight lines in 3D (no v_z term)
+    assert m.lower_bound_path_length <= m.path_length
+
+
+def test_3d_smoothness_is_the_angle_between_velocities_and_z_counts_as_outside(capt_3d):
+    turn, _ = smoothness(capt_3d)
+    assert turn < 1e-6  # straight lines in space
+    bent = capt_3d.positions.copy()
+    t = capt_3d.steps // 2
+    bent[t + 1:, 0, 2] += 0.1 * np.arange(1, capt_3d.steps - t + 1)  # UAV 0 climbs on
+    turn, _ = smoothness(dataclasses.replace(capt_3d, positions=bent))
+    assert turn > 0.0
+    out = capt_3d.positions.copy()
+    out[5, 3, 2] = 31.0  # above the 30 m ceiling, x and y inside
+    assert compute_metrics(dataclasses.replace(capt_3d, positions=out)).workspace_violations == 1

@@ -66,17 +66,25 @@ def _jsonable(value: Any) -> Any:
 
 def lower_bounds(result: RunResult) -> tuple[int, float]:
     """Steps and path length no run can beat (SPEC §5), from the t = 0 assignment (the first
-    leg of a show sequence), straight lines in 2D or 3D; with an acceleration limit the
-    steps of the plant's fastest speed profile from rest
+    leg of a show sequence), straight lines in 2D or 3D; in 3D with `max_vertical_speed`
+    the steps also cover each UAV's climb or descent at that speed; with an acceleration
+    limit the steps of the plant's fastest speed profile from rest
     (`eospp.problem.dynamics.min_steps`)."""
     return _leg_bounds(result, result.positions[0], result.assignment[0])
 
 
 def _leg_bounds(result: RunResult, start: np.ndarray, assignment: np.ndarray
                 ) -> tuple[int, float]:
-    gaps = np.linalg.norm(start - result.target_points[assignment], axis=1)
+    way = result.target_points[assignment] - start
+    gaps = np.linalg.norm(way, axis=1)
     tol = result.arrival_tolerance
-    if result.max_acceleration is None:
+    if result.max_vertical_speed is not None and result.max_acceleration is None:
+        # 3D: |v| <= s_max and |v_z| <= max_vertical_speed, so a UAV needs both times
+        need = np.maximum(np.maximum(gaps - tol, 0.0) / result.s_max,
+                          np.maximum(np.abs(way[:, 2]) - tol, 0.0)
+                          / result.max_vertical_speed)  # s
+        steps = math.ceil(float(need.max(initial=0.0)) / result.tau - 1e-9)
+    elif result.max_acceleration is None:
         steps = math.ceil(max(float(gaps.max()) - tol, 0.0) / (result.s_max * result.tau)
                           - 1e-9)
     else:

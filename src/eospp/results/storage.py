@@ -22,8 +22,8 @@ def trajectory_arrays(result: RunResult) -> dict[str, np.ndarray]:
     arrays = {}
     for f in fields_of():
         value = getattr(result, f.name)
-        if value is None and f.metadata["kind"] != Kind.SCALAR:
-            continue  # an optional array the record does not hold
+        if value is None and (f.metadata["kind"] != Kind.SCALAR or f.metadata["optional"]):
+            continue  # an optional array or value the record does not hold
         if f.metadata["kind"] == Kind.SCALAR:
             value = f.metadata["none"] if value is None else value
             arrays[f.name] = np.array(str(value) if f.metadata["type"] is Outcome else value)

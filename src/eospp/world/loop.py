@@ -24,6 +24,7 @@ import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -386,13 +387,13 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
     lim, (n, d) = sc.limits, instance.start.shape
     outcome = outcome or world.outcome or Outcome.INTERRUPTED
     shapes = {"levels": (n,), "headings": (n,), "wind": (d,)}
-    cylinders: dict[str, np.ndarray | None] = dict.fromkeys(
-        ("cylinder_centers", "cylinder_radii", "cylinder_z"))  # a 2D record holds none
+    cylinders: dict[str, Any] = {}  # a 2D record holds none of the 3D fields
     if d == 3:
         shapes["elevations"] = (n,)
         cylinders = {"cylinder_centers": instance.cylinder_centers,
                      "cylinder_radii": instance.cylinder_radii,
-                     "cylinder_z": instance.cylinder_z}
+                     "cylinder_z": instance.cylinder_z,
+                     "max_vertical_speed": lim.max_vertical_speed}
     return RunResult.from_steps(
         world.initial, records, shapes=shapes, absent=() if d == 3 else ("elevations",),
         **cylinders,

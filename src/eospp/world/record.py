@@ -59,8 +59,11 @@ def _fixed(dtype: Any, optional: bool = False) -> Any:
     return field(metadata={"kind": Kind.FIXED, "dtype": dtype})
 
 
-def _scalar(type_: type, default: Any = dataclasses.MISSING, none: Any = None) -> Any:
-    return field(default=default, metadata={"kind": Kind.SCALAR, "type": type_, "none": none})
+def _scalar(type_: type, default: Any = dataclasses.MISSING, none: Any = None,
+            optional: bool = False) -> Any:
+    """A scalar; `optional`: left out of the file when None (a 3D-only value)."""
+    return field(default=default, metadata={"kind": Kind.SCALAR, "type": type_, "none": none,
+                                            "optional": optional})
 
 
 class StepRecord:
@@ -140,6 +143,8 @@ class RunResult:
     cylinder_radii: np.ndarray | None = _fixed(float, optional=True)  # (C,) float, m
     cylinder_z: np.ndarray | None = _fixed(float, optional=True)  # (C, 2) float, m, [bottom,
     # top]
+    max_vertical_speed: float | None = _scalar(float, None, none=-1.0, optional=True)  # m/s,
+    # the scenario's limit on |v_z| (None: none, or a 2D run)
 
     @property
     def steps(self) -> int:
