@@ -166,3 +166,14 @@ def test_acceleration_limits_and_pyflyt_refuse_a_3d_scenario_in_one_line() -> No
     flyt = dataclasses.replace(sc, plant=PlantSettings(kind=PlantKind.PYFLYT))
     with pytest.raises(ScenarioError, match=r"^plant\.kind: .*3D scenario '3d-calm'$"):
         run(flyt, "capt")
+
+
+def test_a_dropout_in_3d_hovers_as_a_3d_obstacle() -> None:
+    from eospp.scenario import Dropout
+
+    world = _tiny(faults=Faults(dropouts=(Dropout(uav=1, step=0),)))
+    obs = world.observe()
+    assert obs.positions.shape == (1, 3) and obs.obstacle_centers.shape == (2, 3)
+    out = world.step(_plan([1.0], [0.0], [0.3]))
+    assert out.outcome is None and np.isnan(out.record["elevations"][1])
+    assert out.record["elevations"][0] == pytest.approx(0.3)

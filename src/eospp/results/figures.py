@@ -92,9 +92,13 @@ def plot_trajectory_3d(result: RunResult, title: str | None = None, snapshots: i
         raise ValueError(f"plot_trajectory_3d: positions must have shape (T+1, N, 3), got "
                          f"{pos.shape}")
     bounds = np.asarray(result.bounds, dtype=float)
-    cyl_centers = np.asarray(getattr(result, "cylinder_centers", np.zeros((0, 2))), float)
-    cyl_radii = np.asarray(getattr(result, "cylinder_radii", np.zeros(0)), float)
-    cyl_z = np.asarray(getattr(result, "cylinder_z", np.zeros((0, 2))), float)
+    def cylinders(name: str, shape: tuple[int, ...]) -> np.ndarray:  # None: no cylinders
+        value = getattr(result, name, None)
+        return np.zeros(shape) if value is None else np.asarray(value, dtype=float)
+
+    cyl_centers = cylinders("cylinder_centers", (0, 2))
+    cyl_radii = cylinders("cylinder_radii", (0,))
+    cyl_z = cylinders("cylinder_z", (0, 2))
     with mpl.rc_context(_STYLE):
         fig = Figure(figsize=(2 * COLUMN_WIDTH, 1.1 * COLUMN_WIDTH), dpi=200,
                      layout="constrained")

@@ -179,16 +179,16 @@ class World:
         self._assign_rule = assign
         self.plant = plant if plant is not None else make_plant(instance)
         self.limits = self.plant.planning_limits(sc.limits)  # what the planner plans with
-        n, d = instance.start.shape
-        self.dimension = d  # 2 or 3
+        n, dims = instance.start.shape
+        self.dimension = dims  # 2 or 3
         self.cylinders = Cylinders.of(instance)
         self._dropouts: dict[int, list[int]] = {}
         for d in sc.faults.dropouts:
             self._dropouts.setdefault(d.step, []).append(d.uav)
         self.step_index = 0
         self.positions = instance.start.copy()  # (N, D) float, m, executed
-        self.velocities = np.zeros((n, d))  # (N, D) float, m/s, executed over the last step
-        self.flown = np.zeros((n, d))  # (N, D) float, m/s, the plant's velocity (without the
+        self.velocities = np.zeros((n, dims))  # (N, D) float, m/s, executed over the last step
+        self.flown = np.zeros((n, dims))  # (N, D) float, m/s, the plant's velocity (without the
         # wind) after the last step: what the planner observes
         self.active = np.ones(n, dtype=bool)  # (N,) bool, still flying
         self.leg = 0  # the leg of the show sequence being flown (0 without waypoints)
