@@ -164,13 +164,5 @@ def test_run_3d_writes_the_3d_figure_trajectory_and_metrics(tmp_path, capsys):
     rows = np.loadtxt(out / "csv" / "drone_000.csv", delimiter=",", skiprows=1)
     assert np.allclose(rows[:, 3], positions[:, 0, 2], atol=1e-3)
     assert rows[0, 3] != rows[-1, 3]
-    assert cli.main(["animate", str(out)]) == 2  # the animation draws the plane only
-    assert "a 3D run" in _one_line_error(capsys)
-
-
-def test_animating_a_3d_run_is_refused_in_one_line_before_it_flies(tmp_path, capsys):
-    out = tmp_path / "o"
-    assert cli.main(["run", "--scenario", "3d-calm", "--planner", "capt", "--out", str(out),
-                     "--animate"]) == 2
-    assert "2D runs only" in _one_line_error(capsys)
-    assert not out.exists()
+    assert cli.main(["animate", str(out), "--formats", "gif", "--max-frames", "4"]) == 0
+    assert (out / "animation.gif").is_file()  # from the top, z as colour

@@ -212,3 +212,18 @@ def test_the_animation_takes_its_mode_from_the_umask(tmp_path) -> None:
     finally:
         os.umask(mask)
     assert stat.S_IMODE(path.stat().st_mode) == 0o644
+
+
+def test_a_3d_run_is_animated_from_the_top_with_its_height_as_colour(tmp_path):
+    run3d = eospp.run(eospp.builtin_scenario("3d-city"), "capt", seed=0)  # into a building
+    first, last = frame_data(run3d, 0), frame_data(run3d, run3d.steps)
+    assert first.positions.shape == (27, 2) and first.trails.shape[2] == 2
+    assert np.array_equal(last.heights, run3d.positions[-1, :, 2])
+    scene = _Scene(run3d)
+    scene.update(first)
+    low = scene.uavs.get_facecolor().copy()
+    moved = dataclasses.replace(first, heights=first.heights + 15.0)  # same x, y, higher
+    scene.update(moved)
+    assert not np.allclose(scene.uavs.get_facecolor(), low)  # the fill is the height
+    (path,) = animate(run3d, tmp_path, formats=["gif"], max_frames=3)
+    assert Image.open(path).n_frames >= 3

@@ -36,10 +36,6 @@ def cmd_animate(args: argparse.Namespace) -> int:
         result = load_result(path)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    if result.dimension == 3:
-        from eospp.cli.run import ANIMATE_3D
-
-        raise UsageError(f"{args.dir}: a 3D run; {ANIMATE_3D.removeprefix('--animate: ')}")
     if "mp4" in formats and ffmpeg_executable() is None:
         print("eospp: animation.mp4 skipped: no ffmpeg (pip install 'eospp[animate]')",
               file=sys.stderr)

@@ -46,7 +46,7 @@ def add_parser(sub: Any) -> None:
                           "in DIR are overwritten, anything else is left alone)")
     run.add_argument("--animate", action="store_true",
                      help="with --out: also write animation.gif (and animation.mp4 where "
-                          "ffmpeg is available); 2D runs only")
+                          "ffmpeg is available); a 3D run from the top, z as colour")
     run.add_argument("--export", metavar="FORMATS",
                      help="with --out: write the flown trajectories for show tools "
                           "(comma-separated: csv, skyc) and the show safety report")
@@ -80,8 +80,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenario = replace(scenario, plant=replace(scenario.plant, kind=args.plant))
     if (args.animate or args.export) and args.out is None:
         raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
-    if args.animate and scenario.dimensions == 3:
-        raise UsageError(ANIMATE_3D)
     formats = _export_formats(args.export)
     out = check_out_dir(args.out)
     budget = budget_from_args(args)
@@ -120,10 +118,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         print(human_summary(summary, out, written, dimension=result.dimension))
     return EXIT_INTERRUPTED if result.interrupted else EXIT_OK
-
-
-ANIMATE_3D = ("--animate: animations and the browser replay draw 2D runs only; a 3D run's "
-              "trajectory.png shows the 3D view with top and side projections")
 
 
 class StepProgress:

@@ -64,12 +64,13 @@ class Frame:
 
     step: int
     time: float  # s, step * tau
-    positions: np.ndarray  # (N, 2) float, m
+    positions: np.ndarray  # (N, 2) float, m (x, y: a 3D run seen from the top)
     active: np.ndarray  # (N,) bool, still flying
     trails: np.ndarray  # (N, L, 2) float, m, each UAV's path over the last L - 1 steps
     obstacle_centers: np.ndarray  # (M, 2) float, m
     wind: np.ndarray  # (2,) float, m/s, during the step from here (the last frame: the last)
     outcome: str  # the run's outcome on its last step, "" before
+    heights: np.ndarray | None = None  # (N,) float, m, a 3D run's z (None in 2D)
 
 
 def frame_data(result: RunResult, step: int, trail: int = TRAIL_STEPS) -> Frame:
@@ -79,11 +80,14 @@ def frame_data(result: RunResult, step: int, trail: int = TRAIL_STEPS) -> Frame:
     first = max(0, step - trail)
     wind = (result.wind[min(step, len(result.wind) - 1)] if len(result.wind)
             else np.zeros(2))
-    return Frame(step=step, time=step * result.tau, positions=result.positions[step],
+    pos = result.positions
+    return Frame(step=step, time=step * result.tau, positions=pos[step, :, :2],
                  active=result.active[step],
-                 trails=result.positions[first:step + 1].transpose(1, 0, 2),
-                 obstacle_centers=result.obstacle_centers[step], wind=np.asarray(wind),
-                 outcome=result.outcome if step == result.steps else "")
+                 trails=pos[first:step + 1, :, :2].transpose(1, 0, 2),
+                 obstacle_centers=result.obstacle_centers[step, :, :2],
+                 wind=np.asarray(wind)[:2],
+                 outcome=result.outcome if step == result.steps else "",
+                 heights=pos[step, :, 2] if result.dimension == 3 else None)
 
 
 def ffmpeg_executable() -> str | None:
@@ -121,7 +125,7 @@ class _Scene:
     def _build(self, result: RunResult) -> None:
         import matplotlib as mpl
 
-        (x0, x1), (y0, y1) = result.bounds
+        (x0, x1), (y0, y1) = result.bounds[:2]
         n = result.positions.shape[1]
         # fixed margins, no layout engine: one draw a frame, and nothing moves between frames
         self.fig = Figure(figsize=(FIGURE_SIZE, FIGURE_SIZE), dpi=DPI)
@@ -137,6 +141,21 @@ class _Scene:
         self.uavs = ax.scatter(result.positions[0, :, 0], result.positions[0, :, 1], s=16,
                                c=self.colors, edgecolors="black", linewidths=0.3, zorder=4,
                                label="UAV")
+        self.height_colors = None  # 3D: the UAVs' fill is their height (z), from the top
+        if result.dimension == 3:
+            z0, z1 = result.bounds[2]
+            self.fig.subplots_adjust(right=0.86)  # room for the colour bar's labels
+            self.height_colors = mpl.cm.ScalarMappable(mpl.colors.Normalize(z0, z1),
+                                                       mpl.colormaps["plasma"])
+            self.fig.colorbar(self.height_colors, ax=ax, fraction=0.04, pad=0.02,
+                              label="UAV height z (m)")
+            for k, ((cx, cy), r) in enumerate(zip(result.cylinder_centers,
+                                                  result.cylinder_radii, strict=True)):
+                static.append(ax.add_patch(Circle((cx, cy), r, color="0.35", alpha=0.6,
+                                                  zorder=1,
+                                                  label="building" if k == 0 else None)))
+                static.append(ax.add_patch(Circle((cx, cy), r + result.d_obs, fill=False,
+                                                  ls="--", lw=0.6, color="0.4", zorder=1)))
         self.obstacles, self.rings = [], []
         centers = result.obstacle_centers
         for k, r in enumerate(result.obstacle_radii):
@@ -144,13 +163,14 @@ class _Scene:
                 static += ax.plot(centers[:, k, 0], centers[:, k, 1], ls=":", color="0.4",
                                   lw=0.8, zorder=1)
             self.obstacles.append(ax.add_patch(Circle(
-                centers[0, k], r, color="0.5", alpha=0.6, zorder=1,
+                centers[0, k, :2], r, color="0.5", alpha=0.6, zorder=1,
                 label="obstacle" if k == 0 else None)))
             self.rings.append(ax.add_patch(Circle(
-                centers[0, k], r + result.d_obs, fill=False, ls="--", lw=0.6, color="0.4",
+                centers[0, k, :2], r + result.d_obs, fill=False, ls="--", lw=0.6, color="0.4",
                 zorder=1, label="clearance" if k == 0 else None)))
         # wind: an arrow centred in the upper left corner, longest at the run's strongest wind
-        speeds = np.linalg.norm(result.wind, axis=1) if len(result.wind) else np.zeros(1)
+        speeds = (np.linalg.norm(result.wind[:, :2], axis=1) if len(result.wind)
+                  else np.zeros(1))  # the arrow shows the horizontal wind
         self.wind_max = float(speeds.max())
         self.wind_length = WIND_ARROW * min(x1 - x0, y1 - y0)  # m on the map
         self.wind_anchor = np.array([x0 + 0.1 * (x1 - x0), y1 - 0.1 * (y1 - y0)])
@@ -194,12 +214,16 @@ class _Scene:
             artist.set_visible(False)
         ax = self.fig.axes[0]
         ax.set_axis_off()
+        for other in self.fig.axes[1:]:  # a 3D run's colour bar is in the image too
+            other.set_visible(False)
         self.fig.patch.set_visible(False)
         self.fig.figimage(background, zorder=-1, origin="upper")
 
     def update(self, frame: Frame) -> None:
         self.uavs.set_offsets(frame.positions)
-        self.uavs.set_facecolor(np.where(frame.active[:, None], self.colors, self.dropped))
+        fill = self.colors if frame.heights is None else self.height_colors.to_rgba(
+            frame.heights)
+        self.uavs.set_facecolor(np.where(frame.active[:, None], fill, self.dropped))
         self.trails.set_segments(frame.trails)
         for center, obstacle, ring in zip(frame.obstacle_centers, self.obstacles, self.rings,
                                           strict=True):
@@ -225,6 +249,9 @@ def animate(result: RunResult, out_dir: str | Path, *, formats: Sequence[str] = 
     whole path dotted) with their clearance ring (radius + d_obs), the wind as an arrow in
     the upper left corner when it blows (longest at the run's strongest wind), the step and
     the time (step * tau), and on the last frame the outcome, held for `HOLD_SECONDS`.
+    A 3D run is seen from the top: each UAV filled by its height z (a colour bar over the
+    workspace's z range), spheres as discs and buildings as discs with their clearance
+    ring, the horizontal wind as the arrow.
     Frames: `frame_steps(result.steps, max_frames)`: every step up to `max_frames - 1` steps,
     else `max_frames` evenly spaced steps including the first and the last.
     Each file is rendered to a temporary file beside it and then renamed over it.
