@@ -1,7 +1,7 @@
 """The `eospp` command line (SPEC §7): one module per command, `options` for what they share.
 
 Nothing in the library imports this package. Library code raises its own exceptions
-(`ScenarioError`, `SweepError`, `ExecutorError`, `PlannerUnavailable`, `NotApplicable`, or
+(`ScenarioError`, `SweepError`, `ExecutorError`, `PlannerUnavailable` (and its `NotApplicable`), or
 `UsageError` from the options here); `main` maps each to one line on stderr and an exit
 status, in one place.
 
@@ -118,7 +118,7 @@ def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
 def _main(argv: Sequence[str] | None) -> int:
     from eospp.experiments.executors import ExecutorError
     from eospp.experiments.runner import SweepError
-    from eospp.planners.base import NotApplicable, PlannerUnavailable
+    from eospp.planners.base import PlannerUnavailable
     from eospp.scenario import ScenarioError
 
     try:
@@ -137,7 +137,7 @@ def _main(argv: Sequence[str] | None) -> int:
             return code
         sys.stdout.flush()
         return EXIT_OK
-    except (UsageError, ScenarioError, PlannerUnavailable, NotApplicable, SweepError,
+    except (UsageError, ScenarioError, PlannerUnavailable, SweepError,
             ExecutorError) as exc:
         print(f"eospp: error: {terminal_safe(exc)}", file=sys.stderr)
         return EXIT_USAGE

@@ -119,6 +119,7 @@ class CBFPlanner:
 
     name = "cbf"
     mixed_swarms = True  # per-pair barriers and per-UAV speed polygons
+    dimensions = (2,)  # the QP is written in (vx, vy); a 3D filter is not built yet
 
     def __init__(self, *, gamma: float | None = None):
         self._qp = _require_qpsolvers()

@@ -14,6 +14,11 @@ metres, d_ij · d_uav / required_separation(r_i, r_j), so that "below d_uav" sta
 violation and "below collision_distance" a collision for every pair (for one class the
 factor is 1 and nothing is scaled).
 
+In 3D (a workspace of three rows) positions, velocities, the wind and the sphere obstacles
+have three columns, a plan's elevations set the vertical component (a 2D plan flies level),
+and the static vertical cylinders (buildings) are checked over the step as the spheres are:
+the executed clearance is the distance to the nearer of the two kinds' boundaries.
+
 `World` is that loop stepped by hand (one run's state: `observe()`, then `step(plan)`);
 `simulate` drives it with a planner, and the Gymnasium/PettingZoo environments
 (`eospp.env`) drive it with a policy's actions: one world model for both.
@@ -25,16 +30,21 @@ import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from eospp.geometry.distance import min_distance_over_step
+from eospp.geometry.distance import (
+    cylinder_distance,
+    min_distance_over_step,
+    min_distance_to_cylinder,
+)
 from eospp.observation import Limits, Observation, Plan, required_separation
 from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner
 from eospp.problem.assignment import AssignmentRule, assign, assign_targets, travel_times
-from eospp.scenario import Instance, Scenario, require_2d
+from eospp.scenario import Instance, Scenario
 from eospp.world.plants import Plant, make_plant
 from eospp.world.record import Outcome, RunResult, StepRecord
 from eospp.world.registry import make_planner
@@ -44,7 +54,7 @@ SPEED_TOLERANCE = 1e-6  # relative: a mixed swarm's commanded speed may exceed i
 # speed by this much (a QP solver's tolerance) before the plan is refused
 
 AssignRule = Callable[[np.ndarray, np.ndarray], np.ndarray]
-"""(positions (N, 2) m, target points (K, 2) m) -> (N,) int target index of each UAV."""
+"""(positions (N, D) m, target points (K, D) m) -> (N,) int target index of each UAV."""
 
 
 @functools.cache
@@ -66,12 +76,12 @@ def executed_separations(start: np.ndarray, end: np.ndarray, horizon: float,
                          radii: np.ndarray | None = None, unit: float = 1.0) -> np.ndarray:
     """Each UAV's minimum distance to any other over the executed straight-line motion.
 
-    start, end: (N, 2) float, m. Returns (N,) float, m. For large swarms only pairs that
-    start within `horizon` plus twice the largest displacement are examined; a UAV with no
-    such pair gets inf, and a minimum above `horizon` may be larger than the true one, which
-    is all that matters for safety. radii: (N,) float, m, a mixed swarm's: each pair's
-    distance is then scaled to unit / required_separation(r_i, r_j) (unit = d_uav: the
-    default class's metres).
+    start, end: (N, D) float, m (D = 2 or 3). Returns (N,) float, m. For large swarms only
+    pairs that start within `horizon` plus twice the largest displacement are examined; a
+    UAV with no such pair gets inf, and a minimum above `horizon` may be larger than the
+    true one, which is all that matters for safety. radii: (N,) float, m, a mixed swarm's:
+    each pair's distance is then scaled to unit / required_separation(r_i, r_j) (unit =
+    d_uav: the default class's metres).
     """
     n = len(start)
     per_uav = np.full(n, np.inf)
@@ -96,12 +106,45 @@ def executed_separation(start: np.ndarray, end: np.ndarray, horizon: float) -> f
     return float(executed_separations(start, end, horizon).min(initial=np.inf))
 
 
+@dataclass(frozen=True, eq=False)
+class Cylinders:
+    """The static vertical cylinders of a 3D world (C = 0 in 2D)."""
+
+    centers: np.ndarray  # (C, 2) float, m, the axes (x, y)
+    radii: np.ndarray  # (C,) float, m
+    z: np.ndarray  # (C, 2) float, m, [bottom, top]
+
+    @classmethod
+    def of(cls, instance: Instance) -> Cylinders:
+        return cls(instance.cylinder_centers, instance.cylinder_radii, instance.cylinder_z)
+
+    def __len__(self) -> int:
+        return len(self.radii)
+
+    def gaps(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """(N, C) float, m: each UAV's minimum signed distance to each cylinder (side and
+        caps) over its straight motion start -> end ((N, 3) m each); negative: inside."""
+        axis = np.column_stack([self.centers, np.zeros(len(self))])  # (C, 3)
+        rel0 = start[:, None, :] - axis[None, :, :]
+        move = (end - start)[:, None, :]
+        return min_distance_to_cylinder(rel0, move, self.radii[None, :], self.z[None, :, 0],
+                                        self.z[None, :, 1])
+
+
+NO_CYLINDERS = Cylinders(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)))
+
+
 def _obstacle_gaps(start: np.ndarray, end: np.ndarray, centers0: np.ndarray,
-                   centers1: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """(N, M) float, m: each UAV's minimum distance to each obstacle boundary over the step."""
+                   centers1: np.ndarray, radii: np.ndarray,
+                   cylinders: Cylinders = NO_CYLINDERS) -> np.ndarray:
+    """(N, M + C) float, m: each UAV's minimum distance to each obstacle boundary over the
+    step, the M discs or spheres first, then the C cylinders (3D)."""
     rel0 = start[:, None, :] - centers0[None, :, :]
     rel1 = end[:, None, :] - centers1[None, :, :]
-    return min_distance_over_step(rel0, rel1 - rel0) - radii[None, :]
+    gap = min_distance_over_step(rel0, rel1 - rel0) - radii[None, :]
+    if len(cylinders) == 0:
+        return gap
+    return np.concatenate([gap, cylinders.gaps(start, end)], axis=1)
 
 
 def executed_clearance(start: np.ndarray, end: np.ndarray, centers0: np.ndarray,
@@ -152,14 +195,16 @@ class World:
         self._top_speed = sc.speed_table().max(axis=1) if sc.classes else None
         self.plant = plant if plant is not None else make_plant(instance)
         self.limits = self.plant.planning_limits(sc.limits)  # what the planner plans with
-        n = len(instance.start)
+        n, dims = instance.start.shape
+        self.dimension = dims  # 2 or 3
+        self.cylinders = Cylinders.of(instance)
         self._dropouts: dict[int, list[int]] = {}
         for d in sc.faults.dropouts:
             self._dropouts.setdefault(d.step, []).append(d.uav)
         self.step_index = 0
-        self.positions = instance.start.copy()  # (N, 2) float, m, executed
-        self.velocities = np.zeros((n, 2))  # (N, 2) float, m/s, executed over the last step
-        self.flown = np.zeros((n, 2))  # (N, 2) float, m/s, the plant's velocity (without the
+        self.positions = instance.start.copy()  # (N, D) float, m, executed
+        self.velocities = np.zeros((n, dims))  # (N, D) float, m/s, executed over the last step
+        self.flown = np.zeros((n, dims))  # (N, D) float, m/s, the plant's velocity (without the
         # wind) after the last step: what the planner observes
         self.active = np.ones(n, dtype=bool)  # (N,) bool, still flying
         self.leg = 0  # the leg of the show sequence being flown (0 without waypoints)
@@ -178,7 +223,7 @@ class World:
         return self.outcome is not None
 
     def assigned_targets(self) -> np.ndarray:
-        """(N, 2) float, m: each UAV's assigned target (a dropped-out UAV: its own position)."""
+        """(N, D) float, m: each UAV's assigned target (a dropped-out UAV: its own position)."""
         targets = self.instance.targets[np.maximum(self.assignment, 0)]
         return np.where(self.active[:, None], targets, self.positions)
 
@@ -202,21 +247,21 @@ class World:
         n, active, pos = len(self.positions), self.active, self.positions
         if self._top_speed is not None:
             self._check_speeds(plan)
-        commanded = np.zeros((n, 2))
-        commanded[active] = plan.velocities  # dropped-out UAVs hover for good
+        commanded = np.zeros((n, self.dimension))
+        commanded[active] = plan.velocities_in(self.dimension)  # dropped-out UAVs hover
         wind = instance.wind_at(step)
         motion = self.plant.step(step, pos, self.flown, commanded, wind, active)  # eq. (2)
         new_pos = motion.positions
         centers, new_centers = instance.obstacles_at(step), instance.obstacles_at(step + 1)
 
-        radii = instance.obstacle_radii
+        radii, cyl = instance.obstacle_radii, self.cylinders
         horizon = 2.0 * (lim.d_uav if self._radii is None
                          else float(required_separation(*(2 * [self._radii.max()]))))
         classes = {"uav_radii": self._radii, "unit": lim.d_uav}
         separation, gap = _checks(pos, new_pos, motion.path, centers, new_centers, radii,
-                                  horizon, **classes)
+                                  horizon, cyl, **classes)
         sep = float(separation.min(initial=np.inf))
-        if len(radii):
+        if gap is not None:
             cu, co = np.unravel_index(int(np.argmin(gap)), gap.shape)
             clear, clearance = float(gap[cu, co]), gap.min(axis=1)
         else:
@@ -226,16 +271,20 @@ class World:
         sep_short = clear_short = 0.0
         if motion.path is not None:  # how far the flown path dips below the straight line
             straight = pos + lim.tau * np.where(active[:, None], motion.setpoints + wind, 0.0)
-            s0, g0 = _checks(pos, straight, None, centers, new_centers, radii, horizon,
+            s0, g0 = _checks(pos, straight, None, centers, new_centers, radii, horizon, cyl,
                              **classes)
             sep_short = max(float(s0.min(initial=np.inf)) - sep, 0.0) if np.isfinite(sep) \
                 else 0.0
             clear_short = max(float(g0.min(initial=np.inf)) - clear, 0.0) \
-                if np.isfinite(clear) else 0.0
+                if g0 is not None and np.isfinite(clear) else 0.0
         levels = np.full(n, -1)
         levels[active] = plan.levels
         headings = np.full(n, np.nan)
         headings[active] = plan.headings
+        elevations = None  # a 2D world records none
+        if self.dimension == 3:
+            elevations = np.full(n, np.nan)
+            elevations[active] = 0.0 if plan.elevations is None else plan.elevations
 
         self.positions, self.velocities, self.flown = new_pos, motion.velocities, motion.flown
         goal = np.where(active, np.linalg.norm(new_pos - instance.targets[self.assignment],
@@ -247,7 +296,7 @@ class World:
             min_clearance=clear, positions=new_pos.copy(), obstacle_centers=new_centers,
             assignment=self.assignment.copy(), active=active.copy(), leg=self.leg,
             tracking_error=tracking, separation_shortfall=sep_short,
-            clearance_shortfall=clear_short)
+            clearance_shortfall=clear_short, elevations=elevations)
 
         if sep < run.collision_distance:
             self.outcome = Outcome.COLLISION
@@ -257,7 +306,8 @@ class World:
                               f"separation at step {step}")
         elif clear < 0.0:
             self.outcome = Outcome.COLLISION
-            self.collision = f"UAV {cu} entered obstacle {co} at step {step}"
+            what = f"obstacle {co}" if co < len(radii) else f"cylinder {co - len(radii)}"
+            self.collision = f"UAV {cu} entered {what} at step {step}"
         else:
             self._arrive(bool(np.all(goal[active] <= run.arrival_tolerance)))
         self.step_index = step + 1
@@ -375,10 +425,19 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
     unless given, e.g. "interrupted")."""
     instance = world.instance
     sc = instance.scenario
-    lim, n = sc.limits, len(instance.start)
+    lim, (n, d) = sc.limits, instance.start.shape
     outcome = outcome or world.outcome or Outcome.INTERRUPTED
+    shapes = {"levels": (n,), "headings": (n,), "wind": (d,)}
+    cylinders: dict[str, Any] = {}  # a 2D record holds none of the 3D fields
+    if d == 3:
+        shapes["elevations"] = (n,)
+        cylinders = {"cylinder_centers": instance.cylinder_centers,
+                     "cylinder_radii": instance.cylinder_radii,
+                     "cylinder_z": instance.cylinder_z,
+                     "max_vertical_speed": lim.max_vertical_speed}
     return RunResult.from_steps(
-        world.initial, records, shapes={"levels": (n,), "headings": (n,), "wind": (2,)},
+        world.initial, records, shapes=shapes, absent=() if d == 3 else ("elevations",),
+        **cylinders,
         scenario=sc.name,
         planner=planner,
         seed=seed,
@@ -404,27 +463,30 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
 
 def _checks(start: np.ndarray, end: np.ndarray, path: np.ndarray | None,
             centers0: np.ndarray, centers1: np.ndarray, radii: np.ndarray, horizon: float,
-            *, uav_radii: np.ndarray | None = None, unit: float = 1.0
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """Each UAV's min separation (N,) and gap to each obstacle boundary (N, M) over the
-    step's motion: the straight line start → end, or segment by segment along a sampled
-    path (K + 1, N, 2), the obstacles moving linearly over the step. uav_radii, unit: a
-    mixed swarm's, see `executed_separations`."""
+            cylinders: Cylinders = NO_CYLINDERS, *, uav_radii: np.ndarray | None = None,
+            unit: float = 1.0) -> tuple[np.ndarray, np.ndarray | None]:
+    """Each UAV's min separation (N,) and gap to each obstacle boundary (N, M + C; None
+    without obstacles) over the step's motion: the straight line start → end, or segment by
+    segment along a sampled path (K + 1, N, D), the spheres moving linearly over the step,
+    the cylinders static. uav_radii, unit: a mixed swarm's, see `executed_separations`."""
+    count = len(radii) + len(cylinders)
     if path is None:
         sep = executed_separations(start, end, horizon, uav_radii, unit)
-        gap = _obstacle_gaps(start, end, centers0, centers1, radii) if len(radii) else None
+        gap = _obstacle_gaps(start, end, centers0, centers1, radii, cylinders) if count \
+            else None
         return sep, gap
     k = len(path) - 1
     sep = np.full(len(start), np.inf)
-    gap = np.full((len(start), len(radii)), np.inf)
+    gap = np.full((len(start), count), np.inf)
     for j in range(k):
         np.minimum(sep, executed_separations(path[j], path[j + 1], horizon, uav_radii, unit),
                    out=sep)
-        if len(radii):
+        if count:
             c0 = centers0 + (centers1 - centers0) * (j / k)
             c1 = centers0 + (centers1 - centers0) * ((j + 1) / k)
-            np.minimum(gap, _obstacle_gaps(path[j], path[j + 1], c0, c1, radii), out=gap)
-    return sep, (gap if len(radii) else None)
+            np.minimum(gap, _obstacle_gaps(path[j], path[j + 1], c0, c1, radii, cylinders),
+                       out=gap)
+    return sep, (gap if count else None)
 
 
 def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
@@ -432,7 +494,8 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
              limits: Limits | None = None, flown: np.ndarray | None = None) -> Observation:
     """O(t) and the swarm state as the planner sees them (faults applied), with the limits
     the plant has the planner plan with (the scenario's when None) and each UAV's flown
-    velocity ((N, 2) m/s, zeros when None)."""
+    velocity ((N, D) m/s, zeros when None). In 3D the static cylinders ride along (kept
+    clear by limits.d_obs), hidden beyond the sensing range as the spheres are."""
     sc = instance.scenario
     faults = sc.faults
     limits = sc.limits if limits is None else limits
@@ -448,12 +511,22 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         visible = (gap <= faults.sensing_range).any(axis=0)
         centers, radii = centers[visible], radii[visible]
         velocities, clearance = velocities[visible], clearance[visible]
+    cylinders = None
+    if pos.shape[1] == 3:
+        cyl = Cylinders.of(instance)
+        if faults.sensing_range is not None and len(cyl):
+            axis = np.column_stack([cyl.centers, np.zeros(len(cyl))])
+            gap = cylinder_distance(pos[active][:, None, :] - axis[None, :, :], cyl.radii,
+                                    cyl.z[:, 0], cyl.z[:, 1])
+            seen_cyl = (gap <= faults.sensing_range).any(axis=0)
+            cyl = Cylinders(cyl.centers[seen_cyl], cyl.radii[seen_cyl], cyl.z[seen_cyl])
+        cylinders = cyl
     hovering = pos[~active]
     mixed = _classes(sc, active, limits)
     if len(hovering):
         centers = np.vstack([centers, hovering])
         radii = np.concatenate([radii, np.zeros(len(hovering))])
-        velocities = np.vstack([velocities, np.zeros((len(hovering), 2))])
+        velocities = np.vstack([velocities, np.zeros(hovering.shape)])
         if mixed:  # the separation of the widest UAV still flying from the hovering one
             keep = required_separation(sc.uav_radii()[~active],
                                        float(mixed["uav_radii"].max()))
@@ -472,6 +545,9 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         bounds=np.asarray(sc.bounds, dtype=float),
         uav_ids=np.flatnonzero(active),
         velocities=flown[active],
+        cylinder_centers=None if cylinders is None else cylinders.centers,
+        cylinder_radii=None if cylinders is None else cylinders.radii,
+        cylinder_z=None if cylinders is None else cylinders.z,
         **mixed,
     )
 
@@ -491,9 +567,9 @@ def run(scenario: Scenario, planner: str = "eospp", seed: int = 0,
         budget: Budget | None = None, on_step: Callable[[StepOutcome], None] | None = None
         ) -> RunResult:
     """One run by name: the world, the planner and the faults each get their own stream
-    spawned from `seed`, so the same seed gives the same world for every planner."""
-    require_2d(scenario)  # 3D scenarios load and validate; the planners are 2D so far
-    # a mixed swarm flies with planners that know classes; make_planner refuses the others
+    spawned from `seed`, so the same seed gives the same world for every planner. A 3D
+    scenario or a mixed swarm needs a planner that flies it (`make_planner` raises
+    `NotApplicable` otherwise)."""
     world_ss, planner_ss, fault_ss = np.random.SeedSequence(seed).spawn(3)
     instance = scenario.instantiate(np.random.default_rng(world_ss))
     p = make_planner(planner, scenario, np.random.default_rng(planner_ss), budget)
