@@ -52,7 +52,7 @@ from eospp.optimizers.result import OptimizeResult
 from eospp.planners.eospp import EOSPPPlanner
 from eospp.planners.settings import PlannerSettings
 from eospp.problem.guidance import GuidanceField
-from eospp.problem.horizon import Guide, HorizonProblem
+from eospp.problem.horizon import Guide, HorizonProblem, arrival_speed
 from eospp.problem.step import StepProblem
 
 ES_UP_TO = 32  # UAVs: the joint ES with the horizon up to here, the coevolution above
@@ -164,12 +164,11 @@ class GuidedPlanner(EOSPPPlanner):
     # -- the optimiser ---------------------------------------------------------------
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        if problem.dynamics is not None:
-            # With acceleration limits (issue 13): the paper ES on the step problem, whose
-            # objective is the stopping point's distance under the plant map. The horizon's
-            # rollout and the coevolution's per-UAV contributions predict eq. (1) only; ranked
-            # by them, UAVs orbit their targets under limits (measured: accel-obstacle and a
-            # two-leg show timed out), as the fast preset does.
+        if problem.dynamics is not None and problem.size > ES_UP_TO:
+            # With acceleration limits (issue 13) above ES_UP_TO: the paper ES on the step
+            # problem (objective: the stopping point's distance under the plant map). The
+            # coevolution's per-UAV contributions predict eq. (1) only; ranked by them, UAVs
+            # orbit their targets under limits, as the fast preset's do.
             return super().optimize(problem, deadline)
         guide, _, heading = self.guide(problem)
         if problem.size > ES_UP_TO:
@@ -199,6 +198,9 @@ class GuidedPlanner(EOSPPPlanner):
         es = self._es
         population = es.initial_population(problem.size, self.rng)
         seeds_l, seeds_h = obvious_candidates(problem, guide, heading)
+        if problem.dynamics is not None:
+            plant_l, plant_h = plant_candidates(problem, guide, heading)
+            seeds_l, seeds_h = np.vstack([plant_l, seeds_l]), np.vstack([plant_h, seeds_h])
         warm = self._warm
         if warm is not None and len(warm[0]) == problem.size:
             seeds_l = np.vstack([seeds_l, warm[0][None, :]])
@@ -240,6 +242,30 @@ def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
     for level in range(1, top + 1):
         levels.append(np.minimum(np.full(n, level, dtype=np.int64), own))
     return np.array(levels), np.repeat(heading[None, :], len(levels), axis=0)
+
+
+def plant_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Whole-swarm candidates under acceleration limits: (2, N) levels and headings.
+
+    Every UAV along its guidance heading at the level nearest the speed from which it can
+    still stop on its target (`arrival_speed`; the top level when its anchor is not its
+    target): the plant-aware rollout's own first step. And every UAV holding its current
+    velocity (the level nearest its speed, its heading; hover when at rest).
+    heading: (N,) rad, the guidance heading of each UAV.
+    """
+    dyn = problem.dynamics
+    assert dyn is not None
+    speeds = problem.speed_levels
+    gap = np.hypot(*(guide.anchors - problem.positions).T)
+    want = np.where(guide.final, arrival_speed(gap, dyn, problem.tau), speeds.max())
+    arrive = np.argmin(np.abs(want[:, None] - speeds[None, :]), axis=1)
+    velocity = np.zeros((problem.size, 2)) if problem.velocities is None else problem.velocities
+    current = np.hypot(*velocity.T)
+    keep = np.argmin(np.abs(current[:, None] - speeds[None, :]), axis=1)
+    own = np.where(current > 0.0, np.arctan2(velocity[:, 1], velocity[:, 0]), heading)
+    return (np.array([arrive, keep], dtype=np.int64),
+            np.array([heading, wrap_heading(own)]))
 
 
 _WARM = False

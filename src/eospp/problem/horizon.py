@@ -36,6 +36,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from eospp.geometry.distance import min_distance_xy
+from eospp.problem.dynamics import Dynamics, achieved_velocity, stopping_distance
 from eospp.problem.step import DENSE_PAIRS_UP_TO, Evaluation, StepProblem
 
 ARRIVED = 0.1  # m: a UAV this close to its target is there (half the arrival tolerance)
@@ -120,8 +121,12 @@ class HorizonProblem:
         Step 1 is eq. (1) with the candidate's controls. Steps 2..H: every UAV keeps its
         speed level and heads for its anchor; a UAV whose anchor is its target and that is
         nearer to it than one step takes the level whose step lands closest to it (what
-        the planner itself does there), and so stops on it.
+        the planner itself does there), and so stops on it. With acceleration limits the
+        plant's rollout (`plant_rollout`).
         """
+        if self.step.dynamics is not None:
+            xs, ys, _ = self.plant_rollout(levels, headings)
+            return xs, ys
         pb = self.step
         levels = np.asarray(levels, dtype=np.int64)
         headings = np.asarray(headings, dtype=float)
@@ -153,6 +158,50 @@ class HorizonProblem:
             ys[k] = ys[k - 1] + cy * scale + wy
         return xs, ys
 
+    def plant_rollout(self, levels: np.ndarray, headings: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`rollout` under acceleration limits (issue 13), flown through the plant map.
+
+        Step 1 flies the candidate's command from each UAV's current velocity
+        (`StepProblem.achieved_velocities`, the world's own map). Steps 2..H: every UAV
+        commands its speed level towards its anchor, and, when the anchor is its target, no
+        faster than `arrival_speed` (from which it can still stop on the target), less the
+        drift; the plant flies v ← achieved_velocity(v, command). Positions move by
+        τ (v + drift). Returns x, y (H + 1, P, N) float, m (row 0: now) and the stopping
+        points (H, P, N, 2) float, m: where each UAV would come to rest braking at the full
+        rate after step k (ground velocity v + drift, as `StepProblem._braking_terms`).
+        """
+        pb = self.step
+        dyn, tau = pb.dynamics, pb.tau
+        assert dyn is not None
+        levels = np.asarray(levels, dtype=np.int64)
+        headings = np.asarray(headings, dtype=float)
+        p, n = levels.shape
+        held = pb.speed_levels[levels]  # (P, N) m/s
+        drift = np.zeros(2) if self.drift is None else np.asarray(self.drift, dtype=float)
+        xs = np.empty((self.steps + 1, p, n))
+        ys = np.empty((self.steps + 1, p, n))
+        stops = np.empty((self.steps, p, n, 2))
+        xs[0], ys[0] = pb.positions[:, 0], pb.positions[:, 1]
+        velocity = pb.achieved_velocities(levels, headings)  # (P, N, 2), the step's v'
+        anchors, final = self.guide.anchors, self.guide.final
+        for k in range(1, self.steps + 1):
+            if k > 1:
+                gx, gy = anchors[:, 0] - xs[k - 1], anchors[:, 1] - ys[k - 1]
+                gap = np.hypot(gx, gy)
+                speed = np.where(final, np.minimum(held, arrival_speed(gap, dyn, tau)), held)
+                scale = speed / np.maximum(gap, 1e-12)
+                command = np.stack([gx * scale, gy * scale], axis=-1) - drift
+                velocity = achieved_velocity(velocity, command, dyn, tau)
+            ground = velocity + drift
+            xs[k] = xs[k - 1] + tau * ground[..., 0]
+            ys[k] = ys[k - 1] + tau * ground[..., 1]
+            size = np.hypot(ground[..., 0], ground[..., 1])
+            ahead = stopping_distance(size, dyn, tau) / np.maximum(size, 1e-12)
+            stops[k - 1, ..., 0] = xs[k] + ahead * ground[..., 0]
+            stops[k - 1, ..., 1] = ys[k] + ahead * ground[..., 1]
+        return xs, ys, stops
+
     def obstacle_centers_at(self, k: int) -> np.ndarray:
         """(M, 2) float, m: where the horizon predicts the obstacles after k steps (their
         observed velocity held)."""
@@ -163,8 +212,12 @@ class HorizonProblem:
         """Score P candidates. levels: (P, N) int; headings: (P, N) float, rad."""
         pb, t, w = self.step, self._terms, self.weights
         _, violation, penalty = pb.terms(levels, headings)
-        xs, ys = self.rollout(levels, headings)
-        stage = self.guide.cost(xs[1:], ys[1:]).sum(axis=2)  # (H, P)
+        if pb.dynamics is not None:  # the hard constraints above include the braking check
+            xs, ys, stops = self.plant_rollout(levels, headings)
+            stage = self.guide.cost(stops[..., 0], stops[..., 1]).sum(axis=2)  # (H, P)
+        else:
+            xs, ys = self.rollout(levels, headings)
+            stage = self.guide.cost(xs[1:], ys[1:]).sum(axis=2)  # (H, P)
         objective = stage.mean(axis=0)
         if self.previous is not None and w.turn > 0.0:
             step = pb.speed_levels[np.asarray(levels)] * pb.tau
@@ -181,6 +234,21 @@ class HorizonProblem:
             objective = objective + factor * (weight * pen + w.conflict * deficit)
         return Evaluation(log_fitness=objective, violation=violation,
                           mean_distance=stage[0] / pb.size)
+
+
+def arrival_speed(gap: np.ndarray, dynamics: Dynamics, tau: float) -> np.ndarray:
+    """The fastest speed (m/s) a UAV can fly one step at and still stop within `gap` (m)
+    braking at the full rate after it: the largest s with τ s + stopping_distance(s) ≤ gap;
+    any shape.
+
+    At s = m a τ the step and the braking fly a τ² m (m + 1) / 2, and in between the
+    distance is linear in s, so s = (gap / τ + a τ m (m + 1) / 2) / (m + 1) for the m with
+    a τ² m (m + 1) / 2 ≤ gap < a τ² (m + 1) (m + 2) / 2.
+    """
+    step = dynamics.change(tau)
+    g = np.maximum(np.asarray(gap, dtype=float), 0.0)
+    m = np.floor((np.sqrt(1.0 + 8.0 * g / (step * tau)) - 1.0) / 2.0)
+    return (g / tau + step * m * (m + 1.0) / 2.0) / (m + 1.0)
 
 
 @dataclass(frozen=True, eq=False)
