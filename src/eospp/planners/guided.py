@@ -79,6 +79,7 @@ class GuidedPlanner(EOSPPPlanner):
         self._escape: np.ndarray | None = None
         self._drift: np.ndarray | None = None  # (2,) m/s, the observer's, this step
         self._heading: np.ndarray | None = None  # (N,) rad, the last heading flown
+        self._speed: np.ndarray | None = None  # (N,) m/s, with dynamics: the last speed flown
         _warm_up_guidance()
 
     def problem(self, observation: Observation, drift: np.ndarray | None = None,
@@ -156,10 +157,25 @@ class GuidedPlanner(EOSPPPlanner):
             stuck, self._stall, self._escape = None, None, None
         else:
             stuck = self._cost - cost < PROGRESS
+            if problem.dynamics is not None:
+                stuck &= ~self._changing_speed(problem)
         self._cost = cost
         self._stall, self._escape = advance_escapes(problem, ESCAPE, stuck, self._stall,
                                                     self._escape, self.rng)
         return self._escape
+
+    def _changing_speed(self, problem: StepProblem) -> np.ndarray:
+        """(N,) bool, under acceleration limits: the UAVs whose speed changed by more than
+        half of a τ over the last step. One braking (an overshoot, a gust) or speeding up
+        makes no progress for a few steps without being stuck: no escape for it."""
+        assert problem.dynamics is not None
+        speed = np.zeros(problem.size) if problem.velocities is None else np.hypot(
+            *problem.velocities.T)
+        last = self._speed
+        self._speed = speed
+        if last is None or len(last) != len(speed):
+            return np.zeros(problem.size, dtype=bool)
+        return np.abs(speed - last) > 0.5 * problem.dynamics.change(problem.tau)
 
     # -- the optimiser ---------------------------------------------------------------
 

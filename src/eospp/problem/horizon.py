@@ -65,6 +65,13 @@ class Guide:
         n = len(targets)
         return cls(targets, np.zeros(n), np.ones(n, dtype=bool))
 
+    def plant_cost(self, points: np.ndarray) -> np.ndarray:
+        """Cost-to-go (m) of points (..., N, 2) float, m, under acceleration limits: `cost`
+        without the ARRIVED dead zone. A UAV's stopping point, not its position, is scored
+        there, and a dead zone would let it drift (wind) or coast out of the tolerance."""
+        gap = np.hypot(self.anchors[:, 0] - points[..., 0], self.anchors[:, 1] - points[..., 1])
+        return self.offsets + gap
+
     def cost(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Cost-to-go (m) of points (x, y), each (..., N) float, m, for UAV i in column i.
 
@@ -214,7 +221,7 @@ class HorizonProblem:
         _, violation, penalty = pb.terms(levels, headings)
         if pb.dynamics is not None:  # the hard constraints above include the braking check
             xs, ys, stops = self.plant_rollout(levels, headings)
-            stage = self.guide.cost(stops[..., 0], stops[..., 1]).sum(axis=2)  # (H, P)
+            stage = self.guide.plant_cost(stops).sum(axis=2)  # (H, P)
         else:
             xs, ys = self.rollout(levels, headings)
             stage = self.guide.cost(xs[1:], ys[1:]).sum(axis=2)  # (H, P)
