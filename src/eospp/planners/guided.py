@@ -99,11 +99,14 @@ class GuidedPlanner(EOSPPPlanner):
         centers = problem.obstacle_centers[static]
         radii = (problem.obstacle_radii + problem.obstacle_clearance)[static]
         inflation = 0.5 * problem.delta
-        if problem.size <= ES_UP_TO:
+        if problem.size <= ES_UP_TO and problem.dynamics is None:
             # UAVs that have arrived hover at their targets: discs of radius d_uav there
             # (plus the inflation: no lane so narrow that only its centre line keeps d_uav),
             # so the others route around them; the field changes only when one arrives or
-            # leaves.
+            # leaves. Not under acceleration limits: UAVs settle over several steps there
+            # (overshoot, braking), the discs came and went, and each time the costs-to-go of
+            # the UAVs nearby jumped by metres (a 2 x 2 grid to targets 2 m apart took twice
+            # its bound, 1.1 x without them); the horizon's conflicts keep them apart.
             reach = float(problem.speed_levels.max()) * problem.tau
             settled = np.hypot(*(problem.targets - problem.positions).T) <= reach
             centers = np.vstack([centers, problem.targets[settled]])
