@@ -9,16 +9,18 @@ import numpy as np
 import pytest
 
 from eospp.experiments.reproduce import paper_scenarios
-from eospp.observation import Observation
+from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.coevolution import CoevolutionState
 from eospp.planners.guided import ES_UP_TO, GuidedPlanner, obvious_candidates
 from eospp.planners.settings import PlannerSettings, Preset
+from eospp.problem.dynamics import Dynamics
 from eospp.problem.horizon import Guide, HorizonProblem
+from eospp.problem.step import StepProblem
 from eospp.results.metrics import compute_metrics
 from eospp.scenario import builtin_scenario
 from eospp.scenario.reader import parse_scenario
-from eospp.world.loop import run
+from eospp.world.loop import World, run
 from eospp.world.registry import make_planner
 
 HEADER = """
@@ -228,3 +230,84 @@ def test_the_horizon_is_a_planner_setting_read_from_the_scenario_file():
         scenario(SWAP_LINE + "[planner]\nhorizon = 0\n")
     with pytest.raises(ValueError, match="horizon"):
         dataclasses.replace(PlannerSettings(), horizon=0)
+
+
+# --- under acceleration limits (issue 13) --------------------------------------------------
+
+ACCEL_PAIR = """
+[swarm]
+start = { kind = "points", points = [[10.0, 10.0], [10.0, 20.0]] }
+target = { kind = "points", points = [[40.0, 25.0], [40.0, 35.0]] }
+assignment = "fixed"
+[dynamics]
+max_acceleration = 1.0
+max_turn_rate = 60.0
+"""
+
+
+def test_the_plant_aware_rollout_predicts_the_executed_motion_when_nothing_changes():
+    # Two UAVs far from their targets (in sight, nothing in the way, no wind), already
+    # moving along the line to them: the rollout's plant, commanding the same level towards
+    # the target every step, is what the world flies for the plan repeated.
+    sc = scenario(ACCEL_PAIR)
+    world = World(sc.instantiate(np.random.default_rng(0)))
+    planner = make_planner("eospp", sc, np.random.default_rng(0), Budget(generations=1))
+    start = world.observe()
+    aim = start.targets - start.positions
+    headings = np.arctan2(aim[:, 1], aim[:, 0])
+    for level in (1, 1, 3, 3):  # speed up, then ask for the top level: limits bind
+        world.step(_plan(np.full(2, level), headings))
+    obs = world.observe()
+    assert np.all(np.hypot(*obs.velocities.T) > 0.5)  # it starts from its current velocity
+    problem = planner.problem(obs)
+    horizon = HorizonProblem(problem, Guide.straight(problem.targets), steps=5)
+    xs, ys = horizon.rollout(np.full((1, 2), 3), headings[None, :])
+    for k in range(6):
+        np.testing.assert_allclose(np.column_stack([xs[k, 0], ys[k, 0]]), world.positions,
+                                   atol=1e-9)
+        world.step(_plan(np.full(2, 3), headings))
+    speeds = np.hypot(np.diff(xs[:, 0], axis=0), np.diff(ys[:, 0], axis=0)) / 0.2  # (H, N)
+    np.testing.assert_allclose(np.diff(speeds, axis=0), 0.2, atol=1e-9)  # ramps at a τ
+
+
+def test_the_plant_aware_rollout_brakes_to_stop_on_the_target():
+    # A UAV at the top speed 3 m from its target: the rollout brakes in time and comes to
+    # rest on it (its last stopping point is the target), rather than passing it.
+    pb = StepProblem.build([[10.0, 30.0]], [[13.0, 30.0]],
+                           speed_levels=np.array([0, .75, 1.5, 2.]), tau=0.2, d_uav=1.5,
+                           bounds=np.array([[0, 60.0], [0, 60.0]]), velocities=[[2.0, 0.0]],
+                           dynamics=Dynamics(1.0))
+    horizon = HorizonProblem(pb, Guide.straight(pb.targets), steps=20)
+    xs, _, stops = horizon.plant_rollout(np.array([[3]]), np.zeros((1, 1)))
+    assert xs.max() <= 13.0 + 1e-9
+    np.testing.assert_allclose(xs[-1, 0, 0], 13.0, atol=1e-6)
+    np.testing.assert_allclose(stops[-1, 0, 0], [13.0, 30.0], atol=1e-6)
+
+
+def test_the_guided_planner_under_acceleration_limits_arrives_near_the_bound():
+    # Four UAVs behind an obstacle on their straight paths, targets 2 m apart, 1 m/s²:
+    # the guided planner with the plant-aware horizon (not the paper ES it fell back to)
+    # arrives within 1.15 x the acceleration-aware bound, with no violation.
+    sc = scenario("""
+[swarm]
+start = { kind = "grid", rows = 2, cols = 2, spacing = 2.0, center = [10.0, 20.0] }
+target = { kind = "grid", rows = 2, cols = 2, spacing = 2.0, center = [26.0, 20.0] }
+[[obstacles]]
+center = [18.0, 20.0]
+radius = 2.0
+[dynamics]
+max_acceleration = 1.0
+""", max_steps=200)
+    result, m = fly(sc)
+    assert m.success, m.outcome
+    assert m.safety_violations == 0 and m.infeasible_steps == 0
+    assert m.steps <= 1.15 * m.lower_bound_steps, (m.steps, m.lower_bound_steps)
+    flown = np.diff(result.positions, axis=0) / result.tau
+    change = np.linalg.norm(np.diff(np.vstack([np.zeros((1, 4, 2)), flown]), axis=0), axis=2)
+    assert change.max() <= 1.0 * result.tau + 1e-9
+
+
+def _plan(levels: np.ndarray, headings: np.ndarray) -> Plan:
+    speeds = np.array([0.0, 0.75, 1.5, 2.0])[levels]
+    return Plan(levels=levels, headings=np.mod(headings, 2 * np.pi), speeds=speeds,
+                feasible=True, generations=0, evaluations=0, message="")
