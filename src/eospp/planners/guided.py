@@ -30,6 +30,13 @@ by, where the search starts and which optimiser runs change:
    `ES_UP_TO` UAVs; above, the per-UAV coevolution of the fast preset (warm-started, its
    own stall escapes), on the guided anchors instead of the targets, one step deep (the
    rollout's pair terms grow with N x horizon x candidates; docs/decisions.md).
+6. **Under acceleration limits** (`[dynamics]`, issue 13) the horizon predicts with the
+   plant (`HorizonProblem.plant_rollout`: from each UAV's current velocity, braking to stop
+   on its target) and ranks by the stopping points' cost-to-go; the hard constraints stay
+   the step problem's braking check, so the safety argument of docs/dynamics.md holds
+   unchanged. Two more seeds (`plant_candidates`); no discs at settled UAVs' targets; a UAV
+   whose speed is changing is not stalled. Above `ES_UP_TO` the paper ES on the step
+   problem runs: the coevolution's per-UAV terms predict eq. (1) only.
 """
 
 from __future__ import annotations
