@@ -35,8 +35,8 @@ by, where the search starts and which optimiser runs change:
    on its target) and ranks by the stopping points' cost-to-go; the hard constraints stay
    the step problem's braking check, so the safety argument of docs/dynamics.md holds
    unchanged. Two more seeds (`plant_candidates`); no discs at settled UAVs' targets; a UAV
-   whose speed is changing is not stalled. Above `ES_UP_TO` the paper ES on the step
-   problem runs: the coevolution's per-UAV terms predict eq. (1) only.
+   whose speed is changing is not stalled. The joint ES with this horizon runs at every
+   size: the coevolution's per-UAV terms predict eq. (1) only.
 """
 
 from __future__ import annotations
@@ -190,14 +190,11 @@ class GuidedPlanner(EOSPPPlanner):
     # -- the optimiser ---------------------------------------------------------------
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        if problem.dynamics is not None and problem.size > ES_UP_TO:
-            # With acceleration limits (issue 13) above ES_UP_TO: the paper ES on the step
-            # problem (objective: the stopping point's distance under the plant map). The
-            # coevolution's per-UAV contributions predict eq. (1) only; ranked by them, UAVs
-            # orbit their targets under limits, as the fast preset's do.
-            return super().optimize(problem, deadline)
         guide, _, heading = self.guide(problem)
-        if problem.size > ES_UP_TO:
+        # With acceleration limits (issue 13) the joint ES with the plant-aware horizon at
+        # every size: the coevolution's per-UAV contributions predict eq. (1) only (ranked by
+        # them UAVs orbit their targets under limits, as the fast preset's do).
+        if problem.size > ES_UP_TO and problem.dynamics is None:
             return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
                                   deadline)
         previous = self._heading if self._heading is not None and len(
