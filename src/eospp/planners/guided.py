@@ -35,8 +35,9 @@ by, where the search starts and which optimiser runs change:
    on its target) and ranks by the stopping points' cost-to-go; the hard constraints stay
    the step problem's braking check, so the safety argument of docs/dynamics.md holds
    unchanged. Two more seeds (`plant_candidates`); no discs at settled UAVs' targets; a UAV
-   whose speed is changing is not stalled. The joint ES with this horizon runs at every
-   size: the coevolution's per-UAV terms predict eq. (1) only.
+   whose speed is changing is not stalled. Above `ES_UP_TO` the coevolution runs as
+   without limits (its per-UAV terms predict eq. 1; its result is judged by the step
+   problem's braking check, and the fallback is plant-aware).
 """
 
 from __future__ import annotations
@@ -191,10 +192,11 @@ class GuidedPlanner(EOSPPPlanner):
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         guide, _, heading = self.guide(problem)
-        # With acceleration limits (issue 13) the joint ES with the plant-aware horizon at
-        # every size: the coevolution's per-UAV contributions predict eq. (1) only (ranked by
-        # them UAVs orbit their targets under limits, as the fast preset's do).
-        if problem.size > ES_UP_TO and problem.dynamics is None:
+        # With acceleration limits (issue 13) too: the coevolution's per-UAV contributions
+        # predict eq. (1), but on the guided anchors and with the step problem's exact
+        # (braking) check of its result it flew show-sequence in 410 steps against 427 with
+        # the joint ES on the plant-aware horizon, at a third of the time per step.
+        if problem.size > ES_UP_TO:
             return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
                                   deadline)
         previous = self._heading if self._heading is not None and len(
