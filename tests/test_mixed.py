@@ -192,9 +192,9 @@ def test_compare_reports_a_refusing_planner_as_not_applicable(tmp_path, capsys) 
     assert code == 0
     rows = {r["planner"]: r for r in read_runs_csv(out / "runs.csv")}
     assert rows["eospp"]["error"] == "" and str(rows["eospp"]["success"]).lower() == "true"
-    assert rows["capt"]["error"].startswith("NotApplicable: planner 'capt' does not support")
+    assert "capt" not in rows  # not run: the planner refuses the scenario
     table = capsys.readouterr().out
-    assert "| mixed | capt | n/a (refuses this scenario) |" in table
+    assert "| mixed | capt | n/a | n/a |" in table
     assert "| mixed | eospp | 1.00 |" in table
 
 

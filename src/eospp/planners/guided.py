@@ -30,6 +30,14 @@ by, where the search starts and which optimiser runs change:
    `ES_UP_TO` UAVs; above, the per-UAV coevolution of the fast preset (warm-started, its
    own stall escapes), on the guided anchors instead of the targets, one step deep (the
    rollout's pair terms grow with N x horizon x candidates; docs/decisions.md).
+6. **Under acceleration limits** (`[dynamics]`, issue 13) the horizon predicts with the
+   plant (`HorizonProblem.plant_rollout`: from each UAV's current velocity, braking to stop
+   on its target) and ranks by the stopping points' cost-to-go; the hard constraints stay
+   the step problem's braking check, so the safety argument of docs/dynamics.md holds
+   unchanged. Two more seeds (`plant_candidates`); no discs at settled UAVs' targets; a UAV
+   whose speed is changing is not stalled. Above `ES_UP_TO` the coevolution runs as
+   without limits (its per-UAV terms predict eq. 1; its result is judged by the step
+   problem's braking check, and the fallback is plant-aware).
 """
 
 from __future__ import annotations
@@ -52,7 +60,7 @@ from eospp.optimizers.result import OptimizeResult
 from eospp.planners.eospp import EOSPPPlanner
 from eospp.planners.settings import PlannerSettings
 from eospp.problem.guidance import GuidanceField
-from eospp.problem.horizon import Guide, HorizonProblem
+from eospp.problem.horizon import Guide, HorizonProblem, arrival_speed
 from eospp.problem.step import StepProblem
 
 ES_UP_TO = 32  # UAVs: the joint ES with the horizon up to here, the coevolution above
@@ -79,6 +87,7 @@ class GuidedPlanner(EOSPPPlanner):
         self._escape: np.ndarray | None = None
         self._drift: np.ndarray | None = None  # (2,) m/s, the observer's, this step
         self._heading: np.ndarray | None = None  # (N,) rad, the last heading flown
+        self._speed: np.ndarray | None = None  # (N,) m/s, with dynamics: the last speed flown
         _warm_up_guidance()
 
     def problem(self, observation: Observation, drift: np.ndarray | None = None,
@@ -98,11 +107,14 @@ class GuidedPlanner(EOSPPPlanner):
         centers = problem.obstacle_centers[static]
         radii = (problem.obstacle_radii + problem.obstacle_clearance)[static]
         inflation = 0.5 * problem.delta
-        if problem.size <= ES_UP_TO:
+        if problem.size <= ES_UP_TO and problem.dynamics is None:
             # UAVs that have arrived hover at their targets: discs of radius d_uav there
             # (plus the inflation: no lane so narrow that only its centre line keeps d_uav),
             # so the others route around them; the field changes only when one arrives or
-            # leaves.
+            # leaves. Not under acceleration limits: UAVs settle over several steps there
+            # (overshoot, braking), the discs came and went, and each time the costs-to-go of
+            # the UAVs nearby jumped by metres (a 2 x 2 grid to targets 2 m apart took twice
+            # its bound, 1.1 x without them); the horizon's conflicts keep them apart.
             reach = float(problem.speed_levels.max()) * problem.tau
             settled = np.hypot(*(problem.targets - problem.positions).T) <= reach
             centers = np.vstack([centers, problem.targets[settled]])
@@ -156,24 +168,36 @@ class GuidedPlanner(EOSPPPlanner):
             stuck, self._stall, self._escape = None, None, None
         else:
             stuck = self._cost - cost < PROGRESS
+            if problem.dynamics is not None:
+                stuck &= ~self._changing_speed(problem)
         self._cost = cost
         self._stall, self._escape = advance_escapes(problem, ESCAPE, stuck, self._stall,
                                                     self._escape, self.rng)
         return self._escape
 
+    def _changing_speed(self, problem: StepProblem) -> np.ndarray:
+        """(N,) bool, under acceleration limits: the UAVs whose speed changed by more than
+        half of a τ over the last step. One braking (an overshoot, a gust) or speeding up
+        makes no progress for a few steps without being stuck: no escape for it."""
+        assert problem.dynamics is not None
+        speed = np.zeros(problem.size) if problem.velocities is None else np.hypot(
+            *problem.velocities.T)
+        last = self._speed
+        self._speed = speed
+        if last is None or len(last) != len(speed):
+            return np.zeros(problem.size, dtype=bool)
+        return np.abs(speed - last) > 0.5 * problem.dynamics.change(problem.tau)
+
     # -- the optimiser ---------------------------------------------------------------
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        if problem.dynamics is not None:
-            # With acceleration limits (issue 13): the paper ES on the step problem, whose
-            # objective is the stopping point's distance under the plant map. The horizon's
-            # rollout and the coevolution's per-UAV contributions predict eq. (1) only; ranked
-            # by them, UAVs orbit their targets under limits (measured: accel-obstacle and a
-            # two-leg show timed out), as the fast preset does.
-            return super().optimize(problem, deadline)
         guide, _, heading = self.guide(problem)
-        # the coevolution's per-UAV contributions know one speed table and d_uav only: a
-        # mixed swarm of any size runs the joint ES with the horizon
+        # The coevolution's per-UAV contributions know one speed table and d_uav only: a
+        # mixed swarm of any size runs the joint ES with the horizon. With acceleration
+        # limits (issue 13) the coevolution still runs above ES_UP_TO: its contributions
+        # predict eq. (1), but on the guided anchors and with the step problem's exact
+        # (braking) check of its result it flew show-sequence in 410 steps against 427 with
+        # the joint ES on the plant-aware horizon, at a third of the time per step.
         if problem.size > ES_UP_TO and not _mixed(problem):
             return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
                                   deadline)
@@ -201,6 +225,9 @@ class GuidedPlanner(EOSPPPlanner):
         es = self._es
         population = es.initial_population(problem.size, self.rng)
         seeds_l, seeds_h = obvious_candidates(problem, guide, heading)
+        if problem.dynamics is not None:
+            plant_l, plant_h = plant_candidates(problem, guide, heading)
+            seeds_l, seeds_h = np.vstack([plant_l, seeds_l]), np.vstack([plant_h, seeds_h])
         warm = self._warm
         if warm is not None and len(warm[0]) == problem.size:
             seeds_l = np.vstack([seeds_l, warm[0][None, :]])
@@ -249,6 +276,30 @@ def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
 def _mixed(problem: StepProblem) -> bool:
     """The step's UAVs differ in speed levels or radius (a mixed swarm)."""
     return problem.speed_table is not None or problem.uav_radii is not None
+
+
+def plant_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Whole-swarm candidates under acceleration limits: (2, N) levels and headings.
+
+    Every UAV along its guidance heading at the level nearest the speed from which it can
+    still stop on its target (`arrival_speed`; the top level when its anchor is not its
+    target): the plant-aware rollout's own first step. And every UAV holding its current
+    velocity (the level nearest its speed, its heading; hover when at rest).
+    heading: (N,) rad, the guidance heading of each UAV.
+    """
+    dyn = problem.dynamics
+    assert dyn is not None
+    speeds = problem.speed_levels
+    gap = np.hypot(*(guide.anchors - problem.positions).T)
+    want = np.where(guide.final, arrival_speed(gap, dyn, problem.tau), speeds.max())
+    arrive = np.argmin(np.abs(want[:, None] - speeds[None, :]), axis=1)
+    velocity = np.zeros((problem.size, 2)) if problem.velocities is None else problem.velocities
+    current = np.hypot(*velocity.T)
+    keep = np.argmin(np.abs(current[:, None] - speeds[None, :]), axis=1)
+    own = np.where(current > 0.0, np.arctan2(velocity[:, 1], velocity[:, 0]), heading)
+    return (np.array([arrive, keep], dtype=np.int64),
+            np.array([heading, wrap_heading(own)]))
 
 
 _WARM = False
