@@ -98,6 +98,8 @@ class Observation:
     # of static vertical cylinders (buildings, pillars), kept clear by limits.d_obs
     cylinder_radii: np.ndarray | None = None  # (C,) float, m
     cylinder_z: np.ndarray | None = None  # (C, 2) float, m: [bottom, top] of each
+    reassign: bool = False  # the world takes a `Plan.assignment`: the scenario leaves the
+    # assignment to the planner ([swarm] assignment = "auto")
 
     def __post_init__(self) -> None:
         """Validate at the boundary: a bad observation raises ValueError, never a NaN plan.
@@ -198,6 +200,9 @@ class Plan:
     message: str = ""
     elevations: np.ndarray | None = None  # (N,) float, rad in [−π/2, π/2], 3D plans only
     # (None: a 2D plan; a 3D world flies it level, φ = 0)
+    assignment: np.ndarray | None = None  # (N,) int, a permutation: observed UAV i takes
+    # over observation.targets[assignment[i]] from this step on, and the controls fly to it;
+    # only when observation.reassign (None: the targets stay as observed)
 
     @property
     def velocities(self) -> np.ndarray:

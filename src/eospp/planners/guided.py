@@ -26,7 +26,15 @@ by, where the search starts and which optimiser runs change:
    straight along its guidance direction at each speed level, every UAV at the level that
    lands closest to its target (a UAV that has arrived stays), and the previous step's
    best.
-5. **One default for every size**: the joint ES with the horizon for swarms of up to
+5. **Makespan-first assignment** (when the scenario leaves it to the planner, `[swarm]
+   assignment = "auto"`): the world assigns with `assign` (bottleneck on straight lines) at
+   the start, on dropouts and at each leg; whenever the set of targets is new, the first
+   plan re-solves it on guidance distances; afterwards two UAVs exchange targets when that
+   shortens the longer of their two ways by more than `SWAP_HYSTERESIS_STEPS` top-speed
+   steps, and a UAV whose target changed keeps it until the set of targets changes again
+   (so swaps never oscillate: at most N changes a target set). The plan carries it
+   (`Plan.assignment`); docs/decisions.md.
+6. **One default for every size**: the joint ES with the horizon for swarms of up to
    `ES_UP_TO` UAVs; above, the per-UAV coevolution of the fast preset (warm-started, its
    own stall escapes), on the guided anchors instead of the targets, one step deep (the
    rollout's pair terms grow with N x horizon x candidates; docs/decisions.md).
@@ -37,9 +45,10 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from scipy.spatial.distance import cdist
 
 from eospp.geometry.heading import wrap_heading
-from eospp.observation import Observation
+from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.coevolution import (
     CoevolutionConfig,
@@ -51,6 +60,7 @@ from eospp.optimizers.es import MixedIntegerES, Population
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners.eospp import EOSPPPlanner
 from eospp.planners.settings import PlannerSettings
+from eospp.problem.assignment import DENSE_UP_TO, AssignmentRule, assign, improve_by_swaps
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.horizon import Guide, HorizonProblem
 from eospp.problem.step import StepProblem
@@ -60,6 +70,8 @@ ANCHOR_AHEAD = 4.0  # m, how far along the first leg of its path a blocked UAV's
 VISIBLE = 1e-6  # m: a cost-to-go within this of the straight distance means "in sight"
 STALL_STEPS = 8  # steps without PROGRESS before a UAV takes a sub-goal to one side
 PROGRESS = 0.05  # m per step of cost-to-go: less counts as no progress
+ASSIGNMENT = AssignmentRule.BOTTLENECK  # the rule under [swarm] assignment = "auto"
+SWAP_HYSTERESIS_STEPS = 2.0  # a swap must shorten the longer way by this many s_max τ
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
 
@@ -79,7 +91,85 @@ class GuidedPlanner(EOSPPPlanner):
         self._escape: np.ndarray | None = None
         self._drift: np.ndarray | None = None  # (2,) m/s, the observer's, this step
         self._heading: np.ndarray | None = None  # (N,) rad, the last heading flown
+        self._targets: np.ndarray | None = None  # (N, 2) m, the target set, sorted
+        self._assign_field: GuidanceField | None = None  # around the static obstacles
+        self._kept: np.ndarray | None = None  # (N,) bool by sorted target: its UAV swapped
         _warm_up_guidance()
+
+    # -- assignment ------------------------------------------------------------------
+
+    @staticmethod
+    def assign(positions: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """The world's assignment under "auto" (start, dropouts, legs), on straight lines:
+        positions (N, D) m, targets (K, D) m -> (N,) int. The first plan re-solves it on
+        guidance distances."""
+        if np.shape(positions)[1] == 2:
+            return assign(ASSIGNMENT, positions, targets)
+        return assign(ASSIGNMENT, positions, targets, cost=cdist(positions, targets))
+
+    def plan(self, observation: Observation) -> Plan:
+        order = self.reassign(observation) if observation.reassign else None
+        if order is None:
+            return super().plan(observation)
+        swapped = dataclasses.replace(observation, targets=observation.targets[order])
+        return dataclasses.replace(super().plan(swapped), assignment=order)
+
+    def reassign(self, observation: Observation) -> np.ndarray | None:
+        """A better assignment of the observed targets, or None to keep them: (N,) int,
+        observed UAV i takes observation.targets[result[i]]. A new target set (the first
+        step, a dropout, a leg) is solved afresh by `ASSIGNMENT` on guidance distances
+        (with static obstacles, up to DENSE_UP_TO UAVs; else the world's straight-line
+        assignment by the same rule stands); otherwise pairs exchange targets as
+        `improve_by_swaps` finds (hysteresis `SWAP_HYSTERESIS_STEPS` top-speed steps),
+        except UAVs that swapped before."""
+        pos, tgt = observation.positions, observation.targets
+        held = np.lexsort(tgt.T[::-1])  # held[k]: the UAV whose target is k-th in order
+        targets = tgt[held]
+        current = np.empty(len(held), dtype=np.intp)
+        current[held] = np.arange(len(held))
+        field = self._assignment_field(observation, targets)
+        if self._targets is None or not np.array_equal(self._targets, targets):
+            self._targets, self._kept = targets, np.zeros(len(targets), dtype=bool)
+            if field is None or len(pos) > DENSE_UP_TO:
+                return None  # straight lines: the world's assignment is this rule's already
+            chosen = assign(ASSIGNMENT, pos, targets, cost=_guidance_costs(field, pos, targets))
+        else:
+            kept = self._kept[current]  # (N,) bool by UAV: its target stays
+
+            def cost(i: np.ndarray, k: np.ndarray) -> np.ndarray:
+                way = (np.hypot(*(pos[i] - targets[k]).T) if field is None
+                       else field.cost_to_go_one(pos[i], k))
+                return np.where(kept[i] & (k != current[i]), np.inf, way)
+
+            lim = observation.limits
+            hysteresis = SWAP_HYSTERESIS_STEPS * float(max(lim.speed_levels)) * lim.tau
+            chosen = improve_by_swaps(pos, targets, current, cost=cost, hysteresis=hysteresis)
+            self._kept[chosen[chosen != current]] = True
+        if np.array_equal(chosen, current):
+            return None
+        return held[chosen]
+
+    def _assignment_field(self, observation: Observation, targets: np.ndarray
+                          ) -> GuidanceField | None:
+        """The guidance field to the sorted targets around the observed static obstacles
+        (as `field`'s, without arrived UAVs), rebuilt when they change; None without
+        static obstacles (straight lines) or outside 2D."""
+        static = ~np.any(observation.obstacle_velocities != 0.0, axis=1)
+        if observation.dimension != 2 or not static.any():
+            return None
+        centers = observation.obstacle_centers[static]
+        radii = (observation.obstacle_radii + observation.obstacle_clearance)[static]
+        f = self._assign_field
+        if (f is not None and np.array_equal(f.targets, targets)
+                and not f.changed(centers, radii)):
+            return f
+        try:
+            f = GuidanceField.build(targets, centers, radii, observation.bounds,
+                                    inflation=0.5 * self.settings.delta, eager=False)
+        except ValueError:
+            f = None
+        self._assign_field = f
+        return f
 
     def problem(self, observation: Observation, drift: np.ndarray | None = None,
                 max_pairs: int | None = None, aim_drift: np.ndarray | None = None
@@ -219,6 +309,25 @@ class GuidedPlanner(EOSPPPlanner):
         moving = levels > 0
         self._heading = headings.copy() if last is None or len(last) != len(headings) \
             else np.where(moving, headings, last)
+
+
+def _guidance_costs(field: GuidanceField | None, positions: np.ndarray, targets: np.ndarray
+                    ) -> np.ndarray:
+    """(N, K) m: the way of every UAV to every target, straight (no field) or around the
+    static obstacles. A pair farther apart in a straight line than the longest guidance
+    way U of the straight-line assignment is in no assignment whose longest way is at most
+    U, so it keeps a dummy 2 U + 1 instead of a field query (as `makespan_way` does): exact
+    for the bottleneck rule (its min-sum is over pairs within the bottleneck <= U), an
+    approximation for a min-sum rule."""
+    euclid = cdist(positions, targets)
+    if field is None:
+        return euclid
+    first = assign(ASSIGNMENT, positions, targets, cost=euclid)
+    upper = float(field.cost_to_go_one(positions, first).max())
+    cost = np.full(euclid.shape, 2.0 * upper + 1.0)
+    i, k = np.nonzero(euclid <= upper * (1.0 + 1e-9))
+    cost[i, k] = field.cost_to_go_one(positions[i], k)
+    return cost
 
 
 def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray

@@ -2,7 +2,9 @@
 
 Four rules (`AssignmentRule`): the paper's min-sum Hungarian assignment on Euclidean
 distances, CAPT's min-sum on squared distances, a makespan-first bottleneck assignment (least
-largest cost, ties broken by the least sum) and the fixed one (UAV i to target point i).
+largest cost, ties broken by the least sum) and the fixed one (UAV i to target point i); and
+`auto`, a scenario's default, which is no rule but "the planner's choice" (the world resolves
+it: `eospp.world.loop.World`).
 
 Up to `DENSE_UP_TO` UAVs (N × K <= DENSE_UP_TO² cells) the min-sum rules solve the dense
 matrix with scipy's `linear_sum_assignment`, exactly as the paper preset always has (its
@@ -53,6 +55,7 @@ class AssignmentRule(StrEnum):
     FIXED = "fixed"  # UAV i to target point i (swap benchmarks of ORCA and CBF papers)
     BOTTLENECK = "bottleneck"  # least largest distance, then least sum (makespan first)
     SQUARED = "squared"  # least sum of squared distances (CAPT)
+    AUTO = "auto"  # the planner's choice: its `assign` hook, and online swaps (issue 11)
 
 
 def assign(rule: AssignmentRule | str, positions: np.ndarray, targets: np.ndarray,
@@ -65,6 +68,8 @@ def assign(rule: AssignmentRule | str, positions: np.ndarray, targets: np.ndarra
     """
     rule = AssignmentRule(rule)
     n, k = len(positions), len(targets)
+    if rule is AssignmentRule.AUTO:
+        raise ValueError("assignment: 'auto' is the planner's choice, not a rule to apply")
     if rule is AssignmentRule.FIXED:
         if k != n:
             raise ValueError(f"assignment: 'fixed' needs as many targets as UAVs, got {k} "

@@ -99,11 +99,12 @@ def makespan_way(result: RunResult) -> float:
     swept motion, and the workspace) flies a polyline outside those open discs, so each UAV
     flies at least its way; a run with safety violations may cut inside and beat it.
 
-    Which assignments: under the default rule (Hungarian, where a planner may use its own,
-    e.g. CAPT's) any: the bottleneck value over all target points, exact, found on the
-    Euclidean bottleneck's longest geodesic way U first, so only pairs at most U apart in a
-    straight line need a geodesic. Under a rule the scenario imposes (fixed, bottleneck,
-    squared) the world's t = 0 assignment, the same for every planner. UAVs that dropped
+    Which assignments: under the default rule ("auto", the planner's choice, online swaps
+    included; and "hungarian", the default of records made before "auto") any: the
+    bottleneck value over all target points, exact, found on the Euclidean bottleneck's
+    longest geodesic way U first, so only pairs at most U apart in a straight line need a
+    geodesic. Under a rule the scenario imposes (fixed, bottleneck, squared) the world's
+    t = 0 assignment, the same for every planner. UAVs that dropped
     out need not arrive: only those still flying at the end count, any assignment then.
     Above DENSE_UP_TO² UAV-target pairs (the sparse bottleneck is not guaranteed optimal)
     the weaker, always valid max over UAVs of the straight line to the nearest target.
@@ -118,7 +119,7 @@ def makespan_way(result: RunResult) -> float:
     if len(start) == 0:
         return 0.0
     field = _static_field(result, start)
-    if result.assignment_rule != "hungarian" and flying.all():
+    if result.assignment_rule not in ("auto", "hungarian") and flying.all():
         goal = result.assignment[0]
         if field is None:
             return float(np.linalg.norm(start - targets[goal], axis=1).max())

@@ -156,10 +156,13 @@ class Scenario:
     run: RunSettings = RunSettings()
     planner: PlannerSettings = PlannerSettings()
     faults: Faults = Faults()
-    # SPEC §1's Hungarian by default; "fixed": UAV i flies to target point i, as in the swap
-    # benchmarks of ORCA and CBF papers (a min-sum assignment never makes groups swap);
+    # "auto" by default: the planner's choice (SPEC §1's Hungarian for the paper preset, the
+    # baseline and the peers that do not assign; makespan first for the guided preset;
+    # CAPT's squared distances), online swaps included; an explicit rule wins for every
+    # planner: "hungarian" (SPEC §1), "fixed" (UAV i flies to target point i, as in the swap
+    # benchmarks of ORCA and CBF papers: a min-sum assignment never makes groups swap),
     # "bottleneck" (makespan first), "squared" (CAPT's)
-    assignment: AssignmentRule = AssignmentRule.HUNGARIAN
+    assignment: AssignmentRule = AssignmentRule.AUTO
     classes: tuple[UAVClass, ...] = ()  # a mixed swarm, in start order; (): one default
     # class of radius d_uav / 2 with limits.speed_levels
     # a show sequence: the formations flown one after the other (the first is `target`);

@@ -125,7 +125,10 @@ class World:
     executed motion and ends the run on collision, success or `max_steps`. Dropouts of a
     step take effect as it begins (reassigning the targets of the UAVs still flying); a UAV
     that dropped out hovers for good. `assign` is the planner's assignment rule, used under
-    the scenario's default (SPEC §1's Hungarian); any other `[swarm] assignment` overrides it.
+    the scenario's default `[swarm] assignment = "auto"` (the planner's choice; SPEC §1's
+    Hungarian unless the planner has its own), at the start, on dropouts and at each leg;
+    there the planner may also re-assign online (`Plan.assignment`, a permutation of the
+    observed targets, checked here and recorded). An explicit rule wins for every planner.
     """
 
     def __init__(self, instance: Instance, rng: np.random.Generator | None = None,
@@ -134,6 +137,7 @@ class World:
         self.instance = instance
         self.rng = rng if rng is not None else np.random.default_rng()
         self._assign_rule = assign
+        self._planner_assigns = sc.assignment == AssignmentRule.AUTO
         self.plant = plant if plant is not None else make_plant(instance)
         self.limits = self.plant.planning_limits(sc.limits)  # what the planner plans with
         n = len(instance.start)
@@ -173,7 +177,8 @@ class World:
             step = self.step_index
             self._observation = _observe(self.instance, step, self.positions, self.active,
                                          self.assignment, self.instance.obstacles_at(step),
-                                         self.rng, self.limits, self.flown)
+                                         self.rng, self.limits, self.flown,
+                                         reassign=self._planner_assigns)
         return self._observation
 
     def step(self, plan: Plan, plan_time: float = 0.0) -> StepOutcome:
@@ -184,6 +189,8 @@ class World:
         instance, run, step = self.instance, self.instance.scenario.run, self.step_index
         lim = instance.scenario.limits
         n, active, pos = len(self.positions), self.active, self.positions
+        if plan.assignment is not None:
+            self._reassign(plan.assignment)
         commanded = np.zeros((n, 2))
         commanded[active] = plan.velocities  # dropped-out UAVs hover for good
         wind = instance.wind_at(step)
@@ -279,16 +286,32 @@ class World:
         if not self.active.any():
             self.outcome = Outcome.TIMEOUT
 
+    def _reassign(self, order: np.ndarray) -> None:
+        """A plan's new assignment: observed UAV i takes the target of observed UAV
+        order[i]; only under "auto" and only a permutation of the UAVs still flying."""
+        order = np.asarray(order)
+        flying = np.flatnonzero(self.active)
+        if not self._planner_assigns:
+            raise ValueError("plan.assignment: the scenario's [swarm] assignment = "
+                             f"{str(self.instance.scenario.assignment)!r} leaves no choice "
+                             "to the planner")
+        if (order.shape != flying.shape or not np.issubdtype(order.dtype, np.integer)
+                or not np.array_equal(np.sort(order), np.arange(len(flying)))):
+            raise ValueError(f"plan.assignment: must be a permutation of 0..{len(flying) - 1}"
+                             " (one per UAV still flying)")
+        self.assignment = self.assignment.copy()
+        self.assignment[flying] = self.assignment[flying][order]
+
     def _assign(self, active: np.ndarray) -> np.ndarray:
         """Target index of each active UAV among the current leg's target points, by the
-        scenario's `[swarm] assignment` rule: "fixed" by index; under its default (SPEC §1's
-        Hungarian) a planner's own rule wins (CAPT's squared distances)."""
+        scenario's `[swarm] assignment` rule: "fixed" by index; under its default "auto" the
+        planner's own rule (SPEC §1's Hungarian unless it has one)."""
         rule = self.instance.scenario.assignment
         first = self.instance.leg_starts[self.leg]  # the leg's rows of the target points
         if rule == AssignmentRule.FIXED:
             return first + np.flatnonzero(active)
         targets = self.instance.leg_targets(self.leg)
-        if rule == AssignmentRule.HUNGARIAN:
+        if rule == AssignmentRule.AUTO:
             chosen = self._assign_rule(self.positions[active], targets)
         else:
             chosen = assign(rule, self.positions[active], targets)
@@ -382,10 +405,11 @@ def _checks(start: np.ndarray, end: np.ndarray, path: np.ndarray | None,
 
 def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
              assignment: np.ndarray, centers: np.ndarray, rng: np.random.Generator,
-             limits: Limits | None = None, flown: np.ndarray | None = None) -> Observation:
+             limits: Limits | None = None, flown: np.ndarray | None = None, *,
+             reassign: bool = False) -> Observation:
     """O(t) and the swarm state as the planner sees them (faults applied), with the limits
-    the plant has the planner plan with (the scenario's when None) and each UAV's flown
-    velocity ((N, 2) m/s, zeros when None)."""
+    the plant has the planner plan with (the scenario's when None), each UAV's flown
+    velocity ((N, 2) m/s, zeros when None) and whether the planner may re-assign."""
     sc = instance.scenario
     faults = sc.faults
     limits = sc.limits if limits is None else limits
@@ -419,6 +443,7 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         bounds=np.asarray(sc.bounds, dtype=float),
         uav_ids=np.flatnonzero(active),
         velocities=flown[active],
+        reassign=reassign,
     )
 
 
