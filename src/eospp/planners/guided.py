@@ -27,13 +27,14 @@ by, where the search starts and which optimiser runs change:
    lands closest to its target (a UAV that has arrived stays), and the previous step's
    best.
 5. **Makespan-first assignment** (when the scenario leaves it to the planner, `[swarm]
-   assignment = "auto"`): the world assigns with `assign` (bottleneck on straight lines) at
-   the start, on dropouts and at each leg; whenever the set of targets is new, the first
-   plan re-solves it on guidance distances; afterwards two UAVs exchange targets when that
-   shortens the longer of their two ways by more than `SWAP_HYSTERESIS_STEPS` top-speed
-   steps, and a UAV whose target changed keeps it until the set of targets changes again
-   (so swaps never oscillate: at most N changes a target set). The plan carries it
-   (`Plan.assignment`); docs/decisions.md.
+   assignment = "auto"`): the world assigns with `assign` (`ASSIGNMENT`, CAPT's squared
+   ways, measured ahead of the bottleneck rule; on straight lines) at the start, on
+   dropouts and at each leg; whenever the set of targets is new, the first plan re-solves
+   it on guidance distances; afterwards two UAVs exchange targets when that shortens the
+   longer of their two ways by more than `SWAP_HYSTERESIS_STEPS` top-speed steps, and a UAV
+   whose target changed keeps it until the set of targets changes again (so swaps never
+   oscillate: at most N changes per target set). The plan carries it (`Plan.assignment`);
+   docs/decisions.md.
 6. **One default for every size**: the joint ES with the horizon for swarms of up to
    `ES_UP_TO` UAVs; above, the per-UAV coevolution of the fast preset (warm-started, its
    own stall escapes), on the guided anchors instead of the targets, one step deep (the
@@ -70,7 +71,9 @@ ANCHOR_AHEAD = 4.0  # m, how far along the first leg of its path a blocked UAV's
 VISIBLE = 1e-6  # m: a cost-to-go within this of the straight distance means "in sight"
 STALL_STEPS = 8  # steps without PROGRESS before a UAV takes a sub-goal to one side
 PROGRESS = 0.05  # m per step of cost-to-go: less counts as no progress
-ASSIGNMENT = AssignmentRule.BOTTLENECK  # the rule under [swarm] assignment = "auto"
+ASSIGNMENT = AssignmentRule.SQUARED  # the rule under [swarm] assignment = "auto": CAPT's
+# least sum of squared ways (scale-100: 39 steps, the bound, against 40 for the bottleneck;
+# docs/decisions.md)
 SWAP_HYSTERESIS_STEPS = 2.0  # a swap must shorten the longer way by this many s_max τ
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
@@ -314,17 +317,17 @@ class GuidedPlanner(EOSPPPlanner):
 def _guidance_costs(field: GuidanceField | None, positions: np.ndarray, targets: np.ndarray
                     ) -> np.ndarray:
     """(N, K) m: the way of every UAV to every target, straight (no field) or around the
-    static obstacles. A pair farther apart in a straight line than the longest guidance
-    way U of the straight-line assignment is in no assignment whose longest way is at most
-    U, so it keeps a dummy 2 U + 1 instead of a field query (as `makespan_way` does): exact
-    for the bottleneck rule (its min-sum is over pairs within the bottleneck <= U), an
-    approximation for a min-sum rule."""
+    static obstacles. Only pairs at most U apart in a straight line are queried, U the
+    longest guidance way of the straight-line assignment (for the bottleneck rule no pair
+    farther apart can be in a better assignment, as in `makespan_way`); the others keep a
+    dummy so large that neither rule takes one where that assignment shows none is needed:
+    exact for the bottleneck rule, the squared rule restricted to those pairs."""
     euclid = cdist(positions, targets)
     if field is None:
         return euclid
     first = assign(ASSIGNMENT, positions, targets, cost=euclid)
     upper = float(field.cost_to_go_one(positions, first).max())
-    cost = np.full(euclid.shape, 2.0 * upper + 1.0)
+    cost = np.full(euclid.shape, (upper + 1.0) * (len(positions) + 1.0))
     i, k = np.nonzero(euclid <= upper * (1.0 + 1e-9))
     cost[i, k] = field.cost_to_go_one(positions[i], k)
     return cost
