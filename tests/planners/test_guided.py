@@ -228,3 +228,91 @@ def test_the_horizon_is_a_planner_setting_read_from_the_scenario_file():
         scenario(SWAP_LINE + "[planner]\nhorizon = 0\n")
     with pytest.raises(ValueError, match="horizon"):
         dataclasses.replace(PlannerSettings(), horizon=0)
+
+
+# -- assignment (issue 11, item 2) ------------------------------------------------------
+
+TWO_SIDES = """
+[swarm]
+start = {{ kind = "points", points = [[10.0, 20.0], [10.0, 40.0]] }}
+target = {{ kind = "points", points = [[50.0, 20.0], [50.0, 40.0]] }}
+{rule}
+{obstacles}
+"""
+WALL = discs([(30.0, 1.5 + 3.0 * k) for k in range(11)], 1.5)  # x = 30, y 0..34.5
+
+
+def test_the_first_plan_assigns_on_guidance_distances():
+    # A wall across the lower half: both ways must pass above it, so the straight-line
+    # assignment (UAV 0 to the lower target: 40 m each in a straight line) has ways of
+    # 49.7 and 40 m around it, the crossed one 45.6 m each: shorter by more than the
+    # hysteresis, so the first plan exchanges them.
+    sc = scenario(TWO_SIDES.format(rule="", obstacles=WALL), max_steps=3)
+    result, metrics = fly(sc, generations=2)
+    assert np.array_equal(result.assignment[0], [0, 1])  # the world's, on straight lines
+    assert np.array_equal(result.assignment[1], [1, 0])  # the first step flew the other
+    assert result.assignment_rule == "auto"
+    paper = run(sc.with_planner(preset="paper"), "eospp", seed=0,
+                budget=Budget(generations=2))
+    assert np.array_equal(paper.assignment, np.tile([0, 1], (len(paper.assignment), 1)))
+    # the makespan bound does not depend on the planner's assignment
+    assert compute_metrics(paper).makespan_lower_bound == metrics.makespan_lower_bound
+    imposed = scenario(TWO_SIDES.format(rule='assignment = "hungarian"', obstacles=WALL),
+                       max_steps=3)
+    result, _ = fly(imposed, generations=2)
+    assert np.array_equal(result.assignment, np.tile([0, 1], (len(result.assignment), 1)))
+
+
+def test_the_paper_preset_keeps_hungarian_and_the_guided_one_assigns_makespan_first():
+    from eospp.problem.assignment import assign_targets
+    from eospp.world.loop import World
+
+    sc = builtin_scenario("scale-100")
+    inst = sc.instantiate(np.random.default_rng(0))
+    rng = np.random.default_rng(0)
+    paper = make_planner("eospp", sc.with_planner(preset="paper"), rng, Budget(generations=1))
+    assert not hasattr(paper, "assign")  # the world's default: SPEC §1's Hungarian
+    hungarian = World(inst).assignment
+    assert np.array_equal(hungarian, assign_targets(inst.start, inst.targets))
+    guided = World(inst, assign=make_planner("eospp", sc, rng, Budget(generations=1)).assign)
+    way = np.linalg.norm(inst.start - inst.targets[guided.assignment], axis=1)
+    paper_way = np.linalg.norm(inst.start - inst.targets[hungarian], axis=1)
+    assert way.max() < paper_way.max() - 2.0  # 15.7 m against 18.0 m
+
+
+def test_online_swaps_never_oscillate():
+    # Two UAVs that trade places every step: each step the other assignment is shorter
+    # by 25 m, far above the hysteresis. They swap once; then both keep their targets.
+    sc = scenario(TWO_SIDES.format(rule="", obstacles=""))
+    planner = make_planner("eospp", sc, np.random.default_rng(0), Budget(generations=1))
+    from eospp.world.loop import World
+
+    obs = World(sc.instantiate(np.random.default_rng(0))).observe()
+    targets = np.array([[15.0, 30.0], [40.0, 30.0]])
+    sides = (np.array([[45.0, 30.0], [10.0, 30.0]]), np.array([[10.0, 30.0], [45.0, 30.0]]))
+    changes = 0
+    for step in range(30):
+        seen = dataclasses.replace(obs, step=step, positions=sides[step % 2], targets=targets)
+        order = planner.reassign(seen)
+        if order is not None:
+            assert np.array_equal(np.sort(order), [0, 1])
+            targets = targets[order]
+            changes += 1
+    assert changes == 1
+
+
+def test_a_dropout_reassigns_the_freed_target():
+    # UAV 0 drops out at step 2; UAV 1 then takes the target UAV 0 had (31.6 m against
+    # 42.4 m to its own), and arrives there.
+    sc = scenario("""
+[swarm]
+start = { kind = "points", points = [[10.0, 10.0], [10.0, 20.0]] }
+target = { kind = "points", points = [[40.0, 10.0], [40.0, 50.0]] }
+[[faults.dropouts]]
+uav = 0
+step = 2
+""")
+    result, metrics = fly(sc)
+    assert np.array_equal(result.assignment[0], [0, 1])
+    assert np.array_equal(result.assignment[-1], [-1, 0])
+    assert result.outcome == "success" and metrics.safety_violations == 0

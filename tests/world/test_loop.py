@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from eospp.observation import Plan
 from eospp.scenario import Faults, builtin_scenario
@@ -68,3 +69,63 @@ def test_the_run_times_out_at_max_steps() -> None:
     world.step(Straight().plan(world.observe()))
     assert not world.done
     assert world.step(Straight().plan(world.observe())).outcome == Outcome.TIMEOUT
+
+
+class Swapper(Straight):
+    """Straight, but asks at step 0 that UAVs 0 and 1 exchange targets."""
+
+    def plan(self, obs):
+        order = np.arange(len(obs.positions))
+        if obs.step == 0:
+            order[[0, 1]] = order[[1, 0]]
+        swapped = dataclasses.replace(obs, targets=obs.targets[order])
+        return dataclasses.replace(super().plan(swapped), assignment=order)
+
+
+def _calm(assignment: str | None = None):
+    sc = builtin_scenario("calm")
+    return sc if assignment is None else dataclasses.replace(sc, assignment=assignment)
+
+
+def test_a_plan_reassigns_under_auto_and_the_record_shows_it() -> None:
+    sc = _calm()
+    assert sc.assignment == "auto"
+    world = World(sc.instantiate(np.random.default_rng(0)), np.random.default_rng(1))
+    before = world.assignment.copy()
+    obs = world.observe()
+    assert obs.reassign
+    done = world.step(Swapper().plan(obs))
+    assert np.array_equal(world.assignment[[0, 1]], before[[1, 0]])
+    assert np.array_equal(world.assignment[2:], before[2:])
+    assert np.array_equal(done.record["assignment"], world.assignment)  # the step flew it
+    assert np.array_equal(world.initial["assignment"], before)
+
+
+def test_a_reassignment_must_be_a_permutation_and_only_under_auto() -> None:
+    world = World(_calm().instantiate(np.random.default_rng(0)), np.random.default_rng(1))
+    plan = Straight().plan(world.observe())
+    for bad in (np.zeros(9, dtype=int), np.arange(8), np.arange(9) + 0.5):
+        with pytest.raises(ValueError, match="plan.assignment"):
+            world.step(dataclasses.replace(plan, assignment=bad))
+    assert world.step_index == 0  # refused before anything moved
+    fixed = World(_calm("hungarian").instantiate(np.random.default_rng(0)),
+                  np.random.default_rng(1))
+    assert not fixed.observe().reassign
+    with pytest.raises(ValueError, match="leaves no choice"):
+        fixed.step(dataclasses.replace(plan, assignment=np.arange(9)))
+
+
+def test_an_explicit_rule_wins_over_the_planners_own() -> None:
+    from eospp.planners.capt import CAPTPlanner
+    from eospp.problem.assignment import assign_targets
+
+    sc = builtin_scenario("scale-100")
+    inst = sc.instantiate(np.random.default_rng(0))
+    squared = assign_targets(inst.start, inst.targets, squared=True)
+    hungarian = assign_targets(inst.start, inst.targets)
+    assert not np.array_equal(squared, hungarian)
+    own = World(inst, assign=CAPTPlanner.assign)
+    assert np.array_equal(own.assignment, squared)
+    imposed = World(dataclasses.replace(inst, scenario=dataclasses.replace(
+        sc, assignment="hungarian")), assign=CAPTPlanner.assign)
+    assert np.array_equal(imposed.assignment, hungarian)

@@ -27,14 +27,13 @@ by, where the search starts and which optimiser runs change:
    lands closest to its target (a UAV that has arrived stays), and the previous step's
    best.
 5. **Makespan-first assignment** (when the scenario leaves it to the planner, `[swarm]
-   assignment = "auto"`): the world assigns with `assign` (`ASSIGNMENT`, CAPT's squared
-   ways, measured ahead of the bottleneck rule; on straight lines) at the start, on
-   dropouts and at each leg; whenever the set of targets is new, the first plan re-solves
-   it on guidance distances; afterwards two UAVs exchange targets when that shortens the
-   longer of their two ways by more than `SWAP_HYSTERESIS_STEPS` top-speed steps, and a UAV
-   whose target changed keeps it until the set of targets changes again (so swaps never
-   oscillate: at most N changes per target set). The plan carries it (`Plan.assignment`);
-   docs/decisions.md.
+   assignment = "auto"`): the world assigns with `assign` (`ASSIGNMENT`: CAPT's least sum
+   of squared ways, on straight lines) at the start, on dropouts and at each leg; whenever
+   the set of targets is new, the first plan re-solves it on guidance distances; on every
+   step two UAVs exchange targets when that shortens the longer of their two ways by more
+   than `SWAP_HYSTERESIS_STEPS` top-speed steps, and a UAV that swapped keeps its target
+   until the set of targets changes again (so swaps never oscillate: at most N changes per
+   target set). The plan carries the change (`Plan.assignment`); docs/decisions.md.
 6. **One default for every size**: the joint ES with the horizon for swarms of up to
    `ES_UP_TO` UAVs; above, the per-UAV coevolution of the fast preset (warm-started, its
    own stall escapes), on the guided anchors instead of the targets, one step deep (the
@@ -71,9 +70,9 @@ ANCHOR_AHEAD = 4.0  # m, how far along the first leg of its path a blocked UAV's
 VISIBLE = 1e-6  # m: a cost-to-go within this of the straight distance means "in sight"
 STALL_STEPS = 8  # steps without PROGRESS before a UAV takes a sub-goal to one side
 PROGRESS = 0.05  # m per step of cost-to-go: less counts as no progress
-ASSIGNMENT = AssignmentRule.SQUARED  # the rule under [swarm] assignment = "auto": CAPT's
-# least sum of squared ways (scale-100: 39 steps, the bound, against 40 for the bottleneck;
-# docs/decisions.md)
+ASSIGNMENT = AssignmentRule.SQUARED  # at the start: CAPT's least sum of squared ways,
+# then the swaps below (scale-100: 39 steps, the bound; the bottleneck rule with min-sum or
+# squared ties: 40; docs/decisions.md)
 SWAP_HYSTERESIS_STEPS = 2.0  # a swap must shorten the longer way by this many s_max τ
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
@@ -122,32 +121,32 @@ class GuidedPlanner(EOSPPPlanner):
         observed UAV i takes observation.targets[result[i]]. A new target set (the first
         step, a dropout, a leg) is solved afresh by `ASSIGNMENT` on guidance distances
         (with static obstacles, up to DENSE_UP_TO UAVs; else the world's straight-line
-        assignment by the same rule stands); otherwise pairs exchange targets as
-        `improve_by_swaps` finds (hysteresis `SWAP_HYSTERESIS_STEPS` top-speed steps),
-        except UAVs that swapped before."""
+        assignment by the same rule stands). Then, on every step, pairs exchange targets
+        as `improve_by_swaps` finds (the longer of the two ways shorter by more than
+        `SWAP_HYSTERESIS_STEPS` top-speed steps), except UAVs that swapped before."""
         pos, tgt = observation.positions, observation.targets
         held = np.lexsort(tgt.T[::-1])  # held[k]: the UAV whose target is k-th in order
         targets = tgt[held]
         current = np.empty(len(held), dtype=np.intp)
         current[held] = np.arange(len(held))
         field = self._assignment_field(observation, targets)
+        base = current
         if self._targets is None or not np.array_equal(self._targets, targets):
             self._targets, self._kept = targets, np.zeros(len(targets), dtype=bool)
-            if field is None or len(pos) > DENSE_UP_TO:
-                return None  # straight lines: the world's assignment is this rule's already
-            chosen = assign(ASSIGNMENT, pos, targets, cost=_guidance_costs(field, pos, targets))
-        else:
-            kept = self._kept[current]  # (N,) bool by UAV: its target stays
+            if field is not None and len(pos) <= DENSE_UP_TO:
+                base = assign(ASSIGNMENT, pos, targets,
+                              cost=_guidance_costs(field, pos, targets))
+        kept = self._kept[base]  # (N,) bool by UAV: it swapped before, its target stays
 
-            def cost(i: np.ndarray, k: np.ndarray) -> np.ndarray:
-                way = (np.hypot(*(pos[i] - targets[k]).T) if field is None
-                       else field.cost_to_go_one(pos[i], k))
-                return np.where(kept[i] & (k != current[i]), np.inf, way)
+        def cost(i: np.ndarray, k: np.ndarray) -> np.ndarray:
+            way = (np.hypot(*(pos[i] - targets[k]).T) if field is None
+                   else field.cost_to_go_one(pos[i], k))
+            return np.where(kept[i] & (k != base[i]), np.inf, way)
 
-            lim = observation.limits
-            hysteresis = SWAP_HYSTERESIS_STEPS * float(max(lim.speed_levels)) * lim.tau
-            chosen = improve_by_swaps(pos, targets, current, cost=cost, hysteresis=hysteresis)
-            self._kept[chosen[chosen != current]] = True
+        lim = observation.limits
+        hysteresis = SWAP_HYSTERESIS_STEPS * float(max(lim.speed_levels)) * lim.tau
+        chosen = improve_by_swaps(pos, targets, base, cost=cost, hysteresis=hysteresis)
+        self._kept[chosen[chosen != base]] = True
         if np.array_equal(chosen, current):
             return None
         return held[chosen]
