@@ -153,6 +153,8 @@ def test_rule_dispatch() -> None:
         assign("fixed", pos, tgt[:5])
     with pytest.raises(ValueError):
         assign("nearest", pos, tgt)
+    with pytest.raises(ValueError, match="planner's choice"):
+        assign("auto", pos, tgt)  # resolved by the world, never applied as a rule
     with pytest.raises(ValueError, match="targets cannot serve"):
         assign_targets(pos, tgt[:4])
     with pytest.raises(ValueError, match="cost must have shape"):

@@ -105,7 +105,7 @@ def test_a_reassignment_must_be_a_permutation_and_only_under_auto() -> None:
     world = World(_calm().instantiate(np.random.default_rng(0)), np.random.default_rng(1))
     plan = Straight().plan(world.observe())
     for bad in (np.zeros(9, dtype=int), np.arange(8), np.arange(9) + 0.5):
-        with pytest.raises(ValueError, match="plan.assignment"):
+        with pytest.raises(ValueError, match=r"plan\.assignment"):
             world.step(dataclasses.replace(plan, assignment=bad))
     assert world.step_index == 0  # refused before anything moved
     fixed = World(_calm("hungarian").instantiate(np.random.default_rng(0)),
