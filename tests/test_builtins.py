@@ -57,7 +57,8 @@ def _blocked(sc) -> np.ndarray:
     start, target = sc.start_positions(), sc.target_positions()
     from eospp.problem.assignment import assign
 
-    target = target[assign(sc.assignment, start, target)]
+    rule = "hungarian" if sc.assignment == "auto" else sc.assignment  # SPEC §1's default
+    target = target[assign(rule, start, target)]
     hit = np.zeros(len(start), dtype=bool)
     for o in sc.obstacles:
         d = target - start
