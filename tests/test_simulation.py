@@ -75,7 +75,9 @@ def world(scenario: eospp.Scenario, seed: int):
 
 
 def assigned_targets(result: eospp.RunResult) -> np.ndarray:
-    return result.target_points[result.assignment[0]]
+    """(T + 1, N, 2) m: each UAV's target, frame by frame (the guided preset may re-assign
+    online)."""
+    return result.target_points[result.assignment]
 
 
 def assert_obeys_eq2(result: eospp.RunResult, speed_levels) -> None:
@@ -99,7 +101,7 @@ def test_eospp_reaches_the_target_formation_without_collision(eospp_run, name):
         assert result.collision == ""
         assert m.min_separation >= 0.5 and m.min_clearance >= 0.0
         # The last recorded positions are all within tolerance of their targets.
-        gap = np.linalg.norm(result.positions[-1] - assigned_targets(result), axis=1)
+        gap = np.linalg.norm(result.positions[-1] - assigned_targets(result)[-1], axis=1)
         assert np.all(gap <= result.arrival_tolerance)
         assert np.all(result.generations == GENERATIONS)
         if name != "wind":  # without unobserved wind, the prediction is the execution
@@ -125,7 +127,7 @@ def test_records_have_consistent_shapes(eospp_run):
 
 def test_recorded_sum_distance_is_the_distance_after_each_step(eospp_run):
     result = eospp_run("calm", 1)
-    gaps = np.linalg.norm(result.positions[1:] - assigned_targets(result)[None], axis=2)
+    gaps = np.linalg.norm(result.positions[1:] - assigned_targets(result)[1:], axis=2)
     assert np.allclose(result.sum_distance, gaps.sum(axis=1), rtol=1e-12)
     assert np.all(np.diff(result.sum_distance) < 0.0)  # calm air: steady progress
 
@@ -250,7 +252,7 @@ def test_user_formation_with_moving_obstacle_and_gusts_succeeds(user_run):
     assert result.positions.shape == (result.steps + 1, 16, 2)
     assert m.min_separation >= 0.5 and m.min_clearance >= 0.0
     assert m.steps >= m.lower_bound_steps and m.path_length >= m.lower_bound_path_length
-    gap = np.linalg.norm(result.positions[-1] - assigned_targets(result), axis=1)
+    gap = np.linalg.norm(result.positions[-1] - assigned_targets(result)[-1], axis=1)
     assert np.all(gap <= 0.25)
     assert_obeys_eq2(result, scenario.limits.speed_levels)
     t = np.arange(result.steps + 1)[:, None]

@@ -44,10 +44,13 @@ def _short(scenario: Scenario, max_steps: int) -> Scenario:
 
 def _faulty() -> Scenario:
     """Every part of the world at once: a moving obstacle, wind from the start, noisy
-    positions, limited sensing and a dropout at step 2."""
+    positions, limited sensing and a dropout at step 2. The assignment imposed: an
+    environment assigns by the scenario's rule, never the planner's (its hook, its online
+    swaps), so only then is its run that of `eospp run`."""
     sc = builtin_scenario("wind")
     return dataclasses.replace(
-        sc, name="faulty", obstacles=(Obstacle((40.0, 20.0), 1.5, velocity=(-0.5, 0.5)),),
+        sc, name="faulty", assignment="hungarian",
+        obstacles=(Obstacle((40.0, 20.0), 1.5, velocity=(-0.5, 0.5)),),
         wind=dataclasses.replace(sc.wind, onset_range=None, onset_step=0),
         faults=Faults(position_noise=0.05, sensing_range=10.0,
                       dropouts=(Dropout(uav=4, step=2),)))

@@ -90,7 +90,8 @@ def _calm(assignment: str | None = None):
 def test_a_plan_reassigns_under_auto_and_the_record_shows_it() -> None:
     sc = _calm()
     assert sc.assignment == "auto"
-    world = World(sc.instantiate(np.random.default_rng(0)), np.random.default_rng(1))
+    world = World(sc.instantiate(np.random.default_rng(0)), np.random.default_rng(1),
+                  planner_assigns=True)
     before = world.assignment.copy()
     obs = world.observe()
     assert obs.reassign
@@ -102,17 +103,20 @@ def test_a_plan_reassigns_under_auto_and_the_record_shows_it() -> None:
 
 
 def test_a_reassignment_must_be_a_permutation_and_only_under_auto() -> None:
-    world = World(_calm().instantiate(np.random.default_rng(0)), np.random.default_rng(1))
+    world = World(_calm().instantiate(np.random.default_rng(0)), np.random.default_rng(1),
+                  planner_assigns=True)
     plan = Straight().plan(world.observe())
     for bad in (np.zeros(9, dtype=int), np.arange(8), np.arange(9) + 0.5):
         with pytest.raises(ValueError, match=r"plan\.assignment"):
             world.step(dataclasses.replace(plan, assignment=bad))
     assert world.step_index == 0  # refused before anything moved
     fixed = World(_calm("hungarian").instantiate(np.random.default_rng(0)),
-                  np.random.default_rng(1))
-    assert not fixed.observe().reassign
-    with pytest.raises(ValueError, match="leaves no choice"):
-        fixed.step(dataclasses.replace(plan, assignment=np.arange(9)))
+                  np.random.default_rng(1), planner_assigns=True)
+    by_hand = World(_calm().instantiate(np.random.default_rng(0)))  # as the environments
+    for world in (fixed, by_hand):
+        assert not world.observe().reassign
+        with pytest.raises(ValueError, match="takes no planner's assignment"):
+            world.step(dataclasses.replace(plan, assignment=np.arange(9)))
 
 
 def test_an_explicit_rule_wins_over_the_planners_own() -> None:

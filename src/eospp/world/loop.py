@@ -127,17 +127,19 @@ class World:
     that dropped out hovers for good. `assign` is the planner's assignment rule, used under
     the scenario's default `[swarm] assignment = "auto"` (the planner's choice; SPEC §1's
     Hungarian unless the planner has its own), at the start, on dropouts and at each leg;
-    there the planner may also re-assign online (`Plan.assignment`, a permutation of the
-    observed targets, checked here and recorded). An explicit rule wins for every planner.
+    there, with `planner_assigns` (`simulate` sets it; the environments do not), a plan may
+    also re-assign online (`Plan.assignment`, a permutation of the observed targets, checked
+    here and recorded). An explicit rule wins for every planner.
     """
 
     def __init__(self, instance: Instance, rng: np.random.Generator | None = None,
-                 assign: AssignRule = assign_targets, plant: Plant | None = None) -> None:
+                 assign: AssignRule = assign_targets, plant: Plant | None = None, *,
+                 planner_assigns: bool = False) -> None:
         sc = instance.scenario
         self.instance = instance
         self.rng = rng if rng is not None else np.random.default_rng()
         self._assign_rule = assign
-        self._planner_assigns = sc.assignment == AssignmentRule.AUTO
+        self._planner_assigns = planner_assigns and sc.assignment == AssignmentRule.AUTO
         self.plant = plant if plant is not None else make_plant(instance)
         self.limits = self.plant.planning_limits(sc.limits)  # what the planner plans with
         n = len(instance.start)
@@ -292,9 +294,9 @@ class World:
         order = np.asarray(order)
         flying = np.flatnonzero(self.active)
         if not self._planner_assigns:
-            raise ValueError("plan.assignment: the scenario's [swarm] assignment = "
-                             f"{str(self.instance.scenario.assignment)!r} leaves no choice "
-                             "to the planner")
+            raise ValueError("plan.assignment: this world takes no planner's assignment "
+                             "(the scenario's [swarm] assignment is "
+                             f"{str(self.instance.scenario.assignment)!r})")
         if (order.shape != flying.shape or not np.issubdtype(order.dtype, np.integer)
                 or not np.array_equal(np.sort(order), np.arange(len(flying)))):
             raise ValueError(f"plan.assignment: must be a permutation of 0..{len(flying) - 1}"
@@ -327,7 +329,8 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
     A KeyboardInterrupt ends the run early with outcome "interrupted" and everything
     recorded up to the last completed step.
     """
-    world = World(instance, rng, assign=getattr(planner, "assign", assign_targets))
+    world = World(instance, rng, assign=getattr(planner, "assign", assign_targets),
+                  planner_assigns=True)
     # One record per completed step, appended in a single call: a Ctrl-C between two steps
     # or in the middle of one leaves a consistent record of the completed steps.
     records: list[StepRecord] = []
