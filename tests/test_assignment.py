@@ -222,3 +222,24 @@ def test_bottleneck_counts_rounding_ties_as_ties_on_the_paper_setup() -> None:
     d = cdist(pos, tgt)
     b, h = assign_bottleneck(pos, tgt), assign_targets(pos, tgt)
     assert d[np.arange(9), b].sum() == pytest.approx(d[np.arange(9), h].sum(), rel=1e-12)
+
+
+def test_a_lower_bound_only_spares_cost_queries() -> None:
+    rng = np.random.default_rng(10)
+    pos, tgt = _random_case(rng, 300, 0)
+    asked = []
+
+    def cost(i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        asked.append(len(i))
+        return np.abs(pos[i] - tgt[j]).sum(axis=1)  # Manhattan >= the straight line
+
+    def straight(i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(pos[i] - tgt[j], axis=1)
+
+    start = rng.permutation(300)
+    plain = improve_by_swaps(pos, tgt, start, cost=cost, hysteresis=0.3)
+    full = sum(asked)
+    asked.clear()
+    bounded = improve_by_swaps(pos, tgt, start, cost=cost, hysteresis=0.3, bound=straight)
+    assert np.array_equal(bounded, plain)
+    assert sum(asked) < full

@@ -138,14 +138,21 @@ class GuidedPlanner(EOSPPPlanner):
                               cost=_guidance_costs(field, pos, targets))
         kept = self._kept[base]  # (N,) bool by UAV: it swapped before, its target stays
 
-        def cost(i: np.ndarray, k: np.ndarray) -> np.ndarray:
-            way = (np.hypot(*(pos[i] - targets[k]).T) if field is None
-                   else field.cost_to_go_one(pos[i], k))
+        def straight(i: np.ndarray, k: np.ndarray) -> np.ndarray:
+            way = np.linalg.norm(pos[i] - targets[k], axis=1)
             return np.where(kept[i] & (k != base[i]), np.inf, way)
+
+        def around(i: np.ndarray, k: np.ndarray) -> np.ndarray:
+            far = kept[i] & (k != base[i])
+            way = np.full(len(i), np.inf)
+            way[~far] = field.cost_to_go_one(pos[i[~far]], k[~far])
+            return way
 
         lim = observation.limits
         hysteresis = SWAP_HYSTERESIS_STEPS * float(max(lim.speed_levels)) * lim.tau
-        chosen = improve_by_swaps(pos, targets, base, cost=cost, hysteresis=hysteresis)
+        chosen = improve_by_swaps(pos, targets, base, hysteresis=hysteresis,
+                                  cost=straight if field is None else around,
+                                  bound=None if field is None else straight)
         self._kept[chosen[chosen != base]] = True
         if np.array_equal(chosen, current):
             return None

@@ -147,7 +147,8 @@ def assign_bottleneck(positions: np.ndarray | None = None, targets: np.ndarray |
 
 def improve_by_swaps(positions: np.ndarray, targets: np.ndarray, assignment: np.ndarray, *,
                      cost: Cost | None = None, hysteresis: float = 0.0,
-                     neighbours: int = SWAP_NEIGHBOURS) -> np.ndarray:
+                     neighbours: int = SWAP_NEIGHBOURS, bound: Cost | None = None
+                     ) -> np.ndarray:
     """Online re-assignment: swap the targets of two UAVs while that shortens the longer of
     their two ways by more than `hysteresis` (m).
 
@@ -155,6 +156,9 @@ def improve_by_swaps(positions: np.ndarray, targets: np.ndarray, assignment: np.
     cost: None (Euclidean distance), an (N, K) matrix, or a function
     ``cost(uav_indices (M,) int, target_indices (M,) int) -> (M,) float``. Only pairs of
     each UAV with its `neighbours` nearest UAVs are tried (all pairs when N <= neighbours + 1).
+    bound: optional, in the same forms, a cheap lower bound of cost (the straight line under
+    a guidance distance): a pair whose swapped ways' bound shows no gain is not asked, which
+    changes no result.
     Returns a new (N,) int assignment, a fixed point: no pair qualifies any more, so calling
     it again on its output changes nothing.
 
@@ -174,6 +178,8 @@ def improve_by_swaps(positions: np.ndarray, targets: np.ndarray, assignment: np.
     if not hysteresis >= 0.0:
         raise ValueError(f"improve_by_swaps: hysteresis must be >= 0 m, got {hysteresis}")
     pair_cost = _pair_cost(positions, np.asarray(targets, dtype=float), cost)
+    pair_bound = None if bound is None else _pair_cost(positions, np.asarray(targets, dtype=float),
+                                                       bound)
     if n < 2:
         return assignment.copy()
     if n <= neighbours + 1:
@@ -187,8 +193,15 @@ def improve_by_swaps(positions: np.ndarray, targets: np.ndarray, assignment: np.
     out = assignment.copy()
     while True:
         ta, tb = out[first], out[second]
-        now = np.maximum(pair_cost(first, ta), pair_cost(second, tb))
-        swapped = np.maximum(pair_cost(first, tb), pair_cost(second, ta))
+        way = pair_cost(np.arange(n), out)  # (N,) each UAV's way now
+        now = np.maximum(way[first], way[second])
+        if pair_bound is None:
+            swapped = np.maximum(pair_cost(first, tb), pair_cost(second, ta))
+        else:
+            ask = np.maximum(pair_bound(first, tb), pair_bound(second, ta)) < now - hysteresis
+            swapped = np.full(len(first), np.inf)
+            swapped[ask] = np.maximum(pair_cost(first[ask], tb[ask]),
+                                      pair_cost(second[ask], ta[ask]))
         gain = now - swapped
         good = np.flatnonzero(gain > hysteresis)
         if len(good) == 0:
