@@ -103,6 +103,8 @@ class Observation:
     uav_speed_levels: np.ndarray | None = None  # (N, L) float, m/s, mixed swarms: row i is
     # UAV i's speed levels, a class with fewer levels repeating its top speed (None: every
     # row limits.speed_levels)
+    reassign: bool = False  # the world takes a `Plan.assignment`: the scenario leaves the
+    # assignment to the planner ([swarm] assignment = "auto")
 
     def __post_init__(self) -> None:
         """Validate at the boundary: a bad observation raises ValueError, never a NaN plan.
@@ -238,6 +240,9 @@ class Plan:
     message: str = ""
     elevations: np.ndarray | None = None  # (N,) float, rad in [−π/2, π/2], 3D plans only
     # (None: a 2D plan; a 3D world flies it level, φ = 0)
+    assignment: np.ndarray | None = None  # (N,) int, a permutation: observed UAV i takes
+    # over observation.targets[assignment[i]] from this step on, and the controls fly to it;
+    # only when observation.reassign (None: the targets stay as observed)
 
     @property
     def velocities(self) -> np.ndarray:

@@ -181,11 +181,16 @@ class World:
     executed motion and ends the run on collision, success or `max_steps`. Dropouts of a
     step take effect as it begins (reassigning the targets of the UAVs still flying); a UAV
     that dropped out hovers for good. `assign` is the planner's assignment rule, used under
-    the scenario's default (SPEC §1's Hungarian); any other `[swarm] assignment` overrides it.
+    the scenario's default `[swarm] assignment = "auto"` (the planner's choice; SPEC §1's
+    Hungarian unless the planner has its own), at the start, on dropouts and at each leg;
+    there, with `planner_assigns` (`simulate` sets it; the environments do not), a plan may
+    also re-assign online (`Plan.assignment`, a permutation of the observed targets, checked
+    here and recorded). An explicit rule wins for every planner.
     """
 
     def __init__(self, instance: Instance, rng: np.random.Generator | None = None,
-                 assign: AssignRule = assign_targets, plant: Plant | None = None) -> None:
+                 assign: AssignRule = assign_targets, plant: Plant | None = None, *,
+                 planner_assigns: bool = False) -> None:
         sc = instance.scenario
         self.instance = instance
         self.rng = rng if rng is not None else np.random.default_rng()
@@ -193,6 +198,7 @@ class World:
         # a mixed swarm's radii (N,) m and top speeds (N,) m/s (None for one class)
         self._radii = sc.uav_radii() if sc.classes else None
         self._top_speed = sc.speed_table().max(axis=1) if sc.classes else None
+        self._planner_assigns = planner_assigns and sc.assignment == AssignmentRule.AUTO
         self.plant = plant if plant is not None else make_plant(instance)
         self.limits = self.plant.planning_limits(sc.limits)  # what the planner plans with
         n, dims = instance.start.shape
@@ -234,7 +240,8 @@ class World:
             step = self.step_index
             self._observation = _observe(self.instance, step, self.positions, self.active,
                                          self.assignment, self.instance.obstacles_at(step),
-                                         self.rng, self.limits, self.flown)
+                                         self.rng, self.limits, self.flown,
+                                         reassign=self._planner_assigns)
         return self._observation
 
     def step(self, plan: Plan, plan_time: float = 0.0) -> StepOutcome:
@@ -247,6 +254,8 @@ class World:
         n, active, pos = len(self.positions), self.active, self.positions
         if self._top_speed is not None:
             self._check_speeds(plan)
+        if plan.assignment is not None:
+            self._reassign(plan.assignment)
         commanded = np.zeros((n, self.dimension))
         commanded[active] = plan.velocities_in(self.dimension)  # dropped-out UAVs hover
         wind = instance.wind_at(step)
@@ -367,10 +376,26 @@ class World:
         if not self.active.any():
             self.outcome = Outcome.TIMEOUT
 
+    def _reassign(self, order: np.ndarray) -> None:
+        """A plan's new assignment: observed UAV i takes the target of observed UAV
+        order[i]; only under "auto" and only a permutation of the UAVs still flying."""
+        order = np.asarray(order)
+        flying = np.flatnonzero(self.active)
+        if not self._planner_assigns:
+            raise ValueError("plan.assignment: this world takes no planner's assignment "
+                             "(the scenario's [swarm] assignment is "
+                             f"{str(self.instance.scenario.assignment)!r})")
+        if (order.shape != flying.shape or not np.issubdtype(order.dtype, np.integer)
+                or not np.array_equal(np.sort(order), np.arange(len(flying)))):
+            raise ValueError(f"plan.assignment: must be a permutation of 0..{len(flying) - 1}"
+                             " (one per UAV still flying)")
+        self.assignment = self.assignment.copy()
+        self.assignment[flying] = self.assignment[flying][order]
+
     def _assign(self, active: np.ndarray) -> np.ndarray:
         """Target index of each active UAV among the current leg's target points, by the
-        scenario's `[swarm] assignment` rule: "fixed" by index; under its default (SPEC §1's
-        Hungarian) a planner's own rule wins (CAPT's squared distances)."""
+        scenario's `[swarm] assignment` rule: "fixed" by index; under its default "auto" the
+        planner's own rule (SPEC §1's Hungarian unless it has one)."""
         rule = self.instance.scenario.assignment
         first = self.instance.leg_starts[self.leg]  # the leg's rows of the target points
         if rule == AssignmentRule.FIXED:
@@ -378,9 +403,10 @@ class World:
         targets = self.instance.leg_targets(self.leg)
         if self._top_speed is not None:  # a mixed swarm: time at each UAV's top speed
             time = travel_times(self.positions[active], targets, self._top_speed[active])
-            chosen = assign(rule, self.positions[active], targets, cost=time)
+            by_time = AssignmentRule.HUNGARIAN if rule == AssignmentRule.AUTO else rule
+            chosen = assign(by_time, self.positions[active], targets, cost=time)
             return chosen if first == 0 else first + chosen
-        if rule == AssignmentRule.HUNGARIAN:
+        if rule == AssignmentRule.AUTO:
             chosen = self._assign_rule(self.positions[active], targets)
         else:
             chosen = assign(rule, self.positions[active], targets)
@@ -396,7 +422,8 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
     A KeyboardInterrupt ends the run early with outcome "interrupted" and everything
     recorded up to the last completed step.
     """
-    world = World(instance, rng, assign=getattr(planner, "assign", assign_targets))
+    world = World(instance, rng, assign=getattr(planner, "assign", assign_targets),
+                  planner_assigns=True)
     # One record per completed step, appended in a single call: a Ctrl-C between two steps
     # or in the middle of one leaves a consistent record of the completed steps.
     records: list[StepRecord] = []
@@ -491,11 +518,13 @@ def _checks(start: np.ndarray, end: np.ndarray, path: np.ndarray | None,
 
 def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
              assignment: np.ndarray, centers: np.ndarray, rng: np.random.Generator,
-             limits: Limits | None = None, flown: np.ndarray | None = None) -> Observation:
+             limits: Limits | None = None, flown: np.ndarray | None = None, *,
+             reassign: bool = False) -> Observation:
     """O(t) and the swarm state as the planner sees them (faults applied), with the limits
-    the plant has the planner plan with (the scenario's when None) and each UAV's flown
-    velocity ((N, D) m/s, zeros when None). In 3D the static cylinders ride along (kept
-    clear by limits.d_obs), hidden beyond the sensing range as the spheres are."""
+    the plant has the planner plan with (the scenario's when None), each UAV's flown
+    velocity ((N, D) m/s, zeros when None) and whether the planner may re-assign. In 3D the
+    static cylinders ride along (kept clear by limits.d_obs), hidden beyond the sensing
+    range as the spheres are."""
     sc = instance.scenario
     faults = sc.faults
     limits = sc.limits if limits is None else limits
@@ -549,6 +578,7 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         cylinder_radii=None if cylinders is None else cylinders.radii,
         cylinder_z=None if cylinders is None else cylinders.z,
         **mixed,
+        reassign=reassign,
     )
 
 
