@@ -50,6 +50,7 @@ from eospp.optimizers.coevolution import (
 from eospp.optimizers.es import MixedIntegerES, Population
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners.eospp import EOSPPPlanner
+from eospp.planners.filling import Filling
 from eospp.planners.settings import PlannerSettings
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.horizon import Guide, HorizonProblem
@@ -79,6 +80,7 @@ class GuidedPlanner(EOSPPPlanner):
         self._escape: np.ndarray | None = None
         self._drift: np.ndarray | None = None  # (2,) m/s, the observer's, this step
         self._heading: np.ndarray | None = None  # (N,) rad, the last heading flown
+        self._filling = Filling()  # tight target formations: expand, then contract
         _warm_up_guidance()
 
     def problem(self, observation: Observation, drift: np.ndarray | None = None,
@@ -120,16 +122,22 @@ class GuidedPlanner(EOSPPPlanner):
         self._field = f
         return f
 
-    def guide(self, problem: StepProblem) -> tuple[Guide, np.ndarray, np.ndarray]:
+    def guide(self, problem: StepProblem, formation: np.ndarray | None = None
+              ) -> tuple[Guide, np.ndarray, np.ndarray]:
         """The step's local cost-to-go model, and each UAV's cost-to-go (N,) m and guidance
-        heading (N,) rad; escaping UAVs steer for their sub-goal instead."""
+        heading (N,) rad; escaping UAVs steer for their sub-goal instead. formation: (N,)
+        bool, UAVs guided by the straight distance (`eospp.planners.filling`)."""
         pos, tgt = problem.positions, problem.targets
         straight = np.hypot(*(tgt - pos).T)
+        direct = np.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
         f = self.field(problem)
         if f is None:
-            cost, heading = straight, np.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
+            cost, heading = straight, direct
         else:
             cost, heading = f.cost_and_direction(pos)
+            if formation is not None:
+                cost, heading = np.where(formation, straight, cost), np.where(formation,
+                                                                              direct, heading)
         visible = cost <= straight + VISIBLE
         ahead = np.minimum(ANCHOR_AHEAD, cost)
         unit = np.column_stack([np.cos(heading), np.sin(heading)])
@@ -171,7 +179,9 @@ class GuidedPlanner(EOSPPPlanner):
             # by them, UAVs orbit their targets under limits (measured: accel-obstacle and a
             # two-leg show timed out), as the fast preset does.
             return super().optimize(problem, deadline)
-        guide, _, heading = self.guide(problem)
+        targets, formation = self._filling.step(problem)
+        problem = dataclasses.replace(problem, targets=targets)
+        guide, _, heading = self.guide(problem, formation)
         if problem.size > ES_UP_TO:
             return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
                                   deadline)
