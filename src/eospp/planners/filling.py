@@ -148,9 +148,10 @@ def clusters(problem: StepProblem) -> list[_Cluster]:
             continue
         least = float(gaps[np.ix_(m, m)].min())
         center = t[m].mean(axis=0)
-        scale = _fitting_scale(problem, m, center, spread_to / least)
+        wanted = spread_to / least
+        scale = _fitting_scale(problem, m, center, wanted)
         if scale * least >= tight:
-            out.append(_Cluster(m, center, scale, scale, EXPAND))
+            out.append(_Cluster(m, center, wanted, scale, EXPAND))
     return out
 
 

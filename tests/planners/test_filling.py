@@ -1,0 +1,107 @@
+"""Filling tight target formations (issue 11): expand, then contract together. Counted
+budgets, so every run here is deterministic for its seed."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.distance import pdist
+
+from eospp.optimizers.budget import Budget
+from eospp.planners.filling import CONTRACT, EXPAND, FORMED, Filling, clusters, tight_gap
+from eospp.problem.step import StepProblem
+from eospp.results.metrics import compute_metrics
+from eospp.scenario.reader import parse_scenario
+from eospp.world.loop import run
+
+TIGHT_GRID = """
+[workspace]
+bounds = [[0.0, 40.0], [0.0, 40.0]]
+[swarm]
+start = { kind = "line", count = 9, spacing = 2.0, center = [20.0, 8.0] }
+target = { kind = "grid", rows = 3, cols = 3, spacing = 2.0, center = [20.0, 28.0] }
+[run]
+max_steps = 250
+arrival_tolerance = 0.25
+"""
+
+
+def grid(spacing: float, center=(20.0, 28.0)) -> np.ndarray:
+    offsets = spacing * np.array([[c - 1.0, r - 1.0] for r in range(3) for c in range(3)])
+    return np.asarray(center) + offsets
+
+
+def problem(targets: np.ndarray, positions: np.ndarray | None = None, bounds=None,
+            obstacles=None) -> StepProblem:
+    targets = np.asarray(targets, dtype=float)
+    positions = targets - np.array([0.0, 20.0]) if positions is None else positions
+    centers = np.zeros((0, 2)) if obstacles is None else np.asarray(obstacles, dtype=float)
+    return StepProblem.build(
+        positions, targets, speed_levels=np.array([0.0, 0.75, 1.5, 2.0]), tau=0.2,
+        d_uav=1.5, bounds=np.array([[0.0, 40.0], [0.0, 40.0]] if bounds is None else bounds),
+        obstacle_centers=centers, obstacle_radii=np.full(len(centers), 1.0),
+        obstacle_velocities=np.zeros((len(centers), 2)),
+        obstacle_clearance=np.full(len(centers), 1.0))
+
+
+def test_a_tight_grid_approached_from_one_side_is_filled_without_a_violation():
+    # Without the filling (Filling.step passing the targets through) this run times out
+    # after 250 steps with UAV 3 4.6 m from its point, hemmed in by settled neighbours 2 m
+    # apart (seed 1 likewise, 6.8 m); with it, it arrives in 85 steps.
+    sc = parse_scenario(TIGHT_GRID, default_name="tight", source="tight.toml")
+    result = run(sc, "eospp", seed=0, budget=Budget(generations=10))
+    metrics = compute_metrics(result)
+    assert result.outcome == "success"
+    assert metrics.safety_violations == 0
+    assert np.nanmin(result.min_separation) >= 1.5
+
+
+def test_a_loose_formation_passes_through_unchanged():
+    filling = Filling()
+    pb = problem(grid(tight_gap(1.5)))
+    for _ in range(3):
+        targets, formation = filling.step(pb)
+        np.testing.assert_array_equal(targets, pb.targets)
+        assert not formation.any()
+    assert clusters(pb) == []
+
+
+def test_a_tight_cluster_expands_contracts_homothetically_and_ends_on_its_targets():
+    real = grid(2.0)
+    pb = problem(real)
+    filling = Filling()
+    targets, formation = filling.step(pb)
+    (cluster,) = filling._clusters
+    assert cluster.phase == EXPAND and not formation.any()
+    assert pdist(targets).min() >= 2.0 * (1.5 + 0.5 * pb.delta)  # room between two discs
+    least = pdist(real)
+    seen = set()
+    for _ in range(200):  # the UAVs sit exactly on the points they are given
+        pb = problem(real, positions=targets)
+        targets, formation = filling.step(pb)
+        seen.add(cluster.phase)
+        # every pairwise distance stays at least the real one (a homothety about c)
+        assert np.all(pdist(targets) >= least - 1e-9)
+        if cluster.phase == FORMED:
+            break
+    assert seen >= {CONTRACT, FORMED} and formation.all()
+    np.testing.assert_allclose(targets, real)
+
+
+def test_expanded_points_keep_off_walls_and_obstacles_or_the_cluster_is_left_alone():
+    # two tight groups far apart: two clusters, each about its own centroid
+    left, right = grid(2.0, (8.0, 20.0)), grid(2.0, (32.0, 20.0))
+    found = clusters(problem(np.vstack([left, right])))
+    assert len(found) == 2
+    np.testing.assert_allclose(sorted(c.center[0] for c in found), [8.0, 32.0])
+    # against a workspace edge the scale is limited so the points keep d_uav inside
+    (c,) = clusters(problem(grid(2.0, (6.0, 20.0))))
+    assert c.center[0] - c.scale * 2.0 >= 1.5 and c.scale < c.wanted
+    # boxed in by a narrow band no useful expansion fits: left alone
+    band = problem(grid(2.0, (20.0, 20.0)), bounds=[[0.0, 40.0], [16.5, 23.5]])
+    assert clusters(band) == []
+    # an obstacle just outside the formation: the expanded points avoid its clearance
+    pb = problem(grid(2.0), obstacles=[[20.0, 35.0]])
+    (c,) = clusters(pb)
+    points = c.center + c.scale * (grid(2.0) - c.center)
+    assert c.scale < c.wanted
+    assert np.hypot(*(points - [20.0, 35.0]).T).min() >= 2.0 + 0.5 * pb.delta
