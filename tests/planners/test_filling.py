@@ -65,6 +65,23 @@ def test_a_loose_formation_passes_through_unchanged():
     assert clusters(pb) == []
 
 
+def contract(filling: Filling, real: np.ndarray, targets: np.ndarray, **where) -> set[int]:
+    """Step `filling` with the UAVs sitting exactly on the points they are given, checking
+    that no pair of points ever comes closer than at the real targets; the phases seen."""
+    (cluster,) = filling._clusters
+    least = pdist(real)
+    seen = set()
+    for _ in range(400):
+        targets, formation = filling.step(problem(real, positions=targets, **where))
+        seen.add(cluster.phase)
+        assert np.all(pdist(targets) >= least - 1e-9)
+        if cluster.phase == FORMED:
+            break
+    assert formation.all()
+    np.testing.assert_allclose(targets, real)
+    return seen
+
+
 def test_a_tight_cluster_expands_contracts_homothetically_and_ends_on_its_targets():
     real = grid(2.0)
     pb = problem(real)
@@ -73,18 +90,25 @@ def test_a_tight_cluster_expands_contracts_homothetically_and_ends_on_its_target
     (cluster,) = filling._clusters
     assert cluster.phase == EXPAND and not formation.any()
     assert pdist(targets).min() >= 2.0 * (1.5 + 0.5 * pb.delta)  # room between two discs
-    least = pdist(real)
-    seen = set()
-    for _ in range(200):  # the UAVs sit exactly on the points they are given
-        pb = problem(real, positions=targets)
-        targets, formation = filling.step(pb)
-        seen.add(cluster.phase)
-        # every pairwise distance stays at least the real one (a homothety about c)
-        assert np.all(pdist(targets) >= least - 1e-9)
-        if cluster.phase == FORMED:
-            break
-    assert seen >= {CONTRACT, FORMED} and formation.all()
-    np.testing.assert_allclose(targets, real)
+    # scaled about the centroid
+    np.testing.assert_allclose(targets.mean(axis=0), real.mean(axis=0))
+    np.testing.assert_allclose(pdist(targets) / pdist(real), pdist(targets)[0] / pdist(real)[0])
+    assert contract(filling, real, targets) >= {CONTRACT, FORMED}
+
+
+def test_a_cluster_boxed_in_across_is_lined_up_along_the_free_axis():
+    # a corridor: a 6 m band after clearance around a 2 x 3 block of 2 m gaps, as in the
+    # `corridor` scenario; scaled, it does not fit across, so it is lined up along x with a
+    # shear, every two points 5 m apart along it, and contracts without any pair closing in
+    real = np.array([[19.0, 18.0], [21.0, 18.0], [19.0, 20.0], [21.0, 20.0],
+                     [19.0, 22.0], [21.0, 22.0]])
+    band = {"bounds": [[0.0, 40.0], [16.5, 23.5]]}
+    filling = Filling()
+    targets, _ = filling.step(problem(real, **band))
+    np.testing.assert_allclose(targets[:, 1], real[:, 1])  # across: unchanged
+    along = np.sort(targets[:, 0])
+    assert np.diff(along).min() >= 5.0 - 1e-9
+    assert contract(filling, real, targets, **band) >= {CONTRACT, FORMED}
 
 
 def test_expanded_points_keep_off_walls_and_obstacles_or_the_cluster_is_left_alone():
@@ -92,16 +116,15 @@ def test_expanded_points_keep_off_walls_and_obstacles_or_the_cluster_is_left_alo
     left, right = grid(2.0, (8.0, 20.0)), grid(2.0, (32.0, 20.0))
     found = clusters(problem(np.vstack([left, right])))
     assert len(found) == 2
-    np.testing.assert_allclose(sorted(c.center[0] for c in found), [8.0, 32.0])
+    np.testing.assert_allclose(sorted(c.expanded.mean(axis=0)[0] for c in found), [8.0, 32.0])
     # against a workspace edge the scale is limited so the points keep d_uav inside
     (c,) = clusters(problem(grid(2.0, (6.0, 20.0))))
-    assert c.center[0] - c.scale * 2.0 >= 1.5 and c.scale < c.wanted
-    # boxed in by a narrow band no useful expansion fits: left alone
-    band = problem(grid(2.0, (20.0, 20.0)), bounds=[[0.0, 40.0], [16.5, 23.5]])
-    assert clusters(band) == []
+    assert c.expanded[:, 0].min() >= 1.5 and pdist(c.expanded).min() < 5.0
+    # boxed in on every side, by a square that fits no expansion: left alone
+    box = problem(grid(2.0, (20.0, 20.0)), bounds=[[16.5, 23.5], [16.5, 23.5]])
+    assert clusters(box) == []
     # an obstacle just outside the formation: the expanded points avoid its clearance
     pb = problem(grid(2.0), obstacles=[[20.0, 35.0]])
     (c,) = clusters(pb)
-    points = c.center + c.scale * (grid(2.0) - c.center)
-    assert c.scale < c.wanted
-    assert np.hypot(*(points - [20.0, 35.0]).T).min() >= 2.0 + 0.5 * pb.delta
+    assert pdist(c.expanded).min() < 5.0
+    assert np.hypot(*(c.expanded - [20.0, 35.0]).T).min() >= 2.0 + 0.5 * pb.delta

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial.distance import cdist
+from scipy.spatial.distance import cdist, pdist
 
 from eospp.problem.step import StepProblem
 
@@ -52,6 +52,8 @@ HOLD = 15  # steps of contraction without a better lag before it moves on anyway
 STEPS = 24  # scales tried between the wanted one and 1 when the wanted one does not fit
 
 EXPAND, CONTRACT, FORMED = 0, 1, 2
+LINE_UP_TO = 16  # points: larger clusters that do not fit scaled are not lined up
+SHEARS = 25  # shears tried per axis when lining a cluster up
 
 
 def tight_gap(d_uav: float) -> float:
@@ -62,10 +64,9 @@ def tight_gap(d_uav: float) -> float:
 @dataclass
 class _Cluster:
     members: np.ndarray  # (k,) int, the UAVs whose targets form the cluster
-    center: np.ndarray  # (2,) float, m
-    wanted: float  # the expanded scale
-    scale: float  # the scale now
-    phase: int
+    expanded: np.ndarray  # (k, 2) float, m, the points the cluster expands to
+    weight: float = 1.0  # how far out the points are now: 1 expanded, 0 the real targets
+    phase: int = EXPAND
     best: float = np.inf  # m, the least summed distance (EXPAND) or lag (CONTRACT) so far
     since: int = 0  # steps since `best` improved
 
@@ -76,11 +77,6 @@ class Filling:
     def __init__(self) -> None:
         self._targets: np.ndarray | None = None  # (N, 2) float, m, the real targets
         self._clusters: list[_Cluster] = []
-
-    @property
-    def active(self) -> bool:
-        """Some cluster is being filled (its targets are not the real ones yet)."""
-        return any(c.phase != FORMED or c.scale > 1.0 for c in self._clusters)
 
     def step(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
         """The step's targets and which UAVs fly in formation.
@@ -98,26 +94,22 @@ class Filling:
         reach = float(problem.speed_levels.max()) * problem.tau
         for c in self._clusters:
             m = c.members
-            spread = real[m] - c.center
-            gap = np.hypot(*(self._points(c, spread) - problem.positions[m]).T)
+            way = c.expanded - real[m]
+            gap = np.hypot(*(real[m] + c.weight * way - problem.positions[m]).T)
             if c.phase == EXPAND:
                 if gap.max() <= ARRIVED or _stalled(c, float(gap.sum()), PROGRESS, PATIENCE):
                     c.phase, c.best, c.since = CONTRACT, np.inf, 0
             elif c.phase == CONTRACT:
                 lag = float(gap.max())
                 if lag <= LAG or _stalled(c, lag, 0.01, HOLD):
-                    far = float(np.hypot(*spread.T).max())
-                    c.scale = max(1.0, c.scale - RATE * reach / max(far, 1e-9))
+                    far = float(np.hypot(*way.T).max())
+                    c.weight = max(0.0, c.weight - RATE * reach / max(far, 1e-9))
                     c.best, c.since = np.inf, 0
-                    if c.scale == 1.0:
+                    if c.weight == 0.0:
                         c.phase = FORMED
-            targets[m] = self._points(c, spread)
+            targets[m] = real[m] + c.weight * way
             formation[m] = c.phase != EXPAND
         return targets, formation
-
-    @staticmethod
-    def _points(c: _Cluster, spread: np.ndarray) -> np.ndarray:
-        return c.center + c.scale * spread
 
 
 def _stalled(c: _Cluster, value: float, progress: float, patience: int) -> bool:
@@ -130,57 +122,143 @@ def _stalled(c: _Cluster, value: float, progress: float, patience: int) -> bool:
 
 
 def clusters(problem: StepProblem) -> list[_Cluster]:
-    """The tight clusters of the problem's targets, each with the scale it expands to
+    """The tight clusters of the problem's targets, each with the points it expands to
     (clusters that cannot be expanded to a useful gap are left out)."""
     t = problem.targets
-    n = len(t)
-    if n < 2:
+    if len(t) < 2:
         return []
     gaps = cdist(t, t)
     np.fill_diagonal(gaps, np.inf)
     tight = tight_gap(problem.d_uav)
     count, label = connected_components(gaps < tight, directed=False)
-    spread_to = 2.0 * (problem.d_uav + 0.5 * problem.delta) + ROOM
     out = []
     for k in range(count):
         m = np.flatnonzero(label == k)
         if len(m) < 2:
             continue
-        least = float(gaps[np.ix_(m, m)].min())
-        center = t[m].mean(axis=0)
-        wanted = spread_to / least
-        scale = _fitting_scale(problem, m, center, wanted)
-        if scale * least >= tight:
-            out.append(_Cluster(m, center, wanted, scale, EXPAND))
+        expanded = _expanded(problem, m)
+        if expanded is not None:
+            out.append(_Cluster(m, expanded))
     return out
 
 
-def _fitting_scale(problem: StepProblem, members: np.ndarray, center: np.ndarray,
-                   wanted: float) -> float:
-    """The largest scale ≤ `wanted` (tried on a grid down to 1) whose expanded points keep
-    inside the workspace and, with the way back to the real points, off every obstacle's
-    clearance (plus δ/2 and the other targets' tight gap); 1 when none does."""
+def _expanded(problem: StepProblem, members: np.ndarray) -> np.ndarray | None:
+    """Where the cluster `members` expands to: (k, 2) float, m, or None if nowhere useful.
+
+    First choice: the cluster scaled about its centroid until its least gap is the
+    spread (2 (d_uav + δ/2) + ROOM), or as far towards it as `_fits` allows, provided the
+    gap reaches the tight gap. Else (a cluster boxed in across, as in a corridor) the
+    cluster lined up along one of its axes (`_lined_up`)."""
+    real = problem.targets[members]
+    spread = 2.0 * (problem.d_uav + 0.5 * problem.delta) + ROOM
+    least = float(pdist(real).min())
+    center = real.mean(axis=0)
+    for scale in np.linspace(spread / least, 1.0, STEPS + 1):
+        if scale * least < tight_gap(problem.d_uav):
+            break
+        points = center + scale * (real - center)
+        if _fits(problem, members, points):
+            return points
+    if len(members) > LINE_UP_TO:
+        return None
+    return _lined_up(problem, members, spread)
+
+
+def _lined_up(problem: StepProblem, members: np.ndarray, spread: float) -> np.ndarray | None:
+    """The cluster stretched along an axis u (x, y or its principal axes) with a shear, so
+    that every two points are `spread` apart along u or across it, moved along u into the
+    workspace: (k, 2) float, m, or None if no axis fits.
+
+    The map is p' = a p + s q, q' = q (p along u, q across) plus a shift along u; with
+    a + s Δq/Δp ≥ 1 for every pair (Δp ≠ 0), |Δp'| shrinks monotonically to |Δp| on the
+    straight way back, so no pair comes closer than at the targets (module docstring)."""
+    real = problem.targets[members]
+    d = real - real.mean(axis=0)
+    _, _, vt = np.linalg.svd(d, full_matrices=False)
+    axes = [np.array([1.0, 0.0]), np.array([0.0, 1.0]), vt[0], vt[-1]]
+    i, j = np.triu_indices(len(d), k=1)
+    best = None
+    for u in axes:
+        v = np.array([-u[1], u[0]])
+        p, q = d @ u, d @ v
+        dp, dq = p[i] - p[j], q[i] - q[j]
+        apart = np.abs(dq) >= spread  # far enough across: need no room along u
+        moving = np.abs(dp) > 1e-9
+        across = np.abs(dq[~apart])
+        across = across[across > 1e-9]
+        for s in np.linspace(0.0, 2.0 * spread / across.min(), SHEARS) if len(across) else [0.0]:
+            a = _least_stretch(dp, dq, s, spread, apart, moving)
+            if a is None:
+                continue
+            along = a * p + s * q
+            if best is not None and np.ptp(along) >= best[0]:
+                continue
+            points = _shifted_in(problem, members, real.mean(axis=0) + np.outer(along, u)
+                                 + np.outer(q, v), u)
+            if points is not None:
+                best = (float(np.ptp(along)), points)
+    return None if best is None else best[1]
+
+
+def _least_stretch(dp: np.ndarray, dq: np.ndarray, s: float, spread: float,
+                   apart: np.ndarray, moving: np.ndarray) -> float | None:
+    """The least a ≥ 1 with a + s Δq/Δp ≥ 1 for every moving pair and |a Δp + s Δq| ≥
+    spread for every pair not `apart` (None when none: two points with Δp = 0 too close)."""
+    safe = 1.0 + max(0.0, float((-s * dq[moving] / dp[moving]).max(initial=0.0)))
+    need = ~apart
+    if np.any(need & ~moving & (np.abs(s * dq) < spread)):
+        return None
+    dpn, dqn = dp[need & moving], dq[need & moving]
+    candidates = np.concatenate([[safe], (spread - s * dqn) / dpn, (-spread - s * dqn) / dpn])
+    for a in np.sort(candidates[candidates >= safe - 1e-12]):
+        if np.all(np.abs(a * dpn + s * dqn) >= spread * (1.0 - 1e-9)):
+            return float(a)
+    return None
+
+
+def _shifted_in(problem: StepProblem, members: np.ndarray, points: np.ndarray,
+                u: np.ndarray) -> np.ndarray | None:
+    """`points` moved along u as little as possible so that they `_fit`; None if no shift
+    (tried on a grid over the range that keeps them in the workspace) does."""
+    edge = problem.d_uav
+    lo, hi = problem.bounds[:, 0] + edge, problem.bounds[:, 1] - edge
+    first, last = -np.inf, np.inf
+    for axis in range(2):
+        if abs(u[axis]) < 1e-12:
+            if np.any(points[:, axis] < lo[axis]) or np.any(points[:, axis] > hi[axis]):
+                return None
+            continue
+        a = (lo[axis] - points[:, axis]) / u[axis]
+        b = (hi[axis] - points[:, axis]) / u[axis]
+        if u[axis] < 0:
+            a, b = b, a
+        first, last = max(first, float(a.max())), min(last, float(b.min()))
+    if first > last:
+        return None
+    shifts = np.linspace(first, last, 2 * STEPS + 1)
+    for shift in [float(np.clip(0.0, first, last)), *shifts[np.argsort(np.abs(shifts))]]:
+        moved = points + shift * u
+        if _fits(problem, members, moved):
+            return moved
+    return None
+
+
+def _fits(problem: StepProblem, members: np.ndarray, points: np.ndarray) -> bool:
+    """Expanded points (k, 2) m keep d_uav inside the workspace and, with the straight way
+    back to their real points, off every static obstacle's clearance (plus δ/2), and keep
+    the tight gap from the other targets."""
     t = problem.targets
-    others = np.setdiff1d(np.arange(len(t)), members)
     lo, hi = problem.bounds[:, 0], problem.bounds[:, 1]
     edge = problem.d_uav
-    need = problem.obstacle_radii + problem.obstacle_clearance + 0.5 * problem.delta
+    if np.any(points < lo + edge) or np.any(points > hi - edge):
+        return False
     static = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
-    centers, need = problem.obstacle_centers[static], need[static]
-    real = t[members]
-    for scale in np.linspace(wanted, 1.0, STEPS + 1):
-        points = center + scale * (real - center)
-        if np.any(points < lo + edge) or np.any(points > hi - edge):
-            continue
-        if len(centers) and np.any(_segment_distance(real, points, centers)
-                                   < need[None, :]):
-            continue
-        if len(others) and cdist(points, t[others]).min() < tight_gap(problem.d_uav):
-            continue
-        return float(scale)
-    return 1.0
-
-
+    need = (problem.obstacle_radii + problem.obstacle_clearance + 0.5 * problem.delta)[static]
+    centers = problem.obstacle_centers[static]
+    if len(centers) and np.any(_segment_distance(t[members], points, centers) < need[None, :]):
+        return False
+    others = np.setdiff1d(np.arange(len(t)), members)
+    return not (len(others) and cdist(points, t[others]).min() < tight_gap(problem.d_uav))
 def _segment_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Distance from each segment a_i b_i to each point c_j: (K, M) float, m.
     a, b: (K, 2) float, m; c: (M, 2) float, m."""
