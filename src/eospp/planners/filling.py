@@ -131,19 +131,22 @@ def clusters(problem: StepProblem) -> list[_Cluster]:
     np.fill_diagonal(gaps, np.inf)
     tight = tight_gap(problem.d_uav)
     count, label = connected_components(gaps < tight, directed=False)
-    out = []
+    out: list[_Cluster] = []
     for k in range(count):
         m = np.flatnonzero(label == k)
         if len(m) < 2:
             continue
-        expanded = _expanded(problem, m)
+        taken = np.vstack([np.zeros((0, 2))] + [c.expanded for c in out])
+        expanded = _expanded(problem, m, taken)
         if expanded is not None:
             out.append(_Cluster(m, expanded))
     return out
 
 
-def _expanded(problem: StepProblem, members: np.ndarray) -> np.ndarray | None:
-    """Where the cluster `members` expands to: (k, 2) float, m, or None if nowhere useful.
+def _expanded(problem: StepProblem, members: np.ndarray, taken: np.ndarray
+              ) -> np.ndarray | None:
+    """Where the cluster `members` expands to: (k, 2) float, m, or None if nowhere useful;
+    taken: (K, 2) float, m, the points other clusters expand to.
 
     First choice: the cluster scaled about its centroid until its least gap is the
     spread (2 (d_uav + δ/2) + ROOM), or as far towards it as `_fits` allows, provided the
@@ -157,14 +160,15 @@ def _expanded(problem: StepProblem, members: np.ndarray) -> np.ndarray | None:
         if scale * least < tight_gap(problem.d_uav):
             break
         points = center + scale * (real - center)
-        if _fits(problem, members, points):
+        if _fits(problem, members, points, taken):
             return points
     if len(members) > LINE_UP_TO:
         return None
-    return _lined_up(problem, members, spread)
+    return _lined_up(problem, members, spread, taken)
 
 
-def _lined_up(problem: StepProblem, members: np.ndarray, spread: float) -> np.ndarray | None:
+def _lined_up(problem: StepProblem, members: np.ndarray, spread: float, taken: np.ndarray
+              ) -> np.ndarray | None:
     """The cluster stretched along an axis u (x, y or its principal axes) with a shear, so
     that every two points are `spread` apart along u or across it, moved along u into the
     workspace: (k, 2) float, m, or None if no axis fits.
@@ -194,7 +198,7 @@ def _lined_up(problem: StepProblem, members: np.ndarray, spread: float) -> np.nd
             if best is not None and np.ptp(along) >= best[0]:
                 continue
             points = _shifted_in(problem, members, real.mean(axis=0) + np.outer(along, u)
-                                 + np.outer(q, v), u)
+                                 + np.outer(q, v), u, taken)
             if points is not None:
                 best = (float(np.ptp(along)), points)
     return None if best is None else best[1]
@@ -217,7 +221,7 @@ def _least_stretch(dp: np.ndarray, dq: np.ndarray, s: float, spread: float,
 
 
 def _shifted_in(problem: StepProblem, members: np.ndarray, points: np.ndarray,
-                u: np.ndarray) -> np.ndarray | None:
+                u: np.ndarray, taken: np.ndarray) -> np.ndarray | None:
     """`points` moved along u as little as possible so that they `_fit`; None if no shift
     (tried on a grid over the range that keeps them in the workspace) does."""
     edge = problem.d_uav
@@ -238,15 +242,16 @@ def _shifted_in(problem: StepProblem, members: np.ndarray, points: np.ndarray,
     shifts = np.linspace(first, last, 2 * STEPS + 1)
     for shift in [float(np.clip(0.0, first, last)), *shifts[np.argsort(np.abs(shifts))]]:
         moved = points + shift * u
-        if _fits(problem, members, moved):
+        if _fits(problem, members, moved, taken):
             return moved
     return None
 
 
-def _fits(problem: StepProblem, members: np.ndarray, points: np.ndarray) -> bool:
+def _fits(problem: StepProblem, members: np.ndarray, points: np.ndarray, taken: np.ndarray
+          ) -> bool:
     """Expanded points (k, 2) m keep d_uav inside the workspace and, with the straight way
     back to their real points, off every static obstacle's clearance (plus δ/2), and keep
-    the tight gap from the other targets."""
+    the tight gap from the other targets and from the points other clusters have `taken`."""
     t = problem.targets
     lo, hi = problem.bounds[:, 0], problem.bounds[:, 1]
     edge = problem.d_uav
@@ -257,8 +262,8 @@ def _fits(problem: StepProblem, members: np.ndarray, points: np.ndarray) -> bool
     centers = problem.obstacle_centers[static]
     if len(centers) and np.any(_segment_distance(t[members], points, centers) < need[None, :]):
         return False
-    others = np.setdiff1d(np.arange(len(t)), members)
-    return not (len(others) and cdist(points, t[others]).min() < tight_gap(problem.d_uav))
+    others = np.vstack([t[np.setdiff1d(np.arange(len(t)), members)], taken])
+    return not (len(others) and cdist(points, others).min() < tight_gap(problem.d_uav))
 def _segment_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Distance from each segment a_i b_i to each point c_j: (K, M) float, m.
     a, b: (K, 2) float, m; c: (M, 2) float, m."""
