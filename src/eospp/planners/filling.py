@@ -9,19 +9,24 @@ d_uav + δ/2, which close gaps narrower than 2 d_uav + δ.
 
 `Filling` removes the deadlock without any reasoning about order:
 
-1. **Expand.** Each cluster of tight targets (connected by gaps < `TIGHT`) is scaled about
-   its centroid, c + s (t − c), until its smallest gap is `SPREAD` (room for a UAV between
-   two settled neighbours, also for the field's inflated discs). Expanded points must stay
-   inside the workspace and off the obstacles' clearance (with a margin), and so must the
-   way from each expanded point back to its real one; otherwise s is lowered, and a
-   cluster that cannot get a gap of at least 2 d_uav + `MARGIN` is left as it is. The UAVs
-   fly to the expanded points with the planner's guidance, as to any targets.
+1. **Expand.** Each cluster of tight targets (linked by gaps < `tight_gap`, 2 d_uav +
+   `MARGIN`) is scaled about its centroid, c + s (t − c), until its least gap is
+   2 (d_uav + δ/2) + `ROOM` (room for a UAV between two settled neighbours, also between
+   the field's inflated discs). Expanded points must stay d_uav inside the workspace and,
+   with the straight way back to their real points, off the static obstacles' clearance
+   (+ δ/2); otherwise s is lowered. When no scale gives at least the tight gap (a cluster
+   boxed in across, as in a corridor), the cluster is *lined up* along an axis instead:
+   stretched and sheared along it so that every two points are that far apart along it,
+   and shifted into the workspace (`_lined_up`); a cluster that fits neither is left as it
+   is. The UAVs fly to the expanded points with the planner's guidance, as to any targets.
 2. **Contract.** Once every UAV of the cluster is within `ARRIVED` of its expanded point
-   (or the cluster has made no progress for `PATIENCE` steps), the scale shrinks to 1 in
-   steps of at most `RATE` m for the farthest point, and only while every UAV keeps within
-   `LAG` of its moving point (or the lag has not improved for `HOLD` steps). Each point
-   moves along a homothety, so every pairwise distance shrinks monotonically towards the
-   real one, which is feasible: the swarm closes like a hand, no one passes anyone.
+   (or the cluster has made no progress for `PATIENCE` steps), the points move back along
+   the straight ways to the real targets, all in the same proportion, the farthest at most
+   `RATE` s_max τ a step, and only while every UAV keeps within `LAG` of its moving point
+   (or the lag has not improved for `HOLD` steps). The points are then an affine image of
+   the targets, A(λ) = (1 − λ) A + λ I, and for both maps every pairwise distance shrinks
+   monotonically towards the real one, which is feasible: the swarm closes like a hand,
+   no one passes anyone.
 3. **Formation.** From the start of the contraction on, the cluster's UAVs are guided by
    the straight distance to their (moving) points: they are in sight of them, and the
    field's settled discs (which overlap at the real gaps) would only bend their ways.
