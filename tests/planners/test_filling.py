@@ -60,8 +60,7 @@ def test_a_loose_formation_passes_through_unchanged():
     pb = problem(grid(tight_gap(1.5)))
     for _ in range(3):
         targets, formation = filling.step(pb)
-        np.testing.assert_array_equal(targets, pb.targets)
-        assert not formation.any()
+        assert targets is pb.targets and formation is None
     assert clusters(pb) == []
 
 
@@ -77,7 +76,7 @@ def contract(filling: Filling, real: np.ndarray, targets: np.ndarray, **where) -
         assert np.all(pdist(targets) >= least - 1e-9)
         if cluster.phase == FORMED:
             break
-    assert formation.all()
+    assert formation is not None and formation.all()
     np.testing.assert_allclose(targets, real)
     return seen
 
@@ -88,7 +87,7 @@ def test_a_tight_cluster_expands_contracts_homothetically_and_ends_on_its_target
     filling = Filling()
     targets, formation = filling.step(pb)
     (cluster,) = filling._clusters
-    assert cluster.phase == EXPAND and not formation.any()
+    assert cluster.phase == EXPAND and formation is None
     assert pdist(targets).min() >= 2.0 * (1.5 + 0.5 * pb.delta)  # room between two discs
     # scaled about the centroid
     np.testing.assert_allclose(targets.mean(axis=0), real.mean(axis=0))

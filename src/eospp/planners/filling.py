@@ -86,14 +86,17 @@ class Filling:
     def step(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
         """The step's targets and which UAVs fly in formation.
 
-        Returns targets (N, 2) float, m (the problem's own for UAVs in no tight cluster) and
-        formation (N,) bool: the UAVs to guide by the straight distance to those targets.
+        Returns targets (N, 2) float, m (the problem's own for UAVs in no tight cluster; the
+        problem's own array itself when no point is moved) and formation (N,) bool: the UAVs
+        to guide by the straight distance to those targets (None when there are none).
         """
         real = problem.targets
         if self._targets is None or self._targets.shape != real.shape or not np.array_equal(
                 self._targets, real):
             self._targets = real.copy()
             self._clusters = clusters(problem)
+        if not self._clusters:
+            return real, None
         targets = real.copy()
         formation = np.zeros(len(real), dtype=bool)
         reach = float(problem.speed_levels.max()) * problem.tau
@@ -114,7 +117,8 @@ class Filling:
                         c.phase = FORMED
             targets[m] = real[m] + c.weight * way
             formation[m] = c.phase != EXPAND
-        return targets, formation
+        moved = any(c.weight > 0.0 for c in self._clusters)
+        return (targets if moved else real), (formation if formation.any() else None)
 
 
 def _stalled(c: _Cluster, value: float, progress: float, patience: int) -> bool:

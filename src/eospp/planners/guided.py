@@ -130,7 +130,8 @@ class GuidedPlanner(EOSPPPlanner):
         pos, tgt = problem.positions, problem.targets
         straight = np.hypot(*(tgt - pos).T)
         direct = np.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
-        f = self.field(problem)
+        # a swarm all in formation needs no field (and its moving targets would rebuild it)
+        f = None if formation is not None and formation.all() else self.field(problem)
         if f is None:
             cost, heading = straight, direct
         else:
@@ -180,7 +181,8 @@ class GuidedPlanner(EOSPPPlanner):
             # two-leg show timed out), as the fast preset does.
             return super().optimize(problem, deadline)
         targets, formation = self._filling.step(problem)
-        problem = dataclasses.replace(problem, targets=targets)
+        if targets is not problem.targets:
+            problem = dataclasses.replace(problem, targets=targets)
         guide, _, heading = self.guide(problem, formation)
         if problem.size > ES_UP_TO:
             return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
