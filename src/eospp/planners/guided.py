@@ -67,6 +67,7 @@ from eospp.optimizers.coevolution import (
 from eospp.optimizers.es import MixedIntegerES, Population
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners.eospp import EOSPPPlanner
+from eospp.planners.filling import Filling
 from eospp.planners.settings import PlannerSettings
 from eospp.problem.assignment import DENSE_UP_TO, AssignmentRule, assign, improve_by_swaps
 from eospp.problem.guidance import GuidanceField
@@ -105,6 +106,7 @@ class GuidedPlanner(EOSPPPlanner):
         self._targets: np.ndarray | None = None  # (N, 2) m, the target set, sorted
         self._assign_field: GuidanceField | None = None  # around the static obstacles
         self._kept: np.ndarray | None = None  # (N,) bool by sorted target: its UAV swapped
+        self._filling = Filling()  # tight target formations: expand, then contract
         _warm_up_guidance()
 
     # -- assignment ------------------------------------------------------------------
@@ -233,16 +235,23 @@ class GuidedPlanner(EOSPPPlanner):
         self._field = f
         return f
 
-    def guide(self, problem: StepProblem) -> tuple[Guide, np.ndarray, np.ndarray]:
+    def guide(self, problem: StepProblem, formation: np.ndarray | None = None
+              ) -> tuple[Guide, np.ndarray, np.ndarray]:
         """The step's local cost-to-go model, and each UAV's cost-to-go (N,) m and guidance
-        heading (N,) rad; escaping UAVs steer for their sub-goal instead."""
+        heading (N,) rad; escaping UAVs steer for their sub-goal instead. formation: (N,)
+        bool, UAVs guided by the straight distance (`eospp.planners.filling`)."""
         pos, tgt = problem.positions, problem.targets
         straight = np.hypot(*(tgt - pos).T)
-        f = self.field(problem)
+        direct = np.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
+        # a swarm all in formation needs no field (and its moving targets would rebuild it)
+        f = None if formation is not None and formation.all() else self.field(problem)
         if f is None:
-            cost, heading = straight, np.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
+            cost, heading = straight, direct
         else:
             cost, heading = f.cost_and_direction(pos)
+            if formation is not None:
+                cost, heading = np.where(formation, straight, cost), np.where(formation,
+                                                                              direct, heading)
         visible = cost <= straight + VISIBLE
         ahead = np.minimum(ANCHOR_AHEAD, cost)
         unit = np.column_stack([np.cos(heading), np.sin(heading)])
@@ -292,7 +301,13 @@ class GuidedPlanner(EOSPPPlanner):
     # -- the optimiser ---------------------------------------------------------------
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        guide, _, heading = self.guide(problem)
+        if problem.dynamics is None:  # tight target formations: expand, then contract
+            targets, formation = self._filling.step(problem)
+            if targets is not problem.targets:
+                problem = dataclasses.replace(problem, targets=targets)
+        else:
+            formation = None
+        guide, _, heading = self.guide(problem, formation)
         # The coevolution's per-UAV contributions know one speed table and d_uav only: a
         # mixed swarm of any size runs the joint ES with the horizon. With acceleration
         # limits (issue 13) the coevolution still runs above ES_UP_TO: its contributions

@@ -1,0 +1,283 @@
+"""Filling tight target formations (issue 11): expand, then contract together.
+
+A target formation whose points are closer than 2 d_uav (plus a margin) can deadlock a
+planner that sends every UAV straight for its own point: once the outer points are taken,
+no UAV can pass between two settled neighbours (that needs 2 d_uav), so an interior point
+filled late is never reached, and no UAV moves aside since moving costs it objective. The
+guided planner's field makes it worse: it routes around settled UAVs as discs of radius
+d_uav + δ/2, which close gaps narrower than 2 d_uav + δ.
+
+`Filling` removes the deadlock without any reasoning about order:
+
+1. **Expand.** Each cluster of tight targets (linked by gaps < `tight_gap`, 2 d_uav +
+   `MARGIN`) is scaled about its centroid, c + s (t − c), until its least gap is
+   2 (d_uav + δ/2) + `ROOM` (room for a UAV between two settled neighbours, also between
+   the field's inflated discs). Expanded points must stay d_uav inside the workspace and,
+   with the straight way back to their real points, off the static obstacles' clearance
+   (+ δ/2); otherwise s is lowered. When no scale gives at least the tight gap (a cluster
+   boxed in across, as in a corridor), the cluster is *lined up* along an axis instead:
+   stretched and sheared along it so that every two points are that far apart along it,
+   and shifted into the workspace (`_lined_up`); a cluster that fits neither is left as it
+   is. The UAVs fly to the expanded points with the planner's guidance, as to any targets.
+2. **Contract.** Once every UAV of the cluster is within `ARRIVED` of its expanded point
+   (or the cluster has made no progress for `PATIENCE` steps), the points move back along
+   the straight ways to the real targets, all in the same proportion, the farthest at most
+   `RATE` s_max τ a step, and only while every UAV keeps within `LAG` of its moving point
+   (or the lag has not improved for `HOLD` steps). The points are then an affine image of
+   the targets, A(λ) = (1 − λ) A + λ I, and for both maps every pairwise distance shrinks
+   monotonically towards the real one, which is feasible: the swarm closes like a hand,
+   no one passes anyone.
+3. **Formation.** From the start of the contraction on, the cluster's UAVs are guided by
+   the straight distance to their (moving) points: they are in sight of them, and the
+   field's settled discs (which overlap at the real gaps) would only bend their ways.
+
+Formations whose gaps are all ≥ `TIGHT` pass through unchanged (every target, every step).
+The state is per run (one `Filling` per planner) and is reset when the targets change
+(a new leg of a show, a re-assignment).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial.distance import cdist, pdist
+
+from eospp.problem.step import StepProblem
+
+MARGIN = 0.5  # m, on top of 2 d_uav: a gap below 2 d_uav + MARGIN is tight
+ROOM = 1.0  # m, on top of 2 (d_uav + δ/2): the gap an expanded formation aims for
+ARRIVED = 0.3  # m: a UAV this close to its expanded point is there
+LAG = 0.3  # m: the contraction moves on while every UAV is this close to its point
+RATE = 0.6  # of s_max τ: how far the farthest point moves per step of contraction
+PATIENCE = 40  # steps without PROGRESS of a cluster before it contracts anyway
+PROGRESS = 0.1  # m, of the cluster's summed distance to its expanded points
+HOLD = 15  # steps of contraction without a better lag before it moves on anyway
+STEPS = 24  # scales tried between the wanted one and 1 when the wanted one does not fit
+
+EXPAND, CONTRACT, FORMED = 0, 1, 2
+LINE_UP_TO = 16  # points: larger clusters that do not fit scaled are not lined up
+SHEARS = 25  # shears tried per axis when lining a cluster up
+
+
+def tight_gap(d_uav: float) -> float:
+    """The smallest target gap (m) that needs no filling: room to pass between two."""
+    return 2.0 * d_uav + MARGIN
+
+
+@dataclass
+class _Cluster:
+    members: np.ndarray  # (k,) int, the UAVs whose targets form the cluster
+    expanded: np.ndarray  # (k, 2) float, m, the points the cluster expands to
+    weight: float = 1.0  # how far out the points are now: 1 expanded, 0 the real targets
+    phase: int = EXPAND
+    best: float = np.inf  # m, the least summed distance (EXPAND) or lag (CONTRACT) so far
+    since: int = 0  # steps since `best` improved
+
+
+class Filling:
+    """Per-run state of the expand-then-contract strategy; see the module docstring."""
+
+    def __init__(self) -> None:
+        self._targets: np.ndarray | None = None  # (N, 2) float, m, the real targets
+        self._clusters: list[_Cluster] = []
+
+    def step(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
+        """The step's targets and which UAVs fly in formation.
+
+        Returns targets (N, 2) float, m (the problem's own for UAVs in no tight cluster; the
+        problem's own array itself when no point is moved) and formation (N,) bool: the UAVs
+        to guide by the straight distance to those targets (None when there are none).
+        """
+        real = problem.targets
+        if self._targets is None or self._targets.shape != real.shape or not np.array_equal(
+                self._targets, real):
+            self._targets = real.copy()
+            self._clusters = clusters(problem)
+        if not self._clusters:
+            return real, None
+        targets = real.copy()
+        formation = np.zeros(len(real), dtype=bool)
+        reach = float(problem.speed_levels.max()) * problem.tau
+        for c in self._clusters:
+            m = c.members
+            way = c.expanded - real[m]
+            gap = np.hypot(*(real[m] + c.weight * way - problem.positions[m]).T)
+            if c.phase == EXPAND:
+                if gap.max() <= ARRIVED or _stalled(c, float(gap.sum()), PROGRESS, PATIENCE):
+                    c.phase, c.best, c.since = CONTRACT, np.inf, 0
+            elif c.phase == CONTRACT:
+                lag = float(gap.max())
+                if lag <= LAG or _stalled(c, lag, 0.01, HOLD):
+                    far = float(np.hypot(*way.T).max())
+                    c.weight = max(0.0, c.weight - RATE * reach / max(far, 1e-9))
+                    c.best, c.since = np.inf, 0
+                    if c.weight == 0.0:
+                        c.phase = FORMED
+            targets[m] = real[m] + c.weight * way
+            formation[m] = c.phase != EXPAND
+        moved = any(c.weight > 0.0 for c in self._clusters)
+        return (targets if moved else real), (formation if formation.any() else None)
+
+
+def _stalled(c: _Cluster, value: float, progress: float, patience: int) -> bool:
+    """Count a step of no progress on `value` (progress: the least drop that counts)."""
+    if value < c.best - progress:
+        c.best, c.since = value, 0
+        return False
+    c.since += 1
+    return c.since >= patience
+
+
+def clusters(problem: StepProblem) -> list[_Cluster]:
+    """The tight clusters of the problem's targets, each with the points it expands to
+    (clusters that cannot be expanded to a useful gap are left out)."""
+    t = problem.targets
+    if len(t) < 2:
+        return []
+    gaps = cdist(t, t)
+    np.fill_diagonal(gaps, np.inf)
+    tight = tight_gap(problem.d_uav)
+    count, label = connected_components(gaps < tight, directed=False)
+    out: list[_Cluster] = []
+    for k in range(count):
+        m = np.flatnonzero(label == k)
+        if len(m) < 2:
+            continue
+        taken = np.vstack([np.zeros((0, 2))] + [c.expanded for c in out])
+        expanded = _expanded(problem, m, taken)
+        if expanded is not None:
+            out.append(_Cluster(m, expanded))
+    return out
+
+
+def _expanded(problem: StepProblem, members: np.ndarray, taken: np.ndarray
+              ) -> np.ndarray | None:
+    """Where the cluster `members` expands to: (k, 2) float, m, or None if nowhere useful;
+    taken: (K, 2) float, m, the points other clusters expand to.
+
+    First choice: the cluster scaled about its centroid until its least gap is the
+    spread (2 (d_uav + δ/2) + ROOM), or as far towards it as `_fits` allows, provided the
+    gap reaches the tight gap. Else (a cluster boxed in across, as in a corridor) the
+    cluster lined up along one of its axes (`_lined_up`)."""
+    real = problem.targets[members]
+    spread = 2.0 * (problem.d_uav + 0.5 * problem.delta) + ROOM
+    least = float(pdist(real).min())
+    center = real.mean(axis=0)
+    for scale in np.linspace(spread / least, 1.0, STEPS + 1):
+        if scale * least < tight_gap(problem.d_uav):
+            break
+        points = center + scale * (real - center)
+        if _fits(problem, members, points, taken):
+            return points
+    if len(members) > LINE_UP_TO:
+        return None
+    return _lined_up(problem, members, spread, taken)
+
+
+def _lined_up(problem: StepProblem, members: np.ndarray, spread: float, taken: np.ndarray
+              ) -> np.ndarray | None:
+    """The cluster stretched along an axis u (x, y or its principal axes) with a shear, so
+    that every two points are `spread` apart along u or across it, moved along u into the
+    workspace: (k, 2) float, m, or None if no axis fits.
+
+    The map is p' = a p + s q, q' = q (p along u, q across) plus a shift along u; with
+    a + s Δq/Δp ≥ 1 for every pair (Δp ≠ 0), |Δp'| shrinks monotonically to |Δp| on the
+    straight way back, so no pair comes closer than at the targets (module docstring)."""
+    real = problem.targets[members]
+    d = real - real.mean(axis=0)
+    _, _, vt = np.linalg.svd(d, full_matrices=False)
+    axes = [np.array([1.0, 0.0]), np.array([0.0, 1.0]), vt[0], vt[-1]]
+    i, j = np.triu_indices(len(d), k=1)
+    best = None
+    for u in axes:
+        v = np.array([-u[1], u[0]])
+        p, q = d @ u, d @ v
+        dp, dq = p[i] - p[j], q[i] - q[j]
+        apart = np.abs(dq) >= spread  # far enough across: need no room along u
+        moving = np.abs(dp) > 1e-9
+        across = np.abs(dq[~apart])
+        across = across[across > 1e-9]
+        for s in np.linspace(0.0, 2.0 * spread / across.min(), SHEARS) if len(across) else [0.0]:
+            a = _least_stretch(dp, dq, s, spread, apart, moving)
+            if a is None:
+                continue
+            along = a * p + s * q
+            if best is not None and np.ptp(along) >= best[0]:
+                continue
+            points = _shifted_in(problem, members, real.mean(axis=0) + np.outer(along, u)
+                                 + np.outer(q, v), u, taken)
+            if points is not None:
+                best = (float(np.ptp(along)), points)
+    return None if best is None else best[1]
+
+
+def _least_stretch(dp: np.ndarray, dq: np.ndarray, s: float, spread: float,
+                   apart: np.ndarray, moving: np.ndarray) -> float | None:
+    """The least a ≥ 1 with a + s Δq/Δp ≥ 1 for every moving pair and |a Δp + s Δq| ≥
+    spread for every pair not `apart` (None when none: two points with Δp = 0 too close)."""
+    safe = 1.0 + max(0.0, float((-s * dq[moving] / dp[moving]).max(initial=0.0)))
+    need = ~apart
+    if np.any(need & ~moving & (np.abs(s * dq) < spread)):
+        return None
+    dpn, dqn = dp[need & moving], dq[need & moving]
+    candidates = np.concatenate([[safe], (spread - s * dqn) / dpn, (-spread - s * dqn) / dpn])
+    for a in np.sort(candidates[candidates >= safe - 1e-12]):
+        if np.all(np.abs(a * dpn + s * dqn) >= spread * (1.0 - 1e-9)):
+            return float(a)
+    return None
+
+
+def _shifted_in(problem: StepProblem, members: np.ndarray, points: np.ndarray,
+                u: np.ndarray, taken: np.ndarray) -> np.ndarray | None:
+    """`points` moved along u as little as possible so that they `_fit`; None if no shift
+    (tried on a grid over the range that keeps them in the workspace) does."""
+    edge = problem.d_uav
+    lo, hi = problem.bounds[:, 0] + edge, problem.bounds[:, 1] - edge
+    first, last = -np.inf, np.inf
+    for axis in range(2):
+        if abs(u[axis]) < 1e-12:
+            if np.any(points[:, axis] < lo[axis]) or np.any(points[:, axis] > hi[axis]):
+                return None
+            continue
+        a = (lo[axis] - points[:, axis]) / u[axis]
+        b = (hi[axis] - points[:, axis]) / u[axis]
+        if u[axis] < 0:
+            a, b = b, a
+        first, last = max(first, float(a.max())), min(last, float(b.min()))
+    if first > last:
+        return None
+    shifts = np.linspace(first, last, 2 * STEPS + 1)
+    for shift in [float(np.clip(0.0, first, last)), *shifts[np.argsort(np.abs(shifts))]]:
+        moved = points + shift * u
+        if _fits(problem, members, moved, taken):
+            return moved
+    return None
+
+
+def _fits(problem: StepProblem, members: np.ndarray, points: np.ndarray, taken: np.ndarray
+          ) -> bool:
+    """Expanded points (k, 2) m keep d_uav inside the workspace and, with the straight way
+    back to their real points, off every static obstacle's clearance (plus δ/2), and keep
+    the tight gap from the other targets and from the points other clusters have `taken`."""
+    t = problem.targets
+    lo, hi = problem.bounds[:, 0], problem.bounds[:, 1]
+    edge = problem.d_uav
+    if np.any(points < lo + edge) or np.any(points > hi - edge):
+        return False
+    static = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
+    need = (problem.obstacle_radii + problem.obstacle_clearance + 0.5 * problem.delta)[static]
+    centers = problem.obstacle_centers[static]
+    if len(centers) and np.any(_segment_distance(t[members], points, centers) < need[None, :]):
+        return False
+    others = np.vstack([t[np.setdiff1d(np.arange(len(t)), members)], taken])
+    return not (len(others) and cdist(points, others).min() < tight_gap(problem.d_uav))
+def _segment_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance from each segment a_i b_i to each point c_j: (K, M) float, m.
+    a, b: (K, 2) float, m; c: (M, 2) float, m."""
+    ab = (b - a)[:, None, :]
+    ac = c[None, :, :] - a[:, None, :]
+    length = np.maximum((ab * ab).sum(axis=2), 1e-12)
+    u = np.clip((ac * ab).sum(axis=2) / length, 0.0, 1.0)
+    return np.linalg.norm(ac - u[..., None] * ab, axis=2)
