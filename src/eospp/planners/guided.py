@@ -198,7 +198,7 @@ class GuidedPlanner(EOSPPPlanner):
         """The ES's initial population: the obvious candidates first, then uniform ones."""
         es = self._es
         population = es.initial_population(problem.size, self.rng)
-        seeds_l, seeds_h = obvious_candidates(problem, guide, heading)
+        seeds_l, seeds_h = obvious_candidates(problem, guide, heading, self._drift)
         warm = self._warm
         if warm is not None and len(warm[0]) == problem.size:
             seeds_l = np.vstack([seeds_l, warm[0][None, :]])
@@ -221,25 +221,57 @@ class GuidedPlanner(EOSPPPlanner):
             else np.where(moving, headings, last)
 
 
-def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
-                       ) -> tuple[np.ndarray, np.ndarray]:
+def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray,
+                       drift: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Whole-swarm candidates no search should have to find: (K, N) levels and headings.
 
     Hover; every UAV along its guidance heading at each speed level; every UAV at its own
     best level along it (the level whose step lands closest to the target when the target
     is in sight and within a step, else the top level): a UAV that has arrived stays.
-    heading: (N,) rad, the guidance heading of each UAV.
+    heading: (N,) rad, the guidance heading of each UAV. drift: (2,) float, m/s, the
+    disturbance observer's estimate (None: calm): each heading is then the one whose
+    ground track, drift added, runs along the guidance heading fastest (`crab_headings`),
+    and a UAV near its target aims at the target less the drift, so it keeps station
+    instead of being blown off it between two steps.
     """
     n = problem.size
     lengths = problem.speed_levels * problem.tau
     top = len(lengths) - 1
-    gap = np.hypot(*(guide.anchors - problem.positions).T)
+    shift = np.zeros(2) if drift is None else problem.tau * np.asarray(drift, dtype=float)
+    aim = guide.anchors - problem.positions - shift  # (N, 2) m, the commanded step to land
+    gap = np.hypot(*aim.T)
     landing = np.argmin(np.abs(gap[:, None] - lengths[None, :]), axis=1)
-    own = np.where(guide.final & (gap < lengths[top]), landing, top).astype(np.int64)
+    near = guide.final & (gap < lengths[top])
+    own = np.where(near, landing, top).astype(np.int64)
     levels = [np.zeros(n, dtype=np.int64), own]
     for level in range(1, top + 1):
         levels.append(np.minimum(np.full(n, level, dtype=np.int64), own))
-    return np.array(levels), np.repeat(heading[None, :], len(levels), axis=0)
+    levels = np.array(levels)
+    if drift is None:
+        return levels, np.repeat(heading[None, :], len(levels), axis=0)
+    landing_heading = np.arctan2(aim[:, 1], aim[:, 0])
+    headings = np.array([np.where(near & (row == own), landing_heading,
+                                  crab_headings(heading, lengths[row], shift))
+                         for row in levels])
+    return levels, wrap_heading(headings)
+
+
+def crab_headings(track: np.ndarray, step: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    """(N,) rad: the heading whose step, with the drift added, runs along `track` fastest.
+
+    track: (N,) rad, the wanted ground direction ĝ; step: (N,) m, the step's length s;
+    shift: (2,) m, the drift's displacement w over the step. s h = λ ĝ − w with |h| = 1 gives
+    λ = w·ĝ + sqrt(s² − |w|² + (w·ĝ)²); when the cross-drift exceeds s no heading holds the
+    track and the one straight against the cross-drift is taken. A zero step keeps `track`.
+    """
+    g = np.column_stack([np.cos(track), np.sin(track)])
+    along = g @ shift
+    cross2 = float(shift @ shift) - along * along
+    room = step * step - cross2
+    lam = along + np.sqrt(np.maximum(room, 0.0))
+    command = lam[:, None] * g - shift[None, :]
+    out = np.arctan2(command[:, 1], command[:, 0])
+    return np.where(step > 0.0, out, track)
 
 
 _WARM = False

@@ -167,7 +167,7 @@ class HorizonProblem:
         stage = self.guide.cost(xs[1:], ys[1:]).sum(axis=2)  # (H, P)
         objective = stage.mean(axis=0)
         if self.previous is not None and w.turn > 0.0:
-            step = pb.speed_levels[np.asarray(levels)] * pb.tau
+            step = pb.speed_levels[np.asarray(levels)] * pb.tau * t.steering
             objective = objective + w.turn * (step * (1.0 - np.cos(headings - self.previous))
                                               ).sum(axis=1)
         weight = w.penalty * pb.penalty_weight
@@ -187,6 +187,8 @@ class HorizonProblem:
 class _HorizonTerms:
     """The pairs that can interact within the horizon and their thresholds."""
 
+    steering: np.ndarray  # (N,) float, 1: the turning cost applies; 0: a UAV within a step
+    # of its target, which keeps station against the drift with whatever heading lands it
     pair_i: np.ndarray  # (K,) int, UAV pairs within reach of each other over the horizon
     pair_j: np.ndarray
     near_uav: np.ndarray  # (Ko,) int, UAV/obstacle pairs within reach over the horizon
@@ -223,7 +225,10 @@ class _HorizonTerms:
                 u, o = np.nonzero(gap < limit[None, :])
             else:
                 u = o = np.zeros(0, dtype=np.intp)
-        return cls(pair_i=i, pair_j=j, near_uav=u, near_obstacle=o,
+        to_go = np.hypot(*(hp.guide.anchors - pos).T)
+        steering = np.where(hp.guide.final & (to_go <= float(pb.speed_levels.max()) * pb.tau),
+                            0.0, 1.0)
+        return cls(steering=steering, pair_i=i, pair_j=j, near_uav=u, near_obstacle=o,
                    velocities=pb.obstacle_velocities[o],
                    need_o=(pb.obstacle_radii + pb.obstacle_clearance)[o], d_uav=pb.d_uav,
                    delta=pb.delta, tau=pb.tau)
