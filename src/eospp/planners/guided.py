@@ -79,6 +79,8 @@ class GuidedPlanner(EOSPPPlanner):
         self._escape: np.ndarray | None = None
         self._drift: np.ndarray | None = None  # (2,) m/s, the observer's, this step
         self._heading: np.ndarray | None = None  # (N,) rad, the last heading flown
+        self._lengths: np.ndarray | None = None  # (L,) m, the step of each speed level
+        self._shift: np.ndarray | None = None  # (2,) m, the drift's displacement this step
         _warm_up_guidance()
 
     def problem(self, observation: Observation, drift: np.ndarray | None = None,
@@ -87,6 +89,9 @@ class GuidedPlanner(EOSPPPlanner):
         if drift is None:  # the step's own problem: remember the drift for the horizon
             self._drift = (self._observer.estimate(observation)
                            if self.settings.disturbance_observer else None)
+            lim = observation.limits
+            self._lengths = np.asarray(lim.speed_levels, dtype=float) * lim.tau
+            self._shift = None if self._drift is None else lim.tau * self._drift
         return super().problem(observation, drift, max_pairs, aim_drift)
 
     # -- guidance --------------------------------------------------------------------
@@ -217,6 +222,13 @@ class GuidedPlanner(EOSPPPlanner):
         # horizon's turning cost is measured from
         last = self._heading
         moving = levels > 0
+        if self._shift is not None:
+            # in a drift, the ground track's heading (what the UAV flies, and what the
+            # horizon's turning cost is measured against)
+            ground = self._lengths[levels][:, None] * np.column_stack(
+                [np.cos(headings), np.sin(headings)]) + self._shift[None, :]
+            moving = np.hypot(*ground.T) > 1e-9
+            headings = np.arctan2(ground[:, 1], ground[:, 0])
         self._heading = headings.copy() if last is None or len(last) != len(headings) \
             else np.where(moving, headings, last)
 

@@ -7,7 +7,7 @@ control is followed by a *guided rollout* of H − 1 further steps, in which eve
 its speed level and steers for its anchor (`Guide`), and every observed obstacle moves on
 at its observed velocity. The candidate's objective is
 
-    J = (1/H) Σ_k Σ_i cost_i(x_i(k))                               stage costs, m
+    J = (1/H) Σ_k [Σ_i cost_i(x_i(k)) + β max_i cost_i(x_i(k))]    stage costs, m
         + λ w_p P(1)                                              the paper's penalty, m²
         + Σ_{k=2..H} γ^(k−1) [λ w_p P(k) + κ D(k)]                 predicted conflicts
         + μ Σ_i s_i τ (1 − cos(α_i − α_i(t−1)))                    turning, m
@@ -15,12 +15,18 @@ at its observed velocity. The candidate's objective is
 where cost_i is UAV i's cost-to-go (the geodesic distance of `eospp.problem.guidance`, in
 its local model `Guide`), P(k) the paper's warning penalty (SPEC §1) of the predicted
 motion of step k, and D(k) the predicted *violation* (m) of step k: the amount by which a
-pair of UAVs or a UAV and an obstacle would come closer than d_uav or r_o + clearance,
-swept over the step. A UAV that races a crossing obstacle then scores a conflict a few
-steps ahead and one that slows down does not, so it passes behind; a head-on pair scores
-its collision H steps before it would happen and starts to turn aside early. The stage
-costs (rather than the cost at the end only) make arriving early better than arriving
-late, and make a UAV that has arrived stay rather than wander off and come back.
+UAV and an obstacle would come closer than r_o + clearance, swept over the step. A UAV that
+races a crossing obstacle then scores a conflict a few steps ahead and one that slows down
+does not, so it passes behind. Pairs of UAVs count in steps 2..H only with the weight ρ
+(`HorizonWeights.peer`, default 0): every UAV re-plans at every step, so a conflict between
+two straight rollouts is not one that will happen, and counting it made UAVs that would
+merge into a queue at a gap wait. The stage costs (rather than the cost at the end only)
+make arriving early better than arriving late, and make a UAV that has arrived stay rather
+than wander off and come back; the β term (the largest stage cost: the swarm's makespan
+to go) lets the UAV with the farthest to go pass first where two compete for a gap. With a
+drift the turn is measured on the ground track (s_i τ h_i + τ ŵ), and a UAV within a step
+of its target pays only a part of it: keeping station against a drift takes a new heading
+every step.
 
 With H = 1 the objective is the stage cost of the first step plus the paper's penalty: the
 paper's problem, with the distance to the target replaced by the cost-to-go and ranked
@@ -81,8 +87,17 @@ class HorizonWeights:
     discount: float = 0.9  # γ, per step ahead
     penalty: float = 0.1  # times w_p: the warning penalty against progress (m² per m)
     conflict: float = 2.0  # κ, per metre of predicted violation of a later step
+    peer: float = 0.0  # ρ, times the conflict terms of a later step between two UAVs: both
+    # re-plan at every step, so the straight rollout's UAV-UAV conflicts are not ones that
+    # will happen (obstacles keep theirs); 1 made a queue at a gap wait for conflicts
+    # between UAVs that would merge, 0 passes `narrow-gap` in 107 steps instead of 158
+    makespan: float = 1.0  # β, times the largest stage cost-to-go of the swarm (m): of two
+    # UAVs in a queue the one with farther to go passes first
     turn: float = 0.25  # μ, per metre of first step times (1 − cos) of the turn from the
     # previous step's heading: among near-equal candidates the straighter flight wins
+    station_turn: float = 0.3  # times μ for a UAV within a step of its target: keeping
+    # station against a drift needs a new heading each step; at full μ the turn outweighs
+    # the drift off the target and the swarm waits for UAVs blown out of the arrival band
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,7 +115,8 @@ class HorizonProblem:
     weights: HorizonWeights = field(default_factory=HorizonWeights)
     drift: np.ndarray | None = None  # (2,) float, m/s: a uniform drift every predicted step
     # adds (the disturbance observer's estimate); None: eq. (1). Never in the hard constraints
-    previous: np.ndarray | None = None  # (N,) float, rad, the headings commanded last step
+    previous: np.ndarray | None = None  # (N,) float, rad, the headings flown last step (with
+    # a drift: of the ground track, which the turning cost is then measured on)
     _terms: _HorizonTerms = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -164,12 +180,21 @@ class HorizonProblem:
         pb, t, w = self.step, self._terms, self.weights
         _, violation, penalty = pb.terms(levels, headings)
         xs, ys = self.rollout(levels, headings)
-        stage = self.guide.cost(xs[1:], ys[1:]).sum(axis=2)  # (H, P)
+        each = self.guide.cost(xs[1:], ys[1:])  # (H, P, N)
+        stage = each.sum(axis=2)  # (H, P)
         objective = stage.mean(axis=0)
+        if w.makespan > 0.0:
+            objective = objective + w.makespan * each.max(axis=2).mean(axis=0)
         if self.previous is not None and w.turn > 0.0:
             step = pb.speed_levels[np.asarray(levels)] * pb.tau * t.steering
-            objective = objective + w.turn * (step * (1.0 - np.cos(headings - self.previous))
-                                              ).sum(axis=1)
+            if self.drift is None:
+                turn = step * (1.0 - np.cos(headings - self.previous))
+            else:  # on the ground track, drift included: |d| (1 − cos) = |d| − d · u_prev
+                gx = step * np.cos(headings) + pb.tau * self.drift[0]
+                gy = step * np.sin(headings) + pb.tau * self.drift[1]
+                turn = np.hypot(gx, gy) - (gx * np.cos(self.previous)
+                                           + gy * np.sin(self.previous))
+            objective = objective + w.turn * turn.sum(axis=1)
         weight = w.penalty * pb.penalty_weight
         if penalty is not None:
             objective = objective + weight * penalty
@@ -177,7 +202,8 @@ class HorizonProblem:
         for k in range(2, self.steps + 1):
             factor *= w.discount
             pen, deficit = t.conflicts(xs[k - 1], ys[k - 1], xs[k], ys[k],
-                                       self.obstacle_centers_at(k - 1)[t.near_obstacle])
+                                       self.obstacle_centers_at(k - 1)[t.near_obstacle],
+                                       peer=w.peer)
             objective = objective + factor * (weight * pen + w.conflict * deficit)
         return Evaluation(log_fitness=objective, violation=violation,
                           mean_distance=stage[0] / pb.size)
@@ -209,7 +235,9 @@ class _HorizonTerms:
             i = j = u = o = np.zeros(0, dtype=np.intp)
         else:
             radius = pb.d_uav + pb.delta + 2.0 * reach
-            if n <= DENSE_PAIRS_UP_TO:
+            if hp.weights.peer == 0.0:  # no UAV-UAV term of a later step to compute
+                i = j = np.zeros(0, dtype=np.intp)
+            elif n <= DENSE_PAIRS_UP_TO:
                 i, j = np.triu_indices(n, k=1)
                 keep = np.hypot(*(pos[i] - pos[j]).T) < radius
                 i, j = i[keep], j[keep]
@@ -227,24 +255,24 @@ class _HorizonTerms:
                 u = o = np.zeros(0, dtype=np.intp)
         to_go = np.hypot(*(hp.guide.anchors - pos).T)
         steering = np.where(hp.guide.final & (to_go <= float(pb.speed_levels.max()) * pb.tau),
-                            0.0, 1.0)
+                            hp.weights.station_turn, 1.0)
         return cls(steering=steering, pair_i=i, pair_j=j, near_uav=u, near_obstacle=o,
                    velocities=pb.obstacle_velocities[o],
                    need_o=(pb.obstacle_radii + pb.obstacle_clearance)[o], d_uav=pb.d_uav,
                    delta=pb.delta, tau=pb.tau)
 
     def conflicts(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray,
-                  centers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                  centers: np.ndarray, peer: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """Penalty (m²) and violation (m) of the predicted motion of one step, from (x0, y0)
         to (x1, y1), each (P, N) float, m, with the near obstacles starting the step at
         centers (Ko, 2) m: (P,) each, summed over pairs and obstacles."""
         p = x0.shape[0]
         pen, deficit = np.zeros(p), np.zeros(p)
         i, j = self.pair_i, self.pair_j
-        if len(i):
+        if len(i) and peer > 0.0:
             rx, ry = x0[:, i] - x0[:, j], y0[:, i] - y0[:, j]
             dx, dy = (x1[:, i] - x1[:, j]) - rx, (y1[:, i] - y1[:, j]) - ry
-            self._add(pen, deficit, min_distance_xy(rx, ry, dx, dy), self.d_uav)
+            self._add(pen, deficit, min_distance_xy(rx, ry, dx, dy), self.d_uav, peer)
         u = self.near_uav
         if len(u):
             rx, ry = x0[:, u] - centers[:, 0], y0[:, u] - centers[:, 1]
@@ -254,7 +282,7 @@ class _HorizonTerms:
         return pen, deficit
 
     def _add(self, pen: np.ndarray, deficit: np.ndarray, distance: np.ndarray,
-             need: np.ndarray | float) -> None:
+             need: np.ndarray | float, weight: float = 1.0) -> None:
         warn = np.maximum(need + self.delta - distance, 0.0)
-        pen += (warn * warn).sum(axis=1)
-        deficit += np.maximum(need - distance, 0.0).sum(axis=1)
+        pen += weight * (warn * warn).sum(axis=1)
+        deficit += weight * np.maximum(need - distance, 0.0).sum(axis=1)
