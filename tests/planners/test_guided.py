@@ -12,9 +12,10 @@ from eospp.experiments.reproduce import paper_scenarios
 from eospp.observation import Observation
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.coevolution import CoevolutionState
-from eospp.planners.guided import ES_UP_TO, GuidedPlanner, obvious_candidates
+from eospp.planners.guided import ES_UP_TO, GuidedPlanner, crab_headings, obvious_candidates
 from eospp.planners.settings import PlannerSettings, Preset
-from eospp.problem.horizon import Guide, HorizonProblem
+from eospp.problem.horizon import ARRIVED, Guide, HorizonProblem, HorizonWeights
+from eospp.problem.step import StepProblem
 from eospp.results.metrics import compute_metrics
 from eospp.scenario import builtin_scenario
 from eospp.scenario.reader import parse_scenario
@@ -88,8 +89,6 @@ def test_a_rollout_that_races_a_crossing_obstacle_scores_a_conflict():
     # Heading east at full speed meets an obstacle crossing northwards 3 steps ahead;
     # hovering does not: only the horizon sees it (the first step is safe either way).
     positions = np.array([[10.0, 30.0]])
-    from eospp.problem.step import StepProblem
-
     pb = StepProblem.build(positions, [[20.0, 30.0]], speed_levels=np.array([0, .75, 1.5, 2.]),
                            tau=0.2, d_uav=1.5, bounds=np.array([[0, 60.0], [0, 60.0]]),
                            obstacle_centers=[[11.6, 27.0]], obstacle_radii=[0.5],
@@ -228,3 +227,119 @@ def test_the_horizon_is_a_planner_setting_read_from_the_scenario_file():
         scenario(SWAP_LINE + "[planner]\nhorizon = 0\n")
     with pytest.raises(ValueError, match="horizon"):
         dataclasses.replace(PlannerSettings(), horizon=0)
+
+
+# -- wind, queues and makespan (issue 11's "not fixed" list) ----------------------------
+
+LEVELS = np.array([0.0, 0.75, 1.5, 2.0])
+BOUNDS = np.array([[0.0, 60.0], [0.0, 60.0]])
+DRIFT = np.array([0.25, 0.5])  # m/s, the `wind` scenario's
+
+
+def landing(problem, levels: np.ndarray, headings: np.ndarray, drift: np.ndarray):
+    """(N, 2) m: where one step of eq. (2) with a uniform drift puts the UAVs."""
+    step = (problem.speed_levels[levels] * problem.tau)[:, None]
+    return (problem.positions + step * np.column_stack([np.cos(headings), np.sin(headings)])
+            + problem.tau * drift)
+
+
+def test_crab_headings_hold_the_track_against_a_drift():
+    track = np.linspace(-np.pi, np.pi, 13)
+    shift = 0.2 * DRIFT  # m per step
+    for length in (0.15, 0.3, 0.4):
+        h = crab_headings(track, np.full(len(track), length), shift)
+        ground = length * np.column_stack([np.cos(h), np.sin(h)]) + shift
+        g = np.column_stack([np.cos(track), np.sin(track)])
+        cross = ground[:, 0] * g[:, 1] - ground[:, 1] * g[:, 0]
+        np.testing.assert_allclose(cross, 0.0, atol=1e-12)  # on the track, drift and all
+        assert np.all((ground * g).sum(axis=1) > 0.0)
+        # flying the track's own heading is blown off it
+        plain = length * g + shift
+        assert np.abs(plain[:, 0] * g[:, 1] - plain[:, 1] * g[:, 0]).max() > 0.05
+
+
+def test_station_keeping_under_a_steady_drift_lands_on_the_target():
+    # A UAV 6 cm from its target in the `wind` scenario's drift (0.11 m a step): the seed
+    # that allows for the drift lands within the arrival band, the calm one is blown off it,
+    # and the horizon ranks the first ahead of the second and of hover, even against a
+    # turn (the UAV last flew downwind).
+    target = np.array([[30.0, 30.0]])
+    pb = StepProblem.build([[30.03, 30.05]], target, speed_levels=LEVELS, tau=0.2,
+                           d_uav=1.5, bounds=BOUNDS)
+    guide = Guide.straight(pb.targets)
+    heading = np.arctan2(*(target - pb.positions)[0][::-1])[None]
+    windy_l, windy_h = obvious_candidates(pb, guide, heading, DRIFT)
+    calm_l, calm_h = obvious_candidates(pb, guide, heading)
+    windy = landing(pb, windy_l[1], windy_h[1], DRIFT)
+    calm = landing(pb, calm_l[1], calm_h[1], DRIFT)
+    assert np.hypot(*(windy - target).T)[0] <= ARRIVED
+    assert np.hypot(*(calm - target).T)[0] > ARRIVED
+    downwind = np.array([np.arctan2(DRIFT[1], DRIFT[0])])
+    hp = HorizonProblem(pb, guide, steps=5, drift=DRIFT, previous=downwind)
+    score = hp.evaluate(np.array([windy_l[1], calm_l[1], [0]]),
+                        np.array([windy_h[1], calm_h[1], [0.0]])).log_fitness
+    assert score[0] < score[1] and score[0] < score[2]
+
+
+def test_the_turn_in_a_drift_is_measured_on_the_ground_track():
+    # Flying the crab heading that keeps last step's ground track costs no turn; flying the
+    # track's own heading (the calm rule's zero turn) does, since the drift bends it.
+    pb = StepProblem.build([[10.0, 30.0]], [[50.0, 30.0]], speed_levels=LEVELS, tau=0.2,
+                           d_uav=1.5, bounds=BOUNDS)
+    east = np.zeros(1)
+    crab = crab_headings(east, np.array([0.4]), 0.2 * DRIFT)
+    weights = HorizonWeights(turn=1.0, makespan=0.0)
+    base = HorizonWeights(turn=0.0, makespan=0.0)
+    cost = []
+    for h in (crab, east):
+        with_turn = HorizonProblem(pb, Guide.straight(pb.targets), steps=1, drift=DRIFT,
+                                   previous=east, weights=weights)
+        without = HorizonProblem(pb, Guide.straight(pb.targets), steps=1, drift=DRIFT,
+                                 previous=east, weights=base)
+        levels, headings = np.array([[3]]), h[None, :]
+        cost.append(float(with_turn.evaluate(levels, headings).log_fitness[0]
+                          - without.evaluate(levels, headings).log_fitness[0]))
+    assert abs(cost[0]) < 1e-12 and cost[1] > 1e-3
+
+
+def test_the_uav_with_the_farthest_to_go_moves_first():
+    # Two UAVs, one 20 m and one 5 m from its target; one may move this step. The sum of
+    # costs-to-go cannot tell the two choices apart, the makespan term can.
+    pb = StepProblem.build([[10.0, 10.0], [10.0, 40.0]], [[30.0, 10.0], [15.0, 40.0]],
+                           speed_levels=LEVELS, tau=0.2, d_uav=1.5, bounds=BOUNDS)
+    levels = np.array([[3, 0], [0, 3]])  # the far one moves / the near one moves
+    headings = np.zeros((2, 2))
+    guide = Guide.straight(pb.targets)
+    flat = HorizonProblem(pb, guide, steps=1, weights=HorizonWeights(makespan=0.0))
+    first = HorizonProblem(pb, guide, steps=1)
+    a, b = flat.evaluate(levels, headings).log_fitness
+    assert np.isclose(a, b)
+    a, b = first.evaluate(levels, headings).log_fitness
+    assert a < b
+
+
+def test_later_uav_conflicts_of_the_rollout_count_only_with_the_peer_weight():
+    # Two UAVs flying at each other 4 m apart: the first step is safe, the straight rollout
+    # collides in step 3; both re-plan before that, so by default it costs nothing.
+    pb = StepProblem.build([[20.0, 30.0], [24.0, 30.0]], [[40.0, 30.0], [4.0, 30.0]],
+                           speed_levels=LEVELS, tau=0.2, d_uav=1.5, bounds=BOUNDS)
+    levels, headings = np.array([[3, 3]]), np.array([[0.0, np.pi]])
+    guide = Guide.straight(pb.targets)
+    default = HorizonProblem(pb, guide, steps=5).evaluate(levels, headings)
+    alone = HorizonProblem(pb, guide, steps=1).evaluate(levels, headings)
+    counted = HorizonProblem(pb, guide, steps=5, weights=HorizonWeights(peer=1.0)
+                             ).evaluate(levels, headings)
+    assert default.violation[0] == 0.0
+    assert counted.log_fitness[0] > default.log_fitness[0] + 1.0
+    assert default.log_fitness[0] < alone.log_fitness[0] + 1.0  # stage costs only
+
+
+def test_a_queue_at_a_gap_makes_progress():
+    # `narrow-gap`: nine UAVs through a 2.5 m band. Waiting for conflicts between the
+    # straight rollouts of UAVs that would merge took 154 steps at this budget; CBF, which
+    # does not wait, takes 109 (docs/comparison.md).
+    sc = builtin_scenario("narrow-gap")
+    _, m = fly(sc, generations=5)
+    assert m.success, m.outcome
+    assert m.safety_violations == 0
+    assert m.steps <= 125
