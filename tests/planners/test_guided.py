@@ -12,7 +12,13 @@ from eospp.experiments.reproduce import paper_scenarios
 from eospp.observation import Observation
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.coevolution import CoevolutionState
-from eospp.planners.guided import ES_UP_TO, GuidedPlanner, crab_headings, obvious_candidates
+from eospp.planners.guided import (
+    ES_UP_TO,
+    GuidedPlanner,
+    crab_headings,
+    obvious_candidates,
+    paced_levels,
+)
 from eospp.planners.settings import PlannerSettings, Preset
 from eospp.problem.horizon import ARRIVED, Guide, HorizonProblem, HorizonWeights
 from eospp.problem.step import StepProblem
@@ -343,3 +349,30 @@ def test_a_queue_at_a_gap_makes_progress():
     assert m.success, m.outcome
     assert m.safety_violations == 0
     assert m.steps <= 125
+
+
+def test_in_a_drift_a_uav_with_time_to_spare_paces_itself_to_arrive_with_the_last():
+    # Two UAVs in the `wind` drift, 20 m and 5 m from their targets: the far one needs the
+    # top level, the near one a slower level that still lands it before the far one (it
+    # would otherwise keep station, turning every step, for most of the far one's flight).
+    pb = StepProblem.build([[10.0, 10.0], [10.0, 40.0]], [[30.0, 10.0], [15.0, 40.0]],
+                           speed_levels=LEVELS, tau=0.2, d_uav=1.5, bounds=BOUNDS)
+    guide = Guide.straight(pb.targets)
+    cost = np.hypot(*(pb.targets - pb.positions).T)
+    heading = np.zeros(2)
+    shift = 0.2 * DRIFT
+    pace = paced_levels(pb, guide, cost, heading, shift)
+    assert pace[0] == 3 and 0 < pace[1] < 3
+    lengths = LEVELS * 0.2
+    g = np.array([1.0, 0.0])
+    progress = [g @ shift + np.sqrt(s * s - (shift @ shift - (g @ shift) ** 2))
+                for s in lengths[[pace[1], 3]]]
+    assert cost[1] / progress[0] <= cost[0] / progress[1]  # paced, still not the last
+    hp = HorizonProblem(pb, guide, steps=5, drift=DRIFT, pace=pace)
+    crab = crab_headings(heading, lengths[[3, 3]], shift)
+    paced = crab_headings(heading, lengths[pace], shift)
+    score = hp.evaluate(np.array([[3, 3], pace]), np.array([crab, paced])).log_fitness
+    assert score[1] < score[0]
+    # calm: no pace, the seeds fly the top level
+    levels, _ = obvious_candidates(pb, guide, heading)
+    assert np.all(levels[1] == 3)

@@ -60,6 +60,7 @@ ANCHOR_AHEAD = 4.0  # m, how far along the first leg of its path a blocked UAV's
 VISIBLE = 1e-6  # m: a cost-to-go within this of the straight distance means "in sight"
 STALL_STEPS = 8  # steps without PROGRESS before a UAV takes a sub-goal to one side
 PROGRESS = 0.05  # m per step of cost-to-go: less counts as no progress
+PACE_MARGIN = 2.0  # steps: in a drift a UAV paces itself to arrive this long before the last
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
 
@@ -176,17 +177,19 @@ class GuidedPlanner(EOSPPPlanner):
             # by them, UAVs orbit their targets under limits (measured: accel-obstacle and a
             # two-leg show timed out), as the fast preset does.
             return super().optimize(problem, deadline)
-        guide, _, heading = self.guide(problem)
+        guide, cost, heading = self.guide(problem)
         if problem.size > ES_UP_TO:
             return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
                                   deadline)
         previous = self._heading if self._heading is not None and len(
             self._heading) == problem.size else None
+        pace = None if self._shift is None else paced_levels(problem, guide, cost, heading,
+                                                             self._shift)
         horizon = HorizonProblem(problem, guide, steps=self.settings.horizon,
-                                 drift=self._drift, previous=previous)
+                                 drift=self._drift, previous=previous, pace=pace)
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
-        initial = self._seeded(problem, guide, heading)
+        initial = self._seeded(problem, guide, heading, pace)
         return self._es.minimize(horizon, self.budget, self.rng, initial=initial,
                                  deadline=deadline)
 
@@ -199,11 +202,12 @@ class GuidedPlanner(EOSPPPlanner):
                                               state.escape, deadline=deadline)
         return self._coevolution.minimize(problem, self.budget, self.rng, deadline=deadline)
 
-    def _seeded(self, problem: StepProblem, guide: Guide, heading: np.ndarray) -> Population:
+    def _seeded(self, problem: StepProblem, guide: Guide, heading: np.ndarray,
+                pace: np.ndarray | None = None) -> Population:
         """The ES's initial population: the obvious candidates first, then uniform ones."""
         es = self._es
         population = es.initial_population(problem.size, self.rng)
-        seeds_l, seeds_h = obvious_candidates(problem, guide, heading, self._drift)
+        seeds_l, seeds_h = obvious_candidates(problem, guide, heading, self._drift, pace)
         warm = self._warm
         if warm is not None and len(warm[0]) == problem.size:
             seeds_l = np.vstack([seeds_l, warm[0][None, :]])
@@ -234,7 +238,8 @@ class GuidedPlanner(EOSPPPlanner):
 
 
 def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray,
-                       drift: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                       drift: np.ndarray | None = None, pace: np.ndarray | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """Whole-swarm candidates no search should have to find: (K, N) levels and headings.
 
     Hover; every UAV along its guidance heading at each speed level; every UAV at its own
@@ -244,7 +249,8 @@ def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray,
     disturbance observer's estimate (None: calm): each heading is then the one whose
     ground track, drift added, runs along the guidance heading fastest (`crab_headings`),
     and a UAV near its target aims at the target less the drift, so it keeps station
-    instead of being blown off it between two steps.
+    instead of being blown off it between two steps. pace: (N,) int, the highest level
+    each UAV needs (`paced_levels`), None: the top level.
     """
     n = problem.size
     lengths = problem.speed_levels * problem.tau
@@ -255,6 +261,8 @@ def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray,
     landing = np.argmin(np.abs(gap[:, None] - lengths[None, :]), axis=1)
     near = guide.final & (gap < lengths[top])
     own = np.where(near, landing, top).astype(np.int64)
+    if pace is not None:
+        own = np.minimum(own, pace)
     levels = [np.zeros(n, dtype=np.int64), own]
     for level in range(1, top + 1):
         levels.append(np.minimum(np.full(n, level, dtype=np.int64), own))
@@ -266,6 +274,41 @@ def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray,
                                   crab_headings(heading, lengths[row], shift))
                          for row in levels])
     return levels, wrap_heading(headings)
+
+
+def paced_levels(problem: StepProblem, guide: Guide, cost: np.ndarray, heading: np.ndarray,
+                 shift: np.ndarray) -> np.ndarray:
+    """(N,) int: in a drift, the lowest level with which each UAV still arrives PACE_MARGIN
+    steps before the swarm's last (the top level for the last ones and for a UAV within a
+    step of its target).
+
+    Why: in a drift a UAV that has arrived keeps station with a new heading every step
+    (the drift takes it off, it flies back), while one on its way flies a straight crab;
+    arriving with the swarm instead of early is as fast and far smoother. Each UAV's time
+    to go is its cost-to-go over its fastest ground progress along its guidance heading
+    (s_top crabbing against the drift). cost: (N,) m; heading: (N,) rad; shift: (2,) m,
+    the drift's displacement over a step.
+    """
+    lengths = problem.speed_levels * problem.tau
+    top = len(lengths) - 1
+    g = np.column_stack([np.cos(heading), np.sin(heading)])
+    along = g @ shift
+    cross2 = float(shift @ shift) - along * along
+    progress = along[:, None] + np.sqrt(np.maximum(lengths[None, :] ** 2 - cross2[:, None],
+                                                   0.0))  # (N, L) m a step along the track
+    progress[:, 0] = along  # hover: the drift alone
+    fastest = np.maximum(progress[:, top], 1e-9)
+    steps = cost / fastest  # (N,) time to go
+    allowed = steps.max() - PACE_MARGIN
+    if allowed <= 0.0:
+        return np.full(problem.size, top, dtype=np.int64)
+    need = cost / allowed  # m a step to arrive by then
+    enough = progress >= need[:, None]
+    enough[:, 0] = False  # hover never paces: it is blown off the track
+    enough[:, top] = True
+    pace = np.argmax(enough, axis=1).astype(np.int64)
+    near = np.hypot(*(guide.anchors - problem.positions).T) <= lengths[top]
+    return np.where(near | ~guide.final, top, pace)
 
 
 def crab_headings(track: np.ndarray, step: np.ndarray, shift: np.ndarray) -> np.ndarray:

@@ -95,6 +95,8 @@ class HorizonWeights:
     # UAVs in a queue the one with farther to go passes first
     turn: float = 0.25  # μ, per metre of first step times (1 − cos) of the turn from the
     # previous step's heading: among near-equal candidates the straighter flight wins
+    pace: float = 10.0  # per metre of step beyond a UAV's pace (`HorizonProblem.pace`): more
+    # than the stage costs gain from it over the horizon (about (H + 1) / 2 per metre)
     station_turn: float = 0.3  # times μ for a UAV within a step of its target: keeping
     # station against a drift needs a new heading each step; at full μ the turn outweighs
     # the drift off the target and the swarm waits for UAVs blown out of the arrival band
@@ -115,6 +117,8 @@ class HorizonProblem:
     weights: HorizonWeights = field(default_factory=HorizonWeights)
     drift: np.ndarray | None = None  # (2,) float, m/s: a uniform drift every predicted step
     # adds (the disturbance observer's estimate); None: eq. (1). Never in the hard constraints
+    pace: np.ndarray | None = None  # (N,) int, the highest level each UAV needs (a faster
+    # one costs `HorizonWeights.pace` per metre of step beyond it); None: no pace
     previous: np.ndarray | None = None  # (N,) float, rad, the headings flown last step (with
     # a drift: of the ground track, which the turning cost is then measured on)
     _terms: _HorizonTerms = field(init=False, repr=False)
@@ -195,6 +199,10 @@ class HorizonProblem:
                 turn = np.hypot(gx, gy) - (gx * np.cos(self.previous)
                                            + gy * np.sin(self.previous))
             objective = objective + w.turn * turn.sum(axis=1)
+        if self.pace is not None:
+            lengths = pb.speed_levels * pb.tau
+            excess = lengths[np.asarray(levels)] - lengths[self.pace]
+            objective = objective + w.pace * np.maximum(excess, 0.0).sum(axis=1)
         weight = w.penalty * pb.penalty_weight
         if penalty is not None:
             objective = objective + weight * penalty
