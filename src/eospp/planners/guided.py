@@ -18,7 +18,10 @@ by, where the search starts and which optimiser runs change:
 2. **Multi-step prediction** (`eospp.problem.horizon`, `[planner] horizon`, default 5
    steps): each candidate is scored by its first control followed by a guided rollout, with
    moving obstacles predicted along their observed velocity; predicted conflicts of later
-   steps cost, the hard constraints stay those of the first step.
+   steps with obstacles cost, the hard constraints stay those of the first step. In a drift
+   (the disturbance observer's estimate) the seeds crab against it, a UAV keeps station by
+   aiming at its target less the drift, and one with time to spare paces itself to arrive
+   with the swarm's last (`paced_levels`) instead of keeping station, turning, meanwhile.
 3. **Deadlock resolution**: a UAV whose cost-to-go has not dropped for `STALL_STEPS` steps
    takes a temporary sub-goal to one side of its guidance direction (the fast preset's
    escape timers, `eospp.optimizers.coevolution.advance_escapes`, reused).
