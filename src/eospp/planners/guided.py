@@ -63,6 +63,8 @@ ANCHOR_AHEAD = 4.0  # m, how far along the first leg of its path a blocked UAV's
 VISIBLE = 1e-6  # m: a cost-to-go within this of the straight distance means "in sight"
 STALL_STEPS = 8  # steps without PROGRESS before a UAV takes a sub-goal to one side
 PROGRESS = 0.05  # m per step of cost-to-go: less counts as no progress
+SETTLED_SLACK = 0.5  # × the inflation, off a settled UAV's disc in the field: a lane between two
+# settled UAVs 2 (d_uav + inflation) apart stays open (crossing's 4 m target grid)
 PACE_MARGIN = 2.0  # steps: in a drift a UAV paces itself to arrive this long before the last
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
@@ -109,13 +111,14 @@ class GuidedPlanner(EOSPPPlanner):
         inflation = 0.5 * problem.delta
         if problem.size <= ES_UP_TO:
             # UAVs that have arrived hover at their targets: discs of radius d_uav there
-            # (plus the inflation: no lane so narrow that only its centre line keeps d_uav),
-            # so the others route around them; the field changes only when one arrives or
-            # leaves.
+            # (plus half the inflation: no lane so narrow that only its centre line keeps
+            # d_uav, none closed between targets 4 m apart), so the others route around
+            # them; the field changes only when one arrives or leaves.
             reach = float(problem.speed_levels.max()) * problem.tau
             settled = np.hypot(*(problem.targets - problem.positions).T) <= reach
             centers = np.vstack([centers, problem.targets[settled]])
-            radii = np.concatenate([radii, np.full(int(settled.sum()), problem.d_uav)])
+            radii = np.concatenate([radii, np.full(int(settled.sum()),
+                                                   problem.d_uav - SETTLED_SLACK * inflation)])
         f = self._field
         if (f is not None and len(f.targets) == problem.size
                 and np.array_equal(f.targets, problem.targets)
