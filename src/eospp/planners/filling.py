@@ -46,7 +46,8 @@ from scipy.spatial.distance import cdist, pdist
 
 from eospp.problem.step import StepProblem
 
-MARGIN = 0.5  # m, on top of 2 d_uav: a gap below 2 d_uav + MARGIN is tight
+MARGIN = 0.0  # m, on top of 2 d_uav: a gap below 2 d_uav + MARGIN is tight (0.5 also
+# filled forest's and narrow-gap's 3 m gaps: 15 % slower there, docs/decisions.md)
 ROOM = 1.0  # m, on top of 2 (d_uav + δ/2): the gap an expanded formation aims for
 ARRIVED = 0.3  # m: a UAV this close to its expanded point is there
 LAG = 0.3  # m: the contraction moves on while every UAV is this close to its point

@@ -18,7 +18,10 @@ by, where the search starts and which optimiser runs change:
 2. **Multi-step prediction** (`eospp.problem.horizon`, `[planner] horizon`, default 5
    steps): each candidate is scored by its first control followed by a guided rollout, with
    moving obstacles predicted along their observed velocity; predicted conflicts of later
-   steps cost, the hard constraints stay those of the first step.
+   steps with obstacles cost, the hard constraints stay those of the first step. In a drift
+   (the disturbance observer's estimate) the seeds crab against it, a UAV keeps station by
+   aiming at its target less the drift, and one with time to spare paces itself to arrive
+   with the swarm's last (`paced_levels`) instead of keeping station, turning, meanwhile.
 3. **Deadlock resolution**: a UAV whose cost-to-go has not dropped for `STALL_STEPS` steps
    takes a temporary sub-goal to one side of its guidance direction (the fast preset's
    escape timers, `eospp.optimizers.coevolution.advance_escapes`, reused).
@@ -83,6 +86,9 @@ ASSIGNMENT = AssignmentRule.SQUARED  # at the start: CAPT's least sum of squared
 # then the swaps below (scale-100: 39 steps, the bound; the bottleneck rule with min-sum or
 # squared ties: 40; docs/decisions.md)
 SWAP_HYSTERESIS_STEPS = 2.0  # a swap must shorten the longer way by this many s_max τ
+SETTLED_SLACK = 0.5  # × the inflation, off a settled UAV's disc in the field: a lane between two
+# settled UAVs 2 (d_uav + inflation) apart stays open (crossing's 4 m target grid)
+PACE_MARGIN = 2.0  # steps: in a drift a UAV paces itself to arrive this long before the last
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
 
@@ -107,6 +113,8 @@ class GuidedPlanner(EOSPPPlanner):
         self._assign_field: GuidanceField | None = None  # around the static obstacles
         self._kept: np.ndarray | None = None  # (N,) bool by sorted target: its UAV swapped
         self._filling = Filling()  # tight target formations: expand, then contract
+        self._lengths: np.ndarray | None = None  # (L,) m, the step of each speed level
+        self._shift: np.ndarray | None = None  # (2,) m, the drift's displacement this step
         _warm_up_guidance()
 
     # -- assignment ------------------------------------------------------------------
@@ -199,6 +207,9 @@ class GuidedPlanner(EOSPPPlanner):
         if drift is None:  # the step's own problem: remember the drift for the horizon
             self._drift = (self._observer.estimate(observation)
                            if self.settings.disturbance_observer else None)
+            lim = observation.limits
+            self._lengths = np.asarray(lim.speed_levels, dtype=float) * lim.tau
+            self._shift = None if self._drift is None else lim.tau * self._drift
         return super().problem(observation, drift, max_pairs, aim_drift)
 
     # -- guidance --------------------------------------------------------------------
@@ -212,16 +223,18 @@ class GuidedPlanner(EOSPPPlanner):
         inflation = 0.5 * problem.delta
         if problem.size <= ES_UP_TO and problem.dynamics is None:
             # UAVs that have arrived hover at their targets: discs of radius d_uav there
-            # (plus the inflation: no lane so narrow that only its centre line keeps d_uav),
-            # so the others route around them; the field changes only when one arrives or
-            # leaves. Not under acceleration limits: UAVs settle over several steps there
-            # (overshoot, braking), the discs came and went, and each time the costs-to-go of
-            # the UAVs nearby jumped by metres (a 2 x 2 grid to targets 2 m apart took twice
-            # its bound, 1.1 x without them); the horizon's conflicts keep them apart.
+            # (plus half the inflation: no lane so narrow that only its centre line keeps
+            # d_uav, none closed between targets 4 m apart), so the others route around
+            # them; the field changes only when one arrives or leaves. Not under acceleration
+            # limits: UAVs settle over several steps there (overshoot, braking), the discs
+            # came and went, and each time the costs-to-go of the UAVs nearby jumped by
+            # metres (a 2 x 2 grid to targets 2 m apart took twice its bound, 1.1 x without
+            # them); the horizon's conflicts keep them apart.
             reach = float(problem.speed_levels.max()) * problem.tau
             settled = np.hypot(*(problem.targets - problem.positions).T) <= reach
             centers = np.vstack([centers, problem.targets[settled]])
-            radii = np.concatenate([radii, np.full(int(settled.sum()), problem.d_uav)])
+            radii = np.concatenate([radii, np.full(int(settled.sum()),
+                                                   problem.d_uav - SETTLED_SLACK * inflation)])
         f = self._field
         if (f is not None and len(f.targets) == problem.size
                 and np.array_equal(f.targets, problem.targets)
@@ -307,7 +320,7 @@ class GuidedPlanner(EOSPPPlanner):
                 problem = dataclasses.replace(problem, targets=targets)
         else:
             formation = None
-        guide, _, heading = self.guide(problem, formation)
+        guide, cost, heading = self.guide(problem, formation)
         # The coevolution's per-UAV contributions know one speed table and d_uav only: a
         # mixed swarm of any size runs the joint ES with the horizon. With acceleration
         # limits (issue 13) the coevolution still runs above ES_UP_TO: its contributions
@@ -319,11 +332,13 @@ class GuidedPlanner(EOSPPPlanner):
                                   deadline)
         previous = self._heading if self._heading is not None and len(
             self._heading) == problem.size else None
+        pace = None if self._shift is None or problem.dynamics is not None else paced_levels(
+            problem, guide, cost, heading, self._shift)  # (the plant paces itself by braking)
         horizon = HorizonProblem(problem, guide, steps=self.settings.horizon,
-                                 drift=self._drift, previous=previous)
+                                 drift=self._drift, previous=previous, pace=pace)
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
-        initial = self._seeded(problem, guide, heading)
+        initial = self._seeded(problem, guide, heading, pace)
         return self._es.minimize(horizon, self.budget, self.rng, initial=initial,
                                  deadline=deadline)
 
@@ -336,11 +351,12 @@ class GuidedPlanner(EOSPPPlanner):
                                               state.escape, deadline=deadline)
         return self._coevolution.minimize(problem, self.budget, self.rng, deadline=deadline)
 
-    def _seeded(self, problem: StepProblem, guide: Guide, heading: np.ndarray) -> Population:
+    def _seeded(self, problem: StepProblem, guide: Guide, heading: np.ndarray,
+                pace: np.ndarray | None = None) -> Population:
         """The ES's initial population: the obvious candidates first, then uniform ones."""
         es = self._es
         population = es.initial_population(problem.size, self.rng)
-        seeds_l, seeds_h = obvious_candidates(problem, guide, heading)
+        seeds_l, seeds_h = obvious_candidates(problem, guide, heading, self._drift, pace)
         if problem.dynamics is not None:
             plant_l, plant_h = plant_candidates(problem, guide, heading)
             seeds_l, seeds_h = np.vstack([plant_l, seeds_l]), np.vstack([plant_h, seeds_h])
@@ -362,6 +378,13 @@ class GuidedPlanner(EOSPPPlanner):
         # horizon's turning cost is measured from
         last = self._heading
         moving = levels > 0
+        if self._shift is not None:
+            # in a drift, the ground track's heading (what the UAV flies, and what the
+            # horizon's turning cost is measured against)
+            ground = self._lengths[levels][:, None] * np.column_stack(
+                [np.cos(headings), np.sin(headings)]) + self._shift[None, :]
+            moving = np.hypot(*ground.T) > 1e-9
+            headings = np.arctan2(ground[:, 1], ground[:, 0])
         self._heading = headings.copy() if last is None or len(last) != len(headings) \
             else np.where(moving, headings, last)
 
@@ -385,27 +408,99 @@ def _guidance_costs(field: GuidanceField | None, positions: np.ndarray, targets:
     return cost
 
 
-def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
+def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray,
+                       drift: np.ndarray | None = None, pace: np.ndarray | None = None
                        ) -> tuple[np.ndarray, np.ndarray]:
     """Whole-swarm candidates no search should have to find: (K, N) levels and headings.
 
     Hover; every UAV along its guidance heading at each speed level; every UAV at its own
     best level along it (the level whose step lands closest to the target when the target
     is in sight and within a step, else the top level): a UAV that has arrived stays.
-    heading: (N,) rad, the guidance heading of each UAV.
+    heading: (N,) rad, the guidance heading of each UAV. drift: (2,) float, m/s, the
+    disturbance observer's estimate (None: calm): each heading is then the one whose
+    ground track, drift added, runs along the guidance heading fastest (`crab_headings`),
+    and a UAV near its target aims at the target less the drift, so it keeps station
+    instead of being blown off it between two steps. pace: (N,) int, the highest level
+    each UAV needs (`paced_levels`), None: the top level.
     """
     n = problem.size
     every = np.broadcast_to(np.arange(len(problem.speed_levels))[:, None],
                             (len(problem.speed_levels), n))
-    lengths = problem.speeds(every).T * problem.tau  # (N, L) m, each UAV's step per level
-    top = lengths.shape[1] - 1
-    gap = np.hypot(*(guide.anchors - problem.positions).T)
-    landing = np.argmin(np.abs(gap[:, None] - lengths), axis=1)
-    own = np.where(guide.final & (gap < lengths[:, top]), landing, top).astype(np.int64)
+    table = problem.speeds(every).T * problem.tau  # (N, L) m, each UAV's step per level
+    top = table.shape[1] - 1
+    shift = np.zeros(2) if drift is None else problem.tau * np.asarray(drift, dtype=float)
+    aim = guide.anchors - problem.positions - shift  # (N, 2) m, the commanded step to land
+    gap = np.hypot(*aim.T)
+    landing = np.argmin(np.abs(gap[:, None] - table), axis=1)
+    near = guide.final & (gap < table[:, top])
+    own = np.where(near, landing, top).astype(np.int64)
+    if pace is not None:
+        own = np.minimum(own, pace)
+    rows = np.arange(n)
     levels = [np.zeros(n, dtype=np.int64), own]
     for level in range(1, top + 1):
         levels.append(np.minimum(np.full(n, level, dtype=np.int64), own))
-    return np.array(levels), np.repeat(heading[None, :], len(levels), axis=0)
+    levels = np.array(levels)
+    if drift is None:
+        return levels, np.repeat(heading[None, :], len(levels), axis=0)
+    landing_heading = np.arctan2(aim[:, 1], aim[:, 0])
+    headings = np.array([np.where(near & (row == own), landing_heading,
+                                  crab_headings(heading, table[rows, row], shift))
+                         for row in levels])
+    return levels, wrap_heading(headings)
+
+
+def paced_levels(problem: StepProblem, guide: Guide, cost: np.ndarray, heading: np.ndarray,
+                 shift: np.ndarray) -> np.ndarray:
+    """(N,) int: in a drift, the lowest level with which each UAV still arrives PACE_MARGIN
+    steps before the swarm's last (the top level for the last ones and for a UAV within a
+    step of its target).
+
+    Why: in a drift a UAV that has arrived keeps station with a new heading every step
+    (the drift takes it off, it flies back), while one on its way flies a straight crab;
+    arriving with the swarm instead of early is as fast and far smoother. Each UAV's time
+    to go is its cost-to-go over its fastest ground progress along its guidance heading
+    (s_top crabbing against the drift). cost: (N,) m; heading: (N,) rad; shift: (2,) m,
+    the drift's displacement over a step.
+    """
+    lengths = problem.speed_levels * problem.tau
+    top = len(lengths) - 1
+    g = np.column_stack([np.cos(heading), np.sin(heading)])
+    along = g @ shift
+    cross2 = float(shift @ shift) - along * along
+    progress = along[:, None] + np.sqrt(np.maximum(lengths[None, :] ** 2 - cross2[:, None],
+                                                   0.0))  # (N, L) m a step along the track
+    progress[:, 0] = along  # hover: the drift alone
+    fastest = np.maximum(progress[:, top], 1e-9)
+    steps = cost / fastest  # (N,) time to go
+    allowed = steps.max() - PACE_MARGIN
+    if allowed <= 0.0:
+        return np.full(problem.size, top, dtype=np.int64)
+    need = cost / allowed  # m a step to arrive by then
+    enough = progress >= need[:, None]
+    enough[:, 0] = False  # hover never paces: it is blown off the track
+    enough[:, top] = True
+    pace = np.argmax(enough, axis=1).astype(np.int64)
+    near = np.hypot(*(guide.anchors - problem.positions).T) <= lengths[top]
+    return np.where(near | ~guide.final, top, pace)
+
+
+def crab_headings(track: np.ndarray, step: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    """(N,) rad: the heading whose step, with the drift added, runs along `track` fastest.
+
+    track: (N,) rad, the wanted ground direction ĝ; step: (N,) m, the step's length s;
+    shift: (2,) m, the drift's displacement w over the step. s h = λ ĝ − w with |h| = 1 gives
+    λ = w·ĝ + sqrt(s² − |w|² + (w·ĝ)²); when the cross-drift exceeds s no heading holds the
+    track and the one straight against the cross-drift is taken. A zero step keeps `track`.
+    """
+    g = np.column_stack([np.cos(track), np.sin(track)])
+    along = g @ shift
+    cross2 = float(shift @ shift) - along * along
+    room = step * step - cross2
+    lam = along + np.sqrt(np.maximum(room, 0.0))
+    command = lam[:, None] * g - shift[None, :]
+    out = np.arctan2(command[:, 1], command[:, 0])
+    return np.where(step > 0.0, out, track)
 
 
 def _mixed(problem: StepProblem) -> bool:
