@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eospp.geometry.heading import velocity_3d  # noqa: F401  (re-exported: the one map)
 from eospp.problem.dynamics import Dynamics
 
 
@@ -218,14 +219,3 @@ class Plan:
             return np.column_stack([v, np.zeros(len(v))])
         raise ValueError(f"plan: a 3D plan (elevations) cannot be flown in a {dimension}D "
                          "world")
-
-
-def velocity_3d(speeds: np.ndarray, headings: np.ndarray, elevations: np.ndarray
-                ) -> np.ndarray:
-    """(..., 3) float, m/s: s (cos φ cos ψ, cos φ sin ψ, sin φ) for speeds (...) m/s,
-    headings ψ and elevations φ (...) rad."""
-    horizontal = speeds * np.cos(elevations)
-    return np.stack([horizontal * np.cos(headings), horizontal * np.sin(headings),
-                     speeds * np.sin(elevations)], axis=-1)
-
-

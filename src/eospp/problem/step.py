@@ -14,6 +14,7 @@ margin until the swarm stands still (docs/dynamics.md: why that keeps the closed
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -21,6 +22,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from eospp import kernels
+from eospp.geometry.distance import (
+    cylinder_distance,
+    endpoint_distance,
+    min_distance_nd,
+    min_distance_to_cylinder,
+)
+from eospp.geometry.heading import velocity_3d
 from eospp.problem.dynamics import Dynamics, achieved_velocity, stopping_distance
 from eospp.problem.fitness import log_fitness
 
@@ -39,27 +47,33 @@ class TooManyPairs(Exception):
         self.pairs, self.limit = pairs, limit
 
 
-def packing_pairs(n: int, radius: float, d_uav: float) -> int:
+def packing_pairs(n: int, radius: float, d_uav: float, dimension: int = 2) -> int:
     """Most UAV pairs within `radius` of each other that N UAVs at least d_uav apart can
-    have: discs of radius d_uav / 2 around a UAV's neighbours are disjoint and lie within
-    radius + d_uav / 2 of it, as does its own: at most ((2 radius + d_uav) / d_uav)² − 1."""
-    return n * (int(((2.0 * radius + d_uav) / d_uav) ** 2) - 1) // 2
+    have: discs (balls in 3D) of radius d_uav / 2 around a UAV's neighbours are disjoint and
+    lie within radius + d_uav / 2 of it, as does its own: at most
+    ((2 radius + d_uav) / d_uav)^D − 1."""
+    return n * (int(((2.0 * radius + d_uav) / d_uav) ** dimension) - 1) // 2
 
 
 def _pair_bound(positions: np.ndarray, radius: float) -> int:
     """An upper bound of the pairs within `radius` (m), from a grid of cells of that side:
-    such a pair lies in one cell or two adjacent ones. O(N log N), never O(N²)."""
+    such a pair lies in one cell or two adjacent ones. O(N log N), never O(N²). positions:
+    (N, D) float, m, D = 2 or 3."""
     cell = np.floor((positions - positions.min(axis=0)) / radius).astype(np.int64)
-    width = int(cell[:, 1].max()) + 3
-    key = (cell[:, 0] + 1) * width + (cell[:, 1] + 1)
+    dim = positions.shape[1]
+    stride = np.ones(dim, dtype=np.int64)  # mixed radix of the shifted cells, last axis fastest
+    for k in range(dim - 2, -1, -1):
+        stride[k] = stride[k + 1] * (int(cell[:, k + 1].max()) + 3)
+    key = ((cell + 1) * stride).sum(axis=1)
     keys, counts = np.unique(key, return_counts=True)
     near = np.zeros(len(keys), dtype=np.int64)
-    for dx in (-1, 0, 1):
-        for dy in (-1, 0, 1):
-            k = keys + dx * width + dy
-            at = np.minimum(np.searchsorted(keys, k), len(keys) - 1)
-            near += np.where(keys[at] == k, counts[at], 0)
+    for offset in itertools.product((-1, 0, 1), repeat=dim):
+        k = keys + int(np.dot(offset, stride))
+        at = np.minimum(np.searchsorted(keys, k), len(keys) - 1)
+        near += np.where(keys[at] == k, counts[at], 0)
     return int((counts * (near - 1)).sum()) // 2
+
+
 BRAKING_MARGIN = 1e-6  # m: the braking manoeuvre keeps each margin plus this, so that the
 # rounding of the positions it reaches (~1e-15 m) cannot take the next step's braking
 # candidate below the margin itself
@@ -90,21 +104,30 @@ class Evaluation:
 class StepProblem:
     """One planning step: minimise the predicted distance to the targets subject to safety.
 
+    In 2D (positions (N, 2)) a candidate is a speed level and a heading per UAV. In 3D
+    (positions (N, 3), bounds (3, 2)) it also has an elevation φ per UAV: the displacement
+    is s_ℓ τ (cos φ cos ψ, cos φ sin ψ, sin φ), with φ first clipped so that
+    |s_ℓ sin φ| <= max_vertical_speed (`flown_elevations`, the one map, also applied to the
+    plan a planner returns); obstacles are spheres, and static vertical cylinders
+    (buildings) are kept clear by their clearance (`min_distance_to_cylinder`). The 2D
+    problem is evaluated by the compiled kernel (`eospp.kernels.step_terms`), the 3D one in
+    numpy (`_terms_3d`).
+
     Obstacles carry their own clearance (d_obs for real obstacles; d_uav for a hovering UAV
     treated as an obstacle) and a velocity that is extrapolated linearly over the step.
     Only pairs that can come within their threshold plus delta during the step are kept:
     the others contribute neither violation nor penalty, so the pruning is exact.
     """
 
-    positions: np.ndarray  # (N, 2) float, m
-    targets: np.ndarray  # (N, 2) float, m, the assigned target of each UAV
+    positions: np.ndarray  # (N, D) float, m, D = 2 or 3
+    targets: np.ndarray  # (N, D) float, m, the assigned target of each UAV
     speed_levels: np.ndarray  # (L,) float, m/s
     tau: float  # s
     d_uav: float  # m
-    bounds: np.ndarray  # (2, 2) float, m: [[xmin, xmax], [ymin, ymax]]
-    obstacle_centers: np.ndarray  # (M, 2) float, m
+    bounds: np.ndarray  # (D, 2) float, m: [[xmin, xmax], [ymin, ymax](, [zmin, zmax])]
+    obstacle_centers: np.ndarray  # (M, D) float, m: discs in 2D, spheres in 3D
     obstacle_radii: np.ndarray  # (M,) float, m
-    obstacle_velocities: np.ndarray  # (M, 2) float, m/s
+    obstacle_velocities: np.ndarray  # (M, D) float, m/s
     obstacle_clearance: np.ndarray  # (M,) float, m
     collision_check: CollisionCheck
     penalty_weight: float
@@ -118,11 +141,27 @@ class StepProblem:
     dynamics: Dynamics | None = None  # None: eq. (1), the command is flown as it is
     drift: np.ndarray | None = None  # (2,) float, m/s, with dynamics: the drift (the
     # disturbance observer's wind estimate) the objective's stopping point allows for
-    _cache: _StepConstants = field(init=False, repr=False)
+    cylinder_centers: np.ndarray | None = None  # (C, 2) float, m, 3D: static vertical
+    # cylinders' axes (None: none)
+    cylinder_radii: np.ndarray | None = None  # (C,) float, m
+    cylinder_z: np.ndarray | None = None  # (C, 2) float, m, [bottom, top]
+    cylinder_clearance: float = 0.0  # m, kept from every cylinder (d_obs)
+    near_cylinder_uav: np.ndarray | None = None  # (Kc,) int, UAV/cylinder pairs that may
+    near_cylinder: np.ndarray | None = None  # (Kc,) int            interact this step
+    max_vertical_speed: float | None = None  # m/s, 3D: no command climbs or sinks faster
+    _cache: _StepConstants | _Step3Constants = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        kernels.warm_up()  # loads the compiled kernels once per process, not in evaluate
-        object.__setattr__(self, "_cache", _StepConstants.of(self))
+        if self.dimension == 2:
+            kernels.warm_up()  # loads the compiled kernels once per process, not in evaluate
+            object.__setattr__(self, "_cache", _StepConstants.of(self))
+        else:
+            object.__setattr__(self, "_cache", _Step3Constants.of(self))
+
+    @property
+    def dimension(self) -> int:
+        """2 or 3: the columns of `positions`."""
+        return self.positions.shape[1]
 
     @classmethod
     def build(
@@ -145,20 +184,33 @@ class StepProblem:
         velocities: np.ndarray | None = None,
         dynamics: Dynamics | None = None,
         drift: np.ndarray | None = None,
+        cylinder_centers: np.ndarray | None = None,
+        cylinder_radii: np.ndarray | None = None,
+        cylinder_z: np.ndarray | None = None,
+        cylinder_clearance: float = 1.0,
+        max_vertical_speed: float | None = None,
     ) -> StepProblem:
         """The step's problem; max_pairs: raise `TooManyPairs` rather than list more UAV
         pairs than this (None: no limit). velocities: (N, 2) float, m/s, each UAV's current
         velocity (zeros when None); dynamics: the acceleration limits (None: eq. 1, bit for
         bit the paper's problem); drift: (2,) float, m/s, with dynamics only, see
-        `_braking_terms`."""
+        `_braking_terms`. The dimension D is the columns of positions (N, D); in 3D
+        cylinder_centers (C, 2), cylinder_radii (C,) and cylinder_z (C, 2) are static
+        vertical cylinders kept `cylinder_clearance` (m) clear, and max_vertical_speed (m/s,
+        None: none) bounds every command's |s sin φ|."""
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
-        centers = np.zeros((0, 2)) if obstacle_centers is None else np.asarray(
-            obstacle_centers, dtype=float).reshape(-1, 2)
+        dim = positions.shape[1] if positions.ndim == 2 else 2
+        if dim not in (2, 3):
+            raise ValueError(f"positions: must be (N, 2) or (N, 3), got {positions.shape}")
+        if dim == 3 and dynamics is not None:
+            raise ValueError("dynamics: acceleration limits are not supported in 3D yet")
+        centers = np.zeros((0, dim)) if obstacle_centers is None else np.asarray(
+            obstacle_centers, dtype=float).reshape(-1, dim)
         m = len(centers)
         radii = np.zeros(m) if obstacle_radii is None else np.asarray(obstacle_radii, float)
-        vel = np.zeros((m, 2)) if obstacle_velocities is None else np.asarray(
-            obstacle_velocities, dtype=float).reshape(-1, 2)
+        vel = np.zeros((m, dim)) if obstacle_velocities is None else np.asarray(
+            obstacle_velocities, dtype=float).reshape(-1, dim)
         clearance = np.broadcast_to(np.asarray(obstacle_clearance, float), (m,)).copy()
         levels = np.asarray(speed_levels, dtype=float)
         reach = float(levels.max()) * tau  # m, farthest a UAV moves in one step
@@ -197,13 +249,22 @@ class StepProblem:
         else:
             near_uav = near_obstacle = np.zeros(0, dtype=np.intp)
 
+        cyl = _cylinders(dim, cylinder_centers, cylinder_radii, cylinder_z)
+        if len(cyl[1]):
+            gap = cylinder_distance(positions[:, None, :] - np.column_stack(
+                [cyl[0], np.zeros(len(cyl[0]))])[None, :, :], cyl[1], cyl[2][:, 0],
+                cyl[2][:, 1])
+            near_cyl_uav, near_cyl = np.nonzero(gap < cylinder_clearance + delta + reach)
+        else:
+            near_cyl_uav = near_cyl = np.zeros(0, dtype=np.intp)
+
         return cls(
             positions=positions,
             targets=np.asarray(targets, dtype=float),
             speed_levels=levels,
             tau=float(tau),
             d_uav=float(d_uav),
-            bounds=np.asarray(bounds, dtype=float).reshape(2, 2),
+            bounds=np.asarray(bounds, dtype=float).reshape(dim, 2),
             obstacle_centers=centers,
             obstacle_radii=radii,
             obstacle_velocities=vel,
@@ -218,6 +279,11 @@ class StepProblem:
             velocities=velocities,
             dynamics=dynamics,
             drift=None if drift is None or dynamics is None else np.asarray(drift, float),
+            **({} if dim == 2 else dict(
+                cylinder_centers=cyl[0], cylinder_radii=cyl[1], cylinder_z=cyl[2],
+                cylinder_clearance=float(cylinder_clearance), near_cylinder_uav=near_cyl_uav,
+                near_cylinder=near_cyl, max_vertical_speed=None if max_vertical_speed is None
+                else float(max_vertical_speed))),
         )
 
     @property
@@ -234,19 +300,39 @@ class StepProblem:
         return reach + float(stopping_distance(float(self.speed_levels.max()), self.dynamics,
                                                self.tau))
 
-    def displacements(self, levels: np.ndarray, headings: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray]:
+    def displacements(self, levels: np.ndarray, headings: np.ndarray,
+                      elevations: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
         """Predicted displacement over the step, eq. (1) (with dynamics: τ times the
-        velocity the plant flies): two (P, N) float arrays, m."""
+        velocity the plant flies): D (P, N) float arrays, m (in 3D the elevations, clipped
+        by `flown_elevations`, give the third)."""
+        if self.dimension == 3:
+            moved = self.tau * self.commanded_velocities(levels, headings, elevations)
+            return moved[..., 0], moved[..., 1], moved[..., 2]
         if self.dynamics is not None:
             moved = self.tau * self.achieved_velocities(levels, headings)
             return moved[..., 0], moved[..., 1]
         step = self._cache.step_length.take(levels)
         return step * np.cos(headings), step * np.sin(headings)
 
-    def commanded_velocities(self, levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
-        """(..., N, 2) float, m/s: the velocities the controls command."""
+    def flown_elevations(self, levels: np.ndarray, elevations: np.ndarray | None
+                         ) -> np.ndarray:
+        """(..., N) float, rad: the elevations clipped into [−π/2, π/2] and, with
+        `max_vertical_speed`, to |φ| <= arcsin(v_z,max / s_ℓ) at each UAV's level, so that
+        |s_ℓ sin φ| <= v_z,max; what `evaluate` predicts and a 3D plan commands. 3D only;
+        None: level flight (zeros)."""
+        levels = np.asarray(levels)
+        if elevations is None:
+            return np.zeros(levels.shape)
+        limit = self._cache.elevation_limit.take(levels)
+        return np.clip(np.asarray(elevations, dtype=float), -limit, limit)
+
+    def commanded_velocities(self, levels: np.ndarray, headings: np.ndarray,
+                             elevations: np.ndarray | None = None) -> np.ndarray:
+        """(..., N, D) float, m/s: the velocities the controls command (3D: with the
+        flown elevations)."""
         speed = self.speed_levels[np.asarray(levels)]
+        if self.dimension == 3:
+            return velocity_3d(speed, headings, self.flown_elevations(levels, elevations))
         return np.stack([speed * np.cos(headings), speed * np.sin(headings)], axis=-1)
 
     def achieved_velocities(self, levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
@@ -256,9 +342,12 @@ class StepProblem:
         return achieved_velocity(current, self.commanded_velocities(levels, headings),
                                  self.dynamics, self.tau)
 
-    def evaluate(self, levels: np.ndarray, headings: np.ndarray) -> Evaluation:
-        """Score P candidates. levels: (P, N) int; headings: (P, N) float, rad."""
-        mean_d, violation, penalty = self._terms(levels, headings, self.penalty_weight)
+    def evaluate(self, levels: np.ndarray, headings: np.ndarray,
+                 elevations: np.ndarray | None = None) -> Evaluation:
+        """Score P candidates. levels: (P, N) int; headings: (P, N) float, rad; elevations:
+        (P, N) float, rad, 3D only (None: level flight)."""
+        mean_d, violation, penalty = self._terms(levels, headings, self.penalty_weight,
+                                                 elevations)
         if penalty is None:
             return Evaluation(log_fitness=mean_d, violation=violation, mean_distance=mean_d)
         return Evaluation(
@@ -267,13 +356,15 @@ class StepProblem:
             mean_distance=mean_d,
         )
 
-    def terms(self, levels: np.ndarray, headings: np.ndarray
+    def terms(self, levels: np.ndarray, headings: np.ndarray,
+              elevations: np.ndarray | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The parts of the fitness of P candidates: mean distance to the targets (m),
         total violation (m) and the penalty P (m², None when no pair can interact)."""
-        return self._terms(levels, headings, 1.0)
+        return self._terms(levels, headings, 1.0, elevations)
 
-    def _terms(self, levels: np.ndarray, headings: np.ndarray, weight: float
+    def _terms(self, levels: np.ndarray, headings: np.ndarray, weight: float,
+               elevations: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """`terms` with the penalty times weight.
 
@@ -283,6 +374,10 @@ class StepProblem:
         where it is exactly zero), then every UAV–UAV and UAV–obstacle pair term, summed per
         kind and added in the order of the definition.
         """
+        if self.dimension == 3:
+            return self._terms_3d(levels, headings, elevations, weight)
+        if elevations is not None:
+            raise ValueError("elevations: a 2D problem takes none")
         if self.dynamics is not None:
             return self._braking_terms(levels, headings, weight)
         k = self._cache
@@ -295,6 +390,49 @@ class StepProblem:
             self.collision_check is CollisionCheck.ENDPOINT, weight, *out)
         mean_d, violation, penalty = out
         return mean_d, violation, (penalty if k.terms else None)
+
+    def _terms_3d(self, levels: np.ndarray, headings: np.ndarray,
+                  elevations: np.ndarray | None, weight: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """`_terms` in 3D (numpy): the same terms as the 2D kernel, in the same order
+        (workspace excess of the end points, then UAV pairs, spheres and cylinders, each
+        kind summed), with D = 3 distances (`min_distance_nd`) and the cylinders' swept
+        distance (`min_distance_to_cylinder`, or the end point's with the end-point check).
+        """
+        k = self._cache
+        levels = np.asarray(levels, dtype=np.int64)
+        headings = np.asarray(headings, dtype=float)
+        if (headings.shape != levels.shape or levels.ndim != 2
+                or levels.shape[-1] != self.size
+                or (elevations is not None and np.shape(elevations) != levels.shape)):
+            raise ValueError("levels, headings and elevations must all be (P, N) for this "
+                             "problem's N UAVs")
+        if levels.size and (levels.min() < 0 or levels.max() >= len(self.speed_levels)):
+            raise IndexError("a speed level is out of range")
+        moved = self.tau * self.commanded_velocities(levels, headings, elevations)  # (P, N, 3)
+        end = self.positions + moved
+        mean_d = np.linalg.norm(self.targets - end, axis=-1).mean(axis=-1)
+        violation = np.zeros(len(levels)) if k.inside else _excess(end, self.bounds)
+        if not k.terms:
+            return mean_d, violation, None
+        endpoint = self.collision_check is CollisionCheck.ENDPOINT
+        lack, warn_sq = [], []
+        for start, rel_move, need, warn, cyl in k.kinds(moved):
+            if cyl is None:
+                swept = min_distance_nd(start, rel_move)
+                at_end = endpoint_distance(start, rel_move) if endpoint else swept
+            else:
+                swept = min_distance_to_cylinder(start, rel_move, *cyl)
+                at_end = cylinder_distance(start + rel_move, *cyl) if endpoint else swept
+            w = np.maximum(warn - swept, 0.0)
+            lack.append(np.maximum(need - at_end, 0.0).sum(axis=-1))
+            warn_sq.append((w * w).sum(axis=-1))
+        for a in lack:
+            violation = violation + a
+        penalty = warn_sq[0]
+        for a in warn_sq[1:]:
+            penalty = penalty + a
+        return mean_d, violation, penalty * weight
 
     def _braking_terms(self, levels: np.ndarray, headings: np.ndarray, weight: float
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -372,6 +510,112 @@ def _excess(points: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     """(P,) float, m: summed distance by which points (P, N, 2) lie outside the box."""
     low, high = bounds[:, 0], bounds[:, 1]
     return (np.maximum(low - points, 0.0) + np.maximum(points - high, 0.0)).sum(axis=(-1, -2))
+
+
+def _cylinders(dim: int, centers: np.ndarray | None, radii: np.ndarray | None,
+               z: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cylinders as (C, 2) axes, (C,) radii, (C, 2) [bottom, top] arrays (empty: none)."""
+    c = np.zeros((0, 2)) if centers is None else np.asarray(centers, float).reshape(-1, 2)
+    r = np.zeros(len(c)) if radii is None else np.asarray(radii, float).reshape(-1)
+    h = np.zeros((len(c), 2)) if z is None else np.asarray(z, float).reshape(-1, 2)
+    if len(r) != len(c) or len(h) != len(c):
+        raise ValueError("cylinder_centers, cylinder_radii, cylinder_z: one of each per "
+                         "cylinder")
+    if len(c) and dim != 3:
+        raise ValueError("cylinder_centers: cylinders need a 3D problem")
+    return c, r, h
+
+
+@dataclass(frozen=True, eq=False)
+class _Step3Constants:
+    """What the 3D evaluation needs that does not change within a step.
+
+    Pair terms in three kinds, each with its relative start (K, 3), thresholds need and warn
+    (K,): UAV pairs (first, second), UAV/sphere pairs (near, the sphere's shift over the
+    step), UAV/cylinder pairs (cylinder_uav; start relative to the axis at z = 0).
+    """
+
+    step_length: np.ndarray  # (L,) float, m
+    elevation_limit: np.ndarray  # (L,) float, rad: arcsin(min(1, v_z,max / s_ℓ))
+    inside: bool  # every UAV is more than one step from every face of the workspace
+    terms: int
+    first: np.ndarray  # (K,) int
+    second: np.ndarray
+    pair_start: np.ndarray  # (K, 3) float, m
+    pair_need: float  # m, d_uav
+    pair_warn: float
+    near: np.ndarray  # (Ko,) int
+    sphere_start: np.ndarray  # (Ko, 3) float, m
+    sphere_shift: np.ndarray  # (Ko, 3) float, m
+    sphere_need: np.ndarray  # (Ko,) float, m, radius + clearance
+    sphere_warn: np.ndarray
+    cylinder_uav: np.ndarray  # (Kc,) int
+    cylinder_start: np.ndarray  # (Kc, 3) float, m
+    cylinder_shape: tuple[np.ndarray, np.ndarray, np.ndarray]  # (Kc,) radius, bottom, top
+    cylinder_need: float  # m, the clearance
+    cylinder_warn: float
+
+    def kinds(self, moved: np.ndarray):
+        """Per kind of term present: (start, relative move (P, K, 3), need, warn, cylinder
+        shape or None), from the candidates' displacements moved (P, N, 3)."""
+        if len(self.first):
+            yield (self.pair_start, moved[:, self.first] - moved[:, self.second],
+                   self.pair_need, self.pair_warn, None)
+        if len(self.near):
+            yield (self.sphere_start, moved[:, self.near] - self.sphere_shift,
+                   self.sphere_need, self.sphere_warn, None)
+        if len(self.cylinder_uav):
+            yield (self.cylinder_start, moved[:, self.cylinder_uav], self.cylinder_need,
+                   self.cylinder_warn, self.cylinder_shape)
+
+    @classmethod
+    def of(cls, pb: StepProblem) -> _Step3Constants:
+        pos = pb.positions
+        levels = pb.speed_levels
+        if pb.max_vertical_speed is None:
+            limit = np.full(len(levels), 0.5 * np.pi)
+        else:
+            ratio = np.divide(pb.max_vertical_speed, levels, out=np.ones(len(levels)),
+                              where=levels > 0.0)
+            limit = np.arcsin(np.minimum(ratio, 1.0))
+        reach = float(np.max(levels)) * pb.tau if len(levels) else 0.0
+        margin = 1e-9 * (1.0 + float(np.abs(pb.bounds).max()))
+        inside = bool(len(pos) == 0 or (np.all(pos - reach > pb.bounds[:, 0] + margin)
+                                        and np.all(pos + reach < pb.bounds[:, 1] - margin)))
+        i = np.asarray(pb.pair_i, dtype=np.intp)
+        j = np.asarray(pb.pair_j, dtype=np.intp)
+        u = np.asarray(pb.near_uav, dtype=np.intp)
+        o = np.asarray(pb.near_obstacle, dtype=np.intp)
+        cu = np.zeros(0, np.intp) if pb.near_cylinder_uav is None else np.asarray(
+            pb.near_cylinder_uav, dtype=np.intp)
+        c = np.zeros(0, np.intp) if pb.near_cylinder is None else np.asarray(
+            pb.near_cylinder, dtype=np.intp)
+        need_o = pb.obstacle_radii[o] + pb.obstacle_clearance[o]
+        cyl_c = np.zeros((0, 2)) if pb.cylinder_centers is None else pb.cylinder_centers
+        cyl_r = np.zeros(0) if pb.cylinder_radii is None else pb.cylinder_radii
+        cyl_z = np.zeros((0, 2)) if pb.cylinder_z is None else pb.cylinder_z
+        axis = np.column_stack([cyl_c[c], np.zeros(len(c))])
+        return cls(
+            step_length=levels * pb.tau,
+            elevation_limit=limit,
+            inside=inside,
+            terms=len(i) + len(u) + len(cu),
+            first=i,
+            second=j,
+            pair_start=pos[i] - pos[j],
+            pair_need=pb.d_uav,
+            pair_warn=pb.d_uav + pb.delta,
+            near=u,
+            sphere_start=pos[u] - pb.obstacle_centers[o],
+            sphere_shift=pb.obstacle_velocities[o] * pb.tau,
+            sphere_need=need_o,
+            sphere_warn=need_o + pb.delta,
+            cylinder_uav=cu,
+            cylinder_start=pos[cu] - axis,
+            cylinder_shape=(cyl_r[c], cyl_z[c, 0], cyl_z[c, 1]),
+            cylinder_need=pb.cylinder_clearance,
+            cylinder_warn=pb.cylinder_clearance + pb.delta,
+        )
 
 
 @dataclass(frozen=True, eq=False)
