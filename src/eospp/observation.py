@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from eospp.geometry.heading import velocity_3d  # noqa: F401  (re-exported: the one map)
+from eospp.geometry.heading import velocity_3d  # re-exported: the one map
 from eospp.problem.dynamics import Dynamics
 
 

@@ -146,8 +146,8 @@ def test_3d_pair_pruning_is_exact_with_the_kd_tree(rng: np.random.Generator) -> 
     pb = StepProblem.build(block, block + 3.0, **kw)
     i, j = np.triu_indices(len(block), 1)
     close = np.linalg.norm(block[i] - block[j], axis=1) < D_UAV + DELTA + 2 * 2.0 * TAU
-    assert set(zip(pb.pair_i.tolist(), pb.pair_j.tolist())) == set(
-        zip(i[close].tolist(), j[close].tolist()))
+    assert set(zip(pb.pair_i.tolist(), pb.pair_j.tolist(), strict=True)) == set(
+        zip(i[close].tolist(), j[close].tolist(), strict=True))
     assert len(pb.pair_i) > 100
 
 
