@@ -429,3 +429,86 @@ def test_heading_step_size_grows_when_big_moves_pay(seed):
         state = es.tell(state, child, problem.evaluate(child.levels, child.headings))
     assert geometric_mean_sigma(state) > 5e-3
     assert state.parents.headings.mean() > 0.6  # climbed the slope
+
+
+# ---------------------------------------------------------------- 3D: the elevation gene
+
+
+def step_problem_3d(n: int = 8) -> StepProblem:
+    """N UAVs on a horizontal line, each target 6 m above and 2 m ahead."""
+    start = np.column_stack([np.arange(n) * 2.0 + 2.0, np.full(n, 5.0), np.full(n, 3.0)])
+    return StepProblem.build(start, start + np.array([2.0, 0.0, 6.0]),
+                             speed_levels=np.array([0.0, 0.75, 1.5, 2.0]), tau=0.2,
+                             d_uav=1.5, bounds=[[0.0, 2.0 * n + 4.0], [0.0, 10.0],
+                                                [0.0, 12.0]])
+
+
+def test_reflect_elevations_folds_into_the_closed_half_circle():
+    from eospp.optimizers.es import reflect_elevations
+
+    x = np.array([0.0, 0.3, math.pi / 2 + 0.2, -math.pi / 2 - 0.2, math.pi, 2 * math.pi + 0.1,
+                  -7.0])
+    want = [0.0, 0.3, math.pi / 2 - 0.2, -math.pi / 2 + 0.2, 0.0, 0.1, -7.0 + 2 * math.pi]
+    np.testing.assert_allclose(reflect_elevations(x), want, atol=1e-12)
+    y = reflect_elevations(np.random.default_rng(1).normal(0.0, 10.0, 10_000))
+    assert y.min() >= -math.pi / 2 and y.max() <= math.pi / 2
+
+
+def test_ask_in_3d_keeps_elevations_in_range_with_their_own_step_sizes(rng):
+    es = MixedIntegerES(ESConfig(elevation_sigma0=0.4))
+    pop = es.initial_population(5, rng, dimension=3)
+    state = es.start(pop, scores(rng.random(30), np.zeros(30)))
+    for _ in range(20):
+        child = es.ask(state, rng)
+        assert child.elevations.shape == child.elevation_sigma.shape == (60, 5)
+        assert np.abs(child.elevations).max() <= math.pi / 2
+        assert child.elevation_sigma.min() > 0.0
+        assert child.elevation_sigma.max() <= math.pi / 2
+        state = es.tell(state, child, scores(rng.random(60), np.zeros(60)))
+    assert state.best_elevations.shape == (5,)
+    # its own step size: it starts at 0.4 while the heading's starts at 0.05 · 2π
+    assert abs(float(np.median(np.log(child.elevation_sigma))) - math.log(0.4)) < 1.5
+
+
+def test_ask_in_3d_without_mutation_recombines_parent_elevations(rng):
+    es = MixedIntegerES(ESConfig(mutation_rate=0.0))
+    pop = es.initial_population(4, rng, dimension=3)
+    state = es.start(pop, scores(rng.random(30), np.zeros(30)))
+    child = es.ask(state, rng)
+    parent_genes = state.parents.elevations
+    for i in range(4):
+        assert np.isin(child.elevations[:, i], parent_genes[:, i]).all()
+
+
+def test_2d_draws_are_unchanged_by_the_elevation_gene(paper_problem):
+    """2D: the same draws as before 3D existed (the golden tests hold it end to end); the
+    generator's state after a 2D generation is the 2D draws' alone."""
+    es = MixedIntegerES()
+    a, b = np.random.default_rng(3), np.random.default_rng(3)
+    es.minimize(paper_problem, Budget(generations=3), a)
+    pop = es.initial_population(paper_problem.size, b)
+    state = es.start(pop, paper_problem.evaluate(pop.levels, pop.headings))
+    for _ in range(3):
+        state = es.tell(state, child := es.ask(state, b),
+                        paper_problem.evaluate(child.levels, child.headings))
+        assert child.elevations is None
+    assert a.random() == b.random()
+
+
+def test_minimize_in_3d_climbs_towards_the_targets(rng):
+    pb = step_problem_3d()
+    result = MixedIntegerES().minimize(pb, Budget(generations=40), rng)
+    assert result.elevations is not None and result.feasible
+    # the best move for a target 6 m up and 2 m ahead is steeply up at the top speed
+    moved = pb.commanded_velocities(result.levels[None], result.headings[None],
+                                    result.elevations[None])[0] * pb.tau
+    assert np.median(moved[:, 2]) > 0.25
+    e = pb.evaluate(result.levels[None], result.headings[None], result.elevations[None])
+    assert e.mean_distance[0] < np.hypot(2.0, 6.0) - 0.3  # a top-speed step is 0.4 m
+
+
+def test_minimize_refuses_a_2d_population_for_a_3d_problem(rng):
+    es = MixedIntegerES()
+    with pytest.raises(ValueError, match="elevations"):
+        es.minimize(step_problem_3d(), Budget(generations=1), rng,
+                    initial=es.initial_population(8, rng))

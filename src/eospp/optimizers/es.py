@@ -4,6 +4,12 @@ The optimizer holds configuration only; its state is an explicit, immutable valu
 and returned (`ask(state, rng) -> offspring`, `tell(state, offspring, evaluation) -> state`),
 so tests can inspect it and callers can drive the loop themselves. `minimize` runs the loop
 under a `Budget` and returns an `OptimizeResult`.
+
+In 3D (a problem whose `dimension` is 3) every UAV has a third, continuous gene, its
+elevation φ: recombined and mutated as the heading is (discrete crossover from the same two
+tournament winners, its own self-adapted step size under the same log-normal rule), then
+reflected into [−π/2, π/2]. Its random draws come after a generation's 2D ones, in numpy;
+a 2D problem draws exactly what it always did.
 """
 
 from __future__ import annotations
@@ -37,6 +43,9 @@ class ESConfig:
     sigma0: float = 0.05 * TWO_PI  # rad, initial heading step size
     zeta0: float = 1.0  # initial speed-level step size
     sigma_max: float = math.pi  # rad, cap of the heading step size
+    elevation_sigma0: float = 0.05 * math.pi  # rad, 3D: initial elevation step size (the
+    # heading's share of its range π)
+    elevation_sigma_max: float = 0.5 * math.pi  # rad, 3D: cap of the elevation step size
 
     def __post_init__(self) -> None:
         # The compiled operators index tournaments and parents without bounds checks, and
@@ -47,7 +56,7 @@ class ESConfig:
                 raise ValueError(f"ESConfig.{name}: must be an integer >= 1, got {value!r}")
             object.__setattr__(self, name, int(value))
         for name in ("crossover_rate", "mutation_rate", "arithmetic_weight", "sigma0", "zeta0",
-                     "sigma_max"):
+                     "sigma_max", "elevation_sigma0", "elevation_sigma_max"):
             object.__setattr__(self, name, float(getattr(self, name)))
 
 
@@ -59,14 +68,23 @@ class Population:
     headings: np.ndarray  # (P, N) float, rad in [0, 2π)
     zeta: np.ndarray  # (P, N) float, integer-mutation step size
     sigma: np.ndarray  # (P, N) float, rad, heading-mutation step size
+    elevations: np.ndarray | None = None  # (P, N) float, rad in [−π/2, π/2], 3D only
+    elevation_sigma: np.ndarray | None = None  # (P, N) float, rad, its step size, 3D only
 
     def __len__(self) -> int:
         return len(self.levels)
 
     def take(self, index: np.ndarray) -> Population:
         # ndarray.take is the same gather as fancy indexing, at a fraction of its call cost
+        if self.elevations is None:
+            return Population(self.levels.take(index, axis=0),
+                              self.headings.take(index, axis=0),
+                              self.zeta.take(index, axis=0), self.sigma.take(index, axis=0))
+        assert self.elevation_sigma is not None
         return Population(self.levels.take(index, axis=0), self.headings.take(index, axis=0),
-                          self.zeta.take(index, axis=0), self.sigma.take(index, axis=0))
+                          self.zeta.take(index, axis=0), self.sigma.take(index, axis=0),
+                          self.elevations.take(index, axis=0),
+                          self.elevation_sigma.take(index, axis=0))
 
 
 class Scores(Protocol):
@@ -89,6 +107,15 @@ class ESState:
     best_violation: float
     generation: int = 0
     evaluations: int = 0
+    best_elevations: np.ndarray | None = None  # (N,) float, rad, 3D only
+
+
+def reflect_elevations(elevations: np.ndarray) -> np.ndarray:
+    """Angles (rad, any shape) reflected into [−π/2, π/2] at both ends (π/2 + a → π/2 − a,
+    period 2π)."""
+    y = np.mod(np.asarray(elevations, dtype=float) + 0.5 * math.pi, TWO_PI)
+    y = np.where(y > math.pi, TWO_PI - y, y)
+    return np.clip(y - 0.5 * math.pi, -0.5 * math.pi, 0.5 * math.pi)
 
 
 def deb_order(log_fitness: np.ndarray, violation: np.ndarray) -> np.ndarray:
@@ -150,16 +177,20 @@ class MixedIntegerES:
     # -- population -------------------------------------------------------------------
 
     def initial_population(self, n_uav: int, rng: np.random.Generator,
-                           size: int | None = None) -> Population:
-        """Uniform levels and headings, initial step sizes (SPEC §2)."""
+                           size: int | None = None, dimension: int = 2) -> Population:
+        """Uniform levels and headings (3D: and elevations, drawn after them), initial step
+        sizes (SPEC §2)."""
         c = self.config
         size = c.mu if size is None else size
-        return Population(
-            levels=rng.integers(0, self.n_levels, size=(size, n_uav)),
-            headings=rng.uniform(0.0, TWO_PI, size=(size, n_uav)),
-            zeta=np.full((size, n_uav), c.zeta0),
-            sigma=np.full((size, n_uav), c.sigma0),
-        )
+        levels = rng.integers(0, self.n_levels, size=(size, n_uav))
+        headings = rng.uniform(0.0, TWO_PI, size=(size, n_uav))
+        zeta, sigma = np.full((size, n_uav), c.zeta0), np.full((size, n_uav), c.sigma0)
+        if dimension == 2:
+            return Population(levels=levels, headings=headings, zeta=zeta, sigma=sigma)
+        return Population(levels=levels, headings=headings, zeta=zeta, sigma=sigma,
+                          elevations=rng.uniform(-0.5 * math.pi, 0.5 * math.pi,
+                                                 size=(size, n_uav)),
+                          elevation_sigma=np.full((size, n_uav), c.elevation_sigma0))
 
     def start(self, population: Population, scores: Scores) -> ESState:
         """State after evaluating the initial population."""
@@ -167,9 +198,12 @@ class MixedIntegerES:
         top = order[: self.config.mu]
         # The kernels are compiled for int64 levels and float64 step sizes and headings: a
         # population handed in with other dtypes is converted once here.
+        three_d = population.elevations is not None
         parents = Population(population.levels.take(top, axis=0).astype(np.int64, copy=False),
                              *(getattr(population, k).take(top, axis=0).astype(float, copy=False)
-                               for k in ("headings", "zeta", "sigma")))
+                               for k in ("headings", "zeta", "sigma",
+                                         *(("elevations", "elevation_sigma") if three_d
+                                           else ()))))
         f = scores.log_fitness[order]
         v = scores.violation[order]
         return ESState(
@@ -182,6 +216,7 @@ class MixedIntegerES:
             best_violation=float(v[0]),
             generation=0,
             evaluations=len(population),
+            best_elevations=population.elevations[order[0]].copy() if three_d else None,
         )
 
     # -- one generation -----------------------------------------------------------------
@@ -231,16 +266,47 @@ class MixedIntegerES:
         new_levels = np.empty((lam, n), dtype=np.int64)
         kernels.mutate_levels(levels, np.log1p(logs, out=logs), self._reflect, new_levels)
         new_sigma, new_headings, new_zeta = new
+        elevations = {} if parents.elevations is None else self._elevations(
+            parents, entrants, u, rng)
         if c.mutation_rate >= 1.0:
             return Population(levels=new_levels, headings=new_headings, zeta=new_zeta,
-                              sigma=new_sigma)
+                              sigma=new_sigma, **{k: v[0] for k, v in elevations.items()})
         mutate = (u[lam + 2 * ln:] < c.mutation_rate)[:, None]
         return Population(
             levels=np.where(mutate, new_levels, levels),
             headings=np.where(mutate, new_headings, work[kernels.HEADINGS]),
             zeta=np.where(mutate, new_zeta, work[kernels.ZETA]),
             sigma=np.where(mutate, new_sigma, work[kernels.SIGMA]),
+            **{k: np.where(mutate, *v) for k, v in elevations.items()},
         )
+
+    def _elevations(self, parents: Population, entrants: np.ndarray, u: np.ndarray,
+                    rng: np.random.Generator) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """The 3D gene of the offspring, as `ask` treats the heading: the same tournament
+        winners and crossover decision per child, a fair coin per gene, the whole
+        arithmetic crossover of the step size, then its log-normal self-adaptation
+        (learning rates 1/√(2N), 1/√(2√N)) and a Gaussian step reflected into
+        [−π/2, π/2]. Draws λN uniforms and λ + 2λN normals after the 2D ones. Returns
+        {"elevations": (mutated, recombined), "elevation_sigma": (mutated, recombined)},
+        each (λ, N)."""
+        c = self.config
+        assert parents.elevations is not None and parents.elevation_sigma is not None
+        n = parents.levels.shape[1]
+        lam = c.lam
+        a, b = entrants[0].min(axis=-1), entrants[1].min(axis=-1)  # the winners, as kernels
+        keep_a = ~((c.crossover_rate >= 1.0) | (u[:lam] < c.crossover_rate))[:, None]
+        coin = rng.random((lam, n))
+        z = rng.standard_normal(lam + 2 * lam * n)
+        pick_a = keep_a | (coin < 0.5)
+        phi = np.where(pick_a, parents.elevations[a], parents.elevations[b])
+        w = np.where(keep_a, 0.0, c.arithmetic_weight)
+        sigma = (1.0 - w) * parents.elevation_sigma[a] + w * parents.elevation_sigma[b]
+        local = z[lam:lam + lam * n].reshape(lam, n)
+        factor = np.exp(local / math.sqrt(2.0 * math.sqrt(n)) + z[:lam, None]
+                        / math.sqrt(2.0 * n))
+        new_sigma = np.minimum(factor * sigma, c.elevation_sigma_max)
+        new_phi = reflect_elevations(phi + new_sigma * z[lam + lam * n:].reshape(lam, n))
+        return {"elevations": (new_phi, phi), "elevation_sigma": (new_sigma, sigma)}
 
     def tell(self, state: ESState, offspring: Population, scores: Scores) -> ESState:
         """Survival selection, then best-so-far and counters."""
@@ -261,6 +327,8 @@ class MixedIntegerES:
             best_violation=v0 if improved else state.best_violation,
             generation=state.generation + 1,
             evaluations=state.evaluations + len(offspring.levels),
+            best_elevations=None if offspring.elevations is None
+            else offspring.elevations[first].copy() if improved else state.best_elevations,
         )
 
     def _survivors(self, offspring: Population, scores: Scores) -> np.ndarray:
@@ -279,13 +347,16 @@ class MixedIntegerES:
         deadline = deadline or budget.deadline()
         clock = deadline.clock
         t0 = clock()
+        dimension = getattr(problem, "dimension", 2)  # a problem without one is 2D
         population = initial if initial is not None else self.initial_population(
-            problem.size, rng)
+            problem.size, rng, dimension=dimension)
+        if (population.elevations is not None) != (dimension == 3):
+            raise ValueError(f"initial: a {dimension}D problem needs a population "
+                             f"{'with' if dimension == 3 else 'without'} elevations")
         if budget.evaluations is not None and budget.evaluations < len(population):
             raise ValueError(f"Budget(evaluations={budget.evaluations}) is smaller than the "
                              f"initial population ({len(population)} candidates)")
-        state = self.start(population, problem.evaluate(population.levels,
-                                                          population.headings))
+        state = self.start(population, _evaluate(problem, population))
         now = clock()
         # The first generation's evaluation is expected to cost what the start did per
         # candidate, and its draw (ask) DRAW_SECONDS_PER_GENE a gene. A generation is not
@@ -300,8 +371,7 @@ class MixedIntegerES:
                 stop = "seconds"
                 break
             asked = clock()
-            state = self.tell(state, offspring,
-                              problem.evaluate(offspring.levels, offspring.headings))
+            state = self.tell(state, offspring, _evaluate(problem, offspring))
             evaluating = clock() - asked
             last, now = clock() - now, clock()
         return OptimizeResult(
@@ -314,7 +384,15 @@ class MixedIntegerES:
             wall_time=clock() - t0,
             message=stop,
             state=state,
+            elevations=state.best_elevations,
         )
+
+
+def _evaluate(problem: EvaluatesPopulations, population: Population) -> Scores:
+    """The problem's scores of a population (with its elevations in 3D)."""
+    if population.elevations is None:
+        return problem.evaluate(population.levels, population.headings)
+    return problem.evaluate(population.levels, population.headings, population.elevations)
 
 
 class EvaluatesPopulations(Protocol):
@@ -323,4 +401,5 @@ class EvaluatesPopulations(Protocol):
     @property
     def size(self) -> int: ...
 
-    def evaluate(self, levels: np.ndarray, headings: np.ndarray) -> Scores: ...
+    def evaluate(self, levels: np.ndarray, headings: np.ndarray, *elevations: np.ndarray
+                 ) -> Scores: ...

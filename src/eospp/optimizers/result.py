@@ -25,6 +25,7 @@ class OptimizeResult:
     wall_time: float  # s, on the budget's clock
     message: str  # which budget limit stopped it
     state: Any = None
+    elevations: np.ndarray | None = None  # (N,) float, rad, 3D only: best-so-far elevations
 
     @property
     def feasible(self) -> bool:
