@@ -30,7 +30,7 @@ class DisturbanceObserver:
         self._last: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def estimate(self, observation: Observation) -> np.ndarray | None:
-        """ŵ: (2,) float, m/s, or None when there is no previous step or it is negligible."""
+        """ŵ: (D,) float, m/s, or None when there is no previous step or it is negligible."""
         if self._last is None or self._last[0] != observation.step - 1:
             return None
         _, ids, positions, velocities = self._last
@@ -40,9 +40,10 @@ class DisturbanceObserver:
             return None
         moved = (observation.positions[now] - positions[before]) / observation.limits.tau
         drift = (moved - velocities[before]).mean(axis=0)
-        return drift if float(np.hypot(*drift)) > NEGLIGIBLE else None
+        size = float(np.hypot(*drift)) if len(drift) == 2 else float(np.linalg.norm(drift))
+        return drift if size > NEGLIGIBLE else None
 
     def record(self, observation: Observation, velocities: np.ndarray) -> None:
-        """The step's observation and the commanded velocities ((N, 2) float, m/s)."""
+        """The step's observation and the commanded velocities ((N, D) float, m/s)."""
         self._last = (observation.step, observation.ids().copy(),
                       np.array(observation.positions, dtype=float), np.array(velocities))

@@ -11,6 +11,12 @@ unobserved wind that pushes a UAV on. A step the ES solved feasibly is returned 
 the ES found it, so with `fallback = false` or on every feasible step the planner is the
 paper's. A wall-clock budget covers the whole call: building the step's problem, the ES
 and the fallback.
+
+In 3D (an observation with three rows of bounds) the step problem has elevations, spheres,
+cylinders and `max_vertical_speed`; the ES has its third gene and the fallback its 3D
+directions; the Plan carries the elevations as flown (`StepProblem.flown_elevations`, the
+clip that keeps |s sin φ| <= v_z,max), so what was checked is what is commanded.
+Acceleration limits are not supported in 3D yet (`StepProblem.build` refuses them).
 """
 
 from __future__ import annotations
@@ -49,6 +55,7 @@ class EOSPPPlanner:
     """Solve the one-step problem of §III-A within the budget at every step."""
 
     name = "eospp"
+    dimensions = (2, 3)
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator):
         self.settings = settings
@@ -75,10 +82,17 @@ class EOSPPPlanner:
         lim = observation.limits
         targets, bounds = observation.targets, observation.bounds
         velocities = observation.obstacle_velocities
+        cylinder_velocity = None
         if drift is not None:
             shift = lim.tau * np.asarray(drift, dtype=float)
             targets, bounds = targets - shift, bounds - shift[:, None]
             velocities = velocities - drift
+            cylinder_velocity = -np.asarray(drift, dtype=float)
+        three_d = {} if observation.dimension == 2 else dict(
+            cylinder_centers=observation.cylinder_centers,
+            cylinder_radii=observation.cylinder_radii, cylinder_z=observation.cylinder_z,
+            cylinder_clearance=lim.d_obs, cylinder_velocity=cylinder_velocity,
+            max_vertical_speed=lim.max_vertical_speed)
         return StepProblem.build(
             observation.positions,
             targets,
@@ -97,6 +111,7 @@ class EOSPPPlanner:
             velocities=observation.velocities,
             dynamics=lim.dynamics,
             drift=aim_drift,
+            **three_d,
         )
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
@@ -145,19 +160,25 @@ class EOSPPPlanner:
                                     math.inf, 0, 0, 0.0, "seconds (no time left for the ES)")
         else:
             result = self.optimize(problem, es_deadline)
-        levels, headings = result.levels, result.headings
+        levels, headings, elevations = result.levels, result.headings, result.elevations
+        if problem.dimension == 3 and elevations is None:
+            elevations = np.zeros(problem.size)
         feasible, message, evaluations = result.feasible, result.message or "", result.nfev
         if not feasible and self.settings.fallback:
             fallback_started = deadline.clock()
             judged = problem if drift is None else self.problem(observation, drift, max_pairs)
-            fb = safe.choose(judged, levels, headings, deadline)
+            fb = safe.choose(judged, levels, headings, deadline, elevations)
             fixed_only = fb.evaluations == 2 * len(problem.speed_levels)  # ES + fixed set
             if deadline.end < math.inf and fixed_only:  # repair rounds use what is left
                 self._fallback_seconds = deadline.clock() - fallback_started
             levels, headings, feasible = fb.levels, fb.headings, fb.feasible
+            elevations = fb.elevations
             evaluations += fb.evaluations
             message = f"{message}; fallback: {fb.source}"
         levels, headings = _valid_controls(levels, headings, len(problem.speed_levels))
+        if elevations is not None:  # as flown and checked: clipped by max_vertical_speed
+            elevations = problem.flown_elevations(levels, np.where(
+                np.isfinite(elevations), elevations, 0.0))
         self._commanded(result, levels, headings)
         plan = Plan(
             levels=levels,
@@ -167,6 +188,7 @@ class EOSPPPlanner:
             generations=result.nit,
             evaluations=evaluations,
             message=message,
+            elevations=elevations,
         )
         # The drift is what moved the UAVs beyond what the plant flew for the command.
         flown = plan.velocities if problem.dynamics is None else \
@@ -183,6 +205,10 @@ class EOSPPPlanner:
         lim = observation.limits
         n = len(observation.positions)
         levels, headings = np.zeros(n, dtype=np.int64), np.zeros(n)
+        three_d = {} if observation.dimension == 2 else dict(
+            cylinder_centers=observation.cylinder_centers,
+            cylinder_radii=observation.cylinder_radii, cylinder_z=observation.cylinder_z,
+            cylinder_clearance=lim.d_obs)
         try:
             still = StepProblem.build(
                 observation.positions, observation.targets, speed_levels=np.zeros(1),
@@ -193,13 +219,14 @@ class EOSPPPlanner:
                 obstacle_clearance=observation.obstacle_clearance,
                 collision_check=self.settings.collision_check, delta=0.0,
                 max_pairs=_max_pairs(observation, 0.0), velocities=observation.velocities,
-                dynamics=lim.dynamics)
+                dynamics=lim.dynamics, **three_d)
             feasible = bool(still.evaluate(levels[None, :], headings[None, :]).feasible[0])
         except TooManyPairs:
             still, feasible = None, False
         self._commanded(None, levels, headings)
         plan = Plan(levels=levels, headings=headings, speeds=np.zeros(n), feasible=feasible,
-                    generations=0, evaluations=1, message=message)
+                    generations=0, evaluations=1, message=message,
+                    elevations=None if observation.dimension == 2 else np.zeros(n))
         # with acceleration limits hover is a brake: the plant flies what the map gives
         flown = plan.velocities if still is None or still.dynamics is None else \
             still.achieved_velocities(levels, headings)

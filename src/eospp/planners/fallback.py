@@ -30,6 +30,13 @@ With acceleration limits (`[dynamics]`) "hover" commands zero, which the plant f
 braking at the full rate along the current velocity; the step problem then requires every
 candidate to leave that manoeuvre collision-free from its end state, so hover is again
 feasible at every step (docs/dynamics.md).
+
+In 3D every candidate also has an elevation per UAV: "towards" and "away" are 3D directions
+(towards the target, away from the nearest UAV, sphere, cylinder or any of the six faces of
+the workspace), then clipped by max_vertical_speed as every command is
+(`StepProblem.flown_elevations`); hover is always in the set. The repair's sideways options
+are the two horizontal right angles to "away" plus straight up and down (which slide along
+a wall or over a roof), and the ring is RING level headings plus up and down.
 """
 
 from __future__ import annotations
@@ -41,7 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from eospp.geometry.deb import deb_key, deb_order
-from eospp.geometry.heading import TWO_PI, heading_of, wrap_heading
+from eospp.geometry.distance import cylinder_distance
+from eospp.geometry.heading import TWO_PI, angles_of, heading_of, wrap_heading
 from eospp.optimizers.budget import Deadline
 from eospp.problem.step import CollisionCheck, Evaluation, StepProblem
 
@@ -64,6 +72,7 @@ class Fallback:
     log_fitness: float
     source: str  # which candidate won: "es", "hover", "towards", "away", "repair"
     evaluations: int  # candidates evaluated by the fallback
+    elevations: np.ndarray | None = None  # (N,) float, rad, 3D only (unclipped)
 
     @property
     def feasible(self) -> bool:
@@ -75,23 +84,30 @@ def heading_to_targets(problem: StepProblem) -> np.ndarray:
     return heading_of(problem.targets - problem.positions)
 
 
+def _norm(v: np.ndarray) -> np.ndarray:
+    """(K,) lengths of (K, D) vectors (np.hypot in 2D, as the fallback always measured)."""
+    return np.hypot(v[:, 0], v[:, 1]) if v.shape[1] == 2 else np.linalg.norm(v, axis=1)
+
+
 def _threats(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every UAV's threats: (T,) int UAV, (T,) float gap (m), (T, 2) unit vector away.
+    """Every UAV's threats: (T,) int UAV, (T,) float gap (m), (T, D) unit vector away.
 
     A threat is another UAV (gap to d_uav), an obstacle (gap to its radius plus clearance,
-    at its position mid-step) or a workspace wall (gap to the wall); away from a wall is its
+    at its position mid-step), a cylinder in 3D (gap to its clearance; away: from its
+    closest surface point) or a workspace wall (gap to the wall); away from a wall is its
     inward normal. A negative gap: the UAV starts the step inside that margin.
     """
     p = problem.positions
-    n = len(p)
-    (x0, x1), (y0, y1) = problem.bounds
-    uav = [np.tile(np.arange(n), 4)]
-    gap = [np.concatenate([p[:, 0] - x0, x1 - p[:, 0], p[:, 1] - y0, y1 - p[:, 1]])]
-    unit = [np.repeat([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]], n, axis=0)]
+    n, dim = p.shape
+    eye = np.eye(dim)
+    uav = [np.tile(np.arange(n), 2 * dim)]
+    gap = [np.concatenate([g for k, (lo, hi) in enumerate(problem.bounds)
+                           for g in (p[:, k] - lo, hi - p[:, k])])]
+    unit = [np.repeat([sign * eye[k] for k in range(dim) for sign in (1.0, -1.0)], n, axis=0)]
     i, j = problem.pair_i, problem.pair_j
     if len(i):
         rel = p[i] - p[j]
-        dist = np.hypot(rel[:, 0], rel[:, 1])
+        dist = _norm(rel)
         u = rel / np.maximum(dist, 1e-12)[:, None]
         uav += [i, j]
         gap += [dist - problem.d_uav] * 2
@@ -100,19 +116,76 @@ def _threats(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         k, o = problem.near_uav, problem.near_obstacle
         centre = problem.obstacle_centers[o] + 0.5 * problem.tau * problem.obstacle_velocities[o]
         rel = p[k] - centre
-        dist = np.hypot(rel[:, 0], rel[:, 1])
+        dist = _norm(rel)
         uav.append(k)
         gap.append(dist - problem.obstacle_radii[o] - problem.obstacle_clearance[o])
         unit.append(rel / np.maximum(dist, 1e-12)[:, None])
+    if problem.near_cylinder_uav is not None and len(problem.near_cylinder_uav):
+        k, c = problem.near_cylinder_uav, problem.near_cylinder
+        uav.append(k)
+        g, u = _away_from_cylinders(problem, k, c)
+        gap.append(g)
+        unit.append(u)
     return np.concatenate(uav), np.concatenate(gap), np.vstack(unit)
 
 
-def heading_away_from_threat(problem: StepProblem) -> np.ndarray:
-    """(N,) float, rad: straight away from each UAV's nearest threat (smallest gap)."""
+def _away_from_cylinders(problem: StepProblem, k: np.ndarray, c: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Gap to the clearance (K,) m and unit vector away (K, 3) of UAVs k from cylinders c:
+    from the closest point of the surface outside, out through the nearest face inside."""
+    assert problem.cylinder_centers is not None and problem.cylinder_radii is not None
+    assert problem.cylinder_z is not None
+    rel = problem.positions[k] - np.column_stack([problem.cylinder_centers[c],
+                                                  np.zeros(len(c))])
+    radius, (bottom, top) = problem.cylinder_radii[c], problem.cylinder_z[c].T
+    rho = np.hypot(rel[:, 0], rel[:, 1])
+    out = np.column_stack([rel[:, :2] / np.maximum(rho, 1e-12)[:, None], np.zeros(len(k))])
+    out[rho <= 1e-12] = (1.0, 0.0, 0.0)
+    radial = rho - radius
+    above, below = rel[:, 2] - top, bottom - rel[:, 2]
+    vertical = np.maximum(above, below)
+    up = np.where(above >= below, 1.0, -1.0)
+    away = (np.maximum(radial, 0.0)[:, None] * out
+            + (np.maximum(vertical, 0.0) * up)[:, None] * np.array([0.0, 0.0, 1.0]))
+    size = np.linalg.norm(away, axis=1)
+    inside = size <= 1e-12  # in (or on) the solid: out through the nearest face
+    face = np.where((radial >= vertical)[:, None], out,
+                    up[:, None] * np.array([0.0, 0.0, 1.0]))
+    away = np.where(inside[:, None], face, away / np.maximum(size, 1e-12)[:, None])
+    gap = cylinder_distance(rel, radius, bottom, top) - problem.cylinder_clearance
+    return gap, away
+
+
+def _away_unit(problem: StepProblem) -> np.ndarray:
+    """(N, D) float: the unit vector away from each UAV's nearest threat (smallest gap)."""
     uav, gap, unit = _threats(problem)
     order = np.lexsort((gap, uav))  # by UAV, nearest threat first
     _, first = np.unique(uav[order], return_index=True)
-    return heading_of(unit[order[first]])
+    return unit[order[first]]
+
+
+def heading_away_from_threat(problem: StepProblem) -> np.ndarray:
+    """(N,) float, rad: straight away from each UAV's nearest threat (smallest gap); in 3D
+    the heading of that direction (`direction_away_from_threat` gives its elevation)."""
+    return heading_of(_away_unit(problem))
+
+
+def direction_away_from_threat(problem: StepProblem) -> tuple[np.ndarray, np.ndarray | None]:
+    """Heading and elevation (N,) rad straight away from each UAV's nearest threat
+    (elevation None in 2D)."""
+    unit = _away_unit(problem)
+    if unit.shape[1] == 2:
+        return heading_of(unit), None
+    return angles_of(unit)
+
+
+def direction_to_targets(problem: StepProblem) -> tuple[np.ndarray, np.ndarray | None]:
+    """Heading and elevation (N,) rad straight towards each UAV's target (0 when on it;
+    elevation None in 2D)."""
+    rel = problem.targets - problem.positions
+    if rel.shape[1] == 2:
+        return heading_of(rel), None
+    return angles_of(rel)
 
 
 def _inside_a_margin(problem: StepProblem, limit: int) -> np.ndarray:
@@ -131,14 +204,15 @@ def fixed_set(problem: StepProblem, towards: np.ndarray | None = None,
               ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """The whole-swarm candidates always tried: (K, N) levels, (K, N) headings, names.
 
-    towards, away: (N,) headings, movable: UAV indices, computed here when not given.
+    towards, away: (N,) headings, movable: UAV indices, computed here when not given. In 3D
+    `fixed_set_elevations` gives the candidates' (K, N) elevations, from the towards and
+    away elevations (N,) each.
     """
     n = problem.size
     n_levels = len(problem.speed_levels)
     towards = heading_to_targets(problem) if towards is None else towards
     away = heading_away_from_threat(problem) if away is None else away
-    far = np.ones(n, dtype=bool)
-    far[_movable(problem) if movable is None else movable] = False
+    far = _far(problem, movable)
     away = np.where(far, towards, away)  # a UAV with nothing near flies on to its target
     levels = [np.zeros(n, dtype=np.int64)]
     headings = [towards]
@@ -151,20 +225,52 @@ def fixed_set(problem: StepProblem, towards: np.ndarray | None = None,
     return np.array(levels), np.array(headings), names
 
 
-def _options(problem: StepProblem, towards: np.ndarray, away: np.ndarray
-             ) -> tuple[np.ndarray, np.ndarray]:
-    """Per-UAV simple options: (K, N) levels and headings (hover, towards, away, sideways)."""
+def fixed_set_elevations(problem: StepProblem, towards: np.ndarray, away: np.ndarray,
+                         movable: np.ndarray | None = None) -> np.ndarray:
+    """(K, N) float, rad: the elevations of `fixed_set`'s candidates in 3D, from the
+    towards and away elevations (N,) (hover: towards; a UAV with nothing near: towards)."""
+    away = np.where(_far(problem, movable), towards, away)
+    rows = [towards]
+    for e in (towards, away):
+        rows += [e] * (len(problem.speed_levels) - 1)
+    return np.array(rows)
+
+
+def _far(problem: StepProblem, movable: np.ndarray | None) -> np.ndarray:
+    """(N,) bool: UAVs that no control can bring into a violation (not `_movable`)."""
+    far = np.ones(problem.size, dtype=bool)
+    far[_movable(problem) if movable is None else movable] = False
+    return far
+
+
+def _options(problem: StepProblem, towards: np.ndarray, away: np.ndarray,
+             elevations: tuple[np.ndarray, np.ndarray] | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Per-UAV simple options: (K, N) levels, headings and (3D, else None) elevations:
+    hover, towards, away, sideways (and in 3D straight up and down). elevations: the
+    towards and away elevations (N,) in 3D."""
     n = problem.size
     levels, headings = [np.zeros(n, dtype=np.int64)], [towards]
     for level in range(1, len(problem.speed_levels)):
         for h in (towards, away, away + 0.5 * math.pi, away - 0.5 * math.pi):
             levels.append(np.full(n, level, dtype=np.int64))
             headings.append(wrap_heading(h))
-    return np.array(levels), np.array(headings)
+    if elevations is None:
+        return np.array(levels), np.array(headings), None
+    up, zero = np.full(n, 0.5 * math.pi), np.zeros(n)
+    phi = [elevations[0]]
+    for _ in range(1, len(problem.speed_levels)):
+        phi += [elevations[0], elevations[1], zero, zero]
+    for level in range(1, len(problem.speed_levels)):
+        levels += [np.full(n, level, dtype=np.int64)] * 2
+        headings += [towards, towards]
+        phi += [up, -up]
+    return np.array(levels), np.array(headings), np.array(phi)
 
 
-def _ring(problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
-    """RING evenly spaced headings at every speed level but hover: (K, N) levels, headings.
+def _ring(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """RING evenly spaced headings at every speed level but hover: (K, N) levels, headings
+    and (3D: level, then straight up and down at each speed level; else None) elevations.
 
     For a UAV inside a margin, where the escape from one threat may lead into another
     (between two obstacles closing in, in a crowd), and "away from the nearest" is no
@@ -172,8 +278,15 @@ def _ring(problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
     n, n_levels = problem.size, len(problem.speed_levels)
     levels = np.repeat(np.arange(1, n_levels), RING)
     headings = np.tile(np.arange(RING) * (TWO_PI / RING), n_levels - 1)
+    phi = None
+    if problem.dimension == 3:
+        phi = np.concatenate([np.zeros(len(levels)), np.tile([0.5 * math.pi, -0.5 * math.pi],
+                                                             n_levels - 1)])
+        levels = np.concatenate([levels, np.repeat(np.arange(1, n_levels), 2)])
+        headings = np.concatenate([headings, np.zeros(2 * (n_levels - 1))])
+        phi = np.repeat(phi[:, None], n, axis=1)
     return (np.repeat(levels[:, None], n, axis=1).astype(np.int64),
-            np.repeat(headings[:, None], n, axis=1))
+            np.repeat(headings[:, None], n, axis=1), phi)
 
 
 def _core_check(problem: StepProblem) -> StepProblem:
@@ -182,7 +295,8 @@ def _core_check(problem: StepProblem) -> StepProblem:
     violates this predicts a collision, not just a margin breach."""
     return dataclasses.replace(problem, collision_check=CollisionCheck.SWEPT,
                                d_uav=0.5 * problem.d_uav,
-                               obstacle_clearance=np.zeros_like(problem.obstacle_clearance))
+                               obstacle_clearance=np.zeros_like(problem.obstacle_clearance),
+                               cylinder_clearance=0.0)
 
 
 def _rounded(violation: np.ndarray) -> np.ndarray:
@@ -214,17 +328,20 @@ def _movable(problem: StepProblem) -> np.ndarray:
     near[problem.pair_i] = True
     near[problem.pair_j] = True
     near[problem.near_uav] = True
+    if problem.near_cylinder_uav is not None:
+        near[problem.near_cylinder_uav] = True
     reach = problem.reach
-    (x0, x1), (y0, y1) = problem.bounds
     p = problem.positions
-    near |= ((p[:, 0] - x0 < reach) | (x1 - p[:, 0] < reach)
-             | (p[:, 1] - y0 < reach) | (y1 - p[:, 1] < reach))
+    for k, (lo, hi) in enumerate(problem.bounds):
+        near |= (p[:, k] - lo < reach) | (hi - p[:, k] < reach)
     return np.flatnonzero(near)
 
 
 def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
-           deadline: Deadline | None = None) -> Fallback:
-    """The best of the ES answer (levels, headings: (N,)) and the fixed set, then repaired.
+           deadline: Deadline | None = None, elevations: np.ndarray | None = None
+           ) -> Fallback:
+    """The best of the ES answer (levels, headings: (N,); in 3D elevations (N,), None:
+    level) and the fixed set, then repaired.
 
     deadline: the step's (None: no time limit); once it has passed no further repair round
     or chunk starts (the fixed set itself is always evaluated: one vectorised evaluation).
@@ -232,25 +349,36 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     deadline = deadline or Deadline.never()
     core = _core_check(problem)
     endpoint = dataclasses.replace(problem, collision_check=CollisionCheck.ENDPOINT)
-    towards, away = heading_to_targets(problem), heading_away_from_threat(problem)
+    (towards, towards_e), (away, away_e) = (direction_to_targets(problem),
+                                            direction_away_from_threat(problem))
+    three_d = towards_e is not None
+    if three_d and elevations is None:
+        elevations = np.zeros(problem.size)
+    pair = (towards_e, away_e) if three_d else None
     movable = _movable(problem)
     fl, fh, names = fixed_set(problem, towards, away, movable)
     cand_l = np.vstack([np.asarray(levels, dtype=np.int64)[None, :], fl])
     cand_h = np.vstack([np.asarray(headings, dtype=float)[None, :], fh])
+    cand_e = None if not three_d else np.vstack([
+        np.asarray(elevations, dtype=float)[None, :],
+        fixed_set_elevations(problem, towards_e, away_e, movable)])
     names = ["es", *names]
-    e0, e1, e2 = (p.evaluate(cand_l, cand_h) for p in (core, problem, endpoint))
+    e0, e1, e2 = (p.evaluate(cand_l, cand_h, cand_e) for p in (core, problem, endpoint))
     evaluations = len(cand_l)
     k = int(_order(e0.violation, e1.violation, e2.violation, e1.log_fitness)[0])
     best_l, best_h = cand_l[k].copy(), cand_h[k].copy()
+    best_e = None if cand_e is None else cand_e[k].copy()
     best_key = _key(e0, e1, e2, k)
     best_v, best_f = float(e1.violation[k]), float(e1.log_fitness[k])
     source = names[k]
 
     if best_v > 0.0 and len(movable):
-        opt_l, opt_h = _options(problem, towards, away)
-        ring_l, ring_h = _ring(problem)
+        opt_l, opt_h, opt_e = _options(problem, towards, away, pair)
+        ring_l, ring_h, ring_e = _ring(problem)
         n_opt, n_ring = len(opt_l), len(ring_l)
         opt_l, opt_h = np.vstack([opt_l, ring_l]), np.vstack([opt_h, ring_h])
+        if opt_e is not None and ring_e is not None:
+            opt_e = np.vstack([opt_e, ring_e])
         inside = np.intersect1d(_inside_a_margin(problem, RING_UAVS), movable)
         # (UAV, option) pairs: the simple options for every movable UAV, the ring as well
         # for those inside a margin.
@@ -276,20 +404,27 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
                 r, u = np.arange(m), uav[sel]
                 trial_l[r, u] = opt_l[opt[sel], u]
                 trial_h[r, u] = opt_h[opt[sel], u]
-                t0, t1, t2 = (p.evaluate(trial_l, trial_h) for p in (core, problem, endpoint))
+                trial_e = None
+                if best_e is not None and opt_e is not None:
+                    trial_e = np.repeat(best_e[None, :], m, axis=0)
+                    trial_e[r, u] = opt_e[opt[sel], u]
+                t0, t1, t2 = (p.evaluate(trial_l, trial_h, trial_e)
+                              for p in (core, problem, endpoint))
                 evaluations += m
                 j = int(_order(t0.violation, t1.violation, t2.violation, t1.log_fitness)[0])
                 keys.append(_key(t0, t1, t2, j))
                 winners.append((trial_l[j].copy(), trial_h[j].copy(),
+                                None if trial_e is None else trial_e[j].copy(),
                                 float(t1.violation[j]), float(t1.log_fitness[j])))
             if not keys:
                 break
             w = min(range(len(keys)), key=keys.__getitem__)
             if not keys[w] < best_key:
                 break
-            best_key, (best_l, best_h, best_v, best_f) = keys[w], winners[w]
+            best_key, (best_l, best_h, best_e, best_v, best_f) = keys[w], winners[w]
             source = "repair"
             if best_v <= 0.0:
                 break
     return Fallback(levels=best_l, headings=wrap_heading(best_h), violation=best_v,
-                    log_fitness=best_f, source=source, evaluations=evaluations)
+                    log_fitness=best_f, source=source, evaluations=evaluations,
+                    elevations=best_e)

@@ -22,7 +22,8 @@ class FastPlanner(EOSPPPlanner):
     """EOSPP with the coevolution optimizer; warm starts carry over from step to step.
 
     Everything around the optimizer (the step's problem, the deadline, the fallback, the
-    command contract) is the paper planner's.
+    command contract) is the paper planner's. In 3D (and under dynamics) the optimizer is
+    the paper's joint ES: the coevolution's per-UAV contributions are 2D.
     """
 
     name = "eospp-fast"
@@ -33,7 +34,9 @@ class FastPlanner(EOSPPPlanner):
         self._warm: tuple[np.ndarray, np.ndarray, CoevolutionState] | None = None
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        if problem.dynamics is not None:  # its local contributions predict eq. (1) only
+        if problem.dynamics is not None or problem.dimension == 3:
+            # its local contributions predict eq. (1) in 2D only: under dynamics and in 3D
+            # the paper's joint ES on the step problem
             return super().optimize(problem, deadline)
         if self._warm is not None and len(self._warm[0]) == problem.size:
             levels, headings, state = self._warm

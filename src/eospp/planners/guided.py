@@ -26,6 +26,11 @@ by, where the search starts and which optimiser runs change:
    straight along its guidance direction at each speed level, every UAV at the level that
    lands closest to its target (a UAV that has arrived stays), and the previous step's
    best.
+In 3D (issue 12) only 4. applies: the field and the horizon are 2D, so a 3D step is the
+paper ES on the step problem with straight-line targets, its initial population seeded
+with hover, every UAV straight at its target at each speed level, and at the level that
+lands closest to it (`seeded_3d`), at every swarm size.
+
 5. **One default for every size**: the joint ES with the horizon for swarms of up to
    `ES_UP_TO` UAVs; above, the per-UAV coevolution of the fast preset (warm-started, its
    own stall escapes), on the guided anchors instead of the targets, one step deep (the
@@ -164,6 +169,15 @@ class GuidedPlanner(EOSPPPlanner):
     # -- the optimiser ---------------------------------------------------------------
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        if problem.dimension == 3:
+            # 3D (issue 12): the guidance field and the horizon are 2D. The paper ES on the
+            # step problem (straight-line targets), its initial population seeded with the
+            # obvious straight-line candidates (`straight_candidates`), at every size.
+            if self._es is None or self._es.n_levels != len(problem.speed_levels):
+                self._es = MixedIntegerES(self.settings.es,
+                                          n_levels=len(problem.speed_levels))
+            return self._es.minimize(problem, self.budget, self.rng, deadline=deadline,
+                                     initial=seeded_3d(self._es, problem, self.rng))
         if problem.dynamics is not None:
             # With acceleration limits (issue 13): the paper ES on the step problem, whose
             # objective is the stopping point's distance under the plant map. The horizon's
@@ -240,6 +254,42 @@ def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
     for level in range(1, top + 1):
         levels.append(np.minimum(np.full(n, level, dtype=np.int64), own))
     return np.array(levels), np.repeat(heading[None, :], len(levels), axis=0)
+
+
+def seeded_3d(es: MixedIntegerES, problem: StepProblem, rng: np.random.Generator
+              ) -> Population:
+    """A 3D step's initial population: `straight_candidates` first, then uniform ones."""
+    population = es.initial_population(problem.size, rng, dimension=3)
+    levels, headings, elevations = straight_candidates(problem)
+    k = min(len(levels), len(population))
+    population.levels[:k] = levels[:k]
+    population.headings[:k] = headings[:k]
+    assert population.elevations is not None
+    population.elevations[:k] = elevations[:k]
+    return population
+
+
+def straight_candidates(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """3D whole-swarm candidates straight at the targets: (K, N) levels, headings and
+    elevations. Hover; every UAV at its own best level (the one whose step, as flown under
+    max_vertical_speed, lands closest to its target: a UAV that has arrived stays); every
+    UAV at each speed level, capped at its own."""
+    n = problem.size
+    rel = problem.targets - problem.positions
+    heading = wrap_heading(np.arctan2(rel[:, 1], rel[:, 0]))
+    elevation = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
+    n_levels = len(problem.speed_levels)
+    every = np.repeat(np.arange(n_levels)[:, None], n, axis=1)
+    moved = problem.tau * problem.commanded_velocities(
+        every, np.broadcast_to(heading, every.shape), np.broadcast_to(elevation, every.shape))
+    miss = np.linalg.norm(rel[None] - moved, axis=-1)  # (L, N)
+    own = np.argmin(miss, axis=0).astype(np.int64)
+    levels = [np.zeros(n, dtype=np.int64), own]
+    levels += [np.minimum(np.full(n, level, dtype=np.int64), own)
+               for level in range(1, n_levels)]
+    k = len(levels)
+    return (np.array(levels), np.repeat(heading[None, :], k, axis=0),
+            np.repeat(elevation[None, :], k, axis=0))
 
 
 _WARM = False

@@ -202,9 +202,17 @@ def improve_by_swaps(positions: np.ndarray, targets: np.ndarray, assignment: np.
 # --- validation ----------------------------------------------------------------------------
 
 def _check_points(positions: np.ndarray, targets: np.ndarray) -> None:
+    """Points (n, 2) or (n, 3), both of one dimension. The dense path is dimension-free;
+    the sparse path's k-d tree candidates are too, and its rank-order completion orders the
+    left-over UAVs and targets by their horizontal bearing (x, y) in 3D, which still
+    always completes a full matching."""
     for name, a in (("positions", positions), ("targets", targets)):
-        if np.ndim(a) != 2 or np.shape(a)[1] != 2:
-            raise ValueError(f"assignment: {name} must have shape (n, 2), got {np.shape(a)}")
+        if np.ndim(a) != 2 or np.shape(a)[1] not in (2, 3):
+            raise ValueError(f"assignment: {name} must have shape (n, 2) or (n, 3), got "
+                             f"{np.shape(a)}")
+    if np.shape(positions)[1] != np.shape(targets)[1]:
+        raise ValueError(f"assignment: positions are {np.shape(positions)[1]}D but targets "
+                         f"{np.shape(targets)[1]}D")
     if len(targets) < len(positions):
         raise ValueError(f"assignment: {len(targets)} targets cannot serve "
                          f"{len(positions)} UAVs")
@@ -370,6 +378,8 @@ def _completion(col4row: np.ndarray, positions: np.ndarray | None, targets: np.n
 
 
 def _bearing(points: np.ndarray) -> np.ndarray:
+    """(n,) rad: each point's bearing about the points' centroid, in the (x, y) plane (the
+    horizontal bearing in 3D)."""
     rel = points - points.mean(axis=0)
     return np.arctan2(rel[:, 1], rel[:, 0])
 

@@ -146,6 +146,8 @@ class StepProblem:
     cylinder_radii: np.ndarray | None = None  # (C,) float, m
     cylinder_z: np.ndarray | None = None  # (C, 2) float, m, [bottom, top]
     cylinder_clearance: float = 0.0  # m, kept from every cylinder (d_obs)
+    cylinder_velocity: np.ndarray | None = None  # (3,) float, m/s, of every cylinder (None:
+    # static; a planner posing the step in a drifting frame moves them at −drift)
     near_cylinder_uav: np.ndarray | None = None  # (Kc,) int, UAV/cylinder pairs that may
     near_cylinder: np.ndarray | None = None  # (Kc,) int            interact this step
     max_vertical_speed: float | None = None  # m/s, 3D: no command climbs or sinks faster
@@ -188,6 +190,7 @@ class StepProblem:
         cylinder_radii: np.ndarray | None = None,
         cylinder_z: np.ndarray | None = None,
         cylinder_clearance: float = 1.0,
+        cylinder_velocity: np.ndarray | None = None,
         max_vertical_speed: float | None = None,
     ) -> StepProblem:
         """The step's problem; max_pairs: raise `TooManyPairs` rather than list more UAV
@@ -196,8 +199,9 @@ class StepProblem:
         bit the paper's problem); drift: (2,) float, m/s, with dynamics only, see
         `_braking_terms`. The dimension D is the columns of positions (N, D); in 3D
         cylinder_centers (C, 2), cylinder_radii (C,) and cylinder_z (C, 2) are static
-        vertical cylinders kept `cylinder_clearance` (m) clear, and max_vertical_speed (m/s,
-        None: none) bounds every command's |s sin φ|."""
+        vertical cylinders kept `cylinder_clearance` (m) clear (moving all at
+        cylinder_velocity (3,) m/s, None: static), and max_vertical_speed (m/s, None: none)
+        bounds every command's |s sin φ|."""
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
         dim = positions.shape[1] if positions.ndim == 2 else 2
@@ -254,7 +258,10 @@ class StepProblem:
             gap = cylinder_distance(positions[:, None, :] - np.column_stack(
                 [cyl[0], np.zeros(len(cyl[0]))])[None, :, :], cyl[1], cyl[2][:, 0],
                 cyl[2][:, 1])
-            near_cyl_uav, near_cyl = np.nonzero(gap < cylinder_clearance + delta + reach)
+            drifting = 0.0 if cylinder_velocity is None else float(
+                np.linalg.norm(cylinder_velocity)) * tau
+            near_cyl_uav, near_cyl = np.nonzero(
+                gap < cylinder_clearance + delta + reach + drifting)
         else:
             near_cyl_uav = near_cyl = np.zeros(0, dtype=np.intp)
 
@@ -281,7 +288,10 @@ class StepProblem:
             drift=None if drift is None or dynamics is None else np.asarray(drift, float),
             **({} if dim == 2 else dict(
                 cylinder_centers=cyl[0], cylinder_radii=cyl[1], cylinder_z=cyl[2],
-                cylinder_clearance=float(cylinder_clearance), near_cylinder_uav=near_cyl_uav,
+                cylinder_clearance=float(cylinder_clearance),
+                cylinder_velocity=None if cylinder_velocity is None
+                else np.asarray(cylinder_velocity, dtype=float).reshape(3),
+                near_cylinder_uav=near_cyl_uav,
                 near_cylinder=near_cyl, max_vertical_speed=None if max_vertical_speed is None
                 else float(max_vertical_speed))),
         )
@@ -551,6 +561,7 @@ class _Step3Constants:
     sphere_warn: np.ndarray
     cylinder_uav: np.ndarray  # (Kc,) int
     cylinder_start: np.ndarray  # (Kc, 3) float, m
+    cylinder_shift: np.ndarray  # (3,) float, m, every cylinder's displacement over the step
     cylinder_shape: tuple[np.ndarray, np.ndarray, np.ndarray]  # (Kc,) radius, bottom, top
     cylinder_need: float  # m, the clearance
     cylinder_warn: float
@@ -565,7 +576,8 @@ class _Step3Constants:
             yield (self.sphere_start, moved[:, self.near] - self.sphere_shift,
                    self.sphere_need, self.sphere_warn, None)
         if len(self.cylinder_uav):
-            yield (self.cylinder_start, moved[:, self.cylinder_uav], self.cylinder_need,
+            yield (self.cylinder_start, moved[:, self.cylinder_uav] - self.cylinder_shift,
+                   self.cylinder_need,
                    self.cylinder_warn, self.cylinder_shape)
 
     @classmethod
@@ -612,6 +624,8 @@ class _Step3Constants:
             sphere_warn=need_o + pb.delta,
             cylinder_uav=cu,
             cylinder_start=pos[cu] - axis,
+            cylinder_shift=np.zeros(3) if pb.cylinder_velocity is None
+            else pb.cylinder_velocity * pb.tau,
             cylinder_shape=(cyl_r[c], cyl_z[c, 0], cyl_z[c, 1]),
             cylinder_need=pb.cylinder_clearance,
             cylinder_warn=pb.cylinder_clearance + pb.delta,
