@@ -254,3 +254,57 @@ def test_the_kernels_refuse_what_would_read_past_their_arrays() -> None:
             ESConfig(**bad)
     with pytest.raises(ValueError, match="n_levels"):
         MixedIntegerES(n_levels=0)
+
+
+def test_compiled_cylinder_distances_equal_the_geometry(rng):
+    """`kernels.cylinder_min_distances` is `min_distance_to_cylinder`, number for number,
+    on motions past the side, over and under the caps, from inside and along the axis."""
+    from eospp.geometry.distance import min_distance_to_cylinder
+
+    k, p = 200, 7
+    start = np.column_stack([rng.uniform(-4, 4, k), rng.uniform(-4, 4, k),
+                             rng.uniform(-3, 8, k)])
+    start[:10, :2] = 0.0  # on the axis
+    moves = rng.normal(0.0, 2.0, (p, k, 3))
+    moves[:, 10:20, :2] = 0.0  # straight up or down
+    radius, bottom = rng.uniform(0.2, 2.0, k), rng.uniform(-1.0, 1.0, k)
+    top = bottom + rng.uniform(0.0, 5.0, k)
+    out = np.empty((p, k))
+    kernels.cylinder_min_distances(start, moves, radius, bottom, top, out)
+    want = min_distance_to_cylinder(start[None], moves, radius, bottom, top)
+    np.testing.assert_array_equal(out, want)
+
+
+def test_compiled_3d_step_terms_equal_numpy(rng):
+    """`kernels.step_terms_3d` against the same terms written in numpy (min_distance_nd)."""
+    from eospp.geometry.distance import endpoint_distance, min_distance_nd
+    from eospp.problem.step import StepProblem
+
+    pos = np.column_stack([rng.uniform(1, 7, 15), rng.uniform(1, 7, 15), rng.uniform(0.3, 3, 15)])
+    levels = np.array([0.0, 0.75, 1.5, 2.0])
+    for check in ("swept", "endpoint"):
+        pb = StepProblem.build(pos, pos + rng.normal(0, 3, (15, 3)), speed_levels=levels,
+                               tau=0.2, d_uav=1.5, bounds=[[0, 8], [0, 8], [0, 4]],
+                               obstacle_centers=[[3, 3, 2]], obstacle_radii=[0.8],
+                               obstacle_velocities=[[0.5, 0, -0.5]], collision_check=check,
+                               max_vertical_speed=0.8)
+        lv = rng.integers(0, 4, (30, 15))
+        hd, el = rng.uniform(0, 6.3, (30, 15)), rng.uniform(-1.6, 1.6, (30, 15))
+        mean_d, violation, penalty = pb.terms(lv, hd, el)
+        moved = pb.tau * pb.commanded_velocities(lv, hd, el)
+        end = pos + moved
+        np.testing.assert_allclose(mean_d, np.linalg.norm(pb.targets - end, axis=-1).mean(-1),
+                                   rtol=1e-14, atol=1e-14)
+        i, j, u, o = pb.pair_i, pb.pair_j, pb.near_uav, pb.near_obstacle
+        start = np.vstack([pos[i] - pos[j], pos[u] - pb.obstacle_centers[o]])
+        rel = np.concatenate([moved[:, i] - moved[:, j],
+                              moved[:, u] - pb.obstacle_velocities[o] * pb.tau], axis=1)
+        need = np.concatenate([np.full(len(i), 1.5), pb.obstacle_radii[o] + 1.0])
+        swept = min_distance_nd(start, rel)
+        hard = endpoint_distance(start, rel) if check == "endpoint" else swept
+        outside = (np.maximum(pb.bounds[:, 0] - end, 0) + np.maximum(end - pb.bounds[:, 1], 0))
+        want_v = outside.sum(axis=(1, 2)) + np.maximum(need - hard, 0).sum(-1)
+        want_p = (np.maximum(need + 1.0 - swept, 0) ** 2).sum(-1)
+        np.testing.assert_allclose(violation, want_v, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(penalty, want_p, rtol=1e-12, atol=1e-12)
+        assert (violation > 0).any()

@@ -351,6 +351,159 @@ def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, 
 
 
 @compiled
+def step_terms_3d(levels, headings, elevations, step_length, elevation_limit, pos, tgt, inside,
+                  bounds, rel, shift, need, warn, first, second, near, endpoint,
+                  penalty_weight, moved, mean_d, violation, penalty):
+    """`step_terms` in 3D (issue 12): P candidates' mean distance to the targets (m), total
+    violation (m) and weighted penalty (m²) of the UAV pairs and spheres, into mean_d,
+    violation, penalty (P,), and each candidate's displacements into moved (P, N, 3) (the
+    caller adds the cylinders' terms, `eospp.problem.step.StepProblem._terms_3d`).
+
+    levels, headings, elevations: (P, N); a UAV's elevation is first clipped to
+    ±elevation_limit[level] (max_vertical_speed). pos, tgt: (N, 3); bounds (3, 2); pair
+    terms as `step_terms`, with rel and shift (K + Ko, 3).
+    """
+    p_count, n = levels.shape
+    kp = first.size
+    k_all = need.size
+    if (headings.shape != levels.shape or elevations.shape != levels.shape
+            or pos.shape[0] != n or moved.shape != (p_count, n, 3) or rel.shape[0] != k_all
+            or shift.shape[0] != k_all or near.size != k_all - kp or second.size != kp):
+        raise ValueError("levels, headings and elevations must all be (P, N) for this "
+                         "problem's N UAVs")
+    for k in range(kp):
+        if first[k] < 0 or first[k] >= n or second[k] < 0 or second[k] >= n:
+            raise IndexError("a pair term names a UAV that is not there")
+    for k in range(k_all - kp):
+        if near[k] < 0 or near[k] >= n:
+            raise IndexError("an obstacle term names a UAV that is not there")
+    n_levels = step_length.size
+    dist = np.empty(n)
+    outside = np.empty(n)
+    lack = np.empty(k_all)
+    warn_sq = np.empty(k_all)
+    for p in range(p_count):
+        for i in range(n):
+            level = levels[p, i]
+            if level < 0 or level >= n_levels:
+                raise IndexError("a speed level is out of range")
+            step = step_length[level]
+            cap = elevation_limit[level]
+            phi = min(max(elevations[p, i], -cap), cap)
+            h = headings[p, i]
+            flat = step * math.cos(phi)
+            moved[p, i, 0] = flat * math.cos(h)
+            moved[p, i, 1] = flat * math.sin(h)
+            moved[p, i, 2] = step * math.sin(phi)
+            d2 = 0.0
+            out = 0.0
+            for a in range(3):
+                e = pos[i, a] + moved[p, i, a]
+                d2 += (tgt[i, a] - e) * (tgt[i, a] - e)
+                out += max(bounds[a, 0] - e, 0.0) + max(e - bounds[a, 1], 0.0)
+            dist[i] = math.sqrt(d2)
+            outside[i] = out
+        mean_d[p] = pairwise_sum(dist, 0, n) / n
+        v = 0.0 if inside else pairwise_sum(outside, 0, n)
+        for k in range(k_all):
+            if k < kp:
+                i, j = first[k], second[k]
+                dx = moved[p, i, 0] - moved[p, j, 0] - shift[k, 0]
+                dy = moved[p, i, 1] - moved[p, j, 1] - shift[k, 1]
+                dz = moved[p, i, 2] - moved[p, j, 2] - shift[k, 2]
+            else:
+                i = near[k - kp]
+                dx = moved[p, i, 0] - shift[k, 0]
+                dy = moved[p, i, 1] - shift[k, 1]
+                dz = moved[p, i, 2] - shift[k, 2]
+            rx, ry, rz = rel[k, 0], rel[k, 1], rel[k, 2]
+            s = (rx * dx + ry * dy + rz * dz) / max(dx * dx + dy * dy + dz * dz, TINY)
+            s = min(max(-s, 0.0), 1.0)
+            cx, cy, cz = rx + s * dx, ry + s * dy, rz + s * dz
+            swept = math.sqrt(cx * cx + cy * cy + cz * cz)
+            if endpoint:
+                ex, ey, ez = rx + dx, ry + dy, rz + dz
+                lack[k] = max(need[k] - math.sqrt(ex * ex + ey * ey + ez * ez), 0.0)
+            else:
+                lack[k] = max(need[k] - swept, 0.0)
+            w = max(warn[k] - swept, 0.0)
+            warn_sq[k] = w * w
+        pen = 0.0
+        if kp:
+            v += pairwise_sum(lack, 0, kp)
+            pen = pairwise_sum(warn_sq, 0, kp)
+        if k_all > kp:
+            v += pairwise_sum(lack, kp, k_all - kp)
+            pen += pairwise_sum(warn_sq, kp, k_all - kp)
+        violation[p] = v
+        penalty[p] = pen * penalty_weight
+
+
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0  # as eospp.geometry.distance
+SEARCH_ITERATIONS = math.ceil(math.log(1e-12) / math.log(GOLDEN))  # 58, as there
+
+
+@compiled
+def _cylinder_xyz(x, y, z, radius, bottom, top):
+    """`eospp.geometry.distance.cylinder_distance` of one point (relative to the axis)."""
+    radial = math.hypot(x, y) - radius
+    vertical = max(bottom - z, z - top)
+    outside = math.hypot(max(radial, 0.0), max(vertical, 0.0))
+    return outside + min(max(radial, vertical), 0.0)
+
+
+@compiled
+def _cylinder_slope(x, y, z, dx, dy, dz, radius, bottom, top):
+    """A positive multiple of the distance's derivative along (dx, dy, dz) outside the
+    cylinder (as `eospp.geometry.distance._cylinder_slope_sign`)."""
+    rho = math.hypot(x, y)
+    excess = max(rho - radius, 0.0) / max(rho, TINY)
+    above = z - top if z > top else (z - bottom if z < bottom else 0.0)
+    return excess * (x * dx + y * dy) + above * dz
+
+
+@compiled
+def cylinder_min_distances(start, moves, radius, bottom, top, out):
+    """The compiled twin of `eospp.geometry.distance.min_distance_to_cylinder` for K
+    cylinder terms and P candidates: start (K, 3), moves (P, K, 3), radius, bottom, top
+    (K,), into out (P, K); the same exact ends and golden-section search (58 iterations),
+    operation for operation (tests/test_kernels.py holds the two equal)."""
+    p_count, k_count = moves.shape[0], moves.shape[1]
+    if (start.shape[0] != k_count or out.shape != (p_count, k_count)
+            or radius.size != k_count or bottom.size != k_count or top.size != k_count):
+        raise ValueError("cylinder_min_distances: array shapes do not fit together")
+    for p in range(p_count):
+        for k in range(k_count):
+            x0, y0, z0 = start[k, 0], start[k, 1], start[k, 2]
+            dx, dy, dz = moves[p, k, 0], moves[p, k, 1], moves[p, k, 2]
+            r, lo, hi = radius[k], bottom[k], top[k]
+            f0 = _cylinder_xyz(x0, y0, z0, r, lo, hi)
+            f1 = _cylinder_xyz(x0 + dx, y0 + dy, z0 + dz, r, lo, hi)
+            best = min(f0, f1)
+            leaving = f0 > 0.0 and _cylinder_slope(x0, y0, z0, dx, dy, dz, r, lo, hi) >= 0.0
+            arriving = f1 > 0.0 and _cylinder_slope(x0 + dx, y0 + dy, z0 + dz, dx, dy, dz,
+                                                    r, lo, hi) <= 0.0
+            if not (leaving or arriving):
+                a, b = 0.0, 1.0
+                c, e = b - GOLDEN, a + GOLDEN
+                fc = _cylinder_xyz(x0 + c * dx, y0 + c * dy, z0 + c * dz, r, lo, hi)
+                fe = _cylinder_xyz(x0 + e * dx, y0 + e * dy, z0 + e * dz, r, lo, hi)
+                for _ in range(SEARCH_ITERATIONS):
+                    if fc < fe:
+                        b = e
+                        e, fe = c, fc
+                        c = b - GOLDEN * (b - a)
+                        fc = _cylinder_xyz(x0 + c * dx, y0 + c * dy, z0 + c * dz, r, lo, hi)
+                    else:
+                        a = c
+                        c, fc = e, fe
+                        e = a + GOLDEN * (b - a)
+                        fe = _cylinder_xyz(x0 + e * dx, y0 + e * dy, z0 + e * dz, r, lo, hi)
+                best = min(best, min(fc, fe))
+            out[p, k] = best
+
+
+@compiled
 def piecewise_approach(moves, rx, ry, sx, sy, first, second, near, endpoint, step_out,
                        brake_out):
     """Closest approach of every pair term along a piecewise-linear motion (issue 13).
@@ -429,5 +582,12 @@ def warm_up() -> None:
     step_terms(p, f, np.ones(2), two, two, two, two, False, np.zeros((2, 2)), one, one, one,
                one, one, one, pair[:1], pair[1:], np.zeros(0, dtype=np.intp), False, 1.0,
                two.copy(), two.copy(), two.copy())
+    three = np.zeros((2, 3))
+    step_terms_3d(p, f, f, np.ones(2), np.ones(2), three, three, False, np.zeros((3, 2)),
+                  np.zeros((1, 3)), np.zeros((1, 3)), one, one, pair[:1], pair[1:],
+                  np.zeros(0, dtype=np.intp), False, 1.0, np.empty((2, 2, 3)), two.copy(),
+                  two.copy(), two.copy())
+    cylinder_min_distances(np.ones((1, 3)), np.ones((2, 1, 3)), one + 0.5, one, one + 2.0,
+                           np.empty((2, 1)))
     piecewise_approach(np.zeros((2, 2, 2, 2)), one, one, one, one, pair[:1], pair[1:],
                        np.zeros(0, dtype=np.intp), False, np.empty((2, 1)), np.empty((2, 1)))

@@ -22,12 +22,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from eospp import kernels
-from eospp.geometry.distance import (
-    cylinder_distance,
-    endpoint_distance,
-    min_distance_nd,
-    min_distance_to_cylinder,
-)
+from eospp.geometry.distance import cylinder_distance
 from eospp.geometry.heading import velocity_3d
 from eospp.problem.dynamics import Dynamics, achieved_velocity, stopping_distance
 from eospp.problem.fitness import log_fitness
@@ -110,8 +105,8 @@ class StepProblem:
     |s_ℓ sin φ| <= max_vertical_speed (`flown_elevations`, the one map, also applied to the
     plan a planner returns); obstacles are spheres, and static vertical cylinders
     (buildings) are kept clear by their clearance (`min_distance_to_cylinder`). The 2D
-    problem is evaluated by the compiled kernel (`eospp.kernels.step_terms`), the 3D one in
-    numpy (`_terms_3d`).
+    problem is evaluated by the compiled kernel `eospp.kernels.step_terms`, the 3D one by its
+    3D twin `step_terms_3d` plus the cylinders in numpy (`_terms_3d`).
 
     Obstacles carry their own clearance (d_obs for real obstacles; d_uav for a hovering UAV
     treated as an obstacle) and a velocity that is extrapolated linearly over the step.
@@ -154,11 +149,9 @@ class StepProblem:
     _cache: _StepConstants | _Step3Constants = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if self.dimension == 2:
-            kernels.warm_up()  # loads the compiled kernels once per process, not in evaluate
-            object.__setattr__(self, "_cache", _StepConstants.of(self))
-        else:
-            object.__setattr__(self, "_cache", _Step3Constants.of(self))
+        kernels.warm_up()  # loads the compiled kernels once per process, not in evaluate
+        constants = _StepConstants if self.dimension == 2 else _Step3Constants
+        object.__setattr__(self, "_cache", constants.of(self))
 
     @property
     def dimension(self) -> int:
@@ -404,45 +397,40 @@ class StepProblem:
     def _terms_3d(self, levels: np.ndarray, headings: np.ndarray,
                   elevations: np.ndarray | None, weight: float
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """`_terms` in 3D (numpy): the same terms as the 2D kernel, in the same order
-        (workspace excess of the end points, then UAV pairs, spheres and cylinders, each
-        kind summed), with D = 3 distances (`min_distance_nd`) and the cylinders' swept
-        distance (`min_distance_to_cylinder`, or the end point's with the end-point check).
-        """
+        """`_terms` in 3D: the same terms as in 2D, in the same order (workspace excess of
+        the end points, then UAV pairs and spheres, each kind summed, compiled:
+        `eospp.kernels.step_terms_3d`), then the cylinders' (the swept distance by
+        `eospp.kernels.cylinder_min_distances`, the compiled twin of
+        `min_distance_to_cylinder`, or the end point's with the end-point check)."""
         k = self._cache
-        levels = np.asarray(levels, dtype=np.int64)
-        headings = np.asarray(headings, dtype=float)
-        if (headings.shape != levels.shape or levels.ndim != 2
-                or levels.shape[-1] != self.size
-                or (elevations is not None and np.shape(elevations) != levels.shape)):
+        assert isinstance(k, _Step3Constants)
+        levels = np.ascontiguousarray(levels, dtype=np.int64)
+        if levels.ndim != 2:
             raise ValueError("levels, headings and elevations must all be (P, N) for this "
                              "problem's N UAVs")
-        if levels.size and (levels.min() < 0 or levels.max() >= len(self.speed_levels)):
-            raise IndexError("a speed level is out of range")
-        moved = self.tau * self.commanded_velocities(levels, headings, elevations)  # (P, N, 3)
-        end = self.positions + moved
-        mean_d = np.linalg.norm(self.targets - end, axis=-1).mean(axis=-1)
-        violation = np.zeros(len(levels)) if k.inside else _excess(end, self.bounds)
-        if not k.terms:
-            return mean_d, violation, None
-        endpoint = self.collision_check is CollisionCheck.ENDPOINT
-        lack, warn_sq = [], []
-        for start, rel_move, need, warn, cyl in k.kinds(moved):
-            if cyl is None:
-                swept = min_distance_nd(start, rel_move)
-                at_end = endpoint_distance(start, rel_move) if endpoint else swept
-            else:
-                swept = min_distance_to_cylinder(start, rel_move, *cyl)
-                at_end = cylinder_distance(start + rel_move, *cyl) if endpoint else swept
-            w = np.maximum(warn - swept, 0.0)
-            lack.append(np.maximum(need - at_end, 0.0).sum(axis=-1))
-            warn_sq.append((w * w).sum(axis=-1))
-        for a in lack:
-            violation = violation + a
-        penalty = warn_sq[0]
-        for a in warn_sq[1:]:
-            penalty = penalty + a
-        return mean_d, violation, penalty * weight
+        elevations = np.zeros(levels.shape) if elevations is None else elevations
+        p_count = len(levels)
+        out = np.empty((3, p_count))
+        moved = np.empty((p_count, self.size, 3))
+        kernels.step_terms_3d(
+            levels, np.ascontiguousarray(headings, dtype=float),
+            np.ascontiguousarray(elevations, dtype=float), k.step_length, k.elevation_limit,
+            k.positions, k.targets, k.inside, k.bounds, k.rel, k.shift, k.need, k.warn,
+            k.first, k.second, k.near, self.collision_check is CollisionCheck.ENDPOINT,
+            weight, moved, *out)
+        mean_d, violation, penalty = out
+        if len(k.cylinder_uav):
+            start, shape = k.cylinder_start, k.cylinder_shape
+            rel_move = moved[:, k.cylinder_uav] - k.cylinder_shift
+            swept = np.empty(rel_move.shape[:2])
+            kernels.cylinder_min_distances(start, np.ascontiguousarray(rel_move), *shape,
+                                           swept)
+            at_end = cylinder_distance(start + rel_move, *shape) \
+                if self.collision_check is CollisionCheck.ENDPOINT else swept
+            w = np.maximum(k.cylinder_warn - swept, 0.0)
+            violation = violation + np.maximum(k.cylinder_need - at_end, 0.0).sum(axis=-1)
+            penalty = penalty + (w * w).sum(axis=-1) * weight
+        return mean_d, violation, (penalty if k.terms else None)
 
     def _braking_terms(self, levels: np.ndarray, headings: np.ndarray, weight: float
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -540,25 +528,26 @@ def _cylinders(dim: int, centers: np.ndarray | None, radii: np.ndarray | None,
 class _Step3Constants:
     """What the 3D evaluation needs that does not change within a step.
 
-    Pair terms in three kinds, each with its relative start (K, 3), thresholds need and warn
-    (K,): UAV pairs (first, second), UAV/sphere pairs (near, the sphere's shift over the
-    step), UAV/cylinder pairs (cylinder_uav; start relative to the axis at z = 0).
+    Pair terms as in 2D (`_StepConstants`): K UAV pairs then Ko UAV/sphere pairs, with
+    their relative start rel (K + Ko, 3), the sphere's shift over the step (zero for UAV
+    pairs), need and warn; then the UAV/cylinder pairs (cylinder_uav; start relative to
+    the axis at z = 0), evaluated in numpy.
     """
 
     step_length: np.ndarray  # (L,) float, m
     elevation_limit: np.ndarray  # (L,) float, rad: arcsin(min(1, v_z,max / s_ℓ))
+    positions: np.ndarray  # (N, 3) float, m, C-contiguous
+    targets: np.ndarray  # (N, 3) float, m
+    bounds: np.ndarray  # (3, 2) float, m
     inside: bool  # every UAV is more than one step from every face of the workspace
-    terms: int
+    terms: int  # K + Ko + Kc
     first: np.ndarray  # (K,) int
     second: np.ndarray
-    pair_start: np.ndarray  # (K, 3) float, m
-    pair_need: float  # m, d_uav
-    pair_warn: float
     near: np.ndarray  # (Ko,) int
-    sphere_start: np.ndarray  # (Ko, 3) float, m
-    sphere_shift: np.ndarray  # (Ko, 3) float, m
-    sphere_need: np.ndarray  # (Ko,) float, m, radius + clearance
-    sphere_warn: np.ndarray
+    rel: np.ndarray  # (K + Ko, 3) float, m
+    shift: np.ndarray  # (K + Ko, 3) float, m
+    need: np.ndarray  # (K + Ko,) float, m, d_uav or radius + clearance
+    warn: np.ndarray  # (K + Ko,) float, m, need + delta
     cylinder_uav: np.ndarray  # (Kc,) int
     cylinder_start: np.ndarray  # (Kc, 3) float, m
     cylinder_shift: np.ndarray  # (3,) float, m, every cylinder's displacement over the step
@@ -566,23 +555,9 @@ class _Step3Constants:
     cylinder_need: float  # m, the clearance
     cylinder_warn: float
 
-    def kinds(self, moved: np.ndarray):
-        """Per kind of term present: (start, relative move (P, K, 3), need, warn, cylinder
-        shape or None), from the candidates' displacements moved (P, N, 3)."""
-        if len(self.first):
-            yield (self.pair_start, moved[:, self.first] - moved[:, self.second],
-                   self.pair_need, self.pair_warn, None)
-        if len(self.near):
-            yield (self.sphere_start, moved[:, self.near] - self.sphere_shift,
-                   self.sphere_need, self.sphere_warn, None)
-        if len(self.cylinder_uav):
-            yield (self.cylinder_start, moved[:, self.cylinder_uav] - self.cylinder_shift,
-                   self.cylinder_need,
-                   self.cylinder_warn, self.cylinder_shape)
-
     @classmethod
     def of(cls, pb: StepProblem) -> _Step3Constants:
-        pos = pb.positions
+        pos = np.ascontiguousarray(pb.positions, dtype=float)
         levels = pb.speed_levels
         if pb.max_vertical_speed is None:
             limit = np.full(len(levels), 0.5 * np.pi)
@@ -594,39 +569,43 @@ class _Step3Constants:
         margin = 1e-9 * (1.0 + float(np.abs(pb.bounds).max()))
         inside = bool(len(pos) == 0 or (np.all(pos - reach > pb.bounds[:, 0] + margin)
                                         and np.all(pos + reach < pb.bounds[:, 1] - margin)))
-        i = np.asarray(pb.pair_i, dtype=np.intp)
-        j = np.asarray(pb.pair_j, dtype=np.intp)
-        u = np.asarray(pb.near_uav, dtype=np.intp)
+        i = np.ascontiguousarray(pb.pair_i, dtype=np.intp)
+        j = np.ascontiguousarray(pb.pair_j, dtype=np.intp)
+        u = np.ascontiguousarray(pb.near_uav, dtype=np.intp)
         o = np.asarray(pb.near_obstacle, dtype=np.intp)
         cu = np.zeros(0, np.intp) if pb.near_cylinder_uav is None else np.asarray(
             pb.near_cylinder_uav, dtype=np.intp)
         c = np.zeros(0, np.intp) if pb.near_cylinder is None else np.asarray(
             pb.near_cylinder, dtype=np.intp)
+        kp = len(i)
         need_o = pb.obstacle_radii[o] + pb.obstacle_clearance[o]
         cyl_c = np.zeros((0, 2)) if pb.cylinder_centers is None else pb.cylinder_centers
         cyl_r = np.zeros(0) if pb.cylinder_radii is None else pb.cylinder_radii
         cyl_z = np.zeros((0, 2)) if pb.cylinder_z is None else pb.cylinder_z
         axis = np.column_stack([cyl_c[c], np.zeros(len(c))])
         return cls(
-            step_length=levels * pb.tau,
-            elevation_limit=limit,
+            step_length=np.ascontiguousarray(levels * pb.tau, dtype=float),
+            elevation_limit=np.ascontiguousarray(limit, dtype=float),
+            positions=pos,
+            targets=np.ascontiguousarray(pb.targets, dtype=float),
+            bounds=np.ascontiguousarray(pb.bounds, dtype=float),
             inside=inside,
-            terms=len(i) + len(u) + len(cu),
+            terms=kp + len(u) + len(cu),
             first=i,
             second=j,
-            pair_start=pos[i] - pos[j],
-            pair_need=pb.d_uav,
-            pair_warn=pb.d_uav + pb.delta,
             near=u,
-            sphere_start=pos[u] - pb.obstacle_centers[o],
-            sphere_shift=pb.obstacle_velocities[o] * pb.tau,
-            sphere_need=need_o,
-            sphere_warn=need_o + pb.delta,
+            rel=np.ascontiguousarray(np.vstack([pos[i] - pos[j],
+                                                pos[u] - pb.obstacle_centers[o]])),
+            shift=np.ascontiguousarray(np.vstack([np.zeros((kp, 3)),
+                                                  pb.obstacle_velocities[o] * pb.tau])),
+            need=np.concatenate([np.full(kp, pb.d_uav), need_o]),
+            warn=np.concatenate([np.full(kp, pb.d_uav + pb.delta), need_o + pb.delta]),
             cylinder_uav=cu,
-            cylinder_start=pos[cu] - axis,
+            cylinder_start=np.ascontiguousarray(pos[cu] - axis),
             cylinder_shift=np.zeros(3) if pb.cylinder_velocity is None
             else pb.cylinder_velocity * pb.tau,
-            cylinder_shape=(cyl_r[c], cyl_z[c, 0], cyl_z[c, 1]),
+            cylinder_shape=(np.ascontiguousarray(cyl_r[c]), np.ascontiguousarray(cyl_z[c, 0]),
+                            np.ascontiguousarray(cyl_z[c, 1])),
             cylinder_need=pb.cylinder_clearance,
             cylinder_warn=pb.cylinder_clearance + pb.delta,
         )
