@@ -26,10 +26,12 @@ by, where the search starts and which optimiser runs change:
    straight along its guidance direction at each speed level, every UAV at the level that
    lands closest to its target (a UAV that has arrived stays), and the previous step's
    best.
-In 3D (issue 12) only 4. applies: the field and the horizon are 2D, so a 3D step is the
-paper ES on the step problem with straight-line targets, its initial population seeded
-with hover, every UAV straight at its target at each speed level, and at the level that
-lands closest to it (`seeded_3d`), at every swarm size.
+In 3D (issue 12) the horizon, the deadlock escapes and the coevolution are 2D: a 3D step
+is the paper ES on the step problem at every swarm size, each UAV aiming at its target or,
+where a building stands between, at an anchor along a horizontal path around the
+buildings' footprints (1. on the cylinders, `anchors_3d`), its initial population seeded
+with hover, every UAV straight at its anchor at each speed level, and at the level that
+lands closest to it (4., `seeded_3d`).
 
 5. **One default for every size**: the joint ES with the horizon for swarms of up to
    `ES_UP_TO` UAVs; above, the per-UAV coevolution of the fast preset (warm-started, its
@@ -169,15 +171,8 @@ class GuidedPlanner(EOSPPPlanner):
     # -- the optimiser ---------------------------------------------------------------
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        if problem.dimension == 3:
-            # 3D (issue 12): the guidance field and the horizon are 2D. The paper ES on the
-            # step problem (straight-line targets), its initial population seeded with the
-            # obvious straight-line candidates (`straight_candidates`), at every size.
-            if self._es is None or self._es.n_levels != len(problem.speed_levels):
-                self._es = MixedIntegerES(self.settings.es,
-                                          n_levels=len(problem.speed_levels))
-            return self._es.minimize(problem, self.budget, self.rng, deadline=deadline,
-                                     initial=seeded_3d(self._es, problem, self.rng))
+        if problem.dimension == 3:  # issue 12: see `_optimize_3d`
+            return self._optimize_3d(problem, deadline)
         if problem.dynamics is not None:
             # With acceleration limits (issue 13): the paper ES on the step problem, whose
             # objective is the stopping point's distance under the plant map. The horizon's
@@ -198,6 +193,50 @@ class GuidedPlanner(EOSPPPlanner):
         initial = self._seeded(problem, guide, heading)
         return self._es.minimize(horizon, self.budget, self.rng, initial=initial,
                                  deadline=deadline)
+
+    def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        """A 3D step: the field and the horizon are 2D, so the paper ES on the step problem
+        with each UAV aiming at its 3D anchor (`anchors_3d`), its initial population seeded
+        with hover and straight-at-the-anchor candidates (`seeded_3d`), at every size."""
+        if self._es is None or self._es.n_levels != len(problem.speed_levels):
+            self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
+        aimed = dataclasses.replace(problem, targets=self.anchors_3d(problem))
+        return self._es.minimize(aimed, self.budget, self.rng, deadline=deadline,
+                                 initial=seeded_3d(self._es, aimed, self.rng))
+
+    def anchors_3d(self, problem: StepProblem) -> np.ndarray:
+        """(N, 3) float, m: what each UAV aims at in a 3D step. The target itself when no
+        building stands between; else a point ANCHOR_AHEAD along the first leg of the
+        horizontal path around the buildings (a 2D `GuidanceField` of the cylinders'
+        footprints, radius plus clearance, rebuilt only when the targets change), at the
+        height the straight climb or descent to the target reaches there. Conservative:
+        it routes around a building even where the UAV could fly over it."""
+        targets = problem.targets
+        centers = problem.cylinder_centers
+        if centers is None or not len(centers):
+            return targets
+        assert problem.cylinder_radii is not None
+        radii = problem.cylinder_radii + problem.cylinder_clearance
+        f = self._field
+        if (f is None or len(f.targets) != problem.size
+                or not np.array_equal(f.targets, targets[:, :2]) or f.changed(centers, radii)):
+            try:
+                f = GuidanceField.build(targets[:, :2], centers, radii, problem.bounds[:2],
+                                        inflation=0.5 * problem.delta, eager=False)
+            except ValueError:  # a target inside a footprint: no field, straight lines
+                f = None
+            self._field = f
+        if f is None:
+            return targets
+        pos = problem.positions
+        cost, heading = f.cost_and_direction(pos[:, :2])
+        straight = np.hypot(*(targets[:, :2] - pos[:, :2]).T)
+        around = np.isfinite(cost) & (cost > straight + VISIBLE)
+        ahead = np.minimum(ANCHOR_AHEAD, cost)
+        rise = np.divide(ahead, cost, out=np.zeros_like(cost), where=around)
+        anchors = np.column_stack([pos[:, :2] + ahead[:, None] * np.column_stack(
+            [np.cos(heading), np.sin(heading)]), pos[:, 2] + rise * (targets[:, 2] - pos[:, 2])])
+        return np.where(around[:, None], anchors, targets)
 
     def _coevolve(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         warm = self._warm
