@@ -5,7 +5,8 @@ loop that flies each plan exactly (positions += τ v, no wind) on a 3D built-in.
         --seconds 0.2 --steps 40
 
 Prints per step: generations, evaluations, wall time (s) of plan(), and at the end the
-median / p99 / max plan time, arrival and the smallest separation and clearance flown
+median / p99 / max plan time (wall and process CPU; --cpu measures the budget in CPU time,
+for a loaded machine), arrival and the smallest separation and clearance flown
 (measured with eospp.geometry, independently of the planner's own check).
 """
 
@@ -50,13 +51,14 @@ def fly(scenario: eospp.Scenario, preset: str, budget: Budget, steps: int, seed:
     planner = eospp_planner(PlannerSettings(preset=preset), budget, np.random.default_rng(seed))
     lim = scenario.limits
     velocities = np.zeros_like(positions)
-    times, gens, worst_sep, worst_clear, vz = [], [], np.inf, np.inf, 0.0
+    times, cpu, gens, worst_sep, worst_clear, vz = [], [], [], np.inf, np.inf, 0.0
     arrived_at = None
     for step in range(steps):
         obs = observation_of(scenario, instance, positions, targets, step, velocities)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         plan = planner.plan(obs)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         gens.append(plan.generations)
         v = plan.velocities_in(3)
         vz = max(vz, float(np.abs(v[:, 2]).max()))
@@ -90,8 +92,11 @@ def fly(scenario: eospp.Scenario, preset: str, budget: Budget, steps: int, seed:
             arrived_at = step + 1
             break
     t = np.array(times[1:] or times)
-    out = dict(n=len(positions), median=float(np.median(t)), p99=float(np.quantile(t, 0.99)),
-               max=float(t.max()), generations=float(np.median(gens)), arrived=arrived_at,
+    c = np.array(cpu[1:] or cpu)
+    out = dict(n=len(positions), steps=len(times), median=float(np.median(t)),
+               p99=float(np.quantile(t, 0.99)), max=float(t.max()),
+               cpu_median=float(np.median(c)), cpu_p99=float(np.quantile(c, 0.99)),
+               cpu_max=float(c.max()), generations=float(np.median(gens)), arrived=arrived_at,
                separation=worst_sep, clearance=worst_clear, max_vz=vz)
     print(out)
     return out
@@ -105,9 +110,12 @@ def main() -> None:
     p.add_argument("--generations", type=int, default=None)
     p.add_argument("--steps", type=int, default=40)
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--cpu", action="store_true",
+                   help="measure --seconds in process CPU time (a shared machine)")
     a = p.parse_args()
-    budget = Budget(seconds=a.seconds, generations=a.generations) if (
-        a.seconds is not None or a.generations is not None) else Budget(seconds=0.2)
+    budget = Budget(seconds=a.seconds, generations=a.generations, cpu_time=a.cpu) if (
+        a.seconds is not None or a.generations is not None) else Budget(seconds=0.2,
+                                                                         cpu_time=a.cpu)
     fly(eospp.builtin_scenario(a.scenario), a.preset, budget, a.steps, verbose=not a.quiet)
 
 

@@ -308,3 +308,34 @@ def test_compiled_3d_step_terms_equal_numpy(rng):
         np.testing.assert_allclose(violation, want_v, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(penalty, want_p, rtol=1e-12, atol=1e-12)
         assert (violation > 0).any()
+
+
+def test_compiled_elevation_gene_equals_its_numpy_formulation(rng):
+    """`kernels.recombine_mutate_elevations` against the numpy formulation of the 3D gene
+    (tournament winners, crossover, log-normal step size, reflection into [−π/2, π/2])."""
+    from eospp.optimizers.es import reflect_elevations
+
+    mu, lam, n, t = 30, 60, 9, 6
+    entrants = rng.integers(0, mu, size=(2, lam, t))
+    u, coin = rng.random(lam), rng.random((lam, n))
+    z = rng.standard_normal(lam + 2 * lam * n)
+    phi_p = rng.uniform(-np.pi / 2, np.pi / 2, (mu, n))
+    sig_p = rng.uniform(0.01, 1.0, (mu, n))
+    gamma, gamma_local = 1 / math.sqrt(2 * n), 1 / math.sqrt(2 * math.sqrt(n))
+    for rate in (1.0, 0.5):
+        new, old = np.empty((2, lam, n)), np.empty((2, lam, n))
+        kernels.recombine_mutate_elevations(entrants, u, coin, z, phi_p, sig_p, 0.2, rate,
+                                            gamma, gamma_local, np.pi / 2, new, old)
+        a, b = entrants[0].min(axis=-1), entrants[1].min(axis=-1)
+        keep_a = ~((rate >= 1.0) | (u < rate))[:, None]
+        phi = np.where(keep_a | (coin < 0.5), phi_p[a], phi_p[b])
+        w = np.where(keep_a, 0.0, 0.2)
+        sigma = (1 - w) * sig_p[a] + w * sig_p[b]
+        s = np.minimum(np.exp(gamma_local * z[lam:lam + lam * n].reshape(lam, n)
+                              + gamma * z[:lam, None]) * sigma, np.pi / 2)
+        np.testing.assert_array_equal(old[0], phi)
+        np.testing.assert_allclose(old[1], sigma, rtol=1e-15)
+        np.testing.assert_allclose(new[1], s, rtol=1e-14)
+        np.testing.assert_allclose(
+            new[0], reflect_elevations(phi + s * z[lam + lam * n:].reshape(lam, n)),
+            rtol=0, atol=1e-12)

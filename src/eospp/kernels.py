@@ -235,6 +235,60 @@ def mutate_real(work, n_genes, sigma_max, new, logs):
                             work[U_G1:].reshape((2, lam * n)), logs)
 
 
+HALF_PI = 0.5 * math.pi
+
+
+@compiled
+def reflect_elevation(x: float) -> float:
+    """x reflected into [−π/2, π/2] at both ends (period 2π), as
+    `eospp.optimizers.es.reflect_elevations`."""
+    y = np.fmod(x + HALF_PI, TWO_PI)
+    if y < 0.0:
+        y += TWO_PI
+    if y > math.pi:
+        y = TWO_PI - y
+    return min(max(y - HALF_PI, -HALF_PI), HALF_PI)
+
+
+@compiled
+def recombine_mutate_elevations(entrants, u, coin, z, p_elevations, p_sigma, weight,
+                                crossover_rate, gamma, gamma_local, sigma_max, new, old):
+    """The 3D elevation gene of λ offspring (`MixedIntegerES._elevations`): the tournament
+    winners and crossover decision per child of `select_and_recombine` (entrants, u), a
+    fair coin per gene (coin (λ, N) uniforms), the whole arithmetic crossover of the step
+    size, its log-normal self-adaptation and a Gaussian step reflected into [−π/2, π/2]
+    (z: λ global, λN local, λN step normals). Writes the mutated elevations and step sizes
+    into new (2, λ, N), the recombined ones into old (2, λ, N). Uses math.exp: the 3D gene
+    has no numpy formulation to match bit for bit."""
+    mu, n = p_elevations.shape
+    lam, tournament = entrants.shape[1], entrants.shape[2]
+    ln = lam * n
+    if (tournament < 1 or p_sigma.shape != p_elevations.shape or coin.shape != (lam, n)
+            or z.size < lam + 2 * ln or u.size < lam or new.shape != (2, lam, n)
+            or old.shape != (2, lam, n)):
+        raise ValueError("recombine_mutate_elevations: array shapes do not fit together")
+    always = crossover_rate >= 1.0
+    for c in range(lam):
+        a = entrants[0, c, 0]
+        b = entrants[1, c, 0]
+        for k in range(1, tournament):
+            a = min(a, entrants[0, c, k])
+            b = min(b, entrants[1, c, k])
+        if a < 0 or b < 0 or max(a, b) >= mu:
+            raise IndexError("a tournament entrant is not a parent")
+        keep_a = not (always or u[c] < crossover_rate)
+        w = 0.0 if keep_a else weight
+        for i in range(n):
+            g = c * n + i
+            phi = p_elevations[a, i] if keep_a or coin[c, i] < 0.5 else p_elevations[b, i]
+            sigma = (1.0 - w) * p_sigma[a, i] + w * p_sigma[b, i]
+            old[0, c, i] = phi
+            old[1, c, i] = sigma
+            s = min(math.exp(gamma_local * z[lam + g] + gamma * z[c]) * sigma, sigma_max)
+            new[1, c, i] = s
+            new[0, c, i] = reflect_elevation(phi + s * z[lam + ln + g])
+
+
 @compiled
 def mutate_levels(levels, logs, table, out):
     """levels + G1 − G2 (from the log1p of `mutate_real`'s arguments), reflected into the
@@ -574,6 +628,10 @@ def warm_up() -> None:
     new, logs = np.empty((3, 2, 2)), np.empty((3, 4))
     mutate_real(work, 2, 1.0, new, logs)
     mutate_levels(levels, np.log1p(logs), np.array([0, 1], dtype=np.int64), p.copy())
+    twos = np.empty((2, 2, 2))
+    recombine_mutate_elevations(rng.integers(0, 2, size=(2, 2, 2)), rng.random(12),
+                                rng.random((2, 2)), rng.standard_normal(16), f, f + 0.1, 0.2,
+                                1.0, 0.5, 0.5, 1.0, twos, twos.copy())
     order = np.empty(2, dtype=np.intp)
     deb_order(np.zeros(2), np.zeros(2), order)
     deb_order(np.zeros(2), np.ones(2), order)

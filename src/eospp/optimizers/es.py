@@ -286,26 +286,23 @@ class MixedIntegerES:
         winners and crossover decision per child, a fair coin per gene, the whole
         arithmetic crossover of the step size, then its log-normal self-adaptation
         (learning rates 1/√(2N), 1/√(2√N)) and a Gaussian step reflected into
-        [−π/2, π/2]. Draws λN uniforms and λ + 2λN normals after the 2D ones. Returns
+        [−π/2, π/2] (compiled: `kernels.recombine_mutate_elevations`). Draws λN uniforms
+        and λ + 2λN normals after the 2D ones. Returns
         {"elevations": (mutated, recombined), "elevation_sigma": (mutated, recombined)},
         each (λ, N)."""
         c = self.config
         assert parents.elevations is not None and parents.elevation_sigma is not None
         n = parents.levels.shape[1]
         lam = c.lam
-        a, b = entrants[0].min(axis=-1), entrants[1].min(axis=-1)  # the winners, as kernels
-        keep_a = ~((c.crossover_rate >= 1.0) | (u[:lam] < c.crossover_rate))[:, None]
         coin = rng.random((lam, n))
         z = rng.standard_normal(lam + 2 * lam * n)
-        pick_a = keep_a | (coin < 0.5)
-        phi = np.where(pick_a, parents.elevations[a], parents.elevations[b])
-        w = np.where(keep_a, 0.0, c.arithmetic_weight)
-        sigma = (1.0 - w) * parents.elevation_sigma[a] + w * parents.elevation_sigma[b]
-        local = z[lam:lam + lam * n].reshape(lam, n)
-        factor = np.exp(local / math.sqrt(2.0 * math.sqrt(n)) + z[:lam, None]
-                        / math.sqrt(2.0 * n))
-        new_sigma = np.minimum(factor * sigma, c.elevation_sigma_max)
-        new_phi = reflect_elevations(phi + new_sigma * z[lam + lam * n:].reshape(lam, n))
+        new, old = np.empty((2, lam, n)), np.empty((2, lam, n))
+        kernels.recombine_mutate_elevations(
+            entrants, u, coin, z, parents.elevations, parents.elevation_sigma,
+            c.arithmetic_weight, c.crossover_rate, 1.0 / math.sqrt(2.0 * n),
+            1.0 / math.sqrt(2.0 * math.sqrt(n)), c.elevation_sigma_max, new, old)
+        new_phi, new_sigma = new
+        phi, sigma = old
         return {"elevations": (new_phi, phi), "elevation_sigma": (new_sigma, sigma)}
 
     def tell(self, state: ESState, offspring: Population, scores: Scores) -> ESState:
