@@ -96,7 +96,8 @@ def fly(scenario: eospp.Scenario, preset: str, budget: Budget, steps: int, seed:
     out = dict(n=len(positions), steps=len(times), median=float(np.median(t)),
                p99=float(np.quantile(t, 0.99)), max=float(t.max()),
                cpu_median=float(np.median(c)), cpu_p99=float(np.quantile(c, 0.99)),
-               cpu_max=float(c.max()), generations=float(np.median(gens)), arrived=arrived_at,
+               cpu_max=float(c.max()), away=int((dist >= 0.5).sum()),
+               median_dist=float(np.median(dist)), generations=float(np.median(gens)), arrived=arrived_at,
                separation=worst_sep, clearance=worst_clear, max_vz=vz)
     print(out)
     return out

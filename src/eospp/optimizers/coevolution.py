@@ -248,7 +248,8 @@ def advance_escapes(pb: StepProblem, c: CoevolutionConfig, hovering: np.ndarray 
     if hovering is None:
         return stall, escape
     reach = float(pb.speed_levels.max()) * pb.tau
-    short = np.hypot(*(pb.targets - pb.positions).T) > reach
+    rel = pb.targets - pb.positions
+    short = (np.hypot(*rel.T) if rel.shape[1] == 2 else np.linalg.norm(rel, axis=1)) > reach
     stall = np.where(hovering & short & (escape == 0), stall + 1, 0)
     start = np.flatnonzero(stall >= c.stall_steps)
     if len(start):

@@ -26,10 +26,11 @@ by, where the search starts and which optimiser runs change:
    straight along its guidance direction at each speed level, every UAV at the level that
    lands closest to its target (a UAV that has arrived stays), and the previous step's
    best.
-In 3D (issue 12) the horizon, the deadlock escapes and the coevolution are 2D: a 3D step
+In 3D (issue 12) the horizon and the coevolution are 2D: a 3D step
 is the paper ES on the step problem at every swarm size, each UAV aiming at its target or,
 where a building stands between, at an anchor along a horizontal path around the
-buildings' footprints (1. on the cylinders, `anchors_3d`), its initial population seeded
+buildings' footprints (1. on the cylinders, `anchors_3d`), a stalled UAV at a sub-goal to
+one side (3., the same timers), its initial population seeded
 with hover, every UAV straight at its anchor at each speed level, and at the level that
 lands closest to it (4., `seeded_3d`).
 
@@ -196,16 +197,31 @@ class GuidedPlanner(EOSPPPlanner):
 
     def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """A 3D step: the field and the horizon are 2D, so the paper ES on the step problem
-        with each UAV aiming at its 3D anchor (`anchors_3d`), its initial population seeded
-        with hover and straight-at-the-anchor candidates (`seeded_3d`), at every size."""
+        with each UAV aiming at its 3D anchor (`anchors_3d`), or while escaping a stall
+        (3., the 2D timers) at a sub-goal ESCAPE.escape_angle to one side of it, its initial
+        population seeded with hover and straight-at-the-anchor candidates (`seeded_3d`),
+        at every size."""
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
-        aimed = dataclasses.replace(problem, targets=self.anchors_3d(problem))
+        anchors, cost = self.anchors_3d(problem)
+        escape = self._escapes(problem, cost)
+        if escape.any():  # a sub-goal to one side, as in 2D (3.): turned about the vertical
+            e = np.flatnonzero(escape)
+            rel = anchors[e] - problem.positions[e]
+            size = np.maximum(np.linalg.norm(rel, axis=1), 1e-12)
+            side = np.arctan2(rel[:, 1], rel[:, 0]) + np.sign(escape[e]) * ESCAPE.escape_angle
+            flat = np.hypot(rel[:, 0], rel[:, 1]) / size
+            anchors = anchors.copy()
+            anchors[e] = problem.positions[e] + ESCAPE.escape_reach * np.column_stack(
+                [flat * np.cos(side), flat * np.sin(side), rel[:, 2] / size])
+        aimed = dataclasses.replace(problem, targets=anchors)
         return self._es.minimize(aimed, self.budget, self.rng, deadline=deadline,
                                  initial=seeded_3d(self._es, aimed, self.rng))
 
-    def anchors_3d(self, problem: StepProblem) -> np.ndarray:
-        """(N, 3) float, m: what each UAV aims at in a 3D step. The target itself when no
+    def anchors_3d(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
+        """What each UAV aims at in a 3D step, (N, 3) float, m, and its cost-to-go (N,) m
+        (the horizontal path length and the climb, combined as the sides of a right
+        triangle; the straight distance without buildings). The target itself when no
         building stands between; else a point ANCHOR_AHEAD along the first leg of the
         horizontal path around the buildings (a 2D `GuidanceField` of the cylinders'
         footprints, radius plus clearance, rebuilt only when the targets change), at the
@@ -213,8 +229,9 @@ class GuidedPlanner(EOSPPPlanner):
         it routes around a building even where the UAV could fly over it."""
         targets = problem.targets
         centers = problem.cylinder_centers
+        straight_3d = np.linalg.norm(targets - problem.positions, axis=1)
         if centers is None or not len(centers):
-            return targets
+            return targets, straight_3d
         assert problem.cylinder_radii is not None
         radii = problem.cylinder_radii + problem.cylinder_clearance
         f = self._field
@@ -227,7 +244,7 @@ class GuidedPlanner(EOSPPPlanner):
                 f = None
             self._field = f
         if f is None:
-            return targets
+            return targets, straight_3d
         pos = problem.positions
         cost, heading = f.cost_and_direction(pos[:, :2])
         straight = np.hypot(*(targets[:, :2] - pos[:, :2]).T)
@@ -236,7 +253,8 @@ class GuidedPlanner(EOSPPPlanner):
         rise = np.divide(ahead, cost, out=np.zeros_like(cost), where=around)
         anchors = np.column_stack([pos[:, :2] + ahead[:, None] * np.column_stack(
             [np.cos(heading), np.sin(heading)]), pos[:, 2] + rise * (targets[:, 2] - pos[:, 2])])
-        return np.where(around[:, None], anchors, targets)
+        cost = np.where(around, np.hypot(cost, targets[:, 2] - pos[:, 2]), straight_3d)
+        return np.where(around[:, None], anchors, targets), cost
 
     def _coevolve(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         warm = self._warm
