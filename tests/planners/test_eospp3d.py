@@ -137,3 +137,17 @@ def test_a_tiny_3d_closed_loop_arrives_without_a_violation(preset) -> None:
     assert np.linalg.norm(targets - positions, axis=1).max() < 0.5
     assert step < 100
     assert (positions[:, 2] > start[:, 2] + 2.5).all()
+
+
+def test_the_disturbance_observer_measures_a_3d_drift(rng) -> None:
+    """A 3D wind moved every UAV by τ (v + w): the observer's estimate is w, (3,)."""
+    from eospp.planners.disturbance import DisturbanceObserver
+
+    start = block()
+    wind = np.array([0.2, -0.1, 0.3])
+    observer = DisturbanceObserver()
+    first = observe(start, start + 5.0)
+    command = rng.normal(0.0, 1.0, start.shape)
+    observer.record(first, command)
+    second = observe(start + LIMITS.tau * (command + wind), start + 5.0, step=1)
+    np.testing.assert_allclose(observer.estimate(second), wind, atol=1e-12)
