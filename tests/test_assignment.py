@@ -220,3 +220,22 @@ def test_bottleneck_counts_rounding_ties_as_ties_on_the_paper_setup() -> None:
     d = cdist(pos, tgt)
     b, h = assign_bottleneck(pos, tgt), assign_targets(pos, tgt)
     assert d[np.arange(9), b].sum() == pytest.approx(d[np.arange(9), h].sum(), rel=1e-12)
+
+
+def test_3d_points_are_assigned_densely_and_sparsely(rng):
+    """(n, 3) points: the dense path is the optimum of the 3D distances; the sparse path
+    (k-d tree candidates, horizontal-bearing completion) gives a full matching at most a
+    little longer."""
+    from scipy.optimize import linear_sum_assignment
+    from scipy.spatial.distance import cdist
+
+    pos, tgt = rng.uniform(0, 10, (60, 3)), rng.uniform(0, 10, (70, 3))
+    dense = assign_targets(pos, tgt)
+    cost = cdist(pos, tgt)
+    rows, cols = linear_sum_assignment(cost)
+    assert cost[np.arange(60), dense].sum() == pytest.approx(cost[rows, cols].sum())
+    sparse = assign_targets(pos, tgt, dense_up_to=10)
+    assert len(np.unique(sparse)) == 60
+    assert cost[np.arange(60), sparse].sum() <= 1.05 * cost[rows, cols].sum()
+    with pytest.raises(ValueError, match="3D"):
+        assign_targets(pos, tgt[:, :2])

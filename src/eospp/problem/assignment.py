@@ -83,8 +83,9 @@ def assign_targets(positions: np.ndarray, targets: np.ndarray, *, squared: bool 
                    dense_up_to: int = DENSE_UP_TO) -> np.ndarray:
     """Index of the target point assigned to each UAV.
 
-    positions: (N, 2) float, m; targets: (K, 2) float, m with K >= N. Minimises the sum of
-    Euclidean distances (or of squared distances, as CAPT does, with `squared=True`).
+    positions: (N, D) float, m; targets: (K, D) float, m with K >= N, D = 2 or 3.
+    Minimises the sum of Euclidean distances (or of squared distances, as CAPT does, with
+    `squared=True`).
     Returns (N,) int: UAV i flies to ``targets[result[i]]``. Above `dense_up_to`² cells the
     sum is least over the candidate pairs (module docstring).
     """
