@@ -42,7 +42,7 @@ def observation_of(scenario: eospp.Scenario, instance, positions: np.ndarray,
 
 
 def fly(scenario: eospp.Scenario, preset: str, budget: Budget, steps: int, seed: int = 0,
-        verbose: bool = True) -> dict:
+        verbose: bool = True, save: str | None = None) -> dict:
     rng = np.random.default_rng(seed)
     instance = scenario.instantiate(rng)
     positions = np.array(instance.start, dtype=float)
@@ -97,9 +97,12 @@ def fly(scenario: eospp.Scenario, preset: str, budget: Budget, steps: int, seed:
                p99=float(np.quantile(t, 0.99)), max=float(t.max()),
                cpu_median=float(np.median(c)), cpu_p99=float(np.quantile(c, 0.99)),
                cpu_max=float(c.max()), away=int((dist >= 0.5).sum()),
-               median_dist=float(np.median(dist)), generations=float(np.median(gens)), arrived=arrived_at,
+               median_dist=float(np.median(dist)), generations=float(np.median(gens)),
+               arrived=arrived_at,
                separation=worst_sep, clearance=worst_clear, max_vz=vz)
     print(out)
+    if save:
+        np.savez(save, positions=positions, targets=targets, start=instance.start)
     return out
 
 
@@ -111,13 +114,15 @@ def main() -> None:
     p.add_argument("--generations", type=int, default=None)
     p.add_argument("--steps", type=int, default=40)
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--save", default=None, help="an .npz for the final positions and targets")
     p.add_argument("--cpu", action="store_true",
                    help="measure --seconds in process CPU time (a shared machine)")
     a = p.parse_args()
     budget = Budget(seconds=a.seconds, generations=a.generations, cpu_time=a.cpu) if (
         a.seconds is not None or a.generations is not None) else Budget(seconds=0.2,
                                                                          cpu_time=a.cpu)
-    fly(eospp.builtin_scenario(a.scenario), a.preset, budget, a.steps, verbose=not a.quiet)
+    fly(eospp.builtin_scenario(a.scenario), a.preset, budget, a.steps, verbose=not a.quiet,
+        save=a.save)
 
 
 if __name__ == "__main__":

@@ -283,3 +283,11 @@ def _warm_up() -> None:
     es = MixedIntegerES(n_levels=2)
     es.minimize(problem, Budget(generations=1), np.random.default_rng(0))
     safe.choose(problem, np.zeros(2, dtype=np.int64), np.zeros(2))
+    problem = StepProblem.build(  # and in 3D, with a sphere and a building
+        np.array([[1.0, 1.0, 1.0], [3.0, 1.0, 1.0]]), np.array([[1.0, 3.0, 2.0], [3.0, 3.0, 2.0]]),
+        speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, 4.0], [0.0, 4.0], [0.0, 4.0]]), obstacle_centers=[[2.0, 2.5, 1.0]],
+        obstacle_radii=[0.1], obstacle_velocities=[[0.1, 0.0, 0.0]], cylinder_centers=[[2.0, 0.2]],
+        cylinder_radii=[0.1], cylinder_z=[[0.0, 3.0]], max_vertical_speed=0.5)
+    es.minimize(problem, Budget(generations=1), np.random.default_rng(0))
+    safe.choose(problem, np.zeros(2, dtype=np.int64), np.zeros(2), elevations=np.zeros(2))
