@@ -106,7 +106,7 @@ class StepProblem:
     plan a planner returns); obstacles are spheres, and static vertical cylinders
     (buildings) are kept clear by their clearance (`min_distance_to_cylinder`). The 2D
     problem is evaluated by the compiled kernel `eospp.kernels.step_terms`, the 3D one by its
-    3D twin `step_terms_3d` plus the cylinders in numpy (`_terms_3d`).
+    3D twin `step_terms_3d` and, for the cylinders, `cylinder_min_distances` (`_terms_3d`).
 
     Obstacles carry their own clearance (d_obs for real obstacles; d_uav for a hovering UAV
     treated as an obstacle) and a velocity that is extrapolated linearly over the step.
@@ -323,10 +323,13 @@ class StepProblem:
         `max_vertical_speed`, to |φ| <= arcsin(v_z,max / s_ℓ) at each UAV's level, so that
         |s_ℓ sin φ| <= v_z,max; what `evaluate` predicts and a 3D plan commands. 3D only;
         None: level flight (zeros)."""
+        k = self._cache
+        if not isinstance(k, _Step3Constants):
+            raise ValueError("elevations: a 2D problem has none")
         levels = np.asarray(levels)
         if elevations is None:
             return np.zeros(levels.shape)
-        limit = self._cache.elevation_limit.take(levels)
+        limit = k.elevation_limit.take(levels)
         return np.clip(np.asarray(elevations, dtype=float), -limit, limit)
 
     def commanded_velocities(self, levels: np.ndarray, headings: np.ndarray,
