@@ -42,12 +42,11 @@ def observation_of(scenario: eospp.Scenario, instance, positions: np.ndarray,
 
 
 def fly(scenario: eospp.Scenario, preset: str, budget: Budget, steps: int, seed: int = 0,
-        verbose: bool = True, save: str | None = None) -> dict:
+        verbose: bool = True, save: str | None = None, squared: bool = False) -> dict:
     rng = np.random.default_rng(seed)
     instance = scenario.instantiate(rng)
     positions = np.array(instance.start, dtype=float)
-    targets = instance.targets[assign_targets(positions, instance.targets)] \
-        if callable(assign_targets) else instance.targets
+    targets = instance.targets[assign_targets(positions, instance.targets, squared=squared)]
     planner = eospp_planner(PlannerSettings(preset=preset), budget, np.random.default_rng(seed))
     lim = scenario.limits
     velocities = np.zeros_like(positions)
@@ -114,6 +113,8 @@ def main() -> None:
     p.add_argument("--generations", type=int, default=None)
     p.add_argument("--steps", type=int, default=40)
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--squared", action="store_true",
+                   help="assign on squared distances (CAPT's rule) instead of the paper's")
     p.add_argument("--save", default=None, help="an .npz for the final positions and targets")
     p.add_argument("--cpu", action="store_true",
                    help="measure --seconds in process CPU time (a shared machine)")
@@ -122,7 +123,7 @@ def main() -> None:
         a.seconds is not None or a.generations is not None) else Budget(seconds=0.2,
                                                                          cpu_time=a.cpu)
     fly(eospp.builtin_scenario(a.scenario), a.preset, budget, a.steps, verbose=not a.quiet,
-        save=a.save)
+        save=a.save, squared=a.squared)
 
 
 if __name__ == "__main__":
