@@ -46,6 +46,7 @@ import dataclasses
 
 import numpy as np
 
+from eospp.geometry.distance import min_distance_over_step, min_distance_to_cylinder
 from eospp.geometry.heading import wrap_heading
 from eospp.observation import Observation
 from eospp.optimizers.budget import Budget, Deadline
@@ -315,15 +316,66 @@ def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
 
 def seeded_3d(es: MixedIntegerES, problem: StepProblem, rng: np.random.Generator
               ) -> Population:
-    """A 3D step's initial population: `straight_candidates` first, then uniform ones."""
+    """A 3D step's initial population: hover, the own-level straight candidate with its
+    conflicting UAVs hovering (`hover_conflicts`), the rest of `straight_candidates`, then
+    uniform ones. Without the repaired one, a large swarm's straight candidate is infeasible
+    as soon as one pair conflicts, and the ES's best mixes it with hover: a fraction of the
+    swarm hovers every step (measured: 1,000 UAVs at a third of their speed)."""
     population = es.initial_population(problem.size, rng, dimension=3)
     levels, headings, elevations = straight_candidates(problem)
+    own = hover_conflicts(problem, levels[1], headings[1], elevations[1])
+    levels = np.vstack([levels[:1], own[None, :], levels[1:]])
+    headings = np.vstack([headings[:1], headings[1:2], headings[1:]])
+    elevations = np.vstack([elevations[:1], elevations[1:2], elevations[1:]])
     k = min(len(levels), len(population))
     population.levels[:k] = levels[:k]
     population.headings[:k] = headings[:k]
     assert population.elevations is not None
     population.elevations[:k] = elevations[:k]
     return population
+
+
+HOVER_ROUNDS = 6  # rounds of `hover_conflicts`: a mover stopped by a UAV that now hovers
+
+
+def hover_conflicts(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
+                    elevations: np.ndarray) -> np.ndarray:
+    """(N,) int: the levels of one 3D candidate (N,) each with every UAV that takes part in
+    a violated term (a UAV pair, a sphere, a cylinder, the workspace) set to hover, for a
+    few rounds (a UAV moving into one that now hovers stops too). Measured per term with
+    the geometry functions, on the step problem's own pair lists."""
+    pos = problem.positions
+    levels = levels.copy()
+    i, j = problem.pair_i, problem.pair_j
+    u, o = problem.near_uav, problem.near_obstacle
+    cu = problem.near_cylinder_uav if problem.near_cylinder_uav is not None else i[:0]
+    c = problem.near_cylinder if problem.near_cylinder is not None else i[:0]
+    for _ in range(HOVER_ROUNDS):
+        move = problem.tau * problem.commanded_velocities(levels, headings, elevations)
+        bad = np.zeros(problem.size, dtype=bool)
+        end = pos + move
+        bad |= ((end < problem.bounds[:, 0]) | (end > problem.bounds[:, 1])).any(axis=1)
+        if len(i):
+            gap = min_distance_over_step(pos[i] - pos[j], move[i] - move[j])
+            hit = gap < problem.d_uav
+            bad[i[hit]] = bad[j[hit]] = True
+        if len(u):
+            gap = min_distance_over_step(
+                pos[u] - problem.obstacle_centers[o],
+                move[u] - problem.tau * problem.obstacle_velocities[o])
+            bad[u[gap < problem.obstacle_radii[o] + problem.obstacle_clearance[o]]] = True
+        if len(cu):
+            assert problem.cylinder_centers is not None and problem.cylinder_z is not None
+            assert problem.cylinder_radii is not None
+            axis = np.column_stack([problem.cylinder_centers[c], np.zeros(len(c))])
+            gap = min_distance_to_cylinder(pos[cu] - axis, move[cu], problem.cylinder_radii[c],
+                                           problem.cylinder_z[c, 0], problem.cylinder_z[c, 1])
+            bad[cu[gap < problem.cylinder_clearance]] = True
+        bad &= levels > 0
+        if not bad.any():
+            break
+        levels[bad] = 0
+    return levels
 
 
 def straight_candidates(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
