@@ -243,3 +243,22 @@ def test_a_lower_bound_only_spares_cost_queries() -> None:
     bounded = improve_by_swaps(pos, tgt, start, cost=cost, hysteresis=0.3, bound=straight)
     assert np.array_equal(bounded, plain)
     assert sum(asked) < full
+
+
+def test_3d_points_are_assigned_densely_and_sparsely(rng):
+    """(n, 3) points: the dense path is the optimum of the 3D distances; the sparse path
+    (k-d tree candidates, horizontal-bearing completion) gives a full matching at most a
+    little longer."""
+    from scipy.optimize import linear_sum_assignment
+    from scipy.spatial.distance import cdist
+
+    pos, tgt = rng.uniform(0, 10, (60, 3)), rng.uniform(0, 10, (70, 3))
+    dense = assign_targets(pos, tgt)
+    cost = cdist(pos, tgt)
+    rows, cols = linear_sum_assignment(cost)
+    assert cost[np.arange(60), dense].sum() == pytest.approx(cost[rows, cols].sum())
+    sparse = assign_targets(pos, tgt, dense_up_to=10)
+    assert len(np.unique(sparse)) == 60
+    assert cost[np.arange(60), sparse].sum() <= 1.05 * cost[rows, cols].sum()
+    with pytest.raises(ValueError, match="3D"):
+        assign_targets(pos, tgt[:, :2])

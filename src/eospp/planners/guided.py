@@ -41,7 +41,7 @@ by, where the search starts and which optimiser runs change:
    `ES_UP_TO` UAVs; above, the per-UAV coevolution of the fast preset (warm-started, its
    own stall escapes), on the guided anchors instead of the targets, one step deep (the
    rollout's pair terms grow with N x horizon x candidates; docs/decisions.md).
-6. **Under acceleration limits** (`[dynamics]`, issue 13) the horizon predicts with the
+7. **Under acceleration limits** (`[dynamics]`, issue 13) the horizon predicts with the
    plant (`HorizonProblem.plant_rollout`: from each UAV's current velocity, braking to stop
    on its target) and ranks by the stopping points' cost-to-go; the hard constraints stay
    the step problem's braking check, so the safety argument of docs/dynamics.md holds
@@ -49,6 +49,14 @@ by, where the search starts and which optimiser runs change:
    whose speed is changing is not stalled. Above `ES_UP_TO` the coevolution runs as
    without limits (its per-UAV terms predict eq. 1; its result is judged by the step
    problem's braking check, and the fallback is plant-aware).
+
+In 3D (issue 12) the horizon and the coevolution are 2D: a 3D step
+is the paper ES on the step problem at every swarm size, each UAV aiming at its target or,
+where a building stands between, at an anchor along a horizontal path around the
+buildings' footprints (1. on the cylinders, `anchors_3d`), a stalled UAV at a sub-goal to
+one side (3., the same timers), its initial population seeded
+with hover, every UAV straight at its anchor at each speed level, and at the level that
+lands closest to it (4., `seeded_3d`).
 """
 
 from __future__ import annotations
@@ -58,6 +66,7 @@ import dataclasses
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from eospp.geometry.distance import min_distance_over_step, min_distance_to_cylinder
 from eospp.geometry.heading import wrap_heading
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
@@ -314,6 +323,8 @@ class GuidedPlanner(EOSPPPlanner):
     # -- the optimiser ---------------------------------------------------------------
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        if problem.dimension == 3:  # issue 12: see `_optimize_3d`
+            return self._optimize_3d(problem, deadline)
         if problem.dynamics is None:  # tight target formations: expand, then contract
             targets, formation = self._filling.step(problem)
             if targets is not problem.targets:
@@ -341,6 +352,67 @@ class GuidedPlanner(EOSPPPlanner):
         initial = self._seeded(problem, guide, heading, pace)
         return self._es.minimize(horizon, self.budget, self.rng, initial=initial,
                                  deadline=deadline)
+
+    def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        """A 3D step: the field and the horizon are 2D, so the paper ES on the step problem
+        with each UAV aiming at its 3D anchor (`anchors_3d`), or while escaping a stall
+        (3., the 2D timers) at a sub-goal ESCAPE.escape_angle to one side of it, its initial
+        population seeded with hover and straight-at-the-anchor candidates (`seeded_3d`),
+        at every size."""
+        if self._es is None or self._es.n_levels != len(problem.speed_levels):
+            self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
+        anchors, cost = self.anchors_3d(problem)
+        escape = self._escapes(problem, cost)
+        if escape.any():  # a sub-goal to one side, as in 2D (3.): turned about the vertical
+            e = np.flatnonzero(escape)
+            rel = anchors[e] - problem.positions[e]
+            size = np.maximum(np.linalg.norm(rel, axis=1), 1e-12)
+            side = np.arctan2(rel[:, 1], rel[:, 0]) + np.sign(escape[e]) * ESCAPE.escape_angle
+            flat = np.hypot(rel[:, 0], rel[:, 1]) / size
+            anchors = anchors.copy()
+            anchors[e] = problem.positions[e] + ESCAPE.escape_reach * np.column_stack(
+                [flat * np.cos(side), flat * np.sin(side), rel[:, 2] / size])
+        aimed = dataclasses.replace(problem, targets=anchors)
+        return self._es.minimize(aimed, self.budget, self.rng, deadline=deadline,
+                                 initial=seeded_3d(self._es, aimed, self.rng))
+
+    def anchors_3d(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
+        """What each UAV aims at in a 3D step, (N, 3) float, m, and its cost-to-go (N,) m
+        (the horizontal path length and the climb, combined as the sides of a right
+        triangle; the straight distance without buildings). The target itself when no
+        building stands between; else a point ANCHOR_AHEAD along the first leg of the
+        horizontal path around the buildings (a 2D `GuidanceField` of the cylinders'
+        footprints, radius plus clearance, rebuilt only when the targets change), at the
+        height the straight climb or descent to the target reaches there. Conservative:
+        it routes around a building even where the UAV could fly over it."""
+        targets = problem.targets
+        centers = problem.cylinder_centers
+        straight_3d = np.linalg.norm(targets - problem.positions, axis=1)
+        if centers is None or not len(centers):
+            return targets, straight_3d
+        assert problem.cylinder_radii is not None
+        radii = problem.cylinder_radii + problem.cylinder_clearance
+        f = self._field
+        if (f is None or len(f.targets) != problem.size
+                or not np.array_equal(f.targets, targets[:, :2]) or f.changed(centers, radii)):
+            try:
+                f = GuidanceField.build(targets[:, :2], centers, radii, problem.bounds[:2],
+                                        inflation=0.5 * problem.delta, eager=False)
+            except ValueError:  # a target inside a footprint: no field, straight lines
+                f = None
+            self._field = f
+        if f is None:
+            return targets, straight_3d
+        pos = problem.positions
+        cost, heading = f.cost_and_direction(pos[:, :2])
+        straight = np.hypot(*(targets[:, :2] - pos[:, :2]).T)
+        around = np.isfinite(cost) & (cost > straight + VISIBLE)
+        ahead = np.minimum(ANCHOR_AHEAD, cost)
+        rise = np.divide(ahead, cost, out=np.zeros_like(cost), where=around)
+        anchors = np.column_stack([pos[:, :2] + ahead[:, None] * np.column_stack(
+            [np.cos(heading), np.sin(heading)]), pos[:, 2] + rise * (targets[:, 2] - pos[:, 2])])
+        cost = np.where(around, np.hypot(cost, targets[:, 2] - pos[:, 2]), straight_3d)
+        return np.where(around[:, None], anchors, targets), cost
 
     def _coevolve(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         warm = self._warm
@@ -530,6 +602,93 @@ def plant_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
     own = np.where(current > 0.0, np.arctan2(velocity[:, 1], velocity[:, 0]), heading)
     return (np.array([arrive, keep], dtype=np.int64),
             np.array([heading, wrap_heading(own)]))
+
+
+def seeded_3d(es: MixedIntegerES, problem: StepProblem, rng: np.random.Generator
+              ) -> Population:
+    """A 3D step's initial population: hover, the own-level straight candidate with its
+    conflicting UAVs hovering (`hover_conflicts`), the rest of `straight_candidates`, then
+    uniform ones. Without the repaired one, a large swarm's straight candidate is infeasible
+    as soon as one pair conflicts, and the ES's best mixes it with hover: a fraction of the
+    swarm hovers every step (measured: 1,000 UAVs at a third of their speed)."""
+    population = es.initial_population(problem.size, rng, dimension=3)
+    levels, headings, elevations = straight_candidates(problem)
+    own = hover_conflicts(problem, levels[1], headings[1], elevations[1])
+    levels = np.vstack([levels[:1], own[None, :], levels[1:]])
+    headings = np.vstack([headings[:1], headings[1:2], headings[1:]])
+    elevations = np.vstack([elevations[:1], elevations[1:2], elevations[1:]])
+    k = min(len(levels), len(population))
+    population.levels[:k] = levels[:k]
+    population.headings[:k] = headings[:k]
+    assert population.elevations is not None
+    population.elevations[:k] = elevations[:k]
+    return population
+
+
+HOVER_ROUNDS = 6  # rounds of `hover_conflicts`: a mover stopped by a UAV that now hovers
+
+
+def hover_conflicts(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
+                    elevations: np.ndarray) -> np.ndarray:
+    """(N,) int: the levels of one 3D candidate (N,) each with every UAV that takes part in
+    a violated term (a UAV pair, a sphere, a cylinder, the workspace) set to hover, for a
+    few rounds (a UAV moving into one that now hovers stops too). Measured per term with
+    the geometry functions, on the step problem's own pair lists."""
+    pos = problem.positions
+    levels = levels.copy()
+    i, j = problem.pair_i, problem.pair_j
+    u, o = problem.near_uav, problem.near_obstacle
+    cu = problem.near_cylinder_uav if problem.near_cylinder_uav is not None else i[:0]
+    c = problem.near_cylinder if problem.near_cylinder is not None else i[:0]
+    for _ in range(HOVER_ROUNDS):
+        move = problem.tau * problem.commanded_velocities(levels, headings, elevations)
+        bad = np.zeros(problem.size, dtype=bool)
+        end = pos + move
+        bad |= ((end < problem.bounds[:, 0]) | (end > problem.bounds[:, 1])).any(axis=1)
+        if len(i):
+            gap = min_distance_over_step(pos[i] - pos[j], move[i] - move[j])
+            hit = gap < problem.d_uav
+            bad[i[hit]] = bad[j[hit]] = True
+        if len(u):
+            gap = min_distance_over_step(
+                pos[u] - problem.obstacle_centers[o],
+                move[u] - problem.tau * problem.obstacle_velocities[o])
+            bad[u[gap < problem.obstacle_radii[o] + problem.obstacle_clearance[o]]] = True
+        if len(cu):
+            assert problem.cylinder_centers is not None and problem.cylinder_z is not None
+            assert problem.cylinder_radii is not None
+            axis = np.column_stack([problem.cylinder_centers[c], np.zeros(len(c))])
+            gap = min_distance_to_cylinder(pos[cu] - axis, move[cu], problem.cylinder_radii[c],
+                                           problem.cylinder_z[c, 0], problem.cylinder_z[c, 1])
+            bad[cu[gap < problem.cylinder_clearance]] = True
+        bad &= levels > 0
+        if not bad.any():
+            break
+        levels[bad] = 0
+    return levels
+
+
+def straight_candidates(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """3D whole-swarm candidates straight at the targets: (K, N) levels, headings and
+    elevations. Hover; every UAV at its own best level (the one whose step, as flown under
+    max_vertical_speed, lands closest to its target: a UAV that has arrived stays); every
+    UAV at each speed level, capped at its own."""
+    n = problem.size
+    rel = problem.targets - problem.positions
+    heading = wrap_heading(np.arctan2(rel[:, 1], rel[:, 0]))
+    elevation = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
+    n_levels = len(problem.speed_levels)
+    every = np.repeat(np.arange(n_levels)[:, None], n, axis=1)
+    moved = problem.tau * problem.commanded_velocities(
+        every, np.broadcast_to(heading, every.shape), np.broadcast_to(elevation, every.shape))
+    miss = np.linalg.norm(rel[None] - moved, axis=-1)  # (L, N)
+    own = np.argmin(miss, axis=0).astype(np.int64)
+    levels = [np.zeros(n, dtype=np.int64), own]
+    levels += [np.minimum(np.full(n, level, dtype=np.int64), own)
+               for level in range(1, n_levels)]
+    k = len(levels)
+    return (np.array(levels), np.repeat(heading[None, :], k, axis=0),
+            np.repeat(elevation[None, :], k, axis=0))
 
 
 _WARM = False
