@@ -20,11 +20,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial.distance import cdist
 
 from eospp.observation import Observation, Plan
 from eospp.planners.velocity import velocity_plan
-from eospp.problem.assignment import AssignmentRule, assign, assign_targets
+from eospp.problem.assignment import assign_targets
 
 
 class CAPTPlanner:
@@ -39,11 +38,7 @@ class CAPTPlanner:
     @staticmethod
     def assign(positions: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """CAPT's assignment: minimise the sum of squared distances (positions (N, D),
-        targets (K, D), m). In 3D through the cost-matrix form of `problem.assignment.assign`
-        (dense), whose point form checks (n, 2) until the assignment accepts 3D points."""
-        if positions.shape[1] == 3:
-            return assign(AssignmentRule.SQUARED, positions, targets,
-                          cost=cdist(positions, targets))
+        targets (K, D), m)."""
         return assign_targets(positions, targets, squared=True)
 
     def plan(self, observation: Observation) -> Plan:
