@@ -132,10 +132,11 @@ class EOSPPPlanner:
             if collecting:
                 gc.enable()
 
-    def _plan(self, observation: Observation) -> Plan:
-        # The deadline counts from entry, so building the problem is inside the budget; the
+    def _plan(self, observation: Observation, deadline: Deadline | None = None) -> Plan:
+        # The deadline counts from entry (or from the caller's start, when a subclass has
+        # spent some of it already), so building the problem is inside the budget; the
         # optimiser and the fallback share it, on the budget's own clock.
-        deadline = self.budget.deadline()
+        deadline = self.budget.deadline() if deadline is None else deadline
         drift = self._observer.estimate(observation) \
             if self.settings.disturbance_observer else None
         started = deadline.clock()

@@ -137,14 +137,17 @@ class GuidedPlanner(EOSPPPlanner):
             return assign(ASSIGNMENT, positions, targets)
         return assign(ASSIGNMENT, positions, targets, cost=cdist(positions, targets))
 
-    def plan(self, observation: Observation) -> Plan:
+    def _plan(self, observation: Observation, deadline: Deadline | None = None) -> Plan:
+        # The swaps are part of the step: the deadline starts before them (about 29 ms a
+        # step at 1,000 UAVs), so the ES gets what they leave and the plan is still on time.
+        deadline = self.budget.deadline() if deadline is None else deadline
         # a mixed swarm keeps the world's assignment by time (the swaps compare distances)
         order = (self.reassign(observation) if observation.reassign and not observation.mixed
                  else None)
         if order is None:
-            return super().plan(observation)
+            return super()._plan(observation, deadline)
         swapped = dataclasses.replace(observation, targets=observation.targets[order])
-        return dataclasses.replace(super().plan(swapped), assignment=order)
+        return dataclasses.replace(super()._plan(swapped, deadline), assignment=order)
 
     def reassign(self, observation: Observation) -> np.ndarray | None:
         """A better assignment of the observed targets, or None to keep them: (N,) int,
