@@ -262,3 +262,11 @@ def test_3d_points_are_assigned_densely_and_sparsely(rng):
     assert cost[np.arange(60), sparse].sum() <= 1.05 * cost[rows, cols].sum()
     with pytest.raises(ValueError, match="3D"):
         assign_targets(pos, tgt[:, :2])
+
+
+def test_swaps_measure_3d_ways_in_3d() -> None:
+    # Two UAVs stacked vertically with crossed targets: swapping cuts both ways from 10 m to
+    # 0 (the default cost once measured only x and y, and saw no gain).
+    pos = np.array([[0.0, 0, 0], [0, 0, 10]])
+    tgt = np.array([[0.0, 0, 10], [0, 0, 0]])
+    assert improve_by_swaps(pos, tgt, np.array([0, 1])).tolist() == [1, 0]

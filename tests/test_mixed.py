@@ -220,3 +220,33 @@ def test_the_cbf_filter_keeps_each_pairs_radii_and_each_uavs_top_speed() -> None
     speed = np.linalg.norm(np.diff(result.positions, axis=0), axis=2) / result.tau
     slow = sc.class_index() == 1
     assert speed[:, slow].max() <= 1.5 * (1 + 1e-6) and speed[:, ~slow].max() > 2.0
+
+
+def test_the_guided_planners_rollout_and_pacing_use_each_uavs_own_speeds() -> None:
+    # A fast (3 m/s) and a slow (1.5 m/s) UAV: under limits the plant rollout flies the
+    # slow one at 0.3 m a step, not at the fast one's 0.6 m; in a drift the pacing keeps the
+    # slow one (13.3 s to go at its top speed, as long as the fast one) at its top level.
+    from eospp.planners import guided
+    from eospp.problem.dynamics import Dynamics
+    from eospp.problem.horizon import Guide, HorizonProblem
+    from eospp.problem.step import StepProblem
+
+    pos = np.array([[10.0, 10.0], [10.0, 20.0]])
+    table = np.array([[0, 1, 2, 3.0], [0, .5, 1, 1.5]])
+    box = np.array([[0, 60.0], [0, 60.0]])
+    tgt = np.array([[40.0, 10.0], [40.0, 20.0]])
+    pb = StepProblem.build(pos, tgt, speed_table=table, tau=0.2, d_uav=1.5, bounds=box,
+                           uav_radii=np.array([.5, 1.]), dynamics=Dynamics(50.0, 3600.0),
+                           velocities=np.array([[3.0, 0], [1.5, 0]]))
+    guide = Guide.straight(tgt)
+    xs, _, _ = HorizonProblem(pb, guide, steps=3).plant_rollout(np.array([[3, 3]]),
+                                                                  np.zeros((1, 2)))
+    np.testing.assert_allclose(np.diff(xs[:, 0, 1]), 0.3)
+    levels, _ = guided.plant_candidates(pb, guide, np.zeros(2))
+    assert levels[1].tolist() == [3, 3]  # each holds its own current speed: its top level
+    far = np.array([[50.0, 10.0], [30.0, 20.0]])
+    calm = StepProblem.build(pos, far, speed_table=table, tau=0.2, d_uav=1.5, bounds=box,
+                             uav_radii=np.array([.5, 1.]))
+    pace = guided.paced_levels(calm, Guide.straight(far), np.hypot(*(far - pos).T),
+                               np.zeros(2), 0.2 * np.array([0.0, 0.3]))
+    assert pace[1] == 3

@@ -168,3 +168,41 @@ def test_hover_conflicts_stops_the_uavs_of_violated_terms_only(rng) -> None:
     fixed = hover_conflicts(pb, levels, headings, elevations)
     np.testing.assert_array_equal(fixed, [0, 0, 3])
     assert pb.evaluate(fixed[None], headings[None], elevations[None]).feasible[0]
+
+
+WINDY_BLOCK = """
+name = "windy-block"
+[workspace]
+bounds = [[0.0, 40.0], [0.0, 40.0], [0.0, 20.0]]
+[swarm]
+start = { kind = "points", points = [[8.0, 14.0, 6.0], [8.0, 18.0, 6.0], [8.0, 22.0, 8.0],
+                                    [8.0, 26.0, 8.0]] }
+target = { kind = "points", points = [[32.0, 14.0, 8.0], [32.0, 18.0, 8.0], [32.0, 22.0, 6.0],
+                                     [32.0, 26.0, 6.0]] }
+[limits]
+max_vertical_speed = 1.0
+[run]
+max_steps = 160
+[[obstacles]]
+kind = "cylinder"
+center = [20.0, 12.0]
+radius = 3.0
+z = [0.0, 18.0]
+[wind]
+velocity = [0.0, -0.5, 0.0]
+onset_step = 0
+"""
+
+
+def test_the_default_planner_keeps_its_margins_in_a_3d_wind_past_a_building() -> None:
+    # The wind blows the swarm towards the building: the guided planner poses a 3D step in
+    # the drifting frame, so what it finds feasible keeps d_obs in the wind too (before, it
+    # raised on the (3,) drift, and posed calm it let the wind push UAVs into the margin).
+    from eospp.results.metrics import compute_metrics
+    from eospp.scenario import parse_scenario
+    from eospp.world.loop import run
+
+    sc = parse_scenario(WINDY_BLOCK, default_name="windy-block", source="windy.toml")
+    m = compute_metrics(run(sc, "eospp", seed=0, budget=Budget(generations=10)))
+    assert m.success, m.outcome
+    assert m.safety_violations == 0 and m.min_clearance >= sc.limits.d_obs - 1e-9

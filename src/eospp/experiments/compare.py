@@ -9,8 +9,9 @@ The budget options bound the ES planners (eospp, baseline) only; ORCA, CBF and C
 anytime algorithms and do one fixed computation per step, whose wall time is reported.
 The constraint check of the ES is each scenario's own (swept for the built-ins).
 
-A planner that does not fly a scenario's dimension (ORCA, CBF and navground on a 3D
-scenario) is not run there: its cell is "n/a" in comparison.md and comparison.csv.
+A planner that does not fly a scenario (ORCA, CBF and navground on a 3D scenario; a planner
+without per-UAV speed levels and radii on a mixed swarm: `world.registry.applicable`) is not
+run there: its cell is "n/a" in comparison.md and comparison.csv.
 """
 
 from __future__ import annotations
@@ -264,8 +265,8 @@ def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[st
         "Compute: wall time of each plan() call, pooled over all steps of all runs.",
     ]
     if not all(r.applicable for r in rows):
-        notes.append("n/a: the planner does not fly the scenario's dimension (a 2D-only "
-                     "planner on a 3D scenario); not run.")
+        notes.append("n/a: the planner does not fly the scenario (a 2D-only planner on a 3D "
+                     "scenario, a planner without classes on a mixed swarm); not run.")
     atomic_write_text(out / "comparison.csv", comparison_csv(rows))
     atomic_write_text(out / "comparison.md", "# EOSPP and its peers\n\n"
                       + comparison_markdown(rows, notes))

@@ -77,8 +77,9 @@ def _violation_3d(observation: Observation, velocities: np.ndarray) -> float:
     spheres below their clearance and to cylinders below d_obs (all swept), end points
     outside the workspace (x, y and z), vertical speed above limits.max_vertical_speed.
 
-    The world's executed checks in 3D, on the predicted motion. (A stand-in until the
-    step problem evaluates 3D candidates: without acceleration limits, which are planar.)
+    The world's executed checks in 3D, on the predicted motion: a velocity peer commands
+    any speed, which the 3D step problem (levels, headings, elevations, one speed table for
+    the swarm) does not pose, so this is measured directly, as the world measures it.
     """
     lim, tau = observation.limits, observation.limits.tau
     pos = observation.positions

@@ -31,7 +31,7 @@ d_uav + δ/2, which close gaps narrower than 2 d_uav + δ.
    the straight distance to their (moving) points: they are in sight of them, and the
    field's settled discs (which overlap at the real gaps) would only bend their ways.
 
-Formations whose gaps are all ≥ `TIGHT` pass through unchanged (every target, every step).
+Formations whose gaps are all ≥ `tight_gap(d_uav)` pass unchanged (every target, every step).
 The state is per run (one `Filling` per planner) and is reset when the targets change
 (a new leg of a show, a re-assignment).
 """
@@ -84,7 +84,7 @@ class Filling:
         self._targets: np.ndarray | None = None  # (N, 2) float, m, the real targets
         self._clusters: list[_Cluster] = []
 
-    def step(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
+    def step(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray | None]:
         """The step's targets and which UAVs fly in formation.
 
         Returns targets (N, 2) float, m (the problem's own for UAVs in no tight cluster; the

@@ -122,7 +122,7 @@ class GuidedPlanner(EOSPPPlanner):
         self._assign_field: GuidanceField | None = None  # around the static obstacles
         self._kept: np.ndarray | None = None  # (N,) bool by sorted target: its UAV swapped
         self._filling = Filling()  # tight target formations: expand, then contract
-        self._lengths: np.ndarray | None = None  # (L,) m, the step of each speed level
+        self._lengths: np.ndarray | None = None  # (N, L) m, each UAV's step at each level
         self._shift: np.ndarray | None = None  # (2,) m, the drift's displacement this step
         _warm_up_guidance()
 
@@ -133,9 +133,7 @@ class GuidedPlanner(EOSPPPlanner):
         """The world's assignment under "auto" (start, dropouts, legs), on straight lines:
         positions (N, D) m, targets (K, D) m -> (N,) int. The first plan re-solves it on
         guidance distances."""
-        if np.shape(positions)[1] == 2:
-            return assign(ASSIGNMENT, positions, targets)
-        return assign(ASSIGNMENT, positions, targets, cost=cdist(positions, targets))
+        return assign(ASSIGNMENT, positions, targets)
 
     def _plan(self, observation: Observation, deadline: Deadline | None = None) -> Plan:
         # The swaps are part of the step: the deadline starts before them (about 29 ms a
@@ -220,8 +218,14 @@ class GuidedPlanner(EOSPPPlanner):
             self._drift = (self._observer.estimate(observation)
                            if self.settings.disturbance_observer else None)
             lim = observation.limits
-            self._lengths = np.asarray(lim.speed_levels, dtype=float) * lim.tau
-            self._shift = None if self._drift is None else lim.tau * self._drift
+            self._lengths = observation.speed_table() * lim.tau  # (N, L) m, each UAV's steps
+            flat = observation.dimension == 2
+            # The crab headings and the pacing are 2D; in 3D (no horizon to predict the
+            # drift) the step itself is posed in the drifting frame instead, so what the ES
+            # finds feasible keeps the margins in the wind too.
+            self._shift = None if self._drift is None or not flat else lim.tau * self._drift
+            if not flat and self._drift is not None:
+                drift = self._drift
         return super().problem(observation, drift, max_pairs, aim_drift)
 
     # -- guidance --------------------------------------------------------------------
@@ -456,7 +460,7 @@ class GuidedPlanner(EOSPPPlanner):
         if self._shift is not None:
             # in a drift, the ground track's heading (what the UAV flies, and what the
             # horizon's turning cost is measured against)
-            ground = self._lengths[levels][:, None] * np.column_stack(
+            ground = self._lengths[np.arange(len(levels)), levels][:, None] * np.column_stack(
                 [np.cos(headings), np.sin(headings)]) + self._shift[None, :]
             moving = np.hypot(*ground.T) > 1e-9
             headings = np.arctan2(ground[:, 1], ground[:, 0])
@@ -499,9 +503,7 @@ def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray,
     each UAV needs (`paced_levels`), None: the top level.
     """
     n = problem.size
-    every = np.broadcast_to(np.arange(len(problem.speed_levels))[:, None],
-                            (len(problem.speed_levels), n))
-    table = problem.speeds(every).T * problem.tau  # (N, L) m, each UAV's step per level
+    table = _level_table(problem) * problem.tau  # (N, L) m, each UAV's step per level
     top = table.shape[1] - 1
     shift = np.zeros(2) if drift is None else problem.tau * np.asarray(drift, dtype=float)
     aim = guide.anchors - problem.positions - shift  # (N, 2) m, the commanded step to land
@@ -538,12 +540,12 @@ def paced_levels(problem: StepProblem, guide: Guide, cost: np.ndarray, heading: 
     (s_top crabbing against the drift). cost: (N,) m; heading: (N,) rad; shift: (2,) m,
     the drift's displacement over a step.
     """
-    lengths = problem.speed_levels * problem.tau
-    top = len(lengths) - 1
+    lengths = _level_table(problem) * problem.tau  # (N, L) m, each UAV's own steps
+    top = lengths.shape[1] - 1
     g = np.column_stack([np.cos(heading), np.sin(heading)])
     along = g @ shift
     cross2 = float(shift @ shift) - along * along
-    progress = along[:, None] + np.sqrt(np.maximum(lengths[None, :] ** 2 - cross2[:, None],
+    progress = along[:, None] + np.sqrt(np.maximum(lengths ** 2 - cross2[:, None],
                                                    0.0))  # (N, L) m a step along the track
     progress[:, 0] = along  # hover: the drift alone
     fastest = np.maximum(progress[:, top], 1e-9)
@@ -556,7 +558,7 @@ def paced_levels(problem: StepProblem, guide: Guide, cost: np.ndarray, heading: 
     enough[:, 0] = False  # hover never paces: it is blown off the track
     enough[:, top] = True
     pace = np.argmax(enough, axis=1).astype(np.int64)
-    near = np.hypot(*(guide.anchors - problem.positions).T) <= lengths[top]
+    near = np.hypot(*(guide.anchors - problem.positions).T) <= lengths[:, top]
     return np.where(near | ~guide.final, top, pace)
 
 
@@ -578,6 +580,13 @@ def crab_headings(track: np.ndarray, step: np.ndarray, shift: np.ndarray) -> np.
     return np.where(step > 0.0, out, track)
 
 
+def _level_table(problem: StepProblem) -> np.ndarray:
+    """(N, L) float, m/s: each UAV's speed at each level (a mixed swarm's own rows)."""
+    every = np.broadcast_to(np.arange(len(problem.speed_levels))[:, None],
+                            (len(problem.speed_levels), problem.size))
+    return problem.speeds(every).T
+
+
 def _mixed(problem: StepProblem) -> bool:
     """The step's UAVs differ in speed levels or radius (a mixed swarm)."""
     return problem.speed_table is not None or problem.uav_radii is not None
@@ -595,13 +604,13 @@ def plant_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
     """
     dyn = problem.dynamics
     assert dyn is not None
-    speeds = problem.speed_levels
+    speeds = _level_table(problem)  # (N, L) m/s, each UAV's own levels
     gap = np.hypot(*(guide.anchors - problem.positions).T)
-    want = np.where(guide.final, arrival_speed(gap, dyn, problem.tau), speeds.max())
-    arrive = np.argmin(np.abs(want[:, None] - speeds[None, :]), axis=1)
+    want = np.where(guide.final, arrival_speed(gap, dyn, problem.tau), speeds[:, -1])
+    arrive = np.argmin(np.abs(want[:, None] - speeds), axis=1)
     velocity = np.zeros((problem.size, 2)) if problem.velocities is None else problem.velocities
     current = np.hypot(*velocity.T)
-    keep = np.argmin(np.abs(current[:, None] - speeds[None, :]), axis=1)
+    keep = np.argmin(np.abs(current[:, None] - speeds), axis=1)
     own = np.where(current > 0.0, np.arctan2(velocity[:, 1], velocity[:, 0]), heading)
     return (np.array([arrive, keep], dtype=np.int64),
             np.array([heading, wrap_heading(own)]))

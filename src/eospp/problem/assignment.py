@@ -261,7 +261,7 @@ def _check_cost(cost: np.ndarray, n: int, k: int) -> np.ndarray:
 def _pair_cost(positions: np.ndarray, targets: np.ndarray, cost: Cost | None
                ) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     if cost is None:
-        return lambda i, j: np.hypot(*(positions[i] - targets[j]).T)
+        return lambda i, j: np.linalg.norm(positions[i] - targets[j], axis=1)
     if callable(cost):
         return lambda i, j: np.asarray(cost(i, j), dtype=float)
     matrix = _check_cost(cost, len(positions), len(targets))

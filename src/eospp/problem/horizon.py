@@ -207,7 +207,7 @@ class HorizonProblem:
         levels = np.asarray(levels, dtype=np.int64)
         headings = np.asarray(headings, dtype=float)
         p, n = levels.shape
-        held = pb.speed_levels[levels]  # (P, N) m/s
+        held = pb.speeds(levels)  # (P, N) m/s, each UAV's own (a mixed swarm's table)
         drift = np.zeros(2) if self.drift is None else np.asarray(self.drift, dtype=float)
         xs = np.empty((self.steps + 1, p, n))
         ys = np.empty((self.steps + 1, p, n))
