@@ -127,3 +127,23 @@ def test_expanded_points_keep_off_walls_and_obstacles_or_the_cluster_is_left_alo
     (c,) = clusters(pb)
     assert pdist(c.expanded).min() < 5.0
     assert np.hypot(*(c.expanded - [20.0, 35.0]).T).min() >= 2.0 + 0.5 * pb.delta
+
+
+def test_a_3d_block_of_2_d_uav_is_tight_and_expands_off_the_buildings():
+    # 3d-city's target block (3 x 3 x 3, 3 m = 2 d_uav): its centre is enclosed behind the
+    # face centres, so in 3D the block is filled (expanded to the spread, off a building's
+    # clearance), where a 2D grid of the same gap is not (tests above).
+    k = np.arange(3) * 3.0
+    block = np.array([[x, y, z] for z in k for y in k for x in k]) + np.array([40.0, 40.0, 12.0])
+    start = block - [30.0, 30.0, 0.0]
+    pb = StepProblem.build(start, block, speed_levels=np.array([0, .75, 1.5, 2.]), tau=0.2,
+                           d_uav=1.5, bounds=np.array([[0, 80.0], [0, 80.0], [0, 30.0]]),
+                           cylinder_centers=[[52.0, 43.0]], cylinder_radii=[3.0],
+                           cylinder_z=[[0.0, 25.0]], cylinder_clearance=1.0)
+    assert tight_gap(1.5, 3) > 3.0 >= tight_gap(1.5, 2)
+    found = clusters(pb)
+    assert len(found) == 1 and len(found[0].members) == 27
+    points = found[0].expanded
+    assert pdist(points).min() >= tight_gap(1.5, 3) - 1e-9
+    rho = np.hypot(points[:, 0] - 52.0, points[:, 1] - 43.0)
+    assert rho.min() >= 3.0 + 1.0 + 0.5 * pb.delta - 1e-9  # off the building, clearance, δ/2

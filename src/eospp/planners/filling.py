@@ -44,6 +44,7 @@ import numpy as np
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial.distance import cdist, pdist
 
+from eospp.geometry.distance import min_distance_to_cylinder
 from eospp.problem.step import StepProblem
 
 MARGIN = 0.0  # m, on top of 2 d_uav: a gap below 2 d_uav + MARGIN is tight (0.5 also
@@ -62,9 +63,15 @@ LINE_UP_TO = 16  # points: larger clusters that do not fit scaled are not lined 
 SHEARS = 25  # shears tried per axis when lining a cluster up
 
 
-def tight_gap(d_uav: float) -> float:
-    """The smallest target gap (m) that needs no filling: room to pass between two."""
-    return 2.0 * d_uav + MARGIN
+MARGIN_3D = 0.5  # m, MARGIN in 3D: a lattice of 2 d_uav (3d-city's block) encloses its
+# centre behind its face centres (the way in is a diagonal through a face that the 3D
+# step's straight-line aim never finds): 2 of 5 runs timed out with that centre empty
+
+
+def tight_gap(d_uav: float, dimension: int = 2) -> float:
+    """The smallest target gap (m) that needs no filling: room to pass between two (in 3D
+    with MARGIN_3D on top)."""
+    return 2.0 * d_uav + (MARGIN if dimension == 2 else MARGIN_3D)
 
 
 @dataclass
@@ -104,14 +111,14 @@ class Filling:
         for c in self._clusters:
             m = c.members
             way = c.expanded - real[m]
-            gap = np.hypot(*(real[m] + c.weight * way - problem.positions[m]).T)
+            gap = np.linalg.norm(real[m] + c.weight * way - problem.positions[m], axis=1)
             if c.phase == EXPAND:
                 if gap.max() <= ARRIVED or _stalled(c, float(gap.sum()), PROGRESS, PATIENCE):
                     c.phase, c.best, c.since = CONTRACT, np.inf, 0
             elif c.phase == CONTRACT:
                 lag = float(gap.max())
                 if lag <= LAG or _stalled(c, lag, 0.01, HOLD):
-                    far = float(np.hypot(*way.T).max())
+                    far = float(np.linalg.norm(way, axis=1).max())
                     c.weight = max(0.0, c.weight - RATE * reach / max(far, 1e-9))
                     c.best, c.since = np.inf, 0
                     if c.weight == 0.0:
@@ -139,14 +146,14 @@ def clusters(problem: StepProblem) -> list[_Cluster]:
         return []
     gaps = cdist(t, t)
     np.fill_diagonal(gaps, np.inf)
-    tight = tight_gap(problem.d_uav)
+    tight = tight_gap(problem.d_uav, problem.dimension)
     count, label = connected_components(gaps < tight, directed=False)
     out: list[_Cluster] = []
     for k in range(count):
         m = np.flatnonzero(label == k)
         if len(m) < 2:
             continue
-        taken = np.vstack([np.zeros((0, 2))] + [c.expanded for c in out])
+        taken = np.vstack([np.zeros((0, t.shape[1]))] + [c.expanded for c in out])
         expanded = _expanded(problem, m, taken)
         if expanded is not None:
             out.append(_Cluster(m, expanded))
@@ -167,12 +174,12 @@ def _expanded(problem: StepProblem, members: np.ndarray, taken: np.ndarray
     least = float(pdist(real).min())
     center = real.mean(axis=0)
     for scale in np.linspace(spread / least, 1.0, STEPS + 1):
-        if scale * least < tight_gap(problem.d_uav):
+        if scale * least < tight_gap(problem.d_uav, problem.dimension):
             break
         points = center + scale * (real - center)
         if _fits(problem, members, points, taken):
             return points
-    if len(members) > LINE_UP_TO:
+    if len(members) > LINE_UP_TO or problem.dimension == 3:  # lining up is planar
         return None
     return _lined_up(problem, members, spread, taken)
 
@@ -272,8 +279,17 @@ def _fits(problem: StepProblem, members: np.ndarray, points: np.ndarray, taken: 
     centers = problem.obstacle_centers[static]
     if len(centers) and np.any(_segment_distance(t[members], points, centers) < need[None, :]):
         return False
+    if problem.cylinder_radii is not None and len(problem.cylinder_radii):  # 3D buildings
+        axis = np.column_stack([problem.cylinder_centers, np.zeros(len(problem.cylinder_radii))])
+        z = problem.cylinder_z
+        gap = min_distance_to_cylinder(t[members][:, None, :] - axis[None, :, :],
+                                       (points - t[members])[:, None, :],
+                                       problem.cylinder_radii, z[:, 0], z[:, 1])
+        if np.any(gap < problem.cylinder_clearance + 0.5 * problem.delta):
+            return False
     others = np.vstack([t[np.setdiff1d(np.arange(len(t)), members)], taken])
-    return not (len(others) and cdist(points, others).min() < tight_gap(problem.d_uav))
+    return not (len(others) and cdist(points, others).min()
+                < tight_gap(problem.d_uav, problem.dimension))
 def _segment_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Distance from each segment a_i b_i to each point c_j: (K, M) float, m.
     a, b: (K, 2) float, m; c: (M, 2) float, m."""

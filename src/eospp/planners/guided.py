@@ -368,6 +368,9 @@ class GuidedPlanner(EOSPPPlanner):
         at every size."""
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
+        targets, _ = self._filling.step(problem)  # a tight block: expand, then contract
+        if targets is not problem.targets:
+            problem = dataclasses.replace(problem, targets=targets)
         anchors, cost = self.anchors_3d(problem)
         escape = self._escapes(problem, cost)
         if escape.any():  # a sub-goal to one side, as in 2D (3.): turned about the vertical
