@@ -121,6 +121,20 @@ HEADINGS, ZETA, SIGMA, LOG_SIGMA_FACTOR, LOG_ZETA_FACTOR, Z_HEADING, U_G1, U_G2 
 
 
 @compiled
+def _winners(entrants, c, tournament, mu):
+    """Child c's two parents: the best (lowest rank) entrant of each of its two
+    tournaments; IndexError for an entrant that is not one of the mu parents."""
+    a = entrants[0, c, 0]
+    b = entrants[1, c, 0]
+    for k in range(1, tournament):
+        a = min(a, entrants[0, c, k])
+        b = min(b, entrants[1, c, k])
+    if a < 0 or b < 0 or max(a, b) >= mu:
+        raise IndexError("a tournament entrant is not a parent")
+    return a, b
+
+
+@compiled
 def select_and_recombine(entrants, u, z, p_levels, p_headings, p_zeta, p_sigma, weight,
                          crossover_rate, gamma, gamma_local, levels, work):
     """Tournament selection and crossover from a generation's random draws.
@@ -145,13 +159,7 @@ def select_and_recombine(entrants, u, z, p_levels, p_headings, p_zeta, p_sigma, 
         raise ValueError("select_and_recombine: array shapes do not fit together")
     always = crossover_rate >= 1.0
     for c in range(lam):
-        a = entrants[0, c, 0]
-        b = entrants[1, c, 0]
-        for k in range(1, tournament):
-            a = min(a, entrants[0, c, k])
-            b = min(b, entrants[1, c, k])
-        if a < 0 or b < 0 or max(a, b) >= mu:
-            raise IndexError("a tournament entrant is not a parent")
+        a, b = _winners(entrants, c, tournament, mu)
         keep_a = not (always or u[c] < crossover_rate)  # no crossover: first parent's genes
         w = 0.0 if keep_a else weight
         for i in range(n):
@@ -269,13 +277,7 @@ def recombine_mutate_elevations(entrants, u, coin, z, p_elevations, p_sigma, wei
         raise ValueError("recombine_mutate_elevations: array shapes do not fit together")
     always = crossover_rate >= 1.0
     for c in range(lam):
-        a = entrants[0, c, 0]
-        b = entrants[1, c, 0]
-        for k in range(1, tournament):
-            a = min(a, entrants[0, c, k])
-            b = min(b, entrants[1, c, k])
-        if a < 0 or b < 0 or max(a, b) >= mu:
-            raise IndexError("a tournament entrant is not a parent")
+        a, b = _winners(entrants, c, tournament, mu)
         keep_a = not (always or u[c] < crossover_rate)
         w = 0.0 if keep_a else weight
         for i in range(n):
