@@ -24,10 +24,20 @@ from eospp.results.storage import load_trajectory
 ENV = {**os.environ, "MPLBACKEND": "Agg", "PYTHONUNBUFFERED": "1"}
 
 
+def _as_from_a_terminal() -> None:
+    """The child's Ctrl-C as a terminal delivers it: SIGINT at its default disposition and
+    unblocked. A shell starts background jobs with SIGINT ignored, and a Python started so
+    keeps ignoring it: pytest run as `pytest &` (as CI harnesses may) would hand that on to
+    every child, whose Ctrl-C then never arrives (measured: both tests below exited 0)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
+
+
 def _interrupt_run(out: Path, wait: float) -> subprocess.CompletedProcess:
     proc = subprocess.Popen(
         [sys.executable, "-m", "eospp", "run", "--scenario", "obstacle", "--budget-ms", "150",
-         "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+         "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+        preexec_fn=_as_from_a_terminal)
     time.sleep(wait)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
@@ -72,7 +82,8 @@ def test_ctrl_c_in_the_first_seconds_never_crashes_the_process(tmp_path: Path,
     proc = subprocess.Popen(
         [sys.executable, "-X", "faulthandler", "-m", "eospp", "run", "--scenario", "obstacle",
          "--budget-ms", "20", "--out", str(tmp_path / "out")],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+        preexec_fn=_as_from_a_terminal)
     time.sleep(wait)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
@@ -121,7 +132,8 @@ def test_ctrl_c_during_reproduce_exits_130_and_every_written_file_is_readable(
     out = tmp_path / "rep"
     proc = subprocess.Popen(
         [sys.executable, "-m", "eospp", *REPRODUCE, "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+        preexec_fn=_as_from_a_terminal)
     try:
         # Interrupt once at least one run is finished (its JSON is written last), so the
         # interrupted sweep has something to keep; a fixed sleep could land before that.
