@@ -254,6 +254,39 @@ def test_a_two_leg_sequence_reassigns_and_is_measured_per_leg() -> None:
     assert total.lower_bound_steps == sum(m["lower_bound_steps"] for m in per_leg)
     final = r.target_points[r.assignment[-1]]
     assert np.linalg.norm(r.positions[-1] - final, axis=1).max() <= 0.25
+    assert total.makespan_lower_bound <= total.steps
+
+
+HOME = """
+[workspace]
+bounds = [[0.0, 30.0], [0.0, 30.0]]
+[swarm]
+start = { kind = "grid", rows = 2, cols = 2, spacing = 2.0, center = [10.0, 10.0] }
+[[swarm.waypoints]]
+kind = "line"
+spacing = 3.0
+center = [15.0, 12.0]
+hold = 1.0
+[[swarm.waypoints]]
+kind = "grid"
+rows = 2
+cols = 2
+spacing = 2.0
+center = [10.0, 10.0]
+[dynamics]
+max_acceleration = 2.0
+"""
+
+
+def test_the_makespan_bound_of_a_show_that_returns_home_adds_up_its_legs() -> None:
+    # Out to a line and back to the start grid: taken over every leg's points at once, each
+    # UAV's start is a point of the last leg and the bound read 0.
+    r = run(parse_scenario(HOME), "eospp", seed=0, budget=Budget(generations=15))
+    m = compute_metrics(r)
+    assert r.success, r.outcome
+    assert r.target_points.shape == (8, 2)
+    out = leg_metrics(r)[0]["lower_bound_steps"]  # the way out, on the planner's assignment
+    assert 2 * (out - 2) <= m.makespan_lower_bound <= m.steps
 
 
 def test_a_show_sequence_exports_and_reads_back_to_a_millimetre(tmp_path) -> None:

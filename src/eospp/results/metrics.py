@@ -208,10 +208,42 @@ def makespan_lower_bound(result: RunResult) -> int:
     (`makespan_way`; a geodesic way less WAY_SLACK)."""
     if result.top_speeds is not None:
         return _mixed_makespan_lower_bound(result)
+    n = result.positions.shape[1]
+    if (result.leg is not None and len(result.target_points) > n
+            and len(result.target_points) % n == 0 and result.active[-1].all()):
+        return _sequence_makespan_lower_bound(result, n)
     way = makespan_way(result)
     if result.dimension == 2 and static_obstacles(result).any():  # a geodesic way
         way = max(way - WAY_SLACK, 0.0)
     return steps_to_cover(way, result)
+
+
+def _sequence_makespan_lower_bound(result: RunResult, n: int) -> int:
+    """`makespan_lower_bound` of a show sequence (`[[swarm.waypoints]]`: the target points
+    are the legs' formations, N rows each): the legs' least longest straight ways, added up,
+    whatever the assignments. Leg 0 from the start (`steps_to_cover`, the wind as recorded);
+    leg k from the points of leg k − 1, less the tolerance within which a UAV may have left
+    each (at most τ (s_max + the largest recorded wind) a step). Straight lines (obstacles
+    ignored) and no holds: weaker than the truth, never above it. (Taken over every leg's
+    points at once, as `makespan_way` does for one formation, it read 0: a UAV's start is
+    a point of the last leg.)"""
+    from scipy.spatial.distance import cdist
+
+    from eospp.problem.assignment import assign_bottleneck
+
+    legs = result.target_points.reshape(-1, n, result.target_points.shape[1])
+    wind = float(np.linalg.norm(result.wind, axis=1).max(initial=0.0))
+    reach = result.tau * (result.s_max + wind)  # m, the most any step can cover
+    frm, total = result.positions[0], 0
+    for k, points in enumerate(legs):
+        d = cdist(frm, points)
+        way = float(d[np.arange(n), assign_bottleneck(cost=d)].max())
+        if k == 0:
+            total += steps_to_cover(way, result)
+        else:
+            total += max(math.ceil((way - 2.0 * result.arrival_tolerance) / reach - 1e-9), 0)
+        frm = points
+    return total
 
 
 MIXED_GEODESIC_PAIRS = 64 ** 2  # UAV-target pairs up to which a mixed swarm's makespan
