@@ -324,6 +324,21 @@ def deb_order(log_fitness, violation, out):
 
 
 @compiled
+def _pair_sums(v, lack, warn_sq, kp, k_all):
+    """v (the workspace excess) plus the pair terms' violation, and their penalty: the UAV
+    pairs (the first kp) and then the obstacle terms, each block summed on its own
+    (numpy's pairwise order) and added in that order, as the definition adds them."""
+    pen = 0.0
+    if kp:
+        v += pairwise_sum(lack, 0, kp)
+        pen = pairwise_sum(warn_sq, 0, kp)
+    if k_all > kp:
+        v += pairwise_sum(lack, kp, k_all - kp)
+        pen += pairwise_sum(warn_sq, kp, k_all - kp)
+    return v, pen
+
+
+@compiled
 def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, ry, sx, sy,
                need, warn, first, second, near, endpoint, penalty_weight, mean_d, violation,
                penalty):
@@ -397,13 +412,7 @@ def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, 
         if endpoint:  # the paper's check: the hard constraints at the end point only
             for k in range(k_all):
                 lack[k] = max(need[k] - math.hypot(rx[k] + rdx[k], ry[k] + rdy[k]), 0.0)
-        pen = 0.0
-        if kp:
-            v += pairwise_sum(lack, 0, kp)
-            pen = pairwise_sum(warn_sq, 0, kp)
-        if k_all > kp:
-            v += pairwise_sum(lack, kp, k_all - kp)
-            pen += pairwise_sum(warn_sq, kp, k_all - kp)
+        v, pen = _pair_sums(v, lack, warn_sq, kp, k_all)
         violation[p] = v
         penalty[p] = pen * penalty_weight
 
@@ -486,13 +495,7 @@ def step_terms_3d(levels, headings, elevations, step_length, elevation_limit, po
                 lack[k] = max(need[k] - swept, 0.0)
             w = max(warn[k] - swept, 0.0)
             warn_sq[k] = w * w
-        pen = 0.0
-        if kp:
-            v += pairwise_sum(lack, 0, kp)
-            pen = pairwise_sum(warn_sq, 0, kp)
-        if k_all > kp:
-            v += pairwise_sum(lack, kp, k_all - kp)
-            pen += pairwise_sum(warn_sq, kp, k_all - kp)
+        v, pen = _pair_sums(v, lack, warn_sq, kp, k_all)
         violation[p] = v
         penalty[p] = pen * penalty_weight
 
