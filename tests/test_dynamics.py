@@ -216,22 +216,24 @@ def test_show_sequence_builtin_is_a_100_uav_four_formation_show() -> None:
     assert np.array_equal(legs[-1], sc.start_positions())  # back to the grid
 
 
-SEQUENCE = """
+OUT_TO_A_LINE = """
 [workspace]
 bounds = [[0.0, 30.0], [0.0, 30.0]]
 [swarm]
 start = { kind = "grid", rows = 2, cols = 2, spacing = 2.0, center = [10.0, 10.0] }
+[dynamics]
+max_acceleration = 2.0
 [[swarm.waypoints]]
 kind = "line"
 spacing = 3.0
 center = [15.0, 12.0]
 hold = 1.0
+"""
+SEQUENCE = OUT_TO_A_LINE + """
 [[swarm.waypoints]]
 kind = "circle"
 radius = 3.0
 center = [10.0, 16.0]
-[dynamics]
-max_acceleration = 2.0
 """
 
 
@@ -257,24 +259,13 @@ def test_a_two_leg_sequence_reassigns_and_is_measured_per_leg() -> None:
     assert total.makespan_lower_bound <= total.steps
 
 
-HOME = """
-[workspace]
-bounds = [[0.0, 30.0], [0.0, 30.0]]
-[swarm]
-start = { kind = "grid", rows = 2, cols = 2, spacing = 2.0, center = [10.0, 10.0] }
-[[swarm.waypoints]]
-kind = "line"
-spacing = 3.0
-center = [15.0, 12.0]
-hold = 1.0
+HOME = OUT_TO_A_LINE + """
 [[swarm.waypoints]]
 kind = "grid"
 rows = 2
 cols = 2
 spacing = 2.0
 center = [10.0, 10.0]
-[dynamics]
-max_acceleration = 2.0
 """
 
 
