@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from eospp.results.metrics import (
+    along_wind_bound,
     compute_metrics,
     makespan_lower_bound,
     makespan_way,
@@ -142,3 +143,42 @@ def test_3d_smoothness_is_the_angle_between_velocities_and_z_counts_as_outside(c
     out = capt_3d.positions.copy()
     out[5, 3, 2] = 31.0  # above the 30 m ceiling, x and y inside
     assert compute_metrics(dataclasses.replace(capt_3d, positions=out)).workspace_violations == 1
+
+
+# One UAV flies 10 m north, straight into a 0.5 m/s wind from the north from step 0 on.
+UPWIND = """
+name = "upwind"
+[swarm]
+start = { kind = "points", points = [[30.0, 20.0]] }
+target = { kind = "points", points = [[30.0, 30.0]] }
+[run]
+max_steps = 60
+[wind]
+velocity = [0.0, -0.5]
+onset_step = 0
+"""
+
+
+def test_the_wind_bound_is_the_progress_upwind():
+    result = run(parse_scenario(UPWIND), "capt", seed=0)
+    # every step gains at most τ (s_max − 0.5) = 0.3 m towards the target: ⌈9.75 / 0.3⌉
+    assert along_wind_bound(result) == 33
+    m = compute_metrics(result)
+    assert m.makespan_lower_bound == 33 <= m.steps
+    # the way's bound lets the UAV gain the wind's speed: ⌈9.75 / 0.5⌉
+    assert steps_to_cover(makespan_way(result), result) == 20
+
+
+def test_the_wind_bound_holds_the_last_wind_beyond_the_record():
+    short = run(parse_scenario(UPWIND.replace("max_steps = 60", "max_steps = 5")), "capt",
+                seed=0)
+    assert short.steps == 5 and along_wind_bound(short) == 33
+
+
+def test_no_wind_run_beats_the_wind_bound():
+    for seed in (0, 1):
+        result = run(_short("wind", 500), "capt", seed=seed)
+        m = compute_metrics(result)
+        assert m.success and along_wind_bound(result) <= m.steps
+        # tighter than the way's bound: a target lies upwind
+        assert m.makespan_lower_bound > steps_to_cover(makespan_way(result), result)

@@ -260,8 +260,9 @@ def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[st
         "steps with separation < d_uav or clearance < d_obs, summed over runs / runs with any.",
         "Makespan bound: steps no run keeping the hard constraints can beat, whatever its "
         "assignment (bottleneck assignment's longest way, geodesic round static obstacles, "
-        "less the tolerance, over s_max τ). Δheading, Δspeed: mean change between consecutive "
-        "steps of a UAV on the executed motion (mean over runs).",
+        "less the tolerance, over s_max τ; in a wind also each UAV's progress along its "
+        "straight line, at most τ (s_max + w · d) a step). Δheading, Δspeed: mean change "
+        "between consecutive steps of a UAV on the executed motion (mean over runs).",
         "Compute: wall time of each plan() call, pooled over all steps of all runs.",
     ]
     if not all(r.applicable for r in rows):

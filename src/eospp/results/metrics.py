@@ -215,7 +215,76 @@ def makespan_lower_bound(result: RunResult) -> int:
     way = makespan_way(result)
     if result.dimension == 2 and static_obstacles(result).any():  # a geodesic way
         way = max(way - WAY_SLACK, 0.0)
-    return steps_to_cover(way, result)
+    return max(steps_to_cover(way, result), along_wind_bound(result))
+
+
+def along_wind_bound(result: RunResult) -> int:
+    """Steps no run can beat, from each UAV's progress along its straight line to a target
+    (valid for any path, whatever the assignment under "auto"/"hungarian", the world's under
+    an imposed rule, as `makespan_way`; 0 without wind, on a plant other than the kinematic
+    one (eq. 2, with or without `[dynamics]`), for a mixed swarm, or above DENSE_UP_TO² pairs).
+
+    A UAV flying from p to a target q must end within the tolerance of q, so its
+    displacements, projected on the unit vector d from p to q, add up to at least
+    |q − p| − tolerance; in step k the projection is at most τ (s_max + w_k · d), its air
+    speed at most s_max and the wind w_k as recorded (the last held beyond the record).
+    Against the wind that is slower than `steps_to_cover`'s τ (s_max + |w_k|), which lets
+    every UAV gain the wind's whole speed on every step: on `wind` (a ring of targets round
+    the start, every direction) some UAV flies upwind. The least largest such step count
+    over assignments (bottleneck) is the bound; `makespan_lower_bound` takes the larger of
+    it and the way's bound.
+    """
+    from eospp.problem.assignment import DENSE_UP_TO, assign_bottleneck
+
+    wind = np.asarray(result.wind, dtype=float)
+    flying = result.active[-1]
+    start = result.positions[0][flying]
+    targets = result.target_points
+    if (len(start) == 0 or len(wind) == 0 or not np.any(wind) or result.top_speeds is not None
+            or result.plant != "kinematic"):  # a physics plant's air speed is not capped
+        return 0
+    if float(np.linalg.norm(wind, axis=1).max()) >= result.s_max:  # progress may stall
+        return 0
+    if result.assignment_rule not in ("auto", "hungarian") and flying.all():
+        pick = result.assignment[0]
+        gap = targets[pick] - start  # (N, D)
+        steps = _steps_along(gap[:, None, :], wind, result)[:, 0]
+        return int(steps.max())
+    if len(start) * len(targets) > DENSE_UP_TO ** 2:
+        return 0
+    steps = _steps_along(targets[None, :, :] - start[:, None, :], wind, result)  # (N, K)
+    rows = np.arange(len(start))
+    return int(steps[rows, assign_bottleneck(cost=steps.astype(float))].max())
+
+
+def _steps_along(gap: np.ndarray, wind: np.ndarray, result: RunResult) -> np.ndarray:
+    """(N, K) int: the fewest steps whose progress along each gap (N, K, D) m covers its
+    length less the tolerance (`along_wind_bound`); wind (T, D) m/s, each step's."""
+    length = np.linalg.norm(gap, axis=-1)
+    need = length - result.arrival_tolerance
+    unit = gap / np.where(length > 0.0, length, 1.0)[..., None]
+    tau, top = result.tau, result.s_max
+    drift = np.vstack([np.zeros((1, wind.shape[1])), np.cumsum(wind, axis=0)])  # (T + 1, D)
+    n_steps = len(wind)
+
+    def progress(t: np.ndarray) -> np.ndarray:  # m along each gap after t steps, t <= T
+        return tau * (t * top + np.einsum("...d,...d->...", drift[t], unit))
+
+    # progress grows with t (every step adds s_max − |w| > 0): bisect for the first t that
+    # covers the need within the record, else continue at the last wind's rate
+    lo = np.zeros(need.shape, dtype=np.int64)
+    hi = np.full(need.shape, n_steps, dtype=np.int64)
+    inside = progress(hi) >= need * (1.0 - 1e-12)
+    while np.any(lo < hi):
+        mid = (lo + hi) // 2
+        enough = progress(mid) >= need * (1.0 - 1e-12)
+        hi = np.where(enough, mid, hi)
+        lo = np.where(enough, lo, mid + 1)
+    rate = tau * (top + np.einsum("...d,...d->...", np.broadcast_to(wind[-1], unit.shape),
+                                  unit))
+    beyond = n_steps + np.ceil((need - progress(np.full(need.shape, n_steps))) / rate - 1e-9)
+    steps = np.where(inside, hi, beyond)
+    return np.where(need > 0.0, steps, 0).astype(np.int64)
 
 
 def _sequence_makespan_lower_bound(result: RunResult, n: int) -> int:
