@@ -1,16 +1,34 @@
 // eospp replay: draws one run from the JSON block #eospp-data on a 2D canvas.
 // Plain canvas calls, one path per kind of mark (all UAV dots in one fill, all trails in one
 // stroke), so 1,000 UAVs cost a few thousand path segments a frame and no library is needed.
+// A 3D run is projected on two of its axes (U across, V up; the top view x-y by default, or
+// a side view x-z / y-z): each UAV is filled by the hidden axis W (its height in the top
+// view) in one path per palette colour, buildings are their footprints (top) or rectangles.
 "use strict";
 (function () {
   const D = JSON.parse(document.getElementById("eospp-data").textContent);
   const T = D.steps, N = D.n, M = D.m;
   const TRAIL = D.trail;              // steps of trail behind each UAV
   const THUMB = 14;                   // px, the slider thumb's width (replay.css)
-  const P = Float64Array.from(D.positions, (v) => v / D.scale);   // (T+1, N, 2), m
-  const O = Float64Array.from(D.obstacles, (v) => v / D.scale);   // (T+1, M, 2), m
-  const Q = Float64Array.from(D.targets, (v) => v / D.scale);     // (N, 2), m
-  const [[X0, X1], [Y0, Y1]] = D.bounds;
+  const DIM = D.dimension || 2;       // 2D pages carry no "dimension" (data version 1)
+  const P = Float64Array.from(D.positions, (v) => v / D.scale);   // (T+1, N, DIM), m
+  const O = Float64Array.from(D.obstacles, (v) => v / D.scale);   // (T+1, M, DIM), m
+  const Q = Float64Array.from(D.targets, (v) => v / D.scale);     // (K·N, DIM), m
+  const C = DIM === 3 ? D.c : 0;      // static vertical cylinders (buildings), 3D only
+  const CC = Float64Array.from(C ? D.cylinder_centers : [], (v) => v / D.scale);  // (C, 2), m
+  const CZ = Float64Array.from(C ? D.cylinder_z : [], (v) => v / D.scale);        // (C, 2), m
+  const PALETTE = DIM === 3 ? D.palette : [];   // the hidden axis' colours, low to high
+  const AXIS = "xyz";
+  // the view's axes: U across, V up, W hidden (the UAVs' colour in 3D; -1 in 2D)
+  let U = 0, V = 1, W = DIM === 3 ? 2 : -1;
+  let U0, U1, V0, V1, W0, W1;
+  function setAxes(name) {   // "xy" (top), "xz" or "yz" (side)
+    [U, V] = [AXIS.indexOf(name[0]), AXIS.indexOf(name[1])];
+    W = DIM === 3 ? 3 - U - V : -1;
+    [[U0, U1], [V0, V1]] = [D.bounds[U], D.bounds[V]];
+    [W0, W1] = W >= 0 ? D.bounds[W] : [0, 1];
+  }
+  setAxes("xy");
   const violated = new Uint8Array(Math.max(T, 1));                // step t -> t+1 unsafe
   for (const t of D.violations) violated[t] = 1;
 
@@ -20,11 +38,14 @@
   const marks = $("marks"), mctx = marks.getContext("2d");
   const slider = $("slider"), playBtn = $("play"), speedSel = $("speed"), tip = $("tip");
   const showTrails = $("trails"), showMargins = $("margins"), showCurve = $("curve");
+  const colorbar = $("colorbar"), projection = $("projection");
 
-  // view: world (m, y up) -> CSS pixels (y down): px = ox + (x - X0) s, py = oy + (Y1 - y) s
+  // view: world (m, v up) -> CSS pixels (y down): px = ox + (u - U0) s, py = oy + (V1 - v) s
   const view = { s: 1, ox: 0, oy: 0, w: 1, h: 1, dpr: 1 };
+  const sx = (u) => view.ox + (u - U0) * view.s, sy = (v) => view.oy + (V1 - v) * view.s;
   const bg = document.createElement("canvas");   // bounds, grid and targets: drawn on resize
   const drawnPx = new Float64Array(2 * N);        // the pixel centres of the last frame's UAVs
+  const drawnColour = new Int16Array(N).fill(-1); // their palette colours (-1: grey, or 2D)
   let t = 0;                                      // the shown time, in steps (fractional in play)
   let playing = false, lastNow = null, selected = -1, hover = -1;
   const frameTimes = [], drawTimes = [];
@@ -50,11 +71,13 @@
     view.w = Math.max(50, wrap.clientWidth);
     view.h = Math.max(50, wrap.clientHeight);
     sizeCanvas(map, ctx, view.w, view.h);
-    const pad = 28;
-    view.s = Math.min((view.w - 2 * pad) / (X1 - X0), (view.h - 2 * pad) / (Y1 - Y0));
-    view.ox = (view.w - view.s * (X1 - X0)) / 2;
-    view.oy = (view.h - view.s * (Y1 - Y0)) / 2;
+    const pad = 28, right = DIM === 3 ? pad + 70 : pad;   // 3D: room for the colour bar
+    view.s = Math.min((view.w - pad - right) / (U1 - U0), (view.h - 2 * pad) / (V1 - V0));
+    view.ox = pad + (view.w - pad - right - view.s * (U1 - U0)) / 2;
+    view.oy = (view.h - view.s * (V1 - V0)) / 2;
     drawBackground();
+    colorbar.style.left = `${Math.min(view.w - 70, view.ox + view.s * (U1 - U0) + 16)}px`;
+    drawColorbar();
     drawMarks();
     drawCurve();
     render();
@@ -69,31 +92,90 @@
     sizeCanvas(bg, bg.getContext("2d"), view.w, view.h);
     const g = bg.getContext("2d"), s = view.s, ox = view.ox, oy = view.oy;
     g.fillStyle = "#fafafa"; g.fillRect(0, 0, view.w, view.h);
-    g.fillStyle = "#fff"; g.fillRect(ox, oy, s * (X1 - X0), s * (Y1 - Y0));
-    const step = niceStep(Math.max(X1 - X0, Y1 - Y0));
+    g.fillStyle = "#fff"; g.fillRect(ox, oy, s * (U1 - U0), s * (V1 - V0));
+    const step = niceStep(Math.max(U1 - U0, V1 - V0));
     g.strokeStyle = "#eceff3"; g.lineWidth = 1; g.beginPath();
     g.fillStyle = "#888"; g.font = "10px system-ui, sans-serif";
-    for (let x = Math.ceil(X0 / step) * step; x <= X1 + 1e-9; x += step) {
-      const px = ox + (x - X0) * s;
-      g.moveTo(px, oy); g.lineTo(px, oy + s * (Y1 - Y0));
-      g.textAlign = "center"; g.fillText(String(+x.toFixed(6)), px, oy + s * (Y1 - Y0) + 12);
+    for (let u = Math.ceil(U0 / step) * step; u <= U1 + 1e-9; u += step) {
+      const px = sx(u);
+      g.moveTo(px, oy); g.lineTo(px, oy + s * (V1 - V0));
+      g.textAlign = "center"; g.fillText(String(+u.toFixed(6)), px, oy + s * (V1 - V0) + 12);
     }
-    for (let y = Math.ceil(Y0 / step) * step; y <= Y1 + 1e-9; y += step) {
-      const py = oy + (Y1 - y) * s;
-      g.moveTo(ox, py); g.lineTo(ox + s * (X1 - X0), py);
-      g.textAlign = "right"; g.fillText(String(+y.toFixed(6)), ox - 4, py + 3);
+    for (let v = Math.ceil(V0 / step) * step; v <= V1 + 1e-9; v += step) {
+      const py = sy(v);
+      g.moveTo(ox, py); g.lineTo(ox + s * (U1 - U0), py);
+      g.textAlign = "right"; g.fillText(String(+v.toFixed(6)), ox - 4, py + 3);
     }
     g.stroke();
-    g.strokeStyle = "#999"; g.strokeRect(ox, oy, s * (X1 - X0), s * (Y1 - Y0));
-    g.textAlign = "right"; g.fillText("x, y in m", ox + s * (X1 - X0), oy + s * (Y1 - Y0) + 24);
+    g.strokeStyle = "#999"; g.strokeRect(ox, oy, s * (U1 - U0), s * (V1 - V0));
+    g.textAlign = "right";
+    g.fillText(`${AXIS[U]}, ${AXIS[V]} in m`, ox + s * (U1 - U0), oy + s * (V1 - V0) + 24);
     // targets: a ring of the arrival tolerance (at least 2 px)
     const rt = Math.max(2, D.arrival_tolerance * s);
     g.strokeStyle = "#2ca02c"; g.lineWidth = 1; g.beginPath();
     for (let i = 0; i < N; i++) {
-      const px = ox + (Q[2 * i] - X0) * s, py = oy + (Y1 - Q[2 * i + 1]) * s;
+      const px = sx(Q[DIM * i + U]), py = sy(Q[DIM * i + V]);
       g.moveTo(px + rt, py); g.arc(px, py, rt, 0, 2 * Math.PI);
     }
     g.stroke();
+  }
+
+  // 3D: the colour scale of the hidden axis W (the height z in the top view)
+  const colourOf = (w) => Math.max(0, Math.min(PALETTE.length - 1,
+    Math.floor(((w - W0) / (W1 - W0)) * PALETTE.length)));
+  function drawColorbar() {
+    colorbar.hidden = DIM !== 3;
+    if (DIM !== 3) return;
+    const w = colorbar.clientWidth, h = colorbar.clientHeight, g = colorbar.getContext("2d");
+    sizeCanvas(colorbar, g, w, h);
+    g.clearRect(0, 0, w, h);
+    const top = 26, bottom = h - 8, bar = 14, K = PALETTE.length;
+    for (let k = 0; k < K; k++) {   // colour k spans [W0 + k/K, W0 + (k+1)/K] of the range
+      g.fillStyle = PALETTE[k];
+      const y1 = bottom - ((k + 1) / K) * (bottom - top), y0 = bottom - (k / K) * (bottom - top);
+      g.fillRect(0, y1, bar, y0 - y1 + 0.5);
+    }
+    g.strokeStyle = "#999"; g.lineWidth = 1; g.strokeRect(0.5, top, bar, bottom - top);
+    g.fillStyle = "#555"; g.font = "10px system-ui, sans-serif"; g.textAlign = "left";
+    for (const f of [0, 0.25, 0.5, 0.75, 1]) {
+      const y = bottom - f * (bottom - top);
+      g.fillText(String(+(W0 + f * (W1 - W0)).toFixed(2)), bar + 4, y + 3);
+    }
+    g.fillText(W === 2 ? "height z (m)" : `${AXIS[W]} (m)`, 0, top - 10);
+  }
+
+  // 3D: buildings, static; from the top a footprint shaded by its top height (darker is
+  // taller) with its z range, from the side a rectangle; the margin is d_obs round the solid
+  function drawCylinders(c) {
+    const s = view.s, d = D.d_obs, top = W === 2;
+    for (let k = 0; k < C; k++) {
+      const r = D.cylinder_radii[k], z0 = CZ[2 * k], z1 = CZ[2 * k + 1];
+      const grey = Math.round(205 - 125 * Math.max(0, Math.min(1, (z1 - D.bounds[2][0])
+        / (D.bounds[2][1] - D.bounds[2][0]))));
+      c.fillStyle = `rgba(${grey}, ${grey}, ${grey}, 0.8)`;
+      c.strokeStyle = "#ff7f0e"; c.lineWidth = 1;
+      if (top) {
+        const px = sx(CC[2 * k]), py = sy(CC[2 * k + 1]);
+        c.beginPath(); c.arc(px, py, r * s, 0, 2 * Math.PI); c.fill();
+        if (showMargins.checked) {
+          c.setLineDash([4, 3]); c.beginPath(); c.arc(px, py, (r + d) * s, 0, 2 * Math.PI);
+          c.stroke(); c.setLineDash([]);
+        }
+        c.font = "10px system-ui, sans-serif"; c.textAlign = "center";
+        const label = `z ${+z0.toFixed(2)}–${+z1.toFixed(2)} m`;   // when it fits inside
+        if (c.measureText(label).width < 2 * r * s - 6) {
+          c.fillStyle = grey < 140 ? "#fff" : "#222"; c.fillText(label, px, py + 3);
+        }
+      } else {
+        const a = CC[2 * k + U];   // the axis' coordinate across the view (x or y)
+        c.fillRect(sx(a - r), sy(z1), 2 * r * s, (z1 - z0) * s);
+        if (showMargins.checked) {
+          c.setLineDash([4, 3]); c.beginPath();
+          c.roundRect(sx(a - r - d), sy(z1 + d), 2 * (r + d) * s, (z1 - z0 + 2 * d) * s, d * s);
+          c.stroke(); c.setLineDash([]);
+        }
+      }
+    }
   }
 
   function render() {
@@ -103,11 +185,12 @@
     const c = ctx;
     c.setTransform(view.dpr, 0, 0, view.dpr, 0, 0);
     c.drawImage(bg, 0, 0, view.w, view.h);
-    // obstacles: disk, and the clearance ring r + d_obs (a margin)
+    drawCylinders(c);
+    // obstacles: disk (a sphere's outline in 3D), and the clearance ring r + d_obs (a margin)
     for (let m = 0; m < M; m++) {
-      const a = (k0 * M + m) * 2, b = (k1 * M + m) * 2;
-      const px = ox + (O[a] + f * (O[b] - O[a]) - X0) * s;
-      const py = oy + (Y1 - (O[a + 1] + f * (O[b + 1] - O[a + 1]))) * s;
+      const a = (k0 * M + m) * DIM, b = (k1 * M + m) * DIM;
+      const px = sx(O[a + U] + f * (O[b + U] - O[a + U]));
+      const py = sy(O[a + V] + f * (O[b + V] - O[a + V]));
       c.fillStyle = "rgba(80, 80, 80, 0.55)"; c.beginPath();
       c.arc(px, py, D.radii[m] * s, 0, 2 * Math.PI); c.fill();
       if (showMargins.checked) {
@@ -116,26 +199,27 @@
       }
     }
     // UAV pixel centres: interpolated between steps k0 and k1 (exactly step k0 when f = 0)
+    const active = rowAt(D.active, k0);
     for (let i = 0; i < N; i++) {
-      const a = (k0 * N + i) * 2, b = (k1 * N + i) * 2;
-      drawnPx[2 * i] = ox + (P[a] + f * (P[b] - P[a]) - X0) * s;
-      drawnPx[2 * i + 1] = oy + (Y1 - (P[a + 1] + f * (P[b + 1] - P[a + 1]))) * s;
+      const a = (k0 * N + i) * DIM, b = (k1 * N + i) * DIM;
+      drawnPx[2 * i] = sx(P[a + U] + f * (P[b + U] - P[a + U]));
+      drawnPx[2 * i + 1] = sy(P[a + V] + f * (P[b + V] - P[a + V]));
+      drawnColour[i] = W >= 0 && active[i] ? colourOf(P[a + W] + f * (P[b + W] - P[a + W])) : -1;
     }
     if (showTrails.checked && k0 > 0) {
       const first = Math.max(0, k0 - TRAIL);
       c.strokeStyle = "rgba(31, 119, 180, 0.35)"; c.lineWidth = 1; c.beginPath();
       for (let i = 0; i < N; i++) {
-        let a = (first * N + i) * 2;
-        c.moveTo(ox + (P[a] - X0) * s, oy + (Y1 - P[a + 1]) * s);
+        let a = (first * N + i) * DIM;
+        c.moveTo(sx(P[a + U]), sy(P[a + V]));
         for (let k = first + 1; k <= k0; k++) {
-          a = (k * N + i) * 2;
-          c.lineTo(ox + (P[a] - X0) * s, oy + (Y1 - P[a + 1]) * s);
+          a = (k * N + i) * DIM;
+          c.lineTo(sx(P[a + U]), sy(P[a + V]));
         }
         c.lineTo(drawnPx[2 * i], drawnPx[2 * i + 1]);
       }
       c.stroke();
     }
-    const active = rowAt(D.active, k0);
     if (showMargins.checked) {   // d_uav / 2 around each UAV: two rings overlap = too close
       const rm = (D.d_uav / 2) * s;
       c.strokeStyle = "rgba(31, 119, 180, 0.45)"; c.lineWidth = 1; c.beginPath();
@@ -146,14 +230,28 @@
       c.stroke();
     }
     const rd = Math.max(1.8, 0.25 * s);
+    const dot = (i) => {
+      c.moveTo(drawnPx[2 * i] + rd, drawnPx[2 * i + 1]);
+      c.arc(drawnPx[2 * i], drawnPx[2 * i + 1], rd, 0, 2 * Math.PI);
+    };
     for (const on of [1, 0]) {
+      if (on && W >= 0) continue;   // 3D: the flying UAVs are filled by colour below
       c.fillStyle = on ? "#1f77b4" : "#9a9a9a"; c.beginPath();
-      for (let i = 0; i < N; i++) {
-        if (active[i] !== on) continue;
-        c.moveTo(drawnPx[2 * i] + rd, drawnPx[2 * i + 1]);
-        c.arc(drawnPx[2 * i], drawnPx[2 * i + 1], rd, 0, 2 * Math.PI);
-      }
+      for (let i = 0; i < N; i++) if (active[i] === on) dot(i);
       c.fill();
+    }
+    if (W >= 0) {   // one path per palette colour in use, a thin outline for every UAV
+      const used = new Uint8Array(PALETTE.length);
+      for (let i = 0; i < N; i++) if (drawnColour[i] >= 0) used[drawnColour[i]] = 1;
+      for (let k = 0; k < PALETTE.length; k++) {
+        if (!used[k]) continue;
+        c.fillStyle = PALETTE[k]; c.beginPath();
+        for (let i = 0; i < N; i++) if (drawnColour[i] === k) dot(i);
+        c.fill();
+      }
+      c.strokeStyle = "rgba(0, 0, 0, 0.6)"; c.lineWidth = 0.5; c.beginPath();
+      for (let i = 0; i < N; i++) if (active[i]) dot(i);
+      c.stroke();
     }
     for (const [i, colour] of [[hover, "#555"], [selected, "#d62728"]]) {
       if (i < 0) continue;
@@ -161,14 +259,14 @@
       c.strokeStyle = colour; c.lineWidth = 1.5;
       if (j >= 0) {
         c.setLineDash([3, 3]); c.beginPath(); c.moveTo(drawnPx[2 * i], drawnPx[2 * i + 1]);
-        c.lineTo(ox + (Q[2 * j] - X0) * s, oy + (Y1 - Q[2 * j + 1]) * s); c.stroke();
+        c.lineTo(sx(Q[DIM * j + U]), sy(Q[DIM * j + V])); c.stroke();
         c.setLineDash([]);
       }
       c.beginPath(); c.arc(drawnPx[2 * i], drawnPx[2 * i + 1], rd + 4, 0, 2 * Math.PI); c.stroke();
     }
     if (k0 < T && violated[k0]) {
       c.strokeStyle = "#d62728"; c.lineWidth = 3;
-      c.strokeRect(ox - 2, oy - 2, s * (X1 - X0) + 4, s * (Y1 - Y0) + 4);
+      c.strokeRect(ox - 2, oy - 2, s * (U1 - U0) + 4, s * (V1 - V0) + 4);
       c.fillStyle = "#d62728"; c.font = "bold 12px system-ui, sans-serif"; c.textAlign = "left";
       c.fillText(violationText(k0), ox + 4, oy - 8);
     }
@@ -189,25 +287,34 @@
     return `safety violation on step ${k}→${k + 1}: ` + parts.join(", ");
   }
 
+  const point = (a, k) => Array.from(a.subarray(DIM * k, DIM * (k + 1)));   // row k, m
+  const coords = (p) => p.map((v) => v.toFixed(2)).join(", ");
   function describe(i) {   // the tooltip of UAV i at the shown step
     const k = stepOf(), j = Math.min(k, T - 1);
-    const x = P[(k * N + i) * 2], y = P[(k * N + i) * 2 + 1];
+    const p = point(P, k * N + i);
     const lines = [`UAV ${i}${rowAt(D.active, k)[i] ? "" : " (dropped out)"} · step ${k}`,
-      `position  (${x.toFixed(2)}, ${y.toFixed(2)}) m`];
+      `position  (${coords(p)}) m`];
     if (j >= 0) {
-      const a = (j * N + i) * 2, b = ((j + 1) * N + i) * 2;
-      const v = Math.hypot(P[b] - P[a], P[b + 1] - P[a + 1]) / D.tau;
+      const a = point(P, j * N + i), b = point(P, (j + 1) * N + i);
+      const v = Math.hypot(...b.map((bv, d) => bv - a[d])) / D.tau;
       const deg = ((D.headings[j * N + i] * 180) / Math.PI + 360) % 360;
       lines.push(`speed     ${v.toFixed(2)} m/s executed ${j}→${j + 1}`,
         "          (Δp / τ, wind included)",
         `heading   ${deg.toFixed(1)}° commanded at ${j}`,
-        "          (ccw from +x)",
-        `level     ${D.levels[j * N + i]} commanded at ${j}`);
+        "          (ccw from +x)");
+      if (DIM === 3) {
+        const e = D.elevations.length ? D.elevations[j * N + i] : null;
+        lines.push(`elevation ${e === null ? "—" : `${((e * 180) / Math.PI).toFixed(1)}°`}`
+          + ` commanded at ${j}`, "          (up from level)",
+          `climb     ${((b[2] - a[2]) / D.tau).toFixed(2)} m/s executed ${j}→${j + 1}`);
+      }
+      lines.push(`level     ${D.levels[j * N + i]} commanded at ${j}`);
     }
     const tj = rowAt(D.assignment, k)[i];
     if (tj >= 0) {
-      const d = Math.hypot(Q[2 * tj] - x, Q[2 * tj + 1] - y);
-      lines.push(`target    #${tj} (${Q[2 * tj].toFixed(2)}, ${Q[2 * tj + 1].toFixed(2)}) m`,
+      const q = point(Q, tj);
+      const d = Math.hypot(...q.map((qv, c) => qv - p[c]));
+      lines.push(`target    #${tj} (${coords(q)}) m`,
         `distance  ${d.toFixed(2)} m to target`);
     } else {
       lines.push("target    none");
@@ -321,15 +428,32 @@
     }
     return [best, mx, my];
   }
+  // 3D: the building under the pointer (its footprint from the top, its side from the side)
+  function pickCylinder(mx, my) {
+    const u = U0 + (mx - view.ox) / view.s, v = V1 - (my - view.oy) / view.s;
+    for (let k = C - 1; k >= 0; k--) {
+      const r = D.cylinder_radii[k];
+      if (W === 2 ? Math.hypot(u - CC[2 * k], v - CC[2 * k + 1]) <= r
+        : Math.abs(u - CC[2 * k + U]) <= r && v >= CZ[2 * k] && v <= CZ[2 * k + 1]) return k;
+    }
+    return -1;
+  }
+  function describeCylinder(k) {
+    return [`building ${k} (a vertical cylinder)`,
+      `axis      (${coords([CC[2 * k], CC[2 * k + 1]])}) m`,
+      `radius    ${D.cylinder_radii[k].toFixed(2)} m`,
+      `z         ${CZ[2 * k].toFixed(2)}–${CZ[2 * k + 1].toFixed(2)} m`,
+      `clearance d_obs ${D.d_obs} m`].join("\n");
+  }
   // zoom (wheel, about the pointer), pan (drag) and fit (double-click) change only the view
   let drag = null;
   map.addEventListener("wheel", (ev) => {
     ev.preventDefault();
     const r = map.getBoundingClientRect(), mx = ev.clientX - r.left, my = ev.clientY - r.top;
-    const wx = X0 + (mx - view.ox) / view.s, wy = Y1 - (my - view.oy) / view.s;
+    const wu = U0 + (mx - view.ox) / view.s, wv = V1 - (my - view.oy) / view.s;
     view.s *= Math.exp(-ev.deltaY * 0.0015);
-    view.ox = mx - (wx - X0) * view.s;
-    view.oy = my - (Y1 - wy) * view.s;
+    view.ox = mx - (wu - U0) * view.s;
+    view.oy = my - (V1 - wv) * view.s;
     drawBackground(); render();
   }, { passive: false });
   map.addEventListener("mousedown", (ev) => { drag = { x: ev.clientX, y: ev.clientY, moved: false }; });
@@ -347,9 +471,10 @@
     }
     const [i, mx, my] = pick(ev);
     hover = i;
-    tip.hidden = i < 0;
-    if (i >= 0) {
-      tip.textContent = describe(i);
+    const building = i < 0 && C ? pickCylinder(mx, my) : -1;
+    tip.hidden = i < 0 && building < 0;
+    if (!tip.hidden) {
+      tip.textContent = i >= 0 ? describe(i) : describeCylinder(building);
       tip.style.left = `${Math.min(mx + 14, view.w - tip.offsetWidth - 4)}px`;
       tip.style.top = `${Math.min(my + 14, view.h - tip.offsetHeight - 4)}px`;
     }
@@ -370,6 +495,7 @@
   slider.addEventListener("input", () => setStep(slider.value));
   for (const box of [showTrails, showMargins]) box.addEventListener("change", render);
   showCurve.addEventListener("change", layout);
+  projection.addEventListener("change", () => { setAxes(projection.value); layout(); });
   window.addEventListener("resize", layout);
   document.addEventListener("keydown", (ev) => {
     const tag = ev.target.tagName;
@@ -383,10 +509,13 @@
 
   // static text: the header and the list of violation steps (all built with textContent)
   slider.max = String(T);
+  $("viewbox").hidden = DIM !== 3;
   $("title").textContent = `${D.scenario} · ${D.planner}`;
   $("summary").textContent = [`seed ${D.seed === null ? "—" : D.seed}`,
     `${D.outcome}${D.collision ? ` (${D.collision})` : ""} after ${T} steps`,
-    `${N} UAVs`, `${M} obstacle${M === 1 ? "" : "s"}`, `τ = ${D.tau} s`,
+    ...(DIM === 3 ? ["3D", `${N} UAVs`, `${M} sphere${M === 1 ? "" : "s"}`,
+      `${C} building${C === 1 ? "" : "s"}`] : [`${N} UAVs`, `${M} obstacle${M === 1 ? "" : "s"}`]),
+    `τ = ${D.tau} s`,
     `${D.violations.length} step${D.violations.length === 1 ? "" : "s"} with a safety violation`,
   ].join(" · ");
   const vbox = $("violations");
@@ -408,20 +537,26 @@
   window.eosppReplay = Object.freeze({
     steps: T,
     uavs: N,
+    dimension: DIM,
     get step() { return stepOf(); },
+    get axes() { return [U, V]; },   // the world axes across and up the map (0 x, 1 y, 2 z)
+    setView(name) { projection.value = name; setAxes(name); layout(); },   // 3D: xy, xz, yz
     get playing() { return playing; },
     setStep,
     play() { setPlaying(true); },
     pause() { setPlaying(false); },
-    // the UAV centres of the last frame, mapped back from the pixels they were drawn at, m
+    // the UAV centres of the last frame on the view's axes, mapped back from the pixels
+    // they were drawn at, m: (N, 2)
     drawnPositions() {
       const out = [];
       for (let i = 0; i < N; i++) {
-        out.push([X0 + (drawnPx[2 * i] - view.ox) / view.s,
-          Y1 - (drawnPx[2 * i + 1] - view.oy) / view.s]);
+        out.push([U0 + (drawnPx[2 * i] - view.ox) / view.s,
+          V1 - (drawnPx[2 * i + 1] - view.oy) / view.s]);
       }
       return out;
     },
+    // the palette colour each UAV of the last frame was filled with (-1: grey, or 2D)
+    drawnColours() { return Array.from(drawnColour); },
     // the same centres in CSS pixels of the map canvas, as passed to arc()
     drawnPixels() {
       const out = [];

@@ -13,6 +13,13 @@ and lines.
 
 Positions are stored as integer millimetres (rounded, so drawn positions are within 0.5 mm
 of the run's), headings to 1e-4 rad.
+
+A 3D run (issue 12) is drawn from the top (x, y) by default, each UAV filled by its height z
+(the colour bar spans the workspace's z range, `HEIGHT_COLORMAP` as in the top-view
+animation), spheres as discs and buildings as their footprints shaded by their top height;
+the page can switch to a side view (x-z or y-z), coloured by the hidden axis. Its data
+adds "dimension" and the 3D fields (`_three_d_fields`); a 2D page's data has exactly the
+keys it had (version 1, no "dimension": the page reads its absence as 2).
 """
 
 from __future__ import annotations
@@ -32,6 +39,9 @@ from eospp.world.record import RunResult
 POSITION_SCALE = 1000  # stored positions are integer multiples of 1/POSITION_SCALE m (1 mm)
 TRAIL_STEPS = 20  # steps of trail drawn behind each UAV
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)  # playback speeds, multiples of real time
+HEIGHT_COLORMAP = "plasma"  # a 3D run's UAV fill by height, as `results.animation` draws it
+VIEWS = (("xy", "top (x–y)"), ("xz", "side (x–z)"), ("yz", "side (y–z)"))  # 3D pages
+PALETTE_SIZE = 32  # colours of the height scale: the page fills UAVs in one path per colour
 CSP = ("default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
        "img-src data:")
 
@@ -59,12 +69,45 @@ def _row_changes(rows: np.ndarray) -> list[list[Any]]:
     return [[int(k), rows[k].tolist()] for k in [0, *changed.tolist()]]
 
 
+def _palette(name: str, size: int) -> list[str]:
+    """`size` colours of the matplotlib colormap `name`, evenly from 0 to 1, as "#rrggbb"."""
+    import matplotlib as mpl
+
+    rgb = np.rint(mpl.colormaps[name](np.linspace(0.0, 1.0, size))[:, :3] * 255).astype(int)
+    return [f"#{r:02x}{g:02x}{b:02x}" for r, g, b in rgb]
+
+
+def _three_d_fields(result: RunResult) -> dict[str, Any]:
+    """What a 3D page adds: the dimension, the commanded elevations (T, N) rad to 1e-4 (None
+    where inactive; [] when the record has none), the C static vertical cylinders (centres
+    (C, 2) and z ranges (C, 2) in mm, radii in m), the vertical speed limit (m/s or None)
+    and the height colour scale (`PALETTE_SIZE` colours, low to high)."""
+    elevations = result.elevations if result.elevations is not None else np.zeros(0)
+    radii = result.cylinder_radii if result.cylinder_radii is not None else np.zeros(0)
+    centers = result.cylinder_centers if result.cylinder_centers is not None \
+        else np.zeros((0, 2))
+    z = result.cylinder_z if result.cylinder_z is not None else np.zeros((0, 2))
+    return {
+        "dimension": 3,
+        "elevations": _rounded(elevations, 4),
+        "c": int(radii.shape[0]),
+        "cylinder_centers": _millimetres(centers, "cylinder_centers"),
+        "cylinder_radii": [float(r) for r in radii],
+        "cylinder_z": _millimetres(z, "cylinder_z"),
+        "max_vertical_speed": (None if result.max_vertical_speed is None
+                               else float(result.max_vertical_speed)),
+        "palette": _palette(HEIGHT_COLORMAP, PALETTE_SIZE),
+    }
+
+
 def replay_data(result: RunResult) -> dict[str, Any]:
-    """The JSON object the page draws from (plain lists, no NaN or inf)."""
+    """The JSON object the page draws from (plain lists, no NaN or inf). Positions,
+    obstacle centres and targets are flat lists of D = 2 or 3 coordinates a point (mm);
+    a 3D run adds `_three_d_fields`."""
     steps, n = result.positions.shape[0] - 1, result.positions.shape[1]
     if result.levels.shape[0] != steps:
         raise ValueError(f"positions: {steps + 1} rows for {result.levels.shape[0]} steps")
-    return {
+    data = {
         "version": 1,
         "scenario": str(result.scenario), "planner": str(result.planner),
         "seed": result.seed, "outcome": str(result.outcome), "collision": str(result.collision),
@@ -86,6 +129,9 @@ def replay_data(result: RunResult) -> dict[str, Any]:
         "violations": np.flatnonzero(violations(result)).tolist(),
         "wind_onset": result.wind_onset,
     }
+    if result.dimension == 3:
+        data.update(_three_d_fields(result))
+    return data
 
 
 def _script_safe_json(obj: Any) -> str:
@@ -107,6 +153,7 @@ def replay_html(result: RunResult) -> str:
     title = html.escape(f"eospp replay: {result.scenario} · {result.planner}")
     speeds = "".join(
         f'<option value="{s:g}"{" selected" if s == 1.0 else ""}>{s:g}×</option>' for s in SPEEDS)
+    views = "".join(f'<option value="{v}">{label}</option>' for v, label in VIEWS)
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head>
@@ -121,7 +168,8 @@ def replay_html(result: RunResult) -> str:
 <body>
 <header><h1 id="title"></h1><span id="summary"></span></header>
 <main>
-<div id="mapwrap"><canvas id="map"></canvas><div id="tip" hidden></div></div>
+<div id="mapwrap"><canvas id="map"></canvas><canvas id="colorbar" hidden></canvas>
+<div id="tip" hidden></div></div>
 <aside id="side"><canvas id="anytime"></canvas><div id="details"></div>
 <div id="violations"></div></aside>
 </main>
@@ -131,6 +179,7 @@ def replay_html(result: RunResult) -> str:
 <div id="timeline"><input id="slider" type="range" min="0" max="0" step="1" value="0"
  aria-label="step"><canvas id="marks"></canvas></div>
 <span id="steplabel"></span>
+<label id="viewbox" hidden>view <select id="projection">{views}</select></label>
 <label><input id="trails" type="checkbox" checked> trails</label>
 <label><input id="margins" type="checkbox" checked> margins</label>
 <label><input id="curve" type="checkbox" checked> anytime curve</label>

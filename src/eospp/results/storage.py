@@ -106,8 +106,8 @@ def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | No
               figures: bool = True) -> dict[str, Any]:
     """Write trajectory.npz, metrics.json, the two figures and the browser replay
     (replay.html) of one run into `out_dir`. A 3D run's trajectory.png is the 3D view with
-    top and side projections (`plot_trajectory_3d`), and it has no replay (the page draws
-    the plane only; `written_files` lists what a run gets)."""
+    top and side projections (`plot_trajectory_3d`); its replay shows the top view with
+    height as colour, or a side view (`eospp.results.replay`)."""
     from eospp.results.figures import plot_anytime, plot_trajectory, plot_trajectory_3d
     from eospp.results.replay import write_replay
 
@@ -125,15 +125,13 @@ def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | No
         title = f"{result.scenario}: sum of distances per step"
         save_figure(plot_anytime({result.planner: [result.sum_distance]}, title=title,
                                  onsets=onsets), out / "anytime.png")
-        if result.dimension == 2:
-            write_replay(result, out / "replay.html")
+        write_replay(result, out / "replay.html")
     return summary
 
 
 def written_files(dimension: int, figures: bool = True) -> list[str]:
-    """The names `write_run` writes for a run of that dimension (2 or 3)."""
+    """The names `write_run` writes for a run of that dimension (2 or 3: the same files)."""
     names = ["trajectory.npz", "metrics.json"]
     if figures:
-        names += ["trajectory.png", "anytime.png"] + (["replay.html"] if dimension == 2
-                                                     else [])
+        names += ["trajectory.png", "anytime.png", "replay.html"]
     return names
