@@ -1,16 +1,19 @@
-"""Frames per second of the replay page in headless Chromium, for 1,000 UAVs and for 9.
+"""Frames per second of the replay page in headless Chromium, for 1,000 UAVs (2D and 3D)
+and for 9.
 
     python benchmarks/replay_fps.py [--seconds 3] [--big-steps 20] [--small-steps 100]
 
-Flies two real runs, quickly: the built-in `scale-1000` scenario (1,000 UAVs, the `fast`
-preset, Budget(generations=1), --big-steps steps) and `obstacle-blocking` (9 UAVs,
-Budget(generations=5), --small-steps steps). Writes each replay page, opens it in the
-system Chromium (Debian `chromium` + `chromium-driver`, driven by selenium; software
-rendering, --disable-gpu), plays it for --seconds with trails and margins on, and prints
-the page's own measure: animation frames drawn per second (requestAnimationFrame callbacks
-over their time span) and the mean time one frame's drawing took. The browser paces frames
-to the display rate (60 Hz headless), so fps tops out there; the draw time says how much
-headroom is left. Depends on the machine and its load; not part of the test run.
+Flies three real runs, quickly: the built-in `scale-1000` scenario (1,000 UAVs, the `fast`
+preset, Budget(generations=1), --big-steps steps), `3d-scale-1000` (1,000 UAVs in 3D,
+Budget(generations=1), --big-steps steps, drawn from the top: one fill per height colour)
+and `obstacle-blocking` (9 UAVs, Budget(generations=5), --small-steps steps). Writes each
+replay page, opens it in the system Chromium (Debian `chromium` + `chromium-driver`, driven
+by selenium; software rendering, --disable-gpu), plays it for --seconds with trails and
+margins on, and prints the page's own measure: animation frames drawn per second
+(requestAnimationFrame callbacks over their time span) and the mean time one frame's drawing
+took. The browser paces frames to the display rate (60 Hz headless), so fps tops out there;
+the draw time says how much headroom is left. Depends on the machine and its load; not part
+of the test run.
 """
 
 from __future__ import annotations
@@ -67,6 +70,7 @@ def main() -> None:
     args = parser.parse_args()
 
     runs = {"scale-1000": flown("scale-1000", args.big_steps, 1),
+            "3d-scale-1000": flown("3d-scale-1000", args.big_steps, 1),
             "obstacle-blocking": flown("obstacle-blocking", args.small_steps, 5)}
     work = Path(tempfile.mkdtemp(prefix="eospp-replay-fps-"))
     options = webdriver.ChromeOptions()

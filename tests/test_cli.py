@@ -150,11 +150,10 @@ def test_run_3d_writes_the_3d_figure_trajectory_and_metrics(tmp_path, capsys):
     assert cli.main(["run", "--scenario", "3d-calm", "--planner", "capt", "--out", str(out),
                      "--export", "csv"]) == 0
     printed = capsys.readouterr().out
-    assert "success" in printed and "replay.html" not in printed
+    assert "success" in printed and "replay.html" in printed
     for name in ("trajectory.npz", "metrics.json", "trajectory.png", "anytime.png",
-                 "csv/drone_000.csv"):
+                 "replay.html", "csv/drone_000.csv"):
         assert (out / name).is_file(), name
-    assert not (out / "replay.html").exists()
     positions = load_trajectory(out / "trajectory.npz")["positions"]
     assert positions.shape[1:] == (27, 3)
     metrics = json.loads((out / "metrics.json").read_text())

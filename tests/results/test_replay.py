@@ -20,8 +20,15 @@ import numpy as np
 import pytest
 
 import eospp
-from eospp.results.replay import POSITION_SCALE, replay_data, replay_html, write_replay
-from eospp.results.storage import load_trajectory, save_trajectory
+from eospp.results.replay import (
+    PALETTE_SIZE,
+    POSITION_SCALE,
+    replay_data,
+    replay_html,
+    write_replay,
+)
+from eospp.results.storage import load_trajectory, save_trajectory, write_run, written_files
+from eospp.scenario.model import Obstacle
 from eospp.world.record import RunResult
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -37,6 +44,17 @@ def result() -> RunResult:
     """40 steps of the built-in obstacle-blocking scenario (9 UAVs, one obstacle)."""
     scenario = eospp.builtin_scenario("obstacle-blocking")
     scenario = dataclasses.replace(scenario, run=dataclasses.replace(scenario.run, max_steps=40))
+    return eospp.run(scenario, "eospp", seed=1, budget=eospp.Budget(generations=5))
+
+
+@pytest.fixture(scope="module")
+def result3d() -> RunResult:
+    """20 steps of the built-in 3d-city (27 UAVs, seven buildings, a 3D wind) with a sphere
+    added above the start block."""
+    scenario = eospp.builtin_scenario("3d-city")
+    sphere = Obstacle(center=(25.0, 25.0, 25.0), radius=3.0)
+    scenario = dataclasses.replace(scenario, obstacles=(*scenario.obstacles, sphere),
+                                   run=dataclasses.replace(scenario.run, max_steps=20))
     return eospp.run(scenario, "eospp", seed=1, budget=eospp.Budget(generations=5))
 
 
@@ -96,6 +114,54 @@ def test_write_replay_replaces_the_file_whole(result: RunResult, tmp_path: Path)
     write_replay(result, path)
     assert path.read_text(encoding="utf-8") == replay_html(result)
     assert [p.name for p in path.parent.iterdir()] == ["replay.html"]
+
+
+# the keys of a 2D page's data (version 1): a 3D page adds to them, a 2D one keeps them
+KEYS_2D = {"version", "scenario", "planner", "seed", "outcome", "collision", "steps", "n", "m",
+           "tau", "d_uav", "d_obs", "s_max", "arrival_tolerance", "bounds", "scale", "trail",
+           "positions", "obstacles", "radii", "targets", "assignment", "active", "levels",
+           "headings", "sum_distance", "min_separation", "min_clearance", "violations",
+           "wind_onset"}
+
+
+def test_a_2d_page_keeps_its_data_keys(result: RunResult) -> None:
+    data = replay_data(result)
+    assert set(data) == KEYS_2D and data["version"] == 1
+
+
+def test_a_3d_page_embeds_positions_and_buildings_in_three_dimensions(
+        result3d: RunResult) -> None:
+    data = _embedded(replay_html(result3d))
+    steps, n, c = result3d.steps, result3d.positions.shape[1], len(result3d.cylinder_radii)
+    assert set(data) - KEYS_2D == {"dimension", "elevations", "c", "cylinder_centers",
+                                   "cylinder_radii", "cylinder_z", "max_vertical_speed",
+                                   "palette"}
+    assert (data["dimension"], steps, n, c, data["m"]) == (3, 20, 27, 7, 1)
+    stored = np.asarray(data["positions"], dtype=float).reshape(steps + 1, n, 3) / POSITION_SCALE
+    assert np.abs(stored - result3d.positions).max() <= 0.5 / POSITION_SCALE + 1e-12
+    assert np.ptp(stored[..., 2]) > 0.1  # the run climbs or sinks: z is not a constant
+    obstacles = np.asarray(data["obstacles"], dtype=float).reshape(steps + 1, 1, 3)
+    assert np.abs(obstacles / POSITION_SCALE - result3d.obstacle_centers).max() <= 0.5e-3
+    targets = np.asarray(data["targets"], dtype=float).reshape(-1, 3) / POSITION_SCALE
+    assert np.abs(targets - result3d.target_points).max() <= 0.5e-3
+    assert np.asarray(data["bounds"]).shape == (3, 2)
+    elevations = np.array([np.nan if e is None else e for e in data["elevations"]])
+    assert np.allclose(elevations.reshape(steps, n), result3d.elevations, atol=0.5e-4,
+                       equal_nan=True)
+    centers = np.asarray(data["cylinder_centers"], dtype=float).reshape(c, 2) / POSITION_SCALE
+    z = np.asarray(data["cylinder_z"], dtype=float).reshape(c, 2) / POSITION_SCALE
+    assert np.abs(centers - result3d.cylinder_centers).max() <= 0.5e-3
+    assert np.abs(z - result3d.cylinder_z).max() <= 0.5e-3
+    assert data["cylinder_radii"] == result3d.cylinder_radii.tolist()
+    assert data["max_vertical_speed"] == 1.0
+    assert len(data["palette"]) == PALETTE_SIZE and len(set(data["palette"])) == PALETTE_SIZE
+
+
+def test_write_run_writes_a_3d_replay(result3d: RunResult, tmp_path: Path) -> None:
+    write_run(result3d, tmp_path)
+    assert "replay.html" in written_files(3)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(written_files(3))
+    assert _embedded((tmp_path / "replay.html").read_text(encoding="utf-8"))["dimension"] == 3
 
 
 # --- in a real browser -------------------------------------------------------------------
@@ -261,3 +327,55 @@ def test_browser_toggles_hide_trails_margins_and_curve(browser, result: RunResul
     browser.find_element(By.ID, "curve").click()
     assert not browser.find_element(By.ID, "side").is_displayed()
     assert browser.find_element(By.ID, "map").rect["width"] > width + 200
+
+
+def test_browser_draws_a_3d_run_from_the_top_and_the_side(browser, result3d: RunResult,
+                                                         tmp_path: Path) -> None:
+    """Top view: x, y where the UAVs are drawn, z as their colour; side views: x-z and y-z
+    where they are drawn; buildings shaded darker the taller they are."""
+    save_trajectory(result3d, tmp_path / "trajectory.npz")
+    positions = load_trajectory(tmp_path / "trajectory.npz")["positions"]  # (T+1, N, 3)
+    write_replay(result3d, tmp_path / "replay.html")
+    assert _open(browser, tmp_path / "replay.html") == []
+
+    hook = "return window.eosppReplay"
+    assert browser.execute_script(f"{hook}.dimension") == 3
+    assert browser.execute_script(f"{hook}.axes") == [0, 1]
+    (z0, z1), stored = result3d.bounds[2], np.rint(positions * POSITION_SCALE) / POSITION_SCALE
+    for k in (0, result3d.steps // 2, result3d.steps):
+        browser.execute_script("window.eosppReplay.setStep(arguments[0])", k)
+        drawn = np.asarray(browser.execute_script(f"{hook}.drawnPositions()"))
+        assert np.abs(drawn - positions[k][:, :2]).max() <= TOLERANCE, k
+        colours = np.asarray(browser.execute_script(f"{hook}.drawnColours()"))
+        expected = np.clip(np.floor((stored[k][:, 2] - z0) / (z1 - z0) * PALETTE_SIZE), 0,
+                           PALETTE_SIZE - 1)
+        assert np.array_equal(colours, expected), k
+    assert "(dropped out)" not in browser.execute_script(f"{hook}.describe(4)")
+    x, y, z = stored[result3d.steps, 4]
+    assert f"position  ({x:.2f}, {y:.2f}, {z:.2f}) m" in browser.execute_script(
+        f"{hook}.describe(4)")
+
+    # buildings from the top: grey, and darker the taller (building 2 is 35 m, 3 is 18 m)
+    pixels = np.asarray(browser.execute_script(f"{hook}.drawnPixels()"))
+    drawn = np.asarray(browser.execute_script(f"{hook}.drawnPositions()"))
+    scale = np.ptp(pixels[:, 0]) / np.ptp(drawn[:, 0])  # px per m; y is drawn upwards
+    origin = pixels[0] - scale * drawn[0] * [1, -1]
+    shade = []
+    for k in (2, 3):
+        (cx, cy), r = result3d.cylinder_centers[k], result3d.cylinder_radii[k]
+        px, py = origin + scale * np.array([cx, cy + 0.6 * r]) * [1, -1]  # above the label
+        shade.append(browser.execute_script(
+            "const g = document.getElementById('map').getContext('2d');"
+            "return Array.from(g.getImageData(arguments[0] * devicePixelRatio,"
+            " arguments[1] * devicePixelRatio, 1, 1).data);", px, py)[:3])
+    assert all(len(set(rgb)) == 1 for rgb in shade), shade
+    assert shade[0][0] + 40 < shade[1][0] < 240, shade
+
+    for view, axes in (("xz", [0, 2]), ("yz", [1, 2])):
+        browser.execute_script("window.eosppReplay.setView(arguments[0])", view)
+        assert browser.execute_script(f"{hook}.axes") == axes
+        for k in (0, result3d.steps):
+            browser.execute_script("window.eosppReplay.setStep(arguments[0])", k)
+            drawn = np.asarray(browser.execute_script(f"{hook}.drawnPositions()"))
+            assert np.abs(drawn - positions[k][:, axes]).max() <= TOLERANCE, (view, k)
+    assert _open(browser, tmp_path / "replay.html") == []
