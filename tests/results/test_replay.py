@@ -370,6 +370,17 @@ def test_browser_draws_a_3d_run_from_the_top_and_the_side(browser, result3d: Run
             " arguments[1] * devicePixelRatio, 1, 1).data);", px, py)[:3])
     assert all(len(set(rgb)) == 1 for rgb in shade), shade
     assert shade[0][0] + 40 < shade[1][0] < 240, shade
+    # hovering a building names it with its z range
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    canvas = browser.find_element(By.ID, "map")
+    box = canvas.rect
+    ActionChains(browser).move_to_element_with_offset(
+        canvas, round(px - box["width"] / 2), round(py - box["height"] / 2)).perform()
+    tip = browser.find_element(By.ID, "tip")
+    assert tip.is_displayed() and tip.text.startswith("building 3 ")
+    assert "z         0.00–18.00 m" in tip.text
 
     for view, axes in (("xz", [0, 2]), ("yz", [1, 2])):
         browser.execute_script("window.eosppReplay.setView(arguments[0])", view)

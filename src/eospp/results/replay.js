@@ -428,22 +428,29 @@
     }
     return [best, mx, my];
   }
-  // 3D: the building under the pointer (its footprint from the top, its side from the side)
-  function pickCylinder(mx, my) {
-    const u = U0 + (mx - view.ox) / view.s, v = V1 - (my - view.oy) / view.s;
-    for (let k = C - 1; k >= 0; k--) {
-      const r = D.cylinder_radii[k];
-      if (W === 2 ? Math.hypot(u - CC[2 * k], v - CC[2 * k + 1]) <= r
-        : Math.abs(u - CC[2 * k + U]) <= r && v >= CZ[2 * k] && v <= CZ[2 * k + 1]) return k;
+  // 3D: the obstacle under the pointer, its description or "" (a sphere where it is at the
+  // shown step, drawn last so looked up first; a building by its footprint or its side)
+  function describeObstacle(mx, my) {
+    if (DIM !== 3) return "";
+    const u = U0 + (mx - view.ox) / view.s, v = V1 - (my - view.oy) / view.s, k = stepOf();
+    for (let m = M - 1; m >= 0; m--) {
+      const c = point(O, k * M + m);
+      if (Math.hypot(u - c[U], v - c[V]) <= D.radii[m]) {
+        return [`sphere ${m} · step ${k}`, `centre    (${coords(c)}) m`,
+          `radius    ${D.radii[m].toFixed(2)} m`, `clearance d_obs ${D.d_obs} m`].join("\n");
+      }
     }
-    return -1;
-  }
-  function describeCylinder(k) {
-    return [`building ${k} (a vertical cylinder)`,
-      `axis      (${coords([CC[2 * k], CC[2 * k + 1]])}) m`,
-      `radius    ${D.cylinder_radii[k].toFixed(2)} m`,
-      `z         ${CZ[2 * k].toFixed(2)}–${CZ[2 * k + 1].toFixed(2)} m`,
-      `clearance d_obs ${D.d_obs} m`].join("\n");
+    for (let b = C - 1; b >= 0; b--) {
+      const r = D.cylinder_radii[b], z0 = CZ[2 * b], z1 = CZ[2 * b + 1];
+      if (W === 2 ? Math.hypot(u - CC[2 * b], v - CC[2 * b + 1]) <= r
+        : Math.abs(u - CC[2 * b + U]) <= r && v >= z0 && v <= z1) {
+        return [`building ${b} (a vertical cylinder)`,
+          `axis      (${coords([CC[2 * b], CC[2 * b + 1]])}) m`,
+          `radius    ${r.toFixed(2)} m`, `z         ${z0.toFixed(2)}–${z1.toFixed(2)} m`,
+          `clearance d_obs ${D.d_obs} m`].join("\n");
+      }
+    }
+    return "";
   }
   // zoom (wheel, about the pointer), pan (drag) and fit (double-click) change only the view
   let drag = null;
@@ -471,10 +478,10 @@
     }
     const [i, mx, my] = pick(ev);
     hover = i;
-    const building = i < 0 && C ? pickCylinder(mx, my) : -1;
-    tip.hidden = i < 0 && building < 0;
-    if (!tip.hidden) {
-      tip.textContent = i >= 0 ? describe(i) : describeCylinder(building);
+    const text = i >= 0 ? describe(i) : describeObstacle(mx, my);
+    tip.hidden = !text;
+    if (text) {
+      tip.textContent = text;
       tip.style.left = `${Math.min(mx + 14, view.w - tip.offsetWidth - 4)}px`;
       tip.style.top = `${Math.min(my + 14, view.h - tip.offsetHeight - 4)}px`;
     }
