@@ -39,6 +39,7 @@ FIGURE_SIZE = 4.5  # inches, square
 # (the pasted static layer must be exactly one frame's pixels)
 DPI = 100
 WIND_ARROW = 0.12  # longest wind arrow, as a fraction of the workspace's shorter side
+HEIGHT_COLORMAP = "plasma"  # a 3D run's UAV fill by height z (the browser replay's too)
 OUTCOME_COLORS = {"success": "tab:green", "collision": "tab:red", "timeout": "tab:orange"}
 
 
@@ -146,7 +147,7 @@ class _Scene:
             z0, z1 = result.bounds[2]
             self.fig.subplots_adjust(right=0.86)  # room for the colour bar's labels
             self.height_colors = mpl.cm.ScalarMappable(mpl.colors.Normalize(z0, z1),
-                                                       mpl.colormaps["plasma"])
+                                                       mpl.colormaps[HEIGHT_COLORMAP])
             self.fig.colorbar(self.height_colors, ax=ax, fraction=0.04, pad=0.02,
                               label="UAV height z (m)")
             for k, ((cx, cy), r) in enumerate(zip(result.cylinder_centers,

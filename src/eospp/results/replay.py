@@ -15,8 +15,8 @@ Positions are stored as integer millimetres (rounded, so drawn positions are wit
 of the run's), headings to 1e-4 rad.
 
 A 3D run (issue 12) is drawn from the top (x, y) by default, each UAV filled by its height z
-(the colour bar spans the workspace's z range, `HEIGHT_COLORMAP` as in the top-view
-animation), spheres as discs and buildings as their footprints shaded by their top height;
+(the colour bar spans the workspace's z range, in the top-view animation's
+`HEIGHT_COLORMAP`), spheres as discs and buildings as their footprints shaded by their top height;
 the page can switch to a side view (x-z or y-z), coloured by the hidden axis. Its data
 adds "dimension" and the 3D fields (`_three_d_fields`); a 2D page's data has exactly the
 keys it had (version 1, no "dimension": the page reads its absence as 2).
@@ -39,7 +39,6 @@ from eospp.world.record import RunResult
 POSITION_SCALE = 1000  # stored positions are integer multiples of 1/POSITION_SCALE m (1 mm)
 TRAIL_STEPS = 20  # steps of trail drawn behind each UAV
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)  # playback speeds, multiples of real time
-HEIGHT_COLORMAP = "plasma"  # a 3D run's UAV fill by height, as `results.animation` draws it
 VIEWS = (("xy", "top (x–y)"), ("xz", "side (x–z)"), ("yz", "side (y–z)"))  # 3D pages
 PALETTE_SIZE = 32  # colours of the height scale: the page fills UAVs in one path per colour
 CSP = ("default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
@@ -82,6 +81,8 @@ def _three_d_fields(result: RunResult) -> dict[str, Any]:
     where inactive; [] when the record has none), the C static vertical cylinders (centres
     (C, 2) and z ranges (C, 2) in mm, radii in m), the vertical speed limit (m/s or None)
     and the height colour scale (`PALETTE_SIZE` colours, low to high)."""
+    from eospp.results.animation import HEIGHT_COLORMAP
+
     elevations = result.elevations if result.elevations is not None else np.zeros(0)
     radii = result.cylinder_radii if result.cylinder_radii is not None else np.zeros(0)
     centers = result.cylinder_centers if result.cylinder_centers is not None \
