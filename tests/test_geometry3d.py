@@ -11,6 +11,7 @@ from scipy.spatial import cKDTree
 
 from eospp.geometry.distance import (
     cylinder_distance,
+    cylinder_nearest_points,
     min_distance_nd,
     min_distance_over_step,
     min_distance_to_ball,
@@ -152,6 +153,22 @@ def test_cylinder_distance_matches_a_dense_sampling_of_its_surface(rng):
     outside = oracle > 0.0
     assert np.all(exact[outside] <= oracle[outside] + 1e-12)  # the true distance is the min
     assert exact[:5] == pytest.approx([-2.0, 3.0, 3.0, 2.0, np.hypot(1.0, 2.0)], abs=1e-12)
+
+
+def test_the_nearest_point_of_a_cylinder_is_at_its_distance_and_on_it(rng):
+    points = np.column_stack([rng.uniform(-5.0, 5.0, size=(300, 2)),
+                              rng.uniform(-3.0, 10.0, size=300)])
+    d = cylinder_distance(points, RADIUS, BOTTOM, TOP)
+    q = cylinder_nearest_points(points, RADIUS, BOTTOM, TOP)
+    outside = d > 0.0
+    assert outside.sum() > 200
+    np.testing.assert_allclose(np.linalg.norm(points - q, axis=1)[outside], d[outside],
+                               rtol=1e-12, atol=1e-12)
+    assert np.all(cylinder_distance(q, RADIUS, BOTTOM, TOP) <= 1e-12)  # on the solid
+    assert np.array_equal(q[~outside], points[~outside])  # a point inside is its own
+    # no point of the surface is nearer (dense sampling of side and caps)
+    assert np.all(np.linalg.norm(points - q, axis=1)[outside]
+                  <= surface_oracle(points[outside]) + 1e-12)
 
 
 def test_cylinder_distance_is_convex_along_lines(rng):

@@ -104,6 +104,8 @@ class Observation:
     uav_speed_levels: np.ndarray | None = None  # (N, L) float, m/s, mixed swarms: row i is
     # UAV i's speed levels, a class with fewer levels repeating its top speed (None: every
     # row limits.speed_levels)
+    uav_vertical_speeds: np.ndarray | None = None  # (N,) float, m/s, a 3D mixed swarm: each
+    # UAV's max_vertical_speed (its class's; None: limits.max_vertical_speed for all)
     reassign: bool = False  # the world takes a `Plan.assignment`: the scenario leaves the
     # assignment to the planner ([swarm] assignment = "auto")
 
@@ -198,6 +200,11 @@ class Observation:
                 raise ValueError("uav_speed_levels: each row must start at 0 (hover) and "
                                  "not decrease")
             object.__setattr__(self, "uav_speed_levels", table)
+        if self.uav_vertical_speeds is not None:
+            climb = _array("uav_vertical_speeds", self.uav_vertical_speeds, (n,))
+            if not (climb > 0.0).all():
+                raise ValueError("uav_vertical_speeds: every vertical speed must be > 0")
+            object.__setattr__(self, "uav_vertical_speeds", climb)
 
     @property
     def mixed(self) -> bool:
@@ -217,6 +224,13 @@ class Observation:
             levels = np.asarray(self.limits.speed_levels, dtype=float)
             return np.broadcast_to(levels, (len(self.positions), len(levels)))
         return self.uav_speed_levels
+
+    def vertical_speeds(self) -> np.ndarray | float | None:
+        """m/s: the limit on each UAV's |v_z|, (N,) for a 3D mixed swarm with
+        `uav_vertical_speeds`, else limits.max_vertical_speed (None: no limit)."""
+        if self.uav_vertical_speeds is not None:
+            return self.uav_vertical_speeds
+        return self.limits.max_vertical_speed
 
     @property
     def dimension(self) -> int:

@@ -146,10 +146,10 @@ def test_capt_has_no_obstacle_avoidance_and_3d_city_catches_it() -> None:
 
 
 def test_a_2d_only_planner_is_refused_for_a_3d_scenario_in_one_line() -> None:
-    pytest.importorskip("qpsolvers")
+    pytest.importorskip("pyrvo")  # orca: RVO2 is planar
     with pytest.raises(NotApplicable) as err:
-        make_planner("cbf", builtin_scenario("3d-city"), np.random.default_rng(0))
-    assert str(err.value) == ("planner 'cbf' is 2D only: not applicable to the 3D scenario "
+        make_planner("orca", builtin_scenario("3d-city"), np.random.default_rng(0))
+    assert str(err.value) == ("planner 'orca' is 2D only: not applicable to the 3D scenario "
                               "'3d-city'")
     assert "\n" not in str(err.value)
 

@@ -118,6 +118,22 @@ def cylinder_distance(rel: np.ndarray, radius: np.ndarray | float, bottom: np.nd
     return _cylinder_xyz(rel[..., 0], rel[..., 1], rel[..., 2], radius, bottom, top)
 
 
+def cylinder_nearest_points(rel: np.ndarray, radius: np.ndarray | float,
+                            bottom: np.ndarray | float, top: np.ndarray | float) -> np.ndarray:
+    """The point of a solid finite vertical cylinder nearest to each point outside it.
+
+    rel, radius, bottom, top as `cylinder_distance`. Returns (..., 3) float, m, relative to
+    (cx, cy, 0) as rel is: the radial part clipped to the radius, z clipped into
+    [bottom, top] (the box projection in the (ρ, z) half-plane), so |rel − nearest| is
+    `cylinder_distance` outside the cylinder (a point inside is its own nearest point).
+    """
+    rel = np.asarray(rel, dtype=float)
+    rho = np.hypot(rel[..., 0], rel[..., 1])
+    scale = np.minimum(1.0, np.asarray(radius, dtype=float) / np.maximum(rho, TINY))
+    return np.stack([rel[..., 0] * scale, rel[..., 1] * scale,
+                     np.clip(rel[..., 2], bottom, top)], axis=-1)
+
+
 def _cylinder_xyz(x: np.ndarray, y: np.ndarray, z: np.ndarray, radius, bottom, top
                   ) -> np.ndarray:
     """`cylinder_distance` by components."""

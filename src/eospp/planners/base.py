@@ -11,7 +11,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from eospp.geometry.distance import min_distance_over_step, min_distance_to_cylinder
-from eospp.observation import SEPARATION_MARGIN, Observation, Plan, velocity_3d
+from eospp.observation import (
+    SEPARATION_MARGIN,
+    Observation,
+    Plan,
+    required_separation,
+    velocity_3d,
+)
 from eospp.problem.step import StepProblem
 
 PEER_EXTRA = 'pip install "eospp[peers]"'
@@ -73,9 +79,10 @@ def commanded_violation(observation: Observation, speeds: np.ndarray, headings: 
 
 def _violation_3d(observation: Observation, velocities: np.ndarray) -> float:
     """m: the hard constraints of SPEC §1 in 3D for straight motions at `velocities` ((N, 3)
-    m/s) over one step, each summed where it fails: separation below d_uav, clearance to
-    spheres below their clearance and to cylinders below d_obs (all swept), end points
-    outside the workspace (x, y and z), vertical speed above limits.max_vertical_speed.
+    m/s) over one step, each summed where it fails: separation below d_uav (a mixed swarm:
+    below each pair's required_separation), clearance to spheres below their clearance and
+    to cylinders below d_obs (all swept), end points outside the workspace (x, y and z),
+    vertical speed above each UAV's limit (`Observation.vertical_speeds`).
 
     The world's executed checks in 3D, on the predicted motion: a velocity peer commands
     any speed, which the 3D step problem (levels, headings, elevations, one speed table for
@@ -89,11 +96,15 @@ def _violation_3d(observation: Observation, velocities: np.ndarray) -> float:
     n = len(pos)
     if n > 1:
         reach = float(np.linalg.norm(move, axis=1).max())
-        pairs = cKDTree(pos).query_pairs(lim.d_uav + 2.0 * reach, output_type="ndarray")
+        radii = observation.uav_radii
+        widest = lim.d_uav if radii is None else float(
+            required_separation(radii.max(), radii.max()))
+        pairs = cKDTree(pos).query_pairs(widest + 2.0 * reach, output_type="ndarray")
         if len(pairs):
             i, j = pairs[:, 0], pairs[:, 1]
             d = min_distance_over_step(pos[i] - pos[j], move[i] - move[j])
-            total += float(np.maximum(lim.d_uav - d, 0.0).sum())
+            need = lim.d_uav if radii is None else required_separation(radii[i], radii[j])
+            total += float(np.maximum(need - d, 0.0).sum())
     centers = observation.obstacle_centers
     if len(centers):
         rel0 = pos[:, None, :] - centers[None, :, :]
@@ -109,9 +120,9 @@ def _violation_3d(observation: Observation, velocities: np.ndarray) -> float:
         total += float(np.maximum(lim.d_obs - gap, 0.0).sum())
     low, high = observation.bounds[:, 0], observation.bounds[:, 1]
     total += float((np.maximum(low - end, 0.0) + np.maximum(end - high, 0.0)).sum())
-    if lim.max_vertical_speed is not None:
-        total += tau * float(np.maximum(np.abs(velocities[:, 2]) - lim.max_vertical_speed,
-                                        0.0).sum())
+    climb = observation.vertical_speeds()
+    if climb is not None:
+        total += tau * float(np.maximum(np.abs(velocities[:, 2]) - climb, 0.0).sum())
     return total
 
 

@@ -22,6 +22,19 @@ A mixed swarm (issue 12): each pair's barrier uses its own separation,
 h_ij = ‖p_i − p_j‖² − required_separation(r_i, r_j)², and each UAV's nominal velocity and
 speed polygon its own top speed.
 
+In 3D (issue 12) the same QP in (vx, vy, vz): pairs and spheres as above with 3-vectors;
+each static vertical cylinder (a building) by the point q_ic of it nearest to UAV i
+(`cylinder_nearest_points`, side or caps), h_ic = ‖p_i − q_ic‖² − d_obs², as a static
+sphere of radius 0 at q_ic. The cylinder is convex and lies behind the plane through q_ic
+normal to p_i − q_ic, so the bound on h over the step above keeps the distance to that plane,
+and so to the cylinder, at least d_obs. The speed limit is the polyhedron of
+SPEED_RINGS × K faces (and the two poles) inscribed in the sphere of radius s_max (scaled by
+its circumradius, so it loses at most 3.7 % of s_max); the workspace in z (floor and ceiling,
+α(h) = γ h on h = z − z_min and z_max − z) and `max_vertical_speed` are bounds on v_z. The
+nominal velocity is scaled down along itself to the vertical speed limit first (as CAPT
+does), so a UAV that must climb more than it must fly flies its straight line slower.
+A mixed swarm's vertical limit is each UAV's class's (`Observation.vertical_speeds`).
+
 Infeasible QP (a pair or obstacle already inside its barrier, e.g. pushed there by wind,
 or a moving obstacle too fast to escape): the barrier constraints become soft, each with a
 slack s ≥ 0 weighted SLACK_WEIGHT ≫ 1, which is always feasible (u = 0 with large slack);
@@ -31,17 +44,21 @@ Solved with `qpsolvers` and the Clarabel interior-point backend.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 
 import numpy as np
 from scipy import sparse
 
+from eospp.geometry.distance import cylinder_nearest_points
 from eospp.observation import Observation, Plan, required_separation
 from eospp.planners.velocity import preferred_velocities, velocity_plan
 
 BARRIER_STEP = 0.5  # γ τ: h may at most halve in one step (γ = 2.5 1/s at τ = 0.2 s)
-SPEED_SIDES = 16  # K, sides of the inscribed speed polygon
+SPEED_SIDES = 16  # K, sides of the inscribed speed polygon (3D: faces per ring)
+SPEED_RINGS = (0.0, 22.5, -22.5, 45.0, -45.0, 67.5, -67.5)  # deg, 3D: the elevations of
+# the speed polyhedron's rings of face normals (plus straight up and down)
 SLACK_WEIGHT = 1.0e4  # weight of the squared slack in the relaxed QP
 SOLVER = "clarabel"
 
@@ -60,15 +77,18 @@ def _require_qpsolvers():
 
 def barrier_rows(pos: np.ndarray, centers: np.ndarray, keep: np.ndarray,
                  velocities: np.ndarray, d_uav: float, s_max: float, gamma: float,
-                 radii: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Barrier constraints as G u ≤ h over u = (u_1x, u_1y, …): pairs first, then obstacles.
+                 radii: np.ndarray | None = None, nearest: np.ndarray | None = None,
+                 clearance: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Barrier constraints as G u ≤ h over u = (u_1x, u_1y(, u_1z), …): pairs first, then
+    obstacles, then (3D) cylinders.
 
-    pos: (N, 2) m; centers: (M, 2) m; keep: (M,) m, r_o + clearance; velocities: (M, 2) m/s;
+    pos: (N, D) m; centers: (M, D) m; keep: (M,) m, r_o + clearance; velocities: (M, D) m/s;
     radii: (N,) m, a mixed swarm's (pairs keep required_separation(r_i, r_j), not d_uav;
-    s_max is then the fastest UAV's). Rows that no control within the speed limit could
-    make active are left out.
+    s_max is then the fastest UAV's); nearest: (N, C, 3) m, 3D, the point of each static
+    cylinder nearest to each UAV, kept `clearance` (d_obs) clear. Rows that no control
+    within the speed limit could make active are left out.
     """
-    n = len(pos)
+    n, dim = pos.shape
     rows, rhs = [], []
     i, j = np.triu_indices(n, k=1)
     r = pos[i] - pos[j]
@@ -78,26 +98,38 @@ def barrier_rows(pos: np.ndarray, centers: np.ndarray, keep: np.ndarray,
     # inactive when 2 |r| (2 s_max) ≤ γ h for every admissible u: skip those pairs
     live = 4.0 * s_max * dist > gamma * h
     for a, b, rr, hh in zip(i[live], j[live], r[live], h[live], strict=True):
-        g = np.zeros(2 * n)
-        g[2 * a: 2 * a + 2] = -2.0 * rr
-        g[2 * b: 2 * b + 2] = 2.0 * rr
+        g = np.zeros(dim * n)
+        g[dim * a: dim * a + dim] = -2.0 * rr
+        g[dim * b: dim * b + dim] = 2.0 * rr
         rows.append(g)
         rhs.append(gamma * hh)
     if len(centers):
-        ro = pos[:, None, :] - centers[None, :, :]  # (N, M, 2)
-        dist_o = np.linalg.norm(ro, axis=2)
-        h_o = dist_o**2 - keep[None, :] ** 2
-        reach = s_max + np.linalg.norm(velocities, axis=1)[None, :]
-        live_o = 2.0 * dist_o * reach > gamma * h_o
-        for a, o in zip(*np.nonzero(live_o), strict=True):
-            g = np.zeros(2 * n)
-            g[2 * a: 2 * a + 2] = -2.0 * ro[a, o]
-            rows.append(g)
-            # 2 r·u ≥ −γ h + 2 r·v_o
-            rhs.append(gamma * h_o[a, o] - 2.0 * float(ro[a, o] @ velocities[o]))
+        ro = pos[:, None, :] - centers[None, :, :]  # (N, M, D)
+        _obstacle_rows(ro, keep, velocities, s_max, gamma, rows, rhs)
+    if nearest is not None and nearest.shape[1]:
+        c = nearest.shape[1]  # static points of radius 0
+        _obstacle_rows(pos[:, None, :] - nearest, np.full(c, clearance), np.zeros((c, dim)),
+                       s_max, gamma, rows, rhs)
     if not rows:
-        return np.zeros((0, 2 * n)), np.zeros(0)
+        return np.zeros((0, dim * n)), np.zeros(0)
     return np.array(rows), np.array(rhs)
+
+
+def _obstacle_rows(ro: np.ndarray, keep: np.ndarray, velocities: np.ndarray, s_max: float,
+                   gamma: float, rows: list, rhs: list) -> None:
+    """Append the live barrier rows of UAV/obstacle pairs: ro (N, M, D) m, each UAV minus
+    each obstacle's centre; keep (M,) m; velocities (M, D) m/s."""
+    n, _, dim = ro.shape
+    dist_o = np.linalg.norm(ro, axis=2)
+    h_o = dist_o**2 - keep[None, :] ** 2
+    reach = s_max + np.linalg.norm(velocities, axis=1)[None, :]
+    live_o = 2.0 * dist_o * reach > gamma * h_o
+    for a, o in zip(*np.nonzero(live_o), strict=True):
+        g = np.zeros(dim * n)
+        g[dim * a: dim * a + dim] = -2.0 * ro[a, o]
+        rows.append(g)
+        # 2 r·u ≥ −γ h + 2 r·v_o
+        rhs.append(gamma * h_o[a, o] - 2.0 * float(ro[a, o] @ velocities[o]))
 
 
 def speed_rows(n: int, s_max: float | np.ndarray, sides: int = SPEED_SIDES
@@ -114,12 +146,46 @@ def speed_rows(n: int, s_max: float | np.ndarray, sides: int = SPEED_SIDES
     return g, np.full(n * sides, s_max * math.cos(math.pi / sides))
 
 
+@functools.cache
+def speed_faces_3d() -> tuple[np.ndarray, float]:
+    """The 3D speed polyhedron: (F, 3) unit face normals (SPEED_RINGS × SPEED_SIDES, then
+    up and down) and the offset, as a fraction of s_max, at which every vertex lies on or
+    inside the sphere of radius s_max (1 / the circumradius of the faces at offset 1)."""
+    from scipy.spatial import HalfspaceIntersection
+
+    azimuth = 2.0 * np.pi * (np.arange(SPEED_SIDES) + 0.5) / SPEED_SIDES
+    rings = [np.column_stack([np.cos(e) * np.cos(azimuth), np.cos(e) * np.sin(azimuth),
+                              np.full(SPEED_SIDES, np.sin(e))])
+             for e in np.radians(SPEED_RINGS)]
+    normals = np.vstack([*rings, [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]])
+    corners = HalfspaceIntersection(np.column_stack([normals, -np.ones(len(normals))]),
+                                    np.zeros(3)).intersections
+    return normals, 1.0 / float(np.linalg.norm(corners, axis=1).max())
+
+
+def speed_rows_3d(n: int, s_max: float | np.ndarray, low: np.ndarray, high: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The 3D speed limit and the bounds on v_z as G u ≤ h over u = (u_1x, u_1y, u_1z, …):
+    each UAV's polyhedron inscribed in the sphere of radius s_max (a number, or (N,) m/s),
+    then low_i ≤ u_iz ≤ high_i (low, high: (N,) m/s, low ≤ 0 ≤ high)."""
+    faces, inscribed = speed_faces_3d()
+    sides = len(faces)
+    g = np.zeros((n * (sides + 2), 3 * n))
+    for a in range(n):
+        g[a * sides:(a + 1) * sides, 3 * a: 3 * a + 3] = faces
+        g[n * sides + 2 * a, 3 * a + 2] = 1.0
+        g[n * sides + 2 * a + 1, 3 * a + 2] = -1.0
+    top = np.broadcast_to(np.asarray(s_max, dtype=float), (n,))
+    return g, np.concatenate([np.repeat(top * inscribed, sides),
+                              np.column_stack([high, -low]).ravel()])
+
+
 class CBFPlanner:
     """Nominal go-to-target velocities filtered by one barrier-certificate QP per step."""
 
     name = "cbf"
     mixed_swarms = True  # per-pair barriers and per-UAV speed polygons
-    dimensions = (2,)  # the QP is written in (vx, vy); a 3D filter is not built yet
+    dimensions = (2, 3)  # the QP in (vx, vy), or in (vx, vy, vz)
 
     def __init__(self, *, gamma: float | None = None):
         self._qp = _require_qpsolvers()
@@ -138,13 +204,26 @@ class CBFPlanner:
             s_max = float(top.max())
         nominal = preferred_velocities(pos, observation.targets, top, tau)
         keep = observation.obstacle_radii + observation.obstacle_clearance
+        three_d = observation.dimension == 3
+        nearest = None
+        if three_d:
+            nominal, low, high = _vertical_limits(observation, nominal, gamma)
+            axis = np.column_stack([observation.cylinder_centers,
+                                    np.zeros(len(observation.cylinder_radii))])
+            z = observation.cylinder_z
+            nearest = axis[None, :, :] + cylinder_nearest_points(
+                pos[:, None, :] - axis[None, :, :], observation.cylinder_radii, z[:, 0],
+                z[:, 1])
         gb, hb = barrier_rows(pos, observation.obstacle_centers, keep,
                               observation.obstacle_velocities, lim.d_uav, s_max, gamma,
-                              radii=observation.uav_radii)
-        gs, hs = speed_rows(n, top)
+                              radii=observation.uav_radii, nearest=nearest,
+                              clearance=lim.d_obs)
+        gs, hs = speed_rows_3d(n, top, low, high) if three_d else speed_rows(n, top)
         u, feasible, message = self._solve(nominal.ravel(), gb, hb, gs, hs)
-        return velocity_plan(u.reshape(n, 2), observation, feasible=feasible,
-                             message=message)
+        u = u.reshape(n, pos.shape[1])
+        if three_d:  # within the solver's tolerance, the vertical bounds hold exactly
+            u[:, 2] = np.clip(u[:, 2], low, high)
+        return velocity_plan(u, observation, feasible=feasible, message=message)
 
     def _solve(self, nominal: np.ndarray, gb: np.ndarray, hb: np.ndarray, gs: np.ndarray,
                hs: np.ndarray) -> tuple[np.ndarray, bool, str]:
@@ -169,3 +248,24 @@ class CBFPlanner:
         if x is not None and np.all(np.isfinite(x)):
             return x[:dim], False, "cbf: QP infeasible, barrier constraints relaxed with slack"
         return np.zeros(dim), False, "cbf: relaxed QP failed too, hovering"
+
+
+def _vertical_limits(observation: Observation, nominal: np.ndarray, gamma: float
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """3D: the nominal velocities (N, 3) m/s scaled down along themselves to each UAV's
+    vertical speed limit, and the bounds low ≤ v_z ≤ high, (N,) m/s each: the vertical
+    speed limit and the floor's and ceiling's barriers γ (z − z_min), γ (z_max − z), with
+    low ≤ 0 ≤ high so that hovering is always admissible."""
+    z = observation.positions[:, 2]
+    z_min, z_max = observation.bounds[2]
+    n = len(z)
+    climb = observation.vertical_speeds()
+    limit = np.full(n, np.inf) if climb is None else np.broadcast_to(
+        np.asarray(climb, dtype=float), (n,))
+    vertical = np.abs(nominal[:, 2])
+    steep = vertical > limit
+    nominal = nominal.copy()
+    nominal[steep] *= (limit[steep] / vertical[steep])[:, None]
+    high = np.maximum(np.minimum(limit, gamma * (z_max - z)), 0.0)
+    low = np.minimum(np.maximum(-limit, -gamma * (z - z_min)), 0.0)
+    return nominal, low, high
