@@ -426,16 +426,19 @@ def step_terms_3d(levels, headings, elevations, step_length, elevation_limit, po
     violation, penalty (P,), and each candidate's displacements into moved (P, N, 3) (the
     caller adds the cylinders' terms, `eospp.problem.step.StepProblem._terms_3d`).
 
-    levels, headings, elevations: (P, N); a UAV's elevation is first clipped to
-    ±elevation_limit[level] (max_vertical_speed). pos, tgt: (N, 3); bounds (3, 2); pair
-    terms as `step_terms`, with rel and shift (K + Ko, 3).
+    levels, headings, elevations: (P, N); step_length: (N, L), m, UAV i's step at each
+    level (as `step_terms`); a UAV's elevation is first clipped to
+    ±elevation_limit[i, level] ((N, L), rad: max_vertical_speed, a mixed swarm's per
+    class). pos, tgt: (N, 3); bounds (3, 2); pair terms as `step_terms`, with rel and shift
+    (K + Ko, 3).
     """
     p_count, n = levels.shape
     kp = first.size
     k_all = need.size
     if (headings.shape != levels.shape or elevations.shape != levels.shape
             or pos.shape[0] != n or moved.shape != (p_count, n, 3) or rel.shape[0] != k_all
-            or shift.shape[0] != k_all or near.size != k_all - kp or second.size != kp):
+            or shift.shape[0] != k_all or near.size != k_all - kp or second.size != kp
+            or step_length.shape[0] != n or elevation_limit.shape != step_length.shape):
         raise ValueError("levels, headings and elevations must all be (P, N) for this "
                          "problem's N UAVs")
     for k in range(kp):
@@ -444,7 +447,7 @@ def step_terms_3d(levels, headings, elevations, step_length, elevation_limit, po
     for k in range(k_all - kp):
         if near[k] < 0 or near[k] >= n:
             raise IndexError("an obstacle term names a UAV that is not there")
-    n_levels = step_length.size
+    n_levels = step_length.shape[1]
     dist = np.empty(n)
     outside = np.empty(n)
     lack = np.empty(k_all)
@@ -454,8 +457,8 @@ def step_terms_3d(levels, headings, elevations, step_length, elevation_limit, po
             level = levels[p, i]
             if level < 0 or level >= n_levels:
                 raise IndexError("a speed level is out of range")
-            step = step_length[level]
-            cap = elevation_limit[level]
+            step = step_length[i, level]
+            cap = elevation_limit[i, level]
             phi = min(max(elevations[p, i], -cap), cap)
             h = headings[p, i]
             flat = step * math.cos(phi)
@@ -648,7 +651,7 @@ def warm_up() -> None:
                one, one, one, pair[:1], pair[1:], np.zeros(0, dtype=np.intp), False, 1.0,
                two.copy(), two.copy(), two.copy())
     three = np.zeros((2, 3))
-    step_terms_3d(p, f, f, np.ones(2), np.ones(2), three, three, False, np.zeros((3, 2)),
+    step_terms_3d(p, f, f, np.ones((2, 2)), np.ones((2, 2)), three, three, False, np.zeros((3, 2)),
                   np.zeros((1, 3)), np.zeros((1, 3)), one, one, pair[:1], pair[1:],
                   np.zeros(0, dtype=np.intp), False, 1.0, np.empty((2, 2, 3)), two.copy(),
                   two.copy(), two.copy())

@@ -93,7 +93,7 @@ class EOSPPPlanner:
             cylinder_centers=observation.cylinder_centers,
             cylinder_radii=observation.cylinder_radii, cylinder_z=observation.cylinder_z,
             cylinder_clearance=lim.d_obs, cylinder_velocity=cylinder_velocity,
-            max_vertical_speed=lim.max_vertical_speed)
+            max_vertical_speed=observation.vertical_speeds())
         return StepProblem.build(
             observation.positions,
             targets,

@@ -84,14 +84,20 @@ def assign(rule: AssignmentRule | str, positions: np.ndarray, targets: np.ndarra
     return _min_sum_matrix(cost * cost if squared else cost)
 
 
-def travel_times(positions: np.ndarray, targets: np.ndarray, top_speeds: np.ndarray
-                 ) -> np.ndarray:
+def travel_times(positions: np.ndarray, targets: np.ndarray, top_speeds: np.ndarray,
+                 vertical_speeds: np.ndarray | None = None) -> np.ndarray:
     """(N, K) float, s: each UAV's straight-line time to each target point at its own top
     speed, the cost `assign` takes for a mixed swarm (issue 12: time, not distance).
-    positions: (N, D) m; targets: (K, D) m; top_speeds: (N,) m/s, > 0."""
-    gaps = np.linalg.norm(np.asarray(positions, dtype=float)[:, None, :]
-                          - np.asarray(targets, dtype=float)[None, :, :], axis=-1)
-    return gaps / np.asarray(top_speeds, dtype=float)[:, None]
+    positions: (N, D) m; targets: (K, D) m; top_speeds: (N,) m/s, > 0; vertical_speeds:
+    (N,) m/s, > 0, 3D: each UAV's limit on |v_z|, so the time is also at least the climb or
+    descent at it (None: no limit)."""
+    rel = (np.asarray(positions, dtype=float)[:, None, :]
+           - np.asarray(targets, dtype=float)[None, :, :])
+    time = np.linalg.norm(rel, axis=-1) / np.asarray(top_speeds, dtype=float)[:, None]
+    if vertical_speeds is None:
+        return time
+    climb = np.abs(rel[..., 2]) / np.asarray(vertical_speeds, dtype=float)[:, None]
+    return np.maximum(time, climb)
 
 
 def assign_targets(positions: np.ndarray, targets: np.ndarray, *, squared: bool = False,

@@ -156,7 +156,8 @@ class StepProblem:
     # static; a planner posing the step in a drifting frame moves them at −drift)
     near_cylinder_uav: np.ndarray | None = None  # (Kc,) int, UAV/cylinder pairs that may
     near_cylinder: np.ndarray | None = None  # (Kc,) int            interact this step
-    max_vertical_speed: float | None = None  # m/s, 3D: no command climbs or sinks faster
+    max_vertical_speed: float | np.ndarray | None = None  # m/s, 3D: no command climbs or
+    # sinks faster ((N,) float: each UAV's, a mixed swarm's classes)
     _cache: _StepConstants | _Step3Constants = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -198,19 +199,19 @@ class StepProblem:
         cylinder_z: np.ndarray | None = None,
         cylinder_clearance: float = 1.0,
         cylinder_velocity: np.ndarray | None = None,
-        max_vertical_speed: float | None = None,
+        max_vertical_speed: float | np.ndarray | None = None,
     ) -> StepProblem:
         """The step's problem; max_pairs: raise `TooManyPairs` rather than list more UAV
         pairs than this (None: no limit). velocities: (N, 2) float, m/s, each UAV's current
         velocity (zeros when None); dynamics: the acceleration limits (None: eq. 1, bit for
         bit the paper's problem); drift: (2,) float, m/s, with dynamics only, see
         `_braking_terms`. A mixed swarm: speed_table (N, L) float, m/s, each UAV's levels
-        (instead of speed_levels), uav_radii (N,) float, m, and separation_margin (m), 2D only.
+        (instead of speed_levels), uav_radii (N,) float, m, and separation_margin (m).
         The dimension D is the columns of positions (N, D); in 3D
         cylinder_centers (C, 2), cylinder_radii (C,) and cylinder_z (C, 2) are static
         vertical cylinders kept `cylinder_clearance` (m) clear (moving all at
-        cylinder_velocity (3,) m/s, None: static), and max_vertical_speed (m/s, None: none)
-        bounds every command's |s sin φ|."""
+        cylinder_velocity (3,) m/s, None: static), and max_vertical_speed (m/s, None: none;
+        (N,) each UAV's, a mixed swarm's classes) bounds every command's |s sin φ|."""
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
         dim = positions.shape[1] if positions.ndim == 2 else 2
@@ -218,8 +219,6 @@ class StepProblem:
             raise ValueError(f"positions: must be (N, 2) or (N, 3), got {positions.shape}")
         if dim == 3 and dynamics is not None:
             raise ValueError("dynamics: acceleration limits are not supported in 3D yet")
-        if dim == 3 and (speed_table is not None or uav_radii is not None):
-            raise ValueError("speed_table, uav_radii: mixed swarms are supported in 2D only")
         centers = np.zeros((0, dim)) if obstacle_centers is None else np.asarray(
             obstacle_centers, dtype=float).reshape(-1, dim)
         m = len(centers)
@@ -317,8 +316,8 @@ class StepProblem:
                 cylinder_velocity=None if cylinder_velocity is None
                 else np.asarray(cylinder_velocity, dtype=float).reshape(3),
                 near_cylinder_uav=near_cyl_uav,
-                near_cylinder=near_cyl, max_vertical_speed=None if max_vertical_speed is None
-                else float(max_vertical_speed))),
+                near_cylinder=near_cyl,
+                max_vertical_speed=_vertical_speeds(max_vertical_speed, n))),
         )
 
     @property
@@ -382,7 +381,7 @@ class StepProblem:
         levels = np.asarray(levels)
         if elevations is None:
             return np.zeros(levels.shape)
-        limit = k.elevation_limit.take(levels)
+        limit = k.elevation_limit[np.arange(self.size), levels]
         return np.clip(np.asarray(elevations, dtype=float), -limit, limit)
 
     def commanded_velocities(self, levels: np.ndarray, headings: np.ndarray,
@@ -566,6 +565,15 @@ def _excess(points: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     return (np.maximum(low - points, 0.0) + np.maximum(points - high, 0.0)).sum(axis=(-1, -2))
 
 
+def _vertical_speeds(climb: float | np.ndarray | None, n: int) -> float | np.ndarray | None:
+    """max_vertical_speed as stored: None, a float, or (N,) float, m/s (each UAV's)."""
+    if climb is None:
+        return None
+    if np.ndim(climb) == 0:
+        return float(climb)
+    return np.asarray(climb, dtype=float).reshape(n)
+
+
 def _cylinders(dim: int, centers: np.ndarray | None, radii: np.ndarray | None,
                z: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cylinders as (C, 2) axes, (C,) radii, (C, 2) [bottom, top] arrays (empty: none)."""
@@ -590,8 +598,8 @@ class _Step3Constants:
     the axis at z = 0), evaluated in numpy.
     """
 
-    step_length: np.ndarray  # (L,) float, m
-    elevation_limit: np.ndarray  # (L,) float, rad: arcsin(min(1, v_z,max / s_ℓ))
+    step_length: np.ndarray  # (N, L) float, m, each UAV's speed levels times tau
+    elevation_limit: np.ndarray  # (N, L) float, rad: arcsin(min(1, v_z,max,i / s_iℓ))
     positions: np.ndarray  # (N, 3) float, m, C-contiguous
     targets: np.ndarray  # (N, 3) float, m
     bounds: np.ndarray  # (3, 2) float, m
@@ -615,11 +623,14 @@ class _Step3Constants:
     def of(cls, pb: StepProblem) -> _Step3Constants:
         pos = np.ascontiguousarray(pb.positions, dtype=float)
         levels = pb.speed_levels
+        table = (np.repeat(levels[None, :], len(pos), axis=0) if pb.speed_table is None
+                 else pb.speed_table)  # (N, L) m/s, each UAV's levels
         if pb.max_vertical_speed is None:
-            limit = np.full(len(levels), 0.5 * np.pi)
+            limit = np.full(table.shape, 0.5 * np.pi)
         else:
-            ratio = np.divide(pb.max_vertical_speed, levels, out=np.ones(len(levels)),
-                              where=levels > 0.0)
+            climb = np.asarray(pb.max_vertical_speed, dtype=float)
+            ratio = np.divide(climb if climb.ndim == 0 else climb[:, None], table,
+                              out=np.ones(table.shape), where=table > 0.0)
             limit = np.arcsin(np.minimum(ratio, 1.0))
         reach = float(np.max(levels)) * pb.tau if len(levels) else 0.0
         margin = 1e-9 * (1.0 + float(np.abs(pb.bounds).max()))
@@ -639,8 +650,9 @@ class _Step3Constants:
         cyl_r = np.zeros(0) if pb.cylinder_radii is None else pb.cylinder_radii
         cyl_z = np.zeros((0, 2)) if pb.cylinder_z is None else pb.cylinder_z
         axis = np.column_stack([cyl_c[c], np.zeros(len(c))])
+        need_p = np.full(kp, pb.d_uav) if pb.uav_radii is None else pb.pair_separation(i, j)
         return cls(
-            step_length=np.ascontiguousarray(levels * pb.tau, dtype=float),
+            step_length=np.ascontiguousarray(table * pb.tau, dtype=float),
             elevation_limit=np.ascontiguousarray(limit, dtype=float),
             positions=pos,
             targets=np.ascontiguousarray(pb.targets, dtype=float),
@@ -654,8 +666,8 @@ class _Step3Constants:
                                                 pos[u] - pb.obstacle_centers[o]])),
             shift=np.ascontiguousarray(np.vstack([np.zeros((kp, 3)),
                                                   pb.obstacle_velocities[o] * pb.tau])),
-            need=np.concatenate([np.full(kp, pb.d_uav), need_o]),
-            warn=np.concatenate([np.full(kp, pb.d_uav + pb.delta), need_o + pb.delta]),
+            need=np.concatenate([need_p, need_o]),
+            warn=np.concatenate([need_p + pb.delta, need_o + pb.delta]),
             cylinder_uav=cu,
             cylinder_start=np.ascontiguousarray(pos[cu] - axis),
             cylinder_shift=np.zeros(3) if pb.cylinder_velocity is None

@@ -210,6 +210,18 @@ class Scenario:
             c.speed_levels)) for c in self.classes], dtype=float)
         return rows[self.class_index()]
 
+    def vertical_speeds(self) -> np.ndarray | None:
+        """(N,) float, m/s: each UAV's limit on |v_z| (3D), its class's max_vertical_speed
+        (the reader fills in limits.max_vertical_speed); a class without one has its top
+        speed, which bounds |v_z| anyway. None when no UAV has a limit."""
+        if not self.classes:
+            climb = self.limits.max_vertical_speed
+            return None if climb is None else np.full(self.size, climb)
+        if all(c.max_vertical_speed is None for c in self.classes):
+            return None
+        return np.array([c.speed_levels[-1] if c.max_vertical_speed is None
+                         else c.max_vertical_speed for c in self.classes])[self.class_index()]
+
     def separations(self) -> np.ndarray:
         """(N, N) float, m: the separation each pair must keep (d_uav without classes)."""
         r = self.uav_radii()

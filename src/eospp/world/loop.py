@@ -198,6 +198,9 @@ class World:
         # a mixed swarm's radii (N,) m and top speeds (N,) m/s (None for one class)
         self._radii = sc.uav_radii() if sc.classes else None
         self._top_speed = sc.speed_table().max(axis=1) if sc.classes else None
+        # and, in 3D, their limits on |v_z| (N,) m/s (None: one class, or no limit)
+        self._climb = (sc.vertical_speeds() if sc.classes and instance.start.shape[1] == 3
+                       else None)
         self._planner_assigns = planner_assigns and sc.assignment == AssignmentRule.AUTO
         self.plant = plant if plant is not None else make_plant(instance)
         self.limits = self.plant.planning_limits(sc.limits)  # what the planner plans with
@@ -327,7 +330,8 @@ class World:
                            outcome=self.outcome, collision=self.collision)
 
     def _check_speeds(self, plan: Plan) -> None:
-        """A mixed swarm: every commanded speed within its UAV's top speed (ValueError)."""
+        """A mixed swarm: every commanded speed within its UAV's top speed and, in 3D, every
+        vertical speed within its class's max_vertical_speed (ValueError)."""
         top = self._top_speed[self.active]
         speeds = np.asarray(plan.speeds, dtype=float)
         if speeds.shape != top.shape:
@@ -338,6 +342,17 @@ class World:
             uav = int(np.flatnonzero(self.active)[k])
             raise ValueError(f"plan.speeds: UAV {uav} commands {speeds[k]:g} m/s, above its "
                              f"class's top speed {top[k]:g} m/s")
+        if self._climb is None:
+            return
+        climb = self._climb[self.active]
+        vertical = np.abs(plan.velocities_in(3)[:, 2])
+        over = np.flatnonzero(vertical > climb * (1.0 + SPEED_TOLERANCE))
+        if len(over):
+            k = int(over[0])
+            uav = int(np.flatnonzero(self.active)[k])
+            raise ValueError(f"plan.elevations: UAV {uav} climbs or sinks at "
+                             f"{vertical[k]:g} m/s, above its class's max_vertical_speed "
+                             f"{climb[k]:g} m/s")
 
     def _arrive(self, arrived: bool) -> None:
         """Count the hold once the leg's formation is reached; after it, success on the last
@@ -402,7 +417,8 @@ class World:
             return first + np.flatnonzero(active)
         targets = self.instance.leg_targets(self.leg)
         if self._top_speed is not None:  # a mixed swarm: time at each UAV's top speed
-            time = travel_times(self.positions[active], targets, self._top_speed[active])
+            time = travel_times(self.positions[active], targets, self._top_speed[active],
+                                None if self._climb is None else self._climb[active])
             by_time = AssignmentRule.HUNGARIAN if rule == AssignmentRule.AUTO else rule
             chosen = assign(by_time, self.positions[active], targets, cost=time)
             return chosen if first == 0 else first + chosen
@@ -480,6 +496,7 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
         s_max=lim.s_max if not sc.classes else float(sc.speed_table().max()),
         top_speeds=world._top_speed,
         uav_radii=world._radii,
+        vertical_speeds=world._climb,
         arrival_tolerance=sc.run.arrival_tolerance,
         assignment_rule=str(sc.assignment),
         plant=world.plant.name,
@@ -585,12 +602,17 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
 def _classes(scenario: Scenario, active: np.ndarray, limits: Limits) -> dict:
     """A mixed swarm's Observation fields for the UAVs still flying: `uav_radii` (plus
     half the plant's separation margin each, as d_uav gets it whole) and
-    `uav_speed_levels` (N, L_max); none for a single class."""
+    `uav_speed_levels` (N, L_max), and in 3D `uav_vertical_speeds` (N,) when a class has
+    a limit; none for a single class."""
     if not scenario.classes:
         return {}
     margin = 0.5 * (limits.d_uav - scenario.limits.d_uav)
-    return {"uav_radii": scenario.uav_radii()[active] + margin,
-            "uav_speed_levels": scenario.speed_table()[active]}
+    fields = {"uav_radii": scenario.uav_radii()[active] + margin,
+              "uav_speed_levels": scenario.speed_table()[active]}
+    climb = scenario.vertical_speeds()
+    if scenario.dimensions == 3 and climb is not None:
+        fields["uav_vertical_speeds"] = climb[active]
+    return fields
 
 
 def run(scenario: Scenario, planner: str = "eospp", seed: int = 0,

@@ -141,6 +141,8 @@ class RunResult:
     # UAV's top speed (None: s_max for every UAV)
     uav_radii: np.ndarray | None = _fixed(float, optional=True)  # (N,) float, m (None: d_uav
     # / 2 for every UAV)
+    vertical_speeds: np.ndarray | None = _fixed(float, optional=True)  # (N,) float, m/s, a
+    # 3D mixed swarm: each UAV's limit on |v_z| (None: max_vertical_speed for every UAV)
     # issue 12: 3D records only (None in 2D)
     elevations: np.ndarray | None = _step(float, optional=True)  # (T, N) float, rad,
     # commanded elevation φ (0: a level command; NaN: inactive)

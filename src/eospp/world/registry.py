@@ -41,9 +41,6 @@ def make_planner(name: str, scenario: Scenario, rng: np.random.Generator,
         raise NotApplicable(f"planner {name!r} is {_only(planner_dimensions(planner))}: not "
                             f"applicable to the {scenario.dimensions}D scenario "
                             f"{scenario.name!r}")
-    if scenario.classes and scenario.dimensions == 3:
-        raise NotApplicable(f"planner {name!r}: mixed swarms ([[swarm.classes]]) fly in 2D "
-                            f"only so far, not in the 3D scenario {scenario.name!r}")
     if scenario.classes and not supports_mixed_swarms(planner):
         raise NotApplicable(f"planner {name!r} does not support mixed swarms (per-UAV speed "
                             "levels)")
