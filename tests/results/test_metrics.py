@@ -128,8 +128,68 @@ def test_3d_lower_bounds_cover_the_climb_at_the_vertical_speed_limit(capt_3d):
     assert m.success and m.lower_bound_steps == m.steps == 53
     no_limit = dataclasses.replace(capt_3d, max_vertical_speed=None)
     assert compute_metrics(no_limit).lower_bound_steps == 30
-    assert m.makespan_lower_bound <= m.steps  # straight lines in 3D (no v_z term)
+    assert m.makespan_lower_bound <= m.steps
     assert m.lower_bound_path_length <= m.path_length
+
+
+def test_the_3d_makespan_bound_covers_the_climb_whatever_the_assignment(capt_3d):
+    from eospp.problem.assignment import AssignmentRule, assign, travel_times
+
+    m = compute_metrics(capt_3d)
+    no_limit = compute_metrics(dataclasses.replace(capt_3d, max_vertical_speed=None))
+    assert no_limit.makespan_lower_bound == 30  # the way alone: 12 m at 2 m/s
+    assert 30 < m.makespan_lower_bound == 47 <= m.steps == 53
+    # Why 47 and not the step bound's 53: that is the t = 0 assignment's (on distances,
+    # CAPT's squared), which sends one UAV 10.7 m up; least total time with the climb at
+    # 1 m/s has every UAV within 47 steps, so no bound valid for any assignment can say 53.
+    start, points = capt_3d.positions[0], capt_3d.target_points
+    pick = assign(AssignmentRule.HUNGARIAN, start, points,
+                  cost=travel_times(start, points, np.full(27, 2.0), np.full(27, 1.0)))
+    gap = points[pick] - start
+    need = np.maximum((np.linalg.norm(gap, axis=1) - 0.25) / 2.0, (np.abs(gap[:, 2]) - 0.25))
+    assert math.ceil(need.max() / 0.2 - 1e-9) == 47
+
+
+# Three UAVs in a 3D wind (up and along x), three targets at different heights.
+CLIMB = """
+name = "climb-3d"
+[workspace]
+bounds = [[0.0, 40.0], [0.0, 40.0], [0.0, 30.0]]
+[swarm]
+start = { kind = "points", points = [[5.0, 5.0, 5.0], [5.0, 10.0, 5.0], [5.0, 15.0, 5.0]] }
+target = { kind = "points", points = [[8.0, 5.0, 20.0], [30.0, 10.0, 7.0], [15.0, 15.0, 12.0]] }
+[limits]
+speed_levels = [0.0, 1.0, 2.0]
+max_vertical_speed = 0.5
+[run]
+max_steps = 20
+[wind]
+velocity = [0.3, 0.0, 0.2]
+"""
+
+
+def test_the_3d_makespan_bound_is_the_least_longest_count_over_assignments():
+    import itertools
+
+    result = run(parse_scenario(CLIMB), "capt", seed=0)
+    assert result.steps == 20  # the record ends before arrival: the last wind is held
+    start, points, tau, tol = result.positions[0], result.target_points, 0.2, 0.25
+
+    def steps(p, q) -> int:  # the oracle: step by step, both reaches, the wind as recorded
+        way, rise = np.linalg.norm(q - p) - tol, abs(q[2] - p[2]) - tol
+        covered = climbed = 0.0
+        for t in itertools.count():
+            if covered >= way and climbed >= rise:
+                return t
+            w = result.wind[min(t, len(result.wind) - 1)]
+            covered += tau * (2.0 + np.linalg.norm(w))
+            climbed += tau * (0.5 + abs(w[2]))
+
+    want = min(max(steps(start[i], points[k]) for i, k in enumerate(order))
+               for order in itertools.permutations(range(3)))
+    assert makespan_lower_bound(result) == want
+    old = steps_to_cover(makespan_way(result), result)  # the way alone
+    assert want > old
 
 
 def test_3d_smoothness_is_the_angle_between_velocities_and_z_counts_as_outside(capt_3d):

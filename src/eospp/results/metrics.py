@@ -9,11 +9,13 @@ Issue 11 adds two things judged on every planner alike:
 
 A mixed swarm (issue 12: `RunResult.top_speeds`) is bounded in time, not distance: each
 UAV's steps at its own top speed, and the makespan bound over the assignment least in the
-longest time (`_mixed_makespan_lower_bound`).
+longest time (`_mixed_makespan_lower_bound`; in 3D with each UAV's vertical limit too).
 
 In 3D (issue 12) every distance is a 3D one: the lower bounds' straight lines, the makespan
 way (straight lines in 3D: the geodesic round obstacles is planar, and a straight line is
-never longer than any way round spheres or cylinders, so it stays a valid, weaker bound),
+never longer than any way round spheres or cylinders, so it stays a valid, weaker bound;
+the makespan bound also covers each UAV's climb or descent at `max_vertical_speed`,
+`_makespan_lower_bound_3d`),
 min clearance (the record's, to spheres and cylinders alike), the workspace in z, and
 the heading change is the angle between consecutive 3D velocities, which holds the change
 of elevation as well as of heading (in 2D it is |Δheading|, computed as before).
@@ -71,7 +73,8 @@ def _jsonable(value: Any) -> Any:
 def lower_bounds(result: RunResult) -> tuple[int, float]:
     """Steps and path length no run can beat (SPEC §5), from the t = 0 assignment (the first
     leg of a show sequence), straight lines in 2D or 3D; in 3D with `max_vertical_speed`
-    the steps also cover each UAV's climb or descent at that speed; with an acceleration
+    (a mixed swarm: each UAV's, `vertical_speeds`) the steps also cover each UAV's climb or
+    descent at that speed; with an acceleration
     limit the steps of the plant's fastest speed profile from rest
     (`eospp.problem.dynamics.min_steps`)."""
     return _leg_bounds(result, result.positions[0], result.assignment[0])
@@ -82,7 +85,13 @@ def _leg_bounds(result: RunResult, start: np.ndarray, assignment: np.ndarray
     way = result.target_points[assignment] - start
     gaps = np.linalg.norm(way, axis=1)
     tol = result.arrival_tolerance
-    if result.top_speeds is not None:  # a mixed swarm: each UAV at its own top speed
+    if result.vertical_speeds is not None and result.max_acceleration is None:
+        # a 3D mixed swarm: each UAV at its own top speed and its own vertical limit
+        need = np.maximum(np.maximum(gaps - tol, 0.0) / result.top_speeds,
+                          np.maximum(np.abs(way[:, 2]) - tol, 0.0)
+                          / result.vertical_speeds)  # s
+        steps = math.ceil(float(need.max(initial=0.0)) / result.tau - 1e-9)
+    elif result.top_speeds is not None:  # a mixed swarm: each UAV at its own top speed
         dyn = None if result.max_acceleration is None else Dynamics(result.max_acceleration)
         steps = max((min_steps(float(g) - tol, float(s), dyn, result.tau)
                      for g, s in zip(gaps, result.top_speeds, strict=True)), default=0)
@@ -189,33 +198,104 @@ def steps_to_cover(way: float, result: RunResult, speed: float | None = None) ->
     moves it at most τ (s_max + |wind|), the wind as recorded step by step (the same for
     every planner on a seed), the last recorded wind held beyond the record. speed: m/s,
     the UAV's top speed instead of s_max (a mixed swarm)."""
-    need = way - result.arrival_tolerance
-    if need <= 0.0:
-        return 0
     top = result.s_max if speed is None else speed
     reach = result.tau * (top + np.linalg.norm(result.wind, axis=1))  # (T,) m
+    return int(_cover_steps(np.asarray(way - result.arrival_tolerance), reach,
+                            result.tau * top))
+
+
+def _cover_steps(need: np.ndarray, reach: np.ndarray, still: float) -> np.ndarray:
+    """(...) int: the least steps whose reach adds up to each `need` (...) m (0 where need
+    <= 0); reach: (T,) m, the most each recorded step can cover, the last held beyond the
+    record (still: m a step when nothing is recorded)."""
     covered = np.cumsum(reach)
-    done = int(np.searchsorted(covered, need * (1.0 - 1e-12)))
-    if done < len(covered):
-        return done + 1
-    last = float(reach[-1]) if len(reach) else result.tau * top
+    done = np.searchsorted(covered, need * (1.0 - 1e-12))
+    last = float(reach[-1]) if len(reach) else still
     left = need - (float(covered[-1]) if len(covered) else 0.0)
-    return len(reach) + math.ceil(left / last - 1e-9)
+    beyond = len(reach) + np.ceil(left / last - 1e-9)
+    steps = np.where(done < len(covered), done + 1, beyond)
+    return np.where(need > 0.0, steps, 0).astype(np.int64)
 
 
 def makespan_lower_bound(result: RunResult) -> int:
     """Steps no run keeping the hard constraints can beat, whatever its assignment
-    (`makespan_way`; a geodesic way less WAY_SLACK)."""
+    (`makespan_way`; a geodesic way less WAY_SLACK; in 3D `_makespan_lower_bound_3d`)."""
+    n = result.positions.shape[1]
+    sequence = (result.leg is not None and len(result.target_points) > n
+                and len(result.target_points) % n == 0 and result.active[-1].all())
+    if result.dimension == 3 and not sequence:
+        return max(_makespan_lower_bound_3d(result), along_wind_bound(result))
     if result.top_speeds is not None:
         return _mixed_makespan_lower_bound(result)
-    n = result.positions.shape[1]
-    if (result.leg is not None and len(result.target_points) > n
-            and len(result.target_points) % n == 0 and result.active[-1].all()):
+    if sequence:
         return _sequence_makespan_lower_bound(result, n)
     way = makespan_way(result)
     if result.dimension == 2 and static_obstacles(result).any():  # a geodesic way
         way = max(way - WAY_SLACK, 0.0)
     return max(steps_to_cover(way, result), along_wind_bound(result))
+
+
+def _makespan_lower_bound_3d(result: RunResult) -> int:
+    """`makespan_lower_bound` in 3D: a UAV flying from p to a target q needs at least the
+    steps that cover its straight way |q − p| at s_max and, with a vertical speed limit,
+    those that cover its climb or descent |q_z − p_z| at that limit (each less the arrival
+    tolerance; a step covers at most τ (s_max + |w|) of the way and τ (v_z,max + |w_z|) of
+    the height, the wind as `steps_to_cover` takes it), whichever is more. A mixed swarm:
+    each UAV's top speed (`top_speeds`) and vertical limit (`vertical_speeds`).
+
+    The steps of every UAV-target pair, then the bottleneck assignment of them (the
+    assignment least in its longest step count), so the bound holds whatever the planner's
+    assignment; under a rule the scenario imposes, the world's t = 0 assignment. Above
+    DENSE_UP_TO² pairs, the weaker max over UAVs of its fewest steps to any target.
+    Straight lines: a way round spheres or buildings is never shorter (`makespan_way`).
+    """
+    from eospp.problem.assignment import DENSE_UP_TO, assign_bottleneck
+
+    flying = result.active[-1]
+    start = result.positions[0][flying]
+    targets = result.target_points
+    if len(start) == 0:
+        return 0
+    top = (np.full(len(start), result.s_max) if result.top_speeds is None
+           else np.asarray(result.top_speeds, dtype=float)[flying])
+    climb = (np.asarray(result.vertical_speeds, dtype=float)[flying]
+             if result.vertical_speeds is not None
+             else None if result.max_vertical_speed is None
+             else np.full(len(start), result.max_vertical_speed))
+    if result.assignment_rule not in ("auto", "hungarian") and flying.all():
+        goal = targets[result.assignment[0]]
+        return int(max(_steps_3d(start[i:i + 1], goal[i:i + 1], top[i:i + 1],
+                                 None if climb is None else climb[i:i + 1], result)[0, 0]
+                       for i in range(len(start))))
+    if len(start) * len(targets) > DENSE_UP_TO ** 2:
+        return int(max(_steps_3d(start[i:i + 256], targets, top[i:i + 256],
+                                 None if climb is None else climb[i:i + 256], result)
+                       .min(axis=1).max() for i in range(0, len(start), 256)))
+    steps = _steps_3d(start, targets, top, climb, result)
+    rows = np.arange(len(start))
+    return int(steps[rows, assign_bottleneck(cost=steps.astype(float))].max())
+
+
+def _steps_3d(start: np.ndarray, targets: np.ndarray, top: np.ndarray,
+              climb: np.ndarray | None, result: RunResult) -> np.ndarray:
+    """(N, K) int: the fewest steps from each start (N, 3) m to each target (K, 3) m at
+    each UAV's top speed top (N,) m/s and vertical limit climb (N,) m/s (None: none),
+    `_makespan_lower_bound_3d`."""
+    gap = targets[None, :, :] - start[:, None, :]  # (N, K, 3)
+    tol, tau = result.arrival_tolerance, result.tau
+    wind = np.asarray(result.wind, dtype=float).reshape(-1, 3)
+    gust = np.linalg.norm(wind, axis=1)  # (T,) m/s
+    steps = np.zeros(gap.shape[:2], dtype=np.int64)
+    speeds = np.column_stack([top, np.zeros(len(top)) if climb is None else climb])
+    for s, v in np.unique(speeds, axis=0):  # one class at a time
+        rows = np.flatnonzero((speeds == (s, v)).all(axis=1))
+        way = np.linalg.norm(gap[rows], axis=-1) - tol
+        steps[rows] = _cover_steps(way, tau * (s + gust), tau * s)
+        if climb is not None:
+            rise = np.abs(gap[rows, :, 2]) - tol
+            steps[rows] = np.maximum(steps[rows], _cover_steps(
+                rise, tau * (v + np.abs(wind[:, 2])), tau * v))
+    return steps
 
 
 def along_wind_bound(result: RunResult) -> int:
