@@ -261,7 +261,8 @@ def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[st
         "Makespan bound: steps no run keeping the hard constraints can beat, whatever its "
         "assignment (bottleneck assignment's longest way, geodesic round static obstacles, "
         "less the tolerance, over s_max τ; in a wind also each UAV's progress along its "
-        "straight line, at most τ (s_max + w · d) a step). Δheading, Δspeed: mean change "
+        "straight line, at most τ (s_max + w · d) a step; in 3D also each climb or descent "
+        "at max_vertical_speed). Δheading, Δspeed: mean change "
         "between consecutive steps of a UAV on the executed motion (mean over runs).",
         "Compute: wall time of each plan() call, pooled over all steps of all runs.",
     ]
