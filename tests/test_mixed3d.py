@@ -4,6 +4,7 @@ speed tables and per-class max_vertical_speed; the world's checks and assignment
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
@@ -168,3 +169,48 @@ def test_each_uavs_vertical_limit_is_its_classes() -> None:
     assert builtin_scenario("mixed").vertical_speeds() is None  # 2D: no limit
     obs = World(s.instantiate(np.random.default_rng(0))).observe()
     assert np.array_equal(obs.vertical_speeds(), s.vertical_speeds())
+
+
+TWO_LARGE_3D = """
+name = "two-large-3d"
+[workspace]
+bounds = [[0.0, 40.0], [0.0, 40.0], [0.0, 20.0]]
+[swarm]
+start = { kind = "points", points = [[10.0, 10.0, 5.0], [11.5, 11.5, 5.0]] }
+target = { kind = "points", points = [[30.0, 10.0, 5.0], [10.0, 30.0, 5.0]] }
+assignment = "fixed"
+[[swarm.classes]]
+count = 2
+radius = 1.0
+speed_levels = [0.0, 0.5, 1.0, 1.5]
+"""
+
+
+def test_the_3d_world_judges_a_large_pair_by_its_radii_and_records_its_limits(tmp_path
+                                                                               ) -> None:
+    from eospp.results.storage import load_result, save_trajectory
+    from eospp.scenario import parse_scenario
+
+    sc = parse_scenario(TWO_LARGE_3D)
+    world = World(sc.instantiate(np.random.default_rng(0)))
+    # 2.12 m apart (the large pair needs 2 m); one climbs 0.3 m, then both close in
+    climb = Plan(levels=np.array([0, 3]), headings=np.zeros(2), speeds=np.array([0.0, 1.5]),
+                 feasible=True, elevations=np.array([0.0, np.pi / 2]))
+    assert world.step(climb).record["min_separation"] * 2.0 / 1.5 == pytest.approx(
+        np.hypot(1.5, 1.5))
+    close = Plan(levels=np.array([3, 3]), headings=np.array([np.pi / 4, 5 * np.pi / 4]),
+                 speeds=np.array([0.5, 0.5]), feasible=True, elevations=np.zeros(2))
+    out = world.step(close)
+    want = np.linalg.norm([1.5 - 0.2 * 0.5 * np.sqrt(2)] * 2 + [0.3])  # 1.93 m < 2 m
+    assert out.record["min_separation"] == pytest.approx(want * 1.5 / 2.0)
+    assert out.record["min_separation"] < 1.5  # a violation for the large pair
+    result = run(sc, "eospp", seed=0, budget=Budget(generations=5))
+    assert result.vertical_speeds is None  # no class and no swarm limit: none recorded
+    limited = parse_scenario(TWO_LARGE_3D.replace("[[swarm.classes]]",
+                                                  "[limits]\nmax_vertical_speed = 0.4\n"
+                                                  "[[swarm.classes]]"))
+    result = run(dataclasses.replace(limited, run=dataclasses.replace(limited.run,
+                                                                      max_steps=3)),
+                 "eospp", seed=0, budget=Budget(generations=5))
+    save_trajectory(result, tmp_path / "t.npz")
+    assert np.array_equal(load_result(tmp_path / "t.npz").vertical_speeds, [0.4, 0.4])
