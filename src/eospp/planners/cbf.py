@@ -80,7 +80,7 @@ def barrier_rows(pos: np.ndarray, centers: np.ndarray, keep: np.ndarray,
                  radii: np.ndarray | None = None, nearest: np.ndarray | None = None,
                  clearance: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Barrier constraints as G u ≤ h over u = (u_1x, u_1y(, u_1z), …): pairs first, then
-    obstacles, then (3D) cylinders.
+    obstacles, then (3D) cylinders; G sparse (CSR, two or one UAV's D entries a row).
 
     pos: (N, D) m; centers: (M, D) m; keep: (M,) m, r_o + clearance; velocities: (M, D) m/s;
     radii: (N,) m, a mixed swarm's (pairs keep required_separation(r_i, r_j), not d_uav;
@@ -89,7 +89,8 @@ def barrier_rows(pos: np.ndarray, centers: np.ndarray, keep: np.ndarray,
     within the speed limit could make active are left out.
     """
     n, dim = pos.shape
-    rows, rhs = [], []
+    rows: list[tuple[list[int], np.ndarray]] = []  # (columns, values) of each row
+    rhs: list[float] = []
     i, j = np.triu_indices(n, k=1)
     r = pos[i] - pos[j]
     dist = np.linalg.norm(r, axis=1)
@@ -98,10 +99,8 @@ def barrier_rows(pos: np.ndarray, centers: np.ndarray, keep: np.ndarray,
     # inactive when 2 |r| (2 s_max) ≤ γ h for every admissible u: skip those pairs
     live = 4.0 * s_max * dist > gamma * h
     for a, b, rr, hh in zip(i[live], j[live], r[live], h[live], strict=True):
-        g = np.zeros(dim * n)
-        g[dim * a: dim * a + dim] = -2.0 * rr
-        g[dim * b: dim * b + dim] = 2.0 * rr
-        rows.append(g)
+        rows.append(([*range(dim * a, dim * a + dim), *range(dim * b, dim * b + dim)],
+                     np.concatenate([-2.0 * rr, 2.0 * rr])))
         rhs.append(gamma * hh)
     if len(centers):
         ro = pos[:, None, :] - centers[None, :, :]  # (N, M, D)
@@ -110,24 +109,33 @@ def barrier_rows(pos: np.ndarray, centers: np.ndarray, keep: np.ndarray,
         c = nearest.shape[1]  # static points of radius 0
         _obstacle_rows(pos[:, None, :] - nearest, np.full(c, clearance), np.zeros((c, dim)),
                        s_max, gamma, rows, rhs)
-    if not rows:
-        return np.zeros((0, dim * n)), np.zeros(0)
-    return np.array(rows), np.array(rhs)
+    return _sparse_rows(rows, dim * n), np.array(rhs, dtype=float)
+
+
+def _sparse_rows(rows: list[tuple[list[int], np.ndarray]], width: int) -> sparse.csr_matrix:
+    """The CSR matrix of `rows` ((columns, values) each), exact zeros dropped."""
+    columns = [c for c, _ in rows]
+    g = sparse.csr_matrix((np.concatenate([v for _, v in rows]) if rows else np.zeros(0),
+                           np.concatenate(columns).astype(np.intp) if rows
+                           else np.zeros(0, np.intp),
+                           np.concatenate([[0], np.cumsum([len(c) for c in columns])])
+                           .astype(np.intp)), shape=(len(rows), width))
+    g.eliminate_zeros()
+    return g
 
 
 def _obstacle_rows(ro: np.ndarray, keep: np.ndarray, velocities: np.ndarray, s_max: float,
-                   gamma: float, rows: list, rhs: list) -> None:
+                   gamma: float, rows: list[tuple[list[int], np.ndarray]],
+                   rhs: list[float]) -> None:
     """Append the live barrier rows of UAV/obstacle pairs: ro (N, M, D) m, each UAV minus
     each obstacle's centre; keep (M,) m; velocities (M, D) m/s."""
-    n, _, dim = ro.shape
+    dim = ro.shape[2]
     dist_o = np.linalg.norm(ro, axis=2)
     h_o = dist_o**2 - keep[None, :] ** 2
     reach = s_max + np.linalg.norm(velocities, axis=1)[None, :]
     live_o = 2.0 * dist_o * reach > gamma * h_o
     for a, o in zip(*np.nonzero(live_o), strict=True):
-        g = np.zeros(dim * n)
-        g[dim * a: dim * a + dim] = -2.0 * ro[a, o]
-        rows.append(g)
+        rows.append(([*range(dim * a, dim * a + dim)], -2.0 * ro[a, o]))
         # 2 r·u ≥ −γ h + 2 r·v_o
         rhs.append(gamma * h_o[a, o] - 2.0 * float(ro[a, o] @ velocities[o]))
 
@@ -135,12 +143,10 @@ def _obstacle_rows(ro: np.ndarray, keep: np.ndarray, velocities: np.ndarray, s_m
 def speed_rows(n: int, s_max: float | np.ndarray, sides: int = SPEED_SIDES
                ) -> tuple[np.ndarray, np.ndarray]:
     """a_k·u_i ≤ s_max cos(π/K): the K-gon inscribed in the circle of radius s_max (a
-    number, or (N,) m/s: each UAV's own)."""
+    number, or (N,) m/s: each UAV's own); G sparse (CSR)."""
     angles = 2.0 * np.pi * (np.arange(sides) + 0.5) / sides
     faces = np.column_stack([np.cos(angles), np.sin(angles)])  # (K, 2)
-    g = np.zeros((n * sides, 2 * n))
-    for a in range(n):
-        g[a * sides:(a + 1) * sides, 2 * a: 2 * a + 2] = faces
+    g = _block_rows(faces, n)
     if np.ndim(s_max):
         return g, np.repeat(np.asarray(s_max, dtype=float) * math.cos(math.pi / sides), sides)
     return g, np.full(n * sides, s_max * math.cos(math.pi / sides))
@@ -165,19 +171,24 @@ def speed_faces_3d() -> tuple[np.ndarray, float]:
 
 def speed_rows_3d(n: int, s_max: float | np.ndarray, low: np.ndarray, high: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
-    """The 3D speed limit and the bounds on v_z as G u ≤ h over u = (u_1x, u_1y, u_1z, …):
+    """The 3D speed limit and the bounds on v_z as G u ≤ h over u = (u_1x, u_1y, u_1z, …),
+    G sparse (CSR):
     each UAV's polyhedron inscribed in the sphere of radius s_max (a number, or (N,) m/s),
     then low_i ≤ u_iz ≤ high_i (low, high: (N,) m/s, low ≤ 0 ≤ high)."""
     faces, inscribed = speed_faces_3d()
-    sides = len(faces)
-    g = np.zeros((n * (sides + 2), 3 * n))
-    for a in range(n):
-        g[a * sides:(a + 1) * sides, 3 * a: 3 * a + 3] = faces
-        g[n * sides + 2 * a, 3 * a + 2] = 1.0
-        g[n * sides + 2 * a + 1, 3 * a + 2] = -1.0
+    vertical = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+    g = sparse.vstack([_block_rows(faces, n), _block_rows(vertical, n)], format="csr")
     top = np.broadcast_to(np.asarray(s_max, dtype=float), (n,))
-    return g, np.concatenate([np.repeat(top * inscribed, sides),
+    return g, np.concatenate([np.repeat(top * inscribed, len(faces)),
                               np.column_stack([high, -low]).ravel()])
+
+
+def _block_rows(block: np.ndarray, n: int) -> sparse.csr_matrix:
+    """(n K, n D) CSR: `block` (K, D) on the diagonal once per UAV, exact zeros dropped."""
+    g = sparse.block_diag([block] * n, format="csr") if n else sparse.csr_matrix(
+        (0, 0))
+    g.eliminate_zeros()
+    return g
 
 
 class CBFPlanner:
@@ -225,14 +236,15 @@ class CBFPlanner:
             u[:, 2] = np.clip(u[:, 2], low, high)
         return velocity_plan(u, observation, feasible=feasible, message=message)
 
-    def _solve(self, nominal: np.ndarray, gb: np.ndarray, hb: np.ndarray, gs: np.ndarray,
-               hs: np.ndarray) -> tuple[np.ndarray, bool, str]:
-        """The hard QP; else the slack-relaxed one; else hover."""
+    def _solve(self, nominal: np.ndarray, gb: sparse.csr_matrix, hb: np.ndarray,
+               gs: sparse.csr_matrix, hs: np.ndarray) -> tuple[np.ndarray, bool, str]:
+        """The hard QP; else the slack-relaxed one; else hover (gb, gs sparse: a 3D swarm
+        of 1,000 UAVs has 116,000 speed rows)."""
         dim = len(nominal)
         p = sparse.eye(dim, format="csc")
         with warnings.catch_warnings():  # an infeasible QP is expected here, and handled
             warnings.simplefilter("ignore", UserWarning)
-            u = self._qp.solve_qp(p, -nominal, sparse.csc_matrix(np.vstack([gb, gs])),
+            u = self._qp.solve_qp(p, -nominal, _csc(sparse.vstack([gb, gs])),
                                   np.concatenate([hb, hs]), solver=SOLVER)
         if u is not None and np.all(np.isfinite(u)):
             return u, True, f"cbf: {len(hb)} barrier rows"
@@ -241,13 +253,24 @@ class CBFPlanner:
         big_p = sparse.diags(np.concatenate([np.ones(dim), np.full(m, SLACK_WEIGHT)]),
                              format="csc")
         q = np.concatenate([-nominal, np.zeros(m)])
-        g = np.block([[gb, -np.eye(m)], [gs, np.zeros((len(hs), m))],
-                      [np.zeros((m, dim)), -np.eye(m)]])
+        slack = -sparse.eye(m, format="csr")
+        g = sparse.bmat([[gb, slack], [gs, None], [None, slack]]) if m else sparse.vstack(
+            [gb, gs])
         h = np.concatenate([hb, hs, np.zeros(m)])
-        x = self._qp.solve_qp(big_p, q, sparse.csc_matrix(g), h, solver=SOLVER)
+        x = self._qp.solve_qp(big_p, q, _csc(g), h, solver=SOLVER)
         if x is not None and np.all(np.isfinite(x)):
             return x[:dim], False, "cbf: QP infeasible, barrier constraints relaxed with slack"
         return np.zeros(dim), False, "cbf: relaxed QP failed too, hovering"
+
+
+def _csc(g: sparse.spmatrix) -> sparse.csc_matrix:
+    """g in canonical CSC (sorted indices, no explicit zeros): the matrix a dense array's
+    `csc_matrix` would give, so the solver sees the same problem either way."""
+    g = sparse.csc_matrix(g)
+    g.eliminate_zeros()
+    g.sum_duplicates()
+    g.sort_indices()
+    return g
 
 
 def _vertical_limits(observation: Observation, nominal: np.ndarray, gamma: float
