@@ -158,24 +158,53 @@ def _segment_blocked(ax, ay, bx, by, skip, qx, qy, shrink, cx, cy, cr):
 
 
 @compiled
-def _segments_blocked(ax, ay, bx, by, skip_a, skip_b, cx, cy, cr, out):
-    """out[s] = segment s crosses a disc other than skip_a[s] and skip_b[s] (bitangents)."""
-    for s in range(ax.size):
-        sa, sb = skip_a[s], skip_b[s]
-        blocked = False
-        dx, dy = bx[s] - ax[s], by[s] - ay[s]
-        dd = dx * dx + dy * dy
-        inv = 1.0 / dd if dd > 0.0 else 0.0
-        for k in range(cx.size):
-            if k in (sa, sb):
+def _bitangents(a_idx, b_idx, phi, outer, inner, cx, cy, cr, comp_ptr, comp_start, comp_len,
+                circ_a, circ_b, comp_a, comp_b, u_a, u_b, ax, ay, bx, by, length):
+    """The visible bitangents of every pair of circles a < b (pair p: a_idx[p], b_idx[p],
+    bearing phi[p] rad from a to b; outer[p], inner[p] the tangents' angles off it, nan
+    where there are none): the outer ones at +outer, at -outer, the inner ones at +inner,
+    at -inner, each group in pair order; visible when both ends lie on free arcs and the
+    segment crosses no third disc. Writes each one's circles, arcs, positions along them
+    (rad), ends (m) and length (m); returns their count. The bearings and angles come from
+    numpy (its arctan2 and arccos differ from the C library's in the last bit)."""
+    n = 0
+    for group in range(4):
+        crossing = group >= 2
+        for p in range(a_idx.size):
+            beta = inner[p] if crossing else outer[p]
+            if not np.isfinite(beta):
                 continue
-            fx, fy = cx[k] - ax[s], cy[k] - ay[s]
-            t = min(max((fx * dx + fy * dy) * inv, 0.0), 1.0)
-            ex, ey = fx - t * dx, fy - t * dy
-            if ex * ex + ey * ey < cr[k] * cr[k] * (1.0 - INSIDE_TOL):
-                blocked = True
-                break
-        out[s] = blocked
+            if group % 2 == 1:
+                beta = -beta
+            a, b = a_idx[p], b_idx[p]
+            ta = (phi[p] + beta) % TWO_PI
+            tb = (phi[p] + beta + (math.pi if crossing else 0.0)) % TWO_PI
+            ka, ua = _locate(a, ta, comp_ptr, comp_start, comp_len)
+            kb, ub = _locate(b, tb, comp_ptr, comp_start, comp_len)
+            if ka < 0 or kb < 0:
+                continue
+            x0, y0 = cx[a] + cr[a] * math.cos(ta), cy[a] + cr[a] * math.sin(ta)
+            x1, y1 = cx[b] + cr[b] * math.cos(tb), cy[b] + cr[b] * math.sin(tb)
+            dx, dy = x1 - x0, y1 - y0
+            dd = dx * dx + dy * dy
+            inv = 1.0 / dd if dd > 0.0 else 0.0
+            blocked = False
+            for k in range(cx.size):
+                if k in (a, b):
+                    continue
+                fx, fy = cx[k] - x0, cy[k] - y0
+                t = min(max((fx * dx + fy * dy) * inv, 0.0), 1.0)
+                ex, ey = fx - t * dx, fy - t * dy
+                if ex * ex + ey * ey < cr[k] * cr[k] * (1.0 - INSIDE_TOL):
+                    blocked = True
+                    break
+            if blocked:
+                continue
+            circ_a[n], circ_b[n], comp_a[n], comp_b[n] = a, b, ka, kb
+            u_a[n], u_b[n], ax[n], ay[n], bx[n], by[n] = ua, ub, x0, y0, x1, y1
+            length[n] = math.hypot(x1 - x0, y1 - y0)
+            n += 1
+    return n
 
 
 @_inlined
@@ -190,12 +219,6 @@ def _locate(c, theta, comp_ptr, comp_start, comp_len):
         if TWO_PI - u <= ANGLE_EPS:
             return k, 0.0
     return -1, 0.0
-
-
-@compiled
-def _locate_many(circle, theta, comp_ptr, comp_start, comp_len, comp, u):
-    for s in range(circle.size):
-        comp[s], u[s] = _locate(circle[s], theta[s], comp_ptr, comp_start, comp_len)
 
 
 @_inlined
@@ -659,62 +682,137 @@ def _clean_discs(centers: np.ndarray, radii: np.ndarray, bounds: np.ndarray) -> 
     return np.flatnonzero(keep)
 
 
-def _free_arcs(cx, cy, cr, bounds):
-    """Free arcs of every circle: comp_ptr (M+1,), start (C,) rad in [0, 2pi), length (C,)
-    rad, full (C,) bool. An arc is blocked inside another disc or outside the box."""
+@_inlined
+def _hypot(x, y):
+    """CPython's math.hypot(x, y) (its `vector_norm`: correctly rounded, where the C
+    library's hypot, numba's, is off by an ulp for about 1 pair in 160), so the free arcs
+    are bit for bit those of the Python loop this kernel replaced. The squares' rounding
+    errors are exact by Dekker's splitting (CPython takes them from an fma)."""
+    x, y = abs(x), abs(y)
+    big = max(x, y)
+    if math.isinf(big):
+        return big
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    if big == 0.0:
+        return big
+    _, e = math.frexp(big)
+    if e < -1023:  # subnormal: CPython rescales; no disc geometry comes near it
+        return math.sqrt(x * x + y * y)
+    scale = math.ldexp(1.0, -e)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for v in (x * scale, y * scale):
+        hi_v, lo_v = _split(v)
+        z = v * v
+        err = ((hi_v * hi_v - z) + hi_v * lo_v + lo_v * hi_v) + lo_v * lo_v
+        s = csum + z
+        frac2 += (csum - s) + z
+        csum = s
+        frac1 += err
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi_h, lo_h = _split(h)
+    z = -h * h
+    err = ((-hi_h * hi_h - z) - hi_h * lo_h - lo_h * hi_h) - lo_h * lo_h
+    s = csum + z
+    frac2 += (csum - s) + z
+    csum = s
+    frac1 += err
+    h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    return h / scale
+
+
+@_inlined
+def _split(v):
+    """Veltkamp's split of v into two halves of 26 bits: v = hi + lo exactly."""
+    c = 134217729.0 * v  # 2^27 + 1
+    hi = c - (c - v)
+    return hi, v - hi
+
+
+@compiled
+def _circle_arcs(cx, cy, cr, box, comp_ptr, starts, lengths, fulls):
+    """Free arcs of every circle (see `_free_arcs`), into comp_ptr (M+1,) and starts,
+    lengths, fulls (cap,), cap at least the arcs' count; returns that count."""
     m = cx.size
-    (x0, x1), (y0, y1) = bounds
-    comp_ptr, starts, lengths, fulls = [0], [], [], []
+    x0, x1, y0, y1 = box[0], box[1], box[2], box[3]
+    phis, halves = np.empty(m + 4), np.empty(m + 4)  # blocked: (centre angle, half width)
+    lo_s, hi_s = np.empty(2 * (m + 4)), np.empty(2 * (m + 4))
+    m_lo, m_hi = np.empty(2 * (m + 4)), np.empty(2 * (m + 4))
+    edges = ((1.0, 0.0, x1), (-1.0, 0.0, -x0), (0.0, 1.0, y1), (0.0, -1.0, -y0))
+    n_out = 0
+    comp_ptr[0] = 0
     for c in range(m):
-        blocked = []  # (centre angle, half width)
-        for nx, ny, h in ((1.0, 0.0, x1), (-1.0, 0.0, -x0), (0.0, 1.0, y1), (0.0, -1.0, -y0)):
+        nb = 0
+        for nx, ny, h in edges:
             b = (h - (nx * cx[c] + ny * cy[c])) / cr[c]
             if b < 1.0:
-                blocked.append((math.atan2(ny, nx), math.acos(max(b, -1.0))))
+                phis[nb], halves[nb] = math.atan2(ny, nx), math.acos(max(b, -1.0))
+                nb += 1
         for k in range(m):
             if k == c:
                 continue
-            d = math.hypot(cx[k] - cx[c], cy[k] - cy[c])
+            d = _hypot(cx[k] - cx[c], cy[k] - cy[c])
             if d >= cr[c] + cr[k] or d == 0.0:
                 continue
             b = (cr[c] ** 2 + d * d - cr[k] ** 2) / (2.0 * cr[c] * d)
             if b < 1.0:
-                phi = math.atan2(cy[k] - cy[c], cx[k] - cx[c])
-                blocked.append((phi, math.acos(max(b, -1.0))))
-        intervals = []
-        for phi, half in blocked:
+                phis[nb] = math.atan2(cy[k] - cy[c], cx[k] - cx[c])
+                halves[nb] = math.acos(max(b, -1.0))
+                nb += 1
+        ni = 0
+        for j in range(nb):
+            phi, half = phis[j], halves[j]
             if half >= math.pi:
-                intervals = [(0.0, TWO_PI)]
+                lo_s[0], hi_s[0], ni = 0.0, TWO_PI, 1
                 break
             lo = (phi - half) % TWO_PI
             hi = lo + 2.0 * half
             if hi > TWO_PI:
-                intervals += [(lo, TWO_PI), (0.0, hi - TWO_PI)]
+                lo_s[ni], hi_s[ni], lo_s[ni + 1], hi_s[ni + 1] = lo, TWO_PI, 0.0, hi - TWO_PI
+                ni += 2
             else:
-                intervals.append((lo, hi))
-        intervals.sort()
-        merged: list[list[float]] = []
-        for lo, hi in intervals:
-            if merged and lo <= merged[-1][1]:
-                merged[-1][1] = max(merged[-1][1], hi)
+                lo_s[ni], hi_s[ni] = lo, hi
+                ni += 1
+        # merged in order of start (the merge of equal starts does not depend on order)
+        order = np.argsort(lo_s[:ni])
+        nm = 0
+        for j in order:
+            lo, hi = lo_s[j], hi_s[j]
+            if nm > 0 and lo <= m_hi[nm - 1]:
+                m_hi[nm - 1] = max(m_hi[nm - 1], hi)
             else:
-                merged.append([lo, hi])
-        if not merged:
-            starts.append(0.0)
-            lengths.append(TWO_PI)
-            fulls.append(True)
+                m_lo[nm], m_hi[nm] = lo, hi
+                nm += 1
+        if nm == 0:
+            starts[n_out], lengths[n_out], fulls[n_out] = 0.0, TWO_PI, True
+            n_out += 1
         else:
-            gaps = [(merged[j][1], merged[j + 1][0]) for j in range(len(merged) - 1)]
-            # the gap from the last blocked interval round to the first one
-            gaps.append((merged[-1][1], merged[0][0] + TWO_PI))
-            for lo, hi in gaps:
+            for j in range(nm):
+                # the gaps between merged intervals, the last one round to the first
+                lo = m_hi[j]
+                hi = m_lo[j + 1] if j + 1 < nm else m_lo[0] + TWO_PI
                 if hi - lo > 0.0:
-                    starts.append(lo % TWO_PI)
-                    lengths.append(hi - lo)
-                    fulls.append(False)
-        comp_ptr.append(len(starts))
-    return (np.array(comp_ptr, dtype=np.int64), np.array(starts, dtype=float),
-            np.array(lengths, dtype=float), np.array(fulls, dtype=np.bool_))
+                    starts[n_out], lengths[n_out], fulls[n_out] = lo % TWO_PI, hi - lo, False
+                    n_out += 1
+        comp_ptr[c + 1] = n_out
+    return n_out
+
+
+def _free_arcs(cx, cy, cr, bounds):
+    """Free arcs of every circle: comp_ptr (M+1,), start (C,) rad in [0, 2pi), length (C,)
+    rad, full (C,) bool. An arc is blocked inside another disc or outside the box.
+    Compiled (`_circle_arcs`); a circle has at most one arc per blocking interval, so
+    2 (4 + its overlapping discs) bounds its count."""
+    m = cx.size
+    (x0, x1), (y0, y1) = bounds
+    near = np.hypot(cx[:, None] - cx[None, :], cy[:, None] - cy[None, :]) \
+        <= (cr[:, None] + cr[None, :]) * (1.0 + 1e-6)
+    cap = int(2 * (4 * m + near.sum())) + 1
+    comp_ptr = np.empty(m + 1, dtype=np.int64)
+    starts, lengths, fulls = np.empty(cap), np.empty(cap), np.empty(cap, dtype=np.bool_)
+    n = _circle_arcs(cx, cy, cr, np.array([x0, x1, y0, y1], dtype=float), comp_ptr, starts,
+                     lengths, fulls)
+    return comp_ptr, starts[:n].copy(), lengths[:n].copy(), fulls[:n].copy()
 
 
 def _tangent_graph(cx, cy, cr, comp_ptr, comp_start, comp_len, comp_full):
@@ -726,68 +824,88 @@ def _tangent_graph(cx, cy, cr, comp_ptr, comp_start, comp_len, comp_full):
     d = np.hypot(dx, dy)
     phi = np.arctan2(dy, dx)
     ra, rb = cr[a_idx], cr[b_idx]
-    circ_a, circ_b, th_a, th_b = [], [], [], []
     with np.errstate(invalid="ignore"):
         outer = np.arccos((ra - rb) / d)  # nan where one circle contains the other
         inner = np.arccos((ra + rb) / d)  # nan where the circles overlap
-    for beta, crossing in ((outer, False), (-outer, False), (inner, True), (-inner, True)):
-        ok = np.isfinite(beta)
-        circ_a.append(a_idx[ok])
-        circ_b.append(b_idx[ok])
-        th_a.append(phi[ok] + beta[ok])
-        th_b.append(phi[ok] + beta[ok] + (math.pi if crossing else 0.0))
-    circ_a, circ_b = np.concatenate(circ_a), np.concatenate(circ_b)
-    th_a, th_b = np.concatenate(th_a) % TWO_PI, np.concatenate(th_b) % TWO_PI
-    comp_a, u_a = np.empty(circ_a.size, dtype=np.int64), np.empty(circ_a.size)
-    comp_b, u_b = np.empty(circ_b.size, dtype=np.int64), np.empty(circ_b.size)
-    _locate_many(circ_a, th_a, comp_ptr, comp_start, comp_len, comp_a, u_a)
-    _locate_many(circ_b, th_b, comp_ptr, comp_start, comp_len, comp_b, u_b)
-    ax, ay = cx[circ_a] + cr[circ_a] * np.cos(th_a), cy[circ_a] + cr[circ_a] * np.sin(th_a)
-    bx, by = cx[circ_b] + cr[circ_b] * np.cos(th_b), cy[circ_b] + cr[circ_b] * np.sin(th_b)
-    blocked = np.ones(circ_a.size, dtype=np.bool_)
-    free = (comp_a >= 0) & (comp_b >= 0)
-    sub = np.flatnonzero(free)
-    out = np.empty(sub.size, dtype=np.bool_)
-    _segments_blocked(ax[sub], ay[sub], bx[sub], by[sub], circ_a[sub], circ_b[sub],
-                      cx, cy, cr, out)
-    blocked[sub] = out
-    vis = ~blocked
-    s = int(vis.sum())
+    cap = 4 * a_idx.size
+    circ_a, circ_b = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
+    comp_a, comp_b = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
+    u_a, u_b, ax, ay, bx, by, length = (np.empty(cap) for _ in range(7))
+    s = _bitangents(a_idx.astype(np.int64), b_idx.astype(np.int64), phi, outer, inner, cx, cy,
+                    cr, comp_ptr, comp_start, comp_len, circ_a, circ_b, comp_a, comp_b, u_a,
+                    u_b, ax, ay, bx, by, length)
+    vis = slice(0, s)
     node_circle = np.concatenate([circ_a[vis], circ_b[vis]])
     node_comp = np.concatenate([comp_a[vis], comp_b[vis]])
     node_u = np.concatenate([u_a[vis], u_b[vis]])
     node_x = np.concatenate([ax[vis], bx[vis]])
     node_y = np.concatenate([ay[vis], by[vis]])
-    length = np.hypot(bx[vis] - ax[vis], by[vis] - ay[vis])
+    length = length[vis]
     perm = np.lexsort((node_u, node_comp))
     rank = np.empty_like(perm)
     rank[perm] = np.arange(perm.size)
     node_circle, node_comp = node_circle[perm], node_comp[perm]
     node_u, node_x, node_y = node_u[perm], node_x[perm], node_y[perm]
     node_ptr = np.searchsorted(node_comp, np.arange(comp_start.size + 1)).astype(np.int64)
-    src = [rank[:s], rank[s:]]
-    dst = [rank[s:], rank[:s]]
-    wgt = [length, length]
-    for k in range(comp_start.size):
-        lo, hi = node_ptr[k], node_ptr[k + 1]
-        if hi - lo < 2:
-            continue
-        a = np.arange(lo, hi - 1)
-        w = (node_u[a + 1] - node_u[a]) * cr[node_circle[lo]]
-        if comp_full[k]:
-            a = np.append(a, hi - 1)
-            w = np.append(w, (node_u[lo] + TWO_PI - node_u[hi - 1]) * cr[node_circle[lo]])
-            b = np.append(np.arange(lo + 1, hi), lo)
-        else:
-            b = a + 1
-        src += [a, b]
-        dst += [b, a]
-        wgt += [w, w]
-    src_a, dst_a, wgt_a = np.concatenate(src), np.concatenate(dst), np.concatenate(wgt)
-    by_src = np.argsort(src_a, kind="stable")
-    adj_ptr = np.searchsorted(src_a[by_src], np.arange(perm.size + 1)).astype(np.int64)
-    return (node_ptr, node_u, node_x, node_y, node_circle.astype(np.int64), adj_ptr,
-            dst_a[by_src].astype(np.int64), wgt_a[by_src].astype(float))
+    g = perm.size
+    n_edges = 2 * s + 2 * int(np.maximum(np.diff(node_ptr) - 1, 0).sum()) \
+        + 2 * int((comp_full & (np.diff(node_ptr) >= 2)).sum())
+    adj_ptr = np.zeros(g + 1, dtype=np.int64)
+    adj_to, adj_w = np.empty(n_edges, dtype=np.int64), np.empty(n_edges)
+    _graph_edges(rank[:s], rank[s:], length, node_ptr, node_u, node_circle.astype(np.int64),
+                 cr, comp_full, adj_ptr, adj_to, adj_w)
+    return (node_ptr, node_u, node_x, node_y, node_circle.astype(np.int64), adj_ptr, adj_to,
+            adj_w)
+
+
+@compiled
+def _arc_edge(k, e, node_ptr, node_u, node_circle, cr):
+    """Edge e of free arc k's forward run (lo -> lo + 1, ..., and on a full circle the
+    last node round to the first): (from, to, length m)."""
+    lo, hi = node_ptr[k], node_ptr[k + 1]
+    r = cr[node_circle[lo]]
+    if lo + e + 1 < hi:
+        return lo + e, lo + e + 1, (node_u[lo + e + 1] - node_u[lo + e]) * r
+    return hi - 1, lo, (node_u[lo] + TWO_PI - node_u[hi - 1]) * r
+
+
+@compiled
+def _graph_edges(tangent_a, tangent_b, length, node_ptr, node_u, node_circle, cr, comp_full,
+                 adj_ptr, adj_to, adj_w):
+    """The CSR graph of the visible bitangents (a -> b, then b -> a) and, arc by arc, the
+    arcs between consecutive nodes (forward, then backward), each node's edges in that
+    order (a stable sort by source). adj_ptr (G + 1,) zeros; adj_to, adj_w (E,)."""
+    s = tangent_a.size
+    arcs = comp_full.size
+    runs = np.zeros(arcs, dtype=np.int64)  # forward edges of each arc
+    for k in range(arcs):
+        nodes = node_ptr[k + 1] - node_ptr[k]
+        if nodes >= 2:
+            runs[k] = nodes if comp_full[k] else nodes - 1
+    for pass_ in range(2):  # count the edges of each node, then place them
+        if pass_ == 1:
+            for v in range(adj_ptr.size - 1):
+                adj_ptr[v + 1] += adj_ptr[v]
+            fill = adj_ptr[:-1].copy()
+        for e in range(2 * s):
+            a, b = (tangent_a[e], tangent_b[e]) if e < s else (tangent_b[e - s],
+                                                               tangent_a[e - s])
+            if pass_ == 0:
+                adj_ptr[a + 1] += 1
+            else:
+                adj_to[fill[a]], adj_w[fill[a]] = b, length[e % s]
+                fill[a] += 1
+        for k in range(arcs):
+            for direction in range(2):
+                for e in range(runs[k]):
+                    a, b, w = _arc_edge(k, e, node_ptr, node_u, node_circle, cr)
+                    if direction == 1:
+                        a, b = b, a
+                    if pass_ == 0:
+                        adj_ptr[a + 1] += 1
+                    else:
+                        adj_to[fill[a]], adj_w[fill[a]] = b, w
+                        fill[a] += 1
 
 
 def _as_array(name: str, value, shape: tuple[int | None, ...]) -> np.ndarray:
@@ -819,6 +937,7 @@ class GuidanceField:
     __slots__ = (
         "_geom",
         "_key",
+        "_obstacles",
         "_state",
         "bounds",
         "build_seconds",
@@ -837,14 +956,19 @@ class GuidanceField:
         self.build_seconds: float = build_seconds  # s, shared graph (+ every target if eager)
         self.solve_seconds: float = 0.0  # s, of which the per-target Dijkstras (eager only)
         self._key, self._geom, self._state = key, geom, state
+        self._obstacles: tuple | None = None  # (centers, radii, bounds, inflation) as built
 
     @classmethod
     def build(cls, targets, centers, radii, bounds, inflation: float,
-              eager: bool = True) -> GuidanceField:
+              eager: bool = True, like: GuidanceField | None = None) -> GuidanceField:
         """targets: (N, 2) m, inside bounds; centers: (M, 2) m; radii: (M,) m, >= 0;
         bounds: (2, 2) [[x0, x1], [y0, y1]] m; inflation: m added to every radius.
         eager: compute every target's distances now (predictable query time) rather than
-        on the first query that needs them (cheaper rebuilds under limited sensing)."""
+        on the first query that needs them (cheaper rebuilds under limited sensing).
+        like: a field whose shared graph is taken over when it was built from the same
+        obstacles (same arrays, same order), bounds and inflation, with the distances of
+        each of its solved targets that is also one of these (the values are the same as
+        built afresh, bit for bit: both depend on nothing else)."""
         t0 = time.perf_counter()
         targets = _as_array("targets", targets, (None, 2))
         centers = _as_array("centers", np.reshape(centers, (-1, 2)) if np.size(centers) == 0
@@ -861,30 +985,58 @@ class GuidanceField:
         if np.any((targets[:, 0] < x0) | (targets[:, 0] > x1) | (targets[:, 1] < y0)
                   | (targets[:, 1] > y1)):
             raise ValueError("targets: every target must lie inside bounds")
-        key = _canonical(centers, radii)
-        inflated = radii + float(inflation)
-        kept = _clean_discs(centers, inflated, bounds)
-        cx = np.ascontiguousarray(centers[kept, 0])
-        cy = np.ascontiguousarray(centers[kept, 1])
-        cr = np.ascontiguousarray(inflated[kept])
-        arcs = _free_arcs(cx, cy, cr, bounds)
-        graph = _tangent_graph(cx, cy, cr, *arcs)
-        box = np.array([x0, x1, y0, y1])
-        geom = (cx, cy, cr, box, *arcs, *graph)
-        n, m, g = targets.shape[0], cx.size, graph[1].size
+        obstacles = (centers.copy(), radii.copy(), bounds.copy(), float(inflation))
+        if like is not None and like._same_obstacles(obstacles):
+            key, geom, unreachable = like._key, like._geom, like.unreachable
+        else:
+            like = None
+            key = _canonical(centers, radii)
+            inflated = radii + float(inflation)
+            kept = _clean_discs(centers, inflated, bounds)
+            cx = np.ascontiguousarray(centers[kept, 0])
+            cy = np.ascontiguousarray(centers[kept, 1])
+            cr = np.ascontiguousarray(inflated[kept])
+            arcs = _free_arcs(cx, cy, cr, bounds)
+            graph = _tangent_graph(cx, cy, cr, *arcs)
+            geom = (cx, cy, cr, np.array([x0, x1, y0, y1]), *arcs, *graph)
+            span = (x1 - x0) + (y1 - y0)
+            unreachable = 8.0 * span + TWO_PI * float(cr.sum())
+        n, m, g = targets.shape[0], geom[CX].size, geom[NODE_U].size
         state = (np.ascontiguousarray(targets[:, 0]), np.ascontiguousarray(targets[:, 1]),
                  np.empty((n, g)), np.full((n, m, SEED_SLOTS), -1, dtype=np.int64),
                  np.zeros((n, m, SEED_SLOTS)), np.zeros((n, m, SEED_SLOTS)),
                  np.full((n, m), np.inf), np.zeros(n, dtype=np.bool_))
-        span = (x1 - x0) + (y1 - y0)
-        unreachable = 8.0 * span + TWO_PI * float(cr.sum())
+        if like is not None:
+            like._lend_solved(targets, state)
         field = cls(targets, bounds, float(inflation), key, geom, state, unreachable, 0.0)
+        field._obstacles = obstacles
         if eager:
             t1 = time.perf_counter()
             _solve_all(geom, state)
             field.solve_seconds = time.perf_counter() - t1
         field.build_seconds = time.perf_counter() - t0
         return field
+
+    def _same_obstacles(self, obstacles: tuple) -> bool:
+        """Whether (centers, radii, bounds, inflation) are the ones this field was built on."""
+        mine = self._obstacles
+        return mine is not None and (mine[3] == obstacles[3] and all(
+            a.shape == b.shape and np.array_equal(a, b)
+            for a, b in zip(mine[:3], obstacles[:3], strict=True)))
+
+    def _lend_solved(self, targets: np.ndarray, state: tuple) -> None:
+        """Copy into `state` (a field on this one's graph, for `targets` (N, 2) m) the
+        distances of every target equal to one of this field's solved targets."""
+        solved = np.flatnonzero(self._state[READY])
+        if not solved.size:
+            return
+        mine = self.targets[solved]
+        match = np.all(targets[:, None, :] == mine[None, :, :], axis=2)  # (N, S)
+        new, old = np.nonzero(match)
+        new, first = np.unique(new, return_index=True)
+        old = solved[old[first]]
+        for slot in (DIST, SEED_COMP, SEED_U, SEED_VAL, DMIN, READY):
+            state[slot][new] = self._state[slot][old]
 
     # -- queries ------------------------------------------------------------------------
 
