@@ -91,6 +91,12 @@ class Filling:
         self._targets: np.ndarray | None = None  # (N, 2) float, m, the real targets
         self._clusters: list[_Cluster] = []
 
+    def is_current(self, targets: np.ndarray) -> bool:
+        """Whether `step` for these real targets (N, D) m only advances the clusters it has
+        (cheap), rather than finding them afresh (a new target set)."""
+        return (self._targets is not None and self._targets.shape == targets.shape
+                and np.array_equal(self._targets, targets))
+
     def step(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray | None]:
         """The step's targets and which UAVs fly in formation.
 
@@ -99,8 +105,7 @@ class Filling:
         to guide by the straight distance to those targets (None when there are none).
         """
         real = problem.targets
-        if self._targets is None or self._targets.shape != real.shape or not np.array_equal(
-                self._targets, real):
+        if not self.is_current(real):
             self._targets = real.copy()
             self._clusters = clusters(problem)
         if not self._clusters:

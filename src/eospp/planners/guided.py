@@ -62,6 +62,9 @@ lands closest to it (4., `seeded_3d`).
 from __future__ import annotations
 
 import dataclasses
+import functools
+import math
+import time
 
 import numpy as np
 from scipy.spatial.distance import cdist
@@ -78,8 +81,9 @@ from eospp.optimizers.coevolution import (
 )
 from eospp.optimizers.es import MixedIntegerES, Population
 from eospp.optimizers.result import OptimizeResult
-from eospp.planners.eospp import EOSPPPlanner
+from eospp.planners.eospp import FALLBACK_BUILDS, EOSPPPlanner
 from eospp.planners.filling import Filling
+from eospp.planners.filling import clusters as filling_clusters
 from eospp.planners.settings import PlannerSettings
 from eospp.problem.assignment import DENSE_UP_TO, AssignmentRule, assign, improve_by_swaps
 from eospp.problem.guidance import GuidanceField
@@ -98,6 +102,12 @@ SWAP_HYSTERESIS_STEPS = 2.0  # a swap must shorten the longer way by this many s
 SETTLED_SLACK = 0.5  # × the inflation, off a settled UAV's disc in the field: a lane between two
 # settled UAVs 2 (d_uav + inflation) apart stays open (crossing's 4 m target grid)
 PACE_MARGIN = 2.0  # steps: in a drift a UAV paces itself to arrive this long before the last
+SETUP_FLOOR = 0.5  # of a time budget: what set-up leaves the rest of a step before the first
+# step has measured it
+CALIBRATION_DISCS = 24  # discs of the field timed at warm-up (the per-disc cost model)
+PAIRS_UAVS = 9  # UAVs of the swaps, re-solve and filling timed at warm-up
+DEFER_DECAY = 0.9  # a deferred piece's prediction shrinks by this a step (a measurement that
+# a preemption inflated on a wall clock must not keep a piece out for good)
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
 
@@ -125,6 +135,16 @@ class GuidedPlanner(EOSPPPlanner):
         self._lengths: np.ndarray | None = None  # (N, L) m, each UAV's step at each level
         self._shift: np.ndarray | None = None  # (2,) m, the drift's displacement this step
         _warm_up_guidance()
+        # Deadline-aware set-up (module docstring, "Set-up within the deadline"): the cost
+        # model on the budget's clock, and what the last step needed after each stage.
+        self._unit = dict(_UNITS.get(budget.clock(), _UNITS[time.perf_counter]))
+        self._seconds: dict[str, float] = {}  # s, the last "swaps" pass, "resolve", "filling"
+        self._resolve = False  # the target set's re-solve on guidance distances is due
+        self._floor_plan: float | None = None  # s, after reassign: the rest of the step
+        self._floor_es: float | None = None  # s, after optimize's set-up: the ES's share
+        self._marks: dict[str, float] = {}  # clock readings of this step's stages
+        self._pending: GuidanceField | None = None  # a planning field solved over steps
+        self._last_result: OptimizeResult | None = None  # the last step's optimiser result
 
     # -- assignment ------------------------------------------------------------------
 
@@ -140,33 +160,151 @@ class GuidedPlanner(EOSPPPlanner):
         # step at 1,000 UAVs), so the ES gets what they leave and the plan is still on time.
         deadline = self.budget.deadline() if deadline is None else deadline
         # a mixed swarm keeps the world's assignment by time (the swaps compare distances)
-        order = (self.reassign(observation) if observation.reassign and not observation.mixed
-                 else None)
+        order = (self.reassign(observation, deadline)
+                 if observation.reassign and not observation.mixed else None)
+        self._marks = {"planned": deadline.clock()}
         if order is None:
-            return super()._plan(observation, deadline)
-        swapped = dataclasses.replace(observation, targets=observation.targets[order])
-        return dataclasses.replace(super()._plan(swapped, deadline), assignment=order)
+            plan = super()._plan(observation, deadline)
+        else:
+            swapped = dataclasses.replace(observation, targets=observation.targets[order])
+            plan = dataclasses.replace(super()._plan(swapped, deadline), assignment=order)
+        self._measure_floors(deadline)
+        return plan
 
-    def reassign(self, observation: Observation) -> np.ndarray | None:
+    # -- set-up within the deadline ----------------------------------------------------
+
+    def _fits(self, deadline: Deadline, seconds: float, floor: float | None) -> bool:
+        """Whether a piece of set-up predicted to take `seconds` still leaves `floor` (s,
+        the rest of the step as last measured; None: SETUP_FLOOR of the budget) before
+        `deadline`. Always, without a time limit."""
+        if deadline.end == math.inf:
+            return True
+        if floor is None:
+            floor = SETUP_FLOOR * float(self.budget.seconds or 0.0)
+        return deadline.remaining() - seconds >= floor
+
+    def _build_field(self, deadline: Deadline, targets: np.ndarray, centers: np.ndarray,
+                     radii: np.ndarray, bounds: np.ndarray, inflation: float,
+                     like: GuidanceField | None) -> GuidanceField:
+        """`GuidanceField.build` (lazy), timed: a build of its own graph re-measures the
+        model's seconds per disc²."""
+        started = deadline.clock()
+        f = GuidanceField.build(targets, centers, radii, bounds, inflation=inflation,
+                                eager=False, like=like)
+        if (like is None or f._geom is not like._geom) and len(centers):
+            self._unit["build"] = (deadline.clock() - started) / len(centers) ** 2
+        return f
+
+    def _predicted(self, piece: str, n: int) -> float:
+        """Predicted s of a piece that is not a field's ("swaps", "resolve", "filling") for
+        n UAVs: what it took last time; before that, its time at warm-up for PAIRS_UAVS
+        UAVs, scaled by n (swaps, filling: neighbours) or n² (the re-solve's cost matrix)."""
+        if piece in self._seconds:
+            return self._seconds[piece]
+        ratio = max(n, PAIRS_UAVS) / PAIRS_UAVS
+        return self._unit[piece] * (ratio ** 2 if piece == "resolve" else ratio)
+
+    def _defer(self, piece: str, n: int = 0) -> None:
+        """A piece did not fit this step: shrink its prediction by DEFER_DECAY."""
+        if piece == "build":
+            self._unit["build"] *= DEFER_DECAY
+        else:
+            self._seconds[piece] = DEFER_DECAY * self._predicted(piece, n)
+
+    def _build_seconds(self, centers: np.ndarray) -> float:
+        """Predicted s for a field's own graph on these discs."""
+        return self._unit["build"] * len(centers) ** 2
+
+    def _solve_within(self, field: GuidanceField, deadline: Deadline, floor: float | None
+                      ) -> bool:
+        """Solve as many of the field's unsolved targets as fit before `floor` (s left, as
+        in `_fits`); True when none is left."""
+        todo = field.unsolved()
+        per = self._unit["solve"] * max(field.n_discs, 1) ** 2
+        if deadline.end < math.inf and per > 0.0:
+            if floor is None:
+                floor = SETUP_FLOOR * float(self.budget.seconds or 0.0)
+            todo = todo[: max(int((deadline.remaining() - floor) // per), 0)]
+        self._solve(field, deadline, todo)
+        return field.unsolved().size == 0
+
+    def _solve(self, field: GuidanceField, deadline: Deadline, todo: np.ndarray) -> None:
+        """Solve targets `todo` (K,) int of the field now, timed: re-measures the model's
+        seconds per target and disc²."""
+        if not todo.size:
+            return
+        started = deadline.clock()
+        field.solve(todo)
+        self._unit["solve"] = (deadline.clock() - started) / (todo.size
+                                                              * max(field.n_discs, 1) ** 2)
+
+    def _solve_seconds(self, field: GuidanceField) -> float:
+        """Predicted s to solve the field's unsolved targets."""
+        return self._unit["solve"] * max(field.n_discs, 1) ** 2 * field.unsolved().size
+
+    def _measure_floors(self, deadline: Deadline) -> None:
+        """What this step needed after its set-up, for the next step's decisions: from the
+        end of optimize's set-up, the ES's start and first generation (its share); from
+        the end of reassign, building the step's problem, the fallback's reserve and that."""
+        marks = self._marks
+        if deadline.end == math.inf or "setup" not in marks or "es" not in marks:
+            return
+        result = self._last_result
+        generation = 0.0 if result is None else result.wall_time / (result.nit + 1)
+        self._floor_es = (marks["es"] - marks["setup"]) + 2.0 * generation
+        build = marks["optimize"] - marks["planned"]
+        self._floor_plan = build + max(FALLBACK_BUILDS * build, self._fallback_seconds) \
+            + self._floor_es
+
+    # -- assignment ------------------------------------------------------------------
+
+    def reassign(self, observation: Observation, deadline: Deadline | None = None
+                 ) -> np.ndarray | None:
         """A better assignment of the observed targets, or None to keep them: (N,) int,
         observed UAV i takes observation.targets[result[i]]. A new target set (the first
         step, a dropout, a leg) is solved afresh by `ASSIGNMENT` on guidance distances
         (with static obstacles, up to DENSE_UP_TO UAVs; else the world's straight-line
         assignment by the same rule stands). Then, on every step, pairs exchange targets
         as `improve_by_swaps` finds (the longer of the two ways shorter by more than
-        `SWAP_HYSTERESIS_STEPS` top-speed steps), except UAVs that swapped before."""
+        `SWAP_HYSTERESIS_STEPS` top-speed steps), except UAVs that swapped before.
+        deadline: the step's; what does not fit is deferred to a later step (None: the
+        world's assignment stands this step; module docstring)."""
+        deadline = Deadline.never() if deadline is None else deadline
+        floor = self._floor_plan
         pos, tgt = observation.positions, observation.targets
         held = np.lexsort(tgt.T[::-1])  # held[k]: the UAV whose target is k-th in order
         targets = tgt[held]
         current = np.empty(len(held), dtype=np.intp)
         current[held] = np.arange(len(held))
-        field = self._assignment_field(observation, targets)
-        base = current
+        ready, field = self._assignment_field(observation, targets, deadline)
+        if not ready:
+            return None
+        n = len(pos)
         if self._targets is None or not np.array_equal(self._targets, targets):
             self._targets, self._kept = targets, np.zeros(len(targets), dtype=bool)
-            if field is not None and len(pos) <= DENSE_UP_TO:
-                base = assign(ASSIGNMENT, pos, targets,
-                              cost=_guidance_costs(field, pos, targets))
+            self._resolve = field is not None and n <= DENSE_UP_TO
+        if field is not None and deadline.end < math.inf and field.unsolved().size:
+            # the targets' shortest paths first (the re-solve and the swaps query them),
+            # spread over the steps until the rest fits
+            if not self._fits(deadline, self._solve_seconds(field), floor):
+                self._solve_within(field, deadline, floor)
+                return None
+            self._solve(field, deadline, field.unsolved())
+        swaps = self._predicted("swaps", n)
+        base = current
+        if self._resolve:
+            if not self._fits(deadline, self._predicted("resolve", n) + swaps, floor):
+                self._defer("resolve", n)
+                return None
+            started = deadline.clock()
+            base = assign(ASSIGNMENT, pos, targets, cost=_guidance_costs(field, pos, targets))
+            self._kept[:] = False
+            self._resolve = False
+            self._seconds["resolve"] = deadline.clock() - started
+        elif not self._fits(deadline, swaps, floor):
+            self._defer("swaps", n)
+            return None
+        started = deadline.clock()
         kept = self._kept[base]  # (N,) bool by UAV: it swapped before, its target stays
 
         def straight(i: np.ndarray, k: np.ndarray) -> np.ndarray:
@@ -185,31 +323,39 @@ class GuidedPlanner(EOSPPPlanner):
                                   cost=straight if field is None else around,
                                   bound=None if field is None else straight)
         self._kept[chosen[chosen != base]] = True
+        self._seconds["swaps"] = deadline.clock() - started
         if np.array_equal(chosen, current):
             return None
         return held[chosen]
 
-    def _assignment_field(self, observation: Observation, targets: np.ndarray
-                          ) -> GuidanceField | None:
+    def _assignment_field(self, observation: Observation, targets: np.ndarray,
+                          deadline: Deadline) -> tuple[bool, GuidanceField | None]:
         """The guidance field to the sorted targets around the observed static obstacles
         (as `field`'s, without arrived UAVs), rebuilt when they change; None without
-        static obstacles (straight lines) or outside 2D."""
+        static obstacles (straight lines) or outside 2D. First: False when a rebuild was
+        due and did not fit in the deadline (deferred)."""
         static = ~np.any(observation.obstacle_velocities != 0.0, axis=1)
         if observation.dimension != 2 or not static.any():
-            return None
+            return True, None
         centers = observation.obstacle_centers[static]
         radii = (observation.obstacle_radii + observation.obstacle_clearance)[static]
         f = self._assign_field
         if (f is not None and np.array_equal(f.targets, targets)
                 and not f.changed(centers, radii)):
-            return f
+            return True, f
+        inflation = 0.5 * self.settings.delta
+        like = _sharing(centers, radii, observation.bounds, inflation, f, self._field)
+        if like is None and not self._fits(deadline, self._build_seconds(centers),
+                                           self._floor_plan):
+            self._defer("build")
+            return False, None
         try:
-            f = GuidanceField.build(targets, centers, radii, observation.bounds,
-                                    inflation=0.5 * self.settings.delta, eager=False)
+            f = self._build_field(deadline, targets, centers, radii, observation.bounds,
+                                  inflation, like)
         except ValueError:
             f = None
         self._assign_field = f
-        return f
+        return True, f
 
     def problem(self, observation: Observation, drift: np.ndarray | None = None,
                 max_pairs: int | None = None, aim_drift: np.ndarray | None = None
@@ -230,9 +376,12 @@ class GuidedPlanner(EOSPPPlanner):
 
     # -- guidance --------------------------------------------------------------------
 
-    def field(self, problem: StepProblem) -> GuidanceField | None:
+    def field(self, problem: StepProblem, deadline: Deadline | None = None
+              ) -> GuidanceField | None:
         """The guidance field for the step's targets and static obstacles (rebuilt only
-        when those change); None when it cannot be built (a target outside the bounds)."""
+        when those change); None when it cannot be built (a target outside the bounds).
+        deadline: the ES's; a rebuild that does not fit keeps the last field (or straight
+        lines: None) for this step and is built, and its targets solved, over later ones."""
         static = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
         centers = problem.obstacle_centers[static]
         radii = (problem.obstacle_radii + problem.obstacle_clearance)[static]
@@ -251,29 +400,48 @@ class GuidedPlanner(EOSPPPlanner):
             centers = np.vstack([centers, problem.targets[settled]])
             radii = np.concatenate([radii, np.full(int(settled.sum()),
                                                    problem.d_uav - SETTLED_SLACK * inflation)])
+        deadline = Deadline.never() if deadline is None else deadline
         f = self._field
-        if (f is not None and len(f.targets) == problem.size
-                and np.array_equal(f.targets, problem.targets)
-                and not f.changed(centers, radii)):
+        if _built_for(f, problem.targets, centers, radii):
             return f
-        try:
-            f = GuidanceField.build(problem.targets, centers, radii, problem.bounds,
-                                    inflation=inflation, eager=False)
-        except ValueError:
-            f = None
-        self._field = f
-        return f
+        stale = f if f is not None and len(f.targets) == problem.size else None
+        new = self._pending if _built_for(self._pending, problem.targets, centers,
+                                          radii) else None
+        if new is None:
+            like = _sharing(centers, radii, problem.bounds, inflation, f, self._assign_field,
+                            self._pending)
+            if like is None and not self._fits(deadline, self._build_seconds(centers),
+                                               self._floor_es):
+                self._defer("build")
+                return stale
+            try:
+                new = self._build_field(deadline, problem.targets, centers, radii,
+                                        problem.bounds, inflation, like)
+            except ValueError:
+                self._field = self._pending = None
+                return None
+        if deadline.end < math.inf:  # its targets' shortest paths now, or over the next steps
+            if self._fits(deadline, self._solve_seconds(new), self._floor_es):
+                self._solve(new, deadline, new.unsolved())
+            elif not self._solve_within(new, deadline, self._floor_es):
+                self._pending = new
+                return stale
+        self._field, self._pending = new, None
+        return new
 
-    def guide(self, problem: StepProblem, formation: np.ndarray | None = None
-              ) -> tuple[Guide, np.ndarray, np.ndarray]:
+    def guide(self, problem: StepProblem, formation: np.ndarray | None = None,
+              deadline: Deadline | None = None) -> tuple[Guide, np.ndarray, np.ndarray]:
         """The step's local cost-to-go model, and each UAV's cost-to-go (N,) m and guidance
         heading (N,) rad; escaping UAVs steer for their sub-goal instead. formation: (N,)
-        bool, UAVs guided by the straight distance (`eospp.planners.filling`)."""
+        bool, UAVs guided by the straight distance (`eospp.planners.filling`). deadline:
+        the ES's, for the field's rebuild (`field`)."""
         pos, tgt = problem.positions, problem.targets
         straight = np.hypot(*(tgt - pos).T)
         direct = np.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
         # a swarm all in formation needs no field (and its moving targets would rebuild it)
-        f = None if formation is not None and formation.all() else self.field(problem)
+        f = None if formation is not None and formation.all() else self.field(problem,
+                                                                             deadline)
+        self._marks["setup"] = (deadline or Deadline.never()).clock()
         if f is None:
             cost, heading = straight, direct
         else:
@@ -332,13 +500,13 @@ class GuidedPlanner(EOSPPPlanner):
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         if problem.dimension == 3:  # issue 12: see `_optimize_3d`
             return self._optimize_3d(problem, deadline)
+        self._marks["optimize"] = deadline.clock()
+        formation = None
         if problem.dynamics is None:  # tight target formations: expand, then contract
-            targets, formation = self._filling.step(problem)
+            targets, formation = self._filling_step(problem, deadline)
             if targets is not problem.targets:
                 problem = dataclasses.replace(problem, targets=targets)
-        else:
-            formation = None
-        guide, cost, heading = self.guide(problem, formation)
+        guide, cost, heading = self.guide(problem, formation, deadline)
         # The coevolution's per-UAV contributions know one speed table and d_uav only: a
         # mixed swarm of any size runs the joint ES with the horizon. With acceleration
         # limits (issue 13) the coevolution still runs above ES_UP_TO: its contributions
@@ -346,6 +514,7 @@ class GuidedPlanner(EOSPPPlanner):
         # (braking) check of its result it flew show-sequence in 410 steps against 427 with
         # the joint ES on the plant-aware horizon, at a third of the time per step.
         if problem.size > ES_UP_TO and not _mixed(problem):
+            self._marks["es"] = deadline.clock()
             return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
                                   deadline)
         previous = self._heading if self._heading is not None and len(
@@ -357,8 +526,24 @@ class GuidedPlanner(EOSPPPlanner):
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
         initial = self._seeded(problem, guide, heading, pace)
+        self._marks["es"] = deadline.clock()
         return self._es.minimize(horizon, self.budget, self.rng, initial=initial,
                                  deadline=deadline)
+
+    def _filling_step(self, problem: StepProblem, deadline: Deadline
+                      ) -> tuple[np.ndarray, np.ndarray | None]:
+        """`Filling.step`, unless it would find the clusters of a new target set and that
+        does not fit (predicted: what it took last time): then the real targets, no
+        formation, this step, and the clusters on a later one."""
+        if self._filling.is_current(problem.targets):
+            return self._filling.step(problem)
+        if not self._fits(deadline, self._predicted("filling", problem.size), self._floor_es):
+            self._defer("filling", problem.size)
+            return problem.targets, None
+        started = deadline.clock()
+        out = self._filling.step(problem)
+        self._seconds["filling"] = deadline.clock() - started
+        return out
 
     def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """A 3D step: the field and the horizon are 2D, so the paper ES on the step problem
@@ -453,6 +638,7 @@ class GuidedPlanner(EOSPPPlanner):
 
     def _commanded(self, result: OptimizeResult | None, levels: np.ndarray,
                    headings: np.ndarray) -> None:
+        self._last_result = result
         state = result.state if result is not None and isinstance(
             result.state, CoevolutionState) else None
         self._warm = (levels, headings, state)
@@ -706,12 +892,31 @@ def straight_candidates(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, n
             np.repeat(elevation[None, :], k, axis=0))
 
 
+def _built_for(field: GuidanceField | None, targets: np.ndarray, centers: np.ndarray,
+               radii: np.ndarray) -> bool:
+    """Whether `field` is the one for these targets (N, 2) m and discs (M, 2), (M,) m."""
+    return (field is not None and len(field.targets) == len(targets)
+            and np.array_equal(field.targets, targets) and not field.changed(centers, radii))
+
+
+def _sharing(centers: np.ndarray, radii: np.ndarray, bounds: np.ndarray, inflation: float,
+             *fields: GuidanceField | None) -> GuidanceField | None:
+    """The first of `fields` whose shared graph a field on these obstacles takes over
+    (`GuidanceField.build(like=)`): the assignment field and the planning field share one
+    whenever no UAV has settled."""
+    return next((f for f in fields if f is not None
+                 and f.shares_graph(centers, radii, bounds, inflation)), None)
+
+
 _WARM = False
+_UNITS: dict = {}  # clock -> {"build": s per disc², "solve": s per target and disc²}
 
 
 def _warm_up_guidance() -> None:
     """Build and query a tiny field once per process, so the first real step pays no
-    compilation or cache loading of the guidance kernels."""
+    compilation or cache loading of the guidance kernels (nor of the filling's scipy
+    calls); then time a field of CALIBRATION_DISCS discs on both budget clocks: the cost
+    model's first units (`_UNITS`)."""
     global _WARM
     if _WARM:
         return
@@ -719,3 +924,60 @@ def _warm_up_guidance() -> None:
     f = GuidanceField.build([[9.0, 5.0]], [[5.0, 5.0]], [1.0], [[0.0, 10.0], [0.0, 10.0]],
                             inflation=0.5, eager=False)
     f.cost_and_direction(np.array([[1.0, 5.0]]))
+    f = GuidanceField.build([[9.0, 5.0]], [[5.0, 5.0]], [1.0], [[0.0, 10.0], [0.0, 10.0]],
+                            inflation=0.5, eager=False, like=f)
+    f.solve(f.unsolved())
+    f.solve_all()
+    filling_clusters(StepProblem.build(
+        np.array([[1.0, 1.0], [3.0, 1.0]]), np.array([[1.0, 3.0], [1.5, 3.0]]),
+        speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, 10.0], [0.0, 10.0]]), obstacle_centers=np.zeros((0, 2)),
+        obstacle_radii=np.zeros(0), obstacle_velocities=np.zeros((0, 2))))
+    # PAIRS_UAVS UAVs in a grid below a wall of discs with a gap, like narrow-gap's, their
+    # targets above it: the field, its targets' shortest paths, the re-solve, a swap pass
+    side = round(math.sqrt(PAIRS_UAVS))
+    grid = 3.0 * np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2)
+    positions, targets = grid + np.array([27.0, 7.0]), grid + np.array([27.0, 47.0])
+    m = CALIBRATION_DISCS
+    centers = np.column_stack([np.linspace(1.0, 59.0, m), np.full(m, 30.0)])
+    centers = centers[np.abs(centers[:, 0] - 30.0) > 3.0]
+    tight = StepProblem.build(  # the filling's clusters: a tight target grid
+        positions, 30.0 + 0.6 * (targets - 30.0), speed_levels=np.array([0.0, 2.0]), tau=0.2,
+        d_uav=1.5, bounds=np.array([[0.0, 60.0], [0.0, 60.0]]),
+        obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
+        obstacle_velocities=np.zeros((0, 2)))
+
+    def straight(i: np.ndarray, k: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(positions[i] - targets[k], axis=1)
+
+    clocks = (time.perf_counter, time.process_time)
+    times = []
+    for _ in range(3):  # the least of three: caches warm as in a run, no preemption
+        marks = [[c() for c in clocks]]
+        f = GuidanceField.build(targets, centers, np.full(len(centers), 2.0),
+                                [[0.0, 60.0], [0.0, 60.0]], inflation=0.25, eager=False)
+        marks.append([c() for c in clocks])
+        f.solve_all()
+        marks.append([c() for c in clocks])
+        base = assign(ASSIGNMENT, positions, targets,
+                      cost=_guidance_costs(f, positions, targets))
+        marks.append([c() for c in clocks])
+        improve_by_swaps(positions, targets, base, hysteresis=0.8, bound=straight,
+                         cost=functools.partial(_cost_of, f, positions))
+        marks.append([c() for c in clocks])
+        Filling().step(tight)
+        marks.append([c() for c in clocks])
+        times.append(np.diff(np.array(marks), axis=0))  # (pieces, clocks) s
+    least = np.min(times, axis=0)
+    m2 = len(centers) ** 2
+    for j, c in enumerate(clocks):
+        build, solve, resolve, swaps, filling = least[:, j]
+        _UNITS[c] = {"build": float(build / m2), "solve": float(solve / (len(targets) * m2)),
+                     "resolve": float(resolve), "swaps": float(swaps),
+                     "filling": float(filling)}
+
+
+def _cost_of(field: GuidanceField, positions: np.ndarray, i: np.ndarray, k: np.ndarray
+             ) -> np.ndarray:
+    """(M,) m: the field's cost-to-go of UAVs i to targets k (a swap pass's cost)."""
+    return field.cost_to_go_one(positions[i], k)

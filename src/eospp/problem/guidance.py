@@ -661,6 +661,14 @@ def _solve_all(geom, state):
             _solve(i, geom, state)
 
 
+@compiled
+def _solve_some(index, geom, state):
+    ready = state[READY]
+    for i in index:
+        if not ready[i]:
+            _solve(i, geom, state)
+
+
 # -- the shared graph (numpy; M is small) ---------------------------------------------------
 
 
@@ -1126,6 +1134,22 @@ class GuidanceField:
     def solve_all(self) -> None:
         """Compute every target's distances now (what `eager=True` does at build time)."""
         _solve_all(self._geom, self._state)
+
+    def solve(self, index) -> None:
+        """Compute the distances of targets `index` (K,) int now, those not solved yet (the
+        values are those a lazy query would compute)."""
+        _solve_some(np.asarray(index, dtype=np.int64).reshape(-1), self._geom, self._state)
+
+    def unsolved(self) -> np.ndarray:
+        """(K,) int: the targets whose distances are not computed yet."""
+        return np.flatnonzero(~self._state[READY])
+
+    def shares_graph(self, centers, radii, bounds, inflation: float) -> bool:
+        """Whether a field built on these obstacles would take over this one's shared graph
+        (`build(like=)`): the same arrays in the same order, bounds and inflation."""
+        c = np.reshape(np.asarray(centers, dtype=float), (-1, 2))
+        return self._same_obstacles((c, np.asarray(radii, dtype=float).reshape(-1),
+                                     np.asarray(bounds, dtype=float), float(inflation)))
 
     @property
     def n_discs(self) -> int:
