@@ -38,6 +38,9 @@ from eospp.problem.dynamics import stopping_distance
 from eospp.problem.step import MAX_PAIRS_PER_UAV, StepProblem, TooManyPairs, packing_pairs
 
 FALLBACK_BUILDS = 3.0  # the fallback's fixed set costs about this many problem builds
+GENERATION_SLACK = 0.5  # of the last step's mean ES generation, kept off the ES's deadline:
+# the ES starts a generation when the last one's time is left, and on a loaded machine the
+# next can take longer (caches cold after a preemption; measured up to +30 % at N = 9)
 DEADLINE_UAVS = 2_000  # the largest swarm whose steps were measured to end within B + 10 ms
 # of a 20 ms budget (benchmarks/plan_deadline.py, docs/robustness.md)
 
@@ -65,6 +68,7 @@ class EOSPPPlanner:
         self._es: MixedIntegerES | None = None
         self._observer = DisturbanceObserver()
         self._fallback_seconds = 0.0  # s, the last fallback's fixed part on a time budget
+        self._generation_seconds = 0.0  # s, the last step's mean ES generation (time budget)
         _warm_up()
 
     def problem(self, observation: Observation, drift: np.ndarray | None = None,
@@ -152,9 +156,11 @@ class EOSPPPlanner:
         # (two more checks built, a few whole-swarm candidates evaluated), or what its fixed
         # part took last step: keep that much of a time budget free for it, so that it too
         # ends by the deadline.
+        # The ES's deadline also keeps GENERATION_SLACK of a generation off the end.
         reserve = max(FALLBACK_BUILDS * (deadline.clock() - started), self._fallback_seconds) \
             if self.settings.fallback else 0.0
-        es_deadline = Deadline(deadline.clock, deadline.end - reserve)
+        es_deadline = Deadline(deadline.clock, deadline.end - reserve
+                               - GENERATION_SLACK * self._generation_seconds)
         if self.settings.fallback and es_deadline.passed():
             # Building the step left nothing for the ES once the fallback's share is kept
             # (a very large swarm): go straight to the fixed safe set, hover among it.
@@ -163,6 +169,8 @@ class EOSPPPlanner:
                                     math.inf, 0, 0, 0.0, "seconds (no time left for the ES)")
         else:
             result = self.optimize(problem, es_deadline)
+        if deadline.end < math.inf and result.nit:
+            self._generation_seconds = result.wall_time / (result.nit + 1)
         levels, headings, elevations = result.levels, result.headings, result.elevations
         if problem.dimension == 3 and elevations is None:
             elevations = np.zeros(problem.size)

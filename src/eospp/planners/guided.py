@@ -50,6 +50,37 @@ by, where the search starts and which optimiser runs change:
    without limits (its per-UAV terms predict eq. 1; its result is judged by the step
    problem's braking check, and the fallback is plant-aware).
 
+8. **Set-up within the deadline** (a time budget; with a counted one every piece runs
+   when due, as before). A step's set-up has pieces that can wait: the assignment's field
+   (rebuilt when the static obstacles or the target set change), its targets' shortest
+   paths, the re-solve of a new target set on them, the swap pass, the planning field's
+   rebuild (targets moved by the filling, a UAV settled, an obstacle seen) with its
+   targets' shortest paths, and the filling's clusters of a new target set. Each runs only
+   if the time left on the step's deadline, less its predicted cost, still holds the rest
+   of the step: before `reassign`, building the step's problem, the fallback's reserve and
+   the ES's share; inside `optimize` (whose deadline is already net of the reserve), the
+   ES's share: the set-up after the pieces (the field's queries, the horizon, the seeds),
+   the ES's start and one generation. Those floors are what the last step measured
+   (`SETUP_FLOOR` of the budget before the first). Otherwise the step plans with what it
+   has (the last field, or straight lines; the world's assignment; the real targets) and
+   the piece is tried again on the next step, its prediction shrunk by `DEFER_DECAY` a
+   step (so a measurement a preemption inflated does not keep it out for good). A field's
+   shortest paths are solved as many targets as fit a step when not all do, so a field
+   too large for one step is ready after a few (spread over steps); it replaces the last
+   one only once every target is solved.
+   **Predicted costs**: a field's graph costs `build` s per disc², a target's shortest
+   paths `solve` s per disc², both first timed at warm-up on a wall of CALIBRATION_DISCS
+   discs (the least of three runs, on the budget's clock) and re-measured whenever the
+   planner builds or solves; the re-solve, the swap pass and the filling cost what they
+   took last time, before that their warm-up time for PAIRS_UAVS UAVs scaled by N² (the
+   re-solve's cost matrix) or N. The assignment field and the planning field share one
+   graph (`GuidanceField.build(like=)`) whenever they have the same discs (no UAV has
+   settled), and the planning field takes over the assignment field's solved targets.
+   **Why a stale field is safe**: the field only ranks candidates and seeds the search;
+   the hard constraints (separation, clearance, workspace, braking) are the step
+   problem's, built fresh every step from the observation, and the fallback judges on it
+   too. A stale or missing field can make a step slower, never unsafe.
+
 In 3D (issue 12) the horizon and the coevolution are 2D: a 3D step
 is the paper ES on the step problem at every swarm size, each UAV aiming at its target or,
 where a building stands between, at an anchor along a horizontal path around the
