@@ -285,3 +285,36 @@ def test_changed_ignores_order_and_sees_a_new_obstacle():
     assert not field.changed(centers[::-1], radii[::-1])
     assert field.changed(np.vstack([centers, [[5.0, 5.0]]]), np.append(radii, 1.0))
     assert field.changed(centers, radii + np.array([0.0, 0.1]))
+
+
+def test_a_field_built_like_another_shares_its_graph_and_answers_as_one_built_afresh():
+    rng = np.random.default_rng(5)
+    centers, radii = random_discs(rng, 12, overlapping=True)
+    targets = free_points(rng, 6, centers, radii + 0.5)
+    points = free_points(rng, 200, centers, radii + 0.5)
+    index = rng.integers(0, 6, size=200)
+    first = GuidanceField.build(targets, centers, radii, BOX, inflation=0.5, eager=False)
+    first.cost_to_go_one(points, index)  # solves the targets it needs, lazily
+    order = rng.permutation(6)
+    fresh = GuidanceField.build(targets[order], centers, radii, BOX, inflation=0.5,
+                                eager=False)
+    like = GuidanceField.build(targets[order], centers, radii, BOX, inflation=0.5,
+                               eager=False, like=first)
+    assert like.n_solved == first.n_solved > 0  # the shared targets' distances taken over
+    assert like.shares_graph(centers, radii, BOX, 0.5)
+    assert np.array_equal(like.cost_matrix(points), fresh.cost_matrix(points))
+    other = GuidanceField.build(targets, centers, radii + 0.1, BOX, inflation=0.5,
+                                eager=False, like=first)
+    assert other.n_solved == 0 and not other.shares_graph(centers, radii, BOX, 0.5)
+
+
+def test_solving_some_targets_gives_the_values_a_lazy_query_computes():
+    rng = np.random.default_rng(6)
+    centers, radii = random_discs(rng, 10, overlapping=False)
+    targets = free_points(rng, 5, centers, radii + 1.0)
+    points = free_points(rng, 100, centers, radii + 1.0)
+    lazy = GuidanceField.build(targets, centers, radii, BOX, inflation=1.0, eager=False)
+    some = GuidanceField.build(targets, centers, radii, BOX, inflation=1.0, eager=False)
+    some.solve([1, 3])
+    assert list(some.unsolved()) == [0, 2, 4]
+    assert np.array_equal(some.cost_matrix(points), lazy.cost_matrix(points))

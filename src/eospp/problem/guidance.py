@@ -18,7 +18,10 @@ polygon roadmap). So:
   whose nodes are the bitangent ends and whose edges are those segments plus the arcs
   between consecutive nodes of one free arc. Overlapping discs ("a wall of discs") need no
   special case: a tangent that crosses a neighbour is not visible and an arc inside a
-  neighbour is not free. O(M^3) work, M = number of discs: about 1 ms for M = 50.
+  neighbour is not free. O(M^3) work, M = number of discs, compiled: 0.55 ms for
+  narrow-gap's 28 discs (1.8 ms as numpy and Python loops; the kernels keep their
+  arithmetic, so the graph is bit for bit theirs). A field built `like=` another on the
+  same obstacles takes its graph over, and the distances of the targets they share.
 - **Per target**: the target's own tangents to each circle ("seeds") and one Dijkstra over
   the shared graph, giving the distance from every node to that target; O(G log G) for G
   nodes. This is the only per-target work, and it is done for each target either at
@@ -669,7 +672,7 @@ def _solve_some(index, geom, state):
             _solve(i, geom, state)
 
 
-# -- the shared graph (numpy; M is small) ---------------------------------------------------
+# -- the shared graph (numpy around compiled loops; M is small) ----------------------------
 
 
 def _clean_discs(centers: np.ndarray, radii: np.ndarray, bounds: np.ndarray) -> np.ndarray:
