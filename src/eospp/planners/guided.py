@@ -217,12 +217,12 @@ class GuidedPlanner(EOSPPPlanner):
     def _build_field(self, deadline: Deadline, targets: np.ndarray, centers: np.ndarray,
                      radii: np.ndarray, bounds: np.ndarray, inflation: float,
                      like: GuidanceField | None) -> GuidanceField:
-        """`GuidanceField.build` (lazy), timed: a build of its own graph re-measures the
-        model's seconds per disc²."""
+        """`GuidanceField.build` (lazy), timed: a build of its own graph (no `like`, which
+        the caller picked by `_sharing`) re-measures the model's seconds per disc²."""
         started = deadline.clock()
         f = GuidanceField.build(targets, centers, radii, bounds, inflation=inflation,
                                 eager=False, like=like)
-        if (like is None or f._geom is not like._geom) and len(centers):
+        if like is None and len(centers):
             self._unit["build"] = (deadline.clock() - started) / len(centers) ** 2
         return f
 
