@@ -64,6 +64,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from eospp.geometry.distance import min_distance_over_step, min_distance_to_cylinder
@@ -98,6 +99,9 @@ SWAP_HYSTERESIS_STEPS = 2.0  # a swap must shorten the longer way by this many s
 SETTLED_SLACK = 0.5  # × the inflation, off a settled UAV's disc in the field: a lane between two
 # settled UAVs 2 (d_uav + inflation) apart stays open (crossing's 4 m target grid)
 PACE_MARGIN = 2.0  # steps: in a drift a UAV paces itself to arrive this long before the last
+YIELD_RANGE = 6.0  # × d_uav: a UAV closing head-on on another this near yields to its right
+YIELD_CONE = np.cos(np.pi / 3)  # head-on: each is within 60° of the other's guidance heading
+YIELD_ANGLE = np.pi / 4  # rad, clockwise off the guidance heading while it yields
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
 
@@ -287,6 +291,15 @@ class GuidedPlanner(EOSPPPlanner):
         anchors = np.where(visible[:, None], tgt, pos + ahead[:, None] * unit)
         offsets = np.where(visible, 0.0, cost - ahead)
         final = visible.copy()
+        turn = yield_right(pos, heading, cost, problem.d_uav)
+        if turn.any():
+            y = np.flatnonzero(turn)
+            heading = heading.copy()
+            heading[y] = heading[y] - YIELD_ANGLE
+            side = np.column_stack([np.cos(heading[y]), np.sin(heading[y])])
+            anchors[y] = pos[y] + ahead[y, None] * side
+            offsets[y] = cost[y] - ahead[y]
+            final[y] = False
         escape = self._escapes(problem, cost)
         if escape.any():
             e = np.flatnonzero(escape)
@@ -488,6 +501,35 @@ def _guidance_costs(field: GuidanceField | None, positions: np.ndarray, targets:
     i, k = np.nonzero(euclid <= upper * (1.0 + 1e-9))
     cost[i, k] = field.cost_to_go_one(positions[i], k)
     return cost
+
+
+def yield_right(positions: np.ndarray, heading: np.ndarray, cost: np.ndarray,
+                d_uav: float) -> np.ndarray:
+    """(N,) bool: the UAVs that yield to their right this step (the roundabout rule).
+
+    UAV i yields when another UAV j is within YIELD_RANGE d_uav, each is inside the other's
+    YIELD_CONE around its guidance heading (they close head-on), and j is nearer than i's
+    way to go (j stands between i and its target). Both of a head-on pair yield, so they
+    pass left side to left side, and a ring of UAVs crossing at its centre turns into a
+    roundabout instead of a jam. positions: (N, 2) m; heading: (N,) rad, each UAV's
+    guidance heading; cost: (N,) m, its cost-to-go."""
+    n = len(positions)
+    if n < 2:
+        return np.zeros(n, dtype=bool)
+    pairs = cKDTree(positions).query_pairs(YIELD_RANGE * d_uav, output_type="ndarray")
+    if not len(pairs):
+        return np.zeros(n, dtype=bool)
+    i, j = pairs[:, 0], pairs[:, 1]
+    rel = positions[j] - positions[i]  # (K, 2) m, from i to j
+    gap = np.maximum(np.hypot(*rel.T), 1e-12)
+    unit = np.column_stack([np.cos(heading), np.sin(heading)])
+    ahead_i = np.einsum("kd,kd->k", unit[i], rel) / gap  # cos of j off i's heading
+    ahead_j = -np.einsum("kd,kd->k", unit[j], rel) / gap
+    head_on = (ahead_i > YIELD_CONE) & (ahead_j > YIELD_CONE)
+    out = np.zeros(n, dtype=bool)
+    out[i[head_on & (gap < cost[i])]] = True
+    out[j[head_on & (gap < cost[j])]] = True
+    return out
 
 
 def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray,
