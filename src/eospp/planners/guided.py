@@ -508,9 +508,10 @@ def yield_right(positions: np.ndarray, heading: np.ndarray, cost: np.ndarray,
     """(N,) bool: the UAVs that yield to their right this step (the roundabout rule).
 
     UAV i yields when another UAV j is within YIELD_RANGE d_uav, each is inside the other's
-    YIELD_CONE around its guidance heading (they close head-on), and j is nearer than i's
-    way to go (j stands between i and its target). Both of a head-on pair yield, so they
-    pass left side to left side, and a ring of UAVs crossing at its centre turns into a
+    YIELD_CONE around its guidance heading (they close head-on), and each is nearer than
+    the other's way to go (each stands between the other and its target: a UAV that has
+    arrived is in no one's way). Both of a head-on pair yield, so they pass left side to
+    left side, and a ring of UAVs crossing at its centre turns into a
     roundabout instead of a jam. positions: (N, 2) m; heading: (N,) rad, each UAV's
     guidance heading; cost: (N,) m, its cost-to-go."""
     n = len(positions)
@@ -525,10 +526,10 @@ def yield_right(positions: np.ndarray, heading: np.ndarray, cost: np.ndarray,
     unit = np.column_stack([np.cos(heading), np.sin(heading)])
     ahead_i = np.einsum("kd,kd->k", unit[i], rel) / gap  # cos of j off i's heading
     ahead_j = -np.einsum("kd,kd->k", unit[j], rel) / gap
-    head_on = (ahead_i > YIELD_CONE) & (ahead_j > YIELD_CONE)
+    head_on = (ahead_i > YIELD_CONE) & (ahead_j > YIELD_CONE) & (gap < cost[i]) & (
+        gap < cost[j])
     out = np.zeros(n, dtype=bool)
-    out[i[head_on & (gap < cost[i])]] = True
-    out[j[head_on & (gap < cost[j])]] = True
+    out[i[head_on]] = out[j[head_on]] = True
     return out
 
 
