@@ -291,7 +291,7 @@ class GuidedPlanner(EOSPPPlanner):
         anchors = np.where(visible[:, None], tgt, pos + ahead[:, None] * unit)
         offsets = np.where(visible, 0.0, cost - ahead)
         final = visible.copy()
-        turn = yield_right(pos, heading, cost, problem.d_uav)
+        turn = yield_right(pos, tgt, problem.d_uav)
         if turn.any():
             y = np.flatnonzero(turn)
             heading = heading.copy()
@@ -503,17 +503,17 @@ def _guidance_costs(field: GuidanceField | None, positions: np.ndarray, targets:
     return cost
 
 
-def yield_right(positions: np.ndarray, heading: np.ndarray, cost: np.ndarray,
-                d_uav: float) -> np.ndarray:
+def yield_right(positions: np.ndarray, targets: np.ndarray, d_uav: float) -> np.ndarray:
     """(N,) bool: the UAVs that yield to their right this step (the roundabout rule).
 
-    UAV i yields when another UAV j is within YIELD_RANGE d_uav, each is inside the other's
-    YIELD_CONE around its guidance heading (they close head-on), and each is nearer than
-    the other's way to go (each stands between the other and its target: a UAV that has
-    arrived is in no one's way). Both of a head-on pair yield, so they pass left side to
-    left side, and a ring of UAVs crossing at its centre turns into a
-    roundabout instead of a jam. positions: (N, 2) m; heading: (N,) rad, each UAV's
-    guidance heading; cost: (N,) m, its cost-to-go."""
+    UAV i yields when another UAV j is within YIELD_RANGE d_uav and they close head-on:
+    each lies within the YIELD_CONE of the other's straight line to its target, nearer
+    than that target (a UAV that has arrived is in no one's way). Both of a head-on pair
+    yield, so they pass left side to left side, and a ring of UAVs crossing at its centre
+    turns into a roundabout instead of a jam. The straight lines, not the guidance
+    headings, tell head-on: next to an obstacle the guidance heading points along its rim
+    (or out of its inflated disc), and UAVs that fly the same way through a forest would
+    seem to close on each other. positions, targets: (N, 2) m."""
     n = len(positions)
     if n < 2:
         return np.zeros(n, dtype=bool)
@@ -523,11 +523,12 @@ def yield_right(positions: np.ndarray, heading: np.ndarray, cost: np.ndarray,
     i, j = pairs[:, 0], pairs[:, 1]
     rel = positions[j] - positions[i]  # (K, 2) m, from i to j
     gap = np.maximum(np.hypot(*rel.T), 1e-12)
-    unit = np.column_stack([np.cos(heading), np.sin(heading)])
-    ahead_i = np.einsum("kd,kd->k", unit[i], rel) / gap  # cos of j off i's heading
-    ahead_j = -np.einsum("kd,kd->k", unit[j], rel) / gap
-    head_on = (ahead_i > YIELD_CONE) & (ahead_j > YIELD_CONE) & (gap < cost[i]) & (
-        gap < cost[j])
+    way = targets - positions  # (N, 2) m
+    far = np.maximum(np.hypot(*way.T), 1e-12)  # (N,) m
+    ahead_i = np.einsum("kd,kd->k", way[i], rel) / (far[i] * gap)  # cos of j off i's way
+    ahead_j = -np.einsum("kd,kd->k", way[j], rel) / (far[j] * gap)
+    head_on = ((ahead_i > YIELD_CONE) & (ahead_j > YIELD_CONE) & (gap < far[i])
+               & (gap < far[j]))
     out = np.zeros(n, dtype=bool)
     out[i[head_on]] = out[j[head_on]] = True
     return out
