@@ -18,6 +18,7 @@ from eospp.planners.guided import (
     crab_headings,
     obvious_candidates,
     paced_levels,
+    yield_right,
 )
 from eospp.planners.settings import PlannerSettings, Preset
 from eospp.problem.dynamics import Dynamics
@@ -544,3 +545,42 @@ def test_in_a_drift_a_uav_with_time_to_spare_paces_itself_to_arrive_with_the_las
     # calm: no pace, the seeds fly the top level
     levels, _ = obvious_candidates(pb, guide, heading)
     assert np.all(levels[1] == 3)
+
+
+def test_uavs_closing_head_on_yield_and_others_do_not():
+    # a head-on pair 6 m apart, one flying the same way behind another, one that has arrived
+    positions = np.array([[20.0, 30.0], [26.0, 30.0], [20.0, 10.0], [23.0, 10.0],
+                          [40.0, 50.0], [44.0, 50.0]])
+    targets = np.array([[40.0, 30.0], [0.0, 30.0], [50.0, 10.0], [53.0, 10.0],
+                        [60.0, 50.0], [44.0, 50.0]])
+    assert yield_right(positions, targets, 1.5).tolist() == [True, True, False, False,
+                                                             False, False]
+
+
+def ring(count: int, radius: float) -> str:
+    return f"""
+[swarm]
+start = {{ kind = "circle", count = {count}, radius = {radius}, center = [30, 30] }}
+target = {{ kind = "circle", radius = {radius}, center = [30, 30], rotation = 180.0 }}
+assignment = "fixed"
+"""
+
+
+@pytest.mark.parametrize("count", [2, 6], ids=["head-on pair", "ring of 6"])
+def test_a_ring_to_antipodes_turns_into_a_roundabout(count: int):
+    # Every UAV yields to its right, so each passes the centre with it on its left: the
+    # sign of (start − c) × (p − c) where it comes closest to the centre c is the same for
+    # all. Without the rule the ring of 6 jams at the centre and passes it on both sides.
+    sc = scenario(ring(count, 10.0), max_steps=200)
+    result, m = fly(sc)
+    assert m.success, m.outcome
+    assert m.safety_violations == 0
+    assert m.min_separation >= sc.limits.d_uav - 1e-9
+    pos = np.asarray(result.positions)  # (T, N, 2) m
+    rel = pos - np.array([30.0, 30.0])
+    closest = np.argmin(np.hypot(rel[..., 0], rel[..., 1]), axis=0)
+    at = rel[closest, np.arange(count)]
+    side = rel[0, :, 0] * at[:, 1] - rel[0, :, 1] * at[:, 0]
+    assert np.all(side > 0.0), side
+    assert m.steps <= 54  # straight at 2 m/s: 50 steps; the pair takes 53 (51 without
+    # the rule: it yields early), the ring of 6 54 (58 without)
