@@ -25,6 +25,14 @@ by, where the search starts and which optimiser runs change:
 3. **Deadlock resolution**: a UAV whose cost-to-go has not dropped for `STALL_STEPS` steps
    takes a temporary sub-goal to one side of its guidance direction (the fast preset's
    escape timers, `eospp.optimizers.coevolution.advance_escapes`, reused).
+3b. **Head-on encounters: the roundabout rule** (`yield_right`): a UAV closing head-on on
+   another (within `YIELD_RANGE` d_uav, each inside the other's `YIELD_CONE` around its
+   straight line to its target, nearer than that target) yields to its right: its guidance
+   heading, the seeds along it and its anchor (`ANCHOR_AHEAD` along it, not final) turn
+   `YIELD_ANGLE` clockwise for the step. Both of a pair yield, so they pass left side to
+   left side and a ring crossing at its centre becomes a roundabout instead of a jam; both
+   optimisers see it (the coevolution aims at the same anchors). The hard constraints are
+   untouched (docs/decisions.md: circle-16 147 → 105 steps, circle-64 400 → 247).
 4. **The obvious candidates are always in the initial population**: hover, every UAV
    straight along its guidance direction at each speed level, every UAV at the level that
    lands closest to its target (a UAV that has arrived stays), and the previous step's
@@ -100,8 +108,9 @@ SETTLED_SLACK = 0.5  # × the inflation, off a settled UAV's disc in the field: 
 # settled UAVs 2 (d_uav + inflation) apart stays open (crossing's 4 m target grid)
 PACE_MARGIN = 2.0  # steps: in a drift a UAV paces itself to arrive this long before the last
 YIELD_RANGE = 6.0  # × d_uav: a UAV closing head-on on another this near yields to its right
-YIELD_CONE = np.cos(np.pi / 3)  # head-on: each is within 60° of the other's guidance heading
-YIELD_ANGLE = np.pi / 4  # rad, clockwise off the guidance heading while it yields
+YIELD_CONE = np.cos(np.pi / 3)  # head-on: each is within 60° of the other's way to its target
+YIELD_ANGLE = np.pi / 4  # rad, clockwise off the guidance heading while it yields (π/6, π/3:
+# circle-16 117 and 107 steps, against 105)
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
 
