@@ -125,7 +125,8 @@ def test_obvious_candidates_hover_go_straight_and_stop_on_the_target():
     sc = builtin_scenario("calm")
     planner = make_planner("eospp", sc, np.random.default_rng(0), Budget(generations=1))
     start, targets = sc.start_positions(), sc.target_positions()
-    targets = targets.copy()
+    targets = targets[GuidedPlanner.assign(start, targets)]  # as the world assigns them: no
+    # two UAVs close head-on (the raw order crosses the grid, and those would yield)
     targets[0] = start[0] + [0.1, 0.0]  # UAV 0 is almost there
     obs = Observation(step=0, positions=start, targets=targets,
                       obstacle_centers=np.zeros((0, 2)), obstacle_radii=[],
