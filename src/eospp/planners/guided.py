@@ -25,6 +25,14 @@ by, where the search starts and which optimiser runs change:
 3. **Deadlock resolution**: a UAV whose cost-to-go has not dropped for `STALL_STEPS` steps
    takes a temporary sub-goal to one side of its guidance direction (the fast preset's
    escape timers, `eospp.optimizers.coevolution.advance_escapes`, reused).
+3b. **Head-on encounters: the roundabout rule** (`yield_right`): a UAV closing head-on on
+   another (within `YIELD_RANGE` d_uav, each inside the other's `YIELD_CONE` around its
+   straight line to its target, nearer than that target) yields to its right: its guidance
+   heading, the seeds along it and its anchor (`ANCHOR_AHEAD` along it, not final) turn
+   `YIELD_ANGLE` clockwise for the step. Both of a pair yield, so they pass left side to
+   left side and a ring crossing at its centre becomes a roundabout instead of a jam; both
+   optimisers see it (the coevolution aims at the same anchors). The hard constraints are
+   untouched (docs/decisions.md: circle-16 147 → 105 steps, circle-64 400 → 247).
 4. **The obvious candidates are always in the initial population**: hover, every UAV
    straight along its guidance direction at each speed level, every UAV at the level that
    lands closest to its target (a UAV that has arrived stays), and the previous step's
@@ -98,6 +106,7 @@ import math
 import time
 
 import numpy as np
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from eospp.geometry.distance import min_distance_over_step, min_distance_to_cylinder
@@ -139,6 +148,10 @@ CALIBRATION_DISCS = 24  # discs of the field timed at warm-up (the per-disc cost
 PAIRS_UAVS = 9  # UAVs of the swaps, re-solve and filling timed at warm-up
 DEFER_DECAY = 0.9  # a deferred piece's prediction shrinks by this a step (a measurement that
 # a preemption inflated on a wall clock must not keep a piece out for good)
+YIELD_RANGE = 6.0  # × d_uav: a UAV closing head-on on another this near yields to its right
+YIELD_CONE = np.cos(np.pi / 3)  # head-on: each is within 60° of the other's way to its target
+YIELD_ANGLE = np.pi / 4  # rad, clockwise off the guidance heading while it yields (π/6, π/3:
+# circle-16 117 and 107 steps, against 105)
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
 
@@ -486,6 +499,15 @@ class GuidedPlanner(EOSPPPlanner):
         anchors = np.where(visible[:, None], tgt, pos + ahead[:, None] * unit)
         offsets = np.where(visible, 0.0, cost - ahead)
         final = visible.copy()
+        turn = yield_right(pos, tgt, problem.d_uav)
+        if turn.any():
+            y = np.flatnonzero(turn)
+            heading = heading.copy()
+            heading[y] = heading[y] - YIELD_ANGLE
+            side = np.column_stack([np.cos(heading[y]), np.sin(heading[y])])
+            anchors[y] = pos[y] + ahead[y, None] * side
+            offsets[y] = cost[y] - ahead[y]
+            final[y] = False
         escape = self._escapes(problem, cost)
         if escape.any():
             e = np.flatnonzero(escape)
@@ -705,6 +727,37 @@ def _guidance_costs(field: GuidanceField | None, positions: np.ndarray, targets:
     i, k = np.nonzero(euclid <= upper * (1.0 + 1e-9))
     cost[i, k] = field.cost_to_go_one(positions[i], k)
     return cost
+
+
+def yield_right(positions: np.ndarray, targets: np.ndarray, d_uav: float) -> np.ndarray:
+    """(N,) bool: the UAVs that yield to their right this step (the roundabout rule).
+
+    UAV i yields when another UAV j is within YIELD_RANGE d_uav and they close head-on:
+    each lies within the YIELD_CONE of the other's straight line to its target, nearer
+    than that target (a UAV that has arrived is in no one's way). Both of a head-on pair
+    yield, so they pass left side to left side, and a ring of UAVs crossing at its centre
+    turns into a roundabout instead of a jam. The straight lines, not the guidance
+    headings, tell head-on: next to an obstacle the guidance heading points along its rim
+    (or out of its inflated disc), and UAVs that fly the same way through a forest would
+    seem to close on each other. positions, targets: (N, 2) m."""
+    n = len(positions)
+    if n < 2:
+        return np.zeros(n, dtype=bool)
+    pairs = cKDTree(positions).query_pairs(YIELD_RANGE * d_uav, output_type="ndarray")
+    if not len(pairs):
+        return np.zeros(n, dtype=bool)
+    i, j = pairs[:, 0], pairs[:, 1]
+    rel = positions[j] - positions[i]  # (K, 2) m, from i to j
+    gap = np.maximum(np.hypot(*rel.T), 1e-12)
+    way = targets - positions  # (N, 2) m
+    far = np.maximum(np.hypot(*way.T), 1e-12)  # (N,) m
+    ahead_i = np.einsum("kd,kd->k", way[i], rel) / (far[i] * gap)  # cos of j off i's way
+    ahead_j = -np.einsum("kd,kd->k", way[j], rel) / (far[j] * gap)
+    head_on = ((ahead_i > YIELD_CONE) & (ahead_j > YIELD_CONE) & (gap < far[i])
+               & (gap < far[j]))
+    out = np.zeros(n, dtype=bool)
+    out[i[head_on]] = out[j[head_on]] = True
+    return out
 
 
 def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray,
