@@ -505,6 +505,44 @@ SEARCH_ITERATIONS = math.ceil(math.log(1e-12) / math.log(GOLDEN))  # 58, as ther
 
 
 @compiled
+def local_terms_3d(rel, move, held, ok, need, warn, endpoint, violation, penalty):
+    """The 3D coevolution's pair terms (`eospp.optimizers.coevolution._Step3`): for each of
+    r UAVs, C candidate displacements and its D neighbours (UAVs held at the context, or
+    spheres), add the violation (need − swept or end-point distance, when positive) and
+    the unweighted warning penalty ((warn − swept)² when positive) into violation and
+    penalty (r, C). rel: (r, D, 3) m, the UAV's start minus the neighbour's; move: (r, C, 3)
+    m; held: (r, D, 3) m, the neighbour's displacement; ok: (r, D) bool, a real
+    neighbour; need, warn: (r, D) m. The swept distance is `step_terms_3d`'s formula
+    (`eospp.geometry.distance.min_distance_nd`)."""
+    r_count, c_count = violation.shape
+    d_count = ok.shape[1]
+    for r in range(r_count):
+        for c in range(c_count):
+            v = 0.0
+            pen = 0.0
+            for k in range(d_count):
+                if not ok[r, k]:
+                    continue
+                dx = move[r, c, 0] - held[r, k, 0]
+                dy = move[r, c, 1] - held[r, k, 1]
+                dz = move[r, c, 2] - held[r, k, 2]
+                rx, ry, rz = rel[r, k, 0], rel[r, k, 1], rel[r, k, 2]
+                s = (rx * dx + ry * dy + rz * dz) / max(dx * dx + dy * dy + dz * dz, TINY)
+                s = min(max(-s, 0.0), 1.0)
+                cx, cy, cz = rx + s * dx, ry + s * dy, rz + s * dz
+                swept = math.sqrt(cx * cx + cy * cy + cz * cz)
+                if endpoint:
+                    ex, ey, ez = rx + dx, ry + dy, rz + dz
+                    v += max(need[r, k] - math.sqrt(ex * ex + ey * ey + ez * ez), 0.0)
+                else:
+                    v += max(need[r, k] - swept, 0.0)
+                w = max(warn[r, k] - swept, 0.0)
+                pen += w * w
+            violation[r, c] += v
+            penalty[r, c] += pen
+
+
+@compiled
 def _cylinder_xyz(x, y, z, radius, bottom, top):
     """`eospp.geometry.distance.cylinder_distance` of one point (relative to the axis)."""
     radial = math.hypot(x, y) - radius
@@ -654,5 +692,8 @@ def warm_up() -> None:
                   two.copy(), two.copy())
     cylinder_min_distances(np.ones((1, 3)), np.ones((2, 1, 3)), one + 0.5, one, one + 2.0,
                            np.empty((2, 1)))
+    local_terms_3d(np.ones((1, 1, 3)), np.ones((1, 2, 3)), np.zeros((1, 1, 3)),
+                   np.ones((1, 1), dtype=np.bool_), np.ones((1, 1)), np.ones((1, 1)), False,
+                   np.zeros((1, 2)), np.zeros((1, 2)))
     piecewise_approach(np.zeros((2, 2, 2, 2)), one, one, one, one, pair[:1], pair[1:],
                        np.zeros(0, dtype=np.intp), False, np.empty((2, 1)), np.empty((2, 1)))

@@ -27,10 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eospp import kernels
 from eospp.geometry.deb import deb_key, deb_pick
-from eospp.geometry.distance import min_distance_xy
-from eospp.geometry.heading import TWO_PI, wrap_heading
+from eospp.geometry.distance import cylinder_distance, min_distance_to_cylinder, min_distance_xy
+from eospp.geometry.heading import TWO_PI, velocity_3d, wrap_heading
 from eospp.optimizers.budget import Budget, Deadline
+from eospp.optimizers.es import reflect_elevations
 from eospp.optimizers.result import OptimizeResult
 from eospp.problem.fitness import log_fitness
 from eospp.problem.step import CollisionCheck, StepProblem
@@ -65,6 +67,9 @@ class CoevolutionState:
     sigma: np.ndarray  # (N,) float, rad, per-UAV heading step sizes
     stall: np.ndarray  # (N,) int, consecutive steps hovered short of the target
     escape: np.ndarray  # (N,) int, escape steps left, signed by side
+
+
+TILT = math.pi / 4  # rad, 3D: the fan's rings above and below the goal direction
 
 
 def colour_classes(n: int, pair_i: np.ndarray, pair_j: np.ndarray) -> list[np.ndarray]:
@@ -124,13 +129,15 @@ class CoevolutionOptimizer:
                  warm_levels: np.ndarray | None = None,
                  warm_headings: np.ndarray | None = None,
                  sigma: np.ndarray | None = None, stall: np.ndarray | None = None,
-                 escape: np.ndarray | None = None, deadline: Deadline | None = None
-                 ) -> OptimizeResult:
+                 escape: np.ndarray | None = None, deadline: Deadline | None = None,
+                 warm_elevations: np.ndarray | None = None) -> OptimizeResult:
         """Improve the context until the budget is reached; return the best context seen.
 
         stall, escape: the previous step's `CoevolutionState.stall` and `.escape` (the
         escape from a local minimum spans steps); None starts them at zero. deadline: the
-        step's deadline when a planner made it earlier (default: the budget's, from now)."""
+        step's deadline when a planner made it earlier (default: the budget's, from now).
+        In 3D (a problem with (N, 3) positions) each control also has an elevation
+        (`_Step3`); warm_elevations: (N,) float, rad, the previous step's (None: level)."""
         deadline = deadline or budget.deadline()
         clock = deadline.clock
         t0 = clock()
@@ -139,12 +146,16 @@ class CoevolutionOptimizer:
         warm = warm_levels is not None and warm_headings is not None and len(warm_levels) == n
         hovering = np.asarray(warm_levels) == 0 if warm else None
         stall, escape = advance_escapes(problem, c, hovering, stall, escape, rng)
-        step = _Step(problem, c, hovering, escape)
+        three_d = problem.dimension == 3
+        step = _Step3(problem, c, escape) if three_d else _Step(problem, c, hovering, escape)
         if warm:
             levels = np.asarray(warm_levels, dtype=np.int64).copy()
             headings = np.asarray(warm_headings, dtype=float).copy()
+            elevations = None if not three_d else np.zeros(n) if warm_elevations is None \
+                else np.asarray(warm_elevations, dtype=float).copy()
         else:
             levels, headings = step.straight_level.copy(), step.goal_heading.copy()
+            elevations = step.goal_elevation.copy() if three_d else None
         sig = np.full(n, c.sigma0) if sigma is None or len(sigma) != n else sigma.copy()
 
         def key_of(mean_d: float, vio: float, pen: float) -> tuple[float, ...]:
@@ -152,7 +163,7 @@ class CoevolutionOptimizer:
                            vio)
 
         t_check = clock()
-        mean_d, vio, pen = step.totals(levels, headings)
+        mean_d, vio, pen = step.totals(levels, headings, elevations)
         totals_time = clock() - t_check
         # What is left to do after the last sweep (the final check, about one `totals`) is
         # reserved out of the budget, twice over.
@@ -163,12 +174,14 @@ class CoevolutionOptimizer:
         # (at the level that lands closest), and the whole swarm hovering (a swarm already
         # on its targets, or one that any move brings into a margin).
         for alt_levels in (step.straight_level, np.zeros(n, dtype=np.int64)):
-            alt = step.totals(alt_levels, step.goal_heading)
+            alt = step.totals(alt_levels, step.goal_heading, step.goal_elevation)
             if key_of(*alt) < key_of(mean_d, vio, pen):
                 levels, headings = alt_levels.copy(), step.goal_heading.copy()
+                elevations = None if not three_d else step.goal_elevation.copy()
                 mean_d, vio, pen = alt
         best_key, best_levels, best_headings = key_of(mean_d, vio, pen), levels.copy(), \
             headings.copy()
+        best_elevations = None if elevations is None else elevations.copy()
         # Before the first sweep is timed, expect it to cost half what evaluating a whole
         # context did, per candidate control (1.5 times this in the test below).
         nit, nfev, last, per_uav = 0, 2 * n, totals_time * step.n_candidates / 3.0, 0.0
@@ -187,8 +200,10 @@ class CoevolutionOptimizer:
                     partial = True
                     break
                 c0 = clock()
-                cand_l, cand_h, new_sig = step.candidates(rows, levels, headings, sig, rng)
-                dist, pen_i, vio_i = step.local(rows, cand_l, cand_h, levels, headings)
+                cand_l, cand_h, cand_e, new_sig = step.candidates(rows, levels, headings,
+                                                                  elevations, sig, rng)
+                dist, pen_i, vio_i = step.local(rows, cand_l, cand_h, cand_e, levels,
+                                                headings, elevations)
                 # Change of the swarm's totals if only this UAV switched to a candidate.
                 d_m = (dist - dist[:, :1]) / n
                 d_p = pen_i - pen_i[:, :1]
@@ -202,6 +217,8 @@ class CoevolutionOptimizer:
                 idx = np.arange(len(rows))
                 levels[rows] = cand_l[idx, pick]
                 headings[rows] = cand_h[idx, pick]
+                if cand_e is not None:
+                    elevations[rows] = cand_e[idx, pick]
                 sig[rows] = np.where(pick >= cand_h.shape[1] - c.samples, new_sig, sig[rows])
                 mean_d += float(d_m[idx, pick].sum())
                 pen = max(pen + float(d_p[idx, pick].sum()), 0.0)
@@ -209,15 +226,17 @@ class CoevolutionOptimizer:
                 nfev += cand_h.size
                 per_uav = (clock() - c0) / len(rows)
             nit += 1
-            mean_d, vio, pen = step.totals(levels, headings)  # exact, no drift
+            mean_d, vio, pen = step.totals(levels, headings, elevations)  # exact, no drift
             key = key_of(mean_d, vio, pen)
             if key < best_key:
                 best_key, best_levels, best_headings = key, levels.copy(), headings.copy()
+                best_elevations = None if elevations is None else elevations.copy()
             last = clock() - g0
             if partial:
                 stop = "seconds"
                 break
-        final = problem.evaluate(best_levels[None, :], best_headings[None, :])
+        final = problem.evaluate(best_levels[None, :], best_headings[None, :],
+                                 None if best_elevations is None else best_elevations[None, :])
         return OptimizeResult(
             levels=best_levels,
             headings=best_headings,
@@ -228,6 +247,7 @@ class CoevolutionOptimizer:
             wall_time=clock() - t0,
             message=stop,
             state=CoevolutionState(sigma=sig, stall=stall, escape=escape),
+            elevations=best_elevations,
         )
 
 
@@ -325,10 +345,12 @@ class _Step:
         self.fan_levels = np.repeat(np.arange(1, self.n_levels), config.fan)
         self.fan_offsets = np.tile(fan, self.n_levels - 1)
         self.n_candidates = 3 + len(self.fan_levels) + config.samples
+        self.goal_elevation = None  # 2D: no elevations
 
     def candidates(self, rows: np.ndarray, levels: np.ndarray, headings: np.ndarray,
-                   sigma: np.ndarray, rng: np.random.Generator):
-        """(r, C) levels and headings: context, straight, hover, fan x levels, mutations."""
+                   elevations: None, sigma: np.ndarray, rng: np.random.Generator):
+        """(r, C) levels and headings (and None: no elevations): context, straight, hover,
+        fan x levels, mutations."""
         c = self.config
         r = len(rows)
         new_sig = np.clip(sigma[rows] * np.exp(rng.standard_normal(r) / math.sqrt(2.0)),
@@ -342,7 +364,7 @@ class _Step:
             levels[rows][:, None], self.straight_level[rows][:, None],
             np.zeros((r, 1), np.int64),
             np.broadcast_to(self.fan_levels, (r, len(self.fan_levels))), mut_l], axis=1)
-        return cand_l, wrap_heading(cand_h), new_sig
+        return cand_l, wrap_heading(cand_h), None, new_sig
 
     def goal_distance(self, rows: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """Distance to go from end points (r, C) of UAVs `rows` (around obstacles)."""
@@ -372,8 +394,8 @@ class _Step:
             d = np.where(ok[:, None], np.maximum(d, around), d)
         return d
 
-    def local(self, rows: np.ndarray, cand_l: np.ndarray, cand_h: np.ndarray,
-              levels: np.ndarray, headings: np.ndarray):
+    def local(self, rows: np.ndarray, cand_l: np.ndarray, cand_h: np.ndarray, cand_e: None,
+              levels: np.ndarray, headings: np.ndarray, elevations: None):
         """Distance to go, penalty and violation of each candidate (r, C) of UAVs `rows`,
         counting every pair term it shares with a neighbour held at the context."""
         pb = self.pb
@@ -415,7 +437,8 @@ class _Step:
         warn = np.where(ok, np.maximum(need + self.pb.delta - swept, 0.0), 0.0)
         pen += (warn * warn).sum(axis=2)
 
-    def totals(self, levels: np.ndarray, headings: np.ndarray) -> tuple[float, float, float]:
+    def totals(self, levels: np.ndarray, headings: np.ndarray, elevations: None = None
+               ) -> tuple[float, float, float]:
         """Exact (mean distance to go, violation, penalty) of one full control vector."""
         pb = self.pb
         _, vio, pen = pb.terms(levels[None, :], headings[None, :])
@@ -424,5 +447,161 @@ class _Step:
         py = pb.positions[:, 1] + length * np.sin(headings)
         rows = np.arange(self.n)
         dist = self.goal_distance(rows, px[:, None], py[:, None])
+        return (float(dist.mean()), float(vio[0]),
+                0.0 if pen is None else float(pen[0]))
+
+
+class _Step3:
+    """`_Step` in 3D (issue 12): a control is a level, a heading ψ and an elevation φ, the
+    displacement s_ℓ τ (cos φ cos ψ, cos φ sin ψ, sin φ) with φ as flown
+    (`StepProblem.flown_elevations`). The local terms are the step problem's: workspace
+    excess in x, y and z, UAV pairs and spheres swept (`min_distance_over_step`), the
+    buildings (`min_distance_to_cylinder`), each counted for the candidate against its
+    neighbours held at the context. The distance to go is the straight one in 3D (the
+    guided planner routes round buildings by its anchors; no detour discs in 3D)."""
+
+    def __init__(self, pb: StepProblem, config: CoevolutionConfig,
+                 escape: np.ndarray | None = None):
+        self.pb, self.config = pb, config
+        n = self.n = pb.size
+        self.n_levels = len(pb.speed_levels)
+        pos = pb.positions
+        pi, pj = np.asarray(pb.pair_i, np.intp), np.asarray(pb.pair_j, np.intp)
+        nb = _padded(n, np.concatenate([pi, pj]), np.concatenate([pj, pi]))
+        self.nb_valid, self.nb = nb >= 0, np.where(nb >= 0, nb, 0)
+        no = _padded(n, np.asarray(pb.near_uav, np.intp), np.asarray(pb.near_obstacle, np.intp))
+        self.no_valid, self.no = no >= 0, np.where(no >= 0, no, 0)
+        self.need_o = pb.obstacle_radii + pb.obstacle_clearance
+        empty = np.zeros(0, np.intp)
+        cu = empty if pb.near_cylinder_uav is None else np.asarray(pb.near_cylinder_uav, np.intp)
+        cc = empty if pb.near_cylinder is None else np.asarray(pb.near_cylinder, np.intp)
+        nc = _padded(n, cu, cc)
+        self.nc_valid, self.nc = nc >= 0, np.where(nc >= 0, nc, 0)
+        if len(cu):
+            assert pb.cylinder_centers is not None and pb.cylinder_z is not None
+            self.axes = np.column_stack([pb.cylinder_centers, np.zeros(len(pb.cylinder_z))])
+        self.cylinder_shift = np.zeros(3) if pb.cylinder_velocity is None else (
+            pb.cylinder_velocity * pb.tau)
+        self.classes = colour_classes(n, pi, pj)
+        self.goal = pb.targets
+        if escape is not None and np.any(escape):  # a sub-goal turned about the vertical
+            e = np.flatnonzero(escape)
+            rel = pb.targets[e] - pos[e]
+            size = np.maximum(np.linalg.norm(rel, axis=1), 1e-12)
+            side = np.arctan2(rel[:, 1], rel[:, 0]) + np.sign(escape[e]) * config.escape_angle
+            flat = np.hypot(rel[:, 0], rel[:, 1]) / size
+            self.goal = pb.targets.copy()
+            self.goal[e] = pos[e] + config.escape_reach * np.column_stack(
+                [flat * np.cos(side), flat * np.sin(side), rel[:, 2] / size])
+        rel = self.goal - pos
+        self.goal_heading = wrap_heading(np.arctan2(rel[:, 1], rel[:, 0]))
+        self.goal_elevation = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
+        every = np.repeat(np.arange(self.n_levels)[:, None], n, axis=1)
+        moved = self.moves(every, np.broadcast_to(self.goal_heading, every.shape),
+                           np.broadcast_to(self.goal_elevation, every.shape))  # (L, N, 3)
+        self.straight_level = np.argmin(np.linalg.norm(rel[None] - moved, axis=-1),
+                                        axis=0).astype(np.int64)
+        # The fan: `fan` headings about the goal direction at its elevation, half as many
+        # on each of the rings TILT above and below it, and straight up and down; at every
+        # level but hover.
+        ring = np.arange(config.fan) * (TWO_PI / config.fan)
+        half = np.arange(config.fan // 2) * (TWO_PI / max(config.fan // 2, 1))
+        d_heading = np.concatenate([ring, half, half, [0.0, 0.0]])
+        d_elevation = np.concatenate([np.zeros(len(ring)), np.full(len(half), TILT),
+                                      np.full(len(half), -TILT), [np.nan, np.nan]])
+        absolute = np.concatenate([np.full(len(d_heading) - 2, np.nan),
+                                   [0.5 * math.pi, -0.5 * math.pi]])
+        per_level = self.n_levels - 1
+        self.fan_levels = np.repeat(np.arange(1, self.n_levels), len(d_heading))
+        self.fan_headings = np.tile(d_heading, per_level)
+        self.fan_relative = np.isnan(np.tile(absolute, per_level))  # else straight up, down
+        self.fan_tilts = np.nan_to_num(np.tile(d_elevation, per_level))
+        self.fan_absolute = np.nan_to_num(np.tile(absolute, per_level))
+        self.n_candidates = 3 + len(self.fan_levels) + config.samples
+
+    def moves(self, levels: np.ndarray, headings: np.ndarray, elevations: np.ndarray
+              ) -> np.ndarray:
+        """(..., 3) float, m: the displacements of controls (...) as flown."""
+        pb = self.pb
+        return pb.tau * velocity_3d(pb.speed_levels[levels], headings,
+                                    pb.flown_elevations(levels, elevations))
+
+    def candidates(self, rows: np.ndarray, levels: np.ndarray, headings: np.ndarray,
+                   elevations: np.ndarray, sigma: np.ndarray, rng: np.random.Generator):
+        """(r, C) levels, headings and elevations: context, straight, hover, the fan at
+        every level, mutations (heading and elevation by the UAV's one step size, drawn
+        in that order, the elevation reflected into [−π/2, π/2])."""
+        c = self.config
+        r = len(rows)
+        new_sig = np.clip(sigma[rows] * np.exp(rng.standard_normal(r) / math.sqrt(2.0)),
+                          c.sigma_min, c.sigma_max)
+        h0, g0 = headings[rows][:, None], self.goal_heading[rows][:, None]
+        e0, ge = elevations[rows][:, None], self.goal_elevation[rows][:, None]
+        mut_h = h0 + new_sig[:, None] * rng.standard_normal((r, c.samples))
+        mut_l = np.clip(levels[rows][:, None] + rng.integers(-1, 2, (r, c.samples)), 0,
+                        self.n_levels - 1)
+        mut_e = reflect_elevations(e0 + new_sig[:, None] * rng.standard_normal((r, c.samples)))
+        fan_e = np.where(self.fan_relative, reflect_elevations(ge + self.fan_tilts),
+                         self.fan_absolute)
+        cand_h = np.concatenate([h0, g0, g0, g0 + self.fan_headings[None, :], mut_h], axis=1)
+        cand_e = np.concatenate([e0, ge, ge, fan_e, mut_e], axis=1)
+        cand_l = np.concatenate([
+            levels[rows][:, None], self.straight_level[rows][:, None],
+            np.zeros((r, 1), np.int64),
+            np.broadcast_to(self.fan_levels, (r, len(self.fan_levels))), mut_l], axis=1)
+        return cand_l, wrap_heading(cand_h), cand_e, new_sig
+
+    def local(self, rows: np.ndarray, cand_l: np.ndarray, cand_h: np.ndarray,
+              cand_e: np.ndarray, levels: np.ndarray, headings: np.ndarray,
+              elevations: np.ndarray):
+        """Distance to go, penalty and violation of each candidate (r, C) of UAVs `rows`,
+        counting every term it shares with a neighbour held at the context."""
+        pb = self.pb
+        move = self.moves(cand_l, cand_h, cand_e)  # (r, C, 3)
+        start = pb.positions[rows][:, None, :]
+        end = start + move
+        dist = np.linalg.norm(self.goal[rows][:, None, :] - end, axis=-1)
+        low, high = pb.bounds[:, 0], pb.bounds[:, 1]
+        vio = (np.maximum(low - end, 0.0) + np.maximum(end - high, 0.0)).sum(axis=-1)
+        pen = np.zeros_like(vio)
+        endpoint = pb.collision_check is CollisionCheck.ENDPOINT
+        if self.nb.shape[1]:
+            nb, ok = self.nb[rows], self.nb_valid[rows]  # (r, D)
+            held = self.moves(levels[nb], headings[nb], elevations[nb])  # (r, D, 3)
+            need = np.full(nb.shape, pb.d_uav)
+            kernels.local_terms_3d(np.ascontiguousarray(start - pb.positions[nb]),
+                                   np.ascontiguousarray(move), np.ascontiguousarray(held),
+                                   np.ascontiguousarray(ok), need, need + pb.delta, endpoint,
+                                   vio, pen)
+        if self.no.shape[1]:
+            ob, ok = self.no[rows], self.no_valid[rows]
+            need = self.need_o[ob]
+            kernels.local_terms_3d(np.ascontiguousarray(start - pb.obstacle_centers[ob]),
+                                   np.ascontiguousarray(move),
+                                   np.ascontiguousarray(pb.obstacle_velocities[ob] * pb.tau),
+                                   np.ascontiguousarray(ok), need, need + pb.delta, endpoint,
+                                   vio, pen)
+        if self.nc.shape[1]:
+            cy, ok = self.nc[rows], self.nc_valid[rows]
+            rel = (start - self.axes[cy])[:, None, :, :]
+            rel_move = move[:, :, None, :] - self.cylinder_shift
+            shape = (pb.cylinder_radii[cy][:, None, :], pb.cylinder_z[cy, 0][:, None, :],
+                     pb.cylinder_z[cy, 1][:, None, :])
+            swept = min_distance_to_cylinder(rel, rel_move, *shape)
+            check = cylinder_distance(rel + rel_move, *shape) if endpoint else swept
+            ok = ok[:, None, :]
+            need = pb.cylinder_clearance
+            vio += np.where(ok, np.maximum(need - check, 0.0), 0.0).sum(axis=2)
+            warn = np.where(ok, np.maximum(need + pb.delta - swept, 0.0), 0.0)
+            pen += (warn * warn).sum(axis=2)
+        return dist, pen, vio
+
+    def totals(self, levels: np.ndarray, headings: np.ndarray, elevations: np.ndarray
+               ) -> tuple[float, float, float]:
+        """Exact (mean distance to go, violation, penalty) of one full control vector."""
+        pb = self.pb
+        _, vio, pen = pb.terms(levels[None, :], headings[None, :], elevations[None, :])
+        end = pb.positions + self.moves(levels, headings, elevations)
+        dist = np.linalg.norm(self.goal - end, axis=1)
         return (float(dist.mean()), float(vio[0]),
                 0.0 if pen is None else float(pen[0]))

@@ -182,7 +182,7 @@ class EOSPPPlanner:
         if elevations is not None:  # as flown and checked: clipped by max_vertical_speed
             elevations = problem.flown_elevations(levels, np.where(
                 np.isfinite(elevations), elevations, 0.0))
-        self._commanded(result, levels, headings)
+        self._commanded(result, levels, headings, elevations)
         plan = Plan(
             levels=levels,
             headings=headings,
@@ -238,9 +238,9 @@ class EOSPPPlanner:
         return plan
 
     def _commanded(self, result: OptimizeResult | None, levels: np.ndarray,
-                   headings: np.ndarray) -> None:
-        """Called with the controls a step hands on (result None: no optimiser ran); the
-        paper planner keeps nothing."""
+                   headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
+        """Called with the controls a step hands on (result None: no optimiser ran;
+        elevations: (N,) rad as flown, 3D only); the paper planner keeps nothing."""
 
 
 def _classes(observation: Observation) -> dict:

@@ -47,6 +47,6 @@ class FastPlanner(EOSPPPlanner):
         return self.optimizer.minimize(problem, self.budget, self.rng, deadline=deadline)
 
     def _commanded(self, result: OptimizeResult | None, levels: np.ndarray,
-                   headings: np.ndarray) -> None:
+                   headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
         state = None if result is None else result.state
         self._warm = None if state is None else (levels, headings, state)

@@ -112,6 +112,7 @@ class GuidedPlanner(EOSPPPlanner):
         self._field: GuidanceField | None = None
         self._coevolution = CoevolutionOptimizer()
         self._warm: tuple[np.ndarray, np.ndarray, CoevolutionState | None] | None = None
+        self._warm_elevations: np.ndarray | None = None  # (N,) rad, 3D: the last flown
         self._cost: np.ndarray | None = None  # (N,) m, cost-to-go at the last step
         self._stall: np.ndarray | None = None
         self._escape: np.ndarray | None = None
@@ -383,6 +384,8 @@ class GuidedPlanner(EOSPPPlanner):
             anchors[e] = problem.positions[e] + ESCAPE.escape_reach * np.column_stack(
                 [flat * np.cos(side), flat * np.sin(side), rel[:, 2] / size])
         aimed = dataclasses.replace(problem, targets=anchors)
+        if problem.size > ES_UP_TO:
+            return self._coevolve(aimed, deadline)
         return self._es.minimize(aimed, self.budget, self.rng, deadline=deadline,
                                  initial=seeded_3d(self._es, aimed, self.rng))
 
@@ -430,7 +433,8 @@ class GuidedPlanner(EOSPPPlanner):
             levels, headings, state = warm
             return self._coevolution.minimize(problem, self.budget, self.rng, levels,
                                               headings, state.sigma, state.stall,
-                                              state.escape, deadline=deadline)
+                                              state.escape, deadline=deadline,
+                                              warm_elevations=self._warm_elevations)
         return self._coevolution.minimize(problem, self.budget, self.rng, deadline=deadline)
 
     def _seeded(self, problem: StepProblem, guide: Guide, heading: np.ndarray,
@@ -452,10 +456,11 @@ class GuidedPlanner(EOSPPPlanner):
         return population
 
     def _commanded(self, result: OptimizeResult | None, levels: np.ndarray,
-                   headings: np.ndarray) -> None:
+                   headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
         state = result.state if result is not None and isinstance(
             result.state, CoevolutionState) else None
         self._warm = (levels, headings, state)
+        self._warm_elevations = elevations
         # the heading a UAV last flew (a hovering UAV's heading is arbitrary): what the
         # horizon's turning cost is measured from
         last = self._heading
