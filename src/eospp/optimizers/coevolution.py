@@ -18,6 +18,14 @@ the length of the shortest path to the target around the observed obstacles' cle
 discs (equal to the Euclidean distance when nothing is in the way), so that a UAV in front
 of an obstacle has a downhill direction around it; the hard constraints, the penalty and the
 feasibility verdict (`StepProblem.evaluate`) are the paper's.
+
+In 3D (issue 12, `_Step3`) a control also has an elevation φ: the candidates add rings of
+headings tilted above and below the goal direction and straight up and down, the mutations
+move φ by the UAV's step size (reflected into [−π/2, π/2]), and the local terms are the 3D
+step problem's (workspace in z, swept UAV pairs and spheres by the compiled
+`kernels.local_terms_3d`, buildings by `min_distance_to_cylinder`), with φ as flown under
+max_vertical_speed. The distance term is the straight one (the guided planner's anchors
+route round buildings). 2D steps draw and compute exactly what they did before.
 """
 
 from __future__ import annotations

@@ -22,8 +22,8 @@ class FastPlanner(EOSPPPlanner):
     """EOSPP with the coevolution optimizer; warm starts carry over from step to step.
 
     Everything around the optimizer (the step's problem, the deadline, the fallback, the
-    command contract) is the paper planner's. In 3D (and under dynamics) the optimizer is
-    the paper's joint ES: the coevolution's per-UAV contributions are 2D.
+    command contract) is the paper planner's. In 3D the coevolution has the elevation gene
+    (issue 12); under dynamics and for a mixed swarm the optimizer is the paper's joint ES.
     """
 
     name = "eospp-fast"
@@ -32,21 +32,24 @@ class FastPlanner(EOSPPPlanner):
         super().__init__(settings, budget, rng)
         self.optimizer = CoevolutionOptimizer()
         self._warm: tuple[np.ndarray, np.ndarray, CoevolutionState] | None = None
+        self._warm_elevations: np.ndarray | None = None  # (N,) rad, 3D: the last flown
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        if problem.dynamics is not None or problem.dimension == 3 \
+        if problem.dynamics is not None \
                 or problem.speed_table is not None or problem.uav_radii is not None:
-            # its local contributions predict eq. (1) in 2D with one speed table and d_uav
-            # only: under dynamics, in 3D and for a mixed swarm the paper's joint ES
+            # its local contributions predict eq. (1) with one speed table and d_uav
+            # only: under dynamics and for a mixed swarm the paper's joint ES
             return super().optimize(problem, deadline)
         if self._warm is not None and len(self._warm[0]) == problem.size:
             levels, headings, state = self._warm
             return self.optimizer.minimize(problem, self.budget, self.rng, levels, headings,
                                            state.sigma, state.stall, state.escape,
-                                           deadline=deadline)
+                                           deadline=deadline,
+                                           warm_elevations=self._warm_elevations)
         return self.optimizer.minimize(problem, self.budget, self.rng, deadline=deadline)
 
     def _commanded(self, result: OptimizeResult | None, levels: np.ndarray,
                    headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
         state = None if result is None else result.state
         self._warm = None if state is None else (levels, headings, state)
+        self._warm_elevations = elevations

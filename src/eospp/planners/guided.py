@@ -50,13 +50,13 @@ by, where the search starts and which optimiser runs change:
    without limits (its per-UAV terms predict eq. 1; its result is judged by the step
    problem's braking check, and the fallback is plant-aware).
 
-In 3D (issue 12) the horizon and the coevolution are 2D: a 3D step
-is the paper ES on the step problem at every swarm size, each UAV aiming at its target or,
-where a building stands between, at an anchor along a horizontal path around the
+In 3D (issue 12) the horizon is 2D: a 3D step is one step deep, each UAV aiming at its
+target or, where a building stands between, at an anchor along a horizontal path around the
 buildings' footprints (1. on the cylinders, `anchors_3d`), a stalled UAV at a sub-goal to
-one side (3., the same timers), its initial population seeded
-with hover, every UAV straight at its anchor at each speed level, and at the level that
-lands closest to it (4., `seeded_3d`).
+one side (3., the same timers). Up to `ES_UP_TO` UAVs the paper ES on the step problem, its
+initial population seeded with hover, every UAV straight at its anchor at each speed level,
+and at the level that lands closest to it (4., `seeded_3d`); above, the coevolution with
+its elevation gene (6., warm-started with the elevations flown).
 """
 
 from __future__ import annotations
@@ -362,11 +362,11 @@ class GuidedPlanner(EOSPPPlanner):
                                  deadline=deadline)
 
     def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        """A 3D step: the field and the horizon are 2D, so the paper ES on the step problem
-        with each UAV aiming at its 3D anchor (`anchors_3d`), or while escaping a stall
-        (3., the 2D timers) at a sub-goal ESCAPE.escape_angle to one side of it, its initial
-        population seeded with hover and straight-at-the-anchor candidates (`seeded_3d`),
-        at every size."""
+        """A 3D step: the field and the horizon are 2D, so the step problem with each UAV
+        aiming at its 3D anchor (`anchors_3d`), or while escaping a stall (3., the 2D
+        timers) at a sub-goal ESCAPE.escape_angle to one side of it; solved by the paper ES
+        seeded with hover and straight-at-the-anchor candidates (`seeded_3d`) up to
+        ES_UP_TO UAVs, by the coevolution (its 3D terms) above."""
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
         targets, _ = self._filling.step(problem)  # a tight block: expand, then contract
