@@ -367,8 +367,6 @@ class GuidedPlanner(EOSPPPlanner):
         timers) at a sub-goal ESCAPE.escape_angle to one side of it; solved by the paper ES
         seeded with hover and straight-at-the-anchor candidates (`seeded_3d`) up to
         ES_UP_TO UAVs, by the coevolution (its 3D terms) above."""
-        if self._es is None or self._es.n_levels != len(problem.speed_levels):
-            self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
         targets, _ = self._filling.step(problem)  # a tight block: expand, then contract
         if targets is not problem.targets:
             problem = dataclasses.replace(problem, targets=targets)
@@ -386,6 +384,8 @@ class GuidedPlanner(EOSPPPlanner):
         aimed = dataclasses.replace(problem, targets=anchors)
         if problem.size > ES_UP_TO:
             return self._coevolve(aimed, deadline)
+        if self._es is None or self._es.n_levels != len(problem.speed_levels):
+            self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
         return self._es.minimize(aimed, self.budget, self.rng, deadline=deadline,
                                  initial=seeded_3d(self._es, aimed, self.rng))
 
