@@ -153,23 +153,6 @@ def test_the_disturbance_observer_measures_a_3d_drift(rng) -> None:
     np.testing.assert_allclose(observer.estimate(second), wind, atol=1e-12)
 
 
-def test_hover_conflicts_stops_the_uavs_of_violated_terms_only(rng) -> None:
-    """Two UAVs 1.8 m apart flying at each other stop; a third far away flies on."""
-    from eospp.planners.guided import hover_conflicts
-    from eospp.problem.step import StepProblem
-
-    pos = np.array([[5.0, 5.0, 5.0], [6.8, 5.0, 5.0], [15.0, 15.0, 5.0]])
-    pb = StepProblem.build(pos, pos + np.array([[5.0, 0, 0], [-5.0, 0, 0], [0, 5.0, 0]]),
-                           speed_levels=LIMITS.speed_levels, tau=0.2, d_uav=1.5,
-                           bounds=BOUNDS)
-    levels = np.array([3, 3, 3])
-    headings, elevations = np.array([0.0, np.pi, np.pi / 2]), np.zeros(3)
-    assert not pb.evaluate(levels[None], headings[None], elevations[None]).feasible[0]
-    fixed = hover_conflicts(pb, levels, headings, elevations)
-    np.testing.assert_array_equal(fixed, [0, 0, 3])
-    assert pb.evaluate(fixed[None], headings[None], elevations[None]).feasible[0]
-
-
 WINDY_BLOCK = """
 name = "windy-block"
 [workspace]

@@ -53,10 +53,11 @@ by, where the search starts and which optimiser runs change:
 In 3D (issue 12) the horizon is 2D: a 3D step is one step deep, each UAV aiming at its
 target or, where a building stands between, at an anchor along a horizontal path around the
 buildings' footprints (1. on the cylinders, `anchors_3d`), a stalled UAV at a sub-goal to
-one side (3., the same timers). Up to `ES_UP_TO` UAVs the paper ES on the step problem, its
-initial population seeded with hover, every UAV straight at its anchor at each speed level,
-and at the level that lands closest to it (4., `seeded_3d`); above, the coevolution with
-its elevation gene (6., warm-started with the elevations flown).
+one side (3., the same timers), solved by the coevolution with its elevation gene at every
+size (6., warm-started with the elevations flown): without a horizon the joint ES has
+nothing over it in 3D, and measured it was slower (3d-city, 60 generations a step: about
+400 steps with the joint ES, 282-290 with the coevolution; 3d-calm 53 with either, its
+bound).
 """
 
 from __future__ import annotations
@@ -66,7 +67,6 @@ import dataclasses
 import numpy as np
 from scipy.spatial.distance import cdist
 
-from eospp.geometry.distance import min_distance_over_step, min_distance_to_cylinder
 from eospp.geometry.heading import wrap_heading
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
@@ -364,9 +364,8 @@ class GuidedPlanner(EOSPPPlanner):
     def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """A 3D step: the field and the horizon are 2D, so the step problem with each UAV
         aiming at its 3D anchor (`anchors_3d`), or while escaping a stall (3., the 2D
-        timers) at a sub-goal ESCAPE.escape_angle to one side of it; solved by the paper ES
-        seeded with hover and straight-at-the-anchor candidates (`seeded_3d`) up to
-        ES_UP_TO UAVs, by the coevolution (its 3D terms) above."""
+        timers) at a sub-goal ESCAPE.escape_angle to one side of it, solved by the
+        coevolution (its 3D terms) at every size."""
         targets, _ = self._filling.step(problem)  # a tight block: expand, then contract
         if targets is not problem.targets:
             problem = dataclasses.replace(problem, targets=targets)
@@ -382,12 +381,7 @@ class GuidedPlanner(EOSPPPlanner):
             anchors[e] = problem.positions[e] + ESCAPE.escape_reach * np.column_stack(
                 [flat * np.cos(side), flat * np.sin(side), rel[:, 2] / size])
         aimed = dataclasses.replace(problem, targets=anchors)
-        if problem.size > ES_UP_TO:
-            return self._coevolve(aimed, deadline)
-        if self._es is None or self._es.n_levels != len(problem.speed_levels):
-            self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
-        return self._es.minimize(aimed, self.budget, self.rng, deadline=deadline,
-                                 initial=seeded_3d(self._es, aimed, self.rng))
+        return self._coevolve(aimed, deadline)
 
     def anchors_3d(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
         """What each UAV aims at in a 3D step, (N, 3) float, m, and its cost-to-go (N,) m
@@ -622,93 +616,6 @@ def plant_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
     own = np.where(current > 0.0, np.arctan2(velocity[:, 1], velocity[:, 0]), heading)
     return (np.array([arrive, keep], dtype=np.int64),
             np.array([heading, wrap_heading(own)]))
-
-
-def seeded_3d(es: MixedIntegerES, problem: StepProblem, rng: np.random.Generator
-              ) -> Population:
-    """A 3D step's initial population: hover, the own-level straight candidate with its
-    conflicting UAVs hovering (`hover_conflicts`), the rest of `straight_candidates`, then
-    uniform ones. Without the repaired one, a large swarm's straight candidate is infeasible
-    as soon as one pair conflicts, and the ES's best mixes it with hover: a fraction of the
-    swarm hovers every step (measured: 1,000 UAVs at a third of their speed)."""
-    population = es.initial_population(problem.size, rng, dimension=3)
-    levels, headings, elevations = straight_candidates(problem)
-    own = hover_conflicts(problem, levels[1], headings[1], elevations[1])
-    levels = np.vstack([levels[:1], own[None, :], levels[1:]])
-    headings = np.vstack([headings[:1], headings[1:2], headings[1:]])
-    elevations = np.vstack([elevations[:1], elevations[1:2], elevations[1:]])
-    k = min(len(levels), len(population))
-    population.levels[:k] = levels[:k]
-    population.headings[:k] = headings[:k]
-    assert population.elevations is not None
-    population.elevations[:k] = elevations[:k]
-    return population
-
-
-HOVER_ROUNDS = 6  # rounds of `hover_conflicts`: a mover stopped by a UAV that now hovers
-
-
-def hover_conflicts(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
-                    elevations: np.ndarray) -> np.ndarray:
-    """(N,) int: the levels of one 3D candidate (N,) each with every UAV that takes part in
-    a violated term (a UAV pair, a sphere, a cylinder, the workspace) set to hover, for a
-    few rounds (a UAV moving into one that now hovers stops too). Measured per term with
-    the geometry functions, on the step problem's own pair lists."""
-    pos = problem.positions
-    levels = levels.copy()
-    i, j = problem.pair_i, problem.pair_j
-    u, o = problem.near_uav, problem.near_obstacle
-    cu = problem.near_cylinder_uav if problem.near_cylinder_uav is not None else i[:0]
-    c = problem.near_cylinder if problem.near_cylinder is not None else i[:0]
-    for _ in range(HOVER_ROUNDS):
-        move = problem.tau * problem.commanded_velocities(levels, headings, elevations)
-        bad = np.zeros(problem.size, dtype=bool)
-        end = pos + move
-        bad |= ((end < problem.bounds[:, 0]) | (end > problem.bounds[:, 1])).any(axis=1)
-        if len(i):
-            gap = min_distance_over_step(pos[i] - pos[j], move[i] - move[j])
-            hit = gap < problem.d_uav
-            bad[i[hit]] = bad[j[hit]] = True
-        if len(u):
-            gap = min_distance_over_step(
-                pos[u] - problem.obstacle_centers[o],
-                move[u] - problem.tau * problem.obstacle_velocities[o])
-            bad[u[gap < problem.obstacle_radii[o] + problem.obstacle_clearance[o]]] = True
-        if len(cu):
-            assert problem.cylinder_centers is not None and problem.cylinder_z is not None
-            assert problem.cylinder_radii is not None
-            axis = np.column_stack([problem.cylinder_centers[c], np.zeros(len(c))])
-            gap = min_distance_to_cylinder(pos[cu] - axis, move[cu], problem.cylinder_radii[c],
-                                           problem.cylinder_z[c, 0], problem.cylinder_z[c, 1])
-            bad[cu[gap < problem.cylinder_clearance]] = True
-        bad &= levels > 0
-        if not bad.any():
-            break
-        levels[bad] = 0
-    return levels
-
-
-def straight_candidates(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """3D whole-swarm candidates straight at the targets: (K, N) levels, headings and
-    elevations. Hover; every UAV at its own best level (the one whose step, as flown under
-    max_vertical_speed, lands closest to its target: a UAV that has arrived stays); every
-    UAV at each speed level, capped at its own."""
-    n = problem.size
-    rel = problem.targets - problem.positions
-    heading = wrap_heading(np.arctan2(rel[:, 1], rel[:, 0]))
-    elevation = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
-    n_levels = len(problem.speed_levels)
-    every = np.repeat(np.arange(n_levels)[:, None], n, axis=1)
-    moved = problem.tau * problem.commanded_velocities(
-        every, np.broadcast_to(heading, every.shape), np.broadcast_to(elevation, every.shape))
-    miss = np.linalg.norm(rel[None] - moved, axis=-1)  # (L, N)
-    own = np.argmin(miss, axis=0).astype(np.int64)
-    levels = [np.zeros(n, dtype=np.int64), own]
-    levels += [np.minimum(np.full(n, level, dtype=np.int64), own)
-               for level in range(1, n_levels)]
-    k = len(levels)
-    return (np.array(levels), np.repeat(heading[None, :], k, axis=0),
-            np.repeat(elevation[None, :], k, axis=0))
 
 
 _WARM = False
