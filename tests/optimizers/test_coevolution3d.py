@@ -102,7 +102,7 @@ max_steps = 200
 
 
 def test_a_64_uav_3d_block_flies_into_a_sparser_block_with_the_coevolution() -> None:
-    """The default planner above ES_UP_TO UAVs in 3D runs the coevolution: every UAV
+    """The default planner runs the coevolution in 3D: every UAV of the block
     arrives, including the interior targets, with no safety violation."""
     sc = parse_scenario(BLOCK_64)
     r = run(sc, "eospp", seed=0, budget=Budget(generations=2))
