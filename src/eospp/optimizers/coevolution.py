@@ -527,12 +527,14 @@ class _Step3:
         self.fan_absolute = np.nan_to_num(np.tile(absolute, per_level))
         self.n_candidates = 3 + len(self.fan_levels) + config.samples
 
-    def moves(self, levels: np.ndarray, headings: np.ndarray, elevations: np.ndarray
-              ) -> np.ndarray:
-        """(..., 3) float, m: the displacements of controls (...) as flown."""
+    def moves(self, levels: np.ndarray, headings: np.ndarray, elevations: np.ndarray,
+              uavs: np.ndarray | None = None) -> np.ndarray:
+        """(..., 3) float, m: the displacements of controls (...) as flown; uavs: the UAV of
+        each control, broadcast with them (default: the last axis is the swarm). Each UAV's
+        own speed table and vertical limit (a mixed swarm)."""
         pb = self.pb
-        return pb.tau * velocity_3d(pb.speed_levels[levels], headings,
-                                    pb.flown_elevations(levels, elevations))
+        return pb.tau * velocity_3d(pb.speeds(levels, uavs), headings,
+                                    pb.flown_elevations(levels, elevations, uavs))
 
     def candidates(self, rows: np.ndarray, levels: np.ndarray, headings: np.ndarray,
                    elevations: np.ndarray, sigma: np.ndarray, rng: np.random.Generator):
@@ -565,7 +567,7 @@ class _Step3:
         """Distance to go, penalty and violation of each candidate (r, C) of UAVs `rows`,
         counting every term it shares with a neighbour held at the context."""
         pb = self.pb
-        move = self.moves(cand_l, cand_h, cand_e)  # (r, C, 3)
+        move = self.moves(cand_l, cand_h, cand_e, rows[:, None])  # (r, C, 3)
         start = pb.positions[rows][:, None, :]
         end = start + move
         dist = np.linalg.norm(self.goal[rows][:, None, :] - end, axis=-1)
@@ -575,8 +577,9 @@ class _Step3:
         endpoint = pb.collision_check is CollisionCheck.ENDPOINT
         if self.nb.shape[1]:
             nb, ok = self.nb[rows], self.nb_valid[rows]  # (r, D)
-            held = self.moves(levels[nb], headings[nb], elevations[nb])  # (r, D, 3)
-            need = np.full(nb.shape, pb.d_uav)
+            held = self.moves(levels[nb], headings[nb], elevations[nb], nb)  # (r, D, 3)
+            need = (np.full(nb.shape, pb.d_uav) if pb.uav_radii is None else  # each pair's
+                    pb.uav_radii[rows][:, None] + pb.uav_radii[nb] + pb.separation_margin)
             kernels.local_terms_3d(np.ascontiguousarray(start - pb.positions[nb]),
                                    np.ascontiguousarray(move), np.ascontiguousarray(held),
                                    np.ascontiguousarray(ok), need, need + pb.delta, endpoint,

@@ -324,12 +324,14 @@ class StepProblem:
     def size(self) -> int:
         return len(self.positions)
 
-    def speeds(self, levels: np.ndarray) -> np.ndarray:
-        """(..., N) float, m/s: each UAV's speed at its level; levels: (..., N) int."""
+    def speeds(self, levels: np.ndarray, uavs: np.ndarray | None = None) -> np.ndarray:
+        """(..., N) float, m/s: each UAV's speed at its level; levels: (..., N) int. uavs:
+        int indices broadcast with `levels`, the UAV of each level (default: the last axis
+        is the swarm, as above)."""
         levels = np.asarray(levels)
         if self.speed_table is None:
             return self.speed_levels[levels]
-        return self.speed_table[np.arange(self.size), levels]
+        return self.speed_table[np.arange(self.size) if uavs is None else uavs, levels]
 
     def pair_separation(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
         """(K,) float, m: the separation UAV pairs (i, j) must keep (d_uav without radii;
@@ -369,19 +371,19 @@ class StepProblem:
         step = self._cache.step_length[np.arange(self.size), levels]
         return step * np.cos(headings), step * np.sin(headings)
 
-    def flown_elevations(self, levels: np.ndarray, elevations: np.ndarray | None
-                         ) -> np.ndarray:
+    def flown_elevations(self, levels: np.ndarray, elevations: np.ndarray | None,
+                         uavs: np.ndarray | None = None) -> np.ndarray:
         """(..., N) float, rad: the elevations clipped into [−π/2, π/2] and, with
         `max_vertical_speed`, to |φ| <= arcsin(v_z,max / s_ℓ) at each UAV's level, so that
         |s_ℓ sin φ| <= v_z,max; what `evaluate` predicts and a 3D plan commands. 3D only;
-        None: level flight (zeros)."""
+        None: level flight (zeros). uavs: as in `speeds`."""
         k = self._cache
         if not isinstance(k, _Step3Constants):
             raise ValueError("elevations: a 2D problem has none")
         levels = np.asarray(levels)
         if elevations is None:
             return np.zeros(levels.shape)
-        limit = k.elevation_limit[np.arange(self.size), levels]
+        limit = k.elevation_limit[np.arange(self.size) if uavs is None else uavs, levels]
         return np.clip(np.asarray(elevations, dtype=float), -limit, limit)
 
     def commanded_velocities(self, levels: np.ndarray, headings: np.ndarray,
