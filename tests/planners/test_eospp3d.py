@@ -189,3 +189,19 @@ def test_the_default_planner_keeps_its_margins_in_a_3d_wind_past_a_building() ->
     m = compute_metrics(run(sc, "eospp", seed=0, budget=Budget(generations=10)))
     assert m.success, m.outcome
     assert m.safety_violations == 0 and m.min_clearance >= sc.limits.d_obs - 1e-9
+
+
+def test_the_default_planner_assigns_3d_targets_by_their_climb() -> None:
+    """3d-calm's world assignment (least squared distances) sends a UAV 10.7 m up at
+    1 m/s: 53 steps. The first plan re-solves it on the ways' times, climb included, and
+    the swarm arrives at the makespan bound over every assignment (47)."""
+    from eospp.results.metrics import compute_metrics
+    from eospp.scenario import builtin_scenario
+    from eospp.world.loop import run
+
+    result = run(builtin_scenario("3d-calm"), "eospp", seed=0, budget=Budget(generations=5))
+    m = compute_metrics(result)
+    assert m.success and m.safety_violations == 0
+    assert m.lower_bound_steps == 53  # the world's t = 0 assignment
+    assert m.steps == m.makespan_lower_bound == 47
+    assert (result.assignment[1] != result.assignment[0]).any()  # re-solved by the planner

@@ -308,10 +308,12 @@ class GuidedPlanner(EOSPPPlanner):
         """A better assignment of the observed targets, or None to keep them: (N,) int,
         observed UAV i takes observation.targets[result[i]]. A new target set (the first
         step, a dropout, a leg) is solved afresh by `ASSIGNMENT` on guidance distances
-        (with static obstacles, up to DENSE_UP_TO UAVs; else the world's straight-line
-        assignment by the same rule stands). Then, on every step, pairs exchange targets
-        as `improve_by_swaps` finds (the longer of the two ways shorter by more than
-        `SWAP_HYSTERESIS_STEPS` top-speed steps), except UAVs that swapped before.
+        (with static obstacles, up to DENSE_UP_TO UAVs), in 3D under `max_vertical_speed`
+        on the ways' times (`way`: a climb at the limit counts as its time at top speed);
+        else the world's straight-line assignment by the same rule stands. Then, on every
+        step, pairs exchange targets as `improve_by_swaps` finds (the longer of the two ways
+        shorter by more than `SWAP_HYSTERESIS_STEPS` top-speed steps), except UAVs that
+        swapped before.
         deadline: the step's; what does not fit is deferred to a later step (None: the
         world's assignment stands this step; module docstring)."""
         deadline = Deadline.never() if deadline is None else deadline
@@ -325,9 +327,22 @@ class GuidedPlanner(EOSPPPlanner):
         if not ready:
             return None
         n = len(pos)
+        lim = observation.limits
+        top = float(max(lim.speed_levels))
+        climb = lim.max_vertical_speed if observation.dimension == 3 else None
+
+        def way(i: np.ndarray, k: np.ndarray) -> np.ndarray:
+            """m: the straight ways of UAVs i to sorted targets k; in 3D under a vertical
+            limit at least the climb or descent there, in metres at top speed (time x s_max:
+            a steep way takes longer than its length says)."""
+            rel = pos[i] - targets[k]
+            length = np.linalg.norm(rel, axis=-1)
+            return length if climb is None else np.maximum(length,
+                                                           np.abs(rel[..., 2]) * top / climb)
+
         if self._targets is None or not np.array_equal(self._targets, targets):
             self._targets, self._kept = targets, np.zeros(len(targets), dtype=bool)
-            self._resolve = field is not None and n <= DENSE_UP_TO
+            self._resolve = (field is not None or climb is not None) and n <= DENSE_UP_TO
         if field is not None and deadline.end < math.inf and field.unsolved().size:
             # the targets' shortest paths first (the re-solve and the swaps query them),
             # spread over the steps until the rest fits
@@ -342,7 +357,9 @@ class GuidedPlanner(EOSPPPlanner):
                 self._defer("resolve", n)
                 return None
             started = deadline.clock()
-            base = assign(ASSIGNMENT, pos, targets, cost=_guidance_costs(field, pos, targets))
+            cost = (_guidance_costs(field, pos, targets) if field is not None
+                    else way(*np.indices((n, len(targets)))))
+            base = assign(ASSIGNMENT, pos, targets, cost=cost)
             self._kept[:] = False
             self._resolve = False
             self._seconds["resolve"] = deadline.clock() - started
@@ -353,8 +370,7 @@ class GuidedPlanner(EOSPPPlanner):
         kept = self._kept[base]  # (N,) bool by UAV: it swapped before, its target stays
 
         def straight(i: np.ndarray, k: np.ndarray) -> np.ndarray:
-            way = np.linalg.norm(pos[i] - targets[k], axis=1)
-            return np.where(kept[i] & (k != base[i]), np.inf, way)
+            return np.where(kept[i] & (k != base[i]), np.inf, way(i, k))
 
         def around(i: np.ndarray, k: np.ndarray) -> np.ndarray:
             far = kept[i] & (k != base[i])
@@ -362,8 +378,7 @@ class GuidedPlanner(EOSPPPlanner):
             way[~far] = field.cost_to_go_one(pos[i[~far]], k[~far])
             return way
 
-        lim = observation.limits
-        hysteresis = SWAP_HYSTERESIS_STEPS * float(max(lim.speed_levels)) * lim.tau
+        hysteresis = SWAP_HYSTERESIS_STEPS * top * lim.tau
         chosen = improve_by_swaps(pos, targets, base, hysteresis=hysteresis,
                                   cost=straight if field is None else around,
                                   bound=None if field is None else straight)
