@@ -56,6 +56,9 @@ class CoevolutionConfig:
     # a process is preempted for milliseconds at a time, and the step must end in budget
     penalty_scale: float | None = 0.1  # per UAV: minimise d_i + scale w_p P_i (sum over UAVs,
     # separable); None: the paper's log(exp(mean d) + w_p P), which stalls large swarms
+    right_of_way: float = 0.0  # × the pair penalty: what a UAV pays for standing in the
+    # way of a neighbour with priority (`minimize`'s priority) whose context is not its own
+    # straight step: the neighbour's straight step is scored as if it flew it (0: off)
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,13 +127,15 @@ class CoevolutionOptimizer:
                  warm_levels: np.ndarray | None = None,
                  warm_headings: np.ndarray | None = None,
                  sigma: np.ndarray | None = None, stall: np.ndarray | None = None,
-                 escape: np.ndarray | None = None, deadline: Deadline | None = None
-                 ) -> OptimizeResult:
+                 escape: np.ndarray | None = None, deadline: Deadline | None = None,
+                 priority: np.ndarray | None = None) -> OptimizeResult:
         """Improve the context until the budget is reached; return the best context seen.
 
         stall, escape: the previous step's `CoevolutionState.stall` and `.escape` (the
         escape from a local minimum spans steps); None starts them at zero. deadline: the
-        step's deadline when a planner made it earlier (default: the budget's, from now)."""
+        step's deadline when a planner made it earlier (default: the budget's, from now).
+        priority: (N,) float, with `config.right_of_way` > 0: who has the right of way
+        (the larger; ties by the lower index), e.g. each UAV's way to go in m; None: none."""
         deadline = deadline or budget.deadline()
         clock = deadline.clock
         t0 = clock()
@@ -139,7 +144,7 @@ class CoevolutionOptimizer:
         warm = warm_levels is not None and warm_headings is not None and len(warm_levels) == n
         hovering = np.asarray(warm_levels) == 0 if warm else None
         stall, escape = advance_escapes(problem, c, hovering, stall, escape, rng)
-        step = _Step(problem, c, hovering, escape)
+        step = _Step(problem, c, hovering, escape, priority)
         if warm:
             levels = np.asarray(warm_levels, dtype=np.int64).copy()
             headings = np.asarray(warm_headings, dtype=float).copy()
@@ -270,12 +275,16 @@ def _objective(mean_d: float, penalty: float, weight: float, scale: float | None
     return float(log_fitness(mean_d, weight * penalty))
 
 
+YIELD_TURN = 0.1  # rad: a context heading this far off the straight one is turned aside
+
+
 class _Step:
     """The per-step structure the optimizer works on: neighbour lists, colour classes,
     goal directions, and the local terms of candidate controls."""
 
     def __init__(self, pb: StepProblem, config: CoevolutionConfig,
-                 hovering: np.ndarray | None = None, escape: np.ndarray | None = None):
+                 hovering: np.ndarray | None = None, escape: np.ndarray | None = None,
+                 priority: np.ndarray | None = None):
         self.pb, self.config = pb, config
         n = self.n = pb.size
         self.step_length = pb.speed_levels * pb.tau
@@ -318,6 +327,13 @@ class _Step:
                                                                     np.sin(side)], axis=1)
         gx, gy = self.goal[:, 0] - pos[:, 0], self.goal[:, 1] - pos[:, 1]
         self.goal_heading = wrap_heading(np.arctan2(gy, gx))
+        # The detour disc of an obstacle never holds one's own goal: a target inside the
+        # inflated disc (but outside the clearance) would be farther "around" from every
+        # step towards it than from where the UAV is (it hovered short of it for good).
+        centers = pb.obstacle_centers[self.no]  # (N, D, 2)
+        own = np.hypot(self.goal[:, None, 0] - centers[..., 0],
+                       self.goal[:, None, 1] - centers[..., 1])
+        self.no_r = np.minimum(self.detour_r[self.no], own)  # (N, D) m
         gap = np.sqrt(gx * gx + gy * gy)
         self.straight_level = np.argmin(
             np.abs(gap[:, None] - self.step_length[None, :]), axis=1).astype(np.int64)
@@ -325,6 +341,16 @@ class _Step:
         self.fan_levels = np.repeat(np.arange(1, self.n_levels), config.fan)
         self.fan_offsets = np.tile(fan, self.n_levels - 1)
         self.n_candidates = 3 + len(self.fan_levels) + config.samples
+        # Right of way: each UAV's neighbours that take precedence over it (padded (N, D)).
+        self.yields = config.right_of_way > 0.0 and priority is not None and nb.shape[1] > 0
+        if self.yields:
+            pr = np.asarray(priority, dtype=float)
+            mine, theirs = pr[:, None], pr[self.nb]
+            over = self.nb_valid & ((theirs > mine) | ((theirs == mine)
+                                                        & (self.nb < np.arange(n)[:, None])))
+            keep = np.flatnonzero(over.any(axis=0))
+            self.nr_valid, self.nr = over[:, keep], self.nb[:, keep]
+            self.yields = len(keep) > 0
 
     def candidates(self, rows: np.ndarray, levels: np.ndarray, headings: np.ndarray,
                    sigma: np.ndarray, rng: np.random.Generator):
@@ -368,7 +394,7 @@ class _Step:
                 continue
             ob = self.no[rows, k]
             around = _around_disc(px, py, qx, qy, centers[ob, 0][:, None],
-                                  centers[ob, 1][:, None], self.detour_r[ob][:, None])
+                                  centers[ob, 1][:, None], self.no_r[rows, k][:, None])
             d = np.where(ok[:, None], np.maximum(d, around), d)
         return d
 
@@ -397,6 +423,8 @@ class _Step:
             rdx = dx[:, :, None] - ndx[:, None, :]
             rdy = dy[:, :, None] - ndy[:, None, :]
             self._add_terms(vio, pen, rx, ry, rdx, rdy, ok[:, None, :], pb.d_uav, endpoint)
+        if self.yields:
+            pen += self._in_the_way(rows, dx, dy, levels, headings)
         if self.no.shape[1]:
             ob, ok = self.no[rows], self.no_valid[rows]
             centers, vel = pb.obstacle_centers[ob], pb.obstacle_velocities[ob] * pb.tau
@@ -407,6 +435,28 @@ class _Step:
             self._add_terms(vio, pen, rx, ry, rdx, rdy, ok[:, None, :],
                             self.need_o[ob][:, None, :], endpoint)
         return dist, pen, vio
+
+    def _in_the_way(self, rows: np.ndarray, dx: np.ndarray, dy: np.ndarray,
+                    levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
+        """(r, C): right_of_way × the warning penalty (the pair terms' own) of candidate
+        steps (dx, dy) (r, C) m of UAVs `rows` against the straight steps of their
+        neighbours with precedence whose context is not that straight step (held back or
+        turned aside). Soft only: the violation stays that of the context."""
+        pb, sl = self.pb, self.step_length
+        nb, ok = self.nr[rows], self.nr_valid[rows]  # (r, D)
+        own_l, own_h = self.straight_level[nb], self.goal_heading[nb]
+        turned = np.abs(wrap_heading(headings[nb] - own_h + math.pi) - math.pi) > YIELD_TURN
+        ok = ok & ((levels[nb] < own_l) | turned)
+        if not ok.any():
+            return np.zeros(dx.shape)
+        nl = sl[own_l]
+        ndx, ndy = nl * np.cos(own_h), nl * np.sin(own_h)
+        rx = (pb.positions[rows, 0][:, None] - pb.positions[nb, 0])[:, None, :]
+        ry = (pb.positions[rows, 1][:, None] - pb.positions[nb, 1])[:, None, :]
+        swept = min_distance_xy(rx, ry, dx[:, :, None] - ndx[:, None, :],
+                                dy[:, :, None] - ndy[:, None, :])
+        warn = np.where(ok[:, None, :], np.maximum(pb.d_uav + pb.delta - swept, 0.0), 0.0)
+        return self.config.right_of_way * (warn * warn).sum(axis=2)
 
     def _add_terms(self, vio, pen, rx, ry, rdx, rdy, ok, need, endpoint) -> None:
         swept = min_distance_xy(rx, ry, rdx, rdy)
@@ -424,5 +474,9 @@ class _Step:
         py = pb.positions[:, 1] + length * np.sin(headings)
         rows = np.arange(self.n)
         dist = self.goal_distance(rows, px[:, None], py[:, None])
-        return (float(dist.mean()), float(vio[0]),
-                0.0 if pen is None else float(pen[0]))
+        pen = 0.0 if pen is None else float(pen[0])
+        if self.yields:  # the right-of-way term, as `local` counts it
+            pen += float(self._in_the_way(rows, (length * np.cos(headings))[:, None],
+                                          (length * np.sin(headings))[:, None], levels,
+                                          headings).sum())
+        return float(dist.mean()), float(vio[0]), pen

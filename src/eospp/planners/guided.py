@@ -100,6 +100,9 @@ SETTLED_SLACK = 0.5  # × the inflation, off a settled UAV's disc in the field: 
 PACE_MARGIN = 2.0  # steps: in a drift a UAV paces itself to arrive this long before the last
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
+RIGHT_OF_WAY = 10.0  # × the pair penalty: above ES_UP_TO a UAV pays this for standing in
+# the straight step of a neighbour with farther to go (docs/performance.md, issue 11)
+COEVOLUTION = CoevolutionConfig(right_of_way=RIGHT_OF_WAY)
 
 
 class GuidedPlanner(EOSPPPlanner):
@@ -110,7 +113,7 @@ class GuidedPlanner(EOSPPPlanner):
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator):
         super().__init__(settings, budget, rng)
         self._field: GuidanceField | None = None
-        self._coevolution = CoevolutionOptimizer()
+        self._coevolution = CoevolutionOptimizer(COEVOLUTION)
         self._warm: tuple[np.ndarray, np.ndarray, CoevolutionState | None] | None = None
         self._cost: np.ndarray | None = None  # (N,) m, cost-to-go at the last step
         self._stall: np.ndarray | None = None
@@ -347,7 +350,7 @@ class GuidedPlanner(EOSPPPlanner):
         # the joint ES on the plant-aware horizon, at a third of the time per step.
         if problem.size > ES_UP_TO and not _mixed(problem):
             return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
-                                  deadline)
+                                  deadline, cost)
         previous = self._heading if self._heading is not None and len(
             self._heading) == problem.size else None
         pace = None if self._shift is None or problem.dynamics is not None else paced_levels(
@@ -424,14 +427,18 @@ class GuidedPlanner(EOSPPPlanner):
         cost = np.where(around, np.hypot(cost, targets[:, 2] - pos[:, 2]), straight_3d)
         return np.where(around[:, None], anchors, targets), cost
 
-    def _coevolve(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+    def _coevolve(self, problem: StepProblem, deadline: Deadline, cost: np.ndarray
+                  ) -> OptimizeResult:
+        """The coevolution on the anchors; cost: (N,) m, each UAV's cost-to-go, its right
+        of way (the farther to go, the more precedence: `RIGHT_OF_WAY`)."""
         warm = self._warm
         if warm is not None and len(warm[0]) == problem.size and warm[2] is not None:
             levels, headings, state = warm
             return self._coevolution.minimize(problem, self.budget, self.rng, levels,
                                               headings, state.sigma, state.stall,
-                                              state.escape, deadline=deadline)
-        return self._coevolution.minimize(problem, self.budget, self.rng, deadline=deadline)
+                                              state.escape, deadline=deadline, priority=cost)
+        return self._coevolution.minimize(problem, self.budget, self.rng, deadline=deadline,
+                                          priority=cost)
 
     def _seeded(self, problem: StepProblem, guide: Guide, heading: np.ndarray,
                 pace: np.ndarray | None = None) -> Population:
