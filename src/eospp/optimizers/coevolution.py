@@ -276,6 +276,7 @@ def _objective(mean_d: float, penalty: float, weight: float, scale: float | None
 
 
 YIELD_TURN = 0.1  # rad: a context heading this far off the straight one is turned aside
+YIELD_STEPS = 5  # steps of a neighbour's straight way that one turned aside keeps off
 
 
 class _Step:
@@ -438,25 +439,42 @@ class _Step:
 
     def _in_the_way(self, rows: np.ndarray, dx: np.ndarray, dy: np.ndarray,
                     levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
-        """(r, C): right_of_way × the warning penalty (the pair terms' own) of candidate
-        steps (dx, dy) (r, C) m of UAVs `rows` against the straight steps of their
-        neighbours with precedence whose context is not that straight step (held back or
-        turned aside). Soft only: the violation stays that of the context."""
+        """(r, C): right_of_way × warning penalties (the pair terms' own) of candidate steps
+        (dx, dy) (r, C) m of UAVs `rows` against their neighbours with precedence: against
+        the straight step of one whose context is not that straight step (held back or
+        turned aside), over the step; and, for a UAV itself turned aside, from its end
+        point to the way the neighbour flies over the next `YIELD_STEPS` (running alongside
+        a neighbour with precedence costs until it falls behind and crosses there). Soft
+        only: the violation stays that of the context."""
         pb, sl = self.pb, self.step_length
         nb, ok = self.nr[rows], self.nr_valid[rows]  # (r, D)
         own_l, own_h = self.straight_level[nb], self.goal_heading[nb]
         turned = np.abs(wrap_heading(headings[nb] - own_h + math.pi) - math.pi) > YIELD_TURN
-        ok = ok & ((levels[nb] < own_l) | turned)
-        if not ok.any():
-            return np.zeros(dx.shape)
+        held = ok & ((levels[nb] < own_l) | turned)
+        me = np.abs(wrap_heading(headings[rows] - self.goal_heading[rows] + math.pi)
+                    - math.pi) > YIELD_TURN
+        along = ok & ~held & me[:, None]
+        out = np.zeros(dx.shape)
+        if not (held.any() or along.any()):
+            return out
+        need = pb.d_uav + pb.delta
         nl = sl[own_l]
-        ndx, ndy = nl * np.cos(own_h), nl * np.sin(own_h)
+        ux, uy = np.cos(own_h), np.sin(own_h)
         rx = (pb.positions[rows, 0][:, None] - pb.positions[nb, 0])[:, None, :]
         ry = (pb.positions[rows, 1][:, None] - pb.positions[nb, 1])[:, None, :]
-        swept = min_distance_xy(rx, ry, dx[:, :, None] - ndx[:, None, :],
-                                dy[:, :, None] - ndy[:, None, :])
-        warn = np.where(ok[:, None, :], np.maximum(pb.d_uav + pb.delta - swept, 0.0), 0.0)
-        return self.config.right_of_way * (warn * warn).sum(axis=2)
+        if held.any():
+            swept = min_distance_xy(rx, ry, dx[:, :, None] - (nl * ux)[:, None, :],
+                                    dy[:, :, None] - (nl * uy)[:, None, :])
+            warn = np.where(held[:, None, :], np.maximum(need - swept, 0.0), 0.0)
+            out += (warn * warn).sum(axis=2)
+        if along.any():
+            ex, ey = rx + dx[:, :, None], ry + dy[:, :, None]  # end point, from the neighbour
+            ux, uy, nl = ux[:, None, :], uy[:, None, :], nl[:, None, :]
+            s = np.clip(ex * ux + ey * uy, nl, YIELD_STEPS * nl)
+            gap = np.hypot(ex - s * ux, ey - s * uy)
+            warn = np.where(along[:, None, :], np.maximum(need - gap, 0.0), 0.0)
+            out += (warn * warn).sum(axis=2)
+        return self.config.right_of_way * out
 
     def _add_terms(self, vio, pen, rx, ry, rdx, rdy, ok, need, endpoint) -> None:
         swept = min_distance_xy(rx, ry, rdx, rdy)
