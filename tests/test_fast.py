@@ -86,3 +86,22 @@ def test_scale_100_fast_preset_arrives_within_1_2_lower_bounds_without_losing_se
     m = compute_metrics(r)
     assert m.success and m.steps <= 1.2 * m.lower_bound_steps
     assert m.min_separation >= sc.limits.d_uav - 1e-9
+
+
+def test_a_target_inside_an_obstacles_detour_disc_is_reached():
+    # A pillar (r 1.5 m, d_obs 1 m): the target 2.83 m from its centre keeps the clearance
+    # (2.5 m) but lies inside the detour disc (2.5 + δ/2 = 3 m). The UAV 0.38 m short of it
+    # flies onto it; before, every step towards it scored farther "around" the disc than
+    # hovering, and scale-1000-obstacles timed out with ~200 UAVs hovering there.
+    centre = np.array([10.0, 10.0])
+    target = centre + np.array([0.0, -2.83])
+    start = target + np.array([0.0, -0.38])
+    pb = StepProblem.build(start[None], target[None], speed_levels=np.array([0.0, 0.75, 1.5, 2.0]),
+                           tau=0.2, d_uav=1.5, bounds=np.array([[0.0, 20.0], [0.0, 20.0]]),
+                           obstacle_centers=centre[None], obstacle_radii=np.array([1.5]),
+                           obstacle_clearance=1.0)
+    r = CoevolutionOptimizer().minimize(pb, Budget(generations=2), np.random.default_rng(0))
+    step = pb.speed_levels[r.levels[0]] * pb.tau
+    end = start + step * np.array([np.cos(r.headings[0]), np.sin(r.headings[0])])
+    assert r.feasible and r.levels[0] > 0
+    assert np.hypot(*(end - target)) < 0.25
