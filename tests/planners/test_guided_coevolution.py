@@ -1,0 +1,85 @@
+"""The guided planner above ES_UP_TO: the coevolution on the guided anchors, with the right
+of way to the UAV with farther to go (issue 11, docs/performance.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from eospp.optimizers.budget import Budget
+from eospp.optimizers.coevolution import CoevolutionConfig, _Step
+from eospp.planners.guided import COEVOLUTION, ES_UP_TO
+from eospp.problem.step import StepProblem
+from eospp.results.metrics import result_summary
+from eospp.scenario import parse_scenario
+from eospp.world.loop import run
+
+LEVELS = np.array([0.0, 0.75, 1.5, 2.0])
+BOUNDS = np.array([[0.0, 40.0], [0.0, 40.0]])
+
+GRID_60 = """
+name = "grid-60"
+description = "60 UAVs, a 6x10 grid (2 m) expanding into a 4 m grid rotated by 30 degrees."
+[workspace]
+bounds = [[0.0, 120.0], [0.0, 120.0]]
+[swarm]
+start = { kind = "grid", rows = 6, cols = 10, spacing = 2.0, center = [60.0, 60.0] }
+target = {kind = "grid", rows = 6, cols = 10, spacing = 4.0, center = [60.0, 60.0], rotation = 30.0}
+[limits]
+tau = 0.2
+speed_levels = [0.0, 0.75, 1.5, 2.0]
+d_uav = 1.5
+d_obs = 1.0
+[run]
+max_steps = 200
+"""
+
+
+def test_a_60_uav_expanding_grid_arrives_at_its_bound_without_a_violation():
+    sc = parse_scenario(GRID_60)
+    assert sc.size > ES_UP_TO
+    s = result_summary(run(sc, "eospp", seed=0, budget=Budget(generations=3)))
+    assert s["success"] and s["safety_violations"] == 0
+    # measured: 32 steps = the bound (seeds 1, 2: 36, 34)
+    assert s["steps"] <= 1.05 * s["makespan_lower_bound"]
+
+
+def _pair(held: bool, alongside: bool = False) -> _Step:
+    """UAV 0 at (10, 10) with 20 m to go east; UAV 1 at (11.6, 10), 3 m from its target
+    north. 0 has precedence; `held`: its context hovers (else it flies its straight step);
+    `alongside`: 1's context flies east with 0, turned aside from its own way."""
+    pos = np.array([[10.0, 10.0], [11.6, 10.0]])
+    pb = StepProblem.build(pos, np.array([[30.0, 10.0], [11.6, 13.0]]), speed_levels=LEVELS,
+                           tau=0.2, d_uav=1.5, bounds=BOUNDS)
+    step = _Step(pb, COEVOLUTION, priority=np.array([20.0, 3.0]))
+    step.context = (np.array([0 if held else 3, 3]),
+                    np.array([0.0, 0.0 if alongside else np.pi / 2]))
+    return step
+
+
+def _cost(step: _Step, uav: int, heading: float) -> float:
+    """The right-of-way penalty of UAV `uav` flying its top level at `heading`."""
+    levels, headings = step.context
+    d = step.step_length[3]
+    return float(step._in_the_way(np.array([uav]), np.array([[d * np.cos(heading)]]),
+                                  np.array([[d * np.sin(heading)]]), levels, headings)[0, 0])
+
+
+def test_the_uav_with_less_to_go_pays_for_standing_in_a_held_back_neighbours_way():
+    assert COEVOLUTION.right_of_way > 0.0
+    step = _pair(held=True)
+    in_the_way = _cost(step, 1, np.pi)  # west, into UAV 0's straight step
+    aside = _cost(step, 1, 0.0)  # east, out of it
+    assert in_the_way > aside >= 0.0
+    assert _cost(step, 0, 0.0) == 0.0  # precedence: UAV 0 pays nothing
+    # a neighbour flying its own straight step needs no room made for it ...
+    assert _cost(_pair(held=False), 1, np.pi) == 0.0
+    # ... unless one runs alongside it, turned aside: then falling back out of its way pays
+    step = _pair(held=False, alongside=True)
+    assert _cost(step, 1, 0.0) > _cost(step, 1, -np.pi / 2) >= 0.0
+
+
+def test_the_fast_preset_keeps_no_right_of_way():
+    assert CoevolutionConfig().right_of_way == 0.0
+    step = _pair(held=True)
+    plain = _Step(step.pb, CoevolutionConfig(), priority=np.array([20.0, 3.0]))
+    assert not plain.yields
