@@ -455,25 +455,30 @@ class _Step:
                     - math.pi) > YIELD_TURN
         along = ok & ~held & me[:, None]
         out = np.zeros(dx.shape)
-        if not (held.any() or along.any()):
+        some = np.flatnonzero(held.any(axis=1) | along.any(axis=1))  # only these UAVs pay
+        if not len(some):
             return out
+        nb, held, along = nb[some], held[some], along[some]
+        own_l, own_h, dx, dy = own_l[some], own_h[some], dx[some], dy[some]
         need = pb.d_uav + pb.delta
         nl = sl[own_l]
         ux, uy = np.cos(own_h), np.sin(own_h)
-        rx = (pb.positions[rows, 0][:, None] - pb.positions[nb, 0])[:, None, :]
-        ry = (pb.positions[rows, 1][:, None] - pb.positions[nb, 1])[:, None, :]
+        rx = (pb.positions[rows[some], 0][:, None] - pb.positions[nb, 0])[:, None, :]
+        ry = (pb.positions[rows[some], 1][:, None] - pb.positions[nb, 1])[:, None, :]
+        total = np.zeros(dx.shape)
         if held.any():
             swept = min_distance_xy(rx, ry, dx[:, :, None] - (nl * ux)[:, None, :],
                                     dy[:, :, None] - (nl * uy)[:, None, :])
             warn = np.where(held[:, None, :], np.maximum(need - swept, 0.0), 0.0)
-            out += (warn * warn).sum(axis=2)
+            total += (warn * warn).sum(axis=2)
         if along.any():
             ex, ey = rx + dx[:, :, None], ry + dy[:, :, None]  # end point, from the neighbour
             ux, uy, nl = ux[:, None, :], uy[:, None, :], nl[:, None, :]
             s = np.clip(ex * ux + ey * uy, nl, YIELD_STEPS * nl)
             gap = np.hypot(ex - s * ux, ey - s * uy)
             warn = np.where(along[:, None, :], np.maximum(need - gap, 0.0), 0.0)
-            out += (warn * warn).sum(axis=2)
+            total += (warn * warn).sum(axis=2)
+        out[some] = total
         return self.config.right_of_way * out
 
     def _add_terms(self, vio, pen, rx, ry, rdx, rdy, ok, need, endpoint) -> None:
