@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from eospp.geometry.heading import wrap_heading
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.coevolution import CoevolutionConfig, _Step
 from eospp.planners.guided import COEVOLUTION, ES_UP_TO
+from eospp.problem.guidance import GuidanceField
 from eospp.problem.step import StepProblem
 from eospp.results.metrics import result_summary
 from eospp.scenario import parse_scenario
 from eospp.world.loop import run
+from eospp.world.registry import make_planner
 
 LEVELS = np.array([0.0, 0.75, 1.5, 2.0])
 BOUNDS = np.array([[0.0, 40.0], [0.0, 40.0]])
@@ -83,3 +86,30 @@ def test_the_fast_preset_keeps_no_right_of_way():
     step = _pair(held=True)
     plain = _Step(step.pb, CoevolutionConfig(), priority=np.array([20.0, 3.0]))
     assert not plain.yields
+
+
+def test_a_swap_of_targets_keeps_the_guidance_field_above_es_up_to():
+    # Above ES_UP_TO the field holds no settled discs, so it depends on the set of targets
+    # only: a swap between two UAVs must not rebuild it (and solve its Dijkstras again),
+    # and the costs-to-go are those of a field built in the new order.
+    sc = parse_scenario(GRID_60)
+    planner = make_planner("eospp", sc, np.random.default_rng(0), Budget(generations=1))
+    start = sc.start_positions()
+    targets = sc.target_positions()[:len(start)]
+
+    def problem(t: np.ndarray) -> StepProblem:
+        return StepProblem.build(start, t, speed_levels=LEVELS, tau=0.2, d_uav=1.5,
+                                 bounds=np.asarray(sc.bounds),
+                                 obstacle_centers=np.array([[60.0, 40.0]]),
+                                 obstacle_radii=np.array([1.5]), obstacle_clearance=1.0)
+
+    first = planner.field(problem(targets))
+    swapped = targets.copy()
+    swapped[[3, 40]] = swapped[[40, 3]]
+    assert planner.field(problem(swapped)) is first
+    _, cost, heading = planner.guide(problem(swapped))
+    fresh = GuidanceField.build(swapped, [[60.0, 40.0]], [2.5], np.asarray(sc.bounds),
+                                inflation=0.5, eager=False)
+    want_cost, want_heading = fresh.cost_and_direction(start)
+    assert np.allclose(cost, want_cost)
+    assert np.allclose(heading, wrap_heading(want_heading))  # guide's are in [0, 2π)

@@ -254,13 +254,20 @@ class GuidedPlanner(EOSPPPlanner):
             centers = np.vstack([centers, problem.targets[settled]])
             radii = np.concatenate([radii, np.full(int(settled.sum()),
                                                    problem.d_uav - SETTLED_SLACK * inflation)])
+            targets = problem.targets
+        else:
+            # Without settled discs the field depends on the set of targets only: it is kept
+            # in their sorted order, so a swap of targets between UAVs (every few steps at
+            # 1,000 UAVs) does not rebuild it and solve its lazy Dijkstras again (that took
+            # 0.3-0.45 s CPU a time on scale-1000-obstacles); `guide` queries it by index.
+            targets = problem.targets[np.lexsort(problem.targets.T[::-1])]
         f = self._field
         if (f is not None and len(f.targets) == problem.size
-                and np.array_equal(f.targets, problem.targets)
+                and np.array_equal(f.targets, targets)
                 and not f.changed(centers, radii)):
             return f
         try:
-            f = GuidanceField.build(problem.targets, centers, radii, problem.bounds,
+            f = GuidanceField.build(targets, centers, radii, problem.bounds,
                                     inflation=inflation, eager=False)
         except ValueError:
             f = None
@@ -280,7 +287,12 @@ class GuidedPlanner(EOSPPPlanner):
         if f is None:
             cost, heading = straight, direct
         else:
-            cost, heading = f.cost_and_direction(pos)
+            if np.array_equal(f.targets, tgt):
+                cost, heading = f.cost_and_direction(pos)
+            else:  # the field holds the targets sorted (`field`)
+                index = np.empty(len(tgt), dtype=np.int64)
+                index[np.lexsort(tgt.T[::-1])] = np.arange(len(tgt))
+                cost, heading = f.cost_and_direction_one(pos, index)
             if formation is not None:
                 cost, heading = np.where(formation, straight, cost), np.where(formation,
                                                                               direct, heading)

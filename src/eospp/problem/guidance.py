@@ -912,7 +912,7 @@ class GuidanceField:
         value, _ = self._run(flat, order, group_ptr, np.arange(n, dtype=np.int64))
         return value.reshape((*lead, n))
 
-    def _grouped(self, points, target_index):
+    def _grouped(self, points, target_index, want_heading=False):
         pts = _as_array("points", points, (None, 2))
         idx = np.asarray(target_index)
         if idx.shape != (pts.shape[0],) or not np.issubdtype(idx.dtype, np.integer):
@@ -926,12 +926,19 @@ class GuidanceField:
         starts = np.flatnonzero(np.r_[True, sorted_idx[1:] != sorted_idx[:-1]]) if idx.size \
             else np.zeros(0, dtype=np.int64)
         group_ptr = np.append(starts, idx.size).astype(np.int64)
-        return self._run(pts, order, group_ptr, sorted_idx[starts].astype(np.int64))
+        return self._run(pts, order, group_ptr, sorted_idx[starts].astype(np.int64),
+                         want_heading=want_heading)
 
     def cost_to_go_one(self, points, target_index) -> np.ndarray:
         """points: (K, 2) m; target_index: (K,) int -> (K,) m, cost-to-go of points[k] to
         targets[target_index[k]]."""
         return self._grouped(points, target_index)[0]
+
+    def cost_and_direction_one(self, points, target_index) -> tuple[np.ndarray, np.ndarray]:
+        """points: (K, 2) m; target_index: (K,) int -> cost-to-go (K,) m and first-leg
+        heading (K,) rad in (-pi, pi] of points[k] to targets[target_index[k]]."""
+        value, heading = self._grouped(points, target_index, want_heading=True)
+        return value, np.angle(np.exp(1j * heading))
 
     def direction(self, positions) -> np.ndarray:
         """positions: (N, 2) m -> (N,) rad in (-pi, pi]: heading of the first leg of UAV i's
