@@ -261,11 +261,14 @@ class GuidedPlanner(EOSPPPlanner):
             # 1,000 UAVs) does not rebuild it and solve its lazy Dijkstras again (that took
             # 0.3-0.45 s CPU a time on scale-1000-obstacles); `guide` queries it by index.
             targets = problem.targets[np.lexsort(problem.targets.T[::-1])]
-        f = self._field
-        if (f is not None and len(f.targets) == problem.size
-                and np.array_equal(f.targets, targets)
-                and not f.changed(centers, radii)):
-            return f
+        for f in (self._field, None if targets is problem.targets else self._assign_field):
+            # (the assignment's field is this one when it has no settled discs: its
+            # Dijkstras, solved for the first plan's assignment, serve the guidance too)
+            if (f is not None and len(f.targets) == problem.size
+                    and np.array_equal(f.targets, targets) and f.inflation == inflation
+                    and not f.changed(centers, radii)):
+                self._field = f
+                return f
         try:
             f = GuidanceField.build(targets, centers, radii, problem.bounds,
                                     inflation=inflation, eager=False)
