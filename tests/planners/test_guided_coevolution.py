@@ -42,7 +42,7 @@ def test_a_60_uav_expanding_grid_arrives_at_its_bound_without_a_violation():
     assert sc.size > ES_UP_TO
     s = result_summary(run(sc, "eospp", seed=0, budget=Budget(generations=3)))
     assert s["success"] and s["safety_violations"] == 0
-    # measured: 32 steps = the bound (seeds 1, 2: 36, 34)
+    # measured: 33 steps, the bound 32 (seeds 1, 2: 33, 36)
     assert s["steps"] <= 1.05 * s["makespan_lower_bound"]
 
 

@@ -100,7 +100,7 @@ SETTLED_SLACK = 0.5  # × the inflation, off a settled UAV's disc in the field: 
 PACE_MARGIN = 2.0  # steps: in a drift a UAV paces itself to arrive this long before the last
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
-RIGHT_OF_WAY = 10.0  # × the pair penalty: above ES_UP_TO a UAV pays this for standing in
+RIGHT_OF_WAY = 5.0  # × the pair penalty: above ES_UP_TO a UAV pays this for standing in
 # the straight step of a neighbour with farther to go (docs/performance.md, issue 11)
 COEVOLUTION = CoevolutionConfig(right_of_way=RIGHT_OF_WAY)
 
