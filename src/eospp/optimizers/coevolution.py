@@ -276,7 +276,7 @@ def _objective(mean_d: float, penalty: float, weight: float, scale: float | None
 
 
 YIELD_TURN = 0.1  # rad: a context heading this far off the straight one is turned aside
-YIELD_STEPS = 5  # steps of a neighbour's straight way that one turned aside keeps off
+YIELD_STEPS = 8  # steps of a neighbour's straight way that one turned aside keeps off
 
 
 class _Step:
