@@ -39,7 +39,8 @@ by, where the search starts and which optimiser runs change:
    target set). The plan carries the change (`Plan.assignment`); docs/decisions.md.
 6. **One default for every size**: the joint ES with the horizon for swarms of up to
    `ES_UP_TO` UAVs; above, the per-UAV coevolution of the fast preset (warm-started, its
-   own stall escapes), on the guided anchors instead of the targets, one step deep (the
+   own stall escapes, and the right of way to the UAV with farther to go, `RIGHT_OF_WAY`),
+   on the guided anchors instead of the targets, one step deep (the
    rollout's pair terms grow with N x horizon x candidates; docs/decisions.md).
 7. **Under acceleration limits** (`[dynamics]`, issue 13) the horizon predicts with the
    plant (`HorizonProblem.plant_rollout`: from each UAV's current velocity, braking to stop
