@@ -66,6 +66,9 @@ class CoevolutionConfig:
     # a process is preempted for milliseconds at a time, and the step must end in budget
     penalty_scale: float | None = 0.1  # per UAV: minimise d_i + scale w_p P_i (sum over UAVs,
     # separable); None: the paper's log(exp(mean d) + w_p P), which stalls large swarms
+    right_of_way: float = 0.0  # × the pair penalty: what a UAV pays for standing in the
+    # way of a neighbour with priority (`minimize`'s priority) whose context is not its own
+    # straight step: the neighbour's straight step is scored as if it flew it (0: off)
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,14 +141,17 @@ class CoevolutionOptimizer:
                  warm_headings: np.ndarray | None = None,
                  sigma: np.ndarray | None = None, stall: np.ndarray | None = None,
                  escape: np.ndarray | None = None, deadline: Deadline | None = None,
-                 warm_elevations: np.ndarray | None = None) -> OptimizeResult:
+                 warm_elevations: np.ndarray | None = None,
+                 priority: np.ndarray | None = None) -> OptimizeResult:
         """Improve the context until the budget is reached; return the best context seen.
 
         stall, escape: the previous step's `CoevolutionState.stall` and `.escape` (the
         escape from a local minimum spans steps); None starts them at zero. deadline: the
         step's deadline when a planner made it earlier (default: the budget's, from now).
         In 3D (a problem with (N, 3) positions) each control also has an elevation
-        (`_Step3`); warm_elevations: (N,) float, rad, the previous step's (None: level)."""
+        (`_Step3`); warm_elevations: (N,) float, rad, the previous step's (None: level).
+        priority: (N,) float, with `config.right_of_way` > 0: who has the right of way
+        (the larger; ties by the lower index), e.g. each UAV's way to go in m; None: none."""
         deadline = deadline or budget.deadline()
         clock = deadline.clock
         t0 = clock()
@@ -155,7 +161,8 @@ class CoevolutionOptimizer:
         hovering = np.asarray(warm_levels) == 0 if warm else None
         stall, escape = advance_escapes(problem, c, hovering, stall, escape, rng)
         three_d = problem.dimension == 3
-        step = _Step3(problem, c, escape) if three_d else _Step(problem, c, hovering, escape)
+        step = (_Step3(problem, c, escape) if three_d
+                else _Step(problem, c, hovering, escape, priority))
         if warm:
             levels = np.asarray(warm_levels, dtype=np.int64).copy()
             headings = np.asarray(warm_headings, dtype=float).copy()
@@ -298,12 +305,17 @@ def _objective(mean_d: float, penalty: float, weight: float, scale: float | None
     return float(log_fitness(mean_d, weight * penalty))
 
 
+YIELD_TURN = 0.1  # rad: a context heading this far off the straight one is turned aside
+YIELD_STEPS = 8  # steps of a neighbour's straight way that one turned aside keeps off
+
+
 class _Step:
     """The per-step structure the optimizer works on: neighbour lists, colour classes,
     goal directions, and the local terms of candidate controls."""
 
     def __init__(self, pb: StepProblem, config: CoevolutionConfig,
-                 hovering: np.ndarray | None = None, escape: np.ndarray | None = None):
+                 hovering: np.ndarray | None = None, escape: np.ndarray | None = None,
+                 priority: np.ndarray | None = None):
         self.pb, self.config = pb, config
         n = self.n = pb.size
         self.step_length = pb.speed_levels * pb.tau
@@ -346,6 +358,13 @@ class _Step:
                                                                     np.sin(side)], axis=1)
         gx, gy = self.goal[:, 0] - pos[:, 0], self.goal[:, 1] - pos[:, 1]
         self.goal_heading = wrap_heading(np.arctan2(gy, gx))
+        # The detour disc of an obstacle never holds one's own goal: a target inside the
+        # inflated disc (but outside the clearance) would be farther "around" from every
+        # step towards it than from where the UAV is (it hovered short of it for good).
+        centers = pb.obstacle_centers[self.no]  # (N, D, 2)
+        own = np.hypot(self.goal[:, None, 0] - centers[..., 0],
+                       self.goal[:, None, 1] - centers[..., 1])
+        self.no_r = np.minimum(self.detour_r[self.no], own)  # (N, D) m
         gap = np.sqrt(gx * gx + gy * gy)
         self.straight_level = np.argmin(
             np.abs(gap[:, None] - self.step_length[None, :]), axis=1).astype(np.int64)
@@ -353,6 +372,16 @@ class _Step:
         self.fan_levels = np.repeat(np.arange(1, self.n_levels), config.fan)
         self.fan_offsets = np.tile(fan, self.n_levels - 1)
         self.n_candidates = 3 + len(self.fan_levels) + config.samples
+        # Right of way: each UAV's neighbours that take precedence over it (padded (N, D)).
+        self.yields = config.right_of_way > 0.0 and priority is not None and nb.shape[1] > 0
+        if self.yields:
+            pr = np.asarray(priority, dtype=float)
+            mine, theirs = pr[:, None], pr[self.nb]
+            over = self.nb_valid & ((theirs > mine) | ((theirs == mine)
+                                                        & (self.nb < np.arange(n)[:, None])))
+            keep = np.flatnonzero(over.any(axis=0))
+            self.nr_valid, self.nr = over[:, keep], self.nb[:, keep]
+            self.yields = len(keep) > 0
         self.goal_elevation = None  # 2D: no elevations
 
     def candidates(self, rows: np.ndarray, levels: np.ndarray, headings: np.ndarray,
@@ -398,7 +427,7 @@ class _Step:
                 continue
             ob = self.no[rows, k]
             around = _around_disc(px, py, qx, qy, centers[ob, 0][:, None],
-                                  centers[ob, 1][:, None], self.detour_r[ob][:, None])
+                                  centers[ob, 1][:, None], self.no_r[rows, k][:, None])
             d = np.where(ok[:, None], np.maximum(d, around), d)
         return d
 
@@ -427,6 +456,8 @@ class _Step:
             rdx = dx[:, :, None] - ndx[:, None, :]
             rdy = dy[:, :, None] - ndy[:, None, :]
             self._add_terms(vio, pen, rx, ry, rdx, rdy, ok[:, None, :], pb.d_uav, endpoint)
+        if self.yields:
+            pen += self._in_the_way(rows, dx, dy, levels, headings)
         if self.no.shape[1]:
             ob, ok = self.no[rows], self.no_valid[rows]
             centers, vel = pb.obstacle_centers[ob], pb.obstacle_velocities[ob] * pb.tau
@@ -437,6 +468,50 @@ class _Step:
             self._add_terms(vio, pen, rx, ry, rdx, rdy, ok[:, None, :],
                             self.need_o[ob][:, None, :], endpoint)
         return dist, pen, vio
+
+    def _in_the_way(self, rows: np.ndarray, dx: np.ndarray, dy: np.ndarray,
+                    levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
+        """(r, C): right_of_way × warning penalties (the pair terms' own) of candidate steps
+        (dx, dy) (r, C) m of UAVs `rows` against their neighbours with precedence: against
+        the straight step of one whose context is not that straight step (held back or
+        turned aside), over the step; and, for a UAV itself turned aside, from its end
+        point to the way the neighbour flies over the next `YIELD_STEPS` (running alongside
+        a neighbour with precedence costs until it falls behind and crosses there). Soft
+        only: the violation stays that of the context."""
+        pb, sl = self.pb, self.step_length
+        nb, ok = self.nr[rows], self.nr_valid[rows]  # (r, D)
+        own_l, own_h = self.straight_level[nb], self.goal_heading[nb]
+        turned = np.abs(wrap_heading(headings[nb] - own_h + math.pi) - math.pi) > YIELD_TURN
+        held = ok & ((levels[nb] < own_l) | turned)
+        me = np.abs(wrap_heading(headings[rows] - self.goal_heading[rows] + math.pi)
+                    - math.pi) > YIELD_TURN
+        along = ok & ~held & me[:, None]
+        out = np.zeros(dx.shape)
+        some = np.flatnonzero(held.any(axis=1) | along.any(axis=1))  # only these UAVs pay
+        if not len(some):
+            return out
+        nb, held, along = nb[some], held[some], along[some]
+        own_l, own_h, dx, dy = own_l[some], own_h[some], dx[some], dy[some]
+        need = pb.d_uav + pb.delta
+        nl = sl[own_l]
+        ux, uy = np.cos(own_h), np.sin(own_h)
+        rx = (pb.positions[rows[some], 0][:, None] - pb.positions[nb, 0])[:, None, :]
+        ry = (pb.positions[rows[some], 1][:, None] - pb.positions[nb, 1])[:, None, :]
+        total = np.zeros(dx.shape)
+        if held.any():
+            swept = min_distance_xy(rx, ry, dx[:, :, None] - (nl * ux)[:, None, :],
+                                    dy[:, :, None] - (nl * uy)[:, None, :])
+            warn = np.where(held[:, None, :], np.maximum(need - swept, 0.0), 0.0)
+            total += (warn * warn).sum(axis=2)
+        if along.any():
+            ex, ey = rx + dx[:, :, None], ry + dy[:, :, None]  # end point, from the neighbour
+            ux, uy, nl = ux[:, None, :], uy[:, None, :], nl[:, None, :]
+            s = np.clip(ex * ux + ey * uy, nl, YIELD_STEPS * nl)
+            gap = np.hypot(ex - s * ux, ey - s * uy)
+            warn = np.where(along[:, None, :], np.maximum(need - gap, 0.0), 0.0)
+            total += (warn * warn).sum(axis=2)
+        out[some] = total
+        return self.config.right_of_way * out
 
     def _add_terms(self, vio, pen, rx, ry, rdx, rdy, ok, need, endpoint) -> None:
         swept = min_distance_xy(rx, ry, rdx, rdy)
@@ -455,8 +530,12 @@ class _Step:
         py = pb.positions[:, 1] + length * np.sin(headings)
         rows = np.arange(self.n)
         dist = self.goal_distance(rows, px[:, None], py[:, None])
-        return (float(dist.mean()), float(vio[0]),
-                0.0 if pen is None else float(pen[0]))
+        pen = 0.0 if pen is None else float(pen[0])
+        if self.yields:  # the right-of-way term, as `local` counts it
+            pen += float(self._in_the_way(rows, (length * np.cos(headings))[:, None],
+                                          (length * np.sin(headings))[:, None], levels,
+                                          headings).sum())
+        return float(dist.mean()), float(vio[0]), pen
 
 
 class _Step3:

@@ -47,7 +47,8 @@ by, where the search starts and which optimiser runs change:
    target set). The plan carries the change (`Plan.assignment`); docs/decisions.md.
 6. **One default for every size**: the joint ES with the horizon for swarms of up to
    `ES_UP_TO` UAVs; above, the per-UAV coevolution of the fast preset (warm-started, its
-   own stall escapes), on the guided anchors instead of the targets, one step deep (the
+   own stall escapes, and the right of way to the UAV with farther to go, `RIGHT_OF_WAY`),
+   on the guided anchors instead of the targets, one step deep (the
    rollout's pair terms grow with N x horizon x candidates; docs/decisions.md).
 7. **Under acceleration limits** (`[dynamics]`, issue 13) the horizon predicts with the
    plant (`HorizonProblem.plant_rollout`: from each UAV's current velocity, braking to stop
@@ -154,6 +155,9 @@ YIELD_ANGLE = np.pi / 4  # rad, clockwise off the guidance heading while it yiel
 # circle-16 117 and 107 steps, against 105)
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
+RIGHT_OF_WAY = 5.0  # × the pair penalty: above ES_UP_TO a UAV pays this for standing in
+# the straight step of a neighbour with farther to go (docs/performance.md, issue 11)
+COEVOLUTION = CoevolutionConfig(right_of_way=RIGHT_OF_WAY)
 
 
 class GuidedPlanner(EOSPPPlanner):
@@ -164,7 +168,7 @@ class GuidedPlanner(EOSPPPlanner):
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator):
         super().__init__(settings, budget, rng)
         self._field: GuidanceField | None = None
-        self._coevolution = CoevolutionOptimizer()
+        self._coevolution = CoevolutionOptimizer(COEVOLUTION)
         self._warm: tuple[np.ndarray, np.ndarray, CoevolutionState | None] | None = None
         self._warm_elevations: np.ndarray | None = None  # (N,) rad, 3D: the last flown
         self._cost: np.ndarray | None = None  # (N,) m, cost-to-go at the last step
@@ -460,13 +464,19 @@ class GuidedPlanner(EOSPPPlanner):
             centers = np.vstack([centers, problem.targets[settled]])
             radii = np.concatenate([radii, np.full(int(settled.sum()),
                                                    problem.d_uav - SETTLED_SLACK * inflation)])
+            targets = problem.targets
+        else:
+            # Without settled discs the field depends on the set of targets only: it is kept
+            # in their sorted order, so a swap of targets between UAVs (every few steps at
+            # 1,000 UAVs) does not rebuild it and solve its lazy Dijkstras again (that took
+            # 0.3-0.45 s CPU a time on scale-1000-obstacles); `guide` queries it by index.
+            targets = problem.targets[np.lexsort(problem.targets.T[::-1])]
         deadline = Deadline.never() if deadline is None else deadline
         f = self._field
-        if _built_for(f, problem.targets, centers, radii):
+        if _built_for(f, targets, centers, radii):
             return f
         stale = f if f is not None and len(f.targets) == problem.size else None
-        new = self._pending if _built_for(self._pending, problem.targets, centers,
-                                          radii) else None
+        new = self._pending if _built_for(self._pending, targets, centers, radii) else None
         if new is None:
             like = _sharing(centers, radii, problem.bounds, inflation, f, self._assign_field,
                             self._pending)
@@ -475,7 +485,7 @@ class GuidedPlanner(EOSPPPlanner):
                 self._defer("build")
                 return stale
             try:
-                new = self._build_field(deadline, problem.targets, centers, radii,
+                new = self._build_field(deadline, targets, centers, radii,
                                         problem.bounds, inflation, like)
             except ValueError:
                 self._field = self._pending = None
@@ -505,7 +515,13 @@ class GuidedPlanner(EOSPPPlanner):
         if f is None:
             cost, heading = straight, direct
         else:
-            cost, heading = f.cost_and_direction(pos)
+            order = np.lexsort(tgt.T[::-1])
+            if not np.array_equal(f.targets, tgt) and np.array_equal(f.targets, tgt[order]):
+                index = np.empty(len(tgt), dtype=np.int64)  # the field holds them sorted
+                index[order] = np.arange(len(tgt))
+                cost, heading = f.cost_and_direction_one(pos, index)
+            else:  # this step's field, or a stale one whose rebuild did not fit (`field`)
+                cost, heading = f.cost_and_direction(pos)
             if formation is not None:
                 cost, heading = np.where(formation, straight, cost), np.where(formation,
                                                                               direct, heading)
@@ -585,7 +601,7 @@ class GuidedPlanner(EOSPPPlanner):
         if problem.size > ES_UP_TO and not _mixed(problem):
             self._marks["es"] = deadline.clock()
             return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
-                                  deadline)
+                                  deadline, cost)
         previous = self._heading if self._heading is not None and len(
             self._heading) == problem.size else None
         pace = None if self._shift is None or problem.dynamics is not None else paced_levels(
@@ -674,15 +690,20 @@ class GuidedPlanner(EOSPPPlanner):
         cost = np.where(around, np.hypot(cost, targets[:, 2] - pos[:, 2]), straight_3d)
         return np.where(around[:, None], anchors, targets), cost
 
-    def _coevolve(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+    def _coevolve(self, problem: StepProblem, deadline: Deadline, cost: np.ndarray
+                  ) -> OptimizeResult:
+        """The coevolution on the anchors; cost: (N,) m, each UAV's cost-to-go, its right
+        of way (the farther to go, the more precedence: `RIGHT_OF_WAY`)."""
         warm = self._warm
         if warm is not None and len(warm[0]) == problem.size and warm[2] is not None:
             levels, headings, state = warm
             return self._coevolution.minimize(problem, self.budget, self.rng, levels,
                                               headings, state.sigma, state.stall,
                                               state.escape, deadline=deadline,
-                                              warm_elevations=self._warm_elevations)
-        return self._coevolution.minimize(problem, self.budget, self.rng, deadline=deadline)
+                                              warm_elevations=self._warm_elevations,
+                                              priority=cost)
+        return self._coevolution.minimize(problem, self.budget, self.rng, deadline=deadline,
+                                          priority=cost)
 
     def _seeded(self, problem: StepProblem, guide: Guide, heading: np.ndarray,
                 pace: np.ndarray | None = None) -> Population:
