@@ -650,7 +650,7 @@ class GuidedPlanner(EOSPPPlanner):
             anchors[e] = problem.positions[e] + ESCAPE.escape_reach * np.column_stack(
                 [flat * np.cos(side), flat * np.sin(side), rel[:, 2] / size])
         aimed = dataclasses.replace(problem, targets=anchors)
-        return self._coevolve(aimed, deadline)
+        return self._coevolve(aimed, deadline, cost)
 
     def anchors_3d(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
         """What each UAV aims at in a 3D step, (N, 3) float, m, and its cost-to-go (N,) m
