@@ -8,7 +8,7 @@ import numpy as np
 from eospp.geometry.heading import wrap_heading
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.coevolution import CoevolutionConfig, _Step
-from eospp.planners.guided import COEVOLUTION, ES_UP_TO
+from eospp.planners.guided import COEVOLUTION, ES_UP_TO, YIELD_ANGLE, yield_right
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.step import StepProblem
 from eospp.results.metrics import result_summary
@@ -112,4 +112,6 @@ def test_a_swap_of_targets_keeps_the_guidance_field_above_es_up_to():
                                 inflation=0.5, eager=False)
     want_cost, want_heading = fresh.cost_and_direction(start)
     assert np.allclose(cost, want_cost)
-    assert np.allclose(heading, wrap_heading(want_heading))  # guide's are in [0, 2π)
+    # guide's are in [0, 2π), and a UAV closing head-on yields YIELD_ANGLE to its right
+    turn = yield_right(start, swapped, 1.5)
+    assert np.allclose(heading, wrap_heading(want_heading - np.where(turn, YIELD_ANGLE, 0.0)))
