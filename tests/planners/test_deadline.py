@@ -11,6 +11,8 @@ import numpy as np
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.planners.guided import GuidedPlanner
+from eospp.problem.guidance import GuidanceField
+from eospp.problem.step import StepProblem
 from eospp.scenario import builtin_scenario
 from eospp.world.loop import World
 from eospp.world.registry import make_planner
@@ -131,3 +133,40 @@ def test_the_filling_s_new_clusters_wait_when_they_do_not_fit():
     assert not planner._filling.is_current(problem.targets)
     planner._filling_step(problem, deadline(clock, 10.0))
     assert planner._filling.is_current(problem.targets)
+
+
+def _forty(targets: np.ndarray) -> StepProblem:
+    """40 UAVs (above ES_UP_TO: the field in sorted target order) on a line, one disc."""
+    positions = np.column_stack([np.linspace(5.0, 95.0, 40), np.full(40, 10.0)])
+    return StepProblem.build(
+        positions, targets, speed_levels=np.array([0.0, 1.0, 2.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, 100.0], [0.0, 100.0]]),
+        obstacle_centers=np.array([[50.0, 40.0]]), obstacle_radii=np.array([5.0]),
+        obstacle_velocities=np.zeros((1, 2)))
+
+
+def test_a_stale_field_steers_each_uav_at_its_own_target_or_not_at_all():
+    # A new target set whose shortest paths do not fit the step: the last field (sorted,
+    # for the old targets) must not steer UAV i at the old set's i-th target.
+    planner, _ = planner_and_world()
+    planner._floor_es = 0.0
+    rng = np.random.default_rng(1)
+    old = np.column_stack([rng.uniform(5.0, 95.0, 40), np.full(40, 80.0)])
+    new = np.column_stack([rng.uniform(5.0, 95.0, 40), np.full(40, 60.0)])
+    clock = Ticks()
+    assert planner.field(_forty(old), deadline(clock, 10.0)) is planner._field
+    planner._unit["solve"] = 1.0  # s a target: the new field cannot be solved this step
+    problem = _forty(new)
+    _, cost, _ = planner.guide(problem, None, deadline(clock, 0.05))
+    assert planner._pending is not None  # deferred
+    np.testing.assert_array_equal(cost, np.hypot(*(new - problem.positions).T))
+    # the same target points, another UAV order (a swap): queried by target point
+    swapped = old[::-1]
+    problem = _forty(swapped)
+    _, cost, heading = planner.guide(problem, None, deadline(clock, 0.05))
+    truth = GuidanceField.build(swapped, problem.obstacle_centers,
+                                problem.obstacle_radii + problem.obstacle_clearance,
+                                problem.bounds, inflation=0.5 * problem.delta)
+    want_cost, want_heading = truth.cost_and_direction(problem.positions)
+    np.testing.assert_allclose(cost, want_cost, rtol=1e-9)
+    np.testing.assert_allclose(heading, want_heading, atol=1e-9)

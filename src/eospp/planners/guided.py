@@ -444,8 +444,9 @@ class GuidedPlanner(EOSPPPlanner):
               ) -> GuidanceField | None:
         """The guidance field for the step's targets and static obstacles (rebuilt only
         when those change); None when it cannot be built (a target outside the bounds).
-        deadline: the ES's; a rebuild that does not fit keeps the last field (or straight
-        lines: None) for this step and is built, and its targets solved, over later ones."""
+        deadline: the ES's; a rebuild that does not fit keeps the last field if it holds the
+        same target points (in any order; else straight lines: None) for this step and is
+        built, and its targets solved, over later ones."""
         static = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
         centers = problem.obstacle_centers[static]
         radii = (problem.obstacle_radii + problem.obstacle_clearance)[static]
@@ -475,7 +476,11 @@ class GuidedPlanner(EOSPPPlanner):
         f = self._field
         if _built_for(f, targets, centers, radii):
             return f
-        stale = f if f is not None and len(f.targets) == problem.size else None
+        # the last field, while a rebuild waits: only if it holds the same target points
+        # (another order: a swap; other discs) -- one for another target set would steer
+        # each UAV at some other target; straight lines (None) are better then
+        stale = f if f is not None and _target_index(f.targets, problem.targets) is not None \
+            else None
         new = self._pending if _built_for(self._pending, targets, centers, radii) else None
         if new is None:
             like = _sharing(centers, radii, problem.bounds, inflation, f, self._assign_field,
@@ -512,16 +517,14 @@ class GuidedPlanner(EOSPPPlanner):
         f = None if formation is not None and formation.all() else self.field(problem,
                                                                              deadline)
         self._marks["setup"] = (deadline or Deadline.never()).clock()
-        if f is None:
+        index = None if f is None else _target_index(f.targets, tgt)
+        if index is None:
             cost, heading = straight, direct
         else:
-            order = np.lexsort(tgt.T[::-1])
-            if not np.array_equal(f.targets, tgt) and np.array_equal(f.targets, tgt[order]):
-                index = np.empty(len(tgt), dtype=np.int64)  # the field holds them sorted
-                index[order] = np.arange(len(tgt))
-                cost, heading = f.cost_and_direction_one(pos, index)
-            else:  # this step's field, or a stale one whose rebuild did not fit (`field`)
+            if np.array_equal(f.targets, tgt):  # the field in this step's UAV order
                 cost, heading = f.cost_and_direction(pos)
+            else:  # sorted (above ES_UP_TO), or a stale field in another order (`field`)
+                cost, heading = f.cost_and_direction_one(pos, index)
             if formation is not None:
                 cost, heading = np.where(formation, straight, cost), np.where(formation,
                                                                               direct, heading)
@@ -922,6 +925,19 @@ def plant_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
     own = np.where(current > 0.0, np.arctan2(velocity[:, 1], velocity[:, 0]), heading)
     return (np.array([arrive, keep], dtype=np.int64),
             np.array([heading, wrap_heading(own)]))
+
+
+def _target_index(held: np.ndarray, targets: np.ndarray) -> np.ndarray | None:
+    """(N,) int: for each UAV's target (N, 2) m, the index of the same point among a
+    field's targets `held` (N, 2) m (any order); None when they are not the same points."""
+    if len(held) != len(targets):
+        return None
+    mine, theirs = np.lexsort(targets.T[::-1]), np.lexsort(held.T[::-1])
+    if not np.array_equal(held[theirs], targets[mine]):
+        return None
+    index = np.empty(len(targets), dtype=np.int64)
+    index[mine] = theirs
+    return index
 
 
 def _built_for(field: GuidanceField | None, targets: np.ndarray, centers: np.ndarray,
