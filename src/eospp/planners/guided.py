@@ -444,9 +444,9 @@ class GuidedPlanner(EOSPPPlanner):
               ) -> GuidanceField | None:
         """The guidance field for the step's targets and static obstacles (rebuilt only
         when those change); None when it cannot be built (a target outside the bounds).
-        deadline: the ES's; a rebuild that does not fit keeps the last field if it holds the
-        same target points (in any order; else straight lines: None) for this step and is
-        built, and its targets solved, over later ones."""
+        deadline: the ES's; a rebuild that does not fit keeps the last field (above
+        ES_UP_TO only if it holds the same target points; else straight lines: None) for
+        this step and is built, and its targets solved, over later ones."""
         static = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
         centers = problem.obstacle_centers[static]
         radii = (problem.obstacle_radii + problem.obstacle_clearance)[static]
@@ -476,10 +476,13 @@ class GuidedPlanner(EOSPPPlanner):
         f = self._field
         if _built_for(f, targets, centers, radii):
             return f
-        # the last field, while a rebuild waits: only if it holds the same target points
-        # (another order: a swap; other discs) -- one for another target set would steer
-        # each UAV at some other target; straight lines (None) are better then
-        stale = f if f is not None and _target_index(f.targets, problem.targets) is not None \
+        # the last field, while a rebuild waits (`guide` queries it by UAV, or by target
+        # point when it holds this step's in another order); a sorted one (above ES_UP_TO)
+        # only if it holds this step's target points: for another target set its k-th
+        # target is no UAV's (straight lines then, None)
+        sorted_field = targets is not problem.targets
+        stale = f if f is not None and len(f.targets) == problem.size and (
+            not sorted_field or _target_index(f.targets, problem.targets) is not None) \
             else None
         new = self._pending if _built_for(self._pending, targets, centers, radii) else None
         if new is None:
@@ -517,14 +520,14 @@ class GuidedPlanner(EOSPPPlanner):
         f = None if formation is not None and formation.all() else self.field(problem,
                                                                              deadline)
         self._marks["setup"] = (deadline or Deadline.never()).clock()
-        index = None if f is None else _target_index(f.targets, tgt)
-        if index is None:
+        if f is None:
             cost, heading = straight, direct
         else:
-            if np.array_equal(f.targets, tgt):  # the field in this step's UAV order
-                cost, heading = f.cost_and_direction(pos)
-            else:  # sorted (above ES_UP_TO), or a stale field in another order (`field`)
+            index = None if np.array_equal(f.targets, tgt) else _target_index(f.targets, tgt)
+            if index is not None:  # sorted (above ES_UP_TO), or a stale field after a swap
                 cost, heading = f.cost_and_direction_one(pos, index)
+            else:  # this step's field, or a stale one for an older target set (`field`)
+                cost, heading = f.cost_and_direction(pos)
             if formation is not None:
                 cost, heading = np.where(formation, straight, cost), np.where(formation,
                                                                               direct, heading)
