@@ -151,7 +151,8 @@ class CoevolutionOptimizer:
         In 3D (a problem with (N, 3) positions) each control also has an elevation
         (`_Step3`); warm_elevations: (N,) float, rad, the previous step's (None: level).
         priority: (N,) float, with `config.right_of_way` > 0: who has the right of way
-        (the larger; ties by the lower index), e.g. each UAV's way to go in m; None: none."""
+        (the larger; ties by the lower index), e.g. each UAV's way to go in m; None: none.
+        2D only: a 3D step (`_Step3`) has no right-of-way term and ignores it."""
         deadline = deadline or budget.deadline()
         clock = deadline.clock
         t0 = clock()

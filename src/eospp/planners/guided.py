@@ -71,7 +71,8 @@ by, where the search starts and which optimiser runs change:
    ES's share: the set-up after the pieces (the field's queries, the horizon, the seeds),
    the ES's start and one generation. Those floors are what the last step measured
    (`SETUP_FLOOR` of the budget before the first). Otherwise the step plans with what it
-   has (the last field, or straight lines; the world's assignment; the real targets) and
+   has (the last field, one kept in sorted order only if it holds the step's target points,
+   or straight lines; the world's assignment; the real targets) and
    the piece is tried again on the next step, its prediction shrunk by `DEFER_DECAY` a
    step (so a measurement a preemption inflated does not keep it out for good). A field's
    shortest paths are solved as many targets as fit a step when not all do, so a field
