@@ -71,7 +71,8 @@ by, where the search starts and which optimiser runs change:
    ES's share: the set-up after the pieces (the field's queries, the horizon, the seeds),
    the ES's start and one generation. Those floors are what the last step measured
    (`SETUP_FLOOR` of the budget before the first). Otherwise the step plans with what it
-   has (the last field, or straight lines; the world's assignment; the real targets) and
+   has (the last field, one kept in sorted order only if it holds the step's target points,
+   or straight lines; the world's assignment; the real targets) and
    the piece is tried again on the next step, its prediction shrunk by `DEFER_DECAY` a
    step (so a measurement a preemption inflated does not keep it out for good). A field's
    shortest paths are solved as many targets as fit a step when not all do, so a field
@@ -444,8 +445,9 @@ class GuidedPlanner(EOSPPPlanner):
               ) -> GuidanceField | None:
         """The guidance field for the step's targets and static obstacles (rebuilt only
         when those change); None when it cannot be built (a target outside the bounds).
-        deadline: the ES's; a rebuild that does not fit keeps the last field (or straight
-        lines: None) for this step and is built, and its targets solved, over later ones."""
+        deadline: the ES's; a rebuild that does not fit keeps the last field (above
+        ES_UP_TO only if it holds the same target points; else straight lines: None) for
+        this step and is built, and its targets solved, over later ones."""
         static = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
         centers = problem.obstacle_centers[static]
         radii = (problem.obstacle_radii + problem.obstacle_clearance)[static]
@@ -475,7 +477,14 @@ class GuidedPlanner(EOSPPPlanner):
         f = self._field
         if _built_for(f, targets, centers, radii):
             return f
-        stale = f if f is not None and len(f.targets) == problem.size else None
+        # the last field, while a rebuild waits (`guide` queries it by UAV, or by target
+        # point when it holds this step's in another order); a sorted one (above ES_UP_TO)
+        # only if it holds this step's target points: for another target set its k-th
+        # target is no UAV's (straight lines then, None)
+        sorted_field = targets is not problem.targets
+        stale = f if f is not None and len(f.targets) == problem.size and (
+            not sorted_field or _target_index(f.targets, problem.targets) is not None) \
+            else None
         new = self._pending if _built_for(self._pending, targets, centers, radii) else None
         if new is None:
             like = _sharing(centers, radii, problem.bounds, inflation, f, self._assign_field,
@@ -515,12 +524,10 @@ class GuidedPlanner(EOSPPPlanner):
         if f is None:
             cost, heading = straight, direct
         else:
-            order = np.lexsort(tgt.T[::-1])
-            if not np.array_equal(f.targets, tgt) and np.array_equal(f.targets, tgt[order]):
-                index = np.empty(len(tgt), dtype=np.int64)  # the field holds them sorted
-                index[order] = np.arange(len(tgt))
+            index = None if np.array_equal(f.targets, tgt) else _target_index(f.targets, tgt)
+            if index is not None:  # sorted (above ES_UP_TO), or a stale field after a swap
                 cost, heading = f.cost_and_direction_one(pos, index)
-            else:  # this step's field, or a stale one whose rebuild did not fit (`field`)
+            else:  # this step's field, or a stale one for an older target set (`field`)
                 cost, heading = f.cost_and_direction(pos)
             if formation is not None:
                 cost, heading = np.where(formation, straight, cost), np.where(formation,
@@ -922,6 +929,19 @@ def plant_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
     own = np.where(current > 0.0, np.arctan2(velocity[:, 1], velocity[:, 0]), heading)
     return (np.array([arrive, keep], dtype=np.int64),
             np.array([heading, wrap_heading(own)]))
+
+
+def _target_index(held: np.ndarray, targets: np.ndarray) -> np.ndarray | None:
+    """(N,) int: for each UAV's target (N, 2) m, the index of the same point among a
+    field's targets `held` (N, 2) m (any order); None when they are not the same points."""
+    if len(held) != len(targets):
+        return None
+    mine, theirs = np.lexsort(targets.T[::-1]), np.lexsort(held.T[::-1])
+    if not np.array_equal(held[theirs], targets[mine]):
+        return None
+    index = np.empty(len(targets), dtype=np.int64)
+    index[mine] = theirs
+    return index
 
 
 def _built_for(field: GuidanceField | None, targets: np.ndarray, centers: np.ndarray,
