@@ -40,6 +40,7 @@ def planner_and_world(name: str = "narrow-gap") -> tuple[GuidedPlanner, World]:
     # fixed predictions, s: nothing below depends on how fast this machine is
     planner._unit = {"build": 0.0, "solve": 0.0, "resolve": 0.0, "swaps": 0.0,
                      "filling": 0.0}
+    planner._calibrated = dict(planner._unit)  # the warm-up model the decay stops at
     return planner, World(sc.instantiate(np.random.default_rng(0)),
                           assign=planner.assign, planner_assigns=True)
 
@@ -86,6 +87,21 @@ def test_a_deferred_piece_predicts_less_each_step_so_a_stale_measurement_does_no
     observation = world.observe()
     planner._plan(observation, deadline(clock, 0.5))
     assert planner._seconds["resolve"] == 0.9
+
+
+def test_a_piece_the_warm_up_model_says_no_step_holds_never_runs():
+    # 3d-scale-1000's re-solve (1,000 x 1,000 times) once ran at step 40, 681 ms into a
+    # 0.2 s step, after the decay had shrunk its prediction 40 times
+    planner, world = planner_and_world()
+    planner._unit["resolve"] = planner._calibrated["resolve"] = 1.0  # s, the model's for 9
+    # UAVs: more than any step holds
+    clock = Ticks()
+    for _ in range(60):
+        observation = world.observe()
+        plan = planner._plan(observation, deadline(clock, 0.5))
+        assert planner._resolve and plan.assignment is None
+        assert planner._seconds["resolve"] >= 1.0
+        world.step(plan)
 
 
 def test_without_a_time_limit_every_piece_runs_on_the_first_step():

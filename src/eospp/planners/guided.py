@@ -74,7 +74,8 @@ by, where the search starts and which optimiser runs change:
    has (the last field, one kept in sorted order only if it holds the step's target points,
    or straight lines; the world's assignment; the real targets) and
    the piece is tried again on the next step, its prediction shrunk by `DEFER_DECAY` a
-   step (so a measurement a preemption inflated does not keep it out for good). A field's
+   step, never below the warm-up model's (so a measurement a preemption inflated does not
+   keep it out for good, and a piece the model says no step holds never runs). A field's
    shortest paths are solved as many targets as fit a step when not all do, so a field
    too large for one step is ready after a few (spread over steps); it replaces the last
    one only once every target is solved.
@@ -188,6 +189,7 @@ class GuidedPlanner(EOSPPPlanner):
         # Deadline-aware set-up (module docstring, "Set-up within the deadline"): the cost
         # model on the budget's clock, and what the last step needed after each stage.
         self._unit = dict(_UNITS.get(budget.clock(), _UNITS[time.perf_counter]))
+        self._calibrated = dict(self._unit)  # the warm-up model: no deferral shrinks below it
         self._seconds: dict[str, float] = {}  # s, the last "swaps" pass, "resolve", "filling"
         self._resolve = False  # the target set's re-solve on guidance distances is due
         self._floor_plan: float | None = None  # s, after reassign: the rest of the step
@@ -255,11 +257,18 @@ class GuidedPlanner(EOSPPPlanner):
         return self._unit[piece] * (ratio ** 2 if piece == "resolve" else ratio)
 
     def _defer(self, piece: str, n: int = 0) -> None:
-        """A piece did not fit this step: shrink its prediction by DEFER_DECAY."""
+        """A piece did not fit this step: shrink its prediction by DEFER_DECAY, never below
+        the warm-up model's (what a measurement a preemption inflated decays back to). A
+        piece the model itself says no step can hold stays out: the decay alone let
+        3d-scale-1000's re-solve of 1,000 x 1,000 times run at step 40, 681 ms in a 0.2 s
+        step."""
         if piece == "build":
-            self._unit["build"] *= DEFER_DECAY
+            self._unit["build"] = max(DEFER_DECAY * self._unit["build"],
+                                      self._calibrated["build"])
         else:
-            self._seconds[piece] = DEFER_DECAY * self._predicted(piece, n)
+            ratio = max(n, PAIRS_UAVS) / PAIRS_UAVS
+            model = self._calibrated[piece] * (ratio ** 2 if piece == "resolve" else ratio)
+            self._seconds[piece] = max(DEFER_DECAY * self._predicted(piece, n), model)
 
     def _build_seconds(self, centers: np.ndarray) -> float:
         """Predicted s for a field's own graph on these discs."""
