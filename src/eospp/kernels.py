@@ -418,6 +418,18 @@ def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, 
 
 
 @compiled
+def _swept_3d(rx, ry, rz, dx, dy, dz):
+    """(swept, end) m: the least distance over a step of a relative position (rx, ry, rz)
+    moving by (dx, dy, dz) (`eospp.geometry.distance.min_distance_nd`), and the distance at
+    the step's end; shared by `step_terms_3d` and `local_terms_3d`."""
+    s = (rx * dx + ry * dy + rz * dz) / max(dx * dx + dy * dy + dz * dz, TINY)
+    s = min(max(-s, 0.0), 1.0)
+    cx, cy, cz = rx + s * dx, ry + s * dy, rz + s * dz
+    ex, ey, ez = rx + dx, ry + dy, rz + dz
+    return math.sqrt(cx * cx + cy * cy + cz * cz), math.sqrt(ex * ex + ey * ey + ez * ez)
+
+
+@compiled
 def step_terms_3d(levels, headings, elevations, step_length, elevation_limit, pos, tgt, inside,
                   bounds, rel, shift, need, warn, first, second, near, endpoint,
                   penalty_weight, moved, mean_d, violation, penalty):
@@ -486,16 +498,8 @@ def step_terms_3d(levels, headings, elevations, step_length, elevation_limit, po
                 dx = moved[p, i, 0] - shift[k, 0]
                 dy = moved[p, i, 1] - shift[k, 1]
                 dz = moved[p, i, 2] - shift[k, 2]
-            rx, ry, rz = rel[k, 0], rel[k, 1], rel[k, 2]
-            s = (rx * dx + ry * dy + rz * dz) / max(dx * dx + dy * dy + dz * dz, TINY)
-            s = min(max(-s, 0.0), 1.0)
-            cx, cy, cz = rx + s * dx, ry + s * dy, rz + s * dz
-            swept = math.sqrt(cx * cx + cy * cy + cz * cz)
-            if endpoint:
-                ex, ey, ez = rx + dx, ry + dy, rz + dz
-                lack[k] = max(need[k] - math.sqrt(ex * ex + ey * ey + ez * ez), 0.0)
-            else:
-                lack[k] = max(need[k] - swept, 0.0)
+            swept, end = _swept_3d(rel[k, 0], rel[k, 1], rel[k, 2], dx, dy, dz)
+            lack[k] = max(need[k] - (end if endpoint else swept), 0.0)
             w = max(warn[k] - swept, 0.0)
             warn_sq[k] = w * w
         v, pen = _pair_sums(v, lack, warn_sq, kp, k_all)
@@ -529,16 +533,8 @@ def local_terms_3d(rel, move, held, ok, need, warn, endpoint, violation, penalty
                 dx = move[r, c, 0] - held[r, k, 0]
                 dy = move[r, c, 1] - held[r, k, 1]
                 dz = move[r, c, 2] - held[r, k, 2]
-                rx, ry, rz = rel[r, k, 0], rel[r, k, 1], rel[r, k, 2]
-                s = (rx * dx + ry * dy + rz * dz) / max(dx * dx + dy * dy + dz * dz, TINY)
-                s = min(max(-s, 0.0), 1.0)
-                cx, cy, cz = rx + s * dx, ry + s * dy, rz + s * dz
-                swept = math.sqrt(cx * cx + cy * cy + cz * cz)
-                if endpoint:
-                    ex, ey, ez = rx + dx, ry + dy, rz + dz
-                    v += max(need[r, k] - math.sqrt(ex * ex + ey * ey + ez * ez), 0.0)
-                else:
-                    v += max(need[r, k] - swept, 0.0)
+                swept, end = _swept_3d(rel[r, k, 0], rel[r, k, 1], rel[r, k, 2], dx, dy, dz)
+                v += max(need[r, k] - (end if endpoint else swept), 0.0)
                 w = max(warn[r, k] - swept, 0.0)
                 pen += w * w
             violation[r, c] += v
