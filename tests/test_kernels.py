@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from eospp import kernels
+from eospp import kernels, portable
 from eospp.geometry.deb import deb_order as reference_deb_order
 from eospp.geometry.heading import wrap_heading
 from eospp.optimizers.es import ESConfig, ESState, MixedIntegerES, Population, deb_order
@@ -54,14 +54,14 @@ def reference_ask(es: MixedIntegerES, parents: Population, rng: np.random.Genera
     gamma, gamma_local = 1.0 / math.sqrt(2.0 * n), 1.0 / math.sqrt(2.0 * math.sqrt(n))
     t = gamma_local * z[lam:lam + ln].reshape(lam, n)
     t += gamma * z[:lam, None]
-    new_sigma = np.minimum(np.exp(t) * sigma, c.sigma_max)
+    new_sigma = np.minimum(portable.exp(t) * sigma, c.sigma_max)
     new_headings = _wrap(headings + new_sigma * z[lam + ln:lam + 2 * ln].reshape(lam, n))
     t = gamma_local * z[2 * lam + 2 * ln:].reshape(lam, n)
     t += gamma * z[lam + 2 * ln:2 * lam + 2 * ln, None]
-    new_zeta = np.maximum(np.exp(t) * zeta, 1.0)
+    new_zeta = np.maximum(portable.exp(t) * zeta, 1.0)
     s = new_zeta / n
-    log_q = np.log1p(np.minimum(s / (1.0 + np.sqrt(1.0 + s * s)) - 1.0, -1e-12))
-    g = np.floor(np.log1p(-rng.random((2, lam, n))) / log_q)
+    log_q = portable.log1p(np.minimum(s / (1.0 + np.sqrt(1.0 + s * s)) - 1.0, -1e-12))
+    g = np.floor(portable.log1p(-rng.random((2, lam, n))) / log_q)
     step = (g[0] - g[1]).astype(np.int64) + levels
     new_levels = es._reflect[np.mod(step, len(es._reflect))]
     mutate = (u[lam + 2 * ln:] < c.mutation_rate)[:, None] | (c.mutation_rate >= 1.0)
@@ -76,7 +76,7 @@ def reference_terms(pb: StepProblem, levels: np.ndarray, headings: np.ndarray):
     terms in one (2, P, K) array, summed per kind (UAV pairs, then obstacles)."""
     p, n = levels.shape
     step = (pb.speed_levels * pb.tau)[levels]
-    dx, dy = np.cos(headings) * step, np.sin(headings) * step
+    dx, dy = portable.cos(headings) * step, portable.sin(headings) * step
     px, py = pb.positions[:, 0] + dx, pb.positions[:, 1] + dy
     ex, ey = pb.targets[:, 0] - px, pb.targets[:, 1] - py
     mean_d = np.sqrt(ex * ex + ey * ey).sum(axis=1) / n

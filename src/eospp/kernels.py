@@ -3,10 +3,10 @@
 At N = 9 a generation is a few thousand floating-point operations spread over some fifty
 numpy calls, so the per-call cost, not the arithmetic, set the pace (issue 4). These kernels
 do the same arithmetic in loops compiled by numba, operation for operation: the random
-draws are numpy's (the caller draws them), sums follow numpy's pairwise summation, and the
-only functions whose libm results differ from numpy's SIMD ones (exp, log, log1p) are left
-to numpy between kernels. So a seed gives the same trajectory, bit for bit, as the numpy
-formulation did (tests/test_golden.py, tests/test_kernels.py).
+draws are numpy's (the caller draws them), sums follow numpy's pairwise summation, and
+exp, log1p, sin and cos are eospp.portable's (the same results on every CPU, in the kernels
+and between them). So a seed gives the same trajectory, bit for bit, as the numpy
+formulation (tests/test_golden.py, tests/test_kernels.py), on any machine.
 
 Every kernel is compiled once per machine (`cache=True`, stored next to this file) and
 `warm_up` loads them all, so the first planning step does not pay for compilation.
@@ -24,6 +24,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from eospp.portable import exp_contiguous, exp_scalar, log1p_contiguous, sincos
 
 TWO_PI = 2.0 * math.pi
 TINY = np.finfo(float).tiny  # smallest normal float64 (as eospp.geometry.distance)
@@ -113,7 +115,7 @@ def pairwise_sum(a: np.ndarray, start: int, n: int) -> float:
     return values[0]
 
 
-# -- ES generation (SPEC §2), split where numpy's exp and log1p are needed --------------
+# -- ES generation, split where the integer mutation's log1p runs over whole arrays -----
 
 
 # Rows of the (8, λ, N) work array of a generation (`MixedIntegerES.draw`, then the kernels).
@@ -145,8 +147,8 @@ def select_and_recombine(entrants, u, z, p_levels, p_headings, p_zeta, p_sigma, 
     local), the heading, the level step size (global, local). Parents are sorted best
     first, so a tournament's winner is its smallest index.
     Writes the recombined levels (λ, N) int and rows HEADINGS, ZETA, SIGMA (recombined),
-    the arguments of the two log-normal step-size factors (the caller applies exp in
-    place) and the heading normals of work (8, λ, N); the caller fills U_G1, U_G2.
+    the arguments of the two log-normal step-size factors (`mutate_real` applies exp) and
+    the heading normals of work (8, λ, N); the caller fills U_G1, U_G2.
     """
     mu, n = p_levels.shape
     lam, tournament = entrants.shape[1], entrants.shape[2]
@@ -216,9 +218,11 @@ def geometric_log_arguments(zeta, n_genes, u, out):
 
 
 @compiled
-def geometric_steps(logs, out):
-    """G1 − G2 = ⌊log1p(−u1) / ln(1−p)⌋ − ⌊log1p(−u2) / ln(1−p)⌋ from the logarithms
-    (3, S) into out (S,) int."""
+def geometric_steps(arguments, out):
+    """G1 − G2 = ⌊log1p(−u1) / ln(1−p)⌋ − ⌊log1p(−u2) / ln(1−p)⌋ from the log1p arguments
+    (3, S) (C-contiguous) into out (S,) int."""
+    logs = np.empty_like(arguments)
+    log1p_contiguous(arguments.reshape(arguments.size), logs.reshape(logs.size))
     for g in range(logs.shape[1]):
         out[g] = np.int64(np.floor(logs[1, g] / logs[0, g])
                           - np.floor(logs[2, g] / logs[0, g]))
@@ -228,11 +232,13 @@ def geometric_steps(logs, out):
 def mutate_real(work, n_genes, sigma_max, new, logs):
     """Self-adaptive mutation of the real part, and the integer part up to its log1p.
 
-    work: from `select_and_recombine`, its two factor rows exponentiated. Writes the
+    work: from `select_and_recombine` (the factors' logarithms, exponentiated here). Writes the
     mutated sigma, headings (wrapped into [0, 2π)) and zeta into new (3, λ, N), and the
     log1p arguments of the geometric difference into logs (3, λ·N).
     """
     lam, n = work.shape[1], work.shape[2]
+    factors = work[LOG_SIGMA_FACTOR:LOG_ZETA_FACTOR + 1].reshape(2 * lam * n)
+    exp_contiguous(factors, factors)  # the log-normal factors of both step sizes
     for c in range(lam):
         for i in range(n):
             s = min(work[LOG_SIGMA_FACTOR, c, i] * work[SIGMA, c, i], sigma_max)
@@ -266,8 +272,7 @@ def recombine_mutate_elevations(entrants, u, coin, z, p_elevations, p_sigma, wei
     fair coin per gene (coin (λ, N) uniforms), the whole arithmetic crossover of the step
     size, its log-normal self-adaptation and a Gaussian step reflected into [−π/2, π/2]
     (z: λ global, λN local, λN step normals). Writes the mutated elevations and step sizes
-    into new (2, λ, N), the recombined ones into old (2, λ, N). Uses math.exp: the 3D gene
-    has no numpy formulation to match bit for bit."""
+    into new (2, λ, N), the recombined ones into old (2, λ, N)."""
     mu, n = p_elevations.shape
     lam, tournament = entrants.shape[1], entrants.shape[2]
     ln = lam * n
@@ -286,15 +291,15 @@ def recombine_mutate_elevations(entrants, u, coin, z, p_elevations, p_sigma, wei
             sigma = (1.0 - w) * p_sigma[a, i] + w * p_sigma[b, i]
             old[0, c, i] = phi
             old[1, c, i] = sigma
-            s = min(math.exp(gamma_local * z[lam + g] + gamma * z[c]) * sigma, sigma_max)
+            s = min(exp_scalar(gamma_local * z[lam + g] + gamma * z[c]) * sigma, sigma_max)
             new[1, c, i] = s
             new[0, c, i] = reflect_elevation(phi + s * z[lam + ln + g])
 
 
 @compiled
 def mutate_levels(levels, logs, table, out):
-    """levels + G1 − G2 (from the log1p of `mutate_real`'s arguments), reflected into the
-    level range through the residue table, into out (λ, N) int."""
+    """levels + G1 − G2 (from `mutate_real`'s log1p arguments), reflected into the level
+    range through the residue table, into out (λ, N) int."""
     lam, n = levels.shape
     steps = np.empty(lam * n, dtype=np.int64)
     geometric_steps(logs, steps)
@@ -377,8 +382,9 @@ def step_terms(levels, headings, step_length, x, y, tx, ty, inside, bounds, rx, 
                 raise IndexError("a speed level is out of range")
             step = step_length[i, level]
             h = headings[p, i]
-            dx[i] = math.cos(h) * step
-            dy[i] = math.sin(h) * step
+            sine, cosine = sincos(h)
+            dx[i] = cosine * step
+            dy[i] = sine * step
             px = x[i] + dx[i]
             py = y[i] + dy[i]
             ex = tx[i] - px
@@ -473,10 +479,12 @@ def step_terms_3d(levels, headings, elevations, step_length, elevation_limit, po
             cap = elevation_limit[i, level]
             phi = min(max(elevations[p, i], -cap), cap)
             h = headings[p, i]
-            flat = step * math.cos(phi)
-            moved[p, i, 0] = flat * math.cos(h)
-            moved[p, i, 1] = flat * math.sin(h)
-            moved[p, i, 2] = step * math.sin(phi)
+            sine_phi, cosine_phi = sincos(phi)
+            sine, cosine = sincos(h)
+            flat = step * cosine_phi
+            moved[p, i, 0] = flat * cosine
+            moved[p, i, 1] = flat * sine
+            moved[p, i, 2] = step * sine_phi
             d2 = 0.0
             out = 0.0
             for a in range(3):
@@ -668,10 +676,9 @@ def warm_up() -> None:
                          rng.standard_normal(16), p, f, f + 1.0, f + 0.1, 0.2, 1.0, 0.5, 0.5,
                          levels, work)
     work[6:] = rng.random((2, 2, 2))
-    np.exp(work[3:5], out=work[3:5])
     new, logs = np.empty((3, 2, 2)), np.empty((3, 4))
     mutate_real(work, 2, 1.0, new, logs)
-    mutate_levels(levels, np.log1p(logs), np.array([0, 1], dtype=np.int64), p.copy())
+    mutate_levels(levels, logs, np.array([0, 1], dtype=np.int64), p.copy())
     twos = np.empty((2, 2, 2))
     recombine_mutate_elevations(rng.integers(0, 2, size=(2, 2, 2)), rng.random(12),
                                 rng.random((2, 2)), rng.standard_normal(16), f, f + 0.1, 0.2,

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eospp import portable
 from eospp.geometry.heading import velocity_3d  # re-exported: the one map
 from eospp.problem.dynamics import Dynamics
 
@@ -264,8 +265,8 @@ class Plan:
         """Commanded velocities: (N, 2) float, m/s, or (N, 3) for a 3D plan:
         s (cos φ cos ψ, cos φ sin ψ, sin φ)."""
         if self.elevations is None:
-            return self.speeds[:, None] * np.column_stack([np.cos(self.headings),
-                                                           np.sin(self.headings)])
+            return self.speeds[:, None] * np.column_stack([portable.cos(self.headings),
+                                                           portable.sin(self.headings)])
         return velocity_3d(self.speeds, self.headings, self.elevations)
 
     def velocities_in(self, dimension: int) -> np.ndarray:

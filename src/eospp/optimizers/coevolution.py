@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from eospp import kernels
+from eospp import kernels, portable
 from eospp.geometry.deb import deb_key, deb_pick
 from eospp.geometry.distance import cylinder_distance, min_distance_to_cylinder, min_distance_xy
 from eospp.geometry.heading import TWO_PI, velocity_3d, wrap_heading
@@ -123,7 +123,7 @@ def _around_disc(px, py, qx, qy, cx, cy, radius):
     da = np.maximum(np.sqrt(ax * ax + ay * ay), radius)
     db = np.maximum(np.sqrt(bx * bx + by * by), radius)
     cos_ab = np.clip((ax * bx + ay * by) / (da * db), -1.0, 1.0)
-    arc = np.arccos(cos_ab) - np.arccos(radius / da) - np.arccos(radius / db)
+    arc = portable.arccos(cos_ab) - portable.arccos(radius / da) - portable.arccos(radius / db)
     around = np.sqrt(da * da - radius * radius) + np.sqrt(db * db - radius * radius) + (
         radius * arc)
     straight = np.sqrt((qx - px) ** 2 + (qy - py) ** 2)
@@ -352,13 +352,13 @@ class _Step:
         self.goal = tgt
         if escape is not None and np.any(escape):
             e = np.flatnonzero(escape)
-            side = np.arctan2(tgt[e, 1] - pos[e, 1], tgt[e, 0] - pos[e, 0]) + np.sign(
+            side = portable.arctan2(tgt[e, 1] - pos[e, 1], tgt[e, 0] - pos[e, 0]) + np.sign(
                 escape[e]) * config.escape_angle
             self.goal = tgt.copy()
-            self.goal[e] = pos[e] + config.escape_reach * np.stack([np.cos(side),
-                                                                    np.sin(side)], axis=1)
+            self.goal[e] = pos[e] + config.escape_reach * np.stack([portable.cos(side),
+                                                                    portable.sin(side)], axis=1)
         gx, gy = self.goal[:, 0] - pos[:, 0], self.goal[:, 1] - pos[:, 1]
-        self.goal_heading = wrap_heading(np.arctan2(gy, gx))
+        self.goal_heading = wrap_heading(portable.arctan2(gy, gx))
         # The detour disc of an obstacle never holds one's own goal: a target inside the
         # inflated disc (but outside the clearance) would be farther "around" from every
         # step towards it than from where the UAV is (it hovered short of it for good).
@@ -391,7 +391,7 @@ class _Step:
         fan x levels, mutations."""
         c = self.config
         r = len(rows)
-        new_sig = np.clip(sigma[rows] * np.exp(rng.standard_normal(r) / math.sqrt(2.0)),
+        new_sig = np.clip(sigma[rows] * portable.exp(rng.standard_normal(r) / math.sqrt(2.0)),
                           c.sigma_min, c.sigma_max)
         h0, g0 = headings[rows][:, None], self.goal_heading[rows][:, None]
         mut_h = h0 + new_sig[:, None] * rng.standard_normal((r, c.samples))
@@ -439,7 +439,7 @@ class _Step:
         pb = self.pb
         sl = self.step_length
         length = sl[cand_l]
-        dx, dy = length * np.cos(cand_h), length * np.sin(cand_h)
+        dx, dy = length * portable.cos(cand_h), length * portable.sin(cand_h)
         x, y = pb.positions[rows, 0][:, None], pb.positions[rows, 1][:, None]
         px, py = x + dx, y + dy
         dist = self.goal_distance(rows, px, py)
@@ -451,7 +451,7 @@ class _Step:
         if self.nb.shape[1]:
             nb, ok = self.nb[rows], self.nb_valid[rows]  # (r, D)
             nl = sl[levels[nb]]
-            ndx, ndy = nl * np.cos(headings[nb]), nl * np.sin(headings[nb])
+            ndx, ndy = nl * portable.cos(headings[nb]), nl * portable.sin(headings[nb])
             rx = (pb.positions[rows, 0][:, None] - pb.positions[nb, 0])[:, None, :]
             ry = (pb.positions[rows, 1][:, None] - pb.positions[nb, 1])[:, None, :]
             rdx = dx[:, :, None] - ndx[:, None, :]
@@ -495,7 +495,7 @@ class _Step:
         own_l, own_h, dx, dy = own_l[some], own_h[some], dx[some], dy[some]
         need = pb.d_uav + pb.delta
         nl = sl[own_l]
-        ux, uy = np.cos(own_h), np.sin(own_h)
+        ux, uy = portable.cos(own_h), portable.sin(own_h)
         rx = (pb.positions[rows[some], 0][:, None] - pb.positions[nb, 0])[:, None, :]
         ry = (pb.positions[rows[some], 1][:, None] - pb.positions[nb, 1])[:, None, :]
         total = np.zeros(dx.shape)
@@ -527,14 +527,14 @@ class _Step:
         pb = self.pb
         _, vio, pen = pb.terms(levels[None, :], headings[None, :])
         length = self.step_length[levels]
-        px = pb.positions[:, 0] + length * np.cos(headings)
-        py = pb.positions[:, 1] + length * np.sin(headings)
+        px = pb.positions[:, 0] + length * portable.cos(headings)
+        py = pb.positions[:, 1] + length * portable.sin(headings)
         rows = np.arange(self.n)
         dist = self.goal_distance(rows, px[:, None], py[:, None])
         pen = 0.0 if pen is None else float(pen[0])
         if self.yields:  # the right-of-way term, as `local` counts it
-            pen += float(self._in_the_way(rows, (length * np.cos(headings))[:, None],
-                                          (length * np.sin(headings))[:, None], levels,
+            pen += float(self._in_the_way(rows, (length * portable.cos(headings))[:, None],
+                                          (length * portable.sin(headings))[:, None], levels,
                                           headings).sum())
         return float(dist.mean()), float(vio[0]), pen
 
@@ -576,14 +576,14 @@ class _Step3:
             e = np.flatnonzero(escape)
             rel = pb.targets[e] - pos[e]
             size = np.maximum(np.linalg.norm(rel, axis=1), 1e-12)
-            side = np.arctan2(rel[:, 1], rel[:, 0]) + np.sign(escape[e]) * config.escape_angle
+            side = portable.arctan2(rel[:, 1], rel[:, 0]) + np.sign(escape[e]) * config.escape_angle
             flat = np.hypot(rel[:, 0], rel[:, 1]) / size
             self.goal = pb.targets.copy()
             self.goal[e] = pos[e] + config.escape_reach * np.column_stack(
-                [flat * np.cos(side), flat * np.sin(side), rel[:, 2] / size])
+                [flat * portable.cos(side), flat * portable.sin(side), rel[:, 2] / size])
         rel = self.goal - pos
-        self.goal_heading = wrap_heading(np.arctan2(rel[:, 1], rel[:, 0]))
-        self.goal_elevation = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
+        self.goal_heading = wrap_heading(portable.arctan2(rel[:, 1], rel[:, 0]))
+        self.goal_elevation = portable.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
         every = np.repeat(np.arange(self.n_levels)[:, None], n, axis=1)
         moved = self.moves(every, np.broadcast_to(self.goal_heading, every.shape),
                            np.broadcast_to(self.goal_elevation, every.shape))  # (L, N, 3)
@@ -623,7 +623,7 @@ class _Step3:
         in that order, the elevation reflected into [−π/2, π/2])."""
         c = self.config
         r = len(rows)
-        new_sig = np.clip(sigma[rows] * np.exp(rng.standard_normal(r) / math.sqrt(2.0)),
+        new_sig = np.clip(sigma[rows] * portable.exp(rng.standard_normal(r) / math.sqrt(2.0)),
                           c.sigma_min, c.sigma_max)
         h0, g0 = headings[rows][:, None], self.goal_heading[rows][:, None]
         e0, ge = elevations[rows][:, None], self.goal_elevation[rows][:, None]

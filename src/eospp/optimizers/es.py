@@ -161,7 +161,7 @@ def geometric_difference(zeta: np.ndarray, n: int, rng: np.random.Generator) -> 
     logs = np.empty((3, zeta.size))
     kernels.geometric_log_arguments(zeta, n, u, logs)
     steps = np.empty(zeta.size, dtype=np.int64)
-    kernels.geometric_steps(np.log1p(logs, out=logs), steps)
+    kernels.geometric_steps(logs, steps)
     return steps.reshape(shape)
 
 
@@ -259,12 +259,10 @@ class MixedIntegerES:
             entrants, u, z, parents.levels, parents.headings, parents.zeta, parents.sigma,
             c.arithmetic_weight, c.crossover_rate, 1.0 / math.sqrt(2.0 * n),
             1.0 / math.sqrt(2.0 * math.sqrt(n)), levels, work)
-        factors = work[kernels.LOG_SIGMA_FACTOR:kernels.LOG_ZETA_FACTOR + 1]
-        np.exp(factors, out=factors)  # log-normal self-adaptation of both step sizes
         new, logs = np.empty((3, lam, n)), np.empty((3, lam * n))
         kernels.mutate_real(work, n, c.sigma_max, new, logs)
         new_levels = np.empty((lam, n), dtype=np.int64)
-        kernels.mutate_levels(levels, np.log1p(logs, out=logs), self._reflect, new_levels)
+        kernels.mutate_levels(levels, logs, self._reflect, new_levels)
         new_sigma, new_headings, new_zeta = new
         elevations = {} if parents.elevations is None else self._elevations(
             parents, entrants, u, rng)

@@ -51,6 +51,7 @@ import warnings
 import numpy as np
 from scipy import sparse
 
+from eospp import portable
 from eospp.geometry.distance import cylinder_nearest_points
 from eospp.observation import Observation, Plan, required_separation
 from eospp.planners.velocity import preferred_velocities, velocity_plan
@@ -145,11 +146,11 @@ def speed_rows(n: int, s_max: float | np.ndarray, sides: int = SPEED_SIDES
     """a_k·u_i ≤ s_max cos(π/K): the K-gon inscribed in the circle of radius s_max (a
     number, or (N,) m/s: each UAV's own); G sparse (CSR)."""
     angles = 2.0 * np.pi * (np.arange(sides) + 0.5) / sides
-    faces = np.column_stack([np.cos(angles), np.sin(angles)])  # (K, 2)
+    faces = np.column_stack([portable.cos(angles), portable.sin(angles)])  # (K, 2)
     g = _block_rows(faces, n)
     if np.ndim(s_max):
-        return g, np.repeat(np.asarray(s_max, dtype=float) * math.cos(math.pi / sides), sides)
-    return g, np.full(n * sides, s_max * math.cos(math.pi / sides))
+        return g, np.repeat(np.asarray(s_max, dtype=float) * portable.cos(math.pi / sides), sides)
+    return g, np.full(n * sides, s_max * portable.cos(math.pi / sides))
 
 
 @functools.cache
@@ -160,8 +161,9 @@ def speed_faces_3d() -> tuple[np.ndarray, float]:
     from scipy.spatial import HalfspaceIntersection
 
     azimuth = 2.0 * np.pi * (np.arange(SPEED_SIDES) + 0.5) / SPEED_SIDES
-    rings = [np.column_stack([np.cos(e) * np.cos(azimuth), np.cos(e) * np.sin(azimuth),
-                              np.full(SPEED_SIDES, np.sin(e))])
+    rings = [np.column_stack([portable.cos(e) * portable.cos(azimuth),
+                              portable.cos(e) * portable.sin(azimuth),
+                              np.full(SPEED_SIDES, portable.sin(e))])
              for e in np.radians(SPEED_RINGS)]
     normals = np.vstack([*rings, [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]])
     corners = HalfspaceIntersection(np.column_stack([normals, -np.ones(len(normals))]),

@@ -113,6 +113,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
+from eospp import portable
 from eospp.geometry.heading import wrap_heading
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
@@ -152,7 +153,7 @@ PAIRS_UAVS = 9  # UAVs of the swaps, re-solve and filling timed at warm-up
 DEFER_DECAY = 0.9  # a deferred piece's prediction shrinks by this a step (a measurement that
 # a preemption inflated on a wall clock must not keep a piece out for good)
 YIELD_RANGE = 6.0  # × d_uav: a UAV closing head-on on another this near yields to its right
-YIELD_CONE = np.cos(np.pi / 3)  # head-on: each is within 60° of the other's way to its target
+YIELD_CONE = portable.cos(np.pi / 3)  # head-on: each is within 60° of the other's way to its target
 YIELD_ANGLE = np.pi / 4  # rad, clockwise off the guidance heading while it yields (π/6, π/3:
 # circle-16 117 and 107 steps, against 105)
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
@@ -525,7 +526,7 @@ class GuidedPlanner(EOSPPPlanner):
         the ES's, for the field's rebuild (`field`)."""
         pos, tgt = problem.positions, problem.targets
         straight = np.hypot(*(tgt - pos).T)
-        direct = np.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
+        direct = portable.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
         # a swarm all in formation needs no field (and its moving targets would rebuild it)
         f = None if formation is not None and formation.all() else self.field(problem,
                                                                              deadline)
@@ -543,7 +544,7 @@ class GuidedPlanner(EOSPPPlanner):
                                                                               direct, heading)
         visible = cost <= straight + VISIBLE
         ahead = np.minimum(ANCHOR_AHEAD, cost)
-        unit = np.column_stack([np.cos(heading), np.sin(heading)])
+        unit = np.column_stack([portable.cos(heading), portable.sin(heading)])
         anchors = np.where(visible[:, None], tgt, pos + ahead[:, None] * unit)
         offsets = np.where(visible, 0.0, cost - ahead)
         final = visible.copy()
@@ -552,7 +553,7 @@ class GuidedPlanner(EOSPPPlanner):
             y = np.flatnonzero(turn)
             heading = heading.copy()
             heading[y] = heading[y] - YIELD_ANGLE
-            side = np.column_stack([np.cos(heading[y]), np.sin(heading[y])])
+            side = np.column_stack([portable.cos(heading[y]), portable.sin(heading[y])])
             anchors[y] = pos[y] + ahead[y, None] * side
             offsets[y] = cost[y] - ahead[y]
             final[y] = False
@@ -562,8 +563,8 @@ class GuidedPlanner(EOSPPPlanner):
             side = heading[e] + np.sign(escape[e]) * ESCAPE.escape_angle
             heading = heading.copy()
             heading[e] = side
-            anchors[e] = pos[e] + ESCAPE.escape_reach * np.column_stack([np.cos(side),
-                                                                        np.sin(side)])
+            anchors[e] = pos[e] + ESCAPE.escape_reach * np.column_stack([portable.cos(side),
+                                                                        portable.sin(side)])
             offsets[e] = cost[e]
             final[e] = False
         return Guide(anchors, offsets, final), cost, wrap_heading(heading)
@@ -660,11 +661,11 @@ class GuidedPlanner(EOSPPPlanner):
             e = np.flatnonzero(escape)
             rel = anchors[e] - problem.positions[e]
             size = np.maximum(np.linalg.norm(rel, axis=1), 1e-12)
-            side = np.arctan2(rel[:, 1], rel[:, 0]) + np.sign(escape[e]) * ESCAPE.escape_angle
+            side = portable.arctan2(rel[:, 1], rel[:, 0]) + np.sign(escape[e]) * ESCAPE.escape_angle
             flat = np.hypot(rel[:, 0], rel[:, 1]) / size
             anchors = anchors.copy()
             anchors[e] = problem.positions[e] + ESCAPE.escape_reach * np.column_stack(
-                [flat * np.cos(side), flat * np.sin(side), rel[:, 2] / size])
+                [flat * portable.cos(side), flat * portable.sin(side), rel[:, 2] / size])
         aimed = dataclasses.replace(problem, targets=anchors)
         return self._coevolve(aimed, deadline, cost)  # (no right of way in 3D yet)
 
@@ -702,7 +703,8 @@ class GuidedPlanner(EOSPPPlanner):
         ahead = np.minimum(ANCHOR_AHEAD, cost)
         rise = np.divide(ahead, cost, out=np.zeros_like(cost), where=around)
         anchors = np.column_stack([pos[:, :2] + ahead[:, None] * np.column_stack(
-            [np.cos(heading), np.sin(heading)]), pos[:, 2] + rise * (targets[:, 2] - pos[:, 2])])
+            [portable.cos(heading), portable.sin(heading)]),
+        pos[:, 2] + rise * (targets[:, 2] - pos[:, 2])])
         cost = np.where(around, np.hypot(cost, targets[:, 2] - pos[:, 2]), straight_3d)
         return np.where(around[:, None], anchors, targets), cost
 
@@ -754,9 +756,9 @@ class GuidedPlanner(EOSPPPlanner):
             # in a drift, the ground track's heading (what the UAV flies, and what the
             # horizon's turning cost is measured against)
             ground = self._lengths[np.arange(len(levels)), levels][:, None] * np.column_stack(
-                [np.cos(headings), np.sin(headings)]) + self._shift[None, :]
+                [portable.cos(headings), portable.sin(headings)]) + self._shift[None, :]
             moving = np.hypot(*ground.T) > 1e-9
-            headings = np.arctan2(ground[:, 1], ground[:, 0])
+            headings = portable.arctan2(ground[:, 1], ground[:, 0])
         self._heading = headings.copy() if last is None or len(last) != len(headings) \
             else np.where(moving, headings, last)
 
@@ -844,7 +846,7 @@ def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray,
     levels = np.array(levels)
     if drift is None:
         return levels, np.repeat(heading[None, :], len(levels), axis=0)
-    landing_heading = np.arctan2(aim[:, 1], aim[:, 0])
+    landing_heading = portable.arctan2(aim[:, 1], aim[:, 0])
     headings = np.array([np.where(near & (row == own), landing_heading,
                                   crab_headings(heading, table[rows, row], shift))
                          for row in levels])
@@ -866,7 +868,7 @@ def paced_levels(problem: StepProblem, guide: Guide, cost: np.ndarray, heading: 
     """
     lengths = _level_table(problem) * problem.tau  # (N, L) m, each UAV's own steps
     top = lengths.shape[1] - 1
-    g = np.column_stack([np.cos(heading), np.sin(heading)])
+    g = np.column_stack([portable.cos(heading), portable.sin(heading)])
     along = g @ shift
     cross2 = float(shift @ shift) - along * along
     progress = along[:, None] + np.sqrt(np.maximum(lengths ** 2 - cross2[:, None],
@@ -894,13 +896,13 @@ def crab_headings(track: np.ndarray, step: np.ndarray, shift: np.ndarray) -> np.
     λ = w·ĝ + sqrt(s² − |w|² + (w·ĝ)²); when the cross-drift exceeds s no heading holds the
     track and the one straight against the cross-drift is taken. A zero step keeps `track`.
     """
-    g = np.column_stack([np.cos(track), np.sin(track)])
+    g = np.column_stack([portable.cos(track), portable.sin(track)])
     along = g @ shift
     cross2 = float(shift @ shift) - along * along
     room = step * step - cross2
     lam = along + np.sqrt(np.maximum(room, 0.0))
     command = lam[:, None] * g - shift[None, :]
-    out = np.arctan2(command[:, 1], command[:, 0])
+    out = portable.arctan2(command[:, 1], command[:, 0])
     return np.where(step > 0.0, out, track)
 
 
@@ -935,7 +937,7 @@ def plant_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray
     velocity = np.zeros((problem.size, 2)) if problem.velocities is None else problem.velocities
     current = np.hypot(*velocity.T)
     keep = np.argmin(np.abs(current[:, None] - speeds), axis=1)
-    own = np.where(current > 0.0, np.arctan2(velocity[:, 1], velocity[:, 0]), heading)
+    own = np.where(current > 0.0, portable.arctan2(velocity[:, 1], velocity[:, 0]), heading)
     return (np.array([arrive, keep], dtype=np.int64),
             np.array([heading, wrap_heading(own)]))
 

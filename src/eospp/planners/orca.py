@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from eospp import portable
 from eospp.observation import Observation, Plan
 from eospp.planners.velocity import preferred_velocities, velocity_plan
 
@@ -51,9 +52,9 @@ def neighbor_distance(s_max: float, d_uav: float) -> float:
 def disc_polygon(center: np.ndarray, radius: float, sides: int = POLYGON_SIDES
                  ) -> list[tuple[float, float]]:
     """Counter-clockwise vertices of a regular polygon that contains the disc (RVO2 order)."""
-    r = max(radius, MIN_POLYGON_RADIUS) / math.cos(math.pi / sides)
+    r = max(radius, MIN_POLYGON_RADIUS) / portable.cos(math.pi / sides)
     angles = 2.0 * math.pi * np.arange(sides) / sides
-    return [(float(center[0] + r * math.cos(a)), float(center[1] + r * math.sin(a)))
+    return [(float(center[0] + r * portable.cos(a)), float(center[1] + r * portable.sin(a)))
             for a in angles]
 
 
@@ -82,7 +83,7 @@ class ORCAPlanner:
         pref = preferred_velocities(pos, observation.targets, s_max, tau)
         # as RVO2's own examples do: perturb a little against deadlocks of perfect symmetry
         angle = self.rng.uniform(0.0, 2.0 * np.pi, n)
-        pref = pref + PERTURBATION * np.column_stack([np.cos(angle), np.sin(angle)])
+        pref = pref + PERTURBATION * np.column_stack([portable.cos(angle), portable.sin(angle)])
 
         sim = self._simulator(observation, n, s_max)
         for i in range(n):
@@ -148,8 +149,8 @@ def _quantize(sim, velocities: np.ndarray, preferred: np.ndarray, speed_levels: 
     kept = 0
     grid = 2.0 * np.pi * np.arange(QUANTIZE_HEADINGS) / QUANTIZE_HEADINGS
     for i, v in enumerate(velocities):
-        angles = np.append(grid, np.arctan2(v[1], v[0]))
-        unit = np.column_stack([np.cos(angles), np.sin(angles)])
+        angles = np.append(grid, portable.arctan2(v[1], v[0]))
+        unit = np.column_stack([portable.cos(angles), portable.sin(angles)])
         candidates = (speed_levels[:, None, None] * unit[None, :, :]).reshape(-1, 2)
         ok = np.ones(len(candidates), dtype=bool)
         for j in range(sim.get_agent_num_orca_lines(i)):

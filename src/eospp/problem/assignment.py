@@ -35,6 +35,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
+from eospp import portable
 from eospp.kernels import compiled
 
 DENSE_UP_TO = 2000  # UAVs: a dense N × K cost matrix and scipy's solver up to N × K = this²
@@ -416,7 +417,7 @@ def _bearing(points: np.ndarray) -> np.ndarray:
     """(n,) rad: each point's bearing about the points' centroid, in the (x, y) plane (the
     horizontal bearing in 3D)."""
     rel = points - points.mean(axis=0)
-    return np.arctan2(rel[:, 1], rel[:, 0])
+    return portable.arctan2(rel[:, 1], rel[:, 0])
 
 
 # --- compiled solvers ----------------------------------------------------------------------

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eospp import portable
+
 SPEED_EPS = 1e-12  # m/s: below this a velocity has no heading (the turn limit is skipped)
 
 
@@ -73,13 +75,14 @@ def achieved_velocity(current: np.ndarray, commanded: np.ndarray, dynamics: Dyna
     turn = math.radians(dynamics.max_turn_rate) * tau
     cx, cy = current[..., 0], current[..., 1]
     nx, ny = new[..., 0], new[..., 1]
-    angle = np.arctan2(cx * ny - cy * nx, cx * nx + cy * ny)  # from v to v', in (−π, π]
+    angle = portable.arctan2(cx * ny - cy * nx, cx * nx + cy * ny)  # from v to v', in (−π, π]
     speed_new = np.hypot(nx, ny)
     limited = (np.hypot(cx, cy) > SPEED_EPS) & (speed_new > SPEED_EPS) & (np.abs(angle) > turn)
     if not limited.any():
         return new
-    heading = np.arctan2(cy, cx) + np.where(angle >= 0.0, turn, -turn)
-    turned = np.stack([speed_new * np.cos(heading), speed_new * np.sin(heading)], axis=-1)
+    heading = portable.arctan2(cy, cx) + np.where(angle >= 0.0, turn, -turn)
+    turned = np.stack([speed_new * portable.cos(heading), speed_new * portable.sin(heading)],
+                      axis=-1)
     return np.where(limited[..., None], turned, new)
 
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from eospp import portable
+
 
 def log_fitness(mean_distance: np.ndarray | float, weighted_penalty: np.ndarray | float,
                 out: np.ndarray | None = None) -> np.ndarray:
@@ -18,5 +20,5 @@ def log_fitness(mean_distance: np.ndarray | float, weighted_penalty: np.ndarray 
     be `weighted_penalty` itself (computed in place, as the ES's hot path does).
     """
     with np.errstate(divide="ignore"):
-        logp = np.log(weighted_penalty, out=out)
-    return np.logaddexp(mean_distance, logp, out=out if out is not None else logp)
+        logp = portable.log(weighted_penalty, out=out)
+    return portable.logaddexp(mean_distance, logp, out=out if out is not None else logp)

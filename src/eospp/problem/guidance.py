@@ -93,7 +93,10 @@ import time
 import numpy as np
 from numba import njit
 
+from eospp import portable
+from eospp.geometry.heading import wrap_signed
 from eospp.kernels import compiled
+from eospp.portable import acos_scalar, asin_scalar, atan2_scalar, cos_scalar, sin_scalar
 
 TWO_PI = 2.0 * math.pi
 INSIDE_TOL = 1e-9  # a point is inside a disc when its squared distance < R^2 (1 - INSIDE_TOL)
@@ -186,8 +189,8 @@ def _bitangents(a_idx, b_idx, phi, outer, inner, cx, cy, cr, comp_ptr, comp_star
             kb, ub = _locate(b, tb, comp_ptr, comp_start, comp_len)
             if ka < 0 or kb < 0:
                 continue
-            x0, y0 = cx[a] + cr[a] * math.cos(ta), cy[a] + cr[a] * math.sin(ta)
-            x1, y1 = cx[b] + cr[b] * math.cos(tb), cy[b] + cr[b] * math.sin(tb)
+            x0, y0 = cx[a] + cr[a] * cos_scalar(ta), cy[a] + cr[a] * sin_scalar(ta)
+            x1, y1 = cx[b] + cr[b] * cos_scalar(tb), cy[b] + cr[b] * sin_scalar(tb)
             dx, dy = x1 - x0, y1 - y0
             dd = dx * dx + dy * dy
             inv = 1.0 / dd if dd > 0.0 else 0.0
@@ -330,17 +333,17 @@ def _exit_points(px, py, j, geom, xs, ys):
     comp_full = geom[COMP_FULL]
     r = cr[j]
     dx, dy = px - cx[j], py - cy[j]
-    theta = math.atan2(dy, dx) if dx != 0.0 or dy != 0.0 else 0.0
+    theta = atan2_scalar(dy, dx) if dx != 0.0 or dy != 0.0 else 0.0
     n = 0
     k, _ = _locate(j, theta, comp_ptr, comp_start, comp_len)
     if k >= 0:
-        xs[n], ys[n] = cx[j] + r * math.cos(theta), cy[j] + r * math.sin(theta)
+        xs[n], ys[n] = cx[j] + r * cos_scalar(theta), cy[j] + r * sin_scalar(theta)
         n += 1
     for k in range(comp_ptr[j], comp_ptr[j + 1]):
         if comp_full[k] or n + 2 > xs.size:
             continue
         for end in (comp_start[k], comp_start[k] + comp_len[k]):
-            xs[n], ys[n] = cx[j] + r * math.cos(end), cy[j] + r * math.sin(end)
+            xs[n], ys[n] = cx[j] + r * cos_scalar(end), cy[j] + r * sin_scalar(end)
             n += 1
     return n
 
@@ -361,7 +364,7 @@ def _solve(i, geom, state):
     for c in range(m):
         dx, dy = qx - cx[c], qy - cy[c]
         d2, r = dx * dx + dy * dy, cr[c]
-        phi = math.atan2(dy, dx) if d2 > 0.0 else 0.0
+        phi = atan2_scalar(dy, dx) if d2 > 0.0 else 0.0
         if d2 < r * r * (1.0 - INSIDE_TOL):
             # the target is inside this disc: reachable from the disc's exits
             n = _exit_points(qx, qy, c, geom, xs, ys)
@@ -371,13 +374,13 @@ def _solve(i, geom, state):
                 if v < best:
                     best, bx, by = v, xs[e], ys[e]
             if best < np.inf:
-                _add_seed(i, c, 2, math.atan2(by - cy[c], bx - cx[c]), best, geom, state)
+                _add_seed(i, c, 2, atan2_scalar(by - cy[c], bx - cx[c]), best, geom, state)
             continue
         d = math.sqrt(d2)
-        beta = math.acos(min(r / d, 1.0))
+        beta = acos_scalar(min(r / d, 1.0))
         for slot in range(2):
             theta = phi + beta if slot == 0 else phi - beta
-            px, py = cx[c] + r * math.cos(theta), cy[c] + r * math.sin(theta)
+            px, py = cx[c] + r * cos_scalar(theta), cy[c] + r * sin_scalar(theta)
             if not _segment_blocked(qx, qy, px, py, c, qx, qy, True, cx, cy, cr):
                 _add_seed(i, c, slot, theta, math.hypot(px - qx, py - qy), geom, state)
     d_i = dist[i]
@@ -445,12 +448,12 @@ def _certify_hidden(mx, my, reach, cx, cy, cr, hidden):
         near = d - reach
         if near <= r * 1.001:
             continue
-        phi, beta = math.atan2(dy, dx), math.acos(r / d)
-        turn = math.asin(min(reach / d, 1.0)) + reach * r / (near * math.sqrt(near**2 - r * r))
+        phi, beta = atan2_scalar(dy, dx), acos_scalar(r / d)
+        turn = asin_scalar(min(reach / d, 1.0)) + reach * r / (near * math.sqrt(near**2 - r * r))
         shift = max(reach, r * turn)
         for slot in range(2):
             theta = phi + beta if slot == 0 else phi - beta
-            ax, ay = cx[c] + r * math.cos(theta), cy[c] + r * math.sin(theta)
+            ax, ay = cx[c] + r * cos_scalar(theta), cy[c] + r * sin_scalar(theta)
             sx, sy = ax - mx, ay - my
             inv = 1.0 / (sx * sx + sy * sy)
             for k in range(cx.size):
@@ -472,9 +475,9 @@ def _anchors(px, py, i, c, best, heading, geom, state, hidden, use_hidden):
     r = cr[c]
     dx, dy = px - cx[c], py - cy[c]
     d = math.sqrt(dx * dx + dy * dy)
-    phi = math.atan2(dy, dx) if d > 0.0 else 0.0
+    phi = atan2_scalar(dy, dx) if d > 0.0 else 0.0
     on_circle = d <= r * (1.0 + ON_CIRCLE)
-    beta = 0.0 if on_circle else math.acos(r / d)
+    beta = 0.0 if on_circle else acos_scalar(r / d)
     for slot in range(1 if on_circle else 2):
         if use_hidden and hidden[c, slot]:
             continue
@@ -487,11 +490,11 @@ def _anchors(px, py, i, c, best, heading, geom, state, hidden, use_hidden):
             if arc_value < best:
                 best, heading = arc_value, theta + side * 0.5 * math.pi
             continue
-        ax, ay = cx[c] + r * math.cos(theta), cy[c] + r * math.sin(theta)
+        ax, ay = cx[c] + r * cos_scalar(theta), cy[c] + r * sin_scalar(theta)
         leg = math.hypot(ax - px, ay - py)
         v = leg + arc_value
         if v < best and not _segment_blocked(px, py, ax, ay, c, 0.0, 0.0, False, cx, cy, cr):
-            best, heading = v, math.atan2(ay - py, ax - px)
+            best, heading = v, atan2_scalar(ay - py, ax - px)
     return best, heading
 
 
@@ -534,7 +537,7 @@ def _exit_value(px, py, i, hint, geom, state, lower, done, hidden):
     cx, cy, cr = geom[CX], geom[CY], geom[CR]
     qx, qy = tx[i], ty[i]
     if not _segment_blocked(px, py, qx, qy, -1, qx, qy, True, cx, cy, cr):
-        return math.hypot(qx - px, qy - py), math.atan2(qy - py, qx - px), -1
+        return math.hypot(qx - px, qy - py), atan2_scalar(qy - py, qx - px), -1
     return _free_value(px, py, i, hint, geom, state, lower, done, hidden, False)
 
 
@@ -568,10 +571,10 @@ def _blocked_value(px, py, i, hint, unreachable, geom, state, lower, done, xs, y
                     continue
                 v, _, _ = _exit_value(xs[e], ys[e], i, -1, geom, state, lower, done, hidden)
                 if leg + v < value:
-                    value, heading = leg + v, math.atan2(ys[e] - py, xs[e] - px)
+                    value, heading = leg + v, atan2_scalar(ys[e] - py, xs[e] - px)
     if value == np.inf:
         qx, qy = tx[i], ty[i]
-        return (math.hypot(qx - px, qy - py) + unreachable, math.atan2(qy - py, qx - px), -1)
+        return (math.hypot(qx - px, qy - py) + unreachable, atan2_scalar(qy - py, qx - px), -1)
     return value, heading, winner
 
 
@@ -629,7 +632,7 @@ def _query(px, py, order, group_ptr, group_target, unreachable, want_heading, ge
             if outside:
                 # outside the box: straight back in, charged INSIDE_SLOPE per metre
                 bx, by = min(max(x, x0), x1), min(max(y, y0), y1)
-                cost, head = INSIDE_SLOPE * math.hypot(bx - x, by - y), math.atan2(by - y, bx - x)
+                cost, head = INSIDE_SLOPE * math.hypot(bx - x, by - y), atan2_scalar(by - y, bx - x)
                 x, y = bx, by
                 blocked = _segment_blocked(x, y, qx, qy, -1, qx, qy, True, cx, cy, cr)
             else:
@@ -637,7 +640,7 @@ def _query(px, py, order, group_ptr, group_target, unreachable, want_heading, ge
                                            near_x[:near], near_y[:near], near_r[:near])
             if not blocked:
                 v = math.hypot(qx - x, qy - y)
-                h = math.atan2(qy - y, qx - x) if want_heading else 0.0
+                h = atan2_scalar(qy - y, qx - x) if want_heading else 0.0
             else:
                 use_hidden = False
                 if not outside:
@@ -757,7 +760,7 @@ def _circle_arcs(cx, cy, cr, box, comp_ptr, starts, lengths, fulls):
         for nx, ny, h in edges:
             b = (h - (nx * cx[c] + ny * cy[c])) / cr[c]
             if b < 1.0:
-                phis[nb], halves[nb] = math.atan2(ny, nx), math.acos(max(b, -1.0))
+                phis[nb], halves[nb] = atan2_scalar(ny, nx), acos_scalar(max(b, -1.0))
                 nb += 1
         for k in range(m):
             if k == c:
@@ -767,8 +770,8 @@ def _circle_arcs(cx, cy, cr, box, comp_ptr, starts, lengths, fulls):
                 continue
             b = (cr[c] ** 2 + d * d - cr[k] ** 2) / (2.0 * cr[c] * d)
             if b < 1.0:
-                phis[nb] = math.atan2(cy[k] - cy[c], cx[k] - cx[c])
-                halves[nb] = math.acos(max(b, -1.0))
+                phis[nb] = atan2_scalar(cy[k] - cy[c], cx[k] - cx[c])
+                halves[nb] = acos_scalar(max(b, -1.0))
                 nb += 1
         ni = 0
         for j in range(nb):
@@ -833,11 +836,11 @@ def _tangent_graph(cx, cy, cr, comp_ptr, comp_start, comp_len, comp_full):
     a_idx, b_idx = np.triu_indices(m, k=1)
     dx, dy = cx[b_idx] - cx[a_idx], cy[b_idx] - cy[a_idx]
     d = np.hypot(dx, dy)
-    phi = np.arctan2(dy, dx)
+    phi = portable.arctan2(dy, dx)
     ra, rb = cr[a_idx], cr[b_idx]
     with np.errstate(invalid="ignore"):
-        outer = np.arccos((ra - rb) / d)  # nan where one circle contains the other
-        inner = np.arccos((ra + rb) / d)  # nan where the circles overlap
+        outer = portable.arccos((ra - rb) / d)  # nan where one circle contains the other
+        inner = portable.arccos((ra + rb) / d)  # nan where the circles overlap
     cap = 4 * a_idx.size
     circ_a, circ_b = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
     comp_a, comp_b = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
@@ -1101,7 +1104,7 @@ class GuidanceField:
         """points: (K, 2) m; target_index: (K,) int -> cost-to-go (K,) m and first-leg
         heading (K,) rad in (-pi, pi] of points[k] to targets[target_index[k]]."""
         value, heading = self._grouped(points, target_index, want_heading=True)
-        return value, np.angle(np.exp(1j * heading))
+        return value, wrap_signed(heading)
 
     def direction(self, positions) -> np.ndarray:
         """positions: (N, 2) m -> (N,) rad in (-pi, pi]: heading of the first leg of UAV i's
@@ -1117,7 +1120,7 @@ class GuidanceField:
         group = np.arange(n + 1, dtype=np.int64)
         value, heading = self._run(pos, np.arange(n, dtype=np.int64), group,
                                    np.arange(n, dtype=np.int64), want_heading=True)
-        return value, np.angle(np.exp(1j * heading))
+        return value, wrap_signed(heading)
 
     def cost_matrix(self, points) -> np.ndarray:
         """points: (K, 2) m -> (K, N) m, cost-to-go of every point to every target (for a

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from eospp import portable
 from eospp.geometry.distance import min_distance_xy
 from eospp.problem.dynamics import Dynamics, achieved_velocity, stopping_distance
 from eospp.problem.step import DENSE_PAIRS_UP_TO, Evaluation, StepProblem
@@ -166,8 +167,8 @@ class HorizonProblem:
         ys = np.empty((self.steps + 1, p, n))
         wx, wy = (0.0, 0.0) if self.drift is None else tuple(pb.tau * self.drift)
         xs[0], ys[0] = pb.positions[:, 0], pb.positions[:, 1]
-        xs[1] = xs[0] + held * np.cos(headings) + wx
-        ys[1] = ys[0] + held * np.sin(headings) + wy
+        xs[1] = xs[0] + held * portable.cos(headings) + wx
+        ys[1] = ys[0] + held * portable.sin(headings) + wy
         ax, ay = self.guide.anchors[:, 0], self.guide.anchors[:, 1]
         final = self.guide.final
         for k in range(2, self.steps + 1):
@@ -255,12 +256,12 @@ class HorizonProblem:
         if self.previous is not None and w.turn > 0.0:
             step = pb.speeds(levels) * pb.tau * t.steering
             if self.drift is None:
-                turn = step * (1.0 - np.cos(headings - self.previous))
+                turn = step * (1.0 - portable.cos(headings - self.previous))
             else:  # on the ground track, drift included: |d| (1 − cos) = |d| − d · u_prev
-                gx = step * np.cos(headings) + pb.tau * self.drift[0]
-                gy = step * np.sin(headings) + pb.tau * self.drift[1]
-                turn = np.hypot(gx, gy) - (gx * np.cos(self.previous)
-                                           + gy * np.sin(self.previous))
+                gx = step * portable.cos(headings) + pb.tau * self.drift[0]
+                gy = step * portable.sin(headings) + pb.tau * self.drift[1]
+                turn = np.hypot(gx, gy) - (gx * portable.cos(self.previous)
+                                           + gy * portable.sin(self.previous))
             objective = objective + w.turn * turn.sum(axis=1)
         if self.pace is not None:
             excess = (pb.speeds(levels) - pb.speeds(self.pace[None, :])) * pb.tau

@@ -21,7 +21,7 @@ from enum import StrEnum
 import numpy as np
 from scipy.spatial import cKDTree
 
-from eospp import kernels
+from eospp import kernels, portable
 from eospp.geometry.distance import cylinder_distance
 from eospp.geometry.heading import velocity_3d
 from eospp.problem.dynamics import Dynamics, achieved_velocity, stopping_distance
@@ -369,7 +369,7 @@ class StepProblem:
             moved = self.tau * self.achieved_velocities(levels, headings)
             return moved[..., 0], moved[..., 1]
         step = self._cache.step_length[np.arange(self.size), levels]
-        return step * np.cos(headings), step * np.sin(headings)
+        return step * portable.cos(headings), step * portable.sin(headings)
 
     def flown_elevations(self, levels: np.ndarray, elevations: np.ndarray | None,
                          uavs: np.ndarray | None = None) -> np.ndarray:
@@ -393,7 +393,7 @@ class StepProblem:
         speed = self.speeds(levels)
         if self.dimension == 3:
             return velocity_3d(speed, headings, self.flown_elevations(levels, elevations))
-        return np.stack([speed * np.cos(headings), speed * np.sin(headings)], axis=-1)
+        return np.stack([speed * portable.cos(headings), speed * portable.sin(headings)], axis=-1)
 
     def achieved_velocities(self, levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
         """(..., N, 2) float, m/s: the velocities the plant flies for the controls (the
@@ -633,7 +633,7 @@ class _Step3Constants:
             climb = np.asarray(pb.max_vertical_speed, dtype=float)
             ratio = np.divide(climb if climb.ndim == 0 else climb[:, None], table,
                               out=np.ones(table.shape), where=table > 0.0)
-            limit = np.arcsin(np.minimum(ratio, 1.0))
+            limit = portable.arcsin(np.minimum(ratio, 1.0))
         reach = float(np.max(levels)) * pb.tau if len(levels) else 0.0
         margin = 1e-9 * (1.0 + float(np.abs(pb.bounds).max()))
         inside = bool(len(pos) == 0 or (np.all(pos - reach > pb.bounds[:, 0] + margin)

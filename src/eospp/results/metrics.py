@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from eospp import portable
+from eospp.geometry.heading import wrap_signed
 from eospp.problem.dynamics import Dynamics, min_steps
 from eospp.world.record import RunResult
 
@@ -449,11 +451,11 @@ def smoothness(result: RunResult) -> tuple[float, float]:
     both = flown[1:] & flown[:-1]
     speed_change = np.abs(np.diff(speed, axis=0))[both]
     if result.dimension == 2:
-        heading = np.arctan2(velocity[..., 1], velocity[..., 0])
-        turn = np.abs(np.angle(np.exp(1j * np.diff(heading, axis=0))))
+        heading = portable.arctan2(velocity[..., 1], velocity[..., 0])
+        turn = np.abs(wrap_signed(np.diff(heading, axis=0)))
     else:  # the angle between consecutive velocities: heading and elevation change
         a, b = velocity[:-1], velocity[1:]
-        turn = np.arctan2(np.linalg.norm(np.cross(a, b), axis=2), np.sum(a * b, axis=2))
+        turn = portable.arctan2(np.linalg.norm(np.cross(a, b), axis=2), np.sum(a * b, axis=2))
     moving = speed >= HEADING_SPEED_FLOOR * result.s_max
     turning = both & moving[1:] & moving[:-1]
     return _mean_or_nan(turn[turning]), _mean_or_nan(speed_change)

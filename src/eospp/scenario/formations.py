@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from eospp import portable
 from eospp.scenario.errors import ScenarioError
 
 
@@ -55,7 +56,8 @@ class Formation:
         if self.dimensions == 3:
             return self._positions_3d(n)
         theta = math.radians(self.rotation)
-        rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+        c, s = float(portable.cos(theta)), float(portable.sin(theta))
+        rot = np.array([[c, -s], [s, c]])
         if self.kind == "points":
             return np.array(self.points, dtype=float).reshape(n, 2)
         if self.kind == "grid":
@@ -68,7 +70,7 @@ class Formation:
             local = np.column_stack([xs, np.zeros(n)])
         else:  # circle: angles 2πk/n (SPEC §4), offset by the rotation
             angles = 2.0 * np.pi * np.arange(n) / n
-            local = self.radius * np.column_stack([np.cos(angles), np.sin(angles)])
+            local = self.radius * np.column_stack([portable.cos(angles), portable.sin(angles)])
         return local @ rot.T + np.asarray(self.center, dtype=float)
 
     def _positions_3d(self, n: int) -> np.ndarray:
@@ -87,8 +89,8 @@ class Formation:
             flat = replace(self, center=(0.0, 0.0), rotation=0.0).positions(n)
             local = np.column_stack([flat, np.zeros(n)])
         theta = math.radians(self.rotation)
-        rot = np.array([[math.cos(theta), -math.sin(theta), 0.0],
-                        [math.sin(theta), math.cos(theta), 0.0], [0.0, 0.0, 1.0]])
+        rot = np.array([[portable.cos(theta), -portable.sin(theta), 0.0],
+                        [portable.sin(theta), portable.cos(theta), 0.0], [0.0, 0.0, 1.0]])
         return local @ rot.T + np.asarray(self.center, dtype=float)
 
 
@@ -102,4 +104,4 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     z = 1.0 - (2.0 * k + 1.0) / n
     rho = np.sqrt(1.0 - z * z)
     lon = k * (math.pi * (3.0 - math.sqrt(5.0)))
-    return np.column_stack([rho * np.cos(lon), rho * np.sin(lon), z])
+    return np.column_stack([rho * portable.cos(lon), rho * portable.sin(lon), z])
