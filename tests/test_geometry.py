@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from eospp.geometry.distance import (
+    closest_approach,
     endpoint_distance,
+    min_distance_nd,
     min_distance_over_step,
     min_distance_xy,
     segment_min_distance,
@@ -124,6 +126,17 @@ def test_segment_min_distance_is_closest_approach_in_time_not_between_sets():
     closed = segment_min_distance(np.array([0.0, 0.0]), np.array([2.0, 0.0]),
                                   np.array([1.0, -3.0]), np.array([1.0, 1.0]))
     assert closed == pytest.approx(np.sqrt(0.2), rel=1e-12)  # at s = 0.7
+
+
+def test_closest_approach_says_when_in_the_step_and_how_close():
+    # the example above in 3D: the minimum sqrt(0.2) m at s = 0.7; a receding pair at s = 0,
+    # one still closing at s = 1, and no relative motion at s = 0
+    r0 = np.array([[-1.0, 3.0, 0.0], [1.0, 0.0, 0.0], [-2.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
+    d = np.array([[2.0, -4.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    s, dist = closest_approach(r0, d)
+    np.testing.assert_allclose(s, [0.7, 0.0, 1.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(dist, [np.sqrt(0.2), 1.0, 1.0, np.sqrt(3.0)], rtol=1e-12)
+    assert np.array_equal(dist, min_distance_nd(r0, d))
 
 
 def test_endpoint_distance_is_the_distance_after_the_full_step(rng):

@@ -63,6 +63,17 @@ def min_distance_nd(rel_start: np.ndarray, rel_displacement: np.ndarray) -> np.n
     rel_start, rel_displacement: (..., D) float, m, broadcastable; returns the broadcast
     shape without the last axis.
     """
+    return closest_approach(rel_start, rel_displacement)[1]
+
+
+def closest_approach(rel_start: np.ndarray, rel_displacement: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """When and how close ``|rel_start + s * rel_displacement|`` is smallest over s in [0, 1].
+
+    rel_start, rel_displacement: (..., D) float, m, broadcastable. Returns the fraction of
+    the step s (broadcast shape without the last axis, in [0, 1]; 0 for no relative motion)
+    and the minimum distance there, m (`min_distance_nd`).
+    """
     r0 = np.asarray(rel_start, dtype=float)
     d = np.asarray(rel_displacement, dtype=float)
     dd = np.einsum("...k,...k->...", d, d)
@@ -70,7 +81,7 @@ def min_distance_nd(rel_start: np.ndarray, rel_displacement: np.ndarray) -> np.n
     s /= np.maximum(dd, TINY)
     np.clip(s, 0.0, 1.0, out=s)
     closest = r0 + s[..., None] * d
-    return np.sqrt(np.einsum("...k,...k->...", closest, closest))
+    return s, np.sqrt(np.einsum("...k,...k->...", closest, closest))
 
 
 def segment_min_distance(
