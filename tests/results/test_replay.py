@@ -92,6 +92,21 @@ def test_hostile_scenario_name_cannot_end_the_script(result: RunResult) -> None:
     assert "<title>eospp replay: &lt;/script&gt;" in page
 
 
+def test_the_policy_runs_only_the_pages_own_script_and_allows_no_base(
+        result: RunResult) -> None:
+    import base64
+    import hashlib
+
+    page = replay_html(result)
+    policy = re.search(r'http-equiv="Content-Security-Policy" content="([^"]*)"', page)[1]
+    directives = dict(d.strip().split(" ", 1) for d in policy.split(";"))
+    program = re.search(r"<script>(.*?)</script>", page, re.DOTALL)[1]
+    digest = base64.b64encode(hashlib.sha256(program.encode("utf-8")).digest()).decode()
+    assert directives["script-src"] == f"'sha256-{digest}'"  # no 'unsafe-inline'
+    assert directives["base-uri"] == "'none'" and directives["default-src"] == "'none'"
+    assert directives["form-action"] == "'none'"
+
+
 def test_violation_steps_are_marked(result: RunResult) -> None:
     min_sep = result.min_separation.copy()
     min_sep[[3, 17]] = result.d_uav - 0.1
@@ -304,6 +319,21 @@ def test_browser_shows_a_hostile_name_as_text(browser, result: RunResult,
     title = browser.execute_script("return document.getElementById('title').textContent")
     assert title.startswith(HOSTILE)
     assert browser.execute_script("return document.scripts.length") == 2
+
+
+def test_browser_refuses_an_injected_inline_script(browser, result: RunResult,
+                                                  tmp_path: Path) -> None:
+    """Were the escaping ever to let a script element through, the policy refuses to run it
+    (its text has not the page's hash), while the page's own program runs."""
+    injected = "<script>document.documentElement.dataset.injected = 'ran'</script>"
+    path = tmp_path / "injected.html"
+    path.write_text(replay_html(result).replace("<body>", f"<body>{injected}"),
+                    encoding="utf-8")
+    asked = _open(browser, path)
+    assert browser.execute_script("return document.documentElement.dataset.injected") is None
+    assert any("Content Security Policy" in line for line in asked), asked
+    title = browser.execute_script("return document.getElementById('title').textContent")
+    assert title.startswith(result.scenario)  # drawn by the page's own, hashed, program
 
 
 def test_browser_toggles_hide_trails_margins_and_curve(browser, result: RunResult,

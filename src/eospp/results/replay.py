@@ -3,7 +3,8 @@
 The page needs nothing but itself: the run is embedded as JSON, drawn by a small hand-written
 canvas-2D script (replay.js beside this file) and styled by replay.css, both inlined. A
 Content-Security-Policy of `default-src 'none'` makes the browser refuse any request the page
-might try, so it works offline and leaks nothing.
+might try, so it works offline and leaks nothing; it runs only the one inline script, by its
+SHA-256 hash, and allows no `<base>` (`base-uri 'none'`).
 
 Why no plotting library: the page must work offline (no CDN), stay small, and redraw 1,000
 UAVs at animation rate. Canvas 2D does all three with one path per kind of mark (every UAV
@@ -24,6 +25,8 @@ keys it had (version 1, no "dimension": the page reads its absence as 2).
 
 from __future__ import annotations
 
+import base64
+import hashlib
 import html
 import json
 from importlib import resources
@@ -41,8 +44,16 @@ TRAIL_STEPS = 20  # steps of trail drawn behind each UAV
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)  # playback speeds, multiples of real time
 VIEWS = (("xy", "top (x–y)"), ("xz", "side (x–z)"), ("yz", "side (y–z)"))  # 3D pages
 PALETTE_SIZE = 32  # colours of the height scale: the page fills UAVs in one path per colour
-CSP = ("default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
-       "img-src data:")
+CSP = ("default-src 'none'; script-src '{script}'; style-src 'unsafe-inline'; img-src data:; "
+       "base-uri 'none'; form-action 'none'")  # {script}: the one inline script's hash
+
+
+def content_security_policy(script: str) -> str:
+    """The page's policy: no request of any kind, no <base> and no form target, and only the
+    inline script whose text is exactly `script` runs (its SHA-256 hash, CSP level 2), so an
+    injected script element would be refused even if the escaping missed one."""
+    digest = base64.b64encode(hashlib.sha256(script.encode("utf-8")).digest()).decode("ascii")
+    return CSP.format(script=f"sha256-{digest}")
 
 
 def _millimetres(a: np.ndarray, field: str) -> list[int]:
@@ -155,11 +166,12 @@ def replay_html(result: RunResult) -> str:
     speeds = "".join(
         f'<option value="{s:g}"{" selected" if s == 1.0 else ""}>{s:g}×</option>' for s in SPEEDS)
     views = "".join(f'<option value="{v}">{label}</option>' for v, label in VIEWS)
+    script = f"\n{_asset('replay.js')}"  # the element's whole text, as hashed
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head>
 <meta charset="utf-8">
-<meta http-equiv="Content-Security-Policy" content="{CSP}">
+<meta http-equiv="Content-Security-Policy" content="{content_security_policy(script)}">
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <link rel="icon" href="data:,">
 <title>{title}</title>
@@ -187,8 +199,7 @@ def replay_html(result: RunResult) -> str:
 <span id="fps"></span>
 </footer>
 <script type="application/json" id="eospp-data">{_script_safe_json(replay_data(result))}</script>
-<script>
-{_asset("replay.js")}</script>
+<script>{script}</script>
 </body>
 </html>
 """
