@@ -8,15 +8,9 @@ import math
 from pathlib import Path
 from typing import Any, NoReturn
 
+from eospp.results.text import terminal_safe as terminal_safe  # what every command prints
+
 EXIT_OK, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 2, 130, 143
-
-
-def terminal_safe(text: object) -> str:
-    """`text` with every non-printable character escaped as in a Python literal (\\x1b,
-    \\r, \\u202e): a name or message from a file cannot move the cursor, ring the bell,
-    rewrite the line or reverse its direction on the terminal."""
-    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii")
-                   for ch in str(text))
 
 
 class UsageError(Exception):
@@ -77,8 +71,12 @@ def budget_from_args(args: argparse.Namespace) -> Any:  # Budget | None
     return None
 
 
-def check_out_dir(out: str | None) -> Path | None:
-    """The --out folder, created before any work, so a bad folder costs no flight."""
+def check_out_dir(out: str | None, folders: tuple[str, ...] = ()) -> Path | None:
+    """The --out folder, created and tried with a file before any work, so a bad folder
+    costs no flight; `folders`: the subfolders the command writes into, each of which must
+    be a real folder (a symbolic link there is refused: nothing is written outside --out)."""
+    from eospp.results.files import FolderRefused, check_writable, own_folder
+
     if out is None:
         return None
     path = Path(out)
@@ -88,6 +86,15 @@ def check_out_dir(out: str | None) -> Path | None:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"--out: cannot create {out} ({exc.strerror or exc})") from None
+    try:
+        check_writable(path)
+    except OSError as exc:
+        raise UsageError(f"--out: cannot write into {out} ({exc.strerror or exc})") from None
+    for name in folders:
+        try:
+            own_folder(path / name, create=False)
+        except FolderRefused as exc:
+            raise UsageError(f"--out: {exc}") from None
     return path
 
 
@@ -126,7 +133,9 @@ def sweep_options(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError("--scheduler needs --backend dask")
     if backend == "dask" and args.scheduler is None and args.workers is None:
         args.workers = available_cores()
-    out = check_out_dir(args.out)
+    from eospp.experiments.runner import RUNS_DIR
+
+    out = check_out_dir(args.out, folders=(RUNS_DIR,))
     return {"out": out, "runs": args.runs, "root_seed": args.seed,
             "budget": budget_from_args(args), "backend": backend, "workers": args.workers,
             "scheduler": args.scheduler, "resume": args.resume}
