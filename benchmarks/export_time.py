@@ -1,6 +1,10 @@
-"""Time to export a 100-UAV, 500-step flight: CSV + Skybrush show + safety report (issue 13).
+"""Time to export a 100-UAV, 500-step flight: CSV + Skybrush show + safety report.
 
     python benchmarks/export_time.py [--uavs 100] [--steps 500] [--repeats 3]
+
+The safety report's distance check is over the straight motion of every step, in closed
+form with a k-d-tree broad phase (`eospp.results.export.closest_approaches`); `distance`
+is its share of the safety time.
 
 The flight is synthetic, so that no planner time is measured: a 10×10 grid (2 m spacing)
 flies to a circle at up to 2 m/s with a jittered heading each step (as the ES's headings
@@ -22,6 +26,7 @@ import numpy as np
 from eospp.results.export import (
     SKYC_NAME,
     ShowLimits,
+    closest_approaches,
     keypoint_steps,
     show_positions,
     write_csv,
@@ -35,11 +40,14 @@ HEADING_JITTER = 0.3  # rad, std of the heading noise per step
 
 
 class _Run:
-    """The few RunResult fields the safety report reads."""
+    """The few RunResult fields the safety report reads: a flight the simulator recorded
+    no collision and no safety violation in (its own distances are the report's to find)."""
 
     def __init__(self, positions: np.ndarray, tau: float) -> None:
         self.positions, self.tau = positions, tau
         self.scenario, self.planner, self.seed, self.outcome = "synthetic", "none", 0, "success"
+        self.collision, self.altitude, self.d_uav, self.d_obs = "", None, 1.5, 1.0
+        self.min_separation = self.min_clearance = np.full(len(positions) - 1, np.inf)
 
 
 def synthetic_flight(uavs: int, steps: int, rng: np.random.Generator) -> np.ndarray:
@@ -82,6 +90,8 @@ def main() -> None:
         t_csv = best_time(lambda: write_csv(positions, TAU, out / "csv"), args.repeats)
         t_skyc = best_time(lambda: write_skyc(positions, TAU, out / SKYC_NAME), args.repeats)
         t_safety = best_time(lambda: write_safety_report(run, out, ShowLimits()), args.repeats)
+        t_distance = best_time(lambda: closest_approaches(show_positions(positions)),
+                               args.repeats)
         csv_bytes = sum(p.stat().st_size for p in (out / "csv").glob("*.csv"))
         skyc_bytes = (out / SKYC_NAME).stat().st_size
         with zipfile.ZipFile(out / SKYC_NAME) as zf:
@@ -97,7 +107,8 @@ def main() -> None:
     print(f"  skyc    {t_skyc:6.3f} s   {skyc_bytes / 1e6:6.2f} MB zipped, show.json "
           f"{json_bytes / 1e6:.2f} MB, {keypoints} of {samples} points kept")
     worst = safety["checks"]["min_distance"]["value"]
-    print(f"  safety  {t_safety:6.3f} s   min distance {worst:.3f} m")
+    print(f"  safety  {t_safety:6.3f} s   min distance {worst:.3f} m over the steps' motion "
+          f"(distance check {t_distance:.3f} s of it)")
     print(f"  total   {t_csv + t_skyc + t_safety:6.3f} s   (goal < 5 s)")
 
 

@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -505,3 +506,225 @@ def test_a_closed_pipe_is_quiet_and_a_full_disk_is_exit_1() -> None:
         assert done.returncode == 1, done.stderr
         assert done.stderr.startswith("eospp: error: cannot write standard output")
         assert done.stderr.count("\n") == 1
+
+
+# =============================================================================================
+# Hostile inputs on the new surfaces (docs/robustness.md, "Hostile inputs on the new
+# surfaces"): the show export and its safety report, --out, the replay. File-system cases
+# are real subprocesses of the CLI.
+
+CROSSING = """
+name = "crossing-2"
+description = "Two UAVs cross diagonally in one 1.5 s step: 6 m apart at both ends, 0 m halfway."
+[swarm]
+start  = { kind = "points", points = [[27.0, 27.0], [27.0, 33.0]] }
+target = { kind = "points", points = [[33.0, 33.0], [33.0, 27.0]] }
+assignment = "fixed"
+[limits]
+tau = 1.5
+speed_levels = [0.0, 6.0]
+[run]
+max_steps = 20
+"""
+
+SMALL = """
+name = "{name}"
+[swarm]
+start  = {{ kind = "grid", rows = {rows}, cols = {rows}, spacing = 4.0, center = [20.0, 20.0] }}
+target = {{ kind = "grid", rows = {rows}, cols = {rows}, spacing = 4.0, center = [40.0, 20.0] }}
+[plant]
+altitude = {altitude}
+[run]
+max_steps = 2
+"""
+
+
+def _small(tmp_path: Path, rows: int = 2, altitude: float = 10.0, name: str = "small") -> Path:
+    path = tmp_path / f"small-{rows}.toml"
+    path.write_text(SMALL.format(rows=rows, altitude=altitude, name=name))
+    return path
+
+
+def _eospp(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*EOSPP, *args], capture_output=True, text=True, env=ENV,
+                          timeout=300)
+
+
+def _one_line_error(done: subprocess.CompletedProcess, *words: str) -> None:
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert done.stderr.startswith("eospp: error: ") and done.stderr.count("\n") == 1, \
+        done.stderr
+    assert "Traceback" not in done.stderr
+    for word in words:
+        assert word in done.stderr, done.stderr
+
+
+def test_a_crossing_between_samples_fails_the_show_safety_report(tmp_path: Path) -> None:
+    from eospp.results.export import read_skyc, sample_show
+
+    scenario, out = tmp_path / "crossing.toml", tmp_path / "out"
+    scenario.write_text(CROSSING)
+    done = _eospp("run", str(scenario), "--planner", "capt", "--out", str(out),
+                  "--export", "csv,skyc")
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads((out / "safety.json").read_text())
+    assert report["run"]["outcome"] == "collision"
+    assert report["series"]["min_distance"] == pytest.approx([6.0, 6.0])  # both samples pass
+    check = report["checks"]["min_distance"]
+    assert check["value"] == pytest.approx(0.0, abs=1e-9) and not check["ok"]
+    assert check["t"] == pytest.approx(0.75) and check["uavs"] == [0, 1]
+    assert check["step"] == 0 and check["violations"] == 1
+    assert report["ok"] is False
+    assert report["failures"][0].startswith("the simulator recorded a collision: two UAVs")
+    page = (out / "safety.md").read_text()
+    assert "Verdict: **FAIL**" in page and "recorded a collision" in page
+    # the show file flies the same straight lines: sampled densely, the same closest approach
+    t = np.linspace(0.0, 1.5, 3001)
+    xyz = sample_show(read_skyc(out / "show.skyc"), t)
+    assert np.linalg.norm(xyz[:, 0] - xyz[:, 1], axis=1).min() == pytest.approx(0.0, abs=1e-3)
+
+
+def test_a_run_recorded_with_a_collision_or_a_violation_never_passes(tmp_path: Path) -> None:
+    from eospp.results.export import ShowLimits, show_safety
+    from eospp.world.record import Outcome
+
+    result = eospp.run(parse_scenario(CROSSING), "capt", seed=0)
+    assert result.outcome == Outcome.COLLISION
+    # positions a show would pass: two parallel lanes 13 m apart at 4 m/s
+    lanes = np.array([[[27.0, 27.0], [27.0, 40.0]], [[33.0, 27.0], [33.0, 40.0]]])
+    apart = dataclasses.replace(result, positions=lanes)
+    loose = ShowLimits(min_distance=0.1)
+    collided = show_safety(apart, loose)
+    assert collided["checks"]["min_distance"]["ok"] and not collided["ok"]
+    assert collided["failures"][0].startswith("the simulator recorded a collision")
+    violated = show_safety(dataclasses.replace(apart, outcome=Outcome.SUCCESS, collision=""),
+                           loose)
+    assert not violated["ok"] and violated["run"]["safety_violations"] == 1
+    assert "safety violations, the first at step 0" in violated["failures"][0]
+    clean = dataclasses.replace(apart, outcome=Outcome.SUCCESS, collision="",
+                                min_separation=np.array([13.0]))
+    assert show_safety(clean, loose)["ok"]  # the control: a clean run can pass
+    assert show_safety(clean, loose)["failures"] == []
+
+
+@pytest.mark.parametrize("command", ["run", "reproduce", "compare"])
+def test_nothing_is_written_through_a_symlinked_subfolder_of_out(tmp_path: Path,
+                                                                 command: str) -> None:
+    elsewhere, out = tmp_path / "elsewhere", tmp_path / "out"
+    elsewhere.mkdir()
+    out.mkdir()
+    (elsewhere / "drone_000.csv").write_text("the user's own\n")
+    folder = "csv" if command == "run" else "runs"
+    (out / folder).symlink_to(elsewhere, target_is_directory=True)
+    sweep = ["--runs", "1", "--generations", "1", "--out", str(out)]
+    args = {"run": ["run", str(_small(tmp_path)), "--generations", "1", "--out", str(out),
+                    "--export", "csv"],
+            "reproduce": ["reproduce", *sweep],
+            "compare": ["compare", "--planners", "eospp", "--scenarios", "calm", *sweep]}
+    done = _eospp(*args[command])
+    _one_line_error(done, "--out", f"{out / folder} is a symbolic link")
+    assert done.stdout == ""  # refused before flying
+    assert [p.name for p in elsewhere.iterdir()] == ["drone_000.csv"]
+    assert (elsewhere / "drone_000.csv").read_text() == "the user's own\n"
+    assert sorted(p.name for p in out.iterdir()) == [folder]
+
+
+def test_a_symlinked_drone_file_is_replaced_not_followed(tmp_path: Path) -> None:
+    """The file symlinks' rule the folder rule above is consistent with."""
+    mine, out = tmp_path / "mine.csv", tmp_path / "out"
+    mine.write_text("the user's own\n")
+    (out / "csv").mkdir(parents=True)
+    (out / "csv" / "drone_000.csv").symlink_to(mine)
+    done = _eospp("run", str(_small(tmp_path)), "--generations", "1", "--out", str(out),
+                  "--export", "csv")
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert mine.read_text() == "the user's own\n"
+    written = out / "csv" / "drone_000.csv"
+    assert not written.is_symlink() and written.read_text().startswith("t,x,y,z\n")
+
+
+def test_a_smaller_export_over_a_larger_one_leaves_only_its_own_drone_files(
+        tmp_path: Path) -> None:
+    from eospp.results.export import read_csv_dir
+
+    out = tmp_path / "out"
+    done = _eospp("run", str(_small(tmp_path, rows=3)), "--generations", "1", "--out",
+                  str(out), "--export", "csv")
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert len(list((out / "csv").glob("drone_*.csv"))) == 9
+    (out / "csv" / "notes.txt").write_text("kept\n")  # not the export's: left alone
+    (out / "csv" / "drone_0042.csv").write_text("kept\n")  # not a name the export writes
+    done = _eospp("run", str(_small(tmp_path, rows=2)), "--generations", "1", "--out",
+                  str(out), "--export", "csv")
+    assert done.returncode == 0, done.stderr[-2000:]
+    names = sorted(p.name for p in (out / "csv").iterdir())
+    assert names == ["drone_000.csv", "drone_001.csv", "drone_002.csv", "drone_003.csv",
+                     "drone_0042.csv", "notes.txt"]
+    back = read_csv_dir(out / "csv")
+    assert back.positions.shape[1] == 4
+    assert json.loads((out / "safety.json").read_text())["uavs"] == 4
+
+
+@pytest.mark.parametrize("where", ["read-only filesystem", "permission bits",
+                                   "under a regular file"])
+@pytest.mark.parametrize("command", ["run", "reproduce"])
+def test_an_out_that_cannot_be_written_is_refused_before_flying(tmp_path: Path, where: str,
+                                                                command: str) -> None:
+    if where == "read-only filesystem":
+        out = Path("/sys")  # sysfs: no file can be created there, not even by root
+        if not out.is_dir():
+            pytest.skip("no /sys to try")
+        try:
+            fd, probe = tempfile.mkstemp(dir=out)
+        except OSError:
+            pass
+        else:
+            os.close(fd)
+            os.unlink(probe)
+            pytest.skip("/sys takes new files on this machine")
+        why = "cannot write into"
+    elif where == "permission bits":
+        if os.geteuid() == 0:
+            pytest.skip("root writes whatever the permission bits (the /sys case covers root)")
+        out = tmp_path / "locked"
+        out.mkdir(mode=0o500)
+        why = "cannot write into"
+    else:
+        (tmp_path / "file").write_text("")
+        out = tmp_path / "file" / "out"
+        why = "cannot create"
+    args = (["run", str(_small(tmp_path)), "--generations", "1", "--export", "csv,skyc"]
+            if command == "run" else ["reproduce", "--runs", "1", "--generations", "1"])
+    done = _eospp(*args, "--out", str(out))
+    _one_line_error(done, f"--out: {why} {out}")
+    assert ".tmp" not in done.stderr and done.stdout == ""
+
+
+def test_a_scenario_name_is_text_in_the_safety_report(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    hostile = 'x\\n<script>alert(1)</script>\\n| a | b |\\n# h *e* [l](http://x)'
+    done = _eospp("run", str(_small(tmp_path, name=hostile)), "--generations", "1",
+                  "--out", str(out), "--export", "skyc")
+    assert done.returncode == 0, done.stderr[-2000:]
+    page = (out / "safety.md").read_text()
+    lines = page.splitlines()
+    assert "<script" not in page and "&lt;script&gt;" in lines[0]
+    assert lines[0].startswith("# Show safety report: x\\\\n&lt;script&gt;")  # renders as x\n<
+    assert next(line for line in lines if line.startswith("|")) == \
+        "| check | limit | worst | at t (s) | UAV | verdict |"
+    assert sum(line.startswith("|") for line in lines) == 6  # the report's own table
+    assert sum(line.startswith("#") for line in lines) == 1
+    assert "\\| a \\| b \\|" in lines[0] and "\\*e\\*" in lines[0] and "\\[l\\]" in lines[0]
+
+
+def test_the_export_flies_a_2d_run_at_its_plant_altitude(tmp_path: Path) -> None:
+    from eospp.results.export import read_csv_dir, read_skyc, sample_show
+
+    out = tmp_path / "out"
+    done = _eospp("run", str(_small(tmp_path, altitude=50.0)), "--generations", "1", "--out",
+                  str(out), "--export", "csv,skyc")
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert np.all(read_csv_dir(out / "csv").positions[..., 2] == 50.0)
+    spec = read_skyc(out / "show.skyc")
+    assert np.all(sample_show(spec, np.array([0.0, 0.2, 0.4]))[..., 2] == 50.0)
+    assert load_trajectory(out / "trajectory.npz")["altitude"] == 50.0

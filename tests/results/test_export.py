@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import zipfile
 from itertools import combinations
 from pathlib import Path
@@ -131,15 +132,28 @@ def test_the_same_run_exports_the_same_bytes(small_run, tmp_path):
         assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel
 
 
+def closest_in_step(a0, a1, b0, b1) -> tuple[float, float]:
+    """(distance, fraction s) of the closest approach of two points moving linearly
+    a0 -> a1 and b0 -> b1 over one step, by plain arithmetic: the squared distance is a
+    quadratic in s, so its minimum over [0, 1] is at an end or at its vertex."""
+    r = [float(p - q) for p, q in zip(a0, b0, strict=True)]
+    d = [float((p1 - p0) - (q1 - q0)) for p0, p1, q0, q1 in zip(a0, a1, b0, b1, strict=True)]
+    dd = sum(x * x for x in d)
+    rd = sum(x * y for x, y in zip(r, d, strict=True))
+    options = [0.0, 1.0] + ([min(max(-rd / dd, 0.0), 1.0)] if dd > 0 else [])
+    return min((math.sqrt(sum((x + s * y) ** 2 for x, y in zip(r, d, strict=True))), s)
+               for s in options)
+
+
 def brute_force_safety(xyz: np.ndarray, tau: float) -> dict:
-    """Every pair at every sample, every UAV at every step, by plain loops."""
+    """Every pair over every step, every UAV at every step, by plain loops."""
     samples, n = xyz.shape[:2]
-    best = (np.inf, None, None)
-    for k in range(samples):
+    best = (np.inf, None, None, None)
+    for k in range(samples - 1):
         for i, j in combinations(range(n), 2):
-            d = float(np.linalg.norm(xyz[k, i] - xyz[k, j]))
-            if d < best[0]:
-                best = (d, k, [i, j])
+            d, s = closest_in_step(xyz[k, i], xyz[k + 1, i], xyz[k, j], xyz[k + 1, j])
+            if (d, k + s) < (best[0], best[3] if best[3] is not None else np.inf):
+                best = (d, k, [i, j], k + s)
     vel = [[(xyz[k + 1, u] - xyz[k, u]) / tau for u in range(n)] for k in range(samples - 1)]
     rest = [np.zeros(3)] * n
     padded = [rest, *vel, rest]
@@ -166,10 +180,12 @@ def test_safety_extremes_match_a_brute_force_computation(uavs):
     report = safety_report(xyz, tau)
     expected = brute_force_safety(xyz, tau)
     dist = report["checks"]["min_distance"]
-    value, k, pair = expected["min_distance"]
+    value, k, pair, when = expected["min_distance"]
     assert dist["value"] == pytest.approx(value, abs=1e-12)
     assert (dist["step"], dist["uavs"]) == (k, pair)
-    assert dist["t"] == pytest.approx(k * tau)
+    assert dist["t"] == pytest.approx(when * tau, abs=1e-9)
+    samples = report["series"]["min_distance"]
+    assert dist["value"] <= min(samples)  # the motion between samples is checked too
     for key in ("max_horizontal_speed", "max_vertical_speed", "max_acceleration"):
         value, k, uav = expected[key]
         check = report["checks"][key]
@@ -177,7 +193,8 @@ def test_safety_extremes_match_a_brute_force_computation(uavs):
         assert (check["step"], check["uav"]) == (k, uav), key
         assert check["ok"] == (value <= check["limit"]), key
     assert len(report["series"]["min_distance"]) == 9
-    assert min(report["series"]["min_distance"]) == pytest.approx(dist["value"])
+    assert len(report["series"]["min_distance_over_step"]) == 8
+    assert min(report["series"]["min_distance_over_step"]) == pytest.approx(dist["value"])
 
 
 def test_limits_decide_which_extremes_break_them():
@@ -188,7 +205,7 @@ def test_limits_decide_which_extremes_break_them():
     strict = safety_report(positions, 0.25)
     assert not strict["ok"]
     assert not strict["checks"]["min_distance"]["ok"]
-    assert strict["checks"]["min_distance"]["violations"] == 8
+    assert strict["checks"]["min_distance"]["violations"] == 7  # every step
     assert strict["checks"]["max_horizontal_speed"]["ok"]  # 3 m/s ≤ 10 m/s
     assert strict["checks"]["max_acceleration"]["value"] == 12.0  # 0 → 3 m/s in 0.25 s
     assert strict["checks"]["max_acceleration"]["t"] == 0.0  # tie with t = 1 s: the earliest
@@ -229,3 +246,88 @@ def test_positions_of_the_wrong_shape_are_a_value_error():
         show_positions(np.zeros((5, 3, 4)))
     with pytest.raises(ValueError, match="tau"):
         safety_report(np.zeros((5, 3, 2)), 0.0)
+
+
+def test_the_broad_phase_misses_no_pair_that_comes_closer(rng):
+    """Per step, the report's closest approach equals that of every pair, found by brute
+    force with the same closed form, in a crowd where one drone is a thousand times faster
+    than the rest and most hover (the broad phase's worst cases)."""
+    from eospp.geometry.distance import segment_min_distance
+    from eospp.results.export import closest_approaches
+
+    n, steps = 120, 6
+    xyz = np.repeat(rng.uniform(0.0, 40.0, (1, n, 3)), steps + 1, axis=0)
+    moving = rng.random(n) < 0.4
+    xyz[:, moving] += np.cumsum(rng.normal(0.0, 0.3, (steps + 1, moving.sum(), 3)), axis=0)
+    xyz[:, 0] = np.linspace([-200.0, 20.0, 20.0], [240.0, 20.0, 20.0], steps + 1)  # 73 m a step
+    xyz[3, 5] = xyz[3, 6]  # two coincident at a sample
+    found = closest_approaches(xyz)
+    i, j = np.triu_indices(n, k=1)
+    for k in range(steps):
+        every = segment_min_distance(xyz[k, i], xyz[k + 1, i], xyz[k, j], xyz[k + 1, j])
+        assert found.step_distance[k] == every.min(), k
+        best = np.flatnonzero(every == every.min())[0]
+        assert found.step_pairs[k].tolist() == [i[best], j[best]], k
+    assert found.step_distance[2] == 0.0 or found.step_distance[3] == 0.0
+
+
+def test_the_report_fails_a_pass_between_samples_that_the_samples_miss():
+    # two drones swap places head on in one 2 s step: 8 m apart at both samples
+    positions = np.array([[[0.0, 0.0], [8.0, 0.0]], [[8.0, 0.0], [0.0, 0.0]]])
+    report = safety_report(positions, 2.0)
+    assert report["series"]["min_distance"] == [8.0, 8.0]
+    check = report["checks"]["min_distance"]
+    assert check["value"] == 0.0 and check["t"] == 1.0 and not check["ok"]
+    assert not report["ok"]
+    assert report["failures"] == ["minimum distance 0.000 m at t = 1.00 s (UAV 0, 1) breaks "
+                                  "the limit ≥ 3 m"]
+
+
+def test_an_export_over_an_earlier_larger_one_removes_only_its_stale_drone_files(tmp_path):
+    from eospp.results.export import write_csv
+
+    big = np.zeros((3, 12, 2)) + np.arange(12)[None, :, None] * 4.0
+    write_csv(big, 0.2, tmp_path)
+    for other in ("drone_0013.csv", "drone_x.csv", "notes.txt"):
+        (tmp_path / other).write_text("not the export's\n")
+    written = write_csv(big[:, :3], 0.2, tmp_path)
+    assert [p.name for p in written] == ["drone_000.csv", "drone_001.csv", "drone_002.csv"]
+    assert {p.name for p in tmp_path.iterdir()} == {
+        "drone_000.csv", "drone_001.csv", "drone_002.csv", "drone_0013.csv", "drone_x.csv",
+        "notes.txt"}
+    assert read_csv_dir(tmp_path).positions.shape == (3, 3, 3)
+
+
+def test_the_reader_orders_drones_by_index_and_refuses_a_gap(tmp_path):
+    from eospp.results.export import drone_files
+
+    for uav in (1000, 100, 101, 0, 999):
+        (tmp_path / f"drone_{uav:03d}.csv").write_text("")
+    assert list(drone_files(tmp_path)) == [0, 100, 101, 999, 1000]  # not name order
+    with pytest.raises(ValueError, match=r"drone_001\.csv is missing"):
+        read_csv_dir(tmp_path)
+
+
+def test_export_refuses_a_symlinked_csv_folder_before_writing(small_run, tmp_path):
+    from eospp.results.files import FolderRefused
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "csv").symlink_to(elsewhere, target_is_directory=True)
+    with pytest.raises(FolderRefused, match="csv is a symbolic link"):
+        export_run(small_run, tmp_path / "out", "skyc,csv")
+    assert list(elsewhere.iterdir()) == [] and sorted(
+        p.name for p in (tmp_path / "out").iterdir()) == ["csv"]
+
+
+def test_a_2d_run_is_exported_at_its_recorded_altitude_unless_told(small_run, tmp_path):
+    high = dataclasses.replace(small_run, altitude=50.0)
+    export_run(high, tmp_path / "own", "csv")
+    assert np.all(read_csv_dir(tmp_path / "own" / "csv").positions[..., 2] == 50.0)
+    export_run(high, tmp_path / "told", "csv", altitude=12.5)
+    assert np.all(read_csv_dir(tmp_path / "told" / "csv").positions[..., 2] == 12.5)
+    assert small_run.altitude == DEFAULT_ALTITUDE  # calm's [plant] altitude, recorded
+    older = dataclasses.replace(small_run, altitude=None)  # a record from before the field
+    write_safety_report(older, tmp_path / "older")
+    assert json.loads((tmp_path / "older" / "safety.json").read_text())["uavs"] == 9

@@ -119,6 +119,7 @@ def _main(argv: Sequence[str] | None) -> int:
     from eospp.experiments.executors import ExecutorError
     from eospp.experiments.runner import SweepError
     from eospp.planners.base import PlannerUnavailable
+    from eospp.results.files import FolderRefused
     from eospp.scenario import ScenarioError
 
     try:
@@ -138,7 +139,7 @@ def _main(argv: Sequence[str] | None) -> int:
         sys.stdout.flush()
         return EXIT_OK
     except (UsageError, ScenarioError, PlannerUnavailable, SweepError,
-            ExecutorError) as exc:
+            ExecutorError, FolderRefused) as exc:
         print(f"eospp: error: {terminal_safe(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:

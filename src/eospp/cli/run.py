@@ -49,7 +49,9 @@ def add_parser(sub: Any) -> None:
                           "ffmpeg is available); a 3D run from the top, z as colour")
     run.add_argument("--export", metavar="FORMATS",
                      help="with --out: write the flown trajectories for show tools "
-                          "(comma-separated: csv, skyc) and the show safety report")
+                          "(comma-separated: csv, skyc) and the show safety report; DIR/csv "
+                          "then holds this run's drone_NNN.csv files (those of an earlier, "
+                          "larger export are removed; a symbolic link there is refused)")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     run.set_defaults(func=cmd_run)
 
@@ -81,7 +83,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if (args.animate or args.export) and args.out is None:
         raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
     formats = _export_formats(args.export)
-    out = check_out_dir(args.out)
+    out = check_out_dir(args.out, folders=_export_folders(formats))
     budget = budget_from_args(args)
     used = budget or default_budget(scenario)
     if args.planner == "eospp" and (
@@ -154,6 +156,13 @@ def _export_formats(text: str | None) -> tuple[str, ...]:
         return parse_formats(text)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+
+
+def _export_folders(formats: tuple[str, ...]) -> tuple[str, ...]:
+    """The subfolders of --out that --export writes into."""
+    from eospp.results.export import CSV_FOLDER
+
+    return (CSV_FOLDER,) if "csv" in formats else ()
 
 
 def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...]

@@ -304,8 +304,10 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, executor: Executor, *,
     holds results of these specs; `resume=True` skips the finished ones and redoes the rest,
     including runs that failed with an error.
     """
+    from eospp.results.files import own_folder
+
     sweep = Sweep(out, specs)
-    sweep.runs_dir.mkdir(parents=True, exist_ok=True)
+    own_folder(sweep.runs_dir)  # a symbolic link there is refused, before anything runs
     sweep.remove_partial_files()
     existing = {s.run_id: sweep.load(s) for s in sweep.specs}
     # Resume trusts nothing: a finished run counts only with a trajectory that loads.

@@ -1,15 +1,19 @@
-"""Flown trajectories for drone-show tools, and a show safety report (issue 13).
+"""Flown trajectories for drone-show tools, and a show safety report.
 
 Files written into a run's output folder DIR:
 
 - ``DIR/csv/drone_000.csv``, one file per UAV: header ``t,x,y,z``, one row per planning step,
   t = step·τ in s, positions in m (the layout drone-show executors read).
 - ``DIR/show.skyc``: a Skybrush compiled show, a ZIP holding ``show.json`` (structure below).
-- ``DIR/safety.json`` and ``DIR/safety.md``: minimum distance, horizontal and vertical speed
-  and acceleration against settable limits, with the time and UAVs of each extreme.
+- ``DIR/safety.json`` and ``DIR/safety.md``: minimum distance over the flown straight
+  segments, horizontal and vertical speed and acceleration against settable limits, with
+  the time and UAVs of each extreme, and what the simulator recorded (a collision or a
+  safety violation fails the show whatever the limits).
 
-A 2-D run (positions (T+1, N, 2)) flies at the constant height ``altitude`` (default 10 m,
-a hover height); a 3-D run (T+1, N, 3) is exported with its flown z, as it is.
+A 2-D run (positions (T+1, N, 2)) flies at the constant height ``altitude``, the run's own
+``[plant] altitude`` (10 m by default, a hover height); a 3-D run (T+1, N, 3) is exported
+with its flown z, as it is. ``DIR/csv`` is a folder of its own (a symbolic link there is
+refused), and holds exactly the run's drone files once the export is done.
 Every UAV is exported over the whole run: one that dropped out hovers where it stopped, and
 its constant positions are what it flies.
 
@@ -27,19 +31,26 @@ from __future__ import annotations
 import io
 import json
 import math
+import re
 import zipfile
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from eospp.results.files import atomic_write_bytes, atomic_write_json, atomic_write_text
-
-if TYPE_CHECKING:
-    from eospp.world.record import RunResult
+from eospp.geometry.distance import closest_approach
+from eospp.results.files import (
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_text,
+    own_folder,
+)
+from eospp.results.metrics import violations
+from eospp.results.text import markdown_text
+from eospp.world.record import Outcome, RunResult
 
 EXPORT_FORMATS = ("csv", "skyc")
 DEFAULT_ALTITUDE = 10.0  # m, height of a 2-D run in the exported show
@@ -122,6 +133,20 @@ def drone_name(uav: int) -> str:
     return f"drone_{uav:03d}"
 
 
+_DRONE_CSV = re.compile(r"drone_(\d{3,})\.csv")
+
+
+def drone_files(directory: str | Path) -> dict[int, Path]:
+    """The files of `directory` named as `write_csv` names them, by UAV index (drone_000.csv
+    is 0; drone_0001.csv or drone_x.csv are not such names)."""
+    found = {}
+    for path in Path(directory).iterdir():
+        match = _DRONE_CSV.fullmatch(path.name)
+        if match and path.name == f"{drone_name(int(match[1]))}.csv" and not path.is_dir():
+            found[int(match[1])] = path
+    return dict(sorted(found.items()))
+
+
 # --- CSV ------------------------------------------------------------------------------------
 
 def write_csv(positions: np.ndarray, tau: float, out_dir: str | Path, *,
@@ -129,6 +154,8 @@ def write_csv(positions: np.ndarray, tau: float, out_dir: str | Path, *,
     """One CSV file per UAV in `out_dir` (drone_000.csv, ...): ``t,x,y,z``, a row per step.
 
     positions: (T+1, N, 2 or 3) float, m; tau: step length, s. Returns the paths written.
+    The drone files of an earlier, larger export there (drone_N.csv and beyond) are removed
+    once every new file is in place; no other file is touched.
     """
     xyz = np.round(show_positions(positions, altitude), POSITION_DECIMALS)
     t = np.round(show_times(len(xyz), tau), TIME_DECIMALS)
@@ -142,16 +169,25 @@ def write_csv(positions: np.ndarray, tau: float, out_dir: str | Path, *,
         path = out / f"{drone_name(uav)}.csv"
         atomic_write_text(path, f"{CSV_HEADER}\n{body}\n")
         paths.append(path)
+    out.mkdir(parents=True, exist_ok=True)  # a run of no UAV writes none
+    for uav, stale in drone_files(out).items():
+        if uav >= xyz.shape[1]:
+            stale.unlink(missing_ok=True)
     return paths
 
 
 def read_csv_dir(directory: str | Path) -> ShowTrajectories:
-    """Read back the drone_*.csv files of `directory`, in name order; all share one time axis."""
-    files = sorted(Path(directory).glob("drone_*.csv"))
+    """Read back the drone files of `directory` (`drone_files`), in UAV order: drone_000 to
+    drone_{N−1}, none missing; all share one time axis."""
+    files = drone_files(directory)
     if not files:
         raise ValueError(f"{directory}: no drone_*.csv files")
+    missing = sorted(set(range(len(files))) - set(files))
+    if missing:
+        raise ValueError(f"{directory}: {drone_name(missing[0])}.csv is missing "
+                         f"({len(files)} drone files, up to {files[max(files)].name})")
     times, columns = None, []
-    for path in files:
+    for path in files.values():
         with path.open(encoding="utf-8") as fh:
             header = fh.readline().strip().replace(" ", "")
             if header != CSV_HEADER:
@@ -283,17 +319,71 @@ def sample_show(spec: dict[str, Any], t: np.ndarray) -> np.ndarray:
 
 # --- safety report --------------------------------------------------------------------------
 
-def _nearest_pairs(xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per sample, the smallest distance between two drones and which two.
+class Approaches(NamedTuple):
+    """How close the drones come: at each sample time, and over each step's straight motion."""
 
-    xyz: (K, N, 3) float, m. Returns distances (K,) float, m (inf for N < 2) and pairs (K, 2)
-    int (i < j; −1 for N < 2). A k-d tree per sample: O(N log N), never the N×N matrix.
+    sample_distance: np.ndarray  # (K,) float, m, the nearest two drones at t = k·τ
+    sample_pairs: np.ndarray  # (K, 2) int, which two (i < j)
+    step_distance: np.ndarray  # (K−1,) float, m, the least distance over step k's motion
+    step_pairs: np.ndarray  # (K−1, 2) int, which two (i < j)
+    step_fraction: np.ndarray  # (K−1,) float, when in step k, as a fraction of τ
+
+
+def _first_closest(distance: np.ndarray, pairs: np.ndarray, when: np.ndarray) -> int:
+    """Index of the smallest distance; ties to the earliest `when`, then the lowest pair."""
+    tied = np.flatnonzero(distance == distance.min())
+    return int(tied[np.lexsort((pairs[tied, 1], pairs[tied, 0], when[tied]))[0]])
+
+
+def _slack(radius: np.ndarray | float, scale: float) -> np.ndarray | float:
+    """A search radius widened by far more than the rounding of distances between points
+    whose coordinates are up to `scale` m."""
+    return radius * (1.0 + 1e-12) + 1e-12 * (1.0 + scale)
+
+
+def _step_candidates(start: np.ndarray, end: np.ndarray, within: float) -> np.ndarray:
+    """Every pair of drones that may come within `within` m over one step's straight motion.
+
+    start, end: (N, 3) float, m. At any time of the step drone i is within h_i (half its
+    displacement) of its segment's midpoint, so a pair can only come within `within` if
+    their midpoints are within `within` + h_i + h_j. One k-d tree of the midpoints finds the
+    pairs of drones moving at most `cap` (twice the median h) within `within` + 2·cap; each
+    faster drone finds its own within `within` + 2·h_i, so one fast drone does not widen
+    everyone's search. Returns (P, 2) int, i < j (a pair may be listed twice).
+    """
+    mid = 0.5 * (start + end)
+    half = 0.5 * np.linalg.norm(end - start, axis=1)
+    cap = 2.0 * float(np.median(half))
+    scale = float(np.abs(mid).max())
+    tree = cKDTree(mid)
+    found = [tree.query_pairs(_slack(within + 2.0 * cap, scale), output_type="ndarray")]
+    fast = np.flatnonzero(half > cap)
+    if fast.size:
+        near = tree.query_ball_point(mid[fast], _slack(within + 2.0 * half[fast], scale),
+                                     return_sorted=False)
+        j = np.concatenate([np.asarray(r, dtype=int) for r in near])
+        i = np.repeat(fast, [len(r) for r in near])
+        found.append(np.sort(np.column_stack([i, j])[i != j], axis=1))
+    return np.concatenate(found).astype(int, copy=False)
+
+
+def closest_approaches(xyz: np.ndarray) -> Approaches:
+    """The nearest two drones at every sample and over every step, in closed form.
+
+    xyz: (K, N, 3) float, m. A show flies straight lines at constant velocity between its
+    samples, so over step k the distance of a pair is that of two linearly moving points,
+    whose minimum is exact (`geometry.distance.closest_approach`). Only the pairs that may
+    come closer than the nearer of the step's two sample minima are examined
+    (`_step_candidates`, a k-d tree broad phase): O(N log N) a step, never N×N. Distances
+    are inf and pairs −1 for N < 2.
     """
     samples, n = xyz.shape[:2]
-    dist = np.full(samples, np.inf)
-    pairs = np.full((samples, 2), -1, dtype=int)
+    steps = max(samples - 1, 0)
+    dist, pairs = np.full(samples, np.inf), np.full((samples, 2), -1, dtype=int)
+    step_dist, step_pairs = np.full(steps, np.inf), np.full((steps, 2), -1, dtype=int)
+    step_s = np.zeros(steps)
     if n < 2:
-        return dist, pairs
+        return Approaches(dist, pairs, step_dist, step_pairs, step_s)
     own = np.arange(n)
     for k in range(samples):
         d, idx = cKDTree(xyz[k]).query(xyz[k], k=2)
@@ -302,7 +392,15 @@ def _nearest_pairs(xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         i = int(np.argmin(nearest))
         dist[k] = nearest[i]
         pairs[k] = sorted((i, int(other[i])))
-    return dist, pairs
+    for k in range(steps):
+        cand = np.concatenate([pairs[k:k + 2],  # the samples' nearest: never an empty list
+                               _step_candidates(xyz[k], xyz[k + 1], min(dist[k], dist[k + 1]))])
+        rel0 = xyz[k, cand[:, 0]] - xyz[k, cand[:, 1]]
+        rel1 = xyz[k + 1, cand[:, 0]] - xyz[k + 1, cand[:, 1]]
+        s, swept = closest_approach(rel0, rel1 - rel0)
+        best = _first_closest(swept, cand, s)
+        step_dist[k], step_pairs[k], step_s[k] = swept[best], cand[best], s[best]
+    return Approaches(dist, pairs, step_dist, step_pairs, step_s)
 
 
 def _extreme(values: np.ndarray, times: np.ndarray, limit: float, unit: str) -> dict[str, Any]:
@@ -317,24 +415,48 @@ def _extreme(values: np.ndarray, times: np.ndarray, limit: float, unit: str) -> 
             "violations": int(np.count_nonzero(np.any(values > limit, axis=1)))}
 
 
+def _distance_check(approaches: Approaches, t: np.ndarray, tau: float,
+                    limit: float) -> dict[str, Any]:
+    """The min_distance check: over the steps' straight motion (at the samples for a run of
+    no step); `violations` counts the steps (or samples) that come closer than `limit`."""
+    a = approaches
+    if a.step_distance.size:
+        k = _first_closest(a.step_distance, a.step_pairs,
+                           np.arange(len(a.step_distance)) + a.step_fraction)
+        value, when = float(a.step_distance[k]), float(t[k] + a.step_fraction[k] * tau)
+        uavs, spans = a.step_pairs[k], a.step_distance
+    else:
+        k = 0
+        value, when, uavs, spans = float(a.sample_distance[0]), float(t[0]), \
+            a.sample_pairs[0], a.sample_distance
+    return {"value": value, "limit": limit, "unit": "m", "ok": bool(value >= limit),
+            "t": when, "step": k, "uavs": uavs.tolist(),
+            "violations": int(np.count_nonzero(spans < limit))}
+
+
 def safety_report(positions: np.ndarray, tau: float, limits: ShowLimits | None = None, *,
                   altitude: float = DEFAULT_ALTITUDE) -> dict[str, Any]:
     """The show safety checks of a flight, as a JSON-ready dict.
 
     positions: (T+1, N, 2 or 3) float, m; tau: s.
-    - min_distance: smallest distance between two drones at the sample times t = k·τ.
+    - min_distance: smallest distance between two drones over the straight constant-velocity
+      motion of every step (the show flies straight lines between its samples), in closed
+      form (`closest_approaches`); `t` is the exact time of the closest approach and `step`
+      the step holding it; `violations` counts the steps that come closer than the limit.
     - max_horizontal_speed, max_vertical_speed: |v_xy|, |v_z| of v = Δp/τ over each step,
       reported at the step's start time.
     - max_acceleration: |Δv|/τ at each sample time, the show starting and ending at rest.
     Each gives the extreme, its time, step and UAV ids (indices in the run), whether it keeps
     the limit (`ok`), and `violations`, the number of samples or steps that break it. Ties go
-    to the earliest time, then the lowest UAV id. `series` holds the per-sample extremes.
+    to the earliest time, then the lowest UAV id. `series` holds the per-sample extremes and
+    `min_distance_over_step` the least distance over each step (T,); `failures` a sentence
+    for each check that breaks its limit, and `ok` whether there is none.
     """
     limits = limits or ShowLimits()
     xyz = show_positions(positions, altitude)
     t = show_times(len(xyz), tau)
     n = xyz.shape[1]
-    dist, pairs = _nearest_pairs(xyz)
+    approaches = closest_approaches(xyz)
     vel = np.diff(xyz, axis=0) / tau  # (T, N, 3), m/s
     horizontal = np.hypot(vel[..., 0], vel[..., 1])  # (T, N)
     vertical = np.abs(vel[..., 2])  # (T, N)
@@ -345,11 +467,7 @@ def safety_report(positions: np.ndarray, tau: float, limits: ShowLimits | None =
         distance = {"value": None, "limit": limits.min_distance, "unit": "m", "ok": True,
                     "t": None, "step": None, "uavs": None, "violations": 0}
     else:
-        k = int(np.argmin(dist))
-        distance = {"value": float(dist[k]), "limit": limits.min_distance, "unit": "m",
-                    "ok": bool(dist[k] >= limits.min_distance), "t": float(t[k]), "step": k,
-                    "uavs": pairs[k].tolist(),
-                    "violations": int(np.count_nonzero(dist < limits.min_distance))}
+        distance = _distance_check(approaches, t, tau, limits.min_distance)
     checks = {
         "min_distance": distance,
         "max_horizontal_speed": _extreme(horizontal, t, limits.max_horizontal_speed, "m/s"),
@@ -360,7 +478,7 @@ def safety_report(positions: np.ndarray, tau: float, limits: ShowLimits | None =
     def per_sample(values: np.ndarray) -> list[float]:
         return np.max(values, axis=1).tolist() if values.size else []
 
-    return {
+    report = {
         "ok": all(c["ok"] for c in checks.values()),
         "uavs": n,
         "steps": len(xyz) - 1,
@@ -370,12 +488,15 @@ def safety_report(positions: np.ndarray, tau: float, limits: ShowLimits | None =
         "checks": checks,
         "series": {
             "t": t.tolist(),
-            "min_distance": dist.tolist() if n >= 2 else [],
+            "min_distance": approaches.sample_distance.tolist() if n >= 2 else [],
+            "min_distance_over_step": approaches.step_distance.tolist() if n >= 2 else [],
             "max_horizontal_speed": per_sample(horizontal),
             "max_vertical_speed": per_sample(vertical),
             "max_acceleration": per_sample(acc),
         },
     }
+    report["failures"] = check_failures(report)
+    return report
 
 
 _CHECK_ROWS = (  # key, label, comparison shown beside the limit
@@ -386,27 +507,50 @@ _CHECK_ROWS = (  # key, label, comparison shown beside the limit
 )
 
 
+def _who(check: dict[str, Any]) -> str:
+    who = check.get("uavs", check.get("uav"))
+    return "–" if who is None else ", ".join(map(str, who)) if isinstance(who, list) \
+        else str(who)
+
+
+def check_failures(report: dict[str, Any]) -> list[str]:
+    """One sentence per check of `report` that breaks its limit (empty when all keep it)."""
+    out = []
+    for key, label, cmp in _CHECK_ROWS:
+        c = report["checks"][key]
+        if not c["ok"]:
+            out.append(f"{label} {c['value']:.3f} {c['unit']} at t = {c['t']:.2f} s "
+                       f"(UAV {_who(c)}) breaks the limit {cmp} {c['limit']:g} {c['unit']}")
+    return out
+
+
 def safety_markdown(report: dict[str, Any], title: str = "") -> str:
-    """The safety report as a Markdown page: one table row per check."""
-    lines = [f"# Show safety report{': ' + title if title else ''}", "",
+    """The safety report as a Markdown page: the verdict and why, one table row per check;
+    `title` (a scenario's name may hold anything) is shown as text (`markdown_text`)."""
+    lines = [f"# Show safety report{': ' + markdown_text(title) if title else ''}", "",
              f"{report['uavs']} UAVs, {report['steps']} steps of {report['tau']:g} s "
              f"({report['duration']:.1f} s). Verdict: **{'PASS' if report['ok'] else 'FAIL'}**.",
-             "", "| check | limit | worst | at t (s) | UAV | verdict |",
-             "|---|---|---|---|---|---|"]
+             ""]
+    if report["failures"]:
+        lines += ["Why:", "", *(f"- {f}." for f in report["failures"]), ""]
+    lines += ["| check | limit | worst | at t (s) | UAV | verdict |", "|---|---|---|---|---|---|"]
     samples = report["steps"] + 1
     for key, label, cmp in _CHECK_ROWS:
         c = report["checks"][key]
-        who = c.get("uavs", c.get("uav"))
-        who = "–" if who is None else ", ".join(map(str, who)) if isinstance(who, list) else who
         worst = "–" if c["value"] is None else f"{c['value']:.3f} {c['unit']}"
         at = "–" if c["t"] is None else f"{c['t']:.2f}"
-        total = samples if key in ("min_distance", "max_acceleration") else report["steps"]
+        total = {"min_distance": report["steps"] or samples,
+                 "max_acceleration": samples}.get(key, report["steps"])
         verdict = "ok" if c["ok"] else f"**breaks it** ({c['violations']} of {total})"
-        lines.append(f"| {label} | {cmp} {c['limit']:g} {c['unit']} | {worst} | {at} | {who} "
-                     f"| {verdict} |")
-    lines += ["", "Distances at the sample times t = step·τ (the show flies straight lines "
-              "between them); speeds v = Δp/τ over each step, at its start time; acceleration "
-              "|Δv|/τ at each sample time, starting and ending at rest. UAV ids are indices in "
+        lines.append(f"| {label} | {cmp} {c['limit']:g} {c['unit']} | {worst} | {at} | "
+                     f"{_who(c)} | {verdict} |")
+    lines += ["", "Distances over the straight constant-velocity motion between the sample "
+              "times t = step·τ (what the show flies), in closed form: the worst is the "
+              "closest approach at any time, and the count is of steps; speeds v = Δp/τ over "
+              "each step, at its start time; acceleration |Δv|/τ at each sample time, "
+              "starting and ending at rest. A run that the simulator recorded as a collision "
+              "or with safety violations (a step closer than d_uav to another UAV or d_obs "
+              "to an obstacle) never passes, whatever these limits. UAV ids are indices in "
               "the run (drone_000, ...). The default limits are those of drone-show tools; "
               "the EOSPP scenarios fly with d_uav = 1.5 m, so a 3 m minimum distance flags "
               "them. Set `ShowLimits` to check against your own.", ""]
@@ -418,15 +562,43 @@ def _run_title(result: RunResult) -> str:
     return f"{result.scenario}, planner {result.planner}{seed}, {result.outcome}"
 
 
+def run_altitude(result: RunResult, altitude: float | None = None) -> float:
+    """The height a 2-D run is exported at: `altitude` when given, else the run's own
+    `[plant] altitude` (DEFAULT_ALTITUDE for a record that holds none)."""
+    if altitude is not None:
+        return float(altitude)
+    return DEFAULT_ALTITUDE if result.altitude is None else float(result.altitude)
+
+
 def show_safety(result: RunResult, limits: ShowLimits | None = None, *,
-                altitude: float = DEFAULT_ALTITUDE) -> dict[str, Any]:
-    """The show safety checks of a run (see `safety_report`)."""
-    return safety_report(result.positions, result.tau, limits, altitude=altitude)
+                altitude: float | None = None) -> dict[str, Any]:
+    """The show safety checks of a run (see `safety_report`) and what the simulator
+    recorded (`run`: outcome, collision, safety violations). A run that ended in a
+    collision or has a safety violation fails whatever the show limits; `failures` says
+    why the verdict is FAIL, a sentence each."""
+    report = safety_report(result.positions, result.tau, limits,
+                           altitude=run_altitude(result, altitude))
+    bad = violations(result)
+    collided = result.outcome == Outcome.COLLISION
+    report["run"] = {"outcome": str(result.outcome), "collision": result.collision or None,
+                     "safety_violations": int(bad.sum()),
+                     "first_violation_step": int(np.argmax(bad)) if bad.any() else None,
+                     "d_uav": float(result.d_uav), "d_obs": float(result.d_obs)}
+    if collided:
+        report["failures"].insert(0, "the simulator recorded a collision: "
+                                  f"{result.collision or 'no detail recorded'}")
+    if bad.any():
+        report["failures"].insert(int(collided), (
+            f"the simulator recorded {int(bad.sum())} step(s) with safety violations, the "
+            f"first at step {int(np.argmax(bad))} (closer than d_uav = {result.d_uav:g} m "
+            f"to another UAV or d_obs = {result.d_obs:g} m to an obstacle)"))
+    report["ok"] = not report["failures"]
+    return report
 
 
 def write_safety_report(result: RunResult, out_dir: str | Path,
                         limits: ShowLimits | None = None, *,
-                        altitude: float = DEFAULT_ALTITUDE) -> list[Path]:
+                        altitude: float | None = None) -> list[Path]:
     """Write ``safety.json`` and ``safety.md`` into `out_dir`; returns their paths."""
     report = show_safety(result, limits, altitude=altitude)
     out = Path(out_dir)
@@ -438,20 +610,24 @@ def write_safety_report(result: RunResult, out_dir: str | Path,
 # --- one call for the command line ----------------------------------------------------------
 
 def export_run(result: RunResult, out_dir: str | Path, formats: str | Iterable[str], *,
-               altitude: float = DEFAULT_ALTITUDE,
+               altitude: float | None = None,
                limits: ShowLimits | None = None) -> list[Path]:
     """Export the flown trajectories of `result` into `out_dir` in `formats` (csv, skyc).
 
     csv: ``out_dir/csv/drone_000.csv``, ...; skyc: ``out_dir/show.skyc`` (with `limits` as
-    its validation settings). An unknown format is a ValueError naming it, raised before
-    anything is written. Returns the paths written.
+    its validation settings). A 2-D run flies at `altitude` (default: its own `[plant]
+    altitude`, `run_altitude`). An unknown format is a ValueError naming it, and
+    ``out_dir/csv`` being a symbolic link or a file is a `FolderRefused` naming it, both
+    raised before anything is written. Returns the paths written.
     """
     chosen = parse_formats(formats)
     out = Path(out_dir)
+    height = run_altitude(result, altitude)
+    csv_dir = own_folder(out / CSV_FOLDER, create=False) if "csv" in chosen else None
     paths: list[Path] = []
-    if "csv" in chosen:
-        paths += write_csv(result.positions, result.tau, out / CSV_FOLDER, altitude=altitude)
+    if csv_dir is not None:
+        paths += write_csv(result.positions, result.tau, csv_dir, altitude=height)
     if "skyc" in chosen:
         paths.append(write_skyc(result.positions, result.tau, out / SKYC_NAME,
-                                altitude=altitude, limits=limits, title=_run_title(result)))
+                                altitude=height, limits=limits, title=_run_title(result)))
     return paths

@@ -1,7 +1,9 @@
 """Writing files atomically: write to a temporary file, then rename.
 
 A file that exists under its final name is therefore always complete, whatever interrupts
-the program (Ctrl-C, SIGKILL, a full disk).
+the program (Ctrl-C, SIGKILL, a full disk). A symbolic link under a file's name is replaced
+by the file, and one under a folder's name is refused (`own_folder`): nothing is written
+outside the output folder.
 """
 
 from __future__ import annotations
@@ -18,7 +20,10 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write `data` to `path` so that `path` is either the old file or the whole new one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:  # name the file asked for, not the temporary one
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             # mkstemp makes the file 0600; give it the mode open() would: 0666 minus the umask.
@@ -33,6 +38,38 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
         if isinstance(exc, OSError) and exc.filename is None:  # a full disk: say which file
             raise OSError(exc.errno, exc.strerror, str(path)) from exc
         raise
+
+
+class FolderRefused(ValueError):
+    """A folder eospp would write into cannot be used: a symbolic link (its files would land
+    outside the output folder the user chose) or not a folder."""
+
+
+def own_folder(path: str | Path, create: bool = True) -> Path:
+    """`path` as a real folder (created if missing, with `create`); a symbolic link there,
+    even to a folder, or a file is refused with `FolderRefused` naming it, before anything
+    is written. (A symbolic link in place of one of eospp's files is replaced by the file,
+    never followed: `atomic_write_bytes` renames over it.)"""
+    path = Path(path)
+    if path.is_symlink():
+        raise FolderRefused(f"{path} is a symbolic link; eospp writes nothing outside its "
+                            "output folder (remove the link or choose another folder)")
+    if path.exists() and not path.is_dir():
+        raise FolderRefused(f"{path} exists and is not a folder")
+    if create:
+        path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def check_writable(folder: str | Path) -> None:
+    """Raise OSError (naming `folder`) unless a file can be created in `folder` now: a
+    temporary one is made and removed, as every atomic write makes one."""
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".eospp-probe.", suffix=".tmp")
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, str(folder)) from None
+    os.close(fd)
+    os.unlink(tmp)
 
 
 def publish(tmp: str | Path, path: str | Path) -> None:

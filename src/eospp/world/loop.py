@@ -471,16 +471,17 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
     lim, (n, d) = sc.limits, instance.start.shape
     outcome = outcome or world.outcome or Outcome.INTERRUPTED
     shapes = {"levels": (n,), "headings": (n,), "wind": (d,)}
-    cylinders: dict[str, Any] = {}  # a 2D record holds none of the 3D fields
     if d == 3:
         shapes["elevations"] = (n,)
-        cylinders = {"cylinder_centers": instance.cylinder_centers,
+        by_dimension: dict[str, Any] = {"cylinder_centers": instance.cylinder_centers,
                      "cylinder_radii": instance.cylinder_radii,
                      "cylinder_z": instance.cylinder_z,
                      "max_vertical_speed": lim.max_vertical_speed}
+    else:  # a 2D record holds none of the 3D fields, but the height it flies at
+        by_dimension = {"altitude": sc.plant.altitude}
     return RunResult.from_steps(
         world.initial, records, shapes=shapes, absent=() if d == 3 else ("elevations",),
-        **cylinders,
+        **by_dimension,
         scenario=sc.name,
         planner=planner,
         seed=seed,

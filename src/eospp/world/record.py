@@ -153,6 +153,9 @@ class RunResult:
     # top]
     max_vertical_speed: float | None = _scalar(float, None, none=-1.0, optional=True)  # m/s,
     # the scenario's limit on |v_z| (None: none, or a 2D run)
+    altitude: float | None = _scalar(float, None, none=-1.0, optional=True)  # m, the height a
+    # 2D run flies at (`[plant] altitude`; None: a 3D run, whose z is its own, or an older
+    # record)
 
     @property
     def steps(self) -> int:
