@@ -1,6 +1,6 @@
 """Time to export a 100-UAV, 500-step flight: CSV + Skybrush show + safety report.
 
-    python benchmarks/export_time.py [--uavs 100] [--steps 500] [--repeats 3]
+    python benchmarks/export_time.py [--uavs 100] [--steps 500] [--repeats 3] [--run DIR]
 
 The safety report's distance check is over the straight motion of every step, in closed
 form with a k-d-tree broad phase (`eospp.results.export.closest_approaches`); `distance`
@@ -82,13 +82,24 @@ def main() -> None:
     parser.add_argument("--uavs", type=int, default=100)
     parser.add_argument("--steps", type=int, default=500)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--run", metavar="DIR", type=Path,
+                        help="time the export of a saved run (DIR/trajectory.npz, e.g. from "
+                             "`eospp run --scenario scale-1000 --planner capt --out DIR`) "
+                             "instead of the synthetic flight")
     args = parser.parse_args()
-    positions = synthetic_flight(args.uavs, args.steps, np.random.default_rng(13))
-    run = _Run(positions, TAU)
+    if args.run is not None:
+        from eospp.results.storage import load_result
+
+        run = load_result(args.run / "trajectory.npz")
+        positions, tau = run.positions, run.tau
+        args.uavs, args.steps = positions.shape[1], run.steps
+    else:
+        positions, tau = synthetic_flight(args.uavs, args.steps, np.random.default_rng(13)), TAU
+        run = _Run(positions, tau)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        t_csv = best_time(lambda: write_csv(positions, TAU, out / "csv"), args.repeats)
-        t_skyc = best_time(lambda: write_skyc(positions, TAU, out / SKYC_NAME), args.repeats)
+        t_csv = best_time(lambda: write_csv(positions, tau, out / "csv"), args.repeats)
+        t_skyc = best_time(lambda: write_skyc(positions, tau, out / SKYC_NAME), args.repeats)
         t_safety = best_time(lambda: write_safety_report(run, out, ShowLimits()), args.repeats)
         t_distance = best_time(lambda: closest_approaches(show_positions(positions)),
                                args.repeats)
@@ -98,7 +109,7 @@ def main() -> None:
             json_bytes = zf.getinfo("show.json").file_size
             spec = json.loads(zf.read("show.json"))
         safety = json.loads((out / "safety.json").read_text())
-    keypoints = sum(len(k) for k in keypoint_steps(show_positions(positions), TAU))
+    keypoints = sum(len(k) for k in keypoint_steps(show_positions(positions), tau))
     samples = positions.shape[0] * positions.shape[1]
     assert keypoints == sum(len(d["settings"]["trajectory"]["points"])
                             for d in spec["swarm"]["drones"])
