@@ -4,6 +4,7 @@ importable first in a fresh interpreter, and nothing outside the command line im
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -105,3 +106,28 @@ def test_the_module_list_covers_the_package() -> None:
     modules = _modules()
     assert {"eospp", "eospp.cli", "eospp.world.loop", "eospp.geometry.deb"} <= set(modules)
     assert len(modules) > 50
+
+
+# Drawing and the DEAP reference implementation may use numpy's and the C library's own
+# functions: nothing they compute reaches a trajectory or a recorded metric.
+CPU_DEPENDENT_ALLOWED = {"results/figures.py", "bench/deap_reference.py"}
+CPU_DEPENDENT = re.compile(
+    r"\bnp\.(exp|expm1|exp2|log|log1p|log2|log10|sin|cos|tan|arcsin|arccos|arctan|arctan2"
+    r"|sinh|cosh|tanh|logaddexp|power|cbrt)\(|\bmath\.(exp|expm1|log|log1p|log2|log10|sin"
+    r"|cos|tan|asin|acos|atan|atan2|pow)\(")
+
+
+def test_trajectories_use_only_functions_that_are_the_same_on_every_cpu() -> None:
+    """numpy's SIMD kernels and the C library's FMA variants of these functions are chosen
+    by the CPU and differ in the last bit; eospp.portable's are the same everywhere
+    (tests/test_reproducibility.py). Constants computed once at import (math.log of a
+    literal) are allowed where the result is rounded to an integer."""
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).as_posix()
+        if rel in CPU_DEPENDENT_ALLOWED:
+            continue
+        for number, line in enumerate(path.read_text().splitlines(), 1):
+            if CPU_DEPENDENT.search(line) and "SEARCH_ITERATIONS = math.ceil" not in line:
+                found.append(f"{rel}:{number}: {line.strip()}")
+    assert not found, "\n".join(found)
