@@ -27,6 +27,7 @@ from eospp.experiments import (
     run_sweep,
     spawn_seeds,
 )
+from eospp.experiments.executors import available_cores
 from eospp.experiments.figures import representative
 from eospp.optimizers.budget import Budget
 from eospp.scenario import builtin_scenario
@@ -112,7 +113,7 @@ def test_dask_local_cluster_gives_the_same_rows_as_the_process_pool(reference: P
     assert main(["reproduce", *SMALL, "--backend", "dask", "--out", str(out)]) == 0
     assert rows_without_timing(out / "runs.csv") == rows_without_timing(reference / "runs.csv")
     session = json.loads((out / "manifest.json").read_text())["sessions"][-1]
-    assert session["backend"] == "dask" and session["workers"] == 2
+    assert session["backend"] == "dask" and session["workers"] == min(2, available_cores())
 
 
 def test_an_exception_in_a_worker_is_a_failed_row_and_the_sweep_goes_on(tmp_path):
@@ -243,3 +244,235 @@ def test_the_comparison_success_rate_counts_successes_over_all_runs_including_er
 
     (row,) = summarize_comparison(_table_records(), {})
     assert row.success_rate == pytest.approx(2 / 5)
+
+
+# ------------------------------------------------------------- hostile inputs: sweeps
+# A sweep of any length costs nothing before it runs; --out never overwrites a sweep's files
+# without --resume; --resume trusts no record the tables could not read; --workers is capped.
+
+#: SeedSequence(root).spawn(n)[k] >> 1 as the sweeps made it before seeds were made lazily:
+#: run k's seed must never change, or existing results and --resume lose their runs.
+KNOWN_SEEDS = {(0, 0): 4334430513956379144, (0, 1): 2440950710608614359,
+               (0, 9999): 7064161848136538112, (7, 0): 1693125408465869867,
+               (7, 2): 8779501138110131270}
+
+
+def test_run_k_keeps_its_seed_and_a_grid_makes_only_the_specs_asked_for(monkeypatch):
+    from eospp.experiments import runner
+
+    for (root, k), seed in KNOWN_SEEDS.items():
+        assert runner.run_seed(root, k) == seed
+        child = np.random.SeedSequence(root).spawn(k + 1)[k]
+        assert seed == int(child.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+    made = []
+    real = runner.run_seed
+    monkeypatch.setattr(runner, "run_seed", lambda root, k: made.append(k) or real(root, k))
+    scenarios = [builtin_scenario("calm"), builtin_scenario("obstacle")]
+    grid = runner.make_specs(scenarios, ["eospp", "baseline"], 0, runner.MAX_RUNS)
+    assert len(grid) == 4 * runner.MAX_RUNS and made == []
+    last = grid[-1]
+    assert (last.scenario.name, last.planner, last.index) == ("obstacle", "baseline", 9999)
+    assert last.seed == KNOWN_SEEDS[(0, 9999)] and made == [9999]
+    assert grid.position(last.run_id) == len(grid) - 1
+    assert grid.position(last.run_id.replace("9999-", "09999-")) is None  # not its name
+    assert grid.position(f"calm__eospp__000-{KNOWN_SEEDS[(0, 1)]}") is None  # run 1's seed
+    assert [s.seed for s in grid[:3]] == spawn_seeds(0, 3)
+
+
+class _CountingExecutor:
+    """A one-thread executor that counts the runs it holds (queued or running)."""
+
+    def __init__(self):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.pool, self.held, self.most = ThreadPoolExecutor(1), 0, 0
+
+    def submit(self, fn, *args):
+        self.held += 1
+        self.most = max(self.most, self.held)
+        fut = self.pool.submit(fn, *args)
+        fut.add_done_callback(lambda _: setattr(self, "held", self.held - 1))
+        return fut
+
+
+def test_a_sweep_of_the_most_runs_hands_its_executor_a_few_at_a_time(tmp_path, monkeypatch):
+    import dataclasses
+
+    from eospp.experiments import runner
+
+    class StopAfterThree(runner.Progress):
+        def update(self, record):
+            super().update(record)
+            if self.done == 3:
+                raise KeyboardInterrupt
+
+    made = []
+    real = runner.run_seed
+    monkeypatch.setattr(runner, "run_seed", lambda root, k: made.append(k) or real(root, k))
+    sc = builtin_scenario("calm")
+    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=3))
+    grid = runner.make_specs([sc], ["eospp"], 0, runner.MAX_RUNS, Budget(generations=1))
+    executor = _CountingExecutor()
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(grid, tmp_path, executor, in_flight=2, progress=StopAfterThree(False))
+    executor.pool.shutdown(wait=True, cancel_futures=True)
+    assert executor.most <= 2
+    assert len(made) <= 3 + 2  # the finished runs' seeds and those in flight, no more
+    assert len(read_runs_csv(tmp_path / "runs.csv")) == 3  # written on the way out
+
+
+@pytest.mark.parametrize("command", ["reproduce", "compare"])
+@pytest.mark.parametrize("runs", ["10001", "1000000000"])
+def test_more_runs_than_the_cap_is_one_line_and_exit_2(command, runs, tmp_path, capsys):
+    assert main([command, "--runs", runs, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"eospp: error: argument --runs: must be at most 10000, got {runs} "
+                   f"(see 'eospp {command} --help')\n")
+    assert not (tmp_path / "x").exists()
+
+
+def _vm_peak_kb(pid: int) -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
+    raise AssertionError("no VmHWM")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_sigterm_to_a_sweep_of_the_most_runs_exits_143_at_once_with_little_memory(tmp_path):
+    # compare's 7 scenarios × 6 planners × 10,000 runs: 420,000 runs. Before specs were made
+    # on demand, this process held 1.3 GB when its first run finished (55 s after start) and
+    # took 21 s to exit after SIGTERM, making every spec again.
+    from eospp.experiments.runner import MAX_RUNS
+
+    out = tmp_path / "cmp"
+    proc = subprocess.Popen([sys.executable, "-m", "eospp", "compare", "--runs", str(MAX_RUNS),
+                             "--generations", "1", "--workers", "1", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "MPLBACKEND": "Agg"})
+    try:
+        deadline = time.monotonic() + 120
+        while not list((out / "runs").glob("*.json")):
+            assert proc.poll() is None, proc.communicate()[1][-2000:]
+            assert time.monotonic() < deadline, "no run finished within 120 s"
+            time.sleep(0.05)
+        peak_kb = _vm_peak_kb(proc.pid)
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=10)  # a hang guard, not a timing claim
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 143, stderr[-2000:]
+    assert "Traceback" not in stderr and "finished runs kept" in stderr
+    assert peak_kb < 700_000, f"{peak_kb} kB"  # about 270 MB, what one run's sweep holds
+    assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
+    assert len(read_runs_csv(out / "runs.csv")) == len(list((out / "runs").glob("*.json")))
+
+
+@pytest.mark.parametrize(("command", "name"), [
+    ("reproduce", "runs.csv"), ("reproduce", "table2.md"), ("reproduce", "manifest.json"),
+    ("compare", "comparison.md"), ("compare", "runs.csv")])
+def test_a_dir_holding_a_sweeps_files_but_no_runs_is_refused_without_resume(
+        command, name, tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / name).write_text("the user's own file\n")
+    done = subprocess.run([sys.executable, "-m", "eospp", command, "--runs", "1",
+                           "--generations", "1", "--out", str(out)], capture_output=True,
+                          text=True, env={**os.environ, "MPLBACKEND": "Agg"}, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr == (f"eospp: error: {out} already holds {name}, which this sweep would "
+                           "overwrite; pass --resume to continue the sweep there, or choose "
+                           "another --out\n")
+    assert sorted(p.name for p in out.iterdir()) == [name]
+    assert (out / name).read_text() == "the user's own file\n"
+
+
+@pytest.mark.parametrize("command", ["reproduce", "compare"])
+def test_sweep_help_says_what_out_refuses_and_the_caps(command, capsys):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "is refused, and nothing in it is overwritten" in text
+    assert "at most 10000" in text and "a larger N is lowered to that" in text
+
+
+def _tiny_toml(tmp_path: Path) -> Path:
+    from eospp.scenario import builtin_text
+
+    path = tmp_path / "tiny.toml"
+    path.write_text(builtin_text("calm").replace('name = "calm"', 'name = "tiny"')
+                    .replace("max_steps = 500", "max_steps = 3"))
+    return path
+
+
+def test_resume_redoes_a_run_whose_record_the_tables_cannot_read(tmp_path):
+    out = tmp_path / "cmp"
+    command = [sys.executable, "-m", "eospp", "compare", "--scenarios",
+               str(_tiny_toml(tmp_path)), "--planners", "eospp", "--runs", "1",
+               "--generations", "1", "--workers", "1", "--out", str(out)]
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    assert subprocess.run(command, capture_output=True, env=env, timeout=120).returncode == 0
+    (path,) = (out / "runs").glob("*.json")
+    record = json.loads(path.read_text())
+    path.write_text(json.dumps({**record, "steps": "abc"}))
+    done = subprocess.run([*command, "--resume"], capture_output=True, text=True, env=env,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    again = json.loads(path.read_text())
+    assert again["steps"] == record["steps"] and again["pid"] != record["pid"]
+    assert read_runs_csv(out / "runs.csv")[0]["steps"] == str(record["steps"])
+
+
+def test_every_record_a_sweep_writes_is_one_resume_trusts(reference: Path):
+    from eospp.experiments.reproduce import PAPER_PLANNERS, paper_scenarios
+    from eospp.experiments.runner import Sweep, make_specs, record_problem
+
+    grid = make_specs(paper_scenarios(), PAPER_PLANNERS, 0, 2, Budget(generations=10))
+    sweep = Sweep(reference, grid)
+    outcomes = set()
+    for spec in grid:
+        record = json.loads(sweep.json_path(spec).read_text())
+        assert record_problem(record, spec) is None, record
+        outcomes.add(record["outcome"])
+    assert {"success", "collision", "timeout"} <= outcomes
+    assert len(sweep.records()) == len(grid)
+
+
+def test_more_workers_than_cores_is_one_warning_and_as_many_workers_as_cores(tmp_path,
+                                                                             capsys):
+    cores = available_cores()
+    out = tmp_path / "cmp"
+    assert main(["compare", "--scenarios", str(_tiny_toml(tmp_path)), "--planners", "eospp",
+                 "--runs", "1", "--generations", "1", "--workers", "64", "--out",
+                 str(out)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == (f"eospp: warning: --workers 64: {cores} cores are available; using "
+                      f"{cores} workers")
+    session = json.loads((out / "manifest.json").read_text())["sessions"][-1]
+    assert session["workers"] == cores and "--workers 64" not in session["command"]
+
+
+def test_an_executor_that_takes_no_more_runs_fails_the_rest_and_the_sweep_ends(tmp_path):
+    import dataclasses
+    from concurrent.futures import ThreadPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    from eospp.experiments.runner import make_specs
+
+    class BreaksAfterOne(ThreadPoolExecutor):
+        def submit(self, fn, *args):
+            if getattr(self, "taken", 0):
+                raise BrokenProcessPool("a worker died")
+            self.taken = 1
+            return super().submit(fn, *args)
+
+    sc = builtin_scenario("calm")
+    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=3))
+    grid = make_specs([sc], ["eospp"], 0, 4, Budget(generations=1))
+    with BreaksAfterOne(1) as executor:
+        records = run_sweep(grid, tmp_path, executor, in_flight=2)
+    assert [r["error"] is None for r in records] == [True, False, False, False]
+    assert all("BrokenProcessPool: a worker died" in r["error"] for r in records[1:])
+    assert len(read_runs_csv(tmp_path / "runs.csv")) == 4

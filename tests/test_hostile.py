@@ -23,6 +23,7 @@ import pytest
 import eospp
 from eospp import cli
 from eospp.cli.options import terminal_safe
+from eospp.experiments.executors import available_cores
 from eospp.observation import Limits, Observation
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.planners.eospp import EOSPPPlanner, deadline_warning
@@ -99,7 +100,9 @@ def test_a_sweep_killed_takes_its_workers_with_it_and_resume_continues(
                             text=True, env=ENV)
     try:
         deadline = time.monotonic() + 60
-        while len(kids := _children(proc.pid)) < 3:  # two workers and the resource tracker
+        # the workers (two, or the cores there are: --workers is capped) and the resource
+        # tracker
+        while len(kids := _children(proc.pid)) < min(2, available_cores()) + 1:
             assert proc.poll() is None, "reproduce ended before its workers started"
             assert time.monotonic() < deadline, "the workers never started"
             time.sleep(0.05)
@@ -352,8 +355,17 @@ def _tiny_sweep(tmp_path: Path):
     return specs, Sweep(tmp_path / "sweep", specs)
 
 
+#: A finished run's JSON edited by hand: a field the tables read of the wrong type or range.
+EDITED_FIELDS = {"steps-abc": {"steps": "abc"}, "steps-negative": {"steps": -1},
+                 "steps-float": {"steps": 2.5}, "min-separation-list": {"min_separation": [1]},
+                 "path-length-nan": {"path_length": math.nan},
+                 "clearance-string": {"min_clearance": "1"}, "success-yes": {"success": "yes"},
+                 "outcome-unknown": {"outcome": "landed"}, "another-run": {"run": 7},
+                 "success-not-outcome": {"success": True, "outcome": "timeout"}}
+
+
 @pytest.mark.parametrize("damage", ["json-list", "json-missing-keys", "npz-deleted",
-                                    "npz-garbage"])
+                                    "npz-garbage", *EDITED_FIELDS])
 def test_resume_redoes_a_run_whose_files_cannot_be_trusted(tmp_path: Path,
                                                            damage: str) -> None:
     from eospp.experiments.runner import run_sweep
@@ -367,6 +379,9 @@ def test_resume_redoes_a_run_whose_files_cannot_be_trusted(tmp_path: Path,
         sweep.json_path(victim).write_text("[]")
     elif damage == "json-missing-keys":
         sweep.json_path(victim).write_text('{"error": null}')
+    elif damage in EDITED_FIELDS:
+        assert before["error"] is None  # a finished run
+        sweep.json_path(victim).write_text(json.dumps({**before, **EDITED_FIELDS[damage]}))
     elif damage == "npz-deleted":
         sweep.npz_path(victim).unlink()
     else:
@@ -375,7 +390,10 @@ def test_resume_redoes_a_run_whose_files_cannot_be_trusted(tmp_path: Path,
         records = run_sweep(specs, sweep.out, ex, resume=True)
     assert len(records) == 2
     again = json.loads(sweep.json_path(victim).read_text())
-    assert again["steps"] == before["steps"] and again["pid"] == os.getpid()
+    measured = ("wall_time_s", "plan_time_ms_p50", "plan_time_ms_p99", "plan_time_ms_max")
+    assert ({k: v for k, v in again.items() if k not in measured}
+            == {k: v for k, v in before.items() if k not in measured})
+    assert again["pid"] == os.getpid()
     load_trajectory(sweep.npz_path(victim))
 
 

@@ -45,6 +45,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 def cmd_compare(args: argparse.Namespace) -> int:
     from eospp.experiments.compare import (
         check_planners,
+        comparison_files,
         comparison_markdown,
         load_scenarios,
         write_comparison,
@@ -63,7 +64,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     try:
         sweep, records, manifest = run_experiment(
             out, scenarios, planners, progress=Progress(),
-            command=command_line("compare", args), **opts)
+            command=command_line("compare", args), outputs=comparison_files(args.format),
+            **opts)
     except KeyboardInterrupt:
         kept = sum(is_finished(r) for r in Sweep(out, make_specs(
             scenarios, planners, opts["root_seed"], opts["runs"], opts["budget"])).records())

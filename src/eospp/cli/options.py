@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -40,13 +41,15 @@ def positive_float(text: str) -> float:
     return value
 
 
-def _count(text: str, minimum: int) -> int:
+def _count(text: str, minimum: int, maximum: int | None = None) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
     if value < minimum:
         raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise argparse.ArgumentTypeError(f"must be at most {maximum}, got {value}")
     return value
 
 
@@ -56,6 +59,13 @@ def nonneg_int(text: str) -> int:
 
 def positive_int(text: str) -> int:
     return _count(text, 1)
+
+
+def run_count(text: str) -> int:
+    """--runs of a sweep: 1 … `MAX_RUNS`."""
+    from eospp.experiments.runner import MAX_RUNS
+
+    return _count(text, 1, MAX_RUNS)
 
 
 def add_budget_options(p: argparse.ArgumentParser) -> None:
@@ -96,13 +106,17 @@ def add_sweep_options(p: argparse.ArgumentParser, runs: int = 30,
     """Options every sweep command shares: runs, output, executor, seed, budget, resume."""
     from eospp.experiments.executors import BACKENDS
     from eospp.experiments.reproduce import FIGURE_FORMATS
+    from eospp.experiments.runner import MAX_RUNS
 
-    p.add_argument("--runs", type=positive_int, default=runs, metavar="N",
-                   help=f"runs per scenario and planner (default {runs})")
+    p.add_argument("--runs", type=run_count, default=runs, metavar="N",
+                   help=f"runs per scenario and planner (default {runs}, at most {MAX_RUNS})")
     p.add_argument("--out", default=out, metavar="DIR",
-                   help=f"output directory (default ./{out})")
+                   help=f"output directory (default ./{out}); without --resume a DIR that "
+                        "already holds a sweep's files (runs/, runs.csv, manifest.json, the "
+                        "tables or figures) is refused, and nothing in it is overwritten")
     p.add_argument("--workers", type=positive_int, metavar="N",
-                   help="worker processes (default: the available cores)")
+                   help="worker processes (default and at most: the cores available to "
+                        "eospp; a larger N is lowered to that, with a warning)")
     p.add_argument("--backend", choices=BACKENDS,
                    help="local process pool (default) or dask (pip install 'eospp[dask]')")
     p.add_argument("--scheduler", metavar="ADDRESS",
@@ -112,7 +126,9 @@ def add_sweep_options(p: argparse.ArgumentParser, runs: int = 30,
                    help="root seed; run k uses child k of SeedSequence(ROOT) (default 0)")
     add_budget_options(p)
     p.add_argument("--resume", action="store_true",
-                   help="continue the sweep in DIR: skip finished runs, redo the rest")
+                   help="continue the sweep in DIR: skip finished runs, redo the rest (and "
+                        "any run whose files cannot be trusted), then rewrite runs.csv, the "
+                        "manifest, the tables and figures")
     p.add_argument("--format", choices=FIGURE_FORMATS, default="png",
                    help="figure format (default png)")
 
@@ -124,8 +140,13 @@ def sweep_options(args: argparse.Namespace) -> dict[str, Any]:
     backend = args.backend or ("dask" if args.scheduler else "local")
     if args.scheduler is not None and backend != "dask":
         raise UsageError("--scheduler needs --backend dask")
+    cores = available_cores()
+    if args.workers is not None and args.scheduler is None and args.workers > cores:
+        print(f"eospp: warning: --workers {args.workers}: {cores} cores are available; "
+              f"using {cores} workers", file=sys.stderr)
+        args.workers = cores
     if backend == "dask" and args.scheduler is None and args.workers is None:
-        args.workers = available_cores()
+        args.workers = cores
     out = check_out_dir(args.out)
     return {"out": out, "runs": args.runs, "root_seed": args.seed,
             "budget": budget_from_args(args), "backend": backend, "workers": args.workers,

@@ -38,6 +38,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from eospp.experiments.reproduce import (
         PAPER_PLANNERS,
         paper_scenarios,
+        reproduction_files,
         run_experiment,
         write_reproduction,
     )
@@ -51,7 +52,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         sweep, records, manifest = run_experiment(
             out, paper_scenarios(args.collision_check), PAPER_PLANNERS,
             progress=Progress(), command=command_line("reproduce", args),
-            extra_config={"collision_check": args.collision_check}, **opts)
+            extra_config={"collision_check": args.collision_check},
+            outputs=reproduction_files(fmt), **opts)
     except KeyboardInterrupt:
         kept = sum(is_finished(r)
                    for r in Sweep(out, make_specs(paper_scenarios(args.collision_check),

@@ -13,17 +13,19 @@ from eospp.experiments.runner import (
     Progress,
     RunOutcome,
     RunSpec,
+    SpecGrid,
     Sweep,
     SweepError,
     execute,
     make_specs,
     read_runs_csv,
+    run_seed,
     run_sweep,
     spawn_seeds,
 )
 
 __all__ = [
-    "CSV_COLUMNS", "TIMING_COLUMNS", "Progress", "RunOutcome", "RunSpec", "Sweep",
+    "CSV_COLUMNS", "TIMING_COLUMNS", "Progress", "RunOutcome", "RunSpec", "SpecGrid", "Sweep",
     "SweepError", "dask_executor", "execute", "local_executor", "make_specs",
-    "open_executor", "read_runs_csv", "run_sweep", "spawn_seeds",
+    "open_executor", "read_runs_csv", "run_seed", "run_sweep", "spawn_seeds",
 ]

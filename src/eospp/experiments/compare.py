@@ -105,10 +105,9 @@ def step_times(sweep: Sweep, records: Sequence[Mapping[str, Any]]
     """Per-step plan() wall times in ms, pooled per (scenario, planner), from the NPZ files."""
     from eospp.results.storage import load_trajectory
 
-    spec_of = {(s.scenario.name, s.planner, s.seed): s for s in sweep.specs}
     pooled: dict[tuple[str, str], list[np.ndarray]] = {}
     for r in records:
-        spec = spec_of.get((r["scenario"], r["planner"], int(r["seed"])))
+        spec = sweep.spec_of(r)
         if spec is None or not is_finished(r):
             continue
         path = sweep.npz_path(spec)
@@ -240,6 +239,12 @@ def comparison_figure(rows: Sequence[Row]) -> Any:
         bottom.set_ylabel("compute per step (ms)\nmedian, line to p99")
         bottom.set_xticks(x, scenarios, rotation=20, ha="right")
     return fig
+
+
+def comparison_files(fmt: str = "png") -> list[str]:
+    """The files `write_comparison` writes in DIR, besides runs/, runs.csv and the
+    manifest."""
+    return ["comparison.md", "comparison.csv", f"comparison.{fmt}"]
 
 
 def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[str, Any]],

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,15 +38,32 @@ def representative(records: Sequence[Mapping[str, Any]]) -> Mapping[str, Any] | 
     return pool[(len(pool) - 1) // 2]
 
 
-def held_curve(result: RunResult, length: int) -> np.ndarray:
+@dataclass(frozen=True)
+class AnytimeRun:
+    """What the anytime figure needs of a run, without its trajectory (a sweep's figure
+    reads every run of a scenario).
+
+    sum_distance: (T,) float, m; the sum of distances to the assigned targets per step.
+    """
+
+    sum_distance: np.ndarray
+    success: bool
+    wind_onset: int | None
+
+    @classmethod
+    def of(cls, result: RunResult) -> AnytimeRun:
+        return cls(result.sum_distance, result.success, result.wind_onset)
+
+
+def held_curve(run: AnytimeRun, length: int) -> np.ndarray:
     """The run's sum of distances per step; a successful run held at its last value."""
-    curve = result.sum_distance
-    if result.success and 0 < len(curve) < length:
+    curve = run.sum_distance
+    if run.success and 0 < len(curve) < length:
         curve = np.concatenate([curve, np.full(length - len(curve), curve[-1])])
     return curve
 
 
-def anytime_figure(results: Mapping[str, Sequence[RunResult]], title: str) -> Any:
+def anytime_figure(results: Mapping[str, Sequence[AnytimeRun]], title: str) -> Any:
     """Median and IQR of the sum of distances per planner; wind onsets marked."""
     from eospp.results.figures import plot_anytime
 
@@ -85,21 +103,20 @@ def write_figures(out: str | Path, sweep: Any, records: Sequence[Mapping[str, An
     by_cell: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
     for r in records:
         by_cell.setdefault((r["scenario"], r["planner"]), []).append(r)
-    spec_of = {(s.scenario.name, s.planner, s.seed): s for s in sweep.specs}
 
     def load(record: Mapping[str, Any]) -> RunResult | None:
-        spec = spec_of.get((record["scenario"], record["planner"], int(record["seed"])))
+        spec = sweep.spec_of(record)
         path = sweep.npz_path(spec) if spec is not None else None
         return load_result(path) if path is not None and path.exists() else None
 
     written = []
     scenarios = list(dict.fromkeys(s for s, _ in by_cell))
     for scenario in scenarios:
-        results: dict[str, list[RunResult]] = {}
+        results: dict[str, list[AnytimeRun]] = {}
         for (s, planner), rows in by_cell.items():
             if s == scenario:
-                loaded = [load(r) for r in rows if is_finished(r)]
-                results[planner] = [x for x in loaded if x is not None]
+                loaded = (load(r) for r in rows if is_finished(r))
+                results[planner] = [AnytimeRun.of(x) for x in loaded if x is not None]
         stem = names.get(("anytime", scenario), f"anytime_{scenario}")
         title = f"{_label(stem)}{scenario} scenario"
         path = out / f"{stem}.{fmt}"

@@ -10,6 +10,7 @@ the command line (`eospp.cli`) gives them the same options.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,6 +18,7 @@ from typing import Any
 
 from eospp.experiments.executors import available_cores, open_executor
 from eospp.experiments.manifest import (
+    MANIFEST,
     budget_mode,
     config_difference,
     machine,
@@ -27,6 +29,8 @@ from eospp.experiments.manifest import (
     write_manifest,
 )
 from eospp.experiments.runner import (
+    IN_FLIGHT_PER_WORKER,
+    RUNS_CSV,
     Progress,
     Sweep,
     SweepError,
@@ -71,10 +75,14 @@ def run_experiment(out: str | Path, scenarios: Sequence[Scenario], planners: Seq
                    backend: str = "local", workers: int | None = None,
                    scheduler: str | None = None, resume: bool = False,
                    progress: Progress | None = None, command: str = "",
-                   extra_config: dict[str, Any] | None = None
+                   extra_config: dict[str, Any] | None = None, outputs: Sequence[str] = ()
                    ) -> tuple[Sweep, list[dict[str, Any]], dict[str, Any]]:
     """Run (or resume) the sweep scenarios × planners × runs into `out` and keep its
     manifest.json up to date; returns the sweep, its records and the manifest.
+
+    outputs: the files the caller writes into `out` from the records (tables, figures).
+    Without `resume`, a DIR already holding any file of a sweep (runs/ with anything in it,
+    runs.csv, manifest.json or one of `outputs`) is refused: nothing in it is overwritten.
 
     Raises SweepError when `out` holds another sweep, ExecutorError when the backend cannot
     be had, KeyboardInterrupt (after writing what finished) when interrupted.
@@ -86,9 +94,16 @@ def run_experiment(out: str | Path, scenarios: Sequence[Scenario], planners: Seq
                           **(extra_config or {}))
     old = read_manifest(out)
     finished = [r for r in sweep.records() if is_finished(r)]
-    if not resume and (finished or (sweep.runs_dir.is_dir() and any(sweep.runs_dir.iterdir()))):
-        raise SweepError(f"{out} already holds runs; pass --resume to continue that sweep, "
-                         "or choose another --out")
+    if not resume:
+        if finished or (sweep.runs_dir.is_dir() and any(sweep.runs_dir.iterdir())):
+            raise SweepError(f"{out} already holds runs; pass --resume to continue that "
+                             "sweep, or choose another --out")
+        held = [name for name in (RUNS_CSV, MANIFEST, *outputs)
+                if os.path.lexists(out / name)]
+        if held:
+            raise SweepError(f"{out} already holds {held[0]}, which this sweep would "
+                             "overwrite; pass --resume to continue the sweep there, or "
+                             "choose another --out")
     if resume and old is not None:
         diff = config_difference(old.get("config", {}), config)
         if diff is not None:
@@ -126,7 +141,9 @@ def run_experiment(out: str | Path, scenarios: Sequence[Scenario], planners: Seq
                 session.update(describe_dask(executor))
             elif workers is None:
                 session["workers"] = available_cores()
-            records = run_sweep(specs, out, executor, resume=resume, progress=progress)
+            in_flight = IN_FLIGHT_PER_WORKER * (session.get("workers") or available_cores())
+            records = run_sweep(specs, out, executor, resume=resume, progress=progress,
+                                in_flight=in_flight)
     except KeyboardInterrupt:
         close("interrupted", sweep.records())
         raise
@@ -142,6 +159,12 @@ def _git() -> dict[str, Any] | None:
     from eospp.experiments.manifest import git_commit
 
     return git_commit()
+
+
+def reproduction_files(fmt: str = "png") -> list[str]:
+    """The files `write_reproduction` writes in DIR, besides runs/, runs.csv and the
+    manifest."""
+    return ["table2.md", "table2.csv", *(f"{stem}.{fmt}" for stem in PAPER_FIGURES.values())]
 
 
 def write_reproduction(out: str | Path, sweep: Sweep, records: list[dict[str, Any]],

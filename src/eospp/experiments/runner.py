@@ -1,16 +1,21 @@
 """Monte Carlo sweeps: run specs executed through any `concurrent.futures`-style executor.
 
-A sweep is a list of `RunSpec` (scenario, planner, seed). Each spec runs independently in a
-worker (`execute`), and the main process writes each finished run the moment it arrives:
-`runs/<run_id>.npz` (the trajectory) and then `runs/<run_id>.json` (its metrics), both
-atomically, so a run whose JSON exists is complete. `runs.csv` is rebuilt from those files.
-Nothing depends on scheduling: a run's randomness comes only from its own seed, spawned from
-one root with `numpy.random.SeedSequence`, so with a counted budget the rows are identical
-whatever the executor and the number of workers.
+A sweep is a sequence of `RunSpec` (scenario, planner, seed); `make_specs` gives the full
+factorial one as a `SpecGrid`, which makes each spec (and its seed) only when asked, so a
+sweep of any length costs no memory before it runs. Each spec runs independently in a
+worker (`execute`); at most `in_flight` are handed to the executor at a time, and the main
+process writes each finished run the moment it arrives: `runs/<run_id>.npz` (the
+trajectory) and then `runs/<run_id>.json` (its metrics), both atomically, so a run whose
+JSON exists is complete. `runs.csv` is rebuilt from those records. Nothing depends on
+scheduling: a run's randomness comes only from its own seed, child k of one root
+`numpy.random.SeedSequence`, so with a counted budget the rows are identical whatever the
+executor and the number of workers.
 """
 
 from __future__ import annotations
 
+import itertools
+import json
 import math
 import os
 import re
@@ -18,11 +23,12 @@ import socket
 import sys
 import time
 import traceback
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -32,20 +38,31 @@ from eospp.world.record import RunResult
 
 RUNS_DIR = "runs"
 RUNS_CSV = "runs.csv"
+#: Most runs per scenario × planner `eospp reproduce` and `eospp compare` accept. The main
+#: process holds every finished run's record (about 4 KB) for runs.csv and the tables, and
+#: the figures read every trajectory: at this size that stays within a few hundred MB.
+MAX_RUNS = 10_000
+#: Runs handed to the executor ahead of the ones running, per worker: enough to keep every
+#: worker busy, few enough that an interruption has little to cancel.
+IN_FLIGHT_PER_WORKER = 2
 
 
 class SweepError(Exception):
     """A sweep cannot start as asked (e.g. DIR holds results and resume was not asked)."""
 
 
-def spawn_seeds(root: int, count: int) -> list[int]:
-    """Per-run seeds: child k of `SeedSequence(root)`, as a 63-bit integer.
+def run_seed(root: int, k: int) -> int:
+    """Run k's seed: child k of `SeedSequence(root)` (its spawn key is (k,), what
+    `SeedSequence(root).spawn(n)[k]` gives for any n > k), as a 63-bit integer, made
+    without the k children before it."""
+    child = np.random.SeedSequence(root, spawn_key=(k,))
+    return int(child.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
-    Child k does not depend on `count`, so the first runs of a longer sweep are the runs of
-    a shorter one with the same root.
-    """
-    children = np.random.SeedSequence(root).spawn(count)
-    return [int(c.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1)) for c in children]
+
+def spawn_seeds(root: int, count: int) -> list[int]:
+    """The seeds of runs 0 … count − 1 (`run_seed`). Run k's does not depend on `count`, so
+    the first runs of a longer sweep are the runs of a shorter one with the same root."""
+    return [run_seed(root, k) for k in range(count)]
 
 
 @dataclass(frozen=True)
@@ -70,26 +87,91 @@ class RunSpec:
     @property
     def run_id(self) -> str:
         """File stem of the run's files: unique per (scenario, planner, seed)."""
-        return f"{_safe(self.scenario.name)}__{_safe(self.planner)}__{self.index:03d}-{self.seed}"
+        return f"{_cell_id(self.scenario.name, self.planner)}__{self.index:03d}-{self.seed}"
 
 
 def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name)
 
 
+def _cell_id(scenario: str, planner: str) -> str:
+    """The part of a run_id its scenario and planner give."""
+    return f"{_safe(scenario)}__{_safe(planner)}"
+
+
+_RUN_TAIL = re.compile(r"([0-9]+)-([0-9]+)", re.ASCII)  # "<index:03d>-<seed>" of a run_id
+
+
+@dataclass(frozen=True)
+class SpecGrid(Sequence[RunSpec]):
+    """Every cell (scenario, planner) × runs 0 … runs − 1, in that order: item c · runs + k
+    is run k of cell c, with seed `run_seed(root_seed, k)`. A spec is made when it is asked
+    for, so the grid's size costs nothing until its runs are."""
+
+    cells: tuple[tuple[Scenario, str], ...]
+    runs: int
+    root_seed: int
+    budget: Budget | None = None
+
+    def __post_init__(self) -> None:
+        if len(self.cell_positions) != len(self.cells):
+            raise SweepError("two run specs share a (scenario, planner, seed)")
+
+    def __len__(self) -> int:
+        return len(self.cells) * self.runs
+
+    @overload
+    def __getitem__(self, item: int) -> RunSpec: ...
+
+    @overload
+    def __getitem__(self, item: slice) -> list[RunSpec]: ...
+
+    def __getitem__(self, item: int | slice) -> RunSpec | list[RunSpec]:
+        if isinstance(item, slice):
+            return [self[i] for i in range(*item.indices(len(self)))]
+        i = int(item) + (len(self) if item < 0 else 0)
+        if not 0 <= i < len(self):
+            raise IndexError("SpecGrid index out of range")
+        c, k = divmod(i, self.runs)
+        scenario, planner = self.cells[c]
+        return RunSpec(scenario, planner, run_seed(self.root_seed, k), k, self.budget)
+
+    def __iter__(self) -> Iterator[RunSpec]:
+        for scenario, planner in self.cells:
+            for k in range(self.runs):
+                yield RunSpec(scenario, planner, run_seed(self.root_seed, k), k, self.budget)
+
+    def position(self, run_id: str) -> int | None:
+        """The item whose `run_id` this is, or None: the id is parsed (cell, index, seed),
+        never looked up among all the specs."""
+        cell, _, tail = run_id.rpartition("__")
+        match = _RUN_TAIL.fullmatch(tail)
+        c = self.cell_positions.get(cell)
+        if match is None or c is None:
+            return None
+        k, seed = int(match[1]), int(match[2])
+        if k >= self.runs or tail != f"{k:03d}-{seed}" or seed != run_seed(self.root_seed, k):
+            return None
+        return c * self.runs + k
+
+    @cached_property
+    def cell_positions(self) -> dict[str, int]:
+        """Each cell's part of a run_id -> the cell's position (two cells whose names give
+        the same file names are refused at construction)."""
+        return {_cell_id(sc.name, planner): c for c, (sc, planner) in enumerate(self.cells)}
+
+
 def make_specs(scenarios: Sequence[Scenario], planners: Sequence[str], root_seed: int,
-               runs: int, budget: Budget | None = None) -> list[RunSpec]:
-    """The full factorial sweep: every scenario × planner × one of `runs` spawned seeds,
-    less the pairs whose planner does not fly the scenario (a 2D-only planner on a 3D
-    scenario, a mixed swarm for a planner without classes: `world.registry.applicable`;
-    `eospp compare` reports them as n/a)."""
+               runs: int, budget: Budget | None = None) -> SpecGrid:
+    """The full factorial sweep: every scenario × planner × one of `runs` seeds, less the
+    pairs whose planner does not fly the scenario (a 2D-only planner on a 3D scenario, a
+    mixed swarm for a planner without classes: `world.registry.applicable`; `eospp compare`
+    reports them as n/a)."""
     from eospp.world.registry import applicable
 
-    seeds = spawn_seeds(root_seed, runs)
-    return [RunSpec(sc, planner, seed, k, budget)
-            for sc in scenarios for planner in planners
-            if (sc.dimensions == 2 and not sc.classes) or applicable(planner, sc)
-            for k, seed in enumerate(seeds)]
+    cells = tuple((sc, planner) for sc in scenarios for planner in planners
+                  if (sc.dimensions == 2 and not sc.classes) or applicable(planner, sc))
+    return SpecGrid(cells, runs, root_seed, budget)
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,6 +219,19 @@ CSV_COLUMNS = (
 #: Keys every per-run record has (`outcome_record`, `failure_record`); a JSON without them
 #: is not a record and its run is redone.
 RECORD_KEYS = frozenset({"scenario", "planner", "seed", "run", "success", "outcome", "error"})
+#: What each field the tables, figures and progress read must hold in a finished run's
+#: record: a count (an integer >= 0), a measure (a finite number >= 0) or a signed measure
+#: (a finite number: a clearance is negative inside an obstacle); a measure may be None
+#: where the run has none (JSON has no inf). A field a record lacks is read as missing (a
+#: sweep written before the field existed); `steps` must be there.
+RECORD_COUNTS = ("steps", "safety_violations", "workspace_violations", "infeasible_steps",
+                 "lower_bound_steps", "makespan_lower_bound")
+RECORD_MEASURES = ("flight_time", "path_length", "min_separation", "mean_generations",
+                   "plan_time_ms_p50", "plan_time_ms_p99", "plan_time_ms_max",
+                   "lower_bound_path_length", "mean_heading_change", "mean_speed_change",
+                   "wall_time_s")
+RECORD_SIGNED_MEASURES = ("min_clearance",)
+FINISHED_OUTCOMES = ("success", "collision", "timeout")
 TIMING_COLUMNS = ("plan_time_ms_p50", "plan_time_ms_p99", "plan_time_ms_max", "wall_time_s")
 
 
@@ -175,6 +270,54 @@ def failure_record(spec: RunSpec, exc: BaseException) -> dict[str, Any]:
                   error=f"{type(exc).__name__}: {exc}",
                   traceback="".join(traceback.format_exception(exc)))
     return record
+
+
+def record_problem(record: Any, spec: RunSpec) -> str | None:
+    """Why `record` (a per-run JSON, parsed) cannot be trusted as `spec`'s, or None: not an
+    object, a key of `RECORD_KEYS` missing, another run's, or a field the tables read of the
+    wrong type or out of range (`RECORD_COUNTS`, `RECORD_MEASURES`,
+    `RECORD_SIGNED_MEASURES`)."""
+    if not isinstance(record, dict):
+        return "not a JSON object"
+    missing = RECORD_KEYS - record.keys()
+    if missing:
+        return f"no {sorted(missing)[0]!r}"
+    if (record["scenario"], record["planner"], record["seed"]) != spec.key \
+            or not _is_count(record["seed"]) or record["run"] != spec.index \
+            or not _is_count(record["run"]):
+        return "the record of another run"
+    if record["error"] is not None and not isinstance(record["error"], str):
+        return "'error' is not a string"
+    if not isinstance(record["success"], bool):
+        return "'success' is not true or false"
+    if not is_finished(record):
+        return None if record["outcome"] == "error" else "a failed run's 'outcome' is not 'error'"
+    if record["outcome"] not in FINISHED_OUTCOMES:
+        return f"'outcome' is not one of {', '.join(FINISHED_OUTCOMES)}"
+    if record["success"] != (record["outcome"] == "success"):
+        return "'success' does not match 'outcome'"
+    if "steps" not in record:
+        return "no 'steps'"
+    for key in RECORD_COUNTS:
+        if key in record and not _is_count(record[key]):
+            return f"{key!r} is not an integer >= 0"
+    for key in RECORD_MEASURES:
+        v = record.get(key)
+        if v is not None and not (_is_number(v) and math.isfinite(v) and v >= 0):
+            return f"{key!r} is not a finite number >= 0"
+    for key in RECORD_SIGNED_MEASURES:
+        v = record.get(key)
+        if v is not None and not (_is_number(v) and math.isfinite(v)):
+            return f"{key!r} is not a finite number"
+    return None
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _is_count(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
 
 
 def is_finished(record: Mapping[str, Any] | None) -> bool:
@@ -223,15 +366,24 @@ def read_runs_csv(path: str | Path) -> list[dict[str, str]]:
 
 
 class Sweep:
-    """The files of one sweep in `out`: per-run results under runs/, and runs.csv."""
+    """The files of one sweep in `out`: per-run results under runs/, and runs.csv.
+
+    `specs` is kept as given, never copied: a `SpecGrid` makes its specs on demand, so the
+    records are found from the files in runs/, whose names say which spec they belong to.
+    """
 
     def __init__(self, out: str | Path, specs: Sequence[RunSpec]):
         self.out = Path(out)
         self.runs_dir = self.out / RUNS_DIR
-        self.specs = list(specs)
-        ids = [s.run_id for s in self.specs]
-        if len(set(ids)) != len(ids):
-            raise SweepError("two run specs share a (scenario, planner, seed)")
+        self.specs = specs
+        self._position: Callable[[str], int | None]
+        if isinstance(specs, SpecGrid):
+            self._position = specs.position
+        else:
+            positions = {s.run_id: i for i, s in enumerate(specs)}
+            if len(positions) != len(specs):
+                raise SweepError("two run specs share a (scenario, planner, seed)")
+            self._position = positions.get
 
     def json_path(self, spec: RunSpec) -> Path:
         return self.runs_dir / f"{spec.run_id}.json"
@@ -239,19 +391,25 @@ class Sweep:
     def npz_path(self, spec: RunSpec) -> Path:
         return self.runs_dir / f"{spec.run_id}.npz"
 
+    def spec_of(self, record: Mapping[str, Any]) -> RunSpec | None:
+        """The spec whose run `record` (a per-run JSON or a runs.csv row) is, or None."""
+        try:
+            run_id = (f"{_cell_id(str(record['scenario']), str(record['planner']))}__"
+                      f"{int(record['run']):03d}-{int(record['seed'])}")
+        except (KeyError, TypeError, ValueError):
+            return None
+        position = self._position(run_id)
+        return None if position is None else self.specs[position]
+
     def load(self, spec: RunSpec) -> dict[str, Any] | None:
         """The run's record, or None when there is none to trust: the JSON is missing, does
-        not parse, is not a record of this spec (not an object, keys missing, another run),
-        or says the run finished but its trajectory file is missing."""
-        import json
-
+        not parse, is not a record of this spec or holds a field the tables cannot read
+        (`record_problem`), or says the run finished but its trajectory file is missing."""
         try:
             record = json.loads(self.json_path(spec).read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+        except (OSError, ValueError, RecursionError):
             return None
-        if not isinstance(record, dict) or not record.keys() >= RECORD_KEYS:
-            return None
-        if (record["scenario"], record["planner"], record["seed"]) != spec.key:
+        if record_problem(record, spec) is not None:
             return None
         if is_finished(record) and not self.npz_path(spec).is_file():
             return None
@@ -267,9 +425,27 @@ class Sweep:
             return False
         return True
 
+    def recorded(self) -> dict[int, dict[str, Any]]:
+        """Every recorded run of the sweep (finished or failed), by its position in
+        `specs`, in that order; found from the JSON files in runs/, not by asking every
+        spec."""
+        try:
+            names = [entry.name for entry in os.scandir(self.runs_dir)]
+        except (FileNotFoundError, NotADirectoryError):
+            return {}
+        found = {}
+        for name in names:
+            if name.endswith(".json") and not name.startswith("."):
+                position = self._position(name[: -len(".json")])
+                if position is not None:
+                    record = self.load(self.specs[position])
+                    if record is not None:
+                        found[position] = record
+        return dict(sorted(found.items()))
+
     def records(self) -> list[dict[str, Any]]:
         """Every recorded run of the sweep (finished or failed), in spec order."""
-        return [r for r in (self.load(s) for s in self.specs) if r is not None]
+        return list(self.recorded().values())
 
     def write(self, spec: RunSpec, record: dict[str, Any],
               result: RunResult | None = None) -> None:
@@ -281,12 +457,6 @@ class Sweep:
             save_trajectory(result, self.npz_path(spec))
         atomic_write_json(self.json_path(spec), record)
 
-    def rebuild_csv(self) -> list[dict[str, Any]]:
-        """runs.csv from the per-run files, atomically; returns the records."""
-        records = self.records()
-        write_runs_csv(self.out / RUNS_CSV, records)
-        return records
-
     def remove_partial_files(self) -> None:
         """Temporary files left by a process killed in the middle of a write."""
         if self.runs_dir.is_dir():
@@ -295,52 +465,94 @@ class Sweep:
 
 
 def run_sweep(specs: Sequence[RunSpec], out: str | Path, executor: Executor, *,
-              resume: bool = False, progress: Progress | None = None) -> list[dict[str, Any]]:
+              resume: bool = False, progress: Progress | None = None,
+              in_flight: int | None = None) -> list[dict[str, Any]]:
     """Run every spec not yet finished in `out` through `executor`; return all records.
 
-    Each run is written when it finishes and runs.csv is rewritten after it, so an
+    At most `in_flight` runs (default `IN_FLIGHT_PER_WORKER` a core) are with the executor
+    at a time, running or queued; the next spec is made when one of them finishes, so a
+    sweep of any length holds only those, plus the records of the finished runs. Each run
+    is written when it finishes; runs.csv is rewritten after it (less often once that takes
+    long: at most a tenth of the time) and when the sweep ends, however it ends, so an
     interruption (Ctrl-C raises KeyboardInterrupt out of here, after cancelling what has not
     started) loses at most the runs in flight. `resume=False` refuses a DIR that already
-    holds results of these specs; `resume=True` skips the finished ones and redoes the rest,
-    including runs that failed with an error.
+    holds results of these specs; `resume=True` skips the finished ones and redoes the
+    rest, including runs that failed with an error and runs whose files cannot be trusted
+    (`Sweep.load`).
     """
+    from eospp.experiments.executors import available_cores
+
+    in_flight = IN_FLIGHT_PER_WORKER * available_cores() if in_flight is None else in_flight
+    if in_flight < 1:
+        raise ValueError(f"in_flight: must be >= 1, got {in_flight}")
     sweep = Sweep(out, specs)
     sweep.runs_dir.mkdir(parents=True, exist_ok=True)
     sweep.remove_partial_files()
-    existing = {s.run_id: sweep.load(s) for s in sweep.specs}
     # Resume trusts nothing: a finished run counts only with a trajectory that loads.
-    done = {s.run_id for s in sweep.specs
-            if is_finished(existing[s.run_id]) and sweep.trajectory_readable(s)}
+    recorded = {i: r for i, r in sweep.recorded().items()
+                if not is_finished(r) or sweep.trajectory_readable(specs[i])}
+    done = {i for i, r in recorded.items() if is_finished(r)}
     if done and not resume:
         raise SweepError(f"{sweep.out} already holds {len(done)} finished runs of this sweep; "
                          "pass --resume to continue it, or choose another --out")
-    todo = [s for s in sweep.specs if s.run_id not in done]
+    todo = ((i, spec) for i, spec in enumerate(specs) if i not in done)
+    csv = _RunsCsv(sweep.out / RUNS_CSV)
     progress = progress or Progress(enabled=False)
-    progress.start(len(sweep.specs), [existing[k] for k in done])
-    futures: dict[Future, RunSpec] = {}
+    progress.start(len(specs), [recorded[i] for i in sorted(done)])
+    futures: dict[Future, tuple[int, RunSpec]] = {}
+
+    def keep(i: int, spec: RunSpec, record: dict[str, Any],
+             result: RunResult | None = None) -> None:
+        sweep.write(spec, record, result)
+        recorded[i] = json.loads(json.dumps(record, allow_nan=False))  # as on disk
+        csv.write(recorded)
+        progress.update(record)
+
     try:
-        futures = {executor.submit(execute, spec): spec for spec in todo}
-        pending = set(futures)
-        while pending:
-            finished, pending = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
+        while True:
+            batch = list(itertools.islice(todo, in_flight - len(futures)))
+            for i, spec in batch:
+                try:
+                    futures[executor.submit(execute, spec)] = (i, spec)
+                except Exception as exc:  # the executor takes no more work (a worker died)
+                    keep(i, spec, failure_record(spec, exc))
+            if not futures and not batch:
+                break
+            finished, _ = wait(futures, timeout=1.0, return_when=FIRST_COMPLETED)
             for fut in finished:
-                spec = futures[fut]
+                i, spec = futures.pop(fut)
                 try:
                     outcome = fut.result()
-                    result, record = outcome.result, outcome_record(outcome)
                 except Exception as exc:  # the worker died or the task could not be sent
-                    result, record = None, failure_record(spec, exc)
-                sweep.write(spec, record, result)
-                sweep.rebuild_csv()
-                progress.update(record)
+                    keep(i, spec, failure_record(spec, exc))
+                else:
+                    keep(i, spec, outcome_record(outcome), outcome.result)
     except BaseException:
         for fut in futures:
             fut.cancel()
         raise
     finally:
         progress.close()
-        sweep.rebuild_csv()
-    return sweep.records()
+        csv.write(recorded, now=True)
+    return [recorded[i] for i in sorted(recorded)]
+
+
+class _RunsCsv:
+    """runs.csv, rewritten from the records in memory; skipped while the time since the
+    last write is under 9 times what that write took (a large sweep's file takes a second
+    or more to write), unless `now`."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.next_write = -math.inf  # time.monotonic(), s
+
+    def write(self, records: Mapping[int, dict[str, Any]], now: bool = False) -> None:
+        t0 = time.monotonic()
+        if not now and t0 < self.next_write:
+            return
+        write_runs_csv(self.path, (records[i] for i in sorted(records)))
+        t1 = time.monotonic()
+        self.next_write = t1 + 9.0 * (t1 - t0)
 
 
 # --------------------------------------------------------------------------- progress
