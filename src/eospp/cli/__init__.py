@@ -34,12 +34,12 @@ EXIT_OUTPUT = 1  # standard output could not be written (a full disk), not bad i
 
 
 def build_parser() -> CliParser:
-    from eospp.cli import animate, bench, compare, reproduce, run, scenarios
+    from eospp.cli import animate, bench, compare, planners, reproduce, run, scenarios
 
     parser = CliParser(prog="eospp", description="Evolutionary online swarm path planning.")
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", parser_class=CliParser, metavar="COMMAND")
-    for command in (run, animate, bench, scenarios, reproduce, compare):
+    for command in (run, animate, bench, scenarios, planners, reproduce, compare):
         command.add_parser(sub)
     return parser
 

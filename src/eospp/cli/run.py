@@ -29,7 +29,9 @@ def add_parser(sub: Any) -> None:
     src = run.add_mutually_exclusive_group()
     src.add_argument("file", nargs="?", metavar="FILE.toml", help="a scenario file")
     src.add_argument("--scenario", metavar="NAME", help="a built-in scenario (eospp scenarios)")
-    run.add_argument("--planner", choices=PLANNER_NAMES, default="eospp")
+    run.add_argument("--planner", default="eospp", metavar="NAME",
+                     help=f"{', '.join(PLANNER_NAMES)}, a plug-in, or module:Class "
+                          "(eospp planners; default eospp)")
     run.add_argument("--seed", type=nonneg_int, default=0, metavar="S")
     add_budget_options(run)
     run.add_argument("--collision-check", choices=tuple(CollisionCheck),
@@ -69,8 +71,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     from eospp.results.metrics import result_summary
     from eospp.results.storage import write_run
     from eospp.world.loop import run
-    from eospp.world.registry import default_budget
+    from eospp.world.registry import default_budget, lookup
 
+    try:
+        lookup(args.planner)
+    except ValueError as exc:
+        raise UsageError(f"--planner: {exc}") from None
     scenario = _scenario_from_args(args)
     if args.collision_check:
         scenario = scenario.with_planner(collision_check=args.collision_check)

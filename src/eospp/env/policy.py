@@ -22,7 +22,7 @@ from typing import Any
 
 from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner
-from eospp.world.registry import PLANNER_NAMES, make_planner
+from eospp.world.registry import lookup, make_planner
 
 
 class PlannerPolicy:
@@ -30,9 +30,10 @@ class PlannerPolicy:
     (`SwarmEnv` or the parallel one, wrapped or not)."""
 
     def __init__(self, name: str, budget: Budget | None = None) -> None:
-        if name not in PLANNER_NAMES:
-            raise ValueError(f"planner: unknown planner {name!r} (choose from "
-                             f"{', '.join(PLANNER_NAMES)})")
+        try:
+            lookup(name)
+        except ValueError as exc:
+            raise ValueError(f"planner: {exc}") from None
         self.name = name
         self.budget = budget
         self._planner: Planner | None = None

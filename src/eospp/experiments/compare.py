@@ -91,12 +91,13 @@ def check_planners(names: Sequence[str], scenario: Scenario) -> None:
     """Every planner known and installed, before any run starts; raises SweepError for an
     unknown one and PlannerUnavailable for one whose extra is missing (a planner that does
     not fly `scenario`'s dimension passes: its cells are n/a)."""
-    from eospp.world.registry import PLANNER_NAMES, applicable
+    from eospp.world.registry import applicable, lookup
 
     for name in names:
-        if name not in PLANNER_NAMES:
-            raise SweepError(f"--planners: unknown planner {name!r} (choose from "
-                             f"{', '.join(PLANNER_NAMES)})")
+        try:
+            lookup(name)
+        except ValueError as exc:
+            raise SweepError(f"--planners: {exc}") from None
         applicable(name, scenario)
 
 

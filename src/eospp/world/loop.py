@@ -430,10 +430,11 @@ class World:
 
 
 def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator | None = None,
-             seed: int | None = None, on_step: Callable[[StepOutcome], None] | None = None
-             ) -> RunResult:
+             seed: int | None = None, on_step: Callable[[StepOutcome], None] | None = None,
+             name: str | None = None) -> RunResult:
     """Fly one run of `instance` with `planner`; `rng` drives the observation faults;
-    `on_step` is called with every completed step (a progress line, say).
+    `on_step` is called with every completed step (a progress line, say). The record names
+    the planner `name`, else the planner's `name` attribute, else its class.
 
     A KeyboardInterrupt ends the run early with outcome "interrupted" and everything
     recorded up to the last completed step.
@@ -458,8 +459,8 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
         outcome = Outcome.INTERRUPTED
     finally:
         world.close()
-    return run_result(world, records, planner=getattr(planner, "name", type(planner).__name__),
-                      seed=seed, outcome=outcome)
+    label = name or getattr(planner, "name", type(planner).__name__)
+    return run_result(world, records, planner=label, seed=seed, outcome=outcome)
 
 
 def run_result(world: World, records: list[StepRecord], planner: str, seed: int | None,
@@ -627,4 +628,4 @@ def run(scenario: Scenario, planner: str = "eospp", seed: int = 0,
     instance = scenario.instantiate(np.random.default_rng(world_ss))
     p = make_planner(planner, scenario, np.random.default_rng(planner_ss), budget)
     return simulate(instance, p, rng=np.random.default_rng(fault_ss), seed=seed,
-                    on_step=on_step)
+                    on_step=on_step, name=planner)

@@ -1,27 +1,201 @@
-"""Build a planner by name for a run of a scenario: the registry the simulator, the
-experiments and the command line share.
+"""The planners a run can fly, by name: the registry the simulator, the experiments, the
+environments and the command line share.
 
-A planner says which workspaces it flies with a class attribute `dimensions` (`(2, 3)`:
-2D and 3D; absent means `(2,)`); `make_planner` refuses a scenario of another dimension
-with `NotApplicable`, one line naming the planner and the scenario; so does a mixed swarm
-for a planner without a true class attribute `mixed_swarms`."""
+Each planner is registered once, with a factory and what it declares it can fly (workspace
+dimensions, mixed swarms, the optional package it needs), so asking whether a planner flies
+a scenario builds nothing. Besides the built-ins, a name can be:
+
+- a planner registered in this process with `register_planner(name, factory, ...)`;
+- a plug-in: an entry point of the group `eospp.planners` in any installed package, whose
+  object is a planner class (or factory) as below; loaded the first time an unknown name is
+  looked up or the planners are listed;
+- `module:Attribute`, a planner class (or factory) importable from `module`.
+
+A factory is called as `factory(scenario, rng, budget)` and returns a planner (an object
+with `plan(observation) -> Plan`, `eospp.planners.base.Planner`). A planner class given as a
+plug-in or as `module:Attribute` is its own factory; it declares what it flies with class
+attributes `dimensions` (default `(2,)`) and `mixed_swarms` (default False), and the first
+line of its docstring is its description.
+"""
 
 from __future__ import annotations
+
+import importlib
+import importlib.util
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from importlib import metadata
 
 import numpy as np
 
 from eospp.optimizers.budget import Budget
-from eospp.planners.base import NotApplicable, Planner, PlannerUnavailable, supports_mixed_swarms
-from eospp.planners.baseline import BaselinePlanner
-from eospp.planners.presets import eospp_planner
+from eospp.planners.base import (
+    PEER_EXTRA,
+    NotApplicable,
+    Planner,
+    PlannerUnavailable,
+    supports_mixed_swarms,
+)
+from eospp.planners.settings import PlannerSettings
 from eospp.scenario import Scenario
 
-PLANNER_NAMES = ("eospp", "baseline", "orca", "orca-levels", "cbf", "capt", "nav-hl",
-                 "nav-hrvo", "nav-sf", "nav-orca")
+ENTRY_POINT_GROUP = "eospp.planners"
+
+Factory = Callable[[Scenario, np.random.Generator, Budget], Planner]
+
+
+@dataclass(frozen=True)
+class PlannerEntry:
+    """A planner the registry can build, and what it declares it can fly."""
+
+    name: str
+    factory: Factory
+    description: str = ""
+    dimensions: tuple[int, ...] = (2,)
+    mixed_swarms: bool = False
+    needs: tuple[str, ...] = ()  # modules of optional packages it imports
+    extra: str = PEER_EXTRA  # how to install them
+    source: str = "built-in"  # built-in, registered, a plug-in's distribution, or module:name
+    parameters: type | None = None  # a dataclass whose fields are its scenario parameters
+
+    def missing(self) -> str | None:
+        """The first module of `needs` that cannot be found, else None (nothing imported)."""
+        for module in self.needs:
+            if importlib.util.find_spec(module) is None:
+                return module
+        return None
+
+    def check_installed(self) -> None:
+        """Raise PlannerUnavailable naming the extra when a needed package is missing."""
+        module = self.missing()
+        if module is not None:
+            raise PlannerUnavailable(f"planner {self.name!r} needs the {module!r} package: "
+                                     f"{self.extra}")
+
+    def not_applicable(self, scenario: Scenario) -> str | None:
+        """Why this planner cannot fly `scenario` (one line), else None."""
+        if scenario.dimensions not in self.dimensions:
+            only = " and ".join(f"{d}D" for d in self.dimensions) + " only"
+            return (f"planner {self.name!r} is {only}: not applicable to the "
+                    f"{scenario.dimensions}D scenario {scenario.name!r}")
+        if scenario.classes and not self.mixed_swarms:
+            return (f"planner {self.name!r} does not support mixed swarms (per-UAV speed "
+                    "levels)")
+        return None
+
+
+_REGISTRY: dict[str, PlannerEntry] = {}
+_PLUGINS_LOADED = False
+
+
+def register_planner(name: str, factory: Factory, *, description: str = "",
+                     dimensions: tuple[int, ...] = (2,), mixed_swarms: bool = False,
+                     needs: tuple[str, ...] = (), extra: str = PEER_EXTRA,
+                     source: str = "registered", parameters: type | None = None
+                     ) -> PlannerEntry:
+    """Make `name` a planner for `eospp run --planner`, `eospp compare --planners`,
+    `eospp.run` and the environments; returns its entry. A name of the built-ins or one
+    already registered is refused (ValueError), as is one with a colon (reserved for
+    `module:Attribute`)."""
+    if not name or ":" in name or name != name.strip():
+        raise ValueError(f"planner name {name!r}: must be non-empty, without ':' or spaces "
+                         "around it")
+    if name in _REGISTRY:
+        raise ValueError(f"planner name {name!r} is already registered "
+                         f"({_REGISTRY[name].source})")
+    dims = tuple(int(d) for d in dimensions)
+    if not dims or any(d not in (2, 3) for d in dims):
+        raise ValueError(f"planner {name!r}: dimensions must be 2 and/or 3, got {dimensions!r}")
+    entry = PlannerEntry(name=name, factory=factory, description=description,
+                         dimensions=dims, mixed_swarms=bool(mixed_swarms),
+                         needs=tuple(needs), extra=extra, source=source,
+                         parameters=parameters)
+    _REGISTRY[name] = entry
+    return entry
+
+
+def _entry_of_object(name: str, obj: object, source: str) -> PlannerEntry:
+    """The entry of a plug-in's or a module's object: a PlannerEntry as it is, or a planner
+    class or factory declaring itself through its attributes."""
+    if isinstance(obj, PlannerEntry):
+        return obj
+    if not callable(obj):
+        raise PlannerUnavailable(f"planner {name!r}: {source} is not a planner class or "
+                                 "factory")
+    doc = (getattr(obj, "__doc__", None) or "").strip().splitlines()
+    return PlannerEntry(name=name, factory=obj, description=doc[0] if doc else "",
+                        dimensions=tuple(getattr(obj, "dimensions", (2,))),
+                        mixed_swarms=supports_mixed_swarms(obj),
+                        needs=tuple(getattr(obj, "needs", ())), source=source,
+                        parameters=getattr(obj, "parameters", None))
+
+
+def _load_plugins() -> None:
+    """Register every entry point of the group `eospp.planners` once; one that cannot be
+    loaded stays listed, and fails with one line when it is used."""
+    global _PLUGINS_LOADED
+    if _PLUGINS_LOADED:
+        return
+    _PLUGINS_LOADED = True
+    for point in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if point.name in _REGISTRY:
+            continue
+        dist = getattr(point.dist, "name", None) or point.value
+        try:
+            entry = _entry_of_object(point.name, point.load(), f"plug-in {dist}")
+        except Exception as exc:  # a broken plug-in must not break every other planner
+            entry = PlannerEntry(name=point.name, factory=_broken(point.name, dist, exc),
+                                 description=f"(cannot be loaded: {exc})",
+                                 dimensions=(2, 3), mixed_swarms=True,
+                                 source=f"plug-in {dist}")
+        _REGISTRY[point.name] = replace(entry, name=point.name)
+
+
+def _broken(name: str, dist: str, exc: Exception) -> Factory:
+    def factory(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
+        raise PlannerUnavailable(f"planner {name!r} (plug-in {dist}) cannot be loaded: {exc}")
+    return factory
+
+
+def lookup(name: str) -> PlannerEntry:
+    """The entry of a planner name (built-in, registered, plug-in or `module:Attribute`);
+    ValueError, one line naming the choices, for an unknown one."""
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    if ":" in name:
+        return _from_module(name)
+    _load_plugins()
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    raise ValueError(f"unknown planner {name!r} (choose from {', '.join(planner_names())}, "
+                     "or give module:Class)")
+
+
+def _from_module(name: str) -> PlannerEntry:
+    module_name, _, attribute = name.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"planner {name!r}: cannot import module {module_name!r} ({exc})"
+                         ) from None
+    obj = module
+    for part in attribute.split("."):
+        obj = getattr(obj, part, None)
+        if obj is None:
+            raise ValueError(f"planner {name!r}: module {module_name!r} has no "
+                             f"{attribute!r}")
+    _REGISTRY[name] = replace(_entry_of_object(name, obj, name), name=name)
+    return _REGISTRY[name]
+
+
+def planner_names() -> tuple[str, ...]:
+    """Every planner name: the built-ins first, then registered and plug-in ones."""
+    _load_plugins()
+    return tuple(_REGISTRY)
 
 
 def planner_dimensions(planner: Planner) -> tuple[int, ...]:
-    """The workspace dimensions `planner` flies: its `dimensions` attribute, else (2,)."""
+    """The workspace dimensions a built planner flies: its `dimensions` attribute, else (2,)."""
     return tuple(getattr(planner, "dimensions", (2,)))
 
 
@@ -34,59 +208,98 @@ def make_planner(name: str, scenario: Scenario, rng: np.random.Generator,
                  budget: Budget | None = None) -> Planner:
     """A fresh planner for one run of `scenario`; raises ValueError for an unknown name,
     PlannerUnavailable when its optional dependency is missing and NotApplicable when it
-    cannot fly the scenario: another dimension, or a mixed swarm for a planner without
-    `mixed_swarms`."""
-    planner = _build(name, scenario, rng, budget or default_budget(scenario))
-    if scenario.dimensions not in planner_dimensions(planner):
-        raise NotApplicable(f"planner {name!r} is {_only(planner_dimensions(planner))}: not "
-                            f"applicable to the {scenario.dimensions}D scenario "
-                            f"{scenario.name!r}")
-    if scenario.classes and not supports_mixed_swarms(planner):
-        raise NotApplicable(f"planner {name!r} does not support mixed swarms (per-UAV speed "
-                            "levels)")
-    return planner
+    cannot fly the scenario (another dimension, or a mixed swarm for a planner without
+    `mixed_swarms`), each before building it."""
+    entry = lookup(name)
+    entry.check_installed()
+    reason = entry.not_applicable(scenario)
+    if reason:
+        raise NotApplicable(reason)
+    return entry.factory(scenario, rng, budget or default_budget(scenario))
 
 
 def applicable(name: str, scenario: Scenario) -> bool:
-    """Whether planner `name` flies `scenario` (its dimension and its classes);
-    PlannerUnavailable for a missing extra and ValueError for an unknown name, as
-    `make_planner`."""
-    try:
-        make_planner(name, scenario, np.random.default_rng(0))
-    except NotApplicable:
-        return False
-    return True
+    """Whether planner `name` flies `scenario` (its dimension and its classes), from what
+    it declares, building nothing; PlannerUnavailable for a missing extra and ValueError for
+    an unknown name, as `make_planner`."""
+    entry = lookup(name)
+    entry.check_installed()
+    return entry.not_applicable(scenario) is None
 
 
-def _only(dimensions: tuple[int, ...]) -> str:
-    return " and ".join(f"{d}D" for d in dimensions) + " only"
+# -- the built-ins ---------------------------------------------------------------------
 
 
-def _build(name: str, scenario: Scenario, rng: np.random.Generator, budget: Budget
-           ) -> Planner:
-    if name == "eospp":
-        return eospp_planner(scenario.planner, budget, rng)
-    if name == "baseline":
-        return BaselinePlanner(scenario.planner, budget, rng,
-                               arrival_tolerance=scenario.run.arrival_tolerance)
-    if name in ("orca", "orca-levels"):
+def _eospp(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
+    from eospp.planners.presets import eospp_planner
+
+    return eospp_planner(scenario.planner, budget, rng)
+
+
+def _baseline(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
+    from eospp.planners.baseline import BaselinePlanner
+
+    return BaselinePlanner(scenario.planner, budget, rng,
+                           arrival_tolerance=scenario.run.arrival_tolerance)
+
+
+def _orca(quantize: bool) -> Factory:
+    def factory(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
         from eospp.planners.orca import ORCAPlanner
 
-        return ORCAPlanner(rng, quantize=name == "orca-levels")
-    if name == "cbf":
-        from eospp.planners.cbf import CBFPlanner
+        return ORCAPlanner(rng, quantize=quantize)
+    return factory
 
-        return CBFPlanner()
-    if name == "capt":
-        from eospp.planners.capt import CAPTPlanner
 
-        return CAPTPlanner()
-    if name.startswith("nav-"):
+def _cbf(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
+    from eospp.planners.cbf import CBFPlanner
+
+    return CBFPlanner()
+
+
+def _capt(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
+    from eospp.planners.capt import CAPTPlanner
+
+    return CAPTPlanner()
+
+
+def _navground(name: str) -> Factory:
+    def factory(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
         from eospp.planners.navground import NavgroundPlanner
 
         return NavgroundPlanner(name)
-    raise ValueError(f"unknown planner {name!r} (choose from {', '.join(PLANNER_NAMES)})")
+    return factory
 
 
-__all__ = ["PLANNER_NAMES", "NotApplicable", "PlannerUnavailable", "applicable",
-           "default_budget", "make_planner", "planner_dimensions"]
+_BOTH = (2, 3)
+for _name, _factory, _description, _dims, _mixed, _needs in (
+    ("eospp", _eospp, "EOSPP: the mixed-integer ES each step (preset guided, paper or fast)",
+     _BOTH, True, ()),
+    ("baseline", _baseline, "the paper's baseline: one ES plan at t = 0, held", _BOTH,
+     True, ()),
+    ("orca", _orca(False), "ORCA (RVO2 through pyrvo), continuous speeds", (2,), False,
+     ("pyrvo",)),
+    ("orca-levels", _orca(True), "ORCA with its velocities snapped to the speed levels",
+     (2,), False, ("pyrvo",)),
+    ("cbf", _cbf, "a control-barrier-function safety filter, one QP a step (Clarabel)",
+     _BOTH, True, ("qpsolvers",)),
+    ("capt", _capt, "CAPT: squared-distance assignment, synchronised straight lines", _BOTH,
+     False, ()),
+    ("nav-hl", _navground("nav-hl"), "navground's HL behaviour", (2,), False,
+     ("navground",)),
+    ("nav-hrvo", _navground("nav-hrvo"), "navground's HRVO behaviour", (2,), False,
+     ("navground",)),
+    ("nav-sf", _navground("nav-sf"), "navground's social-force behaviour", (2,), False,
+     ("navground",)),
+    ("nav-orca", _navground("nav-orca"), "navground's ORCA behaviour", (2,), False,
+     ("navground",)),
+):
+    register_planner(_name, _factory, description=_description, dimensions=_dims,
+                     mixed_swarms=_mixed, needs=_needs, source="built-in",
+                     parameters=PlannerSettings if _name in ("eospp", "baseline") else None)
+
+PLANNER_NAMES = tuple(_REGISTRY)  # the built-ins
+
+__all__ = ["ENTRY_POINT_GROUP", "PLANNER_NAMES", "NotApplicable", "PlannerEntry",
+           "PlannerUnavailable", "applicable", "default_budget", "lookup", "make_planner",
+           "planner_dimensions", "planner_names", "register_planner"]

@@ -1,0 +1,61 @@
+"""`eospp planners`: the planners a run can fly (built-in, plug-ins), or one in detail."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import enum
+from typing import Any
+
+from eospp.cli.options import EXIT_OK, UsageError, terminal_safe
+
+
+def add_parser(sub: Any) -> None:
+    pl = sub.add_parser("planners", help="list the planners (built-in and plug-ins) with what "
+                                         "they fly, or show one and its parameters")
+    pl.add_argument("action", nargs="?", choices=("show",))
+    pl.add_argument("name", nargs="?", metavar="NAME")
+    pl.set_defaults(func=cmd_planners)
+
+
+def _capabilities(entry: Any) -> str:
+    dims = "/".join(f"{d}D" for d in entry.dimensions)
+    mixed = "mixed" if entry.mixed_swarms else "-"
+    missing = entry.missing()
+    status = f"needs {missing} ({entry.extra})" if missing else "installed"
+    return f"{dims:<6s} {mixed:<6s} {status}"
+
+
+def cmd_planners(args: argparse.Namespace) -> int:
+    from eospp.world.registry import lookup, planner_names
+
+    if args.action == "show":
+        if not args.name:
+            raise UsageError("eospp planners show: NAME is required")
+        try:
+            entry = lookup(args.name)
+        except ValueError as exc:
+            raise UsageError(f"eospp planners show: {exc}") from None
+        print(f"name:         {terminal_safe(entry.name)}")
+        print(f"description:  {terminal_safe(entry.description)}")
+        print(f"dimensions:   {', '.join(f'{d}D' for d in entry.dimensions)}")
+        print(f"mixed swarms: {'yes' if entry.mixed_swarms else 'no'}")
+        print(f"needs:        {', '.join(entry.needs) or 'nothing beyond eospp'}"
+              + (f" (missing: {entry.missing()}; {entry.extra})" if entry.missing() else ""))
+        print(f"source:       {terminal_safe(entry.source)}")
+        if entry.parameters is not None and dataclasses.is_dataclass(entry.parameters):
+            print("parameters ([planner] table):")
+            for f in dataclasses.fields(entry.parameters):
+                default = (f.default if f.default is not dataclasses.MISSING else
+                           f.default_factory() if f.default_factory is not dataclasses.MISSING
+                           else "required")
+                shown = default.value if isinstance(default, enum.Enum) else default
+                print(f"  {f.name} = {terminal_safe(repr(shown))}")
+        return EXIT_OK
+    if args.name:
+        raise UsageError(f"eospp planners: unexpected {args.name!r} (did you mean 'show'?)")
+    for name in planner_names():
+        entry = lookup(name)
+        print(f"{terminal_safe(name):<14s} {_capabilities(entry):<40s} "
+              f"{terminal_safe(entry.description)}")
+    return EXIT_OK
