@@ -36,8 +36,8 @@ def plan(positions: np.ndarray | Sequence[Sequence[float]],
     """Controls for one step of an N-UAV swarm.
 
     positions, targets: (N, 2) float, m, the target already assigned to each UAV (see
-    `eospp.assignment.assign_targets`). obstacles: discs with optional velocity, observed
-    now. limits: τ, speed levels, d_uav, d_obs (default: the paper's). bounds:
+    `eospp.problem.assignment.assign_targets`). obstacles: discs with optional velocity,
+    observed now. limits: τ, speed levels, d_uav, d_obs (default: the paper's). bounds:
     [[xmin, xmax], [ymin, ymax]], m (default: the paper's [0, 60]²). budget: default one
     planning interval τ of wall clock; pass `Budget(generations=G)` for reproducible output.
     """
