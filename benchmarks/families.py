@@ -1,0 +1,81 @@
+"""Fly planners on procedurally generated scenario families and write a table per family.
+
+For each family (`eospp scenarios generate --list`) it writes K instances
+(`eospp scenarios generate FAMILY --count K --seed S`), flies every planner on each through
+`eospp compare` (one run an instance, the same seeds for every planner), and prints a
+Markdown table: per family and planner, success (of K), runs with safety violations,
+mean steps of the successful runs and their mean ratio to the makespan bound.
+
+    python benchmarks/families.py [--families all] [--count 20] [--seed 0]
+        [--planners eospp,orca,cbf,nav-hrvo] [--generations G | --budget-ms MS]
+        [--workers 2] [--out out/families]
+
+A planner that does not fly a family (2D-only peers on the 3D families) is n/a there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+from eospp.scenario.families import FAMILIES
+
+
+def eospp(*args: str) -> None:
+    subprocess.run([sys.executable, "-c", "import sys; from eospp.cli import main; "
+                    "sys.exit(main(sys.argv[1:]))", *args], check=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--families", default="all")
+    parser.add_argument("--count", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--planners", default="eospp,orca,cbf,nav-hrvo")
+    parser.add_argument("--generations", type=int)
+    parser.add_argument("--budget-ms", type=float)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default="out/families")
+    parser.add_argument("--dynamics", action="store_true")
+    parser.add_argument("--wind", action="store_true")
+    args = parser.parse_args()
+    families = list(FAMILIES) if args.families == "all" else args.families.split(",")
+    out = Path(args.out)
+    budget = (["--generations", str(args.generations)] if args.generations is not None else
+              ["--budget-ms", str(args.budget_ms)] if args.budget_ms is not None else [])
+    variant = (["--dynamics"] if args.dynamics else []) + (["--wind"] if args.wind else [])
+    rows = []
+    for family in families:
+        files = out / "scenarios" / family
+        eospp("scenarios", "generate", family, "--count", str(args.count), "--seed",
+              str(args.seed), "--out", str(files), *variant)
+        sweep = out / "runs" / family
+        eospp("compare", "--planners", args.planners, "--scenarios",
+              ",".join(str(p) for p in sorted(files.glob("*.toml"))), "--runs", "1",
+              "--workers", str(args.workers), "--out", str(sweep), "--resume", *budget)
+        records = list(csv.DictReader((sweep / "runs.csv").open()))
+        for planner in args.planners.split(","):
+            mine = [r for r in records if r["planner"] == planner]
+            if not mine:
+                rows.append((family, planner, "n/a", "", "", ""))
+                continue
+            won = [r for r in mine if r["success"] == "true"]
+            unsafe = sum(int(r["safety_violations"] or 0) > 0 for r in mine)
+            steps = statistics.mean(int(r["steps"]) for r in won) if won else None
+            ratio = statistics.mean(int(r["steps"]) / float(r["makespan_lower_bound"])
+                                    for r in won if r["makespan_lower_bound"]) if won else None
+            rows.append((family, planner, f"{len(won)}/{len(mine)}", str(unsafe),
+                         f"{steps:.1f}" if steps is not None else "–",
+                         f"{ratio:.2f}" if ratio is not None else "–"))
+    print(f"| family | planner | success | runs with violations | mean steps | steps / "
+          f"makespan bound |\n|---|---|---|---|---|---|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+
+
+if __name__ == "__main__":
+    main()
