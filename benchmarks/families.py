@@ -71,8 +71,8 @@ def main() -> None:
             rows.append((family, planner, f"{len(won)}/{len(mine)}", str(unsafe),
                          f"{steps:.1f}" if steps is not None else "–",
                          f"{ratio:.2f}" if ratio is not None else "–"))
-    print(f"| family | planner | success | runs with violations | mean steps | steps / "
-          f"makespan bound |\n|---|---|---|---|---|---|")
+    print("| family | planner | success | runs with violations | mean steps | steps / "
+          "makespan bound |\n|---|---|---|---|---|---|")
     for row in rows:
         print("| " + " | ".join(row) + " |")
 

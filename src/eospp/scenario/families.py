@@ -14,6 +14,7 @@ clearance, say) is drawn again from the same stream.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -123,7 +124,7 @@ def _maze(rng: np.random.Generator, k: int) -> Data:
             centres = centres[:1]
         obstacles += _wall(float(y), [(float(c), float(rng.uniform(6.0, 8.0)))
                                       for c in centres])
-    for y0, y1 in zip(ys[:-1], ys[1:], strict=True):
+    for y0, y1 in itertools.pairwise(ys):
         for _ in range(int(rng.integers(0, 3))):
             obstacles.append({"center": [round(float(rng.uniform(10, 50)), 3),
                                          round(float((y0 + y1) / 2), 3)],
