@@ -1,7 +1,7 @@
 """Compiled inner loops of the ES generation and the step fitness (numba, nopython).
 
 At N = 9 a generation is a few thousand floating-point operations spread over some fifty
-numpy calls, so the per-call cost, not the arithmetic, set the pace (issue 4). These kernels
+numpy calls, so the per-call cost, not the arithmetic, set the pace. These kernels
 do the same arithmetic in loops compiled by numba, operation for operation: the random
 draws are numpy's (the caller draws them), sums follow numpy's pairwise summation, and
 exp, log1p, sin and cos are eospp.portable's (the same results on every CPU, in the kernels
@@ -206,8 +206,8 @@ def wrap_angle(x: float) -> float:
 
 @compiled
 def geometric_log_arguments(zeta, n_genes, u, out):
-    """Arguments of the three log1p of the MIES integer step (SPEC §2) into out (3, S):
-    ln(1 − p) = log1p(a − 1), a = (ζ/n) / (1 + √(1 + (ζ/n)²)), p floored at P_MIN; and
+    """Arguments of the three log1p of the MIES integer step (docs/model.md, The ES) into out (3,
+    S): ln(1 − p) = log1p(a − 1), a = (ζ/n) / (1 + √(1 + (ζ/n)²)), p floored at P_MIN; and
     log1p(−u) for G1 and G2. zeta: (S,) float; u: (2, S) float in [0, 1)."""
     for g in range(zeta.size):
         s = zeta[g] / n_genes
@@ -325,7 +325,7 @@ def deb_order(log_fitness, violation, out):
     out[:] = by_fitness
 
 
-# -- the step problem (paper §III-A, SPEC §1) -------------------------------------------
+# -- the step problem (paper §III-A; docs/model.md, The problem) ----------------------
 
 
 @compiled
@@ -439,7 +439,7 @@ def _swept_3d(rx, ry, rz, dx, dy, dz):
 def step_terms_3d(levels, headings, elevations, step_length, elevation_limit, pos, tgt, inside,
                   bounds, rel, shift, need, warn, first, second, near, endpoint,
                   penalty_weight, moved, mean_d, violation, penalty):
-    """`step_terms` in 3D (issue 12): P candidates' mean distance to the targets (m), total
+    """`step_terms` in 3D: P candidates' mean distance to the targets (m), total
     violation (m) and weighted penalty (m²) of the UAV pairs and spheres, into mean_d,
     violation, penalty (P,), and each candidate's displacements into moved (P, N, 3) (the
     caller adds the cylinders' terms, `eospp.problem.step.StepProblem._terms_3d`).
@@ -612,7 +612,7 @@ def cylinder_min_distances(start, moves, radius, bottom, top, out):
 @compiled
 def piecewise_approach(moves, rx, ry, sx, sy, first, second, near, endpoint, step_out,
                        brake_out):
-    """Closest approach of every pair term along a piecewise-linear motion (issue 13).
+    """Closest approach of every pair term along a piecewise-linear motion.
 
     moves: (S, P, N, 2) float, m, each UAV's displacement in sub-step s of candidate p (s = 0:
     the planning step, s >= 1: the braking manoeuvre after it); obstacles move by (sx, sy)

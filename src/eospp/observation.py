@@ -18,7 +18,8 @@ from eospp.problem.dynamics import Dynamics
 
 @dataclass(frozen=True)
 class Limits:
-    """The `[limits]` table: planning interval, speed levels and safety margins (SPEC §1)."""
+    """The `[limits]` table: planning interval, speed levels and safety margins (docs/model.md, The
+    problem)."""
 
     tau: float = 0.2  # s, planning interval
     speed_levels: tuple[float, ...] = (0.0, 0.75, 1.5, 2.0)  # m/s

@@ -1,4 +1,5 @@
-"""The `eospp` command line (SPEC §7): one module per command, `options` for what they share.
+"""The `eospp` command line (docs/model.md, Interfaces): one module per command, `options` for what
+they share.
 
 Nothing in the library imports this package. Library code raises its own exceptions
 (`ScenarioError`, `SweepError`, `ExecutorError`, `PlannerUnavailable` (and its `NotApplicable`), or

@@ -1,4 +1,4 @@
-"""`eospp run`: fly one run and report its metrics (SPEC §7)."""
+"""`eospp run`: fly one run and report its metrics (docs/model.md, Interfaces)."""
 
 from __future__ import annotations
 

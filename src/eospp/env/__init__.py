@@ -1,4 +1,4 @@
-"""Reinforcement-learning environments on the world of `eospp run` (issue 14).
+"""Reinforcement-learning environments on the world of `eospp run`.
 
 - `SwarmEnv(scenario)`: a Gymnasium `Env`, the whole swarm as one agent;
 - `parallel_env(scenario)`: a PettingZoo `ParallelEnv`, one agent per UAV;

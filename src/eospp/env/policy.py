@@ -11,7 +11,7 @@ What differs from `eospp run` (documented, not hidden):
 - the velocity peers ("orca", "cbf", "capt") command continuous speeds; an action is a speed
   level, so the policy acts with the plan's levels (the nearest level to each speed, as
   their Plans give them) and headings: a level-quantised version of the peer;
-- target assignment is the environment's (the scenario's rule: SPEC §1's Hungarian, or
+- target assignment is the environment's (the scenario's rule: the model's Hungarian, or
   "fixed"); CAPT's own squared-distance assignment is not used, as the reward measures
   progress to the environment's targets.
 """

@@ -1,9 +1,9 @@
 """The action and observation spaces of both environments (Gymnasium spaces).
 
 Action of one UAV: `Dict(level=Discrete(L), heading=Box(0, 2π, (1,), float64))`, the
-paper's control (SPEC §1): a speed level index into `[limits] speed_levels` and a continuous
-heading in radians (wrapped into [0, 2π); 2π is 0). The heading is continuous, not binned,
-so a planner's plan is an action exactly (`eospp.env.planner_policy`), and float64 so no
+paper's control (docs/model.md, The problem): a speed level index into `[limits] speed_levels` and a
+continuous heading in radians (wrapped into [0, 2π); 2π is 0). The heading is continuous, not
+binned, so a planner's plan is an action exactly (`eospp.env.planner_policy`), and float64 so no
 digit of it is lost. The swarm's action (`SwarmEnv`) stacks them:
 `Dict(level=MultiDiscrete([L] * N), heading=Box(0, 2π, (N,), float64))`.
 

@@ -59,7 +59,7 @@ class Row:
     workspace_violations: int  # steps ending with a UAV outside the workspace, summed
     plan_time_ms_median: float
     plan_time_ms_p99: float
-    makespan_lower_bound: float = math.nan  # steps, mean over runs (issue 11)
+    makespan_lower_bound: float = math.nan  # steps, mean over runs
     mean_heading_change: float = math.nan  # rad per UAV-step, mean over runs
     mean_speed_change: float = math.nan  # m/s per UAV-step, mean over runs
     applicable: bool = True  # False: the planner does not fly the scenario (its dimension

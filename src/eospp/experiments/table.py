@@ -1,5 +1,6 @@
 """Table II: success rate, path length and #timesteps per scenario × planner, beside the
-paper's values (SPEC §6) and the lower bounds no run can beat (SPEC §5)."""
+paper's values and the lower bounds no run can beat (docs/model.md, The paper's Table II
+and A run)."""
 
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ class Reference:
     steps_std: float
 
 
-#: Paper Table II (EOSPP over 30 runs), as quoted in SPEC §6.
+#: Paper Table II (EOSPP over 30 runs), as docs/model.md quotes it.
 PAPER_TABLE2: dict[tuple[str, str], Reference] = {
     ("obstacle", "eospp"): Reference(1.0, 232.3, 8.2, 38.3, 1.6),
     ("wind", "eospp"): Reference(1.0, 384.7, 19.4, 104.0, 5.1),
@@ -63,7 +64,7 @@ class Cell:
     mean_generations: float  # per step, mean over runs
     plan_time_ms_p99: float  # largest per-run p99
     paper: Reference | None
-    makespan_lower_bound: float = math.nan  # steps, mean over runs (issue 11)
+    makespan_lower_bound: float = math.nan  # steps, mean over runs
     mean_heading_change: float = math.nan  # rad per UAV-step, mean over runs
     mean_speed_change: float = math.nan  # m/s per UAV-step, mean over runs
 
@@ -200,9 +201,9 @@ def standard_notes(cells: Sequence[Cell]) -> list[str]:
         "Success: runs that put every UAV within the arrival tolerance of its target before "
         "`max_steps`, without collision. Path length (summed over the UAVs) and #timesteps: "
         "mean ± sample standard deviation (ddof = 1) over the successful runs only.",
-        "Lower bounds (SPEC §5): path length ≥ Σ assigned distances − N·tolerance; "
+        "Lower bounds: path length ≥ Σ assigned distances − N·tolerance; "
         "steps ≥ ⌈(max assigned distance − tolerance) / (s_max τ)⌉.",
-        "Makespan bound (issue 11): the steps no run keeping the hard constraints can beat "
+        "Makespan bound: the steps no run keeping the hard constraints can beat "
         "whatever its assignment: the bottleneck assignment's longest way (geodesic round the "
         "static obstacles' clearance discs) less the tolerance, over s_max τ (plus the wind). "
         "Δheading, Δspeed: mean change between consecutive steps of a UAV, executed motion.",
@@ -214,7 +215,7 @@ def standard_notes(cells: Sequence[Cell]) -> list[str]:
                            if c.paper is not None)
         notes.append(
             f"The paper's #timesteps ({quoted}) are kinematically impossible under its own "
-            f"stated setup (SPEC §6): one step moves a UAV at most s_max τ = 2.0 m/s × 0.2 s "
+            f"stated setup: one step moves a UAV at most s_max τ = 2.0 m/s × 0.2 s "
             f"= 0.4 m and the centre UAV starts 25 m from its target, so no run can take "
             f"fewer than {min(bounds):g} steps. Nor do the paper's path lengths fit its step "
             f"counts: {below[0].paper.path_length_mean:g} m over 9 UAVs in "
@@ -223,7 +224,7 @@ def standard_notes(cells: Sequence[Cell]) -> list[str]:
             "above s_max. We report our numbers beside the paper's and tuned nothing to "
             "match them.")
     notes.append("The paper reports no numbers for the baseline, and none for "
-                 "`obstacle-blocking`, which is ours (SPEC §4).")
+                 "`obstacle-blocking`, which is ours.")
     return notes
 
 

@@ -1,4 +1,5 @@
-"""Deb's feasibility rules (SPEC §2): the one ordering every optimiser and the fallback use.
+"""Deb's feasibility rules (docs/model.md, The ES): the one ordering every optimiser and the
+fallback use.
 
 A candidate is feasible when its total violation is 0. Feasible candidates come first, by
 fitness; infeasible ones follow, by violation, and equal violations are ordered by fitness.

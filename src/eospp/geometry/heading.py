@@ -1,4 +1,5 @@
-"""Headings: angles in [0, 2π), the range every control in eospp is given in (SPEC §1)."""
+"""Headings: angles in [0, 2π), the range every control in eospp is given in (docs/model.md, The
+problem)."""
 
 from __future__ import annotations
 

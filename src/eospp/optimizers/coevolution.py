@@ -19,7 +19,7 @@ discs (equal to the Euclidean distance when nothing is in the way), so that a UA
 of an obstacle has a downhill direction around it; the hard constraints, the penalty and the
 feasibility verdict (`StepProblem.evaluate`) are the paper's.
 
-In 3D (issue 12, `_Step3`) a control also has an elevation φ: the candidates add rings of
+In 3D (`_Step3`) a control also has an elevation φ: the candidates add rings of
 headings tilted above and below the goal direction and straight up and down, the mutations
 move φ by the UAV's step size (reflected into [−π/2, π/2]), and the local terms are the 3D
 step problem's (workspace in z, swept UAV pairs and spheres by the compiled
@@ -540,7 +540,7 @@ class _Step:
 
 
 class _Step3:
-    """`_Step` in 3D (issue 12): a control is a level, a heading ψ and an elevation φ, the
+    """`_Step` in 3D: a control is a level, a heading ψ and an elevation φ, the
     displacement s_ℓ τ (cos φ cos ψ, cos φ sin ψ, sin φ) with φ as flown
     (`StepProblem.flown_elevations`). The local terms are the step problem's: workspace
     excess in x, y and z, UAV pairs and spheres swept (`min_distance_over_step`), the

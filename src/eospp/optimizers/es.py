@@ -1,4 +1,4 @@
-"""The mixed-integer evolution strategy of paper §III-C and SPEC §2.
+"""The mixed-integer evolution strategy of paper §III-C and docs/model.md, The ES.
 
 The optimizer holds configuration only; its state is an explicit, immutable value passed in
 and returned (`ask(state, rng) -> offspring`, `tell(state, offspring, evaluation) -> state`),
@@ -32,7 +32,7 @@ DRAW_SECONDS_PER_GENE = 2e-7  # s, what `ask` is expected to cost per (offspring
 
 @dataclass(frozen=True)
 class ESConfig:
-    """Settings of the ES (paper Table I, SPEC §2)."""
+    """Settings of the ES (paper Table I, docs/model.md, The ES)."""
 
     mu: int = 30  # parents
     lam: int = 60  # offspring, 2 mu
@@ -150,8 +150,8 @@ def _reflection_table(n_levels: int) -> np.ndarray:
 def geometric_difference(zeta: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """MIES integer step G1 − G2 with mean |step| = zeta / n (Li et al. 2013).
 
-    p = 1 − (ζ/n) / (1 + √(1 + (ζ/n)²)), G = ⌊ln(1−u) / ln(1−p)⌋ (SPEC §2), with p floored
-    at 1e-12 (only ever active for ζ/n > 10¹², where the reflected step is uniform anyway),
+    p = 1 − (ζ/n) / (1 + √(1 + (ζ/n)²)), G = ⌊ln(1−u) / ln(1−p)⌋ (docs/model.md, The ES), with p
+    floored at 1e-12 (only ever active for ζ/n > 10¹², where the reflected step is uniform anyway),
     since p = 0 would make G infinite. zeta: (...) float, step sizes >= 1; returns an int
     array of the same shape. The same kernels as `MixedIntegerES.ask`.
     """
@@ -179,7 +179,7 @@ class MixedIntegerES:
     def initial_population(self, n_uav: int, rng: np.random.Generator,
                            size: int | None = None, dimension: int = 2) -> Population:
         """Uniform levels and headings (3D: and elevations, drawn after them), initial step
-        sizes (SPEC §2)."""
+        sizes (docs/model.md, The ES)."""
         c = self.config
         size = c.mu if size is None else size
         levels = rng.integers(0, self.n_levels, size=(size, n_uav))
@@ -241,7 +241,7 @@ class MixedIntegerES:
         return entrants, u, z, work
 
     def ask(self, state: ESState, rng: np.random.Generator) -> Population:
-        """Offspring: tournament selection, crossover, mutation (SPEC §2).
+        """Offspring: tournament selection, crossover, mutation (docs/model.md, The ES).
 
         Compiled kernels (`eospp.kernels`) apply the operators; numpy draws the random
         numbers and applies exp and log1p between kernels. The draws are four batched calls

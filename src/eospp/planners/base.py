@@ -78,10 +78,10 @@ def commanded_violation(observation: Observation, speeds: np.ndarray, headings: 
 
 
 def _violation_3d(observation: Observation, velocities: np.ndarray) -> float:
-    """m: the hard constraints of SPEC §1 in 3D for straight motions at `velocities` ((N, 3)
-    m/s) over one step, each summed where it fails: separation below d_uav (a mixed swarm:
-    below each pair's required_separation), clearance to spheres below their clearance and
-    to cylinders below d_obs (all swept), end points outside the workspace (x, y and z),
+    """m: the hard constraints of docs/model.md, The problem in 3D for straight motions at
+    `velocities` ((N, 3) m/s) over one step, each summed where it fails: separation below d_uav (a
+    mixed swarm: below each pair's required_separation), clearance to spheres below their clearance
+    and to cylinders below d_obs (all swept), end points outside the workspace (x, y and z),
     vertical speed above each UAV's limit (`Observation.vertical_speeds`).
 
     The world's executed checks in 3D, on the predicted motion: a velocity peer commands

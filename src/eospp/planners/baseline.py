@@ -1,4 +1,4 @@
-"""The plan-once baseline of paper §IV-A and SPEC §3."""
+"""The plan-once baseline of paper §IV-A and docs/model.md, The baseline."""
 
 from __future__ import annotations
 

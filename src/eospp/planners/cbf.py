@@ -13,16 +13,16 @@ Form and gain, chosen for this scale: the Robotarium's cubic α(h) = γ h³ (gai
 γ = 0.5 / τ = 2.5 s⁻¹. Because h is quadratic in the relative position, for a motion held
 over one step h(s) = h + 2 s r·Δu + s² ‖Δu‖² ≥ (1 − γ s) h ≥ 0 for all s ∈ [0, τ]: with
 γ τ = 0.5 < 1 a feasible solution keeps every pair and obstacle safe over the whole predicted
-step (the swept check of SPEC §1), not just at its end, and h at most halves per step.
-The speed limit ‖u_i‖ ≤ s_max is a cone, not a QP constraint: it is the regular K-gon
+step (the swept check of docs/model.md, The problem), not just at its end, and h at most halves per
+step. The speed limit ‖u_i‖ ≤ s_max is a cone, not a QP constraint: it is the regular K-gon
 (K = 16) inscribed in the speed circle, so the filter never exceeds s_max and loses at most
 2 % of it. The wind is unobserved, as for EOSPP.
 
-A mixed swarm (issue 12): each pair's barrier uses its own separation,
+A mixed swarm: each pair's barrier uses its own separation,
 h_ij = ‖p_i − p_j‖² − required_separation(r_i, r_j)², and each UAV's nominal velocity and
 speed polygon its own top speed.
 
-In 3D (issue 12) the same QP in (vx, vy, vz): pairs and spheres as above with 3-vectors;
+In 3D the same QP in (vx, vy, vz): pairs and spheres as above with 3-vectors;
 each static vertical cylinder (a building) by the point q_ic of it nearest to UAV i
 (`cylinder_nearest_points`, side or caps), h_ic = ‖p_i − q_ic‖² − d_obs², as a static
 sphere of radius 0 at q_ic. The cylinder is convex and lies behind the plane through q_ic

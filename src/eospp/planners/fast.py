@@ -22,8 +22,8 @@ class FastPlanner(EOSPPPlanner):
     """EOSPP with the coevolution optimizer; warm starts carry over from step to step.
 
     Everything around the optimizer (the step's problem, the deadline, the fallback, the
-    command contract) is the paper planner's. In 3D the coevolution has the elevation gene
-    (issue 12); under dynamics and for a mixed swarm the optimizer is the paper's joint ES.
+    command contract) is the paper planner's. In 3D the coevolution has the elevation gene;
+    under dynamics and for a mixed swarm the optimizer is the paper's joint ES.
     """
 
     name = "eospp-fast"

@@ -1,4 +1,4 @@
-"""Filling tight target formations (issue 11): expand, then contract together.
+"""Filling tight target formations: expand, then contract together.
 
 A target formation whose points are closer than 2 d_uav (plus a margin) can deadlock a
 planner that sends every UAV straight for its own point: once the outer points are taken,

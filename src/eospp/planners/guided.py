@@ -1,4 +1,4 @@
-"""The `guided` preset, the default `eospp` planner (issue 11): never stuck, first to arrive.
+"""The `guided` preset, the default `eospp` planner: never stuck, first to arrive.
 
 Same observe → plan → execute loop, same one-step problem, hard constraints, fallback and
 command contract as the paper planner (`eospp.planners.eospp`); what a candidate is ranked
@@ -50,7 +50,7 @@ by, where the search starts and which optimiser runs change:
    own stall escapes, and the right of way to the UAV with farther to go, `RIGHT_OF_WAY`),
    on the guided anchors instead of the targets, one step deep (the
    rollout's pair terms grow with N x horizon x candidates; docs/decisions.md).
-7. **Under acceleration limits** (`[dynamics]`, issue 13) the horizon predicts with the
+7. **Under acceleration limits** (`[dynamics]`) the horizon predicts with the
    plant (`HorizonProblem.plant_rollout`: from each UAV's current velocity, braking to stop
    on its target) and ranks by the stopping points' cost-to-go; the hard constraints stay
    the step problem's braking check, so the safety argument of docs/dynamics.md holds
@@ -92,7 +92,7 @@ by, where the search starts and which optimiser runs change:
    problem's, built fresh every step from the observation, and the fallback judges on it
    too. A stale or missing field can make a step slower, never unsafe.
 
-In 3D (issue 12) the horizon is 2D: a 3D step is one step deep, each UAV aiming at its
+In 3D the horizon is 2D: a 3D step is one step deep, each UAV aiming at its
 target or, where a building stands between, at an anchor along a horizontal path around the
 buildings' footprints (1. on the cylinders, `anchors_3d`), a stalled UAV at a sub-goal to
 one side (3., the same timers), solved by the coevolution with its elevation gene at every
@@ -159,7 +159,7 @@ YIELD_ANGLE = np.pi / 4  # rad, clockwise off the guidance heading while it yiel
 ESCAPE = CoevolutionConfig(stall_steps=STALL_STEPS, escape_steps=10,
                            escape_angle=np.pi / 3, escape_reach=4.0)
 RIGHT_OF_WAY = 5.0  # × the pair penalty: above ES_UP_TO a UAV pays this for standing in
-# the straight step of a neighbour with farther to go (docs/performance.md, issue 11)
+# the straight step of a neighbour with farther to go (docs/performance.md)
 COEVOLUTION = CoevolutionConfig(right_of_way=RIGHT_OF_WAY)
 
 
@@ -600,7 +600,7 @@ class GuidedPlanner(EOSPPPlanner):
     # -- the optimiser ---------------------------------------------------------------
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        if problem.dimension == 3:  # issue 12: see `_optimize_3d`
+        if problem.dimension == 3:  # see `_optimize_3d`
             return self._optimize_3d(problem, deadline)
         self._marks["optimize"] = deadline.clock()
         formation = None
@@ -611,7 +611,7 @@ class GuidedPlanner(EOSPPPlanner):
         guide, cost, heading = self.guide(problem, formation, deadline)
         # The coevolution's per-UAV contributions know one speed table and d_uav only: a
         # mixed swarm of any size runs the joint ES with the horizon. With acceleration
-        # limits (issue 13) the coevolution still runs above ES_UP_TO: its contributions
+        # limits the coevolution still runs above ES_UP_TO: its contributions
         # predict eq. (1), but on the guided anchors and with the step problem's exact
         # (braking) check of its result it flew show-sequence in 410 steps against 427 with
         # the joint ES on the plant-aware horizon, at a third of the time per step.

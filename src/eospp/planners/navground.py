@@ -20,8 +20,8 @@ eospp simulator executes the velocities (`planners.velocity.velocity_plan`).
   take its share of the avoidance; it never does (as for `orca`).
 - Static obstacles (and hovering dropped-out UAVs): navground discs of radius
   r_o + clearance − d_uav / 2; the behaviour adds the agent radius back, so the UAV's centre
-  keeps r_o + clearance from the obstacle's centre (SPEC §1). The workspace: four line
-  obstacles d_uav / 2 outside its edges, so the centre may reach but not cross them.
+  keeps r_o + clearance from the obstacle's centre (docs/model.md, The problem). The workspace: four
+  line obstacles d_uav / 2 outside its edges, so the centre may reach but not cross them.
 - Target: the assigned target point, tolerance ARRIVAL_TOLERANCE. Commands never overshoot
   it: the component towards it is capped at distance / τ (HL and social force otherwise
   oscillate round it at s_max). Speeds are clipped to s_max (navground works in float32).

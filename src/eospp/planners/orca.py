@@ -10,7 +10,8 @@ velocities; nothing of RVO2's own integration is used, the eospp simulator execu
   (|v_pref| = min(s_max, distance / τ)).
 - Static obstacles (and hovering dropped-out UAVs): RVO2 polygons, a regular polygon
   circumscribing the disc r_o + clearance − d_uav / 2; RVO2 adds the agent radius back, so
-  the UAV's centre keeps at least r_o + clearance from the obstacle's centre (SPEC §1).
+  the UAV's centre keeps at least r_o + clearance from the obstacle's centre (docs/model.md, The
+  problem).
 - Moving obstacles: RVO2 has no non-reciprocal agents (every agent assumes its neighbour
   takes half the avoidance) and the bindings expose no such switch, so a moving obstacle is
   an ordinary agent of radius r_o + clearance − d_uav / 2 whose current and preferred
@@ -59,7 +60,7 @@ def disc_polygon(center: np.ndarray, radius: float, sides: int = POLYGON_SIDES
 
 
 class ORCAPlanner:
-    """ORCA velocities every step; `quantize=True` snaps them to the SPEC §1 speed levels."""
+    """ORCA velocities every step; `quantize=True` snaps them to the model's speed levels."""
 
     dimensions = (2,)  # pyrvo is RVO2, the planar library
 
@@ -138,7 +139,7 @@ class ORCAPlanner:
 
 def _quantize(sim, velocities: np.ndarray, preferred: np.ndarray, speed_levels: np.ndarray
               ) -> tuple[np.ndarray, int]:
-    """ORCA's own choice over the SPEC §1 control set: of the velocities with a speed level
+    """ORCA's own choice over the model's control set: of the velocities with a speed level
     and any of QUANTIZE_HEADINGS headings (ORCA's own heading among them) that satisfy the
     agent's ORCA half-planes, the one closest to the preferred velocity (ORCA's objective);
     if none does, the level closest to ORCA's speed along ORCA's heading. (Keeping ORCA's

@@ -1,4 +1,5 @@
-"""The `[planner]` table: which optimiser the eospp planner runs and how (SPEC §1-2)."""
+"""The `[planner]` table: which optimiser the eospp planner runs and how (docs/model.md, The problem
+and The ES)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from eospp.problem.step import CollisionCheck
 class Preset(StrEnum):
     """The optimiser behind the `eospp` planner."""
 
-    PAPER = "paper"  # the ES of SPEC §2, exactly as the paper states it
+    PAPER = "paper"  # the ES of docs/model.md, The ES, exactly as the paper states it
     FAST = "fast"  # eospp.optimizers.coevolution (ours)
     GUIDED = "guided"  # ours, the default: geodesic guidance, a multi-step horizon, the
     # optimiser picked by swarm size (eospp.planners.guided)
@@ -21,7 +22,8 @@ class Preset(StrEnum):
 
 @dataclass(frozen=True)
 class PlannerSettings:
-    """The `[planner]` table: ES settings (SPEC §2) and the problem's options (SPEC §1)."""
+    """The `[planner]` table: ES settings (docs/model.md, The ES) and the problem's options
+    (docs/model.md, The problem)."""
 
     es: ESConfig = field(default_factory=ESConfig)
     collision_check: CollisionCheck = CollisionCheck.SWEPT

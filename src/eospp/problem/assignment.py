@@ -1,4 +1,4 @@
-"""Target assignment (paper §III-A, SPEC §1; issues 11 and 15).
+"""Target assignment (paper §III-A, docs/model.md, The problem).
 
 Four rules (`AssignmentRule`): the paper's min-sum Hungarian assignment on Euclidean
 distances, CAPT's min-sum on squared distances, a makespan-first bottleneck assignment (least
@@ -56,7 +56,7 @@ class AssignmentRule(StrEnum):
     FIXED = "fixed"  # UAV i to target point i (swap benchmarks of ORCA and CBF papers)
     BOTTLENECK = "bottleneck"  # least largest distance, then least sum (makespan first)
     SQUARED = "squared"  # least sum of squared distances (CAPT)
-    AUTO = "auto"  # the planner's choice: its `assign` hook, and online swaps (issue 11)
+    AUTO = "auto"  # the planner's choice: its `assign` hook, and online swaps
 
 
 def assign(rule: AssignmentRule | str, positions: np.ndarray, targets: np.ndarray,
@@ -88,7 +88,7 @@ def assign(rule: AssignmentRule | str, positions: np.ndarray, targets: np.ndarra
 def travel_times(positions: np.ndarray, targets: np.ndarray, top_speeds: np.ndarray,
                  vertical_speeds: np.ndarray | None = None) -> np.ndarray:
     """(N, K) float, s: each UAV's straight-line time to each target point at its own top
-    speed, the cost `assign` takes for a mixed swarm (issue 12: time, not distance).
+    speed, the cost `assign` takes for a mixed swarm (time, not distance).
     positions: (N, D) m; targets: (K, D) m; top_speeds: (N,) m/s, > 0; vertical_speeds:
     (N,) m/s, > 0, 3D: each UAV's limit on |v_z|, so the time is also at least the climb or
     descent at it (None: no limit)."""

@@ -1,4 +1,4 @@
-"""Acceleration limits (issue 13): the one definition of how a commanded velocity is flown.
+"""Acceleration limits: the one definition of how a commanded velocity is flown.
 
 The `[dynamics]` table turns the plant into a double integrator with limits. At the start of
 a step a UAV flying at velocity v (the velocity it executed over the last step, without the
@@ -104,8 +104,8 @@ def stopping_distance(speed: np.ndarray | float, dynamics: Dynamics, tau: float
 def min_steps(distance: float, top_speed: float, dynamics: Dynamics | None, tau: float) -> int:
     """Fewest steps to fly `distance` (m) from rest at speeds up to `top_speed` (m/s).
 
-    Without dynamics ⌈distance / (top_speed τ)⌉ (SPEC §5). With them the plant's fastest
-    profile: speeds a τ, 2 a τ, … up to top_speed, no braking (arrival asks no stop) — the
+    Without dynamics ⌈distance / (top_speed τ)⌉ (docs/model.md, A run). With them the plant's
+    fastest profile: speeds a τ, 2 a τ, … up to top_speed, no braking (arrival asks no stop) — the
     discrete trapezoid's ramp and cruise; it flies further in k steps than the continuous
     ramp a t² / 2 would, so this is the bound for the plant the world executes.
     """

@@ -1,4 +1,5 @@
-"""The fitness of paper §III-C.4 in the log domain (SPEC §1): the one home of the formula.
+"""The fitness of paper §III-C.4 in the log domain (docs/model.md, The problem): the one home of the
+formula.
 
 f = J + w_p P with J = exp(mean_i d_i). exp(mean d) overflows float64 once mean d > 709 m,
 so candidates are ranked by log f = log(exp(mean d) + w_p P), computed as

@@ -1,11 +1,11 @@
 """Global guidance: the cost-to-go (geodesic distance) to each target around static discs.
 
 The step fitness measures how far each UAV still is from its target. Measured as a straight
-line, a disc between the two is a local minimum: the UAV stops in front of it (issue 11).
+line, a disc between the two is a local minimum: the UAV stops in front of it.
 `GuidanceField` replaces that distance by the length of the shortest path around the
 obstacles known so far, which has no local minimum but the target.
 
-Design (issue 11, item 1; options weighed in the brief)
+Design (the options weighed)
 -------------------------------------------------------
 Exact shortest paths in the plane minus a set of discs, restricted to the workspace box,
 are made of straight segments tangent to the circles and arcs along them (the classic

@@ -1,4 +1,4 @@
-"""Multi-step prediction (issue 11, item 3): a step's candidate scored over a horizon.
+"""Multi-step prediction: a step's candidate scored over a horizon.
 
 A candidate is still one control per UAV for the coming step, judged for safety exactly as
 the paper does (`StepProblem.evaluate`'s violation: separation, clearance and workspace over
@@ -13,8 +13,8 @@ at its observed velocity. The candidate's objective is
         + μ Σ_i s_i τ (1 − cos(α_i − α_i(t−1)))                    turning, m
 
 where cost_i is UAV i's cost-to-go (the geodesic distance of `eospp.problem.guidance`, in
-its local model `Guide`), P(k) the paper's warning penalty (SPEC §1) of the predicted
-motion of step k, and D(k) the predicted *violation* (m) of step k: the amount by which a
+its local model `Guide`), P(k) the paper's warning penalty (docs/model.md, The problem) of the
+predicted motion of step k, and D(k) the predicted *violation* (m) of step k: the amount by which a
 UAV and an obstacle would come closer than r_o + clearance, swept over the step. A UAV that
 races a crossing obstacle then scores a conflict a few steps ahead and one that slows down
 does not, so it passes behind. Pairs of UAVs count in steps 2..H only with the weight ρ
@@ -191,7 +191,7 @@ class HorizonProblem:
 
     def plant_rollout(self, levels: np.ndarray, headings: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """`rollout` under acceleration limits (issue 13), flown through the plant map.
+        """`rollout` under acceleration limits, flown through the plant map.
 
         Step 1 flies the candidate's command from each UAV's current velocity
         (`StepProblem.achieved_velocities`, the world's own map). Steps 2..H: every UAV

@@ -2,8 +2,8 @@
 
 A candidate assigns every UAV a speed level and a heading. `StepProblem.evaluate` predicts
 the next positions with eq. (1), measures the hard constraints (separation, clearance,
-workspace) and the fitness of §III-C.4 in the log domain (SPEC §1), for a whole population
-at once.
+workspace) and the fitness of §III-C.4 in the log domain (docs/model.md, The problem), for a whole
+population at once.
 
 With acceleration limits (`[dynamics]`, `eospp.problem.dynamics`) a candidate's command is
 first mapped to the velocity the plant flies (`achieved_velocity`, the world's own map),
@@ -113,7 +113,7 @@ class StepProblem:
     Only pairs that can come within their threshold plus delta during the step are kept:
     the others contribute neither violation nor penalty, so the pruning is exact.
 
-    A mixed swarm (issue 12) gives each UAV its own speed levels (`speed_table`, row i UAV
+    A mixed swarm gives each UAV its own speed levels (`speed_table`, row i UAV
     i's; `speed_levels` is then the column-wise maximum, which bounds every reach) and its
     own radius (`uav_radii`): pair (i, j) must then keep r_i + r_j + separation_margin
     (`eospp.observation.required_separation`) instead of d_uav.

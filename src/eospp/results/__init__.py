@@ -1,1 +1,1 @@
-"""What a run leaves behind: metrics (SPEC §5), figures, files on disk."""
+"""What a run leaves behind: metrics (docs/model.md, A run), figures, files on disk."""

@@ -1,17 +1,17 @@
-"""What a run is judged by (SPEC §5), and the lower bounds reported beside it.
+"""What a run is judged by (docs/model.md, A run), and the lower bounds reported beside it.
 
-Issue 11 adds two things judged on every planner alike:
+Two things are judged on every planner alike:
 
 - `makespan_lower_bound` (steps): no run that keeps the hard constraints can arrive sooner,
   whatever assignment a planner makes (`makespan_way`, `steps_to_cover`).
 - Smoothness: mean |Δheading| (rad) and mean |Δspeed| (m/s) between consecutive steps of
   each UAV, on the executed motion (`smoothness`).
 
-A mixed swarm (issue 12: `RunResult.top_speeds`) is bounded in time, not distance: each
+A mixed swarm (`RunResult.top_speeds`) is bounded in time, not distance: each
 UAV's steps at its own top speed, and the makespan bound over the assignment least in the
 longest time (`_mixed_makespan_lower_bound`; in 3D with each UAV's vertical limit too).
 
-In 3D (issue 12) every distance is a 3D one: the lower bounds' straight lines, the makespan
+In 3D every distance is a 3D one: the lower bounds' straight lines, the makespan
 way (straight lines in 3D: the geodesic round obstacles is planar, and a straight line is
 never longer than any way round spheres or cylinders, so it stays a valid, weaker bound;
 the makespan bound also covers each UAV's climb or descent at `max_vertical_speed`,
@@ -57,7 +57,7 @@ class Metrics:
     infeasible_steps: int  # steps whose plan satisfied no hard constraint set
     lower_bound_steps: int
     lower_bound_path_length: float  # m
-    makespan_lower_bound: int  # steps, whatever the assignment (issue 11)
+    makespan_lower_bound: int  # steps, whatever the assignment
     mean_heading_change: float  # rad, mean |Δheading| per UAV-step (nan: none to compare)
     mean_speed_change: float  # m/s, mean |Δspeed| per UAV-step (nan: none to compare)
 
@@ -73,8 +73,8 @@ def _jsonable(value: Any) -> Any:
 
 
 def lower_bounds(result: RunResult) -> tuple[int, float]:
-    """Steps and path length no run can beat (SPEC §5), from the t = 0 assignment (the first
-    leg of a show sequence), straight lines in 2D or 3D; in 3D with `max_vertical_speed`
+    """Steps and path length no run can beat (docs/model.md, A run), from the t = 0 assignment (the
+    first leg of a show sequence), straight lines in 2D or 3D; in 3D with `max_vertical_speed`
     (a mixed swarm: each UAV's, `vertical_speeds`) the steps also cover each UAV's climb or
     descent at that speed; with an acceleration
     limit the steps of the plant's fastest speed profile from rest
@@ -124,15 +124,15 @@ def static_obstacles(result: RunResult) -> np.ndarray:
 
 def makespan_way(result: RunResult) -> float:
     """m: the longest way of the bottleneck assignment, the least any run can make its
-    slowest UAV fly (issue 11), independent of the planner's own assignment.
+    slowest UAV fly, independent of the planner's own assignment.
 
     Ways: the shortest path from each UAV's start to a target point inside the workspace
     around the static obstacles (`problem.guidance.GuidanceField`), each a disc of radius
     r + d_obs − CLEARANCE_SLACK (shrunk, if need be, to leave every start and target point
     outside); moving obstacles are ignored (straight lines through them). A run whose
-    executed motion keeps the hard constraints of SPEC §1 (clearance d_obs, measured on the
-    swept motion, and the workspace) flies a polyline outside those open discs, so each UAV
-    flies at least its way; a run with safety violations may cut inside and beat it.
+    executed motion keeps the hard constraints of docs/model.md, The problem (clearance d_obs,
+    measured on the swept motion, and the workspace) flies a polyline outside those open discs, so
+    each UAV flies at least its way; a run with safety violations may cut inside and beat it.
 
     Which assignments: under the default rule ("auto", the planner's choice, online swaps
     included; and "hungarian", the default of records made before "auto") any: the
@@ -494,7 +494,7 @@ def leg_metrics(result: RunResult) -> list[dict[str, Any]]:
 
 
 def plant_metrics(result: RunResult) -> dict[str, Any]:
-    """How the plant followed the set-points (issue 13): tracking error (m/s) mean and max
+    """How the plant followed the set-points: tracking error (m/s) mean and max
     over the steps, and the largest shortfall of separation and clearance (m) of the flown
     paths below the straight-line motion of eq. (2) for the same set-points."""
     def stat(values: np.ndarray | None, how: str) -> float | None:
@@ -518,7 +518,7 @@ def _jsonable_dict(d: dict[str, Any]) -> dict[str, Any]:
 
 def violations(result: RunResult) -> np.ndarray:
     """(T,) bool: the steps whose executed motion came closer than d_uav to another UAV or
-    than d_obs to an obstacle boundary (SPEC §5, `Metrics.safety_violations`)."""
+    than d_obs to an obstacle boundary (docs/model.md, A run, `Metrics.safety_violations`)."""
     return (result.min_separation < result.d_uav) | (result.min_clearance < result.d_obs)
 
 
@@ -569,7 +569,7 @@ def compute_metrics(result: RunResult) -> Metrics:
 
 
 def result_summary(result: RunResult) -> dict[str, Any]:
-    """The JSON object of `eospp run --json` (SPEC §7)."""
+    """The JSON object of `eospp run --json` (docs/model.md, Interfaces)."""
     out: dict[str, Any] = {"scenario": result.scenario, "planner": result.planner,
                            "seed": result.seed}
     out.update(compute_metrics(result).to_dict())

@@ -15,7 +15,7 @@ and lines.
 Positions are stored as integer millimetres (rounded, so drawn positions are within 0.5 mm
 of the run's), headings to 1e-4 rad.
 
-A 3D run (issue 12) is drawn from the top (x, y) by default, each UAV filled by its height z
+A 3D run is drawn from the top (x, y) by default, each UAV filled by its height z
 (the colour bar spans the workspace's z range, in the top-view animation's
 `HEIGHT_COLORMAP`), spheres as discs and buildings as their footprints shaded by their top height;
 the page can switch to a side view (x-z or y-z), coloured by the hidden axis. Its data

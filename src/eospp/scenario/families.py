@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from eospp import portable
 from eospp.scenario.errors import ScenarioError
 from eospp.scenario.model import Scenario
 from eospp.scenario.reader import scenario_from_dict
@@ -33,6 +34,14 @@ MAX_DRAWS = 50  # draws of one instance before the family is reported as broken
 LIMITS = {"tau": 0.2, "speed_levels": [0.0, 0.75, 1.5, 2.0], "d_uav": 1.5, "d_obs": 1.0}
 
 Data = dict[str, Any]
+
+
+def _cos(x: float) -> float:
+    return float(portable.cos(x))  # the same on every CPU: the files do not depend on it
+
+
+def _sin(x: float) -> float:
+    return float(portable.sin(x))
 
 
 @dataclass(frozen=True)
@@ -163,7 +172,7 @@ def _antipodal_ring(rng: np.random.Generator, k: int) -> Data:
     radius = max(20.0, n * 2.2 / (2 * math.pi) + 2.0)
     phase = float(rng.uniform(0, 2 * math.pi))
     angles = phase + 2 * math.pi * np.arange(n) / n
-    pts = [[round(30 + radius * math.cos(a), 3), round(30 + radius * math.sin(a), 3)]
+    pts = [[round(30 + radius * _cos(a), 3), round(30 + radius * _sin(a), 3)]
            for a in angles]
     d = _base(f"antipodal-ring-{k}", f"{n} UAVs on a circle of radius {radius:.1f} m, each to "
               "the opposite point (fixed assignment): all meet in the middle.",
@@ -182,8 +191,8 @@ def _antipodal_sphere(rng: np.random.Generator, k: int) -> Data:
     for i in range(n):
         z = 1 - (2 * i + 1) / n
         r, a = math.sqrt(1 - z * z), twist + golden * i
-        pts.append([round(30 + radius * r * math.cos(a), 3),
-                    round(30 + radius * r * math.sin(a), 3), round(25 + radius * z, 3)])
+        pts.append([round(30 + radius * r * _cos(a), 3),
+                    round(30 + radius * r * _sin(a), 3), round(25 + radius * z, 3)])
     opposite = [[round(60 - p[0], 3), round(60 - p[1], 3), round(50 - p[2], 3)] for p in pts]
     d = _base(f"antipodal-sphere-{k}", f"3D: {n} UAVs on a sphere of radius {radius:.1f} m, "
               "each to the opposite point (fixed assignment).",
@@ -302,7 +311,7 @@ def with_wind(data: Data, rng: np.random.Generator) -> Data:
     """The scenario with a constant unobserved wind of 0.2-0.5 m/s from step 5 on."""
     speed, angle = float(rng.uniform(0.2, 0.5)), float(rng.uniform(0, 2 * math.pi))
     dims = len(data["workspace"]["bounds"])
-    velocity = [round(speed * math.cos(angle), 3), round(speed * math.sin(angle), 3)]
+    velocity = [round(speed * _cos(angle), 3), round(speed * _sin(angle), 3)]
     out = {**data, "wind": {"velocity": velocity + [0.0] * (dims - 2), "onset_step": 5}}
     out["name"] += "-wind"
     return out

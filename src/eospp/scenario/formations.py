@@ -1,4 +1,4 @@
-"""Formations: the start and target point sets of a swarm (SPEC §7 `[swarm]`).
+"""Formations: the start and target point sets of a swarm (docs/model.md, Interfaces `[swarm]`).
 
 A formation is 2D or 3D by its centre (or its points): [x, y] or [x, y, z]. In 3D a grid
 with `layers` is a block, one without layers, a circle and a line lie horizontal at the
@@ -19,7 +19,8 @@ from eospp.scenario.errors import ScenarioError
 
 @dataclass(frozen=True)
 class Formation:
-    """A set of points described by a kind and its parameters (SPEC §7 `[swarm]`)."""
+    """A set of points described by a kind and its parameters (docs/model.md, Interfaces
+    `[swarm]`)."""
 
     kind: str  # "grid" | "circle" | "line" | "points" | "sphere" (3D only)
     center: tuple[float, ...] = (30.0, 30.0)  # m, [x, y] or [x, y, z]
@@ -68,7 +69,7 @@ class Formation:
         elif self.kind == "line":
             xs = (np.arange(n) - (n - 1) / 2.0) * self.spacing
             local = np.column_stack([xs, np.zeros(n)])
-        else:  # circle: angles 2πk/n (SPEC §4), offset by the rotation
+        else:  # circle: angles 2πk/n (docs/model.md, The scenarios), offset by the rotation
             angles = 2.0 * np.pi * np.arange(n) / n
             local = self.radius * np.column_stack([portable.cos(angles), portable.sin(angles)])
         return local @ rot.T + np.asarray(self.center, dtype=float)

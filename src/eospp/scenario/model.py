@@ -1,10 +1,10 @@
-"""The scenario model (SPEC §4, §7): frozen, typed, with the defaults of the paper's setup,
-and no I/O (the TOML reader is `eospp.scenario.reader`).
+"""The scenario model (docs/model.md, The scenarios and Interfaces): frozen, typed, with the
+defaults of the paper's setup, and no I/O (the TOML reader is `eospp.scenario.reader`).
 
 Randomness (obstacle placement, wind onset) stays unresolved until
 `Scenario.instantiate(rng)` turns it into an `Instance`, the concrete world of one run.
 
-A scenario is 3D when its workspace has three rows (issue 12): positions, sphere obstacles,
+A scenario is 3D when its workspace has three rows: positions, sphere obstacles,
 velocities and wind are then 3-vectors, and obstacles may also be finite vertical
 cylinders. A mixed swarm splits into `UAVClass`es. Both load and validate; until the planner
 and the world fly them, `require_2d` and `require_single_class` refuse them in one line.
@@ -63,7 +63,8 @@ class UAVClass:
 
 @dataclass(frozen=True)
 class RandomObstacles:
-    """Obstacles sampled per run from the run's seed (SPEC §4 `obstacle`, `obstacle-blocking`)."""
+    """Obstacles sampled per run from the run's seed (docs/model.md, The scenarios `obstacle`,
+    `obstacle-blocking`)."""
 
     count: int = 1
     radius: float = 2.5  # m
@@ -156,11 +157,11 @@ class Scenario:
     run: RunSettings = RunSettings()
     planner: PlannerSettings = PlannerSettings()
     faults: Faults = Faults()
-    # "auto" by default: the planner's choice (SPEC §1's Hungarian for the paper preset, the
+    # "auto" by default: the planner's choice (the model's Hungarian for the paper preset, the
     # baseline and the peers that do not assign; makespan first for the guided preset;
     # CAPT's squared distances), online swaps included; an explicit rule wins for every
-    # planner: "hungarian" (SPEC §1), "fixed" (UAV i flies to target point i, as in the swap
-    # benchmarks of ORCA and CBF papers: a min-sum assignment never makes groups swap),
+    # planner: "hungarian" (docs/model.md, The problem), "fixed" (UAV i flies to target point i, as
+    # in the swap benchmarks of ORCA and CBF papers: a min-sum assignment never makes groups swap),
     # "bottleneck" (makespan first), "squared" (CAPT's)
     assignment: AssignmentRule = AssignmentRule.AUTO
     classes: tuple[UAVClass, ...] = ()  # a mixed swarm, in start order; (): one default

@@ -1,9 +1,9 @@
-"""Reading scenario files (SPEC §7): TOML to a validated `Scenario`.
+"""Reading scenario files (docs/model.md, Interfaces): TOML to a validated `Scenario`.
 
 Every key has the paper's value as its default and unknown keys are rejected. A bad file is
 rejected with one `ScenarioError` naming the field and the problem.
 
-A workspace with three rows makes the scenario 3D (issue 12): every point, velocity and
+A workspace with three rows makes the scenario 3D: every point, velocity and
 wind is then [x, y, z], and the tables that differ take the dimension `dims` from the
 workspace, which is read first.
 """
@@ -555,8 +555,8 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
 
 
 def _check_geometry(s: Scenario) -> None:
-    """The cross-field checks of SPEC §7: sizes, separation, workspace, clearance; in 2D
-    and 3D, with the classes of a mixed swarm."""
+    """The cross-field checks of docs/model.md, Interfaces: sizes, separation, workspace, clearance;
+    in 2D and 3D, with the classes of a mixed swarm."""
     for label, formation in (("swarm.start", s.start), ("swarm.target", s.target)):
         if (formation.size() or 0) > MAX_UAVS:
             raise ScenarioError(f"{label}: {formation.size()} points, more than the "

@@ -8,7 +8,7 @@ ends on success, collision or after `max_steps`. A show sequence (`[[swarm.waypo
 flies its formations one after the other: on arrival at one and after its hold, the targets
 of the next are assigned afresh; the run succeeds at the end of the last.
 
-A mixed swarm (`[[swarm.classes]]`, issue 12) is judged pair by pair: pair (i, j) must keep
+A mixed swarm (`[[swarm.classes]]`) is judged pair by pair: pair (i, j) must keep
 `required_separation(r_i, r_j)`. Its recorded separations are then in the default class's
 metres, d_ij · d_uav / required_separation(r_i, r_j), so that "below d_uav" stays a
 violation and "below collision_distance" a collision for every pair (for one class the
@@ -181,7 +181,7 @@ class World:
     executed motion and ends the run on collision, success or `max_steps`. Dropouts of a
     step take effect as it begins (reassigning the targets of the UAVs still flying); a UAV
     that dropped out hovers for good. `assign` is the planner's assignment rule, used under
-    the scenario's default `[swarm] assignment = "auto"` (the planner's choice; SPEC §1's
+    the scenario's default `[swarm] assignment = "auto"` (the planner's choice; the model's
     Hungarian unless the planner has its own), at the start, on dropouts and at each leg;
     there, with `planner_assigns` (`simulate` sets it; the environments do not), a plan may
     also re-assign online (`Plan.assignment`, a permutation of the observed targets, checked
@@ -410,7 +410,7 @@ class World:
     def _assign(self, active: np.ndarray) -> np.ndarray:
         """Target index of each active UAV among the current leg's target points, by the
         scenario's `[swarm] assignment` rule: "fixed" by index; under its default "auto" the
-        planner's own rule (SPEC §1's Hungarian unless it has one)."""
+        planner's own rule (the model's Hungarian unless it has one)."""
         rule = self.instance.scenario.assignment
         first = self.instance.leg_starts[self.leg]  # the leg's rows of the target points
         if rule == AssignmentRule.FIXED:

@@ -26,7 +26,7 @@ import numpy as np
 
 
 class Outcome(StrEnum):
-    """How a run ended (SPEC §5); `interrupted` when a signal stopped it early."""
+    """How a run ended (docs/model.md, A run); `interrupted` when a signal stopped it early."""
 
     SUCCESS = "success"
     COLLISION = "collision"
@@ -122,7 +122,7 @@ class RunResult:
     s_max: float = _scalar(float, 2.0)  # m/s
     arrival_tolerance: float = _scalar(float, 0.25)  # m
     assignment_rule: str = _scalar(str, "hungarian")  # the scenario's [swarm] assignment
-    # issue 13: the plant, its acceleration limit, show legs (optional in older records)
+    # the plant, its acceleration limit, show legs (optional in older records)
     plant: str = _scalar(str, "kinematic")  # what flew the commands ("kinematic", "pyflyt")
     max_acceleration: float | None = _scalar(float, None, none=-1.0)  # m/s², None: no limit
     leg: np.ndarray | None = _step(np.int64, optional=True)  # (T,) int, the leg of the show
@@ -135,7 +135,7 @@ class RunResult:
     # eq. (2) gives for the same set-points (0 on the kinematic plant)
     clearance_shortfall: np.ndarray | None = _step(float, optional=True)  # (T,) float, m, the
     # same for the min clearance
-    # issue 12: a mixed swarm (min_separation is then in the default class's metres,
+    # a mixed swarm (min_separation is then in the default class's metres,
     # d_ij · d_uav / required separation of the pair: see eospp.world.loop)
     top_speeds: np.ndarray | None = _fixed(float, optional=True)  # (N,) float, m/s, each
     # UAV's top speed (None: s_max for every UAV)
@@ -143,7 +143,7 @@ class RunResult:
     # / 2 for every UAV)
     vertical_speeds: np.ndarray | None = _fixed(float, optional=True)  # (N,) float, m/s, a
     # 3D mixed swarm: each UAV's limit on |v_z| (None: max_vertical_speed for every UAV)
-    # issue 12: 3D records only (None in 2D)
+    # 3D records only (None in 2D)
     elevations: np.ndarray | None = _step(float, optional=True)  # (T, N) float, rad,
     # commanded elevation φ (0: a level command; NaN: inactive)
     cylinder_centers: np.ndarray | None = _fixed(float, optional=True)  # (C, 2) float, m,

@@ -1,4 +1,4 @@
-"""Plants: what executes the planner's commands in the world (issue 13).
+"""Plants: what executes the planner's commands in the world.
 
 A plant takes, once per planning step, the commanded velocity of every UAV and flies it for
 τ seconds. `KinematicPlant` is eq. (2) itself, through the `[dynamics]` acceleration limits

@@ -1,4 +1,4 @@
-"""Simulated quadrotors (PyFlyt on pybullet) fly the planner's commands (issue 13, optional).
+"""Simulated quadrotors (PyFlyt on pybullet) fly the planner's commands (optional).
 
 `pip install "eospp[pyflyt]"`. One PyFlyt `Aviary` of `quadx` quadrotors (their own cascaded
 PID flight controllers at 120 Hz, physics at 240 Hz) holds the swarm. Every planning step the
