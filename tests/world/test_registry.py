@@ -93,7 +93,7 @@ def test_module_colon_class_flies_from_the_command_line(tmp_path: Path) -> None:
                   "--generations", "1", "--json",
                   env={"PYTHONPATH": str(Path(__file__).parent)})
     assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout)["planner"] == "test_registry:Hover"
+    assert json.loads(done.stdout)["planner"] == "hover"  # the planner's own name
     here = {"PYTHONPATH": str(Path(__file__).parent)}
     bad = _eospp("run", "--scenario", "calm", "--planner", "test_registry:Nothing", env=here)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr

@@ -434,7 +434,8 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
              name: str | None = None) -> RunResult:
     """Fly one run of `instance` with `planner`; `rng` drives the observation faults;
     `on_step` is called with every completed step (a progress line, say). The record names
-    the planner `name`, else the planner's `name` attribute, else its class.
+    the planner by its `name` attribute (the eospp presets say theirs: `eospp-guided`, ...),
+    else `name` (the registry's name it was built by), else its class.
 
     A KeyboardInterrupt ends the run early with outcome "interrupted" and everything
     recorded up to the last completed step.
@@ -459,7 +460,7 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
         outcome = Outcome.INTERRUPTED
     finally:
         world.close()
-    label = name or getattr(planner, "name", type(planner).__name__)
+    label = getattr(planner, "name", None) or name or type(planner).__name__
     return run_result(world, records, planner=label, seed=seed, outcome=outcome)
 
 
