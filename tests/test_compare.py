@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import pytest
 
 from eospp import cli
@@ -25,7 +28,7 @@ def test_compare_writes_runs_csv_for_every_planner_and_a_markdown_table(tmp_path
     assert len(rows) == 2 * len(SCENARIOS) * len(PLANNERS)
     assert all(r["error"] == "" for r in rows)
     table = (out / "comparison.md").read_text(encoding="utf-8")
-    assert "| Scenario | Planner | Success |" in table
+    assert "| Scenario | Planner | Runs | Success | Success 95 % CI |" in table
     assert "Compute ms/step median" in table
     for p in PLANNERS:
         assert f"| {p} |" in table
@@ -70,5 +73,94 @@ def test_comparison_table_and_csv_write_n_a_for_a_cell_not_run():
     assert not row.applicable and row.runs == 0
     assert not not_applicable_row("3d-city", "cbf").applicable
     line = comparison_markdown([row]).splitlines()[2]
-    assert line.startswith("| 3d-city | cbf | n/a |") and line.count("n/a") == 14
+    assert line.startswith("| 3d-city | cbf | n/a |") and line.count("n/a") == 17
     assert comparison_csv([row]).splitlines()[1].endswith(",n/a,n/a")
+
+
+class Crash:
+    """A planner that fails with an error at its first step (a cell of error runs)."""
+
+    dimensions = (2, 3)
+
+    def __init__(self, scenario, rng, budget) -> None:
+        pass
+
+    def plan(self, observation):
+        raise RuntimeError("this planner always fails")
+
+
+def _short_scenario(path) -> str:
+    """calm with max_steps = 2: every run times out."""
+    from eospp.scenario import builtin_text
+
+    text = builtin_text("calm").replace("max_steps = 500", "max_steps = 2")
+    path.write_text(text.replace('name = "calm"', 'name = "short"'), encoding="utf-8")
+    return str(path)
+
+
+def _compare(tmp_path, planners: str, scenarios: str) -> str:
+    out = tmp_path / "D"
+    assert cli.main(["compare", "--planners", planners, "--scenarios", scenarios, "--runs",
+                     "1", "--generations", "1", "--workers", "1", "--out", str(out)]) == 0
+    assert (out / "comparison.png").stat().st_size > 0
+    assert (out / "comparison.csv").exists()
+    return (out / "comparison.md").read_text(encoding="utf-8")
+
+
+def test_every_comparison_output_is_written_when_every_cell_is_n_a(tmp_path):
+    pytest.importorskip("pyrvo")  # orca, 2D only
+    table = _compare(tmp_path, "orca,orca-levels", "3d-calm")
+    assert "| 3d-calm | orca | n/a |" in table and "| 3d-calm | orca-levels | n/a |" in table
+
+
+def test_every_comparison_output_is_written_when_every_run_fails(tmp_path, monkeypatch):
+    here = str(Path(__file__).parent)
+    monkeypatch.syspath_prepend(here)
+    monkeypatch.setenv("PYTHONPATH", here)  # the spawned worker imports test_compare:Crash
+    table = _compare(tmp_path, "capt,test_compare:Crash", _short_scenario(tmp_path / "s.toml"))
+    line = next(x for x in table.splitlines() if x.startswith("| short | capt |"))
+    assert line.startswith("| short | capt | 1 | 0.00 (0/1) | [0.00, 0.79] | 0 | 0 | 1 |")
+    crash = next(x for x in table.splitlines() if x.startswith("| short | test_compare:Crash"))
+    assert "| 1 | 0.00 (0/1) (1 errors) | [0.00, 0.79] |" in crash
+
+
+def test_a_sweep_mixing_n_a_failed_and_successful_cells_is_drawn(tmp_path):
+    pytest.importorskip("pyrvo")
+    table = _compare(tmp_path, "capt,orca",
+                     f"{_short_scenario(tmp_path / 's.toml')},calm,3d-calm")
+    assert "| calm | capt | 1 | 1.00 (1/1) | [0.21, 1.00] |" in table
+    assert "| 3d-calm | orca | n/a |" in table and "| short | orca | 1 | 0.00 (0/1) |" in table
+
+
+def test_wilson_interval_matches_its_closed_form():
+    from eospp.experiments.table import wilson_interval
+
+    assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert wilson_interval(0, 1) == pytest.approx((0.0, 0.7935), abs=1e-4)
+    assert wilson_interval(20, 20)[1] == 1.0 and wilson_interval(20, 20)[0] > 0.83
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+
+
+def test_comparison_figure_writes_n_a_and_hatches_successes_with_violations():
+    from dataclasses import replace
+
+    from eospp.experiments.compare import Row, comparison_figure, not_applicable_row
+
+    base = replace(not_applicable_row("calm", "a"), applicable=True, runs=4, successes=3,
+                   success_rate=0.75, success_ci_low=0.3, success_ci_high=0.95,
+                   plan_time_ms_median=1.0, plan_time_ms_p99=2.0)
+    rows: list[Row] = [replace(base, successes_with_violations=1),
+                       not_applicable_row("calm", "b")]
+    fig = comparison_figure(rows, {"a": [1.1, 1.2, 1.3]})
+    top, middle, bottom = fig.axes
+    texts = [t.get_text() for t in top.texts]
+    assert "n/a" in texts and "3/4" in texts
+    bars = [p for p in top.patches if p.get_height() > 0]
+    solid = [p.get_height() for p in bars if not p.get_hatch()]
+    hatched = [v for p in bars if p.get_hatch() for v in (p.get_y(), p.get_height())]
+    assert solid == pytest.approx([0.5]) and hatched == pytest.approx([0.5, 0.25])
+    assert "no successful run" in [t.get_text() for t in middle.texts]  # planner b
+    assert "n/a" in [t.get_text() for t in bottom.texts]
+    assert bottom.get_yscale() == "log"
+    empty = comparison_figure([not_applicable_row("calm", "b")])
+    assert empty.axes[2].get_yscale() == "linear"

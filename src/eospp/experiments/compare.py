@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from eospp.experiments.runner import Sweep, SweepError, is_finished
-from eospp.experiments.table import _g, _pm, summarize
+from eospp.experiments.table import _g, _pm, summarize, wilson_interval
 from eospp.scenario import Scenario
 
 DEFAULT_PLANNERS = ("eospp", "baseline", "orca", "orca-levels", "cbf", "capt")
@@ -62,8 +62,17 @@ class Row:
     makespan_lower_bound: float = math.nan  # steps, mean over runs (issue 11)
     mean_heading_change: float = math.nan  # rad per UAV-step, mean over runs
     mean_speed_change: float = math.nan  # m/s per UAV-step, mean over runs
+    successes: int = 0  # of runs + errors attempted
+    successes_with_violations: int = 0  # successful runs with a safety violation
+    success_ci_low: float = math.nan  # 95 % Wilson interval of success_rate
+    success_ci_high: float = math.nan
     applicable: bool = True  # False: the planner does not fly the scenario (its dimension
     # or its mixed swarm): n/a
+
+    @property
+    def attempted(self) -> int:
+        """Runs attempted: finished ones and those that failed with an error."""
+        return self.runs + self.errors
 
 
 NOT_APPLICABLE = "n/a"
@@ -138,6 +147,7 @@ def _summary_rows(records: Sequence[Mapping[str, Any]],
         t = times.get((c.scenario, c.planner), np.zeros(0))
         ran = [r for r in records if r["scenario"] == c.scenario
                and r["planner"] == c.planner and is_finished(r)]
+        low, high = wilson_interval(c.successes, c.runs + c.errors)
         rows.append(Row(
             scenario=c.scenario, planner=c.planner, runs=c.runs, errors=c.errors,
             success_rate=c.success_rate, collisions=c.collisions, timeouts=c.timeouts,
@@ -145,14 +155,23 @@ def _summary_rows(records: Sequence[Mapping[str, Any]],
             path_length_mean=c.path_length_mean, path_length_std=c.path_length_std,
             min_separation=c.min_separation, min_clearance=c.min_clearance,
             safety_violations=c.safety_violations,
-            runs_with_violations=sum(float(r.get("safety_violations") or 0) > 0 for r in ran),
+            runs_with_violations=sum(_violated(r) for r in ran),
             workspace_violations=c.workspace_violations,
             plan_time_ms_median=float(np.median(t)) if len(t) else math.nan,
             plan_time_ms_p99=float(np.percentile(t, 99)) if len(t) else math.nan,
             makespan_lower_bound=c.makespan_lower_bound,
             mean_heading_change=c.mean_heading_change, mean_speed_change=c.mean_speed_change,
+            successes=c.successes,
+            successes_with_violations=sum(_violated(r) for r in ran
+                                          if r["outcome"] == "success"),
+            success_ci_low=low, success_ci_high=high,
         ))
     return rows
+
+
+def _violated(record: Mapping[str, Any]) -> bool:
+    """Did the run have a step with separation < d_uav or clearance < d_obs?"""
+    return float(record.get("safety_violations") or 0) > 0
 
 
 def _ms(value: float) -> str:
@@ -162,7 +181,8 @@ def _ms(value: float) -> str:
 
 
 def comparison_markdown(rows: Sequence[Row], notes: Sequence[str] = ()) -> str:
-    head = ("| Scenario | Planner | Success | Collisions | Timeouts | Steps | Makespan bound | "
+    head = ("| Scenario | Planner | Runs | Success | Success 95 % CI | "
+            "Successes with violations | Collisions | Timeouts | Steps | Makespan bound | "
             "Path length (m) | Min separation (m) | Min clearance (m) | "
             "Safety violations (steps / runs) | Workspace exits (steps) | Δheading (rad) | "
             "Δspeed (m/s) | "
@@ -173,10 +193,14 @@ def comparison_markdown(rows: Sequence[Row], notes: Sequence[str] = ()) -> str:
             lines.append(f"| {r.scenario} | {r.planner} | "
                          + " | ".join([NOT_APPLICABLE] * (head.count(" | ") - 1)) + " |")
             continue
-        rate = "–" if math.isnan(r.success_rate) else f"{r.success_rate:.2f}"
+        rate = ("–" if math.isnan(r.success_rate)
+                else f"{r.success_rate:.2f} ({r.successes}/{r.attempted})")
+        ci = ("–" if math.isnan(r.success_ci_low)
+              else f"[{r.success_ci_low:.2f}, {r.success_ci_high:.2f}]")
         lines.append(" | ".join([
-            f"| {r.scenario}", r.planner,
-            rate + (f" ({r.errors} errors)" if r.errors else ""),
+            f"| {r.scenario}", r.planner, str(r.attempted),
+            rate + (f" ({r.errors} errors)" if r.errors else ""), ci,
+            str(r.successes_with_violations),
             str(r.collisions), str(r.timeouts), _pm(r.steps_mean, r.steps_std),
             _g(r.makespan_lower_bound, 0),
             _pm(r.path_length_mean, r.path_length_std), _g(r.min_separation, 2),
@@ -207,13 +231,34 @@ def comparison_csv(rows: Sequence[Row]) -> str:
     return buf.getvalue()
 
 
-def comparison_figure(rows: Sequence[Row]) -> Any:
-    """Success rate (top) and per-step compute time, median with a bar to p99 (bottom)."""
+def steps_over_bound(records: Sequence[Mapping[str, Any]]) -> dict[str, list[float]]:
+    """Per planner, the successful runs' steps over their makespan bound (≥ 1 for a run that
+    keeps the hard constraints), pooled over the scenarios; runs without a positive bound
+    are left out."""
+    ratios: dict[str, list[float]] = {}
+    for r in records:
+        if not is_finished(r) or r["outcome"] != "success":
+            continue
+        steps, bound = float(r.get("steps") or 0), float(r.get("makespan_lower_bound") or 0)
+        if bound > 0 and math.isfinite(bound):
+            ratios.setdefault(r["planner"], []).append(steps / bound)
+    return ratios
+
+
+def comparison_figure(rows: Sequence[Row],
+                      ratios: Mapping[str, Sequence[float]] | None = None) -> Any:
+    """Three panels: success rate per scenario × planner (clean successes solid, successes
+    with safety violations hatched on top, the 95 % Wilson interval as a line); steps over
+    the makespan bound per planner (box plot of the successful runs, `steps_over_bound`);
+    per-step compute time (median, line to p99). A cell not run is written "n/a"; a panel
+    without data says so."""
     import matplotlib as mpl
     from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
 
     from eospp.results.figures import _STYLE
 
+    ratios = ratios or {}
     scenarios = list(dict.fromkeys(r.scenario for r in rows))
     planners = list(dict.fromkeys(r.planner for r in rows))
     cell = {(r.scenario, r.planner): r for r in rows}
@@ -221,22 +266,64 @@ def comparison_figure(rows: Sequence[Row]) -> Any:
     width = 0.8 / max(len(planners), 1)
     x = np.arange(len(scenarios))
     with mpl.rc_context(_STYLE):
-        fig = Figure(figsize=(max(7.0, 1.1 * len(scenarios)), 5.0), dpi=200,
+        fig = Figure(figsize=(max(7.0, 1.1 * len(scenarios)), 7.5), dpi=200,
                      layout="constrained")
-        top, bottom = fig.subplots(2, 1, sharex=True)
+        top, middle, bottom = fig.subplots(3, 1)
+        timed = False
         for k, planner in enumerate(planners):
             got = [cell.get((s, planner)) for s in scenarios]
-            rate = [r.success_rate if r else np.nan for r in got]
+            got = [r if r is not None and r.applicable else None for r in got]  # None: n/a
+            offset = x - 0.4 + width * (k + 0.5)
+            n = np.array([r.attempted if r else 0 for r in got], dtype=float)
+            dirty = np.array([r.successes_with_violations if r else 0 for r in got], dtype=float)
+            clean = np.array([r.successes if r else 0 for r in got], dtype=float) - dirty
+            share = np.divide(1.0, n, out=np.zeros_like(n), where=n > 0)
+            top.bar(offset, clean * share, width, color=colors(k), label=planner)
+            top.bar(offset, dirty * share, width, bottom=clean * share, color="white",
+                    edgecolor=colors(k), hatch="////", linewidth=0.6)
             med = np.array([r.plan_time_ms_median if r else np.nan for r in got])
             p99 = np.array([r.plan_time_ms_p99 if r else np.nan for r in got])
-            offset = x - 0.4 + width * (k + 0.5)
-            top.bar(offset, rate, width, label=planner, color=colors(k))
-            bottom.bar(offset, med, width, color=colors(k))
-            bottom.vlines(offset, med, p99, color="black", linewidth=0.8)
-        top.set_ylabel("success rate")
+            shown = np.isfinite(med) & (med > 0)
+            timed |= bool(shown.any())
+            bottom.bar(offset[shown], med[shown], width, color=colors(k))
+            bottom.vlines(offset[shown], med[shown], p99[shown], color="black", linewidth=0.8)
+            for j, r in enumerate(got):
+                if r is None:
+                    for ax in (top, bottom):
+                        ax.text(offset[j], 0.5, NOT_APPLICABLE, transform=ax.get_xaxis_transform(),
+                                ha="center", va="center", rotation=90, color="0.4")
+                elif not math.isnan(r.success_ci_low):
+                    top.vlines(offset[j], r.success_ci_low, r.success_ci_high,
+                               color="black", linewidth=0.8)
+                    top.text(offset[j], r.success_rate, f"{r.successes}/{r.attempted}",
+                             ha="center", va="bottom", fontsize=5)
+        handles, _ = top.get_legend_handles_labels()
+        handles.append(Patch(facecolor="white", edgecolor="0.3", hatch="////",
+                             label="success with safety violations"))
+        top.set_ylabel("success rate\n(line: 95 % Wilson)")
         top.set_ylim(0.0, 1.05)
-        top.legend(ncols=min(len(planners), 6), loc="lower left", bbox_to_anchor=(0, 1.0))
-        bottom.set_yscale("log")
+        top.set_xticks(x, scenarios, rotation=20, ha="right")
+        top.legend(handles=handles, ncols=min(len(planners) + 1, 6), loc="lower left",
+                   bbox_to_anchor=(0, 1.0))
+        data = [list(ratios.get(p, ())) for p in planners]
+        where = [i for i, d in enumerate(data) if d]
+        if where:
+            middle.boxplot([data[i] for i in where], positions=where, widths=0.5)
+            middle.axhline(1.0, color="0.5", linewidth=0.6, linestyle="--")
+        for i, d in enumerate(data):
+            if not d:
+                middle.text(i, 0.5, "no successful run", transform=middle.get_xaxis_transform(),
+                            ha="center", va="center", rotation=90, color="0.4")
+        middle.set_xlim(-0.5, len(planners) - 0.5)
+        middle.set_xticks(range(len(planners)), planners)
+        middle.set_ylabel("steps / makespan bound\n(successful runs)")
+        if timed:
+            bottom.set_yscale("log")
+        else:
+            bottom.text(0.5, 0.5, "no step timed", transform=bottom.transAxes,
+                        ha="center", va="center", color="0.4")
+            bottom.set_yticks([])
+        bottom.set_xlim(-0.5, len(scenarios) - 0.5)
         bottom.set_ylabel("compute per step (ms)\nmedian, line to p99")
         bottom.set_xticks(x, scenarios, rotation=20, ha="right")
     return fig
@@ -261,6 +348,10 @@ def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[st
         f"{cfg['runs']} runs per scenario × planner, root seed {cfg['root_seed']}; run k of "
         "every planner flies the same world. Budget of the ES planners (eospp, baseline): "
         f"{manifest['budget_mode']}; the peers do a fixed computation per step.",
+        "Runs: attempted, those that failed with an error included. Success: successes over "
+        "runs attempted, with its 95 % Wilson score interval; successes with violations: "
+        "successful runs that had a safety violation (counted in Success too; drawn apart in "
+        "the figure). "
         "Steps and path length: mean ± sample std over the successful runs. Min separation "
         "and clearance: smallest over all runs, over the executed motion. Safety violations: "
         "steps with separation < d_uav or clearance < d_obs, summed over runs / runs with any.",
@@ -278,5 +369,5 @@ def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[st
     atomic_write_text(out / "comparison.csv", comparison_csv(rows))
     atomic_write_text(out / "comparison.md", "# EOSPP and its peers\n\n"
                       + comparison_markdown(rows, notes))
-    save_figure(comparison_figure(rows), out / f"comparison.{fmt}")
+    save_figure(comparison_figure(rows, steps_over_bound(records)), out / f"comparison.{fmt}")
     return rows

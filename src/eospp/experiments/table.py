@@ -121,6 +121,22 @@ def summarize(records: Sequence[Mapping[str, Any]],
     return cells
 
 
+#: z of a two-sided 95 % interval.
+Z95 = 1.959963984540054
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a success rate: `successes` of `n` runs (nan, nan for
+    n = 0). Unlike the normal approximation it stays inside [0, 1] and is not empty at
+    0 or n successes."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
 def _mean(values: Sequence[float]) -> float:
     return float(np.mean(values)) if values else math.nan
 
