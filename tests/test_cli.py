@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -165,3 +168,130 @@ def test_run_3d_writes_the_3d_figure_trajectory_and_metrics(tmp_path, capsys):
     assert rows[0, 3] != rows[-1, 3]
     assert cli.main(["animate", str(out), "--formats", "gif", "--max-frames", "4"]) == 0
     assert (out / "animation.gif").is_file()  # from the top, z as colour
+
+
+# --- what the messages say -------------------------------------------------------------
+
+
+def _help(capsys, *argv: str) -> str:
+    with pytest.raises(SystemExit) as stop:
+        cli.main([*argv, "--help"])
+    assert stop.value.code == 0
+    return " ".join(capsys.readouterr().out.split())  # argparse's line breaks undone
+
+
+def test_preset_help_describes_every_preset_and_names_the_real_default(capsys):
+    from eospp.planners.settings import PlannerSettings, Preset
+
+    text = _help(capsys, "run")
+    assert PlannerSettings().preset == Preset.GUIDED
+    assert ("guided (default: geodesic guidance round the obstacles, a 5-step horizon, "
+            "makespan-first assignment)") in text
+    assert "paper (the paper's ES exactly)" in text and "fast (per-UAV coevolution" in text
+    assert "paper's ES (default)" not in text
+
+
+def test_a_3d_run_writes_the_replay_its_help_promises(tmp_path, capsys):
+    text = _help(capsys, "run")
+    assert "replay.html (a browser replay; a 3D run from the top" in text
+    assert "(2D runs)" not in text
+    assert cli.main(["run", "--scenario", "3d-calm", "--generations", "1", "--out",
+                     str(tmp_path)]) == 0
+    assert "<canvas" in (tmp_path / "replay.html").read_text(encoding="utf-8")
+    summary = capsys.readouterr().out
+    assert "replay.html" in summary and "lower bound" not in summary
+    steps_line = next(x for x in summary.splitlines() if x.startswith("  steps "))
+    assert "makespan bound " in steps_line
+
+
+def test_the_summary_names_each_step_bound_and_says_when_one_was_beaten():
+    from eospp.cli.run import _step_bounds
+
+    s = {"makespan_lower_bound": 47, "lower_bound_steps": 53, "steps": 47,
+         "outcome": "success"}
+    assert _step_bounds(s) == ("makespan bound 47, step bound of the first assignment 53 "
+                               "(beaten: the targets were re-assigned)")
+    assert _step_bounds({**s, "steps": 60}) == ("makespan bound 47, step bound of the first "
+                                                "assignment 53")
+    assert _step_bounds({**s, "lower_bound_steps": 47}) == "makespan bound 47"
+
+
+def test_a_builtin_name_given_as_a_file_suggests_the_scenario_option(capsys, tmp_path,
+                                                                     monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no file named wind here
+    assert cli.main(["run", "wind"]) == 2
+    err = _one_line_error(capsys)
+    assert "wind: cannot read file" in err and err.endswith("did you mean --scenario wind?\n")
+    assert cli.main(["run", "nowhere.toml"]) == 2
+    assert "did you mean" not in _one_line_error(capsys)
+
+
+def test_a_bare_run_says_on_stderr_which_scenario_it_flies(capsys):
+    assert cli.main(["run", "--generations", "1", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ("eospp: no scenario given: flying the built-in 'obstacle' "
+                            "(eospp scenarios lists them)\n")
+    assert json.loads(captured.out)["scenario"] == "obstacle"
+
+
+def test_counts_in_the_summary_take_the_singular_for_one():
+    import dataclasses
+
+    from eospp.cli.run import human_summary
+    from eospp.optimizers.budget import Budget
+    from eospp.results.metrics import result_summary
+    from eospp.results.text import counted
+    from eospp.scenario import builtin_scenario
+    from eospp.world.loop import run
+
+    assert (counted(1, "step"), counted(0, "step"), counted(2, "UAV")) == (
+        "1 step", "0 steps", "2 UAVs")
+    sc = builtin_scenario("calm")
+    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=1))
+    s = result_summary(run(sc, "eospp", seed=0, budget=Budget(generations=1)))
+    s["budget"] = {"seconds": 1e-9}  # every step over it
+    text = human_summary(s)
+    assert "timeout after 1 step (" in text and ": 1 step over it" in text
+    assert "0 infeasible steps" in text
+
+
+@pytest.mark.parametrize("argv, prefix", [
+    (["scenarios", "show", "bogus"], "eospp scenarios show: unknown scenario 'bogus'"),
+    (["compare", "--scenarios", "bogus", "--planners", "capt"],
+     "--scenarios: unknown scenario 'bogus'"),
+    (["run", "--scenario", "bogus"], "--scenario: unknown scenario 'bogus'"),
+])
+def test_an_unknown_scenario_is_reported_under_the_option_that_named_it(capsys, tmp_path,
+                                                                        argv, prefix):
+    assert cli.main([*argv, *(["--out", str(tmp_path / "D")] if "compare" in argv else [])]
+                    ) == 2
+    assert _one_line_error(capsys).startswith(f"eospp: error: {prefix} (built-ins: ")
+
+
+@pytest.mark.skipif(importlib.util.find_spec("PyFlyt") is None,
+                    reason="PyFlyt is not installed: pip install 'eospp[pyflyt]'")
+def test_the_pyflyt_plant_prints_nothing_of_pybullet(tmp_path):
+    from eospp.scenario import builtin_text
+
+    path = tmp_path / "short.toml"
+    path.write_text(builtin_text("calm").replace("max_steps = 500", "max_steps = 3"))
+    done = subprocess.run([sys.executable, "-m", "eospp", "run", str(path), "--plant",
+                           "pyflyt", "--generations", "1", "--json"], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0
+    assert done.stderr == ""  # no build banner, argv or escape codes
+    assert json.loads(done.stdout)["plant"] == "pyflyt"
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["scenarios"], ["scenarios", "show", "nope"],
+                                  ["nope"]])
+def test_help_listing_and_usage_errors_import_no_numerical_package(argv):
+    """`eospp --help`, `eospp scenarios` and bad input answer at once: no numpy, numba,
+    scipy or matplotlib is imported for them (benchmarks/cli_latency.py times them)."""
+    code = ("import sys\nfrom eospp.cli import main\ntry:\n    main(sys.argv[1:])\n"
+            "except SystemExit:\n    pass\n"
+            "print(sorted(m for m in ('numpy', 'numba', 'scipy', 'matplotlib') "
+            "if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True,
+                          text=True, timeout=120)
+    assert done.stdout.splitlines()[-1] == "[]", done.stderr

@@ -33,15 +33,35 @@ from eospp.cli.options import (
 EXIT_OUTPUT = 1  # standard output could not be written (a full disk), not bad input
 
 
-def build_parser() -> CliParser:
-    from eospp.cli import animate, bench, compare, planners, reproduce, run, scenarios
+#: The commands, in the order `eospp --help` lists them: each a module of this package with
+#: `HELP` (its one line there) and `add_parser(sub)`.
+COMMANDS = ("run", "animate", "bench", "scenarios", "planners", "reproduce", "compare")
 
+
+def build_parser(argv: Sequence[str] | None = None) -> CliParser:
+    """The parser of `argv` (default: the process's arguments). Only the command named in
+    `argv` gets its options, whose choices and defaults come from the library; the others
+    are listed by their `HELP` line alone, so `eospp --help` and a command's usage errors
+    import only what that command needs."""
+    import importlib
+
+    chosen = _command_in(sys.argv[1:] if argv is None else argv)
     parser = CliParser(prog="eospp", description="Evolutionary online swarm path planning.")
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", parser_class=CliParser, metavar="COMMAND")
-    for command in (run, animate, bench, scenarios, planners, reproduce, compare):
-        command.add_parser(sub)
+    for name in COMMANDS:
+        command = importlib.import_module(f"eospp.cli.{name}")
+        if name == chosen:
+            command.add_parser(sub)
+        else:
+            sub.add_parser(name, help=command.HELP)
     return parser
+
+
+def _command_in(argv: Sequence[str]) -> str | None:
+    """The command `argv` names: its first word not an option (the top level's options,
+    --help and --version, take no value)."""
+    return next((word for word in argv if not word.startswith("-")), None)
 
 
 class Terminated(KeyboardInterrupt):
@@ -115,15 +135,25 @@ def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
     return None
 
 
-def _main(argv: Sequence[str] | None) -> int:
-    from eospp.experiments.executors import ExecutorError
-    from eospp.experiments.runner import SweepError
-    from eospp.planners.base import PlannerUnavailable
-    from eospp.results.files import FolderRefused
-    from eospp.scenario import ScenarioError
+# The library's errors of bad input, by module and class: each is reported as one line, exit
+# status 2. A module not imported yet raised none of them, so none is imported to check.
+_INPUT_ERRORS = (("eospp.scenario.errors", "ScenarioError"),
+                 ("eospp.planners.base", "PlannerUnavailable"),
+                 ("eospp.experiments.runner", "SweepError"),
+                 ("eospp.experiments.executors", "ExecutorError"),
+                 ("eospp.results.files", "FolderRefused"))
 
+
+def _is_input_error(exc: BaseException) -> bool:
+    if isinstance(exc, UsageError):
+        return True
+    return any(module in sys.modules and isinstance(exc, getattr(sys.modules[module], name))
+               for module, name in _INPUT_ERRORS)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     try:
-        parser = build_parser()
+        parser = build_parser(argv)
         args = parser.parse_args(argv)
         if args.version:
             from eospp import __version__
@@ -138,29 +168,39 @@ def _main(argv: Sequence[str] | None) -> int:
             return code
         sys.stdout.flush()
         return EXIT_OK
-    except (UsageError, ScenarioError, PlannerUnavailable, SweepError,
-            ExecutorError, FolderRefused) as exc:
-        print(f"eospp: error: {terminal_safe(exc)}", file=sys.stderr)
-        return EXIT_USAGE
-    except BrokenPipeError:
+    except Exception as exc:
+        if _is_input_error(exc):
+            print(f"eospp: error: {terminal_safe(exc)}", file=sys.stderr)
+            return EXIT_USAGE
+        code = _output_error(exc)
+        if code is None:
+            raise
+        return code
+    except KeyboardInterrupt:
+        print("eospp: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _output_error(exc: Exception) -> int | None:
+    """The exit status of a closed pipe (0), a full standard output (1) or an output path
+    that cannot be written (2), after its one line on stderr; None for any other exception."""
+    if isinstance(exc, BrokenPipeError):
         # The reader went away (`| head`): end quietly, as `git log | head` does, and keep
         # Python from reporting the pipe again when it flushes stdout at exit.
         _silence_stdout()
         return EXIT_OK
-    except OSError as exc:
-        if exc.filename is None and (exc.errno in _OUTPUT_ERRNOS or _is_stdout_error()):
-            _silence_stdout()
-            print(f"eospp: error: cannot write standard output ({exc.strerror or exc})",
-                  file=sys.stderr)
-            return EXIT_OUTPUT
-        # an output path that cannot be written
-        where = f": {exc.filename}" if exc.filename else ""
-        print(f"eospp: error: {terminal_safe(exc.strerror or exc)}{terminal_safe(where)}",
+    if not isinstance(exc, OSError):
+        return None
+    if exc.filename is None and (exc.errno in _OUTPUT_ERRNOS or _is_stdout_error()):
+        _silence_stdout()
+        print(f"eospp: error: cannot write standard output ({exc.strerror or exc})",
               file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("eospp: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return EXIT_OUTPUT
+    # an output path that cannot be written
+    where = f": {exc.filename}" if exc.filename else ""
+    print(f"eospp: error: {terminal_safe(exc.strerror or exc)}{terminal_safe(where)}",
+          file=sys.stderr)
+    return EXIT_USAGE
 
 
 # An unnamed write that fails with one of these is standard output's (eospp's own files are

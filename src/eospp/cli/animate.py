@@ -9,9 +9,10 @@ from typing import Any
 
 from eospp.cli.options import EXIT_OK, UsageError, positive_float, positive_int
 
+HELP = "animation.gif (and .mp4) of a run saved with --out"
 
 def add_parser(sub: Any) -> None:
-    p = sub.add_parser("animate", help="animation.gif (and .mp4) of a run saved with --out")
+    p = sub.add_parser("animate", help=HELP)
     p.add_argument("dir", metavar="DIR", help="a folder written by eospp run --out")
     p.add_argument("--max-frames", type=positive_int, metavar="F",
                    help="longer runs are subsampled to F evenly spaced steps (default 150)")

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from eospp.cli.options import EXIT_OK, positive_int
 
+HELP = "speed, quality at tiny budgets, scale (docs/performance.md)"
 
 def _positive_list(text: str) -> tuple[int, ...]:
     """argparse type: a comma-separated list of positive integers, e.g. "1,2,5"."""
@@ -36,7 +37,7 @@ def add_parser(sub) -> None:
     """Register `eospp bench` on the CLI's subparsers."""
     from eospp.bench.report import SIZES
 
-    p = sub.add_parser("bench", help="speed, quality at tiny budgets, scale (docs/performance.md)")
+    p = sub.add_parser("bench", help=HELP)
     p.add_argument("--size", choices=tuple(SIZES), default="quick")
     p.add_argument("--out", metavar="FILE.json", help="write the results as JSON")
     p.add_argument("--part", choices=("all", "curve", "scale"), default="all",

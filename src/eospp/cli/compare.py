@@ -17,6 +17,7 @@ from eospp.cli.options import (
     sweep_options,
 )
 
+HELP = "EOSPP beside ORCA, a CBF filter, CAPT and the baseline"
 
 def parse_list(text: str, what: str) -> list[str]:
     items = [s.strip() for s in text.split(",") if s.strip()]
@@ -29,7 +30,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Register `eospp compare` on the CLI's subparsers."""
     from eospp.experiments.compare import DEFAULT_PLANNERS, DEFAULT_SCENARIOS
 
-    p = sub.add_parser("compare", help="EOSPP beside ORCA, a CBF filter, CAPT and the baseline",
+    p = sub.add_parser("compare", help=HELP,
                        description="EOSPP side by side with the planners people use "
                        "instead, on the same seeds.")
     p.add_argument("--planners", default=",".join(DEFAULT_PLANNERS), metavar="LIST",
@@ -55,7 +56,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from eospp.experiments.runner import Progress, Sweep, is_finished, make_specs
 
     planners = parse_list(args.planners, "planners")
-    scenarios = load_scenarios(parse_list(args.scenarios, "scenarios"))
+    from eospp.scenario import ScenarioError
+
+    try:
+        scenarios = load_scenarios(parse_list(args.scenarios, "scenarios"))
+    except ScenarioError as exc:
+        raise UsageError(f"--scenarios: {exc}") from None
     if len({s.name for s in scenarios}) != len(scenarios):
         raise UsageError("--scenarios: two scenarios share a name")
     check_planners(planners, scenarios[0])

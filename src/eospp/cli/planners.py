@@ -9,10 +9,11 @@ from typing import Any
 
 from eospp.cli.options import EXIT_OK, UsageError, terminal_safe
 
+HELP = ("list the planners (built-in and plug-ins) with what they "
+        "fly, or show one and its parameters")
 
 def add_parser(sub: Any) -> None:
-    pl = sub.add_parser("planners", help="list the planners (built-in and plug-ins) with what "
-                                         "they fly, or show one and its parameters")
+    pl = sub.add_parser("planners", help=HELP)
     pl.add_argument("action", nargs="?", choices=("show",))
     pl.add_argument("name", nargs="?", metavar="NAME")
     pl.set_defaults(func=cmd_planners)

@@ -18,14 +18,16 @@ from eospp.cli.options import (
     nonneg_int,
     terminal_safe,
 )
+from eospp.results.text import counted
 
+HELP = "fly one run and report its metrics"
 
 def add_parser(sub: Any) -> None:
-    from eospp.planners.settings import Preset
+    from eospp.planners.settings import PlannerSettings, Preset
     from eospp.problem.step import CollisionCheck
     from eospp.world.registry import PLANNER_NAMES
 
-    run = sub.add_parser("run", help="fly one run and report its metrics")
+    run = sub.add_parser("run", help=HELP)
     src = run.add_mutually_exclusive_group()
     src.add_argument("file", nargs="?", metavar="FILE.toml", help="a scenario file")
     src.add_argument("--scenario", metavar="NAME", help="a built-in scenario (eospp scenarios)")
@@ -39,13 +41,22 @@ def add_parser(sub: Any) -> None:
     run.add_argument("--plant", choices=("kinematic", "pyflyt"),
                      help="what flies the commands: eq. (2) (default) or simulated "
                           "quadrotors (pip install 'eospp[pyflyt]'; docs/dynamics.md)")
+    default = PlannerSettings().preset
+    described = {Preset.GUIDED: "geodesic guidance round the obstacles, a "
+                                f"{PlannerSettings().horizon}-step horizon, makespan-first "
+                                "assignment",
+                 Preset.PAPER: "the paper's ES exactly",
+                 Preset.FAST: "per-UAV coevolution, docs/performance.md"}
     run.add_argument("--preset", choices=tuple(Preset),
-                     help="eospp optimizer: the paper's ES (default) or the fast "
-                          "per-UAV coevolution (docs/performance.md)")
+                     help="the eospp planner: " + "; ".join(
+                         f"{p} ({'default: ' if p == default else ''}{described[p]})"
+                         for p in Preset))
     run.add_argument("--out", metavar="DIR",
-                     help="write trajectory.npz, metrics.json, the figures and replay.html "
-                          "(2D runs) here (created if missing; files of those names already "
-                          "in DIR are overwritten, anything else is left alone)")
+                     help="write trajectory.npz, metrics.json, trajectory.png, anytime.png "
+                          "and replay.html (a browser replay; a 3D run from the top with "
+                          "height as colour, or from the side) here (created if missing; "
+                          "files of those names already in DIR are overwritten, anything "
+                          "else is left alone)")
     run.add_argument("--animate", action="store_true",
                      help="with --out: also write animation.gif (and animation.mp4 where "
                           "ffmpeg is available); a 3D run from the top, z as colour")
@@ -58,12 +69,27 @@ def add_parser(sub: Any) -> None:
     run.set_defaults(func=cmd_run)
 
 
+DEFAULT_SCENARIO = "obstacle"  # flown by a bare `eospp run`
+
+
 def _scenario_from_args(args: argparse.Namespace) -> Any:  # Scenario
-    from eospp.scenario import builtin_scenario, load_scenario
+    from eospp.scenario import ScenarioError, builtin_names, builtin_scenario, load_scenario
 
     if args.file is not None:
-        return load_scenario(args.file)
-    return builtin_scenario(args.scenario or "obstacle")
+        try:
+            return load_scenario(args.file)
+        except ScenarioError as exc:
+            name = args.file.removesuffix(".toml")
+            if name in builtin_names() and not Path(args.file).exists():
+                raise UsageError(f"{exc}; did you mean --scenario {name}?") from None
+            raise
+    if args.scenario is None:
+        print(f"eospp: no scenario given: flying the built-in {DEFAULT_SCENARIO!r} "
+              "(eospp scenarios lists them)", file=sys.stderr)
+    try:
+        return builtin_scenario(args.scenario or DEFAULT_SCENARIO)
+    except ScenarioError as exc:
+        raise UsageError(f"--scenario: {exc}") from None
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -199,27 +225,27 @@ def human_summary(s: dict, out: Path | None = None, written: list[str] | None = 
         return "none" if value is None else f"{value:.2f}{unit}"
 
     head = (f"{terminal_safe(s['scenario'])} · {terminal_safe(s['planner'])} · seed "
-            f"{s['seed']}: {s['outcome']} after {s['steps']} steps "
+            f"{s['seed']}: {s['outcome']} after {counted(s['steps'], 'step')} "
             f"({s['flight_time']:.1f} s of flight)")
     lines = [head]
     if s.get("collision"):
         lines.append(f"  collision: {terminal_safe(s['collision'])}")
     lines += [
-        f"  steps        {s['steps']:>8d}    lower bound {s['lower_bound_steps']}",
-        f"  path length  {s['path_length']:>8.1f} m  lower bound "
+        f"  steps        {s['steps']:>8d}    {_step_bounds(s)}",
+        f"  path length  {s['path_length']:>8.1f} m  straight lines of the first assignment "
         f"{s['lower_bound_path_length']:.1f} m",
         f"  min separation {m(s['min_separation'])}, min clearance {m(s['min_clearance'])}, "
         f"safety violations {s['safety_violations']}, steps outside the workspace "
         f"{s['workspace_violations']}",
         f"  planning: {s['mean_generations']:.1f} generations/step; time per step p50 "
         f"{s['plan_time_ms_p50']:.1f} ms, p99 {s['plan_time_ms_p99']:.1f} ms, max "
-        f"{s['plan_time_ms_max']:.1f} ms; {s['infeasible_steps']} infeasible steps",
+        f"{s['plan_time_ms_max']:.1f} ms; {counted(s['infeasible_steps'], 'infeasible step')}",
     ]
     budget = s.get("budget") or {}
     if budget.get("seconds"):
         limit = budget["seconds"] * 1000.0
         over = sum(t > limit for t in s["per_step"]["plan_time_ms"])
-        lines.append(f"  budget {limit:.1f} ms/step: {over} steps over it")
+        lines.append(f"  budget {limit:.1f} ms/step: {counted(over, 'step')} over it")
         if s.get("budget_overrun_ms"):
             o = s["budget_overrun_ms"]
             lines[-1] += (f" (plan time − budget: p50 {o['p50']:+.2f}, p99 {o['p99']:+.2f}, "
@@ -232,3 +258,16 @@ def human_summary(s: dict, out: Path | None = None, written: list[str] | None = 
     if s.get("interrupted"):
         lines.append("  interrupted: the record stops at the last completed step")
     return "\n".join(lines)
+
+
+def _step_bounds(s: dict) -> str:
+    """The two step bounds of a summary, each named: the makespan bound, which no run that
+    keeps the hard constraints beats, and the step bound of the first assignment (straight
+    lines at top speed), which a planner that re-assigns the targets on the way can beat."""
+    text = f"makespan bound {s['makespan_lower_bound']}"
+    step = s["lower_bound_steps"]
+    if step != s["makespan_lower_bound"]:
+        text += f", step bound of the first assignment {step}"
+        if s["outcome"] == "success" and s["steps"] < step:
+            text += " (beaten: the targets were re-assigned)"
+    return text

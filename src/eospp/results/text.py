@@ -26,3 +26,8 @@ def markdown_text(text: object) -> str:
     punctuation that means something within a line backslash-escaped (no emphasis, code,
     link or table cell); ``& < >`` as HTML entities (no tag)."""
     return _MARKDOWN_INLINE.sub(r"\\\1", terminal_safe(text)).translate(_HTML)
+
+
+def counted(count: int, noun: str, plural: str | None = None) -> str:
+    """`count` and the noun in the number it takes: "1 step", "2 steps", "0 UAVs"."""
+    return f"{count} {noun if count == 1 else plural or noun + 's'}"

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import tomllib
 from importlib import resources
+from typing import TYPE_CHECKING
 
 from eospp.scenario.errors import ScenarioError
-from eospp.scenario.model import Scenario
-from eospp.scenario.reader import parse_scenario
+
+if TYPE_CHECKING:
+    from eospp.scenario.model import Scenario
 
 
 def _folder():
@@ -22,11 +25,18 @@ def builtin_names() -> list[str]:
 def builtin_text(name: str) -> str:
     """The TOML text of a built-in scenario."""
     if name not in builtin_names():
-        raise ScenarioError(f"--scenario: unknown scenario {name!r} (built-ins: "
+        raise ScenarioError(f"unknown scenario {name!r} (built-ins: "
                             f"{', '.join(builtin_names())})")
     return _folder().joinpath(f"{name}.toml").read_text("utf-8")
 
 
 def builtin_scenario(name: str) -> Scenario:
     """A built-in scenario by name (`calm`, `obstacle`, `obstacle-blocking`, `wind`, …)."""
+    from eospp.scenario.reader import parse_scenario  # the model and numpy: not to list names
+
     return parse_scenario(builtin_text(name), default_name=name, source=f"{name}.toml")
+
+
+def builtin_description(name: str) -> str:
+    """The one-line `description` of a built-in scenario, read without building it."""
+    return str(tomllib.loads(builtin_text(name)).get("description", ""))

@@ -17,6 +17,7 @@ the velocity controllers work against it), not as the velocity added by eq. (2).
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import sys
 from collections.abc import Iterator
@@ -39,25 +40,34 @@ MAX_CLIMB = 1.0  # m/s
 
 
 @contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """pybullet and PyFlyt print to the process's stdout (C and Python) when they load and
-    connect: send that to stderr, so `eospp run --json` still prints one JSON object."""
+def _silenced() -> Iterator[None]:
+    """pybullet prints its build banner, its argv and cursor-moving escape codes on the
+    process's stdout (from C) when it loads and connects: point file descriptors 1 and 2
+    (and Python's sys.stdout, sys.stderr) at /dev/null meanwhile, so standard output stays
+    the run's summary or its one JSON object and stderr eospp's own messages."""
     sys.stdout.flush()
-    saved = os.dup(1)
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(2, 1)
-        with contextlib.redirect_stdout(sys.stderr):
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        with open(os.devnull, "w") as sink, contextlib.redirect_stdout(sink), \
+                contextlib.redirect_stderr(sink):
             yield
     finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
+        with contextlib.suppress(Exception):  # what C buffered goes to /dev/null too
+            ctypes.CDLL(None).fflush(None)
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
 
 
 def load_aviary() -> Any:
     """PyFlyt's Aviary class, or PlantUnavailable naming the extra."""
     try:
-        with _quiet_stdout():
+        with _silenced():
             from PyFlyt.core import Aviary
     except ImportError as exc:
         raise PlantUnavailable(f"plant.kind: 'pyflyt' needs the PyFlyt package ({exc.name} "
@@ -86,7 +96,7 @@ class PyFlytPlant:
         self._wind = np.zeros(3)
         n = len(instance.start)
         start = np.column_stack([instance.start, np.full(n, self.altitude)])
-        with _quiet_stdout():
+        with _silenced():
             self.aviary = aviary_class(start_pos=start, start_orn=np.zeros((n, 3)),
                                        drone_type="quadx", render=False, seed=0)
         self.aviary.set_mode(MODE_GROUND_VELOCITY)
