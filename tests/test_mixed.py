@@ -195,7 +195,7 @@ def test_compare_reports_a_refusing_planner_as_not_applicable(tmp_path, capsys) 
     assert "capt" not in rows  # not run: the planner refuses the scenario
     table = capsys.readouterr().out
     assert "| mixed | capt | n/a | n/a |" in table
-    assert "| mixed | eospp | 1.00 |" in table
+    assert "| mixed | eospp | 1 | 1.00 (1/1) |" in table
 
 
 def test_a_mixed_run_record_round_trips_its_top_speeds_and_radii(mixed_run, tmp_path) -> None:
