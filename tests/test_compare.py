@@ -121,7 +121,7 @@ def test_every_comparison_output_is_written_when_every_run_fails(tmp_path, monke
     line = next(x for x in table.splitlines() if x.startswith("| short | capt |"))
     assert line.startswith("| short | capt | 1 | 0.00 (0/1) | [0.00, 0.79] | 0 | 0 | 1 |")
     crash = next(x for x in table.splitlines() if x.startswith("| short | test_compare:Crash"))
-    assert "| 1 | 0.00 (0/1) (1 errors) | [0.00, 0.79] |" in crash
+    assert "| 1 | 0.00 (0/1) (1 error) | [0.00, 0.79] |" in crash
 
 
 def test_a_sweep_mixing_n_a_failed_and_successful_cells_is_drawn(tmp_path):

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -364,7 +365,8 @@ def test_sigterm_to_a_sweep_of_the_most_runs_exits_143_at_once_with_little_memor
             proc.kill()
             proc.communicate()
     assert proc.returncode == 143, stderr[-2000:]
-    assert "Traceback" not in stderr and "finished runs kept" in stderr
+    assert "Traceback" not in stderr
+    assert re.search(r"interrupted; \d+ finished runs? kept in ", stderr)  # 1 run: "run"
     assert peak_kb < 700_000, f"{peak_kb} kB"  # about 270 MB, what one run's sweep holds
     assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
     assert len(read_runs_csv(out / "runs.csv")) == len(list((out / "runs").glob("*.json")))

@@ -16,6 +16,7 @@ from eospp.cli.options import (
     command_line,
     sweep_options,
 )
+from eospp.results.text import counted
 
 HELP = "EOSPP beside ORCA, a CBF filter, CAPT and the baseline"
 
@@ -75,7 +76,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         kept = sum(is_finished(r) for r in Sweep(out, make_specs(
             scenarios, planners, opts["root_seed"], opts["runs"], opts["budget"])).records())
-        print(f"eospp: interrupted; {kept} finished runs kept in {out} "
+        print(f"eospp: interrupted; {counted(kept, 'finished run')} kept in {out} "
               "(continue with --resume)", file=sys.stderr)
         return EXIT_INTERRUPTED
     t0 = time.perf_counter()
@@ -85,7 +86,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                                      f"comparison.{args.format}"]}
     write_manifest(out, manifest)
     failed = sum(not is_finished(r) for r in records)
-    print(f"{len(records)} runs ({failed} failed with an error) in "
+    print(f"{counted(len(records), 'run')} ({failed} failed with an error) in "
           f"{manifest['wall_time_s']:.0f} s; wrote {out}/runs.csv, comparison.md, "
           f"comparison.csv, comparison.{args.format}, manifest.json", file=sys.stderr)
     print(comparison_markdown(rows), end="")

@@ -15,6 +15,7 @@ from eospp.cli.options import (
     command_line,
     sweep_options,
 )
+from eospp.results.text import counted
 
 HELP = "the paper's experiments: Table II and Figs. 3-8"
 
@@ -60,7 +61,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                    for r in Sweep(out, make_specs(paper_scenarios(args.collision_check),
                                                   PAPER_PLANNERS, opts["root_seed"],
                                                   opts["runs"], opts["budget"])).records())
-        print(f"eospp: interrupted; {kept} finished runs kept in {out} "
+        print(f"eospp: interrupted; {counted(kept, 'finished run')} kept in {out} "
               "(continue with --resume)", file=sys.stderr)
         return EXIT_INTERRUPTED
     t0 = time.perf_counter()
@@ -70,7 +71,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     write_manifest(out, manifest)
     failed = sum(not is_finished(r) for r in records)
     ok = sum(bool(r.get("success")) for r in records)
-    print(f"{len(records)} runs ({ok} successful, {failed} failed with an error) in "
+    print(f"{counted(len(records), 'run')} ({ok} successful, {failed} failed with an error) in "
           f"{manifest['wall_time_s']:.0f} s; wrote {out}/runs.csv, table2.md, table2.csv, "
           f"manifest.json and {len(figures)} figures", file=sys.stderr)
     print(table_markdown(summarize(records)), end="")

@@ -28,6 +28,7 @@ import numpy as np
 
 from eospp.experiments.runner import Sweep, SweepError, is_finished
 from eospp.experiments.table import _g, _pm, summarize, wilson_interval
+from eospp.results.text import counted
 from eospp.scenario import Scenario
 
 DEFAULT_PLANNERS = ("eospp", "baseline", "orca", "orca-levels", "cbf", "capt")
@@ -199,7 +200,7 @@ def comparison_markdown(rows: Sequence[Row], notes: Sequence[str] = ()) -> str:
               else f"[{r.success_ci_low:.2f}, {r.success_ci_high:.2f}]")
         lines.append(" | ".join([
             f"| {r.scenario}", r.planner, str(r.attempted),
-            rate + (f" ({r.errors} errors)" if r.errors else ""), ci,
+            rate + (f" ({counted(r.errors, 'error')})" if r.errors else ""), ci,
             str(r.successes_with_violations),
             str(r.collisions), str(r.timeouts), _pm(r.steps_mean, r.steps_std),
             _g(r.makespan_lower_bound, 0),

@@ -15,6 +15,7 @@ import numpy as np
 
 from eospp.experiments.runner import is_finished
 from eospp.results.files import atomic_write_text
+from eospp.results.text import counted
 
 
 @dataclass(frozen=True)
@@ -195,7 +196,8 @@ def table_markdown(cells: Sequence[Cell], notes: Sequence[str] = ()) -> str:
             f"| {c.scenario}", c.planner, rate,
             _pm(c.path_length_mean, c.path_length_std),
             _pm(c.steps_mean, c.steps_std),
-            f"{c.collisions} / {c.timeouts}" + (f" ({c.errors} errors)" if c.errors else ""),
+            f"{c.collisions} / {c.timeouts}"
+            + (f" ({counted(c.errors, 'error')})" if c.errors else ""),
             str(c.workspace_violations),
             _g(c.lower_bound_path_length), _g(c.lower_bound_steps, 0),
             _g(c.makespan_lower_bound, 0), _g(c.mean_heading_change, 3),
