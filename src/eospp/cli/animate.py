@@ -11,6 +11,7 @@ from eospp.cli.options import EXIT_OK, UsageError, positive_float, positive_int
 
 HELP = "animation.gif (and .mp4) of a run saved with --out"
 
+
 def add_parser(sub: Any) -> None:
     p = sub.add_parser("animate", help=HELP)
     p.add_argument("dir", metavar="DIR", help="a folder written by eospp run --out")

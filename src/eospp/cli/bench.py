@@ -9,6 +9,7 @@ from eospp.cli.options import EXIT_OK, positive_int
 
 HELP = "speed, quality at tiny budgets, scale (docs/performance.md)"
 
+
 def _positive_list(text: str) -> tuple[int, ...]:
     """argparse type: a comma-separated list of positive integers, e.g. "1,2,5"."""
     try:

@@ -20,6 +20,7 @@ from eospp.results.text import counted
 
 HELP = "EOSPP beside ORCA, a CBF filter, CAPT and the baseline"
 
+
 def parse_list(text: str, what: str) -> list[str]:
     items = [s.strip() for s in text.split(",") if s.strip()]
     if not items:
@@ -55,10 +56,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from eospp.experiments.manifest import write_manifest
     from eospp.experiments.reproduce import run_experiment
     from eospp.experiments.runner import Progress, Sweep, is_finished, make_specs
-
-    planners = parse_list(args.planners, "planners")
     from eospp.scenario import ScenarioError
 
+    planners = parse_list(args.planners, "planners")
     try:
         scenarios = load_scenarios(parse_list(args.scenarios, "scenarios"))
     except ScenarioError as exc:

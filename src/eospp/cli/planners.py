@@ -12,6 +12,7 @@ from eospp.cli.options import EXIT_OK, UsageError, terminal_safe
 HELP = ("list the planners (built-in and plug-ins) with what they "
         "fly, or show one and its parameters")
 
+
 def add_parser(sub: Any) -> None:
     pl = sub.add_parser("planners", help=HELP)
     pl.add_argument("action", nargs="?", choices=("show",))

@@ -19,6 +19,7 @@ from eospp.results.text import counted
 
 HELP = "the paper's experiments: Table II and Figs. 3-8"
 
+
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Register `eospp reproduce` on the CLI's subparsers."""
     from eospp.experiments.reproduce import PAPER_COLLISION_CHECK

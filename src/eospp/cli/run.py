@@ -22,6 +22,7 @@ from eospp.results.text import counted
 
 HELP = "fly one run and report its metrics"
 
+
 def add_parser(sub: Any) -> None:
     from eospp.planners.settings import PlannerSettings, Preset
     from eospp.problem.step import CollisionCheck

@@ -10,6 +10,7 @@ from eospp.cli.options import EXIT_OK, UsageError, terminal_safe
 
 HELP = "list the built-in scenarios, or show one as TOML"
 
+
 def add_parser(sub: Any) -> None:
     sc = sub.add_parser("scenarios", help=HELP)
     sc.add_argument("action", nargs="?", choices=("show",))
