@@ -16,6 +16,9 @@ from eospp.cli.options import (
     command_line,
     sweep_options,
 )
+from eospp.results.text import counted
+
+HELP = "EOSPP beside ORCA, a CBF filter, CAPT and the baseline"
 
 
 def parse_list(text: str, what: str) -> list[str]:
@@ -29,7 +32,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Register `eospp compare` on the CLI's subparsers."""
     from eospp.experiments.compare import DEFAULT_PLANNERS, DEFAULT_SCENARIOS
 
-    p = sub.add_parser("compare", help="EOSPP beside ORCA, a CBF filter, CAPT and the baseline",
+    p = sub.add_parser("compare", help=HELP,
                        description="EOSPP side by side with the planners people use "
                        "instead, on the same seeds.")
     p.add_argument("--planners", default=",".join(DEFAULT_PLANNERS), metavar="LIST",
@@ -53,9 +56,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from eospp.experiments.manifest import write_manifest
     from eospp.experiments.reproduce import run_experiment
     from eospp.experiments.runner import Progress, Sweep, is_finished, make_specs
+    from eospp.scenario import ScenarioError
 
     planners = parse_list(args.planners, "planners")
-    scenarios = load_scenarios(parse_list(args.scenarios, "scenarios"))
+    try:
+        scenarios = load_scenarios(parse_list(args.scenarios, "scenarios"))
+    except ScenarioError as exc:
+        raise UsageError(f"--scenarios: {exc}") from None
     if len({s.name for s in scenarios}) != len(scenarios):
         raise UsageError("--scenarios: two scenarios share a name")
     check_planners(planners, scenarios[0])
@@ -69,7 +76,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         kept = sum(is_finished(r) for r in Sweep(out, make_specs(
             scenarios, planners, opts["root_seed"], opts["runs"], opts["budget"])).records())
-        print(f"eospp: interrupted; {kept} finished runs kept in {out} "
+        print(f"eospp: interrupted; {counted(kept, 'finished run')} kept in {out} "
               "(continue with --resume)", file=sys.stderr)
         return EXIT_INTERRUPTED
     t0 = time.perf_counter()
@@ -79,7 +86,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                                      f"comparison.{args.format}"]}
     write_manifest(out, manifest)
     failed = sum(not is_finished(r) for r in records)
-    print(f"{len(records)} runs ({failed} failed with an error) in "
+    print(f"{counted(len(records), 'run')} ({failed} failed with an error) in "
           f"{manifest['wall_time_s']:.0f} s; wrote {out}/runs.csv, comparison.md, "
           f"comparison.csv, comparison.{args.format}, manifest.json", file=sys.stderr)
     print(comparison_markdown(rows), end="")

@@ -16,6 +16,7 @@ import numpy as np
 
 from eospp.experiments.runner import is_finished
 from eospp.results.files import atomic_write_text
+from eospp.results.text import counted
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,22 @@ def summarize(records: Sequence[Mapping[str, Any]],
     return cells
 
 
+#: z of a two-sided 95 % interval.
+Z95 = 1.959963984540054
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a success rate: `successes` of `n` runs (nan, nan for
+    n = 0). Unlike the normal approximation it stays inside [0, 1] and is not empty at
+    0 or n successes."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
 def _mean(values: Sequence[float]) -> float:
     return float(np.mean(values)) if values else math.nan
 
@@ -180,7 +197,8 @@ def table_markdown(cells: Sequence[Cell], notes: Sequence[str] = ()) -> str:
             f"| {c.scenario}", c.planner, rate,
             _pm(c.path_length_mean, c.path_length_std),
             _pm(c.steps_mean, c.steps_std),
-            f"{c.collisions} / {c.timeouts}" + (f" ({c.errors} errors)" if c.errors else ""),
+            f"{c.collisions} / {c.timeouts}"
+            + (f" ({counted(c.errors, 'error')})" if c.errors else ""),
             str(c.workspace_violations),
             _g(c.lower_bound_path_length), _g(c.lower_bound_steps, 0),
             _g(c.makespan_lower_bound, 0), _g(c.mean_heading_change, 3),
