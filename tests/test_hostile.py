@@ -340,6 +340,21 @@ def test_a_swarm_that_starts_on_its_targets_hovers_and_succeeds_at_step_1(
     assert (result.levels[0] == 0).all()
 
 
+@pytest.mark.parametrize("spacing", [1.6, 2.0, 3.0])
+@pytest.mark.parametrize("generations", [1, 10])
+def test_the_default_planner_keeps_a_swarm_on_its_targets_whatever_their_spacing(
+        spacing: float, generations: int) -> None:
+    # The filling expands tight target formations (gaps below 2 d_uav = 3 m): a formation
+    # the swarm already holds has nothing to expand for.
+    from eospp.world.loop import run
+
+    sc = parse_scenario(ON_TARGETS.replace("spacing = 2.0", f"spacing = {spacing}"))
+    assert sc.planner.preset == "guided"
+    result = run(sc, seed=0, budget=Budget(generations=generations))
+    assert result.outcome == "success" and result.steps == 1
+    assert (result.levels[0] == 0).all()
+
+
 # ------------------------------------------------------------- resume trusts nothing
 
 

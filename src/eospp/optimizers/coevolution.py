@@ -142,7 +142,9 @@ class CoevolutionOptimizer:
                  sigma: np.ndarray | None = None, stall: np.ndarray | None = None,
                  escape: np.ndarray | None = None, deadline: Deadline | None = None,
                  warm_elevations: np.ndarray | None = None,
-                 priority: np.ndarray | None = None) -> OptimizeResult:
+                 priority: np.ndarray | None = None,
+                 seed: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None
+                 ) -> OptimizeResult:
         """Improve the context until the budget is reached; return the best context seen.
 
         stall, escape: the previous step's `CoevolutionState.stall` and `.escape` (the
@@ -152,7 +154,10 @@ class CoevolutionOptimizer:
         (`_Step3`); warm_elevations: (N,) float, rad, the previous step's (None: level).
         priority: (N,) float, with `config.right_of_way` > 0: who has the right of way
         (the larger; ties by the lower index), e.g. each UAV's way to go in m; None: none.
-        2D only: a 3D step (`_Step3`) has no right-of-way term and ignores it."""
+        2D only: a 3D step (`_Step3`) has no right-of-way term and ignores it.
+        seed: one more whole context (levels, headings (N,) each, elevations (N,) in 3D,
+        else None) that competes with the warm start, as the obvious candidates do (a
+        planner's cheap plan, so that a budget cut short still starts from it)."""
         deadline = deadline or budget.deadline()
         clock = deadline.clock
         t0 = clock()
@@ -195,12 +200,23 @@ class CoevolutionOptimizer:
                 levels, headings = alt_levels.copy(), step.goal_heading.copy()
                 elevations = None if not three_d else step.goal_elevation.copy()
                 mean_d, vio, pen = alt
+        if seed is not None:
+            alt = step.totals(*seed)
+            if key_of(*alt) < key_of(mean_d, vio, pen):
+                levels = np.asarray(seed[0], dtype=np.int64).copy()
+                headings = np.asarray(seed[1], dtype=float).copy()
+                elevations = None if not three_d else np.asarray(seed[2], dtype=float).copy()
+                mean_d, vio, pen = alt
         best_key, best_levels, best_headings = key_of(mean_d, vio, pen), levels.copy(), \
             headings.copy()
         best_elevations = None if elevations is None else elevations.copy()
         # Before the first sweep is timed, expect it to cost half what evaluating a whole
-        # context did, per candidate control (1.5 times this in the test below).
-        nit, nfev, last, per_uav = 0, 2 * n, totals_time * step.n_candidates / 3.0, 0.0
+        # context did, per candidate control (1.5 times this in the check below), and start
+        # it when its smallest colour class fits: a sweep of a large swarm may be cut after
+        # any class (anytime), so a budget too short for a whole sweep still improves some.
+        per_uav = totals_time * step.n_candidates / (3.0 * max(n, 1))
+        smallest = min((len(rows) for rows in step.classes), default=n)
+        nit, nfev, last = 0, 2 * n, per_uav * smallest
         per_generation = n * step.n_candidates
         # A sweep is not started unless 1.5 times the last one still fits: a loaded machine
         # makes sweeps uneven, and the final check and the simulator need a moment too.

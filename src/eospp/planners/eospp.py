@@ -164,9 +164,7 @@ class EOSPPPlanner:
         if self.settings.fallback and es_deadline.passed():
             # Building the step left nothing for the ES once the fallback's share is kept
             # (a very large swarm): go straight to the fixed safe set, hover among it.
-            n = problem.size
-            result = OptimizeResult(np.zeros(n, dtype=np.int64), np.zeros(n), math.inf,
-                                    math.inf, 0, 0, 0.0, "seconds (no time left for the ES)")
+            result = self._no_time_left(problem, es_deadline)
         else:
             result = self.optimize(problem, es_deadline)
         if deadline.end < math.inf and result.nit:
@@ -206,6 +204,13 @@ class EOSPPPlanner:
             problem.achieved_velocities(levels, headings)
         self._observer.record(observation, flown)
         return plan
+
+    def _no_time_left(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        """The optimiser's answer when building the step left it no time: none (an
+        infeasible hover, so that the fallback's fixed set decides)."""
+        n = problem.size
+        return OptimizeResult(np.zeros(n, dtype=np.int64), np.zeros(n), math.inf, math.inf,
+                              0, 0, 0.0, "seconds (no time left for the ES)")
 
     def _hover(self, observation: Observation, message: str) -> Plan:
         """Every UAV hovers: the answer when the step is too crowded to build in budget.

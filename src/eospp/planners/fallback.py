@@ -48,7 +48,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from eospp.geometry.deb import deb_key, deb_order
-from eospp.geometry.distance import cylinder_distance
+from eospp.geometry.distance import (
+    cylinder_distance,
+    endpoint_distance,
+    min_distance_over_step,
+    min_distance_to_cylinder,
+)
 from eospp.geometry.heading import TWO_PI, angles_of, heading_of, wrap_heading
 from eospp.optimizers.budget import Deadline
 from eospp.problem.step import CollisionCheck, Evaluation, StepProblem
@@ -431,3 +436,75 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     return Fallback(levels=best_l, headings=wrap_heading(best_h), violation=best_v,
                     log_fitness=best_f, source=source, evaluations=evaluations,
                     elevations=best_e)
+
+
+def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
+             priority: np.ndarray, deadline: Deadline | None = None,
+             elevations: np.ndarray | None = None) -> np.ndarray:
+    """(N,) int: `levels` with the UAV of least priority in every predicted conflict slowed
+    a level at a time until none is predicted (the cheap layer's repair).
+
+    A conflict is a UAV pair closer than its separation, a UAV within an obstacle's or a
+    cylinder's clearance, or an end point outside the workspace, by the problem's own check
+    (swept or end point) on eq. (1)'s motion (`StepProblem.displacements`). Of a pair that
+    both move the one with the lower priority slows; a UAV in conflict with one that does
+    not move, with an obstacle or with a wall slows itself. Each round slows at least one
+    UAV by a level, so it ends after at most N (L − 1) rounds (every UAV hovering, the
+    start's own feasibility); it also ends when `deadline` passes. Conflicts a hovering
+    UAV is already in (a start inside a margin) and the braking check under `[dynamics]`
+    are not modelled: the step problem's evaluation of the result has the last word.
+    levels: (N,) int; headings, priority: (N,) float (rad; larger goes first, ties to the
+    lower index); elevations: (N,) rad in 3D (None: level).
+    """
+    deadline = deadline or Deadline.never()
+    n = problem.size
+    levels = np.asarray(levels, dtype=np.int64).copy()
+    rank = np.empty(n, dtype=np.int64)
+    rank[np.lexsort((-np.arange(n), np.asarray(priority, dtype=float)))] = np.arange(n)
+    for _ in range(n * max(len(problem.speed_levels) - 1, 0)):
+        slow = _in_conflict(problem, levels, headings, elevations, rank) & (levels > 0)
+        if not slow.any():
+            break
+        levels[slow] -= 1
+        if deadline.passed():
+            break
+    return levels
+
+
+def _in_conflict(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
+                 elevations: np.ndarray | None, rank: np.ndarray) -> np.ndarray:
+    """(N,) bool: the UAVs `give_way` slows this round (rank: (N,) int, higher goes first)."""
+    p = problem.positions
+    moved = np.stack(problem.displacements(levels, headings, elevations), axis=-1)  # (N, D)
+    moving = np.any(moved != 0.0, axis=1)
+    distance = endpoint_distance if problem.collision_check is CollisionCheck.ENDPOINT \
+        else min_distance_over_step
+    slow = np.zeros(problem.size, dtype=bool)
+    end = p + moved
+    slow |= np.any((end < problem.bounds[:, 0]) | (end > problem.bounds[:, 1]), axis=1)
+    i, j = problem.pair_i, problem.pair_j
+    if len(i):
+        close = distance(p[i] - p[j], moved[i] - moved[j]) < problem.pair_separation(i, j)
+        both = close & moving[i] & moving[j]
+        lower = np.where(rank[i] < rank[j], i, j)
+        slow[lower[both]] = True
+        alone = close & (moving[i] != moving[j])
+        slow[np.where(moving[i], i, j)[alone]] = True
+    if len(problem.near_uav):
+        k, o = problem.near_uav, problem.near_obstacle
+        rel = moved[k] - problem.tau * problem.obstacle_velocities[o]
+        need = problem.obstacle_radii[o] + problem.obstacle_clearance[o]
+        slow[k[distance(p[k] - problem.obstacle_centers[o], rel) < need]] = True
+    if problem.near_cylinder_uav is not None and len(problem.near_cylinder_uav):
+        assert problem.cylinder_centers is not None and problem.cylinder_radii is not None
+        assert problem.cylinder_z is not None
+        k, c = problem.near_cylinder_uav, problem.near_cylinder
+        axis = np.column_stack([problem.cylinder_centers[c], np.zeros(len(c))])
+        rel = moved[k] if problem.cylinder_velocity is None else \
+            moved[k] - problem.tau * problem.cylinder_velocity
+        radius, (bottom, top) = problem.cylinder_radii[c], problem.cylinder_z[c].T
+        gap = (cylinder_distance(p[k] + rel - axis, radius, bottom, top)
+               if problem.collision_check is CollisionCheck.ENDPOINT
+               else min_distance_to_cylinder(p[k] - axis, rel, radius, bottom, top))
+        slow[k[gap < problem.cylinder_clearance]] = True
+    return slow & moving

@@ -145,7 +145,9 @@ def _stalled(c: _Cluster, value: float, progress: float, patience: int) -> bool:
 
 def clusters(problem: StepProblem) -> list[_Cluster]:
     """The tight clusters of the problem's targets, each with the points it expands to
-    (clusters that cannot be expanded to a useful gap are left out)."""
+    (clusters that cannot be expanded to a useful gap are left out, and so are clusters
+    whose UAVs all hold their targets already, within ARRIVED: a formation flown in has
+    nothing to expand for)."""
     t = problem.targets
     if len(t) < 2:
         return []
@@ -156,7 +158,8 @@ def clusters(problem: StepProblem) -> list[_Cluster]:
     out: list[_Cluster] = []
     for k in range(count):
         m = np.flatnonzero(label == k)
-        if len(m) < 2:
+        if len(m) < 2 or np.all(np.linalg.norm(problem.positions[m] - t[m], axis=1)
+                                <= ARRIVED):
             continue
         taken = np.vstack([np.zeros((0, t.shape[1]))] + [c.expanded for c in out])
         expanded = _expanded(problem, m, taken)

@@ -113,7 +113,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
-from eospp.geometry.heading import wrap_heading
+from eospp.geometry.heading import angles_of, wrap_heading
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.coevolution import (
@@ -124,6 +124,7 @@ from eospp.optimizers.coevolution import (
 )
 from eospp.optimizers.es import MixedIntegerES, Population
 from eospp.optimizers.result import OptimizeResult
+from eospp.planners import fallback as safe
 from eospp.planners.eospp import FALLBACK_BUILDS, EOSPPPlanner
 from eospp.planners.filling import Filling
 from eospp.planners.filling import clusters as filling_clusters
@@ -614,22 +615,45 @@ class GuidedPlanner(EOSPPPlanner):
         # predict eq. (1), but on the guided anchors and with the step problem's exact
         # (braking) check of its result it flew show-sequence in 410 steps against 427 with
         # the joint ES on the plant-aware horizon, at a third of the time per step.
-        if problem.size > ES_UP_TO and not _mixed(problem):
-            self._marks["es"] = deadline.clock()
-            return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
-                                  deadline, cost)
-        previous = self._heading if self._heading is not None and len(
-            self._heading) == problem.size else None
         pace = None if self._shift is None or problem.dynamics is not None else paced_levels(
             problem, guide, cost, heading, self._shift)  # (the plant paces itself by braking)
+        seeds_l, seeds_h = obvious_candidates(problem, guide, heading, self._drift, pace)
+        cheap = self._cheap(problem, seeds_l[1], seeds_h[1], cost, deadline)
+        if deadline.passed():
+            self._marks["es"] = deadline.clock()
+            return cheap
+        if problem.size > ES_UP_TO and not _mixed(problem):
+            self._marks["es"] = deadline.clock()
+            return _anytime(self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
+                                           deadline, cost, cheap), cheap)
+        previous = self._heading if self._heading is not None and len(
+            self._heading) == problem.size else None
         horizon = HorizonProblem(problem, guide, steps=self.settings.horizon,
                                  drift=self._drift, previous=previous, pace=pace)
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
         initial = self._seeded(problem, guide, heading, pace)
         self._marks["es"] = deadline.clock()
-        return self._es.minimize(horizon, self.budget, self.rng, initial=initial,
-                                 deadline=deadline)
+        return _anytime(self._es.minimize(horizon, self.budget, self.rng, initial=initial,
+                                          deadline=deadline), cheap)
+
+    def _no_time_left(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        # the cheap layer still runs (its set-up pieces defer, the ES does not start)
+        return self.optimize(problem, deadline)
+
+    def _cheap(self, problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
+               cost: np.ndarray, deadline: Deadline, elevations: np.ndarray | None = None
+               ) -> OptimizeResult:
+        """The cheap layer (module docstring, 0.): every UAV's step along its guidance
+        (levels, headings (N,); 3D: elevations (N,) rad), the UAV with less to go (cost:
+        (N,) m) slowed in every predicted conflict (`fallback.give_way`), judged by the
+        step problem's hard constraints."""
+        levels = safe.give_way(problem, levels, headings, cost, deadline, elevations)
+        e = None if elevations is None else elevations[None, :]
+        verdict = problem.evaluate(levels[None, :], headings[None, :], e)
+        return OptimizeResult(levels, headings, float(verdict.log_fitness[0]),
+                              float(verdict.violation[0]), 0, 1, 0.0, "cheap layer",
+                              elevations=elevations)
 
     def _filling_step(self, problem: StepProblem, deadline: Deadline
                       ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -666,7 +690,16 @@ class GuidedPlanner(EOSPPPlanner):
             anchors[e] = problem.positions[e] + ESCAPE.escape_reach * np.column_stack(
                 [flat * np.cos(side), flat * np.sin(side), rel[:, 2] / size])
         aimed = dataclasses.replace(problem, targets=anchors)
-        return self._coevolve(aimed, deadline, cost)  # (no right of way in 3D yet)
+        way = anchors - problem.positions
+        heading, elevation = angles_of(way)
+        steps = _level_table(problem) * problem.tau  # (N, L) m
+        landing = np.argmin(np.abs(np.linalg.norm(way, axis=1)[:, None] - steps), axis=1)
+        cheap = self._cheap(problem, landing.astype(np.int64), heading, cost, deadline,
+                            elevation)
+        if deadline.passed():
+            return cheap
+        return _anytime(self._coevolve(aimed, deadline, cost, cheap), cheap)  # (no right of way
+        # in 3D yet)
 
     def anchors_3d(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
         """What each UAV aims at in a 3D step, (N, 3) float, m, and its cost-to-go (N,) m
@@ -706,10 +739,14 @@ class GuidedPlanner(EOSPPPlanner):
         cost = np.where(around, np.hypot(cost, targets[:, 2] - pos[:, 2]), straight_3d)
         return np.where(around[:, None], anchors, targets), cost
 
-    def _coevolve(self, problem: StepProblem, deadline: Deadline, cost: np.ndarray
-                  ) -> OptimizeResult:
+    def _coevolve(self, problem: StepProblem, deadline: Deadline, cost: np.ndarray,
+                  cheap: OptimizeResult | None = None) -> OptimizeResult:
         """The coevolution on the anchors; cost: (N,) m, each UAV's cost-to-go, its right
-        of way (the farther to go, the more precedence: `RIGHT_OF_WAY`)."""
+        of way (the farther to go, the more precedence: `RIGHT_OF_WAY`). cheap: the cheap
+        layer's plan, which under a time limit competes with the warm start (a sweep cut
+        short by the deadline then refines it; a counted budget runs as before)."""
+        seed = None if cheap is None or deadline.end == math.inf else (
+            cheap.levels, cheap.headings, cheap.elevations)
         warm = self._warm
         if warm is not None and len(warm[0]) == problem.size and warm[2] is not None:
             levels, headings, state = warm
@@ -717,9 +754,9 @@ class GuidedPlanner(EOSPPPlanner):
                                               headings, state.sigma, state.stall,
                                               state.escape, deadline=deadline,
                                               warm_elevations=self._warm_elevations,
-                                              priority=cost)
+                                              priority=cost, seed=seed)
         return self._coevolution.minimize(problem, self.budget, self.rng, deadline=deadline,
-                                          priority=cost)
+                                          priority=cost, seed=seed)
 
     def _seeded(self, problem: StepProblem, guide: Guide, heading: np.ndarray,
                 pace: np.ndarray | None = None) -> Population:
@@ -759,6 +796,20 @@ class GuidedPlanner(EOSPPPlanner):
             headings = np.arctan2(ground[:, 1], ground[:, 0])
         self._heading = headings.copy() if last is None or len(last) != len(headings) \
             else np.where(moving, headings, last)
+
+
+def _anytime(result: OptimizeResult, cheap: OptimizeResult) -> OptimizeResult:
+    """The optimiser's result, unless it leaves the swarm worse off than the cheap layer's
+    plan: infeasible, found by no generation, or all hovering while the cheap plan moves
+    some UAV; then the cheap plan (feasible), with the optimiser's counts and state."""
+    if not cheap.feasible:
+        return result
+    if result.feasible and result.nit > 0 and (result.levels.any() or not cheap.levels.any()):
+        return result
+    return dataclasses.replace(result, levels=cheap.levels, headings=cheap.headings,
+                               fun=cheap.fun, violation=cheap.violation,
+                               elevations=cheap.elevations,
+                               message=f"{result.message}; cheap layer")
 
 
 def _guidance_costs(field: GuidanceField | None, positions: np.ndarray, targets: np.ndarray
