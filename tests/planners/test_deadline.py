@@ -10,7 +10,8 @@ import numpy as np
 
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
-from eospp.planners.guided import GuidedPlanner
+from eospp.planners.filling import Filling
+from eospp.planners.guided import DEFER_LIMIT, GuidedPlanner
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.step import StepProblem
 from eospp.scenario import builtin_scenario
@@ -38,8 +39,7 @@ def planner_and_world(name: str = "narrow-gap") -> tuple[GuidedPlanner, World]:
                            Budget(seconds=0.005, generations=2))
     assert isinstance(planner, GuidedPlanner)
     # fixed predictions, s: nothing below depends on how fast this machine is
-    planner._unit = {"build": 0.0, "solve": 0.0, "resolve": 0.0, "swaps": 0.0,
-                     "filling": 0.0}
+    planner._unit = {"build": 0.0, "solve": 0.0, "resolve": 0.0, "swaps": 0.0}
     planner._calibrated = dict(planner._unit)  # the warm-up model the decay stops at
     return planner, World(sc.instantiate(np.random.default_rng(0)),
                           assign=planner.assign, planner_assigns=True)
@@ -89,19 +89,25 @@ def test_a_deferred_piece_predicts_less_each_step_so_a_stale_measurement_does_no
     assert planner._seconds["resolve"] == 0.9
 
 
-def test_a_piece_the_warm_up_model_says_no_step_holds_never_runs():
+def test_a_re_solve_no_step_holds_gives_way_to_the_swaps_after_the_defer_limit():
     # 3d-scale-1000's re-solve (1,000 x 1,000 times) once ran at step 40, 681 ms into a
-    # 0.2 s step, after the decay had shrunk its prediction 40 times
+    # 0.2 s step, after the decay had shrunk its prediction 40 times: it never runs; after
+    # DEFER_LIMIT steps the planner stops waiting for it (the world's assignment stands and
+    # the swaps improve it every step)
     planner, world = planner_and_world()
     planner._unit["resolve"] = planner._calibrated["resolve"] = 1.0  # s, the model's for 9
     # UAVs: more than any step holds
     clock = Ticks()
-    for _ in range(60):
+    for step in range(DEFER_LIMIT + 10):
         observation = world.observe()
         plan = planner._plan(observation, deadline(clock, 0.5))
-        assert planner._resolve and plan.assignment is None
-        assert planner._seconds["resolve"] >= 1.0
+        assert planner._resolve == (step < DEFER_LIMIT - 1)
+        if planner._resolve:
+            assert plan.assignment is None
+        assert planner._seconds["resolve"] >= 1.0  # it never ran
+        checked(planner, observation, plan)
         world.step(plan)
+    assert "swaps" in planner._seconds  # the swap pass ran once it stopped waiting
 
 
 def test_without_a_time_limit_every_piece_runs_on_the_first_step():
@@ -138,17 +144,47 @@ def test_a_field_whose_shortest_paths_do_not_fit_is_solved_over_steps():
     assert planner._field is field and planner._pending is None
 
 
-def test_the_filling_s_new_clusters_wait_when_they_do_not_fit():
-    planner, world = planner_and_world("calm")
-    problem = planner.problem(world.observe())
-    planner._seconds["filling"] = 1.0
-    planner._floor_es = 0.0
-    clock = Ticks()
-    targets, formation = planner._filling_step(problem, deadline(clock, 0.5))
+def _tight_blocks(count: int) -> StepProblem:
+    """`count` 3 x 3 target grids at 2 m (tight for d_uav 1.5), 12 m apart, UAVs below."""
+    block = 2.0 * np.array([[c, r] for r in range(3) for c in range(3)], dtype=float)
+    targets = np.vstack([block + np.array([10.0 + 12.0 * k, 60.0]) for k in range(count)])
+    return StepProblem.build(
+        targets - np.array([0.0, 40.0]), targets, speed_levels=np.array([0.0, 1.0, 2.0]), tau=0.2,
+        d_uav=1.5, bounds=np.array([[0.0, 12.0 * count + 20.0], [0.0, 100.0]]),
+        obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
+        obstacle_velocities=np.zeros((0, 2)))
+
+
+def test_the_filling_expands_the_clusters_that_fit_and_the_rest_on_later_steps():
+    problem = _tight_blocks(6)
+    whole = Filling()
+    whole.step(problem)  # no deadline: every cluster now
+    assert len(whole._clusters) == 6
+    filling, clock = Filling(), Ticks()
+    targets, formation = filling.step(problem, deadline(clock, 0.0))  # no time at all
     assert targets is problem.targets and formation is None
-    assert not planner._filling.is_current(problem.targets)
+    assert filling.is_current(problem.targets) and len(filling._pending) == 6
+    steps = 0
+    while filling._pending:  # a few clock readings a step: a cluster or two each
+        filling.step(problem, deadline(clock, 4 * TICK))
+        steps += 1
+        assert steps < 50
+    assert steps > 1
+    assert [c.members.tolist() for c in filling._clusters] == \
+        [c.members.tolist() for c in whole._clusters]
+    for mine, theirs in zip(filling._clusters, whole._clusters, strict=True):
+        np.testing.assert_array_equal(mine.expanded, theirs.expanded)
+
+
+def test_the_planner_s_filling_keeps_the_es_share_of_the_step():
+    planner, _ = planner_and_world("calm")
+    problem = _tight_blocks(3)
+    planner._floor_es = 0.4  # s: the ES needs that much of the step
+    clock = Ticks()
+    targets, _ = planner._filling_step(problem, deadline(clock, 0.3))
+    assert targets is problem.targets and len(planner._filling._pending) == 3
     planner._filling_step(problem, deadline(clock, 10.0))
-    assert planner._filling.is_current(problem.targets)
+    assert not planner._filling._pending and len(planner._filling._clusters) == 3
 
 
 def _forty(targets: np.ndarray) -> StepProblem:

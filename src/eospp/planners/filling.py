@@ -38,13 +38,16 @@ The state is per run (one `Filling` per planner) and is reset when the targets c
 
 from __future__ import annotations
 
+from collections.abc import Generator
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial.distance import cdist, pdist
+from scipy.spatial import cKDTree
 
 from eospp.geometry.distance import min_distance_to_cylinder
+from eospp.optimizers.budget import Deadline
 from eospp.problem.step import StepProblem
 
 MARGIN = 0.0  # m, on top of 2 d_uav: a gap below 2 d_uav + MARGIN is tight (0.5 also
@@ -61,6 +64,8 @@ STEPS = 24  # scales tried between the wanted one and 1 when the wanted one does
 EXPAND, CONTRACT, FORMED = 0, 1, 2
 LINE_UP_TO = 16  # points: larger clusters that do not fit scaled are not lined up
 SHEARS = 25  # shears tried per axis when lining a cluster up
+GAP_TOLERANCE = 1e-9  # m: a gap this close to the tight gap is that gap (a rotated grid
+# at exactly 2 d_uav has gaps of 2 d_uav − 1e-15 by rounding: not tight)
 
 
 MARGIN_3D = 0.5  # m, MARGIN in 3D: a lattice of 2 d_uav (3d-city's block) encloses its
@@ -90,24 +95,31 @@ class Filling:
     def __init__(self) -> None:
         self._targets: np.ndarray | None = None  # (N, 2) float, m, the real targets
         self._clusters: list[_Cluster] = []
+        self._pending: list[np.ndarray] = []  # members of tight clusters not expanded yet
 
     def is_current(self, targets: np.ndarray) -> bool:
         """Whether `step` for these real targets (N, D) m only advances the clusters it has
-        (cheap), rather than finding them afresh (a new target set)."""
+        (and expands those still pending), rather than finding them afresh (a new target
+        set)."""
         return (self._targets is not None and self._targets.shape == targets.shape
                 and np.array_equal(self._targets, targets))
 
-    def step(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray | None]:
+    def step(self, problem: StepProblem, deadline: Deadline | None = None
+             ) -> tuple[np.ndarray, np.ndarray | None]:
         """The step's targets and which UAVs fly in formation.
 
         Returns targets (N, 2) float, m (the problem's own for UAVs in no tight cluster; the
         problem's own array itself when no point is moved) and formation (N,) bool: the UAVs
         to guide by the straight distance to those targets (None when there are none).
+        deadline: clusters are expanded while it has not passed, the rest on later steps
+        (their UAVs fly to their real targets meanwhile); None: all now.
         """
         real = problem.targets
         if not self.is_current(real):
             self._targets = real.copy()
-            self._clusters = clusters(problem)
+            self._clusters, self._pending = [], tight_clusters(problem)
+        if self._pending:
+            self._pending = _expand_pending(problem, self._pending, self._clusters, deadline)
         if not self._clusters:
             return real, None
         targets = real.copy()
@@ -143,35 +155,72 @@ def _stalled(c: _Cluster, value: float, progress: float, patience: int) -> bool:
     return c.since >= patience
 
 
-def clusters(problem: StepProblem) -> list[_Cluster]:
+def clusters(problem: StepProblem, deadline: Deadline | None = None) -> list[_Cluster]:
     """The tight clusters of the problem's targets, each with the points it expands to
     (clusters that cannot be expanded to a useful gap are left out, and so are clusters
     whose UAVs all hold their targets already, within ARRIVED: a formation flown in has
-    nothing to expand for)."""
-    t = problem.targets
-    if len(t) < 2:
-        return []
-    gaps = cdist(t, t)
-    np.fill_diagonal(gaps, np.inf)
-    tight = tight_gap(problem.d_uav, problem.dimension)
-    count, label = connected_components(gaps < tight, directed=False)
+    nothing to expand for). deadline: only the clusters expanded before it passes."""
     out: list[_Cluster] = []
-    for k in range(count):
-        m = np.flatnonzero(label == k)
-        if len(m) < 2 or np.all(np.linalg.norm(problem.positions[m] - t[m], axis=1)
-                                <= ARRIVED):
-            continue
-        taken = np.vstack([np.zeros((0, t.shape[1]))] + [c.expanded for c in out])
-        expanded = _expanded(problem, m, taken)
-        if expanded is not None:
-            out.append(_Cluster(m, expanded))
+    _expand_pending(problem, tight_clusters(problem), out, deadline)
     return out
 
 
+def tight_clusters(problem: StepProblem) -> list[np.ndarray]:
+    """(k,) int each: the UAVs whose targets form a cluster linked by gaps below the tight
+    gap (less GAP_TOLERANCE), of two or more, not all already held (within ARRIVED).
+    Pairs from a k-d tree: O(N log N), never the N² distance matrix."""
+    t = problem.targets
+    if len(t) < 2:
+        return []
+    tight = tight_gap(problem.d_uav, problem.dimension) - GAP_TOLERANCE
+    pairs = cKDTree(t).query_pairs(tight, output_type="ndarray")
+    pairs = pairs[np.linalg.norm(t[pairs[:, 0]] - t[pairs[:, 1]], axis=1) < tight]
+    if not len(pairs):
+        return []
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(t), len(t)))
+    count, label = connected_components(graph, directed=False)
+    sizes = np.bincount(label, minlength=count)
+    held = np.linalg.norm(problem.positions - t, axis=1) <= ARRIVED
+    order = np.argsort(label, kind="stable")
+    groups = np.split(order, np.cumsum(sizes)[:-1])
+    return [m for m in groups if len(m) >= 2 and not held[m].all()]
+
+
+def _expand_pending(problem: StepProblem, pending: list, out: list[_Cluster],
+                    deadline: Deadline | None) -> list:
+    """Expand the clusters `pending` in order into `out` (those that expand) while
+    `deadline` has not passed; returns the ones left for a later step. Each entry is a
+    cluster's members (k,) int, or (members, search) for one whose search the deadline
+    cut short: it resumes where it stopped (`_expanded` is a generator that yields after
+    each try), so a cluster too large for one step is expanded over several."""
+    t = problem.targets
+    for index, entry in enumerate(pending):
+        if deadline is not None and deadline.passed():
+            return pending[index:]
+        if isinstance(entry, tuple):
+            m, search = entry
+        else:
+            m = entry
+            taken = np.vstack([np.zeros((0, t.shape[1]))] + [c.expanded for c in out])
+            search = _expanded(problem, m, taken)
+        try:
+            while True:
+                next(search)
+                if deadline is not None and deadline.passed():
+                    return [(m, search), *pending[index + 1:]]
+        except StopIteration as done:
+            if done.value is not None:
+                out.append(_Cluster(m, done.value))
+    return []
+
+
 def _expanded(problem: StepProblem, members: np.ndarray, taken: np.ndarray
-              ) -> np.ndarray | None:
-    """Where the cluster `members` expands to: (k, 2) float, m, or None if nowhere useful;
-    taken: (K, 2) float, m, the points other clusters expand to.
+              ) -> Generator[None, None, np.ndarray | None]:
+    """Where the cluster `members` expands to: (k, 2) float, m, or None if nowhere useful,
+    as the generator's return value (it yields after each try, so a caller can stop
+    between tries and resume later); taken: (K, 2) float, m, the points other clusters
+    expand to.
 
     First choice: the cluster scaled about its centroid until its least gap is the
     spread (2 (d_uav + δ/2) + ROOM), or as far towards it as `_fits` allows, provided the
@@ -179,24 +228,47 @@ def _expanded(problem: StepProblem, members: np.ndarray, taken: np.ndarray
     cluster lined up along one of its axes (`_lined_up`)."""
     real = problem.targets[members]
     spread = 2.0 * (problem.d_uav + 0.5 * problem.delta) + ROOM
-    least = float(pdist(real).min())
+    least = float(cKDTree(real).query(real, k=2)[0][:, 1].min())
     center = real.mean(axis=0)
+    others = _Others(problem, members, taken)
     for scale in np.linspace(spread / least, 1.0, STEPS + 1):
         if scale * least < tight_gap(problem.d_uav, problem.dimension):
             break
         points = center + scale * (real - center)
-        if _fits(problem, members, points, taken):
+        if _fits(problem, members, points, others):
             return points
+        yield
     if len(members) > LINE_UP_TO or problem.dimension == 3:  # lining up is planar
         return None
-    return _lined_up(problem, members, spread, taken)
+    return (yield from _lined_up(problem, members, spread, others))
 
 
-def _lined_up(problem: StepProblem, members: np.ndarray, spread: float, taken: np.ndarray
-              ) -> np.ndarray | None:
+class _Others:
+    """The points a cluster's expanded points keep the tight gap from: every other target
+    and the points other clusters have taken, (K, D) m, looked up near the points."""
+
+    def __init__(self, problem: StepProblem, members: np.ndarray, taken: np.ndarray):
+        mine = np.zeros(len(problem.targets), dtype=bool)
+        mine[members] = True
+        self.points = np.vstack([problem.targets[~mine], taken])
+        self.gap = tight_gap(problem.d_uav, problem.dimension)
+
+    def too_close(self, points: np.ndarray) -> bool:
+        """Whether any of `points` (k, D) m is nearer than the tight gap to one of them."""
+        lo, hi = points.min(axis=0) - self.gap, points.max(axis=0) + self.gap
+        near = self.points[np.all((self.points >= lo) & (self.points <= hi), axis=1)]
+        if not len(near):
+            return False
+        gap, _ = cKDTree(near).query(points, distance_upper_bound=2.0 * self.gap)
+        return bool(gap.min() < self.gap)
+
+
+def _lined_up(problem: StepProblem, members: np.ndarray, spread: float, others: _Others
+              ) -> Generator[None, None, np.ndarray | None]:
     """The cluster stretched along an axis u (x, y or its principal axes) with a shear, so
     that every two points are `spread` apart along u or across it, moved along u into the
-    workspace: (k, 2) float, m, or None if no axis fits.
+    workspace: (k, 2) float, m, or None if no axis fits (returned; a generator that yields
+    after each try, as `_expanded`).
 
     The map is p' = a p + s q, q' = q (p along u, q across) plus a shift along u; with
     a + s Δq/Δp ≥ 1 for every pair (Δp ≠ 0), |Δp'| shrinks monotonically to |Δp| on the
@@ -222,8 +294,8 @@ def _lined_up(problem: StepProblem, members: np.ndarray, spread: float, taken: n
             along = a * p + s * q
             if best is not None and np.ptp(along) >= best[0]:
                 continue
-            points = _shifted_in(problem, members, real.mean(axis=0) + np.outer(along, u)
-                                 + np.outer(q, v), u, taken)
+            points = yield from _shifted_in(problem, members, real.mean(axis=0)
+                                            + np.outer(along, u) + np.outer(q, v), u, others)
             if points is not None:
                 best = (float(np.ptp(along)), points)
     return None if best is None else best[1]
@@ -246,9 +318,10 @@ def _least_stretch(dp: np.ndarray, dq: np.ndarray, s: float, spread: float,
 
 
 def _shifted_in(problem: StepProblem, members: np.ndarray, points: np.ndarray,
-                u: np.ndarray, taken: np.ndarray) -> np.ndarray | None:
+                u: np.ndarray, others: _Others) -> Generator[None, None, np.ndarray | None]:
     """`points` moved along u as little as possible so that they `_fit`; None if no shift
-    (tried on a grid over the range that keeps them in the workspace) does."""
+    (tried on a grid over the range that keeps them in the workspace) does (returned; a
+    generator that yields after each try, as `_expanded`)."""
     edge = problem.d_uav
     lo, hi = problem.bounds[:, 0] + edge, problem.bounds[:, 1] - edge
     first, last = -np.inf, np.inf
@@ -267,16 +340,18 @@ def _shifted_in(problem: StepProblem, members: np.ndarray, points: np.ndarray,
     shifts = np.linspace(first, last, 2 * STEPS + 1)
     for shift in [float(np.clip(0.0, first, last)), *shifts[np.argsort(np.abs(shifts))]]:
         moved = points + shift * u
-        if _fits(problem, members, moved, taken):
+        if _fits(problem, members, moved, others):
             return moved
+        yield
     return None
 
 
-def _fits(problem: StepProblem, members: np.ndarray, points: np.ndarray, taken: np.ndarray
+def _fits(problem: StepProblem, members: np.ndarray, points: np.ndarray, others: _Others
           ) -> bool:
     """Expanded points (k, 2) m keep d_uav inside the workspace and, with the straight way
     back to their real points, off every static obstacle's clearance (plus δ/2), and keep
-    the tight gap from the other targets and from the points other clusters have `taken`."""
+    the tight gap from the other targets and from the points other clusters have taken
+    (`others`)."""
     t = problem.targets
     lo, hi = problem.bounds[:, 0], problem.bounds[:, 1]
     edge = problem.d_uav
@@ -295,9 +370,9 @@ def _fits(problem: StepProblem, members: np.ndarray, points: np.ndarray, taken: 
                                        problem.cylinder_radii, z[:, 0], z[:, 1])
         if np.any(gap < problem.cylinder_clearance + 0.5 * problem.delta):
             return False
-    others = np.vstack([t[np.setdiff1d(np.arange(len(t)), members)], taken])
-    return not (len(others) and cdist(points, others).min()
-                < tight_gap(problem.d_uav, problem.dimension))
+    return not others.too_close(points)
+
+
 def _segment_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Distance from each segment a_i b_i to each point c_j: (K, M) float, m.
     a, b: (K, 2) float, m; c: (M, 2) float, m."""

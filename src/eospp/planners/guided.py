@@ -149,9 +149,11 @@ PACE_MARGIN = 2.0  # steps: in a drift a UAV paces itself to arrive this long be
 SETUP_FLOOR = 0.5  # of a time budget: what set-up leaves the rest of a step before the first
 # step has measured it
 CALIBRATION_DISCS = 24  # discs of the field timed at warm-up (the per-disc cost model)
-PAIRS_UAVS = 9  # UAVs of the swaps, re-solve and filling timed at warm-up
+PAIRS_UAVS = 9  # UAVs of the swaps and the re-solve timed at warm-up
 DEFER_DECAY = 0.9  # a deferred piece's prediction shrinks by this a step (a measurement that
 # a preemption inflated on a wall clock must not keep a piece out for good)
+DEFER_LIMIT = 25  # steps: a re-solve deferred this often gives way to its degraded form
+# (the world's straight-line assignment, improved by the swaps every step)
 YIELD_RANGE = 6.0  # × d_uav: a UAV closing head-on on another this near yields to its right
 YIELD_CONE = np.cos(np.pi / 3)  # head-on: each is within 60° of the other's way to its target
 YIELD_ANGLE = np.pi / 4  # rad, clockwise off the guidance heading while it yields (π/6, π/3:
@@ -191,8 +193,9 @@ class GuidedPlanner(EOSPPPlanner):
         # model on the budget's clock, and what the last step needed after each stage.
         self._unit = dict(_UNITS.get(budget.clock(), _UNITS[time.perf_counter]))
         self._calibrated = dict(self._unit)  # the warm-up model: no deferral shrinks below it
-        self._seconds: dict[str, float] = {}  # s, the last "swaps" pass, "resolve", "filling"
+        self._seconds: dict[str, float] = {}  # s, the last "swaps" pass, "resolve"
         self._resolve = False  # the target set's re-solve on guidance distances is due
+        self._deferred: dict[str, int] = {}  # steps each piece was deferred, this target set
         self._floor_plan: float | None = None  # s, after reassign: the rest of the step
         self._floor_es: float | None = None  # s, after optimize's set-up: the ES's share
         self._marks: dict[str, float] = {}  # clock readings of this step's stages
@@ -249,9 +252,9 @@ class GuidedPlanner(EOSPPPlanner):
         return f
 
     def _predicted(self, piece: str, n: int) -> float:
-        """Predicted s of a piece that is not a field's ("swaps", "resolve", "filling") for
-        n UAVs: what it took last time; before that, its time at warm-up for PAIRS_UAVS
-        UAVs, scaled by n (swaps, filling: neighbours) or n² (the re-solve's cost matrix)."""
+        """Predicted s of a piece that is not a field's ("swaps", "resolve") for n UAVs:
+        what it took last time; before that, its time at warm-up for PAIRS_UAVS UAVs,
+        scaled by n (swaps: neighbours) or n² (the re-solve's cost matrix)."""
         if piece in self._seconds:
             return self._seconds[piece]
         ratio = max(n, PAIRS_UAVS) / PAIRS_UAVS
@@ -270,6 +273,7 @@ class GuidedPlanner(EOSPPPlanner):
             ratio = max(n, PAIRS_UAVS) / PAIRS_UAVS
             model = self._calibrated[piece] * (ratio ** 2 if piece == "resolve" else ratio)
             self._seconds[piece] = max(DEFER_DECAY * self._predicted(piece, n), model)
+        self._deferred[piece] = self._deferred.get(piece, 0) + 1
 
     def _build_seconds(self, centers: np.ndarray) -> float:
         """Predicted s for a field's own graph on these discs."""
@@ -357,6 +361,7 @@ class GuidedPlanner(EOSPPPlanner):
 
         if self._targets is None or not np.array_equal(self._targets, targets):
             self._targets, self._kept = targets, np.zeros(len(targets), dtype=bool)
+            self._deferred.pop("resolve", None)
             self._resolve = (field is not None or climb is not None) and n <= DENSE_UP_TO
         if field is not None and deadline.end < math.inf and field.unsolved().size:
             # the targets' shortest paths first (the re-solve and the swaps query them),
@@ -370,6 +375,8 @@ class GuidedPlanner(EOSPPPlanner):
         if self._resolve:
             if not self._fits(deadline, self._predicted("resolve", n) + swaps, floor):
                 self._defer("resolve", n)
+                if self._deferred.get("resolve", 0) >= DEFER_LIMIT:
+                    self._resolve = False  # degraded: the world's assignment and the swaps
                 return None
             started = deadline.clock()
             cost = (_guidance_costs(field, pos, targets) if field is not None
@@ -378,9 +385,12 @@ class GuidedPlanner(EOSPPPlanner):
             self._kept[:] = False
             self._resolve = False
             self._seconds["resolve"] = deadline.clock() - started
-        elif not self._fits(deadline, swaps, floor):
-            self._defer("swaps", n)
-            return None
+        # the swap pass is never deferred: under a time limit it stops after the round in
+        # which the rest of the step (`floor`) is reached (at least one round)
+        stop = None
+        if deadline.end < math.inf:
+            rest = SETUP_FLOOR * float(self.budget.seconds or 0.0) if floor is None else floor
+            stop = Deadline(deadline.clock, deadline.end - rest).passed
         started = deadline.clock()
         kept = self._kept[base]  # (N,) bool by UAV: it swapped before, its target stays
 
@@ -396,7 +406,7 @@ class GuidedPlanner(EOSPPPlanner):
         hysteresis = SWAP_HYSTERESIS_STEPS * top * lim.tau
         chosen = improve_by_swaps(pos, targets, base, hysteresis=hysteresis,
                                   cost=straight if field is None else around,
-                                  bound=None if field is None else straight)
+                                  bound=None if field is None else straight, stop=stop)
         self._kept[chosen[chosen != base]] = True
         self._seconds["swaps"] = deadline.clock() - started
         if np.array_equal(chosen, current):
@@ -657,25 +667,23 @@ class GuidedPlanner(EOSPPPlanner):
 
     def _filling_step(self, problem: StepProblem, deadline: Deadline
                       ) -> tuple[np.ndarray, np.ndarray | None]:
-        """`Filling.step`, unless it would find the clusters of a new target set and that
-        does not fit (predicted: what it took last time): then the real targets, no
-        formation, this step, and the clusters on a later one."""
-        if self._filling.is_current(problem.targets):
+        """`Filling.step` within the deadline less the ES's share (`_floor_es`): the
+        clusters of a new target set are expanded as far as that leaves time, the rest on
+        later steps (their UAVs fly to their real targets meanwhile)."""
+        if deadline.end == math.inf:
             return self._filling.step(problem)
-        if not self._fits(deadline, self._predicted("filling", problem.size), self._floor_es):
-            self._defer("filling", problem.size)
-            return problem.targets, None
-        started = deadline.clock()
-        out = self._filling.step(problem)
-        self._seconds["filling"] = deadline.clock() - started
-        return out
+        floor = self._floor_es
+        if floor is None:
+            floor = SETUP_FLOOR * float(self.budget.seconds or 0.0)
+        return self._filling.step(problem, Deadline(deadline.clock, deadline.end - floor))
 
     def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """A 3D step: the field and the horizon are 2D, so the step problem with each UAV
         aiming at its 3D anchor (`anchors_3d`), or while escaping a stall (3., the 2D
         timers) at a sub-goal ESCAPE.escape_angle to one side of it, solved by the
         coevolution (its 3D terms) at every size."""
-        targets, _ = self._filling.step(problem)  # a tight block: expand, then contract
+        targets, _ = self._filling_step(problem, deadline)  # a tight block: expand, then
+        # contract
         if targets is not problem.targets:
             problem = dataclasses.replace(problem, targets=targets)
         anchors, cost = self.anchors_3d(problem)
@@ -1053,11 +1061,6 @@ def _warm_up_guidance() -> None:
     m = CALIBRATION_DISCS
     centers = np.column_stack([np.linspace(1.0, 59.0, m), np.full(m, 30.0)])
     centers = centers[np.abs(centers[:, 0] - 30.0) > 3.0]
-    tight = StepProblem.build(  # the filling's clusters: a tight target grid
-        positions, 30.0 + 0.6 * (targets - 30.0), speed_levels=np.array([0.0, 2.0]), tau=0.2,
-        d_uav=1.5, bounds=np.array([[0.0, 60.0], [0.0, 60.0]]),
-        obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
-        obstacle_velocities=np.zeros((0, 2)))
 
     def straight(i: np.ndarray, k: np.ndarray) -> np.ndarray:
         return np.linalg.norm(positions[i] - targets[k], axis=1)
@@ -1077,16 +1080,13 @@ def _warm_up_guidance() -> None:
         improve_by_swaps(positions, targets, base, hysteresis=0.8, bound=straight,
                          cost=functools.partial(_cost_of, f, positions))
         marks.append([c() for c in clocks])
-        Filling().step(tight)
-        marks.append([c() for c in clocks])
         times.append(np.diff(np.array(marks), axis=0))  # (pieces, clocks) s
     least = np.min(times, axis=0)
     m2 = len(centers) ** 2
     for j, c in enumerate(clocks):
-        build, solve, resolve, swaps, filling = least[:, j]
+        build, solve, resolve, swaps = least[:, j]
         _UNITS[c] = {"build": float(build / m2), "solve": float(solve / (len(targets) * m2)),
-                     "resolve": float(resolve), "swaps": float(swaps),
-                     "filling": float(filling)}
+                     "resolve": float(resolve), "swaps": float(swaps)}
 
 
 def _cost_of(field: GuidanceField, positions: np.ndarray, i: np.ndarray, k: np.ndarray

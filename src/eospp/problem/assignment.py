@@ -164,8 +164,8 @@ def assign_bottleneck(positions: np.ndarray | None = None, targets: np.ndarray |
 
 def improve_by_swaps(positions: np.ndarray, targets: np.ndarray, assignment: np.ndarray, *,
                      cost: Cost | None = None, hysteresis: float = 0.0,
-                     neighbours: int = SWAP_NEIGHBOURS, bound: Cost | None = None
-                     ) -> np.ndarray:
+                     neighbours: int = SWAP_NEIGHBOURS, bound: Cost | None = None,
+                     stop: Callable[[], bool] | None = None) -> np.ndarray:
     """Online re-assignment: swap the targets of two UAVs while that shortens the longer of
     their two ways by more than `hysteresis` (m).
 
@@ -176,8 +176,10 @@ def improve_by_swaps(positions: np.ndarray, targets: np.ndarray, assignment: np.
     bound: optional, in the same forms, a cheap lower bound of cost (the straight line under
     a guidance distance): a pair whose swapped ways' bound shows no gain is not asked, which
     changes no result.
+    stop: asked after each round of swaps (a deadline's `passed`); True returns the swaps
+    made so far, each of them an improvement (None: never).
     Returns a new (N,) int assignment, a fixed point: no pair qualifies any more, so calling
-    it again on its output changes nothing.
+    it again on its output changes nothing (unless `stop` cut it short).
 
     It never oscillates: a swap replaces the pair's costs {a, b} by {a', b'} with
     max(a', b') < max(a, b), so the list of all N costs sorted in decreasing order falls
@@ -232,6 +234,8 @@ def improve_by_swaps(positions: np.ndarray, targets: np.ndarray, assignment: np.
             if not (busy[i] or busy[j]):
                 busy[i] = busy[j] = True
                 out[i], out[j] = out[j], out[i]
+        if stop is not None and stop():
+            return out
 
 
 # --- validation ----------------------------------------------------------------------------

@@ -1041,11 +1041,17 @@ class GuidanceField:
         solved = np.flatnonzero(self._state[READY])
         if not solved.size:
             return
-        mine = self.targets[solved]
-        match = np.all(targets[:, None, :] == mine[None, :, :], axis=2)  # (N, S)
-        new, old = np.nonzero(match)
-        new, first = np.unique(new, return_index=True)
-        old = solved[old[first]]
+        # Equal points by sorting (O((N + S) log), not the (N, S) comparison): in the
+        # stable order of `both` a run of equal points starts with the lowest solved index
+        # of the run when it has one.
+        s = solved.size
+        both = np.vstack([self.targets[solved], targets])
+        order = np.lexsort(both.T[::-1])
+        rows = both[order]
+        starts = np.concatenate([[True], np.any(rows[1:] != rows[:-1], axis=1)])
+        head = order[np.flatnonzero(starts)][np.cumsum(starts) - 1]  # (N + S,) run's first
+        lend = (order >= s) & (head < s)
+        new, old = order[lend] - s, solved[head[lend]]
         for slot in (DIST, SEED_COMP, SEED_U, SEED_VAL, DMIN, READY):
             state[slot][new] = self._state[slot][old]
 
