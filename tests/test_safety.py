@@ -170,16 +170,16 @@ def _build(rng: np.random.Generator, n: int, cell: float, gap: float, n_blocking
 
 @st.composite
 def cases(draw: st.DrawFn, wind: bool = True, moving: bool = True) -> Case:
-    n = draw(st.integers(2, 30), label="uavs")
-    seed = draw(st.integers(0, 2**32 - 1), label="seed")
+    n = draw(st.integers(2, 30))
+    seed = draw(st.integers(0, 2**32 - 1))
     rng = np.random.default_rng(seed)
     return _build(
-        rng, n, cell=draw(st.floats(1.6, 3.0), label="cell"),
-        gap=draw(st.floats(11.0, 16.0), label="gap"),  # room for a blocking r ≤ 3 obstacle
-        n_blocking=draw(st.integers(1, 3), label="blocking"),
-        n_moving=draw(st.integers(0, 2), label="moving") if moving else 0,
-        windy=wind and draw(st.booleans(), label="windy"),
-        generations=draw(st.integers(20, 30), label="generations"),
+        rng, n, cell=draw(st.floats(1.6, 3.0)),
+        gap=draw(st.floats(11.0, 16.0)),  # room for a blocking r ≤ 3 obstacle
+        n_blocking=draw(st.integers(1, 3)),
+        n_moving=draw(st.integers(0, 2)) if moving else 0,
+        windy=wind and draw(st.booleans()),
+        generations=draw(st.integers(20, 30)),
         seed=int(rng.integers(0, 1000)))
 
 
