@@ -1,0 +1,140 @@
+"""The default planner is anytime by construction: every step first has the cheap layer's
+plan (each UAV along its guidance, the one with less to go slowed in every predicted
+conflict, `fallback.give_way`), checked by the hard constraints, and the optimiser only
+refines it. Random states from seeded generators, and a fake clock that advances a fixed
+tick per reading: no timing in these tests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from eospp.geometry.heading import heading_of
+from eospp.optimizers.budget import Budget, Deadline
+from eospp.planners.fallback import give_way
+from eospp.planners.guided import ES_UP_TO, GuidedPlanner
+from eospp.problem.step import CollisionCheck, StepProblem
+from eospp.scenario.reader import parse_scenario
+from eospp.world.loop import World
+from eospp.world.registry import make_planner
+
+TICK = 1e-6  # s, what each reading of the fake clock advances it by
+
+
+class Ticks:
+    """A clock that advances TICK per reading."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        self.now += TICK
+        return self.now
+
+
+def random_state(seed: int, n: int, check: CollisionCheck) -> StepProblem:
+    """n UAVs at least d_uav apart and off a few discs' clearance, targets anywhere."""
+    rng = np.random.default_rng(seed)
+    centers = rng.uniform(10.0, 50.0, (3, 2))
+    points: list[np.ndarray] = []
+    while len(points) < n:
+        p = rng.uniform(2.0, 58.0, 2)
+        if all(np.linalg.norm(p - q) >= 1.6 for q in points) and np.all(
+                np.linalg.norm(p - centers, axis=1) >= 2.5):
+            points.append(p)
+    positions = np.array(points)
+    return StepProblem.build(
+        positions, rng.uniform(2.0, 58.0, (n, 2)), speed_levels=np.array([0.0, 1.0, 2.0, 4.0]),
+        tau=0.5, d_uav=1.5, bounds=np.array([[0.0, 60.0], [0.0, 60.0]]),
+        obstacle_centers=centers, obstacle_radii=np.full(3, 1.0),
+        obstacle_velocities=rng.normal(0.0, 0.5, (3, 2)), obstacle_clearance=np.full(3, 1.0),
+        collision_check=check)
+
+
+@pytest.mark.parametrize("check", [CollisionCheck.SWEPT, CollisionCheck.ENDPOINT])
+@pytest.mark.parametrize("seed", range(12))
+def test_give_way_leaves_no_conflict_the_step_problem_sees(seed: int, check: CollisionCheck):
+    problem = random_state(seed, 60, check)
+    assert problem.evaluate(np.zeros((1, 60), dtype=np.int64), np.zeros((1, 60))).feasible[0]
+    top = np.full(60, 3, dtype=np.int64)
+    towards = heading_of(problem.targets - problem.positions)
+    priority = np.linalg.norm(problem.targets - problem.positions, axis=1)
+    levels = give_way(problem, top, towards, priority)
+    assert np.all(levels <= top)
+    assert problem.evaluate(levels[None, :], towards[None, :]).feasible[0]
+    # the straight step at the top level conflicts somewhere: some UAVs gave way, most fly
+    assert problem.evaluate(top[None, :], towards[None, :]).violation[0] > 0.0
+    assert levels.sum() < top.sum() and int((levels > 0).sum()) > 30
+
+
+def test_the_uav_with_most_to_go_keeps_its_step_when_only_movers_are_in_its_way():
+    # two UAVs whose straight steps cross: the one with less to go slows, the other flies
+    problem = StepProblem.build(
+        np.array([[10.0, 10.0], [12.0, 8.0]]), np.array([[30.0, 10.0], [12.0, 20.0]]),
+        speed_levels=np.array([0.0, 1.0, 2.0]), tau=1.0, d_uav=1.5,
+        bounds=np.array([[0.0, 40.0], [0.0, 40.0]]), obstacle_centers=np.zeros((0, 2)),
+        obstacle_radii=np.zeros(0), obstacle_velocities=np.zeros((0, 2)))
+    headings = heading_of(problem.targets - problem.positions)
+    levels = np.array([2, 2])
+    assert not problem.evaluate(levels[None, :], headings[None, :]).feasible[0]
+    far = np.linalg.norm(problem.targets - problem.positions, axis=1)  # 20 m, 12 m
+    out = give_way(problem, levels, headings, far)
+    assert out[0] == 2 and out[1] < 2
+    assert problem.evaluate(out[None, :], headings[None, :]).feasible[0]
+
+
+EXPANSION = """
+[workspace]
+bounds = [[0.0, 80.0], [0.0, 80.0]]
+[swarm.start]
+kind = "grid"
+rows = {rows}
+cols = {cols}
+spacing = 2.0
+center = [40.0, 40.0]
+[swarm.target]
+kind = "grid"
+rows = {rows}
+cols = {cols}
+spacing = 4.0
+center = [40.0, 40.0]
+rotation = 30.0
+[run]
+max_steps = 200
+"""
+
+
+@pytest.mark.parametrize("rows, cols", [(6, 7), (4, 5)])  # 42 > ES_UP_TO >= 20 UAVs
+def test_a_step_with_no_time_for_the_optimiser_still_flies_the_swarm_home(rows: int,
+                                                                          cols: int):
+    # scale-1000 on a loaded machine: set-up left the optimiser no time, it returned hover
+    # and the swarm hovered for 490 steps. Here every step's deadline has passed when the
+    # planner is entered: only the cheap layer plans.
+    sc = parse_scenario(EXPANSION.format(rows=rows, cols=cols))
+    planner = make_planner("eospp", sc, np.random.default_rng(0), Budget(seconds=0.2))
+    assert isinstance(planner, GuidedPlanner)
+    assert (rows * cols > ES_UP_TO) == (rows == 6)
+    world = World(sc.instantiate(np.random.default_rng(0)), assign=planner.assign,
+                  planner_assigns=True)
+    clock, still, longest = Ticks(), 0, 0
+    while not world.done:
+        observation = world.observe()
+        plan = planner._plan(observation, Deadline(clock, clock.now))  # already passed
+        assert plan.feasible and plan.generations == 0
+        assert "cheap layer" in plan.message
+        still = 0 if (plan.levels > 0).any() else still + 1
+        longest = max(longest, still)
+        world.step(plan)
+    assert world.outcome == "success"
+    assert longest <= 25
+
+
+def test_a_refined_plan_never_hovers_all_when_the_cheap_plan_moves():
+    sc = parse_scenario(EXPANSION.format(rows=6, cols=7))
+    planner = make_planner("eospp", sc, np.random.default_rng(0), Budget(generations=0))
+    world = World(sc.instantiate(np.random.default_rng(0)), assign=planner.assign,
+                  planner_assigns=True)
+    for _ in range(20):  # no generation at all: the optimiser's pick of its seeds only
+        plan = planner.plan(world.observe())
+        assert plan.feasible and (plan.levels > 0).any()
+        world.step(plan)
