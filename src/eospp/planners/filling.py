@@ -33,7 +33,15 @@ d_uav + δ/2, which close gaps narrower than 2 d_uav + δ.
 
 Formations whose gaps are all ≥ `tight_gap(d_uav)` pass unchanged (every target, every step).
 The state is per run (one `Filling` per planner) and is reset when the targets change
-(a new leg of a show, a re-assignment).
+(a new leg of a show, a re-assignment). A cluster whose UAVs all hold their targets already
+(within `ARRIVED`) is left as it is: a formation flown in needs no room to fill.
+
+**Bounded.** The clusters come from a k-d tree of the targets (pairs within the tight gap,
+O(N log N), never the N × N distance matrix), and each try of an expansion looks up the
+other targets near the tried points only. Given a deadline, `Filling.step` expands the
+clusters of a new target set while it has not passed and the rest on later steps, each
+resumed at the try where it stopped (the search is a generator); the UAVs of a cluster not
+yet expanded fly to their real targets meanwhile.
 """
 
 from __future__ import annotations

@@ -59,12 +59,28 @@ by, where the search starts and which optimiser runs change:
    without limits (its per-UAV terms predict eq. 1; its result is judged by the step
    problem's braking check, and the fallback is plant-aware).
 
+0. **Anytime: the cheap layer first.** After the set-up and before any search, every
+   step has a plan made in bounded time (`_cheap`): every UAV along its guidance heading
+   at its own level (the obvious candidates' row below; in 3D straight at its anchor), the
+   UAV with less to go slowed a level in every predicted conflict until none is left
+   (`fallback.give_way`), judged by the step problem's hard constraints. The optimiser
+   refines it with what is left of the deadline, and its answer stands unless it is
+   infeasible, found by no generation, or hovers all while the cheap plan moves some UAV
+   (`_anytime`): then the cheap plan is flown. Under a time limit the coevolution also
+   takes the cheap plan as a seed against its warm start. So a budget too short for any
+   generation, a loaded machine or set-up that used the step never freezes the swarm
+   (docs/decisions.md).
+
 8. **Set-up within the deadline** (a time budget; with a counted one every piece runs
    when due, as before). A step's set-up has pieces that can wait: the assignment's field
    (rebuilt when the static obstacles or the target set change), its targets' shortest
-   paths, the re-solve of a new target set on them, the swap pass, the planning field's
-   rebuild (targets moved by the filling, a UAV settled, an obstacle seen) with its
-   targets' shortest paths, and the filling's clusters of a new target set. Each runs only
+   paths, the re-solve of a new target set on them, the planning field's rebuild (targets
+   moved by the filling, a UAV settled, an obstacle seen) with its targets' shortest
+   paths. Two more never wait: the swap pass stops after the round in which the rest of
+   the step is reached (at least one round), and the filling expands the clusters of a
+   new target set within the deadline less the ES's share, the rest on later steps. A
+   re-solve deferred `DEFER_LIMIT` steps gives way to the world's straight-line
+   assignment, improved by the swaps every step. Each other piece runs only
    if the time left on the step's deadline, less its predicted cost, still holds the rest
    of the step: before `reassign`, building the step's problem, the fallback's reserve and
    the ES's share; inside `optimize` (whose deadline is already net of the reserve), the
@@ -75,16 +91,17 @@ by, where the search starts and which optimiser runs change:
    or straight lines; the world's assignment; the real targets) and
    the piece is tried again on the next step, its prediction shrunk by `DEFER_DECAY` a
    step, never below the warm-up model's (so a measurement a preemption inflated does not
-   keep it out for good, and a piece the model says no step holds never runs). A field's
+   keep it out for good, and a field the model says no step holds is never built: its
+   stale field or straight lines stand, and the cheap layer flies). A field's
    shortest paths are solved as many targets as fit a step when not all do, so a field
    too large for one step is ready after a few (spread over steps); it replaces the last
    one only once every target is solved.
    **Predicted costs**: a field's graph costs `build` s per disc², a target's shortest
    paths `solve` s per disc², both first timed at warm-up on a wall of CALIBRATION_DISCS
    discs (the least of three runs, on the budget's clock) and re-measured whenever the
-   planner builds or solves; the re-solve, the swap pass and the filling cost what they
-   took last time, before that their warm-up time for PAIRS_UAVS UAVs scaled by N² (the
-   re-solve's cost matrix) or N. The assignment field and the planning field share one
+   planner builds or solves; the re-solve and the swap pass cost what they took last
+   time, before that their warm-up time for PAIRS_UAVS UAVs scaled by N² (the re-solve's
+   cost matrix) or N. The assignment field and the planning field share one
    graph (`GuidanceField.build(like=)`) whenever they have the same discs (no UAV has
    settled), and the planning field takes over the assignment field's solved targets.
    **Why a stale field is safe**: the field only ranks candidates and seeds the search;
