@@ -4,6 +4,7 @@ budgets, so every run here is deterministic for its seed."""
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
 from eospp.optimizers.budget import Budget
@@ -147,3 +148,42 @@ def test_a_3d_block_of_2_d_uav_is_tight_and_expands_off_the_buildings():
     assert pdist(points).min() >= tight_gap(1.5, 3) - 1e-9
     rho = np.hypot(points[:, 0] - 52.0, points[:, 1] - 43.0)
     assert rho.min() >= 3.0 + 1.0 + 0.5 * pb.delta - 1e-9  # off the building, clearance, δ/2
+
+
+def _grid_problem(side: int, spacing: float, rotation: float) -> StepProblem:
+    """side² UAVs on a 2 m grid, their targets on a rotated grid (spacing m, rotation rad)."""
+    g = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2) - side / 2
+    turn = np.array([[np.cos(rotation), -np.sin(rotation)],
+                     [np.sin(rotation), np.cos(rotation)]])
+    middle = 4.0 * side
+    return StepProblem.build(
+        2.0 * g + middle, spacing * g @ turn.T + middle, speed_levels=np.array([0.0, 2.0]),
+        tau=0.2, d_uav=1.5, bounds=np.array([[0.0, 8.0 * side], [0.0, 8.0 * side]]),
+        obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
+        obstacle_velocities=np.zeros((0, 2)), max_pairs=10 ** 9)
+
+
+def test_a_grid_at_twice_d_uav_but_for_rounding_is_not_tight():
+    # a rotated grid at 2 d_uav = 3 m has gaps 1e-15 m below 3 m by rounding: they were
+    # clusters of 2-4 points that could neither scale nor line up, each tried some
+    # thousand times (20 x 20 of them: 1.2 s; 40 x 40: 6.9 s; 100 x 100: minutes)
+    pb = _grid_problem(20, 3.0 - 1e-12, np.radians(30.0))
+    gaps = pdist(pb.targets)
+    assert gaps.min() < 3.0
+    assert clusters(pb) == []
+
+
+def test_ten_thousand_tight_targets_are_one_cluster_found_without_an_n_by_n_matrix():
+    import tracemalloc
+
+    pb = _grid_problem(100, 2.9, np.radians(30.0))  # 10,000 targets, every gap tight
+    tracemalloc.start()
+    try:
+        found = clusters(pb)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert len(found) == 1 and len(found[0].members) == 10_000
+    assert peak < 50e6  # bytes: one 10,000 x 10,000 distance matrix is 800 MB
+    nearest, _ = cKDTree(found[0].expanded).query(found[0].expanded, k=2)
+    assert nearest[:, 1].min() >= tight_gap(1.5)
