@@ -59,12 +59,12 @@ def test_give_way_leaves_no_conflict_the_step_problem_sees(seed: int, check: Col
     top = np.full(60, 3, dtype=np.int64)
     towards = heading_of(problem.targets - problem.positions)
     priority = np.linalg.norm(problem.targets - problem.positions, axis=1)
-    levels = give_way(problem, top, towards, priority)
+    levels, headings = give_way(problem, top, towards, priority)
     assert np.all(levels <= top)
-    assert problem.evaluate(levels[None, :], towards[None, :]).feasible[0]
+    assert problem.evaluate(levels[None, :], headings[None, :]).feasible[0]
     # the straight step at the top level conflicts somewhere: some UAVs gave way, most fly
     assert problem.evaluate(top[None, :], towards[None, :]).violation[0] > 0.0
-    assert levels.sum() < top.sum() and int((levels > 0).sum()) > 30
+    assert np.any((levels != top) | (headings != towards)) and int((levels > 0).sum()) > 30
 
 
 def test_the_uav_with_most_to_go_keeps_its_step_when_only_movers_are_in_its_way():
@@ -78,9 +78,10 @@ def test_the_uav_with_most_to_go_keeps_its_step_when_only_movers_are_in_its_way(
     levels = np.array([2, 2])
     assert not problem.evaluate(levels[None, :], headings[None, :]).feasible[0]
     far = np.linalg.norm(problem.targets - problem.positions, axis=1)  # 20 m, 12 m
-    out = give_way(problem, levels, headings, far)
-    assert out[0] == 2 and out[1] < 2
-    assert problem.evaluate(out[None, :], headings[None, :]).feasible[0]
+    out, turned = give_way(problem, levels, headings, far)
+    assert out[0] == 2 and turned[0] == headings[0]  # UAV 0 flies on as it was
+    assert (out[1], turned[1]) != (2, headings[1])  # UAV 1 turned aside or slowed
+    assert problem.evaluate(out[None, :], turned[None, :]).feasible[0]
 
 
 EXPANSION = """

@@ -438,37 +438,51 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
                     elevations=best_e)
 
 
+TURNS = (0.0, -0.25 * math.pi, 0.25 * math.pi)  # rad off its heading a UAV tries, in this
+# order, at each level before `give_way` slows it (right first, as the roundabout rule)
+
+
 def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
              priority: np.ndarray, deadline: Deadline | None = None,
-             elevations: np.ndarray | None = None) -> np.ndarray:
-    """(N,) int: `levels` with the UAV of least priority in every predicted conflict slowed
-    a level at a time until none is predicted (the cheap layer's repair).
+             elevations: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) int levels and (N,) float headings, rad: `levels`, `headings` with the UAV of
+    least priority in every predicted conflict moved to its next option until none is
+    predicted (the cheap layer's repair).
 
-    A conflict is a UAV pair closer than its separation, a UAV within an obstacle's or a
-    cylinder's clearance, or an end point outside the workspace, by the problem's own check
-    (swept or end point) on eq. (1)'s motion (`StepProblem.displacements`). Of a pair that
-    both move the one with the lower priority slows; a UAV in conflict with one that does
-    not move, with an obstacle or with a wall slows itself. Each round slows at least one
-    UAV by a level, so it ends after at most N (L − 1) rounds (every UAV hovering, the
-    start's own feasibility); it also ends when `deadline` passes. Conflicts a hovering
-    UAV is already in (a start inside a margin) and the braking check under `[dynamics]`
-    are not modelled: the step problem's evaluation of the result has the last word.
+    A UAV's options, in order: its heading turned by each of TURNS at its level, then the
+    same a level lower, and so on down to level 1, then hover. A conflict is a UAV pair
+    closer than its separation, a UAV within an obstacle's or a cylinder's clearance, or
+    an end point outside the workspace, by the problem's own check (swept or end point) on
+    eq. (1)'s motion (`StepProblem.displacements`). Of a pair that both move the one with
+    the lower priority moves on; a UAV in conflict with one that does not move, with an
+    obstacle or with a wall moves on itself. Each round moves at least one UAV on, so it
+    ends after at most N (L − 1) len(TURNS) rounds (every UAV hovering, the start's own
+    feasibility); it also ends when `deadline` passes. Conflicts a hovering UAV is already
+    in (a start inside a margin) and the braking check under `[dynamics]` are not
+    modelled: the step problem's evaluation of the result has the last word.
     levels: (N,) int; headings, priority: (N,) float (rad; larger goes first, ties to the
     lower index); elevations: (N,) rad in 3D (None: level).
     """
     deadline = deadline or Deadline.never()
     n = problem.size
-    levels = np.asarray(levels, dtype=np.int64).copy()
+    own = np.asarray(levels, dtype=np.int64)
+    base = np.asarray(headings, dtype=float)
+    turns = np.asarray(TURNS)
+    option = np.zeros(n, dtype=np.int64)  # option k: level own − k // T, turn TURNS[k % T]
+    last = own * len(turns)  # the hover option
     rank = np.empty(n, dtype=np.int64)
     rank[np.lexsort((-np.arange(n), np.asarray(priority, dtype=float)))] = np.arange(n)
-    for _ in range(n * max(len(problem.speed_levels) - 1, 0)):
-        slow = _in_conflict(problem, levels, headings, elevations, rank) & (levels > 0)
-        if not slow.any():
+    levels, headings = own.copy(), base.copy()
+    for _ in range(int(last.sum())):
+        move = _in_conflict(problem, levels, headings, elevations, rank) & (option < last)
+        if not move.any():
             break
-        levels[slow] -= 1
+        option[move] += 1
+        levels = np.where(option < last, own - option // len(turns), 0)
+        headings = wrap_heading(base + turns[option % len(turns)])
         if deadline.passed():
             break
-    return levels
+    return levels, headings
 
 
 def _in_conflict(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,

@@ -673,9 +673,10 @@ class GuidedPlanner(EOSPPPlanner):
                ) -> OptimizeResult:
         """The cheap layer (module docstring, 0.): every UAV's step along its guidance
         (levels, headings (N,); 3D: elevations (N,) rad), the UAV with less to go (cost:
-        (N,) m) slowed in every predicted conflict (`fallback.give_way`), judged by the
-        step problem's hard constraints."""
-        levels = safe.give_way(problem, levels, headings, cost, deadline, elevations)
+        (N,) m) turned aside or slowed in every predicted conflict (`fallback.give_way`),
+        judged by the step problem's hard constraints."""
+        levels, headings = safe.give_way(problem, levels, headings, cost, deadline,
+                                         elevations)
         e = None if elevations is None else elevations[None, :]
         verdict = problem.evaluate(levels[None, :], headings[None, :], e)
         return OptimizeResult(levels, headings, float(verdict.log_fitness[0]),
