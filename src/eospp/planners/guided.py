@@ -62,8 +62,8 @@ by, where the search starts and which optimiser runs change:
 0. **Anytime: the cheap layer first.** After the set-up and before any search, every
    step has a plan made in bounded time (`_cheap`): every UAV along its guidance heading
    at its own level (the obvious candidates' row below; in 3D straight at its anchor), the
-   UAV with less to go slowed a level in every predicted conflict until none is left
-   (`fallback.give_way`), judged by the step problem's hard constraints. The optimiser
+   UAV with less to go turned aside or slowed in every predicted conflict until none is
+   left (`fallback.give_way`), judged by the step problem's hard constraints. The optimiser
    refines it with what is left of the deadline, and its answer stands unless it is
    infeasible, found by no generation, or hovers all while the cheap plan moves some UAV
    (`_anytime`): then the cheap plan is flown. Under a time limit the coevolution also
