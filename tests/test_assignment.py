@@ -181,6 +181,29 @@ def test_swaps_reach_a_fixed_point_and_never_oscillate(n: int) -> None:
         assert len(diff) and after[diff[0]] < before[diff[0]]
 
 
+def test_a_swap_pass_told_to_stop_returns_after_a_round_and_resumes_to_the_same_point():
+    # a swap pass under a deadline: stopped after each round, every call still improves, and
+    # calling it again from where it stopped reaches the unstopped pass's fixed point
+    rng = np.random.default_rng(8)
+    pos, tgt = _random_case(rng, 400, 0)
+    start = rng.permutation(400)
+    whole = improve_by_swaps(pos, tgt, start)
+    current, calls = start, 0
+    while True:
+        step = improve_by_swaps(pos, tgt, current, stop=lambda: True)  # one round
+        assert _is_permutation(step, 400, 400)
+        if np.array_equal(step, current):
+            break
+        before = np.sort(_pair_costs(pos, tgt, current))[::-1]
+        after = np.sort(_pair_costs(pos, tgt, step))[::-1]
+        diff = np.flatnonzero(before != after)
+        assert len(diff) and after[diff[0]] < before[diff[0]]
+        current, calls = step, calls + 1
+    assert calls > 1  # the whole pass has more than one round
+    assert np.array_equal(improve_by_swaps(pos, tgt, current), current)
+    assert np.array_equal(current, whole)
+
+
 def test_swaps_respect_the_hysteresis() -> None:
     # UAV 0 at x=0 heads to x=10, UAV 1 at x=9 heads to x=1: swapping shortens the longer
     # way from 10 m to 1 m; a 9 m hysteresis allows it, a 9.5 m one does not.
