@@ -457,7 +457,8 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     the lower priority moves on; a UAV in conflict with one that does not move, with an
     obstacle or with a wall moves on itself. Each round moves at least one UAV on, so it
     ends after at most N (L − 1) len(TURNS) rounds (every UAV hovering, the start's own
-    feasibility); it also ends when `deadline` passes. Conflicts a hovering UAV is already
+    feasibility). When `deadline` passes first, every UAV still in a conflict hovers at
+    once, round by round until none is (at most N rounds). Conflicts a hovering UAV is already
     in (a start inside a margin) and the braking check under `[dynamics]` are not
     modelled: the step problem's evaluation of the result has the last word.
     levels: (N,) int; headings, priority: (N,) float (rad; larger goes first, ties to the
@@ -476,12 +477,16 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     for _ in range(int(last.sum())):
         move = _in_conflict(problem, levels, headings, elevations, rank) & (option < last)
         if not move.any():
+            return levels, headings
+        if deadline.passed():
             break
         option[move] += 1
         levels = np.where(option < last, own - option // len(turns), 0)
         headings = wrap_heading(base + turns[option % len(turns)])
-        if deadline.passed():
-            break
+    # Out of time: every UAV still in a conflict hovers at once, until none is (each round
+    # stops at least one more, so at most N rounds; a few in practice).
+    while (move := _in_conflict(problem, levels, headings, elevations, rank)).any():
+        levels = np.where(move, 0, levels)
     return levels, headings
 
 

@@ -125,6 +125,7 @@ import dataclasses
 import functools
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -402,12 +403,12 @@ class GuidedPlanner(EOSPPPlanner):
             self._kept[:] = False
             self._resolve = False
             self._seconds["resolve"] = deadline.clock() - started
-        # the swap pass is never deferred: under a time limit it stops after the round in
-        # which the rest of the step (`floor`) is reached (at least one round)
+        # the swap pass is never deferred: under a time limit it stops after the round
+        # after which another like it would not leave the rest of the step (`floor`)
         stop = None
         if deadline.end < math.inf:
             rest = SETUP_FLOOR * float(self.budget.seconds or 0.0) if floor is None else floor
-            stop = Deadline(deadline.clock, deadline.end - rest).passed
+            stop = _rounds_within(Deadline(deadline.clock, deadline.end - rest))
         started = deadline.clock()
         kept = self._kept[base]  # (N,) bool by UAV: it swapped before, its target stays
 
@@ -822,6 +823,19 @@ class GuidedPlanner(EOSPPPlanner):
             headings = np.arctan2(ground[:, 1], ground[:, 0])
         self._heading = headings.copy() if last is None or len(last) != len(headings) \
             else np.where(moving, headings, last)
+
+
+def _rounds_within(deadline: Deadline) -> Callable[[], bool]:
+    """A `stop` for rounds of work: asked after each round, True when another round as long
+    as the last would end past `deadline` (the first round is timed from this call)."""
+    marks = [deadline.clock()]
+
+    def stop() -> bool:
+        now = deadline.clock()
+        last, marks[0] = now - marks[0], now
+        return deadline.end - now < last
+
+    return stop
 
 
 def _anytime(result: OptimizeResult, cheap: OptimizeResult) -> OptimizeResult:
