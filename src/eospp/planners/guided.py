@@ -76,11 +76,11 @@ by, where the search starts and which optimiser runs change:
    (rebuilt when the static obstacles or the target set change), its targets' shortest
    paths, the re-solve of a new target set on them, the planning field's rebuild (targets
    moved by the filling, a UAV settled, an obstacle seen) with its targets' shortest
-   paths. Two more never wait: the swap pass stops after the round in which the rest of
-   the step is reached (at least one round), and the filling expands the clusters of a
-   new target set within the deadline less the ES's share, the rest on later steps. A
-   re-solve deferred `DEFER_LIMIT` steps gives way to the world's straight-line
-   assignment, improved by the swaps every step. Each other piece runs only
+   paths. Two more never wait: the swap pass stops after the round after which another
+   as long would not leave the rest of the step (at least one round), and the filling
+   expands the clusters of a new target set within the deadline less the ES's share, the
+   rest on later steps. A re-solve deferred `DEFER_LIMIT` steps gives way to the world's
+   straight-line assignment, improved by the swaps every step. Each other piece runs only
    if the time left on the step's deadline, less its predicted cost, still holds the rest
    of the step: before `reassign`, building the step's problem, the fallback's reserve and
    the ES's share; inside `optimize` (whose deadline is already net of the reserve), the
