@@ -59,12 +59,28 @@ by, where the search starts and which optimiser runs change:
    without limits (its per-UAV terms predict eq. 1; its result is judged by the step
    problem's braking check, and the fallback is plant-aware).
 
+0. **Anytime: the cheap layer first.** After the set-up and before any search, every
+   step has a plan made in bounded time (`_cheap`): every UAV along its guidance heading
+   at its own level (the obvious candidates' row below; in 3D straight at its anchor), the
+   UAV with less to go turned aside or slowed in every predicted conflict until none is
+   left (`fallback.give_way`), judged by the step problem's hard constraints. The optimiser
+   refines it with what is left of the deadline, and its answer stands unless it is
+   infeasible, found by no generation, or hovers all while the cheap plan moves some UAV
+   (`_anytime`): then the cheap plan is flown. Under a time limit the coevolution also
+   takes the cheap plan as a seed against its warm start. So a budget too short for any
+   generation, a loaded machine or set-up that used the step never freezes the swarm
+   (docs/decisions.md).
+
 8. **Set-up within the deadline** (a time budget; with a counted one every piece runs
    when due, as before). A step's set-up has pieces that can wait: the assignment's field
    (rebuilt when the static obstacles or the target set change), its targets' shortest
-   paths, the re-solve of a new target set on them, the swap pass, the planning field's
-   rebuild (targets moved by the filling, a UAV settled, an obstacle seen) with its
-   targets' shortest paths, and the filling's clusters of a new target set. Each runs only
+   paths, the re-solve of a new target set on them, the planning field's rebuild (targets
+   moved by the filling, a UAV settled, an obstacle seen) with its targets' shortest
+   paths. Two more never wait: the swap pass stops after the round after which another
+   as long would not leave the rest of the step (at least one round), and the filling
+   expands the clusters of a new target set within the deadline less the ES's share, the
+   rest on later steps. A re-solve deferred `DEFER_LIMIT` steps gives way to the world's
+   straight-line assignment, improved by the swaps every step. Each other piece runs only
    if the time left on the step's deadline, less its predicted cost, still holds the rest
    of the step: before `reassign`, building the step's problem, the fallback's reserve and
    the ES's share; inside `optimize` (whose deadline is already net of the reserve), the
@@ -75,16 +91,17 @@ by, where the search starts and which optimiser runs change:
    or straight lines; the world's assignment; the real targets) and
    the piece is tried again on the next step, its prediction shrunk by `DEFER_DECAY` a
    step, never below the warm-up model's (so a measurement a preemption inflated does not
-   keep it out for good, and a piece the model says no step holds never runs). A field's
+   keep it out for good, and a field the model says no step holds is never built: its
+   stale field or straight lines stand, and the cheap layer flies). A field's
    shortest paths are solved as many targets as fit a step when not all do, so a field
    too large for one step is ready after a few (spread over steps); it replaces the last
    one only once every target is solved.
    **Predicted costs**: a field's graph costs `build` s per disc², a target's shortest
    paths `solve` s per disc², both first timed at warm-up on a wall of CALIBRATION_DISCS
    discs (the least of three runs, on the budget's clock) and re-measured whenever the
-   planner builds or solves; the re-solve, the swap pass and the filling cost what they
-   took last time, before that their warm-up time for PAIRS_UAVS UAVs scaled by N² (the
-   re-solve's cost matrix) or N. The assignment field and the planning field share one
+   planner builds or solves; the re-solve and the swap pass cost what they took last
+   time, before that their warm-up time for PAIRS_UAVS UAVs scaled by N² (the re-solve's
+   cost matrix) or N. The assignment field and the planning field share one
    graph (`GuidanceField.build(like=)`) whenever they have the same discs (no UAV has
    settled), and the planning field takes over the assignment field's solved targets.
    **Why a stale field is safe**: the field only ranks candidates and seeds the search;
@@ -108,13 +125,14 @@ import dataclasses
 import functools
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from eospp import portable
-from eospp.geometry.heading import wrap_heading
+from eospp.geometry.heading import angles_of, wrap_heading
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.coevolution import (
@@ -125,6 +143,7 @@ from eospp.optimizers.coevolution import (
 )
 from eospp.optimizers.es import MixedIntegerES, Population
 from eospp.optimizers.result import OptimizeResult
+from eospp.planners import fallback as safe
 from eospp.planners.eospp import FALLBACK_BUILDS, EOSPPPlanner
 from eospp.planners.filling import Filling
 from eospp.planners.filling import clusters as filling_clusters
@@ -149,9 +168,11 @@ PACE_MARGIN = 2.0  # steps: in a drift a UAV paces itself to arrive this long be
 SETUP_FLOOR = 0.5  # of a time budget: what set-up leaves the rest of a step before the first
 # step has measured it
 CALIBRATION_DISCS = 24  # discs of the field timed at warm-up (the per-disc cost model)
-PAIRS_UAVS = 9  # UAVs of the swaps, re-solve and filling timed at warm-up
+PAIRS_UAVS = 9  # UAVs of the swaps and the re-solve timed at warm-up
 DEFER_DECAY = 0.9  # a deferred piece's prediction shrinks by this a step (a measurement that
 # a preemption inflated on a wall clock must not keep a piece out for good)
+DEFER_LIMIT = 25  # steps: a re-solve deferred this often gives way to its degraded form
+# (the world's straight-line assignment, improved by the swaps every step)
 YIELD_RANGE = 6.0  # × d_uav: a UAV closing head-on on another this near yields to its right
 YIELD_CONE = portable.cos(np.pi / 3)  # head-on: each is within 60° of the other's way to its target
 YIELD_ANGLE = np.pi / 4  # rad, clockwise off the guidance heading while it yields (π/6, π/3:
@@ -191,8 +212,9 @@ class GuidedPlanner(EOSPPPlanner):
         # model on the budget's clock, and what the last step needed after each stage.
         self._unit = dict(_UNITS.get(budget.clock(), _UNITS[time.perf_counter]))
         self._calibrated = dict(self._unit)  # the warm-up model: no deferral shrinks below it
-        self._seconds: dict[str, float] = {}  # s, the last "swaps" pass, "resolve", "filling"
+        self._seconds: dict[str, float] = {}  # s, the last "swaps" pass, "resolve"
         self._resolve = False  # the target set's re-solve on guidance distances is due
+        self._deferred: dict[str, int] = {}  # steps each piece was deferred, this target set
         self._floor_plan: float | None = None  # s, after reassign: the rest of the step
         self._floor_es: float | None = None  # s, after optimize's set-up: the ES's share
         self._marks: dict[str, float] = {}  # clock readings of this step's stages
@@ -249,9 +271,9 @@ class GuidedPlanner(EOSPPPlanner):
         return f
 
     def _predicted(self, piece: str, n: int) -> float:
-        """Predicted s of a piece that is not a field's ("swaps", "resolve", "filling") for
-        n UAVs: what it took last time; before that, its time at warm-up for PAIRS_UAVS
-        UAVs, scaled by n (swaps, filling: neighbours) or n² (the re-solve's cost matrix)."""
+        """Predicted s of a piece that is not a field's ("swaps", "resolve") for n UAVs:
+        what it took last time; before that, its time at warm-up for PAIRS_UAVS UAVs,
+        scaled by n (swaps: neighbours) or n² (the re-solve's cost matrix)."""
         if piece in self._seconds:
             return self._seconds[piece]
         ratio = max(n, PAIRS_UAVS) / PAIRS_UAVS
@@ -270,6 +292,7 @@ class GuidedPlanner(EOSPPPlanner):
             ratio = max(n, PAIRS_UAVS) / PAIRS_UAVS
             model = self._calibrated[piece] * (ratio ** 2 if piece == "resolve" else ratio)
             self._seconds[piece] = max(DEFER_DECAY * self._predicted(piece, n), model)
+        self._deferred[piece] = self._deferred.get(piece, 0) + 1
 
     def _build_seconds(self, centers: np.ndarray) -> float:
         """Predicted s for a field's own graph on these discs."""
@@ -357,6 +380,7 @@ class GuidedPlanner(EOSPPPlanner):
 
         if self._targets is None or not np.array_equal(self._targets, targets):
             self._targets, self._kept = targets, np.zeros(len(targets), dtype=bool)
+            self._deferred.pop("resolve", None)
             self._resolve = (field is not None or climb is not None) and n <= DENSE_UP_TO
         if field is not None and deadline.end < math.inf and field.unsolved().size:
             # the targets' shortest paths first (the re-solve and the swaps query them),
@@ -370,6 +394,8 @@ class GuidedPlanner(EOSPPPlanner):
         if self._resolve:
             if not self._fits(deadline, self._predicted("resolve", n) + swaps, floor):
                 self._defer("resolve", n)
+                if self._deferred.get("resolve", 0) >= DEFER_LIMIT:
+                    self._resolve = False  # degraded: the world's assignment and the swaps
                 return None
             started = deadline.clock()
             cost = (_guidance_costs(field, pos, targets) if field is not None
@@ -378,9 +404,12 @@ class GuidedPlanner(EOSPPPlanner):
             self._kept[:] = False
             self._resolve = False
             self._seconds["resolve"] = deadline.clock() - started
-        elif not self._fits(deadline, swaps, floor):
-            self._defer("swaps", n)
-            return None
+        # the swap pass is never deferred: under a time limit it stops after the round
+        # after which another like it would not leave the rest of the step (`floor`)
+        stop = None
+        if deadline.end < math.inf:
+            rest = SETUP_FLOOR * float(self.budget.seconds or 0.0) if floor is None else floor
+            stop = _rounds_within(Deadline(deadline.clock, deadline.end - rest))
         started = deadline.clock()
         kept = self._kept[base]  # (N,) bool by UAV: it swapped before, its target stays
 
@@ -396,7 +425,7 @@ class GuidedPlanner(EOSPPPlanner):
         hysteresis = SWAP_HYSTERESIS_STEPS * top * lim.tau
         chosen = improve_by_swaps(pos, targets, base, hysteresis=hysteresis,
                                   cost=straight if field is None else around,
-                                  bound=None if field is None else straight)
+                                  bound=None if field is None else straight, stop=stop)
         self._kept[chosen[chosen != base]] = True
         self._seconds["swaps"] = deadline.clock() - started
         if np.array_equal(chosen, current):
@@ -615,44 +644,66 @@ class GuidedPlanner(EOSPPPlanner):
         # predict eq. (1), but on the guided anchors and with the step problem's exact
         # (braking) check of its result it flew show-sequence in 410 steps against 427 with
         # the joint ES on the plant-aware horizon, at a third of the time per step.
-        if problem.size > ES_UP_TO and not _mixed(problem):
-            self._marks["es"] = deadline.clock()
-            return self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
-                                  deadline, cost)
-        previous = self._heading if self._heading is not None and len(
-            self._heading) == problem.size else None
         pace = None if self._shift is None or problem.dynamics is not None else paced_levels(
             problem, guide, cost, heading, self._shift)  # (the plant paces itself by braking)
+        seeds_l, seeds_h = obvious_candidates(problem, guide, heading, self._drift, pace)
+        cheap = self._cheap(problem, seeds_l[1], seeds_h[1], cost, deadline)
+        if deadline.passed():
+            self._marks["es"] = deadline.clock()
+            return cheap
+        if problem.size > ES_UP_TO and not _mixed(problem):
+            self._marks["es"] = deadline.clock()
+            return _anytime(self._coevolve(dataclasses.replace(problem, targets=guide.anchors),
+                                           deadline, cost, cheap), cheap)
+        previous = self._heading if self._heading is not None and len(
+            self._heading) == problem.size else None
         horizon = HorizonProblem(problem, guide, steps=self.settings.horizon,
                                  drift=self._drift, previous=previous, pace=pace)
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
         initial = self._seeded(problem, guide, heading, pace)
         self._marks["es"] = deadline.clock()
-        return self._es.minimize(horizon, self.budget, self.rng, initial=initial,
-                                 deadline=deadline)
+        return _anytime(self._es.minimize(horizon, self.budget, self.rng, initial=initial,
+                                          deadline=deadline), cheap)
+
+    def _no_time_left(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        # the cheap layer still runs (its set-up pieces defer, the ES does not start)
+        return self.optimize(problem, deadline)
+
+    def _cheap(self, problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
+               cost: np.ndarray, deadline: Deadline, elevations: np.ndarray | None = None
+               ) -> OptimizeResult:
+        """The cheap layer (module docstring, 0.): every UAV's step along its guidance
+        (levels, headings (N,); 3D: elevations (N,) rad), the UAV with less to go (cost:
+        (N,) m) turned aside or slowed in every predicted conflict (`fallback.give_way`),
+        judged by the step problem's hard constraints."""
+        levels, headings = safe.give_way(problem, levels, headings, cost, deadline,
+                                         elevations)
+        e = None if elevations is None else elevations[None, :]
+        verdict = problem.evaluate(levels[None, :], headings[None, :], e)
+        return OptimizeResult(levels, headings, float(verdict.log_fitness[0]),
+                              float(verdict.violation[0]), 0, 1, 0.0, "cheap layer",
+                              elevations=elevations)
 
     def _filling_step(self, problem: StepProblem, deadline: Deadline
                       ) -> tuple[np.ndarray, np.ndarray | None]:
-        """`Filling.step`, unless it would find the clusters of a new target set and that
-        does not fit (predicted: what it took last time): then the real targets, no
-        formation, this step, and the clusters on a later one."""
-        if self._filling.is_current(problem.targets):
+        """`Filling.step` within the deadline less the ES's share (`_floor_es`): the
+        clusters of a new target set are expanded as far as that leaves time, the rest on
+        later steps (their UAVs fly to their real targets meanwhile)."""
+        if deadline.end == math.inf:
             return self._filling.step(problem)
-        if not self._fits(deadline, self._predicted("filling", problem.size), self._floor_es):
-            self._defer("filling", problem.size)
-            return problem.targets, None
-        started = deadline.clock()
-        out = self._filling.step(problem)
-        self._seconds["filling"] = deadline.clock() - started
-        return out
+        floor = self._floor_es
+        if floor is None:
+            floor = SETUP_FLOOR * float(self.budget.seconds or 0.0)
+        return self._filling.step(problem, Deadline(deadline.clock, deadline.end - floor))
 
     def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """A 3D step: the field and the horizon are 2D, so the step problem with each UAV
         aiming at its 3D anchor (`anchors_3d`), or while escaping a stall (3., the 2D
         timers) at a sub-goal ESCAPE.escape_angle to one side of it, solved by the
         coevolution (its 3D terms) at every size."""
-        targets, _ = self._filling.step(problem)  # a tight block: expand, then contract
+        targets, _ = self._filling_step(problem, deadline)  # a tight block: expand, then
+        # contract
         if targets is not problem.targets:
             problem = dataclasses.replace(problem, targets=targets)
         anchors, cost = self.anchors_3d(problem)
@@ -667,7 +718,16 @@ class GuidedPlanner(EOSPPPlanner):
             anchors[e] = problem.positions[e] + ESCAPE.escape_reach * np.column_stack(
                 [flat * portable.cos(side), flat * portable.sin(side), rel[:, 2] / size])
         aimed = dataclasses.replace(problem, targets=anchors)
-        return self._coevolve(aimed, deadline, cost)  # (no right of way in 3D yet)
+        way = anchors - problem.positions
+        heading, elevation = angles_of(way)
+        steps = _level_table(problem) * problem.tau  # (N, L) m
+        landing = np.argmin(np.abs(np.linalg.norm(way, axis=1)[:, None] - steps), axis=1)
+        cheap = self._cheap(problem, landing.astype(np.int64), heading, cost, deadline,
+                            elevation)
+        if deadline.passed():
+            return cheap
+        return _anytime(self._coevolve(aimed, deadline, cost, cheap), cheap)  # (no right of way
+        # in 3D yet)
 
     def anchors_3d(self, problem: StepProblem) -> tuple[np.ndarray, np.ndarray]:
         """What each UAV aims at in a 3D step, (N, 3) float, m, and its cost-to-go (N,) m
@@ -708,10 +768,14 @@ class GuidedPlanner(EOSPPPlanner):
         cost = np.where(around, np.hypot(cost, targets[:, 2] - pos[:, 2]), straight_3d)
         return np.where(around[:, None], anchors, targets), cost
 
-    def _coevolve(self, problem: StepProblem, deadline: Deadline, cost: np.ndarray
-                  ) -> OptimizeResult:
+    def _coevolve(self, problem: StepProblem, deadline: Deadline, cost: np.ndarray,
+                  cheap: OptimizeResult | None = None) -> OptimizeResult:
         """The coevolution on the anchors; cost: (N,) m, each UAV's cost-to-go, its right
-        of way (the farther to go, the more precedence: `RIGHT_OF_WAY`)."""
+        of way (the farther to go, the more precedence: `RIGHT_OF_WAY`). cheap: the cheap
+        layer's plan, which under a time limit competes with the warm start (a sweep cut
+        short by the deadline then refines it; a counted budget runs as before)."""
+        seed = None if cheap is None or deadline.end == math.inf else (
+            cheap.levels, cheap.headings, cheap.elevations)
         warm = self._warm
         if warm is not None and len(warm[0]) == problem.size and warm[2] is not None:
             levels, headings, state = warm
@@ -719,9 +783,9 @@ class GuidedPlanner(EOSPPPlanner):
                                               headings, state.sigma, state.stall,
                                               state.escape, deadline=deadline,
                                               warm_elevations=self._warm_elevations,
-                                              priority=cost)
+                                              priority=cost, seed=seed)
         return self._coevolution.minimize(problem, self.budget, self.rng, deadline=deadline,
-                                          priority=cost)
+                                          priority=cost, seed=seed)
 
     def _seeded(self, problem: StepProblem, guide: Guide, heading: np.ndarray,
                 pace: np.ndarray | None = None) -> Population:
@@ -761,6 +825,33 @@ class GuidedPlanner(EOSPPPlanner):
             headings = portable.arctan2(ground[:, 1], ground[:, 0])
         self._heading = headings.copy() if last is None or len(last) != len(headings) \
             else np.where(moving, headings, last)
+
+
+def _rounds_within(deadline: Deadline) -> Callable[[], bool]:
+    """A `stop` for rounds of work: asked after each round, True when another round as long
+    as the last would end past `deadline` (the first round is timed from this call)."""
+    marks = [deadline.clock()]
+
+    def stop() -> bool:
+        now = deadline.clock()
+        last, marks[0] = now - marks[0], now
+        return deadline.end - now < last
+
+    return stop
+
+
+def _anytime(result: OptimizeResult, cheap: OptimizeResult) -> OptimizeResult:
+    """The optimiser's result, unless it leaves the swarm worse off than the cheap layer's
+    plan: infeasible, found by no generation, or all hovering while the cheap plan moves
+    some UAV; then the cheap plan (feasible), with the optimiser's counts and state."""
+    if not cheap.feasible:
+        return result
+    if result.feasible and result.nit > 0 and (result.levels.any() or not cheap.levels.any()):
+        return result
+    return dataclasses.replace(result, levels=cheap.levels, headings=cheap.headings,
+                               fun=cheap.fun, violation=cheap.violation,
+                               elevations=cheap.elevations,
+                               message=f"{result.message}; cheap layer")
 
 
 def _guidance_costs(field: GuidanceField | None, positions: np.ndarray, targets: np.ndarray
@@ -1004,11 +1095,6 @@ def _warm_up_guidance() -> None:
     m = CALIBRATION_DISCS
     centers = np.column_stack([np.linspace(1.0, 59.0, m), np.full(m, 30.0)])
     centers = centers[np.abs(centers[:, 0] - 30.0) > 3.0]
-    tight = StepProblem.build(  # the filling's clusters: a tight target grid
-        positions, 30.0 + 0.6 * (targets - 30.0), speed_levels=np.array([0.0, 2.0]), tau=0.2,
-        d_uav=1.5, bounds=np.array([[0.0, 60.0], [0.0, 60.0]]),
-        obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
-        obstacle_velocities=np.zeros((0, 2)))
 
     def straight(i: np.ndarray, k: np.ndarray) -> np.ndarray:
         return np.linalg.norm(positions[i] - targets[k], axis=1)
@@ -1028,16 +1114,13 @@ def _warm_up_guidance() -> None:
         improve_by_swaps(positions, targets, base, hysteresis=0.8, bound=straight,
                          cost=functools.partial(_cost_of, f, positions))
         marks.append([c() for c in clocks])
-        Filling().step(tight)
-        marks.append([c() for c in clocks])
         times.append(np.diff(np.array(marks), axis=0))  # (pieces, clocks) s
     least = np.min(times, axis=0)
     m2 = len(centers) ** 2
     for j, c in enumerate(clocks):
-        build, solve, resolve, swaps, filling = least[:, j]
+        build, solve, resolve, swaps = least[:, j]
         _UNITS[c] = {"build": float(build / m2), "solve": float(solve / (len(targets) * m2)),
-                     "resolve": float(resolve), "swaps": float(swaps),
-                     "filling": float(filling)}
+                     "resolve": float(resolve), "swaps": float(swaps)}
 
 
 def _cost_of(field: GuidanceField, positions: np.ndarray, i: np.ndarray, k: np.ndarray
