@@ -170,6 +170,73 @@ def test_a_candidate_is_infeasible_when_its_braking_would_breach_a_margin() -> N
     assert not e.feasible[0] and e.feasible[1]
 
 
+def _stepped_braking(velocity, dyn, rx, ry, sx, sy, first, second, near, endpoint):
+    """The braking manoeuvre as the plant flies it, step by step (the map with a zero
+    command until the swarm stands still), and each term's closest approach over the
+    planning step and over the braking steps: the reference for the closed form."""
+    moves = [TAU * velocity]
+    v = velocity
+    while np.linalg.norm(v, axis=-1).max(initial=0.0) > 0.0:
+        v = achieved_velocity(v, np.zeros(2), dyn, TAU)
+        moves.append(TAU * v)
+    kp = len(first)
+    step = np.empty((len(velocity), len(rx)))
+    brake = np.full((len(velocity), len(rx)), np.inf)
+    for p in range(len(velocity)):
+        for k in range(len(rx)):
+            x, y = rx[k], ry[k]
+            for s, move in enumerate(moves):
+                d = (move[p, first[k]] - move[p, second[k]] if k < kp
+                     else move[p, near[k - kp]]) - np.array([sx[k], sy[k]])
+                if endpoint:
+                    dist = math.hypot(x + d[0], y + d[1])
+                else:
+                    t = min(max(-(x * d[0] + y * d[1]) / max(d @ d, 1e-300), 0.0), 1.0)
+                    dist = math.hypot(x + t * d[0], y + t * d[1])
+                if s == 0:
+                    step[p, k] = dist
+                else:
+                    brake[p, k] = min(brake[p, k], dist)
+                x, y = x + d[0], y + d[1]
+    return step, brake
+
+
+@pytest.mark.parametrize("endpoint", [False, True], ids=["swept", "endpoint"])
+@pytest.mark.parametrize("accel", [0.01, 0.3, 2.0])
+def test_the_closed_form_braking_check_is_the_plant_stepped_to_a_stop(accel, endpoint
+                                                                      ) -> None:
+    """`kernels.braking_approach` (closed form, bisected) against the plant map stepped to
+    a stop: the same closest approach below the cap (to rounding), the cap above it; with
+    0.01 m/s² a stop from 1.5 m/s is 750 braking steps."""
+    from eospp import kernels
+
+    rng = np.random.default_rng(int(accel * 100) + endpoint)
+    dyn = Dynamics(accel)
+    checked = 0
+    for _ in range(12):
+        n, p, m = int(rng.integers(2, 6)), int(rng.integers(1, 4)), int(rng.integers(0, 3))
+        velocity = rng.normal(size=(p, n, 2)) * rng.uniform(0.2, 1.0)
+        velocity[:, 0] *= rng.random() < 0.7  # sometimes a UAV at rest
+        first, second = (a.astype(np.intp) for a in np.triu_indices(n, k=1))
+        near = rng.integers(0, n, m).astype(np.intp)
+        terms = len(first) + m
+        rx, ry = (rng.normal(size=terms) * rng.uniform(0.1, 15.0) for _ in range(2))
+        moving = rng.normal(size=(2, m)) * 0.1 * (rng.random(m) < 0.5)
+        sx, sy = (np.concatenate([np.zeros(len(first)), moving[i]]) for i in range(2))
+        cap = rng.uniform(0.5, 20.0, terms)
+        step, brake = np.empty((p, terms)), np.empty((p, terms))
+        steps = braking_steps(float(np.linalg.norm(velocity, axis=-1).max()), dyn, TAU)
+        kernels.braking_approach(np.ascontiguousarray(TAU * velocity), velocity, TAU,
+                                 dyn.change(TAU), steps, rx, ry, sx, sy, first, second, near,
+                                 endpoint, cap, step, brake)
+        want_step, want_brake = _stepped_braking(velocity, dyn, rx, ry, sx, sy, first, second,
+                                                 near, endpoint)
+        assert step == pytest.approx(want_step, rel=1e-12, abs=1e-12)
+        assert brake == pytest.approx(np.minimum(want_brake, cap), rel=1e-10, abs=1e-10)
+        checked += int((want_brake < cap).sum())
+    assert checked > 10  # terms whose minimum lies below the cap were compared exactly
+
+
 # --- lower bounds --------------------------------------------------------------------------
 
 
@@ -184,6 +251,27 @@ def test_min_steps_is_the_plant_s_fastest_profile(accel, distance) -> None:
         k += 1
     assert min_steps(distance, 2.0, dyn, TAU) == k
     assert min_steps(distance, 2.0, None, TAU) == math.ceil(distance / 0.4 - 1e-9)
+
+
+@pytest.mark.parametrize("accel", [0.001, 0.01, 0.05])
+def test_min_steps_in_closed_form_is_the_stepped_profile_at_small_accelerations(accel
+                                                                                ) -> None:
+    dyn = Dynamics(accel)
+    for distance in (0.3, 24.75, 200.0, 2_000.0):
+        v, flown, k = 0.0, 0.0, 0
+        while flown < distance - 1e-9:
+            v = min(v + accel * TAU, 2.0)
+            flown += TAU * v
+            k += 1
+        assert min_steps(distance, 2.0, dyn, TAU) == k
+
+
+def test_min_steps_ends_for_an_acceleration_that_never_reaches_top_speed() -> None:
+    """The stepped ramp took speed / (a τ) iterations: 1e101 at 1e-100 m/s² (a run's
+    metrics never came, and with them the record after a SIGTERM)."""
+    for accel in (1e-100, 1e-300):
+        k = min_steps(1e9, 2.0, Dynamics(accel), TAU)
+        assert k > 1e50  # sqrt(2 d / (a τ²)) steps of the ramp
 
 
 def test_the_lower_bound_of_an_accel_run_accounts_for_acceleration() -> None:

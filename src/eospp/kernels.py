@@ -602,57 +602,142 @@ def cylinder_min_distances(start, moves, radius, bottom, top, out):
 
 
 @compiled
-def piecewise_approach(moves, rx, ry, sx, sy, first, second, near, endpoint, step_out,
-                       brake_out):
-    """Closest approach of every pair term along a piecewise-linear motion (issue 13).
+def _braked(speed, change, count):
+    """Distance / τ flown in the first `count` steps of braking at the full rate from
+    `speed` (m/s, change a τ m/s per step): Σ_{k=1..m} (speed − k a τ) with m = min(count,
+    ⌊speed / (a τ)⌋), as `eospp.problem.dynamics.stopping_distance`."""
+    m = min(count, np.floor(speed / change))
+    return m * speed - change * m * (m + 1.0) / 2.0
 
-    moves: (S, P, N, 2) float, m, each UAV's displacement in sub-step s of candidate p (s = 0:
-    the planning step, s >= 1: the braking manoeuvre after it); obstacles move by (sx, sy)
-    every sub-step. Terms as in `step_terms`. Writes the minimum distance over sub-step 0
-    into step_out (P, K + Ko) and over sub-steps 1.. into brake_out (inf when S = 1): swept
-    (eospp.geometry.min_distance_xy on each sub-step), or at the end of each sub-step when
-    `endpoint`.
+
+@compiled
+def _segment_distance(x, y, dx, dy):
+    """m: the distance from the origin to the segment from (x, y) to (x + dx, y + dy)."""
+    t = (x * dx + y * dy) / max(dx * dx + dy * dy, TINY)
+    t = min(max(-t, 0.0), 1.0)
+    cx = x + t * dx
+    cy = y + t * dy
+    return math.sqrt(cx * cx + cy * cy)
+
+
+BRAKING_STACK = 256  # intervals pending in `braking_approach`'s bisection (depth <= 63 per
+# phase, three phases)
+
+
+@compiled
+def braking_approach(moved, velocity, tau, change, steps, rx, ry, sx, sy, first, second,
+                     near, endpoint, cap, step_out, brake_out):
+    """Closest approach of every pair term over the planning step and over the braking
+    manoeuvre after it, in closed form (issue 13).
+
+    velocity: (P, N, 2) float, m/s, each UAV's velocity v' over the step of candidate p,
+    moved: (P, N, 2) float, m, τ v' (as the caller computed it); after the step every UAV
+    brakes at the full rate (change = a τ, m/s per step) along v', so in braking step k its
+    speed is max(|v'| − k a τ, 0) (the plant map with a zero command,
+    `eospp.problem.dynamics`), for `steps` braking steps; obstacles move by (sx, sy) every
+    step throughout. Terms as in `step_terms`. Writes the minimum distance over the step
+    into step_out (P, K + Ko) and min(minimum over the braking steps, cap) into brake_out
+    (cap (K + Ko,) float, m: below it the value is exact; cap itself when steps = 0):
+    swept (the closest point of each step's straight segment), or at the end of each step
+    when `endpoint`.
+
+    The relative position after k braking steps is a closed form, quadratic in k while
+    both UAVs brake (then while one does, then linear): each such phase is bisected, and
+    an interval [k0, k1] is dropped when the distance to its chord, less the most the
+    positions between can stray from it (|W| (k1 − k0)² / 4 for the k² coefficient W),
+    cannot beat the best found so far. So a term costs O(log steps) steps, not `steps`
+    (a small acceleration: thousands of braking steps).
     """
-    n_sub, p_count, n = moves.shape[0], moves.shape[1], moves.shape[2]
+    p_count, n = velocity.shape[0], velocity.shape[1]
     kp = first.size
     k_all = rx.size
-    if (moves.shape[3] != 2 or step_out.shape != (p_count, k_all)
-            or brake_out.shape != (p_count, k_all) or near.size != k_all - kp
-            or second.size != kp):
-        raise ValueError("piecewise_approach: array shapes do not fit together")
+    if (velocity.shape[2] != 2 or moved.shape != velocity.shape
+            or step_out.shape != (p_count, k_all) or brake_out.shape != (p_count, k_all)
+            or near.size != k_all - kp or second.size != kp or cap.size != k_all
+            or not change > 0.0):
+        raise ValueError("braking_approach: array shapes do not fit together")
     for k in range(kp):
         if first[k] < 0 or first[k] >= n or second[k] < 0 or second[k] >= n:
             raise IndexError("a pair term names a UAV that is not there")
     for k in range(k_all - kp):
         if near[k] < 0 or near[k] >= n:
             raise IndexError("an obstacle term names a UAV that is not there")
+    speed = np.empty(n)
+    ux = np.empty(n)
+    uy = np.empty(n)
+    last = np.empty(n)  # the braking steps with a positive speed after them, ⌊s / (a τ)⌋
+    low = np.empty(BRAKING_STACK)
+    high = np.empty(BRAKING_STACK)
+    total = float(steps)
     for p in range(p_count):
+        for i in range(n):
+            vx, vy = velocity[p, i, 0], velocity[p, i, 1]
+            s = math.sqrt(vx * vx + vy * vy)
+            speed[i] = s
+            ux[i] = vx / s if s > 0.0 else 0.0
+            uy[i] = vy / s if s > 0.0 else 0.0
+            last[i] = min(np.floor(s / change), total)
         for k in range(k_all):
             x, y = rx[k], ry[k]
-            best = np.inf
-            for s in range(n_sub):
-                if k < kp:
-                    i, j = first[k], second[k]
-                    dx = (moves[s, p, i, 0] - moves[s, p, j, 0]) - sx[k]
-                    dy = (moves[s, p, i, 1] - moves[s, p, j, 1]) - sy[k]
-                else:
-                    i = near[k - kp]
-                    dx = moves[s, p, i, 0] - sx[k]
-                    dy = moves[s, p, i, 1] - sy[k]
-                if endpoint:
-                    d = math.sqrt((x + dx) * (x + dx) + (y + dy) * (y + dy))
-                else:
-                    t = (x * dx + y * dy) / max(dx * dx + dy * dy, TINY)
-                    t = min(max(-t, 0.0), 1.0)
-                    cx = x + t * dx
-                    cy = y + t * dy
-                    d = math.sqrt(cx * cx + cy * cy)
-                if s == 0:
-                    step_out[p, k] = d
-                elif d < best:
-                    best = d
-                x += dx
-                y += dy
+            if k < kp:
+                i, j = first[k], second[k]
+                dx = (moved[p, i, 0] - moved[p, j, 0]) - sx[k]
+                dy = (moved[p, i, 1] - moved[p, j, 1]) - sy[k]
+                sj, uxj, uyj, lastj = speed[j], ux[j], uy[j], last[j]
+            else:
+                i = near[k - kp]
+                dx = moved[p, i, 0] - sx[k]
+                dy = moved[p, i, 1] - sy[k]
+                sj, uxj, uyj, lastj = 0.0, 0.0, 0.0, 0.0
+            if endpoint:
+                step_out[p, k] = math.sqrt((x + dx) * (x + dx) + (y + dy) * (y + dy))
+            else:
+                step_out[p, k] = _segment_distance(x, y, dx, dy)
+            ex, ey = x + dx, y + dy  # where the braking begins
+            si, uxi, uyi, lasti = speed[i], ux[i], uy[i], last[i]
+            best = cap[k]
+            # the phases: both brake up to min(last), one up to max(last), then neither
+            top = 0
+            edge0 = min(lasti, lastj)
+            edge1 = max(lasti, lastj)
+            for a, b in ((0.0, edge0), (edge0, edge1), (edge1, total)):
+                if b > a:
+                    low[top], high[top] = a, b
+                    top += 1
+            # reversed, so the first phase is bisected first
+            for q in range(top // 2):
+                low[q], low[top - 1 - q] = low[top - 1 - q], low[q]
+                high[q], high[top - 1 - q] = high[top - 1 - q], high[q]
+            while top > 0:
+                top -= 1
+                a, b = low[top], high[top]
+                li = _braked(si, change, a)
+                lj = _braked(sj, change, a)
+                ax = ex + tau * (uxi * li - uxj * lj) - a * sx[k]
+                ay = ey + tau * (uyi * li - uyj * lj) - a * sy[k]
+                li = _braked(si, change, b)
+                lj = _braked(sj, change, b)
+                bx = ex + tau * (uxi * li - uxj * lj) - b * sx[k]
+                by = ey + tau * (uyi * li - uyj * lj) - b * sy[k]
+                if b - a <= 1.0:  # one braking step: its own distance
+                    if endpoint:
+                        d = math.sqrt(bx * bx + by * by)
+                    else:
+                        d = _segment_distance(ax, ay, bx - ax, by - ay)
+                    best = min(best, d)
+                    continue
+                # |W|: half the change per step times the braking UAVs' unit difference
+                mid = math.floor((a + b) / 2.0)
+                wx = (uxi if mid < lasti else 0.0) - (uxj if mid < lastj else 0.0)
+                wy = (uyi if mid < lasti else 0.0) - (uyj if mid < lastj else 0.0)
+                stray = 0.5 * tau * change * math.sqrt(wx * wx + wy * wy) * (b - a) ** 2 / 4.0
+                bound = _segment_distance(ax, ay, bx - ax, by - ay) - stray
+                if bound * (1.0 + 1e-12) + 1e-12 >= best:
+                    continue  # nothing in [a, b] comes nearer than the best so far
+                best = min(best, math.sqrt(bx * bx + by * by))  # b >= 1: a vertex reached
+                low[top], high[top] = mid, b
+                low[top + 1], high[top + 1] = a, mid
+                top += 2
             brake_out[p, k] = best
 
 
@@ -694,5 +779,6 @@ def warm_up() -> None:
     local_terms_3d(np.ones((1, 1, 3)), np.ones((1, 2, 3)), np.zeros((1, 1, 3)),
                    np.ones((1, 1), dtype=np.bool_), np.ones((1, 1)), np.ones((1, 1)), False,
                    np.zeros((1, 2)), np.zeros((1, 2)))
-    piecewise_approach(np.zeros((2, 2, 2, 2)), one, one, one, one, pair[:1], pair[1:],
-                       np.zeros(0, dtype=np.intp), False, np.empty((2, 1)), np.empty((2, 1)))
+    braking_approach(np.zeros((2, 2, 2)), np.zeros((2, 2, 2)), 0.2, 0.2, 1, one, one, one, one,
+                     pair[:1], pair[1:], np.zeros(0, dtype=np.intp), False, one,
+                     np.empty((2, 1)), np.empty((2, 1)))

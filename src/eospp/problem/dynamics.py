@@ -104,17 +104,49 @@ def min_steps(distance: float, top_speed: float, dynamics: Dynamics | None, tau:
     Without dynamics ⌈distance / (top_speed τ)⌉ (SPEC §5). With them the plant's fastest
     profile: speeds a τ, 2 a τ, … up to top_speed, no braking (arrival asks no stop) — the
     discrete trapezoid's ramp and cruise; it flies further in k steps than the continuous
-    ramp a t² / 2 would, so this is the bound for the plant the world executes.
+    ramp a t² / 2 would, so this is the bound for the plant the world executes. In closed
+    form: k ramp steps fly a τ² k (k + 1) / 2.
     """
     if distance <= 0.0:
         return 0
     if dynamics is None:
         return math.ceil(distance / (top_speed * tau) - 1e-9)
     step = dynamics.change(tau)
-    flown, k = 0.0, 0
-    while k * step < top_speed:  # the ramp: speeds a τ, 2 a τ, … below top_speed
-        k += 1
-        flown += tau * min(k * step, top_speed)
-        if flown >= distance - 1e-9:
-            return k
-    return k + math.ceil((distance - flown) / (top_speed * tau) - 1e-9)
+    need = distance - 1e-9
+    ramp = max(1, math.ceil(top_speed / step))  # the step that first reaches top_speed
+
+    def flown(k: int) -> float:  # m, in the first k steps (k <= ramp)
+        return tau * (step * k * (k - 1) / 2.0 + min(k * step, top_speed))
+
+    # the least k with a τ² k (k + 1) / 2 >= need, from the root, then corrected for its
+    # rounding (a step either way at most where k is exact in floating point)
+    k = max(1, math.ceil((math.hypot(1.0, math.sqrt(8.0 * max(need, 0.0)) / math.sqrt(
+        step * tau)) - 1.0) / 2.0))
+    k = min(k, ramp)
+    for _ in range(2):
+        if k > 1 and flown(k - 1) >= need:
+            k -= 1
+        elif k < ramp and flown(k) < need:
+            k += 1
+    if flown(k) >= need:
+        return k
+    return ramp + math.ceil((distance - flown(ramp)) / (top_speed * tau) - 1e-9)
+
+
+MAX_BRAKING_STEPS = 10_000  # planning steps: the longest stop from the top speed a scenario
+# may ask for. Every step the planner checks the braking manoeuvre to a stop (docs/
+# dynamics.md); beyond this the stop from 2 m/s is longer than 2 km at τ = 0.2 s, and at
+# 1e-100 m/s² it would never end.
+
+
+def braking_problem(max_acceleration: float, top_speed: float, tau: float) -> str | None:
+    """Why a UAV with these limits cannot be flown (None: it can): braking from its top
+    speed (m/s) at max_acceleration (m/s²) must take at most MAX_BRAKING_STEPS steps of τ
+    (s). The message names no field; the caller prefixes its own."""
+    steps = top_speed / (max_acceleration * tau)
+    if steps <= MAX_BRAKING_STEPS:
+        return None
+    least = top_speed / (MAX_BRAKING_STEPS * tau)
+    return (f"braking from the top speed {top_speed:g} m/s at {max_acceleration:g} m/s² takes "
+            f"{steps:.3g} steps of {tau:g} s, and at most {MAX_BRAKING_STEPS} are allowed (the "
+            f"planner checks the whole stop every step): use at least {least:.3g} m/s²")

@@ -24,7 +24,12 @@ from scipy.spatial import cKDTree
 from eospp import kernels
 from eospp.geometry.distance import cylinder_distance
 from eospp.geometry.heading import velocity_3d
-from eospp.problem.dynamics import Dynamics, achieved_velocity, stopping_distance
+from eospp.problem.dynamics import (
+    Dynamics,
+    achieved_velocity,
+    braking_steps,
+    stopping_distance,
+)
 from eospp.problem.fitness import log_fitness
 
 DENSE_PAIRS_UP_TO = 64  # UAVs; above this, candidate pairs come from a k-d tree
@@ -46,8 +51,12 @@ def packing_pairs(n: int, radius: float, d_uav: float, dimension: int = 2) -> in
     """Most UAV pairs within `radius` of each other that N UAVs at least d_uav apart can
     have: discs (balls in 3D) of radius d_uav / 2 around a UAV's neighbours are disjoint and
     lie within radius + d_uav / 2 of it, as does its own: at most
-    ((2 radius + d_uav) / d_uav)^D − 1."""
-    return n * (int(((2.0 * radius + d_uav) / d_uav) ** dimension) - 1) // 2
+    ((2 radius + d_uav) / d_uav)^D − 1, and never more than all N (N − 1) / 2 pairs."""
+    every = n * (n - 1) // 2
+    ratio = (2.0 * radius + d_uav) / d_uav
+    if not ratio < float(max(n, 1)) ** (1.0 / dimension):  # the packing allows them all
+        return every
+    return min(every, n * (int(ratio ** dimension) - 1) // 2)
 
 
 def _pair_bound(positions: np.ndarray, radius: float) -> int:
@@ -532,22 +541,18 @@ class StepProblem:
         violation = _excess(end, self.bounds) + _excess(stop, self.bounds)
         if not k.terms:
             return mean_d, violation, None
-        # The braking manoeuvre: v ← achieved(v, 0) each step until the swarm stands still;
-        # sub-step 0 is the step itself, then the braking steps (`kernels.piecewise_approach`).
-        moves = [moved]
-        speed = np.linalg.norm(velocity, axis=-1)
-        hover = np.zeros(2)
-        while speed.max(initial=0.0) > 0.0:
-            velocity = achieved_velocity(velocity, hover, dyn, tau)
-            moves.append(tau * velocity)
-            speed = np.linalg.norm(velocity, axis=-1)
+        # The braking manoeuvre: every UAV at max(|v'| − k a τ, 0) along v' in braking step
+        # k, until the swarm stands still (`kernels.braking_approach`, in closed form).
         p_count = len(levels)
         approach = np.empty((p_count, k.terms))
         braking = np.empty((p_count, k.terms))
-        kernels.piecewise_approach(np.ascontiguousarray(np.stack(moves)), k.rx, k.ry, k.sx,
-                                   k.sy, k.first, k.second, k.near,
-                                   self.collision_check is CollisionCheck.ENDPOINT, approach,
-                                   braking)
+        steps = braking_steps(float(np.linalg.norm(velocity, axis=-1).max(initial=0.0)), dyn,
+                              tau)
+        kernels.braking_approach(np.ascontiguousarray(moved), np.ascontiguousarray(velocity),
+                                 tau, dyn.change(tau), steps, k.rx, k.ry, k.sx, k.sy, k.first,
+                                 k.second, k.near,
+                                 self.collision_check is CollisionCheck.ENDPOINT,
+                                 k.need + BRAKING_MARGIN, approach, braking)
         penalty = np.maximum(k.warn - approach, 0.0)
         penalty = (penalty * penalty).sum(axis=-1) * weight
         lack = np.maximum(np.maximum(k.need - approach, 0.0), k.need + BRAKING_MARGIN - braking)
