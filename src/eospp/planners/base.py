@@ -39,6 +39,19 @@ def supports_mixed_swarms(planner: object) -> bool:
     return bool(getattr(planner, "mixed_swarms", False))
 
 
+def check_dimension(observation: Observation, planner: object) -> None:
+    """ValueError naming the dimension when `planner` (its `dimensions`, default (2,)) does
+    not plan in the observation's: the registry refuses such a scenario before the flight
+    (`NotApplicable`); this is the same answer for a caller that builds the planner itself."""
+    dimensions = tuple(getattr(planner, "dimensions", (2,)))
+    if observation.dimension not in dimensions:
+        name = getattr(planner, "name", type(planner).__name__)
+        only = " and ".join(f"{d}D" for d in dimensions)
+        raise ValueError(f"observation: planner {name!r} plans in {only} only, got a "
+                         f"{observation.dimension}D observation ({observation.dimension} rows "
+                         "of bounds)")
+
+
 def require_extra(module: str, planner: str, extra: str = PEER_EXTRA) -> ModuleType:
     """Import `module` for `planner`, or raise PlannerUnavailable naming the extra."""
     try:

@@ -29,16 +29,19 @@ class BaselinePlanner:
         self.arrival_tolerance = arrival_tolerance
         self._plan: Plan | None = None
         self._stopped: np.ndarray | None = None
+        self._speeds: np.ndarray | None = None  # (N, L) m/s, the levels the plan was made for
 
     def plan(self, observation: Observation) -> Plan:
         if self._plan is None:
             self._plan = self._once.plan(observation)
             self._stopped = np.zeros(len(self._plan.levels), dtype=bool)
+            self._speeds = np.array(observation.speed_table())  # by UAV, as the plan
             first = True
         else:
             first = False
-        assert self._stopped is not None
+        assert self._stopped is not None and self._speeds is not None
         ids = observation.ids()  # UAVs that dropped out are no longer observed
+        self._check_held(observation, ids)
         gap = np.linalg.norm(observation.positions - observation.targets, axis=1)
         self._stopped[ids] |= gap <= self.arrival_tolerance
         held = self._plan
@@ -56,3 +59,19 @@ class BaselinePlanner:
             message=held.message if first else "held",
             elevations=elevations,
         )
+
+    def _check_held(self, observation: Observation, ids: np.ndarray) -> None:
+        """The held plan's levels index the speed levels of the first step, for its UAVs:
+        ValueError when an observation has other UAVs or other speed levels (the plan of
+        one flight; a new flight needs a new planner)."""
+        assert self._speeds is not None
+        n, width = self._speeds.shape
+        if len(ids) and (ids.min() < 0 or ids.max() >= n):
+            raise ValueError(f"uav_ids: the baseline holds the plan of its first step for "
+                             f"{n} UAVs, got UAV {int(ids.max())} (a new flight needs a new "
+                             "planner)")
+        table = observation.speed_table()
+        if table.shape[1] != width or not np.array_equal(table, self._speeds[ids]):
+            raise ValueError("limits.speed_levels: the baseline holds the levels planned at its "
+                             f"first step for speed levels {self._speeds[ids[:1]].tolist()}, "
+                             f"got {table[:1].tolist()} (a new flight needs a new planner)")

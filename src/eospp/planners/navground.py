@@ -36,6 +36,7 @@ import importlib
 import numpy as np
 
 from eospp.observation import Observation, Plan
+from eospp.planners.base import check_dimension
 from eospp.planners.orca import MAX_NEIGHBORS, TIME_HORIZON, TIME_HORIZON_OBST, neighbor_distance
 from eospp.planners.velocity import velocity_plan
 
@@ -71,6 +72,7 @@ class NavgroundPlanner:
         self._static: list = []
 
     def plan(self, observation: Observation) -> Plan:
+        check_dimension(observation, self)
         core = self._core
         lim = observation.limits
         pos = observation.positions

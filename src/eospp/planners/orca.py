@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from eospp.observation import Observation, Plan
+from eospp.planners.base import check_dimension
 from eospp.planners.velocity import preferred_velocities, velocity_plan
 
 TIME_HORIZON = 3.0  # s: agents closing at 2 s_max react from about 12 m, late enough not to
@@ -72,6 +73,7 @@ class ORCAPlanner:
         self._key: tuple | None = None
 
     def plan(self, observation: Observation) -> Plan:
+        check_dimension(observation, self)
         lim = observation.limits
         pos = observation.positions
         n = len(pos)

@@ -67,6 +67,7 @@ def load_result(path: str | Path) -> RunResult:
     try:
         result = RunResult(**values)
         _check_shapes(result)
+        _check_values(result)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{path}: not a trajectory file ({exc})") from None
     return result
@@ -100,6 +101,33 @@ def _check_shapes(r: RunResult) -> None:
             continue
         if getattr(r, name).shape != shape:
             raise ValueError(f"{name} has shape {getattr(r, name).shape}, expected {shape}")
+
+
+def _check_values(r: RunResult) -> None:
+    """The values a reader draws and measures from: finite positions, obstacles, targets
+    and workspace (max > min), τ and the limits finite and > 0, radii >= 0, target indices
+    in range (−1: dropped out), levels >= −1."""
+    for name in ("positions", "obstacle_centers", "obstacle_radii", "target_points", "bounds",
+                 "wind", "cylinder_centers", "cylinder_radii", "cylinder_z"):
+        value = getattr(r, name)
+        if value is not None and not np.isfinite(value).all():
+            raise ValueError(f"{name} holds NaN or inf")
+    for name in ("tau", "d_uav", "d_obs", "s_max", "arrival_tolerance"):
+        value = getattr(r, name)
+        if not (np.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    if not (r.bounds[:, 1] > r.bounds[:, 0]).all():
+        raise ValueError("bounds must have max > min on every axis")
+    for name in ("obstacle_radii", "cylinder_radii"):
+        value = getattr(r, name)
+        if value is not None and (value < 0.0).any():
+            raise ValueError(f"{name} must be >= 0")
+    targets = len(r.target_points)
+    if r.assignment.size and (r.assignment.min() < -1 or r.assignment.max() >= targets):
+        raise ValueError(f"assignment must index the {targets} target points (or be -1), "
+                         f"got {int(r.assignment.min())}..{int(r.assignment.max())}")
+    if r.levels.size and r.levels.min() < -1:
+        raise ValueError(f"levels must be >= -1, got {int(r.levels.min())}")
 
 
 def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | None = None,
