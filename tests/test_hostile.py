@@ -28,10 +28,19 @@ from eospp.optimizers.budget import Budget, Deadline
 from eospp.planners.eospp import EOSPPPlanner, deadline_warning
 from eospp.planners.fast import FastPlanner
 from eospp.planners.settings import PlannerSettings
+from eospp.problem.dynamics import Dynamics
 from eospp.problem.step import MAX_PAIRS_PER_UAV, StepProblem, TooManyPairs, packing_pairs
 from eospp.results.files import atomic_write_bytes
 from eospp.results.storage import load_trajectory
-from eospp.scenario import Obstacle, builtin_scenario, parse_scenario
+from eospp.scenario import (
+    Obstacle,
+    UAVClass,
+    Wind,
+    builtin_names,
+    builtin_scenario,
+    builtin_text,
+    parse_scenario,
+)
 
 ENV = {**os.environ, "MPLBACKEND": "Agg", "PYTHONUNBUFFERED": "1"}
 EOSPP = [sys.executable, "-m", "eospp"]
@@ -505,3 +514,249 @@ def test_a_closed_pipe_is_quiet_and_a_full_disk_is_exit_1() -> None:
         assert done.returncode == 1, done.stderr
         assert done.stderr.startswith("eospp: error: cannot write standard output")
         assert done.stderr.count("\n") == 1
+
+
+# =================================================== hostile inputs on the new surfaces:
+# dynamics, limits and the library API (docs/robustness.md, "Dynamics, limits and the
+# library API")
+
+ACCEL_WIND = builtin_text("accel-wind")
+CALM_3D = builtin_text("3d-calm")
+
+
+def _scenario_file(tmp_path: Path, text: str, old: str, new: str) -> Path:
+    assert old in text
+    path = tmp_path / "hostile.toml"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+def test_an_acceleration_that_cannot_stop_ends_at_once_with_one_line(tmp_path: Path
+                                                                     ) -> None:
+    """1e-100 m/s² was accepted and `eospp run` never ended (a loop of speed / (a τ)
+    steps per evaluation); a real process, so a hang fails the test instead of holding it."""
+    path = _scenario_file(tmp_path, ACCEL_WIND, "max_acceleration = 1.5",
+                          "max_acceleration = 1e-100")
+    done = subprocess.run([*EOSPP, "run", str(path), "--generations", "1"],
+                          capture_output=True, text=True, env=ENV, timeout=60)
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert done.stderr.startswith("eospp: error: dynamics.max_acceleration: braking from the "
+                                  "top speed 2 m/s at 1e-100 m/s² takes 1e+101 steps")
+    assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ("max_acceleration = 1.5", "max_acceleration = 1e-300", "dynamics.max_acceleration: "),
+    ("max_acceleration = 1.5", "max_acceleration = 1e-160", "dynamics.max_acceleration: "),
+    ("max_acceleration = 1.5", "max_acceleration = 0.00099", "dynamics.max_acceleration: "
+     "braking from the top speed 2 m/s at 0.00099 m/s² takes 1.01e+04 steps of 0.2 s, and "
+     "at most 10000 are allowed"),
+    ("d_uav = 1.5", "d_uav = 1e-300", "limits.d_uav: must be at least 0.001 m"),
+    ("[dynamics]\nmax_acceleration = 1.5\nmax_turn_rate = 90.0",
+     "[plant]\nmax_acceleration = 1e-100", "plant.max_acceleration: braking from the top "),
+], ids=["1e-300", "1e-160", "just-below-the-floor", "d_uav-1e-300", "plant"])
+def test_limits_that_cannot_be_flown_are_one_line_and_exit_2(tmp_path: Path, capsys,
+                                                             old: str, new: str,
+                                                             message: str) -> None:
+    """These raised OverflowError in `packing_pairs` (a traceback) or never ended."""
+    path = _scenario_file(tmp_path, ACCEL_WIND, old, new)
+    assert cli.main(["run", str(path), "--generations", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"eospp: error: {message}"), err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_the_smallest_acceleration_allowed_loads_and_the_library_refuses_less() -> None:
+    floor = ACCEL_WIND.replace("max_acceleration = 1.5", "max_acceleration = 0.001")
+    assert parse_scenario(floor).limits.dynamics.max_acceleration == 0.001
+    too_small = Limits(dynamics=Dynamics(1e-100))
+    with pytest.raises(ValueError, match=r"^dynamics\.max_acceleration: braking from"):
+        eospp.plan([[1.0, 1.0]], [[5.0, 5.0]], limits=too_small,
+                   budget=Budget(generations=1))
+
+
+def test_packing_pairs_is_at_most_every_pair_for_any_separation() -> None:
+    assert packing_pairs(9, 1e9, 1e-300) == 36  # ((2 r + d) / d)² overflowed
+    assert packing_pairs(9, 1e9, 1e-300, dimension=3) == 36
+    assert packing_pairs(100, 3.0, 1.5) == 100 * (int(5.0**2) - 1) // 2  # as it was
+
+
+def test_sigterm_twice_during_a_long_braking_flight_in_wind_ends_it(tmp_path: Path) -> None:
+    """The smallest acceleration allowed (a stop from 2 m/s takes 10,000 steps), with wind:
+    a SIGTERM writes the record (its metrics' lower bound in closed form), and a second
+    one during that clean-up does not keep it from ending."""
+    path = _scenario_file(tmp_path, ACCEL_WIND, "max_acceleration = 1.5",
+                          "max_acceleration = 0.001")
+    for wait in (3.0, 6.0):
+        out = tmp_path / f"out-{wait:g}"
+        proc = subprocess.Popen([*EOSPP, "run", str(path), "--budget-ms", "50", "--out",
+                                 str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env=ENV)
+        time.sleep(wait)
+        proc.send_signal(signal.SIGTERM)
+        time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=60)
+        if (out / "metrics.json").exists():
+            break
+    else:
+        pytest.fail("the run never got far enough to write anything")
+    assert proc.returncode == 143, stderr[-2000:]
+    assert "Traceback" not in stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is True and metrics["lower_bound_steps"] > 0
+
+
+def test_a_vertical_speed_that_cannot_climb_is_one_line_and_exit_2(tmp_path: Path,
+                                                                   capsys) -> None:
+    """1e-300 m/s with targets at other heights: `ValueError: cost matrix is infeasible`
+    (a traceback from the assignment's travel times)."""
+    path = _scenario_file(tmp_path, CALM_3D, "max_vertical_speed = 1.0",
+                          "max_vertical_speed = 1e-300")
+    assert cli.main(["run", str(path), "--generations", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("eospp: error: limits.max_vertical_speed: times tau must exceed "
+                          "1e-09 m (a UAV must be able to climb), got 2e-301"), err
+    assert err.count("\n") == 1
+
+
+def _changed(**changes) -> eospp.Scenario:
+    sc = builtin_scenario("calm")
+    parts = {"run": sc.run, "limits": sc.limits}
+    for key in list(changes):
+        if key in ("collision_distance", "max_steps"):
+            parts["run"] = dataclasses.replace(parts["run"], **{key: changes.pop(key)})
+        elif key == "d_obs":
+            parts["limits"] = dataclasses.replace(parts["limits"], d_obs=changes.pop(key))
+    return dataclasses.replace(sc, **parts, **changes)
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"collision_distance": 0.0}, "run.collision_distance: must be > 0, got 0"),
+    ({"collision_distance": -1.0}, "run.collision_distance: must be > 0, got -1"),
+    ({"classes": (UAVClass(count=4, radius=0.75, speed_levels=(0.0, 2.0)),)},
+     "swarm.classes: the counts sum to 4 but swarm.start has 9 points"),
+    ({"wind": Wind(velocity=(0.5, 0.0, 0.2))},
+     "wind.velocity: must be an array of two numbers [x, y]"),
+    ({"d_obs": math.nan}, "limits.d_obs: must be finite, got nan"),
+    ({"max_steps": 2.5}, "run.max_steps: must be an integer, got a number"),
+], ids=["collision-0", "collision-minus-1", "classes", "wind-xyz", "d_obs-nan", "steps"])
+def test_a_scenario_changed_in_code_is_checked_before_it_flies(changes, message) -> None:
+    """`dataclasses.replace` bypassed the reader: collision_distance 0 or -1 passed a
+    0.000 m approach as success, the class counts raised IndexError, an (x, y, z) wind a
+    broadcast error. `Scenario.validate` applies the reader's rules; `run` and `simulate`
+    call it."""
+    sc = _changed(**changes)
+    for check in (sc.validate,
+                  lambda: eospp.run(sc, "eospp", budget=Budget(generations=1)),
+                  lambda: eospp.simulate(dataclasses.replace(
+                      builtin_scenario("calm").instantiate(np.random.default_rng(0)),
+                      scenario=sc), EOSPPPlanner(PlannerSettings(), Budget(generations=1),
+                                                 np.random.default_rng(0)))):
+        with pytest.raises(ValueError) as info:
+            check()
+        assert str(info.value).startswith(message), str(info.value)
+
+
+@pytest.mark.parametrize("name", builtin_names())
+def test_every_builtin_scenario_validates(name: str) -> None:
+    builtin_scenario(name).validate()  # the tables of a scenario read back by the reader
+
+
+@pytest.mark.parametrize(("level", "heading", "message"), [
+    (1.7, 0.3, "action level: must be integers, got floats (1.7"),
+    (-0.9, 0.3, "action level: must be integers, got floats (-0.9"),
+    ("2", 0.3, "action level: must be integers, got strings ('2'"),
+    (1, 0.3 + 1.0j, "action heading: must be real numbers (rad), got complex numbers"),
+], ids=["1.7", "-0.9", "string", "complex"])
+def test_both_environments_refuse_the_same_bad_actions(level, heading, message) -> None:
+    """`parallel_env` truncated 1.7 to 1, −0.9 to 0 and "2" to 2, and `SwarmEnv` dropped a
+    complex heading's imaginary part: one check of an action for both."""
+    pytest.importorskip("pettingzoo")
+    from eospp.env.parallel import SwarmParallelEnv
+    from eospp.env.swarm import SwarmEnv
+
+    swarm, parallel = SwarmEnv("calm"), SwarmParallelEnv("calm")
+    swarm.reset(seed=0)
+    parallel.reset(seed=0)
+    with pytest.raises(ValueError) as gym_error:
+        swarm.step({"level": np.full(9, level), "heading": np.full(9, heading)})
+    with pytest.raises(ValueError) as pz_error:
+        parallel.step({a: {"level": level, "heading": np.array([heading])}
+                       for a in parallel.agents})
+    assert str(gym_error.value).startswith(message)
+    assert str(pz_error.value).startswith(message)
+    assert parallel.core.world.step_index == swarm.core.world.step_index == 0
+
+
+def test_the_parallel_env_refuses_a_heading_of_three_numbers() -> None:
+    pytest.importorskip("pettingzoo")
+    from eospp.env.parallel import SwarmParallelEnv
+
+    env = SwarmParallelEnv("calm")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"^actions\['uav_0'\]\['heading'\]: must be one "
+                                         r"number or a \(1,\) array, got shape \(3,\)"):
+        env.step({a: {"level": 1, "heading": np.array([0.1, 0.2, 0.3])} for a in env.agents})
+
+
+@pytest.mark.parametrize(("damage", "message"), [
+    ("nan", "positions holds NaN or inf"),
+    ("tau", "tau must be finite and > 0, got -0.2"),
+    ("assignment", "assignment must index the 9 target points (or be -1), got 50..58"),
+], ids=["nan", "tau", "assignment"])
+def test_animate_refuses_a_crafted_trajectory_in_one_line(tmp_path: Path, capsys,
+                                                          damage: str, message: str) -> None:
+    from eospp.results.storage import save_trajectory
+
+    sc = builtin_scenario("calm")
+    result = eospp.run(dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=3)),
+                       budget=Budget(generations=1))
+    positions = result.positions.copy()
+    positions[1, 2, 0] = np.nan
+    crafted = {"nan": {"positions": positions}, "tau": {"tau": -0.2},
+               "assignment": {"assignment": result.assignment + 50}}[damage]
+    save_trajectory(dataclasses.replace(result, **crafted), tmp_path / "trajectory.npz")
+    assert cli.main(["animate", str(tmp_path), "--formats", "gif"]) == 2
+    err = capsys.readouterr().err
+    npz = tmp_path / "trajectory.npz"
+    assert err == f"eospp: error: {npz}: not a trajectory file ({message})\n"
+    assert not (tmp_path / "animation.gif").exists()
+
+
+def test_plan_refuses_a_nan_obstacle_clearance_without_obstacles() -> None:
+    with pytest.raises(ValueError, match=r"^limits\.d_obs: must be a finite number > 0, "
+                                         r"got nan"):
+        eospp.plan([[1.0, 1.0]], [[5.0, 5.0]], limits=Limits(d_obs=math.nan),
+                   budget=Budget(generations=1))
+
+
+def test_a_2d_planner_given_a_3d_observation_names_the_dimension() -> None:
+    pytest.importorskip("pyrvo")
+    from eospp.planners.orca import ORCAPlanner
+
+    positions = np.array([[10.0, 10.0, 10.0], [20.0, 20.0, 10.0]])
+    observation = Observation(step=0, positions=positions, targets=positions + 5.0,
+                              obstacle_centers=np.zeros((0, 3)), obstacle_radii=np.zeros(0),
+                              obstacle_velocities=np.zeros((0, 3)),
+                              obstacle_clearance=np.zeros(0), limits=Limits(),
+                              bounds=[[0.0, 60.0], [0.0, 60.0], [0.0, 30.0]])
+    with pytest.raises(ValueError, match=r"^observation: planner 'orca' plans in 2D only, "
+                                         r"got a 3D observation"):
+        ORCAPlanner(np.random.default_rng(0)).plan(observation)
+
+
+def test_the_baseline_refuses_speed_levels_changed_after_its_one_plan() -> None:
+    """It held level indices into the first step's levels: fewer levels later raised
+    IndexError."""
+    from eospp.planners.baseline import BaselinePlanner
+
+    planner = BaselinePlanner(PlannerSettings(preset="paper"), Budget(generations=1),
+                              np.random.default_rng(0))
+    first = _observation(_grid(4), bounds=[[0.0, 60.0], [0.0, 60.0]])
+    held = planner.plan(first)
+    assert planner.plan(first).levels.tolist() == held.levels.tolist()
+    fewer = dataclasses.replace(first, limits=Limits(speed_levels=(0.0, 1.0)))
+    with pytest.raises(ValueError, match=r"^limits\.speed_levels: the baseline holds the "
+                                         r"levels planned at its first step"):
+        planner.plan(fewer)

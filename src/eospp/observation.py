@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from eospp.geometry.heading import velocity_3d  # re-exported: the one map
-from eospp.problem.dynamics import Dynamics
+from eospp.problem.dynamics import Dynamics, braking_problem
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,44 @@ def required_separation(radius_a: np.ndarray | float, radius_b: np.ndarray | flo
 
 MAX_MAGNITUDE = 1e9  # m, m/s: any number in a scenario or an observation; squares of larger
 # values can overflow
+MIN_SEPARATION = 1e-3  # m: the least d_uav (a mixed swarm: twice the least class radius); no
+# airframe is smaller, and below it the planner's bound on the UAV pairs, ((2 r + d) / d)^D,
+# overflows
+MIN_MOVE = 1e-9  # m: the least a UAV's vertical speed limit times τ (a UAV must be able to
+# climb: the assignment's travel times are height / that limit)
+
+
+def check_limits(limits: Limits, speeds: np.ndarray | None = None,
+                 climbs: np.ndarray | float | None = None) -> None:
+    """The rules on `Limits` that a flight needs, for a scenario file (the reader calls it)
+    and a library caller (`Observation`) alike; ValueError naming the field.
+
+    speeds: (N, L) float, m/s, each UAV's speed levels (None: limits.speed_levels), whose
+    largest sets the stop the `[dynamics]` limit must allow (`braking_problem`); climbs:
+    m/s, each UAV's limit on |v_z| (None: limits.max_vertical_speed).
+    """
+    for name in ("tau", "d_uav", "d_obs"):
+        value = getattr(limits, name)
+        if (isinstance(value, bool) or not isinstance(value, int | float)
+                or not math.isfinite(value) or value <= 0):
+            raise ValueError(f"limits.{name}: must be a finite number > 0, got {value!r}")
+    if limits.d_uav < MIN_SEPARATION:
+        raise ValueError(f"limits.d_uav: must be at least {MIN_SEPARATION:g} m (no airframe "
+                         f"is smaller), got {limits.d_uav:g}")
+    climb = limits.max_vertical_speed if climbs is None else climbs
+    if climb is not None and np.size(climb):
+        least = float(np.min(climb))
+        if not least * limits.tau > MIN_MOVE:
+            raise ValueError(f"limits.max_vertical_speed: times tau must exceed {MIN_MOVE:g} m "
+                             f"(a UAV must be able to climb), got {least * limits.tau:g}")
+    dynamics = limits.dynamics
+    if dynamics is None:
+        return
+    if not isinstance(dynamics, Dynamics):
+        raise ValueError("limits.dynamics: must be an eospp Dynamics or None")
+    top = limits.s_max if speeds is None else float(np.max(speeds, initial=0.0))
+    if (problem := braking_problem(dynamics.max_acceleration, top, limits.tau)) is not None:
+        raise ValueError(f"dynamics.max_acceleration: {problem}")
 
 
 def _array(name: str, value: object, shape: tuple[int | None, ...]) -> np.ndarray:
@@ -142,20 +180,15 @@ class Observation:
         if len(levels) < 1 or (levels < 0.0).any() or levels[0] != 0.0:
             raise ValueError("limits.speed_levels: need at least one speed, all >= 0, "
                              "the first 0 (hover)")
-        for name in ("tau", "d_uav"):
-            value = getattr(lim, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"limits.{name}: must be a finite number > 0, got {value!r}")
         for name, value in (("positions", pos), ("targets", tgt), ("obstacle_centers", centers),
                             ("obstacle_radii", radii), ("obstacle_velocities", vel),
                             ("obstacle_clearance", clearance), ("bounds", bounds)):
             object.__setattr__(self, name, value)
-        if lim.dynamics is not None and not isinstance(lim.dynamics, Dynamics):
-            raise ValueError("limits.dynamics: must be an eospp Dynamics or None")
         velocities = np.zeros((n, d)) if self.velocities is None else self.velocities
         object.__setattr__(self, "velocities", _array("velocities", velocities, (n, d)))
         self._set_cylinders(d)
         self._set_classes(n)
+        check_limits(lim, self.speed_table(), self.vertical_speeds())
         if self.uav_ids is not None:
             ids = np.asarray(self.uav_ids, dtype=np.intp)
             if ids.shape != (n,):

@@ -125,7 +125,7 @@ def test_reset_seed_gives_the_world_of_eospp_run_seed() -> None:
     env = eospp.env.SwarmEnv(sc)
     for seed in (0, 1, 2):
         env.reset(seed=seed)
-        reference = run(_short(sc, 0), "baseline", seed=seed)
+        reference = run(_short(sc, 1), "baseline", seed=seed)  # frame 0: the start
         assert np.array_equal(env.core.world.instance.obstacle_centers,
                               reference.obstacle_centers[0])
 
@@ -341,8 +341,10 @@ radius = 4.0
 
 
 @pytest.mark.parametrize("name", ["3d-calm", "mixed"])
-def test_a_scenario_the_world_cannot_fly_yet_is_refused_with_one_line(name) -> None:
+def test_a_scenario_the_environments_do_not_support_yet_is_refused_with_one_line(name) -> None:
     from eospp.scenario import ScenarioError
 
-    with pytest.raises(ScenarioError, match="not implemented yet"):
+    with pytest.raises(ScenarioError, match=r"Gymnasium and PettingZoo environments .* for now "
+                                            r"\(eospp run and eospp\.run fly") as info:
         eospp.env.SwarmEnv(name)
+    assert "\n" not in str(info.value) and "not implemented" not in str(info.value)

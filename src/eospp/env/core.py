@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -37,6 +38,7 @@ def resolve_scenario(scenario: str | os.PathLike | Scenario,
     """A Scenario from a built-in name, a TOML path or a Scenario; `max_steps` overrides
     the scenario's `[run] max_steps` (the truncation step)."""
     if isinstance(scenario, Scenario):
+        scenario.validate()  # one built or changed in code: the rules of a file
         sc = scenario
     elif isinstance(scenario, os.PathLike) or (
             isinstance(scenario, str) and (scenario.endswith(".toml") or os.sep in scenario)):
@@ -46,7 +48,7 @@ def resolve_scenario(scenario: str | os.PathLike | Scenario,
     else:
         raise ValueError(f"scenario: must be a built-in name, a TOML path or a Scenario, "
                          f"got {type(scenario).__name__}")
-    require_2d(sc)  # the world and the planners are 2D, one airframe, so far
+    require_2d(sc)  # the environments' observations and actions are 2D, one airframe
     require_single_class(sc)
     if max_steps is not None:
         if not isinstance(max_steps, int) or isinstance(max_steps, bool) or max_steps < 1:
@@ -119,7 +121,8 @@ class SwarmCore:
         (0 for UAVs not flying during the step)."""
         world = self.live_world()
         flying = world.active.copy()
-        plan = self._plan(world, np.asarray(levels), np.asarray(headings, dtype=float))
+        levels, headings = action_arrays(levels, headings, self.size)
+        plan = self._plan(world, levels, headings)
         targets = world.assignment[flying]
         before = self.guidance(world.instance, world.positions[flying], targets)
         outcome = world.step(plan)
@@ -133,15 +136,11 @@ class SwarmCore:
         return outcome, rewards
 
     def _plan(self, world: World, levels: np.ndarray, headings: np.ndarray) -> Plan:
-        """The Plan of an action: levels and headings of the UAVs still flying."""
-        n = self.size
-        if levels.shape != (n,) or headings.shape != (n,):
-            raise ValueError(f"action: need one level and one heading per UAV ({n}), got "
-                             f"shapes {levels.shape} and {headings.shape}")
+        """The Plan of an action (`action_arrays`' levels and headings, (N,) each) for the
+        UAVs still flying."""
         active = world.active
         lv, hd = levels[active], headings[active]
-        if not np.issubdtype(lv.dtype, np.integer) or lv.min() < 0 \
-                or lv.max() >= len(self.speed_levels):
+        if lv.min() < 0 or lv.max() >= len(self.speed_levels):
             raise ValueError(f"action level: must be integers in 0..{len(self.speed_levels) - 1}"
                              f", got {lv.tolist()}")
         if not np.isfinite(hd).all():
@@ -176,6 +175,31 @@ class SwarmCore:
 
 
 FRAME_DPI = 100  # a 3.5 in square figure: 350 x 350 pixels
+
+
+def action_arrays(levels: Any, headings: Any, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """An action's levels and headings, one each for `count` UAVs, as (count,) int64 and
+    float64 arrays: the one check of both environments' actions. Levels must be integers
+    (Python or numpy; a float, however whole, a string or a boolean is refused, not
+    truncated) and headings real numbers (a complex heading is refused, not cut to its real
+    part); ValueError naming which."""
+    lv, hd = np.asarray(levels), np.asarray(headings)
+    if lv.shape != (count,) or hd.shape != (count,):
+        raise ValueError(f"action: need one level and one heading per UAV ({count}), got "
+                         f"shapes {lv.shape} and {hd.shape}")
+    if lv.dtype.kind not in "iu":
+        raise ValueError(f"action level: must be integers, got {_shown(lv)}")
+    if hd.dtype.kind not in "iuf":
+        raise ValueError(f"action heading: must be real numbers (rad), got {_shown(hd)}")
+    return lv.astype(np.int64), hd.astype(float)
+
+
+def _shown(values: np.ndarray) -> str:
+    """A short description of refused action values: their kind and the first few."""
+    kind = {"f": "floats", "U": "strings", "S": "bytes", "b": "booleans", "c": "complex "
+            "numbers", "O": "objects"}.get(values.dtype.kind, str(values.dtype))
+    first = ", ".join(repr(v) for v in values.reshape(-1)[:4].tolist())
+    return f"{kind} ({first}{', ...' if values.size > 4 else ''})"
 
 
 def action_levels_headings(plan: Plan, ids: np.ndarray, size: int

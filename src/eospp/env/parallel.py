@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from eospp.env.core import RENDER_MODES, action_levels_headings, open_core
+from eospp.env.core import RENDER_MODES, action_arrays, action_levels_headings, open_core
 from eospp.env.reward import GuidanceDistance, RewardWeights
 from eospp.env.spaces import uav_action_space, uav_observation_space
 from eospp.env.swarm import SEED_LIMIT
@@ -103,11 +103,17 @@ class SwarmParallelEnv(ParallelEnv):
             chosen = [actions[a] for a in live]
         except KeyError as missing:
             raise ValueError(f"actions: no action for live agent {missing}") from None
+        except TypeError:
+            raise ValueError(f"actions: must be a dict of agent actions, got "
+                             f"{type(actions).__name__}") from None
         index = np.array([self._index[a] for a in live], dtype=np.intp)
+        given = [(_one(a, c, "level"), _one(a, c, "heading"))
+                 for a, c in zip(live, chosen, strict=True)]
+        # the environments' one check of an action (no level truncated, no heading cut)
+        lv, hd = action_arrays([g[0] for g in given], [g[1] for g in given], len(live))
         levels = np.zeros(n, dtype=np.int64)
         headings = np.zeros(n)
-        levels[index] = [c["level"] for c in chosen]
-        headings[index] = [_heading(c["heading"]) for c in chosen]
+        levels[index], headings[index] = lv, hd
         outcome, rewards = self.core.step(levels, headings)
         world = self.core.world
         rows = self.core.features()
@@ -145,8 +151,15 @@ class SwarmParallelEnv(ParallelEnv):
         """Nothing to release (frames are drawn off-screen)."""
 
 
-def _heading(value: Any) -> float:
-    """An agent's heading action: a (1,) array (the space's), or a plain number."""
-    if isinstance(value, np.ndarray) and value.shape == (1,):
-        return value[0]
-    return float(np.asarray(value, dtype=float).reshape(-1)[0])
+def _one(agent: str, action: Any, key: str) -> Any:
+    """An agent's `level` or `heading`: one value, a number or a (1,) array (the space's
+    heading), returned as it is for `action_arrays` to check; ValueError otherwise."""
+    try:
+        value = np.asarray(action[key])
+    except (KeyError, TypeError, IndexError):
+        raise ValueError(f"actions[{agent!r}]: must be a dict with 'level' and 'heading', "
+                         f"got {action!r:.80}") from None
+    if value.shape not in ((), (1,)):
+        raise ValueError(f"actions[{agent!r}]['{key}']: must be one number or a (1,) array, "
+                         f"got shape {value.shape}")
+    return value.reshape(())

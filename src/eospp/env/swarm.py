@@ -65,7 +65,12 @@ class SwarmEnv(gymnasium.Env):
 
     def step(self, action: dict[str, np.ndarray]
              ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        outcome, rewards = self.core.step(action["level"], action["heading"])
+        try:
+            levels, headings = action["level"], action["heading"]
+        except (KeyError, TypeError, IndexError):
+            raise ValueError(f"action: must be a dict with 'level' and 'heading', got "
+                             f"{action!r:.80}") from None
+        outcome, rewards = self.core.step(levels, headings)
         world = self.core.world
         info: dict[str, Any] = {"seed": self.core.seed, "step": world.step_index}
         terminated = truncated = False

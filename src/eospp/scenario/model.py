@@ -6,13 +6,15 @@ Randomness (obstacle placement, wind onset) stays unresolved until
 
 A scenario is 3D when its workspace has three rows (issue 12): positions, sphere obstacles,
 velocities and wind are then 3-vectors, and obstacles may also be finite vertical
-cylinders. A mixed swarm splits into `UAVClass`es. Both load and validate; until the planner
-and the world fly them, `require_2d` and `require_single_class` refuse them in one line.
+cylinders. A mixed swarm splits into `UAVClass`es. Both load, validate and fly;
+`require_2d` and `require_single_class` refuse them in one line where they are not supported
+yet (the environments).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import Any
@@ -241,6 +243,16 @@ class Scenario:
             return (0,)
         return tuple(max(0, math.ceil(w.hold / tau - 1e-9)) for w in self.waypoints)
 
+    def validate(self) -> None:
+        """Check this scenario by the rules a scenario file is read by (one home: the
+        reader, `eospp.scenario.reader.check_scenario`), so one built or changed in code
+        (`dataclasses.replace`) is held to them too; raises `ScenarioError` (a ValueError)
+        naming the field, e.g. `run.collision_distance: must be > 0, got -1`. `eospp.run`
+        and `eospp.simulate` call it before they fly."""
+        if _CHECK is None:  # never once eospp.scenario is imported: it imports the reader
+            raise RuntimeError("Scenario.validate: import eospp.scenario first")
+        _CHECK(self)
+
     def with_planner(self, **changes: Any) -> Scenario:
         """A copy with planner settings changed (e.g. `collision_check="endpoint"`)."""
         return replace(self, planner=replace(self.planner, **changes))
@@ -287,6 +299,16 @@ class Scenario:
             leg_starts=tuple(int(k) for k in np.cumsum([0] + [len(g) for g in legs])),
             hold_steps=self.hold_steps(),
         )
+
+
+_CHECK: Callable[[Scenario], None] | None = None  # `Scenario.validate`'s rules
+
+
+def use_check(check: Callable[[Scenario], None]) -> None:
+    """Set the rules `Scenario.validate` applies: the reader's `check_scenario`, which the
+    reader sets as it is imported (it imports this module, so this one cannot import it)."""
+    global _CHECK
+    _CHECK = check
 
 
 @dataclass(frozen=True, eq=False)
@@ -377,19 +399,23 @@ def _sample_obstacles(
 
 
 def require_2d(scenario: Scenario) -> None:
-    """Refuse a 3D scenario in one line until the planner and the world fly 3D."""
+    """Refuse a 3D scenario in one line where only 2D is supported: the Gymnasium and
+    PettingZoo environments (`eospp run` and `eospp.run` fly 3D)."""
     if scenario.dimensions != 2:
-        raise ScenarioError(f"workspace.bounds: {scenario.name!r} is 3D; 3D scenarios load "
-                            "and validate; flying them is not implemented yet")
+        raise ScenarioError(f"workspace.bounds: {scenario.name!r} is 3D; the Gymnasium and "
+                            "PettingZoo environments are 2D only for now (eospp run and "
+                            "eospp.run fly 3D scenarios)")
 
 
 def require_single_class(scenario: Scenario) -> None:
-    """Refuse a mixed swarm in one line until the planner and the world know classes. A
-    single class equal to the default one (radius d_uav / 2, the swarm's speed levels and
-    vertical speed) is no mix and passes."""
+    """Refuse a mixed swarm in one line where only one airframe is supported: the
+    environments (`eospp run` and `eospp.run` fly mixed swarms). A single class equal to
+    the default one (radius d_uav / 2, the swarm's speed levels and vertical speed) is no
+    mix and passes."""
     default = UAVClass(count=scenario.size, radius=scenario.limits.uav_radius,
                        speed_levels=scenario.limits.speed_levels,
                        max_vertical_speed=scenario.limits.max_vertical_speed)
     if scenario.classes and scenario.classes != (default,):
-        raise ScenarioError(f"swarm.classes: {scenario.name!r} is a mixed swarm; mixed swarms "
-                            "load and validate; flying them is not implemented yet")
+        raise ScenarioError(f"swarm.classes: {scenario.name!r} is a mixed swarm; the "
+                            "Gymnasium and PettingZoo environments fly one class only for now "
+                            "(eospp run and eospp.run fly mixed swarms)")

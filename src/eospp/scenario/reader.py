@@ -23,12 +23,12 @@ from typing import Any, TypeVar
 import numpy as np
 
 from eospp.geometry.distance import cylinder_distance
-from eospp.observation import MAX_MAGNITUDE, Limits, required_separation
+from eospp.observation import MAX_MAGNITUDE, Limits, check_limits, required_separation
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.es import ESConfig
 from eospp.planners.settings import PlannerSettings, Preset
 from eospp.problem.assignment import AssignmentRule
-from eospp.problem.dynamics import Dynamics
+from eospp.problem.dynamics import Dynamics, braking_problem
 from eospp.problem.step import CollisionCheck
 from eospp.scenario.errors import ScenarioError
 from eospp.scenario.formations import Formation
@@ -46,6 +46,7 @@ from eospp.scenario.model import (
     UAVClass,
     Waypoint,
     Wind,
+    use_check,
 )
 
 T = TypeVar("T")
@@ -580,6 +581,7 @@ def _check_geometry(s: Scenario) -> None:
             raise ScenarioError(f"{label}: has {formation.size()} points but swarm.start "
                                 f"has {n}")
     _check_classes(s, n)
+    _check_flight(s)
     lows, highs = np.array(s.bounds).T
     for label, pts in zip(["swarm.start", *labels], [start, *s.leg_positions()], strict=True):
         outside = ((pts < lows) | (pts > highs)).any(axis=1)
@@ -647,6 +649,21 @@ def _check_classes(s: Scenario, n: int) -> None:
                                 f"{max(c.speed_levels) * s.limits.tau:g}")
 
 
+def _check_flight(s: Scenario) -> None:
+    """The limits a flight needs (`observation.check_limits`: d_uav's floor, a vertical speed
+    that can climb, a `[dynamics]` limit that can stop from the top speed), and the same
+    stop at the `[plant]` acceleration the planner would plan with."""
+    try:
+        check_limits(s.limits, s.speed_table(), s.vertical_speeds())
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    accel = s.plant.max_acceleration
+    if accel is not None and s.limits.dynamics is None:
+        top = float(s.speed_table().max(initial=0.0))
+        if (problem := braking_problem(accel, top, s.limits.tau)) is not None:
+            raise ScenarioError(f"plant.max_acceleration: {problem}")
+
+
 def _check_class_separation(s: Scenario, label: str, pts: np.ndarray) -> None:
     """Every pair of a mixed swarm's start points keeps r_i + r_j apart. Any UAV may be
     assigned any target point (unless assignment = "fixed"), so the target points must
@@ -672,6 +689,180 @@ def _check_class_separation(s: Scenario, label: str, pts: np.ndarray) -> None:
                "twice the largest class radius: any UAV may fly to any target")
         raise ScenarioError(f"{label}: points {a} and {b} are {gap[k]:.3g} m apart, closer "
                             f"than {need:g} m, {why} (swarm.classes)")
+
+
+def check_scenario(scenario: Scenario) -> None:
+    """Hold a `Scenario` built or changed in code (`dataclasses.replace`) to the rules of a
+    file: its tables (`scenario_tables`) are read back by `scenario_from_dict`, so every
+    check has one home, the reader's. Raises `ScenarioError` (a ValueError) naming the
+    field as a file's would (`run.collision_distance`, `swarm.classes`, `wind.velocity`)."""
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(f"scenario: must be an eospp Scenario, got "
+                            f"{type(scenario).__name__}")
+    scenario_from_dict(scenario_tables(scenario), default_name="scenario")
+
+
+use_check(check_scenario)
+
+# The Scenario fields that hold a part, the part's type and its table in a file
+_PARTS = {"start": (Formation, "swarm.start"), "target": (Formation, "swarm.target"),
+          "limits": (Limits, "limits"), "run": (RunSettings, "run"),
+          "planner": (PlannerSettings, "planner"), "faults": (Faults, "faults"),
+          "plant": (PlantSettings, "plant")}
+_OPTIONAL_PARTS = {"wind": (Wind, "wind"), "random_obstacles": (RandomObstacles,
+                                                                "random_obstacles")}
+_SEQUENCES = {"obstacles": (Obstacle, "obstacles"), "classes": (UAVClass, "swarm.classes"),
+              "waypoints": (Waypoint, "swarm.waypoints")}
+
+
+def scenario_tables(s: Scenario) -> dict[str, Any]:
+    """The TOML tables of a scenario, as `scenario_from_dict` reads them. A part of the
+    wrong type is refused here (ScenarioError naming its table); a value of the wrong kind
+    is passed on as it is, for the reader to name."""
+    for name, (kind, table) in (_PARTS | _OPTIONAL_PARTS).items():
+        if getattr(s, name) is not None or name in _PARTS:
+            _require(getattr(s, name), kind, table)
+    for name, (kind, table) in _SEQUENCES.items():
+        items = getattr(s, name)
+        if not isinstance(items, tuple | list):
+            raise ScenarioError(f"{table}: must be a tuple of {kind.__name__}, got "
+                                f"{type(items).__name__}")
+        for k, item in enumerate(items):
+            _require(item, kind, f"{table}[{k}]")
+    for k, d in enumerate(s.faults.dropouts):
+        _require(d, Dropout, f"faults.dropouts[{k}]")
+    for k, g in enumerate(() if s.wind is None else s.wind.gusts):
+        _require(g, Gust, f"wind.gusts[{k}]")
+    dims = len(s.bounds) if isinstance(s.bounds, tuple | list) else 2
+    lim = s.limits
+    limits: dict[str, Any] = {"tau": lim.tau, "speed_levels": lim.speed_levels,
+                              "d_uav": lim.d_uav, "d_obs": lim.d_obs}
+    if lim.max_vertical_speed is not None:
+        limits["max_vertical_speed"] = lim.max_vertical_speed
+    swarm: dict[str, Any] = {"start": _formation_table(s.start, dims),
+                             "assignment": str(s.assignment)}
+    if s.waypoints:
+        swarm["waypoints"] = [{**_formation_table(w.formation, dims), "hold": w.hold}
+                              for w in s.waypoints]
+    else:
+        swarm["target"] = _formation_table(s.target, dims)
+    if s.classes:
+        swarm["classes"] = [_class_table(c) for c in s.classes]
+    tables: dict[str, Any] = {
+        "name": s.name, "description": s.description, "workspace": {"bounds": s.bounds},
+        "swarm": swarm, "limits": limits, "plant": _plant_table(s.plant),
+        "run": {"max_steps": s.run.max_steps, "arrival_tolerance": s.run.arrival_tolerance,
+                "collision_distance": s.run.collision_distance},
+        "planner": _planner_table(s.planner), "faults": _faults_table(s.faults),
+        "obstacles": [_obstacle_table(o) for o in s.obstacles],
+    }
+    if lim.dynamics is not None:
+        dyn = lim.dynamics
+        tables["dynamics"] = {"max_acceleration": getattr(dyn, "max_acceleration", dyn)}
+        if getattr(dyn, "max_turn_rate", None) is not None:
+            tables["dynamics"]["max_turn_rate"] = dyn.max_turn_rate
+    if s.random_obstacles is not None:
+        r = s.random_obstacles
+        tables["random_obstacles"] = {"count": r.count, "radius": r.radius,
+                                      "placement": r.placement}
+    if s.wind is not None:
+        tables["wind"] = _wind_table(s.wind)
+    return _plain(tables)
+
+
+def _require(value: Any, kind: type, name: str) -> None:
+    if not isinstance(value, kind):
+        raise ScenarioError(f"{name}: must be an eospp {kind.__name__}, got "
+                            f"{type(value).__name__}")
+
+
+def _plain(value: Any) -> Any:
+    """TOML's values: tuples and arrays as lists, numpy scalars as Python numbers."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, tuple | list | np.ndarray):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _formation_table(f: Formation, dims: int) -> dict[str, Any]:
+    if not isinstance(f, Formation):
+        raise ScenarioError(f"formation: must be an eospp Formation, got {type(f).__name__}")
+    if f.kind == "points":
+        return {"kind": f.kind, "points": f.points}
+    keys = _FORMATION_KEYS.get(f.kind, ())
+    if dims == 3:
+        keys = (*keys, *_FORMATION_KEYS_3D.get(f.kind, ()))
+    table = {"kind": f.kind}
+    table.update({k: getattr(f, k) for k in keys if getattr(f, k) is not None})
+    return table
+
+
+def _class_table(c: UAVClass) -> dict[str, Any]:
+    table = {"count": c.count, "radius": c.radius, "speed_levels": c.speed_levels}
+    if c.max_vertical_speed is not None:
+        table["max_vertical_speed"] = c.max_vertical_speed
+    return table
+
+
+def _plant_table(p: PlantSettings) -> dict[str, Any]:
+    table = {"kind": str(p.kind), "altitude": p.altitude}
+    for key in ("separation_margin", "clearance_margin", "max_acceleration"):
+        if getattr(p, key) is not None:
+            table[key] = getattr(p, key)
+    return table
+
+
+def _planner_table(p: PlannerSettings) -> dict[str, Any]:
+    es = p.es
+    table = {"mu": es.mu, "lambda": es.lam, "tournament_size": es.tournament_size,
+             "crossover_rate": es.crossover_rate, "mutation_rate": es.mutation_rate,
+             "arithmetic_weight": es.arithmetic_weight, "sigma0": es.sigma0, "zeta0": es.zeta0,
+             "collision_check": str(p.collision_check), "penalty_weight": p.penalty_weight,
+             "delta": p.delta, "fallback": p.fallback,
+             "disturbance_observer": p.disturbance_observer, "preset": str(p.preset),
+             "horizon": p.horizon}
+    b = p.budget
+    if b is not None:
+        for key, value in (("budget_ms", None if b.seconds is None else b.seconds * 1000.0),
+                           ("generations", b.generations), ("evaluations", b.evaluations)):
+            if value is not None:
+                table[key] = value
+    return table
+
+
+def _faults_table(f: Faults) -> dict[str, Any]:
+    table: dict[str, Any] = {"position_noise": f.position_noise,
+                             "dropouts": [{"uav": d.uav, "step": d.step} for d in f.dropouts]}
+    if f.sensing_range is not None:
+        table["sensing_range"] = f.sensing_range
+    return table
+
+
+def _obstacle_table(o: Obstacle) -> dict[str, Any]:
+    if o.kind == ObstacleKind.CYLINDER:
+        table = {"kind": str(o.kind), "center": o.center, "radius": o.radius, "z": o.z}
+        if any(o.velocity):
+            table["velocity"] = o.velocity  # for the reader to refuse: a cylinder is static
+        return table
+    table = {"kind": str(o.kind), "center": o.center, "radius": o.radius,
+             "velocity": o.velocity}
+    if o.z is not None:
+        table["z"] = o.z
+    return table
+
+
+def _wind_table(w: Wind) -> dict[str, Any]:
+    table: dict[str, Any] = {"velocity": w.velocity,
+                             "gusts": [{"step": g.step, "velocity": g.velocity}
+                                       for g in w.gusts]}
+    if w.onset_range is not None:
+        table["onset_range"] = w.onset_range
+    elif w.onset_step is not None:
+        table["onset_step"] = w.onset_step
+    return table
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -433,11 +433,19 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
              seed: int | None = None, on_step: Callable[[StepOutcome], None] | None = None
              ) -> RunResult:
     """Fly one run of `instance` with `planner`; `rng` drives the observation faults;
-    `on_step` is called with every completed step (a progress line, say).
+    `on_step` is called with every completed step (a progress line, say). The instance's
+    scenario is checked first (`Scenario.validate`: a ValueError names the field).
 
     A KeyboardInterrupt ends the run early with outcome "interrupted" and everything
     recorded up to the last completed step.
     """
+    instance.scenario.validate()
+    return _fly(instance, planner, rng=rng, seed=seed, on_step=on_step)
+
+
+def _fly(instance: Instance, planner: Planner, *, rng: np.random.Generator | None,
+         seed: int | None, on_step: Callable[[StepOutcome], None] | None) -> RunResult:
+    """`simulate` of an instance whose scenario is valid."""
     world = World(instance, rng, assign=getattr(planner, "assign", assign_targets),
                   planner_assigns=True)
     # One record per completed step, appended in a single call: a Ctrl-C between two steps
@@ -621,9 +629,12 @@ def run(scenario: Scenario, planner: str = "eospp", seed: int = 0,
     """One run by name: the world, the planner and the faults each get their own stream
     spawned from `seed`, so the same seed gives the same world for every planner. A 3D
     scenario or a mixed swarm needs a planner that flies it (`make_planner` raises
-    `NotApplicable` otherwise)."""
+    `NotApplicable` otherwise). The scenario is checked first (`Scenario.validate`: a
+    ValueError names the field)."""
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario: must be an eospp Scenario, got {type(scenario).__name__}")
+    scenario.validate()
     world_ss, planner_ss, fault_ss = np.random.SeedSequence(seed).spawn(3)
     instance = scenario.instantiate(np.random.default_rng(world_ss))
     p = make_planner(planner, scenario, np.random.default_rng(planner_ss), budget)
-    return simulate(instance, p, rng=np.random.default_rng(fault_ss), seed=seed,
-                    on_step=on_step)
+    return _fly(instance, p, rng=np.random.default_rng(fault_ss), seed=seed, on_step=on_step)
