@@ -628,7 +628,7 @@ BRAKING_STACK = 256  # intervals pending in `braking_approach`'s bisection (dept
 def braking_approach(moved, velocity, tau, change, steps, rx, ry, sx, sy, first, second,
                      near, endpoint, cap, step_out, brake_out):
     """Closest approach of every pair term over the planning step and over the braking
-    manoeuvre after it, in closed form (issue 13).
+    manoeuvre after it, in closed form.
 
     velocity: (P, N, 2) float, m/s, each UAV's velocity v' over the step of candidate p,
     moved: (P, N, 2) float, m, τ v' (as the caller computed it); after the step every UAV
