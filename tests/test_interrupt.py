@@ -181,3 +181,20 @@ def test_ctrl_c_during_reproduce_exits_130_and_every_written_file_is_readable(
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "complete"
     assert [s["status"] for s in manifest["sessions"]] == ["interrupted", "complete"]
+
+
+def test_a_ctrl_c_after_the_command_returned_is_ignored() -> None:
+    """Once `main()` has returned (everything written), a Ctrl-C before the interpreter
+    exits ended the process by SIGINT (-2) instead of its exit status: the window a Ctrl-C
+    at the very end of a run hit (test above, at 2.4 s). The program (argv None) ignores
+    it from then on."""
+    script = ("import os, signal, sys\n"
+              "sys.argv = ['eospp', '--version']\n"
+              "from eospp.cli import main\n"
+              "code = main()\n"
+              "os.kill(os.getpid(), signal.SIGINT)\n"
+              "sys.exit(code)\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          env=ENV, timeout=120, preexec_fn=_as_from_a_terminal)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "KeyboardInterrupt" not in done.stderr

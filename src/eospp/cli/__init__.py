@@ -78,10 +78,17 @@ class _TerminationHandler:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (130 after Ctrl-C, 143 after SIGTERM,
-    what was recorded written either way)."""
+    what was recorded written either way). As the program (argv None: `eospp`, `python -m
+    eospp`), Ctrl-C is ignored once the command has returned: everything is written, and a
+    KeyboardInterrupt raised between here and the interpreter's exit would end the process
+    by SIGINT instead of by its exit status."""
     with _TerminationHandler() as termination:
         try:
-            code = _main(argv)
+            try:
+                code = _main(argv)
+            finally:
+                if argv is None and threading.current_thread() is threading.main_thread():
+                    signal.signal(signal.SIGINT, signal.SIG_IGN)
         except KeyboardInterrupt as exc:  # also during the imports of _main
             print("eospp: " + ("terminated" if isinstance(exc, Terminated) else "interrupted"),
                   file=sys.stderr)
