@@ -50,9 +50,8 @@ def required_separation(radius_a: np.ndarray | float, radius_b: np.ndarray | flo
 
 MAX_MAGNITUDE = 1e9  # m, m/s: any number in a scenario or an observation; squares of larger
 # values can overflow
-MIN_SEPARATION = 1e-3  # m: the least d_uav (a mixed swarm: twice the least class radius); no
-# airframe is smaller, and below it the planner's bound on the UAV pairs, ((2 r + d) / d)^D,
-# overflows
+MIN_SEPARATION = 1e-3  # m: the least d_uav; no airframe is smaller, and below it the
+# planner's bound on the UAV pairs, ((2 r + d) / d)^D, overflowed
 MIN_MOVE = 1e-9  # m: the least a UAV's vertical speed limit times τ (a UAV must be able to
 # climb: the assignment's travel times are height / that limit)
 
