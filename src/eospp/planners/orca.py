@@ -27,6 +27,7 @@ import numpy as np
 
 from eospp import portable
 from eospp.observation import Observation, Plan
+from eospp.planners.base import check_dimension
 from eospp.planners.velocity import preferred_velocities, velocity_plan
 
 TIME_HORIZON = 3.0  # s: agents closing at 2 s_max react from about 12 m, late enough not to
@@ -74,6 +75,7 @@ class ORCAPlanner:
         self._key: tuple | None = None
 
     def plan(self, observation: Observation) -> Plan:
+        check_dimension(observation, self)
         lim = observation.limits
         pos = observation.positions
         n = len(pos)
