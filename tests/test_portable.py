@@ -54,7 +54,8 @@ def test_logaddexp_is_numpys_to_a_few_ulp_of_its_larger_argument() -> None:
 
 
 SPECIAL = [0.0, -0.0, 1.0, -1.0, 2.0, -2.0, 0.5, np.inf, -np.inf, np.nan, 5e-324, -5e-324,
-           1e-310, 1e308, -1e308, 709.78, 709.79, -745.13, -745.14, 1e-20, -1e-20]
+           1e-310, 1e308, -1e308, 709.78, 709.79, -745.13, -745.14, 1e-20, -1e-20,
+           np.pi, np.pi / 2, 3 * np.pi / 2, -np.pi / 2, 2 * np.pi, 100 * np.pi]  # near the zeros
 
 
 @pytest.mark.parametrize("name", ["exp", "log", "log1p", "sin", "cos", "arcsin", "arccos"])

@@ -115,7 +115,7 @@ def pairwise_sum(a: np.ndarray, start: int, n: int) -> float:
     return values[0]
 
 
-# -- ES generation, split where the integer mutation's log1p runs over whole arrays -----
+# -- ES generation: selection, crossover, mutation of the real and the integer genes ----
 
 
 # Rows of the (8, λ, N) work array of a generation (`MixedIntegerES.draw`, then the kernels).

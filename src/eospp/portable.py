@@ -12,8 +12,9 @@ trajectory on any CPU, with the same package versions (docs/reproduction.md).
 Each is a numpy ufunc (broadcasting, scalars, `out=`) compiled by numba, and callable from
 numba-compiled code on scalars. Accuracy: within a few ulp of the correctly rounded result
 (tests/test_portable.py holds them to numpy's within 4e-16 relative); sin and cos reduce
-their argument by π/2 in three parts, exact for |x| < 2**19 · π/2, less accurate beyond
-(still the same on every machine).
+their argument by π/2 in three parts, accurate for |x| < 2**19 · π/2; beyond, by 2π rounded
+to a float, so far beyond (|x| ≫ 1e6) the result is not the sine's (still the same on every
+machine; the planner's headings are wrapped into [0, 2π)).
 """
 
 from __future__ import annotations
@@ -46,20 +47,24 @@ def _split(value: Decimal, parts: int, bits: int) -> tuple[float, ...]:
     return tuple(out)
 
 
-PIO2_1, PIO2_2, PIO2_3 = _split(_PI / 2, 3, 33)  # π/2, exact for |k| < 2**20 a part
-LN2_HI, LN2_LO = _split(Decimal(2).ln(), 2, 32)
-PIO4_HI, PIO4_LO = _split(_PI / 4, 2, 53)
-PIO2_HI, PIO2_LO = _split(_PI / 2, 2, 53)
-PI_HI, PI_LO = _split(_PI, 2, 53)
-TWO_OVER_PI = float(2 / _PI)
-INV_LN2 = float(1 / Decimal(2).ln())
-SQRT_HALF = float(Decimal("0.5").sqrt())
-TAN_PI_8 = float(Decimal(2).sqrt() - 1)  # tan(π/8)
+with localcontext() as _ctx:  # every constant from 120 significant digits
+    _ctx.prec = 120
+    PIO2_1, PIO2_2, PIO2_3 = _split(_PI / 2, 3, 33)  # π/2, exact for |k| < 2**20 a part
+    LN2_HI, LN2_LO = _split(Decimal(2).ln(), 2, 32)
+    PIO4_HI, PIO4_LO = _split(_PI / 4, 2, 53)
+    PIO2_HI, PIO2_LO = _split(_PI / 2, 2, 53)
+    PI_HI, PI_LO = _split(_PI, 2, 53)
+    TWO_OVER_PI = float(2 / _PI)
+    INV_LN2 = float(1 / Decimal(2).ln())
+    SQRT_HALF = float(Decimal("0.5").sqrt())
+    TAN_PI_8 = float(Decimal(2).sqrt() - 1)  # tan(π/8)
 TWO_PI = 2.0 * math.pi
 REDUCTION_LIMIT = 2.0**19 * math.pi / 2  # |x| beyond: the three-part reduction is inexact
 
-EXP_SCALE = float(32 / Decimal(2).ln())
-LN2_32_HI, LN2_32_LO = _split(Decimal(2).ln() / 32, 2, 32)
+with localcontext() as _ctx:
+    _ctx.prec = 120
+    EXP_SCALE = float(32 / Decimal(2).ln())
+    LN2_32_HI, LN2_32_LO = _split(Decimal(2).ln() / 32, 2, 32)
 
 
 def _hi_lo(values: list[Decimal]) -> tuple[np.ndarray, np.ndarray]:
@@ -69,7 +74,7 @@ def _hi_lo(values: list[Decimal]) -> tuple[np.ndarray, np.ndarray]:
 
 
 with localcontext() as _ctx:
-    _ctx.prec = 60
+    _ctx.prec = 120
     EXP2_HI, EXP2_LO = _hi_lo([Decimal(2) ** (Decimal(j) / 32) for j in range(32)])  # 2**(j/32)
     LOG_TABLE_OFFSET = 19  # j from −19 to 27: the c = 1 + j/64 nearest m in [√½, √2)
     LOG_C_HI, LOG_C_LO = _hi_lo([(1 + Decimal(j) / 64).ln() for j in range(-19, 28)])
@@ -87,11 +92,11 @@ _C = tuple((-1.0) ** n / math.factorial(2 * n) for n in range(12))  # cos, |r| �
 _A = tuple((-1.0) ** n / (2 * n + 1) for n in range(14))  # atan(v), |v| ≤ tan(π/16)
 _L = tuple(2.0 / (2 * n + 1) for n in range(5))  # 2 atanh(s), |s| ≤ 0.0056
 
-E0, E1, E2, E3, E4, E5, E6 = _E
-S0, S1, S2, S3, S4, S5, S6, S7, S8, S9, S10, S11 = _S
-C0, C1, C2, C3, C4, C5, C6, C7, C8, C9, C10, C11 = _C
-A0, A1, A2, A3, A4, A5, A6, A7, A8, A9, A10, A11, A12, A13 = _A
-L0, L1, L2, L3, L4 = _L
+_, _, E2, E3, E4, E5, E6 = _E
+_, S1, S2, S3, S4, S5, S6, S7, S8, S9, S10, S11 = _S
+_, C1, C2, C3, C4, C5, C6, C7, C8, C9, C10, C11 = _C
+_, A1, A2, A3, A4, A5, A6, A7, A8, A9, A10, A11, A12, A13 = _A
+_, L1, L2, L3, L4 = _L
 
 
 def _compiled(function):

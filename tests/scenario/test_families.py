@@ -18,7 +18,7 @@ from eospp.scenario.reader import parse_scenario
 @pytest.mark.parametrize("variant", [{}, {"dynamics": True, "wind": True}],
                          ids=["plain", "dynamics-wind"])
 def test_every_instance_validates_and_reads_back_the_same(family: str, variant: dict) -> None:
-    instances = generate(family, 6, seed=3, **variant)
+    instances = list(generate(family, 6, seed=3, **variant))
     assert len({s.name for _, s in instances}) == 6
     for data, scenario in instances:
         assert parse_scenario(to_toml(data)) == scenario
@@ -36,17 +36,17 @@ def test_a_family_is_deterministic_per_seed(family: str) -> None:
 
 
 def test_the_3d_families_are_3d_and_the_counterflow_is_fixed() -> None:
-    assert generate("wall-over", 1)[0][1].dimensions == 3
-    assert generate("antipodal-sphere", 1)[0][1].dimensions == 3
-    assert generate("counterflow", 1)[0][1].assignment == "fixed"
-    assert generate("mixed-gap", 1)[0][1].classes
+    first = {name: next(generate(name, 1))[1] for name in FAMILIES}
+    assert first["wall-over"].dimensions == 3 and first["antipodal-sphere"].dimensions == 3
+    assert first["counterflow"].assignment == "fixed" and first["mixed-gap"].classes
 
 
 def test_bad_arguments_are_value_errors() -> None:
     with pytest.raises(ValueError, match="unknown family"):
         generate("nope", 1)
-    with pytest.raises(ValueError, match="count"):
-        generate("maze", 0)
+    for count in (0, 10**9):
+        with pytest.raises(ValueError, match="count"):
+            generate("maze", count)
 
 
 def _eospp(*args: str) -> subprocess.CompletedProcess:
@@ -67,7 +67,8 @@ def test_generate_writes_files_that_load_and_lists_the_families(tmp_path: Path) 
     assert [load_scenario(f) for f in files] == [s for _, s in generate("zigzag", 3, 4,
                                                                           wind=True)]
     for bad in (["generate", "nope", "--out", str(tmp_path)], ["generate", "maze"],
-                ["generate", "maze", "--count", "0", "--out", str(tmp_path)]):
+                ["generate", "maze", "--count", "0", "--out", str(tmp_path)],
+                ["generate", "maze", "--count", "1000000000", "--out", str(tmp_path)]):
         wrong = _eospp("scenarios", *bad)
         assert wrong.returncode == 2 and "Traceback" not in wrong.stderr
         assert len(wrong.stderr.strip().splitlines()) == 1

@@ -132,3 +132,24 @@ def test_the_example_plugin_is_listed_and_flies_through_compare(installed_plugin
     rows = (out / "runs.csv").read_text().splitlines()
     planners = {row.split(",")[1] for row in rows[1:]}
     assert planners == {"eospp", "straight"} and len(rows) == 1 + 4
+
+
+class FlatLand:
+    """Declares a dimension it cannot have."""
+
+    dimensions = 2  # not a tuple
+
+    def __init__(self, scenario, rng, budget) -> None:
+        pass
+
+
+def test_a_module_class_that_cannot_be_a_planner_is_one_value_error(tmp_path: Path,
+                                                                    monkeypatch) -> None:
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    (tmp_path / "broken_on_import.py").write_text("raise RuntimeError('boom')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for name, message in (("..x:y", "absolute module:Class"), (":x", "absolute module:Class"),
+                          ("broken_on_import:P", "RuntimeError: boom"),
+                          ("test_registry:FlatLand", "dimensions must be 2 and/or 3")):
+        with pytest.raises(ValueError, match=message):
+            registry.lookup(name)

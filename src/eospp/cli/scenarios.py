@@ -23,12 +23,12 @@ def add_parser(sub: Any) -> None:
     sc.add_argument("name", nargs="?", metavar="NAME")
     sc.add_argument("--list", action="store_true", help="with generate: name the families")
     sc.add_argument("--count", type=nonneg_int, default=20, metavar="K",
-                    help="with generate: instances to write (default 20)")
+                    help="with generate: instances to write (default 20, at most 10000)")
     sc.add_argument("--seed", type=nonneg_int, default=0, metavar="S",
                     help="with generate: instance k is drawn from child k of this seed")
     sc.add_argument("--out", metavar="DIR", help="with generate: the folder for the files "
-                                                  "(NAME-k.toml; files of those names are "
-                                                  "overwritten)")
+                                                  "(FAMILY-k[-dynamics][-wind].toml; files "
+                                                  "of those names are overwritten)")
     sc.add_argument("--dynamics", action="store_true",
                     help="with generate: add acceleration limits of 1-2 m/s²")
     sc.add_argument("--wind", action="store_true",
@@ -70,8 +70,10 @@ def _generate(args: argparse.Namespace) -> int:
     if args.name not in FAMILIES:
         raise UsageError(f"eospp scenarios generate: unknown family {args.name!r} (choose "
                          f"from {', '.join(FAMILIES)})")
-    if args.count < 1:
-        raise UsageError("--count: must be at least 1")
+    from eospp.scenario.families import MAX_COUNT
+
+    if not 1 <= args.count <= MAX_COUNT:
+        raise UsageError(f"--count: must be from 1 to {MAX_COUNT}, got {args.count}")
     if args.out is None:
         raise UsageError("eospp scenarios generate: --out DIR is required")
     out = check_out_dir(args.out)

@@ -6,7 +6,8 @@ rings (2D) and spheres (3D), forests over a density sweep, funnels, crowds of mo
 obstacles, walls to go over in 3D, mixed swarms through a gap. `generate(family, count,
 seed)` gives `count` scenarios, instance k drawn from child k of `SeedSequence(seed)`, so
 the same (family, seed) gives the same files on every machine; `with_dynamics` and
-`with_wind` add acceleration limits or a constant wind to any of them. Each instance is
+`with_wind` add acceleration limits or a constant wind to any of them. Instances are made
+one at a time, so a caller writes each before the next is drawn. Each instance is
 the data of a scenario file (`to_toml` writes it) and is validated by the reader's rules
 (`scenario_from_dict`); a draw that breaks one of them (a start point in an obstacle's
 clearance, say) is drawn again from the same stream.
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,6 +32,7 @@ SIDE = 60.0  # m, the side of the square workspace of the 2D families
 SPACING = 2.5  # m, the spacing of generated formations (d_uav = 1.5 m)
 WALL_RADIUS = 1.0  # m, the discs a wall is made of, touching
 MAX_DRAWS = 50  # draws of one instance before the family is reported as broken
+MAX_COUNT = 10_000  # instances one call makes (as a sweep's --runs)
 LIMITS = {"tau": 0.2, "speed_levels": [0.0, 0.75, 1.5, 2.0], "d_uav": 1.5, "d_obs": 1.0}
 
 Data = dict[str, Any]
@@ -318,30 +320,31 @@ def with_wind(data: Data, rng: np.random.Generator) -> Data:
 
 
 def generate(family: str, count: int, seed: int = 0, *, dynamics: bool = False,
-             wind: bool = False) -> list[tuple[Data, Scenario]]:
-    """`count` instances of `family`: (file data, validated scenario) each, instance k from
-    child k of SeedSequence(seed). ValueError for an unknown family or a count below 1."""
+             wind: bool = False) -> Iterator[tuple[Data, Scenario]]:
+    """`count` instances of `family`, one at a time: (file data, validated scenario) each,
+    instance k from `SeedSequence(seed, spawn_key=(k,))` (child k of SeedSequence(seed)).
+    ValueError for an unknown family or a count outside [1, MAX_COUNT]."""
     if family not in FAMILIES:
         raise ValueError(f"unknown family {family!r} (choose from {', '.join(FAMILIES)})")
-    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise ValueError(f"count: must be an integer >= 1, got {count!r}")
-    out = []
-    for k, child in enumerate(np.random.SeedSequence(seed).spawn(count)):
-        rng = np.random.default_rng(child)
-        for _ in range(MAX_DRAWS):
-            data = FAMILIES[family].draw(rng, k)
-            if dynamics:
-                data = with_dynamics(data, rng)
-            if wind:
-                data = with_wind(data, rng)
-            try:
-                out.append((data, scenario_from_dict(_without_empty(data))))
-                break
-            except ScenarioError:
-                continue
-        else:
-            raise RuntimeError(f"family {family!r}: no valid instance {k} in {MAX_DRAWS} draws")
-    return out
+    if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_COUNT:
+        raise ValueError(f"count: must be an integer from 1 to {MAX_COUNT}, got {count!r}")
+    return (_instance(family, k, seed, dynamics, wind) for k in range(count))
+
+
+def _instance(family: str, k: int, seed: int, dynamics: bool, wind: bool
+              ) -> tuple[Data, Scenario]:
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(k,)))
+    for _ in range(MAX_DRAWS):
+        data = FAMILIES[family].draw(rng, k)
+        if dynamics:
+            data = with_dynamics(data, rng)
+        if wind:
+            data = with_wind(data, rng)
+        try:
+            return data, scenario_from_dict(_without_empty(data))
+        except ScenarioError:
+            continue
+    raise RuntimeError(f"family {family!r}: no valid instance {k} in {MAX_DRAWS} draws")
 
 
 def _without_empty(data: Data) -> Data:

@@ -13,6 +13,7 @@ yet (the environments).
 
 from __future__ import annotations
 
+import importlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -250,8 +251,10 @@ class Scenario:
         (`dataclasses.replace`) is held to them too; raises `ScenarioError` (a ValueError)
         naming the field, e.g. `run.collision_distance: must be > 0, got -1`. `eospp.run`
         and `eospp.simulate` call it before they fly."""
-        if _CHECK is None:  # never once eospp.scenario is imported: it imports the reader
-            raise RuntimeError("Scenario.validate: import eospp.scenario first")
+        if _CHECK is None:  # the reader registers its check when it is imported; a process
+            # that has only unpickled a scenario (a sweep's worker) has not imported it yet
+            importlib.import_module("eospp.scenario.reader")
+        assert _CHECK is not None
         _CHECK(self)
 
     def with_planner(self, **changes: Any) -> Scenario:
@@ -307,7 +310,8 @@ _CHECK: Callable[[Scenario], None] | None = None  # `Scenario.validate`'s rules
 
 def use_check(check: Callable[[Scenario], None]) -> None:
     """Set the rules `Scenario.validate` applies: the reader's `check_scenario`, which the
-    reader sets as it is imported (it imports this module, so this one cannot import it)."""
+    reader sets as it is imported (it imports this module, so this one imports it only by
+    name, when a scenario is first validated in a process that has not read one)."""
     global _CHECK
     _CHECK = check
 

@@ -485,9 +485,9 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
     if d == 3:
         shapes["elevations"] = (n,)
         by_dimension: dict[str, Any] = {"cylinder_centers": instance.cylinder_centers,
-                     "cylinder_radii": instance.cylinder_radii,
-                     "cylinder_z": instance.cylinder_z,
-                     "max_vertical_speed": lim.max_vertical_speed}
+                                        "cylinder_radii": instance.cylinder_radii,
+                                        "cylinder_z": instance.cylinder_z,
+                                        "max_vertical_speed": lim.max_vertical_speed}
     else:  # a 2D record holds none of the 3D fields, but the height it flies at
         by_dimension = {"altitude": sc.plant.altitude}
     return RunResult.from_steps(

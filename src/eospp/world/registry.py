@@ -5,7 +5,9 @@ Each planner is registered once, with a factory and what it declares it can fly 
 dimensions, mixed swarms, the optional package it needs), so asking whether a planner flies
 a scenario builds nothing. Besides the built-ins, a name can be:
 
-- a planner registered in this process with `register_planner(name, factory, ...)`;
+- a planner registered in this process with `register_planner(name, factory, ...)` (for
+  `eospp.run`, `simulate` and the environments in this process; a sweep's worker processes
+  do not see it: give them a plug-in or `module:Class`);
 - a plug-in: an entry point of the group `eospp.planners` in any installed package, whose
   object is a planner class (or factory) as below; loaded the first time an unknown name is
   looked up or the planners are listed;
@@ -93,8 +95,9 @@ def register_planner(name: str, factory: Factory, *, description: str = "",
                      needs: tuple[str, ...] = (), extra: str = PEER_EXTRA,
                      source: str = "registered", parameters: type | None = None
                      ) -> PlannerEntry:
-    """Make `name` a planner for `eospp run --planner`, `eospp compare --planners`,
-    `eospp.run` and the environments; returns its entry. A name of the built-ins or one
+    """Make `name` a planner of this process (`eospp.run`, `simulate`, the environments;
+    not a sweep's worker processes: those need a plug-in or `module:Class`); returns its
+    entry. A name of the built-ins or one
     already registered is refused (ValueError), as is one with a colon (reserved for
     `module:Attribute`)."""
     if not name or ":" in name or name != name.strip():
@@ -103,15 +106,23 @@ def register_planner(name: str, factory: Factory, *, description: str = "",
     if name in _REGISTRY:
         raise ValueError(f"planner name {name!r} is already registered "
                          f"({_REGISTRY[name].source})")
-    dims = tuple(int(d) for d in dimensions)
-    if not dims or any(d not in (2, 3) for d in dims):
-        raise ValueError(f"planner {name!r}: dimensions must be 2 and/or 3, got {dimensions!r}")
     entry = PlannerEntry(name=name, factory=factory, description=description,
-                         dimensions=dims, mixed_swarms=bool(mixed_swarms),
+                         dimensions=_dimensions(name, dimensions), mixed_swarms=bool(mixed_swarms),
                          needs=tuple(needs), extra=extra, source=source,
                          parameters=parameters)
     _REGISTRY[name] = entry
     return entry
+
+
+def _dimensions(name: str, dimensions: object) -> tuple[int, ...]:
+    """A planner's declared dimensions, checked: a non-empty tuple of 2 and/or 3."""
+    try:
+        dims = tuple(int(d) for d in dimensions)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        dims = ()
+    if not dims or any(d not in (2, 3) for d in dims):
+        raise ValueError(f"planner {name!r}: dimensions must be 2 and/or 3, got {dimensions!r}")
+    return dims
 
 
 def _entry_of_object(name: str, obj: object, source: str) -> PlannerEntry:
@@ -124,7 +135,7 @@ def _entry_of_object(name: str, obj: object, source: str) -> PlannerEntry:
                                  "factory")
     doc = (getattr(obj, "__doc__", None) or "").strip().splitlines()
     return PlannerEntry(name=name, factory=obj, description=doc[0] if doc else "",
-                        dimensions=tuple(getattr(obj, "dimensions", (2,))),
+                        dimensions=_dimensions(name, getattr(obj, "dimensions", (2,))),
                         mixed_swarms=supports_mixed_swarms(obj),
                         needs=tuple(getattr(obj, "needs", ())), source=source,
                         parameters=getattr(obj, "parameters", None))
@@ -173,11 +184,13 @@ def lookup(name: str) -> PlannerEntry:
 
 def _from_module(name: str) -> PlannerEntry:
     module_name, _, attribute = name.partition(":")
+    if not module_name or not attribute or module_name.startswith("."):
+        raise ValueError(f"planner {name!r}: give an absolute module:Class")
     try:
         module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValueError(f"planner {name!r}: cannot import module {module_name!r} ({exc})"
-                         ) from None
+    except Exception as exc:  # ImportError, or the module failing as it runs
+        raise ValueError(f"planner {name!r}: cannot import module {module_name!r} "
+                         f"({type(exc).__name__}: {exc})") from None
     obj = module
     for part in attribute.split("."):
         obj = getattr(obj, part, None)
