@@ -912,6 +912,26 @@ def test_a_scenario_changed_in_code_is_checked_before_it_flies(changes, message)
         assert str(info.value).startswith(message), str(info.value)
 
 
+def test_a_scenario_unpickled_in_a_fresh_process_validates() -> None:
+    """A sweep's worker holds a Scenario it unpickled, and a lazy `eospp.scenario` may not
+    have imported the reader: `validate` imports it itself."""
+    import pickle
+
+    script = ("import pickle, sys\n"
+              "scenario = pickle.loads(sys.stdin.buffer.read())\n"
+              "scenario.validate()\n"
+              "bad = __import__('dataclasses').replace(scenario, name=3)\n"
+              "try:\n"
+              "    bad.validate()\n"
+              "except ValueError as exc:\n"
+              "    print(exc)\n")
+    done = subprocess.run([sys.executable, "-c", script],
+                          input=pickle.dumps(builtin_scenario("calm")), capture_output=True,
+                          env=ENV, timeout=120)
+    assert done.returncode == 0, done.stderr.decode()[-2000:]
+    assert done.stdout.decode() == "name: must be a string, got an integer\n"
+
+
 @pytest.mark.parametrize("name", builtin_names())
 def test_every_builtin_scenario_validates(name: str) -> None:
     builtin_scenario(name).validate()  # the tables of a scenario read back by the reader

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import importlib
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import Any
@@ -250,12 +249,9 @@ class Scenario:
         reader, `eospp.scenario.reader.check_scenario`), so one built or changed in code
         (`dataclasses.replace`) is held to them too; raises `ScenarioError` (a ValueError)
         naming the field, e.g. `run.collision_distance: must be > 0, got -1`. `eospp.run`
-        and `eospp.simulate` call it before they fly."""
-        if _CHECK is None:  # the reader registers its check when it is imported; a process
-            # that has only unpickled a scenario (a sweep's worker) has not imported it yet
-            importlib.import_module("eospp.scenario.reader")
-        assert _CHECK is not None
-        _CHECK(self)
+        and `eospp.simulate` call it before they fly. The reader is imported here, at call
+        time: it imports this module, so this module cannot import it at its top."""
+        importlib.import_module("eospp.scenario.reader").check_scenario(self)
 
     def with_planner(self, **changes: Any) -> Scenario:
         """A copy with planner settings changed (e.g. `collision_check="endpoint"`)."""
@@ -303,17 +299,6 @@ class Scenario:
             leg_starts=tuple(int(k) for k in np.cumsum([0] + [len(g) for g in legs])),
             hold_steps=self.hold_steps(),
         )
-
-
-_CHECK: Callable[[Scenario], None] | None = None  # `Scenario.validate`'s rules
-
-
-def use_check(check: Callable[[Scenario], None]) -> None:
-    """Set the rules `Scenario.validate` applies: the reader's `check_scenario`, which the
-    reader sets as it is imported (it imports this module, so this one imports it only by
-    name, when a scenario is first validated in a process that has not read one)."""
-    global _CHECK
-    _CHECK = check
 
 
 @dataclass(frozen=True, eq=False)

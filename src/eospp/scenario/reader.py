@@ -46,7 +46,6 @@ from eospp.scenario.model import (
     UAVClass,
     Waypoint,
     Wind,
-    use_check,
 )
 
 T = TypeVar("T")
@@ -701,8 +700,6 @@ def check_scenario(scenario: Scenario) -> None:
                             f"{type(scenario).__name__}")
     scenario_from_dict(scenario_tables(scenario), default_name="scenario")
 
-
-use_check(check_scenario)
 
 # The Scenario fields that hold a part, the part's type and its table in a file
 _PARTS = {"start": (Formation, "swarm.start"), "target": (Formation, "swarm.target"),
