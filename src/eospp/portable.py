@@ -346,14 +346,20 @@ def _contiguous(x, out) -> bool:
                                                 and out.shape == x.shape)))
 
 
+def _vectorised(kernel, ufunc, x, out):
+    """kernel(x, out) over a C-contiguous float array (and `out`), else the ufunc: the same
+    values either way (tests/test_portable.py)."""
+    if _contiguous(x, out):
+        result = np.empty_like(x) if out is None else out
+        kernel(x.reshape(-1), result.reshape(-1))
+        return result
+    return ufunc(x) if out is None else ufunc(x, out=out)
+
+
 def exp(x, out=None):
     """e**x; as a ufunc (scalars, arrays, `out=`), with a vectorised path for a
     C-contiguous float array and `out`."""
-    if _contiguous(x, out):
-        result = np.empty_like(x) if out is None else out
-        exp_contiguous(x.reshape(-1), result.reshape(-1))
-        return result
-    return _exp_ufunc(x) if out is None else _exp_ufunc(x, out=out)
+    return _vectorised(exp_contiguous, _exp_ufunc, x, out)
 
 
 @_ufunc("float64(float64)")
@@ -370,11 +376,7 @@ def _log1p_ufunc(x):
 def log1p(x, out=None):
     """log(1 + x), accurate for small x; as a ufunc (scalars, arrays, `out=`), with a
     vectorised path for a C-contiguous float array and `out`."""
-    if _contiguous(x, out):
-        result = np.empty_like(x) if out is None else out
-        log1p_contiguous(x.reshape(-1), result.reshape(-1))
-        return result
-    return _log1p_ufunc(x) if out is None else _log1p_ufunc(x, out=out)
+    return _vectorised(log1p_contiguous, _log1p_ufunc, x, out)
 
 
 @_ufunc("float64(float64)")
