@@ -5,8 +5,8 @@ the CPU (its AVX-512 kernels and its AVX2 or scalar ones differ in the last bit)
 library picks FMA variants of exp, log, sin and cos by the CPU too. A last-bit difference in
 the ES's self-adaptation or in a displacement changes a later choice of the ES, and a run's
 trajectory then depends on the machine it ran on. The functions here are computed with
-+, −, ×, ÷, sqrt, floor, frexp and ldexp only: IEEE 754 operations that round the same way on
-every machine, which numba never fuses into FMAs (no fastmath). So a seed gives the same
++, −, ×, ÷, sqrt, floor, frexp and exact powers of two only: IEEE 754 operations that round
+the same way on every machine, which numba never fuses into FMAs (no fastmath). So a seed gives the same
 trajectory on any CPU, with the same package versions (docs/reproduction.md).
 
 Each is a numpy ufunc (broadcasting, scalars, `out=`) compiled by numba, and callable from
@@ -15,6 +15,10 @@ numba-compiled code on scalars. Accuracy: within a few ulp of the correctly roun
 their argument by π/2 in three parts, accurate for |x| < 2**19 · π/2; beyond, by 2π rounded
 to a float, so far beyond (|x| ≫ 1e6) the result is not the sine's (still the same on every
 machine; the planner's headings are wrapped into [0, 2π)).
+
+numba's on-disk cache does not follow calls into other files: after changing this module,
+delete the cached `*.nbi`/`*.nbc` files under `src/eospp/**/__pycache__` (the kernels and the
+guidance inline these functions), or their old arithmetic is loaded.
 """
 
 from __future__ import annotations
