@@ -5,8 +5,8 @@ the CPU (its AVX-512 kernels and its AVX2 or scalar ones differ in the last bit)
 library picks FMA variants of exp, log, sin and cos by the CPU too. A last-bit difference in
 the ES's self-adaptation or in a displacement changes a later choice of the ES, and a run's
 trajectory then depends on the machine it ran on. The functions here are computed with
-+, −, ×, ÷, sqrt, floor, frexp and exact powers of two only: IEEE 754 operations that round
-the same way on every machine, which numba never fuses into FMAs (no fastmath). So a seed gives the same
++, −, ×, ÷, sqrt, floor, frexp and exact powers of two only: IEEE 754 operations that
+round the same way on every machine, which numba never fuses into FMAs (no fastmath). So a seed gives the same
 trajectory on any CPU, with the same package versions (docs/reproduction.md).
 
 Each is a numpy ufunc (broadcasting, scalars, `out=`) compiled by numba, and callable from
