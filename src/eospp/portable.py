@@ -6,8 +6,9 @@ library picks FMA variants of exp, log, sin and cos by the CPU too. A last-bit d
 the ES's self-adaptation or in a displacement changes a later choice of the ES, and a run's
 trajectory then depends on the machine it ran on. The functions here are computed with
 +, −, ×, ÷, sqrt, floor, frexp and exact powers of two only: IEEE 754 operations that
-round the same way on every machine, which numba never fuses into FMAs (no fastmath). So a seed gives the same
-trajectory on any CPU, with the same package versions (docs/reproduction.md).
+round the same way on every machine, which numba never fuses into FMAs (no fastmath). So a
+seed gives the same trajectory on any CPU, with the same package versions
+(docs/reproduction.md).
 
 Each is a numpy ufunc (broadcasting, scalars, `out=`) compiled by numba, and callable from
 numba-compiled code on scalars. Accuracy: within a few ulp of the correctly rounded result
