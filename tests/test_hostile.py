@@ -1034,3 +1034,32 @@ def test_the_baseline_refuses_speed_levels_changed_after_its_one_plan() -> None:
     with pytest.raises(ValueError, match=r"^limits\.speed_levels: the baseline holds the "
                                          r"levels planned at its first step"):
         planner.plan(fewer)
+
+
+def test_give_way_out_of_time_ends_when_the_uavs_in_conflict_already_hover() -> None:
+    """Under `[dynamics]` hover brakes and still moves: a UAV flying at 2 m/s at 0.05 m/s²
+    stays in its conflict while hovering, and the cheap layer's out-of-time loop (every UAV
+    in a conflict set to hover, until none is) never ended (`eospp run` of accel-wind at
+    0.05 m/s² and --budget-ms 5 stalled in a step after about 150). An alarm, so a hang
+    fails the test instead of holding it."""
+    from eospp.planners.fallback import give_way
+
+    def hung(*_: object) -> None:
+        raise TimeoutError("give_way did not return")
+
+    problem = StepProblem.build(
+        np.array([[10.0, 10.0], [11.8, 10.0]]), np.array([[30.0, 10.0], [11.8, 30.0]]),
+        speed_levels=np.array([0.0, 1.0, 2.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, 40.0], [0.0, 40.0]]),
+        velocities=np.array([[2.0, 0.0], [0.0, 0.0]]), dynamics=Dynamics(0.05))
+    passed = Deadline(time.perf_counter, 0.0)
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(30)
+    try:
+        levels, headings = give_way(problem, np.array([2, 2]), np.array([0.0, math.pi / 2]),
+                                    np.array([20.0, 20.0]), passed)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    assert levels.tolist() == [0, 0]  # both hover: all the cheap layer can do
+    assert not problem.evaluate(levels[None, :], headings[None, :]).feasible[0]  # judged there

@@ -458,9 +458,10 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     obstacle or with a wall moves on itself. Each round moves at least one UAV on, so it
     ends after at most N (L − 1) len(TURNS) rounds (every UAV hovering, the start's own
     feasibility). When `deadline` passes first, every UAV still in a conflict hovers at
-    once, round by round until none is (at most N rounds). Conflicts a hovering UAV is already
-    in (a start inside a margin) and the braking check under `[dynamics]` are not
-    modelled: the step problem's evaluation of the result has the last word.
+    once, round by round until none is or all of those hover (at most N rounds). Conflicts a
+    hovering UAV is already in (a start inside a margin; under `[dynamics]` hover brakes and
+    still moves) and the braking check are not modelled: the step problem's evaluation of
+    the result has the last word.
     levels: (N,) int; headings, priority: (N,) float (rad; larger goes first, ties to the
     lower index); elevations: (N,) rad in 3D (None: level).
     """
@@ -483,9 +484,12 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
         option[move] += 1
         levels = np.where(option < last, own - option // len(turns), 0)
         headings = wrap_heading(base + turns[option % len(turns)])
-    # Out of time: every UAV still in a conflict hovers at once, until none is (each round
-    # stops at least one more, so at most N rounds; a few in practice).
-    while (move := _in_conflict(problem, levels, headings, elevations, rank)).any():
+    # Out of time: every UAV still in a conflict hovers at once, until none is or every one
+    # in a conflict hovers already (each round stops at least one more, so at most N rounds;
+    # a few in practice). A hovering UAV can stay in one: under [dynamics] hover brakes and
+    # still moves, and a start may be inside a margin; the step problem judges those.
+    while (move := _in_conflict(problem, levels, headings, elevations, rank)
+           & (levels > 0)).any():
         levels = np.where(move, 0, levels)
     return levels, headings
 
