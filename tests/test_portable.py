@@ -69,8 +69,8 @@ def test_special_values_are_numpys(name: str) -> None:
     assert np.array_equal(np.isnan(got), np.isnan(want))
     ok = ~np.isnan(want)
     assert np.allclose(got[ok], want[ok], rtol=4e-16, atol=0.0)
-    assert np.array_equal(np.signbit(got[ok] == 0) & np.signbit(got[ok]),
-                          np.signbit(want[ok] == 0) & np.signbit(want[ok]))
+    zero = want[ok] == 0  # the sign of a zero result, as numpy gives it (log1p(-0.0) = -0.0)
+    assert np.array_equal(np.signbit(got[ok][zero]), np.signbit(want[ok][zero]))
 
 
 @pytest.mark.parametrize("name", ["arctan2", "logaddexp"])
