@@ -213,6 +213,15 @@ def test_deb_order_is_numpys_stable_lexsort() -> None:
         assert np.array_equal(deb_order(f, v), want)
         if trial % 2 == 0:  # the compiled twin equals the one definition (finite scores)
             assert np.array_equal(deb_order(f, v), reference_deb_order(f, v))
+    for n in (*range(0, 18), 31, 32, 33, 63, 64, 65, 129):  # every shape of the merge passes
+        f = rng.integers(0, 3, n).astype(float)
+        f[rng.random(n) < 0.2] = np.nan
+        v = np.where(rng.random(n) < 0.5, 0.0, rng.integers(-1, 3, n) * 0.5)
+        v[rng.random(n) < 0.1] = np.nan
+        for vv in (np.zeros(n), v):
+            want = (np.argsort(f, kind="stable") if not (vv > 0).any()
+                    else np.lexsort((f, np.maximum(vv, 0.0))))
+            assert np.array_equal(deb_order(f, vv), want), (n, f, vv)
 
 
 KERNELS = ("select_and_recombine", "mutate_real", "mutate_levels", "deb_order", "step_terms")

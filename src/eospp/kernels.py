@@ -9,7 +9,8 @@ and between them). So a seed gives the same trajectory, bit for bit, as the nump
 formulation (tests/test_golden.py, tests/test_kernels.py), on any machine.
 
 Every kernel is compiled once per machine (`cache=True`, stored next to this file) and
-`warm_up` loads them all, so the first planning step does not pay for compilation.
+`warm_up` loads those of a dimension, so the first planning step does not pay for
+compilation (and a 2D run never compiles the 3D ones).
 Kernels take plain arrays, write into arrays the caller allocates and return nothing:
 numba boxes a returned array, and unboxes a Generator, through Python callbacks, and a
 Ctrl-C landing in one crashes the process instead of raising KeyboardInterrupt (seen as
@@ -310,19 +311,61 @@ def mutate_levels(levels, logs, table, out):
 
 
 @compiled
+def _after(a: float, b: float) -> bool:
+    """Whether a sorts strictly after b in numpy's order: NaN after every number."""
+    return a > b or (a != a and b == b)
+
+
+@compiled
+def _stable_argsort(key, out, spare):
+    """out[:] = numpy's argsort(key, kind="stable"): a bottom-up merge sort of indices, equal
+    keys kept in index order, NaN last. spare: (n,) intp scratch. A few lines of loops
+    compile in a fraction of numba's generic argsort."""
+    n = key.size
+    for i in range(n):
+        out[i] = i
+    width, in_out = 1, True
+    while width < n:
+        src, dst = (out, spare) if in_out else (spare, out)
+        for lo in range(0, n, 2 * width):
+            mid, hi = min(lo + width, n), min(lo + 2 * width, n)
+            i, j = lo, mid
+            for k in range(lo, hi):
+                if i < mid and (j >= hi or not _after(key[src[i]], key[src[j]])):
+                    dst[k] = src[i]
+                    i += 1
+                else:
+                    dst[k] = src[j]
+                    j += 1
+        in_out = not in_out
+        width *= 2
+    if not in_out:
+        out[:] = spare
+
+
+@compiled
 def deb_order(log_fitness, violation, out):
     """Indices best first into out: feasible by fitness, then infeasible by violation, ties
     in violation by fitness (stable, as numpy's argsort(kind="stable") and lexsort)."""
-    by_fitness = np.argsort(log_fitness, kind="mergesort")
+    n = log_fitness.size
+    by_fitness, spare = np.empty(n, dtype=np.intp), np.empty(n, dtype=np.intp)
+    _stable_argsort(log_fitness, by_fitness, spare)
     any_violation = False
     for v in violation:
         if v > 0.0:
             any_violation = True
             break
-    if any_violation:
-        v_sorted = np.maximum(violation[by_fitness], 0.0)
-        by_fitness = by_fitness[np.argsort(v_sorted, kind="mergesort")]
-    out[:] = by_fitness
+    if not any_violation:
+        out[:] = by_fitness
+        return
+    v_sorted = np.empty(n)
+    for i in range(n):
+        v = violation[by_fitness[i]]
+        v_sorted[i] = v if v != v or v > 0.0 else 0.0  # np.maximum(v, 0.0): NaN stays NaN
+    by_violation = np.empty(n, dtype=np.intp)
+    _stable_argsort(v_sorted, by_violation, spare)
+    for i in range(n):
+        out[i] = by_fitness[by_violation[i]]
 
 
 # -- the step problem (paper §III-A; docs/model.md, The problem) ----------------------
@@ -750,9 +793,14 @@ def braking_approach(moved, velocity, tau, change, steps, rx, ry, sx, sy, first,
 
 
 @functools.cache
-def warm_up() -> None:
-    """Compile (first use on a machine) or load every kernel, with the argument types the
-    planner uses, so no planning step pays for it."""
+def warm_up(three_d: bool = False) -> None:
+    """Compile (first use on a machine) or load the kernels a planner of that dimension
+    uses, with the argument types it passes, so no planning step pays for it. The 3D
+    kernels are left alone in 2D: on a fresh install a 2D run never compiles them."""
+    if three_d:
+        warm_up(False)
+        _warm_up_3d()
+        return
     rng = np.random.Generator(np.random.PCG64(0))
     p = np.zeros((2, 2), dtype=np.int64)
     f = np.zeros((2, 2))
@@ -764,10 +812,6 @@ def warm_up() -> None:
     new, logs = np.empty((3, 2, 2)), np.empty((3, 4))
     mutate_real(work, 2, 1.0, new, logs)
     mutate_levels(levels, logs, np.array([0, 1], dtype=np.int64), p.copy())
-    twos = np.empty((2, 2, 2))
-    recombine_mutate_elevations(rng.integers(0, 2, size=(2, 2, 2)), rng.random(12),
-                                rng.random((2, 2)), rng.standard_normal(16), f, f + 0.1, 0.2,
-                                1.0, 0.5, 0.5, 1.0, twos, twos.copy())
     order = np.empty(2, dtype=np.intp)
     deb_order(np.zeros(2), np.zeros(2), order)
     deb_order(np.zeros(2), np.ones(2), order)
@@ -776,6 +820,23 @@ def warm_up() -> None:
     step_terms(p, f, np.ones((2, 2)), two, two, two, two, False, np.zeros((2, 2)), one, one, one,
                one, one, one, pair[:1], pair[1:], np.zeros(0, dtype=np.intp), False, 1.0,
                two.copy(), two.copy(), two.copy())
+    braking_approach(np.zeros((2, 2, 2)), np.zeros((2, 2, 2)), 0.2, 0.2, 1, one, one, one, one,
+                     pair[:1], pair[1:], np.zeros(0, dtype=np.intp), False, one,
+                     np.empty((2, 1)), np.empty((2, 1)))
+
+
+def _warm_up_3d() -> None:
+    """`warm_up`'s 3D kernels: the elevation operators, the 3D step terms, the buildings'
+    swept distances and the local 3D terms."""
+    rng = np.random.Generator(np.random.PCG64(0))
+    p = np.zeros((2, 2), dtype=np.int64)
+    f = np.zeros((2, 2))
+    twos = np.empty((2, 2, 2))
+    recombine_mutate_elevations(rng.integers(0, 2, size=(2, 2, 2)), rng.random(12),
+                                rng.random((2, 2)), rng.standard_normal(16), f, f + 0.1, 0.2,
+                                1.0, 0.5, 0.5, 1.0, twos, twos.copy())
+    pair = np.array([0, 1], dtype=np.intp)  # one UAV pair, (0, 1)
+    two, one = np.zeros(2), np.zeros(1)
     three = np.zeros((2, 3))
     step_terms_3d(p, f, f, np.ones((2, 2)), np.ones((2, 2)), three, three, False, np.zeros((3, 2)),
                   np.zeros((1, 3)), np.zeros((1, 3)), one, one, pair[:1], pair[1:],
@@ -786,6 +847,3 @@ def warm_up() -> None:
     local_terms_3d(np.ones((1, 1, 3)), np.ones((1, 2, 3)), np.zeros((1, 1, 3)),
                    np.ones((1, 1), dtype=np.bool_), np.ones((1, 1)), np.ones((1, 1)), False,
                    np.zeros((1, 2)), np.zeros((1, 2)))
-    braking_approach(np.zeros((2, 2, 2)), np.zeros((2, 2, 2)), 0.2, 0.2, 1, one, one, one, one,
-                     pair[:1], pair[1:], np.zeros(0, dtype=np.intp), False, one,
-                     np.empty((2, 1)), np.empty((2, 1)))

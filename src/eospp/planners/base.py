@@ -140,7 +140,9 @@ def _violation_3d(observation: Observation, velocities: np.ndarray) -> float:
 
 
 class Planner(Protocol):
-    """A planner is created for one run and asked once per step."""
+    """A planner is created for one run and asked once per step. It may also define
+    `prepare(observation) -> None`, which the world calls once before its first, timed,
+    step (to load what that run's dimension needs)."""
 
     name: str
 

@@ -126,7 +126,14 @@ class EOSPPPlanner:
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
         return self._es.minimize(problem, self.budget, self.rng, deadline=deadline)
 
+    def prepare(self, observation: Observation) -> None:
+        """Load what planning in the observation's dimension needs (a 3D run's kernels),
+        so the first timed step pays nothing for it; the world calls it before its first
+        step, and `plan` itself the first time a caller did not."""
+        _warm_up(observation.dimension)
+
     def plan(self, observation: Observation) -> Plan:
+        self.prepare(observation)
         # No garbage-collection pause inside a deadline: collect after the step instead.
         collecting = gc.isenabled()
         gc.disable()
@@ -292,25 +299,27 @@ def _valid_controls(levels: np.ndarray, headings: np.ndarray, n_levels: int
     return levels, wrap_heading(headings)
 
 
-_WARM = False
+_WARM: set[int] = set()  # the dimensions warmed up in this process
 
 
-def _warm_up() -> None:
-    """Run one tiny step once per process, so the first real step pays no first-call costs
-    (lazy imports, numpy and scipy code paths touched for the first time)."""
-    global _WARM
-    if _WARM:
+def _warm_up(dimension: int = 2) -> None:
+    """Run one tiny step of that dimension once per process, so the first real step pays no
+    first-call costs (compiled kernels, lazy imports, numpy and scipy code paths touched for
+    the first time). A 2D run never warms (on a fresh install: compiles) the 3D kernels."""
+    if dimension in _WARM:
         return
-    _WARM = True
-    problem = StepProblem.build(
-        np.array([[1.0, 1.0], [3.0, 1.0]]), np.array([[1.0, 3.0], [3.0, 3.0]]),
-        speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
-        bounds=np.array([[0.0, 4.0], [0.0, 4.0]]), obstacle_centers=[[2.0, 2.5]],
-        obstacle_radii=[0.1], obstacle_velocities=[[0.1, 0.0]])
+    _WARM.add(dimension)
     es = MixedIntegerES(n_levels=2)
-    es.minimize(problem, Budget(generations=1), np.random.default_rng(0))
-    safe.choose(problem, np.zeros(2, dtype=np.int64), np.zeros(2))
-    problem = StepProblem.build(  # and in 3D, with a sphere and a building
+    if dimension == 2:
+        problem = StepProblem.build(
+            np.array([[1.0, 1.0], [3.0, 1.0]]), np.array([[1.0, 3.0], [3.0, 3.0]]),
+            speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
+            bounds=np.array([[0.0, 4.0], [0.0, 4.0]]), obstacle_centers=[[2.0, 2.5]],
+            obstacle_radii=[0.1], obstacle_velocities=[[0.1, 0.0]])
+        es.minimize(problem, Budget(generations=1), np.random.default_rng(0))
+        safe.choose(problem, np.zeros(2, dtype=np.int64), np.zeros(2))
+        return
+    problem = StepProblem.build(  # with a sphere and a building
         np.array([[1.0, 1.0, 1.0], [3.0, 1.0, 1.0]]), np.array([[1.0, 3.0, 2.0], [3.0, 3.0, 2.0]]),
         speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
         bounds=np.array([[0.0, 4.0], [0.0, 4.0], [0.0, 4.0]]), obstacle_centers=[[2.0, 2.5, 1.0]],

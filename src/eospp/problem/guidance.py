@@ -498,7 +498,7 @@ def _anchors(px, py, i, c, best, heading, geom, state, hidden, use_hidden):
     return best, heading
 
 
-@_inlined
+@compiled  # not inlined: it is called from three places, each a copy of its inlined callees
 def _free_value(px, py, i, hint, geom, state, lower, done, hidden, use_hidden):
     """Cost-to-go of target i from a free point p whose segment to the target is blocked:
     best tangent anchor, circles in order of lower bound. Returns (value, heading, circle);
@@ -507,26 +507,24 @@ def _free_value(px, py, i, hint, geom, state, lower, done, hidden, use_hidden):
     cx, cy, cr, dmin = geom[CX], geom[CY], geom[CR], state[DMIN]
     m = cx.size
     best, heading, winner = np.inf, 0.0, -1
-    if hint >= 0:
-        best, heading = _anchors(px, py, i, hint, best, heading, geom, state, hidden,
-                                 use_hidden)
-        if best < np.inf:
-            winner = hint
     for c in range(m):
         d = math.hypot(px - cx[c], py - cy[c])
         lower[c] = max(d - cr[c], 0.0) + dmin[i, c]
         done[c] = c == hint or (use_hidden and hidden[c, 0] and hidden[c, 1])
-    while True:
-        c, lo = -1, best
-        for k in range(m):
-            if not done[k] and lower[k] < lo:
-                c, lo = k, lower[k]
+    c = hint  # the hint first, then the circles in order of lower bound; one call site of
+    while True:  # the inlined `_anchors` (each inlined copy costs seconds of compilation)
         if c < 0:
-            break
-        done[c] = True
+            lo = best
+            for k in range(m):
+                if not done[k] and lower[k] < lo:
+                    c, lo = k, lower[k]
+            if c < 0:
+                break
+            done[c] = True
         b, h = _anchors(px, py, i, c, best, heading, geom, state, hidden, use_hidden)
         if b < best:
             best, heading, winner = b, h, c
+        c = -1
     return best, heading, winner
 
 

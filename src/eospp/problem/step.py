@@ -170,7 +170,8 @@ class StepProblem:
     _cache: _StepConstants | _Step3Constants = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        kernels.warm_up()  # loads the compiled kernels once per process, not in evaluate
+        # loads the compiled kernels once per process, not in evaluate
+        kernels.warm_up(self.dimension == 3)
         constants = _StepConstants if self.dimension == 2 else _Step3Constants
         object.__setattr__(self, "_cache", constants.of(self))
 

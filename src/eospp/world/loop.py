@@ -454,6 +454,9 @@ def _fly(instance: Instance, planner: Planner, *, rng: np.random.Generator | Non
     # One record per completed step, appended in a single call: a Ctrl-C between two steps
     # or in the middle of one leaves a consistent record of the completed steps.
     records: list[StepRecord] = []
+    prepare = getattr(planner, "prepare", None)  # optional: loading before the first step
+    if prepare is not None and not world.done:
+        prepare(world.observe())
     try:
         while not world.done:
             obs = world.observe()
