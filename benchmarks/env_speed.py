@@ -36,7 +36,7 @@ def measure(scenario: str, kind: str, seconds: float, seed: int = 0) -> dict:
     env = (eospp.env.SwarmEnv(scenario, render_mode=None) if kind == "swarm"
            else eospp.env.parallel_env(scenario, render_mode=None))
     core = env.core
-    n, n_levels = core.size, len(core.speed_levels)
+    n, n_levels = core.size, core.n_levels
     rng = np.random.default_rng(seed)
     step_time = reset_time = 0.0
     agent_steps = steps = episodes = 0

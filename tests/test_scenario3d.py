@@ -316,21 +316,20 @@ def test_mixed_builtin_is_2d_with_two_classes_through_a_blocking_obstacle():
     assert inst.obstacle_centers.shape == (1, 2)
 
 
-# --- refusing what the environments do not support yet -------------------------------------
+# --- refusing 3D and mixed swarms in one line, for a caller that takes neither --------------
 
 @pytest.mark.parametrize("name", BUILTINS_3D)
 def test_require_2d_refuses_3d_scenarios_in_one_line(name):
     with pytest.raises(ScenarioError) as info:
         require_2d(builtin_scenario(name))
     assert str(info.value).startswith("workspace.bounds: ")
-    assert "environments are 2D only for now (eospp run and eospp.run fly 3D" in str(
-        info.value)
+    assert "2D only here (eospp run, eospp.run and eospp.env fly 3D" in str(info.value)
     assert "\n" not in str(info.value)
 
 
 def test_require_single_class_refuses_a_mix_but_not_the_default_class():
-    with pytest.raises(ScenarioError, match=r"^swarm\.classes: .*environments fly one class "
-                                            r"only for now \(eospp run and eospp\.run fly"):
+    with pytest.raises(ScenarioError, match=r"^swarm\.classes: .*one class only here "
+                                            r"\(eospp run, eospp\.run and eospp\.env fly"):
         require_single_class(builtin_scenario("mixed"))
     plain = parse_scenario("[[swarm.classes]]\ncount = 9\nradius = 0.75\n"
                            "speed_levels = [0.0, 0.75, 1.5, 2.0]\n")

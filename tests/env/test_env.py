@@ -19,7 +19,6 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import eospp.env
-from eospp.env.observe import NEIGHBOR_FEATURES, OBSTACLE_FEATURES, SELF_FEATURES
 from eospp.env.swarm import ENV_ID
 from eospp.optimizers.budget import Budget
 from eospp.scenario import (
@@ -70,7 +69,7 @@ def _straight(env) -> dict:
     """Towards the assigned target at the fastest level that does not overshoot it."""
     obs = env.core.live_world().observe()
     d = obs.targets - obs.positions
-    steps = env.core.speed_levels * env.scenario.limits.tau
+    steps = env.core.speed_table[0] * env.scenario.limits.tau
     levels = (steps[None, :] <= np.linalg.norm(d, axis=1)[:, None]).sum(axis=1) - 1
     level = np.zeros(env.core.size, dtype=np.int64)
     heading = np.zeros(env.core.size)
@@ -81,21 +80,28 @@ def _straight(env) -> dict:
 
 # --- the official checkers -------------------------------------------------------------
 
-@pytest.mark.parametrize("scenario", ["obstacle-blocking", "faulty"])
+SCENARIOS_2D_3D = ["obstacle-blocking", "faulty", "mixed", "3d-city", "3d-mixed"]
+
+
+def _scenario(name: str) -> Scenario | str:
+    return _faulty() if name == "faulty" else name
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS_2D_3D)
 def test_swarm_env_passes_gymnasium_check_env(scenario: str) -> None:
-    env = eospp.env.SwarmEnv(_faulty() if scenario == "faulty" else scenario)
+    env = eospp.env.SwarmEnv(_scenario(scenario))
     _quiet(check_env, env, expected=(".*not having a spec",))  # made directly, not by make
 
 
-def test_registered_swarm_env_passes_check_env_with_its_render_modes() -> None:
-    env = gymnasium.make(ENV_ID, scenario="wind")
+@pytest.mark.parametrize("mode", ["rgb_array", "human"])
+def test_registered_swarm_env_passes_check_env_with_its_render_modes(mode: str) -> None:
+    env = gymnasium.make(ENV_ID, scenario="wind", render_mode=mode)
     _quiet(check_env, env.unwrapped)
 
 
-@pytest.mark.parametrize("scenario", ["obstacle-blocking", "faulty"])
+@pytest.mark.parametrize("scenario", SCENARIOS_2D_3D)
 def test_parallel_env_passes_the_pettingzoo_api_test(scenario: str) -> None:
-    _quiet(parallel_api_test, eospp.env.parallel_env(
-        _faulty() if scenario == "faulty" else scenario), num_cycles=300)
+    _quiet(parallel_api_test, eospp.env.parallel_env(_scenario(scenario)), num_cycles=300)
 
 
 def test_parallel_env_passes_the_pettingzoo_seed_test() -> None:
@@ -280,20 +286,23 @@ def test_observation_rows_hold_self_nearest_uavs_and_obstacles_padded_and_masked
     env = eospp.env.SwarmEnv(sc, neighbors=10, obstacles=2)
     rows, _ = env.reset(seed=0)
     layout = env.core.layout
-    assert rows.shape == (9, len(SELF_FEATURES) + 10 * len(NEIGHBOR_FEATURES)
-                          + 2 * len(OBSTACLE_FEATURES))
+    assert rows.shape == (9, 9 + 10 * 6 + 2 * 7)  # self, UAV and obstacle blocks in 2D
     world = env.core.world
     centre = int(np.argmin(np.linalg.norm(world.positions - [30.0, 30.0], axis=1)))
     own = rows[centre]
     assert own[0] == 1.0 and np.allclose(own[1:3], [30.0, 30.0]) and np.allclose(own[3:5], 0)
     assert np.allclose(own[5:7], world.assigned_targets()[centre] - [30.0, 30.0], atol=1e-5)
+    assert own[7:9].tolist() == [0.75, 2.0]  # radius d_uav / 2, top speed
     uavs = layout.neighbor_block(own)
-    assert uavs[:, 4].tolist() == [1.0] * 8 + [0.0] * 2  # 8 others, then padding
+    assert uavs[:, 5].tolist() == [1.0] * 8 + [0.0] * 2  # 8 others, then padding
+    assert uavs[:8, 4].tolist() == [0.75] * 8  # their radii
     assert np.allclose(np.linalg.norm(uavs[:4, :2], axis=1), 2.0)  # the grid's 4 nearest
     assert np.all(np.diff(np.linalg.norm(uavs[:8, :2], axis=1)) >= -1e-6)  # nearest first
     assert not uavs[8:].any()
     obstacles = layout.obstacle_block(own)
     assert obstacles[0].tolist() == pytest.approx([6.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
+    assert layout.obstacle_features == ("dx", "dy", "dvx", "dvy", "radius", "clearance",
+                                        "mask")
     assert not obstacles[1].any()
 
 
@@ -308,16 +317,47 @@ def test_nearest_uavs_from_the_tree_are_the_brute_force_nearest() -> None:
     assert np.allclose(got, expected, atol=1e-5)
 
 
-def test_render_returns_an_rgb_frame_of_the_episode() -> None:
-    env = eospp.env.SwarmEnv("obstacle-blocking")
+def test_render_returns_the_current_frame_only() -> None:
+    env = eospp.env.SwarmEnv("obstacle-blocking", render_mode="rgb_array")
     env.reset(seed=0)
+    start = env.render()
+    assert start.dtype == np.uint8 and start.shape == (350, 350, 3)
+    assert len(np.unique(start.reshape(-1, 3), axis=0)) > 10  # a drawing, not a blank
+    hover = {"level": np.zeros(9, dtype=np.int64), "heading": np.zeros(9)}
+    env.step(hover)
+    env.step(hover)
+    held = env.render()
+    changed = np.argwhere((held != start).any(axis=2))
+    # Nobody moved: only the step counter (top left) changed, no path was drawn.
+    assert len(changed) and changed[:, 0].max() < 60 and changed[:, 1].max() < 120
     for _ in range(3):
         env.step(_straight(env))
-    frame = env.render()
-    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
-    assert frame.shape[0] >= 200 and frame.shape[1] >= 200
-    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 10  # a drawing, not a blank
-    assert eospp.env.SwarmEnv("calm", render_mode=None).render() is None
+    moved = env.render()
+    assert np.array_equal(moved, env.render())  # the same step drawn twice: the same frame
+    changed = np.argwhere((moved != held).any(axis=2))
+    assert changed[:, 0].max() > 100  # the UAVs moved in the middle of the frame
+    again = eospp.env.SwarmEnv("obstacle-blocking", render_mode="rgb_array")
+    again.reset(seed=0)
+    for action in [hover, hover] + [_straight(again) for _ in range(0)]:
+        again.step(action)
+    assert np.array_equal(again.render(), held)  # a frame depends on the step, not history
+
+
+def test_render_mode_is_none_by_default_and_human_is_headless_safe() -> None:
+    env = eospp.env.SwarmEnv("calm")
+    assert env.render_mode is None and env.render() is None
+    assert eospp.env.parallel_env("calm").render_mode is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "cannot be shown" under MPLBACKEND=Agg
+        human = eospp.env.SwarmEnv("calm", render_mode="human")
+        human.reset(seed=0)
+        human.step(_straight(human))
+        assert human.render() is None  # it drew as it stepped
+        assert human.core.renderer._figure is not None
+        human.close()
+        assert human.core.renderer._figure is None
+    with pytest.raises(ValueError, match="render_mode: must be None, 'rgb_array' or 'human'"):
+        eospp.env.SwarmEnv("calm", render_mode="ansi")
 
 
 def test_the_default_guidance_is_the_geodesic_cost_to_go_around_static_obstacles() -> None:
@@ -340,11 +380,66 @@ radius = 4.0
     assert geodesic[1] == pytest.approx(straight[1])  # nothing in the way
 
 
-@pytest.mark.parametrize("name", ["3d-calm", "mixed"])
-def test_a_scenario_the_environments_do_not_support_yet_is_refused_with_one_line(name) -> None:
-    from eospp.scenario import ScenarioError
+# --- 3D and mixed swarms ---------------------------------------------------------------
 
-    with pytest.raises(ScenarioError, match=r"Gymnasium and PettingZoo environments .* for now "
-                                            r"\(eospp run and eospp\.run fly") as info:
-        eospp.env.SwarmEnv(name)
-    assert "\n" not in str(info.value) and "not implemented" not in str(info.value)
+@pytest.mark.parametrize("scenario", ["mixed", "3d-mixed", "3d-city"])
+def test_eospp_policy_flies_the_run_of_eospp_run_in_3d_and_mixed_swarms(scenario) -> None:
+    sc = _short(builtin_scenario(scenario), 15)
+    budget = Budget(generations=2)
+    reference = run(sc, "eospp", seed=1, budget=budget)
+    env = eospp.env.SwarmEnv(sc)
+    _, info = eospp.env.run_episode(env, eospp.env.planner_policy("eospp", budget), seed=1)
+    result = env.core.result()
+    assert result.steps == reference.steps and info["outcome"] == reference.outcome
+    assert np.array_equal(result.positions, reference.positions)
+    if sc.dimensions == 3:
+        assert np.array_equal(result.elevations, reference.elevations, equal_nan=True)
+    par = eospp.env.parallel_env(sc)
+    policy = eospp.env.planner_policy("eospp", budget)
+    par.reset(seed=1)
+    while par.agents:
+        par.step(policy(par))
+    assert np.array_equal(par.core.result().positions, reference.positions)
+
+
+def test_a_3d_action_climbs_and_a_too_steep_one_is_flattened_to_the_vertical_limit() -> None:
+    env = eospp.env.SwarmEnv("3d-mixed")  # classes climb at up to 1.5 and 0.75 m/s
+    env.reset(seed=0)
+    start = env.core.world.positions.copy()
+    up = {"level": np.full(27, 1), "heading": np.zeros(27),
+          "elevation": np.full(27, np.pi / 2)}  # straight up at level 1: 1 or 0.5 m/s
+    env.step(up)
+    climbed = (env.core.world.positions - start)[:, 2] / env.scenario.limits.tau
+    assert np.allclose(climbed[:13], 1.0) and np.allclose(climbed[13:], 0.5)
+    env.reset(seed=0)
+    env.step({**up, "level": np.full(27, 3)})  # 3 and 1.5 m/s: steeper than the limits
+    moved = env.core.world.positions - start
+    vertical = moved[:, 2] / env.scenario.limits.tau
+    assert np.allclose(vertical[:13], 1.5) and np.allclose(vertical[13:], 0.75)
+    speed = np.linalg.norm(moved, axis=1) / env.scenario.limits.tau
+    assert np.allclose(speed[:13], 3.0) and np.allclose(speed[13:], 1.5)  # still at its level
+    with pytest.raises(ValueError, match="action elevation"):
+        env.step({"level": np.zeros(27, dtype=np.int64), "heading": np.zeros(27),
+                  "elevation": np.full(27, 2.0)})
+    with pytest.raises(ValueError, match="'elevation'"):
+        env.step({"level": np.zeros(27, dtype=np.int64), "heading": np.zeros(27)})
+
+
+def test_a_3d_row_holds_xyz_blocks_and_the_nearest_cylinders() -> None:
+    env = eospp.env.SwarmEnv("3d-city", obstacles=2, cylinders=3)
+    rows, _ = env.reset(seed=0)
+    layout = env.core.layout
+    assert layout.self_features[:4] == ("active", "x", "y", "z")
+    assert rows.shape == (27, 12 + 6 * 8 + 2 * 9 + 3 * 7)
+    world = env.core.world
+    own = layout.self_block(rows)
+    assert np.allclose(own[:, 1:4], world.positions, atol=1e-4)
+    cyl = layout.cylinder_block(rows)[0]
+    inst = world.instance
+    gaps = np.hypot(*(inst.cylinder_centers - world.positions[0, :2]).T) - inst.cylinder_radii
+    nearest = np.argsort(gaps)[:3]  # the UAVs fly below the buildings' tops
+    assert np.allclose(cyl[:, :2], inst.cylinder_centers[nearest] - world.positions[0, :2],
+                       atol=1e-4)
+    assert np.allclose(cyl[:, 3], inst.cylinder_z[nearest, 1] - world.positions[0, 2],
+                       atol=1e-4)
+    assert cyl[:, 6].tolist() == [1.0] * 3

@@ -2,6 +2,8 @@
 
 - `SwarmEnv(scenario)`: a Gymnasium `Env`, the whole swarm as one agent;
 - `parallel_env(scenario)`: a PettingZoo `ParallelEnv`, one agent per UAV;
+- `BoxActions(env)`: `SwarmEnv` with a normalised `Box` action and flat observations (for
+  Stable-Baselines3 and the like);
 - `planner_policy(name)`: eospp and its peers as policies inside either environment;
 - `run_episode(env, policy, seed)`: one SwarmEnv episode, its return and last info.
 
@@ -21,14 +23,16 @@ from eospp.env.core import ENV_EXTRA
 
 _EXPORTS = {
     "SwarmEnv": "eospp.env.swarm", "run_episode": "eospp.env.swarm",
+    "BoxActions": "eospp.env.box", "Control": "eospp.env.box",
     "SwarmParallelEnv": "eospp.env.parallel",
     "PlannerPolicy": "eospp.env.policy", "planner_policy": "eospp.env.policy",
     "ObservationLayout": "eospp.env.observe", "RewardWeights": "eospp.env.reward",
     "GeodesicGuidance": "eospp.env.reward", "GuidanceDistance": "eospp.env.reward",
     "euclidean_guidance": "eospp.env.reward",
 }
-__all__ = ["GeodesicGuidance", "GuidanceDistance", "ObservationLayout", "PlannerPolicy",
-           "RewardWeights", "SwarmEnv", "SwarmParallelEnv", "euclidean_guidance",
+__all__ = ["BoxActions", "Control", "GeodesicGuidance", "GuidanceDistance",
+           "ObservationLayout", "PlannerPolicy", "RewardWeights", "SwarmEnv",
+           "SwarmParallelEnv", "euclidean_guidance",
            "parallel_env", "planner_policy", "run_episode"]
 
 
@@ -48,7 +52,7 @@ def parallel_env(scenario: Any, **options: Any) -> Any:
 def __getattr__(name: str) -> Any:
     if name in _EXPORTS:
         module = _EXPORTS[name]
-        if module in ("eospp.env.swarm", "eospp.env.parallel"):
+        if module in ("eospp.env.swarm", "eospp.env.parallel", "eospp.env.box"):
             _require("gymnasium")
         if module == "eospp.env.parallel":
             _require("pettingzoo")
@@ -63,6 +67,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:
+    from eospp.env.box import BoxActions, Control
     from eospp.env.observe import ObservationLayout
     from eospp.env.parallel import SwarmParallelEnv
     from eospp.env.policy import PlannerPolicy, planner_policy

@@ -16,7 +16,13 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from eospp.env.core import RENDER_MODES, action_arrays, action_levels_headings, open_core
+from eospp.env.core import (
+    RENDER_MODES,
+    action_arrays,
+    action_of_plan,
+    elevation_array,
+    open_core,
+)
 from eospp.env.reward import GuidanceDistance, RewardWeights
 from eospp.env.spaces import uav_action_space, uav_observation_space
 from eospp.env.swarm import SEED_LIMIT
@@ -29,9 +35,9 @@ class SwarmParallelEnv(ParallelEnv):
     """One agent per UAV of `scenario` (a built-in name, a TOML path or a Scenario).
 
     observation of an agent: (F,) float32 (`eospp.env.observe`); action:
-    {"level": int, "heading": (1,) float64 rad}. Each agent's `info` is empty; the episode
-    `seed` (the `eospp run --seed` of the same world) is `self.seed`, the run's outcome
-    `self.outcome`.
+    {"level": int, "heading": (1,) float64 rad} and, in 3D, "elevation": (1,) float64 rad.
+    Each agent's `info` is empty; the episode `seed` (the `eospp run --seed` of the same
+    world) is `self.seed`, the run's outcome `self.outcome`. render_mode as for `SwarmEnv`.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -39,21 +45,21 @@ class SwarmParallelEnv(ParallelEnv):
         "is_parallelizable": True}  # render_fps: 1 / τ of the scenario, set per instance
 
     def __init__(self, scenario: str | os.PathLike | Scenario, *,
-                 render_mode: str | None = "rgb_array", neighbors: int = 6,
-                 obstacles: int = 4, reward: RewardWeights | None = None,
+                 render_mode: str | None = None, neighbors: int = 6,
+                 obstacles: int = 4, cylinders: int = 4, reward: RewardWeights | None = None,
                  guidance: GuidanceDistance | None = None,
                  max_steps: int | None = None) -> None:
         self.core = open_core(scenario, render_mode, neighbors=neighbors,
-                              obstacles=obstacles, reward=reward, guidance=guidance,
-                              max_steps=max_steps)
+                              obstacles=obstacles, cylinders=cylinders, reward=reward,
+                              guidance=guidance, max_steps=max_steps)
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.core.scenario.limits.tau}
-        n, levels = self.core.size, len(self.core.speed_levels)
+        n, levels, dimension = self.core.size, self.core.n_levels, self.core.dimension
         self.possible_agents = [f"uav_{i}" for i in range(n)]
         self.agents: list[str] = []
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
         # One space object per agent, so each can be seeded on its own.
-        self._action_spaces = {a: uav_action_space(levels) for a in self.possible_agents}
+        self._action_spaces = {a: uav_action_space(levels, dimension) for a in self.possible_agents}
         self._observation_spaces = {a: uav_observation_space(self.core.layout)
                                     for a in self.possible_agents}
         self.state_space = spaces.Box(-MAX_MAGNITUDE, MAX_MAGNITUDE,
@@ -92,6 +98,7 @@ class SwarmParallelEnv(ParallelEnv):
         active = self.core.world.active
         self.agents = [a for a in self.possible_agents if active[self._index[a]]]
         rows = self.core.features()
+        self.core.show()
         return ({a: rows[self._index[a]] for a in self.agents},
                 {a: {} for a in self.agents})
 
@@ -107,14 +114,21 @@ class SwarmParallelEnv(ParallelEnv):
             raise ValueError(f"actions: must be a dict of agent actions, got "
                              f"{type(actions).__name__}") from None
         index = np.array([self._index[a] for a in live], dtype=np.intp)
-        given = [(_one(a, c, "level"), _one(a, c, "heading"))
+        three_d = self.core.dimension == 3
+        given = [(_one(a, c, "level"), _one(a, c, "heading"),
+                  _one(a, c, "elevation") if three_d else 0.0)
                  for a, c in zip(live, chosen, strict=True)]
         # the environments' one check of an action (no level truncated, no heading cut)
         lv, hd = action_arrays([g[0] for g in given], [g[1] for g in given], len(live))
         levels = np.zeros(n, dtype=np.int64)
         headings = np.zeros(n)
         levels[index], headings[index] = lv, hd
-        outcome, rewards = self.core.step(levels, headings)
+        elevations = None
+        if three_d:
+            elevations = np.zeros(n)
+            elevations[index] = elevation_array([g[2] for g in given], len(live))
+        outcome, rewards = self.core.step(levels, headings, elevations)
+        self.core.show()
         world = self.core.world
         rows = self.core.features()
         truncate = outcome.outcome == Outcome.TIMEOUT and bool(world.active.any())
@@ -131,33 +145,36 @@ class SwarmParallelEnv(ParallelEnv):
 
     def action_from_plan(self, plan: Plan) -> dict[str, dict[str, Any]]:
         """A planner's plan of this step as this environment's actions, exactly."""
-        levels, headings = action_levels_headings(plan, self.core.live_world().observe().ids(),
-                                                  self.core.size)
-        return {a: {"level": int(levels[self._index[a]]),
-                    "heading": headings[self._index[a]:self._index[a] + 1]}
-                for a in self.agents}
+        swarm = action_of_plan(plan, self.core.live_world().observe().ids(), self.core.size,
+                               self.core.dimension)
+        return {a: {key: (int(values[i]) if key == "level" else values[i:i + 1])
+                    for key, values in swarm.items()}
+                for a in self.agents for i in (self._index[a],)}
 
     def state(self) -> np.ndarray:
         """(N · F,) float32: every UAV's observation row, flattened."""
         return self.core.features().reshape(-1)
 
     def render(self) -> np.ndarray | None:
-        """(H, W, 3) uint8: the episode so far (paths, obstacles, targets)."""
-        if self.render_mode is None:
-            return None
-        return self.core.frame()
+        """(H, W, 3) uint8, the current step (UAVs, obstacles, targets), in "rgb_array"
+        mode; None in the others ("human" draws as it steps)."""
+        return self.core.render()
 
     def close(self) -> None:
-        """Nothing to release (frames are drawn off-screen)."""
+        """Close the human window, if one is open."""
+        self.core.close()
 
 
 def _one(agent: str, action: Any, key: str) -> Any:
-    """An agent's `level` or `heading`: one value, a number or a (1,) array (the space's
-    heading), returned as it is for `action_arrays` to check; ValueError otherwise."""
+    """An agent's `level`, `heading` or `elevation`: one value, a number or a (1,) array
+    (the space's angles), returned as it is for `action_arrays` to check; ValueError
+    otherwise."""
     try:
         value = np.asarray(action[key])
     except (KeyError, TypeError, IndexError):
-        raise ValueError(f"actions[{agent!r}]: must be a dict with 'level' and 'heading', "
+        keys = "'level', 'heading' and 'elevation'" if key == "elevation" else \
+            "'level' and 'heading'"
+        raise ValueError(f"actions[{agent!r}]: must be a dict with {keys}, "
                          f"got {action!r:.80}") from None
     if value.shape not in ((), (1,)):
         raise ValueError(f"actions[{agent!r}]['{key}']: must be one number or a (1,) array, "

@@ -9,8 +9,9 @@ another UAV and c_i to an obstacle boundary over the executed (swept) motion of 
 The swarm's reward is the sum over the UAVs flying during the step.
 
 The guidance distance is a hook (`GuidanceDistance`): by default the geodesic cost-to-go
-around the static obstacles (`GeodesicGuidance`, the planners' guidance field); pass
-`guidance=euclidean_guidance` for straight-line distances.
+around the static obstacles in 2D (`GeodesicGuidance`, the planners' guidance field) and
+the straight-line distance in 3D; pass `guidance=euclidean_guidance` for straight lines
+in 2D too.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from eospp.scenario import Instance
 
 
 class GuidanceDistance(Protocol):
-    """The distance left to fly: (instance, positions (A, 2) m, target index (A,) int into
+    """The distance left to fly: (instance, positions (A, D) m, target index (A,) int into
     `instance.targets`) -> (A,) float, m. Built per call from the instance, so a field can
     be cached per instance (its obstacles are sampled per episode)."""
 
@@ -34,13 +35,14 @@ class GuidanceDistance(Protocol):
 
 def euclidean_guidance(instance: Instance, positions: np.ndarray, targets: np.ndarray
                        ) -> np.ndarray:
-    """Straight-line distance to the assigned target point, m (the default guidance)."""
+    """Straight-line distance to the assigned target point, m (the default in 3D)."""
     return np.linalg.norm(positions - instance.targets[targets], axis=1)
 
 
 class GeodesicGuidance:
     """The cost-to-go around the instance's static obstacles (`problem.guidance`, discs
-    inflated by d_obs), per UAV to its target point: the default guidance distance.
+    inflated by d_obs), per UAV to its target point: the default guidance distance. The
+    field is planar: a 3D instance gets the straight-line distance (`euclidean_guidance`).
 
     One field per instance (a new episode has a new instance), built lazily: a target's
     shortest paths are computed on the first query that needs them.
@@ -52,6 +54,8 @@ class GeodesicGuidance:
 
     def __call__(self, instance: Instance, positions: np.ndarray, targets: np.ndarray
                  ) -> np.ndarray:
+        if instance.scenario.dimensions == 3:
+            return euclidean_guidance(instance, positions, targets)
         if instance is not self._instance:
             from eospp.problem.guidance import GuidanceField
 

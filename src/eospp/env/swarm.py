@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 import gymnasium
 import numpy as np
 
-from eospp.env.core import RENDER_MODES, action_levels_headings, open_core
+from eospp.env.core import RENDER_MODES, action_of_plan, open_core
 from eospp.env.reward import GuidanceDistance, RewardWeights
 from eospp.env.spaces import swarm_action_space, swarm_observation_space
 from eospp.observation import Plan
@@ -31,24 +31,27 @@ class SwarmEnv(gymnasium.Env):
     """The swarm of `scenario` (a built-in name, a TOML path or a Scenario) as one agent.
 
     observation: (N, F) float32, one row per UAV (`eospp.env.observe`); action:
-    {"level": (N,) int, "heading": (N,) float64 rad}. `info` holds the episode `seed`
-    (the `eospp run --seed` of the same world), the `step` and, at the end, the `outcome`.
+    {"level": (N,) int, "heading": (N,) float64 rad} and, in 3D, "elevation": (N,) float64
+    rad. `info` holds the episode `seed` (the `eospp run --seed` of the same world), the
+    `step` and, at the end, the `outcome`. render_mode: None (the default), "rgb_array"
+    (`render()` returns the current frame) or "human" (a matplotlib window drawn at every
+    reset and step; `eospp.env.render`).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": 5}
     # render_fps: 1 / τ of the scenario, set per instance
 
     def __init__(self, scenario: str | os.PathLike | Scenario, *,
-                 render_mode: str | None = "rgb_array", neighbors: int = 6,
-                 obstacles: int = 4, reward: RewardWeights | None = None,
+                 render_mode: str | None = None, neighbors: int = 6,
+                 obstacles: int = 4, cylinders: int = 4, reward: RewardWeights | None = None,
                  guidance: GuidanceDistance | None = None,
                  max_steps: int | None = None) -> None:
         self.core = open_core(scenario, render_mode, neighbors=neighbors,
-                              obstacles=obstacles, reward=reward, guidance=guidance,
-                              max_steps=max_steps)
+                              obstacles=obstacles, cylinders=cylinders, reward=reward,
+                              guidance=guidance, max_steps=max_steps)
         self.render_mode = render_mode
-        n, levels = self.core.size, len(self.core.speed_levels)
-        self.action_space = swarm_action_space(n, levels)
+        n = self.core.size
+        self.action_space = swarm_action_space(n, self.core.n_levels, self.core.dimension)
         self.observation_space = swarm_observation_space(n, self.core.layout)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.core.scenario.limits.tau}
 
@@ -61,16 +64,21 @@ class SwarmEnv(gymnasium.Env):
         super().reset(seed=seed)
         episode_seed = seed if seed is not None else int(self.np_random.integers(SEED_LIMIT))
         self.core.reset(episode_seed)
+        self.core.show()
         return self.core.features(), {"seed": episode_seed, "step": 0}
 
     def step(self, action: dict[str, np.ndarray]
              ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        three_d = self.core.dimension == 3
         try:
             levels, headings = action["level"], action["heading"]
+            elevations = action["elevation"] if three_d else None
         except (KeyError, TypeError, IndexError):
-            raise ValueError(f"action: must be a dict with 'level' and 'heading', got "
+            keys = "'level', 'heading' and 'elevation'" if three_d else "'level' and 'heading'"
+            raise ValueError(f"action: must be a dict with {keys}, got "
                              f"{action!r:.80}") from None
-        outcome, rewards = self.core.step(levels, headings)
+        outcome, rewards = self.core.step(levels, headings, elevations)
+        self.core.show()
         world = self.core.world
         info: dict[str, Any] = {"seed": self.core.seed, "step": world.step_index}
         terminated = truncated = False
@@ -82,15 +90,17 @@ class SwarmEnv(gymnasium.Env):
 
     def action_from_plan(self, plan: Plan) -> dict[str, np.ndarray]:
         """A planner's plan of this step as this environment's action, exactly."""
-        levels, headings = action_levels_headings(plan, self.core.live_world().observe().ids(),
-                                                  self.core.size)
-        return {"level": levels, "heading": headings}
+        return action_of_plan(plan, self.core.live_world().observe().ids(), self.core.size,
+                              self.core.dimension)
 
     def render(self) -> np.ndarray | None:
-        """(H, W, 3) uint8: the episode so far (paths, obstacles, targets)."""
-        if self.render_mode is None:
-            return None
-        return self.core.frame()
+        """(H, W, 3) uint8, the current step (UAVs, obstacles, targets), in "rgb_array"
+        mode; None in the others ("human" draws as it steps)."""
+        return self.core.render()
+
+    def close(self) -> None:
+        """Close the human window, if one is open."""
+        self.core.close()
 
 
 if ENV_ID not in gymnasium.registry:

@@ -6,9 +6,9 @@ Randomness (obstacle placement, wind onset) stays unresolved until
 
 A scenario is 3D when its workspace has three rows: positions, sphere obstacles,
 velocities and wind are then 3-vectors, and obstacles may also be finite vertical
-cylinders. A mixed swarm splits into `UAVClass`es. Both load, validate and fly;
-`require_2d` and `require_single_class` refuse them in one line where they are not supported
-yet (the environments).
+cylinders. A mixed swarm splits into `UAVClass`es. Both load, validate and fly (in
+`eospp run` and in the environments of `eospp.env`); `require_2d` and
+`require_single_class` refuse them in one line for a caller that takes neither.
 """
 
 from __future__ import annotations
@@ -389,23 +389,21 @@ def _sample_obstacles(
 
 
 def require_2d(scenario: Scenario) -> None:
-    """Refuse a 3D scenario in one line where only 2D is supported: the Gymnasium and
-    PettingZoo environments (`eospp run` and `eospp.run` fly 3D)."""
+    """Refuse a 3D scenario in one line for a caller that takes 2D only (`eospp run`,
+    `eospp.run` and the environments fly 3D)."""
     if scenario.dimensions != 2:
-        raise ScenarioError(f"workspace.bounds: {scenario.name!r} is 3D; the Gymnasium and "
-                            "PettingZoo environments are 2D only for now (eospp run and "
-                            "eospp.run fly 3D scenarios)")
+        raise ScenarioError(f"workspace.bounds: {scenario.name!r} is 3D; 2D only here "
+                            "(eospp run, eospp.run and eospp.env fly 3D scenarios)")
 
 
 def require_single_class(scenario: Scenario) -> None:
-    """Refuse a mixed swarm in one line where only one airframe is supported: the
-    environments (`eospp run` and `eospp.run` fly mixed swarms). A single class equal to
+    """Refuse a mixed swarm in one line for a caller that takes one airframe only (`eospp
+    run`, `eospp.run` and the environments fly mixed swarms). A single class equal to
     the default one (radius d_uav / 2, the swarm's speed levels and vertical speed) is no
     mix and passes."""
     default = UAVClass(count=scenario.size, radius=scenario.limits.uav_radius,
                        speed_levels=scenario.limits.speed_levels,
                        max_vertical_speed=scenario.limits.max_vertical_speed)
     if scenario.classes and scenario.classes != (default,):
-        raise ScenarioError(f"swarm.classes: {scenario.name!r} is a mixed swarm; the "
-                            "Gymnasium and PettingZoo environments fly one class only for now "
-                            "(eospp run and eospp.run fly mixed swarms)")
+        raise ScenarioError(f"swarm.classes: {scenario.name!r} is a mixed swarm; one class "
+                            "only here (eospp run, eospp.run and eospp.env fly mixed swarms)")
