@@ -338,8 +338,8 @@ def test_render_returns_the_current_frame_only() -> None:
     assert changed[:, 0].max() > 100  # the UAVs moved in the middle of the frame
     again = eospp.env.SwarmEnv("obstacle-blocking", render_mode="rgb_array")
     again.reset(seed=0)
-    for action in [hover, hover] + [_straight(again) for _ in range(0)]:
-        again.step(action)
+    again.step(hover)
+    again.step(hover)
     assert np.array_equal(again.render(), held)  # a frame depends on the step, not history
 
 

@@ -5,6 +5,8 @@
 - `BoxActions(env)`: `SwarmEnv` with a normalised `Box` action and flat observations (for
   Stable-Baselines3 and the like);
 - `planner_policy(name)`: eospp and its peers as policies inside either environment;
+- `Expert(scenario)`: a planner as `policy(observation) -> action`, from the observation
+  rows alone (labels for imitation learning);
 - `run_episode(env, policy, seed)`: one SwarmEnv episode, its return and last info.
 
 `scenario` is a built-in name (`"wind"`), a TOML path or a `Scenario`. Obstacles (fixed,
@@ -23,14 +25,14 @@ from eospp.env.core import ENV_EXTRA
 
 _EXPORTS = {
     "SwarmEnv": "eospp.env.swarm", "run_episode": "eospp.env.swarm",
-    "BoxActions": "eospp.env.box", "Control": "eospp.env.box",
+    "BoxActions": "eospp.env.box", "Control": "eospp.env.box", "Expert": "eospp.env.expert",
     "SwarmParallelEnv": "eospp.env.parallel",
     "PlannerPolicy": "eospp.env.policy", "planner_policy": "eospp.env.policy",
     "ObservationLayout": "eospp.env.observe", "RewardWeights": "eospp.env.reward",
     "GeodesicGuidance": "eospp.env.reward", "GuidanceDistance": "eospp.env.reward",
     "euclidean_guidance": "eospp.env.reward",
 }
-__all__ = ["BoxActions", "Control", "GeodesicGuidance", "GuidanceDistance",
+__all__ = ["BoxActions", "Control", "Expert", "GeodesicGuidance", "GuidanceDistance",
            "ObservationLayout", "PlannerPolicy", "RewardWeights", "SwarmEnv",
            "SwarmParallelEnv", "euclidean_guidance",
            "parallel_env", "planner_policy", "run_episode"]
@@ -68,6 +70,7 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:
     from eospp.env.box import BoxActions, Control
+    from eospp.env.expert import Expert
     from eospp.env.observe import ObservationLayout
     from eospp.env.parallel import SwarmParallelEnv
     from eospp.env.policy import PlannerPolicy, planner_policy

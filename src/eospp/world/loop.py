@@ -580,7 +580,7 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
             cyl = Cylinders(cyl.centers[seen_cyl], cyl.radii[seen_cyl], cyl.z[seen_cyl])
         cylinders = cyl
     hovering = pos[~active]
-    mixed = _classes(sc, active, limits)
+    mixed = class_fields(sc, active, limits)
     if len(hovering):
         centers = np.vstack([centers, hovering])
         radii = np.concatenate([radii, np.zeros(len(hovering))])
@@ -611,7 +611,7 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
     )
 
 
-def _classes(scenario: Scenario, active: np.ndarray, limits: Limits) -> dict:
+def class_fields(scenario: Scenario, active: np.ndarray, limits: Limits) -> dict:
     """A mixed swarm's Observation fields for the UAVs still flying: `uav_radii` (plus
     half the plant's separation margin each, as d_uav gets it whole) and
     `uav_speed_levels` (N, L_max), and in 3D `uav_vertical_speeds` (N,) when a class has
