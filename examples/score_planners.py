@@ -1,7 +1,7 @@
 """Score eospp and its peers by the environment's own return: the table a learning agent is
 compared against.
 
-    python examples/score_planners.py [--generations 20] [--seeds 5] [--json]
+    python examples/score_planners.py [--generations 20] [--seeds 5] [--scenarios A,B] [--json]
 
 Every planner installed (eospp, baseline, orca, cbf, capt; the peers need
 `pip install "eospp[peers]"`) flies `SwarmEnv` episodes of `obstacle-blocking` and `wind`
@@ -10,7 +10,9 @@ of `eospp run --seed S`. The return is the sum of the swarm's rewards (`eospp.en
 progress to the targets, minus margin violations, collisions and time), the same number a
 learner maximises; the per-agent returns of the parallel environment sum to it. eospp and
 baseline get `--generations` ES generations per step (a counted budget, so the table is
-reproducible); the velocity peers act with the levels nearest their speeds.
+reproducible); the velocity peers act with the levels nearest their speeds. The row
+"expert" is `eospp.env.Expert`: eospp without memory between steps, planning from the
+observation rows alone (the labels of imitation learning), with the same budget.
 """
 
 from __future__ import annotations
@@ -21,9 +23,9 @@ import statistics
 
 import eospp.env
 from eospp.optimizers.budget import Budget
-from eospp.planners.base import PlannerUnavailable
+from eospp.planners.base import NotApplicable, PlannerUnavailable
 
-PLANNERS = ("eospp", "baseline", "orca", "cbf", "capt")
+PLANNERS = ("eospp", "expert", "baseline", "orca", "cbf", "capt")
 SCENARIOS = ("obstacle-blocking", "wind")
 
 
@@ -33,14 +35,31 @@ def episode(env: eospp.env.SwarmEnv, policy: eospp.env.PlannerPolicy, seed: int)
     return {"return": total, "outcome": info["outcome"], "steps": info["step"]}
 
 
-def score(planner: str, scenario: str, seeds: range, budget: Budget) -> list[dict] | None:
-    """The episodes of `planner` on `scenario`, or None when it is not installed."""
-    env = eospp.env.SwarmEnv(scenario, render_mode=None)
+def expert_episode(env: eospp.env.SwarmEnv, expert: eospp.env.Expert, seed: int) -> dict:
+    """One episode of the expert acting on the observations it is given."""
+    rows, info = env.reset(seed=seed)
+    total, done = 0.0, False
+    while not done:
+        rows, reward, terminated, truncated, info = env.step(expert(rows))
+        total += float(reward)
+        done = terminated or truncated
+    return {"return": total, "outcome": info["outcome"], "steps": info["step"]}
+
+
+def score(planner: str, scenario: str, seeds: range, budget: Budget) -> list[dict] | str:
+    """The episodes of `planner` on `scenario`, or why there are none ("n/a": it does not
+    fly the scenario; "not installed")."""
+    env = eospp.env.SwarmEnv(scenario)
+    if planner == "expert":
+        expert = eospp.env.Expert.of(env, budget=budget)
+        return [expert_episode(env, expert, seed) for seed in seeds]
     policy = eospp.env.planner_policy(planner, budget)
     try:
         return [episode(env, policy, seed) for seed in seeds]
+    except NotApplicable:
+        return "n/a"
     except PlannerUnavailable:
-        return None
+        return "not installed"
 
 
 def main() -> None:
@@ -48,11 +67,14 @@ def main() -> None:
     parser.add_argument("--generations", type=int, default=20,
                         help="ES generations per step for eospp and baseline (default 20)")
     parser.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 (default 5)")
+    parser.add_argument("--scenarios", default=",".join(SCENARIOS),
+                        help="comma-separated scenarios (default: obstacle-blocking,wind)")
     parser.add_argument("--json", action="store_true", help="print every episode as JSON")
     args = parser.parse_args()
+    scenarios = tuple(args.scenarios.split(","))
     budget = Budget(generations=args.generations)
     seeds = range(args.seeds)
-    results = {(p, s): score(p, s, seeds, budget) for p in PLANNERS for s in SCENARIOS}
+    results = {(p, s): score(p, s, seeds, budget) for p in PLANNERS for s in scenarios}
     if args.json:
         print(json.dumps([{"planner": p, "scenario": s, "episodes": e}
                           for (p, s), e in results.items()], indent=2))
@@ -60,14 +82,14 @@ def main() -> None:
     print(f"Return per episode, mean ± std over seeds 0..{args.seeds - 1} "
           f"({args.generations} generations per step; success: episodes that arrived)\n")
     print("| planner | " + " | ".join(f"{s} return | {s} success | {s} steps"
-                                       for s in SCENARIOS) + " |")
-    print("|---|" + "---|---|---|" * len(SCENARIOS))
+                                       for s in scenarios) + " |")
+    print("|---|" + "---|---|---|" * len(scenarios))
     for p in PLANNERS:
         cells = []
-        for s in SCENARIOS:
+        for s in scenarios:
             runs = results[(p, s)]
-            if runs is None:
-                cells += ["not installed", "", ""]
+            if isinstance(runs, str):
+                cells += [runs, "", ""]
                 continue
             returns = [r["return"] for r in runs]
             spread = statistics.stdev(returns) if len(returns) > 1 else 0.0
