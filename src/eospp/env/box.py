@@ -78,7 +78,7 @@ class BoxActions(gymnasium.Wrapper):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         rows, reward, terminated, truncated, info = self.env.step(self.action(action))
-        return self._observation(rows), reward, terminated, truncated, info
+        return self._observation(rows), float(reward), terminated, truncated, info
 
     def action(self, box: np.ndarray) -> dict[str, np.ndarray]:
         """The environment action of a Box action (N · C,) in [−1, 1] (values outside are

@@ -198,7 +198,8 @@ class SwarmCore:
 
     def show(self) -> None:
         """Human mode: draw the current step in the window (called by reset and step)."""
-        if self.renderer is not None and self.renderer.mode == RenderMode.HUMAN:
+        if (self.renderer is not None and self.renderer.mode == RenderMode.HUMAN
+                and self.world is not None):
             self.renderer.show(self.world)
 
     def close(self) -> None:

@@ -133,7 +133,7 @@ def features(world: World, layout: ObservationLayout) -> np.ndarray:
     obs = world.observe()
     ids = obs.ids()
     seen = obs.positions  # (A, D) m, as observed
-    vel = obs.velocities  # (A, D) m/s, flown (without the wind)
+    vel = np.asarray(obs.velocities)  # (A, D) m/s, flown (without the wind)
     radii = obs.radii()  # (A,) m
     a = len(seen)
     own = np.column_stack([np.ones(a), seen, vel, obs.targets - seen, radii,
@@ -146,8 +146,9 @@ def features(world: World, layout: ObservationLayout) -> np.ndarray:
     blocks = [own, uavs.reshape(a, -1), obstacles.reshape(a, -1)]
     if layout.cylinders:
         cylinders = np.zeros((a, layout.cylinders, len(CYLINDER_FEATURES)))
-        _nearest_cylinders(cylinders, seen, obs.cylinder_centers, obs.cylinder_radii,
-                           obs.cylinder_z, obs.limits.d_obs, layout.cylinders)
+        _nearest_cylinders(cylinders, seen, np.asarray(obs.cylinder_centers),
+                           np.asarray(obs.cylinder_radii), np.asarray(obs.cylinder_z),
+                           obs.limits.d_obs, layout.cylinders)
         blocks.append(cylinders.reshape(a, -1))
     out[ids] = np.concatenate(blocks, axis=1)
     return out

@@ -89,8 +89,9 @@ class FrameRenderer:
         self._uavs.set_facecolors(colours)
         centers = world.instance.obstacles_at(world.step_index)
         for patch, ring, k in self._moving:
-            patch.set_center(centers[k, :2])
-            ring.set_center(centers[k, :2])
+            x, y = (float(v) for v in centers[k, :2])
+            patch.set_center((x, y))
+            ring.set_center((x, y))
         outcome = "" if world.outcome is None else f", {world.outcome}"
         self._label.set_text(f"step {world.step_index}{outcome}")
         ax = self._axes
@@ -144,15 +145,16 @@ class FrameRenderer:
         centers = instance.obstacles_at(world.step_index)
         self._moving = []
         for k, r in enumerate(instance.obstacle_radii):
-            patch = Circle(centers[k, :2], r, color="0.5", alpha=0.6, animated=bool(moving[k]))
-            ring = Circle(centers[k, :2], r + lim.d_obs, fill=False, ls="--", lw=0.6,
+            xy = (float(centers[k, 0]), float(centers[k, 1]))
+            patch = Circle(xy, r, color="0.5", alpha=0.6, animated=bool(moving[k]))
+            ring = Circle(xy, r + lim.d_obs, fill=False, ls="--", lw=0.6,
                           color="0.4", animated=bool(moving[k]))
             ax.add_patch(patch)
             ax.add_patch(ring)
             if moving[k]:
                 self._moving.append((patch, ring, k))
         for c, r in zip(instance.cylinder_centers, instance.cylinder_radii, strict=True):
-            ax.add_patch(Circle(c, r, color="0.35", alpha=0.7))
+            ax.add_patch(Circle((float(c[0]), float(c[1])), r, color="0.35", alpha=0.7))
         targets = instance.targets
         ax.scatter(targets[:, 0], targets[:, 1], marker="x", s=14, color="tab:green",
                    linewidths=0.8)
