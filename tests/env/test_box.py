@@ -76,6 +76,26 @@ def test_a_planners_action_maps_to_a_box_action_flown_level_for_level() -> None:
             env.step(env.box_from_action(expert))
 
 
+def test_the_expert_labels_the_wrapped_envs_rows_in_the_box_space() -> None:
+    box = eospp.env.BoxActions(eospp.env.SwarmEnv("obstacle-blocking", max_steps=8),
+                               normalize=True)
+    expert = eospp.env.Expert.of(box, budget=Budget(generations=3))
+    obs, _ = box.reset(seed=2)
+    for _ in range(8):
+        assert np.array_equal(box.rows, box.unwrapped.core.features())  # not normalised
+        assert not np.allclose(obs, box.rows.reshape(-1))  # what the learner sees is
+        wanted = expert(box.rows)
+        label = box.box_from_action(wanted)
+        assert box.action_space.contains(label)
+        flown = box.action(label)
+        assert np.array_equal(flown["level"], wanted["level"])
+        turn = np.angle(np.exp(1j * (flown["heading"] - wanted["heading"])))
+        assert np.abs(turn[wanted["level"] > 0]).max() < 1e-6  # float32: about 1e-7 rad
+        obs, *_ = box.step(label)
+    start = box.unwrapped.core.world.instance.start
+    assert np.linalg.norm(box.unwrapped.core.world.positions - start, axis=1).min() > 1.0
+
+
 def test_running_normalisation_standardises_and_clips() -> None:
     env = eospp.env.BoxActions(eospp.env.SwarmEnv("obstacle-blocking"), normalize=True,
                                clip=3.0)

@@ -104,8 +104,10 @@ def test_parallel_env_passes_the_pettingzoo_api_test(scenario: str) -> None:
     _quiet(parallel_api_test, eospp.env.parallel_env(_scenario(scenario)), num_cycles=300)
 
 
-def test_parallel_env_passes_the_pettingzoo_seed_test() -> None:
-    _quiet(parallel_seed_test, lambda: eospp.env.parallel_env(_faulty()), num_cycles=100)
+@pytest.mark.parametrize("scenario", ["faulty", "3d-mixed"])
+def test_parallel_env_passes_the_pettingzoo_seed_test(scenario: str) -> None:
+    _quiet(parallel_seed_test, lambda: eospp.env.parallel_env(_scenario(scenario)),
+           num_cycles=100)
 
 
 # --- seeding and the shared world ------------------------------------------------------

@@ -17,7 +17,9 @@ back to a Box action of the same control, for imitation learning.
 
 Observation: the (N, F) rows of `eospp.env.observe` flattened to (N · F,) float32; with
 `normalize=True` each number is standardised by a running mean and variance over the
-observations seen (updated while `update` is True), then clipped to ±`clip`.
+observations seen (updated while `update` is True), then clipped to ±`clip`. `rows` keeps
+the last observation as the environment gave it, (N, F), before flattening and
+normalising: what `eospp.env.Expert` labels (`box_from_action(expert(wrapper.rows))`).
 """
 
 from __future__ import annotations
@@ -70,6 +72,7 @@ class BoxActions(gymnasium.Wrapper):
         bound = self.clip if self.normalize else MAX_MAGNITUDE
         self.observation_space = spaces.Box(-bound, bound, shape=(features,), dtype=np.float32)
         self.statistics = RunningMeanStd(shape=(features,))
+        self.rows: np.ndarray | None = None  # (N, F) float32, the last observation as given
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -127,7 +130,8 @@ class BoxActions(gymnasium.Wrapper):
         return np.clip(np.column_stack(parts), -1.0, 1.0).reshape(-1).astype(np.float32)
 
     def _observation(self, rows: np.ndarray) -> np.ndarray:
-        flat = np.asarray(rows, dtype=np.float32).reshape(-1)
+        self.rows = np.asarray(rows, dtype=np.float32)
+        flat = self.rows.reshape(-1)
         if not self.normalize:
             return flat
         if self.update:
