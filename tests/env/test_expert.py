@@ -52,6 +52,26 @@ def test_expert_labels_a_recorded_observation_as_it_acted_on_it(scenario: str) -
     assert all(moved[1:])  # it flies: a real label, not hover
 
 
+def test_an_expert_with_memory_labels_a_recorded_episode_the_same_in_order() -> None:
+    env = eospp.env.SwarmEnv("obstacle-blocking", max_steps=10)
+    expert = eospp.env.Expert.of(env, budget=BUDGET, memory=True)
+    without = eospp.env.Expert.of(env, budget=BUDGET)
+    rows, _ = env.reset(seed=0)
+    expert.reset()
+    recorded, differs = [], 0
+    for _ in range(10):
+        action = expert(rows)
+        recorded.append((rows, action))
+        differs += not _actions_equal(action, without(rows))
+        rows, *_ = env.step(action)
+    assert differs  # the memory of earlier steps changes some label (from step 3 here)
+    replay = eospp.env.Expert(env.scenario, env.core.layout, budget=BUDGET, memory=True)
+    for _ in range(2):  # twice: reset() begins the same episode afresh
+        replay.reset()
+        for rows, action in recorded:
+            assert _actions_equal(replay(rows), action)
+
+
 def test_expert_labels_the_parallel_envs_agent_rows_as_the_swarms() -> None:
     sc = _faulty()
     par = eospp.env.parallel_env(sc)

@@ -14,12 +14,16 @@ What the rows give (`eospp.env.observe`) and the planner's Observation takes:
 - from the scenario, built once: the bounds, the limits the plant plans with, and a mixed
   swarm's per-UAV radii, speed levels and vertical limits (a row's index is its UAV's).
 
-Each call plans with a fresh planner and the same generator (`seed`), so a label depends on
-the rows only: the same rows give the same action in any order, in or out of an episode.
-The planner's memory of the previous step (its last best plan as a seed of the search, a
-disturbance estimate) is therefore not used: the expert is the planner without memory,
-which flies a little differently from `planner_policy` (the scores in
-docs/environments.md). The budget must be counted (generations) for labels to repeat.
+By default (`memory=False`) each call plans with a fresh planner and the same generator
+(`seed`), so a label depends on the rows only: the same rows give the same action in any
+order, in or out of an episode. The planner's memory of earlier steps (its last best plan as
+a seed of the search, its stall escapes and swap hysteresis) is then not used: the expert
+is the planner without memory, which flies as `planner_policy` does on the 2D scenarios of
+docs/environments.md but may stall where the escapes matter (3d-city). With `memory=True`
+one planner answers every call until `reset()` (call it as each episode begins), as
+`planner_policy` does: a label then depends on the rows seen since the reset, in order, and
+the same sequence gives the same labels. The budget must be counted (generations) for
+labels to repeat.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from eospp.env.core import action_of_plan, resolve_scenario
 from eospp.env.observe import CYLINDER_FEATURES, ObservationLayout
 from eospp.observation import Observation
 from eospp.optimizers.budget import Budget
+from eospp.planners.base import Planner
 from eospp.scenario import Scenario
 from eospp.world.loop import class_fields
 from eospp.world.plants.base import planning_limits
@@ -47,11 +52,13 @@ class Expert:
     scenario: a built-in name, a TOML path or a Scenario (the environment's); layout: the
     environment's `ObservationLayout` (`env.core.layout`; default: 6 UAVs, 4 obstacles, in
     3D 4 cylinders); budget: per call, counted (default 20 generations); seed: of the
-    planner's generator, the same for every call.
+    planner's generator, the same for every call (with memory: for every episode); memory:
+    keep one planner across calls until `reset()`.
     """
 
     def __init__(self, scenario: Any, layout: ObservationLayout | None = None, *,
-                 planner: str = "eospp", budget: Budget | None = None, seed: int = 0) -> None:
+                 planner: str = "eospp", budget: Budget | None = None, seed: int = 0,
+                 memory: bool = False) -> None:
         self.scenario: Scenario = resolve_scenario(scenario)
         sc = self.scenario
         self.layout = layout if layout is not None else ObservationLayout(
@@ -67,9 +74,14 @@ class Expert:
         if self.budget.seconds is not None:
             raise ValueError("budget: must be counted (generations or evaluations, no "
                              "seconds), so that a label depends on the observation alone")
-        self.planner, self.seed = planner, seed
+        self.planner, self.seed, self.memory = planner, seed, bool(memory)
+        self._planner: Planner | None = None  # with memory: the episode's planner
         self.limits = planning_limits(sc.limits, sc.plant)
         self.bounds = np.asarray(sc.bounds, dtype=float)
+
+    def reset(self) -> None:
+        """Begin a new episode: with memory, the next call plans with a fresh planner."""
+        self._planner = None
 
     @classmethod
     def of(cls, env: Any, **options: Any) -> Expert:
@@ -93,8 +105,12 @@ class Expert:
                     for agent in observation
                     for i in (_agent_index(agent, self.scenario.size),) if rows[i, 0] > 0.5}
         obs = self.observation(observation)
-        planner = make_planner(self.planner, self.scenario,
-                               np.random.default_rng(self.seed), self.budget)
+        planner = self._planner
+        if planner is None:
+            planner = make_planner(self.planner, self.scenario,
+                                   np.random.default_rng(self.seed), self.budget)
+            if self.memory:
+                self._planner = planner
         return action_of_plan(planner.plan(obs), obs.ids(), self.scenario.size,
                               self.scenario.dimensions)
 
