@@ -17,13 +17,12 @@ What the rows give (`eospp.env.observe`) and the planner's Observation takes:
 By default (`memory=False`) each call plans with a fresh planner and the same generator
 (`seed`), so a label depends on the rows only: the same rows give the same action in any
 order, in or out of an episode. The planner's memory of earlier steps (its last best plan as
-a seed of the search, its stall escapes and swap hysteresis) is then not used: the expert
-is the planner without memory, which flies as `planner_policy` does on the 2D scenarios of
-docs/environments.md but may stall where the escapes matter (3d-city). With `memory=True`
-one planner answers every call until `reset()` (call it as each episode begins), as
-`planner_policy` does: a label then depends on the rows seen since the reset, in order, and
-the same sequence gives the same labels. The budget must be counted (generations) for
-labels to repeat.
+a seed of the search, its stall escapes and swap hysteresis) is then not used. With
+`memory=True` one planner answers every call until `reset()` (call it as each episode
+begins), as `planner_policy` does: a label then depends on the rows seen since the reset,
+in order, and the same sequence gives the same labels. The budget must be counted
+(generations) for labels to repeat. Positions arrive rounded to float32 (a few µm at
+100 m), to which the planner is not always indifferent (docs/environments.md).
 """
 
 from __future__ import annotations
