@@ -147,6 +147,8 @@ class Observation:
     # UAV's max_vertical_speed (its class's; None: limits.max_vertical_speed for all)
     reassign: bool = False  # the world takes a `Plan.assignment`: the scenario leaves the
     # assignment to the planner ([swarm] assignment = "auto")
+    holding: bool = False  # the swarm holds its formation this step (a show's `hold`): every
+    # UAV stays where the hold began
 
     def __post_init__(self) -> None:
         """Validate at the boundary: a bad observation raises ValueError, never a NaN plan.

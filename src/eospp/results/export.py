@@ -48,6 +48,7 @@ from eospp.results.files import (
     atomic_write_text,
     own_folder,
 )
+from eospp.results.holds import hold_report, holds_markdown
 from eospp.results.metrics import violations
 from eospp.results.text import markdown_text
 from eospp.world.record import Outcome, RunResult
@@ -544,7 +545,8 @@ def safety_markdown(report: dict[str, Any], title: str = "") -> str:
         verdict = "ok" if c["ok"] else f"**breaks it** ({c['violations']} of {total})"
         lines.append(f"| {label} | {cmp} {c['limit']:g} {c['unit']} | {worst} | {at} | "
                      f"{_who(c)} | {verdict} |")
-    lines += ["", "Distances over the straight constant-velocity motion between the sample "
+    lines += ["", *holds_markdown(report.get("holds", {"holds": []}))]
+    lines += ["Distances over the straight constant-velocity motion between the sample "
               "times t = step·τ (what the show flies), in closed form: the worst is the "
               "closest approach at any time, and the count is of steps; speeds v = Δp/τ over "
               "each step, at its start time; acceleration |Δv|/τ at each sample time, "
@@ -584,6 +586,7 @@ def show_safety(result: RunResult, limits: ShowLimits | None = None, *,
                      "safety_violations": int(bad.sum()),
                      "first_violation_step": int(np.argmax(bad)) if bad.any() else None,
                      "d_uav": float(result.d_uav), "d_obs": float(result.d_obs)}
+    report["holds"] = hold_report(result)
     if collided:
         report["failures"].insert(0, "the simulator recorded a collision: "
                                   f"{result.collision or 'no detail recorded'}")

@@ -117,6 +117,64 @@ class Waypoint:
     hold: float = 0.0  # s
 
 
+@dataclass(frozen=True)
+class Takeoff:
+    """`[show.takeoff]`: a ground grid of homes, one per drone, `spacing` apart, from which
+    every drone climbs straight up to `altitude` above the ground (the workspace's lowest z)
+    before the first formation."""
+
+    rows: int
+    cols: int
+    spacing: float  # m, between neighbouring homes
+    center: tuple[float, float]  # m, (x, y) of the grid's centre on the ground
+    altitude: float = 3.0  # m above the ground
+    rotation: float = 0.0  # degrees, counter-clockwise about the vertical axis
+
+    def ground(self, floor: float) -> np.ndarray:
+        """(rows·cols, 3) float, m: the homes at height `floor`, in grid order."""
+        flat = Formation(kind="grid", rows=self.rows, cols=self.cols, spacing=self.spacing,
+                         center=self.center, rotation=self.rotation).positions()
+        return np.column_stack([flat, np.full(len(flat), float(floor))])
+
+
+@dataclass(frozen=True)
+class Landing:
+    """`[show] landing`: after the last formation every drone descends to `altitude` above a
+    ground point (`homes`: the take-off grid; else the grid `rows` × `cols`, `spacing` apart
+    at `center`), then lands on it; which drone lands where is the leg's assignment, so each
+    lands on a point of its own."""
+
+    homes: bool = True
+    rows: int = 0
+    cols: int = 0
+    spacing: float = 0.0  # m
+    center: tuple[float, float] = (0.0, 0.0)  # m, (x, y)
+    rotation: float = 0.0  # degrees
+
+    def ground(self, takeoff: Takeoff, floor: float) -> np.ndarray:
+        """(N, 3) float, m: the landing points at height `floor`."""
+        if self.homes:
+            return takeoff.ground(floor)
+        return replace(takeoff, rows=self.rows, cols=self.cols, spacing=self.spacing,
+                       center=self.center, rotation=self.rotation).ground(floor)
+
+
+@dataclass(frozen=True)
+class ShowSettings:
+    """The `[show]` table: the limits the show safety report checks, the height a 2-D show
+    is exported at, the show clock's start, and the take-off and landing flown as legs (3D).
+    The limits' defaults are those of drone-show tools."""
+
+    min_distance: float = 3.0  # m, between any two drones
+    max_horizontal_speed: float = 10.0  # m/s, |v_xy|
+    max_vertical_speed: float = 2.0  # m/s, |v_z|
+    max_acceleration: float = 4.0  # m/s²
+    altitude: float | None = None  # m, a 2-D show's height (None: `[plant] altitude`)
+    start_time: float = 0.0  # s, the show time of the first sample
+    takeoff: Takeoff | None = None
+    landing: Landing | None = None
+
+
 class PlantKind(StrEnum):
     """What executes the planner's commands (`[plant] kind`)."""
 
@@ -172,6 +230,12 @@ class Scenario:
     # empty: the single target formation
     waypoints: tuple[Waypoint, ...] = ()
     plant: PlantSettings = PlantSettings()
+    show: ShowSettings | None = None  # a drone show: its limits, take-off and landing
+
+    @property
+    def floor(self) -> float:
+        """m: the ground a 3-D show takes off from and lands on, the workspace's lowest z."""
+        return float(self.bounds[2][0])
 
     @property
     def size(self) -> int:
@@ -183,12 +247,15 @@ class Scenario:
         return len(self.bounds)
 
     def start_positions(self) -> np.ndarray:
-        """(N, D) float, m."""
+        """(N, D) float, m: the homes on the ground of a show with a take-off, else the start
+        formation."""
+        if self.show is not None and self.show.takeoff is not None:
+            return self.show.takeoff.ground(self.floor)
         return self.start.positions()
 
     def target_positions(self) -> np.ndarray:
         """(N, D) float, m."""
-        return self.target.positions(self.start.size())
+        return self.target.positions(self.size)
 
     def class_index(self) -> np.ndarray:
         """(N,) int: each UAV's index in `classes` (all 0 without classes)."""
@@ -232,17 +299,38 @@ class Scenario:
 
     def leg_positions(self) -> list[np.ndarray]:
         """The target points of each leg of the flight, in order: (N, D) float, m each (the
-        waypoints' formations, else the one target formation)."""
+        waypoints' formations, else the one target formation), a show's take-off (the
+        homes at take-off altitude) first and its landing (above the landing points at
+        that altitude, then on them) last."""
+        n = self.size
         if not self.waypoints:
-            return [self.target_positions()]
-        return [w.formation.positions(self.start.size()) for w in self.waypoints]
+            legs = [self.target.positions(n)]
+        else:
+            legs = [w.formation.positions(n) for w in self.waypoints]
+        show = self.show
+        if show is None or show.takeoff is None:
+            return legs
+        lift = np.array([0.0, 0.0, show.takeoff.altitude])
+        homes = show.takeoff.ground(self.floor)
+        legs.insert(0, homes + lift)
+        if show.landing is not None:
+            ground = show.landing.ground(show.takeoff, self.floor)
+            legs += [ground + lift, ground]
+        return legs
+
+    def leg_holds(self) -> tuple[float, ...]:
+        """s: how long each leg's formation is held after arrival, as `leg_positions`
+        lists the legs (0 for a take-off, a landing and the one target formation)."""
+        holds = [w.hold for w in self.waypoints] or [0.0]
+        show = self.show
+        if show is None or show.takeoff is None:
+            return tuple(holds)
+        return (0.0, *holds, *((0.0, 0.0) if show.landing is not None else ()))
 
     def hold_steps(self) -> tuple[int, ...]:
-        """Steps each leg's formation is held after arrival (0 without waypoints)."""
+        """Steps each leg's formation is held after arrival (`leg_holds` in steps)."""
         tau = self.limits.tau
-        if not self.waypoints:
-            return (0,)
-        return tuple(max(0, math.ceil(w.hold / tau - 1e-9)) for w in self.waypoints)
+        return tuple(max(0, math.ceil(h / tau - 1e-9)) for h in self.leg_holds())
 
     def validate(self) -> None:
         """Check this scenario by the rules a scenario file is read by (one home: the

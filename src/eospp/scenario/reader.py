@@ -42,7 +42,10 @@ from eospp.scenario.model import (
     PlantSettings,
     RandomObstacles,
     RunSettings,
+    Landing,
     Scenario,
+    ShowSettings,
+    Takeoff,
     UAVClass,
     Waypoint,
     Wind,
@@ -403,6 +406,81 @@ def _plant(t: _Table) -> PlantSettings:
 
 
 
+def _show(t: _Table, dims: int) -> ShowSettings:
+    """The `[show]` table: the show limits, a 2-D show's altitude, the show clock's start,
+    and (3D) `[show.takeoff]` and `landing` ("homes" or a `[show.landing]` grid)."""
+    d = ShowSettings()
+    limits = {key: t.number(key, getattr(d, key), positive=True)
+              for key in ("min_distance", "max_horizontal_speed", "max_vertical_speed",
+                          "max_acceleration")}
+    altitude = None
+    if t.has("altitude"):
+        if dims != 2:
+            raise ScenarioError(f"{t._field('altitude')}: only in a 2D workspace (a 3D show "
+                                "flies its own z)")
+        altitude = t.number("altitude", positive=True)
+    takeoff = landing = None
+    if t.has("takeoff"):
+        if dims != 3:
+            raise ScenarioError(f"{t._field('takeoff')}: {NEEDS_3D}")
+        takeoff = t.optional("takeoff", _takeoff, None)
+    if t.has("landing"):
+        if takeoff is None:
+            raise ScenarioError(f"{t._field('landing')}: needs show.takeoff (a landing flies "
+                                "down from the take-off altitude)")
+        if isinstance(t.data["landing"], str):
+            t.string("landing", choices=("homes",))
+            landing = Landing()
+        else:
+            landing = t.optional("landing", _landing, None)
+    return ShowSettings(**limits, altitude=altitude,
+                        start_time=t.number("start_time", d.start_time, nonneg=True),
+                        takeoff=takeoff, landing=landing)
+
+
+def _ground_grid(t: _Table) -> dict[str, Any]:
+    """rows, cols, spacing, center [x, y] and rotation of a grid on the ground."""
+    rows = t.integer("rows", minimum=1, required=True)
+    cols = t.integer("cols", minimum=1, required=True)
+    if rows * cols > MAX_UAVS:
+        raise ScenarioError(f"{t.path}: {rows * cols} points, more than the {MAX_UAVS} "
+                            "eospp supports")
+    return {"rows": rows, "cols": cols,
+            "spacing": t.number("spacing", positive=True, required=True),
+            "center": t.point("center", 2, required=True),
+            "rotation": t.number("rotation", 0.0)}
+
+
+def _takeoff(t: _Table) -> Takeoff:
+    grid = _ground_grid(t)
+    return Takeoff(**grid, altitude=t.number("altitude", Takeoff.altitude, positive=True))
+
+
+def _landing(t: _Table) -> Landing:
+    return Landing(homes=False, **_ground_grid(t))
+
+
+def _check_show(s: Scenario, n: int) -> None:
+    """A show's take-off and landing grids: a home for every drone, and the same number of
+    landing points."""
+    show = s.show
+    if show is None or show.takeoff is None:
+        return
+    takeoff, landing = show.takeoff, show.landing
+    if landing is not None and not landing.homes and landing.rows * landing.cols != n:
+        raise ScenarioError(f"show.landing: {landing.rows * landing.cols} landing points but "
+                            f"show.takeoff has {n} homes (one each)")
+
+
+def _leg_labels(s: Scenario) -> list[str]:
+    """The field each of `Scenario.leg_positions` comes from, for messages."""
+    labels = [f"swarm.waypoints[{k}]" for k in range(len(s.waypoints))] or ["swarm.target"]
+    if s.show is None or s.show.takeoff is None:
+        return labels
+    landing = ["show.landing", "show.landing"] if s.show.landing is not None else []
+    return ["show.takeoff.altitude", *labels, *landing]
+
+
 def _uav_class(t: _Table, dims: int) -> UAVClass:
     """One `[[swarm.classes]]` table: count, radius, speed_levels, max_vertical_speed (3D)."""
     count = t.integer("count", minimum=1, required=True)
@@ -528,6 +606,22 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
     dynamics = top.optional("dynamics", _dynamics, None)
     if dynamics is not None:
         limits = replace(limits, dynamics=dynamics)
+    show = top.optional("show", lambda t: _show(t, dims), None)
+    plant = top.optional("plant", _plant, d.plant)
+    if show is not None and show.altitude is not None:
+        given = isinstance(data.get("plant"), dict) and "altitude" in data["plant"]
+        if given and plant.altitude != show.altitude:
+            raise ScenarioError(f"show.altitude: {show.altitude:g} m differs from "
+                                f"plant.altitude = {plant.altitude:g} m (give one)")
+        plant = replace(plant, altitude=show.altitude)
+    if show is not None and show.takeoff is not None:
+        swarm = data.get("swarm")
+        if isinstance(swarm, dict) and "start" in swarm:
+            raise ScenarioError("show.takeoff: give swarm.start or show.takeoff, not both "
+                                "(the take-off grid is the start)")
+        homes = show.takeoff.ground(float(bounds[2][0]))
+        start = Formation(kind="points", points=tuple(tuple(float(v) for v in p)
+                                                      for p in homes.tolist()))
     scenario = Scenario(
         name=name,
         description=description,
@@ -536,7 +630,8 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
         target=target,
         assignment=assignment,
         waypoints=waypoints,
-        plant=top.optional("plant", _plant, d.plant),
+        plant=plant,
+        show=show,
         limits=limits,
         obstacles=_each(top.tables("obstacles"), lambda t: _obstacle(t, dims)),
         random_obstacles=top.optional("random_obstacles", lambda t: _random_obstacles(t, dims),
@@ -573,16 +668,20 @@ def _check_geometry(s: Scenario) -> None:
             raise ScenarioError(f"planner.{key}: must be <= {MAX_ES_SIZE}, got {value}")
     start = s.start_positions()
     n = len(start)
+    first = "show.takeoff" if s.show is not None and s.show.takeoff is not None \
+        else "swarm.start"
     labels = [f"swarm.waypoints[{k}]" for k in range(len(s.waypoints))] or ["swarm.target"]
     formations = [w.formation for w in s.waypoints] or [s.target]
     for label, formation in zip(labels, formations, strict=True):
         if formation.size() is not None and formation.size() != n:
-            raise ScenarioError(f"{label}: has {formation.size()} points but swarm.start "
+            raise ScenarioError(f"{label}: has {formation.size()} points but {first} "
                                 f"has {n}")
+    _check_show(s, n)
     _check_classes(s, n)
     _check_flight(s)
     lows, highs = np.array(s.bounds).T
-    for label, pts in zip(["swarm.start", *labels], [start, *s.leg_positions()], strict=True):
+    for label, pts in zip([first, *_leg_labels(s)], [start, *s.leg_positions()],
+                          strict=True):
         outside = ((pts < lows) | (pts > highs)).any(axis=1)
         if outside.any():
             i = int(np.argmax(outside))
@@ -668,7 +767,7 @@ def _check_class_separation(s: Scenario, label: str, pts: np.ndarray) -> None:
     assigned any target point (unless assignment = "fixed"), so the target points must
     keep the separation of two UAVs of the largest class."""
     radii = s.uav_radii()
-    fixed = label == "swarm.start" or s.assignment == AssignmentRule.FIXED
+    fixed = label in ("swarm.start", "show.takeoff") or s.assignment == AssignmentRule.FIXED
     if not fixed:
         radii = np.full(len(pts), radii.max())
     from scipy.spatial import cKDTree
@@ -736,8 +835,9 @@ def scenario_tables(s: Scenario) -> dict[str, Any]:
                               "d_uav": lim.d_uav, "d_obs": lim.d_obs}
     if lim.max_vertical_speed is not None:
         limits["max_vertical_speed"] = lim.max_vertical_speed
-    swarm: dict[str, Any] = {"start": _formation_table(s.start, dims),
-                             "assignment": str(s.assignment)}
+    swarm: dict[str, Any] = {"assignment": str(s.assignment)}
+    if s.show is None or s.show.takeoff is None:
+        swarm["start"] = _formation_table(s.start, dims)
     if s.waypoints:
         swarm["waypoints"] = [{**_formation_table(w.formation, dims), "hold": w.hold}
                               for w in s.waypoints]
@@ -764,7 +864,27 @@ def scenario_tables(s: Scenario) -> dict[str, Any]:
                                       "placement": r.placement}
     if s.wind is not None:
         tables["wind"] = _wind_table(s.wind)
+    if s.show is not None:
+        _require(s.show, ShowSettings, "show")
+        tables["show"] = _show_table(s.show)
     return _plain(tables)
+
+
+def _show_table(show: ShowSettings) -> dict[str, Any]:
+    table: dict[str, Any] = {key: getattr(show, key) for key in (
+        "min_distance", "max_horizontal_speed", "max_vertical_speed", "max_acceleration",
+        "start_time")}
+    if show.altitude is not None:
+        table["altitude"] = show.altitude
+    grid = ("rows", "cols", "spacing", "center", "rotation")
+    if show.takeoff is not None:
+        _require(show.takeoff, Takeoff, "show.takeoff")
+        table["takeoff"] = {k: getattr(show.takeoff, k) for k in (*grid, "altitude")}
+    if show.landing is not None:
+        _require(show.landing, Landing, "show.landing")
+        table["landing"] = "homes" if show.landing.homes else {
+            k: getattr(show.landing, k) for k in grid}
+    return table
 
 
 def _require(value: Any, kind: type, name: str) -> None:

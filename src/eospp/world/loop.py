@@ -231,6 +231,12 @@ class World:
     def done(self) -> bool:
         return self.outcome is not None
 
+    @property
+    def holding(self) -> bool:
+        """Whether the step now beginning is flown in a hold: the leg's formation was
+        reached and the leg holds it for some steps."""
+        return self._held is not None and self.instance.hold_steps[self.leg] > 0
+
     def assigned_targets(self) -> np.ndarray:
         """(N, D) float, m: each UAV's assigned target (a dropped-out UAV: its own position)."""
         targets = self.instance.targets[np.maximum(self.assignment, 0)]
@@ -244,7 +250,8 @@ class World:
             self._observation = _observe(self.instance, step, self.positions, self.active,
                                          self.assignment, self.instance.obstacles_at(step),
                                          self.rng, self.limits, self.flown,
-                                         reassign=self._planner_assigns)
+                                         reassign=self._planner_assigns,
+                                         holding=self.holding)
         return self._observation
 
     def step(self, plan: Plan, plan_time: float = 0.0) -> StepOutcome:
@@ -307,6 +314,7 @@ class World:
             plan_time=plan_time, feasible=plan.feasible, min_separation=sep,
             min_clearance=clear, positions=new_pos.copy(), obstacle_centers=new_centers,
             assignment=self.assignment.copy(), active=active.copy(), leg=self.leg,
+            holding=self.holding,
             tracking_error=tracking, separation_shortfall=sep_short,
             clearance_shortfall=clear_short, elevations=elevations)
 
@@ -548,7 +556,7 @@ def _checks(start: np.ndarray, end: np.ndarray, path: np.ndarray | None,
 def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
              assignment: np.ndarray, centers: np.ndarray, rng: np.random.Generator,
              limits: Limits | None = None, flown: np.ndarray | None = None, *,
-             reassign: bool = False) -> Observation:
+             reassign: bool = False, holding: bool = False) -> Observation:
     """O(t) and the swarm state as the planner sees them (faults applied), with the limits
     the plant has the planner plan with (the scenario's when None), each UAV's flown
     velocity ((N, D) m/s, zeros when None) and whether the planner may re-assign. In 3D the
@@ -608,6 +616,7 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         cylinder_z=None if cylinders is None else cylinders.z,
         **mixed,
         reassign=reassign,
+        holding=holding,
     )
 
 

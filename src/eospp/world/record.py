@@ -127,6 +127,8 @@ class RunResult:
     max_acceleration: float | None = _scalar(float, None, none=-1.0)  # m/s², None: no limit
     leg: np.ndarray | None = _step(np.int64, optional=True)  # (T,) int, the leg of the show
     # sequence each step flew (0 without waypoints); leg k's targets are target_points rows
+    holding: np.ndarray | None = _step(bool, optional=True)  # (T,) bool, the step is flown in
+    # a hold of its leg's formation (a show's `hold`; all False without holds)
     tracking_error: np.ndarray | None = _step(float, optional=True)  # (T,) float, m/s, max
     # over the UAVs flying of |velocity set-point − flown velocity (displacement / τ)|; on the
     # kinematic plant this is the wind (eq. 2)

@@ -219,7 +219,8 @@ def default_budget(scenario: Scenario) -> Budget:
 
 def make_planner(name: str, scenario: Scenario, rng: np.random.Generator,
                  budget: Budget | None = None) -> Planner:
-    """A fresh planner for one run of `scenario`; raises ValueError for an unknown name,
+    """A fresh planner for one run of `scenario` (holding the formation in a show's holds,
+    `eospp.planners.hold`); raises ValueError for an unknown name,
     PlannerUnavailable when its optional dependency is missing and NotApplicable when it
     cannot fly the scenario (another dimension, or a mixed swarm for a planner without
     `mixed_swarms`), each before building it."""
@@ -228,7 +229,12 @@ def make_planner(name: str, scenario: Scenario, rng: np.random.Generator,
     reason = entry.not_applicable(scenario)
     if reason:
         raise NotApplicable(reason)
-    return entry.factory(scenario, rng, budget or default_budget(scenario))
+    planner = entry.factory(scenario, rng, budget or default_budget(scenario))
+    if any(scenario.hold_steps()):  # a show's holds: every UAV stays put (planners.hold)
+        from eospp.planners.hold import HoldingPlanner
+
+        return HoldingPlanner(planner)
+    return planner
 
 
 def applicable(name: str, scenario: Scenario) -> bool:
