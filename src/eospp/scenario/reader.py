@@ -36,13 +36,13 @@ from eospp.scenario.model import (
     Dropout,
     Faults,
     Gust,
+    Landing,
     Obstacle,
     ObstacleKind,
     PlantKind,
     PlantSettings,
     RandomObstacles,
     RunSettings,
-    Landing,
     Scenario,
     ShowSettings,
     Takeoff,
@@ -466,7 +466,7 @@ def _check_show(s: Scenario, n: int) -> None:
     show = s.show
     if show is None or show.takeoff is None:
         return
-    takeoff, landing = show.takeoff, show.landing
+    landing = show.landing
     if landing is not None and not landing.homes and landing.rows * landing.cols != n:
         raise ScenarioError(f"show.landing: {landing.rows * landing.cols} landing points but "
                             f"show.takeoff has {n} homes (one each)")
