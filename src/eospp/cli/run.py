@@ -15,7 +15,9 @@ from eospp.cli.options import (
     add_budget_options,
     budget_from_args,
     check_out_dir,
+    nonneg_float,
     nonneg_int,
+    positive_float,
     terminal_safe,
 )
 from eospp.results.text import counted
@@ -66,8 +68,58 @@ def add_parser(sub: Any) -> None:
                           "(comma-separated: csv, skyc) and the show safety report; DIR/csv "
                           "then holds this run's drone_NNN.csv files (those of an earlier, "
                           "larger export are removed; a symbolic link there is refused)")
+    show = run.add_argument_group("show", "override the scenario's [show] table (the limits "
+                                  "the safety report of --export checks; docs/model.md)")
+    for flag, unit, default in (("min-distance", "m", 3.0), ("max-horizontal-speed", "m/s", 10.0),
+                                ("max-vertical-speed", "m/s", 2.0),
+                                ("max-acceleration", "m/s²", 4.0)):
+        show.add_argument(f"--{flag}", type=positive_float, metavar=unit.upper().strip("/²"),
+                          help=f"{unit} (default: [show] {flag.replace('-', '_')}, else "
+                               f"{default:g})")
+    show.add_argument("--altitude", type=positive_float, metavar="M",
+                      help="m, the height a 2D show flies at (default: [show] altitude, else "
+                           "[plant] altitude, 10)")
+    show.add_argument("--start-time", type=nonneg_float, metavar="S",
+                      help="s, the show time of the first sample (default: [show] start_time, "
+                           "else 0)")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     run.set_defaults(func=cmd_run)
+
+
+_SHOW_FLAGS = ("min_distance", "max_horizontal_speed", "max_vertical_speed",
+               "max_acceleration", "altitude", "start_time")
+
+
+def _show_from_args(scenario: Any, args: argparse.Namespace) -> Any:  # Scenario
+    """The scenario with the show flags given on the command line in its [show] table."""
+    from dataclasses import replace
+
+    from eospp.scenario import ShowSettings
+
+    given = {key: getattr(args, key) for key in _SHOW_FLAGS if getattr(args, key) is not None}
+    if not given:
+        return scenario
+    if "altitude" in given:
+        if scenario.dimensions != 2:
+            raise UsageError(f"--altitude: only for a 2D show ({scenario.name!r} is 3D and "
+                             "flies its own z)")
+        scenario = replace(scenario, plant=replace(scenario.plant,
+                                                   altitude=given["altitude"]))
+    return replace(scenario, show=replace(scenario.show or ShowSettings(), **given))
+
+
+def show_limits(scenario: Any) -> Any:  # ShowLimits
+    """The limits the show safety report checks: the scenario's [show] table (the drone-show
+    tools' defaults without one)."""
+    from eospp.results.export import ShowLimits
+
+    show = scenario.show
+    if show is None:
+        return ShowLimits()
+    return ShowLimits(min_distance=show.min_distance,
+                      max_horizontal_speed=show.max_horizontal_speed,
+                      max_vertical_speed=show.max_vertical_speed,
+                      max_acceleration=show.max_acceleration)
 
 
 DEFAULT_SCENARIO = "obstacle"  # flown by a bare `eospp run`
@@ -113,6 +165,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         scenario = replace(scenario, plant=replace(scenario.plant, kind=args.plant))
+    scenario = _show_from_args(scenario, args)
+    try:
+        scenario.validate()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     if (args.animate or args.export) and args.out is None:
         raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
     formats = _export_formats(args.export)
@@ -143,7 +200,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                                       "steps_over": int((over > 0).sum())}
     if out is not None:
         summary = write_run(result, out, extra=extra)
-        written = _write_extras(result, out, args.animate, formats)
+        written = _write_extras(result, out, args.animate, formats, show_limits(scenario))
     else:
         written = []
         summary = result_summary(result)
@@ -198,9 +255,10 @@ def _export_folders(formats: tuple[str, ...]) -> tuple[str, ...]:
     return (CSV_FOLDER,) if "csv" in formats else ()
 
 
-def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...]
-                  ) -> list[str]:
-    """The optional outputs of --animate and --export; the names of the files written."""
+def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...],
+                  limits: Any = None) -> list[str]:
+    """The optional outputs of --animate and --export (the safety report checking `limits`,
+    a ShowLimits); the names of the files written."""
     written: list[str] = []
     if animate:
         from eospp.results.animation import animate as write_animation
@@ -214,8 +272,8 @@ def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...
         from eospp.results.export import export_run, write_safety_report
 
         written += [p.name if p.parent == out else f"{p.parent.name}/"
-                    for p in export_run(result, out, formats)]
-        written += [p.name for p in write_safety_report(result, out)]
+                    for p in export_run(result, out, formats, limits=limits)]
+        written += [p.name for p in write_safety_report(result, out, limits)]
     return list(dict.fromkeys(written))
 
 

@@ -19,15 +19,18 @@ _EXPORTS = {
     "PlantSettings": "eospp.scenario.model", "RandomObstacles": "eospp.scenario.model",
     "RunSettings": "eospp.scenario.model", "Scenario": "eospp.scenario.model",
     "UAVClass": "eospp.scenario.model", "Waypoint": "eospp.scenario.model",
+    "ShowSettings": "eospp.scenario.model", "Takeoff": "eospp.scenario.model",
+    "Landing": "eospp.scenario.model",
     "Wind": "eospp.scenario.model", "require_2d": "eospp.scenario.model",
     "require_single_class": "eospp.scenario.model", "load_scenario": "eospp.scenario.reader",
     "parse_scenario": "eospp.scenario.reader", "scenario_from_dict": "eospp.scenario.reader",
 }
 
 __all__ = [
-    "Dropout", "Faults", "Formation", "Gust", "Instance", "Obstacle", "ObstacleKind",
+    "Dropout", "Faults", "Formation", "Gust", "Instance", "Landing", "Obstacle", "ObstacleKind",
     "PlantKind", "PlantSettings", "RandomObstacles", "RunSettings", "Scenario", "ScenarioError",
-    "UAVClass", "Waypoint", "Wind", "builtin_description", "builtin_names", "builtin_scenario",
+    "ShowSettings", "Takeoff", "UAVClass", "Waypoint", "Wind", "builtin_description",
+    "builtin_names", "builtin_scenario",
     "builtin_text", "load_scenario", "parse_scenario", "require_2d", "require_single_class",
     "scenario_from_dict",
 ]
@@ -60,6 +63,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
         Faults,
         Gust,
         Instance,
+        Landing,
         Obstacle,
         ObstacleKind,
         PlantKind,
@@ -67,6 +71,8 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
         RandomObstacles,
         RunSettings,
         Scenario,
+        ShowSettings,
+        Takeoff,
         UAVClass,
         Waypoint,
         Wind,
