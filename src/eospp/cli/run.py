@@ -166,10 +166,6 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         scenario = replace(scenario, plant=replace(scenario.plant, kind=args.plant))
     scenario = _show_from_args(scenario, args)
-    try:
-        scenario.validate()
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
     if (args.animate or args.export) and args.out is None:
         raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
     formats = _export_formats(args.export)
