@@ -1,0 +1,88 @@
+"""The show built-ins fly as a show team needs (counted budgets): take-off from a distinct
+home on the ground each, every formation held still, the landing back on the homes, and
+no show limit broken on the flown curves; `eospp run`'s show flags set the limits the
+safety report checks."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import eospp
+from eospp import cli
+from eospp.cli.run import show_limits
+from eospp.results.export import read_skyc, show_safety
+from eospp.scenario import builtin_scenario
+
+
+@pytest.fixture(scope="module")
+def takeoff_landing():
+    sc = builtin_scenario("show-takeoff-landing")
+    return sc, eospp.run(sc, "eospp", seed=0, budget=eospp.Budget(generations=2))
+
+
+def test_show_takeoff_landing_flies_from_the_homes_through_three_holds_back_to_them(
+        takeoff_landing) -> None:
+    sc, result = takeoff_landing
+    assert result.success and sc.size == 100 and sc.dimensions == 3
+    homes = sc.start_positions()
+    assert np.all(homes[:, 2] == 0.0) and len({tuple(h) for h in homes.tolist()}) == 100
+    np.testing.assert_array_equal(result.positions[0], homes)  # first point: its own home
+    last = result.positions[-1]
+    gap = np.linalg.norm(last[:, None, :] - homes[None, :, :], axis=2)
+    nearest = gap.argmin(axis=1)
+    assert len(set(nearest.tolist())) == 100  # each lands on a home of its own
+    assert gap.min(axis=1).max() <= sc.run.arrival_tolerance
+    report = show_safety(result, show_limits(sc))
+    assert report["limits"]["min_distance"] == 3.0
+    assert report["ok"], report["failures"]
+    assert all(c["violations"] == 0 for c in report["checks"].values())
+    holds = report["holds"]
+    assert [h["leg"] for h in holds["holds"]] == [1, 2, 3] and holds["ok"]
+    assert max(h["max_drift"] for h in holds["holds"]) <= 0.05
+    assert max(h["max_speed"] for h in holds["holds"]) <= 0.05
+
+
+def test_the_show_flags_set_the_limits_the_safety_report_checks(tmp_path: Path,
+                                                                capsys) -> None:
+    out = tmp_path / "out"
+    assert cli.main(["run", "--scenario", "show-takeoff-landing", "--generations", "1",
+                     "--out", str(out), "--export", "skyc", "--min-distance", "3.5",
+                     "--max-acceleration", "3"]) == 0
+    capsys.readouterr()
+    report = json.loads((out / "safety.json").read_text())
+    assert report["limits"] == {"min_distance": 3.5, "max_horizontal_speed": 10.0,
+                                "max_vertical_speed": 2.0, "max_acceleration": 3.0}
+    assert not report["checks"]["min_distance"]["ok"]  # d_uav = 3 m flies closer than 3.5
+    assert report["holds"]["ok"]
+    spec = read_skyc(out / "show.skyc")
+    assert spec["settings"]["validation"]["minDistance"] == 3.5
+    homes = [d["settings"]["home"] for d in spec["swarm"]["drones"]]
+    assert len({tuple(h) for h in homes}) == 100 and all(h[2] == 0.0 for h in homes)
+    assert all(d["settings"]["trajectory"]["points"][0][1] == d["settings"]["home"]
+               for d in spec["swarm"]["drones"])
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--scenario", "3d-calm", "--altitude", "5"], "--altitude: only for a 2D show"),
+    (["--scenario", "calm", "--min-distance", "-1"], "--min-distance: must be a finite"),
+    (["--scenario", "calm", "--start-time", "nan"], "--start-time: must be a finite"),
+])
+def test_a_bad_show_flag_is_one_line_and_exit_2(capsys, args: list[str],
+                                                message: str) -> None:
+    assert cli.main(["run", *args, "--generations", "1"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_a_2d_show_altitude_from_the_command_line_is_the_height_exported(
+        tmp_path: Path, capsys) -> None:
+    out = tmp_path / "out"
+    assert cli.main(["run", "--scenario", "calm", "--generations", "1", "--out", str(out),
+                     "--export", "csv", "--altitude", "7.5"]) == 0
+    capsys.readouterr()
+    row = (out / "csv" / "drone_000.csv").read_text().splitlines()[1]
+    assert row.split(",")[3] == "7.5000"
