@@ -86,3 +86,13 @@ def test_a_2d_show_altitude_from_the_command_line_is_the_height_exported(
     capsys.readouterr()
     row = (out / "csv" / "drone_000.csv").read_text().splitlines()[1]
     assert row.split(",")[3] == "7.5000"
+
+
+def test_a_run_that_starts_stacked_in_the_air_fails_the_show_for_its_shared_homes() -> None:
+    import dataclasses
+
+    sc = builtin_scenario("3d-calm")  # a 3 x 3 x 3 block: 27 drones above 9 ground points
+    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=1))
+    report = show_safety(eospp.run(sc, "eospp", seed=0, budget=eospp.Budget(generations=1)))
+    assert not report["ok"]
+    assert "18 drone(s) share a home" in report["failures"][-1]

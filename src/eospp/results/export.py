@@ -587,6 +587,12 @@ def show_safety(result: RunResult, limits: ShowLimits | None = None, *,
                      "first_violation_step": int(np.argmax(bad)) if bad.any() else None,
                      "d_uav": float(result.d_uav), "d_obs": float(result.d_obs)}
     report["holds"] = hold_report(result)
+    homes = np.unique(np.round(result.positions[0, :, :2], POSITION_DECIMALS), axis=0)
+    if len(homes) < result.positions.shape[1]:  # a run that starts stacked in the air
+        report["failures"].append(
+            f"{result.positions.shape[1] - len(homes)} drone(s) share a home (the ground "
+            "point below the first position) with another: a show takes off from a home "
+            "each ([show.takeoff])")
     if collided:
         report["failures"].insert(0, "the simulator recorded a collision: "
                                   f"{result.collision or 'no detail recorded'}")
