@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from eospp import portable
 from eospp.geometry.heading import wrap_heading
 from eospp.observation import Observation, Plan
 from eospp.planners.base import Planner, commanded_violation
@@ -91,14 +92,14 @@ def hold_controls(observation: Observation, points: np.ndarray, drift: np.ndarra
     error = np.abs(size[:, None] - table)  # (N, L): argmin takes the first, the slowest
     levels = np.argmin(error, axis=1).astype(np.int64)
     unit = np.where(size[:, None] > 0.0, need / np.where(size > 0.0, size, 1.0)[:, None], 0.0)
-    headings = wrap_heading(np.arctan2(unit[:, 1], unit[:, 0]))
+    headings = wrap_heading(portable.arctan2(unit[:, 1], unit[:, 0]))
     if observation.dimension == 2:
         return levels, headings, None
-    elevations = np.arcsin(np.clip(unit[:, 2], -1.0, 1.0))
+    elevations = portable.arcsin(np.clip(unit[:, 2], -1.0, 1.0))
     climb = observation.vertical_speeds()
     if climb is not None:  # as the planners fly it: |s sin φ| <= v_z,max
         speeds = table[np.arange(len(levels)), levels]
         most = np.where(speeds > 0.0, np.clip(climb / np.where(speeds > 0.0, speeds, 1.0),
                                               0.0, 1.0), 1.0)
-        elevations = np.clip(elevations, -np.arcsin(most), np.arcsin(most))
+        elevations = np.clip(elevations, -portable.arcsin(most), portable.arcsin(most))
     return levels, headings, elevations
