@@ -149,6 +149,8 @@ class Observation:
     # assignment to the planner ([swarm] assignment = "auto")
     holding: bool = False  # the swarm holds its formation this step (a show's `hold`): every
     # UAV stays where the hold began
+    settle: bool = False  # the leg's formation will be held once reached: under acceleration
+    # limits every UAV comes to rest on its target (the hold begins only then)
 
     def __post_init__(self) -> None:
         """Validate at the boundary: a bad observation raises ValueError, never a NaN plan.

@@ -10,7 +10,14 @@ import numpy as np
 
 import eospp
 from eospp.observation import Limits, Observation, Plan
-from eospp.planners.hold import HOLD_DRIFT, HOLD_SPEED, HoldingPlanner, hold_controls
+from eospp.planners.hold import (
+    HOLD_DRIFT,
+    HOLD_SPEED,
+    HoldingPlanner,
+    hold_controls,
+    settle_controls,
+)
+from eospp.problem.dynamics import Dynamics, achieved_velocity
 from eospp.results.holds import hold_report
 from eospp.scenario import parse_scenario
 
@@ -121,3 +128,58 @@ def test_a_hold_in_a_steady_wind_holds_within_the_goal() -> None:
     calm = dataclasses.replace(sc, wind=None)
     still = eospp.run(calm, "eospp", seed=0, budget=eospp.Budget(generations=3))
     assert (still.levels[np.flatnonzero(still.holding)] == 0).all()
+
+
+BRAKING = """
+name = "braking-hold"
+[workspace]
+bounds = [[0.0, 60.0], [0.0, 60.0]]
+[swarm]
+start = { kind = "grid", rows = 3, cols = 3, spacing = 4.0, center = [15.0, 15.0] }
+[[swarm.waypoints]]
+kind = "circle"
+radius = 10.0
+center = [35.0, 35.0]
+hold = 2.0
+[[swarm.waypoints]]
+kind = "grid"
+rows = 3
+cols = 3
+spacing = 4.0
+center = [20.0, 40.0]
+hold = 2.0
+[dynamics]
+max_acceleration = 1.5
+"""
+
+
+def test_under_acceleration_limits_a_hold_begins_at_rest_and_holds_within_the_goal() -> None:
+    result = eospp.run(parse_scenario(BRAKING), "eospp", seed=0,
+                       budget=eospp.Budget(generations=3))
+    assert result.success
+    report = hold_report(result)
+    assert [h["leg"] for h in report["holds"]] == [0, 1] and report["ok"], report
+    for h in report["holds"]:
+        assert h["max_drift"] <= HOLD_DRIFT and h["max_speed"] <= HOLD_SPEED
+        first = round(h["t_start"] / result.tau)  # the step before moved no faster either
+        step = np.linalg.norm(result.positions[first] - result.positions[first - 1], axis=1)
+        assert step.max() / result.tau <= HOLD_SPEED
+
+
+def test_settling_brakes_onto_the_target_and_leaves_the_far_uavs_to_the_planner() -> None:
+    limits = Limits(tau=0.2, speed_levels=(0.0, 0.75, 1.5, 2.0), dynamics=Dynamics(1.5))
+    positions = np.array([[10.0, 10.0], [20.0, 10.0], [30.0, 10.0]])
+    obs = Observation(step=0, positions=positions,
+                      targets=positions + np.array([[0.0, 0.0], [0.75, 0.0], [20.0, 0.0]]),
+                      obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
+                      obstacle_velocities=np.zeros((0, 2)), obstacle_clearance=np.zeros(0),
+                      limits=limits, bounds=[[0.0, 60.0], [0.0, 60.0]],
+                      velocities=np.array([[0.0, 0.0], [1.5, 0.0], [1.5, 0.0]]), settle=True)
+    near, levels, headings = settle_controls(obs, None)
+    assert near.tolist() == [True, True, False]
+    assert levels[0] == 0  # on its target at rest: stays
+    # 1.5 m/s with 0.75 m to go (a full stop takes 1.05 m): brakes
+    speed = np.asarray(limits.speed_levels)[levels[1]]
+    command = speed * np.array([np.cos(headings[1]), np.sin(headings[1])])
+    flown = achieved_velocity(obs.velocities[1], command, limits.dynamics, limits.tau)
+    assert np.linalg.norm(flown) < 1.3 and flown[0] > 0.0

@@ -34,7 +34,7 @@ from eospp.optimizers.result import OptimizeResult
 from eospp.planners import fallback as safe
 from eospp.planners.disturbance import DisturbanceObserver
 from eospp.planners.settings import PlannerSettings
-from eospp.problem.dynamics import stopping_distance
+from eospp.problem.dynamics import achieved_velocity, stopping_distance
 from eospp.problem.step import MAX_PAIRS_PER_UAV, StepProblem, TooManyPairs, packing_pairs
 
 FALLBACK_BUILDS = 3.0  # the fallback's fixed set costs about this many problem builds
@@ -249,6 +249,16 @@ class EOSPPPlanner:
             still.achieved_velocities(levels, headings)
         self._observer.record(observation, flown)
         return plan
+
+    def flown(self, observation: Observation, plan: Plan) -> None:
+        """What flew instead of the plan this step returned (a wrapper changed it:
+        `planners.hold`), for the drift the disturbance observer estimates next step."""
+        velocities = plan.velocities_in(observation.dimension)
+        if observation.limits.dynamics is not None and observation.dimension == 2:
+            velocities = achieved_velocity(observation.velocities, velocities,
+                                           observation.limits.dynamics,
+                                           observation.limits.tau)
+        self._observer.record(observation, velocities)
 
     def _commanded(self, result: OptimizeResult | None, levels: np.ndarray,
                    headings: np.ndarray, elevations: np.ndarray | None = None) -> None:

@@ -43,6 +43,7 @@ from eospp.geometry.distance import (
 from eospp.observation import Limits, Observation, Plan, required_separation
 from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner
+from eospp.planners.hold import HOLD_SPEED
 from eospp.problem.assignment import AssignmentRule, assign, assign_targets, travel_times
 from eospp.scenario import Instance, Scenario
 from eospp.world.plants import Plant, make_plant
@@ -237,6 +238,10 @@ class World:
         reached and the leg holds it for some steps."""
         return self._held is not None and self.instance.hold_steps[self.leg] > 0
 
+    def _settles(self) -> bool:
+        """Whether the leg now flown is held once reached, and not yet."""
+        return self._held is None and self.instance.hold_steps[self.leg] > 0
+
     def assigned_targets(self) -> np.ndarray:
         """(N, D) float, m: each UAV's assigned target (a dropped-out UAV: its own position)."""
         targets = self.instance.targets[np.maximum(self.assignment, 0)]
@@ -251,7 +256,8 @@ class World:
                                          self.assignment, self.instance.obstacles_at(step),
                                          self.rng, self.limits, self.flown,
                                          reassign=self._planner_assigns,
-                                         holding=self.holding)
+                                         holding=self.holding,
+                                         settle=self._settles())
         return self._observation
 
     def step(self, plan: Plan, plan_time: float = 0.0) -> StepOutcome:
@@ -329,7 +335,12 @@ class World:
             what = f"obstacle {co}" if co < len(radii) else f"cylinder {co - len(radii)}"
             self.collision = f"UAV {cu} entered {what} at step {step}"
         else:
-            self._arrive(bool(np.all(goal[active] <= run.arrival_tolerance)))
+            arrived = bool(np.all(goal[active] <= run.arrival_tolerance))
+            if arrived and self._settles() and self.limits.dynamics is not None:
+                # a hold under acceleration limits begins at rest (planners.hold)
+                flown = np.linalg.norm(self.flown[active], axis=1)
+                arrived = bool(np.all(flown <= HOLD_SPEED))
+            self._arrive(arrived)
         self.step_index = step + 1
         self._observation = None
         if self.outcome is None:
@@ -556,7 +567,8 @@ def _checks(start: np.ndarray, end: np.ndarray, path: np.ndarray | None,
 def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
              assignment: np.ndarray, centers: np.ndarray, rng: np.random.Generator,
              limits: Limits | None = None, flown: np.ndarray | None = None, *,
-             reassign: bool = False, holding: bool = False) -> Observation:
+             reassign: bool = False, holding: bool = False, settle: bool = False
+             ) -> Observation:
     """O(t) and the swarm state as the planner sees them (faults applied), with the limits
     the plant has the planner plan with (the scenario's when None), each UAV's flown
     velocity ((N, D) m/s, zeros when None) and whether the planner may re-assign. In 3D the
@@ -617,6 +629,7 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         **mixed,
         reassign=reassign,
         holding=holding,
+        settle=settle,
     )
 
 
