@@ -26,6 +26,7 @@ from hypothesis import strategies as st
 from eospp.observation import Limits, Observation
 from eospp.optimizers.budget import Budget
 from eospp.planners.eospp import EOSPPPlanner
+from eospp.planners.hold import HOLD_SPEED
 from eospp.planners.settings import PlannerSettings
 from eospp.problem.dynamics import (
     Dynamics,
@@ -337,7 +338,13 @@ def test_a_two_leg_sequence_reassigns_and_is_measured_per_leg() -> None:
     assert set(r.assignment[switch + 1].tolist()) == {4, 5, 6, 7}  # leg 2's rows, afresh
     per_leg = leg_metrics(r)
     assert [m["leg"] for m in per_leg] == [0, 1]
-    assert per_leg[0]["steps"] == per_leg[0]["arrival_steps"] + 5  # held 1 s = 5 steps
+    # held 1 s = 5 steps, from rest: under [dynamics] the hold begins once the swarm,
+    # on its points, has stopped (planners.hold), a few steps after the arrival
+    held = np.flatnonzero(r.holding & (legs == 0))
+    assert len(held) == 5 and held[-1] == switch - 1
+    assert per_leg[0]["steps"] >= per_leg[0]["arrival_steps"] + 5
+    stopped = np.linalg.norm(r.positions[held[0]] - r.positions[held[0] - 1], axis=1)
+    assert stopped.max() / r.tau <= HOLD_SPEED
     assert per_leg[1]["steps"] == per_leg[1]["arrival_steps"]  # the run ends on arrival
     total = compute_metrics(r)
     assert total.steps == sum(m["steps"] for m in per_leg)
