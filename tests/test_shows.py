@@ -96,3 +96,28 @@ def test_a_run_that_starts_stacked_in_the_air_fails_the_show_for_its_shared_home
     report = show_safety(eospp.run(sc, "eospp", seed=0, budget=eospp.Budget(generations=1)))
     assert not report["ok"]
     assert "18 drone(s) share a home" in report["failures"][-1]
+
+
+@pytest.mark.parametrize(("name", "size"), [("show-takeoff-landing", 100),
+                                            ("show-1000-3d", 1000)])
+def test_the_show_builtins_keep_the_show_limits_by_construction(name: str, size: int) -> None:
+    """What lets a 3D show (no [dynamics] in 3D) keep its limits: its fastest level
+    reversed within one step stays under max_acceleration, its climb under
+    max_vertical_speed, d_uav is min_distance, and no formation is tight enough for the
+    planner to spread it first; the slowest level reaches any point within the tolerance."""
+    from scipy.spatial import cKDTree
+
+    from eospp.planners.filling import tight_gap
+
+    sc = builtin_scenario(name)
+    show, lim = sc.show, sc.limits
+    assert sc.size == size and sc.dimensions == 3
+    assert 2.0 * lim.s_max / lim.tau <= show.max_acceleration
+    assert lim.max_vertical_speed <= show.max_vertical_speed
+    assert lim.s_max <= show.max_horizontal_speed and lim.d_uav == show.min_distance
+    assert lim.speed_levels[1] * lim.tau / 2.0 <= sc.run.arrival_tolerance
+    homes = sc.start_positions()
+    assert len({tuple(h) for h in homes.tolist()}) == size and np.all(homes[:, 2] == 0.0)
+    for points in sc.leg_positions():
+        gap, _ = cKDTree(points).query(points, k=2)
+        assert gap[:, 1].min() >= tight_gap(lim.d_uav, 3)
