@@ -121,3 +121,15 @@ def test_the_show_builtins_keep_the_show_limits_by_construction(name: str, size:
     for points in sc.leg_positions():
         gap, _ = cKDTree(points).query(points, k=2)
         assert gap[:, 1].min() >= tight_gap(lim.d_uav, 3)
+
+
+def test_the_start_time_shifts_the_show_clock_of_the_exported_files(tmp_path: Path,
+                                                                   capsys) -> None:
+    out = tmp_path / "out"
+    assert cli.main(["run", "--scenario", "calm", "--generations", "1", "--out", str(out),
+                     "--export", "csv,skyc", "--start-time", "12.5"]) == 0
+    capsys.readouterr()
+    rows = (out / "csv" / "drone_000.csv").read_text().splitlines()
+    assert rows[1].startswith("12.500000,") and rows[2].startswith("12.700000,")
+    points = read_skyc(out / "show.skyc")["swarm"]["drones"][0]["settings"]["trajectory"]
+    assert points["points"][0][0] == 12.5

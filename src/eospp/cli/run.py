@@ -196,7 +196,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                                       "steps_over": int((over > 0).sum())}
     if out is not None:
         summary = write_run(result, out, extra=extra)
-        written = _write_extras(result, out, args.animate, formats, show_limits(scenario))
+        written = _write_extras(result, out, args.animate, formats, scenario)
     else:
         written = []
         summary = result_summary(result)
@@ -252,9 +252,9 @@ def _export_folders(formats: tuple[str, ...]) -> tuple[str, ...]:
 
 
 def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...],
-                  limits: Any = None) -> list[str]:
-    """The optional outputs of --animate and --export (the safety report checking `limits`,
-    a ShowLimits); the names of the files written."""
+                  scenario: Any) -> list[str]:
+    """The optional outputs of --animate and --export (the scenario's [show] limits and
+    start time); the names of the files written."""
     written: list[str] = []
     if animate:
         from eospp.results.animation import animate as write_animation
@@ -268,8 +268,10 @@ def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...
         from eospp.results.export import export_run, write_safety_report
 
         written += [p.name if p.parent == out else f"{p.parent.name}/"
-                    for p in export_run(result, out, formats, limits=limits)]
-        written += [p.name for p in write_safety_report(result, out, limits)]
+                    for p in export_run(result, out, formats, limits=show_limits(scenario),
+                                        start_time=(0.0 if scenario.show is None
+                                                    else scenario.show.start_time))]
+        written += [p.name for p in write_safety_report(result, out, show_limits(scenario))]
     return list(dict.fromkeys(written))
 
 

@@ -3,7 +3,8 @@
 Files written into a run's output folder DIR:
 
 - ``DIR/csv/drone_000.csv``, one file per UAV: header ``t,x,y,z``, one row per planning step,
-  t = step·τ in s, positions in m (the layout drone-show executors read).
+  t = start_time + step·τ in s (`[show] start_time`, 0 by default), positions in m (the
+  layout drone-show executors read).
 - ``DIR/show.skyc``: a Skybrush compiled show, a ZIP holding ``show.json`` (structure below).
 - ``DIR/safety.json`` and ``DIR/safety.md``: minimum distance over the flown straight
   segments, horizontal and vertical speed and acceleration against settable limits, with
@@ -109,11 +110,14 @@ def show_positions(positions: np.ndarray, altitude: float = DEFAULT_ALTITUDE) ->
     return np.concatenate([p, np.full((*p.shape[:2], 1), float(altitude))], axis=2)
 
 
-def show_times(samples: int, tau: float) -> np.ndarray:
-    """Sample times t = step·τ, (samples,) float, s."""
+def show_times(samples: int, tau: float, start_time: float = 0.0) -> np.ndarray:
+    """Sample times t = start_time + step·τ, (samples,) float, s (start_time: the show
+    time of the first sample, `[show] start_time`)."""
     if not (math.isfinite(tau) and tau > 0):
         raise ValueError(f"tau: must be a positive finite number, got {tau!r}")
-    return np.arange(samples) * float(tau)
+    if not (math.isfinite(start_time) and start_time >= 0):
+        raise ValueError(f"start_time: must be a finite number >= 0, got {start_time!r}")
+    return float(start_time) + np.arange(samples) * float(tau)
 
 
 def parse_formats(formats: str | Iterable[str]) -> tuple[str, ...]:
@@ -151,7 +155,7 @@ def drone_files(directory: str | Path) -> dict[int, Path]:
 # --- CSV ------------------------------------------------------------------------------------
 
 def write_csv(positions: np.ndarray, tau: float, out_dir: str | Path, *,
-              altitude: float = DEFAULT_ALTITUDE) -> list[Path]:
+              altitude: float = DEFAULT_ALTITUDE, start_time: float = 0.0) -> list[Path]:
     """One CSV file per UAV in `out_dir` (drone_000.csv, ...): ``t,x,y,z``, a row per step.
 
     positions: (T+1, N, 2 or 3) float, m; tau: step length, s. Returns the paths written.
@@ -159,7 +163,7 @@ def write_csv(positions: np.ndarray, tau: float, out_dir: str | Path, *,
     once every new file is in place; no other file is touched.
     """
     xyz = np.round(show_positions(positions, altitude), POSITION_DECIMALS)
-    t = np.round(show_times(len(xyz), tau), TIME_DECIMALS)
+    t = np.round(show_times(len(xyz), tau, start_time), TIME_DECIMALS)
     row = f"%.{TIME_DECIMALS}f,%.{POSITION_DECIMALS}f,%.{POSITION_DECIMALS}f," \
           f"%.{POSITION_DECIMALS}f"
     out = Path(out_dir)
@@ -234,7 +238,7 @@ def keypoint_steps(xyz: np.ndarray, tau: float) -> list[np.ndarray]:
 
 
 def show_specification(positions: np.ndarray, tau: float, *,
-                       altitude: float = DEFAULT_ALTITUDE,
+                       altitude: float = DEFAULT_ALTITUDE, start_time: float = 0.0,
                        limits: ShowLimits | None = None, title: str = "") -> dict[str, Any]:
     """The ``show.json`` object of a Skybrush show flying `positions` (see the module doc).
 
@@ -242,7 +246,7 @@ def show_specification(positions: np.ndarray, tau: float, *,
     drone's first position; the trajectory starts at that first position at t = 0.
     """
     xyz = show_positions(positions, altitude)
-    t = np.round(show_times(len(xyz), tau), TIME_DECIMALS)
+    t = np.round(show_times(len(xyz), tau, start_time), TIME_DECIMALS)
     rounded = np.round(xyz, POSITION_DECIMALS)
     limits = limits or ShowLimits()
     drones = []
@@ -270,12 +274,13 @@ def show_specification(positions: np.ndarray, tau: float, *,
 
 def write_skyc(positions: np.ndarray, tau: float, path: str | Path, *,
                altitude: float = DEFAULT_ALTITUDE, limits: ShowLimits | None = None,
-               title: str = "") -> Path:
+               title: str = "", start_time: float = 0.0) -> Path:
     """Write a Skybrush show (a ZIP holding ``show.json``) to `path`; same input, same bytes.
 
     positions: (T+1, N, 2 or 3) float, m; tau: s.
     """
-    spec = show_specification(positions, tau, altitude=altitude, limits=limits, title=title)
+    spec = show_specification(positions, tau, altitude=altitude, limits=limits, title=title,
+                              start_time=start_time)
     data = json.dumps(spec, separators=(",", ":"), allow_nan=False).encode("utf-8")
     info = zipfile.ZipInfo("show.json", date_time=_ZIP_DATE)
     info.compress_type = zipfile.ZIP_DEFLATED
@@ -620,12 +625,13 @@ def write_safety_report(result: RunResult, out_dir: str | Path,
 
 def export_run(result: RunResult, out_dir: str | Path, formats: str | Iterable[str], *,
                altitude: float | None = None,
-               limits: ShowLimits | None = None) -> list[Path]:
+               limits: ShowLimits | None = None, start_time: float = 0.0) -> list[Path]:
     """Export the flown trajectories of `result` into `out_dir` in `formats` (csv, skyc).
 
     csv: ``out_dir/csv/drone_000.csv``, ...; skyc: ``out_dir/show.skyc`` (with `limits` as
     its validation settings). A 2-D run flies at `altitude` (default: its own `[plant]
-    altitude`, `run_altitude`). An unknown format is a ValueError naming it, and
+    altitude`, `run_altitude`); the files' times start at `start_time` (s, the show time of
+    the first sample, `[show] start_time`). An unknown format is a ValueError naming it, and
     ``out_dir/csv`` being a symbolic link or a file is a `FolderRefused` naming it, both
     raised before anything is written. Returns the paths written.
     """
@@ -635,8 +641,10 @@ def export_run(result: RunResult, out_dir: str | Path, formats: str | Iterable[s
     csv_dir = own_folder(out / CSV_FOLDER, create=False) if "csv" in chosen else None
     paths: list[Path] = []
     if csv_dir is not None:
-        paths += write_csv(result.positions, result.tau, csv_dir, altitude=height)
+        paths += write_csv(result.positions, result.tau, csv_dir, altitude=height,
+                           start_time=start_time)
     if "skyc" in chosen:
         paths.append(write_skyc(result.positions, result.tau, out / SKYC_NAME,
-                                altitude=height, limits=limits, title=_run_title(result)))
+                                altitude=height, limits=limits, title=_run_title(result),
+                                start_time=start_time))
     return paths
