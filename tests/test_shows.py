@@ -133,3 +133,38 @@ def test_the_start_time_shifts_the_show_clock_of_the_exported_files(tmp_path: Pa
     assert rows[1].startswith("12.500000,") and rows[2].startswith("12.700000,")
     points = read_skyc(out / "show.skyc")["swarm"]["drones"][0]["settings"]["trajectory"]
     assert points["points"][0][0] == 12.5
+
+
+def test_show_1000_3d_at_a_fiftieth_of_its_size_flies_homes_to_homes_within_the_limits(
+        ) -> None:
+    """show-1000-3d's settings (levels, tau, limits, workspace, the sphere) with 20 drones:
+    a 4 x 5 home grid and block and carpet of 20 points, 7 m apart as in the full show."""
+    import dataclasses
+
+    from eospp.scenario import Formation, Takeoff
+
+    full = builtin_scenario("show-1000-3d")
+    sphere, block, carpet = full.waypoints
+    small = dataclasses.replace(
+        full,
+        show=dataclasses.replace(full.show, takeoff=Takeoff(
+            rows=4, cols=5, spacing=7.0, center=(150.0, 150.0), altitude=3.0)),
+        start=Formation(kind="grid"),  # unused: a take-off grid is the start
+        waypoints=(sphere,
+                   dataclasses.replace(block, formation=dataclasses.replace(
+                       block.formation, rows=2, cols=2, layers=5)),
+                   dataclasses.replace(carpet, formation=dataclasses.replace(
+                       carpet.formation, rows=4, cols=5))))
+    from eospp.scenario.reader import check_scenario
+
+    check_scenario(small)
+    result = eospp.run(small, "eospp", seed=0, budget=eospp.Budget(generations=2))
+    assert result.success and result.positions.shape[1] == 20
+    homes = small.start_positions()
+    np.testing.assert_array_equal(result.positions[0], homes)
+    gap = np.linalg.norm(result.positions[-1][:, None, :] - homes[None, :, :], axis=2)
+    assert len(set(gap.argmin(axis=1).tolist())) == 20
+    assert gap.min(axis=1).max() <= small.run.arrival_tolerance
+    report = show_safety(result, show_limits(small))
+    assert report["ok"], report["failures"]
+    assert report["holds"]["ok"] and len(report["holds"]["holds"]) == 3

@@ -230,7 +230,8 @@ class Scenario:
     # empty: the single target formation
     waypoints: tuple[Waypoint, ...] = ()
     plant: PlantSettings = PlantSettings()
-    show: ShowSettings | None = None  # a drone show: its limits, take-off and landing
+    show: ShowSettings | None = None  # a drone show: its limits, take-off and landing; with a
+    # take-off its homes are the start (`start_positions`; the reader sets `start` to them)
 
     @property
     def floor(self) -> float:
