@@ -70,12 +70,12 @@ def add_parser(sub: Any) -> None:
                           "larger export are removed; a symbolic link there is refused)")
     show = run.add_argument_group("show", "override the scenario's [show] table (the limits "
                                   "the safety report of --export checks; docs/model.md)")
-    for flag, unit, default in (("min-distance", "m", 3.0), ("max-horizontal-speed", "m/s", 10.0),
-                                ("max-vertical-speed", "m/s", 2.0),
-                                ("max-acceleration", "m/s²", 4.0)):
+    for flag, unit, usual in (("min-distance", "m", 3.0), ("max-horizontal-speed", "m/s", 10.0),
+                              ("max-vertical-speed", "m/s", 2.0),
+                              ("max-acceleration", "m/s²", 4.0)):
         show.add_argument(f"--{flag}", type=positive_float, metavar=unit.upper().strip("/²"),
                           help=f"{unit} (default: [show] {flag.replace('-', '_')}, else "
-                               f"{default:g})")
+                               f"{usual:g})")
     show.add_argument("--altitude", type=positive_float, metavar="M",
                       help="m, the height a 2D show flies at (default: [show] altitude, else "
                            "[plant] altitude, 10)")

@@ -54,6 +54,8 @@ class HoldingPlanner:
         self._last: tuple[int, np.ndarray, np.ndarray] | None = None  # step, ids, positions
 
     def __getattr__(self, name: str) -> Any:
+        if name == "planner":  # not set yet (a copy being built): no recursion
+            raise AttributeError(name)
         return getattr(self.planner, name)
 
     def plan(self, observation: Observation) -> Plan:
@@ -102,7 +104,7 @@ class HoldingPlanner:
         if len(now) == 0:
             return None
         moved = (observation.positions[now] - before[then]) / observation.limits.tau
-        return (moved - observation.velocities[now]).mean(axis=0)
+        return (moved - np.asarray(observation.velocities)[now]).mean(axis=0)
 
     def _hold(self, observation: Observation, drift: np.ndarray | None) -> Plan:
         ids = observation.ids()
@@ -149,7 +151,8 @@ def settle_controls(observation: Observation, drift: np.ndarray | None
     assert dyn is not None
     tau = lim.tau
     wind = np.zeros(2) if drift is None else np.asarray(drift, dtype=float)
-    pos, tgt, vel = observation.positions, observation.targets, observation.velocities
+    pos, tgt = observation.positions, observation.targets
+    vel = np.asarray(observation.velocities)  # (N, 2) m/s, as the plant flew the last step
     table = observation.speed_table()  # (N, L) m/s
     n, levels = table.shape
     gap = np.linalg.norm(tgt - pos, axis=1)
