@@ -24,7 +24,8 @@ from eospp.scenario import (
 )
 from eospp.scenario.formations import fibonacci_sphere
 
-BUILTINS_3D = ("3d-calm", "3d-city", "3d-mixed", "3d-scale-1000")
+BUILTINS_3D = ("3d-calm", "3d-city", "3d-mixed", "3d-scale-1000", "show-takeoff-landing",
+               "show-1000-3d")
 MIXED = ("mixed",)
 
 WORKSPACE = "[workspace]\nbounds = [[0.0, 60.0], [0.0, 60.0], [0.0, 30.0]]\n"
