@@ -123,3 +123,22 @@ altitude = 12.0
         parse_scenario(flat + "[plant]\naltitude = 5.0\n")
     with pytest.raises(ScenarioError, match=r"show\.landing: needs show\.takeoff"):
         parse_scenario(SHOW.replace("[show.takeoff]", "[nothing]"))
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"min_distance": float("nan")}, "show.min_distance: must be finite, got nan"),
+    ({"takeoff": "t"}, "show.takeoff: must be an eospp Takeoff, got str"),
+    ({"landing": 3}, "show.landing: must be an eospp Landing, got int"),
+])
+def test_a_show_built_in_code_is_held_to_the_files_rules(change: dict, message: str) -> None:
+    import dataclasses
+
+    import eospp
+
+    sc = parse_scenario(SHOW)
+    bad = dataclasses.replace(sc, show=dataclasses.replace(sc.show, **change))
+    with pytest.raises(ScenarioError) as caught:
+        eospp.run(bad, "eospp", budget=eospp.Budget(generations=1))
+    assert str(caught.value) == message
+    with pytest.raises(ScenarioError, match=r"^show: must be an eospp ShowSettings, got str"):
+        dataclasses.replace(sc, show="x").validate()

@@ -806,7 +806,8 @@ _PARTS = {"start": (Formation, "swarm.start"), "target": (Formation, "swarm.targ
           "planner": (PlannerSettings, "planner"), "faults": (Faults, "faults"),
           "plant": (PlantSettings, "plant")}
 _OPTIONAL_PARTS = {"wind": (Wind, "wind"), "random_obstacles": (RandomObstacles,
-                                                                "random_obstacles")}
+                                                                "random_obstacles"),
+                   "show": (ShowSettings, "show")}
 _SEQUENCES = {"obstacles": (Obstacle, "obstacles"), "classes": (UAVClass, "swarm.classes"),
               "waypoints": (Waypoint, "swarm.waypoints")}
 
@@ -865,7 +866,6 @@ def scenario_tables(s: Scenario) -> dict[str, Any]:
     if s.wind is not None:
         tables["wind"] = _wind_table(s.wind)
     if s.show is not None:
-        _require(s.show, ShowSettings, "show")
         tables["show"] = _show_table(s.show)
     return _plain(tables)
 
