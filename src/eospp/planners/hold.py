@@ -8,6 +8,7 @@ level and a fan of directions, the command whose flown velocity (the plant's map
 the point where full braking would stop it nearest the target, a slower motion winning
 near-ties. The ES plans the others; the mixed plan is used only if it keeps every hard
 constraint of the step with the braking guarantee (the step problem with `[dynamics]`).
+Acceleration limits are planar so far, and so is settling.
 
 **Holding.**
 While the world says the swarm holds its formation (`Observation.holding`), each UAV is
@@ -20,8 +21,8 @@ account:
 
 ties going to the slower level, so that without wind every UAV is commanded hover (zero
 speed), and under wind the smallest level that holds the point. The plan is used only when
-it keeps every hard constraint of the step (`commanded_violation`, swept); otherwise the
-wrapped planner plans the step as it would outside a hold (a moving obstacle, say).
+it keeps every hard constraint of the step (`keeps_constraints`); otherwise the wrapped
+planner plans the step as it would outside a hold (a moving obstacle, say).
 """
 
 from __future__ import annotations
@@ -87,6 +88,7 @@ class HoldingPlanner:
             return plan
         speeds = observation.speed_table()[np.arange(len(levels)), levels]
         settled = dataclasses.replace(plan, levels=levels, headings=headings, speeds=speeds,
+                                      feasible=True,
                                       message=f"{plan.message}; settle {int(near.sum())}")
         told = getattr(self.planner, "flown", None)
         if told is not None:  # what flew instead of its plan, for its drift estimate
