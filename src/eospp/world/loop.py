@@ -336,8 +336,11 @@ class World:
             self.collision = f"UAV {cu} entered {what} at step {step}"
         else:
             arrived = bool(np.all(goal[active] <= run.arrival_tolerance))
-            if arrived and self._settles() and self.limits.dynamics is not None:
-                # a hold under acceleration limits begins at rest (planners.hold)
+            if arrived and self._settles() and self.limits.dynamics is not None \
+                    and self.plant.name == "kinematic":
+                # a hold under acceleration limits begins at rest (planners.hold); a
+                # physics plant's measured velocity never settles that low, so there the
+                # hold begins on arrival, as without limits
                 flown = np.linalg.norm(self.flown[active], axis=1)
                 arrived = bool(np.all(flown <= HOLD_SPEED))
             self._arrive(arrived)
