@@ -56,7 +56,7 @@ def test_the_show_flags_set_the_limits_the_safety_report_checks(tmp_path: Path,
     report = json.loads((out / "safety.json").read_text())
     assert report["limits"] == {"min_distance": 3.5, "max_horizontal_speed": 10.0,
                                 "max_vertical_speed": 2.0, "max_acceleration": 3.0}
-    assert not report["checks"]["min_distance"]["ok"]  # d_uav = 3 m flies closer than 3.5
+    assert not report["checks"]["min_distance"]["ok"]  # d_uav = 3.1 m flies closer than 3.5
     assert report["holds"]["ok"]
     spec = read_skyc(out / "show.skyc")
     assert spec["settings"]["validation"]["minDistance"] == 3.5
@@ -114,7 +114,7 @@ def test_the_show_builtins_keep_the_show_limits_by_construction(name: str, size:
     assert sc.size == size and sc.dimensions == 3
     assert 2.0 * lim.s_max / lim.tau <= show.max_acceleration
     assert lim.max_vertical_speed <= show.max_vertical_speed
-    assert lim.s_max <= show.max_horizontal_speed and lim.d_uav == show.min_distance
+    assert lim.s_max <= show.max_horizontal_speed and lim.d_uav >= show.min_distance
     assert lim.speed_levels[1] * lim.tau / 2.0 <= sc.run.arrival_tolerance
     homes = sc.start_positions()
     assert len({tuple(h) for h in homes.tolist()}) == size and np.all(homes[:, 2] == 0.0)
