@@ -54,6 +54,7 @@ def test_the_show_flags_set_the_limits_the_safety_report_checks(tmp_path: Path,
                      "--max-acceleration", "3"]) == 0
     capsys.readouterr()
     report = json.loads((out / "safety.json").read_text())
+    assert json.loads((out / "metrics.json").read_text())["holds"] == report["holds"]
     assert report["limits"] == {"min_distance": 3.5, "max_horizontal_speed": 10.0,
                                 "max_vertical_speed": 2.0, "max_acceleration": 3.0}
     assert not report["checks"]["min_distance"]["ok"]  # d_uav = 3.1 m flies closer than 3.5

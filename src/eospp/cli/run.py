@@ -186,6 +186,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     extra = {"budget": {"seconds": used.seconds, "generations": used.generations,
                         "evaluations": used.evaluations},
              "collision_check": scenario.planner.collision_check}
+    if result.holding is not None and result.holding.any():  # a show's holds, measured
+        from eospp.results.holds import hold_report
+
+        extra["holds"] = hold_report(result)
     if used.seconds is not None and result.steps:
         import numpy as np
 
