@@ -43,6 +43,7 @@ from eospp.geometry.distance import (
 from eospp.observation import Limits, Observation, Plan, required_separation
 from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner
+from eospp.planners.hold import HOLD_SPEED
 from eospp.problem.assignment import AssignmentRule, assign, assign_targets, travel_times
 from eospp.scenario import Instance, Scenario
 from eospp.world.plants import Plant, make_plant
@@ -231,6 +232,16 @@ class World:
     def done(self) -> bool:
         return self.outcome is not None
 
+    @property
+    def holding(self) -> bool:
+        """Whether the step now beginning is flown in a hold: the leg's formation was
+        reached and the leg holds it for some steps."""
+        return self._held is not None and self.instance.hold_steps[self.leg] > 0
+
+    def _settles(self) -> bool:
+        """Whether the leg now flown is held once reached, and not yet."""
+        return self._held is None and self.instance.hold_steps[self.leg] > 0
+
     def assigned_targets(self) -> np.ndarray:
         """(N, D) float, m: each UAV's assigned target (a dropped-out UAV: its own position)."""
         targets = self.instance.targets[np.maximum(self.assignment, 0)]
@@ -244,7 +255,9 @@ class World:
             self._observation = _observe(self.instance, step, self.positions, self.active,
                                          self.assignment, self.instance.obstacles_at(step),
                                          self.rng, self.limits, self.flown,
-                                         reassign=self._planner_assigns)
+                                         reassign=self._planner_assigns,
+                                         holding=self.holding,
+                                         settle=self._settles())
         return self._observation
 
     def step(self, plan: Plan, plan_time: float = 0.0) -> StepOutcome:
@@ -307,6 +320,7 @@ class World:
             plan_time=plan_time, feasible=plan.feasible, min_separation=sep,
             min_clearance=clear, positions=new_pos.copy(), obstacle_centers=new_centers,
             assignment=self.assignment.copy(), active=active.copy(), leg=self.leg,
+            holding=self.holding,
             tracking_error=tracking, separation_shortfall=sep_short,
             clearance_shortfall=clear_short, elevations=elevations)
 
@@ -321,7 +335,15 @@ class World:
             what = f"obstacle {co}" if co < len(radii) else f"cylinder {co - len(radii)}"
             self.collision = f"UAV {cu} entered {what} at step {step}"
         else:
-            self._arrive(bool(np.all(goal[active] <= run.arrival_tolerance)))
+            arrived = bool(np.all(goal[active] <= run.arrival_tolerance))
+            if arrived and self._settles() and self.limits.dynamics is not None \
+                    and self.plant.name == "kinematic":
+                # a hold under acceleration limits begins at rest (planners.hold); a
+                # physics plant's measured velocity never settles that low, so there the
+                # hold begins on arrival, as without limits
+                flown = np.linalg.norm(self.flown[active], axis=1)
+                arrived = bool(np.all(flown <= HOLD_SPEED))
+            self._arrive(arrived)
         self.step_index = step + 1
         self._observation = None
         if self.outcome is None:
@@ -551,7 +573,8 @@ def _checks(start: np.ndarray, end: np.ndarray, path: np.ndarray | None,
 def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
              assignment: np.ndarray, centers: np.ndarray, rng: np.random.Generator,
              limits: Limits | None = None, flown: np.ndarray | None = None, *,
-             reassign: bool = False) -> Observation:
+             reassign: bool = False, holding: bool = False, settle: bool = False
+             ) -> Observation:
     """O(t) and the swarm state as the planner sees them (faults applied), with the limits
     the plant has the planner plan with (the scenario's when None), each UAV's flown
     velocity ((N, D) m/s, zeros when None) and whether the planner may re-assign. In 3D the
@@ -611,6 +634,8 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         cylinder_z=None if cylinders is None else cylinders.z,
         **mixed,
         reassign=reassign,
+        holding=holding,
+        settle=settle,
     )
 
 
