@@ -146,7 +146,7 @@ def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
 # The library's errors of bad input, by module and class: each is reported as one line, exit
 # status 2. A module not imported yet raised none of them, so none is imported to check.
 _INPUT_ERRORS = (("eospp.scenario.errors", "ScenarioError"),
-                 ("eospp.planners.base", "PlannerUnavailable"),
+                 ("eospp.planners.errors", "PlannerUnavailable"),
                  ("eospp.experiments.runner", "SweepError"),
                  ("eospp.experiments.executors", "ExecutorError"),
                  ("eospp.results.files", "FolderRefused"))

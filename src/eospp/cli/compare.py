@@ -36,7 +36,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                        description="EOSPP side by side with the planners people use "
                        "instead, on the same seeds.")
     p.add_argument("--planners", default=",".join(DEFAULT_PLANNERS), metavar="LIST",
-                   help=f"comma-separated planners (default {','.join(DEFAULT_PLANNERS)})")
+                   help="comma-separated planners, variants among them (eospp:paper, "
+                        "eospp:no-es, eospp:h1, eospp:horizon=3: eospp planners show eospp; "
+                        f"default {','.join(DEFAULT_PLANNERS)})")
     p.add_argument("--scenarios", default=",".join(DEFAULT_SCENARIOS), metavar="LIST",
                    help="comma-separated built-in names or TOML files (default "
                         f"{','.join(DEFAULT_SCENARIOS)})")
@@ -59,13 +61,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from eospp.scenario import ScenarioError
 
     planners = parse_list(args.planners, "planners")
+    check_planners(planners)  # the names, before the scenarios are built
     try:
         scenarios = load_scenarios(parse_list(args.scenarios, "scenarios"))
     except ScenarioError as exc:
         raise UsageError(f"--scenarios: {exc}") from None
     if len({s.name for s in scenarios}) != len(scenarios):
         raise UsageError("--scenarios: two scenarios share a name")
-    check_planners(planners, scenarios[0])
+    check_planners(planners, scenarios)
     opts = sweep_options(args)
     out = opts.pop("out")
     try:

@@ -45,14 +45,17 @@ def cmd_planners(args: argparse.Namespace) -> int:
         print(f"needs:        {', '.join(entry.needs) or 'nothing beyond eospp'}"
               + (f" (missing: {entry.missing()}; {entry.extra})" if entry.missing() else ""))
         print(f"source:       {terminal_safe(entry.source)}")
-        if entry.parameters is not None and dataclasses.is_dataclass(entry.parameters):
+        parameters = entry.parameter_class()
+        if parameters is not None and dataclasses.is_dataclass(parameters):
             print("parameters ([planner] table):")
-            for f in dataclasses.fields(entry.parameters):
+            for f in dataclasses.fields(parameters):
                 default = (f.default if f.default is not dataclasses.MISSING else
                            f.default_factory() if f.default_factory is not dataclasses.MISSING
                            else "required")
                 shown = default.value if isinstance(default, enum.Enum) else default
                 print(f"  {f.name} = {terminal_safe(repr(shown))}")
+        if entry.takes_variants():
+            _print_variants(entry.name.partition(":")[0])
         return EXIT_OK
     if args.name:
         raise UsageError(f"eospp planners: unexpected {args.name!r} (did you mean 'show'?)")
@@ -61,3 +64,15 @@ def cmd_planners(args: argparse.Namespace) -> int:
         print(f"{terminal_safe(name):<14s} {_capabilities(entry):<40s} "
               f"{terminal_safe(entry.description)}")
     return EXIT_OK
+
+
+def _print_variants(name: str) -> None:
+    """The named variants and the parameters a variant `NAME:KEY=VALUE` overrides."""
+    from eospp.planners.variants import NAMED_DESCRIPTIONS, PARAMETERS
+
+    print(f"variants ({name}:VARIANT, parts joined by ':', a later one winning):")
+    for variant, text in NAMED_DESCRIPTIONS.items():
+        print(f"  {name}:{variant:<14s} {text}")
+    print(f"overridable parameters ({name}:KEY=VALUE):")
+    for p in PARAMETERS.values():
+        print(f"  {p.name:<21s} {p.range_text():<26s} {p.description}")

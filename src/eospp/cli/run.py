@@ -24,8 +24,8 @@ HELP = "fly one run and report its metrics"
 
 
 def add_parser(sub: Any) -> None:
-    from eospp.planners.settings import PlannerSettings, Preset
-    from eospp.problem.step import CollisionCheck
+    from eospp.planners.variants import DEFAULT_HORIZON, DEFAULT_PRESET, Preset
+    from eospp.problem.collision import CollisionCheck
     from eospp.world.registry import PLANNER_NAMES
 
     run = sub.add_parser("run", help=HELP)
@@ -33,8 +33,9 @@ def add_parser(sub: Any) -> None:
     src.add_argument("file", nargs="?", metavar="FILE.toml", help="a scenario file")
     src.add_argument("--scenario", metavar="NAME", help="a built-in scenario (eospp scenarios)")
     run.add_argument("--planner", default="eospp", metavar="NAME",
-                     help=f"{', '.join(PLANNER_NAMES)}, a plug-in, or module:Class "
-                          "(eospp planners; default eospp)")
+                     help=f"{', '.join(PLANNER_NAMES)}, a plug-in, a variant NAME:VARIANT "
+                          "(eospp:paper, eospp:no-es, eospp:horizon=3; eospp planners show "
+                          "eospp), or module:Class (eospp planners; default eospp)")
     run.add_argument("--seed", type=nonneg_int, default=0, metavar="S")
     add_budget_options(run)
     run.add_argument("--collision-check", choices=tuple(CollisionCheck),
@@ -42,9 +43,9 @@ def add_parser(sub: Any) -> None:
     run.add_argument("--plant", choices=("kinematic", "pyflyt"),
                      help="what flies the commands: eq. (2) (default) or simulated "
                           "quadrotors (pip install 'eospp[pyflyt]'; docs/dynamics.md)")
-    default = PlannerSettings().preset
+    default = DEFAULT_PRESET
     described = {Preset.GUIDED: "geodesic guidance round the obstacles, a "
-                                f"{PlannerSettings().horizon}-step horizon, makespan-first "
+                                f"{DEFAULT_HORIZON}-step horizon, makespan-first "
                                 "assignment",
                  Preset.PAPER: "the paper's ES exactly",
                  Preset.FAST: "per-UAV coevolution, docs/performance.md"}
@@ -94,14 +95,10 @@ def _scenario_from_args(args: argparse.Namespace) -> Any:  # Scenario
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from eospp.planners.eospp import deadline_warning
-    from eospp.results.metrics import result_summary
-    from eospp.results.storage import write_run
-    from eospp.world.loop import run
-    from eospp.world.registry import default_budget, lookup
+    from eospp.world.registry import lookup
 
-    try:
-        lookup(args.planner)
+    try:  # before anything is imported for the flight: a bad name answers at once
+        entry = lookup(args.planner)
     except ValueError as exc:
         raise UsageError(f"--planner: {exc}") from None
     scenario = _scenario_from_args(args)
@@ -113,13 +110,23 @@ def cmd_run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         scenario = replace(scenario, plant=replace(scenario.plant, kind=args.plant))
+    try:
+        entry.check_settings(scenario)
+    except ValueError as exc:
+        raise UsageError(f"--planner: {exc}") from None
     if (args.animate or args.export) and args.out is None:
         raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
     formats = _export_formats(args.export)
     out = check_out_dir(args.out, folders=_export_folders(formats))
+    from eospp.planners.eospp import deadline_warning
+    from eospp.results.metrics import result_summary
+    from eospp.results.storage import write_run
+    from eospp.world.loop import run
+    from eospp.world.registry import default_budget
+
     budget = budget_from_args(args)
     used = budget or default_budget(scenario)
-    if args.planner == "eospp" and (
+    if args.planner.partition(":")[0] == "eospp" and (
             warning := deadline_warning(len(scenario.start_positions()), used)) is not None:
         print(f"eospp: warning: {warning}", file=sys.stderr)
     progress = None if args.json or not sys.stdout.isatty() else StepProgress(

@@ -97,18 +97,22 @@ def load_scenarios(names: Sequence[str]) -> list[Scenario]:
     return [load_scenario(n) if n.endswith(".toml") else builtin_scenario(n) for n in names]
 
 
-def check_planners(names: Sequence[str], scenario: Scenario) -> None:
+def check_planners(names: Sequence[str], scenarios: Sequence[Scenario] = ()) -> None:
     """Every planner known and installed, before any run starts; raises SweepError for an
-    unknown one and PlannerUnavailable for one whose extra is missing (a planner that does
-    not fly `scenario`'s dimension passes: its cells are n/a)."""
-    from eospp.world.registry import applicable, lookup
+    unknown one or a variant whose overrides contradict a scenario's `[planner]` table
+    (lambda below mu), and PlannerUnavailable for one whose extra is missing (a planner
+    that does not fly a scenario's dimension passes: its cells are n/a). Without scenarios:
+    the names only (imports nothing of the planners)."""
+    from eospp.world.registry import lookup
 
     for name in names:
         try:
-            lookup(name)
+            entry = lookup(name)
+            entry.check_installed()
+            for scenario in scenarios:
+                entry.check_settings(scenario)
         except ValueError as exc:
             raise SweepError(f"--planners: {exc}") from None
-        applicable(name, scenario)
 
 
 def step_times(sweep: Sweep, records: Sequence[Mapping[str, Any]]

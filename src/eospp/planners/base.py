@@ -18,25 +18,10 @@ from eospp.observation import (
     required_separation,
     velocity_3d,
 )
+from eospp.planners.errors import PEER_EXTRA, PlannerUnavailable
+from eospp.planners.errors import NotApplicable as NotApplicable  # the errors' one home
+from eospp.planners.errors import supports_mixed_swarms as supports_mixed_swarms
 from eospp.problem.step import StepProblem
-
-PEER_EXTRA = 'pip install "eospp[peers]"'
-
-
-class PlannerUnavailable(RuntimeError):
-    """A planner whose optional dependency is not installed (one line, CLI exit status 2)."""
-
-
-class NotApplicable(PlannerUnavailable):
-    """A planner that cannot fly a scenario as posed (a 2D-only planner on a 3D scenario, a
-    mixed swarm for a planner without per-UAV speed levels and radii): one line naming
-    both, CLI exit status 2; `eospp compare` reports the cell as "n/a"."""
-
-
-def supports_mixed_swarms(planner: object) -> bool:
-    """Whether a planner (class or instance) plans with each UAV's own speed levels and
-    radius: its class attribute `mixed_swarms` (absent: False)."""
-    return bool(getattr(planner, "mixed_swarms", False))
 
 
 def check_dimension(observation: Observation, planner: object) -> None:

@@ -69,7 +69,7 @@ def _require_qpsolvers():
 
     module = require_extra("qpsolvers", "cbf")
     if SOLVER not in module.available_solvers:
-        from eospp.planners.base import PlannerUnavailable
+        from eospp.planners.errors import PlannerUnavailable
 
         raise PlannerUnavailable(f"planner 'cbf' needs the {SOLVER} QP solver: "
                                  'pip install "eospp[peers]"')

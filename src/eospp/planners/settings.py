@@ -4,20 +4,11 @@ and The ES)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import StrEnum
 
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.es import ESConfig
-from eospp.problem.step import CollisionCheck
-
-
-class Preset(StrEnum):
-    """The optimiser behind the `eospp` planner."""
-
-    PAPER = "paper"  # the ES of docs/model.md, The ES, exactly as the paper states it
-    FAST = "fast"  # eospp.optimizers.coevolution (ours)
-    GUIDED = "guided"  # ours, the default: geodesic guidance, a multi-step horizon, the
-    # optimiser picked by swarm size (eospp.planners.guided)
+from eospp.planners.variants import DEFAULT_HORIZON, DEFAULT_PRESET, MAX_HORIZON, Preset
+from eospp.problem.collision import CollisionCheck
 
 
 @dataclass(frozen=True)
@@ -32,8 +23,9 @@ class PlannerSettings:
     budget: Budget | None = None  # None: one planning interval of wall clock
     fallback: bool = True  # ours: try a fixed safe set when the ES ends infeasible
     disturbance_observer: bool = True  # ours: the fallback predicts the drift seen last step
-    preset: Preset = Preset.GUIDED
-    horizon: int = 5  # steps each candidate is scored over (guided preset only; 1: one step)
+    preset: Preset = DEFAULT_PRESET
+    horizon: int = DEFAULT_HORIZON  # steps each candidate is scored over (guided preset
+    # only; 1: one step)
 
     def __post_init__(self) -> None:
         for name, kind in (("collision_check", CollisionCheck), ("preset", Preset)):
@@ -47,8 +39,9 @@ class PlannerSettings:
             raise ValueError(f"PlannerSettings.budget: must be an eospp.Budget or None, got "
                              f"{type(self.budget).__name__}")
         h = self.horizon
-        if isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= 50:
-            raise ValueError(f"PlannerSettings.horizon: must be an integer in [1, 50], got {h!r}")
+        if isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= MAX_HORIZON:
+            raise ValueError(f"PlannerSettings.horizon: must be an integer in [1, {MAX_HORIZON}], "
+                             f"got {h!r}")
         if not isinstance(self.es, ESConfig):
             raise ValueError(f"PlannerSettings.es: must be an ESConfig, got "
                              f"{type(self.es).__name__}")

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
-from enum import StrEnum
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -24,6 +23,7 @@ from scipy.spatial import cKDTree
 from eospp import kernels, portable
 from eospp.geometry.distance import cylinder_distance
 from eospp.geometry.heading import velocity_3d
+from eospp.problem.collision import CollisionCheck
 from eospp.problem.dynamics import (
     Dynamics,
     achieved_velocity,
@@ -81,13 +81,6 @@ def _pair_bound(positions: np.ndarray, radius: float) -> int:
 BRAKING_MARGIN = 1e-6  # m: the braking manoeuvre keeps each margin plus this, so that the
 # rounding of the positions it reaches (~1e-15 m) cannot take the next step's braking
 # candidate below the margin itself
-
-
-class CollisionCheck(StrEnum):
-    """How the hard constraints are measured over a step."""
-
-    SWEPT = "swept"  # minimum distance over the whole straight-line motion
-    ENDPOINT = "endpoint"  # predicted end points only, as in the paper's formulation
 
 
 @dataclass(frozen=True, slots=True)

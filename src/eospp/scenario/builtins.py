@@ -32,9 +32,10 @@ def builtin_text(name: str) -> str:
 
 def builtin_scenario(name: str) -> Scenario:
     """A built-in scenario by name (`calm`, `obstacle`, `obstacle-blocking`, `wind`, …)."""
+    text = builtin_text(name)  # an unknown name answers before the model is imported
     from eospp.scenario.reader import parse_scenario  # the model and numpy: not to list names
 
-    return parse_scenario(builtin_text(name), default_name=name, source=f"{name}.toml")
+    return parse_scenario(text, default_name=name, source=f"{name}.toml")
 
 
 def builtin_description(name: str) -> str:

@@ -27,6 +27,7 @@ from eospp.observation import MAX_MAGNITUDE, Limits, check_limits, required_sepa
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.es import ESConfig
 from eospp.planners.settings import PlannerSettings, Preset
+from eospp.planners.variants import MAX_ES_SIZE, MAX_HORIZON
 from eospp.problem.assignment import AssignmentRule
 from eospp.problem.dynamics import Dynamics, braking_problem
 from eospp.problem.step import CollisionCheck
@@ -55,7 +56,6 @@ MAX_COUNT = 10**9  # any integer in a file (steps, sizes, indices)
 MAX_UAVS = 10_000  # swarm size: the assignment of 10,000 UAVs takes 5-25 s, of 100,000
 # about 450 s (benchmarks/assignment_scale.py), so the loader refuses more
 MAX_RANDOM_OBSTACLES = 10_000
-MAX_ES_SIZE = 100_000  # mu, lambda, tournament size: beyond this one generation exhausts memory
 NEEDS_3D = "only in a 3D workspace (three rows in workspace.bounds)"
 
 
@@ -289,8 +289,9 @@ def _planner(t: _Table) -> PlannerSettings:
 
 def _horizon(t: _Table, default: int) -> int:
     value = t.integer("horizon", default, minimum=1)
-    if value > 50:
-        raise ScenarioError(f"{t._field('horizon')}: must be <= 50 steps, got {value}")
+    if value > MAX_HORIZON:
+        raise ScenarioError(f"{t._field('horizon')}: must be <= {MAX_HORIZON} steps, got "
+                            f"{value}")
     return value
 
 

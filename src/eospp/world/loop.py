@@ -47,7 +47,7 @@ from eospp.problem.assignment import AssignmentRule, assign, assign_targets, tra
 from eospp.scenario import Instance, Scenario
 from eospp.world.plants import Plant, make_plant
 from eospp.world.record import Outcome, RunResult, StepRecord
-from eospp.world.registry import make_planner
+from eospp.world.registry import lookup, make_planner
 
 DENSE_CHECK_UP_TO = 64  # UAVs; above this the executed-motion check uses a k-d tree
 SPEED_TOLERANCE = 1e-6  # relative: a mixed swarm's commanded speed may exceed its UAV's top
@@ -447,8 +447,9 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
 
 def _fly(instance: Instance, planner: Planner, *, rng: np.random.Generator | None,
          seed: int | None, on_step: Callable[[StepOutcome], None] | None,
-         name: str | None = None) -> RunResult:
-    """`simulate` of an instance whose scenario is valid."""
+         name: str | None = None, label: str | None = None) -> RunResult:
+    """`simulate` of an instance whose scenario is valid; the record names the planner
+    `label`, else its `name` attribute, else `name`."""
     world = World(instance, rng, assign=getattr(planner, "assign", assign_targets),
                   planner_assigns=True)
     # One record per completed step, appended in a single call: a Ctrl-C between two steps
@@ -469,7 +470,7 @@ def _fly(instance: Instance, planner: Planner, *, rng: np.random.Generator | Non
         outcome = Outcome.INTERRUPTED
     finally:
         world.close()
-    label = getattr(planner, "name", None) or name or type(planner).__name__
+    label = label or getattr(planner, "name", None) or name or type(planner).__name__
     return run_result(world, records, planner=label, seed=seed, outcome=outcome)
 
 
@@ -641,5 +642,6 @@ def run(scenario: Scenario, planner: str = "eospp", seed: int = 0,
     world_ss, planner_ss, fault_ss = np.random.SeedSequence(seed).spawn(3)
     instance = scenario.instantiate(np.random.default_rng(world_ss))
     p = make_planner(planner, scenario, np.random.default_rng(planner_ss), budget)
+    variant = lookup(planner).variant is not None  # recorded by the name it was asked by
     return _fly(instance, p, rng=np.random.default_rng(fault_ss), seed=seed, on_step=on_step,
-                name=planner)
+                name=planner, label=planner if variant else None)

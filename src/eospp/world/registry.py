@@ -11,7 +11,11 @@ a scenario builds nothing. Besides the built-ins, a name can be:
 - a plug-in: an entry point of the group `eospp.planners` in any installed package, whose
   object is a planner class (or factory) as below; loaded the first time an unknown name is
   looked up or the planners are listed;
-- `module:Attribute`, a planner class (or factory) importable from `module`.
+- a variant `NAME:VARIANT` of a planner whose parameters are the `[planner]` table (eospp,
+  baseline): a preset, a named ablation or `KEY=VALUE` overrides after the colon, joined by
+  colons (`eospp:paper`, `eospp:no-es`, `eospp:horizon=3:mu=10`; `eospp.planners.variants`);
+- `module:Attribute`, a planner class (or factory) importable from `module`: a name with a
+  colon whose part before the first colon is no planner's name.
 
 A factory is called as `factory(scenario, rng, budget)` and returns a planner (an object
 with `plan(observation) -> Plan`, `eospp.planners.base.Planner`). A planner class given as a
@@ -27,23 +31,30 @@ import importlib.util
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from importlib import metadata
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from eospp.optimizers.budget import Budget
-from eospp.planners.base import (
+from eospp.planners.errors import (
     PEER_EXTRA,
     NotApplicable,
-    Planner,
     PlannerUnavailable,
     supports_mixed_swarms,
 )
-from eospp.planners.settings import PlannerSettings
-from eospp.scenario import Scenario
+from eospp.planners.variants import Variant
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from eospp.optimizers.budget import Budget
+    from eospp.planners.base import Planner
+    from eospp.scenario import Scenario
 
 ENTRY_POINT_GROUP = "eospp.planners"
 
-Factory = Callable[[Scenario, np.random.Generator, Budget], Planner]
+Factory = Callable[["Scenario", "np.random.Generator", "Budget"], "Planner"]
+
+#: The `[planner]` table's dataclass, by name: the parameters of eospp and baseline, and what
+#: a variant (`eospp:paper`, `eospp:horizon=3`) overrides. Imported only when it is read.
+PLANNER_SETTINGS = "eospp.planners.settings:PlannerSettings"
 
 
 @dataclass(frozen=True)
@@ -58,7 +69,33 @@ class PlannerEntry:
     needs: tuple[str, ...] = ()  # modules of optional packages it imports
     extra: str = PEER_EXTRA  # how to install them
     source: str = "built-in"  # built-in, registered, a plug-in's distribution, or module:name
-    parameters: type | None = None  # a dataclass whose fields are its scenario parameters
+    parameters: type | str | None = None  # a dataclass whose fields are its scenario
+    # parameters, or its "module:Class" (imported when read: `parameter_class`)
+    variant: Variant | None = None  # the overrides of a variant (`eospp:paper`), else None
+
+    def parameter_class(self) -> type | None:
+        """The dataclass of its parameters (imported now if given by name), else None."""
+        if not isinstance(self.parameters, str):
+            return self.parameters
+        module, _, attribute = self.parameters.partition(":")
+        return getattr(importlib.import_module(module), attribute)  # type: ignore[no-any-return]
+
+    def takes_variants(self) -> bool:
+        """Whether `NAME:VARIANT` names a variant of it: its parameters are the `[planner]`
+        table (`PLANNER_SETTINGS`), which variants override."""
+        p = self.parameters
+        named = p if isinstance(p, str) else (
+            f"{p.__module__}:{p.__qualname__}" if p is not None else "")
+        return named == PLANNER_SETTINGS
+
+    def check_settings(self, scenario: Scenario) -> None:
+        """ValueError (one line, naming the planner) when the variant's overrides contradict
+        the scenario's `[planner]` table (lambda below mu); nothing for a plain planner."""
+        if self.variant is not None:
+            try:
+                self.variant.settings(scenario.planner)
+            except ValueError as exc:
+                raise ValueError(f"planner {self.name!r} on {scenario.name!r}: {exc}") from None
 
     def missing(self) -> str | None:
         """The first module of `needs` that cannot be found, else None (nothing imported)."""
@@ -93,13 +130,13 @@ _PLUGINS_LOADED = False
 def register_planner(name: str, factory: Factory, *, description: str = "",
                      dimensions: tuple[int, ...] = (2,), mixed_swarms: bool = False,
                      needs: tuple[str, ...] = (), extra: str = PEER_EXTRA,
-                     source: str = "registered", parameters: type | None = None
+                     source: str = "registered", parameters: type | str | None = None
                      ) -> PlannerEntry:
     """Make `name` a planner of this process (`eospp.run`, `simulate`, the environments;
     not a sweep's worker processes: those need a plug-in or `module:Class`); returns its
     entry. A name of the built-ins or one
     already registered is refused (ValueError), as is one with a colon (reserved for
-    `module:Attribute`)."""
+    variants, `NAME:VARIANT`, and `module:Attribute`)."""
     if not name or ":" in name or name != name.strip():
         raise ValueError(f"planner name {name!r}: must be non-empty, without ':' or spaces "
                          "around it")
@@ -168,18 +205,62 @@ def _broken(name: str, dist: str, exc: Exception) -> Factory:
     return factory
 
 
+_VARIANTS: dict[str, PlannerEntry] = {}
+
+
 def lookup(name: str) -> PlannerEntry:
-    """The entry of a planner name (built-in, registered, plug-in or `module:Attribute`);
-    ValueError, one line naming the choices, for an unknown one."""
+    """The entry of a planner name (built-in, registered, plug-in, a variant `NAME:VARIANT`
+    or `module:Attribute`); ValueError, one line naming the choices, for an unknown one.
+
+    A name with a colon is a variant when what precedes the first colon is a planner's
+    name (`eospp:paper`, `eospp:horizon=3`), else `module:Attribute`. Checking a name
+    imports nothing of the planners (a plug-in's or a module's name imports that)."""
     if name in _REGISTRY:
         return _REGISTRY[name]
+    if name in _VARIANTS:
+        return _VARIANTS[name]
     if ":" in name:
+        prefix, _, rest = name.partition(":")
+        if prefix not in _REGISTRY:
+            _load_plugins()
+        if prefix in _REGISTRY:
+            return _variant(_REGISTRY[prefix], name, rest)
         return _from_module(name)
     _load_plugins()
     if name in _REGISTRY:
         return _REGISTRY[name]
     raise ValueError(f"unknown planner {name!r} (choose from {', '.join(planner_names())}, "
-                     "or give module:Class)")
+                     "a variant such as eospp:paper, or module:Class)")
+
+
+def _variant(base: PlannerEntry, name: str, text: str) -> PlannerEntry:
+    """The entry of `base`'s variant `text` (after the colon of `name`)."""
+    if not base.takes_variants():
+        raise ValueError(f"planner {name!r}: {base.name!r} has no [planner] parameters to "
+                         f"override (variants are of {', '.join(variant_bases())})")
+    variant = Variant.parse(base.name, text)
+    overrides = ", ".join(f"{k}={_shown(v)}" for k, v in variant.values().items())
+    entry = replace(base, name=name, factory=_variant_factory(base.factory, variant),
+                    description=f"{base.name} with {overrides}",
+                    source=f"variant of {base.name}", variant=variant)
+    _VARIANTS[name] = entry
+    return entry
+
+
+def _shown(value: object) -> str:
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def _variant_factory(factory: Factory, variant: Variant) -> Factory:
+    def build(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
+        changed = replace(scenario, planner=variant.settings(scenario.planner))
+        return factory(changed, rng, variant.budget(budget))
+    return build
+
+
+def variant_bases() -> tuple[str, ...]:
+    """The planners that take variants (`NAME:VARIANT`): those of the `[planner]` table."""
+    return tuple(n for n, e in _REGISTRY.items() if e.takes_variants())
 
 
 def _from_module(name: str) -> PlannerEntry:
@@ -214,6 +295,8 @@ def planner_dimensions(planner: Planner) -> tuple[int, ...]:
 
 def default_budget(scenario: Scenario) -> Budget:
     """The scenario's `[planner]` budget, else one planning interval of wall clock."""
+    from eospp.optimizers.budget import Budget
+
     return scenario.planner.budget or Budget(seconds=scenario.limits.tau)
 
 
@@ -228,6 +311,7 @@ def make_planner(name: str, scenario: Scenario, rng: np.random.Generator,
     reason = entry.not_applicable(scenario)
     if reason:
         raise NotApplicable(reason)
+    entry.check_settings(scenario)
     return entry.factory(scenario, rng, budget or default_budget(scenario))
 
 
@@ -309,10 +393,10 @@ for _name, _factory, _description, _dims, _mixed, _needs in (
 ):
     register_planner(_name, _factory, description=_description, dimensions=_dims,
                      mixed_swarms=_mixed, needs=_needs, source="built-in",
-                     parameters=PlannerSettings if _name in ("eospp", "baseline") else None)
+                     parameters=PLANNER_SETTINGS if _name in ("eospp", "baseline") else None)
 
 PLANNER_NAMES = tuple(_REGISTRY)  # the built-ins
 
 __all__ = ["ENTRY_POINT_GROUP", "PLANNER_NAMES", "NotApplicable", "PlannerEntry",
            "PlannerUnavailable", "applicable", "default_budget", "lookup", "make_planner",
-           "planner_dimensions", "planner_names", "register_planner"]
+           "planner_dimensions", "planner_names", "register_planner", "variant_bases"]
