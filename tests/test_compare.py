@@ -98,12 +98,17 @@ def _short_scenario(path) -> str:
     return str(path)
 
 
-def _compare(tmp_path, planners: str, scenarios: str) -> str:
+def _compare(tmp_path, planners: str, scenarios: str, *extra: str) -> str:
     out = tmp_path / "D"
     assert cli.main(["compare", "--planners", planners, "--scenarios", scenarios, "--runs",
-                     "1", "--generations", "1", "--workers", "1", "--out", str(out)]) == 0
+                     "1", "--generations", "1", "--workers", "1", "--out", str(out),
+                     *extra]) == 0
     assert (out / "comparison.png").stat().st_size > 0
     assert (out / "comparison.csv").exists()
+    if "--sizes" in extra:
+        assert (out / "sizes.png").stat().st_size > 0
+    if "md,tex" in extra:
+        assert (out / "comparison.tex").read_text().startswith("\\begin{tabular}")
     return (out / "comparison.md").read_text(encoding="utf-8")
 
 
@@ -144,15 +149,21 @@ def test_wilson_interval_matches_its_closed_form():
 def test_comparison_figure_writes_n_a_and_hatches_successes_with_violations():
     from dataclasses import replace
 
-    from eospp.experiments.compare import Row, comparison_figure, not_applicable_row
+    from eospp.experiments.compare import (
+        Distributions,
+        Row,
+        comparison_figure,
+        not_applicable_row,
+    )
 
     base = replace(not_applicable_row("calm", "a"), applicable=True, runs=4, successes=3,
                    success_rate=0.75, success_ci_low=0.3, success_ci_high=0.95,
                    plan_time_ms_median=1.0, plan_time_ms_p99=2.0)
     rows: list[Row] = [replace(base, successes_with_violations=1),
                        not_applicable_row("calm", "b")]
-    fig = comparison_figure(rows, {"a": [1.1, 1.2, 1.3]})
-    top, middle, bottom = fig.axes
+    fig = comparison_figure(rows, Distributions({"a": [1.1, 1.2, 1.3]}, {"a": [1.05]},
+                                                {"a": [1.2, 0.9], "b": []}))
+    top, middle, path, separation, bottom = fig.axes
     texts = [t.get_text() for t in top.texts]
     assert "n/a" in texts and "3/4" in texts
     bars = [p for p in top.patches if p.get_height() > 0]
@@ -160,7 +171,56 @@ def test_comparison_figure_writes_n_a_and_hatches_successes_with_violations():
     hatched = [v for p in bars if p.get_hatch() for v in (p.get_y(), p.get_height())]
     assert solid == pytest.approx([0.5]) and hatched == pytest.approx([0.5, 0.25])
     assert "no successful run" in [t.get_text() for t in middle.texts]  # planner b
+    assert "no successful run" in [t.get_text() for t in path.texts]
+    assert "no finished run" in [t.get_text() for t in separation.texts]
+    assert len(separation.lines) > 1  # a box drawn for a, and the line at d_uav
     assert "n/a" in [t.get_text() for t in bottom.texts]
     assert bottom.get_yscale() == "log"
     empty = comparison_figure([not_applicable_row("calm", "b")])
-    assert empty.axes[2].get_yscale() == "linear"
+    assert empty.axes[4].get_yscale() == "linear"
+
+
+def test_a_size_sweep_whose_cells_are_all_n_a_writes_every_output(tmp_path):
+    pytest.importorskip("pyrvo")  # orca, 2D only
+    table = _compare(tmp_path, "orca,orca-levels", "3d-calm", "--sizes", "9,18", "--table",
+                     "md,tex")
+    assert "| 3d-calm@18 | orca | n/a |" in table
+    assert "3d-calm@9 & orca & \\multicolumn{6}{c}{n/a}" in (tmp_path / "D" /
+                                                            "comparison.tex").read_text()
+
+
+def test_a_size_sweep_whose_runs_all_fail_writes_every_output(tmp_path, monkeypatch):
+    here = str(Path(__file__).parent)
+    monkeypatch.syspath_prepend(here)
+    monkeypatch.setenv("PYTHONPATH", here)  # the spawned worker imports test_compare:Crash
+    table = _compare(tmp_path, "capt,test_compare:Crash", _short_scenario(tmp_path / "s.toml"),
+                     "--sizes", "4,9", "--table", "md,tex")
+    assert "| short@9 | capt | 1 | 0.00 (0/1) |" in table
+    assert "| short@4 | test_compare:Crash | 1 | 0.00 (0/1) (1 error) |" in table
+
+
+def test_the_size_figure_draws_what_it_has_and_lists_what_it_has_not():
+    from dataclasses import replace
+
+    from eospp.experiments.compare import not_applicable_row, size_figure
+
+    ok = replace(not_applicable_row("s@10", "a"), applicable=True, runs=2, successes=2,
+                 success_rate=1.0, steps_mean=50.0, steps_std=2.0, makespan_lower_bound=45.0,
+                 plan_time_ms_median=1.0, plan_time_ms_p99=3.0)
+    rows = [ok, replace(ok, scenario="s@100", steps_mean=80.0, plan_time_ms_median=9.0),
+            replace(ok, scenario="s@1000", steps_mean=math.nan, steps_std=math.nan),  # failed
+            not_applicable_row("s@10", "b"), not_applicable_row("s@100", "b")]
+    sizes = {"s@10": 10, "s@100": 100, "s@1000": 1000}
+    left, right = size_figure(rows, sizes).axes
+    assert left.get_xscale() == left.get_yscale() == "log"
+    assert right.get_xscale() == right.get_yscale() == "log"
+    shown = " ".join(t.get_text() for t in left.texts)
+    assert "a N=1000" in shown and "b N=10" in shown
+    assert [len(c.lines[0].get_xdata()) for c in right.containers
+            if c.get_label() == "a"] == [3]  # the failed N is timed all the same
+    assert [len(c.lines[0].get_xdata()) for c in left.containers
+            if c.get_label() == "a"] == [2]
+    empty_left, empty_right = size_figure(rows[3:], sizes).axes
+    assert [t.get_text() for t in empty_left.texts] == ["no successful run"]
+    assert [t.get_text() for t in empty_right.texts] == ["no step timed"]
+    assert empty_left.get_yscale() == "linear"

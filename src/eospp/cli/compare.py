@@ -19,6 +19,7 @@ from eospp.cli.options import (
 from eospp.results.text import counted
 
 HELP = "EOSPP beside ORCA, a CBF filter, CAPT and the baseline"
+SIZE_SCENARIO = "scale-100"  # what --sizes scales when no --scenarios is given
 
 
 def parse_list(text: str, what: str) -> list[str]:
@@ -26,6 +27,32 @@ def parse_list(text: str, what: str) -> list[str]:
     if not items:
         raise UsageError(f"--{what}: give at least one name")
     return list(dict.fromkeys(items))
+
+
+def parse_sizes(text: str) -> list[int]:
+    """--sizes: distinct integers >= 1, in the order given."""
+    sizes = []
+    for word in parse_list(text, "sizes"):
+        try:
+            n = int(word)
+        except ValueError:
+            raise UsageError(f"--sizes: expected integers, got {word!r}") from None
+        if n < 1:
+            raise UsageError(f"--sizes: a size must be >= 1, got {n}")
+        sizes.append(n)
+    return sizes
+
+
+def parse_tables(text: str) -> list[str]:
+    """--table: formats among md and tex."""
+    from eospp.experiments.compare import TABLE_FORMATS
+
+    tables = parse_list(text, "table")
+    for name in tables:
+        if name not in TABLE_FORMATS:
+            raise UsageError(f"--table: unknown format {name!r} (choose from "
+                             f"{', '.join(TABLE_FORMATS)})")
+    return tables
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -39,9 +66,17 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                    help="comma-separated planners, variants among them (eospp:paper, "
                         "eospp:no-es, eospp:h1, eospp:horizon=3: eospp planners show eospp; "
                         f"default {','.join(DEFAULT_PLANNERS)})")
-    p.add_argument("--scenarios", default=",".join(DEFAULT_SCENARIOS), metavar="LIST",
+    p.add_argument("--scenarios", metavar="LIST",
                    help="comma-separated built-in names or TOML files (default "
                         f"{','.join(DEFAULT_SCENARIOS)})")
+    p.add_argument("--sizes", metavar="LIST",
+                   help="comma-separated swarm sizes N: each scenario flown at each N (a "
+                        "grid keeps its spacing, a ring its arc; named NAME@N), and "
+                        f"sizes.FORMAT drawn: makespan and compute vs N (default scenario "
+                        f"{SIZE_SCENARIO} with --sizes)")
+    p.add_argument("--table", default="md", metavar="FORMATS",
+                   help="table formats, comma-separated: md (comparison.md, always written) "
+                        "and tex (comparison.tex, a LaTeX tabular: mean ± std, runs)")
     add_sweep_options(p, out="comparison")
     p.set_defaults(func=cmd_compare)
     return p
@@ -49,6 +84,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from eospp.experiments.compare import (
+        DEFAULT_SCENARIOS,
         check_planners,
         comparison_files,
         comparison_markdown,
@@ -62,10 +98,18 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     planners = parse_list(args.planners, "planners")
     check_planners(planners)  # the names, before the scenarios are built
+    sizes = parse_sizes(args.sizes) if args.sizes is not None else []
+    tables = parse_tables(args.table)
+    names = args.scenarios or (SIZE_SCENARIO if sizes else ",".join(DEFAULT_SCENARIOS))
     try:
-        scenarios = load_scenarios(parse_list(args.scenarios, "scenarios"))
+        scenarios = load_scenarios(parse_list(names, "scenarios"))
+        if sizes:
+            from eospp.scenario.sizes import with_size
+
+            scenarios = [with_size(s, n) for s in scenarios for n in sizes]
     except ScenarioError as exc:
-        raise UsageError(f"--scenarios: {exc}") from None
+        text = str(exc)
+        raise UsageError(text if text.startswith("--sizes") else f"--scenarios: {text}") from None
     if len({s.name for s in scenarios}) != len(scenarios):
         raise UsageError("--scenarios: two scenarios share a name")
     check_planners(planners, scenarios)
@@ -74,7 +118,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
     try:
         sweep, records, manifest = run_experiment(
             out, scenarios, planners, progress=Progress(),
-            command=command_line("compare", args), outputs=comparison_files(args.format),
+            command=command_line("compare", args),
+            outputs=comparison_files(args.format, tables, bool(sizes)),
+            extra_config={"sizes": {s.name: s.size for s in scenarios}} if sizes else None,
             **opts)
     except KeyboardInterrupt:
         kept = sum(is_finished(r) for r in Sweep(out, make_specs(
@@ -83,14 +129,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
               "(continue with --resume)", file=sys.stderr)
         return EXIT_INTERRUPTED
     t0 = time.perf_counter()
-    rows = write_comparison(out, sweep, records, manifest, args.format)
+    rows = write_comparison(out, sweep, records, manifest, args.format, tables)
+    files = comparison_files(args.format, tables, bool(sizes))
     manifest["outputs"] = {"tables_and_figures_s": round(time.perf_counter() - t0, 3),
-                           "files": ["runs.csv", "comparison.md", "comparison.csv",
-                                     f"comparison.{args.format}"]}
+                           "files": ["runs.csv", *files]}
     write_manifest(out, manifest)
     failed = sum(not is_finished(r) for r in records)
     print(f"{counted(len(records), 'run')} ({failed} failed with an error) in "
-          f"{manifest['wall_time_s']:.0f} s; wrote {out}/runs.csv, comparison.md, "
-          f"comparison.csv, comparison.{args.format}, manifest.json", file=sys.stderr)
+          f"{manifest['wall_time_s']:.0f} s; wrote {out}/runs.csv, {', '.join(files)}, "
+          "manifest.json", file=sys.stderr)
     print(comparison_markdown(rows), end="")
     return EXIT_OK

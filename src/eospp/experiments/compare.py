@@ -250,20 +250,87 @@ def steps_over_bound(records: Sequence[Mapping[str, Any]]) -> dict[str, list[flo
     return ratios
 
 
+def path_over_bound(records: Sequence[Mapping[str, Any]]) -> dict[str, list[float]]:
+    """Per planner, the successful runs' path length over the straight lines of their
+    first assignment, pooled over the scenarios; runs without a positive bound left out."""
+    ratios: dict[str, list[float]] = {}
+    for r in records:
+        if not is_finished(r) or r["outcome"] != "success":
+            continue
+        length, bound = r.get("path_length"), r.get("lower_bound_path_length")
+        if _finite(length) and _finite(bound) and float(bound) > 0:
+            ratios.setdefault(r["planner"], []).append(float(length) / float(bound))
+    return ratios
+
+
+def separation_over_d_uav(sweep: Sweep, records: Sequence[Mapping[str, Any]]
+                          ) -> dict[str, list[float]]:
+    """Per planner, every finished run's minimum separation over its scenario's d_uav
+    (below 1: a safety violation), pooled over the scenarios."""
+    ratios: dict[str, list[float]] = {}
+    for r in records:
+        spec = sweep.spec_of(r)
+        if spec is None or not is_finished(r) or not _finite(r.get("min_separation")):
+            continue
+        d_uav = spec.scenario.limits.d_uav
+        ratios.setdefault(r["planner"], []).append(float(r["min_separation"]) / d_uav)
+    return ratios
+
+
+def _finite(value: Any) -> bool:
+    try:
+        return math.isfinite(float(value))
+    except (TypeError, ValueError):
+        return False
+
+
+@dataclass(frozen=True)
+class Distributions:
+    """Per planner, the per-run values the comparison figure draws as box plots."""
+
+    steps: Mapping[str, Sequence[float]]  # steps / makespan bound, successful runs
+    path: Mapping[str, Sequence[float]]  # path length / straight lines, successful runs
+    separation: Mapping[str, Sequence[float]]  # min separation / d_uav, finished runs
+
+    @classmethod
+    def of(cls, sweep: Sweep, records: Sequence[Mapping[str, Any]]) -> Distributions:
+        return cls(steps_over_bound(records), path_over_bound(records),
+                   separation_over_d_uav(sweep, records))
+
+
+def _box_panel(ax: Any, planners: Sequence[str], values: Mapping[str, Sequence[float]],
+               ylabel: str, empty: str) -> None:
+    """Box plots per planner of `values`, a dashed line at 1; a planner without values
+    says `empty`."""
+    data = [list(values.get(p, ())) for p in planners]
+    where = [i for i, d in enumerate(data) if d]
+    if where:
+        ax.boxplot([data[i] for i in where], positions=where, widths=0.5)
+    ax.axhline(1.0, color="0.5", linewidth=0.6, linestyle="--")
+    for i, d in enumerate(data):
+        if not d:
+            ax.text(i, 0.5, empty, transform=ax.get_xaxis_transform(), ha="center",
+                    va="center", rotation=90, color="0.4")
+    ax.set_xlim(-0.5, len(planners) - 0.5)
+    ax.set_xticks(range(len(planners)), planners, rotation=30, ha="right")
+    ax.set_ylabel(ylabel)
+
+
 def comparison_figure(rows: Sequence[Row],
-                      ratios: Mapping[str, Sequence[float]] | None = None) -> Any:
-    """Three panels: success rate per scenario × planner (clean successes solid, successes
-    with safety violations hatched on top, the 95 % Wilson interval as a line); steps over
-    the makespan bound per planner (box plot of the successful runs, `steps_over_bound`);
-    per-step compute time (median, line to p99). A cell not run is written "n/a"; a panel
-    without data says so."""
+                      distributions: Distributions | None = None) -> Any:
+    """Success rate per scenario × planner (clean successes solid, successes with safety
+    violations hatched on top, the 95 % Wilson interval as a line); box plots per planner
+    of the steps over the makespan bound and the path length over the straight lines (the
+    successful runs) and of the minimum separation over d_uav (every finished run: below
+    the dashed line, a violation); per-step compute time (median, line to p99). A cell not
+    run is written "n/a"; a panel without data says so."""
     import matplotlib as mpl
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
     from eospp.results.figures import _STYLE
 
-    ratios = ratios or {}
+    distributions = distributions or Distributions({}, {}, {})
     scenarios = list(dict.fromkeys(r.scenario for r in rows))
     planners = list(dict.fromkeys(r.planner for r in rows))
     cell = {(r.scenario, r.planner): r for r in rows}
@@ -271,9 +338,11 @@ def comparison_figure(rows: Sequence[Row],
     width = 0.8 / max(len(planners), 1)
     x = np.arange(len(scenarios))
     with mpl.rc_context(_STYLE):
-        fig = Figure(figsize=(max(7.0, 1.1 * len(scenarios)), 7.5), dpi=200,
+        fig = Figure(figsize=(max(7.0, 1.1 * len(scenarios)), 9.0), dpi=200,
                      layout="constrained")
-        top, middle, bottom = fig.subplots(3, 1)
+        axes = fig.subplot_mosaic([["success"] * 3, ["steps", "path", "separation"],
+                                   ["compute"] * 3], height_ratios=[1.0, 1.0, 0.9])
+        top, bottom = axes["success"], axes["compute"]
         timed = False
         for k, planner in enumerate(planners):
             got = [cell.get((s, planner)) for s in scenarios]
@@ -310,18 +379,12 @@ def comparison_figure(rows: Sequence[Row],
         top.set_xticks(x, scenarios, rotation=20, ha="right")
         top.legend(handles=handles, ncols=min(len(planners) + 1, 6), loc="lower left",
                    bbox_to_anchor=(0, 1.0))
-        data = [list(ratios.get(p, ())) for p in planners]
-        where = [i for i, d in enumerate(data) if d]
-        if where:
-            middle.boxplot([data[i] for i in where], positions=where, widths=0.5)
-            middle.axhline(1.0, color="0.5", linewidth=0.6, linestyle="--")
-        for i, d in enumerate(data):
-            if not d:
-                middle.text(i, 0.5, "no successful run", transform=middle.get_xaxis_transform(),
-                            ha="center", va="center", rotation=90, color="0.4")
-        middle.set_xlim(-0.5, len(planners) - 0.5)
-        middle.set_xticks(range(len(planners)), planners)
-        middle.set_ylabel("steps / makespan bound\n(successful runs)")
+        _box_panel(axes["steps"], planners, distributions.steps,
+                   "steps / makespan bound\n(successful runs)", "no successful run")
+        _box_panel(axes["path"], planners, distributions.path,
+                   "path length / straight lines\n(successful runs)", "no successful run")
+        _box_panel(axes["separation"], planners, distributions.separation,
+                   "min separation / d_uav\n(every run; < 1: violation)", "no finished run")
         if timed:
             bottom.set_yscale("log")
         else:
@@ -334,15 +397,23 @@ def comparison_figure(rows: Sequence[Row],
     return fig
 
 
-def comparison_files(fmt: str = "png") -> list[str]:
+TABLE_FORMATS = ("md", "tex")  # comparison.md (always written) and comparison.tex
+
+
+def comparison_files(fmt: str = "png", tables: Sequence[str] = ("md",),
+                     sized: bool = False) -> list[str]:
     """The files `write_comparison` writes in DIR, besides runs/, runs.csv and the
-    manifest."""
-    return ["comparison.md", "comparison.csv", f"comparison.{fmt}"]
+    manifest: the tables, the figure and, for a sweep over sizes, `sizes.<fmt>`."""
+    return ["comparison.md", "comparison.csv", *(["comparison.tex"] if "tex" in tables else []),
+            f"comparison.{fmt}", *([f"sizes.{fmt}"] if sized else [])]
 
 
 def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[str, Any]],
-                     manifest: Mapping[str, Any], fmt: str = "png") -> list[Row]:
-    """comparison.md, comparison.csv and the figure, from the sweep's files."""
+                     manifest: Mapping[str, Any], fmt: str = "png",
+                     tables: Sequence[str] = ("md",)) -> list[Row]:
+    """comparison.md, comparison.csv, comparison.tex (with "tex" in `tables`), the figure
+    and, when the manifest's config has `sizes` ({scenario: N}), the size figure, from the
+    sweep's files."""
     from eospp.results.files import atomic_write_text, save_figure
 
     out = Path(out)
@@ -374,5 +445,130 @@ def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[st
     atomic_write_text(out / "comparison.csv", comparison_csv(rows))
     atomic_write_text(out / "comparison.md", "# EOSPP and its peers\n\n"
                       + comparison_markdown(rows, notes))
-    save_figure(comparison_figure(rows, steps_over_bound(records)), out / f"comparison.{fmt}")
+    save_figure(comparison_figure(rows, Distributions.of(sweep, records)),
+                out / f"comparison.{fmt}")
+    if "tex" in tables:
+        atomic_write_text(out / "comparison.tex", comparison_latex(rows))
+    sizes = cfg.get("sizes") or {}
+    if sizes:
+        save_figure(size_figure(rows, sizes), out / f"sizes.{fmt}")
     return rows
+
+
+def _tex(text: str) -> str:
+    """Text escaped for LaTeX."""
+    for char, escaped in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"),
+                          ("$", r"\$"), ("#", r"\#"), ("_", r"\_"), ("{", r"\{"),
+                          ("}", r"\}"), ("~", r"\textasciitilde{}"),
+                          ("^", r"\textasciicircum{}")):
+        text = text.replace(char, escaped)
+    return text
+
+
+def _tex_pm(mean: float, std: float, digits: int = 1) -> str:
+    if math.isnan(mean):
+        return "--"
+    if math.isnan(std):
+        return f"${mean:.{digits}f}$"
+    return f"${mean:.{digits}f} \\pm {std:.{digits}f}$"
+
+
+def comparison_latex(rows: Sequence[Row]) -> str:
+    """A LaTeX tabular (booktabs) of the comparison: runs, successes, steps and path length
+    (mean ± sample std over the successful runs), min separation, compute per step; n/a
+    cells say so."""
+    head = ("Scenario & Planner & Runs & Success & Steps & Path length (m) & "
+            "Min sep. (m) & ms/step (median) \\\\")
+    lines = [r"\begin{tabular}{llrrrrrr}", r"\toprule", head, r"\midrule"]
+    for r in rows:
+        name = f"{_tex(r.scenario)} & {_tex(r.planner)}"
+        if not r.applicable:
+            lines.append(f"{name} & \\multicolumn{{6}}{{c}}{{{NOT_APPLICABLE}}} \\\\")
+            continue
+        success = "--" if math.isnan(r.success_rate) else f"{r.successes}/{r.attempted}"
+        lines.append(" & ".join([
+            name, str(r.attempted), success, _tex_pm(r.steps_mean, r.steps_std),
+            _tex_pm(r.path_length_mean, r.path_length_std),
+            "--" if math.isnan(r.min_separation) else f"{r.min_separation:.2f}",
+            "--" if math.isnan(r.plan_time_ms_median) else _ms(r.plan_time_ms_median),
+        ]) + " \\\\")
+    lines += [r"\bottomrule", r"\end{tabular}"]
+    return "\n".join(lines) + "\n"
+
+
+def base_name(scenario: str) -> str:
+    """The scenario a sized one was made from: `scale-100@400` -> `scale-100`."""
+    return scenario.rpartition("@")[0] or scenario
+
+
+def size_figure(rows: Sequence[Row], sizes: Mapping[str, int]) -> Any:
+    """Makespan (steps of the successful runs, mean with sample std; the makespan bound
+    dotted) and compute per step (median, line to p99) against the swarm size N, log-log,
+    a line per planner and base scenario. A point without a successful run (or a timed
+    step) is left out and listed on the panel; a panel without any point says so."""
+    import matplotlib as mpl
+    from matplotlib.figure import Figure
+
+    from eospp.results.figures import _STYLE
+
+    cells = [r for r in rows if r.scenario in sizes]
+    planners = list(dict.fromkeys(r.planner for r in cells))
+    bases = list(dict.fromkeys(base_name(r.scenario) for r in cells))
+    colors = mpl.colormaps["tab10"]
+    markers = "os^vD<>"
+    with mpl.rc_context(_STYLE):
+        fig = Figure(figsize=(7.0, 3.2), dpi=200, layout="constrained")
+        left, right = fig.subplots(1, 2)
+        missing: dict[str, list[str]] = {"steps": [], "time": []}
+        drawn = {"steps": False, "time": False}
+        for k, planner in enumerate(planners):
+            for b, base in enumerate(bases):
+                own = sorted((r for r in cells if r.planner == planner
+                              and base_name(r.scenario) == base),
+                             key=lambda r: sizes[r.scenario])
+                label = planner if len(bases) == 1 else f"{planner}, {base}"
+                style = {"color": colors(k % 10), "marker": markers[b % len(markers)],
+                         "markersize": 3, "linewidth": 0.9}
+                steps = [r for r in own if r.applicable and r.steps_mean > 0]
+                missing["steps"] += [f"{label} N={sizes[r.scenario]}" for r in own
+                                     if r not in steps]
+                if steps:
+                    n = [sizes[r.scenario] for r in steps]
+                    std = [0.0 if math.isnan(r.steps_std) else r.steps_std for r in steps]
+                    left.errorbar(n, [r.steps_mean for r in steps], yerr=std, label=label,
+                                  capsize=2, **style)
+                    bound = [(sizes[r.scenario], r.makespan_lower_bound) for r in steps
+                             if r.makespan_lower_bound > 0]
+                    if bound:
+                        left.plot(*zip(*bound, strict=True), color=colors(k % 10),
+                                  linestyle=":", linewidth=0.7)
+                    drawn["steps"] = True
+                timed = [r for r in own if r.applicable and r.plan_time_ms_median > 0]
+                missing["time"] += [f"{label} N={sizes[r.scenario]}" for r in own
+                                    if r not in timed]
+                if timed:
+                    n = [sizes[r.scenario] for r in timed]
+                    med = np.array([r.plan_time_ms_median for r in timed])
+                    p99 = np.array([r.plan_time_ms_p99 for r in timed])
+                    right.errorbar(n, med, yerr=[np.zeros_like(med), np.maximum(p99 - med, 0)],
+                                   label=label, capsize=2, **style)
+                    drawn["time"] = True
+        for ax, key, ylabel in ((left, "steps", "makespan (steps)\nsuccessful runs, "
+                                 "dotted: bound"),
+                                (right, "time", "compute per step (ms)\nmedian, bar to p99")):
+            ax.set_xlabel("UAVs (N)")
+            ax.set_ylabel(ylabel)
+            if drawn[key]:
+                ax.set_xscale("log")
+                ax.set_yscale("log")
+                ax.legend(loc="best")
+            else:
+                ax.text(0.5, 0.5, "no successful run" if key == "steps" else "no step timed",
+                        transform=ax.transAxes, ha="center", va="center", color="0.4")
+                ax.set_xticks([])
+                ax.set_yticks([])
+            if missing[key] and drawn[key]:
+                ax.text(0.02, 0.02, "not shown: " + "; ".join(missing[key][:4])
+                        + (" …" if len(missing[key]) > 4 else ""), transform=ax.transAxes,
+                        fontsize=5, color="0.4", va="bottom")
+    return fig
