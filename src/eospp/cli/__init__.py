@@ -147,7 +147,7 @@ def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
 # status 2. A module not imported yet raised none of them, so none is imported to check.
 _INPUT_ERRORS = (("eospp.scenario.errors", "ScenarioError"),
                  ("eospp.planners.errors", "PlannerUnavailable"),
-                 ("eospp.experiments.runner", "SweepError"),
+                 ("eospp.experiments.request", "SweepError"),
                  ("eospp.experiments.executors", "ExecutorError"),
                  ("eospp.results.files", "FolderRefused"))
 

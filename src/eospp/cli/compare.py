@@ -45,7 +45,7 @@ def parse_sizes(text: str) -> list[int]:
 
 def parse_tables(text: str) -> list[str]:
     """--table: formats among md and tex."""
-    from eospp.experiments.compare import TABLE_FORMATS
+    from eospp.experiments.request import TABLE_FORMATS
 
     tables = parse_list(text, "table")
     for name in tables:
@@ -57,7 +57,7 @@ def parse_tables(text: str) -> list[str]:
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Register `eospp compare` on the CLI's subparsers."""
-    from eospp.experiments.compare import DEFAULT_PLANNERS, DEFAULT_SCENARIOS
+    from eospp.experiments.request import DEFAULT_PLANNERS, DEFAULT_SCENARIOS
 
     p = sub.add_parser("compare", help=HELP,
                        description="EOSPP side by side with the planners people use "
@@ -83,17 +83,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from eospp.experiments.compare import (
-        DEFAULT_SCENARIOS,
-        check_planners,
-        comparison_files,
-        comparison_markdown,
-        load_scenarios,
-        write_comparison,
-    )
-    from eospp.experiments.manifest import write_manifest
-    from eospp.experiments.reproduce import run_experiment
-    from eospp.experiments.runner import Progress, Sweep, is_finished, make_specs
+    from eospp.experiments.request import DEFAULT_SCENARIOS, check_planners, load_scenarios
     from eospp.scenario import ScenarioError
 
     planners = parse_list(args.planners, "planners")
@@ -115,6 +105,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     check_planners(planners, scenarios)
     opts = sweep_options(args)
     out = opts.pop("out")
+    from eospp.experiments.compare import comparison_files, comparison_markdown, write_comparison
+    from eospp.experiments.manifest import write_manifest
+    from eospp.experiments.reproduce import run_experiment
+    from eospp.experiments.runner import Progress, Sweep, is_finished, make_specs
+
     try:
         sweep, records, manifest = run_experiment(
             out, scenarios, planners, progress=Progress(),

@@ -57,7 +57,7 @@ def positive_int(text: str) -> int:
 
 def run_count(text: str) -> int:
     """--runs of a sweep: 1 … `MAX_RUNS`."""
-    from eospp.experiments.runner import MAX_RUNS
+    from eospp.experiments.request import MAX_RUNS
 
     return _count(text, 1, MAX_RUNS)
 
@@ -111,9 +111,7 @@ def check_out_dir(out: str | None, folders: tuple[str, ...] = ()) -> Path | None
 def add_sweep_options(p: argparse.ArgumentParser, runs: int = 30,
                       out: str = "reproduction") -> None:
     """Options every sweep command shares: runs, output, executor, seed, budget, resume."""
-    from eospp.experiments.executors import BACKENDS
-    from eospp.experiments.reproduce import FIGURE_FORMATS
-    from eospp.experiments.runner import MAX_RUNS
+    from eospp.experiments.request import BACKENDS, FIGURE_FORMATS, MAX_RUNS
 
     p.add_argument("--runs", type=run_count, default=runs, metavar="N",
                    help=f"runs per scenario and planner (default {runs}, at most {MAX_RUNS})")
@@ -154,7 +152,7 @@ def sweep_options(args: argparse.Namespace) -> dict[str, Any]:
         args.workers = cores
     if backend == "dask" and args.scheduler is None and args.workers is None:
         args.workers = cores
-    from eospp.experiments.runner import RUNS_DIR
+    from eospp.experiments.request import RUNS_DIR
 
     out = check_out_dir(args.out, folders=(RUNS_DIR,))
     return {"out": out, "runs": args.runs, "root_seed": args.seed,

@@ -22,7 +22,7 @@ HELP = "the paper's experiments: Table II and Figs. 3-8"
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Register `eospp reproduce` on the CLI's subparsers."""
-    from eospp.experiments.reproduce import PAPER_COLLISION_CHECK
+    from eospp.experiments.request import PAPER_COLLISION_CHECK
 
     p = sub.add_parser("reproduce", help=HELP,
                        description="The paper's experiments (§IV): 30 runs per scenario "

@@ -101,6 +101,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         entry = lookup(args.planner)
     except ValueError as exc:
         raise UsageError(f"--planner: {exc}") from None
+    if (args.animate or args.export) and args.out is None:
+        raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
+    formats = _export_formats(args.export)
     scenario = _scenario_from_args(args)
     if args.collision_check:
         scenario = scenario.with_planner(collision_check=args.collision_check)
@@ -114,9 +117,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         entry.check_settings(scenario)
     except ValueError as exc:
         raise UsageError(f"--planner: {exc}") from None
-    if (args.animate or args.export) and args.out is None:
-        raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
-    formats = _export_formats(args.export)
     out = check_out_dir(args.out, folders=_export_folders(formats))
     from eospp.planners.eospp import deadline_warning
     from eospp.results.metrics import result_summary
@@ -190,7 +190,7 @@ def _export_formats(text: str | None) -> tuple[str, ...]:
     """--export, checked before any work."""
     if text is None:
         return ()
-    from eospp.results.export import parse_formats
+    from eospp.results.formats import parse_formats
 
     try:
         return parse_formats(text)
@@ -200,7 +200,7 @@ def _export_formats(text: str | None) -> tuple[str, ...]:
 
 def _export_folders(formats: tuple[str, ...]) -> tuple[str, ...]:
     """The subfolders of --out that --export writes into."""
-    from eospp.results.export import CSV_FOLDER
+    from eospp.results.formats import CSV_FOLDER
 
     return (CSV_FOLDER,) if "csv" in formats else ()
 

@@ -26,14 +26,13 @@ from typing import Any
 
 import numpy as np
 
-from eospp.experiments.runner import Sweep, SweepError, is_finished
+from eospp.experiments.request import DEFAULT_PLANNERS as DEFAULT_PLANNERS
+from eospp.experiments.request import DEFAULT_SCENARIOS as DEFAULT_SCENARIOS
+from eospp.experiments.request import check_planners as check_planners
+from eospp.experiments.request import load_scenarios as load_scenarios
+from eospp.experiments.runner import Sweep, is_finished
 from eospp.experiments.table import _g, _pm, summarize, wilson_interval
 from eospp.results.text import counted
-from eospp.scenario import Scenario
-
-DEFAULT_PLANNERS = ("eospp", "baseline", "orca", "orca-levels", "cbf", "capt")
-DEFAULT_SCENARIOS = ("obstacle", "obstacle-blocking", "wind", "dense-field", "narrow-gap",
-                     "crossing", "swap")
 
 
 @dataclass(frozen=True)
@@ -88,31 +87,6 @@ def not_applicable_row(scenario: str, planner: str) -> Row:
                min_clearance=nan, safety_violations=0, runs_with_violations=0,
                workspace_violations=0, plan_time_ms_median=nan, plan_time_ms_p99=nan,
                applicable=False)
-
-
-def load_scenarios(names: Sequence[str]) -> list[Scenario]:
-    """Built-in names or TOML files; raises ScenarioError naming the bad one."""
-    from eospp.scenario import builtin_scenario, load_scenario
-
-    return [load_scenario(n) if n.endswith(".toml") else builtin_scenario(n) for n in names]
-
-
-def check_planners(names: Sequence[str], scenarios: Sequence[Scenario] = ()) -> None:
-    """Every planner known and installed, before any run starts; raises SweepError for an
-    unknown one or a variant whose overrides contradict a scenario's `[planner]` table
-    (lambda below mu), and PlannerUnavailable for one whose extra is missing (a planner
-    that does not fly a scenario's dimension passes: its cells are n/a). Without scenarios:
-    the names only (imports nothing of the planners)."""
-    from eospp.world.registry import lookup
-
-    for name in names:
-        try:
-            entry = lookup(name)
-            entry.check_installed()
-            for scenario in scenarios:
-                entry.check_settings(scenario)
-        except ValueError as exc:
-            raise SweepError(f"--planners: {exc}") from None
 
 
 def step_times(sweep: Sweep, records: Sequence[Mapping[str, Any]]
@@ -395,9 +369,6 @@ def comparison_figure(rows: Sequence[Row],
         bottom.set_ylabel("compute per step (ms)\nmedian, line to p99")
         bottom.set_xticks(x, scenarios, rotation=20, ha="right")
     return fig
-
-
-TABLE_FORMATS = ("md", "tex")  # comparison.md (always written) and comparison.tex
 
 
 def comparison_files(fmt: str = "png", tables: Sequence[str] = ("md",),

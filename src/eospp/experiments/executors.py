@@ -18,8 +18,9 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import contextmanager
 from typing import Any
 
+from eospp.experiments.request import BACKENDS
+
 BLAS_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-BACKENDS = ("local", "dask")
 
 
 class ExecutorError(Exception):

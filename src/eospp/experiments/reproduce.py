@@ -28,6 +28,8 @@ from eospp.experiments.manifest import (
     versions,
     write_manifest,
 )
+from eospp.experiments.request import FIGURE_FORMATS as FIGURE_FORMATS
+from eospp.experiments.request import PAPER_COLLISION_CHECK
 from eospp.experiments.runner import (
     IN_FLIGHT_PER_WORKER,
     RUNS_CSV,
@@ -43,8 +45,6 @@ from eospp.scenario import Scenario
 
 PAPER_SCENARIOS = ("obstacle", "wind", "obstacle-blocking")
 PAPER_PLANNERS = ("eospp", "baseline")
-PAPER_COLLISION_CHECK = "endpoint"  # the paper's formulation checks predicted end points
-FIGURE_FORMATS = ("png", "svg", "pdf")
 
 #: File stems of the paper's figures; obstacle-blocking (ours) gets unnumbered ones.
 PAPER_FIGURES = {

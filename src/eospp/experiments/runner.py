@@ -32,23 +32,16 @@ from typing import Any, overload
 
 import numpy as np
 
+from eospp.experiments.request import MAX_RUNS as MAX_RUNS
+from eospp.experiments.request import RUNS_CSV, RUNS_DIR
+from eospp.experiments.request import SweepError as SweepError
 from eospp.optimizers.budget import Budget
 from eospp.scenario import Scenario
 from eospp.world.record import RunResult
 
-RUNS_DIR = "runs"
-RUNS_CSV = "runs.csv"
-#: Most runs per scenario × planner `eospp reproduce` and `eospp compare` accept. The main
-#: process holds every finished run's record (about 4 KB) for runs.csv and the tables, and
-#: the figures read every trajectory: at this size that stays within a few hundred MB.
-MAX_RUNS = 10_000
 #: Runs handed to the executor ahead of the ones running, per worker: enough to keep every
 #: worker busy, few enough that an interruption has little to cancel.
 IN_FLIGHT_PER_WORKER = 2
-
-
-class SweepError(Exception):
-    """A sweep cannot start as asked (e.g. DIR holds results and resume was not asked)."""
 
 
 def run_seed(root: int, k: int) -> int:

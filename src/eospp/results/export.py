@@ -48,14 +48,14 @@ from eospp.results.files import (
     atomic_write_text,
     own_folder,
 )
+from eospp.results.formats import CSV_FOLDER
+from eospp.results.formats import parse_formats as parse_formats
 from eospp.results.metrics import violations
 from eospp.results.text import markdown_text
 from eospp.world.record import Outcome, RunResult
 
-EXPORT_FORMATS = ("csv", "skyc")
 DEFAULT_ALTITUDE = 10.0  # m, height of a 2-D run in the exported show
 CSV_HEADER = "t,x,y,z"
-CSV_FOLDER = "csv"
 SKYC_NAME = "show.skyc"
 POSITION_DECIMALS = 4  # 0.1 mm: written coordinates are within 0.05 mm of the run
 TIME_DECIMALS = 6  # s
@@ -113,19 +113,6 @@ def show_times(samples: int, tau: float) -> np.ndarray:
     if not (math.isfinite(tau) and tau > 0):
         raise ValueError(f"tau: must be a positive finite number, got {tau!r}")
     return np.arange(samples) * float(tau)
-
-
-def parse_formats(formats: str | Iterable[str]) -> tuple[str, ...]:
-    """Export formats from "csv,skyc" or ["csv", "skyc"]; an unknown one is a ValueError."""
-    items = formats.split(",") if isinstance(formats, str) else list(formats)
-    names = [str(f).strip().lower() for f in items if str(f).strip()]
-    for name in names:
-        if name not in EXPORT_FORMATS:
-            raise ValueError(f"export: unknown format {name!r} "
-                             f"(known: {', '.join(EXPORT_FORMATS)})")
-    if not names:
-        raise ValueError(f"export: no format given (known: {', '.join(EXPORT_FORMATS)})")
-    return tuple(dict.fromkeys(names))
 
 
 def drone_name(uav: int) -> str:

@@ -20,7 +20,7 @@ _EXPORTS = {
     "RunSettings": "eospp.scenario.model", "Scenario": "eospp.scenario.model",
     "UAVClass": "eospp.scenario.model", "Waypoint": "eospp.scenario.model",
     "Wind": "eospp.scenario.model", "require_2d": "eospp.scenario.model",
-    "require_single_class": "eospp.scenario.model", "load_scenario": "eospp.scenario.reader",
+    "require_single_class": "eospp.scenario.model", "load_scenario": "eospp.scenario.files",
     "parse_scenario": "eospp.scenario.reader", "scenario_from_dict": "eospp.scenario.reader",
 }
 
@@ -54,6 +54,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
         builtin_text,
     )
     from eospp.scenario.errors import ScenarioError
+    from eospp.scenario.files import load_scenario
     from eospp.scenario.formations import Formation
     from eospp.scenario.model import (
         Dropout,
@@ -73,4 +74,4 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
         require_2d,
         require_single_class,
     )
-    from eospp.scenario.reader import load_scenario, parse_scenario, scenario_from_dict
+    from eospp.scenario.reader import parse_scenario, scenario_from_dict

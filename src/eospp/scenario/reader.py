@@ -12,12 +12,9 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
-import stat
 import tomllib
 from collections.abc import Callable
 from dataclasses import replace
-from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
@@ -51,7 +48,6 @@ from eospp.scenario.model import (
 
 T = TypeVar("T")
 
-MAX_FILE_BYTES = 16 * 2**20  # a scenario file; the built-in ones are about 1 kB
 MAX_COUNT = 10**9  # any integer in a file (steps, sizes, indices)
 MAX_UAVS = 10_000  # swarm size: the assignment of 10,000 UAVs takes 5-25 s, of 100,000
 # about 450 s (benchmarks/assignment_scale.py), so the loader refuses more
@@ -861,32 +857,6 @@ def _wind_table(w: Wind) -> dict[str, Any]:
     elif w.onset_step is not None:
         table["onset_step"] = w.onset_step
     return table
-
-
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file; raises `ScenarioError` naming the problem.
-
-    Only a regular file of at most MAX_FILE_BYTES is read (a device such as /dev/zero or a
-    huge file is refused before it fills memory); a UTF-8 byte-order mark is accepted."""
-    p = Path(path)
-    try:
-        # Non-blocking, so that opening a FIFO with no writer does not wait for one.
-        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-        with open(fd, "rb") as fh:
-            info = os.fstat(fh.fileno())
-            if not stat.S_ISREG(info.st_mode):
-                raise ScenarioError(f"{p}: not a regular file")
-            data = b"" if info.st_size > MAX_FILE_BYTES else fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ScenarioError(f"{p}: cannot read file ({exc.strerror or exc})") from None
-    if info.st_size > MAX_FILE_BYTES or len(data) > MAX_FILE_BYTES:
-        raise ScenarioError(f"{p}: larger than the {MAX_FILE_BYTES // 2**20} MB a scenario "
-                            "file may have")
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{p}: not a UTF-8 text file") from None
-    return parse_scenario(text, default_name=p.stem, source=str(p))
 
 
 def parse_scenario(text: str, default_name: str = "scenario", source: str = "<string>"
