@@ -30,7 +30,6 @@ import importlib
 import importlib.util
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from importlib import metadata
 from typing import TYPE_CHECKING
 
 from eospp.planners.errors import (
@@ -185,6 +184,8 @@ def _load_plugins() -> None:
     if _PLUGINS_LOADED:
         return
     _PLUGINS_LOADED = True
+    from importlib import metadata  # 0.1-0.2 s: only when a name is no built-in's
+
     for point in metadata.entry_points(group=ENTRY_POINT_GROUP):
         if point.name in _REGISTRY:
             continue
