@@ -29,7 +29,7 @@ def _capabilities(entry: Any) -> str:
 
 
 def cmd_planners(args: argparse.Namespace) -> int:
-    from eospp.world.registry import lookup, planner_names
+    from eospp.world.registry import lookup, planner_names, variant_bases
 
     if args.action == "show":
         if not args.name:
@@ -63,6 +63,10 @@ def cmd_planners(args: argparse.Namespace) -> int:
         entry = lookup(name)
         print(f"{terminal_safe(name):<14s} {_capabilities(entry):<40s} "
               f"{terminal_safe(entry.description)}")
+    bases = variant_bases()
+    if bases:
+        print(f"variants: {', '.join(f'{b}:VARIANT' for b in bases)} (a preset, an "
+              f"ablation or KEY=VALUE: eospp planners show {bases[0]})")
     return EXIT_OK
 
 
