@@ -71,8 +71,9 @@ class Parameter:
                 raise ValueError(f"{self.name} must be one of {', '.join(self.choices)}, "
                                  f"got {text!r}")
             return text
-        try:
-            value: float = int(text) if self.kind is int else float(text)
+        try:  # digits as written: no "1_000" (two names, one value, one file name)
+            value: float = math.nan if "_" in text else (
+                int(text) if self.kind is int else float(text))
         except ValueError:
             value = math.nan
         below = value <= self.low if self.low_open else value < self.low
