@@ -162,7 +162,7 @@ class Variant:
                 steps = NAMED[part]
             else:
                 key, _, value = part.partition("=")
-                steps = ((key.strip(), value.strip()),)
+                steps = ((key, value),)
             for key, value in steps:
                 if key not in PARAMETERS:
                     raise ValueError(f"planner {full!r}: unknown parameter {key!r} (choose "
