@@ -68,7 +68,7 @@ def test_no_es_runs_no_generation_and_differs_from_the_full_search() -> None:
     ("eospp:horizon=0", ["horizon", "[1, 50]", "'0'"]),
     ("eospp:horizon=x", ["horizon", "'x'"]),
     ("eospp:mu=1.5", ["mu", "integer"]),
-    ("eospp:mu=1_0", ["mu", "integer", "'1_0'"]),
+    ("eospp:mu=1_0", ["mu", "integer in [1, 100000]", "'1_0'"]),
     ("eospp:crossover_rate=2", ["crossover_rate", "[0, 1]"]),
     ("eospp:sigma0=0", ["sigma0", "(0, ∞)"]),
     ("eospp:generations=-1", ["generations"]),

@@ -83,7 +83,7 @@ class Parameter:
 
 
 def _number(x: float) -> str:
-    return f"{int(x):,}".replace(",", "_") if float(x).is_integer() else f"{x:g}"
+    return str(int(x)) if float(x).is_integer() else f"{x:g}"
 
 
 def _es(name: str, field: str, kind: type, description: str, **bounds: Any) -> Parameter:
@@ -99,8 +99,9 @@ PARAMETERS: Mapping[str, Parameter] = {p.name: p for p in (
     _settings("preset", str, "the optimiser (docs/model.md)", choices=tuple(Preset)),
     _settings("horizon", int, "steps each candidate is scored over (guided only)", low=1,
               high=MAX_HORIZON),
-    Parameter("generations", int, "ES generations per step at most (0: the heuristics' "
-              "seeds only; on top of any time budget)", "budget", "generations", low=0),
+    Parameter("generations", int, "ES generations per step (0: the heuristics' seeds "
+              "only; beside a time budget, whichever ends first)", "budget", "generations",
+              low=0),
     _es("mu", "mu", int, "parents", low=1, high=MAX_ES_SIZE),
     _es("lambda", "lam", int, "offspring (>= mu)", low=1, high=MAX_ES_SIZE),
     _es("tournament_size", "tournament_size", int, "tournament size", low=1,
