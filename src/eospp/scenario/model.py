@@ -111,10 +111,16 @@ class Faults:
 
 @dataclass(frozen=True)
 class Waypoint:
-    """One formation of a show sequence (`[[swarm.waypoints]]`), held `hold` s on arrival."""
+    """One formation of a show sequence (`[[swarm.waypoints]]`), held `hold` s on arrival.
+
+    `colors` is the formation's light: empty (the drones keep the colour they had, white at
+    the start), one "#rrggbb" for every point (`color` in a file), or one for each point in
+    the formation's order (`colors`); a drone shows the colour of the point it flies to.
+    """
 
     formation: Formation
     hold: float = 0.0  # s
+    colors: tuple[str, ...] = ()  # "#rrggbb" each
 
 
 class PlantKind(StrEnum):

@@ -372,12 +372,41 @@ def _swarm(t: _Table, dims: int = 2
 
 
 def _waypoint(t: _Table, dims: int = 2) -> Waypoint:
-    """One `[[swarm.waypoints]]` table: a formation table as for `target`, plus `hold` (s)."""
+    """One `[[swarm.waypoints]]` table: a formation table as for `target`, plus `hold` (s)
+    and its light, `color = "#rrggbb"` or `colors = ["#rrggbb", ...]` (one a point)."""
     hold = t.number("hold", 0.0, nonneg=True)
-    rest = _Table({k: v for k, v in t.data.items() if k != "hold"}, t.path)
+    if t.has("color") and t.has("colors"):
+        raise ScenarioError(f"{t.path}: give color or colors, not both")
+    if t.has("color"):
+        colors: tuple[str, ...] = (_color(t.raw("color"), f"{t.path}.color"),)
+    elif t.has("colors"):
+        value = t.raw("colors")
+        if not isinstance(value, list) or not value:
+            raise ScenarioError(f"{t.path}.colors: must be a non-empty array of \"#rrggbb\" "
+                                f"strings, got {_kind(value)}")
+        colors = tuple(_color(c, f"{t.path}.colors[{i}]") for i, c in enumerate(value))
+    else:
+        colors = ()
+    light = ("hold", "color", "colors")
+    rest = _Table({k: v for k, v in t.data.items() if k not in light}, t.path)
     formation = _formation(rest, needs_count=False, dims=dims)
     t.used |= rest.used
-    return Waypoint(formation=formation, hold=hold)
+    return Waypoint(formation=formation, hold=hold, colors=colors)
+
+
+def _light_table(colors: tuple[str, ...]) -> dict[str, Any]:
+    """A waypoint's light keys in a file: none, `color`, or `colors`."""
+    return {} if not colors else {"color": colors[0]} if len(colors) == 1 \
+        else {"colors": list(colors)}
+
+
+def _color(value: Any, name: str) -> str:
+    """A "#rrggbb" colour (hex digits of either case), returned in lower case."""
+    if not (isinstance(value, str) and len(value) == 7 and value[0] == "#"
+            and all(c in "0123456789abcdefABCDEF" for c in value[1:])):
+        got = repr(value) if isinstance(value, str) else _kind(value)
+        raise ScenarioError(f"{name}: must be a colour \"#rrggbb\", got {got}")
+    return value.lower()
 
 
 def _dynamics(t: _Table) -> Dynamics:
@@ -579,6 +608,12 @@ def _check_geometry(s: Scenario) -> None:
         if formation.size() is not None and formation.size() != n:
             raise ScenarioError(f"{label}: has {formation.size()} points but swarm.start "
                                 f"has {n}")
+    for label, w in zip(labels, s.waypoints, strict=False):
+        for i, c in enumerate(w.colors):
+            _color(c, f"{label}.colors[{i}]")
+        if len(w.colors) not in (0, 1, n):
+            raise ScenarioError(f"{label}.colors: has {len(w.colors)} colours for {n} points "
+                                "(give one a point, or one color for all)")
     _check_classes(s, n)
     _check_flight(s)
     lows, highs = np.array(s.bounds).T
@@ -739,8 +774,8 @@ def scenario_tables(s: Scenario) -> dict[str, Any]:
     swarm: dict[str, Any] = {"start": _formation_table(s.start, dims),
                              "assignment": str(s.assignment)}
     if s.waypoints:
-        swarm["waypoints"] = [{**_formation_table(w.formation, dims), "hold": w.hold}
-                              for w in s.waypoints]
+        swarm["waypoints"] = [{**_formation_table(w.formation, dims), "hold": w.hold,
+                               **_light_table(w.colors)} for w in s.waypoints]
     else:
         swarm["target"] = _formation_table(s.target, dims)
     if s.classes:
