@@ -682,7 +682,7 @@ def test_a_symlinked_drone_file_is_replaced_not_followed(tmp_path: Path) -> None
     assert done.returncode == 0, done.stderr[-2000:]
     assert mine.read_text() == "the user's own\n"
     written = out / "csv" / "drone_000.csv"
-    assert not written.is_symlink() and written.read_text().startswith("t,x,y,z\n")
+    assert not written.is_symlink() and written.read_text().startswith("t,x,y,z,red,green,blue\n")
 
 
 def test_a_smaller_export_over_a_larger_one_leaves_only_its_own_drone_files(

@@ -48,7 +48,8 @@ def test_csv_reads_back_as_the_run_within_a_millimetre(small_run, tmp_path):
     export_run(small_run, tmp_path, ["csv"])
     files = sorted(p.name for p in (tmp_path / "csv").iterdir())
     assert files == [f"drone_{i:03d}.csv" for i in range(small_run.positions.shape[1])]
-    assert (tmp_path / "csv" / "drone_000.csv").read_text().splitlines()[0] == "t,x,y,z"
+    header = (tmp_path / "csv" / "drone_000.csv").read_text().splitlines()[0]
+    assert header == "t,x,y,z,red,green,blue"
     back = read_csv_dir(tmp_path / "csv")
     np.testing.assert_allclose(back.t, step_times(small_run), atol=1e-6)
     assert np.max(np.abs(back.positions[..., :2] - small_run.positions)) <= MM

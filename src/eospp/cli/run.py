@@ -63,9 +63,10 @@ def add_parser(sub: Any) -> None:
                           "ffmpeg is available); a 3D run from the top, z as colour")
     run.add_argument("--export", metavar="FORMATS",
                      help="with --out: write the flown trajectories for show tools "
-                          "(comma-separated: csv, skyc) and the show safety report; DIR/csv "
-                          "then holds this run's drone_NNN.csv files (those of an earlier, "
-                          "larger export are removed; a symbolic link there is refused)")
+                          "(comma-separated: csv, skyc, skybrush-csv, crazyflie; see "
+                          "docs/shows.md) and the show safety report; DIR/csv then holds "
+                          "this run's drone_NNN.csv files (those of an earlier, larger "
+                          "export are removed; a symbolic link there is refused)")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     run.set_defaults(func=cmd_run)
 
@@ -143,7 +144,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                                       "steps_over": int((over > 0).sum())}
     if out is not None:
         summary = write_run(result, out, extra=extra)
-        written = _write_extras(result, out, args.animate, formats)
+        written = _write_extras(result, out, args.animate, formats, scenario)
     else:
         written = []
         summary = result_summary(result)
@@ -193,20 +194,27 @@ def _export_formats(text: str | None) -> tuple[str, ...]:
 
 def _export_folders(formats: tuple[str, ...]) -> tuple[str, ...]:
     """The subfolders of --out that --export writes into."""
+    from eospp.results.crazyflie import CRAZYFLIE_FOLDER
     from eospp.results.export import CSV_FOLDER
 
-    return (CSV_FOLDER,) if "csv" in formats else ()
+    return tuple(folder for name, folder in (("csv", CSV_FOLDER), ("crazyflie",
+                                                                   CRAZYFLIE_FOLDER))
+                 if name in formats)
 
 
-def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...]
-                  ) -> list[str]:
-    """The optional outputs of --animate and --export; the names of the files written."""
+def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...],
+                  scenario: Any) -> list[str]:
+    """The optional outputs of --animate and --export (lit by the scenario's waypoint
+    colours); the names of the files written."""
+    from eospp.results.lights import target_colors
+
+    colors = target_colors(scenario)
     written: list[str] = []
     if animate:
         from eospp.results.animation import animate as write_animation
         from eospp.results.animation import ffmpeg_executable
 
-        written += [p.name for p in write_animation(result, out)]
+        written += [p.name for p in write_animation(result, out, colors=colors)]
         if ffmpeg_executable() is None:
             print("eospp: animation.mp4 skipped: no ffmpeg (pip install 'eospp[animate]')",
                   file=sys.stderr)
@@ -214,7 +222,7 @@ def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...
         from eospp.results.export import export_run, write_safety_report
 
         written += [p.name if p.parent == out else f"{p.parent.name}/"
-                    for p in export_run(result, out, formats)]
+                    for p in export_run(result, out, formats, colors=colors)]
         written += [p.name for p in write_safety_report(result, out)]
     return list(dict.fromkeys(written))
 

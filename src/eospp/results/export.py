@@ -2,9 +2,12 @@
 
 Files written into a run's output folder DIR:
 
-- ``DIR/csv/drone_000.csv``, one file per UAV: header ``t,x,y,z``, one row per planning step,
-  t = step·τ in s, positions in m (the layout drone-show executors read).
-- ``DIR/show.skyc``: a Skybrush compiled show, a ZIP holding ``show.json`` (structure below).
+- ``DIR/csv/drone_000.csv``, one file per UAV: header ``t,x,y,z,red,green,blue``, one row per
+  planning step, t = step·τ in s, positions in m, the light's colour 0-255 each.
+- ``DIR/show.skyc``: a Skybrush compiled show, a ZIP holding ``show.json`` (structure below),
+  with each drone's light programme.
+- ``DIR/skybrush.zip``: Skybrush Studio's zipped CSV (`eospp.results.skybrush`).
+- ``DIR/crazyflie/``: Crazyflie piecewise-polynomial trajectories (`eospp.results.crazyflie`).
 - ``DIR/safety.json`` and ``DIR/safety.md``: minimum distance over the flown straight
   segments, horizontal and vertical speed and acceleration against settable limits, with
   the time and UAVs of each extreme, and what the simulator recorded (a collision or a
@@ -19,15 +22,17 @@ its constant positions are what it flies.
 
 ``show.json`` follows the documented Skybrush show specification (version 1): ``version``,
 ``settings.validation`` (minDistance, maxVelocityXY, maxVelocityZ), ``swarm.drones[]`` of
-type ``generic`` whose ``settings`` hold ``name``, ``home`` and ``trajectory`` =
-``{version: 1, points: [[t, [x, y, z], []], ...]}``, where each point ends a straight segment
-from the previous one (no Bézier control points), ``environment.type = "outdoor"`` and
-``meta.title``. Consecutive steps of one constant-velocity straight motion are merged into one
-segment; no segment is longer than 60 s (Skybrush compiles at most 65.5 s a segment).
+type ``generic`` whose ``settings`` hold ``name``, ``home``, ``trajectory`` =
+``{version: 1, points: [[t, [x, y, z], []], ...]}`` and ``lights`` = ``{version: 1, data:
+base64 of the light bytecode}`` (`eospp.results.lights.light_program`), where each point
+ends a straight segment from the previous one (no Bézier control points),
+``environment.type = "outdoor"`` and ``meta.title``. Consecutive steps of one
+constant-velocity straight motion are merged into one segment; no segment is longer than 60 s (Skybrush compiles at most 65.5 s a segment).
 """
 
 from __future__ import annotations
 
+import base64
 import io
 import json
 import math
@@ -42,19 +47,29 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from eospp.geometry.distance import closest_approach
+from eospp.results.crazyflie import CRAZYFLIE_FOLDER, write_crazyflie
 from eospp.results.files import (
     atomic_write_bytes,
     atomic_write_json,
     atomic_write_text,
     own_folder,
 )
+from eospp.results.lights import (
+    LightKeys,
+    light_keys,
+    light_program,
+    play_light_program,
+    sample_colors,
+    white_keys,
+)
 from eospp.results.metrics import violations
+from eospp.results.skybrush import SKYBRUSH_CSV_NAME, write_skybrush_csv
 from eospp.results.text import markdown_text
 from eospp.world.record import Outcome, RunResult
 
-EXPORT_FORMATS = ("csv", "skyc")
+EXPORT_FORMATS = ("csv", "skyc", "skybrush-csv", "crazyflie")
 DEFAULT_ALTITUDE = 10.0  # m, height of a 2-D run in the exported show
-CSV_HEADER = "t,x,y,z"
+CSV_HEADER = "t,x,y,z,red,green,blue"
 CSV_FOLDER = "csv"
 SKYC_NAME = "show.skyc"
 POSITION_DECIMALS = 4  # 0.1 mm: written coordinates are within 0.05 mm of the run
@@ -82,10 +97,11 @@ class ShowLimits:
 
 
 class ShowTrajectories(NamedTuple):
-    """Trajectories read back from a show file: sample times and positions."""
+    """Trajectories read back from a show file: sample times, positions and colours."""
 
     t: np.ndarray  # (K,) float, s
     positions: np.ndarray  # (K, N, 3) float, m
+    colors: np.ndarray  # (K, N, 3) int, 0-255
 
 
 # --- shapes ---------------------------------------------------------------------------------
@@ -149,22 +165,30 @@ def drone_files(directory: str | Path) -> dict[int, Path]:
 
 # --- CSV ------------------------------------------------------------------------------------
 
-def write_csv(positions: np.ndarray, tau: float, out_dir: str | Path, *,
-              altitude: float = DEFAULT_ALTITUDE) -> list[Path]:
-    """One CSV file per UAV in `out_dir` (drone_000.csv, ...): ``t,x,y,z``, a row per step.
+def _white(samples: int, n: int) -> np.ndarray:
+    return np.full((samples, n, 3), 255, dtype=np.uint8)
 
-    positions: (T+1, N, 2 or 3) float, m; tau: step length, s. Returns the paths written.
+
+def write_csv(positions: np.ndarray, tau: float, out_dir: str | Path, *,
+              altitude: float = DEFAULT_ALTITUDE, colors: np.ndarray | None = None
+              ) -> list[Path]:
+    """One CSV file per UAV in `out_dir` (drone_000.csv, ...): ``t,x,y,z,red,green,blue``, a
+    row per step.
+
+    positions: (T+1, N, 2 or 3) float, m; tau: step length, s; colors: (T+1, N, 3) uint8,
+    the light at each sample (`lights.sample_colors`; None: white). Returns the paths written.
     The drone files of an earlier, larger export there (drone_N.csv and beyond) are removed
     once every new file is in place; no other file is touched.
     """
     xyz = np.round(show_positions(positions, altitude), POSITION_DECIMALS)
     t = np.round(show_times(len(xyz), tau), TIME_DECIMALS)
+    rgb = _white(*xyz.shape[:2]) if colors is None else colors
     row = f"%.{TIME_DECIMALS}f,%.{POSITION_DECIMALS}f,%.{POSITION_DECIMALS}f," \
-          f"%.{POSITION_DECIMALS}f"
+          f"%.{POSITION_DECIMALS}f,%d,%d,%d"
     out = Path(out_dir)
     paths = []
     for uav in range(xyz.shape[1]):
-        table = np.column_stack([t, xyz[:, uav, :]])
+        table = np.column_stack([t, xyz[:, uav, :], rgb[:, uav, :]])
         body = "\n".join(row % tuple(r) for r in table.tolist())
         path = out / f"{drone_name(uav)}.csv"
         atomic_write_text(path, f"{CSV_HEADER}\n{body}\n")
@@ -193,14 +217,15 @@ def read_csv_dir(directory: str | Path) -> ShowTrajectories:
             if header != CSV_HEADER:
                 raise ValueError(f"{path}: header must be {CSV_HEADER!r}, got {header!r}")
             table = np.loadtxt(fh, delimiter=",", ndmin=2)
-        if table.shape[1] != 4:
-            raise ValueError(f"{path}: expected 4 columns, got {table.shape[1]}")
+        if table.shape[1] != 7:
+            raise ValueError(f"{path}: expected 7 columns, got {table.shape[1]}")
         if times is None:
             times = table[:, 0]
         elif len(table) != len(times) or not np.array_equal(table[:, 0], times):
             raise ValueError(f"{path}: times differ from {files[0].name}")
         columns.append(table[:, 1:])
-    return ShowTrajectories(times, np.stack(columns, axis=1))
+    data = np.stack(columns, axis=1)
+    return ShowTrajectories(times, data[..., :3], data[..., 3:].astype(int))
 
 
 # --- Skybrush .skyc -------------------------------------------------------------------------
@@ -234,16 +259,20 @@ def keypoint_steps(xyz: np.ndarray, tau: float) -> list[np.ndarray]:
 
 def show_specification(positions: np.ndarray, tau: float, *,
                        altitude: float = DEFAULT_ALTITUDE,
-                       limits: ShowLimits | None = None, title: str = "") -> dict[str, Any]:
+                       limits: ShowLimits | None = None, title: str = "",
+                       lights: list[LightKeys] | None = None) -> dict[str, Any]:
     """The ``show.json`` object of a Skybrush show flying `positions` (see the module doc).
 
-    positions: (T+1, N, 2 or 3) float, m; tau: s. `home` is the ground point (z = 0) below a
-    drone's first position; the trajectory starts at that first position at t = 0.
+    positions: (T+1, N, 2 or 3) float, m; tau: s; lights: each drone's light keys (None:
+    white). `home` is the ground point (z = 0) below a drone's first position; the
+    trajectory starts at that first position at t = 0.
     """
     xyz = show_positions(positions, altitude)
     t = np.round(show_times(len(xyz), tau), TIME_DECIMALS)
     rounded = np.round(xyz, POSITION_DECIMALS)
     limits = limits or ShowLimits()
+    if lights is None:
+        lights = white_keys(len(xyz), xyz.shape[1])
     drones = []
     for uav, idx in enumerate(keypoint_steps(xyz, tau)):
         points = [[tk, pk, []] for tk, pk in zip(t[idx].tolist(), rounded[idx, uav].tolist(),
@@ -253,6 +282,8 @@ def show_specification(positions: np.ndarray, tau: float, *,
             "name": drone_name(uav),
             "home": [x0, y0, 0.0],
             "trajectory": {"version": 1, "points": points},
+            "lights": {"version": 1, "data": base64.b64encode(
+                light_program(lights[uav], tau)).decode("ascii")},
         }})
     return {
         "version": 1,
@@ -269,12 +300,13 @@ def show_specification(positions: np.ndarray, tau: float, *,
 
 def write_skyc(positions: np.ndarray, tau: float, path: str | Path, *,
                altitude: float = DEFAULT_ALTITUDE, limits: ShowLimits | None = None,
-               title: str = "") -> Path:
+               title: str = "", lights: list[LightKeys] | None = None) -> Path:
     """Write a Skybrush show (a ZIP holding ``show.json``) to `path`; same input, same bytes.
 
-    positions: (T+1, N, 2 or 3) float, m; tau: s.
+    positions: (T+1, N, 2 or 3) float, m; tau: s; lights: as for `show_specification`.
     """
-    spec = show_specification(positions, tau, altitude=altitude, limits=limits, title=title)
+    spec = show_specification(positions, tau, altitude=altitude, limits=limits, title=title,
+                              lights=lights)
     data = json.dumps(spec, separators=(",", ":"), allow_nan=False).encode("utf-8")
     info = zipfile.ZipInfo("show.json", date_time=_ZIP_DATE)
     info.compress_type = zipfile.ZIP_DEFLATED
@@ -314,6 +346,17 @@ def sample_show(spec: dict[str, Any], t: np.ndarray) -> np.ndarray:
         tk = np.array([p[0] for p in points], dtype=float)
         pk = np.array([p[1] for p in points], dtype=float)
         out.append(np.column_stack([np.interp(t, tk, pk[:, a]) for a in range(3)]))
+    return np.stack(out, axis=1)
+
+
+def sample_show_colors(spec: dict[str, Any], t: np.ndarray) -> np.ndarray:
+    """(K, N, 3) float: the colour of every drone of a show at times `t` (K,) s, played from
+    its light bytecode (`lights.play_light_program`); a drone without lights is black."""
+    out = []
+    for drone in spec["swarm"]["drones"]:
+        lights = drone["settings"].get("lights")
+        code = base64.b64decode(lights["data"]) if lights else b"\x00"
+        out.append(play_light_program(code, np.asarray(t, dtype=float)))
     return np.stack(out, axis=1)
 
 
@@ -610,24 +653,39 @@ def write_safety_report(result: RunResult, out_dir: str | Path,
 # --- one call for the command line ----------------------------------------------------------
 
 def export_run(result: RunResult, out_dir: str | Path, formats: str | Iterable[str], *,
-               altitude: float | None = None,
-               limits: ShowLimits | None = None) -> list[Path]:
-    """Export the flown trajectories of `result` into `out_dir` in `formats` (csv, skyc).
+               altitude: float | None = None, limits: ShowLimits | None = None,
+               colors: np.ndarray | None = None) -> list[Path]:
+    """Export the flown trajectories of `result` into `out_dir` in `formats` (csv, skyc,
+    skybrush-csv, crazyflie).
 
     csv: ``out_dir/csv/drone_000.csv``, ...; skyc: ``out_dir/show.skyc`` (with `limits` as
-    its validation settings). A 2-D run flies at `altitude` (default: its own `[plant]
-    altitude`, `run_altitude`). An unknown format is a ValueError naming it, and
-    ``out_dir/csv`` being a symbolic link or a file is a `FolderRefused` naming it, both
-    raised before anything is written. Returns the paths written.
+    its validation settings); skybrush-csv: ``out_dir/skybrush.zip``; crazyflie:
+    ``out_dir/crazyflie/drone_000_0.csv``, ... and ``fit.json``. `colors` are the target
+    points' colours ((K·N, 3) float, NaN: none; `lights.target_colors`), None: every drone
+    white. A 2-D run flies at `altitude` (default: its own `[plant] altitude`,
+    `run_altitude`). An unknown format is a ValueError naming it, and a subfolder being a
+    symbolic link or a file is a `FolderRefused` naming it, both raised before anything is
+    written. Returns the paths written.
     """
     chosen = parse_formats(formats)
     out = Path(out_dir)
     height = run_altitude(result, altitude)
     csv_dir = own_folder(out / CSV_FOLDER, create=False) if "csv" in chosen else None
+    cf_dir = own_folder(out / CRAZYFLIE_FOLDER, create=False) if "crazyflie" in chosen \
+        else None
+    xyz = show_positions(result.positions, height)
+    t = np.round(show_times(len(xyz), result.tau), TIME_DECIMALS)
+    keys = light_keys(result, colors)
+    rgb = sample_colors(keys, len(xyz))
+    names = [drone_name(uav) for uav in range(xyz.shape[1])]
     paths: list[Path] = []
     if csv_dir is not None:
-        paths += write_csv(result.positions, result.tau, csv_dir, altitude=height)
+        paths += write_csv(xyz, result.tau, csv_dir, colors=rgb)
     if "skyc" in chosen:
-        paths.append(write_skyc(result.positions, result.tau, out / SKYC_NAME,
-                                altitude=height, limits=limits, title=_run_title(result)))
+        paths.append(write_skyc(xyz, result.tau, out / SKYC_NAME, limits=limits,
+                                title=_run_title(result), lights=keys))
+    if "skybrush-csv" in chosen:
+        paths.append(write_skybrush_csv(xyz, t, rgb, names, out / SKYBRUSH_CSV_NAME))
+    if cf_dir is not None:
+        paths += write_crazyflie(xyz, t, names, cf_dir)
     return paths

@@ -1,0 +1,166 @@
+"""Crazyflie trajectories: the flown path as piecewise polynomials of the 7th order.
+
+The Crazyflie's high-level commander flies a trajectory of pieces, each a duration and
+four polynomials of degree 7 (x, y, z, yaw; 8 coefficients each, lowest power first, in the
+piece's own time from 0 to its duration), stored as float32 in a 4 KB memory: 31 pieces
+at most (132 bytes each). The files are the CSV that Crazyswarm2's ``uav_trajectory``
+reads (``Trajectory.loadcsv``): header ``Duration,x^0,...,x^7,y^0,...,yaw^7``, a row a
+piece.
+
+Fit: one least-squares spline of degree 7 (C⁶ continuous) per drone through the flown
+straight segments (CHECKS_PER_STEP points a step), its knots placed where needed: a knot
+interval whose error is above `tolerance` is halved (on a sample time) until every one
+keeps it or is one step τ long; no piece is longer than MAX_PIECE_S. Each knot interval is
+one piece; its coefficients are the spline's Taylor coefficients at the piece start. Yaw is
+0. The error is measured after rounding to float32, against the straight segments at four
+points a step. A drone with more than MAX_PIECES pieces gets several uploads (files
+``drone_000_0.csv``, ``drone_000_1.csv``, ...), each to fly right after the one before;
+``fit.json`` lists, per drone, each upload's start time and pieces, and the fit's error.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+from scipy.interpolate import make_lsq_spline
+
+from eospp.results.files import atomic_write_json, atomic_write_text
+
+DEGREE = 7
+MAX_PIECES = 31  # pieces of one upload: 4096 B of trajectory memory / 132 B a piece
+MAX_PIECE_S = 5.0  # s, longest piece (float32 powers of t up to t⁷ stay well conditioned)
+FIT_TOLERANCE = 0.015  # m, the fit aims below this (the goal is 2 cm)
+CHECKS_PER_STEP = 4  # points a step the error is measured at
+CRAZYFLIE_FOLDER = "crazyflie"
+CRAZYFLIE_HEADER = "Duration," + ",".join(f"{a}^{j}" for a in ("x", "y", "z", "yaw")
+                                          for j in range(DEGREE + 1))
+
+
+class Pieces(NamedTuple):
+    """One drone's trajectory: piece durations and coefficients (lowest power first)."""
+
+    durations: np.ndarray  # (P,) float, s
+    coefficients: np.ndarray  # (P, 4, 8) float: x, y, z, yaw
+
+
+def evaluate(pieces: Pieces, t: np.ndarray, *, float32: bool = False) -> np.ndarray:
+    """(K, 3) float, m: the trajectory's position at times `t` (K,) s from its start (as
+    the Crazyflie evaluates it: Horner's rule in the piece's own time; in float32 with
+    `float32`). Before 0 it is at its start, after its end at its end."""
+    kind = np.float32 if float32 else np.float64
+    dur = pieces.durations.astype(kind)
+    starts = np.concatenate([[0.0], np.cumsum(dur, dtype=kind)[:-1]]).astype(kind)
+    t = np.clip(np.asarray(t, dtype=kind), 0, float(np.sum(dur, dtype=kind)))
+    i = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(dur) - 1)
+    local = np.minimum(t - starts[i], dur[i]).astype(kind)
+    c = pieces.coefficients.astype(kind)[i, :3, :]  # (K, 3, 8)
+    out = np.zeros((len(t), 3), dtype=kind)
+    for j in range(DEGREE, -1, -1):
+        out = out * local[:, None] + c[:, :, j]
+    return out.astype(float)
+
+
+def _polyline(t: np.ndarray, xyz: np.ndarray, per_step: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points along the straight segments: `per_step` a step (the samples included)."""
+    frac = np.arange(per_step) / per_step
+    tt = (t[:-1, None] + frac * np.diff(t)[:, None]).ravel()
+    tt = np.append(tt, t[-1])
+    return tt, np.column_stack([np.interp(tt, t, xyz[:, a]) for a in range(3)])
+
+
+def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE
+               ) -> tuple[Pieces, float]:
+    """Fit one drone's flown path (see the module doc).
+
+    t: (K,) float, s, from 0, equally spaced; xyz: (K, 3) float, m. Returns the pieces and
+    the largest distance (m) between them (float32) and the straight segments.
+    """
+    if len(t) < 2:
+        t, xyz = np.array([0.0, 1.0]), np.vstack([xyz, xyz])
+    check_t, check_p = _polyline(t, xyz, CHECKS_PER_STEP)
+    count = max(1, math.ceil((t[-1] - t[0]) / MAX_PIECE_S - 1e-9))
+    interior = sorted({float(t[round(k)]) for k in np.linspace(0, len(t) - 1, count + 1)[1:-1]})
+    while True:
+        edges = np.concatenate([[t[0]], interior, [t[-1]]])
+        knots = np.concatenate([[t[0]] * (DEGREE + 1), interior, [t[-1]] * (DEGREE + 1)])
+        spline = make_lsq_spline(check_t, check_p, knots, k=DEGREE)
+        err = np.linalg.norm(spline(check_t) - check_p, axis=1)
+        piece = np.clip(np.searchsorted(edges, check_t, side="right") - 1, 0, len(edges) - 2)
+        worst = np.zeros(len(edges) - 1)
+        np.maximum.at(worst, piece, err)
+        new = set()
+        for k in np.flatnonzero(worst > tolerance):  # halve it, on a sample time
+            mid = t[np.argmin(np.abs(t - 0.5 * (edges[k] + edges[k + 1])))]
+            if edges[k] < mid < edges[k + 1]:
+                new.add(float(mid))
+        if not new:
+            break
+        interior = sorted(set(interior) | new)
+    starts, durations = edges[:-1], np.diff(edges)
+    coef = np.zeros((len(starts), 4, DEGREE + 1))
+    for j in range(DEGREE + 1):
+        coef[:, :3, j] = spline(starts, nu=j) / math.factorial(j)
+    pieces = Pieces(durations, coef)
+    error = float(np.max(np.linalg.norm(
+        evaluate(pieces, check_t - t[0], float32=True) - check_p, axis=1)))
+    return pieces, error
+
+
+def write_pieces(pieces: Pieces, path: str | Path) -> Path:
+    """One upload's CSV (header CRAZYFLIE_HEADER, a row a piece, 9 significant digits)."""
+    rows = [",".join(f"{v:.9g}" for v in (d, *c.ravel()))
+            for d, c in zip(pieces.durations.tolist(), pieces.coefficients, strict=True)]
+    path = Path(path)
+    atomic_write_text(path, "\n".join([CRAZYFLIE_HEADER, *rows]) + "\n")
+    return path
+
+
+def read_pieces(path: str | Path) -> Pieces:
+    """Read one upload's CSV back (as ``uav_trajectory.Trajectory.loadcsv`` does)."""
+    with Path(path).open(encoding="utf-8") as fh:
+        header = fh.readline().strip()
+        if header != CRAZYFLIE_HEADER:
+            raise ValueError(f"{path}: header must be the 33 columns {CRAZYFLIE_HEADER[:20]}…")
+        table = np.loadtxt(fh, delimiter=",", ndmin=2)
+    if table.shape[1] != 33:
+        raise ValueError(f"{path}: expected 33 columns, got {table.shape[1]}")
+    return Pieces(table[:, 0], table[:, 1:].reshape(-1, 4, DEGREE + 1))
+
+
+def write_crazyflie(xyz: np.ndarray, t: np.ndarray, names: list[str], out_dir: str | Path,
+                    tolerance: float = FIT_TOLERANCE) -> list[Path]:
+    """Fit and write every drone's trajectory into `out_dir` (see the module doc).
+
+    xyz: (K, N, 3) float, m; t: (K,) float, s; names: N file stems. Returns the paths
+    written, ``fit.json`` last.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths: list[Path] = []
+    drones: list[dict[str, Any]] = []
+    for uav, name in enumerate(names):
+        pieces, error = fit_pieces(t, xyz[:, uav], tolerance)
+        uploads = []
+        for u, first in enumerate(range(0, len(pieces.durations), MAX_PIECES)):
+            part = Pieces(pieces.durations[first:first + MAX_PIECES],
+                          pieces.coefficients[first:first + MAX_PIECES])
+            paths.append(write_pieces(part, out / f"{name}_{u}.csv"))
+            uploads.append({"file": f"{name}_{u}.csv", "start": float(
+                t[0] + pieces.durations[:first].sum()), "pieces": len(part.durations),
+                "duration": float(part.durations.sum())})
+        drones.append({"name": name, "pieces": len(pieces.durations), "max_error": error,
+                       "uploads": uploads})
+    for stale in out.glob("*.csv"):
+        if stale not in paths:
+            stale.unlink()
+    summary = {"degree": DEGREE, "max_pieces_per_upload": MAX_PIECES,
+               "tolerance": tolerance, "unit": "m",
+               "max_error": max((d["max_error"] for d in drones), default=0.0),
+               "max_pieces": max((d["pieces"] for d in drones), default=0),
+               "drones": drones}
+    atomic_write_json(out / "fit.json", summary)
+    paths.append(out / "fit.json")
+    return paths
