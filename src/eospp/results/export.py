@@ -27,7 +27,8 @@ type ``generic`` whose ``settings`` hold ``name``, ``home``, ``trajectory`` =
 base64 of the light bytecode}`` (`eospp.results.lights.light_program`), where each point
 ends a straight segment from the previous one (no Bézier control points),
 ``environment.type = "outdoor"`` and ``meta.title``. Consecutive steps of one
-constant-velocity straight motion are merged into one segment; no segment is longer than 60 s (Skybrush compiles at most 65.5 s a segment).
+constant-velocity straight motion are merged into one segment; no segment is longer than
+60 s (Skybrush compiles at most 65.5 s a segment).
 """
 
 from __future__ import annotations
