@@ -227,3 +227,46 @@ def test_a_3d_run_is_animated_from_the_top_with_its_height_as_colour(tmp_path):
     assert not np.allclose(scene.uavs.get_facecolor(), low)  # the fill is the height
     (path,) = animate(run3d, tmp_path, formats=["gif"], max_frames=3)
     assert Image.open(path).n_frames >= 3
+
+
+@pytest.fixture(scope="module")
+def lit():
+    from pathlib import Path
+
+    from eospp.scenario import parse_scenario
+
+    text = (Path(__file__).parent / "test_show_export.py").read_text()
+    scenario = parse_scenario(text.split('SHOW = """')[1].split('"""')[0])
+    return scenario, eospp.run(scenario, "eospp", seed=2, budget=eospp.Budget(generations=4))
+
+
+def test_a_show_frame_draws_the_current_legs_targets_and_the_lights(lit):
+    from eospp.results.lights import light_keys, sample_colors, target_colors
+
+    scenario, result = lit
+    colors = target_colors(scenario)
+    lights = sample_colors(light_keys(result, colors), len(result.positions))
+    scene = _Scene(result, lights, colors)
+    second = int(np.flatnonzero(result.assignment[:, 0] >= 6)[0])
+    for k in (0, second, result.steps):
+        scene.update(frame_data(result, k))
+        rows = result.assignment[k]
+        np.testing.assert_array_equal(scene.targets.get_offsets(),
+                                      result.target_points[rows, :2])
+        np.testing.assert_allclose(scene.targets.get_facecolors()[:, :3], colors[rows] / 255)
+        np.testing.assert_allclose(scene.uavs.get_facecolors()[:, :3], lights[k] / 255)
+
+
+def test_the_outcome_and_the_legend_sit_outside_the_axes(lit):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    _, result = lit
+    scene = _Scene(result)
+    scene.update(frame_data(result, result.steps))
+    FigureCanvasAgg(scene.fig).draw()
+    renderer = scene.fig.canvas.get_renderer()
+    axes = scene.fig.axes[0].get_window_extent(renderer)
+    outcome = scene.outcome.get_window_extent(renderer)
+    assert scene.outcome.get_visible() and outcome.y0 >= axes.y1
+    legend = scene.fig.axes[0].get_legend().get_window_extent(renderer)
+    assert legend.y1 <= axes.y0

@@ -83,3 +83,31 @@ def test_plot_trajectory_3d_refuses_2d_positions():
     flat = dataclasses.replace(run, positions=run.positions[..., :2])
     with pytest.raises(ValueError, match=r"positions must have shape \(T\+1, N, 3\)"):
         plot_trajectory_3d(flat)
+
+
+def test_the_2d_trajectory_title_is_not_cut_and_the_legend_hides_nothing():
+    """A long scenario name: the title wraps inside the figure, and the legend sits below
+    the axes (it covered the targets in the upper right corner)."""
+    import dataclasses
+
+    import eospp
+    from eospp.results.figures import plot_trajectory
+
+    scenario = eospp.builtin_scenario("calm")
+    scenario = dataclasses.replace(scenario, name="a-rather-long-show-sequence-name",
+                                   run=dataclasses.replace(scenario.run, max_steps=8))
+    result = eospp.run(scenario, "eospp", seed=1, budget=eospp.Budget(generations=2))
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = plot_trajectory(result)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    whole = fig.bbox
+    ax = fig.axes[0]
+    title = ax.title.get_window_extent(renderer)
+    assert whole.x0 <= title.x0 and title.x1 <= whole.x1 and title.y1 <= whole.y1
+    assert "after 8 steps" in ax.title.get_text()
+    legend = fig.legends[0].get_window_extent(renderer)
+    assert legend.y1 <= ax.get_window_extent(renderer).y0
+    assert whole.x0 <= legend.x0 and legend.x1 <= whole.x1 and legend.y0 >= whole.y0

@@ -420,3 +420,38 @@ def test_browser_draws_a_3d_run_from_the_top_and_the_side(browser, result3d: Run
             drawn = np.asarray(browser.execute_script(f"{hook}.drawnPositions()"))
             assert np.abs(drawn - positions[k][:, axes]).max() <= TOLERANCE, (view, k)
     assert _open(browser, tmp_path / "replay.html") == []
+
+
+def test_browser_draws_the_current_legs_targets_in_their_colours(browser,
+                                                                 tmp_path: Path) -> None:
+    """A lit two-leg show: at each step the page draws the targets of the leg being flown
+    (not the first leg's throughout), and each UAV in the light the exports carry."""
+    import eospp
+    from eospp.results.lights import light_keys, sample_colors, target_colors
+    from eospp.scenario import parse_scenario
+
+    text = (Path(__file__).parent / "test_show_export.py").read_text()
+    show = text.split('SHOW = """')[1].split('"""')[0]
+    scenario = parse_scenario(show)
+    lit = eospp.run(scenario, "eospp", seed=2, budget=eospp.Budget(generations=4))
+    colors = target_colors(scenario)
+    write_replay(lit, tmp_path / "replay.html", colors)
+    assert _open(browser, tmp_path / "replay.html") == []
+    expected = sample_colors(light_keys(lit, colors), len(lit.positions))
+    second = int(np.flatnonzero(lit.assignment[:, 0] >= 6)[0])
+    hook = "return window.eosppReplay"
+    for k in (0, second, lit.steps):
+        browser.execute_script(f"window.eosppReplay.setStep({k})")
+        rows = browser.execute_script(f"{hook}.drawnTargets()")
+        assert sorted(rows) == sorted(lit.assignment[k].tolist()), k
+        assert np.array_equal(np.asarray(browser.execute_script(f"{hook}.lights()")),
+                              expected[k]), k
+    browser.execute_script(f"window.eosppReplay.setStep({lit.steps})")
+    shot = tmp_path / "lit.png"
+    browser.save_screenshot(str(shot))
+    from PIL import Image
+
+    image = np.asarray(Image.open(shot).convert("RGB")).astype(int)
+    green = (np.abs(image - [0, 255, 0]).sum(axis=-1) < 60).sum()
+    red = (np.abs(image - [255, 0, 0]).sum(axis=-1) < 60).sum()
+    assert green > 20 and red == 0  # the last leg's colours, none of the first's

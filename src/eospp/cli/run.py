@@ -143,7 +143,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                                       "max": float(over.max()),
                                       "steps_over": int((over > 0).sum())}
     if out is not None:
-        summary = write_run(result, out, extra=extra)
+        from eospp.results.lights import target_colors
+
+        summary = write_run(result, out, extra=extra, colors=target_colors(scenario))
         written = _write_extras(result, out, args.animate, formats, scenario)
     else:
         written = []

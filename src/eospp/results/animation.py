@@ -21,10 +21,12 @@ from pathlib import Path
 import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, FancyArrowPatch
 
 from eospp.results.figures import _STYLE
 from eospp.results.files import publish
+from eospp.results.lights import light_keys, sample_colors
 from eospp.world.record import RunResult
 
 _log = logging.getLogger(__name__)
@@ -72,6 +74,8 @@ class Frame:
     wind: np.ndarray  # (2,) float, m/s, during the step from here (the last frame: the last)
     outcome: str  # the run's outcome on its last step, "" before
     heights: np.ndarray | None = None  # (N,) float, m, a 3D run's z (None in 2D)
+    targets: np.ndarray | None = None  # (A, 2) float, m, the points the flying UAVs fly to
+    target_rows: np.ndarray | None = None  # (A,) int, their rows of result.target_points
 
 
 def frame_data(result: RunResult, step: int, trail: int = TRAIL_STEPS) -> Frame:
@@ -82,13 +86,15 @@ def frame_data(result: RunResult, step: int, trail: int = TRAIL_STEPS) -> Frame:
     wind = (result.wind[min(step, len(result.wind) - 1)] if len(result.wind)
             else np.zeros(2))
     pos = result.positions
+    rows = result.assignment[step][result.assignment[step] >= 0]
     return Frame(step=step, time=step * result.tau, positions=pos[step, :, :2],
                  active=result.active[step],
                  trails=pos[first:step + 1, :, :2].transpose(1, 0, 2),
                  obstacle_centers=result.obstacle_centers[step, :, :2],
                  wind=np.asarray(wind)[:2],
                  outcome=result.outcome if step == result.steps else "",
-                 heights=pos[step, :, 2] if result.dimension == 3 else None)
+                 heights=pos[step, :, 2] if result.dimension == 3 else None,
+                 targets=np.asarray(result.target_points)[rows, :2], target_rows=rows)
 
 
 def ffmpeg_executable() -> str | None:
@@ -114,12 +120,21 @@ def outcome_text(result: RunResult) -> str:
 
 
 class _Scene:
-    """The figure's artists, made once; `update` moves them to one frame."""
+    """The figure's artists, made once; `update` moves them to one frame. With `lights`
+    ((T+1, N, 3) uint8, `lights.sample_colors`) and `target_rgb` ((K·N, 3) float, NaN: no
+    colour) the UAVs are filled by their light and the targets drawn in their colour."""
 
-    def __init__(self, result: RunResult):
+    def __init__(self, result: RunResult, lights: np.ndarray | None = None,
+                 target_rgb: np.ndarray | None = None):
         import matplotlib as mpl
 
         self.result = result
+        self.lights = None if lights is None else lights / 255.0
+        self.target_rgb = None
+        if target_rgb is not None:
+            rgb = np.where(np.isnan(target_rgb), np.nan, target_rgb / 255.0)
+            green = np.array(mpl.colors.to_rgb("tab:green"))
+            self.target_rgb = np.where(np.isnan(rgb), green, rgb)
         with mpl.rc_context(_STYLE):  # fonts are fixed when the artists are made
             self._build(result)
 
@@ -129,21 +144,23 @@ class _Scene:
         (x0, x1), (y0, y1) = result.bounds[:2]
         n = result.positions.shape[1]
         # fixed margins, no layout engine: one draw a frame, and nothing moves between frames
+        # the title and the outcome above the axes, the legend below: neither hides a target
         self.fig = Figure(figsize=(FIGURE_SIZE, FIGURE_SIZE), dpi=DPI)
-        self.fig.subplots_adjust(left=0.12, right=0.97, bottom=0.1, top=0.93)
+        self.fig.subplots_adjust(left=0.14, right=0.97, bottom=0.17, top=0.86)
         ax = self.fig.add_subplot()
         self.colors = mpl.colormaps["viridis"](np.linspace(0.0, 0.9, n))
         self.dropped = np.array(mpl.colors.to_rgba("0.75"))
-        static = [ax.scatter(result.target_points[:, 0], result.target_points[:, 1],
-                             marker="x", s=24, color="tab:green", label="target", zorder=3)]
+        first = frame_data(result, 0, 0)
+        self.targets = ax.scatter(first.targets[:, 0], first.targets[:, 1], marker="x", s=24,
+                                  color="tab:green", zorder=3)
+        static = []
         self.trails = LineCollection([], colors=self.colors, linewidths=1.0, alpha=0.7,
                                      zorder=2)
         ax.add_collection(self.trails)
         self.uavs = ax.scatter(result.positions[0, :, 0], result.positions[0, :, 1], s=16,
-                               c=self.colors, edgecolors="black", linewidths=0.3, zorder=4,
-                               label="UAV")
+                               c=self.colors, edgecolors="black", linewidths=0.3, zorder=4)
         self.height_colors = None  # 3D: the UAVs' fill is their height (z), from the top
-        if result.dimension == 3:
+        if result.dimension == 3 and self.lights is None:
             z0, z1 = result.bounds[2]
             self.fig.subplots_adjust(right=0.86)  # room for the colour bar's labels
             self.height_colors = mpl.cm.ScalarMappable(mpl.colors.Normalize(z0, z1),
@@ -182,27 +199,34 @@ class _Scene:
                                   self.wind_anchor[1] - 0.6 * self.wind_length, "",
                                   ha="left", va="top", color="tab:blue", zorder=5)
         self.clock = ax.text(0.02, 0.02, "", transform=ax.transAxes, ha="left", va="bottom")
-        self.outcome = ax.text(
-            0.5, 0.5, outcome_text(result), transform=ax.transAxes, ha="center",
-            va="center", fontsize=10, weight="bold", zorder=6, visible=False,
-            bbox={"boxstyle": "round", "fc": "white", "alpha": 0.85,
-                  "ec": OUTCOME_COLORS.get(result.outcome, "0.4")})
+        self.outcome = self.fig.text(
+            0.5, 0.935, outcome_text(result), ha="center", va="top", fontsize=8,
+            weight="bold", zorder=6, visible=False,
+            color=OUTCOME_COLORS.get(result.outcome, "0.3"))
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(f"{result.scenario}, {result.planner}, seed {result.seed}")
-        legend = ax.legend(loc="upper right", frameon=True, framealpha=0.8)
-        self._paste_static_layer([*static, ax.title, legend])
+        title = self.fig.text(0.5, 0.985, f"{result.scenario}, {result.planner}, seed "
+                              f"{result.seed}", ha="center", va="top",
+                              fontsize=_STYLE["axes.titlesize"])
+        handles = [Line2D([], [], ls="", marker="x", color="tab:green", label="target "
+                          "(this leg)"),
+                   Line2D([], [], ls="", marker="o", mfc=self.colors[0], mec="black",
+                          mew=0.3, label="UAV")]
+        handles += [h for h in ax.get_legend_handles_labels()[0]]
+        legend = ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1),
+                           ncol=min(4, len(handles)), frameon=False)
+        self._paste_static_layer([*static, title, legend])
 
     def _paste_static_layer(self, static: list) -> None:
         """Render what never changes (axes, ticks, labels, legend, targets) once, hide it,
         and paste that image under every frame: a frame then renders only what moves."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-        moving = [self.trails, self.uavs, *self.obstacles, *self.rings, self.wind_arrow,
-                  self.wind_label, self.clock, self.outcome]
+        moving = [self.trails, self.uavs, self.targets, *self.obstacles, *self.rings,
+                  self.wind_arrow, self.wind_label, self.clock, self.outcome]
         shown = [a.get_visible() for a in moving]
         for artist in moving:
             artist.set_visible(False)
@@ -222,8 +246,15 @@ class _Scene:
 
     def update(self, frame: Frame) -> None:
         self.uavs.set_offsets(frame.positions)
-        fill = self.colors if frame.heights is None else self.height_colors.to_rgba(
-            frame.heights)
+        self.targets.set_offsets(frame.targets)
+        if self.target_rgb is not None:
+            self.targets.set_color(self.target_rgb[frame.target_rows])
+        if self.lights is not None:
+            fill = np.column_stack([self.lights[frame.step], np.ones(len(frame.positions))])
+        elif frame.heights is None:
+            fill = self.colors
+        else:
+            fill = self.height_colors.to_rgba(frame.heights)
         self.uavs.set_facecolor(np.where(frame.active[:, None], fill, self.dropped))
         self.trails.set_segments(frame.trails)
         for center, obstacle, ring in zip(frame.obstacle_centers, self.obstacles, self.rings,
@@ -242,14 +273,19 @@ class _Scene:
 
 
 def animate(result: RunResult, out_dir: str | Path, *, formats: Sequence[str] = FORMATS,
-            max_frames: int = DEFAULT_MAX_FRAMES, fps: float = DEFAULT_FPS) -> list[Path]:
+            max_frames: int = DEFAULT_MAX_FRAMES, fps: float = DEFAULT_FPS,
+            colors: np.ndarray | None = None) -> list[Path]:
     """Write `out_dir/animation.gif` and, where ffmpeg is found, `out_dir/animation.mp4`.
 
     Each frame shows, after one step, the UAVs with their last `TRAIL_STEPS` steps of path
-    (dropped-out UAVs in grey), the targets, the obstacles where they are (a moving one's
+    (dropped-out UAVs in grey), the targets of the leg being flown (those the flying UAVs
+    are assigned to), the obstacles where they are (a moving one's
     whole path dotted) with their clearance ring (radius + d_obs), the wind as an arrow in
     the upper left corner when it blows (longest at the run's strongest wind), the step and
-    the time (step * tau), and on the last frame the outcome, held for `HOLD_SECONDS`.
+    the time (step * tau), and on the last frame the outcome above the axes, held for
+    `HOLD_SECONDS`. With `colors` (the target points' colours, (K·N, 3) float, NaN: none;
+    `lights.target_colors`) each UAV is filled by its light and each target drawn in its
+    colour.
     A 3D run is seen from the top: each UAV filled by its height z (a colour bar over the
     workspace's z range), spheres as discs and buildings as discs with their clearance
     ring, the horizontal wind as the arrow.
@@ -283,7 +319,10 @@ def animate(result: RunResult, out_dir: str | Path, *, formats: Sequence[str] = 
     temporaries = {}
     try:
         with mpl.rc_context(rc), contextlib.ExitStack() as stack:
-            scene = _Scene(result)
+            lights = None
+            if colors is not None and np.isfinite(colors).any():
+                lights = sample_colors(light_keys(result, colors), len(result.positions))
+            scene = _Scene(result, lights, None if lights is None else colors)
             for path, writer in writers.items():
                 fd, tmp = tempfile.mkstemp(dir=out_dir, prefix=f".{path.name}.",
                                            suffix=path.suffix)

@@ -34,10 +34,12 @@ def planner_color(name: str) -> str:
 
 def plot_trajectory(result: RunResult, title: str | None = None, snapshots: int = 4) -> Figure:
     """Start grid, targets, obstacles with their clearance ring, each UAV's executed path,
-    the swarm at a few representative steps, and the collision if there was one."""
+    the swarm at a few representative steps, and the collision if there was one. The title
+    is wrapped to the figure's width and the legend sits below the axes, so neither is cut
+    nor hides a target."""
     import matplotlib as mpl
 
-    fig = _figure()
+    fig = _figure(COLUMN_WIDTH, COLUMN_WIDTH * 1.3)
     ax = fig.axes[0]
     with mpl.rc_context(_STYLE):
         pos = result.positions
@@ -52,8 +54,10 @@ def plot_trajectory(result: RunResult, title: str | None = None, snapshots: int 
                        label="swarm at t = " + ", ".join(str(t) for t in shown))
         ax.scatter(pos[0, :, 0], pos[0, :, 1], marker="s", s=12, color="black",
                    label="start", zorder=4)
+        legs = len(np.unique(result.legs())) if result.steps else 1
         ax.scatter(result.target_points[:, 0], result.target_points[:, 1], marker="x", s=24,
-                   color="tab:green", label="target", zorder=4)
+                   color="tab:green", label="target" if legs == 1 else
+                   f"targets of the {legs} legs", zorder=4)
         centers = result.obstacle_centers
         for k, r in enumerate(result.obstacle_radii):
             c_end = centers[-1, k]
@@ -72,10 +76,18 @@ def plot_trajectory(result: RunResult, title: str | None = None, snapshots: int 
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(title or f"{result.scenario}, {result.planner}: {result.outcome} "
-                     f"after {result.steps} steps")
-        ax.legend(loc="upper right", frameon=True, framealpha=0.8)
+        ax.set_title(_wrapped(title or f"{result.scenario}, {result.planner}:\n"
+                              f"{result.outcome} after {result.steps} steps"))
+        fig.legend(loc="outside lower center", ncol=2, frameon=False)
     return fig
+
+
+def _wrapped(title: str, width: int = 38) -> str:
+    """A title's lines broken at `width` characters (a longer word is kept whole)."""
+    import textwrap
+
+    return "\n".join(part for line in title.splitlines()
+                     for part in textwrap.wrap(line, width, break_long_words=False) or [""])
 
 
 def plot_trajectory_3d(result: RunResult, title: str | None = None, snapshots: int = 4

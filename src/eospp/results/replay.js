@@ -18,6 +18,9 @@
   const CC = Float64Array.from(C ? D.cylinder_centers : [], (v) => v / D.scale);  // (C, 2), m
   const CZ = Float64Array.from(C ? D.cylinder_z : [], (v) => v / D.scale);        // (C, 2), m
   const PALETTE = DIM === 3 ? D.palette : [];   // the hidden axis' colours, low to high
+  // lights (a show with colours): per UAV [sample, r, g, b, ...] keyframes, linear between;
+  // the target points' colours, 3 a point (-1: none)
+  const LIGHTS = D.lights || null, TC = D.target_colors || null;
   const AXIS = "xyz";
   // the view's axes: U across, V up, W hidden (the UAVs' colour in 3D; -1 in 2D)
   let U = 0, V = 1, W = DIM === 3 ? 2 : -1;
@@ -110,21 +113,46 @@
     g.strokeStyle = "#999"; g.strokeRect(ox, oy, s * (U1 - U0), s * (V1 - V0));
     g.textAlign = "right";
     g.fillText(`${AXIS[U]}, ${AXIS[V]} in m`, ox + s * (U1 - U0), oy + s * (V1 - V0) + 24);
-    // targets: a ring of the arrival tolerance (at least 2 px)
-    const rt = Math.max(2, D.arrival_tolerance * s);
-    g.strokeStyle = "#2ca02c"; g.lineWidth = 1; g.beginPath();
-    for (let i = 0; i < N; i++) {
-      const px = sx(Q[DIM * i + U]), py = sy(Q[DIM * i + V]);
-      g.moveTo(px + rt, py); g.arc(px, py, rt, 0, 2 * Math.PI);
+  }
+
+  // the targets of the leg being flown (those the flying UAVs are assigned to at step k): a
+  // ring of the arrival tolerance (at least 2 px), in the target's colour when it has one
+  function drawTargets(c, k) {
+    const rt = Math.max(2, D.arrival_tolerance * view.s), rows = rowAt(D.assignment, k);
+    const byColour = new Map();
+    for (const j of rows) {
+      if (j < 0) continue;
+      const key = TC && TC[3 * j] >= 0 ? `rgb(${TC[3 * j]}, ${TC[3 * j + 1]}, ${TC[3 * j + 2]})`
+        : "#2ca02c";
+      if (!byColour.has(key)) byColour.set(key, []);
+      byColour.get(key).push(j);
     }
-    g.stroke();
+    c.lineWidth = 1;
+    for (const [colour, js] of byColour) {
+      c.strokeStyle = colour; c.beginPath();
+      for (const j of js) {
+        const px = sx(Q[DIM * j + U]), py = sy(Q[DIM * j + V]);
+        c.moveTo(px + rt, py); c.arc(px, py, rt, 0, 2 * Math.PI);
+      }
+      c.stroke();
+    }
+  }
+
+  // a UAV's light at time tt (in steps): linear between its keyframes
+  function lightOf(i, tt) {
+    const key = LIGHTS[i];
+    let a = 0;
+    while (a + 4 < key.length && key[a + 4] <= tt) a += 4;
+    if (a + 4 >= key.length || tt <= key[a]) return [key[a + 1], key[a + 2], key[a + 3]];
+    const w = (tt - key[a]) / (key[a + 4] - key[a]);
+    return [1, 2, 3].map((c) => Math.round(key[a + c] + w * (key[a + 4 + c] - key[a + c])));
   }
 
   // 3D: the colour scale of the hidden axis W (the height z in the top view)
   const colourOf = (w) => Math.max(0, Math.min(PALETTE.length - 1,
     Math.floor(((w - W0) / (W1 - W0)) * PALETTE.length)));
   function drawColorbar() {
-    colorbar.hidden = DIM !== 3;
+    colorbar.hidden = DIM !== 3 || LIGHTS !== null;
     if (DIM !== 3) return;
     const w = colorbar.clientWidth, h = colorbar.clientHeight, g = colorbar.getContext("2d");
     sizeCanvas(colorbar, g, w, h);
@@ -186,6 +214,7 @@
     c.setTransform(view.dpr, 0, 0, view.dpr, 0, 0);
     c.drawImage(bg, 0, 0, view.w, view.h);
     drawCylinders(c);
+    drawTargets(c, k0);
     // obstacles: disk (a sphere's outline in 3D), and the clearance ring r + d_obs (a margin)
     for (let m = 0; m < M; m++) {
       const a = (k0 * M + m) * DIM, b = (k1 * M + m) * DIM;
@@ -204,7 +233,7 @@
       const a = (k0 * N + i) * DIM, b = (k1 * N + i) * DIM;
       drawnPx[2 * i] = sx(P[a + U] + f * (P[b + U] - P[a + U]));
       drawnPx[2 * i + 1] = sy(P[a + V] + f * (P[b + V] - P[a + V]));
-      drawnColour[i] = W >= 0 && active[i] ? colourOf(P[a + W] + f * (P[b + W] - P[a + W])) : -1;
+      drawnColour[i] = W >= 0 && active[i] && !LIGHTS ? colourOf(P[a + W] + f * (P[b + W] - P[a + W])) : -1;
     }
     if (showTrails.checked && k0 > 0) {
       const first = Math.max(0, k0 - TRAIL);
@@ -234,8 +263,25 @@
       c.moveTo(drawnPx[2 * i] + rd, drawnPx[2 * i + 1]);
       c.arc(drawnPx[2 * i], drawnPx[2 * i + 1], rd, 0, 2 * Math.PI);
     };
+    if (LIGHTS) {   // a show: each flying UAV in its light, one path per colour in use
+      const byColour = new Map();
+      for (let i = 0; i < N; i++) {
+        if (!active[i]) continue;
+        const key = `rgb(${lightOf(i, t).join(", ")})`;
+        if (!byColour.has(key)) byColour.set(key, []);
+        byColour.get(key).push(i);
+      }
+      for (const [colour, is] of byColour) {
+        c.fillStyle = colour; c.beginPath();
+        for (const i of is) dot(i);
+        c.fill();
+      }
+      c.strokeStyle = "rgba(0, 0, 0, 0.6)"; c.lineWidth = 0.5; c.beginPath();
+      for (let i = 0; i < N; i++) if (active[i]) dot(i);
+      c.stroke();
+    }
     for (const on of [1, 0]) {
-      if (on && W >= 0) continue;   // 3D: the flying UAVs are filled by colour below
+      if (on && (W >= 0 || LIGHTS)) continue;   // filled by colour (3D) or light (a show)
       c.fillStyle = on ? "#1f77b4" : "#9a9a9a"; c.beginPath();
       for (let i = 0; i < N; i++) if (active[i] === on) dot(i);
       c.fill();
@@ -550,6 +596,10 @@
     setView(name) { projection.value = name; setAxes(name); layout(); },   // 3D: xy, xz, yz
     get playing() { return playing; },
     setStep,
+    // the rows of the target points drawn at the shown step (the leg being flown), and each
+    // UAV's light there ([r, g, b], null without lights)
+    drawnTargets() { return rowAt(D.assignment, Math.min(Math.floor(t), T)).filter((j) => j >= 0); },
+    lights() { return LIGHTS ? Array.from({ length: N }, (_, i) => lightOf(i, t)) : null; },
     play() { setPlaying(true); },
     pause() { setPlaying(false); },
     // the UAV centres of the last frame on the view's axes, mapped back from the pixels

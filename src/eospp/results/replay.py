@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from eospp.results.files import atomic_write_text
+from eospp.results.lights import light_keys
 from eospp.results.metrics import violations
 from eospp.world.record import RunResult
 
@@ -112,10 +113,12 @@ def _three_d_fields(result: RunResult) -> dict[str, Any]:
     }
 
 
-def replay_data(result: RunResult) -> dict[str, Any]:
+def replay_data(result: RunResult, colors: np.ndarray | None = None) -> dict[str, Any]:
     """The JSON object the page draws from (plain lists, no NaN or inf). Positions,
     obstacle centres and targets are flat lists of D = 2 or 3 coordinates a point (mm);
-    a 3D run adds `_three_d_fields`."""
+    a 3D run adds `_three_d_fields`. With `colors` (the target points' colours, (K·N, 3)
+    float, NaN: none; `lights.target_colors`) it adds `target_colors` (3 a point, −1: none)
+    and `lights`, each UAV's keyframes as [sample, r, g, b, ...] (`lights.light_keys`)."""
     steps, n = result.positions.shape[0] - 1, result.positions.shape[1]
     if result.levels.shape[0] != steps:
         raise ValueError(f"positions: {steps + 1} rows for {result.levels.shape[0]} steps")
@@ -143,6 +146,11 @@ def replay_data(result: RunResult) -> dict[str, Any]:
     }
     if result.dimension == 3:
         data.update(_three_d_fields(result))
+    if colors is not None and np.isfinite(colors).any():
+        data["target_colors"] = np.where(np.isnan(colors), -1, colors).astype(int).ravel(
+            ).tolist()
+        data["lights"] = [np.column_stack([k.samples, k.rgb]).astype(int).ravel().tolist()
+                          for k in light_keys(result, colors)]
     return data
 
 
@@ -160,8 +168,9 @@ def _asset(name: str) -> str:
     return text
 
 
-def replay_html(result: RunResult) -> str:
-    """The replay page of one run, as one HTML document (UTF-8, no external resource)."""
+def replay_html(result: RunResult, colors: np.ndarray | None = None) -> str:
+    """The replay page of one run, as one HTML document (UTF-8, no external resource);
+    `colors` as for `replay_data`."""
     title = html.escape(f"eospp replay: {result.scenario} · {result.planner}")
     speeds = "".join(
         f'<option value="{s:g}"{" selected" if s == 1.0 else ""}>{s:g}×</option>' for s in SPEEDS)
@@ -198,13 +207,15 @@ def replay_html(result: RunResult) -> str:
 <label><input id="curve" type="checkbox" checked> anytime curve</label>
 <span id="fps"></span>
 </footer>
-<script type="application/json" id="eospp-data">{_script_safe_json(replay_data(result))}</script>
+<script type="application/json" id="eospp-data">{_script_safe_json(replay_data(result, colors))}</script>
 <script>{script}</script>
 </body>
 </html>
 """
 
 
-def write_replay(result: RunResult, path: str | Path) -> None:
-    """Write `replay_html(result)` to `path` atomically (the old file or the whole new one)."""
-    atomic_write_text(path, replay_html(result))
+def write_replay(result: RunResult, path: str | Path, colors: np.ndarray | None = None
+                 ) -> None:
+    """Write `replay_html(result, colors)` to `path` atomically (the old file or the whole
+    new one)."""
+    atomic_write_text(path, replay_html(result, colors))

@@ -131,9 +131,10 @@ def _check_values(r: RunResult) -> None:
 
 
 def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | None = None,
-              figures: bool = True) -> dict[str, Any]:
+              figures: bool = True, colors: np.ndarray | None = None) -> dict[str, Any]:
     """Write trajectory.npz, metrics.json, the two figures and the browser replay
-    (replay.html) of one run into `out_dir`. A 3D run's trajectory.png is the 3D view with
+    (replay.html, with the drones' lights when `colors`, the target points' colours, are
+    given: `eospp.results.lights.target_colors`) of one run into `out_dir`. A 3D run's trajectory.png is the 3D view with
     top and side projections (`plot_trajectory_3d`); its replay shows the top view with
     height as colour, or a side view (`eospp.results.replay`)."""
     from eospp.results.figures import plot_anytime, plot_trajectory, plot_trajectory_3d
@@ -153,7 +154,7 @@ def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | No
         title = f"{result.scenario}: sum of distances per step"
         save_figure(plot_anytime({result.planner: [result.sum_distance]}, title=title,
                                  onsets=onsets), out / "anytime.png")
-        write_replay(result, out / "replay.html")
+        write_replay(result, out / "replay.html", colors)
     return summary
 
 
