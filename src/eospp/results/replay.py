@@ -176,6 +176,7 @@ def replay_html(result: RunResult, colors: np.ndarray | None = None) -> str:
         f'<option value="{s:g}"{" selected" if s == 1.0 else ""}>{s:g}×</option>' for s in SPEEDS)
     views = "".join(f'<option value="{v}">{label}</option>' for v, label in VIEWS)
     script = f"\n{_asset('replay.js')}"  # the element's whole text, as hashed
+    data = _script_safe_json(replay_data(result, colors))
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head>
@@ -207,7 +208,7 @@ def replay_html(result: RunResult, colors: np.ndarray | None = None) -> str:
 <label><input id="curve" type="checkbox" checked> anytime curve</label>
 <span id="fps"></span>
 </footer>
-<script type="application/json" id="eospp-data">{_script_safe_json(replay_data(result, colors))}</script>
+<script type="application/json" id="eospp-data">{data}</script>
 <script>{script}</script>
 </body>
 </html>
