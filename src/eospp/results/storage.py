@@ -135,8 +135,9 @@ def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | No
     """Write trajectory.npz, metrics.json, the two figures and the browser replay
     (replay.html, with the drones' lights when `colors`, the target points' colours, are
     given: `eospp.results.lights.target_colors`) of one run into `out_dir`. A 3D run's
-    trajectory.png is the 3D view with top and side projections (`plot_trajectory_3d`); its replay shows the top view with
-    height as colour, or a side view (`eospp.results.replay`)."""
+    trajectory.png is the 3D view with top and side projections (`plot_trajectory_3d`); its
+    replay shows the top view with height as colour, or a side view
+    (`eospp.results.replay`)."""
     from eospp.results.figures import plot_anytime, plot_trajectory, plot_trajectory_3d
     from eospp.results.replay import write_replay
 
