@@ -78,13 +78,35 @@ def test_run_out_writes_the_replay_animation_and_show_files(tmp_path, capsys):
     toml = tmp_path / "short.toml"
     toml.write_text(builtin_text("calm").replace("max_steps = 500", "max_steps = 8"))
     assert cli.main(["run", str(toml), "--generations", "2", "--out", str(out), "--animate",
-                     "--export", "csv,skyc"]) == 0
+                     "--export", "csv,skyc,skybrush-csv,crazyflie"]) == 0
     for name in ("trajectory.npz", "metrics.json", "replay.html", "animation.gif",
-                 "show.skyc", "safety.json", "safety.md", "csv/drone_000.csv"):
+                 "show.skyc", "safety.json", "safety.md", "safety.png", "csv/drone_000.csv",
+                 "skybrush.zip", "crazyflie/drone_000_0.csv", "crazyflie/fit.json"):
         assert (out / name).is_file(), name
     assert len(read_skyc(out / "show.skyc")["swarm"]["drones"]) == 9
     assert "replay.html" in capsys.readouterr().out
     assert cli.main(["animate", str(out), "--formats", "gif", "--max-frames", "4"]) == 0
+
+
+def test_run_lights_the_show_with_the_scenario_s_waypoint_colours(tmp_path):
+    import numpy as np
+
+    from eospp.results.export import read_skyc, sample_show_colors
+    from eospp.results.skybrush import read_skybrush_csv
+    from eospp.scenario import builtin_text
+
+    toml = tmp_path / "seq.toml"
+    toml.write_text(builtin_text("show-sequence").replace("max_steps = 1500",
+                                                          "max_steps = 6"))
+    out = tmp_path / "o"
+    assert cli.main(["run", str(toml), "--generations", "1", "--out", str(out),
+                     "--export", "skyc,skybrush-csv"]) == 0
+    zipped = read_skybrush_csv(out / "skybrush.zip")
+    assert np.all(zipped.colors == [255, 32, 32])  # the first formation's "#ff2020"
+    spec = read_skyc(out / "show.skyc")
+    assert np.all(sample_show_colors(spec, zipped.t) == [255, 32, 32])
+    page = (out / "replay.html").read_text()
+    assert '"target_colors":[255,32,32,' in page and '"lights":' in page
 
 
 def test_the_progress_line_counts_steps_and_clears_itself() -> None:

@@ -225,7 +225,8 @@ def test_coincident_drones_are_at_distance_zero():
 
 def test_safety_report_files_are_written_beside_the_exports(small_run, tmp_path):
     paths = write_safety_report(small_run, tmp_path, ShowLimits(min_distance=1.5))
-    assert [p.name for p in paths] == ["safety.json", "safety.md"]
+    assert [p.name for p in paths] == ["safety.json", "safety.md", "safety.png"]
+    assert (tmp_path / "safety.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     report = json.loads((tmp_path / "safety.json").read_text())
     assert report["uavs"] == small_run.positions.shape[1]
     assert report["steps"] == small_run.steps
@@ -332,3 +333,25 @@ def test_a_2d_run_is_exported_at_its_recorded_altitude_unless_told(small_run, tm
     older = dataclasses.replace(small_run, altitude=None)  # a record from before the field
     write_safety_report(older, tmp_path / "older")
     assert json.loads((tmp_path / "older" / "safety.json").read_text())["uavs"] == 9
+
+
+def test_the_safety_page_plots_the_continuous_minimum_and_fails_a_pass_between_samples():
+    """The page a show team files: the distance panel draws the least distance over each
+    step (what the show flies), which dips to 0 m where the samples stay 8 m apart, marks
+    it, and the verdict reads FAIL."""
+    from eospp.results.figures import plot_safety
+
+    positions = np.array([[[0.0, 0.0], [8.0, 0.0]], [[8.0, 0.0], [0.0, 0.0]],
+                          [[8.0, 4.0], [0.0, 4.0]]])
+    report = safety_report(positions, 2.0)
+    fig = plot_safety(report, "head on")
+    assert fig.get_suptitle().startswith("Show safety: FAIL")
+    distance = fig.axes[0]
+    drawn = distance.lines[0].get_ydata()
+    assert min(drawn) == 0.0 and list(drawn[:2]) == report["series"]["min_distance_over_step"]
+    marked = [line for line in distance.lines if line.get_marker() == "v"]
+    assert marked and list(marked[0].get_xydata()[0]) == [1.0, 0.0]  # at t = 1 s, 0 m
+    assert "0.000 m at t = 1.00 s (UAV 0, 1)" in distance.get_title(loc="left")
+    assert "BREAKS" in distance.get_title(loc="left")
+    speed = fig.axes[1].get_title(loc="left")
+    assert "horizontal speed 4.000 m/s at t = 0.00 s (UAV 0)" in speed

@@ -54,6 +54,7 @@ from eospp.results.files import (
     atomic_write_json,
     atomic_write_text,
     own_folder,
+    save_figure,
 )
 from eospp.results.lights import (
     LightKeys,
@@ -643,12 +644,16 @@ def show_safety(result: RunResult, limits: ShowLimits | None = None, *,
 def write_safety_report(result: RunResult, out_dir: str | Path,
                         limits: ShowLimits | None = None, *,
                         altitude: float | None = None) -> list[Path]:
-    """Write ``safety.json`` and ``safety.md`` into `out_dir`; returns their paths."""
+    """Write ``safety.json``, ``safety.md`` and ``safety.png`` (the page a show team files:
+    `figures.plot_safety`) into `out_dir`; returns their paths."""
+    from eospp.results.figures import plot_safety
+
     report = show_safety(result, limits, altitude=altitude)
     out = Path(out_dir)
     atomic_write_json(out / "safety.json", report)
     atomic_write_text(out / "safety.md", safety_markdown(report, _run_title(result)))
-    return [out / "safety.json", out / "safety.md"]
+    save_figure(plot_safety(report, _run_title(result)), out / "safety.png")
+    return [out / "safety.json", out / "safety.md", out / "safety.png"]
 
 
 # --- one call for the command line ----------------------------------------------------------

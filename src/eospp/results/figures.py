@@ -250,3 +250,74 @@ def plot_anytime(curves: Mapping[str, Sequence[np.ndarray]], title: str = "",
             ax.set_title(title)
         ax.legend(loc=legend_loc)
     return fig
+
+
+def plot_safety(report: Mapping, title: str = "") -> Figure:
+    """The show safety report as one page (`eospp.results.export.safety_report`): over time,
+    the least distance between two drones over each step's flown segments, the largest
+    horizontal and vertical speeds, and the largest acceleration, each with its limit
+    (dashed) and its extreme marked; each panel's title gives the extreme with its time and
+    UAVs, the page's the verdict; the legends sit right of the axes."""
+    import matplotlib as mpl
+
+    s, checks, limits = report["series"], report["checks"], report["limits"]
+    t = np.asarray(s["t"], dtype=float)
+
+    def headline(key: str, label: str, cmp: str) -> str:
+        c = checks[key]
+        if c["value"] is None or c["t"] is None:
+            return f"{label}: none"
+        who = c.get("uavs", c.get("uav"))
+        who = ", ".join(map(str, who)) if isinstance(who, list) else who
+        verdict = "ok" if c["ok"] else f"BREAKS the limit ({c['violations']} times)"
+        return (f"{label} {c['value']:.3f} {c['unit']} at t = {c['t']:.2f} s (UAV {who}); "
+                f"limit {cmp} {c['limit']:g} {c['unit']}: {verdict}")
+
+    def mark(ax, key: str, color: str, marker: str) -> None:
+        c = checks[key]
+        if c["value"] is not None and c["t"] is not None:
+            ax.plot([c["t"]], [c["value"]], marker, color=color, ms=6, zorder=5)
+
+    with mpl.rc_context(_STYLE):
+        fig = Figure(figsize=(8.3, 8.0), dpi=150, layout="constrained")
+        axes = fig.subplots(3, 1, sharex=True)
+        verdict = "PASS" if report["ok"] else "FAIL"
+        fig.suptitle(_wrapped(f"Show safety: {verdict}" + (f" — {title}" if title else ""),
+                              100), color="tab:green" if report["ok"] else "tab:red")
+        ax = axes[0]
+        if s["min_distance_over_step"]:
+            ax.step(t[:-1], s["min_distance_over_step"], where="post", lw=0.8,
+                    color="tab:blue", label="least distance over\neach step (continuous)")
+            ax.plot(t, s["min_distance"], ".", ms=1.5, color="0.4", label="at the samples")
+        ax.axhline(limits["min_distance"], ls="--", color="tab:red", lw=0.8,
+                   label=f"limit {limits['min_distance']:g} m")
+        mark(ax, "min_distance", "tab:red", "v")
+        ax.set_title(headline("min_distance", "minimum distance", "≥"), fontsize=7, loc="left")
+        ax.set_ylabel("min distance (m)")
+        ax = axes[1]
+        for key, color, label in (("max_horizontal_speed", "tab:blue", "horizontal"),
+                                  ("max_vertical_speed", "tab:orange", "vertical")):
+            if s[key]:
+                ax.step(t[:-1], s[key], where="post", lw=0.8, color=color,
+                        label=f"largest {label} speed")
+            ax.axhline(limits[key], ls="--", color=color, lw=0.8,
+                       label=f"{label} limit {limits[key]:g} m/s")
+            mark(ax, key, color, "^")
+        ax.set_title(headline("max_horizontal_speed", "horizontal speed", "≤") + "\n" +
+                     headline("max_vertical_speed", "vertical speed", "≤"), fontsize=7,
+                     loc="left")
+        ax.set_ylabel("speed (m/s)")
+        ax = axes[2]
+        if s["max_acceleration"]:
+            ax.plot(t, s["max_acceleration"], lw=0.8, color="tab:purple",
+                    label="largest acceleration\n|Δv|/τ")
+        ax.axhline(limits["max_acceleration"], ls="--", color="tab:purple", lw=0.8,
+                   label=f"limit {limits['max_acceleration']:g} m/s²")
+        mark(ax, "max_acceleration", "tab:purple", "^")
+        ax.set_title(headline("max_acceleration", "acceleration", "≤"), fontsize=7, loc="left")
+        ax.set_ylabel("acceleration (m/s²)")
+        ax.set_xlabel(f"time (s), steps of τ = {float(report['tau']):g} s")
+        for ax in axes:
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=6,
+                      frameon=False)
+    return fig
