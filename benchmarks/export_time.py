@@ -1,15 +1,19 @@
-"""Time to export a 100-UAV, 500-step flight: CSV + Skybrush show + safety report.
+"""Time to export a flight: every format of `eospp run --export` and the safety report.
 
-    python benchmarks/export_time.py [--uavs 100] [--steps 500] [--repeats 3] [--run DIR]
+    python benchmarks/export_time.py [--uavs 1000] [--steps 500] [--repeats 1] [--run DIR]
+        [--formats csv,skyc,skybrush-csv,crazyflie] [--dir /dev/shm]
 
-The safety report's distance check is over the straight motion of every step, in closed
-form with a k-d-tree broad phase (`eospp.results.export.closest_approaches`); `distance`
-is its share of the safety time.
+Each format is timed through `export_run` (the command line's path: lights compiled, files
+written), then the safety report (safety.json, .md and .png). The safety report's distance
+check is over the straight motion of every step, in closed form with a k-d-tree broad
+phase (`eospp.results.export.closest_approaches`); `distance` is its share of the safety
+time.
 
-The flight is synthetic, so that no planner time is measured: a 10×10 grid (2 m spacing)
+The flight is synthetic, so that no planner time is measured: a square grid (2 m spacing)
 flies to a circle at up to 2 m/s with a jittered heading each step (as the ES's headings
-are), then hovers at its target. Prints the best of `repeats` wall times per part (goal:
-< 5 s for all three) and the sizes of the files written.
+are), then hovers at its target; halfway through, every drone's target changes colour
+(red to blue), so each drone's light has a fade. Prints the best of `repeats` wall times
+per part (goal for 1,000 drones: ≤ 10 s for the whole export) and the sizes written.
 """
 
 from __future__ import annotations
@@ -24,14 +28,14 @@ from pathlib import Path
 import numpy as np
 
 from eospp.results.export import (
+    EXPORT_FORMATS,
     SKYC_NAME,
     ShowLimits,
     closest_approaches,
+    export_run,
     keypoint_steps,
     show_positions,
-    write_csv,
     write_safety_report,
-    write_skyc,
 )
 
 TAU = 0.2  # s
@@ -40,14 +44,23 @@ HEADING_JITTER = 0.3  # rad, std of the heading noise per step
 
 
 class _Run:
-    """The few RunResult fields the safety report reads: a flight the simulator recorded
-    no collision and no safety violation in (its own distances are the report's to find)."""
+    """The few RunResult fields the exports and the safety report read: a flight the
+    simulator recorded no collision and no safety violation in (its own distances are the
+    report's to find), whose drones fly to target rows 0..N−1 (red) for the first half and
+    to rows N..2N−1 (the same points, blue) after."""
 
     def __init__(self, positions: np.ndarray, tau: float) -> None:
         self.positions, self.tau = positions, tau
         self.scenario, self.planner, self.seed, self.outcome = "synthetic", "none", 0, "success"
         self.collision, self.altitude, self.d_uav, self.d_obs = "", None, 1.5, 1.0
         self.min_separation = self.min_clearance = np.full(len(positions) - 1, np.inf)
+        samples, n = positions.shape[:2]
+        self.arrival_tolerance = 0.25
+        self.target_points = np.concatenate([positions[-1], positions[-1]])
+        self.assignment = np.tile(np.arange(n), (samples, 1))
+        self.assignment[samples // 2:] += n
+        self.colors = np.concatenate([np.tile([255.0, 0.0, 0.0], (n, 1)),
+                                      np.tile([0.0, 0.0, 255.0], (n, 1))])
 
 
 def synthetic_flight(uavs: int, steps: int, rng: np.random.Generator) -> np.ndarray:
@@ -79,14 +92,20 @@ def best_time(fn, repeats: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--uavs", type=int, default=100)
+    parser.add_argument("--uavs", type=int, default=1000)
     parser.add_argument("--steps", type=int, default=500)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--formats", default=",".join(EXPORT_FORMATS))
+    parser.add_argument("--dir", type=Path, default=None,
+                        help="write under this folder (default: the system's temporary "
+                             "folder); every file is fsynced, so a busy disk shows here: "
+                             "/dev/shm separates the CPU time from the disk's")
     parser.add_argument("--run", metavar="DIR", type=Path,
                         help="time the export of a saved run (DIR/trajectory.npz, e.g. from "
                              "`eospp run --scenario scale-1000 --planner capt --out DIR`) "
-                             "instead of the synthetic flight")
+                             "instead of the synthetic flight (its drones lit white)")
     args = parser.parse_args()
+    colors = None
     if args.run is not None:
         from eospp.results.storage import load_result
 
@@ -96,31 +115,51 @@ def main() -> None:
     else:
         positions, tau = synthetic_flight(args.uavs, args.steps, np.random.default_rng(13)), TAU
         run = _Run(positions, tau)
-    with tempfile.TemporaryDirectory() as tmp:
+        colors = run.colors
+    formats = [f.strip() for f in args.formats.split(",") if f.strip()]
+    print(f"{args.uavs} UAVs x {args.steps} steps (best of {args.repeats}):")
+    total = 0.0
+    with tempfile.TemporaryDirectory(dir=args.dir) as tmp:
         out = Path(tmp)
-        t_csv = best_time(lambda: write_csv(positions, tau, out / "csv"), args.repeats)
-        t_skyc = best_time(lambda: write_skyc(positions, tau, out / SKYC_NAME), args.repeats)
+        for name in formats:
+            wall = best_time(lambda name=name: export_run(run, out, [name], colors=colors),
+                             args.repeats)
+            total += wall
+            print(f"  {name:13s} {wall:6.3f} s   {_size(out, name)}")
         t_safety = best_time(lambda: write_safety_report(run, out, ShowLimits()), args.repeats)
         t_distance = best_time(lambda: closest_approaches(show_positions(positions)),
                                args.repeats)
-        csv_bytes = sum(p.stat().st_size for p in (out / "csv").glob("*.csv"))
-        skyc_bytes = (out / SKYC_NAME).stat().st_size
-        with zipfile.ZipFile(out / SKYC_NAME) as zf:
-            json_bytes = zf.getinfo("show.json").file_size
-            spec = json.loads(zf.read("show.json"))
         safety = json.loads((out / "safety.json").read_text())
-    keypoints = sum(len(k) for k in keypoint_steps(show_positions(positions), tau))
-    samples = positions.shape[0] * positions.shape[1]
-    assert keypoints == sum(len(d["settings"]["trajectory"]["points"])
-                            for d in spec["swarm"]["drones"])
-    print(f"{args.uavs} UAVs x {args.steps} steps (best of {args.repeats}):")
-    print(f"  csv     {t_csv:6.3f} s   {csv_bytes / 1e6:6.2f} MB in {args.uavs} files")
-    print(f"  skyc    {t_skyc:6.3f} s   {skyc_bytes / 1e6:6.2f} MB zipped, show.json "
-          f"{json_bytes / 1e6:.2f} MB, {keypoints} of {samples} points kept")
-    worst = safety["checks"]["min_distance"]["value"]
-    print(f"  safety  {t_safety:6.3f} s   min distance {worst:.3f} m over the steps' motion "
-          f"(distance check {t_distance:.3f} s of it)")
-    print(f"  total   {t_csv + t_skyc + t_safety:6.3f} s   (goal < 5 s)")
+        total += t_safety
+        worst = safety["checks"]["min_distance"]["value"]
+        print(f"  {'safety':13s} {t_safety:6.3f} s   min distance {worst:.3f} m over the "
+              f"steps' motion (distance check {t_distance:.3f} s of it), safety.png "
+              f"{(out / 'safety.png').stat().st_size / 1e3:.0f} kB")
+        if "skyc" in formats:
+            with zipfile.ZipFile(out / SKYC_NAME) as zf:
+                spec = json.loads(zf.read("show.json"))
+            keypoints = sum(len(k) for k in keypoint_steps(show_positions(positions), tau))
+            assert keypoints == sum(len(d["settings"]["trajectory"]["points"])
+                                    for d in spec["swarm"]["drones"])
+            print(f"  show.json: {keypoints} of {positions.shape[0] * positions.shape[1]} "
+                  f"points kept")
+        if "crazyflie" in formats:
+            fit = json.loads((out / "crazyflie" / "fit.json").read_text())
+            uploads = max(len(d["uploads"]) for d in fit["drones"])
+            print(f"  crazyflie: max fit error {100 * fit['max_error']:.2f} cm, up to "
+                  f"{fit['max_pieces']} pieces ({uploads} uploads) a drone")
+    print(f"  total         {total:6.3f} s   (goal for 1,000 drones: <= 10 s)")
+
+
+def _size(out: Path, name: str) -> str:
+    if name == "csv":
+        files = list((out / "csv").glob("*.csv"))
+        return f"{sum(p.stat().st_size for p in files) / 1e6:6.2f} MB in {len(files)} files"
+    if name == "crazyflie":
+        files = list((out / "crazyflie").glob("*.csv"))
+        return f"{sum(p.stat().st_size for p in files) / 1e6:6.2f} MB in {len(files)} files"
+    path = out / {"skyc": SKYC_NAME, "skybrush-csv": "skybrush.zip"}[name]
+    return f"{path.stat().st_size / 1e6:6.2f} MB zipped"
 
 
 if __name__ == "__main__":

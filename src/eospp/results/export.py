@@ -315,7 +315,7 @@ def write_skyc(positions: np.ndarray, tau: float, path: str | Path, *,
     info.external_attr = 0o644 << 16
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w") as zf:
-        zf.writestr(info, data, compresslevel=9)
+        zf.writestr(info, data, compresslevel=6)
     path = Path(path)
     atomic_write_bytes(path, buf.getvalue())
     return path

@@ -78,29 +78,30 @@ def light_keys(result: RunResult, colors: np.ndarray | None) -> list[LightKeys]:
     safe = np.clip(assigned, 0, len(targets) - 1)
     gap = np.linalg.norm(np.asarray(result.positions, float) - targets[safe], axis=2)
     arrived = (gap <= result.arrival_tolerance + 1e-9) & (assigned >= 0)  # (T+1, N)
+    goal = np.full((samples, n, 3), np.nan)  # the colour of each drone's target
+    ok = assigned >= 0
+    goal[ok] = colors[assigned[ok]]
+    goal[0] = np.where(np.isnan(goal[0]), white, goal[0])
+    has = ~np.isnan(goal[..., 0])  # no colour (or dropped out): keep the one it had
+    last_with = np.maximum.accumulate(np.where(has, np.arange(samples)[:, None], 0), axis=0)
+    goal = goal[last_with, np.arange(n)[None, :]]  # (T+1, N, 3)
+    moved = np.any(goal[1:] != goal[:-1], axis=2)  # (T, N): a new colour at sample k + 1
     keys = []
     for uav in range(n):
-        goal = np.full((samples, 3), np.nan)
-        ok = assigned[:, uav] >= 0
-        goal[ok] = colors[assigned[ok, uav]]
-        goal[0] = np.where(np.isnan(goal[0]), white, goal[0])
-        for k in range(1, samples):  # no colour (or dropped out): keep the one it had
-            if np.isnan(goal[k, 0]):
-                goal[k] = goal[k - 1]
-        change = np.flatnonzero(np.any(goal[1:] != goal[:-1], axis=1)) + 1  # new colour at k
-        frames, rgb = [0], [goal[0]]
+        change = np.flatnonzero(moved[:, uav]) + 1
+        frames, rgb = [0], [goal[0, uav]]
         for i, k in enumerate(change):
             if k - 1 > frames[-1]:
                 frames.append(k - 1)
-                rgb.append(goal[k - 1])
+                rgb.append(goal[k - 1, uav])
             stop = change[i + 1] - 1 if i + 1 < len(change) else last
             reach = np.flatnonzero(arrived[k:stop + 1, uav])
             end = max(k, k + int(reach[0]) if reach.size else stop)
             frames.append(end)  # > frames[-1]: the last fade ended by k - 1
-            rgb.append(goal[k])
+            rgb.append(goal[k, uav])
         if frames[-1] < last:
             frames.append(last)
-            rgb.append(goal[last])
+            rgb.append(goal[last, uav])
         keys.append(LightKeys(np.array(frames, dtype=int),
                               np.rint(np.array(rgb)).astype(np.uint8)))
     return keys
