@@ -233,3 +233,26 @@ def test_the_new_formats_are_known_and_a_misspelt_one_names_them():
         "csv", "skyc", "skybrush-csv", "crazyflie")
     with pytest.raises(ValueError, match="skybrush-csv, crazyflie"):
         parse_formats("skybrush_csv")
+
+
+def test_a_sharp_turn_is_fitted_within_2_cm_by_repeating_the_knots_there():
+    """A right-angle turn at 2 m/s in one step: no smooth spline follows it within 2 cm
+    (5.2 cm with simple knots); repeated knots there (the path stays C²) do."""
+    from eospp.results.crazyflie import fit_pieces
+
+    t = np.arange(0, 51) * 0.2
+    corner = np.column_stack([np.where(t < 5, 2 * t, 10.0), np.where(t < 5, 0.0, 2 * (t - 5)),
+                              np.full_like(t, 10.0)])
+    pieces, error = fit_pieces(t, corner)
+    assert error <= FIT
+    dense = np.linspace(0, 10, 2001)
+    flown = np.column_stack([np.interp(dense, t, corner[:, a]) for a in range(3)])
+    assert np.linalg.norm(evaluate(pieces, dense, float32=True) - flown, axis=1).max() <= FIT
+    # continuous position, velocity and acceleration from piece to piece
+    for order in range(3):  # np.polyval takes the highest power first
+        left = [np.polyval(np.polyder(c[a][::-1], order), d)
+                for c, d in zip(pieces.coefficients[:-1], pieces.durations[:-1], strict=True)
+                for a in range(3)]
+        right = [np.polyval(np.polyder(c[a][::-1], order), 0.0)
+                 for c in pieces.coefficients[1:] for a in range(3)]
+        np.testing.assert_allclose(left, right, atol=1e-6 * 10 ** order, err_msg=str(order))

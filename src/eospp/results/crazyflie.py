@@ -7,10 +7,12 @@ at most (132 bytes each). The files are the CSV that Crazyswarm2's ``uav_traject
 reads (``Trajectory.loadcsv``): header ``Duration,x^0,...,x^7,y^0,...,yaw^7``, a row a
 piece.
 
-Fit: one least-squares spline of degree 7 (C⁶ continuous) per drone through the flown
+Fit: one least-squares spline of degree 7 (C⁶ at a simple knot) per drone through the flown
 straight segments (CHECKS_PER_STEP points a step), its knots placed where needed: a knot
 interval whose error is above `tolerance` is halved (on a sample time) until every one
-keeps it or is one step τ long; no piece is longer than MAX_PIECE_S. Each knot interval is
+keeps it or is one step τ long, and then the knots at its ends are repeated (up to
+MAX_MULTIPLICITY times: the path stays C², its acceleration continuous) so that it may
+turn there; no piece is longer than MAX_PIECE_S. Each knot interval is
 one piece; its coefficients are the spline's Taylor coefficients at the piece start. Yaw is
 0. The error is measured after rounding to float32, against the straight segments at four
 points a step. A drone with more than MAX_PIECES pieces gets several uploads (files
@@ -31,6 +33,7 @@ from eospp.results.files import atomic_write_json, atomic_write_text
 
 DEGREE = 7
 MAX_PIECES = 31  # pieces of one upload: 4096 B of trajectory memory / 132 B a piece
+MAX_MULTIPLICITY = 5  # a knot's, at most: the trajectory stays C² (acceleration continuous)
 MAX_PIECE_S = 5.0  # s, longest piece (float32 powers of t up to t⁷ stay well conditioned)
 FIT_TOLERANCE = 0.015  # m, the fit aims below this (the goal is 2 cm)
 CHECKS_PER_STEP = 4  # points a step the error is measured at
@@ -82,23 +85,32 @@ def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE
         t, xyz = np.array([0.0, 1.0]), np.vstack([xyz, xyz])
     check_t, check_p = _polyline(t, xyz, CHECKS_PER_STEP)
     count = max(1, math.ceil((t[-1] - t[0]) / MAX_PIECE_S - 1e-9))
-    interior = sorted({float(t[round(k)]) for k in np.linspace(0, len(t) - 1, count + 1)[1:-1]})
+    # interior knot -> multiplicity m (the spline is C^(7-m) there)
+    knot = {float(t[round(k)]): 1 for k in np.linspace(0, len(t) - 1, count + 1)[1:-1]}
     while True:
+        interior = sorted(knot)
         edges = np.concatenate([[t[0]], interior, [t[-1]]])
-        knots = np.concatenate([[t[0]] * (DEGREE + 1), interior, [t[-1]] * (DEGREE + 1)])
+        knots = np.concatenate([[t[0]] * (DEGREE + 1),
+                                [k for k in interior for _ in range(knot[k])],
+                                [t[-1]] * (DEGREE + 1)])
         spline = make_lsq_spline(check_t, check_p, knots, k=DEGREE)
         err = np.linalg.norm(spline(check_t) - check_p, axis=1)
         piece = np.clip(np.searchsorted(edges, check_t, side="right") - 1, 0, len(edges) - 2)
         worst = np.zeros(len(edges) - 1)
         np.maximum.at(worst, piece, err)
-        new = set()
+        changed = False
         for k in np.flatnonzero(worst > tolerance):  # halve it, on a sample time
-            mid = t[np.argmin(np.abs(t - 0.5 * (edges[k] + edges[k + 1])))]
-            if edges[k] < mid < edges[k + 1]:
-                new.add(float(mid))
-        if not new:
+            mid = float(t[np.argmin(np.abs(t - 0.5 * (edges[k] + edges[k + 1])))])
+            if edges[k] < mid < edges[k + 1] and mid not in knot:
+                knot[mid] = 1
+                changed = True
+                continue
+            for end in (edges[k], edges[k + 1]):  # one step long: less smooth at its ends
+                if end in knot and knot[end] < MAX_MULTIPLICITY:
+                    knot[end] += 1
+                    changed = True
+        if not changed:
             break
-        interior = sorted(set(interior) | new)
     starts, durations = edges[:-1], np.diff(edges)
     coef = np.zeros((len(starts), 4, DEGREE + 1))
     for j in range(DEGREE + 1):
