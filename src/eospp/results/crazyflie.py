@@ -87,6 +87,7 @@ def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE
     count = max(1, math.ceil((t[-1] - t[0]) / MAX_PIECE_S - 1e-9))
     # interior knot -> multiplicity m (the spline is C^(7-m) there)
     knot = {float(t[round(k)]): 1 for k in np.linspace(0, len(t) - 1, count + 1)[1:-1]}
+    fitted = None  # the last fit whose every value is finite: (spline, edges, knots)
     while True:
         interior = sorted(knot)
         edges = np.concatenate([[t[0]], interior, [t[-1]]])
@@ -95,6 +96,10 @@ def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE
                                 [t[-1]] * (DEGREE + 1)])
         spline = make_lsq_spline(check_t, check_p, knots, k=DEGREE)
         err = np.linalg.norm(spline(check_t) - check_p, axis=1)
+        if not np.all(np.isfinite(err)) and fitted is not None:
+            spline, edges, knot = fitted  # too many knots for the points: the last good fit
+            break
+        fitted = spline, edges, dict(knot)
         piece = np.clip(np.searchsorted(edges, check_t, side="right") - 1, 0, len(edges) - 2)
         worst = np.zeros(len(edges) - 1)
         np.maximum.at(worst, piece, err)
