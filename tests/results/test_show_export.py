@@ -256,3 +256,59 @@ def test_a_sharp_turn_is_fitted_within_2_cm_by_repeating_the_knots_there():
         right = [np.polyval(np.polyder(c[a][::-1], order), 0.0)
                  for c in pieces.coefficients[1:] for a in range(3)]
         np.testing.assert_allclose(left, right, atol=1e-6 * 10 ** order, err_msg=str(order))
+
+
+SHOW_3D = """
+name = "lit3d"
+[workspace]
+bounds = [[0.0, 30.0], [0.0, 30.0], [0.0, 20.0]]
+[swarm]
+start = { kind = "grid", rows = 2, cols = 3, spacing = 4.0, center = [15.0, 8.0, 5.0] }
+[[swarm.waypoints]]
+kind = "grid"
+rows = 2
+cols = 3
+spacing = 4.0
+center = [15.0, 16.0, 9.0]
+hold = 0.4
+color = "#ff0000"
+[[swarm.waypoints]]
+kind = "grid"
+rows = 2
+cols = 3
+spacing = 4.0
+center = [15.0, 22.0, 12.0]
+color = "#0000ff"
+[limits]
+tau = 0.2
+speed_levels = [0.0, 0.75, 1.5, 2.0]
+max_vertical_speed = 1.0
+[run]
+max_steps = 200
+"""
+
+
+def test_a_3d_show_is_lit_in_every_file_and_view(tmp_path):
+    """In 3D the flown z goes to the files, and the views fill each drone with its light
+    (not its height) once the show has colours."""
+    from eospp.results.animation import _Scene, frame_data
+    from eospp.results.replay import replay_data
+
+    scenario = parse_scenario(SHOW_3D)
+    result = eospp.run(scenario, "eospp", seed=1, budget=eospp.Budget(generations=3))
+    assert result.success and result.dimension == 3
+    colors = target_colors(scenario)
+    export_run(result, tmp_path, "skyc,skybrush-csv", colors=colors)
+    zipped = read_skybrush_csv(tmp_path / "skybrush.zip")
+    assert np.max(np.abs(zipped.positions - result.positions)) <= MM
+    assert zipped.colors[0].tolist() == [[255, 0, 0]] * 6
+    assert zipped.colors[-1].tolist() == [[0, 0, 255]] * 6
+    spec = read_skyc(tmp_path / "show.skyc")
+    assert np.max(np.abs(sample_show_colors(spec, zipped.t) - zipped.colors)) <= 0.5 + 1e-9
+    lights = sample_colors(light_keys(result, colors), len(result.positions))
+    scene = _Scene(result, lights, colors)
+    assert len(scene.fig.axes) == 1  # no height colour bar
+    scene.update(frame_data(result, result.steps))
+    np.testing.assert_allclose(scene.uavs.get_facecolors()[:, :3], lights[-1] / 255)
+    data = replay_data(result, colors)
+    assert len(data["lights"]) == 6 and data["target_colors"][:3] == [255, 0, 0]
