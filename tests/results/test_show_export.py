@@ -312,3 +312,14 @@ def test_a_3d_show_is_lit_in_every_file_and_view(tmp_path):
     np.testing.assert_allclose(scene.uavs.get_facecolors()[:, :3], lights[-1] / 255)
     data = replay_data(result, colors)
     assert len(data["lights"]) == 6 and data["target_colors"][:3] == [255, 0, 0]
+
+
+def test_a_second_crazyflie_export_removes_only_its_own_stale_uploads(tmp_path):
+    t = np.arange(0, 11) * 0.2
+    line = np.column_stack([t, t, np.full_like(t, 10.0)])
+    write_crazyflie(np.stack([line, line + 5], axis=1), t, ["drone_000", "drone_001"],
+                    tmp_path)
+    (tmp_path / "notes.csv").write_text("the user's own\n")
+    write_crazyflie(line[:, None, :], t, ["drone_000"], tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["drone_000_0.csv", "fit.json",
+                                                         "notes.csv"]

@@ -23,6 +23,7 @@ points a step. A drone with more than MAX_PIECES pieces gets several uploads (fi
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -38,6 +39,7 @@ MAX_PIECE_S = 5.0  # s, longest piece (float32 powers of t up to t⁷ stay well 
 FIT_TOLERANCE = 0.015  # m, the fit aims below this (the goal is 2 cm)
 CHECKS_PER_STEP = 4  # points a step the error is measured at
 CRAZYFLIE_FOLDER = "crazyflie"
+_UPLOAD = re.compile(r"drone_\d{3,}_\d+\.csv")  # the files `write_crazyflie` names
 CRAZYFLIE_HEADER = "Duration," + ",".join(f"{a}^{j}" for a in ("x", "y", "z", "yaw")
                                           for j in range(DEGREE + 1))
 
@@ -151,8 +153,10 @@ def write_crazyflie(xyz: np.ndarray, t: np.ndarray, names: list[str], out_dir: s
                     tolerance: float = FIT_TOLERANCE) -> list[Path]:
     """Fit and write every drone's trajectory into `out_dir` (see the module doc).
 
-    xyz: (K, N, 3) float, m; t: (K,) float, s; names: N file stems. Returns the paths
-    written, ``fit.json`` last.
+    xyz: (K, N, 3) float, m; t: (K,) float, s; names: N file stems. The uploads of an
+    earlier export there (``drone_NNN_U.csv``) that this one does not write are removed
+    once it is written; no other file is touched. Returns the paths written, ``fit.json``
+    last.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -170,8 +174,8 @@ def write_crazyflie(xyz: np.ndarray, t: np.ndarray, names: list[str], out_dir: s
                 "duration": float(part.durations.sum())})
         drones.append({"name": name, "pieces": len(pieces.durations), "max_error": error,
                        "uploads": uploads})
-    for stale in out.glob("*.csv"):
-        if stale not in paths:
+    for stale in out.iterdir():  # an earlier export's uploads; no other file is touched
+        if _UPLOAD.fullmatch(stale.name) and stale not in paths and not stale.is_dir():
             stale.unlink()
     summary = {"degree": DEGREE, "max_pieces_per_upload": MAX_PIECES,
                "tolerance": tolerance, "unit": "m",
