@@ -88,7 +88,7 @@ def light_keys(result: RunResult, colors: np.ndarray | None) -> list[LightKeys]:
     moved = np.any(goal[1:] != goal[:-1], axis=2)  # (T, N): a new colour at sample k + 1
     keys = []
     for uav in range(n):
-        change = np.flatnonzero(moved[:, uav]) + 1
+        change = [int(k) for k in np.flatnonzero(moved[:, uav]) + 1]
         frames, rgb = [0], [goal[0, uav]]
         for i, k in enumerate(change):
             if k - 1 > frames[-1]:
@@ -96,7 +96,7 @@ def light_keys(result: RunResult, colors: np.ndarray | None) -> list[LightKeys]:
                 rgb.append(goal[k - 1, uav])
             stop = change[i + 1] - 1 if i + 1 < len(change) else last
             reach = np.flatnonzero(arrived[k:stop + 1, uav])
-            end = max(k, k + int(reach[0]) if reach.size else stop)
+            end = max(k, k + int(reach[0]) if reach.size else int(stop))
             frames.append(end)  # > frames[-1]: the last fade ended by k - 1
             rgb.append(goal[k, uav])
         if frames[-1] < last:
@@ -150,7 +150,7 @@ def read_light_program(code: bytes) -> tuple[np.ndarray, np.ndarray]:
     (K,) float, s, and colours (K, 3) float, linear between them. Another command is a
     ValueError naming it."""
     t, rgb, pos, now = [], [], 0, 0
-    current = (0.0, 0.0, 0.0)
+    current: tuple[float, ...] = (0.0, 0.0, 0.0)
 
     def varint() -> int:
         nonlocal pos
