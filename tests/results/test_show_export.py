@@ -323,3 +323,19 @@ def test_a_second_crazyflie_export_removes_only_its_own_stale_uploads(tmp_path):
     write_crazyflie(line[:, None, :], t, ["drone_000"], tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["drone_000_0.csv", "fit.json",
                                                          "notes.csv"]
+
+
+def test_crazyflie_uploads_follow_the_legs(lit, exported):
+    """Each leg's first sample ends a piece and no upload spans two legs: a show operator
+    starts each leg's trajectory when the leg begins."""
+    _, result = lit
+    fit = json.loads((exported / "crazyflie" / "fit.json").read_text())
+    legs = result.legs()
+    begins = {int(k): float(np.flatnonzero(legs == k)[0] * result.tau)
+              for k in np.unique(legs)}
+    for drone in fit["drones"]:
+        seen = [u["leg"] for u in drone["uploads"]]
+        assert seen == sorted(seen) and set(seen) == set(begins)
+        for leg, start in begins.items():
+            first = next(u for u in drone["uploads"] if u["leg"] == leg)
+            assert first["start"] == pytest.approx(start, abs=1e-9)

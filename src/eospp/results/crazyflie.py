@@ -17,7 +17,8 @@ one piece; its coefficients are the spline's Taylor coefficients at the piece st
 0. The error is measured after rounding to float32, against the straight segments at four
 points a step. A drone with more than MAX_PIECES pieces gets several uploads (files
 ``drone_000_0.csv``, ``drone_000_1.csv``, ...), each to fly right after the one before;
-``fit.json`` lists, per drone, each upload's start time and pieces, and the fit's error.
+a leg's first sample ends a piece and an upload never spans two legs. ``fit.json`` lists,
+per drone, each upload's leg, start time and pieces, and the fit's error.
 """
 
 from __future__ import annotations
@@ -76,12 +77,13 @@ def _polyline(t: np.ndarray, xyz: np.ndarray, per_step: int) -> tuple[np.ndarray
     return tt, np.column_stack([np.interp(tt, t, xyz[:, a]) for a in range(3)])
 
 
-def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE
-               ) -> tuple[Pieces, float]:
+def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE,
+               breaks: np.ndarray | None = None) -> tuple[Pieces, float]:
     """Fit one drone's flown path (see the module doc).
 
-    t: (K,) float, s, from 0, equally spaced; xyz: (K, 3) float, m. Returns the pieces and
-    the largest distance (m) between them (float32) and the straight segments.
+    t: (K,) float, s, from 0, equally spaced; xyz: (K, 3) float, m; breaks: sample indices
+    that must end a piece (a leg's first sample). Returns the pieces and the largest
+    distance (m) between them (float32) and the straight segments.
     """
     if len(t) < 2:
         t, xyz = np.array([0.0, 1.0]), np.vstack([xyz, xyz])
@@ -89,6 +91,9 @@ def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE
     count = max(1, math.ceil((t[-1] - t[0]) / MAX_PIECE_S - 1e-9))
     # interior knot -> multiplicity m (the spline is C^(7-m) there)
     knot = {float(t[round(k)]): 1 for k in np.linspace(0, len(t) - 1, count + 1)[1:-1]}
+    for k in () if breaks is None else breaks:
+        if 0 < k < len(t) - 1:
+            knot[float(t[k])] = 1
     fitted = None  # the last fit whose every value is finite: (spline, edges, knots)
     while True:
         interior = sorted(knot)
@@ -150,10 +155,13 @@ def read_pieces(path: str | Path) -> Pieces:
 
 
 def write_crazyflie(xyz: np.ndarray, t: np.ndarray, names: list[str], out_dir: str | Path,
-                    tolerance: float = FIT_TOLERANCE) -> list[Path]:
+                    tolerance: float = FIT_TOLERANCE, legs: np.ndarray | None = None
+                    ) -> list[Path]:
     """Fit and write every drone's trajectory into `out_dir` (see the module doc).
 
-    xyz: (K, N, 3) float, m; t: (K,) float, s; names: N file stems. The uploads of an
+    xyz: (K, N, 3) float, m; t: (K,) float, s; names: N file stems; legs: (K − 1,) int,
+    the leg each step flew (None: one leg). Each leg's first sample ends a piece, and no
+    upload holds pieces of two legs: a leg of P pieces has ceil(P / 31) uploads. The uploads of an
     earlier export there (``drone_NNN_U.csv``) that this one does not write are removed
     once it is written; no other file is touched. Returns the paths written, ``fit.json``
     last.
@@ -162,16 +170,27 @@ def write_crazyflie(xyz: np.ndarray, t: np.ndarray, names: list[str], out_dir: s
     out.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
     drones: list[dict[str, Any]] = []
+    step_leg = np.zeros(max(len(t) - 1, 0), dtype=int) if legs is None else np.asarray(legs)
+    breaks = np.flatnonzero(np.diff(step_leg)) + 1  # samples where a new leg begins
     for uav, name in enumerate(names):
-        pieces, error = fit_pieces(t, xyz[:, uav], tolerance)
+        pieces, error = fit_pieces(t, xyz[:, uav], tolerance, breaks)
+        starts = np.concatenate([[0.0], np.cumsum(pieces.durations)[:-1]]) + t[0]
+        # pieces start on sample times: the step a piece starts with gives its leg
+        piece_leg = np.zeros(len(starts), dtype=int)
+        if len(step_leg):
+            first = np.rint((starts - t[0]) / (t[1] - t[0])).astype(int)
+            piece_leg = step_leg[np.minimum(first, len(step_leg) - 1)]
         uploads = []
-        for u, first in enumerate(range(0, len(pieces.durations), MAX_PIECES)):
-            part = Pieces(pieces.durations[first:first + MAX_PIECES],
-                          pieces.coefficients[first:first + MAX_PIECES])
-            paths.append(write_pieces(part, out / f"{name}_{u}.csv"))
-            uploads.append({"file": f"{name}_{u}.csv", "start": float(
-                t[0] + pieces.durations[:first].sum()), "pieces": len(part.durations),
-                "duration": float(part.durations.sum())})
+        for leg in dict.fromkeys(piece_leg.tolist()):
+            rows = np.flatnonzero(piece_leg == leg)
+            for first in range(0, len(rows), MAX_PIECES):
+                chunk = rows[first:first + MAX_PIECES]
+                part = Pieces(pieces.durations[chunk], pieces.coefficients[chunk])
+                u = len(uploads)
+                paths.append(write_pieces(part, out / f"{name}_{u}.csv"))
+                uploads.append({"file": f"{name}_{u}.csv", "leg": int(leg),
+                                "start": float(starts[chunk[0]]),
+                                "pieces": len(chunk), "duration": float(part.durations.sum())})
         drones.append({"name": name, "pieces": len(pieces.durations), "max_error": error,
                        "uploads": uploads})
     for stale in out.iterdir():  # an earlier export's uploads; no other file is touched

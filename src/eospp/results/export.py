@@ -693,5 +693,5 @@ def export_run(result: RunResult, out_dir: str | Path, formats: str | Iterable[s
     if "skybrush-csv" in chosen:
         paths.append(write_skybrush_csv(xyz, t, rgb, names, out / SKYBRUSH_CSV_NAME))
     if cf_dir is not None:
-        paths += write_crazyflie(xyz, t, names, cf_dir)
+        paths += write_crazyflie(xyz, t, names, cf_dir, legs=result.legs())
     return paths
