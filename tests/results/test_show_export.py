@@ -339,3 +339,24 @@ def test_crazyflie_uploads_follow_the_legs(lit, exported):
         for leg, start in begins.items():
             first = next(u for u in drone["uploads"] if u["leg"] == leg)
             assert first["start"] == pytest.approx(start, abs=1e-9)
+
+
+def test_fit_json_gives_the_polynomials_speed_and_acceleration(tmp_path):
+    """fit.json's extremes are those of the polynomials written (what the Crazyflie flies),
+    and the derivatives are the polynomials' own (x = t³: 3t², 6t)."""
+    t = np.arange(0, 41) * 0.2
+    ramp = np.column_stack([0.1 * t ** 2, np.zeros_like(t), np.full_like(t, 10.0)])
+    write_crazyflie(ramp[:, None, :], t, ["drone_000"], tmp_path)
+    fit = json.loads((tmp_path / "fit.json").read_text())
+    pieces = read_pieces(tmp_path / "drone_000_0.csv")
+    dense = np.linspace(0.0, 8.0, 4001)
+    speed = np.linalg.norm(evaluate(pieces, dense, derivative=1), axis=1).max()
+    accel = np.linalg.norm(evaluate(pieces, dense, derivative=2), axis=1).max()
+    assert fit["max_speed"] == pytest.approx(speed, rel=1e-3)
+    assert fit["max_acceleration"] == pytest.approx(accel, rel=1e-2)
+    assert fit["max_speed"] == pytest.approx(1.6, rel=0.05)  # 0.2 t at t = 8 s
+    wave = Pieces(np.array([2.0]), np.zeros((1, 4, 8)))
+    wave.coefficients[0, 0, 3] = 1.0  # x = t³
+    tt = np.array([0.5, 1.0, 1.5])
+    np.testing.assert_allclose(evaluate(wave, tt, derivative=1)[:, 0], 3 * tt ** 2)
+    np.testing.assert_allclose(evaluate(wave, tt, derivative=2)[:, 0], 6 * tt)

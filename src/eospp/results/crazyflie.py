@@ -8,17 +8,21 @@ reads (``Trajectory.loadcsv``): header ``Duration,x^0,...,x^7,y^0,...,yaw^7``, a
 piece.
 
 Fit: one least-squares spline of degree 7 (C⁶ at a simple knot) per drone through the flown
-straight segments (CHECKS_PER_STEP points a step), its knots placed where needed: a knot
+straight segments (FIT_POINTS_PER_STEP points a step), padded with PAD_S of the first
+step's motion before and the last's after (the spline's free ends lie there, not in the
+show), its knots placed where needed: a knot
 interval whose error is above `tolerance` is halved (on a sample time) until every one
 keeps it or is one step τ long, and then the knots at its ends are repeated (up to
 MAX_MULTIPLICITY times: the path stays C², its acceleration continuous) so that it may
 turn there; no piece is longer than MAX_PIECE_S. Each knot interval is
-one piece; its coefficients are the spline's Taylor coefficients at the piece start. Yaw is
-0. The error is measured after rounding to float32, against the straight segments at four
-points a step. A drone with more than MAX_PIECES pieces gets several uploads (files
+one piece; its coefficients are the spline's, expanded about the piece's start. Yaw is
+0. The error is measured after rounding to float32, against the straight segments at
+CHECKS_PER_STEP points a step. A drone with more than MAX_PIECES pieces gets several uploads (files
 ``drone_000_0.csv``, ``drone_000_1.csv``, ...), each to fly right after the one before;
 a leg's first sample ends a piece and an upload never spans two legs. ``fit.json`` lists,
-per drone, each upload's leg, start time and pieces, and the fit's error.
+per drone, each upload's leg, start time and pieces, the fit's error, and the largest
+speed (m/s) and acceleration (m/s²) of the polynomials (CHECKS_PER_STEP points a step): what the
+Crazyflie is asked to fly, which smoothing can make larger than the flown path's.
 """
 
 from __future__ import annotations
@@ -36,9 +40,11 @@ from eospp.results.files import atomic_write_json, atomic_write_text
 DEGREE = 7
 MAX_PIECES = 31  # pieces of one upload: 4096 B of trajectory memory / 132 B a piece
 MAX_MULTIPLICITY = 5  # a knot's, at most: the trajectory stays C² (acceleration continuous)
+PAD_S = 1.0  # s, the first and last steps' motion carried on, for the fit's free ends
 MAX_PIECE_S = 5.0  # s, longest piece (float32 powers of t up to t⁷ stay well conditioned)
 FIT_TOLERANCE = 0.015  # m, the fit aims below this (the goal is 2 cm)
-CHECKS_PER_STEP = 4  # points a step the error is measured at
+FIT_POINTS_PER_STEP = 4  # points a step of the straight segments the spline is fitted to
+CHECKS_PER_STEP = 8  # points a step the error (and the fit.json extremes) are measured at
 CRAZYFLIE_FOLDER = "crazyflie"
 _UPLOAD = re.compile(r"drone_\d{3,}_\d+\.csv")  # the files `write_crazyflie` names
 CRAZYFLIE_HEADER = "Duration," + ",".join(f"{a}^{j}" for a in ("x", "y", "z", "yaw")
@@ -52,9 +58,11 @@ class Pieces(NamedTuple):
     coefficients: np.ndarray  # (P, 4, 8) float: x, y, z, yaw
 
 
-def evaluate(pieces: Pieces, t: np.ndarray, *, float32: bool = False) -> np.ndarray:
-    """(K, 3) float, m: the trajectory's position at times `t` (K,) s from its start (as
-    the Crazyflie evaluates it: Horner's rule in the piece's own time; in float32 with
+def evaluate(pieces: Pieces, t: np.ndarray, *, float32: bool = False,
+             derivative: int = 0) -> np.ndarray:
+    """(K, 3) float: the trajectory's position (m) at times `t` (K,) s from its start, or
+    its `derivative`-th derivative (1: velocity, m/s; 2: acceleration, m/s²), as the
+    Crazyflie evaluates it: Horner's rule in the piece's own time (in float32 with
     `float32`). Before 0 it is at its start, after its end at its end."""
     kind = np.float32 if float32 else np.float64
     dur = pieces.durations.astype(kind)
@@ -62,7 +70,11 @@ def evaluate(pieces: Pieces, t: np.ndarray, *, float32: bool = False) -> np.ndar
     t = np.clip(np.asarray(t, dtype=kind), 0, float(np.sum(dur, dtype=kind)))
     i = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(dur) - 1)
     local = np.minimum(t - starts[i], dur[i]).astype(kind)
-    c = pieces.coefficients.astype(kind)[i, :3, :]  # (K, 3, 8)
+    c = pieces.coefficients[:, :3, :]
+    for _ in range(derivative):  # d/dt of sum c_j t^j: the sum of j c_j t^(j-1)
+        c = np.concatenate([c[..., 1:] * np.arange(1, c.shape[-1]), np.zeros_like(c[..., :1])],
+                           axis=-1)
+    c = c.astype(kind)[i]  # (K, 3, 8)
     out = np.zeros((len(t), 3), dtype=kind)
     for j in range(DEGREE, -1, -1):
         out = out * local[:, None] + c[:, :, j]
@@ -87,26 +99,36 @@ def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE,
     """
     if len(t) < 2:
         t, xyz = np.array([0.0, 1.0]), np.vstack([xyz, xyz])
+    tau = float(t[1] - t[0])
     check_t, check_p = _polyline(t, xyz, CHECKS_PER_STEP)
+    # the first and the last step's motion carried on for PAD_S before and after the show:
+    # the spline's free ends lie in these pads, so the flown part starts and ends without
+    # the swing of a free end (14 m/s² at t = 0 on show-sequence without them)
+    pad = max(1, round(PAD_S / tau))
+    back, ahead = tau * np.arange(pad, 0, -1)[:, None], tau * np.arange(1, pad + 1)[:, None]
+    v0, v1 = (xyz[1] - xyz[0]) / tau, (xyz[-1] - xyz[-2]) / tau
+    fit_t, fit_p = _polyline(
+        np.concatenate([t[0] - back[:, 0], t, t[-1] + ahead[:, 0]]),
+        np.concatenate([xyz[0] - v0 * back, xyz, xyz[-1] + v1 * ahead]), FIT_POINTS_PER_STEP)
     count = max(1, math.ceil((t[-1] - t[0]) / MAX_PIECE_S - 1e-9))
-    # interior knot -> multiplicity m (the spline is C^(7-m) there)
-    knot = {float(t[round(k)]): 1 for k in np.linspace(0, len(t) - 1, count + 1)[1:-1]}
+    # knot -> multiplicity m (the spline is C^(7-m) there); the show's ends are knots
+    knot = {float(t[round(k)]): 1 for k in np.linspace(0, len(t) - 1, count + 1)}
     for k in () if breaks is None else breaks:
         if 0 < k < len(t) - 1:
             knot[float(t[k])] = 1
-    fitted = None  # the last fit whose every value is finite: (spline, edges, knots)
+    fitted = None  # the last sound fit: (spline, edges, its largest error)
     while True:
-        interior = sorted(knot)
-        edges = np.concatenate([[t[0]], interior, [t[-1]]])
-        knots = np.concatenate([[t[0]] * (DEGREE + 1),
-                                [k for k in interior for _ in range(knot[k])],
-                                [t[-1]] * (DEGREE + 1)])
-        spline = make_lsq_spline(check_t, check_p, knots, k=DEGREE)
+        edges = np.array(sorted(knot))  # the pieces' ends, t[0] ... t[-1]
+        knots = np.concatenate([[fit_t[0]] * (DEGREE + 1),
+                                [k for k in edges for _ in range(knot[k])],
+                                [fit_t[-1]] * (DEGREE + 1)])
+        spline = make_lsq_spline(fit_t, fit_p, knots, k=DEGREE)
         err = np.linalg.norm(spline(check_t) - check_p, axis=1)
-        if not np.all(np.isfinite(err)) and fitted is not None:
-            spline, edges, knot = fitted  # too many knots for the points: the last good fit
+        if fitted is not None and not (np.all(np.isfinite(err))
+                                       and err.max() <= fitted[2] + tolerance):
+            spline, edges = fitted[:2]  # too many knots for the points: the last good fit
             break
-        fitted = spline, edges, dict(knot)
+        fitted = spline, edges, float(err.max())
         piece = np.clip(np.searchsorted(edges, check_t, side="right") - 1, 0, len(edges) - 2)
         worst = np.zeros(len(edges) - 1)
         np.maximum.at(worst, piece, err)
@@ -118,15 +140,22 @@ def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE,
                 changed = True
                 continue
             for end in (edges[k], edges[k + 1]):  # one step long: less smooth at its ends
-                if end in knot and knot[end] < MAX_MULTIPLICITY:
+                if knot[end] < MAX_MULTIPLICITY:
                     knot[end] += 1
                     changed = True
         if not changed:
             break
     starts, durations = edges[:-1], np.diff(edges)
+    # the spline is one polynomial inside each piece: its Taylor coefficients at the piece's
+    # midpoint (inside, so a repeated knot's one-sided derivatives never enter), shifted to
+    # the piece's start, c_j = sum over m >= j of a_m C(m, j) (-h)^(m-j), h = duration / 2
+    half = durations / 2
+    taylor = np.stack([spline(starts + half, nu=m) / math.factorial(m)
+                       for m in range(DEGREE + 1)], axis=-1)  # (P, 3, 8)
     coef = np.zeros((len(starts), 4, DEGREE + 1))
     for j in range(DEGREE + 1):
-        coef[:, :3, j] = spline(starts, nu=j) / math.factorial(j)
+        for m in range(j, DEGREE + 1):
+            coef[:, :3, j] += taylor[..., m] * math.comb(m, j) * (-half[:, None]) ** (m - j)
     pieces = Pieces(durations, coef)
     error = float(np.max(np.linalg.norm(
         evaluate(pieces, check_t - t[0], float32=True) - check_p, axis=1)))
@@ -191,7 +220,12 @@ def write_crazyflie(xyz: np.ndarray, t: np.ndarray, names: list[str], out_dir: s
                 uploads.append({"file": f"{name}_{u}.csv", "leg": int(leg),
                                 "start": float(starts[chunk[0]]),
                                 "pieces": len(chunk), "duration": float(part.durations.sum())})
+        dense = np.linspace(0.0, float(pieces.durations.sum()),
+                            CHECKS_PER_STEP * max(len(t) - 1, 1) + 1)
+        speed = np.linalg.norm(evaluate(pieces, dense, derivative=1), axis=1)
+        accel = np.linalg.norm(evaluate(pieces, dense, derivative=2), axis=1)
         drones.append({"name": name, "pieces": len(pieces.durations), "max_error": error,
+                       "max_speed": float(speed.max()), "max_acceleration": float(accel.max()),
                        "uploads": uploads})
     for stale in out.iterdir():  # an earlier export's uploads; no other file is touched
         if _UPLOAD.fullmatch(stale.name) and stale not in paths and not stale.is_dir():
@@ -200,6 +234,8 @@ def write_crazyflie(xyz: np.ndarray, t: np.ndarray, names: list[str], out_dir: s
                "tolerance": tolerance, "unit": "m",
                "max_error": max((d["max_error"] for d in drones), default=0.0),
                "max_pieces": max((d["pieces"] for d in drones), default=0),
+               "max_speed": max((d["max_speed"] for d in drones), default=0.0),
+               "max_acceleration": max((d["max_acceleration"] for d in drones), default=0.0),
                "drones": drones}
     atomic_write_json(out / "fit.json", summary)
     paths.append(out / "fit.json")
