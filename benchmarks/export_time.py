@@ -1,7 +1,7 @@
 """Time to export a flight: every format of `eospp run --export` and the safety report.
 
     python benchmarks/export_time.py [--uavs 1000] [--steps 500] [--repeats 1] [--run DIR]
-        [--formats csv,skyc,skybrush-csv,crazyflie] [--dir /dev/shm]
+        [--formats csv,skyc,skybrush-csv] [--dir /dev/shm]
 
 Each format is timed through `export_run` (the command line's path: lights compiled, files
 written), then the safety report (safety.json, .md and .png). The safety report's distance
@@ -95,7 +95,10 @@ def main() -> None:
     parser.add_argument("--uavs", type=int, default=1000)
     parser.add_argument("--steps", type=int, default=500)
     parser.add_argument("--repeats", type=int, default=1)
-    parser.add_argument("--formats", default=",".join(EXPORT_FORMATS))
+    parser.add_argument("--formats", default="csv,skyc,skybrush-csv",
+                        help=f"comma-separated, of {', '.join(EXPORT_FORMATS)} (default: the "
+                             "show formats; the Crazyflie fit is timed with --formats "
+                             "crazyflie)")
     parser.add_argument("--dir", type=Path, default=None,
                         help="write under this folder (default: the system's temporary "
                              "folder); every file is fsynced, so a busy disk shows here: "
