@@ -62,6 +62,11 @@ class _Run:
         self.colors = np.concatenate([np.tile([255.0, 0.0, 0.0], (n, 1)),
                                       np.tile([0.0, 0.0, 255.0], (n, 1))])
 
+    def legs(self) -> np.ndarray:
+        """(T,) int: the leg each step flew, 0 then 1 from the colour change on."""
+        steps = len(self.positions) - 1
+        return (np.arange(steps) >= len(self.positions) // 2).astype(np.int64)
+
 
 def synthetic_flight(uavs: int, steps: int, rng: np.random.Generator) -> np.ndarray:
     """(steps+1, uavs, 2) float, m: grid to circle, straight-ish with heading jitter."""
