@@ -66,9 +66,10 @@ def add_parser(sub: Any) -> None:
                           "ffmpeg is available); a 3D run from the top, z as colour")
     run.add_argument("--export", metavar="FORMATS",
                      help="with --out: write the flown trajectories for show tools "
-                          "(comma-separated: csv, skyc) and the show safety report; DIR/csv "
-                          "then holds this run's drone_NNN.csv files (those of an earlier, "
-                          "larger export are removed; a symbolic link there is refused)")
+                          "(comma-separated: csv, skyc, skybrush-csv, crazyflie; see "
+                          "docs/shows.md) and the show safety report; DIR/csv then holds "
+                          "this run's drone_NNN.csv files (those of an earlier, larger "
+                          "export are removed; a symbolic link there is refused)")
     show = run.add_argument_group("show", "override the scenario's [show] table (the limits "
                                   "the safety report of --export checks; docs/model.md)")
     for flag, unit, usual in (("min-distance", "m", 3.0), ("max-horizontal-speed", "m/s", 10.0),
@@ -206,7 +207,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                                       "max": float(over.max()),
                                       "steps_over": int((over > 0).sum())}
     if out is not None:
-        summary = write_run(result, out, extra=extra)
+        from eospp.results.lights import target_colors
+
+        summary = write_run(result, out, extra=extra, colors=target_colors(scenario))
         written = _write_extras(result, out, args.animate, formats, scenario)
     else:
         written = []
@@ -257,21 +260,27 @@ def _export_formats(text: str | None) -> tuple[str, ...]:
 
 def _export_folders(formats: tuple[str, ...]) -> tuple[str, ...]:
     """The subfolders of --out that --export writes into."""
+    from eospp.results.crazyflie import CRAZYFLIE_FOLDER
     from eospp.results.formats import CSV_FOLDER
 
-    return (CSV_FOLDER,) if "csv" in formats else ()
+    return tuple(folder for name, folder in (("csv", CSV_FOLDER), ("crazyflie",
+                                                                   CRAZYFLIE_FOLDER))
+                 if name in formats)
 
 
 def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...],
                   scenario: Any) -> list[str]:
     """The optional outputs of --animate and --export (the scenario's [show] limits and
-    start time); the names of the files written."""
+    start time, lit by its waypoint colours); the names of the files written."""
+    from eospp.results.lights import target_colors
+
+    colors = target_colors(scenario)
     written: list[str] = []
     if animate:
         from eospp.results.animation import animate as write_animation
         from eospp.results.animation import ffmpeg_executable
 
-        written += [p.name for p in write_animation(result, out)]
+        written += [p.name for p in write_animation(result, out, colors=colors)]
         if ffmpeg_executable() is None:
             print("eospp: animation.mp4 skipped: no ffmpeg (pip install 'eospp[animate]')",
                   file=sys.stderr)
@@ -280,6 +289,7 @@ def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...
 
         written += [p.name if p.parent == out else f"{p.parent.name}/"
                     for p in export_run(result, out, formats, limits=show_limits(scenario),
+                                        colors=colors,
                                         start_time=(0.0 if scenario.show is None
                                                     else scenario.show.start_time))]
         written += [p.name for p in write_safety_report(result, out, show_limits(scenario))]

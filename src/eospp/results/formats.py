@@ -5,12 +5,13 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-EXPORT_FORMATS = ("csv", "skyc")
+EXPORT_FORMATS = ("csv", "skyc", "skybrush-csv", "crazyflie")
 CSV_FOLDER = "csv"  # the per-drone CSV files, in the run's output folder
 
 
 def parse_formats(formats: str | Iterable[str]) -> tuple[str, ...]:
-    """Export formats from "csv,skyc" or ["csv", "skyc"]; an unknown one is a ValueError."""
+    """Export formats from "csv,skyc" or ["csv", "skyc"] (docs/shows.md); an unknown one is
+    a ValueError."""
     items = formats.split(",") if isinstance(formats, str) else list(formats)
     names = [str(f).strip().lower() for f in items if str(f).strip()]
     for name in names:

@@ -111,10 +111,16 @@ class Faults:
 
 @dataclass(frozen=True)
 class Waypoint:
-    """One formation of a show sequence (`[[swarm.waypoints]]`), held `hold` s on arrival."""
+    """One formation of a show sequence (`[[swarm.waypoints]]`), held `hold` s on arrival.
+
+    `colors` is the formation's light: empty (the drones keep the colour they had, white at
+    the start), one "#rrggbb" for every point (`color` in a file), or one for each point in
+    the formation's order (`colors`); a drone shows the colour of the point it flies to.
+    """
 
     formation: Formation
     hold: float = 0.0  # s
+    colors: tuple[str, ...] = ()  # "#rrggbb" each
 
 
 @dataclass(frozen=True)
@@ -327,6 +333,16 @@ class Scenario:
         if show is None or show.takeoff is None:
             return tuple(holds)
         return (0.0, *holds, *((0.0, 0.0) if show.landing is not None else ()))
+
+    def leg_colors(self) -> list[tuple[str, ...]]:
+        """Each leg's light colours ("#rrggbb": one for every drone, or one a point; none:
+        the light stays as it was), as `leg_positions` lists the legs (none for a take-off
+        and a landing)."""
+        colors = [w.colors for w in self.waypoints] or [()]
+        show = self.show
+        if show is None or show.takeoff is None:
+            return colors
+        return [(), *colors, *([(), ()] if show.landing is not None else [])]
 
     def hold_steps(self) -> tuple[int, ...]:
         """Steps each leg's formation is held after arrival (`leg_holds` in steps)."""
