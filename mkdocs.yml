@@ -19,6 +19,7 @@ nav:
       - Comparison with peers: comparison.md
       - Three dimensions: three-dimensions.md
       - Dynamics and shows: dynamics.md
+      - Drone shows, step by step: shows.md
       - Environments (RL): environments.md
       - Safety and robustness: robustness.md
       - Performance: performance.md
