@@ -31,7 +31,8 @@ PINNED = Path(__file__).with_suffix(".json")
 # joint ES with the horizon and the guidance field (obstacle-blocking, corridor, u-trap),
 # the swaps and the roundabout rule (swap, circle-16), the coevolution above ES_UP_TO
 # (circle-64), 3D (3d-calm), a mixed swarm (mixed), acceleration limits in a wind
-# (accel-wind), the disturbance observer (wind), the fast and the paper presets.
+# (accel-wind), the disturbance observer (wind), the fast and the paper presets, stall
+# escapes and the fallback (doorway, crossing), buildings in 3D (3d-city).
 CASES = (
     ("obstacle-blocking", "guided", 5, 60),
     ("corridor", "guided", 5, 60),
@@ -46,6 +47,10 @@ CASES = (
     ("obstacle-blocking", "fast", 5, 60),
     ("3d-calm", "fast", 5, 40),
     ("circle-16", "paper", 5, 40),
+    ("doorway", "guided", 3, 150),  # stall escapes and the fallback
+    ("crossing", "guided", 3, 150),  # stall escapes
+    ("narrow-gap", "guided", 3, 60),  # the assignment's field shared with the planning one
+    ("3d-city", "guided", 3, 60),  # 3D anchors around buildings
 )
 
 

@@ -226,7 +226,7 @@ def test_the_guided_planners_rollout_and_pacing_use_each_uavs_own_speeds() -> No
     # A fast (3 m/s) and a slow (1.5 m/s) UAV: under limits the plant rollout flies the
     # slow one at 0.3 m a step, not at the fast one's 0.6 m; in a drift the pacing keeps the
     # slow one (13.3 s to go at its top speed, as long as the fast one) at its top level.
-    from eospp.planners import guided
+    from eospp.planners.stages import seed
     from eospp.problem.dynamics import Dynamics
     from eospp.problem.horizon import Guide, HorizonProblem
     from eospp.problem.step import StepProblem
@@ -242,11 +242,11 @@ def test_the_guided_planners_rollout_and_pacing_use_each_uavs_own_speeds() -> No
     xs, _, _ = HorizonProblem(pb, guide, steps=3).plant_rollout(np.array([[3, 3]]),
                                                                   np.zeros((1, 2)))
     np.testing.assert_allclose(np.diff(xs[:, 0, 1]), 0.3)
-    levels, _ = guided.plant_candidates(pb, guide, np.zeros(2))
+    levels, _ = seed.plant_candidates(pb, guide, np.zeros(2))
     assert levels[1].tolist() == [3, 3]  # each holds its own current speed: its top level
     far = np.array([[50.0, 10.0], [30.0, 20.0]])
     calm = StepProblem.build(pos, far, speed_table=table, tau=0.2, d_uav=1.5, bounds=box,
                              uav_radii=np.array([.5, 1.]))
-    pace = guided.paced_levels(calm, Guide.straight(far), np.hypot(*(far - pos).T),
+    pace = seed.paced_levels(calm, Guide.straight(far), np.hypot(*(far - pos).T),
                                np.zeros(2), 0.2 * np.array([0.0, 0.3]))
     assert pace[1] == 3

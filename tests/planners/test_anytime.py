@@ -12,12 +12,14 @@ import pytest
 from eospp.geometry.heading import heading_of
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.planners.fallback import give_way
-from eospp.planners.guided import ES_UP_TO, GuidedPlanner
+from eospp.planners.guided import GuidedPlanner
+from eospp.planners.stages.search import Search
 from eospp.problem.step import CollisionCheck, StepProblem
 from eospp.scenario.reader import parse_scenario
 from eospp.world.loop import World
 from eospp.world.registry import make_planner
 
+ES_UP_TO = Search().es_up_to
 TICK = 1e-6  # s, what each reading of the fake clock advances it by
 
 

@@ -12,15 +12,11 @@ from eospp.experiments.reproduce import paper_scenarios
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.coevolution import CoevolutionState
-from eospp.planners.guided import (
-    ES_UP_TO,
-    GuidedPlanner,
-    crab_headings,
-    obvious_candidates,
-    paced_levels,
-    yield_right,
-)
+from eospp.planners.guided import GuidedPlanner
 from eospp.planners.settings import PlannerSettings, Preset
+from eospp.planners.stages.guide import Guidance
+from eospp.planners.stages.search import Search
+from eospp.planners.stages.seed import crab_headings, obvious_candidates, paced_levels
 from eospp.problem.dynamics import Dynamics
 from eospp.problem.horizon import ARRIVED, Guide, HorizonProblem, HorizonWeights
 from eospp.problem.step import StepProblem
@@ -29,6 +25,9 @@ from eospp.scenario import builtin_scenario
 from eospp.scenario.reader import parse_scenario
 from eospp.world.loop import World, run
 from eospp.world.registry import make_planner
+
+ES_UP_TO = Search().es_up_to
+yield_right = Guidance().yield_right
 
 HEADER = """
 [workspace]
@@ -206,7 +205,7 @@ def test_a_large_swarm_runs_the_coevolution_on_the_guided_anchors():
                       limits=sc.limits, bounds=sc.bounds)
     plan = planner.plan(obs)
     assert plan.feasible
-    assert isinstance(planner._warm[2], CoevolutionState)
+    assert isinstance(planner.search_state.coevolution, CoevolutionState)
 
 
 def test_the_guidance_field_is_rebuilt_only_when_the_static_obstacles_change():

@@ -8,7 +8,8 @@ import numpy as np
 from eospp.geometry.heading import wrap_heading
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.coevolution import CoevolutionConfig, _Step
-from eospp.planners.guided import COEVOLUTION, ES_UP_TO, YIELD_ANGLE, yield_right
+from eospp.planners.stages.guide import Guidance
+from eospp.planners.stages.search import Search
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.step import StepProblem
 from eospp.results.metrics import result_summary
@@ -16,6 +17,10 @@ from eospp.scenario import parse_scenario
 from eospp.world.loop import run
 from eospp.world.registry import make_planner
 
+COEVOLUTION = Search().coevolution
+ES_UP_TO = Search().es_up_to
+YIELD_ANGLE = Guidance().yield_angle
+yield_right = Guidance().yield_right
 LEVELS = np.array([0.0, 0.75, 1.5, 2.0])
 BOUNDS = np.array([[0.0, 40.0], [0.0, 40.0]])
 

@@ -1,0 +1,191 @@
+"""The set-up schedule: the one owner of a step's set-up cost model and of what each piece
+may take of the step's deadline.
+
+A guided step's set-up has pieces that can wait: the assignment's field, its targets'
+shortest paths, the re-solve of a new target set, the planning field's rebuild with its
+targets' shortest paths. A stage asks the schedule whether a piece predicted to take some
+seconds still leaves the rest of the step (`fits`), and reports what it took (`took`, or
+the timed `build_field` and `solve`); a piece that does not fit is deferred (`defer`) and
+tried on the next step, its prediction shrunk by DEFER_DECAY a step, never below the
+warm-up model's (so a measurement a preemption inflated does not keep it out for good, and
+a piece the model says no step holds is never run).
+
+**The rest of the step** (the floors) is what the last step measured
+(`measure_floors`): after the assignment, building the step's problem, the fallback's
+reserve and the ES's share; after the search's set-up (the field's queries, the horizon,
+the seeds), the ES's start and one generation. Before the first step has measured them,
+SETUP_FLOOR of the budget.
+
+**Predicted costs**: a field's graph costs `build` s per disc², a target's shortest paths
+`solve` s per disc², both first timed at warm-up (`eospp.planners.calibration`) and
+re-measured whenever the planner builds or solves; the re-solve and the swap pass cost what
+they took last time, before that their warm-up time for PAIRS_UAVS UAVs scaled by N² (the
+re-solve's cost matrix) or N. With a counted budget (no time limit) every piece fits.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from eospp.optimizers.budget import Budget, Deadline
+from eospp.optimizers.result import OptimizeResult
+from eospp.planners.eospp import FALLBACK_BUILDS
+from eospp.problem.guidance import GuidanceField
+
+SETUP_FLOOR = 0.5  # of a time budget: what set-up leaves the rest of a step before the first
+# step has measured it
+PAIRS_UAVS = 9  # UAVs of the swaps and the re-solve timed at warm-up
+DEFER_DECAY = 0.9  # a deferred piece's prediction shrinks by this a step (a measurement that
+# a preemption inflated on a wall clock must not keep a piece out for good)
+
+
+class SetupSchedule:
+    """The cost model of a planner's set-up pieces on the budget's clock, and the floors
+    the last step measured. One per planner; its stages ask it and report to it.
+
+    unit: {"build": s per disc², "solve": s per target and disc², "resolve": s, "swaps":
+    s}, the model as last measured; calibrated: the warm-up model no deferral shrinks
+    below; seconds: {"swaps", "resolve"} s, what the piece took last time; deferred: steps
+    each piece was deferred (the assignment resets it per target set); floor_plan,
+    floor_es: s, the rest of the step after the assignment and after the search's set-up
+    (None: not measured yet); marks: this step's clock readings at each stage."""
+
+    def __init__(self, budget: Budget, units: dict[str, float]):
+        self.budget = budget
+        self.unit = dict(units)
+        self.calibrated = dict(self.unit)
+        self.seconds: dict[str, float] = {}
+        self.deferred: dict[str, int] = {}
+        self.floor_plan: float | None = None
+        self.floor_es: float | None = None
+        self.marks: dict[str, float] = {}
+
+    # -- asking -----------------------------------------------------------------------
+
+    def rest(self, floor: float | None) -> float:
+        """s the rest of the step needs: `floor` as measured, SETUP_FLOOR of the budget
+        before it is."""
+        return SETUP_FLOOR * float(self.budget.seconds or 0.0) if floor is None else floor
+
+    def fits(self, deadline: Deadline, seconds: float, floor: float | None) -> bool:
+        """Whether a piece of set-up predicted to take `seconds` still leaves `floor` (s,
+        the rest of the step as last measured; None: SETUP_FLOOR of the budget) before
+        `deadline`. Always, without a time limit."""
+        if deadline.end == math.inf:
+            return True
+        return deadline.remaining() - seconds >= self.rest(floor)
+
+    def within(self, deadline: Deadline, floor: float | None) -> Deadline:
+        """`deadline` less the rest of the step (`floor`, as in `fits`): the deadline of a
+        piece that is never deferred but cut short (the filling, the swap pass)."""
+        return Deadline(deadline.clock, deadline.end - self.rest(floor))
+
+    def predicted(self, piece: str, n: int) -> float:
+        """Predicted s of a piece that is not a field's ("swaps", "resolve") for n UAVs:
+        what it took last time; before that, its time at warm-up for PAIRS_UAVS UAVs,
+        scaled by n (swaps: neighbours) or n² (the re-solve's cost matrix)."""
+        if piece in self.seconds:
+            return self.seconds[piece]
+        ratio = max(n, PAIRS_UAVS) / PAIRS_UAVS
+        return self.unit[piece] * (ratio ** 2 if piece == "resolve" else ratio)
+
+    def build_seconds(self, centers: np.ndarray) -> float:
+        """Predicted s for a field's own graph on these discs (M, 2) m."""
+        return self.unit["build"] * len(centers) ** 2
+
+    def solve_seconds(self, field: GuidanceField) -> float:
+        """Predicted s to solve the field's unsolved targets."""
+        return self.unit["solve"] * max(field.n_discs, 1) ** 2 * field.unsolved().size
+
+    # -- reporting --------------------------------------------------------------------
+
+    def took(self, piece: str, seconds: float) -> None:
+        """A piece ("swaps", "resolve") ran and took `seconds` s: its next prediction."""
+        self.seconds[piece] = seconds
+
+    def defer(self, piece: str, n: int = 0) -> None:
+        """A piece did not fit this step: shrink its prediction by DEFER_DECAY, never below
+        the warm-up model's (what a measurement a preemption inflated decays back to). A
+        piece the model itself says no step can hold stays out: the decay alone let
+        3d-scale-1000's re-solve of 1,000 x 1,000 times run at step 40, 681 ms in a 0.2 s
+        step."""
+        if piece == "build":
+            self.unit["build"] = max(DEFER_DECAY * self.unit["build"],
+                                     self.calibrated["build"])
+        else:
+            ratio = max(n, PAIRS_UAVS) / PAIRS_UAVS
+            model = self.calibrated[piece] * (ratio ** 2 if piece == "resolve" else ratio)
+            self.seconds[piece] = max(DEFER_DECAY * self.predicted(piece, n), model)
+        self.deferred[piece] = self.deferred.get(piece, 0) + 1
+
+    def mark(self, stage: str, deadline: Deadline | None) -> None:
+        """The clock reading at which this step reached `stage` ("planned": after the
+        assignment, "optimize", "setup": after the field, "es": the search starts)."""
+        self.marks[stage] = (deadline or Deadline.never()).clock()
+
+    # -- the timed pieces ---------------------------------------------------------------
+
+    def build_field(self, deadline: Deadline, targets: np.ndarray, centers: np.ndarray,
+                    radii: np.ndarray, bounds: np.ndarray, inflation: float,
+                    like: GuidanceField | None) -> GuidanceField:
+        """`GuidanceField.build` (lazy), timed: a build of its own graph (no `like`)
+        re-measures the model's seconds per disc²."""
+        started = deadline.clock()
+        f = GuidanceField.build(targets, centers, radii, bounds, inflation=inflation,
+                                eager=False, like=like)
+        if like is None and len(centers):
+            self.unit["build"] = (deadline.clock() - started) / len(centers) ** 2
+        return f
+
+    def solve(self, field: GuidanceField, deadline: Deadline, todo: np.ndarray) -> None:
+        """Solve targets `todo` (K,) int of the field now, timed: re-measures the model's
+        seconds per target and disc²."""
+        if not todo.size:
+            return
+        started = deadline.clock()
+        field.solve(todo)
+        self.unit["solve"] = (deadline.clock() - started) / (todo.size
+                                                             * max(field.n_discs, 1) ** 2)
+
+    def solve_within(self, field: GuidanceField, deadline: Deadline, floor: float | None
+                     ) -> bool:
+        """Solve as many of the field's unsolved targets as fit before `floor` (s left, as
+        in `fits`); True when none is left."""
+        todo = field.unsolved()
+        per = self.unit["solve"] * max(field.n_discs, 1) ** 2
+        if deadline.end < math.inf and per > 0.0:
+            todo = todo[: max(int((deadline.remaining() - self.rest(floor)) // per), 0)]
+        self.solve(field, deadline, todo)
+        return field.unsolved().size == 0
+
+    def measure_floors(self, deadline: Deadline, result: OptimizeResult | None,
+                       fallback_seconds: float) -> None:
+        """What this step needed after its set-up, for the next step's decisions: from the
+        end of the search's set-up, the ES's start and first generation (its share); from
+        the end of the assignment, building the step's problem, the fallback's reserve
+        (`fallback_seconds`, what its fixed part took last) and that. result: the step's
+        optimiser result (None: none ran)."""
+        marks = self.marks
+        if deadline.end == math.inf or "setup" not in marks or "es" not in marks:
+            return
+        generation = 0.0 if result is None else result.wall_time / (result.nit + 1)
+        self.floor_es = (marks["es"] - marks["setup"]) + 2.0 * generation
+        build = marks["optimize"] - marks["planned"]
+        self.floor_plan = build + max(FALLBACK_BUILDS * build, fallback_seconds) \
+            + self.floor_es
+
+
+def rounds_within(deadline: Deadline) -> Callable[[], bool]:
+    """A `stop` for rounds of work: asked after each round, True when another round as long
+    as the last would end past `deadline` (the first round is timed from this call)."""
+    marks = [deadline.clock()]
+
+    def stop() -> bool:
+        now = deadline.clock()
+        last, marks[0] = now - marks[0], now
+        return deadline.end - now < last
+
+    return stop

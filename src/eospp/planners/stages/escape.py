@@ -1,0 +1,120 @@
+"""The escape stage: deadlock resolution by sub-goals to one side.
+
+A UAV whose cost-to-go has not dropped by `progress` for `stall_steps` steps takes a
+temporary sub-goal `escape_reach` to one side of its guidance direction for `escape_steps`
+steps (the side drawn from the planner's generator; the fast preset's escape timers,
+`eospp.optimizers.coevolution.advance_escapes`, reused). Under acceleration limits a UAV
+whose speed is changing is not stalled: one braking (an overshoot, a gust) or speeding up
+makes no progress for a few steps without being stuck.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from eospp import portable
+from eospp.geometry.heading import wrap_heading
+from eospp.optimizers.coevolution import CoevolutionConfig, advance_escapes
+from eospp.planners.params import param
+from eospp.problem.horizon import Guide
+from eospp.problem.step import StepProblem
+
+
+@dataclass(frozen=True)
+class EscapeState:
+    """What the escape stage carries from step to step: cost (N,) m, each UAV's cost-to-go
+    last step; stall (N,) int, steps without progress; escape (N,) int, escape timers
+    (signed by side, 0: none); speed (N,) m/s, under acceleration limits the speed last
+    step. None: not known yet."""
+
+    cost: np.ndarray | None = None
+    stall: np.ndarray | None = None
+    escape: np.ndarray | None = None
+    speed: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Escapes:
+    """The escape stage's parameters."""
+
+    stall_steps: int = param(8, 1, None, "steps without progress before a UAV takes a "
+                             "sub-goal to one side")
+    progress: float = param(0.05, 0.0, None, "m per step of cost-to-go: less counts as no "
+                            "progress")
+    escape_steps: int = param(10, 1, None, "steps a UAV keeps its sub-goal")
+    escape_angle: float = param(float(np.pi / 3), 0.0, float(np.pi), "rad, the sub-goal's "
+                                "turn off the guidance direction")
+    escape_reach: float = param(4.0, 0.0, None, "m, how far the sub-goal is")
+
+    @property
+    def timers(self) -> CoevolutionConfig:
+        """The coevolution's config of the same timers (`advance_escapes` reads it)."""
+        return CoevolutionConfig(stall_steps=self.stall_steps, escape_steps=self.escape_steps,
+                                 escape_angle=self.escape_angle,
+                                 escape_reach=self.escape_reach)
+
+    def step(self, problem: StepProblem, cost: np.ndarray, state: EscapeState,
+             rng: np.random.Generator) -> tuple[np.ndarray, EscapeState]:
+        """Advance the stall counters from the progress of the cost-to-go (N,) m; (N,) int
+        escape timers (signed by side, 0: none) and the stage's next state."""
+        n = problem.size
+        speed = state.speed
+        if state.cost is None or len(state.cost) != n:
+            stuck, stall, escape = None, None, None
+        else:
+            stuck = state.cost - cost < self.progress
+            stall, escape = state.stall, state.escape
+            if problem.dynamics is not None:
+                changing, speed = _changing_speed(problem, state.speed)
+                stuck &= ~changing
+        stall, escape = advance_escapes(problem, self.timers, stuck, stall, escape, rng)
+        return escape, EscapeState(cost=cost, stall=stall, escape=escape, speed=speed)
+
+    def turn(self, problem: StepProblem, guide: Guide, cost: np.ndarray, heading: np.ndarray,
+             escape: np.ndarray) -> tuple[Guide, np.ndarray]:
+        """The guide with escaping UAVs (`escape` (N,) int, nonzero) steering for their
+        sub-goal, and the guidance headings (N,) rad wrapped to [0, 2π)."""
+        if escape.any():
+            pos = problem.positions
+            e = np.flatnonzero(escape)
+            side = heading[e] + np.sign(escape[e]) * self.escape_angle
+            heading = heading.copy()
+            heading[e] = side
+            anchors, offsets = guide.anchors.copy(), guide.offsets.copy()
+            final = guide.final.copy()
+            anchors[e] = pos[e] + self.escape_reach * np.column_stack([portable.cos(side),
+                                                                       portable.sin(side)])
+            offsets[e] = cost[e]
+            final[e] = False
+            guide = Guide(anchors, offsets, final)
+        return guide, wrap_heading(heading)
+
+    def turn_3d(self, problem: StepProblem, anchors: np.ndarray, escape: np.ndarray
+                ) -> np.ndarray:
+        """(N, 3) m: the 3D anchors with escaping UAVs' turned `escape_angle` about the
+        vertical, `escape_reach` away (the 2D timers)."""
+        if not escape.any():
+            return anchors
+        e = np.flatnonzero(escape)
+        rel = anchors[e] - problem.positions[e]
+        size = np.maximum(np.linalg.norm(rel, axis=1), 1e-12)
+        side = portable.arctan2(rel[:, 1], rel[:, 0]) + np.sign(escape[e]) * self.escape_angle
+        flat = np.hypot(rel[:, 0], rel[:, 1]) / size
+        anchors = anchors.copy()
+        anchors[e] = problem.positions[e] + self.escape_reach * np.column_stack(
+            [flat * portable.cos(side), flat * portable.sin(side), rel[:, 2] / size])
+        return anchors
+
+
+def _changing_speed(problem: StepProblem, last: np.ndarray | None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) bool, under acceleration limits: the UAVs whose speed changed by more than half
+    of a τ over the last step (`last` (N,) m/s); and this step's speeds (N,) m/s."""
+    assert problem.dynamics is not None
+    speed = np.zeros(problem.size) if problem.velocities is None else np.hypot(
+        *problem.velocities.T)
+    if last is None or len(last) != len(speed):
+        return np.zeros(problem.size, dtype=bool), speed
+    return np.abs(speed - last) > 0.5 * problem.dynamics.change(problem.tau), speed

@@ -1,0 +1,279 @@
+"""The guide stage: each UAV's cost-to-go, guidance heading and anchor for the step.
+
+**Global guidance.** The distance to the target becomes the cost-to-go around the static
+obstacles known so far (`eospp.problem.guidance.GuidanceField`, a geodesic distance), so no
+arrangement of obstacles is a local minimum. The field is built from the observed obstacles
+with zero velocity (clearance discs, inflated by δ/2 so a path keeps off the hard boundary)
+and rebuilt only when they change (limited sensing brings new ones) or the targets do;
+per-target shortest paths are solved lazily, so only targets that some UAV cannot see pay
+for them. Per step the field is queried once per UAV, for its cost-to-go and first-leg
+heading, which give the local model `Guide` (anchor `anchor_ahead` along the first leg);
+candidates are never queried one by one, which keeps 1,000 UAVs in a forest within budget.
+
+**Head-on encounters: the roundabout rule** (`yield_right`): a UAV closing head-on on
+another yields to its right: its guidance heading and its anchor turn `yield_angle`
+clockwise for the step. Both of a pair yield, so they pass left side to left side
+(docs/decisions.md: circle-16 147 → 105 steps, circle-64 400 → 247).
+
+**The field's cache** (`GuideState`): the field in use and one being solved over steps.
+Within a time budget a rebuild that does not fit keeps the last field (a sorted one only if
+it holds the step's target points; else straight lines) and is built, and its targets'
+shortest paths solved as many as fit a step, over later steps; it replaces the last one
+only once every target is solved. **Why a stale field is safe**: the field only ranks
+candidates and seeds the search; the hard constraints are the step problem's, built fresh
+every step from the observation. A stale or missing field can make a step slower, never
+unsafe.
+
+In 3D the field is 2D, on the buildings' footprints (`anchors_3d`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from eospp import portable
+from eospp.optimizers.budget import Deadline
+from eospp.planners.params import param
+from eospp.planners.schedule import SetupSchedule
+from eospp.problem.guidance import GuidanceField
+from eospp.problem.horizon import Guide
+from eospp.problem.step import StepProblem
+
+VISIBLE = 1e-6  # m: a cost-to-go within this of the straight distance means "in sight"
+
+
+@dataclass(frozen=True)
+class GuideState:
+    """The guide stage's cache, carried from step to step: `field`, the guidance field in
+    use (2D: the step's targets and static obstacles; 3D: the buildings' footprints), and
+    `pending`, a planning field whose targets are being solved over steps (None: none)."""
+
+    field: GuidanceField | None = None
+    pending: GuidanceField | None = None
+
+
+@dataclass(frozen=True)
+class Guidance:
+    """The guide stage's parameters."""
+
+    anchor_ahead: float = param(4.0, 0.0, None, "m, how far along the first leg of its path "
+                                "a blocked UAV's anchor is")
+    settled_slack: float = param(0.5, 0.0, 1.0, "x the inflation, off a settled UAV's disc "
+                                 "in the field: a lane between two settled UAVs stays open")
+    yield_range: float = param(6.0, 0.0, None, "x d_uav: a UAV closing head-on on another "
+                               "this near yields to its right")
+    yield_cone: float = param(float(portable.cos(np.pi / 3)), -1.0, 1.0, "cos: head-on "
+                              "when each is within this of the other's way to its target")
+    yield_angle: float = param(float(np.pi / 4), 0.0, float(np.pi), "rad, clockwise off "
+                               "the guidance heading while a UAV yields")
+
+    def field(self, problem: StepProblem, state: GuideState, deadline: Deadline,
+              schedule: SetupSchedule, settled_discs: bool,
+              assignment: GuidanceField | None = None
+              ) -> tuple[GuidanceField | None, GuideState]:
+        """The guidance field for the step's targets and static obstacles (rebuilt only
+        when those change), and the cache's next state; None when it cannot be built (a
+        target outside the bounds). settled_discs: UAVs that have arrived are discs (the
+        field is kept in the UAVs' order), else the field depends on the set of targets
+        only (kept in sorted order). deadline: the search's; a rebuild that does not fit
+        keeps the last field (a sorted one only if it holds the same target points; else
+        straight lines: None) for this step and is built, and its targets solved, over
+        later ones. assignment: the assign stage's field, whose graph this one shares
+        when their discs are the same."""
+        static = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
+        centers = problem.obstacle_centers[static]
+        radii = (problem.obstacle_radii + problem.obstacle_clearance)[static]
+        inflation = 0.5 * problem.delta
+        if settled_discs:
+            # UAVs that have arrived hover at their targets: discs of radius d_uav there
+            # (less `settled_slack` of the inflation: no lane so narrow that only its centre
+            # line keeps d_uav, none closed between targets 4 m apart), so the others route
+            # around them; the field changes only when one arrives or leaves.
+            reach = float(problem.speed_levels.max()) * problem.tau
+            settled = np.hypot(*(problem.targets - problem.positions).T) <= reach
+            centers = np.vstack([centers, problem.targets[settled]])
+            radii = np.concatenate([radii, np.full(int(settled.sum()), problem.d_uav
+                                                   - self.settled_slack * inflation)])
+            targets = problem.targets
+        else:
+            # Without settled discs the field depends on the set of targets only: it is kept
+            # in their sorted order, so a swap of targets between UAVs (every few steps at
+            # 1,000 UAVs) does not rebuild it and solve its lazy Dijkstras again (that took
+            # 0.3-0.45 s CPU a time on scale-1000-obstacles); `step` queries it by index.
+            targets = problem.targets[np.lexsort(problem.targets.T[::-1])]
+        f = state.field
+        if built_for(f, targets, centers, radii):
+            return f, state
+        # the last field, while a rebuild waits (`step` queries it by UAV, or by target
+        # point when it holds this step's in another order); a sorted one only if it holds
+        # this step's target points: for another target set its k-th target is no UAV's
+        # (straight lines then, None)
+        sorted_field = targets is not problem.targets
+        stale = f if f is not None and len(f.targets) == problem.size and (
+            not sorted_field or target_index(f.targets, problem.targets) is not None) \
+            else None
+        new = state.pending if built_for(state.pending, targets, centers, radii) else None
+        if new is None:
+            like = sharing(centers, radii, problem.bounds, inflation, f, assignment,
+                           state.pending)
+            if like is None and not schedule.fits(deadline, schedule.build_seconds(centers),
+                                                  schedule.floor_es):
+                schedule.defer("build")
+                return stale, state
+            try:
+                new = schedule.build_field(deadline, targets, centers, radii,
+                                           problem.bounds, inflation, like)
+            except ValueError:
+                return None, GuideState()
+        if deadline.end < math.inf:  # its targets' shortest paths now, or over the next steps
+            if schedule.fits(deadline, schedule.solve_seconds(new), schedule.floor_es):
+                schedule.solve(new, deadline, new.unsolved())
+            elif not schedule.solve_within(new, deadline, schedule.floor_es):
+                return stale, dataclasses.replace(state, pending=new)
+        return new, GuideState(field=new)
+
+    def step(self, problem: StepProblem, field: GuidanceField | None,
+             formation: np.ndarray | None = None
+             ) -> tuple[Guide, np.ndarray, np.ndarray]:
+        """The step's local cost-to-go model on `field` (None: straight lines), each UAV's
+        cost-to-go (N,) m and guidance heading (N,) rad (not wrapped; yielding UAVs turned
+        `yield_angle` clockwise). formation: (N,) bool, UAVs guided by the straight
+        distance (`eospp.planners.filling`)."""
+        pos, tgt = problem.positions, problem.targets
+        straight = np.hypot(*(tgt - pos).T)
+        direct = portable.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
+        if field is None:
+            cost, heading = straight, direct
+        else:
+            index = None if np.array_equal(field.targets, tgt) else target_index(
+                field.targets, tgt)
+            if index is not None:  # sorted, or a stale field after a swap
+                cost, heading = field.cost_and_direction_one(pos, index)
+            else:  # this step's field, or a stale one for an older target set (`field`)
+                cost, heading = field.cost_and_direction(pos)
+            if formation is not None:
+                cost, heading = np.where(formation, straight, cost), np.where(formation,
+                                                                              direct, heading)
+        visible = cost <= straight + VISIBLE
+        ahead = np.minimum(self.anchor_ahead, cost)
+        unit = np.column_stack([portable.cos(heading), portable.sin(heading)])
+        anchors = np.where(visible[:, None], tgt, pos + ahead[:, None] * unit)
+        offsets = np.where(visible, 0.0, cost - ahead)
+        final = visible.copy()
+        turn = self.yield_right(pos, tgt, problem.d_uav)
+        if turn.any():
+            y = np.flatnonzero(turn)
+            heading = heading.copy()
+            heading[y] = heading[y] - self.yield_angle
+            side = np.column_stack([portable.cos(heading[y]), portable.sin(heading[y])])
+            anchors[y] = pos[y] + ahead[y, None] * side
+            offsets[y] = cost[y] - ahead[y]
+            final[y] = False
+        return Guide(anchors, offsets, final), cost, heading
+
+    def yield_right(self, positions: np.ndarray, targets: np.ndarray, d_uav: float
+                    ) -> np.ndarray:
+        """(N,) bool: the UAVs that yield to their right this step (the roundabout rule).
+
+        UAV i yields when another UAV j is within `yield_range` d_uav and they close
+        head-on: each lies within the `yield_cone` of the other's straight line to its
+        target, nearer than that target (a UAV that has arrived is in no one's way). Both
+        of a head-on pair yield, so they pass left side to left side, and a ring of UAVs
+        crossing at its centre turns into a roundabout instead of a jam. The straight
+        lines, not the guidance headings, tell head-on: next to an obstacle the guidance
+        heading points along its rim (or out of its inflated disc), and UAVs that fly the
+        same way through a forest would seem to close on each other. positions, targets:
+        (N, 2) m."""
+        n = len(positions)
+        if n < 2:
+            return np.zeros(n, dtype=bool)
+        pairs = cKDTree(positions).query_pairs(self.yield_range * d_uav,
+                                               output_type="ndarray")
+        if not len(pairs):
+            return np.zeros(n, dtype=bool)
+        i, j = pairs[:, 0], pairs[:, 1]
+        rel = positions[j] - positions[i]  # (K, 2) m, from i to j
+        gap = np.maximum(np.hypot(*rel.T), 1e-12)
+        way = targets - positions  # (N, 2) m
+        far = np.maximum(np.hypot(*way.T), 1e-12)  # (N,) m
+        ahead_i = np.einsum("kd,kd->k", way[i], rel) / (far[i] * gap)  # cos of j off i's way
+        ahead_j = -np.einsum("kd,kd->k", way[j], rel) / (far[j] * gap)
+        head_on = ((ahead_i > self.yield_cone) & (ahead_j > self.yield_cone)
+                   & (gap < far[i]) & (gap < far[j]))
+        out = np.zeros(n, dtype=bool)
+        out[i[head_on]] = out[j[head_on]] = True
+        return out
+
+    def anchors_3d(self, problem: StepProblem, state: GuideState
+                   ) -> tuple[np.ndarray, np.ndarray, GuideState]:
+        """What each UAV aims at in a 3D step, (N, 3) float, m, its cost-to-go (N,) m (the
+        horizontal path length and the climb, combined as the sides of a right triangle;
+        the straight distance without buildings), and the cache's next state. The target
+        itself when no building stands between; else a point `anchor_ahead` along the
+        first leg of the horizontal path around the buildings (a 2D `GuidanceField` of the
+        cylinders' footprints, radius plus clearance, rebuilt only when the targets
+        change), at the height the straight climb or descent to the target reaches there.
+        Conservative: it routes around a building even where the UAV could fly over it."""
+        targets = problem.targets
+        centers = problem.cylinder_centers
+        straight_3d = np.linalg.norm(targets - problem.positions, axis=1)
+        if centers is None or not len(centers):
+            return targets, straight_3d, state
+        assert problem.cylinder_radii is not None
+        radii = problem.cylinder_radii + problem.cylinder_clearance
+        f = state.field
+        if (f is None or len(f.targets) != problem.size
+                or not np.array_equal(f.targets, targets[:, :2]) or f.changed(centers, radii)):
+            try:
+                f = GuidanceField.build(targets[:, :2], centers, radii, problem.bounds[:2],
+                                        inflation=0.5 * problem.delta, eager=False)
+            except ValueError:  # a target inside a footprint: no field, straight lines
+                f = None
+            state = dataclasses.replace(state, field=f)
+        if f is None:
+            return targets, straight_3d, state
+        pos = problem.positions
+        cost, heading = f.cost_and_direction(pos[:, :2])
+        straight = np.hypot(*(targets[:, :2] - pos[:, :2]).T)
+        around = np.isfinite(cost) & (cost > straight + VISIBLE)
+        ahead = np.minimum(self.anchor_ahead, cost)
+        rise = np.divide(ahead, cost, out=np.zeros_like(cost), where=around)
+        anchors = np.column_stack([pos[:, :2] + ahead[:, None] * np.column_stack(
+            [portable.cos(heading), portable.sin(heading)]),
+            pos[:, 2] + rise * (targets[:, 2] - pos[:, 2])])
+        cost = np.where(around, np.hypot(cost, targets[:, 2] - pos[:, 2]), straight_3d)
+        return np.where(around[:, None], anchors, targets), cost, state
+
+
+def target_index(held: np.ndarray, targets: np.ndarray) -> np.ndarray | None:
+    """(N,) int: for each UAV's target (N, 2) m, the index of the same point among a
+    field's targets `held` (N, 2) m (any order); None when they are not the same points."""
+    if len(held) != len(targets):
+        return None
+    mine, theirs = np.lexsort(targets.T[::-1]), np.lexsort(held.T[::-1])
+    if not np.array_equal(held[theirs], targets[mine]):
+        return None
+    index = np.empty(len(targets), dtype=np.int64)
+    index[mine] = theirs
+    return index
+
+
+def built_for(field: GuidanceField | None, targets: np.ndarray, centers: np.ndarray,
+              radii: np.ndarray) -> bool:
+    """Whether `field` is the one for these targets (N, 2) m and discs (M, 2), (M,) m."""
+    return (field is not None and len(field.targets) == len(targets)
+            and np.array_equal(field.targets, targets) and not field.changed(centers, radii))
+
+
+def sharing(centers: np.ndarray, radii: np.ndarray, bounds: np.ndarray, inflation: float,
+            *fields: GuidanceField | None) -> GuidanceField | None:
+    """The first of `fields` whose shared graph a field on these obstacles takes over
+    (`GuidanceField.build(like=)`): the assignment field and the planning field share one
+    whenever no UAV has settled."""
+    return next((f for f in fields if f is not None
+                 and f.shares_graph(centers, radii, bounds, inflation)), None)
