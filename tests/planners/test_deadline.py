@@ -41,9 +41,9 @@ def planner_and_world(name: str = "narrow-gap") -> tuple[GuidedPlanner, World]:
                            Budget(seconds=0.005, generations=2))
     assert isinstance(planner, GuidedPlanner)
     # fixed predictions, s: nothing below depends on how fast this machine is
-    planner.schedule.unit = {"build": 0.0, "solve": 0.0, "resolve": 0.0, "swaps": 0.0}
+    planner.stages.schedule.unit = {"build": 0.0, "solve": 0.0, "resolve": 0.0, "swaps": 0.0}
     # the warm-up model the decay stops at
-    planner.schedule.calibrated = dict(planner.schedule.unit)
+    planner.stages.schedule.calibrated = dict(planner.stages.schedule.unit)
     return planner, World(sc.instantiate(np.random.default_rng(0)),
                           assign=planner.assign, planner_assigns=True)
 
@@ -68,28 +68,29 @@ def deadline(clock: Ticks, seconds: float) -> Deadline:
 
 def test_a_re_solve_that_does_not_fit_waits_for_a_step_where_it_does():
     planner, world = planner_and_world()
-    planner.schedule.seconds["resolve"] = 1.0  # s predicted, more than the step has
+    planner.stages.schedule.seconds["resolve"] = 1.0  # s predicted, more than the step has
     clock = Ticks()
     first = world.observe()
     plan = planner._plan(first, deadline(clock, 0.5))
-    assert planner.assign_state.resolve  # deferred: the world's assignment stands this step
+    assert planner.stages.assign_state.resolve  # deferred: the world's assignment stands this step
     assert plan.assignment is None
     checked(planner, first, plan)
     world.step(plan)
     second = world.observe()
     plan = planner._plan(second, deadline(clock, 10.0))  # room now
-    assert not planner.assign_state.resolve
-    assert "resolve" in planner.schedule.seconds and planner.schedule.seconds["resolve"] < 1.0
+    assert not planner.stages.assign_state.resolve
+    seconds = planner.stages.schedule.seconds
+    assert "resolve" in seconds and seconds["resolve"] < 1.0
     checked(planner, second, plan)
 
 
 def test_a_deferred_piece_predicts_less_each_step_so_a_stale_measurement_does_not_bar_it():
     planner, world = planner_and_world()
-    planner.schedule.seconds["resolve"] = 1.0
+    planner.stages.schedule.seconds["resolve"] = 1.0
     clock = Ticks()
     observation = world.observe()
     planner._plan(observation, deadline(clock, 0.5))
-    assert planner.schedule.seconds["resolve"] == 0.9
+    assert planner.stages.schedule.seconds["resolve"] == 0.9
 
 
 def test_a_re_solve_no_step_holds_gives_way_to_the_swaps_after_the_defer_limit():
@@ -99,29 +100,31 @@ def test_a_re_solve_no_step_holds_gives_way_to_the_swaps_after_the_defer_limit()
     # the swaps improve it every step)
     planner, world = planner_and_world()
     # s, the model's for 9 UAVs: more than any step holds
-    planner.schedule.unit["resolve"] = planner.schedule.calibrated["resolve"] = 1.0
+    planner.stages.schedule.unit["resolve"] = planner.stages.schedule.calibrated["resolve"] = 1.0
     clock = Ticks()
     for step in range(DEFER_LIMIT + 10):
         observation = world.observe()
         plan = planner._plan(observation, deadline(clock, 0.5))
-        assert planner.assign_state.resolve == (step < DEFER_LIMIT - 1)
-        if planner.assign_state.resolve:
+        assert planner.stages.assign_state.resolve == (step < DEFER_LIMIT - 1)
+        if planner.stages.assign_state.resolve:
             assert plan.assignment is None
-        assert planner.schedule.seconds["resolve"] >= 1.0  # it never ran
+        assert planner.stages.schedule.seconds["resolve"] >= 1.0  # it never ran
         checked(planner, observation, plan)
         world.step(plan)
-    assert "swaps" in planner.schedule.seconds  # the swap pass ran once it stopped waiting
+    assert "swaps" in planner.stages.schedule.seconds  # the swap pass ran once it stopped waiting
 
 
 def test_without_a_time_limit_every_piece_runs_on_the_first_step():
     planner, world = planner_and_world()
-    planner.schedule.seconds["resolve"] = 1e9  # never fits a time limit; a counted budget has none
+    # never fits a time limit; a counted budget has none
+    planner.stages.schedule.seconds["resolve"] = 1e9
     observation = world.observe()
     planner._plan(observation, Deadline.never())
-    assert not planner.assign_state.resolve
-    assert planner.assign_state.field is not None and planner.guide_state.field is not None
+    assert not planner.stages.assign_state.resolve
+    stages = planner.stages
+    assert stages.assign_state.field is not None and stages.guide_state.field is not None
     # the planning field took over the assignment field's graph (same discs)
-    assert planner.guide_state.field._geom is planner.assign_state.field._geom
+    assert planner.stages.guide_state.field._geom is planner.stages.assign_state.field._geom
 
 
 def test_a_field_whose_shortest_paths_do_not_fit_is_solved_over_steps():
@@ -129,22 +132,23 @@ def test_a_field_whose_shortest_paths_do_not_fit_is_solved_over_steps():
     observation = world.observe()
     problem = planner.problem(observation)
     per = 0.02 / 28 ** 2  # s per target and disc²: 20 ms a target here
-    planner.schedule.unit["solve"] = per
-    planner.schedule.floor_es = 0.0
+    planner.stages.schedule.unit["solve"] = per
+    planner.stages.schedule.floor_es = 0.0
     clock = Ticks()
-    assert planner.field(problem, deadline(clock, 0.05)) is None  # straight lines meanwhile
-    pending = planner.guide_state.pending
-    assert pending is not None and planner.guide_state.field is None
+    assert planner.stages.field(problem, deadline(clock, 0.05)) is None  # straight lines meanwhile
+    pending = planner.stages.guide_state.pending
+    assert pending is not None and planner.stages.guide_state.field is None
     solved = len(problem.targets) - pending.unsolved().size
     assert 0 < solved < len(problem.targets)
-    planner.schedule.unit["solve"] = per  # (re-measured on the fake clock: keep the prediction)
+    # (re-measured on the fake clock: keep the prediction)
+    planner.stages.schedule.unit["solve"] = per
     for _ in range(10):
-        field = planner.field(problem, deadline(clock, 0.05))
-        planner.schedule.unit["solve"] = per
+        field = planner.stages.field(problem, deadline(clock, 0.05))
+        planner.stages.schedule.unit["solve"] = per
         if field is not None:
             break
     assert field is pending and not field.unsolved().size
-    assert planner.guide_state.field is field and planner.guide_state.pending is None
+    assert planner.stages.guide_state.field is field and planner.stages.guide_state.pending is None
 
 
 def _tight_blocks(count: int) -> StepProblem:
@@ -182,12 +186,12 @@ def test_the_filling_expands_the_clusters_that_fit_and_the_rest_on_later_steps()
 def test_the_planner_s_filling_keeps_the_es_share_of_the_step():
     planner, _ = planner_and_world("calm")
     problem = _tight_blocks(3)
-    planner.schedule.floor_es = 0.4  # s: the ES needs that much of the step
+    planner.stages.schedule.floor_es = 0.4  # s: the ES needs that much of the step
     clock = Ticks()
-    targets, _ = planner._filling_step(problem, deadline(clock, 0.3))
-    assert targets is problem.targets and len(planner.filling._pending) == 3
-    planner._filling_step(problem, deadline(clock, 10.0))
-    assert not planner.filling._pending and len(planner.filling._clusters) == 3
+    targets, _ = planner.stages._filling_step(problem, deadline(clock, 0.3))
+    assert targets is problem.targets and len(planner.stages.filling._pending) == 3
+    planner.stages._filling_step(problem, deadline(clock, 10.0))
+    assert not planner.stages.filling._pending and len(planner.stages.filling._clusters) == 3
 
 
 def _forty(targets: np.ndarray) -> StepProblem:
@@ -204,21 +208,23 @@ def test_a_stale_field_steers_each_uav_at_its_own_target_or_not_at_all():
     # A new target set whose shortest paths do not fit the step: the last field (sorted,
     # for the old targets) must not steer UAV i at the old set's i-th target.
     planner, _ = planner_and_world()
-    planner.schedule.floor_es = 0.0
+    planner.stages.schedule.floor_es = 0.0
     rng = np.random.default_rng(1)
     old = np.column_stack([rng.uniform(5.0, 95.0, 40), np.full(40, 80.0)])
     new = np.column_stack([rng.uniform(5.0, 95.0, 40), np.full(40, 60.0)])
     clock = Ticks()
-    assert planner.field(_forty(old), deadline(clock, 10.0)) is planner.guide_state.field
-    planner.schedule.unit["solve"] = 1.0  # s a target: the new field cannot be solved this step
+    stages = planner.stages
+    assert stages.field(_forty(old), deadline(clock, 10.0)) is stages.guide_state.field
+    # s a target: the new field cannot be solved this step
+    planner.stages.schedule.unit["solve"] = 1.0
     problem = _forty(new)
-    _, cost, _ = planner.guide(problem, None, deadline(clock, 0.05))
-    assert planner.guide_state.pending is not None  # deferred
+    _, cost, _ = planner.stages.guide(problem, None, deadline(clock, 0.05))
+    assert planner.stages.guide_state.pending is not None  # deferred
     np.testing.assert_array_equal(cost, np.hypot(*(new - problem.positions).T))
     # the same target points, another UAV order (a swap): queried by target point
     swapped = old[::-1]
     problem = _forty(swapped)
-    _, cost, heading = planner.guide(problem, None, deadline(clock, 0.05))
+    _, cost, heading = planner.stages.guide(problem, None, deadline(clock, 0.05))
     truth = GuidanceField.build(swapped, problem.obstacle_centers,
                                 problem.obstacle_radii + problem.obstacle_clearance,
                                 problem.bounds, inflation=0.5 * problem.delta)

@@ -82,7 +82,7 @@ velocity = [0.5, -0.25]
                       obstacle_radii=result.obstacle_radii, obstacle_velocities=[[0.5, -0.25]],
                       obstacle_clearance=[1.0], limits=sc.limits, bounds=sc.bounds)
     problem = planner.problem(obs)
-    horizon = HorizonProblem(problem, planner.guide(problem)[0], steps=5)
+    horizon = HorizonProblem(problem, planner.stages.guide(problem)[0], steps=5)
     xs, ys = horizon.rollout(result.levels[:1], result.headings[:1])
     predicted = np.stack([xs[:, 0], ys[:, 0]], axis=-1)  # (H + 1, N, 2)
     np.testing.assert_allclose(predicted[:5], result.positions, atol=1e-9)
@@ -132,7 +132,7 @@ def test_obvious_candidates_hover_go_straight_and_stop_on_the_target():
                       obstacle_velocities=np.zeros((0, 2)), obstacle_clearance=[],
                       limits=sc.limits, bounds=sc.bounds)
     problem = planner.problem(obs)
-    guide, _, heading = planner.guide(problem)
+    guide, _, heading = planner.stages.guide(problem)
     levels, headings = obvious_candidates(problem, guide, heading)
     assert np.all(levels[0] == 0)  # hover
     assert levels[1, 0] == 1 and np.all(levels[1, 1:] == 3)  # each its own best level
@@ -205,7 +205,7 @@ def test_a_large_swarm_runs_the_coevolution_on_the_guided_anchors():
                       limits=sc.limits, bounds=sc.bounds)
     plan = planner.plan(obs)
     assert plan.feasible
-    assert isinstance(planner.search_state.coevolution, CoevolutionState)
+    assert isinstance(planner.stages.search_state.coevolution, CoevolutionState)
 
 
 def test_the_guidance_field_is_rebuilt_only_when_the_static_obstacles_change():
@@ -220,12 +220,12 @@ def test_the_guidance_field_is_rebuilt_only_when_the_static_obstacles_change():
             obstacle_radii=[1.0] * m, obstacle_velocities=velocities,
             obstacle_clearance=[1.0] * m, limits=sc.limits, bounds=sc.bounds))
 
-    a = planner.field(problem([[10.0, 10.0]], [[0.0, 0.0]]))
-    assert planner.field(problem([[10.0, 10.0]], [[0.0, 0.0]])) is a
+    a = planner.stages.field(problem([[10.0, 10.0]], [[0.0, 0.0]]))
+    assert planner.stages.field(problem([[10.0, 10.0]], [[0.0, 0.0]])) is a
     # a moving obstacle is not part of the field
-    assert planner.field(problem([[10.0, 10.0], [50.0, 50.0]],
+    assert planner.stages.field(problem([[10.0, 10.0], [50.0, 50.0]],
                                  [[0.0, 0.0], [1.0, 0.0]])) is a
-    assert planner.field(problem([[10.0, 12.0]], [[0.0, 0.0]])) is not a
+    assert planner.stages.field(problem([[10.0, 12.0]], [[0.0, 0.0]])) is not a
 
 
 def test_the_horizon_is_a_planner_setting_read_from_the_scenario_file():
@@ -379,7 +379,7 @@ def test_online_swaps_never_oscillate():
     changes = 0
     for step in range(30):
         seen = dataclasses.replace(obs, step=step, positions=sides[step % 2], targets=targets)
-        order = planner.reassign(seen)
+        order = planner.stages.reassign(seen)
         if order is not None:
             assert np.array_equal(np.sort(order), [0, 1])
             targets = targets[order]

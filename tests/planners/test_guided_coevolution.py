@@ -108,11 +108,11 @@ def test_a_swap_of_targets_keeps_the_guidance_field_above_es_up_to():
                                  obstacle_centers=np.array([[60.0, 40.0]]),
                                  obstacle_radii=np.array([1.5]), obstacle_clearance=1.0)
 
-    first = planner.field(problem(targets))
+    first = planner.stages.field(problem(targets))
     swapped = targets.copy()
     swapped[[3, 40]] = swapped[[40, 3]]
-    assert planner.field(problem(swapped)) is first
-    _, cost, heading = planner.guide(problem(swapped))
+    assert planner.stages.field(problem(swapped)) is first
+    _, cost, heading = planner.stages.guide(problem(swapped))
     fresh = GuidanceField.build(swapped, [[60.0, 40.0]], [2.5], np.asarray(sc.bounds),
                                 inflation=0.5, eager=False)
     want_cost, want_heading = fresh.cost_and_direction(start)

@@ -21,8 +21,10 @@ Acceleration limits are not supported in 3D yet (`StepProblem.build` refuses the
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import math
+from typing import Protocol
 
 import numpy as np
 
@@ -54,22 +56,102 @@ def deadline_warning(n: int, budget: Budget) -> str | None:
             f"{DEADLINE_UAVS:,} UAVs; larger swarms may overrun it")
 
 
-class EOSPPPlanner:
-    """Solve the one-step problem of §III-A within the budget at every step."""
+class Stages(Protocol):
+    """What `EOSPPPlanner` calls each step, in this order: `reassign` → `frame` (in
+    `problem`) → `begin` → `optimize` (or `no_time_left`) → `commanded` → `end`. A preset
+    is the stages it runs (`eospp.planners.presets`); `PaperStages` documents each call."""
 
-    name = "eospp"
-    mixed_swarms = True  # plans with each UAV's speed levels and each pair's separation
-    dimensions = (2, 3)
+    def reassign(self, observation: Observation, deadline: Deadline) -> np.ndarray | None:
+        ...
+
+    def frame(self, observation: Observation, drift: np.ndarray | None) -> np.ndarray | None:
+        ...
+
+    def begin(self, deadline: Deadline) -> None:
+        ...
+
+    def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        ...
+
+    def no_time_left(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        ...
+
+    def commanded(self, result: OptimizeResult | None, levels: np.ndarray,
+                  headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
+        ...
+
+    def end(self, deadline: Deadline, fallback_seconds: float) -> None:
+        ...
+
+
+class PaperStages:
+    """The paper's stages (`Stages`): no assignment of its own, the step problem in the
+    world's frame, the mixed-integer ES on it (docs/model.md, The ES)."""
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator):
         self.settings = settings
         self.budget = budget
         self.rng = rng
         self._es: MixedIntegerES | None = None
+
+    def reassign(self, observation: Observation, deadline: Deadline) -> np.ndarray | None:
+        """A better assignment of the observed targets ((N,) int: UAV i takes
+        observation.targets[result[i]]), or None: the world's stands."""
+        return None
+
+    def frame(self, observation: Observation, drift: np.ndarray | None) -> np.ndarray | None:
+        """The drift (2,) or (3,) m/s to pose the step's own problem in (None: the world's
+        frame), given the disturbance observer's estimate `drift`."""
+        return None
+
+    def begin(self, deadline: Deadline) -> None:
+        """The assignment is done: the step's problem is built next."""
+
+    def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        """The optimiser's best controls for the step, within the budget and `deadline`."""
+        if self._es is None or self._es.n_levels != len(problem.speed_levels):
+            self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
+        return self._es.minimize(problem, self.budget, self.rng, deadline=deadline)
+
+    def no_time_left(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        """The optimiser's answer when building the step left it no time: none (an
+        infeasible hover, so that the fallback's fixed set decides)."""
+        n = problem.size
+        return OptimizeResult(np.zeros(n, dtype=np.int64), np.zeros(n), math.inf, math.inf,
+                              0, 0, 0.0, "seconds (no time left for the ES)")
+
+    def commanded(self, result: OptimizeResult | None, levels: np.ndarray,
+                  headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
+        """Called with the controls a step hands on (result None: no optimiser ran;
+        elevations: (N,) rad as flown, 3D only); the paper's stages keep nothing."""
+
+    def end(self, deadline: Deadline, fallback_seconds: float) -> None:
+        """The step's plan is made (`fallback_seconds`: s, what the fallback's fixed part
+        took last)."""
+
+
+class EOSPPPlanner:
+    """Solve the one-step problem of §III-A within the budget at every step.
+
+    One planner for every preset: a step is the observation through `stages`
+    (`PaperStages` by default; `eospp.planners.presets` assembles the others), the step
+    problem built here, and the fallback; the class attributes say what it flies."""
+
+    name = "eospp"
+    mixed_swarms = True  # plans with each UAV's speed levels and each pair's separation
+    dimensions = (2, 3)
+
+    def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
+                 stages: Stages | None = None):
+        self.settings = settings
+        self.budget = budget
+        self.rng = rng
         self._observer = DisturbanceObserver()
         self._fallback_seconds = 0.0  # s, the last fallback's fixed part on a time budget
         self._generation_seconds = 0.0  # s, the last step's mean ES generation (time budget)
-        _warm_up()
+        warm_up()
+        self.stages: Stages = PaperStages(settings, budget, rng) if stages is None \
+            else stages
 
     def problem(self, observation: Observation, drift: np.ndarray | None = None,
                 max_pairs: int | None = None, aim_drift: np.ndarray | None = None
@@ -79,10 +161,14 @@ class EOSPPPlanner:
         drift: (2,) float, m/s, a uniform drift added to every UAV's predicted motion,
         p̂ = p + τ (v + drift). Posed in the frame that drifts with the UAVs: targets and
         bounds shift by −τ drift, obstacles move at their velocity − drift (UAV pairs are
-        unchanged), which is exactly that prediction. None: eq. (1). max_pairs: see
+        unchanged), which is exactly that prediction. None: the step's own problem, in the
+        frame its stages pose it in (`frame`; the paper's: eq. (1)). max_pairs: see
         `StepProblem.build` (raises `TooManyPairs`). aim_drift: with `[dynamics]`, the drift
         the objective allows for (`StepProblem.drift`).
         """
+        if drift is None:
+            drift = self.stages.frame(observation, self._observer.estimate(observation)
+                                      if self.settings.disturbance_observer else None)
         s = self.settings
         lim = observation.limits
         targets, bounds = observation.targets, observation.bounds
@@ -120,12 +206,6 @@ class EOSPPPlanner:
             **three_d,
         )
 
-    def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        """The optimiser's best controls for the step, within the budget and `deadline`."""
-        if self._es is None or self._es.n_levels != len(problem.speed_levels):
-            self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
-        return self._es.minimize(problem, self.budget, self.rng, deadline=deadline)
-
     def plan(self, observation: Observation) -> Plan:
         # No garbage-collection pause inside a deadline: collect after the step instead.
         collecting = gc.isenabled()
@@ -137,10 +217,25 @@ class EOSPPPlanner:
                 gc.enable()
 
     def _plan(self, observation: Observation, deadline: Deadline | None = None) -> Plan:
-        # The deadline counts from entry (or from the caller's start, when a subclass has
-        # spent some of it already), so building the problem is inside the budget; the
-        # optimiser and the fallback share it, on the budget's own clock.
+        """One step through the stages: reassign → frame (in `problem`) → optimize →
+        the fallback (`_step`) → commanded. The deadline counts from entry: the
+        assignment, building the problem, the optimiser and the fallback share it, on the
+        budget's own clock (the swaps took about 29 ms a step at 1,000 UAVs)."""
         deadline = self.budget.deadline() if deadline is None else deadline
+        # a mixed swarm keeps the world's assignment by time (the swaps compare distances)
+        order = (self.stages.reassign(observation, deadline)
+                 if observation.reassign and not observation.mixed else None)
+        self.stages.begin(deadline)
+        if order is None:
+            plan = self._step(observation, deadline)
+        else:
+            swapped = dataclasses.replace(observation, targets=observation.targets[order])
+            plan = dataclasses.replace(self._step(swapped, deadline), assignment=order)
+        self.stages.end(deadline, self._fallback_seconds)
+        return plan
+
+    def _step(self, observation: Observation, deadline: Deadline) -> Plan:
+        """The step's problem, the optimiser on it and the fallback, within `deadline`."""
         drift = self._observer.estimate(observation) \
             if self.settings.disturbance_observer else None
         started = deadline.clock()
@@ -164,9 +259,9 @@ class EOSPPPlanner:
         if self.settings.fallback and es_deadline.passed():
             # Building the step left nothing for the ES once the fallback's share is kept
             # (a very large swarm): go straight to the fixed safe set, hover among it.
-            result = self._no_time_left(problem, es_deadline)
+            result = self.stages.no_time_left(problem, es_deadline)
         else:
-            result = self.optimize(problem, es_deadline)
+            result = self.stages.optimize(problem, es_deadline)
         if deadline.end < math.inf and result.nit:
             self._generation_seconds = result.wall_time / (result.nit + 1)
         levels, headings, elevations = result.levels, result.headings, result.elevations
@@ -188,7 +283,7 @@ class EOSPPPlanner:
         if elevations is not None:  # as flown and checked: clipped by max_vertical_speed
             elevations = problem.flown_elevations(levels, np.where(
                 np.isfinite(elevations), elevations, 0.0))
-        self._commanded(result, levels, headings, elevations)
+        self.stages.commanded(result, levels, headings, elevations)
         plan = Plan(
             levels=levels,
             headings=headings,
@@ -204,13 +299,6 @@ class EOSPPPlanner:
             problem.achieved_velocities(levels, headings)
         self._observer.record(observation, flown)
         return plan
-
-    def _no_time_left(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
-        """The optimiser's answer when building the step left it no time: none (an
-        infeasible hover, so that the fallback's fixed set decides)."""
-        n = problem.size
-        return OptimizeResult(np.zeros(n, dtype=np.int64), np.zeros(n), math.inf, math.inf,
-                              0, 0, 0.0, "seconds (no time left for the ES)")
 
     def _hover(self, observation: Observation, message: str) -> Plan:
         """Every UAV hovers: the answer when the step is too crowded to build in budget.
@@ -240,7 +328,7 @@ class EOSPPPlanner:
             feasible = bool(still.evaluate(levels[None, :], headings[None, :]).feasible[0])
         except TooManyPairs:
             still, feasible = None, False
-        self._commanded(None, levels, headings)
+        self.stages.commanded(None, levels, headings)
         plan = Plan(levels=levels, headings=headings, speeds=np.zeros(n), feasible=feasible,
                     generations=0, evaluations=1, message=message,
                     elevations=None if observation.dimension == 2 else np.zeros(n))
@@ -249,11 +337,6 @@ class EOSPPPlanner:
             still.achieved_velocities(levels, headings)
         self._observer.record(observation, flown)
         return plan
-
-    def _commanded(self, result: OptimizeResult | None, levels: np.ndarray,
-                   headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
-        """Called with the controls a step hands on (result None: no optimiser ran;
-        elevations: (N,) rad as flown, 3D only); the paper planner keeps nothing."""
 
 
 def _classes(observation: Observation) -> dict:
@@ -295,7 +378,7 @@ def _valid_controls(levels: np.ndarray, headings: np.ndarray, n_levels: int
 _WARM = False
 
 
-def _warm_up() -> None:
+def warm_up() -> None:
     """Run one tiny step once per process, so the first real step pays no first-call costs
     (lazy imports, numpy and scipy code paths touched for the first time)."""
     global _WARM

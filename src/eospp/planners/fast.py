@@ -13,20 +13,15 @@ import numpy as np
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.coevolution import CoevolutionOptimizer, CoevolutionState
 from eospp.optimizers.result import OptimizeResult
-from eospp.planners.eospp import EOSPPPlanner
+from eospp.planners.eospp import EOSPPPlanner, PaperStages
 from eospp.planners.settings import PlannerSettings
 from eospp.problem.step import StepProblem
 
 
-class FastPlanner(EOSPPPlanner):
-    """EOSPP with the coevolution optimizer; warm starts carry over from step to step.
-
-    Everything around the optimizer (the step's problem, the deadline, the fallback, the
-    command contract) is the paper planner's. In 3D the coevolution has the elevation gene;
-    under dynamics and for a mixed swarm the optimizer is the paper's joint ES.
-    """
-
-    name = "eospp-fast"
+class FastStages(PaperStages):
+    """The paper's stages with the coevolution as the optimiser; warm starts carry over
+    from step to step. In 3D the coevolution has the elevation gene; under dynamics and for
+    a mixed swarm the optimiser is the paper's joint ES (`PaperStages.optimize`)."""
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator):
         super().__init__(settings, budget, rng)
@@ -48,8 +43,17 @@ class FastPlanner(EOSPPPlanner):
                                            warm_elevations=self._warm_elevations)
         return self.optimizer.minimize(problem, self.budget, self.rng, deadline=deadline)
 
-    def _commanded(self, result: OptimizeResult | None, levels: np.ndarray,
-                   headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
+    def commanded(self, result: OptimizeResult | None, levels: np.ndarray,
+                  headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
         state = None if result is None else result.state
         self._warm = None if state is None else (levels, headings, state)
         self._warm_elevations = elevations
+
+
+class FastPlanner(EOSPPPlanner):
+    """The eospp planner running the fast preset's stages (`FastStages`)."""
+
+    name = "eospp-fast"
+
+    def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator):
+        super().__init__(settings, budget, rng, FastStages(settings, budget, rng))

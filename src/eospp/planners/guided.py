@@ -58,13 +58,13 @@ import dataclasses
 import numpy as np
 
 from eospp.geometry.heading import angles_of
-from eospp.observation import Observation, Plan
+from eospp.observation import Observation
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.coevolution import CoevolutionOptimizer
 from eospp.optimizers.es import MixedIntegerES
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners.calibration import units
-from eospp.planners.eospp import EOSPPPlanner
+from eospp.planners.eospp import EOSPPPlanner, warm_up
 from eospp.planners.filling import Filling
 from eospp.planners.schedule import SetupSchedule
 from eospp.planners.settings import PlannerSettings
@@ -78,21 +78,23 @@ from eospp.problem.horizon import Guide, HorizonProblem
 from eospp.problem.step import StepProblem
 
 
-class GuidedPlanner(EOSPPPlanner):
-    """EOSPP with guidance, a horizon and deadlock resolution; see the module docstring."""
-
-    name = "eospp-guided"
+class GuidedStages:
+    """The guided preset's stages, run by `EOSPPPlanner` each step (the interface of
+    `eospp.planners.eospp.PaperStages`); see the module docstring."""
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
                  assigner: Assign | None = None, guidance: Guidance | None = None,
                  escapes: Escapes | None = None, search: Search | None = None):
-        super().__init__(settings, budget, rng)
+        self.settings = settings
+        self.budget = budget
+        self.rng = rng
         self.assigner = assigner or Assign()
         self.guidance = guidance or Guidance()
         self.escapes = escapes or Escapes()
         self.search = search or Search()
         self.schedule = SetupSchedule(budget, units(budget.clock()))
         self.filling = Filling()  # tight target formations: expand, then contract
+        self._es: MixedIntegerES | None = None
         self._coevolution = CoevolutionOptimizer(self.search.coevolution)
         # each stage's state, handed in and taken back every step
         self.assign_state = AssignState()
@@ -100,35 +102,11 @@ class GuidedPlanner(EOSPPPlanner):
         self.escape_state = EscapeState()
         self.search_state = SearchState()
         self._last_result: OptimizeResult | None = None  # the last step's optimiser result
-        # this step's drift (set by `problem`): the observer's estimate (2,) m/s, its
+        # this step's drift (set by `frame`): the observer's estimate (2,) m/s, its
         # displacement over the step (2,) m (2D only), each UAV's step per level (N, L) m
         self._drift: np.ndarray | None = None
         self._shift: np.ndarray | None = None
         self._lengths: np.ndarray | None = None
-
-    @staticmethod
-    def assign(positions: np.ndarray, targets: np.ndarray) -> np.ndarray:
-        """The world's assignment under "auto" (start, dropouts, legs), on straight lines:
-        positions (N, D) m, targets (K, D) m -> (N,) int. The first plan re-solves it on
-        guidance distances."""
-        return world_assignment(positions, targets)
-
-    def _plan(self, observation: Observation, deadline: Deadline | None = None) -> Plan:
-        # The swaps are part of the step: the deadline starts before them (about 29 ms a
-        # step at 1,000 UAVs), so the ES gets what they leave and the plan is still on time.
-        deadline = self.budget.deadline() if deadline is None else deadline
-        # a mixed swarm keeps the world's assignment by time (the swaps compare distances)
-        order = (self.reassign(observation, deadline)
-                 if observation.reassign and not observation.mixed else None)
-        self.schedule.marks = {}
-        self.schedule.mark("planned", deadline)
-        if order is None:
-            plan = super()._plan(observation, deadline)
-        else:
-            swapped = dataclasses.replace(observation, targets=observation.targets[order])
-            plan = dataclasses.replace(super()._plan(swapped, deadline), assignment=order)
-        self.schedule.measure_floors(deadline, self._last_result, self._fallback_seconds)
-        return plan
 
     def reassign(self, observation: Observation, deadline: Deadline | None = None
                  ) -> np.ndarray | None:
@@ -140,22 +118,25 @@ class GuidedPlanner(EOSPPPlanner):
             self.schedule, 0.5 * self.settings.delta, self.guide_state.field)
         return order
 
-    def problem(self, observation: Observation, drift: np.ndarray | None = None,
-                max_pairs: int | None = None, aim_drift: np.ndarray | None = None
-                ) -> StepProblem:
-        if drift is None:  # the step's own problem: remember the drift for the horizon
-            self._drift = (self._observer.estimate(observation)
-                           if self.settings.disturbance_observer else None)
-            lim = observation.limits
-            self._lengths = observation.speed_table() * lim.tau  # (N, L) m, each UAV's steps
-            flat = observation.dimension == 2
-            # The crab headings and the pacing are 2D; in 3D (no horizon to predict the
-            # drift) the step itself is posed in the drifting frame instead, so what the ES
-            # finds feasible keeps the margins in the wind too.
-            self._shift = None if self._drift is None or not flat else lim.tau * self._drift
-            if not flat and self._drift is not None:
-                drift = self._drift
-        return super().problem(observation, drift, max_pairs, aim_drift)
+    def begin(self, deadline: Deadline) -> None:
+        self.schedule.marks = {}
+        self.schedule.mark("planned", deadline)
+
+    def end(self, deadline: Deadline, fallback_seconds: float) -> None:
+        self.schedule.measure_floors(deadline, self._last_result, fallback_seconds)
+
+    def frame(self, observation: Observation, drift: np.ndarray | None) -> np.ndarray | None:
+        """Remember the step's drift for the horizon and the seeds; in 3D pose the step in
+        the drifting frame."""
+        self._drift = drift
+        lim = observation.limits
+        self._lengths = observation.speed_table() * lim.tau  # (N, L) m, each UAV's steps
+        flat = observation.dimension == 2
+        # The crab headings and the pacing are 2D; in 3D (no horizon to predict the drift)
+        # the step itself is posed in the drifting frame instead, so what the ES finds
+        # feasible keeps the margins in the wind too.
+        self._shift = None if drift is None or not flat else lim.tau * drift
+        return drift if not flat else None
 
     def field(self, problem: StepProblem, deadline: Deadline | None = None
               ) -> GuidanceField | None:
@@ -218,7 +199,7 @@ class GuidedPlanner(EOSPPPlanner):
         return self.search.joint(self._es, horizon, initial, self.budget, self.rng, deadline,
                                  cheap)
 
-    def _no_time_left(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+    def no_time_left(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         # the cheap layer still runs (its set-up pieces defer, the ES does not start)
         return self.optimize(problem, deadline)
 
@@ -258,8 +239,21 @@ class GuidedPlanner(EOSPPPlanner):
         return self.search.coevolve(self._coevolution, aimed, self.search_state, self.budget,
                                     self.rng, deadline, cost, cheap)
 
-    def _commanded(self, result: OptimizeResult | None, levels: np.ndarray,
-                   headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
+    def commanded(self, result: OptimizeResult | None, levels: np.ndarray,
+                  headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
         self._last_result = result
         self.search_state = Search.commanded(self.search_state, result, levels, headings,
                                              elevations, self._lengths, self._shift)
+
+
+class GuidedPlanner(EOSPPPlanner):
+    """The eospp planner running the guided preset's stages (`GuidedStages`)."""
+
+    name = "eospp-guided"
+    assign = staticmethod(world_assignment)  # the world's assignment under "auto"
+
+    def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
+                 stages: GuidedStages | None = None):
+        warm_up()  # the paper's warm-up before the guided one's timing
+        super().__init__(settings, budget, rng,
+                         GuidedStages(settings, budget, rng) if stages is None else stages)
