@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from eospp.problem.guidance import INSIDE_SLOPE, GuidanceField
+from eospp.problem.guidance import GuidanceField
+from eospp.problem.guidance_kernels import INSIDE_SLOPE
 
 BOX = np.array([[0.0, 30.0], [0.0, 30.0]])
 STEP = 0.4  # m, one planning step at s_max = 2 m/s, tau = 0.2 s
