@@ -179,11 +179,7 @@ class EOSPPPlanner:
             targets, bounds = targets - shift, bounds - shift[:, None]
             velocities = velocities - drift
             cylinder_velocity = -np.asarray(drift, dtype=float)
-        three_d = {} if observation.dimension == 2 else dict(
-            cylinder_centers=observation.cylinder_centers,
-            cylinder_radii=observation.cylinder_radii, cylinder_z=observation.cylinder_z,
-            cylinder_clearance=lim.d_obs, cylinder_velocity=cylinder_velocity,
-            max_vertical_speed=observation.vertical_speeds())
+        vertical = _vertical(observation, moving=True, cylinder_velocity=cylinder_velocity)
         return StepProblem.build(
             observation.positions,
             targets,
@@ -203,7 +199,7 @@ class EOSPPPlanner:
             dynamics=lim.dynamics,
             drift=aim_drift,
             **_classes(observation),
-            **three_d,
+            **vertical,
         )
 
     def plan(self, observation: Observation) -> Plan:
@@ -309,10 +305,6 @@ class EOSPPPlanner:
         lim = observation.limits
         n = len(observation.positions)
         levels, headings = np.zeros(n, dtype=np.int64), np.zeros(n)
-        three_d = {} if observation.dimension == 2 else dict(
-            cylinder_centers=observation.cylinder_centers,
-            cylinder_radii=observation.cylinder_radii, cylinder_z=observation.cylinder_z,
-            cylinder_clearance=lim.d_obs)
         try:
             still = StepProblem.build(
                 observation.positions, observation.targets, speed_levels=np.zeros(1),
@@ -324,7 +316,7 @@ class EOSPPPlanner:
                 collision_check=self.settings.collision_check, delta=0.0,
                 max_pairs=_max_pairs(observation, 0.0), velocities=observation.velocities,
                 dynamics=lim.dynamics, uav_radii=observation.uav_radii,
-                separation_margin=SEPARATION_MARGIN, **three_d)
+                separation_margin=SEPARATION_MARGIN, **_vertical(observation))
             feasible = bool(still.evaluate(levels[None, :], headings[None, :]).feasible[0])
         except TooManyPairs:
             still, feasible = None, False
@@ -337,6 +329,22 @@ class EOSPPPlanner:
             still.achieved_velocities(levels, headings)
         self._observer.record(observation, flown)
         return plan
+
+
+def _vertical(observation: Observation, moving: bool = False,
+              cylinder_velocity: np.ndarray | None = None) -> dict:
+    """`StepProblem.build`'s arguments of the third dimension (none in 2D): the buildings
+    (cylinders, kept d_obs off); with `moving`, the buildings' velocity in the step's frame
+    (3,) m/s and the vertical speed limit, which a moving UAV's commands keep."""
+    if observation.dimension == 2:
+        return {}
+    out = dict(cylinder_centers=observation.cylinder_centers,
+               cylinder_radii=observation.cylinder_radii, cylinder_z=observation.cylinder_z,
+               cylinder_clearance=observation.limits.d_obs)
+    if moving:
+        out.update(cylinder_velocity=cylinder_velocity,
+                   max_vertical_speed=observation.vertical_speeds())
+    return out
 
 
 def _classes(observation: Observation) -> dict:
