@@ -292,7 +292,7 @@ def advance_escapes(pb: StepProblem, c: CoevolutionConfig, hovering: np.ndarray 
     counters only tick down). A UAV stuck `c.stall_steps` steps in a row farther than one
     step from its target gets an escape of `c.escape_steps` steps, signed by the side
     (drawn from rng). Returns (stall, escape), (N,) int each. Shared with the guided
-    planner's deadlock resolution (`eospp.planners.guided`)."""
+    planner's deadlock resolution (`eospp.planners.stages.escape`)."""
     n = pb.size
     stall = np.zeros(n, np.int64) if stall is None or len(stall) != n else stall.copy()
     escape = np.zeros(n, np.int64) if escape is None or len(escape) != n else escape - np.sign(

@@ -58,7 +58,7 @@ class Guide:
     first leg of its shortest path around the static obstacles and the offset the rest of
     the path's length: exact at the UAV's position, with the exact gradient, and an upper
     bound nearby (the path through the anchor exists). Built once per step per UAV
-    (`eospp.planners.guided`), so the hot loop never queries the guidance field itself.
+    (`eospp.planners.stages.guide`), so the hot loop never queries the guidance field itself.
     """
 
     anchors: np.ndarray  # (N, 2) float, m
