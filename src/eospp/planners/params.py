@@ -26,10 +26,18 @@ def described(parameters: Any) -> list[tuple[str, Any, tuple, str]]:
 
 
 def check(parameters: Any) -> None:
-    """Raise ValueError naming the first field outside its declared range."""
-    for name, value, (low, high), _ in described(parameters):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            continue
+    """Raise ValueError naming the first field that is not a number of its default's kind
+    (an int field takes only integers) or lies outside its declared range."""
+    for f in dataclasses.fields(parameters):
+        value = getattr(parameters, f.name)
+        low, high = f.metadata.get("range", (None, None))
+        integer = isinstance(f.default, int) and not isinstance(f.default, bool)
+        kind = int if integer else int | float
+        where = f"{type(parameters).__name__}.{f.name}"
+        if isinstance(value, bool) or not isinstance(value, kind) or value != value:
+            raise ValueError(f"{where}: must be {'an integer' if integer else 'a number'}, "
+                             f"got {value!r}")
         if (low is not None and value < low) or (high is not None and value > high):
-            raise ValueError(f"{type(parameters).__name__}.{name}: must be in "
-                             f"[{low}, {high}], got {value!r}")
+            bound = (f">= {low}" if high is None else f"<= {high}" if low is None
+                     else f"in [{low}, {high}]")
+            raise ValueError(f"{where}: must be {bound}, got {value!r}")

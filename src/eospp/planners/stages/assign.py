@@ -27,7 +27,7 @@ from scipy.spatial.distance import cdist
 
 from eospp.observation import Observation
 from eospp.optimizers.budget import Deadline
-from eospp.planners.params import param
+from eospp.planners.params import check, param
 from eospp.planners.schedule import SetupSchedule, rounds_within
 from eospp.planners.stages.guide import sharing
 from eospp.problem.assignment import DENSE_UP_TO, AssignmentRule, assign, improve_by_swaps
@@ -67,6 +67,9 @@ class Assign:
                                          "way by this many top-speed steps s_max τ")
     defer_limit: int = param(25, 1, None, "steps a re-solve may wait before it gives way to "
                              "the world's assignment and the swaps")
+
+    def __post_init__(self) -> None:
+        check(self)
 
     def step(self, observation: Observation, state: AssignState, deadline: Deadline,
              schedule: SetupSchedule, inflation: float, planning: GuidanceField | None

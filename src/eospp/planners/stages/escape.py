@@ -17,7 +17,7 @@ import numpy as np
 from eospp import portable
 from eospp.geometry.heading import wrap_heading
 from eospp.optimizers.coevolution import CoevolutionConfig, advance_escapes
-from eospp.planners.params import param
+from eospp.planners.params import check, param
 from eospp.problem.horizon import Guide
 from eospp.problem.step import StepProblem
 
@@ -47,6 +47,9 @@ class Escapes:
     escape_angle: float = param(float(np.pi / 3), 0.0, float(np.pi), "rad, the sub-goal's "
                                 "turn off the guidance direction")
     escape_reach: float = param(4.0, 0.0, None, "m, how far the sub-goal is")
+
+    def __post_init__(self) -> None:
+        check(self)
 
     @property
     def timers(self) -> CoevolutionConfig:

@@ -38,7 +38,7 @@ from scipy.spatial import cKDTree
 
 from eospp import portable
 from eospp.optimizers.budget import Deadline
-from eospp.planners.params import param
+from eospp.planners.params import check, param
 from eospp.planners.schedule import SetupSchedule
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.horizon import Guide
@@ -71,6 +71,9 @@ class Guidance:
                               "when each is within this of the other's way to its target")
     yield_angle: float = param(float(np.pi / 4), 0.0, float(np.pi), "rad, clockwise off "
                                "the guidance heading while a UAV yields")
+
+    def __post_init__(self) -> None:
+        check(self)
 
     def field(self, problem: StepProblem, state: GuideState, deadline: Deadline,
               schedule: SetupSchedule, settled_discs: bool,

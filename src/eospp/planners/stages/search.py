@@ -35,7 +35,7 @@ from eospp.optimizers.coevolution import (
 from eospp.optimizers.es import MixedIntegerES, Population
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners import fallback as safe
-from eospp.planners.params import param
+from eospp.planners.params import check, param
 from eospp.problem.horizon import HorizonProblem
 from eospp.problem.step import StepProblem
 
@@ -74,6 +74,9 @@ class Search:
     right_of_way: float = param(5.0, 0.0, None, "x the pair penalty: above es_up_to a UAV "
                                 "pays this for standing in the straight step of a neighbour "
                                 "with farther to go")
+
+    def __post_init__(self) -> None:
+        check(self)
 
     @property
     def coevolution(self) -> CoevolutionConfig:
