@@ -216,7 +216,7 @@ def test_a_deadline_passed_while_building_the_step_skips_the_es(monkeypatch) -> 
     monkeypatch.setattr(Budget, "clock", lambda self: clock)
     planner = EOSPPPlanner(PlannerSettings(), Budget(seconds=0.5), np.random.default_rng(0))
     called = []
-    monkeypatch.setattr(planner, "optimize", lambda *a: called.append(a))
+    monkeypatch.setattr(planner.stages, "optimize", lambda *a: called.append(a))
     positions = _grid(9)
     plan = planner.plan(_observation(positions, positions + 0.3))
     assert not called

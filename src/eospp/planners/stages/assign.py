@@ -151,6 +151,7 @@ class Assign:
             return np.where(kept[i] & (k != base[i]), np.inf, way(i, k))
 
         def around(i: np.ndarray, k: np.ndarray) -> np.ndarray:
+            assert field is not None  # the swaps' cost around obstacles: a field exists
             far = kept[i] & (k != base[i])
             way = np.full(len(i), np.inf)
             way[~far] = field.cost_to_go_one(pos[i[~far]], k[~far])

@@ -69,10 +69,9 @@ def obvious_candidates(problem: StepProblem, guide: Guide, heading: np.ndarray,
     if pace is not None:
         own = np.minimum(own, pace)
     rows = np.arange(n)
-    levels = [np.zeros(n, dtype=np.int64), own]
-    for level in range(1, top + 1):
-        levels.append(np.minimum(np.full(n, level, dtype=np.int64), own))
-    levels = np.array(levels)
+    levels = np.array([np.zeros(n, dtype=np.int64), own]
+                      + [np.minimum(np.full(n, level, dtype=np.int64), own)
+                         for level in range(1, top + 1)])
     if drift is None:
         return levels, np.repeat(heading[None, :], len(levels), axis=0)
     landing_heading = portable.arctan2(aim[:, 1], aim[:, 0])
