@@ -54,6 +54,7 @@ measured it was slower (3d-city, 60 generations a step: about 400 steps with the
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -76,6 +77,17 @@ from eospp.planners.stages.seed import level_table, obvious_candidates, paced_le
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.horizon import Guide, HorizonProblem
 from eospp.problem.step import StepProblem
+
+
+@dataclass(frozen=True)
+class StepFrame:
+    """The frame a guided step is posed in: the disturbance observer's drift (2,) or (3,)
+    m/s (None: calm), its displacement over the step (2,) m (2D only: the seeds crab and
+    pace against it), and each UAV's step at each level (N, L) m."""
+
+    drift: np.ndarray | None = None
+    shift: np.ndarray | None = None
+    lengths: np.ndarray | None = None
 
 
 class GuidedStages:
@@ -102,11 +114,7 @@ class GuidedStages:
         self.escape_state = EscapeState()
         self.search_state = SearchState()
         self._last_result: OptimizeResult | None = None  # the last step's optimiser result
-        # this step's drift (set by `frame`): the observer's estimate (2,) m/s, its
-        # displacement over the step (2,) m (2D only), each UAV's step per level (N, L) m
-        self._drift: np.ndarray | None = None
-        self._shift: np.ndarray | None = None
-        self._lengths: np.ndarray | None = None
+        self.step_frame = StepFrame()  # this step's drift, set by `frame`
 
     def reassign(self, observation: Observation, deadline: Deadline | None = None
                  ) -> np.ndarray | None:
@@ -128,14 +136,14 @@ class GuidedStages:
     def frame(self, observation: Observation, drift: np.ndarray | None) -> np.ndarray | None:
         """Remember the step's drift for the horizon and the seeds; in 3D pose the step in
         the drifting frame."""
-        self._drift = drift
         lim = observation.limits
-        self._lengths = observation.speed_table() * lim.tau  # (N, L) m, each UAV's steps
         flat = observation.dimension == 2
         # The crab headings and the pacing are 2D; in 3D (no horizon to predict the drift)
         # the step itself is posed in the drifting frame instead, so what the ES finds
         # feasible keeps the margins in the wind too.
-        self._shift = None if drift is None or not flat else lim.tau * drift
+        self.step_frame = StepFrame(
+            drift=drift, shift=None if drift is None or not flat else lim.tau * drift,
+            lengths=observation.speed_table() * lim.tau)
         return drift if not flat else None
 
     def field(self, problem: StepProblem, deadline: Deadline | None = None
@@ -175,9 +183,10 @@ class GuidedStages:
             if targets is not problem.targets:
                 problem = dataclasses.replace(problem, targets=targets)
         guide, cost, heading = self.guide(problem, formation, deadline)
-        pace = None if self._shift is None or problem.dynamics is not None else paced_levels(
-            problem, guide, cost, heading, self._shift)  # (the plant paces itself by braking)
-        seeds_l, seeds_h = obvious_candidates(problem, guide, heading, self._drift, pace)
+        drift, shift = self.step_frame.drift, self.step_frame.shift
+        pace = None if shift is None or problem.dynamics is not None else paced_levels(
+            problem, guide, cost, heading, shift)  # (the plant paces itself by braking)
+        seeds_l, seeds_h = obvious_candidates(problem, guide, heading, drift, pace)
         cheap = cheap_layer(problem, seeds_l[1], seeds_h[1], cost, deadline)
         if deadline.passed():
             self.schedule.mark("es", deadline)
@@ -189,11 +198,11 @@ class GuidedStages:
                 self._coevolution, dataclasses.replace(problem, targets=guide.anchors),
                 self.search_state, self.budget, self.rng, deadline, cost, cheap)
         horizon = HorizonProblem(problem, guide, steps=self.settings.horizon,
-                                 drift=self._drift,
+                                 drift=drift,
                                  previous=self.search_state.previous(problem.size), pace=pace)
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
-        initial = seeded(self._es, problem, guide, heading, self.rng, self._drift, pace,
+        initial = seeded(self._es, problem, guide, heading, self.rng, drift, pace,
                          self.search_state.warm(problem.size))
         self.schedule.mark("es", deadline)
         return self.search.joint(self._es, horizon, initial, self.budget, self.rng, deadline,
@@ -243,7 +252,8 @@ class GuidedStages:
                   headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
         self._last_result = result
         self.search_state = Search.commanded(self.search_state, result, levels, headings,
-                                             elevations, self._lengths, self._shift)
+                                             elevations, self.step_frame.lengths,
+                                             self.step_frame.shift)
 
 
 class GuidedPlanner(EOSPPPlanner):
