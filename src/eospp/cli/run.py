@@ -15,7 +15,9 @@ from eospp.cli.options import (
     add_budget_options,
     budget_from_args,
     check_out_dir,
+    nonneg_float,
     nonneg_int,
+    positive_float,
     terminal_safe,
 )
 from eospp.results.text import counted
@@ -24,8 +26,8 @@ HELP = "fly one run and report its metrics"
 
 
 def add_parser(sub: Any) -> None:
-    from eospp.planners.settings import PlannerSettings, Preset
-    from eospp.problem.step import CollisionCheck
+    from eospp.planners.variants import DEFAULT_HORIZON, DEFAULT_PRESET, Preset
+    from eospp.problem.collision import CollisionCheck
     from eospp.world.registry import PLANNER_NAMES
 
     run = sub.add_parser("run", help=HELP)
@@ -33,8 +35,9 @@ def add_parser(sub: Any) -> None:
     src.add_argument("file", nargs="?", metavar="FILE.toml", help="a scenario file")
     src.add_argument("--scenario", metavar="NAME", help="a built-in scenario (eospp scenarios)")
     run.add_argument("--planner", default="eospp", metavar="NAME",
-                     help=f"{', '.join(PLANNER_NAMES)}, a plug-in, or module:Class "
-                          "(eospp planners; default eospp)")
+                     help=f"{', '.join(PLANNER_NAMES)}, a plug-in, a variant NAME:VARIANT "
+                          "(eospp:paper, eospp:no-es, eospp:horizon=3; eospp planners show "
+                          "eospp), or module:Class (eospp planners; default eospp)")
     run.add_argument("--seed", type=nonneg_int, default=0, metavar="S")
     add_budget_options(run)
     run.add_argument("--collision-check", choices=tuple(CollisionCheck),
@@ -42,9 +45,9 @@ def add_parser(sub: Any) -> None:
     run.add_argument("--plant", choices=("kinematic", "pyflyt"),
                      help="what flies the commands: eq. (2) (default) or simulated "
                           "quadrotors (pip install 'eospp[pyflyt]'; docs/dynamics.md)")
-    default = PlannerSettings().preset
+    default = DEFAULT_PRESET
     described = {Preset.GUIDED: "geodesic guidance round the obstacles, a "
-                                f"{PlannerSettings().horizon}-step horizon, makespan-first "
+                                f"{DEFAULT_HORIZON}-step horizon, makespan-first "
                                 "assignment",
                  Preset.PAPER: "the paper's ES exactly",
                  Preset.FAST: "per-UAV coevolution, docs/performance.md"}
@@ -63,11 +66,62 @@ def add_parser(sub: Any) -> None:
                           "ffmpeg is available); a 3D run from the top, z as colour")
     run.add_argument("--export", metavar="FORMATS",
                      help="with --out: write the flown trajectories for show tools "
-                          "(comma-separated: csv, skyc) and the show safety report; DIR/csv "
-                          "then holds this run's drone_NNN.csv files (those of an earlier, "
-                          "larger export are removed; a symbolic link there is refused)")
+                          "(comma-separated: csv, skyc, skybrush-csv, crazyflie; see "
+                          "docs/shows.md) and the show safety report; DIR/csv then holds "
+                          "this run's drone_NNN.csv files (those of an earlier, larger "
+                          "export are removed; a symbolic link there is refused)")
+    show = run.add_argument_group("show", "override the scenario's [show] table (the limits "
+                                  "the safety report of --export checks; docs/model.md)")
+    for flag, unit, usual in (("min-distance", "m", 3.0), ("max-horizontal-speed", "m/s", 10.0),
+                              ("max-vertical-speed", "m/s", 2.0),
+                              ("max-acceleration", "m/s²", 4.0)):
+        show.add_argument(f"--{flag}", type=positive_float, metavar=unit.upper().strip("/²"),
+                          help=f"{unit} (default: [show] {flag.replace('-', '_')}, else "
+                               f"{usual:g})")
+    show.add_argument("--altitude", type=positive_float, metavar="M",
+                      help="m, the height a 2D show flies at (default: [show] altitude, else "
+                           "[plant] altitude, 10)")
+    show.add_argument("--start-time", type=nonneg_float, metavar="S",
+                      help="s, the show time of the first sample (default: [show] start_time, "
+                           "else 0)")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     run.set_defaults(func=cmd_run)
+
+
+_SHOW_FLAGS = ("min_distance", "max_horizontal_speed", "max_vertical_speed",
+               "max_acceleration", "altitude", "start_time")
+
+
+def _show_from_args(scenario: Any, args: argparse.Namespace) -> Any:  # Scenario
+    """The scenario with the show flags given on the command line in its [show] table."""
+    from dataclasses import replace
+
+    from eospp.scenario import ShowSettings
+
+    given = {key: getattr(args, key) for key in _SHOW_FLAGS if getattr(args, key) is not None}
+    if not given:
+        return scenario
+    if "altitude" in given:
+        if scenario.dimensions != 2:
+            raise UsageError(f"--altitude: only for a 2D show ({scenario.name!r} is 3D and "
+                             "flies its own z)")
+        scenario = replace(scenario, plant=replace(scenario.plant,
+                                                   altitude=given["altitude"]))
+    return replace(scenario, show=replace(scenario.show or ShowSettings(), **given))
+
+
+def show_limits(scenario: Any) -> Any:  # ShowLimits
+    """The limits the show safety report checks: the scenario's [show] table (the drone-show
+    tools' defaults without one)."""
+    from eospp.results.export import ShowLimits
+
+    show = scenario.show
+    if show is None:
+        return ShowLimits()
+    return ShowLimits(min_distance=show.min_distance,
+                      max_horizontal_speed=show.max_horizontal_speed,
+                      max_vertical_speed=show.max_vertical_speed,
+                      max_acceleration=show.max_acceleration)
 
 
 DEFAULT_SCENARIO = "obstacle"  # flown by a bare `eospp run`
@@ -94,16 +148,15 @@ def _scenario_from_args(args: argparse.Namespace) -> Any:  # Scenario
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from eospp.planners.eospp import deadline_warning
-    from eospp.results.metrics import result_summary
-    from eospp.results.storage import write_run
-    from eospp.world.loop import run
-    from eospp.world.registry import default_budget, lookup
+    from eospp.world.registry import lookup
 
-    try:
-        lookup(args.planner)
+    try:  # before anything is imported for the flight: a bad name answers at once
+        entry = lookup(args.planner)
     except ValueError as exc:
         raise UsageError(f"--planner: {exc}") from None
+    if (args.animate or args.export) and args.out is None:
+        raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
+    formats = _export_formats(args.export)
     scenario = _scenario_from_args(args)
     if args.collision_check:
         scenario = scenario.with_planner(collision_check=args.collision_check)
@@ -113,13 +166,21 @@ def cmd_run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         scenario = replace(scenario, plant=replace(scenario.plant, kind=args.plant))
-    if (args.animate or args.export) and args.out is None:
-        raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
-    formats = _export_formats(args.export)
+    scenario = _show_from_args(scenario, args)
+    try:
+        entry.check_settings(scenario)
+    except ValueError as exc:
+        raise UsageError(f"--planner: {exc}") from None
     out = check_out_dir(args.out, folders=_export_folders(formats))
+    from eospp.planners.eospp import deadline_warning
+    from eospp.results.metrics import result_summary
+    from eospp.results.storage import write_run
+    from eospp.world.loop import run
+    from eospp.world.registry import default_budget
+
     budget = budget_from_args(args)
     used = budget or default_budget(scenario)
-    if args.planner == "eospp" and (
+    if args.planner.partition(":")[0] == "eospp" and (
             warning := deadline_warning(len(scenario.start_positions()), used)) is not None:
         print(f"eospp: warning: {warning}", file=sys.stderr)
     progress = None if args.json or not sys.stdout.isatty() else StepProgress(
@@ -133,6 +194,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     extra = {"budget": {"seconds": used.seconds, "generations": used.generations,
                         "evaluations": used.evaluations},
              "collision_check": scenario.planner.collision_check}
+    if result.holding is not None and result.holding.any():  # a show's holds, measured
+        from eospp.results.holds import hold_report
+
+        extra["holds"] = hold_report(result)
     if used.seconds is not None and result.steps:
         import numpy as np
 
@@ -142,8 +207,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                                       "max": float(over.max()),
                                       "steps_over": int((over > 0).sum())}
     if out is not None:
-        summary = write_run(result, out, extra=extra)
-        written = _write_extras(result, out, args.animate, formats)
+        from eospp.results.lights import target_colors
+
+        summary = write_run(result, out, extra=extra, colors=target_colors(scenario))
+        written = _write_extras(result, out, args.animate, formats, scenario)
     else:
         written = []
         summary = result_summary(result)
@@ -183,7 +250,7 @@ def _export_formats(text: str | None) -> tuple[str, ...]:
     """--export, checked before any work."""
     if text is None:
         return ()
-    from eospp.results.export import parse_formats
+    from eospp.results.formats import parse_formats
 
     try:
         return parse_formats(text)
@@ -193,20 +260,27 @@ def _export_formats(text: str | None) -> tuple[str, ...]:
 
 def _export_folders(formats: tuple[str, ...]) -> tuple[str, ...]:
     """The subfolders of --out that --export writes into."""
-    from eospp.results.export import CSV_FOLDER
+    from eospp.results.crazyflie import CRAZYFLIE_FOLDER
+    from eospp.results.formats import CSV_FOLDER
 
-    return (CSV_FOLDER,) if "csv" in formats else ()
+    return tuple(folder for name, folder in (("csv", CSV_FOLDER), ("crazyflie",
+                                                                   CRAZYFLIE_FOLDER))
+                 if name in formats)
 
 
-def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...]
-                  ) -> list[str]:
-    """The optional outputs of --animate and --export; the names of the files written."""
+def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...],
+                  scenario: Any) -> list[str]:
+    """The optional outputs of --animate and --export (the scenario's [show] limits and
+    start time, lit by its waypoint colours); the names of the files written."""
+    from eospp.results.lights import target_colors
+
+    colors = target_colors(scenario)
     written: list[str] = []
     if animate:
         from eospp.results.animation import animate as write_animation
         from eospp.results.animation import ffmpeg_executable
 
-        written += [p.name for p in write_animation(result, out)]
+        written += [p.name for p in write_animation(result, out, colors=colors)]
         if ffmpeg_executable() is None:
             print("eospp: animation.mp4 skipped: no ffmpeg (pip install 'eospp[animate]')",
                   file=sys.stderr)
@@ -214,8 +288,11 @@ def _write_extras(result: Any, out: Path, animate: bool, formats: tuple[str, ...
         from eospp.results.export import export_run, write_safety_report
 
         written += [p.name if p.parent == out else f"{p.parent.name}/"
-                    for p in export_run(result, out, formats)]
-        written += [p.name for p in write_safety_report(result, out)]
+                    for p in export_run(result, out, formats, limits=show_limits(scenario),
+                                        colors=colors,
+                                        start_time=(0.0 if scenario.show is None
+                                                    else scenario.show.start_time))]
+        written += [p.name for p in write_safety_report(result, out, show_limits(scenario))]
     return list(dict.fromkeys(written))
 
 

@@ -34,10 +34,12 @@ def planner_color(name: str) -> str:
 
 def plot_trajectory(result: RunResult, title: str | None = None, snapshots: int = 4) -> Figure:
     """Start grid, targets, obstacles with their clearance ring, each UAV's executed path,
-    the swarm at a few representative steps, and the collision if there was one."""
+    the swarm at a few representative steps, and the collision if there was one. The title
+    is wrapped to the figure's width and the legend sits below the axes, so neither is cut
+    nor hides a target."""
     import matplotlib as mpl
 
-    fig = _figure()
+    fig = _figure(COLUMN_WIDTH, COLUMN_WIDTH * 1.3)
     ax = fig.axes[0]
     with mpl.rc_context(_STYLE):
         pos = result.positions
@@ -52,8 +54,10 @@ def plot_trajectory(result: RunResult, title: str | None = None, snapshots: int 
                        label="swarm at t = " + ", ".join(str(t) for t in shown))
         ax.scatter(pos[0, :, 0], pos[0, :, 1], marker="s", s=12, color="black",
                    label="start", zorder=4)
+        legs = len(np.unique(result.legs())) if result.steps else 1
         ax.scatter(result.target_points[:, 0], result.target_points[:, 1], marker="x", s=24,
-                   color="tab:green", label="target", zorder=4)
+                   color="tab:green", label="target" if legs == 1 else
+                   f"targets of the {legs} legs", zorder=4)
         centers = result.obstacle_centers
         for k, r in enumerate(result.obstacle_radii):
             c_end = centers[-1, k]
@@ -72,10 +76,18 @@ def plot_trajectory(result: RunResult, title: str | None = None, snapshots: int 
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(title or f"{result.scenario}, {result.planner}: {result.outcome} "
-                     f"after {result.steps} steps")
-        ax.legend(loc="upper right", frameon=True, framealpha=0.8)
+        ax.set_title(_wrapped(title or f"{result.scenario}, {result.planner}:\n"
+                              f"{result.outcome} after {result.steps} steps"))
+        fig.legend(loc="outside lower center", ncol=2, frameon=False)
     return fig
+
+
+def _wrapped(title: str, width: int = 38) -> str:
+    """A title's lines broken at `width` characters (a longer word is kept whole)."""
+    import textwrap
+
+    return "\n".join(part for line in title.splitlines()
+                     for part in textwrap.wrap(line, width, break_long_words=False) or [""])
 
 
 def plot_trajectory_3d(result: RunResult, title: str | None = None, snapshots: int = 4
@@ -237,4 +249,75 @@ def plot_anytime(curves: Mapping[str, Sequence[np.ndarray]], title: str = "",
         if title:
             ax.set_title(title)
         ax.legend(loc=legend_loc)
+    return fig
+
+
+def plot_safety(report: Mapping, title: str = "") -> Figure:
+    """The show safety report as one page (`eospp.results.export.safety_report`): over time,
+    the least distance between two drones over each step's flown segments, the largest
+    horizontal and vertical speeds, and the largest acceleration, each with its limit
+    (dashed) and its extreme marked; each panel's title gives the extreme with its time and
+    UAVs, the page's the verdict; the legends sit right of the axes."""
+    import matplotlib as mpl
+
+    s, checks, limits = report["series"], report["checks"], report["limits"]
+    t = np.asarray(s["t"], dtype=float)
+
+    def headline(key: str, label: str, cmp: str) -> str:
+        c = checks[key]
+        if c["value"] is None or c["t"] is None:
+            return f"{label}: none"
+        who = c.get("uavs", c.get("uav"))
+        who = ", ".join(map(str, who)) if isinstance(who, list) else who
+        verdict = "ok" if c["ok"] else f"BREAKS the limit ({c['violations']} times)"
+        return (f"{label} {c['value']:.3f} {c['unit']} at t = {c['t']:.2f} s (UAV {who}); "
+                f"limit {cmp} {c['limit']:g} {c['unit']}: {verdict}")
+
+    def mark(ax, key: str, color: str, marker: str) -> None:
+        c = checks[key]
+        if c["value"] is not None and c["t"] is not None:
+            ax.plot([c["t"]], [c["value"]], marker, color=color, ms=6, zorder=5)
+
+    with mpl.rc_context(_STYLE):
+        fig = Figure(figsize=(8.3, 8.0), dpi=150, layout="constrained")
+        axes = fig.subplots(3, 1, sharex=True)
+        verdict = "PASS" if report["ok"] else "FAIL"
+        fig.suptitle(_wrapped(f"Show safety: {verdict}" + (f" — {title}" if title else ""),
+                              100), color="tab:green" if report["ok"] else "tab:red")
+        ax = axes[0]
+        if s["min_distance_over_step"]:
+            ax.step(t[:-1], s["min_distance_over_step"], where="post", lw=0.8,
+                    color="tab:blue", label="least distance over\neach step (continuous)")
+            ax.plot(t, s["min_distance"], ".", ms=1.5, color="0.4", label="at the samples")
+        ax.axhline(limits["min_distance"], ls="--", color="tab:red", lw=0.8,
+                   label=f"limit {limits['min_distance']:g} m")
+        mark(ax, "min_distance", "tab:red", "v")
+        ax.set_title(headline("min_distance", "minimum distance", "≥"), fontsize=7, loc="left")
+        ax.set_ylabel("min distance (m)")
+        ax = axes[1]
+        for key, color, label in (("max_horizontal_speed", "tab:blue", "horizontal"),
+                                  ("max_vertical_speed", "tab:orange", "vertical")):
+            if s[key]:
+                ax.step(t[:-1], s[key], where="post", lw=0.8, color=color,
+                        label=f"largest {label} speed")
+            ax.axhline(limits[key], ls="--", color=color, lw=0.8,
+                       label=f"{label} limit {limits[key]:g} m/s")
+            mark(ax, key, color, "^")
+        ax.set_title(headline("max_horizontal_speed", "horizontal speed", "≤") + "\n" +
+                     headline("max_vertical_speed", "vertical speed", "≤"), fontsize=7,
+                     loc="left")
+        ax.set_ylabel("speed (m/s)")
+        ax = axes[2]
+        if s["max_acceleration"]:
+            ax.plot(t, s["max_acceleration"], lw=0.8, color="tab:purple",
+                    label="largest acceleration\n|Δv|/τ")
+        ax.axhline(limits["max_acceleration"], ls="--", color="tab:purple", lw=0.8,
+                   label=f"limit {limits['max_acceleration']:g} m/s²")
+        mark(ax, "max_acceleration", "tab:purple", "^")
+        ax.set_title(headline("max_acceleration", "acceleration", "≤"), fontsize=7, loc="left")
+        ax.set_ylabel("acceleration (m/s²)")
+        ax.set_xlabel(f"time (s), steps of τ = {float(report['tau']):g} s")
+        for ax in axes:
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=6,
+                      frameon=False)
     return fig

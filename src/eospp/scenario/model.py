@@ -6,9 +6,9 @@ Randomness (obstacle placement, wind onset) stays unresolved until
 
 A scenario is 3D when its workspace has three rows: positions, sphere obstacles,
 velocities and wind are then 3-vectors, and obstacles may also be finite vertical
-cylinders. A mixed swarm splits into `UAVClass`es. Both load, validate and fly;
-`require_2d` and `require_single_class` refuse them in one line where they are not supported
-yet (the environments).
+cylinders. A mixed swarm splits into `UAVClass`es. Both load, validate and fly (in
+`eospp run` and in the environments of `eospp.env`); `require_2d` and
+`require_single_class` refuse them in one line for a caller that takes neither.
 """
 
 from __future__ import annotations
@@ -111,10 +111,74 @@ class Faults:
 
 @dataclass(frozen=True)
 class Waypoint:
-    """One formation of a show sequence (`[[swarm.waypoints]]`), held `hold` s on arrival."""
+    """One formation of a show sequence (`[[swarm.waypoints]]`), held `hold` s on arrival.
+
+    `colors` is the formation's light: empty (the drones keep the colour they had, white at
+    the start), one "#rrggbb" for every point (`color` in a file), or one for each point in
+    the formation's order (`colors`); a drone shows the colour of the point it flies to.
+    """
 
     formation: Formation
     hold: float = 0.0  # s
+    colors: tuple[str, ...] = ()  # "#rrggbb" each
+
+
+@dataclass(frozen=True)
+class Takeoff:
+    """`[show.takeoff]`: a ground grid of homes, one per drone, `spacing` apart, from which
+    every drone climbs straight up to `altitude` above the ground (the workspace's lowest z)
+    before the first formation."""
+
+    rows: int
+    cols: int
+    spacing: float  # m, between neighbouring homes
+    center: tuple[float, float]  # m, (x, y) of the grid's centre on the ground
+    altitude: float = 3.0  # m above the ground
+    rotation: float = 0.0  # degrees, counter-clockwise about the vertical axis
+
+    def ground(self, floor: float) -> np.ndarray:
+        """(rows·cols, 3) float, m: the homes at height `floor`, in grid order."""
+        flat = Formation(kind="grid", rows=self.rows, cols=self.cols, spacing=self.spacing,
+                         center=self.center, rotation=self.rotation).positions()
+        return np.column_stack([flat, np.full(len(flat), float(floor))])
+
+
+@dataclass(frozen=True)
+class Landing:
+    """`[show] landing`: after the last formation every drone descends to `altitude` above a
+    ground point (`homes`: the take-off grid; else the grid `rows` × `cols`, `spacing` apart
+    at `center`), then lands on it; which drone lands where is the leg's assignment, so each
+    lands on a point of its own."""
+
+    homes: bool = True
+    rows: int = 0
+    cols: int = 0
+    spacing: float = 0.0  # m
+    center: tuple[float, float] = (0.0, 0.0)  # m, (x, y)
+    rotation: float = 0.0  # degrees
+
+    def ground(self, takeoff: Takeoff, floor: float) -> np.ndarray:
+        """(N, 3) float, m: the landing points at height `floor`."""
+        if self.homes:
+            return takeoff.ground(floor)
+        return replace(takeoff, rows=self.rows, cols=self.cols, spacing=self.spacing,
+                       center=self.center, rotation=self.rotation).ground(floor)
+
+
+@dataclass(frozen=True)
+class ShowSettings:
+    """The `[show]` table: the limits the show safety report checks, the height a 2-D show
+    is exported at, the show clock's start, and the take-off and landing flown as legs (3D).
+    The limits' defaults are those of drone-show tools."""
+
+    min_distance: float = 3.0  # m, between any two drones
+    max_horizontal_speed: float = 10.0  # m/s, |v_xy|
+    max_vertical_speed: float = 2.0  # m/s, |v_z|
+    max_acceleration: float = 4.0  # m/s²
+    altitude: float | None = None  # m, a 2-D show's height (None: `[plant] altitude`)
+    start_time: float = 0.0  # s, the show time of the first sample
+    takeoff: Takeoff | None = None
+    landing: Landing | None = None
 
 
 class PlantKind(StrEnum):
@@ -172,6 +236,13 @@ class Scenario:
     # empty: the single target formation
     waypoints: tuple[Waypoint, ...] = ()
     plant: PlantSettings = PlantSettings()
+    show: ShowSettings | None = None  # a drone show: its limits, take-off and landing; with a
+    # take-off its homes are the start (`start_positions`; the reader sets `start` to them)
+
+    @property
+    def floor(self) -> float:
+        """m: the ground a 3-D show takes off from and lands on, the workspace's lowest z."""
+        return float(self.bounds[2][0])
 
     @property
     def size(self) -> int:
@@ -183,12 +254,15 @@ class Scenario:
         return len(self.bounds)
 
     def start_positions(self) -> np.ndarray:
-        """(N, D) float, m."""
+        """(N, D) float, m: the homes on the ground of a show with a take-off, else the start
+        formation."""
+        if self.show is not None and self.show.takeoff is not None:
+            return self.show.takeoff.ground(self.floor)
         return self.start.positions()
 
     def target_positions(self) -> np.ndarray:
         """(N, D) float, m."""
-        return self.target.positions(self.start.size())
+        return self.target.positions(self.size)
 
     def class_index(self) -> np.ndarray:
         """(N,) int: each UAV's index in `classes` (all 0 without classes)."""
@@ -232,17 +306,48 @@ class Scenario:
 
     def leg_positions(self) -> list[np.ndarray]:
         """The target points of each leg of the flight, in order: (N, D) float, m each (the
-        waypoints' formations, else the one target formation)."""
+        waypoints' formations, else the one target formation), a show's take-off (the
+        homes at take-off altitude) first and its landing (above the landing points at
+        that altitude, then on them) last."""
+        n = self.size
         if not self.waypoints:
-            return [self.target_positions()]
-        return [w.formation.positions(self.start.size()) for w in self.waypoints]
+            legs = [self.target.positions(n)]
+        else:
+            legs = [w.formation.positions(n) for w in self.waypoints]
+        show = self.show
+        if show is None or show.takeoff is None:
+            return legs
+        lift = np.array([0.0, 0.0, show.takeoff.altitude])
+        homes = show.takeoff.ground(self.floor)
+        legs.insert(0, homes + lift)
+        if show.landing is not None:
+            ground = show.landing.ground(show.takeoff, self.floor)
+            legs += [ground + lift, ground]
+        return legs
+
+    def leg_holds(self) -> tuple[float, ...]:
+        """s: how long each leg's formation is held after arrival, as `leg_positions`
+        lists the legs (0 for a take-off, a landing and the one target formation)."""
+        holds = [w.hold for w in self.waypoints] or [0.0]
+        show = self.show
+        if show is None or show.takeoff is None:
+            return tuple(holds)
+        return (0.0, *holds, *((0.0, 0.0) if show.landing is not None else ()))
+
+    def leg_colors(self) -> list[tuple[str, ...]]:
+        """Each leg's light colours ("#rrggbb": one for every drone, or one a point; none:
+        the light stays as it was), as `leg_positions` lists the legs (none for a take-off
+        and a landing)."""
+        colors = [w.colors for w in self.waypoints] or [()]
+        show = self.show
+        if show is None or show.takeoff is None:
+            return colors
+        return [(), *colors, *([(), ()] if show.landing is not None else [])]
 
     def hold_steps(self) -> tuple[int, ...]:
-        """Steps each leg's formation is held after arrival (0 without waypoints)."""
+        """Steps each leg's formation is held after arrival (`leg_holds` in steps)."""
         tau = self.limits.tau
-        if not self.waypoints:
-            return (0,)
-        return tuple(max(0, math.ceil(w.hold / tau - 1e-9)) for w in self.waypoints)
+        return tuple(max(0, math.ceil(h / tau - 1e-9)) for h in self.leg_holds())
 
     def validate(self) -> None:
         """Check this scenario by the rules a scenario file is read by (one home: the
@@ -389,23 +494,21 @@ def _sample_obstacles(
 
 
 def require_2d(scenario: Scenario) -> None:
-    """Refuse a 3D scenario in one line where only 2D is supported: the Gymnasium and
-    PettingZoo environments (`eospp run` and `eospp.run` fly 3D)."""
+    """Refuse a 3D scenario in one line for a caller that takes 2D only (`eospp run`,
+    `eospp.run` and the environments fly 3D)."""
     if scenario.dimensions != 2:
-        raise ScenarioError(f"workspace.bounds: {scenario.name!r} is 3D; the Gymnasium and "
-                            "PettingZoo environments are 2D only for now (eospp run and "
-                            "eospp.run fly 3D scenarios)")
+        raise ScenarioError(f"workspace.bounds: {scenario.name!r} is 3D; 2D only here "
+                            "(eospp run, eospp.run and eospp.env fly 3D scenarios)")
 
 
 def require_single_class(scenario: Scenario) -> None:
-    """Refuse a mixed swarm in one line where only one airframe is supported: the
-    environments (`eospp run` and `eospp.run` fly mixed swarms). A single class equal to
+    """Refuse a mixed swarm in one line for a caller that takes one airframe only (`eospp
+    run`, `eospp.run` and the environments fly mixed swarms). A single class equal to
     the default one (radius d_uav / 2, the swarm's speed levels and vertical speed) is no
     mix and passes."""
     default = UAVClass(count=scenario.size, radius=scenario.limits.uav_radius,
                        speed_levels=scenario.limits.speed_levels,
                        max_vertical_speed=scenario.limits.max_vertical_speed)
     if scenario.classes and scenario.classes != (default,):
-        raise ScenarioError(f"swarm.classes: {scenario.name!r} is a mixed swarm; the "
-                            "Gymnasium and PettingZoo environments fly one class only for now "
-                            "(eospp run and eospp.run fly mixed swarms)")
+        raise ScenarioError(f"swarm.classes: {scenario.name!r} is a mixed swarm; one class "
+                            "only here (eospp run, eospp.run and eospp.env fly mixed swarms)")

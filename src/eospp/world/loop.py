@@ -43,11 +43,12 @@ from eospp.geometry.distance import (
 from eospp.observation import Limits, Observation, Plan, required_separation
 from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner
+from eospp.planners.hold import HOLD_SPEED
 from eospp.problem.assignment import AssignmentRule, assign, assign_targets, travel_times
 from eospp.scenario import Instance, Scenario
 from eospp.world.plants import Plant, make_plant
 from eospp.world.record import Outcome, RunResult, StepRecord
-from eospp.world.registry import make_planner
+from eospp.world.registry import lookup, make_planner
 
 DENSE_CHECK_UP_TO = 64  # UAVs; above this the executed-motion check uses a k-d tree
 SPEED_TOLERANCE = 1e-6  # relative: a mixed swarm's commanded speed may exceed its UAV's top
@@ -231,6 +232,16 @@ class World:
     def done(self) -> bool:
         return self.outcome is not None
 
+    @property
+    def holding(self) -> bool:
+        """Whether the step now beginning is flown in a hold: the leg's formation was
+        reached and the leg holds it for some steps."""
+        return self._held is not None and self.instance.hold_steps[self.leg] > 0
+
+    def _settles(self) -> bool:
+        """Whether the leg now flown is held once reached, and not yet."""
+        return self._held is None and self.instance.hold_steps[self.leg] > 0
+
     def assigned_targets(self) -> np.ndarray:
         """(N, D) float, m: each UAV's assigned target (a dropped-out UAV: its own position)."""
         targets = self.instance.targets[np.maximum(self.assignment, 0)]
@@ -244,7 +255,9 @@ class World:
             self._observation = _observe(self.instance, step, self.positions, self.active,
                                          self.assignment, self.instance.obstacles_at(step),
                                          self.rng, self.limits, self.flown,
-                                         reassign=self._planner_assigns)
+                                         reassign=self._planner_assigns,
+                                         holding=self.holding,
+                                         settle=self._settles())
         return self._observation
 
     def step(self, plan: Plan, plan_time: float = 0.0) -> StepOutcome:
@@ -307,6 +320,7 @@ class World:
             plan_time=plan_time, feasible=plan.feasible, min_separation=sep,
             min_clearance=clear, positions=new_pos.copy(), obstacle_centers=new_centers,
             assignment=self.assignment.copy(), active=active.copy(), leg=self.leg,
+            holding=self.holding,
             tracking_error=tracking, separation_shortfall=sep_short,
             clearance_shortfall=clear_short, elevations=elevations)
 
@@ -321,7 +335,15 @@ class World:
             what = f"obstacle {co}" if co < len(radii) else f"cylinder {co - len(radii)}"
             self.collision = f"UAV {cu} entered {what} at step {step}"
         else:
-            self._arrive(bool(np.all(goal[active] <= run.arrival_tolerance)))
+            arrived = bool(np.all(goal[active] <= run.arrival_tolerance))
+            if arrived and self._settles() and self.limits.dynamics is not None \
+                    and self.plant.name == "kinematic":
+                # a hold under acceleration limits begins at rest (planners.hold); a
+                # physics plant's measured velocity never settles that low, so there the
+                # hold begins on arrival, as without limits
+                flown = np.linalg.norm(self.flown[active], axis=1)
+                arrived = bool(np.all(flown <= HOLD_SPEED))
+            self._arrive(arrived)
         self.step_index = step + 1
         self._observation = None
         if self.outcome is None:
@@ -447,13 +469,17 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
 
 def _fly(instance: Instance, planner: Planner, *, rng: np.random.Generator | None,
          seed: int | None, on_step: Callable[[StepOutcome], None] | None,
-         name: str | None = None) -> RunResult:
-    """`simulate` of an instance whose scenario is valid."""
+         name: str | None = None, label: str | None = None) -> RunResult:
+    """`simulate` of an instance whose scenario is valid; the record names the planner
+    `label`, else its `name` attribute, else `name`."""
     world = World(instance, rng, assign=getattr(planner, "assign", assign_targets),
                   planner_assigns=True)
     # One record per completed step, appended in a single call: a Ctrl-C between two steps
     # or in the middle of one leaves a consistent record of the completed steps.
     records: list[StepRecord] = []
+    prepare = getattr(planner, "prepare", None)  # optional: loading before the first step
+    if prepare is not None and not world.done:
+        prepare(world.observe())
     try:
         while not world.done:
             obs = world.observe()
@@ -469,7 +495,7 @@ def _fly(instance: Instance, planner: Planner, *, rng: np.random.Generator | Non
         outcome = Outcome.INTERRUPTED
     finally:
         world.close()
-    label = getattr(planner, "name", None) or name or type(planner).__name__
+    label = label or getattr(planner, "name", None) or name or type(planner).__name__
     return run_result(world, records, planner=label, seed=seed, outcome=outcome)
 
 
@@ -548,7 +574,8 @@ def _checks(start: np.ndarray, end: np.ndarray, path: np.ndarray | None,
 def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
              assignment: np.ndarray, centers: np.ndarray, rng: np.random.Generator,
              limits: Limits | None = None, flown: np.ndarray | None = None, *,
-             reassign: bool = False) -> Observation:
+             reassign: bool = False, holding: bool = False, settle: bool = False
+             ) -> Observation:
     """O(t) and the swarm state as the planner sees them (faults applied), with the limits
     the plant has the planner plan with (the scenario's when None), each UAV's flown
     velocity ((N, D) m/s, zeros when None) and whether the planner may re-assign. In 3D the
@@ -580,7 +607,7 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
             cyl = Cylinders(cyl.centers[seen_cyl], cyl.radii[seen_cyl], cyl.z[seen_cyl])
         cylinders = cyl
     hovering = pos[~active]
-    mixed = _classes(sc, active, limits)
+    mixed = class_fields(sc, active, limits)
     if len(hovering):
         centers = np.vstack([centers, hovering])
         radii = np.concatenate([radii, np.zeros(len(hovering))])
@@ -608,10 +635,12 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         cylinder_z=None if cylinders is None else cylinders.z,
         **mixed,
         reassign=reassign,
+        holding=holding,
+        settle=settle,
     )
 
 
-def _classes(scenario: Scenario, active: np.ndarray, limits: Limits) -> dict:
+def class_fields(scenario: Scenario, active: np.ndarray, limits: Limits) -> dict:
     """A mixed swarm's Observation fields for the UAVs still flying: `uav_radii` (plus
     half the plant's separation margin each, as d_uav gets it whole) and
     `uav_speed_levels` (N, L_max), and in 3D `uav_vertical_speeds` (N,) when a class has
@@ -641,5 +670,6 @@ def run(scenario: Scenario, planner: str = "eospp", seed: int = 0,
     world_ss, planner_ss, fault_ss = np.random.SeedSequence(seed).spawn(3)
     instance = scenario.instantiate(np.random.default_rng(world_ss))
     p = make_planner(planner, scenario, np.random.default_rng(planner_ss), budget)
+    variant = lookup(planner).variant is not None  # recorded by the name it was asked by
     return _fly(instance, p, rng=np.random.default_rng(fault_ss), seed=seed, on_step=on_step,
-                name=planner)
+                name=planner, label=planner if variant else None)
