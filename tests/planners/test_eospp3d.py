@@ -205,3 +205,32 @@ def test_the_default_planner_assigns_3d_targets_by_their_climb() -> None:
     assert m.lower_bound_steps == 53  # the world's t = 0 assignment
     assert m.steps == m.makespan_lower_bound == 47
     assert (result.assignment[1] != result.assignment[0]).any()  # re-solved by the planner
+
+
+def test_the_first_3d_step_among_buildings_builds_no_field_inside_its_deadline(monkeypatch
+                                                                               ) -> None:
+    # `prepare` (the world calls it before the first, timed, step) builds the field round
+    # the footprints, tangent graph and all; a step whose targets differ from the observed
+    # ones (the filling's, here) rebuilds only the targets' part (`like=`).
+    from eospp.problem.guidance import GuidanceField
+    from eospp.scenario import builtin_scenario
+    from eospp.world.loop import World
+    from eospp.world.registry import make_planner
+
+    sc = builtin_scenario("3d-city")
+    rng = np.random.default_rng(0)
+    planner = make_planner("eospp", sc, rng, Budget(generations=2))
+    world = World(sc.instantiate(rng), rng, assign=planner.assign, planner_assigns=True)
+    builds: list[bool] = []
+    real = GuidanceField.build.__func__
+
+    def counted(cls, *args, **kwargs):
+        builds.append(kwargs.get("like") is not None)
+        return real(cls, *args, **kwargs)
+
+    monkeypatch.setattr(GuidanceField, "build", classmethod(counted))
+    planner.prepare(world.observe())
+    assert builds == [False]  # the one full build, untimed
+    for _ in range(6):
+        world.step(planner.plan(world.observe()))
+    assert builds[0] is False and all(builds[1:])  # every timed build keeps the graph

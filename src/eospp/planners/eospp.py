@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import gc
 import math
+from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
@@ -58,8 +59,12 @@ def deadline_warning(n: int, budget: Budget) -> str | None:
 
 class Stages(Protocol):
     """What `EOSPPPlanner` calls each step, in this order: `reassign` → `frame` (in
-    `problem`) → `begin` → `optimize` (or `no_time_left`) → `commanded` → `end`. A preset
-    is the stages it runs (`eospp.planners.presets`); `PaperStages` documents each call."""
+    `problem`) → `begin` → `optimize` (or `no_time_left`) → `commanded` → `end`; and
+    `prepare` once, before the first step. A preset is the stages it runs
+    (`eospp.planners.presets`); `PaperStages` documents each call."""
+
+    def prepare(self, observation: Observation, problem: Callable[[], StepProblem]) -> None:
+        ...
 
     def reassign(self, observation: Observation, deadline: Deadline) -> np.ndarray | None:
         ...
@@ -93,6 +98,10 @@ class PaperStages:
         self.budget = budget
         self.rng = rng
         self._es: MixedIntegerES | None = None
+
+    def prepare(self, observation: Observation, problem: Callable[[], StepProblem]) -> None:
+        """Before the first step, untimed: nothing to build ahead (problem: the first
+        step's problem, built on demand)."""
 
     def reassign(self, observation: Observation, deadline: Deadline) -> np.ndarray | None:
         """A better assignment of the observed targets ((N,) int: UAV i takes
@@ -152,6 +161,7 @@ class EOSPPPlanner:
         warm_up()
         self.stages: Stages = PaperStages(settings, budget, rng) if stages is None \
             else stages
+        self._prepared = False  # `prepare` has run its stages' part
 
     def problem(self, observation: Observation, drift: np.ndarray | None = None,
                 max_pairs: int | None = None, aim_drift: np.ndarray | None = None
@@ -205,8 +215,12 @@ class EOSPPPlanner:
     def prepare(self, observation: Observation) -> None:
         """Load what planning in the observation's dimension needs (a 3D run's kernels),
         so the first timed step pays nothing for it; the world calls it before its first
-        step, and `plan` itself the first time a caller did not."""
+        step, and `plan` itself the first time a caller did not; and lets the stages
+        build ahead what the first step would otherwise build inside its deadline."""
         warm_up(observation.dimension)
+        if not self._prepared:
+            self._prepared = True
+            self.stages.prepare(observation, lambda: self.problem(observation))
 
     def plan(self, observation: Observation) -> Plan:
         self.prepare(observation)

@@ -54,6 +54,7 @@ measured it was slower (3d-city, 60 generations a step: about 400 steps with the
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -125,6 +126,15 @@ class GuidedStages:
             observation, self.assign_state, Deadline.never() if deadline is None else deadline,
             self.schedule, 0.5 * self.settings.delta, self.guide_state.field)
         return order
+
+    def prepare(self, observation: Observation, problem: Callable[[], StepProblem]) -> None:
+        """Before the first step, untimed: in 3D among buildings, the field round their
+        footprints for the observed targets (`Guidance.anchors_3d`), so the first step
+        does not build it inside its deadline (100 ms at 400 buildings); a later change of
+        targets keeps its tangent graph."""
+        if observation.dimension == 3 and observation.cylinder_centers is not None \
+                and len(observation.cylinder_centers):
+            _, _, self.guide_state = self.guidance.anchors_3d(problem(), self.guide_state)
 
     def begin(self, deadline: Deadline) -> None:
         self.schedule.marks = {}

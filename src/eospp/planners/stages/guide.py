@@ -232,9 +232,14 @@ class Guidance:
         f = state.field
         if (f is None or len(f.targets) != problem.size
                 or not np.array_equal(f.targets, targets[:, :2]) or f.changed(centers, radii)):
+            inflation, bounds = 0.5 * problem.delta, problem.bounds[:2]
+            # New targets over the same buildings keep the old field's tangent graph (the
+            # build's larger part: 60 ms of 100 at 400 buildings).
+            like = f if f is not None and f.shares_graph(centers, radii, bounds, inflation) \
+                else None
             try:
-                f = GuidanceField.build(targets[:, :2], centers, radii, problem.bounds[:2],
-                                        inflation=0.5 * problem.delta, eager=False)
+                f = GuidanceField.build(targets[:, :2], centers, radii, bounds,
+                                        inflation=inflation, eager=False, like=like)
             except ValueError:  # a target inside a footprint: no field, straight lines
                 f = None
             state = dataclasses.replace(state, field=f)
