@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,11 @@ def add_parser(sub: Any) -> None:
                           "(eospp planners; default eospp)")
     run.add_argument("--seed", type=nonneg_int, default=0, metavar="S")
     add_budget_options(run)
+    run.add_argument("--offline", action="store_true",
+                     help="plan each step to the preset's own stopping rule (a cap on "
+                          "generations, or convergence) with no wall-clock budget, as fast "
+                          "as the machine allows (the file's [run] offline = true); reports "
+                          "the total planning time and the peak memory")
     run.add_argument("--collision-check", choices=tuple(CollisionCheck),
                      help="override the scenario's constraint check")
     run.add_argument("--plant", choices=("kinematic", "pyflyt"),
@@ -105,13 +111,19 @@ def cmd_run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(f"--planner: {exc}") from None
     scenario = _scenario_from_args(args)
+    if args.offline or scenario.run.offline:
+        given = "--budget-ms" if args.budget_ms is not None else (
+            "--generations" if args.generations is not None else None)
+        if given is not None:
+            why = "--offline" if args.offline else "the scenario's [run] offline = true"
+            raise UsageError(f"{given}: {why} plans each step to the preset's own stopping "
+                             "rule, so it takes no budget")
+        scenario = replace(scenario, run=replace(scenario.run, offline=True))
     if args.collision_check:
         scenario = scenario.with_planner(collision_check=args.collision_check)
     if args.preset:
         scenario = scenario.with_planner(preset=args.preset)
     if args.plant:
-        from dataclasses import replace
-
         scenario = replace(scenario, plant=replace(scenario.plant, kind=args.plant))
     if (args.animate or args.export) and args.out is None:
         raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
@@ -131,8 +143,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
     extra = {"budget": {"seconds": used.seconds, "generations": used.generations,
-                        "evaluations": used.evaluations},
-             "collision_check": scenario.planner.collision_check}
+                        "evaluations": used.evaluations, "sweeps": used.sweeps,
+                        "patience": used.patience, "offline": scenario.run.offline},
+             "collision_check": scenario.planner.collision_check,
+             "planning": {"wall_s": float(result.plan_time.sum()),
+                          "peak_rss_mb": peak_rss_mb()}}
     if used.seconds is not None and result.steps:
         import numpy as np
 
@@ -153,6 +168,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         print(human_summary(summary, out, written, dimension=result.dimension))
     return EXIT_INTERRUPTED if result.interrupted else EXIT_OK
+
+
+def peak_rss_mb() -> float | None:
+    """This process's peak resident memory so far, MB (None where the OS does not say)."""
+    try:
+        import resource
+    except ImportError:  # Windows
+        return None
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KB on Linux, B on macOS
+    return peak / (2**20 if sys.platform == "darwin" else 2**10)
 
 
 class StepProgress:
@@ -243,6 +268,12 @@ def human_summary(s: dict, out: Path | None = None, written: list[str] | None = 
         f"{s['plan_time_ms_max']:.1f} ms; {counted(s['infeasible_steps'], 'infeasible step')}",
     ]
     budget = s.get("budget") or {}
+    planning = s.get("planning")
+    if planning is not None:
+        rss = planning["peak_rss_mb"]
+        lines.append(f"  {'offline: ' if budget.get('offline') else ''}planned in "
+                     f"{planning['wall_s']:.1f} s of wall time over the steps; peak memory "
+                     f"{'unknown' if rss is None else f'{rss:,.0f} MB'}")
     if budget.get("seconds"):
         limit = budget["seconds"] * 1000.0
         over = sum(t > limit for t in s["per_step"]["plan_time_ms"])

@@ -220,8 +220,9 @@ class CoevolutionOptimizer:
         per_generation = n * step.n_candidates
         # A sweep is not started unless 1.5 times the last one still fits: a loaded machine
         # makes sweeps uneven, and the final check and the simulator need a moment too.
+        stalled = 0  # sweeps in a row without a better best (`Budget.patience`)
         while (stop := budget.reached(deadline, nit, nfev, per_generation,
-                                      1.5 * last + tail)) is None:
+                                      1.5 * last + tail, stalled, sweeps=True)) is None:
             g0 = clock()
             partial = False
             for rows in step.classes:
@@ -260,6 +261,7 @@ class CoevolutionOptimizer:
             nit += 1
             mean_d, vio, pen = step.totals(levels, headings, elevations)  # exact, no drift
             key = key_of(mean_d, vio, pen)
+            stalled = 0 if key < best_key else stalled + 1
             if key < best_key:
                 best_key, best_levels, best_headings = key, levels.copy(), headings.copy()
                 best_elevations = None if elevations is None else elevations.copy()

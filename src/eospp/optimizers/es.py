@@ -359,14 +359,18 @@ class MixedIntegerES:
         # swarm's draw alone takes milliseconds. Only a time budget stops one half-way.
         evaluating = (now - t0) * self.config.lam / max(len(population), 1)
         last = evaluating + DRAW_SECONDS_PER_GENE * self.config.lam * problem.size
+        stalled = 0  # generations in a row without a better best (`Budget.patience`)
         while (stop := budget.reached(deadline, state.generation, state.evaluations,
-                                      self.config.lam, last)) is None:
+                                      self.config.lam, last, stalled)) is None:
             offspring = self.ask(state, rng)
             if deadline.remaining() <= evaluating:
                 stop = "seconds"
                 break
             asked = clock()
+            before = (state.best_log_fitness, state.best_violation)
             state = self.tell(state, offspring, _evaluate(problem, offspring))
+            better = deb_better((state.best_log_fitness, state.best_violation), before)
+            stalled = 0 if better else stalled + 1
             evaluating = clock() - asked
             last, now = clock() - now, clock()
         return OptimizeResult(

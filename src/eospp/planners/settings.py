@@ -54,3 +54,19 @@ class PlannerSettings:
                              f"{type(self.es).__name__}")
 
 
+
+
+OFFLINE_BUDGETS = {
+    Preset.PAPER: Budget(generations=300, patience=30),
+    Preset.FAST: Budget(generations=4, patience=1),
+    Preset.GUIDED: Budget(generations=300, sweeps=4, patience=30),
+}
+"""What a step of an offline run (`[run] offline = true`, `eospp run --offline`) plans to,
+by preset: at most `generations` generations of the joint ES (`sweeps` sweeps of the
+per-UAV coevolution, whose generation visits every UAV), or until `patience` of them in a
+row find no better best. No clock is consulted: an offline run is the same on any machine."""
+
+
+def offline_budget(preset: Preset) -> Budget:
+    """The counted stopping rule of one offline planning step for `preset`."""
+    return OFFLINE_BUDGETS[Preset(preset)]

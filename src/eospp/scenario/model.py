@@ -94,6 +94,8 @@ class RunSettings:
     max_steps: int = 500
     arrival_tolerance: float = 0.25  # m
     collision_distance: float = 0.5  # m
+    offline: bool = False  # plan each step to the preset's own stopping rule (a cap on
+    # generations, or convergence) with no wall-clock budget: a transition planned ahead
 
 
 @dataclass(frozen=True)

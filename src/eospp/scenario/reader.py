@@ -501,6 +501,7 @@ def _run(t: _Table) -> RunSettings:
         arrival_tolerance=t.number("arrival_tolerance", d.arrival_tolerance, positive=True),
         collision_distance=t.number("collision_distance", d.collision_distance,
                                     positive=True),
+        offline=_boolean(t, "offline", d.offline),
     )
 
 
@@ -550,6 +551,10 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
                       for c in classes),
     )
     top.finish()
+    if scenario.run.offline and scenario.planner.budget is not None:
+        raise ScenarioError("run.offline: an offline run plans each step to the preset's own "
+                            "stopping rule, so it takes no planner.budget_ms, generations or "
+                            "evaluations")
     _check_geometry(scenario)
     return scenario
 
@@ -749,7 +754,7 @@ def scenario_tables(s: Scenario) -> dict[str, Any]:
         "name": s.name, "description": s.description, "workspace": {"bounds": s.bounds},
         "swarm": swarm, "limits": limits, "plant": _plant_table(s.plant),
         "run": {"max_steps": s.run.max_steps, "arrival_tolerance": s.run.arrival_tolerance,
-                "collision_distance": s.run.collision_distance},
+                "collision_distance": s.run.collision_distance, "offline": s.run.offline},
         "planner": _planner_table(s.planner), "faults": _faults_table(s.faults),
         "obstacles": [_obstacle_table(o) for o in s.obstacles],
     }

@@ -631,13 +631,18 @@ def run(scenario: Scenario, planner: str = "eospp", seed: int = 0,
         budget: Budget | None = None, on_step: Callable[[StepOutcome], None] | None = None
         ) -> RunResult:
     """One run by name: the world, the planner and the faults each get their own stream
-    spawned from `seed`, so the same seed gives the same world for every planner. A 3D
+    spawned from `seed`, so the same seed gives the same world for every planner. An
+    offline scenario (`[run] offline`) plans with its preset's counted stopping rule
+    (`eospp.planners.settings.offline_budget`) and refuses a time budget. A 3D
     scenario or a mixed swarm needs a planner that flies it (`make_planner` raises
     `NotApplicable` otherwise). The scenario is checked first (`Scenario.validate`: a
     ValueError names the field)."""
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario: must be an eospp Scenario, got {type(scenario).__name__}")
     scenario.validate()
+    if scenario.run.offline and budget is not None and budget.seconds is not None:
+        raise ValueError("budget: an offline scenario ([run] offline) plans each step to a "
+                         f"counted stopping rule, not {budget.seconds:g} s of clock")
     world_ss, planner_ss, fault_ss = np.random.SeedSequence(seed).spawn(3)
     instance = scenario.instantiate(np.random.default_rng(world_ss))
     p = make_planner(planner, scenario, np.random.default_rng(planner_ss), budget)

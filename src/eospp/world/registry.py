@@ -38,7 +38,7 @@ from eospp.planners.base import (
     PlannerUnavailable,
     supports_mixed_swarms,
 )
-from eospp.planners.settings import PlannerSettings
+from eospp.planners.settings import PlannerSettings, offline_budget
 from eospp.scenario import Scenario
 
 ENTRY_POINT_GROUP = "eospp.planners"
@@ -213,7 +213,10 @@ def planner_dimensions(planner: Planner) -> tuple[int, ...]:
 
 
 def default_budget(scenario: Scenario) -> Budget:
-    """The scenario's `[planner]` budget, else one planning interval of wall clock."""
+    """The scenario's `[planner]` budget; offline (`[run] offline`), its preset's counted
+    stopping rule (`offline_budget`); else one planning interval of wall clock."""
+    if scenario.run.offline:
+        return offline_budget(scenario.planner.preset)
     return scenario.planner.budget or Budget(seconds=scenario.limits.tau)
 
 
