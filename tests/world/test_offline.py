@@ -130,3 +130,34 @@ def test_offline_file_runs_reports_time_and_memory_and_exports(tmp_path, capsys)
     # the same run by the option, in words
     assert cli.main(["run", "--scenario", "calm", "--offline"]) == 0
     assert "offline: planned in " in capsys.readouterr().out
+
+
+def _grid_file(tmp_path, rows: int, cols: int):
+    toml = tmp_path / f"grid-{rows}x{cols}.toml"
+    toml.write_text(f"""name = "big"
+[workspace]
+bounds = [[0.0, 2000.0], [0.0, 2000.0]]
+[swarm]
+start = {{ kind = "grid", rows = {rows}, cols = {cols}, spacing = 2.0, center = [1000.0, 1000.0] }}
+target = {{ kind = "grid", rows = {rows}, cols = {cols}, spacing = 4.0, center = [1000.0, 1000.0] }}
+""")
+    return toml
+
+
+def test_the_loader_takes_20000_uavs_and_states_the_memory_of_more(tmp_path, capsys):
+    from eospp.scenario import ScenarioError, load_scenario
+    from eospp.scenario.reader import MAX_UAVS, estimated_memory_mb
+
+    assert MAX_UAVS == 20_000
+    assert len(load_scenario(_grid_file(tmp_path, 100, 200)).start_positions()) == 20_000
+    big = _grid_file(tmp_path, 100, 201)
+    need = estimated_memory_mb(20_100, 500) / 1024.0
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario(big)
+    assert str(caught.value) == (
+        f"swarm.start: 20,100 points, more than the 20,000 eospp accepts (a run of 20,100 "
+        f"UAVs over 500 steps needs about {need:.1f} GB of memory)")
+    assert cli.main(["run", str(big)]) == 2
+    err = _one_line_error(capsys)
+    assert "20,100 points, more than the 20,000" in err and "GB of memory" in err
+    assert estimated_memory_mb(40_000, 500) > 2 * estimated_memory_mb(15_000, 500)

@@ -52,8 +52,12 @@ T = TypeVar("T")
 
 MAX_FILE_BYTES = 16 * 2**20  # a scenario file; the built-in ones are about 1 kB
 MAX_COUNT = 10**9  # any integer in a file (steps, sizes, indices)
-MAX_UAVS = 10_000  # swarm size: the assignment of 10,000 UAVs takes 5-25 s, of 100,000
-# about 450 s (benchmarks/assignment_scale.py), so the loader refuses more
+MAX_UAVS = 20_000  # swarm size the loader accepts: a record-size show (16,000 drones) and
+# some room; what more needs is stated when a file asks for it (`estimated_memory_mb`)
+BASE_MB = 220.0  # MB, a planning process before any swarm (numpy, scipy, numba's kernels)
+UAV_MB = 0.015  # MB a UAV: the planner's and the world's per-UAV state (10,000 UAVs: 345 MB
+# peak over 3 offline steps, `benchmarks/scale_record.py`)
+UAV_STEP_MB = 1.2e-4  # MB a UAV and a recorded step: positions, controls, separations
 MAX_RANDOM_OBSTACLES = 10_000
 MAX_ES_SIZE = 100_000  # mu, lambda, tournament size: beyond this one generation exhausts memory
 NEEDS_3D = "only in a 3D workspace (three rows in workspace.bounds)"
@@ -559,13 +563,21 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
     return scenario
 
 
+def estimated_memory_mb(n: int, steps: int) -> float:
+    """Peak memory of a run of n UAVs recorded over `steps` steps, MB: the process, the
+    per-UAV state, the record (the measured constants above)."""
+    return BASE_MB + n * UAV_MB + n * steps * UAV_STEP_MB
+
+
 def _check_geometry(s: Scenario) -> None:
     """The cross-field checks of docs/model.md, Interfaces: sizes, separation, workspace, clearance;
     in 2D and 3D, with the classes of a mixed swarm."""
     for label, formation in (("swarm.start", s.start), ("swarm.target", s.target)):
-        if (formation.size() or 0) > MAX_UAVS:
-            raise ScenarioError(f"{label}: {formation.size()} points, more than the "
-                                f"{MAX_UAVS} eospp supports")
+        if (size := formation.size() or 0) > MAX_UAVS:
+            need = estimated_memory_mb(size, s.run.max_steps) / 1024.0
+            raise ScenarioError(f"{label}: {size:,} points, more than the {MAX_UAVS:,} eospp "
+                                f"accepts (a run of {size:,} UAVs over {s.run.max_steps:,} "
+                                f"steps needs about {need:.1f} GB of memory)")
         if formation.dimensions != s.dimensions:  # only the 2D default can differ
             raise ScenarioError(f"{label}: missing (a 3D workspace has no default formation)")
     if s.random_obstacles is not None and s.random_obstacles.count > MAX_RANDOM_OBSTACLES:
