@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
 from eospp.geometry.distance import cylinder_distance
@@ -24,7 +25,7 @@ from eospp.scenario import (
 )
 from eospp.scenario.formations import fibonacci_sphere
 
-BUILTINS_3D = ("3d-calm", "3d-city", "3d-mixed", "3d-scale-1000")
+BUILTINS_3D = ("3d-calm", "3d-city", "3d-mixed", "3d-scale-1000", "show-5000-3d")
 MIXED = ("mixed",)
 
 WORKSPACE = "[workspace]\nbounds = [[0.0, 60.0], [0.0, 60.0], [0.0, 30.0]]\n"
@@ -275,6 +276,12 @@ def test_3d_builtins_load_validate_and_keep_their_obstacles_clear():
     assert len(builtin_scenario("3d-city").obstacles) >= 5
     assert builtin_scenario("3d-city").wind.velocity[2] == 0.0
     assert builtin_scenario("3d-scale-1000").size == 1000
+    show = builtin_scenario("show-5000-3d")
+    assert show.size == 5000 and show.run.offline and show.target.kind == "sphere"
+    sphere = show.leg_positions()[0]
+    gaps = cKDTree(sphere).query(sphere, k=2)[0][:, 1]
+    assert 3.0 <= gaps.min() < 3.2  # show spacing
+    assert np.allclose(np.diff(np.unique(show.start_positions()[:, 0])), 3.0)
 
 
 # --- mixed swarms -------------------------------------------------------------------------------
