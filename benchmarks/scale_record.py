@@ -123,6 +123,7 @@ def child(n: int, kind: str, max_steps: int, profile: str | None) -> dict:
     return {"n": n, "kind": kind, "outcome": str(result.outcome), "steps": result.steps,
             "makespan_lower_bound": m.makespan_lower_bound, "home": home,
             "safety_violations": m.safety_violations,
+            "generations": float(np.mean(result.generations)) if result.steps else 0.0,
             "setup_s": spent["setup"], "plan_ms_p50": float(np.percentile(plan, 50)),
             "plan_ms_p99": float(np.percentile(plan, 99)), "plan_ms_max": float(plan.max()),
             "plan_s": float(plan.sum() / 1000.0), "total_s": total,
@@ -143,11 +144,13 @@ def growth(rows: list[dict], key) -> float | None:
 
 
 def table(rows: list[dict]) -> str:
-    out = ["| N | outcome | steps / makespan bound | home | set-up (s) | plan p50 / p99 / max "
-           "(ms) | total offline wall (s) | peak RSS (MB) |", "|---" * 8 + "|"]
+    out = ["| N | outcome | steps / makespan bound | home | violations | generations a step "
+           "| set-up (s) | plan p50 / p99 / max (ms) | total offline wall (s) | peak RSS (MB) |",
+           "|---" * 10 + "|"]
     for r in rows:
         out.append(f"| {r['n']:,} | {r['outcome']} | {r['steps']} / "
                    f"{r['makespan_lower_bound']} | {100 * r['home']:.0f} % | "
+                   f"{r['safety_violations']} | {r['generations']:.1f} | "
                    f"{r['setup_s']:.1f} | {r['plan_ms_p50']:,.0f} / {r['plan_ms_p99']:,.0f} / "
                    f"{r['plan_ms_max']:,.0f} | {r['total_s']:,.1f} | {r['peak_rss_mb']:,.0f} |")
     out += ["", "| part | " + " | ".join(f"{r['n']:,}" for r in rows) + " | growth exponent |",

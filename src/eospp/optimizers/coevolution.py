@@ -81,6 +81,7 @@ class CoevolutionState:
 
 
 TILT = math.pi / 4  # rad, 3D: the fan's rings above and below the goal direction
+LOCAL_BLOCK = 128  # UAVs of a colour class scored in one call (`_local_in_blocks`)
 
 
 def colour_classes(n: int, pair_i: np.ndarray, pair_j: np.ndarray) -> list[np.ndarray]:
@@ -235,8 +236,8 @@ class CoevolutionOptimizer:
                 c0 = clock()
                 cand_l, cand_h, cand_e, new_sig = step.candidates(rows, levels, headings,
                                                                   elevations, sig, rng)
-                dist, pen_i, vio_i = step.local(rows, cand_l, cand_h, cand_e, levels,
-                                                headings, elevations)
+                dist, pen_i, vio_i = _local_in_blocks(step, rows, cand_l, cand_h, cand_e,
+                                                      levels, headings, elevations)
                 # Change of the swarm's totals if only this UAV switched to a candidate.
                 d_m = (dist - dist[:, :1]) / n
                 d_p = pen_i - pen_i[:, :1]
@@ -283,6 +284,22 @@ class CoevolutionOptimizer:
             state=CoevolutionState(sigma=sig, stall=stall, escape=escape),
             elevations=best_elevations,
         )
+
+
+def _local_in_blocks(step: _Step | _Step3, rows: np.ndarray, cand_l: np.ndarray,
+                     cand_h: np.ndarray, cand_e: np.ndarray | None, levels: np.ndarray,
+                     headings: np.ndarray, elevations: np.ndarray | None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`step.local` of a colour class, LOCAL_BLOCK UAVs at a time: each UAV's terms are its
+    own (no pair term inside a class), so the result is the same as in one call, and a
+    large class's (r, C, D) temporaries stay in the cache instead of growing with N."""
+    if len(rows) <= LOCAL_BLOCK:
+        return step.local(rows, cand_l, cand_h, cand_e, levels, headings, elevations)
+    parts = [step.local(rows[s:s + LOCAL_BLOCK], cand_l[s:s + LOCAL_BLOCK],
+                        cand_h[s:s + LOCAL_BLOCK],
+                        None if cand_e is None else cand_e[s:s + LOCAL_BLOCK], levels,
+                        headings, elevations) for s in range(0, len(rows), LOCAL_BLOCK)]
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))  # type: ignore
 
 
 def advance_escapes(pb: StepProblem, c: CoevolutionConfig, hovering: np.ndarray | None,
