@@ -242,3 +242,28 @@ def test_no_wind_run_beats_the_wind_bound():
         assert m.success and along_wind_bound(result) <= m.steps
         # tighter than the way's bound: a target lies upwind
         assert m.makespan_lower_bound > steps_to_cover(makespan_way(result), result)
+
+
+def test_the_large_swarm_makespan_way_counts_the_targets_farthest_from_any_uav(monkeypatch):
+    """Above DENSE_UP_TO² pairs the bound is the larger of each UAV's nearest target and
+    each target's nearest UAV (every target of an expanding grid must be reached): never
+    more than the exact bottleneck way, and here well above the UAV side alone."""
+    import dataclasses
+
+    from scipy.spatial.distance import cdist
+
+    from eospp.optimizers.budget import Budget
+    from eospp.problem import assignment
+    from eospp.results.metrics import makespan_way
+    from eospp.scenario import builtin_scenario
+    from eospp.world.loop import run
+
+    sc = builtin_scenario("scale-100")
+    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=1))
+    result = run(sc, "eospp", seed=0, budget=Budget(generations=1))
+    exact = makespan_way(result)
+    monkeypatch.setattr(assignment, "DENSE_UP_TO", 5)
+    weak = makespan_way(result)
+    d = cdist(result.positions[0], result.target_points)
+    assert weak == max(d.min(axis=1).max(), d.min(axis=0).max())
+    assert d.min(axis=1).max() < 0.5 * weak <= 0.5 * exact

@@ -142,7 +142,9 @@ def makespan_way(result: RunResult) -> float:
     t = 0 assignment, the same for every planner. UAVs that dropped
     out need not arrive: only those still flying at the end count, any assignment then.
     Above DENSE_UP_TO² UAV-target pairs (the sparse bottleneck is not guaranteed optimal)
-    the weaker, always valid max over UAVs of the straight line to the nearest target.
+    the weaker, always valid max over UAVs of the straight line to the nearest target and,
+    when there are as many target points as UAVs (each must be reached), over targets of
+    the straight line from the nearest UAV.
     """
     from scipy.spatial.distance import cdist
 
@@ -163,7 +165,11 @@ def makespan_way(result: RunResult) -> float:
     if len(start) * len(targets) > DENSE_UP_TO ** 2:
         from scipy.spatial import cKDTree
 
-        return float(cKDTree(targets).query(start)[0].max())
+        way = float(cKDTree(targets).query(start)[0].max())
+        if len(targets) == len(start):  # every target point is flown to, at best by the
+            # UAV nearest it
+            way = max(way, float(cKDTree(start).query(targets)[0].max()))
+        return way
     euclid = cdist(start, targets)
     first = assign_bottleneck(cost=euclid)
     if field is None:
