@@ -15,7 +15,8 @@ Columns: set-up (the world's first assignment), plan time per step p50 / p99 / m
 offline wall time (set-up, every step, the metrics), steps / makespan bound (of the steps
 flown: with --max-steps a run stops early, "timeout"), the share of UAVs home, peak RSS; then
 each part's seconds per step (set-up and metrics: per run) and its growth exponent, the slope
-of log time against log N (least squares over the sizes run): 1 is linear, 2 quadratic. The
+of log time against log N (least squares over the sizes run, and over those from
+FIT_FROM = 2,000 on): 1 is linear, 2 quadratic. The
 parts: `reassign` (the planner's assignment re-solve and swaps), `problem` (the step problem,
 its pair list), `filling`, `guide` (guidance fields and anchors), `give_way` (the cheap
 layer's conflicts), `coevolution` (the search), `world` (the executed-motion checks), and
@@ -37,6 +38,7 @@ from pathlib import Path
 PARTS = ("setup", "reassign", "problem", "filling", "guide", "give_way", "coevolution",
          "world", "metrics", "bounds")
 PER_RUN = ("setup", "metrics", "bounds")  # the other parts are per step
+FIT_FROM = 2000  # UAVs: the second exponent fits only the sizes from here
 
 
 def grid_scenario(n: int, max_steps: int):
@@ -153,20 +155,24 @@ def table(rows: list[dict]) -> str:
                    f"{r['safety_violations']} | {r['generations']:.1f} | "
                    f"{r['setup_s']:.1f} | {r['plan_ms_p50']:,.0f} / {r['plan_ms_p99']:,.0f} / "
                    f"{r['plan_ms_max']:,.0f} | {r['total_s']:,.1f} | {r['peak_rss_mb']:,.0f} |")
-    out += ["", "| part | " + " | ".join(f"{r['n']:,}" for r in rows) + " | growth exponent |",
-            "|---" * (len(rows) + 2) + "|"]
+    upper = [r for r in rows if r["n"] >= FIT_FROM]
+
+    def exponents(key) -> str:
+        return " | ".join("–" if e is None else f"{e:.2f}"
+                          for e in (growth(rows, key), growth(upper, key)))
+
+    out += ["", "| part | " + " | ".join(f"{r['n']:,}" for r in rows)
+            + f" | growth exponent | from {FIT_FROM:,} |", "|---" * (len(rows) + 3) + "|"]
     for p in PARTS:
-        e = growth(rows, lambda r, p=p: r["parts"][p])
         unit = "s a run" if p in PER_RUN else "ms a step"
         scale = 1.0 if p in PER_RUN else 1000.0
         out.append(f"| {p} ({unit}) | " + " | ".join(
             f"{scale * r['parts'][p]:,.{2 if p in PER_RUN else 0}f}" for r in rows)
-            + f" | {'–' if e is None else f'{e:.2f}'} |")
+            + f" | {exponents(lambda r, p=p: r['parts'][p])} |")
     for label, key in (("plan p50 (ms a step)", lambda r: r["plan_ms_p50"]),
                        ("peak RSS (MB)", lambda r: r["peak_rss_mb"])):
-        e = growth(rows, key)
         out.append(f"| {label} | " + " | ".join(f"{key(r):,.0f}" for r in rows)
-                   + f" | {'–' if e is None else f'{e:.2f}'} |")
+                   + f" | {exponents(key)} |")
     return "\n".join(out)
 
 
@@ -179,10 +185,18 @@ def main() -> None:
                         help="steps each run may fly (default 500: to the end)")
     parser.add_argument("--profile", metavar="DIR", help="write a cProfile of each run")
     parser.add_argument("--out", metavar="FILE.json")
+    parser.add_argument("--table", metavar="FILE.json",
+                        help="print the tables of an earlier --out file, running nothing")
     parser.add_argument("--child", type=int, help=argparse.SUPPRESS)
     a = parser.parse_args()
     if a.child is not None:
         print(json.dumps(child(a.child, a.kind, a.max_steps, a.profile)))
+        return
+    if a.table:
+        saved = json.loads(Path(a.table).read_text())
+        print(f"{saved['kind']}, offline, max {saved['max_steps']} steps, load average "
+              f"{' -> '.join(f'{x:.1f}' for x in saved['load'])}\n")
+        print(table(saved["rows"]))
         return
     sizes = [int(s) for s in a.sizes.split(",")]
     rows = []

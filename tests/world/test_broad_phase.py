@@ -37,3 +37,25 @@ def test_the_world_check_finds_every_pair_within_its_horizon(n, dims, side, step
     near = brute <= horizon  # what safety depends on: every pair within the horizon
     assert np.array_equal(fast[near], brute[near])
     assert np.all(fast[~near] > horizon)
+
+
+@CASES
+@given(n=st.integers(2, 150), k=st.integers(1, 20), dims=st.sampled_from([2, 3]),
+       side=st.floats(4.0, 40.0), seed=st.integers(0, 2**32 - 1))
+def test_the_filling_finds_a_target_too_close_as_every_pair_does(n, k, dims, side, seed):
+    from eospp.planners.filling import _Others
+    from eospp.problem.step import StepProblem
+
+    rng = np.random.default_rng(seed)
+    targets = rng.uniform(0.0, side, (n, dims))
+    pb = StepProblem.build(targets + 2.0 * side, targets,
+                           speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
+                           bounds=np.array([[-side, 4.0 * side]] * dims))
+    members = rng.choice(n, size=min(k, n - 1), replace=False)
+    taken = rng.uniform(0.0, side, (int(rng.integers(0, 5)), dims))
+    others = _Others(pb, members, taken)
+    tries = rng.uniform(0.0, side, (k, dims))
+    every = np.vstack([np.delete(targets, members, axis=0), taken])
+    brute = bool(len(every)) and bool(
+        np.linalg.norm(tries[:, None] - every[None], axis=2).min() < others.gap)
+    assert others.too_close(tries) == brute

@@ -260,14 +260,17 @@ class _Others:
         mine[members] = True
         self.points = np.vstack([problem.targets[~mine], taken])
         self.gap = tight_gap(problem.d_uav, problem.dimension)
+        self._tree: cKDTree | None = None  # of `points`, built at the first try
 
     def too_close(self, points: np.ndarray) -> bool:
-        """Whether any of `points` (k, D) m is nearer than the tight gap to one of them."""
-        lo, hi = points.min(axis=0) - self.gap, points.max(axis=0) + self.gap
-        near = self.points[np.all((self.points >= lo) & (self.points <= hi), axis=1)]
-        if not len(near):
+        """Whether any of `points` (k, D) m is nearer than the tight gap to one of them
+        (one k-d tree a cluster, queried at every try: a tree of the points near each try
+        cost O(K) a try, which made the tries of a 16,000-point target set quadratic)."""
+        if not len(self.points):
             return False
-        gap, _ = cKDTree(near).query(points, distance_upper_bound=2.0 * self.gap)
+        if self._tree is None:
+            self._tree = cKDTree(self.points)
+        gap, _ = self._tree.query(points, distance_upper_bound=2.0 * self.gap)
         return bool(gap.min() < self.gap)
 
 
