@@ -267,3 +267,46 @@ def test_the_large_swarm_makespan_way_counts_the_targets_farthest_from_any_uav(m
     d = cdist(result.positions[0], result.target_points)
     assert weak == max(d.min(axis=1).max(), d.min(axis=0).max())
     assert d.min(axis=1).max() < 0.5 * weak <= 0.5 * exact
+
+
+@pytest.mark.parametrize("climb", [None, 0.5])
+def test_the_fewest_steps_from_the_nearest_targets_are_those_of_every_target(climb):
+    """A large 3D swarm's bound: each UAV's fewest steps found from its nearest targets
+    equal the least over every target (the whole N x K table)."""
+    from types import SimpleNamespace
+
+    from eospp.results.metrics import _fewest_steps_3d, _steps_3d
+
+    rng = np.random.default_rng(3)
+    for n, k in ((300, 300), (200, 500), (50, 40)):
+        start = rng.uniform(0.0, 60.0, (n, 3))
+        targets = rng.uniform(0.0, 60.0, (k, 3)) * np.array([1.0, 1.0, 2.5])
+        record = SimpleNamespace(arrival_tolerance=0.25, tau=0.2,
+                                 wind=rng.uniform(-0.5, 0.5, (4, 3)))
+        top = rng.choice([1.0, 2.0], n)
+        vz = None if climb is None else np.full(n, climb)
+        every = _steps_3d(start, targets, top, vz, record).min(axis=1).max()
+        assert _fewest_steps_3d(start, targets, top, vz, record) == every
+
+
+def test_a_large_3d_swarm_bound_counts_the_targets_farthest_from_any_uav(monkeypatch):
+    """Above DENSE_UP_TO² pairs (forced here) the 3D bound of a block expanding into a
+    sphere is the larger of the two sides, never above the exact bottleneck bound."""
+    import dataclasses
+
+    from eospp.optimizers.budget import Budget
+    from eospp.problem import assignment
+    from eospp.results.metrics import _makespan_lower_bound_3d, _steps_3d
+    from eospp.scenario import builtin_scenario
+    from eospp.world.loop import run
+
+    sc = builtin_scenario("3d-calm")
+    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=1))
+    result = run(sc, "eospp", seed=0, budget=Budget(generations=1))
+    exact = _makespan_lower_bound_3d(result)
+    monkeypatch.setattr(assignment, "DENSE_UP_TO", 2)
+    n = result.positions.shape[1]
+    steps = _steps_3d(result.positions[0], result.target_points, np.full(n, result.s_max),
+                      np.full(n, result.max_vertical_speed), result)
+    sides = (steps.min(axis=1).max(), steps.min(axis=0).max())
+    assert _makespan_lower_bound_3d(result) == max(sides) <= exact

@@ -243,6 +243,9 @@ def makespan_lower_bound(result: RunResult) -> int:
     return max(steps_to_cover(way, result), along_wind_bound(result))
 
 
+NEAREST_TARGETS = 32  # a UAV's nearest targets tried first for its fewest steps (3D)
+
+
 def _makespan_lower_bound_3d(result: RunResult) -> int:
     """`makespan_lower_bound` in 3D: a UAV flying from p to a target q needs at least the
     steps that cover its straight way |q − p| at s_max and, with a vertical speed limit,
@@ -254,7 +257,8 @@ def _makespan_lower_bound_3d(result: RunResult) -> int:
     The steps of every UAV-target pair, then the bottleneck assignment of them (the
     assignment least in its longest step count), so the bound holds whatever the planner's
     assignment; under a rule the scenario imposes, the world's t = 0 assignment. Above
-    DENSE_UP_TO² pairs, the weaker max over UAVs of its fewest steps to any target.
+    DENSE_UP_TO² pairs, the weaker max over UAVs of its fewest steps to any target and,
+    for one class with as many targets as UAVs, over targets of the fewest from any UAV.
     Straight lines: a way round spheres or buildings is never shorter (`makespan_way`).
     """
     from eospp.problem.assignment import DENSE_UP_TO, assign_bottleneck
@@ -276,12 +280,44 @@ def _makespan_lower_bound_3d(result: RunResult) -> int:
                                  None if climb is None else climb[i:i + 1], result)[0, 0]
                        for i in range(len(start))))
     if len(start) * len(targets) > DENSE_UP_TO ** 2:
-        return int(max(_steps_3d(start[i:i + 256], targets, top[i:i + 256],
-                                 None if climb is None else climb[i:i + 256], result)
-                       .min(axis=1).max() for i in range(0, len(start), 256)))
+        fewest = _fewest_steps_3d(start, targets, top, climb, result)
+        one_class = np.all(top == top[0]) and (climb is None or np.all(climb == climb[0]))
+        if len(targets) == len(start) and one_class:  # every target is reached, at best
+            # from the UAV nearest it in steps (a way's steps depend on |way| and |way_z|)
+            fewest = max(fewest, _fewest_steps_3d(targets, start, top, climb, result))
+        return fewest
     steps = _steps_3d(start, targets, top, climb, result)
     rows = np.arange(len(start))
     return int(steps[rows, assign_bottleneck(cost=steps.astype(float))].max())
+
+
+def _fewest_steps_3d(start: np.ndarray, targets: np.ndarray, top: np.ndarray,
+                     climb: np.ndarray | None, result: RunResult) -> int:
+    """The largest over UAVs of each one's fewest steps to any target (`_steps_3d`; start
+    (N, 3) m, targets (K, 3) m), found from each UAV's NEAREST_TARGETS nearest targets: a
+    target farther than the last of them needs at least the steps of that distance at top
+    speed, so a UAV whose best is no more needs no other; the rest are scored against
+    every target. The same value as scoring every pair, without the N x K table."""
+    from scipy.spatial import cKDTree
+
+    k = min(NEAREST_TARGETS, len(targets))
+    _, near = cKDTree(targets).query(start, k=k)
+    near = np.asarray(near).reshape(len(start), k)
+    best = np.empty(len(start), dtype=np.int64)
+    farthest = np.empty(len(start), dtype=np.int64)
+    for s in range(0, len(start), 256):
+        rows = slice(s, s + 256)
+        gap = targets[near[rows]] - start[rows, None, :]  # (r, k, 3)
+        best[rows] = _steps_of_gaps(gap, top[rows], None if climb is None else climb[rows],
+                                    result).min(axis=1)
+        edge = gap[:, -1:, :] * (1.0 - 1e-9)  # the k-th nearest, a hair nearer
+        farthest[rows] = _steps_of_gaps(edge, top[rows], None, result)[:, 0]
+    rest = np.flatnonzero(best > farthest)
+    for s in range(0, len(rest), 256):
+        rows = rest[s:s + 256]
+        best[rows] = _steps_3d(start[rows], targets, top[rows],
+                               None if climb is None else climb[rows], result).min(axis=1)
+    return int(best.max(initial=0))
 
 
 def _steps_3d(start: np.ndarray, targets: np.ndarray, top: np.ndarray,
@@ -289,7 +325,12 @@ def _steps_3d(start: np.ndarray, targets: np.ndarray, top: np.ndarray,
     """(N, K) int: the fewest steps from each start (N, 3) m to each target (K, 3) m at
     each UAV's top speed top (N,) m/s and vertical limit climb (N,) m/s (None: none),
     `_makespan_lower_bound_3d`."""
-    gap = targets[None, :, :] - start[:, None, :]  # (N, K, 3)
+    return _steps_of_gaps(targets[None, :, :] - start[:, None, :], top, climb, result)
+
+
+def _steps_of_gaps(gap: np.ndarray, top: np.ndarray, climb: np.ndarray | None,
+                   result: RunResult) -> np.ndarray:
+    """(N, K) int: `_steps_3d` of the ways gap (N, K, 3) m (target − start)."""
     tol, tau = result.arrival_tolerance, result.tau
     wind = np.asarray(result.wind, dtype=float).reshape(-1, 3)
     gust = np.linalg.norm(wind, axis=1)  # (T,) m/s
