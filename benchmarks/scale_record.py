@@ -6,6 +6,7 @@ grows (docs/performance.md, "Record-size swarms").
         --max-steps 12 --out scale-record.json                       # the full table
     PYTHONPATH=src python benchmarks/scale_record.py --kind show --sizes 16000 --max-steps 5
     PYTHONPATH=src python benchmarks/scale_record.py --sizes 10000 --max-steps 3 --profile P
+    PYTHONPATH=src python benchmarks/scale_record.py --straight --kind show --sizes 16000
 
 Each size flies in a fresh process (its own peak RSS), offline (`[run] offline`: the
 preset's counted stopping rule, no clock), seed 0, default planner. `--kind grid` (default):
@@ -21,7 +22,9 @@ parts: `reassign` (the planner's assignment re-solve and swaps), `problem` (the 
 its pair list), `filling`, `guide` (guidance fields and anchors), `give_way` (the cheap
 layer's conflicts), `coevolution` (the search), `world` (the executed-motion checks), and
 `metrics` with its `bounds` (the lower bounds). --profile DIR writes a cProfile of each
-size's run there (`python -m pstats DIR/N.prof`).
+size's run there (`python -m pstats DIR/N.prof`). --straight flies nothing: it counts the
+UAVs whose synchronised straight lines after CAPT's assignment conflict (the ones a
+straight-line layer would leave to the search, `eospp.problem.straight`) and times it.
 """
 
 from __future__ import annotations
@@ -60,6 +63,32 @@ def grid_scenario(n: int, max_steps: int):
         "run": {"max_steps": max_steps, "offline": True}})
 
 
+def straight_layer(n: int, kind: str) -> dict:
+    """How many UAVs need the search: the synchronised straight lines of the world's first
+    assignment (CAPT's squared distances) checked pair by pair (`eospp.problem.straight`)."""
+    from eospp.problem.assignment import assign_targets
+    from eospp.problem.straight import needs_search
+
+    scenario = _scenario(n, kind, 1)
+    start, targets = scenario.start_positions(), scenario.leg_positions()[0]
+    t0 = time.perf_counter()
+    goal = targets[assign_targets(start, targets, squared=True)]
+    t1 = time.perf_counter()
+    search = needs_search(start, goal, scenario.limits.d_uav)
+    t2 = time.perf_counter()
+    return {"n": n, "kind": kind, "assign_s": t1 - t0, "check_s": t2 - t1,
+            "need_search": int(search.sum()), "share": float(search.mean())}
+
+
+def _scenario(n: int, kind: str, max_steps: int):
+    if kind == "show":
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from record_show import show_scenario
+
+        return show_scenario(n, max_steps)
+    return grid_scenario(n, max_steps)
+
+
 def child(n: int, kind: str, max_steps: int, profile: str | None) -> dict:
     """One offline run of n UAVs in this process, every part timed."""
     import resource
@@ -95,13 +124,7 @@ def child(n: int, kind: str, max_steps: int, profile: str | None) -> dict:
     timed(coevolution.CoevolutionOptimizer, "minimize", "coevolution")
     timed(metrics, "lower_bounds", "bounds")
     timed(metrics, "makespan_lower_bound", "bounds")
-    if kind == "show":
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
-        from record_show import show_scenario
-
-        scenario = show_scenario(n, max_steps)
-    else:
-        scenario = grid_scenario(n, max_steps)
+    scenario = _scenario(n, kind, max_steps)
     prof = None
     if profile:
         import cProfile
@@ -187,10 +210,14 @@ def main() -> None:
     parser.add_argument("--out", metavar="FILE.json")
     parser.add_argument("--table", metavar="FILE.json",
                         help="print the tables of an earlier --out file, running nothing")
+    parser.add_argument("--straight", action="store_true",
+                        help="fly nothing: how many UAVs of each size need the search "
+                             "(their synchronised straight lines conflict), and its cost")
     parser.add_argument("--child", type=int, help=argparse.SUPPRESS)
     a = parser.parse_args()
     if a.child is not None:
-        print(json.dumps(child(a.child, a.kind, a.max_steps, a.profile)))
+        print(json.dumps(straight_layer(a.child, a.kind) if a.straight
+                         else child(a.child, a.kind, a.max_steps, a.profile)))
         return
     if a.table:
         saved = json.loads(Path(a.table).read_text())
@@ -204,11 +231,21 @@ def main() -> None:
     for n in sizes:
         argv = [sys.executable, __file__, "--child", str(n), "--kind", a.kind,
                 "--max-steps", str(a.max_steps)] + (["--profile", a.profile] if a.profile
-                                                    else [])
+                                                    else []) + (["--straight"] if a.straight
+                                                                else [])
         done = subprocess.run(argv, capture_output=True, text=True, check=True)
         rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
         load.append(os.getloadavg()[0])
+        if a.straight:
+            r = rows[-1]
+            print(f"| {n:,} | {r['need_search']:,} ({100 * r['share']:.1f} %) | "
+                  f"{r['assign_s']:.1f} | {r['check_s']:.2f} |", flush=True)
+            continue
         print(f"N = {n:,}: {rows[-1]['total_s']:.1f} s", file=sys.stderr, flush=True)
+    if a.straight:
+        print(f"({a.kind}; columns: N, UAVs needing the search, assignment s, check s; load "
+              f"{' -> '.join(f'{x:.1f}' for x in load)})")
+        return
     print(f"{a.kind}, offline, max {a.max_steps} steps, load average "
           f"{' -> '.join(f'{x:.1f}' for x in load)}, {os.cpu_count()} CPUs\n")
     print(table(rows))

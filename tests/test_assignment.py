@@ -293,3 +293,30 @@ def test_swaps_measure_3d_ways_in_3d() -> None:
     pos = np.array([[0.0, 0, 0], [0, 0, 10]])
     tgt = np.array([[0.0, 0, 10], [0, 0, 0]])
     assert improve_by_swaps(pos, tgt, np.array([0, 1])).tolist() == [1, 0]
+
+
+@pytest.mark.parametrize("rows, cols", [(20, 30), (16, 50)])
+def test_the_sparse_squared_assignment_is_the_exact_optimum_of_an_expanding_grid(rows, cols):
+    """A grid expanding into a rotated one twice as wide: the optimal partners are far
+    outside each UAV's nearest targets, and the candidates alone miss them; the pairs the
+    duals add (nearest lifted targets) reach the dense solver's optimum, and CAPT's
+    guarantee with it: no two synchronised straight lines come within the separation."""
+    from scipy.optimize import linear_sum_assignment
+
+    from eospp.problem import assignment
+    from eospp.problem.straight import needs_search
+    from eospp.scenario import Formation
+
+    start = Formation("grid", center=(200.0, 200.0), rows=rows, cols=cols,
+                      spacing=2.0).positions()
+    targets = Formation("grid", center=(200.0, 200.0), rows=rows, cols=cols, spacing=4.0,
+                        rotation=30.0).positions()
+    cost = cdist(start, targets, "sqeuclidean")
+    r, c = linear_sum_assignment(cost)
+    optimum = cost[r, c].sum()
+    candidates_only = assignment._min_sum_sparse(
+        assignment._candidate_graph(start, targets, squared=True))
+    assert cost[np.arange(len(start)), candidates_only].sum() > optimum * (1.0 + 1e-9)
+    sparse = assign_targets(start, targets, squared=True, dense_up_to=10)
+    assert cost[np.arange(len(start)), sparse].sum() == pytest.approx(optimum, rel=1e-12)
+    assert not needs_search(start, targets[sparse], 1.5).any()

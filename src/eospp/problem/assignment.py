@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from enum import StrEnum
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -41,6 +41,10 @@ from eospp.kernels import compiled
 DENSE_UP_TO = 2000  # UAVs: a dense N × K cost matrix and scipy's solver up to N × K = this²
 K_NEAREST = (16, 32)  # candidate targets per UAV (and UAVs per target), tried in turn
 COMPLETION_WINDOW = 2  # rank-order completion links each left-over UAV to 2·2+1 targets
+EXACT_ROUNDS = 20  # rounds of added pairs of the exact squared-distance assignment, at most
+EXACT_PAIRS = 8  # each UAV's nearest lifted targets tried a round (`_min_squared_sum`)
+REDUCED_TOLERANCE = 1e-12  # relative to the largest candidate cost: a reduced cost below
+# minus this improves the assignment
 WORK_PER_CALL = 2_000_000  # heap or edge operations per compiled call between signal checks
 QUERY_CHUNK = 2_000  # points per k-d tree query call (0.2 s where the targets are far)
 BOTTLENECK_TOLERANCE = 1e-9  # relative: costs this close to the bottleneck count as ties
@@ -119,6 +123,9 @@ def assign_targets(positions: np.ndarray, targets: np.ndarray, *, squared: bool 
         out[rows] = cols
         return out
     graph = _candidate_graph(positions, targets, squared=squared)
+    if squared:
+        return _min_squared_sum(np.asarray(positions, dtype=float),
+                                np.asarray(targets, dtype=float), graph)
     return _min_sum_sparse(graph)
 
 
@@ -545,18 +552,79 @@ def _bottleneck_value(graph: _Graph) -> float:
     return float(values[lo])
 
 
-def _min_sum_sparse(graph: _Graph) -> np.ndarray:
+def _min_squared_sum(positions: np.ndarray, targets: np.ndarray, graph: _Graph
+                     ) -> np.ndarray:
+    """The assignment of least sum of squared distances over ALL pairs, from the candidate
+    pairs' solution by adding pairs: with the duals (u, v) of the solution over the
+    candidates, a pair (i, j) outside them can improve it only if its reduced cost
+    |p_i - q_j|² - u_i - v_j < 0. Since v_j <= 0, |p_i - q_j|² - v_j is the squared distance
+    from (p_i, 0) to the lifted target (q_j, sqrt(-v_j)), so each UAV's most improving pairs
+    are its nearest lifted targets (a k-d tree, no N x K table). Those pairs join the
+    candidates and the assignment is solved again, until none improves: then the duals are
+    feasible for every pair and the assignment is the exact optimum (LP duality). Returns
+    (N,) int."""
+    n = len(positions)
+    rows, cols = np.repeat(np.arange(n), np.diff(graph.indptr)), graph.indices
+
+    def cost_of(i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        d = positions[i] - targets[j]
+        return np.einsum("ij,ij->i", d, d)
+
+    scale = float(np.abs(graph.cost).max(initial=1.0))
+    warm = None
+    for _ in range(EXACT_ROUNDS):
+        col4row, u, v = _min_sum_sparse(graph, duals=True, warm=warm)
+        lifted = np.column_stack([targets, np.sqrt(np.maximum(-v, 0.0))])
+        k = min(EXACT_PAIRS, len(targets))
+        _, near = cKDTree(lifted).query(np.column_stack([positions, np.zeros(n)]), k=k)
+        near = np.asarray(near).reshape(n, k)
+        i = np.repeat(np.arange(n), k)
+        j = near.ravel()
+        reduced = cost_of(i, j) - u[i] - v[j]
+        bad = reduced < -REDUCED_TOLERANCE * scale
+        if not bad.any():
+            return col4row
+        rows, cols = np.concatenate([rows, i[bad]]), np.concatenate([cols, j[bad]])
+        graph = _graph_from_pairs(rows, cols, n, len(targets), cost_of)
+        if len(targets) == n:  # square: every target ends matched, so the rows with an
+            # improving pair are freed and re-augmented from the duals (a free target's
+            # dual need not return to 0)
+            col4row = col4row.copy()
+            col4row[np.unique(i[bad])] = -1
+            warm = (u, v, col4row)
+    return col4row
+
+
+def _min_sum_sparse(graph: _Graph, duals: bool = False,
+                    warm: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Any:
     """Assignment of least total cost over the candidate pairs (which admit a full matching):
     successive shortest augmenting paths (Dijkstra on reduced costs, row and column duals),
-    a few rows per compiled call. Returns (N,) int."""
+    a few rows per compiled call. Returns (N,) int; with duals, also the row and column
+    duals u (N,) and v (K,) (every candidate's c_ij - u_i - v_j >= 0, 0 on the chosen
+    pairs, v <= 0 and 0 on the targets left free). warm: (u, v, col4row) of an earlier
+    solution on fewer pairs of a square problem, the rows to augment again at -1: they
+    start from those duals (u_i lowered to their least reduced cost)."""
     n = len(graph.indptr) - 1
     m = graph.n_cols
-    u = np.empty(n)
-    v = np.zeros(m)
-    col4row = np.full(n, -1, dtype=np.int64)
-    row4col = np.full(m, -1, dtype=np.int64)
-    free = np.empty(n, dtype=np.int64)
-    n_free = _init_duals(graph.indptr, graph.indices, graph.cost, u, col4row, row4col, free)
+    if warm is None:
+        u = np.empty(n)
+        v = np.zeros(m)
+        col4row = np.full(n, -1, dtype=np.int64)
+        row4col = np.full(m, -1, dtype=np.int64)
+        free = np.empty(n, dtype=np.int64)
+        n_free = _init_duals(graph.indptr, graph.indices, graph.cost, u, col4row, row4col,
+                             free)
+    else:
+        u, v = warm[0].copy(), warm[1].copy()
+        col4row = warm[2].astype(np.int64)
+        row4col = np.full(m, -1, dtype=np.int64)
+        matched = np.flatnonzero(col4row >= 0)
+        row4col[col4row[matched]] = matched
+        free = np.flatnonzero(col4row < 0).astype(np.int64)
+        n_free = len(free)
+        least = np.minimum.reduceat(graph.cost - v[graph.indices], graph.indptr[:-1])
+        u[free] = least[free]
+        free = np.concatenate([free, np.empty(n - n_free, dtype=np.int64)])
     dist = np.full(m, np.inf)
     pred = np.empty(m, dtype=np.int64)
     done = np.zeros(m, dtype=np.uint8)
@@ -571,6 +639,8 @@ def _min_sum_sparse(graph: _Graph) -> np.ndarray:
                            heap_key, heap_col)
         if at < 0:
             raise RuntimeError("assignment: the candidate pairs admit no full matching")
+    if duals:
+        return col4row.astype(np.intp), u, v
     return col4row.astype(np.intp)
 
 

@@ -1,0 +1,75 @@
+"""Synchronised straight lines (CAPT's motion): which UAVs provably need no search.
+
+When every UAV flies the straight line from its start to its assigned target at its own
+constant speed, all arriving together, the relative position of two UAVs moves on a
+straight line too, so their least distance over the whole transition is the closed-form
+distance from the origin to a segment (`geometry.distance.min_distance_over_step`, the
+transition taken as one step). A UAV whose least distance to every other is at least the
+separation, and whose line keeps its clearance from the static obstacles, is provably safe
+on that line; only the others need the planner's search (Turpin, Michael and Kumar's
+condition holds for every pair after a least-squared-distance assignment; this check holds
+each pair to it directly, for any assignment).
+
+The pairs come from a broad phase (k-d tree pair lists of the swarm at SLICES_PER_RANGE
+slices of the transition a separation's worth apart), never the N x N pair table, and the
+broad phase keeps every pair that comes within `radius` (a test holds it equal to every
+pair at small N).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from eospp.geometry.distance import min_distance_over_step
+
+
+def synchronised_separations(start: np.ndarray, targets: np.ndarray, radius: float
+                             ) -> np.ndarray:
+    """Each UAV's least distance to any other over the synchronised straight-line
+    transition start -> targets, m: (N,) float (inf for a UAV that comes within `radius`
+    of no other; a value above `radius` may exceed the true one, which is all a check at
+    `radius` needs). start, targets: (N, D) float, m, row i UAV i's start and target;
+    radius: m, > 0."""
+    start = np.asarray(start, dtype=float)
+    move = np.asarray(targets, dtype=float) - start
+    n = len(start)
+    out = np.full(n, np.inf)
+    if n < 2:
+        return out
+    # Between two slices a UAV moves at most `longest / slices`, so two UAVs within
+    # `radius` at some time are within radius + 2 longest / slices at the slice before it.
+    longest = float(np.linalg.norm(move, axis=1).max())
+    slices = max(1, math.ceil(longest / radius))
+    reach = radius + 2.0 * longest / slices
+    found = []
+    for k in range(slices + 1):
+        found.append(cKDTree(start + (k / slices) * move).query_pairs(
+            reach, output_type="ndarray"))
+    pairs = np.unique(np.vstack(found), axis=0) if found else np.zeros((0, 2), np.int64)
+    if not len(pairs):
+        return out
+    i, j = pairs[:, 0], pairs[:, 1]
+    rel = start[i] - start[j]
+    d = min_distance_over_step(rel, move[i] - move[j])
+    np.minimum.at(out, i, d)
+    np.minimum.at(out, j, d)
+    return out
+
+
+def needs_search(start: np.ndarray, targets: np.ndarray, separation: float,
+                 obstacle_centers: np.ndarray | None = None,
+                 obstacle_keep: np.ndarray | None = None) -> np.ndarray:
+    """(N,) bool: the UAVs whose synchronised straight line comes closer than `separation`
+    (m) to another's, or closer than `obstacle_keep` (M,) m to a static obstacle's centre
+    (M, D) m; the others fly their lines provably safely."""
+    start = np.asarray(start, dtype=float)
+    close = synchronised_separations(start, targets, separation) < separation
+    if obstacle_centers is not None and len(obstacle_centers):
+        move = np.asarray(targets, dtype=float) - start
+        rel = start[:, None, :] - np.asarray(obstacle_centers, dtype=float)[None, :, :]
+        gap = min_distance_over_step(rel, move[:, None, :])
+        close |= (gap < np.asarray(obstacle_keep, dtype=float)[None, :]).any(axis=1)
+    return close
