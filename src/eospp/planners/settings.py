@@ -54,8 +54,6 @@ class PlannerSettings:
                              f"{type(self.es).__name__}")
 
 
-
-
 OFFLINE_BUDGETS = {
     Preset.PAPER: Budget(generations=300, patience=30),
     Preset.FAST: Budget(generations=4, patience=1),
