@@ -295,9 +295,13 @@ def planner_dimensions(planner: Planner) -> tuple[int, ...]:
 
 
 def default_budget(scenario: Scenario) -> Budget:
-    """The scenario's `[planner]` budget, else one planning interval of wall clock."""
+    """The scenario's `[planner]` budget; offline (`[run] offline`), its preset's counted
+    stopping rule (`offline_budget`); else one planning interval of wall clock."""
     from eospp.optimizers.budget import Budget
+    from eospp.planners.settings import offline_budget
 
+    if scenario.run.offline:
+        return offline_budget(scenario.planner.preset)
     return scenario.planner.budget or Budget(seconds=scenario.limits.tau)
 
 
