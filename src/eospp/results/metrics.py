@@ -23,6 +23,7 @@ of elevation as well as of heading (in 2D it is |Δheading|, computed as before)
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -581,6 +582,8 @@ def result_summary(result: RunResult) -> dict[str, Any]:
         out["plant_metrics"] = plant_metrics(result)
     if result.steps and result.legs().max() > 0:
         out["legs"] = leg_metrics(result)
+    if result.comms:
+        out["comms"] = json.loads(result.comms)
     out["per_step"] = {
         "sum_distance": result.sum_distance.tolist(),
         "generations": result.generations.tolist(),

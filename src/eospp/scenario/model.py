@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from eospp.comms.model import Comms
 from eospp.observation import Limits, required_separation
 from eospp.planners.settings import PlannerSettings
 from eospp.problem.assignment import AssignmentRule, assign, assign_targets, travel_times
@@ -172,6 +173,8 @@ class Scenario:
     # empty: the single target formation
     waypoints: tuple[Waypoint, ...] = ()
     plant: PlantSettings = PlantSettings()
+    comms: Comms | None = None  # the `[comms]` network a decentralised planner's UAVs
+    # broadcast on (None: none given; every other planner plans centrally and ignores it)
 
     @property
     def size(self) -> int:

@@ -22,6 +22,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from eospp.comms.model import Comms
 from eospp.geometry.distance import cylinder_distance
 from eospp.observation import MAX_MAGNITUDE, Limits, check_limits, required_separation
 from eospp.optimizers.budget import Budget
@@ -328,6 +329,23 @@ def _wind(t: _Table, dims: int = 2) -> Wind:
                 gusts=gusts)
 
 
+def _comms(t: _Table) -> Comms:
+    """`[comms]`: a `preset` (default ideal) and any of its fields overridden."""
+    from eospp.comms.model import CommsPreset, comms_preset
+
+    base = comms_preset(t.string("preset", CommsPreset.IDEAL, choices=tuple(CommsPreset)))
+    values: dict[str, Any] = {}
+    for key in ("rate", "range", "delay", "jitter", "loss"):
+        if t.has(key):
+            values[key] = t.number(key, nonneg=key in ("delay", "jitter", "loss"),
+                                   positive=key in ("rate", "range"))
+    values["reorder"] = _boolean(t, "reorder", base.reorder)
+    try:
+        return replace(base, **values)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
 def _faults(t: _Table) -> Faults:
     dropouts = _each(t.tables("dropouts"), lambda d: Dropout(
         uav=d.integer("uav", minimum=0, required=True),
@@ -545,6 +563,7 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
         run=top.optional("run", _run, d.run),
         planner=top.optional("planner", _planner, d.planner),
         faults=top.optional("faults", _faults, d.faults),
+        comms=top.optional("comms", _comms, None),
         classes=tuple(c if c.max_vertical_speed is not None
                       else replace(c, max_vertical_speed=limits.max_vertical_speed)
                       for c in classes),
@@ -706,7 +725,7 @@ _PARTS = {"start": (Formation, "swarm.start"), "target": (Formation, "swarm.targ
           "limits": (Limits, "limits"), "run": (RunSettings, "run"),
           "planner": (PlannerSettings, "planner"), "faults": (Faults, "faults"),
           "plant": (PlantSettings, "plant")}
-_OPTIONAL_PARTS = {"wind": (Wind, "wind"), "random_obstacles": (RandomObstacles,
+_OPTIONAL_PARTS = {"wind": (Wind, "wind"), "comms": (Comms, "comms"), "random_obstacles": (RandomObstacles,
                                                                 "random_obstacles")}
 _SEQUENCES = {"obstacles": (Obstacle, "obstacles"), "classes": (UAVClass, "swarm.classes"),
               "waypoints": (Waypoint, "swarm.waypoints")}
@@ -764,6 +783,8 @@ def scenario_tables(s: Scenario) -> dict[str, Any]:
                                       "placement": r.placement}
     if s.wind is not None:
         tables["wind"] = _wind_table(s.wind)
+    if s.comms is not None:
+        tables["comms"] = s.comms.table()
     return _plain(tables)
 
 

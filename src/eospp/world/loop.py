@@ -27,6 +27,7 @@ the executed clearance is the distance to the nearer of the two kinds' boundarie
 from __future__ import annotations
 
 import functools
+import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -470,11 +471,13 @@ def _fly(instance: Instance, planner: Planner, *, rng: np.random.Generator | Non
     finally:
         world.close()
     label = getattr(planner, "name", None) or name or type(planner).__name__
-    return run_result(world, records, planner=label, seed=seed, outcome=outcome)
+    statistics = getattr(planner, "comms_statistics", None)
+    comms = json.dumps(statistics()) if callable(statistics) and records else None
+    return run_result(world, records, planner=label, seed=seed, outcome=outcome, comms=comms)
 
 
 def run_result(world: World, records: list[StepRecord], planner: str, seed: int | None,
-               outcome: Outcome | None = None) -> RunResult:
+               outcome: Outcome | None = None, comms: str | None = None) -> RunResult:
     """The run record of `world` from its completed steps' records (outcome: the world's
     unless given, e.g. "interrupted")."""
     instance = world.instance
@@ -514,6 +517,7 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
         plant=world.plant.name,
         max_acceleration=(None if world.limits.dynamics is None
                           else world.limits.dynamics.max_acceleration),
+        comms=comms,
     )
 
 

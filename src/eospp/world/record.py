@@ -156,6 +156,8 @@ class RunResult:
     altitude: float | None = _scalar(float, None, none=-1.0, optional=True)  # m, the height a
     # 2D run flies at (`[plant] altitude`; None: a 3D run, whose z is its own, or an older
     # record)
+    comms: str | None = _scalar(str, None, none="", optional=True)  # a decentralised run:
+    # the network's statistics as a JSON object (None: planned centrally)
 
     @property
     def steps(self) -> int:

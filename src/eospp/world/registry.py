@@ -249,6 +249,16 @@ def _eospp(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Plan
     return eospp_planner(scenario.planner, budget, rng)
 
 
+def _eospp_dec(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
+    from eospp.comms.decentralised import DecentralisedPlanner
+
+    if scenario.limits.dynamics is not None:
+        raise NotApplicable("planner 'eospp-dec' flies eq. (1): its safety argument needs a "
+                            f"UAV that can stop at once, not the [dynamics] of "
+                            f"{scenario.name!r}")
+    return DecentralisedPlanner(scenario.planner, budget, rng, scenario.comms)
+
+
 def _baseline(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
     from eospp.planners.baseline import BaselinePlanner
 
@@ -288,6 +298,8 @@ _BOTH = (2, 3)
 for _name, _factory, _description, _dims, _mixed, _needs in (
     ("eospp", _eospp, "EOSPP: the mixed-integer ES each step (preset guided, paper or fast)",
      _BOTH, True, ()),
+    ("eospp-dec", _eospp_dec, "EOSPP flown decentrally: each UAV plans on what it hears "
+     "over the [comms] network", (2,), False, ()),
     ("baseline", _baseline, "the paper's baseline: one ES plan at t = 0, held", _BOTH,
      True, ()),
     ("orca", _orca(False), "ORCA (RVO2 through pyrvo), continuous speeds", (2,), False,
@@ -309,7 +321,7 @@ for _name, _factory, _description, _dims, _mixed, _needs in (
 ):
     register_planner(_name, _factory, description=_description, dimensions=_dims,
                      mixed_swarms=_mixed, needs=_needs, source="built-in",
-                     parameters=PlannerSettings if _name in ("eospp", "baseline") else None)
+                     parameters=PlannerSettings if _name in ("eospp", "eospp-dec", "baseline") else None)
 
 PLANNER_NAMES = tuple(_REGISTRY)  # the built-ins
 

@@ -1,0 +1,240 @@
+"""The default planner flown decentrally: every UAV plans for itself, from its own state and
+what it has heard of its neighbours, and flies only its own control.
+
+Each step every UAV still flying runs its own instance of the default planner (the
+`[planner]` preset) on its own observation: itself exactly as the world observes it, its
+target, the observed obstacles, and every neighbour as the set of places it can be this
+step, built from the neighbour's newest message. A message says where its sender will be
+at the end of its planning step (`next` at `until`) and nothing after; from then on the
+neighbour can be anywhere within s_max · (t − until) of that point. The step's hard
+constraints keep the UAV's swept motion d_uav clear of that disc as it is at the step's
+end, a static obstacle of radius R = s_max · (now + τ − until) with clearance d_uav.
+
+Safety (eq. 1, no wind): if i's step is feasible, for every t of the step
+|p_i(t) − c_j| ≥ R_j + d_uav ≥ |p_j(t) − c_j| + d_uav, so |p_i(t) − p_j(t)| ≥ d_uav,
+whatever j does. Whichever of a pair keeps clear keeps the pair safe. A UAV whose step is
+infeasible hovers (the tie rule: nobody moves into a space it cannot prove free), so when
+neither can keep clear both stay where they are, as far apart as they were. The reachable
+set never shrinks without a message, so two UAVs that hear nothing of each other still
+each keep clear of the other's; what they know at the start is the agreed start
+formation and the assignment (made once, by the world, for everyone).
+
+The network (`eospp.comms.network.Network`) is emulated in this process with its own
+random stream, so a seed flies the same run every time; `comms_statistics()` is the run
+record's `comms` object.
+"""
+
+from __future__ import annotations
+
+import time
+import numpy as np
+from scipy.spatial import cKDTree
+
+from eospp.comms.message import message_dtype
+from eospp.comms.model import Comms
+from eospp.comms.network import Histogram, Network
+from eospp.observation import Observation, Plan
+from eospp.optimizers.budget import Budget
+from eospp.planners.base import Planner
+from eospp.planners.presets import eospp_planner
+from eospp.planners.settings import PlannerSettings
+
+NEAR_STEPS = 2  # a neighbour's disc is posed when the UAV could touch it within this many
+# steps (the hard constraint needs one; the horizon's rollout sees the next)
+
+
+class DecentralisedPlanner:
+    """Every UAV its own default planner, on what it hears over the `[comms]` network."""
+
+    name = "eospp-dec"
+    dimensions = (2,)
+    mixed_swarms = False
+
+    def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
+                 comms: Comms | None = None) -> None:
+        self.settings = settings
+        self.budget = budget  # each UAV's, per step
+        self.comms = comms if comms is not None else Comms()
+        self._rng = rng
+        self._agents: list[Planner] = []
+        self.assign = getattr(eospp_planner(settings, budget, rng), "assign", None)
+        self.network: Network | None = None
+        self.ages = Histogram()  # s, the age of the newest word from each neighbour in range
+        self.plan_times = Histogram()  # s, each UAV's plan() call
+        self._seq: np.ndarray | None = None
+        self._steps = 0
+        self._tau = 0.0
+
+    # -- knowledge --------------------------------------------------------------------
+
+    def _start(self, observation: Observation) -> None:
+        """What every UAV knows before the first message: the start formation, at rest."""
+        n = int(observation.ids().max()) + 1
+        d = observation.dimension
+        self._size = n
+        streams = self._rng.spawn(n + 1)
+        self.network = Network(self.comms, n, d, streams[0])
+        self._agents = [eospp_planner(self.settings, self.budget, streams[1 + k])
+                        for k in range(n)]
+        start = np.zeros((n, d))
+        start[observation.ids()] = observation.positions
+        self.known = np.broadcast_to(start, (n, n, d)).copy()  # (receiver, sender, D) m
+        self.until = np.zeros((n, n))  # s: sender's motion is known up to this time
+        self.stamp = np.zeros((n, n))  # s: time stamp of the newest word
+        self._seq = np.zeros(n, dtype=np.uint32)
+        self._tau = observation.limits.tau
+
+    def _hear(self, now: float) -> None:
+        """Take in every copy that has arrived by `now`: the newest word of each link."""
+        assert self.network is not None
+        receivers, msgs = self.network.receive(now)
+        if len(msgs) == 0:
+            return
+        senders = msgs["sender"].astype(np.intp)
+        newer = msgs["stamp"] > self.stamp[receivers, senders]
+        receivers, senders, msgs = receivers[newer], senders[newer], msgs[newer]
+        order = np.lexsort((msgs["stamp"], senders, receivers))  # the newest last per link
+        receivers, senders, msgs = receivers[order], senders[order], msgs[order]
+        last = np.ones(len(msgs), dtype=bool)
+        last[:-1] = (receivers[1:] != receivers[:-1]) | (senders[1:] != senders[:-1])
+        r, s, m = receivers[last], senders[last], msgs[last]
+        self.stamp[r, s] = m["stamp"]
+        self.until[r, s] = m["until"]
+        self.known[r, s] = m["next"]
+
+    def neighbour_discs(self, observation: Observation, k: int, now: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """Observed UAV k's neighbours as it knows them this step: disc centres (J, D) m
+        and radii (J,) m, the reachable sets at the step's end of those it could touch
+        within `NEAR_STEPS` steps."""
+        lim = observation.limits
+        ids = observation.ids()
+        me = ids[k]
+        others = np.delete(ids, k)
+        centers = self.known[me, others]
+        radii = lim.s_max * np.maximum(now + lim.tau - self.until[me, others], 0.0)
+        gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
+        near = gap <= NEAR_STEPS * lim.s_max * lim.tau
+        return centers[near], radii[near]
+
+    def own_observation(self, observation: Observation, k: int, now: float) -> Observation:
+        """Observed UAV k's own observation: itself, its target, the obstacles, and its
+        neighbours' reachable sets as static discs kept d_uav clear."""
+        centers, radii = self.neighbour_discs(observation, k, now)
+        lim = observation.limits
+        return Observation(
+            step=observation.step,
+            positions=observation.positions[k:k + 1],
+            targets=observation.targets[k:k + 1],
+            obstacle_centers=np.vstack([observation.obstacle_centers, centers]),
+            obstacle_radii=np.concatenate([observation.obstacle_radii, radii]),
+            obstacle_velocities=np.vstack([observation.obstacle_velocities,
+                                           np.zeros_like(centers)]),
+            obstacle_clearance=np.concatenate([observation.obstacle_clearance,
+                                               np.full(len(radii), lim.d_uav)]),
+            limits=lim, bounds=observation.bounds, uav_ids=observation.ids()[k:k + 1],
+            velocities=observation.velocities[k:k + 1])
+
+    # -- the step ---------------------------------------------------------------------
+
+    def plan(self, observation: Observation) -> Plan:
+        if self.network is None:
+            self._start(observation)
+        assert self.network is not None and self._seq is not None
+        tau = observation.limits.tau
+        now = observation.step * tau
+        self._hear(now)
+        self._record_ages(observation, now)
+        n = len(observation.positions)
+        levels = np.zeros(n, dtype=np.int64)
+        headings = np.zeros(n)
+        speeds = np.zeros(n)
+        feasible = True
+        generations = evaluations = 0
+        times = np.zeros(n)
+        for k, uav in enumerate(observation.ids()):
+            own = self.own_observation(observation, k, now)
+            t0 = time.perf_counter()
+            plan = self._agents[uav].plan(own)
+            times[k] = time.perf_counter() - t0
+            generations += plan.generations
+            evaluations += plan.evaluations
+            headings[k] = plan.headings[0]
+            if plan.feasible:
+                levels[k], speeds[k] = plan.levels[0], plan.speeds[0]
+            else:  # the tie rule: no move into a space it cannot prove free
+                feasible = False
+        self.plan_times.add(times)
+        self._broadcast(observation, now, speeds, headings)
+        self._steps += 1
+        return Plan(levels=levels, headings=headings, speeds=speeds, feasible=feasible,
+                    generations=generations, evaluations=evaluations,
+                    message="" if feasible else "a UAV hovers: no feasible step")
+
+    def _broadcast(self, observation: Observation, now: float, speeds: np.ndarray,
+                   headings: np.ndarray) -> None:
+        """Every UAV's messages of this step: at its send times in [now, now + τ), where
+        it is then by its commanded velocity, and where its step ends."""
+        assert self.network is not None and self._seq is not None
+        tau = observation.limits.tau
+        ids = observation.ids()
+        velocity = speeds[:, None] * np.column_stack([np.cos(headings), np.sin(headings)])
+        rate = self.comms.rate
+        if rate is None:
+            offsets = np.zeros(1)
+        else:
+            first, end = np.ceil(now * rate - 1e-9), np.ceil((now + tau) * rate - 1e-9)
+            offsets = np.arange(first, end) / rate - now
+        listening = np.zeros(self._size, dtype=bool)
+        listening[ids] = True
+        dtype = message_dtype(observation.dimension)
+        for offset in offsets:
+            here = observation.positions + offset * velocity
+            msgs = np.zeros(len(ids), dtype=dtype)
+            msgs["sender"] = ids
+            msgs["seq"] = self._seq[ids]
+            msgs["stamp"] = now + offset
+            msgs["position"] = here
+            msgs["velocity"] = velocity
+            msgs["next"] = observation.positions + tau * velocity
+            msgs["until"] = now + tau
+            msgs["target"] = observation.targets
+            self._seq[ids] += 1
+            everyone = np.zeros((self._size, observation.dimension))
+            everyone[ids] = here
+            self.network.send(msgs, everyone, listening)
+
+    def _record_ages(self, observation: Observation, now: float) -> None:
+        """The age of information: now − the stamp of the newest word each UAV has of each
+        neighbour within radio range (the pairs that could hear each other)."""
+        if now == 0.0 or len(observation.positions) < 2:
+            return
+        ids = observation.ids()
+        rng = self.comms.range
+        if np.isinf(rng):
+            i, j = np.triu_indices(len(ids), k=1)
+        else:
+            pairs = cKDTree(observation.positions).query_pairs(rng, output_type="ndarray")
+            i, j = pairs[:, 0], pairs[:, 1]
+        a, b = ids[i], ids[j]
+        self.ages.add(np.concatenate([now - self.stamp[a, b], now - self.stamp[b, a]]))
+
+    def comms_statistics(self) -> dict[str, object]:
+        """The run record's `comms` object: the network's configuration and counts, the age
+        of information and each UAV's plan time."""
+        assert self.network is not None
+        net = self.network.statistics().to_dict()
+        flight = max(self._steps * self._tau, 1e-12)
+        out: dict[str, object] = {"config": self.comms.table(), **net}
+
+        def ms(h: Histogram, q: float) -> float | None:
+            value = h.percentile(q)
+            return None if value is None else value * 1000.0
+
+        out.update(age_ms_p50=ms(self.ages, 50), age_ms_p99=ms(self.ages, 99),
+                   agent_plan_ms_p50=ms(self.plan_times, 50),
+                   agent_plan_ms_p99=ms(self.plan_times, 99),
+                   messages_per_uav_s=self.network.sent / (self._size * flight),
+                   bytes_per_uav_s=net["bytes_sent"] / (self._size * flight))  # type: ignore[operator]
+        return out
+

@@ -1,0 +1,91 @@
+"""The `[comms]` table: how the UAVs' broadcasts travel, and its named presets.
+
+A message leaves its sender `rate` times a second (None: once a planning step), reaches
+every UAV within `range` m of the sender at the moment it is sent, each copy lost with
+probability `loss`, else delivered after `delay` + U(0, `jitter`) s; without `reorder` the
+copies of one sender to one receiver arrive in the order they were sent (a late one holds
+back the ones behind it), with it each copy arrives on its own delay.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from enum import StrEnum
+
+MAX_RATE = 1000.0  # Hz: above this a planning step of 0.2 s sends 200 messages a UAV
+
+
+@dataclass(frozen=True)
+class Comms:
+    """The network the UAVs broadcast on (the `[comms]` table)."""
+
+    rate: float | None = None  # Hz, broadcasts a second per UAV (None: one each step)
+    range: float = math.inf  # m, no copy reaches a UAV farther from the sender
+    delay: float = 0.0  # s, the fixed part of a copy's delay
+    jitter: float = 0.0  # s, the random part: U(0, jitter) added to `delay`
+    loss: float = 0.0  # probability that a copy within range is lost
+    reorder: bool = False  # copies of one link may overtake each other
+
+    def __post_init__(self) -> None:
+        for name in ("delay", "jitter"):
+            _nonneg(name, getattr(self, name))
+        value = self.range
+        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+            raise ValueError(f"comms.range: must be a number > 0 (inf: everywhere), got "
+                             f"{value!r}")
+        object.__setattr__(self, "range", float(value))
+        loss = self.loss
+        if (isinstance(loss, bool) or not isinstance(loss, int | float)
+                or not 0.0 <= loss < 1.0):
+            raise ValueError(f"comms.loss: must be a probability in [0, 1), got {loss!r}")
+        object.__setattr__(self, "loss", float(loss))
+        if self.rate is not None:
+            rate = self.rate
+            if (isinstance(rate, bool) or not isinstance(rate, int | float)
+                    or not 0.0 < rate <= MAX_RATE):
+                raise ValueError(f"comms.rate: must be a number in (0, {MAX_RATE:g}] Hz, got "
+                                 f"{rate!r}")
+            object.__setattr__(self, "rate", float(rate))
+        if not isinstance(self.reorder, bool):
+            raise ValueError(f"comms.reorder: must be true or false, got {self.reorder!r}")
+
+    def table(self) -> dict[str, object]:
+        """The `[comms]` table of a file that reads back as this (inf range left out)."""
+        out: dict[str, object] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is None or (f.name == "range" and math.isinf(value)):
+                continue
+            out[f.name] = value
+        return out
+
+
+def _nonneg(name: str, value: object) -> None:
+    if (isinstance(value, bool) or not isinstance(value, int | float)
+            or not math.isfinite(value) or value < 0):
+        raise ValueError(f"comms.{name}: must be a finite number >= 0 s, got {value!r}")
+
+
+class CommsPreset(StrEnum):
+    """The named networks of `--comms`."""
+
+    IDEAL = "ideal"  # every message, everywhere, at once
+    WIFI = "wifi"  # 50 m, 20-50 ms, 5 % lost
+    LOSSY = "lossy"  # 15 m, 0.1-0.3 s, 30 % lost, re-ordered
+
+
+PRESETS: dict[CommsPreset, Comms] = {
+    CommsPreset.IDEAL: Comms(),
+    CommsPreset.WIFI: Comms(range=50.0, delay=0.02, jitter=0.03, loss=0.05),
+    CommsPreset.LOSSY: Comms(range=15.0, delay=0.1, jitter=0.2, loss=0.3, reorder=True),
+}
+
+
+def comms_preset(name: str) -> Comms:
+    """The `Comms` of a preset name; ValueError naming the choices."""
+    try:
+        return PRESETS[CommsPreset(name)]
+    except ValueError:
+        raise ValueError(f"comms: unknown preset {name!r} (choose from "
+                         f"{', '.join(CommsPreset)})") from None
