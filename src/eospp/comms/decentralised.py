@@ -17,7 +17,9 @@ infeasible hovers (the tie rule: nobody moves into a space it cannot prove free)
 neither can keep clear both stay where they are, as far apart as they were. The reachable
 set never shrinks without a message, so two UAVs that hear nothing of each other still
 each keep clear of the other's; what they know at the start is the agreed start
-formation and the assignment (made once, by the world, for everyone).
+formation and the assignment (made once, by the world, for everyone). Only a neighbour
+silent for `[comms] forget` s is dropped, taken to be out of range: the argument then
+holds while every neighbour within range is heard at least once in that time.
 
 The network (`eospp.comms.network.Network`) is emulated in this process with its own
 random stream, so a seed flies the same run every time; `comms_statistics()` is the run
@@ -114,7 +116,8 @@ class DecentralisedPlanner:
         centers = self.known[me, others]
         radii = lim.s_max * np.maximum(now + lim.tau - self.until[me, others], 0.0)
         gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
-        near = gap <= NEAR_STEPS * lim.s_max * lim.tau
+        near = (gap <= NEAR_STEPS * lim.s_max * lim.tau) & (
+            now - self.stamp[me, others] <= self.comms.forget)
         return centers[near], radii[near]
 
     def own_observation(self, observation: Observation, k: int, now: float) -> Observation:

@@ -4,7 +4,9 @@ A message leaves its sender `rate` times a second (None: once a planning step), 
 every UAV within `range` m of the sender at the moment it is sent, each copy lost with
 probability `loss`, else delivered after `delay` + U(0, `jitter`) s; without `reorder` the
 copies of one sender to one receiver arrive in the order they were sent (a late one holds
-back the ones behind it), with it each copy arrives on its own delay.
+back the ones behind it), with it each copy arrives on its own delay. A neighbour not
+heard for `forget` s is taken to be out of range and is no longer kept clear of (inf: never;
+then a UAV that cannot hear another keeps clear of all the places it could have reached).
 """
 
 from __future__ import annotations
@@ -26,15 +28,14 @@ class Comms:
     jitter: float = 0.0  # s, the random part: U(0, jitter) added to `delay`
     loss: float = 0.0  # probability that a copy within range is lost
     reorder: bool = False  # copies of one link may overtake each other
+    forget: float = math.inf  # s, a neighbour silent this long is taken to be out of range
 
     def __post_init__(self) -> None:
         for name in ("delay", "jitter"):
             _nonneg(name, getattr(self, name))
-        value = self.range
-        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-            raise ValueError(f"comms.range: must be a number > 0 (inf: everywhere), got "
-                             f"{value!r}")
-        object.__setattr__(self, "range", float(value))
+        for name in ("range", "forget"):
+            _positive(name, getattr(self, name))
+            object.__setattr__(self, name, float(getattr(self, name)))
         loss = self.loss
         if (isinstance(loss, bool) or not isinstance(loss, int | float)
                 or not 0.0 <= loss < 1.0):
@@ -55,10 +56,15 @@ class Comms:
         out: dict[str, object] = {}
         for f in fields(self):
             value = getattr(self, f.name)
-            if value is None or (f.name == "range" and math.isinf(value)):
+            if value is None or (f.name in ("range", "forget") and math.isinf(value)):
                 continue
             out[f.name] = value
         return out
+
+
+def _positive(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+        raise ValueError(f"comms.{name}: must be a number > 0 (inf: none), got {value!r}")
 
 
 def _nonneg(name: str, value: object) -> None:
@@ -72,13 +78,14 @@ class CommsPreset(StrEnum):
 
     IDEAL = "ideal"  # every message, everywhere, at once
     WIFI = "wifi"  # 50 m, 20-50 ms, 5 % lost
-    LOSSY = "lossy"  # 15 m, 0.1-0.3 s, 30 % lost, re-ordered
+    LOSSY = "lossy"  # 15 m, 0.1-0.3 s, 30 % lost, re-ordered, silent 2 s: out of range
 
 
 PRESETS: dict[CommsPreset, Comms] = {
     CommsPreset.IDEAL: Comms(),
     CommsPreset.WIFI: Comms(range=50.0, delay=0.02, jitter=0.03, loss=0.05),
-    CommsPreset.LOSSY: Comms(range=15.0, delay=0.1, jitter=0.2, loss=0.3, reorder=True),
+    CommsPreset.LOSSY: Comms(range=15.0, delay=0.1, jitter=0.2, loss=0.3, reorder=True,
+                             forget=2.0),
 }
 
 

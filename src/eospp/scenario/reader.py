@@ -335,10 +335,10 @@ def _comms(t: _Table) -> Comms:
 
     base = comms_preset(t.string("preset", CommsPreset.IDEAL, choices=tuple(CommsPreset)))
     values: dict[str, Any] = {}
-    for key in ("rate", "range", "delay", "jitter", "loss"):
+    for key in ("rate", "range", "delay", "jitter", "loss", "forget"):
         if t.has(key):
             values[key] = t.number(key, nonneg=key in ("delay", "jitter", "loss"),
-                                   positive=key in ("rate", "range"))
+                                   positive=key in ("rate", "range", "forget"))
     values["reorder"] = _boolean(t, "reorder", base.reorder)
     try:
         return replace(base, **values)
