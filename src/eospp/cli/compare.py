@@ -12,9 +12,11 @@ from eospp.cli.options import (
     EXIT_INTERRUPTED,
     EXIT_OK,
     UsageError,
+    add_comms_option,
     add_sweep_options,
     command_line,
     sweep_options,
+    with_comms,
 )
 from eospp.results.text import counted
 
@@ -40,6 +42,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--scenarios", default=",".join(DEFAULT_SCENARIOS), metavar="LIST",
                    help="comma-separated built-in names or TOML files (default "
                         f"{','.join(DEFAULT_SCENARIOS)})")
+    add_comms_option(p)
     add_sweep_options(p, out="comparison")
     p.set_defaults(func=cmd_compare)
     return p
@@ -60,7 +63,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     planners = parse_list(args.planners, "planners")
     try:
-        scenarios = load_scenarios(parse_list(args.scenarios, "scenarios"))
+        scenarios = [with_comms(s, args)
+                     for s in load_scenarios(parse_list(args.scenarios, "scenarios"))]
     except ScenarioError as exc:
         raise UsageError(f"--scenarios: {exc}") from None
     if len({s.name for s in scenarios}) != len(scenarios):

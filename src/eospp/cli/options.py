@@ -81,6 +81,27 @@ def budget_from_args(args: argparse.Namespace) -> Any:  # Budget | None
     return None
 
 
+def add_comms_option(p: argparse.ArgumentParser) -> None:
+    """--comms PRESET: the network a decentralised planner (eospp-dec) flies on."""
+    from eospp.comms.model import CommsPreset
+
+    p.add_argument("--comms", choices=tuple(CommsPreset),
+                   help="the [comms] network of eospp-dec, replacing the scenario's: ideal "
+                        "(every message at once), wifi (50 m, 20-50 ms, 5 %% lost), lossy "
+                        "(15 m, 0.1-0.3 s, 30 %% lost, re-ordered); docs/decentralised.md")
+
+
+def with_comms(scenario: Any, args: argparse.Namespace) -> Any:  # Scenario
+    """The scenario with the --comms preset as its [comms] table (unchanged without)."""
+    if getattr(args, "comms", None) is None:
+        return scenario
+    from dataclasses import replace
+
+    from eospp.comms.model import comms_preset
+
+    return replace(scenario, comms=comms_preset(args.comms))
+
+
 def check_out_dir(out: str | None, folders: tuple[str, ...] = ()) -> Path | None:
     """The --out folder, created and tried with a file before any work, so a bad folder
     costs no flight; `folders`: the subfolders the command writes into, each of which must

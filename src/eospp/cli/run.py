@@ -13,10 +13,12 @@ from eospp.cli.options import (
     EXIT_OK,
     UsageError,
     add_budget_options,
+    add_comms_option,
     budget_from_args,
     check_out_dir,
     nonneg_int,
     terminal_safe,
+    with_comms,
 )
 from eospp.results.text import counted
 
@@ -35,6 +37,10 @@ def add_parser(sub: Any) -> None:
     run.add_argument("--planner", default="eospp", metavar="NAME",
                      help=f"{', '.join(PLANNER_NAMES)}, a plug-in, or module:Class "
                           "(eospp planners; default eospp)")
+    run.add_argument("--decentralised", action="store_true",
+                     help="fly the eospp planner decentrally (planner eospp-dec): every UAV "
+                          "plans for itself on what it hears over the [comms] network")
+    add_comms_option(run)
     run.add_argument("--seed", type=nonneg_int, default=0, metavar="S")
     add_budget_options(run)
     run.add_argument("--collision-check", choices=tuple(CollisionCheck),
@@ -100,11 +106,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     from eospp.world.loop import run
     from eospp.world.registry import default_budget, lookup
 
+    if args.decentralised:
+        if args.planner not in ("eospp", "eospp-dec"):
+            raise UsageError(f"--decentralised flies the eospp planner, not {args.planner!r}")
+        args.planner = "eospp-dec"
     try:
         lookup(args.planner)
     except ValueError as exc:
         raise UsageError(f"--planner: {exc}") from None
-    scenario = _scenario_from_args(args)
+    scenario = with_comms(_scenario_from_args(args), args)
     if args.collision_check:
         scenario = scenario.with_planner(collision_check=args.collision_check)
     if args.preset:

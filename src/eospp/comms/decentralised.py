@@ -29,6 +29,7 @@ record's `comms` object.
 from __future__ import annotations
 
 import time
+
 import numpy as np
 from scipy.spatial import cKDTree
 

@@ -725,8 +725,8 @@ _PARTS = {"start": (Formation, "swarm.start"), "target": (Formation, "swarm.targ
           "limits": (Limits, "limits"), "run": (RunSettings, "run"),
           "planner": (PlannerSettings, "planner"), "faults": (Faults, "faults"),
           "plant": (PlantSettings, "plant")}
-_OPTIONAL_PARTS = {"wind": (Wind, "wind"), "comms": (Comms, "comms"), "random_obstacles": (RandomObstacles,
-                                                                "random_obstacles")}
+_OPTIONAL_PARTS = {"wind": (Wind, "wind"), "comms": (Comms, "comms"),
+                   "random_obstacles": (RandomObstacles, "random_obstacles")}
 _SEQUENCES = {"obstacles": (Obstacle, "obstacles"), "classes": (UAVClass, "swarm.classes"),
               "waypoints": (Waypoint, "swarm.waypoints")}
 

@@ -59,6 +59,7 @@ class PlannerEntry:
     extra: str = PEER_EXTRA  # how to install them
     source: str = "built-in"  # built-in, registered, a plug-in's distribution, or module:name
     parameters: type | None = None  # a dataclass whose fields are its scenario parameters
+    kinematic: bool = False  # flies eq. (1) only: not a scenario with [dynamics]
 
     def missing(self) -> str | None:
         """The first module of `needs` that cannot be found, else None (nothing imported)."""
@@ -83,6 +84,10 @@ class PlannerEntry:
         if scenario.classes and not self.mixed_swarms:
             return (f"planner {self.name!r} does not support mixed swarms (per-UAV speed "
                     "levels)")
+        if self.kinematic and scenario.limits.dynamics is not None:
+            return (f"planner {self.name!r} flies eq. (1) only (its safety argument needs a "
+                    f"UAV that stops at once): not applicable to the [dynamics] of "
+                    f"{scenario.name!r}")
         return None
 
 
@@ -93,8 +98,8 @@ _PLUGINS_LOADED = False
 def register_planner(name: str, factory: Factory, *, description: str = "",
                      dimensions: tuple[int, ...] = (2,), mixed_swarms: bool = False,
                      needs: tuple[str, ...] = (), extra: str = PEER_EXTRA,
-                     source: str = "registered", parameters: type | None = None
-                     ) -> PlannerEntry:
+                     source: str = "registered", parameters: type | None = None,
+                     kinematic: bool = False) -> PlannerEntry:
     """Make `name` a planner of this process (`eospp.run`, `simulate`, the environments;
     not a sweep's worker processes: those need a plug-in or `module:Class`); returns its
     entry. A name of the built-ins or one
@@ -109,7 +114,7 @@ def register_planner(name: str, factory: Factory, *, description: str = "",
     entry = PlannerEntry(name=name, factory=factory, description=description,
                          dimensions=_dimensions(name, dimensions), mixed_swarms=bool(mixed_swarms),
                          needs=tuple(needs), extra=extra, source=source,
-                         parameters=parameters)
+                         parameters=parameters, kinematic=kinematic)
     _REGISTRY[name] = entry
     return entry
 
@@ -252,10 +257,6 @@ def _eospp(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Plan
 def _eospp_dec(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
     from eospp.comms.decentralised import DecentralisedPlanner
 
-    if scenario.limits.dynamics is not None:
-        raise NotApplicable("planner 'eospp-dec' flies eq. (1): its safety argument needs a "
-                            f"UAV that can stop at once, not the [dynamics] of "
-                            f"{scenario.name!r}")
     return DecentralisedPlanner(scenario.planner, budget, rng, scenario.comms)
 
 
@@ -321,7 +322,9 @@ for _name, _factory, _description, _dims, _mixed, _needs in (
 ):
     register_planner(_name, _factory, description=_description, dimensions=_dims,
                      mixed_swarms=_mixed, needs=_needs, source="built-in",
-                     parameters=PlannerSettings if _name in ("eospp", "eospp-dec", "baseline") else None)
+                     parameters=(PlannerSettings if _name in ("eospp", "eospp-dec", "baseline")
+                                 else None),
+                     kinematic=_name == "eospp-dec")
 
 PLANNER_NAMES = tuple(_REGISTRY)  # the built-ins
 
