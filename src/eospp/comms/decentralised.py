@@ -70,7 +70,7 @@ class DecentralisedPlanner:
 
     # -- knowledge --------------------------------------------------------------------
 
-    def _start(self, observation: Observation) -> None:
+    def start(self, observation: Observation) -> None:
         """What every UAV knows before the first message: the start formation, at rest."""
         n = int(observation.ids().max()) + 1
         d = observation.dimension
@@ -87,7 +87,7 @@ class DecentralisedPlanner:
         self._seq = np.zeros(n, dtype=np.uint32)
         self._tau = observation.limits.tau
 
-    def _hear(self, now: float) -> None:
+    def hear(self, now: float) -> None:
         """Take in every copy that has arrived by `now`: the newest word of each link."""
         assert self.network is not None
         receivers, msgs = self.network.receive(now)
@@ -105,17 +105,24 @@ class DecentralisedPlanner:
         self.until[r, s] = m["until"]
         self.known[r, s] = m["next"]
 
+    def reachable(self, me: int, others: np.ndarray, now: float, tau: float,
+                  s_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """Where UAV `me` knows each of `others` ((J,) int) can be by now + τ: disc centres
+        (J, D) m and radii (J,) m, s_max · (now + τ − until) around the newest word's
+        planned end of step."""
+        centers = self.known[me, others]
+        return centers, s_max * np.maximum(now + tau - self.until[me, others], 0.0)
+
     def neighbour_discs(self, observation: Observation, k: int, now: float
                         ) -> tuple[np.ndarray, np.ndarray]:
         """Observed UAV k's neighbours as it knows them this step: disc centres (J, D) m
         and radii (J,) m, the reachable sets at the step's end of those it could touch
-        within `NEAR_STEPS` steps."""
+        within `NEAR_STEPS` steps and heard within `forget` s."""
         lim = observation.limits
         ids = observation.ids()
         me = ids[k]
         others = np.delete(ids, k)
-        centers = self.known[me, others]
-        radii = lim.s_max * np.maximum(now + lim.tau - self.until[me, others], 0.0)
+        centers, radii = self.reachable(me, others, now, lim.tau, lim.s_max)
         gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
         near = (gap <= NEAR_STEPS * lim.s_max * lim.tau) & (
             now - self.stamp[me, others] <= self.comms.forget)
@@ -143,11 +150,11 @@ class DecentralisedPlanner:
 
     def plan(self, observation: Observation) -> Plan:
         if self.network is None:
-            self._start(observation)
+            self.start(observation)
         assert self.network is not None and self._seq is not None
         tau = observation.limits.tau
         now = observation.step * tau
-        self._hear(now)
+        self.hear(now)
         self._record_ages(observation, now)
         n = len(observation.positions)
         levels = np.zeros(n, dtype=np.int64)
@@ -169,20 +176,20 @@ class DecentralisedPlanner:
             else:  # the tie rule: no move into a space it cannot prove free
                 feasible = False
         self.plan_times.add(times)
-        self._broadcast(observation, now, speeds, headings)
+        joint = Plan(levels=levels, headings=headings, speeds=speeds, feasible=feasible,
+                     generations=generations, evaluations=evaluations,
+                     message="" if feasible else "a UAV hovers: no feasible step")
+        self.broadcast(observation, now, joint.velocities)
         self._steps += 1
-        return Plan(levels=levels, headings=headings, speeds=speeds, feasible=feasible,
-                    generations=generations, evaluations=evaluations,
-                    message="" if feasible else "a UAV hovers: no feasible step")
+        return joint
 
-    def _broadcast(self, observation: Observation, now: float, speeds: np.ndarray,
-                   headings: np.ndarray) -> None:
+    def broadcast(self, observation: Observation, now: float, velocity: np.ndarray) -> None:
         """Every UAV's messages of this step: at its send times in [now, now + τ), where
-        it is then by its commanded velocity, and where its step ends."""
+        it is then by its commanded velocity ((N, D) m/s, observation order), and where its
+        step ends."""
         assert self.network is not None and self._seq is not None
         tau = observation.limits.tau
         ids = observation.ids()
-        velocity = speeds[:, None] * np.column_stack([np.cos(headings), np.sin(headings)])
         rate = self.comms.rate
         if rate is None:
             offsets = np.zeros(1)

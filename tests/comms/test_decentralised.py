@@ -1,0 +1,171 @@
+"""The decentralised planner: its reachable sets hold the truth, two UAVs that hear
+nothing of each other never collide, and `[comms]` changes no centralised run."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from eospp.comms.decentralised import DecentralisedPlanner
+from eospp.comms.model import Comms, comms_preset
+from eospp.observation import Limits, Observation
+from eospp.optimizers.budget import Budget
+from eospp.planners.settings import PlannerSettings
+from eospp.results.metrics import compute_metrics, result_summary
+from eospp.scenario import builtin_scenario, parse_scenario
+from eospp.world.loop import run
+
+LIMITS = Limits()
+BOUNDS = np.array([[-200.0, 200.0], [-200.0, 200.0]])
+
+
+def _observation(step: int, positions: np.ndarray) -> Observation:
+    return Observation(step=step, positions=positions, targets=positions,
+                       obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
+                       obstacle_velocities=np.zeros((0, 2)), obstacle_clearance=np.zeros(0),
+                       limits=LIMITS, bounds=BOUNDS)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(delay=st.floats(0.0, 0.6), jitter=st.floats(0.0, 0.6), loss=st.floats(0.0, 0.95),
+       reorder=st.booleans(), rate=st.sampled_from([None, 2.0, 5.0, 10.0, 20.0]),
+       steps=st.integers(1, 25), seed=st.integers(0, 2**32 - 1),
+       speeds=st.lists(st.floats(0.0, LIMITS.s_max), min_size=26, max_size=26),
+       headings=st.lists(st.floats(0.0, 2 * math.pi), min_size=26, max_size=26))
+def test_the_reachable_set_holds_every_position_the_messages_allow(
+        delay: float, jitter: float, loss: float, reorder: bool, rate: float | None,
+        steps: int, seed: int, speeds: list[float], headings: list[float]) -> None:
+    """UAV 1 flies any commands of at most s_max, UAV 0 hears what the network delivers;
+    at step K UAV 0's disc of UAV 1 contains UAV 1 at every instant of step K, for every
+    command UAV 1 may choose then (the farthest: s_max straight away from the centre)."""
+    comms = Comms(rate=rate, delay=delay, jitter=jitter, loss=loss, reorder=reorder)
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=1),
+                                   np.random.default_rng(seed), comms)
+    positions = np.array([[0.0, 0.0], [3.0, 4.0]])
+    planner.start(_observation(0, positions))
+    for k in range(steps):
+        obs = _observation(k, positions.copy())
+        planner.hear(k * LIMITS.tau)
+        velocity = np.array([[0.0, 0.0], [speeds[k] * math.cos(headings[k]),
+                                          speeds[k] * math.sin(headings[k])]])
+        planner.broadcast(obs, k * LIMITS.tau, velocity)
+        positions[1] += LIMITS.tau * velocity[1]
+    now = steps * LIMITS.tau
+    planner.hear(now)
+    centers, radii = planner.reachable(0, np.array([1]), now, LIMITS.tau, LIMITS.s_max)
+    farthest = np.linalg.norm(positions[1] - centers[0]) + LIMITS.s_max * LIMITS.tau
+    assert farthest <= radii[0] + 1e-9
+
+
+def _duel(start: list[list[float]], target: list[list[float]], comms: str,
+          max_steps: int = 120) -> str:
+    return f"""
+name = "duel"
+[swarm]
+start = {{ kind = "points", points = {start} }}
+target = {{ kind = "points", points = {target} }}
+assignment = "fixed"
+[run]
+max_steps = {max_steps}
+[comms]
+{comms}
+"""
+
+
+DEAF = "loss = 0.999999"  # every copy lost (the test checks that none arrived)
+DUELS = {
+    "head-on": ([[10.0, 30.0], [50.0, 30.0]], [[50.0, 30.0], [10.0, 30.0]]),
+    "head-on, lanes 1 m apart": ([[10.0, 30.0], [50.0, 31.0]], [[50.0, 30.0], [10.0, 31.0]]),
+    "crossing": ([[10.0, 30.0], [30.0, 10.0]], [[50.0, 30.0], [30.0, 50.0]]),
+    "overtaking into a hover": ([[10.0, 30.0], [20.0, 30.0]], [[50.0, 30.0], [22.0, 30.0]]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(DUELS))
+def test_two_uavs_that_lose_every_message_never_collide(case: str) -> None:
+    start, target = DUELS[case]
+    scenario = parse_scenario(_duel(start, target, DEAF))
+    result = run(scenario, "eospp-dec", seed=1, budget=Budget(generations=4))
+    stats = json.loads(result.comms)
+    assert stats["copies"] > 0 and stats["delivered"] == 0
+    assert result.outcome != "collision"
+    assert compute_metrics(result).safety_violations == 0
+    assert result.min_separation.min() >= scenario.limits.d_uav - 1e-9
+
+
+@pytest.mark.parametrize("case", ["head-on", "crossing"])
+def test_two_uavs_that_hear_each_other_pass(case: str) -> None:
+    start, target = DUELS[case]
+    scenario = parse_scenario(_duel(start, target, 'preset = "wifi"', max_steps=200))
+    result = run(scenario, "eospp-dec", seed=1, budget=Budget(generations=4))
+    assert result.success
+    assert compute_metrics(result).safety_violations == 0
+
+
+def test_the_same_seed_flies_the_same_decentralised_run() -> None:
+    scenario = dataclasses.replace(builtin_scenario("swap"), comms=comms_preset("lossy"),
+                                   run=dataclasses.replace(builtin_scenario("swap").run,
+                                                           max_steps=25))
+    a = run(scenario, "eospp-dec", seed=4, budget=Budget(generations=3))
+    b = run(scenario, "eospp-dec", seed=4, budget=Budget(generations=3))
+    assert np.array_equal(a.positions, b.positions)
+    stats_a, stats_b = json.loads(a.comms), json.loads(b.comms)
+    for key in ("sent", "copies", "delivered", "dropped", "out_of_order", "age_ms_p50"):
+        assert stats_a[key] == stats_b[key]
+    summary = result_summary(a)
+    assert summary["comms"]["sent"] == 25 * 10  # one broadcast a UAV a step
+    assert summary["comms"]["config"] == comms_preset("lossy").table()
+
+
+def test_a_comms_table_changes_no_centralised_run() -> None:
+    """[comms] configures eospp-dec only: the centralised planner flies bit for bit as
+    without it, and its record has no comms object."""
+    base = builtin_scenario("calm").with_planner(preset="paper")
+    base = dataclasses.replace(base, run=dataclasses.replace(base.run, max_steps=12))
+    with_comms = dataclasses.replace(base, comms=comms_preset("lossy"))
+    a = run(base, "eospp", seed=2, budget=Budget(generations=5))
+    b = run(with_comms, "eospp", seed=2, budget=Budget(generations=5))
+    assert np.array_equal(a.positions, b.positions)
+    assert np.array_equal(a.headings, b.headings)
+    assert a.comms is None and b.comms is None
+    assert "comms" not in result_summary(a)
+
+
+def test_the_comms_table_reads_presets_and_overrides() -> None:
+    s = parse_scenario('[comms]\npreset = "lossy"\nloss = 0.1\nrate = 10.0\n')
+    assert s.comms == dataclasses.replace(comms_preset("lossy"), loss=0.1, rate=10.0)
+    assert parse_scenario("").comms is None
+    assert parse_scenario("[comms]\n").comms == Comms()
+    for text, field in (("loss = 1.0", "comms.loss"), ("range = 0", "comms.range"),
+                        ("preset = 'lte'", "comms.preset"), ("ttl = 3", "comms.ttl"),
+                        ("reorder = 1", "comms.reorder")):
+        with pytest.raises(ValueError, match=field):
+            parse_scenario(f"[comms]\n{text}\n")
+
+
+def test_eospp_dec_does_not_fly_acceleration_limits() -> None:
+    from eospp.world.registry import applicable
+
+    assert applicable("eospp-dec", builtin_scenario("calm"))
+    assert not applicable("eospp-dec", builtin_scenario("accel-wind"))
+
+
+def test_a_uav_that_cannot_prove_its_step_free_hovers() -> None:
+    """Two UAVs 1.6 m apart at the start: each one's disc of the other (radius s_max τ)
+    leaves no step clear of d_uav, so both hover and say so."""
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
+                                   np.random.default_rng(0), Comms())
+    obs = _observation(0, np.array([[0.0, 0.0], [1.6, 0.0]]))
+    obs = dataclasses.replace(obs, targets=np.array([[20.0, 0.0], [-20.0, 0.0]]))
+    plan = planner.plan(obs)
+    assert not plan.feasible
+    assert (plan.speeds == 0.0).all() and (plan.levels == 0).all()
+    far = dataclasses.replace(obs, positions=np.array([[0.0, 0.0], [5.0, 0.0]]))
+    assert DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
+                                np.random.default_rng(0), Comms()).plan(far).speeds.max() > 0
