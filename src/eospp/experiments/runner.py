@@ -165,12 +165,14 @@ def make_specs(scenarios: Sequence[Scenario], planners: Sequence[str], root_seed
                runs: int, budget: Budget | None = None) -> SpecGrid:
     """The full factorial sweep: every scenario × planner × one of `runs` seeds, less the
     pairs whose planner does not fly the scenario (a 2D-only planner on a 3D scenario, a
-    mixed swarm for a planner without classes: `world.registry.applicable`; `eospp compare`
+    mixed swarm for a planner without classes, acceleration limits for one that flies eq.
+    (1) only: `world.registry.applicable`; `eospp compare`
     reports them as n/a)."""
     from eospp.world.registry import applicable
 
     cells = tuple((sc, planner) for sc in scenarios for planner in planners
-                  if (sc.dimensions == 2 and not sc.classes) or applicable(planner, sc))
+                  if (sc.dimensions == 2 and not sc.classes and sc.limits.dynamics is None)
+                  or applicable(planner, sc))
     return SpecGrid(cells, runs, root_seed, budget)
 
 
