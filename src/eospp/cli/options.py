@@ -85,7 +85,7 @@ def add_comms_option(p: argparse.ArgumentParser) -> None:
     """--comms PRESET: the network a decentralised planner (eospp-dec) flies on."""
     from eospp.comms.model import CommsPreset
 
-    p.add_argument("--comms", choices=tuple(CommsPreset),
+    p.add_argument("--comms", choices=[str(c) for c in CommsPreset],
                    help="the [comms] network of eospp-dec, replacing the scenario's: ideal "
                         "(every message at once), wifi (50 m, 20-50 ms, 5 %% lost), lossy "
                         "(15 m, 0.1-0.3 s, 30 %% lost, re-ordered); docs/decentralised.md")
