@@ -88,9 +88,13 @@ class DecentralisedPlanner:
         self._tau = observation.limits.tau
 
     def hear(self, now: float) -> None:
-        """Take in every copy that has arrived by `now`: the newest word of each link."""
+        """Take in every copy the emulated network has delivered by `now`."""
         assert self.network is not None
-        receivers, msgs = self.network.receive(now)
+        self.take(*self.network.receive(now))
+
+    def take(self, receivers: np.ndarray, msgs: np.ndarray) -> None:
+        """Keep the newest word of each link among `msgs` ((R,) messages, received by
+        (R,) UAVs) and what was known before."""
         if len(msgs) == 0:
             return
         senders = msgs["sender"].astype(np.intp)
@@ -113,25 +117,27 @@ class DecentralisedPlanner:
         centers = self.known[me, others]
         return centers, s_max * np.maximum(now + tau - self.until[me, others], 0.0)
 
-    def neighbour_discs(self, observation: Observation, k: int, now: float
-                        ) -> tuple[np.ndarray, np.ndarray]:
+    def neighbour_discs(self, observation: Observation, k: int, now: float,
+                        others: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Observed UAV k's neighbours as it knows them this step: disc centres (J, D) m
         and radii (J,) m, the reachable sets at the step's end of those it could touch
-        within `NEAR_STEPS` steps and heard within `forget` s."""
+        within `NEAR_STEPS` steps and heard within `forget` s; `others`: the ids of the
+        other UAVs flying (None: the observation's others)."""
         lim = observation.limits
         ids = observation.ids()
         me = ids[k]
-        others = np.delete(ids, k)
+        others = np.delete(ids, k) if others is None else others
         centers, radii = self.reachable(me, others, now, lim.tau, lim.s_max)
         gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
         near = (gap <= NEAR_STEPS * lim.s_max * lim.tau) & (
             now - self.stamp[me, others] <= self.comms.forget)
         return centers[near], radii[near]
 
-    def own_observation(self, observation: Observation, k: int, now: float) -> Observation:
+    def own_observation(self, observation: Observation, k: int, now: float,
+                        others: np.ndarray | None = None) -> Observation:
         """Observed UAV k's own observation: itself, its target, the obstacles, and its
         neighbours' reachable sets as static discs kept d_uav clear."""
-        centers, radii = self.neighbour_discs(observation, k, now)
+        centers, radii = self.neighbour_discs(observation, k, now, others)
         lim = observation.limits
         return Observation(
             step=observation.step,
@@ -163,18 +169,12 @@ class DecentralisedPlanner:
         feasible = True
         generations = evaluations = 0
         times = np.zeros(n)
-        for k, uav in enumerate(observation.ids()):
-            own = self.own_observation(observation, k, now)
-            t0 = time.perf_counter()
-            plan = self._agents[uav].plan(own)
-            times[k] = time.perf_counter() - t0
-            generations += plan.generations
-            evaluations += plan.evaluations
-            headings[k] = plan.headings[0]
-            if plan.feasible:
-                levels[k], speeds[k] = plan.levels[0], plan.speeds[0]
-            else:  # the tie rule: no move into a space it cannot prove free
-                feasible = False
+        for k in range(n):
+            own, times[k] = self.plan_one(observation, k, now)
+            generations += own.generations
+            evaluations += own.evaluations
+            levels[k], headings[k], speeds[k] = own.levels[0], own.headings[0], own.speeds[0]
+            feasible &= own.feasible
         self.plan_times.add(times)
         joint = Plan(levels=levels, headings=headings, speeds=speeds, feasible=feasible,
                      generations=generations, evaluations=evaluations,
@@ -183,37 +183,60 @@ class DecentralisedPlanner:
         self._steps += 1
         return joint
 
+    def plan_one(self, observation: Observation, k: int, now: float,
+                 others: np.ndarray | None = None) -> tuple[Plan, float]:
+        """Observed UAV k's own plan for the step (hover when it is infeasible: the tie
+        rule, no move into a space it cannot prove free) and its plan time, s."""
+        own = self.own_observation(observation, k, now, others)
+        t0 = time.perf_counter()
+        plan = self._agents[int(observation.ids()[k])].plan(own)
+        seconds = time.perf_counter() - t0
+        if not plan.feasible:
+            plan = Plan(levels=np.zeros(1, dtype=np.int64), headings=plan.headings[:1],
+                        speeds=np.zeros(1), feasible=False, generations=plan.generations,
+                        evaluations=plan.evaluations, message=plan.message)
+        return plan, seconds
+
     def broadcast(self, observation: Observation, now: float, velocity: np.ndarray) -> None:
-        """Every UAV's messages of this step: at its send times in [now, now + τ), where
-        it is then by its commanded velocity ((N, D) m/s, observation order), and where its
-        step ends."""
-        assert self.network is not None and self._seq is not None
-        tau = observation.limits.tau
+        """Every UAV's messages of this step onto the emulated network, at its send times
+        in [now, now + τ) (`send_offsets`); velocity: (N, D) m/s, each one's command."""
+        assert self.network is not None
         ids = observation.ids()
-        rate = self.comms.rate
-        if rate is None:
-            offsets = np.zeros(1)
-        else:
-            first, end = np.ceil(now * rate - 1e-9), np.ceil((now + tau) * rate - 1e-9)
-            offsets = np.arange(first, end) / rate - now
         listening = np.zeros(self._size, dtype=bool)
         listening[ids] = True
-        dtype = message_dtype(observation.dimension)
-        for offset in offsets:
-            here = observation.positions + offset * velocity
-            msgs = np.zeros(len(ids), dtype=dtype)
-            msgs["sender"] = ids
-            msgs["seq"] = self._seq[ids]
-            msgs["stamp"] = now + offset
-            msgs["position"] = here
-            msgs["velocity"] = velocity
-            msgs["next"] = observation.positions + tau * velocity
-            msgs["until"] = now + tau
-            msgs["target"] = observation.targets
-            self._seq[ids] += 1
+        for offset in self.send_offsets(now, observation.limits.tau):
+            msgs = self.messages(observation, now, velocity, offset)
             everyone = np.zeros((self._size, observation.dimension))
-            everyone[ids] = here
+            everyone[ids] = msgs["position"]
             self.network.send(msgs, everyone, listening)
+
+    def send_offsets(self, now: float, tau: float) -> np.ndarray:
+        """s after `now`: when the UAVs broadcast within the step (`[comms] rate`; once, at
+        its start, without one)."""
+        rate = self.comms.rate
+        if rate is None:
+            return np.zeros(1)
+        first, end = np.ceil(now * rate - 1e-9), np.ceil((now + tau) * rate - 1e-9)
+        return np.arange(first, end) / rate - now
+
+    def messages(self, observation: Observation, now: float, velocity: np.ndarray,
+                 offset: float) -> np.ndarray:
+        """The observed UAVs' messages sent `offset` s into the step: where each is then by
+        its commanded velocity ((N, D) m/s), and where its step ends; numbered on."""
+        assert self._seq is not None
+        tau = observation.limits.tau
+        ids = observation.ids()
+        msgs = np.zeros(len(ids), dtype=message_dtype(observation.dimension))
+        msgs["sender"] = ids
+        msgs["seq"] = self._seq[ids]
+        msgs["stamp"] = now + offset
+        msgs["position"] = observation.positions + offset * velocity
+        msgs["velocity"] = velocity
+        msgs["next"] = observation.positions + tau * velocity
+        msgs["until"] = now + tau
+        msgs["target"] = observation.targets
+        self._seq[ids] += 1
+        return msgs
 
     def _record_ages(self, observation: Observation, now: float) -> None:
         """The age of information: now − the stamp of the newest word each UAV has of each

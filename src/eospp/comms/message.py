@@ -3,7 +3,8 @@
 Each message says who sent it, which one it is (a sequence number per sender) and when
 (its time stamp, s of flight time), where the sender is then, the velocity it flies the
 rest of its planning step with, where that step ends (`next`, reached at `until`) and the
-target it flies to. `encode` and `decode` are the wire format (little-endian, no padding).
+target it flies to; between processes, also the sender's wall clock as it left.
+`encode` and `decode` are the wire format (little-endian, no padding).
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ def message_dtype(dimension: int) -> np.dtype:
                      ("velocity", vector),  # m/s, commanded until `until`
                      ("next", vector),  # m, the planned position at `until`
                      ("until", "<f8"),  # s, the end of the sender's planning step
-                     ("target", vector)])  # m, the sender's assigned target
+                     ("target", vector),  # m, the sender's assigned target
+                     ("wall", "<f8")])  # s, the sender's clock (time.time) as it left, for
+    # the one-way latency between processes (0 in the emulator)
 
 
 def encode(messages: np.ndarray) -> bytes:
