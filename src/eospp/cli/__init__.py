@@ -36,7 +36,8 @@ EXIT_OUTPUT = 1  # standard output could not be written (a full disk), not bad i
 
 #: The commands, in the order `eospp --help` lists them: each a module of this package with
 #: `HELP` (its one line there) and `add_parser(sub)`.
-COMMANDS = ("run", "animate", "bench", "scenarios", "planners", "reproduce", "compare")
+COMMANDS = ("run", "fly", "agent", "animate", "bench", "scenarios", "planners", "reproduce",
+            "compare")
 
 
 def build_parser(argv: Sequence[str] | None = None) -> CliParser:

@@ -31,9 +31,7 @@ def add_parser(sub: Any) -> None:
     from eospp.world.registry import PLANNER_NAMES
 
     run = sub.add_parser("run", help=HELP)
-    src = run.add_mutually_exclusive_group()
-    src.add_argument("file", nargs="?", metavar="FILE.toml", help="a scenario file")
-    src.add_argument("--scenario", metavar="NAME", help="a built-in scenario (eospp scenarios)")
+    add_scenario_source(run)
     run.add_argument("--planner", default="eospp", metavar="NAME",
                      help=f"{', '.join(PLANNER_NAMES)}, a plug-in, or module:Class "
                           "(eospp planners; default eospp)")
@@ -76,10 +74,17 @@ def add_parser(sub: Any) -> None:
     run.set_defaults(func=cmd_run)
 
 
+def add_scenario_source(p: argparse.ArgumentParser) -> None:
+    """FILE.toml | --scenario NAME: the scenario a command flies."""
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("file", nargs="?", metavar="FILE.toml", help="a scenario file")
+    src.add_argument("--scenario", metavar="NAME", help="a built-in scenario (eospp scenarios)")
+
+
 DEFAULT_SCENARIO = "obstacle"  # flown by a bare `eospp run`
 
 
-def _scenario_from_args(args: argparse.Namespace) -> Any:  # Scenario
+def scenario_from_args(args: argparse.Namespace) -> Any:  # Scenario
     from eospp.scenario import ScenarioError, builtin_names, builtin_scenario, load_scenario
 
     if args.file is not None:
@@ -114,7 +119,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         lookup(args.planner)
     except ValueError as exc:
         raise UsageError(f"--planner: {exc}") from None
-    scenario = with_comms(_scenario_from_args(args), args)
+    scenario = with_comms(scenario_from_args(args), args)
     if args.collision_check:
         scenario = scenario.with_planner(collision_check=args.collision_check)
     if args.preset:

@@ -1,0 +1,75 @@
+"""`eospp fly`: a decentralised flight, every UAV planning for itself: on the emulated
+`[comms]` network in this process, or (`--processes`) as one process per UAV over Zenoh."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from eospp.cli.options import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    UsageError,
+    add_budget_options,
+    add_comms_option,
+    budget_from_args,
+    check_out_dir,
+    nonneg_int,
+    with_comms,
+)
+
+HELP = "fly decentrally: every UAV plans on what it hears (emulated, or processes over Zenoh)"
+
+
+def add_parser(sub: Any) -> None:
+    from eospp.cli.run import add_scenario_source
+
+    p = sub.add_parser("fly", help=HELP, description=HELP)
+    add_scenario_source(p)
+    p.add_argument("--processes", action="store_true",
+                   help="one process per UAV and a world process, over Zenoh on the loopback "
+                        "interface, peer to peer (pip install 'eospp[comms]')")
+    add_comms_option(p)
+    p.add_argument("--seed", type=nonneg_int, default=0, metavar="S")
+    add_budget_options(p)
+    p.add_argument("--out", metavar="DIR", help="write trajectory.npz and metrics.json here")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_fly)
+
+
+def cmd_fly(args: argparse.Namespace) -> int:
+    from eospp.cli.run import human_summary, scenario_from_args
+    from eospp.planners.base import PlannerUnavailable
+    from eospp.results.metrics import result_summary
+    from eospp.results.storage import write_run
+    from eospp.world.loop import run
+    from eospp.world.registry import lookup
+
+    scenario = with_comms(scenario_from_args(args), args)
+    reason = lookup("eospp-dec").not_applicable(scenario)
+    if reason:
+        raise UsageError(reason)
+    if args.processes and args.comms is not None:
+        raise UsageError("--comms emulates a network; --processes flies over a real one")
+    out = check_out_dir(args.out)
+    budget = budget_from_args(args)
+    if args.processes:
+        from eospp.world.processes import fly_processes
+
+        source = [args.file] if args.file is not None else ["--scenario", args.scenario]
+        try:
+            result = fly_processes(scenario, source, seed=args.seed, budget=budget)
+        except (PlannerUnavailable, RuntimeError) as exc:
+            raise UsageError(str(exc)) from None
+    else:
+        result = run(scenario, "eospp-dec", seed=args.seed, budget=budget)
+    summary = (write_run(result, out, figures=False) if out is not None
+               else result_summary(result))
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    else:
+        print(human_summary(summary, out, [], dimension=result.dimension))
+        print(f"comms: {json.dumps(summary.get('comms'))}", file=sys.stderr)
+    return EXIT_INTERRUPTED if result.interrupted else EXIT_OK

@@ -1,0 +1,151 @@
+"""The UAV agents as operating-system processes, talking over Zenoh (peer to peer, no
+broker): the agent's side, and what the world process shares with it.
+
+Key expressions, under `eospp/<run>/`: `state/<k>` (world → agent k: its observed state
+for a step, `encode_state`), `control/<k>` (agent k → world: its control for the step),
+`uav/<k>` (agent k → every agent: its broadcast, `eospp.comms.message`), `ready/<k>` and
+`report/<k>` (agent k → world: up, and its measured latencies when the flight ends), and
+`stop` (world → all). An agent plans exactly as in the emulator
+(`DecentralisedPlanner.plan_one`) on the messages that really arrived.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import queue
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from eospp.comms.decentralised import DecentralisedPlanner
+from eospp.comms.message import decode, encode
+from eospp.comms.model import Comms
+from eospp.observation import Limits, Observation
+from eospp.optimizers.budget import Budget
+from eospp.planners.base import require_extra
+from eospp.planners.settings import PlannerSettings
+
+COMMS_EXTRA = 'pip install "eospp[comms]"'
+START_TIMEOUT = 60.0  # s, for every agent to come up, and for an agent to hear a state
+
+
+def zenoh_module() -> Any:
+    """The zenoh package, or PlannerUnavailable naming the extra."""
+    return require_extra("zenoh", "eospp-dec --processes", COMMS_EXTRA)
+
+
+def zenoh_config(listen: list[str], connect: list[str]) -> Any:
+    """A peer-mode configuration on explicit endpoints, no multicast scouting (so no
+    broker and no traffic beyond the given interfaces)."""
+    zenoh = zenoh_module()
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("listen/endpoints", json.dumps(listen))
+    if connect:
+        config.insert_json5("connect/endpoints", json.dumps(connect))
+    return config
+
+
+def key(run: str, *parts: object) -> str:
+    return "/".join(["eospp", run, *(str(p) for p in parts)])
+
+
+def encode_state(**arrays: Any) -> bytes:
+    """An agent's state for one step as bytes (a .npz of its arrays)."""
+    buffer = io.BytesIO()
+    np.savez(buffer, **{k: np.asarray(v) for k, v in arrays.items()})
+    return buffer.getvalue()
+
+
+def decode_state(data: bytes) -> dict[str, np.ndarray]:
+    with np.load(io.BytesIO(data), allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+def run_agent(uav: int, settings: PlannerSettings, budget: Budget, limits: Limits,
+              bounds: np.ndarray, rng: np.random.Generator, connect: str, run: str) -> int:
+    """Fly UAV `uav` until the world says stop: every state it receives is planned on with
+    what it has heard, answered with its control, and broadcast. Returns 0, or 1 when no
+    state came for `START_TIMEOUT` s."""
+    zenoh = zenoh_module()
+    session = zenoh.open(zenoh_config(["tcp/127.0.0.1:0"], [connect]))
+    states: queue.Queue[bytes | None] = queue.Queue()
+    heard: list[np.ndarray] = []
+    latencies: list[float] = []
+    lock = threading.Lock()
+    dimension = len(bounds)
+
+    def on_message(sample: Any) -> None:
+        msgs = decode(sample.payload.to_bytes(), dimension)
+        now = time.time()
+        with lock:
+            heard.append(msgs)
+            latencies.extend(now - msgs["wall"])
+
+    subscribers = [
+        session.declare_subscriber(key(run, "uav", "*"), on_message),
+        session.declare_subscriber(key(run, "state", uav),
+                                   lambda s: states.put(s.payload.to_bytes())),
+        session.declare_subscriber(key(run, "stop"), lambda s: states.put(None)),
+    ]
+    broadcast = session.declare_publisher(key(run, "uav", uav))
+    control = session.declare_publisher(key(run, "control", uav))
+    ready = session.declare_publisher(key(run, "ready", uav))
+    planner = DecentralisedPlanner(settings, budget, rng, Comms())
+    status = 0
+    try:
+        while True:
+            ready.put(b"")
+            try:
+                data = states.get(timeout=0.2)
+                break
+            except queue.Empty:
+                continue
+        while data is not None:
+            state = decode_state(data)
+            observation = Observation(
+                step=int(state["step"]), positions=state["position"][None],
+                targets=state["target"][None], obstacle_centers=state["obstacle_centers"],
+                obstacle_radii=state["obstacle_radii"],
+                obstacle_velocities=state["obstacle_velocities"],
+                obstacle_clearance=state["obstacle_clearance"], limits=limits, bounds=bounds,
+                uav_ids=np.array([uav]), velocities=state["velocity"][None])
+            if planner.network is None:
+                planner.start(Observation(
+                    step=0, positions=state["start"], targets=state["start"],
+                    obstacle_centers=np.zeros((0, dimension)), obstacle_radii=np.zeros(0),
+                    obstacle_velocities=np.zeros((0, dimension)),
+                    obstacle_clearance=np.zeros(0), limits=limits, bounds=bounds))
+            with lock:
+                msgs = np.concatenate(heard) if heard else None
+                heard.clear()
+            if msgs is not None:
+                mine = msgs[msgs["sender"] != uav]
+                planner.take(np.full(len(mine), uav), mine)
+            now = observation.step * limits.tau
+            others = state["flying"][state["flying"] != uav]
+            plan, seconds = planner.plan_one(observation, 0, now, others)
+            for offset in planner.send_offsets(now, limits.tau):
+                out = planner.messages(observation, now, plan.velocities, offset)
+                out["wall"] = time.time()
+                broadcast.put(encode(out))
+            control.put(np.array([observation.step, plan.levels[0], plan.headings[0],
+                                  plan.speeds[0], float(plan.feasible), seconds]).tobytes())
+            try:
+                data = states.get(timeout=START_TIMEOUT)
+            except queue.Empty:
+                status = 1
+                break
+        with lock:
+            report = np.asarray(latencies, dtype=float)
+        session.declare_publisher(key(run, "report", uav)).put(report.tobytes())
+        time.sleep(0.2)  # let the report leave before the session closes
+    finally:
+        for s in subscribers:
+            s.undeclare()
+        session.close()
+    return status
