@@ -13,8 +13,12 @@ end, a static obstacle of radius R = s_max · (now + τ − until) with clearanc
 Safety (eq. 1, no wind): if i's step is feasible, for every t of the step
 |p_i(t) − c_j| ≥ R_j + d_uav ≥ |p_j(t) − c_j| + d_uav, so |p_i(t) − p_j(t)| ≥ d_uav,
 whatever j does. Whichever of a pair keeps clear keeps the pair safe. A UAV whose step is
-infeasible hovers (the tie rule: nobody moves into a space it cannot prove free), so when
-neither can keep clear both stay where they are, as far apart as they were. The reachable
+infeasible hovers (nobody moves into a space it cannot prove free), so when neither can
+keep clear both stay where they are, as far apart as they were. Two such UAVs would wait
+for each other for ever; the tie rule breaks it: the one of higher id also commits to
+hover for `HOLD_STEPS` steps and says so (its messages' `until` is the hold's end), so
+the one of lower id, once it hears that, keeps clear of a point and moves on. A holding
+UAV does not move, so what its messages say is true. The reachable
 set never shrinks without a message, so two UAVs that hear nothing of each other still
 each keep clear of the other's; what they know at the start is the agreed start
 formation and the assignment (made once, by the world, for everyone). Only a neighbour
@@ -33,15 +37,18 @@ import time
 import numpy as np
 from scipy.spatial import cKDTree
 
+from eospp import portable
 from eospp.comms.message import message_dtype
 from eospp.comms.model import Comms
 from eospp.comms.network import Histogram, Network
-from eospp.observation import Observation, Plan
+from eospp.observation import MAX_MAGNITUDE, Observation, Plan
 from eospp.optimizers.budget import Budget
-from eospp.planners.base import Planner
+from eospp.planners.base import Planner, commanded_violation
 from eospp.planners.presets import eospp_planner
 from eospp.planners.settings import PlannerSettings
 
+HOLD_STEPS = 5  # steps a jammed UAV of higher id hovers, committed (1 s at τ = 0.2 s:
+# several broadcasts, so one reaches the lower UAV through delay and loss)
 NEAR_STEPS = 2  # a neighbour's disc is posed when the UAV could touch it within this many
 # steps (the hard constraint needs one; the horizon's rollout sees the next)
 
@@ -85,6 +92,7 @@ class DecentralisedPlanner:
         self.until = np.zeros((n, n))  # s: sender's motion is known up to this time
         self.stamp = np.zeros((n, n))  # s: time stamp of the newest word
         self._seq = np.zeros(n, dtype=np.uint32)
+        self.hold_end = np.zeros(n)  # s: each UAV hovers, committed, until then
         self._tau = observation.limits.tau
 
     def hear(self, now: float) -> None:
@@ -185,17 +193,45 @@ class DecentralisedPlanner:
 
     def plan_one(self, observation: Observation, k: int, now: float,
                  others: np.ndarray | None = None) -> tuple[Plan, float]:
-        """Observed UAV k's own plan for the step (hover when it is infeasible: the tie
-        rule, no move into a space it cannot prove free) and its plan time, s."""
+        """Observed UAV k's own plan for the step and its plan time, s.
+
+        A UAV holding (`hold_end`) hovers without planning. One whose step is infeasible
+        hovers (no move into a space it cannot prove free) unless the step keeps clear of
+        every neighbour's disc (infeasible for an obstacle or a wall only); when a UAV of
+        lower id is among those whose discs it stands in, it also commits to hold for
+        `HOLD_STEPS` steps, so the lower one, once it hears that, keeps clear of a point
+        instead of a disc and gets out of the jam (the tie rule: the lower id has the right
+        of way)."""
+        uav = int(observation.ids()[k])
+        if now < self.hold_end[uav] - 1e-9:
+            return _hover(observation.velocities[k], "holds"), 0.0
         own = self.own_observation(observation, k, now, others)
         t0 = time.perf_counter()
-        plan = self._agents[int(observation.ids()[k])].plan(own)
+        plan = self._agents[uav].plan(own)
         seconds = time.perf_counter() - t0
         if not plan.feasible:
+            jammed = self._jammed_by(observation, k, now, others)
+            if (jammed < uav).any():
+                self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
+            if len(jammed) == 0 and _clear_of_neighbours(own, plan,
+                                                         len(observation.obstacle_radii)):
+                return plan, seconds  # infeasible for an obstacle or a wall only: flown as
+                # the centralised planner flies it (a hover could be run into)
             plan = Plan(levels=np.zeros(1, dtype=np.int64), headings=plan.headings[:1],
                         speeds=np.zeros(1), feasible=False, generations=plan.generations,
                         evaluations=plan.evaluations, message=plan.message)
         return plan, seconds
+
+    def _jammed_by(self, observation: Observation, k: int, now: float,
+                   others: np.ndarray | None) -> np.ndarray:
+        """The ids of the neighbours whose discs (plus d_uav) observed UAV k stands in."""
+        lim = observation.limits
+        ids = observation.ids()
+        others = np.delete(ids, k) if others is None else others
+        centers, radii = self.reachable(int(ids[k]), others, now, lim.tau, lim.s_max)
+        gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
+        heard = now - self.stamp[int(ids[k]), others] <= self.comms.forget
+        return others[(gap < 1e-9) & heard]
 
     def broadcast(self, observation: Observation, now: float, velocity: np.ndarray) -> None:
         """Every UAV's messages of this step onto the emulated network, at its send times
@@ -233,7 +269,7 @@ class DecentralisedPlanner:
         msgs["position"] = observation.positions + offset * velocity
         msgs["velocity"] = velocity
         msgs["next"] = observation.positions + tau * velocity
-        msgs["until"] = now + tau
+        msgs["until"] = np.maximum(now + tau, self.hold_end[ids])  # a hold: known longer
         msgs["target"] = observation.targets
         self._seq[ids] += 1
         return msgs
@@ -272,3 +308,22 @@ class DecentralisedPlanner:
                    bytes_per_uav_s=net["bytes_sent"] / (self._size * flight))  # type: ignore[operator]
         return out
 
+
+def _hover(velocity: np.ndarray, message: str) -> Plan:
+    """A hover of one UAV, its heading kept (along `velocity`, (D,) m/s, when it moves)."""
+    heading = float(portable.arctan2(velocity[1], velocity[0])) if np.any(velocity) else 0.0
+    return Plan(levels=np.zeros(1, dtype=np.int64), headings=np.array([heading % (2 * np.pi)]),
+                speeds=np.zeros(1), feasible=True, message=message)
+
+
+def _clear_of_neighbours(own: Observation, plan: Plan, world_obstacles: int) -> bool:
+    """Whether `plan` keeps the UAV of `own` d_uav clear of every neighbour's disc (the
+    obstacles of `own` after the first `world_obstacles`), whatever else it violates."""
+    discs = Observation(
+        step=own.step, positions=own.positions, targets=own.targets,
+        obstacle_centers=own.obstacle_centers[world_obstacles:],
+        obstacle_radii=own.obstacle_radii[world_obstacles:],
+        obstacle_velocities=own.obstacle_velocities[world_obstacles:],
+        obstacle_clearance=own.obstacle_clearance[world_obstacles:], limits=own.limits,
+        bounds=np.array([[-MAX_MAGNITUDE, MAX_MAGNITUDE]] * own.dimension))
+    return commanded_violation(discs, plan.speeds, plan.headings) <= 0.0

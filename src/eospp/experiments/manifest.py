@@ -47,7 +47,8 @@ def sweep_config(scenarios: list[Scenario], planners: list[str], runs: int, root
                  budget: Budget | None, **more: Any) -> dict[str, Any]:
     """The resolved configuration of a sweep (JSON-ready)."""
     return json.loads(json.dumps({
-        "scenarios": {s.name: asdict(s) for s in scenarios},
+        "scenarios": {s.name: {**asdict(s), "comms": None if s.comms is None
+                               else s.comms.table()} for s in scenarios},
         "planners": list(planners),
         "runs": runs,
         "root_seed": root_seed,
