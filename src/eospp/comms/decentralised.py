@@ -71,6 +71,7 @@ class DecentralisedPlanner:
         self.network: Network | None = None
         self.ages = Histogram()  # s, the age of the newest word from each neighbour in range
         self.plan_times = Histogram()  # s, each UAV's plan() call
+        self.plan_times_total = 0.0  # s, their sum
         self._seq: np.ndarray | None = None
         self._steps = 0
         self._tau = 0.0
@@ -183,7 +184,8 @@ class DecentralisedPlanner:
             evaluations += own.evaluations
             levels[k], headings[k], speeds[k] = own.levels[0], own.headings[0], own.speeds[0]
             feasible &= own.feasible
-        self.plan_times.add(times)
+        self.plan_times.add(times[times > 0.0])  # a holding UAV does not plan
+        self.plan_times_total += float(times.sum())
         joint = Plan(levels=levels, headings=headings, speeds=speeds, feasible=feasible,
                      generations=generations, evaluations=evaluations,
                      message="" if feasible else "a UAV hovers: no feasible step")

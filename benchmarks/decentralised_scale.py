@@ -1,0 +1,62 @@
+"""The decentralised planner's per-UAV plan time and the emulator's cost per step at swarm
+scale (docs/decentralised.md, "At scale"): the first `--steps` steps of a large built-in
+under a `--comms` preset, each UAV's plan() timed by the planner (wall clock: on a shared
+machine preemption inflates it).
+
+    PYTHONPATH=src python benchmarks/decentralised_scale.py --scenario scale-1000 \\
+        --comms lossy --steps 5 --generations 10
+
+Prints one line per scenario: UAVs, steps flown, wall time, per-UAV plan ms p50 / p99, the
+rest of the joint plan() (knowledge tables, network, own observations) in ms per UAV and
+step, the safety violations and the network's copies per UAV and step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from eospp.comms.decentralised import DecentralisedPlanner
+from eospp.comms.model import comms_preset
+from eospp.optimizers.budget import Budget
+from eospp.results.metrics import compute_metrics
+from eospp.scenario import builtin_scenario
+from eospp.world.loop import simulate
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", action="append", help="built-in (repeatable; default "
+                        "scale-100, scale-400, scale-1000)")
+    parser.add_argument("--comms", default="lossy")
+    parser.add_argument("--steps", type=int, default=5)
+    parser.add_argument("--generations", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=0)
+    a = parser.parse_args()
+    for name in a.scenario or ["scale-100", "scale-400", "scale-1000"]:
+        sc = builtin_scenario(name)
+        sc = replace(sc, comms=comms_preset(a.comms), run=replace(sc.run, max_steps=a.steps))
+        world_ss, planner_ss, fault_ss = np.random.SeedSequence(a.seed).spawn(3)
+        instance = sc.instantiate(np.random.default_rng(world_ss))
+        planner = DecentralisedPlanner(sc.planner, Budget(generations=a.generations),
+                                       np.random.default_rng(planner_ss), sc.comms)
+        c0 = time.perf_counter()
+        result = simulate(instance, planner, rng=np.random.default_rng(fault_ss), seed=a.seed)
+        total = time.perf_counter() - c0
+        n = len(instance.start)
+        steps = result.steps
+        stats = planner.comms_statistics()
+        plans = float(result.plan_time.sum())
+        rest = (plans - planner.plan_times_total) * 1000.0 / max(n * steps, 1)
+        print(f"{name}: {n} UAVs, {steps} steps, {a.comms}, {total:.0f} s; per-UAV plan ms "
+              f"p50 {stats['agent_plan_ms_p50']:.0f} p99 {stats['agent_plan_ms_p99']:.0f}; "
+              f"the rest of plan() {rest:.2f} ms per UAV-step; violations "
+              f"{compute_metrics(result).safety_violations}; copies per UAV-step "
+              f"{stats['copies'] / max(n * steps, 1):.1f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
