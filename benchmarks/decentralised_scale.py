@@ -6,7 +6,8 @@ machine preemption inflates it).
     PYTHONPATH=src python benchmarks/decentralised_scale.py --scenario scale-1000 \\
         --comms lossy --steps 5 --generations 10
 
-Prints one line per scenario: UAVs, steps flown, wall time, per-UAV plan ms p50 / p99, the
+Prints one line per scenario: UAVs, the outcome and steps flown (a timeout at --steps
+means the run was cut there), wall time, per-UAV plan ms p50 / p99, the
 rest of the joint plan() (knowledge tables, network, own observations) in ms per UAV and
 step, the safety violations and the network's copies per UAV and step.
 """
@@ -51,7 +52,8 @@ def main() -> None:
         stats = planner.comms_statistics()
         plans = float(result.plan_time.sum())
         rest = (plans - planner.plan_times_total) * 1000.0 / max(n * steps, 1)
-        print(f"{name}: {n} UAVs, {steps} steps, {a.comms}, {total:.0f} s; per-UAV plan ms "
+        print(f"{name}: {n} UAVs, {result.outcome} after {steps} steps, {a.comms}, "
+              f"{total:.0f} s; per-UAV plan ms "
               f"p50 {stats['agent_plan_ms_p50']:.0f} p99 {stats['agent_plan_ms_p99']:.0f}; "
               f"the rest of plan() {rest:.2f} ms per UAV-step; violations "
               f"{compute_metrics(result).safety_violations}; copies per UAV-step "
