@@ -169,3 +169,13 @@ def test_a_uav_that_cannot_prove_its_step_free_hovers() -> None:
     far = dataclasses.replace(obs, positions=np.array([[0.0, 0.0], [5.0, 0.0]]))
     assert DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
                                 np.random.default_rng(0), Comms()).plan(far).speeds.max() > 0
+
+
+@pytest.mark.parametrize("preset", ["paper", "fast"])
+def test_every_preset_flies_decentrally(preset: str) -> None:
+    start, target = DUELS["crossing"]
+    text = _duel(start, target, 'preset = "wifi"', max_steps=10)
+    scenario = parse_scenario(text.replace('"fixed"', '"auto"')).with_planner(preset=preset)
+    result = run(scenario, "eospp-dec", seed=0, budget=Budget(generations=2))
+    assert result.steps == 10 and compute_metrics(result).safety_violations == 0
+    assert result.positions[-1, 0, 0] > start[0][0]  # it flew

@@ -67,7 +67,10 @@ class DecentralisedPlanner:
         self.comms = comms if comms is not None else Comms()
         self._rng = rng
         self._agents: list[Planner] = []
-        self.assign = getattr(eospp_planner(settings, budget, rng), "assign", None)
+        rule = getattr(eospp_planner(settings, budget, np.random.default_rng(0)), "assign",
+                       None)
+        if rule is not None:  # the preset's own rule, agreed by all at the start
+            self.assign = rule
         self.network: Network | None = None
         self.ages = Histogram()  # s, the age of the newest word from each neighbour in range
         self.plan_times = Histogram()  # s, each UAV's plan() call

@@ -37,6 +37,7 @@ from eospp.comms.zenoh_transport import (
 )
 from eospp.observation import Plan
 from eospp.optimizers.budget import Budget
+from eospp.problem.assignment import assign_targets
 from eospp.scenario import Scenario
 from eospp.world.loop import StepOutcome, World, run_result
 from eospp.world.record import Outcome, RunResult, StepRecord
@@ -73,8 +74,8 @@ def fly_processes(scenario: Scenario, scenario_arguments: Sequence[str], seed: i
     scenario.validate()
     world_ss, _, fault_ss = np.random.SeedSequence(seed).spawn(3)
     instance = scenario.instantiate(np.random.default_rng(world_ss))
-    assign = DecentralisedPlanner(scenario.planner, budget or Budget(generations=1),
-                                  np.random.default_rng(0)).assign
+    assign = getattr(DecentralisedPlanner(scenario.planner, budget or Budget(generations=1),
+                                          np.random.default_rng(0)), "assign", assign_targets)
     world = World(instance, np.random.default_rng(fault_ss), assign=assign,
                   planner_assigns=True)
     n = len(instance.start)
