@@ -21,6 +21,7 @@ nav:
       - Dynamics and shows: dynamics.md
       - Drone shows, step by step: shows.md
       - Environments (RL): environments.md
+      - Decentralised flight: decentralised.md
       - Safety and robustness: robustness.md
       - Performance: performance.md
   - Design:

@@ -12,9 +12,11 @@ from eospp.cli.options import (
     EXIT_INTERRUPTED,
     EXIT_OK,
     UsageError,
+    add_comms_option,
     add_sweep_options,
     command_line,
     sweep_options,
+    with_comms,
 )
 from eospp.results.text import counted
 
@@ -77,6 +79,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--table", default="md", metavar="FORMATS",
                    help="table formats, comma-separated: md (comparison.md, always written) "
                         "and tex (comparison.tex, a LaTeX tabular: mean ± std, runs)")
+    add_comms_option(p)
     add_sweep_options(p, out="comparison")
     p.set_defaults(func=cmd_compare)
     return p
@@ -92,7 +95,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     tables = parse_tables(args.table)
     names = args.scenarios or (SIZE_SCENARIO if sizes else ",".join(DEFAULT_SCENARIOS))
     try:
-        scenarios = load_scenarios(parse_list(names, "scenarios"))
+        scenarios = [with_comms(s, args)
+                     for s in load_scenarios(parse_list(names, "scenarios"))]
         if sizes:
             from eospp.scenario.sizes import with_size
 

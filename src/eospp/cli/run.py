@@ -14,12 +14,14 @@ from eospp.cli.options import (
     EXIT_OK,
     UsageError,
     add_budget_options,
+    add_comms_option,
     budget_from_args,
     check_out_dir,
     nonneg_float,
     nonneg_int,
     positive_float,
     terminal_safe,
+    with_comms,
 )
 from eospp.results.text import counted
 
@@ -32,13 +34,15 @@ def add_parser(sub: Any) -> None:
     from eospp.world.registry import PLANNER_NAMES
 
     run = sub.add_parser("run", help=HELP)
-    src = run.add_mutually_exclusive_group()
-    src.add_argument("file", nargs="?", metavar="FILE.toml", help="a scenario file")
-    src.add_argument("--scenario", metavar="NAME", help="a built-in scenario (eospp scenarios)")
+    add_scenario_source(run)
     run.add_argument("--planner", default="eospp", metavar="NAME",
                      help=f"{', '.join(PLANNER_NAMES)}, a plug-in, a variant NAME:VARIANT "
                           "(eospp:paper, eospp:no-es, eospp:horizon=3; eospp planners show "
                           "eospp), or module:Class (eospp planners; default eospp)")
+    run.add_argument("--decentralised", action="store_true",
+                     help="fly the eospp planner decentrally (planner eospp-dec): every UAV "
+                          "plans for itself on what it hears over the [comms] network")
+    add_comms_option(run)
     run.add_argument("--seed", type=nonneg_int, default=0, metavar="S")
     add_budget_options(run)
     run.add_argument("--offline", action="store_true",
@@ -130,10 +134,17 @@ def show_limits(scenario: Any) -> Any:  # ShowLimits
                       max_acceleration=show.max_acceleration)
 
 
+def add_scenario_source(p: argparse.ArgumentParser) -> None:
+    """FILE.toml | --scenario NAME: the scenario a command flies."""
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("file", nargs="?", metavar="FILE.toml", help="a scenario file")
+    src.add_argument("--scenario", metavar="NAME", help="a built-in scenario (eospp scenarios)")
+
+
 DEFAULT_SCENARIO = "obstacle"  # flown by a bare `eospp run`
 
 
-def _scenario_from_args(args: argparse.Namespace) -> Any:  # Scenario
+def scenario_from_args(args: argparse.Namespace) -> Any:  # Scenario
     from eospp.scenario import ScenarioError, builtin_names, builtin_scenario, load_scenario
 
     if args.file is not None:
@@ -156,6 +167,10 @@ def _scenario_from_args(args: argparse.Namespace) -> Any:  # Scenario
 def cmd_run(args: argparse.Namespace) -> int:
     from eospp.world.registry import lookup
 
+    if args.decentralised:
+        if args.planner not in ("eospp", "eospp-dec"):
+            raise UsageError(f"--decentralised flies the eospp planner, not {args.planner!r}")
+        args.planner = "eospp-dec"
     try:  # before anything is imported for the flight: a bad name answers at once
         entry = lookup(args.planner)
     except ValueError as exc:
@@ -163,7 +178,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if (args.animate or args.export) and args.out is None:
         raise UsageError(f"{'--animate' if args.animate else '--export'} needs --out DIR")
     formats = _export_formats(args.export)
-    scenario = _scenario_from_args(args)
+    scenario = with_comms(scenario_from_args(args), args)
     if args.offline or scenario.run.offline:
         given = "--budget-ms" if args.budget_ms is not None else (
             "--generations" if args.generations is not None else None)

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from eospp.comms.model import Comms
 from eospp.observation import Limits, required_separation
 from eospp.planners.settings import PlannerSettings
 from eospp.problem.assignment import AssignmentRule, assign, assign_targets, travel_times
@@ -240,6 +241,8 @@ class Scenario:
     plant: PlantSettings = PlantSettings()
     show: ShowSettings | None = None  # a drone show: its limits, take-off and landing; with a
     # take-off its homes are the start (`start_positions`; the reader sets `start` to them)
+    comms: Comms | None = None  # the `[comms]` network a decentralised planner's UAVs
+    # broadcast on (None: none given; every other planner plans centrally and ignores it)
 
     @property
     def floor(self) -> float:

@@ -71,6 +71,7 @@ class PlannerEntry:
     parameters: type | str | None = None  # a dataclass whose fields are its scenario
     # parameters, or its "module:Class" (imported when read: `parameter_class`)
     variant: Variant | None = None  # the overrides of a variant (`eospp:paper`), else None
+    kinematic: bool = False  # flies eq. (1) only: not a scenario with [dynamics]
 
     def parameter_class(self) -> type | None:
         """The dataclass of its parameters (imported now if given by name), else None."""
@@ -119,6 +120,10 @@ class PlannerEntry:
         if scenario.classes and not self.mixed_swarms:
             return (f"planner {self.name!r} does not support mixed swarms (per-UAV speed "
                     "levels)")
+        if self.kinematic and scenario.limits.dynamics is not None:
+            return (f"planner {self.name!r} flies eq. (1) only (its safety argument needs a "
+                    f"UAV that stops at once): not applicable to the [dynamics] of "
+                    f"{scenario.name!r}")
         return None
 
 
@@ -129,8 +134,8 @@ _PLUGINS_LOADED = False
 def register_planner(name: str, factory: Factory, *, description: str = "",
                      dimensions: tuple[int, ...] = (2,), mixed_swarms: bool = False,
                      needs: tuple[str, ...] = (), extra: str = PEER_EXTRA,
-                     source: str = "registered", parameters: type | str | None = None
-                     ) -> PlannerEntry:
+                     source: str = "registered", parameters: type | str | None = None,
+                     kinematic: bool = False) -> PlannerEntry:
     """Make `name` a planner of this process (`eospp.run`, `simulate`, the environments;
     not a sweep's worker processes: those need a plug-in or `module:Class`); returns its
     entry. A name of the built-ins or one
@@ -145,7 +150,7 @@ def register_planner(name: str, factory: Factory, *, description: str = "",
     entry = PlannerEntry(name=name, factory=factory, description=description,
                          dimensions=_dimensions(name, dimensions), mixed_swarms=bool(mixed_swarms),
                          needs=tuple(needs), extra=extra, source=source,
-                         parameters=parameters)
+                         parameters=parameters, kinematic=kinematic)
     _REGISTRY[name] = entry
     return entry
 
@@ -344,6 +349,12 @@ def _eospp(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Plan
     return eospp_planner(scenario.planner, budget, rng)
 
 
+def _eospp_dec(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
+    from eospp.comms.decentralised import DecentralisedPlanner
+
+    return DecentralisedPlanner(scenario.planner, budget, rng, scenario.comms)
+
+
 def _baseline(scenario: Scenario, rng: np.random.Generator, budget: Budget) -> Planner:
     from eospp.planners.baseline import BaselinePlanner
 
@@ -383,6 +394,8 @@ _BOTH = (2, 3)
 for _name, _factory, _description, _dims, _mixed, _needs in (
     ("eospp", _eospp, "EOSPP: the mixed-integer ES each step (preset guided, paper or fast)",
      _BOTH, True, ()),
+    ("eospp-dec", _eospp_dec, "EOSPP flown decentrally: each UAV plans on what it hears "
+     "over the [comms] network", (2,), False, ()),
     ("baseline", _baseline, "the paper's baseline: one ES plan at t = 0, held", _BOTH,
      True, ()),
     ("orca", _orca(False), "ORCA (RVO2 through pyrvo), continuous speeds", (2,), False,
@@ -404,7 +417,9 @@ for _name, _factory, _description, _dims, _mixed, _needs in (
 ):
     register_planner(_name, _factory, description=_description, dimensions=_dims,
                      mixed_swarms=_mixed, needs=_needs, source="built-in",
-                     parameters=PLANNER_SETTINGS if _name in ("eospp", "baseline") else None)
+                     parameters=(PLANNER_SETTINGS if _name in ("eospp", "eospp-dec", "baseline")
+                                 else None),
+                     kinematic=_name == "eospp-dec")
 
 PLANNER_NAMES = tuple(_REGISTRY)  # the built-ins
 

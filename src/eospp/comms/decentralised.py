@@ -1,0 +1,334 @@
+"""The default planner flown decentrally: every UAV plans for itself, from its own state and
+what it has heard of its neighbours, and flies only its own control.
+
+Each step every UAV still flying runs its own instance of the default planner (the
+`[planner]` preset) on its own observation: itself exactly as the world observes it, its
+target, the observed obstacles, and every neighbour as the set of places it can be this
+step, built from the neighbour's newest message. A message says where its sender will be
+at the end of its planning step (`next` at `until`) and nothing after; from then on the
+neighbour can be anywhere within s_max · (t − until) of that point. The step's hard
+constraints keep the UAV's swept motion d_uav clear of that disc as it is at the step's
+end, a static obstacle of radius R = s_max · (now + τ − until) with clearance d_uav.
+
+Safety (eq. 1, no wind): if i's step is feasible, for every t of the step
+|p_i(t) − c_j| ≥ R_j + d_uav ≥ |p_j(t) − c_j| + d_uav, so |p_i(t) − p_j(t)| ≥ d_uav,
+whatever j does. Whichever of a pair keeps clear keeps the pair safe. A UAV whose step is
+infeasible hovers (nobody moves into a space it cannot prove free), so when neither can
+keep clear both stay where they are, as far apart as they were. Two such UAVs would wait
+for each other for ever; the tie rule breaks it: the one of higher id also commits to
+hover for `HOLD_STEPS` steps and says so (its messages' `until` is the hold's end), so
+the one of lower id, once it hears that, keeps clear of a point and moves on. A holding
+UAV does not move, so what its messages say is true. The reachable
+set never shrinks without a message, so two UAVs that hear nothing of each other still
+each keep clear of the other's; what they know at the start is the agreed start
+formation and the assignment (made once, by the world, for everyone). Only a neighbour
+silent for `[comms] forget` s is dropped, taken to be out of range: the argument then
+holds while every neighbour within range is heard at least once in that time.
+
+The network (`eospp.comms.network.Network`) is emulated in this process with its own
+random stream, so a seed flies the same run every time; `comms_statistics()` is the run
+record's `comms` object.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from eospp import portable
+from eospp.comms.message import message_dtype
+from eospp.comms.model import Comms
+from eospp.comms.network import Histogram, Network
+from eospp.observation import MAX_MAGNITUDE, Observation, Plan
+from eospp.optimizers.budget import Budget
+from eospp.planners.base import Planner, commanded_violation
+from eospp.planners.presets import eospp_planner
+from eospp.planners.settings import PlannerSettings
+
+HOLD_STEPS = 5  # steps a jammed UAV of higher id hovers, committed (1 s at τ = 0.2 s:
+# several broadcasts, so one reaches the lower UAV through delay and loss)
+NEAR_STEPS = 2  # a neighbour's disc is posed when the UAV could touch it within this many
+# steps (the hard constraint needs one; the horizon's rollout sees the next)
+
+
+class DecentralisedPlanner:
+    """Every UAV its own default planner, on what it hears over the `[comms]` network."""
+
+    name = "eospp-dec"
+    dimensions = (2,)
+    mixed_swarms = False
+
+    def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
+                 comms: Comms | None = None) -> None:
+        self.settings = settings
+        self.budget = budget  # each UAV's, per step
+        self.comms = comms if comms is not None else Comms()
+        self._rng = rng
+        self._agents: list[Planner] = []
+        rule = getattr(eospp_planner(settings, budget, np.random.default_rng(0)), "assign",
+                       None)
+        if rule is not None:  # the preset's own rule, agreed by all at the start
+            self.assign = rule
+        self.network: Network | None = None
+        self.ages = Histogram()  # s, the age of the newest word from each neighbour in range
+        self.plan_times = Histogram()  # s, each UAV's plan() call
+        self.plan_times_total = 0.0  # s, their sum
+        self._seq: np.ndarray | None = None
+        self._steps = 0
+        self._tau = 0.0
+
+    # -- knowledge --------------------------------------------------------------------
+
+    def start(self, observation: Observation) -> None:
+        """What every UAV knows before the first message: the start formation, at rest."""
+        n = int(observation.ids().max()) + 1
+        d = observation.dimension
+        self._size = n
+        streams = self._rng.spawn(n + 1)
+        self.network = Network(self.comms, n, d, streams[0])
+        self._agents = [eospp_planner(self.settings, self.budget, streams[1 + k])
+                        for k in range(n)]
+        start = np.zeros((n, d))
+        start[observation.ids()] = observation.positions
+        self.known = np.broadcast_to(start, (n, n, d)).copy()  # (receiver, sender, D) m
+        self.until = np.zeros((n, n))  # s: sender's motion is known up to this time
+        self.stamp = np.zeros((n, n))  # s: time stamp of the newest word
+        self._seq = np.zeros(n, dtype=np.uint32)
+        self.hold_end = np.zeros(n)  # s: each UAV hovers, committed, until then
+        self._tau = observation.limits.tau
+
+    def hear(self, now: float) -> None:
+        """Take in every copy the emulated network has delivered by `now`."""
+        assert self.network is not None
+        self.take(*self.network.receive(now))
+
+    def take(self, receivers: np.ndarray, msgs: np.ndarray) -> None:
+        """Keep the newest word of each link among `msgs` ((R,) messages, received by
+        (R,) UAVs) and what was known before."""
+        if len(msgs) == 0:
+            return
+        senders = msgs["sender"].astype(np.intp)
+        newer = msgs["stamp"] > self.stamp[receivers, senders]
+        receivers, senders, msgs = receivers[newer], senders[newer], msgs[newer]
+        order = np.lexsort((msgs["stamp"], senders, receivers))  # the newest last per link
+        receivers, senders, msgs = receivers[order], senders[order], msgs[order]
+        last = np.ones(len(msgs), dtype=bool)
+        last[:-1] = (receivers[1:] != receivers[:-1]) | (senders[1:] != senders[:-1])
+        r, s, m = receivers[last], senders[last], msgs[last]
+        self.stamp[r, s] = m["stamp"]
+        self.until[r, s] = m["until"]
+        self.known[r, s] = m["next"]
+
+    def reachable(self, me: int, others: np.ndarray, now: float, tau: float,
+                  s_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """Where UAV `me` knows each of `others` ((J,) int) can be by now + τ: disc centres
+        (J, D) m and radii (J,) m, s_max · (now + τ − until) around the newest word's
+        planned end of step."""
+        centers = self.known[me, others]
+        return centers, s_max * np.maximum(now + tau - self.until[me, others], 0.0)
+
+    def neighbour_discs(self, observation: Observation, k: int, now: float,
+                        others: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Observed UAV k's neighbours as it knows them this step: disc centres (J, D) m
+        and radii (J,) m, the reachable sets at the step's end of those it could touch
+        within `NEAR_STEPS` steps and heard within `forget` s; `others`: the ids of the
+        other UAVs flying (None: the observation's others)."""
+        lim = observation.limits
+        ids = observation.ids()
+        me = ids[k]
+        others = np.delete(ids, k) if others is None else others
+        centers, radii = self.reachable(me, others, now, lim.tau, lim.s_max)
+        gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
+        near = (gap <= NEAR_STEPS * lim.s_max * lim.tau) & (
+            now - self.stamp[me, others] <= self.comms.forget)
+        return centers[near], radii[near]
+
+    def own_observation(self, observation: Observation, k: int, now: float,
+                        others: np.ndarray | None = None) -> Observation:
+        """Observed UAV k's own observation: itself, its target, the obstacles, and its
+        neighbours' reachable sets as static discs kept d_uav clear."""
+        centers, radii = self.neighbour_discs(observation, k, now, others)
+        lim = observation.limits
+        return Observation(
+            step=observation.step,
+            positions=observation.positions[k:k + 1],
+            targets=observation.targets[k:k + 1],
+            obstacle_centers=np.vstack([observation.obstacle_centers, centers]),
+            obstacle_radii=np.concatenate([observation.obstacle_radii, radii]),
+            obstacle_velocities=np.vstack([observation.obstacle_velocities,
+                                           np.zeros_like(centers)]),
+            obstacle_clearance=np.concatenate([observation.obstacle_clearance,
+                                               np.full(len(radii), lim.d_uav)]),
+            limits=lim, bounds=observation.bounds, uav_ids=observation.ids()[k:k + 1],
+            velocities=observation.velocities[k:k + 1])
+
+    # -- the step ---------------------------------------------------------------------
+
+    def plan(self, observation: Observation) -> Plan:
+        if self.network is None:
+            self.start(observation)
+        assert self.network is not None and self._seq is not None
+        tau = observation.limits.tau
+        now = observation.step * tau
+        self.hear(now)
+        self._record_ages(observation, now)
+        n = len(observation.positions)
+        levels = np.zeros(n, dtype=np.int64)
+        headings = np.zeros(n)
+        speeds = np.zeros(n)
+        feasible = True
+        generations = evaluations = 0
+        times = np.zeros(n)
+        for k in range(n):
+            own, times[k] = self.plan_one(observation, k, now)
+            generations += own.generations
+            evaluations += own.evaluations
+            levels[k], headings[k], speeds[k] = own.levels[0], own.headings[0], own.speeds[0]
+            feasible &= own.feasible
+        self.plan_times.add(times[times > 0.0])  # a holding UAV does not plan
+        self.plan_times_total += float(times.sum())
+        joint = Plan(levels=levels, headings=headings, speeds=speeds, feasible=feasible,
+                     generations=generations, evaluations=evaluations,
+                     message="" if feasible else "a UAV hovers: no feasible step")
+        self.broadcast(observation, now, joint.velocities)
+        self._steps += 1
+        return joint
+
+    def plan_one(self, observation: Observation, k: int, now: float,
+                 others: np.ndarray | None = None) -> tuple[Plan, float]:
+        """Observed UAV k's own plan for the step and its plan time, s.
+
+        A UAV holding (`hold_end`) hovers without planning. One whose step is infeasible
+        hovers (no move into a space it cannot prove free) unless the step keeps clear of
+        every neighbour's disc (infeasible for an obstacle or a wall only); when a UAV of
+        lower id is among those whose discs it stands in, it also commits to hold for
+        `HOLD_STEPS` steps, so the lower one, once it hears that, keeps clear of a point
+        instead of a disc and gets out of the jam (the tie rule: the lower id has the right
+        of way)."""
+        uav = int(observation.ids()[k])
+        if now < self.hold_end[uav] - 1e-9:
+            return _hover(observation.velocities[k], "holds"), 0.0
+        own = self.own_observation(observation, k, now, others)
+        t0 = time.perf_counter()
+        plan = self._agents[uav].plan(own)
+        seconds = time.perf_counter() - t0
+        if not plan.feasible:
+            jammed = self._jammed_by(observation, k, now, others)
+            if (jammed < uav).any():
+                self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
+            if len(jammed) == 0 and _clear_of_neighbours(own, plan,
+                                                         len(observation.obstacle_radii)):
+                return plan, seconds  # infeasible for an obstacle or a wall only: flown as
+                # the centralised planner flies it (a hover could be run into)
+            plan = Plan(levels=np.zeros(1, dtype=np.int64), headings=plan.headings[:1],
+                        speeds=np.zeros(1), feasible=False, generations=plan.generations,
+                        evaluations=plan.evaluations, message=plan.message)
+        return plan, seconds
+
+    def _jammed_by(self, observation: Observation, k: int, now: float,
+                   others: np.ndarray | None) -> np.ndarray:
+        """The ids of the neighbours whose discs (plus d_uav) observed UAV k stands in."""
+        lim = observation.limits
+        ids = observation.ids()
+        others = np.delete(ids, k) if others is None else others
+        centers, radii = self.reachable(int(ids[k]), others, now, lim.tau, lim.s_max)
+        gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
+        heard = now - self.stamp[int(ids[k]), others] <= self.comms.forget
+        return others[(gap < 1e-9) & heard]
+
+    def broadcast(self, observation: Observation, now: float, velocity: np.ndarray) -> None:
+        """Every UAV's messages of this step onto the emulated network, at its send times
+        in [now, now + τ) (`send_offsets`); velocity: (N, D) m/s, each one's command."""
+        assert self.network is not None
+        ids = observation.ids()
+        listening = np.zeros(self._size, dtype=bool)
+        listening[ids] = True
+        for offset in self.send_offsets(now, observation.limits.tau):
+            msgs = self.messages(observation, now, velocity, offset)
+            everyone = np.zeros((self._size, observation.dimension))
+            everyone[ids] = msgs["position"]
+            self.network.send(msgs, everyone, listening)
+
+    def send_offsets(self, now: float, tau: float) -> np.ndarray:
+        """s after `now`: when the UAVs broadcast within the step (`[comms] rate`; once, at
+        its start, without one)."""
+        rate = self.comms.rate
+        if rate is None:
+            return np.zeros(1)
+        first, end = np.ceil(now * rate - 1e-9), np.ceil((now + tau) * rate - 1e-9)
+        return np.arange(first, end) / rate - now
+
+    def messages(self, observation: Observation, now: float, velocity: np.ndarray,
+                 offset: float) -> np.ndarray:
+        """The observed UAVs' messages sent `offset` s into the step: where each is then by
+        its commanded velocity ((N, D) m/s), and where its step ends; numbered on."""
+        assert self._seq is not None
+        tau = observation.limits.tau
+        ids = observation.ids()
+        msgs = np.zeros(len(ids), dtype=message_dtype(observation.dimension))
+        msgs["sender"] = ids
+        msgs["seq"] = self._seq[ids]
+        msgs["stamp"] = now + offset
+        msgs["position"] = observation.positions + offset * velocity
+        msgs["velocity"] = velocity
+        msgs["next"] = observation.positions + tau * velocity
+        msgs["until"] = np.maximum(now + tau, self.hold_end[ids])  # a hold: known longer
+        msgs["target"] = observation.targets
+        self._seq[ids] += 1
+        return msgs
+
+    def _record_ages(self, observation: Observation, now: float) -> None:
+        """The age of information: now − the stamp of the newest word each UAV has of each
+        neighbour within radio range (the pairs that could hear each other)."""
+        if now == 0.0 or len(observation.positions) < 2:
+            return
+        ids = observation.ids()
+        rng = self.comms.range
+        if np.isinf(rng):
+            i, j = np.triu_indices(len(ids), k=1)
+        else:
+            pairs = cKDTree(observation.positions).query_pairs(rng, output_type="ndarray")
+            i, j = pairs[:, 0], pairs[:, 1]
+        a, b = ids[i], ids[j]
+        self.ages.add(np.concatenate([now - self.stamp[a, b], now - self.stamp[b, a]]))
+
+    def comms_statistics(self) -> dict[str, object]:
+        """The run record's `comms` object: the network's configuration and counts, the age
+        of information and each UAV's plan time."""
+        assert self.network is not None
+        net = self.network.statistics().to_dict()
+        flight = max(self._steps * self._tau, 1e-12)
+        out: dict[str, object] = {"config": self.comms.table(), **net}
+
+        def ms(h: Histogram, q: float) -> float | None:
+            value = h.percentile(q)
+            return None if value is None else value * 1000.0
+
+        out.update(age_ms_p50=ms(self.ages, 50), age_ms_p99=ms(self.ages, 99),
+                   agent_plan_ms_p50=ms(self.plan_times, 50),
+                   agent_plan_ms_p99=ms(self.plan_times, 99),
+                   messages_per_uav_s=self.network.sent / (self._size * flight),
+                   bytes_per_uav_s=net["bytes_sent"] / (self._size * flight))  # type: ignore[operator]
+        return out
+
+
+def _hover(velocity: np.ndarray, message: str) -> Plan:
+    """A hover of one UAV, its heading kept (along `velocity`, (D,) m/s, when it moves)."""
+    heading = float(portable.arctan2(velocity[1], velocity[0])) if np.any(velocity) else 0.0
+    return Plan(levels=np.zeros(1, dtype=np.int64), headings=np.array([heading % (2 * np.pi)]),
+                speeds=np.zeros(1), feasible=True, message=message)
+
+
+def _clear_of_neighbours(own: Observation, plan: Plan, world_obstacles: int) -> bool:
+    """Whether `plan` keeps the UAV of `own` d_uav clear of every neighbour's disc (the
+    obstacles of `own` after the first `world_obstacles`), whatever else it violates."""
+    discs = Observation(
+        step=own.step, positions=own.positions, targets=own.targets,
+        obstacle_centers=own.obstacle_centers[world_obstacles:],
+        obstacle_radii=own.obstacle_radii[world_obstacles:],
+        obstacle_velocities=own.obstacle_velocities[world_obstacles:],
+        obstacle_clearance=own.obstacle_clearance[world_obstacles:], limits=own.limits,
+        bounds=np.array([[-MAX_MAGNITUDE, MAX_MAGNITUDE]] * own.dimension))
+    return commanded_violation(discs, plan.speeds, plan.headings) <= 0.0
