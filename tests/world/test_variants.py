@@ -78,7 +78,7 @@ def test_no_es_runs_no_generation_and_differs_from_the_full_search() -> None:
     ("eospp:colour=red", ["unknown parameter 'colour'", "horizon"]),
     ("eospp:", ["empty part"]),
     ("eospp:paper::h1", ["empty part"]),
-    ("orca:paper", ["'orca' has no [planner] parameters", "eospp, baseline"]),
+    ("orca:paper", ["'orca' has no [planner] parameters", "eospp, eospp-dec, baseline"]),
 ])
 def test_a_bad_variant_is_one_value_error_naming_it(name, words) -> None:
     with pytest.raises(ValueError) as info:
