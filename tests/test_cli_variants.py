@@ -60,7 +60,7 @@ def test_planners_show_lists_the_variants_and_the_parameters_with_ranges(capsys)
     assert "eospp with horizon=1" in out and "variant of eospp" in out
     assert cli.main(["planners"]) == 0
     assert capsys.readouterr().out.splitlines()[-1].startswith(
-        "variants: eospp:VARIANT, baseline:VARIANT")
+        "variants: eospp:VARIANT, eospp-dec:VARIANT, baseline:VARIANT")
 
 
 def test_compare_names_each_variant_in_its_tables(tmp_path, capsys) -> None:
