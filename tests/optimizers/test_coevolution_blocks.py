@@ -10,7 +10,9 @@ from eospp.bench.common import scale_problem
 from eospp.optimizers import coevolution
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.coevolution import CoevolutionOptimizer
-from eospp.planners.guided import COEVOLUTION
+from eospp.planners.stages.search import Search
+
+COEVOLUTION = Search().coevolution  # the default planner's settings above es_up_to
 
 
 def _solve(pb, priority):
