@@ -10,7 +10,7 @@ import pytest
 
 from eospp import cli
 from eospp.scenario import ScenarioError, parse_scenario
-from eospp.scenario.reader import scenario_from_dict, scenario_tables
+from eospp.scenario.reader import MAX_UAVS, scenario_from_dict, scenario_tables
 
 SHOW = """
 name = "show"
@@ -91,7 +91,7 @@ BAD = [
      "show.landing: 3 landing points but show.takeoff has 4 homes"),
     (SHOW.replace("rows = 2\ncols = 2\nspacing = 7.0\ncenter = [20.0, 10.0]",
                   "rows = 100000\ncols = 100000\nspacing = 7.0\ncenter = [20.0, 10.0]"),
-     "show.takeoff: 10000000000 points, more than the 10000"),
+     f"show.takeoff: 10000000000 points, more than the {MAX_UAVS}"),
 ]
 
 
