@@ -1,4 +1,5 @@
-"""Shared fixtures: seeded generators, the paper's setup, and a dense-sampling oracle."""
+"""Shared fixtures: seeded generators, the paper's setup, a dense-sampling oracle and a fake
+clock."""
 
 from __future__ import annotations
 
@@ -13,6 +14,24 @@ from eospp.problem.step import StepProblem
 
 DENSE_SAMPLES = 201  # samples of s per refinement level of the dense-sampling oracle
 DENSE_LEVELS = 3
+
+
+class FakeClock:
+    """A clock that advances `tick` seconds every time it is read: the cost of any work is
+    its readings, so deadlines are deterministic."""
+
+    def __init__(self, tick: float) -> None:
+        self.now, self.tick = 0.0, tick
+
+    def __call__(self) -> float:
+        self.now += self.tick
+        return self.now
+
+
+@pytest.fixture
+def fake_clock() -> type[FakeClock]:
+    """`FakeClock`, to build with a tick: `fake_clock(1e-6)`."""
+    return FakeClock
 
 
 @pytest.fixture

@@ -200,19 +200,9 @@ def test_the_pair_cap_never_stops_a_legal_swarm_at_the_papers_limits() -> None:
                           max_pairs=100)
 
 
-class _Clock:
-    """A fake clock that advances `tick` seconds every time it is read."""
-
-    def __init__(self, tick: float):
-        self.now, self.tick = 0.0, tick
-
-    def __call__(self) -> float:
-        self.now += self.tick
-        return self.now
-
-
-def test_a_deadline_passed_while_building_the_step_skips_the_es(monkeypatch) -> None:
-    clock = _Clock(tick=1.0)  # every reading "takes" a second: the 0.5 s budget is gone
+def test_a_deadline_passed_while_building_the_step_skips_the_es(monkeypatch, fake_clock
+                                                                 ) -> None:
+    clock = fake_clock(1.0)  # every reading "takes" a second: the 0.5 s budget is gone
     monkeypatch.setattr(Budget, "clock", lambda self: clock)
     planner = EOSPPPlanner(PlannerSettings(), Budget(seconds=0.5), np.random.default_rng(0))
     called = []
@@ -224,8 +214,8 @@ def test_a_deadline_passed_while_building_the_step_skips_the_es(monkeypatch) -> 
     assert plan.feasible  # the fixed safe set (straight towards the targets) holds
 
 
-def test_the_es_drops_a_generation_whose_draw_ran_past_the_deadline(paper_problem, rng
-                                                                     ) -> None:
+def test_the_es_drops_a_generation_whose_draw_ran_past_the_deadline(paper_problem, rng,
+                                                                     fake_clock) -> None:
     from eospp.optimizers.es import MixedIntegerES
 
     es = MixedIntegerES()
@@ -239,7 +229,7 @@ def test_the_es_drops_a_generation_whose_draw_ran_past_the_deadline(paper_proble
             return paper_problem.evaluate(levels, headings)
 
     ask = es.ask
-    clock = _Clock(tick=0.0)
+    clock = fake_clock(0.0)
 
     def slow_ask(state, rng):
         clock.now += 10.0  # the draw takes 10 s of a 5 s budget
@@ -251,13 +241,13 @@ def test_the_es_drops_a_generation_whose_draw_ran_past_the_deadline(paper_proble
     assert evaluated == [30]  # the initial population only; the late offspring were dropped
 
 
-def test_the_coevolution_stops_between_colour_classes_at_the_deadline(rng) -> None:
+def test_the_coevolution_stops_between_colour_classes_at_the_deadline(rng, fake_clock) -> None:
     from eospp.optimizers.coevolution import CoevolutionOptimizer
 
     positions = _grid(200)
     problem = EOSPPPlanner(PlannerSettings(), Budget(generations=1), rng).problem(
         _observation(positions))
-    clock = _Clock(tick=1e-3)  # each reading 1 ms later; a 30 ms budget
+    clock = fake_clock(1e-3)  # each reading 1 ms later; a 30 ms budget
     result = CoevolutionOptimizer().minimize(problem, Budget(seconds=0.03), rng,
                                              deadline=Deadline(clock, 0.03))
     assert result.message == "seconds"

@@ -23,17 +23,6 @@ ES_UP_TO = Search().es_up_to
 TICK = 1e-6  # s, what each reading of the fake clock advances it by
 
 
-class Ticks:
-    """A clock that advances TICK per reading."""
-
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        self.now += TICK
-        return self.now
-
-
 def random_state(seed: int, n: int, check: CollisionCheck) -> StepProblem:
     """n UAVs at least d_uav apart and off a few discs' clearance, targets anywhere."""
     rng = np.random.default_rng(seed)
@@ -109,7 +98,7 @@ max_steps = 200
 
 @pytest.mark.parametrize("rows, cols", [(6, 7), (4, 5)])  # 42 > ES_UP_TO >= 20 UAVs
 def test_a_step_with_no_time_for_the_optimiser_still_flies_the_swarm_home(rows: int,
-                                                                          cols: int):
+                                                                          cols: int, fake_clock):
     # scale-1000 on a loaded machine: set-up left the optimiser no time, it returned hover
     # and the swarm hovered for 490 steps. Here every step's deadline has passed when the
     # planner is entered: only the cheap layer plans.
@@ -119,7 +108,7 @@ def test_a_step_with_no_time_for_the_optimiser_still_flies_the_swarm_home(rows: 
     assert (rows * cols > ES_UP_TO) == (rows == 6)
     world = World(sc.instantiate(np.random.default_rng(0)), assign=planner.assign,
                   planner_assigns=True)
-    clock, still, longest = Ticks(), 0, 0
+    clock, still, longest = fake_clock(TICK), 0, 0
     while not world.done:
         observation = world.observe()
         plan = planner._plan(observation, Deadline(clock, clock.now))  # already passed

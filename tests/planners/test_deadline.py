@@ -5,6 +5,7 @@ advances a fixed tick per reading, and fixed cost predictions: no timing in thes
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,19 +20,11 @@ from eospp.scenario import builtin_scenario
 from eospp.world.loop import World
 from eospp.world.registry import make_planner
 
+if TYPE_CHECKING:
+    from conftest import FakeClock  # the `fake_clock` fixture's class
+
 DEFER_LIMIT = Assign().defer_limit
 TICK = 1e-6  # s, what each reading of the fake clock advances it by
-
-
-class Ticks:
-    """A clock that advances TICK per reading: the cost of any work is its readings."""
-
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        self.now += TICK
-        return self.now
 
 
 def planner_and_world(name: str = "narrow-gap") -> tuple[GuidedPlanner, World]:
@@ -62,14 +55,14 @@ def checked(planner: GuidedPlanner, observation: Observation, plan: Plan) -> Non
     assert bool(verdict.feasible[0]) == plan.feasible
 
 
-def deadline(clock: Ticks, seconds: float) -> Deadline:
+def deadline(clock: FakeClock, seconds: float) -> Deadline:
     return Deadline(clock, clock.now + seconds)
 
 
-def test_a_re_solve_that_does_not_fit_waits_for_a_step_where_it_does():
+def test_a_re_solve_that_does_not_fit_waits_for_a_step_where_it_does(fake_clock):
     planner, world = planner_and_world()
     planner.stages.schedule.seconds["resolve"] = 1.0  # s predicted, more than the step has
-    clock = Ticks()
+    clock = fake_clock(TICK)
     first = world.observe()
     plan = planner._plan(first, deadline(clock, 0.5))
     assert planner.stages.assign_state.resolve  # deferred: the world's assignment stands this step
@@ -84,16 +77,17 @@ def test_a_re_solve_that_does_not_fit_waits_for_a_step_where_it_does():
     checked(planner, second, plan)
 
 
-def test_a_deferred_piece_predicts_less_each_step_so_a_stale_measurement_does_not_bar_it():
+def test_a_deferred_piece_predicts_less_each_step_so_a_stale_measurement_does_not_bar_it(
+        fake_clock):
     planner, world = planner_and_world()
     planner.stages.schedule.seconds["resolve"] = 1.0
-    clock = Ticks()
+    clock = fake_clock(TICK)
     observation = world.observe()
     planner._plan(observation, deadline(clock, 0.5))
     assert planner.stages.schedule.seconds["resolve"] == 0.9
 
 
-def test_a_re_solve_no_step_holds_gives_way_to_the_swaps_after_the_defer_limit():
+def test_a_re_solve_no_step_holds_gives_way_to_the_swaps_after_the_defer_limit(fake_clock):
     # 3d-scale-1000's re-solve (1,000 x 1,000 times) once ran at step 40, 681 ms into a
     # 0.2 s step, after the decay had shrunk its prediction 40 times: it never runs; after
     # DEFER_LIMIT steps the planner stops waiting for it (the world's assignment stands and
@@ -101,7 +95,7 @@ def test_a_re_solve_no_step_holds_gives_way_to_the_swaps_after_the_defer_limit()
     planner, world = planner_and_world()
     # s, the model's for 9 UAVs: more than any step holds
     planner.stages.schedule.unit["resolve"] = planner.stages.schedule.calibrated["resolve"] = 1.0
-    clock = Ticks()
+    clock = fake_clock(TICK)
     for step in range(DEFER_LIMIT + 10):
         observation = world.observe()
         plan = planner._plan(observation, deadline(clock, 0.5))
@@ -127,14 +121,14 @@ def test_without_a_time_limit_every_piece_runs_on_the_first_step():
     assert planner.stages.guide_state.field._geom is planner.stages.assign_state.field._geom
 
 
-def test_a_field_whose_shortest_paths_do_not_fit_is_solved_over_steps():
+def test_a_field_whose_shortest_paths_do_not_fit_is_solved_over_steps(fake_clock):
     planner, world = planner_and_world()
     observation = world.observe()
     problem = planner.problem(observation)
     per = 0.02 / 28 ** 2  # s per target and disc²: 20 ms a target here
     planner.stages.schedule.unit["solve"] = per
     planner.stages.schedule.floor_es = 0.0
-    clock = Ticks()
+    clock = fake_clock(TICK)
     assert planner.stages.field(problem, deadline(clock, 0.05)) is None  # straight lines meanwhile
     pending = planner.stages.guide_state.pending
     assert pending is not None and planner.stages.guide_state.field is None
@@ -162,12 +156,12 @@ def _tight_blocks(count: int) -> StepProblem:
         obstacle_velocities=np.zeros((0, 2)))
 
 
-def test_the_filling_expands_the_clusters_that_fit_and_the_rest_on_later_steps():
+def test_the_filling_expands_the_clusters_that_fit_and_the_rest_on_later_steps(fake_clock):
     problem = _tight_blocks(6)
     whole = Filling()
     whole.step(problem)  # no deadline: every cluster now
     assert len(whole._clusters) == 6
-    filling, clock = Filling(), Ticks()
+    filling, clock = Filling(), fake_clock(TICK)
     targets, formation = filling.step(problem, deadline(clock, 0.0))  # no time at all
     assert targets is problem.targets and formation is None
     assert filling.is_current(problem.targets) and len(filling._pending) == 6
@@ -183,11 +177,11 @@ def test_the_filling_expands_the_clusters_that_fit_and_the_rest_on_later_steps()
         np.testing.assert_array_equal(mine.expanded, theirs.expanded)
 
 
-def test_the_planner_s_filling_keeps_the_es_share_of_the_step():
+def test_the_planner_s_filling_keeps_the_es_share_of_the_step(fake_clock):
     planner, _ = planner_and_world("calm")
     problem = _tight_blocks(3)
     planner.stages.schedule.floor_es = 0.4  # s: the ES needs that much of the step
-    clock = Ticks()
+    clock = fake_clock(TICK)
     targets, _ = planner.stages._filling_step(problem, deadline(clock, 0.3))
     assert targets is problem.targets and len(planner.stages.filling._pending) == 3
     planner.stages._filling_step(problem, deadline(clock, 10.0))
@@ -204,7 +198,7 @@ def _forty(targets: np.ndarray) -> StepProblem:
         obstacle_velocities=np.zeros((1, 2)))
 
 
-def test_a_stale_field_steers_each_uav_at_its_own_target_or_not_at_all():
+def test_a_stale_field_steers_each_uav_at_its_own_target_or_not_at_all(fake_clock):
     # A new target set whose shortest paths do not fit the step: the last field (sorted,
     # for the old targets) must not steer UAV i at the old set's i-th target.
     planner, _ = planner_and_world()
@@ -212,7 +206,7 @@ def test_a_stale_field_steers_each_uav_at_its_own_target_or_not_at_all():
     rng = np.random.default_rng(1)
     old = np.column_stack([rng.uniform(5.0, 95.0, 40), np.full(40, 80.0)])
     new = np.column_stack([rng.uniform(5.0, 95.0, 40), np.full(40, 60.0)])
-    clock = Ticks()
+    clock = fake_clock(TICK)
     stages = planner.stages
     assert stages.field(_forty(old), deadline(clock, 10.0)) is stages.guide_state.field
     # s a target: the new field cannot be solved this step
