@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -102,7 +103,7 @@ def _array(name: str, value: object, shape: tuple[int | None, ...]) -> np.ndarra
         message = str(exc) if str(exc).startswith(name) else f"{name}: must be an array of numbers"
         raise ValueError(message) from None
     if a.size == 0 and len(shape) > 0 and all(w is not None for w in shape[1:]):
-        a = a.reshape((0, *shape[1:]))  # an empty list stands for "none"
+        a = a.reshape((0, *cast(tuple[int, ...], shape[1:])))  # an empty list: "none"
     if a.ndim != len(shape) or any(w is not None and w != d for w, d in zip(shape, a.shape,
                                                                            strict=True)):
         want = "(" + ", ".join("n" if w is None else str(w) for w in shape) + ")"

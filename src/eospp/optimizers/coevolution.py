@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -168,8 +169,8 @@ class CoevolutionOptimizer:
         hovering = np.asarray(warm_levels) == 0 if warm else None
         stall, escape = advance_escapes(problem, c, hovering, stall, escape, rng)
         three_d = problem.dimension == 3
-        step = (_Step3(problem, c, escape) if three_d
-                else _Step(problem, c, hovering, escape, priority))
+        step: _Sweep = (_Step3(problem, c, escape) if three_d
+                        else _Step(problem, c, hovering, escape, priority))
         if warm:
             levels = np.asarray(warm_levels, dtype=np.int64).copy()
             headings = np.asarray(warm_headings, dtype=float).copy()
@@ -252,6 +253,7 @@ class CoevolutionOptimizer:
                 levels[rows] = cand_l[idx, pick]
                 headings[rows] = cand_h[idx, pick]
                 if cand_e is not None:
+                    assert elevations is not None  # 3D: both or neither
                     elevations[rows] = cand_e[idx, pick]
                 sig[rows] = np.where(pick >= cand_h.shape[1] - c.samples, new_sig, sig[rows])
                 mean_d += float(d_m[idx, pick].sum())
@@ -286,7 +288,7 @@ class CoevolutionOptimizer:
         )
 
 
-def _local_in_blocks(step: _Step | _Step3, rows: np.ndarray, cand_l: np.ndarray,
+def _local_in_blocks(step: _Sweep, rows: np.ndarray, cand_l: np.ndarray,
                      cand_h: np.ndarray, cand_e: np.ndarray | None, levels: np.ndarray,
                      headings: np.ndarray, elevations: np.ndarray | None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -343,6 +345,29 @@ def _objective(mean_d: float, penalty: float, weight: float, scale: float | None
 
 YIELD_TURN = 0.1  # rad: a context heading this far off the straight one is turned aside
 YIELD_STEPS = 8  # steps of a neighbour's straight way that one turned aside keeps off
+
+
+class _Sweep(Protocol):
+    """What `minimize` uses of `_Step` (2D) and `_Step3` (3D). Elevation arguments are Any:
+    None for `_Step`, (N,) or (r, C) float arrays, rad, for `_Step3`; each class takes only
+    its own, which one protocol cannot say."""
+
+    classes: list[np.ndarray]
+    n_candidates: int
+    straight_level: np.ndarray  # (N,) int
+    goal_heading: np.ndarray  # (N,) float, rad
+    goal_elevation: Any  # (N,) float, rad; None in 2D
+
+    def candidates(self, rows: np.ndarray, levels: np.ndarray, headings: np.ndarray,
+                   elevations: Any, sigma: np.ndarray, rng: np.random.Generator
+                   ) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray]: ...
+
+    def local(self, rows: np.ndarray, cand_l: np.ndarray, cand_h: np.ndarray, cand_e: Any,
+              levels: np.ndarray, headings: np.ndarray, elevations: Any
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def totals(self, levels: np.ndarray, headings: np.ndarray, elevations: Any
+               ) -> tuple[float, float, float]: ...
 
 
 class _Step:
@@ -560,13 +585,13 @@ class _Step:
                ) -> tuple[float, float, float]:
         """Exact (mean distance to go, violation, penalty) of one full control vector."""
         pb = self.pb
-        _, vio, pen = pb.terms(levels[None, :], headings[None, :])
+        _, vio, pen_terms = pb.terms(levels[None, :], headings[None, :])
         length = self.step_length[levels]
         px = pb.positions[:, 0] + length * portable.cos(headings)
         py = pb.positions[:, 1] + length * portable.sin(headings)
         rows = np.arange(self.n)
         dist = self.goal_distance(rows, px[:, None], py[:, None])
-        pen = 0.0 if pen is None else float(pen[0])
+        pen = 0.0 if pen_terms is None else float(pen_terms[0])
         if self.yields:  # the right-of-way term, as `local` counts it
             pen += float(self._in_the_way(rows, (length * portable.cos(headings))[:, None],
                                           (length * portable.sin(headings))[:, None], levels,
@@ -708,6 +733,7 @@ class _Step3:
                                    np.ascontiguousarray(ok), need, need + pb.delta, endpoint,
                                    vio, pen)
         if self.nc.shape[1]:
+            assert pb.cylinder_radii is not None and pb.cylinder_z is not None  # has cylinders
             cy, ok = self.nc[rows], self.nc_valid[rows]
             rel = (start - self.axes[cy])[:, None, :, :]
             rel_move = move[:, :, None, :] - self.cylinder_shift

@@ -15,6 +15,7 @@ a 2D problem draws exactly what it always did.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -90,8 +91,11 @@ class Population:
 class Scores(Protocol):
     """What `tell` needs from an evaluation (see `eospp.problem.Evaluation`)."""
 
-    log_fitness: np.ndarray
-    violation: np.ndarray
+    @property
+    def log_fitness(self) -> np.ndarray: ...  # (P,) float
+
+    @property
+    def violation(self) -> np.ndarray: ...  # (P,) float, m
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,7 +220,8 @@ class MixedIntegerES:
             best_violation=float(v[0]),
             generation=0,
             evaluations=len(population),
-            best_elevations=population.elevations[order[0]].copy() if three_d else None,
+            best_elevations=(population.elevations[order[0]].copy()
+                             if population.elevations is not None else None),
         )
 
     # -- one generation -----------------------------------------------------------------
@@ -400,5 +405,7 @@ class EvaluatesPopulations(Protocol):
     @property
     def size(self) -> int: ...
 
-    def evaluate(self, levels: np.ndarray, headings: np.ndarray, *elevations: np.ndarray
-                 ) -> Scores: ...
+    # (levels, headings) in 2D, (levels, headings, elevations) in 3D: a Callable, so that a
+    # problem with an optional third argument and one with only two both fit.
+    @property
+    def evaluate(self) -> Callable[..., Scores]: ...

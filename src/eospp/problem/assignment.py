@@ -409,10 +409,12 @@ def _completion(col4row: np.ndarray, positions: np.ndarray | None, targets: np.n
     (sorted by bearing from theirs), so the rank-order pairing is among them.
     Returns (rows, cols): (M,) int each."""
     n_cols = len(targets) if targets is not None else n_cols
+    if n_cols is None:
+        raise ValueError("n_cols: needed when targets is None")
     free_rows = np.flatnonzero(col4row < 0)
-    taken = np.zeros(n_cols, dtype=bool)
+    taken = np.zeros(n_cols, dtype=np.bool_)
     taken[col4row[col4row >= 0]] = True
-    free_cols = np.flatnonzero(~taken)
+    free_cols = np.flatnonzero(np.logical_not(taken))
     if positions is not None and targets is not None:
         free_rows = free_rows[np.argsort(_bearing(positions[free_rows]), kind="stable")]
         free_cols = free_cols[np.argsort(_bearing(targets[free_cols]), kind="stable")]

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -314,7 +315,7 @@ class StepProblem:
             speed_table=speed_table,
             uav_radii=uav_radii,
             separation_margin=float(separation_margin),
-            **({} if dim == 2 else dict(
+            **({} if dim == 2 else dict[str, Any](
                 cylinder_centers=cyl[0], cylinder_radii=cyl[1], cylinder_z=cyl[2],
                 cylinder_clearance=float(cylinder_clearance),
                 cylinder_velocity=None if cylinder_velocity is None
@@ -445,6 +446,7 @@ class StepProblem:
         if self.dynamics is not None:
             return self._braking_terms(levels, headings, weight)
         k = self._cache
+        assert isinstance(k, StepConstants)  # 3D returned above
         out = np.empty((3, len(levels)))
         kernels.step_terms(
             np.ascontiguousarray(levels, dtype=np.int64),
@@ -514,6 +516,7 @@ class StepProblem:
         step). Penalty: the warning term over the step, as without dynamics.
         """
         k, dyn, tau = self._cache, self.dynamics, self.tau
+        assert isinstance(k, StepConstants)  # 2D only
         assert dyn is not None
         levels = np.asarray(levels, dtype=np.int64)
         headings = np.asarray(headings, dtype=float)

@@ -17,6 +17,7 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from matplotlib.collections import LineCollection
@@ -28,6 +29,11 @@ from eospp.results.figures import _STYLE
 from eospp.results.files import publish
 from eospp.results.lights import light_keys, sample_colors
 from eospp.world.record import RunResult
+
+if TYPE_CHECKING:
+    from matplotlib.animation import AbstractMovieWriter
+    from matplotlib.artist import Artist
+    from matplotlib.typing import RcKeyType
 
 _log = logging.getLogger(__name__)
 
@@ -151,9 +157,10 @@ class _Scene:
         self.colors = mpl.colormaps["viridis"](np.linspace(0.0, 0.9, n))
         self.dropped = np.array(mpl.colors.to_rgba("0.75"))
         first = frame_data(result, 0, 0)
+        assert first.targets is not None  # frame_data always sets them
         self.targets = ax.scatter(first.targets[:, 0], first.targets[:, 1], marker="x", s=24,
                                   color="tab:green", zorder=3)
-        static = []
+        static: list[Artist] = []
         self.trails = LineCollection([], colors=self.colors, linewidths=1.0, alpha=0.7,
                                      zorder=2)
         ax.add_collection(self.trails)
@@ -167,6 +174,7 @@ class _Scene:
                                                        mpl.colormaps[HEIGHT_COLORMAP])
             self.fig.colorbar(self.height_colors, ax=ax, fraction=0.04, pad=0.02,
                               label="UAV height z (m)")
+            assert result.cylinder_centers is not None and result.cylinder_radii is not None
             for k, ((cx, cy), r) in enumerate(zip(result.cylinder_centers,
                                                   result.cylinder_radii, strict=True)):
                 static.append(ax.add_patch(Circle((cx, cy), r, color="0.35", alpha=0.6,
@@ -174,27 +182,29 @@ class _Scene:
                                                   label="building" if k == 0 else None)))
                 static.append(ax.add_patch(Circle((cx, cy), r + result.d_obs, fill=False,
                                                   ls="--", lw=0.6, color="0.4", zorder=1)))
-        self.obstacles, self.rings = [], []
+        self.obstacles: list[Circle] = []
+        self.rings: list[Circle] = []
         centers = result.obstacle_centers
         for k, r in enumerate(result.obstacle_radii):
             if np.any(centers[0, k] != centers[-1, k]):
                 static += ax.plot(centers[:, k, 0], centers[:, k, 1], ls=":", color="0.4",
                                   lw=0.8, zorder=1)
-            self.obstacles.append(ax.add_patch(Circle(
-                centers[0, k, :2], r, color="0.5", alpha=0.6, zorder=1,
-                label="obstacle" if k == 0 else None)))
-            self.rings.append(ax.add_patch(Circle(
-                centers[0, k, :2], r + result.d_obs, fill=False, ls="--", lw=0.6, color="0.4",
-                zorder=1, label="clearance" if k == 0 else None)))
+            self.obstacles.append(cast(Circle, ax.add_patch(Circle(
+                centers[0, k, :2], r,  # type: ignore[arg-type]  # stubs: any (2,) point color="0.5", alpha=0.6, zorder=1,
+                label="obstacle" if k == 0 else None))))
+            self.rings.append(cast(Circle, ax.add_patch(Circle(
+                centers[0, k, :2], r + result.d_obs,  # type: ignore[arg-type]  # as above fill=False, ls="--", lw=0.6, color="0.4",
+                zorder=1, label="clearance" if k == 0 else None))))
         # wind: an arrow centred in the upper left corner, longest at the run's strongest wind
         speeds = (np.linalg.norm(result.wind[:, :2], axis=1) if len(result.wind)
                   else np.zeros(1))  # the arrow shows the horizontal wind
         self.wind_max = float(speeds.max())
         self.wind_length = WIND_ARROW * min(x1 - x0, y1 - y0)  # m on the map
         self.wind_anchor = np.array([x0 + 0.1 * (x1 - x0), y1 - 0.1 * (y1 - y0)])
-        self.wind_arrow = ax.add_patch(FancyArrowPatch(
-            self.wind_anchor, self.wind_anchor, arrowstyle="-|>", mutation_scale=10,
-            color="tab:blue", lw=1.2, zorder=5, visible=False))
+        self.wind_arrow = cast(FancyArrowPatch, ax.add_patch(FancyArrowPatch(
+            self.wind_anchor, self.wind_anchor,  # type: ignore[arg-type]  # stubs: any point
+            arrowstyle="-|>", mutation_scale=10, color="tab:blue", lw=1.2, zorder=5,
+            visible=False)))
         self.wind_label = ax.text(x0 + 0.02 * (x1 - x0),
                                   self.wind_anchor[1] - 0.6 * self.wind_length, "",
                                   ha="left", va="top", color="tab:blue", zorder=5)
@@ -211,8 +221,8 @@ class _Scene:
         title = self.fig.text(0.5, 0.985, f"{result.scenario}, {result.planner}, seed "
                               f"{result.seed}", ha="center", va="top",
                               fontsize=_STYLE["axes.titlesize"])
-        handles = [Line2D([], [], ls="", marker="x", color="tab:green", label="target "
-                          "(this leg)"),
+        handles: list[Artist] = [Line2D([], [], ls="", marker="x", color="tab:green",
+                                        label="target (this leg)"),
                    Line2D([], [], ls="", marker="o", mfc=self.colors[0], mec="black",
                           mew=0.3, label="UAV")]
         handles += [h for h in ax.get_legend_handles_labels()[0]]
@@ -246,17 +256,22 @@ class _Scene:
 
     def update(self, frame: Frame) -> None:
         self.uavs.set_offsets(frame.positions)
+        assert frame.targets is not None  # frame_data always sets them
         self.targets.set_offsets(frame.targets)
         if self.target_rgb is not None:
-            self.targets.set_color(self.target_rgb[frame.target_rows])
+            # matplotlib's stubs leave out (K, 4) arrays of colours, which it takes
+            self.targets.set_color(self.target_rgb[frame.target_rows])  # type: ignore[arg-type]
         if self.lights is not None:
             fill = np.column_stack([self.lights[frame.step], np.ones(len(frame.positions))])
         elif frame.heights is None:
             fill = self.colors
         else:
+            assert self.height_colors is not None  # 3D without lights
             fill = self.height_colors.to_rgba(frame.heights)
-        self.uavs.set_facecolor(np.where(frame.active[:, None], fill, self.dropped))
-        self.trails.set_segments(frame.trails)
+        # the stubs leave out arrays of colours and (N, L, 2) arrays of segments
+        self.uavs.set_facecolor(
+            np.where(frame.active[:, None], fill, self.dropped))  # type: ignore[arg-type]
+        self.trails.set_segments(frame.trails)  # type: ignore[arg-type]
         for center, obstacle, ring in zip(frame.obstacle_centers, self.obstacles, self.rings,
                                           strict=True):
             obstacle.set_center(center)
@@ -310,13 +325,14 @@ def animate(result: RunResult, out_dir: str | Path, *, formats: Sequence[str] = 
                      "or put ffmpeg on PATH)")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    writers = {}
+    writers: dict[Path, AbstractMovieWriter] = {}
+    # matplotlib's stubs say fps: int; the writers take any positive frame rate
     if "gif" in formats:
-        writers[out_dir / "animation.gif"] = PillowWriter(fps=fps)
+        writers[out_dir / "animation.gif"] = PillowWriter(fps=fps)  # type: ignore[arg-type]
     if "mp4" in formats and ffmpeg is not None:
-        writers[out_dir / "animation.mp4"] = FFMpegWriter(fps=fps)
-    rc = {"animation.ffmpeg_path": ffmpeg or "ffmpeg"}
-    temporaries = {}
+        writers[out_dir / "animation.mp4"] = FFMpegWriter(fps=fps)  # type: ignore[arg-type]
+    rc: dict[RcKeyType, Any] = {"animation.ffmpeg_path": ffmpeg or "ffmpeg"}
+    temporaries: dict[Path, Path] = {}
     try:
         with mpl.rc_context(rc), contextlib.ExitStack() as stack:
             lights = None
@@ -324,11 +340,11 @@ def animate(result: RunResult, out_dir: str | Path, *, formats: Sequence[str] = 
                 lights = sample_colors(light_keys(result, colors), len(result.positions))
             scene = _Scene(result, lights, None if lights is None else colors)
             for path, writer in writers.items():
-                fd, tmp = tempfile.mkstemp(dir=out_dir, prefix=f".{path.name}.",
-                                           suffix=path.suffix)
+                fd, name = tempfile.mkstemp(dir=out_dir, prefix=f".{path.name}.",
+                                            suffix=path.suffix)
                 os.close(fd)
-                temporaries[path] = Path(tmp)
-                stack.enter_context(writer.saving(scene.fig, tmp, DPI))
+                temporaries[path] = Path(name)
+                stack.enter_context(writer.saving(scene.fig, name, DPI))
             for step in steps:
                 scene.update(frame_data(result, int(step)))
                 for writer in writers.values():

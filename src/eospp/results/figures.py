@@ -7,6 +7,7 @@ They never call `pyplot.show`, so they work headless (MPLBACKEND=Agg).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -14,9 +15,13 @@ from matplotlib.patches import Circle, Rectangle
 
 from eospp.world.record import RunResult
 
+if TYPE_CHECKING:
+    from matplotlib.typing import LegendLocType, RcKeyType
+
 COLUMN_WIDTH = 3.5  # inches, one column of a two-column paper
 PLANNER_COLORS = {"eospp": "tab:blue", "baseline": "tab:red"}
-_STYLE = {"font.size": 8, "axes.titlesize": 9, "axes.labelsize": 8, "legend.fontsize": 7}
+_STYLE: dict[RcKeyType, Any] = {"font.size": 8, "axes.titlesize": 9, "axes.labelsize": 8,
+                                "legend.fontsize": 7}
 
 
 def _figure(width: float = COLUMN_WIDTH, height: float = COLUMN_WIDTH) -> Figure:
@@ -197,7 +202,7 @@ def plot_trajectory_3d(result: RunResult, title: str | None = None, snapshots: i
 
 def plot_anytime(curves: Mapping[str, Sequence[np.ndarray]], title: str = "",
                  onsets: Sequence[int] = (), band: str = "iqr", onset_ticks: bool = False,
-                 legend_loc: str = "upper right") -> Figure:
+                 legend_loc: LegendLocType = "upper right") -> Figure:
     """Sum of distances to the assigned targets per step (paper Figs. 3-4).
 
     curves: planner name -> one (T_k,) array per run; runs end at different steps, so each
