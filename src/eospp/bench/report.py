@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -13,7 +14,7 @@ from eospp.bench.deap_reference import deap_rate
 from eospp.bench.scale import scale_run, scale_table, scale_timing
 from eospp.bench.throughput import es_rate, fast_rate
 
-SIZES = {
+SIZES: dict[str, dict[str, Any]] = {
     "quick": dict(generations=600, deap_generations=30, repeats=3, budgets=(2, 5, 20),
                   seeds=3, scenarios=("calm", "obstacle", "obstacle-blocking", "wind"),
                   paper_seeds=1, scale_n=(100, 400, 1000), scale_runs=(), memory=False),

@@ -133,7 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return code
 
 
-def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
+def _interrupt_behind(exc: BaseException | None) -> KeyboardInterrupt | None:
     """The KeyboardInterrupt among the causes and contexts of `exc`, if any."""
     seen: set[int] = set()
     while exc is not None and id(exc) not in seen:
@@ -181,10 +181,10 @@ def _main(argv: Sequence[str] | None) -> int:
         if _is_input_error(exc):
             print(f"eospp: error: {terminal_safe(exc)}", file=sys.stderr)
             return EXIT_USAGE
-        code = _output_error(exc)
-        if code is None:
+        output_code = _output_error(exc)
+        if output_code is None:
             raise
-        return code
+        return output_code
     except KeyboardInterrupt:
         print("eospp: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

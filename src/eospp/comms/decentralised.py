@@ -162,7 +162,8 @@ class DecentralisedPlanner:
             obstacle_clearance=np.concatenate([observation.obstacle_clearance,
                                                np.full(len(radii), lim.d_uav)]),
             limits=lim, bounds=observation.bounds, uav_ids=observation.ids()[k:k + 1],
-            velocities=observation.velocities[k:k + 1])
+            velocities=None if observation.velocities is None
+            else observation.velocities[k:k + 1])
 
     # -- the step ---------------------------------------------------------------------
 
@@ -209,6 +210,7 @@ class DecentralisedPlanner:
         of way)."""
         uav = int(observation.ids()[k])
         if now < self.hold_end[uav] - 1e-9:
+            assert observation.velocities is not None  # zeros when not given
             return _hover(observation.velocities[k], "holds"), 0.0
         own = self.own_observation(observation, k, now, others)
         t0 = time.perf_counter()

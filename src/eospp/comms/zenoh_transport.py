@@ -57,7 +57,8 @@ def key(run: str, *parts: object) -> str:
 def encode_state(**arrays: Any) -> bytes:
     """An agent's state for one step as bytes (a .npz of its arrays)."""
     buffer = io.BytesIO()
-    np.savez(buffer, **{k: np.asarray(v) for k, v in arrays.items()})
+    # numpy's stubs: mypy matches the ** mapping against allow_pickle: bool as well
+    np.savez(buffer, **{k: np.asarray(v) for k, v in arrays.items()})  # type: ignore[arg-type]
     return buffer.getvalue()
 
 

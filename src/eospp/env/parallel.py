@@ -10,7 +10,7 @@ out (`[[faults.dropouts]]`) is terminated as its dropout takes effect and hovers
 from __future__ import annotations
 
 import os
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -40,7 +40,8 @@ class SwarmParallelEnv(ParallelEnv):
     world) is `self.seed`, the run's outcome `self.outcome`. render_mode as for `SwarmEnv`.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # an instance attribute, as in gymnasium.Env (__init__ sets render_fps), so not a ClassVar
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "name": "eospp_swarm_v0", "render_modes": list(RENDER_MODES), "render_fps": 5,
         "is_parallelizable": True}  # render_fps: 1 / τ of the scenario, set per instance
 
@@ -95,6 +96,7 @@ class SwarmParallelEnv(ParallelEnv):
                 self._np_random = np.random.default_rng()
             episode_seed = int(self._np_random.integers(SEED_LIMIT))
         self.core.reset(episode_seed)
+        assert self.core.world is not None  # reset makes it
         active = self.core.world.active
         self.agents = [a for a in self.possible_agents if active[self._index[a]]]
         rows = self.core.features()
@@ -130,6 +132,7 @@ class SwarmParallelEnv(ParallelEnv):
         outcome, rewards = self.core.step(levels, headings, elevations)
         self.core.show()
         world = self.core.world
+        assert world is not None  # reset before step
         rows = self.core.features()
         truncate = outcome.outcome == Outcome.TIMEOUT and bool(world.active.any())
         ended = outcome.done and not truncate

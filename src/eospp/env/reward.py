@@ -17,11 +17,14 @@ in 2D too.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from eospp.scenario import Instance
+
+if TYPE_CHECKING:
+    from eospp.problem.guidance import GuidanceField
 
 
 class GuidanceDistance(Protocol):
@@ -50,7 +53,7 @@ class GeodesicGuidance:
 
     def __init__(self) -> None:
         self._instance: Instance | None = None
-        self._field = None
+        self._field: GuidanceField | None = None
 
     def __call__(self, instance: Instance, positions: np.ndarray, targets: np.ndarray
                  ) -> np.ndarray:
@@ -65,6 +68,7 @@ class GeodesicGuidance:
                 instance.obstacle_radii[static], np.asarray(instance.scenario.bounds),
                 inflation=instance.scenario.limits.d_obs, eager=False)
             self._instance = instance
+        assert self._field is not None  # built above
         return self._field.cost_to_go_one(np.asarray(positions, dtype=float),
                                           np.asarray(targets, dtype=np.int64))
 

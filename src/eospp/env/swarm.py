@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -38,7 +38,10 @@ class SwarmEnv(gymnasium.Env):
     reset and step; `eospp.env.render`).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": 5}
+    # an instance attribute, as gymnasium.Env declares it (__init__ sets render_fps), so not
+    # a ClassVar
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "render_modes": list(RENDER_MODES), "render_fps": 5}
     # render_fps: 1 / τ of the scenario, set per instance
 
     def __init__(self, scenario: str | os.PathLike | Scenario, *,
@@ -80,6 +83,7 @@ class SwarmEnv(gymnasium.Env):
         outcome, rewards = self.core.step(levels, headings, elevations)
         self.core.show()
         world = self.core.world
+        assert world is not None  # reset before step
         info: dict[str, Any] = {"seed": self.core.seed, "step": world.step_index}
         terminated = truncated = False
         if outcome.done:
@@ -112,7 +116,8 @@ def run_episode(env: SwarmEnv, policy: Callable[[SwarmEnv], dict[str, np.ndarray
     """Fly one episode of `env` from `reset(seed=seed)` with `policy(env) -> action` until
     it terminates or is truncated: its return and the last `info` (outcome, step, seed)."""
     env.reset(seed=seed)
-    total, done, info = 0.0, False, {}
+    total, done = 0.0, False
+    info: dict[str, Any] = {}
     while not done:
         _, reward, terminated, truncated, info = env.step(policy(env))
         total += float(reward)

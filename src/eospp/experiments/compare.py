@@ -232,7 +232,8 @@ def path_over_bound(records: Sequence[Mapping[str, Any]]) -> dict[str, list[floa
         if not is_finished(r) or r["outcome"] != "success":
             continue
         length, bound = r.get("path_length"), r.get("lower_bound_path_length")
-        if _finite(length) and _finite(bound) and float(bound) > 0:
+        if (length is not None and bound is not None and _finite(length) and _finite(bound)
+                and float(bound) > 0):
             ratios.setdefault(r["planner"], []).append(float(length) / float(bound))
     return ratios
 

@@ -68,7 +68,7 @@ def anytime_figure(results: Mapping[str, Sequence[AnytimeRun]], title: str) -> A
     from eospp.results.figures import plot_anytime
 
     curves = {}
-    for planner, runs in reversed(results.items()):  # the first planner drawn on top
+    for planner, runs in reversed(list(results.items())):  # the first planner drawn on top
         length = max((len(r.sum_distance) for r in runs), default=0)
         curves[planner] = [held_curve(r, length) for r in runs]
     onsets = sorted({r.wind_onset for runs in results.values() for r in runs
@@ -125,7 +125,7 @@ def write_figures(out: str | Path, sweep: Any, records: Sequence[Mapping[str, An
     for (scenario, planner), rows in by_cell.items():
         rep = representative(rows)
         result = load(rep) if rep is not None else None
-        if result is None:
+        if rep is None or result is None:
             continue
         stem = names.get(("trajectory", scenario, planner), f"trajectory_{scenario}_{planner}")
         path = out / f"{stem}.{fmt}"

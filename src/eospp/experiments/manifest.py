@@ -30,12 +30,14 @@ def budget_mode(budget: Budget | None, scenarios: list[Scenario]) -> dict[str, A
     from eospp.world.registry import default_budget
 
     used = budget or default_budget(scenarios[0])
+    mode: dict[str, Any]
     if used.generations is not None or used.evaluations is not None:
         what = (f"{used.generations} generations" if used.generations is not None
                 else f"{used.evaluations} evaluations")
         mode = {"mode": "counted", "description": f"counted: {what} per planning step "
                 "(bit-for-bit reproducible)"}
     else:
+        assert used.seconds is not None  # a Budget has seconds, generations or evaluations
         mode = {"mode": "wall-clock", "description": f"wall clock: {used.seconds * 1000:g} ms "
                 "per planning step (time.perf_counter)"}
     mode.update(seconds=used.seconds, generations=used.generations,

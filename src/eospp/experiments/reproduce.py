@@ -150,8 +150,8 @@ def run_experiment(out: str | Path, scenarios: Sequence[Scenario], planners: Seq
     except BaseException:
         close("failed", sweep.records())  # e.g. the executor could not start
         raise
-    finished = sum(is_finished(r) for r in records)
-    close("complete" if finished == len(specs) else "incomplete", records)
+    done = sum(is_finished(r) for r in records)
+    close("complete" if done == len(specs) else "incomplete", records)
     return sweep, records, manifest
 
 

@@ -187,6 +187,7 @@ def execute(spec: RunSpec) -> RunOutcome:
     from eospp.world.loop import run
 
     t0 = time.perf_counter()
+    result: RunResult | None
     try:
         result = run(spec.scenario, spec.planner, seed=spec.seed, budget=spec.budget)
         error = tb = None

@@ -229,6 +229,7 @@ def standard_notes(cells: Sequence[Cell]) -> list[str]:
     bounds = [c.lower_bound_steps for c in cells if not math.isnan(c.lower_bound_steps)]
     below = [c for c in cells if c.paper and bounds and c.paper.steps_mean < min(bounds)]
     if below:
+        assert below[0].paper is not None  # `below` has only cells with paper figures
         quoted = ", ".join(f"{c.paper.steps_mean:g} ({c.scenario})" for c in below
                            if c.paper is not None)
         notes.append(

@@ -109,6 +109,8 @@ def _violation_3d(observation: Observation, velocities: np.ndarray) -> float:
         rel_move = move[:, None, :] - tau * observation.obstacle_velocities[None, :, :]
         gap = min_distance_over_step(rel0, rel_move) - observation.obstacle_radii
         total += float(np.maximum(observation.obstacle_clearance - gap, 0.0).sum())
+    assert observation.cylinder_centers is not None and observation.cylinder_radii is not None
+    assert observation.cylinder_z is not None  # empty arrays when none
     if len(observation.cylinder_radii):
         axis = np.column_stack([observation.cylinder_centers,
                                 np.zeros(len(observation.cylinder_radii))])

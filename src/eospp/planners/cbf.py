@@ -221,6 +221,8 @@ class CBFPlanner:
         nearest = None
         if three_d:
             nominal, low, high = _vertical_limits(observation, nominal, gamma)
+            assert observation.cylinder_centers is not None and observation.cylinder_z is not None
+            assert observation.cylinder_radii is not None  # empty arrays when none
             axis = np.column_stack([observation.cylinder_centers,
                                     np.zeros(len(observation.cylinder_radii))])
             z = observation.cylinder_z

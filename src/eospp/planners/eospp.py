@@ -356,6 +356,7 @@ class EOSPPPlanner:
         `planners.hold`), for the drift the disturbance observer estimates next step."""
         velocities = plan.velocities_in(observation.dimension)
         if observation.limits.dynamics is not None and observation.dimension == 2:
+            assert observation.velocities is not None  # zeros when not given
             velocities = achieved_velocity(observation.velocities, velocities,
                                            observation.limits.dynamics,
                                            observation.limits.tau)

@@ -127,6 +127,7 @@ def _threats(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         unit.append(rel / np.maximum(dist, 1e-12)[:, None])
     if problem.near_cylinder_uav is not None and len(problem.near_cylinder_uav):
         k, c = problem.near_cylinder_uav, problem.near_cylinder
+        assert c is not None  # with near_cylinder_uav
         uav.append(k)
         g, u = _away_from_cylinders(problem, k, c)
         gap.append(g)
@@ -362,14 +363,14 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     three_d = towards_e is not None
     if three_d and elevations is None:
         elevations = np.zeros(problem.size)
-    pair = (towards_e, away_e) if three_d else None
+    pair = (towards_e, away_e) if towards_e is not None and away_e is not None else None
     movable = _movable(problem)
     fl, fh, names = fixed_set(problem, towards, away, movable)
     cand_l = np.vstack([np.asarray(levels, dtype=np.int64)[None, :], fl])
     cand_h = np.vstack([np.asarray(headings, dtype=float)[None, :], fh])
-    cand_e = None if not three_d else np.vstack([
+    cand_e = None if pair is None else np.vstack([
         np.asarray(elevations, dtype=float)[None, :],
-        fixed_set_elevations(problem, towards_e, away_e, movable)])
+        fixed_set_elevations(problem, *pair, movable)])
     names = ["es", *names]
     e0, e1, e2 = (p.evaluate(cand_l, cand_h, cand_e) for p in (core, problem, endpoint))
     evaluations = len(cand_l)
@@ -520,7 +521,7 @@ def _in_conflict(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
         slow[k[distance(p[k] - problem.obstacle_centers[o], rel) < need]] = True
     if problem.near_cylinder_uav is not None and len(problem.near_cylinder_uav):
         assert problem.cylinder_centers is not None and problem.cylinder_radii is not None
-        assert problem.cylinder_z is not None
+        assert problem.cylinder_z is not None and problem.near_cylinder is not None
         k, c = problem.near_cylinder_uav, problem.near_cylinder
         axis = np.column_stack([problem.cylinder_centers[c], np.zeros(len(c))])
         rel = moved[k] if problem.cylinder_velocity is None else \

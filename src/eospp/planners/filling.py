@@ -374,6 +374,7 @@ def _fits(problem: StepProblem, members: np.ndarray, points: np.ndarray, others:
     if len(centers) and np.any(_segment_distance(t[members], points, centers) < need[None, :]):
         return False
     if problem.cylinder_radii is not None and len(problem.cylinder_radii):  # 3D buildings
+        assert problem.cylinder_centers is not None and problem.cylinder_z is not None
         axis = np.column_stack([problem.cylinder_centers, np.zeros(len(problem.cylinder_radii))])
         z = problem.cylinder_z
         gap = min_distance_to_cylinder(t[members][:, None, :] - axis[None, :, :],

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
 from eospp import kernels, portable
@@ -185,9 +186,9 @@ class StepProblem:
         tau: float,
         d_uav: float,
         bounds: np.ndarray,
-        obstacle_centers: np.ndarray | None = None,
-        obstacle_radii: np.ndarray | None = None,
-        obstacle_velocities: np.ndarray | None = None,
+        obstacle_centers: ArrayLike | None = None,
+        obstacle_radii: ArrayLike | None = None,
+        obstacle_velocities: ArrayLike | None = None,
         obstacle_clearance: np.ndarray | float = 1.0,
         collision_check: CollisionCheck | str = CollisionCheck.SWEPT,
         penalty_weight: float = 1.0,
@@ -199,9 +200,9 @@ class StepProblem:
         speed_table: np.ndarray | None = None,
         uav_radii: np.ndarray | None = None,
         separation_margin: float = 0.0,
-        cylinder_centers: np.ndarray | None = None,
-        cylinder_radii: np.ndarray | None = None,
-        cylinder_z: np.ndarray | None = None,
+        cylinder_centers: ArrayLike | None = None,
+        cylinder_radii: ArrayLike | None = None,
+        cylinder_z: ArrayLike | None = None,
         cylinder_clearance: float = 1.0,
         cylinder_velocity: np.ndarray | None = None,
         max_vertical_speed: float | np.ndarray | None = None,
@@ -579,8 +580,8 @@ def _vertical_speeds(climb: float | np.ndarray | None, n: int) -> float | np.nda
     return np.asarray(climb, dtype=float).reshape(n)
 
 
-def _cylinders(dim: int, centers: np.ndarray | None, radii: np.ndarray | None,
-               z: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _cylinders(dim: int, centers: ArrayLike | None, radii: ArrayLike | None,
+               z: ArrayLike | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cylinders as (C, 2) axes, (C,) radii, (C, 2) [bottom, top] arrays (empty: none)."""
     c = np.zeros((0, 2)) if centers is None else np.asarray(centers, float).reshape(-1, 2)
     r = np.zeros(len(c)) if radii is None else np.asarray(radii, float).reshape(-1)

@@ -209,7 +209,7 @@ def write_crazyflie(xyz: np.ndarray, t: np.ndarray, names: list[str], out_dir: s
         if len(step_leg):
             first = np.rint((starts - t[0]) / (t[1] - t[0])).astype(int)
             piece_leg = step_leg[np.minimum(first, len(step_leg) - 1)]
-        uploads = []
+        uploads: list[dict[str, Any]] = []
         for leg in dict.fromkeys(piece_leg.tolist()):
             rows = np.flatnonzero(piece_leg == leg)
             for first in range(0, len(rows), MAX_PIECES):

@@ -221,6 +221,7 @@ def read_csv_dir(directory: str | Path) -> ShowTrajectories:
             raise ValueError(f"{path}: times differ from {files[0].name}")
         columns.append(table[:, 1:])
     data = np.stack(columns, axis=1)
+    assert times is not None  # at least one drone file, read above
     return ShowTrajectories(times, data[..., :3], data[..., 3:].astype(int))
 
 
@@ -271,8 +272,9 @@ def show_specification(positions: np.ndarray, tau: float, *,
         lights = white_keys(len(xyz), xyz.shape[1])
     drones = []
     for uav, idx in enumerate(keypoint_steps(xyz, tau)):
-        points = [[tk, pk, []] for tk, pk in zip(t[idx].tolist(), rounded[idx, uav].tolist(),
-                                                  strict=True)]
+        points: list[list[Any]] = [
+            [tk, pk, []] for tk, pk in zip(t[idx].tolist(), rounded[idx, uav].tolist(),
+                                           strict=True)]
         x0, y0, _ = rounded[0, uav].tolist()
         drones.append({"type": "generic", "settings": {
             "name": drone_name(uav),

@@ -307,7 +307,7 @@ def _fewest_steps_3d(start: np.ndarray, targets: np.ndarray, top: np.ndarray,
     best = np.empty(len(start), dtype=np.int64)
     farthest = np.empty(len(start), dtype=np.int64)
     for s in range(0, len(start), 256):
-        rows = slice(s, s + 256)
+        rows: slice | np.ndarray = slice(s, s + 256)
         gap = targets[near[rows]] - start[rows, None, :]  # (r, k, 3)
         best[rows] = _steps_of_gaps(gap, top[rows], None if climb is None else climb[rows],
                                     result).min(axis=1)
@@ -577,8 +577,8 @@ def workspace_violations(result: RunResult) -> int:
     wind executes another one (eq. 2): a UAV hovering by a wall is blown out of it."""
     end = result.positions[1:]  # (T, N, D) float, m
     bounds = np.asarray(result.bounds, dtype=float)
-    outside = ((end < bounds[:, 0]) | (end > bounds[:, 1])).any(axis=2)
-    return int(outside.any(axis=1).sum())
+    outside = np.any((end < bounds[:, 0]) | (end > bounds[:, 1]), axis=2)  # (T, N) bool
+    return int(np.any(outside, axis=1).sum())
 
 
 def compute_metrics(result: RunResult) -> Metrics:

@@ -35,7 +35,8 @@ def trajectory_arrays(result: RunResult) -> dict[str, np.ndarray]:
 
 def save_trajectory(result: RunResult, path: str | Path) -> None:
     buf = io.BytesIO()
-    np.savez_compressed(buf, **trajectory_arrays(result))
+    # numpy's stubs: mypy matches the ** mapping against allow_pickle: bool as well
+    np.savez_compressed(buf, **trajectory_arrays(result))  # type: ignore[arg-type]
     atomic_write_bytes(path, buf.getvalue())
 
 
@@ -52,13 +53,13 @@ def load_result(path: str | Path) -> RunResult:
         a = load_trajectory(path)
     except (OSError, ValueError, EOFError) as exc:
         raise ValueError(f"{path}: not a trajectory file ({exc})") from None
-    values: dict[str, object] = {}
+    values: dict[str, Any] = {}
     for f in fields_of():
         if f.name not in a:
             if f.default is not dataclasses.MISSING:
                 continue
             raise ValueError(f"{path}: not a trajectory file (no {f.name!r})")
-        value = a[f.name]
+        value: Any = a[f.name]
         if f.metadata["kind"] == Kind.SCALAR:
             value = f.metadata["type"](value.item() if value.ndim == 0 else value)
             value = None if f.metadata["none"] is not None and value == f.metadata["none"] \

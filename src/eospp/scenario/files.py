@@ -16,7 +16,7 @@ if TYPE_CHECKING:
 MAX_FILE_BYTES = 16 * 2**20  # a scenario file; the built-in ones are about 1 kB
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | os.PathLike[str]) -> Scenario:
     """Read and validate a scenario TOML file; raises `ScenarioError` naming the problem.
 
     Only a regular file of at most MAX_FILE_BYTES is read (a device such as /dev/zero or a

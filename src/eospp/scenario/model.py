@@ -307,7 +307,7 @@ class Scenario:
     def separations(self) -> np.ndarray:
         """(N, N) float, m: the separation each pair must keep (d_uav without classes)."""
         r = self.uav_radii()
-        return required_separation(r[:, None], r[None, :])
+        return np.asarray(required_separation(r[:, None], r[None, :]))
 
     def leg_positions(self) -> list[np.ndarray]:
         """The target points of each leg of the flight, in order: (N, D) float, m each (the
@@ -383,7 +383,7 @@ class Scenario:
                 centers.append(center)
                 radii.append(self.random_obstacles.radius)
                 velocities.append((0.0,) * dims)
-        wind_changes: list[tuple[int, tuple[float, float]]] = []
+        wind_changes: list[tuple[int, tuple[float, ...]]] = []
         onset = None
         if self.wind is not None:
             if self.wind.onset_range is not None:
@@ -478,7 +478,7 @@ def _sample_obstacles(
                                 cost=travel_times(start, first, top))]
     elif spec.placement == "blocking":
         assigned = first[assign_targets(start, first)]
-    centers: list[tuple[float, float]] = []
+    centers: list[tuple[float, ...]] = []
     for k in range(spec.count):
         for _ in range(10_000):
             if spec.placement == "blocking":

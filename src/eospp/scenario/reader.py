@@ -279,13 +279,13 @@ def _planner(t: _Table) -> PlannerSettings:
         )
     return PlannerSettings(
         es=es,
-        collision_check=t.string("collision_check", d.collision_check,
-                                 choices=tuple(CollisionCheck)),
+        collision_check=CollisionCheck(t.string("collision_check", d.collision_check,
+                                                choices=tuple(CollisionCheck))),
         penalty_weight=t.number("penalty_weight", d.penalty_weight, nonneg=True),
         delta=t.number("delta", d.delta, nonneg=True),
         fallback=_boolean(t, "fallback", d.fallback),
         disturbance_observer=_boolean(t, "disturbance_observer", d.disturbance_observer),
-        preset=t.string("preset", d.preset, choices=tuple(Preset)),
+        preset=Preset(t.string("preset", d.preset, choices=tuple(Preset))),
         horizon=_horizon(t, d.horizon),
         budget=budget,
     )
@@ -770,7 +770,7 @@ def _check_geometry(s: Scenario) -> None:
             diff = pts[:, None, :] - pts[None, :, :]
             dist = np.sqrt((diff**2).sum(-1)) + np.diag(np.full(n, np.inf))
             if dist.min() < s.limits.d_uav - 1e-9:
-                i, j = np.unravel_index(np.argmin(dist), dist.shape)
+                i, j = map(int, np.unravel_index(np.argmin(dist), dist.shape))
                 raise ScenarioError(f"{label}: points {i} and {j} are {dist[i, j]:.3g} m apart, "
                                     f"closer than limits.d_uav = {s.limits.d_uav:g}")
         for k, o in enumerate(s.obstacles):

@@ -283,12 +283,12 @@ class World:
         radii, cyl = instance.obstacle_radii, self.cylinders
         horizon = 2.0 * (lim.d_uav if self._radii is None
                          else float(required_separation(*(2 * [self._radii.max()]))))
-        classes = {"uav_radii": self._radii, "unit": lim.d_uav}
+        classes: dict[str, Any] = {"uav_radii": self._radii, "unit": lim.d_uav}
         separation, gap = _checks(pos, new_pos, motion.path, centers, new_centers, radii,
                                   horizon, cyl, **classes)
         sep = float(separation.min(initial=np.inf))
         if gap is not None:
-            cu, co = np.unravel_index(int(np.argmin(gap)), gap.shape)
+            cu, co = map(int, np.unravel_index(int(np.argmin(gap)), gap.shape))
             clear, clearance = float(gap[cu, co]), gap.min(axis=1)
         else:
             clear, cu, co, clearance = float("inf"), -1, -1, np.full(n, np.inf)
@@ -355,6 +355,7 @@ class World:
     def _check_speeds(self, plan: Plan) -> None:
         """A mixed swarm: every commanded speed within its UAV's top speed and, in 3D, every
         vertical speed within its class's max_vertical_speed (ValueError)."""
+        assert self._top_speed is not None  # a mixed swarm only
         top = self._top_speed[self.active]
         speeds = np.asarray(plan.speeds, dtype=float)
         if speeds.shape != top.shape:
@@ -510,7 +511,7 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
     sc = instance.scenario
     lim, (n, d) = sc.limits, instance.start.shape
     outcome = outcome or world.outcome or Outcome.INTERRUPTED
-    shapes = {"levels": (n,), "headings": (n,), "wind": (d,)}
+    shapes: dict[str, tuple[int, ...]] = {"levels": (n,), "headings": (n,), "wind": (d,)}
     if d == 3:
         shapes["elevations"] = (n,)
         by_dimension: dict[str, Any] = {"cylinder_centers": instance.cylinder_centers,

@@ -130,6 +130,7 @@ def fly_processes(scenario: Scenario, scenario_arguments: Sequence[str], seed: i
             obs = world.observe()
             ids = obs.ids()
             t0 = time.perf_counter()
+            assert obs.velocities is not None  # zeros when not given
             for i, k in enumerate(ids):
                 states[k].put(encode_state(
                     step=obs.step, position=obs.positions[i], velocity=obs.velocities[i],

@@ -30,7 +30,7 @@ import importlib
 import importlib.util
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from eospp.planners.errors import (
     PEER_EXTRA,
@@ -78,7 +78,7 @@ class PlannerEntry:
         if not isinstance(self.parameters, str):
             return self.parameters
         module, _, attribute = self.parameters.partition(":")
-        return getattr(importlib.import_module(module), attribute)  # type: ignore[no-any-return]
+        return getattr(importlib.import_module(module), attribute)
 
     def takes_variants(self) -> bool:
         """Whether `NAME:VARIANT` names a variant of it: its parameters are the `[planner]`
@@ -278,7 +278,7 @@ def _from_module(name: str) -> PlannerEntry:
     except Exception as exc:  # ImportError, or the module failing as it runs
         raise ValueError(f"planner {name!r}: cannot import module {module_name!r} "
                          f"({type(exc).__name__}: {exc})") from None
-    obj = module
+    obj: Any = module
     for part in attribute.split("."):
         obj = getattr(obj, part, None)
         if obj is None:
