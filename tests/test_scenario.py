@@ -160,7 +160,7 @@ REJECTED = {
                        "first level must be 0"),
     "empty-workspace": ("[workspace]\nbounds = [[0.0, 0.0], [0.0, 60.0]]",
                         "workspace.bounds[0]", "max must be > min"),
-    "zero-budget": ("[planner]\nbudget_ms = 0", "planner.budget_ms", "> 0"),
+    "zero-budget": ("[planner]\nbudget_ms = 0", "planner.budget_ms", "number in (0, ∞)"),
     # nan and inf
     "nan-tau": ("[limits]\ntau = nan", "limits.tau", "finite"),
     "inf-tau": ("[limits]\ntau = inf", "limits.tau", "finite"),
@@ -221,7 +221,8 @@ REJECTED = {
                          "not both"),
     "onset-range-reversed": (WIND + "onset_range = [30, 5]", "wind.onset_range", "first"),
     "lambda-below-mu": ("[planner]\nmu = 30\nlambda = 20", "planner.lambda", "mu"),
-    "rate-above-one": ("[planner]\ncrossover_rate = 1.5", "planner.crossover_rate", "<= 1"),
+    "rate-above-one": ("[planner]\ncrossover_rate = 1.5", "planner.crossover_rate",
+                       "number in [0, 1], got 1.5"),
 }
 
 

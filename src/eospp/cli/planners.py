@@ -46,7 +46,9 @@ def cmd_planners(args: argparse.Namespace) -> int:
               + (f" (missing: {entry.missing()}; {entry.extra})" if entry.missing() else ""))
         print(f"source:       {terminal_safe(entry.source)}")
         parameters = entry.parameter_class()
-        if parameters is not None and dataclasses.is_dataclass(parameters):
+        if entry.takes_variants():
+            _print_keys(entry.name.partition(":")[0])
+        elif parameters is not None and dataclasses.is_dataclass(parameters):
             print("parameters ([planner] table):")
             for f in dataclasses.fields(parameters):
                 default = (f.default if f.default is not dataclasses.MISSING else
@@ -70,13 +72,29 @@ def cmd_planners(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _print_keys(name: str) -> None:
+    """The `[planner]` table's keys from their declarations: range, description, default;
+    each is also a variant `NAME:KEY=VALUE`."""
+    from eospp.planners.keys import planner_keys
+
+    print(f"parameters ([planner] table; {name}:KEY=VALUE overrides one):")
+    for d in planner_keys().values():
+        default = "unset" if d.default is None else _shown(d.default)
+        print(f"  {d.key:<21s} {d.range_text():<26s} {d.doc} (default {default})")
+
+
+def _shown(value: Any) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, enum.Enum):
+        return str(value.value)
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
 def _print_variants(name: str) -> None:
-    """The named variants and the parameters a variant `NAME:KEY=VALUE` overrides."""
-    from eospp.planners.variants import NAMED_DESCRIPTIONS, PARAMETERS
+    """The named variants."""
+    from eospp.planners.variants import NAMED_DESCRIPTIONS
 
     print(f"variants ({name}:VARIANT, parts joined by ':', a later one winning):")
     for variant, text in NAMED_DESCRIPTIONS.items():
         print(f"  {name}:{variant:<14s} {text}")
-    print(f"overridable parameters ({name}:KEY=VALUE):")
-    for p in PARAMETERS.values():
-        print(f"  {p.name:<21s} {p.range_text():<26s} {p.description}")

@@ -26,7 +26,9 @@ from eospp.geometry.deb import deb_better
 from eospp.geometry.heading import TWO_PI
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.result import OptimizeResult
+from eospp.params import param
 
+MAX_ES_SIZE = 100_000  # mu, lambda, tournament size: beyond this one generation exhausts memory
 DRAW_SECONDS_PER_GENE = 2e-7  # s, what `ask` is expected to cost per (offspring, UAV) before
 # a generation has been timed: about 0.1 µs on an idle 2020s core, twice that for a margin
 
@@ -35,14 +37,17 @@ DRAW_SECONDS_PER_GENE = 2e-7  # s, what `ask` is expected to cost per (offspring
 class ESConfig:
     """Settings of the ES (paper Table I, docs/model.md, The ES)."""
 
-    mu: int = 30  # parents
-    lam: int = 60  # offspring, 2 mu
-    tournament_size: int = 6
-    crossover_rate: float = 1.0  # p_c
-    mutation_rate: float = 1.0  # p_m
-    arithmetic_weight: float = 0.2  # whole arithmetic crossover of the step sizes
-    sigma0: float = 0.05 * TWO_PI  # rad, initial heading step size
-    zeta0: float = 1.0  # initial speed-level step size
+    # the [planner] table's ES keys: default, range and description (eospp.planners.keys)
+    mu: int = param(30, 1, MAX_ES_SIZE, "parents")
+    lam: int = param(60, 1, MAX_ES_SIZE, "offspring (>= mu), 2 mu", key="lambda")
+    tournament_size: int = param(6, 1, MAX_ES_SIZE, "tournament size")
+    crossover_rate: float = param(1.0, 0.0, 1.0, "p_c")
+    mutation_rate: float = param(1.0, 0.0, 1.0, "p_m")
+    arithmetic_weight: float = param(0.2, 0.0, 1.0, "whole arithmetic crossover of the "
+                                     "step sizes")
+    sigma0: float = param(0.05 * TWO_PI, 0.0, None, "rad, initial heading step size",
+                          low_open=True)
+    zeta0: float = param(1.0, 0.0, None, "initial speed-level step size", low_open=True)
     sigma_max: float = math.pi  # rad, cap of the heading step size
     elevation_sigma0: float = 0.05 * math.pi  # rad, 3D: initial elevation step size (the
     # heading's share of its range π)

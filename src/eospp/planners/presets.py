@@ -5,7 +5,8 @@ class (`EOSPPPlanner`) runs each step, and this is the one place a preset picks 
     fast    FastStages: as paper, the coevolution warm-started from the last step
     guided  GuidedStages: assign (swaps) → fill → guide → escape → seed → search (cheap
             layer, then the joint ES on the horizon or the coevolution), with one set-up
-            schedule; each stage's parameters at their declared defaults
+            schedule; each stage's parameters at their declared defaults unless the
+            `[planner]` table sets them (`eospp.planners.keys`)
 
 The fallback (the safety stage) and the command contract are the planner's, the same for
 every preset.
@@ -19,6 +20,7 @@ from eospp.optimizers.budget import Budget
 from eospp.planners.eospp import EOSPPPlanner, warm_up
 from eospp.planners.fast import FastPlanner
 from eospp.planners.guided import GuidedPlanner, GuidedStages
+from eospp.planners.keys import stage
 from eospp.planners.settings import PlannerSettings, Preset
 from eospp.planners.stages.assign import Assign
 from eospp.planners.stages.escape import Escapes
@@ -34,6 +36,7 @@ def eospp_planner(settings: PlannerSettings, budget: Budget, rng: np.random.Gene
         return FastPlanner(settings, budget, rng)
     if settings.preset == Preset.GUIDED:
         return GuidedPlanner(settings, budget, rng, GuidedStages(
-            settings, budget, rng, assigner=Assign(), guidance=Guidance(),
-            escapes=Escapes(), search=Search()))
+            settings, budget, rng, assigner=stage(Assign, settings),
+            guidance=stage(Guidance, settings), escapes=stage(Escapes, settings),
+            search=stage(Search, settings)))
     return EOSPPPlanner(settings, budget, rng)

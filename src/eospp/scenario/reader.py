@@ -22,13 +22,11 @@ import numpy as np
 from eospp.comms.model import Comms
 from eospp.geometry.distance import cylinder_distance
 from eospp.observation import MAX_MAGNITUDE, Limits, check_limits, required_separation
-from eospp.optimizers.budget import Budget
 from eospp.optimizers.es import ESConfig
-from eospp.planners.settings import PlannerSettings, Preset
-from eospp.planners.variants import MAX_ES_SIZE, MAX_HORIZON
+from eospp.planners.keys import apply, budget_of, check_values, planner_keys, table_of
+from eospp.planners.settings import PlannerSettings, survival_error
 from eospp.problem.assignment import AssignmentRule
 from eospp.problem.dynamics import Dynamics, braking_problem
-from eospp.problem.step import CollisionCheck
 from eospp.scenario.errors import ScenarioError
 from eospp.scenario.formations import Formation
 from eospp.scenario.model import (
@@ -253,50 +251,25 @@ def _formation(t: _Table, *, needs_count: bool, dims: int = 2) -> Formation:
 
 
 def _planner(t: _Table) -> PlannerSettings:
-    d = PlannerSettings()
-    es = ESConfig(
-        mu=t.integer("mu", d.es.mu, minimum=1),
-        lam=t.integer("lambda", d.es.lam, minimum=1),
-        tournament_size=t.integer("tournament_size", d.es.tournament_size, minimum=1),
-        crossover_rate=t.number("crossover_rate", d.es.crossover_rate, nonneg=True),
-        mutation_rate=t.number("mutation_rate", d.es.mutation_rate, nonneg=True),
-        arithmetic_weight=t.number("arithmetic_weight", d.es.arithmetic_weight, nonneg=True),
-        sigma0=t.number("sigma0", d.es.sigma0, positive=True),
-        zeta0=t.number("zeta0", d.es.zeta0, positive=True),
-    )
-    for key in ("crossover_rate", "mutation_rate", "arithmetic_weight"):
-        if getattr(es, key) > 1.0:
-            raise ScenarioError(f"{t._field(key)}: must be <= 1, got {getattr(es, key):g}")
-    if es.lam < es.mu:
-        raise ScenarioError(f"{t._field('lambda')}: (mu, lambda) survival needs lambda >= mu")
-    budget = None
-    if t.has("budget_ms") or t.has("generations") or t.has("evaluations"):
-        budget = Budget(
-            seconds=t.number("budget_ms", positive=True) / 1000.0 if t.has("budget_ms") else None,
-            generations=t.integer("generations", minimum=0) if t.has("generations") else None,
-            evaluations=(t.integer("evaluations", minimum=es.mu) if t.has("evaluations")
-                         else None),
-        )
-    return PlannerSettings(
-        es=es,
-        collision_check=CollisionCheck(t.string("collision_check", d.collision_check,
-                                                choices=tuple(CollisionCheck))),
-        penalty_weight=t.number("penalty_weight", d.penalty_weight, nonneg=True),
-        delta=t.number("delta", d.delta, nonneg=True),
-        fallback=_boolean(t, "fallback", d.fallback),
-        disturbance_observer=_boolean(t, "disturbance_observer", d.disturbance_observer),
-        preset=Preset(t.string("preset", d.preset, choices=tuple(Preset))),
-        horizon=_horizon(t, d.horizon),
-        budget=budget,
-    )
-
-
-def _horizon(t: _Table, default: int) -> int:
-    value = t.integer("horizon", default, minimum=1)
-    if value > MAX_HORIZON:
-        raise ScenarioError(f"{t._field('horizon')}: must be <= {MAX_HORIZON} steps, got "
-                            f"{value}")
-    return value
+    """The `[planner]` table, each key read and checked by its declaration
+    (`eospp.planners.keys`): one line naming the key and its range when it is out of it."""
+    keys = planner_keys()
+    values: dict[str, Any] = {}
+    for key, declared in keys.items():
+        if t.has(key):
+            try:
+                values[key] = declared.convert(t.raw(key))
+            except ValueError as exc:
+                raise ScenarioError(f"{t._field(key)}: {exc}") from None
+    es = replace(ESConfig(), **{keys[k].field: v for k, v in values.items()
+                                if keys[k].owner == "ESConfig"})
+    problem = survival_error(es)
+    if problem is not None:
+        raise ScenarioError(f"{t._field('lambda')}: {problem}")
+    if values.get("evaluations", es.mu) < es.mu:
+        raise ScenarioError(f"{t._field('evaluations')}: must be >= mu ({es.mu}), got "
+                            f"{values['evaluations']}")
+    return apply(PlannerSettings(budget=budget_of(values, None)), values)
 
 
 def _boolean(t: _Table, key: str, default: bool) -> bool:
@@ -723,11 +696,10 @@ def _check_geometry(s: Scenario) -> None:
     if s.random_obstacles is not None and s.random_obstacles.count > MAX_RANDOM_OBSTACLES:
         raise ScenarioError(f"random_obstacles.count: must be <= {MAX_RANDOM_OBSTACLES}, "
                             f"got {s.random_obstacles.count}")
-    es = s.planner.es
-    for key, value in (("mu", es.mu), ("lambda", es.lam), ("tournament_size",
-                                                            es.tournament_size)):
-        if value > MAX_ES_SIZE:
-            raise ScenarioError(f"planner.{key}: must be <= {MAX_ES_SIZE}, got {value}")
+    try:
+        check_values(s.planner)
+    except ValueError as exc:
+        raise ScenarioError(f"planner.{exc}") from None
     start = s.start_positions()
     n = len(start)
     first = "show.takeoff" if s.show is not None and s.show.takeoff is not None \
@@ -1003,21 +975,7 @@ def _plant_table(p: PlantSettings) -> dict[str, Any]:
 
 
 def _planner_table(p: PlannerSettings) -> dict[str, Any]:
-    es = p.es
-    table = {"mu": es.mu, "lambda": es.lam, "tournament_size": es.tournament_size,
-             "crossover_rate": es.crossover_rate, "mutation_rate": es.mutation_rate,
-             "arithmetic_weight": es.arithmetic_weight, "sigma0": es.sigma0, "zeta0": es.zeta0,
-             "collision_check": str(p.collision_check), "penalty_weight": p.penalty_weight,
-             "delta": p.delta, "fallback": p.fallback,
-             "disturbance_observer": p.disturbance_observer, "preset": str(p.preset),
-             "horizon": p.horizon}
-    b = p.budget
-    if b is not None:
-        for key, value in (("budget_ms", None if b.seconds is None else b.seconds * 1000.0),
-                           ("generations", b.generations), ("evaluations", b.evaluations)):
-            if value is not None:
-                table[key] = value
-    return table
+    return table_of(p)
 
 
 def _faults_table(f: Faults) -> dict[str, Any]:
