@@ -23,6 +23,7 @@ from eospp.planners.stages.guide import Guidance
 from eospp.planners.stages.search import Search
 
 STAGES = (Assign, Guidance, Escapes, Search)  # the guided preset's stage parameters
+_NOT_STAGES = ("ESConfig", "PlannerSettings", "StepBudget")
 S = TypeVar("S")
 
 
@@ -116,7 +117,7 @@ def check_values(settings: PlannerSettings) -> None:
     keys = planner_keys()
     for key, _ in settings.stage_params:
         d = keys.get(key)
-        if d is None or d.owner in ("ESConfig", "PlannerSettings", "StepBudget"):
+        if d is None or d.owner in _NOT_STAGES:
             raise ValueError(f"{key}: not a stage parameter (PlannerSettings.stage_params)")
     for key in keys:
         value = value_of(settings, key)
@@ -138,15 +139,17 @@ def stage(cls: type[S], settings: PlannerSettings) -> S:
 
 def table_of(settings: PlannerSettings) -> dict[str, Any]:
     """The `[planner]` table that reads back as `settings`: every key but the unset budget
-    keys and the stage parameters at their defaults."""
+    keys and the stage parameters at their defaults (a stage key that is none written as
+    given, for the reader to refuse)."""
+    keys = planner_keys()
     table: dict[str, Any] = {}
     stage_keys = dict(settings.stage_params)
-    for key, d in planner_keys().items():
+    for key, d in keys.items():
         value = value_of(settings, key)
-        if value is None or (d.owner not in ("ESConfig", "PlannerSettings", "StepBudget")
-                             and key not in stage_keys):
+        if value is None or (d.owner not in _NOT_STAGES and key not in stage_keys):
             continue
         table[key] = str(value) if d.choices else value
+    table.update((k, v) for k, v in stage_keys.items() if k not in keys)
     return table
 
 

@@ -23,7 +23,7 @@ from eospp.comms.model import Comms
 from eospp.geometry.distance import cylinder_distance
 from eospp.observation import MAX_MAGNITUDE, Limits, check_limits, required_separation
 from eospp.optimizers.es import ESConfig
-from eospp.planners.keys import apply, budget_of, check_values, planner_keys, table_of
+from eospp.planners.keys import apply, budget_of, planner_keys, table_of
 from eospp.planners.settings import PlannerSettings, survival_error
 from eospp.problem.assignment import AssignmentRule
 from eospp.problem.dynamics import Dynamics, braking_problem
@@ -696,10 +696,6 @@ def _check_geometry(s: Scenario) -> None:
     if s.random_obstacles is not None and s.random_obstacles.count > MAX_RANDOM_OBSTACLES:
         raise ScenarioError(f"random_obstacles.count: must be <= {MAX_RANDOM_OBSTACLES}, "
                             f"got {s.random_obstacles.count}")
-    try:
-        check_values(s.planner)
-    except ValueError as exc:
-        raise ScenarioError(f"planner.{exc}") from None
     start = s.start_positions()
     n = len(start)
     first = "show.takeoff" if s.show is not None and s.show.takeoff is not None \
