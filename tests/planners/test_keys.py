@@ -4,7 +4,10 @@ and a stage's parameter set in either reaches the stage."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +16,8 @@ from eospp import builtin_scenario, cli
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.es import ESConfig
 from eospp.params import declared
-from eospp.planners.keys import STAGES, StepBudget, planner_keys
+from eospp.planners.key_table import KEYS
+from eospp.planners.keys import STAGES, StepBudget, key_table_source, planner_keys
 from eospp.planners.settings import PlannerSettings
 from eospp.planners.stages.escape import Escapes
 from eospp.planners.stages.guide import Guidance
@@ -21,6 +25,8 @@ from eospp.scenario import ScenarioError, parse_scenario
 from eospp.scenario.reader import scenario_from_dict, scenario_tables
 from eospp.world.loop import run
 from eospp.world.registry import lookup, make_planner
+
+KEY_TABLE = Path(__file__).resolve().parents[2] / "src" / "eospp" / "planners" / "key_table.py"
 
 
 def test_every_declared_field_is_one_key_and_every_key_a_declared_field() -> None:
@@ -32,6 +38,14 @@ def test_every_declared_field_is_one_key_and_every_key_a_declared_field() -> Non
     assert keys["lambda"].field == "lam" and keys["stall_steps"].owner == "Escapes"
     for d in keys.values():  # each default is a value its own range accepts
         assert d.doc and (d.default is None or d.convert(d.default) == d.default)
+
+
+def test_the_command_lines_table_is_the_declarations() -> None:
+    """planners/key_table.py (numpy-free, for NAME:KEY=VALUE) is generated from the
+    declarations; rewrite it with `PYTHONPATH=src python tests/planners/test_keys.py
+    --write` after changing one."""
+    assert tuple(planner_keys().values()) == KEYS
+    assert KEY_TABLE.read_text(encoding="utf-8") == key_table_source()
 
 
 def _planner_of(scenario, name: str = "eospp"):
@@ -161,3 +175,19 @@ def test_a_bad_stage_key_on_the_command_line_is_one_line_and_exit_2(tmp_path, ca
     for word in words:
         assert word in err
     assert not (tmp_path / "out").exists()
+
+
+def main(argv: list[str]) -> int:
+    """Check planners/key_table.py against the declarations, or rewrite it (--write)."""
+    p = argparse.ArgumentParser(description=main.__doc__)
+    p.add_argument("--write", action="store_true", help="rewrite key_table.py")
+    args = p.parse_args(argv)
+    same = KEY_TABLE.read_text(encoding="utf-8") == key_table_source()
+    if args.write and not same:
+        KEY_TABLE.write_text(key_table_source(), encoding="utf-8")
+    print("key_table.py", "matches" if same else "rewritten" if args.write else "differs")
+    return 0 if same or args.write else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

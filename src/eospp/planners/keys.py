@@ -153,5 +153,33 @@ def table_of(settings: PlannerSettings) -> dict[str, Any]:
     return table
 
 
-__all__ = ["STAGES", "StepBudget", "apply", "budget_of", "check_values", "planner_keys",
-           "stage", "table_of", "value_of"]
+def key_table_source() -> str:
+    """The text of `planners/key_table.py`: the declarations as data, for the command line
+    to check `NAME:KEY=VALUE` without importing the numerical stack."""
+    kinds = {int: "int", float: "float", bool: "bool"}
+    rows = []
+    for d in planner_keys().values():
+        kind = kinds.get(d.kind, d.kind.__name__)
+        default = f"{d.kind.__name__}.{d.default.name}" if d.choices else repr(d.default)
+        rows.append(f"    Declared({d.key!r}, {d.owner!r}, {d.field!r}, {kind}, {default}, "
+                    f"{d.low!r}, {d.high!r}, {d.low_open!r},\n             {d.doc!r}),")
+    return KEY_TABLE_HEAD + "\n".join(rows) + "\n)\n"
+
+
+KEY_TABLE_HEAD = '''"""The `[planner]` keys as data, generated from their declarations by
+`eospp.planners.keys.key_table_source` (`PYTHONPATH=src python tests/planners/test_keys.py
+--write`; that test fails when this file differs): the command line checks `NAME:KEY=VALUE`
+with it before it imports the numerical stack. Not to be edited by hand."""
+
+from __future__ import annotations
+
+from eospp.params import Declared
+from eospp.planners.names import Preset
+from eospp.problem.collision import CollisionCheck
+
+KEYS = (
+'''
+
+
+__all__ = ["STAGES", "StepBudget", "apply", "budget_of", "check_values", "key_table_source",
+           "planner_keys", "stage", "table_of", "value_of"]

@@ -3,10 +3,10 @@ colon (`eospp:paper`, `eospp:no-es`, `eospp:horizon=3`, `eospp:paper:mu=10:lambd
 
 A variant changes a planner's `[planner]` settings (`PlannerSettings`) and its step budget
 when the planner is built; the parts after the name apply left to right, a later one
-winning. A `KEY=VALUE` part is read and checked by the key's declaration
-(`eospp.planners.keys`, the same the scenario reader uses); a name made only of named
-variants is checked with the standard library alone, so the command line validates one
-without importing the numerical stack.
+winning. A `KEY=VALUE` part is read and checked by the key's declaration, the one the
+scenario reader uses (`eospp.planners.keys`), through its copy as data generated from it
+(`planners/key_table.py`), so the command line validates a name with the standard library
+alone, before it imports the numerical stack.
 """
 
 from __future__ import annotations
@@ -15,7 +15,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from eospp.params import Declared
+from eospp.planners.key_table import KEYS
 from eospp.planners.names import DEFAULT_HORIZON, DEFAULT_PRESET, MAX_HORIZON, Preset
+
+#: Every key a variant can override (every `[planner]` key), by name.
+PARAMETERS: Mapping[str, Declared] = {d.key: d for d in KEYS}
 
 #: Named variants: the presets and the ablations of the default planner.
 NAMED: Mapping[str, tuple[tuple[str, Any], ...]] = {
@@ -60,15 +65,12 @@ class Variant:
                                      f"that `eospp planners show {planner}` lists)")
                 pairs.extend(NAMED[part])
                 continue
-            from eospp.planners.keys import planner_keys
-
-            keys = planner_keys()
             key, _, value = part.partition("=")
-            if key not in keys:
+            if key not in PARAMETERS:
                 raise ValueError(f"planner {full!r}: unknown parameter {key!r} (choose "
-                                 f"from {', '.join(keys)})")
+                                 f"from {', '.join(PARAMETERS)})")
             try:
-                pairs.append((key, keys[key].parse(value)))
+                pairs.append((key, PARAMETERS[key].parse(value)))
             except ValueError as exc:
                 raise ValueError(f"planner {full!r}: {exc}") from None
         return cls(tuple(pairs))
@@ -91,15 +93,5 @@ class Variant:
         return budget_of(self.values(), budget)
 
 
-def __getattr__(name: str) -> Any:
-    """`PARAMETERS`: every key a variant can override (`eospp.planners.keys.planner_keys`),
-    imported when first asked for."""
-    if name == "PARAMETERS":
-        from eospp.planners.keys import planner_keys
-
-        return planner_keys()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 __all__ = ["DEFAULT_HORIZON", "DEFAULT_PRESET", "MAX_HORIZON", "NAMED", "NAMED_DESCRIPTIONS",
-           "Preset", "Variant"]
+           "PARAMETERS", "Preset", "Variant"]
