@@ -16,11 +16,13 @@ from eospp import builtin_scenario, cli
 from eospp.optimizers.budget import Budget
 from eospp.optimizers.es import ESConfig
 from eospp.params import declared
+from eospp.planners.guided import GuidedPlanner
 from eospp.planners.key_table import KEYS
-from eospp.planners.keys import STAGES, StepBudget, key_table_source, planner_keys
+from eospp.planners.keys import STAGES, StepBudget, apply, key_table_source, planner_keys
 from eospp.planners.settings import PlannerSettings
 from eospp.planners.stages.escape import Escapes
 from eospp.planners.stages.guide import Guidance
+from eospp.planners.stages.search import Search
 from eospp.scenario import ScenarioError, parse_scenario
 from eospp.scenario.reader import scenario_from_dict, scenario_tables
 from eospp.world.loop import run
@@ -60,6 +62,13 @@ def test_a_stage_parameter_in_the_planner_table_reaches_the_stage() -> None:
     assert stages.escapes == Escapes(stall_steps=3)
     assert stages.guidance == Guidance(yield_angle=0.5)
     assert scenario.planner.es == ESConfig(mu=10, lam=20)
+
+
+def test_the_guided_planner_built_directly_takes_the_stage_parameters() -> None:
+    settings = apply(PlannerSettings(), {"stall_steps": 3, "es_up_to": 4})
+    planner = GuidedPlanner(settings, Budget(generations=1), np.random.default_rng(0))
+    assert planner.stages.escapes == Escapes(stall_steps=3)
+    assert planner.stages.search == Search(es_up_to=4)
 
 
 def test_a_stage_parameter_as_a_variant_reaches_the_stage() -> None:

@@ -75,12 +75,14 @@ def cmd_planners(args: argparse.Namespace) -> int:
 def _print_keys(name: str) -> None:
     """The `[planner]` table's keys from their declarations: range, description, default;
     each is also a variant `NAME:KEY=VALUE`."""
-    from eospp.planners.keys import planner_keys
+    from eospp.planners.keys import STAGES, planner_keys
 
+    stages = {cls.__name__ for cls in STAGES}
     print(f"parameters ([planner] table; {name}:KEY=VALUE overrides one):")
     for d in planner_keys().values():
         default = "unset" if d.default is None else _shown(d.default)
-        print(f"  {d.key:<21s} {d.range_text():<26s} {d.doc} (default {default})")
+        where = f"; the guided preset's {d.owner} stage" if d.owner in stages else ""
+        print(f"  {d.key:<21s} {d.range_text():<26s} {d.doc} (default {default}{where})")
 
 
 def _shown(value: Any) -> str:

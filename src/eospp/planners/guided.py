@@ -68,6 +68,7 @@ from eospp.optimizers.result import OptimizeResult
 from eospp.planners.calibration import units
 from eospp.planners.eospp import EOSPPPlanner, warm_up
 from eospp.planners.filling import Filling
+from eospp.planners.keys import stage
 from eospp.planners.schedule import SetupSchedule
 from eospp.planners.settings import PlannerSettings
 from eospp.planners.stages.assign import Assign, AssignState, world_assignment
@@ -101,10 +102,11 @@ class GuidedStages:
         self.settings = settings
         self.budget = budget
         self.rng = rng
-        self.assigner = assigner or Assign()
-        self.guidance = guidance or Guidance()
-        self.escapes = escapes or Escapes()
-        self.search = search or Search()
+        # a stage not handed in: its parameters as the [planner] table sets them
+        self.assigner = assigner or stage(Assign, settings)
+        self.guidance = guidance or stage(Guidance, settings)
+        self.escapes = escapes or stage(Escapes, settings)
+        self.search = search or stage(Search, settings)
         self.schedule = SetupSchedule(budget, units(budget.clock()))
         self.filling = Filling()  # tight target formations: expand, then contract
         self._es: MixedIntegerES | None = None
