@@ -20,10 +20,9 @@ import math
 import os
 import re
 import socket
-import sys
 import time
 import traceback
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass
 from functools import cached_property
@@ -32,6 +31,19 @@ from typing import Any, overload
 
 import numpy as np
 
+from eospp.experiments.progress import Progress as Progress
+from eospp.experiments.records import CSV_COLUMNS as CSV_COLUMNS
+from eospp.experiments.records import FINISHED_OUTCOMES as FINISHED_OUTCOMES
+from eospp.experiments.records import RECORD_COUNTS as RECORD_COUNTS
+from eospp.experiments.records import RECORD_KEYS as RECORD_KEYS
+from eospp.experiments.records import RECORD_MEASURES as RECORD_MEASURES
+from eospp.experiments.records import RECORD_SIGNED_MEASURES as RECORD_SIGNED_MEASURES
+from eospp.experiments.records import TIMING_COLUMNS as TIMING_COLUMNS
+from eospp.experiments.records import RunsCsv, is_count, is_number
+from eospp.experiments.records import csv_row as csv_row
+from eospp.experiments.records import is_finished as is_finished
+from eospp.experiments.records import read_runs_csv as read_runs_csv
+from eospp.experiments.records import write_runs_csv as write_runs_csv
 from eospp.experiments.request import MAX_RUNS as MAX_RUNS
 from eospp.experiments.request import RUNS_CSV, RUNS_DIR
 from eospp.experiments.request import SweepError as SweepError
@@ -201,35 +213,6 @@ def execute(spec: RunSpec) -> RunOutcome:
 
 # --------------------------------------------------------------------------- records
 
-#: runs.csv columns, in order. Plan times and wall time are measurements: they differ between
-#: two executions of the same run even with a counted budget; every other column does not.
-CSV_COLUMNS = (
-    "scenario", "planner", "run", "seed", "success", "outcome", "steps", "flight_time",
-    "path_length", "min_separation", "min_clearance", "safety_violations",
-    "workspace_violations", "infeasible_steps",
-    "mean_generations", "plan_time_ms_p50", "plan_time_ms_p99", "plan_time_ms_max",
-    "lower_bound_steps", "lower_bound_path_length", "wind_onset", "collision",
-    "collision_check", "budget_seconds", "budget_generations", "budget_evaluations",
-    "wall_time_s", "error", "makespan_lower_bound", "mean_heading_change", "mean_speed_change",
-)
-#: Keys every per-run record has (`outcome_record`, `failure_record`); a JSON without them
-#: is not a record and its run is redone.
-RECORD_KEYS = frozenset({"scenario", "planner", "seed", "run", "success", "outcome", "error"})
-#: What each field the tables, figures and progress read must hold in a finished run's
-#: record: a count (an integer >= 0), a measure (a finite number >= 0) or a signed measure
-#: (a finite number: a clearance is negative inside an obstacle); a measure may be None
-#: where the run has none (JSON has no inf). A field a record lacks is read as missing (a
-#: sweep written before the field existed); `steps` must be there.
-RECORD_COUNTS = ("steps", "safety_violations", "workspace_violations", "infeasible_steps",
-                 "lower_bound_steps", "makespan_lower_bound")
-RECORD_MEASURES = ("flight_time", "path_length", "min_separation", "mean_generations",
-                   "plan_time_ms_p50", "plan_time_ms_p99", "plan_time_ms_max",
-                   "lower_bound_path_length", "mean_heading_change", "mean_speed_change",
-                   "wall_time_s")
-RECORD_SIGNED_MEASURES = ("min_clearance",)
-FINISHED_OUTCOMES = ("success", "collision", "timeout")
-TIMING_COLUMNS = ("plan_time_ms_p50", "plan_time_ms_p99", "plan_time_ms_max", "wall_time_s")
-
 
 def _spec_fields(spec: RunSpec) -> dict[str, Any]:
     from eospp.world.registry import default_budget
@@ -279,8 +262,8 @@ def record_problem(record: Any, spec: RunSpec) -> str | None:
     if missing:
         return f"no {sorted(missing)[0]!r}"
     if (record["scenario"], record["planner"], record["seed"]) != spec.key \
-            or not _is_count(record["seed"]) or record["run"] != spec.index \
-            or not _is_count(record["run"]):
+            or not is_count(record["seed"]) or record["run"] != spec.index \
+            or not is_count(record["run"]):
         return "the record of another run"
     if record["error"] is not None and not isinstance(record["error"], str):
         return "'error' is not a string"
@@ -295,67 +278,17 @@ def record_problem(record: Any, spec: RunSpec) -> str | None:
     if "steps" not in record:
         return "no 'steps'"
     for key in RECORD_COUNTS:
-        if key in record and not _is_count(record[key]):
+        if key in record and not is_count(record[key]):
             return f"{key!r} is not an integer >= 0"
     for key in RECORD_MEASURES:
         v = record.get(key)
-        if v is not None and not (_is_number(v) and math.isfinite(v) and v >= 0):
+        if v is not None and not (is_number(v) and math.isfinite(v) and v >= 0):
             return f"{key!r} is not a finite number >= 0"
     for key in RECORD_SIGNED_MEASURES:
         v = record.get(key)
-        if v is not None and not (_is_number(v) and math.isfinite(v)):
+        if v is not None and not (is_number(v) and math.isfinite(v)):
             return f"{key!r} is not a finite number"
     return None
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
-def _is_count(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
-
-
-def is_finished(record: Mapping[str, Any] | None) -> bool:
-    """A run counts as done when it produced a result: its record (the per-run JSON, or a
-    runs.csv row, where no error is an empty cell) has no error. Failed runs are redone on
-    resume."""
-    return record is not None and not record.get("error")
-
-
-def csv_row(record: dict[str, Any]) -> dict[str, str]:
-    """A record as runs.csv text: None and ±inf become empty cells, floats keep repr."""
-    row = {}
-    for col in CSV_COLUMNS:
-        v = record.get(col)
-        if v is None or (isinstance(v, float) and not math.isfinite(v)):
-            row[col] = ""
-        elif isinstance(v, bool):
-            row[col] = "true" if v else "false"
-        else:
-            row[col] = str(v).replace("\n", " ")
-    return row
-
-
-def write_runs_csv(path: Path, records: Iterable[dict[str, Any]]) -> None:
-    import csv
-    import io
-
-    from eospp.results.files import atomic_write_text
-
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    for record in records:
-        writer.writerow(csv_row(record))
-    atomic_write_text(path, buf.getvalue())
-
-
-def read_runs_csv(path: str | Path) -> list[dict[str, str]]:
-    import csv
-
-    with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
 
 
 # --------------------------------------------------------------------------- sweep
@@ -493,7 +426,7 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, executor: Executor, *,
         raise SweepError(f"{sweep.out} already holds {len(done)} finished runs of this sweep; "
                          "pass --resume to continue it, or choose another --out")
     todo = ((i, spec) for i, spec in enumerate(specs) if i not in done)
-    csv = _RunsCsv(sweep.out / RUNS_CSV)
+    csv = RunsCsv(sweep.out / RUNS_CSV)
     progress = progress or Progress(enabled=False)
     progress.start(len(specs), [recorded[i] for i in sorted(done)])
     futures: dict[Future, tuple[int, RunSpec]] = {}
@@ -534,89 +467,3 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, executor: Executor, *,
     return [recorded[i] for i in sorted(recorded)]
 
 
-class _RunsCsv:
-    """runs.csv, rewritten from the records in memory; skipped while the time since the
-    last write is under 9 times what that write took (a large sweep's file takes a second
-    or more to write), unless `now`."""
-
-    def __init__(self, path: Path):
-        self.path = path
-        self.next_write = -math.inf  # time.monotonic(), s
-
-    def write(self, records: Mapping[int, dict[str, Any]], now: bool = False) -> None:
-        t0 = time.monotonic()
-        if not now and t0 < self.next_write:
-            return
-        write_runs_csv(self.path, (records[i] for i in sorted(records)))
-        t1 = time.monotonic()
-        self.next_write = t1 + 9.0 * (t1 - t0)
-
-
-# --------------------------------------------------------------------------- progress
-
-
-class Progress:
-    """Runs done, ETA and the current success rate: a tqdm bar on a terminal, plain lines
-    on stderr otherwise (logs, CI)."""
-
-    def __init__(self, enabled: bool = True, stream: Any = None, tty: bool | None = None):
-        self.enabled = enabled
-        self.stream = stream or sys.stderr
-        self.tty = self.stream.isatty() if tty is None else tty
-        self._bar: Any = None
-
-    def start(self, total: int, finished: Sequence[dict[str, Any]]) -> None:
-        self.total = total
-        self.done = len(finished)
-        self.successes = sum(bool(r.get("success")) for r in finished)
-        self.failed = 0
-        self.started = self.done
-        self.t0 = time.monotonic()
-        if not self.enabled:
-            return
-        if self.tty:
-            from tqdm import tqdm
-
-            self._bar = tqdm(total=total, initial=self.done, unit="run", file=self.stream,
-                             dynamic_ncols=True)
-            self._bar.set_postfix_str(self._rate())
-        elif self.done:
-            print(f"resuming: {self.done}/{total} runs already finished", file=self.stream,
-                  flush=True)
-
-    def _rate(self) -> str:
-        return f"success {self.successes}/{self.done}" if self.done else "success -"
-
-    def update(self, record: dict[str, Any]) -> None:
-        self.done += 1
-        self.successes += bool(record.get("success"))
-        self.failed += not is_finished(record)
-        if not self.enabled:
-            return
-        if self._bar is not None:
-            self._bar.update(1)
-            self._bar.set_postfix_str(self._rate())
-            return
-        this_session = self.done - self.started
-        elapsed = time.monotonic() - self.t0
-        eta = elapsed / this_session * (self.total - self.done)
-        what = (f"error: {record['error']}" if record.get("error") else
-                f"{record['outcome']}, {record['steps']} steps")
-        line = (f"[{self.done}/{self.total}] {record['scenario']} {record['planner']} run "
-                f"{record['run']}: {what} · {self._rate()} · elapsed {_hms(elapsed)}, "
-                f"eta {_hms(eta)}")
-        try:
-            print(line, file=self.stream, flush=True)
-        except OSError:  # stderr closed (e.g. piped into `head`): the sweep goes on silently
-            self.enabled = False
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
-
-
-def _hms(seconds: float) -> str:
-    s = round(seconds)
-    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else \
-        f"{s // 60}:{s % 60:02d}"

@@ -16,6 +16,16 @@ import numpy as np
 from eospp import portable
 from eospp.scenario.errors import ScenarioError
 
+# The keys a formation table of each kind takes (the fields of `Formation` it sets)
+FORMATION_KEYS = {
+    "grid": ("rows", "cols", "spacing", "center", "rotation"),
+    "circle": ("radius", "center", "count", "rotation"),
+    "line": ("count", "spacing", "center", "rotation"),
+    "points": ("points",),
+    "sphere": ("radius", "center", "count", "rotation"),  # 3D only
+}
+FORMATION_KEYS_3D = {"grid": ("layers",)}  # keys only a 3D workspace allows
+
 
 @dataclass(frozen=True)
 class Formation:
