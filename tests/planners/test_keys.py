@@ -128,6 +128,15 @@ def test_a_bad_stage_variant_is_one_line_naming_the_key_and_its_range(name, key)
     assert planner_keys()[key].range_text() in message
 
 
+def test_a_number_key_is_named_a_number_and_an_integer_key_an_integer() -> None:
+    with pytest.raises(ValueError, match=r"sigma0 must be a number in \(0, ∞\), got '0'"):
+        lookup("eospp:sigma0=0")
+    with pytest.raises(ValueError, match=r"defer_limit must be an integer in \[1, ∞\)"):
+        lookup("eospp:defer_limit=0")
+    with pytest.raises(ScenarioError, match=r"planner\.zeta0: must be a number in \(0, ∞\)"):
+        parse_scenario("[planner]\nzeta0 = -1")
+
+
 def test_the_horizon_bound_is_the_declared_one_in_every_path() -> None:
     """One declaration (1 to MAX_HORIZON): the settings, the file and the variant agree."""
     horizon = planner_keys()["horizon"]
