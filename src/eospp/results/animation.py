@@ -189,11 +189,14 @@ class _Scene:
             if np.any(centers[0, k] != centers[-1, k]):
                 static += ax.plot(centers[:, k, 0], centers[:, k, 1], ls=":", color="0.4",
                                   lw=0.8, zorder=1)
+            # matplotlib's stubs want a tuple for the centre; any (2,) point is one
             self.obstacles.append(cast(Circle, ax.add_patch(Circle(
-                centers[0, k, :2], r,  # type: ignore[arg-type]  # stubs: any (2,) point color="0.5", alpha=0.6, zorder=1,
+                centers[0, k, :2],  # type: ignore[arg-type]
+                r, color="0.5", alpha=0.6, zorder=1,
                 label="obstacle" if k == 0 else None))))
             self.rings.append(cast(Circle, ax.add_patch(Circle(
-                centers[0, k, :2], r + result.d_obs,  # type: ignore[arg-type]  # as above fill=False, ls="--", lw=0.6, color="0.4",
+                centers[0, k, :2],  # type: ignore[arg-type]
+                r + result.d_obs, fill=False, ls="--", lw=0.6, color="0.4",
                 zorder=1, label="clearance" if k == 0 else None))))
         # wind: an arrow centred in the upper left corner, longest at the run's strongest wind
         speeds = (np.linalg.norm(result.wind[:, :2], axis=1) if len(result.wind)
