@@ -31,6 +31,7 @@ from eospp.planners.settings import PlannerSettings
 from eospp.problem.dynamics import (
     Dynamics,
     achieved_velocity,
+    braking_change,
     braking_steps,
     min_steps,
     stopping_distance,
@@ -171,66 +172,79 @@ def test_a_candidate_is_infeasible_when_its_braking_would_breach_a_margin() -> N
     assert not e.feasible[0] and e.feasible[1]
 
 
-def _stepped_braking(velocity, dyn, rx, ry, sx, sy, first, second, near, endpoint):
+def _stepped_braking(velocity, dyn, rel, shift, first, second, near, endpoint):
     """The braking manoeuvre as the plant flies it, step by step (the map with a zero
     command until the swarm stands still), and each term's closest approach over the
-    planning step and over the braking steps: the reference for the closed form."""
+    planning step and over the braking steps: the reference for the closed form.
+    velocity (P, N, D); rel, shift (D, K) the terms' relative starts and obstacle shifts."""
+    dim = velocity.shape[-1]
     moves = [TAU * velocity]
     v = velocity
     while np.linalg.norm(v, axis=-1).max(initial=0.0) > 0.0:
-        v = achieved_velocity(v, np.zeros(2), dyn, TAU)
+        v = achieved_velocity(v, np.zeros(dim), dyn, TAU)
         moves.append(TAU * v)
     kp = len(first)
-    step = np.empty((len(velocity), len(rx)))
-    brake = np.full((len(velocity), len(rx)), np.inf)
+    terms = rel.shape[1]
+    step = np.empty((len(velocity), terms))
+    brake = np.full((len(velocity), terms), np.inf)
     for p in range(len(velocity)):
-        for k in range(len(rx)):
-            x, y = rx[k], ry[k]
+        for k in range(terms):
+            x = rel[:, k]
             for s, move in enumerate(moves):
                 d = (move[p, first[k]] - move[p, second[k]] if k < kp
-                     else move[p, near[k - kp]]) - np.array([sx[k], sy[k]])
+                     else move[p, near[k - kp]]) - shift[:, k]
                 if endpoint:
-                    dist = math.hypot(x + d[0], y + d[1])
+                    dist = float(np.linalg.norm(x + d))
                 else:
-                    t = min(max(-(x * d[0] + y * d[1]) / max(d @ d, 1e-300), 0.0), 1.0)
-                    dist = math.hypot(x + t * d[0], y + t * d[1])
+                    t = min(max(-(x @ d) / max(d @ d, 1e-300), 0.0), 1.0)
+                    dist = float(np.linalg.norm(x + t * d))
                 if s == 0:
                     step[p, k] = dist
                 else:
                     brake[p, k] = min(brake[p, k], dist)
-                x, y = x + d[0], y + d[1]
+                x = x + d
     return step, brake
 
 
 @pytest.mark.parametrize("endpoint", [False, True], ids=["swept", "endpoint"])
-@pytest.mark.parametrize("accel", [0.01, 0.3, 2.0])
-def test_the_closed_form_braking_check_is_the_plant_stepped_to_a_stop(accel, endpoint
-                                                                      ) -> None:
+@pytest.mark.parametrize("accel, vertical, dim", [(0.01, None, 2), (0.3, None, 2),
+                                                  (2.0, None, 2), (0.3, None, 3),
+                                                  (0.3, 0.1, 3), (2.0, 3.0, 3)],
+                         ids=["2d-0.01", "2d-0.3", "2d-2", "3d-ball", "3d-flat", "3d-tall"])
+def test_the_closed_form_braking_check_is_the_plant_stepped_to_a_stop(accel, vertical, dim,
+                                                                      endpoint) -> None:
     """`kernels.braking_approach` (closed form, bisected) against the plant map stepped to
     a stop: the same closest approach below the cap (to rounding), the cap above it; with
-    0.01 m/s² a stop from 1.5 m/s is 750 braking steps."""
+    0.01 m/s² a stop from 1.5 m/s is 750 braking steps. In 3D each UAV brakes at its own
+    rate (the acceleration ellipsoid's radius along its velocity, `braking_change`)."""
     from eospp import kernels
 
-    rng = np.random.default_rng(int(accel * 100) + endpoint)
-    dyn = Dynamics(accel)
+    rng = np.random.default_rng(int(accel * 100) + endpoint + 7 * dim
+                                + int(10 * (vertical or 0)))
+    dyn = Dynamics(accel, max_vertical_acceleration=vertical)
     checked = 0
     for _ in range(12):
         n, p, m = int(rng.integers(2, 6)), int(rng.integers(1, 4)), int(rng.integers(0, 3))
-        velocity = rng.normal(size=(p, n, 2)) * rng.uniform(0.2, 1.0)
+        velocity = rng.normal(size=(p, n, dim)) * rng.uniform(0.2, 1.0)
         velocity[:, 0] *= rng.random() < 0.7  # sometimes a UAV at rest
         first, second = (a.astype(np.intp) for a in np.triu_indices(n, k=1))
         near = rng.integers(0, n, m).astype(np.intp)
         terms = len(first) + m
-        rx, ry = (rng.normal(size=terms) * rng.uniform(0.1, 15.0) for _ in range(2))
-        moving = rng.normal(size=(2, m)) * 0.1 * (rng.random(m) < 0.5)
-        sx, sy = (np.concatenate([np.zeros(len(first)), moving[i]]) for i in range(2))
+        rel = rng.normal(size=(dim, terms)) * rng.uniform(0.1, 15.0)
+        moving = rng.normal(size=(dim, m)) * 0.1 * (rng.random(m) < 0.5)
+        shift = np.concatenate([np.zeros((dim, len(first))), moving], axis=1)
         cap = rng.uniform(0.5, 20.0, terms)
         step, brake = np.empty((p, terms)), np.empty((p, terms))
-        steps = braking_steps(float(np.linalg.norm(velocity, axis=-1).max()), dyn, TAU)
+        change = braking_change(velocity, dyn, TAU)
+        steps = braking_steps(float((np.linalg.norm(velocity, axis=-1) / change).max()), dyn,
+                              TAU, 1.0)
+        zeros = [np.zeros(terms)] * (3 - dim)
         kernels.braking_approach(np.ascontiguousarray(TAU * velocity), velocity, TAU,
-                                 dyn.change(TAU), steps, rx, ry, sx, sy, first, second, near,
-                                 endpoint, cap, step, brake)
-        want_step, want_brake = _stepped_braking(velocity, dyn, rx, ry, sx, sy, first, second,
+                                 np.ascontiguousarray(change), steps,
+                                 *[np.ascontiguousarray(r) for r in rel], *zeros,
+                                 *[np.ascontiguousarray(s) for s in shift], *zeros,
+                                 first, second, near, endpoint, cap, step, brake)
+        want_step, want_brake = _stepped_braking(velocity, dyn, rel, shift, first, second,
                                                  near, endpoint)
         assert step == pytest.approx(want_step, rel=1e-12, abs=1e-12)
         assert brake == pytest.approx(np.minimum(want_brake, cap), rel=1e-10, abs=1e-10)

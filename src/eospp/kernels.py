@@ -662,13 +662,15 @@ def _braked(speed, change, count):
 
 
 @compiled
-def _segment_distance(x, y, dx, dy):
-    """m: the distance from the origin to the segment from (x, y) to (x + dx, y + dy)."""
-    t = (x * dx + y * dy) / max(dx * dx + dy * dy, TINY)
+def _segment_distance(x, y, z, dx, dy, dz):
+    """m: the distance from the origin to the segment from (x, y, z) to (x + dx, y + dy,
+    z + dz) (z = dz = 0 in 2D, which adds exact zeros only)."""
+    t = (x * dx + y * dy + z * dz) / max(dx * dx + dy * dy + dz * dz, TINY)
     t = min(max(-t, 0.0), 1.0)
     cx = x + t * dx
     cy = y + t * dy
-    return math.sqrt(cx * cx + cy * cy)
+    cz = z + t * dz
+    return math.sqrt(cx * cx + cy * cy + cz * cz)
 
 
 BRAKING_STACK = 256  # intervals pending in `braking_approach`'s bisection (depth <= 63 per
@@ -676,21 +678,22 @@ BRAKING_STACK = 256  # intervals pending in `braking_approach`'s bisection (dept
 
 
 @compiled
-def braking_approach(moved, velocity, tau, change, steps, rx, ry, sx, sy, first, second,
-                     near, endpoint, cap, step_out, brake_out):
+def braking_approach(moved, velocity, tau, change, steps, rx, ry, rz, sx, sy, sz, first,
+                     second, near, endpoint, cap, step_out, brake_out):
     """Closest approach of every pair term over the planning step and over the braking
-    manoeuvre after it, in closed form.
+    manoeuvre after it, in closed form, in 2D or 3D.
 
-    velocity: (P, N, 2) float, m/s, each UAV's velocity v' over the step of candidate p,
-    moved: (P, N, 2) float, m, τ v' (as the caller computed it); after the step every UAV
-    brakes at the full rate (change = a τ, m/s per step) along v', so in braking step k its
-    speed is max(|v'| − k a τ, 0) (the plant map with a zero command,
-    `eospp.problem.dynamics`), for `steps` braking steps; obstacles move by (sx, sy) every
-    step throughout. Terms as in `step_terms`. Writes the minimum distance over the step
-    into step_out (P, K + Ko) and min(minimum over the braking steps, cap) into brake_out
-    (cap (K + Ko,) float, m: below it the value is exact; cap itself when steps = 0):
-    swept (the closest point of each step's straight segment), or at the end of each step
-    when `endpoint`.
+    velocity: (P, N, D) float, m/s (D = 2 or 3), each UAV's velocity v' over the step of
+    candidate p, moved: (P, N, D) float, m, τ v' (as the caller computed it); after the
+    step every UAV brakes along v', losing change[p, i] m/s per step (P, N) (a τ in 2D;
+    in 3D the acceleration ellipsoid's radius along v', `dynamics.braking_change`), so in
+    braking step k its speed is max(|v'| − k c, 0) (the plant map with a zero command,
+    `eospp.problem.dynamics`), for `steps` braking steps; obstacles move by (sx, sy, sz)
+    every step throughout (rz, sz zero in 2D). Terms as in `step_terms`. Writes the minimum
+    distance over the step into step_out (P, K + Ko) and min(minimum over the braking steps,
+    cap) into brake_out (cap (K + Ko,) float, m: below it the value is exact; cap itself
+    when steps = 0): swept (the closest point of each step's straight segment), or at the
+    end of each step when `endpoint`.
 
     The relative position after k braking steps is a closed form, quadratic in k while
     both UAVs brake (then while one does, then linear): each such phase is bisected, and
@@ -699,14 +702,19 @@ def braking_approach(moved, velocity, tau, change, steps, rx, ry, sx, sy, first,
     cannot beat the best found so far. So a term costs O(log steps) steps, not `steps`
     (a small acceleration: thousands of braking steps).
     """
-    p_count, n = velocity.shape[0], velocity.shape[1]
+    p_count, n, dim = velocity.shape[0], velocity.shape[1], velocity.shape[2]
     kp = first.size
     k_all = rx.size
-    if (velocity.shape[2] != 2 or moved.shape != velocity.shape
+    if (dim < 2 or dim > 3 or moved.shape != velocity.shape
+            or change.shape != (p_count, n) or ry.size != k_all or rz.size != k_all
+            or sx.size != k_all or sy.size != k_all or sz.size != k_all
             or step_out.shape != (p_count, k_all) or brake_out.shape != (p_count, k_all)
-            or near.size != k_all - kp or second.size != kp or cap.size != k_all
-            or not change > 0.0):
+            or near.size != k_all - kp or second.size != kp or cap.size != k_all):
         raise ValueError("braking_approach: array shapes do not fit together")
+    for p in range(p_count):
+        for i in range(n):
+            if not change[p, i] > 0.0:
+                raise ValueError("braking_approach: every braking change must be > 0")
     for k in range(kp):
         if first[k] < 0 or first[k] >= n or second[k] < 0 or second[k] >= n:
             raise IndexError("a pair term names a UAV that is not there")
@@ -716,36 +724,45 @@ def braking_approach(moved, velocity, tau, change, steps, rx, ry, sx, sy, first,
     speed = np.empty(n)
     ux = np.empty(n)
     uy = np.empty(n)
-    last = np.empty(n)  # the braking steps with a positive speed after them, ⌊s / (a τ)⌋
+    uz = np.empty(n)
+    last = np.empty(n)  # the braking steps with a positive speed after them, ⌊s / c⌋
     low = np.empty(BRAKING_STACK)
     high = np.empty(BRAKING_STACK)
     total = float(steps)
     for p in range(p_count):
         for i in range(n):
             vx, vy = velocity[p, i, 0], velocity[p, i, 1]
-            s = math.sqrt(vx * vx + vy * vy)
+            vz = velocity[p, i, 2] if dim == 3 else 0.0
+            s = math.sqrt(vx * vx + vy * vy + vz * vz)
             speed[i] = s
             ux[i] = vx / s if s > 0.0 else 0.0
             uy[i] = vy / s if s > 0.0 else 0.0
-            last[i] = min(np.floor(s / change), total)
+            uz[i] = vz / s if s > 0.0 else 0.0
+            last[i] = min(np.floor(s / change[p, i]), total)
         for k in range(k_all):
-            x, y = rx[k], ry[k]
+            x, y, z = rx[k], ry[k], rz[k]
+            i = first[k] if k < kp else near[k - kp]
+            mz = moved[p, i, 2] if dim == 3 else 0.0
+            ci = change[p, i]
             if k < kp:
-                i, j = first[k], second[k]
+                j = second[k]
                 dx = (moved[p, i, 0] - moved[p, j, 0]) - sx[k]
                 dy = (moved[p, i, 1] - moved[p, j, 1]) - sy[k]
-                sj, uxj, uyj, lastj = speed[j], ux[j], uy[j], last[j]
+                dz = (mz - (moved[p, j, 2] if dim == 3 else 0.0)) - sz[k]
+                sj, uxj, uyj, uzj, lastj, cj = speed[j], ux[j], uy[j], uz[j], last[j], \
+                    change[p, j]
             else:
-                i = near[k - kp]
                 dx = moved[p, i, 0] - sx[k]
                 dy = moved[p, i, 1] - sy[k]
-                sj, uxj, uyj, lastj = 0.0, 0.0, 0.0, 0.0
+                dz = mz - sz[k]
+                sj, uxj, uyj, uzj, lastj, cj = 0.0, 0.0, 0.0, 0.0, 0.0, ci
             if endpoint:
-                step_out[p, k] = math.sqrt((x + dx) * (x + dx) + (y + dy) * (y + dy))
+                step_out[p, k] = math.sqrt((x + dx) * (x + dx) + (y + dy) * (y + dy)
+                                           + (z + dz) * (z + dz))
             else:
-                step_out[p, k] = _segment_distance(x, y, dx, dy)
-            ex, ey = x + dx, y + dy  # where the braking begins
-            si, uxi, uyi, lasti = speed[i], ux[i], uy[i], last[i]
+                step_out[p, k] = _segment_distance(x, y, z, dx, dy, dz)
+            ex, ey, ez = x + dx, y + dy, z + dz  # where the braking begins
+            si, uxi, uyi, uzi, lasti = speed[i], ux[i], uy[i], uz[i], last[i]
             best = cap[k]
             # the phases: both brake up to min(last), one up to max(last), then neither
             top = 0
@@ -762,30 +779,43 @@ def braking_approach(moved, velocity, tau, change, steps, rx, ry, sx, sy, first,
             while top > 0:
                 top -= 1
                 a, b = low[top], high[top]
-                li = _braked(si, change, a)
-                lj = _braked(sj, change, a)
+                li = _braked(si, ci, a)
+                lj = _braked(sj, cj, a)
                 ax = ex + tau * (uxi * li - uxj * lj) - a * sx[k]
                 ay = ey + tau * (uyi * li - uyj * lj) - a * sy[k]
-                li = _braked(si, change, b)
-                lj = _braked(sj, change, b)
+                az = ez + tau * (uzi * li - uzj * lj) - a * sz[k]
+                li = _braked(si, ci, b)
+                lj = _braked(sj, cj, b)
                 bx = ex + tau * (uxi * li - uxj * lj) - b * sx[k]
                 by = ey + tau * (uyi * li - uyj * lj) - b * sy[k]
+                bz = ez + tau * (uzi * li - uzj * lj) - b * sz[k]
                 if b - a <= 1.0:  # one braking step: its own distance
                     if endpoint:
-                        d = math.sqrt(bx * bx + by * by)
+                        d = math.sqrt(bx * bx + by * by + bz * bz)
                     else:
-                        d = _segment_distance(ax, ay, bx - ax, by - ay)
+                        d = _segment_distance(ax, ay, az, bx - ax, by - ay, bz - az)
                     best = min(best, d)
                     continue
                 # |W|: half the change per step times the braking UAVs' unit difference
+                # (each unit times its own change when the two differ, 3D)
                 mid = math.floor((a + b) / 2.0)
-                wx = (uxi if mid < lasti else 0.0) - (uxj if mid < lastj else 0.0)
-                wy = (uyi if mid < lasti else 0.0) - (uyj if mid < lastj else 0.0)
-                stray = 0.5 * tau * change * math.sqrt(wx * wx + wy * wy) * (b - a) ** 2 / 4.0
-                bound = _segment_distance(ax, ay, bx - ax, by - ay) - stray
+                brake_i = 1.0 if mid < lasti else 0.0
+                brake_j = 1.0 if mid < lastj else 0.0
+                if ci == cj:
+                    rate = ci
+                    wi, wj = brake_i, brake_j
+                else:
+                    rate = 1.0
+                    wi, wj = brake_i * ci, brake_j * cj
+                wx = wi * uxi - wj * uxj
+                wy = wi * uyi - wj * uyj
+                wz = wi * uzi - wj * uzj
+                stray = 0.5 * tau * rate * math.sqrt(wx * wx + wy * wy + wz * wz) \
+                    * (b - a) ** 2 / 4.0
+                bound = _segment_distance(ax, ay, az, bx - ax, by - ay, bz - az) - stray
                 if bound * (1.0 + 1e-12) + 1e-12 >= best:
                     continue  # nothing in [a, b] comes nearer than the best so far
-                best = min(best, math.sqrt(bx * bx + by * by))  # b >= 1: a vertex reached
+                best = min(best, math.sqrt(bx * bx + by * by + bz * bz))  # b >= 1: reached
                 low[top], high[top] = mid, b
                 low[top + 1], high[top + 1] = a, mid
                 top += 2
@@ -820,9 +850,10 @@ def warm_up(three_d: bool = False) -> None:
     step_terms(p, f, np.ones((2, 2)), two, two, two, two, False, np.zeros((2, 2)), one, one, one,
                one, one, one, pair[:1], pair[1:], np.zeros(0, dtype=np.intp), False, 1.0,
                two.copy(), two.copy(), two.copy())
-    braking_approach(np.zeros((2, 2, 2)), np.zeros((2, 2, 2)), 0.2, 0.2, 1, one, one, one, one,
-                     pair[:1], pair[1:], np.zeros(0, dtype=np.intp), False, one,
-                     np.empty((2, 1)), np.empty((2, 1)))
+    braking_approach(np.zeros((2, 2, 2)), np.zeros((2, 2, 2)), 0.2, np.full((2, 2), 0.2), 1,
+                     one, one, one, one, one, one, pair[:1], pair[1:],
+                     np.zeros(0, dtype=np.intp), False, one, np.empty((2, 1)),
+                     np.empty((2, 1)))
 
 
 def _warm_up_3d() -> None:

@@ -89,6 +89,9 @@ def check_limits(limits: Limits, speeds: np.ndarray | None = None,
     top = limits.s_max if speeds is None else float(np.max(speeds, initial=0.0))
     if (problem := braking_problem(dynamics.max_acceleration, top, limits.tau)) is not None:
         raise ValueError(f"dynamics.max_acceleration: {problem}")
+    vertical = dynamics.max_vertical_acceleration
+    if vertical is not None and (problem := braking_problem(vertical, top, limits.tau)):
+        raise ValueError(f"dynamics.max_vertical_acceleration: {problem}")
 
 
 def _array(name: str, value: object, shape: tuple[int | None, ...]) -> np.ndarray:

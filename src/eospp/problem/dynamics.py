@@ -8,7 +8,15 @@ wind) commanded to v_cmd reaches
 
 and, with `max_turn_rate` ω, the heading of v' is then turned back towards that of v until
 the two differ by at most ω τ, keeping |v'| (a smaller angle at the same lengths only
-shortens v' − v, so |v' − v| ≤ a τ still holds). v' holds over the whole step, so every
+shortens v' − v, so |v' − v| ≤ a τ still holds).
+
+In 3D the change is scaled (not clipped per axis) onto the ellipsoid of horizontal radius
+a τ and vertical radius a_z τ (`max_vertical_acceleration`, a_z = a when unset):
+|Δv_xy|² / (a τ)² + Δv_z² / (a_z τ)² ≤ 1, and the turn limit acts on the horizontal heading.
+Since the change keeps its direction, commanding zero still brakes along v at a constant
+rate, c(u) = 1 / √(u_xy² / (a τ)² + u_z² / (a_z τ)²) m/s per step for v's unit u
+(`braking_change`): the 2D braking closed forms hold per UAV with its own rate. With
+a_z ≤ a, |Δv| ≤ a τ. v' holds over the whole step, so every
 motion within a step is still a straight line, eq. (2) adds the wind as before, and the
 swept checks of the step problem stay exact. It is conservative (the velocity changes at
 once, so no real vehicle can follow a larger change) and it is exactly "|v(t+1) − v(t)| ≤
@@ -39,6 +47,8 @@ class Dynamics:
 
     max_acceleration: float  # m/s², |v(t+1) − v(t)| ≤ max_acceleration · τ
     max_turn_rate: float | None = None  # deg/s, heading change ≤ max_turn_rate · τ; None: free
+    max_vertical_acceleration: float | None = None  # m/s², 3D: the vertical radius of the
+    # change's ellipsoid (None: max_acceleration, a ball)
 
     def __post_init__(self) -> None:
         a = self.max_acceleration
@@ -47,18 +57,34 @@ class Dynamics:
         w = self.max_turn_rate
         if w is not None and not (isinstance(w, int | float) and math.isfinite(w) and w > 0):
             raise ValueError(f"dynamics.max_turn_rate: must be a finite number > 0, got {w!r}")
+        z = self.max_vertical_acceleration
+        if z is not None and not (isinstance(z, int | float) and math.isfinite(z) and z > 0):
+            raise ValueError("dynamics.max_vertical_acceleration: must be a finite number > 0, "
+                             f"got {z!r}")
 
     def change(self, tau: float) -> float:
         """The largest velocity change in one step, a τ: m/s."""
         return self.max_acceleration * tau
+
+    def slowest_change(self, tau: float) -> float:
+        """The least speed lost in a step of full braking in any direction: m/s (a τ in 2D,
+        min(a, a_z) τ in 3D); it sets the longest stop from a speed."""
+        return min(self.change(tau), self.vertical_change(tau))
+
+    def vertical_change(self, tau: float) -> float:
+        """The largest vertical velocity change in one step (3D), a_z τ: m/s."""
+        z = self.max_acceleration if self.max_vertical_acceleration is None \
+            else self.max_vertical_acceleration
+        return z * tau
 
 
 def achieved_velocity(current: np.ndarray, commanded: np.ndarray, dynamics: Dynamics | None,
                       tau: float) -> np.ndarray:
     """The velocity a UAV flies over the step, v', from its current velocity and command.
 
-    current, commanded: (..., 2) float, m/s, broadcast against each other. Returns their
-    broadcast shape. Without dynamics the command is flown as it is (eq. 1 and 2).
+    current, commanded: (..., D) float, m/s (D = 2 or 3), broadcast against each other.
+    Returns their broadcast shape. Without dynamics the command is flown as it is (eq. 1
+    and 2).
     """
     commanded = np.asarray(commanded, dtype=float)
     if dynamics is None:
@@ -66,9 +92,14 @@ def achieved_velocity(current: np.ndarray, commanded: np.ndarray, dynamics: Dyna
                                                               commanded.shape)).copy()
     current = np.asarray(current, dtype=float)
     change = commanded - current
-    size = np.sqrt(change[..., 0] * change[..., 0] + change[..., 1] * change[..., 1])
     limit = dynamics.change(tau)
-    scale = np.divide(limit, size, out=np.ones_like(size), where=size > limit)
+    if change.shape[-1] == 3:  # onto the ellipsoid: the change keeps its direction
+        reach = np.sqrt((change[..., 0] * change[..., 0] + change[..., 1] * change[..., 1])
+                        / (limit * limit) + (change[..., 2] / dynamics.vertical_change(tau)) ** 2)
+        scale = np.divide(1.0, reach, out=np.ones_like(reach), where=reach > 1.0)
+    else:
+        size = np.sqrt(change[..., 0] * change[..., 0] + change[..., 1] * change[..., 1])
+        scale = np.divide(limit, size, out=np.ones_like(size), where=size > limit)
     new = current + change * scale[..., None]
     if dynamics.max_turn_rate is None:
         return new
@@ -81,22 +112,44 @@ def achieved_velocity(current: np.ndarray, commanded: np.ndarray, dynamics: Dyna
     if not limited.any():
         return new
     heading = portable.arctan2(cy, cx) + np.where(angle >= 0.0, turn, -turn)
-    turned = np.stack([speed_new * portable.cos(heading), speed_new * portable.sin(heading)],
-                      axis=-1)
+    turned = np.stack([speed_new * portable.cos(heading), speed_new * portable.sin(heading),
+                       *([new[..., 2]] if new.shape[-1] == 3 else [])], axis=-1)
     return np.where(limited[..., None], turned, new)
 
 
-def braking_steps(speed: float, dynamics: Dynamics, tau: float) -> int:
-    """Steps of full braking from `speed` (m/s) to a stop: ⌈speed / (a τ)⌉."""
-    return max(0, math.ceil(speed / dynamics.change(tau) - 1e-12))
+def braking_change(velocity: np.ndarray, dynamics: Dynamics, tau: float) -> np.ndarray:
+    """(...,) float, m/s: the speed a UAV flying `velocity` (..., D) m/s loses per step of
+    full braking (a zero command). 2D: a τ; 3D: the ellipsoid's radius along v,
+    1 / √(|u_xy|² / (a τ)² + u_z² / (a_z τ)²) for v's unit u (a τ for a UAV at rest)."""
+    velocity = np.asarray(velocity, dtype=float)
+    limit = dynamics.change(tau)
+    if velocity.shape[-1] != 3 or dynamics.max_vertical_acceleration is None \
+            or dynamics.max_vertical_acceleration == dynamics.max_acceleration:
+        return np.full(velocity.shape[:-1], limit)
+    h2 = velocity[..., 0] * velocity[..., 0] + velocity[..., 1] * velocity[..., 1]
+    z2 = velocity[..., 2] * velocity[..., 2]
+    size2 = h2 + z2
+    vertical = dynamics.vertical_change(tau)
+    weight = np.divide(h2 / (limit * limit) + z2 / (vertical * vertical), size2,
+                       out=np.full(size2.shape, 1.0 / (limit * limit)), where=size2 > 0.0)
+    return 1.0 / np.sqrt(weight)
 
 
-def stopping_distance(speed: np.ndarray | float, dynamics: Dynamics, tau: float
-                      ) -> np.ndarray:
+def braking_steps(speed: float, dynamics: Dynamics, tau: float,
+                  change: float | None = None) -> int:
+    """Steps of full braking from `speed` (m/s) to a stop: ⌈speed / (a τ)⌉ (change: the
+    speed lost per step, m/s, when not a τ: `braking_change`)."""
+    step = dynamics.change(tau) if change is None else change
+    return max(0, math.ceil(speed / step - 1e-12))
+
+
+def stopping_distance(speed: np.ndarray | float, dynamics: Dynamics, tau: float,
+                      change: np.ndarray | None = None) -> np.ndarray:
     """Distance flown while braking at full rate from `speed` (m/s) under the plant above:
-    τ Σ_{k≥1} max(speed − k a τ, 0) m (at most speed² / (2 a)); any shape."""
+    τ Σ_{k≥1} max(speed − k a τ, 0) m (at most speed² / (2 a)); any shape. change: the speed
+    lost per step, m/s, shaped as speed (3D: `braking_change`; None: a τ)."""
     s = np.asarray(speed, dtype=float)
-    step = dynamics.change(tau)
+    step = dynamics.change(tau) if change is None else change
     m = np.floor(s / step)  # whole braking steps with a positive speed after them
     return tau * (m * s - step * m * (m + 1.0) / 2.0)
 

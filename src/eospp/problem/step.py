@@ -27,6 +27,7 @@ from eospp.problem.collision import CollisionCheck
 from eospp.problem.dynamics import (
     Dynamics,
     achieved_velocity,
+    braking_change,
     braking_steps,
     stopping_distance,
 )
@@ -221,8 +222,6 @@ class StepProblem:
         dim = positions.shape[1] if positions.ndim == 2 else 2
         if dim not in (2, 3):
             raise ValueError(f"positions: must be (N, 2) or (N, 3), got {positions.shape}")
-        if dim == 3 and dynamics is not None:
-            raise ValueError("dynamics: acceleration limits are not supported in 3D yet")
         centers = np.zeros((0, dim)) if obstacle_centers is None else np.asarray(
             obstacle_centers, dtype=float).reshape(-1, dim)
         m = len(centers)
@@ -241,9 +240,10 @@ class StepProblem:
             uav_radii = np.asarray(uav_radii, dtype=float).reshape(n)
         reach = float(levels.max()) * tau  # m, farthest a UAV moves in one step
         if dynamics is not None:  # and then while braking to a stop
-            reach += float(stopping_distance(float(levels.max()), dynamics, tau))
-            velocities = np.zeros((n, 2)) if velocities is None else np.asarray(
-                velocities, dtype=float).reshape(n, 2)
+            reach += float(stopping_distance(float(levels.max()), dynamics, tau,
+                                             dynamics.slowest_change(tau)))
+            velocities = np.zeros((n, dim)) if velocities is None else np.asarray(
+                velocities, dtype=float).reshape(n, dim)
         else:
             velocities = None
 
@@ -271,7 +271,7 @@ class StepProblem:
         if m:
             gap = np.linalg.norm(positions[:, None, :] - centers[None, :, :], axis=2)
             horizon = tau if dynamics is None else tau * (1.0 + float(levels.max())
-                                                           / dynamics.change(tau))
+                                                           / dynamics.slowest_change(tau))
             obstacle_reach = radii + clearance + delta + reach + np.linalg.norm(vel,
                                                                                 axis=1) * horizon
             near_uav, near_obstacle = np.nonzero(gap < obstacle_reach[None, :])
@@ -284,7 +284,9 @@ class StepProblem:
                 [cyl[0], np.zeros(len(cyl[0]))])[None, :, :], cyl[1], cyl[2][:, 0],
                 cyl[2][:, 1])
             drifting = 0.0 if cylinder_velocity is None else float(
-                np.linalg.norm(cylinder_velocity)) * tau
+                np.linalg.norm(cylinder_velocity)) * (tau if dynamics is None else tau * (
+                    1.0 + braking_steps(float(levels.max()), dynamics, tau,
+                                        dynamics.slowest_change(tau))))
             near_cyl_uav, near_cyl = np.nonzero(
                 gap < cylinder_clearance + delta + reach + drifting)
         else:
@@ -359,7 +361,7 @@ class StepProblem:
         if self.dynamics is None:
             return reach
         return reach + float(stopping_distance(float(self.speed_levels.max()), self.dynamics,
-                                               self.tau))
+                                               self.tau, self.dynamics.slowest_change(self.tau)))
 
     def displacements(self, levels: np.ndarray, headings: np.ndarray,
                       elevations: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
@@ -367,7 +369,7 @@ class StepProblem:
         velocity the plant flies): D (P, N) float arrays, m (in 3D the elevations, clipped
         by `flown_elevations`, give the third)."""
         if self.dimension == 3:
-            moved = self.tau * self.commanded_velocities(levels, headings, elevations)
+            moved = self.tau * self.achieved_velocities(levels, headings, elevations)
             return moved[..., 0], moved[..., 1], moved[..., 2]
         if self.dynamics is not None:
             moved = self.tau * self.achieved_velocities(levels, headings)
@@ -399,12 +401,14 @@ class StepProblem:
             return velocity_3d(speed, headings, self.flown_elevations(levels, elevations))
         return np.stack([speed * portable.cos(headings), speed * portable.sin(headings)], axis=-1)
 
-    def achieved_velocities(self, levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
-        """(..., N, 2) float, m/s: the velocities the plant flies for the controls (the
-        commanded ones without dynamics)."""
-        current = np.zeros((self.size, 2)) if self.velocities is None else self.velocities
-        return achieved_velocity(current, self.commanded_velocities(levels, headings),
-                                 self.dynamics, self.tau)
+    def achieved_velocities(self, levels: np.ndarray, headings: np.ndarray,
+                            elevations: np.ndarray | None = None) -> np.ndarray:
+        """(..., N, D) float, m/s: the velocities the plant flies for the controls (the
+        commanded ones without dynamics; elevations: 3D only, as `commanded_velocities`)."""
+        commanded = self.commanded_velocities(levels, headings, elevations)
+        if self.dynamics is None:
+            return commanded
+        return achieved_velocity(self.velocities, commanded, self.dynamics, self.tau)
 
     def evaluate(self, levels: np.ndarray, headings: np.ndarray,
                  elevations: np.ndarray | None = None) -> Evaluation:
@@ -438,12 +442,12 @@ class StepProblem:
         where it is exactly zero), then every UAV–UAV and UAV–obstacle pair term, summed per
         kind and added in the order of the definition.
         """
-        if self.dimension == 3:
+        if self.dimension == 3 and self.dynamics is None:
             return self._terms_3d(levels, headings, elevations, weight)
-        if elevations is not None:
+        if elevations is not None and self.dimension == 2:
             raise ValueError("elevations: a 2D problem takes none")
         if self.dynamics is not None:
-            return self._braking_terms(levels, headings, weight)
+            return self._braking_terms(levels, headings, weight, elevations)
         k = self._cache
         out = np.empty((3, len(levels)))
         kernels.step_terms(
@@ -493,12 +497,13 @@ class StepProblem:
             penalty = penalty + (w * w).sum(axis=-1) * weight
         return mean_d, violation, (penalty if k.terms else None)
 
-    def _braking_terms(self, levels: np.ndarray, headings: np.ndarray, weight: float
+    def _braking_terms(self, levels: np.ndarray, headings: np.ndarray, weight: float,
+                       elevations: np.ndarray | None = None
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """`_terms` under dynamics (numpy): the step flown at the plant's velocities, then the
-        braking manoeuvre from its end state (every UAV commanded to hover, the plant
-        braking at a τ per step along its velocity until it stands still; obstacles moving
-        on linearly).
+        """`_terms` under dynamics (numpy), 2D or 3D: the step flown at the plant's
+        velocities, then the braking manoeuvre from its end state (every UAV commanded to
+        hover, the plant braking along its velocity at its braking rate per step,
+        `braking_change`, until it stands still; obstacles moving on linearly).
 
         Objective: the distance from each UAV's target to the point where it would come to
         rest if it braked after the step (with a drift: the point where its ground velocity
@@ -511,7 +516,10 @@ class StepProblem:
         per pair term, how far its closest approach falls short of its threshold, over the
         step (need) and over the braking manoeuvre (need + BRAKING_MARGIN), by the configured
         check (swept: the whole motion; endpoint: the end of the step and of each braking
-        step). Penalty: the warning term over the step, as without dynamics.
+        step); in 3D the buildings' the same way, over the step and over the braking
+        segment (buildings drifting in the step's frame: that segment's distance less their
+        drift over the whole stop). Penalty: the warning term over the step, as without
+        dynamics.
         """
         k, dyn, tau = self._cache, self.dynamics, self.tau
         assert dyn is not None
@@ -521,48 +529,93 @@ class StepProblem:
             raise ValueError("levels and headings must both be (P, N) for this problem's N UAVs")
         if levels.size and (levels.min() < 0 or levels.max() >= len(self.speed_levels)):
             raise IndexError("a speed level is out of range")
-        velocity = self.achieved_velocities(levels, headings)  # (P, N, 2)
+        velocity = self.achieved_velocities(levels, headings, elevations)  # (P, N, D)
         moved = tau * velocity
         end = self.positions + moved
-        stop = end + (stopping_distance(np.linalg.norm(velocity, axis=-1), dyn, tau)[..., None]
-                      * _unit(velocity))
+        speed = np.linalg.norm(velocity, axis=-1)
+        change = braking_change(velocity, dyn, tau)  # (P, N) m/s a braking step
+        stop = end + (stopping_distance(speed, dyn, tau, change)[..., None] * _unit(velocity))
         if self.drift is None:
             aim = stop
         else:
             ground = velocity + self.drift
             aim = self.positions + tau * ground + (stopping_distance(
-                np.linalg.norm(ground, axis=-1), dyn, tau)[..., None] * _unit(ground))
+                np.linalg.norm(ground, axis=-1), dyn, tau, braking_change(ground, dyn, tau)
+            )[..., None] * _unit(ground))
         mean_d = np.linalg.norm(self.targets - aim, axis=-1).mean(axis=-1)
         violation = _excess(end, self.bounds) + _excess(stop, self.bounds)
         if not k.terms:
             return mean_d, violation, None
-        # The braking manoeuvre: every UAV at max(|v'| − k a τ, 0) along v' in braking step
+        # The braking manoeuvre: every UAV at max(|v'| − k c, 0) along v' in braking step
         # k, until the swarm stands still (`kernels.braking_approach`, in closed form).
         p_count = len(levels)
-        approach = np.empty((p_count, k.terms))
-        braking = np.empty((p_count, k.terms))
-        steps = braking_steps(float(np.linalg.norm(velocity, axis=-1).max(initial=0.0)), dyn,
-                              tau)
-        kernels.braking_approach(np.ascontiguousarray(moved), np.ascontiguousarray(velocity),
-                                 tau, dyn.change(tau), steps, k.rx, k.ry, k.sx, k.sy, k.first,
-                                 k.second, k.near,
-                                 self.collision_check is CollisionCheck.ENDPOINT,
-                                 k.need + BRAKING_MARGIN, approach, braking)
-        penalty = np.maximum(k.warn - approach, 0.0)
-        penalty = (penalty * penalty).sum(axis=-1) * weight
-        lack = np.maximum(np.maximum(k.need - approach, 0.0), k.need + BRAKING_MARGIN - braking)
-        violation = violation + lack.sum(axis=-1)
+        steps = braking_steps(float((speed / change).max(initial=0.0)), dyn, tau, 1.0)
+        endpoint = self.collision_check is CollisionCheck.ENDPOINT
+        penalty = np.zeros(p_count)
+        if isinstance(k, Step3Constants):
+            pairs = len(k.need)
+            cyl = self._braking_cylinders(moved, stop - end, steps, endpoint)
+            if cyl is not None:
+                swept, braked, at_end = cyl
+                w = np.maximum(k.cylinder_warn - swept, 0.0)
+                penalty += (w * w).sum(axis=-1) * weight
+                violation = violation + (np.maximum(k.cylinder_need - at_end, 0.0) + np.maximum(
+                    k.cylinder_need + BRAKING_MARGIN - braked, 0.0)).sum(axis=-1)
+            rel = [np.ascontiguousarray(k.rel[:, c]) for c in range(3)]
+            shift = [np.ascontiguousarray(k.shift[:, c]) for c in range(3)]
+        else:
+            pairs = k.terms
+            rel = [k.rx, k.ry, np.zeros(pairs)]
+            shift = [k.sx, k.sy, np.zeros(pairs)]
+        if pairs:
+            approach = np.empty((p_count, pairs))
+            braking = np.empty((p_count, pairs))
+            need = k.need
+            kernels.braking_approach(np.ascontiguousarray(moved), np.ascontiguousarray(velocity),
+                                     tau, np.ascontiguousarray(change), steps, *rel, *shift,
+                                     k.first, k.second, k.near, endpoint,
+                                     need + BRAKING_MARGIN, approach, braking)
+            w = np.maximum(k.warn - approach, 0.0)
+            penalty = (w * w).sum(axis=-1) * weight + penalty
+            lack = np.maximum(np.maximum(need - approach, 0.0), need + BRAKING_MARGIN - braking)
+            violation = violation + lack.sum(axis=-1)
         return mean_d, violation, penalty
+
+    def _braking_cylinders(self, moved: np.ndarray, braking: np.ndarray, steps: int,
+                           endpoint: bool
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The buildings' terms of `_braking_terms` (3D): distances (P, Kc) m over the
+        step (swept), over the braking segment from the step's end (moved (P, N, 3)) along
+        braking (P, N, 3), less the buildings' drift over the stop, and at the step's end
+        (or the swept one without the end-point check). None: no building is near."""
+        k = self._cache
+        assert isinstance(k, Step3Constants)
+        if not len(k.cylinder_uav):
+            return None
+        start, shape = k.cylinder_start, k.cylinder_shape
+        rel_move = np.ascontiguousarray(moved[:, k.cylinder_uav] - k.cylinder_shift)
+        p_count, kc = rel_move.shape[:2]
+        swept = np.empty((p_count, kc))
+        kernels.cylinder_min_distances(start, rel_move, *shape, swept)
+        # the braking segments, one term per candidate and building (their starts differ)
+        begin = np.ascontiguousarray((start + rel_move).reshape(-1, 3))
+        tiled = [np.ascontiguousarray(np.tile(a, p_count)) for a in shape]
+        braked = np.empty((1, p_count * kc))
+        kernels.cylinder_min_distances(begin, np.ascontiguousarray(
+            braking[:, k.cylinder_uav].reshape(1, -1, 3)), *tiled, braked)
+        braked = braked.reshape(p_count, kc) - float(np.linalg.norm(k.cylinder_shift)) * steps
+        at_end = cylinder_distance(start + rel_move, *shape) if endpoint else swept
+        return swept, braked, at_end
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
-    """(..., 2): v / |v| (zero where v is zero)."""
+    """(..., D): v / |v| (zero where v is zero)."""
     size = np.linalg.norm(v, axis=-1, keepdims=True)
     return np.divide(v, size, out=np.zeros_like(v), where=size > 0.0)
 
 
 def _excess(points: np.ndarray, bounds: np.ndarray) -> np.ndarray:
-    """(P,) float, m: summed distance by which points (P, N, 2) lie outside the box."""
+    """(P,) float, m: summed distance by which points (P, N, D) lie outside the box."""
     low, high = bounds[:, 0], bounds[:, 1]
     return (np.maximum(low - points, 0.0) + np.maximum(points - high, 0.0)).sum(axis=(-1, -2))
 

@@ -431,10 +431,17 @@ def _color(value: Any, name: str) -> str:
     return value.lower()
 
 
-def _dynamics(t: _Table) -> Dynamics:
+def _dynamics(t: _Table, dims: int) -> Dynamics:
     turn = t.number("max_turn_rate", positive=True) if t.has("max_turn_rate") else None
+    vertical = None
+    if t.has("max_vertical_acceleration"):
+        if dims != 3:
+            raise ScenarioError(f"{t._field('max_vertical_acceleration')}: only in a 3D "
+                                "workspace (a 2D UAV does not climb)")
+        vertical = t.number("max_vertical_acceleration", positive=True)
     return Dynamics(max_acceleration=t.number("max_acceleration", positive=True,
-                                              required=True), max_turn_rate=turn)
+                                              required=True), max_turn_rate=turn,
+                    max_vertical_acceleration=vertical)
 
 
 def _plant(t: _Table) -> PlantSettings:
@@ -652,7 +659,7 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
         "swarm", lambda t: _swarm(t, dims),
         (d.start, d.target, d.assignment, d.classes, d.waypoints))
     limits = top.optional("limits", lambda t: _limits(t, dims), d.limits)
-    dynamics = top.optional("dynamics", _dynamics, None)
+    dynamics = top.optional("dynamics", lambda t: _dynamics(t, dims), None)
     if dynamics is not None:
         limits = replace(limits, dynamics=dynamics)
     show = top.optional("show", lambda t: _show(t, dims), None)
@@ -927,6 +934,8 @@ def scenario_tables(s: Scenario) -> dict[str, Any]:
         tables["dynamics"] = {"max_acceleration": getattr(dyn, "max_acceleration", dyn)}
         if getattr(dyn, "max_turn_rate", None) is not None:
             tables["dynamics"]["max_turn_rate"] = dyn.max_turn_rate
+        if getattr(dyn, "max_vertical_acceleration", None) is not None:
+            tables["dynamics"]["max_vertical_acceleration"] = dyn.max_vertical_acceleration
     if s.random_obstacles is not None:
         r = s.random_obstacles
         tables["random_obstacles"] = {"count": r.count, "radius": r.radius,
