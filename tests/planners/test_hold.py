@@ -175,7 +175,7 @@ def test_settling_brakes_onto_the_target_and_leaves_the_far_uavs_to_the_planner(
                       obstacle_velocities=np.zeros((0, 2)), obstacle_clearance=np.zeros(0),
                       limits=limits, bounds=[[0.0, 60.0], [0.0, 60.0]],
                       velocities=np.array([[0.0, 0.0], [1.5, 0.0], [1.5, 0.0]]), settle=True)
-    near, levels, headings = settle_controls(obs, None)
+    near, levels, headings, _ = settle_controls(obs, None)
     assert near.tolist() == [True, True, False]
     assert levels[0] == 0  # on its target at rest: stays
     # 1.5 m/s with 0.75 m to go (a full stop takes 1.05 m): brakes

@@ -107,6 +107,7 @@ def _show_from_args(scenario: Any, args: argparse.Namespace) -> Any:  # Scenario
     from dataclasses import replace
 
     from eospp.scenario import ShowSettings
+    from eospp.scenario.model import show_dynamics
 
     given = {key: getattr(args, key) for key in _SHOW_FLAGS if getattr(args, key) is not None}
     if not given:
@@ -117,7 +118,12 @@ def _show_from_args(scenario: Any, args: argparse.Namespace) -> Any:  # Scenario
                              "flies its own z)")
         scenario = replace(scenario, plant=replace(scenario.plant,
                                                    altitude=given["altitude"]))
-    return replace(scenario, show=replace(scenario.show or ShowSettings(), **given))
+    show = replace(scenario.show or ShowSettings(), **given)
+    limits = scenario.limits
+    if limits.dynamics == show_dynamics(scenario.show, replace(limits, dynamics=None)):
+        # the acceleration limit came from the show (or there is none): the new show's
+        limits = replace(limits, dynamics=show_dynamics(show, limits))
+    return replace(scenario, show=show, limits=limits)
 
 
 def show_limits(scenario: Any) -> Any:  # ShowLimits

@@ -16,7 +16,8 @@ In 3D (an observation with three rows of bounds) the step problem has elevations
 cylinders and `max_vertical_speed`; the ES has its third gene and the fallback its 3D
 directions; the Plan carries the elevations as flown (`StepProblem.flown_elevations`, the
 clip that keeps |s sin φ| <= v_z,max), so what was checked is what is commanded.
-Acceleration limits are not supported in 3D yet (`StepProblem.build` refuses them).
+Acceleration limits hold in 2D and 3D (`eospp.problem.dynamics`: in 3D an ellipsoid of
+horizontal and vertical limits).
 """
 
 from __future__ import annotations
@@ -118,9 +119,14 @@ class PaperStages:
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """The optimiser's best controls for the step, within the budget and `deadline`."""
+        return self._joint_es(problem).minimize(problem, self.budget, self.rng,
+                                                deadline=deadline)
+
+    def _joint_es(self, problem: StepProblem) -> MixedIntegerES:
+        """The paper's joint ES for the problem's speed levels, kept from step to step."""
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
-        return self._es.minimize(problem, self.budget, self.rng, deadline=deadline)
+        return self._es
 
     def no_time_left(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """The optimiser's answer when building the step left it no time: none (an
@@ -313,7 +319,7 @@ class EOSPPPlanner:
         )
         # The drift is what moved the UAVs beyond what the plant flew for the command.
         flown = plan.velocities if problem.dynamics is None else \
-            problem.achieved_velocities(levels, headings)
+            problem.achieved_velocities(levels, headings, elevations)
         self._observer.record(observation, flown)
         return plan
 
@@ -355,7 +361,7 @@ class EOSPPPlanner:
         """What flew instead of the plan this step returned (a wrapper changed it:
         `planners.hold`), for the drift the disturbance observer estimates next step."""
         velocities = plan.velocities_in(observation.dimension)
-        if observation.limits.dynamics is not None and observation.dimension == 2:
+        if observation.limits.dynamics is not None:
             velocities = achieved_velocity(observation.velocities, velocities,
                                            observation.limits.dynamics,
                                            observation.limits.tau)

@@ -15,13 +15,15 @@ from eospp.optimizers.coevolution import CoevolutionOptimizer, CoevolutionState
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners.eospp import EOSPPPlanner, PaperStages
 from eospp.planners.settings import PlannerSettings
+from eospp.planners.stages.brake3d import braking_joint_3d
 from eospp.problem.step import StepProblem
 
 
 class FastStages(PaperStages):
     """The paper's stages with the coevolution as the optimiser; warm starts carry over
     from step to step. In 3D the coevolution has the elevation gene; under dynamics and for
-    a mixed swarm the optimiser is the paper's joint ES (`PaperStages.optimize`)."""
+    a mixed swarm the optimiser is the paper's joint ES (`PaperStages.optimize`; a 3D
+    step under dynamics seeded as the guided preset's, `stages.brake3d`)."""
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator):
         super().__init__(settings, budget, rng)
@@ -34,6 +36,10 @@ class FastStages(PaperStages):
                 or problem.speed_table is not None or problem.uav_radii is not None:
             # its local contributions predict eq. (1) with one speed table and d_uav
             # only: under dynamics and for a mixed swarm the paper's joint ES
+            if problem.dynamics is not None and problem.dimension == 3 \
+                    and problem.speed_table is None:
+                return braking_joint_3d(self._joint_es(problem), problem, None, self.budget,
+                                        self.rng, deadline)
             return super().optimize(problem, deadline)
         if self._warm is not None and len(self._warm[0]) == problem.size:
             levels, headings, state = self._warm

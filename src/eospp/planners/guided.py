@@ -71,6 +71,7 @@ from eospp.planners.filling import Filling
 from eospp.planners.schedule import SetupSchedule
 from eospp.planners.settings import PlannerSettings
 from eospp.planners.stages.assign import Assign, AssignState, world_assignment
+from eospp.planners.stages.brake3d import braking_joint_3d
 from eospp.planners.stages.escape import Escapes, EscapeState
 from eospp.planners.stages.guide import Guidance, GuideState
 from eospp.planners.stages.search import Search, SearchState, cheap_layer
@@ -254,6 +255,9 @@ class GuidedStages:
                             elevation)
         if deadline.passed():
             return cheap
+        if aimed.dynamics is not None:  # the coevolution's terms are eq. (1)'s
+            return braking_joint_3d(MixedIntegerES(self.settings.es, n_levels=len(
+                aimed.speed_levels)), aimed, cheap, self.budget, self.rng, deadline)
         # (no right of way in 3D yet)
         return self.search.coevolve(self._coevolution, aimed, self.search_state, self.budget,
                                     self.rng, deadline, cost, cheap)

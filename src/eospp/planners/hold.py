@@ -6,9 +6,9 @@ leg that will be held (`Observation.settle`), each UAV within braking reach of i
 (its stopping distance plus a step at the top speed) is flown to a stop on it: of every
 level and a fan of directions, the command whose flown velocity (the plant's map) leaves
 the point where full braking would stop it nearest the target, a slower motion winning
-near-ties. The ES plans the others; the mixed plan is used only if it keeps every hard
-constraint of the step with the braking guarantee (the step problem with `[dynamics]`).
-Acceleration limits are planar so far, and so is settling.
+near-ties (`stages.brake3d.stopping_controls`; in 3D also straight up and down). The ES
+plans the others; the mixed plan is used only if it keeps every hard constraint of the step
+with the braking guarantee (the step problem with `[dynamics]`).
 
 **Holding.**
 While the world says the swarm holds its formation (`Observation.holding`), each UAV is
@@ -36,13 +36,11 @@ from eospp import portable
 from eospp.geometry.heading import wrap_heading
 from eospp.observation import SEPARATION_MARGIN, Observation, Plan
 from eospp.planners.base import Planner, commanded_violation
-from eospp.problem.dynamics import achieved_velocity, stopping_distance
+from eospp.planners.stages.brake3d import stopping_controls
 from eospp.problem.step import StepProblem
 
 HOLD_DRIFT = 0.05  # m, the most a UAV may wander from its hold point during a hold
 HOLD_SPEED = 0.05  # m/s, the most a UAV may fly during a hold
-DIRECTIONS = 32  # directions tried per level when settling, besides the one to the target
-SLOWER = 0.1  # of the step's flown distance, added to a settling command's stop error
 
 
 class HoldingPlanner:
@@ -66,8 +64,7 @@ class HoldingPlanner:
         if not observation.holding:
             self._points = {}
             plan = self.planner.plan(observation)
-            if observation.settle and observation.limits.dynamics is not None \
-                    and observation.dimension == 2:
+            if observation.settle and observation.limits.dynamics is not None:
                 plan = self._settle(observation, plan, drift)
             return plan
         return self._hold(observation, drift)
@@ -79,16 +76,19 @@ class HoldingPlanner:
         if plan.assignment is not None:  # the targets the plan flies to
             observation = dataclasses.replace(
                 observation, targets=observation.targets[plan.assignment])
-        near, levels, headings = settle_controls(observation, drift)
+        near, levels, headings, elevations = settle_controls(observation, drift)
         if not near.any():
             return plan
         levels = np.where(near, levels, plan.levels)
         headings = np.where(near, headings, plan.headings)
-        if not keeps_constraints(observation, levels, headings):
+        if elevations is not None:
+            planned = np.zeros(len(levels)) if plan.elevations is None else plan.elevations
+            elevations = np.where(near, elevations, planned)
+        if not keeps_constraints(observation, levels, headings, elevations):
             return plan
         speeds = observation.speed_table()[np.arange(len(levels)), levels]
         settled = dataclasses.replace(plan, levels=levels, headings=headings, speeds=speeds,
-                                      feasible=True,
+                                      elevations=elevations, feasible=True,
                                       message=f"{plan.message}; settle {int(near.sum())}")
         told = getattr(self.planner, "flown", None)
         if told is not None:  # what flew instead of its plan, for its drift estimate
@@ -125,12 +125,17 @@ def keeps_constraints(observation: Observation, levels: np.ndarray, headings: np
                       elevations: np.ndarray | None = None) -> bool:
     """Whether the controls keep every hard constraint of the step: swept separation and
     clearance, the workspace, and with acceleration limits the flown velocities and the
-    braking guarantee (the step problem with `[dynamics]`)."""
+    braking guarantee (the step problem with `[dynamics]`; 3D: with its buildings and
+    vertical speed limit)."""
     lim = observation.limits
     table = observation.speed_table()
-    if lim.dynamics is None or observation.dimension == 3:
+    if lim.dynamics is None:
         speeds = table[np.arange(len(levels)), levels]
         return commanded_violation(observation, speeds, headings, elevations) == 0.0
+    vertical = {} if observation.dimension == 2 else dict(
+        cylinder_centers=observation.cylinder_centers,
+        cylinder_radii=observation.cylinder_radii, cylinder_z=observation.cylinder_z,
+        cylinder_clearance=lim.d_obs, max_vertical_speed=observation.vertical_speeds())
     problem = StepProblem.build(
         observation.positions, observation.targets, speed_table=table, tau=lim.tau,
         d_uav=lim.d_uav, bounds=observation.bounds,
@@ -139,45 +144,22 @@ def keeps_constraints(observation: Observation, levels: np.ndarray, headings: np
         obstacle_velocities=observation.obstacle_velocities,
         obstacle_clearance=observation.obstacle_clearance, collision_check="swept",
         velocities=observation.velocities, dynamics=lim.dynamics,
-        uav_radii=observation.uav_radii, separation_margin=SEPARATION_MARGIN)
-    return bool(problem.evaluate(levels[None, :], headings[None, :]).feasible[0])
+        uav_radii=observation.uav_radii, separation_margin=SEPARATION_MARGIN, **vertical)
+    e = None if elevations is None or observation.dimension == 2 else elevations[None, :]
+    return bool(problem.evaluate(levels[None, :], headings[None, :], e).feasible[0])
 
 
 def settle_controls(observation: Observation, drift: np.ndarray | None
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """2D, with acceleration limits: which UAVs are within braking reach of their targets
-    (N,) bool, and the level (N,) int and heading (N,) rad that fly each to a stop on its
-    target (module docstring)."""
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """With acceleration limits: which UAVs are within braking reach of their targets
+    (N,) bool, and the level (N,) int, heading (N,) rad and (3D, else None) elevation (N,)
+    rad that fly each to a stop on its target (`stages.brake3d.stopping_controls`)."""
     lim = observation.limits
-    dyn = lim.dynamics
-    assert dyn is not None
-    tau = lim.tau
-    wind = np.zeros(2) if drift is None else np.asarray(drift, dtype=float)
-    pos, tgt = observation.positions, observation.targets
-    vel = np.asarray(observation.velocities)  # (N, 2) m/s, as the plant flew the last step
-    table = observation.speed_table()  # (N, L) m/s
-    n, levels = table.shape
-    gap = np.linalg.norm(tgt - pos, axis=1)
-    speed = np.linalg.norm(vel, axis=1)
-    near = gap <= stopping_distance(speed, dyn, tau) + table.max(axis=1) * tau
-    to_target = portable.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
-    fan = 2.0 * np.pi * np.arange(DIRECTIONS) / DIRECTIONS
-    heading = np.concatenate([to_target[:, None], np.broadcast_to(fan, (n, DIRECTIONS))],
-                             axis=1)  # (N, H)
-    level = np.arange(levels)
-    cand_h = np.repeat(heading[:, None, :], levels, axis=1).reshape(n, -1)  # (N, L·H)
-    cand_l = np.repeat(level, heading.shape[1])[None, :].repeat(n, axis=0)  # (N, L·H)
-    s = np.take_along_axis(table, cand_l, axis=1)
-    command = s[..., None] * np.stack([portable.cos(cand_h), portable.sin(cand_h)], axis=-1)
-    flown = achieved_velocity(vel[:, None, :], command, dyn, tau)  # (N, L·H, 2)
-    after = pos[:, None, :] + tau * (flown + wind)
-    size = np.linalg.norm(flown, axis=2)
-    unit = flown / np.where(size > 0.0, size, 1.0)[..., None]
-    stop = after + stopping_distance(size, dyn, tau)[..., None] * unit
-    cost = np.linalg.norm(stop - tgt[:, None, :], axis=2) + SLOWER * tau * size
-    best = np.argmin(cost, axis=1)
-    rows = np.arange(n)
-    return near, cand_l[rows, best].astype(np.int64), wrap_heading(cand_h[rows, best])
+    assert lim.dynamics is not None
+    climb = observation.vertical_speeds() if observation.dimension == 3 else None
+    return stopping_controls(observation.positions, observation.targets,
+                             observation.velocities, observation.speed_table(), lim.dynamics,
+                             lim.tau, drift, climb)
 
 
 def hold_controls(observation: Observation, points: np.ndarray, drift: np.ndarray | None

@@ -48,6 +48,7 @@ from eospp.scenario.model import (
     UAVClass,
     Waypoint,
     Wind,
+    show_dynamics,
 )
 
 T = TypeVar("T")
@@ -663,6 +664,8 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
     if dynamics is not None:
         limits = replace(limits, dynamics=dynamics)
     show = top.optional("show", lambda t: _show(t, dims), None)
+    if dynamics is None and (from_show := show_dynamics(show, limits)) is not None:
+        limits = replace(limits, dynamics=from_show)
     plant = top.optional("plant", _plant, d.plant)
     if show is not None and show.altitude is not None:
         given = isinstance(data.get("plant"), dict) and "altitude" in data["plant"]

@@ -116,8 +116,9 @@ def _changing_speed(problem: StepProblem, last: np.ndarray | None
     """(N,) bool, under acceleration limits: the UAVs whose speed changed by more than half
     of a τ over the last step (`last` (N,) m/s); and this step's speeds (N,) m/s."""
     assert problem.dynamics is not None
-    speed = np.zeros(problem.size) if problem.velocities is None else np.hypot(
-        *problem.velocities.T)
+    v = problem.velocities
+    speed = np.zeros(problem.size) if v is None else (
+        np.hypot(v[:, 0], v[:, 1]) if v.shape[1] == 2 else np.linalg.norm(v, axis=1))
     if last is None or len(last) != len(speed):
         return np.zeros(problem.size, dtype=bool), speed
     return np.abs(speed - last) > 0.5 * problem.dynamics.change(problem.tau), speed

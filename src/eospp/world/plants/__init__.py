@@ -11,9 +11,10 @@ A plant also says which limits the planner should plan with (`planning_limits`):
 scenario's for the kinematic plant; for a physics plant the margins that keep its flown
 paths within the scenario's d_uav and d_obs, and the acceleration its vehicles can follow.
 
-In 3D the kinematic plant flies eq. (2) with 3-vectors (the command, the wind); the
-acceleration map and the PyFlyt plant are planar so far, and refuse a 3D scenario in one
-line (`PlantUnavailable`).
+In 3D the kinematic plant flies eq. (2) with 3-vectors (the command, the wind), through the
+3D acceleration map (an ellipsoid of horizontal and vertical limits) under `[dynamics]`;
+the PyFlyt plant is planar so far, and refuses a 3D scenario in one line
+(`PlantUnavailable`).
 """
 
 from __future__ import annotations
@@ -37,10 +38,6 @@ def make_plant(instance: Instance) -> Plant:
     if sc.dimensions == 3 and sc.plant.kind == PlantKind.PYFLYT:
         raise PlantUnavailable(f"plant.kind: the pyflyt plant flies 2D scenarios at a fixed "
                                f"altitude; not applicable to the 3D scenario {sc.name!r}")
-    if sc.dimensions == 3 and sc.limits.dynamics is not None:
-        raise PlantUnavailable(f"dynamics: acceleration limits are planar so far "
-                               f"(problem.dynamics.achieved_velocity); not applicable to the "
-                               f"3D scenario {sc.name!r}")
     if sc.plant.kind == PlantKind.PYFLYT:
         from eospp.world.plants.pyflyt import PyFlytPlant
 
