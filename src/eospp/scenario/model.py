@@ -25,6 +25,7 @@ from eospp.comms.model import Comms
 from eospp.observation import Limits, required_separation
 from eospp.planners.settings import PlannerSettings
 from eospp.problem.assignment import AssignmentRule, assign, assign_targets, travel_times
+from eospp.problem.dynamics import Dynamics
 from eospp.scenario.errors import ScenarioError
 from eospp.scenario.formations import Formation
 
@@ -182,6 +183,31 @@ class ShowSettings:
     start_time: float = 0.0  # s, the show time of the first sample
     takeoff: Takeoff | None = None
     landing: Landing | None = None
+
+
+EXPORT_ROUNDING = 5e-5  # m: the exports write positions to 0.1 mm (`results.export.
+# POSITION_DECIMALS`), each within this of the flown one
+
+
+def show_acceleration_margin(max_acceleration: float, tau: float) -> float:
+    """m/s²: how far below a show's `max_acceleration` the planner's limit stays, so that
+    neither the rounding of the flown positions (1e-6 of the limit) nor that of the
+    exported ones (three samples of an acceleration each within EXPORT_ROUNDING per axis:
+    4 EXPORT_ROUNDING √3 / τ²) puts an acceleration read back from the files above the
+    show's limit (as the show built-ins' d_uav sits 0.1 m above min_distance)."""
+    return 1e-6 * max_acceleration + 4.0 * EXPORT_ROUNDING * math.sqrt(3.0) / (tau * tau)
+
+
+def show_dynamics(show: ShowSettings | None, limits: Limits) -> Dynamics | None:
+    """The acceleration limit a `[show]` sets for the planner and the plant when the
+    scenario has no `[dynamics]`: None without a show, or when the speed levels cannot
+    break it (the largest change, a reversal at the top speed, 2 s_max / τ, is within
+    it); else `max_acceleration` less `show_acceleration_margin` (and never below half of
+    it)."""
+    if show is None or 2.0 * limits.s_max / limits.tau <= show.max_acceleration:
+        return None
+    a = show.max_acceleration
+    return Dynamics(max_acceleration=max(0.5 * a, a - show_acceleration_margin(a, limits.tau)))
 
 
 class PlantKind(StrEnum):
@@ -349,6 +375,18 @@ class Scenario:
             return colors
         return [(), *colors, *([(), ()] if show.landing is not None else [])]
 
+    def fixed_legs(self) -> tuple[bool, ...]:
+        """Per leg (as `leg_positions`): whether its assignment is fixed by index rather
+        than chosen: a show's landing back on the homes (the descent above them and the
+        touchdown), so that every drone lands on the home it took off from (drone i's
+        home is the take-off grid's point i). A landing grid's legs are assigned."""
+        legs = len(self.leg_positions())
+        show = self.show
+        if show is None or show.takeoff is None or show.landing is None \
+                or not show.landing.homes:
+            return (False,) * legs
+        return (False,) * (legs - 2) + (True, True)
+
     def hold_steps(self) -> tuple[int, ...]:
         """Steps each leg's formation is held after arrival (`leg_holds` in steps)."""
         tau = self.limits.tau
@@ -408,6 +446,7 @@ class Scenario:
             cylinder_z=np.array([o.z for o in cylinders], dtype=float).reshape(-1, 2),
             leg_starts=tuple(int(k) for k in np.cumsum([0] + [len(g) for g in legs])),
             hold_steps=self.hold_steps(),
+            fixed_legs=self.fixed_legs(),
         )
 
 
@@ -432,6 +471,8 @@ class Instance:
     # `targets` holds every leg's target points, leg k's at rows leg_starts[k]:leg_starts[k+1]
     leg_starts: tuple[int, ...] = (0,)
     hold_steps: tuple[int, ...] = (0,)  # per leg
+    fixed_legs: tuple[bool, ...] = ()  # per leg, whether its assignment is by index
+    # (`Scenario.fixed_legs`; empty: none is)
 
     def __post_init__(self) -> None:
         if self.leg_starts == (0,):  # built without legs: one leg, the whole target set
@@ -440,6 +481,10 @@ class Instance:
     @property
     def legs(self) -> int:
         return len(self.leg_starts) - 1
+
+    def leg_fixed(self, leg: int) -> bool:
+        """Whether leg `leg`'s assignment is by index (`Scenario.fixed_legs`)."""
+        return leg < len(self.fixed_legs) and self.fixed_legs[leg]
 
     def leg_targets(self, leg: int) -> np.ndarray:
         """(K, D) float, m: the target points of leg `leg`."""
