@@ -46,6 +46,29 @@ def test_show_takeoff_landing_flies_from_the_homes_through_three_holds_back_to_t
     assert max(h["max_speed"] for h in holds["holds"]) <= 0.05
 
 
+def test_every_drone_lands_on_the_home_it_took_off_from(takeoff_landing) -> None:
+    """The landing on the homes is flown by index (each drone to its own take-off point),
+    not assigned afresh from the last formation; a landing grid is assigned."""
+    import dataclasses
+
+    from eospp.scenario import Landing
+
+    sc, result = takeoff_landing
+    homes = sc.start_positions()
+    np.testing.assert_array_equal(result.positions[0], homes)
+    own = np.linalg.norm(result.positions[-1] - homes, axis=1)
+    assert own.max() <= sc.run.arrival_tolerance  # drone i on home i
+    legs = sc.fixed_legs()
+    assert legs == (False,) * (len(legs) - 2) + (True, True)
+    touchdown = int(np.flatnonzero(result.leg == result.leg.max())[-1])  # its last step
+    first_row = sum(len(p) for p in sc.leg_positions()[:-1])  # of the touchdown's targets
+    np.testing.assert_array_equal(result.assignment[touchdown],
+                                  first_row + np.arange(sc.size))
+    grid = dataclasses.replace(sc, show=dataclasses.replace(sc.show, landing=Landing(
+        homes=False, rows=10, cols=10, spacing=7.0, center=(60.0, 60.0))))
+    assert not any(grid.fixed_legs())
+
+
 def test_the_show_flags_set_the_limits_the_safety_report_checks(tmp_path: Path,
                                                                 capsys) -> None:
     out = tmp_path / "out"

@@ -256,7 +256,8 @@ class World:
             self._observation = _observe(self.instance, step, self.positions, self.active,
                                          self.assignment, self.instance.obstacles_at(step),
                                          self.rng, self.limits, self.flown,
-                                         reassign=self._planner_assigns,
+                                         reassign=self._planner_assigns
+                                         and not self.instance.leg_fixed(self.leg),
                                          holding=self.holding,
                                          settle=self._settles())
         return self._observation
@@ -423,6 +424,9 @@ class World:
             raise ValueError("plan.assignment: this world takes no planner's assignment "
                              "(the scenario's [swarm] assignment is "
                              f"{str(self.instance.scenario.assignment)!r})")
+        if self.instance.leg_fixed(self.leg):
+            raise ValueError("plan.assignment: the landing back on the homes is flown by "
+                             "index (each drone to the home it took off from), not assigned")
         if (order.shape != flying.shape or not np.issubdtype(order.dtype, np.integer)
                 or not np.array_equal(np.sort(order), np.arange(len(flying)))):
             raise ValueError(f"plan.assignment: must be a permutation of 0..{len(flying) - 1}"
@@ -436,7 +440,7 @@ class World:
         planner's own rule (the model's Hungarian unless it has one)."""
         rule = self.instance.scenario.assignment
         first = self.instance.leg_starts[self.leg]  # the leg's rows of the target points
-        if rule == AssignmentRule.FIXED:
+        if rule == AssignmentRule.FIXED or self.instance.leg_fixed(self.leg):
             return first + np.flatnonzero(active)
         targets = self.instance.leg_targets(self.leg)
         if self._top_speed is not None:  # a mixed swarm: time at each UAV's top speed
