@@ -1,7 +1,7 @@
 """Time to export a flight: every format of `eospp run --export` and the safety report.
 
     python benchmarks/export_time.py [--uavs 1000] [--steps 500] [--repeats 1] [--run DIR]
-        [--formats csv,skyc,skybrush-csv] [--dir /dev/shm]
+        [--formats csv,skyc,skybrush-csv,crazyflie] [--dir /dev/shm] [--scipy-fit]
 
 Each format is timed through `export_run` (the command line's path: lights compiled, files
 written), then the safety report (safety.json, .md and .png). The safety report's distance
@@ -14,6 +14,11 @@ flies to a circle at up to 2 m/s with a jittered heading each step (as the ES's 
 are), then hovers at its target; halfway through, every drone's target changes colour
 (red to blue), so each drone's light has a fade. Prints the best of `repeats` wall times
 per part (goal for 1,000 drones: ≤ 10 s for the whole export) and the sizes written.
+
+`--scipy-fit` also times the Crazyflie export with the fit's least-squares solve done by
+scipy's `make_lsq_spline` (QR of the dense-banded design matrix, what the fit called
+before it was compiled) in place of `crazyflie._lsq_spline_errors`, the rest unchanged:
+the before and after of the solver side by side in one run.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from eospp.results import crazyflie
 from eospp.results.export import (
     EXPORT_FORMATS,
     SKYC_NAME,
@@ -56,6 +62,7 @@ class _Run:
         self.min_separation = self.min_clearance = np.full(len(positions) - 1, np.inf)
         samples, n = positions.shape[:2]
         self.arrival_tolerance = 0.25
+        self.holding = None  # no hold (the safety report's hold check finds none)
         self.target_points = np.concatenate([positions[-1], positions[-1]])
         self.assignment = np.tile(np.arange(n), (samples, 1))
         self.assignment[samples // 2:] += n
@@ -100,10 +107,12 @@ def main() -> None:
     parser.add_argument("--uavs", type=int, default=1000)
     parser.add_argument("--steps", type=int, default=500)
     parser.add_argument("--repeats", type=int, default=1)
-    parser.add_argument("--formats", default="csv,skyc,skybrush-csv",
-                        help=f"comma-separated, of {', '.join(EXPORT_FORMATS)} (default: the "
-                             "show formats; the Crazyflie fit is timed with --formats "
-                             "crazyflie)")
+    parser.add_argument("--formats", default=",".join(EXPORT_FORMATS),
+                        help=f"comma-separated, of {', '.join(EXPORT_FORMATS)} (default: "
+                             "all)")
+    parser.add_argument("--scipy-fit", action="store_true",
+                        help="also time the Crazyflie export with scipy's least-squares "
+                             "spline in the fit (the solver before it was compiled)")
     parser.add_argument("--dir", type=Path, default=None,
                         help="write under this folder (default: the system's temporary "
                              "folder); every file is fsynced, so a busy disk shows here: "
@@ -156,7 +165,32 @@ def main() -> None:
             uploads = max(len(d["uploads"]) for d in fit["drones"])
             print(f"  crazyflie: max fit error {100 * fit['max_error']:.2f} cm, up to "
                   f"{fit['max_pieces']} pieces ({uploads} uploads) a drone")
+        if args.scipy_fit:
+            compiled = crazyflie._lsq_spline_errors
+            crazyflie._lsq_spline_errors = _scipy_lsq_spline_errors
+            try:
+                wall = best_time(lambda: export_run(run, out, ["crazyflie"], colors=colors),
+                                 args.repeats)
+            finally:
+                crazyflie._lsq_spline_errors = compiled
+            fit = json.loads((out / "crazyflie" / "fit.json").read_text())
+            print(f"  crazyflie with scipy's make_lsq_spline: {wall:6.3f} s, max fit error "
+                  f"{100 * fit['max_error']:.2f} cm, up to {fit['max_pieces']} pieces")
     print(f"  total         {total:6.3f} s   (goal for 1,000 drones: <= 10 s)")
+
+
+def _scipy_lsq_spline_errors(fit_t, fit_p, knots, first, coef, err) -> bool:
+    """`crazyflie._lsq_spline_errors` by scipy's `make_lsq_spline` (the reference)."""
+    from scipy.interpolate import make_lsq_spline
+
+    try:
+        spline = make_lsq_spline(fit_t, fit_p, knots, k=crazyflie.DEGREE)
+    except (ValueError, np.linalg.LinAlgError):
+        return False
+    coef[:] = spline.c
+    err[:] = np.linalg.norm(spline(fit_t[first:first + len(err)])
+                            - fit_p[first:first + len(err)], axis=1)
+    return True
 
 
 def _size(out: Path, name: str) -> str:

@@ -8,9 +8,10 @@ reads (``Trajectory.loadcsv``): header ``Duration,x^0,...,x^7,y^0,...,yaw^7``, a
 piece.
 
 Fit: one least-squares spline of degree 7 (C⁶ at a simple knot) per drone through the flown
-straight segments (FIT_POINTS_PER_STEP points a step), padded with PAD_S of the first
-step's motion before and the last's after (the spline's free ends lie there, not in the
-show), its knots placed where needed: a knot
+straight segments (FIT_POINTS_PER_STEP points a step; compiled: the banded normal equations
+of the B-spline basis and their Cholesky factor, `_lsq_spline_errors`), padded with PAD_S
+of the first step's motion before and the last's after (the spline's free ends lie there,
+not in the show), its knots placed where needed: a knot
 interval whose error is above `tolerance` is halved (on a sample time) until every one
 keeps it or is one step τ long, and then the knots at its ends are repeated (up to
 MAX_MULTIPLICITY times: the path stays C², its acceleration continuous) so that it may
@@ -33,8 +34,9 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.interpolate import make_lsq_spline
+from scipy.interpolate import BSpline
 
+from eospp.kernels import compiled
 from eospp.results.files import atomic_write_json, atomic_write_text
 
 DEGREE = 7
@@ -44,7 +46,8 @@ PAD_S = 1.0  # s, the first and last steps' motion carried on, for the fit's fre
 MAX_PIECE_S = 5.0  # s, longest piece (float32 powers of t up to t⁷ stay well conditioned)
 FIT_TOLERANCE = 0.015  # m, the fit aims below this (the goal is 2 cm)
 FIT_POINTS_PER_STEP = 8  # points a step of the straight segments the spline is fitted to
-CHECKS_PER_STEP = 8  # points a step the error (and the fit.json extremes) are measured at
+CHECKS_PER_STEP = FIT_POINTS_PER_STEP  # points a step the error (and the fit.json
+# extremes) are measured at: the fit points within the show
 CRAZYFLIE_FOLDER = "crazyflie"
 _UPLOAD = re.compile(r"drone_\d{3,}_\d+\.csv")  # the files `write_crazyflie` names
 CRAZYFLIE_HEADER = "Duration," + ",".join(f"{a}^{j}" for a in ("x", "y", "z", "yaw")
@@ -81,6 +84,123 @@ def evaluate(pieces: Pieces, t: np.ndarray, *, float32: bool = False,
     return out.astype(float)
 
 
+@compiled
+def _reciprocals(knots, span, k, out):
+    """The reciprocals of the knot differences `_basis` divides by in interval `span`
+    (out[j, r] = 1 / (knots[span + r + 1] − knots[span + 1 − j + r])), computed once an
+    interval: its points share them."""
+    for j in range(1, k + 1):
+        for r in range(j):
+            out[j, r] = 1.0 / (knots[span + r + 1] - knots[span + 1 - j + r])
+
+
+@compiled
+def _basis(knots, span, x, k, inverse, out, left, right):
+    """The k + 1 B-spline basis functions of degree k non-zero at x in knot interval
+    `span` (knots[span] <= x < knots[span + 1], a non-empty one), into out: the
+    Cox-de Boor recursion (Piegl & Tiller, The NURBS Book, A2.2), with the interval's
+    `_reciprocals`."""
+    out[0] = 1.0
+    for j in range(1, k + 1):
+        left[j] = x - knots[span + 1 - j]
+        right[j] = knots[span + j] - x
+        saved = 0.0
+        for r in range(j):
+            temp = out[r] * inverse[j, r]
+            out[r] = saved + right[r + 1] * temp
+            saved = left[j - r] * temp
+        out[j] = saved
+
+
+@compiled
+def _span(knots, count, span, x):
+    """The knot interval holding x, searched forward from `span` (x sorted ascending):
+    the last non-empty one with knots[span] <= x (count basis functions)."""
+    while span < count - 1 and x >= knots[span + 1]:
+        span += 1
+    return span
+
+
+@compiled
+def _lsq_spline_errors(fit_t, fit_p, knots, first, coef, err):
+    """The least-squares spline of degree DEGREE through points (fit_t (M,) sorted,
+    fit_p (M, 3)) on `knots`, by its banded normal equations and their Cholesky factor,
+    into coef (nb, 3); and its distance from the points first, first + 1, … (as many as
+    err has) into err (C,). Returns False when the equations are singular (a knot
+    interval without the points to fix its coefficients), and then leaves err undefined.
+    The data are taken relative to their first point, so the squares stay well scaled."""
+    k = 7
+    nb = knots.size - k - 1
+    band = np.zeros((nb, k + 1))  # band[i, i - j] = (BᵀB)[i, j], j <= i
+    rhs = np.zeros((nb, 3))
+    spans = np.empty(fit_t.size, dtype=np.int64)
+    values = np.empty((fit_t.size, k + 1))  # each point's non-zero basis functions
+    left = np.empty(k + 1)
+    right = np.empty(k + 1)
+    inverse = np.empty((k + 1, k))
+    o0, o1, o2 = fit_p[0, 0], fit_p[0, 1], fit_p[0, 2]
+    span = k
+    last = -1
+    for m in range(fit_t.size):
+        span = _span(knots, nb, span, fit_t[m])
+        if span != last:
+            _reciprocals(knots, span, k, inverse)
+            last = span
+        spans[m] = span
+        basis = values[m]
+        _basis(knots, span, fit_t[m], k, inverse, basis, left, right)
+        y0, y1, y2 = fit_p[m, 0] - o0, fit_p[m, 1] - o1, fit_p[m, 2] - o2
+        for a in range(k + 1):
+            i = span - k + a
+            ba = basis[a]
+            rhs[i, 0] += ba * y0
+            rhs[i, 1] += ba * y1
+            rhs[i, 2] += ba * y2
+            for b in range(a + 1):
+                band[i, a - b] += ba * basis[b]
+    scale = 0.0
+    for i in range(nb):
+        scale = max(scale, band[i, 0])
+    for i in range(nb):  # band Cholesky in place: band[i, i - j] = L[i, j]
+        for j in range(max(0, i - k), i + 1):
+            acc = band[i, i - j]
+            for q in range(max(0, i - k), j):
+                acc -= band[i, i - q] * band[j, j - q]
+            if i == j:
+                if not acc > 1e-13 * scale:
+                    return False
+                band[i, 0] = math.sqrt(acc)
+            else:
+                band[i, i - j] = acc / band[j, 0]
+    for d in range(3):  # L z = rhs, then Lᵀ c = z
+        for i in range(nb):
+            acc = rhs[i, d]
+            for q in range(max(0, i - k), i):
+                acc -= band[i, i - q] * coef[q, d]
+            coef[i, d] = acc / band[i, 0]
+        for i in range(nb - 1, -1, -1):
+            acc = coef[i, d]
+            for q in range(i + 1, min(nb, i + k + 1)):
+                acc -= band[q, q - i] * coef[q, d]
+            coef[i, d] = acc / band[i, 0]
+    for i in range(nb):
+        coef[i, 0] += o0
+        coef[i, 1] += o1
+        coef[i, 2] += o2
+    for e in range(err.size):
+        m = first + e
+        span = spans[m]
+        v0 = v1 = v2 = 0.0
+        for a in range(k + 1):
+            c = span - k + a
+            v0 += values[m, a] * coef[c, 0]
+            v1 += values[m, a] * coef[c, 1]
+            v2 += values[m, a] * coef[c, 2]
+        d0, d1, d2 = v0 - fit_p[m, 0], v1 - fit_p[m, 1], v2 - fit_p[m, 2]
+        err[e] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    return True
+
+
 def _polyline(t: np.ndarray, xyz: np.ndarray, per_step: int) -> tuple[np.ndarray, np.ndarray]:
     """Points along the straight segments: `per_step` a step (the samples included)."""
     frac = np.arange(per_step) / per_step
@@ -110,6 +230,8 @@ def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE,
     fit_t, fit_p = _polyline(
         np.concatenate([t[0] - back[:, 0], t, t[-1] + ahead[:, 0]]),
         np.concatenate([xyz[0] - v0 * back, xyz, xyz[-1] + v1 * ahead]), FIT_POINTS_PER_STEP)
+    first = pad * FIT_POINTS_PER_STEP  # the fit point at the show's start: from there on
+    # the fit points are the check points (CHECKS_PER_STEP == FIT_POINTS_PER_STEP)
     count = max(1, math.ceil((t[-1] - t[0]) / MAX_PIECE_S - 1e-9))
     # knot -> multiplicity m (the spline is C^(7-m) there); the show's ends are knots
     knot = {float(t[round(k)]): 1 for k in np.linspace(0, len(t) - 1, count + 1)}
@@ -119,22 +241,28 @@ def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE,
     fitted = None  # the last sound fit: (spline, edges, its largest error)
     while True:
         edges = np.array(sorted(knot))  # the pieces' ends, t[0] ... t[-1]
-        knots = np.concatenate([[fit_t[0]] * (DEGREE + 1),
-                                [k for k in edges for _ in range(knot[k])],
-                                [fit_t[-1]] * (DEGREE + 1)])
-        spline = make_lsq_spline(fit_t, fit_p, knots, k=DEGREE)
-        err = np.linalg.norm(spline(check_t) - check_p, axis=1)
-        if fitted is not None and not (np.all(np.isfinite(err))
+        knots = np.concatenate([np.full(DEGREE + 1, fit_t[0]),
+                                np.repeat(edges, [knot[k] for k in edges.tolist()]),
+                                np.full(DEGREE + 1, fit_t[-1])])
+        coef = np.empty((len(knots) - DEGREE - 1, 3))
+        err = np.empty(len(check_t))
+        sound = _lsq_spline_errors(fit_t, fit_p, knots, first, coef, err)
+        spline = BSpline.construct_fast(knots, coef, DEGREE)
+        if fitted is not None and not (sound and np.all(np.isfinite(err))
                                        and err.max() <= fitted[2] + tolerance):
             spline, edges = fitted[:2]  # too many knots for the points: the last good fit
             break
+        if not sound:  # the first fit: too few points for even the fewest pieces
+            raise ValueError("crazyflie fit: too few points for a spline of degree 7")
         fitted = spline, edges, float(err.max())
-        piece = np.clip(np.searchsorted(edges, check_t, side="right") - 1, 0, len(edges) - 2)
-        worst = np.zeros(len(edges) - 1)
-        np.maximum.at(worst, piece, err)
+        # each piece's largest error (every piece holds check points: it is >= a step)
+        worst = np.maximum.reduceat(err, np.searchsorted(check_t, edges[:-1], side="left"))
         changed = False
-        for k in np.flatnonzero(worst > tolerance):  # halve it, on a sample time
-            mid = float(t[np.argmin(np.abs(t - 0.5 * (edges[k] + edges[k + 1])))])
+        bad = np.flatnonzero(worst > tolerance)
+        # halve each, on a sample time (the earlier of two equally near)
+        middle = np.ceil((0.5 * (edges[bad] + edges[bad + 1]) - t[0]) / tau - 0.5 - 1e-9)
+        for k, mid in zip(bad.tolist(), t[np.clip(middle.astype(np.int64), 0, len(t) - 1)
+                                          ].tolist(), strict=True):
             if edges[k] < mid < edges[k + 1] and mid not in knot:
                 knot[mid] = 1
                 changed = True
@@ -164,8 +292,10 @@ def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE,
 
 def write_pieces(pieces: Pieces, path: str | Path) -> Path:
     """One upload's CSV (header CRAZYFLIE_HEADER, a row a piece, 9 significant digits)."""
-    rows = [",".join(f"{v:.9g}" for v in (d, *c.ravel()))
-            for d, c in zip(pieces.durations.tolist(), pieces.coefficients, strict=True)]
+    table = np.column_stack([pieces.durations, pieces.coefficients.reshape(
+        len(pieces.durations), -1)])
+    row = ",".join(["%.9g"] * table.shape[1])  # one format call a row (as f"{v:.9g}")
+    rows = [row % tuple(r) for r in table.tolist()]
     path = Path(path)
     atomic_write_text(path, "\n".join([CRAZYFLIE_HEADER, *rows]) + "\n")
     return path
@@ -227,8 +357,9 @@ def write_crazyflie(xyz: np.ndarray, t: np.ndarray, names: list[str], out_dir: s
         drones.append({"name": name, "pieces": len(pieces.durations), "max_error": error,
                        "max_speed": float(speed.max()), "max_acceleration": float(accel.max()),
                        "uploads": uploads})
+    written = {p.name for p in paths}
     for stale in out.iterdir():  # an earlier export's uploads; no other file is touched
-        if _UPLOAD.fullmatch(stale.name) and stale not in paths and not stale.is_dir():
+        if _UPLOAD.fullmatch(stale.name) and stale.name not in written and not stale.is_dir():
             stale.unlink()
     summary = {"degree": DEGREE, "max_pieces_per_upload": MAX_PIECES,
                "tolerance": tolerance, "unit": "m",
