@@ -77,11 +77,25 @@ def evaluate(pieces: Pieces, t: np.ndarray, *, float32: bool = False,
     for _ in range(derivative):  # d/dt of sum c_j t^j: the sum of j c_j t^(j-1)
         c = np.concatenate([c[..., 1:] * np.arange(1, c.shape[-1]), np.zeros_like(c[..., :1])],
                            axis=-1)
-    c = c.astype(kind)[i]  # (K, 3, 8)
-    out = np.zeros((len(t), 3), dtype=kind)
-    for j in range(DEGREE, -1, -1):
-        out = out * local[:, None] + c[:, :, j]
+    out = np.empty((len(t), 3), dtype=kind)
+    _horner(np.ascontiguousarray(c, dtype=kind), i.astype(np.int64), local, out)
     return out.astype(float)
+
+
+@compiled
+def _horner(c, piece, local, out):
+    """out[m] = Σ_j c[piece[m], :, j] local[m]^j by Horner's rule from the highest power,
+    in the arrays' own precision (float32 as the Crazyflie): c (P, 3, 8), piece (K,) int,
+    local (K,), out (K, 3)."""
+    degree = c.shape[2] - 1
+    for m in range(local.size):
+        x = local[m]
+        p = piece[m]
+        for a in range(3):
+            v = c[p, a, degree]
+            for j in range(degree - 1, -1, -1):
+                v = v * x + c[p, a, j]
+            out[m, a] = v
 
 
 @compiled
@@ -294,10 +308,10 @@ def write_pieces(pieces: Pieces, path: str | Path) -> Path:
     """One upload's CSV (header CRAZYFLIE_HEADER, a row a piece, 9 significant digits)."""
     table = np.column_stack([pieces.durations, pieces.coefficients.reshape(
         len(pieces.durations), -1)])
-    row = ",".join(["%.9g"] * table.shape[1])  # one format call a row (as f"{v:.9g}")
-    rows = [row % tuple(r) for r in table.tolist()]
+    row = ",".join(["%.9g"] * table.shape[1]) + "\n"  # as f"{v:.9g}", one call a file
     path = Path(path)
-    atomic_write_text(path, "\n".join([CRAZYFLIE_HEADER, *rows]) + "\n")
+    atomic_write_text(path, f"{CRAZYFLIE_HEADER}\n" + (row * len(table)) % tuple(
+        table.ravel().tolist()))
     return path
 
 

@@ -1,0 +1,88 @@
+"""A 3D show under an acceleration limit: show-1000-3d's settings at a fiftieth of its size
+(20 drones: a 4 x 5 home grid, the sphere, a 2 x 2 x 5 block, a 4 x 5 carpet, the landing
+on the homes), with `[show] max_acceleration` = 2 m/s² (the planner's and the plant's
+limit: its levels could change the velocity by 3.8 m/s² a step) and, beside it, the same
+show at the built-in's 4 m/s² (no limit binds).
+
+    python benchmarks/dynamics3d_show.py [--generations 2] [--planners eospp,eospp:fast]
+
+Prints per run: success, steps, the show safety report's violations and its largest
+acceleration (|Δv|/τ of the flown samples) and speeds, the largest acceleration read back
+from the exported CSV (0.1 mm positions), whether every drone landed on its own home, and
+the planning time per step (p50, ms; counted budget, so the flight does not depend on it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+import eospp
+from eospp.cli.run import show_limits
+from eospp.results.export import export_run, read_csv_dir, show_safety
+from eospp.scenario import Formation, Takeoff, builtin_scenario
+from eospp.scenario.model import show_dynamics
+
+
+def small_show(max_acceleration: float):
+    """show-1000-3d with 20 drones (as tests/test_shows.py), its [show] max_acceleration
+    set and the acceleration limit it implies (`show_dynamics`)."""
+    full = builtin_scenario("show-1000-3d")
+    sphere, block, carpet = full.waypoints
+    show = dataclasses.replace(full.show, max_acceleration=max_acceleration, takeoff=Takeoff(
+        rows=4, cols=5, spacing=7.0, center=(150.0, 150.0), altitude=3.0))
+    return dataclasses.replace(
+        full, show=show, start=Formation(kind="grid"),
+        waypoints=(sphere,
+                   dataclasses.replace(block, formation=dataclasses.replace(
+                       block.formation, rows=2, cols=2, layers=5)),
+                   dataclasses.replace(carpet, formation=dataclasses.replace(
+                       carpet.formation, rows=4, cols=5))),
+        limits=dataclasses.replace(full.limits, dynamics=show_dynamics(show, full.limits)))
+
+
+def read_back_acceleration(result, tau: float) -> float:
+    """m/s²: the largest |Δv|/τ of the exported CSV's positions, from and to rest."""
+    with tempfile.TemporaryDirectory() as tmp:
+        export_run(result, tmp, "csv")
+        xyz = read_csv_dir(Path(tmp) / "csv").positions
+    vel = np.diff(xyz, axis=0) / tau
+    rest = np.zeros((1, *vel.shape[1:]))
+    return float((np.linalg.norm(np.diff(np.concatenate([rest, vel, rest]), axis=0), axis=2)
+                  / tau).max())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--generations", type=int, default=2)
+    parser.add_argument("--planners", default="eospp,eospp:fast")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    for accel in (2.0, 4.0):
+        sc = small_show(accel)
+        dyn = sc.limits.dynamics
+        print(f"[show] max_acceleration = {accel:g} m/s²: planner's limit "
+              f"{'none' if dyn is None else f'{dyn.max_acceleration:.6f} m/s²'}")
+        for planner in args.planners.split(","):
+            result = eospp.run(sc, planner, seed=args.seed,
+                               budget=eospp.Budget(generations=args.generations))
+            report = show_safety(result, show_limits(sc))
+            checks = report["checks"]
+            homes = sc.start_positions()
+            own = float(np.linalg.norm(result.positions[-1] - homes, axis=1).max())
+            print(f"  {planner:11s} success {result.success}, {result.steps} steps, "
+                  f"violations {sum(c['violations'] for c in checks.values())}, "
+                  f"max acceleration {checks['max_acceleration']['value']:.4f} m/s² "
+                  f"(CSV read back {read_back_acceleration(result, sc.limits.tau):.4f}), "
+                  f"speeds {checks['max_horizontal_speed']['value']:.2f} / "
+                  f"{checks['max_vertical_speed']['value']:.2f} m/s, min distance "
+                  f"{checks['min_distance']['value']:.3f} m, own home within {own:.3f} m, "
+                  f"plan p50 {1000 * float(np.median(result.plan_time)):.0f} ms")
+
+
+if __name__ == "__main__":
+    main()
