@@ -42,6 +42,43 @@ def test_nine_quadrotors_fly_calm_and_the_world_measures_the_physics() -> None:
     assert r.min_separation.min() >= r.d_uav  # the planner keeps d_uav + its margin
 
 
+PYFLYT_3D = """
+name = "pyflyt-3d"
+[workspace]
+bounds = [[0.0, 40.0], [0.0, 40.0], [0.0, 20.0]]
+[swarm]
+start = { kind = "grid", rows = 2, cols = 2, spacing = 3.0, center = [10.0, 10.0, 2.0] }
+target = { kind = "grid", rows = 2, cols = 2, spacing = 3.0, center = [14.0, 12.0, 6.0] }
+[plant]
+kind = "pyflyt"
+[limits]
+tau = 0.2
+speed_levels = [0.0, 0.5, 1.0, 2.0]
+d_uav = 2.0
+max_vertical_speed = 1.0
+[run]
+max_steps = 10
+arrival_tolerance = 0.3
+"""
+
+
+@pytest.mark.skipif(not HAVE_PYFLYT, reason="PyFlyt is not installed: "
+                    "pip install 'eospp[pyflyt]'")
+def test_four_quadrotors_climb_in_3d_and_the_world_measures_the_physics() -> None:
+    """A 3D scenario on PyFlyt: the quadrotors spawn at the 3D start, climb towards
+    targets 4 m higher under the plant's 1 m/s² (in 3D) and the world checks the
+    measured 3D path."""
+    from eospp.scenario import parse_scenario
+
+    r = run(parse_scenario(PYFLYT_3D), "eospp", seed=0, budget=Budget(generations=5))
+    assert r.plant == "pyflyt" and r.dimension == 3 and r.max_acceleration == 1.0
+    np.testing.assert_allclose(r.positions[0, :, 2], 2.0, atol=1e-6)
+    climbed = r.positions[-1, :, 2] - r.positions[0, :, 2]
+    assert climbed.min() > 0.5  # 2 s of flight, up towards z = 6
+    assert (r.tracking_error > 1e-3).all()  # measured, not the straight line
+    assert r.min_separation.min() >= r.d_uav
+
+
 def test_a_missing_pyflyt_is_one_line_naming_the_extra(monkeypatch, capsys) -> None:
     monkeypatch.setitem(sys.modules, "PyFlyt", None)
     monkeypatch.setitem(sys.modules, "PyFlyt.core", None)

@@ -13,8 +13,8 @@ paths within the scenario's d_uav and d_obs, and the acceleration its vehicles c
 
 In 3D the kinematic plant flies eq. (2) with 3-vectors (the command, the wind), through the
 3D acceleration map (an ellipsoid of horizontal and vertical limits) under `[dynamics]`;
-the PyFlyt plant is planar so far, and refuses a 3D scenario in one line
-(`PlantUnavailable`).
+the PyFlyt plant flies 3D scenarios from their start positions, and 2D ones at
+`[plant] altitude`.
 """
 
 from __future__ import annotations
@@ -35,9 +35,6 @@ def make_plant(instance: Instance) -> Plant:
     """The plant of the scenario's `[plant]` table for one run of `instance`; raises
     `PlantUnavailable` (a ValueError) when the plant's optional package is missing."""
     sc = instance.scenario
-    if sc.dimensions == 3 and sc.plant.kind == PlantKind.PYFLYT:
-        raise PlantUnavailable(f"plant.kind: the pyflyt plant flies 2D scenarios at a fixed "
-                               f"altitude; not applicable to the 3D scenario {sc.name!r}")
     if sc.plant.kind == PlantKind.PYFLYT:
         from eospp.world.plants.pyflyt import PyFlytPlant
 

@@ -6,7 +6,10 @@ plant turns each command into a velocity set-point with the planner's own accele
 (`eospp.problem.dynamics.achieved_velocity`, from the velocity the quadrotor was measured to
 fly: exactly the velocity the planner predicted), and flies it in PyFlyt's ground-velocity
 mode (mode 6: vx, vy, yaw rate, vz) for τ seconds, τ · 120 control steps. A 2-D scenario
-flies at the constant height `[plant] altitude`, held by a proportional climb rate. The
+flies at the constant height `[plant] altitude`, held by a proportional climb rate; a 3-D
+one flies the set-point's vertical velocity too, pulled onto the step's straight line in
+z as in x and y (its start positions are the quadrotors' spawn points: a show's homes on
+the ground). The
 positions sampled at every control step are the path the world checks for separation and
 clearance; the planner observes the measured positions and velocities at the end of the step.
 
@@ -94,8 +97,9 @@ class PyFlytPlant:
                                    f"1/{CONTROL_HZ} s, got {self.tau:g}")
         self._instance = instance
         self._wind = np.zeros(3)
-        n = len(instance.start)
-        start = np.column_stack([instance.start, np.full(n, self.altitude)])
+        n, self.dimension = instance.start.shape
+        start = instance.start if self.dimension == 3 else np.column_stack(
+            [instance.start, np.full(n, self.altitude)])
         with _silenced():
             self.aviary = aviary_class(start_pos=start, start_orn=np.zeros((n, 3)),
                                        drone_type="quadx", render=False, seed=0)
@@ -125,28 +129,31 @@ class PyFlytPlant:
              commanded: np.ndarray, wind: np.ndarray, active: np.ndarray) -> Motion:
         setpoints = np.where(active[:, None],
                              achieved_velocity(flown, commanded, self.dynamics, self.tau), 0.0)
-        self._wind[:2] = wind
-        path = np.empty((self.substeps + 1, len(positions), 2))
+        d = self.dimension
+        self._wind[:d] = wind
+        path = np.empty((self.substeps + 1, len(positions), d))
         path[0] = positions
         sp = self._setpoint
         sp[:, 2] = 0.0  # no yaw rate
         pos, vel = self.measured()
-        start = pos[:, :2].copy()
+        start = pos[:, :d].copy()
         for k in range(self.substeps):
             # Feed-forward of the set-point plus a pull back onto the straight line the
             # planner predicted: PyFlyt's velocity loop alone lags a ramp by ~0.15 m/s, and
             # as every set-point starts from the measured velocity it then brakes at ~0.1
             # m/s² where the plant map says 1 (docs/dynamics.md).
             line = start + (k / CONTROL_HZ) * setpoints
-            sp[:, 0:2] = setpoints + TRACK_GAIN * (line - pos[:, :2])
-            sp[:, 3] = np.clip(CLIMB_GAIN * (self.altitude - pos[:, 2]), -MAX_CLIMB, MAX_CLIMB)
+            pull = setpoints + TRACK_GAIN * (line - pos[:, :d])
+            sp[:, 0:2] = pull[:, :2]
+            sp[:, 3] = pull[:, 2] if d == 3 else np.clip(
+                CLIMB_GAIN * (self.altitude - pos[:, 2]), -MAX_CLIMB, MAX_CLIMB)
             self.aviary.set_all_setpoints(sp)
             self.aviary.step()
             pos, vel = self.measured()
-            path[k + 1] = pos[:, :2]
-        end = pos[:, :2].copy()
+            path[k + 1] = pos[:, :d]
+        end = pos[:, :d].copy()
         return Motion(positions=end, velocities=(end - positions) / self.tau,
-                      flown=vel[:, :2].copy(), setpoints=setpoints, path=path)
+                      flown=vel[:, :d].copy(), setpoints=setpoints, path=path)
 
     def close(self) -> None:
         with contextlib.suppress(Exception):
