@@ -11,7 +11,7 @@ import pytest
 from eospp.geometry.distance import cylinder_distance
 from eospp.observation import Plan
 from eospp.planners.capt import CAPTPlanner
-from eospp.scenario import Faults, ScenarioError, Wind, builtin_scenario, parse_scenario
+from eospp.scenario import Faults, Wind, builtin_scenario, parse_scenario
 from eospp.world.loop import Cylinders, World, _obstacle_gaps, run, simulate
 from eospp.world.record import Outcome
 from eospp.world.registry import NotApplicable, make_planner
@@ -154,18 +154,22 @@ def test_a_2d_only_planner_is_refused_for_a_3d_scenario_in_one_line() -> None:
     assert "\n" not in str(err.value)
 
 
-def test_acceleration_limits_and_pyflyt_refuse_a_3d_scenario_in_one_line() -> None:
+def test_the_kinematic_plant_flies_3d_acceleration_limits() -> None:
+    """A 3D scenario with [dynamics] gets the kinematic plant through the 3D map: from
+    rest, a command of 2 m/s straight up reaches a τ = 0.2 m/s at 1 m/s² (the map itself
+    is tested in tests/test_dynamics3d.py)."""
     from eospp.problem.dynamics import Dynamics
-    from eospp.scenario import PlantKind, PlantSettings
+    from eospp.world.plants import make_plant
 
     sc = builtin_scenario("3d-calm")
     accel = dataclasses.replace(sc, limits=dataclasses.replace(
         sc.limits, dynamics=Dynamics(max_acceleration=1.0)))
-    with pytest.raises(ScenarioError, match=r"^dynamics: .*3D scenario '3d-calm'$"):
-        run(accel, "capt")
-    flyt = dataclasses.replace(sc, plant=PlantSettings(kind=PlantKind.PYFLYT))
-    with pytest.raises(ScenarioError, match=r"^plant\.kind: .*3D scenario '3d-calm'$"):
-        run(flyt, "capt")
+    plant = make_plant(accel.instantiate(np.random.default_rng(0)))
+    n = sc.size
+    up = np.tile([0.0, 0.0, 2.0], (n, 1))
+    motion = plant.step(0, np.zeros((n, 3)), np.zeros((n, 3)), up, np.zeros(3),
+                        np.ones(n, dtype=bool))
+    np.testing.assert_allclose(motion.flown, np.tile([0.0, 0.0, sc.limits.tau], (n, 1)))
 
 
 def test_a_dropout_in_3d_hovers_as_a_3d_obstacle() -> None:
