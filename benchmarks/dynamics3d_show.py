@@ -5,6 +5,10 @@ limit: its levels could change the velocity by 3.8 m/s² a step) and, beside it,
 show at the built-in's 4 m/s² (no limit binds).
 
     python benchmarks/dynamics3d_show.py [--generations 2] [--planners eospp,eospp:fast]
+        [--show small|show-takeoff-landing]
+
+`--show show-takeoff-landing` flies that built-in (100 drones, τ = 0.5 s, 0.95 m/s: its
+levels could change the velocity by 3.8 m/s² a step) the same two ways instead.
 
 Prints per run: success, steps, the show safety report's violations and its largest
 acceleration (|Δv|/τ of the flown samples) and speeds, the largest acceleration read back
@@ -26,6 +30,14 @@ from eospp.cli.run import show_limits
 from eospp.results.export import export_run, read_csv_dir, show_safety
 from eospp.scenario import Formation, Takeoff, builtin_scenario
 from eospp.scenario.model import show_dynamics
+
+
+def with_limit(sc, max_acceleration: float):
+    """The scenario with its [show] max_acceleration set and the acceleration limit it
+    implies (`show_dynamics`)."""
+    show = dataclasses.replace(sc.show, max_acceleration=max_acceleration)
+    return dataclasses.replace(sc, show=show, limits=dataclasses.replace(
+        sc.limits, dynamics=show_dynamics(show, sc.limits)))
 
 
 def small_show(max_acceleration: float):
@@ -61,9 +73,11 @@ def main() -> None:
     parser.add_argument("--generations", type=int, default=2)
     parser.add_argument("--planners", default="eospp,eospp:fast")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--show", default="small", choices=("small", "show-takeoff-landing"))
     args = parser.parse_args()
     for accel in (2.0, 4.0):
-        sc = small_show(accel)
+        sc = small_show(accel) if args.show == "small" else with_limit(
+            builtin_scenario(args.show), accel)
         dyn = sc.limits.dynamics
         print(f"[show] max_acceleration = {accel:g} m/s²: planner's limit "
               f"{'none' if dyn is None else f'{dyn.max_acceleration:.6f} m/s²'}")

@@ -242,8 +242,9 @@ class StepProblem:
         if dynamics is not None:  # and then while braking to a stop
             reach += float(stopping_distance(float(levels.max()), dynamics, tau,
                                              dynamics.slowest_change(tau)))
-            velocities = np.zeros((n, dim)) if velocities is None else np.asarray(
-                velocities, dtype=float).reshape(n, dim)
+            velocities = np.zeros((n, dim)) if velocities is None else np.array(
+                velocities, dtype=float).reshape(n, dim)  # its own copy: the observation's
+            # array stays as observed whatever a stage does with the problem's
         else:
             velocities = None
 
@@ -408,7 +409,9 @@ class StepProblem:
         commanded = self.commanded_velocities(levels, headings, elevations)
         if self.dynamics is None:
             return commanded
-        return achieved_velocity(self.velocities, commanded, self.dynamics, self.tau)
+        current = np.zeros((self.size, self.dimension)) if self.velocities is None \
+            else self.velocities
+        return achieved_velocity(current, commanded, self.dynamics, self.tau)
 
     def evaluate(self, levels: np.ndarray, headings: np.ndarray,
                  elevations: np.ndarray | None = None) -> Evaluation:
