@@ -180,7 +180,8 @@ class EOSPPPlanner:
         unchanged), which is exactly that prediction. None: the step's own problem, in the
         frame its stages pose it in (`frame`; the paper's: eq. (1)). max_pairs: see
         `StepProblem.build` (raises `TooManyPairs`). aim_drift: with `[dynamics]`, the drift
-        the objective allows for (`StepProblem.drift`).
+        the objective allows for (`StepProblem.drift`; none in a drifting frame, which
+        allows for it already).
         """
         if drift is None:
             drift = self.stages.frame(observation, self._observer.estimate(observation)
@@ -213,7 +214,7 @@ class EOSPPPlanner:
             max_pairs=max_pairs,
             velocities=observation.velocities,
             dynamics=lim.dynamics,
-            drift=aim_drift,
+            drift=aim_drift if drift is None else None,
             **_classes(observation),
             **vertical,
         )

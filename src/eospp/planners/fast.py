@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from eospp.observation import Observation
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.coevolution import CoevolutionOptimizer, CoevolutionState
 from eospp.optimizers.result import OptimizeResult
@@ -30,6 +31,14 @@ class FastStages(PaperStages):
         self.optimizer = CoevolutionOptimizer()
         self._warm: tuple[np.ndarray, np.ndarray, CoevolutionState] | None = None
         self._warm_elevations: np.ndarray | None = None  # (N,) rad, 3D: the last flown
+
+    def frame(self, observation: Observation, drift: np.ndarray | None) -> np.ndarray | None:
+        """A 3D step under acceleration limits is posed in the drifting frame (as the
+        guided preset's 3D steps), so that what its braking check finds feasible keeps the
+        margins in a steady wind; every other step in the world's frame (the paper's)."""
+        if observation.dimension == 3 and observation.limits.dynamics is not None:
+            return drift
+        return None
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         if problem.dynamics is not None \
