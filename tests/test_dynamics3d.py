@@ -71,6 +71,24 @@ def test_a_show_acceleration_limit_binds_the_planner_only_where_the_levels_could
     assert show_dynamics(None, sc.limits) is None
 
 
+def test_the_max_acceleration_flag_moves_the_limit_it_set_and_not_a_dynamics_table(
+        ) -> None:
+    import argparse
+
+    from eospp.cli.run import _SHOW_FLAGS, _show_from_args
+
+    def flag(sc, value: float):
+        args = argparse.Namespace(**{**dict.fromkeys(_SHOW_FLAGS), "max_acceleration": value})
+        return _show_from_args(sc, args).limits.dynamics
+
+    sc = parse_scenario(SHOW)
+    assert flag(sc, 4.0) is None  # 3.8 m/s² at most: no longer binds
+    assert 2.9 < flag(sc, 3.0).max_acceleration < 3.0
+    own = parse_scenario(SHOW + "[dynamics]\nmax_acceleration = 1.0\n")
+    assert own.limits.dynamics == Dynamics(1.0)
+    assert flag(own, 3.0) == Dynamics(1.0)  # the file's [dynamics] stands
+
+
 @pytest.mark.parametrize("planner", ["eospp", "eospp:fast"])
 def test_a_3d_show_at_2_m_s2_flies_within_every_show_limit_and_exports_within_it(
         planner: str, tmp_path: Path) -> None:
