@@ -215,6 +215,84 @@ def _lsq_spline_errors(fit_t, fit_p, knots, first, coef, err):
     return True
 
 
+@compiled
+def _knot_search(t, fit_t, fit_p, first, checks, tolerance, most, multiplicity, knots,
+                 coef):
+    """The knot search of `fit_pieces` (module docstring), compiled: fit, then halve every
+    piece whose largest error at the check points (fit points first, first + 1, … as many
+    as `checks`, CHECKS_PER_STEP a step from the show's start) is above `tolerance`, on a
+    sample (the earlier of two equally near its middle), or, one step long, repeat the
+    knots at its ends (up to `most` times), until no piece changes or a fit gets worse by
+    more than the tolerance (the last sound fit is kept). multiplicity: (K,) int, each
+    sample's knot multiplicity, in (the start) and out (the fit's); knots, coef: room
+    for the fit's knot vector and coefficients (nb, 3), written. Returns the length of the
+    knot vector written (its first len − DEGREE − 1 rows of coef), or −1 when the first
+    fit is singular."""
+    k = 7
+    per_step = (checks - 1) // (t.size - 1)
+    err = np.empty(checks)
+    kept = -1.0  # the last sound fit's largest error
+    saved = multiplicity.copy()
+    saved_knots = np.empty(knots.size)
+    saved_coef = np.empty(coef.shape)
+    saved_used = 0
+    while True:
+        used = 0
+        for _ in range(k + 1):
+            knots[used] = fit_t[0]
+            used += 1
+        for s in range(t.size):
+            for _ in range(multiplicity[s]):
+                knots[used] = t[s]
+                used += 1
+        for _ in range(k + 1):
+            knots[used] = fit_t[fit_t.size - 1]
+            used += 1
+        nb = used - k - 1
+        sound = _lsq_spline_errors(fit_t, fit_p, knots[:used], first, coef[:nb], err)
+        worst_all = 0.0
+        finite = True
+        for e in range(checks):
+            if not math.isfinite(err[e]):
+                finite = False
+            worst_all = max(worst_all, err[e])
+        if kept >= 0.0 and not (sound and finite and worst_all <= kept + tolerance):
+            multiplicity[:] = saved  # too many knots for the points: the last good fit
+            knots[:saved_used] = saved_knots[:saved_used]
+            coef[:saved_used - k - 1] = saved_coef[:saved_used - k - 1]
+            return saved_used
+        if not sound:
+            return -1
+        kept = worst_all
+        saved[:] = multiplicity
+        saved_knots[:used] = knots[:used]
+        saved_coef[:nb] = coef[:nb]
+        saved_used = used
+        changed = False
+        a = 0  # the piece from sample a to the next knot b
+        while a < t.size - 1:
+            b = a + 1
+            while multiplicity[b] == 0:
+                b += 1
+            stop = b * per_step + (1 if b == t.size - 1 else 0)
+            worst = 0.0
+            for e in range(a * per_step, stop):
+                worst = max(worst, err[e])
+            if worst > tolerance:
+                mid = (a + b) // 2
+                if a < mid < b and saved[mid] == 0 and multiplicity[mid] == 0:
+                    multiplicity[mid] = 1
+                    changed = True
+                else:
+                    for end in (a, b):
+                        if multiplicity[end] < most:
+                            multiplicity[end] += 1
+                            changed = True
+            a = b
+        if not changed:
+            return used
+
+
 def _polyline(t: np.ndarray, xyz: np.ndarray, per_step: int) -> tuple[np.ndarray, np.ndarray]:
     """Points along the straight segments: `per_step` a step (the samples included)."""
     frac = np.arange(per_step) / per_step
@@ -247,46 +325,22 @@ def fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = FIT_TOLERANCE,
     first = pad * FIT_POINTS_PER_STEP  # the fit point at the show's start: from there on
     # the fit points are the check points (CHECKS_PER_STEP == FIT_POINTS_PER_STEP)
     count = max(1, math.ceil((t[-1] - t[0]) / MAX_PIECE_S - 1e-9))
-    # knot -> multiplicity m (the spline is C^(7-m) there); the show's ends are knots
-    knot = {float(t[round(k)]): 1 for k in np.linspace(0, len(t) - 1, count + 1)}
+    # each sample's knot multiplicity m (0: none; the spline is C^(7-m) there); the show's
+    # ends are knots, and every leg's first sample
+    multiplicity = np.zeros(len(t), dtype=np.int64)
+    multiplicity[[round(k) for k in np.linspace(0, len(t) - 1, count + 1)]] = 1
     for k in () if breaks is None else breaks:
         if 0 < k < len(t) - 1:
-            knot[float(t[k])] = 1
-    fitted = None  # the last sound fit: (spline, edges, its largest error)
-    while True:
-        edges = np.array(sorted(knot))  # the pieces' ends, t[0] ... t[-1]
-        knots = np.concatenate([np.full(DEGREE + 1, fit_t[0]),
-                                np.repeat(edges, [knot[k] for k in edges.tolist()]),
-                                np.full(DEGREE + 1, fit_t[-1])])
-        coef = np.empty((len(knots) - DEGREE - 1, 3))
-        err = np.empty(len(check_t))
-        sound = _lsq_spline_errors(fit_t, fit_p, knots, first, coef, err)
-        spline = BSpline.construct_fast(knots, coef, DEGREE)
-        if fitted is not None and not (sound and np.all(np.isfinite(err))
-                                       and err.max() <= fitted[2] + tolerance):
-            spline, edges = fitted[:2]  # too many knots for the points: the last good fit
-            break
-        if not sound:  # the first fit: too few points for even the fewest pieces
-            raise ValueError("crazyflie fit: too few points for a spline of degree 7")
-        fitted = spline, edges, float(err.max())
-        # each piece's largest error (every piece holds check points: it is >= a step)
-        worst = np.maximum.reduceat(err, np.searchsorted(check_t, edges[:-1], side="left"))
-        changed = False
-        bad = np.flatnonzero(worst > tolerance)
-        # halve each, on a sample time (the earlier of two equally near)
-        middle = np.ceil((0.5 * (edges[bad] + edges[bad + 1]) - t[0]) / tau - 0.5 - 1e-9)
-        for k, mid in zip(bad.tolist(), t[np.clip(middle.astype(np.int64), 0, len(t) - 1)
-                                          ].tolist(), strict=True):
-            if edges[k] < mid < edges[k + 1] and mid not in knot:
-                knot[mid] = 1
-                changed = True
-                continue
-            for end in (edges[k], edges[k + 1]):  # one step long: less smooth at its ends
-                if knot[end] < MAX_MULTIPLICITY:
-                    knot[end] += 1
-                    changed = True
-        if not changed:
-            break
+            multiplicity[k] = 1
+    coef = np.empty((len(fit_t) + 3 * (DEGREE + 1) + MAX_MULTIPLICITY * len(t), 3))  # room
+    knots = np.empty(len(fit_t) + 3 * (DEGREE + 1) + MAX_MULTIPLICITY * len(t))
+    used = _knot_search(t, fit_t, fit_p, first, len(check_t), tolerance, MAX_MULTIPLICITY,
+                        multiplicity, knots, coef)
+    if used < 0:  # the first fit: too few points for even the fewest pieces
+        raise ValueError("crazyflie fit: too few points for a spline of degree 7")
+    knots = knots[:used]
+    spline = BSpline.construct_fast(knots, coef[:used - DEGREE - 1].copy(), DEGREE)
+    edges = t[np.flatnonzero(multiplicity)]
     starts, durations = edges[:-1], np.diff(edges)
     # the spline is one polynomial inside each piece: its Taylor coefficients at the piece's
     # midpoint (inside, so a repeated knot's one-sided derivatives never enter), shifted to
