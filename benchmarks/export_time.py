@@ -15,24 +15,26 @@ are), then hovers at its target; halfway through, every drone's target changes c
 (red to blue), so each drone's light has a fade. Prints the best of `repeats` wall times
 per part (goal for 1,000 drones: ≤ 10 s for the whole export) and the sizes written.
 
-`--scipy-fit` also times the Crazyflie export with the fit's least-squares solve done by
-scipy's `make_lsq_spline` (QR of the dense-banded design matrix, what the fit called
-before it was compiled) in place of `crazyflie._lsq_spline_errors`, the rest unchanged:
-the before and after of the solver side by side in one run.
+`--scipy-fit` also times the Crazyflie export with the fit as it was before it was
+compiled (`_scipy_fit_pieces`: the knot search in Python around scipy's `make_lsq_spline`,
+a QR of the design matrix) in place of `crazyflie.fit_pieces`, the rest of the export
+unchanged: the before and after of the fit side by side in one run.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import tempfile
 import time
 import zipfile
 from pathlib import Path
 
 import numpy as np
+from scipy.interpolate import make_lsq_spline as _make_lsq_spline
 
-from eospp.results import crazyflie
+from eospp.results import crazyflie as cf
 from eospp.results.export import (
     EXPORT_FORMATS,
     SKYC_NAME,
@@ -111,8 +113,8 @@ def main() -> None:
                         help=f"comma-separated, of {', '.join(EXPORT_FORMATS)} (default: "
                              "all)")
     parser.add_argument("--scipy-fit", action="store_true",
-                        help="also time the Crazyflie export with scipy's least-squares "
-                             "spline in the fit (the solver before it was compiled)")
+                        help="also time the Crazyflie export with the fit before it was "
+                             "compiled (scipy's least-squares spline)")
     parser.add_argument("--dir", type=Path, default=None,
                         help="write under this folder (default: the system's temporary "
                              "folder); every file is fsynced, so a busy disk shows here: "
@@ -166,31 +168,91 @@ def main() -> None:
             print(f"  crazyflie: max fit error {100 * fit['max_error']:.2f} cm, up to "
                   f"{fit['max_pieces']} pieces ({uploads} uploads) a drone")
         if args.scipy_fit:
-            compiled = crazyflie._lsq_spline_errors
-            crazyflie._lsq_spline_errors = _scipy_lsq_spline_errors
+            compiled = cf.fit_pieces
+            cf.fit_pieces = _scipy_fit_pieces
             try:
                 wall = best_time(lambda: export_run(run, out, ["crazyflie"], colors=colors),
                                  args.repeats)
             finally:
-                crazyflie._lsq_spline_errors = compiled
+                cf.fit_pieces = compiled
             fit = json.loads((out / "crazyflie" / "fit.json").read_text())
             print(f"  crazyflie with scipy's make_lsq_spline: {wall:6.3f} s, max fit error "
                   f"{100 * fit['max_error']:.2f} cm, up to {fit['max_pieces']} pieces")
     print(f"  total         {total:6.3f} s   (goal for 1,000 drones: <= 10 s)")
 
 
-def _scipy_lsq_spline_errors(fit_t, fit_p, knots, first, coef, err) -> bool:
-    """`crazyflie._lsq_spline_errors` by scipy's `make_lsq_spline` (the reference)."""
-    from scipy.interpolate import make_lsq_spline
+def _scipy_fit_pieces(t: np.ndarray, xyz: np.ndarray, tolerance: float = cf.FIT_TOLERANCE,
+                      breaks: np.ndarray | None = None) -> tuple[cf.Pieces, float]:
+    """`crazyflie.fit_pieces` as it was before it was compiled (main, 24 Dec 2026): the same
+    knot search in Python around scipy's `make_lsq_spline`; the reference of --scipy-fit.
 
-    try:
-        spline = make_lsq_spline(fit_t, fit_p, knots, k=crazyflie.DEGREE)
-    except (ValueError, np.linalg.LinAlgError):
-        return False
-    coef[:] = spline.c
-    err[:] = np.linalg.norm(spline(fit_t[first:first + len(err)])
-                            - fit_p[first:first + len(err)], axis=1)
-    return True
+    t: (K,) float, s, from 0, equally spaced; xyz: (K, 3) float, m; breaks: sample indices
+    that must end a piece (a leg's first sample). Returns the pieces and the largest
+    distance (m) between them (float32) and the straight segments.
+    """
+    if len(t) < 2:
+        t, xyz = np.array([0.0, 1.0]), np.vstack([xyz, xyz])
+    tau = float(t[1] - t[0])
+    check_t, check_p = cf._polyline(t, xyz, cf.CHECKS_PER_STEP)
+    # the first and the last step's motion carried on for PAD_S before and after the show:
+    # the spline's free ends lie in these pads, so the flown part starts and ends without
+    # the swing of a free end (14 m/s² at t = 0 on show-sequence without them)
+    pad = max(1, round(cf.PAD_S / tau))
+    back, ahead = tau * np.arange(pad, 0, -1)[:, None], tau * np.arange(1, pad + 1)[:, None]
+    v0, v1 = (xyz[1] - xyz[0]) / tau, (xyz[-1] - xyz[-2]) / tau
+    fit_t, fit_p = cf._polyline(
+        np.concatenate([t[0] - back[:, 0], t, t[-1] + ahead[:, 0]]),
+        np.concatenate([xyz[0] - v0 * back, xyz, xyz[-1] + v1 * ahead]), cf.FIT_POINTS_PER_STEP)
+    count = max(1, math.ceil((t[-1] - t[0]) / cf.MAX_PIECE_S - 1e-9))
+    # knot -> multiplicity m (the spline is C^(7-m) there); the show's ends are knots
+    knot = {float(t[round(k)]): 1 for k in np.linspace(0, len(t) - 1, count + 1)}
+    for k in () if breaks is None else breaks:
+        if 0 < k < len(t) - 1:
+            knot[float(t[k])] = 1
+    fitted = None  # the last sound fit: (spline, edges, its largest error)
+    while True:
+        edges = np.array(sorted(knot))  # the pieces' ends, t[0] ... t[-1]
+        knots = np.concatenate([[fit_t[0]] * (cf.DEGREE + 1),
+                                [k for k in edges for _ in range(knot[k])],
+                                [fit_t[-1]] * (cf.DEGREE + 1)])
+        spline = _make_lsq_spline(fit_t, fit_p, knots, k=cf.DEGREE)
+        err = np.linalg.norm(spline(check_t) - check_p, axis=1)
+        if fitted is not None and not (np.all(np.isfinite(err))
+                                       and err.max() <= fitted[2] + tolerance):
+            spline, edges = fitted[:2]  # too many knots for the points: the last good fit
+            break
+        fitted = spline, edges, float(err.max())
+        piece = np.clip(np.searchsorted(edges, check_t, side="right") - 1, 0, len(edges) - 2)
+        worst = np.zeros(len(edges) - 1)
+        np.maximum.at(worst, piece, err)
+        changed = False
+        for k in np.flatnonzero(worst > tolerance):  # halve it, on a sample time
+            mid = float(t[np.argmin(np.abs(t - 0.5 * (edges[k] + edges[k + 1])))])
+            if edges[k] < mid < edges[k + 1] and mid not in knot:
+                knot[mid] = 1
+                changed = True
+                continue
+            for end in (edges[k], edges[k + 1]):  # one step long: less smooth at its ends
+                if knot[end] < cf.MAX_MULTIPLICITY:
+                    knot[end] += 1
+                    changed = True
+        if not changed:
+            break
+    starts, durations = edges[:-1], np.diff(edges)
+    # the spline is one polynomial inside each piece: its Taylor coefficients at the piece's
+    # midpoint (inside, so a repeated knot's one-sided derivatives never enter), shifted to
+    # the piece's start, c_j = sum over m >= j of a_m C(m, j) (-h)^(m-j), h = duration / 2
+    half = durations / 2
+    taylor = np.stack([spline(starts + half, nu=m) / math.factorial(m)
+                       for m in range(cf.DEGREE + 1)], axis=-1)  # (P, 3, 8)
+    coef = np.zeros((len(starts), 4, cf.DEGREE + 1))
+    for j in range(cf.DEGREE + 1):
+        for m in range(j, cf.DEGREE + 1):
+            coef[:, :3, j] += taylor[..., m] * math.comb(m, j) * (-half[:, None]) ** (m - j)
+    pieces = cf.Pieces(durations, coef)
+    error = float(np.max(np.linalg.norm(
+        cf.evaluate(pieces, check_t - t[0], float32=True) - check_p, axis=1)))
+    return pieces, error
 
 
 def _size(out: Path, name: str) -> str:
