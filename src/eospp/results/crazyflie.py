@@ -16,8 +16,8 @@ interval whose error is above `tolerance` is halved (on a sample time) until eve
 keeps it or is one step τ long, and then the knots at its ends are repeated (up to
 MAX_MULTIPLICITY times: the path stays C², its acceleration continuous) so that it may
 turn there (the search compiled: `_knot_search`); no piece is longer than MAX_PIECE_S.
-Each knot interval is one piece; its coefficients are the spline's, expanded about the piece's start. Yaw is
-0. The error is measured after rounding to float32, against the straight segments at
+Each knot interval is one piece; its coefficients are the spline's, expanded about the
+piece's start. Yaw is 0. The error is measured after rounding to float32, against the straight segments at
 CHECKS_PER_STEP points a step. A drone with more than MAX_PIECES pieces gets several uploads (files
 ``drone_000_0.csv``, ``drone_000_1.csv``, ...), each to fly right after the one before;
 a leg's first sample ends a piece and an upload never spans two legs. ``fit.json`` lists,
