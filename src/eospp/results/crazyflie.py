@@ -11,18 +11,18 @@ Fit: one least-squares spline of degree 7 (C⁶ at a simple knot) per drone thro
 straight segments (FIT_POINTS_PER_STEP points a step; compiled: the banded normal equations
 of the B-spline basis and their Cholesky factor, `_lsq_spline_errors`), padded with PAD_S
 of the first step's motion before and the last's after (the spline's free ends lie there,
-not in the show), its knots placed where needed: a knot
-interval whose error is above `tolerance` is halved (on a sample time) until every one
-keeps it or is one step τ long, and then the knots at its ends are repeated (up to
-MAX_MULTIPLICITY times: the path stays C², its acceleration continuous) so that it may
-turn there (the search compiled: `_knot_search`); no piece is longer than MAX_PIECE_S.
-Each knot interval is one piece; its coefficients are the spline's, expanded about the
-piece's start. Yaw is 0. The error is measured after rounding to float32, against the straight segments at
-CHECKS_PER_STEP points a step. A drone with more than MAX_PIECES pieces gets several uploads (files
-``drone_000_0.csv``, ``drone_000_1.csv``, ...), each to fly right after the one before;
-a leg's first sample ends a piece and an upload never spans two legs. ``fit.json`` lists,
-per drone, each upload's leg, start time and pieces, the fit's error, and the largest
-speed (m/s) and acceleration (m/s²) of the polynomials (CHECKS_PER_STEP points a step): what the
+not in the show), its knots placed where needed: a knot interval whose error is above
+`tolerance` is halved (on a sample time) until every one keeps it or is one step τ long,
+and then the knots at its ends are repeated (up to MAX_MULTIPLICITY times: the path stays
+C², its acceleration continuous) so that it may turn there (the search compiled:
+`_knot_search`); no piece is longer than MAX_PIECE_S. Each knot interval is one piece; its
+coefficients are the spline's, expanded about the piece's start. Yaw is 0. The error is
+measured after rounding to float32, against the straight segments at CHECKS_PER_STEP points
+a step. A drone with more than MAX_PIECES pieces gets several uploads (files
+``drone_000_0.csv``, ``drone_000_1.csv``, ...), each to fly right after the one before; a
+leg's first sample ends a piece and an upload never spans two legs. ``fit.json`` lists, per
+drone, each upload's leg, start time and pieces, the fit's error, and the largest speed
+(m/s) and acceleration (m/s²) of the polynomials (CHECKS_PER_STEP points a step): what the
 Crazyflie is asked to fly, which smoothing can make larger than the flown path's.
 """
 
