@@ -73,7 +73,7 @@ def test_comparison_table_and_csv_write_n_a_for_a_cell_not_run():
     assert not row.applicable and row.runs == 0
     assert not not_applicable_row("3d-city", "cbf").applicable
     line = comparison_markdown([row]).splitlines()[2]
-    assert line.startswith("| 3d-city | cbf | n/a |") and line.count("n/a") == 17
+    assert line.startswith("| 3d-city | cbf | n/a |") and line.count("n/a") == 19
     assert comparison_csv([row]).splitlines()[1].endswith(",n/a,n/a")
 
 

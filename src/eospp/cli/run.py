@@ -389,6 +389,8 @@ def _step_bounds(s: dict) -> str:
     keeps the hard constraints beats, and the step bound of the first assignment (straight
     lines at top speed), which a planner that re-assigns the targets on the way can beat."""
     text = f"makespan bound {s['makespan_lower_bound']}"
+    if s.get("congestion_lower_bound", 0) > s["makespan_lower_bound"]:
+        text += f", congestion bound {s['congestion_lower_bound']}"
     step = s["lower_bound_steps"]
     if step != s["makespan_lower_bound"]:
         text += f", step bound of the first assignment {step}"

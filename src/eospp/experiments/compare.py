@@ -62,6 +62,9 @@ class Row:
     makespan_lower_bound: float = math.nan  # steps, mean over runs
     mean_heading_change: float = math.nan  # rad per UAV-step, mean over runs
     mean_speed_change: float = math.nan  # m/s per UAV-step, mean over runs
+    congestion_lower_bound: float = math.nan  # steps, mean over runs
+    lower_bound: float = math.nan  # steps, the larger of the two bounds, mean over runs
+    steps_over_bound: float = math.nan  # steps / lower_bound, mean over the successful runs
     successes: int = 0  # of runs + errors attempted
     successes_with_violations: int = 0  # successful runs with a safety violation
     success_ci_low: float = math.nan  # 95 % Wilson interval of success_rate
@@ -140,7 +143,8 @@ def _summary_rows(records: Sequence[Mapping[str, Any]],
             plan_time_ms_p99=float(np.percentile(t, 99)) if len(t) else math.nan,
             makespan_lower_bound=c.makespan_lower_bound,
             mean_heading_change=c.mean_heading_change, mean_speed_change=c.mean_speed_change,
-            successes=c.successes,
+            congestion_lower_bound=c.congestion_lower_bound, lower_bound=c.lower_bound,
+            steps_over_bound=c.steps_over_bound, successes=c.successes,
             successes_with_violations=sum(_violated(r) for r in ran
                                           if r["outcome"] == "success"),
             success_ci_low=low, success_ci_high=high,
@@ -162,6 +166,7 @@ def _ms(value: float) -> str:
 def comparison_markdown(rows: Sequence[Row], notes: Sequence[str] = ()) -> str:
     head = ("| Scenario | Planner | Runs | Success | Success 95 % CI | "
             "Successes with violations | Collisions | Timeouts | Steps | Makespan bound | "
+            "Congestion bound | Steps / bound | "
             "Path length (m) | Min separation (m) | Min clearance (m) | "
             "Safety violations (steps / runs) | Workspace exits (steps) | Δheading (rad) | "
             "Δspeed (m/s) | "
@@ -181,7 +186,8 @@ def comparison_markdown(rows: Sequence[Row], notes: Sequence[str] = ()) -> str:
             rate + (f" ({counted(r.errors, 'error')})" if r.errors else ""), ci,
             str(r.successes_with_violations),
             str(r.collisions), str(r.timeouts), _pm(r.steps_mean, r.steps_std),
-            _g(r.makespan_lower_bound, 0),
+            _g(r.makespan_lower_bound, 0), _g(r.congestion_lower_bound, 0),
+            _g(r.steps_over_bound, 2),
             _pm(r.path_length_mean, r.path_length_std), _g(r.min_separation, 2),
             _g(r.min_clearance, 2), f"{r.safety_violations} / {r.runs_with_violations}",
             str(r.workspace_violations),
@@ -407,7 +413,10 @@ def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[st
         "assignment (bottleneck assignment's longest way, geodesic round static obstacles, "
         "less the tolerance, over s_max τ; in a wind also each UAV's progress along its "
         "straight line, at most τ (s_max + w · d) a step; in 3D also each climb or descent "
-        "at max_vertical_speed). Δheading, Δspeed: mean change "
+        "at max_vertical_speed). Congestion bound: steps no such run can beat because the "
+        "UAVs that must pass one gap share it (a flow cut; 0: no cut found, and in 3D). "
+        "Steps / bound: the successful runs' steps over the larger of the two bounds. "
+        "Δheading, Δspeed: mean change "
         "between consecutive steps of a UAV on the executed motion (mean over runs).",
         "Compute: wall time of each plan() call, pooled over all steps of all runs.",
     ]

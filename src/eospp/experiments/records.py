@@ -19,6 +19,7 @@ CSV_COLUMNS = (
     "lower_bound_steps", "lower_bound_path_length", "wind_onset", "collision",
     "collision_check", "budget_seconds", "budget_generations", "budget_evaluations",
     "wall_time_s", "error", "makespan_lower_bound", "mean_heading_change", "mean_speed_change",
+    "congestion_lower_bound", "lower_bound",
 )
 #: Keys every per-run record has (`outcome_record`, `failure_record`); a JSON without them
 #: is not a record and its run is redone.
@@ -29,7 +30,8 @@ RECORD_KEYS = frozenset({"scenario", "planner", "seed", "run", "success", "outco
 #: where the run has none (JSON has no inf). A field a record lacks is read as missing (a
 #: sweep written before the field existed); `steps` must be there.
 RECORD_COUNTS = ("steps", "safety_violations", "workspace_violations", "infeasible_steps",
-                 "lower_bound_steps", "makespan_lower_bound")
+                 "lower_bound_steps", "makespan_lower_bound", "congestion_lower_bound",
+                 "lower_bound")
 RECORD_MEASURES = ("flight_time", "path_length", "min_separation", "mean_generations",
                    "plan_time_ms_p50", "plan_time_ms_p99", "plan_time_ms_max",
                    "lower_bound_path_length", "mean_heading_change", "mean_speed_change",

@@ -68,6 +68,9 @@ class Cell:
     makespan_lower_bound: float = math.nan  # steps, mean over runs
     mean_heading_change: float = math.nan  # rad per UAV-step, mean over runs
     mean_speed_change: float = math.nan  # m/s per UAV-step, mean over runs
+    congestion_lower_bound: float = math.nan  # steps, mean over runs
+    lower_bound: float = math.nan  # steps, the larger of the two bounds, mean over runs
+    steps_over_bound: float = math.nan  # steps / lower_bound, mean over the successful runs
 
 
 def _mean_std(values: Sequence[float]) -> tuple[float, float]:
@@ -119,6 +122,10 @@ def summarize(records: Sequence[Mapping[str, Any]],
             makespan_lower_bound=_mean([_num(r, "makespan_lower_bound") for r in ran]),
             mean_heading_change=_mean_measured([_num(r, "mean_heading_change") for r in ran]),
             mean_speed_change=_mean_measured([_num(r, "mean_speed_change") for r in ran]),
+            congestion_lower_bound=_mean([_num(r, "congestion_lower_bound") for r in ran]),
+            lower_bound=_mean([_num(r, "lower_bound") for r in ran]),
+            steps_over_bound=_mean_measured([_num(r, "steps") / _num(r, "lower_bound")
+                                             for r in ok if _num(r, "lower_bound", 0) > 0]),
         ))
     return cells
 

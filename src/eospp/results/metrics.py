@@ -4,6 +4,8 @@ Two things are judged on every planner alike:
 
 - `makespan_lower_bound` (steps): no run that keeps the hard constraints can arrive sooner,
   whatever assignment a planner makes (`makespan_way`, `steps_to_cover`).
+- `congestion_lower_bound` (steps): neither, because the UAVs that must pass one gap share
+  it (a flow cut, `eospp.results.bounds`); `lower_bound` is the larger of the two.
 - Smoothness: mean |Δheading| (rad) and mean |Δspeed| (m/s) between consecutive steps of
   each UAV, on the executed motion (`smoothness`).
 
@@ -33,6 +35,7 @@ import numpy as np
 from eospp import portable
 from eospp.geometry.heading import wrap_signed
 from eospp.problem.dynamics import Dynamics, min_steps
+from eospp.results.bounds import congestion_lower_bound
 from eospp.world.record import RunResult
 
 CLEARANCE_SLACK = 1.0e-6  # m, taken off every keep-out radius (rounding of the world's check)
@@ -59,6 +62,8 @@ class Metrics:
     lower_bound_steps: int
     lower_bound_path_length: float  # m
     makespan_lower_bound: int  # steps, whatever the assignment
+    congestion_lower_bound: int  # steps, a flow cut: UAVs sharing a gap (results/bounds.py)
+    lower_bound: int  # steps, the larger of the two
     mean_heading_change: float  # rad, mean |Δheading| per UAV-step (nan: none to compare)
     mean_speed_change: float  # m/s, mean |Δspeed| per UAV-step (nan: none to compare)
 
@@ -588,6 +593,7 @@ def compute_metrics(result: RunResult) -> Metrics:
     ms = result.plan_time * 1000.0
     lb_steps, lb_path = lower_bounds(result)
     turn, speed_change = smoothness(result)
+    makespan, congestion = makespan_lower_bound(result), congestion_lower_bound(result)
     has = result.steps > 0
     if has and result.legs().max() > 0:  # a show sequence: the legs' bounds added up
         legs = leg_metrics(result)
@@ -610,7 +616,9 @@ def compute_metrics(result: RunResult) -> Metrics:
         infeasible_steps=int((~result.feasible).sum()),
         lower_bound_steps=lb_steps,
         lower_bound_path_length=lb_path,
-        makespan_lower_bound=makespan_lower_bound(result),
+        makespan_lower_bound=makespan,
+        congestion_lower_bound=congestion,
+        lower_bound=max(makespan, congestion),
         mean_heading_change=turn,
         mean_speed_change=speed_change,
     )
