@@ -4,7 +4,10 @@ For each family (`eospp scenarios generate --list`) it writes K instances
 (`eospp scenarios generate FAMILY --count K --seed S`), flies every planner on each through
 `eospp compare` (one run an instance, the same seeds for every planner), and prints a
 Markdown table: per family and planner, success (of K), runs with safety violations,
-mean steps of the successful runs and their mean ratio to the makespan bound.
+mean steps of the successful runs, their mean ratio to the makespan bound, the mean
+congestion bound (a flow cut, `eospp.results.bounds`) and their mean ratio to the larger
+of the two bounds. A run recorded before the congestion bound existed (a resumed sweep)
+has it computed from its trajectory file.
 
     python benchmarks/families.py [--families all] [--count 20] [--seed 0]
         [--planners eospp,orca,cbf,nav-hrvo] [--generations G | --budget-ms MS]
@@ -22,12 +25,24 @@ import subprocess
 import sys
 from pathlib import Path
 
+from eospp.results.bounds import congestion_lower_bound
+from eospp.results.storage import load_result
 from eospp.scenario.families import FAMILIES
 
 
 def eospp(*args: str) -> None:
     subprocess.run([sys.executable, "-c", "import sys; from eospp.cli import main; "
                     "sys.exit(main(sys.argv[1:]))", *args], check=True)
+
+
+def bounds(row: dict[str, str], runs: Path) -> tuple[int, int]:
+    """The run's makespan and congestion bounds (steps), the latter from its trajectory
+    file when runs.csv lacks it."""
+    makespan = int(row["makespan_lower_bound"])
+    if row.get("congestion_lower_bound"):
+        return makespan, int(row["congestion_lower_bound"])
+    name = f"{row['scenario']}__{row['planner']}__{int(row['run']):03d}-{row['seed']}.npz"
+    return makespan, congestion_lower_bound(load_result(runs / name))
 
 
 def main() -> None:
@@ -61,18 +76,24 @@ def main() -> None:
         for planner in args.planners.split(","):
             mine = [r for r in records if r["planner"] == planner]
             if not mine:
-                rows.append((family, planner, "n/a", "", "", ""))
+                rows.append((family, planner, "n/a", "", "", "", "", ""))
                 continue
             won = [r for r in mine if r["success"] == "true"]
             unsafe = sum(int(r["safety_violations"] or 0) > 0 for r in mine)
             steps = statistics.mean(int(r["steps"]) for r in won) if won else None
-            ratio = statistics.mean(int(r["steps"]) / float(r["makespan_lower_bound"])
-                                    for r in won if r["makespan_lower_bound"]) if won else None
+            both = [(int(r["steps"]), *bounds(r, sweep / "runs")) for r in won]
+            ratio = statistics.mean(s / m for s, m, _ in both if m) if both else None
+            congestion = statistics.mean(c for _, _, c in both) if both else None
+            larger = statistics.mean(s / max(m, c) for s, m, c in both if max(m, c)) \
+                if both else None
             rows.append((family, planner, f"{len(won)}/{len(mine)}", str(unsafe),
                          f"{steps:.1f}" if steps is not None else "–",
-                         f"{ratio:.2f}" if ratio is not None else "–"))
+                         f"{ratio:.2f}" if ratio is not None else "–",
+                         f"{congestion:.1f}" if congestion is not None else "–",
+                         f"{larger:.2f}" if larger is not None else "–"))
     print("| family | planner | success | runs with violations | mean steps | steps / "
-          "makespan bound |\n|---|---|---|---|---|---|")
+          "makespan bound | congestion bound | steps / larger bound |\n"
+          "|---|---|---|---|---|---|---|---|")
     for row in rows:
         print("| " + " | ".join(row) + " |")
 
