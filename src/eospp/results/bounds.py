@@ -316,8 +316,9 @@ def congestion_lower_bound(result: RunResult) -> int:
     centers = result.obstacle_centers[0][static]
     keep = result.obstacle_radii[static] + result.d_obs - CLEARANCE_SLACK
     if len(keep):  # discs with a start or target inside their keep-out are left out
-        points = np.vstack([starts, targets])
-        near = np.linalg.norm(points[:, None, :] - centers[None], axis=2).min(axis=0)
+        from scipy.spatial import cKDTree
+
+        near = cKDTree(np.vstack([starts, targets])).query(centers)[0]
         centers, keep = centers[near >= keep], keep[near >= keep]
     goal = None
     if result.assignment_rule not in ("auto", "hungarian") and flying.all():
