@@ -5,8 +5,8 @@ For each family (`eospp scenarios generate --list`) it writes K instances
 `eospp compare` (one run an instance, the same seeds for every planner), and prints a
 Markdown table: per family and planner, success (of K), runs with safety violations,
 mean steps of the successful runs, their mean ratio to the makespan bound, the mean
-congestion bound (a flow cut, `eospp.results.bounds`) and their mean ratio to the larger
-of the two bounds. A run recorded before the congestion bound existed (a resumed sweep)
+congestion bound over the instances flown (a flow cut, `eospp.results.bounds`) and the
+successful runs' mean ratio to the larger of the two bounds. A run recorded before the congestion bound existed (a resumed sweep)
 has it computed from its trajectory file.
 
     python benchmarks/families.py [--families all] [--count 20] [--seed 0]
@@ -83,7 +83,8 @@ def main() -> None:
             steps = statistics.mean(int(r["steps"]) for r in won) if won else None
             both = [(int(r["steps"]), *bounds(r, sweep / "runs")) for r in won]
             ratio = statistics.mean(s / m for s, m, _ in both if m) if both else None
-            congestion = statistics.mean(c for _, _, c in both) if both else None
+            flown = [bounds(r, sweep / "runs")[1] for r in mine if r["outcome"] != "error"]
+            congestion = statistics.mean(flown) if flown else None
             larger = statistics.mean(s / max(m, c) for s, m, c in both if max(m, c)) \
                 if both else None
             rows.append((family, planner, f"{len(won)}/{len(mine)}", str(unsafe),
