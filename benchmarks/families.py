@@ -6,8 +6,8 @@ For each family (`eospp scenarios generate --list`) it writes K instances
 Markdown table: per family and planner, success (of K), runs with safety violations,
 mean steps of the successful runs, their mean ratio to the makespan bound, the mean
 congestion bound over the instances flown (a flow cut, `eospp.results.bounds`) and the
-successful runs' mean ratio to the larger of the two bounds. A run recorded before the congestion bound existed (a resumed sweep)
-has it computed from its trajectory file.
+successful runs' mean ratio to the larger of the two bounds. A run recorded before the
+congestion bound existed (a resumed sweep) has it computed from its trajectory file.
 
     python benchmarks/families.py [--families all] [--count 20] [--seed 0]
         [--planners eospp,orca,cbf,nav-hrvo] [--generations G | --budget-ms MS]
