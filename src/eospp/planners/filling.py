@@ -27,9 +27,12 @@ d_uav + δ/2, which close gaps narrower than 2 d_uav + δ.
    the targets, A(λ) = (1 − λ) A + λ I, and for both maps every pairwise distance shrinks
    monotonically towards the real one, which is feasible: the swarm closes like a hand,
    no one passes anyone.
-3. **Formation.** From the start of the contraction on, the cluster's UAVs are guided by
-   the straight distance to their (moving) points: they are in sight of them, and the
-   field's settled discs (which overlap at the real gaps) would only bend their ways.
+3. **Formation.** From the start of the contraction on, the cluster's UAVs in sight of
+   their (moving) points (`in_sight`: no static obstacle's clearance across the straight
+   way) are guided by the straight distance to them: the field's settled discs (which
+   overlap at the real gaps) would only bend their ways. A UAV still behind a wall (the
+   cluster contracted on `PATIENCE`) keeps the field: straight, a wall between is a local
+   minimum (a zig-zag corridor's swarm hovered under its last wall for 800 steps).
 
 Formations whose gaps are all ≥ `tight_gap(d_uav)` pass unchanged (every target, every step).
 The state is per run (one `Filling` per planner) and is reset when the targets change
@@ -149,9 +152,23 @@ class Filling:
                     if c.weight == 0.0:
                         c.phase = FORMED
             targets[m] = real[m] + c.weight * way
-            formation[m] = c.phase != EXPAND
+            formation[m] = (c.phase != EXPAND) & in_sight(problem, m, targets[m])
         moved = any(c.weight > 0.0 for c in self._clusters)
         return (targets if moved else real), (formation if formation.any() else None)
+
+
+def in_sight(problem: StepProblem, members: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(k,) bool: the UAVs `members` whose straight way to `points` (k, D) m keeps off every
+    static obstacle's clearance (plus δ/2, the field's inflation): those the straight
+    distance guides as well as the field. A cluster that contracts on `PATIENCE` may still
+    be behind a wall, where the straight distance has a local minimum."""
+    static = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
+    if not static.any():
+        return np.ones(len(members), dtype=bool)
+    need = (problem.obstacle_radii + problem.obstacle_clearance + 0.5 * problem.delta)[static]
+    gap = _segment_distance(problem.positions[members], points,
+                            problem.obstacle_centers[static])
+    return np.all(gap >= need[None, :], axis=1)
 
 
 def _stalled(c: _Cluster, value: float, progress: float, patience: int) -> bool:
