@@ -12,6 +12,8 @@ with its state passed in and returned (`eospp.planners.stages`):
                                  cost-to-go, headings, anchors, the roundabout rule
                                                                           -> GuideState
     escape   (stages/escape.py)  a stalled UAV's sub-goal to one side     -> EscapeState
+    escalate (stages/escalate.py) a stalled swarm's escalation in levels, up to one UAV
+                                 at a time (2D)                           -> EscalateState
     seed     (stages/seed.py)    the obvious candidates, paced in a drift
     search   (stages/search.py)  the cheap layer, then the joint ES on the horizon (up to
                                  `Search.es_up_to` UAVs, any mixed swarm) or the
@@ -71,6 +73,7 @@ from eospp.planners.filling import Filling
 from eospp.planners.schedule import SetupSchedule
 from eospp.planners.settings import PlannerSettings
 from eospp.planners.stages.assign import Assign, AssignState, world_assignment
+from eospp.planners.stages.escalate import EscalateState, Escalation
 from eospp.planners.stages.escape import Escapes, EscapeState
 from eospp.planners.stages.guide import Guidance, GuideState
 from eospp.planners.stages.search import Search, SearchState, cheap_layer
@@ -97,7 +100,8 @@ class GuidedStages:
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
                  assigner: Assign | None = None, guidance: Guidance | None = None,
-                 escapes: Escapes | None = None, search: Search | None = None):
+                 escapes: Escapes | None = None, search: Search | None = None,
+                 escalation: Escalation | None = None):
         self.settings = settings
         self.budget = budget
         self.rng = rng
@@ -105,6 +109,7 @@ class GuidedStages:
         self.guidance = guidance or Guidance()
         self.escapes = escapes or Escapes()
         self.search = search or Search()
+        self.escalation = escalation or Escalation()
         self.schedule = SetupSchedule(budget, units(budget.clock()))
         self.filling = Filling()  # tight target formations: expand, then contract
         self._es: MixedIntegerES | None = None
@@ -114,6 +119,7 @@ class GuidedStages:
         self.guide_state = GuideState()
         self.escape_state = EscapeState()
         self.search_state = SearchState()
+        self.escalate_state = EscalateState()
         self._last_result: OptimizeResult | None = None  # the last step's optimiser result
         self.step_frame = StepFrame()  # this step's drift, set by `frame`
 
@@ -193,14 +199,20 @@ class GuidedStages:
             if targets is not problem.targets:
                 problem = dataclasses.replace(problem, targets=targets)
         guide, cost, heading = self.guide(problem, formation, deadline)
+        self.escalate_state = self.escalation.watch(problem, cost, self.escalate_state)
+        self.assign_state, self.escape_state = self.escalation.entered(
+            problem, cost, self.escalate_state, self.assign_state, self.escape_state,
+            self.escapes.escape_steps, self.rng)
         drift, shift = self.step_frame.drift, self.step_frame.shift
         pace = None if shift is None or problem.dynamics is not None else paced_levels(
             problem, guide, cost, heading, shift)  # (the plant paces itself by braking)
         seeds_l, seeds_h = obvious_candidates(problem, guide, heading, drift, pace)
         cheap = cheap_layer(problem, seeds_l[1], seeds_h[1], cost, deadline)
-        if deadline.passed():
+        escalated, self.escalate_state = self.escalation.step(
+            problem, cost, seeds_l[1], seeds_h[1], cheap, self.escalate_state, deadline)
+        if deadline.passed() or escalated is not None:
             self.schedule.mark("es", deadline)
-            return cheap
+            return cheap if escalated is None else escalated
         mixed = problem.speed_table is not None or problem.uav_radii is not None
         if problem.size > self.search.es_up_to and not mixed:
             self.schedule.mark("es", deadline)
@@ -277,3 +289,10 @@ class GuidedPlanner(EOSPPPlanner):
         warm_up()  # the paper's warm-up before the guided one's timing
         super().__init__(settings, budget, rng,
                          GuidedStages(settings, budget, rng) if stages is None else stages)
+
+    def escalation_statistics(self) -> dict[str, object]:
+        """The run's stalls and escalations (`EscalateState.statistics`), which the world's
+        loop records."""
+        stages = self.stages
+        assert isinstance(stages, GuidedStages)
+        return stages.escalate_state.statistics()

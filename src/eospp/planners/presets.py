@@ -3,8 +3,9 @@ class (`EOSPPPlanner`) runs each step, and this is the one place a preset picks 
 
     paper   PaperStages: the world's assignment, the mixed-integer ES on the step problem
     fast    FastStages: as paper, the coevolution warm-started from the last step
-    guided  GuidedStages: assign (swaps) → fill → guide → escape → seed → search (cheap
-            layer, then the joint ES on the horizon or the coevolution), with one set-up
+    guided  GuidedStages: assign (swaps) → fill → guide → escape → escalate → seed →
+            search (cheap layer, then the joint ES on the horizon or the coevolution; a
+            stalled swarm's escalation plans instead from its first level), with one set-up
             schedule; each stage's parameters at their declared defaults
 
 The fallback (the safety stage) and the command contract are the planner's, the same for
@@ -21,6 +22,7 @@ from eospp.planners.fast import FastPlanner
 from eospp.planners.guided import GuidedPlanner, GuidedStages
 from eospp.planners.settings import PlannerSettings, Preset
 from eospp.planners.stages.assign import Assign
+from eospp.planners.stages.escalate import Escalation
 from eospp.planners.stages.escape import Escapes
 from eospp.planners.stages.guide import Guidance
 from eospp.planners.stages.search import Search
@@ -35,5 +37,5 @@ def eospp_planner(settings: PlannerSettings, budget: Budget, rng: np.random.Gene
     if settings.preset == Preset.GUIDED:
         return GuidedPlanner(settings, budget, rng, GuidedStages(
             settings, budget, rng, assigner=Assign(), guidance=Guidance(),
-            escapes=Escapes(), search=Search()))
+            escapes=Escapes(), search=Search(), escalation=Escalation()))
     return EOSPPPlanner(settings, budget, rng)

@@ -631,6 +631,8 @@ def result_summary(result: RunResult) -> dict[str, Any]:
         out["legs"] = leg_metrics(result)
     if result.comms:
         out["comms"] = json.loads(result.comms)
+    if result.escalation:
+        out["escalation"] = json.loads(result.escalation)
     out["per_step"] = {
         "sum_distance": result.sum_distance.tolist(),
         "generations": result.generations.tolist(),

@@ -499,11 +499,15 @@ def _fly(instance: Instance, planner: Planner, *, rng: np.random.Generator | Non
     label = label or getattr(planner, "name", None) or name or type(planner).__name__
     statistics = getattr(planner, "comms_statistics", None)
     comms = json.dumps(statistics()) if callable(statistics) and records else None
-    return run_result(world, records, planner=label, seed=seed, outcome=outcome, comms=comms)
+    counted = getattr(planner, "escalation_statistics", None)
+    escalation = json.dumps(counted()) if callable(counted) and records else None
+    return run_result(world, records, planner=label, seed=seed, outcome=outcome, comms=comms,
+                      escalation=escalation)
 
 
 def run_result(world: World, records: list[StepRecord], planner: str, seed: int | None,
-               outcome: Outcome | None = None, comms: str | None = None) -> RunResult:
+               outcome: Outcome | None = None, comms: str | None = None,
+               escalation: str | None = None) -> RunResult:
     """The run record of `world` from its completed steps' records (outcome: the world's
     unless given, e.g. "interrupted")."""
     instance = world.instance
@@ -544,6 +548,7 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
         max_acceleration=(None if world.limits.dynamics is None
                           else world.limits.dynamics.max_acceleration),
         comms=comms,
+        escalation=escalation,
     )
 
 

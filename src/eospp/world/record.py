@@ -160,6 +160,8 @@ class RunResult:
     # record)
     comms: str | None = _scalar(str, None, none="", optional=True)  # a decentralised run:
     # the network's statistics as a JSON object (None: planned centrally)
+    escalation: str | None = _scalar(str, None, none="", optional=True)  # the default
+    # planner's stalls and escalations as a JSON object (None: another planner)
 
     @property
     def steps(self) -> int:

@@ -1,0 +1,132 @@
+"""The escalate stage: a stalled swarm escalates in levels and returns to normal on
+progress; its last level (one UAV at a time along its geodesic around the others, held)
+brings built symmetric deadlocks home with no safety violation; runs that make progress
+never escalate."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from eospp.optimizers.budget import Budget
+from eospp.planners.guided import GuidedPlanner, GuidedStages
+from eospp.planners.settings import PlannerSettings
+from eospp.planners.stages.escalate import EscalateState, Escalation, Level
+from eospp.problem.step import StepProblem
+from eospp.results.metrics import compute_metrics, result_summary
+from eospp.scenario.families import generate
+from eospp.scenario.reader import scenario_from_dict
+from eospp.world.loop import simulate
+
+LIMITS = {"tau": 0.2, "speed_levels": [0.0, 0.75, 1.5, 2.0], "d_uav": 1.5, "d_obs": 1.0}
+
+
+def _wall(y: float, x0: float, x1: float, r: float = 1.0) -> list[dict]:
+    """Touching discs of radius r along y from x0 to x1 (centres), m."""
+    return [{"center": [float(x), y], "radius": r} for x in np.arange(x0, x1 + 1e-9, 2 * r)]
+
+
+def _scenario(name: str, start: list, target: list, obstacles: list, side: float,
+              max_steps: int = 900):
+    return scenario_from_dict({
+        "name": name, "workspace": {"bounds": [[0.0, side], [0.0, side]]},
+        "swarm": {"start": {"kind": "points", "points": start},
+                  "target": {"kind": "points", "points": target}, "assignment": "fixed"},
+        "limits": LIMITS, "obstacles": obstacles,
+        "run": {"max_steps": max_steps, "arrival_tolerance": 0.25,
+                "collision_distance": 0.5}})
+
+
+def head_on_corridor():
+    """Two UAVs head-on through a corridor 14 m long with room for one (the walls'
+    clearance leaves a free band 2 m wide), each to a target beside the other's start."""
+    walls = _wall(16.0, 13.0, 27.0) + _wall(22.0, 13.0, 27.0)
+    return _scenario("head-on-corridor", [[5.0, 19.0], [35.0, 19.0]],
+                     [[35.0, 24.0], [5.0, 14.0]], walls, 40.0)
+
+
+def cross_swap():
+    """Four UAVs swapping through a cross of two corridors 2 m wide (the blocks'
+    clearance off): each to beyond the end of the arm opposite."""
+    block = []
+    for cx, cy in ((14.0, 14.0), (26.0, 14.0), (14.0, 26.0), (26.0, 26.0)):
+        block.append({"center": [cx, cy], "radius": 4.0})
+    return _scenario("cross-swap", [[20.0, 4.0], [36.0, 20.0], [20.0, 36.0], [4.0, 20.0]],
+                     [[20.0, 39.0], [1.0, 20.0], [20.0, 1.0], [39.0, 20.0]], block, 40.0)
+
+
+def forced(stall_steps: int = 1, level_steps: int = 1) -> Escalation:
+    """An escalation that climbs to the sequential level after a few steps of no progress,
+    to test that level."""
+    return Escalation(stall_steps=stall_steps, level_steps=level_steps)
+
+
+def small_zigzag():
+    """The first zigzag of `eospp scenarios generate zigzag --seed 0` with a 1 x 3 swarm."""
+    data, _ = next(iter(generate("zigzag", 1, 0)))
+    for end in ("start", "target"):
+        data["swarm"][end].update(rows=1, cols=3)
+    return scenario_from_dict(data)
+
+
+def fly(scenario, escalation: Escalation, generations: int = 5, seed: int = 0,
+        level: Level = Level.NORMAL):
+    """A run of the default planner with these escalation parameters, from `level`."""
+    settings = PlannerSettings()
+    budget = Budget(generations=generations)
+    rng = np.random.default_rng(seed)
+    stages = GuidedStages(settings, budget, rng, escalation=escalation)
+    instance = scenario.instantiate(np.random.default_rng(seed))
+    stages.escalate_state = EscalateState(level=int(level), size=len(instance.start))
+    planner = GuidedPlanner(settings, budget, rng, stages)
+    return simulate(instance, planner, rng=np.random.default_rng(seed + 1), seed=seed)
+
+
+def test_a_swarm_that_makes_no_progress_climbs_the_levels_and_returns_to_normal_on_progress():
+    problem = StepProblem.build(
+        np.array([[10.0, 10.0], [20.0, 10.0]]), np.array([[10.0, 30.0], [20.0, 30.0]]),
+        speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, 40.0], [0.0, 40.0]]), obstacle_centers=np.zeros((0, 2)),
+        obstacle_radii=np.zeros(0), obstacle_velocities=np.zeros((0, 2)))
+    stage, state = Escalation(stall_steps=3, level_steps=2, progress=0.5), EscalateState()
+    stuck = np.array([20.0, 20.0])
+    levels = []
+    for _ in range(12):
+        state = stage.watch(problem, stuck, state)
+        levels.append(state.level)
+    # step 1 sets the least value; 3 steps without progress: priority, then a level every 2
+    assert levels == [0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5]
+    assert (state.stalls, state.escalations) == (1, 5)
+    before = EscalateState(level=int(Level.ONE_WAY), best=40.0, size=2)
+    after = stage.watch(problem, np.array([19.0, 20.0]), before)
+    assert after.level == Level.NORMAL and after.best == 39.0
+    kept = stage.watch(problem, np.array([19.0, 20.0]),
+                       EscalateState(level=int(Level.SEQUENTIAL), best=40.0, size=2))
+    assert kept.level == Level.SEQUENTIAL  # the last level is kept to the end
+
+
+def test_a_head_on_deadlock_in_a_corridor_climbs_to_the_sequential_level_and_arrives():
+    # the two meet inside the corridor; the last level clears the way for one of them
+    result = fly(head_on_corridor(), forced())
+    m = compute_metrics(result)
+    assert m.success, m.outcome
+    assert m.safety_violations == 0 and m.workspace_violations == 0
+    counts = result_summary(result)["escalation"]
+    assert counts["stalls"] >= 1 and counts["escalations"] >= 5
+    assert counts["steps_at_level"]["sequential"] > 0
+    again = fly(head_on_corridor(), forced())  # deterministic at a counted budget
+    assert np.array_equal(again.positions, result.positions)
+
+
+@pytest.mark.parametrize("build", [head_on_corridor, cross_swap, small_zigzag],
+                         ids=["head-on corridor", "four through a cross", "small zigzag"])
+def test_the_sequential_order_from_the_start_arrives_with_no_violation(build):
+    # the fallback order alone, one UAV at a time, from a start where every UAV's way
+    # round the others exists (docs/decisions.md, A fallback order that terminates)
+    result = fly(build(), Escalation(), level=Level.SEQUENTIAL)
+    m = compute_metrics(result)
+    assert m.success, m.outcome
+    assert m.safety_violations == 0 and m.workspace_violations == 0
+    moving = np.any(np.diff(result.positions, axis=0) != 0.0, axis=2)  # (T, N)
+    assert moving.sum(axis=1).max() == 1  # never two UAVs in motion at once
+    assert result_summary(result)["escalation"]["steps_at_level"]["sequential"] == m.steps
