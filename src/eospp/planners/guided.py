@@ -73,7 +73,7 @@ from eospp.planners.filling import Filling
 from eospp.planners.schedule import SetupSchedule
 from eospp.planners.settings import PlannerSettings
 from eospp.planners.stages.assign import Assign, AssignState, world_assignment
-from eospp.planners.stages.escalate import EscalateState, Escalation
+from eospp.planners.stages.escalate import EscalateState, Escalation, Level
 from eospp.planners.stages.escape import Escapes, EscapeState
 from eospp.planners.stages.guide import Guidance, GuideState
 from eospp.planners.stages.search import Search, SearchState, cheap_layer
@@ -127,7 +127,10 @@ class GuidedStages:
                  ) -> np.ndarray | None:
         """The assign stage (`Assign.step`): a better assignment of the observed targets,
         or None to keep them: (N,) int, observed UAV i takes observation.targets[result[i]].
-        deadline: the step's (None: no time limit)."""
+        deadline: the step's (None: no time limit). At the sequential level of the
+        escalation the targets stay as they are (its argument needs them fixed)."""
+        if self.escalate_state.level == Level.SEQUENTIAL:
+            return None
         order, self.assign_state = self.assigner.step(
             observation, self.assign_state, Deadline.never() if deadline is None else deadline,
             self.schedule, 0.5 * self.settings.delta, self.guide_state.field)
