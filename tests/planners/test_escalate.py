@@ -5,18 +5,23 @@ never escalate."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from eospp.optimizers.budget import Budget
+from eospp.planners.filling import in_sight
 from eospp.planners.guided import GuidedPlanner, GuidedStages
 from eospp.planners.settings import PlannerSettings
 from eospp.planners.stages.escalate import EscalateState, Escalation, Level
 from eospp.problem.step import StepProblem
 from eospp.results.metrics import compute_metrics, result_summary
+from eospp.results.storage import load_result, write_run
+from eospp.scenario import builtin_scenario
 from eospp.scenario.families import generate
 from eospp.scenario.reader import scenario_from_dict
-from eospp.world.loop import simulate
+from eospp.world.loop import run, simulate
 
 LIMITS = {"tau": 0.2, "speed_levels": [0.0, 0.75, 1.5, 2.0], "d_uav": 1.5, "d_obs": 1.0}
 
@@ -130,3 +135,26 @@ def test_the_sequential_order_from_the_start_arrives_with_no_violation(build):
     moving = np.any(np.diff(result.positions, axis=0) != 0.0, axis=2)  # (T, N)
     assert moving.sum(axis=1).max() == 1  # never two UAVs in motion at once
     assert result_summary(result)["escalation"]["steps_at_level"]["sequential"] == m.steps
+
+
+def test_a_run_that_makes_progress_never_escalates_and_its_counts_reach_the_files(tmp_path):
+    result = run(builtin_scenario("obstacle-blocking"), "eospp", seed=0,
+                 budget=Budget(generations=5))
+    write_run(result, tmp_path, figures=False)
+    counts = json.loads((tmp_path / "metrics.json").read_text())["escalation"]
+    assert counts["stalls"] == 0 and counts["escalations"] == 0
+    assert counts["steps_at_level"]["normal"] == result.steps
+    assert load_result(tmp_path / "trajectory.npz").escalation == result.escalation
+
+
+def test_only_uavs_in_sight_of_their_points_fly_in_formation():
+    # a UAV with a wall's clearance across its straight way keeps the field: straight, the
+    # wall is a local minimum (a zigzag's swarm hovered under its last wall)
+    wall = np.array([[x, 20.0] for x in np.arange(1.0, 30.0, 2.0)])
+    problem = StepProblem.build(
+        np.array([[10.0, 15.0], [10.0, 25.0]]), np.array([[11.0, 28.0], [12.0, 28.0]]),
+        speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, 40.0], [0.0, 40.0]]), obstacle_centers=wall,
+        obstacle_radii=np.ones(len(wall)), obstacle_velocities=np.zeros((len(wall), 2)),
+        obstacle_clearance=1.0)
+    assert in_sight(problem, np.array([0, 1]), problem.targets).tolist() == [False, True]
