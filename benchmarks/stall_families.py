@@ -10,6 +10,7 @@ escalation counts the after tree reports (when it reports them).
 
     git worktree add /tmp/before <REV>
     python benchmarks/stall_families.py --before /tmp/before/src --after src [--count 3]
+        [--first K] [--families zigzag,s-corridor] [--builtins ""] [--seeds 3]
 """
 
 from __future__ import annotations
@@ -42,10 +43,18 @@ print(json.dumps({key: s.get(key) for key in ("scenario", "outcome", "steps",
 """
 
 
-def cases(count: int, seeds: int) -> list[tuple[str, str, int, int]]:
-    """(kind, name, instance, seed) of every run."""
-    out = [("family", f, k, 0) for f in FAMILIES for k in range(count)]
-    return out + [("builtin", b, 0, s) for b in BUILTINS for s in range(seeds)]
+def cases(count: int, seeds: int, families: tuple[str, ...] = FAMILIES,
+          builtins: tuple[str, ...] = BUILTINS, first: int = 0
+          ) -> list[tuple[str, str, int, int]]:
+    """(kind, name, instance, seed) of every run: instances first..count-1 of each family,
+    seeds 0..seeds-1 of each built-in."""
+    out = [("family", f, k, 0) for f in families for k in range(first, count)]
+    return out + [("builtin", b, 0, s) for b in builtins for s in range(seeds)]
+
+
+def names(text: str) -> tuple[str, ...]:
+    """A comma-separated list of names ("" for none)."""
+    return tuple(n for n in text.split(",") if n)
 
 
 def fly(source: str, case: tuple[str, str, int, int], generations: int) -> dict:
@@ -68,13 +77,16 @@ def main() -> None:
     parser.add_argument("--after", default="src", help="the src/ folder of the new tree")
     parser.add_argument("--count", type=int, default=3, help="instances of each family")
     parser.add_argument("--seeds", type=int, default=3, help="seeds of each built-in")
+    parser.add_argument("--first", type=int, default=0, help="the first family instance")
+    parser.add_argument("--families", type=names, default=FAMILIES, help="comma-separated")
+    parser.add_argument("--builtins", type=names, default=BUILTINS, help="comma-separated")
     parser.add_argument("--generations", type=int, default=20)
     parser.add_argument("--jsonl", help="also append every run's summary to this file")
     args = parser.parse_args()
     print("| scenario | seed | bound | steps before | after | x bound before | after "
           "| violations before / after | stalls / escalations after |")
     print("|---|---|---|---|---|---|---|---|---|")
-    for case in cases(args.count, args.seeds):
+    for case in cases(args.count, args.seeds, args.families, args.builtins, args.first):
         before = fly(args.before, case, args.generations)
         after = fly(args.after, case, args.generations)
         if args.jsonl:
