@@ -4,7 +4,9 @@ the default planner stalls (zigzag, s-corridor, counterflow, maze; K instances e
 doorway, crossing and u-trap (seeds 0-2), all at a counted budget (`--generations`).
 
 Each tree flies every run in its own subprocess, one tree after the other (steps are
-counted, not timed, so the machine's load changes nothing). Prints one row per run:
+counted, not timed, so the machine's load changes nothing). `--cache FILE` keeps every
+run's summary by (tree, case, generations) in a JSON-lines file and flies only the runs it
+does not hold: a counted run of an unchanged tree is the same run. Prints one row per run:
 steps / makespan bound, outcome and safety violations before and after, and the stall and
 escalation counts the after tree reports (when it reports them).
 
@@ -57,12 +59,25 @@ def names(text: str) -> tuple[str, ...]:
     return tuple(n for n in text.split(",") if n)
 
 
-def fly(source: str, case: tuple[str, str, int, int], generations: int) -> dict:
-    """One run's summary, eospp from `source`."""
+def fly(source: str, case: tuple[str, str, int, int], generations: int,
+        cache: str | None = None) -> dict:
+    """One run's summary, eospp from `source`; from `cache` when it holds it (and then
+    appended there)."""
+    key = [os.path.abspath(source), list(case), generations]
+    if cache and os.path.exists(cache):
+        with open(cache) as f:
+            for line in f:
+                entry = json.loads(line)
+                if entry["key"] == key:
+                    return entry["run"]
     env = {**os.environ, "PYTHONPATH": os.path.abspath(source), "MPLBACKEND": "Agg"}
     out = subprocess.run([sys.executable, "-c", PROGRAM, *map(str, case), str(generations)],
                          env=env, capture_output=True, text=True, check=True).stdout
-    return json.loads(out.splitlines()[-1])
+    run = json.loads(out.splitlines()[-1])
+    if cache:
+        with open(cache, "a") as f:
+            f.write(json.dumps({"key": key, "run": run}) + "\n")
+    return run
 
 
 def ratio(run: dict) -> str:
@@ -81,17 +96,14 @@ def main() -> None:
     parser.add_argument("--families", type=names, default=FAMILIES, help="comma-separated")
     parser.add_argument("--builtins", type=names, default=BUILTINS, help="comma-separated")
     parser.add_argument("--generations", type=int, default=20)
-    parser.add_argument("--jsonl", help="also append every run's summary to this file")
+    parser.add_argument("--cache", help="JSON lines: runs flown before, and every new one")
     args = parser.parse_args()
     print("| scenario | seed | bound | steps before | after | x bound before | after "
           "| violations before / after | stalls / escalations after |")
     print("|---|---|---|---|---|---|---|---|---|")
     for case in cases(args.count, args.seeds, args.families, args.builtins, args.first):
-        before = fly(args.before, case, args.generations)
-        after = fly(args.after, case, args.generations)
-        if args.jsonl:
-            with open(args.jsonl, "a") as f:
-                f.write(json.dumps({"case": case, "before": before, "after": after}) + "\n")
+        before = fly(args.before, case, args.generations, args.cache)
+        after = fly(args.after, case, args.generations, args.cache)
         esc = after.get("escalation") or {}
         counts = f"{esc.get('stalls', '-')} / {esc.get('escalations', '-')}"
         print(f"| {after['scenario']} | {case[3]} | {after['makespan_lower_bound']} "
