@@ -18,12 +18,13 @@ from eospp.planners.presets import eospp_planner
 from eospp.planners.schedule import SetupSchedule
 from eospp.planners.settings import PlannerSettings, Preset
 from eospp.planners.stages.assign import Assign
+from eospp.planners.stages.escalate import Escalation
 from eospp.planners.stages.escape import Escapes, EscapeState
 from eospp.planners.stages.guide import Guidance
 from eospp.planners.stages.search import Search
 from eospp.problem.step import StepProblem
 
-STAGES = (Assign, Guidance, Escapes, Search)
+STAGES = (Assign, Guidance, Escapes, Escalation, Search)
 
 
 @pytest.mark.parametrize("stage", STAGES, ids=lambda s: s.__name__)
@@ -41,6 +42,7 @@ def test_every_stage_parameter_declares_a_description_and_a_range_its_default_ke
     (lambda: Guidance(yield_angle=4.0), "Guidance.yield_angle: must be in [0.0, 3.14"),
     (lambda: Search(right_of_way=float("nan")), "Search.right_of_way: must be a number"),
     (lambda: Assign(defer_limit=True), "Assign.defer_limit: must be an integer, got True"),
+    (lambda: Escalation(level_steps=0), "Escalation.level_steps: must be >= 1, got 0"),
 ])
 def test_a_stage_parameter_out_of_its_range_is_refused_naming_the_field(bad, message):
     with pytest.raises(ValueError) as err:
