@@ -5,6 +5,7 @@ never escalate."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -102,12 +103,18 @@ def test_a_swarm_that_makes_no_progress_climbs_the_levels_and_returns_to_normal_
     # step 1 sets the least value; 3 steps without progress: priority, then a level every 2
     assert levels == [0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5]
     assert (state.stalls, state.escalations) == (1, 5)
-    before = EscalateState(level=int(Level.ONE_WAY), best=40.0, size=2)
+    before = EscalateState(level=int(Level.ONE_WAY), best=40.0, size=2,
+                           targets=problem.targets)
     after = stage.watch(problem, np.array([19.0, 20.0]), before)
     assert after.level == Level.NORMAL and after.best == 39.0
     kept = stage.watch(problem, np.array([19.0, 20.0]),
-                       EscalateState(level=int(Level.SEQUENTIAL), best=40.0, size=2))
+                       dataclasses.replace(before, level=int(Level.SEQUENTIAL)))
     assert kept.level == Level.SEQUENTIAL  # the last level is kept to the end
+    # new targets (a swap, the filling's contraction) start the count again
+    moved = dataclasses.replace(problem, targets=problem.targets + 0.5)
+    fresh = stage.watch(moved, stuck, dataclasses.replace(state, level=int(Level.PRIORITY)))
+    assert (fresh.since, fresh.at_level, fresh.best) == (0, 0, 40.0)
+    assert stage.watch(moved, stuck, fresh).level == Level.PRIORITY  # no climb yet
 
 
 def test_a_head_on_deadlock_in_a_corridor_climbs_to_the_sequential_level_and_arrives():

@@ -3,9 +3,11 @@
 The escape stage (`stages/escape.py`) frees a single UAV that makes no progress. A swarm can
 stall with every UAV moving: drifting back and forth under a wall, two groups pressing into
 one door from both sides. This stage watches the swarm's summed remaining geodesic distance
-(the guide stage's cost-to-go): when its least value so far has not dropped by `progress`
-for `stall_steps` steps while some UAV has not arrived, the swarm is stalled and the step
-escalates, one level every `level_steps` steps that still bring no progress:
+(the guide stage's cost-to-go): when its least value for the step's targets has not
+dropped by `progress` for `stall_steps` steps while some UAV has not arrived (a change of
+targets, a swap or the filling's contraction, starts the count again), the swarm is
+stalled and the step escalates, one level every `level_steps` steps that still bring no
+progress:
 
     1 priority    strict priorities by remaining geodesic distance: the cheap layer's plan
                   (`search.cheap_layer`: each UAV along its guidance, the one with less to
@@ -67,7 +69,8 @@ class EscalateState:
     none chosen); lead: the UAV whose way is being cleared while no UAV has a way; field:
     the mover's field round the held UAVs (None: not built); held: (N - 1, 2) m, the
     positions it was built round; stalls, escalations: counts over the run;
-    by_level: (6,) int, steps flown at each level; size: N the counters are for."""
+    by_level: (6,) int, steps flown at each level; size: N the counters are for; targets:
+    (N, 2) m, the step's targets the least value is of (None: not known yet)."""
 
     best: float = math.inf
     since: int = 0
@@ -82,6 +85,7 @@ class EscalateState:
     escalations: int = 0
     by_level: tuple[int, ...] = (0, 0, 0, 0, 0, 0)
     size: int = 0
+    targets: np.ndarray | None = None
 
     def statistics(self) -> dict[str, object]:
         """The counts a run reports (`--json`, metrics.json): stalls, escalations and the
@@ -121,7 +125,11 @@ class Escalation:
         level, at_level, since, best = state.level, state.at_level + 1, state.since + 1, \
             state.best
         stalls, escalations = state.stalls, state.escalations
-        if total < best - self.progress:
+        if state.targets is None or not np.array_equal(state.targets, problem.targets):
+            # a new target set (a swap, the filling's contraction): sums to other targets
+            # are no measure of progress, so the count starts again
+            best, since, at_level = total, 0, 0
+        elif total < best - self.progress:
             best, since = total, 0
             if Level.NORMAL < level < Level.SEQUENTIAL:  # progress: back to normal
                 level, at_level = Level.NORMAL, 0
@@ -138,7 +146,7 @@ class Escalation:
         return dataclasses.replace(
             state, best=best, since=since, level=int(level), at_level=at_level,
             entered=level != state.level, stalls=stalls, escalations=escalations,
-            by_level=tuple(by_level))
+            by_level=tuple(by_level), targets=problem.targets.copy())
 
     def entered(self, problem: StepProblem, cost: np.ndarray, state: EscalateState,
                 assign: AssignState, escape: EscapeState, escape_steps: int,
