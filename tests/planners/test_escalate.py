@@ -11,11 +11,13 @@ import json
 import numpy as np
 import pytest
 
-from eospp.optimizers.budget import Budget
+from eospp.optimizers.budget import Budget, Deadline
 from eospp.planners.filling import in_sight
 from eospp.planners.guided import GuidedPlanner, GuidedStages
 from eospp.planners.settings import PlannerSettings
+from eospp.planners.stages.assign import AssignState
 from eospp.planners.stages.escalate import EscalateState, Escalation, Level
+from eospp.planners.stages.escape import EscapeState
 from eospp.problem.step import StepProblem
 from eospp.results.metrics import compute_metrics, result_summary
 from eospp.results.storage import load_result, write_run
@@ -165,3 +167,46 @@ def test_only_uavs_in_sight_of_their_points_fly_in_formation():
         obstacle_radii=np.ones(len(wall)), obstacle_velocities=np.zeros((len(wall), 2)),
         obstacle_clearance=1.0)
     assert in_sight(problem, np.array([0, 1]), problem.targets).tolist() == [False, True]
+
+
+def _open_problem() -> StepProblem:
+    return StepProblem.build(
+        np.array([[10.0, 20.0], [30.0, 20.0], [20.0, 5.0]]),
+        np.array([[35.0, 20.0], [12.0, 20.0], [20.0, 35.0]]),
+        speed_levels=np.array([0.0, 1.0, 2.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, 40.0], [0.0, 40.0]]), obstacle_centers=np.zeros((0, 2)),
+        obstacle_radii=np.zeros(0), obstacle_velocities=np.zeros((0, 2)))
+
+
+def test_one_way_holds_the_uavs_that_head_against_the_one_with_farthest_to_go():
+    problem = _open_problem()
+    cost = np.hypot(*(problem.targets - problem.positions).T)  # 25, 18, 30 m
+    headings = np.array([0.1, np.pi - 0.1, 0.5 * np.pi])
+    levels = np.full(3, 2, dtype=np.int64)
+    state = EscalateState(level=int(Level.ONE_WAY), size=3)
+    plan, _ = Escalation().step(problem, cost, levels, headings, None, state,
+                                Deadline.never())
+    # UAV 2 leads (north); UAVs 0 and 1 head east and west, not against it: all fly
+    assert plan.levels.tolist() == [2, 2, 2] and plan.feasible
+    headings[2] = 0.0  # the leader heads east: UAV 1 (west) holds, UAV 0 flies
+    plan, _ = Escalation().step(problem, cost, levels, headings, None, state,
+                                Deadline.never())
+    assert plan.levels.tolist() == [2, 0, 2]
+
+
+def test_entering_the_sub_goal_and_reassign_levels_sets_the_escape_timers_and_the_re_solve():
+    problem = _open_problem()
+    cost = np.array([25.0, 0.01, 30.0])  # UAV 1 has arrived
+    stage = Escalation()
+    escape = EscapeState(escape=np.array([0, 0, 3]))
+    assign = AssignState(kept=np.array([True, False, True]))
+    entered = EscalateState(level=int(Level.SUBGOAL), entered=True, size=3)
+    _, escaping = stage.entered(problem, cost, entered, assign, escape, 10,
+                                np.random.default_rng(0))
+    assert np.abs(escaping.escape).tolist() == [10, 0, 3]  # UAV 2 keeps its own timer
+    resolved, _ = stage.entered(problem, cost, dataclasses.replace(
+        entered, level=int(Level.REASSIGN)), assign, escape, 10, np.random.default_rng(0))
+    assert resolved.resolve and not resolved.kept.any()
+    same = stage.entered(problem, cost, dataclasses.replace(entered, entered=False), assign,
+                         escape, 10, np.random.default_rng(0))
+    assert same == (assign, escape)  # only on entry
