@@ -53,6 +53,14 @@ def head_on_corridor():
                      [[35.0, 24.0], [5.0, 14.0]], walls, 40.0)
 
 
+def narrow_corridor():
+    """Two UAVs head-on through a corridor 14 m long whose free band is 1 m wide: they
+    cannot pass each other inside it (d_uav = 1.5 m)."""
+    walls = _wall(16.5, 13.0, 27.0) + _wall(21.5, 13.0, 27.0)
+    return _scenario("narrow-corridor", [[5.0, 19.0], [35.0, 19.0]],
+                     [[35.0, 24.0], [5.0, 14.0]], walls, 40.0)
+
+
 def cross_swap():
     """Four UAVs swapping through a cross of two corridors 2 m wide (the blocks'
     clearance off): each to beyond the end of the arm opposite."""
@@ -119,8 +127,20 @@ def test_a_swarm_that_makes_no_progress_climbs_the_levels_and_returns_to_normal_
     assert stage.watch(moved, stuck, fresh).level == Level.PRIORITY  # no climb yet
 
 
-def test_a_head_on_deadlock_in_a_corridor_climbs_to_the_sequential_level_and_arrives():
-    # the two meet inside the corridor; the last level clears the way for one of them
+def test_a_head_on_deadlock_the_normal_stages_cannot_resolve_escalates_and_arrives():
+    stuck = fly(narrow_corridor(), Escalation(stall_steps=10**6))  # no escalation
+    assert compute_metrics(stuck).outcome == "timeout"
+    result = fly(narrow_corridor(), Escalation())  # the default thresholds
+    m = compute_metrics(result)
+    assert m.success, m.outcome
+    assert m.safety_violations == 0 and m.workspace_violations == 0
+    counts = result_summary(result)["escalation"]
+    assert counts["stalls"] == 1 and counts["escalations"] == 5
+    assert counts["steps_at_level"]["sequential"] > 0
+
+
+def test_forced_escalation_in_a_head_on_corridor_climbs_to_the_sequential_level_and_arrives():
+    # at thresholds of one step the two climb while they meet in the corridor
     result = fly(head_on_corridor(), forced())
     m = compute_metrics(result)
     assert m.success, m.outcome

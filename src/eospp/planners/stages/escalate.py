@@ -38,6 +38,7 @@ from enum import IntEnum
 import numpy as np
 
 from eospp import portable
+from eospp.geometry.distance import min_distance_over_step
 from eospp.optimizers.budget import Deadline
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners import fallback as safe
@@ -243,7 +244,9 @@ class Escalation:
         """UAV i's field to its target round the static obstacles and the other UAVs, each
         a disc of d_uav + `hold_margin` (plus δ/2, the inflation); None when it has no
         way: its target within d_uav of another UAV (it waits for that one to move), its
-        position inside another's disc (the field would see through it) or no path."""
+        position inside another's disc (the field would see through it), no path, or a
+        path that, traced (`_way`), comes nearer an obstacle than its clearance or another
+        UAV than d_uav."""
         static = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
         pos, tgt = problem.positions, problem.targets
         others = np.arange(problem.size) != i
@@ -259,7 +262,20 @@ class Escalation:
                 problem.bounds, inflation=0.5 * problem.delta)
         except ValueError:
             return None
-        return field if field.cost_to_go(pos[i][None, :])[0] < field.unreachable else None
+        if field.cost_to_go(pos[i][None, :])[0] >= field.unreachable:
+            return None
+        # the way itself, traced, must keep the hard clearances: from inside a disc's
+        # margin band the field's exits include the far side of a wall of discs
+        way = _way(field, pos[i], float(problem.speed_levels.max()) * problem.tau)
+        a, b = way[:-1], way[1:]
+        keep = [(problem.obstacle_centers[static],
+                 (problem.obstacle_radii + problem.obstacle_clearance)[static]),
+                (pos[others], np.full(int(others.sum()), problem.d_uav))]
+        for centers, need in keep:
+            if len(centers) and np.any(min_distance_over_step(
+                    a[:, None, :] - centers[None, :, :], (b - a)[:, None, :]) < need[None, :]):
+                return None
+        return field
 
     def _push(self, problem: StepProblem, cost: np.ndarray, lead: int) -> OptimizeResult:
         """No UAV has a path around the others (the level was entered with UAVs face to
