@@ -6,7 +6,9 @@ class (`EOSPPPlanner`) runs each step, and this is the one place a preset picks 
     guided  GuidedStages: assign (swaps) → fill → guide → escape → escalate → seed →
             search (cheap layer, then the joint ES on the horizon or the coevolution; a
             stalled swarm's escalation plans instead from its first level), with one set-up
-            schedule; each stage's parameters at their declared defaults
+            schedule; each stage's parameters at their declared defaults unless the
+            `[planner]` table sets them (`eospp.planners.keys`; the escalation's are not
+            keys yet)
 
 The fallback (the safety stage) and the command contract are the planner's, the same for
 every preset.
@@ -20,6 +22,7 @@ from eospp.optimizers.budget import Budget
 from eospp.planners.eospp import EOSPPPlanner, warm_up
 from eospp.planners.fast import FastPlanner
 from eospp.planners.guided import GuidedPlanner, GuidedStages
+from eospp.planners.keys import stage
 from eospp.planners.settings import PlannerSettings, Preset
 from eospp.planners.stages.assign import Assign
 from eospp.planners.stages.escalate import Escalation
@@ -36,6 +39,8 @@ def eospp_planner(settings: PlannerSettings, budget: Budget, rng: np.random.Gene
         return FastPlanner(settings, budget, rng)
     if settings.preset == Preset.GUIDED:
         return GuidedPlanner(settings, budget, rng, GuidedStages(
-            settings, budget, rng, assigner=Assign(), guidance=Guidance(),
-            escapes=Escapes(), search=Search(), escalation=Escalation()))
+            settings, budget, rng, assigner=stage(Assign, settings),
+            guidance=stage(Guidance, settings), escapes=stage(Escapes, settings),
+            search=stage(Search, settings),
+            escalation=Escalation()))
     return EOSPPPlanner(settings, budget, rng)

@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
 from eospp import kernels, portable
@@ -184,9 +186,9 @@ class StepProblem:
         tau: float,
         d_uav: float,
         bounds: np.ndarray,
-        obstacle_centers: np.ndarray | None = None,
-        obstacle_radii: np.ndarray | None = None,
-        obstacle_velocities: np.ndarray | None = None,
+        obstacle_centers: ArrayLike | None = None,
+        obstacle_radii: ArrayLike | None = None,
+        obstacle_velocities: ArrayLike | None = None,
         obstacle_clearance: np.ndarray | float = 1.0,
         collision_check: CollisionCheck | str = CollisionCheck.SWEPT,
         penalty_weight: float = 1.0,
@@ -198,9 +200,9 @@ class StepProblem:
         speed_table: np.ndarray | None = None,
         uav_radii: np.ndarray | None = None,
         separation_margin: float = 0.0,
-        cylinder_centers: np.ndarray | None = None,
-        cylinder_radii: np.ndarray | None = None,
-        cylinder_z: np.ndarray | None = None,
+        cylinder_centers: ArrayLike | None = None,
+        cylinder_radii: ArrayLike | None = None,
+        cylinder_z: ArrayLike | None = None,
         cylinder_clearance: float = 1.0,
         cylinder_velocity: np.ndarray | None = None,
         max_vertical_speed: float | np.ndarray | None = None,
@@ -314,7 +316,7 @@ class StepProblem:
             speed_table=speed_table,
             uav_radii=uav_radii,
             separation_margin=float(separation_margin),
-            **({} if dim == 2 else dict(
+            **({} if dim == 2 else dict[str, Any](
                 cylinder_centers=cyl[0], cylinder_radii=cyl[1], cylinder_z=cyl[2],
                 cylinder_clearance=float(cylinder_clearance),
                 cylinder_velocity=None if cylinder_velocity is None
@@ -445,6 +447,7 @@ class StepProblem:
         if self.dynamics is not None:
             return self._braking_terms(levels, headings, weight)
         k = self._cache
+        assert isinstance(k, StepConstants)  # 3D returned above
         out = np.empty((3, len(levels)))
         kernels.step_terms(
             np.ascontiguousarray(levels, dtype=np.int64),
@@ -514,6 +517,7 @@ class StepProblem:
         step). Penalty: the warning term over the step, as without dynamics.
         """
         k, dyn, tau = self._cache, self.dynamics, self.tau
+        assert isinstance(k, StepConstants)  # 2D only
         assert dyn is not None
         levels = np.asarray(levels, dtype=np.int64)
         headings = np.asarray(headings, dtype=float)
@@ -576,8 +580,8 @@ def _vertical_speeds(climb: float | np.ndarray | None, n: int) -> float | np.nda
     return np.asarray(climb, dtype=float).reshape(n)
 
 
-def _cylinders(dim: int, centers: np.ndarray | None, radii: np.ndarray | None,
-               z: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _cylinders(dim: int, centers: ArrayLike | None, radii: ArrayLike | None,
+               z: ArrayLike | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cylinders as (C, 2) axes, (C,) radii, (C, 2) [bottom, top] arrays (empty: none)."""
     c = np.zeros((0, 2)) if centers is None else np.asarray(centers, float).reshape(-1, 2)
     r = np.zeros(len(c)) if radii is None else np.asarray(radii, float).reshape(-1)
