@@ -25,6 +25,7 @@ from eospp.scenario import builtin_scenario
 from eospp.scenario.families import generate
 from eospp.scenario.reader import scenario_from_dict
 from eospp.world.loop import run, simulate
+from eospp.world.registry import make_planner
 
 LIMITS = {"tau": 0.2, "speed_levels": [0.0, 0.75, 1.5, 2.0], "d_uav": 1.5, "d_obs": 1.0}
 
@@ -230,3 +231,15 @@ def test_entering_the_sub_goal_and_reassign_levels_sets_the_escape_timers_and_th
     same = stage.entered(problem, cost, dataclasses.replace(entered, entered=False), assign,
                          escape, 10, np.random.default_rng(0))
     assert same == (assign, escape)  # only on entry
+
+
+def test_the_escalation_parameters_are_planner_keys_that_reach_the_stage():
+    scenario = scenario_from_dict({
+        "name": "keys", "workspace": {"bounds": [[0.0, 20.0], [0.0, 20.0]]},
+        "swarm": {"start": {"kind": "points", "points": [[2.0, 2.0]]},
+                  "target": {"kind": "points", "points": [[18.0, 18.0]]}},
+        "planner": {"escalate_after": 7, "escalate_level_steps": 3, "hold_margin": 0.4}})
+    planner = make_planner("eospp", scenario, np.random.default_rng(0),
+                           Budget(generations=1))
+    assert planner.stages.escalation == Escalation(stall_steps=7, level_steps=3,
+                                                   hold_margin=0.4)

@@ -111,7 +111,7 @@ class GuidedStages:
         self.guidance = guidance or stage(Guidance, settings)
         self.escapes = escapes or stage(Escapes, settings)
         self.search = search or stage(Search, settings)
-        self.escalation = escalation or Escalation()  # (not [planner] keys yet)
+        self.escalation = escalation or stage(Escalation, settings)
         self.schedule = SetupSchedule(budget, units(budget.clock()))
         self.filling = Filling()  # tight target formations: expand, then contract
         self._es: MixedIntegerES | None = None

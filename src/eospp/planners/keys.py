@@ -1,7 +1,7 @@
 """The `[planner]` table's keys, each from its one declaration (`eospp.params.param`) on the
 dataclass it sets: `PlannerSettings` (the problem's options, the preset, the horizon),
 `ESConfig` (the ES), `StepBudget` (the step budget) and the guided preset's stages
-(`Assign`, `Guidance`, `Escapes`, `Search`). The scenario reader, the command line's
+(`Assign`, `Guidance`, `Escapes`, `Escalation`, `Search`). The scenario reader, the command line's
 `NAME:KEY=VALUE` and `eospp planners show` read the keys' defaults, ranges and
 descriptions here; a new key is a `param` field on one of these classes.
 """
@@ -18,11 +18,12 @@ from eospp.optimizers.es import ESConfig
 from eospp.params import Declared, declared, param
 from eospp.planners.settings import PlannerSettings, survival_error
 from eospp.planners.stages.assign import Assign
+from eospp.planners.stages.escalate import Escalation
 from eospp.planners.stages.escape import Escapes
 from eospp.planners.stages.guide import Guidance
 from eospp.planners.stages.search import Search
 
-STAGES = (Assign, Guidance, Escapes, Search)  # the guided preset's stage parameters
+STAGES = (Assign, Guidance, Escapes, Escalation, Search)  # the guided preset's stage parameters
 _NOT_STAGES = ("ESConfig", "PlannerSettings", "StepBudget")
 S = TypeVar("S")
 

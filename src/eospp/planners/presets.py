@@ -7,8 +7,7 @@ class (`EOSPPPlanner`) runs each step, and this is the one place a preset picks 
             search (cheap layer, then the joint ES on the horizon or the coevolution; a
             stalled swarm's escalation plans instead from its first level), with one set-up
             schedule; each stage's parameters at their declared defaults unless the
-            `[planner]` table sets them (`eospp.planners.keys`; the escalation's are not
-            keys yet)
+            `[planner]` table sets them (`eospp.planners.keys`)
 
 The fallback (the safety stage) and the command contract are the planner's, the same for
 every preset.
@@ -41,6 +40,5 @@ def eospp_planner(settings: PlannerSettings, budget: Budget, rng: np.random.Gene
         return GuidedPlanner(settings, budget, rng, GuidedStages(
             settings, budget, rng, assigner=stage(Assign, settings),
             guidance=stage(Guidance, settings), escapes=stage(Escapes, settings),
-            search=stage(Search, settings),
-            escalation=Escalation()))
+            search=stage(Search, settings), escalation=stage(Escalation, settings)))
     return EOSPPPlanner(settings, budget, rng)

@@ -101,11 +101,11 @@ class Escalation:
     """The escalate stage's parameters."""
 
     stall_steps: int = param(40, 1, None, "steps without progress of the swarm's summed "
-                             "cost-to-go before it escalates")
-    level_steps: int = param(25, 1, None, "steps at one level without progress before the "
-                             "next")
-    progress: float = param(0.5, 0.0, None, "m of the summed cost-to-go below its least so "
-                            "far: less counts as no progress")
+                             "cost-to-go before it escalates", key="escalate_after")
+    level_steps: int = param(25, 1, None, "steps at one escalation level without progress "
+                             "before the next", key="escalate_level_steps")
+    progress: float = param(0.5, 0.0, None, "m of the swarm's summed cost-to-go below its "
+                            "least: less counts as no progress", key="escalate_progress")
     sequential_up_to: int = param(64, 0, None, "UAVs: the sequential level up to here")
     hold_margin: float = param(0.2, 0.0, None, "m, on top of d_uav: the discs round held "
                                "UAVs in the mover's field at the sequential level")
