@@ -44,6 +44,7 @@ from eospp.scenario.model import (
     UAVClass,
     Waypoint,
     Wind,
+    show_dynamics,
 )
 from eospp.scenario.rules import MAX_UAVS, check_geometry, estimated_memory_mb
 from eospp.scenario.table import (
@@ -244,10 +245,17 @@ def _waypoint(t: Table, dims: int = 2) -> Waypoint:
     return Waypoint(formation=formation, hold=hold, colors=colors)
 
 
-def _dynamics(t: Table) -> Dynamics:
+def _dynamics(t: Table, dims: int) -> Dynamics:
     turn = t.number("max_turn_rate", positive=True) if t.has("max_turn_rate") else None
+    vertical = None
+    if t.has("max_vertical_acceleration"):
+        if dims != 3:
+            raise ScenarioError(f"{t._field('max_vertical_acceleration')}: only in a 3D "
+                                "workspace (a 2D UAV does not climb)")
+        vertical = t.number("max_vertical_acceleration", positive=True)
     return Dynamics(max_acceleration=t.number("max_acceleration", positive=True,
-                                              required=True), max_turn_rate=turn)
+                                              required=True), max_turn_rate=turn,
+                    max_vertical_acceleration=vertical)
 
 
 def _plant(t: Table) -> PlantSettings:
@@ -443,10 +451,12 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
         "swarm", lambda t: _swarm(t, dims),
         (d.start, d.target, d.assignment, d.classes, d.waypoints))
     limits = top.optional("limits", lambda t: _limits(t, dims), d.limits)
-    dynamics = top.optional("dynamics", _dynamics, None)
+    dynamics = top.optional("dynamics", lambda t: _dynamics(t, dims), None)
     if dynamics is not None:
         limits = replace(limits, dynamics=dynamics)
     show = top.optional("show", lambda t: _show(t, dims), None)
+    if dynamics is None and (from_show := show_dynamics(show, limits)) is not None:
+        limits = replace(limits, dynamics=from_show)
     plant = top.optional("plant", _plant, d.plant)
     if show is not None and show.altitude is not None:
         given = isinstance(data.get("plant"), dict) and "altitude" in data["plant"]

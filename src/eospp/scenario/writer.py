@@ -91,6 +91,8 @@ def scenario_tables(s: Scenario) -> dict[str, Any]:
         tables["dynamics"] = {"max_acceleration": getattr(dyn, "max_acceleration", dyn)}
         if getattr(dyn, "max_turn_rate", None) is not None:
             tables["dynamics"]["max_turn_rate"] = dyn.max_turn_rate
+        if getattr(dyn, "max_vertical_acceleration", None) is not None:
+            tables["dynamics"]["max_vertical_acceleration"] = dyn.max_vertical_acceleration
     if s.random_obstacles is not None:
         r = s.random_obstacles
         tables["random_obstacles"] = {"count": r.count, "radius": r.radius,
