@@ -3,8 +3,9 @@ class (`EOSPPPlanner`) runs each step, and this is the one place a preset picks 
 
     paper   PaperStages: the world's assignment, the mixed-integer ES on the step problem
     fast    FastStages: as paper, the coevolution warm-started from the last step
-    guided  GuidedStages: assign (swaps) → fill → guide → escape → seed → search (cheap
-            layer, then the joint ES on the horizon or the coevolution), with one set-up
+    guided  GuidedStages: assign (swaps) → fill → guide → escape → escalate → seed →
+            search (cheap layer, then the joint ES on the horizon or the coevolution; a
+            stalled swarm's escalation plans instead from its first level), with one set-up
             schedule; each stage's parameters at their declared defaults unless the
             `[planner]` table sets them (`eospp.planners.keys`)
 
@@ -23,6 +24,7 @@ from eospp.planners.guided import GuidedPlanner, GuidedStages
 from eospp.planners.keys import stage
 from eospp.planners.settings import PlannerSettings, Preset
 from eospp.planners.stages.assign import Assign
+from eospp.planners.stages.escalate import Escalation
 from eospp.planners.stages.escape import Escapes
 from eospp.planners.stages.guide import Guidance
 from eospp.planners.stages.search import Search
@@ -38,5 +40,5 @@ def eospp_planner(settings: PlannerSettings, budget: Budget, rng: np.random.Gene
         return GuidedPlanner(settings, budget, rng, GuidedStages(
             settings, budget, rng, assigner=stage(Assign, settings),
             guidance=stage(Guidance, settings), escapes=stage(Escapes, settings),
-            search=stage(Search, settings)))
+            search=stage(Search, settings), escalation=stage(Escalation, settings)))
     return EOSPPPlanner(settings, budget, rng)
