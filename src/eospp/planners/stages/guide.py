@@ -24,7 +24,8 @@ candidates and seeds the search; the hard constraints are the step problem's, bu
 every step from the observation. A stale or missing field can make a step slower, never
 unsafe.
 
-In 3D the field is 2D, on the buildings' footprints (`anchors_3d`).
+In 3D the field is 2D, on the buildings' footprints (`anchors_3d`); a UAV flies over the
+buildings on its straight way instead where that is sooner (`eospp.planners.stages.climb`).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from eospp import portable
 from eospp.optimizers.budget import Deadline
 from eospp.planners.params import check, param
 from eospp.planners.schedule import SetupSchedule
+from eospp.planners.stages.climb import over_anchors, over_or_around
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.horizon import Guide
 from eospp.problem.step import StepProblem
@@ -50,11 +52,13 @@ VISIBLE = 1e-6  # m: a cost-to-go within this of the straight distance means "in
 @dataclass(frozen=True)
 class GuideState:
     """The guide stage's cache, carried from step to step: `field`, the guidance field in
-    use (2D: the step's targets and static obstacles; 3D: the buildings' footprints), and
-    `pending`, a planning field whose targets are being solved over steps (None: none)."""
+    use (2D: the step's targets and static obstacles; 3D: the buildings' footprints),
+    `pending`, a planning field whose targets are being solved over steps (None: none),
+    and in 3D `over`, (N,) bool, the UAVs flying over buildings (None: none yet)."""
 
     field: GuidanceField | None = None
     pending: GuidanceField | None = None
+    over: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -220,8 +224,10 @@ class Guidance:
         itself when no building stands between; else a point `anchor_ahead` along the
         first leg of the horizontal path around the buildings (a 2D `GuidanceField` of the
         cylinders' footprints, radius plus clearance, rebuilt only when the targets
-        change), at the height the straight climb or descent to the target reaches there.
-        Conservative: it routes around a building even where the UAV could fly over it."""
+        change), at the height the straight climb or descent to the target reaches there;
+        or, where flying over the buildings on the straight line is sooner, a point
+        `anchor_ahead` along that line at their crossing height, the cost-to-go then the
+        top speed times the time of the way flown (`eospp.planners.stages.climb`)."""
         targets = problem.targets
         centers = problem.cylinder_centers
         straight_3d = np.linalg.norm(targets - problem.positions, axis=1)
@@ -254,8 +260,18 @@ class Guidance:
         anchors = np.column_stack([pos[:, :2] + ahead[:, None] * np.column_stack(
             [portable.cos(heading), portable.sin(heading)]),
             pos[:, 2] + rise * (targets[:, 2] - pos[:, 2])])
+        anchors = np.where(around[:, None], anchors, targets)
+        rows = np.flatnonzero(around)  # or over, where that is sooner
+        was = state.over if state.over is not None and len(state.over) == problem.size \
+            else np.zeros(problem.size, dtype=bool)
+        climb = over_or_around(problem, rows, cost[rows], 0.5 * problem.delta, was[rows])
         cost = np.where(around, np.hypot(cost, targets[:, 2] - pos[:, 2]), straight_3d)
-        return np.where(around[:, None], anchors, targets), cost, state
+        able = np.isfinite(climb.cost)
+        cost[climb.rows[able]] = climb.cost[able]
+        anchors[climb.rows[climb.over]] = over_anchors(problem, climb, self.anchor_ahead)
+        over = np.zeros(problem.size, dtype=bool)
+        over[climb.rows[climb.over]] = True
+        return anchors, cost, dataclasses.replace(state, over=over)
 
 
 def target_index(held: np.ndarray, targets: np.ndarray) -> np.ndarray | None:
