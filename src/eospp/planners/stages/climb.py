@@ -15,8 +15,8 @@ such buildings, two lower-bound-like times are compared, and the sooner is flown
 A UAV that flies over keeps flying over while it can (`committed`): the climb it made is
 spent, and at the face of a wall of buildings it is inside a footprint's inflated disc,
 where the field's value leads out across the disc (a descent aid, charged twice, not a
-path): measured on wall-over, that value undercut the climb at the face and the swarm
-turned back down. A UAV's cost-to-go is then s times the time of the way it flies (m).
+path) and would undercut the climb, turning the UAV back down at the face. The cost-to-go
+of a UAV that could fly over is s times the time of the way it flies (m), round or over.
 Along that way it does not rise: flying over, the buildings the straight line crosses only
 drop out (the line to a fixed target from a point moving along it is a part of it), so h
 does not grow, and a step along the line or up towards h shortens L or V; flying round,
