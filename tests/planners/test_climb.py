@@ -118,3 +118,30 @@ def test_the_cost_to_go_flying_over_drops_along_the_way() -> None:
         assert state.over is not None
         costs.append(cost[0])
     assert np.all(np.diff(costs) < 0.0), np.diff(costs).max()
+
+
+def test_a_uav_that_flies_over_keeps_flying_over_at_the_face_of_the_wall() -> None:
+    # The wall-over family's wall (21.4 m under a 35 m ceiling, a slot at one side): from
+    # the start the climb is sooner than the way round through the slot; at the face the
+    # UAV is inside a footprint's inflated disc, where the field's value leads out across
+    # the disc and, taken afresh, would turn it round; having chosen over, it goes on.
+    walls = [[x, 30.0] for x in np.arange(3.0, 60.0, 5.7)]
+
+    def seen(p):
+        return Observation(step=0, positions=np.array([p]), targets=np.array([[30.0, 52.0,
+                                                                               6.0]]),
+                           obstacle_centers=np.zeros((0, 3)), obstacle_radii=np.zeros(0),
+                           obstacle_velocities=np.zeros((0, 3)), obstacle_clearance=1.0,
+                           limits=LIMITS, bounds=[[0.0, 60.0], [0.0, 60.0], [0.0, 35.0]],
+                           velocities=np.zeros((1, 3)), cylinder_centers=walls,
+                           cylinder_radii=[3.0] * len(walls),
+                           cylinder_z=[[0.0, 21.429]] * len(walls))
+
+    crossing = 21.429 + CROSSING
+    start, _, state = anchors(seen([30.0, 8.0, 6.0]))
+    assert state.over is not None and state.over[0] and start[0, 2] == crossing
+    face = [30.0, 26.4, 14.0]
+    _, _, fresh = anchors(seen(face))
+    assert fresh.over is not None and not fresh.over[0]  # why the choice sticks
+    kept, _, state = anchors(seen(face), state)
+    assert state.over is not None and state.over[0] and kept[0, 2] == crossing
