@@ -69,9 +69,11 @@ from eospp.optimizers.result import OptimizeResult
 from eospp.planners.calibration import units
 from eospp.planners.eospp import EOSPPPlanner, warm_up
 from eospp.planners.filling import Filling
+from eospp.planners.keys import stage
 from eospp.planners.schedule import SetupSchedule
 from eospp.planners.settings import PlannerSettings
 from eospp.planners.stages.assign import Assign, AssignState, world_assignment
+from eospp.planners.stages.brake3d import braking_joint_3d
 from eospp.planners.stages.escape import Escapes, EscapeState
 from eospp.planners.stages.guide import Guidance, GuideState
 from eospp.planners.stages.search import Search, SearchState, cheap_layer
@@ -102,10 +104,11 @@ class GuidedStages:
         self.settings = settings
         self.budget = budget
         self.rng = rng
-        self.assigner = assigner or Assign()
-        self.guidance = guidance or Guidance()
-        self.escapes = escapes or Escapes()
-        self.search = search or Search()
+        # a stage not handed in: its parameters as the [planner] table sets them
+        self.assigner = assigner or stage(Assign, settings)
+        self.guidance = guidance or stage(Guidance, settings)
+        self.escapes = escapes or stage(Escapes, settings)
+        self.search = search or stage(Search, settings)
         self.schedule = SetupSchedule(budget, units(budget.clock()))
         self.filling = Filling()  # tight target formations: expand, then contract
         self._es: MixedIntegerES | None = None
@@ -255,6 +258,9 @@ class GuidedStages:
                             elevation)
         if deadline.passed():
             return cheap
+        if aimed.dynamics is not None:  # the coevolution's terms are eq. (1)'s
+            return braking_joint_3d(MixedIntegerES(self.settings.es, n_levels=len(
+                aimed.speed_levels)), aimed, cheap, self.budget, self.rng, deadline)
         # (no right of way in 3D yet)
         return self.search.coevolve(self._coevolution, aimed, self.search_state, self.budget,
                                     self.rng, deadline, cost, cheap)

@@ -256,7 +256,8 @@ class World:
             self._observation = _observe(self.instance, step, self.positions, self.active,
                                          self.assignment, self.instance.obstacles_at(step),
                                          self.rng, self.limits, self.flown,
-                                         reassign=self._planner_assigns,
+                                         reassign=self._planner_assigns
+                                         and not self.instance.leg_fixed(self.leg),
                                          holding=self.holding,
                                          settle=self._settles())
         return self._observation
@@ -283,12 +284,12 @@ class World:
         radii, cyl = instance.obstacle_radii, self.cylinders
         horizon = 2.0 * (lim.d_uav if self._radii is None
                          else float(required_separation(*(2 * [self._radii.max()]))))
-        classes = {"uav_radii": self._radii, "unit": lim.d_uav}
+        classes: dict[str, Any] = {"uav_radii": self._radii, "unit": lim.d_uav}
         separation, gap = _checks(pos, new_pos, motion.path, centers, new_centers, radii,
                                   horizon, cyl, **classes)
         sep = float(separation.min(initial=np.inf))
         if gap is not None:
-            cu, co = np.unravel_index(int(np.argmin(gap)), gap.shape)
+            cu, co = map(int, np.unravel_index(int(np.argmin(gap)), gap.shape))
             clear, clearance = float(gap[cu, co]), gap.min(axis=1)
         else:
             clear, cu, co, clearance = float("inf"), -1, -1, np.full(n, np.inf)
@@ -355,6 +356,7 @@ class World:
     def _check_speeds(self, plan: Plan) -> None:
         """A mixed swarm: every commanded speed within its UAV's top speed and, in 3D, every
         vertical speed within its class's max_vertical_speed (ValueError)."""
+        assert self._top_speed is not None  # a mixed swarm only
         top = self._top_speed[self.active]
         speeds = np.asarray(plan.speeds, dtype=float)
         if speeds.shape != top.shape:
@@ -423,6 +425,9 @@ class World:
             raise ValueError("plan.assignment: this world takes no planner's assignment "
                              "(the scenario's [swarm] assignment is "
                              f"{str(self.instance.scenario.assignment)!r})")
+        if self.instance.leg_fixed(self.leg):
+            raise ValueError("plan.assignment: the landing back on the homes is flown by "
+                             "index (each drone to the home it took off from), not assigned")
         if (order.shape != flying.shape or not np.issubdtype(order.dtype, np.integer)
                 or not np.array_equal(np.sort(order), np.arange(len(flying)))):
             raise ValueError(f"plan.assignment: must be a permutation of 0..{len(flying) - 1}"
@@ -436,7 +441,7 @@ class World:
         planner's own rule (the model's Hungarian unless it has one)."""
         rule = self.instance.scenario.assignment
         first = self.instance.leg_starts[self.leg]  # the leg's rows of the target points
-        if rule == AssignmentRule.FIXED:
+        if rule == AssignmentRule.FIXED or self.instance.leg_fixed(self.leg):
             return first + np.flatnonzero(active)
         targets = self.instance.leg_targets(self.leg)
         if self._top_speed is not None:  # a mixed swarm: time at each UAV's top speed
@@ -510,7 +515,7 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
     sc = instance.scenario
     lim, (n, d) = sc.limits, instance.start.shape
     outcome = outcome or world.outcome or Outcome.INTERRUPTED
-    shapes = {"levels": (n,), "headings": (n,), "wind": (d,)}
+    shapes: dict[str, tuple[int, ...]] = {"levels": (n,), "headings": (n,), "wind": (d,)}
     if d == 3:
         shapes["elevations"] = (n,)
         by_dimension: dict[str, Any] = {"cylinder_centers": instance.cylinder_centers,
