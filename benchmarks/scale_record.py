@@ -19,12 +19,15 @@ each part's seconds per step (set-up and metrics: per run) and its growth expone
 of log time against log N (least squares over the sizes run, and over those from
 FIT_FROM = 2,000 on): 1 is linear, 2 quadratic. The
 parts: `reassign` (the planner's assignment re-solve and swaps), `problem` (the step problem,
-its pair list), `filling`, `guide` (guidance fields and anchors), `give_way` (the cheap
+its pair list), `straight` (the straight stage: which UAVs fly provable straight lines;
+"searched UAVs a step" is the mean of the others, the JSON's `straight_uavs` each step's
+count), `filling`, `guide` (guidance fields and anchors), `give_way` (the cheap
 layer's conflicts), `coevolution` (the search), `world` (the executed-motion checks), and
 `metrics` with its `bounds` (the lower bounds). --profile DIR writes a cProfile of each
 size's run there (`python -m pstats DIR/N.prof`). --straight flies nothing: it counts the
 UAVs whose synchronised straight lines after CAPT's assignment conflict (the ones a
-straight-line layer would leave to the search, `eospp.problem.straight`) and times it.
+straight stage leaves to the search at its first step, `eospp.problem.straight`) and times
+it.
 """
 
 from __future__ import annotations
@@ -38,8 +41,8 @@ import sys
 import time
 from pathlib import Path
 
-PARTS = ("setup", "reassign", "problem", "filling", "guide", "give_way", "coevolution",
-         "world", "metrics", "bounds")
+PARTS = ("setup", "reassign", "problem", "straight", "filling", "guide", "give_way",
+         "coevolution", "world", "metrics", "bounds")
 PER_RUN = ("setup", "metrics", "bounds")  # the other parts are per step
 FIT_FROM = 2000  # UAVs: the second exponent fits only the sizes from here
 
@@ -98,6 +101,7 @@ def child(n: int, kind: str, max_steps: int, profile: str | None) -> dict:
     from eospp.optimizers import coevolution
     from eospp.planners import eospp as eospp_planner
     from eospp.planners import fallback, filling, guided
+    from eospp.planners.stages import straight
     from eospp.results import metrics
     from eospp.world import loop
 
@@ -119,6 +123,15 @@ def child(n: int, kind: str, max_steps: int, profile: str | None) -> dict:
     timed(guided.GuidedPlanner, "reassign", "reassign")
     timed(eospp_planner.EOSPPPlanner, "problem", "problem")
     timed(filling.Filling, "step", "filling")
+    timed(straight.Straight, "step", "straight")
+    flying: list[int] = []  # each step's straight-liners
+    split = straight.Straight.step
+
+    def counted(self, problem, state, drift):
+        lines, state = split(self, problem, state, drift)
+        flying.append(0 if lines is None else lines.count)
+        return lines, state
+    straight.Straight.step = counted
     timed(guided.GuidedPlanner, "guide", "guide")
     timed(fallback, "give_way", "give_way")
     timed(coevolution.CoevolutionOptimizer, "minimize", "coevolution")
@@ -149,6 +162,8 @@ def child(n: int, kind: str, max_steps: int, profile: str | None) -> dict:
             "makespan_lower_bound": m.makespan_lower_bound, "home": home,
             "safety_violations": m.safety_violations,
             "generations": float(np.mean(result.generations)) if result.steps else 0.0,
+            "straight_uavs": flying, "searched_uavs_mean": float(
+                n - np.mean(flying)) if flying else float(n),
             "setup_s": spent["setup"], "plan_ms_p50": float(np.percentile(plan, 50)),
             "plan_ms_p99": float(np.percentile(plan, 99)), "plan_ms_max": float(plan.max()),
             "plan_s": float(plan.sum() / 1000.0), "total_s": total,
@@ -170,12 +185,14 @@ def growth(rows: list[dict], key) -> float | None:
 
 def table(rows: list[dict]) -> str:
     out = ["| N | outcome | steps / makespan bound | home | violations | generations a step "
-           "| set-up (s) | plan p50 / p99 / max (ms) | total offline wall (s) | peak RSS (MB) |",
-           "|---" * 10 + "|"]
+           "| searched UAVs a step | set-up (s) | plan p50 / p99 / max (ms) "
+           "| total offline wall (s) | peak RSS (MB) |", "|---" * 11 + "|"]
     for r in rows:
+        searched = r.get("searched_uavs_mean")
         out.append(f"| {r['n']:,} | {r['outcome']} | {r['steps']} / "
                    f"{r['makespan_lower_bound']} | {100 * r['home']:.0f} % | "
                    f"{r['safety_violations']} | {r['generations']:.1f} | "
+                   f"{'–' if searched is None else f'{searched:,.0f}'} | "
                    f"{r['setup_s']:.1f} | {r['plan_ms_p50']:,.0f} / {r['plan_ms_p99']:,.0f} / "
                    f"{r['plan_ms_max']:,.0f} | {r['total_s']:,.1f} | {r['peak_rss_mb']:,.0f} |")
     upper = [r for r in rows if r["n"] >= FIT_FROM]
@@ -190,8 +207,8 @@ def table(rows: list[dict]) -> str:
         unit = "s a run" if p in PER_RUN else "ms a step"
         scale = 1.0 if p in PER_RUN else 1000.0
         out.append(f"| {p} ({unit}) | " + " | ".join(
-            f"{scale * r['parts'][p]:,.{2 if p in PER_RUN else 0}f}" for r in rows)
-            + f" | {exponents(lambda r, p=p: r['parts'][p])} |")
+            f"{scale * r['parts'].get(p, 0.0):,.{2 if p in PER_RUN else 0}f}" for r in rows)
+            + f" | {exponents(lambda r, p=p: r['parts'].get(p, 0.0))} |")
     for label, key in (("plan p50 (ms a step)", lambda r: r["plan_ms_p50"]),
                        ("peak RSS (MB)", lambda r: r["peak_rss_mb"])):
         out.append(f"| {label} | " + " | ".join(f"{key(r):,.0f}" for r in rows)

@@ -26,6 +26,8 @@ class OptimizeResult:
     message: str  # which budget limit stopped it
     state: Any = None
     elevations: np.ndarray | None = None  # (N,) float, rad, 3D only: best-so-far elevations
+    speeds: np.ndarray | None = None  # (N,) float, m/s, continuous speeds commanded instead
+    # of the levels' (a stage's set lines, `planners.stages.straight`; None: the levels')
 
     @property
     def feasible(self) -> bool:

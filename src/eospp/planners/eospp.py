@@ -285,7 +285,9 @@ class EOSPPPlanner:
         if problem.dimension == 3 and elevations is None:
             elevations = np.zeros(problem.size)
         feasible, message, evaluations = result.feasible, result.message or "", result.nfev
+        speeds = result.speeds  # continuous speeds the stages set (None: the levels')
         if not feasible and self.settings.fallback:
+            speeds = None
             fallback_started = deadline.clock()
             judged = problem if drift is None else self.problem(observation, drift, max_pairs)
             fb = safe.choose(judged, levels, headings, deadline, elevations)
@@ -304,7 +306,7 @@ class EOSPPPlanner:
         plan = Plan(
             levels=levels,
             headings=headings,
-            speeds=problem.speeds(levels),
+            speeds=problem.speeds(levels) if speeds is None else speeds,
             feasible=bool(feasible),
             generations=result.nit,
             evaluations=evaluations,

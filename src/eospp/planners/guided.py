@@ -7,6 +7,10 @@ with its state passed in and returned (`eospp.planners.stages`):
 
     assign   (stages/assign.py)  who flies to which target: re-solve a new target set on
                                  guidance distances, swaps every step     -> AssignState
+    straight (stages/straight.py) from 100 UAVs: who flies a provably separated
+                                 synchronised straight line; the stages below plan only
+                                 the rest, the straight-liners nearby their moving
+                                 obstacles (`search_rest`)                -> StraightState
     fill     (filling.py)        tight target formations: expand, then contract
     guide    (stages/guide.py)   the guidance field (cached, shared with the assignment's),
                                  cost-to-go, headings, anchors, the roundabout rule
@@ -75,6 +79,7 @@ from eospp.planners.stages.escape import Escapes, EscapeState
 from eospp.planners.stages.guide import Guidance, GuideState
 from eospp.planners.stages.search import Search, SearchState, cheap_layer
 from eospp.planners.stages.seed import level_table, obvious_candidates, paced_levels, seeded
+from eospp.planners.stages.straight import Lines, Straight, StraightState
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.horizon import Guide, HorizonProblem
 from eospp.problem.step import StepProblem
@@ -97,7 +102,8 @@ class GuidedStages:
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
                  assigner: Assign | None = None, guidance: Guidance | None = None,
-                 escapes: Escapes | None = None, search: Search | None = None):
+                 escapes: Escapes | None = None, search: Search | None = None,
+                 straight: Straight | None = None):
         self.settings = settings
         self.budget = budget
         self.rng = rng
@@ -105,6 +111,7 @@ class GuidedStages:
         self.guidance = guidance or Guidance()
         self.escapes = escapes or Escapes()
         self.search = search or Search()
+        self.straight = straight or Straight()
         self.schedule = SetupSchedule(budget, units(budget.clock()))
         self.filling = Filling()  # tight target formations: expand, then contract
         self._es: MixedIntegerES | None = None
@@ -114,6 +121,8 @@ class GuidedStages:
         self.guide_state = GuideState()
         self.escape_state = EscapeState()
         self.search_state = SearchState()
+        self.straight_state = StraightState()
+        self.lines: Lines | None = None  # this step's straight-liners (None: stood down)
         self._last_result: OptimizeResult | None = None  # the last step's optimiser result
         self.step_frame = StepFrame()  # this step's drift, set by `frame`
 
@@ -137,6 +146,7 @@ class GuidedStages:
             _, _, self.guide_state = self.guidance.anchors_3d(problem(), self.guide_state)
 
     def begin(self, deadline: Deadline) -> None:
+        self.lines = None
         self.schedule.marks = {}
         self.schedule.mark("planned", deadline)
 
@@ -184,6 +194,19 @@ class GuidedStages:
         return guide, cost, heading
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        """The straight stage, then the other stages on the UAVs it leaves to the search
+        (`search_rest`)."""
+        self.lines, self.straight_state = self.straight.step(problem, self.straight_state,
+                                                             self.step_frame.drift)
+        if self.lines is None:
+            return self.search_rest(problem, deadline)
+        searched = self.lines.searched(problem) if len(self.lines.rest) else None
+        return self.lines.merged(problem, None if searched is None
+                                 else self.search_rest(searched, deadline))
+
+    def search_rest(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        """Fill, guide, escape, seed and search on `problem` (the UAVs left to the
+        search, with the straight-liners as moving obstacles)."""
         if problem.dimension == 3:  # see `_optimize_3d`
             return self._optimize_3d(problem, deadline)
         self.schedule.mark("optimize", deadline)
@@ -261,6 +284,10 @@ class GuidedStages:
     def commanded(self, result: OptimizeResult | None, levels: np.ndarray,
                   headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
         self._last_result = result
+        if self.lines is not None:  # the search's state is of the UAVs it planned
+            rest = self.lines.rest
+            levels, headings = levels[rest], headings[rest]
+            elevations = None if elevations is None else elevations[rest]
         self.search_state = Search.commanded(self.search_state, result, levels, headings,
                                              elevations, self.step_frame.lengths,
                                              self.step_frame.shift)
