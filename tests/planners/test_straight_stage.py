@@ -22,6 +22,7 @@ from eospp.world.loop import run
 
 CASES = settings(max_examples=8, derandomize=True, deadline=None, database=None,
                  suppress_health_check=[HealthCheck.function_scoped_fixture])
+SIDE = 40.0  # m, the workspace square's or cube's side
 LEVELS = [0.0, 0.75, 1.5, 2.0]  # m/s
 
 
@@ -54,12 +55,13 @@ def _spread(rng: np.random.Generator, n: int, side: float, dims: int, spacing: f
     return (offset + spacing * (cells + 0.5 + rng.uniform(-0.25, 0.25, cells.shape))).tolist()
 
 
-def _random_scenario(seed: int, n: int, dims: int, obstacles: int, moving: bool):
-    """n UAVs from jittered grid points to others in random order, with up to `obstacles`
-    discs or spheres (moving at random velocities when `moving`; in 3D one of them a
-    building)."""
+def _random_scenario(seed: int, n: int, dims: int, obstacles: int, moving: bool,
+                     assignment: str = "auto"):
+    """n UAVs from jittered grid points to others in random order (`assignment` "fixed":
+    UAV i to point i, many ways crossing), with up to `obstacles` discs or spheres (moving
+    at random velocities when `moving`; in 3D one of them a building)."""
     rng = np.random.default_rng(seed)
-    side = 60.0
+    side = SIDE
     start = _spread(rng, n, side, dims, 3.2)
     goal = _spread(rng, n, side, dims, 3.6)
     obs = []
@@ -79,10 +81,10 @@ def _random_scenario(seed: int, n: int, dims: int, obstacles: int, moving: bool)
     data = {
         "name": f"random-{seed}", "workspace": {"bounds": [[0.0, side]] * dims},
         "swarm": {"start": {"kind": "points", "points": start},
-                  "target": {"kind": "points", "points": goal}},
+                  "target": {"kind": "points", "points": goal}, "assignment": assignment},
         "limits": {"tau": 0.2, "speed_levels": LEVELS, "d_uav": 1.5, "d_obs": 1.0,
                    **({"max_vertical_speed": 1.0} if dims == 3 else {})},
-        "run": {"max_steps": 60, "arrival_tolerance": 0.25, "collision_distance": 0.5},
+        "run": {"max_steps": 40, "arrival_tolerance": 0.25, "collision_distance": 0.5},
     }
     if obs:
         data["obstacles"] = obs
@@ -90,12 +92,16 @@ def _random_scenario(seed: int, n: int, dims: int, obstacles: int, moving: bool)
 
 
 @CASES
-@given(seed=st.integers(0, 2**32 - 1), n=st.integers(8, 40), dims=st.sampled_from([2, 3]),
-       obstacles=st.integers(0, 3), moving=st.booleans())
-def test_random_runs_with_straight_lines_keep_the_swept_separation(every_size, seed, n,
-                                                                   dims, obstacles, moving):
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(8, 50), dims=st.sampled_from([2, 3]),
+       obstacles=st.integers(0, 3), moving=st.booleans(),
+       assignment=st.sampled_from(["auto", "fixed"]))
+def test_random_runs_with_straight_lines_keep_the_swept_separation(
+        every_size, seed, n, dims, obstacles, moving, assignment):
+    """Flown by the world, straight-liners and searched UAVs among them keep d_uav and
+    the clearances at every step, by the world's swept checks (with the straight-liners
+    not held as obstacles of the searched problem, "fixed" instances break it)."""
     every_size.clear()
-    scenario = _random_scenario(seed, n, dims, obstacles, moving)
+    scenario = _random_scenario(seed, n, dims, obstacles, moving, assignment)
     r = run(scenario, "eospp", seed=0, budget=Budget(generations=2))
     d = scenario.limits.d_uav
     assert np.nanmin(r.min_separation) >= d - 1e-6
@@ -158,10 +164,10 @@ def test_a_line_through_a_searched_uav_leaves_it_to_the_search():
     # UAVs 0 and 1 head on (searched); UAV 2's line passes 1 m from UAV 0's position
     start = [[0.0, 0.0], [6.0, 0.0], [-3.0, 1.0]]
     goal = [[6.0, 0.0], [0.0, 0.0], [-2.9, 1.0]]
-    lines, _ = Straight(from_size=2).step(_problem(start, goal), StraightState(), None)
+    lines, _ = Straight(from_size=2, ring=0.0).step(_problem(start, goal), StraightState(), None)
     assert lines.flying.tolist() == [False, False, True]  # 2 stops 2.9 m short of 0
     goal[2] = [3.0, 1.0]
-    lines, _ = Straight(from_size=2).step(_problem(start, goal), StraightState(), None)
+    lines, _ = Straight(from_size=2, ring=0.0).step(_problem(start, goal), StraightState(), None)
     assert not lines.flying.any()
 
 
@@ -169,7 +175,7 @@ def test_the_searched_problem_holds_the_nearby_straight_liners_as_moving_obstacl
     start = [[0.0, 0.0], [6.0, 0.0], [0.0, 3.0], [0.0, 40.0]]
     goal = [[6.0, 0.0], [0.0, 0.0], [6.0, 3.0], [6.0, 40.0]]
     problem = _problem(start, goal)
-    lines, _ = Straight(from_size=2).step(problem, StraightState(), None)
+    lines, _ = Straight(from_size=2, ring=0.0).step(problem, StraightState(), None)
     assert lines.rest.tolist() == [0, 1]
     sub = lines.searched(problem)
     assert sub.size == 2
@@ -177,6 +183,20 @@ def test_the_searched_problem_holds_the_nearby_straight_liners_as_moving_obstacl
     assert np.allclose(sub.obstacle_centers, [[0.0, 3.0]])
     assert np.allclose(sub.obstacle_velocities, [lines.velocity[2]])
     assert np.allclose(sub.obstacle_clearance, [1.5])
+
+
+def test_straight_liners_near_a_searched_uav_join_the_search_in_2d_only():
+    # 0 and 1 head on (searched); 2 passes 3 m off (within the pair reach, 3.3 m), 3 far
+    start = [[0.0, 0.0], [6.0, 0.0], [0.0, 3.0], [0.0, 40.0]]
+    goal = [[6.0, 0.0], [0.0, 0.0], [6.0, 3.0], [6.0, 40.0]]
+    lines, _ = Straight(from_size=2).step(_problem(start, goal), StraightState(), None)
+    assert lines.flying.tolist() == [False, False, False, True]
+    flat = np.column_stack([np.asarray(start), np.full(4, 10.0)])
+    aim = np.column_stack([np.asarray(goal), np.full(4, 10.0)])
+    problem = StepProblem.build(flat, aim, speed_levels=np.asarray(LEVELS), tau=0.2,
+                                d_uav=1.5, bounds=np.array([[-50.0, 50.0]] * 3))
+    lines, _ = Straight(from_size=2).step(problem, StraightState(), None)
+    assert lines.flying.tolist() == [False, False, True, True]
 
 
 def test_the_stage_stands_down_in_a_drift_and_below_its_size():

@@ -17,9 +17,9 @@ Every other UAV is left to the stages that follow, on the step problem of those 
 alone, in which each straight-liner within reach is a moving obstacle on its step
 (clearance d_uav). A straight-liner joins the search when it is not where its line says
 (a disturbance, a plan not flown: `tolerance`), when its target changes, when it is
-within `ring` pair reaches of a searched UAV (one ring a step, so the search spreads from
-a conflict and the UAVs around it can give way: with the ring the built-ins with
-conflicts fly as many steps as without the stage, without it up to 1.7 times as many),
+within `ring` pair reaches of a searched UAV (2D: one ring a step, so the search spreads
+from a conflict and the UAVs around it can give way; without it scale-1000-obstacles
+took 250 steps, with it 145, 146 without the stage),
 when its step would pass within d_uav of a searched UAV where that one is now (so
 hovering stays open to every searched UAV), or when a moving obstacle may come within
 reach of it this step. Every `recheck_steps` steps while a searched UAV is not home,
@@ -222,9 +222,11 @@ class Straight:
 
     def _ring(self, problem: StepProblem, flying: np.ndarray) -> np.ndarray:
         """flying (N,) bool without the straight-liners within `ring` pair reaches of a
-        searched UAV (one ring a step: the search spreads from a conflict step by step)."""
+        searched UAV (one ring a step: the search spreads from a conflict step by step).
+        2D only: the 3D search gives no right of way, so a ring there only slows the
+        straight-liners it takes in (show-1000-3d: 459 steps with it, 250 without)."""
         rest, line = np.flatnonzero(~flying), np.flatnonzero(flying)
-        if not len(rest) or not len(line) or self.ring <= 0.0:
+        if not len(rest) or not len(line) or self.ring <= 0.0 or problem.dimension == 3:
             return flying
         reach = self.ring * (problem.d_uav + problem.delta
                              + 2.0 * float(problem.speed_levels.max()) * problem.tau)
