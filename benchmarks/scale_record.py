@@ -120,7 +120,7 @@ def child(n: int, kind: str, max_steps: int, profile: str | None) -> dict:
 
     timed(loop.World, "__init__", "setup")
     timed(loop.World, "step", "world")
-    timed(guided.GuidedPlanner, "reassign", "reassign")
+    timed(guided.GuidedStages, "reassign", "reassign")
     timed(eospp_planner.EOSPPPlanner, "problem", "problem")
     timed(filling.Filling, "step", "filling")
     timed(straight.Straight, "step", "straight")
@@ -132,7 +132,7 @@ def child(n: int, kind: str, max_steps: int, profile: str | None) -> dict:
         flying.append(0 if lines is None else lines.count)
         return lines, state
     straight.Straight.step = counted
-    timed(guided.GuidedPlanner, "guide", "guide")
+    timed(guided.GuidedStages, "guide", "guide")
     timed(fallback, "give_way", "give_way")
     timed(coevolution.CoevolutionOptimizer, "minimize", "coevolution")
     timed(metrics, "lower_bounds", "bounds")
