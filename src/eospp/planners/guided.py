@@ -140,7 +140,12 @@ class GuidedStages:
         """Before the first step, untimed: in 3D among buildings, the field round their
         footprints for the observed targets (`Guidance.anchors_3d`), so the first step
         does not build it inside its deadline (100 ms at 400 buildings); a later change of
-        targets keeps its tangent graph."""
+        targets keeps its tangent graph. The straight stage's first lines, likewise."""
+        if len(observation.positions) >= self.straight.from_size:
+            built = problem()
+            if self.straight.engages(built, None):
+                self.straight_state = self.straight.lines(built, self.budget.deadline(),
+                                                          self.schedule)
         if observation.dimension == 3 and observation.cylinder_centers is not None \
                 and len(observation.cylinder_centers):
             _, _, self.guide_state = self.guidance.anchors_3d(problem(), self.guide_state)
@@ -196,8 +201,8 @@ class GuidedStages:
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """The straight stage, then the other stages on the UAVs it leaves to the search
         (`search_rest`)."""
-        self.lines, self.straight_state = self.straight.step(problem, self.straight_state,
-                                                             self.step_frame.drift)
+        self.lines, self.straight_state = self.straight.step(
+            problem, self.straight_state, self.step_frame.drift, deadline, self.schedule)
         if self.lines is None:
             return self.search_rest(problem, deadline)
         searched = self.lines.searched(problem) if len(self.lines.rest) else None

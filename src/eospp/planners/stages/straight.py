@@ -40,8 +40,10 @@ from scipy.spatial import cKDTree
 from eospp import portable
 from eospp.geometry.distance import min_distance_over_step
 from eospp.geometry.heading import wrap_heading
+from eospp.optimizers.budget import Deadline
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners.params import check, param
+from eospp.planners.schedule import SetupSchedule
 from eospp.problem.step import StepProblem
 from eospp.problem.straight import needs_search
 
@@ -159,19 +161,41 @@ class Straight:
     def __post_init__(self) -> None:
         check(self)
 
-    def step(self, problem: StepProblem, state: StraightState, drift: np.ndarray | None
+    def engages(self, problem: StepProblem, drift: np.ndarray | None) -> bool:
+        """Whether the stage flies lines in this step problem (drift: the disturbance
+        observer's, None: calm); else it stands down."""
+        return (problem.size >= max(self.from_size, 2) and drift is None
+                and problem.dynamics is None and problem.speed_table is None
+                and problem.uav_radii is None)
+
+    def step(self, problem: StepProblem, state: StraightState, drift: np.ndarray | None,
+             deadline: Deadline | None = None, schedule: SetupSchedule | None = None
              ) -> tuple[Lines | None, StraightState]:
         """This step's split of the swarm (None: the stage stands down, every UAV is
         searched) and the stage's next state. problem: the step's, on the real targets;
-        drift: the disturbance observer's (None: calm)."""
-        if (problem.size < max(self.from_size, 2) or drift is not None
-                or problem.dynamics is not None or problem.speed_table is not None
-                or problem.uav_radii is not None):
+        drift: the disturbance observer's (None: calm). Under a time limit (`deadline`,
+        the step's, and `schedule`) setting the lines (`lines` in the schedule: what it
+        took last) waits while it does not fit: a new target set's lines until they do
+        (every UAV searched meanwhile), a re-check to a later step."""
+        if not self.engages(problem, drift):
             return None, StraightState()
         pos, tgt, tau = problem.positions, problem.targets, problem.tau
         n = problem.size
-        if state.start is None or len(state.start) != n or not _same_set(state.targets, tgt):
-            state = self._set_lines(problem)
+        deadline = Deadline.never() if deadline is None else deadline
+
+        def fits() -> bool:
+            return schedule is None or schedule.fits(
+                deadline, schedule.seconds.get("lines", 0.0), schedule.floor_plan)
+
+        # a new target set; or lines set ahead (`lines`, before the first step) that the
+        # first step's assignment changed
+        new = state.start is None or len(state.start) != n or not _same_set(state.targets,
+                                                                             tgt)
+        if new or (state.elapsed == 0 and not np.array_equal(state.targets, tgt)):
+            if fits():
+                state = self.lines(problem, deadline, schedule)
+            elif new:
+                return None, StraightState()
         assert state.start is not None and state.targets is not None \
             and state.flying is not None
         # off its line (a disturbance, a plan not flown) or its target swapped: it leaves
@@ -183,8 +207,9 @@ class Straight:
         state = dataclasses.replace(state, flying=state.flying & ~left)
         assert state.flying is not None
         if state.checked >= self.recheck_steps and not state.flying.all() and not np.allclose(
-                pos[~state.flying], tgt[~state.flying], rtol=0.0, atol=self.tolerance):
-            state = self._set_lines(problem)
+                pos[~state.flying], tgt[~state.flying], rtol=0.0, atol=self.tolerance) \
+                and fits():
+            state = self.lines(problem, deadline, schedule)
             assert state.flying is not None
         # to the line's next point (position feedback: a rounding does not accumulate)
         velocity = (state.start + state.fraction(state.elapsed + 1, tau)
@@ -200,10 +225,19 @@ class Straight:
                                     checked=state.checked + 1)
         return Lines(flying, velocity, np.flatnonzero(~flying)), state
 
-    def _set_lines(self, problem: StepProblem) -> StraightState:
+    def lines(self, problem: StepProblem, deadline: Deadline | None = None,
+              schedule: SetupSchedule | None = None) -> StraightState:
         """Every UAV's line from where it is to its target, all arriving together as soon
         as the slowest can, and which of them are provably separated from each other and
-        clear (see the module docstring); the others are searched."""
+        clear (see the module docstring); the others are searched. The seconds it took
+        on the deadline's clock go to `schedule` (`lines`)."""
+        started = None if deadline is None else deadline.clock()
+        state = self._set_lines(problem)
+        if schedule is not None and deadline is not None and started is not None:
+            schedule.took("lines", deadline.clock() - started)
+        return state
+
+    def _set_lines(self, problem: StepProblem) -> StraightState:
         pos, tgt = problem.positions, problem.targets
         margin = 2.0 * self.tolerance + 1e-9 * problem.d_uav  # m: rounding on the lines
         fixed = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
