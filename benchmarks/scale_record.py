@@ -127,8 +127,8 @@ def child(n: int, kind: str, max_steps: int, profile: str | None) -> dict:
     flying: list[int] = []  # each step's straight-liners
     split = straight.Straight.step
 
-    def counted(self, problem, state, drift):
-        lines, state = split(self, problem, state, drift)
+    def counted(self, *args, **kwargs):
+        lines, state = split(self, *args, **kwargs)
         flying.append(0 if lines is None else lines.count)
         return lines, state
     straight.Straight.step = counted

@@ -33,8 +33,8 @@ def every_size(monkeypatch):
     counts: list[int | None] = []
     step = Straight.step
 
-    def counted(self, problem, state, drift):
-        lines, state = step(self, problem, state, drift)
+    def counted(self, *args, **kwargs):
+        lines, state = step(self, *args, **kwargs)
         counts.append(None if lines is None else lines.count)
         return lines, state
 
@@ -110,12 +110,12 @@ def test_random_runs_with_straight_lines_keep_the_swept_separation(
     assert any(c for c in every_size), "the stage never flew a line"
 
 
-def test_an_expanding_grid_flies_straight_lines_only_and_arrives_in_the_bound():
-    """scale-100 (100 UAVs, the stage's default size): every UAV on its line every step,
-    home in 39 steps (the makespan bound), each path a straight segment."""
+def test_an_expanding_grid_flies_straight_lines_only_and_arrives_in_the_bound(every_size):
+    """scale-100 (100 UAVs): every UAV on its line every step, home in 39 steps (the
+    makespan bound, as without the stage), each path a straight segment."""
     r = run(builtin_scenario("scale-100"), "eospp", seed=0, budget=Budget(generations=3))
     assert r.success and r.steps == 39
-    assert np.all(r.generations == 0)  # nobody left to search
+    assert np.all(r.generations == 0) and set(every_size) == {100}  # nobody searched
     way = r.positions[-1] - r.positions[0]
     off = r.positions - r.positions[0]
     cross = off[..., 0] * way[None, :, 1] - off[..., 1] * way[None, :, 0]

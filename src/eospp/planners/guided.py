@@ -7,7 +7,7 @@ with its state passed in and returned (`eospp.planners.stages`):
 
     assign   (stages/assign.py)  who flies to which target: re-solve a new target set on
                                  guidance distances, swaps every step     -> AssignState
-    straight (stages/straight.py) from 100 UAVs: who flies a provably separated
+    straight (stages/straight.py) from 2,000 UAVs: who flies a provably separated
                                  synchronised straight line; the stages below plan only
                                  the rest, the straight-liners nearby their moving
                                  obstacles (`search_rest`)                -> StraightState

@@ -26,7 +26,12 @@ reach of it this step. Every `recheck_steps` steps while a searched UAV is not h
 every UAV's line is set and checked again from where it is (T: the slowest's, now), and
 those that pass fly theirs. In a
 drift, under acceleration limits, in a mixed swarm and below `from_size` UAVs the stage
-stands down: every UAV is searched, as without it.
+stands down: every UAV is searched, as without it. Below 2,000 UAVs the search fits a
+step and flies as near the bound (measured at 1,000 with the stage on from 100: scale-1000
+166 and 189 steps in two 0.2 s wall-clock runs against 170 and 170 without, on a machine
+at load 11-13; counted, scale-1000-obstacles 145 against 146, show-1000-3d 250 against
+251, 3d-scale-1000 319 both), so the default engages from 2,000, where the search takes
+seconds a step.
 """
 
 from __future__ import annotations
@@ -148,7 +153,7 @@ class Lines:
 class Straight:
     """The straight stage's parameters."""
 
-    from_size: int = param(100, 0, None, "UAVs: the stage flies provable straight lines "
+    from_size: int = param(2000, 0, None, "UAVs: the stage flies provable straight lines "
                            "from this swarm size on (below, every UAV is searched)")
     recheck_steps: int = param(10, 1, None, "steps between checks of the searched UAVs' "
                                "lines from where they are")
