@@ -131,9 +131,11 @@ class GuidedStages:
         """The assign stage (`Assign.step`): a better assignment of the observed targets,
         or None to keep them: (N,) int, observed UAV i takes observation.targets[result[i]].
         deadline: the step's (None: no time limit)."""
+        flying = self.straight_state.flying  # no swap breaks a line
         order, self.assign_state = self.assigner.step(
             observation, self.assign_state, Deadline.never() if deadline is None else deadline,
-            self.schedule, 0.5 * self.settings.delta, self.guide_state.field)
+            self.schedule, 0.5 * self.settings.delta, self.guide_state.field,
+            flying if flying is not None and len(flying) == len(observation.targets) else None)
         return order
 
     def prepare(self, observation: Observation, problem: Callable[[], StepProblem]) -> None:

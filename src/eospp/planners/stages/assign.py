@@ -72,8 +72,8 @@ class Assign:
         check(self)
 
     def step(self, observation: Observation, state: AssignState, deadline: Deadline,
-             schedule: SetupSchedule, inflation: float, planning: GuidanceField | None
-             ) -> tuple[np.ndarray | None, AssignState]:
+             schedule: SetupSchedule, inflation: float, planning: GuidanceField | None,
+             fixed: np.ndarray | None = None) -> tuple[np.ndarray | None, AssignState]:
         """A better assignment of the observed targets, or None to keep them: (N,) int,
         observed UAV i takes observation.targets[result[i]]; and the stage's next state.
 
@@ -85,7 +85,8 @@ class Assign:
         finds, except UAVs that swapped before. deadline: the step's; what does not fit is
         deferred to a later step (the world's assignment stands this step). inflation: m,
         of the field's discs; planning: the planning field, whose graph the assignment
-        field shares when their discs are the same."""
+        field shares when their discs are the same. fixed: (N,) bool by observed UAV, the
+        UAVs no swap may move this step (the straight stage's lines; None: none)."""
         floor = schedule.floor_plan
         pos, tgt = observation.positions, observation.targets
         held = np.lexsort(tgt.T[::-1])  # held[k]: the UAV whose target is k-th in order
@@ -146,6 +147,8 @@ class Assign:
             schedule.within(deadline, floor))
         started = deadline.clock()
         kept = kept_before[base]  # (N,) bool by UAV: it swapped before, its target stays
+        if fixed is not None:
+            kept = kept | fixed
 
         def straight(i: np.ndarray, k: np.ndarray) -> np.ndarray:
             return np.where(kept[i] & (k != base[i]), np.inf, way(i, k))
