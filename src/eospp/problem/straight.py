@@ -48,7 +48,9 @@ def synchronised_separations(start: np.ndarray, targets: np.ndarray, radius: flo
     for k in range(slices + 1):
         found.append(cKDTree(start + (k / slices) * move).query_pairs(
             reach, output_type="ndarray"))
-    pairs = np.unique(np.vstack(found), axis=0) if found else np.zeros((0, 2), np.int64)
+    # a pair found at several slices is scored once a slice: the least is the same, and
+    # that costs less than sorting the list to drop the repeats
+    pairs = np.vstack(found)
     if not len(pairs):
         return out
     i, j = pairs[:, 0], pairs[:, 1]
