@@ -13,7 +13,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import eospp.planners.guided as guided
-from eospp.optimizers.budget import Budget
+from eospp.observation import Limits, Observation
+from eospp.optimizers.budget import Budget, Deadline
+from eospp.planners.schedule import SetupSchedule
+from eospp.planners.stages.assign import Assign, AssignState
 from eospp.planners.stages.straight import Straight, StraightState
 from eospp.problem.step import StepProblem
 from eospp.scenario import builtin_scenario
@@ -205,3 +208,22 @@ def test_the_stage_stands_down_in_a_drift_and_below_its_size():
     assert Straight(from_size=2).step(problem, StraightState(), np.array([0.5, 0.0]))[0] \
         is None
     assert Straight(from_size=3).step(problem, StraightState(), None)[0] is None
+
+
+def test_no_swap_moves_a_fixed_uavs_target():
+    """The assign stage's swap pass leaves the straight-liners' targets (`fixed`) alone:
+    UAV 0 would exchange targets with UAV 1 (20 m and 2 m ways become 11 m each)."""
+    obs = Observation(step=0, positions=np.array([[0.0, 0.0], [10.0, 10.0]]),
+                      targets=np.array([[20.0, 0.0], [10.0, 12.0]]),
+                      obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
+                      obstacle_velocities=np.zeros((0, 2)), obstacle_clearance=np.zeros(0),
+                      limits=Limits(), bounds=np.array([[-50.0, 50.0], [-50.0, 50.0]]),
+                      reassign=True)
+
+    def order(fixed):
+        schedule = SetupSchedule(Budget(generations=1), {"swaps": 0.0, "resolve": 0.0})
+        return Assign().step(obs, AssignState(), Deadline.never(), schedule, 0.5, None,
+                             fixed)[0]
+
+    assert order(None).tolist() == [1, 0]
+    assert order(np.array([True, False])) is None
