@@ -149,6 +149,9 @@ class Assign:
         kept = kept_before[base]  # (N,) bool by UAV: it swapped before, its target stays
         if fixed is not None:
             kept = kept | fixed
+            if kept.all():  # no UAV may swap: no swap pass
+                state = dataclasses.replace(state, kept=kept_before.copy(), resolve=False)
+                return (None if np.array_equal(base, current) else held[base]), state
 
         def straight(i: np.ndarray, k: np.ndarray) -> np.ndarray:
             return np.where(kept[i] & (k != base[i]), np.inf, way(i, k))
