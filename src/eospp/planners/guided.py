@@ -7,6 +7,10 @@ with its state passed in and returned (`eospp.planners.stages`):
 
     assign   (stages/assign.py)  who flies to which target: re-solve a new target set on
                                  guidance distances, swaps every step     -> AssignState
+    straight (stages/straight.py) from 2,000 UAVs: who flies a provably separated
+                                 synchronised straight line; the stages below plan only
+                                 the rest, the straight-liners nearby their moving
+                                 obstacles (`search_rest`)                -> StraightState
     fill     (filling.py)        tight target formations: expand, then contract
     guide    (stages/guide.py)   the guidance field (cached, shared with the assignment's),
                                  cost-to-go, headings, anchors, the roundabout rule
@@ -81,6 +85,7 @@ from eospp.planners.stages.escape import Escapes, EscapeState
 from eospp.planners.stages.guide import Guidance, GuideState
 from eospp.planners.stages.search import Search, SearchState, cheap_layer
 from eospp.planners.stages.seed import level_table, obvious_candidates, paced_levels, seeded
+from eospp.planners.stages.straight import Lines, Straight, StraightState
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.horizon import Guide, HorizonProblem
 from eospp.problem.step import StepProblem
@@ -104,7 +109,7 @@ class GuidedStages:
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
                  assigner: Assign | None = None, guidance: Guidance | None = None,
                  escapes: Escapes | None = None, search: Search | None = None,
-                 escalation: Escalation | None = None):
+                 escalation: Escalation | None = None, straight: Straight | None = None):
         self.settings = settings
         self.budget = budget
         self.rng = rng
@@ -114,6 +119,7 @@ class GuidedStages:
         self.escapes = escapes or stage(Escapes, settings)
         self.search = search or stage(Search, settings)
         self.escalation = escalation or stage(Escalation, settings)
+        self.straight = straight or stage(Straight, settings)
         self.schedule = SetupSchedule(budget, units(budget.clock()))
         self.filling = Filling()  # tight target formations: expand, then contract
         self._es: MixedIntegerES | None = None
@@ -124,6 +130,8 @@ class GuidedStages:
         self.escape_state = EscapeState()
         self.search_state = SearchState()
         self.escalate_state = EscalateState()
+        self.straight_state = StraightState()
+        self.lines: Lines | None = None  # this step's straight-liners (None: stood down)
         self._last_result: OptimizeResult | None = None  # the last step's optimiser result
         self.step_frame = StepFrame()  # this step's drift, set by `frame`
 
@@ -135,21 +143,29 @@ class GuidedStages:
         escalation the targets stay as they are (its argument needs them fixed)."""
         if self.escalate_state.level == Level.SEQUENTIAL:
             return None
+        flying = self.straight_state.flying  # no swap breaks a line
         order, self.assign_state = self.assigner.step(
             observation, self.assign_state, Deadline.never() if deadline is None else deadline,
-            self.schedule, 0.5 * self.settings.delta, self.guide_state.field)
+            self.schedule, 0.5 * self.settings.delta, self.guide_state.field,
+            flying if flying is not None and len(flying) == len(observation.targets) else None)
         return order
 
     def prepare(self, observation: Observation, problem: Callable[[], StepProblem]) -> None:
         """Before the first step, untimed: in 3D among buildings, the field round their
         footprints for the observed targets (`Guidance.anchors_3d`), so the first step
         does not build it inside its deadline (100 ms at 400 buildings); a later change of
-        targets keeps its tangent graph."""
+        targets keeps its tangent graph. The straight stage's first lines, likewise."""
+        if len(observation.positions) >= self.straight.from_size:
+            built = problem()
+            if self.straight.engages(built, None):
+                self.straight_state = self.straight.lines(built, self.budget.deadline(),
+                                                          self.schedule)
         if observation.dimension == 3 and observation.cylinder_centers is not None \
                 and len(observation.cylinder_centers):
             _, _, self.guide_state = self.guidance.anchors_3d(problem(), self.guide_state)
 
     def begin(self, deadline: Deadline) -> None:
+        self.lines = None
         self.schedule.marks = {}
         self.schedule.mark("planned", deadline)
 
@@ -197,6 +213,19 @@ class GuidedStages:
         return guide, cost, heading
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        """The straight stage, then the other stages on the UAVs it leaves to the search
+        (`search_rest`)."""
+        self.lines, self.straight_state = self.straight.step(
+            problem, self.straight_state, self.step_frame.drift, deadline, self.schedule)
+        if self.lines is None:
+            return self.search_rest(problem, deadline)
+        searched = self.lines.searched(problem) if len(self.lines.rest) else None
+        return self.lines.merged(problem, None if searched is None
+                                 else self.search_rest(searched, deadline))
+
+    def search_rest(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        """Fill, guide, escape, seed and search on `problem` (the UAVs left to the
+        search, with the straight-liners as moving obstacles)."""
         if problem.dimension == 3:  # see `_optimize_3d`
             return self._optimize_3d(problem, deadline)
         self.schedule.mark("optimize", deadline)
@@ -283,6 +312,10 @@ class GuidedStages:
     def commanded(self, result: OptimizeResult | None, levels: np.ndarray,
                   headings: np.ndarray, elevations: np.ndarray | None = None) -> None:
         self._last_result = result
+        if self.lines is not None:  # the search's state is of the UAVs it planned
+            rest = self.lines.rest
+            levels, headings = levels[rest], headings[rest]
+            elevations = None if elevations is None else elevations[rest]
         self.search_state = Search.commanded(self.search_state, result, levels, headings,
                                              elevations, self.step_frame.lengths,
                                              self.step_frame.shift)

@@ -84,4 +84,12 @@ KEYS = (
              'UAVs: the joint ES with the horizon up to here, the coevolution above'),
     Declared('right_of_way', 'Search', 'right_of_way', float, 5.0, 0.0, None, False,
              'x the pair penalty: above es_up_to a UAV pays this for standing in the straight step of a neighbour with farther to go'),
+    Declared('from_size', 'Straight', 'from_size', int, 2000, 0, None, False,
+             'UAVs: the stage flies provable straight lines from this swarm size on (below, every UAV is searched)'),
+    Declared('recheck_steps', 'Straight', 'recheck_steps', int, 10, 1, None, False,
+             "steps between checks of the searched UAVs' lines from where they are"),
+    Declared('tolerance', 'Straight', 'tolerance', float, 1e-06, 0.0, None, False,
+             "m: a UAV farther than this from its line's point has left its line"),
+    Declared('ring', 'Straight', 'ring', float, 1.0, 0.0, None, False,
+             "x the step problem's pair reach (d_uav + delta + 2 s_max τ): a straight-liner this close to a searched UAV joins the search, so that the two can give way"),
 )

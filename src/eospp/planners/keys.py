@@ -1,9 +1,10 @@
 """The `[planner]` table's keys, each from its one declaration (`eospp.params.param`) on the
 dataclass it sets: `PlannerSettings` (the problem's options, the preset, the horizon),
 `ESConfig` (the ES), `StepBudget` (the step budget) and the guided preset's stages
-(`Assign`, `Guidance`, `Escapes`, `Escalation`, `Search`). The scenario reader, the command line's
-`NAME:KEY=VALUE` and `eospp planners show` read the keys' defaults, ranges and
-descriptions here; a new key is a `param` field on one of these classes.
+(`Assign`, `Guidance`, `Escapes`, `Escalation`, `Search`, `Straight`). The scenario
+reader, the command line's `NAME:KEY=VALUE` and `eospp planners show` read the keys'
+defaults, ranges and descriptions here; a new key is a `param` field on one of these
+classes.
 """
 
 from __future__ import annotations
@@ -22,8 +23,10 @@ from eospp.planners.stages.escalate import Escalation
 from eospp.planners.stages.escape import Escapes
 from eospp.planners.stages.guide import Guidance
 from eospp.planners.stages.search import Search
+from eospp.planners.stages.straight import Straight
 
-STAGES = (Assign, Guidance, Escapes, Escalation, Search)  # the guided preset's stage parameters
+# the guided preset's stage parameters
+STAGES = (Assign, Guidance, Escapes, Escalation, Search, Straight)
 _NOT_STAGES = ("ESConfig", "PlannerSettings", "StepBudget")
 S = TypeVar("S")
 

@@ -28,6 +28,7 @@ from eospp.planners.stages.escalate import Escalation
 from eospp.planners.stages.escape import Escapes
 from eospp.planners.stages.guide import Guidance
 from eospp.planners.stages.search import Search
+from eospp.planners.stages.straight import Straight
 
 
 def eospp_planner(settings: PlannerSettings, budget: Budget, rng: np.random.Generator
@@ -40,5 +41,6 @@ def eospp_planner(settings: PlannerSettings, budget: Budget, rng: np.random.Gene
         return GuidedPlanner(settings, budget, rng, GuidedStages(
             settings, budget, rng, assigner=stage(Assign, settings),
             guidance=stage(Guidance, settings), escapes=stage(Escapes, settings),
-            search=stage(Search, settings), escalation=stage(Escalation, settings)))
+            search=stage(Search, settings), escalation=stage(Escalation, settings),
+            straight=stage(Straight, settings)))
     return EOSPPPlanner(settings, budget, rng)
