@@ -202,6 +202,21 @@ def test_wall_with_a_gap():
     assert_no_local_minima(centers, radii, 0.5, 8, n=300)
 
 
+def test_a_point_in_a_walls_margin_band_leaves_it_on_its_own_side():
+    # the wall of test_wall_with_a_gap (cores r 1, inflated 1.5), target above it: a point
+    # 1.3 m below a wall disc's centre is outside the core, inside the band; the ends of that
+    # disc's free arcs above the wall are no exit (the way to them crosses the core)
+    xs = np.concatenate([np.arange(0.0, 18.0, 1.5), np.arange(23.0, 31.0, 1.5)])
+    centers = np.stack([xs, np.full(xs.size, 15.0)], axis=1)
+    field = GuidanceField.build([[5.0, 25.0]], centers, np.ones(xs.size), BOX, 0.5)
+    band, below = np.array([[10.5, 13.7]]), np.array([[10.5, 13.5]])  # 13.5: on the circle
+    cost, heading = field.cost_and_direction(band)
+    # out of the band radially (down), then round through the gap: the cost from the
+    # circle below plus INSIDE_SLOPE per metre of depth, not the 15 m through the wall
+    assert heading[0] == pytest.approx(-math.pi / 2, abs=1e-9)
+    assert cost[0] == pytest.approx(field.cost_to_go(below)[0] + INSIDE_SLOPE * 0.2, rel=1e-9)
+
+
 def test_point_inside_inflation_is_finite_and_leaves_the_disc():
     field = GuidanceField.build([[25.0, 15.0]], [[15.0, 15.0]], [2.0], BOX, 1.0)
     inside = np.array([[15.0, 15.0], [14.0, 15.5], [17.9, 15.0], [15.0, 17.5]])

@@ -203,7 +203,8 @@ class GuidanceField:
             cr = np.ascontiguousarray(inflated[kept])
             arcs = _free_arcs(cx, cy, cr, bounds)
             graph = _tangent_graph(cx, cy, cr, *arcs)
-            geom = (cx, cy, cr, np.array([x0, x1, y0, y1]), *arcs, *graph)
+            core = np.ascontiguousarray(radii[kept], dtype=float)
+            geom = (cx, cy, cr, np.array([x0, x1, y0, y1]), *arcs, *graph, core)
             span = (x1 - x0) + (y1 - y0)
             unreachable = 8.0 * span + TWO_PI * float(cr.sum())
         n, m, g = targets.shape[0], geom[CX].size, geom[NODE_U].size

@@ -30,9 +30,10 @@ SEED_SLOTS = 3  # per (target, circle): two tangents from the target, one exit (
 # geom, shared by every target: disc centres and inflated radii (M,) m; the box (4,)
 # x0, x1, y0, y1 m; free arcs (C,) indexed per circle by comp_ptr (M + 1,): start rad,
 # length rad, full circle; graph nodes (G,) grouped per arc by node_ptr (C + 1,): position
-# along the arc rad, x, y m, circle; edges in CSR: adj_ptr (G + 1,), adj_to, adj_w m.
+# along the arc rad, x, y m, circle; edges in CSR: adj_ptr (G + 1,), adj_to, adj_w m; the
+# discs' radii before inflation (M,) m, their hard cores.
 (CX, CY, CR, BOX, COMP_PTR, COMP_START, COMP_LEN, COMP_FULL, NODE_PTR, NODE_U, NODE_X,
- NODE_Y, NODE_CIRCLE, ADJ_PTR, ADJ_TO, ADJ_W) = range(16)
+ NODE_Y, NODE_CIRCLE, ADJ_PTR, ADJ_TO, ADJ_W, CORE) = range(17)
 # state, per target: position (N,) m; distance of every node (N, G) m; seeds (N, M, 3):
 # free arc (-1 none), position rad, value m; least distance on each circle (N, M) m; solved.
 TX, TY, DIST, SEED_COMP, SEED_U, SEED_VAL, DMIN, READY = range(8)
@@ -479,18 +480,30 @@ def _blocked_value(px, py, i, hint, unreachable, geom, state, lower, done, xs, y
         value, heading, winner = _free_value(px, py, i, hint, geom, state, lower, done,
                                              hidden, use_hidden)
     else:
+        # An exit whose straight way from p crosses a disc's hard core (its radius before
+        # inflation; a core holding p shrunk to p) is no way out: from a wall's margin band
+        # the ends of the wall disc's far arcs lie beyond the wall. Such exits count only
+        # when no exit is clear.
+        core = geom[CORE]
         value, heading, winner = np.inf, 0.0, -1
-        for j in range(m):
-            if (px - cx[j]) ** 2 + (py - cy[j]) ** 2 >= cr[j] * cr[j] * (1.0 - INSIDE_TOL):
-                continue
-            n = _exit_points(px, py, j, geom, xs, ys)
-            for e in range(n):
-                leg = INSIDE_SLOPE * math.hypot(xs[e] - px, ys[e] - py)
-                if leg >= value:
+        for clear in (True, False):
+            for j in range(m):
+                if (px - cx[j]) ** 2 + (py - cy[j]) ** 2 >= cr[j] * cr[j] * (1.0 - INSIDE_TOL):
                     continue
-                v, _, _ = _exit_value(xs[e], ys[e], i, -1, geom, state, lower, done, hidden)
-                if leg + v < value:
-                    value, heading = leg + v, atan2_scalar(ys[e] - py, xs[e] - px)
+                n = _exit_points(px, py, j, geom, xs, ys)
+                for e in range(n):
+                    leg = INSIDE_SLOPE * math.hypot(xs[e] - px, ys[e] - py)
+                    if leg >= value:
+                        continue
+                    if clear and _segment_blocked(px, py, xs[e], ys[e], -1, px, py, True,
+                                                  cx, cy, core):
+                        continue
+                    v, _, _ = _exit_value(xs[e], ys[e], i, -1, geom, state, lower, done,
+                                          hidden)
+                    if leg + v < value:
+                        value, heading = leg + v, atan2_scalar(ys[e] - py, xs[e] - px)
+            if value < np.inf:
+                break
     if value == np.inf:
         qx, qy = tx[i], ty[i]
         return (math.hypot(qx - px, qy - py) + unreachable, atan2_scalar(qy - py, qx - px), -1)
