@@ -38,6 +38,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from eospp import portable
+from eospp.comms.evade import evade
 from eospp.comms.message import message_dtype
 from eospp.comms.model import Comms
 from eospp.comms.network import Histogram, Network
@@ -206,7 +207,9 @@ class DecentralisedPlanner:
         lower id is among those whose discs it stands in, it also commits to hold for
         `HOLD_STEPS` steps, so the lower one, once it hears that, keeps clear of a point
         instead of a disc and gets out of the jam (the tie rule: the lower id has the right
-        of way)."""
+        of way). Where the hover itself would break the world's constraints (a moving
+        obstacle runs into it), `evade` flies the step that breaks them least without
+        coming nearer to any neighbour's disc."""
         uav = int(observation.ids()[k])
         if now < self.hold_end[uav] - 1e-9:
             return _hover(observation.velocities[k], "holds"), 0.0
@@ -222,9 +225,10 @@ class DecentralisedPlanner:
                                                          len(observation.obstacle_radii)):
                 return plan, seconds  # infeasible for an obstacle or a wall only: flown as
                 # the centralised planner flies it (a hover could be run into)
-            plan = Plan(levels=np.zeros(1, dtype=np.int64), headings=plan.headings[:1],
-                        speeds=np.zeros(1), feasible=False, generations=plan.generations,
-                        evaluations=plan.evaluations, message=plan.message)
+            hover = Plan(levels=np.zeros(1, dtype=np.int64), headings=plan.headings[:1],
+                         speeds=np.zeros(1), feasible=False, generations=plan.generations,
+                         evaluations=plan.evaluations, message=plan.message)
+            plan = evade(own, len(observation.obstacle_radii), hover) or hover
         return plan, seconds
 
     def _jammed_by(self, observation: Observation, k: int, now: float,
