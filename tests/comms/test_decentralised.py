@@ -42,8 +42,9 @@ def test_the_reachable_set_holds_every_position_the_messages_allow(
         delay: float, jitter: float, loss: float, reorder: bool, rate: float | None,
         steps: int, seed: int, speeds: list[float], headings: list[float]) -> None:
     """UAV 1 flies any commands of at most s_max, UAV 0 hears what the network delivers;
-    at step K UAV 0's disc of UAV 1 contains UAV 1 at every instant of step K, for every
-    command UAV 1 may choose then (the farthest: s_max straight away from the centre)."""
+    at step K UAV 0's moving disc of UAV 1 contains UAV 1 at every instant of step K, for
+    every command UAV 1 may choose then (the farthest: s_max straight away from the
+    centre's end of step)."""
     comms = Comms(rate=rate, delay=delay, jitter=jitter, loss=loss, reorder=reorder)
     planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=1),
                                    np.random.default_rng(seed), comms)
@@ -58,9 +59,12 @@ def test_the_reachable_set_holds_every_position_the_messages_allow(
         positions[1] += LIMITS.tau * velocity[1]
     now = steps * LIMITS.tau
     planner.hear(now)
-    centers, radii = planner.reachable(0, np.array([1]), now, LIMITS.tau, LIMITS.s_max)
-    farthest = np.linalg.norm(positions[1] - centers[0]) + LIMITS.s_max * LIMITS.tau
-    assert farthest <= radii[0] + 1e-9
+    centers, velocities, radii = planner.reachable(0, np.array([1]), now, LIMITS.tau,
+                                                   LIMITS.s_max)
+    assert np.linalg.norm(positions[1] - centers[0]) <= radii[0] + 1e-9  # at now
+    end = centers[0] + LIMITS.tau * velocities[0]
+    farthest = np.linalg.norm(positions[1] - end) + LIMITS.s_max * LIMITS.tau
+    assert farthest <= radii[0] + 1e-9  # at now + τ (the distance is convex in t: so between)
 
 
 def _duel(start: list[list[float]], target: list[list[float]], comms: str,
@@ -157,18 +161,22 @@ def test_eospp_dec_does_not_fly_acceleration_limits() -> None:
 
 
 def test_a_uav_that_cannot_prove_its_step_free_hovers() -> None:
-    """Two UAVs 1.6 m apart at the start: each one's disc of the other (radius s_max τ)
-    leaves no step clear of d_uav, so both hover and say so."""
+    """Two UAVs 1.6 m apart at the start, each flying at the other: UAV 1 stands in UAV
+    0's disc (radius s_max τ, kept d_uav clear), so no step of its is provably free and it
+    hovers; UAV 0 has the right of way and keeps clear of where UAV 1 stays if it hovers,
+    so it may move, but never nearer."""
     planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
                                    np.random.default_rng(0), Comms())
     obs = _observation(0, np.array([[0.0, 0.0], [1.6, 0.0]]))
     obs = dataclasses.replace(obs, targets=np.array([[20.0, 0.0], [-20.0, 0.0]]))
     plan = planner.plan(obs)
     assert not plan.feasible
-    assert (plan.speeds == 0.0).all() and (plan.levels == 0).all()
+    assert plan.speeds[1] == 0.0 and plan.levels[1] == 0
+    after = obs.positions + LIMITS.tau * plan.velocities
+    assert np.linalg.norm(after[1] - after[0]) >= 1.6 - 1e-9
     far = dataclasses.replace(obs, positions=np.array([[0.0, 0.0], [5.0, 0.0]]))
     assert DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
-                                np.random.default_rng(0), Comms()).plan(far).speeds.max() > 0
+                                np.random.default_rng(0), Comms()).plan(far).speeds.min() > 0
 
 
 @pytest.mark.parametrize("preset", ["paper", "fast"])

@@ -40,7 +40,7 @@ def _hover() -> Plan:
 
 def test_a_uav_a_moving_obstacle_would_run_into_evades_no_nearer_to_its_neighbour() -> None:
     own = _jam()
-    plan = evade(own, 1, _hover())
+    plan = evade(own, 1, _hover(), np.zeros(1, dtype=bool))
     assert plan is not None and plan.speeds[0] > 0.0
     step = LIMITS.tau * plan.speeds[0] * np.array([np.cos(plan.headings[0]),
                                                    np.sin(plan.headings[0])])
@@ -57,7 +57,7 @@ def test_a_uav_a_moving_obstacle_would_run_into_evades_no_nearer_to_its_neighbou
 
 def test_a_hover_the_world_leaves_alone_is_kept() -> None:
     still = dataclasses.replace(_jam(), obstacle_velocities=np.zeros((2, 2)))
-    assert evade(still, 1, _hover()) is None
+    assert evade(still, 1, _hover(), np.zeros(1, dtype=bool)) is None
 
 
 def test_the_lossy_crossing_run_keeps_its_clearance() -> None:

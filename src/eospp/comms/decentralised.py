@@ -32,6 +32,7 @@ record's `comms` object.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -42,6 +43,7 @@ from eospp.comms.evade import evade
 from eospp.comms.message import message_dtype
 from eospp.comms.model import Comms
 from eospp.comms.network import Histogram, Network
+from eospp.comms.swap import HYSTERESIS_STEPS, SwapProtocol
 from eospp.observation import MAX_MAGNITUDE, Observation, Plan
 from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner, commanded_violation
@@ -51,7 +53,8 @@ from eospp.planners.settings import PlannerSettings
 HOLD_STEPS = 5  # steps a jammed UAV of higher id hovers, committed (1 s at τ = 0.2 s:
 # several broadcasts, so one reaches the lower UAV through delay and loss)
 NEAR_STEPS = 2  # a neighbour's disc is posed when the UAV could touch it within this many
-# steps (the hard constraint needs one; the horizon's rollout sees the next)
+# steps, both closing at s_max (the hard constraint needs one; the horizon's rollout sees
+# the next)
 
 
 class DecentralisedPlanner:
@@ -77,6 +80,8 @@ class DecentralisedPlanner:
         self.plan_times = Histogram()  # s, each UAV's plan() call
         self.plan_times_total = 0.0  # s, their sum
         self._seq: np.ndarray | None = None
+        self.swap: SwapProtocol | None = None  # the target exchanges, when the world takes
+        # the planner's assignment (observation.reassign)
         self._steps = 0
         self._tau = 0.0
 
@@ -94,16 +99,25 @@ class DecentralisedPlanner:
         start = np.zeros((n, d))
         start[observation.ids()] = observation.positions
         self.known = np.broadcast_to(start, (n, n, d)).copy()  # (receiver, sender, D) m
+        self.velocity = np.zeros((n, n, d))  # (receiver, sender, D) m/s, flown until `until`
         self.until = np.zeros((n, n))  # s: sender's motion is known up to this time
         self.stamp = np.zeros((n, n))  # s: time stamp of the newest word
         self._seq = np.zeros(n, dtype=np.uint32)
         self.hold_end = np.zeros(n)  # s: each UAV hovers, committed, until then
         self._tau = observation.limits.tau
+        if observation.reassign:
+            lim = observation.limits
+            self.swap = SwapProtocol(n, d, HYSTERESIS_STEPS * lim.s_max * lim.tau)
+            self.swap.reset(observation.ids(), observation.targets)
+            self._world_targets = self.swap.target.copy()  # (N, D) m, the world's
 
-    def hear(self, now: float) -> None:
-        """Take in every copy the emulated network has delivered by `now`."""
+    def hear(self, now: float) -> tuple[np.ndarray, np.ndarray]:
+        """Take in every copy the emulated network has delivered by `now`: (R,) receivers
+        and (R,) messages."""
         assert self.network is not None
-        self.take(*self.network.receive(now))
+        receivers, msgs = self.network.receive(now)
+        self.take(receivers, msgs)
+        return receivers, msgs
 
     def take(self, receivers: np.ndarray, msgs: np.ndarray) -> None:
         """Keep the newest word of each link among `msgs` ((R,) messages, received by
@@ -121,36 +135,72 @@ class DecentralisedPlanner:
         self.stamp[r, s] = m["stamp"]
         self.until[r, s] = m["until"]
         self.known[r, s] = m["next"]
+        self.velocity[r, s] = m["velocity"]
 
     def reachable(self, me: int, others: np.ndarray, now: float, tau: float,
-                  s_max: float) -> tuple[np.ndarray, np.ndarray]:
-        """Where UAV `me` knows each of `others` ((J,) int) can be by now + τ: disc centres
-        (J, D) m and radii (J,) m, s_max · (now + τ − until) around the newest word's
-        planned end of step."""
-        centers = self.known[me, others]
-        return centers, s_max * np.maximum(now + tau - self.until[me, others], 0.0)
+                  s_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where UAV `me` knows each of `others` ((J,) int) can be over [now, now + τ]: a
+        disc moving with the neighbour's last velocity v, centres (J, D) m at `now`,
+        velocities (J, D) m/s and radii (J,) m.
+
+        The newest word says the neighbour flies v until `until`, where it is at `next`,
+        and can be anywhere within s_max · (t − until) of `next` after that. The disc is
+        centred on next − v · (T − t), T = max(until, now + τ), radius
+        R = s_max · max(now + τ − until, 0): a fresh word (until >= now + τ) is the
+        neighbour's predicted position itself (R = 0); a stale one reaches `next` at the
+        step's end with the reach it has then, which holds the reach of every earlier
+        instant since |v| <= s_max. Beyond the step (the horizon) it is the neighbour
+        predicted along v."""
+        velocities = self.velocity[me, others]
+        until = self.until[me, others]
+        lead = np.maximum(until, now + tau) - now  # s, T − now
+        centers = self.known[me, others] - lead[:, None] * velocities
+        return centers, velocities, s_max * np.maximum(now + tau - until, 0.0)
+
+    def staying(self, me: int, others: np.ndarray, now: float, tau: float,
+                s_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where UAV `me` knows each of `others` ((J,) int) stays over [now, now + τ] if it
+        hovers: the disc of the places it can be at `now`, radius s_max · (now − until)
+        around `next`, static (centres (J, D) m, velocities (J, D) m/s, radii (J,) m); a
+        neighbour whose word covers the step (until > now) is committed to it: its moving
+        disc of `reachable`."""
+        centers, velocities, radii = self.reachable(me, others, now, tau, s_max)
+        known = self.until[me, others] <= now + 1e-9
+        centers[known] = self.known[me, others[known]]
+        velocities[known] = 0.0
+        radii[known] = s_max * np.maximum(now - self.until[me, others[known]], 0.0)
+        return centers, velocities, radii
 
     def neighbour_discs(self, observation: Observation, k: int, now: float,
-                        others: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Observed UAV k's neighbours as it knows them this step: disc centres (J, D) m
-        and radii (J,) m, the reachable sets at the step's end of those it could touch
-        within `NEAR_STEPS` steps and heard within `forget` s; `others`: the ids of the
-        other UAVs flying (None: the observation's others)."""
+                        others: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Observed UAV k's neighbours as it keeps clear of them this step: their ids (J,)
+        and discs (centres (J, D) m at now, velocities (J, D) m/s, radii (J,) m), those it
+        could touch within `NEAR_STEPS` steps and heard within `forget` s; `others`: the
+        ids of the other UAVs flying (None: the observation's others).
+
+        The priority rule: a neighbour of lower id has the right of way, and is kept clear
+        of where it can be (`reachable`); one of higher id yields (its own step keeps clear
+        of this UAV's reachable set, or it hovers), so it is kept clear of where it stays
+        if it hovers (`staying`)."""
         lim = observation.limits
         ids = observation.ids()
         me = ids[k]
         others = np.delete(ids, k) if others is None else others
-        centers, radii = self.reachable(me, others, now, lim.tau, lim.s_max)
+        centers, velocities, radii = self.reachable(me, others, now, lim.tau, lim.s_max)
+        higher = others > me
+        (centers[higher], velocities[higher], radii[higher]) = self.staying(
+            me, others[higher], now, lim.tau, lim.s_max)
         gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
-        near = (gap <= NEAR_STEPS * lim.s_max * lim.tau) & (
+        near = (gap <= NEAR_STEPS * 2.0 * lim.s_max * lim.tau) & (
             now - self.stamp[me, others] <= self.comms.forget)
-        return centers[near], radii[near]
+        return others[near], centers[near], velocities[near], radii[near]
 
     def own_observation(self, observation: Observation, k: int, now: float,
                         others: np.ndarray | None = None) -> Observation:
         """Observed UAV k's own observation: itself, its target, the obstacles, and its
-        neighbours' reachable sets as static discs kept d_uav clear."""
-        centers, radii = self.neighbour_discs(observation, k, now, others)
+        neighbours' reachable sets as moving discs kept d_uav clear."""
+        _, centers, velocities, radii = self.neighbour_discs(observation, k, now, others)
         lim = observation.limits
         return Observation(
             step=observation.step,
@@ -158,8 +208,7 @@ class DecentralisedPlanner:
             targets=observation.targets[k:k + 1],
             obstacle_centers=np.vstack([observation.obstacle_centers, centers]),
             obstacle_radii=np.concatenate([observation.obstacle_radii, radii]),
-            obstacle_velocities=np.vstack([observation.obstacle_velocities,
-                                           np.zeros_like(centers)]),
+            obstacle_velocities=np.vstack([observation.obstacle_velocities, velocities]),
             obstacle_clearance=np.concatenate([observation.obstacle_clearance,
                                                np.full(len(radii), lim.d_uav)]),
             limits=lim, bounds=observation.bounds, uav_ids=observation.ids()[k:k + 1],
@@ -173,8 +222,10 @@ class DecentralisedPlanner:
         assert self.network is not None and self._seq is not None
         tau = observation.limits.tau
         now = observation.step * tau
-        self.hear(now)
+        heard = self.hear(now)
         self._record_ages(observation, now)
+        if self.swap is not None:
+            observation = self._exchange(observation, heard, now)
         n = len(observation.positions)
         levels = np.zeros(n, dtype=np.int64)
         headings = np.zeros(n)
@@ -192,10 +243,44 @@ class DecentralisedPlanner:
         self.plan_times_total += float(times.sum())
         joint = Plan(levels=levels, headings=headings, speeds=speeds, feasible=feasible,
                      generations=generations, evaluations=evaluations,
-                     message="" if feasible else "a UAV hovers: no feasible step")
+                     message="" if feasible else "a UAV hovers: no feasible step",
+                     assignment=None if self.swap is None else self._settled(observation))
         self.broadcast(observation, now, joint.velocities)
         self._steps += 1
         return joint
+
+    def _exchange(self, observation: Observation, heard: tuple[np.ndarray, np.ndarray],
+                  now: float) -> Observation:
+        """The step's target exchanges (`eospp.comms.swap`): a new target set from the
+        world ends them all; the words heard are taken in, idle UAVs propose; the
+        observation with each UAV's own target."""
+        assert self.swap is not None
+        ids = observation.ids()
+        if not np.array_equal(observation.targets, self._world_targets[ids]):
+            self.swap.reset(ids, observation.targets)
+            self._world_targets[ids] = observation.targets
+        position = np.zeros_like(self.swap.target)
+        position[ids] = observation.positions
+        self.swap.receive(*heard, now, position)
+        heard_recently = now - self.stamp[np.ix_(ids, ids)] <= self.comms.forget
+        self.swap.propose(ids, observation.positions, self.known[np.ix_(ids, ids)],
+                          heard_recently, now)
+        return dataclasses.replace(observation, targets=self.swap.target[ids])
+
+    def _settled(self, observation: Observation) -> np.ndarray | None:
+        """The world's new assignment once the UAVs' own targets are again one each of the
+        world's (observation.targets are theirs): observed UAV i takes the world's target
+        of observed UAV order[i]; None while an exchange is under way or none was made."""
+        ids = observation.ids()
+        world = self._world_targets[ids]
+        if np.array_equal(world, observation.targets):
+            return None
+        where = {tuple(t): j for j, t in enumerate(world)}
+        order = np.array([where.get(tuple(t), -1) for t in observation.targets])
+        if (order < 0).any() or len(np.unique(order)) != len(order):
+            return None
+        self._world_targets[ids] = observation.targets
+        return order
 
     def plan_one(self, observation: Observation, k: int, now: float,
                  others: np.ndarray | None = None) -> tuple[Plan, float]:
@@ -228,7 +313,8 @@ class DecentralisedPlanner:
             hover = Plan(levels=np.zeros(1, dtype=np.int64), headings=plan.headings[:1],
                          speeds=np.zeros(1), feasible=False, generations=plan.generations,
                          evaluations=plan.evaluations, message=plan.message)
-            plan = evade(own, len(observation.obstacle_radii), hover) or hover
+            posed = self.neighbour_discs(observation, k, now, others)[0]
+            plan = evade(own, len(observation.obstacle_radii), hover, posed < uav) or hover
         return plan, seconds
 
     def _jammed_by(self, observation: Observation, k: int, now: float,
@@ -237,7 +323,7 @@ class DecentralisedPlanner:
         lim = observation.limits
         ids = observation.ids()
         others = np.delete(ids, k) if others is None else others
-        centers, radii = self.reachable(int(ids[k]), others, now, lim.tau, lim.s_max)
+        centers, _, radii = self.reachable(int(ids[k]), others, now, lim.tau, lim.s_max)
         gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
         heard = now - self.stamp[int(ids[k]), others] <= self.comms.forget
         return others[(gap < 1e-9) & heard]
@@ -280,6 +366,9 @@ class DecentralisedPlanner:
         msgs["next"] = observation.positions + tau * velocity
         msgs["until"] = np.maximum(now + tau, self.hold_end[ids])  # a hold: known longer
         msgs["target"] = observation.targets
+        msgs["peer"] = -1
+        if self.swap is not None:
+            self.swap.words(ids, msgs)
         self._seq[ids] += 1
         return msgs
 
@@ -313,6 +402,7 @@ class DecentralisedPlanner:
         out.update(age_ms_p50=ms(self.ages, 50), age_ms_p99=ms(self.ages, 99),
                    agent_plan_ms_p50=ms(self.plan_times, 50),
                    agent_plan_ms_p99=ms(self.plan_times, 99),
+                   swaps=None if self.swap is None else self.swap.swaps,
                    messages_per_uav_s=self.network.sent / (self._size * flight),
                    bytes_per_uav_s=net["bytes_sent"] / (self._size * flight))  # type: ignore[operator]
         return out

@@ -1,14 +1,14 @@
 """What a UAV that cannot prove a step free flies when hovering would be run into.
 
 A decentralised UAV whose step is infeasible hovers: nobody moves into a space it cannot
-prove free. A hover is safe from the neighbours (it comes no nearer to any of them) but not
-from the world: a moving obstacle, which never yields, can run into a UAV that stands
-still. `evade` picks, in that case only, the step that breaks the world's constraints
-(obstacles and walls) least among the steps that are no nearer to any neighbour's disc, at
-any instant of the step, than the hover is. Against a neighbour anywhere in its disc
-(centre c, radius R) the worst-case separation at t is |p(t) − c| − R, so such a step's
-worst case is never below the hover's: it is as safe as hovering from every neighbour and
-safer from the world.
+prove free. A hover is safe from the neighbours (it pays no more than its place already
+costs) but not from the world: a moving obstacle, which never yields, can run into a UAV
+that stands still. `evade` picks, in that case only, the step that breaks the world's
+constraints (obstacles and walls) least among the steps whose least distance over the step
+to every neighbour's disc centre is no less than the hover's. Against a neighbour anywhere
+in its disc (centre c(t), radius R) the worst-case separation at t is |p(t) − c(t)| − R, so
+such a step's worst case over the step is never below the hover's: it is as safe as
+hovering from every neighbour and safer from the world.
 """
 
 from __future__ import annotations
@@ -24,15 +24,19 @@ from eospp.problem.step import StepProblem
 HEADINGS = 64  # candidate headings per speed level, evenly spaced over the full turn
 
 
-def evade(own: Observation, world_obstacles: int, hover: Plan) -> Plan | None:
+def evade(own: Observation, world_obstacles: int, hover: Plan,
+          strict: np.ndarray) -> Plan | None:
     """The step UAV `own` flies instead of `hover` (a one-UAV plan of speed 0), or None
     when the hover keeps the world's constraints or no candidate breaks them less.
 
     own: the UAV's own observation (one UAV), its first `world_obstacles` obstacles the
-    world's, the rest its neighbours' discs (static, clearance d_uav). The candidates are
-    every speed level at `HEADINGS` headings; among those whose swept distance to every
-    disc centre is at least the hover's (or that keep the disc's clearance), the one of
-    least world violation (m), then nearest its target at the step's end."""
+    world's, the rest its neighbours' discs (moving, clearance d_uav); strict: (J,) bool,
+    the discs that must be kept clear (those of neighbours with the right of way, which
+    count on this UAV hovering or keeping clear). The candidates are every speed level at
+    `HEADINGS` headings; among those whose swept distance to every other disc's centre is
+    at least the hover's (or that keep its clearance) and that keep every strict disc's
+    clearance, the one of least world violation (m), then nearest its target at the
+    step's end."""
     lim = own.limits
     levels = np.repeat(np.arange(1, len(lim.speed_levels)), HEADINGS)
     headings = np.tile(np.linspace(0.0, 2 * np.pi, HEADINGS, endpoint=False),
@@ -53,15 +57,16 @@ def evade(own: Observation, world_obstacles: int, hover: Plan) -> Plan | None:
     step = lim.tau * speeds[:, None] * np.stack([np.cos(headings), np.sin(headings)], axis=1)
     centers = own.obstacle_centers[world_obstacles:]  # (J, 2) m
     need = own.obstacle_radii[world_obstacles:] + own.obstacle_clearance[world_obstacles:]
+    drift = lim.tau * own.obstacle_velocities[world_obstacles:]  # (J, 2) m, the discs' step
     start = own.positions[0] - centers  # (J, 2) m
-    swept = min_distance_over_step(start[None, :, :], step[:, None, :])  # (P, J) m
-    still = np.linalg.norm(start, axis=1)  # (J,) m, the hover's distance
-    no_nearer = (swept >= np.minimum(still, need) - 1e-9).all(axis=1)
+    swept = min_distance_over_step(start[None, :, :], step[:, None, :] - drift)  # (P, J) m
+    still = min_distance_over_step(start, -drift)  # (J,) m, the hover's
+    no_nearer = (swept >= np.where(strict, need, np.minimum(still, need)) - 1e-9).all(axis=1)
     end = own.positions[0] + step
     rank = np.lexsort((np.linalg.norm(end - own.targets[0], axis=1),
                        np.where(no_nearer, violation, np.inf)))
     best = int(rank[0])
-    if best == 0 or not violation[best] < violation[0]:
+    if best == 0 or not no_nearer[best] or not violation[best] < violation[0]:
         return None
     return dataclasses.replace(hover, levels=levels[best:best + 1],
                                headings=headings[best:best + 1], speeds=speeds[best:best + 1],

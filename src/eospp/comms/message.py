@@ -3,7 +3,8 @@
 Each message says who sent it, which one it is (a sequence number per sender) and when
 (its time stamp, s of flight time), where the sender is then, the velocity it flies the
 rest of its planning step with, where that step ends (`next`, reached at `until`) and the
-target it flies to; between processes, also the sender's wall clock as it left.
+target it flies to; between processes, also the sender's wall clock as it left; and its
+word in a target exchange (`eospp.comms.swap`).
 `encode` and `decode` are the wire format (little-endian, no padding).
 """
 
@@ -21,8 +22,12 @@ def message_dtype(dimension: int) -> np.dtype:
                      ("next", vector),  # m, the planned position at `until`
                      ("until", "<f8"),  # s, the end of the sender's planning step
                      ("target", vector),  # m, the sender's assigned target
-                     ("wall", "<f8")])  # s, the sender's clock (time.time) as it left, for
-    # the one-way latency between processes (0 in the emulator)
+                     ("wall", "<f8"),  # s, the sender's clock (time.time) as it left, for
+                     # the one-way latency between processes (0 in the emulator)
+                     # its swap word (eospp.comms.swap): what it says, to whom, the
+                     # exchange's number, a proposal's expiry (s) and the target it wants
+                     ("swap", "<i4"), ("peer", "<i4"), ("number", "<u4"),
+                     ("expiry", "<f8"), ("want", vector)])
 
 
 def encode(messages: np.ndarray) -> bytes:
