@@ -91,9 +91,16 @@ class SwapProtocol:
                 positions: np.ndarray) -> None:
         """Take in delivered messages ((R,) receivers, (R,) messages), in their order, at
         `now` (s); positions: (N, D) m, where each UAV is (it knows itself exactly)."""
-        for r, m in zip(receivers.tolist(), msgs, strict=True):
+        if len(msgs) == 0:
+            return
+        senders = msgs["sender"].astype(np.intp)
+        self.heard_target[receivers, senders] = msgs["target"]  # the last wins: arrival
+        # order, stale ones too (a stale target only makes a proposal B refuses)
+        engaged = (self.state[receivers] != State.IDLE) & (self.peer[receivers] == senders)
+        asked = (msgs["swap"] == Kind.PROPOSE) & (msgs["peer"] == receivers)
+        pick = np.flatnonzero(engaged | asked)  # the rest say nothing to their receiver
+        for r, m in zip(receivers[pick].tolist(), msgs[pick], strict=True):
             s = int(m["sender"])
-            self.heard_target[r, s] = m["target"]
             to_me = int(m["peer"]) == r
             kind, n = int(m["swap"]), int(m["number"])
             if self.state[r] == State.PROPOSING and self.peer[r] == s:
