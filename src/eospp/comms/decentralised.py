@@ -3,27 +3,32 @@ what it has heard of its neighbours, and flies only its own control.
 
 Each step every UAV still flying runs its own instance of the default planner (the
 `[planner]` preset) on its own observation: itself exactly as the world observes it, its
-target, the observed obstacles, and every neighbour as the set of places it can be this
-step, built from the neighbour's newest message. A message says where its sender will be
-at the end of its planning step (`next` at `until`) and nothing after; from then on the
+own target (the world's, unless a target exchange of `eospp.comms.swap` changed it), the
+observed obstacles, and every neighbour as the set of places it can be this step, built
+from the neighbour's newest message. A message says the sender flies its velocity v until
+the end of its planning step (`next` at `until`) and nothing after; from then on the
 neighbour can be anywhere within s_max · (t − until) of that point. The step's hard
-constraints keep the UAV's swept motion d_uav clear of that disc as it is at the step's
-end, a static obstacle of radius R = s_max · (now + τ − until) with clearance d_uav.
+constraints keep the UAV's swept motion d_uav clear of a disc moving with v that holds
+all of those places (`reachable`; R = 0 when the message covers the step), and the
+planner's horizon sees the neighbour predicted along v.
 
-Safety (eq. 1, no wind): if i's step is feasible, for every t of the step
-|p_i(t) − c_j| ≥ R_j + d_uav ≥ |p_j(t) − c_j| + d_uav, so |p_i(t) − p_j(t)| ≥ d_uav,
-whatever j does. Whichever of a pair keeps clear keeps the pair safe. A UAV whose step is
-infeasible hovers (nobody moves into a space it cannot prove free), so when neither can
-keep clear both stay where they are, as far apart as they were. Two such UAVs would wait
-for each other for ever; the tie rule breaks it: the one of higher id also commits to
-hover for `HOLD_STEPS` steps and says so (its messages' `until` is the hold's end), so
-the one of lower id, once it hears that, keeps clear of a point and moves on. A holding
-UAV does not move, so what its messages say is true. The reachable
-set never shrinks without a message, so two UAVs that hear nothing of each other still
-each keep clear of the other's; what they know at the start is the agreed start
-formation and the assignment (made once, by the world, for everyone). Only a neighbour
-silent for `[comms] forget` s is dropped, taken to be out of range: the argument then
-holds while every neighbour within range is heard at least once in that time.
+Safety (eq. 1, no wind): if i's step keeps clear of j's disc c_j(t), R_j, then for every
+t of the step |p_i(t) − c_j(t)| ≥ R_j + d_uav ≥ |p_j(t) − c_j(t)| + d_uav, so
+|p_i(t) − p_j(t)| ≥ d_uav, whatever j does. A UAV whose step is infeasible hovers
+(nobody moves into a space it cannot prove free). The priority rule: a UAV keeps clear
+of a lower-id neighbour's reachable set, and of a higher-id one's place if it hovers
+(`staying`), since that one either keeps clear of it or hovers there; when neither can,
+both stay where they are, as far apart as they were. Two such UAVs would wait for each
+other for ever; the tie rule breaks it: the one of higher id also commits to hover for
+`HOLD_STEPS` steps and says so (its messages' `until` is the hold's end), so the one of
+lower id, once it hears that, keeps clear of a point and moves on. A holding UAV does not
+move, so what its messages say is true. A UAV that must hover where a moving obstacle
+would run into it evades instead (`eospp.comms.evade`). The reachable set never shrinks
+without a message, so two UAVs that hear nothing of each other still each keep clear of
+the other's; what they know at the start is the agreed start formation and the
+assignment (made by the world, for everyone). Only a neighbour silent for
+`[comms] forget` s is dropped, taken to be out of range: the argument then holds while
+every neighbour within range is heard at least once in that time.
 
 The network (`eospp.comms.network.Network`) is emulated in this process with its own
 random stream, so a seed flies the same run every time; `comms_statistics()` is the run
