@@ -9,7 +9,8 @@ machine preemption inflates it).
 Prints one line per scenario: UAVs, the outcome and steps flown (a timeout at --steps
 means the run was cut there), wall time, per-UAV plan ms p50 / p99, the
 rest of the joint plan() (knowledge tables, network, own observations) in ms per UAV and
-step, the safety violations and the network's copies per UAV and step.
+step, the safety violations, the network's copies per UAV and step, the UAVs on their
+targets at the end and the target exchanges made.
 """
 
 from __future__ import annotations
@@ -52,12 +53,16 @@ def main() -> None:
         stats = planner.comms_statistics()
         plans = float(result.plan_time.sum())
         rest = (plans - planner.plan_times_total) * 1000.0 / max(n * steps, 1)
+        final = result.target_points[result.assignment[-1]]
+        arrived = int((np.linalg.norm(result.positions[-1] - final, axis=-1)
+                       <= sc.run.arrival_tolerance).sum())
         print(f"{name}: {n} UAVs, {result.outcome} after {steps} steps, {a.comms}, "
               f"{total:.0f} s; per-UAV plan ms "
               f"p50 {stats['agent_plan_ms_p50']:.0f} p99 {stats['agent_plan_ms_p99']:.0f}; "
               f"the rest of plan() {rest:.2f} ms per UAV-step; violations "
               f"{compute_metrics(result).safety_violations}; copies per UAV-step "
-              f"{stats['copies'] / max(n * steps, 1):.1f}", flush=True)
+              f"{stats['copies'] / max(n * steps, 1):.1f}; arrived {arrived} of {n}; swaps "
+              f"{stats['swaps']}", flush=True)
 
 
 if __name__ == "__main__":
