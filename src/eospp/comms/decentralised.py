@@ -57,6 +57,10 @@ from eospp.planners.settings import PlannerSettings
 
 HOLD_STEPS = 5  # steps a jammed UAV of higher id hovers, committed (1 s at τ = 0.2 s:
 # several broadcasts, so one reaches the lower UAV through delay and loss)
+STILL_NEAR = 10.0  # m: a neighbour standing still (hovering, holding, arrived) is posed
+# this far, so the guidance field, which it enters as a static obstacle, does not change as
+# the UAV moves (in and out of NEAR_STEPS it flipped the way round two arrived UAVs 4 m
+# apart every step, and a crossing run circled there for 350 steps)
 NEAR_STEPS = 2  # a neighbour's disc is posed when the UAV could touch it within this many
 # steps, both closing at s_max (the hard constraint needs one; the horizon's rollout sees
 # the next)
@@ -181,8 +185,9 @@ class DecentralisedPlanner:
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Observed UAV k's neighbours as it keeps clear of them this step: their ids (J,)
         and discs (centres (J, D) m at now, velocities (J, D) m/s, radii (J,) m), those it
-        could touch within `NEAR_STEPS` steps and heard within `forget` s; `others`: the
-        ids of the other UAVs flying (None: the observation's others).
+        could touch within `NEAR_STEPS` steps (or `STILL_NEAR` m, standing still) and heard
+        within `forget` s; `others`: the ids of the other UAVs flying (None: the
+        observation's others).
 
         The priority rule: a neighbour of lower id has the right of way, and is kept clear
         of where it can be (`reachable`); one of higher id yields (its own step keeps clear
@@ -197,8 +202,9 @@ class DecentralisedPlanner:
         (centers[higher], velocities[higher], radii[higher]) = self.staying(
             me, others[higher], now, lim.tau, lim.s_max)
         gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
-        near = (gap <= NEAR_STEPS * 2.0 * lim.s_max * lim.tau) & (
-            now - self.stamp[me, others] <= self.comms.forget)
+        still = ~np.any(velocities != 0.0, axis=1)
+        near = ((gap <= NEAR_STEPS * 2.0 * lim.s_max * lim.tau) | (still & (gap <= STILL_NEAR))
+                ) & (now - self.stamp[me, others] <= self.comms.forget)
         return others[near], centers[near], velocities[near], radii[near]
 
     def own_observation(self, observation: Observation, k: int, now: float,
@@ -299,9 +305,15 @@ class DecentralisedPlanner:
         instead of a disc and gets out of the jam (the tie rule: the lower id has the right
         of way). Where the hover itself would break the world's constraints (a moving
         obstacle runs into it), `evade` flies the step that breaks them least without
-        coming nearer to any neighbour's disc."""
+        coming nearer to any neighbour's disc. A UAV that hovers on its target (within
+        its smallest step, `_settled`) commits to stay there for `HOLD_STEPS` steps, and
+        renews that every step while its target stays; its neighbours then keep clear of a
+        point, not of a disc that grows with the age of its word."""
         uav = int(observation.ids()[k])
+        settled = _settled(observation, k)
         if now < self.hold_end[uav] - 1e-9:
+            if settled:  # the promise to stay, renewed while the target stays
+                self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
             return _hover(observation.velocities[k], "holds"), 0.0
         own = self.own_observation(observation, k, now, others)
         t0 = time.perf_counter()
@@ -320,6 +332,8 @@ class DecentralisedPlanner:
                          evaluations=plan.evaluations, message=plan.message)
             posed = self.neighbour_discs(observation, k, now, others)[0]
             plan = evade(own, len(observation.obstacle_radii), hover, posed < uav) or hover
+        if settled and plan.speeds[0] == 0.0:  # arrived: it commits to stay
+            self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
         return plan, seconds
 
     def _jammed_by(self, observation: Observation, k: int, now: float,
@@ -418,6 +432,14 @@ def _hover(velocity: np.ndarray, message: str) -> Plan:
     heading = float(portable.arctan2(velocity[1], velocity[0])) if np.any(velocity) else 0.0
     return Plan(levels=np.zeros(1, dtype=np.int64), headings=np.array([heading % (2 * np.pi)]),
                 speeds=np.zeros(1), feasible=True, message=message)
+
+
+def _settled(observation: Observation, k: int) -> bool:
+    """Whether observed UAV k is within its smallest step (τ · the slowest non-zero speed
+    level) of its target."""
+    lim = observation.limits
+    step = lim.tau * min(v for v in lim.speed_levels if v > 0.0)
+    return bool(np.linalg.norm(observation.positions[k] - observation.targets[k]) <= step)
 
 
 def _clear_of_neighbours(own: Observation, plan: Plan, world_obstacles: int) -> bool:
