@@ -120,13 +120,19 @@ def run_agent(uav: int, settings: PlannerSettings, budget: Budget, limits: Limit
                     obstacle_centers=np.zeros((0, dimension)), obstacle_radii=np.zeros(0),
                     obstacle_velocities=np.zeros((0, dimension)),
                     obstacle_clearance=np.zeros(0), limits=limits, bounds=bounds))
+            now = observation.step * limits.tau
             with lock:
                 msgs = np.concatenate(heard) if heard else None
                 heard.clear()
+                if msgs is not None:  # a word sent this step (by an agent that planned
+                    # first) is heard next step, as the emulator hears it
+                    later = msgs["stamp"] >= now - 1e-9
+                    if later.any():
+                        heard.append(msgs[later])
+                    msgs = msgs[~later]
             if msgs is not None:
                 mine = msgs[msgs["sender"] != uav]
                 planner.take(np.full(len(mine), uav), mine)
-            now = observation.step * limits.tau
             others = state["flying"][state["flying"] != uav]
             plan, seconds = planner.plan_one(observation, 0, now, others)
             for offset in planner.send_offsets(now, limits.tau):
