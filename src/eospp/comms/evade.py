@@ -17,6 +17,7 @@ import dataclasses
 
 import numpy as np
 
+from eospp import portable
 from eospp.geometry.distance import min_distance_over_step
 from eospp.observation import Observation, Plan
 from eospp.problem.step import StepProblem
@@ -54,7 +55,8 @@ def evade(own: Observation, world_obstacles: int, hover: Plan,
     if violation[0] <= 0.0:
         return None
     speeds = np.asarray(lim.speed_levels)[levels]
-    step = lim.tau * speeds[:, None] * np.stack([np.cos(headings), np.sin(headings)], axis=1)
+    step = lim.tau * speeds[:, None] * np.stack([portable.cos(headings), portable.sin(headings)],
+                                                axis=1)
     centers = own.obstacle_centers[world_obstacles:]  # (J, 2) m
     need = own.obstacle_radii[world_obstacles:] + own.obstacle_clearance[world_obstacles:]
     drift = lim.tau * own.obstacle_velocities[world_obstacles:]  # (J, 2) m, the discs' step
