@@ -1,4 +1,4 @@
-"""A long seeded sweep of tests/test_safety.py's generator, beyond what the test run flies.
+"""A long seeded sweep of tests/planners/test_safety.py's generator, beyond the test run's.
 
     python benchmarks/safety_sweep.py [--seconds 900] [--first-seed 200]
 
@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "planners"))
 
 import test_safety as ts
 

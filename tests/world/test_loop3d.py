@@ -157,7 +157,7 @@ def test_a_2d_only_planner_is_refused_for_a_3d_scenario_in_one_line() -> None:
 def test_the_kinematic_plant_flies_3d_acceleration_limits() -> None:
     """A 3D scenario with [dynamics] gets the kinematic plant through the 3D map: from
     rest, a command of 2 m/s straight up reaches a τ = 0.2 m/s at 1 m/s² (the map itself
-    is tested in tests/test_dynamics3d.py)."""
+    is tested in tests/problem/test_dynamics3d.py)."""
     from eospp.problem.dynamics import Dynamics
     from eospp.world.plants import make_plant
 

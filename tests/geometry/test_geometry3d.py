@@ -1,5 +1,5 @@
 """3D distances over a step (points, spheres, finite vertical cylinders), checked against
-dense sampling as tests/test_geometry.py checks the 2D ones."""
+dense sampling as tests/geometry/test_geometry.py checks the 2D ones."""
 
 from __future__ import annotations
 
