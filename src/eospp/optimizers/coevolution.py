@@ -331,7 +331,7 @@ def advance_escapes(pb: StepProblem, c: CoevolutionConfig, hovering: np.ndarray 
     return stall, escape
 
 
-_escapes = advance_escapes  # the name tests/test_fast.py pins
+_escapes = advance_escapes  # the name tests/planners/test_fast.py pins
 
 
 def _objective(mean_d: float, penalty: float, weight: float, scale: float | None = None,

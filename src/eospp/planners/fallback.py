@@ -24,7 +24,7 @@ takes it.
 
 In a static world without wind the swarm starts feasible, and hover keeps it so: the
 fallback then always finds a feasible candidate, and the closed loop never violates a
-separation or clearance (tests/test_safety.py).
+separation or clearance (tests/planners/test_safety.py).
 
 With acceleration limits (`[dynamics]`) "hover" commands zero, which the plant flies as
 braking at the full rate along the current velocity; the step problem then requires every

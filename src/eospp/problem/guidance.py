@@ -49,7 +49,7 @@ lower-bound order prunes almost all of them.
 No local minima: every value the field returns is the length of a real path whose first
 leg keeps its value as one moves along it (a segment to the target, a segment to a tangent
 point, an arc, a radial exit from a disc), so a small step along that leg lowers the field
-by the step length; only the target has no such step. tests/test_guidance.py checks greedy
+by the step length; only the target has no such step. tests/problem/test_guidance.py checks greedy
 descent (0.4 m steps, 16 headings) from 1,000 random free points on random fields.
 
 Conventions, and what happens at the edges
