@@ -122,9 +122,10 @@ def test_the_cost_to_go_flying_over_drops_along_the_way() -> None:
 
 def test_a_uav_that_flies_over_keeps_flying_over_at_the_face_of_the_wall() -> None:
     # The wall-over family's wall (21.4 m under a 35 m ceiling, a slot at one side): from
-    # the start the climb is sooner than the way round through the slot; at the face the
-    # UAV is inside a footprint's inflated disc, where the field's value leads out across
-    # the disc and, taken afresh, would turn it round; having chosen over, it goes on.
+    # the start the climb is sooner than the way round through the slot. Near the slot a
+    # fresh look would go round; having chosen over, the UAV goes on over. At the face,
+    # inside a footprint's inflated disc, a fresh look goes over too (the field's way out
+    # of a disc's band no longer leads across the disc).
     walls = [[x, 30.0] for x in np.arange(3.0, 60.0, 5.7)]
 
     def seen(p):
@@ -140,8 +141,13 @@ def test_a_uav_that_flies_over_keeps_flying_over_at_the_face_of_the_wall() -> No
     crossing = 21.429 + CROSSING
     start, _, state = anchors(seen([30.0, 8.0, 6.0]))
     assert state.over is not None and state.over[0] and start[0, 2] == crossing
-    face = [30.0, 26.4, 14.0]
-    _, _, fresh = anchors(seen(face))
+    near_slot = [50.0, 26.4, 6.0]
+    _, _, fresh = anchors(seen(near_slot))
     assert fresh.over is not None and not fresh.over[0]  # why the choice sticks
+    kept, _, held = anchors(seen(near_slot), state)
+    assert held.over is not None and held.over[0] and kept[0, 2] == crossing
+    face = [30.0, 26.4, 14.0]
+    at_face, _, fresh = anchors(seen(face))
+    assert fresh.over is not None and fresh.over[0] and at_face[0, 2] == crossing
     kept, _, state = anchors(seen(face), state)
     assert state.over is not None and state.over[0] and kept[0, 2] == crossing

@@ -227,7 +227,10 @@ class EOSPPPlanner:
         warm_up(observation.dimension)
         if not self._prepared:
             self._prepared = True
-            self.stages.prepare(observation, lambda: self.problem(observation))
+            # a crowd whose pair list would outgrow the packing bound raises TooManyPairs
+            # here as in a step (its first step hovers, "crowded"), and builds nothing ahead
+            self.stages.prepare(observation, lambda: self.problem(
+                observation, max_pairs=_max_pairs(observation, self.settings.delta)))
 
     def plan(self, observation: Observation) -> Plan:
         self.prepare(observation)

@@ -88,7 +88,7 @@ from eospp.planners.stages.seed import level_table, obvious_candidates, paced_le
 from eospp.planners.stages.straight import Lines, Straight, StraightState
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.horizon import Guide, HorizonProblem
-from eospp.problem.step import StepProblem
+from eospp.problem.step import StepProblem, TooManyPairs
 
 
 @dataclass(frozen=True)
@@ -154,15 +154,19 @@ class GuidedStages:
         """Before the first step, untimed: in 3D among buildings, the field round their
         footprints for the observed targets (`Guidance.anchors_3d`), so the first step
         does not build it inside its deadline (100 ms at 400 buildings); a later change of
-        targets keeps its tangent graph. The straight stage's first lines, likewise."""
-        if len(observation.positions) >= self.straight.from_size:
-            built = problem()
-            if self.straight.engages(built, None):
-                self.straight_state = self.straight.lines(built, self.budget.deadline(),
-                                                          self.schedule)
-        if observation.dimension == 3 and observation.cylinder_centers is not None \
-                and len(observation.cylinder_centers):
-            _, _, self.guide_state = self.guidance.anchors_3d(problem(), self.guide_state)
+        targets keeps its tangent graph. The straight stage's first lines, likewise. A
+        crowd too dense to pose (`TooManyPairs`) prepares nothing: its step hovers."""
+        try:
+            if len(observation.positions) >= self.straight.from_size:
+                built = problem()
+                if self.straight.engages(built, None):
+                    self.straight_state = self.straight.lines(built, self.budget.deadline(),
+                                                              self.schedule)
+            if observation.dimension == 3 and observation.cylinder_centers is not None \
+                    and len(observation.cylinder_centers):
+                _, _, self.guide_state = self.guidance.anchors_3d(problem(), self.guide_state)
+        except TooManyPairs:
+            return
 
     def begin(self, deadline: Deadline) -> None:
         self.lines = None

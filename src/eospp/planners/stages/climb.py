@@ -13,9 +13,9 @@ such buildings, two lower-bound-like times are compared, and the sooner is flown
   target, V = (max(h, z) - z) + |max(h, z) - z_target|: max(hypot(L, V) / s, V / v).
 
 A UAV that flies over keeps flying over while it can (`committed`): the climb it made is
-spent, and at the face of a wall of buildings it is inside a footprint's inflated disc,
-where the field's value leads out across the disc (a descent aid, charged twice, not a
-path) and would undercut the climb, turning the UAV back down at the face. The cost-to-go
+spent, and a fresh comparison on the way (near a slot round the wall, or inside a
+footprint's inflated disc, where the field's value is charged for the way out of the disc)
+could undercut it and turn the UAV back down before the wall. The cost-to-go
 of a UAV that could fly over is s times the time of the way it flies (m), round or over.
 Along that way it does not rise: flying over, the buildings the straight line crosses only
 drop out (the line to a fixed target from a point moving along it is a part of it), so h
