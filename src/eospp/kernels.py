@@ -564,7 +564,7 @@ SEARCH_ITERATIONS = math.ceil(math.log(1e-12) / math.log(GOLDEN))  # 58, as ther
 
 @compiled
 def local_terms_3d(rel, move, held, ok, need, warn, endpoint, violation, penalty):
-    """The 3D coevolution's pair terms (`eospp.optimizers.coevolution._Step3`): for each of
+    """The 3D coevolution's pair terms (`eospp.optimizers.sweep._Step3`): for each of
     r UAVs, C candidate displacements and its D neighbours (UAVs held at the context, or
     spheres), add the violation (need − swept or end-point distance, when positive) and
     the unweighted warning penalty ((warn − swept)² when positive) into violation and
