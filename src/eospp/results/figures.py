@@ -258,7 +258,7 @@ def plot_anytime(curves: Mapping[str, Sequence[np.ndarray]], title: str = "",
 
 
 def plot_safety(report: Mapping, title: str = "") -> Figure:
-    """The show safety report as one page (`eospp.results.export.safety_report`): over time,
+    """The show safety report as one page (`eospp.results.safety_report.safety_report`): over time,
     the least distance between two drones over each step's flown segments, the largest
     horizontal and vertical speeds, and the largest acceleration, each with its limit
     (dashed) and its extreme marked; each panel's title gives the extreme with its time and
