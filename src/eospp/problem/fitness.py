@@ -4,9 +4,13 @@ formula.
 f = J + w_p P with J = exp(mean_i d_i). exp(mean d) overflows float64 once mean d > 709 m,
 so candidates are ranked by log f = log(exp(mean d) + w_p P), computed as
 logaddexp(mean d, log(w_p P)) with log 0 = −inf: exactly monotone in f, never overflowing.
+`Evaluation` holds a population's scores: that log fitness, the violation of the hard
+constraints and the mean distance.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,3 +27,17 @@ def log_fitness(mean_distance: np.ndarray | float, weighted_penalty: np.ndarray 
     with np.errstate(divide="ignore"):
         logp = portable.log(weighted_penalty, out=out)
     return portable.logaddexp(mean_distance, logp, out=out if out is not None else logp)
+
+
+@dataclass(frozen=True, slots=True)
+class Evaluation:
+    """Scores of a population of P candidates."""
+
+    log_fitness: np.ndarray  # (P,) float, log f = log(J + w_p P)
+    violation: np.ndarray  # (P,) float, m, total amount by which hard constraints fail
+    mean_distance: np.ndarray  # (P,) float, m, mean predicted distance to the targets
+
+    @property
+    def feasible(self) -> np.ndarray:
+        """(P,) bool."""
+        return self.violation <= 0.0

@@ -14,7 +14,6 @@ margin until the swarm stands still (docs/dynamics.md: why that keeps the closed
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,72 +32,15 @@ from eospp.problem.dynamics import (
     braking_steps,
     stopping_distance,
 )
-from eospp.problem.fitness import log_fitness
+from eospp.problem.fitness import Evaluation, log_fitness
+from eospp.problem.pairs import DENSE_PAIRS_UP_TO, TooManyPairs, _pair_bound
+from eospp.problem.pairs import MAX_PAIRS_PER_UAV as MAX_PAIRS_PER_UAV  # importable here too
+from eospp.problem.pairs import packing_pairs as packing_pairs
 from eospp.problem.step_constants import Step3Constants, StepConstants
-
-DENSE_PAIRS_UP_TO = 64  # UAVs; above this, candidate pairs come from a k-d tree
-MAX_PAIRS_PER_UAV = 32  # the pair list a planner builds within a step's budget, per UAV on
-# average: at the paper's limits a swarm that keeps d_uav has at most 14 (disc packing,
-# `packing_pairs`), so only a swarm already in violation (or a far smaller d_uav) exceeds it
-
-
-class TooManyPairs(Exception):
-    """The step has more interacting UAV pairs than `StepProblem.build` was allowed to list
-    (co-located UAVs: N² / 2 pairs); raised before any pair is listed."""
-
-    def __init__(self, pairs: int, limit: int):
-        super().__init__(f"{pairs} interacting UAV pairs, more than the {limit} allowed")
-        self.pairs, self.limit = pairs, limit
-
-
-def packing_pairs(n: int, radius: float, d_uav: float, dimension: int = 2) -> int:
-    """Most UAV pairs within `radius` of each other that N UAVs at least d_uav apart can
-    have: discs (balls in 3D) of radius d_uav / 2 around a UAV's neighbours are disjoint and
-    lie within radius + d_uav / 2 of it, as does its own: at most
-    ((2 radius + d_uav) / d_uav)^D − 1, and never more than all N (N − 1) / 2 pairs."""
-    every = n * (n - 1) // 2
-    ratio = (2.0 * radius + d_uav) / d_uav
-    if not ratio < float(max(n, 1)) ** (1.0 / dimension):  # the packing allows them all
-        return every
-    return min(every, n * (int(ratio ** dimension) - 1) // 2)
-
-
-def _pair_bound(positions: np.ndarray, radius: float) -> int:
-    """An upper bound of the pairs within `radius` (m), from a grid of cells of that side:
-    such a pair lies in one cell or two adjacent ones. O(N log N), never O(N²). positions:
-    (N, D) float, m, D = 2 or 3."""
-    cell = np.floor((positions - positions.min(axis=0)) / radius).astype(np.int64)
-    dim = positions.shape[1]
-    stride = np.ones(dim, dtype=np.int64)  # mixed radix of the shifted cells, last axis fastest
-    for k in range(dim - 2, -1, -1):
-        stride[k] = stride[k + 1] * (int(cell[:, k + 1].max()) + 3)
-    key = ((cell + 1) * stride).sum(axis=1)
-    keys, counts = np.unique(key, return_counts=True)
-    near = np.zeros(len(keys), dtype=np.int64)
-    for offset in itertools.product((-1, 0, 1), repeat=dim):
-        k = keys + int(np.dot(offset, stride))
-        at = np.minimum(np.searchsorted(keys, k), len(keys) - 1)
-        near += np.where(keys[at] == k, counts[at], 0)
-    return int((counts * (near - 1)).sum()) // 2
-
 
 BRAKING_MARGIN = 1e-6  # m: the braking manoeuvre keeps each margin plus this, so that the
 # rounding of the positions it reaches (~1e-15 m) cannot take the next step's braking
 # candidate below the margin itself
-
-
-@dataclass(frozen=True, slots=True)
-class Evaluation:
-    """Scores of a population of P candidates."""
-
-    log_fitness: np.ndarray  # (P,) float, log f = log(J + w_p P)
-    violation: np.ndarray  # (P,) float, m, total amount by which hard constraints fail
-    mean_distance: np.ndarray  # (P,) float, m, mean predicted distance to the targets
-
-    @property
-    def feasible(self) -> np.ndarray:
-        """(P,) bool."""
-        return self.violation <= 0.0
 
 
 @dataclass(frozen=True, eq=False)
