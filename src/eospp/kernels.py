@@ -16,6 +16,13 @@ numba boxes a returned array, and unboxes a Generator, through Python callbacks,
 Ctrl-C landing in one crashes the process instead of raising KeyboardInterrupt (seen as
 exit −11 when interrupting runs early; tests/test_interrupt.py guards it). So the random
 draws are numpy's own calls.
+
+Over 600 lines on purpose: these are compiled kernels that call one another, and numba
+compiles a callee into its caller's cached machine code; its on-disk cache checks only the
+caller's own file, so a helper kept in another module could change without its callers being
+recompiled. Kept in one file, a change to any kernel invalidates the cache of all. (The
+`eospp.portable` functions they call are the one dependency outside: after changing that
+module, delete the ``*.nbi``/``*.nbc`` cache files.)
 """
 
 from __future__ import annotations
