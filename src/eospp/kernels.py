@@ -16,6 +16,13 @@ numba boxes a returned array, and unboxes a Generator, through Python callbacks,
 Ctrl-C landing in one crashes the process instead of raising KeyboardInterrupt (seen as
 exit −11 when interrupting runs early; tests/test_interrupt.py guards it). So the random
 draws are numpy's own calls.
+
+Over 600 lines on purpose: these are compiled kernels that call one another, and numba
+compiles a callee into its caller's cached machine code; its on-disk cache checks only the
+caller's own file, so a helper kept in another module could change without its callers being
+recompiled. Kept in one file, a change to any kernel invalidates the cache of all. (The
+`eospp.portable` functions they call are the one dependency outside: after changing that
+module, delete the ``*.nbi``/``*.nbc`` cache files.)
 """
 
 from __future__ import annotations
@@ -564,7 +571,7 @@ SEARCH_ITERATIONS = math.ceil(math.log(1e-12) / math.log(GOLDEN))  # 58, as ther
 
 @compiled
 def local_terms_3d(rel, move, held, ok, need, warn, endpoint, violation, penalty):
-    """The 3D coevolution's pair terms (`eospp.optimizers.coevolution._Step3`): for each of
+    """The 3D coevolution's pair terms (`eospp.optimizers.sweep._Step3`): for each of
     r UAVs, C candidate displacements and its D neighbours (UAVs held at the context, or
     spheres), add the violation (need − swept or end-point distance, when positive) and
     the unweighted warning penalty ((warn − swept)² when positive) into violation and
