@@ -30,6 +30,8 @@ from eospp.planners.settings import PlannerSettings
 
 COMMS_EXTRA = 'pip install "eospp[comms]"'
 START_TIMEOUT = 60.0  # s, for every agent to come up, and for an agent to hear a state
+WORD_TIMEOUT = 5.0  # s an agent waits for the flying UAVs' words of the last step before it
+# plans without the missing ones (as lost): the world's lock-step waits far longer for controls
 
 
 def zenoh_module() -> Any:
@@ -122,6 +124,17 @@ def run_agent(uav: int, settings: PlannerSettings, budget: Budget, limits: Limit
                     obstacle_velocities=np.zeros((0, dimension)),
                     obstacle_clearance=np.zeros(0), limits=limits, bounds=bounds))
             now = observation.step * limits.tau
+            others = state["flying"][state["flying"] != uav]
+            if observation.step > 0:  # the last step's words, as the emulator delivers them
+                # by the next step: on a loaded machine the loopback can lag behind the
+                # world's next state
+                sent = len(planner.send_offsets(now - limits.tau, limits.tau))
+                end = time.monotonic() + WORD_TIMEOUT
+                while time.monotonic() < end:
+                    with lock:
+                        if _heard_all(heard, others, now - limits.tau, now, sent):
+                            break
+                    time.sleep(0.001)
             with lock:
                 msgs = np.concatenate(heard) if heard else None
                 heard.clear()
@@ -134,7 +147,6 @@ def run_agent(uav: int, settings: PlannerSettings, budget: Budget, limits: Limit
             if msgs is not None:
                 mine = msgs[msgs["sender"] != uav]
                 planner.take(np.full(len(mine), uav), mine)
-            others = state["flying"][state["flying"] != uav]
             plan, seconds = planner.plan_one(observation, 0, now, others)
             for offset in planner.send_offsets(now, limits.tau):
                 out = planner.messages(observation, now, plan.velocities, offset)
@@ -156,3 +168,18 @@ def run_agent(uav: int, settings: PlannerSettings, budget: Budget, limits: Limit
             s.undeclare()
         session.close()
     return status
+
+
+def _heard_all(heard: list[np.ndarray], senders: np.ndarray, start: float, end: float,
+               count: int) -> bool:
+    """Whether `heard` (arrays of messages) holds `count` words stamped in [start, end) s
+    from every UAV id in `senders`."""
+    if not count or not len(senders):
+        return True
+    if not heard:
+        return False
+    msgs = np.concatenate(heard)
+    msgs = msgs[(msgs["stamp"] >= start - 1e-9) & (msgs["stamp"] < end - 1e-9)]
+    got = np.bincount(msgs["sender"].astype(np.int64),
+                      minlength=int(senders.max()) + 1)
+    return bool((got[senders.astype(np.int64)] >= count).all())
