@@ -35,11 +35,15 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
 
     env = eospp.env.BoxActions(eospp.env.SwarmEnv(args.scenario, max_steps=args.max_steps),
                                args.control, normalize=True)
     model = PPO("MlpPolicy", env, n_steps=args.n_steps, batch_size=min(64, args.n_steps),
                 seed=args.seed, verbose=0, device="cpu")
+    # SB3's default logger makes a directory under the temporary folder on every learn();
+    # this example prints its own summary and writes nothing.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     model.learn(total_timesteps=args.steps)
     env.update = False  # evaluate with the statistics learnt
     obs, info = env.reset(seed=0)

@@ -4,6 +4,7 @@ Stable-Baselines3's checker, and the PPO example."""
 from __future__ import annotations
 
 import importlib.util
+import tempfile
 import warnings
 from pathlib import Path
 
@@ -148,7 +149,9 @@ def test_the_ppo_example_learns_a_rollout_and_flies_an_episode(capsys) -> None:
     spec = importlib.util.spec_from_file_location("train_ppo", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    logs_before = set(Path(tempfile.gettempdir()).glob("SB3-*"))
     out = module.main(["--steps", "64", "--n-steps", "64", "--max-steps", "30"])
+    assert set(Path(tempfile.gettempdir()).glob("SB3-*")) == logs_before  # no log directory left
     assert out["timesteps"] == 64
     assert out["outcome"] in ("success", "collision", "timeout")
     assert "PPO after 64 steps" in capsys.readouterr().out
