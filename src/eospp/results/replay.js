@@ -4,6 +4,10 @@
 // A 3D run is projected on two of its axes (U across, V up; the top view x-y by default, or
 // a side view x-z / y-z): each UAV is filled by the hidden axis W (its height in the top
 // view) in one path per palette colour, buildings are their footprints (top) or rectangles.
+// Over 600 lines on purpose: the page inlines this one script (its SHA-256 hash is the
+// page's Content-Security-Policy), and its drawing, text and input handlers share one
+// closure's state (the step shown, the view's axes, the canvas scale). Split across files,
+// they would share that state through globals or need a bundler; the page uses neither.
 "use strict";
 (function () {
   const D = JSON.parse(document.getElementById("eospp-data").textContent);
