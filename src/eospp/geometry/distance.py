@@ -228,3 +228,12 @@ def _golden_min(f: Callable[[np.ndarray], np.ndarray], n: int) -> np.ndarray:
         c, e, fc, fe = (np.where(left, x, e), np.where(left, c, x),
                         np.where(left, fx, fe), np.where(left, fc, fx))
     return np.minimum(fc, fe)
+
+
+def norms(vectors: np.ndarray) -> np.ndarray:
+    """(K,) float: the lengths of (K, D) vectors. In 2D by np.hypot, which the planar code
+    has always measured with (its last bits are in the recorded trajectories); in 3D the
+    Euclidean norm."""
+    if vectors.shape[1] == 2:
+        return np.hypot(vectors[:, 0], vectors[:, 1])
+    return np.linalg.norm(vectors, axis=1)

@@ -4,6 +4,7 @@ problem)."""
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -48,3 +49,50 @@ def angles_of(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     vectors (0, 0 for a zero vector)."""
     horizontal = np.hypot(vectors[..., 0], vectors[..., 1])
     return heading_of(vectors[..., :2]), portable.arctan2(vectors[..., 2], horizontal)
+
+
+# One home for the difference between a 2D and a 3D control: its angles. A control in D
+# dimensions is a speed and D − 1 angles (the heading ψ, and in 3D the elevation φ); every
+# function below takes elevations None in 2D and (...) rad in 3D, so callers keep one path.
+class Angle(NamedTuple):
+    """One angle of a control: its name (an action's key) and its range, rad."""
+
+    name: str
+    low: float
+    high: float
+
+
+HEADING = Angle("heading", 0.0, TWO_PI)
+ELEVATION = Angle("elevation", -0.5 * math.pi, 0.5 * math.pi)
+
+
+def control_angles(dimension: int) -> tuple[Angle, ...]:
+    """The angles of a control in `dimension` (2 or 3) dimensions: heading, then elevation."""
+    return (HEADING, ELEVATION)[:dimension - 1]
+
+
+def angles(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Heading ψ in [0, 2π) and, for (..., 3) vectors, elevation φ in [−π/2, π/2] (rad,
+    (...,) each) of (..., D) vectors; the elevation is None for (..., 2) vectors."""
+    if vectors.shape[-1] == 2:  # a planar vector has no elevation
+        return heading_of(vectors), None
+    return angles_of(vectors)
+
+
+def velocity(speeds: np.ndarray, headings: np.ndarray, elevations: np.ndarray | None
+             ) -> np.ndarray:
+    """(..., D) float, m/s: the velocity of speeds (...) m/s along headings (...) rad and,
+    in 3D, elevations (...) rad (broadcast); D = 2 when elevations is None, else 3."""
+    if elevations is None:  # planar: (s cos ψ, s sin ψ), without a cos 0 factor
+        return np.stack(np.broadcast_arrays(speeds * portable.cos(headings),
+                                            speeds * portable.sin(headings)), axis=-1)
+    return velocity_3d(speeds, headings, elevations)
+
+
+def level_elevations(elevations: np.ndarray | None, n: int, dimension: int
+                     ) -> np.ndarray | None:
+    """Elevations (n,) rad of a `dimension`-D control: None in 2D, the given ones in 3D, or
+    level flight (zeros) when a 3D control gives none."""
+    if dimension == 2:  # a planar control has no elevation to fill
+        return None
+    return np.zeros(n) if elevations is None else np.asarray(elevations, dtype=float)
