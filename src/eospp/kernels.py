@@ -830,12 +830,11 @@ def braking_approach(moved, velocity, tau, change, steps, rx, ry, rz, sx, sy, sz
 
 
 @functools.cache
-def warm_up(three_d: bool = False) -> None:
+def warm_up(dimension: int = 2) -> None:
     """Compile (first use on a machine) or load the kernels a planner of that dimension
-    uses, with the argument types it passes, so no planning step pays for it. The 3D
-    kernels are left alone in 2D: on a fresh install a 2D run never compiles them."""
-    if three_d:
-        warm_up(False)
+    (2 or 3) uses, with the argument types it passes, so no planning step pays for it."""
+    if dimension == 3:  # a 3D planner adds its kernels; a 2D run never compiles them
+        warm_up(2)
         _warm_up_3d()
         return
     rng = np.random.Generator(np.random.PCG64(0))

@@ -38,6 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from eospp.geometry.deb import deb_key, deb_pick
+from eospp.geometry.distance import norms
+from eospp.geometry.heading import level_elevations
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.result import OptimizeResult
 from eospp.optimizers.sweep import CoevolutionConfig, _Step, _Step3, _Sweep
@@ -94,17 +96,17 @@ class CoevolutionOptimizer:
         warm = warm_levels is not None and warm_headings is not None and len(warm_levels) == n
         hovering = np.asarray(warm_levels) == 0 if warm else None
         stall, escape = advance_escapes(problem, c, hovering, stall, escape, rng)
-        three_d = problem.dimension == 3
-        step: _Sweep = (_Step3(problem, c, escape) if three_d
+        # The two per-UAV models differ in their mathematics (3D: elevations, buildings,
+        # no right of way), not only in their arrays' width: one is picked here.
+        step: _Sweep = (_Step3(problem, c, escape) if problem.dimension == 3
                         else _Step(problem, c, hovering, escape, priority))
         if warm:
             levels = np.asarray(warm_levels, dtype=np.int64).copy()
             headings = np.asarray(warm_headings, dtype=float).copy()
-            elevations = None if not three_d else np.zeros(n) if warm_elevations is None \
-                else np.asarray(warm_elevations, dtype=float).copy()
+            elevations = _copy(level_elevations(warm_elevations, n, problem.dimension))
         else:
             levels, headings = step.straight_level.copy(), step.goal_heading.copy()
-            elevations = step.goal_elevation.copy() if three_d else None
+            elevations = _copy(step.goal_elevation)
         sig = np.full(n, c.sigma0) if sigma is None or len(sigma) != n else sigma.copy()
 
         def key_of(mean_d: float, vio: float, pen: float) -> tuple[float, ...]:
@@ -126,18 +128,18 @@ class CoevolutionOptimizer:
             alt = step.totals(alt_levels, step.goal_heading, step.goal_elevation)
             if key_of(*alt) < key_of(mean_d, vio, pen):
                 levels, headings = alt_levels.copy(), step.goal_heading.copy()
-                elevations = None if not three_d else step.goal_elevation.copy()
+                elevations = _copy(step.goal_elevation)
                 mean_d, vio, pen = alt
         if seed is not None:
             alt = step.totals(*seed)
             if key_of(*alt) < key_of(mean_d, vio, pen):
                 levels = np.asarray(seed[0], dtype=np.int64).copy()
                 headings = np.asarray(seed[1], dtype=float).copy()
-                elevations = None if not three_d else np.asarray(seed[2], dtype=float).copy()
+                elevations = _copy(None if seed[2] is None else np.asarray(seed[2], dtype=float))
                 mean_d, vio, pen = alt
         best_key, best_levels, best_headings = key_of(mean_d, vio, pen), levels.copy(), \
             headings.copy()
-        best_elevations = None if elevations is None else elevations.copy()
+        best_elevations = _copy(elevations)
         # Before the first sweep is timed, expect it to cost half what evaluating a whole
         # context did, per candidate control (1.5 times this in the check below), and start
         # it when its smallest colour class fits: a sweep of a large swarm may be cut after
@@ -193,7 +195,7 @@ class CoevolutionOptimizer:
             stalled = 0 if key < best_key else stalled + 1
             if key < best_key:
                 best_key, best_levels, best_headings = key, levels.copy(), headings.copy()
-                best_elevations = None if elevations is None else elevations.copy()
+                best_elevations = _copy(elevations)
             last = clock() - g0
             if partial:
                 stop = "seconds"
@@ -248,7 +250,7 @@ def advance_escapes(pb: StepProblem, c: CoevolutionConfig, hovering: np.ndarray 
         return stall, escape
     reach = float(pb.speed_levels.max()) * pb.tau
     rel = pb.targets - pb.positions
-    short = (np.hypot(*rel.T) if rel.shape[1] == 2 else np.linalg.norm(rel, axis=1)) > reach
+    short = norms(rel) > reach
     stall = np.where(hovering & short & (escape == 0), stall + 1, 0)
     start = np.flatnonzero(stall >= c.stall_steps)
     if len(start):
@@ -258,6 +260,11 @@ def advance_escapes(pb: StepProblem, c: CoevolutionConfig, hovering: np.ndarray 
 
 
 _escapes = advance_escapes  # the name tests/planners/test_fast.py pins
+
+
+def _copy(elevations: np.ndarray | None) -> np.ndarray | None:
+    """A copy of (N,) elevations, rad (None, a 2D context's, stays None)."""
+    return None if elevations is None else elevations.copy()
 
 
 def _objective(mean_d: float, penalty: float, weight: float, scale: float | None = None,

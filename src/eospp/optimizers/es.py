@@ -23,7 +23,7 @@ import numpy as np
 
 from eospp import kernels
 from eospp.geometry.deb import deb_better
-from eospp.geometry.heading import TWO_PI
+from eospp.geometry.heading import TWO_PI, control_angles
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.result import OptimizeResult
 from eospp.params import param
@@ -79,6 +79,12 @@ class Population:
 
     def __len__(self) -> int:
         return len(self.levels)
+
+    def float_genes(self) -> tuple[np.ndarray, ...]:
+        """The float genes in field order: headings, zeta, sigma, then (3D) elevations and
+        elevation_sigma."""
+        return tuple(g for g in (self.headings, self.zeta, self.sigma, self.elevations,
+                                 self.elevation_sigma) if g is not None)
 
     def take(self, index: np.ndarray) -> Population:
         # ndarray.take is the same gather as fancy indexing, at a fraction of its call cost
@@ -192,14 +198,11 @@ class MixedIntegerES:
         c = self.config
         size = c.mu if size is None else size
         levels = rng.integers(0, self.n_levels, size=(size, n_uav))
-        headings = rng.uniform(0.0, TWO_PI, size=(size, n_uav))
+        headings, *elevations = [rng.uniform(a.low, a.high, size=(size, n_uav))
+                                 for a in control_angles(dimension)]
         zeta, sigma = np.full((size, n_uav), c.zeta0), np.full((size, n_uav), c.sigma0)
-        if dimension == 2:
-            return Population(levels=levels, headings=headings, zeta=zeta, sigma=sigma)
-        return Population(levels=levels, headings=headings, zeta=zeta, sigma=sigma,
-                          elevations=rng.uniform(-0.5 * math.pi, 0.5 * math.pi,
-                                                 size=(size, n_uav)),
-                          elevation_sigma=np.full((size, n_uav), c.elevation_sigma0))
+        elevation_sigma = [np.full((size, n_uav), c.elevation_sigma0) for _ in elevations]
+        return Population(levels, headings, zeta, sigma, *elevations, *elevation_sigma)
 
     def start(self, population: Population, scores: Scores) -> ESState:
         """State after evaluating the initial population."""
@@ -207,12 +210,9 @@ class MixedIntegerES:
         top = order[: self.config.mu]
         # The kernels are compiled for int64 levels and float64 step sizes and headings: a
         # population handed in with other dtypes is converted once here.
-        three_d = population.elevations is not None
         parents = Population(population.levels.take(top, axis=0).astype(np.int64, copy=False),
-                             *(getattr(population, k).take(top, axis=0).astype(float, copy=False)
-                               for k in ("headings", "zeta", "sigma",
-                                         *(("elevations", "elevation_sigma") if three_d
-                                           else ()))))
+                             *(g.take(top, axis=0).astype(float, copy=False)
+                               for g in population.float_genes()))
         f = scores.log_fitness[order]
         v = scores.violation[order]
         return ESState(
@@ -355,9 +355,10 @@ class MixedIntegerES:
         dimension = getattr(problem, "dimension", 2)  # a problem without one is 2D
         population = initial if initial is not None else self.initial_population(
             problem.size, rng, dimension=dimension)
-        if (population.elevations is not None) != (dimension == 3):
+        elevated = population.elevations is not None
+        if elevated != (dimension == 3):  # validation: a 3D problem's genes include φ
             raise ValueError(f"initial: a {dimension}D problem needs a population "
-                             f"{'with' if dimension == 3 else 'without'} elevations")
+                             f"{'without' if elevated else 'with'} elevations")
         if budget.evaluations is not None and budget.evaluations < len(population):
             raise ValueError(f"Budget(evaluations={budget.evaluations}) is smaller than the "
                              f"initial population ({len(population)} candidates)")

@@ -112,8 +112,9 @@ def achieved_velocity(current: np.ndarray, commanded: np.ndarray, dynamics: Dyna
     if not limited.any():
         return new
     heading = portable.arctan2(cy, cx) + np.where(angle >= 0.0, turn, -turn)
-    turned = np.stack([speed_new * portable.cos(heading), speed_new * portable.sin(heading),
-                       *([new[..., 2]] if new.shape[-1] == 3 else [])], axis=-1)
+    turned = np.concatenate([np.stack([speed_new * portable.cos(heading),
+                                       speed_new * portable.sin(heading)], axis=-1),
+                             new[..., 2:]], axis=-1)  # the turn is about the vertical
     return np.where(limited[..., None], turned, new)
 
 

@@ -110,7 +110,7 @@ class StepProblem:
 
     def __post_init__(self) -> None:
         # loads the compiled kernels once per process, not in evaluate
-        kernels.warm_up(self.dimension == 3)
+        kernels.warm_up(self.dimension)
         constants = StepConstants if self.dimension == 2 else Step3Constants
         object.__setattr__(self, "_cache", constants.of(self))
 
@@ -313,14 +313,12 @@ class StepProblem:
         """Predicted displacement over the step, eq. (1) (with dynamics: τ times the
         velocity the plant flies): D (P, N) float arrays, m (in 3D the elevations, clipped
         by `flown_elevations`, give the third)."""
-        if self.dimension == 3:
-            moved = self.tau * self.achieved_velocities(levels, headings, elevations)
-            return moved[..., 0], moved[..., 1], moved[..., 2]
-        if self.dynamics is not None:
-            moved = self.tau * self.achieved_velocities(levels, headings)
-            return moved[..., 0], moved[..., 1]
-        step = self._cache.step_length[np.arange(self.size), levels]
-        return step * portable.cos(headings), step * portable.sin(headings)
+        if self.dynamics is None and self.dimension == 2:
+            # eq. (1) by the cached step lengths τ s_ℓ: the paper's arithmetic, bit for bit
+            step = self._cache.step_length[np.arange(self.size), levels]
+            return step * portable.cos(headings), step * portable.sin(headings)
+        moved = self.tau * self.achieved_velocities(levels, headings, elevations)
+        return tuple(moved[..., k] for k in range(self.dimension))
 
     def flown_elevations(self, levels: np.ndarray, elevations: np.ndarray | None,
                          uavs: np.ndarray | None = None) -> np.ndarray:
