@@ -32,8 +32,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.wrappers.utils import RunningMeanStd
 
-from eospp import portable
-from eospp.geometry.heading import wrap_heading
+from eospp.env.spaces import action_keys
+from eospp.geometry.heading import angles, velocity, wrap_heading
 from eospp.observation import MAX_MAGNITUDE
 
 
@@ -94,40 +94,32 @@ class BoxActions(gymnasium.Wrapper):
         u = np.clip(u, -1.0, 1.0).reshape(self.size, self.width)
         if self.control == Control.SPEED_HEADING:
             speed = 0.5 * (u[:, 0] + 1.0) * self.top
-            heading = wrap_heading(np.pi * u[:, 1])
-            elevation = 0.5 * np.pi * u[:, 2] if self.dimension == 3 else None
+            # ψ = π·h, and φ = e·π/2 from the columns after it (none in 2D)
+            turned = [wrap_heading(np.pi * u[:, 1]), *(0.5 * np.pi * u[:, 2:]).T]
         else:
             v = u * self.top[:, None]
             norm = np.linalg.norm(v, axis=1)
             speed = np.minimum(norm, self.top)
-            heading = wrap_heading(portable.arctan2(v[:, 1], v[:, 0]))
-            elevation = (portable.arctan2(v[:, 2], np.hypot(v[:, 0], v[:, 1]))
-                         if self.dimension == 3 else None)
+            turned = [a for a in angles(v) if a is not None]
         level = np.argmin(np.abs(self.table - speed[:, None]), axis=1).astype(np.int64)
-        action = {"level": level, "heading": heading}
-        if elevation is not None:
-            action["elevation"] = elevation
-        return action
+        names = action_keys(self.dimension)[1:]
+        return {"level": level, **dict(zip(names, turned, strict=True))}
 
     def box_from_action(self, action: dict[str, np.ndarray]) -> np.ndarray:
         """(N · C,) float32 in [−1, 1]: the Box action this wrapper flies as `action` (an
         environment action: levels, headings[, elevations]), level for level."""
         speed = self.table[np.arange(self.size), np.asarray(action["level"], dtype=np.int64)]
         heading = np.asarray(action["heading"], dtype=float)
+        # the elevations, when the world's controls have them (none in 2D)
+        elevations = [np.asarray(action[k], dtype=float) for k in action_keys(self.dimension)[2:]]
         if self.control == Control.SPEED_HEADING:
-            parts = [2.0 * speed / np.where(self.top > 0, self.top, 1.0) - 1.0,
-                     (wrap_heading(heading + np.pi) - np.pi) / np.pi]
-            if self.dimension == 3:
-                parts.append(np.asarray(action["elevation"], dtype=float) / (0.5 * np.pi))
+            box = np.column_stack([2.0 * speed / np.where(self.top > 0, self.top, 1.0) - 1.0,
+                                   (wrap_heading(heading + np.pi) - np.pi) / np.pi,
+                                   *(e / (0.5 * np.pi) for e in elevations)])
         else:
             fraction = speed / np.where(self.top > 0, self.top, 1.0)
-            elevation = (np.asarray(action["elevation"], dtype=float) if self.dimension == 3
-                         else np.zeros(self.size))
-            flat = fraction * portable.cos(elevation)
-            parts = [flat * portable.cos(heading), flat * portable.sin(heading)]
-            if self.dimension == 3:
-                parts.append(fraction * portable.sin(elevation))
-        return np.clip(np.column_stack(parts), -1.0, 1.0).reshape(-1).astype(np.float32)
+            box = velocity(fraction, heading, elevations[0] if elevations else None)
+        return np.clip(box, -1.0, 1.0).reshape(-1).astype(np.float32)
 
     def _observation(self, rows: np.ndarray) -> np.ndarray:
         self.rows = np.asarray(rows, dtype=np.float32)

@@ -22,7 +22,7 @@ from eospp import portable
 from eospp.env.observe import ObservationLayout, features
 from eospp.env.render import FrameRenderer, RenderMode, render_mode_of
 from eospp.env.reward import GeodesicGuidance, GuidanceDistance, RewardWeights, step_rewards
-from eospp.geometry.heading import wrap_heading
+from eospp.geometry.heading import level_elevations, wrap_heading
 from eospp.observation import Plan
 from eospp.scenario import Scenario, builtin_scenario, load_scenario
 from eospp.world.loop import SPEED_TOLERANCE, StepOutcome, World, run_result
@@ -256,9 +256,8 @@ def action_of_plan(plan: Plan, ids: np.ndarray, size: int, dimension: int
     levels[ids] = plan.levels
     headings[ids] = plan.headings
     action = {"level": levels, "heading": headings}
-    if dimension == 3:
-        elevations = np.zeros(size)
-        if plan.elevations is not None:
-            elevations[ids] = plan.elevations
-        action["elevation"] = elevations
+    flown = level_elevations(plan.elevations, len(ids), dimension)
+    if flown is not None:
+        action["elevation"] = np.zeros(size)
+        action["elevation"][ids] = flown
     return action

@@ -139,7 +139,7 @@ class Expert:
         velocities = (vel[owner] + blocks[:, d:2 * d])[keep]
         radii, clearance = blocks[keep, 2 * d], blocks[keep, 2 * d + 1]
         cylinders: dict[str, Any] = {}
-        if d == 3:
+        if d == 3:  # buildings stand in a 3D workspace only
             cyl = layout.cylinder_block(live)
             seen = cyl[..., len(CYLINDER_FEATURES) - 1] > 0.5
             owner = np.nonzero(seen)[0]

@@ -24,7 +24,7 @@ from eospp.env.core import (
     open_core,
 )
 from eospp.env.reward import GuidanceDistance, RewardWeights
-from eospp.env.spaces import uav_action_space, uav_observation_space
+from eospp.env.spaces import action_keys, quoted_keys, uav_action_space, uav_observation_space
 from eospp.env.swarm import SEED_LIMIT
 from eospp.observation import MAX_MAGNITUDE, Plan
 from eospp.scenario import Scenario
@@ -116,19 +116,18 @@ class SwarmParallelEnv(ParallelEnv):
             raise ValueError(f"actions: must be a dict of agent actions, got "
                              f"{type(actions).__name__}") from None
         index = np.array([self._index[a] for a in live], dtype=np.intp)
-        three_d = self.core.dimension == 3
-        given = [(_one(a, c, "level"), _one(a, c, "heading"),
-                  _one(a, c, "elevation") if three_d else 0.0)
-                 for a, c in zip(live, chosen, strict=True)]
+        keys = action_keys(self.core.dimension)
+        given = [[_one(a, c, k, keys) for k in keys] for a, c in zip(live, chosen, strict=True)]
+        columns = [[g[j] for g in given] for j in range(len(keys))]
         # the environments' one check of an action (no level truncated, no heading cut)
-        lv, hd = action_arrays([g[0] for g in given], [g[1] for g in given], len(live))
+        lv, hd = action_arrays(columns[0], columns[1], len(live))
         levels = np.zeros(n, dtype=np.int64)
         headings = np.zeros(n)
         levels[index], headings[index] = lv, hd
         elevations = None
-        if three_d:
+        for column in columns[2:]:  # the elevations, when the world's controls have them
             elevations = np.zeros(n)
-            elevations[index] = elevation_array([g[2] for g in given], len(live))
+            elevations[index] = elevation_array(column, len(live))
         outcome, rewards = self.core.step(levels, headings, elevations)
         self.core.show()
         world = self.core.world
@@ -168,16 +167,14 @@ class SwarmParallelEnv(ParallelEnv):
         self.core.close()
 
 
-def _one(agent: str, action: Any, key: str) -> Any:
-    """An agent's `level`, `heading` or `elevation`: one value, a number or a (1,) array
-    (the space's angles), returned as it is for `action_arrays` to check; ValueError
-    otherwise."""
+def _one(agent: str, action: Any, key: str, keys: tuple[str, ...]) -> Any:
+    """An agent's `level`, `heading` or `elevation` (one of the world's action `keys`):
+    one value, a number or a (1,) array (the space's angles), returned as it is for
+    `action_arrays` to check; ValueError otherwise."""
     try:
         value = np.asarray(action[key])
     except (KeyError, TypeError, IndexError):
-        keys = "'level', 'heading' and 'elevation'" if key == "elevation" else \
-            "'level' and 'heading'"
-        raise ValueError(f"actions[{agent!r}]: must be a dict with {keys}, "
+        raise ValueError(f"actions[{agent!r}]: must be a dict with {quoted_keys(keys)}, "
                          f"got {action!r:.80}") from None
     if value.shape not in ((), (1,)):
         raise ValueError(f"actions[{agent!r}]['{key}']: must be one number or a (1,) array, "

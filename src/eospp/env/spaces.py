@@ -21,26 +21,33 @@ import numpy as np
 from gymnasium import spaces
 
 from eospp.env.observe import ObservationLayout
-from eospp.geometry.heading import TWO_PI
+from eospp.geometry.heading import control_angles
 from eospp.observation import MAX_MAGNITUDE
 
-HALF_PI = 0.5 * np.pi
+
+def action_keys(dimension: int) -> tuple[str, ...]:
+    """An action's keys in `dimension` (2 or 3) dimensions: level, heading[, elevation]."""
+    return ("level", *(a.name for a in control_angles(dimension)))
+
+
+def quoted_keys(keys: tuple[str, ...]) -> str:
+    """Keys as an error message lists them: 'level', 'heading' and 'elevation'."""
+    quoted = [f"'{k}'" for k in keys]
+    return f"{', '.join(quoted[:-1])} and {quoted[-1]}"
+
+
+def _angle_boxes(dimension: int, shape: tuple[int, ...]) -> dict[str, spaces.Box]:
+    return {a.name: spaces.Box(a.low, a.high, shape=shape, dtype=np.float64)
+            for a in control_angles(dimension)}
 
 
 def uav_action_space(n_levels: int, dimension: int = 2) -> spaces.Dict:
-    parts = {"level": spaces.Discrete(n_levels),
-             "heading": spaces.Box(0.0, TWO_PI, shape=(1,), dtype=np.float64)}
-    if dimension == 3:
-        parts["elevation"] = spaces.Box(-HALF_PI, HALF_PI, shape=(1,), dtype=np.float64)
-    return spaces.Dict(parts)
+    return spaces.Dict({"level": spaces.Discrete(n_levels), **_angle_boxes(dimension, (1,))})
 
 
 def swarm_action_space(size: int, n_levels: int, dimension: int = 2) -> spaces.Dict:
-    parts = {"level": spaces.MultiDiscrete(np.full(size, n_levels)),
-             "heading": spaces.Box(0.0, TWO_PI, shape=(size,), dtype=np.float64)}
-    if dimension == 3:
-        parts["elevation"] = spaces.Box(-HALF_PI, HALF_PI, shape=(size,), dtype=np.float64)
-    return spaces.Dict(parts)
+    return spaces.Dict({"level": spaces.MultiDiscrete(np.full(size, n_levels)),
+                        **_angle_boxes(dimension, (size,))})
 
 
 def uav_observation_space(layout: ObservationLayout) -> spaces.Box:

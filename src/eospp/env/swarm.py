@@ -18,7 +18,7 @@ import numpy as np
 
 from eospp.env.core import RENDER_MODES, action_of_plan, open_core
 from eospp.env.reward import GuidanceDistance, RewardWeights
-from eospp.env.spaces import swarm_action_space, swarm_observation_space
+from eospp.env.spaces import action_keys, quoted_keys, swarm_action_space, swarm_observation_space
 from eospp.observation import Plan
 from eospp.scenario import Scenario
 from eospp.world.record import Outcome
@@ -72,15 +72,13 @@ class SwarmEnv(gymnasium.Env):
 
     def step(self, action: dict[str, np.ndarray]
              ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        three_d = self.core.dimension == 3
+        keys = action_keys(self.core.dimension)
         try:
-            levels, headings = action["level"], action["heading"]
-            elevations = action["elevation"] if three_d else None
+            levels, headings, *elevations = [action[k] for k in keys]
         except (KeyError, TypeError, IndexError):
-            keys = "'level', 'heading' and 'elevation'" if three_d else "'level' and 'heading'"
-            raise ValueError(f"action: must be a dict with {keys}, got "
+            raise ValueError(f"action: must be a dict with {quoted_keys(keys)}, got "
                              f"{action!r:.80}") from None
-        outcome, rewards = self.core.step(levels, headings, elevations)
+        outcome, rewards = self.core.step(levels, headings, *elevations)
         self.core.show()
         world = self.core.world
         assert world is not None  # reset before step
