@@ -55,7 +55,7 @@ def commanded_violation(observation: Observation, speeds: np.ndarray, headings: 
     values; headings: (N,) rad; elevations: (N,) rad, 3D only (None: level). A 2D
     observation is measured by the step problem; a 3D one by `_violation_3d`.
     """
-    if observation.dimension == 3:
+    if observation.dimension == 3:  # buildings and the vertical limits: `_violation_3d`
         e = np.zeros(len(speeds)) if elevations is None else np.asarray(elevations, float)
         return _violation_3d(observation, velocity_3d(np.asarray(speeds, dtype=float),
                                                       np.asarray(headings, dtype=float), e))
@@ -134,3 +134,19 @@ class Planner(Protocol):
     name: str
 
     def plan(self, observation: Observation) -> Plan: ...
+
+
+def step_arguments_3d(observation: Observation, moving: bool = False,
+                      cylinder_velocity: np.ndarray | None = None) -> dict:
+    """`StepProblem.build`'s arguments of the third dimension (none in 2D): the buildings
+    (cylinders, kept d_obs off); with `moving`, the buildings' velocity in the step's frame
+    (3,) m/s and the vertical speed limit, which a moving UAV's commands keep."""
+    if observation.dimension == 2:  # the buildings and the vertical limit are 3D's own
+        return {}
+    out = dict(cylinder_centers=observation.cylinder_centers,
+               cylinder_radii=observation.cylinder_radii, cylinder_z=observation.cylinder_z,
+               cylinder_clearance=observation.limits.d_obs)
+    if moving:
+        out.update(cylinder_velocity=cylinder_velocity,
+                   max_vertical_speed=observation.vertical_speeds())
+    return out

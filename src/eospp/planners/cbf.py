@@ -217,10 +217,12 @@ class CBFPlanner:
             s_max = float(top.max())
         nominal = preferred_velocities(pos, observation.targets, top, tau)
         keep = observation.obstacle_radii + observation.obstacle_clearance
-        three_d = observation.dimension == 3
-        nearest = None
-        if three_d:
+        # 3D adds constraints, not only a column: the vertical speed bounds (low, high) and
+        # the buildings' barriers at their nearest points; a 2D step has neither.
+        nearest, vertical = None, None
+        if observation.dimension == 3:
             nominal, low, high = _vertical_limits(observation, nominal, gamma)
+            vertical = (low, high)
             assert observation.cylinder_centers is not None and observation.cylinder_z is not None
             assert observation.cylinder_radii is not None  # empty arrays when none
             axis = np.column_stack([observation.cylinder_centers,
@@ -233,11 +235,11 @@ class CBFPlanner:
                               observation.obstacle_velocities, lim.d_uav, s_max, gamma,
                               radii=observation.uav_radii, nearest=nearest,
                               clearance=lim.d_obs)
-        gs, hs = speed_rows_3d(n, top, low, high) if three_d else speed_rows(n, top)
+        gs, hs = speed_rows(n, top) if vertical is None else speed_rows_3d(n, top, *vertical)
         u, feasible, message = self._solve(nominal.ravel(), gb, hb, gs, hs)
         u = u.reshape(n, pos.shape[1])
-        if three_d:  # within the solver's tolerance, the vertical bounds hold exactly
-            u[:, 2] = np.clip(u[:, 2], low, high)
+        if vertical is not None:  # within the solver's tolerance, the bounds hold exactly
+            u[:, 2] = np.clip(u[:, 2], *vertical)
         return velocity_plan(u, observation, feasible=feasible, message=message)
 
     def _solve(self, nominal: np.ndarray, gb: sparse.csr_matrix, hb: np.ndarray,

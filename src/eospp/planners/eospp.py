@@ -30,12 +30,13 @@ from typing import Protocol
 
 import numpy as np
 
-from eospp.geometry.heading import wrap_heading
+from eospp.geometry.heading import level_elevations, wrap_heading
 from eospp.observation import SEPARATION_MARGIN, Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.es import MixedIntegerES
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners import fallback as safe
+from eospp.planners.base import step_arguments_3d
 from eospp.planners.disturbance import DisturbanceObserver
 from eospp.planners.settings import PlannerSettings
 from eospp.problem.dynamics import achieved_velocity, stopping_distance
@@ -196,7 +197,8 @@ class EOSPPPlanner:
             targets, bounds = targets - shift, bounds - shift[:, None]
             velocities = velocities - drift
             cylinder_velocity = -np.asarray(drift, dtype=float)
-        vertical = _vertical(observation, moving=True, cylinder_velocity=cylinder_velocity)
+        vertical = step_arguments_3d(observation, moving=True,
+                                     cylinder_velocity=cylinder_velocity)
         return StepProblem.build(
             observation.positions,
             targets,
@@ -291,9 +293,8 @@ class EOSPPPlanner:
             result = self.stages.optimize(problem, es_deadline)
         if deadline.end < math.inf and result.nit:
             self._generation_seconds = result.wall_time / (result.nit + 1)
-        levels, headings, elevations = result.levels, result.headings, result.elevations
-        if problem.dimension == 3 and elevations is None:
-            elevations = np.zeros(problem.size)
+        levels, headings = result.levels, result.headings
+        elevations = level_elevations(result.elevations, problem.size, problem.dimension)
         feasible, message, evaluations = result.feasible, result.message or "", result.nfev
         speeds = result.speeds  # continuous speeds the stages set (None: the levels')
         if not feasible and self.settings.fallback:
@@ -349,14 +350,14 @@ class EOSPPPlanner:
                 collision_check=self.settings.collision_check, delta=0.0,
                 max_pairs=_max_pairs(observation, 0.0), velocities=observation.velocities,
                 dynamics=lim.dynamics, uav_radii=observation.uav_radii,
-                separation_margin=SEPARATION_MARGIN, **_vertical(observation))
+                separation_margin=SEPARATION_MARGIN, **step_arguments_3d(observation))
             feasible = bool(still.evaluate(levels[None, :], headings[None, :]).feasible[0])
         except TooManyPairs:
             still, feasible = None, False
         self.stages.commanded(None, levels, headings)
         plan = Plan(levels=levels, headings=headings, speeds=np.zeros(n), feasible=feasible,
                     generations=0, evaluations=1, message=message,
-                    elevations=None if observation.dimension == 2 else np.zeros(n))
+                    elevations=level_elevations(None, n, observation.dimension))
         # with acceleration limits hover is a brake: the plant flies what the map gives
         flown = plan.velocities if still is None or still.dynamics is None else \
             still.achieved_velocities(levels, headings)
@@ -373,22 +374,6 @@ class EOSPPPlanner:
                                            observation.limits.dynamics,
                                            observation.limits.tau)
         self._observer.record(observation, velocities)
-
-
-def _vertical(observation: Observation, moving: bool = False,
-              cylinder_velocity: np.ndarray | None = None) -> dict:
-    """`StepProblem.build`'s arguments of the third dimension (none in 2D): the buildings
-    (cylinders, kept d_obs off); with `moving`, the buildings' velocity in the step's frame
-    (3,) m/s and the vertical speed limit, which a moving UAV's commands keep."""
-    if observation.dimension == 2:
-        return {}
-    out = dict(cylinder_centers=observation.cylinder_centers,
-               cylinder_radii=observation.cylinder_radii, cylinder_z=observation.cylinder_z,
-               cylinder_clearance=observation.limits.d_obs)
-    if moving:
-        out.update(cylinder_velocity=cylinder_velocity,
-                   max_vertical_speed=observation.vertical_speeds())
-    return out
 
 
 def _classes(observation: Observation) -> dict:

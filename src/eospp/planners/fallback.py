@@ -53,8 +53,9 @@ from eospp.geometry.distance import (
     endpoint_distance,
     min_distance_over_step,
     min_distance_to_cylinder,
+    norms,
 )
-from eospp.geometry.heading import TWO_PI, angles_of, heading_of, wrap_heading
+from eospp.geometry.heading import TWO_PI, angles, heading_of, level_elevations, wrap_heading
 from eospp.optimizers.budget import Deadline
 from eospp.problem.step import CollisionCheck, Evaluation, StepProblem
 
@@ -89,11 +90,6 @@ def heading_to_targets(problem: StepProblem) -> np.ndarray:
     return heading_of(problem.targets - problem.positions)
 
 
-def _norm(v: np.ndarray) -> np.ndarray:
-    """(K,) lengths of (K, D) vectors (np.hypot in 2D, as the fallback always measured)."""
-    return np.hypot(v[:, 0], v[:, 1]) if v.shape[1] == 2 else np.linalg.norm(v, axis=1)
-
-
 def _threats(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every UAV's threats: (T,) int UAV, (T,) float gap (m), (T, D) unit vector away.
 
@@ -112,7 +108,7 @@ def _threats(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     i, j = problem.pair_i, problem.pair_j
     if len(i):
         rel = p[i] - p[j]
-        dist = _norm(rel)
+        dist = norms(rel)
         u = rel / np.maximum(dist, 1e-12)[:, None]
         uav += [i, j]
         gap += [dist - problem.pair_separation(i, j)] * 2
@@ -121,7 +117,7 @@ def _threats(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         k, o = problem.near_uav, problem.near_obstacle
         centre = problem.obstacle_centers[o] + 0.5 * problem.tau * problem.obstacle_velocities[o]
         rel = p[k] - centre
-        dist = _norm(rel)
+        dist = norms(rel)
         uav.append(k)
         gap.append(dist - problem.obstacle_radii[o] - problem.obstacle_clearance[o])
         unit.append(rel / np.maximum(dist, 1e-12)[:, None])
@@ -179,19 +175,13 @@ def heading_away_from_threat(problem: StepProblem) -> np.ndarray:
 def direction_away_from_threat(problem: StepProblem) -> tuple[np.ndarray, np.ndarray | None]:
     """Heading and elevation (N,) rad straight away from each UAV's nearest threat
     (elevation None in 2D)."""
-    unit = _away_unit(problem)
-    if unit.shape[1] == 2:
-        return heading_of(unit), None
-    return angles_of(unit)
+    return angles(_away_unit(problem))
 
 
 def direction_to_targets(problem: StepProblem) -> tuple[np.ndarray, np.ndarray | None]:
     """Heading and elevation (N,) rad straight towards each UAV's target (0 when on it;
     elevation None in 2D)."""
-    rel = problem.targets - problem.positions
-    if rel.shape[1] == 2:
-        return heading_of(rel), None
-    return angles_of(rel)
+    return angles(problem.targets - problem.positions)
 
 
 def _inside_a_margin(problem: StepProblem, limit: int) -> np.ndarray:
@@ -285,7 +275,7 @@ def _ring(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray | No
     levels = np.repeat(np.arange(1, n_levels), RING)
     headings = np.tile(np.arange(RING) * (TWO_PI / RING), n_levels - 1)
     phi = None
-    if problem.dimension == 3:
+    if problem.dimension == 3:  # 3D adds options (straight up and down), not only a column
         phi = np.concatenate([np.zeros(len(levels)), np.tile([0.5 * math.pi, -0.5 * math.pi],
                                                              n_levels - 1)])
         levels = np.concatenate([levels, np.repeat(np.arange(1, n_levels), 2)])
@@ -360,9 +350,7 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     endpoint = dataclasses.replace(problem, collision_check=CollisionCheck.ENDPOINT)
     (towards, towards_e), (away, away_e) = (direction_to_targets(problem),
                                             direction_away_from_threat(problem))
-    three_d = towards_e is not None
-    if three_d and elevations is None:
-        elevations = np.zeros(problem.size)
+    elevations = level_elevations(elevations, problem.size, problem.dimension)
     pair = (towards_e, away_e) if towards_e is not None and away_e is not None else None
     movable = _movable(problem)
     fl, fh, names = fixed_set(problem, towards, away, movable)

@@ -33,9 +33,9 @@ from typing import Any
 import numpy as np
 
 from eospp import portable
-from eospp.geometry.heading import wrap_heading
+from eospp.geometry.heading import level_elevations, wrap_heading
 from eospp.observation import SEPARATION_MARGIN, Observation, Plan
-from eospp.planners.base import Planner, commanded_violation
+from eospp.planners.base import Planner, commanded_violation, step_arguments_3d
 from eospp.planners.stages.brake3d import stopping_controls
 from eospp.problem.step import StepProblem
 
@@ -132,10 +132,7 @@ def keeps_constraints(observation: Observation, levels: np.ndarray, headings: np
     if lim.dynamics is None:
         speeds = table[np.arange(len(levels)), levels]
         return commanded_violation(observation, speeds, headings, elevations) == 0.0
-    vertical: dict[str, Any] = {} if observation.dimension == 2 else dict(
-        cylinder_centers=observation.cylinder_centers,
-        cylinder_radii=observation.cylinder_radii, cylinder_z=observation.cylinder_z,
-        cylinder_clearance=lim.d_obs, max_vertical_speed=observation.vertical_speeds())
+    vertical = step_arguments_3d(observation, moving=True)
     problem = StepProblem.build(
         observation.positions, observation.targets, speed_table=table, tau=lim.tau,
         d_uav=lim.d_uav, bounds=observation.bounds,
@@ -145,8 +142,9 @@ def keeps_constraints(observation: Observation, levels: np.ndarray, headings: np
         obstacle_clearance=observation.obstacle_clearance, collision_check="swept",
         velocities=observation.velocities, dynamics=lim.dynamics,
         uav_radii=observation.uav_radii, separation_margin=SEPARATION_MARGIN, **vertical)
-    e = None if elevations is None or observation.dimension == 2 else elevations[None, :]
-    return bool(problem.evaluate(levels[None, :], headings[None, :], e).feasible[0])
+    e = level_elevations(elevations, len(levels), observation.dimension)
+    return bool(problem.evaluate(levels[None, :], headings[None, :],
+                                 None if e is None else e[None, :]).feasible[0])
 
 
 def settle_controls(observation: Observation, drift: np.ndarray | None
@@ -156,6 +154,7 @@ def settle_controls(observation: Observation, drift: np.ndarray | None
     rad that fly each to a stop on its target (`stages.brake3d.stopping_controls`)."""
     lim = observation.limits
     assert lim.dynamics is not None and observation.velocities is not None
+    # a vertical speed limit binds only in 3D (a 2D observation's limits may carry one)
     climb = observation.vertical_speeds() if observation.dimension == 3 else None
     return stopping_controls(observation.positions, observation.targets,
                              observation.velocities, observation.speed_table(), lim.dynamics,

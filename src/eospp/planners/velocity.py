@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from eospp import portable
-from eospp.geometry.heading import wrap_heading
+from eospp.geometry.heading import angles
 from eospp.observation import Observation, Plan
 from eospp.planners.base import commanded_violation
 
@@ -45,11 +44,7 @@ def velocity_plan(velocities: np.ndarray, observation: Observation, feasible: bo
     `speeds` and `headings` (Plan.velocities), and the metrics never read `levels`.
     """
     speeds = np.linalg.norm(velocities, axis=1)
-    headings = wrap_heading(portable.arctan2(velocities[:, 1], velocities[:, 0]))
-    elevations = None
-    if velocities.shape[1] == 3:
-        elevations = portable.arctan2(velocities[:, 2],
-                                      np.hypot(velocities[:, 0], velocities[:, 1]))
+    headings, elevations = angles(velocities)
     speed_levels = (observation.speed_table() if observation.mixed
                     else np.asarray(observation.limits.speed_levels, dtype=float))
     # `feasible`: the planner's own verdict (a solved QP) and the step's hard constraints
