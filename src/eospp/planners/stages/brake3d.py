@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from eospp import portable
-from eospp.geometry.heading import angles_of, wrap_heading
+from eospp.geometry.heading import angles_of, velocity, wrap_heading
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.es import MixedIntegerES
 from eospp.optimizers.result import OptimizeResult
@@ -69,8 +69,8 @@ def stopping_controls(positions: np.ndarray, targets: np.ndarray, velocities: np
         to_target = portable.arctan2(way[:, 1], way[:, 0])
         heading = np.concatenate([to_target[:, None], np.broadcast_to(fan, (n, DIRECTIONS))],
                                  axis=1)  # (N, H)
-        elevation = np.zeros(heading.shape)
-    else:
+        elevation = None
+    else:  # 3D adds straight up and down to the fan, not only a column
         psi, phi = angles_of(way)
         half = 0.5 * math.pi
         heading = np.concatenate([psi[:, None], np.broadcast_to(fan, (n, DIRECTIONS)),
@@ -80,20 +80,15 @@ def stopping_controls(positions: np.ndarray, targets: np.ndarray, velocities: np
     h = heading.shape[1]
     cand_l = np.repeat(np.arange(levels), h)[None, :].repeat(n, axis=0)  # (N, L·H)
     cand_h = np.tile(heading, (1, levels))
-    cand_e = np.tile(elevation, (1, levels))
+    cand_e = None if elevation is None else np.tile(elevation, (1, levels))
     s = np.take_along_axis(table, cand_l, axis=1)
-    if dim == 2:
-        command = s[..., None] * np.stack([portable.cos(cand_h), portable.sin(cand_h)], axis=-1)
-    else:
-        if climb is not None:  # as `StepProblem.flown_elevations` clips them
-            c = np.asarray(climb, dtype=float)
-            ratio = np.divide(c if c.ndim == 0 else c[:, None], s, out=np.ones(s.shape),
-                              where=s > 0.0)
-            limit = portable.arcsin(np.minimum(ratio, 1.0))
-            cand_e = np.clip(cand_e, -limit, limit)
-        flat = s * portable.cos(cand_e)
-        command = np.stack([flat * portable.cos(cand_h), flat * portable.sin(cand_h),
-                            s * portable.sin(cand_e)], axis=-1)
+    if climb is not None and cand_e is not None:  # as `StepProblem.flown_elevations` clips
+        c = np.asarray(climb, dtype=float)
+        ratio = np.divide(c if c.ndim == 0 else c[:, None], s, out=np.ones(s.shape),
+                          where=s > 0.0)
+        limit = portable.arcsin(np.minimum(ratio, 1.0))
+        cand_e = np.clip(cand_e, -limit, limit)
+    command = velocity(s, cand_h, cand_e)
     flown = achieved_velocity(vel[:, None, :], command, dynamics, tau)  # (N, L·H, D)
     after = pos[:, None, :] + tau * (flown + wind)
     size = np.linalg.norm(flown, axis=2)
@@ -103,7 +98,7 @@ def stopping_controls(positions: np.ndarray, targets: np.ndarray, velocities: np
     cost = np.linalg.norm(stop - tgt[:, None, :], axis=2) + SLOWER * tau * size
     best = np.argmin(cost, axis=1)
     rows = np.arange(n)
-    out_e = None if dim == 2 else cand_e[rows, best]
+    out_e = None if cand_e is None else cand_e[rows, best]
     return near, cand_l[rows, best].astype(np.int64), wrap_heading(cand_h[rows, best]), out_e
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from eospp import portable
+from eospp.geometry.distance import norms
 from eospp.geometry.heading import wrap_heading
 from eospp.optimizers.coevolution import CoevolutionConfig, advance_escapes
 from eospp.planners.params import check, param
@@ -117,8 +118,7 @@ def _changing_speed(problem: StepProblem, last: np.ndarray | None
     of a τ over the last step (`last` (N,) m/s); and this step's speeds (N,) m/s."""
     assert problem.dynamics is not None
     v = problem.velocities
-    speed = np.zeros(problem.size) if v is None else (
-        np.hypot(v[:, 0], v[:, 1]) if v.shape[1] == 2 else np.linalg.norm(v, axis=1))
+    speed = np.zeros(problem.size) if v is None else norms(v)
     if last is None or len(last) != len(speed):
         return np.zeros(problem.size, dtype=bool), speed
     return np.abs(speed - last) > 0.5 * problem.dynamics.change(problem.tau), speed

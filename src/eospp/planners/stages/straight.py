@@ -43,9 +43,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from eospp import portable
 from eospp.geometry.distance import min_distance_over_step
-from eospp.geometry.heading import wrap_heading
+from eospp.geometry.heading import angles
 from eospp.optimizers.budget import Deadline
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners.params import check, param
@@ -131,10 +130,7 @@ class Lines:
         table = problem.speed_levels
         levels = np.maximum(np.searchsorted(table, speeds * (1.0 + 1e-12), side="right") - 1,
                             0).astype(np.int64)
-        headings = wrap_heading(portable.arctan2(v[:, 1], v[:, 0]))
-        elevations = None
-        if problem.dimension == 3:
-            elevations = portable.arctan2(v[:, 2], np.hypot(v[:, 0], v[:, 1]))
+        headings, elevations = angles(v)
         message = f"straight lines: {self.count} of {n}"
         if result is None:
             return OptimizeResult(levels, headings, 0.0, 0.0, 0, 0, 0.0, message,
@@ -313,7 +309,7 @@ def _need(problem: StepProblem) -> np.ndarray:
     max_vertical_speed up or down."""
     gap = problem.targets - problem.positions
     need = np.linalg.norm(gap, axis=1) / float(problem.speed_levels.max())
-    if problem.dimension == 3 and problem.max_vertical_speed is not None:
+    if problem.max_vertical_speed is not None:  # a 3D problem's (a 2D one has none)
         need = np.maximum(need, np.abs(gap[:, 2]) / problem.max_vertical_speed)
     return need
 
