@@ -316,7 +316,7 @@ class Plan:
         v = self.velocities
         if dimension == v.shape[1]:
             return v
-        if dimension == 3 and v.shape[1] == 2:
-            return np.column_stack([v, np.zeros(len(v))])
+        if v.shape[1] < dimension:  # a planar plan flies level: zero vertical columns
+            return np.column_stack([v, np.zeros((len(v), dimension - v.shape[1]))])
         raise ValueError(f"plan: a 3D plan (elevations) cannot be flown in a {dimension}D "
                          "world")

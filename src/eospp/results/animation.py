@@ -99,7 +99,7 @@ def frame_data(result: RunResult, step: int, trail: int = TRAIL_STEPS) -> Frame:
                  obstacle_centers=result.obstacle_centers[step, :, :2],
                  wind=np.asarray(wind)[:2],
                  outcome=result.outcome if step == result.steps else "",
-                 heights=pos[step, :, 2] if result.dimension == 3 else None,
+                 heights=pos[step, :, 2] if result.dimension == 3 else None,  # drawn as colour
                  targets=np.asarray(result.target_points)[rows, :2], target_rows=rows)
 
 

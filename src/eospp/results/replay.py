@@ -19,7 +19,7 @@ A 3D run is drawn from the top (x, y) by default, each UAV filled by its height 
 (the colour bar spans the workspace's z range, in the top-view animation's
 `HEIGHT_COLORMAP`), spheres as discs and buildings as their footprints shaded by their top height;
 the page can switch to a side view (x-z or y-z), coloured by the hidden axis. Its data
-adds "dimension" and the 3D fields (`_three_d_fields`); a 2D page's data has exactly the
+adds "dimension" and the 3D fields (`_fields_3d`); a 2D page's data has exactly the
 keys it had (version 1, no "dimension": the page reads its absence as 2).
 """
 
@@ -88,7 +88,7 @@ def _palette(name: str, size: int) -> list[str]:
     return [f"#{r:02x}{g:02x}{b:02x}" for r, g, b in rgb]
 
 
-def _three_d_fields(result: RunResult) -> dict[str, Any]:
+def _fields_3d(result: RunResult) -> dict[str, Any]:
     """What a 3D page adds: the dimension, the commanded elevations (T, N) rad to 1e-4 (None
     where inactive; [] when the record has none), the C static vertical cylinders (centres
     (C, 2) and z ranges (C, 2) in mm, radii in m), the vertical speed limit (m/s or None)
@@ -116,7 +116,7 @@ def _three_d_fields(result: RunResult) -> dict[str, Any]:
 def replay_data(result: RunResult, colors: np.ndarray | None = None) -> dict[str, Any]:
     """The JSON object the page draws from (plain lists, no NaN or inf). Positions,
     obstacle centres and targets are flat lists of D = 2 or 3 coordinates a point (mm);
-    a 3D run adds `_three_d_fields`. With `colors` (the target points' colours, (K·N, 3)
+    a 3D run adds `_fields_3d`. With `colors` (the target points' colours, (K·N, 3)
     float, NaN: none; `lights.target_colors`) it adds `target_colors` (3 a point, −1: none)
     and `lights`, each UAV's keyframes as [sample, r, g, b, ...] (`lights.light_keys`)."""
     steps, n = result.positions.shape[0] - 1, result.positions.shape[1]
@@ -144,8 +144,8 @@ def replay_data(result: RunResult, colors: np.ndarray | None = None) -> dict[str
         "violations": np.flatnonzero(violations(result)).tolist(),
         "wind_onset": result.wind_onset,
     }
-    if result.dimension == 3:
-        data.update(_three_d_fields(result))
+    if result.dimension == 3:  # a 3D page adds its fields; a 2D page's stay version 1
+        data.update(_fields_3d(result))
     if colors is not None and np.isfinite(colors).any():
         data["target_colors"] = np.where(np.isnan(colors), -1, colors).astype(int).ravel(
             ).tolist()

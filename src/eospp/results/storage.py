@@ -87,8 +87,9 @@ def _check_shapes(r: RunResult) -> None:
     if r.cylinder_radii is not None:
         c = len(r.cylinder_radii)
         expect.update(cylinder_centers=(c, 2), cylinder_radii=(c,), cylinder_z=(c, 2))
-    three_d = ("elevations", "cylinder_centers", "cylinder_radii", "cylinder_z")
-    if d == 2 and any(getattr(r, name) is not None for name in three_d):
+    # validation of the schema, which differs by dimension (`world.loop.run_result`)
+    only_3d = ("elevations", "cylinder_centers", "cylinder_radii", "cylinder_z")
+    if d == 2 and any(getattr(r, name) is not None for name in only_3d):
         raise ValueError("a 2D record (bounds (2, 2)) has 3D fields")
     if d == 3 and r.cylinder_radii is None:
         raise ValueError("a 3D record has no cylinder_radii")
@@ -150,6 +151,7 @@ def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | No
     save_trajectory(result, out / "trajectory.npz")
     atomic_write_json(out / "metrics.json", summary)
     if figures:
+        # a 3D run's figure is another drawing: the top view and two side projections
         plot = plot_trajectory_3d if result.dimension == 3 else plot_trajectory
         save_figure(plot(result), out / "trajectory.png")
         onsets = [result.wind_onset] if result.wind_onset is not None else []

@@ -98,6 +98,7 @@ class PyFlytPlant:
         self._instance = instance
         self._wind = np.zeros(3)
         n, self.dimension = instance.start.shape
+        # PyFlyt's world is 3D: a 2D run flies in it at the plant's altitude
         start = instance.start if self.dimension == 3 else np.column_stack(
             [instance.start, np.full(n, self.altitude)])
         with _silenced():
@@ -145,7 +146,7 @@ class PyFlytPlant:
             line = start + (k / CONTROL_HZ) * setpoints
             pull = setpoints + TRACK_GAIN * (line - pos[:, :d])
             sp[:, 0:2] = pull[:, :2]
-            sp[:, 3] = pull[:, 2] if d == 3 else np.clip(
+            sp[:, 3] = pull[:, 2] if d == 3 else np.clip(  # 2D: hold the altitude
                 CLIMB_GAIN * (self.altitude - pos[:, 2]), -MAX_CLIMB, MAX_CLIMB)
             self.aviary.set_all_setpoints(sp)
             self.aviary.step()
