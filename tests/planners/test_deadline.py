@@ -11,7 +11,7 @@ import numpy as np
 
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
-from eospp.planners.filling import Filling
+from eospp.planners.filling import Filling, FillState
 from eospp.planners.guided import GuidedPlanner
 from eospp.planners.stages.assign import Assign
 from eospp.problem.guidance import GuidanceField
@@ -158,22 +158,23 @@ def _tight_blocks(count: int) -> StepProblem:
 
 def test_the_filling_expands_the_clusters_that_fit_and_the_rest_on_later_steps(fake_clock):
     problem = _tight_blocks(6)
-    whole = Filling()
-    whole.step(problem)  # no deadline: every cluster now
-    assert len(whole._clusters) == 6
-    filling, clock = Filling(), fake_clock(TICK)
-    targets, formation = filling.step(problem, deadline(clock, 0.0))  # no time at all
+    filling = Filling()
+    *_, whole = filling.step(problem, FillState())  # no deadline: every cluster now
+    assert len(whole.clusters) == 6
+    clock = fake_clock(TICK)
+    targets, formation, state = filling.step(problem, FillState(),
+                                             deadline(clock, 0.0))  # no time at all
     assert targets is problem.targets and formation is None
-    assert filling.is_current(problem.targets) and len(filling._pending) == 6
+    assert state.is_current(problem.targets) and len(state.pending) == 6
     steps = 0
-    while filling._pending:  # a few clock readings a step: a cluster or two each
-        filling.step(problem, deadline(clock, 4 * TICK))
+    while state.pending:  # a few clock readings a step: a cluster or two each
+        *_, state = filling.step(problem, state, deadline(clock, 4 * TICK))
         steps += 1
         assert steps < 50
     assert steps > 1
-    assert [c.members.tolist() for c in filling._clusters] == \
-        [c.members.tolist() for c in whole._clusters]
-    for mine, theirs in zip(filling._clusters, whole._clusters, strict=True):
+    assert [c.members.tolist() for c in state.clusters] == \
+        [c.members.tolist() for c in whole.clusters]
+    for mine, theirs in zip(state.clusters, whole.clusters, strict=True):
         np.testing.assert_array_equal(mine.expanded, theirs.expanded)
 
 
@@ -183,9 +184,9 @@ def test_the_planner_s_filling_keeps_the_es_share_of_the_step(fake_clock):
     planner.stages.schedule.floor_es = 0.4  # s: the ES needs that much of the step
     clock = fake_clock(TICK)
     targets, _ = planner.stages._filling_step(problem, deadline(clock, 0.3))
-    assert targets is problem.targets and len(planner.stages.filling._pending) == 3
+    assert targets is problem.targets and len(planner.stages.fill_state.pending) == 3
     planner.stages._filling_step(problem, deadline(clock, 10.0))
-    assert not planner.stages.filling._pending and len(planner.stages.filling._clusters) == 3
+    assert not planner.stages.fill_state.pending and len(planner.stages.fill_state.clusters) == 3
 
 
 def _forty(targets: np.ndarray) -> StepProblem:

@@ -8,7 +8,15 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
 from eospp.optimizers.budget import Budget
-from eospp.planners.filling import CONTRACT, EXPAND, FORMED, Filling, clusters, tight_gap
+from eospp.planners.filling import (
+    CONTRACT,
+    EXPAND,
+    FORMED,
+    Filling,
+    FillState,
+    clusters,
+    tight_gap,
+)
 from eospp.problem.step import StepProblem
 from eospp.results.metrics import compute_metrics
 from eospp.scenario.reader import parse_scenario
@@ -57,22 +65,25 @@ def test_a_tight_grid_approached_from_one_side_is_filled_without_a_violation():
 
 
 def test_a_loose_formation_passes_through_unchanged():
-    filling = Filling()
+    filling, state = Filling(), FillState()
     pb = problem(grid(tight_gap(1.5)))
     for _ in range(3):
-        targets, formation = filling.step(pb)
+        targets, formation, state = filling.step(pb, state)
         assert targets is pb.targets and formation is None
     assert clusters(pb) == []
 
 
-def contract(filling: Filling, real: np.ndarray, targets: np.ndarray, **where) -> set[int]:
-    """Step `filling` with the UAVs sitting exactly on the points they are given, checking
-    that no pair of points ever comes closer than at the real targets; the phases seen."""
-    (cluster,) = filling._clusters
+def contract(state: FillState, real: np.ndarray, targets: np.ndarray, **where) -> set[int]:
+    """Step the filling from `state` with the UAVs sitting exactly on the points they are
+    given, checking that no pair of points ever comes closer than at the real targets; the
+    phases seen."""
+    (cluster,) = state.clusters
     least = pdist(real)
     seen = set()
     for _ in range(400):
-        targets, formation = filling.step(problem(real, positions=targets, **where))
+        targets, formation, state = Filling().step(problem(real, positions=targets, **where),
+                                                   state)
+        (cluster,) = state.clusters
         seen.add(cluster.phase)
         assert np.all(pdist(targets) >= least - 1e-9)
         if cluster.phase == FORMED:
@@ -85,15 +96,14 @@ def contract(filling: Filling, real: np.ndarray, targets: np.ndarray, **where) -
 def test_a_tight_cluster_expands_contracts_homothetically_and_ends_on_its_targets():
     real = grid(2.0)
     pb = problem(real)
-    filling = Filling()
-    targets, formation = filling.step(pb)
-    (cluster,) = filling._clusters
+    targets, formation, state = Filling().step(pb, FillState())
+    (cluster,) = state.clusters
     assert cluster.phase == EXPAND and formation is None
     assert pdist(targets).min() >= 2.0 * (1.5 + 0.5 * pb.delta)  # room between two discs
     # scaled about the centroid
     np.testing.assert_allclose(targets.mean(axis=0), real.mean(axis=0))
     np.testing.assert_allclose(pdist(targets) / pdist(real), pdist(targets)[0] / pdist(real)[0])
-    assert contract(filling, real, targets) >= {CONTRACT, FORMED}
+    assert contract(state, real, targets) >= {CONTRACT, FORMED}
 
 
 def test_a_cluster_boxed_in_across_is_lined_up_along_the_free_axis():
@@ -103,12 +113,11 @@ def test_a_cluster_boxed_in_across_is_lined_up_along_the_free_axis():
     real = np.array([[19.0, 18.0], [21.0, 18.0], [19.0, 20.0], [21.0, 20.0],
                      [19.0, 22.0], [21.0, 22.0]])
     band = {"bounds": [[0.0, 40.0], [16.5, 23.5]]}
-    filling = Filling()
-    targets, _ = filling.step(problem(real, **band))
+    targets, _, state = Filling().step(problem(real, **band), FillState())
     np.testing.assert_allclose(targets[:, 1], real[:, 1])  # across: unchanged
     along = np.sort(targets[:, 0])
     assert np.diff(along).min() >= 5.0 - 1e-9
-    assert contract(filling, real, targets, **band) >= {CONTRACT, FORMED}
+    assert contract(state, real, targets, **band) >= {CONTRACT, FORMED}
 
 
 def test_expanded_points_keep_off_walls_and_obstacles_or_the_cluster_is_left_alone():

@@ -35,9 +35,10 @@ d_uav + δ/2, which close gaps narrower than 2 d_uav + δ.
    minimum (a zig-zag corridor's swarm hovered under its last wall for 800 steps).
 
 Formations whose gaps are all ≥ `tight_gap(d_uav)` pass unchanged (every target, every step).
-The state is per run (one `Filling` per planner) and is reset when the targets change
-(a new leg of a show, a re-assignment). A cluster whose UAVs all hold their targets already
-(within `ARRIVED`) is left as it is: a formation flown in needs no room to fill.
+The state is per run (a `FillState`, taken and returned by every step) and is reset when
+the targets change (a new leg of a show, a re-assignment). A cluster whose UAVs all hold
+their targets already (within `ARRIVED`) is left as it is: a formation flown in needs no
+room to fill.
 
 **Bounded.** The clusters come from a k-d tree of the targets (pairs within the tight gap,
 O(N log N), never the N × N distance matrix), and each try of an expansion looks up the
@@ -50,7 +51,8 @@ yet expanded fly to their real targets meanwhile.
 from __future__ import annotations
 
 from collections.abc import Generator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -90,7 +92,7 @@ def tight_gap(d_uav: float, dimension: int = 2) -> float:
     return 2.0 * d_uav + (MARGIN if dimension == 2 else MARGIN_3D)
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Cluster:
     members: np.ndarray  # (k,) int, the UAVs whose targets form the cluster
     expanded: np.ndarray  # (k, 2) float, m, the points the cluster expands to
@@ -100,24 +102,31 @@ class _Cluster:
     since: int = 0  # steps since `best` improved
 
 
-class Filling:
-    """Per-run state of the expand-then-contract strategy; see the module docstring."""
+@dataclass(frozen=True, eq=False)
+class FillState:
+    """What one step of the filling hands to the next (`Filling.step`)."""
 
-    def __init__(self) -> None:
-        self._targets: np.ndarray | None = None  # (N, 2) float, m, the real targets
-        self._clusters: list[_Cluster] = []
-        self._pending: list[np.ndarray] = []  # members of tight clusters not expanded yet
+    targets: np.ndarray | None = None  # (N, 2) float, m, the real targets of the clusters
+    clusters: tuple[_Cluster, ...] = ()  # the expanded clusters, each in its phase
+    # the tight clusters not expanded yet: members (k,) int, or (members, search) for one
+    # whose search a deadline cut short (a generator, resumed where it stopped)
+    pending: tuple[Any, ...] = ()
 
     def is_current(self, targets: np.ndarray) -> bool:
-        """Whether `step` for these real targets (N, D) m only advances the clusters it has
-        (and expands those still pending), rather than finding them afresh (a new target
-        set)."""
-        return (self._targets is not None and self._targets.shape == targets.shape
-                and np.array_equal(self._targets, targets))
+        """Whether `Filling.step` for these real targets (N, D) m only advances the
+        clusters it has (and expands those still pending), rather than finding them afresh
+        (a new target set)."""
+        return (self.targets is not None and self.targets.shape == targets.shape
+                and np.array_equal(self.targets, targets))
 
-    def step(self, problem: StepProblem, deadline: Deadline | None = None
-             ) -> tuple[np.ndarray, np.ndarray | None]:
-        """The step's targets and which UAVs fly in formation.
+
+class Filling:
+    """The expand-then-contract strategy (module docstring); its per-run state is the
+    `FillState` each step takes and returns."""
+
+    def step(self, problem: StepProblem, state: FillState, deadline: Deadline | None = None
+             ) -> tuple[np.ndarray, np.ndarray | None, FillState]:
+        """The step's targets, which UAVs fly in formation, and the state for the next.
 
         Returns targets (N, 2) float, m (the problem's own for UAVs in no tight cluster; the
         problem's own array itself when no point is moved) and formation (N,) bool: the UAVs
@@ -126,35 +135,44 @@ class Filling:
         (their UAVs fly to their real targets meanwhile); None: all now.
         """
         real = problem.targets
-        if not self.is_current(real):
-            self._targets = real.copy()
-            self._clusters, self._pending = [], tight_clusters(problem)
-        if self._pending:
-            self._pending = _expand_pending(problem, self._pending, self._clusters, deadline)
-        if not self._clusters:
-            return real, None
+        if not state.is_current(real):
+            state = FillState(real.copy(), (), tuple(tight_clusters(problem)))
+        if state.pending:
+            grown = list(state.clusters)
+            pending = _expand_pending(problem, list(state.pending), grown, deadline)
+            state = replace(state, clusters=tuple(grown), pending=tuple(pending))
+        if not state.clusters:
+            return real, None, state
         targets = real.copy()
         formation = np.zeros(len(real), dtype=bool)
         reach = float(problem.speed_levels.max()) * problem.tau
-        for c in self._clusters:
+        advanced = []
+        for c in state.clusters:
             m = c.members
             way = c.expanded - real[m]
             gap = np.linalg.norm(real[m] + c.weight * way - problem.positions[m], axis=1)
             if c.phase == EXPAND:
-                if gap.max() <= ARRIVED or _stalled(c, float(gap.sum()), PROGRESS, PATIENCE):
-                    c.phase, c.best, c.since = CONTRACT, np.inf, 0
+                done = bool(gap.max() <= ARRIVED)
+                if not done:
+                    done, c = _stalled(c, float(gap.sum()), PROGRESS, PATIENCE)
+                if done:
+                    c = replace(c, phase=CONTRACT, best=np.inf, since=0)
             elif c.phase == CONTRACT:
                 lag = float(gap.max())
-                if lag <= LAG or _stalled(c, lag, 0.01, HOLD):
+                done = lag <= LAG
+                if not done:
+                    done, c = _stalled(c, lag, 0.01, HOLD)
+                if done:
                     far = float(np.linalg.norm(way, axis=1).max())
-                    c.weight = max(0.0, c.weight - RATE * reach / max(far, 1e-9))
-                    c.best, c.since = np.inf, 0
-                    if c.weight == 0.0:
-                        c.phase = FORMED
+                    weight = max(0.0, c.weight - RATE * reach / max(far, 1e-9))
+                    c = replace(c, weight=weight, best=np.inf, since=0,
+                                phase=FORMED if weight == 0.0 else c.phase)
+            advanced.append(c)
             targets[m] = real[m] + c.weight * way
             formation[m] = (c.phase != EXPAND) & in_sight(problem, m, targets[m])
-        moved = any(c.weight > 0.0 for c in self._clusters)
-        return (targets if moved else real), (formation if formation.any() else None)
+        state = replace(state, clusters=tuple(advanced))
+        moved = any(c.weight > 0.0 for c in state.clusters)
+        return (targets if moved else real), (formation if formation.any() else None), state
 
 
 def in_sight(problem: StepProblem, members: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -171,13 +189,14 @@ def in_sight(problem: StepProblem, members: np.ndarray, points: np.ndarray) -> n
     return np.all(gap >= need[None, :], axis=1)
 
 
-def _stalled(c: _Cluster, value: float, progress: float, patience: int) -> bool:
-    """Count a step of no progress on `value` (progress: the least drop that counts)."""
+def _stalled(c: _Cluster, value: float, progress: float, patience: int
+             ) -> tuple[bool, _Cluster]:
+    """Count a step of no progress on `value` (progress: the least drop that counts):
+    whether `patience` such steps are reached, and the cluster with its count."""
     if value < c.best - progress:
-        c.best, c.since = value, 0
-        return False
-    c.since += 1
-    return c.since >= patience
+        return False, replace(c, best=value, since=0)
+    c = replace(c, since=c.since + 1)
+    return c.since >= patience, c
 
 
 def clusters(problem: StepProblem, deadline: Deadline | None = None) -> list[_Cluster]:

@@ -74,7 +74,7 @@ from eospp.optimizers.es import MixedIntegerES
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners.calibration import units
 from eospp.planners.eospp import EOSPPPlanner, warm_up
-from eospp.planners.filling import Filling
+from eospp.planners.filling import Filling, FillState
 from eospp.planners.keys import stage
 from eospp.planners.schedule import SetupSchedule
 from eospp.planners.settings import PlannerSettings
@@ -131,6 +131,7 @@ class GuidedStages:
         self.search_state = SearchState()
         self.escalate_state = EscalateState()
         self.straight_state = StraightState()
+        self.fill_state = FillState()
         self.lines: Lines | None = None  # this step's straight-liners (None: stood down)
         self._last_result: OptimizeResult | None = None  # the last step's optimiser result
         self.step_frame = StepFrame()  # this step's drift, set by `frame`
@@ -162,8 +163,7 @@ class GuidedStages:
                 if self.straight.engages(built, None):
                     self.straight_state = self.straight.lines(built, self.budget.deadline(),
                                                               self.schedule)
-            if observation.dimension == 3 and observation.cylinder_centers is not None \
-                    and len(observation.cylinder_centers):
+            if observation.cylinder_centers is not None and len(observation.cylinder_centers):
                 _, _, self.guide_state = self.guidance.anchors_3d(problem(), self.guide_state)
         except TooManyPairs:
             return
@@ -279,10 +279,11 @@ class GuidedStages:
         """`Filling.step` within the deadline less the ES's share (the schedule's
         `floor_es`): the clusters of a new target set are expanded as far as that leaves
         time, the rest on later steps (their UAVs fly to their real targets meanwhile)."""
-        if deadline.end == np.inf:
-            return self.filling.step(problem)
-        return self.filling.step(problem, self.schedule.within(deadline,
-                                                               self.schedule.floor_es))
+        within = None if deadline.end == np.inf else self.schedule.within(
+            deadline, self.schedule.floor_es)
+        targets, formation, self.fill_state = self.filling.step(problem, self.fill_state,
+                                                                within)
+        return targets, formation
 
     def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """A 3D step: the field and the horizon are 2D, so the step problem with each UAV
