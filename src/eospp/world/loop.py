@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from eospp.geometry.distance import cylinder_distance
+from eospp.geometry.heading import level_elevations
 from eospp.observation import Limits, Observation, Plan, required_separation
 from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner
@@ -101,7 +102,8 @@ class World:
         # a mixed swarm's radii (N,) m and top speeds (N,) m/s (None for one class)
         self._radii = sc.uav_radii() if sc.classes else None
         self._top_speed = sc.speed_table().max(axis=1) if sc.classes else None
-        # and, in 3D, their limits on |v_z| (N,) m/s (None: one class, or no limit)
+        # and, in 3D, their limits on |v_z| (N,) m/s (None: one class, or no limit; a planar
+        # world has no vertical speed to limit)
         self._climb = (sc.vertical_speeds() if sc.classes and instance.start.shape[1] == 3
                        else None)
         self._planner_assigns = planner_assigns and sc.assignment == AssignmentRule.AUTO
@@ -209,10 +211,11 @@ class World:
         levels[active] = plan.levels
         headings = np.full(n, np.nan)
         headings[active] = plan.headings
+        flown = level_elevations(plan.elevations, int(active.sum()), self.dimension)
         elevations = None  # a 2D world records none
-        if self.dimension == 3:
+        if flown is not None:
             elevations = np.full(n, np.nan)
-            elevations[active] = 0.0 if plan.elevations is None else plan.elevations
+            elevations[active] = flown
 
         self.positions, self.velocities, self.flown = new_pos, motion.velocities, motion.flown
         goal = np.where(active, np.linalg.norm(new_pos - instance.targets[self.assignment],
@@ -371,23 +374,29 @@ def simulate(instance: Instance, planner: Planner, *, rng: np.random.Generator |
     recorded up to the last completed step.
     """
     instance.scenario.validate()
-    return _fly(instance, planner, rng=rng, seed=seed, on_step=on_step, name=name)
+    return fly(instance, planner, rng=rng, seed=seed, on_step=on_step, name=name)
 
 
-def _fly(instance: Instance, planner: Planner, *, rng: np.random.Generator | None,
-         seed: int | None, on_step: Callable[[StepOutcome], None] | None,
-         name: str | None = None, label: str | None = None) -> RunResult:
+def fly(instance: Instance, planner: Planner, *, rng: np.random.Generator | None,
+        seed: int | None, on_step: Callable[[StepOutcome], None] | None,
+        name: str | None = None, label: str | None = None) -> RunResult:
     """`simulate` of an instance whose scenario is valid; the record names the planner
-    `label`, else its `name` attribute, else `name`."""
+    `label`, else its `name` attribute, else `name`. The one step loop: the process flight
+    (`eospp.world.processes`) runs it too, its agent processes standing in for the planner.
+
+    Beside `plan`, a planner may have `assign` (the world's assignment rule), `prepare`
+    (called with the first observation before the first step, e.g. to load or to wait for
+    what it plans with), `comms_statistics` and `escalation_statistics` (their objects go
+    into the record)."""
     world = World(instance, rng, assign=getattr(planner, "assign", assign_targets),
                   planner_assigns=True)
     # One record per completed step, appended in a single call: a Ctrl-C between two steps
     # or in the middle of one leaves a consistent record of the completed steps.
     records: list[StepRecord] = []
     prepare = getattr(planner, "prepare", None)  # optional: loading before the first step
-    if prepare is not None and not world.done:
-        prepare(world.observe())
     try:
+        if prepare is not None and not world.done:
+            prepare(world.observe())
         while not world.done:
             obs = world.observe()
             t0 = time.perf_counter()
@@ -421,16 +430,19 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
     lim, (n, d) = sc.limits, instance.start.shape
     outcome = outcome or world.outcome or Outcome.INTERRUPTED
     shapes: dict[str, tuple[int, ...]] = {"levels": (n,), "headings": (n,), "wind": (d,)}
+    # The record's schema differs by dimension: a 3D one adds the elevations and buildings,
+    # a 2D one holds none of them, but the height it flies at.
+    absent: tuple[str, ...] = ()
     if d == 3:
         shapes["elevations"] = (n,)
         by_dimension: dict[str, Any] = {"cylinder_centers": instance.cylinder_centers,
                                         "cylinder_radii": instance.cylinder_radii,
                                         "cylinder_z": instance.cylinder_z,
                                         "max_vertical_speed": lim.max_vertical_speed}
-    else:  # a 2D record holds none of the 3D fields, but the height it flies at
-        by_dimension = {"altitude": sc.plant.altitude}
+    else:
+        by_dimension, absent = {"altitude": sc.plant.altitude}, ("elevations",)
     return RunResult.from_steps(
-        world.initial, records, shapes=shapes, absent=() if d == 3 else ("elevations",),
+        world.initial, records, shapes=shapes, absent=absent,
         **by_dimension,
         scenario=sc.name,
         planner=planner,
@@ -484,7 +496,7 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         centers, radii = centers[visible], radii[visible]
         velocities, clearance = velocities[visible], clearance[visible]
     cylinders = None
-    if pos.shape[1] == 3:
+    if pos.shape[1] == 3:  # buildings stand in a 3D workspace only
         cyl = Cylinders.of(instance)
         if faults.sensing_range is not None and len(cyl):
             axis = np.column_stack([cyl.centers, np.zeros(len(cyl))])
@@ -563,5 +575,5 @@ def run(scenario: Scenario, planner: str = "eospp", seed: int = 0,
     instance = scenario.instantiate(np.random.default_rng(world_ss))
     p = make_planner(planner, scenario, np.random.default_rng(planner_ss), budget)
     variant = lookup(planner).variant is not None  # recorded by the name it was asked by
-    return _fly(instance, p, rng=np.random.default_rng(fault_ss), seed=seed, on_step=on_step,
+    return fly(instance, p, rng=np.random.default_rng(fault_ss), seed=seed, on_step=on_step,
                 name=planner, label=planner if variant else None)

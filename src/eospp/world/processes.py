@@ -12,7 +12,6 @@ clock (one machine: one clock) and reported in the record's `comms` object.
 
 from __future__ import annotations
 
-import json
 import os
 import queue
 import socket
@@ -35,12 +34,12 @@ from eospp.comms.zenoh_transport import (
     zenoh_config,
     zenoh_module,
 )
-from eospp.observation import Plan
+from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget
 from eospp.problem.assignment import assign_targets
 from eospp.scenario import Scenario
-from eospp.world.loop import StepOutcome, World, run_result
-from eospp.world.record import Outcome, RunResult, StepRecord
+from eospp.world.loop import StepOutcome, fly
+from eospp.world.record import RunResult
 
 CONTROL_TIMEOUT = 30.0  # s, for an agent's control of a step
 REPORT_TIMEOUT = 5.0  # s, for the agents' latency reports after the stop
@@ -69,130 +68,154 @@ def fly_processes(scenario: Scenario, scenario_arguments: Sequence[str], seed: i
     """Fly `scenario` with one `eospp agent` process per UAV (started with
     `scenario_arguments`, the FILE or --scenario NAME they load) over Zenoh; the world
     here. The same seeds as `eospp.world.loop.run`: world, planner and faults streams of
-    SeedSequence(seed), each agent its planner's."""
+    SeedSequence(seed), each agent its planner's. The step loop is the world's own
+    (`eospp.world.loop.fly`); the agents stand in for its planner (`AgentSwarm`)."""
     zenoh = zenoh_module()
     scenario.validate()
     world_ss, _, fault_ss = np.random.SeedSequence(seed).spawn(3)
     instance = scenario.instantiate(np.random.default_rng(world_ss))
-    assign = getattr(DecentralisedPlanner(scenario.planner, budget or Budget(generations=1),
-                                          np.random.default_rng(0)), "assign", assign_targets)
-    world = World(instance, np.random.default_rng(fault_ss), assign=assign,
-                  planner_assigns=True)
-    n = len(instance.start)
-    run = uuid.uuid4().hex[:12]
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
-    session = zenoh.open(zenoh_config([endpoint], []))
-    controls: queue.Queue[tuple[int, np.ndarray]] = queue.Queue()
-    ready: set[int] = set()
-    reports: dict[int, np.ndarray] = {}
-    lock = threading.Lock()
-
-    def uav_of(sample: Any) -> int:
-        return int(str(sample.key_expr).rsplit("/", 1)[1])
-
-    def on_ready(sample: Any) -> None:
-        with lock:
-            ready.add(uav_of(sample))
-
-    def on_report(sample: Any) -> None:
-        with lock:
-            reports[uav_of(sample)] = np.frombuffer(sample.payload.to_bytes(), dtype=float)
-
-    subscribers = [
-        session.declare_subscriber(key(run, "ready", "*"), on_ready),
-        session.declare_subscriber(key(run, "report", "*"), on_report),
-        session.declare_subscriber(key(run, "control", "*"), lambda s: controls.put(
-            (uav_of(s), np.frombuffer(s.payload.to_bytes(), dtype=float)))),
-    ]
-    states = [session.declare_publisher(key(run, "state", k)) for k in range(n)]
-    stop = session.declare_publisher(key(run, "stop"))
-    command = [sys.executable, "-m", "eospp", "agent", *scenario_arguments, "--connect",
-               endpoint, "--run", run, "--seed", str(seed), *budget_arguments(budget)]
-    agents = [subprocess.Popen([*command, "--id", str(k)], env=os.environ.copy(),
-                               stdout=subprocess.DEVNULL)
-              for k in range(n)]
-    records: list[StepRecord] = []
-    late = 0
-    plan_times = Histogram()
-    outcome: Outcome | None = None
+    swarm = AgentSwarm(zenoh, scenario, scenario_arguments, instance, seed, budget)
     try:
+        return fly(instance, swarm, rng=np.random.default_rng(fault_ss), seed=seed,
+                   on_step=on_step, label="eospp-dec")
+    finally:
+        swarm.close()
+
+
+class AgentSwarm:
+    """The agent processes as the world loop's planner: `prepare` waits until every agent
+    is up, `plan` sends each flying UAV its observed state and collects the controls
+    (lock-step: a UAV whose control has not come within `CONTROL_TIMEOUT` s hovers, counted
+    as a late control), `comms_statistics` stops the agents and reads their latency
+    reports, `close` stops them (if still running) and closes the session."""
+
+    def __init__(self, zenoh: Any, scenario: Scenario, scenario_arguments: Sequence[str],
+                 instance: Any, seed: int, budget: Budget | None) -> None:
+        self.assign = getattr(DecentralisedPlanner(scenario.planner,
+                                                   budget or Budget(generations=1),
+                                                   np.random.default_rng(0)),
+                              "assign", assign_targets)
+        self.instance = instance
+        self.n = n = len(instance.start)
+        run = uuid.uuid4().hex[:12]
+        self.endpoint = f"tcp/127.0.0.1:{_free_port()}"
+        self.session = zenoh.open(zenoh_config([self.endpoint], []))
+        self.controls: queue.Queue[tuple[int, np.ndarray]] = queue.Queue()
+        self.ready: set[int] = set()
+        self.reports: dict[int, np.ndarray] = {}
+        self.lock = threading.Lock()
+        self.late = 0
+        self.plan_times = Histogram()
+        self.closed = False
+
+        def uav_of(sample: Any) -> int:
+            return int(str(sample.key_expr).rsplit("/", 1)[1])
+
+        def on_ready(sample: Any) -> None:
+            with self.lock:
+                self.ready.add(uav_of(sample))
+
+        def on_report(sample: Any) -> None:
+            with self.lock:
+                self.reports[uav_of(sample)] = np.frombuffer(sample.payload.to_bytes(),
+                                                             dtype=float)
+
+        self.subscribers = [
+            self.session.declare_subscriber(key(run, "ready", "*"), on_ready),
+            self.session.declare_subscriber(key(run, "report", "*"), on_report),
+            self.session.declare_subscriber(key(run, "control", "*"), lambda s: self.controls.put(
+                (uav_of(s), np.frombuffer(s.payload.to_bytes(), dtype=float)))),
+        ]
+        self.states = [self.session.declare_publisher(key(run, "state", k)) for k in range(n)]
+        self.stop = self.session.declare_publisher(key(run, "stop"))
+        command = [sys.executable, "-m", "eospp", "agent", *scenario_arguments, "--connect",
+                   self.endpoint, "--run", run, "--seed", str(seed), *budget_arguments(budget)]
+        self.agents = [subprocess.Popen([*command, "--id", str(k)], env=os.environ.copy(),
+                                        stdout=subprocess.DEVNULL)
+                       for k in range(n)]
+
+    def prepare(self, observation: Observation) -> None:
+        """Wait until every agent is up (RuntimeError after `START_TIMEOUT` s, or when one
+        has exited)."""
         start = time.monotonic()
         while True:
-            with lock:
-                if len(ready) == n:
-                    break
+            with self.lock:
+                if len(self.ready) == self.n:
+                    return
             if time.monotonic() - start > START_TIMEOUT or any(
-                    a.poll() is not None for a in agents):
-                raise RuntimeError(f"eospp fly --processes: {n - len(ready)} of {n} agents "
-                                   f"did not come up within {START_TIMEOUT:g} s")
+                    a.poll() is not None for a in self.agents):
+                raise RuntimeError(f"eospp fly --processes: {self.n - len(self.ready)} of "
+                                   f"{self.n} agents did not come up within "
+                                   f"{START_TIMEOUT:g} s")
             time.sleep(0.05)
-        while not world.done:
-            obs = world.observe()
-            ids = obs.ids()
-            t0 = time.perf_counter()
-            assert obs.velocities is not None  # zeros when not given
-            for i, k in enumerate(ids):
-                states[k].put(encode_state(
-                    step=obs.step, position=obs.positions[i], velocity=obs.velocities[i],
-                    target=obs.targets[i], obstacle_centers=obs.obstacle_centers,
-                    obstacle_radii=obs.obstacle_radii,
-                    obstacle_velocities=obs.obstacle_velocities,
-                    obstacle_clearance=obs.obstacle_clearance, flying=ids,
-                    start=instance.start))
-            got: dict[int, np.ndarray] = {}
-            deadline = time.monotonic() + CONTROL_TIMEOUT
-            while len(got) < len(ids) and time.monotonic() < deadline:
-                try:
-                    uav, values = controls.get(timeout=max(deadline - time.monotonic(), 0.0))
-                except queue.Empty:
-                    break
-                if int(values[0]) == obs.step:
-                    got[uav] = values
-            elapsed = time.perf_counter() - t0
-            late += len(ids) - len(got)
-            row = np.array([got.get(int(k), np.array([obs.step, 0, 0.0, 0.0, 0.0, 0.0]))
-                            for k in ids])
-            plan_times.add(row[:, 5])
-            plan = Plan(levels=row[:, 1].astype(np.int64), headings=row[:, 2],
-                        speeds=row[:, 3], feasible=bool(row[:, 4].all()))
-            done = world.step(plan, plan_time=elapsed)
-            records.append(done.record)
-            if on_step is not None:
-                on_step(done)
-        outcome = world.outcome
-    except KeyboardInterrupt:
-        outcome = Outcome.INTERRUPTED
-    finally:
-        stop.put(b"")
+
+    def plan(self, obs: Observation) -> Plan:
+        """The flying UAVs' controls of this step, as their agents sent them."""
+        ids = obs.ids()
+        assert obs.velocities is not None  # zeros when not given
+        for i, k in enumerate(ids):
+            self.states[k].put(encode_state(
+                step=obs.step, position=obs.positions[i], velocity=obs.velocities[i],
+                target=obs.targets[i], obstacle_centers=obs.obstacle_centers,
+                obstacle_radii=obs.obstacle_radii,
+                obstacle_velocities=obs.obstacle_velocities,
+                obstacle_clearance=obs.obstacle_clearance, flying=ids,
+                start=self.instance.start))
+        got: dict[int, np.ndarray] = {}
+        deadline = time.monotonic() + CONTROL_TIMEOUT
+        while len(got) < len(ids) and time.monotonic() < deadline:
+            try:
+                uav, values = self.controls.get(timeout=max(deadline - time.monotonic(), 0.0))
+            except queue.Empty:
+                break
+            if int(values[0]) == obs.step:
+                got[uav] = values
+        self.late += len(ids) - len(got)
+        row = np.array([got.get(int(k), np.array([obs.step, 0, 0.0, 0.0, 0.0, 0.0]))
+                        for k in ids])
+        self.plan_times.add(row[:, 5])
+        return Plan(levels=row[:, 1].astype(np.int64), headings=row[:, 2],
+                    speeds=row[:, 3], feasible=bool(row[:, 4].all()))
+
+    def comms_statistics(self) -> dict[str, Any]:
+        """The record's `comms` object: latencies the agents measured, late controls and
+        the agents' own planning times. Stops the agents first, to read their reports."""
+        self.close()
+        latency = Histogram()
+        with self.lock:
+            for values in self.reports.values():
+                latency.add(values)
+
+        def ms(h: Histogram, q: float) -> float | None:
+            value = h.percentile(q)
+            return None if value is None else value * 1000.0
+
+        return {"transport": "zenoh", "processes": self.n, "endpoint": self.endpoint,
+                "delivered": latency.total, "late_controls": self.late,
+                "agents_reporting": len(self.reports),
+                "latency_ms_p50": ms(latency, 50), "latency_ms_p99": ms(latency, 99),
+                "agent_plan_ms_p50": ms(self.plan_times, 50),
+                "agent_plan_ms_p99": ms(self.plan_times, 99)}
+
+    def close(self) -> None:
+        """Tell the agents to stop, wait (up to `REPORT_TIMEOUT` s) for their reports and
+        their exit (killed after that), and close the session; once."""
+        if self.closed:
+            return
+        self.closed = True
+        self.stop.put(b"")
         end = time.monotonic() + REPORT_TIMEOUT
         while time.monotonic() < end:
-            with lock:
-                if len(reports) == n:
+            with self.lock:
+                if len(self.reports) == self.n:
                     break
             time.sleep(0.05)
-        for a in agents:
+        for a in self.agents:
             try:
                 a.wait(timeout=REPORT_TIMEOUT)
             except subprocess.TimeoutExpired:
                 a.kill()
                 a.wait()
-        for s in subscribers:
+        for s in self.subscribers:
             s.undeclare()
-        session.close()
-        world.close()
-    latency = Histogram()
-    with lock:
-        for values in reports.values():
-            latency.add(values)
-
-    def ms(h: Histogram, q: float) -> float | None:
-        value = h.percentile(q)
-        return None if value is None else value * 1000.0
-
-    comms = {"transport": "zenoh", "processes": n, "endpoint": endpoint,
-             "delivered": latency.total, "late_controls": late,
-             "agents_reporting": len(reports),
-             "latency_ms_p50": ms(latency, 50), "latency_ms_p99": ms(latency, 99),
-             "agent_plan_ms_p50": ms(plan_times, 50), "agent_plan_ms_p99": ms(plan_times, 99)}
-    return run_result(world, records, planner="eospp-dec", seed=seed,
-                      outcome=outcome, comms=json.dumps(comms) if records else None)
+        self.session.close()
