@@ -9,14 +9,9 @@ import sys
 from typing import Any
 
 from eospp.cli.options import (
-    EXIT_INTERRUPTED,
-    EXIT_OK,
     UsageError,
-    add_budget_options,
-    add_comms_option,
     budget_from_args,
     check_out_dir,
-    nonneg_int,
     with_comms,
 )
 
@@ -24,23 +19,21 @@ HELP = "fly decentrally: every UAV plans on what it hears (emulated, or processe
 
 
 def add_parser(sub: Any) -> None:
-    from eospp.cli.run import add_scenario_source
+    from eospp.cli.run import add_flight_options, add_json_option, add_scenario_source
 
     p = sub.add_parser("fly", help=HELP, description=HELP)
     add_scenario_source(p)
     p.add_argument("--processes", action="store_true",
                    help="one process per UAV and a world process, over Zenoh on the loopback "
                         "interface, peer to peer (pip install 'eospp[comms]')")
-    add_comms_option(p)
-    p.add_argument("--seed", type=nonneg_int, default=0, metavar="S")
-    add_budget_options(p)
+    add_flight_options(p)
     p.add_argument("--out", metavar="DIR", help="write trajectory.npz and metrics.json here")
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_json_option(p)
     p.set_defaults(func=cmd_fly)
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
-    from eospp.cli.run import human_summary, scenario_from_args
+    from eospp.cli.run import print_report, scenario_from_args
     from eospp.planners.base import PlannerUnavailable
     from eospp.results.metrics import result_summary
     from eospp.results.storage import write_run
@@ -67,9 +60,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         result = run(scenario, "eospp-dec", seed=args.seed, budget=budget)
     summary = (write_run(result, out, figures=False) if out is not None
                else result_summary(result))
-    if args.json:
-        print(json.dumps(summary, allow_nan=False))
-    else:
-        print(human_summary(summary, out, [], dimension=result.dimension))
+    status = print_report(result, summary, out, [], as_json=args.json)
+    if not args.json:
         print(f"comms: {json.dumps(summary.get('comms'))}", file=sys.stderr)
-    return EXIT_INTERRUPTED if result.interrupted else EXIT_OK
+    return status

@@ -42,9 +42,7 @@ def add_parser(sub: Any) -> None:
     run.add_argument("--decentralised", action="store_true",
                      help="fly the eospp planner decentrally (planner eospp-dec): every UAV "
                           "plans for itself on what it hears over the [comms] network")
-    add_comms_option(run)
-    run.add_argument("--seed", type=nonneg_int, default=0, metavar="S")
-    add_budget_options(run)
+    add_flight_options(run)
     run.add_argument("--offline", action="store_true",
                      help="plan each step to the preset's own stopping rule (a cap on "
                           "generations, or convergence) with no wall-clock budget, as fast "
@@ -94,7 +92,7 @@ def add_parser(sub: Any) -> None:
     show.add_argument("--start-time", type=nonneg_float, metavar="S",
                       help="s, the show time of the first sample (default: [show] start_time, "
                            "else 0)")
-    run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_json_option(run)
     run.set_defaults(func=cmd_run)
 
 
@@ -138,6 +136,18 @@ def show_limits(scenario: Any) -> Any:  # ShowLimits
                       max_horizontal_speed=show.max_horizontal_speed,
                       max_vertical_speed=show.max_vertical_speed,
                       max_acceleration=show.max_acceleration)
+
+
+def add_flight_options(p: argparse.ArgumentParser) -> None:
+    """--comms, --seed and the budget: the options of a flight (`eospp run`, `eospp fly`)."""
+    add_comms_option(p)
+    p.add_argument("--seed", type=nonneg_int, default=0, metavar="S")
+    add_budget_options(p)
+
+
+def add_json_option(p: argparse.ArgumentParser) -> None:
+    """--json: the summary `print_report` prints as one JSON object."""
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
 def add_scenario_source(p: argparse.ArgumentParser) -> None:
@@ -251,7 +261,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         written = []
         summary = result_summary(result)
         summary.update(extra)
-    if args.json:
+    return print_report(result, summary, out, written, as_json=args.json)
+
+
+def print_report(result: Any, summary: dict, out: Path | None, written: list[str], *,
+                 as_json: bool) -> int:
+    """Print a flown run's summary, as one JSON object or as `human_summary`'s lines, and
+    return the command's exit status (interrupted or not); `eospp run` and `eospp fly`."""
+    if as_json:
         print(json.dumps(summary, allow_nan=False))
     else:
         print(human_summary(summary, out, written, dimension=result.dimension))
