@@ -41,6 +41,17 @@ def test_cylinders_are_3d_only():
                      cylinder_z=[[0.0, 3.0]])
 
 
+def test_a_vertical_speed_limit_is_3d_only():
+    # a 2D observation has no vertical to limit, so the planners ask for the limit, never
+    # for the dimension
+    with pytest.raises(ValueError, match=r"limits\.max_vertical_speed: needs a 3D workspace"):
+        _observation(2, limits=Limits(max_vertical_speed=1.0))
+    with pytest.raises(ValueError, match="uav_vertical_speeds: needs a 3D workspace"):
+        _observation(2, uav_vertical_speeds=[1.0, 1.0])
+    assert _observation(2).vertical_speeds() is None
+    assert _observation(3, limits=Limits(max_vertical_speed=1.0)).vertical_speeds() == 1.0
+
+
 def test_a_3d_plan_flies_its_speed_along_heading_and_elevation():
     rng = np.random.default_rng(0)
     speeds, psi = rng.uniform(0, 2, 50), rng.uniform(0, 2 * np.pi, 50)

@@ -197,6 +197,11 @@ class Observation:
         object.__setattr__(self, "velocities", _array("velocities", velocities, (n, d)))
         self._set_cylinders(d)
         self._set_classes(n)
+        if d == 2:  # validation: a vertical speed limit needs the third dimension
+            for name, limit in (("limits.max_vertical_speed", lim.max_vertical_speed),
+                                ("uav_vertical_speeds", self.uav_vertical_speeds)):
+                if limit is not None:
+                    raise ValueError(f"{name}: needs a 3D workspace (3 rows of bounds)")
         check_limits(lim, self.speed_table(), self.vertical_speeds())
         if self.uav_ids is not None:
             ids = np.asarray(self.uav_ids, dtype=np.intp)

@@ -314,6 +314,21 @@ def test_a_class_without_its_own_vertical_speed_takes_the_swarms():
     assert [c.max_vertical_speed for c in s.classes] == [0.8, 0.3]
 
 
+def test_a_2d_scenario_built_in_code_refuses_a_vertical_speed_limit():
+    # the file's rule holds for a scenario made in code too (`Scenario.validate`), so a 2D
+    # world never has a vertical speed to limit
+    s = builtin_scenario("calm")
+    s.validate()
+    with pytest.raises(ScenarioError, match=r"^limits.max_vertical_speed: only in a 3D"):
+        dataclasses.replace(s, limits=dataclasses.replace(s.limits,
+                                                          max_vertical_speed=1.0)).validate()
+    mixed = builtin_scenario("mixed")
+    slow = dataclasses.replace(mixed.classes[1], max_vertical_speed=1.0)
+    with pytest.raises(ScenarioError,
+                       match=r"^swarm.classes\[1\].max_vertical_speed: only in a 3D"):
+        dataclasses.replace(mixed, classes=(mixed.classes[0], slow)).validate()
+
+
 def test_mixed_builtin_is_2d_with_two_classes_through_a_blocking_obstacle():
     s = builtin_scenario("mixed")
     assert s.dimensions == 2 and len(s.classes) == 2

@@ -47,7 +47,7 @@ class CAPTPlanner:
         s_max, tau = float(levels.max()), lim.tau
         gap = observation.targets - observation.positions
         dist = np.linalg.norm(gap, axis=1)
-        climb = None if observation.dimension == 2 else lim.max_vertical_speed  # m/s
+        climb = lim.max_vertical_speed  # m/s, None in 2D (no vertical to limit)
         if self._arrival_step is None:
             if climb is None:
                 longest = float(dist.max()) if len(dist) else 0.0

@@ -154,8 +154,7 @@ def settle_controls(observation: Observation, drift: np.ndarray | None
     rad that fly each to a stop on its target (`stages.brake3d.stopping_controls`)."""
     lim = observation.limits
     assert lim.dynamics is not None and observation.velocities is not None
-    # a vertical speed limit binds only in 3D (a 2D observation's limits may carry one)
-    climb = observation.vertical_speeds() if observation.dimension == 3 else None
+    climb = observation.vertical_speeds()  # None in 2D (no vertical to limit)
     return stopping_controls(observation.positions, observation.targets,
                              observation.velocities, observation.speed_table(), lim.dynamics,
                              lim.tau, drift, climb)

@@ -155,6 +155,13 @@ def _check_flight(s: Scenario) -> None:
     """The limits a flight needs (`observation.check_limits`: d_uav's floor, a vertical speed
     that can climb, a `[dynamics]` limit that can stop from the top speed), and the same
     stop at the `[plant]` acceleration the planner would plan with."""
+    if s.dimensions == 2:  # a vertical speed limit needs the third dimension
+        where = [("limits", s.limits.max_vertical_speed), *(
+            (f"swarm.classes[{k}]", c.max_vertical_speed) for k, c in enumerate(s.classes))]
+        for label, value in where:
+            if value is not None:
+                raise ScenarioError(f"{label}.max_vertical_speed: only in a 3D workspace "
+                                    "(three rows in workspace.bounds)")
     try:
         check_limits(s.limits, s.speed_table(), s.vertical_speeds())
     except ValueError as exc:

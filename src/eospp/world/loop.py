@@ -102,10 +102,9 @@ class World:
         # a mixed swarm's radii (N,) m and top speeds (N,) m/s (None for one class)
         self._radii = sc.uav_radii() if sc.classes else None
         self._top_speed = sc.speed_table().max(axis=1) if sc.classes else None
-        # and, in 3D, their limits on |v_z| (N,) m/s (None: one class, or no limit; a planar
-        # world has no vertical speed to limit)
-        self._climb = (sc.vertical_speeds() if sc.classes and instance.start.shape[1] == 3
-                       else None)
+        # and, in 3D, their limits on |v_z| (N,) m/s (None: one class, or no limit, as in
+        # every 2D scenario: `scenario.rules`)
+        self._climb = sc.vertical_speeds() if sc.classes else None
         self._planner_assigns = planner_assigns and sc.assignment == AssignmentRule.AUTO
         self.plant = plant if plant is not None else make_plant(instance)
         self.limits = self.plant.planning_limits(sc.limits)  # what the planner plans with
@@ -550,7 +549,7 @@ def class_fields(scenario: Scenario, active: np.ndarray, limits: Limits) -> dict
     fields = {"uav_radii": scenario.uav_radii()[active] + margin,
               "uav_speed_levels": scenario.speed_table()[active]}
     climb = scenario.vertical_speeds()
-    if scenario.dimensions == 3 and climb is not None:
+    if climb is not None:  # 3D only (`scenario.rules`)
         fields["uav_vertical_speeds"] = climb[active]
     return fields
 

@@ -101,7 +101,7 @@ class Assign:
         n = len(pos)
         lim = observation.limits
         top = float(max(lim.speed_levels))
-        climb = lim.max_vertical_speed if observation.dimension == 3 else None
+        climb = lim.max_vertical_speed  # m/s, None in 2D (no vertical to limit)
 
         def way(i: np.ndarray, k: np.ndarray) -> np.ndarray:
             """m: the straight ways of UAVs i to sorted targets k; in 3D under a vertical
