@@ -340,7 +340,7 @@ class StepProblem:
         """(..., N, D) float, m/s: the velocities the controls command (3D: with the
         flown elevations)."""
         speed = self.speeds(levels)
-        if self.dimension == 3:
+        if self.dimension == 3:  # a 3D control's elevations are clipped first (the limit)
             return velocity_3d(speed, headings, self.flown_elevations(levels, elevations))
         return np.stack([speed * portable.cos(headings), speed * portable.sin(headings)], axis=-1)
 
@@ -387,7 +387,7 @@ class StepProblem:
         where it is exactly zero), then every UAV–UAV and UAV–obstacle pair term, summed per
         kind and added in the order of the definition.
         """
-        if self.dimension == 3 and self.dynamics is None:
+        if self.dimension == 3 and self.dynamics is None:  # own kernel: buildings, z bounds
             return self._terms_3d(levels, headings, elevations, weight)
         if elevations is not None and self.dimension == 2:
             raise ValueError("elevations: a 2D problem takes none")

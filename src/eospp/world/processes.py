@@ -77,7 +77,7 @@ def fly_processes(scenario: Scenario, scenario_arguments: Sequence[str], seed: i
     swarm = AgentSwarm(zenoh, scenario, scenario_arguments, instance, seed, budget)
     try:
         return fly(instance, swarm, rng=np.random.default_rng(fault_ss), seed=seed,
-                   on_step=on_step, label="eospp-dec")
+                   on_step=on_step)
     finally:
         swarm.close()
 
@@ -88,6 +88,8 @@ class AgentSwarm:
     (lock-step: a UAV whose control has not come within `CONTROL_TIMEOUT` s hovers, counted
     as a late control), `comms_statistics` stops the agents and reads their latency
     reports, `close` stops them (if still running) and closes the session."""
+
+    name = "eospp-dec"  # the planner the agents fly, as the record names it
 
     def __init__(self, zenoh: Any, scenario: Scenario, scenario_arguments: Sequence[str],
                  instance: Any, seed: int, budget: Budget | None) -> None:
