@@ -53,6 +53,21 @@ def test_stepping_the_world_by_hand_is_simulate() -> None:
     assert world.observe().positions.shape == (9, 2)
 
 
+class Interrupted(Straight):
+    """Ctrl-C while the planner prepares (loading, or waiting for its agent processes)."""
+
+    def prepare(self, obs):
+        raise KeyboardInterrupt
+
+
+def test_a_ctrl_c_while_the_planner_prepares_ends_the_run_as_interrupted() -> None:
+    # the one step loop's guard covers `prepare` too (the process flight waits there for
+    # its agents): an empty record, not a traceback
+    instance = builtin_scenario("calm").instantiate(np.random.default_rng(0))
+    result = simulate(instance, Interrupted(), rng=np.random.default_rng(1))
+    assert result.outcome == Outcome.INTERRUPTED and result.steps == 0
+
+
 def test_per_uav_separation_has_the_swarm_minimum_and_a_lone_uav_has_none() -> None:
     rng = np.random.default_rng(0)
     start = rng.uniform(0.0, 20.0, size=(12, 2))
