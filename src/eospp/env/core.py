@@ -66,8 +66,7 @@ def open_core(scenario: str | os.PathLike | Scenario, render_mode: str | None, *
     the number of cylinder blocks of a 3D row (ignored in 2D, which has none)."""
     mode = render_mode_of(render_mode)
     sc = resolve_scenario(scenario, max_steps)
-    layout = ObservationLayout(neighbors, obstacles, cylinders if sc.dimensions == 3 else 0,
-                               sc.dimensions)
+    layout = ObservationLayout.of(sc.dimensions, neighbors, obstacles, cylinders)
     return SwarmCore(sc, layout=layout, reward=reward, guidance=guidance, render_mode=mode)
 
 

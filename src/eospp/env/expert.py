@@ -60,8 +60,7 @@ class Expert:
                  memory: bool = False) -> None:
         self.scenario: Scenario = resolve_scenario(scenario)
         sc = self.scenario
-        self.layout = layout if layout is not None else ObservationLayout(
-            cylinders=4 if sc.dimensions == 3 else 0, dimension=sc.dimensions)
+        self.layout = layout if layout is not None else ObservationLayout.of(sc.dimensions)
         if self.layout.dimension != sc.dimensions:
             raise ValueError(f"layout: {self.layout.dimension}D rows for a "
                              f"{sc.dimensions}D scenario")

@@ -75,6 +75,13 @@ class ObservationLayout:
         if self.dimension == 2 and self.cylinders:
             raise ValueError("cylinders: a 2D workspace has none (use 0)")
 
+    @classmethod
+    def of(cls, dimension: int, neighbors: int = 6, obstacles: int = 4, cylinders: int = 4
+           ) -> ObservationLayout:
+        """The layout of a `dimension`-D world's rows, with `cylinders` blocks in 3D (a 2D
+        row has none, whatever `cylinders` says)."""
+        return cls(neighbors, obstacles, cylinders if dimension == 3 else 0, dimension)
+
     @property
     def self_features(self) -> tuple[str, ...]:
         return self_features(self.dimension)

@@ -57,7 +57,7 @@ class GeodesicGuidance:
 
     def __call__(self, instance: Instance, positions: np.ndarray, targets: np.ndarray
                  ) -> np.ndarray:
-        if instance.scenario.dimensions == 3:
+        if instance.scenario.dimensions == 3:  # the field is planar: 3D is straight
             return euclidean_guidance(instance, positions, targets)
         if instance is not self._instance:
             from eospp.problem.guidance import GuidanceField
