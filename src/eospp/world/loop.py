@@ -494,16 +494,14 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         visible = (gap <= faults.sensing_range).any(axis=0)
         centers, radii = centers[visible], radii[visible]
         velocities, clearance = velocities[visible], clearance[visible]
-    cylinders = None
-    if pos.shape[1] == 3:  # buildings stand in a 3D workspace only
-        cyl = Cylinders.of(instance)
-        if faults.sensing_range is not None and len(cyl):
-            axis = np.column_stack([cyl.centers, np.zeros(len(cyl))])
-            gap = cylinder_distance(pos[active][:, None, :] - axis[None, :, :], cyl.radii,
-                                    cyl.z[:, 0], cyl.z[:, 1])
-            seen_cyl = (gap <= faults.sensing_range).any(axis=0)
-            cyl = Cylinders(cyl.centers[seen_cyl], cyl.radii[seen_cyl], cyl.z[seen_cyl])
-        cylinders = cyl
+    cylinders = Cylinders.of(instance)  # buildings: none in a 2D instance (empty arrays)
+    if faults.sensing_range is not None and len(cylinders):
+        axis = np.column_stack([cylinders.centers, np.zeros(len(cylinders))])
+        gap = cylinder_distance(pos[active][:, None, :] - axis[None, :, :], cylinders.radii,
+                                cylinders.z[:, 0], cylinders.z[:, 1])
+        seen_cyl = (gap <= faults.sensing_range).any(axis=0)
+        cylinders = Cylinders(cylinders.centers[seen_cyl], cylinders.radii[seen_cyl],
+                              cylinders.z[seen_cyl])
     hovering = pos[~active]
     mixed = class_fields(sc, active, limits)
     if len(hovering):
@@ -528,9 +526,9 @@ def _observe(instance: Instance, step: int, pos: np.ndarray, active: np.ndarray,
         bounds=np.asarray(sc.bounds, dtype=float),
         uav_ids=np.flatnonzero(active),
         velocities=flown[active],
-        cylinder_centers=None if cylinders is None else cylinders.centers,
-        cylinder_radii=None if cylinders is None else cylinders.radii,
-        cylinder_z=None if cylinders is None else cylinders.z,
+        cylinder_centers=cylinders.centers,
+        cylinder_radii=cylinders.radii,
+        cylinder_z=cylinders.z,
         **mixed,
         reassign=reassign,
         holding=holding,
