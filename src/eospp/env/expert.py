@@ -60,8 +60,7 @@ class Expert:
                  memory: bool = False) -> None:
         self.scenario: Scenario = resolve_scenario(scenario)
         sc = self.scenario
-        self.layout = layout if layout is not None else ObservationLayout(
-            cylinders=4 if sc.dimensions == 3 else 0, dimension=sc.dimensions)
+        self.layout = layout if layout is not None else ObservationLayout.of(sc.dimensions)
         if self.layout.dimension != sc.dimensions:
             raise ValueError(f"layout: {self.layout.dimension}D rows for a "
                              f"{sc.dimensions}D scenario")
@@ -139,7 +138,7 @@ class Expert:
         velocities = (vel[owner] + blocks[:, d:2 * d])[keep]
         radii, clearance = blocks[keep, 2 * d], blocks[keep, 2 * d + 1]
         cylinders: dict[str, Any] = {}
-        if d == 3:
+        if d == 3:  # buildings stand in a 3D workspace only
             cyl = layout.cylinder_block(live)
             seen = cyl[..., len(CYLINDER_FEATURES) - 1] > 0.5
             owner = np.nonzero(seen)[0]

@@ -110,7 +110,7 @@ class StepProblem:
 
     def __post_init__(self) -> None:
         # loads the compiled kernels once per process, not in evaluate
-        kernels.warm_up(self.dimension == 3)
+        kernels.warm_up(self.dimension)
         constants = StepConstants if self.dimension == 2 else Step3Constants
         object.__setattr__(self, "_cache", constants.of(self))
 
@@ -313,14 +313,12 @@ class StepProblem:
         """Predicted displacement over the step, eq. (1) (with dynamics: τ times the
         velocity the plant flies): D (P, N) float arrays, m (in 3D the elevations, clipped
         by `flown_elevations`, give the third)."""
-        if self.dimension == 3:
-            moved = self.tau * self.achieved_velocities(levels, headings, elevations)
-            return moved[..., 0], moved[..., 1], moved[..., 2]
-        if self.dynamics is not None:
-            moved = self.tau * self.achieved_velocities(levels, headings)
-            return moved[..., 0], moved[..., 1]
-        step = self._cache.step_length[np.arange(self.size), levels]
-        return step * portable.cos(headings), step * portable.sin(headings)
+        if self.dynamics is None and self.dimension == 2:
+            # eq. (1) by the cached step lengths τ s_ℓ: the paper's arithmetic, bit for bit
+            step = self._cache.step_length[np.arange(self.size), levels]
+            return step * portable.cos(headings), step * portable.sin(headings)
+        moved = self.tau * self.achieved_velocities(levels, headings, elevations)
+        return tuple(moved[..., k] for k in range(self.dimension))
 
     def flown_elevations(self, levels: np.ndarray, elevations: np.ndarray | None,
                          uavs: np.ndarray | None = None) -> np.ndarray:
@@ -342,7 +340,7 @@ class StepProblem:
         """(..., N, D) float, m/s: the velocities the controls command (3D: with the
         flown elevations)."""
         speed = self.speeds(levels)
-        if self.dimension == 3:
+        if self.dimension == 3:  # a 3D control's elevations are clipped first (the limit)
             return velocity_3d(speed, headings, self.flown_elevations(levels, elevations))
         return np.stack([speed * portable.cos(headings), speed * portable.sin(headings)], axis=-1)
 
@@ -389,7 +387,7 @@ class StepProblem:
         where it is exactly zero), then every UAV–UAV and UAV–obstacle pair term, summed per
         kind and added in the order of the definition.
         """
-        if self.dimension == 3 and self.dynamics is None:
+        if self.dimension == 3 and self.dynamics is None:  # own kernel: buildings, z bounds
             return self._terms_3d(levels, headings, elevations, weight)
         if elevations is not None and self.dimension == 2:
             raise ValueError("elevations: a 2D problem takes none")
