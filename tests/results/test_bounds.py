@@ -218,6 +218,5 @@ def test_the_summary_reports_both_bounds_and_the_larger():
     assert s["lower_bound"] == max(s["congestion_lower_bound"], makespan_lower_bound(result))
 
 
-def test_3d_and_moving_obstacles_have_no_cut():
+def test_3d_has_no_cut():
     assert congestion_lower_bound(_one_step("3d-city", "eospp")) == 0
-    assert congestion_lower_bound(_one_step("crossing")) == 0  # its one disc moves

@@ -301,8 +301,11 @@ def _thresholds(values: np.ndarray) -> np.ndarray:
 
 def congestion_lower_bound(result: RunResult) -> int:
     """Steps no run keeping the hard constraints can beat because its UAVs must share the
-    gaps of a cut (module docstring); 0 where no cut is found, and in 3D, for show sequences
-    and for records of no step."""
+    gaps of a cut (module docstring) or cross a moving obstacle's way where and when it
+    leaves it free (`eospp.results.moving_cut`), the larger; 0 where neither applies, and in
+    3D, for show sequences and for records of no step."""
+    from eospp.results.moving_cut import constant_velocities, moving_cut_bound
+
     n = result.positions.shape[1]
     sequence = result.leg is not None and len(result.target_points) > n
     if result.dimension != 2 or result.steps == 0 or sequence:
@@ -312,14 +315,21 @@ def congestion_lower_bound(result: RunResult) -> int:
     if len(starts) == 0:
         return 0
     targets = result.target_points
-    static = np.all(result.obstacle_centers == result.obstacle_centers[:1], axis=(0, 2))
-    centers = result.obstacle_centers[0][static]
-    keep = result.obstacle_radii[static] + result.d_obs - CLEARANCE_SLACK
-    if len(keep):  # discs with a start or target inside their keep-out are left out
+    velocities, steady = constant_velocities(result.obstacle_centers, result.tau)
+    origin = result.obstacle_centers[0]  # (M, 2) m
+    keep_all = result.obstacle_radii + result.d_obs - CLEARANCE_SLACK  # (M,) m
+    static = steady & ~np.any(velocities, axis=1)
+    points = np.vstack([starts, targets])
+    # left out: a static disc with a start or target inside its keep-out, a moving one with
+    # a start inside it at t = 0, and a disc whose recorded velocity changes
+    use = steady.copy()
+    if len(keep_all):
         from scipy.spatial import cKDTree
 
-        near = cKDTree(np.vstack([starts, targets])).query(centers)[0]
-        centers, keep = centers[near >= keep], keep[near >= keep]
+        near_any = cKDTree(points).query(origin)[0]  # (M,) m
+        near_start = cKDTree(starts).query(origin)[0]
+        use &= np.where(static, near_any >= keep_all, near_start >= keep_all)
+    centers, keep = origin[use & static], keep_all[use & static]
     goal = None
     if result.assignment_rule not in ("auto", "hungarian") and flying.all():
         goal = result.assignment[0]
@@ -332,7 +342,11 @@ def congestion_lower_bound(result: RunResult) -> int:
         if result.top_speeds is not None:
             top = float(result.top_speeds[flying].max())
     speed = top + float(np.linalg.norm(result.wind, axis=1).max(initial=0.0))
+    box = np.asarray(result.bounds, dtype=float)
     found = [cut_bound(c, starts, targets, goal, d, speed, result.tau,
                        result.arrival_tolerance)
-             for c in find_cuts(centers, keep, np.asarray(result.bounds, dtype=float))]
-    return max((b.steps for b in found if b is not None), default=0)
+             for c in find_cuts(centers, keep, box)]
+    flow = max((b.steps for b in found if b is not None), default=0)
+    sweep = moving_cut_bound(starts, targets, goal, origin[use], velocities[use],
+                             keep_all[use], box, speed, result.tau, result.arrival_tolerance)
+    return max(flow, sweep)

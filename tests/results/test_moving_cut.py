@@ -1,0 +1,116 @@
+"""The moving obstacle's swept cut: never above an optimum found by exhaustive search on a
+lattice, above the straight line where the obstacle is in the way, and never above a flown
+successful run."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from eospp.geometry.distance import min_distance_over_step
+from eospp.optimizers.budget import Budget
+from eospp.results.bounds import congestion_lower_bound
+from eospp.results.metrics import compute_metrics, makespan_lower_bound
+from eospp.results.moving_cut import constant_velocities, moving_cut_bound
+from eospp.scenario import builtin_scenario, parse_scenario
+from eospp.world.loop import run
+
+H = 0.25  # m, lattice spacing
+TAU = 1.0  # s
+SPEED = 0.5  # m/s
+KEEP = 1.0  # m, the moving disc's keep-out radius
+BOX = np.array([[-1.0, 5.0], [-3.0, 3.0]])  # m
+NORTH = np.array([0.0, 0.5])  # m/s, the disc's velocity
+
+
+def _lattice_optimum(start: np.ndarray, target: np.ndarray, origin: np.ndarray) -> int:
+    """Least steps in which one UAV flies from start to target on the lattice of spacing H,
+    each step a move of at most SPEED τ whose swept motion keeps KEEP from the disc moving
+    from origin at NORTH and stays in BOX: breadth-first over the positions of each step. A
+    lattice way is a way, so the continuous optimum is no more than this."""
+    moves = np.array([[dx, dy] for dx in np.arange(-2, 3) * H for dy in np.arange(-2, 3) * H
+                      if math.hypot(dx, dy) <= SPEED * TAU + 1e-9])
+    here = np.array([start])
+    for step in range(1, 60):
+        o = origin + (step - 1) * TAU * NORTH
+        new = (here[:, None, :] + moves[None]).reshape(-1, 2)
+        rel = np.repeat(here - o, len(moves), axis=0)
+        sweep = np.tile(moves - NORTH * TAU, (len(here), 1))
+        ok = (min_distance_over_step(rel, sweep) >= KEEP) & np.all(
+            (new >= BOX[:, 0] - 1e-9) & (new <= BOX[:, 1] + 1e-9), axis=1)
+        here = np.unique(np.round(new[ok] / H).astype(int), axis=0) * H
+        if np.any(np.linalg.norm(here - target, axis=1) < 1e-9):
+            return step
+    raise AssertionError("no way found")
+
+
+@pytest.mark.parametrize("origin", [[2.0, -1.0], [2.0, -1.5], [2.0, -2.0], [1.5, -2.5],
+                                    [3.0, -2.0]])
+def test_the_swept_cut_never_exceeds_the_exhaustive_optimum(origin):
+    origin = np.array(origin)
+    start, target = np.array([0.0, 0.0]), np.array([4.0, 0.0])
+    optimum = _lattice_optimum(start, target, origin)
+    bound = moving_cut_bound(start[None], target[None], None, origin[None], NORTH[None],
+                             np.array([KEEP]), BOX, SPEED, TAU, 0.0)
+    straight = math.ceil(4.0 / (SPEED * TAU))
+    assert straight <= bound <= optimum
+
+
+def test_the_swept_cut_rises_above_the_straight_line_where_the_disc_is_in_the_way():
+    start, target = np.array([[0.0, 0.0]]), np.array([[4.0, 0.0]])
+    blocked = moving_cut_bound(start, target, None, np.array([[2.0, -1.5]]), NORTH[None],
+                               np.array([KEEP]), BOX, SPEED, TAU, 0.0)
+    clear = moving_cut_bound(start, target, None, np.array([[2.0, -2.9]]), -NORTH[None],
+                             np.array([KEEP]), BOX, SPEED, TAU, 0.0)  # moving away
+    assert blocked > 8 == clear
+
+
+def test_a_disc_whose_velocity_changes_in_the_record_is_not_steady():
+    centers = np.array([[[0.0, 0.0], [1.0, 1.0]], [[0.0, 0.3], [1.0, 1.0]],
+                        [[0.0, 0.6], [1.2, 1.0]]])
+    velocities, steady = constant_velocities(centers, 0.2)
+    assert steady.tolist() == [True, False]
+    assert velocities[0] == pytest.approx([0.0, 1.5])
+
+
+def _one_step(name: str):
+    sc = builtin_scenario(name)
+    return run(dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=1)), "capt",
+               seed=0, budget=Budget(generations=1))
+
+
+def test_the_built_in_crossing_is_bounded_above_its_makespan_bound():
+    # the three UAVs nearest the far column of targets meet the disc at the crossing's
+    # middle; every flown successful run of it takes at least 112 steps
+    result = _one_step("crossing")
+    assert makespan_lower_bound(result) == 95
+    assert congestion_lower_bound(result) == 96
+
+
+CROSSING = """
+name = "small-crossing"
+[workspace]
+bounds = [[0.0, 30.0], [0.0, 30.0]]
+[swarm]
+start = {{ kind = "grid", rows = 1, cols = 2, spacing = 2.0, center = [4.0, 15.0] }}
+target = {{ kind = "grid", rows = 1, cols = 2, spacing = 2.0, center = [26.0, 15.0] }}
+[run]
+max_steps = 300
+[[obstacles]]
+center = [{x}, {y}]
+radius = 2.0
+velocity = [0.0, {v}]
+"""
+
+
+@pytest.mark.parametrize(("x", "y", "v"), [(15.0, 6.0, 1.5), (12.0, 9.0, 1.0),
+                                           (17.0, 24.0, -1.2)])
+def test_no_flown_successful_run_beats_the_swept_cut(x, y, v):
+    sc = parse_scenario(CROSSING.format(x=x, y=y, v=v))
+    result = run(sc, "eospp", seed=0, budget=Budget(generations=5))
+    m = compute_metrics(result)
+    assert m.success and m.safety_violations == 0 and m.workspace_violations == 0
+    assert m.steps >= m.lower_bound >= m.congestion_lower_bound > 0
