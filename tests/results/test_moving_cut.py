@@ -16,6 +16,7 @@ from eospp.results.bounds import congestion_lower_bound
 from eospp.results.metrics import compute_metrics, makespan_lower_bound
 from eospp.results.moving_cut import constant_velocities, moving_cut_bound
 from eospp.scenario import builtin_scenario, parse_scenario
+from eospp.scenario.families import generate
 from eospp.world.loop import run
 
 H = 0.25  # m, lattice spacing
@@ -84,7 +85,7 @@ def _one_step(name: str):
 
 def test_the_built_in_crossing_is_bounded_above_its_makespan_bound():
     # the three UAVs nearest the far column of targets meet the disc at the crossing's
-    # middle; every flown successful run of it takes at least 112 steps
+    # middle (the default planner's runs at seeds 0-4 take 112-131 steps)
     result = _one_step("crossing")
     assert makespan_lower_bound(result) == 95
     assert congestion_lower_bound(result) == 96
@@ -114,3 +115,10 @@ def test_no_flown_successful_run_beats_the_swept_cut(x, y, v):
     m = compute_metrics(result)
     assert m.success and m.safety_violations == 0 and m.workspace_violations == 0
     assert m.steps >= m.lower_bound >= m.congestion_lower_bound > 0
+
+
+def test_no_flown_successful_run_of_a_generated_crowd_beats_the_bound():
+    for _, sc in generate("crowd", 2, seed=0):
+        m = compute_metrics(run(sc, "eospp", seed=0, budget=Budget(generations=3)))
+        assert m.success and m.safety_violations == 0 and m.workspace_violations == 0
+        assert m.steps >= m.lower_bound >= m.congestion_lower_bound > 0

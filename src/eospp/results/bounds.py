@@ -347,6 +347,8 @@ def congestion_lower_bound(result: RunResult) -> int:
                        result.arrival_tolerance)
              for c in find_cuts(centers, keep, box)]
     flow = max((b.steps for b in found if b is not None), default=0)
+    if result.plant != "kinematic":  # a physics plant's flown speed may pass its set-point's
+        return flow
     sweep = moving_cut_bound(starts, targets, goal, origin[use], velocities[use],
                              keep_all[use], box, speed, result.tau, result.arrival_tolerance)
     return max(flow, sweep)

@@ -32,7 +32,9 @@ Every obstacle's motion is taken from the record and must be constant in velocit
 moving obstacle, LINES lines parallel to its velocity across its keep-out disc. Other
 UAVs are ignored (each UAV alone), so the bound is valid, weaker; a run with safety or
 workspace violations may beat it. Not covered: 3D, show sequences, more than MAX_PAIRS
-UAV-target pairs, moving obstacles whose recorded velocity changes (left out: weaker).
+UAV-target pairs, moving obstacles whose recorded velocity changes (left out: weaker), and
+plants other than the kinematic one (`congestion_lower_bound` then skips it: a physics
+plant's flown speed may pass its set-point's).
 """
 
 from __future__ import annotations
