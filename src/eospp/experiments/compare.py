@@ -414,7 +414,8 @@ def write_comparison(out: str | Path, sweep: Sweep, records: Sequence[Mapping[st
         "less the tolerance, over s_max τ; in a wind also each UAV's progress along its "
         "straight line, at most τ (s_max + w · d) a step; in 3D also each climb or descent "
         "at max_vertical_speed). Congestion bound: steps no such run can beat because the "
-        "UAVs that must pass one gap share it (a flow cut; 0: no cut found, and in 3D). "
+        "UAVs that must pass one gap share it (a flow cut) or cross a moving obstacle's way "
+        "only where and when it leaves it free (a swept cut); 0: neither applies, and in 3D. "
         "Steps / bound: the successful runs' steps over the larger of the two bounds. "
         "Δheading, Δspeed: mean change "
         "between consecutive steps of a UAV on the executed motion (mean over runs).",

@@ -5,7 +5,9 @@ Two things are judged on every planner alike:
 - `makespan_lower_bound` (steps): no run that keeps the hard constraints can arrive sooner,
   whatever assignment a planner makes (`makespan_way`, `steps_to_cover`).
 - `congestion_lower_bound` (steps): neither, because the UAVs that must pass one gap share
-  it (a flow cut, `eospp.results.bounds`); `lower_bound` is the larger of the two.
+  it (a flow cut, `eospp.results.bounds`) or must cross a moving obstacle's way where and
+  when it leaves it free (a swept cut, `eospp.results.moving_cut`); `lower_bound` is the
+  larger of the two.
 - Smoothness: mean |Δheading| (rad) and mean |Δspeed| (m/s) between consecutive steps of
   each UAV, on the executed motion (`smoothness`).
 
@@ -69,7 +71,7 @@ class Metrics:
     lower_bound_steps: int
     lower_bound_path_length: float  # m
     makespan_lower_bound: int  # steps, whatever the assignment
-    congestion_lower_bound: int  # steps, a flow cut: UAVs sharing a gap (results/bounds.py)
+    congestion_lower_bound: int  # steps, a flow or swept cut (results/bounds.py)
     lower_bound: int  # steps, the larger of the two
     mean_heading_change: float  # rad, mean |Δheading| per UAV-step (nan: none to compare)
     mean_speed_change: float  # m/s, mean |Δspeed| per UAV-step (nan: none to compare)
