@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from eospp.geometry.distance import min_distance_over_step
 from eospp.optimizers.budget import Budget
@@ -27,19 +29,20 @@ BOX = np.array([[-1.0, 5.0], [-3.0, 3.0]])  # m
 NORTH = np.array([0.0, 0.5])  # m/s, the disc's velocity
 
 
-def _lattice_optimum(start: np.ndarray, target: np.ndarray, origin: np.ndarray) -> int:
+def _lattice_optimum(start: np.ndarray, target: np.ndarray, origin: np.ndarray,
+                     velocity: np.ndarray = NORTH) -> int:
     """Least steps in which one UAV flies from start to target on the lattice of spacing H,
     each step a move of at most SPEED τ whose swept motion keeps KEEP from the disc moving
-    from origin at NORTH and stays in BOX: breadth-first over the positions of each step. A
-    lattice way is a way, so the continuous optimum is no more than this."""
+    from origin at velocity and stays in BOX: breadth-first over the positions of each step.
+    A lattice way is a way, so the continuous optimum is no more than this."""
     moves = np.array([[dx, dy] for dx in np.arange(-2, 3) * H for dy in np.arange(-2, 3) * H
                       if math.hypot(dx, dy) <= SPEED * TAU + 1e-9])
     here = np.array([start])
     for step in range(1, 60):
-        o = origin + (step - 1) * TAU * NORTH
+        o = origin + (step - 1) * TAU * velocity
         new = (here[:, None, :] + moves[None]).reshape(-1, 2)
         rel = np.repeat(here - o, len(moves), axis=0)
-        sweep = np.tile(moves - NORTH * TAU, (len(here), 1))
+        sweep = np.tile(moves - velocity * TAU, (len(here), 1))
         ok = (min_distance_over_step(rel, sweep) >= KEEP) & np.all(
             (new >= BOX[:, 0] - 1e-9) & (new <= BOX[:, 1] + 1e-9), axis=1)
         here = np.unique(np.round(new[ok] / H).astype(int), axis=0) * H
@@ -58,6 +61,20 @@ def test_the_swept_cut_never_exceeds_the_exhaustive_optimum(origin):
                              np.array([KEEP]), BOX, SPEED, TAU, 0.0)
     straight = math.ceil(4.0 / (SPEED * TAU))
     assert straight <= bound <= optimum
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(x=st.floats(0.5, 3.5), y=st.floats(-2.5, 2.5), angle=st.floats(0.0, 2 * math.pi),
+       speed=st.floats(0.1, 0.6), end=st.floats(-2.0, 2.0))
+def test_the_swept_cut_never_exceeds_the_exhaustive_optimum_anywhere(x, y, angle, speed,
+                                                                     end):
+    origin = np.array([x, y])
+    velocity = speed * np.array([math.cos(angle), math.sin(angle)])
+    start, target = np.array([0.0, 0.0]), np.array([4.0, round(end / H) * H])
+    assume(np.linalg.norm(start - origin) >= KEEP + 0.1)
+    bound = moving_cut_bound(start[None], target[None], None, origin[None], velocity[None],
+                             np.array([KEEP]), BOX, SPEED, TAU, 0.0)
+    assert bound <= _lattice_optimum(start, target, origin, velocity)
 
 
 def test_the_swept_cut_rises_above_the_straight_line_where_the_disc_is_in_the_way():
