@@ -16,7 +16,7 @@ from eospp.geometry.distance import min_distance_over_step
 from eospp.optimizers.budget import Budget
 from eospp.results.bounds import congestion_lower_bound
 from eospp.results.metrics import compute_metrics, makespan_lower_bound
-from eospp.results.moving_cut import constant_velocities, moving_cut_bound
+from eospp.results.moving_cut import constant_velocities, moving_cut_bound, pair_times
 from eospp.scenario import builtin_scenario, parse_scenario
 from eospp.scenario.families import generate
 from eospp.world.loop import run
@@ -106,6 +106,36 @@ def test_the_built_in_crossing_is_bounded_above_its_makespan_bound():
     result = _one_step("crossing")
     assert makespan_lower_bound(result) == 95
     assert congestion_lower_bound(result) == 96
+
+
+# the three crossing UAVs the bound binds, each with a way round the disc (two via-points,
+# found by a search over a 1 m x 0.5 m grid of them) and its steps at top speed
+ROUND_THE_DISC = [
+    ((14.0, 28.0), ((27.0, 24.5), (32.0, 24.0)), (52.0, 26.0), 95.84),  # behind it
+    ((14.0, 30.0), ((31.0, 33.0), (36.0, 33.5)), (52.0, 34.0), 95.11),  # ahead of it
+    ((14.0, 32.0), ((23.0, 32.5), (32.0, 33.0)), (52.0, 30.0), 95.00),  # ahead of it
+]
+
+
+@pytest.mark.parametrize(("start", "via", "target", "steps"), ROUND_THE_DISC)
+def test_a_uav_alone_rounds_the_crossing_disc_no_sooner_than_its_swept_cut(start, via, target,
+                                                                         steps):
+    way = np.array([start, *via, target])
+    lengths = np.linalg.norm(np.diff(way, axis=0), axis=1)
+    t = np.arange(0.0, lengths.sum() / 2.0, 0.005)  # s, at 2 m/s along the way
+    along = np.concatenate([[0.0], np.cumsum(lengths)])
+    k = np.clip(np.searchsorted(along, 2.0 * t, side="right") - 1, 0, len(lengths) - 1)
+    p = way[k] + ((2.0 * t - along[k]) / lengths[k])[:, None] * (way[k + 1] - way[k])
+    disc = np.array([30.0, 16.5]) + t[:, None] * np.array([0.0, 1.5])
+    # sampled every 0.005 s the two close at most 0.0175 m between samples: 0.01 m to spare
+    # keeps the keep-out all the way
+    assert np.linalg.norm(p - disc, axis=1).min() >= 3.5 + 0.01
+    assert (lengths.sum() - 0.25) / 0.4 == pytest.approx(steps, abs=0.005)
+    cut = pair_times(np.array([start]), np.array([target]), np.array([[30.0, 16.5]]),
+                     np.array([[0.0, 1.5]]), np.array([3.5 - 1e-6]),
+                     np.array([[0.0, 60.0], [0.0, 60.0]]), 2.0, 0.25)[0, 0]
+    straight = (float(np.linalg.norm(np.subtract(target, start))) - 0.25) / 2.0  # s
+    assert straight < cut <= (steps * 0.4 + 0.25) / 2.0
 
 
 CROSSING = """

@@ -149,6 +149,24 @@ def line_times(n: np.ndarray, c: float, starts: np.ndarray, targets: np.ndarray,
     return out
 
 
+def pair_times(starts: np.ndarray, targets: np.ndarray, centers: np.ndarray,
+               velocities: np.ndarray, keep: np.ndarray, bounds: np.ndarray, speed: float,
+               tolerance: float) -> np.ndarray:
+    """(N, K) float, s: for each start (N, 2) m and target (K, 2) m, the largest time over
+    the lines tried (LINES parallel to each moving disc's velocity across its keep-out disc)
+    that `line_times` gives; obstacles and the rest as `line_times` takes them."""
+    best = np.zeros((len(starts), len(targets)))
+    for j in np.flatnonzero(np.linalg.norm(velocities, axis=1) > 0.0):
+        along = velocities[j] / np.linalg.norm(velocities[j])
+        n = np.array([-along[1], along[0]])
+        middle = float(n @ centers[j])
+        for offset in keep[j] * np.linspace(-1.0, 1.0, LINES + 2)[1:-1]:
+            times = line_times(n, middle + float(offset), starts, targets, centers, velocities,
+                               keep, bounds, speed, tolerance)
+            best = np.maximum(best, times)
+    return best
+
+
 def moving_cut_bound(starts: np.ndarray, targets: np.ndarray, goal: np.ndarray | None,
                      centers: np.ndarray, velocities: np.ndarray, keep: np.ndarray,
                      bounds: np.ndarray, speed: float, tau: float, tolerance: float) -> int:
@@ -158,19 +176,11 @@ def moving_cut_bound(starts: np.ndarray, targets: np.ndarray, goal: np.ndarray |
     takes them; 0 without a moving obstacle or above MAX_PAIRS pairs."""
     from eospp.problem.assignment import assign_bottleneck
 
-    moving = np.linalg.norm(velocities, axis=1) > 0.0
     ends = targets if goal is None else targets[goal]
-    if not moving.any() or len(starts) == 0 or len(starts) * len(ends) > MAX_PAIRS:
+    if (not np.any(np.linalg.norm(velocities, axis=1) > 0.0) or len(starts) == 0
+            or len(starts) * len(ends) > MAX_PAIRS):
         return 0
-    best = np.zeros((len(starts), len(ends)))
-    for j in np.flatnonzero(moving):
-        along = velocities[j] / np.linalg.norm(velocities[j])
-        n = np.array([-along[1], along[0]])
-        middle = float(n @ centers[j])
-        for offset in keep[j] * np.linspace(-1.0, 1.0, LINES + 2)[1:-1]:
-            times = line_times(n, middle + float(offset), starts, ends, centers, velocities,
-                               keep, bounds, speed, tolerance)
-            best = np.maximum(best, times)
+    best = pair_times(starts, ends, centers, velocities, keep, bounds, speed, tolerance)
     if goal is not None:
         seconds = float(np.diag(best).max())
     else:
