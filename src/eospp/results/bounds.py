@@ -301,10 +301,12 @@ def _thresholds(values: np.ndarray) -> np.ndarray:
 
 def congestion_lower_bound(result: RunResult) -> int:
     """Steps no run keeping the hard constraints can beat because its UAVs must share the
-    gaps of a cut (module docstring) or cross a moving obstacle's way where and when it
-    leaves it free (`eospp.results.moving_cut`), the larger; 0 where neither applies, and in
-    3D, for show sequences and for records of no step."""
+    gaps of a cut (module docstring), cross a moving obstacle's way where and when it
+    leaves it free (`eospp.results.moving_cut`), or, under a fixed assignment, fit across a
+    thin strip at one instant (`eospp.results.snapshot`), the largest; 0 where none
+    applies, and in 3D, for show sequences and for records of no step."""
     from eospp.results.moving_cut import constant_velocities, moving_cut_bound
+    from eospp.results.snapshot import snapshot_bound
 
     n = result.positions.shape[1]
     sequence = result.leg is not None and len(result.target_points) > n
@@ -351,4 +353,8 @@ def congestion_lower_bound(result: RunResult) -> int:
         return flow
     sweep = moving_cut_bound(starts, targets, goal, origin[use], velocities[use],
                              keep_all[use], box, speed, result.tau, result.arrival_tolerance)
-    return max(flow, sweep)
+    snap = 0
+    if goal is not None:  # the snapshot counts the static discs only (others: more room)
+        snap = snapshot_bound(starts, targets[goal], d, speed, result.tau,
+                              result.arrival_tolerance, centers, keep, box)
+    return max(flow, sweep, snap)
