@@ -77,8 +77,9 @@ def test_two_uavs_head_on_in_a_channel_need_more_than_their_straight_lines():
     # at step 2 both must be at the channel's middle point: they cannot, so 4 is ruled out
     starts, ends = np.array([[0.0, 0.5], [4.0, 0.5]]), np.array([[4.0, 0.5], [0.0, 0.5]])
     box = np.array([[0.0, 4.0], [0.0, 1.0]])
-    assert snapshot_bound(starts, ends, D, SPEED, 1.0, 0.0, np.zeros((0, 2)), np.zeros(0),
-                          box) == 5
+    bound = snapshot_bound(starts, ends, D, SPEED, 1.0, 0.0, np.zeros((0, 2)), np.zeros(0),
+                           box)
+    assert bound == 5 == _exhaustive_swap(starts, ends, box)  # tight here
 
 
 def test_the_corridor_is_bounded_above_its_straight_lines():
