@@ -116,6 +116,10 @@ def _ruled_out(starts: np.ndarray, ends: np.ndarray, steps: int, d: float, reach
             if lens is None:
                 return True
             lo, hi, alo, ahi = lens
+            thin = hi - lo < d  # only these fit in a strip narrower than d
+            if thin.sum() < 2:
+                continue
+            lo, hi, alo, ahi = lo[thin], hi[thin], alo[thin], ahi[thin]
             corners = np.array([[x, y] for x in bounds[0] for y in bounds[1]]) @ np.array(
                 [-e[1], e[0]])  # the workspace across e (a superset of any strip's)
             alo, ahi = np.maximum(alo, corners.min()), np.minimum(ahi, corners.max())
