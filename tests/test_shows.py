@@ -46,6 +46,52 @@ def test_show_takeoff_landing_flies_from_the_homes_through_three_holds_back_to_t
     assert max(h["max_speed"] for h in holds["holds"]) <= 0.05
 
 
+def test_every_export_ends_on_the_ground_at_each_drone_s_own_home(takeoff_landing,
+                                                                 tmp_path: Path) -> None:
+    """The flight ends within the arrival tolerance above the homes; what every format
+    holds touches down on them (the touch-down, `results.touchdown`), within the show
+    limits on the continuous curves."""
+    from eospp.results.crazyflie import Pieces, evaluate, read_pieces
+    from eospp.results.export import export_run, read_csv_dir, sample_show
+    from eospp.results.skybrush import read_skybrush_csv
+    from eospp.results.touchdown import show_flight
+
+    sc, result = takeoff_landing
+    homes = sc.start_positions()
+    above = np.linalg.norm(result.positions[-1] - homes, axis=1)
+    assert above.max() > 0.01  # the flight itself stops short of the ground
+    limits = show_limits(sc)
+    export_run(result, tmp_path, "csv,skyc,skybrush-csv,crazyflie", limits=limits)
+    flight = show_flight(result, limits)
+    assert flight.touchdown >= 1 and len(flight.legs) == len(flight.positions) - 1
+    np.testing.assert_array_equal(flight.positions[-1], homes)
+    csv = read_csv_dir(tmp_path / "csv").positions
+    spec = read_skyc(tmp_path / "show.skyc")
+    t_end = result.tau * (len(flight.positions) - 1)
+    skyc = sample_show(spec, np.array([0.0, t_end]))
+    zipped = read_skybrush_csv(tmp_path / "skybrush.zip").positions
+    fit = json.loads((tmp_path / "crazyflie" / "fit.json").read_text())
+    ends = []
+    for drone in fit["drones"]:
+        parts = [read_pieces(tmp_path / "crazyflie" / u["file"]) for u in drone["uploads"]]
+        pieces = Pieces(np.concatenate([p.durations for p in parts]),
+                        np.concatenate([p.coefficients for p in parts]))
+        ends.append(evaluate(pieces, np.array([0.0, t_end]), float32=True))
+    crazyflie = np.stack(ends, axis=1)
+    for name, first, last, tol in [("csv", csv[0], csv[-1], 1e-3),
+                                   ("skyc", skyc[0], skyc[-1], 1e-3),
+                                   ("skybrush-csv", zipped[0], zipped[-1], 1e-3),
+                                   ("crazyflie", crazyflie[0], crazyflie[-1], fit["max_error"])]:
+        for end in (first, last):
+            assert np.linalg.norm(end - homes, axis=1).max() <= tol, name
+            assert np.abs(end[:, 2] - sc.floor).max() <= tol, name
+    assert np.array_equal(csv[-1][:, 2], np.zeros(sc.size))  # z on the ground, written 0
+    report = show_safety(result, limits)
+    assert report["steps"] == result.steps + flight.touchdown
+    assert report["ok"], report["failures"]
+    assert all(c["violations"] == 0 for c in report["checks"].values())
+
+
 def test_every_drone_lands_on_the_home_it_took_off_from(takeoff_landing) -> None:
     """The landing on the homes is flown by index (each drone to its own take-off point),
     not assigned afresh from the last formation; a landing grid is assigned."""

@@ -75,6 +75,7 @@ from eospp.results.show_files import (
     write_skyc,
 )
 from eospp.results.skybrush import SKYBRUSH_CSV_NAME, write_skybrush_csv
+from eospp.results.touchdown import show_flight
 from eospp.world.record import RunResult
 
 __all__ = [  # the show files' and the safety report's names are importable from here
@@ -140,7 +141,8 @@ def export_run(result: RunResult, out_dir: str | Path, formats: str | Iterable[s
     csv_dir = own_folder(out / CSV_FOLDER, create=False) if "csv" in chosen else None
     cf_dir = own_folder(out / CRAZYFLIE_FOLDER, create=False) if "crazyflie" in chosen \
         else None
-    xyz = show_positions(result.positions, height)
+    flight = show_flight(result, limits, height)
+    xyz = flight.positions
     t = np.round(show_times(len(xyz), result.tau), TIME_DECIMALS)
     keys = light_keys(result, colors)
     rgb = sample_colors(keys, len(xyz))
@@ -155,5 +157,5 @@ def export_run(result: RunResult, out_dir: str | Path, formats: str | Iterable[s
         shown = np.round(show_times(len(xyz), result.tau, start_time), TIME_DECIMALS)
         paths.append(write_skybrush_csv(xyz, shown, rgb, names, out / SKYBRUSH_CSV_NAME))
     if cf_dir is not None:
-        paths += write_crazyflie(xyz, t, names, cf_dir, legs=result.legs())
+        paths += write_crazyflie(xyz, t, names, cf_dir, legs=flight.legs)
     return paths

@@ -22,12 +22,12 @@ from eospp.results.show_files import (
     DEFAULT_ALTITUDE,
     POSITION_DECIMALS,
     ShowLimits,
-    run_altitude,
     run_title,
     show_positions,
     show_times,
 )
 from eospp.results.text import markdown_text
+from eospp.results.touchdown import show_flight
 from eospp.world.record import Outcome, RunResult
 
 
@@ -273,11 +273,12 @@ def safety_markdown(report: dict[str, Any], title: str = "") -> str:
 def show_safety(result: RunResult, limits: ShowLimits | None = None, *,
                 altitude: float | None = None) -> dict[str, Any]:
     """The show safety checks of a run (see `safety_report`) and what the simulator
-    recorded (`run`: outcome, collision, safety violations). A run that ended in a
+    recorded (`run`: outcome, collision, safety violations), on the flight its show files
+    hold (`touchdown.show_flight`: a landed show's touch-down included). A run that ended in a
     collision or has a safety violation fails whatever the show limits; `failures` says
     why the verdict is FAIL, a sentence each."""
-    report = safety_report(result.positions, result.tau, limits,
-                           altitude=run_altitude(result, altitude))
+    report = safety_report(show_flight(result, limits, altitude).positions, result.tau,
+                           limits)
     bad = violations(result)
     collided = result.outcome == Outcome.COLLISION
     report["run"] = {"outcome": str(result.outcome), "collision": result.collision or None,
