@@ -109,6 +109,46 @@ def test_a_3d_show_at_2_m_s2_flies_within_every_show_limit_and_exports_within_it
     assert acc.max() <= 2.0
 
 
+def _twenty_drone_show(max_acceleration: float):
+    """show-1000-3d at 20 drones (a 4 x 5 home grid, the sphere, a 2 x 2 x 5 block, a
+    4 x 5 carpet, the landing on the homes; as benchmarks/dynamics3d_show.py), its [show]
+    max_acceleration set with the limit it implies."""
+    import dataclasses
+
+    from eospp.scenario import Formation, Takeoff, builtin_scenario
+
+    full = builtin_scenario("show-1000-3d")
+    sphere, block, carpet = full.waypoints
+    show = dataclasses.replace(full.show, max_acceleration=max_acceleration, takeoff=Takeoff(
+        rows=4, cols=5, spacing=7.0, center=(150.0, 150.0), altitude=3.0))
+    return dataclasses.replace(
+        full, show=show, start=Formation(kind="grid"),
+        waypoints=(sphere,
+                   dataclasses.replace(block, formation=dataclasses.replace(
+                       block.formation, rows=2, cols=2, layers=5)),
+                   dataclasses.replace(carpet, formation=dataclasses.replace(
+                       carpet.formation, rows=4, cols=5))),
+        limits=dataclasses.replace(full.limits, dynamics=show_dynamics(show, full.limits)))
+
+
+def test_a_calm_3d_show_under_a_limit_that_barely_binds_flies_nearly_as_fast_as_without(
+        ) -> None:
+    """At 2 m/s² (τ = 0.5 s: the velocity may change by 1 m/s a step, the top level is
+    0.95 m/s) the guided planner solves a calm 3D step by the coevolution, judged by the
+    braking check: 178 steps against 174 without a limit (the joint ES took 193), with no
+    show limit broken."""
+    limited, free = _twenty_drone_show(2.0), _twenty_drone_show(4.0)
+    assert limited.limits.dynamics is not None and free.limits.dynamics is None
+    slow, fast = (eospp.run(sc, "eospp", seed=0, budget=eospp.Budget(generations=2))
+                  for sc in (limited, free))
+    assert slow.success and fast.success
+    assert slow.steps <= 1.05 * fast.steps, (slow.steps, fast.steps)
+    report = show_safety(slow, show_limits(limited))
+    assert report["ok"], report["failures"]
+    assert all(c["violations"] == 0 for c in report["checks"].values())
+    assert 1.9 < report["checks"]["max_acceleration"]["value"] <= 2.0
+
+
 # --- the plant map and the braking check in 3D ------------------------------------------
 
 _vec = st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3).map(np.array)

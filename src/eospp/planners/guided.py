@@ -288,7 +288,11 @@ class GuidedStages:
         """A 3D step: the field and the horizon are 2D, so the step problem with each UAV
         aiming at its 3D anchor (`Guidance.anchors_3d`), or while escaping a stall at a
         sub-goal to one side of it, solved by the coevolution (its 3D terms) at every
-        size."""
+        size. Under acceleration limits too, its result judged by the step problem's
+        braking check (as in 2D above `es_up_to`; the cheap layer's plan if it fails),
+        except in a drift (the observer's wind): there the joint ES from the stopping seeds
+        (`stages.brake3d`), whose plans kept d_obs on 3d-city in the wind where the
+        coevolution's came to 0.963 m in 11 steps."""
         targets, _ = self._filling_step(problem, deadline)  # a tight block: expand, then
         # contract
         if targets is not problem.targets:
@@ -306,7 +310,7 @@ class GuidedStages:
                             elevation)
         if deadline.passed():
             return cheap
-        if aimed.dynamics is not None:  # the coevolution's terms are eq. (1)'s
+        if aimed.dynamics is not None and self.step_frame.drift is not None:  # (docstring)
             return braking_joint_3d(MixedIntegerES(self.settings.es, n_levels=len(
                 aimed.speed_levels)), aimed, cheap, self.budget, self.rng, deadline)
         # (no right of way in 3D yet)

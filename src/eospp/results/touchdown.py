@@ -8,8 +8,9 @@ samples that carry each drone from its last flown position to its landing point 
 at one constant velocity over the fewest steps of τ with which that velocity keeps the
 show's speed limits and neither its change from the last flown velocity nor the stop at
 the end exceeds the show's acceleration limit (less the exports' rounding margin,
-`scenario.model.show_acceleration_margin`; a drone whose last flown velocity already
-needs more to stop is allowed that much). `show_flight` is the flight every export and
+`scenario.model.show_acceleration_margin`) or the run's own (`[dynamics]`), whichever is
+lower (a drone whose last flown velocity already needs more to stop is allowed that
+much). `show_flight` is the flight every export and
 the safety report use: the flown positions followed by the touch-down.
 
 A run lands when it succeeded in 3D and every flying drone's last target lies on the
@@ -60,6 +61,8 @@ def touchdown(result: RunResult, limits: ShowLimits | None = None) -> np.ndarray
     limits = limits or ShowLimits()
     tau = float(result.tau)
     a = limits.max_acceleration - show_acceleration_margin(limits.max_acceleration, tau)
+    if result.max_acceleration is not None:  # the plant's own limit, when lower
+        a = min(a, float(result.max_acceleration))
     v = (last - p[-2]) / tau  # (N, 3) m/s, the last flown velocity
     allowed = np.maximum(a * tau, np.linalg.norm(v, axis=1))  # (N,) m/s, a change's most
     steps = MAX_TOUCHDOWN_STEPS
