@@ -11,9 +11,12 @@ show at the built-in's 4 m/s² (no limit binds).
 levels could change the velocity by 3.8 m/s² a step) the same two ways instead.
 
 Prints per run: success, steps, the show safety report's violations and its largest
-acceleration (|Δv|/τ of the flown samples) and speeds, the largest acceleration read back
-from the exported CSV (0.1 mm positions), whether every drone landed on its own home, and
-the planning time per step (p50, ms; counted budget, so the flight does not depend on it).
+acceleration (|Δv|/τ of the flown samples and the touch-down) and speeds, the largest
+acceleration read back from the exported CSV (0.1 mm positions), how near its own home
+each drone's flight ends and the CSV's last point (after the touch-down) is, the
+planning time per step (p50, ms; counted budget, so the flight does not depend on it) and
+the steps each leg took (take-off, the formations, the descent to the take-off altitude
+above the homes, the way down to them).
 """
 
 from __future__ import annotations
@@ -57,15 +60,19 @@ def small_show(max_acceleration: float):
         limits=dataclasses.replace(full.limits, dynamics=show_dynamics(show, full.limits)))
 
 
-def read_back_acceleration(result, tau: float) -> float:
-    """m/s²: the largest |Δv|/τ of the exported CSV's positions, from and to rest."""
+def read_back(result, sc) -> tuple[float, float]:
+    """The exported CSV (with the show's limits, as `eospp run` writes it) read back: its
+    largest |Δv|/τ, from and to rest, m/s², and how far its last points are from the
+    homes at most, m."""
+    tau = sc.limits.tau
     with tempfile.TemporaryDirectory() as tmp:
-        export_run(result, tmp, "csv")
+        export_run(result, tmp, "csv", limits=show_limits(sc))
         xyz = read_csv_dir(Path(tmp) / "csv").positions
     vel = np.diff(xyz, axis=0) / tau
     rest = np.zeros((1, *vel.shape[1:]))
-    return float((np.linalg.norm(np.diff(np.concatenate([rest, vel, rest]), axis=0), axis=2)
-                  / tau).max())
+    acc = float((np.linalg.norm(np.diff(np.concatenate([rest, vel, rest]), axis=0), axis=2)
+                 / tau).max())
+    return acc, float(np.linalg.norm(xyz[-1] - sc.start_positions(), axis=1).max())
 
 
 def main() -> None:
@@ -88,14 +95,17 @@ def main() -> None:
             checks = report["checks"]
             homes = sc.start_positions()
             own = float(np.linalg.norm(result.positions[-1] - homes, axis=1).max())
+            acc, landed = read_back(result, sc)
             print(f"  {planner:11s} success {result.success}, {result.steps} steps, "
                   f"violations {sum(c['violations'] for c in checks.values())}, "
                   f"max acceleration {checks['max_acceleration']['value']:.4f} m/s² "
-                  f"(CSV read back {read_back_acceleration(result, sc.limits.tau):.4f}), "
+                  f"(CSV read back {acc:.4f}), "
                   f"speeds {checks['max_horizontal_speed']['value']:.2f} / "
                   f"{checks['max_vertical_speed']['value']:.2f} m/s, min distance "
-                  f"{checks['min_distance']['value']:.3f} m, own home within {own:.3f} m, "
-                  f"plan p50 {1000 * float(np.median(result.plan_time)):.0f} ms")
+                  f"{checks['min_distance']['value']:.3f} m, own home within {own:.3f} m "
+                  f"(the CSV's last points: {landed:.4f} m), "
+                  f"plan p50 {1000 * float(np.median(result.plan_time)):.0f} ms, steps a leg "
+                  f"{np.bincount(result.legs()).tolist()}")
 
 
 if __name__ == "__main__":
