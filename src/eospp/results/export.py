@@ -19,7 +19,8 @@ A 2-D run (positions (T+1, N, 2)) flies at the constant height ``altitude``, the
 with its flown z, as it is. ``DIR/csv`` is a folder of its own (a symbolic link there is
 refused), and holds exactly the run's drone files once the export is done.
 Every UAV is exported over the whole run: one that dropped out hovers where it stopped, and
-its constant positions are what it flies.
+its constant positions are what it flies. A landed 3D show's files and its safety report
+end with its touch-down on the landing points (`eospp.results.touchdown.show_flight`).
 
 The CSV and ``show.skyc`` files are `eospp.results.show_files`' (its docstring gives the
 structure of ``show.json``), the safety report `eospp.results.safety_report`'s; their names
