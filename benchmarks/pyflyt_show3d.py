@@ -4,6 +4,10 @@ grid, a 3 x 3 square at 15 m held 2 s, the landing on the homes, `[show] max_acc
 test's) or wider, seed 0, `--generations 2`.
 
     PYTHONPATH=src python benchmarks/pyflyt_show3d.py [--spacing 7,8] [--max-steps 400]
+        [--twin]
+
+`--twin` flies the kinematic plant instead, with the limits the planner plans with on
+PyFlyt (`world.plants.planning_limits`: d_uav and d_obs + 0.25 m).
 
 Prints per spacing: outcome, steps, steps a leg, each drone's distance to its nearest
 square point at the end of the square's leg (if it ended, else at step 100 or the last),
@@ -24,6 +28,7 @@ import eospp
 from eospp.cli.run import show_limits
 from eospp.results.export import show_safety
 from eospp.scenario import PlantKind, parse_scenario
+from eospp.world.plants import planning_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "problem"))
 from test_dynamics3d import SHOW  # the test's scenario, one copy
@@ -35,12 +40,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--spacing", default="7,8")
     parser.add_argument("--max-steps", type=int, default=400)
+    parser.add_argument("--twin", action="store_true")
     args = parser.parse_args()
     assert SQUARE in SHOW
     for spacing in map(float, args.spacing.split(",")):
         sc = parse_scenario(SHOW.replace(SQUARE, SQUARE.replace("7.0", f"{spacing:.1f}")))
         sc = dataclasses.replace(sc, plant=dataclasses.replace(sc.plant, kind=PlantKind.PYFLYT),
                                  run=dataclasses.replace(sc.run, max_steps=args.max_steps))
+        if args.twin:
+            sc = dataclasses.replace(sc, plant=dataclasses.replace(
+                sc.plant, kind=PlantKind.KINEMATIC), limits=planning_limits(sc.limits, sc.plant))
         r = eospp.run(sc, "eospp", seed=0, budget=eospp.Budget(generations=2))
         report = show_safety(r, show_limits(sc))
         square = sc.leg_positions()[1]
