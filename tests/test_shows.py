@@ -50,7 +50,8 @@ def test_every_export_ends_on_the_ground_at_each_drone_s_own_home(takeoff_landin
                                                                  tmp_path: Path) -> None:
     """The flight ends within the arrival tolerance above the homes; what every format
     holds touches down on them (the touch-down, `results.touchdown`), within the show
-    limits on the continuous curves."""
+    limits on the continuous curves: the files' first and last points are the homes
+    within 1 mm (the Crazyflie polynomials', fitted within 2 cm in general, here too)."""
     from eospp.results.crazyflie import Pieces, evaluate, read_pieces
     from eospp.results.export import export_run, read_csv_dir, sample_show
     from eospp.results.skybrush import read_skybrush_csv
@@ -81,7 +82,7 @@ def test_every_export_ends_on_the_ground_at_each_drone_s_own_home(takeoff_landin
     for name, first, last, tol in [("csv", csv[0], csv[-1], 1e-3),
                                    ("skyc", skyc[0], skyc[-1], 1e-3),
                                    ("skybrush-csv", zipped[0], zipped[-1], 1e-3),
-                                   ("crazyflie", crazyflie[0], crazyflie[-1], fit["max_error"])]:
+                                   ("crazyflie", crazyflie[0], crazyflie[-1], 1e-3)]:
         for end in (first, last):
             assert np.linalg.norm(end - homes, axis=1).max() <= tol, name
             assert np.abs(end[:, 2] - sc.floor).max() <= tol, name
