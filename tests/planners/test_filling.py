@@ -187,3 +187,37 @@ def test_ten_thousand_tight_targets_are_one_cluster_found_without_an_n_by_n_matr
     assert peak < 50e6  # bytes: one 10,000 x 10,000 distance matrix is 800 MB
     nearest, _ = cKDTree(found[0].expanded).query(found[0].expanded, k=2)
     assert nearest[:, 1].min() >= tight_gap(1.5)
+
+
+def test_a_step_in_a_drifting_frame_keeps_its_filling_as_the_drift_estimate_moves():
+    """A 3D step posed in the drifting frame has the world's targets less τ ŵ, and ŵ is
+    a new estimate every step (on PyFlyt a few 1e-4 m/s even in calm air): with the
+    shift handed over, the cluster found at the first step expands, contracts and ends on
+    the frame's targets; keyed on the shifted targets it was found afresh every step and
+    never left its expansion (PyFlyt's 3 x 3 square at 7 m stalled for 400 steps)."""
+    k = np.arange(3) * 3.0
+    block = np.array([[x, y, z] for z in k for y in k for x in k]) + np.array([40.0, 40.0, 12.0])
+    rng = np.random.default_rng(0)
+
+    def frame(positions: np.ndarray, shift: np.ndarray) -> StepProblem:
+        return StepProblem.build(positions, block - shift,
+                                 speed_levels=np.array([0, .75, 1.5, 2.]), tau=0.2,
+                                 d_uav=1.5, bounds=np.array([[0, 80.0], [0, 80.0], [0, 30.0]]))
+
+    filling = Filling()
+    shift = rng.normal(0.0, 1e-4, 3)
+    targets, _ = filling.step(frame(block - [30.0, 30.0, 0.0], shift), shift=shift)
+    (cluster,) = filling._clusters
+    assert cluster.phase == EXPAND and not np.allclose(targets, block - shift)
+    seen = set()
+    for _ in range(400):
+        on = targets + shift  # every UAV on its point, in the world
+        shift = rng.normal(0.0, 1e-4, 3)
+        targets, _ = filling.step(frame(on, shift), shift=shift)
+        (now,) = filling._clusters
+        assert now is cluster  # the same cluster, not found afresh
+        seen.add(cluster.phase)
+        if cluster.phase == FORMED:
+            break
+    assert seen >= {CONTRACT, FORMED}
+    np.testing.assert_allclose(targets, block - shift)

@@ -115,24 +115,29 @@ class Filling:
         return (self._targets is not None and self._targets.shape == targets.shape
                 and np.array_equal(self._targets, targets))
 
-    def step(self, problem: StepProblem, deadline: Deadline | None = None
-             ) -> tuple[np.ndarray, np.ndarray | None]:
+    def step(self, problem: StepProblem, deadline: Deadline | None = None,
+             shift: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
         """The step's targets and which UAVs fly in formation.
 
         Returns targets (N, 2) float, m (the problem's own for UAVs in no tight cluster; the
         problem's own array itself when no point is moved) and formation (N,) bool: the UAVs
         to guide by the straight distance to those targets (None when there are none).
         deadline: clusters are expanded while it has not passed, the rest on later steps
-        (their UAVs fly to their real targets meanwhile); None: all now.
+        (their UAVs fly to their real targets meanwhile); None: all now. shift: (D,) m, a
+        step posed in a drifting frame (3D): its targets are the world's less shift. The
+        state is kept on the world's targets, so a new estimate of the drift is not a new
+        target set (the expanded points are those found in the frame of the step that
+        found them, within that step's shift of the world's).
         """
-        real = problem.targets
+        offset = np.zeros(problem.targets.shape[1]) if shift is None else np.asarray(shift)
+        real = problem.targets + offset  # the world's targets
         if not self.is_current(real):
             self._targets = real.copy()
             self._clusters, self._pending = [], tight_clusters(problem)
         if self._pending:
             self._pending = _expand_pending(problem, self._pending, self._clusters, deadline)
         if not self._clusters:
-            return real, None
+            return problem.targets, None
         targets = real.copy()
         formation = np.zeros(len(real), dtype=bool)
         reach = float(problem.speed_levels.max()) * problem.tau
@@ -152,9 +157,10 @@ class Filling:
                     if c.weight == 0.0:
                         c.phase = FORMED
             targets[m] = real[m] + c.weight * way
-            formation[m] = (c.phase != EXPAND) & in_sight(problem, m, targets[m])
+            formation[m] = (c.phase != EXPAND) & in_sight(problem, m, targets[m] - offset)
         moved = any(c.weight > 0.0 for c in self._clusters)
-        return (targets if moved else real), (formation if formation.any() else None)
+        return (targets - offset if moved else problem.targets), (
+            formation if formation.any() else None)
 
 
 def in_sight(problem: StepProblem, members: np.ndarray, points: np.ndarray) -> np.ndarray:

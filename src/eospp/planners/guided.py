@@ -278,11 +278,14 @@ class GuidedStages:
                       ) -> tuple[np.ndarray, np.ndarray | None]:
         """`Filling.step` within the deadline less the ES's share (the schedule's
         `floor_es`): the clusters of a new target set are expanded as far as that leaves
-        time, the rest on later steps (their UAVs fly to their real targets meanwhile)."""
+        time, the rest on later steps (their UAVs fly to their real targets meanwhile). A 3D
+        step in the drifting frame hands the filling the frame's shift."""
+        drift = self.step_frame.drift
+        shift = None if problem.dimension == 2 or drift is None else problem.tau * drift
         if deadline.end == np.inf:
-            return self.filling.step(problem)
+            return self.filling.step(problem, shift=shift)
         return self.filling.step(problem, self.schedule.within(deadline,
-                                                               self.schedule.floor_es))
+                                                               self.schedule.floor_es), shift)
 
     def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """A 3D step: the field and the horizon are 2D, so the step problem with each UAV
