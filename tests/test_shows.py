@@ -89,6 +89,7 @@ def test_every_export_ends_on_the_ground_at_each_drone_s_own_home(takeoff_landin
     assert np.array_equal(csv[-1][:, 2], np.zeros(sc.size))  # z on the ground, written 0
     report = show_safety(result, limits)
     assert report["steps"] == result.steps + flight.touchdown
+    assert report["touchdown_steps"] == flight.touchdown
     assert report["ok"], report["failures"]
     assert all(c["violations"] == 0 for c in report["checks"].values())
 

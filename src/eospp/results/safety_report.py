@@ -236,12 +236,18 @@ def check_failures(report: dict[str, Any]) -> list[str]:
     return out
 
 
+def _touchdown(report: dict[str, Any]) -> str:
+    steps = report.get("touchdown_steps", 0)
+    return f"; the last {steps} the touch-down on the landing points" if steps else ""
+
+
 def safety_markdown(report: dict[str, Any], title: str = "") -> str:
     """The safety report as a Markdown page: the verdict and why, one table row per check;
     `title` (a scenario's name may hold anything) is shown as text (`markdown_text`)."""
     lines = [f"# Show safety report{': ' + markdown_text(title) if title else ''}", "",
              f"{report['uavs']} UAVs, {report['steps']} steps of {report['tau']:g} s "
-             f"({report['duration']:.1f} s). Verdict: **{'PASS' if report['ok'] else 'FAIL'}**.",
+             f"({report['duration']:.1f} s{_touchdown(report)}). "
+             f"Verdict: **{'PASS' if report['ok'] else 'FAIL'}**.",
              ""]
     if report["failures"]:
         lines += ["Why:", "", *(f"- {f}." for f in report["failures"]), ""]
@@ -277,8 +283,9 @@ def show_safety(result: RunResult, limits: ShowLimits | None = None, *,
     hold (`touchdown.show_flight`: a landed show's touch-down included). A run that ended in a
     collision or has a safety violation fails whatever the show limits; `failures` says
     why the verdict is FAIL, a sentence each."""
-    report = safety_report(show_flight(result, limits, altitude).positions, result.tau,
-                           limits)
+    flight = show_flight(result, limits, altitude)
+    report = safety_report(flight.positions, result.tau, limits)
+    report["touchdown_steps"] = flight.touchdown
     bad = violations(result)
     collided = result.outcome == Outcome.COLLISION
     report["run"] = {"outcome": str(result.outcome), "collision": result.collision or None,
