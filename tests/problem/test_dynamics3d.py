@@ -131,15 +131,16 @@ def _twenty_drone_show(max_acceleration: float):
         limits=dataclasses.replace(full.limits, dynamics=show_dynamics(show, full.limits)))
 
 
+@pytest.mark.parametrize("planner", ["eospp", "eospp:fast"])
 def test_a_calm_3d_show_under_a_limit_that_barely_binds_flies_nearly_as_fast_as_without(
-        ) -> None:
-    """At 2 m/s² (τ = 0.5 s: the velocity may change by 1 m/s a step, the top level is
-    0.95 m/s) the guided planner solves a calm 3D step by the coevolution, judged by the
-    braking check: 178 steps against 174 without a limit (the joint ES took 193), with no
-    show limit broken."""
+        planner: str) -> None:
+    """At 2 m/s² (τ = 1 s: the velocity may change by 2 m/s a step, the top level is
+    1.9 m/s) both presets solve a calm 3D step by the coevolution, judged by the braking
+    check: 178 and 181 steps against 174 and 177 without a limit (the joint ES took 193
+    and 224), with no show limit broken."""
     limited, free = _twenty_drone_show(2.0), _twenty_drone_show(4.0)
     assert limited.limits.dynamics is not None and free.limits.dynamics is None
-    slow, fast = (eospp.run(sc, "eospp", seed=0, budget=eospp.Budget(generations=2))
+    slow, fast = (eospp.run(sc, planner, seed=0, budget=eospp.Budget(generations=2))
                   for sc in (limited, free))
     assert slow.success and fast.success
     assert slow.steps <= 1.05 * fast.steps, (slow.steps, fast.steps)

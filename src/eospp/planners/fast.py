@@ -22,20 +22,24 @@ from eospp.problem.step import StepProblem
 
 class FastStages(PaperStages):
     """The paper's stages with the coevolution as the optimiser; warm starts carry over
-    from step to step. In 3D the coevolution has the elevation gene; under dynamics and for
+    from step to step. In 3D the coevolution has the elevation gene. Under dynamics a calm
+    3D step (no drift observed) is the coevolution's too, its result judged by the step
+    problem's braking check (the fallback's if it fails); under dynamics otherwise and for
     a mixed swarm the optimiser is the paper's joint ES (`PaperStages.optimize`; a 3D
-    step under dynamics seeded as the guided preset's, `stages.brake3d`)."""
+    step under dynamics in a drift seeded as the guided preset's, `stages.brake3d`)."""
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator):
         super().__init__(settings, budget, rng)
         self.optimizer = CoevolutionOptimizer()
         self._warm: tuple[np.ndarray, np.ndarray, CoevolutionState] | None = None
         self._warm_elevations: np.ndarray | None = None  # (N,) rad, 3D: the last flown
+        self._drifting = False  # the step's observer saw a drift (set by `frame`)
 
     def frame(self, observation: Observation, drift: np.ndarray | None) -> np.ndarray | None:
         """A 3D step under acceleration limits is posed in the drifting frame (as the
         guided preset's 3D steps), so that what its braking check finds feasible keeps the
         margins in a steady wind; every other step in the world's frame (the paper's)."""
+        self._drifting = drift is not None
         if observation.dimension == 3 and observation.limits.dynamics is not None:
             return drift
         return None
@@ -46,10 +50,18 @@ class FastStages(PaperStages):
             # its local contributions predict eq. (1) with one speed table and d_uav
             # only: under dynamics and for a mixed swarm the paper's joint ES
             if problem.dynamics is not None and problem.dimension == 3 \
+                    and problem.speed_table is None and problem.uav_radii is None \
+                    and not self._drifting:  # calm: judged by the braking check
+                return self._coevolve(problem, deadline)
+            if problem.dynamics is not None and problem.dimension == 3 \
                     and problem.speed_table is None:
                 return braking_joint_3d(self._joint_es(problem), problem, None, self.budget,
                                         self.rng, deadline)
             return super().optimize(problem, deadline)
+        return self._coevolve(problem, deadline)
+
+    def _coevolve(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        """The coevolution on `problem`, warm-started from the last step's controls."""
         if self._warm is not None and len(self._warm[0]) == problem.size:
             levels, headings, state = self._warm
             return self.optimizer.minimize(problem, self.budget, self.rng, levels, headings,
