@@ -2,10 +2,10 @@
 seeded with each UAV's command that stops it nearest its anchor.
 
 The coevolution's local terms predict eq. (1) (a UAV that changes its velocity at once), so
-under `[dynamics]` a 3D step in a drift (the guided preset's; a calm one is the
-coevolution's, judged by the braking check) and every 3D step of the fast preset is solved
-by the paper's joint ES on `StepProblem`, whose terms fly the plant map and check the
-braking manoeuvre (docs/dynamics.md). Its initial population starts with the plant-aware
+under `[dynamics]` a 3D step in a drift (of either preset; a calm one is the
+coevolution's, judged by the braking check) is solved by the paper's joint ES on
+`StepProblem`, whose terms fly the plant map and check the braking manoeuvre
+(docs/dynamics.md). Its initial population starts with the plant-aware
 seeds below, then the cheap layer's plan and hover, then uniform candidates.
 
 `stopping_controls` (shared with the holds' settling, `planners.hold`): for every UAV
