@@ -124,7 +124,8 @@ class Filling:
     """The expand-then-contract strategy (module docstring); its per-run state is the
     `FillState` each step takes and returns."""
 
-    def step(self, problem: StepProblem, state: FillState, deadline: Deadline | None = None
+    def step(self, problem: StepProblem, state: FillState, deadline: Deadline | None = None,
+             shift: np.ndarray | None = None
              ) -> tuple[np.ndarray, np.ndarray | None, FillState]:
         """The step's targets, which UAVs fly in formation, and the state for the next.
 
@@ -132,9 +133,14 @@ class Filling:
         problem's own array itself when no point is moved) and formation (N,) bool: the UAVs
         to guide by the straight distance to those targets (None when there are none).
         deadline: clusters are expanded while it has not passed, the rest on later steps
-        (their UAVs fly to their real targets meanwhile); None: all now.
+        (their UAVs fly to their real targets meanwhile); None: all now. shift: (D,) m, a
+        step posed in a drifting frame (3D): its targets are the world's less shift. The
+        state is kept on the world's targets, so a new estimate of the drift is not a new
+        target set (the expanded points are those found in the frame of the step that
+        found them, within that step's shift of the world's).
         """
-        real = problem.targets
+        offset = np.zeros(problem.targets.shape[1]) if shift is None else np.asarray(shift)
+        real = problem.targets + offset  # the world's targets
         if not state.is_current(real):
             state = FillState(real.copy(), (), tuple(tight_clusters(problem)))
         if state.pending:
@@ -142,7 +148,7 @@ class Filling:
             pending = _expand_pending(problem, list(state.pending), grown, deadline)
             state = replace(state, clusters=tuple(grown), pending=tuple(pending))
         if not state.clusters:
-            return real, None, state
+            return problem.targets, None, state
         targets = real.copy()
         formation = np.zeros(len(real), dtype=bool)
         reach = float(problem.speed_levels.max()) * problem.tau
@@ -169,10 +175,11 @@ class Filling:
                                 phase=FORMED if weight == 0.0 else c.phase)
             advanced.append(c)
             targets[m] = real[m] + c.weight * way
-            formation[m] = (c.phase != EXPAND) & in_sight(problem, m, targets[m])
+            formation[m] = (c.phase != EXPAND) & in_sight(problem, m, targets[m] - offset)
         state = replace(state, clusters=tuple(advanced))
         moved = any(c.weight > 0.0 for c in state.clusters)
-        return (targets if moved else real), (formation if formation.any() else None), state
+        return (targets - offset if moved else problem.targets), (
+            formation if formation.any() else None), state
 
 
 def in_sight(problem: StepProblem, members: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -19,7 +19,8 @@ A 2-D run (positions (T+1, N, 2)) flies at the constant height ``altitude``, the
 with its flown z, as it is. ``DIR/csv`` is a folder of its own (a symbolic link there is
 refused), and holds exactly the run's drone files once the export is done.
 Every UAV is exported over the whole run: one that dropped out hovers where it stopped, and
-its constant positions are what it flies.
+its constant positions are what it flies. A landed 3D show's files and its safety report
+end with its touch-down on the landing points (`eospp.results.touchdown.show_flight`).
 
 The CSV and ``show.skyc`` files are `eospp.results.show_files`' (its docstring gives the
 structure of ``show.json``), the safety report `eospp.results.safety_report`'s; their names
@@ -75,6 +76,7 @@ from eospp.results.show_files import (
     write_skyc,
 )
 from eospp.results.skybrush import SKYBRUSH_CSV_NAME, write_skybrush_csv
+from eospp.results.touchdown import show_flight
 from eospp.world.record import RunResult
 
 __all__ = [  # the show files' and the safety report's names are importable from here
@@ -140,7 +142,8 @@ def export_run(result: RunResult, out_dir: str | Path, formats: str | Iterable[s
     csv_dir = own_folder(out / CSV_FOLDER, create=False) if "csv" in chosen else None
     cf_dir = own_folder(out / CRAZYFLIE_FOLDER, create=False) if "crazyflie" in chosen \
         else None
-    xyz = show_positions(result.positions, height)
+    flight = show_flight(result, limits, height)
+    xyz = flight.positions
     t = np.round(show_times(len(xyz), result.tau), TIME_DECIMALS)
     keys = light_keys(result, colors)
     rgb = sample_colors(keys, len(xyz))
@@ -155,5 +158,5 @@ def export_run(result: RunResult, out_dir: str | Path, formats: str | Iterable[s
         shown = np.round(show_times(len(xyz), result.tau, start_time), TIME_DECIMALS)
         paths.append(write_skybrush_csv(xyz, shown, rgb, names, out / SKYBRUSH_CSV_NAME))
     if cf_dir is not None:
-        paths += write_crazyflie(xyz, t, names, cf_dir, legs=result.legs())
+        paths += write_crazyflie(xyz, t, names, cf_dir, legs=flight.legs)
     return paths
