@@ -75,6 +75,11 @@ class Guidance:
                               "when each is within this of the other's way to its target")
     yield_angle: float = param(float(np.pi / 4), 0.0, float(np.pi), "rad, clockwise off "
                                "the guidance heading while a UAV yields")
+    yield_ahead: float = param(20.0, 0.0, None, "x d_uav: a UAV closing head-on on another "
+                               "this near (beyond yield_range) turns right just enough to "
+                               "pass the crossing's disc (0: only the near rule)")
+    yield_spacing: float = param(3.0, 0.0, None, "x d_uav: the arc each UAV closing on a "
+                                 "crossing takes on the rim of its disc")
 
     def __post_init__(self) -> None:
         check(self)
@@ -172,11 +177,11 @@ class Guidance:
         anchors = np.where(visible[:, None], tgt, pos + ahead[:, None] * unit)
         offsets = np.where(visible, 0.0, cost - ahead)
         final = visible.copy()
-        turn = self.yield_right(pos, tgt, problem.d_uav)
+        turn = self.yield_angles(pos, tgt, problem.d_uav, visible)
         if turn.any():
             y = np.flatnonzero(turn)
             heading = heading.copy()
-            heading[y] = heading[y] - self.yield_angle
+            heading[y] = heading[y] - turn[y]
             side = np.column_stack([portable.cos(heading[y]), portable.sin(heading[y])])
             anchors[y] = pos[y] + ahead[y, None] * side
             offsets[y] = cost[y] - ahead[y]
@@ -185,24 +190,40 @@ class Guidance:
 
     def yield_right(self, positions: np.ndarray, targets: np.ndarray, d_uav: float
                     ) -> np.ndarray:
-        """(N,) bool: the UAVs that yield to their right this step (the roundabout rule).
+        """(N,) bool: the UAVs that yield to their right this step (`yield_angles` > 0)."""
+        return self.yield_angles(positions, targets, d_uav) > 0.0
 
-        UAV i yields when another UAV j is within `yield_range` d_uav and they close
-        head-on: each lies within the `yield_cone` of the other's straight line to its
-        target, nearer than that target (a UAV that has arrived is in no one's way). Both
-        of a head-on pair yield, so they pass left side to left side, and a ring of UAVs
-        crossing at its centre turns into a roundabout instead of a jam. The straight
-        lines, not the guidance headings, tell head-on: next to an obstacle the guidance
-        heading points along its rim (or out of its inflated disc), and UAVs that fly the
-        same way through a forest would seem to close on each other. positions, targets:
-        (N, 2) m."""
+    def yield_angles(self, positions: np.ndarray, targets: np.ndarray, d_uav: float,
+                     visible: np.ndarray | None = None) -> np.ndarray:
+        """(N,) rad: how far each UAV turns right off its guidance heading this step (the
+        roundabout rule; 0: it does not yield).
+
+        UAV i yields when another UAV j closes on it head-on: each lies within the
+        `yield_cone` of the other's straight line to its target, nearer than that target
+        (a UAV that has arrived is in no one's way). Within `yield_range` d_uav it turns
+        `yield_angle`. Farther, up to `yield_ahead` d_uav, and only when both are in sight
+        of their targets (`visible` (N,) bool, None: all), it turns just enough to pass
+        tangent to a disc at the pair's midpoint, asin(R / (gap / 2)), at most
+        `yield_angle` (the largest such turn over its partners): R gives each of the k UAVs
+        closing on i head-on an arc of `yield_spacing` d_uav on the disc's rim,
+        R = max(d_uav, k `yield_spacing` d_uav / 2π). Both of a pair yield, so they pass
+        left side to left side, and a ring of UAVs crossing at its centre turns, from afar,
+        into a roundabout wide enough for all of them instead of a jam at the centre.
+        Round obstacles the straight lines do not say where two UAVs meet, and a turn off a
+        way through a gap is a turn into its wall: hence the far turn only in sight. The
+        straight lines, not the guidance headings, tell head-on: next to an obstacle the
+        guidance heading points along its rim (or out of its inflated disc), and UAVs that
+        fly the same way through a forest would seem to close on each other. positions,
+        targets: (N, 2) m."""
         n = len(positions)
+        out = np.zeros(n)
         if n < 2:
-            return np.zeros(n, dtype=bool)
-        pairs = cKDTree(positions).query_pairs(self.yield_range * d_uav,
+            return out
+        near_range = self.yield_range * d_uav
+        pairs = cKDTree(positions).query_pairs(max(near_range, self.yield_ahead * d_uav),
                                                output_type="ndarray")
         if not len(pairs):
-            return np.zeros(n, dtype=bool)
+            return out
         i, j = pairs[:, 0], pairs[:, 1]
         rel = positions[j] - positions[i]  # (K, 2) m, from i to j
         gap = np.maximum(np.hypot(*rel.T), 1e-12)
@@ -212,8 +233,19 @@ class Guidance:
         ahead_j = -np.einsum("kd,kd->k", way[j], rel) / (far[j] * gap)
         head_on = ((ahead_i > self.yield_cone) & (ahead_j > self.yield_cone)
                    & (gap < far[i]) & (gap < far[j]))
-        out = np.zeros(n, dtype=bool)
-        out[i[head_on]] = out[j[head_on]] = True
+        near = head_on & (gap < near_range)
+        out[i[near]] = out[j[near]] = self.yield_angle
+        ahead = head_on & ~near
+        if visible is not None:
+            ahead &= visible[i] & visible[j]
+        if ahead.any():
+            k = (np.bincount(i[head_on], minlength=n)
+                 + np.bincount(j[head_on], minlength=n))  # (N,) head-on partners
+            radius = d_uav * np.maximum(1.0, k * self.yield_spacing / (2.0 * np.pi))  # (N,) m
+            half = 0.5 * gap[ahead]  # (K,) m, to the pair's midpoint
+            for a in (i[ahead], j[ahead]):
+                turn = np.arcsin(np.minimum(radius[a] / half, 1.0))
+                np.maximum.at(out, a, np.minimum(turn, self.yield_angle))
         return out
 
     def anchors_3d(self, problem: StepProblem, state: GuideState
