@@ -621,6 +621,5 @@ def test_a_ring_to_antipodes_turns_into_a_roundabout(count: int):
     at = rel[closest, np.arange(count)]
     side = rel[0, :, 0] * at[:, 1] - rel[0, :, 1] * at[:, 0]
     assert np.all(side > 0.0), side
-    assert m.steps <= 55  # straight at 2 m/s: 50 steps; the pair takes 54, the ring of 6
-    # 55 (53 and 54 with the near rule alone, 51 and 58 without any): the far turn costs
-    # these small rings a step and saves the 24-30 UAV antipodal rings 30-70
+    assert m.steps <= 54  # straight at 2 m/s: 50 steps; the pair takes 54 (53 with the
+    # near rule alone, 51 without the rule: it yields early), the ring of 6 54 (58 without)

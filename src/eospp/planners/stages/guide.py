@@ -78,8 +78,10 @@ class Guidance:
     yield_ahead: float = param(20.0, 0.0, None, "x d_uav: a UAV closing head-on on another "
                                "this near (beyond yield_range) turns right just enough to "
                                "pass the crossing's disc (0: only the near rule)")
-    yield_spacing: float = param(3.0, 0.0, None, "x d_uav: the arc each UAV closing on a "
+    yield_spacing: float = param(2.0, 0.0, None, "x d_uav: the arc each UAV closing on a "
                                  "crossing takes on the rim of its disc")
+    yield_ahead_up_to: int = param(256, 0, None, "UAVs: the far yielding up to here, the "
+                                   "near rule alone above (its pairs grow as N squared)")
 
     def __post_init__(self) -> None:
         check(self)
@@ -205,8 +207,10 @@ class Guidance:
         of their targets (`visible` (N,) bool, None: all), it turns just enough to pass
         tangent to a disc at the pair's midpoint, asin(R / (gap / 2)), at most
         `yield_angle` (the largest such turn over its partners): R gives each of the k UAVs
-        closing on i head-on an arc of `yield_spacing` d_uav on the disc's rim,
-        R = max(d_uav, k `yield_spacing` d_uav / 2π). Both of a pair yield, so they pass
+        closing on i head-on (counted within twice `yield_ahead` d_uav: those closing on
+        the same crossing from its far side) an arc of `yield_spacing` d_uav on the disc's
+        rim, R = max(d_uav, k `yield_spacing` d_uav / 2π); above `yield_ahead_up_to` UAVs
+        only the near rule (the far one's pairs grow as N²). Both of a pair yield, so they pass
         left side to left side, and a ring of UAVs crossing at its centre turns, from afar,
         into a roundabout wide enough for all of them instead of a jam at the centre.
         Round obstacles the straight lines do not say where two UAVs meet, and a turn off a
@@ -220,7 +224,10 @@ class Guidance:
         if n < 2:
             return out
         near_range = self.yield_range * d_uav
-        pairs = cKDTree(positions).query_pairs(max(near_range, self.yield_ahead * d_uav),
+        ahead_range = self.yield_ahead * d_uav if n <= self.yield_ahead_up_to else 0.0
+        # the far turn's partners are counted twice as far: those closing on the same
+        # crossing from its far side
+        pairs = cKDTree(positions).query_pairs(max(near_range, 2.0 * ahead_range),
                                                output_type="ndarray")
         if not len(pairs):
             return out
@@ -235,13 +242,13 @@ class Guidance:
                    & (gap < far[i]) & (gap < far[j]))
         near = head_on & (gap < near_range)
         out[i[near]] = out[j[near]] = self.yield_angle
-        ahead = head_on & ~near
+        ahead = head_on & ~near & (gap < ahead_range)
         if visible is not None:
             ahead &= visible[i] & visible[j]
         if ahead.any():
             k = (np.bincount(i[head_on], minlength=n)
                  + np.bincount(j[head_on], minlength=n))  # (N,) head-on partners
-            radius = d_uav * np.maximum(1.0, k * self.yield_spacing / (2.0 * np.pi))  # (N,) m
+            radius = np.maximum(d_uav, k * self.yield_spacing * d_uav / (2.0 * np.pi))  # (N,) m
             half = 0.5 * gap[ahead]  # (K,) m, to the pair's midpoint
             for a in (i[ahead], j[ahead]):
                 turn = np.arcsin(np.minimum(radius[a] / half, 1.0))
