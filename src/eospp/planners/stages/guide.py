@@ -10,10 +10,13 @@ for them. Per step the field is queried once per UAV, for its cost-to-go and fir
 heading, which give the local model `Guide` (anchor `anchor_ahead` along the first leg);
 candidates are never queried one by one, which keeps 1,000 UAVs in a forest within budget.
 
-**Head-on encounters: the roundabout rule** (`yield_right`): a UAV closing head-on on
+**Head-on encounters: the roundabout rule** (`yield_angles`): a UAV closing head-on on
 another yields to its right: its guidance heading and its anchor turn `yield_angle`
 clockwise for the step. Both of a pair yield, so they pass left side to left side
-(docs/decisions.md: circle-16 147 → 105 steps, circle-64 400 → 247).
+(docs/decisions.md: circle-16 147 → 105 steps, circle-64 400 → 247). From farther off, in
+sight of their targets, they turn just enough to pass a disc at the crossing sized for
+every UAV closing on it, so a dense ring enters a wide roundabout instead of packing at its
+centre first.
 
 **The field's cache** (`GuideState`): the field in use and one being solved over steps.
 Within a time budget a rebuild that does not fit keeps the last field (a sorted one only if
