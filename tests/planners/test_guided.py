@@ -558,43 +558,44 @@ def test_uavs_closing_head_on_yield_and_others_do_not():
 
 
 
-def test_a_far_head_on_pair_in_sight_turns_just_enough_to_pass_the_crossing():
-    # 20 m apart, closing head-on in the open: beyond yield_range (9 m), within yield_ahead
-    # (30 m); one partner each, so the disc at the midpoint has radius d_uav
+def test_a_crowded_crossing_in_sight_is_yielded_to_from_afar_a_sparse_one_is_not():
+    # 16 UAVs on a circle of 20 m, each to the point 22 m out opposite: 11 close on each
+    # head-on, so the crossing's disc (a yield_spacing arc each) is wider than the near
+    # rule's roundabout, and each turns to pass tangent to it from its nearest far partner,
+    # 67.5 degrees round (beyond yield_range, within yield_ahead)
     guidance = Guidance()
-    positions = np.array([[20.0, 30.0], [40.0, 30.0]])
-    targets = np.array([[50.0, 30.0], [10.0, 30.0]])
+
+    def ring_of(count: int) -> tuple[np.ndarray, np.ndarray]:
+        a = 2 * np.pi * np.arange(count) / count
+        unit = np.column_stack([np.cos(a), np.sin(a)])
+        return 30.0 + 20.0 * unit, 30.0 - 22.0 * unit
+
+    positions, targets = ring_of(16)
     turn = guidance.yield_angles(positions, targets, 1.5)
-    assert np.allclose(turn, np.arcsin(1.5 / 10.0))
+    radius = 11 * guidance.yield_spacing * 1.5 / (2 * np.pi)  # m
+    half = 20.0 * np.sin(np.radians(67.5) / 2)  # m, half the way to that partner
+    assert radius > 0.5 * guidance.yield_range * 1.5
+    assert np.allclose(turn, np.arcsin(radius / half))
+    assert np.all(turn < guidance.yield_angle)
     assert yield_right(positions, targets, 1.5).all()
-    # one of them out of sight of its target (a wall between): no far turn for either
-    assert not guidance.yield_angles(positions, targets, 1.5, np.array([True, False])).any()
-    # but within yield_range the near rule's full turn, in sight or not
+    # out of sight of their targets (walls between): no far turn; nor without the far rule
+    assert not guidance.yield_angles(positions, targets, 1.5, np.zeros(16, dtype=bool)).any()
+    assert not Guidance(yield_ahead=0.0).yield_angles(positions, targets, 1.5).any()
+    assert not Guidance(yield_ahead_up_to=15).yield_angles(positions, targets, 1.5).any()
+    # 8 on the same circle: 5 close on each, the near rule's roundabout is wide enough
+    assert not guidance.yield_angles(*ring_of(8), 1.5).any()
+
+
+def test_a_lone_head_on_pair_turns_only_when_near():
+    # 20 m apart: beyond yield_range (9 m), and two need no wider roundabout than the near
+    # rule's; 6 m apart: the near rule's full turn, in sight of the targets or not
+    guidance = Guidance()
+    targets = np.array([[50.0, 30.0], [10.0, 30.0]])
+    far = np.array([[20.0, 30.0], [40.0, 30.0]])
+    assert not guidance.yield_angles(far, targets, 1.5).any()
     close = np.array([[27.0, 30.0], [33.0, 30.0]])
     assert np.allclose(guidance.yield_angles(close, targets, 1.5, np.array([False, False])),
                        guidance.yield_angle)
-    # 36 m apart, beyond yield_ahead: none; and none without the far rule
-    apart = np.array([[12.0, 30.0], [48.0, 30.0]])
-    assert not guidance.yield_angles(apart, np.array([[58.0, 30.0], [2.0, 30.0]]), 1.5).any()
-    assert not Guidance(yield_ahead=0.0).yield_angles(positions, targets, 1.5).any()
-
-
-def test_a_ring_closing_on_its_centre_turns_more_the_more_close_on_it():
-    # 8 UAVs on a circle of 14 m, each to the point 16 m out opposite: every UAV turns
-    # alike, by more than a lone pair as far apart would (the crossing's disc leaves each of
-    # the 5 UAVs closing on it head-on an arc of yield_spacing d_uav), less than the cap
-    guidance = Guidance()
-    a = 2 * np.pi * np.arange(8) / 8
-    unit = np.column_stack([np.cos(a), np.sin(a)])
-    positions, targets = 30.0 + 14.0 * unit, 30.0 - 16.0 * unit
-    turn = guidance.yield_angles(positions, targets, 1.5)
-    assert np.allclose(turn, turn[0])
-    radius = 5 * guidance.yield_spacing * 1.5 / (2 * np.pi)  # m
-    nearest = 14.0 * np.sqrt(2.0) / 2  # m, half the way to the partner 90 degrees round
-    assert np.isclose(turn[0], np.arcsin(radius / nearest))
-    pair = guidance.yield_angles(positions[[0, 4]], targets[[0, 4]], 1.5)
-    assert np.allclose(pair, np.arcsin(1.5 / 14.0))
-    assert pair[0] < turn[0] < guidance.yield_angle
 
 def ring(count: int, radius: float) -> str:
     return f"""
@@ -621,5 +622,5 @@ def test_a_ring_to_antipodes_turns_into_a_roundabout(count: int):
     at = rel[closest, np.arange(count)]
     side = rel[0, :, 0] * at[:, 1] - rel[0, :, 1] * at[:, 0]
     assert np.all(side > 0.0), side
-    assert m.steps <= 54  # straight at 2 m/s: 50 steps; the pair takes 54 (53 with the
-    # near rule alone, 51 without the rule: it yields early), the ring of 6 54 (58 without)
+    assert m.steps <= 54  # straight at 2 m/s: 50 steps; the pair takes 53 (51 without
+    # the rule: it yields early), the ring of 6 54 (58 without)

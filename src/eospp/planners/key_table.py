@@ -62,7 +62,7 @@ KEYS = (
              'rad, clockwise off the guidance heading while a UAV yields'),
     Declared('yield_ahead', 'Guidance', 'yield_ahead', float, 20.0, 0.0, None, False,
              "x d_uav: a UAV closing head-on on another this near (beyond yield_range) turns right just enough to pass the crossing's disc (0: only the near rule)"),
-    Declared('yield_spacing', 'Guidance', 'yield_spacing', float, 2.0, 0.0, None, False,
+    Declared('yield_spacing', 'Guidance', 'yield_spacing', float, 2.5, 0.0, None, False,
              'x d_uav: the arc each UAV closing on a crossing takes on the rim of its disc'),
     Declared('yield_ahead_up_to', 'Guidance', 'yield_ahead_up_to', int, 256, 0, None, False,
              'UAVs: the far yielding up to here, the near rule alone above (its pairs grow as N squared)'),

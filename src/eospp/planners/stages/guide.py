@@ -81,7 +81,7 @@ class Guidance:
     yield_ahead: float = param(20.0, 0.0, None, "x d_uav: a UAV closing head-on on another "
                                "this near (beyond yield_range) turns right just enough to "
                                "pass the crossing's disc (0: only the near rule)")
-    yield_spacing: float = param(2.0, 0.0, None, "x d_uav: the arc each UAV closing on a "
+    yield_spacing: float = param(2.5, 0.0, None, "x d_uav: the arc each UAV closing on a "
                                  "crossing takes on the rim of its disc")
     yield_ahead_up_to: int = param(256, 0, None, "UAVs: the far yielding up to here, the "
                                    "near rule alone above (its pairs grow as N squared)")
@@ -212,8 +212,10 @@ class Guidance:
         `yield_angle` (the largest such turn over its partners): R gives each of the k UAVs
         closing on i head-on (counted within twice `yield_ahead` d_uav: those closing on
         the same crossing from its far side) an arc of `yield_spacing` d_uav on the disc's
-        rim, R = max(d_uav, k `yield_spacing` d_uav / 2π); above `yield_ahead_up_to` UAVs
-        only the near rule (the far one's pairs grow as N²). Both of a pair yield, so they pass
+        rim, R = max(d_uav, k `yield_spacing` d_uav / 2π), and only where that disc is wider
+        than the roundabout the near rule makes on its own (R > `yield_range` d_uav / 2: a
+        ring of 16 on 20 m needs no more); above `yield_ahead_up_to` UAVs only the near
+        rule (the far one's pairs grow as N²). Both of a pair yield, so they pass
         left side to left side, and a ring of UAVs crossing at its centre turns, from afar,
         into a roundabout wide enough for all of them instead of a jam at the centre.
         Round obstacles the straight lines do not say where two UAVs meet, and a turn off a
@@ -254,7 +256,8 @@ class Guidance:
             radius = np.maximum(d_uav, k * self.yield_spacing * d_uav / (2.0 * np.pi))  # (N,) m
             half = 0.5 * gap[ahead]  # (K,) m, to the pair's midpoint
             for a in (i[ahead], j[ahead]):
-                turn = np.arcsin(np.minimum(radius[a] / half, 1.0))
+                turn = np.where(radius[a] > 0.5 * near_range,
+                                np.arcsin(np.minimum(radius[a] / half, 1.0)), 0.0)
                 np.maximum.at(out, a, np.minimum(turn, self.yield_angle))
         return out
 
