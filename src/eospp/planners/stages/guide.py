@@ -257,7 +257,7 @@ class Guidance:
             half = 0.5 * gap[ahead]  # (K,) m, to the pair's midpoint
             for a in (i[ahead], j[ahead]):
                 turn = np.where(radius[a] > 0.5 * near_range,
-                                np.arcsin(np.minimum(radius[a] / half, 1.0)), 0.0)
+                                portable.arcsin(np.minimum(radius[a] / half, 1.0)), 0.0)
                 np.maximum.at(out, a, np.minimum(turn, self.yield_angle))
         return out
 
