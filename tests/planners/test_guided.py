@@ -574,7 +574,7 @@ def test_a_crowded_crossing_in_sight_is_yielded_to_from_afar_a_sparse_one_is_not
     turn = guidance.yield_angles(positions, targets, 1.5)
     radius = 11 * guidance.yield_spacing * 1.5 / (2 * np.pi)  # m
     half = 20.0 * np.sin(np.radians(67.5) / 2)  # m, half the way to that partner
-    assert radius > 0.5 * guidance.yield_range * 1.5
+    assert radius > 0.5 * (guidance.yield_range + 1.0) * 1.5
     assert np.allclose(turn, np.arcsin(radius / half))
     assert np.all(turn < guidance.yield_angle)
     assert yield_right(positions, targets, 1.5).all()

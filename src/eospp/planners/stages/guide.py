@@ -213,8 +213,9 @@ class Guidance:
         closing on i head-on (counted within twice `yield_ahead` d_uav: those closing on
         the same crossing from its far side) an arc of `yield_spacing` d_uav on the disc's
         rim, R = max(d_uav, k `yield_spacing` d_uav / 2π), and only where that disc is wider
-        than the roundabout the near rule makes on its own (R > `yield_range` d_uav / 2: a
-        ring of 16 on 20 m needs no more); above `yield_ahead_up_to` UAVs only the near
+        than the roundabout the near rule makes on its own, by half a separation
+        (R > (`yield_range` + 1) d_uav / 2, k > 8: the two facing groups of 8 of a
+        counterflow through a door keep the near rule); above `yield_ahead_up_to` UAVs only the near
         rule (the far one's pairs grow as N²). Both of a pair yield, so they pass
         left side to left side, and a ring of UAVs crossing at its centre turns, from afar,
         into a roundabout wide enough for all of them instead of a jam at the centre.
@@ -256,7 +257,7 @@ class Guidance:
             radius = np.maximum(d_uav, k * self.yield_spacing * d_uav / (2.0 * np.pi))  # (N,) m
             half = 0.5 * gap[ahead]  # (K,) m, to the pair's midpoint
             for a in (i[ahead], j[ahead]):
-                turn = np.where(radius[a] > 0.5 * near_range,
+                turn = np.where(radius[a] > 0.5 * near_range + 0.5 * d_uav,
                                 portable.arcsin(np.minimum(radius[a] / half, 1.0)), 0.0)
                 np.maximum.at(out, a, np.minimum(turn, self.yield_angle))
         return out
