@@ -557,6 +557,46 @@ def test_uavs_closing_head_on_yield_and_others_do_not():
                                                              False, False]
 
 
+
+def test_a_crowded_crossing_in_sight_is_yielded_to_from_afar_a_sparse_one_is_not():
+    # 16 UAVs on a circle of 20 m, each to the point 22 m out opposite: 11 close on each
+    # head-on, so the crossing's disc (a yield_spacing arc each) is wider than the near
+    # rule's roundabout, and each turns to pass tangent to it from its nearest far partner,
+    # 67.5 degrees round (beyond yield_range, within yield_ahead)
+    guidance = Guidance()
+
+    def ring_of(count: int) -> tuple[np.ndarray, np.ndarray]:
+        a = 2 * np.pi * np.arange(count) / count
+        unit = np.column_stack([np.cos(a), np.sin(a)])
+        return 30.0 + 20.0 * unit, 30.0 - 22.0 * unit
+
+    positions, targets = ring_of(16)
+    turn = guidance.yield_angles(positions, targets, 1.5)
+    radius = 11 * guidance.yield_spacing * 1.5 / (2 * np.pi)  # m
+    half = 20.0 * np.sin(np.radians(67.5) / 2)  # m, half the way to that partner
+    assert radius > 0.5 * (guidance.yield_range + 1.0) * 1.5
+    assert np.allclose(turn, np.arcsin(radius / half))
+    assert np.all(turn < guidance.yield_angle)
+    assert yield_right(positions, targets, 1.5).all()
+    # out of sight of their targets (walls between): no far turn; nor without the far rule
+    assert not guidance.yield_angles(positions, targets, 1.5, np.zeros(16, dtype=bool)).any()
+    assert not Guidance(yield_ahead=0.0).yield_angles(positions, targets, 1.5).any()
+    assert not Guidance(yield_ahead_up_to=15).yield_angles(positions, targets, 1.5).any()
+    # 8 on the same circle: 5 close on each, the near rule's roundabout is wide enough
+    assert not guidance.yield_angles(*ring_of(8), 1.5).any()
+
+
+def test_a_lone_head_on_pair_turns_only_when_near():
+    # 20 m apart: beyond yield_range (9 m), and two need no wider roundabout than the near
+    # rule's; 6 m apart: the near rule's full turn, in sight of the targets or not
+    guidance = Guidance()
+    targets = np.array([[50.0, 30.0], [10.0, 30.0]])
+    far = np.array([[20.0, 30.0], [40.0, 30.0]])
+    assert not guidance.yield_angles(far, targets, 1.5).any()
+    close = np.array([[27.0, 30.0], [33.0, 30.0]])
+    assert np.allclose(guidance.yield_angles(close, targets, 1.5, np.array([False, False])),
+                       guidance.yield_angle)
+
 def ring(count: int, radius: float) -> str:
     return f"""
 [swarm]
