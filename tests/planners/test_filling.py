@@ -15,6 +15,7 @@ from eospp.planners.filling import (
     Filling,
     FillState,
     clusters,
+    flies_in,
     tight_gap,
 )
 from eospp.problem.step import StepProblem
@@ -42,7 +43,9 @@ def grid(spacing: float, center=(20.0, 28.0)) -> np.ndarray:
 def problem(targets: np.ndarray, positions: np.ndarray | None = None, bounds=None,
             obstacles=None) -> StepProblem:
     targets = np.asarray(targets, dtype=float)
-    positions = targets - np.array([0.0, 20.0]) if positions is None else positions
+    # by default the block starts 20 m away turned half round (its lines all cross at the
+    # middle), so it cannot fly straight in and expands
+    positions = targets[::-1] - np.array([0.0, 20.0]) if positions is None else positions
     centers = np.zeros((0, 2)) if obstacles is None else np.asarray(obstacles, dtype=float)
     return StepProblem.build(
         positions, targets, speed_levels=np.array([0.0, 0.75, 1.5, 2.0]), tau=0.2,
@@ -196,3 +199,44 @@ def test_ten_thousand_tight_targets_are_one_cluster_found_without_an_n_by_n_matr
     assert peak < 50e6  # bytes: one 10,000 x 10,000 distance matrix is 800 MB
     nearest, _ = cKDTree(found[0].expanded).query(found[0].expanded, k=2)
     assert nearest[:, 1].min() >= tight_gap(1.5)
+
+
+BLOCK_FLIES_IN = """
+[workspace]
+bounds = [[0.0, 60.0], [0.0, 60.0]]
+[swarm]
+start = { kind = "grid", rows = 3, cols = 3, spacing = 2.5, center = [30.0, 8.0] }
+target = { kind = "grid", rows = 3, cols = 3, spacing = 2.5, center = [30.0, 52.0] }
+[run]
+max_steps = 400
+arrival_tolerance = 0.25
+"""
+
+
+def test_a_block_whose_straight_lines_keep_apart_flies_in_without_expanding():
+    real = grid(2.0)
+    start = real - np.array([0.0, 20.0])
+    assert flies_in(problem(real, positions=start), np.arange(9))
+    assert not flies_in(problem(real), np.arange(9))  # turned half round: the lines cross
+    # a disc on the way of the middle column: its clearance is across the lines
+    assert not flies_in(problem(real, positions=start, obstacles=[[20.0, 18.0]]), np.arange(9))
+    # a column strung out: its ways are not about as long as each other
+    column = real.copy()
+    column[:, 1] -= 20.0 + 3.0 * np.arange(9)
+    assert not flies_in(problem(real, positions=column), np.arange(9))
+    targets, formation, state = Filling().step(problem(real, positions=start), FillState())
+    (cluster,) = state.clusters
+    assert cluster.phase == CONTRACT and cluster.rate == 1.0
+    # each UAV's first point is on its straight line, the farthest s_max tau along it
+    np.testing.assert_allclose(targets, start + (0.4 / 20.0) * (real - start))
+    assert formation is not None and formation.all()
+
+
+def test_a_tight_block_translated_arrives_in_the_makespan_bound():
+    # Expanded first (the block flew to a 5 m grid round its targets, then contracted), the
+    # same flight took 131 steps against a bound of 110.
+    sc = parse_scenario(BLOCK_FLIES_IN, default_name="block", source="block.toml")
+    result = run(sc, "eospp", seed=0, budget=Budget(generations=10))
+    metrics = compute_metrics(result)
+    assert result.outcome == "success" and metrics.safety_violations == 0
+    assert metrics.steps <= metrics.makespan_lower_bound + 1

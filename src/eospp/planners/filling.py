@@ -62,6 +62,7 @@ from scipy.spatial import cKDTree
 from eospp.geometry.distance import min_distance_to_cylinder
 from eospp.optimizers.budget import Deadline
 from eospp.problem.step import StepProblem
+from eospp.problem.straight import synchronised_separations
 
 MARGIN = 0.0  # m, on top of 2 d_uav: a gap below 2 d_uav + MARGIN is tight (0.5 also
 # filled forest's and narrow-gap's 3 m gaps: 15 % slower there, docs/decisions.md)
@@ -76,6 +77,11 @@ STEPS = 24  # scales tried between the wanted one and 1 when the wanted one does
 
 EXPAND, CONTRACT, FORMED = 0, 1, 2
 LINE_UP_TO = 16  # points: larger clusters that do not fit scaled are not lined up
+FLY_IN_UP_TO = 256  # UAVs: larger clusters are not checked for flying straight in
+FLY_IN_SPREAD = 0.8  # a cluster flies straight in only when its shortest way is at least
+# this share of its longest: a block coming in as a block. A column strung out of a
+# corridor (s-corridor-2: ways of 12 m and less) tracked its common schedule badly, one
+# UAV 0.45 m behind its point for tens of steps: 271 steps against 251 expanded
 SHEARS = 25  # shears tried per axis when lining a cluster up
 GAP_TOLERANCE = 1e-9  # m: a gap this close to the tight gap is that gap (a rotated grid
 # at exactly 2 d_uav has gaps of 2 d_uav − 1e-15 by rounding: not tight)
@@ -100,6 +106,7 @@ class _Cluster:
     phase: int = EXPAND
     best: float = np.inf  # m, the least summed distance (EXPAND) or lag (CONTRACT) so far
     since: int = 0  # steps since `best` improved
+    rate: float = RATE  # of s_max τ: how far the farthest point moves a step of contraction
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,6 +156,9 @@ class Filling:
         advanced = []
         for c in state.clusters:
             m = c.members
+            if c.phase == EXPAND and flies_in(problem, m):
+                c = replace(c, expanded=problem.positions[m].copy(), weight=1.0, rate=1.0,
+                            phase=CONTRACT, best=np.inf, since=0)
             way = c.expanded - real[m]
             gap = np.linalg.norm(real[m] + c.weight * way - problem.positions[m], axis=1)
             if c.phase == EXPAND:
@@ -164,7 +174,7 @@ class Filling:
                     done, c = _stalled(c, lag, 0.01, HOLD)
                 if done:
                     far = float(np.linalg.norm(way, axis=1).max())
-                    weight = max(0.0, c.weight - RATE * reach / max(far, 1e-9))
+                    weight = max(0.0, c.weight - c.rate * reach / max(far, 1e-9))
                     c = replace(c, weight=weight, best=np.inf, since=0,
                                 phase=FORMED if weight == 0.0 else c.phase)
             advanced.append(c)
@@ -173,6 +183,38 @@ class Filling:
         state = replace(state, clusters=tuple(advanced))
         moved = any(c.weight > 0.0 for c in state.clusters)
         return (targets if moved else real), (formation if formation.any() else None), state
+
+
+def flies_in(problem: StepProblem, members: np.ndarray) -> bool:
+    """Whether the cluster `members` can fly straight in from where it is: every pair of its
+    UAVs keeps d_uav + δ/2 apart over the synchronised straight lines from their positions
+    to their real targets, every line keeps off the static obstacles' clearance
+    (`in_sight`), and the ways are about as long as each other (`FLY_IN_SPREAD`: a block
+    coming in as a block). Then the cluster contracts from its positions, all in the same
+    proportion, the farthest at top speed (rate 1): the relative position of every pair
+    moves on one straight segment, so no UAV has to pass between two settled neighbours
+    and nothing needs expanding (a 3 x 3 block flown to its 2.5 m grid took 131 steps
+    expanded, against a makespan bound of 110). Clusters of more than FLY_IN_UP_TO UAVs
+    (the check costs a k-d tree per metre of the longest way, every step), mixed swarms
+    (one rate cannot suit every UAV's speed), climbs steeper than the vertical speed
+    limit and 3D buildings (`in_sight` sees spheres only) keep the expansion."""
+    if (len(members) > FLY_IN_UP_TO or problem.speed_table is not None
+            or problem.uav_radii is not None
+            or (problem.cylinder_centers is not None and len(problem.cylinder_centers))):
+        return False
+    start, end = problem.positions[members], problem.targets[members]
+    move = end - start
+    longest = float(np.linalg.norm(move, axis=1).max())
+    if longest <= ARRIVED or float(np.linalg.norm(move, axis=1).min()) < FLY_IN_SPREAD * longest:
+        return False
+    if problem.max_vertical_speed is not None and problem.dimension == 3:
+        climb = float(np.abs(move[:, 2]).max()) / longest  # vertical share of the top speed
+        if climb * float(problem.speed_levels.max()) > float(np.min(problem.max_vertical_speed)):
+            return False
+    keep = problem.d_uav + 0.5 * problem.delta
+    if np.any(synchronised_separations(start, end, keep) < keep):
+        return False
+    return bool(in_sight(problem, members, end).all())
 
 
 def in_sight(problem: StepProblem, members: np.ndarray, points: np.ndarray) -> np.ndarray:
