@@ -186,8 +186,9 @@ class Filling:
 
 
 def flies_in(problem: StepProblem, members: np.ndarray) -> bool:
-    """Whether the cluster `members` can fly straight in from where it is: every pair of its
-    UAVs keeps d_uav + δ/2 apart over the synchronised straight lines from their positions
+    """Whether the cluster `members` can fly straight in from where it is: every pair among its
+    UAVs and the other UAVs whose way may come near theirs (bounding boxes) keeps
+    d_uav + δ/2 apart over the synchronised straight lines from their positions
     to their real targets, every line keeps off the static obstacles' clearance
     (`in_sight`), and the ways are about as long as each other (`FLY_IN_SPREAD`: a block
     coming in as a block). Then the cluster contracts from its positions, all in the same
@@ -212,7 +213,19 @@ def flies_in(problem: StepProblem, members: np.ndarray) -> bool:
         if climb * float(problem.speed_levels.max()) > float(np.min(problem.max_vertical_speed)):
             return False
     keep = problem.d_uav + 0.5 * problem.delta
-    if np.any(synchronised_separations(start, end, keep) < keep):
+    # The UAVs of other clusters or none whose way may come near the cluster's are checked
+    # on their own straight lines with it: two blocks swapping ends head-on through
+    # corridor each flew in as if alone, and jammed (399 steps against 218 expanded).
+    low = np.minimum(start, end).min(axis=0) - keep
+    high = np.maximum(start, end).max(axis=0) + keep
+    others = np.ones(len(problem.positions), dtype=bool)
+    others[members] = False
+    box_low = np.minimum(problem.positions, problem.targets)
+    box_high = np.maximum(problem.positions, problem.targets)
+    others &= np.all((box_high >= low) & (box_low <= high), axis=1)
+    near = np.concatenate([members, np.flatnonzero(others)])
+    if np.any(synchronised_separations(problem.positions[near], problem.targets[near], keep)
+              < keep):
         return False
     return bool(in_sight(problem, members, end).all())
 
