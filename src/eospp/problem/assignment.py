@@ -36,6 +36,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from eospp import portable
+from eospp.problem import envelope
 from eospp.problem.matching import (
     _dense_graph,
     _Graph,
@@ -49,7 +50,11 @@ DENSE_UP_TO = 2000  # UAVs: a dense N × K cost matrix and scipy's solver up to 
 K_NEAREST = (16, 32)  # candidate targets per UAV (and UAVs per target), tried in turn
 COMPLETION_WINDOW = 2  # rank-order completion links each left-over UAV to 2·2+1 targets
 EXACT_ROUNDS = 20  # rounds of added pairs of the exact squared-distance assignment, at most
-EXACT_PAIRS = 8  # each UAV's nearest lifted targets tried a round (`_min_squared_sum`)
+EXACT_PAIRS = 8  # each UAV's most improving pairs added a round, at most (`_min_squared_sum`)
+COARSEN = 4  # the exact squared assignment's coarser problem: every 4th UAV and target
+COARSEST = 256  # UAVs: a problem of at most 256² pairs is solved over every pair
+DUAL_PAIRS = 16  # candidates of each UAV and each target by the estimated reduced cost
+MORTON_BITS = 10  # cells per axis 2^10: the Z-order curve that spreads the coarse points
 REDUCED_TOLERANCE = 1e-12  # relative to the largest candidate cost: a reduced cost below
 # minus this improves the assignment
 QUERY_CHUNK = 2_000  # points per k-d tree query call (0.2 s where the targets are far)
@@ -128,11 +133,10 @@ def assign_targets(positions: np.ndarray, targets: np.ndarray, *, squared: bool 
         out = np.empty(len(positions), dtype=np.intp)
         out[rows] = cols
         return out
-    graph = _candidate_graph(positions, targets, squared=squared)
     if squared:
         return _min_squared_sum(np.asarray(positions, dtype=float),
-                                np.asarray(targets, dtype=float), graph)
-    return _min_sum_sparse(graph)
+                                np.asarray(targets, dtype=float))[0]
+    return _min_sum_sparse(_candidate_graph(positions, targets, squared=False))
 
 
 def assign_bottleneck(positions: np.ndarray | None = None, targets: np.ndarray | None = None,
@@ -420,47 +424,104 @@ def _bottleneck_value(graph: _Graph) -> float:
     return float(values[lo])
 
 
-def _min_squared_sum(positions: np.ndarray, targets: np.ndarray, graph: _Graph
-                     ) -> np.ndarray:
-    """The assignment of least sum of squared distances over ALL pairs, from the candidate
-    pairs' solution by adding pairs: with the duals (u, v) of the solution over the
-    candidates, a pair (i, j) outside them can improve it only if its reduced cost
-    |p_i - q_j|² - u_i - v_j < 0. Since v_j <= 0, |p_i - q_j|² - v_j is the squared distance
-    from (p_i, 0) to the lifted target (q_j, sqrt(-v_j)), so each UAV's most improving pairs
-    are its nearest lifted targets (a k-d tree, no N x K table). Those pairs join the
-    candidates and the assignment is solved again, until none improves: then the duals are
-    feasible for every pair and the assignment is the exact optimum (LP duality). Returns
-    (N,) int."""
-    n = len(positions)
-    rows, cols = np.repeat(np.arange(n), np.diff(graph.indptr)), graph.indices
+def _min_squared_sum(positions: np.ndarray, targets: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The assignment of least sum of squared distances over ALL pairs, with its duals:
+    (N,) int, u (N,) and v (K,) (|p_i - q_j|² - u_i - v_j >= 0 for every pair, 0 on the
+    chosen ones).
+
+    Coarse to fine: the same problem on every COARSEN-th UAV and target (spread over
+    space, `_spread`) is solved first, down to COARSEST² pairs (all of them); its UAV
+    duals, extended to every target and back to every UAV (`_c_transform`), name each
+    UAV's and each target's DUAL_PAIRS partners of least estimated reduced cost: the
+    candidate pairs (completed where they admit no full matching, `_completion`), and a
+    square problem's solve starts from the estimated target duals. Then pairs are added
+    while any improves: with the duals of the solution over the candidates, a pair (i, j)
+    outside them can improve it only if its reduced cost |p_i - q_j|² - u_i - v_j < 0, and
+    each UAV's most improving pairs are the least of an envelope of affine functions
+    (`_least_reduced`, no N x K table). When none improves, the duals are feasible for
+    every pair: the assignment is the exact optimum (LP duality), whatever the estimate."""
+    n, m = len(positions), len(targets)
 
     def cost_of(i: np.ndarray, j: np.ndarray) -> np.ndarray:
         d = positions[i] - targets[j]
         return np.einsum("ij,ij->i", d, d)
 
-    scale = float(np.abs(graph.cost).max(initial=1.0))
-    warm = None
+    if n * m <= COARSEST ** 2:
+        return _min_sum_sparse(_dense_graph(cdist(positions, targets, "sqeuclidean")),
+                               duals=True)
+    n_coarse = -(-n // COARSEN)
+    coarse_p = positions[_spread(positions, n_coarse)]
+    coarse_q = targets[_spread(targets, max(n_coarse, -(-m // COARSEN)))]
+    _, coarse_u, _ = _min_squared_sum(coarse_p, coarse_q)
+    uav_tree, target_tree = envelope.build(positions), envelope.build(targets)
+    v = _c_transform(envelope.build(coarse_p), coarse_p, coarse_u, targets)
+    u = _c_transform(target_tree, targets, v, positions)
+    k = min(DUAL_PAIRS, m)
+    rows = np.concatenate([np.repeat(np.arange(n), k),
+                           envelope.least_squared(uav_tree, u, targets, min(k, n)).ravel()])
+    cols = np.concatenate([envelope.least_squared(target_tree, v, positions, k).ravel(),
+                           np.repeat(np.arange(m), min(k, n))])
+    graph = _graph_from_pairs(rows, cols, n, m, cost_of)
+    col4row = _max_matching(graph)
+    if not np.all(col4row >= 0):
+        extra_rows, extra_cols = _completion(col4row, positions, targets)
+        rows, cols = np.concatenate([rows, extra_rows]), np.concatenate([cols, extra_cols])
+        graph = _graph_from_pairs(rows, cols, n, m, cost_of)
+    # A square problem's targets all end matched, so any target duals are a valid start;
+    # with free targets left over, the solver's duals must start at 0 (`_min_sum_sparse`).
+    warm = (u, v, np.full(n, -1, dtype=np.int64)) if m == n else None
+    tolerance = REDUCED_TOLERANCE * float(np.abs(graph.cost).max(initial=1.0))
+    kk = min(EXACT_PAIRS, m)
+    check = np.arange(n)
     for _ in range(EXACT_ROUNDS):
-        col4row, u, v = _min_sum_sparse(graph, duals=True, warm=warm)
-        lifted = np.column_stack([targets, np.sqrt(np.maximum(-v, 0.0))])
-        k = min(EXACT_PAIRS, len(targets))
-        _, near = cKDTree(lifted).query(np.column_stack([positions, np.zeros(n)]), k=k)
-        near = np.asarray(near).reshape(n, k)
-        i = np.repeat(np.arange(n), k)
-        j = near.ravel()
-        reduced = cost_of(i, j) - u[i] - v[j]
-        bad = reduced < -REDUCED_TOLERANCE * scale
+        col4row, u_next, v = _min_sum_sparse(graph, duals=True, warm=warm)
+        if warm is not None:  # re-augmenting only raises row duals and lowers column
+            # duals: a pair can become improving only in a row that was freed or whose
+            # dual rose; every other row's pairs all passed the last check
+            check = np.union1d(np.flatnonzero(u_next != u), np.flatnonzero(warm[2] < 0))
+        u = u_next
+        near = envelope.least_squared(target_tree, v, positions[check], kk,
+                                      limit=u[check] - tolerance / 2.0)
+        i = np.repeat(check, kk)[near.ravel() >= 0]
+        j = near.ravel()[near.ravel() >= 0]
+        bad = cost_of(i, j) - u[i] - v[j] < -tolerance
         if not bad.any():
-            return col4row
+            return col4row, u, v
         rows, cols = np.concatenate([rows, i[bad]]), np.concatenate([cols, j[bad]])
-        graph = _graph_from_pairs(rows, cols, n, len(targets), cost_of)
-        if len(targets) == n:  # square: every target ends matched, so the rows with an
-            # improving pair are freed and re-augmented from the duals (a free target's
-            # dual need not return to 0)
+        graph = _graph_from_pairs(rows, cols, n, m, cost_of)
+        if m == n:  # the rows with an improving pair are freed and re-augmented from the
+            # duals (a free target's dual need not return to 0)
             col4row = col4row.copy()
             col4row[np.unique(i[bad])] = -1
             warm = (u, v, col4row)
-    return col4row
+    return col4row, u, v
+
+
+def _c_transform(tree: envelope.EnvelopeTree, points: np.ndarray, duals: np.ndarray,
+                 at: np.ndarray) -> np.ndarray:
+    """min over i of |points_i - at_j|² - duals_i for each at_j: (len(at),) float, m².
+    The duals of one side of a squared-distance assignment give the other side's this way,
+    also at points of a finer problem (an estimate there). tree: over points."""
+    near = envelope.least_squared(tree, duals, at, 1)[:, 0]
+    d = points[near] - at
+    return np.einsum("ij,ij->i", d, d) - duals[near]
+
+
+def _spread(points: np.ndarray, count: int) -> np.ndarray:
+    """Indices of `count` of the points spread over the space they fill: every
+    (len/count)-th along a Z-order (Morton) curve of their bounding box, (count,) int."""
+    lo = points.min(axis=0)
+    extent = float((points.max(axis=0) - lo).max())
+    cells = np.floor((points - lo) / (extent if extent > 0 else 1.0)
+                     * (2 ** MORTON_BITS - 1)).astype(np.int64)
+    code = np.zeros(len(points), dtype=np.int64)
+    dim = points.shape[1]
+    for b in range(MORTON_BITS):
+        for axis in range(dim):
+            code |= ((cells[:, axis] >> b) & 1) << (b * dim + axis)
+    order = np.argsort(code, kind="stable")
+    return order[(np.arange(count) * len(points)) // count]
 
 
 def _min_sum_matrix(cost: np.ndarray, dense_up_to: int = DENSE_UP_TO) -> np.ndarray:
