@@ -51,9 +51,9 @@ K_NEAREST = (16, 32)  # candidate targets per UAV (and UAVs per target), tried i
 COMPLETION_WINDOW = 2  # rank-order completion links each left-over UAV to 2·2+1 targets
 EXACT_ROUNDS = 20  # rounds of added pairs of the exact squared-distance assignment, at most
 EXACT_PAIRS = 8  # each UAV's most improving pairs added a round, at most (`_min_squared_sum`)
-COARSEN = 4  # the exact squared assignment's coarser problem: every 4th UAV and target
+COARSEN = 2  # the exact squared assignment's coarser problem: every 2nd UAV and target
 COARSEST = 256  # UAVs: a problem of at most 256² pairs is solved over every pair
-DUAL_PAIRS = 16  # candidates of each UAV and each target by the estimated reduced cost
+DUAL_PAIRS = 24  # candidates of each UAV and each target by the estimated reduced cost
 MORTON_BITS = 10  # cells per axis 2^10: the Z-order curve that spreads the coarse points
 REDUCED_TOLERANCE = 1e-12  # relative to the largest candidate cost: a reduced cost below
 # minus this improves the assignment
