@@ -15,7 +15,9 @@ pairing of the UAVs and targets the largest matching leaves over, so a full matc
 exists. A shortest-augmenting-path solver (Jonker-Volgenant style, compiled) then finds the
 assignment of least sum *over the candidate pairs*: optimal when the optimum uses only
 candidate pairs (it does in the layouts measured in benchmarks/assignment_scale.py), not
-guaranteed optimal in general.
+guaranteed optimal in general. The squared rule (CAPT) is exact at every size instead
+(`_min_squared_sum`): its candidates come from a coarser problem's duals, and pairs are
+added until the duals certify the optimum over all pairs.
 
 scipy's sparse `min_weight_full_bipartite_matching` is not used: its Hopcroft-Karp check
 (run first on every call) takes seconds on k-nearest-neighbour graphs of 2,000 UAVs and a
