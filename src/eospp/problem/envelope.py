@@ -12,7 +12,7 @@ k-th best so far (or its limit). The bound's slack is 2 |a| times the box's size
 targets lie on a shell about the UAVs (a block to a sphere) psi is nearly constant and the
 search skips the far side, which a Euclidean search among lifted points
 (q_j, sqrt(top - v_j)) cannot: there |q_j|² varies over each box by its size times the
-shell's radius (2.4 s against 0.3 s for 16,000 UAVs of a block to a sphere).
+shell's radius.
 
 The query is compiled (numba) and keeps the helpers it calls in this file (numba's on-disk
 cache does not track calls across files); each call answers QUERY_CHUNK points, so a
@@ -36,7 +36,8 @@ class EnvelopeTree(NamedTuple):
     """A k-d tree over points x (M, D) float, m, for `least`: node n holds the points
     ``order[start[n]:stop[n]]``, its children ``left[n]``, ``right[n]`` (-1: a leaf), its
     box ``lo[n]``, ``hi[n]`` (D,) float, m; ``points`` is x in tree order less ``centre``,
-    the points' centroid (D,), m (`least` takes and answers in the points' own frame)."""
+    the points' centroid (D,), m (`least_squared` takes queries in the points' own frame,
+    `least` in the tree's)."""
 
     centre: np.ndarray
     points: np.ndarray
