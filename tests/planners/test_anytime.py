@@ -75,6 +75,25 @@ def test_the_uav_with_most_to_go_keeps_its_step_when_only_movers_are_in_its_way(
     assert problem.evaluate(out[None, :], turned[None, :]).feasible[0]
 
 
+def test_out_of_time_a_uav_blocked_by_a_hovering_one_turns_past_it():
+    # a UAV on its target hovers in the other's straight step; with the deadline passed
+    # before the repair starts (a step whose set-up took it all) the mover still tries its
+    # turns and slips past on the right, instead of hovering beside it for good
+    problem = StepProblem.build(
+        np.array([[10.0, 10.0], [12.5, 10.0]]), np.array([[30.0, 10.0], [12.5, 10.0]]),
+        speed_levels=np.array([0.0, 1.0, 2.0]), tau=1.0, d_uav=1.5,
+        bounds=np.array([[0.0, 40.0], [0.0, 40.0]]), obstacle_centers=np.zeros((0, 2)),
+        obstacle_radii=np.zeros(0), obstacle_velocities=np.zeros((0, 2)))
+    levels, headings = np.array([2, 0]), np.zeros(2)
+    assert not problem.evaluate(levels[None, :], headings[None, :]).feasible[0]
+    passed = Deadline(lambda: 1.0, 0.0)
+    out, turned = give_way(problem, levels, headings, np.array([20.0, 0.0]), passed)
+    assert out.tolist() == [2, 0]
+    assert np.array([np.cos(turned[0]), np.sin(turned[0])]) == pytest.approx(
+        [np.sqrt(0.5), -np.sqrt(0.5)])  # 45 degrees to the right
+    assert problem.evaluate(out[None, :], turned[None, :]).feasible[0]
+
+
 EXPANSION = """
 [workspace]
 bounds = [[0.0, 80.0], [0.0, 80.0]]
