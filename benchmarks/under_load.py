@@ -1,7 +1,7 @@
 """Does the default planner's success depend on the CPU? Runs under load and cut budgets.
 
     python benchmarks/under_load.py [--quick] [--scenarios circle-16 obstacle-blocking scale-1000]
-        [--configs k0 k2 k4 half quarter] [--seed 0] [--max-steps S]
+        [--configs k0 k2 k4 half quarter] [--seed 0] [--max-steps S] [--cpu-time]
 
 Flies each scenario with the default `eospp` planner on the wall-clock budget (τ, 200 ms,
 as `eospp run` does) while k CPU-bound competitor processes run (k = 0, 2, 4: `while True:
@@ -13,6 +13,10 @@ wall) and the steps over budget + 10 ms.
 `--quick`: two small built-ins and scale-1000 cut to --max-steps (default 60) steps, which
 shows a freeze but not an arrival. The load average (`os.getloadavg`) is printed with the
 table. Timing depends on the machine and its load; a measurement, never part of the tests.
+`--cpu-time`: the budget and the time columns on this process's CPU clock
+(`Budget(cpu_time=True)`, `time.process_time` round each plan) instead of the wall clock:
+on a machine other jobs share, the wall clock measures them; a cut budget on the CPU clock
+is a machine that much slower, whatever else runs (competitors then only slow the run).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import dataclasses
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 
@@ -50,15 +55,27 @@ def frozen_stretch(positions: np.ndarray, arrived: np.ndarray) -> int:
 
 
 def one_run(name: str, seed: int, fraction: float, competitors: int,
-            max_steps: int | None) -> dict:
-    """One run of scenario `name` at `fraction` of its budget with `competitors` spinning."""
+            max_steps: int | None, cpu_time: bool = False) -> dict:
+    """One run of scenario `name` at `fraction` of its budget with `competitors` spinning;
+    cpu_time: the budget and the plan times on this process's CPU clock."""
     sc = builtin_scenario(name)
     if max_steps is not None and max_steps < sc.run.max_steps:
         sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=max_steps))
     budget_s = fraction * sc.limits.tau
     world, planner_ss, faults = np.random.SeedSequence(seed).spawn(3)
     planner = make_planner("eospp", sc, np.random.default_rng(planner_ss),
-                           Budget(seconds=budget_s))
+                           Budget(seconds=budget_s, cpu_time=cpu_time))
+    cpu: list[float] = []  # s, each plan's CPU time (with --cpu-time)
+    if cpu_time:
+        plan = planner.plan
+
+        def timed(observation):
+            started = time.process_time()
+            out = plan(observation)
+            cpu.append(time.process_time() - started)
+            return out
+
+        planner.plan = timed
     spinners = [subprocess.Popen([sys.executable, "-c", SPIN]) for _ in range(competitors)]
     try:
         result = simulate(sc.instantiate(np.random.default_rng(world)), planner,
@@ -71,7 +88,7 @@ def one_run(name: str, seed: int, fraction: float, competitors: int,
     targets = result.target_points[: pos.shape[1]]
     index = np.clip(result.assignment, 0, None)
     arrived = np.linalg.norm(pos - targets[index], axis=-1) <= result.arrival_tolerance
-    wall = result.plan_time * 1000.0
+    wall = (np.array(cpu) if cpu_time else result.plan_time) * 1000.0
     return {"success": str(result.outcome) == "success", "outcome": str(result.outcome),
             "steps": result.steps, "frozen": frozen_stretch(pos, arrived),
             "arrived": float(arrived[-1].mean()),
@@ -87,11 +104,13 @@ def main() -> None:
     ap.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--max-steps", type=int)
+    ap.add_argument("--cpu-time", action="store_true")
     args = ap.parse_args()
     names = args.scenarios or list(QUICK if args.quick else SCENARIOS)
     cap = args.max_steps if args.max_steps is not None else (60 if args.quick else None)
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
-          f"seed {args.seed}" + (f"; scale-* cut to {cap} steps" if cap else ""))
+          f"seed {args.seed}" + (f"; scale-* cut to {cap} steps" if cap else "")
+          + ("; budget and times on the CPU clock" if args.cpu_time else "; wall clock"))
     print("| scenario | config | budget (ms) | outcome | steps | longest frozen | arrived | "
           "p50 (ms) | p99 (ms) | max (ms) | steps > B+10 |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -99,7 +118,7 @@ def main() -> None:
         for config in args.configs:
             k, fraction = CONFIGS[config]
             r = one_run(name, args.seed, fraction, k,
-                        cap if name.startswith("scale") else None)
+                        cap if name.startswith("scale") else None, args.cpu_time)
             print(f"| {name} | {config} | {r['budget_ms']:g} | {r['outcome']} | "
                   f"{r['steps']} | {r['frozen']} | {100 * r['arrived']:.0f} % | "
                   f"{r['p50']:.1f} | {r['p99']:.1f} | "
