@@ -94,6 +94,25 @@ def test_out_of_time_a_uav_blocked_by_a_hovering_one_turns_past_it():
     assert problem.evaluate(out[None, :], turned[None, :]).feasible[0]
 
 
+def test_out_of_time_a_uav_hemmed_in_at_its_level_flies_on_slower():
+    # three hovering UAVs block the mover's straight step and both its turns at its level,
+    # and its straight step a level lower; the deadline passed, it still goes down its
+    # options to the right turn a level lower, which is free
+    hover = [[12.4, 10.0], [12.0, 8.2], [12.0, 11.8]]
+    problem = StepProblem.build(
+        np.array([[10.0, 10.0], *hover]), np.array([[30.0, 10.0], *hover]),
+        speed_levels=np.array([0.0, 1.0, 2.0]), tau=1.0, d_uav=1.5,
+        bounds=np.array([[0.0, 40.0], [0.0, 40.0]]), obstacle_centers=np.zeros((0, 2)),
+        obstacle_radii=np.zeros(0), obstacle_velocities=np.zeros((0, 2)))
+    passed = Deadline(lambda: 1.0, 0.0)
+    out, turned = give_way(problem, np.array([2, 0, 0, 0]), np.zeros(4),
+                           np.array([20.0, 0.0, 0.0, 0.0]), passed)
+    assert out.tolist() == [1, 0, 0, 0]
+    assert np.array([np.cos(turned[0]), np.sin(turned[0])]) == pytest.approx(
+        [np.sqrt(0.5), -np.sqrt(0.5)])
+    assert problem.evaluate(out[None, :], turned[None, :]).feasible[0]
+
+
 EXPANSION = """
 [workspace]
 bounds = [[0.0, 80.0], [0.0, 80.0]]

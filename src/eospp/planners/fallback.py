@@ -458,12 +458,12 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     the lower priority moves on; a UAV in conflict with one that does not move, with an
     obstacle or with a wall moves on itself. Each round moves at least one UAV on, so it
     ends after at most N (L − 1) len(TURNS) rounds (every UAV hovering, the start's own
-    feasibility). When `deadline` passes first, but not before the first len(TURNS) rounds
-    (each UAV in a conflict has tried its turns at its own level: a UAV whose way a hovering
-    one blocks slips past it instead of hovering beside it; at 1,000 UAVs on a 50 ms budget
-    the set-up alone takes the step, and hovering at the first conflict held the last UAVs
-    for 141 steps), every UAV still in a conflict hovers at once, round by round until none
-    is or all of those hover (at most N rounds). Conflicts a
+    feasibility). When `deadline` passes first, but not before the first (L − 1) len(TURNS)
+    rounds (a UAV alone in its conflicts has tried every option: a UAV whose way a hovering
+    one blocks slips past it, turned or slower, instead of hovering beside it; at 1,000 UAVs
+    on a busy machine the set-up alone took the step, and hovering at the first conflict
+    held the last UAVs for up to 141 steps), every UAV still in a conflict hovers at once,
+    round by round until none is or all of those hover (at most N rounds). Conflicts a
     hovering UAV is already in (a start inside a margin; under `[dynamics]` hover brakes and
     still moves) and the braking check are not modelled: the step problem's evaluation of
     the result has the last word.
@@ -480,11 +480,12 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     rank = np.empty(n, dtype=np.int64)
     rank[np.lexsort((-np.arange(n), np.asarray(priority, dtype=float)))] = np.arange(n)
     levels, headings = own.copy(), base.copy()
+    ladder = int(last.max(initial=0))  # rounds in which a UAV alone tries all its options
     for round_ in range(int(last.sum())):
         move = _in_conflict(problem, levels, headings, elevations, rank) & (option < last)
         if not move.any():
             return levels, headings
-        if deadline.passed() and round_ >= len(turns):
+        if deadline.passed() and round_ >= ladder:
             break
         option[move] += 1
         levels = np.where(option < last, own - option // len(turns), 0)
