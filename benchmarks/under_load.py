@@ -88,9 +88,9 @@ def one_run(name: str, seed: int, fraction: float, competitors: int,
             p.kill()
             p.wait()
     pos = result.positions
-    targets = result.target_points[: pos.shape[1]]
-    index = np.clip(result.assignment, 0, None)
-    arrived = np.linalg.norm(pos - targets[index], axis=-1) <= result.arrival_tolerance
+    index = np.clip(result.assignment, 0, None)  # into every leg's target points
+    arrived = np.linalg.norm(pos - result.target_points[index], axis=-1) \
+        <= result.arrival_tolerance
     wall = (np.array(cpu) if cpu_time else result.plan_time) * 1000.0
     return {"success": str(result.outcome) == "success", "outcome": str(result.outcome),
             "steps": result.steps, "frozen": frozen_stretch(pos, arrived),
