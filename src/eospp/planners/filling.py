@@ -34,6 +34,11 @@ d_uav + δ/2, which close gaps narrower than 2 d_uav + δ.
    cluster contracted on `PATIENCE`) keeps the field: straight, a wall between is a local
    minimum (a zig-zag corridor's swarm hovered under its last wall for 800 steps).
 
+A cluster that can fly straight in (`flies_in`: a block coming in as a block, whose
+synchronised straight lines keep every pair apart, its own and those of the UAVs whose ways
+come near, and keep off the static obstacles) skips the expansion: it contracts from where
+it is, the farthest at top speed, since no UAV then has to pass between two settled ones.
+
 Formations whose gaps are all ≥ `tight_gap(d_uav)` pass unchanged (every target, every step).
 The state is per run (a `FillState`, taken and returned by every step) and is reset when
 the targets change (a new leg of a show, a re-assignment). A cluster whose UAVs all hold
