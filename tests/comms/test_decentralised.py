@@ -161,20 +161,23 @@ def test_eospp_dec_does_not_fly_acceleration_limits() -> None:
 
 
 def test_a_uav_that_cannot_prove_its_step_free_hovers() -> None:
-    """Two UAVs 1.6 m apart at the start, each flying at the other: UAV 1 stands in UAV
-    0's disc (radius s_max τ, kept d_uav clear), so no step of its is provably free and it
-    hovers; UAV 0 has the right of way and keeps clear of where UAV 1 stays if it hovers,
-    so it may move, but never nearer."""
+    """UAV 2 stands 1.6 m from UAV 0 and from UAV 1, on the line between them: every step
+    it can fly ends less than d_uav + s_max τ from one of their start points, so no step is
+    provably free; it hovers and, jammed by lower ids, commits to hold. UAVs 0 and 1 have
+    the right of way and keep clear of where UAV 2 stays, so they may move, but never
+    nearer than d_uav."""
     planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
                                    np.random.default_rng(0), Comms())
-    obs = _observation(0, np.array([[0.0, 0.0], [1.6, 0.0]]))
-    obs = dataclasses.replace(obs, targets=np.array([[20.0, 0.0], [-20.0, 0.0]]))
+    obs = _observation(0, np.array([[0.0, 0.0], [3.2, 0.0], [1.6, 0.0]]))
+    obs = dataclasses.replace(obs, targets=np.array([[3.2, 20.0], [0.0, 20.0], [1.6, 20.0]]))
     plan = planner.plan(obs)
     assert not plan.feasible
-    assert plan.speeds[1] == 0.0 and plan.levels[1] == 0
+    assert plan.speeds[2] == 0.0 and plan.levels[2] == 0
+    assert planner.hold_end[2] > 0.0
     after = obs.positions + LIMITS.tau * plan.velocities
-    assert np.linalg.norm(after[1] - after[0]) >= 1.6 - 1e-9
-    far = dataclasses.replace(obs, positions=np.array([[0.0, 0.0], [5.0, 0.0]]))
+    for k in (0, 1):
+        assert np.linalg.norm(after[2] - after[k]) >= LIMITS.d_uav - 1e-9
+    far = dataclasses.replace(obs, positions=np.array([[0.0, 0.0], [6.0, 0.0], [3.0, 0.0]]))
     assert DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
                                 np.random.default_rng(0), Comms()).plan(far).speeds.min() > 0
 

@@ -48,6 +48,7 @@ from eospp.comms.evade import evade
 from eospp.comms.message import message_dtype
 from eospp.comms.model import Comms
 from eospp.comms.network import Histogram, Network
+from eospp.comms.sidestep import sidestep
 from eospp.comms.swap import HYSTERESIS_STEPS, SwapProtocol
 from eospp.observation import MAX_MAGNITUDE, Observation, Plan
 from eospp.optimizers.budget import Budget
@@ -322,6 +323,11 @@ class DecentralisedPlanner:
         plan = self._agents[uav].plan(own)
         seconds = time.perf_counter() - t0
         if not plan.feasible:
+            posed = self.neighbour_discs(observation, k, now, others)[0]
+            spent = (posed < uav) & (self.until[uav, posed] <= now + 1e-9)
+            step = sidestep(own, len(observation.obstacle_radii), plan, spent)
+            if step is not None:
+                return step, seconds
             jammed = self._jammed_by(observation, k, now, others)
             if (jammed < uav).any():
                 self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
@@ -332,7 +338,6 @@ class DecentralisedPlanner:
             hover = Plan(levels=np.zeros(1, dtype=np.int64), headings=plan.headings[:1],
                          speeds=np.zeros(1), feasible=False, generations=plan.generations,
                          evaluations=plan.evaluations, message=plan.message)
-            posed = self.neighbour_discs(observation, k, now, others)[0]
             plan = evade(own, len(observation.obstacle_radii), hover, posed < uav) or hover
         if settled and plan.speeds[0] == 0.0:  # arrived: it commits to stay
             self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau

@@ -38,25 +38,13 @@ def evade(own: Observation, world_obstacles: int, hover: Plan,
     at least the hover's (or that keep its clearance) and that keep every strict disc's
     clearance, the one of least world violation (m), then nearest its target at the
     step's end."""
-    lim = own.limits
-    levels = np.repeat(np.arange(1, len(lim.speed_levels)), HEADINGS)
-    headings = np.tile(np.linspace(0.0, 2 * np.pi, HEADINGS, endpoint=False),
-                       len(lim.speed_levels) - 1)
-    levels = np.concatenate([[0], levels])
-    headings = np.concatenate([hover.headings[:1], headings])
-    world = StepProblem.build(
-        own.positions, own.targets, speed_levels=np.asarray(lim.speed_levels), tau=lim.tau,
-        d_uav=lim.d_uav, bounds=own.bounds,
-        obstacle_centers=own.obstacle_centers[:world_obstacles],
-        obstacle_radii=own.obstacle_radii[:world_obstacles],
-        obstacle_velocities=own.obstacle_velocities[:world_obstacles],
-        obstacle_clearance=own.obstacle_clearance[:world_obstacles], collision_check="swept")
-    violation = world.evaluate(levels[:, None], headings[:, None]).violation  # (P,) m
+    levels, headings = candidates(own, hover.headings[0])
+    violation = world_violation(own, world_obstacles, levels, headings)  # (P,) m
     if violation[0] <= 0.0:
         return None
+    lim = own.limits
     speeds = np.asarray(lim.speed_levels)[levels]
-    step = lim.tau * speeds[:, None] * np.stack([portable.cos(headings), portable.sin(headings)],
-                                                axis=1)
+    step = displacements(own, levels, headings)
     centers = own.obstacle_centers[world_obstacles:]  # (J, 2) m
     need = own.obstacle_radii[world_obstacles:] + own.obstacle_clearance[world_obstacles:]
     drift = lim.tau * own.obstacle_velocities[world_obstacles:]  # (J, 2) m, the discs' step
@@ -73,3 +61,37 @@ def evade(own: Observation, world_obstacles: int, hover: Plan,
     return dataclasses.replace(hover, levels=levels[best:best + 1],
                                headings=headings[best:best + 1], speeds=speeds[best:best + 1],
                                message="evades: a hover breaks the world's constraints")
+
+
+def candidates(own: Observation, heading: float) -> tuple[np.ndarray, np.ndarray]:
+    """The hover (level 0 at `heading`, rad) first, then every moving speed level at
+    `HEADINGS` headings: levels (P,) int and headings (P,) rad."""
+    lim = own.limits
+    levels = np.repeat(np.arange(1, len(lim.speed_levels)), HEADINGS)
+    headings = np.tile(np.linspace(0.0, 2 * np.pi, HEADINGS, endpoint=False),
+                       len(lim.speed_levels) - 1)
+    return np.concatenate([[0], levels]), np.concatenate([[heading], headings])
+
+
+def world_violation(own: Observation, world_obstacles: int, levels: np.ndarray,
+                    headings: np.ndarray) -> np.ndarray:
+    """(P,) m: how far each one-UAV step (levels (P,) int, headings (P,) rad) breaks the
+    world's constraints (the first `world_obstacles` obstacles of `own`, and its walls),
+    over the swept motion; 0 where it keeps them."""
+    lim = own.limits
+    world = StepProblem.build(
+        own.positions, own.targets, speed_levels=np.asarray(lim.speed_levels), tau=lim.tau,
+        d_uav=lim.d_uav, bounds=own.bounds,
+        obstacle_centers=own.obstacle_centers[:world_obstacles],
+        obstacle_radii=own.obstacle_radii[:world_obstacles],
+        obstacle_velocities=own.obstacle_velocities[:world_obstacles],
+        obstacle_clearance=own.obstacle_clearance[:world_obstacles], collision_check="swept")
+    return world.evaluate(levels[:, None], headings[:, None]).violation
+
+
+def displacements(own: Observation, levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
+    """(P, 2) m: each one-UAV step's displacement over τ by eq. (1)."""
+    lim = own.limits
+    speeds = np.asarray(lim.speed_levels)[levels]
+    return lim.tau * speeds[:, None] * np.stack([portable.cos(headings),
+                                                 portable.sin(headings)], axis=1)
