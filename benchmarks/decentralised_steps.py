@@ -1,0 +1,84 @@
+"""Where a decentralised run's UAV-steps go (docs/decentralised.md, "Where the steps go"):
+every plan of every UAV still flying, classed by what it flew, and each UAV's path against
+its straight way.
+
+    PYTHONPATH=src python benchmarks/decentralised_steps.py --scenario circle-16 \\
+        --comms lossy --seed 0 --generations 10
+
+Classes: `arrived` (within its smallest step of its target), `hold` (a committed hold of
+the tie rule), `sidestep` and `evade` (the comms modules' steps), `hover` (no step proven
+free), `infeasible flown` (infeasible for an obstacle or a wall only), `feasible hover`,
+`slow` (a moving speed level below s_max) and `full`. Prints the run's outcome and steps,
+the counts and shares, and per UAV the path over the straight distance and the last step
+it moved in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+
+import numpy as np
+
+from eospp.comms import decentralised
+from eospp.comms.model import comms_preset
+from eospp.observation import Observation, Plan
+from eospp.optimizers.budget import Budget
+from eospp.scenario import builtin_scenario
+from eospp.world.loop import run
+
+
+def _kind(planner: decentralised.DecentralisedPlanner, observation: Observation, k: int,
+          now: float, plan: Plan, held: bool) -> str:
+    if decentralised._settled(observation, k):
+        return "arrived"
+    if held:
+        return "hold"
+    for word, kind in (("sidesteps", "sidestep"), ("evades", "evade")):
+        if plan.message.startswith(word):
+            return kind
+    if not plan.feasible:
+        return "hover" if plan.speeds[0] == 0.0 else "infeasible flown"
+    if plan.speeds[0] == 0.0:
+        return "feasible hover"
+    return "slow" if plan.speeds[0] < observation.limits.s_max else "full"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="circle-16")
+    parser.add_argument("--comms", default="lossy")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--generations", type=int, default=10)
+    a = parser.parse_args()
+    counts: collections.Counter[str] = collections.Counter()
+    plan_one = decentralised.DecentralisedPlanner.plan_one
+
+    def counted(self: decentralised.DecentralisedPlanner, observation: Observation, k: int,
+                now: float, others: np.ndarray | None = None) -> tuple[Plan, float]:
+        held = now < self.hold_end[int(observation.ids()[k])] - 1e-9
+        plan, seconds = plan_one(self, observation, k, now, others)
+        counts[_kind(self, observation, k, now, plan, held)] += 1
+        return plan, seconds
+
+    decentralised.DecentralisedPlanner.plan_one = counted  # type: ignore[method-assign]
+    scenario = dataclasses.replace(builtin_scenario(a.scenario), comms=comms_preset(a.comms))
+    result = run(scenario, "eospp-dec", seed=a.seed, budget=Budget(generations=a.generations))
+    total = sum(counts.values())
+    print(f"{a.scenario} {a.comms} seed {a.seed}: {result.outcome}, {result.steps} steps, "
+          f"{total} UAV-steps")
+    for kind, n in counts.most_common():
+        print(f"  {kind:17s} {n:5d}  {100.0 * n / total:4.1f} %")
+    p = result.positions
+    path = np.linalg.norm(np.diff(p, axis=0), axis=2).sum(axis=0)
+    straight = np.linalg.norm(p[-1] - p[0], axis=1)
+    moved = np.linalg.norm(np.diff(p, axis=0), axis=2) > 1e-9
+    last = [int(np.flatnonzero(moved[:, i]).max()) + 1 if moved[:, i].any() else 0
+            for i in range(p.shape[1])]
+    print("  path / straight ", " ".join(f"{x:.2f}" for x in path / np.maximum(straight, 1e-9)))
+    print("  last moved      ", " ".join(str(x) for x in last))
+
+
+if __name__ == "__main__":
+    main()
