@@ -3,9 +3,12 @@ centralised default (planner eospp, from the first sweep) against eospp-dec on e
 network, scenario by scenario.
 
     PYTHONPATH=src python benchmarks/decentralised_goals.py dec-lossy dec-wifi dec-ideal
+    PYTHONPATH=src python benchmarks/decentralised_goals.py --central central dec-lossy
 
 Each argument is a sweep directory whose runs.csv holds eospp-dec runs (and, in the first,
-the eospp runs); its network is the `--comms` of the sweep's command (manifest.json).
+or in the `--central` sweep, the eospp runs); its network is the `--comms` of the sweep's
+command (manifest.json). The centralised column counts the seeds some decentralised sweep
+flew.
 Steps: the mean makespan over the successful runs; × centralised: the decentralised steps
 over the centralised ones, summed over the seeds where both succeeded. Violations: steps
 with separation < d_uav or clearance < d_obs, summed over runs / runs with any.
@@ -34,9 +37,14 @@ def _network(sweep: Path) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweeps", nargs="+", type=Path)
+    parser.add_argument("--central", type=Path, default=None,
+                        help="the sweep holding the eospp runs (default: the first sweep)")
     a = parser.parse_args()
     central: dict[tuple[str, str], dict[str, str]] = {
-        (r["scenario"], r["seed"]): r for r in _rows(a.sweeps[0]) if r["planner"] == "eospp"}
+        (r["scenario"], r["seed"]): r for r in _rows(a.central or a.sweeps[0])
+        if r["planner"] == "eospp"}
+    flown = {(r["scenario"], r["seed"]) for sweep in a.sweeps for r in _rows(sweep)
+             if r["planner"] == "eospp-dec"}
     scenarios = list(dict.fromkeys(s for s, _ in central))
     head = "| scenario | centralised: success, steps |"
     rule = "|---|---|"
@@ -48,7 +56,7 @@ def main() -> None:
     print(head)
     print(rule)
     for name in scenarios:
-        mine = [r for (s, _), r in central.items() if s == name]
+        mine = [r for key, r in central.items() if key[0] == name and key in flown]
         ok = [r for r in mine if r["success"] == "true"]
         steps = sum(float(r["steps"]) for r in ok) / max(len(ok), 1)
         line = f"| {name} | {len(ok)}/{len(mine)}, {steps:.1f} |"
