@@ -14,8 +14,10 @@ planner's horizon sees the neighbour predicted along v.
 
 Safety (eq. 1, no wind): if i's step keeps clear of j's disc c_j(t), R_j, then for every
 t of the step |p_i(t) − c_j(t)| ≥ R_j + d_uav ≥ |p_j(t) − c_j(t)| + d_uav, so
-|p_i(t) − p_j(t)| ≥ d_uav, whatever j does. A UAV whose step is infeasible hovers
-(nobody moves into a space it cannot prove free). The priority rule: a UAV keeps clear
+|p_i(t) − p_j(t)| ≥ d_uav, whatever j does. A UAV whose step is infeasible sidesteps when
+the neighbours' true reach leaves it room (`eospp.comms.sidestep`: the disc is wider at
+the step's start than the places a neighbour can be then), else hovers (nobody moves
+into a space it cannot prove free). The priority rule: a UAV keeps clear
 of a lower-id neighbour's reachable set, and of a higher-id one's place if it hovers
 (`staying`), since that one either keeps clear of it or hovers there; when neither can,
 both stay where they are, as far apart as they were. Two such UAVs would wait for each
@@ -300,8 +302,10 @@ class DecentralisedPlanner:
         """Observed UAV k's own plan for the step and its plan time, s.
 
         A UAV holding (`hold_end`) hovers without planning. One whose step is infeasible
-        hovers (no move into a space it cannot prove free) unless the step keeps clear of
-        every neighbour's disc (infeasible for an obstacle or a wall only); when a UAV of
+        first sidesteps (`sidestep`: a step that keeps every constraint, with the
+        neighbours' true reach) when it finds one; else it hovers (no move into a space it
+        cannot prove free) unless the step keeps clear of every neighbour's disc
+        (infeasible for an obstacle or a wall only); when a UAV of
         lower id is among those whose discs it stands in, it also commits to hold for
         `HOLD_STEPS` steps, so the lower one, once it hears that, keeps clear of a point
         instead of a disc and gets out of the jam (the tie rule: the lower id has the right
