@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 import tempfile
 from pathlib import Path
 
@@ -31,8 +32,11 @@ import numpy as np
 import eospp
 from eospp.cli.run import show_limits
 from eospp.results.export import export_run, read_csv_dir, show_safety
-from eospp.scenario import Formation, Takeoff, builtin_scenario
+from eospp.scenario import builtin_scenario
 from eospp.scenario.model import show_dynamics
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "problem"))
+from test_dynamics3d import twenty_drone_show  # the test's show, one copy
 
 
 def with_limit(sc, max_acceleration: float):
@@ -41,23 +45,6 @@ def with_limit(sc, max_acceleration: float):
     show = dataclasses.replace(sc.show, max_acceleration=max_acceleration)
     return dataclasses.replace(sc, show=show, limits=dataclasses.replace(
         sc.limits, dynamics=show_dynamics(show, sc.limits)))
-
-
-def small_show(max_acceleration: float):
-    """show-1000-3d with 20 drones (as tests/test_shows.py), its [show] max_acceleration
-    set and the acceleration limit it implies (`show_dynamics`)."""
-    full = builtin_scenario("show-1000-3d")
-    sphere, block, carpet = full.waypoints
-    show = dataclasses.replace(full.show, max_acceleration=max_acceleration, takeoff=Takeoff(
-        rows=4, cols=5, spacing=7.0, center=(150.0, 150.0), altitude=3.0))
-    return dataclasses.replace(
-        full, show=show, start=Formation(kind="grid"),
-        waypoints=(sphere,
-                   dataclasses.replace(block, formation=dataclasses.replace(
-                       block.formation, rows=2, cols=2, layers=5)),
-                   dataclasses.replace(carpet, formation=dataclasses.replace(
-                       carpet.formation, rows=4, cols=5))),
-        limits=dataclasses.replace(full.limits, dynamics=show_dynamics(show, full.limits)))
 
 
 def read_back(result, sc) -> tuple[float, float]:
@@ -83,7 +70,7 @@ def main() -> None:
     parser.add_argument("--show", default="small", choices=("small", "show-takeoff-landing"))
     args = parser.parse_args()
     for accel in (2.0, 4.0):
-        sc = small_show(accel) if args.show == "small" else with_limit(
+        sc = twenty_drone_show(accel) if args.show == "small" else with_limit(
             builtin_scenario(args.show), accel)
         dyn = sc.limits.dynamics
         print(f"[show] max_acceleration = {accel:g} m/s²: planner's limit "

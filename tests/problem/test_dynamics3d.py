@@ -109,9 +109,9 @@ def test_a_3d_show_at_2_m_s2_flies_within_every_show_limit_and_exports_within_it
     assert acc.max() <= 2.0
 
 
-def _twenty_drone_show(max_acceleration: float):
+def twenty_drone_show(max_acceleration: float):
     """show-1000-3d at 20 drones (a 4 x 5 home grid, the sphere, a 2 x 2 x 5 block, a
-    4 x 5 carpet, the landing on the homes; as benchmarks/dynamics3d_show.py), its [show]
+    4 x 5 carpet, the landing on the homes; benchmarks/dynamics3d_show.py flies it too), its [show]
     max_acceleration set with the limit it implies."""
     import dataclasses
 
@@ -138,7 +138,7 @@ def test_a_calm_3d_show_under_a_limit_that_barely_binds_flies_nearly_as_fast_as_
     1.9 m/s) both presets solve a calm 3D step by the coevolution, judged by the braking
     check: 178 and 181 steps against 174 and 177 without a limit (the joint ES took 193
     and 224), with no show limit broken."""
-    limited, free = _twenty_drone_show(2.0), _twenty_drone_show(4.0)
+    limited, free = twenty_drone_show(2.0), twenty_drone_show(4.0)
     assert limited.limits.dynamics is not None and free.limits.dynamics is None
     slow, fast = (eospp.run(sc, planner, seed=0, budget=eospp.Budget(generations=2))
                   for sc in (limited, free))
