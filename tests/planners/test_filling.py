@@ -3,6 +3,8 @@ budgets, so every run here is deterministic for its seed."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
@@ -257,6 +259,11 @@ def test_a_block_whose_straight_lines_keep_apart_flies_in_without_expanding():
     assert not flies_in(problem(real), np.arange(9))  # turned half round: the lines cross
     # a disc on the way of the middle column: its clearance is across the lines
     assert not flies_in(problem(real, positions=start, obstacles=[[20.0, 18.0]]), np.arange(9))
+    # a disc crossing the way as the block passes (held at its velocity, it is at the
+    # middle column's line when the block is): the schedule would jam behind it
+    crossing = problem(real, positions=start, obstacles=[[10.0, 18.0]])
+    crossing = dataclasses.replace(crossing, obstacle_velocities=np.array([[2.0, 0.0]]))
+    assert not flies_in(crossing, np.arange(9))
     # a column strung out: its ways are not about as long as each other
     column = real.copy()
     column[:, 1] -= 20.0 + 3.0 * np.arange(9)

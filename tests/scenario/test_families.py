@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from eospp.scenario import load_scenario
-from eospp.scenario.families import FAMILIES, generate, to_toml
+from eospp.scenario.families import CROWD_JITTER, FAMILIES, generate, to_toml
 from eospp.scenario.reader import parse_scenario
 
 
@@ -39,6 +39,19 @@ def test_the_3d_families_are_3d_and_the_counterflow_is_fixed() -> None:
     first = {name: next(generate(name, 1))[1] for name in FAMILIES}
     assert first["wall-over"].dimensions == 3 and first["antipodal-sphere"].dimensions == 3
     assert first["counterflow"].assignment == "fixed" and first["mixed-gap"].classes
+
+
+def test_the_crowd_crosses_the_swarms_way_as_it_passes() -> None:
+    # Each disc is at the swarm's column (x = 30) within CROWD_JITTER s of the time the
+    # swarm, straight at top speed from y = 8, reaches the disc's line. (Started 20 m off
+    # the sides, untimed, the discs never came within 9 m of the swarm.)
+    for _, scenario in generate("crowd", 10, 0):
+        for disc in scenario.obstacles:
+            c, v = disc.center, disc.velocity
+            assert v[1] == 0.0 and abs(v[0]) >= 0.5
+            passes = (c[1] - 8.0) / 2.0  # s, the swarm at the disc's line
+            at_column = (30.0 - c[0]) / v[0]  # s, the disc at the swarm's column
+            assert abs(at_column - passes) <= CROWD_JITTER + 1e-2  # the centre is rounded
 
 
 def test_bad_arguments_are_value_errors() -> None:

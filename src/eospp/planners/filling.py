@@ -64,7 +64,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from eospp.geometry.distance import min_distance_to_cylinder
+from eospp.geometry.distance import min_distance_over_step, min_distance_to_cylinder
 from eospp.optimizers.budget import Deadline
 from eospp.problem.step import StepProblem
 from eospp.problem.straight import synchronised_separations
@@ -198,19 +198,21 @@ class Filling:
 
 
 def flies_in(problem: StepProblem, members: np.ndarray) -> bool:
-    """Whether the cluster `members` can fly straight in from where it is: every pair among its
-    UAVs and the other UAVs whose way may come near theirs (bounding boxes) keeps
-    d_uav + δ/2 apart over the synchronised straight lines from their positions
-    to their real targets, every line keeps off the static obstacles' clearance
-    (`in_sight`), and the ways are about as long as each other (`FLY_IN_SPREAD`: a block
-    coming in as a block). Then the cluster contracts from its positions, all in the same
-    proportion, the farthest at top speed (rate 1): the relative position of every pair
-    moves on one straight segment, so no UAV has to pass between two settled neighbours
-    and nothing needs expanding (a 3 x 3 block flown to its 2.5 m grid took 131 steps
-    expanded, against a makespan bound of 110). Clusters of more than FLY_IN_UP_TO UAVs
-    (the check costs a k-d tree per metre of the longest way, every step), mixed swarms
-    (one rate cannot suit every UAV's speed), climbs steeper than the vertical speed
-    limit and 3D buildings (`in_sight` sees spheres only) keep the expansion."""
+    """Whether the cluster `members` can fly straight in from where it is.
+
+    Over the synchronised straight lines from their positions to their real targets: every
+    pair among its UAVs and the other UAVs whose way may come near theirs (bounding boxes)
+    keeps d_uav + δ/2 apart, every line keeps off the static obstacles' clearance
+    (`in_sight`) and off every moving obstacle's (each held at its velocity), and the ways
+    are about as long as each other (`FLY_IN_SPREAD`: a block coming in as a block). Then
+    the cluster contracts from its positions, all in the same proportion, the farthest at
+    top speed (rate 1): the relative position of every pair moves on one straight segment,
+    so no UAV has to pass between two settled neighbours and nothing needs expanding (a
+    3 x 3 block flown to its 2.5 m grid took 131 steps expanded, against a makespan bound
+    of 110). Clusters of more than FLY_IN_UP_TO UAVs (the check costs a k-d tree per metre
+    of the longest way, every step), mixed swarms (one rate cannot suit every UAV's speed),
+    climbs steeper than the vertical speed limit and 3D buildings (`in_sight` sees spheres
+    only) keep the expansion."""
     if (len(members) > FLY_IN_UP_TO or problem.speed_table is not None
             or problem.uav_radii is not None
             or (problem.cylinder_centers is not None and len(problem.cylinder_centers))):
@@ -239,6 +241,17 @@ def flies_in(problem: StepProblem, members: np.ndarray) -> bool:
     if np.any(synchronised_separations(problem.positions[near], problem.targets[near], keep)
               < keep):
         return False
+    # Each moving obstacle, held at its velocity, must keep off the lines flown on the
+    # common schedule (the farthest at top speed): the crowd family's discs, timed to
+    # cross the block's way, jammed the schedule (crowd-0 252 steps, 168 expanded).
+    moving = np.any(problem.obstacle_velocities != 0.0, axis=1)
+    if moving.any():
+        duration = longest / float(problem.speed_levels.max())  # s
+        rel = start[:, None, :] - problem.obstacle_centers[moving][None, :, :]
+        shift = move[:, None, :] - duration * problem.obstacle_velocities[moving][None, :, :]
+        need = (problem.obstacle_radii + problem.obstacle_clearance)[moving] + 0.5 * problem.delta
+        if np.any(min_distance_over_step(rel, shift) < need[None, :]):
+            return False
     return bool(in_sight(problem, members, end).all())
 
 

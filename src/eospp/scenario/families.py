@@ -33,7 +33,9 @@ SPACING = 2.5  # m, the spacing of generated formations (d_uav = 1.5 m)
 WALL_RADIUS = 1.0  # m, the discs a wall is made of, touching
 MAX_DRAWS = 50  # draws of one instance before the family is reported as broken
 MAX_COUNT = 10_000  # instances one call makes (as a sweep's --runs)
-LIMITS = {"tau": 0.2, "speed_levels": [0.0, 0.75, 1.5, 2.0], "d_uav": 1.5, "d_obs": 1.0}
+CROWD_JITTER = 3.0  # s, how far a crowd disc's crossing may miss the swarm's passage
+TOP_SPEED = 2.0  # m/s
+LIMITS = {"tau": 0.2, "speed_levels": [0.0, 0.75, 1.5, TOP_SPEED], "d_uav": 1.5, "d_obs": 1.0}
 
 Data = dict[str, Any]
 
@@ -239,18 +241,24 @@ def _funnel(rng: np.random.Generator, k: int) -> Data:
 
 
 def _crowd(rng: np.random.Generator, k: int) -> Data:
+    """Moving discs that cross the swarm's way as it passes: disc i crosses at height y_i
+    and is timed to reach the swarm's column (x = 30) within CROWD_JITTER s of when the
+    swarm, flying straight at top speed, reaches y_i. (Started 20 m off the workspace's
+    sides with no timing, the discs never came within 9 m of the swarm: a free
+    translation.)"""
     n = int(rng.integers(4, 9))
-    d = _base(f"crowd-{k}", f"{n} moving discs cross the swarm's way from the sides.",
-              _grid(3, 3, (30.0, 8.0)), _grid(3, 3, (30.0, 52.0)), 900)
+    d = _base(f"crowd-{k}", f"{n} moving discs cross the swarm's way from the sides, as it "
+              "passes.", _grid(3, 3, (30.0, 8.0)), _grid(3, 3, (30.0, 52.0)), 900)
     obstacles = []
     for i in range(n):
-        from_left = i % 2 == 0
-        speed = float(rng.uniform(0.3, 1.0))
-        obstacles.append({"center": [round(float(rng.uniform(-20, 0)) if from_left
-                                           else float(rng.uniform(60, 80)), 3),
-                                     round(float(rng.uniform(18, 42)), 3)],
+        side = -1.0 if i % 2 == 0 else 1.0  # -1: from the left, moving right
+        speed = float(rng.uniform(0.5, 1.5))
+        y = float(rng.uniform(18, 42))
+        meet = (y - 8.0) / TOP_SPEED + float(rng.uniform(-CROWD_JITTER, CROWD_JITTER))  # s
+        obstacles.append({"center": [round(30.0 + side * speed * max(meet, 0.0), 3),
+                                     round(y, 3)],
                           "radius": round(float(rng.uniform(1.0, 2.0)), 3),
-                          "velocity": [round(speed if from_left else -speed, 3), 0.0]})
+                          "velocity": [round(-side * speed, 3), 0.0]})
     d["obstacles"] = obstacles
     return d
 
