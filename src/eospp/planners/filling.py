@@ -219,8 +219,9 @@ def flies_in(problem: StepProblem, members: np.ndarray) -> bool:
         return False
     start, end = problem.positions[members], problem.targets[members]
     move = end - start
-    longest = float(np.linalg.norm(move, axis=1).max())
-    if longest <= ARRIVED or float(np.linalg.norm(move, axis=1).min()) < FLY_IN_SPREAD * longest:
+    ways = np.linalg.norm(move, axis=1)
+    longest = float(ways.max())
+    if longest <= ARRIVED or float(ways.min()) < FLY_IN_SPREAD * longest:
         return False
     if problem.max_vertical_speed is not None and problem.dimension == 3:
         climb = float(np.abs(move[:, 2]).max()) / longest  # vertical share of the top speed
@@ -229,7 +230,7 @@ def flies_in(problem: StepProblem, members: np.ndarray) -> bool:
     keep = problem.d_uav + 0.5 * problem.delta
     # The UAVs of other clusters or none whose way may come near the cluster's are checked
     # on their own straight lines with it: two blocks swapping ends head-on through
-    # corridor each flew in as if alone, and jammed (399 steps against 218 expanded).
+    # `corridor` each flew in as if alone, and jammed (399 steps against 218 expanded).
     low = np.minimum(start, end).min(axis=0) - keep
     high = np.maximum(start, end).max(axis=0) + keep
     others = np.ones(len(problem.positions), dtype=bool)
