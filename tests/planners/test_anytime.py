@@ -113,6 +113,30 @@ def test_out_of_time_a_uav_hemmed_in_at_its_level_flies_on_slower():
     assert problem.evaluate(out[None, :], turned[None, :]).feasible[0]
 
 
+def test_out_of_time_a_uav_whose_step_stood_until_the_other_hovered_still_turns_past_it():
+    # A (less to go, boxed in by a disc) gives way down to hover in the rounds it has; only
+    # then does B's straight step, which A did not hinder while it moved, pass too close to
+    # A hovering. The deadline passed, B still tries its options against A hovering and
+    # turns left past it, instead of hovering beside it step after step (3d-scale-1000 on a
+    # starved budget: two UAVs 4.8 m from their targets held for 373 steps)
+    problem = StepProblem.build(
+        np.array([[0.0, 0.0], [1.2, 1.5]]), np.array([[0.0, 30.0], [10.0, 1.5]]),
+        speed_levels=np.array([0.0, 1.0, 2.0]), tau=1.0, d_uav=1.5,
+        bounds=np.array([[-20.0, 40.0], [-20.0, 40.0]]), obstacle_centers=np.array([[3.2, 1.5]]),
+        obstacle_radii=np.array([1.0]), obstacle_velocities=np.zeros((1, 2)),
+        obstacle_clearance=np.array([0.5]))
+    towards = heading_of(problem.targets - problem.positions)
+    levels = np.array([2, 2])
+    priority = np.array([30.0, 8.8])  # B (UAV 0) goes first
+    untimed = give_way(problem, levels, towards, priority)
+    passed = Deadline(lambda: 1.0, 0.0)
+    out, turned = give_way(problem, levels, towards, priority, passed)
+    assert out.tolist() == [2, 0] and out.tolist() == untimed[0].tolist()
+    assert np.array([np.cos(turned[0]), np.sin(turned[0])]) == pytest.approx(
+        [-np.sqrt(0.5), np.sqrt(0.5)])  # 45 degrees to the left, away from A
+    assert problem.evaluate(out[None, :], turned[None, :]).feasible[0]
+
+
 EXPANSION = """
 [workspace]
 bounds = [[0.0, 80.0], [0.0, 80.0]]

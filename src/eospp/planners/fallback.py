@@ -478,13 +478,47 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
         option[move] += 1
         levels = np.where(option < last, own - option // len(turns), 0)
         headings = wrap_heading(base + turns[option % len(turns)])
-    # Out of time: every UAV still in a conflict hovers at once, until none is or every one
-    # in a conflict hovers already (each round stops at least one more, so at most N rounds;
-    # a few in practice). A hovering UAV can stay in one: under [dynamics] hover brakes and
-    # still moves, and a start may be inside a margin; the step problem judges those.
+    # Out of time: every UAV still in a conflict takes at once the first of its options
+    # in none with the others' controls as they now stand (`_first_free`), else hovers;
+    # then every UAV still in one hovers at once, until none is or every one in a conflict
+    # hovers already (each round stops at least one more, so at most N rounds; a few in
+    # practice). A hovering UAV can stay in one: under [dynamics] hover brakes and still
+    # moves, and a start may be inside a margin; the step problem judges those.
+    left = _in_conflict(problem, levels, headings, elevations, rank) & (levels > 0)
+    if left.any():
+        levels, headings = _first_free(problem, own, base, levels, headings, left, rank,
+                                       elevations)
     while (move := _in_conflict(problem, levels, headings, elevations, rank)
            & (levels > 0)).any():
         levels = np.where(move, 0, levels)
+    return levels, headings
+
+
+def _first_free(problem: StepProblem, own: np.ndarray, base: np.ndarray, levels: np.ndarray,
+                headings: np.ndarray, left: np.ndarray, rank: np.ndarray,
+                elevations: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """`give_way` out of time: the UAVs `left` (N,) bool, still in a conflict, each at the
+    first of its options (`give_way`'s order, from its own step) in no conflict with the
+    others' controls as they stand, else hovering: (N,) levels and headings. Option by
+    option, one `_in_conflict` for all of them at once ((L − 1) len(TURNS) evaluations,
+    bounded by the speed table, not by N), those left ranked below every other UAV so that
+    a UAV whose step stands is never the one to give way to them. Two UAVs of one chain
+    need it: the one of less priority gave way down to hover in the rounds the deadline
+    left, and only then is the other's step, which it did not hinder while moving, in a
+    conflict with it hovering (3d-scale-1000: two such UAVs 4.8 m from their targets
+    hovered side by side for 373 steps, each step the same)."""
+    n, turns = len(own), np.asarray(TURNS)
+    low = np.where(left, rank - n, rank)
+    levels, headings = levels.copy(), headings.copy()
+    for option in range(int(own[left].max()) * len(turns)):
+        spent = left & (option >= own * len(turns))  # every option tried: it hovers
+        levels[spent], left = 0, left & ~spent
+        if not left.any():
+            break
+        levels[left] = own[left] - option // len(turns)
+        headings[left] = wrap_heading(base[left] + turns[option % len(turns)])
+        left &= _in_conflict(problem, levels, headings, elevations, low)
+    levels[left] = 0
     return levels, headings
 
 
