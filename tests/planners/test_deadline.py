@@ -8,6 +8,7 @@ import dataclasses
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pytest
 
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget, Deadline
@@ -226,3 +227,84 @@ def test_a_stale_field_steers_each_uav_at_its_own_target_or_not_at_all(fake_cloc
     want_cost, want_heading = truth.cost_and_direction(problem.positions)
     np.testing.assert_allclose(cost, want_cost, rtol=1e-9)
     np.testing.assert_allclose(heading, want_heading, atol=1e-9)
+
+
+SOLVE_COST = 1e-3  # s of the fake clock each target's shortest paths take (the model: 0)
+
+
+@pytest.fixture
+def slow_solves(monkeypatch):
+    """A fake clock on which every target's shortest-path solve takes SOLVE_COST s: a
+    machine far slower than the planner's model says (it predicts no cost)."""
+    from conftest import FakeClock
+
+    clock = FakeClock(TICK)
+    solve = GuidanceField.solve
+
+    def timed(field: GuidanceField, index) -> None:
+        todo = np.intersect1d(np.asarray(index).reshape(-1), field.unsolved())
+        solve(field, index)
+        clock.now += SOLVE_COST * todo.size
+
+    monkeypatch.setattr(GuidanceField, "solve", timed)
+    return clock
+
+
+def _spread(n: int) -> StepProblem:
+    """n UAVs on a square grid (3 m) below their targets (4 m grid), a row of discs between."""
+    side = int(np.ceil(np.sqrt(n)))
+    grid = np.array([[c, r] for r in range(side) for c in range(side)], dtype=float)[:n]
+    width = 4.0 * side + 20.0
+    return StepProblem.build(
+        10.0 + 3.0 * grid, 10.0 + 4.0 * grid + np.array([0.0, 3.0 * side + 10.0]),
+        speed_levels=np.array([0.0, 1.0, 2.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, width], [0.0, width + 3.0 * side + 10.0]]),
+        obstacle_centers=np.column_stack([np.linspace(10.0, width - 10.0, 5),
+                                          np.full(5, 3.0 * side + 15.0)]),
+        obstacle_radii=np.full(5, 1.0), obstacle_velocities=np.zeros((5, 2)))
+
+
+@pytest.mark.parametrize("n", [1_000, 10_000])
+def test_shortest_paths_slower_than_predicted_are_cut_part_way_and_resumed(n: int, slow_solves):
+    # the model predicts the new field's shortest paths cost nothing, each takes 1 ms: they
+    # are cut where the step's deadline falls, and go on over the next steps, the last
+    # field (here straight lines) steering meanwhile; no step ends past its deadline
+    planner, _ = planner_and_world()
+    schedule = planner.stages.schedule
+    schedule.floor_es = 0.01  # s the rest of the step needs
+    problem = _spread(n)
+    clock, budget, steps = slow_solves, 0.05, 0
+    while True:
+        step = deadline(clock, budget)
+        field = planner.stages.field(problem, step)
+        assert clock.now <= step.end - schedule.floor_es  # the rest of the step still fits
+        pending = planner.stages.guide_state.pending
+        steps += 1
+        if field is not None:
+            break
+        assert pending is not None and 0 < pending.n_solved < n  # cut part-way
+        assert steps < 2 * n * SOLVE_COST / (budget - schedule.floor_es)
+    assert steps > 1 and not field.unsolved().size and planner.stages.guide_state.field is field
+
+
+def test_a_step_whose_assignment_field_solves_slower_than_predicted_ends_by_its_deadline(
+        slow_solves):
+    # scale-1000-obstacles: the assign stage's field (1,000 targets round 50 pillars) was
+    # solved at once whenever the model said it fitted; 1 ms a target on this clock, a
+    # step of 0.2 s would end a second late. Cut part-way, the step ends in time, flies
+    # the cheap layer's plan, and the next steps go on with the rest
+    planner, world = planner_and_world("scale-1000-obstacles")
+    clock = slow_solves
+    solved = []
+    for _ in range(2):
+        observation = world.observe()
+        step = deadline(clock, 0.2)
+        plan = planner._plan(observation, step)
+        assert clock.now <= step.end
+        field = planner.stages.assign_state.field
+        assert field is not None and 0 < field.n_solved < len(observation.targets)
+        solved.append(field.n_solved)
+        checked(planner, observation, plan)
+        assert (plan.levels > 0).any()
+        world.step(plan)
+    assert solved[1] > solved[0]

@@ -5,10 +5,13 @@ A guided step's set-up has pieces that can wait: the assignment's field, its tar
 shortest paths, the re-solve of a new target set, the planning field's rebuild with its
 targets' shortest paths. A stage asks the schedule whether a piece predicted to take some
 seconds still leaves the rest of the step (`fits`), and reports what it took (`took`, or
-the timed `build_field` and `solve`); a piece that does not fit is deferred (`defer`) and
-tried on the next step, its prediction shrunk by DEFER_DECAY a step, never below the
+the timed `build_field` and `solve_within`); a piece that does not fit is deferred (`defer`)
+and tried on the next step, its prediction shrunk by DEFER_DECAY a step, never below the
 warm-up model's (so a measurement a preemption inflated does not keep it out for good, and
-a piece the model says no step holds is never run).
+a piece the model says no step holds is never run). The targets' shortest paths, the piece
+that grows with N (one Dijkstra a target), are not only predicted to fit but cut part-way:
+`solve_within` runs them in slices with the clock read between, and what the deadline
+leaves goes on at a later step while the last field (or straight lines) steers.
 
 **The rest of the step** (the floors) is what the last step measured
 (`measure_floors`): after the assignment, building the step's problem, the fallback's
@@ -38,6 +41,7 @@ from eospp.problem.guidance import GuidanceField
 SETUP_FLOOR = 0.5  # of a time budget: what set-up leaves the rest of a step before the first
 # step has measured it
 PAIRS_UAVS = 9  # UAVs of the swaps and the re-solve timed at warm-up
+SOLVE_SLICE = 0.002  # s of shortest-path solves between two readings of the clock
 DEFER_DECAY = 0.9  # a deferred piece's prediction shrinks by this a step (a measurement that
 # a preemption inflated on a wall clock must not keep a piece out for good)
 
@@ -96,10 +100,6 @@ class SetupSchedule:
         """Predicted s for a field's own graph on these discs (M, 2) m."""
         return self.unit["build"] * len(centers) ** 2
 
-    def solve_seconds(self, field: GuidanceField) -> float:
-        """Predicted s to solve the field's unsolved targets."""
-        return self.unit["solve"] * max(field.n_discs, 1) ** 2 * field.unsolved().size
-
     # -- reporting --------------------------------------------------------------------
 
     def took(self, piece: str, seconds: float) -> None:
@@ -140,25 +140,38 @@ class SetupSchedule:
             self.unit["build"] = (deadline.clock() - started) / len(centers) ** 2
         return f
 
-    def solve(self, field: GuidanceField, deadline: Deadline, todo: np.ndarray) -> None:
-        """Solve targets `todo` (K,) int of the field now, timed: re-measures the model's
-        seconds per target and disc²."""
-        if not todo.size:
-            return
-        started = deadline.clock()
-        field.solve(todo)
-        self.unit["solve"] = (deadline.clock() - started) / (todo.size
-                                                             * max(field.n_discs, 1) ** 2)
-
     def solve_within(self, field: GuidanceField, deadline: Deadline, floor: float | None
                      ) -> bool:
         """Solve as many of the field's unsolved targets as fit before `floor` (s left, as
-        in `fits`); True when none is left."""
+        in `fits`) by the model's prediction, in slices of SOLVE_SLICE s with the clock read
+        after each; a slice starts only while it also fits by what this call's slices took
+        (the first slice of a cost the model does not know is one target). A solve slower
+        than predicted (a slower or busier machine) so stops part-way, by the deadline but
+        for one slice whatever N, and goes on at the next call. Re-measures the model's
+        seconds per target and disc². True when none is left."""
         todo = field.unsolved()
-        per = self.unit["solve"] * max(field.n_discs, 1) ** 2
-        if deadline.end < math.inf and per > 0.0:
-            todo = todo[: max(int((deadline.remaining() - self.rest(floor)) // per), 0)]
-        self.solve(field, deadline, todo)
+        if not todo.size:
+            return True
+        discs = max(field.n_discs, 1) ** 2
+        timed = deadline.end < math.inf
+        predicted = self.unit["solve"] * discs  # s per target
+        within = self.within(deadline, floor)
+        if timed and predicted > 0.0:
+            todo = todo[: max(int(within.remaining() // predicted), 0)]
+        started, done, size = deadline.clock(), 0, todo.size
+        while done < todo.size:
+            if timed:
+                took = (deadline.clock() - started) / done if done else 0.0  # s per target
+                per = max(predicted, took)
+                size = max(1, int(SOLVE_SLICE // per)) if per > 0.0 else 1
+                if done and took > 0.0:
+                    size = min(size, int(within.remaining() // took))
+                if size < 1 or within.passed():
+                    break
+            field.solve(todo[done:done + size])
+            done = min(done + size, todo.size)
+        if done:
+            self.unit["solve"] = (deadline.clock() - started) / (done * discs)
         return field.unsolved().size == 0
 
     def measure_floors(self, deadline: Deadline, result: OptimizeResult | None,

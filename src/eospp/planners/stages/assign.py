@@ -118,13 +118,11 @@ class Assign:
                 state, targets=targets, kept=np.zeros(len(targets), dtype=bool),
                 resolve=(field is not None or climb is not None) and n <= DENSE_UP_TO)
         assert state.kept is not None
-        if field is not None and deadline.end < math.inf and field.unsolved().size:
-            # the targets' shortest paths first (the re-solve and the swaps query them),
-            # spread over the steps until the rest fits
-            if not schedule.fits(deadline, schedule.solve_seconds(field), floor):
-                schedule.solve_within(field, deadline, floor)
-                return None, state
-            schedule.solve(field, deadline, field.unsolved())
+        # the targets' shortest paths first (the re-solve and the swaps query them), spread
+        # over the steps until all are solved, cut between slices
+        if (field is not None and deadline.end < math.inf
+                and not schedule.solve_within(field, deadline, floor)):
+            return None, state
         swaps = schedule.predicted("swaps", n)
         base = current
         kept_before = state.kept

@@ -147,11 +147,10 @@ class Guidance:
                                            problem.bounds, inflation, like)
             except ValueError:
                 return None, GuideState()
-        if deadline.end < math.inf:  # its targets' shortest paths now, or over the next steps
-            if schedule.fits(deadline, schedule.solve_seconds(new), schedule.floor_es):
-                schedule.solve(new, deadline, new.unsolved())
-            elif not schedule.solve_within(new, deadline, schedule.floor_es):
-                return stale, dataclasses.replace(state, pending=new)
+        # its targets' shortest paths now, or over the next steps (cut between slices)
+        if deadline.end < math.inf and not schedule.solve_within(new, deadline,
+                                                                 schedule.floor_es):
+            return stale, dataclasses.replace(state, pending=new)
         return new, GuideState(field=new)
 
     def step(self, problem: StepProblem, field: GuidanceField | None,
