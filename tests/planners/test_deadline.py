@@ -15,6 +15,7 @@ from eospp.optimizers.budget import Budget, Deadline
 from eospp.planners.filling import Filling, FillState
 from eospp.planners.guided import GuidedPlanner
 from eospp.planners.stages.assign import Assign
+from eospp.planners.stages.guide import GuideState
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.step import StepProblem
 from eospp.scenario import builtin_scenario
@@ -308,3 +309,45 @@ def test_a_step_whose_assignment_field_solves_slower_than_predicted_ends_by_its_
         assert (plan.levels > 0).any()
         world.step(plan)
     assert solved[1] > solved[0]
+
+
+def _behind_a_building(n: int) -> StepProblem:
+    """n UAVs on a 3 m grid at 10 m up, their targets (a 4 m grid) behind a building as
+    tall as the workspace (no way over it)."""
+    side = int(np.ceil(np.sqrt(n)))
+    grid = np.array([[c, r] for r in range(side) for c in range(side)], dtype=float)[:n]
+    width = 4.0 * side + 20.0
+    start = np.column_stack([10.0 + 3.0 * grid, np.full(n, 10.0)])
+    target = np.column_stack([10.0 + 4.0 * grid + np.array([0.0, 3.0 * side + 30.0]),
+                              np.full(n, 10.0)])
+    return StepProblem.build(
+        start, target, speed_levels=np.array([0.0, 1.0, 2.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, width], [0.0, width + 3.0 * side + 30.0], [0.0, 40.0]]),
+        obstacle_centers=np.zeros((0, 3)), obstacle_radii=np.zeros(0),
+        obstacle_velocities=np.zeros((0, 3)),
+        cylinder_centers=np.array([[0.5 * width, 3.0 * side + 20.0]]),
+        cylinder_radii=np.array([0.3 * width]), cylinder_z=np.array([[0.0, 40.0]]))
+
+
+@pytest.mark.parametrize("n", [1_000, 10_000])
+def test_the_3d_field_s_shortest_paths_are_cut_part_way_and_resumed(n: int, slow_solves):
+    # the buildings' footprint field for a new target set: its shortest paths were solved
+    # inside the step's queries, all at once; now as the deadline leaves, the UAVs aiming
+    # straight at their targets meanwhile, and the field steers once every one is solved
+    planner, _ = planner_and_world()
+    schedule = planner.stages.schedule
+    schedule.floor_es = 0.01  # s the rest of the step needs
+    guidance, problem = planner.stages.guidance, _behind_a_building(n)
+    clock, budget, state, steps = slow_solves, 0.05, GuideState(), 0
+    while True:
+        step = deadline(clock, budget)
+        anchors, _, state = guidance.anchors_3d(problem, state, step, schedule)
+        assert clock.now <= step.end - schedule.floor_es  # the rest of the step still fits
+        steps += 1
+        if state.pending is None:
+            break
+        assert 0 < state.pending.n_solved < n and state.field is None  # cut part-way
+        np.testing.assert_array_equal(anchors, problem.targets)  # straight meanwhile
+        assert steps < 2 * n * SOLVE_COST / (budget - schedule.floor_es)
+    assert steps > 1 and state.field is not None and not state.field.unsolved().size
+    assert not np.array_equal(anchors, problem.targets)  # round the building now

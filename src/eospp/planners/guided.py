@@ -301,7 +301,8 @@ class GuidedStages:
         # contract
         if targets is not problem.targets:
             problem = dataclasses.replace(problem, targets=targets)
-        anchors, cost, self.guide_state = self.guidance.anchors_3d(problem, self.guide_state)
+        anchors, cost, self.guide_state = self.guidance.anchors_3d(problem, self.guide_state,
+                                                                   deadline, self.schedule)
         escape, self.escape_state = self.escapes.step(problem, cost, self.escape_state,
                                                       self.rng)
         anchors = self.escapes.turn_3d(problem, anchors, escape)

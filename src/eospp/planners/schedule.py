@@ -148,7 +148,9 @@ class SetupSchedule:
         (the first slice of a cost the model does not know is one target). A solve slower
         than predicted (a slower or busier machine) so stops part-way, by the deadline but
         for one slice whatever N, and goes on at the next call. Re-measures the model's
-        seconds per target and disc². True when none is left."""
+        seconds per target and disc² (a slice a preemption inflated measures too much:
+        when none fits, the prediction shrinks by DEFER_DECAY, never below the warm-up
+        model's). True when none is left."""
         todo = field.unsolved()
         if not todo.size:
             return True
@@ -172,6 +174,9 @@ class SetupSchedule:
             done = min(done + size, todo.size)
         if done:
             self.unit["solve"] = (deadline.clock() - started) / (done * discs)
+        else:  # none fitted: as a deferred piece's, the prediction shrinks (`defer`)
+            self.unit["solve"] = max(DEFER_DECAY * self.unit["solve"],
+                                     self.calibrated["solve"])
         return field.unsolved().size == 0
 
     def measure_floors(self, deadline: Deadline, result: OptimizeResult | None,

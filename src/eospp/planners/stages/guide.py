@@ -261,7 +261,8 @@ class Guidance:
                 np.maximum.at(out, a, np.minimum(turn, self.yield_angle))
         return out
 
-    def anchors_3d(self, problem: StepProblem, state: GuideState
+    def anchors_3d(self, problem: StepProblem, state: GuideState,
+                   deadline: Deadline | None = None, schedule: SetupSchedule | None = None
                    ) -> tuple[np.ndarray, np.ndarray, GuideState]:
         """What each UAV aims at in a 3D step, (N, 3) float, m, its cost-to-go (N,) m (the
         horizontal path length and the climb, combined as the sides of a right triangle;
@@ -272,7 +273,11 @@ class Guidance:
         change), at the height the straight climb or descent to the target reaches there;
         or, where flying over the buildings on the straight line is sooner, a point
         `anchor_ahead` along that line at their crossing height, the cost-to-go then the
-        top speed times the time of the way flown (`eospp.planners.stages.climb`)."""
+        top speed times the time of the way flown (`eospp.planners.stages.climb`).
+        deadline, schedule: the step's and the planner's (None: untimed); a rebuilt field's
+        shortest paths are solved as many as the deadline leaves (`solve_within`), the rest
+        over later steps, the last field (for the same targets) or straight lines steering
+        meanwhile."""
         targets = problem.targets
         centers = problem.cylinder_centers
         straight_3d = np.linalg.norm(targets - problem.positions, axis=1)
@@ -281,19 +286,27 @@ class Guidance:
         assert problem.cylinder_radii is not None
         radii = problem.cylinder_radii + problem.cylinder_clearance
         f = state.field
-        if (f is None or len(f.targets) != problem.size
-                or not np.array_equal(f.targets, targets[:, :2]) or f.changed(centers, radii)):
+        if not built_for(f, targets[:, :2], centers, radii):
             inflation, bounds = 0.5 * problem.delta, problem.bounds[:2]
-            # New targets over the same buildings keep the old field's tangent graph (the
-            # build's larger part: 60 ms of 100 at 400 buildings).
-            like = f if f is not None and f.shares_graph(centers, radii, bounds, inflation) \
+            new = state.pending if built_for(state.pending, targets[:, :2], centers, radii) \
                 else None
-            try:
-                f = GuidanceField.build(targets[:, :2], centers, radii, bounds,
-                                        inflation=inflation, eager=False, like=like)
-            except ValueError:  # a target inside a footprint: no field, straight lines
-                f = None
-            state = dataclasses.replace(state, field=f)
+            if new is None:
+                # New targets over the same buildings keep the old field's tangent graph
+                # (the build's larger part: 60 ms of 100 at 400 buildings).
+                like = sharing(centers, radii, bounds, inflation, f, state.pending)
+                try:
+                    new = GuidanceField.build(targets[:, :2], centers, radii, bounds,
+                                              inflation=inflation, eager=False, like=like)
+                except ValueError:  # a target inside a footprint: no field, straight lines
+                    return targets, straight_3d, GuideState(over=state.over)
+            if (deadline is not None and schedule is not None and deadline.end < math.inf
+                    and not schedule.solve_within(new, deadline, schedule.floor_es)):
+                state = dataclasses.replace(state, pending=new)
+                f = f if f is not None and len(f.targets) == problem.size and np.array_equal(
+                    f.targets, targets[:, :2]) else None  # the last field, for these targets
+            else:
+                f = new
+                state = dataclasses.replace(state, field=new, pending=None)
         if f is None:
             return targets, straight_3d, state
         pos = problem.positions
