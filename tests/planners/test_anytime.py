@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from eospp.geometry.heading import heading_of
+from eospp.geometry.heading import angles_of, heading_of
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.planners.fallback import give_way
 from eospp.planners.guided import GuidedPlanner
@@ -135,6 +135,35 @@ def test_out_of_time_a_uav_whose_step_stood_until_the_other_hovered_still_turns_
     assert np.array([np.cos(turned[0]), np.sin(turned[0])]) == pytest.approx(
         [-np.sqrt(0.5), np.sqrt(0.5)])  # 45 degrees to the left, away from A
     assert problem.evaluate(out[None, :], turned[None, :]).feasible[0]
+
+
+def test_two_uavs_in_each_other_s_way_among_settled_ones_do_not_both_hover():
+    # seven UAVs of 3d-scale-1000 near its end (rounded to mm), five settled on their
+    # targets: the two 5 m short went down their options in step, each against the other's
+    # option of the same round, and both hovered: 414 steps held on a 30 ms CPU budget.
+    # Each now tries its options again against the other as it stands
+    positions = np.array([
+        [134.37, 129.841, 32.005], [132.357, 133.285, 32.002], [130.911, 127.82, 36.004],
+        [134.396, 129.624, 36.019], [132.303, 133.232, 35.994], [132.751, 131.773, 35.626],
+        [134.056, 131.007, 35.542]])
+    targets = np.array([
+        [134.34, 129.804, 32.0], [132.34, 133.268, 32.0], [130.876, 127.804, 36.0],
+        [134.34, 129.804, 36.0], [132.34, 133.268, 36.0], [137.804, 131.804, 36.0],
+        [135.804, 135.268, 36.0]])
+    problem = StepProblem.build(
+        positions, targets, speed_levels=np.array([0.0, 0.75, 1.5, 2.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, 200.0], [0.0, 200.0], [0.0, 100.0]]),
+        obstacle_centers=np.zeros((0, 3)), obstacle_radii=np.zeros(0),
+        obstacle_velocities=np.zeros((0, 3)), max_vertical_speed=1.0)
+    way = targets - positions
+    heading, elevation = angles_of(way)
+    own = np.array([0, 0, 0, 1, 0, 3, 3])  # the level whose step is nearest its way
+    priority = np.linalg.norm(way, axis=1)
+    for deadline in (None, Deadline(lambda: 1.0, 0.0)):
+        levels, headings = give_way(problem, own, heading, priority, deadline, elevation)
+        assert levels[5] > 0 and levels[6] > 0
+        assert problem.evaluate(levels[None, :], headings[None, :],
+                                elevation[None, :]).feasible[0]
 
 
 EXPANSION = """

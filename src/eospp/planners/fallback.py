@@ -472,19 +472,21 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     for round_ in range(int(last.sum())):
         move = _in_conflict(problem, levels, headings, elevations, rank) & (option < last)
         if not move.any():
-            return levels, headings
+            break
         if deadline.passed() and round_ >= ladder:
             break
         option[move] += 1
         levels = np.where(option < last, own - option // len(turns), 0)
         headings = wrap_heading(base + turns[option % len(turns)])
-    # Out of time: every UAV still in a conflict takes at once the first of its options
-    # in none with the others' controls as they now stand (`_first_free`), else hovers;
-    # then every UAV still in one hovers at once, until none is or every one in a conflict
-    # hovers already (each round stops at least one more, so at most N rounds; a few in
-    # practice). A hovering UAV can stay in one: under [dynamics] hover brakes and still
-    # moves, and a start may be inside a margin; the step problem judges those.
-    left = _in_conflict(problem, levels, headings, elevations, rank) & (levels > 0)
+    # Every UAV still in a conflict (out of time) or that gave way down to hover takes at
+    # once the first of its options in none with the others' controls as they now stand
+    # (`_first_free`), else hovers; then every UAV still in one hovers at once, until none
+    # is or every one in a conflict hovers already (each round stops at least one more, so
+    # at most N rounds; a few in practice). A hovering UAV can stay in one: under
+    # [dynamics] hover brakes and still moves, and a start may be inside a margin; the step
+    # problem judges those.
+    left = (_in_conflict(problem, levels, headings, elevations, rank) & (levels > 0)) \
+        | ((option >= last) & (own > 0))
     if left.any():
         levels, headings = _first_free(problem, own, base, levels, headings, left, rank,
                                        elevations)
@@ -497,29 +499,54 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
 def _first_free(problem: StepProblem, own: np.ndarray, base: np.ndarray, levels: np.ndarray,
                 headings: np.ndarray, left: np.ndarray, rank: np.ndarray,
                 elevations: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """`give_way` out of time: the UAVs `left` (N,) bool, still in a conflict, each at the
-    first of its options (`give_way`'s order, from its own step) in no conflict with the
-    others' controls as they stand, else hovering: (N,) levels and headings. Option by
-    option, one `_in_conflict` for all of them at once ((L − 1) len(TURNS) evaluations,
-    bounded by the speed table, not by N), those left ranked below every other UAV so that
-    a UAV whose step stands is never the one to give way to them. Two UAVs of one chain
-    need it: the one of less priority gave way down to hover in the rounds the deadline
-    left, and only then is the other's step, which it did not hinder while moving, in a
-    conflict with it hovering (3d-scale-1000: two such UAVs 4.8 m from their targets
-    hovered side by side for 373 steps, each step the same)."""
-    n, turns = len(own), np.asarray(TURNS)
-    low = np.where(left, rank - n, rank)
+    """`give_way`'s last pass: the UAVs `left` (N,) bool, still in a conflict or given way
+    down to hover, each at the first of its options (`give_way`'s order, from its own
+    step) in no conflict with the others' controls as they stand, else hovering: (N,)
+    levels and headings. Option by option, one `_in_conflict` for all of them at once
+    ((L − 1) len(TURNS) evaluations, bounded by the speed table, not by N), those left
+    ranked below every other UAV so that a UAV whose step stands is never the one to give
+    way to them. The rounds try a UAV's options against its neighbours' options of the
+    same round, which they may give up later: two UAVs each in the other's way go down
+    their options in step, and when the one of more priority finally hovers (boxed in by
+    settled neighbours), the other has tried all its own against it moving, and hovers
+    beside it although its turn away is free; out of time, the one of less priority
+    hovered after the rounds the deadline left and the other's step, which it did not
+    hinder while moving, met it hovering. 3d-scale-1000 held such pairs 5 m from their
+    targets, each step the same, for 373 steps on a 2 ms CPU budget and 414 on 30 ms."""
+    n_turns, turns = len(TURNS), np.asarray(TURNS)
     levels, headings = levels.copy(), headings.copy()
-    for option in range(int(own[left].max()) * len(turns)):
-        spent = left & (option >= own * len(turns))  # every option tried: it hovers
-        levels[spent], left = 0, left & ~spent
+    levels[left], headings[left] = 0, base[left]  # hovering until an option is free
+    for option in range(int(own[left].max(initial=0)) * n_turns):
+        left = left & (option < own * n_turns)  # every option tried: it hovers
         if not left.any():
             break
-        levels[left] = own[left] - option // len(turns)
-        headings[left] = wrap_heading(base[left] + turns[option % len(turns)])
-        left &= _in_conflict(problem, levels, headings, elevations, low)
-    levels[left] = 0
+        trial_l, trial_h = levels.copy(), headings.copy()
+        trial_l[left] = own[left] - option // n_turns
+        trial_h[left] = wrap_heading(base[left] + turns[option % n_turns])
+        moved = np.stack(problem.displacements(trial_l, trial_h, elevations), axis=-1)
+        against = np.stack(problem.displacements(levels, headings, elevations), axis=-1)
+        free = left & ~_blocked(problem, moved, against)
+        if free.sum() > 1:  # two free at this option in each other's way: the first goes
+            free &= ~_in_conflict(problem, np.where(free, trial_l, levels),
+                                  np.where(free, trial_h, headings), elevations, rank)
+        levels[free], headings[free] = trial_l[free], trial_h[free]
+        left = left & ~free
     return levels, headings
+
+
+def _blocked(problem: StepProblem, moved: np.ndarray, against: np.ndarray) -> np.ndarray:
+    """(N,) bool: the UAVs whose displacement `moved` (N, D) m predicts a conflict with a
+    wall, an obstacle, a cylinder or another UAV displaced by `against` (N, D) m (each UAV
+    alone on its option, the others as they stand)."""
+    p = problem.positions
+    distance = _distance(problem)
+    hit = _static_conflicts(problem, moved)
+    i, j = problem.pair_i, problem.pair_j
+    if len(i):
+        need = problem.pair_separation(i, j)
+        hit[i[distance(p[i] - p[j], moved[i] - against[j]) < need]] = True
+        hit[j[distance(p[j] - p[i], moved[j] - against[i]) < need]] = True
+    return hit & np.any(moved != 0.0, axis=1)
 
 
 def _in_conflict(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
@@ -528,11 +555,8 @@ def _in_conflict(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     p = problem.positions
     moved = np.stack(problem.displacements(levels, headings, elevations), axis=-1)  # (N, D)
     moving = np.any(moved != 0.0, axis=1)
-    distance = endpoint_distance if problem.collision_check is CollisionCheck.ENDPOINT \
-        else min_distance_over_step
-    slow = np.zeros(problem.size, dtype=bool)
-    end = p + moved
-    slow |= np.any((end < problem.bounds[:, 0]) | (end > problem.bounds[:, 1]), axis=1)
+    distance = _distance(problem)
+    slow = _static_conflicts(problem, moved)
     i, j = problem.pair_i, problem.pair_j
     if len(i):
         close = distance(p[i] - p[j], moved[i] - moved[j]) < problem.pair_separation(i, j)
@@ -541,6 +565,23 @@ def _in_conflict(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
         slow[lower[both]] = True
         alone = close & (moving[i] != moving[j])
         slow[np.where(moving[i], i, j)[alone]] = True
+    return slow & moving
+
+
+def _distance(problem: StepProblem):
+    """The problem's own check on a pair's relative start and motion: the end points', or
+    the least distance over the step (swept)."""
+    return endpoint_distance if problem.collision_check is CollisionCheck.ENDPOINT \
+        else min_distance_over_step
+
+
+def _static_conflicts(problem: StepProblem, moved: np.ndarray) -> np.ndarray:
+    """(N,) bool: the UAVs whose displacement `moved` (N, D) m ends outside the workspace
+    or comes within an obstacle's or a cylinder's clearance, by the problem's own check."""
+    p = problem.positions
+    distance = _distance(problem)
+    end = p + moved
+    slow = np.any((end < problem.bounds[:, 0]) | (end > problem.bounds[:, 1]), axis=1)
     if len(problem.near_uav):
         k, o = problem.near_uav, problem.near_obstacle
         rel = moved[k] - problem.tau * problem.obstacle_velocities[o]
@@ -558,4 +599,4 @@ def _in_conflict(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
                if problem.collision_check is CollisionCheck.ENDPOINT
                else min_distance_to_cylinder(p[k] - axis, rel, radius, bottom, top))
         slow[k[gap < problem.cylinder_clearance]] = True
-    return slow & moving
+    return slow
