@@ -1,7 +1,7 @@
 """Does the default planner's success depend on the CPU? Runs under load and cut budgets.
 
     python benchmarks/under_load.py [--quick] [--scenarios circle-16 obstacle-blocking scale-1000]
-        [--configs k0 k2 k4 half quarter starved] [--seed 0] [--max-steps S] [--cpu-time]
+        [--configs k0 k2 k4 half quarter slow starved] [--seed 0] [--max-steps S] [--cpu-time]
 
 Flies each scenario with the default `eospp` planner on the wall-clock budget (τ, 200 ms,
 as `eospp run` does) while k CPU-bound competitor processes run (k = 0, 2, 4: `while True:
@@ -38,9 +38,10 @@ from eospp.world.registry import make_planner
 SCENARIOS = ("circle-16", "obstacle-blocking", "corridor", "scale-1000")
 QUICK = ("circle-16", "obstacle-blocking", "scale-1000")
 CONFIGS = {"k0": (0, 1.0), "k2": (2, 1.0), "k4": (4, 1.0), "half": (0, 0.5),
-           "quarter": (0, 0.25), "starved": (0, 0.01)}  # name: (competitors, fraction of
-# the budget); starved (2 ms at τ = 0.2 s, not in the default set): a step whose set-up
-# alone takes it, on any machine with --cpu-time
+           "quarter": (0, 0.25), "slow": (0, 0.15), "starved": (0, 0.01)}  # name:
+# (competitors, fraction of the budget); slow and starved are not in the default set:
+# slow (30 ms at τ = 0.2 s) leaves 1,000 UAVs about one generation of the search a step,
+# starved (2 ms) is a step whose set-up alone takes it, on any machine with --cpu-time
 DEFAULT = ("k0", "k2", "k4", "half", "quarter")
 SPIN = "while True: pass"
 
