@@ -165,7 +165,8 @@ class SetupSchedule:
             if timed:
                 took = (deadline.clock() - started) / done if done else 0.0  # s per target
                 per = max(predicted, took)
-                size = max(1, int(SOLVE_SLICE // per)) if per > 0.0 else 1
+                # (nothing measured yet, or below the clock's resolution: double)
+                size = max(1, int(SOLVE_SLICE // per)) if per > 0.0 else max(1, done)
                 if done and took > 0.0:
                     size = min(size, int(within.remaining() // took))
                 if size < 1 or within.passed():
