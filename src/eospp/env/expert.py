@@ -138,7 +138,7 @@ class Expert:
         velocities = (vel[owner] + blocks[:, d:2 * d])[keep]
         radii, clearance = blocks[keep, 2 * d], blocks[keep, 2 * d + 1]
         cylinders: dict[str, Any] = {}
-        if d == 3:  # buildings stand in a 3D workspace only
+        if layout.cylinders:  # the rows' buildings (a 2D layout has no cylinder blocks)
             cyl = layout.cylinder_block(live)
             seen = cyl[..., len(CYLINDER_FEATURES) - 1] > 0.5
             owner = np.nonzero(seen)[0]

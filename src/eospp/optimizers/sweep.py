@@ -17,7 +17,7 @@ import numpy as np
 
 from eospp import kernels, portable
 from eospp.geometry.distance import cylinder_distance, min_distance_to_cylinder, min_distance_xy
-from eospp.geometry.heading import TWO_PI, velocity_3d, wrap_heading
+from eospp.geometry.heading import TWO_PI, velocity, wrap_heading
 from eospp.optimizers.es import reflect_elevations
 from eospp.problem.step import CollisionCheck, StepProblem
 
@@ -427,8 +427,8 @@ class _Step3:
         each control, broadcast with them (default: the last axis is the swarm). Each UAV's
         own speed table and vertical limit (a mixed swarm)."""
         pb = self.pb
-        return pb.tau * velocity_3d(pb.speeds(levels, uavs), headings,
-                                    pb.flown_elevations(levels, elevations, uavs))
+        return pb.tau * velocity(pb.speeds(levels, uavs), headings,
+                                 pb.flown_elevations(levels, elevations, uavs))
 
     def candidates(self, rows: np.ndarray, levels: np.ndarray, headings: np.ndarray,
                    elevations: np.ndarray, sigma: np.ndarray, rng: np.random.Generator):

@@ -34,29 +34,30 @@ class FastStages(PaperStages):
         self._warm: tuple[np.ndarray, np.ndarray, CoevolutionState] | None = None
         self._warm_elevations: np.ndarray | None = None  # (N,) rad, 3D: the last flown
         self._drifting = False  # the step's observer saw a drift (set by `frame`)
+        self._braking = False  # a 3D step under acceleration limits (set by `frame`)
 
     def frame(self, observation: Observation, drift: np.ndarray | None) -> np.ndarray | None:
         """A 3D step under acceleration limits is posed in the drifting frame (as the
         guided preset's 3D steps), so that what its braking check finds feasible keeps the
-        margins in a steady wind; every other step in the world's frame (the paper's)."""
+        margins in a steady wind; every other step in the world's frame (the paper's).
+        `optimize` follows the same decision."""
         self._drifting = drift is not None
-        if observation.dimension == 3 and observation.limits.dynamics is not None:
-            return drift
-        return None
+        # The braking check of a 3D step (`stages.brake3d`) has no 2D counterpart: a 2D
+        # step under dynamics is the joint ES's, whose horizon allows for the drift.
+        self._braking = observation.dimension == 3 and observation.limits.dynamics is not None
+        return drift if self._braking else None
 
     def optimize(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
+        # its local contributions predict eq. (1) with one speed table and d_uav only:
+        # under dynamics and for a mixed swarm the paper's joint ES, except a 3D step
+        # under dynamics of one speed table, judged by the braking check
+        if self._braking and problem.speed_table is None:
+            if problem.uav_radii is None and not self._drifting:  # calm: the coevolution
+                return self._coevolve(problem, deadline)
+            return braking_joint_3d(self._joint_es(problem), problem, None, self.budget,
+                                    self.rng, deadline)
         if problem.dynamics is not None \
                 or problem.speed_table is not None or problem.uav_radii is not None:
-            # its local contributions predict eq. (1) with one speed table and d_uav
-            # only: under dynamics and for a mixed swarm the paper's joint ES
-            if problem.dynamics is not None and problem.dimension == 3 \
-                    and problem.speed_table is None and problem.uav_radii is None \
-                    and not self._drifting:  # calm: judged by the braking check
-                return self._coevolve(problem, deadline)
-            if problem.dynamics is not None and problem.dimension == 3 \
-                    and problem.speed_table is None:
-                return braking_joint_3d(self._joint_es(problem), problem, None, self.budget,
-                                        self.rng, deadline)
             return super().optimize(problem, deadline)
         return self._coevolve(problem, deadline)
 

@@ -223,7 +223,7 @@ def flies_in(problem: StepProblem, members: np.ndarray) -> bool:
     longest = float(ways.max())
     if longest <= ARRIVED or float(ways.min()) < FLY_IN_SPREAD * longest:
         return False
-    if problem.max_vertical_speed is not None and problem.dimension == 3:
+    if problem.max_vertical_speed is not None:  # a 3D problem's only (`StepProblem.build`)
         climb = float(np.abs(move[:, 2]).max()) / longest  # vertical share of the top speed
         if climb * float(problem.speed_levels.max()) > float(np.min(problem.max_vertical_speed)):
             return False

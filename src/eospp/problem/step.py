@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 
 from eospp import kernels, portable
 from eospp.geometry.distance import cylinder_distance
-from eospp.geometry.heading import velocity_3d
+from eospp.geometry.heading import velocity
 from eospp.problem.collision import CollisionCheck
 from eospp.problem.dynamics import (
     Dynamics,
@@ -321,14 +321,17 @@ class StepProblem:
         return tuple(moved[..., k] for k in range(self.dimension))
 
     def flown_elevations(self, levels: np.ndarray, elevations: np.ndarray | None,
-                         uavs: np.ndarray | None = None) -> np.ndarray:
+                         uavs: np.ndarray | None = None) -> np.ndarray | None:
         """(..., N) float, rad: the elevations clipped into [−π/2, π/2] and, with
         `max_vertical_speed`, to |φ| <= arcsin(v_z,max / s_ℓ) at each UAV's level, so that
-        |s_ℓ sin φ| <= v_z,max; what `evaluate` predicts and a 3D plan commands. 3D only;
-        None: level flight (zeros). uavs: as in `speeds`."""
+        |s_ℓ sin φ| <= v_z,max; what `evaluate` predicts and a 3D plan commands. None in
+        3D: level flight (zeros). A 2D problem's controls have none: None (elevations given
+        to it: ValueError). uavs: as in `speeds`."""
         k = self._cache
-        if not isinstance(k, Step3Constants):
-            raise ValueError("elevations: a 2D problem has none")
+        if not isinstance(k, Step3Constants):  # a planar control has no elevation
+            if elevations is not None:
+                raise ValueError("elevations: a 2D problem has none")
+            return None
         levels = np.asarray(levels)
         if elevations is None:
             return np.zeros(levels.shape)
@@ -339,10 +342,7 @@ class StepProblem:
                              elevations: np.ndarray | None = None) -> np.ndarray:
         """(..., N, D) float, m/s: the velocities the controls command (3D: with the
         flown elevations)."""
-        speed = self.speeds(levels)
-        if self.dimension == 3:  # a 3D control's elevations are clipped first (the limit)
-            return velocity_3d(speed, headings, self.flown_elevations(levels, elevations))
-        return np.stack([speed * portable.cos(headings), speed * portable.sin(headings)], axis=-1)
+        return velocity(self.speeds(levels), headings, self.flown_elevations(levels, elevations))
 
     def achieved_velocities(self, levels: np.ndarray, headings: np.ndarray,
                             elevations: np.ndarray | None = None) -> np.ndarray:

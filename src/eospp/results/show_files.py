@@ -27,6 +27,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from eospp.geometry.lift import lifted
 from eospp.results.files import atomic_write_bytes, atomic_write_text
 from eospp.results.lights import LightKeys, light_program, play_light_program, white_keys
 from eospp.world.record import RunResult
@@ -79,11 +80,9 @@ def show_positions(positions: np.ndarray, altitude: float = DEFAULT_ALTITUDE) ->
                          f"got {p.shape}")
     if not np.all(np.isfinite(p)):
         raise ValueError("positions: must be finite")
-    if p.shape[2] == 3:
-        return p
-    if not math.isfinite(altitude):
+    if p.shape[2] == 2 and not math.isfinite(altitude):  # (a 3D run's z is its own)
         raise ValueError(f"altitude: must be finite, got {altitude!r}")
-    return np.concatenate([p, np.full((*p.shape[:2], 1), float(altitude))], axis=2)
+    return lifted(p, altitude)
 
 
 def show_times(samples: int, tau: float, start_time: float = 0.0) -> np.ndarray:

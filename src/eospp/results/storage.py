@@ -12,7 +12,7 @@ import numpy as np
 
 from eospp.results.files import atomic_write_bytes, atomic_write_json, save_figure
 from eospp.results.metrics import result_summary
-from eospp.world.record import Kind, Outcome, RunResult, fields_of
+from eospp.world.record import Kind, Outcome, RunResult, fields_of, foreign_fields
 
 
 def trajectory_arrays(result: RunResult) -> dict[str, np.ndarray]:
@@ -87,12 +87,14 @@ def _check_shapes(r: RunResult) -> None:
     if r.cylinder_radii is not None:
         c = len(r.cylinder_radii)
         expect.update(cylinder_centers=(c, 2), cylinder_radii=(c,), cylinder_z=(c, 2))
-    # validation of the schema, which differs by dimension (`world.loop.run_result`)
-    only_3d = ("elevations", "cylinder_centers", "cylinder_radii", "cylinder_z")
-    if d == 2 and any(getattr(r, name) is not None for name in only_3d):
-        raise ValueError("a 2D record (bounds (2, 2)) has 3D fields")
-    if d == 3 and r.cylinder_radii is None:
-        raise ValueError("a 3D record has no cylinder_radii")
+    # the schema differs by dimension (each field's `dimension`, `record.foreign_fields`)
+    foreign = foreign_fields(d)
+    held = [name for name in foreign if getattr(r, name) is not None]
+    if held:
+        raise ValueError(f"a {d}D record (bounds ({d}, 2)) has {', '.join(held)}, "
+                         f"of the other dimension's records")
+    if r.cylinder_radii is None and "cylinder_radii" not in foreign:  # C: even if 0
+        raise ValueError(f"a {d}D record has no cylinder_radii")
     for f in fields_of(Kind.STEP):
         expect.setdefault(f.name, (t,))
     targets = r.target_points.shape  # every leg's target points, n per leg

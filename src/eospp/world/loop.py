@@ -50,7 +50,7 @@ from eospp.world.checks import executed_clearance as executed_clearance
 from eospp.world.checks import executed_separation as executed_separation
 from eospp.world.checks import executed_separations as executed_separations
 from eospp.world.plants import Plant, make_plant
-from eospp.world.record import Outcome, RunResult, StepRecord
+from eospp.world.record import Outcome, RunResult, StepRecord, foreign_fields
 from eospp.world.registry import lookup, make_planner
 
 SPEED_TOLERANCE = 1e-6  # relative: a mixed swarm's commanded speed may exceed its UAV's top
@@ -428,18 +428,15 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
     sc = instance.scenario
     lim, (n, d) = sc.limits, instance.start.shape
     outcome = outcome or world.outcome or Outcome.INTERRUPTED
-    shapes: dict[str, tuple[int, ...]] = {"levels": (n,), "headings": (n,), "wind": (d,)}
-    # The record's schema differs by dimension: a 3D one adds the elevations and buildings,
-    # a 2D one holds none of them, but the height it flies at.
-    absent: tuple[str, ...] = ()
-    if d == 3:
-        shapes["elevations"] = (n,)
-        by_dimension: dict[str, Any] = {"cylinder_centers": instance.cylinder_centers,
-                                        "cylinder_radii": instance.cylinder_radii,
-                                        "cylinder_z": instance.cylinder_z,
-                                        "max_vertical_speed": lim.max_vertical_speed}
-    else:
-        by_dimension, absent = {"altitude": sc.plant.altitude}, ("elevations",)
+    shapes = {"levels": (n,), "headings": (n,), "wind": (d,), "elevations": (n,)}
+    # The record's schema differs by dimension (each field's `dimension`): a 3D one adds
+    # the elevations, the buildings and the vertical limit, a 2D one the height it flies at.
+    absent = foreign_fields(d)
+    by_dimension = {name: value for name, value in {
+        "cylinder_centers": instance.cylinder_centers,
+        "cylinder_radii": instance.cylinder_radii, "cylinder_z": instance.cylinder_z,
+        "max_vertical_speed": lim.max_vertical_speed, "altitude": sc.plant.altitude}.items()
+        if name not in absent}
     return RunResult.from_steps(
         world.initial, records, shapes=shapes, absent=absent,
         **by_dimension,

@@ -9,9 +9,11 @@ one row per executed step (T), a *fixed* array does not change over the run, and
 reads every field by the same list, so a new field is added in one place.
 
 D = 2 or 3 columns: a 3D run (a workspace of three rows) records positions, obstacle
-centres, wind, target points and bounds with three, each step's commanded `elevations`
-and the static cylinders (`cylinder_centers`, `cylinder_radii`, `cylinder_z`). A 2D
-record holds none of those four (None), so its trajectory.npz keys are as before.
+centres, wind, target points and bounds with three, each step's commanded `elevations`,
+the static cylinders (`cylinder_centers`, `cylinder_radii`, `cylinder_z`) and the vertical
+speed limit; a 2D run the altitude it flies at. A field's `dimension` (metadata) says
+which records hold it; the other dimension's hold None (`foreign_fields`), so a 2D
+record's trajectory.npz keys are as before.
 """
 
 from __future__ import annotations
@@ -45,25 +47,30 @@ def _frame(dtype: Any) -> Any:
     return field(metadata={"kind": Kind.FRAME, "dtype": dtype})
 
 
-def _step(dtype: Any, optional: bool = False) -> Any:
-    """A step array; `optional`: absent (None) in records written before it existed."""
+def _step(dtype: Any, optional: bool = False, dimension: int | None = None) -> Any:
+    """A step array; `optional`: absent (None) in records written before it existed;
+    `dimension`: held by records of that dimension only (None in the other's)."""
+    meta = {"kind": Kind.STEP, "dtype": dtype, "dimension": dimension}
     if optional:
-        return field(default=None, metadata={"kind": Kind.STEP, "dtype": dtype})
-    return field(metadata={"kind": Kind.STEP, "dtype": dtype})
+        return field(default=None, metadata=meta)
+    return field(metadata=meta)
 
 
-def _fixed(dtype: Any, optional: bool = False) -> Any:
-    """A fixed array; `optional`: absent (None) in records that have no use for it."""
+def _fixed(dtype: Any, optional: bool = False, dimension: int | None = None) -> Any:
+    """A fixed array; `optional`: absent (None) in records that have no use for it;
+    `dimension`: as in `_step`."""
+    meta = {"kind": Kind.FIXED, "dtype": dtype, "dimension": dimension}
     if optional:
-        return field(default=None, metadata={"kind": Kind.FIXED, "dtype": dtype})
-    return field(metadata={"kind": Kind.FIXED, "dtype": dtype})
+        return field(default=None, metadata=meta)
+    return field(metadata=meta)
 
 
 def _scalar(type_: type, default: Any = dataclasses.MISSING, none: Any = None,
-            optional: bool = False) -> Any:
-    """A scalar; `optional`: left out of the file when None (a 3D-only value)."""
+            optional: bool = False, dimension: int | None = None) -> Any:
+    """A scalar; `optional`: left out of the file when None (a 3D-only value);
+    `dimension`: as in `_step`."""
     return field(default=default, metadata={"kind": Kind.SCALAR, "type": type_, "none": none,
-                                            "optional": optional})
+                                            "optional": optional, "dimension": dimension})
 
 
 class StepRecord:
@@ -146,18 +153,20 @@ class RunResult:
     vertical_speeds: np.ndarray | None = _fixed(float, optional=True)  # (N,) float, m/s, a
     # 3D mixed swarm: each UAV's limit on |v_z| (None: max_vertical_speed for every UAV)
     # 3D records only (None in 2D)
-    elevations: np.ndarray | None = _step(float, optional=True)  # (T, N) float, rad,
-    # commanded elevation φ (0: a level command; NaN: inactive)
-    cylinder_centers: np.ndarray | None = _fixed(float, optional=True)  # (C, 2) float, m,
-    # the axes of the static vertical cylinders
-    cylinder_radii: np.ndarray | None = _fixed(float, optional=True)  # (C,) float, m
-    cylinder_z: np.ndarray | None = _fixed(float, optional=True)  # (C, 2) float, m, [bottom,
-    # top]
-    max_vertical_speed: float | None = _scalar(float, None, none=-1.0, optional=True)  # m/s,
-    # the scenario's limit on |v_z| (None: none, or a 2D run)
-    altitude: float | None = _scalar(float, None, none=-1.0, optional=True)  # m, the height a
-    # 2D run flies at (`[plant] altitude`; None: a 3D run, whose z is its own, or an older
-    # record)
+    elevations: np.ndarray | None = _step(float, optional=True, dimension=3)  # (T, N) float,
+    # rad, commanded elevation φ (0: a level command; NaN: inactive)
+    cylinder_centers: np.ndarray | None = _fixed(float, optional=True, dimension=3)  # (C, 2)
+    # float, m, the axes of the static vertical cylinders
+    cylinder_radii: np.ndarray | None = _fixed(float, optional=True, dimension=3)  # (C,) m
+    cylinder_z: np.ndarray | None = _fixed(float, optional=True, dimension=3)  # (C, 2) float,
+    # m, [bottom, top]
+    max_vertical_speed: float | None = _scalar(float, None, none=-1.0, optional=True,
+                                               dimension=3)  # m/s, the scenario's limit on
+    # |v_z| (None: none)
+    # 2D records only (None in 3D)
+    altitude: float | None = _scalar(float, None, none=-1.0, optional=True,
+                                     dimension=2)  # m, the height a 2D run flies at
+    # (`[plant] altitude`; None: a 3D run, whose z is its own, or an older record)
     comms: str | None = _scalar(str, None, none="", optional=True)  # a decentralised run:
     # the network's statistics as a JSON object (None: planned centrally)
     escalation: str | None = _scalar(str, None, none="", optional=True)  # the default
@@ -192,7 +201,7 @@ class RunResult:
         shapes: the trailing shape of each step field (for a run with no step); fixed: every
         fixed and scalar field (an optional fixed one may be left out: None); absent: the
         optional step fields this record does not hold (None, whatever the records say:
-        `elevations` in 2D)."""
+        `elevations` in 2D, `foreign_fields`)."""
         values = dict(fixed)
         for f in fields_of(Kind.FRAME):
             rows = [initial[f.name], *(r[f.name] for r in records)]
@@ -215,6 +224,14 @@ def fields_of(*kinds: Kind) -> list[dataclasses.Field]:
     """The RunResult fields of the given kinds (all when none given), in schema order."""
     return [f for f in dataclasses.fields(RunResult)
             if not kinds or f.metadata["kind"] in kinds]
+
+
+def foreign_fields(dimension: int) -> tuple[str, ...]:
+    """The fields of the other dimension's records, which a `dimension`-D record does not
+    hold (None): in 2D the elevations, the cylinders and the vertical speed limit; in 3D
+    the altitude a 2D run flies at (the fields' `dimension`)."""
+    return tuple(f.name for f in fields_of()
+                 if f.metadata.get("dimension") not in (None, dimension))
 
 
 STEP_FIELDS = tuple(f.name for f in fields_of(Kind.FRAME, Kind.STEP))

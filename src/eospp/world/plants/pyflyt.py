@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from eospp.geometry.lift import lifted
 from eospp.observation import Limits
 from eospp.problem.dynamics import achieved_velocity
 from eospp.scenario import Instance
@@ -98,12 +99,10 @@ class PyFlytPlant:
         self._instance = instance
         self._wind = np.zeros(3)
         n, self.dimension = instance.start.shape
-        # PyFlyt's world is 3D: a 2D run flies in it at the plant's altitude
-        start = instance.start if self.dimension == 3 else np.column_stack(
-            [instance.start, np.full(n, self.altitude)])
-        with _silenced():
-            self.aviary = aviary_class(start_pos=start, start_orn=np.zeros((n, 3)),
-                                       drone_type="quadx", render=False, seed=0)
+        with _silenced():  # PyFlyt's world is 3D: a 2D run flies in it at the altitude
+            self.aviary = aviary_class(start_pos=lifted(instance.start, self.altitude),
+                                       start_orn=np.zeros((n, 3)), drone_type="quadx",
+                                       render=False, seed=0)
         self.aviary.set_mode(MODE_GROUND_VELOCITY)
         if instance.wind_changes:
             self.aviary.register_wind_field_function(self._wind_field)
