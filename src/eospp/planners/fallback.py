@@ -55,7 +55,14 @@ from eospp.geometry.distance import (
     min_distance_to_cylinder,
     norms,
 )
-from eospp.geometry.heading import TWO_PI, angles, heading_of, level_elevations, wrap_heading
+from eospp.geometry.heading import (
+    TWO_PI,
+    angles,
+    control_angles,
+    heading_of,
+    level_elevations,
+    wrap_heading,
+)
 from eospp.optimizers.budget import Deadline
 from eospp.problem.step import CollisionCheck, Evaluation, StepProblem
 
@@ -272,17 +279,19 @@ def _ring(problem: StepProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray | No
     (between two obstacles closing in, in a crowd), and "away from the nearest" is no
     escape."""
     n, n_levels = problem.size, len(problem.speed_levels)
-    levels = np.repeat(np.arange(1, n_levels), RING)
-    headings = np.tile(np.arange(RING) * (TWO_PI / RING), n_levels - 1)
-    phi = None
-    if problem.dimension == 3:  # 3D adds options (straight up and down), not only a column
-        phi = np.concatenate([np.zeros(len(levels)), np.tile([0.5 * math.pi, -0.5 * math.pi],
-                                                             n_levels - 1)])
-        levels = np.concatenate([levels, np.repeat(np.arange(1, n_levels), 2)])
-        headings = np.concatenate([headings, np.zeros(2 * (n_levels - 1))])
-        phi = np.repeat(phi[:, None], n, axis=1)
+    moving = np.arange(1, n_levels)
+    # the ring is level; each control angle past the heading adds its two ends at every
+    # moving level (3D: straight up, then down; a planar control has none)
+    ends = [end for angle in control_angles(problem.dimension)[1:]
+            for end in (angle.high, angle.low)]
+    levels = np.concatenate([np.repeat(moving, RING), np.repeat(moving, len(ends))])
+    headings = np.concatenate([np.tile(np.arange(RING) * (TWO_PI / RING), n_levels - 1),
+                               np.zeros(len(ends) * (n_levels - 1))])
+    phi = level_elevations(np.concatenate([np.zeros(RING * (n_levels - 1)),
+                                           np.tile(ends, n_levels - 1)]), n, problem.dimension)
     return (np.repeat(levels[:, None], n, axis=1).astype(np.int64),
-            np.repeat(headings[:, None], n, axis=1), phi)
+            np.repeat(headings[:, None], n, axis=1),
+            None if phi is None else np.repeat(phi[:, None], n, axis=1))
 
 
 def _core_check(problem: StepProblem) -> StepProblem:
