@@ -51,3 +51,14 @@ def test_a_3d_control_without_elevations_flies_level_and_a_2d_one_has_none():
     assert level_elevations(np.ones(3), 3, 2) is None
     np.testing.assert_array_equal(level_elevations(None, 3, 3), np.zeros(3))
     np.testing.assert_array_equal(level_elevations([0.1, 0.2, 0.3], 3, 3), [0.1, 0.2, 0.3])
+
+
+def test_lifted_puts_planar_positions_at_the_altitude_and_keeps_3d_ones():
+    from eospp.geometry.lift import lifted
+
+    flat = np.array([[[1.0, 2.0], [3.0, 4.0]]])  # (T+1, N, 2)
+    up = lifted(flat, 7.5)
+    assert up.shape == (1, 2, 3) and np.array_equal(up[..., :2], flat)
+    assert np.all(up[..., 2] == 7.5)
+    solid = np.array([[1.0, 2.0, 3.0]])
+    assert np.array_equal(lifted(solid, 7.5), solid)

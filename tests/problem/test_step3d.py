@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from eospp import portable
 from eospp.geometry.distance import cylinder_distance
 from eospp.geometry.heading import velocity_3d
 from eospp.problem.step import StepProblem
@@ -158,3 +159,23 @@ def test_a_2d_problem_refuses_elevations() -> None:
     with pytest.raises(ValueError, match="elevations"):
         pb.evaluate(np.zeros((1, 1), int), np.zeros((1, 1)), np.zeros((1, 1)))
 
+
+
+def test_commanded_velocities_are_one_path_and_a_2d_control_flies_no_elevation(
+        rng: np.random.Generator) -> None:
+    flat = StepProblem.build([[1.0, 1.0], [3.0, 1.0]], [[2.0, 2.0], [3.0, 3.0]],
+                             speed_levels=LEVELS, tau=TAU, d_uav=D_UAV,
+                             bounds=[[0.0, 4.0], [0.0, 4.0]])
+    levels, headings = np.array([[1, 3]]), np.array([[0.5, 2.0]])
+    assert flat.flown_elevations(levels, None) is None
+    with pytest.raises(ValueError, match="elevations: a 2D problem has none"):
+        flat.flown_elevations(levels, np.zeros((1, 2)))
+    v = flat.commanded_velocities(levels, headings)
+    speeds = LEVELS[levels]
+    assert np.array_equal(v, np.stack([speeds * portable.cos(headings),
+                                       speeds * portable.sin(headings)], axis=-1))
+    pb = crowded_problem(rng)
+    levels = rng.integers(0, len(LEVELS), (3, pb.size))
+    headings, phi = rng.uniform(0, 6.28, (3, pb.size)), rng.uniform(-1.5, 1.5, (3, pb.size))
+    want = velocity_3d(LEVELS[levels], headings, pb.flown_elevations(levels, phi))
+    assert np.array_equal(pb.commanded_velocities(levels, headings, phi), want)

@@ -105,3 +105,40 @@ def test_a_file_with_inconsistent_shapes_is_refused(result, tmp_path) -> None:
     np.savez(tmp_path / "short.npz", **arrays)
     with pytest.raises(ValueError, match="headings"):
         load_result(tmp_path / "short.npz")
+
+
+def test_the_record_schema_says_which_fields_each_dimension_holds(result, result_3d) -> None:
+    from eospp.world.record import foreign_fields
+
+    assert set(foreign_fields(2)) == THREE_D_FIELDS | {"max_vertical_speed"}
+    assert foreign_fields(3) == ("altitude",)
+    assert all(getattr(result, name) is None for name in foreign_fields(2))
+    assert all(getattr(result_3d, name) is None for name in foreign_fields(3))
+    assert result.altitude is not None and result_3d.cylinder_radii is not None
+
+
+@pytest.mark.parametrize("name, value", [("cylinder_radii", np.zeros(0)),
+                                         ("max_vertical_speed", 2.0)])
+def test_a_2d_file_with_a_3d_field_is_refused_naming_it(result, tmp_path, name,
+                                                       value) -> None:
+    from eospp.results.storage import trajectory_arrays
+
+    arrays = trajectory_arrays(result)
+    arrays[name] = np.asarray(value)
+    np.savez(tmp_path / "mixed.npz", **arrays)
+    with pytest.raises(ValueError, match=rf"a 2D record .* has {name}, of the other"):
+        load_result(tmp_path / "mixed.npz")
+
+
+def test_a_3d_file_with_an_altitude_or_without_cylinders_is_refused(result_3d,
+                                                                    tmp_path) -> None:
+    from eospp.results.storage import trajectory_arrays
+
+    arrays = trajectory_arrays(result_3d)
+    np.savez(tmp_path / "high.npz", **arrays, altitude=np.asarray(10.0))
+    with pytest.raises(ValueError, match=r"a 3D record .* has altitude"):
+        load_result(tmp_path / "high.npz")
+    del arrays["cylinder_radii"]
+    np.savez(tmp_path / "bare.npz", **arrays)
+    with pytest.raises(ValueError, match="a 3D record has no cylinder_radii"):
+        load_result(tmp_path / "bare.npz")
