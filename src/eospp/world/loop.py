@@ -428,7 +428,8 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
     sc = instance.scenario
     lim, (n, d) = sc.limits, instance.start.shape
     outcome = outcome or world.outcome or Outcome.INTERRUPTED
-    shapes = {"levels": (n,), "headings": (n,), "wind": (d,), "elevations": (n,)}
+    shapes: dict[str, tuple[int, ...]] = {"levels": (n,), "headings": (n,), "wind": (d,),
+                                          "elevations": (n,)}
     # The record's schema differs by dimension (each field's `dimension`): a 3D one adds
     # the elevations, the buildings and the vertical limit, a 2D one the height it flies at.
     absent = foreign_fields(d)
