@@ -833,7 +833,9 @@ def braking_approach(moved, velocity, tau, change, steps, rx, ry, rz, sx, sy, sz
 def warm_up(dimension: int = 2) -> None:
     """Compile (first use on a machine) or load the kernels a planner of that dimension
     (2 or 3) uses, with the argument types it passes, so no planning step pays for it."""
-    if dimension == 3:  # a 3D planner adds its kernels; a 2D run never compiles them
+    # a 3D planner adds its kernels (`StepProblem._terms` says why 2D keeps its own); a 2D
+    # run never compiles them
+    if dimension == 3:
         warm_up(2)
         _warm_up_3d()
         return
