@@ -111,3 +111,11 @@ def test_the_2d_trajectory_title_is_not_cut_and_the_legend_hides_nothing():
     legend = fig.legends[0].get_window_extent(renderer)
     assert legend.y1 <= ax.get_window_extent(renderer).y0
     assert whole.x0 <= legend.x0 and legend.x1 <= whole.x1 and legend.y0 >= whole.y0
+
+
+def test_a_3d_run_s_trajectory_figure_is_the_3d_drawing_wherever_it_is_asked_for():
+    from eospp.experiments.figures import trajectory_figure
+    from eospp.results.figures import plot_trajectory
+
+    for fig in (plot_trajectory(synthetic_run()), trajectory_figure(synthetic_run(), 0)):
+        assert fig.axes[0].name == "3d" and len(fig.axes) == 3

@@ -41,9 +41,11 @@ def plot_trajectory(result: RunResult, title: str | None = None, snapshots: int 
     """Start grid, targets, obstacles with their clearance ring, each UAV's executed path,
     the swarm at a few representative steps, and the collision if there was one. The title
     is wrapped to the figure's width and the legend sits below the axes, so neither is cut
-    nor hides a target."""
+    nor hides a target. A 3D run's is `plot_trajectory_3d`."""
     import matplotlib as mpl
 
+    if result.dimension == 3:  # another drawing: a 3D view and top and side projections
+        return plot_trajectory_3d(result, title, snapshots)
     fig = _figure(COLUMN_WIDTH, COLUMN_WIDTH * 1.3)
     ax = fig.axes[0]
     with mpl.rc_context(_STYLE):

@@ -142,7 +142,7 @@ def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | No
     trajectory.png is the 3D view with top and side projections (`plot_trajectory_3d`); its
     replay shows the top view with height as colour, or a side view
     (`eospp.results.replay`)."""
-    from eospp.results.figures import plot_anytime, plot_trajectory, plot_trajectory_3d
+    from eospp.results.figures import plot_anytime, plot_trajectory
     from eospp.results.replay import write_replay
 
     out = Path(out_dir)
@@ -153,9 +153,7 @@ def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | No
     save_trajectory(result, out / "trajectory.npz")
     atomic_write_json(out / "metrics.json", summary)
     if figures:
-        # a 3D run's figure is another drawing: the top view and two side projections
-        plot = plot_trajectory_3d if result.dimension == 3 else plot_trajectory
-        save_figure(plot(result), out / "trajectory.png")
+        save_figure(plot_trajectory(result), out / "trajectory.png")
         onsets = [result.wind_onset] if result.wind_onset is not None else []
         title = f"{result.scenario}: sum of distances per step"
         save_figure(plot_anytime({result.planner: [result.sum_distance]}, title=title,
