@@ -225,6 +225,12 @@ def test_a_3d_run_is_animated_from_the_top_with_its_height_as_colour(tmp_path):
     moved = dataclasses.replace(first, heights=first.heights + 15.0)  # same x, y, higher
     scene.update(moved)
     assert not np.allclose(scene.uavs.get_facecolor(), low)  # the fill is the height
+    # a lit 3D run (a show's lights fill the UAVs, no height scale) still draws its buildings
+    lit3d = _Scene(run3d, np.zeros((run3d.steps + 1, 27, 3), np.uint8))
+    for drawn in (scene, lit3d):
+        labels = [p.get_label() for p in drawn.fig.axes[0].patches]
+        assert labels.count("building") == 1 and len(labels) >= 2 * len(run3d.cylinder_radii)
+    assert lit3d.height_colors is None and scene.height_colors is not None
     (path,) = animate(run3d, tmp_path, formats=["gif"], max_frames=3)
     assert Image.open(path).n_frames >= 3
 

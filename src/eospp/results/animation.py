@@ -167,14 +167,15 @@ class _Scene:
         self.uavs = ax.scatter(result.positions[0, :, 0], result.positions[0, :, 1], s=16,
                                c=self.colors, edgecolors="black", linewidths=0.3, zorder=4)
         self.height_colors = None  # 3D: the UAVs' fill is their height (z), from the top
-        if result.dimension == 3 and self.lights is None:
+        if result.dimension == 3 and self.lights is None:  # (a show's lights fill them)
             z0, z1 = result.bounds[2]
             self.fig.subplots_adjust(right=0.86)  # room for the colour bar's labels
             self.height_colors = mpl.cm.ScalarMappable(mpl.colors.Normalize(z0, z1),
                                                        mpl.colormaps[HEIGHT_COLORMAP])
             self.fig.colorbar(self.height_colors, ax=ax, fraction=0.04, pad=0.02,
                               label="UAV height z (m)")
-            assert result.cylinder_centers is not None and result.cylinder_radii is not None
+        if result.cylinder_radii is not None:  # the buildings a (3D) record holds, lit or not
+            assert result.cylinder_centers is not None
             for k, ((cx, cy), r) in enumerate(zip(result.cylinder_centers,
                                                   result.cylinder_radii, strict=True)):
                 static.append(ax.add_patch(Circle((cx, cy), r, color="0.35", alpha=0.6,
