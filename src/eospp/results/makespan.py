@@ -188,6 +188,8 @@ def makespan_lower_bound(result: RunResult) -> int:
     n = result.positions.shape[1]
     sequence = (result.leg is not None and len(result.target_points) > n
                 and len(result.target_points) % n == 0 and result.active[-1].all())
+    # 3D: straight ways and the climb at the vertical limit; the geodesic round discs is
+    # planar (the module docstring)
     if result.dimension == 3 and not sequence:
         return max(_makespan_lower_bound_3d(result), along_wind_bound(result))
     if result.top_speeds is not None:
