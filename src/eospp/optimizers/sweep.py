@@ -2,7 +2,8 @@
 for one step's problem, each UAV's candidate controls (the context, a fan of headings around
 the goal direction at every speed level, Gaussian mutations), their local terms with every
 neighbour held at the context (the change of the mean distance, the penalty and the
-violation), and the totals of a full control vector; `_Step` in 2D, `_Step3` in 3D. Also the
+violation), and the totals of a full control vector; `_Step` in 2D, `_Step3` in 3D, their
+common part (neighbours, colour classes, the candidates) once in `_Sweep`. Also the
 optimizer's settings (`CoevolutionConfig`) and the colouring of the interaction graph into
 classes of UAVs that share no pair term.
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
@@ -101,50 +102,86 @@ YIELD_TURN = 0.1  # rad: a context heading this far off the straight one is turn
 YIELD_STEPS = 8  # steps of a neighbour's straight way that one turned aside keeps off
 
 
-class _Sweep(Protocol):
-    """What `minimize` uses of `_Step` (2D) and `_Step3` (3D). Elevation arguments are Any:
-    None for `_Step`, (N,) or (r, C) float arrays, rad, for `_Step3`; each class takes only
-    its own, which one protocol cannot say."""
+class _Sweep:
+    """What the per-UAV models `_Step` (2D) and `_Step3` (3D) share: the neighbour lists,
+    the colour classes and the candidate controls (context, straight, hover, the fan at
+    every level, mutations; drawn in that order, the elevations last). Elevation arguments
+    are Any: None for `_Step`, (N,) or (r, C) float arrays, rad, for `_Step3`."""
 
-    classes: list[np.ndarray]
+    # set by the subclass
     n_candidates: int
     straight_level: np.ndarray  # (N,) int
     goal_heading: np.ndarray  # (N,) float, rad
     goal_elevation: Any  # (N,) float, rad; None in 2D
+    fan_levels: np.ndarray  # (F,) int, the fan's levels
+    fan_headings: np.ndarray  # (F,) float, rad, the fan's headings off the goal direction
+
+    def __init__(self, pb: StepProblem, config: CoevolutionConfig):
+        self.pb, self.config = pb, config
+        n = self.n = pb.size
+        self.n_levels = len(pb.speed_levels)
+        pi, pj = np.asarray(pb.pair_i, np.intp), np.asarray(pb.pair_j, np.intp)
+        nb = _padded(n, np.concatenate([pi, pj]), np.concatenate([pj, pi]))
+        self.nb_valid, self.nb = nb >= 0, np.where(nb >= 0, nb, 0)
+        no = _padded(n, np.asarray(pb.near_uav, np.intp), np.asarray(pb.near_obstacle, np.intp))
+        self.no_valid, self.no = no >= 0, np.where(no >= 0, no, 0)
+        self.need_o = pb.obstacle_radii + pb.obstacle_clearance
+        self.classes = colour_classes(n, pi, pj)
 
     def candidates(self, rows: np.ndarray, levels: np.ndarray, headings: np.ndarray,
                    elevations: Any, sigma: np.ndarray, rng: np.random.Generator
-                   ) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray]: ...
+                   ) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray]:
+        """(r, C) levels, headings and elevations (None in 2D) of UAVs `rows`: context,
+        straight, hover, the fan at every level, mutations (of the heading, the level and,
+        in 3D, the elevation, by the UAV's one step size); and the new step sizes (r,)."""
+        c = self.config
+        r = len(rows)
+        new_sig = np.clip(sigma[rows] * portable.exp(rng.standard_normal(r) / math.sqrt(2.0)),
+                          c.sigma_min, c.sigma_max)
+        h0, g0 = headings[rows][:, None], self.goal_heading[rows][:, None]
+        mut_h = h0 + new_sig[:, None] * rng.standard_normal((r, c.samples))
+        mut_l = np.clip(levels[rows][:, None] + rng.integers(-1, 2, (r, c.samples)), 0,
+                        self.n_levels - 1)
+        cand_h = np.concatenate([h0, g0, g0, g0 + self.fan_headings[None, :], mut_h], axis=1)
+        cand_l = np.concatenate([
+            levels[rows][:, None], self.straight_level[rows][:, None],
+            np.zeros((r, 1), np.int64),
+            np.broadcast_to(self.fan_levels, (r, len(self.fan_levels))), mut_l], axis=1)
+        return (cand_l, wrap_heading(cand_h),
+                self.candidate_elevations(rows, elevations, new_sig, rng), new_sig)
+
+    def candidate_elevations(self, rows: np.ndarray, elevations: Any, sigma: np.ndarray,
+                             rng: np.random.Generator) -> Any:
+        """(r, C) float, rad, the candidates' elevations in `candidates`' order (None: a
+        planar control has none); sigma: (r,) the new step sizes."""
+        raise NotImplementedError
 
     def local(self, rows: np.ndarray, cand_l: np.ndarray, cand_h: np.ndarray, cand_e: Any,
               levels: np.ndarray, headings: np.ndarray, elevations: Any
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Distance to go, penalty and violation of each candidate (r, C) of UAVs `rows`,
+        counting every term it shares with a neighbour held at the context."""
+        raise NotImplementedError
 
     def totals(self, levels: np.ndarray, headings: np.ndarray, elevations: Any
-               ) -> tuple[float, float, float]: ...
+               ) -> tuple[float, float, float]:
+        """Exact (mean distance to go, violation, penalty) of one full control vector."""
+        raise NotImplementedError
 
 
-class _Step:
-    """The per-step structure the optimizer works on: neighbour lists, colour classes,
-    goal directions, and the local terms of candidate controls."""
+class _Step(_Sweep):
+    """The 2D per-UAV model: goal directions, detours round discs and settled neighbours,
+    right of way, and the local terms of candidate controls."""
 
     def __init__(self, pb: StepProblem, config: CoevolutionConfig,
                  hovering: np.ndarray | None = None, escape: np.ndarray | None = None,
                  priority: np.ndarray | None = None):
-        self.pb, self.config = pb, config
-        n = self.n = pb.size
+        super().__init__(pb, config)
+        n = self.n
         self.step_length = pb.speed_levels * pb.tau
-        self.n_levels = len(pb.speed_levels)
         pos, tgt = pb.positions, pb.targets
-        pi, pj = np.asarray(pb.pair_i, np.intp), np.asarray(pb.pair_j, np.intp)
-        nb = _padded(n, np.concatenate([pi, pj]), np.concatenate([pj, pi]))
-        self.nb_valid, self.nb = nb >= 0, np.where(nb >= 0, nb, 0)
-        u, o = np.asarray(pb.near_uav, np.intp), np.asarray(pb.near_obstacle, np.intp)
-        no = _padded(n, u, o)
-        self.no_valid, self.no = no >= 0, np.where(no >= 0, no, 0)
-        self.need_o = pb.obstacle_radii + pb.obstacle_clearance
         self.detour_r = self.need_o + 0.5 * pb.delta
-        self.detour = config.detour and no.shape[1] > 0
+        self.detour = config.detour and self.no.shape[1] > 0
         # Settled neighbours (within one step of their target) will hover where they are:
         # route around their separation disc, unless the disc holds one's own target.
         self.uav_r = pb.d_uav + 0.5 * pb.delta
@@ -162,7 +199,6 @@ class _Step:
         keep = np.flatnonzero(blocks.any(axis=0))
         self.ns_valid, self.ns = blocks[:, keep], self.nb[:, keep]
         self.detour_u = config.detour_uavs and self.ns.shape[1] > 0
-        self.classes = colour_classes(n, pi, pj)
         self.goal = tgt
         if escape is not None and np.any(escape):
             e = np.flatnonzero(escape)
@@ -185,10 +221,10 @@ class _Step:
             np.abs(gap[:, None] - self.step_length[None, :]), axis=1).astype(np.int64)
         fan = np.arange(config.fan) * (TWO_PI / config.fan)
         self.fan_levels = np.repeat(np.arange(1, self.n_levels), config.fan)
-        self.fan_offsets = np.tile(fan, self.n_levels - 1)
+        self.fan_headings = np.tile(fan, self.n_levels - 1)
         self.n_candidates = 3 + len(self.fan_levels) + config.samples
         # Right of way: each UAV's neighbours that take precedence over it (padded (N, D)).
-        self.yields = config.right_of_way > 0.0 and priority is not None and nb.shape[1] > 0
+        self.yields = config.right_of_way > 0.0 and priority is not None and self.nb.shape[1] > 0
         if self.yields:
             pr = np.asarray(priority, dtype=float)
             mine, theirs = pr[:, None], pr[self.nb]
@@ -199,24 +235,9 @@ class _Step:
             self.yields = len(keep) > 0
         self.goal_elevation = None  # 2D: no elevations
 
-    def candidates(self, rows: np.ndarray, levels: np.ndarray, headings: np.ndarray,
-                   elevations: None, sigma: np.ndarray, rng: np.random.Generator):
-        """(r, C) levels and headings (and None: no elevations): context, straight, hover,
-        fan x levels, mutations."""
-        c = self.config
-        r = len(rows)
-        new_sig = np.clip(sigma[rows] * portable.exp(rng.standard_normal(r) / math.sqrt(2.0)),
-                          c.sigma_min, c.sigma_max)
-        h0, g0 = headings[rows][:, None], self.goal_heading[rows][:, None]
-        mut_h = h0 + new_sig[:, None] * rng.standard_normal((r, c.samples))
-        mut_l = np.clip(levels[rows][:, None] + rng.integers(-1, 2, (r, c.samples)), 0,
-                        self.n_levels - 1)
-        cand_h = np.concatenate([h0, g0, g0, g0 + self.fan_offsets[None, :], mut_h], axis=1)
-        cand_l = np.concatenate([
-            levels[rows][:, None], self.straight_level[rows][:, None],
-            np.zeros((r, 1), np.int64),
-            np.broadcast_to(self.fan_levels, (r, len(self.fan_levels))), mut_l], axis=1)
-        return cand_l, wrap_heading(cand_h), None, new_sig
+    def candidate_elevations(self, rows: np.ndarray, elevations: None, sigma: np.ndarray,
+                             rng: np.random.Generator) -> None:
+        return None  # a planar control has no elevation
 
     def goal_distance(self, rows: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """Distance to go from end points (r, C) of UAVs `rows` (around obstacles)."""
@@ -248,8 +269,6 @@ class _Step:
 
     def local(self, rows: np.ndarray, cand_l: np.ndarray, cand_h: np.ndarray, cand_e: None,
               levels: np.ndarray, headings: np.ndarray, elevations: None):
-        """Distance to go, penalty and violation of each candidate (r, C) of UAVs `rows`,
-        counting every pair term it shares with a neighbour held at the context."""
         pb = self.pb
         sl = self.step_length
         length = sl[cand_l]
@@ -337,7 +356,6 @@ class _Step:
 
     def totals(self, levels: np.ndarray, headings: np.ndarray, elevations: None = None
                ) -> tuple[float, float, float]:
-        """Exact (mean distance to go, violation, penalty) of one full control vector."""
         pb = self.pb
         _, vio, pen_terms = pb.terms(levels[None, :], headings[None, :])
         length = self.step_length[levels]
@@ -353,7 +371,7 @@ class _Step:
         return float(dist.mean()), float(vio[0]), pen
 
 
-class _Step3:
+class _Step3(_Sweep):
     """`_Step` in 3D: a control is a level, a heading ψ and an elevation φ, the
     displacement s_ℓ τ (cos φ cos ψ, cos φ sin ψ, sin φ) with φ as flown
     (`StepProblem.flown_elevations`). The local terms are the step problem's: workspace
@@ -364,16 +382,9 @@ class _Step3:
 
     def __init__(self, pb: StepProblem, config: CoevolutionConfig,
                  escape: np.ndarray | None = None):
-        self.pb, self.config = pb, config
-        n = self.n = pb.size
-        self.n_levels = len(pb.speed_levels)
+        super().__init__(pb, config)
+        n = self.n
         pos = pb.positions
-        pi, pj = np.asarray(pb.pair_i, np.intp), np.asarray(pb.pair_j, np.intp)
-        nb = _padded(n, np.concatenate([pi, pj]), np.concatenate([pj, pi]))
-        self.nb_valid, self.nb = nb >= 0, np.where(nb >= 0, nb, 0)
-        no = _padded(n, np.asarray(pb.near_uav, np.intp), np.asarray(pb.near_obstacle, np.intp))
-        self.no_valid, self.no = no >= 0, np.where(no >= 0, no, 0)
-        self.need_o = pb.obstacle_radii + pb.obstacle_clearance
         empty = np.zeros(0, np.intp)
         cu = empty if pb.near_cylinder_uav is None else np.asarray(pb.near_cylinder_uav, np.intp)
         cc = empty if pb.near_cylinder is None else np.asarray(pb.near_cylinder, np.intp)
@@ -384,7 +395,6 @@ class _Step3:
             self.axes = np.column_stack([pb.cylinder_centers, np.zeros(len(pb.cylinder_z))])
         self.cylinder_shift = np.zeros(3) if pb.cylinder_velocity is None else (
             pb.cylinder_velocity * pb.tau)
-        self.classes = colour_classes(n, pi, pj)
         self.goal = pb.targets
         if escape is not None and np.any(escape):  # a sub-goal turned about the vertical
             e = np.flatnonzero(escape)
@@ -430,36 +440,20 @@ class _Step3:
         return pb.tau * velocity(pb.speeds(levels, uavs), headings,
                                  pb.flown_elevations(levels, elevations, uavs))
 
-    def candidates(self, rows: np.ndarray, levels: np.ndarray, headings: np.ndarray,
-                   elevations: np.ndarray, sigma: np.ndarray, rng: np.random.Generator):
-        """(r, C) levels, headings and elevations: context, straight, hover, the fan at
-        every level, mutations (heading and elevation by the UAV's one step size, drawn
-        in that order, the elevation reflected into [−π/2, π/2])."""
-        c = self.config
-        r = len(rows)
-        new_sig = np.clip(sigma[rows] * portable.exp(rng.standard_normal(r) / math.sqrt(2.0)),
-                          c.sigma_min, c.sigma_max)
-        h0, g0 = headings[rows][:, None], self.goal_heading[rows][:, None]
+    def candidate_elevations(self, rows: np.ndarray, elevations: np.ndarray,
+                             sigma: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The context's, the goal direction's (straight and hover), the fan's and the
+        mutations' (by the UAV's step size, reflected into [−π/2, π/2]) elevations."""
         e0, ge = elevations[rows][:, None], self.goal_elevation[rows][:, None]
-        mut_h = h0 + new_sig[:, None] * rng.standard_normal((r, c.samples))
-        mut_l = np.clip(levels[rows][:, None] + rng.integers(-1, 2, (r, c.samples)), 0,
-                        self.n_levels - 1)
-        mut_e = reflect_elevations(e0 + new_sig[:, None] * rng.standard_normal((r, c.samples)))
+        mut_e = reflect_elevations(e0 + sigma[:, None] * rng.standard_normal(
+            (len(rows), self.config.samples)))
         fan_e = np.where(self.fan_relative, reflect_elevations(ge + self.fan_tilts),
                          self.fan_absolute)
-        cand_h = np.concatenate([h0, g0, g0, g0 + self.fan_headings[None, :], mut_h], axis=1)
-        cand_e = np.concatenate([e0, ge, ge, fan_e, mut_e], axis=1)
-        cand_l = np.concatenate([
-            levels[rows][:, None], self.straight_level[rows][:, None],
-            np.zeros((r, 1), np.int64),
-            np.broadcast_to(self.fan_levels, (r, len(self.fan_levels))), mut_l], axis=1)
-        return cand_l, wrap_heading(cand_h), cand_e, new_sig
+        return np.concatenate([e0, ge, ge, fan_e, mut_e], axis=1)
 
     def local(self, rows: np.ndarray, cand_l: np.ndarray, cand_h: np.ndarray,
               cand_e: np.ndarray, levels: np.ndarray, headings: np.ndarray,
               elevations: np.ndarray):
-        """Distance to go, penalty and violation of each candidate (r, C) of UAVs `rows`,
-        counting every term it shares with a neighbour held at the context."""
         pb = self.pb
         move = self.moves(cand_l, cand_h, cand_e, rows[:, None])  # (r, C, 3)
         start = pb.positions[rows][:, None, :]
@@ -504,7 +498,6 @@ class _Step3:
 
     def totals(self, levels: np.ndarray, headings: np.ndarray, elevations: np.ndarray
                ) -> tuple[float, float, float]:
-        """Exact (mean distance to go, violation, penalty) of one full control vector."""
         pb = self.pb
         _, vio, pen = pb.terms(levels[None, :], headings[None, :], elevations[None, :])
         end = pb.positions + self.moves(levels, headings, elevations)
