@@ -61,4 +61,4 @@ def test_lifted_puts_planar_positions_at_the_altitude_and_keeps_3d_ones():
     assert up.shape == (1, 2, 3) and np.array_equal(up[..., :2], flat)
     assert np.all(up[..., 2] == 7.5)
     solid = np.array([[1.0, 2.0, 3.0]])
-    assert np.array_equal(lifted(solid, 7.5), solid)
+    assert lifted(solid, 7.5) is solid  # not copied

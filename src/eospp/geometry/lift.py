@@ -7,7 +7,10 @@ import numpy as np
 
 def lifted(positions: np.ndarray, altitude: float) -> np.ndarray:
     """(..., 3) float, m: positions (..., D) float, m, D = 2 or 3, in 3D; a planar one's
-    z is `altitude` (m), a 3D one's is its own (the columns appended: 3 − D)."""
+    z is `altitude` (m), a 3D one's is its own (returned as it is, not copied: a show's
+    record may be large)."""
     p = np.asarray(positions, dtype=float)
-    return np.concatenate([p, np.full((*p.shape[:-1], 3 - p.shape[-1]), float(altitude))],
-                          axis=-1)
+    missing = 3 - p.shape[-1]  # the axes a planar position lacks
+    if missing == 0:
+        return p
+    return np.concatenate([p, np.full((*p.shape[:-1], missing), float(altitude))], axis=-1)
