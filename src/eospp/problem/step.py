@@ -388,8 +388,8 @@ class StepProblem:
         kind and added in the order of the definition.
         """
         # Two compiled kernels: the 3D one (buildings, z bounds) scores a 2D step posed at
-        # z = 0 to the same terms, at 0.65 (N = 9) and 0.50 (N = 100) of the 2D kernel's
-        # speed (`python benchmarks/terms_2d_in_3d.py`), so 2D keeps its own.
+        # z = 0 to the same terms, at 0.63-0.65 (N = 9) and 0.49-0.50 (N = 100) of the 2D
+        # kernel's speed (`python benchmarks/terms_2d_in_3d.py`), so 2D keeps its own.
         if self.dimension == 3 and self.dynamics is None:
             return self._terms_3d(levels, headings, elevations, weight)
         if elevations is not None and self.dimension == 2:
