@@ -12,7 +12,7 @@ import numpy as np
 
 from eospp.results.files import atomic_write_bytes, atomic_write_json, save_figure
 from eospp.results.metrics import result_summary
-from eospp.world.record import Kind, Outcome, RunResult, fields_of
+from eospp.world.record import Kind, Outcome, RunResult, fields_of, foreign_fields
 
 
 def trajectory_arrays(result: RunResult) -> dict[str, np.ndarray]:
@@ -87,12 +87,14 @@ def _check_shapes(r: RunResult) -> None:
     if r.cylinder_radii is not None:
         c = len(r.cylinder_radii)
         expect.update(cylinder_centers=(c, 2), cylinder_radii=(c,), cylinder_z=(c, 2))
-    # validation of the schema, which differs by dimension (`world.loop.run_result`)
-    only_3d = ("elevations", "cylinder_centers", "cylinder_radii", "cylinder_z")
-    if d == 2 and any(getattr(r, name) is not None for name in only_3d):
-        raise ValueError("a 2D record (bounds (2, 2)) has 3D fields")
-    if d == 3 and r.cylinder_radii is None:
-        raise ValueError("a 3D record has no cylinder_radii")
+    # the schema differs by dimension (each field's `dimension`, `record.foreign_fields`)
+    foreign = foreign_fields(d)
+    held = [name for name in foreign if getattr(r, name) is not None]
+    if held:
+        raise ValueError(f"a {d}D record (bounds ({d}, 2)) has {', '.join(held)}, "
+                         f"of the other dimension's records")
+    if r.cylinder_radii is None and "cylinder_radii" not in foreign:  # C: even if 0
+        raise ValueError(f"a {d}D record has no cylinder_radii")
     for f in fields_of(Kind.STEP):
         expect.setdefault(f.name, (t,))
     targets = r.target_points.shape  # every leg's target points, n per leg
@@ -140,7 +142,7 @@ def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | No
     trajectory.png is the 3D view with top and side projections (`plot_trajectory_3d`); its
     replay shows the top view with height as colour, or a side view
     (`eospp.results.replay`)."""
-    from eospp.results.figures import plot_anytime, plot_trajectory, plot_trajectory_3d
+    from eospp.results.figures import plot_anytime, plot_trajectory
     from eospp.results.replay import write_replay
 
     out = Path(out_dir)
@@ -151,9 +153,7 @@ def write_run(result: RunResult, out_dir: str | Path, extra: dict[str, Any] | No
     save_trajectory(result, out / "trajectory.npz")
     atomic_write_json(out / "metrics.json", summary)
     if figures:
-        # a 3D run's figure is another drawing: the top view and two side projections
-        plot = plot_trajectory_3d if result.dimension == 3 else plot_trajectory
-        save_figure(plot(result), out / "trajectory.png")
+        save_figure(plot_trajectory(result), out / "trajectory.png")
         onsets = [result.wind_onset] if result.wind_onset is not None else []
         title = f"{result.scenario}: sum of distances per step"
         save_figure(plot_anytime({result.planner: [result.sum_distance]}, title=title,
