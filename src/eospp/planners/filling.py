@@ -34,6 +34,13 @@ d_uav + δ/2, which close gaps narrower than 2 d_uav + δ.
    cluster contracted on `PATIENCE`) keeps the field: straight, a wall between is a local
    minimum (a zig-zag corridor's swarm hovered under its last wall for 800 steps).
 
+A cluster whose UAVs come in **in order** (`in_order`: along the way into the cluster, every
+UAV whose target lies deeper is ahead of each UAV whose shallower target lies near its way,
+as a block translated through a corridor or a door) skips the expansion too: its UAVs fly to
+their real targets, the deeper ones first, so none has to pass between two settled ones
+(the corridor's two blocks: 141 steps against 218 expanded and contracted, witness 131).
+Should the cluster make no progress for `PATIENCE` steps meanwhile, it expands after all.
+
 A cluster that can fly straight in (`flies_in`: a block coming in as a block, whose
 synchronised straight lines keep every pair apart, its own and those of the UAVs whose ways
 come near, and keep off the static obstacles) skips the expansion: it contracts from where
@@ -80,7 +87,12 @@ PROGRESS = 0.1  # m, of the cluster's summed distance to its expanded points
 HOLD = 15  # steps of contraction without a better lag before it moves on anyway
 STEPS = 24  # scales tried between the wanted one and 1 when the wanted one does not fit
 
-EXPAND, CONTRACT, FORMED = 0, 1, 2
+EXPAND, CONTRACT, FORMED, ORDERED = 0, 1, 2, 3
+LEVEL = 0.5  # x d_uav: targets this near in depth along the way in are level (a row of a
+# grid seen at a slant, or with rounding in its way's direction: 1e-9 made a door's rows
+# out of order)
+AHEAD = 0.25  # x d_uav: how far ahead along the way in a UAV with a deeper target must be
+# of the two of a tight link across its way, for the cluster to fill in order
 LINE_UP_TO = 16  # points: larger clusters that do not fit scaled are not lined up
 FLY_IN_UP_TO = 256  # UAVs: larger clusters are not checked for flying straight in
 FLY_IN_SPREAD = 0.8  # a cluster flies straight in only when its shortest way is at least
@@ -167,9 +179,16 @@ class Filling:
         advanced = []
         for c in state.clusters:
             m = c.members
-            if c.phase == EXPAND and flies_in(problem, m):
+            if c.phase in (EXPAND, ORDERED) and flies_in(problem, m):
                 c = replace(c, expanded=problem.positions[m].copy(), weight=1.0, rate=1.0,
                             phase=CONTRACT, best=np.inf, since=0)
+            if c.phase == ORDERED:
+                stalled, c = _stalled(c, float(np.linalg.norm(
+                    real[m] - problem.positions[m], axis=1).sum()), PROGRESS, PATIENCE)
+                if not stalled:  # the real targets, guided by the field
+                    advanced.append(c)
+                    continue
+                c = replace(c, phase=EXPAND, best=np.inf, since=0)
             way = c.expanded - real[m]
             gap = np.linalg.norm(real[m] + c.weight * way - problem.positions[m], axis=1)
             if c.phase == EXPAND:
@@ -192,7 +211,7 @@ class Filling:
             targets[m] = real[m] + c.weight * way
             formation[m] = (c.phase != EXPAND) & in_sight(problem, m, targets[m] - offset)
         state = replace(state, clusters=tuple(advanced))
-        moved = any(c.weight > 0.0 for c in state.clusters)
+        moved = any(c.weight > 0.0 and c.phase != ORDERED for c in state.clusters)
         return (targets - offset if moved else problem.targets), (
             formation if formation.any() else None), state
 
@@ -254,6 +273,49 @@ def flies_in(problem: StepProblem, members: np.ndarray) -> bool:
         if np.any(min_distance_over_step(rel, shift) < need[None, :]):
             return False
     return bool(in_sight(problem, members, end).all())
+
+
+def in_order(problem: StepProblem, members: np.ndarray) -> bool:
+    """Whether the cluster `members` fills in order from where its UAVs are.
+
+    A UAV is shut out of its target only by two settled neighbours closer than the tight
+    gap across its way. So, along u (the unit way from the UAVs' centroid to the
+    targets'), no UAV i may be behind both UAVs j and k (by less than `AHEAD` d_uav) of a
+    tight link whose targets are shallower than i's (by more than LEVEL d_uav) and whose
+    segment i's straight way crosses: the deeper targets are then taken first, as by a
+    block translated through a corridor or a door. 2D, 2 to FLY_IN_UP_TO UAVs; a cluster
+    whose UAVs are already about their targets (centroids within the tight gap) has no way
+    in."""
+    if problem.dimension != 2 or len(members) > FLY_IN_UP_TO:
+        return False
+    p, t = problem.positions[members], problem.targets[members]
+    way = t.mean(axis=0) - p.mean(axis=0)
+    reach = float(np.hypot(*way))
+    gap = tight_gap(problem.d_uav)
+    if reach <= gap:
+        return False
+    u = way / reach
+    ahead, depth = p @ u, t @ u  # (k,) m along u
+    links = cKDTree(t).query_pairs(gap - GAP_TOLERANCE, output_type="ndarray")  # (E, 2)
+    if not len(links):
+        return True
+    j, k = links[:, 0], links[:, 1]
+    level = LEVEL * problem.d_uav
+    shallower = np.maximum(depth[j], depth[k])[None, :] < depth[:, None] - level  # (k, E)
+    behind = ahead[:, None] < np.minimum(ahead[j], ahead[k])[None, :] + AHEAD * problem.d_uav
+    crosses = _crossing(p, t, t[j], t[k])  # (k, E): i's way across the link j-k
+    return not np.any(shallower & behind & crosses)
+
+
+def _crossing(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """(K, E) bool: whether segment a_i b_i crosses segment c_e d_e (a, b: (K, 2) m; c, d:
+    (E, 2) m); touching counts."""
+    def side(p, q, r):  # the sign of (q − p) × (r − p)
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+                       - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+    a, b = a[:, None, :], b[:, None, :]
+    c, d = c[None, :, :], d[None, :, :]
+    return (side(a, b, c) * side(a, b, d) <= 0) & (side(c, d, a) * side(c, d, b) <= 0)
 
 
 def in_sight(problem: StepProblem, members: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -336,7 +398,8 @@ def _expand_pending(problem: StepProblem, pending: list, out: list[_Cluster],
                     return [(m, search), *pending[index + 1:]]
         except StopIteration as done:
             if done.value is not None:
-                out.append(_Cluster(m, done.value))
+                out.append(_Cluster(m, done.value, phase=ORDERED if in_order(problem, m)
+                                    else EXPAND))
     return []
 
 
