@@ -20,8 +20,11 @@ with its state passed in and returned (`eospp.planners.stages`):
                                  at a time (2D)                           -> EscalateState
     seed     (stages/seed.py)    the obvious candidates, paced in a drift
     search   (stages/search.py)  the cheap layer, then the joint ES on the horizon (up to
-                                 `Search.es_up_to` UAVs, any mixed swarm) or the
-                                 coevolution on the anchors               -> SearchState
+                                 `Search.es_up_to` UAVs, any mixed swarm, seeded with
+                                 the cheap layer's plan) or the coevolution on the
+                                 anchors                                  -> SearchState
+    polish   (stages/polish.py)  after the joint ES: one UAV at a time, its obvious or
+                                 cheap control where that lowers the horizon's objective
     safety   (eospp.py, fallback.py)  the fixed safe set when the search ends infeasible
 
 and one set-up schedule (`eospp.planners.schedule`) owns the cost model of the pieces that
@@ -82,6 +85,7 @@ from eospp.planners.stages.assign import Assign, AssignState, world_assignment
 from eospp.planners.stages.brake3d import braking_joint_3d
 from eospp.planners.stages.escalate import EscalateState, Escalation, Level
 from eospp.planners.stages.escape import Escapes, EscapeState
+from eospp.planners.stages.polish import polish
 from eospp.planners.stages.guide import Guidance, GuideState
 from eospp.planners.stages.search import Search, SearchState, cheap_layer
 from eospp.planners.stages.seed import level_table, obvious_candidates, paced_levels, seeded
@@ -265,10 +269,13 @@ class GuidedStages:
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
         initial = seeded(self._es, problem, guide, heading, self.rng, drift, pace,
-                         self.search_state.warm(problem.size))
+                         self.search_state.warm(problem.size),
+                         (cheap.levels, cheap.headings) if cheap.feasible else None)
         self.schedule.mark("es", deadline)
-        return self.search.joint(self._es, horizon, initial, self.budget, self.rng, deadline,
-                                 cheap)
+        found = self.search.joint(self._es, horizon, initial, self.budget, self.rng, deadline,
+                                  cheap)
+        return polish(horizon, found, np.vstack([seeds_l[1], cheap.levels]),
+                      np.vstack([seeds_h[1], cheap.headings]), deadline)
 
     def no_time_left(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         # the cheap layer still runs (its set-up pieces defer, the ES does not start)

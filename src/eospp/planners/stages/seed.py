@@ -24,10 +24,12 @@ PACE_MARGIN = 2.0  # steps: in a drift a UAV paces itself to arrive this long be
 def seeded(es: MixedIntegerES, problem: StepProblem, guide: Guide, heading: np.ndarray,
            rng: np.random.Generator, drift: np.ndarray | None = None,
            pace: np.ndarray | None = None,
-           warm: tuple[np.ndarray, np.ndarray] | None = None) -> Population:
+           warm: tuple[np.ndarray, np.ndarray] | None = None,
+           cheap: tuple[np.ndarray, np.ndarray] | None = None) -> Population:
     """The ES's initial population: the obvious candidates first (the plant's two under
     acceleration limits before them, the previous step's levels and headings `warm` (N,)
-    each after them), then uniform ones drawn from rng."""
+    each after them, then the cheap layer's feasible plan `cheap` (N,) each, so that the
+    search refines it rather than loses it), then uniform ones drawn from rng."""
     population = es.initial_population(problem.size, rng)
     seeds_l, seeds_h = obvious_candidates(problem, guide, heading, drift, pace)
     if problem.dynamics is not None:
@@ -36,6 +38,9 @@ def seeded(es: MixedIntegerES, problem: StepProblem, guide: Guide, heading: np.n
     if warm is not None and len(warm[0]) == problem.size:
         seeds_l = np.vstack([seeds_l, warm[0][None, :]])
         seeds_h = np.vstack([seeds_h, warm[1][None, :]])
+    if cheap is not None and len(cheap[0]) == problem.size:
+        seeds_l = np.vstack([seeds_l, cheap[0][None, :]])
+        seeds_h = np.vstack([seeds_h, cheap[1][None, :]])
     k = min(len(seeds_l), len(population))
     population.levels[:k] = seeds_l[:k]
     population.headings[:k] = seeds_h[:k]
