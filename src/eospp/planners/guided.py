@@ -85,8 +85,8 @@ from eospp.planners.stages.assign import Assign, AssignState, world_assignment
 from eospp.planners.stages.brake3d import braking_joint_3d
 from eospp.planners.stages.escalate import EscalateState, Escalation, Level
 from eospp.planners.stages.escape import Escapes, EscapeState
-from eospp.planners.stages.polish import polish
 from eospp.planners.stages.guide import Guidance, GuideState
+from eospp.planners.stages.polish import polish
 from eospp.planners.stages.search import Search, SearchState, cheap_layer
 from eospp.planners.stages.seed import level_table, obvious_candidates, paced_levels, seeded
 from eospp.planners.stages.straight import Lines, Straight, StraightState
