@@ -14,10 +14,13 @@ from eospp.planners.filling import (
     CONTRACT,
     EXPAND,
     FORMED,
+    ORDERED,
+    PATIENCE,
     Filling,
     FillState,
     clusters,
     flies_in,
+    in_order,
     tight_gap,
 )
 from eospp.problem.step import StepProblem
@@ -284,3 +287,69 @@ def test_a_tight_block_translated_arrives_in_the_makespan_bound():
     metrics = compute_metrics(result)
     assert result.outcome == "success" and metrics.safety_violations == 0
     assert metrics.steps <= metrics.makespan_lower_bound + 1
+
+
+def test_a_column_strung_out_deepest_first_fills_in_order_and_the_reverse_does_not():
+    # a 3 x 3 block of 2 m gaps approached from the south in a column: the UAVs of the far
+    # row first, then the middle, then the near one, none has to pass between two settled
+    # neighbours, so the cluster flies to its real targets without expanding
+    real = grid(2.0)
+    deep_first = real.copy()
+    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    # an obstacle across the straight lines, so that the block cannot fly straight in
+    wall = {"obstacles": [[14.0, 12.0]]}
+    pb = problem(real, positions=deep_first, **wall)
+    assert in_order(pb, np.arange(9)) and not flies_in(pb, np.arange(9))
+    targets, formation, state = Filling().step(pb, FillState())
+    (cluster,) = state.clusters
+    assert cluster.phase == ORDERED and formation is None
+    np.testing.assert_array_equal(targets, real)
+    # the near row first: it would settle across the ways of the far rows
+    near_first = real.copy()
+    near_first[:, 1] -= 20.0 + 3.0 * np.arange(9)
+    assert not in_order(problem(real, positions=near_first, **wall), np.arange(9))
+    (cluster,) = Filling().step(problem(real, positions=near_first, **wall),
+                                FillState())[2].clusters
+    assert cluster.phase == EXPAND
+    # a line abreast (`TIGHT_GRID`): no UAV is ahead of another, the order is the flight's
+    abreast = np.column_stack([12.0 + 2.0 * np.arange(9), np.full(9, 8.0)])
+    assert not in_order(problem(real, positions=abreast), np.arange(9))
+
+
+def test_a_cluster_filling_in_order_that_makes_no_progress_expands_after_patience():
+    real = grid(2.0)
+    deep_first = real.copy()
+    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    pb = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
+    state = FillState()
+    phases = []
+    for _ in range(PATIENCE + 2):  # the UAVs never move
+        targets, _, state = Filling().step(pb, state)
+        phases.append(state.clusters[0].phase)
+    assert phases[:PATIENCE] == [ORDERED] * PATIENCE
+    assert phases[-1] == EXPAND and not np.allclose(targets, real)
+
+
+DOOR = """
+[workspace]
+bounds = [[0.0, 40.0], [0.0, 40.0]]
+[swarm]
+start = { kind = "grid", rows = 3, cols = 3, spacing = 2.5, center = [20.0, 8.0] }
+target = { kind = "grid", rows = 3, cols = 3, spacing = 2.5, center = [20.0, 32.0] }
+[run]
+max_steps = 200
+arrival_tolerance = 0.25
+""" + "".join(f"[[obstacles]]\ncenter = [{x}, 20.0]\nradius = 1.0\n"
+              for x in (1.0, 2.5, 4.0, 5.5, 7.0, 8.5, 10.0, 11.5, 13.0, 14.5, 16.0,
+                        24.0, 25.5, 27.0, 28.5, 30.0, 31.5, 33.0, 34.5, 36.0, 37.5, 39.0))
+
+
+def test_a_block_through_a_door_to_a_tight_grid_fills_in_order_near_its_bound():
+    # a 3 x 3 block queues through a 4 m band (after clearance) to a 2.5 m grid, the rows
+    # nearest the door first to the far row: expanded and contracted (and the ES's answer
+    # unpolished) it took 84 steps against a bound of 60; in order and polished, 62
+    sc = parse_scenario(DOOR, default_name="door", source="door.toml")
+    result = run(sc, "eospp", seed=0, budget=Budget(generations=20))
+    metrics = compute_metrics(result)
+    assert result.outcome == "success" and metrics.safety_violations == 0
+    assert metrics.steps <= 75

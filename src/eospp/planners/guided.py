@@ -86,7 +86,7 @@ from eospp.planners.stages.brake3d import braking_joint_3d
 from eospp.planners.stages.escalate import EscalateState, Escalation, Level
 from eospp.planners.stages.escape import Escapes, EscapeState
 from eospp.planners.stages.guide import Guidance, GuideState
-from eospp.planners.stages.polish import polish
+from eospp.planners.stages.polish import polish, search_deadline
 from eospp.planners.stages.search import Search, SearchState, cheap_layer
 from eospp.planners.stages.seed import level_table, obvious_candidates, paced_levels, seeded
 from eospp.planners.stages.straight import Lines, Straight, StraightState
@@ -272,8 +272,8 @@ class GuidedStages:
                          self.search_state.warm(problem.size),
                          (cheap.levels, cheap.headings) if cheap.feasible else None)
         self.schedule.mark("es", deadline)
-        found = self.search.joint(self._es, horizon, initial, self.budget, self.rng, deadline,
-                                  cheap)
+        found = self.search.joint(self._es, horizon, initial, self.budget, self.rng,
+                                  search_deadline(deadline), cheap)
         return polish(horizon, found, np.vstack([seeds_l[1], cheap.levels]),
                       np.vstack([seeds_h[1], cheap.headings]), deadline)
 

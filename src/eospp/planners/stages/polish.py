@@ -8,13 +8,15 @@ objective from the search's answer: each round scores, in one batch, the answer 
 UAV's control replaced by one of its alternatives (its own obvious candidate: top speed
 along its guidance or the level that lands on its target; the cheap layer's), and takes the
 best feasible one that lowers the objective, until none does, `rounds` are done or the
-deadline passes. What the hard constraints judge is unchanged: every candidate is scored by
+deadline passes (under a time budget the search stops `SHARE` of the step early for it).
+What the hard constraints judge is unchanged: every candidate is scored by
 the same `HorizonProblem.evaluate`, whose violation is the step problem's.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -23,6 +25,15 @@ from eospp.optimizers.result import OptimizeResult
 from eospp.problem.horizon import HorizonProblem
 
 ROUNDS = 8  # rounds of one-UAV changes at most a step (each one batch of A N candidates)
+SHARE = 0.2  # of the time left when the search starts: kept for the polish (time budgets)
+
+
+def search_deadline(deadline: Deadline) -> Deadline:
+    """The search's deadline: `deadline` less SHARE of what is left of it, which the
+    polish then has (a counted budget: `deadline` itself)."""
+    if deadline.end == math.inf:
+        return deadline
+    return Deadline(deadline.clock, deadline.end - SHARE * max(deadline.remaining(), 0.0))
 
 
 def polish(horizon: HorizonProblem, result: OptimizeResult, levels: np.ndarray,
