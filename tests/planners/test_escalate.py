@@ -136,7 +136,10 @@ def test_a_head_on_deadlock_the_normal_stages_cannot_resolve_escalates_and_arriv
     assert m.success, m.outcome
     assert m.safety_violations == 0 and m.workspace_violations == 0
     counts = result_summary(result)["escalation"]
-    assert counts["stalls"] == 1 and counts["escalations"] == 5
+    # pinned: the first stall climbs one level and the swarm moves again, the second
+    # climbs to the sequential level (before the polish of normal steps: one stall, five
+    # escalations, 444 steps; now 412)
+    assert counts["stalls"] == 2 and counts["escalations"] == 6
     assert counts["steps_at_level"]["sequential"] > 0
 
 

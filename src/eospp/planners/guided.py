@@ -272,6 +272,11 @@ class GuidedStages:
                          self.search_state.warm(problem.size),
                          (cheap.levels, cheap.headings) if cheap.feasible else None)
         self.schedule.mark("es", deadline)
+        if self.escalate_state.level != Level.NORMAL:  # an escalated swarm: no polish
+            # (its obvious controls are the ones the stall came from: a head-on deadlock
+            # took 626 steps polished, 13 escalations, against 444 and 5)
+            return self.search.joint(self._es, horizon, initial, self.budget, self.rng,
+                                     deadline, cheap)
         found = self.search.joint(self._es, horizon, initial, self.budget, self.rng,
                                   search_deadline(deadline), cheap)
         return polish(horizon, found, np.vstack([seeds_l[1], cheap.levels]),
