@@ -288,10 +288,38 @@ def in_order(problem: StepProblem, members: np.ndarray) -> bool:
     in."""
     if problem.dimension != 2 or len(members) > FLY_IN_UP_TO:
         return False
-    p, t = problem.positions[members], problem.targets[members]
+    return _in_order(problem.positions[members], problem.targets[members], problem.d_uav)
+
+
+def keeps_order(state: FillState, positions: np.ndarray, targets: np.ndarray,
+                d_uav: float) -> bool:
+    """Whether the assignment `targets` (N, 2) m keeps every cluster that fills in order
+    (`in_order`) in order from `positions` (N, 2) m: a swap among a cluster's own points
+    that hands a UAV in the queue a deeper target than the two ahead of it would make the
+    cluster expand late (funnel-1: in order to step 114, then expanded, 161 steps against
+    154 expanded from the start) or, kept in order, deadlock it (doorway-1, 231)."""
+    if state.targets is None or state.targets.shape != targets.shape or targets.shape[1] != 2:
+        return True
+    for c in state.clusters:
+        m = c.members
+        if c.phase == ORDERED and not np.array_equal(state.targets[m], targets[m]) and (
+                same_points(state.targets[m], targets[m])
+                and not _in_order(positions[m], targets[m], d_uav)):
+            return False
+    return True
+
+
+def same_points(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether point sets a and b (k, D) m hold the same points in some order."""
+    return a.shape == b.shape and np.array_equal(a[np.lexsort(a.T[::-1])],
+                                                 b[np.lexsort(b.T[::-1])])
+
+
+def _in_order(p: np.ndarray, t: np.ndarray, d_uav: float) -> bool:
+    """`in_order` for UAVs at p (k, 2) m with targets t (k, 2) m."""
     way = t.mean(axis=0) - p.mean(axis=0)
     reach = float(np.hypot(*way))
-    gap = tight_gap(problem.d_uav)
+    gap = tight_gap(d_uav)
     if reach <= gap:
         return False
     u = way / reach
@@ -300,9 +328,9 @@ def in_order(problem: StepProblem, members: np.ndarray) -> bool:
     if not len(links):
         return True
     j, k = links[:, 0], links[:, 1]
-    level = LEVEL * problem.d_uav
+    level = LEVEL * d_uav
     shallower = np.maximum(depth[j], depth[k])[None, :] < depth[:, None] - level  # (k, E)
-    behind = ahead[:, None] < np.minimum(ahead[j], ahead[k])[None, :] + AHEAD * problem.d_uav
+    behind = ahead[:, None] < np.minimum(ahead[j], ahead[k])[None, :] + AHEAD * d_uav
     crosses = _crossing(p, t, t[j], t[k])  # (k, E): i's way across the link j-k
     return not np.any(shallower & behind & crosses)
 
