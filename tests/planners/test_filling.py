@@ -21,6 +21,7 @@ from eospp.planners.filling import (
     clusters,
     flies_in,
     in_order,
+    keeps_order,
     tight_gap,
 )
 from eospp.problem.step import StepProblem
@@ -329,6 +330,31 @@ def test_a_cluster_filling_in_order_that_makes_no_progress_expands_after_patienc
     assert phases[:PATIENCE] == [ORDERED] * PATIENCE
     assert phases[-1] == EXPAND and not np.allclose(targets, real)
 
+
+
+def test_a_swap_that_puts_a_cluster_filling_in_order_out_of_order_is_refused():
+    real = grid(2.0)
+    deep_first = real.copy()
+    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    pb = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
+    _, _, state = Filling().step(pb, FillState())
+    assert state.clusters[0].phase == ORDERED
+    # UAV 0 (the rearmost, for the near row) and UAV 8 (the front, for the far row) swap
+    swapped = real.copy()
+    swapped[[0, 8]] = real[[8, 0]]
+    assert not keeps_order(state, deep_first, swapped, 1.5)
+    # a swap within a row keeps the order; so does the assignment as it is
+    level = real.copy()
+    level[[6, 7]] = real[[7, 6]]
+    assert keeps_order(state, deep_first, level, 1.5)
+    assert keeps_order(state, deep_first, real, 1.5)
+    # an expanding cluster has no order to keep
+    near_first = real.copy()
+    near_first[:, 1] -= 20.0 + 3.0 * np.arange(9)
+    _, _, expanding = Filling().step(problem(real, positions=near_first, obstacles=[[14.0, 12.0]]),
+                                     FillState())
+    assert expanding.clusters[0].phase == EXPAND
+    assert keeps_order(expanding, near_first, swapped, 1.5)
 
 DOOR = """
 [workspace]
