@@ -11,7 +11,8 @@ with its state passed in and returned (`eospp.planners.stages`):
                                  synchronised straight line; the stages below plan only
                                  the rest, the straight-liners nearby their moving
                                  obstacles (`search_rest`)                -> StraightState
-    fill     (filling.py)        tight target formations: expand, then contract
+    fill     (filling.py)        tight target formations: in order, or expand, then
+                                 contract (no swap puts a cluster in order out of it)
     guide    (stages/guide.py)   the guidance field (cached, shared with the assignment's),
                                  cost-to-go, headings, anchors, the roundabout rule
                                                                           -> GuideState
@@ -23,8 +24,9 @@ with its state passed in and returned (`eospp.planners.stages`):
                                  `Search.es_up_to` UAVs, any mixed swarm, seeded with
                                  the cheap layer's plan) or the coevolution on the
                                  anchors                                  -> SearchState
-    polish   (stages/polish.py)  after the joint ES: one UAV at a time, its obvious or
-                                 cheap control where that lowers the horizon's objective
+    polish   (stages/polish.py)  after the joint ES, unescalated: one UAV at a time, its
+                                 obvious or cheap control where that lowers the horizon's
+                                 objective
     safety   (eospp.py, fallback.py)  the fixed safe set when the search ends infeasible
 
 and one set-up schedule (`eospp.planners.schedule`) owns the cost model of the pieces that
