@@ -11,7 +11,8 @@ with its state passed in and returned (`eospp.planners.stages`):
                                  synchronised straight line; the stages below plan only
                                  the rest, the straight-liners nearby their moving
                                  obstacles (`search_rest`)                -> StraightState
-    fill     (filling.py)        tight target formations: expand, then contract
+    fill     (filling.py)        tight target formations: in order, or expand, then
+                                 contract (no swap puts a cluster in order out of it)
     guide    (stages/guide.py)   the guidance field (cached, shared with the assignment's),
                                  cost-to-go, headings, anchors, the roundabout rule
                                                                           -> GuideState
@@ -20,8 +21,12 @@ with its state passed in and returned (`eospp.planners.stages`):
                                  at a time (2D)                           -> EscalateState
     seed     (stages/seed.py)    the obvious candidates, paced in a drift
     search   (stages/search.py)  the cheap layer, then the joint ES on the horizon (up to
-                                 `Search.es_up_to` UAVs, any mixed swarm) or the
-                                 coevolution on the anchors               -> SearchState
+                                 `Search.es_up_to` UAVs, any mixed swarm, seeded with
+                                 the cheap layer's plan) or the coevolution on the
+                                 anchors                                  -> SearchState
+    polish   (stages/polish.py)  after the joint ES, unescalated: one UAV at a time, its
+                                 obvious or cheap control where that lowers the horizon's
+                                 objective
     safety   (eospp.py, fallback.py)  the fixed safe set when the search ends infeasible
 
 and one set-up schedule (`eospp.planners.schedule`) owns the cost model of the pieces that
@@ -74,7 +79,7 @@ from eospp.optimizers.es import MixedIntegerES
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners.calibration import units
 from eospp.planners.eospp import EOSPPPlanner, warm_up
-from eospp.planners.filling import Filling, FillState
+from eospp.planners.filling import Filling, FillState, keeps_order
 from eospp.planners.keys import stage
 from eospp.planners.schedule import SetupSchedule
 from eospp.planners.settings import PlannerSettings
@@ -83,6 +88,7 @@ from eospp.planners.stages.brake3d import braking_joint_3d
 from eospp.planners.stages.escalate import EscalateState, Escalation, Level
 from eospp.planners.stages.escape import Escapes, EscapeState
 from eospp.planners.stages.guide import Guidance, GuideState
+from eospp.planners.stages.polish import polish, search_deadline
 from eospp.planners.stages.search import Search, SearchState, cheap_layer
 from eospp.planners.stages.seed import level_table, obvious_candidates, paced_levels, seeded
 from eospp.planners.stages.straight import Lines, Straight, StraightState
@@ -149,6 +155,10 @@ class GuidedStages:
             observation, self.assign_state, Deadline.never() if deadline is None else deadline,
             self.schedule, 0.5 * self.settings.delta, self.guide_state.field,
             flying if flying is not None and len(flying) == len(observation.targets) else None)
+        if order is not None and not keeps_order(self.fill_state, observation.positions,
+                                                 observation.targets[order],
+                                                 observation.limits.d_uav):
+            return None  # no swap that puts a cluster filling in order out of order
         return order
 
     def prepare(self, observation: Observation, problem: Callable[[], StepProblem]) -> None:
@@ -265,10 +275,18 @@ class GuidedStages:
         if self._es is None or self._es.n_levels != len(problem.speed_levels):
             self._es = MixedIntegerES(self.settings.es, n_levels=len(problem.speed_levels))
         initial = seeded(self._es, problem, guide, heading, self.rng, drift, pace,
-                         self.search_state.warm(problem.size))
+                         self.search_state.warm(problem.size),
+                         (cheap.levels, cheap.headings) if cheap.feasible else None)
         self.schedule.mark("es", deadline)
-        return self.search.joint(self._es, horizon, initial, self.budget, self.rng, deadline,
-                                 cheap)
+        if self.escalate_state.level != Level.NORMAL:  # an escalated swarm: no polish
+            # (its obvious controls are the ones the stall came from: a head-on deadlock
+            # took 626 steps polished, 13 escalations, against 444 and 5)
+            return self.search.joint(self._es, horizon, initial, self.budget, self.rng,
+                                     deadline, cheap)
+        found = self.search.joint(self._es, horizon, initial, self.budget, self.rng,
+                                  search_deadline(deadline), cheap)
+        return polish(horizon, found, np.vstack([seeds_l[1], cheap.levels]),
+                      np.vstack([seeds_h[1], cheap.headings]), deadline)
 
     def no_time_left(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         # the cheap layer still runs (its set-up pieces defer, the ES does not start)
