@@ -304,16 +304,24 @@ class GuidedStages:
         anchors, cost, self.guide_state = self.guidance.anchors_3d(problem, self.guide_state)
         escape, self.escape_state = self.escapes.step(problem, cost, self.escape_state,
                                                       self.rng)
-        anchors = self.escapes.turn_3d(problem, anchors, escape)
+        anchors, self.escape_state = self.escapes.turn_3d(problem, anchors, escape,
+                                                          self.escape_state)
+        self.escalate_state = self.escalation.watch(problem, cost, self.escalate_state)
+        self.assign_state, self.escape_state = self.escalation.entered(
+            problem, cost, self.escalate_state, self.assign_state, self.escape_state,
+            self.escapes.escape_steps, self.rng)
         aimed = dataclasses.replace(problem, targets=anchors)
         way = anchors - problem.positions
         heading, elevation = angles_of(way)
         steps = level_table(problem) * problem.tau  # (N, L) m
-        landing = np.argmin(np.abs(np.linalg.norm(way, axis=1)[:, None] - steps), axis=1)
-        cheap = cheap_layer(problem, landing.astype(np.int64), heading, cost, deadline,
-                            elevation)
-        if deadline.passed():
-            return cheap
+        landing = np.argmin(np.abs(np.linalg.norm(way, axis=1)[:, None] - steps),
+                            axis=1).astype(np.int64)
+        cheap = cheap_layer(problem, landing.copy(), heading.copy(), cost, deadline,
+                            elevation.copy())
+        escalated, self.escalate_state = self.escalation.step(
+            problem, cost, landing, heading, cheap, self.escalate_state, deadline, elevation)
+        if deadline.passed() or escalated is not None:
+            return cheap if escalated is None else escalated
         if aimed.dynamics is not None and self.step_frame.drift is not None:  # (docstring)
             return braking_joint_3d(MixedIntegerES(self.settings.es, n_levels=len(
                 aimed.speed_levels)), aimed, cheap, self.budget, self.rng, deadline)

@@ -23,9 +23,13 @@ progress:
 
 Progress (the least value dropping by `progress`) returns the swarm to level 0 from levels
 1-4; level 5 is the fallback order of docs/decisions.md ("A fallback order that
-terminates") and is kept to the end, which is what its argument needs. The level changes
-the step only in 2D and, for level 5, up to `sequential_up_to` UAVs (above, level 4 goes
-back to 1); the state counts stalls and escalations for the run's metrics.
+terminates") and is kept to the end, which is what its argument needs. Level 5 is 2D only
+and up to `sequential_up_to` UAVs (above, or in 3D, level 4 goes back to 1). In 3D the
+cost-to-go is the 3D guidance's (round the buildings' footprints or over them), level 1
+is the 3D cheap layer's plan, level 2 holds the UAVs whose 3D step points against the
+leader's, and level 3's sub-goals are the escape stage's 3D ones (`Escapes.turn_3d`:
+across, level, where the way is steep). The state counts stalls and escalations for the
+run's metrics.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ import numpy as np
 
 from eospp import portable
 from eospp.geometry.distance import min_distance_over_step
+from eospp.geometry.heading import velocity
 from eospp.optimizers.budget import Deadline
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners import fallback as safe
@@ -171,19 +176,20 @@ class Escalation:
 
     def step(self, problem: StepProblem, cost: np.ndarray, levels: np.ndarray,
              headings: np.ndarray, cheap: OptimizeResult, state: EscalateState,
-             deadline: Deadline) -> tuple[OptimizeResult | None, EscalateState]:
+             deadline: Deadline, elevations: np.ndarray | None = None
+             ) -> tuple[OptimizeResult | None, EscalateState]:
         """The step's plan at the current level, or None where the normal stages plan
-        (levels 0, 3 and 4, and in 3D); and the stage's next state. cost: (N,) m, each
-        UAV's cost-to-go; levels, headings: (N,) each UAV's own step along its guidance
-        (the cheap layer's inputs); cheap: the cheap layer's plan; deadline: the step's (the
-        sequential level tries no further mover once it has passed)."""
-        if problem.dimension != 2 or state.level in (Level.NORMAL, Level.SUBGOAL,
-                                                     Level.REASSIGN):
+        (levels 0, 3 and 4); and the stage's next state. cost: (N,) m, each UAV's
+        cost-to-go; levels, headings and in 3D elevations: (N,) each UAV's own step along
+        its guidance (the cheap layer's inputs); cheap: the cheap layer's plan; deadline:
+        the step's (the sequential level tries no further mover once it has passed)."""
+        if state.level in (Level.NORMAL, Level.SUBGOAL, Level.REASSIGN):
             return None, state
         if state.level == Level.PRIORITY:
             return dataclasses.replace(cheap, message="escalation: priority"), state
         if state.level == Level.ONE_WAY:
-            return _one_way(problem, cost, levels, headings), state
+            return _one_way(problem, cost, levels, headings, elevations), state
+        assert problem.dimension == 2  # `watch` enters the sequential level in 2D only
         return self.sequential_plan(problem, cost, state, deadline)
 
     def sequential_plan(self, problem: StepProblem, cost: np.ndarray, state: EscalateState,
@@ -349,15 +355,21 @@ def _way(field: GuidanceField, start: np.ndarray, spacing: float) -> np.ndarray:
 
 
 def _one_way(problem: StepProblem, cost: np.ndarray, levels: np.ndarray,
-             headings: np.ndarray) -> OptimizeResult:
-    """Level 2: the UAV with farthest to go leads; UAVs whose guidance heading (headings
-    (N,) rad) points against the leader's (a negative dot product) hold, the rest fly
-    their own step (levels (N,) int), repaired by `fallback.give_way` with priority to the
-    farther to go (cost (N,) m)."""
+             headings: np.ndarray, elevations: np.ndarray | None = None) -> OptimizeResult:
+    """Level 2: the UAV with farthest to go leads; UAVs whose guidance direction (headings
+    (N,) rad, in 3D with elevations (N,) rad) points against the leader's (a negative dot
+    product) hold, the rest fly their own step (levels (N,) int), repaired by
+    `fallback.give_way` with priority to the farther to go (cost (N,) m)."""
     lead = int(np.argmax(cost))
-    against = portable.cos(headings - headings[lead]) < 0.0
+    if elevations is None:
+        against = portable.cos(headings - headings[lead]) < 0.0
+    else:
+        way = velocity(np.ones(problem.size), headings, elevations)  # (N, 3) unit
+        against = way @ way[lead] < 0.0
     levels = np.where(against, 0, levels).astype(np.int64)
-    levels, headings = safe.give_way(problem, levels, headings, cost)
-    verdict = problem.evaluate(levels[None, :], headings[None, :])
+    levels, headings = safe.give_way(problem, levels, headings, cost, elevations=elevations)
+    e = None if elevations is None else elevations[None, :]
+    verdict = problem.evaluate(levels[None, :], headings[None, :], e)
     return OptimizeResult(levels, headings, float(verdict.log_fitness[0]),
-                          float(verdict.violation[0]), 0, 1, 0.0, "escalation: one way")
+                          float(verdict.violation[0]), 0, 1, 0.0, "escalation: one way",
+                          elevations=elevations)

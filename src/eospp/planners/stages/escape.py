@@ -10,6 +10,7 @@ makes no progress for a few steps without being stuck.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,18 +23,23 @@ from eospp.planners.params import check, param
 from eospp.problem.horizon import Guide
 from eospp.problem.step import StepProblem
 
+STEEP = 0.5  # of a 3D way's length across: less, and the way is steeper than 60 degrees
+SIDES = 16  # horizontal directions a steep way's sub-goal across is chosen from
+
 
 @dataclass(frozen=True)
 class EscapeState:
     """What the escape stage carries from step to step: cost (N,) m, each UAV's cost-to-go
     last step; stall (N,) int, steps without progress; escape (N,) int, escape timers
     (signed by side, 0: none); speed (N,) m/s, under acceleration limits the speed last
-    step. None: not known yet."""
+    step; across (N, 3) m, in 3D the fixed sub-goal of a UAV escaping a steep way (nan
+    rows: none, `Escapes.turn_3d`). None: not known yet."""
 
     cost: np.ndarray | None = None
     stall: np.ndarray | None = None
     escape: np.ndarray | None = None
     speed: np.ndarray | None = None
+    across: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -74,7 +80,8 @@ class Escapes:
                 changing, speed = _changing_speed(problem, state.speed)
                 stuck &= ~changing
         stall, escape = advance_escapes(problem, self.timers, stuck, stall, escape, rng)
-        return escape, EscapeState(cost=cost, stall=stall, escape=escape, speed=speed)
+        return escape, EscapeState(cost=cost, stall=stall, escape=escape, speed=speed,
+                                   across=state.across)
 
     def turn(self, problem: StepProblem, guide: Guide, cost: np.ndarray, heading: np.ndarray,
              escape: np.ndarray) -> tuple[Guide, np.ndarray]:
@@ -95,21 +102,55 @@ class Escapes:
             guide = Guide(anchors, offsets, final)
         return guide, wrap_heading(heading)
 
-    def turn_3d(self, problem: StepProblem, anchors: np.ndarray, escape: np.ndarray
-                ) -> np.ndarray:
+    def turn_3d(self, problem: StepProblem, anchors: np.ndarray, escape: np.ndarray,
+                state: EscapeState) -> tuple[np.ndarray, EscapeState]:
         """(N, 3) m: the 3D anchors with escaping UAVs' turned `escape_angle` about the
-        vertical, `escape_reach` away (the 2D timers)."""
-        if not escape.any():
-            return anchors
-        e = np.flatnonzero(escape)
-        rel = anchors[e] - problem.positions[e]
-        size = np.maximum(np.linalg.norm(rel, axis=1), 1e-12)
-        side = portable.arctan2(rel[:, 1], rel[:, 0]) + np.sign(escape[e]) * self.escape_angle
-        flat = np.hypot(rel[:, 0], rel[:, 1]) / size
-        anchors = anchors.copy()
-        anchors[e] = problem.positions[e] + self.escape_reach * np.column_stack(
-            [flat * portable.cos(side), flat * portable.sin(side), rel[:, 2] / size])
-        return anchors
+        vertical, `escape_reach` away (the 2D timers); and the stage's next state. An
+        escaping UAV whose way is steeper than `STEEP` (its target straight below or
+        above, a UAV on that column between) has no side to turn to: its sub-goal is
+        `escape_reach` across, level, in the one of `SIDES` horizontal directions that
+        ends with most room from the other UAVs, chosen once and kept to the escape's end
+        (re-chosen from each new position, the direction flips in a symmetric block)."""
+        n = problem.size
+        across = state.across if state.across is not None and len(state.across) == n \
+            else np.full((n, 3), np.nan)
+        across = np.where((escape == 0)[:, None], np.nan, across)
+        if escape.any():
+            pos = problem.positions
+            e = np.flatnonzero(escape)
+            rel = anchors[e] - pos[e]
+            size = np.maximum(np.linalg.norm(rel, axis=1), 1e-12)
+            side = portable.arctan2(rel[:, 1], rel[:, 0]) + np.sign(escape[e]) \
+                * self.escape_angle
+            flat = np.hypot(rel[:, 0], rel[:, 1]) / size
+            turned = pos[e] + self.escape_reach * np.column_stack(
+                [flat * portable.cos(side), flat * portable.sin(side), rel[:, 2] / size])
+            begins = np.isnan(across[e, 0]) & (flat < STEEP)
+            if begins.any():
+                across[e[begins]] = _across(pos, e[begins], self.escape_reach,
+                                            problem.bounds)
+            fixed = ~np.isnan(across[e, 0])
+            turned[fixed] = across[e[fixed]]
+            anchors = anchors.copy()
+            anchors[e] = turned
+        return anchors, dataclasses.replace(state, across=across)
+
+
+def _across(positions: np.ndarray, rows: np.ndarray, reach: float, bounds: np.ndarray
+            ) -> np.ndarray:
+    """(K, 3) m: for the UAVs `rows` (K,) int of positions (N, 3) m, the point `reach` m
+    away level in the one of `SIDES` horizontal directions whose end has the most room: the
+    least sum over the other UAVs of 1 / gap² (the first such on a tie; ends outside the
+    workspace bounds (3, 2) m last)."""
+    fan = 2.0 * np.pi * np.arange(SIDES) / SIDES
+    ends = positions[rows, None, :] + reach * np.stack(
+        [portable.cos(fan), portable.sin(fan), np.zeros(SIDES)], axis=1)[None]  # (K, S, 3)
+    gap = np.linalg.norm(ends[:, :, None, :] - positions[None, None, :, :], axis=3)
+    gap[np.arange(len(rows)), :, rows] = np.inf  # (K, S, N) m: a UAV's own end is no gap
+    crowd = np.sum(1.0 / np.maximum(gap, 1e-9) ** 2, axis=2)  # (K, S) 1/m²
+    inside = np.all((ends >= bounds[:, 0]) & (ends <= bounds[:, 1]), axis=2)  # (K, S)
+    best = np.argmin(np.where(inside, crowd, np.inf), axis=1)
+    return ends[np.arange(len(rows)), best]
 
 
 def _changing_speed(problem: StepProblem, last: np.ndarray | None
