@@ -151,3 +151,44 @@ def test_a_uav_that_flies_over_keeps_flying_over_at_the_face_of_the_wall() -> No
     assert fresh.over is not None and fresh.over[0] and at_face[0, 2] == crossing
     kept, _, state = anchors(seen(face), state)
     assert state.over is not None and state.over[0] and kept[0, 2] == crossing
+
+
+def layered_toml(height: float) -> str:
+    """`wall_toml`'s wall, and a swarm of two layers 2.5 m apart, two columns of two."""
+    wall = "".join(f'[[obstacles]]\nkind = "cylinder"\ncenter = [{x}, 15.0]\nradius = 2.0\n'
+                   f"z = [0.0, {height}]\n" for x in WALL_X)
+    return f"""
+name = "layered-wall-over"
+[workspace]
+bounds = {BOUNDS}
+[swarm]
+start = {{ kind = "points", points = [[10.0, 4.0, 3.0], [10.0, 4.0, 5.5], [14.0, 4.0, 3.0],
+                                     [14.0, 4.0, 5.5]] }}
+target = {{ kind = "points", points = [[10.0, 26.0, 3.0], [10.0, 26.0, 5.5],
+                                      [14.0, 26.0, 3.0], [14.0, 26.0, 5.5]] }}
+[limits]
+max_vertical_speed = 1.0
+[run]
+max_steps = 200
+{wall}"""
+
+
+def test_a_layered_swarm_crosses_a_wall_in_its_layers() -> None:
+    from eospp.planners.stages.climb import lifts
+
+    positions = np.array([[10.0, 4.0, 3.0], [10.0, 4.0, 5.5], [14.0, 4.0, 3.0],
+                          [14.0, 4.1, 5.5], [20.0, 4.0, 9.0]])
+    # above its column's lowest (less than d_uav across); a UAV alone has none
+    assert np.allclose(lifts(positions, np.arange(5), 1.5), [0.0, 2.5, 0.0, 2.5, 0.0])
+    assert np.allclose(lifts(positions, np.array([1, 3, 4]), 1.5), 0.0)
+    sc = parse_scenario(layered_toml(6.0), default_name="w", source="w.toml")
+    result = run(sc, "eospp", seed=0, budget=Budget(generations=10))
+    m = compute_metrics(result)
+    assert m.success, m.outcome
+    assert m.safety_violations == 0 and m.min_separation >= sc.limits.d_uav - 1e-9
+    # over the wall's footprints the upper layer flies above the lower one's crossing
+    # height by d_uav at least (at one height it would pass the top after the lower one)
+    over = np.abs(result.positions[:, :, 1] - 15.0) < 2.0  # (T + 1, N) over the wall
+    upper, lower = result.positions[:, 1::2, 2], result.positions[:, 0::2, 2]
+    assert upper[over[:, 1::2]].min() >= 6.0 + CROSSING + sc.limits.d_uav
+    assert lower[over[:, 0::2]].min() >= 6.0 + 1.0

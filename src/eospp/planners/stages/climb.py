@@ -30,9 +30,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from eospp.geometry.distance import closest_approach
 from eospp.problem.step import StepProblem
+
+LIFT_ROOM = 0.5  # m, a lifted crossing height stays this far under the ceiling's clearance
 
 
 @dataclass(frozen=True)
@@ -50,11 +53,14 @@ class Climb:
 
 
 def over_or_around(problem: StepProblem, rows: np.ndarray, around: np.ndarray,
-                   inflation: float, committed: np.ndarray | None = None) -> Climb:
+                   inflation: float, committed: np.ndarray | None = None,
+                   lift: np.ndarray | None = None) -> Climb:
     """Over or round for the UAVs `rows` (K,) int of a 3D step with buildings, whose
     horizontal path round the footprints is `around` (K,) m; inflation: m, the field's,
     added to every footprint's radius and clearance and to the crossing height;
-    committed: (K,) bool, the UAVs that flew over last step (they go on while they can)."""
+    committed: (K,) bool, the UAVs that flew over last step (they go on while they can);
+    lift: (K,) m, added to each UAV's crossing height (`lifts`; kept below the ceiling
+    less the clearance; None: none)."""
     assert problem.cylinder_centers is not None and problem.cylinder_radii is not None \
         and problem.cylinder_z is not None
     k = len(rows)
@@ -76,6 +82,8 @@ def over_or_around(problem: StepProblem, rows: np.ndarray, around: np.ndarray,
     if not able.any():
         return Climb(rows, over, height, cost)
     h = np.max(np.where(crossed, top[None], -np.inf), axis=1)  # (K,) m
+    if lift is not None:
+        h = np.minimum(h + lift, np.maximum(h, ceiling - LIFT_ROOM))
     z, zt = pos[:, 2], tgt[:, 2]
     peak = np.maximum(h, z)
     climb = (peak - z) + np.abs(peak - zt)  # (K,) m, up and down flying over
@@ -89,6 +97,26 @@ def over_or_around(problem: StepProblem, rows: np.ndarray, around: np.ndarray,
     height = np.where(over, h, np.nan)
     cost = np.where(able, speed * np.where(over, t_over, t_round), np.nan)
     return Climb(rows, over, height, cost)
+
+
+def lifts(positions: np.ndarray, rows: np.ndarray, d_uav: float) -> np.ndarray:
+    """(K,) m: how far above the lowest UAV of its column each of the UAVs `rows` (K,) int
+    is (positions (N, 3) m; a column: the UAVs of `rows` less than d_uav apart across).
+    Added to the crossing height, a layered swarm crosses in its layers: at one height
+    the UAVs of a column would have to pass the top one by one, each waiting under the
+    one before (a 3 x 3 x 2 block over a wall: its lower layer reached the height up to
+    17 steps after its climb's time)."""
+    lift = np.zeros(len(rows))
+    if len(rows) < 2:
+        return lift
+    z = positions[rows, 2]
+    pairs = cKDTree(positions[rows, :2]).query_pairs(d_uav, output_type="ndarray")
+    if not len(pairs):
+        return lift
+    i, j = np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1],
+                                                                       pairs[:, 0]])
+    np.maximum.at(lift, i, z[i] - z[j])  # the column-mate farthest below
+    return lift
 
 
 def over_anchors(problem: StepProblem, climb: Climb, ahead: float) -> np.ndarray:

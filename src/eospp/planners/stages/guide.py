@@ -44,7 +44,7 @@ from eospp import portable
 from eospp.optimizers.budget import Deadline
 from eospp.planners.params import check, param
 from eospp.planners.schedule import SetupSchedule
-from eospp.planners.stages.climb import over_anchors, over_or_around
+from eospp.planners.stages.climb import lifts, over_anchors, over_or_around
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.horizon import Guide
 from eospp.problem.step import StepProblem
@@ -57,11 +57,14 @@ class GuideState:
     """The guide stage's cache, carried from step to step: `field`, the guidance field in
     use (2D: the step's targets and static obstacles; 3D: the buildings' footprints),
     `pending`, a planning field whose targets are being solved over steps (None: none),
-    and in 3D `over`, (N,) bool, the UAVs flying over buildings (None: none yet)."""
+    and in 3D `over`, (N,) bool, the UAVs flying over buildings (None: none yet), and
+    `lift`, (N,) m, each one's height above its column's lowest, taken as it began to
+    fly over and kept while it does (`stages.climb.lifts`; None: none yet)."""
 
     field: GuidanceField | None = None
     pending: GuidanceField | None = None
     over: np.ndarray | None = None
+    lift: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -310,14 +313,20 @@ class Guidance:
         rows = np.flatnonzero(around)  # or over, where that is sooner
         was = state.over if state.over is not None and len(state.over) == problem.size \
             else np.zeros(problem.size, dtype=bool)
-        climb = over_or_around(problem, rows, cost[rows], 0.5 * problem.delta, was[rows])
+        lift = np.zeros(problem.size)
+        lift[rows] = lifts(pos, rows, problem.d_uav)
+        if state.lift is not None and len(state.lift) == problem.size:
+            lift = np.where(was, state.lift, lift)
+        climb = over_or_around(problem, rows, cost[rows], 0.5 * problem.delta, was[rows],
+                               lift[rows])
         cost = np.where(around, np.hypot(cost, targets[:, 2] - pos[:, 2]), straight_3d)
         able = np.isfinite(climb.cost)
         cost[climb.rows[able]] = climb.cost[able]
         anchors[climb.rows[climb.over]] = over_anchors(problem, climb, self.anchor_ahead)
         over = np.zeros(problem.size, dtype=bool)
         over[climb.rows[climb.over]] = True
-        return anchors, cost, dataclasses.replace(state, over=over)
+        return anchors, cost, dataclasses.replace(state, over=over,
+                                                  lift=np.where(over, lift, 0.0))
 
 
 def target_index(held: np.ndarray, targets: np.ndarray) -> np.ndarray | None:
