@@ -310,3 +310,48 @@ def test_a_large_3d_swarm_bound_counts_the_targets_farthest_from_any_uav(monkeyp
                       np.full(n, result.max_vertical_speed), result)
     sides = (steps.min(axis=1).max(), steps.min(axis=0).max())
     assert _makespan_lower_bound_3d(result) == max(sides) <= exact
+
+
+def _wall_3d(gap: bool) -> str:
+    """One UAV 24 m across a wall of buildings 8 m high (radius 2 m, 3.5 m apart) at
+    y = 15, 2 m above the floor both ends; with `gap`, the wall stops short of x = 20."""
+    xs = np.arange(0.0, 14.1 if gap else 21.1, 3.5)
+    walls = "".join(f'[[obstacles]]\nkind = "cylinder"\ncenter = [{x}, 15.0]\nradius = 2.0\n'
+                    f"z = [0.0, 8.0]\n" for x in xs)
+    return f"""
+name = "wall-3d"
+[workspace]
+bounds = [[0.0, 20.0], [0.0, 30.0], [0.0, 20.0]]
+[swarm]
+start = {{ kind = "points", points = [[10.0, 3.0, 2.0]] }}
+target = {{ kind = "points", points = [[10.0, 27.0, 2.0]] }}
+[limits]
+speed_levels = [0.0, 1.0, 2.0]
+max_vertical_speed = 1.0
+[run]
+max_steps = 200
+{walls}"""
+
+
+def test_the_3d_makespan_bound_counts_the_climb_over_a_wall_with_no_way_round():
+    from eospp.optimizers.budget import Budget
+
+    result = run(parse_scenario(_wall_3d(gap=False)), "eospp", seed=0,
+                 budget=Budget(generations=5))
+    m = compute_metrics(result)
+    assert m.success and m.safety_violations == 0
+    # up to the roof plus d_obs (9 m) and down again: 14 m less the tolerance at 1 m/s
+    assert m.makespan_lower_bound == math.ceil((14.0 - 0.25) / 1.0 / 0.2 - 1e-9) == 69
+    assert m.lower_bound_steps == 60  # the straight line: (24 − 0.25) m at 2 m/s
+    assert m.makespan_lower_bound <= m.steps
+
+
+def test_the_3d_makespan_bound_takes_the_sooner_of_over_and_round_where_a_way_round_exists():
+    from eospp.optimizers.budget import Budget
+
+    result = run(parse_scenario(_wall_3d(gap=True)), "eospp", seed=0,
+                 budget=Budget(generations=5))
+    m = compute_metrics(result)
+    assert m.success and m.safety_violations == 0
+    assert 60 < m.makespan_lower_bound < 69  # round the wall's end is sooner than over it
+    assert m.makespan_lower_bound <= m.steps

@@ -233,8 +233,11 @@ def _makespan_lower_bound_3d(result: RunResult) -> int:
              else np.full(len(start), result.max_vertical_speed))
     if result.assignment_rule not in ("auto", "hungarian") and flying.all():
         goal = targets[result.assignment[0]]
-        return int(max(_steps_3d(start[i:i + 1], goal[i:i + 1], top[i:i + 1],
-                                 None if climb is None else climb[i:i + 1], result)[0, 0]
+        return int(max(max(_steps_3d(start[i:i + 1], goal[i:i + 1], top[i:i + 1],
+                                     None if climb is None else climb[i:i + 1], result)[0, 0],
+                           _over_or_round_steps(start[i:i + 1], goal[i:i + 1], top[i:i + 1],
+                                                None if climb is None else climb[i:i + 1],
+                                                result)[0, 0])
                        for i in range(len(start))))
     if len(start) * len(targets) > DENSE_UP_TO ** 2:
         fewest = _fewest_steps_3d(start, targets, top, climb, result)
@@ -243,9 +246,82 @@ def _makespan_lower_bound_3d(result: RunResult) -> int:
             # from the UAV nearest it in steps (a way's steps depend on |way| and |way_z|)
             fewest = max(fewest, _fewest_steps_3d(targets, start, top, climb, result))
         return fewest
-    steps = _steps_3d(start, targets, top, climb, result)
+    steps = np.maximum(_steps_3d(start, targets, top, climb, result),
+                       _over_or_round_steps(start, targets, top, climb, result))
     rows = np.arange(len(start))
     return int(steps[rows, assign_bottleneck(cost=steps.astype(float))].max())
+
+
+MAX_HEIGHTS = 8  # heights H tried by `_over_or_round_steps` (any H gives a valid bound)
+
+
+def _over_or_round_steps(start: np.ndarray, targets: np.ndarray, top: np.ndarray,
+                         climb: np.ndarray | None, result: RunResult) -> np.ndarray:
+    """(N, K) int: steps no run keeping the clearances can beat from each start (N, 3) m to
+    each target (K, 3) m among buildings standing on the floor, counting the climb over
+    them or the way round them; 0 everywhere without such buildings or in a wind.
+
+    For a height H and a set of discs D_H, each of a building: a way that stays below H
+    keeps its horizontal projection outside every disc of D_H, so it is at least the
+    horizontal geodesic G_H round them (`GuidanceField`, discs less CLEARANCE_SLACK, the
+    way less WAY_SLACK), and its 3D length at least hypot(G_H, |Δz|); a way that reaches
+    H climbs and descends V_H = (H − z_p)⁺ + (H − z_q)⁺ at least. Two kinds of pairs
+    hold, for each top t of a building: H = t with the discs r + d_obs of the buildings
+    at least t tall (below its top, inside that disc a UAV is nearer a building than
+    d_obs), and H = t + d_obs with the discs r of the same buildings (over its roof a UAV
+    below t + d_obs is nearer it than d_obs). So a UAV needs
+    min(T(G_H, |Δz|), T(|Δxy|, V_H)) with T(a, b) = max(hypot(a, b) / s, b / v) (s its
+    top speed, v its vertical limit, none: s), each length less the arrival tolerance;
+    the steps are the largest of these over up to MAX_HEIGHTS heights of each kind (the
+    buildings' distinct tops, evenly picked). A wall of buildings across the workspace
+    has no way round (G_H infinite): the climb over it bounds the makespan."""
+    steps = np.zeros((len(start), len(targets)), dtype=np.int64)
+    if result.cylinder_centers is None or not len(result.cylinder_centers) \
+            or np.any(np.asarray(result.wind) != 0.0):
+        return steps
+    from eospp.problem.guidance import GuidanceField
+
+    floor = result.bounds[2, 0]
+    ground = np.asarray(result.cylinder_z)[:, 0] <= floor
+    if not ground.any():
+        return steps
+    centers = np.asarray(result.cylinder_centers)[ground]
+    radii = np.asarray(result.cylinder_radii)[ground]
+    tops = np.asarray(result.cylinder_z)[ground, 1]
+    heights = np.unique(tops)
+    if len(heights) > MAX_HEIGHTS:
+        heights = heights[np.linspace(0, len(heights) - 1, MAX_HEIGHTS).round().astype(int)]
+    tol, tau = result.arrival_tolerance, result.tau
+    v = top if climb is None else np.asarray(climb, dtype=float)
+    flat = np.linalg.norm(targets[None, :, :2] - start[:, None, :2], axis=2)  # (N, K) m
+    rise = np.abs(targets[None, :, 2] - start[:, None, 2])  # (N, K) m
+    points = np.vstack([start, targets])[:, :2]
+    rows, cols = np.meshgrid(np.arange(len(start)), np.arange(len(targets)), indexing="ij")
+
+    def time(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # (N, K) s, T(a, b) above
+        a, b = np.maximum(a - tol, 0.0), np.maximum(b - tol, 0.0)
+        slow = np.divide(b, v[:, None], out=np.where(b > 0.0, np.inf, 0.0),
+                         where=v[:, None] > 0.0)
+        return np.maximum(np.hypot(a, b) / top[:, None], slow)
+
+    tries = [(h, tops >= h, result.d_obs) for h in heights] + \
+        [(h + result.d_obs, tops >= h, 0.0) for h in heights]
+    for h, tall, margin in tries:
+        keep = radii[tall] + margin - CLEARANCE_SLACK
+        near = np.linalg.norm(points[:, None, :] - centers[tall][None], axis=2).min(axis=0)
+        disc = np.clip(np.minimum(keep, near - CLEARANCE_SLACK), 0.0, None)
+        try:
+            field = GuidanceField.build(targets[:, :2], centers[tall], disc,
+                                        result.bounds[:2], 0.0, eager=False)
+        except ValueError:  # a start or target point inside a disc: no bound at this H
+            continue
+        way = field.cost_to_go_one(start[rows.ravel(), :2], cols.ravel()).reshape(rows.shape)
+        way = np.where(way >= field.unreachable, np.inf, np.maximum(way - WAY_SLACK, 0.0))
+        over = np.maximum(h - start[:, None, 2], 0.0) + np.maximum(h - targets[None, :, 2],
+                                                                    0.0)
+        need = np.minimum(time(way, rise), time(flat, np.maximum(over, rise)))  # (N, K) s
+        steps = np.maximum(steps, np.ceil(need / tau - 1e-9).astype(np.int64))
+    return steps
 
 
 def _fewest_steps_3d(start: np.ndarray, targets: np.ndarray, top: np.ndarray,
