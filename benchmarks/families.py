@@ -11,9 +11,12 @@ congestion bound existed (a resumed sweep) has it computed from its trajectory f
 
     python benchmarks/families.py [--families all] [--count 20] [--seed 0]
         [--planners eospp,orca,cbf,nav-hrvo] [--generations G | --budget-ms MS]
-        [--workers 2] [--out out/families]
+        [--workers 2] [--out out/families] [--rebound]
 
 A planner that does not fly a family (2D-only peers on the 3D families) is n/a there.
+With --rebound the makespan bound is this tree's (`makespan_lower_bound` of each run's
+trajectory file), not the one the flying tree recorded: runs flown by another tree, resumed
+with --out at its directory, judged by today's bound.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import sys
 from pathlib import Path
 
 from eospp.results.bounds import congestion_lower_bound
+from eospp.results.makespan import makespan_lower_bound
 from eospp.results.storage import load_result
 from eospp.scenario.families import FAMILIES
 
@@ -35,13 +39,15 @@ def eospp(*args: str) -> None:
                     "sys.exit(main(sys.argv[1:]))", *args], check=True)
 
 
-def bounds(row: dict[str, str], runs: Path) -> tuple[int, int]:
+def bounds(row: dict[str, str], runs: Path, rebound: bool = False) -> tuple[int, int]:
     """The run's makespan and congestion bounds (steps), the latter from its trajectory
-    file when runs.csv lacks it."""
-    makespan = int(row["makespan_lower_bound"])
+    file when runs.csv lacks it; rebound: the makespan bound from the trajectory file too
+    (this tree's)."""
+    name = f"{row['scenario']}__{row['planner']}__{int(row['run']):03d}-{row['seed']}.npz"
+    makespan = makespan_lower_bound(load_result(runs / name)) if rebound \
+        else int(row["makespan_lower_bound"])
     if row.get("congestion_lower_bound"):
         return makespan, int(row["congestion_lower_bound"])
-    name = f"{row['scenario']}__{row['planner']}__{int(row['run']):03d}-{row['seed']}.npz"
     return makespan, congestion_lower_bound(load_result(runs / name))
 
 
@@ -57,6 +63,8 @@ def main() -> None:
     parser.add_argument("--out", default="out/families")
     parser.add_argument("--dynamics", action="store_true")
     parser.add_argument("--wind", action="store_true")
+    parser.add_argument("--rebound", action="store_true",
+                        help="the makespan bound of this tree, from each trajectory file")
     args = parser.parse_args()
     families = list(FAMILIES) if args.families == "all" else args.families.split(",")
     out = Path(args.out)
@@ -81,7 +89,7 @@ def main() -> None:
             won = [r for r in mine if r["success"] == "true"]
             unsafe = sum(int(r["safety_violations"] or 0) > 0 for r in mine)
             steps = statistics.mean(int(r["steps"]) for r in won) if won else None
-            both = [(int(r["steps"]), *bounds(r, sweep / "runs")) for r in won]
+            both = [(int(r["steps"]), *bounds(r, sweep / "runs", args.rebound)) for r in won]
             ratio = statistics.mean(s / m for s, m, _ in both if m) if both else None
             flown = [bounds(r, sweep / "runs")[1] for r in mine if r["outcome"] != "error"]
             congestion = statistics.mean(flown) if flown else None
