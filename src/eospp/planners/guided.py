@@ -16,8 +16,8 @@ with its state passed in and returned (`eospp.planners.stages`):
                                  cost-to-go, headings, anchors, the roundabout rule
                                                                           -> GuideState
     escape   (stages/escape.py)  a stalled UAV's sub-goal to one side     -> EscapeState
-    escalate (stages/escalate.py) a stalled swarm's escalation in levels, up to one UAV
-                                 at a time (2D)                           -> EscalateState
+    escalate (stages/escalate.py) a stalled swarm's escalation in levels (2D and 3D),
+                                 up to one UAV at a time (2D)             -> EscalateState
     seed     (stages/seed.py)    the obvious candidates, paced in a drift
     search   (stages/search.py)  the cheap layer, then the joint ES on the horizon (up to
                                  `Search.es_up_to` UAVs, any mixed swarm) or the
@@ -291,8 +291,9 @@ class GuidedStages:
     def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """A 3D step: the field and the horizon are 2D, so the step problem with each UAV
         aiming at its 3D anchor (`Guidance.anchors_3d`), or while escaping a stall at a
-        sub-goal to one side of it, solved by the coevolution (its 3D terms) at every
-        size. Under acceleration limits too, its result judged by the step problem's
+        sub-goal to one side of it (across, where its way is steep), solved by the
+        coevolution (its 3D terms) at every size; a stalled swarm's escalation level plans
+        instead where it is one that plans (`Escalation.step`). Under acceleration limits too, its result judged by the step problem's
         braking check (as in 2D above `es_up_to`; the cheap layer's plan if it fails),
         except in a drift (the observer's wind): there the joint ES from the stopping seeds
         (`stages.brake3d`), whose plans kept d_obs on 3d-city in the wind where the
