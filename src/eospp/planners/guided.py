@@ -293,8 +293,9 @@ class GuidedStages:
         aiming at its 3D anchor (`Guidance.anchors_3d`), or while escaping a stall at a
         sub-goal to one side of it (across, where its way is steep), solved by the
         coevolution (its 3D terms) at every size; a stalled swarm's escalation level plans
-        instead where it is one that plans (`Escalation.step`). Under acceleration limits too, its result judged by the step problem's
-        braking check (as in 2D above `es_up_to`; the cheap layer's plan if it fails),
+        instead where it is one that plans (`Escalation.step`). Under acceleration limits
+        too, its result judged by the step problem's braking check (as in 2D above
+        `es_up_to`; the cheap layer's plan if it fails),
         except in a drift (the observer's wind): there the joint ES from the stopping seeds
         (`stages.brake3d`), whose plans kept d_obs on 3d-city in the wind where the
         coevolution's came to 0.963 m in 11 steps."""
