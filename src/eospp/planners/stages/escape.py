@@ -25,6 +25,7 @@ from eospp.problem.step import StepProblem
 
 STEEP = 0.5  # of a 3D way's length across: less, and the way is steeper than 60 degrees
 SIDES = 16  # horizontal directions a steep way's sub-goal across is chosen from
+ACROSS_CELLS = 1 << 20  # end-to-UAV gaps computed at once when choosing them (memory)
 
 
 @dataclass(frozen=True)
@@ -145,9 +146,14 @@ def _across(positions: np.ndarray, rows: np.ndarray, reach: float, bounds: np.nd
     fan = 2.0 * np.pi * np.arange(SIDES) / SIDES
     ends = positions[rows, None, :] + reach * np.stack(
         [portable.cos(fan), portable.sin(fan), np.zeros(SIDES)], axis=1)[None]  # (K, S, 3)
-    gap = np.linalg.norm(ends[:, :, None, :] - positions[None, None, :, :], axis=3)
-    gap[np.arange(len(rows)), :, rows] = np.inf  # (K, S, N) m: a UAV's own end is no gap
-    crowd = np.sum(1.0 / np.maximum(gap, 1e-9) ** 2, axis=2)  # (K, S) 1/m²
+    crowd = np.empty((len(rows), SIDES))  # (K, S) 1/m²
+    chunk = max(1, ACROSS_CELLS // (SIDES * len(positions)))  # rows at a time: bounded memory
+    for c in range(0, len(rows), chunk):
+        part = slice(c, c + chunk)
+        gap = np.linalg.norm(ends[part, :, None, :] - positions[None, None, :, :], axis=3)
+        own = rows[part]
+        gap[np.arange(len(own)), :, own] = np.inf  # (k, S, N) m: a UAV's own end is no gap
+        crowd[part] = np.sum(1.0 / np.maximum(gap, 1e-9) ** 2, axis=2)
     inside = np.all((ends >= bounds[:, 0]) & (ends <= bounds[:, 1]), axis=2)  # (K, S)
     best = np.argmin(np.where(inside, crowd, np.inf), axis=1)
     return ends[np.arange(len(rows)), best]
