@@ -25,7 +25,7 @@ from eospp.problem.step import StepProblem
 
 STEEP = 0.5  # of a 3D way's length across: less, and the way is steeper than 60 degrees
 SIDES = 16  # horizontal directions a steep way's sub-goal across is chosen from
-ACROSS_CELLS = 1 << 20  # end-to-UAV gaps computed at once when choosing them (memory)
+ACROSS_CELLS = 1 << 18  # end-to-UAV gaps a step computes to choose them: bounded time
 
 
 @dataclass(frozen=True)
@@ -111,7 +111,9 @@ class Escapes:
         above, a UAV on that column between) has no side to turn to: its sub-goal is
         `escape_reach` across, level, in the one of `SIDES` horizontal directions that
         ends with most room from the other UAVs, chosen once and kept to the escape's end
-        (re-chosen from each new position, the direction flips in a symmetric block)."""
+        (re-chosen from each new position, the direction flips in a symmetric block); a
+        step chooses it for at most ACROSS_CELLS / (SIDES N) UAVs, the others turn as
+        before until a later step does."""
         n = problem.size
         across = state.across if state.across is not None and len(state.across) == n \
             else np.full((n, 3), np.nan)
@@ -126,8 +128,9 @@ class Escapes:
             flat = np.hypot(rel[:, 0], rel[:, 1]) / size
             turned = pos[e] + self.escape_reach * np.column_stack(
                 [flat * portable.cos(side), flat * portable.sin(side), rel[:, 2] / size])
-            begins = np.isnan(across[e, 0]) & (flat < STEEP)
-            if begins.any():
+            begins = np.flatnonzero(np.isnan(across[e, 0]) & (flat < STEEP))
+            begins = begins[:max(1, ACROSS_CELLS // (SIDES * n))]  # the rest on later steps
+            if len(begins):
                 across[e[begins]] = _across(pos, e[begins], self.escape_reach,
                                             problem.bounds)
             fixed = ~np.isnan(across[e, 0])
@@ -146,14 +149,9 @@ def _across(positions: np.ndarray, rows: np.ndarray, reach: float, bounds: np.nd
     fan = 2.0 * np.pi * np.arange(SIDES) / SIDES
     ends = positions[rows, None, :] + reach * np.stack(
         [portable.cos(fan), portable.sin(fan), np.zeros(SIDES)], axis=1)[None]  # (K, S, 3)
-    crowd = np.empty((len(rows), SIDES))  # (K, S) 1/m²
-    chunk = max(1, ACROSS_CELLS // (SIDES * len(positions)))  # rows at a time: bounded memory
-    for c in range(0, len(rows), chunk):
-        part = slice(c, c + chunk)
-        gap = np.linalg.norm(ends[part, :, None, :] - positions[None, None, :, :], axis=3)
-        own = rows[part]
-        gap[np.arange(len(own)), :, own] = np.inf  # (k, S, N) m: a UAV's own end is no gap
-        crowd[part] = np.sum(1.0 / np.maximum(gap, 1e-9) ** 2, axis=2)
+    gap = np.linalg.norm(ends[:, :, None, :] - positions[None, None, :, :], axis=3)
+    gap[np.arange(len(rows)), :, rows] = np.inf  # (K, S, N) m: a UAV's own end is no gap
+    crowd = np.sum(1.0 / np.maximum(gap, 1e-9) ** 2, axis=2)  # (K, S) 1/m²
     inside = np.all((ends >= bounds[:, 0]) & (ends <= bounds[:, 1]), axis=2)  # (K, S)
     best = np.argmin(np.where(inside, crowd, np.inf), axis=1)
     return ends[np.arange(len(rows)), best]
