@@ -17,8 +17,8 @@ with its state passed in and returned (`eospp.planners.stages`):
                                  cost-to-go, headings, anchors, the roundabout rule
                                                                           -> GuideState
     escape   (stages/escape.py)  a stalled UAV's sub-goal to one side     -> EscapeState
-    escalate (stages/escalate.py) a stalled swarm's escalation in levels, up to one UAV
-                                 at a time (2D)                           -> EscalateState
+    escalate (stages/escalate.py) a stalled swarm's escalation in levels (2D and 3D),
+                                 up to one UAV at a time (2D)             -> EscalateState
     seed     (stages/seed.py)    the obvious candidates, paced in a drift
     search   (stages/search.py)  the cheap layer, then the joint ES on the horizon (up to
                                  `Search.es_up_to` UAVs, any mixed swarm, seeded with
@@ -309,9 +309,11 @@ class GuidedStages:
     def _optimize_3d(self, problem: StepProblem, deadline: Deadline) -> OptimizeResult:
         """A 3D step: the field and the horizon are 2D, so the step problem with each UAV
         aiming at its 3D anchor (`Guidance.anchors_3d`), or while escaping a stall at a
-        sub-goal to one side of it, solved by the coevolution (its 3D terms) at every
-        size. Under acceleration limits too, its result judged by the step problem's
-        braking check (as in 2D above `es_up_to`; the cheap layer's plan if it fails),
+        sub-goal to one side of it (across, where its way is steep), solved by the
+        coevolution (its 3D terms) at every size; a stalled swarm's escalation level plans
+        instead where it is one that plans (`Escalation.step`). Under acceleration limits
+        too, its result judged by the step problem's braking check (as in 2D above
+        `es_up_to`; the cheap layer's plan if it fails),
         except in a drift (the observer's wind): there the joint ES from the stopping seeds
         (`stages.brake3d`), whose plans kept d_obs on 3d-city in the wind where the
         coevolution's came to 0.963 m in 11 steps."""
@@ -323,16 +325,24 @@ class GuidedStages:
                                                                    deadline, self.schedule)
         escape, self.escape_state = self.escapes.step(problem, cost, self.escape_state,
                                                       self.rng)
-        anchors = self.escapes.turn_3d(problem, anchors, escape)
+        anchors, self.escape_state = self.escapes.turn_3d(problem, anchors, escape,
+                                                          self.escape_state)
+        self.escalate_state = self.escalation.watch(problem, cost, self.escalate_state)
+        self.assign_state, self.escape_state = self.escalation.entered(
+            problem, cost, self.escalate_state, self.assign_state, self.escape_state,
+            self.escapes.escape_steps, self.rng)
         aimed = dataclasses.replace(problem, targets=anchors)
         way = anchors - problem.positions
         heading, elevation = angles_of(way)
         steps = level_table(problem) * problem.tau  # (N, L) m
-        landing = np.argmin(np.abs(np.linalg.norm(way, axis=1)[:, None] - steps), axis=1)
-        cheap = cheap_layer(problem, landing.astype(np.int64), heading, cost, deadline,
-                            elevation)
-        if deadline.passed():
-            return cheap
+        landing = np.argmin(np.abs(np.linalg.norm(way, axis=1)[:, None] - steps),
+                            axis=1).astype(np.int64)
+        cheap = cheap_layer(problem, landing.copy(), heading.copy(), cost, deadline,
+                            elevation.copy())
+        escalated, self.escalate_state = self.escalation.step(
+            problem, cost, landing, heading, cheap, self.escalate_state, deadline, elevation)
+        if deadline.passed() or escalated is not None:
+            return cheap if escalated is None else escalated
         if aimed.dynamics is not None and self.step_frame.drift is not None:  # (docstring)
             return braking_joint_3d(MixedIntegerES(self.settings.es, n_levels=len(
                 aimed.speed_levels)), aimed, cheap, self.budget, self.rng, deadline)
