@@ -10,7 +10,9 @@ the tie rule), `sidestep` and `evade` (the comms modules' steps), `hover` (no st
 free), `infeasible flown` (infeasible for an obstacle or a wall only), `feasible hover`,
 `slow` (a moving speed level below s_max) and `full`. Prints the run's outcome and steps,
 the counts and shares, and per UAV the path over the straight distance and the last step
-it moved in.
+it moved in. `--trace` prints, per UAV, its class at every step as one letter (`F` full,
+`s` slow, `H` hold, `h` hover, `S` sidestep, `E` evade, `i` infeasible flown, `f` feasible
+hover, `.` arrived), so one sees when and where a UAV loses its steps.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget
 from eospp.scenario import builtin_scenario
 from eospp.world.loop import run
+
+LETTERS = {"full": "F", "slow": "s", "hold": "H", "hover": "h", "sidestep": "S",
+           "evade": "E", "infeasible flown": "i", "feasible hover": "f", "arrived": "."}
 
 
 def _kind(planner: decentralised.DecentralisedPlanner, observation: Observation, k: int,
@@ -51,15 +56,19 @@ def main() -> None:
     parser.add_argument("--comms", default="lossy")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--generations", type=int, default=10)
+    parser.add_argument("--trace", action="store_true", help="every UAV's class per step")
     a = parser.parse_args()
     counts: collections.Counter[str] = collections.Counter()
+    traces: dict[int, list[str]] = collections.defaultdict(list)
     plan_one = decentralised.DecentralisedPlanner.plan_one
 
     def counted(self: decentralised.DecentralisedPlanner, observation: Observation, k: int,
                 now: float, others: np.ndarray | None = None) -> tuple[Plan, float]:
         held = now < self.hold_end[int(observation.ids()[k])] - 1e-9
         plan, seconds = plan_one(self, observation, k, now, others)
-        counts[_kind(self, observation, k, now, plan, held)] += 1
+        kind = _kind(self, observation, k, now, plan, held)
+        counts[kind] += 1
+        traces[int(observation.ids()[k])].append(LETTERS[kind])
         return plan, seconds
 
     decentralised.DecentralisedPlanner.plan_one = counted  # type: ignore[method-assign]
@@ -78,6 +87,9 @@ def main() -> None:
             for i in range(p.shape[1])]
     print("  path / straight ", " ".join(f"{x:.2f}" for x in path / np.maximum(straight, 1e-9)))
     print("  last moved      ", " ".join(str(x) for x in last))
+    if a.trace:
+        for uav in sorted(traces):
+            print(f"  {uav:3d} {''.join(traces[uav])}")
 
 
 if __name__ == "__main__":
