@@ -67,6 +67,24 @@ def test_the_reachable_set_holds_every_position_the_messages_allow(
     assert farthest <= radii[0] + 1e-9  # at now + τ (the distance is convex in t: so between)
 
 
+def test_the_first_steps_word_replaces_the_agreed_start() -> None:
+    """The words of step 0 are stamped 0, as the agreed start formation is: heard at step
+    1, they say where the first step ends, so the neighbour's disc there is a step's reach
+    (s_max τ), not two."""
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=1),
+                                   np.random.default_rng(0), Comms())
+    positions = np.array([[0.0, 0.0], [3.0, 4.0]])
+    planner.start(_observation(0, positions))
+    planner.hear(0.0)
+    velocity = np.array([[0.0, 0.0], [LIMITS.s_max, 0.0]])
+    planner.broadcast(_observation(0, positions), 0.0, velocity)
+    planner.hear(LIMITS.tau)
+    assert planner.until[0, 1] == pytest.approx(LIMITS.tau)
+    assert np.allclose(planner.known[0, 1], positions[1] + LIMITS.tau * velocity[1])
+    _, _, radii = planner.reachable(0, np.array([1]), LIMITS.tau, LIMITS.tau, LIMITS.s_max)
+    assert radii[0] == pytest.approx(LIMITS.s_max * LIMITS.tau)
+
+
 def _duel(start: list[list[float]], target: list[list[float]], comms: str,
           max_steps: int = 120) -> str:
     return f"""

@@ -137,7 +137,10 @@ class DecentralisedPlanner:
         if len(msgs) == 0:
             return
         senders = msgs["sender"].astype(np.intp)
-        newer = msgs["stamp"] > self.stamp[receivers, senders]
+        # a word stamped at the start (the first step's, stamp 0) is newer than the agreed
+        # start formation, which is known at the same time stamp but says nothing of the
+        # first step's motion
+        newer = msgs["stamp"] >= self.stamp[receivers, senders]
         receivers, senders, msgs = receivers[newer], senders[newer], msgs[newer]
         order = np.lexsort((msgs["stamp"], senders, receivers))  # the newest last per link
         receivers, senders, msgs = receivers[order], senders[order], msgs[order]
