@@ -85,6 +85,20 @@ def test_the_first_steps_word_replaces_the_agreed_start() -> None:
     assert radii[0] == pytest.approx(LIMITS.s_max * LIMITS.tau)
 
 
+def test_a_uav_closing_head_on_on_a_heard_neighbour_yields_to_its_right() -> None:
+    """The default planner's roundabout rule on board: two UAVs 8 m apart fly at each
+    other's start; each counts the other (where its word puts it, to the target it said)
+    and turns right off its straight way, so they pass left side to left side."""
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=5),
+                                   np.random.default_rng(0), Comms())
+    obs = dataclasses.replace(_observation(0, np.array([[0.0, 0.0], [8.0, 0.0]])),
+                              targets=np.array([[20.0, 0.0], [-12.0, 0.0]]))
+    plan = planner.plan(obs)
+    assert plan.feasible and (plan.speeds > 0.0).all()
+    turn = np.angle(np.exp(1j * (plan.headings - np.array([0.0, np.pi]))))  # rad, ccw
+    assert (turn < -0.3).all()  # both clockwise, by about the rule's pi/4
+
+
 def _duel(start: list[list[float]], target: list[list[float]], comms: str,
           max_steps: int = 120) -> str:
     return f"""

@@ -64,6 +64,8 @@ STILL_NEAR = 10.0  # m: a neighbour standing still (hovering, holding, arrived) 
 # this far, so the guidance field, which it enters as a static obstacle, does not change as
 # the UAV moves (in and out of NEAR_STEPS it flipped the way round two arrived UAVs 4 m
 # apart every step, and a crossing run circled there for 350 steps)
+PEERS = 32  # the nearest neighbours (by where they are taken to be) a UAV's roundabout
+# rule counts: circle-16's ring whole; a dense swarm's nearest, at a bounded cost a step
 NEAR_STEPS = 2  # a neighbour's disc is posed when the UAV could touch it within this many
 # steps, both closing at s_max (the hard constraint needs one; the horizon's rollout sees
 # the next)
@@ -114,6 +116,10 @@ class DecentralisedPlanner:
         self.velocity = np.zeros((n, n, d))  # (receiver, sender, D) m/s, flown until `until`
         self.until = np.zeros((n, n))  # s: sender's motion is known up to this time
         self.stamp = np.zeros((n, n))  # s: time stamp of the newest word
+        aims = np.zeros((n, d))
+        aims[observation.ids()] = observation.targets
+        self.aim = np.broadcast_to(aims, (n, n, d)).copy()  # (receiver, sender, D) m, the
+        # target each word says (the agreed assignment before any)
         self._seq = np.zeros(n, dtype=np.uint32)
         self.hold_end = np.zeros(n)  # s: each UAV hovers, committed, until then
         self._tau = observation.limits.tau
@@ -151,6 +157,7 @@ class DecentralisedPlanner:
         self.until[r, s] = m["until"]
         self.known[r, s] = m["next"]
         self.velocity[r, s] = m["velocity"]
+        self.aim[r, s] = m["target"]
 
     def reachable(self, me: int, others: np.ndarray, now: float, tau: float,
                   s_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -212,6 +219,30 @@ class DecentralisedPlanner:
         near = ((gap <= NEAR_STEPS * 2.0 * lim.s_max * lim.tau) | (still & (gap <= STILL_NEAR))
                 ) & (now - self.stamp[me, others] <= self.comms.forget)
         return others[near], centers[near], velocities[near], radii[near]
+
+    def peers(self, observation: Observation, k: int, now: float,
+              others: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Where observed UAV k takes its `PEERS` nearest neighbours to be now and the
+        targets they said, positions and targets (M, 2) m, for its roundabout rule
+        (`eospp.planners.stages.guide`); guidance only, no constraint. A word that covers
+        now is its motion (`next` − v · (until − now)); after a spent word's `until` the
+        neighbour is taken to fly straight to its target at s_max (so one heard only at
+        the start is where the agreed start and assignment put it)."""
+        me = int(observation.ids()[k])
+        others = np.delete(observation.ids(), k) if others is None else others
+        nxt, aim = self.known[me, others], self.aim[me, others]
+        late = now - self.until[me, others]  # s, > 0: the word is spent
+        way = aim - nxt
+        far = np.linalg.norm(way, axis=1)
+        flown = np.minimum(observation.limits.s_max * np.maximum(late, 0.0), far)
+        ahead = nxt + (flown / np.maximum(far, 1e-12))[:, None] * way
+        where = np.where((late < 0.0)[:, None],
+                         nxt + late[:, None] * self.velocity[me, others], ahead)
+        if len(others) > PEERS:
+            near = np.argpartition(np.linalg.norm(where - observation.positions[k], axis=1),
+                                   PEERS)[:PEERS]
+            where, aim = where[near], aim[near]
+        return where, aim
 
     def own_observation(self, observation: Observation, k: int, now: float,
                         others: np.ndarray | None = None) -> Observation:
@@ -326,6 +357,9 @@ class DecentralisedPlanner:
                 self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
             return _hover(observation.velocities[k], "holds"), 0.0
         own = self.own_observation(observation, k, now, others)
+        stages = getattr(self._agents[uav], "stages", None)
+        if hasattr(stages, "peers"):  # the guided preset's roundabout rule, on board
+            stages.peers = self.peers(observation, k, now, others)
         t0 = time.perf_counter()
         plan = self._agents[uav].plan(own)
         seconds = time.perf_counter() - t0

@@ -133,6 +133,9 @@ class GuidedStages:
         self.straight_state = StraightState()
         self.fill_state = FillState()
         self.lines: Lines | None = None  # this step's straight-liners (None: stood down)
+        # other UAVs the roundabout rule counts, positions and targets (M, 2) m: a
+        # decentralised UAV's neighbours (eospp.comms.decentralised); None: none
+        self.peers: tuple[np.ndarray, np.ndarray] | None = None
         self._last_result: OptimizeResult | None = None  # the last step's optimiser result
         self.step_frame = StepFrame()  # this step's drift, set by `frame`
 
@@ -210,7 +213,7 @@ class GuidedStages:
         field = None if formation is not None and formation.all() else self.field(problem,
                                                                                  deadline)
         self.schedule.mark("setup", deadline)
-        guide, cost, heading = self.guidance.step(problem, field, formation)
+        guide, cost, heading = self.guidance.step(problem, field, formation, self.peers)
         escape, self.escape_state = self.escapes.step(problem, cost, self.escape_state,
                                                       self.rng)
         guide, heading = self.escapes.turn(problem, guide, cost, heading, escape)

@@ -155,12 +155,16 @@ class Guidance:
         return new, GuideState(field=new)
 
     def step(self, problem: StepProblem, field: GuidanceField | None,
-             formation: np.ndarray | None = None
+             formation: np.ndarray | None = None,
+             peers: tuple[np.ndarray, np.ndarray] | None = None
              ) -> tuple[Guide, np.ndarray, np.ndarray]:
         """The step's local cost-to-go model on `field` (None: straight lines), each UAV's
         cost-to-go (N,) m and guidance heading (N,) rad (not wrapped; yielding UAVs turned
         `yield_angle` clockwise). formation: (N,) bool, UAVs guided by the straight
-        distance (`eospp.planners.filling`)."""
+        distance (`eospp.planners.filling`). peers: other UAVs the problem does not hold,
+        positions (M, 2) m and targets (M, 2) m, taken to be in sight of their targets,
+        whose head-on encounters the roundabout rule counts too (a decentralised UAV's
+        neighbours, `eospp.comms.decentralised`)."""
         pos, tgt = problem.positions, problem.targets
         straight = np.hypot(*(tgt - pos).T)
         direct = portable.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
@@ -182,7 +186,13 @@ class Guidance:
         anchors = np.where(visible[:, None], tgt, pos + ahead[:, None] * unit)
         offsets = np.where(visible, 0.0, cost - ahead)
         final = visible.copy()
-        turn = self.yield_angles(pos, tgt, problem.d_uav, visible)
+        if peers is None:
+            turn = self.yield_angles(pos, tgt, problem.d_uav, visible)
+        else:
+            turn = self.yield_angles(np.vstack([pos, peers[0]]), np.vstack([tgt, peers[1]]),
+                                     problem.d_uav, np.concatenate(
+                                         [visible, np.ones(len(peers[0]), dtype=bool)])
+                                     )[:len(pos)]
         if turn.any():
             y = np.flatnonzero(turn)
             heading = heading.copy()
