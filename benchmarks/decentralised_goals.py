@@ -4,6 +4,8 @@ network, scenario by scenario.
 
     PYTHONPATH=src python benchmarks/decentralised_goals.py dec-lossy dec-wifi dec-ideal
     PYTHONPATH=src python benchmarks/decentralised_goals.py --central central dec-lossy
+    PYTHONPATH=src python benchmarks/decentralised_goals.py --central central --runs 9 \
+        before-lossy dec-lossy     # two versions on the same runs: 0-8 of each scenario
 
 Each argument is a sweep directory whose runs.csv holds eospp-dec runs (and, in the first,
 or in the `--central` sweep, the eospp runs); its network is the `--comms` of the sweep's
@@ -22,9 +24,10 @@ import json
 from pathlib import Path
 
 
-def _rows(sweep: Path) -> list[dict[str, str]]:
+def _rows(sweep: Path, runs: int | None) -> list[dict[str, str]]:
+    """The sweep's runs.csv rows, only runs 0 .. runs - 1 (None: all)."""
     with open(sweep / "runs.csv", newline="") as f:
-        return list(csv.DictReader(f))
+        return [r for r in csv.DictReader(f) if runs is None or int(r["run"]) < runs]
 
 
 def _network(sweep: Path) -> str:
@@ -39,11 +42,13 @@ def main() -> None:
     parser.add_argument("sweeps", nargs="+", type=Path)
     parser.add_argument("--central", type=Path, default=None,
                         help="the sweep holding the eospp runs (default: the first sweep)")
+    parser.add_argument("--runs", type=int, default=None,
+                        help="only the runs numbered below this in each sweep (default: all)")
     a = parser.parse_args()
     central: dict[tuple[str, str], dict[str, str]] = {
-        (r["scenario"], r["seed"]): r for r in _rows(a.central or a.sweeps[0])
+        (r["scenario"], r["seed"]): r for r in _rows(a.central or a.sweeps[0], a.runs)
         if r["planner"] == "eospp"}
-    flown = {(r["scenario"], r["seed"]) for sweep in a.sweeps for r in _rows(sweep)
+    flown = {(r["scenario"], r["seed"]) for sweep in a.sweeps for r in _rows(sweep, a.runs)
              if r["planner"] == "eospp-dec"}
     scenarios = list(dict.fromkeys(s for s, _ in central))
     head = "| scenario | centralised: success, steps |"
@@ -61,7 +66,7 @@ def main() -> None:
         steps = sum(float(r["steps"]) for r in ok) / max(len(ok), 1)
         line = f"| {name} | {len(ok)}/{len(mine)}, {steps:.1f} |"
         for sweep in a.sweeps:
-            runs = [r for r in _rows(sweep) if r["planner"] == "eospp-dec"
+            runs = [r for r in _rows(sweep, a.runs) if r["planner"] == "eospp-dec"
                     and r["scenario"] == name]
             won = [r for r in runs if r["success"] == "true"]
             hits = sum(r["outcome"] == "collision" for r in runs)
@@ -76,7 +81,7 @@ def main() -> None:
                      f"{'n/a' if ratio is None else f'{ratio:.2f}'} |")
         print(line)
     for sweep in a.sweeps:
-        runs = [r for r in _rows(sweep) if r["planner"] == "eospp-dec"]
+        runs = [r for r in _rows(sweep, a.runs) if r["planner"] == "eospp-dec"]
         sep = min(float(r["min_separation"]) for r in runs)
         clear = min(float(r["min_clearance"] or "inf") for r in runs)  # empty: no obstacle
         print(f"\n{_network(sweep)}: {len(runs)} runs; least separation {sep:.3f} m, least "
