@@ -358,7 +358,8 @@ class DecentralisedPlanner:
             return _hover(observation.velocities[k], "holds"), 0.0
         own = self.own_observation(observation, k, now, others)
         stages = getattr(self._agents[uav], "stages", None)
-        if hasattr(stages, "peers"):  # the guided preset's roundabout rule, on board
+        if stages is not None and hasattr(stages, "peers"):  # the guided preset's
+            # roundabout rule, on board
             stages.peers = self.peers(observation, k, now, others)
         t0 = time.perf_counter()
         plan = self._agents[uav].plan(own)
