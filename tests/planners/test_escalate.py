@@ -144,15 +144,20 @@ def test_a_head_on_deadlock_the_normal_stages_cannot_resolve_escalates_and_arriv
 
 
 def test_forced_escalation_in_a_head_on_corridor_climbs_to_the_sequential_level_and_arrives():
-    # at thresholds of one step the two climb while they meet in the corridor
-    result = fly(head_on_corridor(), forced())
+    # at thresholds of two steps the two climb while they meet in the corridor and reach
+    # the sequential level side by side, 1.59 m apart (inside each other's discs): the
+    # push clears the lead's way; when the pushed UAV flew the lead's field direction at
+    # its own point (inside the wall's margin band, it points across the passage, into
+    # the lead) both held for 850 steps. (At one step the normal stages, with the cheap
+    # layer's last free option, now pass each other before the sequential level.)
+    result = fly(head_on_corridor(), forced(stall_steps=2))
     m = compute_metrics(result)
     assert m.success, m.outcome
     assert m.safety_violations == 0 and m.workspace_violations == 0
     counts = result_summary(result)["escalation"]
     assert counts["stalls"] >= 1 and counts["escalations"] >= 5
     assert counts["steps_at_level"]["sequential"] > 0
-    again = fly(head_on_corridor(), forced())  # deterministic at a counted budget
+    again = fly(head_on_corridor(), forced(stall_steps=2))  # deterministic at a counted budget
     assert np.array_equal(again.positions, result.positions)
 
 

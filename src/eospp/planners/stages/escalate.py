@@ -312,6 +312,15 @@ class Escalation:
                 train = (gap < reach) & (np.arange(problem.size) != lead)
                 ahead, heading = field.cost_and_direction_one(
                     problem.positions, np.zeros(problem.size, dtype=np.int64))
+                # along the way itself, from its point nearest the UAV: the field's own
+                # direction there can point across the passage (inside a wall's margin
+                # band it leaves by the band's edge), into the lead it was to clear
+                nearest = np.argmin(np.hypot(*(problem.positions[:, None, :]
+                                               - way[None, :, :]).transpose(2, 0, 1)), axis=1)
+                onward = np.minimum(nearest + 1, len(way) - 1)
+                leg = way[onward] - way[np.minimum(nearest, onward - 1).clip(0)]
+                along = np.arctan2(leg[:, 1], leg[:, 0])
+                heading = np.where(np.any(leg != 0.0, axis=1), along, heading)
                 levels[train] = len(problem.speed_levels) - 1
                 headings[train] = heading[train]
                 levels, headings = safe.give_way(problem, levels, headings, -ahead)
