@@ -14,7 +14,9 @@ expiry, wanted target) besides the sender's target:
 2. **Accept.** B, idle, not swapped, still holding T_B and finding the exchange worth it
    by its own view, hears it by the expiry: it takes A's target at once and says
    ACCEPT(A, n) in every broadcast until it hears A hold T_B. Otherwise an idle B says
-   REJECT(A, n); a busy one, or one that hears it after the expiry, says nothing of it.
+   REJECT(A, n), and never takes that proposal afterwards (A, hearing the refusal, is
+   idle again: a copy of the same proposal arriving late or re-ordered must not bind
+   B alone); a busy one, or one that hears it after the expiry, says nothing of it.
 3. **Complete.** A, hearing ACCEPT(A, n), takes T_B. Hearing REJECT(A, n), or any word of
    B's stamped after the expiry that is not ACCEPT(A, n), A knows B never took its
    target (B takes it only by the expiry, and then says ACCEPT in every word until A has
@@ -73,6 +75,8 @@ class SwapProtocol:
         self.word = np.zeros(size, dtype=np.int64)  # (N,) Kind said in its broadcasts
         self.swapped = np.zeros(size, dtype=bool)  # (N,) it swapped for this target set
         self.refused = np.zeros((size, size), dtype=bool)  # (A, B): B refused A
+        self.declined = np.full((size, size), -1, dtype=np.int64)  # (B, A): the number of
+        # A's last proposal B refused (−1: none)
         self.heard_target = np.zeros((size, size, dimension))  # (receiver, sender, D) m
         self.swaps = 0  # exchanges completed (counted by their proposers)
 
@@ -84,6 +88,7 @@ class SwapProtocol:
         self.peer[:] = -1
         self.swapped[:] = False
         self.refused[:] = False
+        self.declined[:] = -1
         self.heard_target[:] = 0.0
         self.heard_target[:, ids] = targets
 
@@ -118,7 +123,8 @@ class SwapProtocol:
                     self._done(r)
             elif (kind == Kind.PROPOSE and to_me and self.state[r] == State.IDLE
                   and now <= m["expiry"] + 1e-9):  # a late proposal is not answered
-                if (not self.swapped[r] and np.array_equal(m["want"], self.target[r])
+                if (not self.swapped[r] and n > self.declined[r, s]
+                        and np.array_equal(m["want"], self.target[r])
                         and self._worth(m["position"], m["target"], positions[r],
                                         self.target[r])):
                     self.state[r], self.peer[r], self.number[r] = State.ACCEPTED, s, n
@@ -127,6 +133,7 @@ class SwapProtocol:
                     self.word[r] = Kind.ACCEPT
                 else:
                     self.peer[r], self.number[r], self.word[r] = s, n, Kind.REJECT
+                    self.declined[r, s] = max(self.declined[r, s], n)
 
     def propose(self, ids: np.ndarray, positions: np.ndarray, known: np.ndarray,
                 heard: np.ndarray, now: float) -> None:
