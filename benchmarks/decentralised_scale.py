@@ -42,7 +42,7 @@ class CPUTimed(DecentralisedPlanner):
         super().start(observation)
         self.cpu: list[float] = []  # s, each agent's plan() on this process's CPU clock
         for agent in self._agents:
-            agent.plan = self._timed(agent.plan)  # type: ignore[method-assign]
+            agent.plan = self._timed(agent.plan)  # type: ignore[method-assign,assignment]
 
     def _timed(self, plan: Callable[[Observation], Plan]) -> Callable[[Observation], Plan]:
         def timed(observation: Observation) -> Plan:
