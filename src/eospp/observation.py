@@ -155,6 +155,9 @@ class Observation:
     # UAV stays where the hold began
     settle: bool = False  # the leg's formation will be held once reached: under acceleration
     # limits every UAV comes to rest on its target (the hold begins only then)
+    obstacle_uavs: np.ndarray | None = None  # (M,) bool, the obstacles that are other UAVs'
+    # discs (a decentralised UAV's neighbours): standing still, the guidance field poses them
+    # as it poses settled UAVs (None: none)
 
     def __post_init__(self) -> None:
         """Validate at the boundary: a bad observation raises ValueError, never a NaN plan.
@@ -189,6 +192,12 @@ class Observation:
         if len(levels) < 1 or (levels < 0.0).any() or levels[0] != 0.0:
             raise ValueError("limits.speed_levels: need at least one speed, all >= 0, "
                              "the first 0 (hover)")
+        if self.obstacle_uavs is not None:
+            uavs = np.asarray(self.obstacle_uavs)
+            if uavs.shape != (m,) or uavs.dtype != bool:
+                raise ValueError(f"obstacle_uavs: must be ({m},) bool, one per obstacle, got "
+                                 f"{uavs.dtype} {uavs.shape}")
+            object.__setattr__(self, "obstacle_uavs", uavs)
         for name, value in (("positions", pos), ("targets", tgt), ("obstacle_centers", centers),
                             ("obstacle_radii", radii), ("obstacle_velocities", vel),
                             ("obstacle_clearance", clearance), ("bounds", bounds)):

@@ -16,6 +16,7 @@ from eospp.comms.decentralised import DecentralisedPlanner
 from eospp.comms.model import Comms, comms_preset
 from eospp.observation import Limits, Observation
 from eospp.optimizers.budget import Budget
+from eospp.planners.presets import eospp_planner
 from eospp.planners.settings import PlannerSettings
 from eospp.results.metrics import compute_metrics, result_summary
 from eospp.scenario import builtin_scenario, parse_scenario
@@ -190,3 +191,48 @@ def test_every_preset_flies_decentrally(preset: str) -> None:
     result = run(scenario, "eospp-dec", seed=0, budget=Budget(generations=2))
     assert result.steps == 10 and compute_metrics(result).safety_violations == 0
     assert result.positions[-1, 0, 0] > start[0][0]  # it flew
+
+
+def _between_two(uavs: np.ndarray | None) -> Observation:
+    """One UAV 4 m below the 3.9 m gap between two UAV discs standing still (radius 0,
+    clearance d_uav: a lane of 0.9 m), its target 4 m beyond; a world obstacle far off."""
+    return Observation(
+        step=0, positions=np.array([[46.0, 22.0]]), targets=np.array([[46.0, 30.0]]),
+        obstacle_centers=np.array([[20.0, 5.0], [44.05, 26.0], [47.95, 26.0]]),
+        obstacle_radii=np.array([1.0, 0.0, 0.0]), obstacle_velocities=np.zeros((3, 2)),
+        obstacle_clearance=np.array([1.0, 1.5, 1.5]), limits=LIMITS,
+        bounds=np.array([[0.0, 60.0], [0.0, 60.0]]), obstacle_uavs=uavs)
+
+
+def test_the_field_leaves_the_lane_between_two_still_neighbours_open() -> None:
+    """As discs of the world the two close the gap in the guidance field (inflated by δ/2)
+    and the way round is 11.6 m; as UAVs standing still they are posed as settled UAVs
+    are, and the way is the straight 8 m through the lane."""
+    ways = []
+    for uavs in (None, np.array([False, True, True])):
+        planner = eospp_planner(PlannerSettings(), Budget(generations=2),
+                                np.random.default_rng(0))
+        observation = _between_two(uavs)
+        field = planner.stages.field(planner.problem(observation))  # type: ignore[attr-defined]
+        ways.append(float(field.cost_to_go(observation.positions)[0]))
+    assert ways[0] > 11.0
+    assert ways[1] == pytest.approx(8.0)
+
+
+def test_a_uavs_own_observation_marks_its_neighbours_discs() -> None:
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=2),
+                                   np.random.default_rng(0), Comms())
+    world = dataclasses.replace(_observation(0, np.array([[0.0, 0.0], [2.0, 0.0]])),
+                                obstacle_centers=np.array([[9.0, 9.0]]),
+                                obstacle_radii=np.array([1.0]),
+                                obstacle_velocities=np.zeros((1, 2)),
+                                obstacle_clearance=np.array([1.0]))
+    planner.start(world)
+    own = planner.own_observation(world, 0, 0.0)
+    assert own.obstacle_uavs is not None
+    assert own.obstacle_uavs.tolist() == [False, True]
+
+
+def test_obstacle_uavs_of_the_wrong_length_is_refused() -> None:
+    with pytest.raises(ValueError, match="obstacle_uavs"):
+        _between_two(np.array([True, True]))

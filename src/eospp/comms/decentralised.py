@@ -213,7 +213,9 @@ class DecentralisedPlanner:
     def own_observation(self, observation: Observation, k: int, now: float,
                         others: np.ndarray | None = None) -> Observation:
         """Observed UAV k's own observation: itself, its target, the obstacles, and its
-        neighbours' reachable sets as moving discs kept d_uav clear."""
+        neighbours' reachable sets as moving discs kept d_uav clear (`obstacle_uavs`: a
+        still one enters the guidance field as a settled UAV does, so two arrived 4 m apart
+        leave a lane between them)."""
         _, centers, velocities, radii = self.neighbour_discs(observation, k, now, others)
         lim = observation.limits
         return Observation(
@@ -227,7 +229,9 @@ class DecentralisedPlanner:
                                                np.full(len(radii), lim.d_uav)]),
             limits=lim, bounds=observation.bounds, uav_ids=observation.ids()[k:k + 1],
             velocities=None if observation.velocities is None
-            else observation.velocities[k:k + 1])
+            else observation.velocities[k:k + 1],
+            obstacle_uavs=np.arange(len(observation.obstacle_radii) + len(radii))
+            >= len(observation.obstacle_radii))
 
     # -- the step ---------------------------------------------------------------------
 

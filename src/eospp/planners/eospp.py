@@ -217,6 +217,7 @@ class EOSPPPlanner:
             velocities=observation.velocities,
             dynamics=lim.dynamics,
             drift=aim_drift if drift is None else None,
+            obstacle_uavs=observation.obstacle_uavs,
             **_classes(observation),
             **vertical,
         )

@@ -106,6 +106,8 @@ class StepProblem:
     near_cylinder: np.ndarray | None = None  # (Kc,) int            interact this step
     max_vertical_speed: float | np.ndarray | None = None  # m/s, 3D: no command climbs or
     # sinks faster ((N,) float: each UAV's, a mixed swarm's classes)
+    obstacle_uavs: np.ndarray | None = None  # (M,) bool, the obstacles that are other UAVs'
+    # discs (None: none); only the guidance field tells them apart
     _cache: StepConstants | Step3Constants = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -149,6 +151,7 @@ class StepProblem:
         cylinder_clearance: float = 1.0,
         cylinder_velocity: np.ndarray | None = None,
         max_vertical_speed: float | np.ndarray | None = None,
+        obstacle_uavs: np.ndarray | None = None,
     ) -> StepProblem:
         """The step's problem; max_pairs: raise `TooManyPairs` rather than list more UAV
         pairs than this (None: no limit). velocities: (N, 2) float, m/s, each UAV's current
@@ -160,7 +163,8 @@ class StepProblem:
         cylinder_centers (C, 2), cylinder_radii (C,) and cylinder_z (C, 2) are static
         vertical cylinders kept `cylinder_clearance` (m) clear (moving all at
         cylinder_velocity (3,) m/s, None: static), and max_vertical_speed (m/s, None: none;
-        (N,) each UAV's, a mixed swarm's classes) bounds every command's |s sin φ|."""
+        (N,) each UAV's, a mixed swarm's classes) bounds every command's |s sin φ|.
+        obstacle_uavs: (M,) bool, the obstacles that are other UAVs' discs (None: none)."""
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
         dim = positions.shape[1] if positions.ndim == 2 else 2
@@ -261,6 +265,7 @@ class StepProblem:
             speed_table=speed_table,
             uav_radii=uav_radii,
             separation_margin=float(separation_margin),
+            obstacle_uavs=None if obstacle_uavs is None else np.asarray(obstacle_uavs, bool),
             **({} if dim == 2 else dict[str, Any](
                 cylinder_centers=cyl[0], cylinder_radii=cyl[1], cylinder_z=cyl[2],
                 cylinder_clearance=float(cylinder_clearance),

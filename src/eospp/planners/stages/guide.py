@@ -104,8 +104,11 @@ class Guidance:
         when their discs are the same."""
         static = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
         centers = problem.obstacle_centers[static]
-        radii = (problem.obstacle_radii + problem.obstacle_clearance)[static]
+        radii = problem.obstacle_radii + problem.obstacle_clearance
         inflation = 0.5 * problem.delta
+        if problem.obstacle_uavs is not None:  # other UAVs standing still: as settled ones
+            radii = radii - self.settled_slack * inflation * problem.obstacle_uavs
+        radii = radii[static]
         if settled_discs:
             # UAVs that have arrived hover at their targets: discs of radius d_uav there
             # (less `settled_slack` of the inflation: no lane so narrow that only its centre
