@@ -58,8 +58,9 @@ from eospp.planners.base import Planner, commanded_violation
 from eospp.planners.presets import eospp_planner
 from eospp.planners.settings import PlannerSettings
 
-HOLD_STEPS = 5  # steps a jammed UAV of higher id hovers, committed (1 s at τ = 0.2 s:
-# several broadcasts, so one reaches the lower UAV through delay and loss)
+HOLD_STEPS = 3  # steps a jammed UAV of higher id hovers, committed (0.6 s at τ = 0.2 s:
+# three broadcasts, so one reaches the lower UAV through 30 % loss with probability
+# 1 − 0.3³ ≈ 0.97; 5 steps kept scale-100's 10 × 10 grid waiting: 76 steps against 59)
 STILL_NEAR = 10.0  # m: a neighbour standing still (hovering, holding, arrived) is posed
 # this far, so the guidance field, which it enters as a static obstacle, does not change as
 # the UAV moves (in and out of NEAR_STEPS it flipped the way round two arrived UAVs 4 m
