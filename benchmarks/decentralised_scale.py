@@ -13,7 +13,8 @@ means the run was cut there), wall time, per-UAV plan ms p50 / p99, the
 rest of the joint plan() (knowledge tables, network, own observations) in ms per UAV and
 step, the safety violations, the network's copies per UAV and step, the UAVs on their
 targets at the end and the target exchanges made, and the load average at the start and
-the end.
+the end. `--progress K`: also a line every K steps (UAVs within the arrival tolerance of
+their targets, the CPU-clock plan p99 so far), so a cut run says how far it got.
 """
 
 from __future__ import annotations
@@ -36,7 +37,11 @@ from eospp.world.loop import simulate
 
 
 class CPUTimed(DecentralisedPlanner):
-    """The decentralised planner with each agent's plan() also timed on the CPU clock."""
+    """The decentralised planner with each agent's plan() also timed on the CPU clock,
+    and a progress line every `progress` steps (0: none) with `tolerance` (m) arrival."""
+
+    progress = 0
+    tolerance = 0.0
 
     def start(self, observation: Observation) -> None:
         super().start(observation)
@@ -52,6 +57,16 @@ class CPUTimed(DecentralisedPlanner):
             return out
         return timed
 
+    def plan(self, observation: Observation) -> Plan:
+        out = super().plan(observation)
+        if self.progress and observation.step % self.progress == 0:
+            arrived = int((np.linalg.norm(observation.positions - observation.targets, axis=1)
+                           <= self.tolerance).sum())
+            print(f"  step {observation.step}: {arrived} of {len(observation.positions)} on "
+                  f"their targets, CPU plan p99 {1000 * np.percentile(self.cpu, 99):.1f} ms, "
+                  f"load {os.getloadavg()[0]:.1f}", flush=True)
+        return out
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -61,6 +76,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=5)
     parser.add_argument("--generations", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--progress", type=int, default=0, help="a line every K steps")
     a = parser.parse_args()
     for name in a.scenario or ["scale-100", "scale-400", "scale-1000"]:
         sc = builtin_scenario(name)
@@ -68,6 +84,7 @@ def main() -> None:
         world_ss, planner_ss, fault_ss = np.random.SeedSequence(a.seed).spawn(3)
         instance = sc.instantiate(np.random.default_rng(world_ss))
         load = os.getloadavg()[0]
+        CPUTimed.progress, CPUTimed.tolerance = a.progress, sc.run.arrival_tolerance
         planner = CPUTimed(sc.planner, Budget(generations=a.generations),
                            np.random.default_rng(planner_ss), sc.comms)
         c0 = time.perf_counter()
