@@ -58,8 +58,9 @@ from eospp.planners.base import Planner, commanded_violation
 from eospp.planners.presets import eospp_planner
 from eospp.planners.settings import PlannerSettings
 
-HOLD_STEPS = 5  # steps a jammed UAV of higher id hovers, committed (1 s at τ = 0.2 s:
-# several broadcasts, so one reaches the lower UAV through delay and loss)
+HOLD_STEPS = 3  # steps a jammed UAV of higher id hovers, committed (0.6 s at τ = 0.2 s:
+# three broadcasts, so one reaches the lower UAV through 30 % loss with probability
+# 1 − 0.3³ ≈ 0.97; 5 steps kept scale-100's 10 × 10 grid waiting: 76 steps against 59)
 STILL_NEAR = 10.0  # m: a neighbour standing still (hovering, holding, arrived) is posed
 # this far, so the guidance field, which it enters as a static obstacle, does not change as
 # the UAV moves (in and out of NEAR_STEPS it flipped the way round two arrived UAVs 4 m
@@ -247,7 +248,9 @@ class DecentralisedPlanner:
     def own_observation(self, observation: Observation, k: int, now: float,
                         others: np.ndarray | None = None) -> Observation:
         """Observed UAV k's own observation: itself, its target, the obstacles, and its
-        neighbours' reachable sets as moving discs kept d_uav clear."""
+        neighbours' reachable sets as moving discs kept d_uav clear (`obstacle_uavs`: a
+        still one enters the guidance field as a settled UAV does, so two arrived 4 m apart
+        leave a lane between them)."""
         _, centers, velocities, radii = self.neighbour_discs(observation, k, now, others)
         lim = observation.limits
         return Observation(
@@ -261,7 +264,9 @@ class DecentralisedPlanner:
                                                np.full(len(radii), lim.d_uav)]),
             limits=lim, bounds=observation.bounds, uav_ids=observation.ids()[k:k + 1],
             velocities=None if observation.velocities is None
-            else observation.velocities[k:k + 1])
+            else observation.velocities[k:k + 1],
+            obstacle_uavs=np.arange(len(observation.obstacle_radii) + len(radii))
+            >= len(observation.obstacle_radii))
 
     # -- the step ---------------------------------------------------------------------
 
