@@ -63,7 +63,11 @@ class Stages(Protocol):
     """What `EOSPPPlanner` calls each step, in this order: `reassign` → `frame` (in
     `problem`) → `begin` → `optimize` (or `no_time_left`) → `commanded` → `end`; and
     `prepare` once, before the first step. A preset is the stages it runs
-    (`eospp.planners.presets`); `PaperStages` documents each call."""
+    (`eospp.planners.presets`); `PaperStages` documents each call. `way_out_steps`: how far
+    the step problem looks for a way out of moving obstacles' paths after the step
+    (`StepProblem.build`; 0: not at all)."""
+
+    way_out_steps: int
 
     def prepare(self, observation: Observation, problem: Callable[[], StepProblem]) -> None:
         ...
@@ -94,6 +98,8 @@ class Stages(Protocol):
 class PaperStages:
     """The paper's stages (`Stages`): no assignment of its own, the step problem in the
     world's frame, the mixed-integer ES on it (docs/model.md, The ES)."""
+
+    way_out_steps = 0  # the paper's constraints: the step's alone
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator):
         self.settings = settings
@@ -219,6 +225,7 @@ class EOSPPPlanner:
             drift=aim_drift if drift is None else None,
             **_classes(observation),
             **vertical,
+            way_out_steps=self.stages.way_out_steps,
         )
 
     def prepare(self, observation: Observation) -> None:

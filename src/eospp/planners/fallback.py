@@ -289,9 +289,9 @@ def _core_check(problem: StepProblem) -> StepProblem:
     """The same step with the margins taken away: obstacle discs themselves (clearance 0)
     and UAVs within half of d_uav (a mixed swarm: half of each pair's separation), measured
     over the whole motion (swept). A candidate that violates this predicts a collision, not
-    just a margin breach."""
+    just a margin breach; no way out after the step (`StepProblem.way_out`)."""
     radii = None if problem.uav_radii is None else 0.5 * problem.uav_radii
-    return dataclasses.replace(problem, collision_check=CollisionCheck.SWEPT,
+    return dataclasses.replace(problem, collision_check=CollisionCheck.SWEPT, way_out=None,
                                d_uav=0.5 * problem.d_uav, uav_radii=radii,
                                separation_margin=0.5 * problem.separation_margin,
                                obstacle_clearance=np.zeros_like(problem.obstacle_clearance),

@@ -135,6 +135,7 @@ class GuidedStages:
         self.lines: Lines | None = None  # this step's straight-liners (None: stood down)
         self._last_result: OptimizeResult | None = None  # the last step's optimiser result
         self.step_frame = StepFrame()  # this step's drift, set by `frame`
+        self.way_out_steps = settings.way_out_steps  # a way out of moving obstacles' paths
 
     def reassign(self, observation: Observation, deadline: Deadline | None = None
                  ) -> np.ndarray | None:

@@ -33,6 +33,9 @@ class PlannerSettings:
     preset: Preset = param(DEFAULT_PRESET, None, None, "the optimiser (docs/model.md)")
     horizon: int = param(DEFAULT_HORIZON, 1, MAX_HORIZON, "steps each candidate is scored "
                          "over (guided only; 1: one step)")
+    way_out_steps: int = param(10, 0, 50, "steps of a straight way out of every moving "
+                              "obstacle's path each UAV keeps after the step (guided "
+                              "only; 0: none)")
     # (key, value) of the guided preset's stage parameters set away from their declared
     # defaults, sorted by key; checked against the declarations when the stages are built
     # (`eospp.planners.keys.stage`)

@@ -37,6 +37,7 @@ from eospp.problem.pairs import DENSE_PAIRS_UP_TO, TooManyPairs, _pair_bound
 from eospp.problem.pairs import MAX_PAIRS_PER_UAV as MAX_PAIRS_PER_UAV  # importable here too
 from eospp.problem.pairs import packing_pairs as packing_pairs
 from eospp.problem.step_constants import Step3Constants, StepConstants
+from eospp.problem.way_out import WayOut
 
 BRAKING_MARGIN = 1e-6  # m: the braking manoeuvre keeps each margin plus this, so that the
 # rounding of the positions it reaches (~1e-15 m) cannot take the next step's braking
@@ -106,6 +107,8 @@ class StepProblem:
     near_cylinder: np.ndarray | None = None  # (Kc,) int            interact this step
     max_vertical_speed: float | np.ndarray | None = None  # m/s, 3D: no command climbs or
     # sinks faster ((N,) float: each UAV's, a mixed swarm's classes)
+    way_out: WayOut | None = None  # a way out after the step (`eospp.problem.way_out`):
+    # None, the step's constraints alone
     _cache: StepConstants | Step3Constants = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -149,6 +152,7 @@ class StepProblem:
         cylinder_clearance: float = 1.0,
         cylinder_velocity: np.ndarray | None = None,
         max_vertical_speed: float | np.ndarray | None = None,
+        way_out_steps: int = 0,
     ) -> StepProblem:
         """The step's problem; max_pairs: raise `TooManyPairs` rather than list more UAV
         pairs than this (None: no limit). velocities: (N, 2) float, m/s, each UAV's current
@@ -160,7 +164,9 @@ class StepProblem:
         cylinder_centers (C, 2), cylinder_radii (C,) and cylinder_z (C, 2) are static
         vertical cylinders kept `cylinder_clearance` (m) clear (moving all at
         cylinder_velocity (3,) m/s, None: static), and max_vertical_speed (m/s, None: none;
-        (N,) each UAV's, a mixed swarm's classes) bounds every command's |s sin φ|."""
+        (N,) each UAV's, a mixed swarm's classes) bounds every command's |s sin φ|.
+        way_out_steps: without dynamics, also require a way out of every moving obstacle's
+        path for this many steps after the step (`eospp.problem.way_out`; 0: none)."""
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
         dim = positions.shape[1] if positions.ndim == 2 else 2
@@ -237,6 +243,10 @@ class StepProblem:
         else:
             near_cyl_uav = near_cyl = np.zeros(0, dtype=np.intp)
 
+        way_out = None if dynamics is not None or not m else WayOut.of(
+            positions, (levels if speed_table is None else speed_table).max(axis=-1)
+            * np.ones(n), float(tau), int(way_out_steps), np.asarray(bounds, float).reshape(
+                dim, 2), centers, radii, vel, clearance)
         return cls(
             positions=positions,
             targets=np.asarray(targets, dtype=float),
@@ -269,6 +279,7 @@ class StepProblem:
                 near_cylinder_uav=near_cyl_uav,
                 near_cylinder=near_cyl,
                 max_vertical_speed=_vertical_speeds(max_vertical_speed, n))),
+            way_out=way_out,
         )
 
     @property
@@ -385,16 +396,29 @@ class StepProblem:
         workspace excess of the predicted end points (a convex set, so the whole motion is
         then inside too; skipped when every UAV is farther than one step from the boundary,
         where it is exactly zero), then every UAV–UAV and UAV–obstacle pair term, summed per
-        kind and added in the order of the definition.
+        kind and added in the order of the definition; then, with a `way_out`, its
+        shortfall (`eospp.problem.way_out`).
         """
         if self.dimension == 3 and self.dynamics is None:  # own kernel: buildings, z bounds
-            return self._terms_3d(levels, headings, elevations, weight)
-        if elevations is not None and self.dimension == 2:
+            terms = self._terms_3d(levels, headings, elevations, weight)
+        elif elevations is not None and self.dimension == 2:
             raise ValueError("elevations: a 2D problem takes none")
-        if self.dynamics is not None:
+        elif self.dynamics is not None:
             return self._braking_terms(levels, headings, weight, elevations)
+        else:
+            terms = self._terms_2d(levels, headings, weight)
+        if self.way_out is None:
+            return terms
+        mean_d, violation, penalty = terms
+        ends = self.positions + np.stack(self.displacements(levels, headings, elevations),
+                                         axis=-1)
+        return mean_d, violation + self.way_out.shortfall(ends), penalty
+
+    def _terms_2d(self, levels: np.ndarray, headings: np.ndarray, weight: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """`_terms` in 2D without dynamics (compiled, `eospp.kernels.step_terms`)."""
         k = self._cache
-        assert isinstance(k, StepConstants)  # 3D returned above
+        assert isinstance(k, StepConstants)
         out = np.empty((3, len(levels)))
         kernels.step_terms(
             np.ascontiguousarray(levels, dtype=np.int64),

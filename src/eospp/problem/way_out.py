@@ -1,0 +1,105 @@
+"""A way out after the step: the hard constraint that keeps a UAV out of a closing pocket.
+
+The step problem's constraints hold over one step, swept against each obstacle's linear
+motion. In a static world that is enough for the closed loop: from any end state that keeps
+every margin, hovering keeps it too. Among moving obstacles it is not: two discs closing
+from either side leave a UAV a feasible step now and none the step after (no command keeps
+both margins), however well the next step is searched.
+
+`WayOut` adds to each candidate's violation, per UAV with a moving obstacle within reach, the
+least shortfall over a fixed set of escapes flown from its end point for `steps` more steps:
+hovering, or flying straight at its top speed along one of HEADINGS evenly spaced headings
+(in 3D also straight up and down), every obstacle moving on at its velocity. A UAV with some
+escape that keeps every obstacle's clearance (r_o + its clearance) and stays in the workspace
+adds nothing, so the candidate's verdict is the step's own. The shortfall is summed over the
+obstacles the escape comes too close to (m) and weighed by WEIGHT below the step's own
+violations, so that a search in a pocket prefers the candidate with the best way out among
+those that keep the step's margins. Other UAVs are left out: they re-plan every step.
+
+Straight escapes are a sufficient family, not all of them: a candidate whose only way out
+bends is judged to have none. Without a moving obstacle near any UAV there is no `WayOut`
+at all and the problem is the step's own, bit for bit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from eospp.geometry.distance import min_distance_over_step
+
+HEADINGS = 16  # straight escapes, every 22.5°, besides hovering (3D: and up, and down)
+WEIGHT = 0.01  # the escape shortfall (m) counts this much of a metre of the step's violation
+MOVING = 1e-9  # m/s: an obstacle slower than this is static
+
+
+@dataclass(frozen=True, eq=False)
+class WayOut:
+    """The way-out check of one step problem: which obstacle each escaping UAV must keep clear
+    of and how it may flee.
+
+    uavs: (U,) int, the UAVs with a moving obstacle within reach; pair_uav: (K,) int, the
+    row of `uavs` of each UAV/obstacle pair term (member: (U, K) float, 1 where
+    pair k is UAV u's), pair_start: (K, D) m, the obstacle's centre
+    at the step's end; pair_velocity: (K, D) m/s, its velocity; need: (K,) m, r_o + its
+    clearance; flee: (U, Q, D) m, UAV u's displacement along each escape over `steps` steps
+    (row 0: hovering); bounds (D, 2) m, the workspace; duration: s, steps · τ.
+    """
+
+    uavs: np.ndarray
+    pair_uav: np.ndarray
+    member: np.ndarray
+    pair_start: np.ndarray
+    pair_velocity: np.ndarray
+    need: np.ndarray
+    flee: np.ndarray
+    bounds: np.ndarray
+    duration: float
+
+    @classmethod
+    def of(cls, positions: np.ndarray, top_speeds: np.ndarray, tau: float, steps: int,
+           bounds: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+           velocities: np.ndarray, clearance: np.ndarray) -> WayOut | None:
+        """The check for UAVs at positions (N, D) m with top speeds (N,) m/s, escaping for
+        `steps` steps of τ s among obstacles (M, D) m of radii (M,) m moving at velocities
+        (M, D) m/s, each kept its clearance (M,) m; None when no moving obstacle can be
+        reached during the step and the escape (then the check adds nothing anywhere)."""
+        speed = np.linalg.norm(velocities, axis=1)
+        if steps < 1 or not len(positions) or not (speed > MOVING).any():
+            return None
+        duration = steps * tau
+        reach = float(top_speeds.max()) * (tau + duration)
+        gap = np.linalg.norm(positions[:, None, :] - centers[None, :, :], axis=2)
+        near = gap < (radii + clearance + reach + speed * (tau + duration))[None, :]
+        uavs = np.flatnonzero((near & (speed > MOVING)[None, :]).any(axis=1))
+        if not len(uavs):
+            return None
+        rows, obstacles = np.nonzero(near[uavs])
+        dim = positions.shape[1]
+        angle = np.arange(HEADINGS) * (2.0 * np.pi / HEADINGS)
+        units = np.column_stack([np.cos(angle), np.sin(angle), np.zeros((HEADINGS, dim - 2))])
+        directions = np.vstack([np.zeros((1, dim)), units])  # (Q, D), hovering first
+        if dim == 3:
+            directions = np.vstack([directions, [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]])
+        flee = (top_speeds[uavs, None, None] * duration) * directions[None, :, :]
+        member = (rows[None, :] == np.arange(len(uavs))[:, None]).astype(float)
+        return cls(uavs=uavs, pair_uav=rows, member=member,
+                   pair_start=centers[obstacles] + tau * velocities[obstacles],
+                   pair_velocity=velocities[obstacles],
+                   need=(radii + clearance)[obstacles], flee=flee,
+                   bounds=np.asarray(bounds, dtype=float), duration=duration)
+
+    def shortfall(self, ends: np.ndarray) -> np.ndarray:
+        """(P,) float, m, weighed by WEIGHT: per candidate, the sum over the escaping UAVs
+        of the least shortfall of any escape from its end point ends (P, N, D) m."""
+        start = ends[:, self.uavs]  # (P, U, D)
+        rel = start[:, self.pair_uav, None, :] - self.pair_start[None, :, None, :]  # (P,K,1,D)
+        moved = self.flee[self.pair_uav] - self.duration * self.pair_velocity[:, None, :]
+        closest = min_distance_over_step(rel, moved[None])  # (P, K, Q)
+        lack = np.maximum(self.need[None, :, None] - closest, 0.0)
+        per_uav = np.matmul(self.member, lack)  # (P, U, Q): summed over each UAV's pairs
+        goal = start[:, :, None, :] + self.flee[None]  # (P, U, Q, D): where each escape ends
+        low, high = self.bounds[:, 0], self.bounds[:, 1]
+        per_uav += (np.maximum(low - goal, 0.0) + np.maximum(goal - high, 0.0)).sum(axis=-1)
+        return WEIGHT * per_uav.min(axis=2).sum(axis=1)
