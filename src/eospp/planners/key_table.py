@@ -40,6 +40,8 @@ KEYS = (
              'the optimiser (docs/model.md)'),
     Declared('horizon', 'PlannerSettings', 'horizon', int, 5, 1, 50, False,
              'steps each candidate is scored over (guided only; 1: one step)'),
+    Declared('way_out_steps', 'PlannerSettings', 'way_out_steps', int, 10, 0, 50, False,
+             "steps of a straight way out of every moving obstacle's path each UAV keeps after the step (guided only; 0: none)"),
     Declared('budget_ms', 'StepBudget', 'budget_ms', float, None, 0.0, None, True,
              'ms of wall clock per step'),
     Declared('generations', 'StepBudget', 'generations', int, None, 0, None, False,
