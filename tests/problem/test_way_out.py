@@ -8,6 +8,7 @@ import numpy as np
 
 from eospp.optimizers.budget import Budget
 from eospp.planners.eospp import PaperStages
+from eospp.problem.dynamics import Dynamics
 from eospp.problem.step import StepProblem
 from eospp.results.metrics import compute_metrics
 from eospp.scenario.reader import parse_scenario
@@ -29,14 +30,15 @@ UAV = np.array([[29.789990500669372, 28.85582737226342]])
 TARGET = np.array([[30.0, 54.5]])
 
 
-def pocket(at_step: int, way_out_steps: int, velocities: np.ndarray = VELOCITIES
-           ) -> StepProblem:
-    """UAV 7's step problem at_step steps after step 53 (d_obs = 1 m)."""
+def pocket(at_step: int, way_out_steps: int, velocities: np.ndarray = VELOCITIES,
+           dynamics: Dynamics | None = None) -> StepProblem:
+    """UAV 7's step problem at_step steps after step 53 (d_obs = 1 m), at rest."""
     return StepProblem.build(UAV, TARGET, speed_levels=LEVELS, tau=TAU, d_uav=1.5,
                              bounds=BOUNDS, obstacle_centers=CENTERS + at_step * TAU
                              * velocities, obstacle_radii=RADII,
                              obstacle_velocities=velocities, obstacle_clearance=1.0,
-                             way_out_steps=way_out_steps)
+                             way_out_steps=way_out_steps, dynamics=dynamics,
+                             velocities=np.zeros((1, 2)))
 
 
 def every_command(n_headings: int = 720) -> tuple[np.ndarray, np.ndarray]:
@@ -54,6 +56,22 @@ def test_a_step_into_a_closing_pocket_has_no_way_out():
     assert pocket(1, 0).evaluate(*every_command()).violation.min() > 0.0
     # the way out sees it a step ahead: no straight escape keeps d_obs after hovering
     assert pocket(0, 10).evaluate(*hover).violation[0] > 0.0
+
+
+def test_under_acceleration_limits_the_braking_check_alone_misses_the_pocket():
+    limits = Dynamics(max_acceleration=2.0)  # m/s²
+    hover = (np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1)))
+    # at rest, hovering keeps every margin over the step and braking (there is none) ...
+    assert pocket(0, 0, dynamics=limits).evaluate(*hover).violation[0] == 0.0
+    # ... but the discs close in: the escapes flown through the plant find no way out
+    assert pocket(0, 10, dynamics=limits).evaluate(*hover).violation[0] > 0.0
+    # far from the discs, at rest, every escape is open
+    clear = StepProblem.build(UAV - [0.0, 12.0], TARGET, speed_levels=LEVELS, tau=TAU,
+                              d_uav=1.5, bounds=BOUNDS, obstacle_centers=CENTERS,
+                              obstacle_radii=RADII, obstacle_velocities=VELOCITIES,
+                              obstacle_clearance=1.0, way_out_steps=10, dynamics=limits,
+                              velocities=np.zeros((1, 2)))
+    assert clear.way_out is not None and clear.evaluate(*hover).violation[0] == 0.0
 
 
 def test_a_static_world_is_judged_by_the_step_alone():

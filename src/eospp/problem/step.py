@@ -165,7 +165,7 @@ class StepProblem:
         vertical cylinders kept `cylinder_clearance` (m) clear (moving all at
         cylinder_velocity (3,) m/s, None: static), and max_vertical_speed (m/s, None: none;
         (N,) each UAV's, a mixed swarm's classes) bounds every command's |s sin φ|.
-        way_out_steps: without dynamics, also require a way out of every moving obstacle's
+        way_out_steps: also require a way out of every moving obstacle's
         path for this many steps after the step (`eospp.problem.way_out`; 0: none)."""
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
@@ -243,10 +243,10 @@ class StepProblem:
         else:
             near_cyl_uav = near_cyl = np.zeros(0, dtype=np.intp)
 
-        way_out = None if dynamics is not None or not m else WayOut.of(
+        way_out = None if not m else WayOut.of(
             positions, (levels if speed_table is None else speed_table).max(axis=-1)
             * np.ones(n), float(tau), int(way_out_steps), np.asarray(bounds, float).reshape(
-                dim, 2), centers, radii, vel, clearance)
+                dim, 2), centers, radii, vel, clearance, dynamics)
         return cls(
             positions=positions,
             targets=np.asarray(targets, dtype=float),
@@ -404,15 +404,19 @@ class StepProblem:
         elif elevations is not None and self.dimension == 2:
             raise ValueError("elevations: a 2D problem takes none")
         elif self.dynamics is not None:
-            return self._braking_terms(levels, headings, weight, elevations)
+            terms = self._braking_terms(levels, headings, weight, elevations)
         else:
             terms = self._terms_2d(levels, headings, weight)
         if self.way_out is None:
             return terms
         mean_d, violation, penalty = terms
-        ends = self.positions + np.stack(self.displacements(levels, headings, elevations),
-                                         axis=-1)
-        return mean_d, violation + self.way_out.shortfall(ends), penalty
+        if self.dynamics is None:
+            ends, velocity = self.positions + np.stack(
+                self.displacements(levels, headings, elevations), axis=-1), None
+        else:
+            velocity = self.achieved_velocities(levels, headings, elevations)
+            ends = self.positions + self.tau * velocity
+        return mean_d, violation + self.way_out.shortfall(ends, velocity), penalty
 
     def _terms_2d(self, levels: np.ndarray, headings: np.ndarray, weight: float
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:

@@ -16,6 +16,12 @@ obstacles the escape comes too close to (m) and weighed by WEIGHT below the step
 violations, so that a search in a pocket prefers the candidate with the best way out among
 those that keep the step's margins. Other UAVs are left out: they re-plan every step.
 
+Under acceleration limits (`[dynamics]`) an escape is the same command held for `steps`
+steps from the UAV's velocity at the step's end, flown through the plant's own map
+(`achieved_velocity`), each step's motion swept: hovering is then the braking manoeuvre
+carried on while the obstacles move on, which the step problem's braking check alone does
+not ask (it stops once the swarm stands still).
+
 Straight escapes are a sufficient family, not all of them: a candidate whose only way out
 bends is judged to have none. Without a moving obstacle near any UAV there is no `WayOut`
 at all and the problem is the step's own, bit for bit.
@@ -28,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from eospp.geometry.distance import min_distance_over_step
+from eospp.problem.dynamics import Dynamics, achieved_velocity
 
 HEADINGS = 16  # straight escapes, every 22.5°, besides hovering (3D: and up, and down)
 WEIGHT = 0.01  # the escape shortfall (m) counts this much of a metre of the step's violation
@@ -44,7 +51,8 @@ class WayOut:
     pair k is UAV u's), pair_start: (K, D) m, the obstacle's centre
     at the step's end; pair_velocity: (K, D) m/s, its velocity; need: (K,) m, r_o + its
     clearance; flee: (U, Q, D) m, UAV u's displacement along each escape over `steps` steps
-    (row 0: hovering); bounds (D, 2) m, the workspace; duration: s, steps · τ.
+    (row 0: hovering); bounds (D, 2) m, the workspace; duration: s, steps · τ; dynamics:
+    the acceleration limits the escapes are flown under (None: eq. 1), tau: s.
     """
 
     uavs: np.ndarray
@@ -56,14 +64,18 @@ class WayOut:
     flee: np.ndarray
     bounds: np.ndarray
     duration: float
+    dynamics: Dynamics | None = None
+    tau: float = 0.0
 
     @classmethod
     def of(cls, positions: np.ndarray, top_speeds: np.ndarray, tau: float, steps: int,
            bounds: np.ndarray, centers: np.ndarray, radii: np.ndarray,
-           velocities: np.ndarray, clearance: np.ndarray) -> WayOut | None:
+           velocities: np.ndarray, clearance: np.ndarray, dynamics: Dynamics | None = None
+           ) -> WayOut | None:
         """The check for UAVs at positions (N, D) m with top speeds (N,) m/s, escaping for
         `steps` steps of τ s among obstacles (M, D) m of radii (M,) m moving at velocities
-        (M, D) m/s, each kept its clearance (M,) m; None when no moving obstacle can be
+        (M, D) m/s, each kept its clearance (M,) m, flown under dynamics (None: eq. 1); None
+        when no moving obstacle can be
         reached during the step and the escape (then the check adds nothing anywhere)."""
         speed = np.linalg.norm(velocities, axis=1)
         if steps < 1 or not len(positions) or not (speed > MOVING).any():
@@ -88,18 +100,45 @@ class WayOut:
                    pair_start=centers[obstacles] + tau * velocities[obstacles],
                    pair_velocity=velocities[obstacles],
                    need=(radii + clearance)[obstacles], flee=flee,
-                   bounds=np.asarray(bounds, dtype=float), duration=duration)
+                   bounds=np.asarray(bounds, dtype=float), duration=duration,
+                   dynamics=dynamics, tau=float(tau))
 
-    def shortfall(self, ends: np.ndarray) -> np.ndarray:
+    def shortfall(self, ends: np.ndarray, velocities: np.ndarray | None = None
+                  ) -> np.ndarray:
         """(P,) float, m, weighed by WEIGHT: per candidate, the sum over the escaping UAVs
-        of the least shortfall of any escape from its end point ends (P, N, D) m."""
+        of the least shortfall of any escape from its end point ends (P, N, D) m; with
+        dynamics, from its velocity there, velocities (P, N, D) m/s."""
         start = ends[:, self.uavs]  # (P, U, D)
         rel = start[:, self.pair_uav, None, :] - self.pair_start[None, :, None, :]  # (P,K,1,D)
-        moved = self.flee[self.pair_uav] - self.duration * self.pair_velocity[:, None, :]
-        closest = min_distance_over_step(rel, moved[None])  # (P, K, Q)
+        if self.dynamics is None or velocities is None:
+            moved = self.flee[self.pair_uav] - self.duration * self.pair_velocity[:, None, :]
+            closest = min_distance_over_step(rel, moved[None])  # (P, K, Q)
+            goal = start[:, :, None, :] + self.flee[None]  # (P, U, Q, D): each escape's end
+        else:
+            closest, goal = self._flown(start, rel, velocities[:, self.uavs])
         lack = np.maximum(self.need[None, :, None] - closest, 0.0)
         per_uav = np.matmul(self.member, lack)  # (P, U, Q): summed over each UAV's pairs
-        goal = start[:, :, None, :] + self.flee[None]  # (P, U, Q, D): where each escape ends
         low, high = self.bounds[:, 0], self.bounds[:, 1]
         per_uav += (np.maximum(low - goal, 0.0) + np.maximum(goal - high, 0.0)).sum(axis=-1)
         return WEIGHT * per_uav.min(axis=2).sum(axis=1)
+
+    def _flown(self, start: np.ndarray, rel: np.ndarray, velocity: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Under dynamics: the closest approach (P, K, Q) m of each pair over each escape,
+        flown step by step through the plant's map from the end points start (P, U, D) m
+        (rel: (P, K, 1, D) m, each pair's relative position there) and velocities (P, U, D)
+        m/s, and where each escape ends (P, U, Q, D) m."""
+        steps = round(self.duration / self.tau)
+        command = self.flee / self.duration  # (U, Q, D) m/s
+        v = np.broadcast_to(velocity[:, :, None, :], start.shape[:2] + command.shape[1:])
+        at = np.broadcast_to(start[:, :, None, :], v.shape)
+        gap = np.broadcast_to(rel, (*rel.shape[:2], command.shape[1], rel.shape[3]))
+        closest = np.full(gap.shape[:3], np.inf)
+        for _ in range(steps):
+            v = achieved_velocity(v, command[None], self.dynamics, self.tau)
+            moved = self.tau * v
+            step = moved[:, self.pair_uav] - self.tau * self.pair_velocity[None, :, None, :]
+            closest = np.minimum(closest, min_distance_over_step(gap, step))
+            gap = gap + step
+            at = at + moved
+        return closest, at
