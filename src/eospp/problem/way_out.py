@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eospp import portable
 from eospp.geometry.distance import min_distance_over_step
 from eospp.problem.dynamics import Dynamics, achieved_velocity
 
@@ -90,7 +91,8 @@ class WayOut:
         rows, obstacles = np.nonzero(near[uavs])
         dim = positions.shape[1]
         angle = np.arange(HEADINGS) * (2.0 * np.pi / HEADINGS)
-        units = np.column_stack([np.cos(angle), np.sin(angle), np.zeros((HEADINGS, dim - 2))])
+        units = np.column_stack([portable.cos(angle), portable.sin(angle),
+                                 np.zeros((HEADINGS, dim - 2))])
         directions = np.vstack([np.zeros((1, dim)), units])  # (Q, D), hovering first
         if dim == 3:
             directions = np.vstack([directions, [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]])
