@@ -165,8 +165,8 @@ class StepProblem:
         vertical cylinders kept `cylinder_clearance` (m) clear (moving all at
         cylinder_velocity (3,) m/s, None: static), and max_vertical_speed (m/s, None: none;
         (N,) each UAV's, a mixed swarm's classes) bounds every command's |s sin φ|.
-        way_out_steps: also require a way out of every moving obstacle's
-        path for this many steps after the step (`eospp.problem.way_out`; 0: none)."""
+        way_out_steps: also require a way out of every moving obstacle's path for this
+        many steps after the step (`eospp.problem.way_out`; 0: none)."""
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
         dim = positions.shape[1] if positions.ndim == 2 else 2

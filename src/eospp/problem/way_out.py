@@ -48,12 +48,12 @@ class WayOut:
     of and how it may flee.
 
     uavs: (U,) int, the UAVs with a moving obstacle within reach; pair_uav: (K,) int, the
-    row of `uavs` of each UAV/obstacle pair term (member: (U, K) float, 1 where
-    pair k is UAV u's), pair_start: (K, D) m, the obstacle's centre
-    at the step's end; pair_velocity: (K, D) m/s, its velocity; need: (K,) m, r_o + its
-    clearance; flee: (U, Q, D) m, UAV u's displacement along each escape over `steps` steps
-    (row 0: hovering); bounds (D, 2) m, the workspace; duration: s, steps · τ; dynamics:
-    the acceleration limits the escapes are flown under (None: eq. 1), tau: s.
+    row of `uavs` of each UAV/obstacle pair term (member: (U, K) float, 1 where pair k is
+    UAV u's); pair_start: (K, D) m, the obstacle's centre at the step's end;
+    pair_velocity: (K, D) m/s, its velocity; need: (K,) m, r_o + its clearance; flee:
+    (U, Q, D) m, UAV u's displacement along each escape over `steps` steps (row 0:
+    hovering); bounds (D, 2) m, the workspace; duration: s, steps · τ; dynamics: the
+    acceleration limits the escapes are flown under (None: eq. 1); tau: s.
     """
 
     uavs: np.ndarray
@@ -75,9 +75,10 @@ class WayOut:
            ) -> WayOut | None:
         """The check for UAVs at positions (N, D) m with top speeds (N,) m/s, escaping for
         `steps` steps of τ s among obstacles (M, D) m of radii (M,) m moving at velocities
-        (M, D) m/s, each kept its clearance (M,) m, flown under dynamics (None: eq. 1); None
-        when no moving obstacle can be
-        reached during the step and the escape (then the check adds nothing anywhere)."""
+        (M, D) m/s, each kept its clearance (M,) m, flown under dynamics (None: eq. 1);
+        None when no moving obstacle can be reached during the step and the escape (then
+        the check adds nothing anywhere). In a drifting frame (3D in a wind) static
+        obstacles move at −drift, which is how a hovering UAV meets them."""
         speed = np.linalg.norm(velocities, axis=1)
         if steps < 1 or not len(positions) or not (speed > MOVING).any():
             return None
