@@ -37,6 +37,7 @@ from eospp.problem.pairs import DENSE_PAIRS_UP_TO, TooManyPairs, _pair_bound
 from eospp.problem.pairs import MAX_PAIRS_PER_UAV as MAX_PAIRS_PER_UAV  # importable here too
 from eospp.problem.pairs import packing_pairs as packing_pairs
 from eospp.problem.step_constants import Step3Constants, StepConstants
+from eospp.problem.way_out import WayOut
 
 BRAKING_MARGIN = 1e-6  # m: the braking manoeuvre keeps each margin plus this, so that the
 # rounding of the positions it reaches (~1e-15 m) cannot take the next step's braking
@@ -108,6 +109,8 @@ class StepProblem:
     # sinks faster ((N,) float: each UAV's, a mixed swarm's classes)
     obstacle_uavs: np.ndarray | None = None  # (M,) bool, the obstacles that are other UAVs'
     # discs (None: none); only the guidance field tells them apart
+    way_out: WayOut | None = None  # a way out after the step (`eospp.problem.way_out`):
+    # None, the step's constraints alone
     _cache: StepConstants | Step3Constants = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -152,6 +155,7 @@ class StepProblem:
         cylinder_velocity: np.ndarray | None = None,
         max_vertical_speed: float | np.ndarray | None = None,
         obstacle_uavs: np.ndarray | None = None,
+        way_out_steps: int = 0,
     ) -> StepProblem:
         """The step's problem; max_pairs: raise `TooManyPairs` rather than list more UAV
         pairs than this (None: no limit). velocities: (N, 2) float, m/s, each UAV's current
@@ -164,7 +168,9 @@ class StepProblem:
         vertical cylinders kept `cylinder_clearance` (m) clear (moving all at
         cylinder_velocity (3,) m/s, None: static), and max_vertical_speed (m/s, None: none;
         (N,) each UAV's, a mixed swarm's classes) bounds every command's |s sin φ|.
-        obstacle_uavs: (M,) bool, the obstacles that are other UAVs' discs (None: none)."""
+        obstacle_uavs: (M,) bool, the obstacles that are other UAVs' discs (None: none);
+        way_out_steps: also require a way out of every moving obstacle's path for this
+        many steps after the step (`eospp.problem.way_out`; 0: none)."""
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
         dim = positions.shape[1] if positions.ndim == 2 else 2
@@ -241,6 +247,10 @@ class StepProblem:
         else:
             near_cyl_uav = near_cyl = np.zeros(0, dtype=np.intp)
 
+        way_out = None if not m else WayOut.of(
+            positions, (levels if speed_table is None else speed_table).max(axis=-1)
+            * np.ones(n), float(tau), int(way_out_steps), np.asarray(bounds, float).reshape(
+                dim, 2), centers, radii, vel, clearance, dynamics)
         return cls(
             positions=positions,
             targets=np.asarray(targets, dtype=float),
@@ -274,6 +284,7 @@ class StepProblem:
                 near_cylinder_uav=near_cyl_uav,
                 near_cylinder=near_cyl,
                 max_vertical_speed=_vertical_speeds(max_vertical_speed, n))),
+            way_out=way_out,
         )
 
     @property
@@ -390,19 +401,36 @@ class StepProblem:
         workspace excess of the predicted end points (a convex set, so the whole motion is
         then inside too; skipped when every UAV is farther than one step from the boundary,
         where it is exactly zero), then every UAV–UAV and UAV–obstacle pair term, summed per
-        kind and added in the order of the definition.
+        kind and added in the order of the definition; then, with a `way_out`, its
+        shortfall (`eospp.problem.way_out`).
         """
         # Two compiled kernels: the 3D one (buildings, z bounds) scores a 2D step posed at
         # z = 0 to the same terms, at 0.63-0.65 (N = 9) and 0.49-0.50 (N = 100) of the 2D
         # kernel's speed (`python benchmarks/terms_2d_in_3d.py`), so 2D keeps its own.
         if self.dimension == 3 and self.dynamics is None:
-            return self._terms_3d(levels, headings, elevations, weight)
-        if elevations is not None and self.dimension == 2:
+            terms = self._terms_3d(levels, headings, elevations, weight)
+        elif elevations is not None and self.dimension == 2:
             raise ValueError("elevations: a 2D problem takes none")
-        if self.dynamics is not None:
-            return self._braking_terms(levels, headings, weight, elevations)
+        elif self.dynamics is not None:
+            terms = self._braking_terms(levels, headings, weight, elevations)
+        else:
+            terms = self._terms_2d(levels, headings, weight)
+        if self.way_out is None:
+            return terms
+        mean_d, violation, penalty = terms
+        if self.dynamics is None:
+            ends, velocity = self.positions + np.stack(
+                self.displacements(levels, headings, elevations), axis=-1), None
+        else:
+            velocity = self.achieved_velocities(levels, headings, elevations)
+            ends = self.positions + self.tau * velocity
+        return mean_d, violation + self.way_out.shortfall(ends, velocity), penalty
+
+    def _terms_2d(self, levels: np.ndarray, headings: np.ndarray, weight: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """`_terms` in 2D without dynamics (compiled, `eospp.kernels.step_terms`)."""
         k = self._cache
-        assert isinstance(k, StepConstants)  # 3D returned above
+        assert isinstance(k, StepConstants)
         out = np.empty((3, len(levels)))
         kernels.step_terms(
             np.ascontiguousarray(levels, dtype=np.int64),
