@@ -126,3 +126,21 @@ collision_distance = 0.5
     # without the way out: 0.552 m in 5 steps of these 25 (steps 14-18)
     assert metrics.min_clearance >= 1.0
     assert metrics.safety_violations == 0
+
+
+def test_discs_that_stand_for_other_uavs_are_left_out_of_the_way_out():
+    # a decentralised agent poses its neighbours as moving discs (`obstacle_uavs`): their
+    # motion is not a disc's rolling on, so only the real obstacles ask for a way out
+    def built(uavs: np.ndarray) -> StepProblem:
+        return StepProblem.build(UAV, TARGET, speed_levels=LEVELS, tau=TAU, d_uav=1.5,
+                                 bounds=BOUNDS, obstacle_centers=CENTERS,
+                                 obstacle_radii=RADII, obstacle_velocities=VELOCITIES,
+                                 obstacle_clearance=1.0, way_out_steps=10,
+                                 obstacle_uavs=uavs)
+    assert built(np.zeros(len(RADII), dtype=bool)).way_out is not None
+    assert built(np.ones(len(RADII), dtype=bool)).way_out is None
+    hover = (np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1)))
+    some = np.arange(len(RADII)) != 1  # disc 1 (closing at 1.5 m/s) is a disc, the rest UAVs
+    assert built(some).way_out is not None
+    assert built(some).evaluate(*hover).violation[0] <= pocket(0, 10).evaluate(
+        *hover).violation[0]

@@ -282,9 +282,12 @@ class GuidedStages:
                          self.search_state.warm(problem.size),
                          (cheap.levels, cheap.headings) if cheap.feasible else None)
         self.schedule.mark("es", deadline)
-        if self.escalate_state.level != Level.NORMAL:  # an escalated swarm: no polish
-            # (its obvious controls are the ones the stall came from: a head-on deadlock
-            # took 626 steps polished, 13 escalations, against 444 and 5)
+        if self.escalate_state.level != Level.NORMAL or problem.way_out is not None:
+            # no polish for an escalated swarm (its obvious controls are the ones the stall
+            # came from: a head-on deadlock took 626 steps polished, 13 escalations,
+            # against 444 and 5), nor among moving obstacles: single-UAV changes run to
+            # the edge of the feasible set, and the way out (`eospp.problem.way_out`)
+            # leaves the other UAVs out (polished, crowd-14 from step 40 kept 0.471 m)
             return self.search.joint(self._es, horizon, initial, self.budget, self.rng,
                                      deadline, cheap)
         found = self.search.joint(self._es, horizon, initial, self.budget, self.rng,

@@ -247,10 +247,14 @@ class StepProblem:
         else:
             near_cyl_uav = near_cyl = np.zeros(0, dtype=np.intp)
 
-        way_out = None if not m else WayOut.of(
+        # other UAVs are left out of the way out, also where they are posed as moving
+        # discs (a decentralised agent's neighbours): their motion is not a disc's
+        solid = np.ones(m, dtype=bool) if obstacle_uavs is None \
+            else ~np.asarray(obstacle_uavs, dtype=bool)
+        way_out = None if not solid.any() else WayOut.of(
             positions, (levels if speed_table is None else speed_table).max(axis=-1)
             * np.ones(n), float(tau), int(way_out_steps), np.asarray(bounds, float).reshape(
-                dim, 2), centers, radii, vel, clearance, dynamics)
+                dim, 2), centers[solid], radii[solid], vel[solid], clearance[solid], dynamics)
         return cls(
             positions=positions,
             targets=np.asarray(targets, dtype=float),

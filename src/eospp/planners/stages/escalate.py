@@ -319,7 +319,7 @@ class Escalation:
                                                - way[None, :, :]).transpose(2, 0, 1)), axis=1)
                 onward = np.minimum(nearest + 1, len(way) - 1)
                 leg = way[onward] - way[np.minimum(nearest, onward - 1).clip(0)]
-                along = np.arctan2(leg[:, 1], leg[:, 0])
+                along = portable.arctan2(leg[:, 1], leg[:, 0])
                 heading = np.where(np.any(leg != 0.0, axis=1), along, heading)
                 levels[train] = len(problem.speed_levels) - 1
                 headings[train] = heading[train]
