@@ -331,6 +331,22 @@ def test_a_cluster_filling_in_order_that_makes_no_progress_expands_after_patienc
     assert phases[-1] == EXPAND and not np.allclose(targets, real)
 
 
+def test_a_cluster_that_arrived_in_order_stays_on_its_targets():
+    # on its targets, a cluster's summed distance cannot drop any more: it must not count
+    # as a stall and expand (it pulled arrived UAVs 3 m back out after PATIENCE steps)
+    real = grid(2.0)
+    deep_first = real.copy()
+    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    wall = {"obstacles": [[14.0, 12.0]]}
+    state = Filling().step(problem(real, positions=deep_first, **wall), FillState())[2]
+    assert state.clusters[0].phase == ORDERED
+    arrived = problem(real, positions=real.copy(), **wall)
+    for _ in range(PATIENCE + 5):
+        targets, _, state = Filling().step(arrived, state)
+        assert state.clusters[0].phase == ORDERED
+        np.testing.assert_array_equal(targets, real)
+
+
 
 def test_a_swap_that_puts_a_cluster_filling_in_order_out_of_order_is_refused():
     real = grid(2.0)

@@ -183,8 +183,11 @@ class Filling:
                 c = replace(c, expanded=problem.positions[m].copy(), weight=1.0, rate=1.0,
                             phase=CONTRACT, best=np.inf, since=0)
             if c.phase == ORDERED:
-                stalled, c = _stalled(c, float(np.linalg.norm(
-                    real[m] - problem.positions[m], axis=1).sum()), PROGRESS, PATIENCE)
+                left = np.linalg.norm(real[m] - problem.positions[m], axis=1)
+                if left.max() <= ARRIVED:  # on its targets: no progress to wait for
+                    advanced.append(replace(c, since=0))
+                    continue
+                stalled, c = _stalled(c, float(left.sum()), PROGRESS, PATIENCE)
                 if not stalled:  # the real targets, guided by the field
                     advanced.append(c)
                     continue
