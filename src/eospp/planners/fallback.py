@@ -459,8 +459,11 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     rounds (a UAV alone in its conflicts has tried every option: a UAV whose way a hovering
     one blocks slips past it, turned or slower, instead of hovering beside it; at 1,000 UAVs
     on a busy machine the set-up alone took the step, and hovering at the first conflict
-    held the last UAVs for up to 141 steps), every UAV still in a conflict hovers at once,
-    round by round until none is or all of those hover (at most N rounds). Conflicts a
+    held the last UAVs for up to 141 steps), the rounds stop. Then every UAV still in a
+    conflict, or given way down to hover, takes the first of its options free against the
+    others as they stand (`_first_free`: at most (L − 1) len(TURNS) passes, as the rounds
+    past the deadline), and every UAV still in a conflict hovers at once, round by round
+    until none is or all of those hover (at most N rounds). Conflicts a
     hovering UAV is already in (a start inside a margin; under `[dynamics]` hover brakes and
     still moves) and the braking check are not modelled: the step problem's evaluation of
     the result has the last word.
