@@ -395,3 +395,17 @@ def test_a_block_through_a_door_to_a_tight_grid_fills_in_order_near_its_bound():
     metrics = compute_metrics(result)
     assert result.outcome == "success" and metrics.safety_violations == 0
     assert metrics.steps <= 75
+
+
+def test_among_moving_obstacles_a_cluster_does_not_fill_in_order():
+    # the queue meets a crossing disc strung out, and the way out leaves the other UAVs
+    # out: crowd-14 filled in order kept 0.680 m of d_obs = 1 m, expanded 1.0 m
+    real = grid(2.0)
+    deep_first = real.copy()
+    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    still = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
+    assert in_order(still, np.arange(9))
+    rolling = dataclasses.replace(still, obstacle_velocities=np.array([[0.8, 0.0]]))
+    assert not in_order(rolling, np.arange(9))
+    (cluster,) = Filling().step(rolling, FillState())[2].clusters
+    assert cluster.phase == EXPAND

@@ -288,8 +288,11 @@ def in_order(problem: StepProblem, members: np.ndarray) -> bool:
     segment i's straight way crosses: the deeper targets are then taken first, as by a
     block translated through a corridor or a door. 2D, 2 to FLY_IN_UP_TO UAVs; a cluster
     whose UAVs are already about their targets (centroids within the tight gap) has no way
-    in."""
-    if problem.dimension != 2 or len(members) > FLY_IN_UP_TO:
+    in. Not among moving obstacles: the queue's UAVs meet the discs one by one, strung
+    out, and the way out after the step (`eospp.problem.way_out`) leaves the other UAVs
+    out (filled in order, crowd-14 kept 0.680 m of d_obs = 1 m; expanded, 1.0 m)."""
+    if problem.dimension != 2 or len(members) > FLY_IN_UP_TO or np.any(
+            problem.obstacle_velocities != 0.0):
         return False
     return _in_order(problem.positions[members], problem.targets[members], problem.d_uav)
 
