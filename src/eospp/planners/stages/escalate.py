@@ -307,18 +307,16 @@ class Escalation:
                 way = _way(field, problem.positions[lead], float(problem.speed_levels.max())
                            * problem.tau)
                 reach = problem.d_uav + self.hold_margin + 0.5 * problem.delta
-                gap = np.min(np.hypot(*(problem.positions[:, None, :] - way[None, :, :])
-                                      .transpose(2, 0, 1)), axis=1)
-                train = (gap < reach) & (np.arange(problem.size) != lead)
+                apart = np.hypot(*(problem.positions[:, None, :] - way[None, :, :])
+                                 .transpose(2, 0, 1))  # (N, W) m, each UAV to each point
+                train = (apart.min(axis=1) < reach) & (np.arange(problem.size) != lead)
                 ahead, heading = field.cost_and_direction_one(
                     problem.positions, np.zeros(problem.size, dtype=np.int64))
                 # along the way itself, from its point nearest the UAV: the field's own
                 # direction there can point across the passage (inside a wall's margin
                 # band it leaves by the band's edge), into the lead it was to clear
-                nearest = np.argmin(np.hypot(*(problem.positions[:, None, :]
-                                               - way[None, :, :]).transpose(2, 0, 1)), axis=1)
-                onward = np.minimum(nearest + 1, len(way) - 1)
-                leg = way[onward] - way[np.minimum(nearest, onward - 1).clip(0)]
+                start = np.minimum(apart.argmin(axis=1), len(way) - 2).clip(0)
+                leg = way[np.minimum(start + 1, len(way) - 1)] - way[start]
                 along = portable.arctan2(leg[:, 1], leg[:, 0])
                 heading = np.where(np.any(leg != 0.0, axis=1), along, heading)
                 levels[train] = len(problem.speed_levels) - 1
