@@ -9,7 +9,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
-from eospp.optimizers.budget import Budget
+from eospp.observation import Observation
+from eospp.optimizers.budget import Budget, Deadline
 from eospp.planners.filling import (
     CONTRACT,
     EXPAND,
@@ -24,10 +25,12 @@ from eospp.planners.filling import (
     keeps_order,
     tight_gap,
 )
+from eospp.planners.stages.assign import AssignState
 from eospp.problem.step import StepProblem
 from eospp.results.metrics import compute_metrics
 from eospp.scenario.reader import parse_scenario
 from eospp.world.loop import run
+from eospp.world.registry import make_planner
 
 TIGHT_GRID = """
 [workspace]
@@ -409,3 +412,41 @@ def test_among_moving_obstacles_a_cluster_does_not_fill_in_order():
     assert not in_order(rolling, np.arange(9))
     (cluster,) = Filling().step(rolling, FillState())[2].clusters
     assert cluster.phase == EXPAND
+
+
+QUEUE = """
+[workspace]
+bounds = [[0.0, 40.0], [0.0, 60.0]]
+[swarm]
+assignment = "auto"
+start = { kind = "line", count = 3, spacing = 2.0, center = [20.0, 8.0] }
+target = { kind = "line", count = 3, spacing = 2.0, center = [20.0, 48.0] }
+"""
+
+
+def test_a_refused_swap_locks_no_uav_and_is_taken_once_the_order_allows_it():
+    # two shallow targets side by side and a deep one behind them; UAV 0 comes in ahead
+    # and to the left, UAVs 1 and 2 behind it: in order as assigned. The swap pass would
+    # hand UAV 1 the deep target (shorter for the pair's longer way) with UAV 0 still
+    # ahead of it, out of order: refused. Refused, the swap must not lock UAVs 1 and 2
+    # on targets they never changed (their locks held until the target set changed).
+    sc = parse_scenario(QUEUE, default_name="queue", source="queue.toml")
+    targets = np.array([[19.0, 48.0], [21.0, 48.0], [20.0, 50.0]])
+    positions = np.array([[11.0, 43.0], [19.0, 41.0], [28.0, 40.0]])
+    obs = Observation(step=0, positions=positions, targets=targets,
+                      obstacle_centers=np.zeros((0, 2)), obstacle_radii=[],
+                      obstacle_velocities=np.zeros((0, 2)), obstacle_clearance=[],
+                      limits=sc.limits, bounds=sc.bounds, reassign=True)
+    planner = make_planner("eospp", sc, np.random.default_rng(0), Budget(generations=5))
+    stages = planner.stages
+    _, _, stages.fill_state = Filling().step(planner.problem(obs), FillState())
+    assert stages.fill_state.clusters[0].phase == ORDERED
+    proposed, _ = stages.assigner.step(obs, AssignState(), Deadline.never(), stages.schedule,
+                                       0.5 * stages.settings.delta, None)
+    np.testing.assert_array_equal(proposed, [0, 2, 1])
+    assert not keeps_order(stages.fill_state, positions, targets[proposed], sc.limits.d_uav)
+    assert stages.reassign(obs) is None
+    assert stages.assign_state.kept is None or not stages.assign_state.kept.any()
+    # the cluster no longer fills in order (it expanded): the same swap is taken now
+    stages.fill_state = FillState()
+    np.testing.assert_array_equal(stages.reassign(obs), [0, 2, 1])

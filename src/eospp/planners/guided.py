@@ -155,6 +155,7 @@ class GuidedStages:
         if self.escalate_state.level == Level.SEQUENTIAL:
             return None
         flying = self.straight_state.flying  # no swap breaks a line
+        before = self.assign_state
         order, self.assign_state = self.assigner.step(
             observation, self.assign_state, Deadline.never() if deadline is None else deadline,
             self.schedule, 0.5 * self.settings.delta, self.guide_state.field,
@@ -162,7 +163,10 @@ class GuidedStages:
         if order is not None and not keeps_order(self.fill_state, observation.positions,
                                                  observation.targets[order],
                                                  observation.limits.d_uav):
-            return None  # no swap that puts a cluster filling in order out of order
+            # no swap that puts a cluster filling in order out of order; refused, it locks
+            # no UAV and a due re-solve stays due (taken once the order allows it)
+            self.assign_state = dataclasses.replace(before, field=self.assign_state.field)
+            return None
         return order
 
     def prepare(self, observation: Observation, problem: Callable[[], StepProblem]) -> None:
