@@ -110,7 +110,7 @@ def test_a_file_with_inconsistent_shapes_is_refused(result, tmp_path) -> None:
 def test_the_record_schema_says_which_fields_each_dimension_holds(result, result_3d) -> None:
     from eospp.world.record import foreign_fields
 
-    assert set(foreign_fields(2)) == THREE_D_FIELDS | {"max_vertical_speed"}
+    assert set(foreign_fields(2)) == THREE_D_FIELDS | {"max_vertical_speed", "vertical_speeds"}
     assert foreign_fields(3) == ("altitude",)
     assert all(getattr(result, name) is None for name in foreign_fields(2))
     assert all(getattr(result_3d, name) is None for name in foreign_fields(3))
@@ -118,7 +118,8 @@ def test_the_record_schema_says_which_fields_each_dimension_holds(result, result
 
 
 @pytest.mark.parametrize("name, value", [("cylinder_radii", np.zeros(0)),
-                                         ("max_vertical_speed", 2.0)])
+                                         ("max_vertical_speed", 2.0),
+                                         ("vertical_speeds", np.ones(9))])
 def test_a_2d_file_with_a_3d_field_is_refused_naming_it(result, tmp_path, name,
                                                        value) -> None:
     from eospp.results.storage import trajectory_arrays

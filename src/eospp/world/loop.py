@@ -431,12 +431,13 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
     shapes: dict[str, tuple[int, ...]] = {"levels": (n,), "headings": (n,), "wind": (d,),
                                           "elevations": (n,)}
     # The record's schema differs by dimension (each field's `dimension`): a 3D one adds
-    # the elevations, the buildings and the vertical limit, a 2D one the height it flies at.
+    # the elevations, the buildings and the vertical limits, a 2D one the height it flies at.
     absent = foreign_fields(d)
     by_dimension = {name: value for name, value in {
         "cylinder_centers": instance.cylinder_centers,
         "cylinder_radii": instance.cylinder_radii, "cylinder_z": instance.cylinder_z,
-        "max_vertical_speed": lim.max_vertical_speed, "altitude": sc.plant.altitude}.items()
+        "max_vertical_speed": lim.max_vertical_speed, "vertical_speeds": world._climb,
+        "altitude": sc.plant.altitude}.items()
         if name not in absent}
     return RunResult.from_steps(
         world.initial, records, shapes=shapes, absent=absent,
@@ -456,7 +457,6 @@ def run_result(world: World, records: list[StepRecord], planner: str, seed: int 
         s_max=lim.s_max if not sc.classes else float(sc.speed_table().max()),
         top_speeds=world._top_speed,
         uav_radii=world._radii,
-        vertical_speeds=world._climb,
         arrival_tolerance=sc.run.arrival_tolerance,
         assignment_rule=str(sc.assignment),
         plant=world.plant.name,

@@ -150,9 +150,10 @@ class RunResult:
     # UAV's top speed (None: s_max for every UAV)
     uav_radii: np.ndarray | None = _fixed(float, optional=True)  # (N,) float, m (None: d_uav
     # / 2 for every UAV)
-    vertical_speeds: np.ndarray | None = _fixed(float, optional=True)  # (N,) float, m/s, a
-    # 3D mixed swarm: each UAV's limit on |v_z| (None: max_vertical_speed for every UAV)
     # 3D records only (None in 2D)
+    vertical_speeds: np.ndarray | None = _fixed(float, optional=True, dimension=3)  # (N,)
+    # float, m/s, a 3D mixed swarm: each UAV's limit on |v_z| (None: max_vertical_speed for
+    # every UAV)
     elevations: np.ndarray | None = _step(float, optional=True, dimension=3)  # (T, N) float,
     # rad, commanded elevation φ (0: a level command; NaN: inactive)
     cylinder_centers: np.ndarray | None = _fixed(float, optional=True, dimension=3)  # (C, 2)
@@ -228,7 +229,8 @@ def fields_of(*kinds: Kind) -> list[dataclasses.Field]:
 
 def foreign_fields(dimension: int) -> tuple[str, ...]:
     """The fields of the other dimension's records, which a `dimension`-D record does not
-    hold (None): in 2D the elevations, the cylinders and the vertical speed limit; in 3D
+    hold (None): in 2D the elevations, the cylinders and the vertical speed limits (the
+    swarm's and each UAV's); in 3D
     the altitude a 2D run flies at (the fields' `dimension`)."""
     return tuple(f.name for f in fields_of()
                  if f.metadata.get("dimension") not in (None, dimension))
