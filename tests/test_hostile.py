@@ -296,26 +296,63 @@ def test_a_byte_order_mark_is_accepted(tmp_path: Path) -> None:
 # ------------------------------------------------------------- SIGTERM to eospp run
 
 
+def _terminated_after(command: list[str], steps: int, tmp_path: Path, twice: bool = False
+                      ) -> tuple[int, str]:
+    """Run `command` (an `eospp run`) on a pseudo-terminal, so that it draws its progress
+    line each step, and send it SIGTERM once that line says `steps` steps are done (`twice`:
+    a second SIGTERM 0.2 s later, during the clean-up); its exit status and stderr. Waiting
+    for the line, not for a fixed time: at a load of 20 the imports and the warm-up alone
+    outlast seconds of sleep, and a SIGTERM before the first step leaves nothing to write."""
+    import pty
+    import select
+
+    master, slave = pty.openpty()
+    with open(tmp_path / "stderr.txt", "w+") as err:
+        proc = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=slave, stderr=err,
+                                env=ENV)
+        os.close(slave)
+        shown, mark = b"", f"step {steps}/".encode()
+        end = time.monotonic() + 300
+        try:
+            while mark not in shown:
+                assert time.monotonic() < end, "no progress line in 300 s"
+                if select.select([master], [], [], 1.0)[0]:
+                    try:
+                        shown += os.read(master, 4096)
+                    except OSError:  # the terminal closed: the command has ended
+                        break
+            assert proc.poll() is None, f"ended before step {steps}: {shown[-500:]!r}"
+            proc.send_signal(signal.SIGTERM)
+            if twice:
+                time.sleep(0.2)
+                proc.send_signal(signal.SIGTERM)
+            while True:  # read the terminal to its end, so that no write of the run blocks
+                try:
+                    if not os.read(master, 4096):
+                        break
+                except OSError:
+                    break
+            proc.wait(timeout=120)
+        finally:
+            os.close(master)
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        err.seek(0)
+        return proc.returncode, err.read()
+
+
 def test_sigterm_during_a_run_writes_the_record_and_exits_143(tmp_path: Path) -> None:
-    for wait in (2.5, 5.0):
-        out = tmp_path / f"out-{wait:g}"
-        proc = subprocess.Popen([*EOSPP, "run", "--scenario", "obstacle", "--budget-ms", "100",
-                                 "--out", str(out)], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True, env=ENV)
-        time.sleep(wait)
-        proc.send_signal(signal.SIGTERM)
-        _, stderr = proc.communicate(timeout=120)
-        if (out / "metrics.json").exists():
-            break
-    else:
-        pytest.fail("the run never got far enough to write anything")
-    assert proc.returncode == 143, stderr[-2000:]
+    out = tmp_path / "out"
+    code, stderr = _terminated_after([*EOSPP, "run", "--scenario", "obstacle", "--budget-ms",
+                                      "100", "--out", str(out)], 3, tmp_path)
+    assert code == 143, stderr[-2000:]
     assert "Traceback" not in stderr
     assert sorted(p.name for p in out.iterdir()) == ["anytime.png", "metrics.json",
                                                      "replay.html", "trajectory.npz",
                                                      "trajectory.png"]
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["interrupted"] is True
+    assert metrics["interrupted"] is True and metrics["steps"] >= 3
     assert len(load_trajectory(out / "trajectory.npz")["levels"]) == metrics["steps"]
 
 
@@ -831,24 +868,14 @@ def test_sigterm_twice_during_a_long_braking_flight_in_wind_ends_it(tmp_path: Pa
     one during that clean-up does not keep it from ending."""
     path = _scenario_file(tmp_path, ACCEL_WIND, "max_acceleration = 1.5",
                           "max_acceleration = 0.001")
-    for wait in (3.0, 6.0):
-        out = tmp_path / f"out-{wait:g}"
-        proc = subprocess.Popen([*EOSPP, "run", str(path), "--budget-ms", "50", "--out",
-                                 str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, env=ENV)
-        time.sleep(wait)
-        proc.send_signal(signal.SIGTERM)
-        time.sleep(0.2)
-        proc.send_signal(signal.SIGTERM)
-        _, stderr = proc.communicate(timeout=60)
-        if (out / "metrics.json").exists():
-            break
-    else:
-        pytest.fail("the run never got far enough to write anything")
-    assert proc.returncode == 143, stderr[-2000:]
+    out = tmp_path / "out"
+    code, stderr = _terminated_after([*EOSPP, "run", str(path), "--budget-ms", "50", "--out",
+                                      str(out)], 3, tmp_path, twice=True)
+    assert code == 143, stderr[-2000:]
     assert "Traceback" not in stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["interrupted"] is True and metrics["lower_bound_steps"] > 0
+    assert metrics["steps"] >= 3
 
 
 def test_a_vertical_speed_that_cannot_climb_is_one_line_and_exit_2(tmp_path: Path,
