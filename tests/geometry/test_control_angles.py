@@ -62,3 +62,11 @@ def test_lifted_puts_planar_positions_at_the_altitude_and_keeps_3d_ones():
     assert np.all(up[..., 2] == 7.5)
     solid = np.array([[1.0, 2.0, 3.0]])
     assert lifted(solid, 7.5) is solid  # not copied
+
+
+def test_heights_are_the_z_of_3d_positions_and_none_for_planar_ones():
+    from eospp.geometry.lift import heights
+
+    assert heights(np.array([[1.0, 2.0], [3.0, 4.0]])) is None
+    np.testing.assert_array_equal(heights(np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])),
+                                  [3.0, 6.0])

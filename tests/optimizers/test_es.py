@@ -512,3 +512,20 @@ def test_minimize_refuses_a_2d_population_for_a_3d_problem(rng):
     with pytest.raises(ValueError, match="elevations"):
         es.minimize(step_problem_3d(), Budget(generations=1), rng,
                     initial=es.initial_population(8, rng))
+
+
+def test_a_population_whose_angle_genes_are_not_the_problems_control_is_refused(rng):
+    # the genes are the control's angles: heading, and in 3D elevation (`control_angles`)
+    es = MixedIntegerES(n_levels=4)
+    flat = precise_heading_problem(rng, n=2)
+    solid = StepProblem.build(np.array([[10.0, 10.0, 5.0], [30.0, 10.0, 5.0]]),
+                              np.array([[10.0, 12.0, 6.0], [30.0, 12.0, 6.0]]),
+                              speed_levels=np.array([0.0, 0.75, 1.5, 2.0]), tau=0.2, d_uav=1.5,
+                              bounds=[[0.0, 60.0], [0.0, 60.0], [0.0, 20.0]])
+    with pytest.raises(ValueError, match="a 2D problem needs a population without elevations"):
+        es.minimize(flat, Budget(generations=1), rng,
+                    initial=es.initial_population(2, rng, dimension=3))
+    with pytest.raises(ValueError, match="a 3D problem needs a population with elevations"):
+        es.minimize(solid, Budget(generations=1), rng,
+                    initial=es.initial_population(2, rng, dimension=2))
+    assert es.minimize(solid, Budget(generations=1), rng).elevations is not None

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from eospp.geometry.lift import heights
 from eospp.world.loop import World
 
 FRAME_INCHES = 3.5  # a square figure
@@ -104,11 +105,11 @@ class FrameRenderer:
         import matplotlib as mpl
 
         cmap = mpl.colormaps["viridis"]
-        n = len(world.positions)
-        if world.dimension == 2:
-            return cmap(np.linspace(0.0, 0.9, n))
+        z = heights(world.positions)
+        if z is None:  # planar: no height to colour by
+            return cmap(np.linspace(0.0, 0.9, len(world.positions)))
         (z0, z1) = world.instance.scenario.bounds[2]
-        return cmap(np.clip((world.positions[:, 2] - z0) / (z1 - z0), 0.0, 1.0))
+        return cmap(np.clip((z - z0) / (z1 - z0), 0.0, 1.0))
 
     def _open(self) -> None:
         if self.mode == RenderMode.HUMAN:

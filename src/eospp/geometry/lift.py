@@ -14,3 +14,12 @@ def lifted(positions: np.ndarray, altitude: float) -> np.ndarray:
     if missing == 0:
         return p
     return np.concatenate([p, np.full((*p.shape[:-1], missing), float(altitude))], axis=-1)
+
+
+def heights(positions: np.ndarray) -> np.ndarray | None:
+    """(...,) float, m: the z of positions (..., D) float, m; None for planar ones (D = 2),
+    which have no height of their own (as `heading.angles` gives them no elevation)."""
+    p = np.asarray(positions)
+    if p.shape[-1] == 2:  # a planar position has no z
+        return None
+    return p[..., 2]

@@ -23,7 +23,7 @@ import numpy as np
 
 from eospp import kernels
 from eospp.geometry.deb import deb_better
-from eospp.geometry.heading import TWO_PI, control_angles
+from eospp.geometry.heading import ELEVATION, TWO_PI, control_angles
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.result import OptimizeResult
 from eospp.params import param
@@ -356,7 +356,8 @@ class MixedIntegerES:
         population = initial if initial is not None else self.initial_population(
             problem.size, rng, dimension=dimension)
         elevated = population.elevations is not None
-        if elevated != (dimension == 3):  # validation: a 3D problem's genes include φ
+        if elevated != (ELEVATION in control_angles(dimension)):  # validation: the genes
+            # are the control's angles, as `initial_population` draws them
             raise ValueError(f"initial: a {dimension}D problem needs a population "
                              f"{'without' if elevated else 'with'} elevations")
         if budget.evaluations is not None and budget.evaluations < len(population):

@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, FancyArrowPatch
 
+from eospp.geometry import lift
 from eospp.results.figures import _STYLE
 from eospp.results.files import publish
 from eospp.results.lights import light_keys, sample_colors
@@ -99,7 +100,7 @@ def frame_data(result: RunResult, step: int, trail: int = TRAIL_STEPS) -> Frame:
                  obstacle_centers=result.obstacle_centers[step, :, :2],
                  wind=np.asarray(wind)[:2],
                  outcome=result.outcome if step == result.steps else "",
-                 heights=pos[step, :, 2] if result.dimension == 3 else None,  # drawn as colour
+                 heights=lift.heights(pos[step]),  # drawn as colour (None: a planar run)
                  targets=np.asarray(result.target_points)[rows, :2], target_rows=rows)
 
 
@@ -167,7 +168,7 @@ class _Scene:
         self.uavs = ax.scatter(result.positions[0, :, 0], result.positions[0, :, 1], s=16,
                                c=self.colors, edgecolors="black", linewidths=0.3, zorder=4)
         self.height_colors = None  # 3D: the UAVs' fill is their height (z), from the top
-        if result.dimension == 3 and self.lights is None:  # (a show's lights fill them)
+        if first.heights is not None and self.lights is None:  # (a show's lights fill them)
             z0, z1 = result.bounds[2]
             self.fig.subplots_adjust(right=0.86)  # room for the colour bar's labels
             self.height_colors = mpl.cm.ScalarMappable(mpl.colors.Normalize(z0, z1),
