@@ -428,8 +428,8 @@ def test_a_refused_swap_locks_no_uav_and_is_taken_once_the_order_allows_it():
     # two shallow targets side by side and a deep one behind them; UAV 0 comes in ahead
     # and to the left, UAVs 1 and 2 behind it: in order as assigned. The swap pass would
     # hand UAV 1 the deep target (shorter for the pair's longer way) with UAV 0 still
-    # ahead of it, out of order: refused. Refused, the swap must not lock UAVs 1 and 2
-    # on targets they never changed (their locks held until the target set changed).
+    # ahead of it, out of order: refused. Refused, it locks no UAV: UAVs 1 and 2 keep
+    # their targets and stay free to swap (a lock lasts until the target set changes).
     sc = parse_scenario(QUEUE, default_name="queue", source="queue.toml")
     targets = np.array([[19.0, 48.0], [21.0, 48.0], [20.0, 50.0]])
     positions = np.array([[11.0, 43.0], [19.0, 41.0], [28.0, 40.0]])

@@ -25,7 +25,8 @@ move φ by the UAV's step size (reflected into [−π/2, π/2]), and the local t
 step problem's (workspace in z, swept UAV pairs and spheres by the compiled
 `kernels.local_terms_3d`, buildings by `min_distance_to_cylinder`), with φ as flown under
 max_vertical_speed. The distance term is the straight one (the guided planner's anchors
-route round buildings). 2D steps draw and compute exactly what they did before.
+route round buildings). A 2D step (`_Step`) has no elevation: none is drawn, moved or
+scored.
 
 The per-UAV models (`_Step`, `_Step3`), the settings and the colouring are in
 `eospp.optimizers.sweep`; this module holds the generation loop and the escapes.

@@ -458,8 +458,8 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     feasibility). When `deadline` passes first, but not before the first (L − 1) len(TURNS)
     rounds (a UAV alone in its conflicts has tried every option: a UAV whose way a hovering
     one blocks slips past it, turned or slower, instead of hovering beside it; at 1,000 UAVs
-    on a busy machine the set-up alone took the step, and hovering at the first conflict
-    held the last UAVs for up to 141 steps), the rounds stop. Then every UAV still in a
+    on a busy machine the set-up alone can take the step, and hovering at the first
+    conflict holds the last UAVs for up to 141 steps), the rounds stop. Then every UAV still in a
     conflict, or given way down to hover, takes the first of its options free against the
     others as they stand (`_first_free`: at most (L − 1) len(TURNS) passes, as the rounds
     past the deadline), and every UAV still in a conflict hovers at once, round by round
@@ -520,11 +520,12 @@ def _first_free(problem: StepProblem, own: np.ndarray, base: np.ndarray, levels:
     way to them. The rounds try a UAV's options against its neighbours' options of the
     same round, which they may give up later: two UAVs each in the other's way go down
     their options in step, and when the one of more priority finally hovers (boxed in by
-    settled neighbours), the other has tried all its own against it moving, and hovers
-    beside it although its turn away is free; out of time, the one of less priority
-    hovered after the rounds the deadline left and the other's step, which it did not
-    hinder while moving, met it hovering. 3d-scale-1000 held such pairs 5 m from their
-    targets, each step the same, for 373 steps on a 2 ms CPU budget and 414 on 30 ms."""
+    settled neighbours), the other has tried all its own against it moving, and would
+    hover beside it although its turn away is free; out of time, the one of less priority
+    would hover after the rounds the deadline left, and the other's step, which it did not
+    hinder while moving, would meet it hovering. Without this pass 3d-scale-1000 holds such
+    pairs 5 m from their targets, each step the same, for 373 steps on a 2 ms CPU budget
+    and 414 on 30 ms."""
     n_turns, turns = len(TURNS), np.asarray(TURNS)
     levels, headings = levels.copy(), headings.copy()
     levels[left], headings[left] = 0, base[left]  # hovering until an option is free

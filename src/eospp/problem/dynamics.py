@@ -17,7 +17,7 @@ Since the change keeps its direction, commanding zero still brakes along v at a 
 rate, c(u) = 1 / √(u_xy² / (a τ)² + u_z² / (a_z τ)²) m/s per step for v's unit u
 (`braking_change`): the 2D braking closed forms hold per UAV with its own rate. With
 a_z ≤ a, |Δv| ≤ a τ. v' holds over the whole step, so every
-motion within a step is still a straight line, eq. (2) adds the wind as before, and the
+motion within a step is still a straight line, eq. (2) adds the wind to it, and the
 swept checks of the step problem stay exact. It is conservative (the velocity changes at
 once, so no real vehicle can follow a larger change) and it is exactly "|v(t+1) − v(t)| ≤
 a τ". |v'| never exceeds max(|v|, |v_cmd|) (v' lies on the segment from v to v_cmd before

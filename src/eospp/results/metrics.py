@@ -22,7 +22,7 @@ the makespan bound also covers each UAV's climb or descent at `max_vertical_spee
 `_makespan_lower_bound_3d`),
 min clearance (the record's, to spheres and cylinders alike), the workspace in z, and
 the heading change is the angle between consecutive 3D velocities, which holds the change
-of elevation as well as of heading (in 2D it is |Δheading|, computed as before).
+of elevation as well as of heading (in 2D it is |Δheading|, wrapped to [0, π]).
 
 The makespan and path-length bounds are computed in `eospp.results.makespan`.
 """

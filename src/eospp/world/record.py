@@ -11,9 +11,10 @@ reads every field by the same list, so a new field is added in one place.
 D = 2 or 3 columns: a 3D run (a workspace of three rows) records positions, obstacle
 centres, wind, target points and bounds with three, each step's commanded `elevations`,
 the static cylinders (`cylinder_centers`, `cylinder_radii`, `cylinder_z`) and the vertical
-speed limit; a 2D run the altitude it flies at. A field's `dimension` (metadata) says
-which records hold it; the other dimension's hold None (`foreign_fields`), so a 2D
-record's trajectory.npz keys are as before.
+speed limits (the swarm's and, in a mixed swarm, each UAV's); a 2D run the altitude it flies
+at. A field's `dimension` (metadata) says which records hold it; the other dimension's hold
+None (`foreign_fields`), so a 2D record's trajectory.npz has no 3D key and a 3D one no
+altitude.
 """
 
 from __future__ import annotations

@@ -99,8 +99,8 @@ class Search:
         cost: (N,) m, each UAV's cost-to-go, its right of way (the farther to go, the more
         precedence). cheap: the cheap layer's plan, which under a time limit competes with
         the warm start (a sweep cut short by the deadline then refines it; a counted
-        budget runs as before); its answer stands unless the cheap plan's is better
-        (`anytime`)."""
+        budget starts from the warm start alone); its answer stands unless the cheap
+        plan's is better (`anytime`)."""
         seed = None if deadline.end == math.inf else (
             cheap.levels, cheap.headings, cheap.elevations)
         warm = state.warm(problem.size)
