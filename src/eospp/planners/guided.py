@@ -59,7 +59,7 @@ footprints (`Guidance.anchors_3d`) or, where flying over the buildings on its st
 is sooner, along that line at their crossing height (`stages/climb.py`), a stalled UAV at a
 sub-goal to one side (the same timers), solved by the coevolution with its elevation gene at
 every size (warm-started with the elevations flown): without a horizon the joint ES has
-nothing over it in 3D, and measured it was slower (3d-city, 60 generations a step: about 400
+nothing over it in 3D, and measured it is slower (3d-city, 60 generations a step: about 400
 steps with the joint ES, 282-290 with the coevolution; 3d-calm 53 with either, its bound).
 """
 

@@ -632,7 +632,7 @@ def _clean_discs(centers: np.ndarray, radii: np.ndarray, bounds: np.ndarray) -> 
 def _hypot(x, y):
     """CPython's math.hypot(x, y) (its `vector_norm`: correctly rounded, where the C
     library's hypot, numba's, is off by an ulp for about 1 pair in 160), so the free arcs
-    are bit for bit those of the Python loop this kernel replaced. The squares' rounding
+    are bit for bit those that math.hypot in Python gives. The squares' rounding
     errors are exact by Dekker's splitting (CPython takes them from an fma)."""
     x, y = abs(x), abs(y)
     big = max(x, y)
