@@ -59,7 +59,7 @@ footprints (`Guidance.anchors_3d`) or, where flying over the buildings on its st
 is sooner, along that line at their crossing height (`stages/climb.py`), a stalled UAV at a
 sub-goal to one side (the same timers), solved by the coevolution with its elevation gene at
 every size (warm-started with the elevations flown): without a horizon the joint ES has
-nothing over it in 3D, and measured it was slower (3d-city, 60 generations a step: about 400
+nothing over it in 3D, and measured it is slower (3d-city, 60 generations a step: about 400
 steps with the joint ES, 282-290 with the coevolution; 3d-calm 53 with either, its bound).
 """
 
@@ -155,6 +155,7 @@ class GuidedStages:
         if self.escalate_state.level == Level.SEQUENTIAL:
             return None
         flying = self.straight_state.flying  # no swap breaks a line
+        before = self.assign_state
         order, self.assign_state = self.assigner.step(
             observation, self.assign_state, Deadline.never() if deadline is None else deadline,
             self.schedule, 0.5 * self.settings.delta, self.guide_state.field,
@@ -162,7 +163,10 @@ class GuidedStages:
         if order is not None and not keeps_order(self.fill_state, observation.positions,
                                                  observation.targets[order],
                                                  observation.limits.d_uav):
-            return None  # no swap that puts a cluster filling in order out of order
+            # no swap that puts a cluster filling in order out of order; refused, it locks
+            # no UAV and a due re-solve stays due (taken once the order allows it)
+            self.assign_state = dataclasses.replace(before, field=self.assign_state.field)
+            return None
         return order
 
     def prepare(self, observation: Observation, problem: Callable[[], StepProblem]) -> None:

@@ -11,9 +11,10 @@ reads every field by the same list, so a new field is added in one place.
 D = 2 or 3 columns: a 3D run (a workspace of three rows) records positions, obstacle
 centres, wind, target points and bounds with three, each step's commanded `elevations`,
 the static cylinders (`cylinder_centers`, `cylinder_radii`, `cylinder_z`) and the vertical
-speed limit; a 2D run the altitude it flies at. A field's `dimension` (metadata) says
-which records hold it; the other dimension's hold None (`foreign_fields`), so a 2D
-record's trajectory.npz keys are as before.
+speed limits (the swarm's and, in a mixed swarm, each UAV's); a 2D run the altitude it flies
+at. A field's `dimension` (metadata) says which records hold it; the other dimension's hold
+None (`foreign_fields`), so a 2D record's trajectory.npz has no 3D key and a 3D one no
+altitude.
 """
 
 from __future__ import annotations
@@ -150,9 +151,10 @@ class RunResult:
     # UAV's top speed (None: s_max for every UAV)
     uav_radii: np.ndarray | None = _fixed(float, optional=True)  # (N,) float, m (None: d_uav
     # / 2 for every UAV)
-    vertical_speeds: np.ndarray | None = _fixed(float, optional=True)  # (N,) float, m/s, a
-    # 3D mixed swarm: each UAV's limit on |v_z| (None: max_vertical_speed for every UAV)
     # 3D records only (None in 2D)
+    vertical_speeds: np.ndarray | None = _fixed(float, optional=True, dimension=3)  # (N,)
+    # float, m/s, a 3D mixed swarm: each UAV's limit on |v_z| (None: max_vertical_speed for
+    # every UAV)
     elevations: np.ndarray | None = _step(float, optional=True, dimension=3)  # (T, N) float,
     # rad, commanded elevation φ (0: a level command; NaN: inactive)
     cylinder_centers: np.ndarray | None = _fixed(float, optional=True, dimension=3)  # (C, 2)
@@ -228,7 +230,8 @@ def fields_of(*kinds: Kind) -> list[dataclasses.Field]:
 
 def foreign_fields(dimension: int) -> tuple[str, ...]:
     """The fields of the other dimension's records, which a `dimension`-D record does not
-    hold (None): in 2D the elevations, the cylinders and the vertical speed limit; in 3D
+    hold (None): in 2D the elevations, the cylinders and the vertical speed limits (the
+    swarm's and each UAV's); in 3D
     the altitude a 2D run flies at (the fields' `dimension`)."""
     return tuple(f.name for f in fields_of()
                  if f.metadata.get("dimension") not in (None, dimension))
