@@ -26,9 +26,9 @@ import dataclasses
 import os
 import subprocess
 import sys
-import time
 
 import numpy as np
+from world_cpu import cpu_timed  # (benchmarks/, the script's directory)
 
 from eospp.optimizers.budget import Budget
 from eospp.scenario import builtin_scenario
@@ -69,17 +69,7 @@ def one_run(name: str, seed: int, fraction: float, competitors: int,
     world, planner_ss, faults = np.random.SeedSequence(seed).spawn(3)
     planner = make_planner("eospp", sc, np.random.default_rng(planner_ss),
                            Budget(seconds=budget_s, cpu_time=cpu_time))
-    cpu: list[float] = []  # s, each plan's CPU time (with --cpu-time)
-    if cpu_time:
-        plan = planner.plan
-
-        def timed(observation):
-            started = time.process_time()
-            out = plan(observation)
-            cpu.append(time.process_time() - started)
-            return out
-
-        planner.plan = timed
+    cpu = cpu_timed(planner) if cpu_time else []  # s, each plan's CPU time
     spinners = [subprocess.Popen([sys.executable, "-c", SPIN]) for _ in range(competitors)]
     try:
         result = simulate(sc.instantiate(np.random.default_rng(world)), planner,

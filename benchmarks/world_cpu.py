@@ -29,6 +29,22 @@ KEYS = ("success", "steps", "lower_bound_steps", "makespan_lower_bound", "safety
         "min_separation", "min_clearance")
 
 
+def cpu_timed(planner) -> list[float]:
+    """Time every `planner.plan` call from now on in this process's CPU time: the list
+    (s, one a call) the calls append to (the one CPU-time wrapper of the benchmarks)."""
+    cpu: list[float] = []
+    plan = planner.plan
+
+    def timed(observation):
+        started = time.process_time()
+        out = plan(observation)
+        cpu.append(time.process_time() - started)
+        return out
+
+    planner.plan = timed
+    return cpu
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="3d-scale-1000", help="a built-in or a .toml")
@@ -44,16 +60,7 @@ def main() -> None:
     world_ss, planner_ss, fault_ss = np.random.SeedSequence(a.seed).spawn(3)  # as run()
     instance = sc.instantiate(np.random.default_rng(world_ss))
     planner = make_planner(a.planner, sc, np.random.default_rng(planner_ss), budget)
-    cpu: list[float] = []
-    plan = planner.plan
-
-    def timed(observation):
-        started = time.process_time()
-        out = plan(observation)
-        cpu.append(time.process_time() - started)
-        return out
-
-    planner.plan = timed
+    cpu = cpu_timed(planner)
     result = simulate(instance, planner, rng=np.random.default_rng(fault_ss), seed=a.seed)
     summary = result_summary(result)
     ms = 1000.0 * np.array(cpu)
