@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from eospp.problem.guidance import GuidanceField
+from eospp.problem.guidance import GraphBuild, GuidanceField
 from eospp.problem.guidance_kernels import INSIDE_SLOPE
 
 BOX = np.array([[0.0, 30.0], [0.0, 30.0]])
@@ -334,3 +334,26 @@ def test_solving_some_targets_gives_the_values_a_lazy_query_computes():
     some.solve([1, 3])
     assert list(some.unsolved()) == [0, 2, 4]
     assert np.array_equal(some.cost_matrix(points), lazy.cost_matrix(points))
+
+
+def test_a_graph_built_in_slices_is_the_one_go_graph_bit_for_bit():
+    rng = np.random.default_rng(7)
+    centers, radii = random_discs(rng, 14, overlapping=True)
+    targets = free_points(rng, 6, centers, radii + 0.5)
+    points = free_points(rng, 200, centers, radii + 0.5)
+    whole = GuidanceField.build(targets, centers, radii, BOX, inflation=0.5, eager=False)
+    graph = GraphBuild(centers, radii, BOX, 0.5)
+    slices = 0
+    while not graph.advance(7):  # 7 bitangent candidates at a time
+        slices += 1
+        assert 0 < graph.remaining < graph.units
+        with pytest.raises(ValueError, match="units to go"):
+            graph.result()
+    assert slices > 10
+    sliced = GuidanceField.build(targets, centers, radii, BOX, inflation=0.5, eager=False,
+                                 graph=graph)
+    for mine, theirs in zip(sliced._geom, whole._geom, strict=True):
+        assert np.array_equal(mine, theirs)
+    assert np.array_equal(sliced.cost_matrix(points), whole.cost_matrix(points))
+    with pytest.raises(ValueError, match="graph: built on other obstacles"):
+        GuidanceField.build(targets, centers, radii + 0.1, BOX, inflation=0.5, graph=graph)

@@ -104,12 +104,12 @@ from eospp.problem.guidance_kernels import (
     SEED_U,
     SEED_VAL,
     TWO_PI,
+    GraphWork,
     _clean_discs,
     _free_arcs,
     _query,
     _solve_all,
     _solve_some,
-    _tangent_graph,
 )
 
 
@@ -128,6 +128,81 @@ def _canonical(centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """(M, 3) rows (x, y, r) sorted, so that obstacle order does not matter."""
     rows = np.column_stack([centers, radii]) if radii.size else np.zeros((0, 3))
     return rows[np.lexsort(rows.T[::-1])] if rows.size else rows
+
+
+def _obstacles(centers, radii, bounds, inflation: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(centers (M, 2) m, radii (M,) m, bounds (2, 2) m, inflation m), checked and copied."""
+    centers = _as_array("centers", np.reshape(centers, (-1, 2)) if np.size(centers) == 0
+                        else centers, (None, 2))
+    radii = _as_array("radii", radii, (centers.shape[0],))
+    bounds = _as_array("bounds", bounds, (2, 2))
+    if not (bounds[0, 0] < bounds[0, 1] and bounds[1, 0] < bounds[1, 1]):
+        raise ValueError("bounds: need x0 < x1 and y0 < y1")
+    if not (math.isfinite(inflation) and inflation >= 0.0):
+        raise ValueError(f"inflation: must be finite and >= 0, got {inflation}")
+    if np.any(radii < 0.0):
+        raise ValueError("radii: must be >= 0")
+    return centers.copy(), radii.copy(), bounds.copy(), float(inflation)
+
+
+class GraphBuild:
+    """A field's shared graph (free arcs, visible bitangents, the graph over them) built in
+    slices, so that a planner can spread it over steps while an older field (or straight
+    lines) steers: `advance(k)` runs the next k of its `units` (a bitangent candidate of a
+    pair of discs, tested against every disc: the O(M^3) part; the free arcs, O(M^2), are
+    found at construction), `result()` assembles it once `done`, the arrays of the one-go
+    build bit for bit. `GuidanceField.build(graph=)` takes it over."""
+
+    def __init__(self, centers, radii, bounds, inflation: float):
+        self.obstacles = _obstacles(centers, radii, bounds, inflation)
+        centers, radii, bounds, inflation = self.obstacles
+        self._key = _canonical(centers, radii)
+        inflated = radii + inflation
+        kept = _clean_discs(centers, inflated, bounds)
+        cx = np.ascontiguousarray(centers[kept, 0])
+        cy = np.ascontiguousarray(centers[kept, 1])
+        cr = np.ascontiguousarray(inflated[kept])
+        self._arcs = _free_arcs(cx, cy, cr, bounds)
+        self._circles = (cx, cy, cr)
+        self._core = np.ascontiguousarray(radii[kept], dtype=float)
+        self._work = GraphWork(cx, cy, cr, *self._arcs)
+        (x0, x1), (y0, y1) = bounds
+        self._unreachable = 8.0 * ((x1 - x0) + (y1 - y0)) + TWO_PI * float(cr.sum())
+
+    @property
+    def units(self) -> int:
+        """Units of work in all."""
+        return self._work.units
+
+    @property
+    def remaining(self) -> int:
+        """Units of work not done yet."""
+        return self._work.units - self._work.done
+
+    @property
+    def done(self) -> bool:
+        return self._work.done == self._work.units
+
+    def advance(self, units: int) -> bool:
+        """Run the next `units` units (fewer when fewer are left); True when all are done."""
+        return self._work.advance(units)
+
+    def same(self, obstacles: tuple) -> bool:
+        """Whether (centers, radii, bounds, inflation) are the ones this graph is built on
+        (the same arrays in the same order)."""
+        mine = self.obstacles
+        return mine[3] == float(obstacles[3]) and all(
+            np.shape(a) == np.shape(b) and np.array_equal(a, b)
+            for a, b in zip(mine[:3], obstacles[:3], strict=True))
+
+    def result(self) -> tuple[np.ndarray, tuple, float]:
+        """(key, geom, unreachable) of the built graph, as `GuidanceField` holds them."""
+        (x0, x1), (y0, y1) = self.obstacles[2]
+        cx, cy, cr = self._circles
+        geom = (cx, cy, cr, np.array([x0, x1, y0, y1]), *self._arcs, *self._work.graph(),
+                self._core)
+        return self._key, geom, self._unreachable
 
 
 class GuidanceField:
@@ -165,7 +240,8 @@ class GuidanceField:
 
     @classmethod
     def build(cls, targets, centers, radii, bounds, inflation: float,
-              eager: bool = True, like: GuidanceField | None = None) -> GuidanceField:
+              eager: bool = True, like: GuidanceField | None = None,
+              graph: GraphBuild | None = None) -> GuidanceField:
         """targets: (N, 2) m, inside bounds; centers: (M, 2) m; radii: (M,) m, >= 0;
         bounds: (2, 2) [[x0, x1], [y0, y1]] m; inflation: m added to every radius.
         eager: compute every target's distances now (predictable query time) rather than
@@ -173,40 +249,26 @@ class GuidanceField:
         like: a field whose shared graph is taken over when it was built from the same
         obstacles (same arrays, same order), bounds and inflation, with the distances of
         each of its solved targets that is also one of these (the values are the same as
-        built afresh, bit for bit: both depend on nothing else)."""
+        built afresh, bit for bit: both depend on nothing else). graph: the shared graph
+        built in slices on these obstacles (`GraphBuild`, done), taken over likewise."""
         t0 = time.perf_counter()
         targets = _as_array("targets", targets, (None, 2))
-        centers = _as_array("centers", np.reshape(centers, (-1, 2)) if np.size(centers) == 0
-                            else centers, (None, 2))
-        radii = _as_array("radii", radii, (centers.shape[0],))
-        bounds = _as_array("bounds", bounds, (2, 2))
-        if not (bounds[0, 0] < bounds[0, 1] and bounds[1, 0] < bounds[1, 1]):
-            raise ValueError("bounds: need x0 < x1 and y0 < y1")
-        if not (math.isfinite(inflation) and inflation >= 0.0):
-            raise ValueError(f"inflation: must be finite and >= 0, got {inflation}")
-        if np.any(radii < 0.0):
-            raise ValueError("radii: must be >= 0")
-        (x0, x1), (y0, y1) = bounds
+        obstacles = _obstacles(centers, radii, bounds, inflation)
+        (x0, x1), (y0, y1) = obstacles[2]
         if np.any((targets[:, 0] < x0) | (targets[:, 0] > x1) | (targets[:, 1] < y0)
                   | (targets[:, 1] > y1)):
             raise ValueError("targets: every target must lie inside bounds")
-        obstacles = (centers.copy(), radii.copy(), bounds.copy(), float(inflation))
         if like is not None and like._same_obstacles(obstacles):
             key, geom, unreachable = like._key, like._geom, like.unreachable
         else:
             like = None
-            key = _canonical(centers, radii)
-            inflated = radii + float(inflation)
-            kept = _clean_discs(centers, inflated, bounds)
-            cx = np.ascontiguousarray(centers[kept, 0])
-            cy = np.ascontiguousarray(centers[kept, 1])
-            cr = np.ascontiguousarray(inflated[kept])
-            arcs = _free_arcs(cx, cy, cr, bounds)
-            graph = _tangent_graph(cx, cy, cr, *arcs)
-            core = np.ascontiguousarray(radii[kept], dtype=float)
-            geom = (cx, cy, cr, np.array([x0, x1, y0, y1]), *arcs, *graph, core)
-            span = (x1 - x0) + (y1 - y0)
-            unreachable = 8.0 * span + TWO_PI * float(cr.sum())
+            if graph is None:
+                graph = GraphBuild(*obstacles)
+                graph.advance(graph.units)
+            elif not graph.same(obstacles):
+                raise ValueError("graph: built on other obstacles")
+            key, geom, unreachable = graph.result()
+        bounds, inflation = obstacles[2], obstacles[3]
         n, m, g = targets.shape[0], geom[CX].size, geom[NODE_U].size
         state = (np.ascontiguousarray(targets[:, 0]), np.ascontiguousarray(targets[:, 1]),
                  np.empty((n, g)), np.full((n, m, SEED_SLOTS), -1, dtype=np.int64),

@@ -87,51 +87,53 @@ def _segment_blocked(ax, ay, bx, by, skip, qx, qy, shrink, cx, cy, cr):
 
 @compiled
 def _bitangents(a_idx, b_idx, phi, outer, inner, cx, cy, cr, comp_ptr, comp_start, comp_len,
-                circ_a, circ_b, comp_a, comp_b, u_a, u_b, ax, ay, bx, by, length):
-    """The visible bitangents of every pair of circles a < b (pair p: a_idx[p], b_idx[p],
+                circ_a, circ_b, comp_a, comp_b, u_a, u_b, ax, ay, bx, by, length, w0, w1, n):
+    """The visible bitangents of pairs of circles a < b (pair p: a_idx[p], b_idx[p],
     bearing phi[p] rad from a to b; outer[p], inner[p] the tangents' angles off it, nan
     where there are none): the outer ones at +outer, at -outer, the inner ones at +inner,
     at -inner, each group in pair order; visible when both ends lie on free arcs and the
-    segment crosses no third disc. Writes each one's circles, arcs, positions along them
-    (rad), ends (m) and length (m); returns their count. The bearings and angles come from
-    numpy (its arctan2 and arccos differ from the C library's in the last bit)."""
-    n = 0
-    for group in range(4):
+    segment crosses no third disc. Of that work (4 P units: group g, pair p is unit g P + p)
+    only units [w0, w1), so the graph can be built in slices. Writes each one's circles,
+    arcs, positions along them (rad), ends (m) and length (m) from index n on; returns the
+    count written so far. The bearings and angles come from numpy (its arctan2 and arccos
+    differ from the C library's in the last bit)."""
+    pairs = a_idx.size
+    for unit in range(w0, w1):
+        group, p = unit // pairs, unit % pairs
         crossing = group >= 2
-        for p in range(a_idx.size):
-            beta = inner[p] if crossing else outer[p]
-            if not np.isfinite(beta):
+        beta = inner[p] if crossing else outer[p]
+        if not np.isfinite(beta):
+            continue
+        if group % 2 == 1:
+            beta = -beta
+        a, b = a_idx[p], b_idx[p]
+        ta = (phi[p] + beta) % TWO_PI
+        tb = (phi[p] + beta + (math.pi if crossing else 0.0)) % TWO_PI
+        ka, ua = _locate(a, ta, comp_ptr, comp_start, comp_len)
+        kb, ub = _locate(b, tb, comp_ptr, comp_start, comp_len)
+        if ka < 0 or kb < 0:
+            continue
+        x0, y0 = cx[a] + cr[a] * cos_scalar(ta), cy[a] + cr[a] * sin_scalar(ta)
+        x1, y1 = cx[b] + cr[b] * cos_scalar(tb), cy[b] + cr[b] * sin_scalar(tb)
+        dx, dy = x1 - x0, y1 - y0
+        dd = dx * dx + dy * dy
+        inv = 1.0 / dd if dd > 0.0 else 0.0
+        blocked = False
+        for k in range(cx.size):
+            if k in (a, b):
                 continue
-            if group % 2 == 1:
-                beta = -beta
-            a, b = a_idx[p], b_idx[p]
-            ta = (phi[p] + beta) % TWO_PI
-            tb = (phi[p] + beta + (math.pi if crossing else 0.0)) % TWO_PI
-            ka, ua = _locate(a, ta, comp_ptr, comp_start, comp_len)
-            kb, ub = _locate(b, tb, comp_ptr, comp_start, comp_len)
-            if ka < 0 or kb < 0:
-                continue
-            x0, y0 = cx[a] + cr[a] * cos_scalar(ta), cy[a] + cr[a] * sin_scalar(ta)
-            x1, y1 = cx[b] + cr[b] * cos_scalar(tb), cy[b] + cr[b] * sin_scalar(tb)
-            dx, dy = x1 - x0, y1 - y0
-            dd = dx * dx + dy * dy
-            inv = 1.0 / dd if dd > 0.0 else 0.0
-            blocked = False
-            for k in range(cx.size):
-                if k in (a, b):
-                    continue
-                fx, fy = cx[k] - x0, cy[k] - y0
-                t = min(max((fx * dx + fy * dy) * inv, 0.0), 1.0)
-                ex, ey = fx - t * dx, fy - t * dy
-                if ex * ex + ey * ey < cr[k] * cr[k] * (1.0 - INSIDE_TOL):
-                    blocked = True
-                    break
-            if blocked:
-                continue
-            circ_a[n], circ_b[n], comp_a[n], comp_b[n] = a, b, ka, kb
-            u_a[n], u_b[n], ax[n], ay[n], bx[n], by[n] = ua, ub, x0, y0, x1, y1
-            length[n] = math.hypot(x1 - x0, y1 - y0)
-            n += 1
+            fx, fy = cx[k] - x0, cy[k] - y0
+            t = min(max((fx * dx + fy * dy) * inv, 0.0), 1.0)
+            ex, ey = fx - t * dx, fy - t * dy
+            if ex * ex + ey * ey < cr[k] * cr[k] * (1.0 - INSIDE_TOL):
+                blocked = True
+                break
+        if blocked:
+            continue
+        circ_a[n], circ_b[n], comp_a[n], comp_b[n] = a, b, ka, kb
+        u_a[n], u_b[n], ax[n], ay[n], bx[n], by[n] = ua, ub, x0, y0, x1, y1
+        length[n] = math.hypot(x1 - x0, y1 - y0)
+        n += 1
     return n
 
 
@@ -761,47 +763,73 @@ def _free_arcs(cx, cy, cr, bounds):
     return comp_ptr, starts[:n].copy(), lengths[:n].copy(), fulls[:n].copy()
 
 
-def _tangent_graph(cx, cy, cr, comp_ptr, comp_start, comp_len, comp_full):
-    """Nodes (bitangent ends on free arcs, sorted by arc and position) and the CSR graph of
-    visible bitangents and free arcs between consecutive nodes."""
-    m = cx.size
-    a_idx, b_idx = np.triu_indices(m, k=1)
-    dx, dy = cx[b_idx] - cx[a_idx], cy[b_idx] - cy[a_idx]
-    d = np.hypot(dx, dy)
-    phi = portable.arctan2(dy, dx)
-    ra, rb = cr[a_idx], cr[b_idx]
-    with np.errstate(invalid="ignore"):
-        outer = portable.arccos((ra - rb) / d)  # nan where one circle contains the other
-        inner = portable.arccos((ra + rb) / d)  # nan where the circles overlap
-    cap = 4 * a_idx.size
-    circ_a, circ_b = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
-    comp_a, comp_b = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
-    u_a, u_b, ax, ay, bx, by, length = (np.empty(cap) for _ in range(7))
-    s = _bitangents(a_idx.astype(np.int64), b_idx.astype(np.int64), phi, outer, inner, cx, cy,
-                    cr, comp_ptr, comp_start, comp_len, circ_a, circ_b, comp_a, comp_b, u_a,
-                    u_b, ax, ay, bx, by, length)
-    vis = slice(0, s)
-    node_circle = np.concatenate([circ_a[vis], circ_b[vis]])
-    node_comp = np.concatenate([comp_a[vis], comp_b[vis]])
-    node_u = np.concatenate([u_a[vis], u_b[vis]])
-    node_x = np.concatenate([ax[vis], bx[vis]])
-    node_y = np.concatenate([ay[vis], by[vis]])
-    length = length[vis]
-    perm = np.lexsort((node_u, node_comp))
-    rank = np.empty_like(perm)
-    rank[perm] = np.arange(perm.size)
-    node_circle, node_comp = node_circle[perm], node_comp[perm]
-    node_u, node_x, node_y = node_u[perm], node_x[perm], node_y[perm]
-    node_ptr = np.searchsorted(node_comp, np.arange(comp_start.size + 1)).astype(np.int64)
-    g = perm.size
-    n_edges = 2 * s + 2 * int(np.maximum(np.diff(node_ptr) - 1, 0).sum()) \
-        + 2 * int((comp_full & (np.diff(node_ptr) >= 2)).sum())
-    adj_ptr = np.zeros(g + 1, dtype=np.int64)
-    adj_to, adj_w = np.empty(n_edges, dtype=np.int64), np.empty(n_edges)
-    _graph_edges(rank[:s], rank[s:], length, node_ptr, node_u, node_circle.astype(np.int64),
-                 cr, comp_full, adj_ptr, adj_to, adj_w)
-    return (node_ptr, node_u, node_x, node_y, node_circle.astype(np.int64), adj_ptr, adj_to,
-            adj_w)
+class GraphWork:
+    """The tangent graph's work in slices: `advance(k)` tests the next k of its `units`
+    bitangent candidates (4 a pair of circles, each against every circle: the O(M^3)
+    part), `graph()` assembles the graph once every unit is done, the same arrays as in
+    one go (the units run in the one-go order)."""
+
+    def __init__(self, cx, cy, cr, comp_ptr, comp_start, comp_len, comp_full):
+        self.circles, self.arcs = (cx, cy, cr), (comp_ptr, comp_start, comp_len, comp_full)
+        a_idx, b_idx = np.triu_indices(cx.size, k=1)
+        dx, dy = cx[b_idx] - cx[a_idx], cy[b_idx] - cy[a_idx]
+        d = np.hypot(dx, dy)
+        self.phi = portable.arctan2(dy, dx)
+        ra, rb = cr[a_idx], cr[b_idx]
+        with np.errstate(invalid="ignore"):
+            self.outer = portable.arccos((ra - rb) / d)  # nan: one circle contains the other
+            self.inner = portable.arccos((ra + rb) / d)  # nan where the circles overlap
+        self.a_idx, self.b_idx = a_idx.astype(np.int64), b_idx.astype(np.int64)
+        cap = 4 * a_idx.size
+        self.units = cap  # bitangent candidates
+        self.out = (np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64),
+                    np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64),
+                    *(np.empty(cap) for _ in range(7)))  # circ_a, circ_b, comp_a, comp_b,
+        # u_a, u_b, ax, ay, bx, by, length
+        self.done = 0  # units done
+        self.visible = 0  # visible bitangents found
+
+    def advance(self, units: int) -> bool:
+        """Test the next `units` candidates; True when every one is done."""
+        w1 = min(self.done + max(int(units), 0), self.units)
+        cx, cy, cr = self.circles
+        comp_ptr, comp_start, comp_len, _ = self.arcs
+        self.visible = _bitangents(self.a_idx, self.b_idx, self.phi, self.outer, self.inner,
+                                   cx, cy, cr, comp_ptr, comp_start, comp_len, *self.out,
+                                   self.done, w1, self.visible)
+        self.done = w1
+        return self.done == self.units
+
+    def graph(self):
+        """The graph's arrays (as `_tangent_graph` returns them); every unit done."""
+        if self.done < self.units:
+            raise ValueError(f"graph: {self.units - self.done} of {self.units} units to go")
+        cr = self.circles[2]
+        comp_start, comp_full = self.arcs[1], self.arcs[3]
+        s = self.visible
+        circ_a, circ_b, comp_a, comp_b, u_a, u_b, ax, ay, bx, by, length = self.out
+        vis = slice(0, s)
+        node_circle = np.concatenate([circ_a[vis], circ_b[vis]])
+        node_comp = np.concatenate([comp_a[vis], comp_b[vis]])
+        node_u = np.concatenate([u_a[vis], u_b[vis]])
+        node_x = np.concatenate([ax[vis], bx[vis]])
+        node_y = np.concatenate([ay[vis], by[vis]])
+        length = length[vis]
+        perm = np.lexsort((node_u, node_comp))
+        rank = np.empty_like(perm)
+        rank[perm] = np.arange(perm.size)
+        node_circle, node_comp = node_circle[perm], node_comp[perm]
+        node_u, node_x, node_y = node_u[perm], node_x[perm], node_y[perm]
+        node_ptr = np.searchsorted(node_comp, np.arange(comp_start.size + 1)).astype(np.int64)
+        g = perm.size
+        n_edges = 2 * s + 2 * int(np.maximum(np.diff(node_ptr) - 1, 0).sum()) \
+            + 2 * int((comp_full & (np.diff(node_ptr) >= 2)).sum())
+        adj_ptr = np.zeros(g + 1, dtype=np.int64)
+        adj_to, adj_w = np.empty(n_edges, dtype=np.int64), np.empty(n_edges)
+        _graph_edges(rank[:s], rank[s:], length, node_ptr, node_u, node_circle.astype(np.int64),
+                     cr, comp_full, adj_ptr, adj_to, adj_w)
+        return (node_ptr, node_u, node_x, node_y, node_circle.astype(np.int64), adj_ptr, adj_to,
+                adj_w)
 
 
 @compiled
