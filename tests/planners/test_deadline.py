@@ -16,7 +16,7 @@ from eospp.planners.filling import Filling, FillState
 from eospp.planners.guided import GuidedPlanner
 from eospp.planners.stages.assign import Assign
 from eospp.planners.stages.guide import GuideState
-from eospp.problem.guidance import GuidanceField
+from eospp.problem.guidance import GraphBuild, GuidanceField
 from eospp.problem.step import StepProblem
 from eospp.scenario import builtin_scenario
 from eospp.world.loop import World
@@ -251,8 +251,9 @@ def slow_solves(monkeypatch):
     return clock
 
 
-def _spread(n: int) -> StepProblem:
-    """n UAVs on a square grid (3 m) below their targets (4 m grid), a row of discs between."""
+def _spread(n: int, discs: int = 5) -> StepProblem:
+    """n UAVs on a square grid (3 m) below their targets (4 m grid), a row of `discs` discs
+    (1 m) between."""
     side = int(np.ceil(np.sqrt(n)))
     grid = np.array([[c, r] for r in range(side) for c in range(side)], dtype=float)[:n]
     width = 4.0 * side + 20.0
@@ -260,9 +261,9 @@ def _spread(n: int) -> StepProblem:
         10.0 + 3.0 * grid, 10.0 + 4.0 * grid + np.array([0.0, 3.0 * side + 10.0]),
         speed_levels=np.array([0.0, 1.0, 2.0]), tau=0.2, d_uav=1.5,
         bounds=np.array([[0.0, width], [0.0, width + 3.0 * side + 10.0]]),
-        obstacle_centers=np.column_stack([np.linspace(10.0, width - 10.0, 5),
-                                          np.full(5, 3.0 * side + 15.0)]),
-        obstacle_radii=np.full(5, 1.0), obstacle_velocities=np.zeros((5, 2)))
+        obstacle_centers=np.column_stack([np.linspace(10.0, width - 10.0, discs),
+                                          np.full(discs, 3.0 * side + 15.0)]),
+        obstacle_radii=np.full(discs, 1.0), obstacle_velocities=np.zeros((discs, 2)))
 
 
 @pytest.mark.parametrize("n", [1_000, 10_000])
@@ -351,3 +352,88 @@ def test_the_3d_field_s_shortest_paths_are_cut_part_way_and_resumed(n: int, slow
         assert steps < 2 * n * SOLVE_COST / (budget - schedule.floor_es)
     assert steps > 1 and state.field is not None and not state.field.unsolved().size
     assert not np.array_equal(anchors, problem.targets)  # round the building now
+
+
+GRAPH_COST = 5e-5  # s of the fake clock each bitangent candidate of a field's graph takes
+
+
+@pytest.fixture
+def slow_graphs(monkeypatch, slow_solves):
+    """`slow_solves`' clock, on which a field's graph also takes GRAPH_COST s a unit of its
+    work (`GraphBuild.advance`) while the model predicts none."""
+    clock = slow_solves
+    advance = GraphBuild.advance
+
+    def timed(graph: GraphBuild, units: int) -> bool:
+        before = graph.remaining
+        out = advance(graph, units)
+        clock.now += GRAPH_COST * (before - graph.remaining)
+        return out
+
+    monkeypatch.setattr(GraphBuild, "advance", timed)
+    return clock
+
+
+@pytest.mark.parametrize("n", [1_000, 10_000])
+def test_a_field_s_graph_slower_than_predicted_is_cut_part_way_and_resumed(n: int,
+                                                                          slow_graphs):
+    # 40 discs, 3,120 bitangent candidates of 50 us each: 0.16 s of graph, 0.04 s a step
+    # for it; the graph is cut where the step's deadline falls and goes on over the next
+    # steps (straight lines meanwhile), then its shortest paths likewise
+    planner, _ = planner_and_world()
+    schedule = planner.stages.schedule
+    schedule.floor_es = 0.01  # s the rest of the step needs
+    problem = _spread(n, discs=40)
+    clock, budget, steps, left = slow_graphs, 0.05, 0, []
+    while planner.stages.guide_state.pending is None:
+        step = deadline(clock, budget)
+        field = planner.stages.field(problem, step)
+        assert clock.now <= step.end - schedule.floor_es  # the rest of the step still fits
+        assert field is None  # straight lines while the graph is built
+        steps += 1
+        assert steps < 10
+        left += [g.remaining for g in schedule.graphs]
+    assert steps > 2 and left == sorted(left, reverse=True) and 0 < left[0] < 4 * 780
+    assert not schedule.graphs  # taken over by the field
+    pending = planner.stages.guide_state.pending
+    whole = GuidanceField.build(pending.targets, problem.obstacle_centers,
+                                problem.obstacle_radii + problem.obstacle_clearance,
+                                problem.bounds, inflation=0.5 * problem.delta, eager=False)
+    for mine, theirs in zip(pending._geom, whole._geom, strict=True):
+        assert np.array_equal(mine, theirs)  # the one-go graph, bit for bit
+
+
+def test_a_step_whose_rest_alone_overruns_the_budget_still_builds_and_solves_its_field(
+        slow_graphs):
+    # 1,000 UAVs on 2 ms of CPU: the rest of the step (building the step problem, the
+    # cheap layer) measured longer than the whole budget, so no set-up piece ever fitted
+    # and scale-1000-obstacles flew straight lines into its pillars for 500 steps. Each
+    # step now gives the field's graph and its shortest paths PROGRESS of the budget, by
+    # the step's deadline
+    planner, _ = planner_and_world()  # a 5 ms budget
+    schedule = planner.stages.schedule
+    schedule.floor_es = 1.0  # s: the rest of the step alone is longer than the budget
+    problem = _spread(100, discs=20)  # 760 candidates (38 ms), 100 solves (0.1 s)
+    clock, field, steps = slow_graphs, None, 0
+    while field is None:
+        step = deadline(clock, 0.005)
+        field = planner.stages.field(problem, step)
+        assert clock.now <= step.end
+        steps += 1
+        assert steps < 300
+    assert steps > 50 and not field.unsolved().size
+    assert planner.stages.guide_state.field is field
+
+
+def test_the_planning_field_is_the_assignment_s_when_their_discs_and_targets_agree(
+        slow_solves):
+    # scale-1000-obstacles (above `es_up_to`: the planning field on the sorted targets,
+    # no settled discs): its planning field and the assignment's are one field, solved
+    # once; as two, the assignment's was solved first and the planning one's 1,000
+    # shortest paths waited, the swarm steering by straight lines for 270 steps on 30 ms
+    planner, world = planner_and_world("scale-1000-obstacles")
+    observation = world.observe()
+    planner._plan(observation, deadline(slow_solves, 0.2))
+    stages = planner.stages
+    assert stages.assign_state.field is not None
+    assert stages.guide_state.pending is stages.assign_state.field

@@ -3,15 +3,18 @@ may take of the step's deadline.
 
 A guided step's set-up has pieces that can wait: the assignment's field, its targets'
 shortest paths, the re-solve of a new target set, the planning field's rebuild with its
-targets' shortest paths. A stage asks the schedule whether a piece predicted to take some
-seconds still leaves the rest of the step (`fits`), and reports what it took (`took`, or
-the timed `build_field` and `solve_within`); a piece that does not fit is deferred (`defer`)
-and tried on the next step, its prediction shrunk by DEFER_DECAY a step, never below the
-warm-up model's (so a measurement a preemption inflated does not keep it out for good, and
-a piece the model says no step holds is never run). The targets' shortest paths, the piece
-that grows with N (one Dijkstra a target), are not only predicted to fit but cut part-way:
-`solve_within` runs them in slices with the clock read between, and what the deadline
-leaves goes on at a later step while the last field (or straight lines) steers.
+targets' shortest paths. The pieces that grow with the input are cut part-way: a field's
+graph (O(M³) in its M discs, `build_field`) and its targets' shortest paths (one Dijkstra
+a target, `solve_within`) run in slices with the clock read between, and what the
+deadline leaves goes on at a later step while the last field (or straight lines) steers;
+each gets at least PROGRESS of the budget a step, so a step whose rest alone takes more
+than the budget (a slow machine, 1,000 UAVs on 2 ms) still advances them. A piece that
+cannot be cut (the re-solve, one scipy call) is asked whether its predicted seconds still
+leave the rest of the step (`fits`) and reports what it took (`took`); one that does not
+fit is deferred (`defer`) and tried on the next step, its prediction shrunk by
+DEFER_DECAY a step, never below the warm-up model's (so a measurement a preemption
+inflated does not keep it out for good, and a piece the model says no step holds is never
+run).
 
 **The rest of the step** (the floors) is what the last step measured
 (`measure_floors`): after the assignment, building the step's problem, the fallback's
@@ -36,7 +39,7 @@ import numpy as np
 from eospp.optimizers.budget import Budget, Deadline
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners.eospp import FALLBACK_BUILDS
-from eospp.problem.guidance import GuidanceField
+from eospp.problem.guidance import GraphBuild, GuidanceField
 
 SETUP_FLOOR = 0.5  # of a time budget: what set-up leaves the rest of a step before the first
 # step has measured it
@@ -44,6 +47,9 @@ PAIRS_UAVS = 9  # UAVs of the swaps and the re-solve timed at warm-up
 SOLVE_SLICE = 0.002  # s of shortest-path solves between two readings of the clock
 DEFER_DECAY = 0.9  # a deferred piece's prediction shrinks by this a step (a measurement that
 # a preemption inflated on a wall clock must not keep a piece out for good)
+PROGRESS = 0.25  # of a time budget: what a piece cut part-way may take of a step whatever
+# the floors (a step whose rest alone is longer than the budget still advances it)
+GRAPHS = 2  # fields' graphs built over steps at once (the assignment's and the planning one's)
 
 
 class SetupSchedule:
@@ -66,6 +72,8 @@ class SetupSchedule:
         self.floor_plan: float | None = None
         self.floor_es: float | None = None
         self.marks: dict[str, float] = {}
+        self.graphs: list[GraphBuild] = []  # fields' graphs being built over steps
+        self.graph_seconds: dict[int, float] = {}  # s each of those took so far, by id
 
     # -- asking -----------------------------------------------------------------------
 
@@ -87,6 +95,17 @@ class SetupSchedule:
         piece that is never deferred but cut short (the filling, the swap pass)."""
         return Deadline(deadline.clock, deadline.end - self.rest(floor))
 
+    def advancing(self, deadline: Deadline, floor: float | None) -> Deadline:
+        """`within`, but never less than PROGRESS of the budget from now, nor past
+        `deadline`: the deadline of a field's graph and shortest paths, which so advance
+        every step even where the rest alone takes more than the budget (a slower machine),
+        by the step's deadline."""
+        end = self.within(deadline, floor).end
+        if deadline.end < math.inf and self.budget.seconds:
+            end = max(end, min(deadline.end, deadline.clock()
+                               + PROGRESS * float(self.budget.seconds)))
+        return Deadline(deadline.clock, end)
+
     def predicted(self, piece: str, n: int) -> float:
         """Predicted s of a piece that is not a field's ("swaps", "resolve") for n UAVs:
         what it took last time; before that, its time at warm-up for PAIRS_UAVS UAVs,
@@ -95,10 +114,6 @@ class SetupSchedule:
             return self.seconds[piece]
         ratio = max(n, PAIRS_UAVS) / PAIRS_UAVS
         return self.unit[piece] * (ratio ** 2 if piece == "resolve" else ratio)
-
-    def build_seconds(self, centers: np.ndarray) -> float:
-        """Predicted s for a field's own graph on these discs (M, 2) m."""
-        return self.unit["build"] * len(centers) ** 2
 
     # -- reporting --------------------------------------------------------------------
 
@@ -112,13 +127,9 @@ class SetupSchedule:
         piece the model itself says no step can hold stays out: the decay alone let
         3d-scale-1000's re-solve of 1,000 x 1,000 times run at step 40, 681 ms in a 0.2 s
         step."""
-        if piece == "build":
-            self.unit["build"] = max(DEFER_DECAY * self.unit["build"],
-                                     self.calibrated["build"])
-        else:
-            ratio = max(n, PAIRS_UAVS) / PAIRS_UAVS
-            model = self.calibrated[piece] * (ratio ** 2 if piece == "resolve" else ratio)
-            self.seconds[piece] = max(DEFER_DECAY * self.predicted(piece, n), model)
+        ratio = max(n, PAIRS_UAVS) / PAIRS_UAVS
+        model = self.calibrated[piece] * (ratio ** 2 if piece == "resolve" else ratio)
+        self.seconds[piece] = max(DEFER_DECAY * self.predicted(piece, n), model)
         self.deferred[piece] = self.deferred.get(piece, 0) + 1
 
     def mark(self, stage: str, deadline: Deadline | None) -> None:
@@ -130,15 +141,69 @@ class SetupSchedule:
 
     def build_field(self, deadline: Deadline, targets: np.ndarray, centers: np.ndarray,
                     radii: np.ndarray, bounds: np.ndarray, inflation: float,
-                    like: GuidanceField | None) -> GuidanceField:
-        """`GuidanceField.build` (lazy), timed: a build of its own graph (no `like`)
-        re-measures the model's seconds per disc²."""
+                    like: GuidanceField | None, floor: float | None = None
+                    ) -> GuidanceField | None:
+        """`GuidanceField.build` (lazy) on these discs, or None while its own graph (no
+        `like` to take one over) is still being built: under a time limit the graph's
+        units run in slices (`GraphBuild`, by the model's seconds per disc² and what the
+        slices took) up to `advancing(deadline, floor)`, and go on at the next call on the
+        same discs (from whichever stage asks: the assignment's field and the planning
+        field share one graph), the caller's last field or straight lines steering
+        meanwhile. Re-measures the model's seconds per disc². Raises ValueError as the
+        build does (a target outside the bounds)."""
+        if like is not None and like.shares_graph(centers, radii, bounds, inflation):
+            return GuidanceField.build(targets, centers, radii, bounds, inflation=inflation,
+                                       eager=False, like=like)
         started = deadline.clock()
+        graph = next((g for g in self.graphs if g.same((centers, radii, bounds, inflation))),
+                     None)
+        if graph is None:
+            graph = GraphBuild(centers, radii, bounds, inflation)
+            self.graphs = [*self.graphs[-(GRAPHS - 1):], graph]
+            self.graph_seconds[id(graph)] = 0.0
+        discs = max(len(centers), 1) ** 2
+        if deadline.end == math.inf:
+            graph.advance(graph.remaining)
+        else:
+            per = self.unit["build"] * discs / max(graph.units, 1)  # s a unit, predicted
+            self._sliced(graph.remaining, per, graph.advance, self.advancing(deadline, floor))
+        self.graph_seconds[id(graph)] += deadline.clock() - started
+        if not graph.done:
+            return None
+        self.graphs.remove(graph)
         f = GuidanceField.build(targets, centers, radii, bounds, inflation=inflation,
-                                eager=False, like=like)
-        if like is None and len(centers):
-            self.unit["build"] = (deadline.clock() - started) / len(centers) ** 2
+                                eager=False, graph=graph)
+        seconds = self.graph_seconds.pop(id(graph))  # s, over every call that built it
+        if len(centers):
+            self.unit["build"] = seconds / discs
         return f
+
+    def _sliced(self, count: int, per: float, run: Callable[[int], object],
+                within: Deadline) -> int:
+        """Run up to `count` units of a piece through `run(k)`: as many as fit `within` by
+        `per` (s a unit, predicted), in slices of SOLVE_SLICE s with the clock read after
+        each, the next slice only while it fits by the larger of `per` and what this
+        call's slices took (the first slice of a cost nobody knows is one unit); without a
+        time limit all at once. Returns the units run."""
+        if within.end == math.inf:
+            run(count)
+            return count
+        if per > 0.0:  # what the model says fits at all
+            count = min(count, max(int(within.remaining() // per), 0))
+        started, done = within.clock(), 0
+        while done < count:
+            took = (within.clock() - started) / done if done else 0.0  # s a unit
+            each = max(per, took)
+            size = max(1, int(SOLVE_SLICE // each)) if each > 0.0 else max(1, done)
+            left = within.remaining()
+            if each > 0.0:
+                size = min(size, int(left // each))
+            if size < 1 or left <= 0.0:
+                break
+            size = min(size, count - done)
+            run(size)
+            done += size
+        return done
 
     def solve_within(self, field: GuidanceField, deadline: Deadline, floor: float | None
                      ) -> bool:
@@ -155,26 +220,16 @@ class SetupSchedule:
         if not todo.size:
             return True
         discs = max(field.n_discs, 1) ** 2
-        timed = deadline.end < math.inf
-        predicted = self.unit["solve"] * discs  # s per target
-        within = self.within(deadline, floor)
-        if timed and predicted > 0.0:
-            todo = todo[: max(int(within.remaining() // predicted), 0)]
-        started, done, size = deadline.clock(), 0, todo.size
-        while done < todo.size:
-            if timed:
-                took = (deadline.clock() - started) / done if done else 0.0  # s per target
-                per = max(predicted, took)
-                # (nothing measured yet, or below the clock's resolution: double)
-                size = max(1, int(SOLVE_SLICE // per)) if per > 0.0 else max(1, done)
-                if done and took > 0.0:
-                    size = min(size, int(within.remaining() // took))
-                if size < 1 or within.passed():
-                    break
-            field.solve(todo[done:done + size])
-            done = min(done + size, todo.size)
-        if done:
-            self.unit["solve"] = (deadline.clock() - started) / (done * discs)
+        started, done = deadline.clock(), [0]
+
+        def solve(k: int) -> None:
+            field.solve(todo[done[0]:done[0] + k])
+            done[0] += k
+
+        self._sliced(todo.size, self.unit["solve"] * discs, solve,
+                     self.advancing(deadline, floor))
+        if done[0]:
+            self.unit["solve"] = (deadline.clock() - started) / (done[0] * discs)
         else:  # none fitted: as a deferred piece's, the prediction shrinks (`defer`)
             self.unit["solve"] = max(DEFER_DECAY * self.unit["solve"],
                                      self.calibrated["solve"])

@@ -180,7 +180,7 @@ class Assign:
         """The guidance field to the sorted targets around the observed static obstacles
         (as the planning field's, without arrived UAVs), rebuilt when they change from
         `last`; None without static obstacles (straight lines) or outside 2D. First: False
-        when a rebuild was due and did not fit in the deadline (deferred)."""
+        while a rebuild's graph is still being built over steps (`SetupSchedule.build_field`)."""
         static = ~np.any(observation.obstacle_velocities != 0.0, axis=1)
         if observation.dimension != 2 or not static.any():
             return True, None
@@ -191,16 +191,12 @@ class Assign:
                 and not f.changed(centers, radii)):
             return True, f
         like = sharing(centers, radii, observation.bounds, inflation, f, planning)
-        if like is None and not schedule.fits(deadline, schedule.build_seconds(centers),
-                                              schedule.floor_plan):
-            schedule.defer("build")
-            return False, None
         try:
             f = schedule.build_field(deadline, targets, centers, radii, observation.bounds,
-                                     inflation, like)
+                                     inflation, like, schedule.floor_plan)
         except ValueError:
-            f = None
-        return True, f
+            return True, None
+        return f is not None, f
 
 
 def guidance_costs(field: GuidanceField | None, positions: np.ndarray, targets: np.ndarray

@@ -104,7 +104,7 @@ class Guidance:
         keeps the last field (a sorted one only if it holds the same target points; else
         straight lines: None) for this step and is built, and its targets solved, over
         later ones. assignment: the assign stage's field, whose graph this one shares
-        when their discs are the same."""
+        when their discs are the same, and which is this one when its targets are too."""
         static = ~np.any(problem.obstacle_velocities != 0.0, axis=1)
         centers = problem.obstacle_centers[static]
         radii = problem.obstacle_radii + problem.obstacle_clearance
@@ -141,18 +141,23 @@ class Guidance:
             not sorted_field or target_index(f.targets, problem.targets) is not None) \
             else None
         new = state.pending if built_for(state.pending, targets, centers, radii) else None
+        if new is None and built_for(assignment, targets, centers, radii) and \
+                assignment is not None and assignment.shares_graph(centers, radii,
+                                                                   problem.bounds, inflation):
+            # the assignment's field is this one (same discs, same sorted targets): one set
+            # of shortest paths, solved once (solved twice, the assignment's first,
+            # scale-1000-obstacles on 30 ms of CPU steered by straight lines for 270 steps)
+            new = assignment
         if new is None:
             like = sharing(centers, radii, problem.bounds, inflation, f, assignment,
                            state.pending)
-            if like is None and not schedule.fits(deadline, schedule.build_seconds(centers),
-                                                  schedule.floor_es):
-                schedule.defer("build")
-                return stale, state
             try:
                 new = schedule.build_field(deadline, targets, centers, radii,
-                                           problem.bounds, inflation, like)
+                                           problem.bounds, inflation, like, schedule.floor_es)
             except ValueError:
                 return None, GuideState()
+            if new is None:  # its graph goes on over the next steps
+                return stale, state
         # its targets' shortest paths now, or over the next steps (cut between slices)
         if deadline.end < math.inf and not schedule.solve_within(new, deadline,
                                                                  schedule.floor_es):
@@ -311,10 +316,15 @@ class Guidance:
                 # (the build's larger part: 60 ms of 100 at 400 buildings).
                 like = sharing(centers, radii, bounds, inflation, f, state.pending)
                 try:
-                    new = GuidanceField.build(targets[:, :2], centers, radii, bounds,
-                                              inflation=inflation, eager=False, like=like)
+                    new = GuidanceField.build(
+                        targets[:, :2], centers, radii, bounds, inflation=inflation,
+                        eager=False, like=like) if deadline is None or schedule is None \
+                        else schedule.build_field(deadline, targets[:, :2], centers, radii,
+                                                  bounds, inflation, like, schedule.floor_es)
                 except ValueError:  # a target inside a footprint: no field, straight lines
                     return targets, straight_3d, GuideState(over=state.over)
+                if new is None:  # its graph goes on over the next steps: straight meanwhile
+                    return targets, straight_3d, state
             if (deadline is not None and schedule is not None and deadline.end < math.inf
                     and not schedule.solve_within(new, deadline, schedule.floor_es)):
                 state = dataclasses.replace(state, pending=new)
