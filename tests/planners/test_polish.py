@@ -3,6 +3,7 @@ one, on the horizon's own objective and hard constraints."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -63,3 +64,44 @@ def test_under_a_time_limit_the_search_leaves_its_share_of_the_step_to_the_polis
     clock = [0.0]
     d = Deadline(lambda: clock[0], 0.2)
     assert math.isclose(search_deadline(d).end, 0.2 - SHARE * 0.2)
+
+
+CANDIDATE = 1e-4  # s of the fake clock each candidate's evaluation takes
+
+
+def _slow_line(n: int, monkeypatch) -> tuple[HorizonProblem, list[float]]:
+    """n UAVs 4 m apart on a line, each with a free way east; evaluating a candidate
+    advances the returned clock by CANDIDATE s."""
+    ys = 2.0 + 4.0 * np.arange(n)
+    pb = StepProblem.build(np.column_stack([np.full(n, 5.0), ys]),
+                           np.column_stack([np.full(n, 35.0), ys]),
+                           speed_levels=np.array([0.0, 0.75, 1.5, 2.0]), tau=0.2, d_uav=1.5,
+                           bounds=np.array([[0.0, 40.0], [0.0, 4.0 * n + 4.0]]))
+    clock = [0.0]
+    evaluate = HorizonProblem.evaluate
+
+    def timed(self, levels, headings):
+        clock[0] += CANDIDATE * len(levels)
+        return evaluate(self, levels, headings)
+
+    monkeypatch.setattr(HorizonProblem, "evaluate", timed)
+    return HorizonProblem(pb, Guide.straight(pb.targets), steps=3), clock
+
+
+def test_the_polish_ends_by_its_deadline_its_rounds_predicted_at_the_search_s_rate(
+        monkeypatch):
+    # 40 UAVs the search left at level 1: each round (40 candidates, 4 ms here) would
+    # take one to top speed. A round starts only while it ends by the deadline: predicted
+    # at the search's seconds per evaluation, or at what the last round took
+    n = 40
+    hp, clock = _slow_line(n, monkeypatch)
+    found = answer([1] * n, [0.0] * n, hp)
+    top = np.full((1, n), 3)
+    for rate, budget, rounds in [(0.0, 0.0105, 2), (CANDIDATE, 0.0105, 2),
+                                 (CANDIDATE, 0.003, 0), (0.0, 1.0, 8)]:
+        result = dataclasses.replace(found, wall_time=rate * found.nfev)
+        clock[0] = 0.0
+        d = Deadline(lambda: clock[0], budget)
+        out = polish(hp, result, top, np.zeros((1, n)), d)
+        assert clock[0] <= d.end  # never past the deadline
+        assert int((out.levels == 3).sum()) == rounds

@@ -8,7 +8,10 @@ objective from the search's answer: each round scores, in one batch, the answer 
 UAV's control replaced by one of its alternatives (its own obvious candidate: top speed
 along its guidance or the level that lands on its target; the cheap layer's), and takes the
 best feasible one that lowers the objective, until none does, `rounds` are done or the
-deadline passes (under a time budget the search stops `SHARE` of the step early for it).
+next round would end past the deadline (under a time budget the search stops `SHARE` of the
+step early for it): a round is predicted to take its A N candidates at the search's rate
+(its seconds per evaluation, the ES's overhead included) or what the last round took,
+whichever is longer, so it does not overrun the step at any N.
 What the hard constraints judge is unchanged: every candidate is scored by
 the same `HorizonProblem.evaluate`, whose violation is the step problem's.
 """
@@ -43,12 +46,18 @@ def polish(horizon: HorizonProblem, result: OptimizeResult, levels: np.ndarray,
     horizon's objective and keep it feasible (module docstring)."""
     if not result.feasible or deadline.passed():
         return result
+    timed = deadline.end < math.inf
+    per = result.wall_time / result.nfev if result.nfev else 0.0  # s a candidate
+    last = 0.0  # s the last round took
     n = horizon.size
     best_l, best_h = result.levels.copy(), result.headings.copy()
     best = float(horizon.evaluate(best_l[None, :], best_h[None, :]).log_fitness[0])
     rows = np.arange(n)
     changed = 0
     for _ in range(rounds):
+        if timed and deadline.remaining() < max(per * len(levels) * n, last):
+            break  # the round would end past the deadline
+        started = deadline.clock()
         # candidate (a, i): the current plan with UAV i on alternative a
         cand_l = np.repeat(best_l[None, :], len(levels) * n, axis=0)
         cand_h = np.repeat(best_h[None, :], len(levels) * n, axis=0)
@@ -60,12 +69,11 @@ def polish(horizon: HorizonProblem, result: OptimizeResult, levels: np.ndarray,
         verdict = horizon.evaluate(cand_l, cand_h)
         score = np.where((verdict.violation <= 0.0) & ~same, verdict.log_fitness, np.inf)
         k = int(np.argmin(score))
+        last = deadline.clock() - started
         if not score[k] < best - 1e-9:
             break
         best_l, best_h, best = cand_l[k], cand_h[k], float(score[k])
         changed += 1
-        if deadline.passed():
-            break
     if not changed:
         return result
     return dataclasses.replace(result, levels=best_l, headings=best_h, fun=best,
