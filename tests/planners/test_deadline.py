@@ -417,11 +417,14 @@ def test_a_step_whose_rest_alone_overruns_the_budget_still_builds_and_solves_its
     clock, field, steps = slow_graphs, None, 0
     while field is None:
         step = deadline(clock, 0.005)
+        planner.stages.begin(step)
         field = planner.stages.field(problem, step)
+        planner.stages.field(problem, step)  # a second piece of the step: no more time
         assert clock.now <= step.end
         steps += 1
         assert steps < 300
-    assert steps > 50 and not field.unsolved().size
+    # 0.138 s of work at PROGRESS x 5 ms = 1.25 ms a step, shared by the step's pieces
+    assert 0.138 / 0.00125 <= steps < 1.2 * 0.138 / 0.00125 and not field.unsolved().size
     assert planner.stages.guide_state.field is field
 
 

@@ -96,14 +96,15 @@ class SetupSchedule:
         return Deadline(deadline.clock, deadline.end - self.rest(floor))
 
     def advancing(self, deadline: Deadline, floor: float | None) -> Deadline:
-        """`within`, but never less than PROGRESS of the budget from now, nor past
+        """`within`, but never less than PROGRESS of the budget from the step's first such
+        call (the "progress" mark: every piece of the step shares it), nor past
         `deadline`: the deadline of a field's graph and shortest paths, which so advance
         every step even where the rest alone takes more than the budget (a slower machine),
         by the step's deadline."""
         end = self.within(deadline, floor).end
         if deadline.end < math.inf and self.budget.seconds:
-            end = max(end, min(deadline.end, deadline.clock()
-                               + PROGRESS * float(self.budget.seconds)))
+            start = self.marks.setdefault("progress", deadline.clock())
+            end = max(end, min(deadline.end, start + PROGRESS * float(self.budget.seconds)))
         return Deadline(deadline.clock, end)
 
     def predicted(self, piece: str, n: int) -> float:
@@ -134,7 +135,8 @@ class SetupSchedule:
 
     def mark(self, stage: str, deadline: Deadline | None) -> None:
         """The clock reading at which this step reached `stage` ("planned": after the
-        assignment, "optimize", "setup": after the field, "es": the search starts)."""
+        assignment, "optimize", "setup": after the field, "es": the search starts;
+        "progress", set by `advancing`: the step's first piece cut part-way)."""
         self.marks[stage] = (deadline or Deadline.never()).clock()
 
     # -- the timed pieces ---------------------------------------------------------------
