@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from eospp.comms.decentralised import DecentralisedPlanner
 from eospp.comms.model import Comms, comms_preset
+from eospp.comms.promise import bound, keeps
 from eospp.observation import Limits, Observation
 from eospp.optimizers.budget import Budget
 from eospp.planners.presets import eospp_planner
@@ -33,39 +34,136 @@ def _observation(step: int, positions: np.ndarray) -> Observation:
                        limits=LIMITS, bounds=BOUNDS)
 
 
+def _promised(previous: np.ndarray, speed: float, heading: float, reach: float,
+              angle: float) -> np.ndarray:
+    """A command (D,) m/s that keeps the promise of a word flying `previous` ((D,) m/s):
+    a point `reach` (0-1) of the way from the ball's centre to its edge at `angle`, cut to
+    s_max along itself (the ball holds the hover, so the cut stays in it); any command of
+    at most s_max (`speed`, `heading`) after a hover."""
+    if np.linalg.norm(previous) <= 1e-9:
+        return speed * np.array([math.cos(heading), math.sin(heading)])
+    b = bound(LIMITS.s_max)
+    u = b * previous / np.linalg.norm(previous) + b * reach * np.array(
+        [math.cos(angle), math.sin(angle)])
+    return u * min(1.0, LIMITS.s_max / max(np.linalg.norm(u), 1e-12))
+
+
+def _allowed(previous: np.ndarray) -> np.ndarray:
+    """(P, D) m/s: the edge of the commands a UAV that flew `previous` may fly next, and
+    the hover: the circle of the promise's ball and the circle of s_max, each sampled at
+    3,600 points, those within both (s_max only, after a hover)."""
+    angles = np.linspace(0.0, 2 * math.pi, 3600, endpoint=False)
+    ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    top = LIMITS.s_max * ring
+    if np.linalg.norm(previous) <= 1e-9:
+        return np.vstack([top, np.zeros((1, 2))])
+    b = bound(LIMITS.s_max)
+    centre = b * previous / np.linalg.norm(previous)
+    edge = np.vstack([centre + b * ring, top, np.zeros((1, 2))])
+    inside = (np.linalg.norm(edge, axis=1) <= LIMITS.s_max + 1e-9) & (
+        np.linalg.norm(edge - centre, axis=1) <= b + 1e-9)
+    return edge[inside]
+
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(delay=st.floats(0.0, 0.6), jitter=st.floats(0.0, 0.6), loss=st.floats(0.0, 0.95),
        reorder=st.booleans(), rate=st.sampled_from([None, 2.0, 5.0, 10.0, 20.0]),
        steps=st.integers(1, 25), seed=st.integers(0, 2**32 - 1),
        speeds=st.lists(st.floats(0.0, LIMITS.s_max), min_size=26, max_size=26),
-       headings=st.lists(st.floats(0.0, 2 * math.pi), min_size=26, max_size=26))
+       headings=st.lists(st.floats(0.0, 2 * math.pi), min_size=26, max_size=26),
+       reaches=st.lists(st.floats(0.0, 1.0), min_size=26, max_size=26),
+       hovers=st.lists(st.booleans(), min_size=26, max_size=26))
 def test_the_reachable_set_holds_every_position_the_messages_allow(
         delay: float, jitter: float, loss: float, reorder: bool, rate: float | None,
-        steps: int, seed: int, speeds: list[float], headings: list[float]) -> None:
-    """UAV 1 flies any commands of at most s_max, UAV 0 hears what the network delivers;
-    at step K UAV 0's moving disc of UAV 1 contains UAV 1 at every instant of step K, for
-    every command UAV 1 may choose then (the farthest: s_max straight away from the
-    centre's end of step)."""
+        steps: int, seed: int, speeds: list[float], headings: list[float],
+        reaches: list[float], hovers: list[bool]) -> None:
+    """UAV 1 flies any commands of at most s_max that keep the promises of its words
+    (`eospp.comms.promise`: after a moving step, within the ball; hovering at times), UAV
+    0 hears what the network delivers; at step K UAV 0's moving disc of UAV 1 contains
+    UAV 1 at every instant of step K, for every command UAV 1 may fly then (the edge of
+    what its last word allows, sampled, and the hover)."""
     comms = Comms(rate=rate, delay=delay, jitter=jitter, loss=loss, reorder=reorder)
     planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=1),
                                    np.random.default_rng(seed), comms)
     positions = np.array([[0.0, 0.0], [3.0, 4.0]])
     planner.start(_observation(0, positions))
+    flown = np.zeros(2)
     for k in range(steps):
         obs = _observation(k, positions.copy())
         planner.hear(k * LIMITS.tau)
-        velocity = np.array([[0.0, 0.0], [speeds[k] * math.cos(headings[k]),
-                                          speeds[k] * math.sin(headings[k])]])
+        command = np.zeros(2) if hovers[k] else _promised(flown, speeds[k], headings[k],
+                                                           reaches[k], headings[k + 1])
+        velocity = np.array([[0.0, 0.0], command])
         planner.broadcast(obs, k * LIMITS.tau, velocity)
         positions[1] += LIMITS.tau * velocity[1]
+        flown = command
     now = steps * LIMITS.tau
     planner.hear(now)
     centers, velocities, radii = planner.reachable(0, np.array([1]), now, LIMITS.tau,
                                                    LIMITS.s_max)
     assert np.linalg.norm(positions[1] - centers[0]) <= radii[0] + 1e-9  # at now
     end = centers[0] + LIMITS.tau * velocities[0]
-    farthest = np.linalg.norm(positions[1] - end) + LIMITS.s_max * LIMITS.tau
+    ends = positions[1] + LIMITS.tau * _allowed(flown)
+    farthest = np.linalg.norm(ends - end, axis=1).max()
     assert farthest <= radii[0] + 1e-9  # at now + τ (the distance is convex in t: so between)
+
+
+def test_a_promising_words_reach_is_the_ball_not_s_max() -> None:
+    """Heard at once, the word of a UAV flying at s_max makes its disc over the next step
+    the promise's ball, b τ, not s_max τ, ending b τ ahead of `next`; the ball's far edge
+    along the velocity (2 b τ ahead) and its sides are where the disc's edge is, and its
+    near edge is the hover point: a follower keeps clear of where the UAV can stop."""
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=1),
+                                   np.random.default_rng(0), Comms())
+    positions = np.array([[0.0, 0.0], [3.0, 4.0]])
+    planner.start(_observation(0, positions))
+    velocity = np.array([[0.0, 0.0], [0.0, LIMITS.s_max]])
+    planner.broadcast(_observation(0, positions), 0.0, velocity)
+    planner.hear(LIMITS.tau)
+    centers, velocities, radii = planner.reachable(0, np.array([1]), LIMITS.tau, LIMITS.tau,
+                                                   LIMITS.s_max)
+    b, nxt = bound(LIMITS.s_max), positions[1] + LIMITS.tau * velocity[1]
+    assert radii[0] == pytest.approx(b * LIMITS.tau)
+    assert radii[0] < LIMITS.s_max * LIMITS.tau
+    end = centers[0] + LIMITS.tau * velocities[0]
+    assert np.allclose(end, nxt + [0.0, b * LIMITS.tau])
+    assert np.linalg.norm(nxt - end) == pytest.approx(radii[0])  # the hover: on the edge
+    _, _, still = planner.staying(0, np.array([1]), LIMITS.tau, LIMITS.tau, LIMITS.s_max)
+    assert still[0] == 0.0  # its place now is known
+    planner.hear(2 * LIMITS.tau)  # a step later, nothing new: the ball, then s_max
+    _, _, radii = planner.reachable(0, np.array([1]), 2 * LIMITS.tau, LIMITS.tau,
+                                    LIMITS.s_max)
+    assert radii[0] == pytest.approx((b + LIMITS.s_max) * LIMITS.tau)
+    _, _, still = planner.staying(0, np.array([1]), 2 * LIMITS.tau, LIMITS.tau, LIMITS.s_max)
+    assert still[0] == pytest.approx(b * LIMITS.tau)
+
+
+def test_a_uav_keeps_the_promise_its_last_word_made() -> None:
+    """In a lossy circle-16 run every command that follows a moving one of the same UAV
+    lies in the promise's ball (hovers, slows down, or turns at most `TURN` at s_max), and
+    the promise binds: the planner's step is replaced (by `comply`) where it would break
+    it."""
+    scenario = dataclasses.replace(builtin_scenario("circle-16"), comms=comms_preset("lossy"),
+                                   run=dataclasses.replace(builtin_scenario("circle-16").run,
+                                                           max_steps=60))
+    result = run(scenario, "eospp-dec", seed=0, budget=Budget(generations=4))
+    levels = np.asarray(scenario.limits.speed_levels)
+    flying = result.levels >= 0  # (T, N)
+    speed = np.where(flying, levels[np.maximum(result.levels, 0)], 0.0)
+    velocity = speed[..., None] * np.stack([np.cos(np.nan_to_num(result.headings)),
+                                            np.sin(np.nan_to_num(result.headings))], axis=-1)
+    b = bound(scenario.limits.s_max)
+    kept = 0
+    for t in range(1, len(velocity)):
+        for uav in np.flatnonzero(flying[t] & (speed[t - 1] > 0.0)):
+            direction = velocity[t - 1, uav] / speed[t - 1, uav]
+            assert keeps(velocity[t, uav][None], direction, b)[0], (t, uav)
+            kept += 1
+    assert kept > 500
+    turns = np.angle(np.exp(1j * np.diff(np.nan_to_num(result.headings), axis=0)))
+    moving = (speed[1:] > 0.0) & (speed[:-1] > 0.0)
+    assert np.abs(turns[moving]).max() > 0.1  # it turns: the promise allows that
+    assert result.outcome != "collision" and compute_metrics(result).safety_violations == 0
 
 
 def test_the_first_steps_word_replaces_the_agreed_start() -> None:

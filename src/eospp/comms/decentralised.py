@@ -50,6 +50,7 @@ from eospp.comms.evade import evade
 from eospp.comms.message import message_dtype
 from eospp.comms.model import Comms
 from eospp.comms.network import Histogram, Network
+from eospp.comms.promise import bound, comply, keeps, place
 from eospp.comms.sidestep import sidestep
 from eospp.comms.swap import HYSTERESIS_STEPS, SwapProtocol
 from eospp.observation import MAX_MAGNITUDE, Observation, Plan
@@ -121,6 +122,9 @@ class DecentralisedPlanner:
         aims[observation.ids()] = observation.targets
         self.aim = np.broadcast_to(aims, (n, n, d)).copy()  # (receiver, sender, D) m, the
         # target each word says (the agreed assignment before any)
+        self.bound = np.zeros((n, n))  # (receiver, sender) m/s, the newest word's promise
+        self.promise = np.zeros((n, d))  # (N, D): each UAV's own promise for this step, the
+        # heading v̂ its last word named (zero: none)
         self._seq = np.zeros(n, dtype=np.uint32)
         self.hold_end = np.zeros(n)  # s: each UAV hovers, committed, until then
         self._tau = observation.limits.tau
@@ -159,6 +163,7 @@ class DecentralisedPlanner:
         self.known[r, s] = m["next"]
         self.velocity[r, s] = m["velocity"]
         self.aim[r, s] = m["target"]
+        self.bound[r, s] = m["bound"]
 
     def reachable(self, me: int, others: np.ndarray, now: float, tau: float,
                   s_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -173,12 +178,27 @@ class DecentralisedPlanner:
         neighbour's predicted position itself (R = 0); a stale one reaches `next` at the
         step's end with the reach it has then, which holds the reach of every earlier
         instant since |v| <= s_max. Beyond the step (the horizon) it is the neighbour
-        predicted along v."""
+        predicted along v.
+
+        A spent word that promised (`eospp.comms.promise`) has the smaller reach of
+        `place`: the disc ends the step on where the promise puts the neighbour then,
+        moving with v, its radius the larger of the reach then and what holds the
+        neighbour's places at `now` (equal, since |v| <= 2 b)."""
         velocities = self.velocity[me, others]
         until = self.until[me, others]
         lead = np.maximum(until, now + tau) - now  # s, T − now
         centers = self.known[me, others] - lead[:, None] * velocities
-        return centers, velocities, s_max * np.maximum(now + tau - until, 0.0)
+        radii = s_max * np.maximum(now + tau - until, 0.0)
+        promised = (self.bound[me, others] > 0.0) & (until <= now + 1e-9)
+        if promised.any():
+            args = (self.known[me, others[promised]], velocities[promised],
+                    self.bound[me, others[promised]], until[promised])
+            at_now, reach_now = place(*args, now, tau, s_max)
+            at_end, reach_end = place(*args, now + tau, tau, s_max)
+            centers[promised] = at_end - tau * velocities[promised]
+            radii[promised] = np.maximum(
+                reach_end, np.linalg.norm(at_now - centers[promised], axis=1) + reach_now)
+        return centers, velocities, radii
 
     def staying(self, me: int, others: np.ndarray, now: float, tau: float,
                 s_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -186,12 +206,19 @@ class DecentralisedPlanner:
         hovers: the disc of the places it can be at `now`, radius s_max · (now − until)
         around `next`, static (centres (J, D) m, velocities (J, D) m/s, radii (J,) m); a
         neighbour whose word covers the step (until > now) is committed to it: its moving
-        disc of `reachable`."""
+        disc of `reachable`; one whose spent word promised, the places of `place` at
+        `now`."""
         centers, velocities, radii = self.reachable(me, others, now, tau, s_max)
         known = self.until[me, others] <= now + 1e-9
         centers[known] = self.known[me, others[known]]
-        velocities[known] = 0.0
         radii[known] = s_max * np.maximum(now - self.until[me, others[known]], 0.0)
+        promised = known & (self.bound[me, others] > 0.0)
+        if promised.any():
+            centers[promised], radii[promised] = place(
+                self.known[me, others[promised]], velocities[promised],
+                self.bound[me, others[promised]], self.until[me, others[promised]], now, tau,
+                s_max)
+        velocities[known] = 0.0
         return centers, velocities, radii
 
     def neighbour_discs(self, observation: Observation, k: int, now: float,
@@ -338,7 +365,26 @@ class DecentralisedPlanner:
 
     def plan_one(self, observation: Observation, k: int, now: float,
                  others: np.ndarray | None = None) -> tuple[Plan, float]:
-        """Observed UAV k's own plan for the step and its plan time, s.
+        """Observed UAV k's own plan for the step and its plan time, s (`_decide`), kept
+        to the promise its last word made (`eospp.comms.promise.comply`); the promise its
+        words make of this step's command is recorded."""
+        uav = int(observation.ids()[k])
+        plan, seconds, own = self._decide(observation, k, now, others)
+        lim = observation.limits
+        direction = self.promise[uav]
+        if own is not None and direction.any() and not keeps(
+                plan.velocities, direction, bound(lim.s_max))[0]:
+            plan = comply(own, len(observation.obstacle_radii), plan, direction,
+                          bound(lim.s_max))
+        v = plan.velocities[0]
+        moving = np.linalg.norm(v) > 1e-9 and self.hold_end[uav] <= now + lim.tau + 1e-9
+        self.promise[uav] = v / np.linalg.norm(v) if moving else 0.0
+        return plan, seconds
+
+    def _decide(self, observation: Observation, k: int, now: float,
+                others: np.ndarray | None) -> tuple[Plan, float, Observation | None]:
+        """Observed UAV k's own plan for the step, its plan time, s, and its own
+        observation (None: it holds without planning).
 
         A UAV holding (`hold_end`) hovers without planning. One whose step is infeasible
         first sidesteps (`sidestep`: a step that keeps every constraint, with the
@@ -360,7 +406,7 @@ class DecentralisedPlanner:
             assert observation.velocities is not None  # zeros when not given
             if settled:  # the promise to stay, renewed while the target stays
                 self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
-            return _hover(observation.velocities[k], "holds"), 0.0
+            return _hover(observation.velocities[k], "holds"), 0.0, None
         own = self.own_observation(observation, k, now, others)
         stages = getattr(self._agents[uav], "stages", None)
         if stages is not None and hasattr(stages, "peers"):  # the guided preset's
@@ -372,15 +418,18 @@ class DecentralisedPlanner:
         if not plan.feasible:
             posed = self.neighbour_discs(observation, k, now, others)[0]
             spent = (posed < uav) & (self.until[uav, posed] <= now + 1e-9)
+            spent &= (self.bound[uav, posed] == 0.0) | (self.until[uav, posed] < now - 1e-9)
+            # (a word whose promised step is this one: its places are not the growing disc
+            # about a fixed point the end-of-step test needs)
             step = sidestep(own, len(observation.obstacle_radii), plan, spent)
             if step is not None:
-                return step, seconds
+                return step, seconds, own
             jammed = self._jammed_by(observation, k, now, others)
             if (jammed < uav).any():
                 self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
             if len(jammed) == 0 and _clear_of_neighbours(own, plan,
                                                          len(observation.obstacle_radii)):
-                return plan, seconds  # infeasible for an obstacle or a wall only: flown as
+                return plan, seconds, own  # infeasible for an obstacle or a wall only: flown as
                 # the centralised planner flies it (a hover could be run into)
             hover = Plan(levels=np.zeros(1, dtype=np.int64), headings=plan.headings[:1],
                          speeds=np.zeros(1), feasible=False, generations=plan.generations,
@@ -388,7 +437,7 @@ class DecentralisedPlanner:
             plan = evade(own, len(observation.obstacle_radii), hover, posed < uav) or hover
         if settled and plan.speeds[0] == 0.0:  # arrived: it commits to stay
             self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
-        return plan, seconds
+        return plan, seconds, own
 
     def _jammed_by(self, observation: Observation, k: int, now: float,
                    others: np.ndarray | None) -> np.ndarray:
@@ -438,6 +487,9 @@ class DecentralisedPlanner:
         msgs["velocity"] = velocity
         msgs["next"] = observation.positions + tau * velocity
         msgs["until"] = np.maximum(now + tau, self.hold_end[ids])  # a hold: known longer
+        moving = ((np.linalg.norm(velocity, axis=1) > 1e-9)
+                  & (self.hold_end[ids] <= now + tau + 1e-9))
+        msgs["bound"] = np.where(moving, bound(observation.limits.s_max), 0.0)
         msgs["target"] = observation.targets
         msgs["peer"] = -1
         if self.swap is not None:

@@ -3,7 +3,8 @@
 Each message says who sent it, which one it is (a sequence number per sender) and when
 (its time stamp, s of flight time), where the sender is then, the velocity it flies the
 rest of its planning step with, where that step ends (`next`, reached at `until`) and the
-target it flies to; between processes, also the sender's wall clock as it left; and its
+target it flies to, and its promise for the step after `until` (`eospp.comms.promise`);
+between processes, also the sender's wall clock as it left; and its
 word in a target exchange (`eospp.comms.swap`).
 `encode` and `decode` are the wire format (little-endian, no padding).
 """
@@ -27,7 +28,10 @@ def message_dtype(dimension: int) -> np.dtype:
                      # its swap word (eospp.comms.swap): what it says, to whom, the
                      # exchange's number, a proposal's expiry (s) and the target it wants
                      ("swap", "<i4"), ("peer", "<i4"), ("number", "<u4"),
-                     ("expiry", "<f8"), ("want", vector)])
+                     ("expiry", "<f8"), ("want", vector),
+                     ("bound", "<f8")])  # m/s, its promise for the step after `until`:
+    # the velocity then lies within `bound` of bound · velocity / |velocity|
+    # (eospp.comms.promise); 0: none
 
 
 def encode(messages: np.ndarray) -> bytes:
