@@ -126,7 +126,7 @@ def test_a_promising_words_reach_is_the_ball_not_s_max() -> None:
     assert radii[0] == pytest.approx(b * LIMITS.tau)
     assert radii[0] < LIMITS.s_max * LIMITS.tau
     end = centers[0] + LIMITS.tau * velocities[0]
-    assert np.allclose(end, nxt + [0.0, b * LIMITS.tau])
+    assert np.allclose(end, nxt + np.array([0.0, b * LIMITS.tau]))
     assert np.linalg.norm(nxt - end) == pytest.approx(radii[0])  # the hover: on the edge
     _, _, still = planner.staying(0, np.array([1]), LIMITS.tau, LIMITS.tau, LIMITS.s_max)
     assert still[0] == 0.0  # its place now is known

@@ -58,6 +58,7 @@ from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner, commanded_violation
 from eospp.planners.presets import eospp_planner
 from eospp.planners.settings import PlannerSettings
+from eospp.planners.stages.roundabout import KeptTurn
 
 HOLD_STEPS = 3  # steps a jammed UAV of higher id hovers, committed (0.6 s at τ = 0.2 s:
 # three broadcasts, so one reaches the lower UAV through 30 % loss with probability
@@ -68,6 +69,8 @@ STILL_NEAR = 10.0  # m: a neighbour standing still (hovering, holding, arrived) 
 # apart every step, and a crossing run circled there for 350 steps)
 PEERS = 32  # the nearest neighbours (by where they are taken to be) a UAV's roundabout
 # rule counts: circle-16's ring whole; a dense swarm's nearest, at a bounded cost a step
+KEEP_TURN_STEPS = 5  # steps a UAV keeps its roundabout turn after the rule last fired on
+# board (1 s: its neighbours' guessed places flip the rule's head-on test step to step)
 NEAR_STEPS = 2  # a neighbour's disc is posed when the UAV could touch it within this many
 # steps, both closing at s_max (the hard constraint needs one; the horizon's rollout sees
 # the next)
@@ -112,6 +115,9 @@ class DecentralisedPlanner:
         self.network = Network(self.comms, n, d, streams[0])
         self._agents = [eospp_planner(self.settings, self.budget, streams[1 + k])
                         for k in range(n)]
+        for agent in self._agents:  # the guided preset's roundabout turns, kept on board
+            if hasattr(getattr(agent, "stages", None), "kept_turn"):
+                agent.stages.kept_turn = KeptTurn(KEEP_TURN_STEPS)  # type: ignore[attr-defined]
         start = np.zeros((n, d))
         start[observation.ids()] = observation.positions
         self.known = np.broadcast_to(start, (n, n, d)).copy()  # (receiver, sender, D) m

@@ -89,6 +89,7 @@ from eospp.planners.stages.escalate import EscalateState, Escalation, Level
 from eospp.planners.stages.escape import Escapes, EscapeState
 from eospp.planners.stages.guide import Guidance, GuideState
 from eospp.planners.stages.polish import polish, search_deadline
+from eospp.planners.stages.roundabout import KeptTurn
 from eospp.planners.stages.search import Search, SearchState, cheap_layer
 from eospp.planners.stages.seed import level_table, obvious_candidates, paced_levels, seeded
 from eospp.planners.stages.straight import Lines, Straight, StraightState
@@ -142,6 +143,8 @@ class GuidedStages:
         # other UAVs the roundabout rule counts, positions and targets (M, 2) m: a
         # decentralised UAV's neighbours (eospp.comms.decentralised); None: none
         self.peers: tuple[np.ndarray, np.ndarray] | None = None
+        self.kept_turn: KeptTurn | None = None  # the roundabout turns kept on board
+        # (eospp.planners.stages.roundabout); None: the rule's alone
         self._last_result: OptimizeResult | None = None  # the last step's optimiser result
         self.step_frame = StepFrame()  # this step's drift, set by `frame`
         self.way_out_steps = settings.way_out_steps  # a way out of moving obstacles' paths
@@ -224,7 +227,8 @@ class GuidedStages:
         field = None if formation is not None and formation.all() else self.field(problem,
                                                                                  deadline)
         self.schedule.mark("setup", deadline)
-        guide, cost, heading = self.guidance.step(problem, field, formation, self.peers)
+        guide, cost, heading = self.guidance.step(problem, field, formation, self.peers,
+                                                  self.kept_turn)
         escape, self.escape_state = self.escapes.step(problem, cost, self.escape_state,
                                                       self.rng)
         guide, heading = self.escapes.turn(problem, guide, cost, heading, escape)

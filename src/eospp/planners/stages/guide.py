@@ -45,6 +45,7 @@ from eospp.optimizers.budget import Deadline
 from eospp.planners.params import check, param
 from eospp.planners.schedule import SetupSchedule
 from eospp.planners.stages.climb import lifts, over_anchors, over_or_around
+from eospp.planners.stages.roundabout import KeptTurn
 from eospp.problem.guidance import GuidanceField
 from eospp.problem.horizon import Guide
 from eospp.problem.step import StepProblem
@@ -161,15 +162,16 @@ class Guidance:
 
     def step(self, problem: StepProblem, field: GuidanceField | None,
              formation: np.ndarray | None = None,
-             peers: tuple[np.ndarray, np.ndarray] | None = None
-             ) -> tuple[Guide, np.ndarray, np.ndarray]:
+             peers: tuple[np.ndarray, np.ndarray] | None = None,
+             kept: KeptTurn | None = None) -> tuple[Guide, np.ndarray, np.ndarray]:
         """The step's local cost-to-go model on `field` (None: straight lines), each UAV's
         cost-to-go (N,) m and guidance heading (N,) rad (not wrapped; yielding UAVs turned
         `yield_angle` clockwise). formation: (N,) bool, UAVs guided by the straight
         distance (`eospp.planners.filling`). peers: other UAVs the problem does not hold,
         positions (M, 2) m and targets (M, 2) m, taken to be in sight of their targets,
         whose head-on encounters the roundabout rule counts too (a decentralised UAV's
-        neighbours, `eospp.comms.decentralised`)."""
+        neighbours, `eospp.comms.decentralised`). kept: the turns kept while an encounter
+        lasts (`eospp.planners.stages.roundabout`; None: none, the rule's alone)."""
         pos, tgt = problem.positions, problem.targets
         straight = np.hypot(*(tgt - pos).T)
         direct = portable.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
@@ -198,6 +200,8 @@ class Guidance:
                                      problem.d_uav, np.concatenate(
                                          [visible, np.ones(len(peers[0]), dtype=bool)])
                                      )[:len(pos)]
+        if kept is not None:
+            turn = kept.apply(turn)
         if turn.any():
             y = np.flatnonzero(turn)
             heading = heading.copy()
