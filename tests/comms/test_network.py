@@ -98,6 +98,6 @@ def test_a_message_reads_back_from_its_bytes() -> None:
     msgs["position"] = [[1.0, 2.0], [3.0, 4.0]]
     back = decode(encode(msgs), 2)
     assert back.tobytes() == msgs.tobytes()
-    assert message_dtype(2).itemsize == 132
+    assert message_dtype(2).itemsize == 140  # with the promise's bound (f8)
     with pytest.raises(ValueError, match="whole number"):
         decode(encode(msgs)[:-1], 2)
