@@ -380,8 +380,11 @@ class DecentralisedPlanner:
         direction = self.promise[uav]
         if own is not None and direction.any() and not keeps(
                 plan.velocities, direction, bound(lim.s_max))[0]:
-            plan = comply(own, len(observation.obstacle_radii), plan, direction,
+            kept = comply(own, len(observation.obstacle_radii), plan, direction,
                           bound(lim.s_max))
+            if kept.feasible or not self._clear_of_every_reach(observation, k, now, others,
+                                                               plan):
+                plan = kept  # else the break is harmless: flown (a moving obstacle)
         v = plan.velocities[0]
         moving = np.linalg.norm(v) > 1e-9 and self.hold_end[uav] <= now + lim.tau + 1e-9
         self.promise[uav] = v / np.linalg.norm(v) if moving else 0.0
@@ -444,6 +447,26 @@ class DecentralisedPlanner:
         if settled and plan.speeds[0] == 0.0:  # arrived: it commits to stay
             self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
         return plan, seconds, own
+
+    def _clear_of_every_reach(self, observation: Observation, k: int, now: float,
+                              others: np.ndarray | None, plan: Plan) -> bool:
+        """Whether observed UAV k's `plan` keeps d_uav clear, over the swept motion, of the
+        reachable set (`reachable`, not `staying`) of every neighbour heard within
+        `forget`: wherever those are, the step cannot meet them, whatever they believe of
+        this UAV."""
+        lim = observation.limits
+        ids = observation.ids()
+        me = int(ids[k])
+        others = np.delete(ids, k) if others is None else others
+        others = others[now - self.stamp[me, others] <= self.comms.forget]
+        centers, velocities, radii = self.reachable(me, others, now, lim.tau, lim.s_max)
+        discs = Observation(
+            step=observation.step, positions=observation.positions[k:k + 1],
+            targets=observation.targets[k:k + 1], obstacle_centers=centers,
+            obstacle_radii=radii, obstacle_velocities=velocities,
+            obstacle_clearance=np.full(len(radii), lim.d_uav), limits=lim,
+            bounds=np.array([[-MAX_MAGNITUDE, MAX_MAGNITUDE]] * observation.dimension))
+        return commanded_violation(discs, plan.speeds, plan.headings) <= 0.0
 
     def _jammed_by(self, observation: Observation, k: int, now: float,
                    others: np.ndarray | None) -> np.ndarray:

@@ -66,7 +66,9 @@ def comply(own: Observation, world_obstacles: int, plan: Plan, direction: np.nda
     and every speed level at the candidate headings of `eospp.comms.evade.candidates`,
     those in the ball that keep every neighbour's disc (the obstacles of `own` after the
     first `world_obstacles`) clear over the swept motion; the one of least world violation,
-    then nearest its target at the step's end; the hover when none is."""
+    then nearest the planner's own step at the step's end (its intent, which its horizon
+    chose: nearest the target instead, a UAV kept straight at full speed into the
+    crossing obstacle's way); the hover when none is."""
     lim = own.limits
     levels, headings = candidates(own, plan.headings[0])
     step = displacements(own, levels, headings)  # (P, D) m
@@ -81,8 +83,8 @@ def comply(own: Observation, world_obstacles: int, plan: Plan, direction: np.nda
     if ok.any():
         violation = np.where(ok, world_violation(own, world_obstacles, levels, headings),
                              np.inf)
-        end = own.positions[0] + step
-        best = int(np.lexsort((np.linalg.norm(end - own.targets[0], axis=1), violation))[0])
+        wanted = lim.tau * plan.velocities[0]  # (D,) m, the planner's step
+        best = int(np.lexsort((np.linalg.norm(step - wanted, axis=1), violation))[0])
         feasible = bool(violation[best] <= 0.0)
     speeds = np.asarray(lim.speed_levels)[levels]
     return dataclasses.replace(plan, levels=levels[best:best + 1],
