@@ -169,7 +169,7 @@ def test_a_uav_keeps_the_promise_its_last_word_made() -> None:
 def test_the_first_steps_word_replaces_the_agreed_start() -> None:
     """The words of step 0 are stamped 0, as the agreed start formation is: heard at step
     1, they say where the first step ends, so the neighbour's disc there is a step's reach
-    (s_max τ), not two."""
+    (the promise's ball, b τ), not two steps' (2 s_max τ)."""
     planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=1),
                                    np.random.default_rng(0), Comms())
     positions = np.array([[0.0, 0.0], [3.0, 4.0]])
@@ -181,7 +181,7 @@ def test_the_first_steps_word_replaces_the_agreed_start() -> None:
     assert planner.until[0, 1] == pytest.approx(LIMITS.tau)
     assert np.allclose(planner.known[0, 1], positions[1] + LIMITS.tau * velocity[1])
     _, _, radii = planner.reachable(0, np.array([1]), LIMITS.tau, LIMITS.tau, LIMITS.s_max)
-    assert radii[0] == pytest.approx(LIMITS.s_max * LIMITS.tau)
+    assert radii[0] == pytest.approx(bound(LIMITS.s_max) * LIMITS.tau)
 
 
 def test_a_uav_closing_head_on_on_a_heard_neighbour_yields_to_its_right() -> None:
