@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from eospp import portable
 from eospp.comms.evade import candidates, displacements, world_violation
 from eospp.geometry.distance import min_distance_over_step
 from eospp.observation import Observation, Plan
@@ -36,7 +37,7 @@ TURN = math.pi / 6  # rad: a UAV at full speed may turn this much in the promise
 
 def bound(s_max: float) -> float:
     """m/s: the radius b of the promised velocity ball, about b · v̂."""
-    return s_max / (2.0 * math.cos(TURN))
+    return s_max / (2.0 * float(portable.cos(TURN)))
 
 
 def keeps(velocities: np.ndarray, direction: np.ndarray, radius: float) -> np.ndarray:
