@@ -32,8 +32,8 @@ from eospp.comms.evade import candidates, displacements, world_violation
 from eospp.geometry.distance import min_distance_over_step
 from eospp.observation import Observation, Plan
 
-TURN = math.pi / 4  # rad: a UAV at full speed may turn this much in the promised step (30°
-# flew obstacle, obstacle-blocking, circle-16 and swap slower, runs 0-2: docs/decentralised.md)
+TURN = math.pi / 6  # rad: a UAV at full speed may turn this much in the promised step (45°
+# flew wind run 1 in 93 steps and crossing run 1 in 184: docs/decentralised.md)
 
 
 def bound(s_max: float) -> float:
