@@ -65,9 +65,12 @@ class Stages(Protocol):
     `prepare` once, before the first step. A preset is the stages it runs
     (`eospp.planners.presets`); `PaperStages` documents each call. `way_out_steps`: how far
     the step problem looks for a way out of moving obstacles' paths after the step
-    (`StepProblem.build`; 0: not at all)."""
+    (`StepProblem.build`; 0: not at all). `judges_drift`: a step `frame` leaves in the
+    world's frame has its hard constraints predict the observer's drift
+    (`StepProblem.constraint_drift`)."""
 
     way_out_steps: int
+    judges_drift: bool
 
     def prepare(self, observation: Observation, problem: Callable[[], StepProblem]) -> None:
         ...
@@ -100,6 +103,7 @@ class PaperStages:
     world's frame, the mixed-integer ES on it (docs/model.md, The ES)."""
 
     way_out_steps = 0  # the paper's constraints: the step's alone
+    judges_drift = False  # and eq. (1)'s prediction in them
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator):
         self.settings = settings
@@ -190,9 +194,13 @@ class EOSPPPlanner:
         the objective allows for (`StepProblem.drift`; none in a drifting frame, which
         allows for it already).
         """
+        judged = None  # the drift the constraints of a step in the world's frame predict
         if drift is None:
-            drift = self.stages.frame(observation, self._observer.estimate(observation)
-                                      if self.settings.disturbance_observer else None)
+            observed = self._observer.estimate(observation) \
+                if self.settings.disturbance_observer else None
+            drift = self.stages.frame(observation, observed)
+            if drift is None and self.stages.judges_drift:
+                judged = observed
         s = self.settings
         lim = observation.limits
         targets, bounds = observation.targets, observation.bounds
@@ -223,6 +231,7 @@ class EOSPPPlanner:
             velocities=observation.velocities,
             dynamics=lim.dynamics,
             drift=aim_drift if drift is None else None,
+            constraint_drift=judged,
             obstacle_uavs=observation.obstacle_uavs,
             **_classes(observation),
             **vertical,

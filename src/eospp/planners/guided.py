@@ -145,6 +145,7 @@ class GuidedStages:
         self._last_result: OptimizeResult | None = None  # the last step's optimiser result
         self.step_frame = StepFrame()  # this step's drift, set by `frame`
         self.way_out_steps = settings.way_out_steps  # a way out of moving obstacles' paths
+        self.judges_drift = True  # a 2D step's constraints predict the drift (`frame`)
 
     def reassign(self, observation: Observation, deadline: Deadline | None = None
                  ) -> np.ndarray | None:
@@ -192,12 +193,15 @@ class GuidedStages:
 
     def frame(self, observation: Observation, drift: np.ndarray | None) -> np.ndarray | None:
         """Remember the step's drift for the horizon and the seeds; in 3D pose the step in
-        the drifting frame."""
+        the drifting frame (in 2D its hard constraints predict the drift instead,
+        `judges_drift`)."""
         lim = observation.limits
         flat = observation.dimension == 2
         # The crab headings and the pacing are 2D; in 3D (no horizon to predict the drift)
         # the step itself is posed in the drifting frame instead, so what the ES finds
-        # feasible keeps the margins in the wind too.
+        # feasible keeps the margins in the wind too. A 2D step stays in the world's frame
+        # (the field, the seeds and the horizon read it), its constraints those of the
+        # drifting frame (docs/decisions.md).
         self.step_frame = StepFrame(
             drift=drift, shift=None if drift is None or not flat else lim.tau * drift,
             lengths=observation.speed_table() * lim.tau)

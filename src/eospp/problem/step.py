@@ -91,6 +91,8 @@ class StepProblem:
     dynamics: Dynamics | None = None  # None: eq. (1), the command is flown as it is
     drift: np.ndarray | None = None  # (2,) float, m/s, with dynamics: the drift (the
     # disturbance observer's wind estimate) the objective's stopping point allows for
+    constraint_drift: np.ndarray | None = None  # (D,) float, m/s: the drift the hard
+    # constraints predict every UAV to add over the step (None: none), see `build`
     speed_table: np.ndarray | None = None  # (N, L) float, m/s, mixed swarms: row i is UAV
     # i's speed levels (None: every row speed_levels)
     uav_radii: np.ndarray | None = None  # (N,) float, m, mixed swarms: each UAV's radius
@@ -145,6 +147,7 @@ class StepProblem:
         velocities: np.ndarray | None = None,
         dynamics: Dynamics | None = None,
         drift: np.ndarray | None = None,
+        constraint_drift: np.ndarray | None = None,
         speed_table: np.ndarray | None = None,
         uav_radii: np.ndarray | None = None,
         separation_margin: float = 0.0,
@@ -161,8 +164,14 @@ class StepProblem:
         pairs than this (None: no limit). velocities: (N, 2) float, m/s, each UAV's current
         velocity (zeros when None); dynamics: the acceleration limits (None: eq. 1, bit for
         bit the paper's problem); drift: (2,) float, m/s, with dynamics only, see
-        `_braking_terms`. A mixed swarm: speed_table (N, L) float, m/s, each UAV's levels
-        (instead of speed_levels), uav_radii (N,) float, m, and separation_margin (m).
+        `_braking_terms`. constraint_drift: (D,) float, m/s, a drift (the disturbance
+        observer's) that the hard constraints, and they only, predict every UAV's motion to
+        add, p̂ = p + τ (v + drift): the workspace and the obstacles are checked as in the
+        frame that drifts with the UAVs (bounds less τ drift, obstacles at their velocity
+        − drift; UAV pairs drift alike), while the objective and every field a stage reads
+        stay the world's (None: eq. (1)). A mixed swarm: speed_table (N, L) float, m/s,
+        each UAV's levels (instead of speed_levels), uav_radii (N,) float, m, and
+        separation_margin (m).
         The dimension D is the columns of positions (N, D); in 3D
         cylinder_centers (C, 2), cylinder_radii (C,) and cylinder_z (C, 2) are static
         vertical cylinders kept `cylinder_clearance` (m) clear (moving all at
@@ -182,6 +191,10 @@ class StepProblem:
         radii = np.zeros(m) if obstacle_radii is None else np.asarray(obstacle_radii, float)
         vel = np.zeros((m, dim)) if obstacle_velocities is None else np.asarray(
             obstacle_velocities, dtype=float).reshape(-1, dim)
+        if constraint_drift is not None:
+            constraint_drift = np.asarray(constraint_drift, dtype=float).reshape(dim)
+        # the obstacles' velocities relative to the frame the constraints are checked in
+        judged = vel if constraint_drift is None else vel - constraint_drift
         clearance = np.broadcast_to(np.asarray(obstacle_clearance, float), (m,)).copy()
         if speed_table is not None:
             speed_table = np.asarray(speed_table, dtype=float).reshape(n, -1)
@@ -227,8 +240,8 @@ class StepProblem:
             gap = np.linalg.norm(positions[:, None, :] - centers[None, :, :], axis=2)
             horizon = tau if dynamics is None else tau * (1.0 + float(levels.max())
                                                            / dynamics.slowest_change(tau))
-            obstacle_reach = radii + clearance + delta + reach + np.linalg.norm(vel,
-                                                                                axis=1) * horizon
+            obstacle_reach = radii + clearance + delta + reach + np.linalg.norm(
+                judged, axis=1) * horizon
             near_uav, near_obstacle = np.nonzero(gap < obstacle_reach[None, :])
         else:
             near_uav = near_obstacle = np.zeros(0, dtype=np.intp)
@@ -238,8 +251,11 @@ class StepProblem:
             gap = cylinder_distance(positions[:, None, :] - np.column_stack(
                 [cyl[0], np.zeros(len(cyl[0]))])[None, :, :], cyl[1], cyl[2][:, 0],
                 cyl[2][:, 1])
-            drifting = 0.0 if cylinder_velocity is None else float(
-                np.linalg.norm(cylinder_velocity)) * (tau if dynamics is None else tau * (
+            moving = np.zeros(3) if cylinder_velocity is None else np.asarray(
+                cylinder_velocity, dtype=float).reshape(3)
+            if constraint_drift is not None:
+                moving = moving - constraint_drift
+            drifting = float(np.linalg.norm(moving)) * (tau if dynamics is None else tau * (
                     1.0 + braking_steps(float(levels.max()), dynamics, tau,
                                         dynamics.slowest_change(tau))))
             near_cyl_uav, near_cyl = np.nonzero(
@@ -276,6 +292,7 @@ class StepProblem:
             velocities=velocities,
             dynamics=dynamics,
             drift=None if drift is None or dynamics is None else np.asarray(drift, float),
+            constraint_drift=constraint_drift,
             speed_table=speed_table,
             uav_radii=uav_radii,
             separation_margin=float(separation_margin),
@@ -428,6 +445,8 @@ class StepProblem:
         else:
             velocity = self.achieved_velocities(levels, headings, elevations)
             ends = self.positions + self.tau * velocity
+        if self.constraint_drift is not None:  # where the drift takes them
+            ends = ends + self.tau * self.constraint_drift
         return mean_d, violation + self.way_out.shortfall(ends, velocity), penalty
 
     def _terms_2d(self, levels: np.ndarray, headings: np.ndarray, weight: float
@@ -529,7 +548,7 @@ class StepProblem:
                 np.linalg.norm(ground, axis=-1), dyn, tau, braking_change(ground, dyn, tau)
             )[..., None] * _unit(ground))
         mean_d = np.linalg.norm(self.targets - aim, axis=-1).mean(axis=-1)
-        violation = _excess(end, self.bounds) + _excess(stop, self.bounds)
+        violation = _excess(end, k.bounds) + _excess(stop, k.bounds)  # (the constraints')
         if not k.terms:
             return mean_d, violation, None
         # The braking manoeuvre: every UAV at max(|v'| − k c, 0) along v' in braking step

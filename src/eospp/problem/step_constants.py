@@ -60,9 +60,10 @@ class Step3Constants:
                               out=np.ones(table.shape), where=table > 0.0)
             limit = portable.arcsin(np.minimum(ratio, 1.0))
         reach = float(np.max(levels)) * pb.tau if len(levels) else 0.0
-        margin = 1e-9 * (1.0 + float(np.abs(pb.bounds).max()))
-        inside = bool(len(pos) == 0 or (np.all(pos - reach > pb.bounds[:, 0] + margin)
-                                        and np.all(pos + reach < pb.bounds[:, 1] - margin)))
+        bounds, velocities, cylinder_velocity = judged_frame(pb)
+        margin = 1e-9 * (1.0 + float(np.abs(bounds).max()))
+        inside = bool(len(pos) == 0 or (np.all(pos - reach > bounds[:, 0] + margin)
+                                        and np.all(pos + reach < bounds[:, 1] - margin)))
         i = np.ascontiguousarray(pb.pair_i, dtype=np.intp)
         j = np.ascontiguousarray(pb.pair_j, dtype=np.intp)
         u = np.ascontiguousarray(pb.near_uav, dtype=np.intp)
@@ -83,7 +84,7 @@ class Step3Constants:
             elevation_limit=np.ascontiguousarray(limit, dtype=float),
             positions=pos,
             targets=np.ascontiguousarray(pb.targets, dtype=float),
-            bounds=np.ascontiguousarray(pb.bounds, dtype=float),
+            bounds=np.ascontiguousarray(bounds, dtype=float),
             inside=inside,
             terms=kp + len(u) + len(cu),
             first=i,
@@ -92,13 +93,13 @@ class Step3Constants:
             rel=np.ascontiguousarray(np.vstack([pos[i] - pos[j],
                                                 pos[u] - pb.obstacle_centers[o]])),
             shift=np.ascontiguousarray(np.vstack([np.zeros((kp, 3)),
-                                                  pb.obstacle_velocities[o] * pb.tau])),
+                                                  velocities[o] * pb.tau])),
             need=np.concatenate([need_p, need_o]),
             warn=np.concatenate([need_p + pb.delta, need_o + pb.delta]),
             cylinder_uav=cu,
             cylinder_start=np.ascontiguousarray(pos[cu] - axis),
-            cylinder_shift=np.zeros(3) if pb.cylinder_velocity is None
-            else pb.cylinder_velocity * pb.tau,
+            cylinder_shift=np.zeros(3) if cylinder_velocity is None
+            else cylinder_velocity * pb.tau,
             cylinder_shape=(np.ascontiguousarray(cyl_r[c]), np.ascontiguousarray(cyl_z[c, 0]),
                             np.ascontiguousarray(cyl_z[c, 1])),
             cylinder_need=pb.cylinder_clearance,
@@ -148,7 +149,8 @@ class StepConstants:
         o = np.ascontiguousarray(pb.near_obstacle, dtype=np.intp)
         kp, ko = len(i), len(u)
         reach = float(np.max(pb.speed_levels)) * pb.tau if len(pb.speed_levels) else 0.0
-        (x0, x1), (y0, y1) = pb.bounds
+        bounds, velocities, _ = judged_frame(pb)
+        (x0, x1), (y0, y1) = bounds
         margin = 1e-9 * (1.0 + max(abs(x0), abs(x1), abs(y0), abs(y1)))
         inside = bool(n == 0 or (
             np.all(pos[:, 0] - reach > x0 + margin) and np.all(pos[:, 0] + reach < x1 - margin)
@@ -166,7 +168,7 @@ class StepConstants:
                        else np.ascontiguousarray(pb.speed_table * pb.tau, dtype=float))
         return cls(
             step_length=step_length,
-            bounds=np.ascontiguousarray(pb.bounds, dtype=float),
+            bounds=np.ascontiguousarray(bounds, dtype=float),
             x=np.ascontiguousarray(pos[:, 0]),
             y=np.ascontiguousarray(pos[:, 1]),
             tx=np.ascontiguousarray(tgt[:, 0]),
@@ -179,9 +181,22 @@ class StepConstants:
             ry=np.concatenate([pos[i, 1] - pos[j, 1], pos[u, 1] - pb.obstacle_centers[o, 1]]),
             need=np.concatenate([need_p, need_o]),
             warn=np.concatenate([warn_p, need_o + pb.delta]),
-            sx=np.concatenate([np.zeros(kp), pb.obstacle_velocities[o, 0] * pb.tau]),
-            sy=np.concatenate([np.zeros(kp), pb.obstacle_velocities[o, 1] * pb.tau]),
+            sx=np.concatenate([np.zeros(kp), velocities[o, 0] * pb.tau]),
+            sy=np.concatenate([np.zeros(kp), velocities[o, 1] * pb.tau]),
             first=i,
             second=j,
             near=u,
         )
+
+
+def judged_frame(pb: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The workspace bounds (D, 2) m, the obstacles' velocities (M, D) m/s and the
+    cylinders' velocity (3,) m/s (None: static) the hard constraints are checked with: the
+    problem's own, or with a `constraint_drift` w those of the frame that drifts with the
+    UAVs (bounds less τ w, every obstacle and cylinder moving at its velocity − w)."""
+    w = pb.constraint_drift
+    if w is None:
+        return pb.bounds, pb.obstacle_velocities, pb.cylinder_velocity
+    cylinder = None if pb.dimension == 2 else (
+        (np.zeros(3) if pb.cylinder_velocity is None else pb.cylinder_velocity) - w)
+    return pb.bounds - pb.tau * w[:, None], pb.obstacle_velocities - w, cylinder
