@@ -10,8 +10,9 @@ over the UAVs observed at both steps is the drift of the last step, m/s. The sim
 is uniform in space, so the mean is the wind itself when positions are exact (and averages
 position noise down by √N when they are not). It is one step late at a gust.
 
-Ours, not the paper's: only the fallback uses it (`[planner] disturbance_observer`), see
-docs/decisions.md.
+Ours, not the paper's (`[planner] disturbance_observer`): the fallback of every preset
+predicts with it, and the guided preset's steps too (its seeds, horizon and hard
+constraints), see docs/decisions.md.
 """
 
 from __future__ import annotations

@@ -318,8 +318,8 @@ class EOSPPPlanner:
             speeds = None
             fallback_started = deadline.clock()
             judged = problem if drift is None else self.problem(observation, drift, max_pairs)
-            fb = safe.choose(judged, levels, headings, deadline, elevations)
-            fixed_only = fb.evaluations == 2 * len(problem.speed_levels)  # ES + fixed set
+            fb = safe.choose(judged, levels, headings, deadline, elevations, drift)
+            fixed_only = fb.evaluations == fb.fixed  # the ES answer and the fixed set
             if deadline.end < math.inf and fixed_only:  # repair rounds use what is left
                 self._fallback_seconds = deadline.clock() - fallback_started
             levels, headings, feasible = fb.levels, fb.headings, fb.feasible

@@ -20,7 +20,10 @@ allows.
 
 The planner may hand `choose` the step's problem posed with the drift its disturbance
 observer measured (`eospp.planners.disturbance`), so that hover is judged by where the wind
-takes it.
+takes it. In 3D the fixed set then also holds the swarm's ground track still (`holds`):
+every UAV into the drift at the elevation that cancels it, the swarm climbing (or sinking)
+alike, which keeps every pair's distance and every building's horizontal one; in 2D no
+speed level need match the drift, and nothing holds still.
 
 In a static world without wind the swarm starts feasible, and hover keeps it so: the
 fallback then always finds a feasible candidate, and the closed loop never violates a
@@ -83,9 +86,11 @@ class Fallback:
     headings: np.ndarray  # (N,) float, rad in [0, 2π)
     violation: float  # m, configured hard constraints (0: feasible)
     log_fitness: float
-    source: str  # which candidate won: "es", "hover", "towards", "away", "repair"
+    source: str  # which candidate won: "es", "hover", "towards", "away", "hold", "repair"
     evaluations: int  # candidates evaluated by the fallback
     elevations: np.ndarray | None = None  # (N,) float, rad, 3D only (unclipped)
+    fixed: int = 0  # of the evaluations, the ES answer's and the fixed set's (the rest:
+    # repair rounds)
 
     @property
     def feasible(self) -> bool:
@@ -239,6 +244,40 @@ def fixed_set_elevations(problem: StepProblem, towards: np.ndarray, away: np.nda
     return np.array(rows)
 
 
+def holds(problem: StepProblem, drift: np.ndarray | None
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The whole-swarm candidates that hold the swarm's ground track still against a
+    drift in 3D: (K, N) levels, headings and elevations, K = 2 (climbing, sinking) or 0.
+
+    drift: (3,) float, m/s, the drift `problem` is posed in (its frame drifts with it;
+    None: none). Every UAV flies its slowest level s with |w_h| <= s and
+    s² − |w_h|² <= v_z,max² into the horizontal drift w_h, at the elevation whose
+    horizontal part cancels it, s cos φ = |w_h|: the whole swarm then moves straight up
+    (or down) alike, so every pair keeps its distance and every building its horizontal
+    one, which a step that held the margins keeps holding (hover, in a drift, is blown
+    into them). None where one speed table is not every UAV's, the step is planar, or no
+    level fits."""
+    empty = (np.zeros((0, problem.size), dtype=np.int64), np.zeros((0, problem.size)),
+             np.zeros((0, problem.size)))
+    climb = problem.max_vertical_speed
+    if drift is None or problem.dimension != 3 or problem.speed_table is not None or (
+            climb is not None and np.ndim(climb) != 0):
+        return empty
+    across = float(np.hypot(drift[0], drift[1]))
+    top = np.inf if climb is None else float(climb)
+    speeds = problem.speed_levels
+    fits = np.flatnonzero((speeds >= across) & (speeds > 0.0)
+                          & (speeds * speeds - across * across <= top * top))
+    if not len(fits):
+        return empty
+    level = int(fits[np.argmin(speeds[fits])])
+    phi = math.acos(min(across / float(speeds[level]), 1.0))
+    n = problem.size
+    heading = math.atan2(-drift[1], -drift[0]) if across > 0.0 else 0.0
+    return (np.full((2, n), level, dtype=np.int64), np.full((2, n), wrap_heading(heading)),
+            np.array([np.full(n, phi), np.full(n, -phi)]))
+
+
 def _far(problem: StepProblem, movable: np.ndarray | None) -> np.ndarray:
     """(N,) bool: UAVs that no control can bring into a violation (not `_movable`)."""
     far = np.ones(problem.size, dtype=bool)
@@ -346,10 +385,11 @@ def _movable(problem: StepProblem) -> np.ndarray:
 
 
 def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
-           deadline: Deadline | None = None, elevations: np.ndarray | None = None
-           ) -> Fallback:
+           deadline: Deadline | None = None, elevations: np.ndarray | None = None,
+           drift: np.ndarray | None = None) -> Fallback:
     """The best of the ES answer (levels, headings: (N,); in 3D elevations (N,), None:
-    level) and the fixed set, then repaired.
+    level) and the fixed set, then repaired. drift: (D,) float, m/s, the drift the problem
+    is posed in (None: none); in 3D the fixed set then also holds still (`holds`).
 
     deadline: the step's (None: no time limit); once it has passed no further repair round
     or chunk starts (the fixed set itself is always evaluated: one vectorised evaluation).
@@ -369,8 +409,13 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
         np.asarray(elevations, dtype=float)[None, :],
         fixed_set_elevations(problem, *pair, movable)])
     names = ["es", *names]
+    hold_l, hold_h, hold_e = holds(problem, drift)
+    if len(hold_l) and cand_e is not None:
+        cand_l, cand_h = np.vstack([cand_l, hold_l]), np.vstack([cand_h, hold_h])
+        cand_e = np.vstack([cand_e, hold_e])
+        names += ["hold"] * len(hold_l)
     e0, e1, e2 = (p.evaluate(cand_l, cand_h, cand_e) for p in (core, problem, endpoint))
-    evaluations = len(cand_l)
+    evaluations = fixed = len(cand_l)
     k = int(_order(e0.violation, e1.violation, e2.violation, e1.log_fitness)[0])
     best_l, best_h = cand_l[k].copy(), cand_h[k].copy()
     best_e = None if cand_e is None else cand_e[k].copy()
@@ -433,7 +478,7 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
                 break
     return Fallback(levels=best_l, headings=wrap_heading(best_h), violation=best_v,
                     log_fitness=best_f, source=source, evaluations=evaluations,
-                    elevations=best_e)
+                    elevations=best_e, fixed=fixed)
 
 
 TURNS = (0.0, -0.25 * math.pi, 0.25 * math.pi)  # rad off its heading a UAV tries, in this
