@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eospp import portable
 from eospp.geometry.deb import deb_key, deb_order
 from eospp.geometry.distance import (
     cylinder_distance,
@@ -271,9 +272,10 @@ def holds(problem: StepProblem, drift: np.ndarray | None
     if not len(fits):
         return empty
     level = int(fits[np.argmin(speeds[fits])])
-    phi = math.acos(min(across / float(speeds[level]), 1.0))
+    phi = portable.acos_scalar(min(across / float(speeds[level]), 1.0))
     n = problem.size
-    heading = math.atan2(-drift[1], -drift[0]) if across > 0.0 else 0.0
+    heading = portable.atan2_scalar(-float(drift[1]), -float(drift[0])) if across > 0.0 \
+        else 0.0
     return (np.full((2, n), level, dtype=np.int64), np.full((2, n), wrap_heading(heading)),
             np.array([np.full(n, phi), np.full(n, -phi)]))
 
