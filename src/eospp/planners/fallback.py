@@ -16,7 +16,13 @@ level, since between threats on two sides "away from the nearest" can lead into 
 one). The result is ranked by Deb's rules on the configured hard constraints, ties broken
 by the violation measured the other way (end points for the swept check, and vice versa), so
 that a UAV already inside a margin moves out of it rather than anywhere the start point
-allows.
+allows. Before those, an infeasible candidate that keeps the swarm's own invariant ranks
+ahead of one that does not: every margin over the step, and under `[dynamics]` the braking
+manoeuvre clear of the other UAVs and the static obstacles, but not of the moving ones
+(nor the way out). A disc closing on a braking UAV makes every candidate infeasible; the
+UAV must flee it, and the least total violation had traded the UAV pairs' braking margin
+for less of the disc's (crowd-2-dynamics: 13 steps without a feasible candidate, then a
+pair held at 1.497 m of d_uav = 1.5 m).
 
 The planner may hand `choose` the step's problem posed with the drift its disturbance
 observer measured (`eospp.planners.disturbance`), so that hover is judged by where the wind
@@ -311,22 +317,36 @@ def _rounded(violation: np.ndarray) -> np.ndarray:
     return np.where(violation <= 0.0, 0.0, np.round(violation / TIE) * TIE)
 
 
-def _order(core: np.ndarray, primary: np.ndarray, endpoint: np.ndarray,
+def _own_check(problem: StepProblem) -> StepProblem:
+    """The same step with the swarm's own invariant alone: no way out, and under
+    dynamics no moving obstacle's braking term."""
+    return dataclasses.replace(problem, way_out=None, brake_for_moving=False)
+
+
+def _order(core: np.ndarray, primary: np.ndarray, endpoint: np.ndarray, own: np.ndarray,
            log_fitness: np.ndarray) -> np.ndarray:
-    """Candidates best first, from their violations under the core, primary and end-point
-    checks and their log fitness ((P,) each): Deb's rules on the primary check, infeasible
-    candidates refined first by the core violation (those predicting no collision first),
-    then by the end-point violation, which rewards leaving a margin a UAV is already inside
-    (a swept violation cannot shrink below its value at the start of the step). Violations
+    """Candidates best first, from their violations under the core, primary, end-point and
+    own checks and their log fitness ((P,) each): Deb's rules on the primary check,
+    infeasible candidates refined first by whether they keep the own check (`_own_check`),
+    then by the core violation (those predicting no collision first), then by
+    the end-point violation, which rewards leaving a margin a UAV is already inside (a
+    swept violation cannot shrink below its value at the start of the step). Violations
     within TIE rank as equal."""
-    return deb_order(log_fitness, _rounded(primary), _rounded(core), _rounded(endpoint))
+    return deb_order(log_fitness, _rounded(primary), _breaks(own), _rounded(core),
+                     _rounded(endpoint))
 
 
-def _key(core: Evaluation, primary: Evaluation, endpoint: Evaluation, k: int
-         ) -> tuple[float, ...]:
+def _breaks(own: np.ndarray) -> np.ndarray:
+    """1.0 where the own check's violation is above TIE, else 0.0."""
+    return (_rounded(own) > 0.0).astype(float)
+
+
+def _key(core: Evaluation, primary: Evaluation, endpoint: Evaluation, own: Evaluation,
+         k: int) -> tuple[float, ...]:
     """Candidate k's sort key, as `_order` ranks it (smaller is better)."""
     r = _rounded(np.array([primary.violation[k], core.violation[k], endpoint.violation[k]]))
-    return deb_key(float(primary.log_fitness[k]), *map(float, r))
+    return deb_key(float(primary.log_fitness[k]), r[0],
+                   float(_breaks(own.violation[k:k + 1])[0]), *map(float, r[1:]))
 
 
 def _movable(problem: StepProblem) -> np.ndarray:
@@ -357,6 +377,7 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     deadline = deadline or Deadline.never()
     core = _core_check(problem)
     endpoint = dataclasses.replace(problem, collision_check=CollisionCheck.ENDPOINT)
+    own = _own_check(problem)
     (towards, towards_e), (away, away_e) = (direction_to_targets(problem),
                                             direction_away_from_threat(problem))
     elevations = level_elevations(elevations, problem.size, problem.dimension)
@@ -369,12 +390,14 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
         np.asarray(elevations, dtype=float)[None, :],
         fixed_set_elevations(problem, *pair, movable)])
     names = ["es", *names]
-    e0, e1, e2 = (p.evaluate(cand_l, cand_h, cand_e) for p in (core, problem, endpoint))
+    e0, e1, e2, e3 = (p.evaluate(cand_l, cand_h, cand_e)
+                      for p in (core, problem, endpoint, own))
     evaluations = len(cand_l)
-    k = int(_order(e0.violation, e1.violation, e2.violation, e1.log_fitness)[0])
+    k = int(_order(e0.violation, e1.violation, e2.violation, e3.violation,
+                   e1.log_fitness)[0])
     best_l, best_h = cand_l[k].copy(), cand_h[k].copy()
     best_e = None if cand_e is None else cand_e[k].copy()
-    best_key = _key(e0, e1, e2, k)
+    best_key = _key(e0, e1, e2, e3, k)
     best_v, best_f = float(e1.violation[k]), float(e1.log_fitness[k])
     source = names[k]
 
@@ -414,11 +437,12 @@ def choose(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
                 if best_e is not None and opt_e is not None:
                     trial_e = np.repeat(best_e[None, :], m, axis=0)
                     trial_e[r, u] = opt_e[opt[sel], u]
-                t0, t1, t2 = (p.evaluate(trial_l, trial_h, trial_e)
-                              for p in (core, problem, endpoint))
+                t0, t1, t2, t3 = (p.evaluate(trial_l, trial_h, trial_e)
+                                  for p in (core, problem, endpoint, own))
                 evaluations += m
-                j = int(_order(t0.violation, t1.violation, t2.violation, t1.log_fitness)[0])
-                keys.append(_key(t0, t1, t2, j))
+                j = int(_order(t0.violation, t1.violation, t2.violation, t3.violation,
+                               t1.log_fitness)[0])
+                keys.append(_key(t0, t1, t2, t3, j))
                 winners.append((trial_l[j].copy(), trial_h[j].copy(),
                                 None if trial_e is None else trial_e[j].copy(),
                                 float(t1.violation[j]), float(t1.log_fitness[j])))

@@ -111,6 +111,9 @@ class StepProblem:
     # discs (None: none); only the guidance field tells them apart
     way_out: WayOut | None = None  # a way out after the step (`eospp.problem.way_out`):
     # None, the step's constraints alone
+    brake_for_moving: bool = True  # with dynamics, the braking manoeuvre keeps clear of
+    # moving obstacles too (False: of the other UAVs and static obstacles alone, the
+    # swarm's own invariant, which the fallback ranks by first)
     _cache: StepConstants | Step3Constants = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -505,7 +508,8 @@ class StepProblem:
         step); in 3D the buildings' the same way, over the step and over the braking
         segment (buildings drifting in the step's frame: that segment's distance less their
         drift over the whole stop). Penalty: the warning term over the step, as without
-        dynamics.
+        dynamics. Without `brake_for_moving`: no moving obstacle's braking term (a disc
+        closing on a braking UAV is for the way out to judge, not the swarm's invariant).
         """
         k, dyn, tau = self._cache, self.dynamics, self.tau
         assert dyn is not None
@@ -563,7 +567,11 @@ class StepProblem:
                                      need + BRAKING_MARGIN, approach, braking)
             w = np.maximum(k.warn - approach, 0.0)
             penalty = (w * w).sum(axis=-1) * weight + penalty
-            lack = np.maximum(np.maximum(need - approach, 0.0), need + BRAKING_MARGIN - braking)
+            braked = need + BRAKING_MARGIN - braking
+            if not self.brake_for_moving:
+                moving = np.any(self.obstacle_velocities[self.near_obstacle] != 0.0, axis=1)
+                braked[:, pairs - len(moving):][:, moving] = 0.0
+            lack = np.maximum(np.maximum(need - approach, 0.0), braked)
             violation = violation + lack.sum(axis=-1)
         return mean_d, violation, penalty
 
