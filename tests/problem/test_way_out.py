@@ -144,3 +144,22 @@ def test_discs_that_stand_for_other_uavs_are_left_out_of_the_way_out():
     assert built(some).way_out is not None
     assert built(some).evaluate(*hover).violation[0] <= pocket(0, 10).evaluate(
         *hover).violation[0]
+
+
+def test_in_3d_the_escapes_up_and_down_climb_no_faster_than_the_uav_may():
+    def built(climb: float | None) -> StepProblem:
+        return StepProblem.build(np.array([[10.0, 10.0, 10.0]]), np.array([[50.0, 50.0, 10.0]]),
+                                 speed_levels=LEVELS, tau=TAU, d_uav=1.5,
+                                 bounds=np.array([[0.0, 60.0], [0.0, 60.0], [0.0, 30.0]]),
+                                 obstacle_centers=np.array([[14.0, 10.0, 10.0]]),
+                                 obstacle_radii=np.array([1.0]),
+                                 obstacle_velocities=np.array([[-1.0, 0.0, 0.0]]),
+                                 obstacle_clearance=1.0, way_out_steps=10,
+                                 max_vertical_speed=climb)
+    free, limited = built(None).way_out, built(0.5).way_out
+    assert free is not None and limited is not None
+    duration = 10 * TAU
+    # up and down, the last two escapes: at the top speed, or at 0.5 m/s
+    assert np.allclose(free.flee[0, -2:, 2], [2.0 * duration, -2.0 * duration])
+    assert np.allclose(limited.flee[0, -2:, 2], [0.5 * duration, -0.5 * duration])
+    assert np.array_equal(limited.flee[0, :-2], free.flee[0, :-2])  # level ones unchanged

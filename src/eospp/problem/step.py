@@ -257,7 +257,8 @@ class StepProblem:
         way_out = None if not solid.any() else WayOut.of(
             positions, (levels if speed_table is None else speed_table).max(axis=-1)
             * np.ones(n), float(tau), int(way_out_steps), np.asarray(bounds, float).reshape(
-                dim, 2), centers[solid], radii[solid], vel[solid], clearance[solid], dynamics)
+                dim, 2), centers[solid], radii[solid], vel[solid], clearance[solid], dynamics,
+            None if dim == 2 else _vertical_speeds(max_vertical_speed, n))
         return cls(
             positions=positions,
             targets=np.asarray(targets, dtype=float),

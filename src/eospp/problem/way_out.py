@@ -9,7 +9,8 @@ both margins), however well the next step is searched.
 `WayOut` adds to each candidate's violation, per UAV with a moving obstacle within reach, the
 least shortfall over a fixed set of escapes flown from its end point for `steps` more steps:
 hovering, or flying straight at its top speed along one of HEADINGS evenly spaced headings
-(in 3D also straight up and down), every obstacle moving on at its velocity. A UAV with some
+(in 3D also straight up and down, no faster than the UAV may climb or sink), every
+obstacle moving on at its velocity. A UAV with some
 escape that keeps every obstacle's clearance (r_o + its clearance) and stays in the workspace
 adds nothing, so the candidate's verdict is the step's own. The shortfall is summed over the
 obstacles the escape comes too close to (m) and weighed by WEIGHT below the step's own
@@ -47,9 +48,9 @@ class WayOut:
     """The way-out check of one step problem: which obstacle each escaping UAV must keep clear
     of and how it may flee.
 
-    uavs: (U,) int, the UAVs with a moving obstacle within reach; pair_uav: (K,) int, the
-    row of `uavs` of each UAV/obstacle pair term (member: (U, K) float, 1 where pair k is
-    UAV u's); pair_start: (K, D) m, the obstacle's centre at the step's end;
+    uavs: (U,) int, the UAVs with a moving obstacle within reach; pair_uav: (K,) int,
+    sorted, the row of `uavs` of each UAV/obstacle pair term (starts: (U,) int, each row's
+    first; every row has one); pair_start: (K, D) m, the obstacle's centre at the step's end;
     pair_velocity: (K, D) m/s, its velocity; need: (K,) m, r_o + its clearance; flee:
     (U, Q, D) m, UAV u's displacement along each escape over `steps` steps (row 0:
     hovering); bounds (D, 2) m, the workspace; duration: s, steps · τ; dynamics: the
@@ -58,7 +59,7 @@ class WayOut:
 
     uavs: np.ndarray
     pair_uav: np.ndarray
-    member: np.ndarray
+    starts: np.ndarray
     pair_start: np.ndarray
     pair_velocity: np.ndarray
     need: np.ndarray
@@ -71,14 +72,16 @@ class WayOut:
     @classmethod
     def of(cls, positions: np.ndarray, top_speeds: np.ndarray, tau: float, steps: int,
            bounds: np.ndarray, centers: np.ndarray, radii: np.ndarray,
-           velocities: np.ndarray, clearance: np.ndarray, dynamics: Dynamics | None = None
-           ) -> WayOut | None:
+           velocities: np.ndarray, clearance: np.ndarray, dynamics: Dynamics | None = None,
+           climb: float | np.ndarray | None = None) -> WayOut | None:
         """The check for UAVs at positions (N, D) m with top speeds (N,) m/s, escaping for
         `steps` steps of τ s among obstacles (M, D) m of radii (M,) m moving at velocities
         (M, D) m/s, each kept its clearance (M,) m, flown under dynamics (None: eq. 1);
-        None when no moving obstacle can be reached during the step and the escape (then
-        the check adds nothing anywhere). In a drifting frame (3D in a wind) static
-        obstacles move at −drift, which is how a hovering UAV meets them."""
+        climb: 3D, m/s, the fastest a UAV climbs or sinks (float, or (N,) each UAV's; None:
+        its top speed), which the escapes up and down fly at. None when no moving obstacle
+        can be reached during the step and the escape (then the check adds nothing
+        anywhere). In a drifting frame (3D in a wind) static obstacles move at −drift,
+        which is how a hovering UAV meets them."""
         speed = np.linalg.norm(velocities, axis=1)
         if steps < 1 or not len(positions) or not (speed > MOVING).any():
             return None
@@ -97,9 +100,12 @@ class WayOut:
         directions = np.vstack([np.zeros((1, dim)), units])  # (Q, D), hovering first
         if dim == 3:
             directions = np.vstack([directions, [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]])
-        flee = (top_speeds[uavs, None, None] * duration) * directions[None, :, :]
-        member = (rows[None, :] == np.arange(len(uavs))[:, None]).astype(float)
-        return cls(uavs=uavs, pair_uav=rows, member=member,
+        pace = np.repeat(top_speeds[uavs, None], len(directions), axis=1)  # (U, Q) m/s
+        if dim == 3 and climb is not None:  # the escapes up and down (the last two)
+            pace[:, -2:] = np.minimum(pace[:, -2:], np.broadcast_to(
+                np.asarray(climb, dtype=float), top_speeds.shape)[uavs, None])
+        flee = (pace[:, :, None] * duration) * directions[None, :, :]
+        return cls(uavs=uavs, pair_uav=rows, starts=np.searchsorted(rows, np.arange(len(uavs))),
                    pair_start=centers[obstacles] + tau * velocities[obstacles],
                    pair_velocity=velocities[obstacles],
                    need=(radii + clearance)[obstacles], flee=flee,
@@ -120,7 +126,7 @@ class WayOut:
         else:
             closest, goal = self._flown(start, rel, velocities[:, self.uavs])
         lack = np.maximum(self.need[None, :, None] - closest, 0.0)
-        per_uav = np.matmul(self.member, lack)  # (P, U, Q): summed over each UAV's pairs
+        per_uav = np.add.reduceat(lack, self.starts, axis=1)  # (P, U, Q): over its pairs
         low, high = self.bounds[:, 0], self.bounds[:, 1]
         per_uav += (np.maximum(low - goal, 0.0) + np.maximum(goal - high, 0.0)).sum(axis=-1)
         return WEIGHT * per_uav.min(axis=2).sum(axis=1)
