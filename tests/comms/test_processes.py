@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import threading
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ import pytest
 from eospp import cli
 from eospp.optimizers.budget import Budget
 from eospp.scenario import load_scenario
+from eospp.world import processes
 from eospp.world.loop import run
 
 NINE = """
@@ -35,6 +38,9 @@ def test_nine_processes_fly_the_emulators_trajectories(tmp_path: Path,
     toml = tmp_path / "nine.toml"
     toml.write_text(NINE)
     out = tmp_path / "out"
+    # the emulator first: it compiles the kernels into numba's disk cache, so nine agents
+    # coming up together load them instead of compiling them each
+    emulated = run(load_scenario(toml), "eospp-dec", seed=2, budget=Budget(generations=3))
     assert cli.main(["fly", str(toml), "--processes", "--generations", "3", "--seed", "2",
                      "--json", "--out", str(out)]) == 0
     summary = json.loads(capsys.readouterr().out)
@@ -46,6 +52,32 @@ def test_nine_processes_fly_the_emulators_trajectories(tmp_path: Path,
     from eospp.results.storage import load_result
 
     flown = load_result(out / "trajectory.npz")
-    emulated = run(load_scenario(toml), "eospp-dec", seed=2, budget=Budget(generations=3))
     assert emulated.steps == flown.steps
     assert np.array_equal(emulated.positions, flown.positions)
+
+
+class _Alive:
+    """An agent process that has not exited."""
+
+    def poll(self) -> None:
+        return None
+
+
+def _swarm_heard(ready: dict[int, set[int]]) -> Any:
+    swarm = object.__new__(processes.AgentSwarm)  # the waiting alone: no session, no agents
+    swarm.n, swarm.ready, swarm.lock = 3, ready, threading.Lock()
+    swarm.agents = [_Alive() for _ in range(3)]
+    return swarm
+
+
+def test_the_flight_starts_only_once_every_agent_hears_every_other(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A word sent before two agents' sessions are linked is lost: an agent that is up but
+    has not heard another's `ready` holds the start back."""
+    monkeypatch.setattr(processes, "START_TIMEOUT", 0.3)
+    with pytest.raises(RuntimeError, match="0 of 3 agents did not come up and 1 did not hear "
+                                           "every other"):
+        _swarm_heard({0: {1, 2}, 1: {0, 2}, 2: {0}}).prepare(None)
+    with pytest.raises(RuntimeError, match="1 of 3 agents did not come up and 1 did not"):
+        _swarm_heard({0: {1, 2}, 1: {0, 2}}).prepare(None)
+    _swarm_heard({0: {1, 2}, 1: {0, 2}, 2: {0, 1}}).prepare(None)  # returns at once

@@ -3,10 +3,12 @@ broker): the agent's side, and what the world process shares with it.
 
 Key expressions, under `eospp/<run>/`: `state/<k>` (world → agent k: its observed state
 for a step, `encode_state`), `control/<k>` (agent k → world: its control for the step),
-`uav/<k>` (agent k → every agent: its broadcast, `eospp.comms.message`), `ready/<k>` and
-`report/<k>` (agent k → world: up, and its measured latencies when the flight ends), and
-`stop` (world → all). An agent plans exactly as in the emulator
-(`DecentralisedPlanner.plan_one`) on the messages that really arrived.
+`uav/<k>` (agent k → every agent: its broadcast, `eospp.comms.message`), `ready/<k>` (agent
+k → world and every agent: up, and the ids of the agents whose `ready` it has heard, so the
+world starts the flight only once every agent hears every other), `report/<k>` (agent k →
+world: its measured latencies when the flight ends), and `stop` (world → all). An agent
+plans exactly as in the emulator (`DecentralisedPlanner.plan_one`) on the messages that
+really arrived.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from eospp.planners.base import require_extra
 from eospp.planners.settings import PlannerSettings
 
 COMMS_EXTRA = 'pip install "eospp[comms]"'
-START_TIMEOUT = 60.0  # s, for every agent to come up, and for an agent to hear a state
+START_TIMEOUT = 300.0  # s, for every agent to come up, and for an agent to hear a state (at a
+# load of 18 on two cores nine agents took 44 s to import and come up, and at 26 more than 60)
 WORD_TIMEOUT = 5.0  # s an agent waits for the flying UAVs' words of the last step before it
 # plans without the missing ones (as lost): the world's lock-step waits far longer for controls
 
@@ -81,6 +84,7 @@ def run_agent(uav: int, settings: PlannerSettings, budget: Budget, limits: Limit
     latencies: list[float] = []
     lock = threading.Lock()
     dimension = len(bounds)
+    peers: set[int] = set()  # the other agents whose `ready` this one has heard
 
     def on_message(sample: Any) -> None:
         msgs = decode(sample.payload.to_bytes(), dimension)
@@ -94,6 +98,8 @@ def run_agent(uav: int, settings: PlannerSettings, budget: Budget, limits: Limit
         session.declare_subscriber(key(run, "state", uav),
                                    lambda s: states.put(s.payload.to_bytes())),
         session.declare_subscriber(key(run, "stop"), lambda s: states.put(None)),
+        # last: a peer that hears this agent's subscription to `ready` knows its `uav` one too
+        session.declare_subscriber(key(run, "ready", "*"), lambda s: _add_peer(s, peers, lock)),
     ]
     broadcast = session.declare_publisher(key(run, "uav", uav))
     control = session.declare_publisher(key(run, "control", uav))
@@ -101,8 +107,12 @@ def run_agent(uav: int, settings: PlannerSettings, budget: Budget, limits: Limit
     planner = DecentralisedPlanner(settings, budget, rng, Comms())
     status = 0
     try:
-        while True:
-            ready.put(b"")
+        while True:  # up, and whom it hears: a word sent before the peers' sessions are
+            # linked is lost, and nine agents coming up together under load missed some of
+            # the first step's words
+            with lock:
+                heard_peers = np.array(sorted(peers - {uav}), dtype=np.int64)
+            ready.put(heard_peers.tobytes())
             try:
                 data = states.get(timeout=0.2)
                 break
@@ -168,6 +178,12 @@ def run_agent(uav: int, settings: PlannerSettings, budget: Budget, limits: Limit
             s.undeclare()
         session.close()
     return status
+
+
+def _add_peer(sample: Any, peers: set[int], lock: threading.Lock) -> None:
+    """Note the agent whose `ready/<k>` sample this is."""
+    with lock:
+        peers.add(int(str(sample.key_expr).rsplit("/", 1)[1]))
 
 
 def _heard_all(heard: list[np.ndarray], senders: np.ndarray, start: float, end: float,

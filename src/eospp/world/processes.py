@@ -3,7 +3,9 @@ simulates the physics and is the only one that knows the truth), each UAV an age
 (`eospp agent`, `eospp.comms.zenoh_transport.run_agent`) that plans on its own state and on
 the messages its neighbours really sent it over Zenoh, on the loopback interface.
 
-Steps are in lock-step: the world sends every agent its observed state, waits for every
+The flight starts once every agent is up and hears every other (each agent's `ready` names
+the agents whose `ready` it has heard). Steps are in lock-step: the world sends every agent
+its observed state, waits for every
 control (a UAV whose control has not come within `CONTROL_TIMEOUT` s hovers, counted as a
 late control), executes them and goes on. The agents broadcast to each other directly;
 the one-way latency of their messages is measured by each receiver from the sender's wall
@@ -103,7 +105,7 @@ class AgentSwarm:
         self.endpoint = f"tcp/127.0.0.1:{_free_port()}"
         self.session = zenoh.open(zenoh_config([self.endpoint], []))
         self.controls: queue.Queue[tuple[int, np.ndarray]] = queue.Queue()
-        self.ready: set[int] = set()
+        self.ready: dict[int, set[int]] = {}  # agent → the agents it hears
         self.reports: dict[int, np.ndarray] = {}
         self.lock = threading.Lock()
         self.late = 0
@@ -114,8 +116,9 @@ class AgentSwarm:
             return int(str(sample.key_expr).rsplit("/", 1)[1])
 
         def on_ready(sample: Any) -> None:
+            heard = np.frombuffer(sample.payload.to_bytes(), dtype=np.int64)
             with self.lock:
-                self.ready.add(uav_of(sample))
+                self.ready[uav_of(sample)] = {int(k) for k in heard}
 
         def on_report(sample: Any) -> None:
             with self.lock:
@@ -137,18 +140,21 @@ class AgentSwarm:
                        for k in range(n)]
 
     def prepare(self, observation: Observation) -> None:
-        """Wait until every agent is up (RuntimeError after `START_TIMEOUT` s, or when one
-        has exited)."""
+        """Wait until every agent is up and hears every other (RuntimeError after
+        `START_TIMEOUT` s, or when one has exited)."""
         start = time.monotonic()
+        everyone = set(range(self.n))
         while True:
             with self.lock:
-                if len(self.ready) == self.n:
-                    return
+                linked = sum(heard >= everyone - {k} for k, heard in self.ready.items())
+                up = len(self.ready)
+            if linked == self.n:
+                return
             if time.monotonic() - start > START_TIMEOUT or any(
                     a.poll() is not None for a in self.agents):
-                raise RuntimeError(f"eospp fly --processes: {self.n - len(self.ready)} of "
-                                   f"{self.n} agents did not come up within "
-                                   f"{START_TIMEOUT:g} s")
+                raise RuntimeError(f"eospp fly --processes: {self.n - up} of {self.n} agents "
+                                   f"did not come up and {self.n - linked} did not hear every "
+                                   f"other within {START_TIMEOUT:g} s")
             time.sleep(0.05)
 
     def plan(self, obs: Observation) -> Plan:
