@@ -12,7 +12,10 @@ free), `infeasible flown` (infeasible for an obstacle or a wall only), `feasible
 the counts and shares, and per UAV the path over the straight distance and the last step
 it moved in. `--trace` prints, per UAV, its class at every step as one letter (`F` full,
 `s` slow, `H` hold, `h` hover, `S` sidestep, `E` evade, `i` infeasible flown, `f` feasible
-hover, `.` arrived), so one sees when and where a UAV loses its steps.
+hover, `.` arrived), so one sees when and where a UAV loses its steps. `--windows K`: the
+classes per window of K steps (the start, the middle, the end of the flight), beside the
+centralised default's UAV-steps on the same seed and budget, classed by the step flown
+(full, slower, hover; arrived: within the smallest step of its target).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from eospp.comms import decentralised
 from eospp.comms.model import comms_preset
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget
-from eospp.scenario import builtin_scenario
+from eospp.scenario import Scenario, builtin_scenario
 from eospp.world.loop import run
 
 LETTERS = {"full": "F", "slow": "s", "hold": "H", "hover": "h", "sidestep": "S",
@@ -57,6 +60,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--generations", type=int, default=10)
     parser.add_argument("--trace", action="store_true", help="every UAV's class per step")
+    parser.add_argument("--windows", type=int, default=0, metavar="K",
+                        help="the classes per K steps, beside the centralised run's")
     a = parser.parse_args()
     counts: collections.Counter[str] = collections.Counter()
     traces: dict[int, list[str]] = collections.defaultdict(list)
@@ -90,6 +95,37 @@ def main() -> None:
     if a.trace:
         for uav in sorted(traces):
             print(f"  {uav:3d} {''.join(traces[uav])}")
+    if a.windows:
+        _windows(a, scenario, traces, result.steps)
+
+
+def _windows(a: argparse.Namespace, scenario: Scenario, traces: dict[int, list[str]],
+             steps: int) -> None:
+    """The UAV-steps of each window of `a.windows` steps by class, decentralised (from the
+    traces; a UAV no longer planning counts as arrived) and centralised (from its
+    trajectory)."""
+    central = run(scenario, "eospp", seed=a.seed, budget=Budget(generations=a.generations))
+    lim = scenario.limits
+    p = central.positions
+    moved = np.linalg.norm(np.diff(p, axis=0), axis=2)  # (T, N) m
+    final = central.target_points[central.assignment[-1]]
+    smallest = lim.tau * min(v for v in lim.speed_levels if v > 0.0)
+    arrived = np.linalg.norm(p[:-1] - final[None], axis=2) <= smallest
+    full = lim.s_max * lim.tau - 1e-9
+    print(f"  per {a.windows} steps, decentralised (full, slower, sidestep or evade, hold or "
+          f"hover, arrived) | centralised, {central.steps} steps (full, slower, hover, "
+          "arrived)")
+    for lo in range(0, max(steps, central.steps), a.windows):
+        hi = lo + a.windows
+        row = collections.Counter(c for t in traces.values() for c in t[lo:hi])
+        held = sum(row[c] for c in "Hhf")
+        done = len(traces) * len(range(lo, min(hi, steps))) - sum(row.values()) + row["."]
+        m, r = moved[lo:hi], arrived[lo:hi]
+        print(f"  steps {lo:3d}-{hi - 1:3d}: {row['F']:5d} {row['s']:5d} "
+              f"{row['S'] + row['E'] + row['i']:5d} {held:5d} {done:5d} | "
+              f"{int(((m >= full) & ~r).sum()):5d} "
+              f"{int(((m > 1e-9) & (m < full) & ~r).sum()):5d} "
+              f"{int(((m <= 1e-9) & ~r).sum()):5d} {int(r.sum()):5d}")
 
 
 if __name__ == "__main__":

@@ -268,3 +268,27 @@ def test_a_uavs_own_observation_marks_its_neighbours_discs() -> None:
 def test_obstacle_uavs_of_the_wrong_length_is_refused() -> None:
     with pytest.raises(ValueError, match="obstacle_uavs"):
         _between_two(np.array([True, True]))
+
+
+def test_a_neighbour_silent_for_forget_is_neither_posed_nor_a_jam() -> None:
+    """Three UAVs 1.6 m from UAV 0, at rest: the two whose words reach it are posed and
+    jam it (it stands inside their discs); the one out of range, last heard at the start,
+    is neither once `forget` s have passed, and is both before."""
+    comms = Comms(range=3.0, forget=1.0)
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=1),
+                                   np.random.default_rng(0), comms)
+    positions = np.array([[0.0, 0.0], [1.6, 0.0], [0.0, 1.6], [-1.6, 0.0]])
+    planner.start(_observation(0, positions))
+    moved = positions.copy()
+    moved[3] = [-30.0, 0.0]  # where UAV 3 broadcasts from: out of UAV 0's range
+    for k in range(9):
+        now = k * LIMITS.tau
+        planner.hear(now)
+        if k in (4, 8):  # 0.8 s and 1.6 s
+            heard = [1, 2, 3] if k == 4 else [1, 2]
+            obs = _observation(k, positions)
+            assert planner.neighbour_discs(obs, 0, now)[0].tolist() == heard
+            # a disc of reach R jams UAV 0 when 1.6 m < d_uav + R: the last step's word has
+            # R = s_max τ = 0.4 m, the agreed start more
+            assert planner._jammed_by(obs, 0, now, None).tolist() == heard
+        planner.broadcast(_observation(k, moved), now, np.zeros((4, 2)))

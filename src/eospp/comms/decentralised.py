@@ -211,14 +211,15 @@ class DecentralisedPlanner:
         ids = observation.ids()
         me = ids[k]
         others = np.delete(ids, k) if others is None else others
+        others = others[now - self.stamp[me, others] <= self.comms.forget]  # only those
+        # heard can be posed: in a large swarm the few within radio range
         centers, velocities, radii = self.reachable(me, others, now, lim.tau, lim.s_max)
         higher = others > me
         (centers[higher], velocities[higher], radii[higher]) = self.staying(
             me, others[higher], now, lim.tau, lim.s_max)
         gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
         still = ~np.any(velocities != 0.0, axis=1)
-        near = ((gap <= NEAR_STEPS * 2.0 * lim.s_max * lim.tau) | (still & (gap <= STILL_NEAR))
-                ) & (now - self.stamp[me, others] <= self.comms.forget)
+        near = (gap <= NEAR_STEPS * 2.0 * lim.s_max * lim.tau) | (still & (gap <= STILL_NEAR))
         return others[near], centers[near], velocities[near], radii[near]
 
     def peers(self, observation: Observation, k: int, now: float,
@@ -396,10 +397,10 @@ class DecentralisedPlanner:
         lim = observation.limits
         ids = observation.ids()
         others = np.delete(ids, k) if others is None else others
+        others = others[now - self.stamp[int(ids[k]), others] <= self.comms.forget]
         centers, _, radii = self.reachable(int(ids[k]), others, now, lim.tau, lim.s_max)
         gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
-        heard = now - self.stamp[int(ids[k]), others] <= self.comms.forget
-        return others[(gap < 1e-9) & heard]
+        return others[gap < 1e-9]
 
     def broadcast(self, observation: Observation, now: float, velocity: np.ndarray) -> None:
         """Every UAV's messages of this step onto the emulated network, at its send times
