@@ -97,6 +97,26 @@ def main() -> None:
             print(f"  {uav:3d} {''.join(traces[uav])}")
     if a.windows:
         _windows(a, scenario, traces, result.steps)
+        _outer_to_inner(p[0], traces)
+
+
+def _outer_to_inner(start: np.ndarray, traces: dict[int, list[str]], groups: int = 5) -> None:
+    """The UAVs in `groups` groups by their start's distance from the start formation's
+    centre (outermost first): each group's mean hold or hover steps and mean step of its
+    first three moving steps in a row (start: (N, D) m, the observed UAVs in id order)."""
+    far = np.linalg.norm(start - start.mean(axis=0), axis=1)
+    order = np.argsort(-far, kind="stable")
+    print(f"  outer to inner, {groups} groups: hold or hover steps per UAV, first moving run")
+    for g, members in enumerate(np.array_split(order, groups)):
+        held = [sum(c in "Hhf" for c in traces[int(u)]) for u in members]
+        runs = []
+        for u in members:
+            line = "".join(traces[int(u)])
+            first = next((i for i in range(len(line)) if all(
+                c in "FsSEi" for c in line[i:i + 3]) and len(line[i:i + 3]) == 3), len(line))
+            runs.append(first)
+        print(f"  group {g} ({len(members)} UAVs, {far[members].min():.1f}-"
+              f"{far[members].max():.1f} m out): {np.mean(held):5.1f} {np.mean(runs):5.1f}")
 
 
 def _windows(a: argparse.Namespace, scenario: Scenario, traces: dict[int, list[str]],
