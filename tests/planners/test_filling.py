@@ -9,21 +9,26 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
-from eospp.optimizers.budget import Budget
+from eospp.observation import Limits, Observation
+from eospp.optimizers.budget import Budget, Deadline
 from eospp.planners.filling import (
     CONTRACT,
     EXPAND,
     FORMED,
     ORDERED,
     PATIENCE,
+    STUCK,
     Filling,
     FillState,
     clusters,
     flies_in,
     in_order,
     keeps_order,
+    stuck,
     tight_gap,
 )
+from eospp.planners.schedule import SetupSchedule
+from eospp.planners.stages.assign import Assign, AssignState
 from eospp.problem.step import StepProblem
 from eospp.results.metrics import compute_metrics
 from eospp.scenario.reader import parse_scenario
@@ -371,6 +376,98 @@ def test_a_swap_that_puts_a_cluster_filling_in_order_out_of_order_is_refused():
                                      FillState())
     assert expanding.clusters[0].phase == EXPAND
     assert keeps_order(expanding, near_first, swapped, 1.5)
+
+
+def test_a_swap_that_frees_two_uavs_each_on_the_other_s_target_is_kept():
+    # late in the filling, the cluster settled but for two UAVs that came in each near the
+    # other's target, in the pocket of their settled neighbours: neither can pass the
+    # other. From there the cluster is in no order (its UAVs are about their targets), so
+    # a swap cannot put it out of order: refused, the two held until the patience ran out
+    # and the cluster expanded late (doorway seed 2: 248 steps, 190 expanded from the
+    # start; zigzag-1: 468, against 401)
+    real = grid(2.0)
+    deep_first = real.copy()
+    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    pb = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
+    _, _, state = Filling().step(pb, FillState())
+    assert state.clusters[0].phase == ORDERED
+    late = real.copy()
+    late[3], late[1] = real[1] + [0.3, 0.2], real[3] + [0.2, 0.3]  # 1 on 3's, 3 on 1's
+    swapped = real.copy()
+    swapped[[1, 3]] = real[[3, 1]]
+    assert keeps_order(state, late, swapped, 1.5)
+    # from where the cluster came in order, a swap that breaks it is still refused
+    broken = real.copy()
+    broken[[0, 8]] = real[[8, 0]]
+    assert not keeps_order(state, deep_first, broken, 1.5)
+
+
+def test_a_cluster_filling_in_order_without_progress_releases_its_uavs_swaps():
+    # the two in each other's way at doorway seed 2 were UAV 2, which had swapped at step
+    # 59 and so kept its target, and UAV 10: no swap could free them
+    real = grid(2.0)
+    deep_first = real.copy()
+    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    pb = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
+    state = Filling().step(pb, FillState())[2]
+    released = []
+    for _ in range(STUCK + 1):  # the UAVs never move
+        released.append(stuck(state, 9))
+        state = Filling().step(pb, state)[2]
+    assert all(r is None for r in released[:STUCK])
+    assert released[STUCK] is not None and released[STUCK].all()
+    assert stuck(state, 10) is None  # a state for another swarm releases no one
+
+
+def test_a_swap_within_a_cluster_filling_in_order_keeps_it_in_order():
+    # found afresh from UAVs about their targets, the cluster had no way in and expanded:
+    # the swap that freed doorway seed 2's last two UAVs sent the 23 settled ones out
+    real = grid(2.0)
+    deep_first = real.copy()
+    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    wall = {"obstacles": [[14.0, 12.0]]}
+    state = Filling().step(problem(real, positions=deep_first, **wall), FillState())[2]
+    late = real.copy()
+    late[3], late[1] = real[1] + [0.3, 0.2], real[3] + [0.2, 0.3]
+    swapped = real.copy()
+    swapped[[1, 3]] = real[[3, 1]]
+    targets, formation, after = Filling().step(problem(swapped, positions=late, **wall), state)
+    (cluster,) = after.clusters
+    assert cluster.phase == ORDERED and formation is None
+    np.testing.assert_array_equal(targets, swapped)
+    # a swap with a UAV outside the cluster is a new target set, found afresh
+    outside = np.vstack([real, [[35.0, 35.0]]])
+    far = np.vstack([deep_first, [[35.0, 5.0]]])
+    state = Filling().step(problem(outside, positions=far, **wall), FillState())[2]
+    assert state.clusters[0].phase == ORDERED
+    mixed = outside.copy()
+    mixed[[0, 9]] = outside[[9, 0]]
+    (cluster,) = Filling().step(problem(mixed, positions=far, **wall), state)[2].clusters
+    assert sorted(cluster.members.tolist()) == list(range(1, 10))
+
+
+def test_a_released_uav_swaps_again():
+    # UAV 0 and UAV 1 exchange targets (20 m and 2 m ways become 11 m each), then fly
+    # each to the other's first target: swapping back is kept from them, but released
+    def obs(positions, targets):
+        return Observation(step=0, positions=np.array(positions, dtype=float),
+                           targets=np.array(targets, dtype=float),
+                           obstacle_centers=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
+                           obstacle_velocities=np.zeros((0, 2)),
+                           obstacle_clearance=np.zeros(0), limits=Limits(),
+                           bounds=np.array([[-50.0, 50.0], [-50.0, 50.0]]), reassign=True)
+
+    def step(observation, state, released=None):
+        schedule = SetupSchedule(Budget(generations=1), {"swaps": 0.0, "resolve": 0.0})
+        return Assign().step(observation, state, Deadline.never(), schedule, 0.5, None,
+                             None, released)
+
+    order, state = step(obs([[0.0, 0.0], [10.0, 10.0]], [[20.0, 0.0], [10.0, 12.0]]),
+                        AssignState())
+    assert order.tolist() == [1, 0]
+    later = obs([[20.0, 1.0], [10.0, 11.0]], [[10.0, 12.0], [20.0, 0.0]])
+    assert step(later, state)[0] is None
+    assert step(later, state, np.array([True, True]))[0].tolist() == [1, 0]
 
 DOOR = """
 [workspace]

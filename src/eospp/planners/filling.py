@@ -84,6 +84,8 @@ LAG = 0.3  # m: the contraction moves on while every UAV is this close to its po
 RATE = 0.6  # of s_max τ: how far the farthest point moves per step of contraction
 PATIENCE = 40  # steps without PROGRESS of a cluster before it contracts anyway
 PROGRESS = 0.1  # m, of the cluster's summed distance to its expanded points
+STUCK = 10  # steps without PROGRESS of a cluster filling in order before its UAVs may
+# undo their swaps (`stuck`): well within PATIENCE, after which it expands
 HOLD = 15  # steps of contraction without a better lag before it moves on anyway
 STEPS = 24  # scales tried between the wanted one and 1 when the wanted one does not fit
 
@@ -166,7 +168,8 @@ class Filling:
         offset = np.zeros(problem.targets.shape[1]) if shift is None else np.asarray(shift)
         real = problem.targets + offset  # the world's targets
         if not state.is_current(real):
-            state = FillState(real.copy(), (), tuple(tight_clusters(problem)))
+            state = _swapped_in_order(state, real) or FillState(
+                real.copy(), (), tuple(tight_clusters(problem)))
         if state.pending:
             grown = list(state.clusters)
             pending = _expand_pending(problem, list(state.pending), grown, deadline)
@@ -310,9 +313,52 @@ def keeps_order(state: FillState, positions: np.ndarray, targets: np.ndarray,
         m = c.members
         if c.phase == ORDERED and not np.array_equal(state.targets[m], targets[m]) and (
                 same_points(state.targets[m], targets[m])
+                and _in_order(positions[m], state.targets[m], d_uav)
                 and not _in_order(positions[m], targets[m], d_uav)):
             return False
     return True
+
+
+def _swapped_in_order(state: FillState, real: np.ndarray) -> FillState | None:
+    """The state for the real targets (N, 2) m when they differ from its own only by swaps
+    among the points of clusters filling in order (each cluster's progress counted afresh);
+    None otherwise. Found afresh from UAVs about their targets, such a cluster has no way
+    in (`in_order`) and expanded: a swap that freed the last two UAVs of doorway seed 2
+    sent the 23 settled ones out and back (176 steps, against 132 kept in order)."""
+    if state.targets is None or state.targets.shape != real.shape:
+        return None
+    changed = np.any(state.targets != real, axis=1)  # (N,) bool
+    covered = np.zeros(len(real), dtype=bool)
+    clusters = []
+    for c in state.clusters:
+        m = c.members
+        if changed[m].any():
+            if c.phase != ORDERED or not same_points(state.targets[m], real[m]):
+                return None
+            covered[m] = True
+            c = replace(c, best=np.inf, since=0)
+        clusters.append(c)
+    if not np.all(covered[changed]):
+        return None
+    return replace(state, targets=real.copy(), clusters=tuple(clusters))
+
+
+def stuck(state: FillState, n: int) -> np.ndarray | None:
+    """(n,) bool: the UAVs of the clusters filling in order that have made no progress for
+    `STUCK` steps, whose earlier swaps the assign stage may undo (`Assign.step`'s
+    released); None when there are none (or the state is for another number of UAVs).
+
+    Late in the filling, two UAVs can come in each near the other's target, in the pocket
+    of settled neighbours, where neither can pass the other; one of them swapped earlier,
+    so it keeps its target, and the two held until `PATIENCE` ran out and the cluster
+    expanded (doorway seed 2: 248 steps, 190 expanded from the start)."""
+    if state.targets is None or len(state.targets) != n:
+        return None
+    out = np.zeros(n, dtype=bool)
+    for c in state.clusters:
+        if c.phase == ORDERED and c.since >= STUCK:
+            out[c.members] = True
+    return out if out.any() else None
 
 
 def same_points(a: np.ndarray, b: np.ndarray) -> bool:

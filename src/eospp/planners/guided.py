@@ -79,7 +79,7 @@ from eospp.optimizers.es import MixedIntegerES
 from eospp.optimizers.result import OptimizeResult
 from eospp.planners.calibration import units
 from eospp.planners.eospp import EOSPPPlanner, warm_up
-from eospp.planners.filling import Filling, FillState, keeps_order
+from eospp.planners.filling import Filling, FillState, keeps_order, stuck
 from eospp.planners.keys import stage
 from eospp.planners.schedule import SetupSchedule
 from eospp.planners.settings import PlannerSettings
@@ -158,7 +158,8 @@ class GuidedStages:
         order, self.assign_state = self.assigner.step(
             observation, self.assign_state, Deadline.never() if deadline is None else deadline,
             self.schedule, 0.5 * self.settings.delta, self.guide_state.field,
-            flying if flying is not None and len(flying) == len(observation.targets) else None)
+            flying if flying is not None and len(flying) == len(observation.targets) else None,
+            stuck(self.fill_state, len(observation.targets)))
         if order is not None and not keeps_order(self.fill_state, observation.positions,
                                                  observation.targets[order],
                                                  observation.limits.d_uav):

@@ -73,7 +73,8 @@ class Assign:
 
     def step(self, observation: Observation, state: AssignState, deadline: Deadline,
              schedule: SetupSchedule, inflation: float, planning: GuidanceField | None,
-             fixed: np.ndarray | None = None) -> tuple[np.ndarray | None, AssignState]:
+             fixed: np.ndarray | None = None, released: np.ndarray | None = None
+             ) -> tuple[np.ndarray | None, AssignState]:
         """A better assignment of the observed targets, or None to keep them: (N,) int,
         observed UAV i takes observation.targets[result[i]]; and the stage's next state.
 
@@ -86,7 +87,10 @@ class Assign:
         deferred to a later step (the world's assignment stands this step). inflation: m,
         of the field's discs; planning: the planning field, whose graph the assignment
         field shares when their discs are the same. fixed: (N,) bool by observed UAV, the
-        UAVs no swap may move this step (the straight stage's lines; None: none)."""
+        UAVs no swap may move this step (the straight stage's lines; None: none). released:
+        (N,) bool by observed UAV, UAVs that swapped before and may swap again this step (a
+        tight cluster filling in order that makes no progress, `filling.stuck`; None:
+        none)."""
         floor = schedule.floor_plan
         pos, tgt = observation.positions, observation.targets
         held = np.lexsort(tgt.T[::-1])  # held[k]: the UAV whose target is k-th in order
@@ -145,6 +149,8 @@ class Assign:
             schedule.within(deadline, floor))
         started = deadline.clock()
         kept = kept_before[base]  # (N,) bool by UAV: it swapped before, its target stays
+        if released is not None:
+            kept = kept & ~released
         if fixed is not None:
             kept = kept | fixed
             if kept.all():  # no UAV may swap: no swap pass
