@@ -39,7 +39,11 @@ UAV whose target lies deeper is ahead of each UAV whose shallower target lies ne
 as a block translated through a corridor or a door) skips the expansion too: its UAVs fly to
 their real targets, the deeper ones first, so none has to pass between two settled ones
 (the corridor's two blocks: 141 steps against 218 expanded and contracted, witness 131).
-Should the cluster make no progress for `PATIENCE` steps meanwhile, it expands after all.
+Should the cluster make no progress for `PATIENCE` steps meanwhile, it expands after all;
+after `STUCK` such steps its UAVs may swap targets again (`stuck`): two that came in each
+near the other's target, in the pocket of their settled neighbours, pass only so. A swap
+among its own points keeps it in order (`keeps_order` refuses one that breaks an order
+that holds).
 
 A cluster that can fly straight in (`flies_in`: a block coming in as a block, whose
 synchronised straight lines keep every pair apart, its own and those of the UAVs whose ways
@@ -48,7 +52,8 @@ it is, the farthest at top speed, since no UAV then has to pass between two sett
 
 Formations whose gaps are all ≥ `tight_gap(d_uav)` pass unchanged (every target, every step).
 The state is per run (a `FillState`, taken and returned by every step) and is reset when
-the targets change (a new leg of a show, a re-assignment). A cluster whose UAVs all hold
+the targets change (a new leg of a show, a re-assignment), but for swaps inside clusters
+filling in order. A cluster whose UAVs all hold
 their targets already (within `ARRIVED`) is left as it is: a formation flown in needs no
 room to fill.
 
@@ -85,7 +90,7 @@ RATE = 0.6  # of s_max τ: how far the farthest point moves per step of contract
 PATIENCE = 40  # steps without PROGRESS of a cluster before it contracts anyway
 PROGRESS = 0.1  # m, of the cluster's summed distance to its expanded points
 STUCK = 10  # steps without PROGRESS of a cluster filling in order before its UAVs may
-# undo their swaps (`stuck`): well within PATIENCE, after which it expands
+# swap again (`stuck`): well within PATIENCE, after which it expands
 HOLD = 15  # steps of contraction without a better lag before it moves on anyway
 STEPS = 24  # scales tried between the wanted one and 1 when the wanted one does not fit
 
@@ -345,8 +350,9 @@ def _swapped_in_order(state: FillState, real: np.ndarray) -> FillState | None:
 
 def stuck(state: FillState, n: int) -> np.ndarray | None:
     """(n,) bool: the UAVs of the clusters filling in order that have made no progress for
-    `STUCK` steps, whose earlier swaps the assign stage may undo (`Assign.step`'s
-    released); None when there are none (or the state is for another number of UAVs).
+    `STUCK` steps, which the assign stage lets swap again though they swapped before
+    (`Assign.step`'s released); None when there are none (or the state is for another
+    number of UAVs).
 
     Late in the filling, two UAVs can come in each near the other's target, in the pocket
     of settled neighbours, where neither can pass the other; one of them swapped earlier,

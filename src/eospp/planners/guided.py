@@ -12,7 +12,8 @@ with its state passed in and returned (`eospp.planners.stages`):
                                  the rest, the straight-liners nearby their moving
                                  obstacles (`search_rest`)                -> StraightState
     fill     (filling.py)        tight target formations: in order, or expand, then
-                                 contract (no swap puts a cluster in order out of it)
+                                 contract (no swap puts a cluster in order out of it;
+                                 one stuck in order lets its UAVs swap again)
     guide    (stages/guide.py)   the guidance field (cached, shared with the assignment's),
                                  cost-to-go, headings, anchors, the roundabout rule
                                                                           -> GuideState
