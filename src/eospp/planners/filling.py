@@ -318,7 +318,7 @@ def keeps_order(state: FillState, positions: np.ndarray, targets: np.ndarray,
         m = c.members
         if c.phase == ORDERED and not np.array_equal(state.targets[m], targets[m]) and (
                 same_points(state.targets[m], targets[m])
-                and _in_order(positions[m], state.targets[m], d_uav)
+                and _way_in(positions[m], targets[m], d_uav)
                 and not _in_order(positions[m], targets[m], d_uav)):
             return False
     return True
@@ -373,13 +373,19 @@ def same_points(a: np.ndarray, b: np.ndarray) -> bool:
                                                  b[np.lexsort(b.T[::-1])])
 
 
+def _way_in(p: np.ndarray, t: np.ndarray, d_uav: float) -> bool:
+    """Whether UAVs at p (k, 2) m still have a way into their targets t (k, 2) m: the
+    centroids more than the tight gap apart (else no order can be read off)."""
+    return float(np.hypot(*(t.mean(axis=0) - p.mean(axis=0)))) > tight_gap(d_uav)
+
+
 def _in_order(p: np.ndarray, t: np.ndarray, d_uav: float) -> bool:
     """`in_order` for UAVs at p (k, 2) m with targets t (k, 2) m."""
+    if not _way_in(p, t, d_uav):
+        return False
     way = t.mean(axis=0) - p.mean(axis=0)
     reach = float(np.hypot(*way))
     gap = tight_gap(d_uav)
-    if reach <= gap:
-        return False
     u = way / reach
     ahead, depth = p @ u, t @ u  # (k,) m along u
     links = cKDTree(t).query_pairs(gap - GAP_TOLERANCE, output_type="ndarray")  # (E, 2)
