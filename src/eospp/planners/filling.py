@@ -311,7 +311,10 @@ def keeps_order(state: FillState, positions: np.ndarray, targets: np.ndarray,
     (`in_order`) in order from `positions` (N, 2) m: a swap among a cluster's own points
     that hands a UAV in the queue a deeper target than the two ahead of it would make the
     cluster expand late (funnel-1: in order to step 114, then expanded, 161 steps against
-    154 expanded from the start) or, kept in order, deadlock it (doorway-1, 231)."""
+    154 expanded from the start) or, kept in order, deadlock it (doorway-1, 231). A
+    cluster whose centroids have met (`_way_in`: its UAVs about their targets) has no order
+    left to keep: any swap among its points passes (two UAVs each near the other's target
+    pass each other only so)."""
     if state.targets is None or state.targets.shape != targets.shape or targets.shape[1] != 2:
         return True
     for c in state.clusters:
