@@ -329,10 +329,12 @@ def keeps_order(state: FillState, positions: np.ndarray, targets: np.ndarray,
 
 def _swapped_in_order(state: FillState, real: np.ndarray) -> FillState | None:
     """The state for the real targets (N, 2) m when they differ from its own only by swaps
-    among the points of clusters filling in order (each cluster's progress counted afresh);
-    None otherwise. Found afresh from UAVs about their targets, such a cluster has no way
-    in (`in_order`) and expanded: a swap that freed the last two UAVs of doorway seed 2
-    sent the 23 settled ones out and back (176 steps, against 132 kept in order)."""
+    among the points of clusters filling in order; None otherwise. Found afresh from UAVs
+    about their targets, such a cluster has no way in (`in_order`) and expanded: a swap
+    that freed the last two UAVs of doorway seed 2 sent the 23 settled ones out and back
+    (176 steps, against 132 kept in order). The count of steps without progress goes on
+    (a swap that helps makes progress): counted afresh, a swap in zigzag-2's queue under
+    its last wall put its expansion off by 100 steps (625 steps, against 406)."""
     if state.targets is None or state.targets.shape != real.shape:
         return None
     changed = np.any(state.targets != real, axis=1)  # (N,) bool
@@ -344,7 +346,6 @@ def _swapped_in_order(state: FillState, real: np.ndarray) -> FillState | None:
             if c.phase != ORDERED or not same_points(state.targets[m], real[m]):
                 return None
             covered[m] = True
-            c = replace(c, best=np.inf, since=0)
         clusters.append(c)
     if not np.all(covered[changed]):
         return None
