@@ -411,12 +411,18 @@ def test_a_cluster_filling_in_order_without_progress_releases_its_uavs_swaps():
     pb = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
     state = Filling().step(pb, FillState())[2]
     released = []
+    late = real.copy()
+    late[3], late[1] = real[1] + [0.3, 0.2], real[3] + [0.2, 0.3]  # 1 on 3's, 3 on 1's
+    settled = problem(real, positions=late, obstacles=[[14.0, 12.0]])
     for _ in range(STUCK + 1):  # the UAVs never move
-        released.append(stuck(state, 9))
-        state = Filling().step(pb, state)[2]
+        released.append(stuck(state, late, 1.5))
+        state = Filling().step(settled, state)[2]
     assert all(r is None for r in released[:STUCK])
     assert released[STUCK] is not None and released[STUCK].all()
-    assert stuck(state, 10) is None  # a state for another swarm releases no one
+    assert stuck(state, late[:8], 1.5) is None  # a state for other UAVs releases no one
+    # a queue stuck in flight (a way in left) is left to the patience: released under
+    # zigzag-2's last wall, a 4-cycle of swaps made it 595 steps against 406
+    assert stuck(state, deep_first, 1.5) is None
 
 
 def test_a_swap_within_a_cluster_filling_in_order_keeps_it_in_order():

@@ -352,22 +352,26 @@ def _swapped_in_order(state: FillState, real: np.ndarray) -> FillState | None:
     return replace(state, targets=real.copy(), clusters=tuple(clusters))
 
 
-def stuck(state: FillState, n: int) -> np.ndarray | None:
-    """(n,) bool: the UAVs of the clusters filling in order that have made no progress for
-    `STUCK` steps, which the assign stage lets swap again though they swapped before
-    (`Assign.step`'s released); None when there are none (or the state is for another
-    number of UAVs).
+def stuck(state: FillState, positions: np.ndarray, d_uav: float) -> np.ndarray | None:
+    """(N,) bool: the UAVs of the clusters filling in order that have made no progress for
+    `STUCK` steps with no way in left (`_way_in`: centroids within the tight gap), which
+    the assign stage lets swap again though they swapped before (`Assign.step`'s
+    released); None when there are none (or the state is for other UAVs). positions:
+    (N, 2) m. A queue stuck in flight is left to the patience: released under zigzag-2's
+    last wall, a 4-cycle of swaps made it 595 steps against 406.
 
     Late in the filling, two UAVs can come in each near the other's target, in the pocket
     of settled neighbours, where neither can pass the other; one of them swapped earlier,
     so it keeps its target, and the two held until `PATIENCE` ran out and the cluster
     expanded (doorway seed 2: 248 steps, 190 expanded from the start)."""
-    if state.targets is None or len(state.targets) != n:
+    if state.targets is None or state.targets.shape != positions.shape:
         return None
-    out = np.zeros(n, dtype=bool)
+    out = np.zeros(len(positions), dtype=bool)
     for c in state.clusters:
-        if c.phase == ORDERED and c.since >= STUCK:
-            out[c.members] = True
+        m = c.members
+        if c.phase == ORDERED and c.since >= STUCK and not _way_in(
+                positions[m], state.targets[m], d_uav):
+            out[m] = True
     return out if out.any() else None
 
 

@@ -160,7 +160,7 @@ class GuidedStages:
             observation, self.assign_state, Deadline.never() if deadline is None else deadline,
             self.schedule, 0.5 * self.settings.delta, self.guide_state.field,
             flying if flying is not None and len(flying) == len(observation.targets) else None,
-            stuck(self.fill_state, len(observation.targets)))
+            stuck(self.fill_state, observation.positions, observation.limits.d_uav))
         if order is not None and not keeps_order(self.fill_state, observation.positions,
                                                  observation.targets[order],
                                                  observation.limits.d_uav):
