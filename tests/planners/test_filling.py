@@ -414,7 +414,8 @@ def test_a_cluster_filling_in_order_without_progress_releases_its_uavs_swaps():
     late = real.copy()
     late[3], late[1] = real[1] + [0.3, 0.2], real[3] + [0.2, 0.3]  # 1 on 3's, 3 on 1's
     settled = problem(real, positions=late, obstacles=[[14.0, 12.0]])
-    for _ in range(STUCK + 1):  # the UAVs never move
+    state = Filling().step(settled, state)[2]  # the way in flown: progress
+    for _ in range(STUCK + 1):  # the UAVs no longer move
         released.append(stuck(state, late, 1.5))
         state = Filling().step(settled, state)[2]
     assert all(r is None for r in released[:STUCK])
