@@ -40,8 +40,8 @@ as a block translated through a corridor or a door) skips the expansion too: its
 their real targets, the deeper ones first, so none has to pass between two settled ones
 (the corridor's two blocks: 141 steps against 218 expanded and contracted, witness 131).
 Should the cluster make no progress for `PATIENCE` steps meanwhile, it expands after all;
-after `STUCK` such steps its UAVs may swap targets again (`stuck`): two that came in each
-near the other's target, in the pocket of their settled neighbours, pass only so. A swap
+after `STUCK` such steps about its targets its UAVs may swap again (`stuck`): two that came
+in each near the other's target, in the pocket of their settled neighbours, pass only so. A swap
 among its own points keeps it in order (`keeps_order` refuses one that breaks an order
 that holds).
 
