@@ -39,7 +39,11 @@ UAV whose target lies deeper is ahead of each UAV whose shallower target lies ne
 as a block translated through a corridor or a door) skips the expansion too: its UAVs fly to
 their real targets, the deeper ones first, so none has to pass between two settled ones
 (the corridor's two blocks: 141 steps against 218 expanded and contracted, witness 131).
-Should the cluster make no progress for `PATIENCE` steps meanwhile, it expands after all.
+Should the cluster make no progress for `PATIENCE` steps meanwhile, it expands after all;
+after `STUCK` such steps about its targets its UAVs may swap again (`stuck`): two that came
+in each near the other's target, in the pocket of their settled neighbours, pass only so. A swap
+among its own points keeps it in order (`keeps_order` refuses one that breaks an order
+that holds).
 
 A cluster that can fly straight in (`flies_in`: a block coming in as a block, whose
 synchronised straight lines keep every pair apart, its own and those of the UAVs whose ways
@@ -48,7 +52,8 @@ it is, the farthest at top speed, since no UAV then has to pass between two sett
 
 Formations whose gaps are all ≥ `tight_gap(d_uav)` pass unchanged (every target, every step).
 The state is per run (a `FillState`, taken and returned by every step) and is reset when
-the targets change (a new leg of a show, a re-assignment). A cluster whose UAVs all hold
+the targets change (a new leg of a show, a re-assignment), but for swaps inside clusters
+filling in order. A cluster whose UAVs all hold
 their targets already (within `ARRIVED`) is left as it is: a formation flown in needs no
 room to fill.
 
@@ -84,6 +89,8 @@ LAG = 0.3  # m: the contraction moves on while every UAV is this close to its po
 RATE = 0.6  # of s_max τ: how far the farthest point moves per step of contraction
 PATIENCE = 40  # steps without PROGRESS of a cluster before it contracts anyway
 PROGRESS = 0.1  # m, of the cluster's summed distance to its expanded points
+STUCK = 10  # steps without PROGRESS of a cluster filling in order before its UAVs may
+# swap again (`stuck`): well within PATIENCE, after which it expands
 HOLD = 15  # steps of contraction without a better lag before it moves on anyway
 STEPS = 24  # scales tried between the wanted one and 1 when the wanted one does not fit
 
@@ -166,7 +173,8 @@ class Filling:
         offset = np.zeros(problem.targets.shape[1]) if shift is None else np.asarray(shift)
         real = problem.targets + offset  # the world's targets
         if not state.is_current(real):
-            state = FillState(real.copy(), (), tuple(tight_clusters(problem)))
+            state = _swapped_in_order(state, real) or FillState(
+                real.copy(), (), tuple(tight_clusters(problem)))
         if state.pending:
             grown = list(state.clusters)
             pending = _expand_pending(problem, list(state.pending), grown, deadline)
@@ -303,16 +311,68 @@ def keeps_order(state: FillState, positions: np.ndarray, targets: np.ndarray,
     (`in_order`) in order from `positions` (N, 2) m: a swap among a cluster's own points
     that hands a UAV in the queue a deeper target than the two ahead of it would make the
     cluster expand late (funnel-1: in order to step 114, then expanded, 161 steps against
-    154 expanded from the start) or, kept in order, deadlock it (doorway-1, 231)."""
+    154 expanded from the start) or, kept in order, deadlock it (doorway-1, 231). A
+    cluster whose centroids have met (`_way_in`: its UAVs about their targets) has no order
+    left to keep: any swap among its points passes (two UAVs each near the other's target
+    pass each other only so)."""
     if state.targets is None or state.targets.shape != targets.shape or targets.shape[1] != 2:
         return True
     for c in state.clusters:
         m = c.members
         if c.phase == ORDERED and not np.array_equal(state.targets[m], targets[m]) and (
                 same_points(state.targets[m], targets[m])
+                and _way_in(positions[m], targets[m], d_uav)
                 and not _in_order(positions[m], targets[m], d_uav)):
             return False
     return True
+
+
+def _swapped_in_order(state: FillState, real: np.ndarray) -> FillState | None:
+    """The state for the real targets (N, 2) m when they differ from its own only by swaps
+    among the points of clusters filling in order; None otherwise. Found afresh from UAVs
+    about their targets, such a cluster has no way in (`in_order`) and expanded: a swap
+    that freed the last two UAVs of doorway seed 2 sent the 23 settled ones out and back
+    (176 steps, against 132 kept in order). The count of steps without progress goes on
+    (a swap that helps makes progress): counted afresh, a swap in zigzag-2's queue under
+    its last wall put its expansion off by 100 steps (625 steps, against 406)."""
+    if state.targets is None or state.targets.shape != real.shape:
+        return None
+    changed = np.any(state.targets != real, axis=1)  # (N,) bool
+    covered = np.zeros(len(real), dtype=bool)
+    clusters = []
+    for c in state.clusters:
+        m = c.members
+        if changed[m].any():
+            if c.phase != ORDERED or not same_points(state.targets[m], real[m]):
+                return None
+            covered[m] = True
+        clusters.append(c)
+    if not np.all(covered[changed]):
+        return None
+    return replace(state, targets=real.copy(), clusters=tuple(clusters))
+
+
+def stuck(state: FillState, positions: np.ndarray, d_uav: float) -> np.ndarray | None:
+    """(N,) bool: the UAVs of the clusters filling in order that have made no progress for
+    `STUCK` steps with no way in left (`_way_in`: centroids within the tight gap), which
+    the assign stage lets swap again though they swapped before (`Assign.step`'s
+    released); None when there are none (or the state is for other UAVs). positions:
+    (N, 2) m. A queue stuck in flight is left to the patience: released under zigzag-2's
+    last wall, a 4-cycle of swaps made it 595 steps against 406.
+
+    Late in the filling, two UAVs can come in each near the other's target, in the pocket
+    of settled neighbours, where neither can pass the other; one of them swapped earlier,
+    so it keeps its target, and the two held until `PATIENCE` ran out and the cluster
+    expanded (doorway seed 2: 248 steps, 190 expanded from the start)."""
+    if state.targets is None or state.targets.shape != positions.shape:
+        return None
+    out = np.zeros(len(positions), dtype=bool)
+    for c in state.clusters:
+        m = c.members
+        if c.phase == ORDERED and c.since >= STUCK and not _way_in(
+                positions[m], state.targets[m], d_uav):
+            out[m] = True
+    return out if out.any() else None
 
 
 def same_points(a: np.ndarray, b: np.ndarray) -> bool:
@@ -321,13 +381,19 @@ def same_points(a: np.ndarray, b: np.ndarray) -> bool:
                                                  b[np.lexsort(b.T[::-1])])
 
 
+def _way_in(p: np.ndarray, t: np.ndarray, d_uav: float) -> bool:
+    """Whether UAVs at p (k, 2) m still have a way into their targets t (k, 2) m: the
+    centroids more than the tight gap apart (else no order can be read off)."""
+    return float(np.hypot(*(t.mean(axis=0) - p.mean(axis=0)))) > tight_gap(d_uav)
+
+
 def _in_order(p: np.ndarray, t: np.ndarray, d_uav: float) -> bool:
     """`in_order` for UAVs at p (k, 2) m with targets t (k, 2) m."""
+    if not _way_in(p, t, d_uav):
+        return False
     way = t.mean(axis=0) - p.mean(axis=0)
     reach = float(np.hypot(*way))
     gap = tight_gap(d_uav)
-    if reach <= gap:
-        return False
     u = way / reach
     ahead, depth = p @ u, t @ u  # (k,) m along u
     links = cKDTree(t).query_pairs(gap - GAP_TOLERANCE, output_type="ndarray")  # (E, 2)
