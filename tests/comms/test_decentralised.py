@@ -17,6 +17,7 @@ from eospp.comms.model import Comms, comms_preset
 from eospp.comms.promise import bound, keeps
 from eospp.observation import Limits, Observation
 from eospp.optimizers.budget import Budget
+from eospp.planners.disturbance import DisturbanceObserver
 from eospp.planners.presets import eospp_planner
 from eospp.planners.settings import PlannerSettings
 from eospp.results.metrics import compute_metrics, result_summary
@@ -164,6 +165,31 @@ def test_a_uav_keeps_the_promise_its_last_word_made() -> None:
     moving = (speed[1:] > 0.0) & (speed[:-1] > 0.0)
     assert np.abs(turns[moving]).max() > 0.1  # it turns: the promise allows that
     assert result.outcome != "collision" and compute_metrics(result).safety_violations == 0
+
+
+def test_in_calm_air_no_agent_s_observer_sees_a_drift(monkeypatch: pytest.MonkeyPatch
+                                                      ) -> None:
+    """What flies in place of an agent's answer (the promise kept, a sidestep, an evasion)
+    is what its disturbance observer is told was commanded: in calm air it estimates no
+    drift, which the guided step's constraints would judge (a spurious one let the lossy
+    crossing's UAVs in to 0.46 m of d_obs = 1 m)."""
+    estimates: list[np.ndarray] = []
+    real = DisturbanceObserver.estimate
+
+    def seen(self: DisturbanceObserver, observation: Observation) -> np.ndarray | None:
+        drift = real(self, observation)
+        if drift is not None:
+            estimates.append(drift)
+        return drift
+
+    monkeypatch.setattr(DisturbanceObserver, "estimate", seen)
+    base = builtin_scenario("crossing")
+    scenario = dataclasses.replace(base, comms=comms_preset("lossy"),
+                                   run=dataclasses.replace(base.run, max_steps=60))
+    result = run(scenario, "eospp-dec", seed=8226343694796210948,
+                 budget=Budget(generations=10))
+    assert estimates == []
+    assert result.min_clearance.min() >= scenario.limits.d_obs - 1e-9
 
 
 def test_the_first_steps_word_replaces_the_agreed_start() -> None:

@@ -376,7 +376,7 @@ class DecentralisedPlanner:
         to the promise its last word made (`eospp.comms.promise.comply`); the promise its
         words make of this step's command is recorded."""
         uav = int(observation.ids()[k])
-        plan, seconds, own = self._decide(observation, k, now, others)
+        plan, seconds, own, asked = self._decide(observation, k, now, others)
         lim = observation.limits
         direction = self.promise[uav]
         if own is not None and direction.any() and not keeps(
@@ -386,15 +386,21 @@ class DecentralisedPlanner:
             if kept.feasible or not self._clear_of_every_reach(observation, k, now, others,
                                                                plan):
                 plan = kept  # else the break is harmless: flown (a moving obstacle)
+        flown = getattr(self._agents[uav], "flown", None)
+        if asked is not None and plan is not asked and flown is not None:
+            # what flies is not what its planner answered: its disturbance observer must
+            # not read the difference as a drift (which the step's constraints judge)
+            flown(own, plan)
         v = plan.velocities[0]
         moving = np.linalg.norm(v) > 1e-9 and self.hold_end[uav] <= now + lim.tau + 1e-9
         self.promise[uav] = v / np.linalg.norm(v) if moving else 0.0
         return plan, seconds
 
     def _decide(self, observation: Observation, k: int, now: float,
-                others: np.ndarray | None) -> tuple[Plan, float, Observation | None]:
-        """Observed UAV k's own plan for the step, its plan time, s, and its own
-        observation (None: it holds without planning).
+                others: np.ndarray | None
+                ) -> tuple[Plan, float, Observation | None, Plan | None]:
+        """Observed UAV k's own plan for the step, its plan time, s, its own
+        observation and what its planner answered (both None: it holds without planning).
 
         A UAV holding (`hold_end`) hovers without planning. One whose step is infeasible
         first sidesteps (`sidestep`: a step that keeps every constraint, with the
@@ -416,14 +422,14 @@ class DecentralisedPlanner:
             assert observation.velocities is not None  # zeros when not given
             if settled:  # the promise to stay, renewed while the target stays
                 self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
-            return _hover(observation.velocities[k], "holds"), 0.0, None
+            return _hover(observation.velocities[k], "holds"), 0.0, None, None
         own = self.own_observation(observation, k, now, others)
         stages = getattr(self._agents[uav], "stages", None)
         if stages is not None and hasattr(stages, "peers"):  # the guided preset's
             # roundabout rule, on board
             stages.peers = self.peers(observation, k, now, others)
         t0 = time.perf_counter()
-        plan = self._agents[uav].plan(own)
+        plan = asked = self._agents[uav].plan(own)
         seconds = time.perf_counter() - t0
         if not plan.feasible:
             posed = self.neighbour_discs(observation, k, now, others)[0]
@@ -433,21 +439,22 @@ class DecentralisedPlanner:
             # about a fixed point the end-of-step test needs)
             step = sidestep(own, len(observation.obstacle_radii), plan, spent)
             if step is not None:
-                return step, seconds, own
+                return step, seconds, own, asked
             jammed = self._jammed_by(observation, k, now, others)
             if (jammed < uav).any():
                 self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
             if len(jammed) == 0 and _clear_of_neighbours(own, plan,
                                                          len(observation.obstacle_radii)):
-                return plan, seconds, own  # infeasible for an obstacle or a wall only: flown as
-                # the centralised planner flies it (a hover could be run into)
+                # infeasible for an obstacle or a wall only: flown as the centralised
+                # planner flies it (a hover could be run into)
+                return plan, seconds, own, asked
             hover = Plan(levels=np.zeros(1, dtype=np.int64), headings=plan.headings[:1],
                          speeds=np.zeros(1), feasible=False, generations=plan.generations,
                          evaluations=plan.evaluations, message=plan.message)
             plan = evade(own, len(observation.obstacle_radii), hover, posed < uav) or hover
         if settled and plan.speeds[0] == 0.0:  # arrived: it commits to stay
             self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
-        return plan, seconds, own
+        return plan, seconds, own, asked
 
     def _clear_of_every_reach(self, observation: Observation, k: int, now: float,
                               others: np.ndarray | None, plan: Plan) -> bool:
