@@ -90,6 +90,23 @@ def test_the_schedule_lets_every_piece_run_without_a_time_limit_and_defers_by_it
     assert schedule.deferred["swaps"] == 21
 
 
+def test_every_piece_of_a_step_shares_its_progress_floor_the_assignment_s_too():
+    """`advancing` gives the pieces of one step (one deadline) PROGRESS of the budget from
+    the first of them, whenever the step's marks are cleared (`begin` comes after the
+    assignment); the next step's deadline starts its own."""
+    schedule = SetupSchedule(Budget(seconds=0.2), {"build": 1.0, "solve": 1.0,
+                                                   "resolve": 1.0, "swaps": 0.5})
+    now = [0.0]
+    step = Deadline(lambda: now[0], 0.2)
+    assert schedule.advancing(step, 0.3).end == pytest.approx(0.05)  # the assignment's
+    now[0] = 0.01
+    schedule.marks = {}  # `begin`
+    assert schedule.advancing(step, 0.3).end == pytest.approx(0.05)  # the guide's: shared
+    now[0] = 1.0
+    later = Deadline(lambda: now[0], 1.2)
+    assert schedule.advancing(later, 0.3).end == pytest.approx(1.05)  # its own
+
+
 @pytest.mark.parametrize("preset, stages, name", [
     (Preset.PAPER, PaperStages, "eospp"), (Preset.FAST, FastStages, "eospp-fast"),
     (Preset.GUIDED, GuidedStages, "eospp-guided")])

@@ -4,6 +4,8 @@ keeps the world's objective."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -96,3 +98,57 @@ def test_a_step_held_at_a_discs_margin_breaks_it_once_the_drift_is_predicted() -
     assert held.violation[0] == pytest.approx(TAU * drift[1], abs=1e-9)
     crab = np.array([[-np.arcsin(drift[1] / LEVELS[3])]])  # into the drift: the track y = 0
     assert windy.evaluate(levels, crab).feasible[0]
+
+
+def test_other_uavs_discs_drift_with_the_uavs() -> None:
+    """A disc that stands for another UAV (`obstacle_uavs`) is in the same wind: a UAV
+    stepping towards a hovering neighbour's disc is judged as without the drift (their
+    gap closes by the step alone), while a static obstacle's gap closes by the drift too."""
+    drift = np.array([1.0, 0.0])
+    positions = np.array([[0.0, 0.0]])
+    kw = dict(speed_levels=LEVELS, tau=TAU, d_uav=1.5, bounds=np.array([[-50.0, 50.0]] * 2),
+              obstacle_centers=[[2.9, 0.0]], obstacle_radii=[0.0], obstacle_velocities=[[0.0, 0.0]],
+              obstacle_clearance=1.5, delta=1.0)
+    levels, headings = np.array([[3]]), np.array([[0.0]])  # 0.4 m towards the disc
+    calm = StepProblem.build(positions, positions, **kw).evaluate(levels, headings)
+    assert calm.violation[0] == 0.0  # 2.9 - 0.4 = 2.5 >= 1.5: clear without the drift
+    uav = StepProblem.build(positions, positions, constraint_drift=drift,
+                            obstacle_uavs=np.array([True]), **kw).evaluate(levels, headings)
+    solid = StepProblem.build(positions, positions, constraint_drift=drift,
+                              **kw).evaluate(levels, headings)
+    assert uav.violation[0] == calm.violation[0]
+    kw_near = dict(kw, obstacle_centers=[[2.05, 0.0]])  # 0.4 + 0.2 drift: 1.45 < 1.5
+    assert StepProblem.build(positions, positions, constraint_drift=drift,
+                             **kw_near).evaluate(levels, headings).violation[0] > 0.0
+    assert StepProblem.build(positions, positions, constraint_drift=drift,
+                             obstacle_uavs=np.array([True]),
+                             **kw_near).evaluate(levels, headings).violation[0] == 0.0
+    assert solid.violation[0] == 0.0
+
+
+def test_a_static_disc_posed_in_a_drifting_frame_keeps_its_braking_term() -> None:
+    """The fallback's own check (`brake_for_moving` False) leaves out the braking terms of
+    obstacles that move in the world only: a static disc the drifting frame moves at
+    −drift (`obstacle_moving` False) keeps its term, and so does another UAV's disc."""
+    drift = np.array([0.3, 0.0])
+    positions = np.array([[0.0, 0.0]])
+    dyn = Dynamics(2.0)
+    levels, headings = np.array([[3]]), np.array([[0.0]])
+    for marked in ({"obstacle_moving": np.array([False])},
+                   {"obstacle_uavs": np.array([True])}):
+        problem = StepProblem.build(
+            positions, positions + 10.0, speed_levels=LEVELS, tau=TAU, d_uav=1.5,
+            bounds=np.array([[-50.0, 50.0]] * 2), obstacle_centers=[[2.2, 0.0]],
+            obstacle_radii=[0.0], obstacle_velocities=[-drift], obstacle_clearance=1.0,
+            delta=1.0, velocities=np.array([[2.0, 0.0]]), dynamics=dyn, **marked)
+        full = problem.evaluate(levels, headings).violation[0]
+        own = dataclasses.replace(problem, brake_for_moving=False).evaluate(
+            levels, headings).violation[0]
+        assert full > 0.0 and own == full, marked
+    moving = StepProblem.build(
+        positions, positions + 10.0, speed_levels=LEVELS, tau=TAU, d_uav=1.5,
+        bounds=np.array([[-50.0, 50.0]] * 2), obstacle_centers=[[2.2, 0.0]],
+        obstacle_radii=[0.0], obstacle_velocities=[-drift], obstacle_clearance=1.0,
+        delta=1.0, velocities=np.array([[2.0, 0.0]]), dynamics=dyn)
+    assert dataclasses.replace(moving, brake_for_moving=False).evaluate(
+        levels, headings).violation[0] < moving.evaluate(levels, headings).violation[0]

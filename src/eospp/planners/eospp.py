@@ -205,11 +205,15 @@ class EOSPPPlanner:
         lim = observation.limits
         targets, bounds = observation.targets, observation.bounds
         velocities = observation.obstacle_velocities
-        cylinder_velocity = None
-        if drift is not None:
+        cylinder_velocity = moving = None
+        if drift is not None:  # (other UAVs' discs drift as the UAVs do)
             shift = lim.tau * np.asarray(drift, dtype=float)
             targets, bounds = targets - shift, bounds - shift[:, None]
-            velocities = velocities - drift
+            moving = np.any(velocities != 0.0, axis=1)
+            solid = slice(None) if observation.obstacle_uavs is None \
+                else ~np.asarray(observation.obstacle_uavs, dtype=bool)
+            velocities = np.array(velocities, dtype=float)
+            velocities[solid] -= drift
             cylinder_velocity = -np.asarray(drift, dtype=float)
         vertical = step_arguments_3d(observation, moving=True,
                                      cylinder_velocity=cylinder_velocity)
@@ -233,6 +237,7 @@ class EOSPPPlanner:
             drift=aim_drift if drift is None else None,
             constraint_drift=judged,
             obstacle_uavs=observation.obstacle_uavs,
+            obstacle_moving=moving,
             **_classes(observation),
             **vertical,
             way_out_steps=self.stages.way_out_steps,

@@ -72,6 +72,8 @@ class SetupSchedule:
         self.floor_plan: float | None = None
         self.floor_es: float | None = None
         self.marks: dict[str, float] = {}
+        # (the deadline's end, the clock reading) of its first `advancing` call
+        self.progress: tuple[float, float] | None = None
         self.graphs: list[GraphBuild] = []  # fields' graphs being built over steps
         self.graph_seconds: dict[int, float] = {}  # s each of those took so far, by id
 
@@ -96,14 +98,16 @@ class SetupSchedule:
         return Deadline(deadline.clock, deadline.end - self.rest(floor))
 
     def advancing(self, deadline: Deadline, floor: float | None) -> Deadline:
-        """`within`, but never less than PROGRESS of the budget from the step's first such
-        call (the "progress" mark: every piece of the step shares it), nor past
-        `deadline`: the deadline of a field's graph and shortest paths, which so advance
-        every step even where the rest alone takes more than the budget (a slower machine),
-        by the step's deadline."""
+        """`within`, but never less than PROGRESS of the budget from the first such call
+        on this deadline (`progress`: every piece of the step that shares the deadline
+        shares it, the assignment's before `begin` too), nor past `deadline`: the deadline
+        of a field's graph and shortest paths, which so advance every step even where the
+        rest alone takes more than the budget (a slower machine), by the step's deadline."""
         end = self.within(deadline, floor).end
         if deadline.end < math.inf and self.budget.seconds:
-            start = self.marks.setdefault("progress", deadline.clock())
+            if self.progress is None or self.progress[0] != deadline.end:
+                self.progress = (deadline.end, deadline.clock())
+            start = self.progress[1]
             end = max(end, min(deadline.end, start + PROGRESS * float(self.budget.seconds)))
         return Deadline(deadline.clock, end)
 
@@ -135,8 +139,7 @@ class SetupSchedule:
 
     def mark(self, stage: str, deadline: Deadline | None) -> None:
         """The clock reading at which this step reached `stage` ("planned": after the
-        assignment, "optimize", "setup": after the field, "es": the search starts;
-        "progress", set by `advancing`: the step's first piece cut part-way)."""
+        assignment, "optimize", "setup": after the field, "es": the search starts)."""
         self.marks[stage] = (deadline or Deadline.never()).clock()
 
     # -- the timed pieces ---------------------------------------------------------------

@@ -111,6 +111,8 @@ class StepProblem:
     # sinks faster ((N,) float: each UAV's, a mixed swarm's classes)
     obstacle_uavs: np.ndarray | None = None  # (M,) bool, the obstacles that are other UAVs'
     # discs (None: none); only the guidance field tells them apart
+    obstacle_moving: np.ndarray | None = None  # (M,) bool, the obstacles that move in the
+    # world and are not other UAVs' discs (None: those of non-zero velocity)
     way_out: WayOut | None = None  # a way out after the step (`eospp.problem.way_out`):
     # None, the step's constraints alone
     brake_for_moving: bool = True  # with dynamics, the braking manoeuvre keeps clear of
@@ -162,6 +164,7 @@ class StepProblem:
         max_vertical_speed: float | np.ndarray | None = None,
         obstacle_uavs: np.ndarray | None = None,
         way_out_steps: int = 0,
+        obstacle_moving: np.ndarray | None = None,
     ) -> StepProblem:
         """The step's problem; max_pairs: raise `TooManyPairs` rather than list more UAV
         pairs than this (None: no limit). velocities: (N, 2) float, m/s, each UAV's current
@@ -180,9 +183,12 @@ class StepProblem:
         vertical cylinders kept `cylinder_clearance` (m) clear (moving all at
         cylinder_velocity (3,) m/s, None: static), and max_vertical_speed (m/s, None: none;
         (N,) each UAV's, a mixed swarm's classes) bounds every command's |s sin φ|.
-        obstacle_uavs: (M,) bool, the obstacles that are other UAVs' discs (None: none);
-        way_out_steps: also require a way out of every moving obstacle's path for this
-        many steps after the step (`eospp.problem.way_out`; 0: none)."""
+        obstacle_uavs: (M,) bool, the obstacles that are other UAVs' discs (None: none):
+        they drift with the UAVs (no constraint_drift on them). obstacle_moving: (M,) bool,
+        the obstacles that move in the world (None: those of non-zero velocity; a frame
+        that drifts moves static ones too); way_out_steps: also require a way out of every
+        moving obstacle's path for this many steps after the step
+        (`eospp.problem.way_out`; 0: none)."""
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
         dim = positions.shape[1] if positions.ndim == 2 else 2
@@ -194,10 +200,18 @@ class StepProblem:
         radii = np.zeros(m) if obstacle_radii is None else np.asarray(obstacle_radii, float)
         vel = np.zeros((m, dim)) if obstacle_velocities is None else np.asarray(
             obstacle_velocities, dtype=float).reshape(-1, dim)
+        # other UAVs' discs drift as the UAVs do: they are left out of the way out, and of
+        # the constraint drift (a disc's velocity is its UAV's command, as a UAV's own is)
+        solid = np.ones(m, dtype=bool) if obstacle_uavs is None \
+            else ~np.asarray(obstacle_uavs, dtype=bool)
+        moving_obstacles = solid & (np.any(vel != 0.0, axis=1) if obstacle_moving is None
+                                    else np.asarray(obstacle_moving, dtype=bool))
         if constraint_drift is not None:
             constraint_drift = np.asarray(constraint_drift, dtype=float).reshape(dim)
         # the obstacles' velocities relative to the frame the constraints are checked in
-        judged = vel if constraint_drift is None else vel - constraint_drift
+        judged = vel.copy()
+        if constraint_drift is not None:
+            judged[solid] -= constraint_drift
         clearance = np.broadcast_to(np.asarray(obstacle_clearance, float), (m,)).copy()
         if speed_table is not None:
             speed_table = np.asarray(speed_table, dtype=float).reshape(n, -1)
@@ -266,10 +280,6 @@ class StepProblem:
         else:
             near_cyl_uav = near_cyl = np.zeros(0, dtype=np.intp)
 
-        # other UAVs are left out of the way out, also where they are posed as moving
-        # discs (a decentralised agent's neighbours): their motion is not a disc's
-        solid = np.ones(m, dtype=bool) if obstacle_uavs is None \
-            else ~np.asarray(obstacle_uavs, dtype=bool)
         way_out = None if not solid.any() else WayOut.of(
             positions, (levels if speed_table is None else speed_table).max(axis=-1)
             * np.ones(n), float(tau), int(way_out_steps), np.asarray(bounds, float).reshape(
@@ -301,6 +311,7 @@ class StepProblem:
             uav_radii=uav_radii,
             separation_margin=float(separation_margin),
             obstacle_uavs=None if obstacle_uavs is None else np.asarray(obstacle_uavs, bool),
+            obstacle_moving=moving_obstacles,
             **({} if dim == 2 else dict[str, Any](
                 cylinder_centers=cyl[0], cylinder_radii=cyl[1], cylinder_z=cyl[2],
                 cylinder_clearance=float(cylinder_clearance),
@@ -589,7 +600,9 @@ class StepProblem:
             penalty = (w * w).sum(axis=-1) * weight + penalty
             braked = need + BRAKING_MARGIN - braking
             if not self.brake_for_moving:
-                moving = np.any(self.obstacle_velocities[self.near_obstacle] != 0.0, axis=1)
+                moving = (np.any(self.obstacle_velocities != 0.0, axis=1)
+                          if self.obstacle_moving is None
+                          else self.obstacle_moving)[self.near_obstacle]
                 braked[:, pairs - len(moving):][:, moving] = 0.0
             lack = np.maximum(np.maximum(need - approach, 0.0), braked)
             violation = violation + lack.sum(axis=-1)

@@ -193,10 +193,14 @@ def judged_frame(pb: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """The workspace bounds (D, 2) m, the obstacles' velocities (M, D) m/s and the
     cylinders' velocity (3,) m/s (None: static) the hard constraints are checked with: the
     problem's own, or with a `constraint_drift` w those of the frame that drifts with the
-    UAVs (bounds less τ w, every obstacle and cylinder moving at its velocity − w)."""
+    UAVs (bounds less τ w, every obstacle and cylinder moving at its velocity − w but other
+    UAVs' discs, which drift as the UAVs do)."""
     w = pb.constraint_drift
     if w is None:
         return pb.bounds, pb.obstacle_velocities, pb.cylinder_velocity
     cylinder = None if pb.dimension == 2 else (
         (np.zeros(3) if pb.cylinder_velocity is None else pb.cylinder_velocity) - w)
-    return pb.bounds - pb.tau * w[:, None], pb.obstacle_velocities - w, cylinder
+    velocities = np.array(pb.obstacle_velocities, dtype=float)
+    solid = slice(None) if pb.obstacle_uavs is None else ~pb.obstacle_uavs
+    velocities[solid] -= w
+    return pb.bounds - pb.tau * w[:, None], velocities, cylinder
