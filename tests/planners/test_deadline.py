@@ -403,6 +403,24 @@ def test_a_field_s_graph_slower_than_predicted_is_cut_part_way_and_resumed(n: in
         assert np.array_equal(mine, theirs)  # the one-go graph, bit for bit
 
 
+def test_the_schedule_keeps_the_seconds_of_the_graphs_it_holds_only(slow_graphs):
+    # three disc sets, each graph cut part-way: the oldest is evicted (GRAPHS at once) and
+    # its seconds with it, so the seconds held are the held graphs' and no id of a freed
+    # graph lingers for a new one to inherit
+    planner, _ = planner_and_world()
+    schedule = planner.stages.schedule
+    schedule.floor_es = 0.01
+    problem = _spread(100, discs=40)
+    for k in range(3):
+        centers = problem.obstacle_centers + np.array([0.0, 0.1 * k])
+        field = schedule.build_field(deadline(slow_graphs, 0.05), problem.targets, centers,
+                                     problem.obstacle_radii, problem.bounds, 0.5, None)
+        assert field is None  # cut part-way
+    assert len(schedule.graphs) == 2
+    assert set(schedule.graph_seconds) == {id(g) for g in schedule.graphs}
+    assert all(s > 0.0 for s in schedule.graph_seconds.values())
+
+
 def test_a_step_whose_rest_alone_overruns_the_budget_still_builds_and_solves_its_field(
         slow_graphs):
     # 1,000 UAVs on 2 ms of CPU: the rest of the step (building the step problem, the

@@ -164,8 +164,9 @@ class SetupSchedule:
                      None)
         if graph is None:
             graph = GraphBuild(centers, radii, bounds, inflation)
-            self.graphs = [*self.graphs[-(GRAPHS - 1):], graph]
-            self.graph_seconds[id(graph)] = 0.0
+            self.graphs = [*self.graphs[len(self.graphs) - GRAPHS + 1:], graph]
+            self.graph_seconds = {id(g): self.graph_seconds.get(id(g), 0.0)
+                                  for g in self.graphs}  # an evicted graph's go
         discs = max(len(centers), 1) ** 2
         if deadline.end == math.inf:
             graph.advance(graph.remaining)
