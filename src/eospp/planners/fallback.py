@@ -20,9 +20,9 @@ allows. Before those, an infeasible candidate that keeps the swarm's own invaria
 ahead of one that does not: every margin over the step, and under `[dynamics]` the braking
 manoeuvre clear of the other UAVs and the static obstacles, but not of the moving ones
 (nor the way out). A disc closing on a braking UAV makes every candidate infeasible; the
-UAV must flee it, and the least total violation had traded the UAV pairs' braking margin
-for less of the disc's (crowd-2-dynamics: 13 steps without a feasible candidate, then a
-pair held at 1.497 m of d_uav = 1.5 m).
+UAV must flee it, and the least total violation alone trades the UAV pairs' braking
+margin for less of the disc's (crowd-2-dynamics, ranked so: 13 steps without a feasible
+candidate, then a pair at 1.497 m of d_uav = 1.5 m).
 
 The planner may hand `choose` the step's problem posed with the drift its disturbance
 observer measured (`eospp.planners.disturbance`), so that hover is judged by where the wind

@@ -330,11 +330,11 @@ def keeps_order(state: FillState, positions: np.ndarray, targets: np.ndarray,
 def _swapped_in_order(state: FillState, real: np.ndarray) -> FillState | None:
     """The state for the real targets (N, 2) m when they differ from its own only by swaps
     among the points of clusters filling in order; None otherwise. Found afresh from UAVs
-    about their targets, such a cluster has no way in (`in_order`) and expanded: a swap
-    that freed the last two UAVs of doorway seed 2 sent the 23 settled ones out and back
-    (176 steps, against 132 kept in order). The count of steps without progress goes on
-    (a swap that helps makes progress): counted afresh, a swap in zigzag-2's queue under
-    its last wall put its expansion off by 100 steps (625 steps, against 406)."""
+    about their targets, such a cluster has no way in (`in_order`) and expands: a swap
+    that frees the last two UAVs of doorway seed 2 then sends the 23 settled ones out and
+    back (176 steps, against 132 kept in order). The count of steps without progress goes
+    on (a swap that helps makes progress): counted afresh, a swap in zigzag-2's queue under
+    its last wall puts its expansion off by 100 steps (625 steps, against 406)."""
     if state.targets is None or state.targets.shape != real.shape:
         return None
     changed = np.any(state.targets != real, axis=1)  # (N,) bool
@@ -358,12 +358,12 @@ def stuck(state: FillState, positions: np.ndarray, d_uav: float) -> np.ndarray |
     the assign stage lets swap again though they swapped before (`Assign.step`'s
     released); None when there are none (or the state is for other UAVs). positions:
     (N, 2) m. A queue stuck in flight is left to the patience: released under zigzag-2's
-    last wall, a 4-cycle of swaps made it 595 steps against 406.
+    last wall, a 4-cycle of swaps makes it 595 steps against 406.
 
     Late in the filling, two UAVs can come in each near the other's target, in the pocket
-    of settled neighbours, where neither can pass the other; one of them swapped earlier,
-    so it keeps its target, and the two held until `PATIENCE` ran out and the cluster
-    expanded (doorway seed 2: 248 steps, 190 expanded from the start)."""
+    of settled neighbours, where neither can pass the other; when one of them swapped
+    earlier it keeps its target, and without the release the two hold until `PATIENCE`
+    runs out and the cluster expands (doorway seed 2: 248 steps against 132)."""
     if state.targets is None or state.targets.shape != positions.shape:
         return None
     out = np.zeros(len(positions), dtype=bool)
