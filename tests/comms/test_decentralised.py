@@ -416,3 +416,56 @@ def test_a_neighbour_silent_for_forget_is_neither_posed_nor_a_jam() -> None:
             # R = s_max τ = 0.4 m, the agreed start more
             assert planner._jammed_by(obs, 0, now, None).tolist() == heard
         planner.broadcast(_observation(k, moved), now, np.zeros((4, 2)))
+
+
+def _jammed_planner() -> tuple[DecentralisedPlanner, Observation, np.ndarray]:
+    """`test_a_uav_that_cannot_prove_its_step_free_hovers`' jam after its first step: UAV
+    2 holds between UAVs 0 and 1. Returns the planner, the first observation and where
+    the UAVs are after it."""
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
+                                   np.random.default_rng(0), Comms())
+    obs = _observation(0, np.array([[0.0, 0.0], [3.2, 0.0], [1.6, 0.0]]))
+    obs = dataclasses.replace(obs, targets=np.array([[3.2, 20.0], [0.0, 20.0], [1.6, 20.0]]))
+    plan = planner.plan(obs)
+    assert planner.hold_end[2] > LIMITS.tau  # it holds through the next step
+    return planner, obs, obs.positions + LIMITS.tau * plan.velocities
+
+
+def test_a_holding_uav_a_moving_obstacle_would_run_into_breaks_the_hold() -> None:
+    """A disc (2.5 m, 1.5 m/s north) comes up under the holding UAV 2: its hover would end
+    the step 0.2 m inside d_obs, so it evades and its hold ends; with the disc still, it
+    holds."""
+    planner, obs, after = _jammed_planner()
+    below = after[2] + np.array([0.0, -3.6])
+    coming = dataclasses.replace(
+        obs, step=1, positions=after, obstacle_centers=below[None],
+        obstacle_radii=np.array([2.5]), obstacle_velocities=np.array([[0.0, 1.5]]),
+        obstacle_clearance=np.array([LIMITS.d_obs]))
+    plan = planner.plan(coming)
+    assert plan.speeds[2] > 0.0 and plan.velocities[2, 1] > 0.0  # away, northwards
+    assert planner.hold_end[2] <= LIMITS.tau + 1e-9
+    planner, obs, after = _jammed_planner()
+    still = dataclasses.replace(coming, positions=after,
+                                obstacle_velocities=np.zeros((1, 2)))
+    assert planner.plan(still).speeds[2] == 0.0
+
+
+def test_in_a_world_whose_obstacles_move_no_uav_promises_its_turn() -> None:
+    """Two UAVs fly north, 30 m apart, a disc 36 m off: moving (1.5 m/s), no UAV promises
+    (bound 0: the disc, which never yields, can force any turn); standing still, both do.
+    Promising beside the lossy crossing's obstacle, 4 runs of 30 broke d_obs (25 steps,
+    down to 0.444 m); without, 1 run (2 steps, 0.964 m), as before the promise."""
+    positions = np.array([[0.0, 0.0], [30.0, 0.0]])
+    for velocity, promised in ((1.5, False), (0.0, True)):
+        planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
+                                       np.random.default_rng(0), Comms())
+        obs = dataclasses.replace(
+            _observation(0, positions), targets=positions + np.array([0.0, 40.0]),
+            obstacle_centers=np.array([[-36.0, 0.0]]), obstacle_radii=np.array([2.5]),
+            obstacle_velocities=np.array([[0.0, velocity]]),
+            obstacle_clearance=np.array([1.0]))
+        plan = planner.plan(obs)
+        assert (plan.speeds > 0.0).all()
+        words = planner.messages(obs, 0.0, plan.velocities, 0.0)
+        assert (words["bound"] > 0.0).tolist() == [promised] * 2
+        assert planner.promise.any(axis=1).tolist() == [promised] * 2

@@ -71,3 +71,45 @@ def test_the_lossy_crossing_run_keeps_its_clearance() -> None:
     assert result.outcome != "collision"
     assert result.min_clearance.min() >= scenario.limits.d_obs - 1e-9
     assert compute_metrics(result).safety_violations == 0
+
+
+def test_a_strict_disc_the_hover_is_already_inside_is_kept_no_nearer() -> None:
+    """The jam's neighbour with the right of way (strict): the hover already stands inside
+    its disc's clearance, so no step keeps it; the UAV evades no nearer to it than the
+    hover, as from any other neighbour, rather than hover into the obstacle's way."""
+    own = _jam()
+    rel_disc = own.positions[0] - own.obstacle_centers[1]
+    assert np.linalg.norm(rel_disc) < own.obstacle_radii[1] + LIMITS.d_uav  # inside
+    plan = evade(own, 1, _hover(), np.ones(1, dtype=bool))
+    assert plan is not None and plan.speeds[0] > 0.0
+    step = LIMITS.tau * plan.speeds[0] * np.array([np.cos(plan.headings[0]),
+                                                   np.sin(plan.headings[0])])
+    assert min_distance_over_step(rel_disc, step) >= np.linalg.norm(rel_disc) - 1e-9
+
+
+def test_a_strict_disc_the_hover_keeps_clear_is_kept_clear() -> None:
+    """The same jam, the neighbour's disc 0.05 m further off than its clearance: a step
+    that keeps the hover's distance would not do, every evasion keeps the clearance."""
+    own = _jam()
+    rel = own.positions[0] - own.obstacle_centers[1]
+    need = own.obstacle_radii[1] + LIMITS.d_uav
+    centres = own.obstacle_centers.copy()
+    centres[1] = own.positions[0] - rel / np.linalg.norm(rel) * (need + 0.05)
+    clear = dataclasses.replace(own, obstacle_centers=centres)
+    plan = evade(clear, 1, _hover(), np.ones(1, dtype=bool))
+    assert plan is not None
+    step = LIMITS.tau * plan.speeds[0] * np.array([np.cos(plan.headings[0]),
+                                                   np.sin(plan.headings[0])])
+    assert min_distance_over_step(clear.positions[0] - centres[1], step) >= need - 1e-9
+
+
+def test_the_lossy_crossing_run_held_into_the_obstacle_arrives() -> None:
+    """Run 3 of `eospp compare --comms lossy --scenarios crossing --generations 10 --runs
+    10` (child 3 of SeedSequence(0)): UAV 7, kept to its promise, hovered in the
+    obstacle's way, then held there, inside the right-of-way disc of UAV 5 fleeing the
+    same obstacle, and was run into at step 61."""
+    scenario = dataclasses.replace(builtin_scenario("crossing"), comms=comms_preset("lossy"))
+    result = run(scenario, "eospp-dec", seed=6619194650426729951,
+                 budget=Budget(generations=10))
+    assert result.outcome == "success"
+    assert result.min_clearance.min() > 0.8  # 3 steps under d_obs = 1 m are left

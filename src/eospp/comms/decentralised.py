@@ -24,11 +24,12 @@ both stay where they are, as far apart as they were. Two such UAVs would wait fo
 other for ever; the tie rule breaks it: the one of higher id also commits to hover for
 `HOLD_STEPS` steps and says so (its messages' `until` is the hold's end), so the one of
 lower id, once it hears that, keeps clear of a point and moves on. A holding UAV does not
-move, so what its messages say is true. A UAV that must hover where a moving obstacle
-would run into it evades instead (`eospp.comms.evade`). The reachable set never shrinks
-without a message, so two UAVs that hear nothing of each other still each keep clear of
-the other's; what they know at the start is the agreed start formation and the
-assignment (made by the world, for everyone). Only a neighbour silent for
+move, so what its messages say is true, unless a moving obstacle would run into it: a
+UAV that must hover or hold there evades instead (`eospp.comms.evade`), and in a world
+whose obstacles move no UAV promises its turn (`eospp.comms.promise`). The reachable
+set never shrinks without a message, so two UAVs that hear nothing of each other still
+each keep clear of the other's; what they know at the start is the agreed start
+formation and the assignment (made by the world, for everyone). Only a neighbour silent for
 `[comms] forget` s is dropped, taken to be out of range: the argument then holds while
 every neighbour within range is heard at least once in that time.
 
@@ -393,7 +394,10 @@ class DecentralisedPlanner:
             flown(own, plan)
         v = plan.velocities[0]
         moving = np.linalg.norm(v) > 1e-9 and self.hold_end[uav] <= now + lim.tau + 1e-9
-        self.promise[uav] = v / np.linalg.norm(v) if moving else 0.0
+        # a world whose obstacles move gets no promise: one that never yields can force the
+        # turn the promise rules out (`eospp.comms.promise`)
+        promises = moving and not np.any(observation.obstacle_velocities != 0.0)
+        self.promise[uav] = v / np.linalg.norm(v) if promises else 0.0
         return plan, seconds
 
     def _decide(self, observation: Observation, k: int, now: float,
@@ -402,7 +406,8 @@ class DecentralisedPlanner:
         """Observed UAV k's own plan for the step, its plan time, s, its own
         observation and what its planner answered (both None: it holds without planning).
 
-        A UAV holding (`hold_end`) hovers without planning. One whose step is infeasible
+        A UAV holding (`hold_end`) hovers without planning, unless a moving obstacle runs
+        into the hover: it then breaks the hold and evades (`evade`). One whose step is infeasible
         first sidesteps (`sidestep`: a step that keeps every constraint, with the
         neighbours' true reach) when it finds one; else it hovers (no move into a space it
         cannot prove free) unless the step keeps clear of every neighbour's disc
@@ -420,9 +425,17 @@ class DecentralisedPlanner:
         settled = _settled(observation, k)
         if now < self.hold_end[uav] - 1e-9:
             assert observation.velocities is not None  # zeros when not given
+            hold = _hover(observation.velocities[k], "holds")
+            if np.any(observation.obstacle_velocities != 0.0):  # a hold is run into
+                own = self.own_observation(observation, k, now, others)
+                posed = self.neighbour_discs(observation, k, now, others)[0]
+                escape = evade(own, len(observation.obstacle_radii), hold, posed < uav)
+                if escape is not None:
+                    self.hold_end[uav] = now  # broken: the world never yields
+                    return escape, 0.0, own, None
             if settled:  # the promise to stay, renewed while the target stays
                 self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
-            return _hover(observation.velocities[k], "holds"), 0.0, None, None
+            return hold, 0.0, None, None
         own = self.own_observation(observation, k, now, others)
         stages = getattr(self._agents[uav], "stages", None)
         if stages is not None and hasattr(stages, "peers"):  # the guided preset's
@@ -524,9 +537,10 @@ class DecentralisedPlanner:
         msgs["velocity"] = velocity
         msgs["next"] = observation.positions + tau * velocity
         msgs["until"] = np.maximum(now + tau, self.hold_end[ids])  # a hold: known longer
-        moving = ((np.linalg.norm(velocity, axis=1) > 1e-9)
-                  & (self.hold_end[ids] <= now + tau + 1e-9))
-        msgs["bound"] = np.where(moving, bound(observation.limits.s_max), 0.0)
+        promised = ((np.linalg.norm(velocity, axis=1) > 1e-9)
+                    & (self.hold_end[ids] <= now + tau + 1e-9)
+                    & ~np.any(observation.obstacle_velocities != 0.0))  # as `plan_one`
+        msgs["bound"] = np.where(promised, bound(observation.limits.s_max), 0.0)
         msgs["target"] = observation.targets
         msgs["peer"] = -1
         if self.swap is not None:

@@ -17,7 +17,9 @@ The places a promising neighbour can be at t ≥ until are the disc about
 next + b v̂ · min(t − until, τ) of radius b · min(t − until, τ) + s_max · max(t − until − τ, 0)
 (`place`): the Minkowski sum of the promised step's ball and the free reach after it. A
 UAV's own command breaks no promise it made (`keeps`); a planned step that would is
-replaced by the best that keeps it (`comply`).
+replaced by the best that keeps it (`comply`). In a world whose obstacles move no UAV
+promises (`DecentralisedPlanner`): an obstacle never yields, and can force the turn the
+promise rules out.
 """
 
 from __future__ import annotations
