@@ -469,3 +469,31 @@ def test_in_a_world_whose_obstacles_move_no_uav_promises_its_turn() -> None:
         words = planner.messages(obs, 0.0, plan.velocities, 0.0)
         assert (words["bound"] > 0.0).tolist() == [promised] * 2
         assert planner.promise.any(axis=1).tolist() == [promised] * 2
+
+
+@pytest.mark.parametrize("wind", [0.0, 0.5])
+def test_a_uav_on_its_target_promises_to_stay_only_where_a_hover_stays(wind: float) -> None:
+    """Two UAVs hover on their targets and commit to hold (`HOLD_STEPS`). In calm air each
+    renews the hold every step; in a 0.5 m/s drift, which carries a 3-step hover 0.3 m off
+    (more than the smallest step, 0.15 m), it does not, and plans again once the hold
+    ends, its drift estimate kept through the hold (circle-16 in the wind, lossy: run 5
+    hovered in and out of its arrival tolerance for 300 steps and timed out)."""
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=2),
+                                   np.random.default_rng(0), Comms())
+    targets = np.array([[0.0, 0.0], [10.0, 0.0]])
+    positions, drift, held, seen = targets.copy(), np.array([wind, 0.0]), [], []
+    tau = LIMITS.tau
+    for step in range(4):
+        obs = dataclasses.replace(_observation(step, positions), targets=targets,
+                                  velocities=np.zeros((2, 2)))
+        seen.append(None if step == 0 else  # (the agents start at the first step)
+                    planner._agents[0].drift(planner.own_observation(obs, 0, step * tau)))
+        plan = planner.plan(obs)
+        held.append(planner.hold_end.copy())
+        positions = positions + tau * (plan.velocities + drift)
+    if wind == 0.0:
+        assert [h[0] for h in held] == pytest.approx([3 * tau, 4 * tau, 5 * tau, 6 * tau])
+        assert seen == [None] * 4
+    else:
+        assert [h[0] for h in held[:3]] == pytest.approx([3 * tau] * 3)  # not renewed
+        assert seen[2] == pytest.approx(drift)  # step 1 held: its drift was still told

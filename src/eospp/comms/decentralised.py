@@ -380,7 +380,7 @@ class DecentralisedPlanner:
         plan, seconds, own, asked = self._decide(observation, k, now, others)
         lim = observation.limits
         direction = self.promise[uav]
-        if own is not None and direction.any() and not keeps(
+        if asked is not None and direction.any() and not keeps(
                 plan.velocities, direction, bound(lim.s_max))[0]:
             kept = comply(own, len(observation.obstacle_radii), plan, direction,
                           bound(lim.s_max))
@@ -388,9 +388,10 @@ class DecentralisedPlanner:
                                                                plan):
                 plan = kept  # else the break is harmless: flown (a moving obstacle)
         flown = getattr(self._agents[uav], "flown", None)
-        if asked is not None and plan is not asked and flown is not None:
-            # what flies is not what its planner answered: its disturbance observer must
-            # not read the difference as a drift (which the step's constraints judge)
+        if plan is not asked and flown is not None:
+            # what flies is not what its planner answered (or it did not plan: a hold):
+            # its disturbance observer must not read the difference as a drift (which the
+            # step's constraints judge), and keeps its estimate through a hold
             flown(own, plan)
         v = plan.velocities[0]
         moving = np.linalg.norm(v) > 1e-9 and self.hold_end[uav] <= now + lim.tau + 1e-9
@@ -402,12 +403,13 @@ class DecentralisedPlanner:
 
     def _decide(self, observation: Observation, k: int, now: float,
                 others: np.ndarray | None
-                ) -> tuple[Plan, float, Observation | None, Plan | None]:
+                ) -> tuple[Plan, float, Observation, Plan | None]:
         """Observed UAV k's own plan for the step, its plan time, s, its own
-        observation and what its planner answered (both None: it holds without planning).
+        observation and what its planner answered (None: it holds without planning).
 
         A UAV holding (`hold_end`) hovers without planning, unless a moving obstacle runs
-        into the hover: it then breaks the hold and evades (`evade`). One whose step is infeasible
+        into the hover: it then breaks the hold and evades (`evade`); its own planner is
+        told what flew (its observer's drift). One whose step is infeasible
         first sidesteps (`sidestep`: a step that keeps every constraint, with the
         neighbours' true reach) when it finds one; else it hovers (no move into a space it
         cannot prove free) unless the step keeps clear of every neighbour's disc
@@ -420,23 +422,24 @@ class DecentralisedPlanner:
         coming nearer to any neighbour's disc. A UAV that hovers on its target (within
         its smallest step, `_settled`) commits to stay there for `HOLD_STEPS` steps, and
         renews that every step while its target stays; its neighbours then keep clear of a
-        point, not of a disc that grows with the age of its word."""
+        point, not of a disc that grows with the age of its word. Not in a drift that
+        would carry it off in that time (`_drifts_off`): a hover does not stay there."""
         uav = int(observation.ids()[k])
         settled = _settled(observation, k)
+        own = self.own_observation(observation, k, now, others)
         if now < self.hold_end[uav] - 1e-9:
             assert observation.velocities is not None  # zeros when not given
             hold = _hover(observation.velocities[k], "holds")
             if np.any(observation.obstacle_velocities != 0.0):  # a hold is run into
-                own = self.own_observation(observation, k, now, others)
                 posed = self.neighbour_discs(observation, k, now, others)[0]
                 escape = evade(own, len(observation.obstacle_radii), hold, posed < uav)
                 if escape is not None:
                     self.hold_end[uav] = now  # broken: the world never yields
                     return escape, 0.0, own, None
-            if settled:  # the promise to stay, renewed while the target stays
+            if settled and not self._drifts_off(uav, own):  # the promise to stay,
+                # renewed while the target stays
                 self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
-            return hold, 0.0, None, None
-        own = self.own_observation(observation, k, now, others)
+            return hold, 0.0, own, None
         stages = getattr(self._agents[uav], "stages", None)
         if stages is not None and hasattr(stages, "peers"):  # the guided preset's
             # roundabout rule, on board
@@ -465,9 +468,22 @@ class DecentralisedPlanner:
                          speeds=np.zeros(1), feasible=False, generations=plan.generations,
                          evaluations=plan.evaluations, message=plan.message)
             plan = evade(own, len(observation.obstacle_radii), hover, posed < uav) or hover
-        if settled and plan.speeds[0] == 0.0:  # arrived: it commits to stay
-            self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
+        if settled and plan.speeds[0] == 0.0 and not self._drifts_off(uav, own):
+            self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau  # arrived: it
+            # commits to stay
         return plan, seconds, own, asked
+
+    def _drifts_off(self, uav: int, own: Observation) -> bool:
+        """Whether the drift UAV `uav`'s own planner measures (its disturbance observer)
+        would carry a hover of `HOLD_STEPS` steps off its target by more than its smallest
+        step (`_settled`): it then makes no promise to stay, and plans every step."""
+        drift = getattr(self._agents[uav], "drift", None)
+        w = None if drift is None else drift(own)
+        if w is None:
+            return False
+        lim = own.limits
+        step = lim.tau * min(v for v in lim.speed_levels if v > 0.0)
+        return bool(np.linalg.norm(w) * HOLD_STEPS * lim.tau > step)
 
     def _clear_of_every_reach(self, observation: Observation, k: int, now: float,
                               others: np.ndarray | None, plan: Plan) -> bool:

@@ -196,8 +196,7 @@ class EOSPPPlanner:
         """
         judged = None  # the drift the constraints of a step in the world's frame predict
         if drift is None:
-            observed = self._observer.estimate(observation) \
-                if self.settings.disturbance_observer else None
+            observed = self.drift(observation)
             drift = self.stages.frame(observation, observed)
             if drift is None and self.stages.judges_drift:
                 judged = observed
@@ -287,8 +286,7 @@ class EOSPPPlanner:
 
     def _step(self, observation: Observation, deadline: Deadline) -> Plan:
         """The step's problem, the optimiser on it and the fallback, within `deadline`."""
-        drift = self._observer.estimate(observation) \
-            if self.settings.disturbance_observer else None
+        drift = self.drift(observation)
         started = deadline.clock()
         max_pairs = _max_pairs(observation, self.settings.delta)
         try:
@@ -385,6 +383,12 @@ class EOSPPPlanner:
             still.achieved_velocities(levels, headings)
         self._observer.record(observation, flown)
         return plan
+
+    def drift(self, observation: Observation) -> np.ndarray | None:
+        """The drift (D,) m/s its disturbance observer estimates at this observation
+        (None: none measured, or the observer is off)."""
+        return self._observer.estimate(observation) \
+            if self.settings.disturbance_observer else None
 
     def flown(self, observation: Observation, plan: Plan) -> None:
         """What flew instead of the plan this step returned (a wrapper changed it:
