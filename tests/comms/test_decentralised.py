@@ -6,13 +6,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from typing import Any
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from eospp.comms.decentralised import DecentralisedPlanner
+from eospp.comms.decentralised import DRIFT_STEPS, HOLD_STEPS, DecentralisedPlanner
 from eospp.comms.model import Comms, comms_preset
 from eospp.comms.promise import bound, keeps
 from eospp.observation import Limits, Observation
@@ -139,11 +140,25 @@ def test_a_promising_words_reach_is_the_ball_not_s_max() -> None:
     assert still[0] == pytest.approx(b * LIMITS.tau)
 
 
-def test_a_uav_keeps_the_promise_its_last_word_made() -> None:
+def test_a_uav_keeps_the_promise_its_last_word_made(monkeypatch: pytest.MonkeyPatch
+                                                    ) -> None:
     """In a lossy circle-16 run every command that follows a moving one of the same UAV
     lies in the promise's ball (hovers, slows down, or turns at most `TURN` at s_max), and
     the promise binds: the planner's step is replaced (by `comply`) where it would break
-    it."""
+    it, but where no step in the ball keeps the neighbours' discs and its own keeps d_uav
+    clear of every neighbour's reach (`_clear_of_every_reach`: the break cannot matter),
+    which is counted and must stay rare."""
+    harmless: set[tuple[int, int]] = set()
+    real = DecentralisedPlanner._clear_of_every_reach
+
+    def counted(self: DecentralisedPlanner, observation: Observation, k: int, now: float,
+                others: np.ndarray | None, plan: Any) -> bool:
+        clear = real(self, observation, k, now, others, plan)
+        if clear:
+            harmless.add((observation.step, int(observation.ids()[k])))
+        return clear
+
+    monkeypatch.setattr(DecentralisedPlanner, "_clear_of_every_reach", counted)
     scenario = dataclasses.replace(builtin_scenario("circle-16"), comms=comms_preset("lossy"),
                                    run=dataclasses.replace(builtin_scenario("circle-16").run,
                                                            max_steps=60))
@@ -158,9 +173,10 @@ def test_a_uav_keeps_the_promise_its_last_word_made() -> None:
     for t in range(1, len(velocity)):
         for uav in np.flatnonzero(flying[t] & (speed[t - 1] > 0.0)):
             direction = velocity[t - 1, uav] / speed[t - 1, uav]
-            assert keeps(velocity[t, uav][None], direction, b)[0], (t, uav)
-            kept += 1
-    assert kept > 500
+            if (t, int(uav)) not in harmless:
+                assert keeps(velocity[t, uav][None], direction, b)[0], (t, uav)
+                kept += 1
+    assert kept > 500 and len(harmless) <= 3
     turns = np.angle(np.exp(1j * np.diff(np.nan_to_num(result.headings), axis=0)))
     moving = (speed[1:] > 0.0) & (speed[:-1] > 0.0)
     assert np.abs(turns[moving]).max() > 0.1  # it turns: the promise allows that
@@ -215,7 +231,8 @@ def test_a_uav_closing_head_on_on_a_heard_neighbour_yields_to_its_right() -> Non
     other's start; each counts the other (where its word puts it, to the target it said)
     and turns right off its straight way, so they pass left side to left side."""
     planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=5),
-                                   np.random.default_rng(0), Comms())
+                                   np.random.default_rng(0), Comms(),
+                                   opening_steps=0)  # the protocol after the opening
     obs = dataclasses.replace(_observation(0, np.array([[0.0, 0.0], [8.0, 0.0]])),
                               targets=np.array([[20.0, 0.0], [-12.0, 0.0]]))
     plan = planner.plan(obs)
@@ -324,7 +341,8 @@ def test_a_uav_that_cannot_prove_its_step_free_hovers() -> None:
     the right of way and keep clear of where UAV 2 stays, so they may move, but never
     nearer than d_uav."""
     planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
-                                   np.random.default_rng(0), Comms())
+                                   np.random.default_rng(0), Comms(),
+                                   opening_steps=0)  # the protocol after the opening
     obs = _observation(0, np.array([[0.0, 0.0], [3.2, 0.0], [1.6, 0.0]]))
     obs = dataclasses.replace(obs, targets=np.array([[3.2, 20.0], [0.0, 20.0], [1.6, 20.0]]))
     plan = planner.plan(obs)
@@ -335,8 +353,9 @@ def test_a_uav_that_cannot_prove_its_step_free_hovers() -> None:
     for k in (0, 1):
         assert np.linalg.norm(after[2] - after[k]) >= LIMITS.d_uav - 1e-9
     far = dataclasses.replace(obs, positions=np.array([[0.0, 0.0], [6.0, 0.0], [3.0, 0.0]]))
-    assert DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
-                                np.random.default_rng(0), Comms()).plan(far).speeds.min() > 0
+    again = DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
+                                 np.random.default_rng(0), Comms(), opening_steps=0)
+    assert again.plan(far).speeds.min() > 0
 
 
 @pytest.mark.parametrize("preset", ["paper", "fast"])
@@ -423,7 +442,8 @@ def _jammed_planner() -> tuple[DecentralisedPlanner, Observation, np.ndarray]:
     2 holds between UAVs 0 and 1. Returns the planner, the first observation and where
     the UAVs are after it."""
     planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
-                                   np.random.default_rng(0), Comms())
+                                   np.random.default_rng(0), Comms(),
+                                   opening_steps=0)  # the protocol after the opening
     obs = _observation(0, np.array([[0.0, 0.0], [3.2, 0.0], [1.6, 0.0]]))
     obs = dataclasses.replace(obs, targets=np.array([[3.2, 20.0], [0.0, 20.0], [1.6, 20.0]]))
     plan = planner.plan(obs)
@@ -473,27 +493,29 @@ def test_in_a_world_whose_obstacles_move_no_uav_promises_its_turn() -> None:
 
 @pytest.mark.parametrize("wind", [0.0, 0.5])
 def test_a_uav_on_its_target_promises_to_stay_only_where_a_hover_stays(wind: float) -> None:
-    """Two UAVs hover on their targets and commit to hold (`HOLD_STEPS`). In calm air each
-    renews the hold every step; in a 0.5 m/s drift, which carries a 3-step hover 0.3 m off
-    (more than the smallest step, 0.15 m), it does not, and plans again once the hold
-    ends, its drift estimate kept through the hold (circle-16 in the wind, lossy: run 5
-    hovered in and out of its arrival tolerance for 300 steps and timed out)."""
+    """Two UAVs hover on their targets (which the test moves with them) and commit to
+    hold (`HOLD_STEPS`). In calm air each renews the hold every step; in a 0.5 m/s drift,
+    which carries a 3-step hover 0.3 m off (more than the smallest step, 0.15 m), it stops
+    renewing it once the drift its planner measured, averaged over `DRIFT_STEPS` steps,
+    says so, and plans every step; the estimate is kept through the holds (circle-16 in
+    the wind, lossy: run 5 hovered in and out of its arrival tolerance for 300 steps and
+    timed out)."""
     planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=2),
                                    np.random.default_rng(0), Comms())
-    targets = np.array([[0.0, 0.0], [10.0, 0.0]])
-    positions, drift, held, seen = targets.copy(), np.array([wind, 0.0]), [], []
+    positions, drift, held, seen = np.array([[0.0, 0.0], [10.0, 0.0]]), np.array(
+        [wind, 0.0]), [], []
     tau = LIMITS.tau
-    for step in range(4):
-        obs = dataclasses.replace(_observation(step, positions), targets=targets,
-                                  velocities=np.zeros((2, 2)))
+    for step in range(DRIFT_STEPS + 2):
+        obs = dataclasses.replace(_observation(step, positions), velocities=np.zeros((2, 2)))
         seen.append(None if step == 0 else  # (the agents start at the first step)
                     planner._agents[0].drift(planner.own_observation(obs, 0, step * tau)))
         plan = planner.plan(obs)
-        held.append(planner.hold_end.copy())
+        held.append(planner.hold_end[0])
         positions = positions + tau * (plan.velocities + drift)
+    renewed = [h == pytest.approx((t + HOLD_STEPS) * tau) for t, h in enumerate(held)]
     if wind == 0.0:
-        assert [h[0] for h in held] == pytest.approx([3 * tau, 4 * tau, 5 * tau, 6 * tau])
-        assert seen == [None] * 4
+        assert all(renewed) and seen == [None] * len(seen)
     else:
-        assert [h[0] for h in held[:3]] == pytest.approx([3 * tau] * 3)  # not renewed
-        assert seen[2] == pytest.approx(drift)  # step 1 held: its drift was still told
+        # the mean of DRIFT_STEPS estimates (none at step 0) first says so at step 9
+        assert all(renewed[:DRIFT_STEPS - 1]) and not any(renewed[DRIFT_STEPS - 1:])
+        assert all(w == pytest.approx(drift) for w in seen[2:])  # through the holds

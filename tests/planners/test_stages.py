@@ -90,10 +90,10 @@ def test_the_schedule_lets_every_piece_run_without_a_time_limit_and_defers_by_it
     assert schedule.deferred["swaps"] == 21
 
 
-def test_every_piece_of_a_step_shares_its_progress_floor_the_assignment_s_too():
-    """`advancing` gives the pieces of one step (one deadline) PROGRESS of the budget from
-    the first of them, whenever the step's marks are cleared (`begin` comes after the
-    assignment); the next step's deadline starts its own."""
+def test_pieces_on_one_deadline_share_its_progress_floor_the_next_step_starts_its_own():
+    """`advancing` gives the pieces on one deadline PROGRESS of the budget from the first
+    of them, whenever the step's marks are cleared (`begin`); the next step's deadline
+    starts its own (a reading kept from the step before had left a piece no floor)."""
     schedule = SetupSchedule(Budget(seconds=0.2), {"build": 1.0, "solve": 1.0,
                                                    "resolve": 1.0, "swaps": 0.5})
     now = [0.0]

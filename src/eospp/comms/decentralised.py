@@ -51,6 +51,8 @@ from eospp.comms.evade import evade
 from eospp.comms.message import message_dtype
 from eospp.comms.model import Comms
 from eospp.comms.network import Histogram, Network
+from eospp.comms.opening import STEPS as OPENING_STEPS
+from eospp.comms.opening import Opening, opening
 from eospp.comms.promise import bound, comply, keeps, place
 from eospp.comms.sidestep import sidestep
 from eospp.comms.swap import HYSTERESIS_STEPS, SwapProtocol
@@ -72,6 +74,9 @@ PEERS = 32  # the nearest neighbours (by where they are taken to be) a UAV's rou
 # rule counts: circle-16's ring whole; a dense swarm's nearest, at a bounded cost a step
 KEEP_TURN_STEPS = 5  # steps a UAV keeps its roundabout turn after the rule last fired on
 # board (1 s: its neighbours' guessed places flip the rule's head-on test step to step)
+DRIFT_STEPS = 10  # a UAV drops its arrival hold when the drift its planner measured,
+# averaged over this many steps, would carry the hold off (0.05 m of position noise, one
+# UAV's estimate: 0.35 m/s a step, 0.11 averaged; the wind scenario's 0.56 m/s)
 NEAR_STEPS = 2  # a neighbour's disc is posed when the UAV could touch it within this many
 # steps, both closing at s_max (the hard constraint needs one; the horizon's rollout sees
 # the next)
@@ -85,8 +90,9 @@ class DecentralisedPlanner:
     mixed_swarms = False
 
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
-                 comms: Comms | None = None) -> None:
+                 comms: Comms | None = None, opening_steps: int = OPENING_STEPS) -> None:
         self.settings = settings
+        self.opening_steps = opening_steps  # of the agreed opening, at most (0: none)
         self.budget = budget  # each UAV's, per step
         self.comms = comms if comms is not None else Comms()
         self._rng = rng
@@ -134,7 +140,12 @@ class DecentralisedPlanner:
         # heading v̂ its last word named (zero: none)
         self._seq = np.zeros(n, dtype=np.uint32)
         self.hold_end = np.zeros(n)  # s: each UAV hovers, committed, until then
+        self._drifts = np.zeros((n, DRIFT_STEPS, d))  # m/s, each UAV's last estimates
+        self._drift_count = np.zeros(n, dtype=np.int64)  # how many it has taken
+        self.opening: Opening | None = opening(observation, self.opening_steps) \
+            if self.opening_steps > 0 else None  # the first steps, agreed by all
         self._tau = observation.limits.tau
+        self._limits = observation.limits
         if observation.reassign:
             lim = observation.limits
             self.swap = SwapProtocol(n, d, HYSTERESIS_STEPS * lim.s_max * lim.tau)
@@ -287,21 +298,7 @@ class DecentralisedPlanner:
         still one enters the guidance field as a settled UAV does, so two arrived 4 m apart
         leave a lane between them)."""
         _, centers, velocities, radii = self.neighbour_discs(observation, k, now, others)
-        lim = observation.limits
-        return Observation(
-            step=observation.step,
-            positions=observation.positions[k:k + 1],
-            targets=observation.targets[k:k + 1],
-            obstacle_centers=np.vstack([observation.obstacle_centers, centers]),
-            obstacle_radii=np.concatenate([observation.obstacle_radii, radii]),
-            obstacle_velocities=np.vstack([observation.obstacle_velocities, velocities]),
-            obstacle_clearance=np.concatenate([observation.obstacle_clearance,
-                                               np.full(len(radii), lim.d_uav)]),
-            limits=lim, bounds=observation.bounds, uav_ids=observation.ids()[k:k + 1],
-            velocities=None if observation.velocities is None
-            else observation.velocities[k:k + 1],
-            obstacle_uavs=np.arange(len(observation.obstacle_radii) + len(radii))
-            >= len(observation.obstacle_radii))
+        return self._posed(observation, k, centers, velocities, radii)
 
     # -- the step ---------------------------------------------------------------------
 
@@ -405,41 +402,55 @@ class DecentralisedPlanner:
                 others: np.ndarray | None
                 ) -> tuple[Plan, float, Observation, Plan | None]:
         """Observed UAV k's own plan for the step, its plan time, s, its own
-        observation and what its planner answered (None: it holds without planning).
+        observation (of itself alone where it does not plan) and what its planner
+        answered (None: it did not plan: the agreed opening, a hold).
 
-        A UAV holding (`hold_end`) hovers without planning, unless a moving obstacle runs
-        into the hover: it then breaks the hold and evades (`evade`); its own planner is
-        told what flew (its observer's drift). One whose step is infeasible
-        first sidesteps (`sidestep`: a step that keeps every constraint, with the
+        In the agreed opening (`eospp.comms.opening`) a UAV flies its line or hovers. A UAV
+        holding (`hold_end`) hovers without planning, unless a moving obstacle runs into the
+        hover and a step evades it (`evade`) with every neighbour's reachable disc strict
+        (those that count on the hold may be anywhere they can reach): it then breaks the
+        hold. Its own planner is told what flew (its observer's drift). One whose step is
+        infeasible first sidesteps (`sidestep`: a step that keeps every constraint, with the
         neighbours' true reach) when it finds one; else it hovers (no move into a space it
-        cannot prove free) unless the step keeps clear of every neighbour's disc
-        (infeasible for an obstacle or a wall only); when a UAV of
-        lower id is among those whose discs it stands in, it also commits to hold for
-        `HOLD_STEPS` steps, so the lower one, once it hears that, keeps clear of a point
-        instead of a disc and gets out of the jam (the tie rule: the lower id has the right
-        of way). Where the hover itself would break the world's constraints (a moving
-        obstacle runs into it), `evade` flies the step that breaks them least without
-        coming nearer to any neighbour's disc. A UAV that hovers on its target (within
-        its smallest step, `_settled`) commits to stay there for `HOLD_STEPS` steps, and
-        renews that every step while its target stays; its neighbours then keep clear of a
-        point, not of a disc that grows with the age of its word. Not in a drift that
-        would carry it off in that time (`_drifts_off`): a hover does not stay there."""
+        cannot prove free) unless the step keeps clear of every neighbour's disc (infeasible
+        for an obstacle or a wall only); when a UAV of lower id is among those whose discs
+        it stands in, it also commits to hold for `HOLD_STEPS` steps, so the lower one, once
+        it hears that, keeps clear of a point instead of a disc and gets out of the jam (the
+        tie rule: the lower id has the right of way). Where the hover itself would break the
+        world's constraints (a moving obstacle runs into it), `evade` flies the step that
+        breaks them least without coming nearer to any neighbour's disc. A UAV that hovers
+        on its target (within its smallest step, `_settled`) commits to stay there for
+        `HOLD_STEPS` steps, and renews that every step while its target stays; its
+        neighbours then keep clear of a point, not of a disc that grows with the age of its
+        word. Not in a drift that would carry it off in that time (`_drifts_off`): a hover
+        does not stay there."""
         uav = int(observation.ids()[k])
+        alone = _alone(observation, k)
+        self._sample_drift(uav, alone)
+        if self.opening is not None and now < self.opening.end - 1e-9:
+            self._agree(uav, now, observation.positions[k])
+            return self._opening_step(uav, now), 0.0, alone, None
         settled = _settled(observation, k)
-        own = self.own_observation(observation, k, now, others)
         if now < self.hold_end[uav] - 1e-9:
             assert observation.velocities is not None  # zeros when not given
             hold = _hover(observation.velocities[k], "holds")
             if np.any(observation.obstacle_velocities != 0.0):  # a hold is run into
-                posed = self.neighbour_discs(observation, k, now, others)[0]
-                escape = evade(own, len(observation.obstacle_radii), hold, posed < uav)
+                # those that count on the hold may be anywhere they can reach: every
+                # neighbour's reachable disc is strict
+                lim = observation.limits
+                ids = self.neighbour_discs(observation, k, now, others)[0]
+                own = self._posed(observation, k, *self.reachable(uav, ids, now, lim.tau,
+                                                                  lim.s_max))
+                escape = evade(own, len(observation.obstacle_radii), hold,
+                               np.ones(len(ids), dtype=bool))
                 if escape is not None:
                     self.hold_end[uav] = now  # broken: the world never yields
                     return escape, 0.0, own, None
-            if settled and not self._drifts_off(uav, own):  # the promise to stay,
+            if settled and not self._drifts_off(uav, alone):  # the promise to stay,
                 # renewed while the target stays
                 self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau
-            return hold, 0.0, own, None
+            return hold, 0.0, alone, None
+        own = self.own_observation(observation, k, now, others)
         stages = getattr(self._agents[uav], "stages", None)
         if stages is not None and hasattr(stages, "peers"):  # the guided preset's
             # roundabout rule, on board
@@ -468,22 +479,76 @@ class DecentralisedPlanner:
                          speeds=np.zeros(1), feasible=False, generations=plan.generations,
                          evaluations=plan.evaluations, message=plan.message)
             plan = evade(own, len(observation.obstacle_radii), hover, posed < uav) or hover
-        if settled and plan.speeds[0] == 0.0 and not self._drifts_off(uav, own):
+        if settled and plan.speeds[0] == 0.0 and not self._drifts_off(uav, alone):
             self.hold_end[uav] = now + HOLD_STEPS * observation.limits.tau  # arrived: it
             # commits to stay
         return plan, seconds, own, asked
 
-    def _drifts_off(self, uav: int, own: Observation) -> bool:
-        """Whether the drift UAV `uav`'s own planner measures (its disturbance observer)
-        would carry a hover of `HOLD_STEPS` steps off its target by more than its smallest
-        step (`_settled`): it then makes no promise to stay, and plans every step."""
-        drift = getattr(self._agents[uav], "drift", None)
-        w = None if drift is None else drift(own)
-        if w is None:
+    def _agree(self, uav: int, now: float, position: np.ndarray) -> None:
+        """What UAV `uav` (at `position`, (D,) m) knows of every other during the agreed
+        opening: its motion, as a word stamped now (`Opening.word`), whatever the network
+        delivered; shifted by how far its own place is off the agreed one (a uniform
+        drift moves every UAV alike)."""
+        assert self.opening is not None
+        others = np.arange(self._size)
+        nxt, velocity, until = self.opening.word(others, now)
+        off = position - self.opening.place(uav, now)  # (D,) m
+        self.known[uav], self.velocity[uav], self.until[uav] = nxt + off, velocity, until
+        self.stamp[uav] = now
+        self.bound[uav] = 0.0
+
+    def _opening_step(self, uav: int, now: float) -> Plan:
+        """UAV `uav`'s command in the agreed opening's step from `now`: its line at the
+        top level, or the hover after it."""
+        assert self.opening is not None
+        flies = self.opening.flies(uav, now)
+        level = self.opening.level if flies else 0
+        speed = float(np.asarray(self._limits.speed_levels)[level])
+        return Plan(levels=np.array([level], dtype=np.int64),
+                    headings=self.opening.heading[uav:uav + 1].copy(),
+                    speeds=np.array([speed]), feasible=True,
+                    message="flies the agreed opening")
+
+    def _sample_drift(self, uav: int, alone: Observation) -> None:
+        """Keep the drift UAV `uav`'s own planner measures this step (its disturbance
+        observer; none measured: zero), the last `DRIFT_STEPS` of them."""
+        drift = getattr(self._agents[uav], "drift", None) if self._agents else None
+        w = None if drift is None else drift(alone)
+        self._drifts[uav] = np.roll(self._drifts[uav], 1, axis=0)
+        self._drifts[uav, 0] = 0.0 if w is None else w
+        self._drift_count[uav] += 1
+
+    def _drifts_off(self, uav: int, alone: Observation) -> bool:
+        """Whether the drift UAV `uav`'s own planner measured, averaged over the last
+        `DRIFT_STEPS` steps (one UAV's estimate carries its position noise), would carry a
+        hover of `HOLD_STEPS` steps off its target by more than its smallest step
+        (`_settled`): it then makes no promise to stay, and plans every step."""
+        if self._drift_count[uav] < DRIFT_STEPS:
             return False
-        lim = own.limits
+        lim = alone.limits
         step = lim.tau * min(v for v in lim.speed_levels if v > 0.0)
+        w = self._drifts[uav].mean(axis=0)
         return bool(np.linalg.norm(w) * HOLD_STEPS * lim.tau > step)
+
+    def _posed(self, observation: Observation, k: int, centers: np.ndarray,
+               velocities: np.ndarray, radii: np.ndarray) -> Observation:
+        """Observed UAV k's own observation with these neighbour discs
+        (`own_observation`'s)."""
+        lim = observation.limits
+        return Observation(
+            step=observation.step,
+            positions=observation.positions[k:k + 1],
+            targets=observation.targets[k:k + 1],
+            obstacle_centers=np.vstack([observation.obstacle_centers, centers]),
+            obstacle_radii=np.concatenate([observation.obstacle_radii, radii]),
+            obstacle_velocities=np.vstack([observation.obstacle_velocities, velocities]),
+            obstacle_clearance=np.concatenate([observation.obstacle_clearance,
+                                               np.full(len(radii), lim.d_uav)]),
+            limits=lim, bounds=observation.bounds, uav_ids=observation.ids()[k:k + 1],
+            velocities=None if observation.velocities is None
+            else observation.velocities[k:k + 1],
+            obstacle_uavs=np.arange(len(observation.obstacle_radii) + len(radii))
+            >= len(observation.obstacle_radii))
 
     def _clear_of_every_reach(self, observation: Observation, k: int, now: float,
                               others: np.ndarray | None, plan: Plan) -> bool:
@@ -553,6 +618,10 @@ class DecentralisedPlanner:
         msgs["velocity"] = velocity
         msgs["next"] = observation.positions + tau * velocity
         msgs["until"] = np.maximum(now + tau, self.hold_end[ids])  # a hold: known longer
+        if self.opening is not None and now < self.opening.end - 1e-9:  # as agreed
+            until = self.opening.word(ids, now)[2]
+            msgs["until"] = until
+            msgs["next"] = observation.positions + (until - now)[:, None] * velocity
         promised = ((np.linalg.norm(velocity, axis=1) > 1e-9)
                     & (self.hold_end[ids] <= now + tau + 1e-9)
                     & ~np.any(observation.obstacle_velocities != 0.0))  # as `plan_one`
@@ -605,6 +674,20 @@ def _hover(velocity: np.ndarray, message: str) -> Plan:
     heading = float(portable.arctan2(velocity[1], velocity[0])) if np.any(velocity) else 0.0
     return Plan(levels=np.zeros(1, dtype=np.int64), headings=np.array([heading % (2 * np.pi)]),
                 speeds=np.zeros(1), feasible=True, message=message)
+
+
+def _alone(observation: Observation, k: int) -> Observation:
+    """Observed UAV k by itself: what its planner's observer reads where it does not
+    plan."""
+    return Observation(
+        step=observation.step, positions=observation.positions[k:k + 1],
+        targets=observation.targets[k:k + 1], obstacle_centers=observation.obstacle_centers,
+        obstacle_radii=observation.obstacle_radii,
+        obstacle_velocities=observation.obstacle_velocities,
+        obstacle_clearance=observation.obstacle_clearance, limits=observation.limits,
+        bounds=observation.bounds, uav_ids=observation.ids()[k:k + 1],
+        velocities=None if observation.velocities is None
+        else observation.velocities[k:k + 1])
 
 
 def _settled(observation: Observation, k: int) -> bool:

@@ -36,11 +36,11 @@ def evade(own: Observation, world_obstacles: int, hover: Plan,
     count on this UAV hovering or keeping clear). The candidates are every speed level at
     `HEADINGS` headings; among those whose swept distance to every other disc's centre is
     at least the hover's (or that keep its clearance) and that keep the clearance of every
-    strict disc the hover keeps, the one of least world violation (m), then nearest its
-    target at the step's end. A strict disc the hover is already inside (a neighbour with
-    the right of way fleeing the same obstacle) is kept as the others are, no nearer than
-    the hover: the moving obstacle hits a hover for sure, the neighbour is somewhere in
-    its disc."""
+    strict disc, the one of least world violation (m), then nearest its target at the
+    step's end. A strict disc the UAV already stands inside at the step's start (a
+    neighbour with the right of way fleeing the same obstacle) is kept as the others are,
+    no nearer than the hover: the moving obstacle hits a hover for sure, the neighbour is
+    somewhere in its disc."""
     levels, headings = candidates(own, hover.headings[0])
     violation = world_violation(own, world_obstacles, levels, headings)  # (P,) m
     if violation[0] <= 0.0:
@@ -54,7 +54,8 @@ def evade(own: Observation, world_obstacles: int, hover: Plan,
     start = own.positions[0] - centers  # (J, 2) m
     swept = min_distance_over_step(start[None, :, :], step[:, None, :] - drift)  # (P, J) m
     still = min_distance_over_step(start, -drift)  # (J,) m, the hover's
-    kept = strict & (still >= need - 1e-9)  # strict discs the hover keeps clear
+    inside = np.linalg.norm(start, axis=1) < need - 1e-9  # (J,) the hover starts inside
+    kept = strict & ~inside  # strict discs kept clear: all but those already inside
     no_nearer = (swept >= np.where(kept, need, np.minimum(still, need)) - 1e-9).all(axis=1)
     end = own.positions[0] + step
     rank = np.lexsort((np.linalg.norm(end - own.targets[0], axis=1),

@@ -127,12 +127,17 @@ def run_agent(uav: int, settings: PlannerSettings, budget: Budget, limits: Limit
                 obstacle_velocities=state["obstacle_velocities"],
                 obstacle_clearance=state["obstacle_clearance"], limits=limits, bounds=bounds,
                 uav_ids=np.array([uav]), velocities=state["velocity"][None])
-            if planner.network is None:
+            if planner.network is None:  # the start the emulator's agents share: the
+                # formation, the world's assignment and its obstacles (the opening's)
+                agreed = state["targets"] if len(state["targets"]) == len(state["start"]) \
+                    else state["start"]  # (not every UAV flies: no targets to agree on)
                 planner.start(Observation(
-                    step=0, positions=state["start"], targets=state["start"],
-                    obstacle_centers=np.zeros((0, dimension)), obstacle_radii=np.zeros(0),
-                    obstacle_velocities=np.zeros((0, dimension)),
-                    obstacle_clearance=np.zeros(0), limits=limits, bounds=bounds))
+                    step=0, positions=state["start"], targets=agreed,
+                    obstacle_centers=state["obstacle_centers"],
+                    obstacle_radii=state["obstacle_radii"],
+                    obstacle_velocities=state["obstacle_velocities"],
+                    obstacle_clearance=state["obstacle_clearance"], limits=limits,
+                    bounds=bounds))
             now = observation.step * limits.tau
             others = state["flying"][state["flying"] != uav]
             if observation.step > 0:  # the last step's words, as the emulator delivers them

@@ -99,10 +99,11 @@ class SetupSchedule:
 
     def advancing(self, deadline: Deadline, floor: float | None) -> Deadline:
         """`within`, but never less than PROGRESS of the budget from the first such call
-        on this deadline (`progress`: every piece of the step that shares the deadline
-        shares it, the assignment's before `begin` too), nor past `deadline`: the deadline
-        of a field's graph and shortest paths, which so advance every step even where the
-        rest alone takes more than the budget (a slower machine), by the step's deadline."""
+        on a deadline of this end (`progress`: the pieces given the same deadline share
+        one floor, and a reading from another step's deadline is never reused), nor past
+        `deadline`: the deadline of a field's graph and shortest paths, which so advance
+        every step even where the rest alone takes more than the budget (a slower
+        machine), by the step's deadline."""
         end = self.within(deadline, floor).end
         if deadline.end < math.inf and self.budget.seconds:
             if self.progress is None or self.progress[0] != deadline.end:
@@ -164,7 +165,7 @@ class SetupSchedule:
                      None)
         if graph is None:
             graph = GraphBuild(centers, radii, bounds, inflation)
-            self.graphs = [*self.graphs[len(self.graphs) - GRAPHS + 1:], graph]
+            self.graphs = [*self.graphs[max(len(self.graphs) - GRAPHS + 1, 0):], graph]
             self.graph_seconds = {id(g): self.graph_seconds.get(id(g), 0.0)
                                   for g in self.graphs}  # an evicted graph's go
         discs = max(len(centers), 1) ** 2

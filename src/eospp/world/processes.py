@@ -168,7 +168,7 @@ class AgentSwarm:
                 obstacle_radii=obs.obstacle_radii,
                 obstacle_velocities=obs.obstacle_velocities,
                 obstacle_clearance=obs.obstacle_clearance, flying=ids,
-                start=self.instance.start))
+                start=self.instance.start, targets=obs.targets))
         got: dict[int, np.ndarray] = {}
         deadline = time.monotonic() + CONTROL_TIMEOUT
         while len(got) < len(ids) and time.monotonic() < deadline:
