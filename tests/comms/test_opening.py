@@ -4,6 +4,7 @@ and their margins plus MARGIN of the obstacles and walls, flown blind and known 
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
@@ -17,6 +18,7 @@ from eospp.optimizers.budget import Budget
 from eospp.planners.settings import PlannerSettings
 from eospp.results.metrics import compute_metrics
 from eospp.scenario import builtin_scenario
+from eospp.scenario.model import Dropout, Faults, Obstacle
 from eospp.world.loop import run
 
 LIMITS = Limits()
@@ -141,3 +143,37 @@ def test_a_swarm_whose_uavs_start_far_apart_has_no_opening() -> None:
     assert opening(_observation(positions, targets, np.zeros((0, 2)), np.zeros(0))) is None
     assert opening(_observation(positions * 0.3, targets * 0.3, np.zeros((0, 2)),
                                 np.zeros(0)), cut=1.0) is not None  # 2.3 m apart
+
+
+def _pair(starts: tuple, targets: tuple, obstacles: tuple = (), **faults: object) -> Any:
+    """Two UAVs from `starts` to `targets` ((x, y) m each) in the obstacle scenario's
+    workspace, with these static obstacles and faults."""
+    base = builtin_scenario("obstacle")
+    start = dataclasses.replace(base.start, kind="points", count=None, points=starts)
+    target = dataclasses.replace(base.target, kind="points", count=None, points=targets)
+    return dataclasses.replace(
+        base, start=start, target=target, obstacles=obstacles,
+        random_obstacles=dataclasses.replace(base.random_obstacles, count=0),
+        faults=Faults(**faults))  # type: ignore[arg-type]
+
+
+def test_a_uav_that_drops_out_in_the_opening_ends_it() -> None:
+    """UAV 1 drops out at step 3 and stops where it is; UAV 0, 2.5 m behind on the same
+    line, flew into it (0.10 m) while the opening still said it flew on. The opening ends
+    for all once the flying set is not the one agreed."""
+    scenario = _pair(((20.0, 30.0), (22.5, 30.0)), ((50.0, 30.0), (54.0, 30.0)),
+                     dropouts=(Dropout(uav=1, step=3),))
+    result = run(scenario, "eospp-dec", seed=1, budget=Budget(generations=2))
+    assert result.outcome == "success"
+    assert compute_metrics(result).safety_violations == 0
+
+
+def test_an_obstacle_that_comes_into_sensing_range_ends_the_opening() -> None:
+    """Sensing 4 m: a disc 6 m ahead on UAV 0's line is not in the start's observation,
+    and the blind line broke its clearance in 6 steps; it ends the opening once seen."""
+    scenario = _pair(((20.0, 30.0), (20.0, 32.5)), ((50.0, 30.0), (50.0, 32.5)),
+                     obstacles=(Obstacle(center=(26.0, 30.5), radius=2.0),),
+                     sensing_range=4.0)
+    result = run(scenario, "eospp-dec", seed=1, budget=Budget(generations=2))
+    assert result.outcome == "success"
+    assert compute_metrics(result).safety_violations == 0

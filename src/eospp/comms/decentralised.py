@@ -428,8 +428,12 @@ class DecentralisedPlanner:
         alone = _alone(observation, k)
         self._sample_drift(uav, alone)
         if self.opening is not None and now < self.opening.end - 1e-9:
-            self._agree(uav, now, observation.positions[k])
-            return self._opening_step(uav, now), 0.0, alone, None
+            flying = np.sort(observation.ids() if others is None
+                             else np.append(others, uav))
+            if self.opening.holds(flying, observation):
+                self._agree(uav, now, observation.positions[k])
+                return self._opening_step(uav, now), 0.0, alone, None
+            self._end_opening(now)  # the world is no longer the one agreed
         settled = _settled(observation, k)
         if now < self.hold_end[uav] - 1e-9:
             assert observation.velocities is not None  # zeros when not given
@@ -496,6 +500,15 @@ class DecentralisedPlanner:
         self.known[uav], self.velocity[uav], self.until[uav] = nxt + off, velocity, until
         self.stamp[uav] = now
         self.bound[uav] = 0.0
+
+    def _end_opening(self, now: float) -> None:
+        """End the agreed opening at `now`, for every UAV that plans here: each word
+        that said more than what is known now (its `until` past now) is cut back to
+        where it puts the neighbour now, so the reach grows from there."""
+        ahead = self.until > now
+        self.known[ahead] -= (self.until[ahead] - now)[:, None] * self.velocity[ahead]
+        self.until[ahead] = now
+        self.opening = None
 
     def _opening_step(self, uav: int, now: float) -> Plan:
         """UAV `uav`'s command in the agreed opening's step from `now`: its line at the

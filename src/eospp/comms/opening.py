@@ -5,25 +5,28 @@ and until their words arrive (0.1-0.3 s late on the lossy network, some lost) ea
 disc growing at s_max about its start point: a swarm 2 m apart hovers and creeps for its
 first steps (the lossy `obstacle` runs' last UAV lost 6.9 steps by step 14, against the
 centralised run at full speed throughout). What is agreed before the flight (the start
-formation, the assignment, the obstacles) fixes more than that: every UAV can fly
-straight at its top speed towards its target for a few steps, if no two such lines come
-within d_uav of each other and none comes near an obstacle or a wall, and every UAV can
-compute every other's lines. Where no two UAVs start near enough to hold each other
-back (`CROWDED_STEPS`) there is no opening. Else `opening` finds those lines: each UAV flies
+formation, the assignment, the obstacles) fixes more than that: every UAV can fly straight
+at its top speed towards its target for a few steps, if no two such lines come within
+d_uav of each other and none comes near an obstacle or a wall, and every UAV can compute
+every other's lines. Where no two UAVs start near enough to hold each other back
+(`CROWDED_STEPS`) there is no opening. Else `opening` finds those lines: each UAV flies
 min(`STEPS`, the whole top-speed steps short of its target) steps, then hovers until the
-opening's end; where two lines (or a line and a hovering UAV) would come within d_uav,
-the one of higher id flies a step fewer, and so on until none do (it terminates: each
-round takes a step from some UAV); where that cuts more than `CUT` of the steps, there is
-no opening. Every UAV's motion during the opening is then known
-exactly to all, whatever the network delivers (`DecentralisedPlanner` poses it as each
-neighbour's word), and at its end every UAV plans as before, from a known place.
+opening's end; where two lines (or a line and a hovering UAV) would come within d_uav
+(plus `SLACK`), the one of higher id flies a step fewer, and so on until none do (it
+terminates: each round takes a step from some UAV); where that cuts more than `CUT` of the
+steps, there is no opening. Every UAV's motion during the opening is then known exactly to
+all, whatever the network delivers (`DecentralisedPlanner` poses it as each neighbour's
+word), and at its end every UAV plans as before, from a known place.
 
 Flown blind, the opening needs a world that does what was agreed: no moving obstacle
 (none is opened then), eq. (1) (no acceleration limits: eospp-dec flies none) and a
 single speed class. A uniform wind moves every UAV alike, so the lines keep their
 distances; against the static obstacles and the walls a line keeps `MARGIN` m more than
 its clearance, which a drift of up to `MARGIN` / (`STEPS` τ) (1 m/s at τ = 0.2 s) cannot
-use up.
+use up (a stronger one can: the planner cannot see the wind). Where the world changes
+from the one agreed (a UAV drops out and stops where it is, an obstacle comes into
+sensing range), the opening ends for every UAV (`Opening.holds`), each word cut back to
+where it puts its UAV then.
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ from eospp.observation import Observation
 
 STEPS = 10  # steps of the opening at most (2 s at τ = 0.2 s)
 MARGIN = 2.0  # m a line keeps beyond its clearance from static obstacles and the walls
+SLACK = 0.1  # m two lines keep beyond d_uav: the start they are computed from is an
+# observation (0.05 m of position noise on each UAV of `benchmarks/faults.py`)
 CUT = 0.1  # a swarm opens only where the cut lines lose at most this share of its steps:
 # a UAV cut short hovers the rest of the opening (scale-100's lines, a quarter cut, flew
 # seeds 0-7 in 69.0 steps against 64.1 without an opening)
@@ -52,7 +57,9 @@ CROWDED_STEPS = 2  # a swarm opens only where some UAV starts within d_uav plus 
 class Opening:
     """The agreed opening: UAV k (by id) flies `velocity[k]` ((N, D) m/s; top speed level
     `level` at `heading[k]` rad) for `steps[k]` steps from `start[k]` ((N, D) m), then
-    hovers until `end` s (the opening's; the flight starts at 0 s)."""
+    hovers until `end` s (the opening's; the flight starts at 0 s); it was agreed for
+    the UAVs `flying` ((F,) int ids) among the static obstacles `obstacles` (centres
+    (M, D) m, radii (M,) m, each with its clearance)."""
 
     start: np.ndarray
     velocity: np.ndarray
@@ -61,6 +68,19 @@ class Opening:
     level: int
     tau: float
     end: float
+    flying: np.ndarray
+    obstacles: tuple[np.ndarray, np.ndarray]
+
+    def holds(self, flying: np.ndarray, observation: Observation) -> bool:
+        """Whether the world is still the one it was agreed for: the same UAVs `flying`
+        ((F,) int ids, sorted) and the same obstacles in `observation` (a UAV that drops
+        out stops where it is, an obstacle comes into sensing range: the lines were not
+        checked against either)."""
+        centers, radii = self.obstacles
+        return (np.array_equal(flying, self.flying)
+                and np.array_equal(observation.obstacle_centers, centers)
+                and np.array_equal(observation.obstacle_radii
+                                   + observation.obstacle_clearance, radii))
 
     def word(self, senders: np.ndarray, now: float
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -125,7 +145,9 @@ def opening(observation: Observation, steps: int = STEPS, cut: float = CUT
     if not k.any() or (full - k).sum() > cut * full.sum():
         return None
     return Opening(start=start, velocity=velocity, heading=heading, steps=k, level=level,
-                   tau=tau, end=float(k.max()) * tau)
+                   tau=tau, end=float(k.max()) * tau, flying=np.sort(observation.ids()),
+                   obstacles=(observation.obstacle_centers.copy(),
+                              observation.obstacle_radii + observation.obstacle_clearance))
 
 
 def _blocked(start: np.ndarray, velocity: np.ndarray, k: np.ndarray, tau: float,
@@ -147,8 +169,9 @@ def _blocked(start: np.ndarray, velocity: np.ndarray, k: np.ndarray, tau: float,
 
 def _crossing(start: np.ndarray, velocity: np.ndarray, k: np.ndarray, tau: float,
               pairs: np.ndarray, d_uav: float) -> np.ndarray:
-    """(N,) bool: for each pair (P, 2) of UAVs (i < j) that would come within d_uav over
-    the opening, the one of higher id that still flies (else the other)."""
+    """(N,) bool: for each pair (P, 2) of UAVs (i < j) that would come within d_uav
+    (plus SLACK) over the opening, the one of higher id that still flies (else the
+    other)."""
     if len(pairs) == 0:
         return np.zeros(len(k), dtype=bool)
     i, j = pairs[:, 0], pairs[:, 1]
@@ -159,7 +182,7 @@ def _crossing(start: np.ndarray, velocity: np.ndarray, k: np.ndarray, tau: float
     at = rel + (velocity[i] - velocity[j]) * first  # relative place when one stops
     on = np.where((ti > tj)[:, None], velocity[i], -velocity[j])  # the one still flying
     gap_b = min_distance_over_step(at, on * (np.maximum(ti, tj)[:, None] - first))
-    close = np.minimum(gap_a, gap_b) < d_uav
+    close = np.minimum(gap_a, gap_b) < d_uav + SLACK
     still = (k[i] == 0) & (k[j] == 0)  # where they start: not the opening's
     close &= ~still
     out = np.zeros(len(k), dtype=bool)
