@@ -12,26 +12,28 @@ constraints keep the UAV's swept motion d_uav clear of a disc moving with v that
 all of those places (`reachable`; R = 0 when the message covers the step), and the
 planner's horizon sees the neighbour predicted along v.
 
-Safety (eq. 1, no wind): if i's step keeps clear of j's disc c_j(t), R_j, then for every
-t of the step |p_i(t) − c_j(t)| ≥ R_j + d_uav ≥ |p_j(t) − c_j(t)| + d_uav, so
-|p_i(t) − p_j(t)| ≥ d_uav, whatever j does. A UAV whose step is infeasible sidesteps when
-the neighbours' true reach leaves it room (`eospp.comms.sidestep`: the disc is wider at
-the step's start than the places a neighbour can be then), else hovers (nobody moves
-into a space it cannot prove free). The priority rule: a UAV keeps clear
-of a lower-id neighbour's reachable set, and of a higher-id one's place if it hovers
-(`staying`), since that one either keeps clear of it or hovers there; when neither can,
-both stay where they are, as far apart as they were. Two such UAVs would wait for each
-other for ever; the tie rule breaks it: the one of higher id also commits to hover for
-`HOLD_STEPS` steps and says so (its messages' `until` is the hold's end), so the one of
-lower id, once it hears that, keeps clear of a point and moves on. A holding UAV does not
-move, so what its messages say is true, unless a moving obstacle would run into it: a
-UAV that must hover or hold there evades instead (`eospp.comms.evade`), and in a world
-whose obstacles move no UAV promises its turn (`eospp.comms.promise`). The reachable
-set never shrinks without a message, so two UAVs that hear nothing of each other still
-each keep clear of the other's; what they know at the start is the agreed start
-formation and the assignment (made by the world, for everyone). Only a neighbour silent for
-`[comms] forget` s is dropped, taken to be out of range: the argument then holds while
-every neighbour within range is heard at least once in that time.
+Safety (eq. 1, no wind): if i's step keeps clear of j's disc c_j(t), R_j, then for every t
+of the step |p_i(t) − c_j(t)| ≥ R_j + d_uav ≥ |p_j(t) − c_j(t)| + d_uav, so |p_i(t) −
+p_j(t)| ≥ d_uav, whatever j does. A UAV whose step is infeasible sidesteps when the
+neighbours' true reach leaves it room (`eospp.comms.sidestep`: the disc is wider at the
+step's start than the places a neighbour can be then), else hovers (nobody moves into a
+space it cannot prove free). The priority rule: a UAV keeps clear of a lower-id
+neighbour's reachable set, and of a higher-id one's place if it hovers (`staying`), since
+that one either keeps clear of it or hovers there; when neither can, both stay where they
+are, as far apart as they were. Two such UAVs would wait for each other for ever; the tie
+rule breaks it: the one of higher id also commits to hover for `HOLD_STEPS` steps and says
+so (its messages' `until` is the hold's end), so the one of lower id, once it hears that,
+keeps clear of a point and moves on. A holding UAV does not move, so what its messages say
+is true, unless a moving obstacle would run into it: a UAV that must hover or hold there
+evades instead (`eospp.comms.evade`), and in a world whose obstacles move no UAV promises
+its turn (`eospp.comms.promise`). The reachable set never shrinks without a message (but
+where a hold is broken so: docs/decentralised.md, The safety argument), so two UAVs that
+hear nothing of each other still each keep clear of the other's; what they know at the
+start is the agreed start formation and the assignment (made by the world, for everyone),
+and where the swarm starts crowded the first steps every UAV flies from them
+(`eospp.comms.opening`). Only a neighbour silent for `[comms] forget` s is dropped, taken
+to be out of range: the argument then holds while every neighbour within range is heard at
+least once in that time.
 
 The network (`eospp.comms.network.Network`) is emulated in this process with its own
 random stream, so a seed flies the same run every time; `comms_statistics()` is the run
