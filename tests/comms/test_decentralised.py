@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from eospp.comms.decentralised import DRIFT_STEPS, HOLD_STEPS, DecentralisedPlanner
 from eospp.comms.model import Comms, comms_preset
 from eospp.comms.promise import bound, keeps
-from eospp.observation import Limits, Observation
+from eospp.observation import Limits, Observation, Plan
 from eospp.optimizers.budget import Budget
 from eospp.planners.disturbance import DisturbanceObserver
 from eospp.planners.presets import eospp_planner
@@ -334,18 +334,24 @@ def test_eospp_dec_does_not_fly_acceleration_limits() -> None:
     assert not applicable("eospp-dec", builtin_scenario("accel-wind"))
 
 
+def _jam() -> tuple[DecentralisedPlanner, Observation, Plan]:
+    """UAV 2 1.6 m from UAV 0 and from UAV 1, on the line between them, all three bound
+    20 m north, planned once (no opening: the protocol after it): the planner, the
+    observation and the plan."""
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
+                                   np.random.default_rng(0), Comms(), opening_steps=0)
+    obs = _observation(0, np.array([[0.0, 0.0], [3.2, 0.0], [1.6, 0.0]]))
+    obs = dataclasses.replace(obs, targets=np.array([[3.2, 20.0], [0.0, 20.0], [1.6, 20.0]]))
+    return planner, obs, planner.plan(obs)
+
+
 def test_a_uav_that_cannot_prove_its_step_free_hovers() -> None:
     """UAV 2 stands 1.6 m from UAV 0 and from UAV 1, on the line between them: every step
     it can fly ends less than d_uav + s_max τ from one of their start points, so no step is
     provably free; it hovers and, jammed by lower ids, commits to hold. UAVs 0 and 1 have
     the right of way and keep clear of where UAV 2 stays, so they may move, but never
     nearer than d_uav."""
-    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
-                                   np.random.default_rng(0), Comms(),
-                                   opening_steps=0)  # the protocol after the opening
-    obs = _observation(0, np.array([[0.0, 0.0], [3.2, 0.0], [1.6, 0.0]]))
-    obs = dataclasses.replace(obs, targets=np.array([[3.2, 20.0], [0.0, 20.0], [1.6, 20.0]]))
-    plan = planner.plan(obs)
+    planner, obs, plan = _jam()
     assert not plan.feasible
     assert plan.speeds[2] == 0.0 and plan.levels[2] == 0
     assert planner.hold_end[2] > 0.0
@@ -441,12 +447,7 @@ def _jammed_planner() -> tuple[DecentralisedPlanner, Observation, np.ndarray]:
     """`test_a_uav_that_cannot_prove_its_step_free_hovers`' jam after its first step: UAV
     2 holds between UAVs 0 and 1. Returns the planner, the first observation and where
     the UAVs are after it."""
-    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=3),
-                                   np.random.default_rng(0), Comms(),
-                                   opening_steps=0)  # the protocol after the opening
-    obs = _observation(0, np.array([[0.0, 0.0], [3.2, 0.0], [1.6, 0.0]]))
-    obs = dataclasses.replace(obs, targets=np.array([[3.2, 20.0], [0.0, 20.0], [1.6, 20.0]]))
-    plan = planner.plan(obs)
+    planner, obs, plan = _jam()
     assert planner.hold_end[2] > LIMITS.tau  # it holds through the next step
     return planner, obs, obs.positions + LIMITS.tau * plan.velocities
 

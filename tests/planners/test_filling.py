@@ -174,6 +174,15 @@ def test_a_3d_block_of_2_d_uav_is_tight_and_expands_off_the_buildings():
     assert rho.min() >= 3.0 + 1.0 + 0.5 * pb.delta - 1e-9  # off the building, clearance, δ/2
 
 
+def _deep_first() -> tuple[np.ndarray, np.ndarray]:
+    """A 3 x 3 block of 2 m gaps (`grid`) and its UAVs in a column from the south, 3 m
+    apart, the far row's first: the targets (9, 2) m and the positions (9, 2) m."""
+    real = grid(2.0)
+    deep_first = real.copy()
+    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    return real, deep_first
+
+
 def _grid_problem(side: int, spacing: float, rotation: float) -> StepProblem:
     """side² UAVs on a 2 m grid, their targets on a rotated grid (spacing m, rotation rad)."""
     g = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2) - side / 2
@@ -300,9 +309,7 @@ def test_a_column_strung_out_deepest_first_fills_in_order_and_the_reverse_does_n
     # a 3 x 3 block of 2 m gaps approached from the south in a column: the UAVs of the far
     # row first, then the middle, then the near one, none has to pass between two settled
     # neighbours, so the cluster flies to its real targets without expanding
-    real = grid(2.0)
-    deep_first = real.copy()
-    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    real, deep_first = _deep_first()
     # an obstacle across the straight lines, so that the block cannot fly straight in
     wall = {"obstacles": [[14.0, 12.0]]}
     pb = problem(real, positions=deep_first, **wall)
@@ -324,9 +331,7 @@ def test_a_column_strung_out_deepest_first_fills_in_order_and_the_reverse_does_n
 
 
 def test_a_cluster_filling_in_order_that_makes_no_progress_expands_after_patience():
-    real = grid(2.0)
-    deep_first = real.copy()
-    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    real, deep_first = _deep_first()
     pb = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
     state = FillState()
     phases = []
@@ -340,9 +345,7 @@ def test_a_cluster_filling_in_order_that_makes_no_progress_expands_after_patienc
 def test_a_cluster_that_arrived_in_order_stays_on_its_targets():
     # on its targets, a cluster's summed distance cannot drop any more: it must not count
     # as a stall and expand (it pulled arrived UAVs 3 m back out after PATIENCE steps)
-    real = grid(2.0)
-    deep_first = real.copy()
-    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    real, deep_first = _deep_first()
     wall = {"obstacles": [[14.0, 12.0]]}
     state = Filling().step(problem(real, positions=deep_first, **wall), FillState())[2]
     assert state.clusters[0].phase == ORDERED
@@ -355,9 +358,7 @@ def test_a_cluster_that_arrived_in_order_stays_on_its_targets():
 
 
 def test_a_swap_that_puts_a_cluster_filling_in_order_out_of_order_is_refused():
-    real = grid(2.0)
-    deep_first = real.copy()
-    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    real, deep_first = _deep_first()
     pb = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
     _, _, state = Filling().step(pb, FillState())
     assert state.clusters[0].phase == ORDERED
@@ -386,9 +387,7 @@ def test_a_swap_that_frees_two_uavs_each_on_the_other_s_target_is_kept():
     # a swap cannot put it out of order: refused, the two held until the patience ran out
     # and the cluster expanded late (doorway seed 2: 248 steps, 190 expanded from the
     # start; zigzag-1: 468, against 401)
-    real = grid(2.0)
-    deep_first = real.copy()
-    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    real, deep_first = _deep_first()
     pb = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
     _, _, state = Filling().step(pb, FillState())
     assert state.clusters[0].phase == ORDERED
@@ -406,9 +405,7 @@ def test_a_swap_that_frees_two_uavs_each_on_the_other_s_target_is_kept():
 def test_a_cluster_filling_in_order_without_progress_releases_its_uavs_swaps():
     # the two in each other's way at doorway seed 2 were UAV 2, which had swapped at step
     # 59 and so kept its target, and UAV 10: no swap could free them
-    real = grid(2.0)
-    deep_first = real.copy()
-    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    real, deep_first = _deep_first()
     pb = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
     state = Filling().step(pb, FillState())[2]
     released = []
@@ -430,9 +427,7 @@ def test_a_cluster_filling_in_order_without_progress_releases_its_uavs_swaps():
 def test_a_swap_within_a_cluster_filling_in_order_keeps_it_in_order():
     # found afresh from UAVs about their targets, the cluster had no way in and expanded:
     # the swap that freed doorway seed 2's last two UAVs sent the 23 settled ones out
-    real = grid(2.0)
-    deep_first = real.copy()
-    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    real, deep_first = _deep_first()
     wall = {"obstacles": [[14.0, 12.0]]}
     state = Filling().step(problem(real, positions=deep_first, **wall), FillState())[2]
     late = real.copy()
@@ -505,9 +500,7 @@ def test_a_block_through_a_door_to_a_tight_grid_fills_in_order_near_its_bound():
 def test_among_moving_obstacles_a_cluster_does_not_fill_in_order():
     # the queue meets a crossing disc strung out, and the way out leaves the other UAVs
     # out: crowd-14 filled in order kept 0.680 m of d_obs = 1 m, expanded 1.0 m
-    real = grid(2.0)
-    deep_first = real.copy()
-    deep_first[:, 1] -= 20.0 + 3.0 * (8 - np.arange(9))
+    real, deep_first = _deep_first()
     still = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
     assert in_order(still, np.arange(9))
     rolling = dataclasses.replace(still, obstacle_velocities=np.array([[0.8, 0.0]]))
