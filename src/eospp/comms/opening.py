@@ -130,12 +130,13 @@ def opening(observation: Observation, steps: int = STEPS, cut: float = CUT
     velocity = top * np.stack([portable.cos(heading), portable.sin(heading)], axis=1)
     reach = np.floor(np.linalg.norm(way, axis=1) / (top * tau) + 1e-9).astype(np.int64)
     k = full = np.where(flying, np.minimum(steps, reach), 0)
-    tree = cKDTree(start[flying])
-    if not tree.query_pairs(lim.d_uav + 2.0 * CROWDED_STEPS * top * tau):
+    crowded = lim.d_uav + 2.0 * CROWDED_STEPS * top * tau  # m
+    near = cKDTree(start).query_pairs(max(2.0 * top * tau * steps + lim.d_uav, crowded),
+                                      output_type="ndarray").reshape(-1, 2)
+    near = near[flying[near].all(axis=1)]  # pairs that could meet, or hold each other back
+    if not np.any(np.linalg.norm(start[near[:, 0]] - start[near[:, 1]], axis=1)
+                  <= crowded):
         return None  # nobody is held back at the start
-    near = cKDTree(start).query_pairs(2.0 * top * tau * steps + lim.d_uav,
-                                      output_type="ndarray")
-    near = near[flying[near].all(axis=1)] if len(near) else near.reshape(0, 2)
     while k.any():
         short = _blocked(start, velocity, k, tau, observation) | _crossing(
             start, velocity, k, tau, near, lim.d_uav)
