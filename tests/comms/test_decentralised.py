@@ -13,14 +13,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from eospp.comms.decentralised import DRIFT_STEPS, HOLD_STEPS, DecentralisedPlanner
+from eospp.comms.decentralised import DRIFT_STEPS, HOLD_STEPS, ROOM, DecentralisedPlanner, on_board
 from eospp.comms.model import Comms, comms_preset
 from eospp.comms.promise import bound, keeps
 from eospp.observation import Limits, Observation, Plan
 from eospp.optimizers.budget import Budget
 from eospp.planners.disturbance import DisturbanceObserver
+from eospp.planners.keys import apply, stage
 from eospp.planners.presets import eospp_planner
 from eospp.planners.settings import PlannerSettings
+from eospp.planners.stages.guide import Guidance
 from eospp.results.metrics import compute_metrics, result_summary
 from eospp.scenario import builtin_scenario, parse_scenario
 from eospp.world.loop import run
@@ -520,3 +522,24 @@ def test_a_uav_on_its_target_promises_to_stay_only_where_a_hover_stays(wind: flo
         # the mean of DRIFT_STEPS estimates (none at step 0) first says so at step 9
         assert all(renewed[:DRIFT_STEPS - 1]) and not any(renewed[DRIFT_STEPS - 1:])
         assert all(w == pytest.approx(drift) for w in seen[2:])  # through the holds
+
+
+def test_each_uav_plans_with_a_wider_roundabout() -> None:
+    """On board the arc each UAV takes on a crossing's rim is `ROOM` d_uav wider, a user's
+    `yield_spacing` as the default: a ring of 8 (5 closing on each head-on), whose crossing
+    the centralised rule leaves to the near roundabout, is turned into from afar."""
+    default = stage(Guidance, PlannerSettings()).yield_spacing
+    assert stage(Guidance, on_board(PlannerSettings())).yield_spacing == default + ROOM
+    user = apply(PlannerSettings(), {"yield_spacing": 3.0})
+    assert stage(Guidance, on_board(user)).yield_spacing == 3.0 + ROOM
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=1),
+                                   np.random.default_rng(0), Comms())
+    planner.start(_observation(0, np.array([[0.0, 0.0], [8.0, 0.0]])))
+    assert all(agent.stages.guidance.yield_spacing == default + ROOM  # type: ignore[attr-defined]
+               for agent in planner._agents)
+    a = 2 * np.pi * np.arange(8) / 8
+    unit = np.column_stack([np.cos(a), np.sin(a)])
+    ring, across = 30.0 + 20.0 * unit, 30.0 - 22.0 * unit
+    assert not stage(Guidance, PlannerSettings()).yield_angles(ring, across, 1.5).any()
+    assert (stage(Guidance, on_board(PlannerSettings())).yield_angles(ring, across, 1.5)
+            > 0.0).all()

@@ -61,6 +61,7 @@ from eospp.comms.swap import HYSTERESIS_STEPS, SwapProtocol
 from eospp.observation import MAX_MAGNITUDE, Observation, Plan
 from eospp.optimizers.budget import Budget
 from eospp.planners.base import Planner, commanded_violation
+from eospp.planners.keys import apply, value_of
 from eospp.planners.presets import eospp_planner
 from eospp.planners.settings import PlannerSettings
 from eospp.planners.stages.roundabout import KeptTurn
@@ -79,6 +80,11 @@ KEEP_TURN_STEPS = 5  # steps a UAV keeps its roundabout turn after the rule last
 DRIFT_STEPS = 10  # a UAV drops its arrival hold when the drift its planner measured,
 # averaged over this many steps, would carry the hold off (0.05 m of position noise, one
 # UAV's estimate: 0.35 m/s a step, 0.11 averaged; the wind scenario's 0.56 m/s)
+ROOM = 2.0  # x d_uav added on board to the arc each UAV takes on a crossing's rim (the guide
+# stage's `yield_spacing`): a UAV that plans alone among its neighbours' discs needs a wider
+# roundabout, and the wider arc turns a ring from afar at fewer head-on partners. circle-16,
+# seeds 0-5: 132.0 steps at 2.5, 129.0 at 3.5, 124.2 at 4.5 (lossy; 129.3 and 117.0 with
+# every message at once); a counterflow through doors is slower (docs/decentralised.md)
 NEAR_STEPS = 2  # a neighbour's disc is posed when the UAV could touch it within this many
 # steps, both closing at s_max (the hard constraint needs one; the horizon's rollout sees
 # the next)
@@ -94,6 +100,7 @@ class DecentralisedPlanner:
     def __init__(self, settings: PlannerSettings, budget: Budget, rng: np.random.Generator,
                  comms: Comms | None = None, opening_steps: int = OPENING_STEPS) -> None:
         self.settings = settings
+        self._on_board = on_board(settings)  # each UAV's planner's
         self.opening_steps = opening_steps  # of the agreed opening, at most (0: none)
         self.budget = budget  # each UAV's, per step
         self.comms = comms if comms is not None else Comms()
@@ -122,7 +129,7 @@ class DecentralisedPlanner:
         self._size = n
         streams = self._rng.spawn(n + 1)
         self.network = Network(self.comms, n, d, streams[0])
-        self._agents = [eospp_planner(self.settings, self.budget, streams[1 + k])
+        self._agents = [eospp_planner(self._on_board, self.budget, streams[1 + k])
                         for k in range(n)]
         for agent in self._agents:  # the guided preset's roundabout turns, kept on board
             if hasattr(getattr(agent, "stages", None), "kept_turn"):
@@ -682,6 +689,12 @@ class DecentralisedPlanner:
                    messages_per_uav_s=self.network.sent / (self._size * flight),
                    bytes_per_uav_s=net["bytes_sent"] / (self._size * flight))  # type: ignore[operator]
         return out
+
+
+def on_board(settings: PlannerSettings) -> PlannerSettings:
+    """The `[planner]` settings each UAV's own planner runs: `settings` with `ROOM` more
+    of `yield_spacing` (a user's value widened as the default is)."""
+    return apply(settings, {"yield_spacing": value_of(settings, "yield_spacing") + ROOM})
 
 
 def _hover(velocity: np.ndarray, message: str) -> Plan:
