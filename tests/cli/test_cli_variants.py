@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import pytest
 
@@ -61,6 +62,17 @@ def test_planners_show_lists_the_variants_and_the_parameters_with_ranges(capsys)
     assert cli.main(["planners"]) == 0
     assert capsys.readouterr().out.splitlines()[-1].startswith(
         "variants: eospp:VARIANT, eospp-dec:VARIANT, baseline:VARIANT")
+
+
+def test_the_parameter_list_in_the_docs_is_the_commands(capsys) -> None:
+    """docs/comparison.md quotes `eospp planners show eospp`'s parameter list: it must say
+    what the command says (it had kept a default of 2 for yield_spacing, 2.5 in the code,
+    and missed five keys)."""
+    assert cli.main(["planners", "show", "eospp"]) == 0
+    out = capsys.readouterr().out
+    listing = out[out.index("parameters ([planner] table"):].split("\n\n")[0].rstrip("\n")
+    doc = (Path(__file__).parents[2] / "docs" / "comparison.md").read_text(encoding="utf-8")
+    assert listing + "\n" in doc
 
 
 def test_compare_names_each_variant_in_its_tables(tmp_path, capsys) -> None:
