@@ -30,7 +30,7 @@ from eospp.comms import decentralised
 from eospp.comms.model import comms_preset
 from eospp.observation import Observation, Plan
 from eospp.optimizers.budget import Budget
-from eospp.scenario import Scenario, builtin_scenario
+from eospp.scenario import Scenario, builtin_scenario, load_scenario
 from eospp.world.loop import run
 
 LETTERS = {"full": "F", "slow": "s", "hold": "H", "hover": "h", "sidestep": "S",
@@ -55,7 +55,8 @@ def _kind(planner: decentralised.DecentralisedPlanner, observation: Observation,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="circle-16")
+    parser.add_argument("--scenario", default="circle-16", help="a built-in's name or a "
+                        "TOML file")
     parser.add_argument("--comms", default="lossy")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--generations", type=int, default=10)
@@ -77,7 +78,9 @@ def main() -> None:
         return plan, seconds
 
     decentralised.DecentralisedPlanner.plan_one = counted  # type: ignore[method-assign]
-    scenario = dataclasses.replace(builtin_scenario(a.scenario), comms=comms_preset(a.comms))
+    scenario = dataclasses.replace(
+        load_scenario(a.scenario) if a.scenario.endswith(".toml")
+        else builtin_scenario(a.scenario), comms=comms_preset(a.comms))
     result = run(scenario, "eospp-dec", seed=a.seed, budget=Budget(generations=a.generations))
     total = sum(counts.values())
     print(f"{a.scenario} {a.comms} seed {a.seed}: {result.outcome}, {result.steps} steps, "

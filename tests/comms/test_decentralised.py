@@ -13,7 +13,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from eospp.comms.decentralised import DRIFT_STEPS, HOLD_STEPS, ROOM, DecentralisedPlanner, on_board
+from eospp.comms.decentralised import (
+    DRIFT_STEPS,
+    HOLD_STEPS,
+    ROOM,
+    SPREAD,
+    DecentralisedPlanner,
+    on_board,
+)
 from eospp.comms.model import Comms, comms_preset
 from eospp.comms.promise import bound, keeps
 from eospp.observation import Limits, Observation, Plan
@@ -526,10 +533,12 @@ def test_a_uav_on_its_target_promises_to_stay_only_where_a_hover_stays(wind: flo
 
 def test_each_uav_plans_with_a_wider_roundabout() -> None:
     """On board the arc each UAV takes on a crossing's rim is `ROOM` d_uav wider, a user's
-    `yield_spacing` as the default: a ring of 8 (5 closing on each head-on), whose crossing
-    the centralised rule leaves to the near roundabout, is turned into from afar."""
+    `yield_spacing` as the default, and the far turn needs the ways to spread `SPREAD`: a
+    ring of 8 (5 closing on each head-on), whose crossing the centralised rule leaves to
+    the near roundabout, is turned into from afar."""
     default = stage(Guidance, PlannerSettings()).yield_spacing
     assert stage(Guidance, on_board(PlannerSettings())).yield_spacing == default + ROOM
+    assert stage(Guidance, on_board(PlannerSettings())).yield_spread == SPREAD
     user = apply(PlannerSettings(), {"yield_spacing": 3.0})
     assert stage(Guidance, on_board(user)).yield_spacing == 3.0 + ROOM
     planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=1),

@@ -586,6 +586,27 @@ def test_a_crowded_crossing_in_sight_is_yielded_to_from_afar_a_sparse_one_is_not
     assert not guidance.yield_angles(*ring_of(8), 1.5).any()
 
 
+def test_the_far_turn_with_a_spread_takes_a_ring_not_two_facing_groups():
+    # a wide arc (4.5 d_uav, a decentralised UAV's) turns two facing groups of 8 from afar,
+    # and a ring of 16; with yield_spread only the ring, whose partners' ways spread
+    a = 2 * np.pi * np.arange(16) / 16
+    unit = np.column_stack([np.cos(a), np.sin(a)])
+    ring, across = 30.0 + 20.0 * unit, 30.0 - 22.0 * unit
+    group = np.array([[x, y] for x in (10.0, 12.5, 15.0, 17.5) for y in (28.0, 30.5)])
+    other = group + np.array([30.0, 0.0])  # m, 30 m east
+    facing, swapped = np.vstack([group, other]), np.vstack([other, group])
+    wide = Guidance(yield_spacing=4.5)
+    spread = Guidance(yield_spacing=4.5, yield_spread=np.pi / 4)
+    assert wide.yield_angles(facing, swapped, 1.5).any()
+    assert not spread.yield_angles(facing, swapped, 1.5).any()
+    assert np.array_equal(spread.yield_angles(ring, across, 1.5),
+                          wide.yield_angles(ring, across, 1.5))
+    assert (spread.yield_angles(ring, across, 1.5) > 0.0).all()
+    # off (0, the default): the rule as without it, bit for bit
+    assert np.array_equal(Guidance(yield_spread=0.0).yield_angles(facing, swapped, 1.5),
+                          Guidance().yield_angles(facing, swapped, 1.5))
+
+
 def test_a_lone_head_on_pair_turns_only_when_near():
     # 20 m apart: beyond yield_range (9 m), and two need no wider roundabout than the near
     # rule's; 6 m apart: the near rule's full turn, in sight of the targets or not

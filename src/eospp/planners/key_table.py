@@ -66,6 +66,8 @@ KEYS = (
              "x d_uav: a UAV closing head-on on another this near (beyond yield_range) turns right just enough to pass the crossing's disc (0: only the near rule)"),
     Declared('yield_spacing', 'Guidance', 'yield_spacing', float, 2.5, 0.0, None, False,
              'x d_uav: the arc each UAV closing on a crossing takes on the rim of its disc'),
+    Declared('yield_spread', 'Guidance', 'yield_spread', float, 0.0, 0.0, 3.141592653589793, False,
+             'rad: the far turn only where the ways of those closing on a UAV head-on spread this wide (a ring, not two facing groups; 0: always)'),
     Declared('yield_ahead_up_to', 'Guidance', 'yield_ahead_up_to', int, 256, 0, None, False,
              'UAVs: the far yielding up to here, the near rule alone above (its pairs grow as N squared)'),
     Declared('stall_steps', 'Escapes', 'stall_steps', int, 8, 1, None, False,

@@ -87,6 +87,9 @@ class Guidance:
                                "pass the crossing's disc (0: only the near rule)")
     yield_spacing: float = param(2.5, 0.0, None, "x d_uav: the arc each UAV closing on a "
                                  "crossing takes on the rim of its disc")
+    yield_spread: float = param(0.0, 0.0, float(np.pi), "rad: the far turn only where the "
+                                "ways of those closing on a UAV head-on spread this wide "
+                                "(a ring, not two facing groups; 0: always)")
     yield_ahead_up_to: int = param(256, 0, None, "UAVs: the far yielding up to here, the "
                                    "near rule alone above (its pairs grow as N squared)")
 
@@ -279,10 +282,13 @@ class Guidance:
             k = (np.bincount(i[head_on], minlength=n)
                  + np.bincount(j[head_on], minlength=n))  # (N,) head-on partners
             radius = np.maximum(d_uav, k * self.yield_spacing * d_uav / (2.0 * np.pi))  # (N,) m
+            wide = radius > 0.5 * near_range + 0.5 * d_uav
+            if self.yield_spread > 0.0:
+                wide &= _spread(way, i[head_on], j[head_on]) >= self.yield_spread
             half = 0.5 * gap[ahead]  # (K,) m, to the pair's midpoint
             for a in (i[ahead], j[ahead]):
-                turn = np.where(radius[a] > 0.5 * near_range + 0.5 * d_uav,
-                                portable.arcsin(np.minimum(radius[a] / half, 1.0)), 0.0)
+                turn = np.where(wide[a], portable.arcsin(np.minimum(radius[a] / half, 1.0)),
+                                0.0)
                 np.maximum.at(out, a, np.minimum(turn, self.yield_angle))
         return out
 
@@ -366,6 +372,19 @@ class Guidance:
         over[climb.rows[climb.over]] = True
         return anchors, cost, dataclasses.replace(state, over=over,
                                                   lift=np.where(over, lift, 0.0))
+
+
+def _spread(way: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(N,) rad: how wide the ways ((N, 2) m) of each UAV's partners (pairs i, j (K,) int)
+    spread, each measured off the UAV's own way reversed; 0 with fewer than two."""
+    n = len(way)
+    me, them = np.concatenate([i, j]), np.concatenate([j, i])
+    angle = portable.arctan2(way[:, 1], way[:, 0])  # (N,) rad
+    off = np.angle(np.exp(1j * (angle[them] - angle[me] - np.pi)))  # (2K,) rad, in (-π, π]
+    low, high = np.full(n, np.inf), np.full(n, -np.inf)
+    np.minimum.at(low, me, off)
+    np.maximum.at(high, me, off)
+    return np.where(high >= low, high - low, 0.0)
 
 
 def target_index(held: np.ndarray, targets: np.ndarray) -> np.ndarray | None:
