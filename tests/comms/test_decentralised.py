@@ -539,8 +539,9 @@ def test_each_uav_plans_with_a_wider_roundabout() -> None:
     default = stage(Guidance, PlannerSettings()).yield_spacing
     assert stage(Guidance, on_board(PlannerSettings())).yield_spacing == default + ROOM
     assert stage(Guidance, on_board(PlannerSettings())).yield_spread == SPREAD
-    user = apply(PlannerSettings(), {"yield_spacing": 3.0})
+    user = apply(PlannerSettings(), {"yield_spacing": 3.0, "yield_spread": 1.0})
     assert stage(Guidance, on_board(user)).yield_spacing == 3.0 + ROOM
+    assert stage(Guidance, on_board(user)).yield_spread == 1.0  # a user's spread is kept
     planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=1),
                                    np.random.default_rng(0), Comms())
     planner.start(_observation(0, np.array([[0.0, 0.0], [8.0, 0.0]])))

@@ -602,9 +602,6 @@ def test_the_far_turn_with_a_spread_takes_a_ring_not_two_facing_groups():
     assert np.array_equal(spread.yield_angles(ring, across, 1.5),
                           wide.yield_angles(ring, across, 1.5))
     assert (spread.yield_angles(ring, across, 1.5) > 0.0).all()
-    # off (0, the default): the rule as without it, bit for bit
-    assert np.array_equal(Guidance(yield_spread=0.0).yield_angles(facing, swapped, 1.5),
-                          Guidance().yield_angles(facing, swapped, 1.5))
 
 
 def test_a_lone_head_on_pair_turns_only_when_near():

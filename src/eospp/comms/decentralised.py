@@ -84,8 +84,8 @@ ROOM = 2.0  # x d_uav added on board to the arc each UAV takes on a crossing's r
 # stage's `yield_spacing`): a UAV that plans alone among its neighbours' discs needs a wider
 # roundabout, and the wider arc turns a ring from afar at fewer head-on partners. circle-16,
 # runs 0-5: 136.0 steps at 2.5, 125.8 at 3.5, 126.2 at 4.0, 124.0 at 4.5 (lossy; 129.2 and
-# 117.0 with every message at once); counterflows through doors are slower
-# (docs/decentralised.md, The roundabout on board is wider)
+# 117.0 with every message at once; docs/decentralised.md, The roundabout on board is
+# wider)
 SPREAD = float(np.pi / 4)  # rad: on board the far turn only where the ways of those closing
 # head-on spread this wide (the guide stage's `yield_spread`): a ring, not two facing groups
 # at a door, which the wider arc had turned from afar into the wall
@@ -697,7 +697,9 @@ class DecentralisedPlanner:
 
 def on_board(settings: PlannerSettings) -> PlannerSettings:
     """The `[planner]` settings each UAV's own planner runs: `settings` with `ROOM` more
-    of `yield_spacing` (a user's value widened as the default is)."""
+    of `yield_spacing` (a user's value widened as the default is) and a `yield_spread` of
+    `SPREAD` unless the user set one (0, the centralised default, is taken as unset: on
+    board the spread is never off)."""
     return apply(settings, {"yield_spacing": value_of(settings, "yield_spacing") + ROOM,
                             "yield_spread": value_of(settings, "yield_spread") or SPREAD})
 

@@ -41,6 +41,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from eospp import portable
+from eospp.geometry.heading import wrap_signed
 from eospp.optimizers.budget import Deadline
 from eospp.planners.params import check, param
 from eospp.planners.schedule import SetupSchedule
@@ -242,7 +243,9 @@ class Guidance:
         rim, R = max(d_uav, k `yield_spacing` d_uav / 2π), and only where that disc is wider
         than the roundabout the near rule makes on its own, by half a separation
         (R > (`yield_range` + 1) d_uav / 2, k > 8: the two facing groups of 8 of a
-        counterflow through a door keep the near rule); above `yield_ahead_up_to` UAVs only the near
+        counterflow through a door keep the near rule) and, with `yield_spread`, where the
+        ways of i's head-on partners spread that wide (a ring; two facing groups fly
+        parallel); above `yield_ahead_up_to` UAVs only the near
         rule (the far one's pairs grow as N²). Both of a pair yield, so they pass
         left side to left side, and a ring of UAVs crossing at its centre turns, from afar,
         into a roundabout wide enough for all of them instead of a jam at the centre.
@@ -376,11 +379,13 @@ class Guidance:
 
 def _spread(way: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """(N,) rad: how wide the ways ((N, 2) m) of each UAV's partners (pairs i, j (K,) int)
-    spread, each measured off the UAV's own way reversed; 0 with fewer than two."""
+    spread, each measured off the UAV's own way reversed (head-on partners lie within
+    the cone of it, so the range does not wrap past ±π for a cone narrower than 90°); 0
+    with fewer than two."""
     n = len(way)
     me, them = np.concatenate([i, j]), np.concatenate([j, i])
     angle = portable.arctan2(way[:, 1], way[:, 0])  # (N,) rad
-    off = np.angle(np.exp(1j * (angle[them] - angle[me] - np.pi)))  # (2K,) rad, in (-π, π]
+    off = wrap_signed(angle[them] - angle[me] - np.pi)  # (2K,) rad, in (-π, π]
     low, high = np.full(n, np.inf), np.full(n, -np.inf)
     np.minimum.at(low, me, off)
     np.maximum.at(high, me, off)
