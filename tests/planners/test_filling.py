@@ -380,6 +380,29 @@ def test_a_swap_that_puts_a_cluster_filling_in_order_out_of_order_is_refused():
     assert keeps_order(expanding, near_first, swapped, 1.5)
 
 
+def test_a_swap_in_a_cluster_filling_in_order_swaps_the_expanded_points_too():
+    # each target's expanded point stays the one made for it, whoever holds it: kept by
+    # UAV, zigzag-2 in the wind (four UAVs swapped in the queue under its second wall)
+    # expanded with two pairs' points crossed, and contracting they had to pass each other:
+    # 612 steps, 182 of them waiting on the lag, against 417
+    real, deep_first = _deep_first()
+    pb = problem(real, positions=deep_first, obstacles=[[14.0, 12.0]])
+    _, _, state = Filling().step(pb, FillState())
+    assert state.clusters[0].phase == ORDERED
+    made_for = {tuple(t): tuple(e) for t, e in zip(real[state.clusters[0].members],
+                                                    state.clusters[0].expanded, strict=True)}
+    swapped = real.copy()
+    swapped[[6, 7]] = real[[7, 6]]  # within a row: the order holds
+    assert keeps_order(state, deep_first, swapped, 1.5)
+    _, _, after = Filling().step(problem(swapped, positions=deep_first,
+                                         obstacles=[[14.0, 12.0]]), state)
+    cluster = after.clusters[0]
+    assert cluster.phase == ORDERED  # the state carried over, not found afresh
+    for t, e in zip(swapped[cluster.members], cluster.expanded, strict=True):
+        assert made_for[tuple(t)] == tuple(e)
+    assert not np.array_equal(cluster.expanded, state.clusters[0].expanded)
+
+
 def test_a_swap_that_frees_two_uavs_each_on_the_other_s_target_is_kept():
     # late in the filling, the cluster settled but for two UAVs that came in each near the
     # other's target, in the pocket of their settled neighbours: neither can pass the

@@ -334,7 +334,10 @@ def _swapped_in_order(state: FillState, real: np.ndarray) -> FillState | None:
     that frees the last two UAVs of doorway seed 2 then sends the 23 settled ones out and
     back (176 steps, against 132 kept in order). The count of steps without progress goes
     on (a swap that helps makes progress): counted afresh, a swap in zigzag-2's queue under
-    its last wall puts its expansion off by 100 steps (625 steps, against 406)."""
+    its last wall puts its expansion off by 100 steps (625 steps, against 406). The
+    expanded points are swapped with their targets: kept by member, the cluster expanded
+    later with two pairs' points crossed, and contracting, they had to pass each other
+    (zigzag-2 in the wind: 612 steps, 182 of them waiting on the lag, against 417)."""
     if state.targets is None or state.targets.shape != real.shape:
         return None
     changed = np.any(state.targets != real, axis=1)  # (N,) bool
@@ -346,6 +349,12 @@ def _swapped_in_order(state: FillState, real: np.ndarray) -> FillState | None:
             if c.phase != ORDERED or not same_points(state.targets[m], real[m]):
                 return None
             covered[m] = True
+            # each UAV's expanded point is the one made for the target it holds now
+            before = np.lexsort(state.targets[m].T[::-1])
+            now = np.lexsort(real[m].T[::-1])
+            held = np.empty(len(m), dtype=np.intp)
+            held[now] = before
+            c = replace(c, expanded=c.expanded[held])
         clusters.append(c)
     if not np.all(covered[changed]):
         return None
