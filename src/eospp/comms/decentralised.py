@@ -551,30 +551,24 @@ class DecentralisedPlanner:
         (`_settled`): it then makes no promise to stay, and plans every step."""
         if self._drift_count[uav] < DRIFT_STEPS:
             return False
-        lim = alone.limits
-        step = lim.tau * min(v for v in lim.speed_levels if v > 0.0)
         w = self._drifts[uav].mean(axis=0)
-        return bool(np.linalg.norm(w) * HOLD_STEPS * lim.tau > step)
+        return bool(np.linalg.norm(w) * HOLD_STEPS * alone.limits.tau
+                    > _smallest_step(alone))
 
     def _posed(self, observation: Observation, k: int, centers: np.ndarray,
                velocities: np.ndarray, radii: np.ndarray) -> Observation:
         """Observed UAV k's own observation with these neighbour discs
-        (`own_observation`'s)."""
+        (`own_observation`'s): `_alone`, the discs after the world's obstacles."""
         lim = observation.limits
-        return Observation(
-            step=observation.step,
-            positions=observation.positions[k:k + 1],
-            targets=observation.targets[k:k + 1],
+        world = len(observation.obstacle_radii)
+        return dataclasses.replace(
+            _alone(observation, k),
             obstacle_centers=np.vstack([observation.obstacle_centers, centers]),
             obstacle_radii=np.concatenate([observation.obstacle_radii, radii]),
             obstacle_velocities=np.vstack([observation.obstacle_velocities, velocities]),
             obstacle_clearance=np.concatenate([observation.obstacle_clearance,
                                                np.full(len(radii), lim.d_uav)]),
-            limits=lim, bounds=observation.bounds, uav_ids=observation.ids()[k:k + 1],
-            velocities=None if observation.velocities is None
-            else observation.velocities[k:k + 1],
-            obstacle_uavs=np.arange(len(observation.obstacle_radii) + len(radii))
-            >= len(observation.obstacle_radii))
+            obstacle_uavs=np.arange(world + len(radii)) >= world)
 
     def _clear_of_every_reach(self, observation: Observation, k: int, now: float,
                               others: np.ndarray | None, plan: Plan) -> bool:
@@ -728,9 +722,14 @@ def _alone(observation: Observation, k: int) -> Observation:
 def _settled(observation: Observation, k: int) -> bool:
     """Whether observed UAV k is within its smallest step (τ · the slowest non-zero speed
     level) of its target."""
+    return bool(np.linalg.norm(observation.positions[k] - observation.targets[k])
+                <= _smallest_step(observation))
+
+
+def _smallest_step(observation: Observation) -> float:
+    """m: a UAV's smallest step, τ · the slowest non-zero speed level."""
     lim = observation.limits
-    step = lim.tau * min(v for v in lim.speed_levels if v > 0.0)
-    return bool(np.linalg.norm(observation.positions[k] - observation.targets[k]) <= step)
+    return lim.tau * min(v for v in lim.speed_levels if v > 0.0)
 
 
 def _clear_of_neighbours(own: Observation, plan: Plan, world_obstacles: int) -> bool:

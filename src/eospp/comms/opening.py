@@ -38,6 +38,7 @@ from scipy.spatial import cKDTree
 
 from eospp import portable
 from eospp.geometry.distance import min_distance_over_step
+from eospp.geometry.heading import heading_of
 from eospp.observation import Observation
 
 STEPS = 10  # steps of the opening at most (2 s at τ = 0.2 s)
@@ -88,7 +89,7 @@ class Opening:
         `next` (J, D) m, the place at `until`; velocity (J, D) m/s, flown until then;
         `until` (J,) s: the end of its straight line while it flies it, then the opening's
         end, hovering."""
-        flying = now + self.tau <= self.steps[senders] * self.tau + 1e-9
+        flying = self._flying(senders, now)
         last = self.start[senders] + (self.steps[senders] * self.tau)[:, None] \
             * self.velocity[senders]
         velocity = np.where(flying[:, None], self.velocity[senders], 0.0)
@@ -102,7 +103,12 @@ class Opening:
 
     def flies(self, uav: int, now: float) -> bool:
         """Whether UAV `uav` flies its line in the step from `now` (else it hovers)."""
-        return bool(now + self.tau <= self.steps[uav] * self.tau + 1e-9)
+        return bool(self._flying(np.array([uav]), now)[0])
+
+    def _flying(self, uavs: np.ndarray, now: float) -> np.ndarray:
+        """(J,) bool: whether each of `uavs` ((J,) int) flies its line in the step from
+        `now`."""
+        return now + self.tau <= self.steps[uavs] * self.tau + 1e-9
 
 
 def opening(observation: Observation, steps: int = STEPS, cut: float = CUT
@@ -126,7 +132,7 @@ def opening(observation: Observation, steps: int = STEPS, cut: float = CUT
     level = int(np.argmax(levels))
     top, tau = float(levels[level]), float(lim.tau)
     way = targets - start
-    heading = np.asarray(portable.arctan2(way[:, 1], way[:, 0]), dtype=float) % (2 * np.pi)
+    heading = heading_of(way)
     velocity = top * np.stack([portable.cos(heading), portable.sin(heading)], axis=1)
     reach = np.floor(np.linalg.norm(way, axis=1) / (top * tau) + 1e-9).astype(np.int64)
     k = full = np.where(flying, np.minimum(steps, reach), 0)
