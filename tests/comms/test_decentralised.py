@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from eospp.comms.decentralised import (
     DRIFT_STEPS,
     HOLD_STEPS,
+    MOVING_ROOM,
     ROOM,
     SPREAD,
     DecentralisedPlanner,
@@ -421,6 +422,23 @@ def test_a_uavs_own_observation_marks_its_neighbours_discs() -> None:
     own = planner.own_observation(world, 0, 0.0)
     assert own.obstacle_uavs is not None
     assert own.obstacle_uavs.tolist() == [False, True]
+
+
+def test_a_uav_keeps_a_step_more_from_a_moving_obstacle_than_the_world_asks() -> None:
+    """Its own observation widens a moving obstacle's clearance by `MOVING_ROOM` steps at
+    s_max, a static one's not at all; the neighbours' discs keep d_uav."""
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=2),
+                                   np.random.default_rng(0), Comms())
+    world = dataclasses.replace(_observation(0, np.array([[0.0, 0.0], [2.0, 0.0]])),
+                                obstacle_centers=np.array([[9.0, 9.0], [-9.0, 9.0]]),
+                                obstacle_radii=np.array([1.0, 1.0]),
+                                obstacle_velocities=np.array([[0.0, 0.0], [0.0, 1.5]]),
+                                obstacle_clearance=np.array([1.0, 1.0]))
+    planner.start(world)
+    own = planner.own_observation(world, 0, 0.0)
+    room = MOVING_ROOM * LIMITS.s_max * LIMITS.tau
+    assert room > 0.0
+    assert own.obstacle_clearance.tolist() == pytest.approx([1.0, 1.0 + room, LIMITS.d_uav])
 
 
 def test_obstacle_uavs_of_the_wrong_length_is_refused() -> None:

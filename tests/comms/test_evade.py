@@ -73,6 +73,20 @@ def test_the_lossy_crossing_run_keeps_its_clearance() -> None:
     assert compute_metrics(result).safety_violations == 0
 
 
+def test_the_lossy_crossing_run_squeezed_under_a_neighbour_keeps_its_clearance() -> None:
+    """Run 21 of `eospp compare --comms lossy --scenarios crossing --generations 10 --runs
+    30` (child 21 of SeedSequence(0)): UAV 5, between the obstacle closing from below and
+    the disc of UAV 8 above, hovered, then evaded west 0.964 m from it at step 44; with a
+    step's room kept from a moving obstacle (`MOVING_ROOM`) it keeps d_obs."""
+    base = builtin_scenario("crossing")
+    scenario = dataclasses.replace(base, comms=comms_preset("lossy"),
+                                   run=dataclasses.replace(base.run, max_steps=60))
+    result = run(scenario, "eospp-dec", seed=1728043986249025357,
+                 budget=Budget(generations=10))
+    assert result.min_clearance.min() >= scenario.limits.d_obs - 1e-9
+    assert compute_metrics(result).safety_violations == 0
+
+
 def test_a_strict_disc_the_hover_is_already_inside_is_kept_no_nearer() -> None:
     """The jam's neighbour with the right of way (strict): the hover already stands inside
     its disc's clearance, so no step keeps it; the UAV evades no nearer to it than the

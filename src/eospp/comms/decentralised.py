@@ -92,6 +92,12 @@ SPREAD = float(np.pi / 4)  # rad: on board the far turn only where the ways of t
 NEAR_STEPS = 2  # a neighbour's disc is posed when the UAV could touch it within this many
 # steps, both closing at s_max (the hard constraint needs one; the horizon's rollout sees
 # the next)
+MOVING_ROOM = 1.0  # steps at s_max a UAV's own planner adds to the clearance it keeps from
+# a moving obstacle: squeezed between it and a neighbour's disc, which may be wider than
+# the neighbour's true reach, a UAV that plans alone hovers or evades late, and the room
+# is what it spends then (lossy crossing, runs 0-29: 2 violation steps in run 21, 0.964 m
+# of d_obs, without it; none at 0.5 or 1 step, 129.4 and 132.2 steps against 129.1; runs
+# 0-59 at 1 step: none, 134.0; docs/decentralised.md, The safety argument)
 
 
 class DecentralisedPlanner:
@@ -558,16 +564,19 @@ class DecentralisedPlanner:
     def _posed(self, observation: Observation, k: int, centers: np.ndarray,
                velocities: np.ndarray, radii: np.ndarray) -> Observation:
         """Observed UAV k's own observation with these neighbour discs
-        (`own_observation`'s): `_alone`, the discs after the world's obstacles."""
+        (`own_observation`'s): `_alone`, the discs after the world's obstacles, the
+        clearance of each moving one `MOVING_ROOM` steps at s_max wider than the world's."""
         lim = observation.limits
         world = len(observation.obstacle_radii)
+        moving = np.any(observation.obstacle_velocities != 0.0, axis=1)
+        kept = observation.obstacle_clearance + np.where(moving, MOVING_ROOM * lim.s_max
+                                                         * lim.tau, 0.0)
         return dataclasses.replace(
             _alone(observation, k),
             obstacle_centers=np.vstack([observation.obstacle_centers, centers]),
             obstacle_radii=np.concatenate([observation.obstacle_radii, radii]),
             obstacle_velocities=np.vstack([observation.obstacle_velocities, velocities]),
-            obstacle_clearance=np.concatenate([observation.obstacle_clearance,
-                                               np.full(len(radii), lim.d_uav)]),
+            obstacle_clearance=np.concatenate([kept, np.full(len(radii), lim.d_uav)]),
             obstacle_uavs=np.arange(world + len(radii)) >= world)
 
     def _clear_of_every_reach(self, observation: Observation, k: int, now: float,
