@@ -50,6 +50,7 @@ from scipy.spatial import cKDTree
 
 from eospp import portable
 from eospp.comms.evade import evade
+from eospp.comms.fill import FillOrder
 from eospp.comms.message import message_dtype
 from eospp.comms.model import Comms
 from eospp.comms.network import Histogram, Network
@@ -129,6 +130,7 @@ class DecentralisedPlanner:
         # the planner's assignment (observation.reassign)
         self._steps = 0
         self._tau = 0.0
+        self.fill: FillOrder | None = None  # the agreed order of tight clusters (`start`)
 
     # -- knowledge --------------------------------------------------------------------
 
@@ -165,6 +167,8 @@ class DecentralisedPlanner:
             if self.opening_steps > 0 else None  # the first steps, agreed by all
         self._tau = observation.limits.tau
         self._limits = observation.limits
+        self.fill = FillOrder.of(observation.targets, observation.limits.d_uav,
+                                 observation.bounds)  # tight clusters, inside out
         if observation.reassign:
             lim = observation.limits
             self.swap = SwapProtocol(n, d, HYSTERESIS_STEPS * lim.s_max * lim.tau)
@@ -565,14 +569,22 @@ class DecentralisedPlanner:
                velocities: np.ndarray, radii: np.ndarray) -> Observation:
         """Observed UAV k's own observation with these neighbour discs
         (`own_observation`'s): `_alone`, the discs after the world's obstacles, the
-        clearance of each moving one `MOVING_ROOM` steps at s_max wider than the world's."""
+        clearance of each moving one `MOVING_ROOM` steps at s_max wider than the world's;
+        its target the one it flies to now (`eospp.comms.fill`: in a tight cluster, a
+        staging point while a deeper point is not taken)."""
         lim = observation.limits
         world = len(observation.obstacle_radii)
+        alone = _alone(observation, k)
+        if self.fill is not None:  # a tight cluster's shallower point waits its turn
+            me = int(observation.ids()[k])
+            others = np.delete(np.arange(self._size), me)
+            alone = dataclasses.replace(alone, targets=self.fill.aim(
+                observation.targets[k], self.known[me, others], self.aim[me, others])[None])
         moving = np.any(observation.obstacle_velocities != 0.0, axis=1)
         kept = observation.obstacle_clearance + np.where(moving, MOVING_ROOM * lim.s_max
                                                          * lim.tau, 0.0)
         return dataclasses.replace(
-            _alone(observation, k),
+            alone,
             obstacle_centers=np.vstack([observation.obstacle_centers, centers]),
             obstacle_radii=np.concatenate([observation.obstacle_radii, radii]),
             obstacle_velocities=np.vstack([observation.obstacle_velocities, velocities]),

@@ -463,12 +463,20 @@ def clusters(problem: StepProblem, deadline: Deadline | None = None) -> list[_Cl
 
 def tight_clusters(problem: StepProblem) -> list[np.ndarray]:
     """(k,) int each: the UAVs whose targets form a cluster linked by gaps below the tight
-    gap (less GAP_TOLERANCE), of two or more, not all already held (within ARRIVED).
-    Pairs from a k-d tree: O(N log N), never the N² distance matrix."""
-    t = problem.targets
+    gap (less GAP_TOLERANCE), of two or more, not all already held (within ARRIVED)."""
+    held = np.linalg.norm(problem.positions - problem.targets, axis=1) <= ARRIVED
+    return [m for m in tight_clusters_of(problem.targets, problem.d_uav)
+            if not held[m].all()]
+
+
+def tight_clusters_of(targets: np.ndarray, d_uav: float) -> list[np.ndarray]:
+    """(k,) int each: the points of `targets` (T, D) m that form a cluster linked by gaps
+    below the tight gap (less GAP_TOLERANCE), of two or more. Pairs from a k-d tree:
+    O(T log T), never the T² distance matrix."""
+    t = targets
     if len(t) < 2:
         return []
-    tight = tight_gap(problem.d_uav, problem.dimension) - GAP_TOLERANCE
+    tight = tight_gap(d_uav, t.shape[1]) - GAP_TOLERANCE
     pairs = cKDTree(t).query_pairs(tight, output_type="ndarray")
     pairs = pairs[np.linalg.norm(t[pairs[:, 0]] - t[pairs[:, 1]], axis=1) < tight]
     if not len(pairs):
@@ -477,10 +485,9 @@ def tight_clusters(problem: StepProblem) -> list[np.ndarray]:
                        shape=(len(t), len(t)))
     count, label = connected_components(graph, directed=False)
     sizes = np.bincount(label, minlength=count)
-    held = np.linalg.norm(problem.positions - t, axis=1) <= ARRIVED
     order = np.argsort(label, kind="stable")
     groups = np.split(order, np.cumsum(sizes)[:-1])
-    return [m for m in groups if len(m) >= 2 and not held[m].all()]
+    return [m for m in groups if len(m) >= 2]
 
 
 def _expand_pending(problem: StepProblem, pending: list, out: list[_Cluster],
