@@ -62,9 +62,11 @@ class CPUTimed(DecentralisedPlanner):
         if self.progress and observation.step % self.progress == 0:
             arrived = int((np.linalg.norm(observation.positions - observation.targets, axis=1)
                            <= self.tolerance).sum())
+            p99 = (f"{1000 * np.percentile(self.cpu, 99):.1f} ms" if self.cpu
+                   else "none yet (the agreed opening plans nothing)")
             print(f"  step {observation.step}: {arrived} of {len(observation.positions)} on "
-                  f"their targets, CPU plan p99 {1000 * np.percentile(self.cpu, 99):.1f} ms, "
-                  f"load {os.getloadavg()[0]:.1f}", flush=True)
+                  f"their targets, CPU plan p99 {p99}, load {os.getloadavg()[0]:.1f}",
+                  flush=True)
         return out
 
 

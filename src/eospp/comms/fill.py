@@ -12,8 +12,12 @@ its hull, layer 1 those on the hull of the rest, and so on; the deepest layer is
 first. A UAV whose target lies on a shallower layer waits at its staging point, the target
 scaled about the cluster's centroid until the cluster's least gap is `EXPANDED` (every two
 staging points, of any layers, are then that far apart, room to pass between), until it
-has heard every deeper point of its cluster taken: a neighbour's newest word puts a UAV
-aiming at it within `TAKEN` of it (`FillOrder.aim`). Then it flies in, straight along the
+has heard every deeper point of its cluster within `NEAR` tight gaps of its own taken: a
+neighbour's newest word puts a UAV aiming at it within `TAKEN` of it (`FillOrder.aim`). A
+point is shut in by its nearest neighbours, and those are what wait for it; a deeper point
+across a large cluster may be out of radio range of a staging point (the doorway's 5 × 5:
+a corner's staging point is 17.7 m from the far side of the inner ring, beyond lossy's
+15 m, and its UAV waited there for good). Then it flies in, straight along the
 ray from the centroid, and no UAV has to pass between two that are settled. Nothing but
 the UAV's own aim changes: what it keeps clear of is the same (docs/decentralised.md, The
 safety argument).
@@ -29,11 +33,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from eospp.planners.filling import tight_clusters_of
+from eospp.planners.filling import tight_clusters_of, tight_gap
 
 EXPANDED = 2.0  # x d_uav + 2 m: the staging points' least gap (the filling's expanded
 # formation: 2 (d_uav + δ/2) + its ROOM, δ = 1 m)
 TAKEN = 0.5  # m: a deeper point is taken when a word puts the UAV aiming at it this near
+NEAR = 2.0  # x the tight gap: the deeper points a UAV waits for lie this near its target
+# (a grid's diagonal neighbours are within 1.5)
 SAME = 1e-6  # m: a target this near an agreed point is that point
 ON_HULL = 1e-9  # m: a point this near a hull facet's line is on the hull
 
@@ -42,13 +48,14 @@ ON_HULL = 1e-9  # m: a point this near a hull facet's line is on the hull
 class FillOrder:
     """The agreed order: points (T, D) m, the targets at the start; cluster (T,) int, each
     point's tight cluster (-1: none); layer (T,) int, its hull layer (0: the outermost);
-    stage (T, D) m, where a UAV aiming at it waits while a deeper point of its cluster is
-    not taken."""
+    stage (T, D) m, where a UAV aiming at it waits while a deeper point of its cluster
+    within `near` m of it is not taken."""
 
     points: np.ndarray
     cluster: np.ndarray
     layer: np.ndarray
     stage: np.ndarray
+    near: float
 
     @classmethod
     def of(cls, targets: np.ndarray, d_uav: float, bounds: np.ndarray) -> FillOrder | None:
@@ -72,7 +79,8 @@ class FillOrder:
             stage[members] = np.clip(centre + scale * (pts - centre), lo, hi)
         if not (layer > 0).any():
             return None
-        return cls(points=targets, cluster=cluster, layer=layer, stage=stage)
+        return cls(points=targets, cluster=cluster, layer=layer, stage=stage,
+                   near=NEAR * tight_gap(d_uav, targets.shape[1]))
 
     def aim(self, target: np.ndarray, positions: np.ndarray, aims: np.ndarray
             ) -> np.ndarray:
@@ -85,7 +93,8 @@ class FillOrder:
             return target
         t = int(index[0])
         deeper = np.flatnonzero((self.cluster == self.cluster[t])
-                                & (self.layer > self.layer[t]))
+                                & (self.layer > self.layer[t])
+                                & (np.linalg.norm(self.points - target, axis=1) <= self.near))
         for q in self.points[deeper]:
             at = np.linalg.norm(aims - q, axis=1) <= SAME
             if not (np.linalg.norm(positions[at] - q, axis=1) <= TAKEN).any():
