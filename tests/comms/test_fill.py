@@ -70,6 +70,22 @@ def test_a_shallower_uav_waits_until_it_hears_every_deeper_point_taken() -> None
     assert np.allclose(order.aim(corner + 7.0, nobody, nobody), corner + 7.0)
 
 
+def test_a_uav_waits_only_for_the_deeper_points_near_its_own() -> None:
+    """The 5 x 5 at 2.5 m: a corner waits for the inner ring's points within two tight
+    gaps (6 m) of it, not for the far side of the ring, which may be out of radio range
+    of its staging point."""
+    points = _grid(5, 5, 2.5)
+    order = FillOrder.of(points, D_UAV, BOUNDS)
+    assert order is not None
+    corner = points[0]
+    deeper = np.flatnonzero(order.layer > 0)
+    near = deeper[np.linalg.norm(points[deeper] - corner, axis=1) <= order.near]
+    assert 0 < len(near) < len(deeper)
+    assert np.allclose(order.aim(corner, points[near], points[near]), corner)
+    assert np.allclose(order.aim(corner, points[near[1:]], points[near[1:]]),
+                       order.stage[0])
+
+
 def test_a_crowd_whose_centre_target_was_shut_in_arrives() -> None:
     """Instance 0 of `eospp scenarios generate crowd --count 6 --seed 9`, run 0 of `eospp
     compare --comms lossy --generations 10` (child 0 of SeedSequence(0)): its 3 x 3
