@@ -31,9 +31,10 @@ where a hold is broken so: docs/decentralised.md, The safety argument), so two U
 hear nothing of each other still each keep clear of the other's; what they know at the
 start is the agreed start formation and the assignment (made by the world, for everyone),
 and where the swarm starts crowded the first steps every UAV flies from them
-(`eospp.comms.opening`). Only a neighbour silent for `[comms] forget` s is dropped, taken
-to be out of range: the argument then holds while every neighbour within range is heard at
-least once in that time.
+(`eospp.comms.opening`); a tight target formation is filled from the inside out, in an
+order agreed from the targets (`eospp.comms.fill`). Only a neighbour silent for `[comms]
+forget` s is dropped, taken to be out of range: the argument then holds while every
+neighbour within range is heard at least once in that time.
 
 The network (`eospp.comms.network.Network`) is emulated in this process with its own
 random stream, so a seed flies the same run every time; `comms_statistics()` is the run

@@ -31,7 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from eospp.planners.filling import tight_clusters_of, tight_gap
 
@@ -73,8 +73,7 @@ class FillOrder:
                 continue
             pts = targets[members]
             centre = pts.mean(axis=0)
-            gaps = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
-            least = float(gaps[np.triu_indices(len(pts), k=1)].min())
+            least = float(cKDTree(pts).query(pts, k=2)[0][:, 1].min())  # O(k log k)
             scale = max(1.0, (EXPANDED * d_uav + 2.0) / max(least, 1e-9))
             stage[members] = np.clip(centre + scale * (pts - centre), lo, hi)
         if not (layer > 0).any():
