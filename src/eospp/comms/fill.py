@@ -86,14 +86,14 @@ class FillOrder:
         """Where a UAV whose target is `target` (D,) m flies now, given where its heard
         neighbours are (`positions`, (J, D) m, their newest words' `next`) and the targets
         those words say (`aims`, (J, D) m): its staging point while a deeper point of its
-        cluster is not taken, else its target."""
-        index = np.flatnonzero(np.linalg.norm(self.points - target, axis=1) <= SAME)
+        cluster within `near` of its target is not taken, else its target."""
+        off = np.linalg.norm(self.points - target, axis=1)  # (T,) m
+        index = np.flatnonzero(off <= SAME)
         if len(index) == 0 or self.cluster[index[0]] < 0:
             return target
         t = int(index[0])
         deeper = np.flatnonzero((self.cluster == self.cluster[t])
-                                & (self.layer > self.layer[t])
-                                & (np.linalg.norm(self.points - target, axis=1) <= self.near))
+                                & (self.layer > self.layer[t]) & (off <= self.near))
         for q in self.points[deeper]:
             at = np.linalg.norm(aims - q, axis=1) <= SAME
             if not (np.linalg.norm(positions[at] - q, axis=1) <= TAKEN).any():
