@@ -322,6 +322,32 @@ def test_a_sweep_of_the_most_runs_hands_its_executor_a_few_at_a_time(tmp_path, m
     assert len(read_runs_csv(tmp_path / "runs.csv")) == 3  # written on the way out
 
 
+def test_an_interrupt_just_after_a_run_lands_on_disk_still_lists_it_in_runs_csv(tmp_path,
+                                                                               monkeypatch):
+    # CI once sent SIGTERM in the instant between a run's JSON landing and the sweep noting
+    # it: runs.csv came out empty beside one finished run.
+    import dataclasses
+
+    from eospp.experiments import runner
+
+    real_write = runner.Sweep.write
+
+    def write_then_interrupt(self, spec, record, result=None):
+        real_write(self, spec, record, result)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner.Sweep, "write", write_then_interrupt)
+    sc = builtin_scenario("calm")
+    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, max_steps=3))
+    grid = runner.make_specs([sc], ["eospp"], 0, 4, Budget(generations=1))
+    executor = _CountingExecutor()
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(grid, tmp_path, executor, in_flight=1)
+    executor.pool.shutdown(wait=True, cancel_futures=True)
+    rows = read_runs_csv(tmp_path / "runs.csv")
+    assert len(rows) == len(list((tmp_path / "runs").glob("*.json"))) == 1
+
+
 @pytest.mark.parametrize("command", ["reproduce", "compare"])
 @pytest.mark.parametrize("runs", ["10001", "1000000000"])
 def test_more_runs_than_the_cap_is_one_line_and_exit_2(command, runs, tmp_path, capsys):

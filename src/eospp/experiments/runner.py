@@ -430,11 +430,14 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, executor: Executor, *,
     progress = progress or Progress(enabled=False)
     progress.start(len(specs), [recorded[i] for i in sorted(done)])
     futures: dict[Future, tuple[int, RunSpec]] = {}
+    writing: list[tuple[int, RunSpec]] = []  # the run being kept, while it is
 
     def keep(i: int, spec: RunSpec, record: dict[str, Any],
              result: RunResult | None = None) -> None:
+        writing.append((i, spec))
         sweep.write(spec, record, result)
         recorded[i] = json.loads(json.dumps(record, allow_nan=False))  # as on disk
+        writing.clear()
         csv.write(recorded)
         progress.update(record)
 
@@ -462,6 +465,11 @@ def run_sweep(specs: Sequence[RunSpec], out: str | Path, executor: Executor, *,
             fut.cancel()
         raise
     finally:
+        # A signal between a run's JSON landing and `recorded` holding it: the disk decides.
+        for i, spec in writing:
+            on_disk = sweep.load(spec)
+            if on_disk is not None:
+                recorded[i] = on_disk
         progress.close()
         csv.write(recorded, now=True)
     return [recorded[i] for i in sorted(recorded)]
