@@ -75,6 +75,8 @@ def main() -> None:
     parser.add_argument("--scenario", action="append", help="built-in (repeatable; default "
                         "scale-100, scale-400, scale-1000)")
     parser.add_argument("--comms", default="lossy")
+    parser.add_argument("--range", type=float, default=None, metavar="M",
+                        help="the preset's radio range replaced by this (m)")
     parser.add_argument("--steps", type=int, default=5)
     parser.add_argument("--generations", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
@@ -82,7 +84,10 @@ def main() -> None:
     a = parser.parse_args()
     for name in a.scenario or ["scale-100", "scale-400", "scale-1000"]:
         sc = builtin_scenario(name)
-        sc = replace(sc, comms=comms_preset(a.comms), run=replace(sc.run, max_steps=a.steps))
+        comms = comms_preset(a.comms)
+        if a.range is not None:
+            comms = replace(comms, range=a.range)
+        sc = replace(sc, comms=comms, run=replace(sc.run, max_steps=a.steps))
         world_ss, planner_ss, fault_ss = np.random.SeedSequence(a.seed).spawn(3)
         instance = sc.instantiate(np.random.default_rng(world_ss))
         load = os.getloadavg()[0]
@@ -100,7 +105,8 @@ def main() -> None:
         final = result.target_points[result.assignment[-1]]
         arrived = int((np.linalg.norm(result.positions[-1] - final, axis=-1)
                        <= sc.run.arrival_tolerance).sum())
-        print(f"{name}: {n} UAVs, {result.outcome} after {steps} steps, {a.comms}, "
+        print(f"{name}: {n} UAVs, {result.outcome} after {steps} steps, {a.comms}"
+              f"{'' if a.range is None else f' at {a.range:g} m'}, "
               f"{total:.0f} s; per-UAV plan ms "
               f"p50 {stats['agent_plan_ms_p50']:.0f} p99 {stats['agent_plan_ms_p99']:.0f} "
               f"(CPU clock p50 {1000 * np.percentile(planner.cpu, 50):.1f} p99 "

@@ -470,6 +470,30 @@ def test_a_neighbour_silent_for_forget_is_neither_posed_nor_a_jam() -> None:
         planner.broadcast(_observation(k, moved), now, np.zeros((4, 2)))
 
 
+def test_with_a_range_and_no_forget_a_silent_neighbour_is_dropped_after_the_derived_time(
+        ) -> None:
+    """A range without `forget` used to keep a neighbour out of range for ever, its disc
+    growing at s_max from where it was last heard: scale-100 with `range = 15` alone timed
+    out at 500 steps, its last UAV inside the discs of UAVs 18 m of reach wide. With no loss
+    the derived time is two broadcast intervals (0.4 s)."""
+    comms = Comms(range=3.0)
+    assert comms.silence(LIMITS.tau) == pytest.approx(2 * LIMITS.tau)
+    planner = DecentralisedPlanner(PlannerSettings(), Budget(generations=1),
+                                   np.random.default_rng(0), comms)
+    positions = np.array([[0.0, 0.0], [1.6, 0.0], [0.0, 1.6], [-1.6, 0.0]])
+    planner.start(_observation(0, positions))
+    moved = positions.copy()
+    moved[3] = [-30.0, 0.0]  # out of UAV 0's range from the first broadcast on
+    for k in range(4):
+        now = k * LIMITS.tau
+        planner.hear(now)
+        if k in (2, 3):  # 0.4 s: last heard at the start, 0.4 s ago; 0.6 s: dropped
+            heard = [1, 2, 3] if k == 2 else [1, 2]
+            assert planner.neighbour_discs(_observation(k, positions), 0, now)[0].tolist() \
+                == heard
+        planner.broadcast(_observation(k, moved), now, np.zeros((4, 2)))
+
+
 def _jammed_planner() -> tuple[DecentralisedPlanner, Observation, np.ndarray]:
     """`test_a_uav_that_cannot_prove_its_step_free_hovers`' jam after its first step: UAV
     2 holds between UAVs 0 and 1. Returns the planner, the first observation and where

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from eospp.comms.message import decode, encode, message_dtype
-from eospp.comms.model import Comms, comms_preset
+from eospp.comms.model import UNHEARD, Comms, comms_preset
 from eospp.comms.network import HISTOGRAM_BIN, Histogram, Network
 
 N = 40
@@ -101,3 +101,30 @@ def test_a_message_reads_back_from_its_bytes() -> None:
     assert message_dtype(2).itemsize == 140  # with the promise's bound (f8)
     with pytest.raises(ValueError, match="whole number"):
         decode(encode(msgs)[:-1], 2)
+
+
+def test_a_link_within_range_is_never_silent_longer_than_the_derived_forget() -> None:
+    # `Comms.silence` without `forget`: a link loses that long's broadcasts in a row with
+    # probability at most UNHEARD; 600 rounds of every link of the field, 30 % lost
+    comms = Comms(range=15.0, delay=0.1, jitter=0.2, loss=0.3, reorder=True)
+    silence = comms.silence(0.2)
+    assert comms.loss ** 12 <= UNHEARD < comms.loss ** 11  # 12 broadcasts may be lost
+    assert silence == pytest.approx(14 * 0.2 + 0.3)
+    _, got, positions = _fly(comms, seed=5, rounds=600)
+    dist = np.linalg.norm(positions[:, None] - positions[None], axis=2)
+    within = (dist <= 15.0) & ~np.eye(N, dtype=bool)
+    newest = np.zeros((N, N))  # (sender, receiver): the stamp of the newest copy heard
+    longest = 0.0
+    for k, (receivers, msgs) in enumerate(got):
+        np.maximum.at(newest, (msgs["sender"].astype(np.intp), receivers), msgs["stamp"])
+        longest = max(longest, float((0.2 * k + 0.2 - newest)[within].max()))
+    assert 1.0 < longest <= silence  # some links went unheard for several broadcasts
+
+
+def test_without_a_range_no_neighbour_is_forgotten_and_an_explicit_forget_is_kept() -> None:
+    assert Comms().silence(0.2) == np.inf
+    assert comms_preset("lossy").silence(0.2) == 2.0
+    assert Comms(range=50.0, rate=10.0, loss=0.05, delay=0.02, jitter=0.03).silence(0.2) \
+        == pytest.approx(7 * 0.1 + 0.05)  # 0.05^5 <= UNHEARD: 5 may be lost
+    with pytest.raises(ValueError, match=r"comms\.forget: must be finite"):
+        Comms(range=15.0, forget=np.inf)

@@ -44,6 +44,7 @@ record's `comms` object.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -131,6 +132,7 @@ class DecentralisedPlanner:
         # the planner's assignment (observation.reassign)
         self._steps = 0
         self._tau = 0.0
+        self._forget = math.inf  # s: a neighbour silent this long is out of range (`start`)
         self.fill: FillOrder | None = None  # the agreed order of tight clusters (`start`)
 
     # -- knowledge --------------------------------------------------------------------
@@ -167,6 +169,7 @@ class DecentralisedPlanner:
         self.opening: Opening | None = opening(observation, self.opening_steps) \
             if self.opening_steps > 0 else None  # the first steps, agreed by all
         self._tau = observation.limits.tau
+        self._forget = self.comms.silence(self._tau)  # s: silent this long, out of range
         self._limits = observation.limits
         self.fill = FillOrder.of(observation.targets, observation.limits.d_uav,
                                  observation.bounds)  # tight clusters, inside out
@@ -280,7 +283,7 @@ class DecentralisedPlanner:
         ids = observation.ids()
         me = ids[k]
         others = np.delete(ids, k) if others is None else others
-        others = others[now - self.stamp[me, others] <= self.comms.forget]  # only those
+        others = others[now - self.stamp[me, others] <= self._forget]  # only those
         # heard can be posed: in a large swarm the few within radio range
         centers, velocities, radii = self.reachable(me, others, now, lim.tau, lim.s_max)
         higher = others > me
@@ -372,7 +375,7 @@ class DecentralisedPlanner:
         position = np.zeros_like(self.swap.target)
         position[ids] = observation.positions
         self.swap.receive(*heard, now, position)
-        heard_recently = now - self.stamp[np.ix_(ids, ids)] <= self.comms.forget
+        heard_recently = now - self.stamp[np.ix_(ids, ids)] <= self._forget
         self.swap.propose(ids, observation.positions, self.known[np.ix_(ids, ids)],
                           heard_recently, now)
         return dataclasses.replace(observation, targets=self.swap.target[ids])
@@ -602,7 +605,7 @@ class DecentralisedPlanner:
         ids = observation.ids()
         me = int(ids[k])
         others = np.delete(ids, k) if others is None else others
-        others = others[now - self.stamp[me, others] <= self.comms.forget]
+        others = others[now - self.stamp[me, others] <= self._forget]
         centers, velocities, radii = self.reachable(me, others, now, lim.tau, lim.s_max)
         discs = Observation(
             step=observation.step, positions=observation.positions[k:k + 1],
@@ -618,7 +621,7 @@ class DecentralisedPlanner:
         lim = observation.limits
         ids = observation.ids()
         others = np.delete(ids, k) if others is None else others
-        others = others[now - self.stamp[int(ids[k]), others] <= self.comms.forget]
+        others = others[now - self.stamp[int(ids[k]), others] <= self._forget]
         centers, _, radii = self.reachable(int(ids[k]), others, now, lim.tau, lim.s_max)
         gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
         return others[gap < 1e-9]

@@ -6,7 +6,10 @@ probability `loss`, else delivered after `delay` + U(0, `jitter`) s; without `re
 copies of one sender to one receiver arrive in the order they were sent (a late one holds
 back the ones behind it), with it each copy arrives on its own delay. A neighbour not
 heard for `forget` s is taken to be out of range and is no longer kept clear of (inf: never;
-then a UAV that cannot hear another keeps clear of all the places it could have reached).
+then a UAV that cannot hear another keeps clear of all the places it could have reached,
+and a swarm that spreads wider than `range` freezes). Absent, it follows from the network
+(`Comms.silence`): never without a range; with one, long enough that a neighbour within
+range goes unheard that long with probability at most `UNHEARD`.
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ from dataclasses import dataclass, fields
 from enum import StrEnum
 
 MAX_RATE = 1000.0  # Hz: above this a planning step of 0.2 s sends 200 messages a UAV
+UNHEARD = 1e-6  # the derived `forget`: a link within range loses every broadcast of that
+# long with at most this probability (lossy's explicit 2 s: 0.3^10, 6e-6)
 
 
 @dataclass(frozen=True)
@@ -28,14 +33,20 @@ class Comms:
     jitter: float = 0.0  # s, the random part: U(0, jitter) added to `delay`
     loss: float = 0.0  # probability that a copy within range is lost
     reorder: bool = False  # copies of one link may overtake each other
-    forget: float = math.inf  # s, a neighbour silent this long is taken to be out of range
+    forget: float | None = None  # s, a neighbour silent this long is taken to be out of
+    # range (None: derived from the rest, `silence`)
 
     def __post_init__(self) -> None:
         for name in ("delay", "jitter"):
             _nonneg(name, getattr(self, name))
-        for name in ("range", "forget"):
-            _positive(name, getattr(self, name))
-            object.__setattr__(self, name, float(getattr(self, name)))
+        _positive("range", self.range)
+        object.__setattr__(self, "range", float(self.range))
+        if self.forget is not None:
+            _positive("forget", self.forget)
+            if math.isinf(self.forget):
+                raise ValueError("comms.forget: must be finite (absent: derived from the "
+                                 "network, never without a range), got inf")
+            object.__setattr__(self, "forget", float(self.forget))
         loss = self.loss
         if (isinstance(loss, bool) or not isinstance(loss, int | float)
                 or not 0.0 <= loss < 1.0):
@@ -51,12 +62,26 @@ class Comms:
         if not isinstance(self.reorder, bool):
             raise ValueError(f"comms.reorder: must be true or false, got {self.reorder!r}")
 
+    def silence(self, tau: float) -> float:
+        """s: how long a neighbour may go unheard before it is taken to be out of range
+        (planning steps of `tau` s). `forget` when given; else never (inf) without a range,
+        and with one the broadcasts a link may lose in a row (the fewest m with loss^m <=
+        `UNHEARD`), one broadcast interval more for the word that does arrive and one for
+        the clock's steps, plus the longest delay."""
+        if self.forget is not None:
+            return self.forget
+        if math.isinf(self.range):
+            return math.inf
+        lost = 0 if self.loss == 0.0 else math.ceil(math.log(UNHEARD) / math.log(self.loss))
+        interval = tau if self.rate is None else 1.0 / self.rate
+        return (lost + 2) * interval + self.delay + self.jitter
+
     def table(self) -> dict[str, object]:
         """The `[comms]` table of a file that reads back as this (inf range left out)."""
         out: dict[str, object] = {}
         for f in fields(self):
             value = getattr(self, f.name)
-            if value is None or (f.name in ("range", "forget") and math.isinf(value)):
+            if value is None or (f.name == "range" and math.isinf(value)):
                 continue
             out[f.name] = value
         return out
@@ -77,7 +102,7 @@ class CommsPreset(StrEnum):
     """The named networks of `--comms`."""
 
     IDEAL = "ideal"  # every message, everywhere, at once
-    WIFI = "wifi"  # 50 m, 20-50 ms, 5 % lost
+    WIFI = "wifi"  # 50 m, 20-50 ms, 5 % lost (silent 1.45 s: out of range)
     LOSSY = "lossy"  # 15 m, 0.1-0.3 s, 30 % lost, re-ordered, silent 2 s: out of range
 
 
