@@ -6,6 +6,7 @@ are real subprocesses; deadlines are checked with counted or fake clocks, never 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -296,11 +297,12 @@ def test_a_byte_order_mark_is_accepted(tmp_path: Path) -> None:
 # ------------------------------------------------------------- SIGTERM to eospp run
 
 
-def _terminated_after(command: list[str], steps: int, tmp_path: Path, twice: bool = False
-                      ) -> tuple[int, str]:
+def _terminated_after(command: list[str], steps: int, tmp_path: Path, twice: bool = False,
+                      again_when: Path | None = None) -> tuple[int, str]:
     """Run `command` (an `eospp run`) on a pseudo-terminal, so that it draws its progress
     line each step, and send it SIGTERM once that line says `steps` steps are done (`twice`:
-    a second SIGTERM 0.2 s later, during the clean-up); its exit status and stderr. Waiting
+    a second SIGTERM 0.2 s later, during the clean-up; `again_when`: a second one as soon as
+    that file exists); its exit status and stderr. Waiting
     for the line, not for a fixed time: at a load of 20 the imports and the warm-up alone
     outlast seconds of sleep, and a SIGTERM before the first step leaves nothing to write."""
     import pty
@@ -326,6 +328,14 @@ def _terminated_after(command: list[str], steps: int, tmp_path: Path, twice: boo
             if twice:
                 time.sleep(0.2)
                 proc.send_signal(signal.SIGTERM)
+            while again_when is not None:
+                assert proc.poll() is None, f"ended before {again_when.name} was written"
+                if again_when.exists():
+                    proc.send_signal(signal.SIGTERM)
+                    break
+                if select.select([master], [], [], 0.01)[0]:
+                    with contextlib.suppress(OSError):
+                        os.read(master, 4096)
             while True:  # read the terminal to its end, so that no write of the run blocks
                 try:
                     if not os.read(master, 4096):
@@ -860,6 +870,20 @@ def test_packing_pairs_is_at_most_every_pair_for_any_separation() -> None:
     assert packing_pairs(9, 1e9, 1e-300) == 36  # ((2 r + d) / d)² overflowed
     assert packing_pairs(9, 1e9, 1e-300, dimension=3) == 36
     assert packing_pairs(100, 3.0, 1.5) == 100 * (int(5.0**2) - 1) // 2  # as it was
+
+
+def test_a_second_sigterm_after_the_record_is_written_keeps_exit_status_143(tmp_path: Path
+                                                                             ) -> None:
+    # Sent once the run's last file (replay.html) is written, it lands as the command
+    # returns or while the interpreter exits: the handler restored SIGTERM's default action
+    # there, and the process ended by the signal (-15; the 0.2 s of `twice` below can reach
+    # that far on a fast machine).
+    out = tmp_path / "out"
+    code, stderr = _terminated_after([*EOSPP, "run", "--scenario", "obstacle", "--budget-ms",
+                                      "100", "--out", str(out)], 3, tmp_path,
+                                     again_when=out / "replay.html")
+    assert code == 143, stderr[-2000:]
+    assert (out / "metrics.json").is_file()
 
 
 def test_sigterm_twice_during_a_long_braking_flight_in_wind_ends_it(tmp_path: Path) -> None:

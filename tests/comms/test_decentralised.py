@@ -77,7 +77,8 @@ def _allowed(previous: np.ndarray) -> np.ndarray:
     return edge[inside]
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, derandomize=True, database=None, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(delay=st.floats(0.0, 0.6), jitter=st.floats(0.0, 0.6), loss=st.floats(0.0, 0.95),
        reorder=st.booleans(), rate=st.sampled_from([None, 2.0, 5.0, 10.0, 20.0]),
        steps=st.integers(1, 25), seed=st.integers(0, 2**32 - 1),

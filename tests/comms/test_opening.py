@@ -41,7 +41,8 @@ def _places(o: object, t: np.ndarray) -> np.ndarray:
     return o.start[None] + flown[..., None] * o.velocity[None]  # type: ignore[attr-defined]
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=80, derandomize=True, database=None, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 14), spread=st.floats(3.0, 20.0),
        disc=st.booleans())
 def test_the_opening_keeps_every_margin_at_every_instant(seed: int, n: int, spread: float,

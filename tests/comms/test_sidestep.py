@@ -30,7 +30,8 @@ def _observation(step: int, positions: np.ndarray, targets: np.ndarray | None = 
                        limits=LIMITS, bounds=BOUNDS)
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=80, derandomize=True, database=None, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(delay=st.floats(0.0, 0.6), jitter=st.floats(0.0, 0.6), loss=st.floats(0.0, 0.9),
        reorder=st.booleans(), steps=st.integers(1, 20), seed=st.integers(0, 2**32 - 1),
        speeds=st.lists(st.floats(0.0, LIMITS.s_max), min_size=21, max_size=21),

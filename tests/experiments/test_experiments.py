@@ -281,19 +281,31 @@ def test_run_k_keeps_its_seed_and_a_grid_makes_only_the_specs_asked_for(monkeypa
 
 
 class _CountingExecutor:
-    """A one-thread executor that counts the runs it holds (queued or running)."""
+    """A one-thread executor that counts the runs it holds (queued or running). A run is
+    let go inside the task, before its future is done: a done-callback runs after the
+    waiter wakes, so the sweep could submit the next run while the finished one was still
+    counted (`most` 3 of 2, with the worker thread descheduled for a moment)."""
 
     def __init__(self):
+        import threading
         from concurrent.futures import ThreadPoolExecutor
 
         self.pool, self.held, self.most = ThreadPoolExecutor(1), 0, 0
+        self.lock = threading.Lock()
 
     def submit(self, fn, *args):
-        self.held += 1
-        self.most = max(self.most, self.held)
-        fut = self.pool.submit(fn, *args)
-        fut.add_done_callback(lambda _: setattr(self, "held", self.held - 1))
-        return fut
+        with self.lock:
+            self.held += 1
+            self.most = max(self.most, self.held)
+
+        def task():
+            try:
+                return fn(*args)
+            finally:
+                with self.lock:
+                    self.held -= 1
+
+        return self.pool.submit(task)
 
 
 def test_a_sweep_of_the_most_runs_hands_its_executor_a_few_at_a_time(tmp_path, monkeypatch):

@@ -155,7 +155,7 @@ def test_a_calm_3d_show_under_a_limit_that_barely_binds_flies_nearly_as_fast_as_
 _vec = st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3).map(np.array)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, derandomize=True, database=None, deadline=None)
 @given(current=_vec, command=_vec, accel=st.floats(0.05, 5.0),
        vertical=st.one_of(st.none(), st.floats(0.05, 5.0)))
 def test_the_3d_plant_keeps_the_ellipsoid_and_brakes_straight(current, command, accel,
@@ -213,7 +213,7 @@ def _closest(a0, a1, b0, b1) -> float:
     return float(np.linalg.norm(r + t * d))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, derandomize=True, database=None, deadline=None)
 @given(seed=st.integers(0, 2 ** 31 - 1), accel=st.floats(0.3, 3.0),
        vertical=st.one_of(st.none(), st.floats(0.3, 3.0)))
 def test_a_feasible_3d_step_under_limits_can_brake_to_a_stop_keeping_every_margin(

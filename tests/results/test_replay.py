@@ -250,8 +250,11 @@ def test_browser_draws_the_recorded_positions(browser, result: RunResult,
     hook = "return window.eosppReplay"
     assert browser.execute_script(f"{hook}.steps") == result.steps
     browser.execute_script(f"{hook}.play()")
-    time.sleep(0.6)
-    assert browser.execute_script(f"{hook}.step") > 0  # it plays
+    # it plays: two animation frames τ apart at least, however slow the renderer is now
+    deadline = time.monotonic() + 30.0
+    while browser.execute_script(f"{hook}.step") == 0:
+        assert time.monotonic() < deadline, "the replay did not advance in 30 s of play"
+        time.sleep(0.05)
     browser.execute_script(f"{hook}.pause()")
     for k in (0, result.steps // 2, result.steps):
         browser.execute_script(f"window.eosppReplay.setStep({k})")

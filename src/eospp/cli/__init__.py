@@ -73,9 +73,13 @@ class Terminated(KeyboardInterrupt):
 
 class _TerminationHandler:
     """While installed, the first SIGTERM raises `Terminated` in the main thread; later
-    ones are ignored, so that the record is finished (SIGKILL still ends the process)."""
+    ones are ignored, so that the record is finished (SIGKILL still ends the process).
+    `to_the_end`: once one was received they stay ignored after it is removed too, through
+    the interpreter's exit (the program: a second SIGTERM there ended the process by the
+    signal, -15, instead of its exit status 143)."""
 
-    def __init__(self) -> None:
+    def __init__(self, to_the_end: bool = False) -> None:
+        self.to_the_end = to_the_end
         self.received = False
         self.installed = False
         self.previous: Any = signal.SIG_DFL
@@ -95,7 +99,8 @@ class _TerminationHandler:
 
     def __exit__(self, *exc: object) -> None:
         if self.installed:
-            signal.signal(signal.SIGTERM, self.previous)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN if self.received and self.to_the_end
+                          else self.previous)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -104,7 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     eospp`), Ctrl-C is ignored once the command has returned: everything is written, and a
     KeyboardInterrupt raised between here and the interpreter's exit would end the process
     by SIGINT instead of by its exit status."""
-    with _TerminationHandler() as termination:
+    with _TerminationHandler(to_the_end=argv is None) as termination:
         try:
             try:
                 code = _main(argv)
