@@ -5,11 +5,11 @@ every UAV within `range` m of the sender at the moment it is sent, each copy los
 probability `loss`, else delivered after `delay` + U(0, `jitter`) s; without `reorder` the
 copies of one sender to one receiver arrive in the order they were sent (a late one holds
 back the ones behind it), with it each copy arrives on its own delay. A neighbour not
-heard for `forget` s is taken to be out of range and is no longer kept clear of (inf: never;
-then a UAV that cannot hear another keeps clear of all the places it could have reached,
-and a swarm that spreads wider than `range` freezes). Absent, it follows from the network
-(`Comms.silence`): never without a range; with one, long enough that a neighbour within
-range goes unheard that long with probability at most `UNHEARD`.
+heard for `forget` s is taken to be out of range and is no longer kept clear of. Absent, it
+follows from the network (`Comms.silence`): never without a range (a UAV that cannot hear
+another keeps clear of all the places it could have reached); with one, long enough that a
+neighbour within range goes unheard that long with probability at most `UNHEARD`. (Never
+with a range froze a swarm that spread wider than it.)
 """
 
 from __future__ import annotations
