@@ -72,7 +72,10 @@ class Comms:
             return self.forget
         if math.isinf(self.range):
             return math.inf
-        lost = 0 if self.loss == 0.0 else math.ceil(math.log(UNHEARD) / math.log(self.loss))
+        lost, chance = 0, 1.0  # by products, not logarithms: the same on every CPU
+        while self.loss > 0.0 and chance > UNHEARD:  # ends: loss < 1
+            chance *= self.loss
+            lost += 1
         interval = tau if self.rate is None else 1.0 / self.rate
         return (lost + 2) * interval + self.delay + self.jitter
 
