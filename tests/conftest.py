@@ -1,9 +1,14 @@
-"""Shared fixtures: seeded generators, the paper's setup, a dense-sampling oracle and a fake
-clock."""
+"""Shared fixtures: seeded generators, the paper's setup, a dense-sampling oracle, a fake
+clock, and a command signalled at a step of its progress line."""
 
 from __future__ import annotations
 
+import contextlib
+import os
+import subprocess
+import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,6 +37,65 @@ class FakeClock:
 def fake_clock() -> type[FakeClock]:
     """`FakeClock`, to build with a tick: `fake_clock(1e-6)`."""
     return FakeClock
+
+
+def signal_at_step(command: list[str], steps: int, signum: int, stderr: Path, *,
+                   env: dict[str, str], preexec_fn: Callable[[], None] | None = None,
+                   then: Callable[[subprocess.Popen, Callable[[], None]], None] | None = None
+                   ) -> int:
+    """Run `command` (an `eospp run`) on a pseudo-terminal, so that it draws its progress
+    line each step, its stderr into the file `stderr`, and send it `signum` once that line
+    says `steps` steps are done; then `then(proc, read)` (more signals; `read()` takes what
+    the terminal holds, so that no write of the run blocks), and read the terminal to its
+    end; the exit status. Waiting for the line, not for a fixed time: at a load of 20 the
+    imports and the warm-up alone outlast seconds of sleep, and a signal before the first
+    step's record leaves nothing, or a run of 0 steps, to write."""
+    import pty
+    import select
+
+    master, slave = pty.openpty()
+
+    def read() -> None:
+        if select.select([master], [], [], 0.01)[0]:
+            with contextlib.suppress(OSError):
+                os.read(master, 4096)
+
+    with open(stderr, "w") as err:
+        proc = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=slave, stderr=err,
+                                env=env, preexec_fn=preexec_fn)
+        os.close(slave)
+        shown, mark = b"", f"step {steps}/".encode()
+        end = time.monotonic() + 300
+        try:
+            while mark not in shown:
+                assert time.monotonic() < end, "no progress line in 300 s"
+                if select.select([master], [], [], 1.0)[0]:
+                    try:
+                        shown += os.read(master, 4096)
+                    except OSError:  # the terminal closed: the command has ended
+                        break
+            assert proc.poll() is None, f"ended before step {steps}: {shown[-500:]!r}"
+            proc.send_signal(signum)
+            if then is not None:
+                then(proc, read)
+            while True:
+                try:
+                    if not os.read(master, 4096):
+                        break
+                except OSError:
+                    break
+            return proc.wait(timeout=120)
+        finally:
+            os.close(master)
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+
+
+@pytest.fixture
+def signalled_at_step() -> Callable[..., int]:
+    """`signal_at_step`: `signalled_at_step(command, steps, signal.SIGTERM, path, env=...)`."""
+    return signal_at_step
 
 
 @pytest.fixture

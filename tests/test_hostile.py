@@ -6,7 +6,6 @@ are real subprocesses; deadlines are checked with counted or fake clocks, never 
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
@@ -16,6 +15,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -297,65 +297,35 @@ def test_a_byte_order_mark_is_accepted(tmp_path: Path) -> None:
 # ------------------------------------------------------------- SIGTERM to eospp run
 
 
-def _terminated_after(command: list[str], steps: int, tmp_path: Path, twice: bool = False,
-                      again_when: Path | None = None) -> tuple[int, str]:
-    """Run `command` (an `eospp run`) on a pseudo-terminal, so that it draws its progress
-    line each step, and send it SIGTERM once that line says `steps` steps are done (`twice`:
-    a second SIGTERM 0.2 s later, during the clean-up; `again_when`: a second one as soon as
-    that file exists); its exit status and stderr. Waiting
-    for the line, not for a fixed time: at a load of 20 the imports and the warm-up alone
-    outlast seconds of sleep, and a SIGTERM before the first step leaves nothing to write."""
-    import pty
-    import select
-
-    master, slave = pty.openpty()
-    with open(tmp_path / "stderr.txt", "w+") as err:
-        proc = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=slave, stderr=err,
-                                env=ENV)
-        os.close(slave)
-        shown, mark = b"", f"step {steps}/".encode()
-        end = time.monotonic() + 300
-        try:
-            while mark not in shown:
-                assert time.monotonic() < end, "no progress line in 300 s"
-                if select.select([master], [], [], 1.0)[0]:
-                    try:
-                        shown += os.read(master, 4096)
-                    except OSError:  # the terminal closed: the command has ended
-                        break
-            assert proc.poll() is None, f"ended before step {steps}: {shown[-500:]!r}"
+def _terminated_after(signalled: Callable[..., int], command: list[str], steps: int,
+                      tmp_path: Path, twice: bool = False, again_when: Path | None = None
+                      ) -> tuple[int, str]:
+    """`command` (an `eospp run`) sent SIGTERM once its progress line says `steps` steps are
+    done (`signalled`: the `signalled_at_step` fixture; `twice`: a second SIGTERM 0.2 s
+    later, during the clean-up; `again_when`: a second one as soon as that file exists);
+    its exit status and stderr."""
+    def again(proc: subprocess.Popen, read: Callable[[], None]) -> None:
+        if twice:
+            time.sleep(0.2)
             proc.send_signal(signal.SIGTERM)
-            if twice:
-                time.sleep(0.2)
+        while again_when is not None:
+            assert proc.poll() is None, f"ended before {again_when.name} was written"
+            if again_when.exists():
                 proc.send_signal(signal.SIGTERM)
-            while again_when is not None:
-                assert proc.poll() is None, f"ended before {again_when.name} was written"
-                if again_when.exists():
-                    proc.send_signal(signal.SIGTERM)
-                    break
-                if select.select([master], [], [], 0.01)[0]:
-                    with contextlib.suppress(OSError):
-                        os.read(master, 4096)
-            while True:  # read the terminal to its end, so that no write of the run blocks
-                try:
-                    if not os.read(master, 4096):
-                        break
-                except OSError:
-                    break
-            proc.wait(timeout=120)
-        finally:
-            os.close(master)
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-        err.seek(0)
-        return proc.returncode, err.read()
+                break
+            read()
+
+    code = signalled(command, steps, signal.SIGTERM, tmp_path / "stderr.txt", env=ENV,
+                     then=again)
+    return code, (tmp_path / "stderr.txt").read_text()
 
 
-def test_sigterm_during_a_run_writes_the_record_and_exits_143(tmp_path: Path) -> None:
+def test_sigterm_during_a_run_writes_the_record_and_exits_143(tmp_path: Path,
+                                                              signalled_at_step) -> None:
     out = tmp_path / "out"
-    code, stderr = _terminated_after([*EOSPP, "run", "--scenario", "obstacle", "--budget-ms",
-                                      "100", "--out", str(out)], 3, tmp_path)
+    code, stderr = _terminated_after(
+        signalled_at_step, [*EOSPP, "run", "--scenario", "obstacle", "--budget-ms", "100",
+                            "--out", str(out)], 3, tmp_path)
     assert code == 143, stderr[-2000:]
     assert "Traceback" not in stderr
     assert sorted(p.name for p in out.iterdir()) == ["anytime.png", "metrics.json",
@@ -872,29 +842,31 @@ def test_packing_pairs_is_at_most_every_pair_for_any_separation() -> None:
     assert packing_pairs(100, 3.0, 1.5) == 100 * (int(5.0**2) - 1) // 2  # as it was
 
 
-def test_a_second_sigterm_after_the_record_is_written_keeps_exit_status_143(tmp_path: Path
-                                                                             ) -> None:
+def test_a_second_sigterm_after_the_record_is_written_keeps_exit_status_143(
+        tmp_path: Path, signalled_at_step) -> None:
     # Sent once the run's last file (replay.html) is written, it lands as the command
     # returns or while the interpreter exits: the handler restored SIGTERM's default action
     # there, and the process ended by the signal (-15; the 0.2 s of `twice` below can reach
     # that far on a fast machine).
     out = tmp_path / "out"
-    code, stderr = _terminated_after([*EOSPP, "run", "--scenario", "obstacle", "--budget-ms",
-                                      "100", "--out", str(out)], 3, tmp_path,
-                                     again_when=out / "replay.html")
+    code, stderr = _terminated_after(
+        signalled_at_step, [*EOSPP, "run", "--scenario", "obstacle", "--budget-ms", "100",
+                            "--out", str(out)], 3, tmp_path, again_when=out / "replay.html")
     assert code == 143, stderr[-2000:]
     assert (out / "metrics.json").is_file()
 
 
-def test_sigterm_twice_during_a_long_braking_flight_in_wind_ends_it(tmp_path: Path) -> None:
+def test_sigterm_twice_during_a_long_braking_flight_in_wind_ends_it(tmp_path: Path,
+                                                                    signalled_at_step) -> None:
     """The smallest acceleration allowed (a stop from 2 m/s takes 10,000 steps), with wind:
     a SIGTERM writes the record (its metrics' lower bound in closed form), and a second
     one during that clean-up does not keep it from ending."""
     path = _scenario_file(tmp_path, ACCEL_WIND, "max_acceleration = 1.5",
                           "max_acceleration = 0.001")
     out = tmp_path / "out"
-    code, stderr = _terminated_after([*EOSPP, "run", str(path), "--budget-ms", "50", "--out",
-                                      str(out)], 3, tmp_path, twice=True)
+    code, stderr = _terminated_after(
+        signalled_at_step, [*EOSPP, "run", str(path), "--budget-ms", "50", "--out", str(out)],
+        3, tmp_path, twice=True)
     assert code == 143, stderr[-2000:]
     assert "Traceback" not in stderr
     metrics = json.loads((out / "metrics.json").read_text())

@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -33,47 +34,25 @@ def _as_from_a_terminal() -> None:
     signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
 
 
-def _interrupt_run(out: Path, steps: int) -> subprocess.CompletedProcess:
-    """`eospp run --out out` on a pseudo-terminal (so that it draws its progress line each
-    step), sent SIGINT once that line says `steps` steps are done. Waiting for the line, not
-    a fixed time: a slow start outlasted the 5 s and 8 s sleeps this test had, and a signal
-    just before the first step's record leaves a run of 0 steps."""
-    import pty
-    import select
-
-    master, slave = pty.openpty()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "eospp", "run", "--scenario", "obstacle", "--budget-ms", "150",
-         "--out", str(out)], stdin=subprocess.DEVNULL, stdout=slave, stderr=subprocess.PIPE,
-        text=True, env=ENV, preexec_fn=_as_from_a_terminal)
-    os.close(slave)
-    shown, mark, end = b"", f"step {steps}/".encode(), time.monotonic() + 300
-    try:
-        while mark not in shown:
-            assert time.monotonic() < end, "no progress line in 300 s"
-            assert proc.poll() is None, f"ended before step {steps}: {shown[-500:]!r}"
-            if select.select([master], [], [], 1.0)[0]:
-                shown += os.read(master, 4096)
-        proc.send_signal(signal.SIGINT)
-        while True:  # read the terminal to its end, so that no write of the run blocks
-            try:
-                if not os.read(master, 4096):
-                    break
-            except OSError:
-                break
-        stderr = proc.communicate(timeout=120)[1]
-    finally:
-        os.close(master)
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    return subprocess.CompletedProcess(proc.args, proc.returncode, "", stderr)
+def _interrupt_run(signalled: Callable[..., int], out: Path, steps: int
+                   ) -> subprocess.CompletedProcess:
+    """`eospp run --out out`, sent SIGINT once its progress line says `steps` steps are done
+    (`signalled`: the `signalled_at_step` fixture): a slow start outlasted the 5 s and 8 s
+    sleeps this test had, and a signal just before the first step's record leaves a run of
+    0 steps."""
+    command = [sys.executable, "-m", "eospp", "run", "--scenario", "obstacle", "--budget-ms",
+               "150", "--out", str(out)]
+    stderr = out.parent / f"{out.name}.stderr"
+    code = signalled(command, steps, signal.SIGINT, stderr, env=ENV,
+                     preexec_fn=_as_from_a_terminal)
+    return subprocess.CompletedProcess(command, code, "", stderr.read_text())
 
 
-def test_ctrl_c_during_a_run_exits_130_and_leaves_complete_files(tmp_path: Path) -> None:
+def test_ctrl_c_during_a_run_exits_130_and_leaves_complete_files(tmp_path: Path,
+                                                                 signalled_at_step) -> None:
     # At 150 ms a step the run takes at least 62 steps × 0.15 s ≈ 9 s; interrupt it at step 5
     out = tmp_path / "out"
-    done = _interrupt_run(out, 5)
+    done = _interrupt_run(signalled_at_step, out, 5)
     assert done.returncode == 130, done.stderr
     assert "Traceback" not in done.stderr
     names = sorted(p.name for p in out.iterdir())
