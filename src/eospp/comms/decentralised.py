@@ -210,6 +210,11 @@ class DecentralisedPlanner:
         self.aim[r, s] = m["target"]
         self.bound[r, s] = m["bound"]
 
+    def heard(self, me: int, others: np.ndarray, now: float) -> np.ndarray:
+        """Those of `others` ((J,) int ids) that UAV `me` heard within `forget` s of `now`
+        (`Comms.silence`); the rest are taken to be out of range."""
+        return others[now - self.stamp[me, others] <= self._forget]
+
     def reachable(self, me: int, others: np.ndarray, now: float, tau: float,
                   s_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Where UAV `me` knows each of `others` ((J,) int) can be over [now, now + τ]: a
@@ -283,8 +288,8 @@ class DecentralisedPlanner:
         ids = observation.ids()
         me = ids[k]
         others = np.delete(ids, k) if others is None else others
-        others = others[now - self.stamp[me, others] <= self._forget]  # only those
-        # heard can be posed: in a large swarm the few within radio range
+        others = self.heard(me, others, now)  # only those heard can be posed: in a large
+        # swarm the few within radio range
         centers, velocities, radii = self.reachable(me, others, now, lim.tau, lim.s_max)
         higher = others > me
         (centers[higher], velocities[higher], radii[higher]) = self.staying(
@@ -605,7 +610,7 @@ class DecentralisedPlanner:
         ids = observation.ids()
         me = int(ids[k])
         others = np.delete(ids, k) if others is None else others
-        others = others[now - self.stamp[me, others] <= self._forget]
+        others = self.heard(me, others, now)
         centers, velocities, radii = self.reachable(me, others, now, lim.tau, lim.s_max)
         discs = Observation(
             step=observation.step, positions=observation.positions[k:k + 1],
@@ -621,7 +626,7 @@ class DecentralisedPlanner:
         lim = observation.limits
         ids = observation.ids()
         others = np.delete(ids, k) if others is None else others
-        others = others[now - self.stamp[int(ids[k]), others] <= self._forget]
+        others = self.heard(int(ids[k]), others, now)
         centers, _, radii = self.reachable(int(ids[k]), others, now, lim.tau, lim.s_max)
         gap = np.linalg.norm(centers - observation.positions[k], axis=1) - radii - lim.d_uav
         return others[gap < 1e-9]
