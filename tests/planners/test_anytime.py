@@ -6,14 +6,18 @@ tick per reading: no timing in these tests."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from eospp.geometry.heading import angles_of, heading_of
 from eospp.optimizers.budget import Budget, Deadline
-from eospp.planners.fallback import give_way
+from eospp.planners import fallback
+from eospp.planners.fallback import TURNS, _Conflicts, give_way
 from eospp.planners.guided import GuidedPlanner
 from eospp.planners.stages.search import Search
+from eospp.problem.dynamics import Dynamics
 from eospp.problem.step import CollisionCheck, StepProblem
 from eospp.scenario.reader import parse_scenario
 from eospp.world.loop import World
@@ -57,6 +61,104 @@ def test_give_way_leaves_no_conflict_the_step_problem_sees(seed: int, check: Col
     assert problem.evaluate(top[None, :], towards[None, :]).violation[0] > 0.0
     assert np.any((levels != top) | (headings != towards)) and int((levels > 0).sum()) > 30
 
+
+
+def mixed_state(seed: int, n: int, dimension: int, dynamics: bool) -> StepProblem:
+    """n UAVs in a 3 × 3 m lattice jittered by 0.7 m (so at least 1.6 m apart), with
+    moving discs (2D) or spheres and two cylinders (3D), speed levels per UAV (a mixed
+    swarm's table) and under `dynamics` their current velocities."""
+    rng = np.random.default_rng(seed)
+    side = int(np.ceil(n ** (1.0 / dimension)))
+    grid = np.stack(np.meshgrid(*[np.arange(side)] * dimension, indexing="ij"), -1)
+    positions = 3.0 * grid.reshape(-1, dimension)[:n] + 2.0 + rng.uniform(-0.7, 0.7, (n, dimension))
+    extent = 3.0 * side + 4.0
+    centers = rng.uniform(0.0, extent, (4, dimension))
+    table = np.sort(rng.uniform(0.5, 4.0, (n, 3)), axis=1)
+    cylinders = {} if dimension == 2 else dict(
+        cylinder_centers=rng.uniform(0.0, extent, (2, 2)), cylinder_radii=np.full(2, 1.0),
+        cylinder_z=np.array([[0.0, 5.0], [0.0, 8.0]]), max_vertical_speed=1.0)
+    return StepProblem.build(
+        positions, rng.uniform(0.0, extent, (n, dimension)),
+        speed_table=np.column_stack([np.zeros(n), table]), tau=0.5, d_uav=1.5,
+        bounds=np.array([[0.0, extent]] * dimension), obstacle_centers=centers,
+        obstacle_radii=np.full(4, 1.0), obstacle_velocities=rng.normal(0.0, 0.5, (4, dimension)),
+        velocities=rng.normal(0.0, 1.0, (n, dimension)) if dynamics else None,
+        dynamics=Dynamics(1.5) if dynamics else None, **cylinders)
+
+
+def whole_conflicts(problem: StepProblem, moved: np.ndarray, against: np.ndarray,
+                    rank: np.ndarray | None) -> np.ndarray:
+    """(N,) bool, every UAV and pair evaluated afresh on displacements moved, against
+    (N, D) m: rank None, the UAVs whose own motion meets a wall, an obstacle or another
+    UAV as it stands (`_Conflicts.blocked`); else those a `give_way` round slows."""
+    p, i, j = problem.positions, problem.pair_i, problem.pair_j
+    distance = fallback._distance(problem)
+    need = problem.pair_separation(i, j)
+    moving = np.any(moved != 0.0, axis=1)
+    hit = fallback._static_conflicts(problem, moved)
+    if rank is None:
+        hit[i[distance(p[i] - p[j], moved[i] - against[j]) < need]] = True
+        hit[j[distance(p[j] - p[i], moved[j] - against[i]) < need]] = True
+        return hit & moving
+    close = distance(p[i] - p[j], moved[i] - moved[j]) < need
+    lower = np.where(rank[i] < rank[j], i, j)
+    hit[lower[close & moving[i] & moving[j]]] = True
+    hit[np.where(moving[i], i, j)[close & (moving[i] != moving[j])]] = True
+    return hit & moving
+
+
+@pytest.mark.parametrize("dimension, dynamics", [(2, False), (2, True), (3, False),
+                                                 (3, True)])
+@pytest.mark.parametrize("check", [CollisionCheck.SWEPT, CollisionCheck.ENDPOINT])
+def test_the_conflict_test_kept_between_rounds_says_what_a_whole_evaluation_says(
+        dimension: int, dynamics: bool, check: CollisionCheck):
+    # `give_way` keeps each pair's and each UAV's part of its test and recomputes those of
+    # the UAVs whose control changed: on a random walk of controls, every call equals the
+    # test evaluated afresh over every UAV and pair, and so does its last pass's
+    problem = dataclasses.replace(mixed_state(7, 40, dimension, dynamics),
+                                  collision_check=check)
+    rng = np.random.default_rng(3)
+    n = problem.size
+    rank = rng.permutation(n)
+    elevations = None if dimension == 2 else rng.uniform(-0.5, 0.5, n)
+    kept = _Conflicts(problem, rank, elevations)
+
+    def moved(levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
+        return np.stack(problem.displacements(levels, headings, elevations), axis=-1)
+
+    levels = rng.integers(0, 4, n)
+    headings = rng.uniform(0.0, 2.0 * np.pi, n)
+    seen = blocked = 0
+    for _ in range(40):
+        some = rng.random(n) < rng.choice([0.02, 0.1, 0.5])
+        levels = np.where(some, rng.integers(0, 4, n), levels)
+        headings = np.where(some, headings + rng.choice(TURNS, n), headings)
+        slow = kept(levels, headings)
+        now = moved(levels, headings)
+        np.testing.assert_array_equal(slow, whole_conflicts(problem, now, now, rank))
+        trial_l = np.where(some, rng.integers(0, 4, n), levels)
+        trial_h = np.where(some, rng.uniform(0.0, 2.0 * np.pi, n), headings)
+        hit = kept.blocked(trial_l, trial_h, levels, headings, some)
+        np.testing.assert_array_equal(
+            hit, whole_conflicts(problem, moved(trial_l, trial_h), now, None) & some)
+        seen, blocked = seen + int(slow.sum()), blocked + int(hit.sum())
+    assert seen > 0 and blocked > 0  # the walk meets conflicts: not only False compared
+
+
+@pytest.mark.parametrize("dimension, dynamics", [(2, False), (2, True), (3, False),
+                                                 (3, True)])
+def test_a_subset_s_displacements_are_those_rows_of_the_whole_swarm_s(dimension: int,
+                                                                     dynamics: bool):
+    problem = mixed_state(11, 30, dimension, dynamics)
+    rng = np.random.default_rng(5)
+    levels, headings = rng.integers(0, 4, 30), rng.uniform(0.0, 2.0 * np.pi, 30)
+    elevations = None if dimension == 2 else rng.uniform(-1.0, 1.0, 30)
+    some = np.flatnonzero(rng.random(30) < 0.4)
+    whole = np.stack(problem.displacements(levels, headings, elevations), axis=-1)
+    part = np.stack(problem.displacements(
+        levels[some], headings[some], None if elevations is None else elevations[some],
+        uavs=some), axis=-1)
+    np.testing.assert_array_equal(part, whole[some])
 
 def test_the_uav_with_most_to_go_keeps_its_step_when_only_movers_are_in_its_way():
     # two UAVs whose straight steps cross: the one with less to go slows, the other flies

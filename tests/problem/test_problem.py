@@ -422,3 +422,16 @@ def test_workspace_violation_counts_how_far_end_points_leave_the_bounds():
                           np.array([[math.pi, 0.0], [0.0, math.pi], [0.0, 0.0]]))
     assert ev.violation[0] == pytest.approx(0.3 + 0.2)
     assert ev.violation[1] == 0.0 and ev.violation[2] == 0.0
+
+
+@pytest.mark.parametrize("dimension", [2, 3])
+def test_the_uav_to_obstacle_distances_are_np_linalg_norm_s_bit_for_bit(dimension: int):
+    # `StepProblem.build` measures them by components (no (N, M, D) temporary); which
+    # obstacles are near a UAV, and so the step's constraints, must not move by a bit
+    from eospp.problem.step import _center_distances
+    rng = np.random.default_rng(dimension)
+    points, centers = rng.uniform(-300.0, 300.0, (400, dimension)), rng.normal(0.0, 90.0,
+                                                                              (37, dimension))
+    np.testing.assert_array_equal(
+        _center_distances(points, centers),
+        np.linalg.norm(points[:, None, :] - centers[None, :, :], axis=2))

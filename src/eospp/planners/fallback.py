@@ -551,9 +551,10 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     rank = np.empty(n, dtype=np.int64)
     rank[np.lexsort((-np.arange(n), np.asarray(priority, dtype=float)))] = np.arange(n)
     levels, headings = own.copy(), base.copy()
+    conflicts = _Conflicts(problem, rank, elevations)
     ladder = int(last.max(initial=0))  # rounds in which a UAV alone tries all its options
     for round_ in range(int(last.sum())):
-        move = _in_conflict(problem, levels, headings, elevations, rank) & (option < last)
+        move = conflicts(levels, headings) & (option < last)
         if not move.any():
             break
         if deadline.passed() and round_ >= ladder:
@@ -568,35 +569,31 @@ def give_way(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
     # at most N rounds; a few in practice). A hovering UAV can stay in one: under
     # [dynamics] hover brakes and still moves, and a start may be inside a margin; the step
     # problem judges those.
-    left = (_in_conflict(problem, levels, headings, elevations, rank) & (levels > 0)) \
-        | ((option >= last) & (own > 0))
+    left = (conflicts(levels, headings) & (levels > 0)) | ((option >= last) & (own > 0))
     if left.any():
-        levels, headings = _first_free(problem, own, base, levels, headings, left, rank,
-                                       elevations)
-    while (move := _in_conflict(problem, levels, headings, elevations, rank)
-           & (levels > 0)).any():
+        levels, headings = _first_free(conflicts, own, base, levels, headings, left)
+    while (move := conflicts(levels, headings) & (levels > 0)).any():
         levels = np.where(move, 0, levels)
     return levels, headings
 
 
-def _first_free(problem: StepProblem, own: np.ndarray, base: np.ndarray, levels: np.ndarray,
-                headings: np.ndarray, left: np.ndarray, rank: np.ndarray,
-                elevations: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """`give_way`'s last pass: the UAVs `left` (N,) bool, still in a conflict or given way
-    down to hover, each at the first of its options (`give_way`'s order, from its own
-    step) in no conflict with the others' controls as they stand, else hovering: (N,)
-    levels and headings. Option by option, one `_in_conflict` for all of them at once
-    ((L − 1) len(TURNS) evaluations, bounded by the speed table, not by N), those left
-    ranked below every other UAV so that a UAV whose step stands is never the one to give
-    way to them. The rounds try a UAV's options against its neighbours' options of the
-    same round, which they may give up later: two UAVs each in the other's way go down
-    their options in step, and when the one of more priority finally hovers (boxed in by
-    settled neighbours), the other has tried all its own against it moving, and would
-    hover beside it although its turn away is free; out of time, the one of less priority
-    would hover after the rounds the deadline left, and the other's step, which it did not
-    hinder while moving, would meet it hovering. Without this pass 3d-scale-1000 holds such
-    pairs 5 m from their targets, each step the same, for 373 steps on a 2 ms CPU budget
-    and 414 on 30 ms."""
+def _first_free(conflicts: _Conflicts, own: np.ndarray, base: np.ndarray,
+                levels: np.ndarray, headings: np.ndarray, left: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """`give_way`'s last pass: the UAVs `left` (N,) bool, still in a conflict or given way down to
+    hover, each at the first of its options (`give_way`'s order, from its own step) in no
+    conflict with the others' controls as they stand, else hovering: (N,) levels and headings.
+    Option by option, one conflict test for all of them at once (`_Conflicts.blocked`; (L − 1)
+    len(TURNS) evaluations, bounded by the speed table, not by N), those left ranked below every
+    other UAV so that a UAV whose step stands is never the one to give way to them. The rounds
+    try a UAV's options against its neighbours' options of the same round, which they may give
+    up later: two UAVs each in the other's way go down their options in step, and when the one
+    of more priority finally hovers (boxed in by settled neighbours), the other has tried all
+    its own against it moving, and would hover beside it although its turn away is free; out of
+    time, the one of less priority would hover after the rounds the deadline left, and the
+    other's step, which it did not hinder while moving, would meet it hovering. Without this
+    pass 3d-scale-1000 holds such pairs 5 m from their targets, each step the same, for 373
+    steps on a 2 ms CPU budget and 414 on 30 ms."""
     n_turns, turns = len(TURNS), np.asarray(TURNS)
     levels, headings = levels.copy(), headings.copy()
     levels[left], headings[left] = 0, base[left]  # hovering until an option is free
@@ -607,49 +604,93 @@ def _first_free(problem: StepProblem, own: np.ndarray, base: np.ndarray, levels:
         trial_l, trial_h = levels.copy(), headings.copy()
         trial_l[left] = own[left] - option // n_turns
         trial_h[left] = wrap_heading(base[left] + turns[option % n_turns])
-        moved = np.stack(problem.displacements(trial_l, trial_h, elevations), axis=-1)
-        against = np.stack(problem.displacements(levels, headings, elevations), axis=-1)
-        free = left & ~_blocked(problem, moved, against)
+        free = left & ~conflicts.blocked(trial_l, trial_h, levels, headings, left)
         if free.sum() > 1:  # two free at this option in each other's way: the first goes
-            free &= ~_in_conflict(problem, np.where(free, trial_l, levels),
-                                  np.where(free, trial_h, headings), elevations, rank)
+            free &= ~conflicts(np.where(free, trial_l, levels),
+                               np.where(free, trial_h, headings))
         levels[free], headings[free] = trial_l[free], trial_h[free]
         left = left & ~free
     return levels, headings
 
 
-def _blocked(problem: StepProblem, moved: np.ndarray, against: np.ndarray) -> np.ndarray:
-    """(N,) bool: the UAVs whose displacement `moved` (N, D) m predicts a conflict with a
-    wall, an obstacle, a cylinder or another UAV displaced by `against` (N, D) m (each UAV
-    alone on its option, the others as they stand)."""
-    p = problem.positions
-    distance = _distance(problem)
-    hit = _static_conflicts(problem, moved)
-    i, j = problem.pair_i, problem.pair_j
-    if len(i):
-        need = problem.pair_separation(i, j)
-        hit[i[distance(p[i] - p[j], moved[i] - against[j]) < need]] = True
-        hit[j[distance(p[j] - p[i], moved[j] - against[i]) < need]] = True
-    return hit & np.any(moved != 0.0, axis=1)
+class _Conflicts:
+    """`give_way`'s conflict test on one step problem: which UAVs a round slows. A UAV's
+    displacement depends on its own control alone, each pair's part of the test (closer
+    than its separation) on its two UAVs' displacements, each UAV's (a wall, an obstacle
+    or a cylinder) on its own: so a call keeps them and recomputes only those of the UAVs
+    whose control changed since the last call. The same booleans as a whole evaluation, at
+    a cost that follows the UAVs that gave way (a round of a 1,000-UAV step moves a few of
+    them on), not N."""
 
+    def __init__(self, problem: StepProblem, rank: np.ndarray,
+                 elevations: np.ndarray | None) -> None:
+        """rank: (N,) int, higher goes first; elevations: (N,) rad in 3D (None: level)."""
+        self.problem, self.elevations = problem, elevations
+        n, i, j = problem.size, problem.pair_i, problem.pair_j
+        self.i, self.j = i, j
+        self.start = problem.positions[i] - problem.positions[j]  # (P, D) m
+        self.need = problem.pair_separation(i, j)  # (P,) m
+        self.lower = np.where(rank[i] < rank[j], i, j)  # (P,) the one of a pair that slows
+        self.distance = _distance(problem)
+        # the controls `displaced` last saw and their displacements, (N,) and (N, D) m
+        self.levels, self.headings = np.full(n, -1), np.full(n, np.nan)
+        self.moved = np.zeros((n, problem.dimension))
+        # the displacements the conflict test last judged, and its parts
+        self.judged = np.full((n, problem.dimension), np.nan)
+        self.close = np.zeros(len(i), dtype=bool)  # (P,)
+        self.static = np.zeros(n, dtype=bool)  # (N,)
+        self.moving = np.zeros(n, dtype=bool)  # (N,) displaced at all
 
-def _in_conflict(problem: StepProblem, levels: np.ndarray, headings: np.ndarray,
-                 elevations: np.ndarray | None, rank: np.ndarray) -> np.ndarray:
-    """(N,) bool: the UAVs `give_way` slows this round (rank: (N,) int, higher goes first)."""
-    p = problem.positions
-    moved = np.stack(problem.displacements(levels, headings, elevations), axis=-1)  # (N, D)
-    moving = np.any(moved != 0.0, axis=1)
-    distance = _distance(problem)
-    slow = _static_conflicts(problem, moved)
-    i, j = problem.pair_i, problem.pair_j
-    if len(i):
-        close = distance(p[i] - p[j], moved[i] - moved[j]) < problem.pair_separation(i, j)
-        both = close & moving[i] & moving[j]
-        lower = np.where(rank[i] < rank[j], i, j)
-        slow[lower[both]] = True
-        alone = close & (moving[i] != moving[j])
-        slow[np.where(moving[i], i, j)[alone]] = True
-    return slow & moving
+    def displaced(self, levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
+        """(N, D) m: each UAV's predicted displacement over the step on `levels`,
+        `headings` (recomputed for the UAVs whose control changed since the last call)."""
+        k = np.flatnonzero((levels != self.levels) | (headings != self.headings))
+        if len(k):
+            moved = self.moved.copy()
+            moved[k] = np.stack(self.problem.displacements(
+                levels[k], headings[k], None if self.elevations is None else
+                self.elevations[k], uavs=k), axis=-1)
+            self.levels, self.headings, self.moved = levels.copy(), headings.copy(), moved
+        return self.moved
+
+    def __call__(self, levels: np.ndarray, headings: np.ndarray) -> np.ndarray:
+        """(N,) bool: the UAVs `give_way` slows this round on controls `levels`, `headings`:
+        a moving UAV in a static conflict, the one of lower rank of a close pair that both
+        move, the moving one of a close pair in which one hovers."""
+        moved = self.displaced(levels, headings)
+        changed = np.any(moved != self.judged, axis=1)  # (N,) NaN at first: every UAV
+        if changed.any():
+            self.judged = moved
+            self.static[changed] = _static_conflicts(self.problem, moved, changed)[changed]
+            self.moving[changed] = np.any(moved[changed] != 0.0, axis=1)
+            i, j = self.i, self.j
+            again = np.flatnonzero(changed[i] | changed[j])
+            self.close[again] = self.distance(
+                self.start[again], moved[i[again]] - moved[j[again]]) < self.need[again]
+        moving, slow = self.moving, self.static.copy()
+        if len(self.i):
+            i, j, close = self.i, self.j, self.close
+            slow[self.lower[close & moving[i] & moving[j]]] = True
+            alone = close & (moving[i] != moving[j])
+            slow[np.where(moving[i], i, j)[alone]] = True
+        return slow & moving
+
+    def blocked(self, trial_l: np.ndarray, trial_h: np.ndarray, levels: np.ndarray,
+                headings: np.ndarray, uavs: np.ndarray) -> np.ndarray:
+        """(N,) bool, of `uavs` (N,) bool only (False elsewhere): those whose displacement
+        on the trial controls predicts a conflict with a wall, an obstacle, a cylinder or
+        another UAV on `levels`, `headings` (each alone on its trial, the others as they
+        stand)."""
+        against = self.displaced(levels, headings)
+        moved = self.displaced(trial_l, trial_h)
+        hit = _static_conflicts(self.problem, moved, uavs) & uavs
+        i, j = self.i, self.j
+        if len(i):
+            for a, b, sign in ((i, j, 1.0), (j, i, -1.0)):
+                k = np.flatnonzero(uavs[a])
+                near = self.distance(sign * self.start[k], moved[a[k]] - against[b[k]])
+                hit[a[k[near < self.need[k]]]] = True
+        return hit & np.any(moved != 0.0, axis=1)
 
 
 def _distance(problem: StepProblem):
@@ -659,15 +700,21 @@ def _distance(problem: StepProblem):
         else min_distance_over_step
 
 
-def _static_conflicts(problem: StepProblem, moved: np.ndarray) -> np.ndarray:
+def _static_conflicts(problem: StepProblem, moved: np.ndarray,
+                      uavs: np.ndarray | None = None) -> np.ndarray:
     """(N,) bool: the UAVs whose displacement `moved` (N, D) m ends outside the workspace
-    or comes within an obstacle's or a cylinder's clearance, by the problem's own check."""
+    or comes within an obstacle's or a cylinder's clearance, by the problem's own check;
+    uavs: (N,) bool, the only UAVs checked (None: all; the others' entries False)."""
     p = problem.positions
     distance = _distance(problem)
-    end = p + moved
-    slow = np.any((end < problem.bounds[:, 0]) | (end > problem.bounds[:, 1]), axis=1)
+    slow = np.zeros(problem.size, dtype=bool)
+    rows = slice(None) if uavs is None else uavs
+    end = p[rows] + moved[rows]
+    slow[rows] = np.any((end < problem.bounds[:, 0]) | (end > problem.bounds[:, 1]), axis=1)
     if len(problem.near_uav):
         k, o = problem.near_uav, problem.near_obstacle
+        if uavs is not None:
+            k, o = k[uavs[k]], o[uavs[k]]
         rel = moved[k] - problem.tau * problem.obstacle_velocities[o]
         need = problem.obstacle_radii[o] + problem.obstacle_clearance[o]
         slow[k[distance(p[k] - problem.obstacle_centers[o], rel) < need]] = True
@@ -675,6 +722,8 @@ def _static_conflicts(problem: StepProblem, moved: np.ndarray) -> np.ndarray:
         assert problem.cylinder_centers is not None and problem.cylinder_radii is not None
         assert problem.cylinder_z is not None and problem.near_cylinder is not None
         k, c = problem.near_cylinder_uav, problem.near_cylinder
+        if uavs is not None:
+            k, c = k[uavs[k]], c[uavs[k]]
         axis = np.column_stack([problem.cylinder_centers[c], np.zeros(len(c))])
         rel = moved[k] if problem.cylinder_velocity is None else \
             moved[k] - problem.tau * problem.cylinder_velocity

@@ -254,7 +254,7 @@ class StepProblem:
             pair_i, pair_j = pairs[:, 0], pairs[:, 1]
 
         if m:
-            gap = np.linalg.norm(positions[:, None, :] - centers[None, :, :], axis=2)
+            gap = _center_distances(positions, centers)
             horizon = tau if dynamics is None else tau * (1.0 + float(levels.max())
                                                            / dynamics.slowest_change(tau))
             obstacle_reach = radii + clearance + delta + reach + np.linalg.norm(
@@ -361,15 +361,18 @@ class StepProblem:
                                                self.tau, self.dynamics.slowest_change(self.tau)))
 
     def displacements(self, levels: np.ndarray, headings: np.ndarray,
-                      elevations: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+                      elevations: np.ndarray | None = None,
+                      uavs: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
         """Predicted displacement over the step, eq. (1) (with dynamics: τ times the
         velocity the plant flies): D (P, N) float arrays, m (in 3D the elevations, clipped
-        by `flown_elevations`, give the third)."""
+        by `flown_elevations`, give the third). uavs: as in `speeds` (the controls then
+        those UAVs' only, (..., K); each UAV's displacement is its own control's alone)."""
         if self.dynamics is None and self.dimension == 2:
             # eq. (1) by the cached step lengths τ s_ℓ: the paper's arithmetic, bit for bit
-            step = self._cache.step_length[np.arange(self.size), levels]
+            rows = np.arange(self.size) if uavs is None else uavs
+            step = self._cache.step_length[rows, levels]
             return step * portable.cos(headings), step * portable.sin(headings)
-        moved = self.tau * self.achieved_velocities(levels, headings, elevations)
+        moved = self.tau * self.achieved_velocities(levels, headings, elevations, uavs)
         return tuple(moved[..., k] for k in range(self.dimension))
 
     def flown_elevations(self, levels: np.ndarray, elevations: np.ndarray | None,
@@ -391,20 +394,25 @@ class StepProblem:
         return np.clip(np.asarray(elevations, dtype=float), -limit, limit)
 
     def commanded_velocities(self, levels: np.ndarray, headings: np.ndarray,
-                             elevations: np.ndarray | None = None) -> np.ndarray:
+                             elevations: np.ndarray | None = None,
+                             uavs: np.ndarray | None = None) -> np.ndarray:
         """(..., N, D) float, m/s: the velocities the controls command (3D: with the
-        flown elevations)."""
-        return velocity(self.speeds(levels), headings, self.flown_elevations(levels, elevations))
+        flown elevations). uavs: as in `speeds`."""
+        return velocity(self.speeds(levels, uavs), headings,
+                        self.flown_elevations(levels, elevations, uavs))
 
     def achieved_velocities(self, levels: np.ndarray, headings: np.ndarray,
-                            elevations: np.ndarray | None = None) -> np.ndarray:
+                            elevations: np.ndarray | None = None,
+                            uavs: np.ndarray | None = None) -> np.ndarray:
         """(..., N, D) float, m/s: the velocities the plant flies for the controls (the
-        commanded ones without dynamics; elevations: 3D only, as `commanded_velocities`)."""
-        commanded = self.commanded_velocities(levels, headings, elevations)
+        commanded ones without dynamics; elevations: 3D only, as `commanded_velocities`).
+        uavs: as in `speeds`."""
+        commanded = self.commanded_velocities(levels, headings, elevations, uavs)
         if self.dynamics is None:
             return commanded
-        current = np.zeros((self.size, self.dimension)) if self.velocities is None \
-            else self.velocities
+        rows = slice(None) if uavs is None else uavs
+        current = np.zeros(commanded.shape[-2:]) if self.velocities is None \
+            else self.velocities[rows]
         return achieved_velocity(current, commanded, self.dynamics, self.tau)
 
     def evaluate(self, levels: np.ndarray, headings: np.ndarray,
@@ -634,6 +642,17 @@ class StepProblem:
         at_end = cylinder_distance(start + rel_move, *shape) if endpoint else swept
         return swept, braked, at_end
 
+
+def _center_distances(points: np.ndarray, centers: np.ndarray) -> np.ndarray:
+    """(N, M) float, m: the distance from each of `points` (N, D) to each of `centers`
+    (M, D), by components: np.linalg.norm's arithmetic over the last axis (the squares
+    summed in axis order, then the square root), so the same bits, without its (N, M, D)
+    temporary (a tenth of the time at 1,000 UAVs and 50 obstacles)."""
+    square = np.zeros((len(points), len(centers)))
+    for k in range(points.shape[1]):
+        diff = points[:, k, None] - centers[None, :, k]
+        square += diff * diff
+    return np.sqrt(square)
 
 def _unit(v: np.ndarray) -> np.ndarray:
     """(..., D): v / |v| (zero where v is zero)."""

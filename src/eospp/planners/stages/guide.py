@@ -273,9 +273,12 @@ class Guidance:
         way = targets - positions  # (N, 2) m
         far = np.maximum(np.hypot(*way.T), 1e-12)  # (N,) m
         ahead_i = np.einsum("kd,kd->k", way[i], rel) / (far[i] * gap)  # cos of j off i's way
+        # the pairs whose j is ahead of i, and only those then for i ahead of j (a third of
+        # them, at 1,000 UAVs the near rule's 20,000-30,000 pairs; the same pairs)
+        keep = np.flatnonzero((ahead_i > self.yield_cone) & (gap < far[i]))
+        i, j, rel, gap = i[keep], j[keep], rel[keep], gap[keep]
         ahead_j = -np.einsum("kd,kd->k", way[j], rel) / (far[j] * gap)
-        head_on = ((ahead_i > self.yield_cone) & (ahead_j > self.yield_cone)
-                   & (gap < far[i]) & (gap < far[j]))
+        head_on = (ahead_j > self.yield_cone) & (gap < far[j])
         near = head_on & (gap < near_range)
         out[i[near]] = out[j[near]] = self.yield_angle
         ahead = head_on & ~near & (gap < ahead_range)
