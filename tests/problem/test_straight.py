@@ -40,6 +40,26 @@ def test_the_broad_phase_finds_every_pair_within_the_radius(n, dims, side, way, 
     assert np.all(fast[~near] > radius)
 
 
+
+@CASES
+@given(n=st.integers(2, 120), dims=st.sampled_from([2, 3]), side=st.floats(5.0, 80.0),
+       way=st.floats(0.0, 6.0), common=st.floats(0.0, 300.0), radius=st.floats(0.5, 4.0),
+       seed=st.integers(0, 2**32 - 1))
+def test_a_swarm_that_moves_as_a_block_has_every_pair_found_in_its_own_frame(
+        n, dims, side, way, common, radius, seed):
+    # the broad phase slices the transition in the frame of the swarm's common motion:
+    # a block flown `common` m while it changes shape by up to `way` m still has every
+    # pair that comes within the radius, with the distance a check of all pairs gives
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(0.0, side, (n, dims))
+    heading = rng.normal(size=dims)
+    shift = common * heading / max(float(np.linalg.norm(heading)), 1e-12)
+    targets = start + shift + rng.uniform(-way, way, (n, dims))
+    fast, brute = synchronised_separations(start, targets, radius), _every_pair(start, targets)
+    near = brute <= radius
+    assert np.array_equal(fast[near], brute[near])
+    assert np.all(fast[~near] > radius)
+
 @CASES
 @given(n=st.integers(2, 80), seed=st.integers(0, 2**32 - 1))
 def test_uavs_needing_no_search_keep_their_separation_when_flown(n, seed):

@@ -23,7 +23,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from eospp.geometry.distance import min_distance_over_step
+from eospp.geometry.distance import min_distance_nd, min_distance_over_step, min_distance_xy
 
 
 def synchronised_separations(start: np.ndarray, targets: np.ndarray, radius: float
@@ -39,14 +39,20 @@ def synchronised_separations(start: np.ndarray, targets: np.ndarray, radius: flo
     out = np.full(n, np.inf)
     if n < 2:
         return out
+    # The broad phase in the frame that moves with the swarm's common motion (the middle
+    # of the moves' range, per axis): every pair's relative motion is the same in any
+    # frame, and a swarm that translates as it changes shape moves little in its own
+    # (a grid flown 10 m as a block: one slice instead of 8, and an eighth of the pairs).
     # Between two slices a UAV moves at most `longest / slices`, so two UAVs within
-    # `radius` at some time are within radius + 2 longest / slices at the slice before it.
-    longest = float(np.linalg.norm(move, axis=1).max())
+    # `radius` at some time are within radius + 2 longest / slices at the slice before it;
+    # the slack of 1e-9 radius covers the rounding of the slices' positions.
+    own = move - 0.5 * (move.min(axis=0) + move.max(axis=0))
+    longest = float(np.linalg.norm(own, axis=1).max())
     slices = max(1, math.ceil(longest / radius))
-    reach = radius + 2.0 * longest / slices
+    reach = radius * (1.0 + 1e-9) + 2.0 * longest / slices
     found = []
     for k in range(slices + 1):
-        found.append(cKDTree(start + (k / slices) * move).query_pairs(
+        found.append(cKDTree(start + (k / slices) * own).query_pairs(
             reach, output_type="ndarray"))
     # a pair found at several slices is scored once a slice: the least is the same, and
     # that costs less than sorting the list to drop the repeats
@@ -54,8 +60,11 @@ def synchronised_separations(start: np.ndarray, targets: np.ndarray, radius: flo
     if not len(pairs):
         return out
     i, j = pairs[:, 0], pairs[:, 1]
-    rel = start[i] - start[j]
-    d = min_distance_over_step(rel, move[i] - move[j])
+    # by components: numpy gathers (K,) from a column ten times faster than (K, D) rows
+    rel = [start[:, k][i] - start[:, k][j] for k in range(start.shape[1])]
+    way = [move[:, k][i] - move[:, k][j] for k in range(start.shape[1])]
+    d = min_distance_xy(*rel, *way) if len(rel) == 2 else min_distance_nd(
+        np.stack(rel, axis=-1), np.stack(way, axis=-1))
     np.minimum.at(out, i, d)
     np.minimum.at(out, j, d)
     return out

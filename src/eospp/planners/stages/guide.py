@@ -268,16 +268,20 @@ class Guidance:
         if not len(pairs):
             return out
         i, j = pairs[:, 0], pairs[:, 1]
-        rel = positions[j] - positions[i]  # (K, 2) m, from i to j
-        gap = np.maximum(np.hypot(*rel.T), 1e-12)
+        # by components (numpy gathers (K,) from a column ten times faster than (K, 2)
+        # rows): from i to j, (K,) m each
+        x, y = positions[:, 0], positions[:, 1]
+        rx, ry = x[j] - x[i], y[j] - y[i]
+        gap = np.maximum(np.hypot(rx, ry), 1e-12)
         way = targets - positions  # (N, 2) m
-        far = np.maximum(np.hypot(*way.T), 1e-12)  # (N,) m
-        ahead_i = np.einsum("kd,kd->k", way[i], rel) / (far[i] * gap)  # cos of j off i's way
+        wx, wy = way[:, 0].copy(), way[:, 1].copy()
+        far = np.maximum(np.hypot(wx, wy), 1e-12)  # (N,) m
+        ahead_i = (wx[i] * rx + wy[i] * ry) / (far[i] * gap)  # cos of j off i's way
         # the pairs whose j is ahead of i, and only those then for i ahead of j (a third of
         # them, at 1,000 UAVs the near rule's 20,000-30,000 pairs; the same pairs)
         keep = np.flatnonzero((ahead_i > self.yield_cone) & (gap < far[i]))
-        i, j, rel, gap = i[keep], j[keep], rel[keep], gap[keep]
-        ahead_j = -np.einsum("kd,kd->k", way[j], rel) / (far[j] * gap)
+        i, j, rx, ry, gap = i[keep], j[keep], rx[keep], ry[keep], gap[keep]
+        ahead_j = -(wx[j] * rx + wy[j] * ry) / (far[j] * gap)
         head_on = (ahead_j > self.yield_cone) & (gap < far[j])
         near = head_on & (gap < near_range)
         out[i[near]] = out[j[near]] = self.yield_angle
