@@ -61,12 +61,21 @@ def test_no_module_imports_another_that_imports_it_back() -> None:
 # Each eospp module is imported first in a process of its own: a child forked from one that
 # has imported only the third-party libraries (numpy, scipy, numba, matplotlib), so the
 # import order inside eospp is the module's own, as in a fresh interpreter, without paying
-# numpy's and numba's start-up for every module.
+# numpy's and numba's start-up for every module. As many children at once as the process
+# has cores (the slowest test of the suite, 90 s on 2 cores one at a time).
 FORKED_IMPORTS = """
 import json, os, sys
 import numpy, scipy.optimize, scipy.sparse, scipy.spatial, numba, matplotlib.figure
-failed = []
+cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+failed, running = [], {}
+def reap():
+    pid, status = os.wait()
+    module = running.pop(pid)
+    if status:
+        failed.append(module)
 for module in json.loads(sys.argv[1]):
+    if len(running) >= max(1, cores or 1):
+        reap()
     pid = os.fork()
     if pid == 0:
         try:
@@ -75,10 +84,10 @@ for module in json.loads(sys.argv[1]):
             print(f"{module}: {type(exc).__name__}: {exc}", flush=True)
             os._exit(1)
         os._exit(0)
-    _, status = os.waitpid(pid, 0)
-    if status:
-        failed.append(module)
-print(json.dumps(failed))
+    running[pid] = module
+while running:
+    reap()
+print(json.dumps(sorted(failed)))
 """
 
 
