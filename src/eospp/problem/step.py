@@ -654,6 +654,7 @@ def _center_distances(points: np.ndarray, centers: np.ndarray) -> np.ndarray:
         square += diff * diff
     return np.sqrt(square)
 
+
 def _unit(v: np.ndarray) -> np.ndarray:
     """(..., D): v / |v| (zero where v is zero)."""
     size = np.linalg.norm(v, axis=-1, keepdims=True)

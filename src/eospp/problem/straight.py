@@ -10,10 +10,11 @@ on that line; only the others need the planner's search (Turpin, Michael and Kum
 condition holds for every pair after a least-squared-distance assignment; this check holds
 each pair to it directly, for any assignment).
 
-The pairs come from a broad phase (k-d tree pair lists of the swarm at SLICES_PER_RANGE
-slices of the transition a separation's worth apart), never the N x N pair table, and the
-broad phase keeps every pair that comes within `radius` (a test holds it equal to every
-pair at small N).
+The pairs come from a broad phase (k-d tree pair lists of the swarm at slices of the
+transition a separation's worth of motion apart, in the frame that moves with the swarm's
+common motion), never the N x N pair table, and the broad phase keeps every pair that
+comes within `radius` (tests hold it equal to every pair at small N, a block flown as one
+included).
 """
 
 from __future__ import annotations
