@@ -62,7 +62,6 @@ def test_give_way_leaves_no_conflict_the_step_problem_sees(seed: int, check: Col
     assert np.any((levels != top) | (headings != towards)) and int((levels > 0).sum()) > 30
 
 
-
 def mixed_state(seed: int, n: int, dimension: int, dynamics: bool) -> StepProblem:
     """n UAVs in a 3 × 3 m lattice jittered by 0.7 m (so at least 1.6 m apart), with
     moving discs (2D) or spheres and two cylinders (3D), speed levels per UAV (a mixed
