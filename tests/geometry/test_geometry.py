@@ -11,6 +11,7 @@ from eospp.geometry.distance import (
     min_distance_nd,
     min_distance_over_step,
     min_distance_xy,
+    pair_differences,
     segment_min_distance,
 )
 
@@ -144,3 +145,13 @@ def test_endpoint_distance_is_the_distance_after_the_full_step(rng):
     d = rng.normal(size=(4, 3, 2))
     assert np.allclose(endpoint_distance(r0, d), np.linalg.norm(r0 + d, axis=-1), rtol=1e-14)
     assert np.all(endpoint_distance(r0, d) >= min_distance_over_step(r0, d) - 1e-12)
+
+
+@pytest.mark.parametrize("dimension", [2, 3])
+def test_pair_differences_are_the_rows_differences_bit_for_bit(rng, dimension):
+    points = rng.normal(scale=50.0, size=(40, dimension))
+    i, j = rng.integers(0, 40, size=(2, 300))
+    parts = pair_differences(points, i, j)
+    assert len(parts) == dimension
+    np.testing.assert_array_equal(np.stack(parts, axis=-1), points[i] - points[j])
+

@@ -230,6 +230,13 @@ def _golden_min(f: Callable[[np.ndarray], np.ndarray], n: int) -> np.ndarray:
     return np.minimum(fc, fe)
 
 
+def pair_differences(points: np.ndarray, i: np.ndarray, j: np.ndarray) -> list[np.ndarray]:
+    """points[i] - points[j] by components: D arrays of (K,) float, one an axis, for
+    points (N, D) and pair indices i, j (K,) int. numpy gathers (K,) from a column about
+    ten times faster than (K, D) rows; the values are those of the row form bit for bit."""
+    return [points[:, k][i] - points[:, k][j] for k in range(points.shape[1])]
+
+
 def norms(vectors: np.ndarray) -> np.ndarray:
     """(K,) float: the lengths of (K, D) vectors. In 2D by np.hypot, which the planar code
     has always measured with (its last bits are in the recorded trajectories); in 3D the

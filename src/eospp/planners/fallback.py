@@ -690,7 +690,8 @@ class _Conflicts:
                 k = np.flatnonzero(uavs[a])
                 near = self.distance(sign * self.start[k], moved[a[k]] - against[b[k]])
                 hit[a[k[near < self.need[k]]]] = True
-        return hit & np.any(moved != 0.0, axis=1)
+        hit[hit] = np.any(moved[hit] != 0.0, axis=1)  # a UAV that hovers blocks nothing
+        return hit
 
 
 def _distance(problem: StepProblem):

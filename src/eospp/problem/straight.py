@@ -24,7 +24,12 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from eospp.geometry.distance import min_distance_nd, min_distance_over_step, min_distance_xy
+from eospp.geometry.distance import (
+    min_distance_nd,
+    min_distance_over_step,
+    min_distance_xy,
+    pair_differences,
+)
 
 
 def synchronised_separations(start: np.ndarray, targets: np.ndarray, radius: float
@@ -61,9 +66,7 @@ def synchronised_separations(start: np.ndarray, targets: np.ndarray, radius: flo
     if not len(pairs):
         return out
     i, j = pairs[:, 0], pairs[:, 1]
-    # by components: numpy gathers (K,) from a column ten times faster than (K, D) rows
-    rel = [start[:, k][i] - start[:, k][j] for k in range(start.shape[1])]
-    way = [move[:, k][i] - move[:, k][j] for k in range(start.shape[1])]
+    rel, way = pair_differences(start, i, j), pair_differences(move, i, j)
     d = min_distance_xy(*rel, *way) if len(rel) == 2 else min_distance_nd(
         np.stack(rel, axis=-1), np.stack(way, axis=-1))
     np.minimum.at(out, i, d)

@@ -41,6 +41,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from eospp import portable
+from eospp.geometry.distance import pair_differences
 from eospp.geometry.heading import wrap_signed
 from eospp.optimizers.budget import Deadline
 from eospp.planners.params import check, param
@@ -268,10 +269,7 @@ class Guidance:
         if not len(pairs):
             return out
         i, j = pairs[:, 0], pairs[:, 1]
-        # by components (numpy gathers (K,) from a column ten times faster than (K, 2)
-        # rows): from i to j, (K,) m each
-        x, y = positions[:, 0], positions[:, 1]
-        rx, ry = x[j] - x[i], y[j] - y[i]
+        rx, ry = pair_differences(positions, j, i)  # from i to j, (K,) m each
         gap = np.maximum(np.hypot(rx, ry), 1e-12)
         way = targets - positions  # (N, 2) m
         wx, wy = way[:, 0].copy(), way[:, 1].copy()
