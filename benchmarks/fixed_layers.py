@@ -45,6 +45,7 @@ PIECES = {  # label: (file name, function name); cumulative time, summed over ma
     "yield angles": ("guide.py", "yield_angles"),
     "give_way": ("fallback.py", "give_way"),
     "straight lines": ("straight.py", "synchronised_separations"),
+    "assignment stage": ("assign.py", "step"),  # not a fixed layer: a timed step bounds it
 }
 
 PROGRAM = """
