@@ -128,6 +128,30 @@ def test_a_swarm_that_makes_no_progress_climbs_the_levels_and_returns_to_normal_
     assert stage.watch(moved, stuck, fresh).level == Level.PRIORITY  # no climb yet
 
 
+def test_a_stall_that_comes_back_resumes_above_the_level_that_brought_progress():
+    problem = StepProblem.build(
+        np.array([[10.0, 10.0], [20.0, 10.0]]), np.array([[10.0, 30.0], [20.0, 30.0]]),
+        speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
+        bounds=np.array([[0.0, 40.0], [0.0, 40.0]]), obstacle_centers=np.zeros((0, 2)),
+        obstacle_radii=np.zeros(0), obstacle_velocities=np.zeros((0, 2)))
+    stage = Escalation(stall_steps=3, level_steps=2, progress=0.5)
+    state = EscalateState(level=int(Level.SUBGOAL), best=40.0, size=2,
+                          targets=problem.targets)
+    state = stage.watch(problem, np.array([19.0, 20.0]), state)  # progress at the sub-goal
+    assert state.level == Level.NORMAL
+    levels = []
+    for _ in range(4):
+        state = stage.watch(problem, np.array([19.0, 20.0]), state)
+        levels.append(state.level)
+    assert levels == [0, 0, Level.REASSIGN, Level.REASSIGN]  # not priority again
+    # new targets: the next stall starts from priority
+    moved = dataclasses.replace(problem, targets=problem.targets + 0.5)
+    state = dataclasses.replace(state, level=int(Level.NORMAL))
+    for _ in range(4):
+        state = stage.watch(moved, np.array([19.0, 20.0]), state)
+    assert state.level == Level.PRIORITY
+
+
 def test_a_head_on_deadlock_the_normal_stages_cannot_resolve_escalates_and_arrives():
     stuck = fly(narrow_corridor(), Escalation(stall_steps=10**6))  # no escalation
     assert compute_metrics(stuck).outcome == "timeout"
@@ -137,28 +161,54 @@ def test_a_head_on_deadlock_the_normal_stages_cannot_resolve_escalates_and_arriv
     assert m.safety_violations == 0 and m.workspace_violations == 0
     counts = result_summary(result)["escalation"]
     # pinned: the first stall climbs one level and the swarm moves again, the second
-    # climbs to the sequential level (before the polish of normal steps: one stall, five
-    # escalations, 444 steps; now 412)
-    assert counts["stalls"] == 2 and counts["escalations"] == 6
+    # resumes a level above the one that brought progress and climbs to the sequential
+    # level (before the polish of normal steps: one stall, five escalations, 444 steps;
+    # with the second stall from priority again, six escalations, 412; now 374)
+    assert counts["stalls"] == 2 and counts["escalations"] == 5
     assert counts["steps_at_level"]["sequential"] > 0
 
 
-def test_forced_escalation_in_a_head_on_corridor_climbs_to_the_sequential_level_and_arrives():
-    # at thresholds of two steps the two climb while they meet in the corridor and reach
-    # the sequential level side by side, 1.59 m apart (inside each other's discs): the
-    # push clears the lead's way; when the pushed UAV flew the lead's field direction at
-    # its own point (inside the wall's margin band, it points across the passage, into
-    # the lead) both held for 850 steps. (At one step the normal stages, with the cheap
-    # layer's last free option, now pass each other before the sequential level.)
+def test_forced_escalation_in_a_head_on_corridor_arrives():
+    # at thresholds of two steps the two stall while they meet in the corridor; a stall
+    # that comes back resumes above the level that brought progress, and the normal
+    # stages, with the cheap layer's last free option, pass each other before the
+    # sequential level (87 steps; climbing from priority at every stall it was 181)
     result = fly(head_on_corridor(), forced(stall_steps=2))
     m = compute_metrics(result)
     assert m.success, m.outcome
     assert m.safety_violations == 0 and m.workspace_violations == 0
-    counts = result_summary(result)["escalation"]
-    assert counts["stalls"] >= 1 and counts["escalations"] >= 5
-    assert counts["steps_at_level"]["sequential"] > 0
+    assert result_summary(result)["escalation"]["stalls"] >= 1
     again = fly(head_on_corridor(), forced(stall_steps=2))  # deterministic at a counted budget
     assert np.array_equal(again.positions, result.positions)
+
+
+def test_two_uavs_face_to_face_in_a_corridor_at_the_sequential_level_push_clear_and_arrive():
+    # the state in which the forced climb once reached the sequential level: side by side
+    # in the corridor, 1.58 m apart (inside each other's discs), so that neither has a way
+    # round the other: the push clears the lead's way. When the pushed UAV flew the lead's
+    # field direction at its own point (inside the wall's margin band, it points across
+    # the passage, into the lead) both held for 850 steps.
+    walls = _wall(16.0, 13.0, 27.0) + _wall(22.0, 13.0, 27.0)
+    scenario = _scenario("face-to-face", [[19.83, 18.11], [20.32, 19.62]],
+                         [[35.0, 24.0], [5.0, 14.0]], walls, 40.0)
+    settings, budget, rng = PlannerSettings(), Budget(generations=5), np.random.default_rng(0)
+    stages = GuidedStages(settings, budget, rng, escalation=Escalation())
+    stages.escalate_state = EscalateState(level=int(Level.SEQUENTIAL), size=2)
+    planner = GuidedPlanner(settings, budget, rng, stages)
+    messages, plan = [], planner.plan
+
+    def recorded(observation):
+        out = plan(observation)
+        messages.append(out.message)
+        return out
+
+    planner.plan = recorded
+    result = simulate(scenario.instantiate(np.random.default_rng(0)), planner,
+                      rng=np.random.default_rng(1), seed=0)
+    m = compute_metrics(result)
+    assert m.success, m.outcome
+    assert m.safety_violations == 0 and m.workspace_violations == 0
+    assert "pushes its way clear" in messages[0]
 
 
 @pytest.mark.parametrize("build", [head_on_corridor, cross_swap, small_zigzag],

@@ -22,9 +22,12 @@ progress:
                   (`sequential_plan`); kept until every UAV has arrived
 
 Progress (the least value dropping by `progress`) returns the swarm to level 0 from levels
-1-4; level 5 is the fallback order of docs/decisions.md ("A fallback order that
-terminates") and is kept to the end, which is what its argument needs. Level 5 is 2D only
-and up to `sequential_up_to` UAVs (above, or in 3D, level 4 goes back to 1). In 3D the
+1-4, and the next stall enters one level above the one that brought it (at level 1 again
+once the targets change: `resume`), so a stall that comes back climbs instead of replaying
+the levels that did not resolve it. Level 5 is the fallback order of docs/decisions.md
+("A fallback order that terminates") and is kept to the end, which is what its argument
+needs. Level 5 is 2D only and up to `sequential_up_to` UAVs (above, or in 3D, level 4 goes
+back to 1, and so does the next stall). In 3D the
 cost-to-go is the 3D guidance's (round the buildings' footprints or over them), level 1
 is the 3D cheap layer's plan, level 2 holds the UAVs whose 3D step points against the
 leader's, and level 3's sub-goals are the escape stage's 3D ones (`Escapes.turn_3d`:
@@ -76,7 +79,8 @@ class EscalateState:
     the mover's field round the held UAVs (None: not built); held: (N - 1, 2) m, the
     positions it was built round; stalls, escalations: counts over the run;
     by_level: (6,) int, steps flown at each level; size: N the counters are for; targets:
-    (N, 2) m, the step's targets the least value is of (None: not known yet)."""
+    (N, 2) m, the step's targets the least value is of (None: not known yet); resume: the
+    level the next stall enters (one above the level that last brought progress)."""
 
     best: float = math.inf
     since: int = 0
@@ -92,6 +96,7 @@ class EscalateState:
     by_level: tuple[int, ...] = (0, 0, 0, 0, 0, 0)
     size: int = 0
     targets: np.ndarray | None = None
+    resume: int = 1
 
     def statistics(self) -> dict[str, object]:
         """The counts a run reports (`--json`, metrics.json): stalls, escalations and the
@@ -131,28 +136,28 @@ class Escalation:
         level, at_level, since, best = state.level, state.at_level + 1, state.since + 1, \
             state.best
         stalls, escalations = state.stalls, state.escalations
+        resume = state.resume
         if state.targets is None or not np.array_equal(state.targets, problem.targets):
             # a new target set (a swap, the filling's contraction): sums to other targets
             # are no measure of progress, so the count starts again
-            best, since, at_level = total, 0, 0
+            best, since, at_level, resume = total, 0, 0, Level.PRIORITY
         elif total < best - self.progress:
             best, since = total, 0
             if Level.NORMAL < level < Level.SEQUENTIAL:  # progress: back to normal
-                level, at_level = Level.NORMAL, 0
+                level, at_level, resume = Level.NORMAL, 0, level + 1
         if left and level == Level.NORMAL and since >= self.stall_steps:
-            level, at_level, stalls, escalations = Level.PRIORITY, 0, stalls + 1, \
-                escalations + 1
+            level, at_level, stalls, escalations = resume, 0, stalls + 1, escalations + 1
         elif left and Level.NORMAL < level < Level.SEQUENTIAL and at_level >= self.level_steps:
             level, at_level, escalations = level + 1, 0, escalations + 1
-            if level == Level.SEQUENTIAL and (n > self.sequential_up_to
-                                              or problem.dimension != 2):
-                level = Level.PRIORITY
+        if level == Level.SEQUENTIAL and state.level != Level.SEQUENTIAL and (
+                n > self.sequential_up_to or problem.dimension != 2):
+            level, resume = Level.PRIORITY, Level.PRIORITY
         by_level = list(state.by_level)
         by_level[level] += 1
         return dataclasses.replace(
             state, best=best, since=since, level=int(level), at_level=at_level,
             entered=level != state.level, stalls=stalls, escalations=escalations,
-            by_level=tuple(by_level), targets=problem.targets.copy())
+            by_level=tuple(by_level), targets=problem.targets.copy(), resume=int(resume))
 
     def entered(self, problem: StepProblem, cost: np.ndarray, state: EscalateState,
                 assign: AssignState, escape: EscapeState, escape_steps: int,
