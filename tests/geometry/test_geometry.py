@@ -154,4 +154,3 @@ def test_pair_differences_are_the_rows_differences_bit_for_bit(rng, dimension):
     parts = pair_differences(points, i, j)
     assert len(parts) == dimension
     np.testing.assert_array_equal(np.stack(parts, axis=-1), points[i] - points[j])
-
