@@ -9,7 +9,7 @@ pass`, started before the run and killed after it), and with no competitor at th
 to ½ and ¼. One markdown table, a row per scenario and configuration: success, steps, the
 longest frozen stretch (consecutive steps in which no UAV moved while some had not arrived),
 the share of the UAVs on their targets at the end, the plan time per step (p50, p99, max, ms,
-wall) and the steps over budget + 10 ms.
+wall), the steps over budget + 10 ms and the stalls the planner's escalate stage counted.
 `--quick`: two small built-ins and scale-1000 cut to --max-steps (default 60) steps, which
 shows a freeze but not an arrival. The load average (`os.getloadavg`) is printed with the
 table. Timing depends on the machine and its load; a measurement, never part of the tests.
@@ -31,6 +31,7 @@ import numpy as np
 from world_cpu import cpu_timed  # (benchmarks/, the script's directory)
 
 from eospp.optimizers.budget import Budget
+from eospp.results.metrics import result_summary
 from eospp.scenario import builtin_scenario
 from eospp.world.loop import simulate
 from eospp.world.registry import make_planner
@@ -83,7 +84,9 @@ def one_run(name: str, seed: int, fraction: float, competitors: int,
     arrived = np.linalg.norm(pos - result.target_points[index], axis=-1) \
         <= result.arrival_tolerance
     wall = (np.array(cpu) if cpu_time else result.plan_time) * 1000.0
+    escalation = result_summary(result).get("escalation") or {}
     return {"success": str(result.outcome) == "success", "outcome": str(result.outcome),
+            "stalls": escalation.get("stalls", "–"),
             "steps": result.steps, "frozen": frozen_stretch(pos, arrived),
             "arrived": float(arrived[-1].mean()),
             "p50": float(np.percentile(wall, 50)), "p99": float(np.percentile(wall, 99)),
@@ -106,8 +109,8 @@ def main() -> None:
           f"seed {args.seed}" + (f"; scale-* cut to {cap} steps" if cap else "")
           + ("; budget and times on the CPU clock" if args.cpu_time else "; wall clock"))
     print("| scenario | config | budget (ms) | outcome | steps | longest frozen | arrived | "
-          "p50 (ms) | p99 (ms) | max (ms) | steps > B+10 |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "p50 (ms) | p99 (ms) | max (ms) | steps > B+10 | stalls |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in names:
         for config in args.configs:
             k, fraction = CONFIGS[config]
@@ -116,7 +119,7 @@ def main() -> None:
             print(f"| {name} | {config} | {r['budget_ms']:g} | {r['outcome']} | "
                   f"{r['steps']} | {r['frozen']} | {100 * r['arrived']:.0f} % | "
                   f"{r['p50']:.1f} | {r['p99']:.1f} | "
-                  f"{r['max']:.1f} | {r['over']} |", flush=True)
+                  f"{r['max']:.1f} | {r['over']} | {r['stalls']} |", flush=True)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
