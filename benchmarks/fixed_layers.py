@@ -59,7 +59,7 @@ from eospp.world.registry import make_planner
 
 name, steps, calls, generations = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(
     sys.argv[4])
-pieces = json.loads(sys.argv[5])
+pieces, benchmarks = json.loads(sys.argv[5]), sys.argv[6]
 
 
 def cumulative(profile):
@@ -104,12 +104,9 @@ step = {"cpu": 1000.0 * float(np.median(cpu)), "steps": flown,
         **{k: None if v is None else 1000.0 * v / flown
            for k, v in cumulative(profile).items()}}
 
-side = 45  # 2,025 grid points, the first 2,000 used
-grid = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2)[:2000]
-positions = 10.0 + 2.0 * grid.astype(float)
-targets = positions + 10.0 / np.sqrt(2.0)
-size = 20.0 + 2.0 * side + 10.0
-bounds = np.array([[0.0, size], [0.0, size]])
+sys.path.insert(0, benchmarks)
+from plan_deadline import swarm  # the grid of benchmarks/plan_deadline.py
+positions, targets, bounds = swarm(2000)
 budget = Budget(generations=generations)
 eospp.plan(positions, targets, bounds=bounds, budget=budget)  # warm-up
 times = []
@@ -134,7 +131,7 @@ def measure(source: str, scenario: str, steps: int, calls: int, generations: int
     ms (medians without the profiler, means of the pieces under it)."""
     env = {**os.environ, "PYTHONPATH": os.path.abspath(source)}
     command = [sys.executable, "-c", PROGRAM, scenario, str(steps), str(calls),
-               str(generations), json.dumps(PIECES)]
+               str(generations), json.dumps(PIECES), os.path.dirname(os.path.abspath(__file__))]
     out = subprocess.run(command, env=env, capture_output=True, text=True, check=True).stdout
     return json.loads(out.splitlines()[-1])
 

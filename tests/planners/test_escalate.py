@@ -99,12 +99,17 @@ def fly(scenario, escalation: Escalation, generations: int = 5, seed: int = 0,
     return simulate(instance, planner, rng=np.random.default_rng(seed + 1), seed=seed)
 
 
-def test_a_swarm_that_makes_no_progress_climbs_the_levels_and_returns_to_normal_on_progress():
-    problem = StepProblem.build(
+def _two_abreast() -> StepProblem:
+    """Two UAVs 10 m apart, each 20 m from its target straight ahead, no obstacles."""
+    return StepProblem.build(
         np.array([[10.0, 10.0], [20.0, 10.0]]), np.array([[10.0, 30.0], [20.0, 30.0]]),
         speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
         bounds=np.array([[0.0, 40.0], [0.0, 40.0]]), obstacle_centers=np.zeros((0, 2)),
         obstacle_radii=np.zeros(0), obstacle_velocities=np.zeros((0, 2)))
+
+
+def test_a_swarm_that_makes_no_progress_climbs_the_levels_and_returns_to_normal_on_progress():
+    problem = _two_abreast()
     stage, state = Escalation(stall_steps=3, level_steps=2, progress=0.5), EscalateState()
     stuck = np.array([20.0, 20.0])
     levels = []
@@ -129,11 +134,7 @@ def test_a_swarm_that_makes_no_progress_climbs_the_levels_and_returns_to_normal_
 
 
 def test_a_stall_that_comes_back_resumes_above_the_level_that_brought_progress():
-    problem = StepProblem.build(
-        np.array([[10.0, 10.0], [20.0, 10.0]]), np.array([[10.0, 30.0], [20.0, 30.0]]),
-        speed_levels=np.array([0.0, 1.0]), tau=0.2, d_uav=1.5,
-        bounds=np.array([[0.0, 40.0], [0.0, 40.0]]), obstacle_centers=np.zeros((0, 2)),
-        obstacle_radii=np.zeros(0), obstacle_velocities=np.zeros((0, 2)))
+    problem = _two_abreast()
     stage = Escalation(stall_steps=3, level_steps=2, progress=0.5)
     state = EscalateState(level=int(Level.SUBGOAL), best=40.0, size=2,
                           targets=problem.targets)

@@ -96,7 +96,7 @@ class EscalateState:
     by_level: tuple[int, ...] = (0, 0, 0, 0, 0, 0)
     size: int = 0
     targets: np.ndarray | None = None
-    resume: int = 1
+    resume: int = Level.PRIORITY
 
     def statistics(self) -> dict[str, object]:
         """The counts a run reports (`--json`, metrics.json): stalls, escalations and the
