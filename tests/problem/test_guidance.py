@@ -246,6 +246,29 @@ def test_target_inside_inflation_is_reached():
     assert np.all(steps >= 0)
 
 
+
+def test_a_point_of_the_margin_band_deeper_than_its_target_sees_it_straight():
+    # scale-1000-obstacles at 1 generation: a UAV 2e-5 m deeper in the band than its target
+    # was charged three times the band's depth and sent out along the radius, and back,
+    # every other step. Within the target's own disc the cost is the straight distance, and
+    # its heading points at the target, from either side of the target's circle.
+    center, radius, inflation = np.array([15.0, 15.0]), 2.5, 0.5
+    out = np.array([math.cos(1.31), math.sin(1.31)])
+    target = center + (radius + inflation - 0.169) * out
+    field = GuidanceField.build(target[None], center[None], [radius], BOX, inflation)
+    side = np.array([-out[1], out[0]])
+    points = np.array([target - 2e-5 * out, target - 0.05 * out, target + 0.05 * out,
+                       target - 0.1 * out + 0.2 * side])
+    cost, heading = field.cost_and_direction_one(points, np.zeros(len(points), dtype=int))
+    straight = np.hypot(*(target - points).T)
+    assert cost == pytest.approx(straight, rel=1e-9)
+    toward = np.arctan2(*(target - points).T[::-1])
+    assert np.allclose(np.angle(np.exp(1j * (heading - toward))), 0.0, atol=1e-9)
+    # the straight way still never runs deeper than its deeper end: past the disc's centre
+    # (a target on the far side of the band) the exits take over
+    far = center - (radius + inflation - 0.1) * out
+    assert field.cost_to_go(far[None])[0] > np.hypot(*(target - far)) + 1.0
+
 def test_cost_to_go_agrees_with_cost_to_go_one_and_cost_matrix():
     rng = np.random.default_rng(5)
     centers, radii = random_discs(rng, 15, overlapping=True)

@@ -65,7 +65,9 @@ Conventions, and what happens at the edges
 - Query point outside the box: 2 |p - clamp(p)| + cost(clamp(p)).
 - Target inside an inflated disc (allowed: the scenario guarantees only d_obs, not the margin):
   for that target the discs containing it are shrunk until the target lies on their boundary
-  (only for the direct segment and the target's own tangents), and the target is also
+  (only for the direct segment and the target's own tangents; for the direct segment from a
+  query point deeper in such a disc than the target, until that point does: the cost is
+  continuous there, |p - q|, not the exit rule's), and the target is also
   reachable from its radial exit on each of those circles (seed value = the radial distance).
   So a UAV finds it from anywhere and the last metres run straight through the margin band.
 - Target unreachable from p (enclosed by discs): |p - q| + `unreachable` (a constant larger

@@ -57,7 +57,11 @@ def _segment_blocked(ax, ay, bx, by, skip, qx, qy, shrink, cx, cy, cr):
     """Whether the segment a->b crosses the interior of a disc other than `skip`.
 
     With `shrink`, a disc that contains the point (qx, qy) is shrunk until q lies on its
-    boundary (the target-inside-inflation rule). cx, cy, cr: (M,) centres and radii, m.
+    boundary (the target-inside-inflation rule), and further until a does when a lies
+    deeper in it: a point of the same margin band sees q straight, as a point a hair
+    outside q's circle does (a UAV 2e-5 m deeper than its target was charged three times
+    the band's depth and sent out of it, and back, every other step: scale-1000-obstacles
+    at 1 generation, 4 UAVs for 40 steps). cx, cy, cr: (M,) centres and radii, m.
     """
     dx, dy = bx - ax, by - ay
     dd = dx * dx + dy * dy
@@ -75,7 +79,7 @@ def _segment_blocked(ax, ay, bx, by, skip, qx, qy, shrink, cx, cy, cr):
         if shrink:
             q2 = (kx - qx) ** 2 + (ky - qy) ** 2
             if q2 < r2:
-                r2 = q2
+                r2 = min(q2, (kx - ax) ** 2 + (ky - ay) ** 2)
         fx, fy = kx - ax, ky - ay
         s = (fx * dx + fy * dy) * inv
         s = min(max(s, 0.0), 1.0)
