@@ -153,6 +153,32 @@ def test_a_stall_that_comes_back_resumes_above_the_level_that_brought_progress()
     assert state.level == Level.PRIORITY
 
 
+def test_a_swarm_in_which_no_uav_moves_is_stalled_at_once_and_starts_at_the_sub_goals():
+    problem = _two_abreast()
+    stage = Escalation(stall_steps=40, level_steps=25, progress=0.5, frozen_steps=4)
+    state, levels = EscalateState(), []
+    for _ in range(6):
+        state = stage.watch(problem, np.array([20.0, 20.0]), state)
+        levels.append(state.level)
+    # step 1 sets the positions; 4 steps in which no UAV moved: a stall, at the sub-goals
+    # (priority and one way would fly the plan it froze in)
+    assert levels == [0, 0, 0, 0, Level.SUBGOAL, Level.SUBGOAL]
+    assert (state.stalls, state.escalations) == (1, 1)
+    # a stall that comes back above the sub-goals enters where the resume rule says
+    resumed = stage.watch(problem, np.array([20.0, 20.0]), dataclasses.replace(
+        state, level=int(Level.NORMAL), resume=int(Level.REASSIGN)))
+    assert resumed.level == Level.REASSIGN
+    # a swarm that moves without progress waits for stall_steps, and one all home never
+    # stalls, however still
+    moving, home = EscalateState(), EscalateState()
+    for k in range(39):
+        shifted = dataclasses.replace(problem, positions=problem.positions + 0.01 * (k % 2))
+        moving = stage.watch(shifted, np.array([20.0, 20.0]), moving)
+        home = stage.watch(problem, np.zeros(2), home)
+    assert moving.level == home.level == Level.NORMAL
+    assert moving.stalls == home.stalls == 0
+
+
 def test_a_head_on_deadlock_the_normal_stages_cannot_resolve_escalates_and_arrives():
     stuck = fly(narrow_corridor(), Escalation(stall_steps=10**6))  # no escalation
     assert compute_metrics(stuck).outcome == "timeout"

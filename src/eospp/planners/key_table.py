@@ -90,6 +90,8 @@ KEYS = (
              'UAVs: the sequential level up to here'),
     Declared('hold_margin', 'Escalation', 'hold_margin', float, 0.2, 0.0, None, False,
              "m, on top of d_uav: the discs round held UAVs in the mover's field at the sequential level"),
+    Declared('escalate_frozen_after', 'Escalation', 'frozen_steps', int, 10, 1, None, False,
+             'steps in which no UAV moved while some have not arrived: a stall, entered at the sub-goal level at least'),
     Declared('es_up_to', 'Search', 'es_up_to', int, 32, 0, None, False,
              'UAVs: the joint ES with the horizon up to here, the coevolution above'),
     Declared('right_of_way', 'Search', 'right_of_way', float, 5.0, 0.0, None, False,

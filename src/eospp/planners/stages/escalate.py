@@ -5,9 +5,10 @@ stall with every UAV moving: drifting back and forth under a wall, two groups pr
 one door from both sides. This stage watches the swarm's summed remaining geodesic distance
 (the guide stage's cost-to-go): when its least value for the step's targets has not
 dropped by `progress` for `stall_steps` steps while some UAV has not arrived (a change of
-targets, a swap or the filling's contraction, starts the count again), the swarm is
-stalled and the step escalates, one level every `level_steps` steps that still bring no
-progress:
+targets, a swap or the filling's contraction, starts the count again), or when no UAV
+has moved for `frozen_steps` steps while some have not arrived (then at the sub-goal level
+at least), the swarm is stalled and the step escalates, one level every `level_steps` steps
+that still bring no progress:
 
     1 priority    strict priorities by remaining geodesic distance: the cheap layer's plan
                   (`search.cheap_layer`: each UAV along its guidance, the one with less to
@@ -80,7 +81,9 @@ class EscalateState:
     positions it was built round; stalls, escalations: counts over the run;
     by_level: (6,) int, steps flown at each level; size: N the counters are for; targets:
     (N, 2) m, the step's targets the least value is of (None: not known yet); resume: the
-    level the next stall enters (one above the level that last brought progress)."""
+    level the next stall enters (one above the level that last brought progress); still:
+    steps in a row in which no UAV moved; last: (N, D) m, the positions it is counted
+    from (None: none yet)."""
 
     best: float = math.inf
     since: int = 0
@@ -97,6 +100,8 @@ class EscalateState:
     size: int = 0
     targets: np.ndarray | None = None
     resume: int = Level.PRIORITY
+    still: int = 0
+    last: np.ndarray | None = None
 
     def statistics(self) -> dict[str, object]:
         """The counts a run reports (`--json`, metrics.json): stalls, escalations and the
@@ -119,6 +124,9 @@ class Escalation:
     sequential_up_to: int = param(64, 0, None, "UAVs: the sequential level up to here")
     hold_margin: float = param(0.2, 0.0, None, "m, on top of d_uav: the discs round held "
                                "UAVs in the mover's field at the sequential level")
+    frozen_steps: int = param(10, 1, None, "steps in which no UAV moved while some have "
+                              "not arrived: a stall, entered at the sub-goal level at least",
+                              key="escalate_frozen_after")
 
     def __post_init__(self) -> None:
         check(self)
@@ -137,6 +145,9 @@ class Escalation:
             state.best
         stalls, escalations = state.stalls, state.escalations
         resume = state.resume
+        last = problem.positions
+        still = state.still + 1 if state.last is not None and state.last.shape == last.shape \
+            and np.array_equal(state.last, last) else 0
         if state.targets is None or not np.array_equal(state.targets, problem.targets):
             # a new target set (a swap, the filling's contraction): sums to other targets
             # are no measure of progress, so the count starts again
@@ -145,8 +156,14 @@ class Escalation:
             best, since = total, 0
             if Level.NORMAL < level < Level.SEQUENTIAL:  # progress: back to normal
                 level, at_level, resume = Level.NORMAL, 0, level + 1
-        if left and level == Level.NORMAL and since >= self.stall_steps:
-            level, at_level, stalls, escalations = resume, 0, stalls + 1, escalations + 1
+        frozen = left and still >= self.frozen_steps
+        if left and level == Level.NORMAL and (since >= self.stall_steps or frozen):
+            # a frozen swarm (no UAV moved) is stalled at once, and priority and one way
+            # would fly the plan it froze in (the cheap layer's hover for the blocked UAVs:
+            # a tail jam behind a UAV home at its target, 90 steps frozen on
+            # scale-1000-obstacles at a quarter of the budget): it starts at the sub-goals
+            entry = max(resume, Level.SUBGOAL) if frozen else resume
+            level, at_level, stalls, escalations = entry, 0, stalls + 1, escalations + 1
         elif left and Level.NORMAL < level < Level.SEQUENTIAL and at_level >= self.level_steps:
             level, at_level, escalations = level + 1, 0, escalations + 1
         if level == Level.SEQUENTIAL and state.level != Level.SEQUENTIAL and (
@@ -157,7 +174,8 @@ class Escalation:
         return dataclasses.replace(
             state, best=best, since=since, level=int(level), at_level=at_level,
             entered=level != state.level, stalls=stalls, escalations=escalations,
-            by_level=tuple(by_level), targets=problem.targets.copy(), resume=int(resume))
+            by_level=tuple(by_level), targets=problem.targets.copy(), resume=int(resume),
+            still=still, last=last.copy())
 
     def entered(self, problem: StepProblem, cost: np.ndarray, state: EscalateState,
                 assign: AssignState, escape: EscapeState, escape_steps: int,
