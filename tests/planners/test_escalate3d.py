@@ -95,13 +95,19 @@ def fly(scenario, escapes: Escapes, escalation: Escalation, generations: int = 5
 
 def test_a_3d_deadlock_no_uav_escapes_from_escalates_to_sub_goals_and_arrives():
     blind = Escapes(stall_steps=10**6)  # no UAV of its own takes a sub-goal
-    stuck = fly(blocked_column(), blind, Escalation(stall_steps=10**6))  # no escalation
+    stuck = fly(blocked_column(), blind, Escalation(stall_steps=10**6, frozen_steps=10**6))
     assert compute_metrics(stuck).outcome == "timeout"
-    result = fly(blocked_column(), blind, Escalation())  # the default thresholds
-    m = compute_metrics(result)
-    assert m.success, m.outcome
-    assert m.safety_violations == 0 and m.workspace_violations == 0
-    counts = result_summary(result)["escalation"]
-    assert counts["stalls"] == 1 and counts["escalations"] == 3
-    assert counts["steps_at_level"]["subgoal"] > 0
-    assert counts["steps_at_level"]["priority"] > 0 and counts["steps_at_level"]["one_way"] > 0
+    # the default thresholds: the column freezes, so the stall enters at the sub-goals at
+    # once (52 steps); without the frozen rule it climbs priority and one way first (132)
+    for escalation, climbs, steps in ((Escalation(), 1, 52),
+                                      (Escalation(frozen_steps=10**6), 3, 132)):
+        result = fly(blocked_column(), blind, escalation)
+        m = compute_metrics(result)
+        assert m.success, m.outcome
+        assert m.safety_violations == 0 and m.workspace_violations == 0
+        assert len(result.positions) - 1 == steps
+        counts = result_summary(result)["escalation"]
+        assert counts["stalls"] == 1 and counts["escalations"] == climbs
+        at = counts["steps_at_level"]
+        assert at["subgoal"] > 0
+        assert (at["priority"] > 0 and at["one_way"] > 0) == (climbs == 3)

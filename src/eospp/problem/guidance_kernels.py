@@ -61,7 +61,7 @@ def _segment_blocked(ax, ay, bx, by, skip, qx, qy, shrink, cx, cy, cr):
     deeper in it: a point of the same margin band sees q straight, as a point a hair
     outside q's circle does (a UAV 2e-5 m deeper than its target was charged three times
     the band's depth and sent out of it, and back, every other step: scale-1000-obstacles
-    at 1 generation, 4 UAVs for 40 steps). cx, cy, cr: (M,) centres and radii, m.
+    at 1 generation, two UAVs for about 70 steps). cx, cy, cr: (M,) centres and radii, m.
     """
     dx, dy = bx - ax, by - ay
     dd = dx * dx + dy * dy

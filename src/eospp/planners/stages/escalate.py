@@ -160,7 +160,7 @@ class Escalation:
         if left and level == Level.NORMAL and (since >= self.stall_steps or frozen):
             # a frozen swarm (no UAV moved) is stalled at once, and priority and one way
             # would fly the plan it froze in (the cheap layer's hover for the blocked UAVs:
-            # a tail jam behind a UAV home at its target, 90 steps frozen on
+            # a tail jam behind a UAV home at its target, up to 91 steps frozen on
             # scale-1000-obstacles at a quarter of the budget): it starts at the sub-goals
             entry = max(resume, Level.SUBGOAL) if frozen else resume
             level, at_level, stalls, escalations = entry, 0, stalls + 1, escalations + 1
