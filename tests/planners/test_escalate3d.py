@@ -95,6 +95,7 @@ def fly(scenario, escapes: Escapes, escalation: Escalation, generations: int = 5
 
 def test_a_3d_deadlock_no_uav_escapes_from_escalates_to_sub_goals_and_arrives():
     blind = Escapes(stall_steps=10**6)  # no UAV of its own takes a sub-goal
+    # no escalation at all
     stuck = fly(blocked_column(), blind, Escalation(stall_steps=10**6, frozen_steps=10**6))
     assert compute_metrics(stuck).outcome == "timeout"
     # the default thresholds: the column freezes, so the stall enters at the sub-goals at
