@@ -146,8 +146,8 @@ class Escalation:
         stalls, escalations = state.stalls, state.escalations
         resume = state.resume
         last = problem.positions
-        still = state.still + 1 if state.last is not None and state.last.shape == last.shape \
-            and np.array_equal(state.last, last) else 0
+        still = state.still + 1 if state.last is not None and np.array_equal(state.last, last) \
+            else 0
         if state.targets is None or not np.array_equal(state.targets, problem.targets):
             # a new target set (a swap, the filling's contraction): sums to other targets
             # are no measure of progress, so the count starts again
@@ -156,7 +156,7 @@ class Escalation:
             best, since = total, 0
             if Level.NORMAL < level < Level.SEQUENTIAL:  # progress: back to normal
                 level, at_level, resume = Level.NORMAL, 0, level + 1
-        frozen = left and still >= self.frozen_steps
+        frozen = still >= self.frozen_steps
         if left and level == Level.NORMAL and (since >= self.stall_steps or frozen):
             # a frozen swarm (no UAV moved) is stalled at once, and priority and one way
             # would fly the plan it froze in (the cheap layer's hover for the blocked UAVs:
